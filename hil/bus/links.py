@@ -1,0 +1,30 @@
+"""A wire from an output to an input: fixed latency plus the faults the timeline schedules on it.
+
+Sampled-data semantics: a sample published at ``t`` becomes visible at ``t + latency``, and never at the
+publishing step itself (at least 1 ns later), so every consumer due at ``t`` sees the world as of before ``t``.
+"""
+
+from __future__ import annotations
+
+from hil.bus.header import Header
+from hil.faults import FaultOp
+from hil.node import InputPort
+
+
+class LinkModel:
+    __slots__ = ("name", "latency_ns", "faults", "port", "_last")
+
+    def __init__(self, name: str, port: InputPort, latency_ns: int = 0, faults: list[FaultOp] | None = None):
+        self.name, self.port, self.latency_ns = name, port, latency_ns
+        self.faults = faults or []
+        self._last: bytes | None = None  # the last payload delivered before any fault changed it (for freeze)
+
+    def push(self, header: Header, payload: bytes) -> None:
+        deliveries = [(payload, self.latency_ns)]
+        for op in self.faults:
+            if op.active(header.t_ns):
+                deliveries = op.apply(header.t_ns, deliveries, self._last)
+        if not any(op.active(header.t_ns) for op in self.faults):
+            self._last = payload
+        for k, (data, latency) in enumerate(deliveries):
+            self.port._deliver(header.t_ns + max(latency, 1), header.seq * 4 + k, header, data)

@@ -1,0 +1,212 @@
+"""Check specifications: what a scenario's ``checks:`` list may say, validated by msgspec.
+
+Load with ``msgspec.convert(data, list[Check])``; a wrong type or unknown field fails with a path such as
+``$.checks[2].max``, and a value that parses but makes no sense (a bad duration, ``min`` without
+``max``...) fails with the field named in the message and the entry's path.
+
+Conventions, shared by every kind:
+
+* ``signal`` is ``"node/port"`` or ``"node/port.field"``; the field defaults to ``value``.
+* Times (``window``, ``by``, time limits) are durations: a number of seconds or ``"300ms"``. They are
+  absolute run times (t = 0 at the start of the run), not relative to the window.
+* ``window: [start, end]`` bounds the samples a check looks at (inclusive); without it, the whole run.
+* Fractions (``tolerance`` of a settling band, ``overshoot.max``) are ``"5%"`` or ``0.05``: a bare number
+  is always a fraction, never a percent.
+* Amounts that may be absolute or relative (``steady_state_error.max``, ``within.tolerance``,
+  ``latency.threshold``) are a bare number in the signal's unit, or ``"5%"`` relative to the step size
+  (or, for ``within``, to the target).
+* ``max`` may be left out on a metric: the metric is then measured and reported, and always passes.
+"""
+
+from __future__ import annotations
+
+import msgspec
+
+from hil.time.duration import Duration, to_ns
+
+from .values import AbsOrRel, Fraction, split_abs_rel, to_fraction
+
+
+def canonical_ref(ref: str) -> str:
+    """``"node/port"`` -> ``"node/port.value"``; ``"node/port.field"`` unchanged."""
+    _port, _, field = ref.rpartition("/")[2].partition(".")
+    return ref if field else ref + ".value"
+
+
+def _check_ref(ref: str, what: str) -> None:
+    head, sep, tail = ref.rpartition("/")
+    if not sep or not head or not tail or tail.startswith(".") or tail.endswith("."):
+        raise ValueError(f"{what}: expected a signal such as 'node/port' or 'node/port.field', got {ref!r}")
+
+
+def _check_duration(value: Duration, what: str) -> int:
+    try:
+        ns = to_ns(value)
+    except ValueError as exc:
+        raise ValueError(f"{what}: {exc}") from None
+    if ns < 0:
+        raise ValueError(f"{what}: must not be negative, got {value!r}")
+    return ns
+
+
+class _CheckBase(msgspec.Struct, tag_field="kind", forbid_unknown_fields=True, kw_only=True):
+    name: str | None = None
+    signal: str
+    window: tuple[Duration, Duration] | None = None
+
+    def __post_init__(self) -> None:
+        _check_ref(self.signal, "signal")
+        self.window_ns()
+
+    @property
+    def kind(self) -> str:
+        return type(self).__struct_config__.tag  # type: ignore[return-value]
+
+    def label(self) -> str:
+        """The name shown in reports: the user's ``name`` or ``kind(signal)``."""
+        return self.name or f"{self.kind}({self.signal})"
+
+    def window_ns(self) -> tuple[int, int | None]:
+        """(start, end) in ns; end None means 'the end of the run'."""
+        if self.window is None:
+            return 0, None
+        start = _check_duration(self.window[0], "window start")
+        end = _check_duration(self.window[1], "window end")
+        if end <= start:
+            raise ValueError(f"window: end {self.window[1]!r} must come after start {self.window[0]!r}")
+        return start, end
+
+
+class _Referenced(_CheckBase, kw_only=True):
+    """A check against a reference: another signal (``ref``) or a constant (``target``), exactly one."""
+
+    ref: str | None = None
+    target: float | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if (self.ref is None) == (self.target is None):
+            raise ValueError(f"{self.kind}: give exactly one of 'ref' (a signal) or 'target' (a number)")
+        if self.ref is not None:
+            _check_ref(self.ref, "ref")
+
+
+class RiseTime(_Referenced, tag="rise_time", kw_only=True):
+    """Time from ``rise_limits[0]`` to ``rise_limits[1]`` of the step (default 10 % -> 90 %)."""
+
+    max: Duration | None = None
+    rise_limits: tuple[Fraction, Fraction] = (0.1, 0.9)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        lo, hi = self.limits()
+        if not 0.0 <= lo < hi <= 1.0:
+            raise ValueError(f"rise_limits: expected 0 <= low < high <= 1, got {list(self.rise_limits)}")
+        if self.max is not None:
+            _check_duration(self.max, "max")
+
+    def limits(self) -> tuple[float, float]:
+        return to_fraction(self.rise_limits[0], "rise_limits"), to_fraction(self.rise_limits[1], "rise_limits")
+
+
+class SettlingTime(_Referenced, tag="settling_time", kw_only=True):
+    """Time from the window start until the signal stays within ``tolerance`` of the step (default 2 %)."""
+
+    max: Duration | None = None
+    tolerance: Fraction = 0.02
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not 0.0 < to_fraction(self.tolerance, "tolerance") < 1.0:
+            raise ValueError(f"tolerance: expected a fraction between 0 and 1 such as '2%', got {self.tolerance!r}")
+        if self.max is not None:
+            _check_duration(self.max, "max")
+
+
+class Overshoot(_Referenced, tag="overshoot", kw_only=True):
+    """Peak beyond the target, as a percentage of the step size."""
+
+    max: Fraction | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.max is not None and to_fraction(self.max, "max") < 0:
+            raise ValueError(f"max: must not be negative, got {self.max!r}")
+
+
+class SteadyStateError(_Referenced, tag="steady_state_error", kw_only=True):
+    """``|final - target|`` at the window end, absolute (``max: 0.1``) or relative to the step (``"2%"``).
+
+    ``average`` (a duration) averages the final value over the last part of the window, against noise.
+    """
+
+    max: AbsOrRel | None = None
+    average: Duration = 0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.max is not None and split_abs_rel(self.max, "max")[0] < 0:
+            raise ValueError(f"max: must not be negative, got {self.max!r}")
+        _check_duration(self.average, "average")
+
+
+class Rmse(_Referenced, tag="rmse", kw_only=True):
+    """Root-mean-square error of the signal against the reference (zero-order hold), in signal units."""
+
+    max: float | None = None
+
+
+class Bounds(_CheckBase, tag="bounds", kw_only=True):
+    """Every sample within ``[min, max]`` (either may be left out, not both)."""
+
+    min: float | None = None
+    max: float | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.min is None and self.max is None:
+            raise ValueError("bounds: give 'min', 'max' or both")
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise ValueError(f"bounds: min {self.min} is above max {self.max}")
+
+
+class Within(_Referenced, tag="within", kw_only=True):
+    """Within ``tolerance`` of the reference by time ``by``; with ``hold`` (default), stays there until the
+    window end (or the end of the run)."""
+
+    tolerance: AbsOrRel
+    by: Duration
+    hold: bool = True
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if split_abs_rel(self.tolerance, "tolerance")[0] <= 0:
+            raise ValueError(f"tolerance: must be positive, got {self.tolerance!r}")
+        _check_duration(self.by, "by")
+
+
+class Latency(_CheckBase, tag="latency", kw_only=True):
+    """Time from the first change of ``from`` in the window to the first sample of ``signal`` that has
+    moved more than ``threshold`` from its value at that change. ``threshold`` is absolute, or ``"10%"``
+    of the size of the change of ``from``."""
+
+    source: str = msgspec.field(name="from")
+    threshold: AbsOrRel
+    max: Duration | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_ref(self.source, "from")
+        if split_abs_rel(self.threshold, "threshold")[0] <= 0:
+            raise ValueError(f"threshold: must be positive, got {self.threshold!r}")
+        if self.max is not None:
+            _check_duration(self.max, "max")
+
+    def label(self) -> str:
+        return self.name or f"latency({self.source} -> {self.signal})"
+
+
+Check = RiseTime | SettlingTime | Overshoot | SteadyStateError | Rmse | Bounds | Within | Latency
+
+#: The kinds a scenario may name, for docs and error messages.
+KINDS = tuple(c.__struct_config__.tag for c in Check.__args__)  # type: ignore[attr-defined]

@@ -1,0 +1,247 @@
+"""The ``hil`` command: run, validate, list, schema, replay, bus echo|hz, router, node run, fmu info.
+
+Exit codes: 0 passed, 1 a check failed, 2 invalid input, 3 a run-time fault.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+from rich.console import Console
+
+from hil.runner.run import FAILED, FAULT, INVALID, PASSED
+
+console = Console(stderr=True, highlight=False)
+out = Console(highlight=False)
+
+
+def _load(args):
+    from hil.scenario.loader import load
+
+    return load(args.scenario, rig=getattr(args, "rig", None), overrides=getattr(args, "set", None) or [])
+
+
+def _default_out(name: str) -> str:
+    return os.path.join("runs", f"{name}-{time.strftime('%Y%m%d-%H%M%S')}")
+
+
+def cmd_run(args) -> int:
+    from hil.report import SweepRow, print_summary, print_sweep_summary
+    from hil.runner.run import run
+    from hil.scenario.loader import apply_override, sweep_points, validate
+
+    loaded = _load(args)
+    base_out = args.out or _default_out(loaded.scenario.name)
+    points = sweep_points(loaded)
+    rows, worst = [], PASSED
+    for i, point in enumerate(points):
+        this, out_dir = loaded, base_out
+        if point:
+            doc = {k: v for k, v in loaded.document.items()}
+            import copy
+
+            doc = copy.deepcopy(loaded.document)
+            for path, value in point.items():
+                apply_override(doc, path, value)
+            this = validate(doc, file=loaded.file, raw=loaded.raw)
+            out_dir = os.path.join(base_out, f"{i:03d}")
+            console.print(f"[bold]sweep {i + 1}/{len(points)}[/]: " + ", ".join(f"{k}={v}" for k, v in point.items()))
+        res = run(this, clock=args.clock, layout=args.layout, seed=args.seed, out_dir=out_dir, console=console,
+                  progress=not args.quiet)
+        if res.exit_code == INVALID:
+            console.print(f"[red]error:[/] {res.error}")
+            return INVALID
+        if not args.quiet:
+            print_summary(res.results, console=out)
+        if res.error:
+            console.print(f"[red]run-time fault:[/] {res.error}")
+        out.print(f"{res.plan.scenario.name}: {res.sim_s:g} s simulated in {res.wall_s:.2f} s "
+                  f"({res.speed:.1f}x real time, {res.plan.clock}, {res.plan.layout}); outputs in {out_dir}")
+        if res.stats and not args.quiet:
+            worst_node = max(res.stats.items(), key=lambda kv: kv[1]["jitter_p99_us"])
+            s = worst_node[1]
+            out.print(f"real time: jitter p50 {s['jitter_p50_us']:.0f} µs, p99 {s['jitter_p99_us']:.0f} µs "
+                      f"({worst_node[0]}), overruns {sum(v['overruns'] for v in res.stats.values())}, "
+                      f"skipped {sum(v['skipped'] for v in res.stats.values())}")
+        rows.append(SweepRow(params=point, passed=sum(r.passed for r in res.results),
+                             failed=sum(not r.passed for r in res.results), exit_code=res.exit_code, run_dir=out_dir))
+        worst = max(worst, res.exit_code)
+    if len(points) > 1:
+        print_sweep_summary(rows, console=out)
+    return worst
+
+
+def cmd_validate(args) -> int:
+    loaded = _load(args)
+    scn = loaded.scenario
+    out.print(f"{args.scenario}: valid — {len(loaded.active_nodes)} nodes, {len(loaded.links)} wires, "
+              f"{len(scn.timeline)} events, {len(scn.checks)} checks")
+    return PASSED
+
+
+def cmd_schema(args) -> int:
+    from hil.scenario.jsonschema import scenario_json_schema
+
+    text = scenario_json_schema()
+    if args.output:
+        Path(args.output).write_text(text)
+        out.print(f"wrote {args.output}")
+    else:
+        print(text)
+    return PASSED
+
+
+def cmd_list(args) -> int:
+    from rich.table import Table
+
+    from hil import registry
+
+    what = args.what
+    if what in ("all", "nodes"):
+        table = Table(title="node types", title_justify="left")
+        table.add_column("type")
+        table.add_column("class")
+        table.add_column("summary")
+        for name, target in registry.available().items():
+            try:
+                cls = registry.resolve(name)
+                doc = (cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ else ""
+            except LookupError as exc:
+                doc = f"[red]unavailable: {exc}[/]"
+            table.add_row(name, target, doc)
+        out.print(table)
+    if what in ("all", "scenarios"):
+        from hil.scenario.loader import load
+        from hil.scenario.errors import ScenarioError
+
+        table = Table(title="scenarios", title_justify="left")
+        table.add_column("file")
+        table.add_column("description")
+        root = Path(args.dir)
+        for path in sorted(root.rglob("*.yaml")):
+            try:
+                desc = load(path).scenario.description.strip().splitlines()[0:1]
+                table.add_row(str(path), desc[0] if desc else "")
+            except ScenarioError as exc:
+                table.add_row(str(path), f"[red]invalid: {exc.message}[/]")
+        out.print(table)
+    return PASSED
+
+
+def cmd_replay(args) -> int:
+    from hil.record.replay import replay
+
+    return replay(args.recording, speed=args.speed, connect=args.connect, run=args.run, console=out,
+                  scenario=args.checks)
+
+
+def cmd_bus(args) -> int:
+    from hil.bus.tools import echo, hz
+
+    fn = echo if args.action == "echo" else hz
+    return fn(args.key, connect=args.connect, count=args.count, duration=args.duration, console=out)
+
+
+def cmd_router(args) -> int:
+    from hil.bus.tools import router
+
+    return router(args.listen, console=out)
+
+
+def cmd_node(args) -> int:
+    from hil.runner.worker import main as worker_main
+
+    return worker_main(args)
+
+
+def cmd_fmu(args) -> int:
+    from hil.drivers.fmu.info import info
+
+    return info(args.path, console=out)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="hil", description="Hardware-in-the-loop scenarios on a Zenoh bus.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def scenario_args(sp):
+        sp.add_argument("scenario", help="scenario YAML file")
+        sp.add_argument("--rig", help="rig file: device name -> emulated or a real interface")
+        sp.add_argument("--set", action="append", metavar="PATH=VALUE", help="override a value, e.g. rig.nodes.pid.params.kp=0.5")
+
+    r = sub.add_parser("run", help="run a scenario; exit 0 only if every check passed")
+    scenario_args(r)
+    r.add_argument("--clock", choices=["virtual", "realtime"])
+    r.add_argument("--layout", choices=["inproc", "procs"])
+    r.add_argument("--seed", type=int)
+    r.add_argument("--out", help="output folder (default runs/<name>-<time>)")
+    r.add_argument("-q", "--quiet", action="store_true")
+    r.set_defaults(fn=cmd_run)
+
+    v = sub.add_parser("validate", help="check a scenario without running it")
+    scenario_args(v)
+    v.set_defaults(fn=cmd_validate)
+
+    s = sub.add_parser("schema", help="export the scenario JSON Schema (for editors)")
+    s.add_argument("-o", "--output")
+    s.set_defaults(fn=cmd_schema)
+
+    ls = sub.add_parser("list", help="list node types and scenarios")
+    ls.add_argument("what", nargs="?", choices=["all", "nodes", "scenarios"], default="all")
+    ls.add_argument("--dir", default="scenarios")
+    ls.set_defaults(fn=cmd_list)
+
+    rp = sub.add_parser("replay", help="publish a recording on the bus at its recorded pace, or re-run its checks")
+    rp.add_argument("recording", help="recording.mcap or a run folder")
+    rp.add_argument("--speed", type=float, default=1.0, help="pace factor (0: as fast as possible)")
+    rp.add_argument("--connect", action="append", default=[], help="Zenoh endpoint to connect to")
+    rp.add_argument("--run", default="replay", help="run id to publish under (hil/<run>/...)")
+    rp.add_argument("--checks", metavar="SCENARIO", help="evaluate this scenario's checks on the recording instead")
+    rp.set_defaults(fn=cmd_replay)
+
+    b = sub.add_parser("bus", help="live introspection")
+    b.add_argument("action", choices=["echo", "hz"])
+    b.add_argument("key", help="key expression, e.g. 'hil/**' or 'hil/<run>/pid/u'")
+    b.add_argument("--connect", action="append", default=[], help="Zenoh endpoint of a run or router (tcp/127.0.0.1:PORT)")
+    b.add_argument("--count", type=int, default=0, help="stop after this many samples")
+    b.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds")
+    b.set_defaults(fn=cmd_bus)
+
+    ro = sub.add_parser("router", help="start a Zenoh router for multi-host rigs")
+    ro.add_argument("--listen", action="append", default=[], help="endpoint (default tcp/127.0.0.1:7887)")
+    ro.set_defaults(fn=cmd_router)
+
+    n = sub.add_parser("node", help="host one node of a run in this process (used by --layout procs, or on another machine)")
+    n.add_argument("action", choices=["run"])
+    n.add_argument("--plan", required=True, help="the run's plan file (written by hil run)")
+    n.add_argument("--name", required=True, help="node name")
+    n.add_argument("--connect", action="append", default=[], help="Zenoh endpoint of the run")
+    n.set_defaults(fn=cmd_node)
+
+    f = sub.add_parser("fmu", help="FMU tools")
+    f.add_argument("action", choices=["info"])
+    f.add_argument("path")
+    f.set_defaults(fn=cmd_fmu)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from hil.scenario.errors import ScenarioError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return args.fn(args)
+    except ScenarioError as exc:
+        console.print(f"[red]error:[/] {exc}")
+        return INVALID
+    except KeyboardInterrupt:
+        console.print("[red]interrupted[/]")
+        return FAULT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Controllers: PID, LQR, fuzzy, MRAC."""

@@ -1,0 +1,251 @@
+"""The node model: declared ports and parameters, a period, and start/step/stop.
+
+A node is a few lines::
+
+    class Gain(Node):
+        class Params(Params):
+            k: float = 2.0
+
+        def setup(self):
+            self.u = self.input("u")                # Scalar unless a schema is given
+            self.y = self.output("y", unit="V")
+
+        def step(self, t_ns):
+            if self.u.msg is not None:
+                self.y.publish(value=self.params.k * self.u.value)
+
+Time is handed to the node (``t_ns``, integer nanoseconds of simulated or paced time); node code never
+reads the wall clock or sleeps. Inputs follow sampled-data semantics: a sample published at step ``t``
+is visible to the consumer's steps strictly after ``t`` (plus any latency the link adds), whichever
+clock and process layout runs the node.
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Callable, ClassVar
+
+import msgspec
+import numpy as np
+
+from hil.bus import codec
+from hil.bus.header import Header
+from hil.bus.keys import check_name
+from hil.bus.schemas import Log, Message, Scalar, schema_name
+
+if TYPE_CHECKING:
+    from hil.time import Duration
+
+
+class Params(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """Base of a node type's parameters: a typed schema that validation and the JSON Schema export use."""
+
+
+class NodeError(Exception):
+    """A node failed at run time (hardware missing, a model error, a protocol fault). Exit code 3."""
+
+
+class StallError(NodeError):
+    """A node did not finish a step in time; the message names the node, the step and what it waited on."""
+
+
+@dataclass
+class NodeContext:
+    """What the framework hands a node: who it is, its run, its seed and devices, where outputs go."""
+
+    name: str
+    run_id: str = "local"
+    seed: int = 0
+    clock: str = "virtual"  # "virtual" or "realtime"
+    layout: str = "inproc"  # "inproc" or "procs"
+    out_dir: str | None = None
+    #: Resolved device configurations by device name (see ``hil.scenario.schema.Device``).
+    devices: dict[str, Any] = field(default_factory=dict)
+    #: Folder of the scenario file: relative paths in parameters are relative to it.
+    base_dir: str = "."
+    #: How long a driver may wait for out-of-bus traffic in virtual time before it is a stall (wall seconds).
+    stall_timeout_s: float = 10.0
+
+    def path(self, p: str) -> str:
+        """A parameter's file path, resolved against the scenario's folder."""
+        import os
+
+        return p if os.path.isabs(p) else os.path.normpath(os.path.join(self.base_dir, p))
+
+    def output_path(self, *parts: str) -> str | None:
+        """A file in the run's output folder (None when the run writes no outputs)."""
+        import os
+
+        if self.out_dir is None:
+            return None
+        path = os.path.join(self.out_dir, *parts)
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        return path
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """A generator seeded from the scenario seed and the node's name: the same in every layout."""
+        return np.random.default_rng([self.seed, zlib.crc32(self.name.encode())])
+
+
+class InputPort:
+    """An input: the latest visible message (``msg``), when it was published (``t_ns``), and whether it is new."""
+
+    __slots__ = ("name", "schema", "unit", "msg", "t_ns", "fresh", "samples", "_pending", "_decode")
+
+    def __init__(self, name: str, schema: type[Message], unit: str = ""):
+        self.name, self.schema, self.unit = name, schema, unit
+        self.msg: Any = None
+        self.t_ns: int | None = None
+        self.fresh = False
+        #: Every sample that became visible at this step, oldest first: (header, message).
+        self.samples: list[tuple[Header, Any]] = []
+        self._pending: list[tuple[int, int, Header, bytes]] = []  # (visible_at, order, header, payload)
+        self._decode = codec.decoder(schema).decode
+
+    @property
+    def value(self) -> float:
+        """The ``value`` field of the latest message (scalar ports); raises if nothing arrived yet."""
+        if self.msg is None:
+            raise LookupError(f"input {self.name!r} has received nothing yet")
+        return self.msg.value
+
+    def get(self, default: Any = None) -> Any:
+        return default if self.msg is None else self.msg
+
+    # -- framework side -------------------------------------------------------------------------
+    def _deliver(self, visible_at: int, order: int, header: Header, payload: bytes) -> None:
+        self._pending.append((visible_at, order, header, payload))
+
+    def _advance(self, t_ns: int) -> None:
+        """Make visible every pending sample whose time has come (sampled-data: strictly after publication)."""
+        self.samples = []
+        if not self._pending:
+            self.fresh = False
+            return
+        due = [p for p in self._pending if p[0] <= t_ns]
+        if not due:
+            self.fresh = False
+            return
+        self._pending = [p for p in self._pending if p[0] > t_ns]
+        due.sort(key=lambda p: (p[0], p[1]))
+        for _, _, header, payload in due:
+            self.samples.append((header, self._decode(payload)))
+        header, self.msg = self.samples[-1]
+        self.t_ns = header.t_ns
+        self.fresh = True
+
+
+class OutputPort:
+    """An output: ``publish(msg)`` or ``publish(**fields)``; the framework stamps time, sequence and source."""
+
+    __slots__ = ("name", "schema", "unit", "seq", "_node", "_sink")
+
+    def __init__(self, node: "Node", name: str, schema: type[Message], unit: str = ""):
+        self.name, self.schema, self.unit = name, schema, unit
+        self.seq = 0
+        self._node = node
+        self._sink: Callable[[OutputPort, Header, bytes], None] | None = None
+
+    def publish(self, msg: Message | None = None, /, **fields: Any) -> None:
+        if msg is None:
+            msg = self.schema(**fields)
+        elif type(msg) is not self.schema:
+            raise TypeError(f"{self._node.name}/{self.name} publishes {self.schema.__name__}, not {type(msg).__name__}")
+        self.seq += 1
+        header = Header(self._node.now_ns, self.seq, self._node.name)
+        if self._sink is not None:
+            self._sink(self, header, codec.encode(msg))
+
+
+class Exchange:
+    """Traffic a node exchanges outside the hil bus (CAN frames, MAVLink packets), made deterministic.
+
+    In virtual time the framework counts what every node ``sent`` on a device and, before a step, calls
+    :meth:`sync` with how many messages the other nodes had sent on that device before this step; the
+    driver blocks until it holds exactly those, so a frame sent at step ``t`` is seen strictly after ``t``
+    whatever the process layout. In real time ``sync`` is not called; drivers read what has arrived.
+    """
+
+    def __init__(self, device: str):
+        self.device = device
+        self.sent = 0
+
+    def sync(self, others_sent: int, timeout_s: float) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+class Node:
+    """Base class of every node type. Override ``setup`` (declare ports), ``start``, ``step``, ``stop``."""
+
+    #: Parameter schema; a subclass nests its own ``class Params(Params)``.
+    Params: ClassVar[type[Params]] = Params
+    #: Default period and offset when the scenario gives none.
+    period: ClassVar["Duration | None"] = None
+    offset: ClassVar["Duration"] = 0
+
+    def __init__(self, name: str, params: Params | None = None, ctx: NodeContext | None = None):
+        self.name = check_name(name, "node name")
+        self.params = params if params is not None else type(self).Params()
+        self.ctx = ctx or NodeContext(name=name)
+        self.inputs: dict[str, InputPort] = {}
+        self.outputs: dict[str, OutputPort] = {}
+        self.exchanges: list[Exchange] = []
+        self.now_ns = 0
+        self._log_port: OutputPort | None = None
+
+    # -- declarations (call from setup) ----------------------------------------------------------
+    def input(self, name: str, schema: type[Message] = Scalar, *, unit: str = "") -> InputPort:
+        check_name(name, f"input of {self.name!r}")
+        if name in self.inputs:
+            raise ValueError(f"{self.name}: input {name!r} declared twice")
+        port = self.inputs[name] = InputPort(name, schema, unit)
+        return port
+
+    def output(self, name: str, schema: type[Message] = Scalar, *, unit: str = "") -> OutputPort:
+        check_name(name, f"output of {self.name!r}")
+        if name in self.outputs:
+            raise ValueError(f"{self.name}: output {name!r} declared twice")
+        port = self.outputs[name] = OutputPort(self, name, schema, unit)
+        return port
+
+    def exchange(self, ex: Exchange) -> Exchange:
+        """Register a driver's out-of-bus traffic so the virtual clock can keep it deterministic."""
+        self.exchanges.append(ex)
+        return ex
+
+    def log(self, text: str, level: str = "info") -> None:
+        """Record a line on the node's ``log`` output (never printed by node code)."""
+        if self._log_port is None:
+            self._log_port = self.outputs.get("log") or self.output("log", Log)
+        self._log_port.publish(level=level, text=text)
+
+    # -- lifecycle -------------------------------------------------------------------------------
+    def setup(self) -> None:
+        """Declare ports, open devices. Called once, before time starts."""
+
+    def start(self, t_ns: int) -> None:
+        """Time starts at ``t_ns``; reset state here."""
+
+    def step(self, t_ns: int) -> None:
+        """One periodic update at ``t_ns``: read inputs, publish outputs."""
+
+    def stop(self) -> None:
+        """Time is over (or the run failed): close devices. Must not raise."""
+
+    def set_param(self, name: str, value: Any) -> None:
+        """A timeline parameter change; the default validates it against the schema and replaces it."""
+        fields = msgspec.structs.asdict(self.params)
+        if name not in fields:
+            raise KeyError(f"{self.name} has no parameter {name!r} (it has {', '.join(fields)})")
+        fields[name] = value
+        self.params = msgspec.convert(fields, type(self.params))
+
+    # -- introspection -----------------------------------------------------------------------------
+    def manifest(self) -> dict[str, Any]:
+        """Ports with schema and unit: what the recorder and ``hil list`` need to know of a node."""
+        return {
+            "inputs": {n: {"schema": schema_name(p.schema), "unit": p.unit} for n, p in self.inputs.items()},
+            "outputs": {n: {"schema": schema_name(p.schema), "unit": p.unit} for n, p in self.outputs.items()},
+        }

@@ -1,0 +1,93 @@
+"""report.md: run summary, metrics table, details and plots. Nothing in it depends on the wall clock
+except what the caller passes in ``summary``, so the same run gives the same file."""
+
+from __future__ import annotations
+
+from os import PathLike
+from pathlib import Path
+
+from hil.checks import CheckResult, SignalStore, canonical_ref, fmt_value
+
+from .plots import PlotSpec, file_name, plot_signal
+
+
+def _cell(text: str) -> str:
+    """A Markdown table cell: pipes escaped, newlines flattened."""
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in rows]
+    return lines
+
+
+def _specs(plots: list[PlotSpec | str] | None, results: list[CheckResult]) -> list[PlotSpec]:
+    if plots is None:  # one figure per checked signal, without references (plot_specs(checks) adds them)
+        plots = list(dict.fromkeys(canonical_ref(r.signal) for r in results))
+    specs = [PlotSpec(p) if isinstance(p, str) else p for p in plots]
+    # Mark where failed checks decided, on their signal's figure.
+    out = []
+    for s in specs:
+        marks = tuple(r.at_s for r in results
+                      if not r.passed and r.at_s is not None and canonical_ref(r.signal) == canonical_ref(s.signal))
+        out.append(PlotSpec(s.signal, s.refs, s.targets, s.limits, s.windows, s.title, s.markers + marks))
+    return out
+
+
+def write_report(
+    out_dir: str | PathLike[str],
+    *,
+    title: str,
+    summary: dict[str, str],
+    results: list[CheckResult],
+    store: SignalStore,
+    plots: list[PlotSpec | str] | None = None,
+    extra_sections: dict[str, str] | None = None,
+    error: str | None = None,
+) -> Path:
+    """Write ``out_dir/report.md`` and ``out_dir/plots/*.png``; returns the report's path.
+
+    ``plots``: PlotSpecs (see ``plot_specs(checks)``) or signal references; None plots each checked
+    signal. ``error`` is a run-time fault, shown at the top.
+    """
+    out = Path(out_dir)
+    failed = [r for r in results if not r.passed]
+    if error:
+        verdict = f"**Result: ERROR** — run-time fault: {error}"
+    elif failed:
+        verdict = f"**Result: FAILED** — {len(failed)} of {len(results)} checks failed."
+    else:
+        verdict = f"**Result: PASSED** — all {len(results)} checks passed."
+    lines = [f"# {title}", "", verdict, "", "## Summary", ""]
+    lines += _table(["Item", "Value"], [[k, v] for k, v in summary.items()])
+    lines += ["", "## Checks", ""]
+    if results:
+        lines += _table(["Check", "Signal", "Value", "Limit", "Result"],
+                        [[r.name, r.signal, fmt_value(r.value, r.unit), r.limit, "PASS" if r.passed else "**FAIL**"]
+                         for r in results])
+        lines += ["", "### Details", ""]
+        lines += [f"- {'PASS' if r.passed else '**FAIL**'} `{r.name}`: {r.message}" for r in results]
+    else:
+        lines.append("No checks.")
+    lines += ["", "## Plots", ""]
+    used: set[str] = set()
+    for spec in _specs(plots, results):
+        name = file_name(spec.signal)
+        n = 2
+        while name in used:  # two figures of one signal (e.g. different windows) get distinct files
+            name, n = file_name(spec.signal)[:-4] + f"-{n}.png", n + 1
+        used.add(name)
+        label = spec.title or canonical_ref(spec.signal)
+        try:
+            plot_signal(spec, store, out / "plots" / name)
+        except KeyError as exc:
+            lines += [f"- {label}: not plotted ({exc.args[0] if exc.args else exc})", ""]
+            continue
+        lines += [f"### {label}", "", f"![{label}](plots/{name})", ""]
+    for heading, body in (extra_sections or {}).items():
+        lines += [f"## {heading}", "", body.rstrip(), ""]
+    path = out / "report.md"
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
+    return path

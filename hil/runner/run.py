@@ -1,0 +1,162 @@
+"""One run of a scenario: plan, execute, record, check, report. Exit codes 0 passed, 1 failed, 2 invalid, 3 fault."""
+
+from __future__ import annotations
+
+import os
+import time
+import traceback
+import uuid
+from dataclasses import dataclass, field
+from typing import Any
+
+from rich.console import Console
+from ruamel.yaml import YAML
+
+from hil.bus.session import open_session
+from hil.checks import CheckResult, evaluate
+from hil.node import NodeError, StallError
+from hil.record import Recorder, RecordingSignals
+from hil.runner.plan import Plan, make_plan
+from hil.scenario.errors import ScenarioError
+from hil.scenario.loader import Loaded
+
+PASSED, FAILED, INVALID, FAULT = 0, 1, 2, 3
+
+
+@dataclass
+class RunResult:
+    exit_code: int
+    out_dir: str | None
+    results: list[CheckResult] = field(default_factory=list)
+    error: str | None = None
+    wall_s: float = 0.0
+    sim_s: float = 0.0
+    steps: int = 0
+    samples: int = 0
+    stats: dict[str, dict[str, float]] = field(default_factory=dict)
+    plan: Plan | None = None
+
+    @property
+    def speed(self) -> float:
+        """Simulated seconds per wall second."""
+        return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
+
+    @property
+    def recording(self) -> str | None:
+        return os.path.join(self.out_dir, "recording.mcap") if self.out_dir else None
+
+
+def new_run_id(name: str) -> str:
+    return f"{name}-{uuid.uuid4().hex[:8]}"
+
+
+def _write_resolved(plan: Plan, out_dir: str) -> None:
+    doc = dict(plan.loaded.document)
+    doc.update(seed=plan.seed, clock=plan.clock, layout=plan.layout)
+    doc.pop("sweep", None)
+    with open(os.path.join(out_dir, "scenario.yaml"), "w") as f:
+        f.write(f"# resolved scenario of run {plan.run_id} (from {plan.loaded.file})\n")
+        YAML(typ="safe", pure=True).dump(doc, f)
+
+
+def _progress_bar(console: Console, plan: Plan):
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[sim]}"),
+                   TimeElapsedColumn(), console=console, transient=True)
+    task = bar.add_task(plan.scenario.name, total=plan.end_ns, sim="")
+    return bar, lambda t: bar.update(task, completed=t, sim=f"t={t / 1e9:.1f} s")
+
+
+def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, seed: int | None = None,
+        out_dir: str | None = None, run_id: str | None = None, console: Console | None = None,
+        progress: bool = False, reports: bool = True) -> RunResult:
+    """Run one scenario (no sweep) and write its outputs into ``out_dir`` (no files when None)."""
+    console = console or Console(stderr=True)
+    run_id = run_id or new_run_id(loaded.scenario.name)
+    plan = make_plan(loaded, run_id=run_id, seed=seed, clock=clock, layout=layout)
+    result = RunResult(PASSED, out_dir, plan=plan)
+    if out_dir is not None:
+        os.makedirs(out_dir, exist_ok=True)
+        _write_resolved(plan, out_dir)
+    recorder = Recorder(os.path.join(out_dir, "recording.mcap")) if out_dir is not None else None
+    bar = None
+    wall0 = time.perf_counter()
+    executor = None
+    try:
+        with open_session(plan.scenario.bus) as session:
+            if plan.layout == "procs":
+                from hil.runner.procs import ProcsExecutor
+
+                executor = ProcsExecutor(plan, recorder, session, out_dir)
+            else:
+                from hil.runner.inproc import InprocExecutor
+
+                executor = InprocExecutor(plan, recorder, session, out_dir)
+            executor.build()
+            if progress and console.is_terminal:
+                bar, executor.progress = _progress_bar(console, plan)
+                bar.start()
+            executor.run()
+    except ScenarioError as exc:
+        result.exit_code, result.error = INVALID, str(exc)
+    except (NodeError, StallError) as exc:
+        result.exit_code, result.error = FAULT, str(exc)
+        _write_traceback(out_dir, exc)
+    except KeyboardInterrupt:
+        result.exit_code, result.error = FAULT, "interrupted"
+    finally:
+        if bar is not None:
+            bar.stop()
+        if recorder is not None:
+            recorder.close()
+            result.samples = recorder.count
+        if executor is not None:
+            result.steps, result.stats = executor.steps, {k: v.summary() for k, v in executor.stats.items()}
+            if hasattr(executor, "close"):
+                executor.close()
+    result.wall_s = time.perf_counter() - wall0
+    result.sim_s = plan.end_ns / 1e9
+    if result.exit_code == INVALID:
+        return result
+    if recorder is not None:
+        store = RecordingSignals.from_file(recorder.path, end_ns=plan.end_ns)
+        result.results = evaluate(list(plan.scenario.checks), store)
+        if result.exit_code == PASSED and not all(r.passed for r in result.results):
+            result.exit_code = FAILED
+        if reports:
+            _write_reports(plan, result, store)
+    return result
+
+
+def _write_traceback(out_dir: str | None, exc: BaseException) -> None:
+    if out_dir is not None:
+        with open(os.path.join(out_dir, "error.log"), "w") as f:
+            f.write("".join(traceback.format_exception(exc)))
+
+
+def _write_reports(plan: Plan, result: RunResult, store: RecordingSignals) -> None:
+    from hil.report import PlotSpec, plot_specs, write_junit, write_report
+
+    scn = plan.scenario
+    summary = {
+        "scenario": scn.name, "run": plan.run_id, "seed": str(plan.seed), "clock": plan.clock, "layout": plan.layout,
+        "simulated": f"{result.sim_s:g} s", "wall": f"{result.wall_s:.2f} s", "speed": f"{result.speed:.1f}x real time",
+        "samples": str(result.samples),
+        "outcome": {PASSED: "passed", FAILED: "failed", FAULT: f"run-time fault: {result.error}"}[result.exit_code],
+    }
+    extra: dict[str, Any] = {}
+    if result.stats:
+        rows = ["| node | steps | jitter p50 µs | p99 µs | p99.9 µs | max µs | overruns | skipped |", "|---|---|---|---|---|---|---|---|"]
+        for name, s in result.stats.items():
+            rows.append(f"| {name} | {s['steps']} | {s['jitter_p50_us']:.1f} | {s['jitter_p99_us']:.1f} | "
+                        f"{s['jitter_p999_us']:.1f} | {s['jitter_max_us']:.1f} | {s['overruns']} | {s['skipped']} |")
+        extra["Real-time statistics"] = "\n".join(rows)
+    props = {k: summary[k] for k in ("run", "seed", "clock", "layout")}
+    write_junit(os.path.join(result.out_dir, "junit.xml"), scn.name, result.results, result.wall_s, props,
+                error=result.error if result.exit_code == FAULT else None)
+    plots = plot_specs(list(scn.checks))
+    checked = {p.signal for p in plots}
+    plots += [PlotSpec(signal=ref) for ref in scn.outputs.plots if ref not in checked]
+    write_report(result.out_dir, title=f"hil run: {scn.name}", summary=summary, results=result.results, store=store,
+                 plots=plots, extra_sections=extra or None, error=result.error if result.exit_code == FAULT else None)

@@ -1,0 +1,29 @@
+"""The scenario's JSON Schema, for editors (YAML language servers read it): node parameters included."""
+
+from __future__ import annotations
+
+import json
+
+import msgspec
+
+from hil import registry
+from hil.scenario.schema import Scenario
+
+
+def scenario_json_schema() -> str:
+    doc = msgspec.json.schema(Scenario)
+    # Each node type's params become a conditional schema on rig.nodes[*]: if type == X then params: X.Params.
+    branches = []
+    for name in registry.available():
+        try:
+            cls = registry.resolve(name)
+        except LookupError:
+            continue
+        (params_schema,), defs = msgspec.json.schema_components([cls.Params], ref_template="#/$defs/{name}")
+        doc.setdefault("$defs", {}).update(defs)
+        branches.append({"if": {"properties": {"type": {"const": name}}},
+                         "then": {"properties": {"params": params_schema}}})
+    node_def = doc["$defs"].get("NodeSpec")
+    if node_def is not None:
+        node_def["allOf"] = branches
+    return json.dumps(doc, indent=2, sort_keys=True)

@@ -1,0 +1,255 @@
+"""Load a scenario: YAML -> overrides (rig file, ``--set``) -> typed Scenario -> semantic checks.
+
+Every mistake becomes a :class:`ScenarioError` naming file, line and the path in the document.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import msgspec
+from ruamel.yaml import YAML
+
+from hil import registry
+from hil.scenario.document import Path_, format_path, line_of, load_yaml, split_msgspec_error, to_plain
+from hil.scenario.errors import ScenarioError
+from hil.scenario.schema import Link, NodeSpec, Scenario
+from hil.time.duration import to_ns
+
+TIMELINE = "timeline"  # the reserved name of the node that publishes the timeline's signals
+
+
+@dataclass
+class Loaded:
+    """A validated scenario and what it came from."""
+
+    scenario: Scenario
+    file: str
+    base_dir: str
+    document: dict[str, Any]  # plain, after overrides: what the run writes as the resolved scenario
+    links: list[Link]
+    node_classes: dict[str, type]
+    node_params: dict[str, Any]
+    raw: Any = None
+
+    def error(self, message: str, path: Path_) -> ScenarioError:
+        """A ScenarioError at a place in this scenario's document (file and line when known)."""
+        return _Validator(self.file, self.raw if self.raw is not None else self.document).error(message, path)
+
+    @property
+    def active_nodes(self) -> list[NodeSpec]:
+        """The nodes that run: an emulator only while its device is emulated."""
+        devs = self.scenario.rig.devices
+        return [n for n in self.scenario.rig.nodes if n.emulates is None or devs[n.emulates].emulated]
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value as YAML: ``5`` -> 5, ``0.5`` -> 0.5, ``[1, 2]`` -> list, ``10ms`` -> '10ms'."""
+    return to_plain(YAML(typ="safe").load(text))
+
+
+def _walk(doc: Any, parts: list[str], create: bool = True) -> tuple[Any, Any]:
+    """The container and key a dotted path points at; list items by index or by their ``name``."""
+    node = doc
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(node, list):
+            if part.isdigit():
+                key: Any = int(part)
+            else:
+                matches = [j for j, item in enumerate(node) if isinstance(item, dict) and item.get("name") == part]
+                if not matches:
+                    raise KeyError(part)
+                key = matches[0]
+        else:
+            key = part
+            if not isinstance(node, dict):
+                raise KeyError(part)
+            if key not in node and not last:
+                if not create:
+                    raise KeyError(part)
+                node[key] = {}
+        if last:
+            return node, key
+        node = node[key]
+    raise KeyError("")
+
+
+def apply_override(doc: dict, path: str, value: Any) -> None:
+    parts = path.replace("[", ".").replace("]", "").split(".")
+    try:
+        container, key = _walk(doc, parts)
+        container[key] = value
+    except (KeyError, IndexError, TypeError):
+        raise ScenarioError(f"--set {path}: no such place in the scenario", path=path) from None
+
+
+def parse_wire(text: str) -> Link:
+    src, arrow, dst = text.partition("->")
+    if not arrow:
+        raise ValueError(f"a wire is 'node/output -> node/input', got {text!r}")
+    return Link(source=src.strip(), to=dst.strip())
+
+
+def _split_port(ref: str) -> tuple[str, str]:
+    node, sep, port = ref.partition("/")
+    if not sep or not node or not port:
+        raise ValueError(f"expected 'node/port', got {ref!r}")
+    return node, port
+
+
+class _Validator:
+    def __init__(self, file: str, raw: Any):
+        self.file, self.raw = file, raw
+
+    def error(self, message: str, path: Path_) -> ScenarioError:
+        return ScenarioError(message, file=self.file, line=line_of(self.raw, path), path=format_path(path))
+
+    def convert(self, data: Any, typ: Any, prefix: Path_) -> Any:
+        try:
+            return msgspec.convert(data, typ)
+        except msgspec.ValidationError as exc:
+            text, sub = split_msgspec_error(str(exc))
+            raise self.error(text, prefix + sub) from None
+
+
+def load(path: str | Path, *, rig: str | Path | None = None, overrides: list[str] = ()) -> Loaded:
+    """Load and validate a scenario file, with an optional rig file and ``PATH=VALUE`` overrides."""
+    file = str(path)
+    raw = load_yaml(path)
+    if not isinstance(raw, dict):
+        raise ScenarioError("a scenario is a mapping with name, duration, rig, ...", file=file, line=1)
+    doc = to_plain(raw)
+    if rig is not None:
+        rig_doc = to_plain(load_yaml(rig))
+        devices = (rig_doc or {}).get("devices", rig_doc) if isinstance(rig_doc, dict) else None
+        if not isinstance(devices, dict):
+            raise ScenarioError("a rig file maps device names to devices (optionally under 'devices:')", file=str(rig))
+        doc.setdefault("rig", {}).setdefault("devices", {}).update(devices)
+    for item in overrides:
+        key, eq, value = item.partition("=")
+        if not eq:
+            raise ScenarioError(f"--set takes PATH=VALUE, got {item!r}")
+        apply_override(doc, key.strip(), parse_value(value))
+    return validate(doc, file=file, raw=raw)
+
+
+def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) -> Loaded:
+    v = _Validator(file, raw if raw is not None else doc)
+    scn: Scenario = v.convert(doc, Scenario, [])
+    for field in ("duration", "timeline_period"):
+        value = getattr(scn, field)
+        if value is not None:
+            _duration(v, value, [field], positive=True)
+
+    # Devices and nodes.
+    for name, dev in scn.rig.devices.items():
+        try:
+            dev.kind
+        except ValueError as exc:
+            raise v.error(str(exc), ["rig", "devices", name]) from None
+    classes: dict[str, type] = {}
+    params: dict[str, Any] = {}
+    seen: set[str] = set()
+    for i, spec in enumerate(scn.rig.nodes):
+        where: Path_ = ["rig", "nodes", i]
+        if spec.name in seen or spec.name == TIMELINE:
+            raise v.error(f"node name {spec.name!r} is {'reserved' if spec.name == TIMELINE else 'used twice'}", where + ["name"])
+        seen.add(spec.name)
+        try:
+            from hil.bus.keys import check_name
+
+            check_name(spec.name, "node name")
+        except ValueError as exc:
+            raise v.error(str(exc), where + ["name"]) from None
+        try:
+            cls = registry.resolve(spec.type)
+        except LookupError as exc:
+            raise v.error(str(exc), where + ["type"]) from None
+        classes[spec.name] = cls
+        params[spec.name] = v.convert(spec.params, cls.Params, where + ["params"])
+        period = spec.period if spec.period is not None else cls.period
+        if period is None:
+            raise v.error(f"node type {spec.type!r} has no default period: give one, e.g. period: 1ms", where + ["period"])
+        _duration(v, period, where + ["period"], positive=True)
+        _duration(v, spec.offset, where + ["offset"])
+        if spec.emulates is not None and spec.emulates not in scn.rig.devices:
+            raise v.error(f"emulates unknown device {spec.emulates!r} (devices: {', '.join(scn.rig.devices) or 'none'})", where + ["emulates"])
+
+    # Wiring: one source per input; ports named node/port.
+    links: list[Link] = []
+    fed: dict[str, int] = {}
+    known = seen | {TIMELINE}
+    for i, wire in enumerate(scn.wiring):
+        try:
+            link = parse_wire(wire) if isinstance(wire, str) else wire
+            for end in (link.source, link.to):
+                node, _ = _split_port(end)
+                if node not in known:
+                    raise ValueError(f"unknown node {node!r} in {end!r}")
+            if _split_port(link.source)[0] == TIMELINE and _split_port(link.source)[1] not in scn.signals:
+                raise ValueError(f"no signal {_split_port(link.source)[1]!r} (signals: {', '.join(scn.signals) or 'none'})")
+            to_ns(link.latency)
+        except ValueError as exc:
+            raise v.error(str(exc), ["wiring", i]) from None
+        if link.to in fed:
+            raise v.error(f"input {link.to} is already fed by wiring[{fed[link.to]}]; an input has one source", ["wiring", i])
+        fed[link.to] = i
+        links.append(link)
+
+    # Timeline.
+    actions = ("set", "ramp", "trajectory", "param", "fault")
+    for i, ev in enumerate(scn.timeline):
+        where = ["timeline", i]
+        _duration(v, ev.at, where + ["at"])
+        given = [a for a in actions if getattr(ev, a) is not None]
+        if len(given) != 1:
+            raise v.error(f"an event does exactly one of {', '.join(actions)} (this one: {', '.join(given) or 'none'})", where)
+        kind = given[0]
+        if kind in ("set", "ramp", "trajectory"):
+            for sig in getattr(ev, kind):
+                if sig not in scn.signals:
+                    raise v.error(f"no signal {sig!r} (signals: {', '.join(scn.signals) or 'none'})", where + [kind, sig])
+        if kind == "ramp" and ev.over is None:
+            raise v.error("a ramp needs 'over: <duration>'", where)
+        if kind == "param":
+            for key, value in ev.param.items():
+                node, _, pname = key.partition(".")
+                if node not in classes:
+                    raise v.error(f"unknown node {node!r} (write node.param)", where + ["param", key])
+                if pname not in classes[node].Params.__struct_fields__:
+                    fields = ", ".join(classes[node].Params.__struct_fields__)
+                    raise v.error(f"node {node!r} has no parameter {pname!r} (it has: {fields})", where + ["param", key])
+        if kind == "fault" and ev.fault.on not in fed:
+            raise v.error(f"fault on {ev.fault.on!r}: no wire feeds that input", where + ["fault", "on"])
+        if ev.until is not None and to_ns(ev.until) <= to_ns(ev.at):
+            raise v.error("'until' must come after 'at'", where + ["until"])
+
+    for path in scn.sweep:
+        try:
+            _walk(copy.deepcopy(doc), path.replace("[", ".").replace("]", "").split("."), create=False)
+        except (KeyError, IndexError, TypeError):
+            raise v.error(f"sweep path {path!r} is not a place in the scenario", ["sweep", path]) from None
+
+    return Loaded(scn, file, str(Path(file).resolve().parent) if file != "<scenario>" else ".", doc, links, classes, params, raw)
+
+
+def _duration(v: _Validator, value: Any, where: Path_, positive: bool = False) -> int:
+    try:
+        ns = to_ns(value)
+    except ValueError as exc:
+        raise v.error(str(exc), where) from None
+    if ns < 0 or (positive and ns == 0):
+        raise v.error(f"must be {'positive' if positive else 'zero or more'}, got {value!r}", where)
+    return ns
+
+
+def sweep_points(loaded: Loaded) -> list[dict[str, Any]]:
+    """The combinations of a sweep, in a stable order: [{path: value, ...}, ...] (one empty dict when none)."""
+    sweep = loaded.scenario.sweep
+    keys = list(sweep)
+    return [dict(zip(keys, combo)) for combo in itertools.product(*(sweep[k] for k in keys))] or [{}]

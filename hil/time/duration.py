@@ -1,0 +1,42 @@
+"""Durations as integer nanoseconds, parsed exactly from scenario text ("1ms", "2.5 s", 0.001)."""
+
+from __future__ import annotations
+
+import re
+from decimal import Decimal, InvalidOperation
+
+#: What a scenario may write for a duration: a number of seconds or a string with a unit.
+Duration = str | int | float
+
+_UNITS = {"ns": 1, "us": 1_000, "µs": 1_000, "ms": 1_000_000, "s": 1_000_000_000, "min": 60_000_000_000}
+_RE = re.compile(r"^\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(ns|us|µs|ms|s|min)?\s*$")
+
+
+def to_ns(value: Duration) -> int:
+    """Seconds (a number) or a string such as ``"10 ms"`` to integer nanoseconds, without float rounding."""
+    if isinstance(value, bool):
+        raise ValueError(f"expected a duration, got {value!r}")
+    if isinstance(value, int):
+        return value * 1_000_000_000
+    if isinstance(value, float):
+        text, unit = repr(value), "s"
+    else:
+        m = _RE.match(str(value))
+        if not m:
+            raise ValueError(f"expected a duration such as '10ms' or 0.01 (seconds), got {value!r}")
+        text, unit = m.group(1), m.group(2) or "s"
+    try:
+        ns = Decimal(text) * _UNITS[unit]
+    except InvalidOperation as exc:  # pragma: no cover - the regex admits only numbers
+        raise ValueError(f"bad duration {value!r}") from exc
+    if ns != ns.to_integral_value():
+        raise ValueError(f"duration {value!r} is not a whole number of nanoseconds")
+    return int(ns)
+
+
+def format_ns(ns: int) -> str:
+    """A short human form: 1500000 -> '1.5ms'."""
+    for unit, scale in (("s", 1_000_000_000), ("ms", 1_000_000), ("us", 1_000)):
+        if abs(ns) >= scale:
+            return f"{ns / scale:g}{unit}"
+    return f"{ns}ns"

@@ -1,0 +1,75 @@
+"""Real-time pacing on the monotonic clock, with per-node lateness, overrun and deadline statistics.
+
+This machine class is noisy (a VM that gets descheduled for milliseconds), so the statistics report tails
+rather than promise them; the overrun policy decides what happens to steps that are already late.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: Sleep until this close to a deadline, then spin: time.sleep alone wakes up hundreds of µs late.
+SPIN_NS = 300_000
+
+
+class Pacer:
+    """Maps simulated time to the monotonic clock: simulated t happens at ``t0 + t / speed``."""
+
+    def __init__(self, speed: float = 1.0, t0_ns: int | None = None):
+        if speed <= 0:
+            raise ValueError("speed must be positive")
+        self.speed = speed
+        self.t0_ns = time.monotonic_ns() if t0_ns is None else t0_ns
+
+    def wall_of(self, t_ns: int) -> int:
+        return self.t0_ns + int(t_ns / self.speed)
+
+    def sim_now(self) -> int:
+        return int((time.monotonic_ns() - self.t0_ns) * self.speed)
+
+    def wait_until(self, t_ns: int) -> int:
+        """Block until simulated ``t_ns`` is due; return how late we are, in wall ns (>= 0)."""
+        target = self.wall_of(t_ns)
+        now = time.monotonic_ns()
+        if target - now > SPIN_NS:
+            time.sleep((target - now - SPIN_NS) / 1e9)
+        while (now := time.monotonic_ns()) < target:
+            pass
+        return now - target
+
+
+@dataclass
+class StepStats:
+    """Per-node real-time statistics: lateness of each step start, step durations, overruns, skips."""
+
+    period_ns: int
+    deadline_ns: int
+    lateness: list[int] = field(default_factory=list)
+    durations: list[int] = field(default_factory=list)
+    overruns: int = 0  # steps that ended after their deadline
+    skipped: int = 0  # steps dropped by the "skip" policy
+
+    def add(self, late_ns: int, duration_ns: int) -> None:
+        self.lateness.append(late_ns)
+        self.durations.append(duration_ns)
+        if late_ns + duration_ns > self.deadline_ns:
+            self.overruns += 1
+
+    def summary(self) -> dict[str, float]:
+        late = np.asarray(self.lateness or [0], dtype=np.float64) / 1e3
+        dur = np.asarray(self.durations or [0], dtype=np.float64) / 1e3
+        return {
+            "steps": len(self.lateness),
+            "jitter_mean_us": float(late.mean()),
+            "jitter_p50_us": float(np.percentile(late, 50)),
+            "jitter_p99_us": float(np.percentile(late, 99)),
+            "jitter_p999_us": float(np.percentile(late, 99.9)),
+            "jitter_max_us": float(late.max()),
+            "step_mean_us": float(dur.mean()),
+            "step_max_us": float(dur.max()),
+            "overruns": self.overruns,
+            "skipped": self.skipped,
+        }

@@ -1,0 +1,62 @@
+"""Small node types for tests, registered by import path ("tests.nodes:FirstOrder")."""
+
+from __future__ import annotations
+
+import threading
+
+from hil.node import Node, Params
+
+
+class FirstOrder(Node):
+    """A first-order lag plant: tau dy/dt = k u - y (exact discretisation)."""
+
+    class Params(Params):
+        tau: float = 0.1
+        k: float = 1.0
+
+    def setup(self):
+        self.u = self.input("u")
+        self.y = self.output("y")
+
+    def start(self, t_ns):
+        self.state, self.last = 0.0, t_ns
+
+    def step(self, t_ns):
+        import math
+
+        dt = (t_ns - self.last) / 1e9
+        self.last = t_ns
+        u = self.u.value if self.u.msg is not None else 0.0
+        a = math.exp(-dt / self.params.tau)
+        self.state = a * self.state + (1 - a) * self.params.k * u
+        self.y.publish(value=self.state)
+
+
+class Hang(Node):
+    """Stops answering at a given step, as a wedged driver would (blocks on an event nobody sets)."""
+
+    class Params(Params):
+        at_step: int = 10
+
+    def setup(self):
+        self.out = self.output("out")
+        self.n = 0
+
+    def step(self, t_ns):
+        self.n += 1
+        if self.n == self.params.at_step:
+            threading.Event().wait()
+        self.out.publish(value=float(self.n))
+
+
+class Crash(Node):
+    class Params(Params):
+        at_step: int = 10
+
+    def setup(self):
+        self.n = 0
+
+    def step(self, t_ns):
+        self.n += 1
+        if self.n == self.params.at_step:
+            raise RuntimeError("sensor unplugged")
