@@ -90,7 +90,11 @@ class NodeContext:
 
 
 class InputPort:
-    """An input: the latest visible message (``msg``), when it was published (``t_ns``), and whether it is new."""
+    """An input: the latest visible message (``msg``), when it was published (``t_ns``), and whether it is new.
+
+    "Latest" means last to arrive: a sample a link delays past a newer one overwrites it, as a reordering
+    network would (check ``t_ns`` or ``samples`` when order matters).
+    """
 
     __slots__ = ("name", "schema", "unit", "msg", "t_ns", "fresh", "samples", "_pending", "_decode")
 
@@ -172,7 +176,9 @@ class Exchange:
         self.device = device
         self.sent = 0
 
-    def sync(self, others_sent: int, timeout_s: float) -> None:  # pragma: no cover - interface
+    def sync(self, others_sent: int, timeout_s: float, t_ns: int | None = None) -> None:  # pragma: no cover
+        """Block until this step's traffic is in; ``t_ns`` (the step's time) lets a driver hold back messages
+        stamped at or after it that arrived early."""
         raise NotImplementedError
 
 

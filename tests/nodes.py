@@ -60,3 +60,21 @@ class Crash(Node):
         self.n += 1
         if self.n == self.params.at_step:
             raise RuntimeError("sensor unplugged")
+
+
+class Counter(Node):
+    """Publishes its step count; records what it last saw on its input (to test visibility rules)."""
+
+    class Params(Params):
+        gain: float = 1.0
+
+    def setup(self):
+        self.inp = self.input("inp")
+        self.out = self.output("out")
+        self.seen = self.output("seen")
+        self.n = 0
+
+    def step(self, t_ns):
+        self.n += 1
+        self.out.publish(value=self.n * self.params.gain)
+        self.seen.publish(value=self.inp.value if self.inp.msg is not None else -1.0)

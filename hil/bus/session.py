@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import socket
 from contextlib import contextmanager
-from typing import Iterator
+from typing import Any, Iterator
 
 import msgspec
 import zenoh
@@ -23,7 +23,7 @@ class BusConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     listen: list[str] = msgspec.field(default_factory=lambda: ["tcp/127.0.0.1:0"])
     connect: list[str] = []
     #: Extra Zenoh configuration as path -> JSON value, e.g. {"transport/link/tls/root_ca_certificate": "ca.pem"}.
-    extra: dict[str, object] = {}
+    extra: dict[str, Any] = {}
 
 
 def free_tcp_endpoint(host: str = "127.0.0.1") -> str:

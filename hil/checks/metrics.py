@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 
-import control
 import msgspec
 import numpy as np
 
@@ -59,6 +58,8 @@ def step_metrics(
     yn = (y - y0) / step
     lo, hi = rise_limits
     if yn.max() >= hi:
+        import control  # imported here: python-control (scipy.signal) costs ~2 s to import
+
         info = control.step_info(yn, tt, final_output=1.0, SettlingTimeThreshold=tolerance, RiseTimeLimits=(lo, hi))
         rise, settle = info["RiseTime"], info["SettlingTime"]
         overshoot, undershoot = info["Overshoot"], info["Undershoot"]

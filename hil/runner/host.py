@@ -56,7 +56,7 @@ class NodeHost:
         if others_sent is not None:
             for ex in node.exchanges:
                 try:
-                    ex.sync(others_sent.get(ex.device, 0), self.plan.scenario.stall_timeout)
+                    ex.sync(others_sent.get(ex.device, 0), self.plan.scenario.stall_timeout, t_ns)
                 except StallError as exc:
                     raise StallError(f"node {self.spec.name!r} stalled at t={format_ns(t_ns)}: {exc}") from None
 

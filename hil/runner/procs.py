@@ -243,7 +243,7 @@ class ProcsExecutor:
         def describe() -> str:
             name = sorted(pending)[0]
             waiting = self._status.get(name)
-            return (f"node {name!r} stalled at step t={format_ns(t)} ({op}): no answer within "
+            return (f"node {name!r} stalled at step t={t / 1e9:.6f} s ({op}): no answer within "
                     f"{self.plan.scenario.stall_timeout:g} s" + (f"; it is waiting for {waiting}" if waiting else ""))
 
         self._wait(f"at t={format_ns(t)}", done, self.plan.scenario.stall_timeout, describe)

@@ -12,7 +12,7 @@ from typing import Any
 from rich.console import Console
 from ruamel.yaml import YAML
 
-from hil.bus.session import open_session
+from hil.bus.session import free_tcp_endpoint, open_session
 from hil.checks import CheckResult, evaluate
 from hil.node import NodeError, StallError
 from hil.record import Recorder, RecordingSignals
@@ -35,6 +35,7 @@ class RunResult:
     samples: int = 0
     stats: dict[str, dict[str, float]] = field(default_factory=dict)
     plan: Plan | None = None
+    endpoint: str | None = None
 
     @property
     def speed(self) -> float:
@@ -84,7 +85,13 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
     wall0 = time.perf_counter()
     executor = None
     try:
-        with open_session(plan.scenario.bus) as session:
+        bus = plan.scenario.bus
+        if bus.listen == ["tcp/127.0.0.1:0"]:  # a known port, so that `hil bus echo --connect` can find the run
+            import msgspec
+
+            bus = msgspec.structs.replace(bus, listen=[free_tcp_endpoint()])
+        result.endpoint = bus.listen[0] if bus.listen else None
+        with open_session(bus) as session:
             if plan.layout == "procs":
                 from hil.runner.procs import ProcsExecutor
 
@@ -94,6 +101,9 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
 
                 executor = InprocExecutor(plan, recorder, session, out_dir)
             executor.build()
+            endpoint = getattr(executor, "endpoint", None) or result.endpoint
+            if progress:
+                console.print(f"[dim]run {run_id}; watch it live: hil bus echo 'hil/{run_id}/**' --connect {endpoint}[/]")
             if progress and console.is_terminal:
                 bar, executor.progress = _progress_bar(console, plan)
                 bar.start()

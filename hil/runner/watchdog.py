@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-import _thread
+import os
+import signal
+import sys
 import threading
 import time
 
@@ -34,5 +36,9 @@ class Watchdog:
             what = self._what
             if what is not None and time.monotonic() - self._since > self.timeout_s:
                 self.fired = f"{what} did not return within {self.timeout_s:g} s"
-                _thread.interrupt_main()  # raises KeyboardInterrupt in the runner's thread
-                return
+                # A real signal, so that even a blocking wait in the node is interrupted (KeyboardInterrupt).
+                signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
+                if self._stop.wait(10.0):
+                    return
+                print(f"hil: {self.fired}; the node ignores interruption, exiting", file=sys.stderr)
+                os._exit(3)

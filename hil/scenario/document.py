@@ -83,5 +83,5 @@ def split_msgspec_error(message: str) -> tuple[str, Path_]:
     m = _MSGSPEC_PATH.search(message)
     if not m:
         return message, []
-    parts: Path_ = [g1 if g1 is not None else int(g2) for g1, g2 in _SEGMENT.findall(m.group(1))]
+    parts: Path_ = [g1 if g1 else int(g2) for g1, g2 in _SEGMENT.findall(m.group(1))]
     return message[: m.start()], parts

@@ -231,7 +231,7 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) 
 
     for path in scn.sweep:
         try:
-            _walk(copy.deepcopy(doc), path.replace("[", ".").replace("]", "").split("."), create=False)
+            _walk(copy.deepcopy(doc), path.replace("[", ".").replace("]", "").split("."), create=True)
         except (KeyError, IndexError, TypeError):
             raise v.error(f"sweep path {path!r} is not a place in the scenario", ["sweep", path]) from None
 

@@ -1,0 +1,200 @@
+"""Node type ``can.motor_encoder``: an emulated motor ECU -- a DC motor with a quadrature encoder, on CAN.
+
+It speaks the motor DBC (``dbc/motor.dbc`` unless ``dbc`` names another with the same messages) through
+python-can, exactly like the real ECU would: it receives ``MotorCommand`` (``Voltage``, ``Enable``) and
+sends ``EncoderFeedback`` (``Count`` modulo 16384, a rolling ``Counter``, ``Fault``) at every step (1 kHz
+by default). Ground truth goes on the hil bus: ``omega`` [rad/s], ``theta`` [rad], ``current`` [A] and the
+applied ``voltage`` [V].
+
+The model (armature circuit and shaft, output side of the gearbox)::
+
+    L di/dt = V - R i - Ke omega        J domega/dt = Kt i - b omega - tau_load        dtheta/dt = omega
+
+integrated exactly (zero-order hold on V, matrix exponential) over the time between steps. Steady state
+at constant V: ``omega = Kt V / (R b + Kt Ke)``; the defaults (a small 12 V geared motor) give 29.3 rad/s.
+
+The encoder counts ``floor(theta_enc * counts_per_rev / 2 pi)`` where ``theta_enc`` follows the shaft minus
+a ``slip`` fraction of its motion; ``noise_counts`` adds Gaussian count noise (std, in counts, rounded)
+from ``ctx.rng`` (deterministic). The ECU holds the last command; after ``command_timeout`` without a
+command frame it applies 0 V and sets ``Fault`` (a watchdog), until commands come back.
+"""
+
+from __future__ import annotations
+
+import math
+
+import can
+
+from hil.bus.schemas import Record
+from hil.drivers.can import dbc as dbcs
+from hil.drivers.can.port import CanPort, open_port
+from hil.node import Node, NodeError, Params
+from hil.time import Duration
+from hil.time.duration import to_ns
+
+COMMAND = "MotorCommand"
+FEEDBACK = "EncoderFeedback"
+TWO_PI = 2.0 * math.pi
+
+
+class MotorEncoder(Node):
+    """Emulated motor ECU: MotorCommand in, EncoderFeedback out, DC-motor ground truth on the hil bus."""
+
+    class Params(Params):
+        device: str
+        #: DBC with MotorCommand and EncoderFeedback; default: hil's own motor.dbc.
+        dbc: str | None = None
+        R: float = 2.0  # armature resistance [ohm]
+        L: float = 1.0e-3  # armature inductance [H]
+        Kt: float = 0.4  # torque constant [N m / A]
+        Ke: float = 0.4  # back-EMF constant [V s / rad]
+        J: float = 2.0e-3  # rotor + load inertia [kg m^2]
+        b: float = 2.0e-3  # viscous friction [N m s / rad]
+        load_torque: float = 0.0  # constant load [N m]
+        supply_voltage: float = 12.0  # the driver saturates the command to +- this [V]
+        counts_per_rev: int = 16384
+        noise_counts: float = 0.0  # std of the count noise [counts]
+        slip: float = 0.0  # fraction of the shaft motion the encoder misses (0..1)
+        command_timeout: Duration = "100ms"  # watchdog; 0 disables it
+        stats_period: Duration = "100ms"  # how often the ``stats`` Record is published; 0 = never
+
+    period = "1ms"
+
+    def setup(self) -> None:
+        p = self.params
+        if not 0.0 <= p.slip < 1.0:
+            raise ValueError(f"{self.name}: slip must be in [0, 1), got {p.slip}")
+        if p.R <= 0 or p.L <= 0 or p.J <= 0:
+            raise ValueError(f"{self.name}: R, L and J must be positive")
+        self.db = dbcs.load(self.ctx.path(p.dbc) if p.dbc else dbcs.MOTOR_DBC)
+        try:
+            self._cmd = self.db.get_message_by_name(COMMAND)
+            self._fb = self.db.get_message_by_name(FEEDBACK)
+        except KeyError as exc:
+            raise NodeError(f"{self.name}: the DBC needs messages {COMMAND} and {FEEDBACK}: {exc}") from exc
+        count_max = self._fb.get_signal_by_name("Count").maximum
+        if count_max is not None and p.counts_per_rev > count_max + 1:
+            raise ValueError(f"{self.name}: counts_per_rev {p.counts_per_rev} does not fit the Count signal (max {count_max})")
+        self._cmd_key = self._cmd.frame_id
+        self._cmd_len = self._cmd.length
+        self._timeout_ns = to_ns(p.command_timeout)
+        self.omega_out = self.output("omega", unit="rad/s")
+        self.theta_out = self.output("theta", unit="rad")
+        self.current_out = self.output("current", unit="A")
+        self.voltage_out = self.output("voltage", unit="V")
+        self.stats_out = self.output("stats", Record)
+        self.stats: dict[str, int] = dict.fromkeys(
+            ("received", "sent", "commands", "ignored", "wrong_length", "decode_error", "watchdog_trips"), 0
+        )
+        self._stats_period = to_ns(p.stats_period)
+        self.port: CanPort = open_port(self, p.device)
+
+    def start(self, t_ns: int) -> None:
+        self._next_stats = t_ns + self._stats_period if self._stats_period > 0 else None
+        self.i = 0.0
+        self.omega = 0.0
+        self.theta = 0.0
+        self.theta_enc = 0.0
+        self.voltage = 0.0  # applied
+        self.fault = False
+        self.counter = 0
+        self._command = 0.0  # last commanded (enabled, saturated) voltage
+        self._t = t_ns
+        self._last_cmd_ns = t_ns
+        self._rng = self.ctx.rng
+        self._phi_cache: dict = {}
+
+    # -- model -----------------------------------------------------------------------------------
+    def _transition(self, dt_ns: int) -> tuple:
+        """Exact zero-order-hold discretisation of the linear motor over ``dt_ns`` (cached per step length).
+
+        State (i, omega, theta), inputs (V, load torque): z' = Phi z + Gamma u, from expm of the augmented
+        system. Exact for any step, and ~1 us instead of Python RK4 substeps.
+        """
+        p = self.params
+        key = (dt_ns, p.R, p.L, p.Kt, p.Ke, p.J, p.b)
+        cached = self._phi_cache.get(key)
+        if cached is None:
+            import numpy as np
+            from scipy.linalg import expm
+
+            m = np.zeros((5, 5))
+            m[0, 0], m[0, 1], m[0, 3] = -p.R / p.L, -p.Ke / p.L, 1.0 / p.L
+            m[1, 0], m[1, 1], m[1, 4] = p.Kt / p.J, -p.b / p.J, -1.0 / p.J
+            m[2, 1] = 1.0
+            e = expm(m * (dt_ns / 1e9))
+            cached = self._phi_cache[key] = tuple(tuple(float(x) for x in row) for row in e[:3])
+        return cached
+
+    def integrate(self, dt_ns: int) -> None:
+        """Advance the motor by ``dt_ns`` at the applied voltage (exact for the linear model)."""
+        if dt_ns <= 0:
+            return
+        (a00, a01, _, b00, b01), (a10, a11, _, b10, b11), (a20, a21, _, b20, b21) = self._transition(dt_ns)
+        i, w, th, v, tl = self.i, self.omega, self.theta, self.voltage, self.params.load_torque
+        i, w, th_new = (a00 * i + a01 * w + b00 * v + b01 * tl,
+                        a10 * i + a11 * w + b10 * v + b11 * tl,
+                        th + a20 * i + a21 * w + b20 * v + b21 * tl)
+        self.theta_enc += (th_new - th) * (1.0 - self.params.slip)
+        self.i, self.omega, self.theta = i, w, th_new
+
+    def count(self) -> int:
+        """The encoder's count now, modulo counts_per_rev (noise drawn per reading)."""
+        p = self.params
+        c = math.floor(self.theta_enc * p.counts_per_rev / TWO_PI)
+        if p.noise_counts > 0.0:
+            c += int(round(self._rng.normal(0.0, p.noise_counts)))
+        return c % p.counts_per_rev
+
+    # -- step --------------------------------------------------------------------------------------
+    def step(self, t_ns: int) -> None:
+        p = self.params
+        self.integrate(t_ns - self._t)
+        self._t = t_ns
+        for frame in self.port.receive():
+            self._on_frame(frame, t_ns)
+        if self._timeout_ns > 0 and t_ns - self._last_cmd_ns > self._timeout_ns:
+            if not self.fault:
+                self.stats["watchdog_trips"] += 1
+            self.fault = True
+            self.voltage = 0.0
+        else:
+            self.fault = False
+            self.voltage = self._command
+        data = self._fb.encode({"Count": self.count(), "Fault": int(self.fault), "Counter": self.counter}, strict=True)
+        self.counter = (self.counter + 1) & 0xF
+        frame = can.Message(arbitration_id=self._fb.frame_id, is_extended_id=bool(self._fb.is_extended_frame), data=data, check=False)
+        if self.port.send(frame, t_ns):
+            self.stats["sent"] += 1
+        self.omega_out.publish(value=self.omega)
+        self.theta_out.publish(value=self.theta)
+        self.current_out.publish(value=self.i)
+        self.voltage_out.publish(value=self.voltage)
+        if self._next_stats is not None and t_ns >= self._next_stats:
+            self.stats_out.publish(fields=dict(self.stats))
+            while self._next_stats <= t_ns:
+                self._next_stats += self._stats_period
+
+    def _on_frame(self, frame: can.Message, t_ns: int) -> None:
+        self.stats["received"] += 1
+        if frame.arbitration_id != self._cmd_key or frame.is_extended_id != bool(self._cmd.is_extended_frame):
+            self.stats["ignored"] += 1
+            return
+        if len(frame.data) != self._cmd_len:
+            self.stats["wrong_length"] += 1
+            return
+        try:
+            values = self._cmd.decode(frame.data, decode_choices=False)
+            v = float(values["Voltage"]) if int(values.get("Enable", 1)) else 0.0
+        except Exception:
+            self.stats["decode_error"] += 1
+            return
+        s = self.params.supply_voltage
+        self._command = min(max(v, -s), s)
+        self._last_cmd_ns = t_ns
+        self.stats["commands"] += 1
+
+    def stop(self) -> None:
+        port = getattr(self, "port", None)
+        if port is not None:
+            port.close()

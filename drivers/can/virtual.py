@@ -1,0 +1,56 @@
+"""python-can's in-process ``virtual`` bus with a cheaper send, and a non-blocking read without BusABC overhead.
+
+:class:`can.interfaces.virtual.VirtualBus` deep-copies every frame for every receiver (about 7 us a copy
+here). :class:`VirtualBus` makes a shallow copy with a fresh ``bytes`` payload (about 2 us) and is
+otherwise the same class: it joins the same channels, so it talks to stock ``virtual`` buses too.
+``recv_nowait`` takes the next queued frame without ``BusABC.recv``'s timing loop (CanPort uses it; no
+software filters are installed on these buses).
+"""
+
+from __future__ import annotations
+
+import queue
+import time
+
+import can
+from can.interfaces.virtual import VirtualBus as _VirtualBus
+
+
+class VirtualBus(_VirtualBus):
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self._check_if_open()
+        timestamp = msg.timestamp if self.preserve_timestamps else time.time()
+        data = bytes(msg.data)
+        all_sent = True
+        for bus_queue in self.channel:
+            own = bus_queue is self.queue
+            if own and not self.receive_own_messages:
+                continue
+            copy = can.Message(
+                timestamp=timestamp,
+                arbitration_id=msg.arbitration_id,
+                is_extended_id=msg.is_extended_id,
+                is_remote_frame=msg.is_remote_frame,
+                is_error_frame=msg.is_error_frame,
+                channel=self.channel_id,
+                dlc=msg.dlc,
+                data=data,
+                is_fd=msg.is_fd,
+                is_rx=not own,
+                bitrate_switch=msg.bitrate_switch,
+                error_state_indicator=msg.error_state_indicator,
+                check=False,
+            )
+            try:
+                bus_queue.put(copy, block=True, timeout=timeout)
+            except queue.Full:
+                all_sent = False
+        if not all_sent:
+            raise can.CanOperationError("Could not send message to one or more recipients")
+
+    def recv_nowait(self) -> can.Message | None:
+        self._check_if_open()
+        try:
+            return self.queue.get_nowait()
+        except queue.Empty:
+            return None

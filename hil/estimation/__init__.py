@@ -1,0 +1,1 @@
+"""Estimation: Kalman filters, odometry, encoder speed."""

@@ -1,0 +1,177 @@
+"""Runner behaviour with real Zenoh sessions and real processes: determinism, layouts, faults, stalls."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hil.record import RecordingSignals, read_samples
+from hil.runner import FAULT, INVALID, PASSED, run
+from hil.scenario import load
+from tests.conftest import SCENARIOS, hil_cli
+
+CHAIN = """\
+name: chain
+seed: 7
+duration: 20ms
+rig:
+  nodes:
+    - {name: a, type: "tests.nodes:Counter", period: 1ms}
+    - {name: b, type: "tests.nodes:Counter", period: 1ms}
+    - {name: c, type: "tests.nodes:Counter", period: 2ms, offset: 1ms}
+wiring:
+  - a/out -> b/inp
+  - {from: b/out, to: c/inp, latency: 3ms}
+"""
+
+
+def _values(out_dir, ref):
+    t, v = RecordingSignals.from_file(str(out_dir / "recording.mcap")).series(ref)
+    return t, v
+
+
+def test_sampled_data_semantics(write_scenario, tmp_path):
+    """A sample from step t is seen strictly after t; a 3 ms link shows it 3 ms later."""
+    res = run(load(write_scenario(CHAIN)), out_dir=str(tmp_path / "o"))
+    assert res.exit_code == PASSED
+    t, seen_b = _values(tmp_path / "o", "b/seen")
+    # a publishes n at t = (n-1) ms; b at t = k ms sees a's value from (k-1) ms, i.e. k.
+    assert seen_b[0] == -1.0
+    np.testing.assert_array_equal(seen_b[1:], np.arange(1, len(seen_b)))
+    tc, seen_c = _values(tmp_path / "o", "c/seen")
+    # c steps at 1, 3, 5 ... ms; b's value published at t_pub is visible from t_pub + 3 ms, b publishes k+1 at k ms.
+    expected = [-1.0 if tt < 3_000_000 else (tt - 3_000_000) // 1_000_000 + 1 for tt in tc]
+    np.testing.assert_array_equal(seen_c, expected)
+
+
+def test_same_scenario_twice_is_bit_identical(tmp_path):
+    loaded = load(SCENARIOS / "first_order_pid.yaml")
+    a = run(loaded, out_dir=str(tmp_path / "a"))
+    b = run(loaded, out_dir=str(tmp_path / "b"))
+    assert a.exit_code == b.exit_code == PASSED
+    assert (tmp_path / "a/recording.mcap").read_bytes() == (tmp_path / "b/recording.mcap").read_bytes()
+
+
+def test_inproc_and_procs_layouts_are_identical(tmp_path):
+    loaded = load(SCENARIOS / "first_order_pid.yaml", overrides=["duration=0.6s", "checks=[]"])
+    a = run(loaded, layout="inproc", out_dir=str(tmp_path / "inproc"))
+    b = run(loaded, layout="procs", out_dir=str(tmp_path / "procs"))
+    assert a.exit_code == b.exit_code == PASSED, (a.error, b.error)
+    sa, sb = read_samples(a.recording), read_samples(b.recording)
+    assert sorted(sa) == sorted(sb)
+    for topic in sa:  # topic by topic, stamp by stamp, byte by byte
+        assert sa[topic] == sb[topic], topic
+    assert (tmp_path / "inproc/recording.mcap").read_bytes() == (tmp_path / "procs/recording.mcap").read_bytes()
+
+
+def test_different_seed_changes_noise_faults(write_scenario, tmp_path):
+    text = CHAIN + """\
+signals: {}
+timeline:
+  - {at: 0s, fault: {on: b/inp, kind: noise, std: 0.5}}
+"""
+    path = write_scenario(text)
+    runs = {}
+    for seed in (1, 1, 2):
+        out = tmp_path / f"s{seed}-{len(runs)}"
+        assert run(load(path), seed=seed, out_dir=str(out)).exit_code == PASSED
+        runs.setdefault(seed, []).append(_values(out, "b/seen")[1])
+    np.testing.assert_array_equal(runs[1][0], runs[1][1])
+    assert not np.array_equal(runs[1][0], runs[2][0])
+    assert np.std(runs[1][0][1:] - np.arange(1, 20)) == pytest.approx(0.5, rel=0.5)
+
+
+@pytest.mark.parametrize("fault, check", [
+    ("{on: b/inp, kind: drop, probability: 1.0}", lambda t, v: np.all(v[(t > 5e6) & (t <= 10e6)] == 5)),
+    ("{on: b/inp, kind: freeze}", lambda t, v: np.all(v[(t > 5e6) & (t <= 10e6)] == 5)),
+    ("{on: b/inp, kind: bias, bias: 100}", lambda t, v: np.all(v[(t > 5e6) & (t <= 10e6)] == np.arange(6, 11) + 100)),
+    # Delayed samples arrive 2 ms late; the one from 9 ms lands after the undelayed one from 10 ms (reordering).
+    ("{on: b/inp, kind: delay, delay: 2ms}", lambda t, v: list(v[5:13]) == [5, 5, 6, 7, 8, 9, 10, 12]),
+    ("{on: b/inp, kind: duplicate, probability: 1.0}", lambda t, v: np.array_equal(v[1:], np.arange(1, 20))),
+])
+def test_link_faults(write_scenario, tmp_path, fault, check):
+    """Faults act on samples published inside [at, until): here 5 ms to 10 ms."""
+    path = write_scenario(CHAIN + f"signals: {{}}\ntimeline:\n  - {{at: 5ms, until: 10ms, fault: {fault}}}\n")
+    res = run(load(path), out_dir=str(tmp_path / "o"))
+    assert res.exit_code == PASSED
+    t, v = _values(tmp_path / "o", "b/seen")
+    assert check(t, v), v
+    assert v[-1] == 19  # faults end at `until`
+
+
+def test_timeline_param_change(write_scenario, tmp_path):
+    path = write_scenario(CHAIN + "timeline:\n  - {at: 10ms, param: {a.gain: 10}}\n")
+    run(load(path), out_dir=str(tmp_path / "o"))
+    t, v = _values(tmp_path / "o", "a/out")
+    assert v[t == 9_000_000][0] == 10 and v[t == 10_000_000][0] == 110
+
+
+HANG = """\
+name: hang
+duration: 1s
+stall_timeout: 2
+rig:
+  nodes:
+    - {name: source, type: "tests.nodes:Counter", period: 1ms}
+    - {name: wedged, type: "tests.nodes:Hang", period: 1ms, params: {at_step: 50}}
+wiring:
+  - source/out -> wedged/inp
+"""
+
+
+@pytest.mark.parametrize("layout", ["inproc", "procs"])
+def test_stalled_node_exit_3_names_node(write_scenario, tmp_path, layout):
+    path = write_scenario(HANG.replace("wiring:\n  - source/out -> wedged/inp", "wiring: []"))
+    proc = hil_cli("run", path, "--layout", layout, "--out", tmp_path / "o", "-q")
+    assert proc.returncode == FAULT, proc.stderr
+    assert "'wedged'" in proc.stderr and "0.049" in proc.stderr.replace("\n", "")
+    assert "Traceback" not in proc.stderr
+    # Everything before the stall is in the recording.
+    t, v = _values(tmp_path / "o", "source/out")
+    assert len(v) >= 49 and v[48] == 49
+
+
+def test_crash_keeps_recording_and_exit_3(write_scenario, tmp_path):
+    path = write_scenario(HANG.replace('"tests.nodes:Hang", period: 1ms, params: {at_step: 50}',
+                                       '"tests.nodes:Crash", period: 1ms, params: {at_step: 30}').replace(
+        "wiring:\n  - source/out -> wedged/inp", "wiring: []"))
+    res = run(load(path), out_dir=str(tmp_path / "o"))
+    assert res.exit_code == FAULT
+    assert "wedged" in res.error and "sensor unplugged" in res.error and "29ms" in res.error
+    t, v = _values(tmp_path / "o", "source/out")
+    assert len(v) == 30 and (tmp_path / "o/junit.xml").exists()
+    assert "sensor unplugged" in (tmp_path / "o/junit.xml").read_text()
+
+
+def test_realtime_keeps_period_on_average(write_scenario, tmp_path):
+    """Real time: mean step interval equals the period; jitter is measured and reported (tails not asserted)."""
+    path = write_scenario(CHAIN.replace("duration: 20ms", "duration: 1s") + "clock: realtime\nrealtime: {overrun: catch_up}\n")
+    res = run(load(path), out_dir=str(tmp_path / "o"))
+    assert res.exit_code == PASSED
+    assert 0.95 < res.wall_s / 1.0 < 1.6  # start-up included
+    t, _ = _values(tmp_path / "o", "a/out")
+    assert len(t) == 1000  # catch_up runs every step
+    stats = res.stats["a"]
+    # Tails are not asserted: this machine class is descheduled for milliseconds at a time.
+    assert stats["steps"] == 1000 and 0 <= stats["jitter_p50_us"] <= stats["jitter_p99_us"] <= stats["jitter_max_us"]
+    assert "jitter p50" in (tmp_path / "o/report.md").read_text()
+
+
+def test_sweep_runs_each_point(write_scenario, tmp_path):
+    path = write_scenario(CHAIN + "sweep:\n  rig.nodes.a.params.gain: [1, 2]\n")
+    proc = hil_cli("run", path, "--out", tmp_path / "o", "-q")
+    assert proc.returncode == 0, proc.stderr
+    for i, gain in enumerate((1, 2)):
+        t, v = _values(tmp_path / f"o/{i:03d}", "a/out")
+        assert v[0] == gain
+    assert "sweep" in proc.stdout
+
+
+def test_json_schema_covers_node_params():
+    proc = hil_cli("schema")
+    assert proc.returncode == 0
+    import json
+
+    doc = json.loads(proc.stdout)
+    text = json.dumps(doc)
+    assert '"const": "pid"' in text and "derivative_tau" in text

@@ -1,0 +1,93 @@
+"""A user's mistake gets exit code 2 and a message with file, line and document path, never a traceback."""
+
+from hil.scenario import ScenarioError, load
+from tests.conftest import hil_cli
+
+import pytest
+
+GOOD = """\
+name: t
+duration: 1s
+rig:
+  nodes:
+    - {name: a, type: "tests.nodes:Counter", period: 1ms}
+    - name: b
+      type: "tests.nodes:Counter"
+      period: 2ms
+wiring:
+  - a/out -> b/inp
+"""
+
+
+def _error(write_scenario, text):
+    path = write_scenario(text)
+    with pytest.raises(ScenarioError) as exc:
+        load(path)
+    return exc.value, path
+
+
+def test_wrong_type_names_line_and_path(write_scenario):
+    err, path = _error(write_scenario, GOOD.replace("period: 2ms", "period: [2]"))
+    assert err.path == "rig.nodes[1].period"
+    assert err.line == 8
+    assert str(err).startswith(f"{path}:8: rig.nodes[1].period:")
+
+
+def test_bad_duration_text(write_scenario):
+    err, _ = _error(write_scenario, GOOD.replace("period: 2ms", "period: 2 parsecs"))
+    assert (err.path, err.line) == ("rig.nodes[1].period", 8)
+    assert "duration" in err.message
+
+
+def test_unknown_field_and_unknown_type(write_scenario):
+    err, _ = _error(write_scenario, GOOD.replace("period: 2ms", "perod: 2ms"))
+    assert err.path == "rig.nodes[1]" and "perod" in err.message
+    err, _ = _error(write_scenario, GOOD.replace('type: "tests.nodes:Counter"\n', "type: nosuch\n"))
+    assert err.path == "rig.nodes[1].type" and err.line == 7 and "known types" in err.message
+
+
+def test_bad_param_names_param_path(write_scenario):
+    err, _ = _error(write_scenario, GOOD.replace("period: 2ms", "period: 2ms\n      params: {gain: fast}"))
+    assert err.path == "rig.nodes[1].params.gain" and err.line == 9
+
+
+def test_wiring_to_unknown_node(write_scenario):
+    err, _ = _error(write_scenario, GOOD.replace("a/out -> b/inp", "a/out -> c/inp"))
+    assert err.path == "wiring[0]" and err.line == 10 and "'c'" in err.message
+
+
+def test_yaml_syntax_error_has_line(write_scenario):
+    err, _ = _error(write_scenario, GOOD + "checks: [\n")
+    assert err.line is not None and "YAML" in err.message
+
+
+def test_timeline_event_must_do_one_thing(write_scenario):
+    text = GOOD + "signals: {r: {}}\ntimeline:\n  - {at: 1s}\n"
+    err, _ = _error(write_scenario, text)
+    assert err.path == "timeline[0]" and "exactly one" in err.message
+
+
+def test_cli_exit_2_without_traceback(write_scenario):
+    path = write_scenario(GOOD.replace("period: 2ms", "period: -2ms"))
+    proc = hil_cli("run", path, "--out", path.parent / "out")
+    assert proc.returncode == 2
+    assert "rig.nodes[1].period" in proc.stderr and f"{path.name}:8" in proc.stderr.replace("\n", "")
+    assert "Traceback" not in proc.stderr + proc.stdout
+
+
+def test_cli_unknown_port_is_invalid_input(write_scenario):
+    path = write_scenario(GOOD.replace("a/out -> b/inp", "a/nope -> b/inp"))
+    proc = hil_cli("run", path, "--out", path.parent / "out")
+    assert proc.returncode == 2, proc.stderr
+    assert "wiring[0]" in proc.stderr and "no output 'nope'" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_validate_and_set_override(write_scenario):
+    path = write_scenario(GOOD)
+    proc = hil_cli("validate", path)
+    assert proc.returncode == 0 and "valid" in proc.stdout
+    proc = hil_cli("validate", path, "--set", "rig.nodes.b.period=fast")
+    assert proc.returncode == 2 and "rig.nodes[1].period" in proc.stderr
+    loaded = load(path, overrides=["rig.nodes.b.params.gain=3"])
+    assert loaded.node_params["b"].gain == 3.0
