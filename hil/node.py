@@ -124,18 +124,25 @@ class InputPort:
 
     def _advance(self, t_ns: int) -> None:
         """Make visible every pending sample whose time has come (sampled-data: strictly after publication)."""
-        self.samples = []
-        if not self._pending:
+        pending = self._pending
+        if not pending:
             self.fresh = False
+            if self.samples:
+                self.samples = []
             return
-        due = [p for p in self._pending if p[0] <= t_ns]
+        if all(p[0] <= t_ns for p in pending):
+            due, self._pending = pending, []
+        else:
+            due = [p for p in pending if p[0] <= t_ns]
+            self._pending = [p for p in pending if p[0] > t_ns]
         if not due:
             self.fresh = False
+            self.samples = []
             return
-        self._pending = [p for p in self._pending if p[0] > t_ns]
-        due.sort(key=lambda p: (p[0], p[1]))
-        for _, _, header, payload in due:
-            self.samples.append((header, self._decode(payload)))
+        if len(due) > 1:
+            due.sort(key=lambda p: (p[0], p[1]))
+        decode = self._decode
+        self.samples = [(header, decode(payload)) for _, _, header, payload in due]
         header, self.msg = self.samples[-1]
         self.t_ns = header.t_ns
         self.fresh = True

@@ -20,6 +20,9 @@ class LinkModel:
         self._last: bytes | None = None  # the last payload delivered before any fault changed it (for freeze)
 
     def push(self, header: Header, payload: bytes) -> None:
+        if not self.faults:  # the common case, kept cheap
+            self.port._pending.append((header.t_ns + (self.latency_ns or 1), header.seq * 4, header, payload))
+            return
         deliveries = [(payload, self.latency_ns)]
         for op in self.faults:
             if op.active(header.t_ns):

@@ -35,10 +35,15 @@ class PID(Node):
         self.error = self.output("error")
 
     def start(self, t_ns: int) -> None:
+        self._tau_s = to_ns(self.params.derivative_tau) / 1e9
         self.integral = 0.0
         self.y_filtered: float | None = None
         self.d_filtered = 0.0
         self.last_t: int | None = None
+
+    def set_param(self, name, value) -> None:
+        super().set_param(name, value)
+        self._tau_s = to_ns(self.params.derivative_tau) / 1e9
 
     def step(self, t_ns: int) -> None:
         if self.setpoint.msg is None or self.measurement.msg is None:
@@ -49,7 +54,7 @@ class PID(Node):
         dt = (t_ns - self.last_t) / 1e9 if self.last_t is not None else 0.0
         self.last_t = t_ns
         if dt > 0 and self.y_filtered is not None:
-            tau = to_ns(p.derivative_tau) / 1e9
+            tau = self._tau_s
             alpha = dt / (tau + dt) if tau > 0 else 1.0
             y_f = self.y_filtered + alpha * (y - self.y_filtered)
             self.d_filtered = (y_f - self.y_filtered) / dt

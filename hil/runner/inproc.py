@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from functools import lru_cache, partial
 from typing import Any, Callable
 
 import zenoh
@@ -21,6 +22,9 @@ from hil.scenario.loader import TIMELINE
 from hil.time.realtime import Pacer, StepStats
 from hil.time.schedule import Schedule
 from hil.time.duration import to_ns
+
+
+_schema_name = lru_cache(maxsize=None)(schema_name)
 
 
 class TimelineHost(NodeHost):
@@ -42,7 +46,7 @@ def wire_outputs(hosts: list[NodeHost], plan: Plan, emit: Callable[[str, OutputP
         for pname, port in host.node.outputs.items():
             topic = f"{host.name}/{pname}"
             ports[topic] = port
-            port._sink = (lambda topic: lambda p, h, d: emit(topic, p, h, d))(topic)
+            port._sink = partial(emit, topic)
     return ports
 
 
@@ -105,7 +109,7 @@ class InprocExecutor:
 
     def _emit(self, topic: str, port: OutputPort, header: Header, payload: bytes) -> None:
         if self.recorder is not None:
-            self.recorder.add(topic, schema_name(port.schema), header, payload)
+            self.recorder.add(topic, _schema_name(port.schema), header, payload)
         for link in self._links.get(topic, ()):
             link.push(header, payload)
         mirror = self._mirrors.get(topic)
