@@ -175,3 +175,34 @@ def test_json_schema_covers_node_params():
     doc = json.loads(proc.stdout)
     text = json.dumps(doc)
     assert '"const": "pid"' in text and "derivative_tau" in text
+
+
+def test_external_node_joins_and_matches_inproc(write_scenario, tmp_path):
+    """A node the runner does not start (`external: true`) joins by `hil node run`; results are unchanged."""
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    from hil.bus.session import free_tcp_endpoint
+
+    endpoint = free_tcp_endpoint()
+    path = write_scenario(CHAIN)
+    reference = run(load(path), out_dir=str(tmp_path / "ref"))
+    loaded = load(path, overrides=["rig.nodes.b.external=true", f"bus.listen=[{endpoint}]"])
+    out = tmp_path / "ext"
+    box = {}
+    thread = threading.Thread(target=lambda: box.setdefault("res", run(loaded, layout="procs", out_dir=str(out))))
+    thread.start()
+    deadline = time.monotonic() + 60
+    while not (out / "plan.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    node = subprocess.Popen([sys.executable, "-m", "hil.cli", "node", "run", "--plan", str(out / "plan.json"),
+                             "--name", "b", "--connect", endpoint])
+    thread.join(120)
+    assert node.wait(30) == 0
+    assert box["res"].exit_code == PASSED, box["res"].error
+    assert (out / "recording.mcap").read_bytes() == (tmp_path / "ref/recording.mcap").read_bytes()
+    # An external node in one process is a mistake, named as such.
+    res = run(loaded, layout="inproc", out_dir=None)
+    assert res.exit_code == INVALID and "rig.nodes[1].external" in res.error

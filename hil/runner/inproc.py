@@ -73,6 +73,7 @@ class InprocExecutor:
                  progress: Callable[[int], None] | None = None):
         self.plan, self.recorder, self.session, self.out_dir = plan, recorder, session, out_dir
         self.progress = progress
+        self.endpoint: str | None = None
         self.hosts: list[NodeHost] = []
         self.stats: dict[str, StepStats] = {}
         self.steps = 0

@@ -25,6 +25,7 @@ class NodePlan:
     period_ns: int
     offset_ns: int
     devices: list[str]
+    external: bool = False
 
 
 @dataclass
@@ -93,6 +94,10 @@ def make_plan(loaded: Loaded, *, run_id: str, seed: int | None = None, clock: st
     scn = loaded.scenario
     clock = clock or scn.clock
     layout = layout or scn.layout
+    if layout == "inproc":
+        for i, spec in enumerate(scn.rig.nodes):
+            if spec.external:
+                raise loaded.error("an external node needs the procs layout (--layout procs)", ["rig", "nodes", i, "external"])
     devices = {n: resolve_device(n, d, run_id, layout) for n, d in scn.rig.devices.items()}
     nodes = []
     for spec in loaded.active_nodes:
@@ -100,7 +105,7 @@ def make_plan(loaded: Loaded, *, run_id: str, seed: int | None = None, clock: st
         params = loaded.node_params[spec.name]
         period = spec.period if spec.period is not None else cls.period
         nodes.append(NodePlan(spec.name, spec.type, cls, params, to_ns(period), to_ns(spec.offset),
-                              _node_devices(params, devices, spec.emulates)))
+                              _node_devices(params, devices, spec.emulates), spec.external))
     active = {n.name for n in nodes} | {TIMELINE}
     links = []
     for index, link in enumerate(loaded.links):

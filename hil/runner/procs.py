@@ -35,14 +35,15 @@ READY_TIMEOUT_S = 60.0
 
 
 class ProcsExecutor:
-    def __init__(self, plan: Plan, recorder: Recorder | None, session: zenoh.Session, out_dir: str | None):
+    def __init__(self, plan: Plan, recorder: Recorder | None, out_dir: str | None):
         self.plan, self.recorder, self.out_dir = plan, recorder, out_dir
         self.progress = None
         self.steps = 0
         self.stats: dict[str, Any] = {}
         self.procs: dict[str, subprocess.Popen] = {}
-        self._outer = session
-        self.endpoint = free_tcp_endpoint()
+        listen = plan.scenario.bus.listen
+        # Loopback unless the scenario listens elsewhere (a node on another machine must reach the router).
+        self.endpoint = listen[0] if listen and not listen[0].endswith(":0") else free_tcp_endpoint()
         cfg = zenoh.Config()
         cfg.insert_json5("mode", '"router"')
         cfg.insert_json5("listen/endpoints", json.dumps([self.endpoint]))
@@ -59,6 +60,7 @@ class ProcsExecutor:
         self.units: dict[str, str] = {}
         self.sent: dict[str, dict[str, int]] = {}
         self.alive: set[str] = set()
+        self._joined: set[str] = set()  # nodes seen alive once the run started: losing one is a fault
         self._logs: dict[str, Any] = {}
 
     # -- plumbing ---------------------------------------------------------------------------------
@@ -131,13 +133,15 @@ class ProcsExecutor:
                                                            congestion_control=zenoh.CongestionControl.BLOCK, express=True)
         self._spawn()
         names = [n.name for n in plan.nodes]
-        self._wait("starting", lambda: self._setup_error() or all(n in self.alive for n in names), READY_TIMEOUT_S,
-                   lambda: f"node processes did not come up within {READY_TIMEOUT_S:g} s: "
+        ready_s = READY_TIMEOUT_S * (5 if any(n.external for n in plan.nodes) else 1)
+        self._wait("starting", lambda: self._setup_error() or all(n in self.alive for n in names), ready_s,
+                   lambda: f"node processes did not come up within {ready_s:g} s: "
                            f"{', '.join(n for n in names if n not in self.alive)}")
         if (err := self._setup_error()):
             raise NodeError(err)
         self._manifests()
         self._check_wiring()
+        self._joined = set(names)
 
     def _setup_error(self) -> str | None:
         for ack in list(self._acks):
@@ -151,14 +155,20 @@ class ProcsExecutor:
         os.makedirs(os.path.join(plan_dir, "logs"), exist_ok=True)
         if self.out_dir is None:
             self.out_dir_for_logs = plan_dir
-        plan_file = os.path.join(plan_dir, "plan.json")
+        plan_file = os.path.abspath(os.path.join(plan_dir, "plan.json"))
         with open(plan_file, "w") as f:
             json.dump({"document": plan.loaded.document, "file": plan.loaded.file, "base_dir": plan.loaded.base_dir,
                        "run_id": plan.run_id, "seed": plan.seed, "clock": plan.clock, "layout": plan.layout,
                        "out_dir": self.out_dir}, f)
+        for n in plan.nodes:
+            if n.external:
+                print(f"hil: waiting for external node {n.name!r}; on its machine run:\n"
+                      f"  hil node run --plan {plan_file} --name {n.name} --connect {self.endpoint}", file=sys.stderr)
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join([os.getcwd(), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
         for n in plan.nodes:
+            if n.external:
+                continue
             log = open(os.path.join(plan_dir, "logs", f"{n.name}.log"), "w")
             self._logs[n.name] = log
             self.procs[n.name] = subprocess.Popen(
@@ -333,7 +343,8 @@ class ProcsExecutor:
 
     def _finish(self, names: list[str], op: str) -> None:
         for name in names:
-            if self.procs[name].poll() is None:
+            proc = self.procs.get(name)
+            if proc is None or proc.poll() is None:  # an external node has no process of ours
                 self._grant_pubs[name].put(protocol.encode(protocol.Grant(op=op)))
         deadline = time.monotonic() + 10.0
         for proc in self.procs.values():
@@ -343,8 +354,9 @@ class ProcsExecutor:
                 proc.kill()
 
     def close(self) -> None:
-        for name, proc in self.procs.items():
-            if proc.poll() is None:
+        for name in self._grant_pubs:
+            proc = self.procs.get(name)
+            if proc is None or proc.poll() is None:
                 try:
                     self._grant_pubs[name].put(protocol.encode(protocol.Grant(op="abort")))
                 except Exception:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 import traceback
@@ -9,6 +10,7 @@ import uuid
 from dataclasses import dataclass, field
 from typing import Any
 
+import msgspec
 from rich.console import Console
 from ruamel.yaml import YAML
 
@@ -75,7 +77,10 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
     """Run one scenario (no sweep) and write its outputs into ``out_dir`` (no files when None)."""
     console = console or Console(stderr=True)
     run_id = run_id or new_run_id(loaded.scenario.name)
-    plan = make_plan(loaded, run_id=run_id, seed=seed, clock=clock, layout=layout)
+    try:
+        plan = make_plan(loaded, run_id=run_id, seed=seed, clock=clock, layout=layout)
+    except ScenarioError as exc:
+        return RunResult(INVALID, out_dir, error=str(exc))
     result = RunResult(PASSED, out_dir, plan=plan)
     if out_dir is not None:
         os.makedirs(out_dir, exist_ok=True)
@@ -85,23 +90,25 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
     wall0 = time.perf_counter()
     executor = None
     try:
-        bus = plan.scenario.bus
-        if bus.listen == ["tcp/127.0.0.1:0"]:  # a known port, so that `hil bus echo --connect` can find the run
-            import msgspec
+        if plan.layout == "procs":
+            from hil.runner.procs import ProcsExecutor
 
-            bus = msgspec.structs.replace(bus, listen=[free_tcp_endpoint()])
-        result.endpoint = bus.listen[0] if bus.listen else None
-        with open_session(bus) as session:
-            if plan.layout == "procs":
-                from hil.runner.procs import ProcsExecutor
+            executor = ProcsExecutor(plan, recorder, out_dir)  # its own router session
+            stack = contextlib.nullcontext()
+        else:
+            from hil.runner.inproc import InprocExecutor
 
-                executor = ProcsExecutor(plan, recorder, session, out_dir)
-            else:
-                from hil.runner.inproc import InprocExecutor
-
-                executor = InprocExecutor(plan, recorder, session, out_dir)
+            bus = plan.scenario.bus
+            if bus.listen == ["tcp/127.0.0.1:0"]:  # a known port, so that `hil bus echo --connect` finds the run
+                bus = msgspec.structs.replace(bus, listen=[free_tcp_endpoint()])
+            stack = open_session(bus)
+            executor = InprocExecutor(plan, recorder, None, out_dir)
+            executor.endpoint = bus.listen[0] if bus.listen else None
+        with stack as session:
+            if session is not None:
+                executor.session = session
             executor.build()
-            endpoint = getattr(executor, "endpoint", None) or result.endpoint
+            endpoint = result.endpoint = executor.endpoint
             if progress:
                 console.print(f"[dim]run {run_id}; watch it live: hil bus echo 'hil/{run_id}/**' --connect {endpoint}[/]")
             if progress and console.is_terminal:

@@ -55,6 +55,9 @@ class NodeSpec(_S, kw_only=True):
     params: dict[str, Any] = {}
     #: This node is the emulated stand-in for a device: it runs only while that device is ``emulated``.
     emulates: str | None = None
+    #: Layout procs: the runner does not start this node; someone runs ``hil node run`` for it (on another
+    #: machine, or beside real hardware) and the run waits for it to join.
+    external: bool = False
 
 
 class Rig(_S, kw_only=True):
