@@ -2,7 +2,8 @@
 
 The count wraps modulo ``counts_per_rev``; each new count is unwrapped by the shortest signed difference
 to the previous one (so the shaft must turn less than half a revolution between two samples). The speed is
-the angle difference over the time between this node's own steps at which new counts arrived, optionally
+the angle difference over the time between the publications of the counts (their headers' time), so that
+counts arriving in bursts (real time, across processes) still give the right speed; optionally
 through a first-order low-pass with time constant ``filter_tau`` (exact discretisation,
 ``alpha = 1 - exp(-dt / tau)``; 0 = no filter).
 """
@@ -35,7 +36,7 @@ class EncoderSpeed(Node):
         self._raw: int | None = None  # last raw count
         self._unwrapped = 0  # counts, unwrapped (integer: exact over any number of turns)
         self._angle_prev = 0.0
-        self._t_prev: int | None = None  # own step time of the last update
+        self._t_prev: int | None = None  # publication time of the last count used
         self.angle = 0.0
         self.speed = 0.0
 
@@ -52,15 +53,16 @@ class EncoderSpeed(Node):
                     self._unwrapped += (raw - self._raw + half) % n - half
                 self._raw = raw
             self.angle = self._unwrapped * (2.0 * math.pi / n)
-            if self._t_prev is not None and t_ns > self._t_prev:
-                dt = (t_ns - self._t_prev) / 1e9
+            t_meas = port.samples[-1][0].t_ns
+            if self._t_prev is not None and t_meas > self._t_prev:
+                dt = (t_meas - self._t_prev) / 1e9
                 raw_speed = (self.angle - self._angle_prev) / dt
                 if self._tau_s > 0.0:
                     self.speed += (1.0 - math.exp(-dt / self._tau_s)) * (raw_speed - self.speed)
                 else:
                     self.speed = raw_speed
             self._angle_prev = self.angle
-            self._t_prev = t_ns
+            self._t_prev = t_meas
         if self._raw is not None:
             self.angle_out.publish(value=self.angle)
             self.speed_out.publish(value=self.speed)

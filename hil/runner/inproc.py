@@ -19,7 +19,7 @@ from hil.runner.plan import Plan
 from hil.runner.timeline import Timeline
 from hil.runner.watchdog import Watchdog
 from hil.scenario.loader import TIMELINE
-from hil.time.realtime import Pacer, StepStats
+from hil.time.realtime import Pacer, StepStats, spin_for
 from hil.time.schedule import Schedule
 from hil.time.duration import to_ns
 
@@ -171,7 +171,7 @@ class InprocExecutor:
 
     def _run_realtime(self, schedule: Schedule, dog: Watchdog) -> None:
         rt = self.plan.scenario.realtime
-        pacer = Pacer(rt.speed)
+        pacer = Pacer(rt.speed, spin_ns=spin_for(rt, 1))
         for h in self.hosts:
             deadline = to_ns(rt.deadline) if rt.deadline is not None else h.spec.period_ns
             self.stats[h.name] = StepStats(h.spec.period_ns, int(deadline / rt.speed))

@@ -311,13 +311,13 @@ class ProcsExecutor:
                 self.progress(t)
 
     def _run_realtime(self, names: list[str]) -> None:
-        from hil.time.realtime import Pacer
+        from hil.time.realtime import Pacer, spin_for
 
         plan = self.plan
         t0 = time.monotonic_ns() + 200_000_000
         for name in names:
             self._grant_pubs[name].put(protocol.encode(protocol.Grant(op="go", t0_wall=t0)))
-        pacer = Pacer(plan.scenario.realtime.speed, t0_ns=t0)
+        pacer = Pacer(plan.scenario.realtime.speed, t0_ns=t0, spin_ns=spin_for(plan.scenario.realtime, len(names) + 1))
         done: dict[str, protocol.Ack] = {}
         for t, _ in Schedule([(TIMELINE, plan.timeline_period_ns, 0)], plan.end_ns):
             pacer.wait_until(t)

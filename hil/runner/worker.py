@@ -25,7 +25,7 @@ from hil.runner.host import NodeHost
 from hil.runner.plan import Plan, make_plan
 from hil.scenario.loader import validate
 from hil.time.duration import to_ns
-from hil.time.realtime import Pacer, StepStats
+from hil.time.realtime import Pacer, StepStats, spin_for
 from hil.time.schedule import Schedule
 
 #: After this long waiting for inputs, tell the runner what we wait on (it decides when that is a stall).
@@ -147,7 +147,7 @@ class Worker:
     def _run_realtime(self, go: protocol.Grant) -> None:
         """Pace this node from the runner's start time; stop at the end of the run or when told."""
         rt = self.plan.scenario.realtime
-        pacer = Pacer(rt.speed, t0_ns=go.t0_wall)
+        pacer = Pacer(rt.speed, t0_ns=go.t0_wall, spin_ns=spin_for(rt, len(self.plan.nodes) + 1))
         spec = self.host.spec
         deadline = to_ns(rt.deadline) if rt.deadline is not None else spec.period_ns
         stats = StepStats(spec.period_ns, int(deadline / rt.speed))

@@ -124,6 +124,9 @@ class RealTime(_S, kw_only=True):
     overrun: Literal["skip", "catch_up"] = "skip"
     #: A step that ends later than this after its start counts as a deadline miss (default: the period).
     deadline: Duration | None = None
+    #: Spin (busy-wait) this long before each deadline for precision. Default 300us in one process; 0 in the
+    #: procs layout when there are more processes than CPUs (spinning processes would starve each other).
+    spin: Duration | None = None
 
 
 class Outputs(_S, kw_only=True):

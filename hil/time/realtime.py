@@ -16,12 +16,16 @@ SPIN_NS = 300_000
 
 
 class Pacer:
-    """Maps simulated time to the monotonic clock: simulated t happens at ``t0 + t / speed``."""
+    """Maps simulated time to the monotonic clock: simulated t happens at ``t0 + t / speed``.
 
-    def __init__(self, speed: float = 1.0, t0_ns: int | None = None):
+    ``spin_ns``: how long before a deadline to stop sleeping and spin. Spinning buys precision with CPU,
+    which is right for one process on its own core and wrong for several processes sharing few cores.
+    """
+
+    def __init__(self, speed: float = 1.0, t0_ns: int | None = None, spin_ns: int = SPIN_NS):
         if speed <= 0:
             raise ValueError("speed must be positive")
-        self.speed = speed
+        self.speed, self.spin_ns = speed, spin_ns
         self.t0_ns = time.monotonic_ns() if t0_ns is None else t0_ns
 
     def wall_of(self, t_ns: int) -> int:
@@ -34,10 +38,11 @@ class Pacer:
         """Block until simulated ``t_ns`` is due; return how late we are, in wall ns (>= 0)."""
         target = self.wall_of(t_ns)
         now = time.monotonic_ns()
-        if target - now > SPIN_NS:
-            time.sleep((target - now - SPIN_NS) / 1e9)
+        if target - now > self.spin_ns:
+            time.sleep((target - now - self.spin_ns) / 1e9)
         while (now := time.monotonic_ns()) < target:
-            pass
+            if not self.spin_ns:
+                time.sleep(max(0, target - now) / 1e9)
         return now - target
 
 
@@ -73,3 +78,14 @@ class StepStats:
             "overruns": self.overruns,
             "skipped": self.skipped,
         }
+
+
+def spin_for(rt, processes: int) -> int:
+    """The pacer's spin time for a run: the scenario's choice, else spin only if every process has a CPU."""
+    import os
+
+    from hil.time.duration import to_ns
+
+    if rt.spin is not None:
+        return to_ns(rt.spin)
+    return SPIN_NS if processes <= (os.cpu_count() or 1) else 0
