@@ -206,3 +206,25 @@ def test_external_node_joins_and_matches_inproc(write_scenario, tmp_path):
     # An external node in one process is a mistake, named as such.
     res = run(loaded, layout="inproc", out_dir=None)
     assert res.exit_code == INVALID and "rig.nodes[1].external" in res.error
+
+
+def test_killed_run_leaves_readable_recording(tmp_path):
+    """SIGKILL mid-run (no chance to finish the file): everything up to the last complete chunk reads back."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "run", str(SCENARIOS / "first_order_pid.yaml"), "--out",
+                             str(out), "--set", "duration=600s", "-q"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    rec = out / "recording.mcap"
+    deadline = time.monotonic() + 60
+    while (not rec.exists() or rec.stat().st_size < 600_000) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    samples = read_samples(str(rec))
+    assert len(samples["plant/y"]) > 1000
+    t = [s[0] for s in samples["plant/y"]]
+    assert t == sorted(t) and t[0] == 0

@@ -5,25 +5,34 @@ A file cut short (a killed run) is read up to its last complete chunk.
 
 from __future__ import annotations
 
+import struct
 from collections import defaultdict
 from typing import Any, Iterator
 
 import msgspec
 import numpy as np
 from mcap.exceptions import McapError
-from mcap.reader import make_reader
+from mcap.reader import NonSeekingReader, make_reader
 
 Sample = tuple[int, int, bytes]  # (log time ns, sequence, payload)
 
 
 def iter_messages(path: str) -> Iterator[tuple[str, str, int, int, bytes]]:
-    """(topic, schema name, log time, sequence, payload) in file order; stops quietly at a truncated end."""
+    """(topic, schema name, log time, sequence, payload) in file order.
+
+    A file without its summary (the writer was killed) is read front to back up to its last complete chunk.
+    """
     with open(path, "rb") as f:
-        reader = make_reader(f)
+        try:
+            reader = make_reader(f)
+            reader.get_summary()
+        except (McapError, EOFError, ValueError, struct.error):
+            f.seek(0)
+            reader = NonSeekingReader(f)
         try:
             for schema, channel, message in reader.iter_messages(log_time_order=False):
                 yield channel.topic, schema.name if schema else "", message.log_time, message.sequence, message.data
-        except (McapError, EOFError, ValueError):
+        except (McapError, EOFError, ValueError, struct.error):
             return
 
 

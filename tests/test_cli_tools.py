@@ -1,0 +1,54 @@
+"""The CLI's other verbs against real runs and a real Zenoh router: list, replay, bus echo, router."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+from hil.bus.session import free_tcp_endpoint
+from hil.record import read_samples
+from hil.runner import PASSED, run
+from hil.scenario import load
+from tests.conftest import ROOT, SCENARIOS, hil_cli
+
+
+def _cli(*args):
+    return subprocess.Popen([sys.executable, "-m", "hil.cli", *map(str, args)], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def test_list_shows_node_types_and_scenarios():
+    proc = hil_cli("list")
+    assert proc.returncode == 0, proc.stderr
+    for expected in ("pid", "can.bridge", "encoder.speed", "motor_speed_pid.yaml"):
+        assert expected in proc.stdout
+
+
+def test_router_echo_and_replay(tmp_path):
+    res = run(load(SCENARIOS / "first_order_pid.yaml", overrides=["duration=0.2s", "checks=[]"]), out_dir=str(tmp_path / "r"))
+    assert res.exit_code == PASSED
+    endpoint = free_tcp_endpoint()
+    router = _cli("router", "--listen", endpoint)
+    try:
+        time.sleep(1.5)
+        echo = _cli("bus", "echo", "hil/replayed/plant/y", "--connect", endpoint, "--count", "5", "--duration", "60")
+        time.sleep(2.0)  # let echo subscribe before the replay publishes
+        replay = hil_cli("replay", tmp_path / "r", "--connect", endpoint, "--run", "replayed", "--speed", "0")
+        assert replay.returncode == 0, replay.stderr
+        out, err = echo.communicate(timeout=60)
+        assert echo.returncode == 0, err
+        lines = [line for line in out.splitlines() if line.startswith("hil/replayed/plant/y")]
+        assert len(lines) == 5
+        assert "src=plant" in lines[0] and "seq=" in lines[0] and '"value"' in lines[0]
+    finally:
+        router.terminate()
+        router.wait(10)
+
+
+def test_replay_checks_reevaluates(tmp_path):
+    res = run(load(SCENARIOS / "first_order_pid.yaml"), out_dir=str(tmp_path / "r"))
+    assert res.exit_code == PASSED
+    proc = hil_cli("replay", tmp_path / "r", "--checks", SCENARIOS / "first_order_pid.yaml")
+    assert proc.returncode == 0 and "PASS" in proc.stdout
+    assert len(read_samples(res.recording)["plant/y"]) == 2000
