@@ -104,10 +104,14 @@ def test_model_description_follows_convention(name):
             assert v.variability in ("fixed", "tunable") and v.start is not None
 
 
-def test_shared_fmi2_slave_header_is_identical_everywhere():
-    copies = {p.read_text() for p in FMUS_DIR.glob("*/sources/fmi2_cs.h")}
-    assert len(copies) == 1
-    assert len(list(FMUS_DIR.glob("*/sources/fmi2_cs.h"))) >= len(PLANTS)
+def test_shared_fmi2_slave_header_travels_inside_each_fmu():
+    """One shared header in fmus/common/, copied into every built FMU so its sources are self-contained."""
+    import zipfile
+
+    header = (FMUS_DIR / "common" / "fmi2_cs.h").read_bytes()
+    for name in PLANTS:
+        with zipfile.ZipFile(fmu_path(name)) as zf:
+            assert zf.read("sources/fmi2_cs.h") == header
 
 
 @pytest.mark.parametrize("name", PLANTS)

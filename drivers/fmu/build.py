@@ -93,7 +93,7 @@ class FmuTarget:
         return "linux64" if self.fmi_version == 2 else "x86_64-linux"
 
     def inputs(self) -> list[Path]:
-        files = [self.src_dir / "modelDescription.xml", Path(__file__).resolve()]
+        files = [self.src_dir / "modelDescription.xml", Path(__file__).resolve(), *common_headers()]
         src = self.src_dir / "sources"
         if src.is_dir():
             files += [p for p in src.rglob("*") if p.is_file()]
@@ -107,6 +107,12 @@ class FmuTarget:
             return False
         out_m = self.output.stat().st_mtime_ns
         return all(p.stat().st_mtime_ns <= out_m for p in self.inputs())
+
+
+def common_headers() -> list[Path]:
+    """Headers shared by several plants (``fmus/common/*.h``); each FMU's sources get a copy, so it stays
+    self-contained."""
+    return sorted((FMUS_DIR / "common").glob("*.h"))
 
 
 def fmi_include_dir() -> Path:
@@ -196,6 +202,9 @@ def build_one(target: FmuTarget, cc: str | None = None) -> Path:
         stage = Path(tmpd)
         shutil.copy2(target.src_dir / "modelDescription.xml", stage / "modelDescription.xml")
         shutil.copytree(target.src_dir / "sources", stage / "sources")
+        for header in common_headers():
+            if not (stage / "sources" / header.name).exists():
+                shutil.copy2(header, stage / "sources" / header.name)
         if (target.src_dir / "buildDescription.xml").is_file():
             shutil.copy2(target.src_dir / "buildDescription.xml", stage / "sources" / "buildDescription.xml")
         bindir = stage / "binaries" / target.platform
@@ -204,7 +213,7 @@ def build_one(target: FmuTarget, cc: str | None = None) -> Path:
         cmd = [
             cc, "-O2", "-shared", "-fPIC", "-std=gnu11", "-Wall",
             "-Wl,--no-undefined",
-            "-I", str(inc), "-I", str(target.src_dir / "sources"),
+            "-I", str(inc), "-I", str(target.src_dir / "sources"), "-I", str(FMUS_DIR / "common"),
             "-o", str(so),
             *[str(target.src_dir / "sources" / f) for f in target.compile_files],
             "-lm",

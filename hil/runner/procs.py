@@ -60,6 +60,7 @@ class ProcsExecutor:
         self.units: dict[str, str] = {}
         self.sent: dict[str, dict[str, int]] = {}
         self.alive: set[str] = set()
+        self._want_data = False
         self._joined: set[str] = set()  # nodes seen alive once the run started: losing one is a fault
         self._logs: dict[str, Any] = {}
 
@@ -78,7 +79,8 @@ class ProcsExecutor:
 
     def _on_data(self, sample) -> None:
         self._samples.append((str(sample.key_expr), Header.unpack(sample.attachment.to_bytes()), sample.payload.to_bytes()))
-        self._notify()
+        if self._want_data:  # wake the main thread only when it waits for samples, not on every one
+            self._notify()
 
     def _on_alive(self, sample) -> None:
         node = str(sample.key_expr).rsplit("/", 1)[-1]
@@ -233,7 +235,9 @@ class ProcsExecutor:
 
     def _recorded_all(self) -> bool:
         self._record()
-        return all(self.received.get(t, 0) >= s for t, s in self.last_seq.items())
+        done = all(self.received.get(t, 0) >= s for t, s in self.last_seq.items())
+        self._want_data = not done
+        return done
 
     def _round(self, op: str, t: int, names: list[str], grants: dict[str, protocol.Grant] | None = None) -> None:
         pending = set(names)
