@@ -207,6 +207,8 @@ class Node:
         self.exchanges: list[Exchange] = []
         self.now_ns = 0
         self._log_port: OutputPort | None = None
+        #: Set by the framework after setup: connects an output declared later (e.g. by ``log``) to the bus.
+        self._attach: Callable[[OutputPort], None] | None = None
 
     # -- declarations (call from setup) ----------------------------------------------------------
     def input(self, name: str, schema: type[Message] = Scalar, *, unit: str = "") -> InputPort:
@@ -221,6 +223,8 @@ class Node:
         if name in self.outputs:
             raise ValueError(f"{self.name}: output {name!r} declared twice")
         port = self.outputs[name] = OutputPort(self, name, schema, unit)
+        if self._attach is not None:
+            self._attach(port)
         return port
 
     def exchange(self, ex: Exchange) -> Exchange:

@@ -20,6 +20,7 @@ NODE_TYPES: dict[str, tuple[str, str]] = {
     "mavlink.vehicle": ("hil.drivers.mavlink.vehicle", "MavlinkVehicle"),
     "mavlink.x3d": ("hil.drivers.mavlink.x3d", "EmulatedX3D"),
     "lqr": ("hil.control.lqr", "LQR"),
+    "position": ("hil.control.position", "PositionController"),
 }
 
 _ENTRY_GROUP = "hil.nodes"

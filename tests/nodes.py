@@ -78,3 +78,11 @@ class Counter(Node):
         self.n += 1
         self.out.publish(value=self.n * self.params.gain)
         self.seen.publish(value=self.inp.value if self.inp.msg is not None else -1.0)
+
+
+class Chatty(Node):
+    """Logs a line every tenth step (its `log` output appears only then)."""
+
+    def step(self, t_ns):
+        if (t_ns // 1_000_000) % 10 == 5:
+            self.log(f"step at {t_ns} ns")

@@ -228,3 +228,13 @@ def test_killed_run_leaves_readable_recording(tmp_path):
     assert len(samples["plant/y"]) > 1000
     t = [s[0] for s in samples["plant/y"]]
     assert t == sorted(t) and t[0] == 0
+
+
+@pytest.mark.parametrize("layout", ["inproc", "procs"])
+def test_log_lines_are_recorded_in_both_layouts(write_scenario, tmp_path, layout):
+    path = write_scenario(CHAIN.replace("wiring:", '    - {name: talk, type: "tests.nodes:Chatty", period: 1ms}\nwiring:'))
+    res = run(load(path), layout=layout, out_dir=str(tmp_path / layout))
+    assert res.exit_code == PASSED, res.error
+    logs = read_samples(res.recording)["talk/log"]
+    assert [t for t, _, _ in logs] == [5_000_000, 15_000_000]
+    assert b"step at 5000000 ns" in logs[0][2]

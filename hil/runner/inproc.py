@@ -50,6 +50,18 @@ def wire_outputs(hosts: list[NodeHost], plan: Plan, emit: Callable[[str, OutputP
     return ports
 
 
+def _attach_later(executor: "InprocExecutor", name: str):
+    """An output declared after setup (``Node.log``) is wired like the others when it appears."""
+    def attach(port: OutputPort) -> None:
+        topic = f"{name}/{port.name}"
+        port._sink = partial(executor._emit, topic)
+        if executor.recorder is not None:
+            executor.recorder.declare(topic, port.unit)
+        if executor.session is not None:
+            executor._declare_mirrors({topic: port})
+    return attach
+
+
 def check_wiring(hosts: list[NodeHost], plan: Plan) -> None:
     """Every wire names a declared output and input of matching schema (ports exist only after setup)."""
     by_name = {h.name: h.node for h in hosts}
@@ -98,6 +110,8 @@ class InprocExecutor:
                 self.recorder.declare(topic, port.unit)
         if self.session is not None:
             self._declare_mirrors(ports)
+        for host in self.hosts:
+            host.node._attach = _attach_later(self, host.name)
 
     def _declare_mirrors(self, ports: dict[str, OutputPort]) -> None:
         """Publish on Zenoh only while someone listens (``hil bus echo``): the lockstep does not need it."""

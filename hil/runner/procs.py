@@ -217,6 +217,11 @@ class ProcsExecutor:
         while self._acks:
             ack = self._acks.popleft()
             acks[ack.node] = ack
+            for port, (schema, unit) in ack.ports.items():
+                topic = f"{ack.node}/{port}"
+                self.schemas[topic], self.units[topic] = schema, unit
+                if self.recorder is not None:
+                    self.recorder.declare(topic, unit)
             for port, seq in ack.seqs.items():
                 self.last_seq[f"{ack.node}/{port}"] = seq
             self.sent[ack.node] = ack.sent

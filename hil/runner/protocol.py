@@ -29,6 +29,8 @@ class Ack(msgspec.Struct, kw_only=True, omit_defaults=True):
     error: str | None = None
     stall: bool = False
     stats: dict[str, float] | None = None
+    #: Outputs declared since setup (e.g. by ``Node.log``): name -> [schema, unit].
+    ports: dict[str, list[str]] = {}
 
 
 class Status(msgspec.Struct, kw_only=True):

@@ -65,6 +65,8 @@ class Worker:
         self._pubs = {}
         for pname, port in node.outputs.items():
             self._declare_output(pname, port)
+        self._new_ports: dict[str, list[str]] = {}
+        node._attach = self._attach
         self._grants = session.declare_subscriber(keys.control_key(self.run_id, "step", name), zenoh.handlers.FifoChannel(1024))
         self._acks = session.declare_publisher(keys.control_key(self.run_id, "ack", name), congestion_control=zenoh.CongestionControl.BLOCK, express=True)
         self._manifest = session.declare_queryable(keys.control_key(self.run_id, "manifest", name), self._on_manifest)
@@ -76,6 +78,12 @@ class Worker:
                                              congestion_control=zenoh.CongestionControl.BLOCK, express=True)
         self._pubs[pname] = pub
         port._sink = lambda p, header, payload, pub=pub: pub.put(payload, attachment=header.pack())
+
+    def _attach(self, port) -> None:
+        from hil.bus.schemas import schema_name
+
+        self._declare_output(port.name, port)
+        self._new_ports[port.name] = [schema_name(port.schema), port.unit]
 
     def _on_manifest(self, query) -> None:
         query.reply(query.key_expr, json.dumps(self.host.node.manifest()))
@@ -113,11 +121,10 @@ class Worker:
 
     def _ack(self, op: str, t: int, **kw) -> None:
         node = self.host.node
-        for pname, port in node.outputs.items():  # a port declared during a step (e.g. "log") gets a publisher now
-            if pname not in self._pubs:
-                self._declare_output(pname, port)
         seqs = {p: port.seq for p, port in node.outputs.items()}
-        self._acks.put(protocol.encode(protocol.Ack(node=self.name, op=op, t=t, seqs=seqs, sent=self.host.sent(), **kw)))
+        ports, self._new_ports = self._new_ports, {}
+        self._acks.put(protocol.encode(protocol.Ack(node=self.name, op=op, t=t, seqs=seqs, sent=self.host.sent(),
+                                                    ports=ports, **kw)))
 
     def serve(self) -> None:
         while True:
