@@ -1,0 +1,244 @@
+"""``fmu`` node: a plant model (an FMI 2.0/3.0 FMU, co-simulation or model exchange) as a node.
+
+Parameters (``FmuNode.Params``)::
+
+    - name: plant
+      type: fmu
+      period: 1ms
+      params:
+        fmu: dc_motor                 # a .fmu path (relative to the scenario folder) or a built-in plant name
+        # device: plant               # ...or a rig device `plant: {fmu: path.fmu}` (overrides fmu: unless emulated)
+        parameters: {R: 2.0, J: 0.005} # FMU parameters, set before initialization
+        start_values: {omega_start: 1} # any other start values (inputs, initial states)
+        step_size: 100us              # FMU communication step (default: the period; must divide it)
+        inputs: [V]                   # variables exposed as input ports (default: every input)
+        outputs: [omega, i]           # variables exposed as output ports (default: every output)
+
+Ports: one ``Scalar`` port per variable, named after the variable (its unit from the model
+description); Integer and Boolean outputs are published as floats.
+
+Stepping semantics (sampled data, like every other node). The inputs visible at a step ``t_k`` are
+held over ``[t_k, t_k+1)`` (zero-order hold) and the outputs published at ``t_k`` are the FMU's state
+**at** ``t_k``. At the step at ``t_k`` the node
+
+1. advances the FMU from the previous step ``t_k-1`` to ``t_k`` with the inputs set then
+   (``(t_k - t_k-1) / step_size`` calls of ``do_step``; none at the first step);
+2. publishes the outputs at ``t_k`` (at the first step: the values after initialization);
+3. applies due tunable-parameter changes, then sets the inputs visible at ``t_k`` (published by their
+   sources strictly before ``t_k``); an input that never received a sample keeps the FMU's start value.
+
+This is "publish the state at t, then step to t + period", with the step deferred to the next call, so
+the node needs no knowledge of its period and never steps past the end of the run. An output stamped
+``t`` never depends on an input visible at ``t``: an input change first shows in the outputs one period
+later — the behaviour of a sampled plant, and exactly what ``fmpy.simulate_fmu`` does (it records the
+outputs at ``t``, then applies the inputs at ``t`` and steps). A timeline signal set at ``t0`` is visible
+to the node from its step at ``t0 + period`` (sampled-data visibility), so the node's recording equals
+``simulate_fmu`` with the input change at ``t0 + period``.
+
+Tunable parameters change at run time from the timeline: ``param: {plant.parameters: {R: 3.0}}``
+(only the names given change; each must be declared ``tunable`` by the FMU). ``set_param("R", 3.0)``
+with a variable's own name works too, for callers that bypass the scenario loader.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Literal
+
+from hil.bus.schemas import Scalar
+from hil.node import Node, NodeError, Params
+from hil.time.duration import Duration, to_ns
+
+from .model import FmuError, FmuModel
+
+
+def resolve_fmu(spec: str, ctx: Any) -> str:
+    """A ``fmu:`` value: a file path (relative to the scenario folder) or the name of a built-in plant."""
+    path = ctx.path(spec)
+    if os.path.exists(path) or os.sep in spec or spec.endswith(".fmu"):
+        return path
+    from .build import discover, fmu_path
+
+    if spec in discover():
+        return str(fmu_path(spec))
+    raise NodeError(f"FMU {spec!r}: no such file ({path}) and no built-in plant of that name "
+                    f"(built-in: {', '.join(sorted(discover()))})")
+
+
+class FmuNode(Node):
+    """A plant model: an FMU's inputs and outputs as ports, stepped at the node's period."""
+
+    class Params(Params):
+        #: The FMU: a .fmu path (relative to the scenario) or a built-in plant name (``dc_motor``, ``x3d``...).
+        fmu: str | None = None
+        #: Or a rig device of kind ``fmu``; its path wins unless the device is ``emulated``.
+        device: str | None = None
+        #: FMU parameters (causality ``parameter``) set before initialization; on the timeline, tunable ones.
+        parameters: dict[str, float | int | bool | str] = {}
+        #: Other start values (inputs, initial states), set before initialization.
+        start_values: dict[str, float | int | bool | str] = {}
+        #: FMU communication step; default the node's period, which it must divide.
+        step_size: Duration | None = None
+        #: Variables exposed as input / output ports (default: every input / every non-string output).
+        inputs: list[str] | None = None
+        outputs: list[str] | None = None
+        #: ``cs`` or ``me`` (default: co-simulation when the FMU offers it).
+        interface: Literal["cs", "me"] | None = None
+        #: Model exchange: ``cvode`` or ``euler``, and the Euler step (default: the communication step).
+        solver: Literal["cvode", "euler"] = "cvode"
+        solver_step: Duration | None = None
+        tolerance: float | None = None
+        #: Turn on the FMU's debug logging (its lines appear in error messages).
+        fmi_logging: bool = False
+
+    def __init__(self, name, params=None, ctx=None):
+        super().__init__(name, params, ctx)
+        self.model: FmuModel | None = None
+
+    # -- setup ---------------------------------------------------------------------------------------
+    def _fmu_file(self) -> str:
+        p = self.params
+        if p.device is not None:
+            dev = self.ctx.devices.get(p.device)
+            if dev is None:
+                raise NodeError(f"node {self.name!r}: no device {p.device!r} "
+                                f"(devices: {', '.join(self.ctx.devices) or 'none'})")
+            if dev.get("kind") != "fmu":
+                raise NodeError(f"node {self.name!r}: device {p.device!r} is a {dev.get('kind')} device, not an FMU")
+            if not dev.get("emulated"):
+                return resolve_fmu(dev["path"], self.ctx)
+            if p.fmu is None:
+                raise NodeError(f"node {self.name!r}: device {p.device!r} is emulated: give the model as fmu:")
+        if p.fmu is None:
+            raise NodeError(f"node {self.name!r}: give fmu: (a .fmu path or a built-in plant name) or device:")
+        return resolve_fmu(p.fmu, self.ctx)
+
+    def setup(self) -> None:
+        p = self.params
+        self.fmu_file = self._fmu_file()
+        try:
+            m = FmuModel(self.fmu_file, instance_name=self.name, start_values={**p.start_values, **p.parameters},
+                         fmi_logging=p.fmi_logging, kind=p.interface, solver=p.solver,
+                         solver_step=to_ns(p.solver_step) / 1e9 if p.solver_step is not None else None,
+                         tolerance=p.tolerance)
+        except FmuError as exc:
+            raise NodeError(f"node {self.name!r}: {exc}") from None
+        self.model = m
+        for n in p.parameters:
+            v = m.variables[n]
+            if v.causality != "parameter":
+                m.close()
+                raise NodeError(f"node {self.name!r}: {n!r} is not a parameter of {self.fmu_file} "
+                                f"(it is {v.causality}; put it in start_values)")
+        ins = p.inputs if p.inputs is not None else m.names("input")
+        outs = p.outputs if p.outputs is not None else [n for n in m.names("output") if m.variables[n].kind != "str"]
+        for n in list(ins) + list(outs):
+            if n not in m.variables:
+                m.close()
+                raise NodeError(f"node {self.name!r}: {self.fmu_file} has no variable {n!r} "
+                                f"(inputs: {', '.join(m.names('input'))}; outputs: {', '.join(m.names('output'))})")
+        for n in outs:
+            if m.variables[n].kind == "str":
+                m.close()
+                raise NodeError(f"node {self.name!r}: {n!r} is a String variable; ports are Scalar (numbers)")
+        for n in ins:
+            v = m.variables[n]
+            if v.causality not in ("input", "parameter") or (v.causality == "parameter" and v.variability != "tunable"):
+                m.close()
+                raise NodeError(f"node {self.name!r}: {n!r} cannot be an input port (it is {v.causality}, {v.variability})")
+        self._in_names, self._out_names = list(ins), list(outs)
+        try:
+            self._in_ports = [self.input(n, unit=m.variables[n].unit) for n in ins]
+            self._out_ports = [self.output(n, unit=m.variables[n].unit) for n in outs]
+        except ValueError as exc:
+            m.close()
+            raise NodeError(f"node {self.name!r}: {exc}") from None
+        self._in_block = m.block(self._in_names)
+        self._out_block = m.block(self._out_names)
+        self._u = [0.0] * len(ins)
+        self._pending_params: dict[str, Any] = {}
+
+    def start(self, t_ns: int) -> None:
+        m = self.model
+        assert m is not None
+        self._h_ns = to_ns(self.params.step_size) if self.params.step_size is not None else None
+        if self._h_ns is not None and self._h_ns <= 0:
+            raise NodeError(f"node {self.name!r}: step_size must be positive")
+        self._u = [m.variables[n].start if m.variables[n].start is not None else 0.0 for n in self._in_names]
+        self._t_ns = t_ns
+        try:
+            m.initialize(t_ns / 1e9)
+        except FmuError as exc:
+            raise NodeError(f"node {self.name!r}: {exc}") from None
+
+    # -- hot path ------------------------------------------------------------------------------------
+    def step(self, t_ns: int) -> None:
+        try:
+            if t_ns > self._t_ns:
+                # The interval since the previous step, with the inputs set then (zero-order hold).
+                self._advance(self._t_ns, t_ns)
+            vals = self._out_block.get()
+            for port, v in zip(self._out_ports, vals):
+                port.publish(Scalar(value=float(v)))
+            if self._pending_params:
+                self._apply_params()
+            changed = False
+            u = self._u
+            i = 0
+            for port in self._in_ports:
+                if port.fresh:
+                    u[i] = port.msg.value
+                    changed = True
+                i += 1
+            if changed:
+                self._in_block.set(u)
+        except FmuError as exc:
+            raise NodeError(f"node {self.name!r}: {exc}") from None
+
+    def _advance(self, t0: int, t1: int) -> None:
+        m, h_ns = self.model, self._h_ns
+        span = t1 - t0
+        if h_ns is None or h_ns == span:
+            m.do_step(t0 / 1e9, span / 1e9)
+        else:
+            n, rest = divmod(span, h_ns)
+            if rest:
+                raise NodeError(f"node {self.name!r}: step_size {h_ns} ns does not divide the interval "
+                                f"{span} ns between steps at t = {t0 / 1e9:.9g} s (make it divide the period)")
+            h = h_ns / 1e9
+            for k in range(n):
+                m.do_step((t0 + k * h_ns) / 1e9, h)
+        self._t_ns = t1
+
+    def stop(self) -> None:
+        if self.model is not None:
+            self.model.close()
+
+    # -- timeline parameter changes ------------------------------------------------------------------
+    def set_param(self, name: str, value: Any) -> None:
+        """``parameters`` (a dict of tunable FMU parameters) or a tunable variable's own name."""
+        m = self.model
+        if name == "parameters" and isinstance(value, dict):
+            changes = dict(value)
+        elif m is not None and name in m.variables and name not in self.Params.__struct_fields__:
+            changes = {name: value}
+        else:
+            return super().set_param(name, value)
+        for n, val in changes.items():
+            v = m.variables.get(n) if m is not None else None
+            if v is None:
+                raise NodeError(f"node {self.name!r}: {self.fmu_file} has no parameter {n!r}")
+            if not v.tunable:
+                raise NodeError(f"node {self.name!r}: {n!r} of {self.fmu_file} is {v.causality}/{v.variability}, "
+                                "not tunable: it cannot change during a run")
+        # Applied at the start of the step (the framework calls set_param just before it).
+        self._pending_params.update(changes)
+        self.params = type(self.params)(**{**{f: getattr(self.params, f) for f in self.Params.__struct_fields__},
+                                           "parameters": {**self.params.parameters, **changes}})
+
+    def _apply_params(self) -> None:
+        m = self.model
+        assert m is not None
+        for n, val in self._pending_params.items():
+            m.set(n, val)
+        self._pending_params = {}

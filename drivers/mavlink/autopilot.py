@@ -1,0 +1,144 @@
+"""The emulated X3D's onboard flight control, in the FMU's frames (world ENU, body FLU): a PX4-style
+cascade position (P) -> velocity (PI) -> acceleration -> thrust vector and attitude -> attitude (P on
+the quaternion error) -> body-rate commands, which the FMU's profile 0 (rate command) executes.
+
+Gains and limits are the autopilot parameters (PX4 names) in :data:`DEFAULT_PARAMS`; the parameter
+protocol reads and writes them.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .frames import qmul, wrap_pi
+
+#: The autopilot's parameter set: name -> default (all REAL32 on the wire).
+DEFAULT_PARAMS: dict[str, float] = {
+    "MPC_XY_P": 0.95,
+    "MPC_XY_VEL_P_ACC": 1.8,
+    "MPC_XY_VEL_I_ACC": 0.4,
+    "MPC_XY_VEL_MAX": 5.0,
+    "MPC_Z_P": 1.0,
+    "MPC_Z_VEL_P_ACC": 4.0,
+    "MPC_Z_VEL_I_ACC": 2.0,
+    "MPC_Z_VEL_MAX_UP": 3.0,
+    "MPC_Z_VEL_MAX_DN": 1.5,
+    "MPC_TKO_SPEED": 1.5,
+    "MPC_LAND_SPEED": 0.7,
+    "MPC_TILTMAX_AIR": 45.0,  # degrees
+    "MPC_THR_HOVER": 0.5,  # normalised hover thrust (set from the FMU's mass and thrust_max at start)
+    "MC_ROLL_P": 6.5,
+    "MC_PITCH_P": 6.5,
+    "MC_YAW_P": 2.8,
+    "MIS_TAKEOFF_ALT": 2.5,  # m above home
+    "COM_DL_LOSS_T": 3.0,  # s without a GCS heartbeat before the data-link failsafe (land)
+    "COM_OF_LOSS_T": 1.0,  # s without offboard setpoints before falling back to hold
+    "COM_DISARM_LAND": 2.0,  # s on the ground after landing before auto-disarm (<0: never)
+    "COM_DISARM_PRFLT": 10.0,  # s armed on the ground without taking off before auto-disarm (<0: never)
+    "NAV_DLL_ACT": 3.0,  # data-link loss action: 0 none, 3 land
+    "SYS_AUTOSTART": 4001.0,
+}
+
+G = 9.807
+
+
+def _norm(v):
+    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    return (v[0] / n, v[1] / n, v[2] / n) if n > 1e-9 else (0.0, 0.0, 1.0)
+
+
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def rot_to_quat(b1, b2, b3) -> tuple[float, float, float, float]:
+    """Quaternion of the rotation matrix with columns b1, b2, b3."""
+    m00, m10, m20 = b1
+    m01, m11, m21 = b2
+    m02, m12, m22 = b3
+    tr = m00 + m11 + m22
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        return (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
+    if m00 > m11 and m00 > m22:
+        s = math.sqrt(1.0 + m00 - m11 - m22) * 2
+        return ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
+    if m11 > m22:
+        s = math.sqrt(1.0 + m11 - m00 - m22) * 2
+        return ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
+    s = math.sqrt(1.0 + m22 - m00 - m11) * 2
+    return ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
+
+
+class FlightControl:
+    """Position/velocity/attitude control for a rate-commanded quadrotor (ENU/FLU)."""
+
+    def __init__(self, params: dict[str, float], thrust_max: float):
+        self.p = params
+        self.thrust_max = thrust_max
+        self.reset()
+
+    def reset(self) -> None:
+        self.vel_int = [0.0, 0.0, 0.0]
+
+    def velocity_setpoint(self, pos, pos_sp, vel_ff=(0.0, 0.0, 0.0), mask=(True, True, True)):
+        """P on the position error (axes in ``mask``) plus feed-forward, limited like PX4."""
+        p = self.p
+        k = (p["MPC_XY_P"], p["MPC_XY_P"], p["MPC_Z_P"])
+        v = [vel_ff[i] + (k[i] * (pos_sp[i] - pos[i]) if mask[i] else 0.0) for i in range(3)]
+        return self.limit_velocity(v)
+
+    def limit_velocity(self, v):
+        p = self.p
+        vmax = p["MPC_XY_VEL_MAX"]
+        h = math.hypot(v[0], v[1])
+        if h > vmax:
+            v = [v[0] * vmax / h, v[1] * vmax / h, v[2]]
+        vz = min(max(v[2], -p["MPC_Z_VEL_MAX_DN"]), p["MPC_Z_VEL_MAX_UP"])
+        return [v[0], v[1], vz]
+
+    def thrust_and_attitude(self, vel, vel_sp, yaw_sp: float, dt: float, acc_ff=(0.0, 0.0, 0.0),
+                            integrate: bool = True):
+        """Velocity PI -> (thrust in N, desired attitude quaternion FLU->ENU)."""
+        p = self.p
+        kp = (p["MPC_XY_VEL_P_ACC"], p["MPC_XY_VEL_P_ACC"], p["MPC_Z_VEL_P_ACC"])
+        ki = (p["MPC_XY_VEL_I_ACC"], p["MPC_XY_VEL_I_ACC"], p["MPC_Z_VEL_I_ACC"])
+        acc = [0.0, 0.0, 0.0]
+        for i in range(3):
+            e = vel_sp[i] - vel[i]
+            acc[i] = acc_ff[i] + kp[i] * e + self.vel_int[i]
+        # specific thrust direction: acceleration plus gravity compensation, tilt limited
+        f = [acc[0], acc[1], acc[2] + G]
+        f[2] = max(f[2], 0.1 * G)
+        tilt_max = math.radians(p["MPC_TILTMAX_AIR"])
+        h = math.hypot(f[0], f[1])
+        hmax = f[2] * math.tan(tilt_max)
+        saturated = h > hmax
+        if saturated:
+            f[0], f[1] = f[0] * hmax / h, f[1] * hmax / h
+        thrust_norm = p["MPC_THR_HOVER"] * math.sqrt(f[0] ** 2 + f[1] ** 2 + f[2] ** 2) / G
+        thrust_norm = min(max(thrust_norm, 0.0), 1.0)
+        # integrate (anti-windup: freeze on the ground and when the thrust or the tilt saturates)
+        if integrate and dt > 0 and not saturated and 0.0 < thrust_norm < 1.0:
+            for i in range(3):
+                self.vel_int[i] += ki[i] * (vel_sp[i] - vel[i]) * dt
+                self.vel_int[i] = min(max(self.vel_int[i], -5.0), 5.0)
+        b3 = _norm(f)
+        b1c = (math.cos(yaw_sp), math.sin(yaw_sp), 0.0)
+        b2 = _norm(_cross(b3, b1c))
+        b1 = _cross(b2, b3)
+        return thrust_norm * self.thrust_max, rot_to_quat(b1, b2, b3)
+
+    def rates(self, q, q_sp, rate_ff=(0.0, 0.0, 0.0)):
+        """Body-rate commands (FLU) from the attitude error q⁻¹ ⊗ q_sp."""
+        p = self.p
+        qe = qmul((q[0], -q[1], -q[2], -q[3]), q_sp)
+        s = 2.0 if qe[0] >= 0 else -2.0
+        return (rate_ff[0] + p["MC_ROLL_P"] * s * qe[1],
+                rate_ff[1] + p["MC_PITCH_P"] * s * qe[2],
+                rate_ff[2] + p["MC_YAW_P"] * s * qe[3])
+
+
+def yaw_of(q) -> float:
+    w, x, y, z = q
+    return wrap_pi(math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))

@@ -1,0 +1,225 @@
+"""One MAVLink endpoint: a link, pymavlink's MAVLink 2 codec (common dialect), signing, the tlog, link
+statistics, and the deterministic virtual-time exchange.
+
+Received datagrams are parsed at once and their messages wait in an inbox until the node's step takes
+them (``take``). Bad packets (a bad CRC, garbage bytes, a bad length, an unknown message id, a truncated
+frame, a bad or missing signature) are counted in :attr:`stats`, never raised.
+
+In virtual time the :class:`MavExchange` makes the exchange deterministic: every datagram an endpoint
+sends counts in ``sent``; before each step the framework tells it how many the other side had sent, and
+:meth:`MavEndpoint.receive_exact` waits for exactly that many (in arrival order; one sender per link, and
+loopback UDP keeps a sender's order), leaving anything sent at the current step for the next.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import struct
+import time
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from hil.node import Exchange, StallError
+
+from .link import Addr, LinkError, Transport
+from .schemas import MavlinkStats
+
+#: Signing timestamp both ends start from in virtual time (10 µs units since 2015; a fixed value keeps
+#: signed runs deterministic).
+VIRTUAL_SIGNING_EPOCH = 28_399_680_000_000  # 2024-01-01 (48-bit field)
+
+_STAT_FIELDS = MavlinkStats.__struct_fields__
+
+
+def signing_key(value: str | bytes | None) -> bytes | None:
+    """A 32-byte key from 64 hex digits, or the SHA-256 of a passphrase (MAVProxy's ``signing setup``)."""
+    if value is None or value == "":
+        return None
+    if isinstance(value, bytes):
+        return value if len(value) == 32 else hashlib.sha256(value).digest()
+    try:
+        raw = bytes.fromhex(value)
+        if len(raw) == 32:
+            return raw
+    except ValueError:
+        pass
+    return hashlib.sha256(value.encode()).digest()
+
+
+class MavExchange(Exchange):
+    def __init__(self, device: str, endpoint: "MavEndpoint"):
+        super().__init__(device)
+        self.endpoint = endpoint
+
+    def sync(self, others_sent: int, timeout_s: float, t_ns: int | None = None) -> None:
+        self.endpoint.receive_exact(others_sent, timeout_s)
+
+
+class MavEndpoint:
+    def __init__(self, transport: Transport, *, device: str, system_id: int, component_id: int,
+                 key: bytes | None = None, accept_unsigned: bool = True, virtual: bool = True,
+                 tlog_path: str | None = None, extra: list[Transport] | None = None):
+        self.transport = transport
+        self.extra = list(extra or [])  # real-time mirrors (a GCS port): get every message, may send to us
+        self.mav = mavlink.MAVLink(None, system_id, component_id)
+        self.mav.robust_parsing = True
+        self.virtual = virtual
+        self.device = device
+        self.ex = MavExchange(device, self)
+        self.counts: dict[str, int] = dict.fromkeys(_STAT_FIELDS, 0)
+        self.inbox: list[Any] = []
+        self.received = 0  # datagrams (or stream chunks) from the peer, for the exchange
+        self._seq: dict[tuple[int, int], int] = {}
+        self._tlog = open(tlog_path, "wb") if tlog_path else None
+        self._tlog_pending: list[bytes] = []
+        self.key = key
+        if key is not None:
+            s = self.mav.signing
+            s.secret_key = key
+            s.sign_outgoing = True
+            s.link_id = 0
+            s.timestamp = VIRTUAL_SIGNING_EPOCH if virtual else _wall_timestamp()
+            s.allow_unsigned_callback = (lambda mav, msg_id: True) if accept_unsigned else (lambda mav, msg_id: False)
+
+    # -- sending -----------------------------------------------------------------------------------
+    def send(self, msg: Any, t_ns: int) -> bool:
+        buf = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        try:
+            ok = self.transport.send(buf)
+        except LinkError:
+            raise
+        for link in self.extra:
+            try:
+                link.send(buf)
+            except LinkError:
+                pass  # a mirror (a GCS that went away) never stops the run
+        if not ok:
+            self.counts["tx_no_peer"] += 1
+            return False
+        self.ex.sent += 1
+        self.counts["packets_tx"] += 1
+        self.counts["bytes_tx"] += len(buf)
+        if self._tlog is not None:
+            self._tlog.write(struct.pack(">Q", max(0, t_ns) // 1000) + buf)
+        return True
+
+    # -- receiving ---------------------------------------------------------------------------------
+    def _feed(self, data: bytes, datagram: bool) -> None:
+        c = self.counts
+        c["bytes_rx"] += len(data)
+        sig = self.mav.signing
+        bad0, rej0 = sig.badsig_count, sig.reject_count
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception:  # robust parsing should never raise; a broken frame is counted, never fatal
+            msgs = []
+            c["bad_length"] += 1
+        for m in msgs:
+            mid = m.get_msgId()
+            if mid == mavlink.MAVLINK_MSG_ID_BAD_DATA:
+                reason = getattr(m, "reason", "")
+                if "signature" in reason:
+                    pass  # counted from the signing counters below
+                elif "CRC" in reason:
+                    c["bad_crc"] += 1
+                elif "prefix" in reason:
+                    c["bad_prefix"] += 1
+                else:
+                    c["bad_length"] += 1
+                continue
+            if mid == mavlink.MAVLINK_MSG_ID_UNKNOWN or isinstance(m, mavlink.MAVLink_unknown):
+                c["unknown_id"] += 1
+                continue
+            key = (m.get_srcSystem(), m.get_srcComponent())
+            seq = m.get_seq()
+            last = self._seq.get(key)
+            if last is not None:
+                c["seq_lost"] += (seq - last - 1) % 256
+            self._seq[key] = seq
+            c["packets_rx"] += 1
+            self.inbox.append(m)
+            if self._tlog is not None:
+                self._tlog_pending.append(bytes(m.get_msgbuf()))
+        badsig = sig.badsig_count - bad0
+        c["bad_signature"] += badsig
+        c["unsigned_rejected"] += max(0, sig.reject_count - rej0 - badsig)
+        if datagram and self.mav.buf_len() > 0:
+            # a datagram ended inside a frame: it was truncated; never let it eat the next one
+            c["truncated"] += 1
+            self.mav.buf = bytearray()
+            self.mav.buf_index = 0
+            self.mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+
+    def _from_peer(self, addr: Addr | None) -> bool:
+        peer = self.transport.peer
+        return peer is None or addr is None or (addr[1] == peer[1] and (addr[0] == peer[0] or peer[0] in ("0.0.0.0", "")))
+
+    def poll(self) -> int:
+        """Real time: drain whatever has arrived on the link (and on the mirrors), never blocking."""
+        n = 0
+        for link in [self.transport, *self.extra]:
+            while True:
+                got = link.recv()
+                if got is None:
+                    break
+                self._feed(got[0], link.datagram)
+                n += 1
+        return n
+
+    def receive_exact(self, total: int, timeout_s: float) -> None:
+        """Virtual time: block until ``total`` datagrams from the peer have been received, no more."""
+        need = total - self.received
+        if need <= 0:
+            return
+        deadline = time.monotonic() + timeout_s  # bounded framework wait, not node time
+        t = self.transport
+        while self.received < total:
+            got = t.recv()
+            if got is None:
+                left = deadline - time.monotonic()
+                if left <= 0 or not t.wait_readable(min(left, 0.5)):
+                    if time.monotonic() >= deadline:
+                        raise StallError(f"waiting for {total - self.received} more MAVLink packets on device "
+                                         f"{self.device!r} ({t.description}); received {self.received} of {total}")
+                continue
+            data, addr = got
+            if self.virtual and not self._from_peer(addr):
+                self.counts["foreign"] += 1  # not part of the deterministic exchange
+                continue
+            self.received += 1
+            self._feed(data, t.datagram)
+
+    def take(self, t_ns: int) -> list[Any]:
+        """The messages received since the last call (and log them in the tlog at ``t_ns``)."""
+        msgs, self.inbox = self.inbox, []
+        if self._tlog is not None and self._tlog_pending:
+            stamp = struct.pack(">Q", max(0, t_ns) // 1000)
+            for raw in self._tlog_pending:
+                self._tlog.write(stamp + raw)
+            self._tlog_pending = []
+        return msgs
+
+    def stats(self) -> MavlinkStats:
+        self.counts["tx_retries"] = getattr(self.transport, "retries", 0)
+        return MavlinkStats(**self.counts)
+
+    def close(self) -> None:
+        if self._tlog is not None:
+            try:
+                self._tlog.close()
+            except OSError:
+                pass
+            self._tlog = None
+        for link in [self.transport, *self.extra]:
+            try:
+                link.close()
+            except Exception:
+                pass
+
+
+def _wall_timestamp() -> int:
+    from .link import wall_signing_timestamp
+
+    return wall_signing_timestamp()

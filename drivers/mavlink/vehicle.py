@@ -1,0 +1,421 @@
+"""``mavlink.vehicle``: the driver node between the hil bus and any MAVLink autopilot (PX4, ArduPilot,
+the emulated X3D).
+
+It connects with a connection string (``udpin:``, ``udpout:``, ``tcp:``, ``tcpin:``, ``serial:DEV:BAUD``),
+or to the emulated vehicle on loopback; speaks MAVLink 2 (signed when a key is configured: unsigned or
+badly signed incoming messages are then rejected and counted); sends a GCS heartbeat at 1 Hz and watches
+the vehicle's (``link_ok`` drops to 0 after ``link_timeout`` without one, and ``fail_on_link_loss`` makes
+that a run-time fault); publishes telemetry as typed messages (NED/FRD, SI) plus Scalar convenience
+ports; streams setpoints from its inputs; and sends commands (arm, disarm, takeoff, land, mode) when
+their parameters change — from the scenario or the timeline's ``param:`` events — waiting for
+COMMAND_ACK with retries. Every message in and out goes to a tlog in the run folder.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from hil.bus.schemas import Log
+from hil.node import Node, NodeError, Params
+from hil.time.duration import Duration, to_ns
+
+from . import modes
+from .endpoint import MavEndpoint, signing_key
+from .link import LinkError, UdpTransport, emulated_ports, open_link
+from .schemas import (Attitude, AttitudeQuaternion, CommandAck, ExtendedSysState, GlobalPositionInt, Heartbeat,
+                      HighresImu, LocalPositionNed, MavlinkStats, SysStatus)
+
+M = mavlink
+_RESULTS = {v.name: k for k, v in M.enums["MAV_RESULT"].items()}
+_RESULT_NAMES = {k: v.name.replace("MAV_RESULT_", "") for k, v in M.enums["MAV_RESULT"].items()}
+_POS_IN = ("x_sp", "y_sp", "z_sp")
+_VEL_IN = ("vx_sp", "vy_sp", "vz_sp")
+
+
+class MavlinkVehicleParams(Params):
+    #: The MAVLink device (``rig.devices``) this driver talks to.
+    device: str = "x3d"
+    #: Our identity: a ground station (255) / companion (MAV_COMP_ID_MISSIONPLANNER).
+    system_id: int = 255
+    component_id: int = 190
+    #: The vehicle (0: the first one that sends a heartbeat).
+    target_system: int = 0
+    target_component: int = 1
+    heartbeat_period: Duration = "1s"
+    #: No vehicle heartbeat for this long (simulated time) and the link is lost.
+    link_timeout: Duration = "3s"
+    fail_on_link_loss: bool = False
+    #: MAVLink 2 signing: 64 hex digits or a passphrase (SHA-256); default the device option ``signing_key``.
+    signing_key: str | None = None
+    #: With signing on, accept unsigned incoming messages anyway (default: reject them).
+    accept_unsigned: bool = False
+    #: Commands: changing one sends it (COMMAND_LONG) and waits for COMMAND_ACK.
+    arm: bool | None = None
+    mode: str | None = None
+    takeoff: bool = False
+    #: Metres above home for ``takeoff``.
+    takeoff_altitude: float = 1.0
+    land: bool = False
+    command_timeout: Duration = "300ms"
+    command_retries: int = 3
+    #: A command that is denied or never acknowledged fails the run (else it is logged and published on ``ack``).
+    fail_on_command_error: bool = False
+    #: Period of setpoint messages while setpoint inputs carry data (PX4 wants > 2 Hz in offboard).
+    setpoint_period: Duration = "20ms"
+    #: Telemetry rates to request (MAV_CMD_SET_MESSAGE_INTERVAL) by message name, in Hz.
+    stream_rates: dict[str, float] = {}
+    #: Baud rate of a serial connection that does not name one.
+    baud: int = 57600
+    tlog: bool = True
+
+
+class MavlinkVehicle(Node):
+    Params = MavlinkVehicleParams
+    period = "10ms"
+
+    def setup(self) -> None:
+        p = self.params
+        dev = self.ctx.devices.get(p.device)
+        if dev is None or dev.get("kind") != "mavlink":
+            raise NodeError(f"{self.name}: device {p.device!r} is not a MAVLink device of the rig "
+                            f"(known: {', '.join(self.ctx.devices) or 'none'})")
+        self.virtual = self.ctx.clock == "virtual"
+        options = dict(dev.get("options", {}))
+        key = signing_key(p.signing_key or options.pop("signing_key", None))
+        try:
+            if dev.get("emulated"):
+                vport, dport = emulated_ports(self.ctx.run_id, p.device, options)
+                transport = UdpTransport(("127.0.0.1", dport), ("127.0.0.1", vport), learn_peer=False)
+            else:
+                if self.virtual:
+                    raise NodeError(f"{self.name}: device {p.device!r} is real hardware "
+                                    f"({dev.get('connection')}); run it with --clock realtime")
+                transport = open_link(dev["connection"], baud=p.baud, options=options)
+        except LinkError as exc:
+            raise NodeError(f"{self.name}: cannot open MAVLink device {p.device!r}: {exc}") from None
+        tlog = self.ctx.output_path("mavlink", f"{self.name}.tlog") if p.tlog else None
+        self.ep = MavEndpoint(transport, device=p.device, system_id=p.system_id, component_id=p.component_id,
+                              key=key, accept_unsigned=p.accept_unsigned or key is None, virtual=self.virtual,
+                              tlog_path=tlog)
+        self.exchange(self.ep.ex)
+        # setpoints in (NED / FRD, SI)
+        self.sp = {n: self.input(n, unit="m") for n in _POS_IN}
+        self.sp.update({n: self.input(n, unit="m/s") for n in _VEL_IN})
+        self.sp["yaw_sp"] = self.input("yaw_sp", unit="rad")
+        self.sp["yaw_rate_sp"] = self.input("yaw_rate_sp", unit="rad/s")
+        for n in ("roll_sp", "pitch_sp"):
+            self.sp[n] = self.input(n, unit="rad")
+        for n in ("p_sp", "q_sp", "r_sp"):
+            self.sp[n] = self.input(n, unit="rad/s")
+        self.sp["thrust_sp"] = self.input("thrust_sp", unit="1")
+        # telemetry out
+        self.o_hb = self.output("heartbeat", Heartbeat)
+        self.o_att = self.output("attitude", Attitude)
+        self.o_attq = self.output("attitude_quaternion", AttitudeQuaternion)
+        self.o_lpos = self.output("local_position_ned", LocalPositionNed)
+        self.o_gpos = self.output("global_position", GlobalPositionInt)
+        self.o_imu = self.output("imu", HighresImu)
+        self.o_sys = self.output("sys_status", SysStatus)
+        self.o_ext = self.output("extended_sys_state", ExtendedSysState)
+        self.o_ack = self.output("ack", CommandAck)
+        self.o_stats = self.output("stats", MavlinkStats)
+        self.scalars = {n: self.output(n, unit=u) for n, u in (
+            ("x", "m"), ("y", "m"), ("z", "m"), ("vx", "m/s"), ("vy", "m/s"), ("vz", "m/s"),
+            ("roll", "rad"), ("pitch", "rad"), ("yaw", "rad"), ("altitude", "m"))}
+        self.o_link = self.output("link_ok")
+        self.output("log", Log)  # declared up front so every layout records it
+        self.o_armed = self.output("armed")
+
+    def _durations(self) -> None:
+        p = self.params
+        self.link_timeout_ns = to_ns(p.link_timeout)
+        self.hb_ns = to_ns(p.heartbeat_period)
+        self.sp_ns = to_ns(p.setpoint_period)
+        self.cmd_timeout_ns = to_ns(p.command_timeout)
+
+    def start(self, t_ns: int) -> None:
+        self._durations()
+        self.t0 = t_ns
+        self.target_sys = self.params.target_system
+        self.last_hb_rx: int | None = None
+        self.link_ok = True
+        self.next_hb = t_ns
+        self.next_sp = t_ns
+        self.next_stats = t_ns
+        self.next_link = t_ns
+        self.queue: list[tuple[str, int, list[float]]] = []
+        self.inflight: dict[str, Any] | None = None
+        self.vehicle_armed = False
+        self.home_amsl: float | None = None
+        p = self.params
+        if p.arm is not None:
+            self._cmd_arm(p.arm)
+        if p.mode is not None:
+            self._cmd_mode(p.mode)
+        if p.takeoff:
+            self._cmd_takeoff()
+        if p.land:
+            self.queue.append(("land", M.MAV_CMD_NAV_LAND, [0.0] * 7))
+        for name, hz in p.stream_rates.items():
+            mid = getattr(M, f"MAVLINK_MSG_ID_{name.upper()}", None)
+            if mid is None:
+                raise NodeError(f"{self.name}: stream_rates: unknown MAVLink message {name!r}")
+            self.queue.append((f"interval {name}", M.MAV_CMD_SET_MESSAGE_INTERVAL,
+                               [float(mid), 1e6 / hz if hz > 0 else -1.0, 0, 0, 0, 0, 0]))
+
+    # -- commands from parameters ------------------------------------------------------------------
+    def set_param(self, name: str, value: Any) -> None:
+        old = getattr(self.params, name, None)
+        super().set_param(name, value)
+        new = getattr(self.params, name)
+        self._durations()
+        if name == "arm" and new is not None and new != old:
+            self._cmd_arm(new)
+        elif name == "mode" and new is not None and new != old:
+            self._cmd_mode(new)
+        elif name == "takeoff" and new and not old:
+            self._cmd_takeoff()
+        elif name == "land" and new and not old:
+            self.queue.append(("land", M.MAV_CMD_NAV_LAND, [0.0, 0, 0, math.nan, math.nan, math.nan, math.nan]))
+
+    def _cmd_arm(self, on: bool) -> None:
+        self.queue.append(("arm" if on else "disarm", M.MAV_CMD_COMPONENT_ARM_DISARM, [1.0 if on else 0.0] + [0.0] * 6))
+
+    def _cmd_mode(self, name: str) -> None:
+        try:
+            main, sub = modes.resolve(name)
+        except ValueError as exc:
+            raise NodeError(f"{self.name}: {exc}") from None
+        self.queue.append((f"mode {name}", M.MAV_CMD_DO_SET_MODE,
+                           [float(M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(main), float(sub), 0, 0, 0, 0]))
+
+    def _cmd_takeoff(self) -> None:
+        # param7 is AMSL (PX4); NaN until the home altitude is known is filled in at send time
+        self.queue.append(("takeoff", M.MAV_CMD_NAV_TAKEOFF, [0.0, 0, 0, math.nan, math.nan, math.nan, math.nan]))
+
+    # -- the step ------------------------------------------------------------------------------------
+    def step(self, t_ns: int) -> None:
+        p = self.params
+        if not self.virtual:
+            try:
+                self.ep.poll()
+            except LinkError as exc:
+                raise NodeError(f"{self.name}: MAVLink link failed: {exc}") from None
+        for m in self.ep.take(t_ns):
+            self._handle(m, t_ns)
+        # link supervision
+        since = self.last_hb_rx if self.last_hb_rx is not None else self.t0
+        ok = t_ns - since <= self.link_timeout_ns
+        if ok != self.link_ok:
+            self.link_ok = ok
+            self.log(f"link to {p.device!r} {'regained' if ok else 'lost'}", "info" if ok else "error")
+            if not ok and p.fail_on_link_loss:
+                raise NodeError(f"{self.name}: MAVLink link to {p.device!r} lost: no heartbeat for "
+                                f"{to_ns(p.link_timeout) / 1e9:g} s")
+            self.next_link = t_ns
+        if t_ns >= self.next_link:
+            self.next_link = t_ns + 100_000_000
+            self.o_link.publish(value=1.0 if self.link_ok else 0.0)
+        if t_ns >= self.next_hb:
+            self.next_hb = t_ns + self.hb_ns
+            self._send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                   M.MAV_STATE_ACTIVE, 3), t_ns)
+        self._commands(t_ns)
+        if t_ns >= self.next_sp and self.target_sys:
+            if self._setpoints(t_ns):
+                self.next_sp = t_ns + self.sp_ns
+        if t_ns >= self.next_stats:
+            self.next_stats = t_ns + 1_000_000_000
+            self.o_stats.publish(self.ep.stats())
+
+    def _send(self, msg: Any, t_ns: int) -> None:
+        try:
+            self.ep.send(msg, t_ns)
+        except LinkError as exc:
+            raise NodeError(f"{self.name}: MAVLink write failed: {exc}") from None
+
+    # -- telemetry in --------------------------------------------------------------------------------
+    def _handle(self, m: Any, t: int) -> None:
+        mid = m.get_msgId()
+        src = m.get_srcSystem()
+        if mid == M.MAVLINK_MSG_ID_HEARTBEAT:
+            if m.type == M.MAV_TYPE_GCS or m.autopilot == M.MAV_AUTOPILOT_INVALID:
+                return
+            if not self.target_sys:
+                self.target_sys = src
+                self.log(f"vehicle {src} found")
+            if src != self.target_sys:
+                return
+            self.last_hb_rx = t
+            armed = bool(m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+            self.vehicle_armed = armed
+            self.o_hb.publish(Heartbeat(system_id=src, type=m.type, autopilot=m.autopilot, base_mode=m.base_mode,
+                                        custom_mode=m.custom_mode, system_status=m.system_status, armed=armed,
+                                        mode=modes.name_of(m.custom_mode)))
+            self.o_armed.publish(value=1.0 if armed else 0.0)
+            return
+        if self.target_sys and src != self.target_sys:
+            return
+        if mid == M.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+            tb = m.time_boot_ms / 1e3
+            self.o_lpos.publish(LocalPositionNed(time_boot_s=tb, x_ned=m.x, y_ned=m.y, z_ned=m.z,
+                                                 vx_ned=m.vx, vy_ned=m.vy, vz_ned=m.vz))
+            sc = self.scalars
+            sc["x"].publish(value=m.x)
+            sc["y"].publish(value=m.y)
+            sc["z"].publish(value=m.z)
+            sc["vx"].publish(value=m.vx)
+            sc["vy"].publish(value=m.vy)
+            sc["vz"].publish(value=m.vz)
+            sc["altitude"].publish(value=-m.z)
+        elif mid == M.MAVLINK_MSG_ID_ATTITUDE:
+            self.o_att.publish(Attitude(time_boot_s=m.time_boot_ms / 1e3, roll_ned=m.roll, pitch_ned=m.pitch,
+                                        yaw_ned=m.yaw, rollspeed_frd=m.rollspeed, pitchspeed_frd=m.pitchspeed,
+                                        yawspeed_frd=m.yawspeed))
+            sc = self.scalars
+            sc["roll"].publish(value=m.roll)
+            sc["pitch"].publish(value=m.pitch)
+            sc["yaw"].publish(value=m.yaw)
+        elif mid == M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
+            self.o_attq.publish(AttitudeQuaternion(time_boot_s=m.time_boot_ms / 1e3, qw_ned=m.q1, qx_ned=m.q2,
+                                                   qy_ned=m.q3, qz_ned=m.q4, rollspeed_frd=m.rollspeed,
+                                                   pitchspeed_frd=m.pitchspeed, yawspeed_frd=m.yawspeed))
+        elif mid == M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            self.home_amsl = (m.alt - m.relative_alt) / 1e3
+            hdg = math.radians(m.hdg / 100) if m.hdg != 65535 else math.nan
+            self.o_gpos.publish(GlobalPositionInt(time_boot_s=m.time_boot_ms / 1e3, lat_deg=m.lat / 1e7,
+                                                  lon_deg=m.lon / 1e7, alt_amsl_m=m.alt / 1e3,
+                                                  relative_alt_m=m.relative_alt / 1e3, vx_ned=m.vx / 100,
+                                                  vy_ned=m.vy / 100, vz_ned=m.vz / 100, heading_ned=hdg))
+        elif mid == M.MAVLINK_MSG_ID_HIGHRES_IMU:
+            self.o_imu.publish(HighresImu(time_s=m.time_usec / 1e6, xacc_frd=m.xacc, yacc_frd=m.yacc,
+                                          zacc_frd=m.zacc, xgyro_frd=m.xgyro, ygyro_frd=m.ygyro, zgyro_frd=m.zgyro,
+                                          abs_pressure_hpa=m.abs_pressure, temperature_c=m.temperature))
+        elif mid == M.MAVLINK_MSG_ID_SYS_STATUS:
+            self.o_sys.publish(SysStatus(voltage_v=m.voltage_battery / 1e3, current_a=m.current_battery / 100,
+                                         battery_remaining=m.battery_remaining / 100, load=m.load / 1000,
+                                         drop_rate_comm=m.drop_rate_comm / 10000, errors_comm=m.errors_comm,
+                                         sensors_health=m.onboard_control_sensors_health))
+        elif mid == M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            self.o_ext.publish(ExtendedSysState(landed_state=m.landed_state, vtol_state=m.vtol_state))
+        elif mid == M.MAVLINK_MSG_ID_COMMAND_ACK:
+            f = self.inflight
+            if f is not None and m.command == f["command"] and m.target_system in (0, self.params.system_id):
+                if m.result == M.MAV_RESULT_IN_PROGRESS:
+                    f["sent_t"] = t  # keep waiting
+                    return
+                self._finish(m.result, t)
+        elif mid == M.MAVLINK_MSG_ID_STATUSTEXT:
+            text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
+            self.log(f"vehicle: {text.rstrip(chr(0))}", "warning" if m.severity <= M.MAV_SEVERITY_WARNING else "info")
+
+    # -- commands ------------------------------------------------------------------------------------
+    def _commands(self, t: int) -> None:
+        p = self.params
+        f = self.inflight
+        if f is not None:
+            if t - f["sent_t"] < self.cmd_timeout_ns:
+                return
+            if f["attempts"] > p.command_retries:
+                self._finish(-1, t)
+            else:
+                self._send_command(t)
+            return
+        if self.queue and self.target_sys and self.last_hb_rx is not None:
+            name, cmd, prm = self.queue.pop(0)
+            if cmd == M.MAV_CMD_NAV_TAKEOFF:
+                prm = list(prm)
+                prm[6] = (self.home_amsl + p.takeoff_altitude) if self.home_amsl is not None else math.nan
+            self.inflight = {"name": name, "command": cmd, "params": prm, "attempts": 0, "sent_t": t}
+            self._send_command(t)
+
+    def _send_command(self, t: int) -> None:
+        f = self.inflight
+        assert f is not None
+        self._send(M.MAVLink_command_long_message(self.target_sys, self.params.target_component, f["command"],
+                                                  f["attempts"], *f["params"]), t)
+        f["attempts"] += 1
+        f["sent_t"] = t
+
+    def _finish(self, result: int, t: int) -> None:
+        f = self.inflight
+        assert f is not None
+        self.inflight = None
+        rname = "TIMEOUT" if result < 0 else _RESULT_NAMES.get(result, str(result))
+        self.o_ack.publish(CommandAck(command=f["command"], name=f["name"], result=result, result_name=rname,
+                                      attempts=f["attempts"]))
+        if result != M.MAV_RESULT_ACCEPTED:
+            msg = f"command {f['name']} failed: {rname} after {f['attempts']} attempt(s)"
+            self.log(msg, "error")
+            if self.params.fail_on_command_error:
+                raise NodeError(f"{self.name}: {msg}")
+        else:
+            self.log(f"command {f['name']}: accepted")
+
+    # -- setpoints out ---------------------------------------------------------------------------------
+    def _setpoints(self, t: int) -> bool:
+        sp = self.sp
+        att = [sp[n] for n in ("roll_sp", "pitch_sp", "p_sp", "q_sp", "r_sp", "thrust_sp")]
+        sent = False
+        if any(s.msg is not None for s in att):
+            mask = 0
+            rates = [sp[n].msg.value if sp[n].msg is not None else 0.0 for n in ("p_sp", "q_sp", "r_sp")]
+            if all(sp[n].msg is None for n in ("p_sp", "q_sp", "r_sp")):
+                mask |= 0b111
+            have_att = sp["roll_sp"].msg is not None or sp["pitch_sp"].msg is not None
+            if have_att:
+                from .frames import euler_to_quat
+
+                yaw = sp["yaw_sp"].msg.value if sp["yaw_sp"].msg is not None else 0.0
+                q = list(euler_to_quat(sp["roll_sp"].get(_Zero).value, sp["pitch_sp"].get(_Zero).value, yaw))
+            else:
+                mask |= 1 << 7
+                q = [1.0, 0.0, 0.0, 0.0]
+            thrust = sp["thrust_sp"].msg.value if sp["thrust_sp"].msg is not None else 0.0
+            if sp["thrust_sp"].msg is None:
+                mask |= 1 << 6
+            self._send(M.MAVLink_set_attitude_target_message(t // 1_000_000, self.target_sys,
+                                                             self.params.target_component, mask, q, *rates,
+                                                             thrust), t)
+            sent = True
+        pos = [sp[n].msg for n in _POS_IN]
+        vel = [sp[n].msg for n in _VEL_IN]
+        if any(v is not None for v in pos + vel):
+            mask = 0b111 << 6  # no acceleration
+            for i, v in enumerate(pos):
+                if v is None:
+                    mask |= 1 << i
+            for i, v in enumerate(vel):
+                if v is None:
+                    mask |= 1 << (3 + i)
+            yaw = 0.0
+            yaw_rate = 0.0
+            if sp["yaw_sp"].msg is not None:
+                yaw = sp["yaw_sp"].msg.value
+            else:
+                mask |= 1 << 10
+            if sp["yaw_rate_sp"].msg is not None:
+                yaw_rate = sp["yaw_rate_sp"].msg.value
+            else:
+                mask |= 1 << 11
+            val = [v.value if v is not None else 0.0 for v in pos + vel]
+            self._send(M.MAVLink_set_position_target_local_ned_message(
+                t // 1_000_000, self.target_sys, self.params.target_component, M.MAV_FRAME_LOCAL_NED, mask,
+                *val, 0.0, 0.0, 0.0, yaw, yaw_rate), t)
+            sent = True
+        return sent
+
+    def stop(self) -> None:
+        ep = getattr(self, "ep", None)
+        if ep is not None:
+            ep.close()
+
+
+class _ZeroT:
+    value = 0.0
+
+
+_Zero = _ZeroT()
