@@ -58,6 +58,7 @@ class NodeContext:
     run_id: str = "local"
     seed: int = 0
     clock: str = "virtual"  # "virtual" or "realtime"
+    period_ns: int = 0  # the node's step period in this run
     layout: str = "inproc"  # "inproc" or "procs"
     out_dir: str | None = None
     #: Resolved device configurations by device name (see ``hil.scenario.schema.Device``).
@@ -250,6 +251,16 @@ class Node:
 
     def stop(self) -> None:
         """Time is over (or the run failed): close devices. Must not raise."""
+
+    @classmethod
+    def param_problem(cls, name: str, params: Params, ctx: NodeContext) -> str | None:
+        """Why a timeline ``param:`` event may not change ``name`` (None: it may). Checked when the scenario
+        is validated; the default accepts the fields of ``Params``. A node with parameters of its own
+        making (an FMU's tunables) overrides it."""
+        fields = cls.Params.__struct_fields__
+        if name in fields:
+            return None
+        return f"no parameter {name!r} (it has: {', '.join(fields) or 'none'})"
 
     def set_param(self, name: str, value: Any) -> None:
         """A timeline parameter change; the default validates it against the schema and replaces it."""

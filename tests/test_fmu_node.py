@@ -9,6 +9,7 @@ import pytest
 from rich.console import Console
 
 from hil.drivers.fmu.build import fmu_path
+from tests.conftest import ROOT
 from hil.drivers.fmu.info import info
 from hil.drivers.fmu.model import FmuError, FmuModel
 from hil.record import RecordingSignals
@@ -242,3 +243,18 @@ def test_logs_go_to_their_instance_and_fmpy_default_logging_survives(capsys):
     assert "omega is an output" in capsys.readouterr().out
     fmu.terminate()
     fmu.freeInstance()
+
+
+def test_timeline_names_fmu_tunables_directly(tmp_path):
+    """`param: {node.<tunable>: value}` reaches the FMU; a fixed or unknown variable is invalid input."""
+    from hil.scenario import ScenarioError, load
+    from hil.scenario.loader import validate
+
+    base = load(ROOT / "scenarios/plants/dc_motor_open_loop.yaml")
+    assert any(ev.param == {"motor.b": 0.01} for ev in base.scenario.timeline)
+    for bad, words in (("J", "not tunable"), ("nosuch", "no variable")):
+        doc = dict(base.document)
+        doc["timeline"] = [{"at": "1s", "param": {f"motor.{bad}": 1.0}}]
+        with pytest.raises(ScenarioError) as exc:
+            validate(doc, file=base.file)
+        assert words in str(exc.value) and f"timeline[0].param.motor.{bad}" in str(exc.value)

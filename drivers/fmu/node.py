@@ -215,6 +215,24 @@ class FmuNode(Node):
             self.model.close()
 
     # -- timeline parameter changes ------------------------------------------------------------------
+    @classmethod
+    def param_problem(cls, name: str, params: Any, ctx: Any) -> str | None:
+        """A timeline may change the node's own parameters or any tunable variable of the FMU by name."""
+        if name in cls.Params.__struct_fields__:
+            return None
+        try:
+            from fmpy import read_model_description
+
+            md = read_model_description(cls(ctx.name, params, ctx)._fmu_file())
+        except Exception:  # the FMU is not at hand yet (a real device): the run checks it instead
+            return None
+        var = next((v for v in md.modelVariables if v.name == name), None)
+        if var is None:
+            return f"no parameter {name!r}, and its FMU has no variable of that name"
+        if var.variability != "tunable":
+            return f"FMU variable {name!r} is {var.causality}/{var.variability}, not tunable"
+        return None
+
     def set_param(self, name: str, value: Any) -> None:
         """``parameters`` (a dict of tunable FMU parameters) or a tunable variable's own name."""
         m = self.model

@@ -17,6 +17,7 @@ class NodeHost:
         self.plan, self.spec = plan, node_plan
         ctx = NodeContext(
             name=node_plan.name, run_id=plan.run_id, seed=plan.seed, clock=plan.clock, layout=plan.layout,
+            period_ns=node_plan.period_ns,
             out_dir=out_dir, devices={d: plan.devices[d] for d in node_plan.devices},
             base_dir=plan.loaded.base_dir, stall_timeout_s=plan.scenario.stall_timeout,
         )

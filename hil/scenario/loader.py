@@ -138,8 +138,15 @@ def load(path: str | Path, *, rig: str | Path | None = None, overrides: list[str
     return validate(doc, file=file, raw=raw)
 
 
+def _validation_devices(scn: Scenario) -> dict[str, Any]:
+    from hil.runner.plan import resolve_device
+
+    return {name: resolve_device(name, dev, "validate", "inproc") for name, dev in scn.rig.devices.items()}
+
+
 def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) -> Loaded:
     v = _Validator(file, raw if raw is not None else doc)
+    base_dir = str(Path(file).resolve().parent) if file != "<scenario>" else "."
     scn: Scenario = v.convert(doc, Scenario, [])
     for field in ("duration", "timeline_period"):
         value = getattr(scn, field)
@@ -221,9 +228,12 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) 
                 node, _, pname = key.partition(".")
                 if node not in classes:
                     raise v.error(f"unknown node {node!r} (write node.param)", where + ["param", key])
-                if pname not in classes[node].Params.__struct_fields__:
-                    fields = ", ".join(classes[node].Params.__struct_fields__)
-                    raise v.error(f"node {node!r} has no parameter {pname!r} (it has: {fields})", where + ["param", key])
+                from hil.node import NodeContext
+
+                ctx = NodeContext(name=node, base_dir=base_dir, devices=_validation_devices(scn))
+                problem = classes[node].param_problem(pname, params[node], ctx)
+                if problem:
+                    raise v.error(f"node {node!r}: {problem}", where + ["param", key])
         if kind == "fault" and ev.fault.on not in fed:
             raise v.error(f"fault on {ev.fault.on!r}: no wire feeds that input", where + ["fault", "on"])
         if ev.until is not None and to_ns(ev.until) <= to_ns(ev.at):
@@ -235,7 +245,7 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) 
         except (KeyError, IndexError, TypeError):
             raise v.error(f"sweep path {path!r} is not a place in the scenario", ["sweep", path]) from None
 
-    return Loaded(scn, file, str(Path(file).resolve().parent) if file != "<scenario>" else ".", doc, links, classes, params, raw)
+    return Loaded(scn, file, base_dir, doc, links, classes, params, raw)
 
 
 def _duration(v: _Validator, value: Any, where: Path_, positive: bool = False) -> int:

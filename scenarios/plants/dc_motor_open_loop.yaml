@@ -19,7 +19,7 @@ signals:
 timeline:
   - {at: 0.1s, set: {V: 12.0}}
   - {at: 1.0s, set: {tau_load: 0.5}}
-  - {at: 1.5s, param: {motor.parameters: {b: 0.01}}}
+  - {at: 1.5s, param: {motor.b: 0.01}}
 # Defaults: R = 2 Ohm, L = 1 mH, Kt = Ke = 0.4, J = 0.005 kg.m2, b = 0.001 N.m.s/rad.
 # Steady state omega = (Kt V - R tau_load) / (R b + Kt Ke)
 #   no load, b = 0.001:      0.4*12 / (2*0.001 + 0.16)         = 4.8 / 0.162         = 29.6296 rad/s
