@@ -238,3 +238,15 @@ def test_log_lines_are_recorded_in_both_layouts(write_scenario, tmp_path, layout
     logs = read_samples(res.recording)["talk/log"]
     assert [t for t, _, _ in logs] == [5_000_000, 15_000_000]
     assert b"step at 5000000 ns" in logs[0][2]
+
+
+def test_record_selects_topics_but_keeps_checked_signals(write_scenario, tmp_path):
+    text = CHAIN + """\
+outputs: {record: ["a/*"], junit: false}
+checks:
+  - {kind: bounds, signal: c/seen, min: -1, max: 100}
+"""
+    res = run(load(write_scenario(text)), out_dir=str(tmp_path / "o"))
+    assert res.exit_code == PASSED
+    assert sorted(read_samples(res.recording)) == ["a/out", "a/seen", "c/seen"]
+    assert not (tmp_path / "o/junit.xml").exists() and (tmp_path / "o/report.md").exists()

@@ -91,6 +91,7 @@ class InprocExecutor:
         self.steps = 0
         self._links: dict[str, list[LinkModel]] = {}
         self._mirrors: dict[str, Any] = {}
+        self._recorded: dict[str, bool] = {}
 
     # -- building ---------------------------------------------------------------------------------
     def build(self) -> None:
@@ -123,7 +124,10 @@ class InprocExecutor:
             self._mirrors[topic] = state
 
     def _emit(self, topic: str, port: OutputPort, header: Header, payload: bytes) -> None:
-        if self.recorder is not None:
+        recorded = self._recorded.get(topic)
+        if recorded is None:
+            recorded = self._recorded[topic] = self.recorder is not None and self.plan.records(topic)
+        if recorded:
             self.recorder.add(topic, _schema_name(port.schema), header, payload)
         for link in self._links.get(topic, ()):
             link.push(header, payload)

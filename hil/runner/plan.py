@@ -53,6 +53,16 @@ class Plan:
     def node(self, name: str) -> NodePlan:
         return next(n for n in self.nodes if n.name == name)
 
+    def records(self, topic: str) -> bool:
+        """Whether the recording keeps ``topic``: it matches ``outputs.record`` or a check or plot reads it."""
+        import fnmatch
+
+        refs = list(self.scenario.outputs.plots)
+        for check in self.scenario.checks:
+            refs += [r for r in (getattr(check, f, None) for f in ("signal", "ref", "source")) if isinstance(r, str)]
+        return (any(fnmatch.fnmatchcase(topic, p) for p in self.scenario.outputs.record)
+                or any(r == topic or r.startswith(topic + ".") for r in refs))
+
     def fault_ops(self, consumer: str) -> list[FaultOp]:
         return [FaultOp(spec, on, off, self.seed, i) for spec, on, off, i in self.faults.get(consumer, [])]
 
@@ -127,3 +137,4 @@ def make_plan(loaded: Loaded, *, run_id: str, seed: int | None = None, clock: st
     fastest = min((n.period_ns for n in nodes), default=1_000_000)
     plan.timeline_period_ns = to_ns(scn.timeline_period) if scn.timeline_period is not None else fastest
     return plan
+

@@ -61,6 +61,7 @@ class ProcsExecutor:
         self.sent: dict[str, dict[str, int]] = {}
         self.alive: set[str] = set()
         self._want_data = False
+        self._recorded: dict[str, bool] = {}
         self._joined: set[str] = set()  # nodes seen alive once the run started: losing one is a fault
         self._logs: dict[str, Any] = {}
 
@@ -235,8 +236,11 @@ class ProcsExecutor:
             if header.seq > self.received.get(topic, 0):
                 self.received[topic] = header.seq
             if self.recorder is not None:
-                schema = self.schemas.get(topic) or "hil.Log"
-                self.recorder.add(topic, schema, header, payload)
+                keep = self._recorded.get(topic)
+                if keep is None:
+                    keep = self._recorded[topic] = self.plan.records(topic)
+                if keep:
+                    self.recorder.add(topic, self.schemas.get(topic) or "hil.Log", header, payload)
 
     def _recorded_all(self) -> bool:
         self._record()

@@ -170,8 +170,11 @@ def _write_reports(plan: Plan, result: RunResult, store: RecordingSignals) -> No
                         f"{s['jitter_p999_us']:.1f} | {s['jitter_max_us']:.1f} | {s['overruns']} | {s['skipped']} |")
         extra["Real-time statistics"] = "\n".join(rows)
     props = {k: summary[k] for k in ("run", "seed", "clock", "layout")}
-    write_junit(os.path.join(result.out_dir, "junit.xml"), scn.name, result.results, result.wall_s, props,
-                error=result.error if result.exit_code == FAULT else None)
+    if scn.outputs.junit:
+        write_junit(os.path.join(result.out_dir, "junit.xml"), scn.name, result.results, result.wall_s, props,
+                    error=result.error if result.exit_code == FAULT else None)
+    if not scn.outputs.report:
+        return
     plots = plot_specs(list(scn.checks))
     checked = {p.signal for p in plots}
     plots += [PlotSpec(signal=ref) for ref in scn.outputs.plots if ref not in checked]

@@ -130,6 +130,9 @@ class RealTime(_S, kw_only=True):
 
 
 class Outputs(_S, kw_only=True):
+    #: Topics to record ("node/port" glob patterns). Checked and plotted signals are always recorded.
+    #: Recording costs a few microseconds a sample: record less to run faster.
+    record: list[str] = msgspec.field(default_factory=lambda: ["*"])
     #: Extra signals to plot besides the checked ones.
     plots: list[str] = []
     junit: bool = True
