@@ -30,6 +30,7 @@ rig:
 
 wiring:
   - bridge/EncoderFeedback.Count -> speed/count
+  - bridge/EncoderFeedback.stamp -> speed/stamp     # differentiate over the frames' own timestamps
   - speed/speed -> pid/measurement
   - timeline/speed_ref -> pid/setpoint
   - pid/u -> bridge/MotorCommand.Voltage

@@ -42,7 +42,8 @@ def test_ports_follow_the_dbc_node():
     dev = virtual_device()
     br, _ = make_bridge(dev, node="ControllerECU")
     assert set(br.inputs) == {"MotorCommand.Voltage", "MotorCommand.Enable"}
-    assert {n for n in br.outputs if n != "stats"} == {"EncoderFeedback.Count", "EncoderFeedback.Fault", "EncoderFeedback.Counter"}
+    assert {n for n in br.outputs if n != "stats"} == {"EncoderFeedback.Count", "EncoderFeedback.Fault",
+                                                        "EncoderFeedback.Counter", "EncoderFeedback.stamp"}
     assert br.inputs["MotorCommand.Voltage"].unit == "V"
     assert br.outputs["EncoderFeedback.Count"].unit == "counts"
     assert br.outputs["stats"].schema is Record

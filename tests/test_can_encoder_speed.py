@@ -60,3 +60,34 @@ def test_nothing_published_before_a_count():
     node.inputs["count"]._advance(1_000_000)
     node.step(1_000_000)
     assert published == []
+
+
+def test_frame_stamps_give_the_speed_when_counts_arrive_in_bursts():
+    """Counts published irregularly (two in one step, then none) still give the true speed from their stamps."""
+    from hil.bus.header import Header
+    from hil.bus.schemas import Scalar  # noqa: F401
+    from hil.estimation.encoder import EncoderSpeed
+
+    node = EncoderSpeed("speed")
+    node.setup()
+    node.start(0)
+    out = []
+    node.speed_out._sink = lambda p, h, d: out.append(float(d.split(b":")[1].rstrip(b"}")))
+    counts_per_ms = 100  # 100 counts/ms at 16384 counts/rev
+    true_speed = counts_per_ms * 1000 * 2 * 3.141592653589793 / 16384
+    seq = 0
+    # (bridge step, measurement times in ms delivered at that step)
+    bursts = [(1, [0]), (2, [1]), (3, []), (4, [2, 3]), (5, [4]), (6, []), (7, [5, 6])]
+    for step, meas in bursts:
+        t = step * 1_000_000
+        for m in meas:
+            seq += 1
+            h = Header(t - 1, seq, "bridge")
+            node.count._deliver(t, seq, h, b'{"value":%d}' % ((m * counts_per_ms) % 16384))
+            node.stamp._deliver(t, seq, h, b'{"value":%r}' % (m / 1000))
+        node.count._advance(t)
+        node.stamp._advance(t)
+        node.now_ns = t
+        node.step(t)
+    assert out[-1] == pytest.approx(true_speed, rel=1e-9)
+    assert all(v == pytest.approx(true_speed, rel=1e-9) for v in out[1:])

@@ -1,7 +1,8 @@
 """Node type ``can.bridge``: DBC-decoded CAN signals become hil ports, and hil ports become CAN frames.
 
 Received messages (``rx``) give one Scalar output per signal, ``<Message>.<Signal>``, in the DBC unit, one
-sample per frame. Transmitted messages (``tx``, or the messages the DBC node ``node`` sends) take one
+sample per frame, and ``<Message>.stamp``: the frame's timestamp in seconds (the adapter's receive time on
+real hardware; the sender's simulated time from an emulated device), for estimators that differentiate. Transmitted messages (``tx``, or the messages the DBC node ``node`` sends) take one
 Scalar input per signal, ``<Message>.<Signal>``; at every step each tx message is encoded and sent once all
 its signals have a value (the latest input, else the DBC initial value ``GenSigStartValue``).
 
@@ -47,13 +48,14 @@ class _Tx:
 
 
 class _Rx:
-    __slots__ = ("message", "length", "ports", "decode")
+    __slots__ = ("message", "length", "ports", "decode", "stamp")
 
-    def __init__(self, message: Any, ports: dict[str, Any]):
+    def __init__(self, message: Any, ports: dict[str, Any], stamp: Any):
         self.message = message
         self.length = message.length
         self.ports = ports
         self.decode = message.decode
+        self.stamp = stamp
 
 
 class CanBridge(Node):
@@ -111,7 +113,8 @@ class CanBridge(Node):
         self._rx: dict[int, _Rx] = {}
         for m in rx:
             ports = {s.name: self.output(f"{m.name}.{s.name}", unit=s.unit or "") for s in m.signals}
-            self._rx[m.frame_id | (_KEY_EXT if m.is_extended_frame else 0)] = _Rx(m, ports)
+            stamp = self.output(f"{m.name}.stamp", unit="s")
+            self._rx[m.frame_id | (_KEY_EXT if m.is_extended_frame else 0)] = _Rx(m, ports, stamp)
         self._known = {m.frame_id | (_KEY_EXT if m.is_extended_frame else 0) for m in self.db.messages}
         self._tx: list[_Tx] = []
         for m in tx:
@@ -153,6 +156,7 @@ class CanBridge(Node):
             ports = entry.ports
             for name, value in values.items():
                 ports[name].publish(value=float(value))
+            entry.stamp.publish(value=frame.timestamp)
         for tx in self._tx:
             self._send(tx, t_ns)
         if self._next_stats is not None and t_ns >= self._next_stats:

@@ -103,6 +103,8 @@ class MotorEncoder(Node):
         self._last_cmd_ns = t_ns
         self._rng = self.ctx.rng
         self._phi_cache: dict = {}
+        if self.ctx.period_ns > 0:  # the expm (and scipy's import) now, not in the first real-time step
+            self._transition(self.ctx.period_ns)
 
     # -- model -----------------------------------------------------------------------------------
     def _transition(self, dt_ns: int) -> tuple:

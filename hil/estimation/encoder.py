@@ -2,8 +2,9 @@
 
 The count wraps modulo ``counts_per_rev``; each new count is unwrapped by the shortest signed difference
 to the previous one (so the shaft must turn less than half a revolution between two samples). The speed is
-the angle difference over the time between the publications of the counts (their headers' time), so that
-counts arriving in bursts (real time, across processes) still give the right speed; optionally
+the angle difference over the time between the counts: their frame timestamps when the optional ``stamp``
+input is wired (a CAN bridge's ``<Message>.stamp``), else their publication times. Timestamps of the
+measurement keep the speed right when counts arrive in bursts (real time, across processes); optionally
 through a first-order low-pass with time constant ``filter_tau`` (exact discretisation,
 ``alpha = 1 - exp(-dt / tau)``; 0 = no filter).
 """
@@ -28,6 +29,7 @@ class EncoderSpeed(Node):
         if self.params.counts_per_rev < 2:
             raise ValueError(f"{self.name}: counts_per_rev must be at least 2")
         self.count = self.input("count", unit="counts")
+        self.stamp = self.input("stamp", unit="s")
         self.angle_out = self.output("angle", unit="rad")
         self.speed_out = self.output("speed", unit="rad/s")
         self._tau_s = to_ns(self.params.filter_tau) / 1e9
@@ -53,7 +55,8 @@ class EncoderSpeed(Node):
                     self._unwrapped += (raw - self._raw + half) % n - half
                 self._raw = raw
             self.angle = self._unwrapped * (2.0 * math.pi / n)
-            t_meas = port.samples[-1][0].t_ns
+            stamp = self.stamp
+            t_meas = round(stamp.value * 1e9) if stamp.msg is not None else port.samples[-1][0].t_ns
             if self._t_prev is not None and t_meas > self._t_prev:
                 dt = (t_meas - self._t_prev) / 1e9
                 raw_speed = (self.angle - self._angle_prev) / dt

@@ -23,6 +23,7 @@ class NodeHost:
         )
         self.node: Node = self._guard("construct", 0, lambda: node_plan.cls(node_plan.name, node_plan.params, ctx))
         self._params = list(plan.params.get(node_plan.name, []))
+        self.label = f"node {node_plan.name!r}"
 
     @property
     def name(self) -> str:

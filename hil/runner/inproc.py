@@ -37,6 +37,7 @@ class TimelineHost(NodeHost):
         self.spec = NodePlan(TIMELINE, "timeline", Timeline, None, plan.timeline_period_ns, 0, [])
         self.node = Timeline(plan.scenario)
         self._params = []
+        self.label = "node 'timeline'"
 
 
 def wire_outputs(hosts: list[NodeHost], plan: Plan, emit: Callable[[str, OutputPort, Header, bytes], None]) -> dict[str, OutputPort]:
@@ -143,7 +144,7 @@ class InprocExecutor:
         with Watchdog(plan.scenario.stall_timeout) as dog:
             try:
                 for host in self.hosts:
-                    dog.arm(f"node {host.name!r} in start")
+                    dog.arm(f"{host.label} in start")
                     host.start(0)
                 dog.disarm()
                 if virtual:
@@ -172,7 +173,7 @@ class InprocExecutor:
                         totals[dev] = totals.get(dev, 0) + n
             for i in due:
                 host = hosts[i]
-                dog.arm(f"node {host.name!r} at step t={t / 1e9:.6f} s")
+                dog.arm(host.label, t)
                 if host.node.exchanges:
                     own = host.sent()
                     host.prepare(t, {d: totals.get(d, 0) - own.get(d, 0) for d in own})
@@ -204,7 +205,7 @@ class InprocExecutor:
                     st.skipped += 1  # this step's slot has passed: drop it rather than run it late
                     continue
                 started = time.monotonic_ns()
-                dog.arm(f"node {host.name!r} at step t={t / 1e9:.6f} s")
+                dog.arm(host.label, t)
                 host.prepare(t, None)
                 host.step(t)
                 st.add(started - pacer.wall_of(t), time.monotonic_ns() - started)

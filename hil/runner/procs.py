@@ -120,14 +120,17 @@ class ProcsExecutor:
         self._subs = [
             s.declare_subscriber(keys.control_key(run, "ack", "*"), self._on_ack),
             s.declare_subscriber(keys.control_key(run, "status", "*"), self._on_status),
-            s.declare_subscriber(keys.run_data(run), self._on_data),
+            # Real time: samples queue in a channel the pacing loop drains (no thread hand-off per sample).
+            s.declare_subscriber(keys.run_data(run), self._on_data) if plan.clock == "virtual"
+            else s.declare_subscriber(keys.run_data(run), zenoh.handlers.FifoChannel(1 << 16)),
             s.liveliness().declare_subscriber(keys.control_key(run, "alive", "*"), self._on_alive, history=True),
         ]
         self.timeline = TimelineHost(plan)
         self.timeline.setup()
         self._grant_pubs = {}
         for pname, port in self.timeline.node.outputs.items():
-            pub = s.declare_publisher(keys.data_key(run, TIMELINE, pname), congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+            pub = s.declare_publisher(keys.data_key(run, TIMELINE, pname), congestion_control=zenoh.CongestionControl.BLOCK,
+                                      express=plan.clock == "virtual")
             port._sink = lambda p, header, payload, pub=pub: pub.put(payload, attachment=header.pack())
             self.schemas[f"{TIMELINE}/{pname}"] = "hil.Scalar"
             self.units[f"{TIMELINE}/{pname}"] = port.unit
@@ -229,6 +232,9 @@ class ProcsExecutor:
         return acks
 
     def _record(self) -> None:
+        fifo = self._subs[2] if self.plan.clock == "realtime" else None
+        while fifo is not None and (sample := fifo.try_recv()) is not None:
+            self._samples.append((str(sample.key_expr), Header.unpack(sample.attachment.to_bytes()), sample.payload.to_bytes()))
         while self._samples:
             key, header, payload = self._samples.popleft()
             _, node, port = keys.split_data_key(key)

@@ -14,6 +14,7 @@ class Watchdog:
         self.timeout_s = timeout_s
         self.fired: str | None = None
         self._what: str | None = None
+        self._t: int | None = None
         self._since = 0.0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._watch, name="hil-watchdog", daemon=True)
@@ -25,17 +26,19 @@ class Watchdog:
     def __exit__(self, *exc) -> None:
         self._stop.set()
 
-    def arm(self, what: str) -> None:
-        self._since, self._what = time.monotonic(), what
+    def arm(self, what: str, t_ns: int | None = None) -> None:
+        """Watch a call; ``what`` names it (a node), ``t_ns`` the step (formatted only if the dog fires)."""
+        self._since, self._what, self._t = time.monotonic(), what, t_ns
 
     def disarm(self) -> None:
         self._what = None
 
     def _watch(self) -> None:
         while not self._stop.wait(min(0.1, self.timeout_s / 4)):
-            what = self._what
+            what, t = self._what, self._t
             if what is not None and time.monotonic() - self._since > self.timeout_s:
-                self.fired = f"{what} did not return within {self.timeout_s:g} s"
+                at = f" at step t={t / 1e9:.6f} s" if t is not None else ""
+                self.fired = f"{what}{at} did not return within {self.timeout_s:g} s"
                 # A real signal, so that even a blocking wait in the node is interrupted (KeyboardInterrupt).
                 signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
                 if self._stop.wait(10.0):

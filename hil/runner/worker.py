@@ -74,8 +74,10 @@ class Worker:
         self._token = session.liveliness().declare_token(keys.control_key(self.run_id, "alive", name))
 
     def _declare_output(self, pname, port) -> None:
+        # Lockstep waits on every sample, so send each at once; real time lets Zenoh batch (less CPU).
         pub = self.session.declare_publisher(keys.data_key(self.run_id, self.name, pname),
-                                             congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+                                             congestion_control=zenoh.CongestionControl.BLOCK,
+                                             express=self.plan.clock == "virtual")
         self._pubs[pname] = pub
         port._sink = lambda p, header, payload, pub=pub: pub.put(payload, attachment=header.pack())
 
