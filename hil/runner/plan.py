@@ -53,15 +53,22 @@ class Plan:
     def node(self, name: str) -> NodePlan:
         return next(n for n in self.nodes if n.name == name)
 
+    def signal_refs(self) -> list[str]:
+        """Every signal the checks and plots read ("node/port" or "node/port.field")."""
+        refs = list(self.scenario.outputs.plots)
+        for check in self.scenario.checks:
+            refs += [r for r in (getattr(check, f, None) for f in ("signal", "ref", "source")) if isinstance(r, str)]
+        return refs
+
+    def checked(self, topic: str) -> bool:
+        """Whether a check or plot reads ``topic`` (a port name may hold dots: "n/Msg.Sig")."""
+        return any(r == topic or r.startswith(topic + ".") for r in self.signal_refs())
+
     def records(self, topic: str) -> bool:
         """Whether the recording keeps ``topic``: it matches ``outputs.record`` or a check or plot reads it."""
         import fnmatch
 
-        refs = list(self.scenario.outputs.plots)
-        for check in self.scenario.checks:
-            refs += [r for r in (getattr(check, f, None) for f in ("signal", "ref", "source")) if isinstance(r, str)]
-        return (any(fnmatch.fnmatchcase(topic, p) for p in self.scenario.outputs.record)
-                or any(r == topic or r.startswith(topic + ".") for r in refs))
+        return any(fnmatch.fnmatchcase(topic, p) for p in self.scenario.outputs.record) or self.checked(topic)
 
     def fault_ops(self, consumer: str) -> list[FaultOp]:
         return [FaultOp(spec, on, off, self.seed, i) for spec, on, off, i in self.faults.get(consumer, [])]

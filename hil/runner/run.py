@@ -85,7 +85,7 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
     if out_dir is not None:
         os.makedirs(out_dir, exist_ok=True)
         _write_resolved(plan, out_dir)
-    recorder = Recorder(os.path.join(out_dir, "recording.mcap")) if out_dir is not None else None
+    recorder = Recorder(os.path.join(out_dir, "recording.mcap"), keep=plan.checked) if out_dir is not None else None
     bar = None
     wall0 = time.perf_counter()
     executor = None
@@ -137,7 +137,8 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
     if result.exit_code == INVALID:
         return result
     if recorder is not None:
-        store = RecordingSignals.from_file(recorder.path, end_ns=plan.end_ns)
+        # What the checks and plots read stayed in memory: the same bytes as the file, without reading it back.
+        store = RecordingSignals(recorder.kept, plan.end_ns)
         result.results = evaluate(list(plan.scenario.checks), store)
         if result.exit_code == PASSED and not all(r.passed for r in result.results):
             result.exit_code = FAILED
