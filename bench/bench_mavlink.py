@@ -56,7 +56,8 @@ def hover(layout: str, record: bool) -> tuple[float, float]:
     loaded = hil.scenario.load(os.path.join(os.path.dirname(__file__), "..", "scenarios", "x3d_hover.yaml"))
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
-        res = hil.runner.run(loaded, layout=layout, out_dir=d if record else None)
+        # reports=False: the figure is the run (stepping and recording), not the PNG plots written after it.
+        res = hil.runner.run(loaded, layout=layout, out_dir=d if record else None, reports=False)
         wall = time.perf_counter() - t0
     assert res.exit_code == 0, res.error
     return res.sim_s, wall
@@ -72,7 +73,7 @@ def main() -> None:
         sim, wall = min((hover(layout, record) for _ in range(1 if quick or layout == "procs" else 3)),
                         key=lambda r: r[1])
         rows.append((f"x3d_hover, {layout}, {'with' if record else 'no'} recording ({sim:g} s simulated)",
-                     f"{sim / wall:.1f}x real time", f"wall {wall:.2f} s incl. setup; target >= 50x"))
+                     f"{sim / wall:.1f}x real time", f"wall {wall:.2f} s incl. setup, no report; target >= 50x"))
     print(f"machine: {platform.machine()} {os.cpu_count()} CPUs, Python {platform.python_version()}, "
           f"{platform.system()} {platform.release()}")
     w = max(len(r[0]) for r in rows)

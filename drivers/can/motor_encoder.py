@@ -57,6 +57,11 @@ class MotorEncoder(Node):
         slip: float = 0.0  # fraction of the shaft motion the encoder misses (0..1)
         command_timeout: Duration = "100ms"  # watchdog; 0 disables it
         stats_period: Duration = "100ms"  # how often the ``stats`` Record is published; 0 = never
+        #: Take the motor's physics from an FMU instead (a path, or a built-in plant such as ``dc_motor``,
+        #: with inputs V and tau_load and outputs omega, theta, i); R..b above are then unused.
+        fmu: str | None = None
+        #: Start values of the FMU's parameters (e.g. {J: 2.0e-3, b: 2.0e-3}).
+        fmu_parameters: dict[str, float] = {}
 
     period = "1ms"
 
@@ -87,6 +92,15 @@ class MotorEncoder(Node):
             ("received", "sent", "commands", "ignored", "wrong_length", "decode_error", "watchdog_trips"), 0
         )
         self._stats_period = to_ns(p.stats_period)
+        self.plant = None
+        if p.fmu is not None:
+            from hil.drivers.fmu.model import FmuModel
+            from hil.drivers.fmu.node import resolve_fmu
+
+            self.plant = FmuModel(resolve_fmu(p.fmu, self.ctx), instance_name=self.name,
+                                  start_values=dict(p.fmu_parameters))
+            self._plant_in = self.plant.block(["V", "tau_load"])
+            self._plant_out = self.plant.block(["i", "omega", "theta"])
         self.port: CanPort = open_port(self, p.device)
 
     def start(self, t_ns: int) -> None:
@@ -103,7 +117,10 @@ class MotorEncoder(Node):
         self._last_cmd_ns = t_ns
         self._rng = self.ctx.rng
         self._phi_cache: dict = {}
-        if self.ctx.period_ns > 0:  # the expm (and scipy's import) now, not in the first real-time step
+        if self.plant is not None:
+            self.plant.initialize(t_ns)
+            self.i, self.omega, self.theta = self._plant_out.get()
+        elif self.ctx.period_ns > 0:  # the expm (and scipy's import) now, not in the first real-time step
             self._transition(self.ctx.period_ns)
 
     # -- model -----------------------------------------------------------------------------------
@@ -131,6 +148,13 @@ class MotorEncoder(Node):
     def integrate(self, dt_ns: int) -> None:
         """Advance the motor by ``dt_ns`` at the applied voltage (exact for the linear model)."""
         if dt_ns <= 0:
+            return
+        if self.plant is not None:
+            self._plant_in.set([self.voltage, self.params.load_torque])
+            self.plant.do_step(self._t, dt_ns / 1e9)
+            i, w, th_new = self._plant_out.get()
+            self.theta_enc += (th_new - self.theta) * (1.0 - self.params.slip)
+            self.i, self.omega, self.theta = i, w, th_new
             return
         (a00, a01, _, b00, b01), (a10, a11, _, b10, b11), (a20, a21, _, b20, b21) = self._transition(dt_ns)
         i, w, th, v, tl = self.i, self.omega, self.theta, self.voltage, self.params.load_torque
@@ -200,3 +224,5 @@ class MotorEncoder(Node):
         port = getattr(self, "port", None)
         if port is not None:
             port.close()
+        if getattr(self, "plant", None) is not None:
+            self.plant.close()
