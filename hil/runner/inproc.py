@@ -15,7 +15,7 @@ from hil.bus.schemas import schema_name
 from hil.node import OutputPort, StallError
 from hil.record.writer import Recorder
 from hil.runner.host import NodeHost
-from hil.runner.plan import Plan
+from hil.runner.plan import Plan, check_wiring
 from hil.runner.timeline import Timeline
 from hil.runner.watchdog import Watchdog
 from hil.scenario.loader import TIMELINE
@@ -63,24 +63,6 @@ def _attach_later(executor: "InprocExecutor", name: str):
     return attach
 
 
-def check_wiring(hosts: list[NodeHost], plan: Plan) -> None:
-    """Every wire names a declared output and input of matching schema (ports exist only after setup)."""
-    by_name = {h.name: h.node for h in hosts}
-    for src, dst_node, dst_port, _, index in plan.links:
-        s_node, _, s_port = src.partition("/")
-        out = by_name[s_node].outputs.get(s_port)
-        inp = by_name[dst_node].inputs.get(dst_port)
-        problem = None
-        if out is None:
-            problem = f"{s_node} has no output {s_port!r} (outputs: {', '.join(by_name[s_node].outputs) or 'none'})"
-        elif inp is None:
-            problem = f"{dst_node} has no input {dst_port!r} (inputs: {', '.join(by_name[dst_node].inputs) or 'none'})"
-        elif out.schema is not inp.schema:
-            problem = f"{src} carries {out.schema.__name__} but {dst_node}/{dst_port} takes {inp.schema.__name__}"
-        if problem:
-            raise plan.loaded.error(problem, ["wiring", index])
-
-
 class InprocExecutor:
     def __init__(self, plan: Plan, recorder: Recorder | None, session: zenoh.Session | None, out_dir: str | None,
                  progress: Callable[[int], None] | None = None):
@@ -100,7 +82,7 @@ class InprocExecutor:
         self.hosts = [TimelineHost(plan)] + [NodeHost(plan, n, self.out_dir) for n in plan.nodes]
         for host in self.hosts:
             host.setup()
-        check_wiring(self.hosts, plan)
+        check_wiring(plan, {h.name: h.node.manifest() for h in self.hosts})
         by_name = {h.name: h.node for h in self.hosts}
         for src, dst_node, dst_port, latency, _ in plan.links:
             consumer = f"{dst_node}/{dst_port}"

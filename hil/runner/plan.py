@@ -145,3 +145,21 @@ def make_plan(loaded: Loaded, *, run_id: str, seed: int | None = None, clock: st
     plan.timeline_period_ns = to_ns(scn.timeline_period) if scn.timeline_period is not None else fastest
     return plan
 
+
+
+def check_wiring(plan: Plan, manifests: dict[str, dict[str, Any]]) -> None:
+    """Every wire names a declared output and input of the same schema. Ports exist only after setup, so
+    this runs on the nodes' manifests (``Node.manifest()``), in whichever process they were set up."""
+    for src, dst_node, dst_port, _, index in plan.links:
+        s_node, _, s_port = src.partition("/")
+        outputs, inputs = manifests[s_node]["outputs"], manifests[dst_node]["inputs"]
+        problem = None
+        if s_port not in outputs:
+            problem = f"{s_node} has no output {s_port!r} (outputs: {', '.join(outputs) or 'none'})"
+        elif dst_port not in inputs:
+            problem = f"{dst_node} has no input {dst_port!r} (inputs: {', '.join(inputs) or 'none'})"
+        elif outputs[s_port]["schema"] != inputs[dst_port]["schema"]:
+            problem = (f"{src} carries {outputs[s_port]['schema']} but {dst_node}/{dst_port} takes "
+                       f"{inputs[dst_port]['schema']}")
+        if problem:
+            raise plan.loaded.error(problem, ["wiring", index])

@@ -13,6 +13,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from typing import Any
@@ -26,7 +27,7 @@ from hil.node import NodeError, StallError
 from hil.record.writer import Recorder
 from hil.runner import protocol
 from hil.runner.inproc import TimelineHost
-from hil.runner.plan import Plan
+from hil.runner.plan import Plan, check_wiring
 from hil.scenario.loader import TIMELINE
 from hil.time.schedule import Schedule
 from hil.time.duration import format_ns
@@ -57,6 +58,7 @@ class ProcsExecutor:
         self.last_seq: dict[str, int] = {}  # topic -> last sequence acknowledged by its node
         self.received: dict[str, int] = {}  # topic -> last sequence the recorder holds
         self.schemas: dict[str, str] = {}
+        self.manifest: dict[str, dict[str, Any]] = {}  # node -> its ports, as it declared them
         self.units: dict[str, str] = {}
         self.sent: dict[str, dict[str, int]] = {}
         self.alive: set[str] = set()
@@ -64,6 +66,7 @@ class ProcsExecutor:
         self._recorded: dict[str, bool] = {}
         self._joined: set[str] = set()  # nodes seen alive once the run started: losing one is a fault
         self._logs: dict[str, Any] = {}
+        self._plan_dir = "."
 
     # -- plumbing ---------------------------------------------------------------------------------
     def _notify(self) -> None:
@@ -105,7 +108,7 @@ class ProcsExecutor:
                 self._event.wait(0.05)
 
     def _log_tail(self, name: str) -> str:
-        path = os.path.join(self.out_dir or ".", "logs", f"{name}.log")
+        path = os.path.join(self._plan_dir, "logs", f"{name}.log")
         try:
             with open(path) as f:
                 lines = [line for line in f.read().splitlines() if line.strip()][-5:]
@@ -146,7 +149,7 @@ class ProcsExecutor:
         if (err := self._setup_error()):
             raise NodeError(err)
         self._manifests()
-        self._check_wiring()
+        check_wiring(self.plan, {TIMELINE: self.timeline.node.manifest(), **self.manifest})
         self._joined = set(names)
 
     def _setup_error(self) -> str | None:
@@ -157,10 +160,8 @@ class ProcsExecutor:
 
     def _spawn(self) -> None:
         plan = self.plan
-        plan_dir = self.out_dir or os.path.join("/tmp", f"hil-{plan.run_id}")
+        plan_dir = self._plan_dir = self.out_dir or os.path.join(tempfile.gettempdir(), f"hil-{plan.run_id}")
         os.makedirs(os.path.join(plan_dir, "logs"), exist_ok=True)
-        if self.out_dir is None:
-            self.out_dir_for_logs = plan_dir
         plan_file = os.path.abspath(os.path.join(plan_dir, "plan.json"))
         with open(plan_file, "w") as f:
             json.dump({"document": plan.loaded.document, "file": plan.loaded.file, "base_dir": plan.loaded.base_dir,
@@ -187,33 +188,13 @@ class ProcsExecutor:
             ok = [r.ok for r in replies if r.ok is not None]
             if not ok:
                 raise NodeError(f"node {n.name!r} did not describe its ports")
-            manifest = json.loads(ok[0].payload.to_bytes())
-            self.manifest = getattr(self, "manifest", {})
-            self.manifest[n.name] = manifest
+            manifest = self.manifest[n.name] = json.loads(ok[0].payload.to_bytes())
             for pname, port in manifest["outputs"].items():
                 topic = f"{n.name}/{pname}"
                 self.schemas[topic], self.units[topic] = port["schema"], port["unit"]
         if self.recorder is not None:
             for topic, unit in self.units.items():
                 self.recorder.declare(topic, unit)
-
-    def _check_wiring(self) -> None:
-        outputs = {TIMELINE: {p: "hil.Scalar" for p in self.timeline.node.outputs}}
-        inputs: dict[str, dict[str, str]] = {}
-        for name, m in self.manifest.items():
-            outputs[name] = {p: v["schema"] for p, v in m["outputs"].items()}
-            inputs[name] = {p: v["schema"] for p, v in m["inputs"].items()}
-        for src, dst_node, dst_port, _, index in self.plan.links:
-            s_node, _, s_port = src.partition("/")
-            problem = None
-            if s_port not in outputs[s_node]:
-                problem = f"{s_node} has no output {s_port!r} (outputs: {', '.join(outputs[s_node]) or 'none'})"
-            elif dst_port not in inputs[dst_node]:
-                problem = f"{dst_node} has no input {dst_port!r} (inputs: {', '.join(inputs[dst_node]) or 'none'})"
-            elif outputs[s_node][s_port] != inputs[dst_node][dst_port]:
-                problem = f"{src} carries {outputs[s_node][s_port]} but {dst_node}/{dst_port} takes {inputs[dst_node][dst_port]}"
-            if problem:
-                raise self.plan.loaded.error(problem, ["wiring", index])
 
     # -- running ----------------------------------------------------------------------------------
     def _collect(self) -> dict[str, protocol.Ack]:

@@ -1,0 +1,84 @@
+"""Helpers shared by the benchmarks: the machine line, robust statistics over repeats, rich tables.
+
+Benchmarks import it as ``from _common import ...`` (each script puts ``bench/`` and the repo root on
+``sys.path``), so they run as ``python bench/bench_x.py`` from anywhere.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import statistics
+import sys
+from pathlib import Path
+from typing import Iterable, Sequence
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from rich.console import Console  # noqa: E402
+from rich.markup import escape  # noqa: E402
+from rich.table import Table  # noqa: E402
+
+console = Console(width=None if sys.stdout.isatty() else 200)
+
+
+def machine() -> str:
+    """One line naming the machine, the interpreter, the date and the load (this VM is shared and noisy)."""
+    la = os.getloadavg()
+    return (f"{platform.machine()}, {os.cpu_count()} CPUs, Linux {platform.release()}, Python {platform.python_version()}, "
+            f"{datetime.date.today().isoformat()}, load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}")
+
+
+def load_line() -> str:
+    la = os.getloadavg()
+    return f"load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}"
+
+
+def median(xs: Iterable[float]) -> float:
+    return statistics.median(list(xs))
+
+
+def spread(xs: Sequence[float], fmt: str = "{:.1f}") -> str:
+    """``median [min-max]`` of repeated measurements."""
+    xs = list(xs)
+    if not xs:
+        return "-"
+    if len(xs) == 1:
+        return fmt.format(xs[0])
+    return f"{fmt.format(statistics.median(xs))} [{fmt.format(min(xs))}-{fmt.format(max(xs))}]"
+
+
+def percentile(sorted_xs: Sequence[float], q: float) -> float:
+    """Nearest-rank-interpolated percentile of an already sorted sequence (q in 0..100)."""
+    if not sorted_xs:
+        return float("nan")
+    k = (len(sorted_xs) - 1) * q / 100.0
+    lo = int(k)
+    hi = min(lo + 1, len(sorted_xs) - 1)
+    return sorted_xs[lo] + (sorted_xs[hi] - sorted_xs[lo]) * (k - lo)
+
+
+def table(title: str, columns: Sequence[str], rows: Iterable[Sequence[object]], caption: str | None = None) -> Table:
+    t = Table(title=escape(title), caption=escape(caption) if caption else None, title_justify="left", caption_justify="left")
+    for i, c in enumerate(columns):
+        t.add_column(escape(c), justify="left" if i == 0 else "right")
+    for r in rows:
+        t.add_row(*[escape(str(x)) for x in r])
+    return t
+
+
+def show(t: Table) -> None:
+    console.print(t)
+
+
+def markdown(t: Table) -> str:
+    """The table as GitHub Markdown (for pasting into docs/PERFORMANCE.md)."""
+    cols = [str(c.header).replace("\\[", "[") for c in t.columns]
+    cells = [list(c._cells) for c in t.columns]
+    lines = ["| " + " | ".join(str(c) for c in cols) + " |", "|" + "---|" * len(cols)]
+    for i in range(len(cells[0]) if cells else 0):
+        lines.append("| " + " | ".join(str(col[i]).replace("\\[", "[") for col in cells) + " |")
+    return "\n".join(lines)

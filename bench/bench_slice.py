@@ -1,0 +1,514 @@
+"""Virtual-time speed of the CAN slice (``scenarios/motor_speed_pid.yaml``) against a bare Python loop.
+
+    python bench/bench_slice.py [--quick] [--repeats 5] [--scenario scenarios/motor_speed_pid.yaml]
+
+Rows (per 1 ms simulated step; the slice steps 4 nodes and the timeline at 1 kHz):
+
+* **bare loop**: the slice's arithmetic with no framework and no CAN, written out below: the DC motor's
+  exact ZOH update (the same ``expm`` transition matrix), the quadrature count with slip, count noise
+  (the same numpy generator and seed) and wrap-around, the DBC's 1 mV quantisation of the command, the
+  encoder unwrapping and filtered differentiation, the PID with derivative filter, limits and
+  back-calculation anti-windup, with the slice's sampled-data delays (every value read at step t was
+  written at step t-1). The setpoint is the scenario's profile, evaluated once before the loop.
+* **bare + cantools**: the same, with the two frames really encoded and decoded by cantools
+  (EncoderFeedback: strict encode in the motor, decode in the bridge; MotorCommand: range check +
+  ``strict=False`` encode in the bridge, decode in the motor) -- exactly what the nodes call.
+* **bare + cantools + python-can**: the same frames also wrapped in ``can.Message`` and sent/received on
+  the slice's in-process virtual bus (``hil.drivers.can.virtual.VirtualBus``, python-can's ``virtual``).
+* **hil inproc** (no recording: ``out_dir=None``; with recording: MCAP + checks' input), **hil procs**
+  (one process per node, coordinated over Zenoh, no recording).
+
+The hil rows are the *marginal* cost of a step: each is run for two durations and
+``(wall(D2) - wall(D1)) / (steps(D2) - steps(D1))``, so that session opening, node setup, imports (scipy
+for ``expm``), process start-up and the end of the run cancel; ``start-up`` is ``wall(D1)`` less D1's
+steps at the marginal rate. The bare loops compute the same trajectory as the hil run, checked below:
+their last speed estimate and motor angle equal the recorded ones bit for bit.
+
+The breakdown times every node's ``step`` and every host's ``prepare`` (inputs made visible, CAN frames
+synchronised) in one inproc run by wrapping them with ``perf_counter_ns`` (no profiler); the rest of the
+marginal step is the runner's loop (schedule, watchdog, CAN frame counting). The cost of a recorded
+sample is the difference between the recording and non-recording marginal steps over the samples per step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+import zlib
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import ROOT, console, load_line, machine, markdown, median, show, spread, table  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from hil.runner.run import run  # noqa: E402
+from hil.scenario.loader import load  # noqa: E402
+from hil.time.duration import to_ns  # noqa: E402
+
+STEP_NS = 1_000_000
+TWO_PI = 2.0 * math.pi
+
+
+# --------------------------------------------------------------------------------------------------
+# The bare loops
+# --------------------------------------------------------------------------------------------------
+class Setup:
+    """The slice's constants, read from the scenario (so that the bare loop computes the same system)."""
+
+    def __init__(self, loaded, n: int):
+        from scipy.linalg import expm
+
+        from hil.runner.timeline import build_profiles
+
+        np_ = loaded.node_params
+        self.m, self.enc, self.pid = np_["motor"], np_["speed"], np_["pid"]
+        self.seed = loaded.scenario.seed
+        m = self.m
+        a = np.zeros((5, 5))
+        a[0, 0], a[0, 1], a[0, 3] = -m.R / m.L, -m.Ke / m.L, 1.0 / m.L
+        a[1, 0], a[1, 1], a[1, 4] = m.Kt / m.J, -m.b / m.J, -1.0 / m.J
+        a[2, 1] = 1.0
+        e = expm(a * (STEP_NS / 1e9))
+        self.phi = tuple(tuple(float(x) for x in row) for row in e[:3])
+        prof = build_profiles(loaded.scenario)["speed_ref"]
+        self.ref = [float(prof.at(k * STEP_NS)[0]) for k in range(n)]
+        self.n = n
+
+    def rng(self):
+        return np.random.default_rng([self.seed, zlib.crc32(b"motor")])
+
+
+def bare_arith(s: Setup) -> tuple[float, float]:
+    """The slice without framework and without CAN. Returns (last speed estimate, last motor angle)."""
+    (a00, a01, _, b00, b01), (a10, a11, _, b10, b11), (a20, a21, _, b20, b21) = s.phi
+    m, enc, p = s.m, s.enc, s.pid
+    tl, supply, cpr, keep, noise = m.load_torque, m.supply_voltage, m.counts_per_rev, 1.0 - m.slip, m.noise_counts
+    timeout = to_ns(m.command_timeout)
+    normal = s.rng().normal
+    n_enc = enc.counts_per_rev
+    half, rad_per_count, tau_s = n_enc // 2, TWO_PI / n_enc, to_ns(enc.filter_tau) / 1e9
+    kp, ki, kd, bias, u_min, u_max = p.kp, p.ki, p.kd, p.bias, p.u_min, p.u_max
+    dtau = to_ns(p.derivative_tau) / 1e9
+    kaw = p.kaw if p.kaw is not None else (ki / kp if kp else 0.0)
+    ref = s.ref
+    floor, exp = math.floor, math.exp
+    # motor state
+    i = w = th = th_enc = voltage = command = 0.0
+    last_cmd, fault, counter = 0, False, 0
+    # what is on the wires (written at step t, read at t+1)
+    fb = None  # (count, fault, counter) frame from the motor
+    cmd = None  # quantised voltage frame from the bridge (Enable is always 1)
+    count_sig = u_sig = speed_sig = ref_sig = None
+    # encoder-speed state
+    raw_prev = None
+    unwrapped, angle, angle_prev, t_prev, speed = 0, 0.0, 0.0, None, 0.0
+    # PID state
+    integral, y_f, d_f, last_t = 0.0, None, 0.0, None
+    for k in range(s.n):
+        t = k * STEP_NS
+        fb_in, cmd_in, count_in, u_in, speed_in, ref_in = fb, cmd, count_sig, u_sig, speed_sig, ref_sig
+        # timeline
+        ref_sig = ref[k]
+        # motor: integrate over the last period at the applied voltage, take the command, send the count
+        if k:
+            i, w, th_new = (a00 * i + a01 * w + b00 * voltage + b01 * tl,
+                            a10 * i + a11 * w + b10 * voltage + b11 * tl,
+                            th + a20 * i + a21 * w + b20 * voltage + b21 * tl)
+            th_enc += (th_new - th) * keep
+            th = th_new
+        if cmd_in is not None:
+            command = min(max(cmd_in, -supply), supply)
+            last_cmd = t
+        if timeout > 0 and t - last_cmd > timeout:
+            fault, voltage = True, 0.0
+        else:
+            fault, voltage = False, command
+        c = floor(th_enc * cpr / TWO_PI)
+        if noise > 0.0:
+            c += int(round(normal(0.0, noise)))
+        fb = (c % cpr, fault, counter)
+        counter = (counter + 1) & 0xF
+        # bridge: feedback frame -> Count signal; u -> command frame (DBC scaling 0.001 V, as cantools rounds)
+        count_sig = float(fb_in[0]) if fb_in is not None else None
+        v = u_in if u_in is not None else 0.0
+        q, r = divmod(v, 0.001)
+        cmd = round(q if r == 0 else v / 0.001) * 0.001
+        # encoder speed
+        if count_in is not None:
+            raw = int(round(count_in)) % n_enc
+            if raw_prev is None:
+                unwrapped = raw
+            else:
+                unwrapped += (raw - raw_prev + half) % n_enc - half
+            raw_prev = raw
+            angle = unwrapped * rad_per_count
+            if t_prev is not None and t > t_prev:
+                dt = (t - t_prev) / 1e9
+                raw_speed = (angle - angle_prev) / dt
+                if tau_s > 0.0:
+                    speed += (1.0 - exp(-dt / tau_s)) * (raw_speed - speed)
+                else:
+                    speed = raw_speed
+            angle_prev, t_prev = angle, t
+        if raw_prev is not None:
+            speed_sig = speed
+        # PID
+        if ref_in is not None and speed_in is not None:
+            e = ref_in - speed_in
+            dt = (t - last_t) / 1e9 if last_t is not None else 0.0
+            last_t = t
+            if dt > 0 and y_f is not None:
+                alpha = dt / (dtau + dt) if dtau > 0 else 1.0
+                y_new = y_f + alpha * (speed_in - y_f)
+                d_f = (y_new - y_f) / dt
+                y_f = y_new
+            elif y_f is None:
+                y_f = speed_in
+            raw_u = kp * e + integral - kd * d_f + bias
+            u = min(max(raw_u, u_min), u_max)
+            integral += dt * (ki * e + kaw * (u - raw_u))
+            u_sig = u
+    return speed_sig, th
+
+
+def bare_can(s: Setup, bus: bool = False) -> tuple[float, float]:
+    """``bare_arith`` with the two frames encoded/decoded by cantools (and, with ``bus``, sent over python-can)."""
+    import can
+
+    from hil.drivers.can.dbc import MOTOR_DBC, load as load_dbc
+    from hil.drivers.can.virtual import VirtualBus
+
+    db = load_dbc(MOTOR_DBC)
+    fb_msg, cmd_msg = db.get_message_by_name("EncoderFeedback"), db.get_message_by_name("MotorCommand")
+    fb_encode, fb_decode, cmd_encode, cmd_decode = fb_msg.encode, fb_msg.decode, cmd_msg.encode, cmd_msg.decode
+    fb_id, cmd_id = fb_msg.frame_id, cmd_msg.frame_id
+    v_lo, v_hi = cmd_msg.get_signal_by_name("Voltage").minimum, cmd_msg.get_signal_by_name("Voltage").maximum
+    if bus:
+        channel = f"bench-slice-{os.getpid()}"
+        motor_bus, bridge_bus = VirtualBus(channel=channel), VirtualBus(channel=channel)
+        motor_rx, bridge_rx = motor_bus.recv_nowait, bridge_bus.recv_nowait
+        Message = can.Message
+
+    (a00, a01, _, b00, b01), (a10, a11, _, b10, b11), (a20, a21, _, b20, b21) = s.phi
+    m, enc, p = s.m, s.enc, s.pid
+    tl, supply, cpr, keep, noise = m.load_torque, m.supply_voltage, m.counts_per_rev, 1.0 - m.slip, m.noise_counts
+    timeout = to_ns(m.command_timeout)
+    normal = s.rng().normal
+    n_enc = enc.counts_per_rev
+    half, rad_per_count, tau_s = n_enc // 2, TWO_PI / n_enc, to_ns(enc.filter_tau) / 1e9
+    kp, ki, kd, bias, u_min, u_max = p.kp, p.ki, p.kd, p.bias, p.u_min, p.u_max
+    dtau = to_ns(p.derivative_tau) / 1e9
+    kaw = p.kaw if p.kaw is not None else (ki / kp if kp else 0.0)
+    ref = s.ref
+    floor, exp = math.floor, math.exp
+    i = w = th = th_enc = voltage = command = 0.0
+    last_cmd, fault, counter = 0, False, 0
+    fb = cmd = None  # frame payloads (bytes) written at step t, read at t+1
+    count_sig = u_sig = speed_sig = ref_sig = None
+    raw_prev = None
+    unwrapped, angle, angle_prev, t_prev, speed = 0, 0.0, 0.0, None, 0.0
+    integral, y_f, d_f, last_t = 0.0, None, 0.0, None
+    try:
+        for k in range(s.n):
+            t = k * STEP_NS
+            if bus:  # what the other side sent last step
+                f = bridge_rx()
+                fb_in = f.data if f is not None else None
+                f = motor_rx()
+                cmd_in = f.data if f is not None else None
+            else:
+                fb_in, cmd_in = fb, cmd
+            count_in, u_in, speed_in, ref_in = count_sig, u_sig, speed_sig, ref_sig
+            ref_sig = ref[k]
+            # motor
+            if k:
+                i, w, th_new = (a00 * i + a01 * w + b00 * voltage + b01 * tl,
+                                a10 * i + a11 * w + b10 * voltage + b11 * tl,
+                                th + a20 * i + a21 * w + b20 * voltage + b21 * tl)
+                th_enc += (th_new - th) * keep
+                th = th_new
+            if cmd_in is not None:
+                values = cmd_decode(cmd_in, decode_choices=False)
+                vv = float(values["Voltage"]) if int(values.get("Enable", 1)) else 0.0
+                command = min(max(vv, -supply), supply)
+                last_cmd = t
+            if timeout > 0 and t - last_cmd > timeout:
+                fault, voltage = True, 0.0
+            else:
+                fault, voltage = False, command
+            c = floor(th_enc * cpr / TWO_PI)
+            if noise > 0.0:
+                c += int(round(normal(0.0, noise)))
+            fb = fb_encode({"Count": c % cpr, "Fault": int(fault), "Counter": counter}, strict=True)
+            counter = (counter + 1) & 0xF
+            if bus:
+                motor_bus.send(Message(arbitration_id=fb_id, is_extended_id=False, data=fb, check=False))
+            # bridge
+            if fb_in is not None:
+                count_sig = float(fb_decode(fb_in, decode_choices=False)["Count"])
+            v = u_in if u_in is not None else 0.0
+            if not (v_lo <= v <= v_hi):
+                raise ValueError("out of range")
+            cmd = cmd_encode({"Voltage": v, "Enable": 1.0}, strict=False)
+            if bus:
+                bridge_bus.send(Message(arbitration_id=cmd_id, is_extended_id=False, data=cmd, check=False))
+            # encoder speed
+            if count_in is not None:
+                raw = int(round(count_in)) % n_enc
+                if raw_prev is None:
+                    unwrapped = raw
+                else:
+                    unwrapped += (raw - raw_prev + half) % n_enc - half
+                raw_prev = raw
+                angle = unwrapped * rad_per_count
+                if t_prev is not None and t > t_prev:
+                    dt = (t - t_prev) / 1e9
+                    raw_speed = (angle - angle_prev) / dt
+                    if tau_s > 0.0:
+                        speed += (1.0 - exp(-dt / tau_s)) * (raw_speed - speed)
+                    else:
+                        speed = raw_speed
+                angle_prev, t_prev = angle, t
+            if raw_prev is not None:
+                speed_sig = speed
+            # PID
+            if ref_in is not None and speed_in is not None:
+                e = ref_in - speed_in
+                dt = (t - last_t) / 1e9 if last_t is not None else 0.0
+                last_t = t
+                if dt > 0 and y_f is not None:
+                    alpha = dt / (dtau + dt) if dtau > 0 else 1.0
+                    y_new = y_f + alpha * (speed_in - y_f)
+                    d_f = (y_new - y_f) / dt
+                    y_f = y_new
+                elif y_f is None:
+                    y_f = speed_in
+                raw_u = kp * e + integral - kd * d_f + bias
+                u = min(max(raw_u, u_min), u_max)
+                integral += dt * (ki * e + kaw * (u - raw_u))
+                u_sig = u
+    finally:
+        if bus:
+            motor_bus.shutdown()
+            bridge_bus.shutdown()
+    return speed_sig, th
+
+
+# --------------------------------------------------------------------------------------------------
+# hil runs
+# --------------------------------------------------------------------------------------------------
+class LoopTimer:
+    """Times the executors' virtual-time loop (``_run_virtual``: the steps only, after build and start, before
+    stop) by wrapping it in this process; the framework is not changed. ``last`` is the loop's wall seconds."""
+
+    def __enter__(self):
+        from hil.runner.inproc import InprocExecutor
+        from hil.runner.procs import ProcsExecutor
+
+        self.saved = [(cls, cls._run_virtual) for cls in (InprocExecutor, ProcsExecutor)]
+        timer = self
+
+        for cls, orig in self.saved:
+            def timed(ex, *args, _orig=orig):
+                t0 = time.perf_counter()
+                try:
+                    return _orig(ex, *args)
+                finally:
+                    timer.last = time.perf_counter() - t0
+
+            cls._run_virtual = timed
+        self.last = float("nan")
+        return self
+
+    def __exit__(self, *exc):
+        for cls, orig in self.saved:
+            cls._run_virtual = orig
+
+
+def hil_run(path: str, seconds: float, layout: str, record: bool):
+    """One run; returns (RunResult, (last speed, last motor angle) from the recording or None, loop seconds)."""
+    loaded = load(path, overrides=[f"duration={seconds * 1000:g}ms"])
+    with tempfile.TemporaryDirectory(prefix="bench_slice_") as d, LoopTimer() as lt:
+        r = run(loaded, layout=layout, out_dir=d if record else None, reports=False)
+        if r.error:
+            raise RuntimeError(f"{layout} run failed: {r.error}")
+        last = None
+        if record:
+            from hil.record.reader import RecordingSignals
+
+            store = RecordingSignals.from_file(r.recording)
+            last = (float(store.series("speed/speed")[1][-1]), float(store.series("motor/theta")[1][-1]))
+    return r, last, lt.last
+
+
+def marginal(path: str, layout: str, record: bool, d1: float, d2: float, repeats: int) -> dict:
+    """Per repeat, runs of d1 and d2 simulated seconds: µs per step of the stepping loop (the d2 run), the
+    marginal µs per step ``(wall(d2) - wall(d1)) / (steps(d2) - steps(d1))`` as a cross-check, start-up and
+    shut-down (wall - loop of the d2 run) and the whole-run speed of the d2 run."""
+    loop, per_step, startup, whole = [], [], [], []
+    steps = samples = 0
+    for _ in range(repeats):
+        r1, _, _ = hil_run(path, d1, layout, record)
+        r2, _, l2 = hil_run(path, d2, layout, record)
+        loop.append(l2 / r2.steps * 1e6)
+        per_step.append((r2.wall_s - r1.wall_s) / (r2.steps - r1.steps) * 1e6)
+        startup.append(r2.wall_s - l2)
+        whole.append(r2.speed)
+        steps, samples = r2.steps, r2.samples
+    return {"loop": loop, "us": per_step, "startup": startup, "whole": whole, "steps": steps, "samples": samples}
+
+
+def instrumented(path: str, seconds: float, record: bool) -> dict[str, float]:
+    """µs per 1 ms step in each node's ``step``, in all hosts' ``prepare`` and in the whole virtual-time loop
+    (``_run_virtual``, which excludes build, start and stop), from one inproc run with perf_counter_ns timers."""
+    from hil.runner import inproc
+
+    acc: dict[str, list[int]] = {}
+    orig_build, orig_loop = inproc.InprocExecutor.build, inproc.InprocExecutor._run_virtual
+    pc = time.perf_counter_ns
+
+    def wrap(key, f):
+        a = acc.setdefault(key, [0])
+
+        def timed(*args):
+            t0 = pc()
+            f(*args)
+            a[0] += pc() - t0
+
+        return timed
+
+    def build(self):
+        orig_build(self)
+        for h in self.hosts:
+            h.node.step = wrap(f"{h.name}.step", h.node.step)
+            h.prepare = wrap("prepare", h.prepare)
+
+    def loop(self, *args):
+        wrap("loop", lambda: orig_loop(self, *args))()
+
+    inproc.InprocExecutor.build, inproc.InprocExecutor._run_virtual = build, loop
+    try:
+        r, _, _ = hil_run(path, seconds, "inproc", record)
+    finally:
+        inproc.InprocExecutor.build, inproc.InprocExecutor._run_virtual = orig_build, orig_loop
+    out = {k: v[0] / 1e3 / r.steps for k, v in acc.items()}
+    out["samples_per_step"] = r.samples / r.steps
+    return out
+
+
+def time_bare(fn, s: Setup, repeats: int) -> list[float]:
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn(s)
+        out.append((time.perf_counter() - t0) / s.n * 1e6)
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="short smoke run")
+    ap.add_argument("--repeats", type=int, default=None)
+    ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "motor_speed_pid.yaml"))
+    ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
+    a = ap.parse_args()
+    q = a.quick
+    repeats = a.repeats or (1 if q else 5)
+    d1, d2 = (0.2, 0.6) if q else (1.0, 5.0)
+    p1, p2 = (0.1, 0.3) if q else (0.5, 2.0)
+    console.print(f"[bold]bench_slice[/] {machine()}")
+
+    loaded = load(a.scenario)
+    end_s = to_ns(loaded.scenario.duration) / 1e9
+
+    # 1. The hil run of the scenario as written, recorded: the reference trajectory and the whole-run speed.
+    r_full, last, _ = hil_run(a.scenario, end_s, "inproc", True)
+    s_check = Setup(loaded, r_full.steps)
+    check = {"bare loop": bare_arith(s_check), "bare + cantools": bare_can(s_check),
+             "bare + cantools + python-can": bare_can(s_check, bus=True)}
+    same = {k: v == last for k, v in check.items()}
+
+    # 2. Bare loops, timed over a longer stretch (the profile holds its last value).
+    nb = 5_000 if q else 20_000
+    s = Setup(loaded, nb)
+    fns = {"bare loop": bare_arith, "bare + cantools": bare_can,
+           "bare + cantools + python-can": lambda s: bare_can(s, bus=True)}
+    bare = {k: [] for k in fns}
+    for _ in range(max(5, repeats)):  # interleaved, so that a noisy moment does not hit one variant only
+        for k, f in fns.items():
+            bare[k] += time_bare(f, s, 1)
+
+    # 3. hil, marginal per step.
+    hil = {"hil inproc, no recording": marginal(a.scenario, "inproc", False, d1, d2, repeats),
+           "hil inproc, recording": marginal(a.scenario, "inproc", True, d1, d2, repeats)}
+    console.print(f"[dim]inproc done ({load_line()}); procs ...[/]")
+    hil["hil procs, no recording"] = marginal(a.scenario, "procs", False, p1, p2, max(1, min(repeats, 3)))
+
+    base = median(bare["bare loop"])
+    rows = []
+    for name, xs in bare.items():
+        mu = median(xs)
+        rows.append((name, spread(xs, "{:.2f}"), f"{1e3 / mu:,.0f}x", "-", "-", "-", f"{mu / base:.2f}x",
+                     "yes" if same[name] else "NO"))
+    for name, h in hil.items():
+        mu = median(h["loop"])
+        rows.append((name, spread(h["loop"]), f"{1e3 / mu:,.1f}x", spread(h["us"]), spread(h["startup"], "{:.2f}"),
+                     spread(h["whole"], "{:.1f}") + "x", f"{mu / base:.0f}x",
+                     "yes" if name == "hil inproc, recording" and last is not None else "-"))
+    t1 = table(
+        f"Virtual-time speed of the CAN slice ({loaded.scenario.name}, 1 kHz, 4 nodes + timeline); median [min-max] of {repeats}",
+        ["variant", "µs / step", "speed (sim s / wall s, stepping)", "µs / step, marginal of 2 durations",
+         "start-up + shut-down s", "whole run speed", "vs bare loop", "same trajectory"],
+        rows,
+        caption=f"hil rows: 'µs / step' = wall time of the executor's stepping loop / steps, in runs of {d2:g} s "
+                f"(procs {p2:g} s); the marginal column = (wall({d2:g} s) - wall({d1:g} s)) / extra steps "
+                f"(procs {p2:g} s and {p1:g} s); start-up + shut-down = wall - loop; whole run speed = sim s / wall s "
+                f"of the longer run. Bare loops: {nb} steps. 'same trajectory': last speed estimate and motor angle "
+                f"equal to the recorded hil run's bit for bit ({last[0]:.6f} rad/s, {last[1]:.6f} rad).",
+    )
+    show(t1)
+
+    # 4. Breakdown: instrumented runs, alternately without and with recording, medians.
+    runs = {False: [], True: []}
+    for _ in range(max(1, min(repeats, 3))):
+        for rec in (False, True):
+            runs[rec].append(instrumented(a.scenario, d2, rec))
+    parts = {rec: {k: median(p[k] for p in rs) for k in rs[0]} for rec, rs in runs.items()}
+    norec, rec = parts[False], parts[True]
+    sps = rec["samples_per_step"]
+    node_keys = [k for k in norec if k.endswith(".step")]
+    inside = lambda p: sum(p[k] for k in node_keys) + p["prepare"]  # noqa: E731
+    rows = [(k.replace(".step", " step"), f"{norec[k]:.1f}", f"{rec[k]:.1f}") for k in node_keys]
+    rows.append(("prepare, all 5 hosts (inputs visible, CAN frames synced)", f"{norec['prepare']:.1f}", f"{rec['prepare']:.1f}"))
+    rows.append(("runner loop (schedule, watchdog, frame counts, recorder flush)",
+                 f"{norec['loop'] - inside(norec):.1f}", f"{rec['loop'] - inside(rec):.1f}"))
+    rows.append(("= whole virtual-time loop per step", f"{norec['loop']:.1f}", f"{rec['loop']:.1f}"))
+    per_sample = (rec["loop"] - norec["loop"]) / sps
+    bare_can_us = median(bare["bare + cantools"]) - base
+    bare_bus_us = median(bare["bare + cantools + python-can"]) - median(bare["bare + cantools"])
+    t2 = table(
+        f"Where an inproc step goes (µs per 1 ms step, median of {len(runs[False])} runs of {d2:g} s; node steps include "
+        "publishing: message, header, JSON encode, link push, and with recording the recorder's add)",
+        ["part", "no recording", "recording"],
+        rows,
+        caption=f"Recording: {sps:.1f} samples / step, {per_sample:.2f} µs / sample. For scale: the slice's arithmetic "
+                f"{base:.2f} µs; cantools encode+decode of both frames +{bare_can_us:.1f} µs; python-can Message + "
+                f"virtual bus +{bare_bus_us:.1f} µs. Timers add ~0.1 µs per wrapped call (10 per step).",
+    )
+    show(t2)
+    if a.markdown:
+        print(markdown(t1))
+        print()
+        print(markdown(t2))
+    console.print(f"[dim]{load_line()}[/]")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
