@@ -218,7 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
     n = sub.add_parser("node", help="host one node of a run in this process (used by --layout procs, or on another machine)")
     n.add_argument("action", choices=["run"])
     n.add_argument("--plan", required=True, help="the run's plan file (written by hil run)")
-    n.add_argument("--name", required=True, help="node name")
+    n.add_argument("--name", required=True, action="append", help="node name (repeat: several nodes in this process)")
     n.add_argument("--connect", action="append", default=[], help="Zenoh endpoint of the run")
     n.set_defaults(fn=cmd_node)
 

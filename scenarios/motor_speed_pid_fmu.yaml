@@ -27,7 +27,7 @@ rig:
     - name: speed
       type: encoder.speed
       period: 1ms
-      params: {counts_per_rev: 16384, filter_tau: 2ms}
+      params: {counts_per_rev: 16384, filter_tau: 2ms, stamped: true}
     - name: pid
       type: pid
       period: 1ms

@@ -68,7 +68,7 @@ def test_frame_stamps_give_the_speed_when_counts_arrive_in_bursts():
     from hil.bus.schemas import Scalar  # noqa: F401
     from hil.estimation.encoder import EncoderSpeed
 
-    node = EncoderSpeed("speed")
+    node = EncoderSpeed("speed", EncoderSpeed.Params(stamped=True))
     node.setup()
     node.start(0)
     out = []

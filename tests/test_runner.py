@@ -250,3 +250,14 @@ checks:
     assert res.exit_code == PASSED
     assert sorted(read_samples(res.recording)) == ["a/out", "a/seen", "c/seen"]
     assert not (tmp_path / "o/junit.xml").exists() and (tmp_path / "o/report.md").exists()
+
+
+def test_process_groups_share_a_process_and_change_nothing(write_scenario, tmp_path):
+    """`process: <name>` puts several nodes in one `hil node run` process; the recording is unchanged."""
+    path = write_scenario(CHAIN)
+    ref = run(load(path), out_dir=str(tmp_path / "ref"))
+    grouped = load(path, overrides=["rig.nodes.a.process=left", "rig.nodes.b.process=left"])
+    res = run(grouped, layout="procs", out_dir=str(tmp_path / "grouped"))
+    assert res.exit_code == ref.exit_code == PASSED, res.error
+    assert sorted(p.name for p in (tmp_path / "grouped/logs").iterdir()) == ["c.log", "left.log"]
+    assert (tmp_path / "grouped/recording.mcap").read_bytes() == (tmp_path / "ref/recording.mcap").read_bytes()

@@ -46,3 +46,10 @@ def test_fmu_motor_matches_the_built_in_model(tmp_path):
     wb = RecordingSignals.from_file(b.recording).series("motor/omega")[1]
     assert len(wa) == len(wb) == 4000
     assert np.max(np.abs(wa - wb)) < 1e-3 and np.max(np.abs(wa)) > 19
+
+
+def test_slice_passes_in_real_time(tmp_path):
+    """The same scenario, paced by the monotonic clock in one process: every check still passes."""
+    res = run(load(SLICE), clock="realtime", out_dir=str(tmp_path / "rt"))
+    assert res.exit_code == PASSED, [r.message for r in res.results if not r.passed]
+    assert 3.9 < res.wall_s < 6.0 and set(res.stats) == {"timeline", "motor", "bridge", "speed", "pid"}

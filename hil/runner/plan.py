@@ -26,6 +26,10 @@ class NodePlan:
     offset_ns: int
     devices: list[str]
     external: bool = False
+    process: str = ""  # the procs layout's process this node lives in
+
+    def __post_init__(self) -> None:
+        self.process = self.process or self.name
 
 
 @dataclass
@@ -122,7 +126,7 @@ def make_plan(loaded: Loaded, *, run_id: str, seed: int | None = None, clock: st
         params = loaded.node_params[spec.name]
         period = spec.period if spec.period is not None else cls.period
         nodes.append(NodePlan(spec.name, spec.type, cls, params, to_ns(period), to_ns(spec.offset),
-                              _node_devices(params, devices, spec.emulates), spec.external))
+                              _node_devices(params, devices, spec.emulates), spec.external, spec.process or ""))
     active = {n.name for n in nodes} | {TIMELINE}
     links = []
     for index, link in enumerate(loaded.links):

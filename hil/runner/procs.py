@@ -67,6 +67,7 @@ class ProcsExecutor:
         self._joined: set[str] = set()  # nodes seen alive once the run started: losing one is a fault
         self._logs: dict[str, Any] = {}
         self._plan_dir = "."
+        self._process_of: dict[str, str] = {}  # node -> the process (group) hosting it
 
     # -- plumbing ---------------------------------------------------------------------------------
     def _notify(self) -> None:
@@ -132,14 +133,13 @@ class ProcsExecutor:
         self.timeline.setup()
         self._grant_pubs = {}
         for pname, port in self.timeline.node.outputs.items():
-            pub = s.declare_publisher(keys.data_key(run, TIMELINE, pname), congestion_control=zenoh.CongestionControl.BLOCK,
-                                      express=plan.clock == "virtual")
+            pub = s.declare_publisher(keys.data_key(run, TIMELINE, pname), congestion_control=zenoh.CongestionControl.BLOCK)
             port._sink = lambda p, header, payload, pub=pub: pub.put(payload, attachment=header.pack())
             self.schemas[f"{TIMELINE}/{pname}"] = "hil.Scalar"
             self.units[f"{TIMELINE}/{pname}"] = port.unit
         for n in plan.nodes:
             self._grant_pubs[n.name] = s.declare_publisher(keys.control_key(run, "step", n.name),
-                                                           congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+                                                           congestion_control=zenoh.CongestionControl.BLOCK)
         self._spawn()
         names = [n.name for n in plan.nodes]
         ready_s = READY_TIMEOUT_S * (5 if any(n.external for n in plan.nodes) else 1)
@@ -173,14 +173,19 @@ class ProcsExecutor:
                       f"  hil node run --plan {plan_file} --name {n.name} --connect {self.endpoint}", file=sys.stderr)
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join([os.getcwd(), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+        groups: dict[str, list[str]] = {}
         for n in plan.nodes:
-            if n.external:
-                continue
-            log = open(os.path.join(plan_dir, "logs", f"{n.name}.log"), "w")
-            self._logs[n.name] = log
-            self.procs[n.name] = subprocess.Popen(
-                [sys.executable, "-m", "hil.cli", "node", "run", "--plan", plan_file, "--name", n.name,
+            if not n.external:
+                groups.setdefault(n.process, []).append(n.name)
+        for group, members in groups.items():
+            log = open(os.path.join(plan_dir, "logs", f"{group}.log"), "w")
+            self._logs[group] = log
+            names = [arg for name in members for arg in ("--name", name)]
+            self.procs[group] = subprocess.Popen(
+                [sys.executable, "-m", "hil.cli", "node", "run", "--plan", plan_file, *names,
                  "--connect", self.endpoint], stdout=log, stderr=subprocess.STDOUT, env=env)
+            for name in members:
+                self._process_of[name] = group
 
     def _manifests(self) -> None:
         for n in self.plan.nodes:
@@ -317,7 +322,8 @@ class ProcsExecutor:
         t0 = time.monotonic_ns() + 200_000_000
         for name in names:
             self._grant_pubs[name].put(protocol.encode(protocol.Grant(op="go", t0_wall=t0)))
-        pacer = Pacer(plan.scenario.realtime.speed, t0_ns=t0, spin_ns=spin_for(plan.scenario.realtime, len(names) + 1))
+        processes = len({n.process for n in plan.nodes}) + 1
+        pacer = Pacer(plan.scenario.realtime.speed, t0_ns=t0, spin_ns=spin_for(plan.scenario.realtime, processes))
         done: dict[str, protocol.Ack] = {}
         for t, _ in Schedule([(TIMELINE, plan.timeline_period_ns, 0)], plan.end_ns):
             pacer.wait_until(t)
@@ -343,7 +349,7 @@ class ProcsExecutor:
 
     def _finish(self, names: list[str], op: str) -> None:
         for name in names:
-            proc = self.procs.get(name)
+            proc = self.procs.get(self._process_of.get(name, ""))
             if proc is None or proc.poll() is None:  # an external node has no process of ours
                 self._grant_pubs[name].put(protocol.encode(protocol.Grant(op=op)))
         deadline = time.monotonic() + 10.0
@@ -355,7 +361,7 @@ class ProcsExecutor:
 
     def close(self) -> None:
         for name in self._grant_pubs:
-            proc = self.procs.get(name)
+            proc = self.procs.get(self._process_of.get(name, ""))
             if proc is None or proc.poll() is None:
                 try:
                     self._grant_pubs[name].put(protocol.encode(protocol.Grant(op="abort")))

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import collections
 import json
+import os
+import queue
 import sys
 import threading
 import time
@@ -42,7 +44,9 @@ def load_plan(path: str) -> tuple[Plan, str | None]:
 
 
 class Worker:
-    def __init__(self, plan: Plan, name: str, out_dir: str | None, session: zenoh.Session):
+    """One node of this process: its inputs, outputs, grants and acknowledgements."""
+
+    def __init__(self, plan: Plan, name: str, out_dir: str | None, session: zenoh.Session, grants: "queue.Queue"):
         self.plan, self.name, self.session = plan, name, session
         self.run_id = plan.run_id
         self.host = NodeHost(plan, plan.node(name), out_dir)
@@ -67,17 +71,18 @@ class Worker:
             self._declare_output(pname, port)
         self._new_ports: dict[str, list[str]] = {}
         node._attach = self._attach
-        self._grants = session.declare_subscriber(keys.control_key(self.run_id, "step", name), zenoh.handlers.FifoChannel(1024))
-        self._acks = session.declare_publisher(keys.control_key(self.run_id, "ack", name), congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+        self._grants = session.declare_subscriber(keys.control_key(self.run_id, "step", name),
+                                                  lambda smp: grants.put((self, protocol.decode_grant(smp.payload.to_bytes()))))
+        self._acks = session.declare_publisher(keys.control_key(self.run_id, "ack", name), congestion_control=zenoh.CongestionControl.BLOCK)
         self._manifest = session.declare_queryable(keys.control_key(self.run_id, "manifest", name), self._on_manifest)
         # Declared last: once the runner sees this token, every subscription above is known to it.
         self._token = session.liveliness().declare_token(keys.control_key(self.run_id, "alive", name))
 
     def _declare_output(self, pname, port) -> None:
-        # Lockstep waits on every sample, so send each at once; real time lets Zenoh batch (less CPU).
+        # Not `express`: an express put writes synchronously, ~300 µs after the process slept (measured);
+        # a plain put hands the sample to Zenoh's sender (~5 µs) and arrives as fast.
         pub = self.session.declare_publisher(keys.data_key(self.run_id, self.name, pname),
-                                             congestion_control=zenoh.CongestionControl.BLOCK,
-                                             express=self.plan.clock == "virtual")
+                                             congestion_control=zenoh.CongestionControl.BLOCK)
         self._pubs[pname] = pub
         port._sink = lambda p, header, payload, pub=pub: pub.put(payload, attachment=header.pack())
 
@@ -128,73 +133,102 @@ class Worker:
         self._acks.put(protocol.encode(protocol.Ack(node=self.name, op=op, t=t, seqs=seqs, sent=self.host.sent(),
                                                     ports=ports, **kw)))
 
-    def serve(self) -> None:
-        while True:
-            grant = protocol.decode_grant(self._grants.recv().payload.to_bytes())
-            if grant.op in ("stop", "abort"):
-                self.host.stop()
-                self._ack(grant.op, grant.t)
-                return
-            try:
-                if grant.op == "start":
-                    self.host.start(grant.t)
-                    if self.plan.clock == "realtime":
-                        self._ack("start", grant.t)
-                        self._run_realtime(protocol.decode_grant(self._grants.recv().payload.to_bytes()))
-                        return
-                else:
-                    self._wait_inputs(grant)
-                    self.host.prepare(grant.t, grant.others)
-                    self.host.step(grant.t)
-                self._ack(grant.op, grant.t)
-            except StallError as exc:
-                self._ack(grant.op, grant.t, error=str(exc), stall=True)
-            except NodeError as exc:
-                traceback.print_exc()
-                self._ack(grant.op, grant.t, error=str(exc))
-
-    def _run_realtime(self, go: protocol.Grant) -> None:
-        """Pace this node from the runner's start time; stop at the end of the run or when told."""
-        rt = self.plan.scenario.realtime
-        pacer = Pacer(rt.speed, t0_ns=go.t0_wall, spin_ns=spin_for(rt, len(self.plan.nodes) + 1))
-        spec = self.host.spec
-        deadline = to_ns(rt.deadline) if rt.deadline is not None else spec.period_ns
-        stats = StepStats(spec.period_ns, int(deadline / rt.speed))
-        error = None
+    def handle(self, grant: protocol.Grant) -> bool:
+        """Carry out one grant (virtual time, or the start of real time); True once the node is done."""
+        if grant.op in ("stop", "abort"):
+            self.host.stop()
+            self._ack(grant.op, grant.t)
+            return True
         try:
-            for t, _ in Schedule([(self.name, spec.period_ns, spec.offset_ns)], self.plan.end_ns):
-                late = pacer.wait_until(t)
-                if rt.overrun == "skip" and late > stats.deadline_ns:
-                    stats.skipped += 1
-                    continue
-                started = time.monotonic_ns()
-                self._drain()
-                self.host.prepare(t, None)
-                self.host.step(t)
-                stats.add(started - pacer.wall_of(t), time.monotonic_ns() - started)
+            if grant.op == "start":
+                self.host.start(grant.t)
+            elif grant.op == "step":
+                self._wait_inputs(grant)
+                self.host.prepare(grant.t, grant.others)
+                self.host.step(grant.t)
+            self._ack(grant.op, grant.t)
+        except StallError as exc:
+            self._ack(grant.op, grant.t, error=str(exc), stall=True)
         except NodeError as exc:
-            error = str(exc)
-        self.host.stop()
-        self._ack("done", self.plan.end_ns, error=error, stats=stats.summary())
+            traceback.print_exc()
+            self._ack(grant.op, grant.t, error=str(exc))
+        return False
 
     def close(self) -> None:
         self._token.undeclare()
 
 
+def serve(workers: list[Worker], grants: "queue.Queue", plan: Plan) -> None:
+    """Carry out grants until every node of this process is done. In real time, once every node has
+    started and the runner says go, pace them all on one schedule."""
+    live = set(workers)
+    while live:
+        worker, grant = grants.get()
+        if grant.op == "go":
+            run_realtime(workers, grant, plan)
+            return
+        if worker.handle(grant):
+            live.discard(worker)
+
+
+def run_realtime(workers: list[Worker], go: protocol.Grant, plan: Plan) -> None:
+    """Pace this process's nodes from the runner's start time to the end of the run."""
+    rt = plan.scenario.realtime
+    processes = len({n.process for n in plan.nodes}) + 1
+    pacer = Pacer(rt.speed, t0_ns=go.t0_wall, spin_ns=spin_for(rt, processes))
+    stats = []
+    for w in workers:
+        deadline = to_ns(rt.deadline) if rt.deadline is not None else w.host.spec.period_ns
+        stats.append(StepStats(w.host.spec.period_ns, int(deadline / rt.speed)))
+    errors: dict[Worker, str] = {}
+    entries = [(w.name, w.host.spec.period_ns, w.host.spec.offset_ns) for w in workers]
+    for t, due in Schedule(entries, plan.end_ns):
+        late = pacer.wait_until(t)
+        for i in due:
+            w, st = workers[i], stats[i]
+            if w in errors:
+                continue
+            if rt.overrun == "skip" and late > st.deadline_ns:
+                st.skipped += 1
+                continue
+            started = time.monotonic_ns()
+            try:
+                w._drain()
+                w.host.prepare(t, None)
+                w.host.step(t)
+            except NodeError as exc:
+                errors[w] = str(exc)
+            st.add(started - pacer.wall_of(t), time.monotonic_ns() - started)
+    for w, st in zip(workers, stats):
+        w.host.stop()
+        w._ack("done", plan.end_ns, error=errors.get(w), stats=st.summary())
+
+
 def main(args) -> int:
     plan, out_dir = load_plan(args.plan)
     cfg = BusConfig(mode="client", listen=[], connect=args.connect)
+    grants: queue.Queue = queue.Queue()
     with open_session(cfg) as session:
+        workers = []
         try:
-            worker = Worker(plan, args.name, out_dir, session)
+            for name in args.name:
+                workers.append(Worker(plan, name, out_dir, session, grants))
         except NodeError as exc:
-            session.put(keys.control_key(plan.run_id, "ack", args.name),
-                        protocol.encode(protocol.Ack(node=args.name, op="setup", error=str(exc))))
-            print(f"hil node {args.name}: {exc}", file=sys.stderr)
+            failed = args.name[len(workers)]
+            session.put(keys.control_key(plan.run_id, "ack", failed),
+                        protocol.encode(protocol.Ack(node=failed, op="setup", error=str(exc))))
+            print(f"hil node {failed}: {exc}", file=sys.stderr)
             time.sleep(0.2)  # let the put leave before the session closes (framework code, not node code)
             return 3
         try:
-            worker.serve()
+            if os.environ.get("HIL_PROFILE"):  # developer aid: profile this node process
+                import cProfile
+
+                cProfile.runctx("serve(workers, grants, plan)", globals(), locals(),
+                                f"{os.environ['HIL_PROFILE']}.{'_'.join(args.name)}.prof")
+            else:
+                serve(workers, grants, plan)
         finally:
-            worker.close()
+            for w in workers:
+                w.close()
     return 0

@@ -58,6 +58,8 @@ class NodeSpec(_S, kw_only=True):
     #: Layout procs: the runner does not start this node; someone runs ``hil node run`` for it (on another
     #: machine, or beside real hardware) and the run waits for it to join.
     external: bool = False
+    #: Layout procs: nodes naming the same process share one (default: a process per node).
+    process: str | None = None
 
 
 class Rig(_S, kw_only=True):
