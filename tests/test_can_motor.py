@@ -130,7 +130,7 @@ def test_can_logs_are_written_and_readable(tmp_path):
     dev = {"can0": virtual_device()}
     ctl = CanBridge("ctl", CanBridge.Params(device="can0", dbc=MOTOR_DBC, node="ControllerECU"),
                     context("ctl", dev, out_dir=str(tmp_path)))
-    me = MotorEncoder("motor", MotorEncoder.Params(device="can0"), context("motor", dev, out_dir=str(tmp_path)))
+    me = MotorEncoder("motor", MotorEncoder.Params(device="can0", can_log=True), context("motor", dev, out_dir=str(tmp_path)))
     ls = Lockstep([ctl, me])
     ls.run(9_000_000)
     ls.stop()
@@ -141,3 +141,11 @@ def test_can_logs_are_written_and_readable(tmp_path):
     assert [m.timestamp for m in rx] == [k / 1000 for k in range(9)] and {m.arbitration_id for m in rx} == {0x181}
     motor_log = list(can.LogReader(str(tmp_path / "can" / "can0.motor.log")))
     assert sum(not m.is_rx for m in motor_log) == 10
+
+
+def test_emulated_ecu_writes_no_log_by_default(tmp_path):
+    dev = {"can0": virtual_device()}
+    me = MotorEncoder("motor", MotorEncoder.Params(device="can0"), context("motor", dev, out_dir=str(tmp_path)))
+    Lockstep([me]).run(2_000_000)
+    me.stop()
+    assert not (tmp_path / "can" / "can0.motor.log").exists()

@@ -62,6 +62,8 @@ class MotorEncoder(Node):
         fmu: str | None = None
         #: Start values of the FMU's parameters (e.g. {J: 2.0e-3, b: 2.0e-3}).
         fmu_parameters: dict[str, float] = {}
+        #: Also write this ECU's own candump log (the driver's log already holds every frame of the bus).
+        can_log: bool = False
 
     period = "1ms"
 
@@ -101,7 +103,7 @@ class MotorEncoder(Node):
                                   start_values=dict(p.fmu_parameters))
             self._plant_in = self.plant.block(["V", "tau_load"])
             self._plant_out = self.plant.block(["i", "omega", "theta"])
-        self.port: CanPort = open_port(self, p.device)
+        self.port: CanPort = open_port(self, p.device, log=p.can_log)
 
     def start(self, t_ns: int) -> None:
         self._next_stats = t_ns + self._stats_period if self._stats_period > 0 else None

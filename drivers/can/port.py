@@ -255,8 +255,10 @@ def log_path(node: Any, device: str) -> str | None:
     return node.ctx.output_path("can", f"{device}.{node.name}.log")
 
 
-def open_port(node: Any, device: str) -> CanPort:
-    """Open ``device`` for ``node`` from ``node.ctx.devices``, register it as the node's Exchange, log to the run folder."""
+def open_port(node: Any, device: str, *, log: bool = True) -> CanPort:
+    """Open ``device`` for ``node`` from ``node.ctx.devices``, register it as the node's Exchange, and (with
+    ``log``) log its frames to the run folder. An emulated device passes ``log=False``: its frames are the
+    driver's, already in the driver's log, and writing them twice costs a few µs a frame."""
     ctx = node.ctx
     config = ctx.devices.get(device)
     if config is None:
@@ -264,6 +266,6 @@ def open_port(node: Any, device: str) -> CanPort:
         raise NodeError(f"node {node.name!r}: no device {device!r} in the scenario (devices: {known})")
     if config.get("kind", "can") != "can":
         raise NodeError(f"node {node.name!r}: device {device!r} is a {config.get('kind')!r} device, not CAN")
-    port = CanPort(device, config, clock=ctx.clock, log_path=log_path(node, device), owner=node.name)
+    port = CanPort(device, config, clock=ctx.clock, log_path=log_path(node, device) if log else None, owner=node.name)
     node.exchange(port)
     return port
