@@ -128,3 +128,5 @@ class MavlinkStats(Message):
     foreign: int = 0
     tx_no_peer: int = 0
     tx_retries: int = 0
+    #: Well-formed messages this side could not act on (a request it does not support, odd fields).
+    unhandled: int = 0

@@ -205,7 +205,10 @@ class MavlinkVehicle(Node):
             except LinkError as exc:
                 raise NodeError(f"{self.name}: MAVLink link failed: {exc}") from None
         for m in self.ep.take(t_ns):
-            self._handle(m, t_ns)
+            try:
+                self._handle(m, t_ns)
+            except (AttributeError, TypeError, ValueError, KeyError, IndexError, OverflowError):
+                self.ep.counts["unhandled"] += 1  # an autopilot's odd message is counted, never fatal
         # link supervision
         since = self.last_hb_rx if self.last_hb_rx is not None else self.t0
         ok = t_ns - since <= self.link_timeout_ns

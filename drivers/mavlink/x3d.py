@@ -32,6 +32,9 @@ from .link import LinkError, UdpTransport, emulated_ports, open_link
 from .schemas import MavlinkStats
 
 M = mavlink
+#: PROTOCOL_VERSION (id 300) is not in every pymavlink build of the common dialect: answer it only if present.
+PROTOCOL_VERSION_ID = 300
+_HAS_PROTOCOL_VERSION = hasattr(M, "MAVLink_protocol_version_message")
 EARTH_RADIUS = 6_378_137.0
 MAG_NED = (0.21, 0.015, 0.43)  # gauss, roughly central Europe
 
@@ -169,7 +172,11 @@ class EmulatedX3D(Node):
         if not self.virtual:
             self.ep.poll()
         for msg in self.ep.take(t_ns):
-            self._handle(msg, t_ns)
+            try:
+                self._handle(msg, t_ns)
+            except (AttributeError, TypeError, ValueError, KeyError, IndexError, OverflowError):
+                # A ground station's odd request is counted, never fatal to the vehicle.
+                self.ep.counts["unhandled"] += 1
         self._supervise(t_ns)
         self.cmd = self._control(t_ns, dt)
         self._telemetry(t_ns)
@@ -300,7 +307,7 @@ class EmulatedX3D(Node):
                 result = R.MAV_RESULT_ACCEPTED
         elif cmd == R.MAV_CMD_REQUEST_MESSAGE:
             mid = int(prm[0])
-            if mid == R.MAVLINK_MSG_ID_AUTOPILOT_VERSION or mid == R.MAVLINK_MSG_ID_PROTOCOL_VERSION or \
+            if mid == R.MAVLINK_MSG_ID_AUTOPILOT_VERSION or (mid == PROTOCOL_VERSION_ID and _HAS_PROTOCOL_VERSION) or \
                     self._msg_name(mid) is not None:
                 self.pending_once.append(self._msg_name(mid) or str(mid))
                 result = R.MAV_RESULT_ACCEPTED
@@ -545,7 +552,7 @@ class EmulatedX3D(Node):
             ep.send(M.MAVLink_autopilot_version_message(
                 caps, (1 << 24) | (15 << 16) | (0 << 8) | 255, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
                 0x1209, 0x5741, 0x48494C5833440001 & 0xFFFFFFFFFFFFFFFF, [0] * 18), t)
-        elif name == str(M.MAVLINK_MSG_ID_PROTOCOL_VERSION):
+        elif name == str(PROTOCOL_VERSION_ID) and _HAS_PROTOCOL_VERSION:
             ep.send(M.MAVLink_protocol_version_message(200, 100, 200, [0] * 8, [0] * 8), t)
 
     def _latlon(self, x_east: float, y_north: float) -> tuple[float, float]:
