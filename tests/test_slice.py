@@ -53,3 +53,12 @@ def test_slice_passes_in_real_time(tmp_path):
     res = run(load(SLICE), clock="realtime", out_dir=str(tmp_path / "rt"))
     assert res.exit_code == PASSED, [r.message for r in res.results if not r.passed]
     assert 3.9 < res.wall_s < 6.0 and set(res.stats) == {"timeline", "motor", "bridge", "speed", "pid"}
+
+
+def test_slice_passes_in_real_time_across_processes(tmp_path):
+    """Real time, one process per node (CAN over loopback udp_multicast): the checks still pass. Speed is
+    estimated over the frames' own stamps, so receive jitter between processes does not fool it."""
+    res = run(load(SLICE), clock="realtime", layout="procs", out_dir=str(tmp_path / "rtp"))
+    assert res.exit_code == PASSED, [r.message for r in res.results if not r.passed] or res.error
+    assert set(res.stats) == {"motor", "bridge", "speed", "pid"}
+    assert sum(s["skipped"] for s in res.stats.values()) < 0.1 * 4 * 4000  # tails are not asserted
