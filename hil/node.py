@@ -250,7 +250,8 @@ class Node:
         """One periodic update at ``t_ns``: read inputs, publish outputs."""
 
     def stop(self) -> None:
-        """Time is over (or the run failed): close devices. Must not raise."""
+        """Time is over (or the run failed): close devices. Must not raise. Samples published here are not
+        recorded (they belong to no step)."""
 
     @classmethod
     def param_problem(cls, name: str, params: Params, ctx: NodeContext) -> str | None:

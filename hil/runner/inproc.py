@@ -65,10 +65,11 @@ def _attach_later(executor: "InprocExecutor", name: str):
 
 class InprocExecutor:
     def __init__(self, plan: Plan, recorder: Recorder | None, session: zenoh.Session | None, out_dir: str | None,
-                 progress: Callable[[int], None] | None = None):
+                 progress: Callable[[int], None] | None = None, endpoint: str | None = None):
         self.plan, self.recorder, self.session, self.out_dir = plan, recorder, session, out_dir
         self.progress = progress
-        self.endpoint: str | None = None
+        #: Where `hil bus echo --connect` reaches this run's session.
+        self.endpoint = endpoint
         self.hosts: list[NodeHost] = []
         self.stats: dict[str, StepStats] = {}
         self.steps = 0
@@ -107,16 +108,21 @@ class InprocExecutor:
             self._mirrors[topic] = state
 
     def _emit(self, topic: str, port: OutputPort, header: Header, payload: bytes) -> None:
-        recorded = self._recorded.get(topic)
-        if recorded is None:
-            recorded = self._recorded[topic] = self.recorder is not None and self.plan.records(topic)
-        if recorded:
-            self.recorder.add(topic, _schema_name(port.schema), header, payload)
+        recorder = self.recorder
+        if recorder is not None:
+            keep = self._recorded.get(topic)
+            if keep is None:
+                keep = self._recorded[topic] = self.plan.records(topic)
+            if keep:
+                recorder.add(topic, _schema_name(port.schema), header, payload)
         for link in self._links.get(topic, ()):
             link.push(header, payload)
         mirror = self._mirrors.get(topic)
         if mirror is not None and mirror["on"]:
             mirror["pub"].put(payload, attachment=header.pack())
+
+    def close(self) -> None:
+        """Nothing to release here: the session belongs to the caller."""
 
     # -- running ----------------------------------------------------------------------------------
     def run(self) -> None:
@@ -139,6 +145,8 @@ class InprocExecutor:
                 raise
             finally:
                 dog.disarm()
+                # Samples published in stop() are not recorded, in any layout (they have no step of their own).
+                self.recorder = None
                 for host in self.hosts:
                     host.stop()
 

@@ -373,7 +373,6 @@ class ProcsExecutor:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
-        self._record()
         for log in self._logs.values():
             log.close()
         self.session.close()

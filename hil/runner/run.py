@@ -90,23 +90,22 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
     wall0 = time.perf_counter()
     executor = None
     try:
-        if plan.layout == "procs":
-            from hil.runner.procs import ProcsExecutor
-
-            executor = ProcsExecutor(plan, recorder, out_dir)  # its own router session
-            stack = contextlib.nullcontext()
+        if plan.layout == "procs":  # the procs executor opens its own session, a router
+            stack, endpoint = contextlib.nullcontext(), None
         else:
-            from hil.runner.inproc import InprocExecutor
-
             bus = plan.scenario.bus
             if bus.listen == ["tcp/127.0.0.1:0"]:  # a known port, so that `hil bus echo --connect` finds the run
                 bus = msgspec.structs.replace(bus, listen=[free_tcp_endpoint()])
-            stack = open_session(bus)
-            executor = InprocExecutor(plan, recorder, None, out_dir)
-            executor.endpoint = bus.listen[0] if bus.listen else None
+            stack, endpoint = open_session(bus), (bus.listen[0] if bus.listen else None)
         with stack as session:
-            if session is not None:
-                executor.session = session
+            if plan.layout == "procs":
+                from hil.runner.procs import ProcsExecutor
+
+                executor = ProcsExecutor(plan, recorder, out_dir)
+            else:
+                from hil.runner.inproc import InprocExecutor
+
+                executor = InprocExecutor(plan, recorder, session, out_dir, endpoint=endpoint)
             executor.build()
             endpoint = result.endpoint = executor.endpoint
             if progress:
@@ -125,13 +124,12 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
     finally:
         if bar is not None:
             bar.stop()
+        if executor is not None:  # first: the procs executor records what is still in flight as it closes
+            result.steps, result.stats = executor.steps, {k: v.summary() for k, v in executor.stats.items()}
+            executor.close()
         if recorder is not None:
             recorder.close()
             result.samples = recorder.count
-        if executor is not None:
-            result.steps, result.stats = executor.steps, {k: v.summary() for k, v in executor.stats.items()}
-            if hasattr(executor, "close"):
-                executor.close()
     result.wall_s = time.perf_counter() - wall0
     result.sim_s = plan.end_ns / 1e9
     if result.exit_code == INVALID:
