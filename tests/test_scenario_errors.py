@@ -91,3 +91,32 @@ def test_validate_and_set_override(write_scenario):
     assert proc.returncode == 2 and "rig.nodes[1].period" in proc.stderr
     loaded = load(path, overrides=["rig.nodes.b.params.gain=3"])
     assert loaded.node_params["b"].gain == 3.0
+
+
+def test_rig_file_swaps_a_device_in_one_line(tmp_path):
+    """A rig file turns the emulated CAN bus into a real interface: the emulator leaves the run, its wires
+    vanish, and the driver gets the interface."""
+    from hil.runner.plan import make_plan
+    from tests.conftest import ROOT
+
+    rig = tmp_path / "bench.yaml"
+    rig.write_text("can0: {can: pcan, channel: PCAN_USBBUS1, bitrate: 500000}\n")
+    emulated = load(ROOT / "scenarios/motor_speed_pid.yaml")
+    real = load(ROOT / "scenarios/motor_speed_pid.yaml", rig=rig)
+    assert [n.name for n in emulated.active_nodes] == ["motor", "bridge", "speed", "pid"]
+    assert [n.name for n in real.active_nodes] == ["bridge", "speed", "pid"]
+    plan = make_plan(real, run_id="t")
+    assert plan.devices["can0"] == {"kind": "can", "emulated": False, "options": {}, "interface": "pcan",
+                                    "channel": "PCAN_USBBUS1", "bitrate": 500000, "fd": False}
+    assert plan.node("bridge").devices == ["can0"]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("can0: {can: pcan, chanel: X}\n")
+    with pytest.raises(ScenarioError) as exc:
+        load(ROOT / "scenarios/motor_speed_pid.yaml", rig=bad)
+    assert exc.value.file == str(bad) and exc.value.line == 1 and exc.value.path == "can0"
+    assert "chanel" in exc.value.message
+
+
+def test_bad_device_in_scenario_is_named(write_scenario):
+    err, _ = _error(write_scenario, GOOD.replace("rig:\n", "rig:\n  devices:\n    can0: {can: emulated, bitrat: 5}\n"))
+    assert err.path == "rig.devices.can0" and err.line == 5 and "bitrat" in err.message

@@ -17,7 +17,7 @@ from ruamel.yaml import YAML
 from hil import registry
 from hil.scenario.document import Path_, format_path, line_of, load_yaml, split_msgspec_error, to_plain
 from hil.scenario.errors import ScenarioError
-from hil.scenario.schema import Link, NodeSpec, Scenario
+from hil.scenario.schema import Device, Link, NodeSpec, Scenario, Signal
 from hil.time.duration import to_ns
 
 TIMELINE = "timeline"  # the reserved name of the node that publishes the timeline's signals
@@ -125,10 +125,15 @@ def load(path: str | Path, *, rig: str | Path | None = None, overrides: list[str
         raise ScenarioError("a scenario is a mapping with name, duration, rig, ...", file=file, line=1)
     doc = to_plain(raw)
     if rig is not None:
-        rig_doc = to_plain(load_yaml(rig))
-        devices = (rig_doc or {}).get("devices", rig_doc) if isinstance(rig_doc, dict) else None
+        rig_raw = load_yaml(rig)
+        rig_doc = to_plain(rig_raw)
+        under = isinstance(rig_doc, dict) and "devices" in rig_doc
+        devices = rig_doc.get("devices") if under else rig_doc
         if not isinstance(devices, dict):
             raise ScenarioError("a rig file maps device names to devices (optionally under 'devices:')", file=str(rig))
+        rig_v = _Validator(str(rig), rig_raw)
+        for name, dev in devices.items():  # mistakes in the rig file are reported against the rig file
+            rig_v.convert(dev, Device, (["devices"] if under else []) + [name])
         doc.setdefault("rig", {}).setdefault("devices", {}).update(devices)
     for item in overrides:
         key, eq, value = item.partition("=")
@@ -147,6 +152,14 @@ def _validation_devices(scn: Scenario) -> dict[str, Any]:
 def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) -> Loaded:
     v = _Validator(file, raw if raw is not None else doc)
     base_dir = str(Path(file).resolve().parent) if file != "<scenario>" else "."
+    # msgspec names a bad mapping value only as `[...]`: check named entries one by one to name them.
+    for where, typ in ((["rig", "devices"], Device), (["signals"], Signal)):
+        entries = doc
+        for key in where:
+            entries = entries.get(key) if isinstance(entries, dict) else None
+        if isinstance(entries, dict):
+            for name, value in entries.items():
+                v.convert(value, typ, where + [name])
     scn: Scenario = v.convert(doc, Scenario, [])
     for field in ("duration", "timeline_period"):
         value = getattr(scn, field)
