@@ -54,7 +54,8 @@ class NodeHost:
             _, name, value = self._params.pop(0)
             self._guard(f"set_param({name}={value!r})", t_ns, lambda: node.set_param(name, value))
         for port in node.inputs.values():
-            port._advance(t_ns)
+            if port._pending or port.fresh:  # nothing arrived and nothing to clear: skip
+                port._advance(t_ns)
         if others_sent is not None:
             for ex in node.exchanges:
                 try:
@@ -63,8 +64,15 @@ class NodeHost:
                     raise StallError(f"node {self.spec.name!r} stalled at t={format_ns(t_ns)}: {exc}") from None
 
     def step(self, t_ns: int) -> None:
-        self.node.now_ns = t_ns
-        self._guard("step", t_ns, lambda: self.node.step(t_ns))
+        node = self.node
+        node.now_ns = t_ns
+        try:  # _guard's work, inlined: this runs every step of every node
+            node.step(t_ns)
+        except (NodeError, KeyboardInterrupt):
+            raise
+        except Exception as exc:
+            raise NodeError(f"node {self.spec.name!r} ({self.spec.type}) failed in step at t={format_ns(t_ns)}: "
+                            f"{type(exc).__name__}: {exc}") from exc
 
     def stop(self) -> None:
         try:
