@@ -40,7 +40,7 @@ class TimelineHost(NodeHost):
         self.label = "node 'timeline'"
 
 
-def wire_outputs(hosts: list[NodeHost], plan: Plan, emit: Callable[[str, OutputPort, Header, bytes], None]) -> dict[str, OutputPort]:
+def wire_outputs(hosts: list[NodeHost], emit: Callable[[str, OutputPort, Header, bytes], None]) -> dict[str, OutputPort]:
     """Give every output port its sink; return topic -> port."""
     ports = {}
     for host in hosts:
@@ -89,7 +89,7 @@ class InprocExecutor:
             consumer = f"{dst_node}/{dst_port}"
             model = LinkModel(f"{src}->{consumer}", by_name[dst_node].inputs[dst_port], latency, plan.fault_ops(consumer))
             self._links.setdefault(src, []).append(model)
-        ports = wire_outputs(self.hosts, plan, self._emit)
+        ports = wire_outputs(self.hosts, self._emit)
         if self.recorder is not None:
             for topic, port in ports.items():
                 self.recorder.declare(topic, port.unit)

@@ -22,7 +22,7 @@ import zenoh
 
 from hil.bus import keys
 from hil.bus.header import Header
-from hil.bus.session import free_tcp_endpoint
+from hil.bus.session import BusConfig, free_tcp_endpoint, make_config
 from hil.node import NodeError, StallError
 from hil.record.writer import Recorder
 from hil.runner import protocol
@@ -45,12 +45,8 @@ class ProcsExecutor:
         listen = plan.scenario.bus.listen
         # Loopback unless the scenario listens elsewhere (a node on another machine must reach the router).
         self.endpoint = listen[0] if listen and not listen[0].endswith(":0") else free_tcp_endpoint()
-        cfg = zenoh.Config()
-        cfg.insert_json5("mode", '"router"')
-        cfg.insert_json5("listen/endpoints", json.dumps([self.endpoint]))
-        cfg.insert_json5("scouting/multicast/enabled", "false")
-        cfg.insert_json5("scouting/gossip/enabled", "false")
-        self.session = zenoh.open(cfg)
+        bus = plan.scenario.bus
+        self.session = zenoh.open(make_config(BusConfig(mode="router", listen=[self.endpoint], extra=bus.extra)))
         self._acks: collections.deque = collections.deque()
         self._status: dict[str, str] = {}
         self._samples: collections.deque = collections.deque()
