@@ -261,3 +261,20 @@ def test_process_groups_share_a_process_and_change_nothing(write_scenario, tmp_p
     assert res.exit_code == ref.exit_code == PASSED, res.error
     assert sorted(p.name for p in (tmp_path / "grouped/logs").iterdir()) == ["c.log", "left.log"]
     assert (tmp_path / "grouped/recording.mcap").read_bytes() == (tmp_path / "ref/recording.mcap").read_bytes()
+
+
+def test_faults_are_identical_across_layouts(write_scenario, tmp_path):
+    """Seeded faults (jitter, drop, noise, duplicate) give the same samples in one process and in many."""
+    path = write_scenario(CHAIN.replace("duration: 20ms", "duration: 60ms") + """\
+timeline:
+  - {at: 5ms, until: 40ms, fault: {on: b/inp, kind: jitter, jitter: 3ms}}
+  - {at: 10ms, until: 50ms, fault: {on: c/inp, kind: drop, probability: 0.4}}
+  - {at: 0ms, fault: {on: b/inp, kind: noise, std: 0.2}}
+  - {at: 20ms, until: 30ms, fault: {on: c/inp, kind: duplicate, probability: 0.5}}
+""")
+    a = run(load(path), layout="inproc", out_dir=str(tmp_path / "a"))
+    b = run(load(path), layout="procs", out_dir=str(tmp_path / "b"))
+    assert a.exit_code == b.exit_code == PASSED, b.error
+    assert (tmp_path / "a/recording.mcap").read_bytes() == (tmp_path / "b/recording.mcap").read_bytes()
+    seen = [v for _, v in zip(*_values(tmp_path / "a", "b/seen"))]
+    assert len(set(seen)) > 40  # the noise really is in there
