@@ -258,3 +258,36 @@ def test_timeline_names_fmu_tunables_directly(tmp_path):
         with pytest.raises(ScenarioError) as exc:
             validate(doc, file=base.file)
         assert words in str(exc.value) and f"timeline[0].param.motor.{bad}" in str(exc.value)
+
+
+def test_fmi3_plant_runs_in_the_node_like_its_fmi2_twin(tmp_path):
+    """fmus/dc_motor/fmi3 (FMI 3.0 CS) validates, and the fmu node gives the FMI 2.0 twin's samples bit for bit."""
+    from fmpy.validation import validate_fmu
+
+    from hil.record import read_samples
+    from hil.scenario import load
+
+    assert validate_fmu(str(fmu_path("dc_motor_fmi3"))) == []
+    base = ROOT / "scenarios/plants/dc_motor_open_loop.yaml"
+    same = ["timeline=[{at: 0.1s, set: {V: 12}}]", "checks=[]", "rig.nodes.motor.params.parameters={J: 0.005}"]
+    runs = {}
+    for name in ("dc_motor", "dc_motor_fmi3"):
+        loaded = load(base, overrides=same + [f"rig.nodes.motor.params.fmu={name}"])
+        res = run(loaded, out_dir=str(tmp_path / name))
+        assert res.exit_code == 0, res.error
+        runs[name] = read_samples(res.recording)
+    for port in ("omega", "theta", "i"):
+        assert runs["dc_motor"][f"motor/{port}"] == runs["dc_motor_fmi3"][f"motor/{port}"]
+    omega = [float(p.split(b":")[1].rstrip(b"}")) for _, _, p in runs["dc_motor_fmi3"]["motor/omega"]]
+    assert abs(omega[-1] - 0.4 * 12 / (2 * 0.001 + 0.4 * 0.4)) < 1e-3
+
+
+def test_fmi3_invalid_parameter_is_a_fault_with_the_fmu_log(tmp_path):
+    from hil.scenario import load
+
+    base = ROOT / "scenarios/plants/dc_motor_open_loop.yaml"
+    loaded = load(base, overrides=["rig.nodes.motor.params.fmu=dc_motor_fmi3", "timeline=[]", "checks=[]",
+                                   "rig.nodes.motor.params.parameters={J: -1}"])
+    res = run(loaded, out_dir=str(tmp_path / "bad"))
+    assert res.exit_code == 3
+    assert "dc_motor_fmi3.fmu" in res.error and "J must be > 0" in res.error
