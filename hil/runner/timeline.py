@@ -100,3 +100,9 @@ class Timeline(Node):
     def step(self, t_ns: int) -> None:
         for port, prof in self.ports:
             port.publish(value=float(prof.at(t_ns)[0]))
+
+    def stop(self) -> None:
+        # Drop the ruckig objects now: nanobind reports (harmless) leaks for any still alive at exit.
+        for prof in self.profiles.values():
+            for seg in prof.segments:
+                seg.traj = None
