@@ -356,6 +356,8 @@ class ProcsExecutor:
                 proc.kill()
 
     def close(self) -> None:
+        if hasattr(self, "timeline"):
+            self.timeline.stop()
         for name in self._grant_pubs:
             proc = self.procs.get(self._process_of.get(name, ""))
             if proc is None or proc.poll() is None:
