@@ -63,6 +63,8 @@ class ProcsExecutor:
         self._joined: set[str] = set()  # nodes seen alive once the run started: losing one is a fault
         self._logs: dict[str, Any] = {}
         self._plan_dir = "."
+        self.timeline: TimelineHost | None = None  # built in build(), like the publishers below
+        self._grant_pubs: dict[str, Any] = {}
         self._process_of: dict[str, str] = {}  # node -> the process (group) hosting it
 
     # -- plumbing ---------------------------------------------------------------------------------
@@ -127,7 +129,6 @@ class ProcsExecutor:
         ]
         self.timeline = TimelineHost(plan)
         self.timeline.setup()
-        self._grant_pubs = {}
         for pname, port in self.timeline.node.outputs.items():
             pub = s.declare_publisher(keys.data_key(run, TIMELINE, pname), congestion_control=zenoh.CongestionControl.BLOCK)
             port._sink = lambda p, header, payload, pub=pub: pub.put(payload, attachment=header.pack())
@@ -356,7 +357,7 @@ class ProcsExecutor:
                 proc.kill()
 
     def close(self) -> None:
-        if hasattr(self, "timeline"):
+        if self.timeline is not None:
             self.timeline.stop()
         for name in self._grant_pubs:
             proc = self.procs.get(self._process_of.get(name, ""))
