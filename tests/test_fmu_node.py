@@ -291,3 +291,26 @@ def test_fmi3_invalid_parameter_is_a_fault_with_the_fmu_log(tmp_path):
     res = run(loaded, out_dir=str(tmp_path / "bad"))
     assert res.exit_code == 3
     assert "dc_motor_fmi3.fmu" in res.error and "J must be > 0" in res.error
+
+
+@pytest.mark.parametrize("solver, tol", [("euler", 2e-3), ("cvode", 1e-4)])
+def test_model_exchange_with_a_solver_from_the_scenario(tmp_path, solver, tol):
+    """`interface: me` steps the FMU's derivatives with the scenario's solver; it tracks the co-simulation
+    run and reaches the closed-form steady state."""
+    from hil.record import RecordingSignals
+    from hil.scenario import load
+
+    base = ROOT / "scenarios/plants/dc_motor_open_loop.yaml"
+    same = ["timeline=[{at: 0.1s, set: {V: 12}}]", "checks=[]", "rig.nodes.motor.params.fmu=dc_motor_fmi3",
+            "rig.nodes.motor.params.parameters={J: 0.005}"]
+    series = {}
+    for name, extra in (("cs", ["rig.nodes.motor.params.interface=cs"]),
+                        ("me", ["rig.nodes.motor.params.interface=me", f"rig.nodes.motor.params.solver={solver}",
+                                "rig.nodes.motor.params.solver_step=10us", "rig.nodes.motor.params.tolerance=1e-8"])):
+        res = run(load(base, overrides=same + extra), out_dir=str(tmp_path / name))
+        assert res.exit_code == 0, res.error
+        series[name] = RecordingSignals.from_file(res.recording).series("motor/omega")
+    (tc, wc), (tm, wm) = series["cs"], series["me"]
+    assert np.array_equal(tc, tm)
+    assert np.max(np.abs(wc - wm)) < tol * 30
+    assert abs(wm[-1] - 0.4 * 12 / (2 * 0.001 + 0.4 * 0.4)) < tol * 30

@@ -7,11 +7,14 @@
   generationDateAndTime="2026-12-13T00:00:00+00:00"
   instantiationToken="{8c4e810f-3df3-4a00-8276-176fa3c9f003}">
 
+  <ModelExchange modelIdentifier="dc_motor_fmi3"/>
+
   <CoSimulation modelIdentifier="dc_motor_fmi3"/>
 
   <UnitDefinitions>
     <Unit name="A"/>
     <Unit name="H"/>
+    <Unit name="A/s"/>
     <Unit name="N.m"/>
     <Unit name="N.m.s/rad"/>
     <Unit name="N.m/A"/>
@@ -21,6 +24,7 @@
     <Unit name="ohm"/>
     <Unit name="rad"/>
     <Unit name="rad/s"/>
+    <Unit name="rad/s2"/>
     <Unit name="s"/>
   </UnitDefinitions>
 
@@ -45,18 +49,24 @@
     <Float64 name="h_max" unit="s" valueReference="7" causality="parameter" variability="fixed" description="Largest internal integration step" start="0.0001"/>
     <Float64 name="V" unit="V" valueReference="8" causality="input" variability="continuous" description="Armature voltage" start="0"/>
     <Float64 name="tau_load" unit="N.m" valueReference="9" causality="input" variability="continuous" description="Load torque on the shaft" start="0"/>
-    <Float64 name="omega" unit="rad/s" valueReference="10" causality="output" variability="continuous" description="Shaft speed"/>
-    <Float64 name="theta" unit="rad" valueReference="11" causality="output" variability="continuous" description="Shaft angle, unwrapped"/>
-    <Float64 name="i" unit="A" valueReference="12" causality="output" variability="continuous" description="Armature current"/>
+    <Float64 name="omega" unit="rad/s" valueReference="10" causality="output" variability="continuous" description="Shaft speed" initial="exact" start="0"/>
+    <Float64 name="theta" unit="rad" valueReference="11" causality="output" variability="continuous" description="Shaft angle, unwrapped" initial="exact" start="0"/>
+    <Float64 name="i" unit="A" valueReference="12" causality="output" variability="continuous" description="Armature current" initial="exact" start="0"/>
+    <Float64 name="der(i)" unit="A/s" valueReference="13" causality="local" variability="continuous" derivative="12" description="Rate of the armature current"/>
+    <Float64 name="der(omega)" unit="rad/s2" valueReference="14" causality="local" variability="continuous" derivative="10" description="Shaft acceleration"/>
+    <Float64 name="der(theta)" unit="rad/s" valueReference="15" causality="local" variability="continuous" derivative="11" description="Shaft speed (rate of the angle)"/>
   </ModelVariables>
 
   <ModelStructure>
     <Output valueReference="10"/>
     <Output valueReference="11"/>
     <Output valueReference="12"/>
-    <InitialUnknown valueReference="10"/>
-    <InitialUnknown valueReference="11"/>
-    <InitialUnknown valueReference="12"/>
+    <ContinuousStateDerivative valueReference="13"/>
+    <ContinuousStateDerivative valueReference="14"/>
+    <ContinuousStateDerivative valueReference="15"/>
+    <InitialUnknown valueReference="13"/>
+    <InitialUnknown valueReference="14"/>
+    <InitialUnknown valueReference="15"/>
   </ModelStructure>
 
 </fmiModelDescription>

@@ -2,7 +2,8 @@
  *
  *   L di/dt = V - R i - Ke omega,   J domega/dt = Kt i - b omega - tau_load,   dtheta/dt = omega
  *
- * integrated with RK4 in ceil(h / h_max) equal substeps per fmi3DoStep. The skeleton of the FMI 3 API
+ * integrated with RK4 in ceil(h / h_max) equal substeps per fmi3DoStep (co-simulation), or by the importer's
+ * solver through the model-exchange interface (states i, omega, theta and their derivatives). The skeleton of the FMI 3 API
  * was generated with fmpy.template; the model is the functions below marked "model". Original banner:
  * Generated with FMPy 0.3.32 */
 
@@ -28,6 +29,9 @@ typedef enum {
     vr_omega,
     vr_theta,
     vr_i,
+    vr_der_i,
+    vr_der_omega,
+    vr_der_theta,
 
 } ValueReference;
 
@@ -160,17 +164,26 @@ fmi3Instance fmi3InstantiateModelExchange(
     fmi3LogMessageCallback     logMessage) {
 
     UNUSED(instanceName);
-    UNUSED(instantiationToken);
     UNUSED(resourcePath);
     UNUSED(visible);
     UNUSED(loggingOn);
-    UNUSED(instanceEnvironment);
 
-    if (logMessage) {
-        logMessage(instanceEnvironment, fmi3Error, "Error", "Interface type Model Exchange is not supported.");
+    /* model: the same instance serves model exchange; the solver is the importer's */
+    if (!logMessage) {
+        return NULL;
     }
-
-    return NULL;
+    if (!instantiationToken || strcmp(instantiationToken, INSTANTIATION_TOKEN)) {
+        logMessage(instanceEnvironment, fmi3Error, LOG_CATEGORY_ERROR, "Wrong or missing instantiationToken.");
+        return NULL;
+    }
+    Model* model = (Model*)calloc(1, sizeof(Model));
+    if (!model) {
+        return NULL;
+    }
+    model->instanceEnvironment = instanceEnvironment;
+    model->logMessage = logMessage;
+    reset(model);
+    return model;
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(
@@ -281,7 +294,8 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
-    NOT_IMPLEMENTED();
+    UNUSED(instance);
+    return fmi3OK;
 }
 
 fmi3Status fmi3Terminate(fmi3Instance instance) {
@@ -356,6 +370,14 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance,
         case vr_tau_load:
             values[i] = model->tau_load;
             break;
+        case vr_der_i:
+        case vr_der_omega:
+        case vr_der_theta: {
+            double d[3];
+            deriv(model, model->i, model->omega, d);
+            values[i] = d[valueReference - vr_der_i];
+            break;
+        }
         case vr_omega:
             values[i] = model->omega;
             break;
@@ -1047,15 +1069,15 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance,
     fmi3Boolean* valuesOfContinuousStatesChanged,
     fmi3Boolean* nextEventTimeDefined,
     fmi3Float64* nextEventTime) {
-
-    UNUSED(discreteStatesNeedUpdate);
-    UNUSED(terminateSimulation);
-    UNUSED(nominalsOfContinuousStatesChanged);
-    UNUSED(valuesOfContinuousStatesChanged);
-    UNUSED(nextEventTimeDefined);
-    UNUSED(nextEventTime);
-
-    NOT_IMPLEMENTED();
+    UNUSED(instance);
+    /* model: no discrete states, no events */
+    if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    if (nominalsOfContinuousStatesChanged) *nominalsOfContinuousStatesChanged = fmi3False;
+    if (valuesOfContinuousStatesChanged) *valuesOfContinuousStatesChanged = fmi3False;
+    if (nextEventTimeDefined) *nextEventTimeDefined = fmi3False;
+    if (nextEventTime) *nextEventTime = 0.0;
+    return fmi3OK;
 }
 
 /***************************************************
@@ -1063,38 +1085,39 @@ Types for Functions for Model Exchange
 ****************************************************/
 
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
-    NOT_IMPLEMENTED();
+    UNUSED(instance);
+    return fmi3OK;
 }
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance,
     fmi3Boolean  noSetFMUStatePriorToCurrentPoint,
     fmi3Boolean* enterEventMode,
     fmi3Boolean* terminateSimulation) {
-
+    UNUSED(instance);
     UNUSED(noSetFMUStatePriorToCurrentPoint);
-    UNUSED(enterEventMode);
-    UNUSED(terminateSimulation);
-
-    NOT_IMPLEMENTED();
+    if (enterEventMode) *enterEventMode = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    return fmi3OK;
 }
 
 /* Providing independent variables and re-initialization of caching */
 
 fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
-
-    UNUSED(time);
-
-    NOT_IMPLEMENTED();
+    Model* model = (Model*)instance;
+    if (!model) return fmi3Error;
+    model->time = time;
+    return fmi3OK;
 }
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance instance,
     const fmi3Float64 continuousStates[],
     size_t nContinuousStates) {
-
-    UNUSED(continuousStates);
-    UNUSED(nContinuousStates);
-
-    NOT_IMPLEMENTED();
+    Model* model = (Model*)instance;
+    if (!model || nContinuousStates != 3) return fmi3Error;
+    model->i = continuousStates[0];
+    model->omega = continuousStates[1];
+    model->theta = continuousStates[2];
+    return fmi3OK;
 }
 
 /* Evaluation of the model equations */
@@ -1102,57 +1125,51 @@ fmi3Status fmi3SetContinuousStates(fmi3Instance instance,
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance,
     fmi3Float64 derivatives[],
     size_t nContinuousStates) {
-
-    UNUSED(derivatives);
-    UNUSED(nContinuousStates);
-
-    NOT_IMPLEMENTED();
+    Model* model = (Model*)instance;
+    if (!model || nContinuousStates != 3) return fmi3Error;
+    deriv(model, model->i, model->omega, derivatives);
+    return fmi3OK;
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance,
     fmi3Float64 eventIndicators[],
     size_t nEventIndicators) {
-
+    UNUSED(instance);
     UNUSED(eventIndicators);
-    UNUSED(nEventIndicators);
-
-    NOT_IMPLEMENTED();
+    return nEventIndicators == 0 ? fmi3OK : fmi3Error;
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance,
     fmi3Float64 continuousStates[],
     size_t nContinuousStates) {
-
-    UNUSED(continuousStates);
-    UNUSED(nContinuousStates);
-
-    NOT_IMPLEMENTED();
+    Model* model = (Model*)instance;
+    if (!model || nContinuousStates != 3) return fmi3Error;
+    continuousStates[0] = model->i;
+    continuousStates[1] = model->omega;
+    continuousStates[2] = model->theta;
+    return fmi3OK;
 }
 
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance,
     fmi3Float64 nominals[],
     size_t nContinuousStates) {
-
-    UNUSED(nominals);
-    UNUSED(nContinuousStates);
-
-    NOT_IMPLEMENTED();
+    UNUSED(instance);
+    for (size_t k = 0; k < nContinuousStates; k++) nominals[k] = 1.0;
+    return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance,
     size_t* nEventIndicators) {
-
-    UNUSED(nEventIndicators);
-
-    NOT_IMPLEMENTED();
+    UNUSED(instance);
+    *nEventIndicators = 0;
+    return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance,
     size_t* nContinuousStates) {
-
-    UNUSED(nContinuousStates);
-
-    NOT_IMPLEMENTED();
+    UNUSED(instance);
+    *nContinuousStates = 3;
+    return fmi3OK;
 }
 
 /***************************************************
