@@ -257,22 +257,14 @@ class EmulatedX3D(Node):
         result = R.MAV_RESULT_UNSUPPORTED
         if cmd == R.MAV_CMD_COMPONENT_ARM_DISARM:
             force = abs(prm[1] - _FORCE) < 0.5
-            if prm[0] >= 0.5:
-                if self.armed:
-                    result = R.MAV_RESULT_ACCEPTED
-                elif self.on_ground or force:
-                    self._arm(True, t)
-                    result = R.MAV_RESULT_ACCEPTED
-                else:
-                    result = R.MAV_RESULT_DENIED
+            want = prm[0] >= 0.5
+            if self.armed == want:
+                result = R.MAV_RESULT_ACCEPTED
+            elif self.on_ground or force:  # arming and disarming change state only on the ground, unless forced
+                self._arm(want, t)
+                result = R.MAV_RESULT_ACCEPTED
             else:
-                if not self.armed:
-                    result = R.MAV_RESULT_ACCEPTED
-                elif self.on_ground or force:
-                    self._arm(False, t)
-                    result = R.MAV_RESULT_ACCEPTED
-                else:
-                    result = R.MAV_RESULT_DENIED
+                result = R.MAV_RESULT_DENIED
         elif cmd == R.MAV_CMD_NAV_TAKEOFF:
             if not self.armed:
                 result = R.MAV_RESULT_TEMPORARILY_REJECTED
