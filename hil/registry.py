@@ -2,12 +2,19 @@
 
 A user's package adds types through the ``hil.nodes`` entry-point group
 (``mytype = "mypkg.nodes:MyNode"``); a scenario may also name a class directly as ``"pkg.module:Class"``.
+Such a module is looked up first in the scenario's own folder (``resolve(..., search_path=[folder])``),
+then on ``sys.path``, so a node module beside its scenario imports the same from any working directory,
+in every process layout and from an installed package.
 """
 
 from __future__ import annotations
 
 import importlib
+import os
+import sys
+from collections.abc import Sequence
 from importlib.metadata import entry_points
+from types import ModuleType
 
 from hil.node import Node
 
@@ -45,8 +52,44 @@ def register(name: str, target: str) -> None:
     NODE_TYPES[name] = (mod, cls)
 
 
-def resolve(type_name: str) -> type[Node]:
-    """The node class for a scenario's ``type:``; raises LookupError with the known names."""
+#: Top-level module name -> the search-path folder it was imported from (see ``_import``).
+_FROM_FOLDER: dict[str, str] = {}
+
+
+def _import(module: str, search_path: Sequence[str]) -> ModuleType:
+    """Import ``module`` with the folders of ``search_path`` first on ``sys.path`` for the time of the import
+    (``sys.path`` is restored afterwards; the module stays in ``sys.modules``). A module of the same name
+    imported earlier from another such folder (another scenario's) is dropped first, so each scenario gets
+    its own."""
+    dirs = [os.path.realpath(d) for d in search_path if os.path.isdir(d)]
+    if not dirs:
+        return importlib.import_module(module)
+    top = module.partition(".")[0]
+    here = next((d for d in dirs if os.path.isfile(os.path.join(d, top + ".py"))
+                 or os.path.isdir(os.path.join(d, top))), None)
+    if top in _FROM_FOLDER and _FROM_FOLDER[top] != here:
+        for name in [n for n in sys.modules if n == top or n.startswith(top + ".")]:
+            del sys.modules[name]
+        del _FROM_FOLDER[top]
+    sys.path[:0] = dirs
+    try:
+        loaded = importlib.import_module(module)
+    finally:
+        for d in dirs:
+            if d in sys.path:
+                sys.path.remove(d)
+    origin = getattr(sys.modules.get(top), "__file__", None)
+    if here is not None and origin and os.path.realpath(origin).startswith(here + os.sep):
+        _FROM_FOLDER[top] = here
+    return loaded
+
+
+def resolve(type_name: str, search_path: Sequence[str] = ()) -> type[Node]:
+    """The node class for a scenario's ``type:``; raises LookupError with the known names.
+
+    ``search_path``: folders searched before ``sys.path`` for the module of a ``"module:Class"`` type
+    (the scenario loader passes the scenario's folder); built-in and entry-point types ignore it.
+    """
     if type_name in NODE_TYPES:
         target = ":".join(NODE_TYPES[type_name])
     elif type_name in (eps := _entry_point_types()):
@@ -57,7 +100,7 @@ def resolve(type_name: str) -> type[Node]:
         raise LookupError(f"unknown node type {type_name!r}; known types: {', '.join(available())}")
     mod, _, cls_name = target.partition(":")
     try:
-        cls = getattr(importlib.import_module(mod), cls_name)
+        cls = getattr(_import(mod, search_path if target == type_name else ()), cls_name)
     except (ImportError, AttributeError) as exc:
         raise LookupError(f"node type {type_name!r} ({target}) cannot be loaded: {exc}") from exc
     if not (isinstance(cls, type) and issubclass(cls, Node)):

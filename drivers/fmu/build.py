@@ -1,6 +1,18 @@
-"""Build the C source FMUs in ``fmus/`` into ``build/fmus/*.fmu``.
+"""Build the C source FMUs in ``fmus/`` into ``*.fmu`` files: ``build/fmus/`` in a source checkout, a user
+cache folder in an installed package.
 
 Run it as ``python -m hil.drivers.fmu.build`` (``make fmus`` does that).
+
+Where the sources are: the package ``hil.drivers.fmu.sources``, found through ``importlib.resources``. In a
+source checkout (editable install) it is the repository's top-level ``fmus/`` folder, mapped by
+``pyproject.toml``; in a wheel it is ``hil/drivers/fmu/sources/`` (package data).
+
+Where the FMUs go (``BUILD_DIR``, fixed at import):
+
+* ``$HIL_FMU_CACHE`` when it is set (any layout);
+* else ``<repo>/build/fmus/`` when the sources are a checkout's ``fmus/`` (a ``pyproject.toml`` beside it);
+* else ``$XDG_CACHE_HOME/hil/fmus/<hil version>/`` (default ``~/.cache/hil/fmus/<version>/``): an installed
+  package builds each FMU there on first use (``fmu_path``), gcc required.
 
 Convention (one folder per plant)::
 
@@ -12,12 +24,13 @@ Convention (one folder per plant)::
 
 Output::
 
-    build/fmus/<name>.fmu                   modelDescription.xml, sources/, binaries/linux64/<name>.so
-    build/fmus/<name>_fmi3.fmu              modelDescription.xml, sources/, binaries/x86_64-linux/<id>.so
+    BUILD_DIR/<name>.fmu                    modelDescription.xml, sources/, binaries/linux64/<name>.so
+    BUILD_DIR/<name>_fmi3.fmu               modelDescription.xml, sources/, binaries/x86_64-linux/<id>.so
 
 Each FMU is compiled directly with gcc against the FMI headers that fmpy ships (``<fmpy>/c-code``), then
 zipped (deterministically: sorted entries, fixed timestamps). An FMU is rebuilt only when its output is
 older than one of its inputs (its folder's files, or this build script); ``--force`` rebuilds anyway.
+A file lock in ``BUILD_DIR`` serialises concurrent builds.
 The shared library is loaded once after compiling to check that it exports every required FMI function.
 """
 
@@ -26,6 +39,8 @@ from __future__ import annotations
 import argparse
 import ctypes
 import fcntl
+import importlib.metadata
+import importlib.resources
 import os
 import shutil
 import subprocess
@@ -39,9 +54,46 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[2]
-FMUS_DIR = REPO / "fmus"
-BUILD_DIR = REPO / "build" / "fmus"
+SOURCES_PACKAGE = "hil.drivers.fmu.sources"
+
+
+def sources_dir() -> Path:
+    """The folder of the FMU sources: the package ``hil.drivers.fmu.sources`` (a checkout's ``fmus/``)."""
+    src = Path(str(importlib.resources.files(SOURCES_PACKAGE)))
+    if not src.is_dir():
+        raise RuntimeError(f"{SOURCES_PACKAGE} is not a folder on disk ({src}); install hil unzipped")
+    return src.resolve()
+
+
+def checkout_root(src: Path) -> Path | None:
+    """The repository holding ``src`` when ``src`` is a source checkout's ``fmus/`` folder, else None."""
+    root = src.parent
+    if src.name == "fmus" and (root / "pyproject.toml").is_file():
+        return root
+    return None
+
+
+def _version() -> str:
+    try:
+        return importlib.metadata.version("hil")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def build_dir(src: Path) -> Path:
+    """Where the FMUs of ``src`` go: ``$HIL_FMU_CACHE``, a checkout's ``build/fmus``, or the user cache."""
+    if os.environ.get("HIL_FMU_CACHE"):
+        return Path(os.environ["HIL_FMU_CACHE"]).expanduser().resolve()
+    root = checkout_root(src)
+    if root is not None:
+        return root / "build" / "fmus"
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache").expanduser()
+    return cache / "hil" / "fmus" / _version()
+
+
+FMUS_DIR = sources_dir()
+REPO = checkout_root(FMUS_DIR)  # None in an installed package
+BUILD_DIR = build_dir(FMUS_DIR)
 
 FMI2_REQUIRED = (
     "fmi2GetTypesPlatform fmi2GetVersion fmi2SetDebugLogging fmi2Instantiate fmi2FreeInstance "
@@ -63,7 +115,7 @@ FMI3_REQUIRED = (
 def _rel(p: Path) -> str:
     """``p`` relative to the repository when it is inside it (for messages)."""
     try:
-        return str(p.relative_to(REPO))
+        return str(p.relative_to(REPO)) if REPO is not None else str(p)
     except ValueError:
         return str(p)
 
@@ -294,7 +346,8 @@ def _timed_build(t: FmuTarget) -> float:
 
 
 def fmu_path(name: str) -> Path:
-    """Path of ``build/fmus/<name>.fmu``, building it first if it is missing or outdated."""
+    """Path of ``BUILD_DIR/<name>.fmu`` (``build/fmus/<name>.fmu`` in a checkout), building it first if it
+    is missing or outdated."""
     targets = discover()
     if name not in targets:
         raise UnknownFmu(f"unknown FMU {name!r}; known: {', '.join(targets) or '(none in fmus/)'}")

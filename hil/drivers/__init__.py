@@ -1,9 +1,7 @@
-"""Protocol drivers and emulated devices.
+"""Protocol drivers and emulated devices, one subpackage a protocol: ``hil.drivers.can``,
+``hil.drivers.mavlink``, ``hil.drivers.fmu``.
 
-They live in the repository's top-level ``drivers/`` folder (one folder a protocol) and are imported as
-``hil.drivers.<protocol>``; this package only points there.
+Their sources live in the repository's top-level ``drivers/`` folder; ``pyproject.toml`` maps each one
+under ``hil.drivers`` (setuptools ``package-dir``), so an editable install and a built wheel hold the same
+packages. A new driver folder gets a line there.
 """
-
-from pathlib import Path
-
-__path__ = [str(Path(__file__).resolve().parents[2] / "drivers")]

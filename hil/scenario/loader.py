@@ -187,7 +187,7 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) 
         except ValueError as exc:
             raise v.error(str(exc), where + ["name"]) from None
         try:
-            cls = registry.resolve(spec.type)
+            cls = registry.resolve(spec.type, search_path=[base_dir])
         except LookupError as exc:
             raise v.error(str(exc), where + ["type"]) from None
         classes[spec.name] = cls
