@@ -101,6 +101,8 @@ def cmd_list(args) -> int:
     from hil import registry
 
     what = args.what
+    if what not in ("all", "nodes", "scenarios"):
+        return _list_type(what, args.param or [])
     if what in ("all", "nodes"):
         table = Table(title="node types", title_justify="left")
         table.add_column("type")
@@ -132,6 +134,67 @@ def cmd_list(args) -> int:
     return PASSED
 
 
+def _list_type(type_name: str, param_args: list[str]) -> int:
+    """``hil list TYPE``: a node type's parameters, and its ports for the given (or default) parameters."""
+    import msgspec
+    from rich.table import Table
+
+    from hil import registry
+    from hil.engine.host import NodeHost
+    from hil.engine.system import Member
+    from hil.node import NodeContext, NodeError
+    from hil.scenario.loader import parse_value
+
+    try:
+        cls = registry.resolve(type_name)
+    except LookupError as exc:
+        console.print(f"[red]error:[/] {exc}")
+        return INVALID
+    out.print(f"[bold]{type_name}[/] ({cls.__module__}:{cls.__name__}) — {(cls.__doc__ or '').strip().splitlines()[0] if cls.__doc__ else ''}")
+    params = Table(title="parameters", title_justify="left")
+    for col in ("name", "type", "default"):
+        params.add_column(col)
+    info = msgspec.inspect.type_info(cls.Params)
+    for f in info.fields:
+        default = "(required)" if f.required else repr(f.default if f.default is not msgspec.NODEFAULT else f.default_factory())
+        params.add_row(f.name, _type_label(f.type), default)
+    out.print(params)
+    values = {}
+    for item in param_args:
+        key, _, value = item.partition("=")
+        values[key.strip()] = parse_value(value)
+    try:
+        p = msgspec.convert(values, cls.Params)
+    except msgspec.ValidationError as exc:
+        out.print(f"ports follow from the parameters; give the required ones with --param NAME=VALUE ({exc})")
+        return PASSED
+    host = NodeHost(Member(type_name.replace(":", "_").replace("/", "_") if ":" in type_name else "node",
+                           lambda: cls("node", p, NodeContext(name="node")), 1))
+    try:
+        host.setup()
+    except NodeError as exc:
+        out.print(f"ports follow from the parameters and devices: {exc}")
+        return PASSED
+    ports = Table(title="ports", title_justify="left")
+    for col in ("direction", "port", "schema", "unit"):
+        ports.add_column(col)
+    man = host.node.manifest()
+    for direction in ("inputs", "outputs"):
+        for name, spec in man[direction].items():
+            ports.add_row(direction[:-1], name, spec["schema"], spec["unit"])
+    out.print(ports)
+    return PASSED
+
+
+def _type_label(t) -> str:
+    import msgspec
+
+    name = type(t).__name__.replace("Type", "").lower()
+    if isinstance(t, msgspec.inspect.UnionType):
+        return " | ".join(_type_label(x) for x in t.types)
+    return name
+
+
 def cmd_replay(args) -> int:
     from hil.record.replay import replay
 
@@ -153,9 +216,9 @@ def cmd_router(args) -> int:
 
 
 def cmd_node(args) -> int:
-    from hil.runner.worker import main as worker_main
+    from hil.runner.procs import node_main
 
-    return worker_main(args)
+    return node_main(args)
 
 
 def cmd_fmu(args) -> int:
@@ -190,8 +253,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("-o", "--output")
     s.set_defaults(fn=cmd_schema)
 
-    ls = sub.add_parser("list", help="list node types and scenarios")
-    ls.add_argument("what", nargs="?", choices=["all", "nodes", "scenarios"], default="all")
+    ls = sub.add_parser("list", help="list node types and scenarios, or one node type's parameters and ports")
+    ls.add_argument("what", nargs="?", default="all", help="all, nodes, scenarios, or a node type (e.g. pid)")
+    ls.add_argument("--param", action="append", metavar="NAME=VALUE", help="a parameter of the node type (hil list TYPE)")
     ls.add_argument("--dir", default="scenarios")
     ls.set_defaults(fn=cmd_list)
 

@@ -6,7 +6,7 @@ A node is a few lines::
         class Params(Params):
             k: float = 2.0
 
-        def setup(self):
+        def setup(self):                            # declare only: ports follow from params
             self.u = self.input("u")                # Scalar unless a schema is given
             self.y = self.output("y", unit="V")
 
@@ -61,7 +61,7 @@ class NodeContext:
     period_ns: int = 0  # the node's step period in this run
     layout: str = "inproc"  # "inproc" or "procs"
     out_dir: str | None = None
-    #: Resolved device configurations by device name (see ``hil.scenario.schema.Device``).
+    #: The rig's devices as resolved for this run, by name (``hil.devices.ResolvedDevice``).
     devices: dict[str, Any] = field(default_factory=dict)
     #: Folder of the scenario file: relative paths in parameters are relative to it.
     base_dir: str = "."
@@ -206,10 +206,10 @@ class Node:
         self.inputs: dict[str, InputPort] = {}
         self.outputs: dict[str, OutputPort] = {}
         self.exchanges: list[Exchange] = []
+        #: Device handles declared in setup (``device``), by device name; the framework opens and closes them.
+        self.devices: dict[str, Any] = {}
         self.now_ns = 0
         self._log_port: OutputPort | None = None
-        #: Set by the framework after setup: connects an output declared later (e.g. by ``log``) to the bus.
-        self._attach: Callable[[OutputPort], None] | None = None
 
     # -- declarations (call from setup) ----------------------------------------------------------
     def input(self, name: str, schema: type[Message] = Scalar, *, unit: str = "") -> InputPort:
@@ -224,9 +224,27 @@ class Node:
         if name in self.outputs:
             raise ValueError(f"{self.name}: output {name!r} declared twice")
         port = self.outputs[name] = OutputPort(self, name, schema, unit)
-        if self._attach is not None:
-            self._attach(port)
         return port
+
+    def device(self, name: str, kind: str | None = None, **options: Any) -> Any:
+        """Declare that this node uses the rig's device ``name`` (of ``kind``, when given) and return its handle.
+
+        The handle is the device kind's (a ``CanPort`` for ``can``...), not yet open: the framework opens it
+        after setup and closes it after stop. A handle that is an :class:`Exchange` is synchronised in
+        virtual time. ``options`` go to the kind (e.g. ``log=False``)."""
+        resolved = self.ctx.devices.get(name)
+        if resolved is None:
+            known = ", ".join(sorted(self.ctx.devices)) or "none"
+            raise NodeError(f"node {self.name!r}: no device {name!r} in the rig (devices: {known})")
+        if kind is not None and resolved.kind != kind:
+            raise NodeError(f"node {self.name!r}: device {name!r} is a {resolved.kind!r} device, not {kind!r}")
+        if name in self.devices:
+            raise NodeError(f"node {self.name!r}: device {name!r} declared twice")
+        handle = resolved.plugin.handle(resolved, self, **options)
+        self.devices[name] = handle
+        if isinstance(handle, Exchange):
+            self.exchange(handle)
+        return handle
 
     def exchange(self, ex: Exchange) -> Exchange:
         """Register a driver's out-of-bus traffic so the virtual clock can keep it deterministic."""
@@ -241,7 +259,10 @@ class Node:
 
     # -- lifecycle -------------------------------------------------------------------------------
     def setup(self) -> None:
-        """Declare ports, open devices. Called once, before time starts."""
+        """Declare ports and devices from the parameters; open nothing. Also called to validate a scenario."""
+
+    def open(self) -> None:
+        """The declared devices are open: acquire anything else the run needs (an FMU instance, a codec)."""
 
     def start(self, t_ns: int) -> None:
         """Time starts at ``t_ns``; reset state here."""
@@ -250,8 +271,8 @@ class Node:
         """One periodic update at ``t_ns``: read inputs, publish outputs."""
 
     def stop(self) -> None:
-        """Time is over (or the run failed): close devices. Must not raise. Samples published here are not
-        recorded (they belong to no step)."""
+        """Time is over (or the run failed): release what ``open`` acquired (the framework closes the devices).
+        Must not raise. Samples published here are not recorded (they belong to no step)."""
 
     @classmethod
     def param_problem(cls, name: str, params: Params, ctx: NodeContext) -> str | None:
@@ -273,8 +294,10 @@ class Node:
 
     # -- introspection -----------------------------------------------------------------------------
     def manifest(self) -> dict[str, Any]:
-        """Ports with schema and unit: what the recorder and ``hil list`` need to know of a node."""
+        """Ports with schema and unit, and devices: what validation, the recorder and ``hil list`` know of a node."""
         return {
             "inputs": {n: {"schema": schema_name(p.schema), "unit": p.unit} for n, p in self.inputs.items()},
             "outputs": {n: {"schema": schema_name(p.schema), "unit": p.unit} for n, p in self.outputs.items()},
+            "devices": {n: self.ctx.devices[n].kind for n in self.devices},
+            "exchanges": sorted({ex.device for ex in self.exchanges}),
         }

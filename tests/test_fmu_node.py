@@ -6,6 +6,8 @@ import io
 
 import numpy as np
 import pytest
+
+from hil.scenario.errors import ScenarioError
 from rich.console import Console
 
 from hil.drivers.fmu.build import fmu_path
@@ -141,11 +143,14 @@ def test_error_mid_run_keeps_the_recording(tmp_path):
 
 
 def test_not_an_fmu_file_is_a_clear_error(tmp_path):
+    """Ports come from the model description, so a bad FMU is a scenario error at validation (exit 2),
+    named at the node, before anything opens."""
     (tmp_path / "bogus.fmu").write_text("hello")
     doc = _scenario({"fmu": str(tmp_path / "bogus.fmu")})
-    res = _run(doc, tmp_path)
-    assert res.exit_code in (2, 3)
-    assert "bogus.fmu" in res.error and "not an FMU" in res.error
+    with pytest.raises(ScenarioError) as exc:
+        validate(doc)
+    assert exc.value.path == "rig.nodes[0]"
+    assert "bogus.fmu" in exc.value.message and "not an FMU" in exc.value.message
 
 
 def test_non_tunable_change_is_refused(tmp_path):
@@ -204,8 +209,9 @@ def test_device_param(tmp_path):
     assert res.exit_code == 0, res.error
     assert _series(res, "motor/omega")[1][-1] > 0
     doc["rig"]["devices"] = {"plant": {"fmu": "missing/plant.fmu"}}
-    res = _run(doc, tmp_path, sub="b")
-    assert res.exit_code == 3 and "plant.fmu" in res.error and "no such file" in res.error
+    with pytest.raises(ScenarioError) as exc:  # found at validation: its ports cannot be known
+        validate(doc)
+    assert "plant.fmu" in exc.value.message and "no such file" in exc.value.message
     doc["rig"]["devices"] = {"plant": {"fmu": "emulated"}}
     doc["rig"]["nodes"][0]["params"]["fmu"] = "dc_motor"
     res = _run(doc, tmp_path, sub="c")

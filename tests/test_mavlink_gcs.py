@@ -13,17 +13,19 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as M
 
 from hil.drivers.mavlink.autopilot import DEFAULT_PARAMS
-from hil.drivers.mavlink.link import emulated_ports
+from hil.drivers.mavlink.device import emulated_ports
+from hil.testing import Harness
 from hil.drivers.mavlink.vehicle import MavlinkVehicle
 from hil.drivers.mavlink.x3d import EmulatedX3D
-from hil.node import NodeContext, NodeError
+from hil.node import NodeError
 
 KEY = "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff"
 
 
-def _ctx(name, run_id, **options):
-    dev = {"kind": "mavlink", "connection": "emulated", "emulated": True, "options": options}
-    return NodeContext(name=name, run_id=run_id, clock="realtime", devices={"x3d": dev})
+def _harness(node, run_id, period):
+    """The node on the framework's engine, its device emulated, reading what the outside peer sent."""
+    return Harness(node, devices={"x3d": {"mavlink": "emulated"}}, run_id=run_id, periods={node.name: period},
+                   sync=False).start()
 
 
 class Sim:
@@ -32,21 +34,19 @@ class Sim:
     def __init__(self, run_id, signing=False, gcs_key=None, **params):
         vport, dport = emulated_ports(run_id, "x3d")
         p = EmulatedX3D.Params(device="x3d", signing_key=KEY if signing else None, **params)
-        self.veh = EmulatedX3D("x3d", p, _ctx("x3d", run_id))
-        self.veh.setup()
+        self.veh = EmulatedX3D("x3d", p)
+        self.h = _harness(self.veh, run_id, "5ms")
         self.gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{dport}", source_system=255, source_component=190,
                                               dialect="common")
         if gcs_key is not None:
             self.gcs.setup_signing(bytes.fromhex(gcs_key), sign_outgoing=True)
-        self.veh.start(0)
         self.t = 0
         self.seen: list = []
         self.vport = vport
 
     def step(self, n=1):
         for _ in range(n):
-            self.veh.now_ns = self.t
-            self.veh.step(self.t)
+            self.h.run(until=self.t + 1)
             self.t += 5_000_000
             while (m := self.gcs.recv_match(blocking=False)) is not None:
                 self.seen.append(m)
@@ -69,7 +69,7 @@ class Sim:
         self.gcs.mav.command_long_send(1, 1, cmd, 0, *prm)
 
     def close(self):
-        self.veh.stop()
+        self.h.close()
         self.gcs.close()
 
 
@@ -212,15 +212,14 @@ class FakeVehicle:
 
 
 def _driver(run_id, **params):
-    drv = MavlinkVehicle("fc", MavlinkVehicle.Params(device="x3d", **params), _ctx("fc", run_id))
-    drv.setup()
-    drv.start(0)
+    drv = MavlinkVehicle("fc", MavlinkVehicle.Params(device="x3d", **params))
+    drv.harness = _harness(drv, run_id, "10ms")
     return drv
 
 
 def _step(drv, t):
-    drv.now_ns = t
-    drv.step(t)
+    """Every step of the driver up to and including ``t``."""
+    drv.harness.run(until=t + 1)
 
 
 def test_bad_packets_are_counted_not_fatal():
@@ -248,7 +247,7 @@ def test_bad_packets_are_counted_not_fatal():
         stats = drv.ep.stats()
         assert stats.bad_crc == 1
     finally:
-        drv.stop()
+        drv.harness.close()
         fake.sock.close()
 
 
@@ -273,12 +272,12 @@ def test_link_loss_detected_and_optionally_fatal():
         _step(drv, t)
         assert drv.link_ok  # regained
     finally:
-        drv.stop()
+        drv.harness.close()
     drv = _driver(run + "b", link_timeout="1s", fail_on_link_loss=True, tlog=False)
     try:
         with pytest.raises(NodeError, match="lost"):
             for k in range(30):
                 _step(drv, k * 100_000_000)
     finally:
-        drv.stop()
+        drv.harness.close()
         fake.sock.close()

@@ -96,7 +96,7 @@ def test_validate_and_set_override(write_scenario):
 def test_rig_file_swaps_a_device_in_one_line(tmp_path):
     """A rig file turns the emulated CAN bus into a real interface: the emulator leaves the run, its wires
     vanish, and the driver gets the interface."""
-    from hil.runner.plan import make_plan
+    from hil.scenario.plan import make_plan
     from tests.conftest import ROOT
 
     rig = tmp_path / "bench.yaml"
@@ -106,9 +106,11 @@ def test_rig_file_swaps_a_device_in_one_line(tmp_path):
     assert [n.name for n in emulated.active_nodes] == ["motor", "bridge", "speed", "pid"]
     assert [n.name for n in real.active_nodes] == ["bridge", "speed", "pid"]
     plan = make_plan(real, run_id="t")
-    assert plan.devices["can0"] == {"kind": "can", "emulated": False, "options": {}, "interface": "pcan",
-                                    "channel": "PCAN_USBBUS1", "bitrate": 500000, "fd": False}
-    assert plan.node("bridge").devices == ["can0"]
+    dev = plan.devices["can0"]
+    assert (dev.kind, dev.emulated) == ("can", False)
+    assert dev.settings == {"options": {}, "interface": "pcan", "channel": "PCAN_USBBUS1", "bitrate": 500000, "fd": False}
+    assert plan.system.member("bridge").manifest["devices"] == {"can0": "can"}
+    assert plan.system.member("bridge").exchanges == ["can0"]
     bad = tmp_path / "bad.yaml"
     bad.write_text("can0: {can: pcan, chanel: X}\n")
     with pytest.raises(ScenarioError) as exc:

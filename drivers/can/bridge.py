@@ -27,7 +27,7 @@ import cantools
 
 from hil.bus.schemas import Record
 from hil.drivers.can import dbc as dbcs
-from hil.drivers.can.port import CanPort, open_port
+from hil.drivers.can.port import CanPort
 from hil.node import Node, Params
 from hil.time import Duration
 from hil.time.duration import to_ns
@@ -129,7 +129,7 @@ class CanBridge(Node):
         self.stats_out = self.output("stats", Record)
         self._stats_period = to_ns(p.stats_period)
         self._next_stats: int | None = None
-        self.port: CanPort = open_port(self, p.device)
+        self.port: CanPort = self.device(p.device, "can")
 
     def start(self, t_ns: int) -> None:
         self._next_stats = t_ns + self._stats_period if self._stats_period > 0 else None
@@ -213,7 +213,3 @@ class CanBridge(Node):
     def _publish_stats(self) -> None:
         self.stats_out.publish(fields=dict(self.stats))
 
-    def stop(self) -> None:
-        port = getattr(self, "port", None)
-        if port is not None:
-            port.close()

@@ -27,7 +27,7 @@ import can
 
 from hil.bus.schemas import Record
 from hil.drivers.can import dbc as dbcs
-from hil.drivers.can.port import CanPort, open_port
+from hil.drivers.can.port import CanPort
 from hil.node import Node, NodeError, Params
 from hil.time import Duration
 from hil.time.duration import to_ns
@@ -95,6 +95,10 @@ class MotorEncoder(Node):
         )
         self._stats_period = to_ns(p.stats_period)
         self.plant = None
+        self.port: CanPort = self.device(p.device, "can", log=p.can_log)
+
+    def open(self) -> None:
+        p = self.params
         if p.fmu is not None:
             from hil.drivers.fmu.model import FmuModel
             from hil.drivers.fmu.node import resolve_fmu
@@ -103,7 +107,6 @@ class MotorEncoder(Node):
                                   start_values=dict(p.fmu_parameters))
             self._plant_in = self.plant.block(["V", "tau_load"])
             self._plant_out = self.plant.block(["i", "omega", "theta"])
-        self.port: CanPort = open_port(self, p.device, log=p.can_log)
 
     def start(self, t_ns: int) -> None:
         self._next_stats = t_ns + self._stats_period if self._stats_period > 0 else None
@@ -223,8 +226,5 @@ class MotorEncoder(Node):
         self.stats["commands"] += 1
 
     def stop(self) -> None:
-        port = getattr(self, "port", None)
-        if port is not None:
-            port.close()
         if getattr(self, "plant", None) is not None:
             self.plant.close()

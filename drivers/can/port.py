@@ -1,9 +1,10 @@
 """A CAN device as a node sees it: a python-can bus, deterministic in virtual time, with a candump log.
 
-:class:`CanPort` opens the bus a device configuration names (``ctx.devices[name]``)::
+:class:`CanPort` is the handle a node gets from ``self.device(name, "can")`` (see :mod:`.device`); the
+framework opens it (``can.Bus(interface=...)`` with the device's resolved settings)::
 
-    {"kind": "can", "interface": "virtual" | "udp_multicast" | "socketcan" | "pcan" | ...,
-     "channel": "...", "bitrate": 500000 | None, "fd": False, "emulated": True, "options": {...}}
+    {"interface": "hil_virtual" | "hil_udp_multicast" | "socketcan" | "pcan" | ...,
+     "channel": "...", "bitrate": 500000 | None, "fd": False, "options": {...}}
 
 and is the node's :class:`hil.node.Exchange` for that device. In virtual time the framework calls
 :meth:`CanPort.sync` before each step with the number of frames the *other* nodes had sent on the device
@@ -14,9 +15,9 @@ ID has one sender, so an ID this port sent is an echo) and stable-sorts the batc
 makes the batch identical whatever the process layout. :meth:`CanPort.receive` returns that batch. In real
 time ``sync`` is not called and ``receive`` reads, without blocking, whatever has arrived.
 
-``udp_multicast`` is opened through :class:`hil.drivers.can.udp.UdpMulticastBus`: loopback only
-(option ``local_only``, default true for emulated devices) and keeping the sender's (simulated)
-timestamps. A lost datagram in virtual time is a stall (:class:`hil.node.StallError`), never a silent
+Emulated devices open hil's python-can interfaces: ``hil_virtual`` in one process
+(:class:`hil.drivers.can.virtual.VirtualBus`) and ``hil_udp_multicast`` across processes
+(:class:`hil.drivers.can.udp.UdpMulticastBus`: loopback only and keeping the sender's simulated timestamps). A lost datagram in virtual time is a stall (:class:`hil.node.StallError`), never a silent
 divergence.
 """
 
@@ -31,37 +32,24 @@ import can
 from hil.node import Exchange, NodeError, StallError
 
 #: Interfaces that deliver every frame back to its sender (own echoes are filtered by ID).
-ECHOING_INTERFACES = frozenset({"udp_multicast"})
+ECHOING_INTERFACES = frozenset({"udp_multicast", "hil_udp_multicast"})
 
 
 def open_bus(config: Mapping[str, Any]) -> can.BusABC:
-    """A python-can bus for a device configuration; raises :class:`NodeError` when the hardware is missing."""
+    """``can.Bus(interface=...)`` for a device's settings; raises :class:`NodeError` when the hardware is missing.
+
+    hil's own emulated buses are python-can interfaces too (``hil_virtual``, ``hil_udp_multicast``, through
+    python-can's ``can.interface`` entry points), so every bus opens the same way."""
     interface = config.get("interface")
     if not interface:
         raise NodeError(f"CAN device configuration has no interface: {dict(config)!r}")
     channel = config.get("channel")
-    options = dict(config.get("options") or {})
-    bitrate = config.get("bitrate")
-    fd = bool(config.get("fd", False))
+    kwargs = dict(config.get("options") or {})
+    if config.get("fd"):
+        kwargs.setdefault("fd", True)
+    if config.get("bitrate") is not None:
+        kwargs["bitrate"] = int(config["bitrate"])
     try:
-        if interface == "udp_multicast":
-            from hil.drivers.can.udp import UdpMulticastBus
-
-            options.setdefault("local_only", bool(config.get("emulated", True)))
-            kwargs: dict[str, Any] = {"fd": fd, **options}
-            return UdpMulticastBus(channel=channel or UdpMulticastBus.DEFAULT_GROUP_IPv4, **kwargs)
-        kwargs = dict(options)
-        if interface == "virtual":
-            from hil.drivers.can.virtual import VirtualBus
-
-            kwargs.setdefault("preserve_timestamps", True)
-            kwargs.setdefault("receive_own_messages", False)
-            kwargs.pop("bitrate", None)
-            return VirtualBus(channel=channel, **kwargs)
-        if fd:
-            kwargs.setdefault("fd", True)
-        if bitrate is not None:
-            kwargs["bitrate"] = int(bitrate)
         return can.Bus(interface=interface, channel=channel, **kwargs)
     except (can.CanError, NotImplementedError, OSError, ValueError, ImportError) as exc:
         raise NodeError(f"cannot open CAN interface {interface!r} channel {channel!r}: {exc}") from exc
@@ -89,18 +77,25 @@ class CanPort(Exchange):
         self.owner = owner
         self.realtime = clock == "realtime"
         self.echoes = self.interface in ECHOING_INTERFACES
-        self.bus = open_bus(self.config)
-        nowait = getattr(self.bus, "recv_nowait", None)
-        self._recv_nowait = nowait if nowait is not None else self._bus_recv_nowait
+        self.bus: can.BusABC | None = None  # opened by open() (the framework calls it after setup)
+        self._log_path = log_path
         self.raw_received = 0  # frames taken from the bus, own echoes included
+        self._recv_nowait = self._bus_recv_nowait
         self.stats: dict[str, int] = {"sent": 0, "received": 0, "echoes": 0, "send_errors": 0, "bad_packets": 0}
         self._own_ids: set[int] = set()  # arbitration id | (extended << 29)
         self._batch: list[can.Message] = []
         self._early: list[can.Message] = []  # read from the bus, stamped at or after the step being synced
         self._synced = False
         self._writer: can.CanutilsLogWriter | None = None
-        if log_path is not None:
-            self._writer = can.CanutilsLogWriter(log_path, channel=device)
+
+    def open(self) -> "CanPort":
+        """Open the bus (and the candump log); :class:`NodeError` when the hardware is missing."""
+        self.bus = open_bus(self.config)
+        nowait = getattr(self.bus, "recv_nowait", None)
+        self._recv_nowait = nowait if nowait is not None else self._bus_recv_nowait
+        if self._log_path is not None:
+            self._writer = can.CanutilsLogWriter(self._log_path, channel=self.device)
+        return self
 
     # -- virtual time ------------------------------------------------------------------------------
     def sync(self, others_sent: int, timeout_s: float, t_ns: int | None = None) -> None:
@@ -206,10 +201,12 @@ class CanPort(Exchange):
 
     def close(self) -> None:
         """Shut the bus and flush the log; never raises."""
-        try:
-            self.bus.shutdown()
-        except Exception:  # pragma: no cover - best effort at stop
-            pass
+        bus, self.bus = self.bus, None
+        if bus is not None:
+            try:
+                bus.shutdown()
+            except Exception:  # pragma: no cover - best effort at stop
+                pass
         if self._writer is not None:
             try:
                 self._writer.stop()
@@ -253,19 +250,3 @@ def log_path(node: Any, device: str) -> str | None:
     Each file has the node's sent (``T``) and received (``R``) frames with simulated timestamps.
     """
     return node.ctx.output_path("can", f"{device}.{node.name}.log")
-
-
-def open_port(node: Any, device: str, *, log: bool = True) -> CanPort:
-    """Open ``device`` for ``node`` from ``node.ctx.devices``, register it as the node's Exchange, and (with
-    ``log``) log its frames to the run folder. An emulated device passes ``log=False``: its frames are the
-    driver's, already in the driver's log, and writing them twice costs a few µs a frame."""
-    ctx = node.ctx
-    config = ctx.devices.get(device)
-    if config is None:
-        known = ", ".join(sorted(ctx.devices)) or "none"
-        raise NodeError(f"node {node.name!r}: no device {device!r} in the scenario (devices: {known})")
-    if config.get("kind", "can") != "can":
-        raise NodeError(f"node {node.name!r}: device {device!r} is a {config.get('kind')!r} device, not CAN")
-    port = CanPort(device, config, clock=ctx.clock, log_path=log_path(node, device) if log else None, owner=node.name)
-    node.exchange(port)
-    return port

@@ -49,7 +49,7 @@ from hil.bus.schemas import Scalar
 from hil.node import Node, NodeError, Params
 from hil.time.duration import Duration, to_ns
 
-from .model import FmuError, FmuModel
+from .model import FmuError, FmuModel, load_model_description, read_variables
 
 
 def resolve_fmu(spec: str, ctx: Any) -> str:
@@ -99,14 +99,9 @@ class FmuNode(Node):
     def _fmu_file(self) -> str:
         p = self.params
         if p.device is not None:
-            dev = self.ctx.devices.get(p.device)
-            if dev is None:
-                raise NodeError(f"node {self.name!r}: no device {p.device!r} "
-                                f"(devices: {', '.join(self.ctx.devices) or 'none'})")
-            if dev.get("kind") != "fmu":
-                raise NodeError(f"node {self.name!r}: device {p.device!r} is a {dev.get('kind')} device, not an FMU")
-            if not dev.get("emulated"):
-                return resolve_fmu(dev["path"], self.ctx)
+            dev = self.device(p.device, "fmu")
+            if dev.path is not None:
+                return resolve_fmu(dev.path, self.ctx)
             if p.fmu is None:
                 raise NodeError(f"node {self.name!r}: device {p.device!r} is emulated: give the model as fmu:")
         if p.fmu is None:
@@ -114,49 +109,53 @@ class FmuNode(Node):
         return resolve_fmu(p.fmu, self.ctx)
 
     def setup(self) -> None:
+        """Ports from the model description alone; the FMU is instantiated in :meth:`open`."""
         p = self.params
         self.fmu_file = self._fmu_file()
-        try:
-            m = FmuModel(self.fmu_file, instance_name=self.name, start_values={**p.start_values, **p.parameters},
-                         fmi_logging=p.fmi_logging, kind=p.interface, solver=p.solver,
-                         solver_step=to_ns(p.solver_step) / 1e9 if p.solver_step is not None else None,
-                         tolerance=p.tolerance)
-        except FmuError as exc:
-            raise NodeError(f"node {self.name!r}: {exc}") from None
-        self.model = m
+        variables = self.variables = read_variables(load_model_description(self.fmu_file))
+
+        def names(causality: str) -> list[str]:
+            return [n for n, v in variables.items() if v.causality == causality]
+
         for n in p.parameters:
-            v = m.variables[n]
-            if v.causality != "parameter":
-                m.close()
+            v = variables.get(n)
+            if v is not None and v.causality != "parameter":
                 raise NodeError(f"node {self.name!r}: {n!r} is not a parameter of {self.fmu_file} "
                                 f"(it is {v.causality}; put it in start_values)")
-        ins = p.inputs if p.inputs is not None else m.names("input")
-        outs = p.outputs if p.outputs is not None else [n for n in m.names("output") if m.variables[n].kind != "str"]
-        for n in list(ins) + list(outs):
-            if n not in m.variables:
-                m.close()
+        ins = p.inputs if p.inputs is not None else names("input")
+        outs = p.outputs if p.outputs is not None else [n for n in names("output") if variables[n].kind != "str"]
+        for n in list(ins) + list(outs) + list(p.parameters):
+            if n not in variables:
                 raise NodeError(f"node {self.name!r}: {self.fmu_file} has no variable {n!r} "
-                                f"(inputs: {', '.join(m.names('input'))}; outputs: {', '.join(m.names('output'))})")
+                                f"(inputs: {', '.join(names('input'))}; outputs: {', '.join(names('output'))})")
         for n in outs:
-            if m.variables[n].kind == "str":
-                m.close()
+            if variables[n].kind == "str":
                 raise NodeError(f"node {self.name!r}: {n!r} is a String variable; ports are Scalar (numbers)")
         for n in ins:
-            v = m.variables[n]
+            v = variables[n]
             if v.causality not in ("input", "parameter") or (v.causality == "parameter" and v.variability != "tunable"):
-                m.close()
                 raise NodeError(f"node {self.name!r}: {n!r} cannot be an input port (it is {v.causality}, {v.variability})")
         self._in_names, self._out_names = list(ins), list(outs)
         try:
-            self._in_ports = [self.input(n, unit=m.variables[n].unit) for n in ins]
-            self._out_ports = [self.output(n, unit=m.variables[n].unit) for n in outs]
+            self._in_ports = [self.input(n, unit=variables[n].unit) for n in ins]
+            self._out_ports = [self.output(n, unit=variables[n].unit) for n in outs]
         except ValueError as exc:
-            m.close()
             raise NodeError(f"node {self.name!r}: {exc}") from None
-        self._in_block = m.block(self._in_names)
-        self._out_block = m.block(self._out_names)
         self._u = [0.0] * len(ins)
         self._pending_params: dict[str, Any] = {}
+
+    def open(self) -> None:
+        p = self.params
+        try:
+            self.model = FmuModel(self.fmu_file, instance_name=self.name,
+                                  start_values={**p.start_values, **p.parameters}, fmi_logging=p.fmi_logging,
+                                  kind=p.interface, solver=p.solver,
+                                  solver_step=to_ns(p.solver_step) / 1e9 if p.solver_step is not None else None,
+                                  tolerance=p.tolerance)
+        except FmuError as exc:
+            raise NodeError(f"node {self.name!r}: {exc}") from None
+        self._in_block = self.model.block(self._in_names)
+        self._out_block = self.model.block(self._out_names)
 
     def start(self, t_ns: int) -> None:
         m = self.model
@@ -213,6 +212,7 @@ class FmuNode(Node):
     def stop(self) -> None:
         if self.model is not None:
             self.model.close()
+            self.model = None
 
     # -- timeline parameter changes ------------------------------------------------------------------
     @classmethod
@@ -235,15 +235,15 @@ class FmuNode(Node):
 
     def set_param(self, name: str, value: Any) -> None:
         """``parameters`` (a dict of tunable FMU parameters) or a tunable variable's own name."""
-        m = self.model
+        variables = getattr(self, "variables", {})
         if name == "parameters" and isinstance(value, dict):
             changes = dict(value)
-        elif m is not None and name in m.variables and name not in self.Params.__struct_fields__:
+        elif name in variables and name not in self.Params.__struct_fields__:
             changes = {name: value}
         else:
             return super().set_param(name, value)
         for n, val in changes.items():
-            v = m.variables.get(n) if m is not None else None
+            v = variables.get(n)
             if v is None:
                 raise NodeError(f"node {self.name!r}: {self.fmu_file} has no parameter {n!r}")
             if not v.tunable:

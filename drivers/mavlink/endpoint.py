@@ -48,7 +48,7 @@ def signing_key(value: str | bytes | None) -> bytes | None:
 
 
 class MavExchange(Exchange):
-    def __init__(self, device: str, endpoint: "MavEndpoint"):
+    def __init__(self, device: str, endpoint: "MavEndpoint | None"):
         super().__init__(device)
         self.endpoint = endpoint
 
@@ -59,14 +59,16 @@ class MavExchange(Exchange):
 class MavEndpoint:
     def __init__(self, transport: Transport, *, device: str, system_id: int, component_id: int,
                  key: bytes | None = None, accept_unsigned: bool = True, virtual: bool = True,
-                 tlog_path: str | None = None, extra: list[Transport] | None = None):
+                 tlog_path: str | None = None, extra: list[Transport] | None = None,
+                 exchange: MavExchange | None = None):
         self.transport = transport
         self.extra = list(extra or [])  # real-time mirrors (a GCS port): get every message, may send to us
         self.mav = mavlink.MAVLink(None, system_id, component_id)
         self.mav.robust_parsing = True
         self.virtual = virtual
         self.device = device
-        self.ex = MavExchange(device, self)
+        self.ex = exchange if exchange is not None else MavExchange(device, self)
+        self.ex.endpoint = self
         self.counts: dict[str, int] = dict.fromkeys(_STAT_FIELDS, 0)
         self.inbox: list[Any] = []
         self.received = 0  # datagrams (or stream chunks) from the peer, for the exchange

@@ -265,20 +265,6 @@ def open_link(connection: str, *, baud: int = 57600, options: dict[str, Any] | N
     raise LinkError(f"unknown MAVLink connection {connection!r}: expected udpin:, udpout:, tcp:, tcpin: or serial:")
 
 
-def emulated_ports(run_id: str, device: str, options: dict[str, Any] | None = None) -> tuple[int, int]:
-    """The loopback UDP ports (vehicle, driver) of an emulated MAVLink device.
-
-    From the device options ``vehicle_port``/``driver_port`` when given, else derived from the run id and
-    the device name, so both ends agree without talking and concurrent runs do not collide.
-    """
-    options = options or {}
-    if "vehicle_port" in options and "driver_port" in options:
-        return int(options["vehicle_port"]), int(options["driver_port"])
-    h = int.from_bytes(hashlib.sha256(f"{run_id}/{device}/mavlink".encode()).digest()[:4], "big")
-    base = 20000 + 2 * (h % 6000)  # 20000..31999: below Linux's ephemeral port range (32768..)
-    return base, base + 1
-
-
 def wall_signing_timestamp() -> int:
     """MAVLink 2 signing timestamp (10 µs units since 2015-01-01) from the wall clock, for real-time links."""
     return int((time.time() - 1420070400) * 100_000)

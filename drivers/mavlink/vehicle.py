@@ -24,7 +24,6 @@ from hil.time.duration import Duration, to_ns
 
 from . import modes
 from .endpoint import MavEndpoint, signing_key
-from .link import LinkError, UdpTransport, emulated_ports, open_link
 from .schemas import (Attitude, AttitudeQuaternion, CommandAck, ExtendedSysState, GlobalPositionInt, Heartbeat,
                       HighresImu, LocalPositionNed, MavlinkStats, SysStatus)
 
@@ -78,29 +77,8 @@ class MavlinkVehicle(Node):
 
     def setup(self) -> None:
         p = self.params
-        dev = self.ctx.devices.get(p.device)
-        if dev is None or dev.get("kind") != "mavlink":
-            raise NodeError(f"{self.name}: device {p.device!r} is not a MAVLink device of the rig "
-                            f"(known: {', '.join(self.ctx.devices) or 'none'})")
         self.virtual = self.ctx.clock == "virtual"
-        options = dict(dev.get("options", {}))
-        key = signing_key(p.signing_key or options.pop("signing_key", None))
-        try:
-            if dev.get("emulated"):
-                vport, dport = emulated_ports(self.ctx.run_id, p.device, options)
-                transport = UdpTransport(("127.0.0.1", dport), ("127.0.0.1", vport), learn_peer=False)
-            else:
-                if self.virtual:
-                    raise NodeError(f"{self.name}: device {p.device!r} is real hardware "
-                                    f"({dev.get('connection')}); run it with --clock realtime")
-                transport = open_link(dev["connection"], baud=p.baud, options=options)
-        except LinkError as exc:
-            raise NodeError(f"{self.name}: cannot open MAVLink device {p.device!r}: {exc}") from None
-        tlog = self.ctx.output_path("mavlink", f"{self.name}.tlog") if p.tlog else None
-        self.ep = MavEndpoint(transport, device=p.device, system_id=p.system_id, component_id=p.component_id,
-                              key=key, accept_unsigned=p.accept_unsigned or key is None, virtual=self.virtual,
-                              tlog_path=tlog)
-        self.exchange(self.ep.ex)
+        self.link = self.device(p.device, "mavlink", role="driver", baud=p.baud)
         # setpoints in (NED / FRD, SI)
         self.sp = {n: self.input(n, unit="m") for n in _POS_IN}
         self.sp.update({n: self.input(n, unit="m/s") for n in _VEL_IN})
@@ -411,10 +389,15 @@ class MavlinkVehicle(Node):
             sent = True
         return sent
 
-    def stop(self) -> None:
-        ep = getattr(self, "ep", None)
-        if ep is not None:
-            ep.close()
+    def open(self) -> None:
+        """The link is open: put the endpoint (codec, signing, tlog, statistics) on it."""
+        p = self.params
+        options = dict(self.link.options)
+        key = signing_key(p.signing_key or options.pop("signing_key", None))
+        tlog = self.ctx.output_path("mavlink", f"{self.name}.tlog") if p.tlog else None
+        self.ep = MavEndpoint(self.link.transport, device=p.device, system_id=p.system_id,
+                              component_id=p.component_id, key=key, accept_unsigned=p.accept_unsigned or key is None,
+                              virtual=self.virtual, tlog_path=tlog, exchange=self.link)
 
 
 class _ZeroT:

@@ -1,6 +1,6 @@
 """``mavlink.x3d``: the X3D quadrotor FMU behind a MAVLink endpoint that behaves like a PX4 autopilot.
 
-It speaks MAVLink 2 over UDP on 127.0.0.1 (ports from :func:`drivers.mavlink.link.emulated_ports`):
+It speaks MAVLink 2 over UDP on 127.0.0.1 (ports from :func:`drivers.mavlink.device.emulated_ports`):
 HEARTBEAT as MAV_TYPE_QUADROTOR / MAV_AUTOPILOT_PX4 with PX4 custom modes, AUTOPILOT_VERSION, the
 parameter protocol over a small real parameter set (:data:`drivers.mavlink.autopilot.DEFAULT_PARAMS`:
 controller gains, failsafe timeouts), COMMAND_LONG/COMMAND_INT with COMMAND_ACK (arm, disarm, takeoff,
@@ -28,7 +28,7 @@ from . import modes
 from .autopilot import DEFAULT_PARAMS, FlightControl
 from .endpoint import MavEndpoint, signing_key
 from .frames import enu_to_ned, euler_enu_to_ned, flu_to_frd, quat_enu_to_ned, quat_ned_to_enu, wrap_pi
-from .link import LinkError, UdpTransport, emulated_ports, open_link
+from .link import LinkError, open_link
 from .schemas import MavlinkStats
 
 M = mavlink
@@ -84,27 +84,14 @@ class EmulatedX3D(Node):
     # -- setup -------------------------------------------------------------------------------------
     def setup(self) -> None:
         p = self.params
-        dev = self.ctx.devices.get(p.device)
-        if dev is None or dev.get("kind") != "mavlink":
-            raise NodeError(f"{self.name}: device {p.device!r} is not a MAVLink device of the rig")
         self.virtual = self.ctx.clock == "virtual"
-        options = dev.get("options", {})
-        vport, dport = emulated_ports(self.ctx.run_id, p.device, options)
-        key = signing_key(p.signing_key or options.get("signing_key"))
-        try:
-            main = UdpTransport(("127.0.0.1", vport), ("127.0.0.1", dport), learn_peer=False)
-            extra = [open_link(c) for c in p.mirrors] if not self.virtual else []
-        except LinkError as exc:
-            raise NodeError(f"{self.name}: {exc}") from None
-        self.ep = MavEndpoint(main, device=p.device, system_id=p.system_id, component_id=p.component_id,
-                              key=key, accept_unsigned=key is None, virtual=self.virtual, extra=extra)
-        self.exchange(self.ep.ex)
+        self.link = self.device(p.device, "mavlink", role="vehicle")
         self.truth = {n: self.output(f"{n}_enu", unit=u) for n, u in zip(
             _TRUTH, ("m", "m", "m", "m/s", "m/s", "m/s", "rad", "rad", "rad"))}
         self.armed_out = self.output("armed")
         self.output("log", Log)  # declared up front so every layout records it
         self.stats_out = self.output("stats", MavlinkStats)
-        from hil.drivers.fmu.model import FmuModel
+        from hil.drivers.fmu.model import load_model_description, read_variables
 
         path = p.fmu
         if path is None:
@@ -113,8 +100,10 @@ class EmulatedX3D(Node):
             path = str(fmu_path("x3d"))
         else:
             path = self.ctx.path(path)
-        start = {"profile": 0, **p.fmu_params}
-        self.fmu = FmuModel(path, instance_name=self.name, start_values=start)
+        self.fmu_file = path
+        self.fmu = None  # instantiated in open()
+        self.fmu_variables = read_variables(load_model_description(path))
+        start = self.fmu_start = {"profile": 0, **p.fmu_params}
         self.fmu_params = {n: start.get(n, self._fmu_default(n)) for n in ("mass", "g", "thrust_max")}
         self.ap = dict(DEFAULT_PARAMS)
         self.ap["MPC_THR_HOVER"] = self.fmu_params["mass"] * self.fmu_params["g"] / self.fmu_params["thrust_max"]
@@ -129,8 +118,23 @@ class EmulatedX3D(Node):
                 raise NodeError(f"{self.name}: no telemetry stream {k!r}; known: {', '.join(self.rates)}")
             self.rates[k] = float(v)
 
+    def open(self) -> None:
+        """The link is open: the endpoint on it, real-time mirrors (a GCS port), the plant FMU."""
+        from hil.drivers.fmu.model import FmuModel
+
+        p = self.params
+        key = signing_key(p.signing_key or self.link.options.get("signing_key"))
+        try:
+            extra = [open_link(c) for c in p.mirrors] if not self.virtual else []
+        except LinkError as exc:
+            raise NodeError(f"{self.name}: {exc}") from None
+        self.ep = MavEndpoint(self.link.transport, device=p.device, system_id=p.system_id,
+                              component_id=p.component_id, key=key, accept_unsigned=key is None,
+                              virtual=self.virtual, extra=extra, exchange=self.link)
+        self.fmu = FmuModel(self.fmu_file, instance_name=self.name, start_values=self.fmu_start)
+
     def _fmu_default(self, name: str) -> float:
-        v = self.fmu.variable(name)
+        v = self.fmu_variables.get(name)
         return float(getattr(v, "start", None) or {"mass": 0.54, "g": 9.807, "thrust_max": 10.59}[name])
 
     def start(self, t_ns: int) -> None:
@@ -564,9 +568,6 @@ class EmulatedX3D(Node):
         return (r00 * mx + r01 * my + r02 * mz, r10 * mx + r11 * my + r12 * mz, r20 * mx + r21 * my + r22 * mz)
 
     def stop(self) -> None:
-        ep = getattr(self, "ep", None)
-        if ep is not None:
-            ep.close()
         fmu = getattr(self, "fmu", None)
         if fmu is not None:
             try:

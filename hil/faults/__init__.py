@@ -14,10 +14,27 @@ from typing import Any
 import msgspec
 import numpy as np
 
-from hil.scenario.schema import Fault
-from hil.time.duration import to_ns
+from typing import Literal
+
+from hil.time.duration import Duration, to_ns
 
 Delivery = tuple[bytes, int]  # (payload, latency in ns)
+
+
+class Fault(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """A fault on the link into an input (``on: node/input``), active from the event's ``at`` to its ``until``."""
+
+    on: str
+    kind: Literal["delay", "jitter", "drop", "duplicate", "freeze", "noise", "bias"]
+    #: delay: extra latency; jitter: the maximum extra latency (uniform); drop/duplicate: probability.
+    delay: Duration = 0
+    jitter: Duration = 0
+    probability: float = 1.0
+    #: noise: standard deviation; bias: the offset added. In the field's unit.
+    std: float = 0.0
+    bias: float = 0.0
+    #: For noise, bias and freeze on structured payloads: which numeric field (default: every number).
+    field: str | None = None
 
 
 def _map_numbers(obj: Any, fn, field: str | None, prefix: str = "") -> Any:

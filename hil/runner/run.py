@@ -16,11 +16,15 @@ from ruamel.yaml import YAML
 
 from hil.bus.session import free_tcp_endpoint, open_session
 from hil.checks import CheckResult, evaluate
+from hil.engine.clock import PacedClock
+from hil.engine.host import NodeHost
+from hil.engine.local import LocalTransport
+from hil.engine.loop import Engine
 from hil.node import NodeError, StallError
 from hil.record import Recorder, RecordingSignals
-from hil.runner.plan import Plan, make_plan
 from hil.scenario.errors import ScenarioError
 from hil.scenario.loader import Loaded
+from hil.scenario.plan import Plan, make_plan
 
 PASSED, FAILED, INVALID, FAULT = 0, 1, 2, 3
 
@@ -47,6 +51,45 @@ class RunResult:
     @property
     def recording(self) -> str | None:
         return os.path.join(self.out_dir, "recording.mcap") if self.out_dir else None
+
+
+class InprocExecutor:
+    """Every node in this process: the engine on the local transport (Zenoh mirrors while someone listens)."""
+
+    def __init__(self, plan: Plan, recorder: Recorder | None, session: Any):
+        self.plan, self.recorder, self.session = plan, recorder, session
+        self.progress = None
+        self.engine: Engine | None = None
+        self.transport: LocalTransport | None = None
+
+    @property
+    def steps(self) -> int:
+        return self.engine.steps if self.engine is not None else 0
+
+    @property
+    def stats(self) -> dict[str, Any]:
+        return self.engine.stats if self.engine is not None else {}
+
+    def build(self) -> None:
+        system = self.plan.system
+        hosts = [NodeHost(m, system.stall_timeout_s) for m in system.members]
+        for host in hosts:
+            host.setup()
+        self.transport = LocalTransport(system, recorder=self.recorder, records=self.plan.records, session=self.session)
+        self.transport.wire(hosts)
+        clock = None
+        if not system.virtual:
+            clock = PacedClock(system.pacing, {h.name: h.member.period_ns for h in hosts})
+        self.engine = Engine(system, hosts, clock=clock, transport=self.transport, progress=self.progress)
+
+    def run(self) -> None:
+        if isinstance(self.engine.clock, PacedClock):  # time starts now, not when the plan was made
+            self.engine.clock = PacedClock(self.plan.system.pacing, {h.name: h.member.period_ns for h in self.engine.hosts})
+        self.engine.run()
+
+    def close(self) -> None:
+        if self.transport is not None:
+            self.transport.close()
 
 
 def new_run_id(name: str) -> str:
@@ -78,7 +121,7 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
     console = console or Console(stderr=True)
     run_id = run_id or new_run_id(loaded.scenario.name)
     try:
-        plan = make_plan(loaded, run_id=run_id, seed=seed, clock=clock, layout=layout)
+        plan = make_plan(loaded, run_id=run_id, seed=seed, clock=clock, layout=layout, out_dir=out_dir)
     except ScenarioError as exc:
         return RunResult(INVALID, out_dir, error=str(exc))
     result = RunResult(PASSED, out_dir, plan=plan)
@@ -91,27 +134,28 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
     executor = None
     try:
         if plan.layout == "procs":  # the procs executor opens its own session, a router
-            stack, endpoint = contextlib.nullcontext(), None
+            stack = contextlib.nullcontext()
         else:
             bus = plan.scenario.bus
             if bus.listen == ["tcp/127.0.0.1:0"]:  # a known port, so that `hil bus echo --connect` finds the run
                 bus = msgspec.structs.replace(bus, listen=[free_tcp_endpoint()])
-            stack, endpoint = open_session(bus), (bus.listen[0] if bus.listen else None)
+            stack = open_session(bus)
+            result.endpoint = bus.listen[0] if bus.listen else None
         with stack as session:
             if plan.layout == "procs":
                 from hil.runner.procs import ProcsExecutor
 
                 executor = ProcsExecutor(plan, recorder, out_dir)
+                result.endpoint = executor.endpoint
             else:
-                from hil.runner.inproc import InprocExecutor
-
-                executor = InprocExecutor(plan, recorder, session, out_dir, endpoint=endpoint)
+                executor = InprocExecutor(plan, recorder, session)
             executor.build()
-            endpoint = result.endpoint = executor.endpoint
             if progress:
-                console.print(f"[dim]run {run_id}; watch it live: hil bus echo 'hil/{run_id}/**' --connect {endpoint}[/]")
+                console.print(f"[dim]run {run_id}; watch it live: hil bus echo 'hil/{run_id}/**' --connect {result.endpoint}[/]")
             if progress and console.is_terminal:
                 bar, executor.progress = _progress_bar(console, plan)
+                if executor.engine is not None:
+                    executor.engine.progress = executor.progress
                 bar.start()
             executor.run()
     except ScenarioError as exc:

@@ -14,10 +14,16 @@ from typing import Any
 import msgspec
 from ruamel.yaml import YAML
 
+from hil import devices as device_kinds
 from hil import registry
+from hil.bus.keys import check_name
+from hil.devices import ResolvedDevice, RunInfo
+from hil.engine.host import NodeHost
+from hil.engine.system import Member
+from hil.node import NodeContext, NodeError
 from hil.scenario.document import Path_, format_path, line_of, load_yaml, split_msgspec_error, to_plain
 from hil.scenario.errors import ScenarioError
-from hil.scenario.schema import Device, Link, NodeSpec, Scenario, Signal
+from hil.scenario.schema import Link, NodeSpec, Scenario, Signal
 from hil.time.duration import to_ns
 
 TIMELINE = "timeline"  # the reserved name of the node that publishes the timeline's signals
@@ -35,6 +41,19 @@ class Loaded:
     node_classes: dict[str, type]
     node_params: dict[str, Any]
     raw: Any = None
+    #: Device name -> (kind, typed configuration of that kind).
+    device_configs: dict[str, tuple[str, Any]] = None  # type: ignore[assignment]
+    #: Node name -> its ports and devices as declared in setup (``Node.manifest()``), the timeline's too.
+    manifests: dict[str, dict[str, Any]] = None  # type: ignore[assignment]
+
+    def emulated(self, device: str) -> bool:
+        kind, config = self.device_configs[device]
+        return device_kinds.kind(kind).emulated(config)
+
+    def make_timeline(self, ctx: NodeContext | None = None):
+        from hil.scenario.timeline import Timeline
+
+        return Timeline(self.scenario, ctx=ctx)
 
     def error(self, message: str, path: Path_) -> ScenarioError:
         """A ScenarioError at a place in this scenario's document (file and line when known)."""
@@ -43,8 +62,7 @@ class Loaded:
     @property
     def active_nodes(self) -> list[NodeSpec]:
         """The nodes that run: an emulator only while its device is emulated."""
-        devs = self.scenario.rig.devices
-        return [n for n in self.scenario.rig.nodes if n.emulates is None or devs[n.emulates].emulated]
+        return [n for n in self.scenario.rig.nodes if n.emulates is None or self.emulated(n.emulates)]
 
 
 def parse_value(text: str) -> Any:
@@ -95,7 +113,7 @@ def parse_wire(text: str) -> Link:
     return Link(source=src.strip(), to=dst.strip())
 
 
-def _split_port(ref: str) -> tuple[str, str]:
+def split_port(ref: str) -> tuple[str, str]:
     node, sep, port = ref.partition("/")
     if not sep or not node or not port:
         raise ValueError(f"expected 'node/port', got {ref!r}")
@@ -133,7 +151,7 @@ def load(path: str | Path, *, rig: str | Path | None = None, overrides: list[str
             raise ScenarioError("a rig file maps device names to devices (optionally under 'devices:')", file=str(rig))
         rig_v = _Validator(str(rig), rig_raw)
         for name, dev in devices.items():  # mistakes in the rig file are reported against the rig file
-            rig_v.convert(dev, Device, (["devices"] if under else []) + [name])
+            _device_config(rig_v, dev, (["devices"] if under else []) + [name])
         doc.setdefault("rig", {}).setdefault("devices", {}).update(devices)
     for item in overrides:
         key, eq, value = item.partition("=")
@@ -143,35 +161,50 @@ def load(path: str | Path, *, rig: str | Path | None = None, overrides: list[str
     return validate(doc, file=file, raw=raw)
 
 
-def _validation_devices(scn: Scenario) -> dict[str, Any]:
-    from hil.runner.plan import resolve_device
+def _device_config(v: "_Validator", entry: Any, where: Path_) -> tuple[str, Any]:
+    """A rig entry as its kind's typed configuration (errors name file, line and path)."""
+    try:
+        name = device_kinds.kind_of(entry)
+        kind = device_kinds.kind(name)
+    except (ValueError, LookupError) as exc:
+        raise v.error(str(exc), where) from None
+    return name, v.convert(entry, kind.Config, where)
 
-    return {name: resolve_device(name, dev, "validate", "inproc") for name, dev in scn.rig.devices.items()}
+
+def resolve_devices(loaded: "Loaded", run: RunInfo) -> dict[str, ResolvedDevice]:
+    """Every device of the rig as nodes see it in this run and layout (each kind resolves its own)."""
+    out = {}
+    for name, (kind_name, config) in loaded.device_configs.items():
+        kind = device_kinds.kind(kind_name)
+        out[name] = ResolvedDevice(name, kind_name, kind.emulated(config), kind.resolve(name, config, run), kind)
+    return out
+
+
+#: The run that validation declares nodes for: one process, nothing opened.
+VALIDATION_RUN = RunInfo("validate", "inproc")
 
 
 def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) -> Loaded:
     v = _Validator(file, raw if raw is not None else doc)
     base_dir = str(Path(file).resolve().parent) if file != "<scenario>" else "."
     # msgspec names a bad mapping value only as `[...]`: check named entries one by one to name them.
-    for where, typ in ((["rig", "devices"], Device), (["signals"], Signal)):
-        entries = doc
-        for key in where:
-            entries = entries.get(key) if isinstance(entries, dict) else None
-        if isinstance(entries, dict):
-            for name, value in entries.items():
-                v.convert(value, typ, where + [name])
+    signals = doc.get("signals") if isinstance(doc, dict) else None
+    if isinstance(signals, dict):
+        for name, value in signals.items():
+            v.convert(value, Signal, ["signals", name])
+    rig = doc.get("rig") if isinstance(doc, dict) else None
+    raw_devices = rig.get("devices") if isinstance(rig, dict) else None
+    device_configs: dict[str, tuple[str, Any]] = {}
+    if isinstance(raw_devices, dict):
+        for name, value in raw_devices.items():
+            device_configs[str(name)] = _device_config(v, value, ["rig", "devices", name])
     scn: Scenario = v.convert(doc, Scenario, [])
     for field in ("duration", "timeline_period"):
         value = getattr(scn, field)
         if value is not None:
             _duration(v, value, [field], positive=True)
 
-    # Devices and nodes.
-    for name, dev in scn.rig.devices.items():
-        try:
-            dev.kind
-        except ValueError as exc:
-            raise v.error(str(exc), ["rig", "devices", name]) from None
+    # Nodes.
     classes: dict[str, type] = {}
     params: dict[str, Any] = {}
     seen: set[str] = set()
@@ -181,8 +214,6 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) 
             raise v.error(f"node name {spec.name!r} is {'reserved' if spec.name == TIMELINE else 'used twice'}", where + ["name"])
         seen.add(spec.name)
         try:
-            from hil.bus.keys import check_name
-
             check_name(spec.name, "node name")
         except ValueError as exc:
             raise v.error(str(exc), where + ["name"]) from None
@@ -200,6 +231,9 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) 
         if spec.emulates is not None and spec.emulates not in scn.rig.devices:
             raise v.error(f"emulates unknown device {spec.emulates!r} (devices: {', '.join(scn.rig.devices) or 'none'})", where + ["emulates"])
 
+    loaded = Loaded(scn, file, base_dir, doc, [], classes, params, raw, device_configs, {})
+    validation_devices = resolve_devices(loaded, VALIDATION_RUN)
+
     # Wiring: one source per input; ports named node/port.
     links: list[Link] = []
     fed: dict[str, int] = {}
@@ -208,11 +242,11 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) 
         try:
             link = parse_wire(wire) if isinstance(wire, str) else wire
             for end in (link.source, link.to):
-                node, _ = _split_port(end)
+                node, _ = split_port(end)
                 if node not in known:
                     raise ValueError(f"unknown node {node!r} in {end!r}")
-            if _split_port(link.source)[0] == TIMELINE and _split_port(link.source)[1] not in scn.signals:
-                raise ValueError(f"no signal {_split_port(link.source)[1]!r} (signals: {', '.join(scn.signals) or 'none'})")
+            if split_port(link.source)[0] == TIMELINE and split_port(link.source)[1] not in scn.signals:
+                raise ValueError(f"no signal {split_port(link.source)[1]!r} (signals: {', '.join(scn.signals) or 'none'})")
             to_ns(link.latency)
         except ValueError as exc:
             raise v.error(str(exc), ["wiring", i]) from None
@@ -241,9 +275,7 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) 
                 node, _, pname = key.partition(".")
                 if node not in classes:
                     raise v.error(f"unknown node {node!r} (write node.param)", where + ["param", key])
-                from hil.node import NodeContext
-
-                ctx = NodeContext(name=node, base_dir=base_dir, devices=_validation_devices(scn))
+                ctx = NodeContext(name=node, base_dir=base_dir, devices=validation_devices)
                 problem = classes[node].param_problem(pname, params[node], ctx)
                 if problem:
                     raise v.error(f"node {node!r}: {problem}", where + ["param", key])
@@ -258,7 +290,55 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) 
         except (KeyError, IndexError, TypeError):
             raise v.error(f"sweep path {path!r} is not a place in the scenario", ["sweep", path]) from None
 
-    return Loaded(scn, file, base_dir, doc, links, classes, params, raw)
+    loaded.links = links
+    _declare(v, loaded, validation_devices)
+    _check_wiring(v, loaded)
+    return loaded
+
+
+def _declare(v: _Validator, loaded: Loaded, devices: dict[str, ResolvedDevice]) -> None:
+    """Every running node's ports and devices, from its parameters alone: its setup opens nothing."""
+    scn = loaded.scenario
+    timeline = NodeHost(Member(TIMELINE, loaded.make_timeline, 1))
+    timeline.setup()
+    loaded.manifests[TIMELINE] = timeline.node.manifest()
+    active = {n.name for n in loaded.active_nodes}
+    for i, spec in enumerate(scn.rig.nodes):
+        if spec.name not in active:
+            continue
+        cls, p = loaded.node_classes[spec.name], loaded.node_params[spec.name]
+        ctx = NodeContext(name=spec.name, base_dir=loaded.base_dir, devices=devices, stall_timeout_s=scn.stall_timeout)
+        host = None
+        try:
+            host = NodeHost(Member(spec.name, lambda: cls(spec.name, p, ctx), 1))
+            host.setup()
+        except NodeError as exc:
+            raise v.error(str(exc), ["rig", "nodes", i]) from None
+        loaded.manifests[spec.name] = host.node.manifest()
+
+
+def _check_wiring(v: _Validator, loaded: Loaded) -> None:
+    """Every wire joins a declared output to a declared input of the same schema and unit."""
+    manifests = loaded.manifests
+    for index, link in enumerate(loaded.links):
+        s_node, s_port = split_port(link.source)
+        d_node, d_port = split_port(link.to)
+        if s_node not in manifests or d_node not in manifests:
+            continue  # a swapped-out emulator: its wires vanish with it
+        outputs, inputs = manifests[s_node]["outputs"], manifests[d_node]["inputs"]
+        problem = None
+        if s_port not in outputs:
+            problem = f"{s_node} has no output {s_port!r} (outputs: {', '.join(outputs) or 'none'})"
+        elif d_port not in inputs:
+            problem = f"{d_node} has no input {d_port!r} (inputs: {', '.join(inputs) or 'none'})"
+        elif outputs[s_port]["schema"] != inputs[d_port]["schema"]:
+            problem = (f"{link.source} carries {outputs[s_port]['schema']} but {link.to} takes "
+                       f"{inputs[d_port]['schema']}")
+        elif outputs[s_port]["unit"] and inputs[d_port]["unit"] and outputs[s_port]["unit"] != inputs[d_port]["unit"]:
+            problem = (f"{link.source} is in {outputs[s_port]['unit']!r} but {link.to} takes "
+                       f"{inputs[d_port]['unit']!r}")
+        if problem:
+            raise v.error(problem, ["wiring", index])
 
 
 def _duration(v: _Validator, value: Any, where: Path_, positive: bool = False) -> int:

@@ -11,40 +11,12 @@ import msgspec
 
 from hil.bus.session import BusConfig
 from hil.checks.spec import Check
+from hil.faults import Fault
 from hil.time.duration import Duration
 
 
 class _S(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     pass
-
-
-class Device(_S, kw_only=True):
-    """One piece of hardware: exactly one of ``can``, ``mavlink``, ``fmu`` says what it is and where.
-
-    ``emulated`` puts an emulated device in its place (speaking the same protocol); anything else names
-    the real one — ``can: socketcan`` with a ``channel``, ``mavlink: "udpin:0.0.0.0:14540"``,
-    ``fmu: plants/motor.fmu``. Swapping a device is this one line.
-    """
-
-    can: str | None = None
-    mavlink: str | None = None
-    fmu: str | None = None
-    channel: str | None = None
-    bitrate: int | None = None
-    fd: bool = False
-    #: Extra keyword arguments for the driver (python-can ``can.Bus(...)``, pymavlink connection).
-    options: dict[str, Any] = {}
-
-    @property
-    def kind(self) -> str:
-        kinds = [k for k in ("can", "mavlink", "fmu") if getattr(self, k) is not None]
-        if len(kinds) != 1:
-            raise ValueError("a device names exactly one of can, mavlink or fmu")
-        return kinds[0]
-
-    @property
-    def emulated(self) -> bool:
-        return getattr(self, self.kind) == "emulated"
 
 
 class NodeSpec(_S, kw_only=True):
@@ -63,7 +35,10 @@ class NodeSpec(_S, kw_only=True):
 
 
 class Rig(_S, kw_only=True):
-    devices: dict[str, Device] = {}
+    #: Device name -> its configuration, whose kind is named by one key: ``can0: {can: emulated}``,
+    #: ``can0: {can: socketcan, channel: can0}``, ``x3d: {mavlink: "udpin:0.0.0.0:14540"}``. Each kind
+    #: (``hil.devices``) validates its own entries; ``emulated`` puts an emulated stand-in in its place.
+    devices: dict[str, dict[str, Any]] = {}
     nodes: list[NodeSpec] = []
 
 
@@ -89,22 +64,6 @@ class Trajectory(_S, kw_only=True):
     max_velocity: float
     max_acceleration: float
     max_jerk: float
-
-
-class Fault(_S, kw_only=True):
-    """A fault on the link into an input (``on: node/input``), active from the event's ``at`` to its ``until``."""
-
-    on: str
-    kind: Literal["delay", "jitter", "drop", "duplicate", "freeze", "noise", "bias"]
-    #: delay: extra latency; jitter: the maximum extra latency (uniform); drop/duplicate: probability.
-    delay: Duration = 0
-    jitter: Duration = 0
-    probability: float = 1.0
-    #: noise: standard deviation; bias: the offset added. In the field's unit.
-    std: float = 0.0
-    bias: float = 0.0
-    #: For noise, bias and freeze on structured payloads: which numeric field (default: every number).
-    field: str | None = None
 
 
 class Event(_S, kw_only=True):

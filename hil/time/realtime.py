@@ -80,12 +80,10 @@ class StepStats:
         }
 
 
-def spin_for(rt, processes: int) -> int:
-    """The pacer's spin time for a run: the scenario's choice, else spin only if every process has a CPU."""
+def spin_for(pacing, processes: int) -> int:
+    """The pacer's spin time for a run: the given ``spin_ns``, else spin only if every process has a CPU."""
     import os
 
-    from hil.time.duration import to_ns
-
-    if rt.spin is not None:
-        return to_ns(rt.spin)
+    if pacing.spin_ns is not None:
+        return pacing.spin_ns
     return SPIN_NS if processes <= (os.cpu_count() or 1) else 0

@@ -1,4 +1,4 @@
-"""A wire from an output to an input: fixed latency plus the faults the timeline schedules on it.
+"""A wire as the engine runs it: fixed latency plus the faults the timeline schedules on it.
 
 Sampled-data semantics: a sample published at ``t`` becomes visible at ``t + latency``, and never at the
 publishing step itself (at least 1 ns later), so every consumer due at ``t`` sees the world as of before ``t``.

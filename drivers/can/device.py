@@ -1,0 +1,58 @@
+"""Device kind ``can``: a CAN bus through python-can.
+
+In a rig::
+
+    can0: {can: emulated}                                   # hil's emulated bus (see below)
+    can0: {can: socketcan, channel: can0, bitrate: 500000}   # any python-can interface
+    can0: {can: pcan, channel: PCAN_USBBUS1, fd: true, options: {data_bitrate: 2000000}}
+
+An emulated bus is python-can's ``virtual`` bus in one process (interface ``hil_virtual``, one channel per
+run and device) and a loopback ``udp_multicast`` group across processes (``hil_udp_multicast``, a group
+and port per run and device, so concurrent runs never hear each other). A node's handle is a
+:class:`~hil.drivers.can.port.CanPort` (``self.device(name, "can", log=True)``): its frames, synchronised
+in virtual time, and a candump log in the run folder unless ``log=False``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from typing import Any
+
+import msgspec
+
+from hil.devices import DeviceKind, ResolvedDevice, RunInfo
+
+from .port import CanPort, log_path
+
+
+class CanConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    #: ``emulated``, or the python-can interface of the real bus (``socketcan``, ``pcan``, ``kvaser`` ...).
+    can: str
+    channel: str | None = None
+    bitrate: int | None = None
+    fd: bool = False
+    #: Extra keyword arguments for ``can.Bus(...)``.
+    options: dict[str, Any] = {}
+
+
+class CanDevice(DeviceKind):
+    name = "can"
+    Config = CanConfig
+
+    def resolve(self, device: str, config: CanConfig, run: RunInfo) -> dict[str, Any]:
+        options = dict(config.options)
+        if config.can != "emulated":
+            return {"interface": config.can, "channel": config.channel, "bitrate": config.bitrate, "fd": config.fd,
+                    "options": options}
+        if run.layout == "inproc":
+            options.setdefault("preserve_timestamps", True)
+            return {"interface": "hil_virtual", "channel": f"hil-{run.run_id}-{device}", "bitrate": None,
+                    "fd": config.fd, "options": options}
+        h = hashlib.sha256(f"{run.run_id}/{device}".encode()).digest()
+        options.setdefault("port", 20000 + int.from_bytes(h[3:5], "big") % 20000)
+        return {"interface": "hil_udp_multicast", "channel": f"239.{h[0]}.{h[1]}.{h[2] or 1}", "bitrate": None,
+                "fd": config.fd, "options": options}
+
+    def handle(self, device: ResolvedDevice, node: Any, *, log: bool = True) -> CanPort:
+        return CanPort(device.name, device.settings, clock=node.ctx.clock,
+                       log_path=log_path(node, device.name) if log else None, owner=node.name)

@@ -1,0 +1,128 @@
+"""Device kinds as plugins: a kind (``can``, ``mavlink``, ``fmu``, or a user's) owns its configuration, how it
+resolves for a run and layout, and how one node's handle opens and closes. The core knows no protocol.
+
+A rig names a device by the kind's key, ``can0: {can: emulated}`` or ``can0: {can: socketcan, channel:
+can0}``: the value of that key is ``emulated`` for an emulated stand-in, else the real thing. Kinds are
+found like node types: hil's own and a user package's through the ``hil.devices`` entry-point group
+(``mykind = "mypkg.devices:MyKind"``), or :func:`register` at run time. A kind is imported only when a
+scenario uses it.
+
+The lifecycle: the loader validates a rig entry against the kind's ``Config`` (file:line errors); the
+plan calls :meth:`DeviceKind.resolve` once per run; a node declares its use in ``setup`` with
+``Node.device(name, kind, **options)``, which returns the kind's *unopened* handle; the framework opens
+every declared handle before the node's ``open``/``start`` and closes them after its ``stop``, also after
+any failure.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+from importlib.metadata import entry_points
+from typing import Any, ClassVar
+
+import msgspec
+
+ENTRY_GROUP = "hil.devices"
+EMULATED = "emulated"
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """What a device's resolution may depend on: the run (to isolate concurrent runs) and the layout."""
+
+    run_id: str
+    layout: str  # "inproc": every node in one process; "procs": nodes in several processes
+
+
+@dataclass
+class ResolvedDevice:
+    """A device as nodes see it in one run: its kind, whether it is emulated, and the kind's settings."""
+
+    name: str
+    kind: str
+    emulated: bool
+    settings: dict[str, Any] = field(default_factory=dict)
+    plugin: "DeviceKind | None" = field(default=None, repr=False, compare=False)
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return self.settings.get(key, default)
+
+    def __getitem__(self, key: str) -> Any:
+        return self.settings[key]
+
+
+class DeviceKind:
+    """Base of a device kind. Subclasses set ``name`` and ``Config`` and implement :meth:`handle`."""
+
+    #: The rig key naming this kind (``can0: {can: ...}``).
+    name: ClassVar[str] = ""
+    #: The typed configuration of one rig entry; it must have a ``str`` field called ``name`` of the kind.
+    Config: ClassVar[type[msgspec.Struct]]
+
+    def emulated(self, config: msgspec.Struct) -> bool:
+        return getattr(config, self.name) == EMULATED
+
+    def resolve(self, device: str, config: msgspec.Struct, run: RunInfo) -> dict[str, Any]:
+        """The settings drivers see for this run and layout; default: the configuration as given."""
+        return msgspec.to_builtins(config)
+
+    def handle(self, device: ResolvedDevice, node: Any, **options: Any) -> Any:
+        """One node's unopened handle on ``device`` (``options`` come from the node's declaration)."""
+        raise NotImplementedError
+
+    def open(self, handle: Any) -> None:
+        handle.open()
+
+    def close(self, handle: Any) -> None:
+        handle.close()
+
+
+_REGISTERED: dict[str, str] = {}
+_LOADED: dict[str, DeviceKind] = {}
+
+
+def register(name: str, target: str | type[DeviceKind]) -> None:
+    """Add a kind at run time: ``register("serial_ft", "mypkg.ft:SerialForceSensor")`` or a class."""
+    _LOADED.pop(name, None)
+    if isinstance(target, str):
+        _REGISTERED[name] = target
+    else:
+        _REGISTERED[name] = f"{target.__module__}:{target.__qualname__}"
+        _LOADED[name] = target()
+
+
+def available() -> dict[str, str]:
+    """Every known kind -> where it lives (not imported)."""
+    found = {ep.name: ep.value for ep in entry_points(group=ENTRY_GROUP)}
+    found.update(_REGISTERED)
+    return dict(sorted(found.items()))
+
+
+def kind(name: str) -> DeviceKind:
+    """The kind registered as ``name``; raises LookupError naming the known kinds."""
+    if name in _LOADED:
+        return _LOADED[name]
+    known = available()
+    if name not in known:
+        raise LookupError(f"unknown device kind {name!r}; known kinds: {', '.join(known) or 'none'}")
+    mod, _, cls_name = known[name].partition(":")
+    try:
+        cls = getattr(importlib.import_module(mod), cls_name)
+    except (ImportError, AttributeError) as exc:
+        raise LookupError(f"device kind {name!r} ({known[name]}) cannot be loaded: {exc}") from exc
+    if not (isinstance(cls, type) and issubclass(cls, DeviceKind)):
+        raise LookupError(f"device kind {name!r} ({known[name]}) is not a hil DeviceKind")
+    _LOADED[name] = cls()
+    return _LOADED[name]
+
+
+def kind_of(entry: Any) -> str:
+    """Which kind a rig entry names: exactly one of its keys is a known kind."""
+    if not isinstance(entry, dict):
+        raise ValueError("a device is a mapping naming its kind, e.g. {can: emulated}")
+    names = [k for k in entry if k in available()]
+    if len(names) != 1:
+        raise ValueError(f"a device names exactly one kind of {', '.join(available())}"
+                         f" (this one: {', '.join(names) or 'none'})")
+    return names[0]

@@ -1,0 +1,65 @@
+"""The engine's clocks: virtual time (no waiting) and real time paced on the monotonic clock, with the
+overrun policy and per-node statistics. The engine asks the clock when a tick may run and whether a late
+step still runs; nodes never see the clock, only the time it hands them."""
+
+from __future__ import annotations
+
+import time
+
+from hil.engine.system import Pacing
+from hil.time.realtime import Pacer, StepStats, spin_for
+
+
+class VirtualClock:
+    """Lockstep: a tick runs as soon as the previous one is done."""
+
+    virtual = True
+    stats: dict[str, StepStats] = {}
+
+    def wait_until(self, t_ns: int) -> int:
+        return 0
+
+    def admit(self, name: str, late_ns: int) -> bool:
+        return True
+
+    def begin(self, name: str) -> int:
+        return 0
+
+    def end(self, name: str, t_ns: int, started: int) -> None:
+        pass
+
+
+class FreeClock(VirtualClock):
+    """No pacing and no traffic sync: every tick runs at once and devices read whatever has arrived, as in
+    real time. For tests that talk to peers outside the run (a ground station, a raw socket)."""
+
+    virtual = False
+
+
+class PacedClock:
+    """Real time: simulated ``t`` happens at ``t0 + t / speed``; a step later than its deadline is skipped
+    (``overrun: skip``) or run late (``catch_up``); lateness and duration of every step are kept."""
+
+    virtual = False
+
+    def __init__(self, pacing: Pacing, periods: dict[str, int], *, t0_ns: int | None = None, processes: int = 1):
+        self.pacing = pacing
+        self.pacer = Pacer(pacing.speed, t0_ns=t0_ns, spin_ns=spin_for(pacing, processes))
+        self.skip = pacing.overrun == "skip"
+        self.stats = {name: StepStats(p, int((pacing.deadline_ns or p) / pacing.speed)) for name, p in periods.items()}
+
+    def wait_until(self, t_ns: int) -> int:
+        return self.pacer.wait_until(t_ns)
+
+    def admit(self, name: str, late_ns: int) -> bool:
+        st = self.stats[name]
+        if self.skip and late_ns > st.deadline_ns:
+            st.skipped += 1  # this step's slot has passed: drop it rather than run it late
+            return False
+        return True
+
+    def begin(self, name: str) -> int:
+        return time.monotonic_ns()
+
+    def end(self, name: str, t_ns: int, started: int) -> None:
+        self.stats[name].add(started - self.pacer.wall_of(t_ns), time.monotonic_ns() - started)

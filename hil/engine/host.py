@@ -1,0 +1,105 @@
+"""One node under the framework's hand: built and declared, its devices opened and closed, its parameter
+changes, inputs and out-of-bus traffic applied before each step, every failure named after it."""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+from hil.bus.schemas import Log
+from hil.engine.system import Member
+from hil.node import Node, NodeError, StallError
+from hil.time.duration import format_ns
+
+
+class NodeHost:
+    def __init__(self, member: Member, stall_timeout_s: float = 10.0):
+        self.member = member
+        self.name = member.name
+        self.label = f"node {member.name!r}"
+        self.stall_timeout_s = stall_timeout_s
+        self.node: Node = self._guard("construct", 0, member.make)
+        self._type = type(self.node).__name__
+        self._params = list(member.params)
+        self._opened: list[tuple[str, Any]] = []
+
+    def _guard(self, what: str, t_ns: int, fn: Callable[[], Any]) -> Any:
+        try:
+            return fn()
+        except (NodeError, KeyboardInterrupt):
+            raise
+        except Exception as exc:
+            raise NodeError(f"node {self.name!r} ({getattr(self, '_type', '?')}) failed in {what} at "
+                            f"t={format_ns(t_ns)}: {type(exc).__name__}: {exc}") from exc
+
+    # -- lifecycle ----------------------------------------------------------------------------------
+    def setup(self) -> None:
+        """Declarations only. Every node has a ``log`` output, so its ports are known before it runs."""
+        self._guard("setup", 0, self.node.setup)
+        if "log" not in self.node.outputs:
+            self.node.output("log", Log)
+
+    def open(self) -> None:
+        """Open the declared devices, then the node's own resources; a failure closes what was opened."""
+        node = self.node
+        try:
+            for name, handle in node.devices.items():
+                plugin = node.ctx.devices[name].plugin
+                self._guard(f"opening device {name!r}", 0, lambda: plugin.open(handle))
+                self._opened.append((name, handle))
+            self._guard("open", 0, node.open)
+        except BaseException:
+            self.close()
+            raise
+
+    def start(self, t_ns: int) -> None:
+        self.node.now_ns = t_ns
+        self._guard("start", t_ns, lambda: self.node.start(t_ns))
+
+    def prepare(self, t_ns: int, others_sent: dict[str, int] | None) -> None:
+        """Before the step at ``t_ns``: due parameter changes, visible inputs, out-of-bus traffic."""
+        node = self.node
+        while self._params and self._params[0][0] <= t_ns:
+            _, name, value = self._params.pop(0)
+            self._guard(f"set_param({name}={value!r})", t_ns, lambda: node.set_param(name, value))
+        for port in node.inputs.values():
+            if port._pending or port.fresh:  # nothing arrived and nothing to clear: skip
+                port._advance(t_ns)
+        if others_sent is not None:
+            for ex in node.exchanges:
+                try:
+                    ex.sync(others_sent.get(ex.device, 0), self.stall_timeout_s, t_ns)
+                except StallError as exc:
+                    raise StallError(f"node {self.name!r} stalled at t={format_ns(t_ns)}: {exc}") from None
+
+    def step(self, t_ns: int) -> None:
+        node = self.node
+        node.now_ns = t_ns
+        try:  # _guard's work, inlined: this runs every step of every node
+            node.step(t_ns)
+        except (NodeError, KeyboardInterrupt):
+            raise
+        except Exception as exc:
+            raise NodeError(f"node {self.name!r} ({self._type}) failed in step at t={format_ns(t_ns)}: "
+                            f"{type(exc).__name__}: {exc}") from exc
+
+    def stop(self) -> None:
+        """The node's stop, then its devices closed; never raises (the run's own outcome comes first)."""
+        try:
+            self.node.stop()
+        except Exception:
+            pass
+        self.close()
+
+    def close(self) -> None:
+        while self._opened:
+            name, handle = self._opened.pop()
+            try:
+                self.node.ctx.devices[name].plugin.close(handle)
+            except Exception:
+                pass
+
+    def sent(self) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for ex in self.node.exchanges:
+            out[ex.device] = out.get(ex.device, 0) + ex.sent
+        return out

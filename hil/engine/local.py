@@ -1,0 +1,113 @@
+"""The local transport: nodes in this process hand samples straight to the inputs they feed (through the
+wire's latency and faults), to the recorder, and to Zenoh while someone listens (``hil bus echo``)."""
+
+from __future__ import annotations
+
+from functools import lru_cache, partial
+from typing import Any, Callable
+
+from hil.bus import keys
+from hil.bus.header import Header
+from hil.bus.schemas import schema_name
+from hil.engine.host import NodeHost
+from hil.engine.links import LinkModel
+from hil.engine.system import System
+from hil.node import OutputPort
+
+_schema_name = lru_cache(maxsize=None)(schema_name)
+
+
+class LocalTransport:
+    """``recorder`` (``declare``/``add``/``flush``) keeps the topics ``records(topic)`` accepts; ``session``
+    mirrors each topic on Zenoh while a subscriber matches it."""
+
+    def __init__(self, system: System, *, recorder: Any = None, records: Callable[[str], bool] | None = None,
+                 session: Any = None, mirror: bool = True):
+        self.system, self.recorder, self.session = system, recorder, session
+        self._records = records or (lambda topic: True)
+        self._mirror_only_when_matched = mirror
+        self._links: dict[str, list[LinkModel]] = {}
+        self._pubs: dict[str, Any] = {}
+        self._recorded: dict[str, bool] = {}
+        #: Extra taps (the test harness): callables(topic, port, header, payload) seeing every sample.
+        self.taps: list[Callable[[str, OutputPort, Header, bytes], None]] = []
+
+    # -- building -----------------------------------------------------------------------------------
+    def wire(self, hosts: list[NodeHost]) -> None:
+        """Connect every output of these hosts; wires between two of them deliver in this process."""
+        by_name = {h.name: h.node for h in hosts}
+        for w in self.system.wires:
+            if w.node in by_name and w.source_node in by_name:
+                consumer = f"{w.node}/{w.port}"
+                model = LinkModel(f"{w.source}->{consumer}", by_name[w.node].inputs[w.port], w.latency_ns, w.faults())
+                self._links.setdefault(w.source, []).append(model)
+        for host in hosts:
+            for pname, port in host.node.outputs.items():
+                topic = f"{host.name}/{pname}"
+                if self.recorder is not None:
+                    self.recorder.declare(topic, port.unit)
+                if self.session is not None:
+                    self._declare_publisher(topic)
+                port._sink = partial(self._emit, topic)
+
+    def _declare_publisher(self, topic: str) -> None:
+        import zenoh
+
+        node, _, port = topic.partition("/")
+        # Not `express`: an express put writes synchronously, ~300 µs after the process slept (measured);
+        # a plain put hands the sample to Zenoh's sender (~5 µs) and arrives as fast.
+        pub = self.session.declare_publisher(keys.data_key(self.system.run_id, node, port),
+                                             congestion_control=zenoh.CongestionControl.BLOCK)
+        state = {"pub": pub, "on": not self._mirror_only_when_matched}
+        if self._mirror_only_when_matched:
+            state["listener"] = pub.declare_matching_listener(lambda st, state=state: state.__setitem__("on", st.matching))
+        self._pubs[topic] = state
+
+    def _emit(self, topic: str, port: OutputPort, header: Header, payload: bytes) -> None:
+        recorder = self.recorder
+        if recorder is not None:
+            keep = self._recorded.get(topic)
+            if keep is None:
+                keep = self._recorded[topic] = self._records(topic)
+            if keep:
+                recorder.add(topic, _schema_name(port.schema), header, payload)
+        for link in self._links.get(topic, ()):
+            link.push(header, payload)
+        pub = self._pubs.get(topic)
+        if pub is not None and pub["on"]:
+            pub["pub"].put(payload, attachment=header.pack())
+        for tap in self.taps:
+            tap(topic, port, header, payload)
+
+    # -- the engine's hooks -------------------------------------------------------------------------
+    def before_step(self, host: NodeHost, t_ns: int) -> None:
+        """Everything a local node may see at ``t_ns`` is already here."""
+
+    def remote_sent(self, device: str, t_ns: int) -> int:
+        """Frames sent on ``device`` before ``t_ns`` by nodes in other processes: none here."""
+        return 0
+
+    def after_step(self, host: NodeHost, t_ns: int) -> None:
+        pass
+
+    def after_tick(self, t_ns: int) -> None:
+        if self.recorder is not None:
+            self.recorder.flush(t_ns)
+
+    def started(self, hosts: list[NodeHost]) -> None:
+        """Every local node has started."""
+
+    def finish(self, end_ns: int, stats: dict[str, Any]) -> None:
+        """After the last tick (``stats``: the clock's per-node statistics)."""
+
+    def stopping(self) -> None:
+        """The run is over: samples published in ``stop()`` are not recorded, in any layout."""
+        self.recorder = None
+
+    def close(self) -> None:
+        for state in self._pubs.values():
+            try:
+                state["pub"].undeclare()
+            except Exception:
+                pass
+        self._pubs = {}

@@ -1,0 +1,132 @@
+"""The one stepping loop. Every layout and clock runs its local nodes here: the schedule, the order within
+a tick, sampled-data visibility, out-of-bus traffic sync, the watchdog, statistics and progress. The clock
+(virtual or paced) says when a tick may run; the transport (local, or Zenoh between processes) says what
+a step must wait for and where samples go.
+
+Out-of-bus traffic (CAN frames, MAVLink datagrams) in virtual time: before a node's step at ``t``, each of
+its devices is synced to the number of messages every *other* node had sent on that device before ``t`` —
+the local nodes' counts as of the start of the tick, plus what the transport knows of other processes.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Iterator
+
+from hil.engine.clock import PacedClock, VirtualClock
+from hil.engine.host import NodeHost
+from hil.engine.local import LocalTransport
+from hil.engine.system import System
+from hil.engine.watchdog import Watchdog
+from hil.node import StallError
+from hil.time.schedule import Schedule
+
+#: How often (simulated ns) the progress callback is told the time.
+PROGRESS_NS = 100_000_000
+
+
+class Engine:
+    def __init__(self, system: System, hosts: list[NodeHost], *, clock: VirtualClock | PacedClock | None = None,
+                 transport: LocalTransport | None = None, progress: Callable[[int], None] | None = None,
+                 end_ns: int | None = None):
+        self.system, self.hosts = system, hosts
+        self.clock = clock or VirtualClock()
+        self.transport = transport or LocalTransport(system)
+        self.progress = progress
+        self.steps = 0  # ticks run
+        self.t_ns = 0  # the next tick is at or after this
+        self.end_ns = system.end_ns if end_ns is None else end_ns
+        self._synced = [h for h in hosts if h.node.exchanges]
+        self._ticks: Iterator[tuple[int, list[int]]] | None = None
+        self._next: tuple[int, list[int]] | None = None
+        self._last_report = 0
+        self._dog: Watchdog | None = None
+
+    @property
+    def stats(self) -> dict:
+        return self.clock.stats
+
+    # -- lifecycle ----------------------------------------------------------------------------------
+    def start(self, t_ns: int = 0) -> None:
+        entries = [(h.name, h.member.period_ns, h.member.offset_ns) for h in self.hosts]
+        self._ticks = iter(Schedule(entries, self.end_ns))
+        self._next = next(self._ticks, None)
+        dog = self._dog
+        for host in self.hosts:
+            if dog is not None:
+                dog.arm(f"{host.label} in start")
+            host.start(t_ns)
+        if dog is not None:
+            dog.disarm()
+        self.transport.started(self.hosts)
+
+    def run(self) -> None:
+        """Start, run every tick to the end, finish with the transport, stop; the watchdog names a node that
+        does not come back from a step."""
+        with Watchdog(self.system.stall_timeout_s) as dog:
+            self._dog = dog
+            try:
+                for host in self.hosts:
+                    dog.arm(f"{host.label} opening its devices")
+                    host.open()
+                dog.disarm()
+                self.start(0)
+                self.run_until(self.end_ns)
+                self.transport.finish(self.end_ns, self.clock.stats)
+            except KeyboardInterrupt:
+                if dog.fired:
+                    raise StallError(dog.fired) from None
+                raise
+            finally:
+                dog.disarm()
+                self.stop()
+
+    def stop(self) -> None:
+        self.transport.stopping()
+        for host in self.hosts:
+            host.stop()
+
+    # -- the loop -----------------------------------------------------------------------------------
+    def run_until(self, end_ns: int) -> None:
+        """Run every tick before ``end_ns``."""
+        hosts, clock, transport, dog = self.hosts, self.clock, self.transport, self._dog
+        virtual = clock.virtual
+        synced = self._synced if virtual else []
+        progress = self.progress
+        while self._next is not None and self._next[0] < end_ns:
+            t, due = self._next
+            late = clock.wait_until(t)
+            snapshot = {h.name: h.sent() for h in synced} if synced else None
+            for i in due:
+                host = hosts[i]
+                if not clock.admit(host.name, late):
+                    continue
+                started = clock.begin(host.name)
+                transport.before_step(host, t)
+                others = self._others_sent(host, t, snapshot) if snapshot is not None and host.node.exchanges else None
+                if dog is not None:
+                    dog.arm(host.label, t)
+                host.prepare(t, others)
+                host.step(t)
+                transport.after_step(host, t)
+                clock.end(host.name, t, started)
+            if dog is not None:
+                dog.disarm()
+            transport.after_tick(t)
+            self.steps += 1
+            self.t_ns = t + 1
+            if progress is not None and t - self._last_report >= PROGRESS_NS:
+                self._last_report = t
+                progress(t)
+            self._next = next(self._ticks, None)
+        self.t_ns = max(self.t_ns, end_ns)
+
+    def _others_sent(self, host: NodeHost, t_ns: int, snapshot: dict[str, dict[str, int]]) -> dict[str, int]:
+        """Per device of ``host``: what every other node had sent on it before ``t_ns``."""
+        out: dict[str, int] = {}
+        for ex in host.node.exchanges:
+            dev = ex.device
+            if dev in out:
+                continue
+            n = sum(sent.get(dev, 0) for name, sent in snapshot.items() if name != host.name)
+            out[dev] = n + self.transport.remote_sent(dev, t_ns)
+        return out

@@ -1,0 +1,45 @@
+"""What processes of one run say to each other over Zenoh (besides the samples themselves).
+
+``@ack/<node>``: after each virtual step (and once after start, as step ``t = -1``) a node says how far it
+is: the sequence number of each output and how many out-of-bus messages it sent on each device, all
+cumulative. A consumer in another process steps at ``t`` once each producer has acknowledged its last
+step that ``t`` may see and the samples those numbers name have arrived — no central grant, nothing
+depending on arrival order. ``done`` ends a node's run (with an error, or real-time statistics).
+``@ctl``: the runner's go (with the real-time start), stop and abort. ``@status/<node>``: what a node has
+been waiting on for a while, so that a stall names it.
+"""
+
+from __future__ import annotations
+
+import msgspec
+
+STARTED = -1  # the time of the acknowledgement sent after start()
+
+
+class Ack(msgspec.Struct, kw_only=True, omit_defaults=True):
+    node: str
+    t: int = STARTED
+    seqs: dict[str, int] = {}
+    sent: dict[str, int] = {}
+    done: bool = False
+    error: str | None = None
+    stall: bool = False
+    stats: dict[str, float] | None = None
+
+
+class Control(msgspec.Struct, kw_only=True, omit_defaults=True):
+    op: str  # "go" | "stop" | "abort"
+    #: Real time only: the monotonic ns at which simulated time 0 happens (same clock on one machine).
+    t0_wall: int = 0
+
+
+class Status(msgspec.Struct, kw_only=True):
+    node: str
+    t: int
+    waiting: str
+
+
+encode = msgspec.json.Encoder().encode
+decode_ack = msgspec.json.Decoder(Ack).decode
+decode_control = msgspec.json.Decoder(Control).decode
+decode_status = msgspec.json.Decoder(Status).decode

@@ -1,0 +1,411 @@
+"""The Zenoh transport: the nodes of a run spread over processes, kept in lockstep without a central round.
+
+Every process runs the same loop (``hil.engine.loop``) over its own nodes. A sample goes to the inputs it
+feeds in this process directly and to Zenoh for the others and the recorder. In virtual time each node
+acknowledges every step (``protocol.Ack``: cumulative sequence numbers and out-of-bus counts); before a
+local node steps at ``t`` the transport waits, per input fed from another process, for the producer's
+acknowledgement of its last step that ``t`` may see (``t - max(latency, 1)``) and for the samples it
+names; per device, for every remote user's acknowledgement of its last step before ``t``. That is
+conservative synchronisation with the wire latency as lookahead (Chandy–Misra–Bryant, the
+acknowledgements acting as null messages): a node runs as far ahead as its inputs allow.
+
+The leader (the runner's process, hosting the timeline) also records every sample, flushing the recorder
+up to the time all nodes have acknowledged, detects stalls (no acknowledgement from anyone for
+``stall_timeout``: the laggard is named with its step and what it waits on) and dead processes, and
+says go, stop and abort. In real time there are no acknowledgements: every process paces its nodes from
+the start time the leader sends, and reads whatever has arrived.
+"""
+
+from __future__ import annotations
+
+import bisect
+import collections
+import threading
+import time
+from typing import Any, Callable
+
+import zenoh
+
+from hil.bus import keys
+from hil.bus.header import Header
+from hil.engine import protocol
+from hil.engine.host import NodeHost
+from hil.engine.links import LinkModel
+from hil.engine.local import LocalTransport
+from hil.engine.system import System
+from hil.node import NodeError, StallError
+from hil.time.duration import format_ns
+
+#: After this long waiting on another process, tell the leader what we wait on (it decides on a stall).
+STATUS_AFTER_S = 1.0
+#: The leader's own nodes (the timeline) run at most this far (simulated) ahead of what is recorded.
+LEAD_WINDOW_NS = 200_000_000
+#: Real time: samples may arrive this late (simulated ns) and still be recorded in order.
+REALTIME_SLACK_NS = 50_000_000
+
+
+class RunAborted(NodeError):
+    """The leader ended the run (another node failed, or the user interrupted it)."""
+
+
+class _Peer:
+    """What this process knows of a node in another process: its acknowledgements, in time order."""
+
+    __slots__ = ("member", "times", "history", "acked", "done", "error", "lag_ns")
+
+    def __init__(self, member):
+        self.member = member
+        self.times: list[int] = []
+        self.history: list[tuple[dict[str, int], dict[str, int]]] = []  # (seqs, sent) at each time
+        self.acked: int | None = None  # the time of its newest acknowledgement
+        self.done: protocol.Ack | None = None
+        self.error: protocol.Ack | None = None
+        self.lag_ns = 1  # the largest lag of a wait on it here: older acknowledgements can go
+
+    def add(self, t_ns: int, seqs: dict[str, int], sent: dict[str, int]) -> None:
+        self.times.append(t_ns)
+        self.history.append((seqs, sent))
+        self.acked = t_ns
+
+    def at(self, t_ns: int) -> tuple[dict[str, int], dict[str, int]] | None:
+        """(seqs, sent) as of its step ``t_ns`` (the newest acknowledgement at or before it); None if not in."""
+        if self.acked is None or self.acked < t_ns:
+            return None
+        return self.history[bisect.bisect_right(self.times, t_ns) - 1]
+
+    def newest(self) -> tuple[dict[str, int], dict[str, int]]:
+        return self.history[-1]
+
+    def prune(self, now_ns: int) -> None:
+        """Forget acknowledgements no wait at or after ``now_ns`` can ask for."""
+        i = bisect.bisect_right(self.times, now_ns - self.lag_ns) - 1
+        if i > 0:
+            del self.times[:i], self.history[:i]
+
+    def need(self, bound_ns: int) -> int:
+        """The step to wait for so as to see everything it published at or before ``bound_ns``."""
+        last = self.member.last_step_at_or_before(bound_ns)
+        return protocol.STARTED if last is None else last
+
+
+class ZenohTransport(LocalTransport):
+    def __init__(self, system: System, session: zenoh.Session, local: list[str], *, leader: bool = False,
+                 recorder: Any = None, records: Callable[[str], bool] | None = None,
+                 alive: Callable[[], None] | None = None, schemas: dict[str, str] | None = None):
+        super().__init__(system, recorder=recorder, records=records, session=session, mirror=False)
+        self.local, self.leader = set(local), leader
+        self.run_id = system.run_id
+        self.virtual = system.virtual
+        self._alive = alive or (lambda: None)
+        self._schemas = schemas or {}
+        self._inbox: collections.deque = collections.deque()
+        self._cond = threading.Condition()
+        self._waiting = False
+        self.control: protocol.Control | None = None  # the leader's last word (followers)
+        self._status: dict[str, str] = {}
+        self.peers = {m.name: _Peer(m) for m in system.members if m.name not in self.local}
+        self._by_device: dict[str, list[_Peer]] = {}
+        for peer in self.peers.values():
+            for dev in peer.member.exchanges:
+                self._by_device.setdefault(dev, []).append(peer)
+        self._remote_inputs: dict[str, list[tuple[str, str, int]]] = {}  # local node -> [(port, source, lag)]
+        self._have: dict[str, int] = {}  # source topic -> newest sequence received
+        self._subs: list[Any] = []
+        self._acks_pub: dict[str, Any] = {}
+        self._last_progress = time.monotonic()
+        self._recorded_upto = -1
+        self._ticks = 0
+
+    # -- building -----------------------------------------------------------------------------------
+    def wire(self, hosts: list[NodeHost]) -> None:
+        super().wire(hosts)
+        self._hosts = hosts
+        s, run = self.session, self.run_id
+        by_name = {h.name: h.node for h in hosts}
+        feeds: dict[str, list[LinkModel]] = {}
+        for w in self.system.wires:
+            if w.node in by_name and w.source_node not in self.local:
+                consumer = f"{w.node}/{w.port}"
+                feeds.setdefault(w.source, []).append(
+                    LinkModel(f"{w.source}->{consumer}", by_name[w.node].inputs[w.port], w.latency_ns, w.faults()))
+                self._remote_inputs.setdefault(w.node, []).append((w.port, w.source, w.lag_ns))
+                peer = self.peers[w.source_node]
+                peer.lag_ns = max(peer.lag_ns, w.lag_ns)
+        if self.leader:  # the recorder hears every sample of the run; links take the ones they need
+            self._subs.append(s.declare_subscriber(keys.run_data(run), self._on_any_sample(feeds)))
+            for peer in self.peers.values():
+                for pname, port in peer.member.manifest.get("outputs", {}).items():
+                    if self.recorder is not None:
+                        self.recorder.declare(f"{peer.member.name}/{pname}", port["unit"])
+        else:
+            for source, links in feeds.items():
+                node, _, port = source.partition("/")
+                self._have[source] = 0
+                self._subs.append(s.declare_subscriber(keys.data_key(run, node, port), self._on_sample(source, links)))
+        wanted = set(self.peers) if self.leader else self._depended_on(by_name)
+        for name in wanted:
+            self._subs.append(s.declare_subscriber(keys.control_key(run, "ack", name), self._on_ack))
+        if self.leader:
+            self._subs.append(s.declare_subscriber(keys.control_key(run, "status", "*"), self._on_status))
+        else:
+            self._subs.append(s.declare_subscriber(keys.control_key(run, "ctl"), self._on_control))
+        for h in hosts:
+            self._acks_pub[h.name] = s.declare_publisher(keys.control_key(run, "ack", h.name),
+                                                         congestion_control=zenoh.CongestionControl.BLOCK)
+
+    def _depended_on(self, local_nodes: dict[str, Any]) -> set[str]:
+        """Remote nodes whose progress a local node waits for: its producers and its devices' other users."""
+        out = {src.partition("/")[0] for ins in self._remote_inputs.values() for _, src, _ in ins}
+        for name in local_nodes:
+            for dev in self.system.member(name).exchanges:
+                out |= {p.member.name for p in self._by_device.get(dev, [])}
+        return out
+
+    # -- callbacks (Zenoh threads): queue and wake, nothing else ------------------------------------
+    def _push(self, item) -> None:
+        self._inbox.append(item)
+        if self._waiting:
+            with self._cond:
+                self._cond.notify()
+
+    def _on_sample(self, source: str, links: list[LinkModel]):
+        def on(sample) -> None:
+            self._push((source, links, Header.unpack(sample.attachment.to_bytes()), sample.payload.to_bytes()))
+        return on
+
+    def _on_any_sample(self, feeds: dict[str, list[LinkModel]]):
+        def on(sample) -> None:
+            _, node, port = keys.split_data_key(str(sample.key_expr))
+            if node in self.local:  # our own samples, recorded as they were published
+                return
+            source = f"{node}/{port}"
+            self._push((source, feeds.get(source, ()), Header.unpack(sample.attachment.to_bytes()),
+                        sample.payload.to_bytes()))
+        return on
+
+    def _on_ack(self, sample) -> None:
+        self._push(protocol.decode_ack(sample.payload.to_bytes()))
+
+    def _on_status(self, sample) -> None:
+        st = protocol.decode_status(sample.payload.to_bytes())
+        self._status[st.node] = f"at t={format_ns(st.t)} it waits for {st.waiting}"
+
+    def _on_control(self, sample) -> None:
+        self._push(protocol.decode_control(sample.payload.to_bytes()))
+
+    # -- the main thread's side ---------------------------------------------------------------------
+    def _pump(self) -> None:
+        inbox, have = self._inbox, self._have
+        record = self.leader and self.recorder is not None
+        while inbox:
+            item = inbox.popleft()
+            if type(item) is tuple:
+                source, links, header, payload = item
+                for link in links:
+                    link.push(header, payload)
+                if header.seq > have.get(source, 0):
+                    have[source] = header.seq
+                if record and self._records_topic(source):
+                    self.recorder.add(source, self._schemas.get(source, "hil.Log"), header, payload)
+            elif isinstance(item, protocol.Ack):
+                self._on_progress(item)
+            else:
+                self.control = item
+
+    def _records_topic(self, topic: str) -> bool:
+        keep = self._recorded.get(topic)
+        if keep is None:
+            keep = self._recorded[topic] = self._records(topic)
+        return keep
+
+    def _on_progress(self, ack: protocol.Ack) -> None:
+        peer = self.peers.get(ack.node)
+        if peer is None:
+            return
+        self._last_progress = time.monotonic()
+        if ack.error:
+            peer.error = ack
+        if ack.done:
+            peer.done = ack
+            return
+        peer.add(ack.t, ack.seqs, ack.sent)
+        if self.leader:  # the leader only ever reads the newest
+            peer.prune(ack.t + peer.lag_ns)
+
+    def _wait(self, ready: Callable[[], bool], what: Callable[[], str], node: str, t_ns: int) -> None:
+        """Block until ``ready()``; a follower tells the leader what it waits on, the leader judges stalls."""
+        since = time.monotonic()
+        reported = False
+        while True:
+            self._pump()
+            self._check()
+            if ready():
+                return
+            now = time.monotonic()
+            if self.leader:
+                if now - self._last_progress > self.system.stall_timeout_s:
+                    raise StallError(self._describe_stall())
+            elif not reported and now - since > STATUS_AFTER_S:
+                reported = True
+                self.session.put(keys.control_key(self.run_id, "status", node),
+                                 protocol.encode(protocol.Status(node=node, t=t_ns, waiting=what())))
+            with self._cond:
+                self._waiting = True
+                if not self._inbox:
+                    self._cond.wait(0.05)
+                self._waiting = False
+
+    def _check(self) -> None:
+        """Errors of other nodes, the leader's abort, dead processes: end this wait."""
+        if self.leader:
+            self._alive()
+            for peer in self.peers.values():
+                if peer.error is not None:
+                    raise (StallError if peer.error.stall else NodeError)(peer.error.error)
+        elif self.control is not None and self.control.op in ("abort", "stop"):
+            raise RunAborted("the run was stopped by the runner")
+
+    def _describe_stall(self) -> str:
+        live = [p for p in self.peers.values() if p.done is None]
+        if not live:
+            return f"no node answered within {self.system.stall_timeout_s:g} s"
+        laggard = min(live, key=lambda p: -2 if p.acked is None else p.acked)
+        m = laggard.member
+        nxt = m.offset_ns if laggard.acked is None or laggard.acked < m.offset_ns else laggard.acked + m.period_ns
+        waiting = self._status.get(m.name)
+        return (f"node {m.name!r} stalled at step t={nxt / 1e9:.6f} s: no progress within "
+                f"{self.system.stall_timeout_s:g} s" + (f"; {waiting}" if waiting else ""))
+
+    # -- the engine's hooks -------------------------------------------------------------------------
+    def before_step(self, host: NodeHost, t_ns: int) -> None:
+        if not self.virtual:
+            self._pump()
+            return
+        for port, source, lag in self._remote_inputs.get(host.name, ()):
+            peer = self.peers[source.partition("/")[0]]
+            step = peer.need(t_ns - lag)
+            self._wait(lambda: peer.at(step) is not None, lambda: f"{peer.member.name}'s step {format_ns(step)}",
+                       host.name, t_ns)
+            want = peer.at(step)[0].get(source.partition("/")[2], 0)
+            if self._have.get(source, 0) < want:
+                self._wait(lambda: self._have.get(source, 0) >= want,
+                           lambda: f"input {port!r} (sample {want} from {source}, has {self._have.get(source, 0)})",
+                           host.name, t_ns)
+        self._pump()
+
+    def remote_sent(self, device: str, t_ns: int) -> int:
+        total = 0
+        for peer in self._by_device.get(device, ()):
+            step = peer.need(t_ns - 1)
+            self._wait(lambda: peer.at(step) is not None,
+                       lambda: f"{peer.member.name}'s step {format_ns(step)} (traffic on device {device!r})",
+                       peer.member.name, t_ns)
+            total += peer.at(step)[1].get(device, 0)
+        return total
+
+    def _ack(self, host: NodeHost, t: int, **kw: Any) -> None:
+        node = host.node
+        self._acks_pub[host.name].put(protocol.encode(protocol.Ack(
+            node=host.name, t=t, seqs={p: port.seq for p, port in node.outputs.items()}, sent=host.sent(), **kw)))
+
+    def started(self, hosts: list[NodeHost]) -> None:
+        if self.virtual:
+            for h in hosts:
+                self._ack(h, protocol.STARTED)
+
+    def after_step(self, host: NodeHost, t_ns: int) -> None:
+        if self.virtual:
+            self._ack(host, t_ns)
+
+    def failed(self, hosts: list[NodeHost], error: str, stall: bool) -> None:
+        """Tell the leader this process's run ended in an error (followers)."""
+        for h in hosts:
+            self._acks_pub[h.name].put(protocol.encode(protocol.Ack(node=h.name, done=True, error=error, stall=stall)))
+            error, stall = None, False  # once is enough: the first node names it
+
+    def after_tick(self, t_ns: int) -> None:
+        if not self.leader:
+            self._ticks += 1
+            if self.virtual and self._ticks % 64 == 0:
+                for peer in self.peers.values():
+                    peer.prune(t_ns)
+            return
+        self._pump()
+        self._check()
+        if not self.virtual:
+            if self.recorder is not None:
+                self.recorder.flush(t_ns - REALTIME_SLACK_NS)
+            return
+        self._flush(t_ns)
+        if t_ns - self._recorded_upto > LEAD_WINDOW_NS:  # the timeline waits for the rest of the run
+            self._wait(lambda: self._flush(t_ns) >= t_ns - LEAD_WINDOW_NS // 2, lambda: "", "", t_ns)
+
+    def _flush(self, local_t: int) -> int:
+        """Record everything every node has acknowledged and delivered; the time recorded up to."""
+        upto = local_t
+        for peer in self.peers.values():
+            if peer.done is not None:
+                seqs = peer.done.seqs
+            elif peer.acked is None:
+                return self._recorded_upto
+            else:
+                m, acked = peer.member, peer.acked
+                # everything it publishes from now on is stamped at its next step or later
+                upto = min(upto, acked + m.period_ns - 1 if acked >= m.offset_ns else m.offset_ns - 1)
+                seqs = peer.newest()[0]
+            name = peer.member.name
+            for port, seq in seqs.items():
+                if self._have.get(f"{name}/{port}", 0) < seq:
+                    return self._recorded_upto
+        if upto > self._recorded_upto:
+            self._recorded_upto = upto
+            if self.recorder is not None:
+                self.recorder.flush(upto)
+        return self._recorded_upto
+
+    def finish(self, end_ns: int, stats: dict[str, Any]) -> None:
+        if not self.leader:  # say so, with final counts and statistics; stop when the runner says
+            for h in self._hosts:
+                st = stats.get(h.name)
+                self._ack(h, end_ns, done=True, stats=st.summary() if st is not None else None)
+            self.wait_control(("stop",))
+            return
+        self._last_progress = time.monotonic()
+        peers = list(self.peers.values())
+        self._wait(lambda: all(p.done is not None for p in peers), lambda: "", "", end_ns)
+        if self.virtual:
+            final = {f"{p.member.name}/{port}": seq for p in peers for port, seq in (p.done.seqs or {}).items()}
+            self._wait(lambda: all(self._have.get(t, 0) >= s for t, s in final.items()), lambda: "", "", end_ns)
+        self._pump()
+        if self.recorder is not None:
+            self.recorder.flush()
+
+    def wait_control(self, ops: tuple[str, ...], timeout_s: float | None = None) -> protocol.Control:
+        """A follower waits for the leader's go (or stop/abort)."""
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while True:
+            self._pump()
+            if self.control is not None and self.control.op in ops + ("abort",):
+                return self.control
+            if deadline is not None and time.monotonic() > deadline:
+                raise StallError(f"no word from the runner within {timeout_s:g} s")
+            with self._cond:
+                self._waiting = True
+                if not self._inbox:
+                    self._cond.wait(0.05)
+                self._waiting = False
+
+    def say(self, op: str, t0_wall: int = 0) -> None:
+        """The leader's word to every process."""
+        self._last_progress = time.monotonic()
+        self.session.put(keys.control_key(self.run_id, "ctl"), protocol.encode(protocol.Control(op=op, t0_wall=t0_wall)),
+                         congestion_control=zenoh.CongestionControl.BLOCK)
+
+    def close(self) -> None:
+        for sub in self._subs:
+            try:
+                sub.undeclare()
+            except Exception:
+                pass
+        self._subs = []
+        super().close()

@@ -1,0 +1,121 @@
+"""A run's plan: the scenario resolved for one run id, seed, clock and layout — the engine's System (nodes,
+wires, faults, parameter changes), the devices as resolved for this layout, and what is recorded.
+
+Every process of a run builds the same plan from the same scenario, so they agree on every period,
+latency, fault and parameter change.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+from dataclasses import dataclass
+from typing import Any
+
+from hil.devices import ResolvedDevice, RunInfo
+from hil.engine.system import Member, Pacing, System, Wire
+from hil.faults import FaultOp
+from hil.node import NodeContext
+from hil.scenario.loader import TIMELINE, Loaded, resolve_devices, split_port
+from hil.time.duration import to_ns
+
+#: The process (procs layout) that hosts the timeline and records: the runner's own.
+RUNNER = "@runner"
+
+
+@dataclass
+class Plan:
+    loaded: Loaded
+    run_id: str
+    seed: int
+    clock: str
+    layout: str
+    system: System
+    devices: dict[str, ResolvedDevice]
+    #: Nodes that someone starts by hand (``hil node run``) on another machine: the run waits for them.
+    external: set[str]
+
+    @property
+    def scenario(self):
+        return self.loaded.scenario
+
+    @property
+    def end_ns(self) -> int:
+        return self.system.end_ns
+
+    def signal_refs(self) -> list[str]:
+        """Every signal the checks and plots read ("node/port" or "node/port.field")."""
+        refs = list(self.scenario.outputs.plots)
+        for check in self.scenario.checks:
+            refs += [r for r in (getattr(check, f, None) for f in ("signal", "ref", "source")) if isinstance(r, str)]
+        return refs
+
+    def checked(self, topic: str) -> bool:
+        """Whether a check or plot reads ``topic`` (a port name may hold dots: "n/Msg.Sig")."""
+        return any(r == topic or r.startswith(topic + ".") for r in self.signal_refs())
+
+    def records(self, topic: str) -> bool:
+        """Whether the recording keeps ``topic``: it matches ``outputs.record`` or a check or plot reads it."""
+        return any(fnmatch.fnmatchcase(topic, p) for p in self.scenario.outputs.record) or self.checked(topic)
+
+    def schemas(self) -> dict[str, str]:
+        """Topic -> schema name of every output of the run."""
+        return {f"{node}/{port}": spec["schema"] for node, man in self.loaded.manifests.items()
+                for port, spec in man["outputs"].items()}
+
+
+def make_plan(loaded: Loaded, *, run_id: str, seed: int | None = None, clock: str | None = None,
+              layout: str | None = None, out_dir: str | None = None) -> Plan:
+    scn = loaded.scenario
+    clock = clock or scn.clock
+    layout = layout or scn.layout
+    seed = scn.seed if seed is None else seed
+    if layout == "inproc":
+        for i, spec in enumerate(scn.rig.nodes):
+            if spec.external:
+                raise loaded.error("an external node needs the procs layout (--layout procs)", ["rig", "nodes", i, "external"])
+    devices = resolve_devices(loaded, RunInfo(run_id, layout))
+    params: dict[str, list[tuple[int, str, Any]]] = {}
+    faults: dict[str, list[tuple[Any, int, int | None, int]]] = {}
+    for i, ev in enumerate(scn.timeline):
+        t = to_ns(ev.at)
+        if ev.fault is not None:
+            faults.setdefault(ev.fault.on, []).append((ev.fault, t, to_ns(ev.until) if ev.until is not None else None, i))
+        for key, value in (ev.param or {}).items():
+            node, _, pname = key.partition(".")
+            params.setdefault(node, []).append((t, pname, value))
+    for events in params.values():
+        events.sort(key=lambda e: e[0])
+
+    def context(name: str, period_ns: int) -> NodeContext:
+        return NodeContext(name=name, run_id=run_id, seed=seed, clock=clock, layout=layout, period_ns=period_ns,
+                           out_dir=out_dir, devices=devices, base_dir=loaded.base_dir,
+                           stall_timeout_s=scn.stall_timeout)
+
+    members = []
+    for spec in loaded.active_nodes:
+        cls, p = loaded.node_classes[spec.name], loaded.node_params[spec.name]
+        period = to_ns(spec.period if spec.period is not None else cls.period)
+        make = (lambda cls=cls, name=spec.name, p=p, period=period: cls(name, p, context(name, period)))
+        members.append(Member(spec.name, make, period, to_ns(spec.offset), params.get(spec.name, []),
+                              spec.process or "", loaded.manifests[spec.name]))
+    fastest = min((m.period_ns for m in members), default=1_000_000)
+    timeline_period = to_ns(scn.timeline_period) if scn.timeline_period is not None else fastest
+    members.insert(0, Member(TIMELINE, lambda: loaded.make_timeline(context(TIMELINE, timeline_period)),
+                             timeline_period, 0, [], RUNNER, loaded.manifests[TIMELINE]))
+    active = {m.name for m in members}
+    wires = []
+    for link in loaded.links:
+        src_node, _ = split_port(link.source)
+        dst_node, dst_port = split_port(link.to)
+        if src_node in active and dst_node in active:  # wires to a swapped-out emulator vanish with it
+            fs = faults.get(link.to, [])
+            wires.append(Wire(link.source, dst_node, dst_port, to_ns(link.latency),
+                              lambda fs=fs: [FaultOp(spec, on, off, seed, i) for spec, on, off, i in fs]))
+    pacing = None
+    if clock == "realtime":
+        rt = scn.realtime
+        pacing = Pacing(rt.speed, rt.overrun, to_ns(rt.deadline) if rt.deadline is not None else None,
+                        to_ns(rt.spin) if rt.spin is not None else None)
+    system = System(run_id, to_ns(scn.duration), members, wires, pacing, scn.stall_timeout)
+    external = {spec.name for spec in loaded.active_nodes if spec.external}
+    return Plan(loaded, run_id, seed, clock, layout, system, devices, external)
