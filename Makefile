@@ -21,7 +21,9 @@ fmus: $(BIN)/hil
 run: setup
 	$(BIN)/hil run $(SCENARIO)
 
+# The import layers (pyproject [tool.importlinter]) first: an upward import fails the tests.
 test: setup
+	$(BIN)/lint-imports --no-cache
 	$(BIN)/python -m pytest -q
 
 bench: setup

@@ -64,7 +64,7 @@ class Setup:
     def __init__(self, loaded, n: int):
         from scipy.linalg import expm
 
-        from hil.runner.timeline import build_profiles
+        from hil.scenario.timeline import build_profiles
 
         np_ = loaded.node_params
         self.m, self.enc, self.pid = np_["motor"], np_["speed"], np_["pid"]
@@ -304,31 +304,33 @@ def bare_can(s: Setup, bus: bool = False) -> tuple[float, float]:
 # hil runs
 # --------------------------------------------------------------------------------------------------
 class LoopTimer:
-    """Times the executors' virtual-time loop (``_run_virtual``: the steps only, after build and start, before
-    stop) by wrapping it in this process; the framework is not changed. ``last`` is the loop's wall seconds."""
+    """Times the engine's stepping loop (``Engine.run_until``: the steps only, after build, open and start,
+    before stop; in the procs layout also the runner's wait for the last steps and samples,
+    ``ZenohTransport.finish``) by wrapping it in this process; the framework is not changed. ``last`` is
+    the loop's wall seconds."""
 
     def __enter__(self):
-        from hil.runner.inproc import InprocExecutor
-        from hil.runner.procs import ProcsExecutor
+        from hil.engine.loop import Engine
+        from hil.engine.remote import ZenohTransport
 
-        self.saved = [(cls, cls._run_virtual) for cls in (InprocExecutor, ProcsExecutor)]
+        self.saved = [(Engine, "run_until", Engine.run_until), (ZenohTransport, "finish", ZenohTransport.finish)]
         timer = self
+        self.last = 0.0
 
-        for cls, orig in self.saved:
-            def timed(ex, *args, _orig=orig):
+        for cls, name, orig in self.saved:
+            def timed(obj, *args, _orig=orig):
                 t0 = time.perf_counter()
                 try:
-                    return _orig(ex, *args)
+                    return _orig(obj, *args)
                 finally:
-                    timer.last = time.perf_counter() - t0
+                    timer.last += time.perf_counter() - t0
 
-            cls._run_virtual = timed
-        self.last = float("nan")
+            setattr(cls, name, timed)
         return self
 
     def __exit__(self, *exc):
-        for cls, orig in self.saved:
-            cls._run_virtual = orig
+        for cls, name, orig in self.saved:
+            setattr(cls, name, orig)
 
 
 def hil_run(path: str, seconds: float, layout: str, record: bool):
@@ -366,11 +368,12 @@ def marginal(path: str, layout: str, record: bool, d1: float, d2: float, repeats
 
 def instrumented(path: str, seconds: float, record: bool) -> dict[str, float]:
     """µs per 1 ms step in each node's ``step``, in all hosts' ``prepare`` and in the whole virtual-time loop
-    (``_run_virtual``, which excludes build, start and stop), from one inproc run with perf_counter_ns timers."""
-    from hil.runner import inproc
+    (``Engine.run_until``, which excludes build, start and stop), from one inproc run with perf_counter_ns timers."""
+    from hil.engine.loop import Engine
+    from hil.runner.run import InprocExecutor
 
     acc: dict[str, list[int]] = {}
-    orig_build, orig_loop = inproc.InprocExecutor.build, inproc.InprocExecutor._run_virtual
+    orig_build, orig_loop = InprocExecutor.build, Engine.run_until
     pc = time.perf_counter_ns
 
     def wrap(key, f):
@@ -385,18 +388,18 @@ def instrumented(path: str, seconds: float, record: bool) -> dict[str, float]:
 
     def build(self):
         orig_build(self)
-        for h in self.hosts:
+        for h in self.engine.hosts:
             h.node.step = wrap(f"{h.name}.step", h.node.step)
             h.prepare = wrap("prepare", h.prepare)
 
     def loop(self, *args):
         wrap("loop", lambda: orig_loop(self, *args))()
 
-    inproc.InprocExecutor.build, inproc.InprocExecutor._run_virtual = build, loop
+    InprocExecutor.build, Engine.run_until = build, loop
     try:
         r, _, _ = hil_run(path, seconds, "inproc", record)
     finally:
-        inproc.InprocExecutor.build, inproc.InprocExecutor._run_virtual = orig_build, orig_loop
+        InprocExecutor.build, Engine.run_until = orig_build, orig_loop
     out = {k: v[0] / 1e3 / r.steps for k, v in acc.items()}
     out["samples_per_step"] = r.samples / r.steps
     return out

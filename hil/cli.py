@@ -196,7 +196,7 @@ def _type_label(t) -> str:
 
 
 def cmd_replay(args) -> int:
-    from hil.record.replay import replay
+    from hil.runner.replay import replay
 
     return replay(args.recording, speed=args.speed, connect=args.connect, run=args.run, console=out,
                   scenario=args.checks)

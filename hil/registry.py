@@ -67,7 +67,7 @@ def _import(module: str, search_path: Sequence[str]) -> ModuleType:
     top = module.partition(".")[0]
     here = next((d for d in dirs if os.path.isfile(os.path.join(d, top + ".py"))
                  or os.path.isdir(os.path.join(d, top))), None)
-    if top in _FROM_FOLDER and _FROM_FOLDER[top] != here:
+    if here is not None and top in _FROM_FOLDER and _FROM_FOLDER[top] != here:
         for name in [n for n in sys.modules if n == top or n.startswith(top + ".")]:
             del sys.modules[name]
         del _FROM_FOLDER[top]

@@ -18,7 +18,7 @@ rig:
     - name: bridge         # the driver: DBC signals <-> hil ports
       type: can.bridge
       period: 1ms
-      params: {device: can0, dbc: ../drivers/can/dbc/motor.dbc, node: ControllerECU}
+      params: {device: can0, dbc: motor, node: ControllerECU}
     - name: speed
       type: encoder.speed
       period: 1ms

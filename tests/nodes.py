@@ -86,3 +86,35 @@ class Chatty(Node):
     def step(self, t_ns):
         if (t_ns // 1_000_000) % 10 == 5:
             self.log(f"step at {t_ns} ns")
+
+
+class FailOpen(Node):
+    """Its hardware is missing: open() fails (after the nodes before it opened their devices)."""
+
+    def open(self):
+        from hil.node import NodeError
+
+        raise NodeError(f"{self.name}: adapter not found")
+
+
+LAMP_EVENTS: list[tuple[str, str]] = []
+
+
+class LampNode(Node):
+    """Uses a device of the test kind ``lamp`` (see tests/test_contracts.py)."""
+
+    class Params(Params):
+        device: str = "lamp0"
+
+    def setup(self):
+        self.lamp = self.device(self.params.device, "lamp")
+        self.level = self.output("level")
+
+    def start(self, t_ns):
+        LAMP_EVENTS.append(("start", "open" if self.lamp.is_open else "closed"))
+
+    def step(self, t_ns):
+        self.level.publish(value=self.lamp.brightness)
+
+    def stop(self):
+        LAMP_EVENTS.append(("stop", "open" if self.lamp.is_open else "closed"))

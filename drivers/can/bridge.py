@@ -64,7 +64,7 @@ class CanBridge(Node):
     class Params(Params):
         #: Device name in the scenario's ``devices:``.
         device: str
-        #: DBC file (relative to the scenario folder).
+        #: DBC file (relative to the scenario folder), or a DBC shipped with hil by name (``motor``).
         dbc: str
         #: Messages received and published; default: every DBC message not in ``tx``.
         rx: list[str] = []
@@ -85,7 +85,7 @@ class CanBridge(Node):
 
     def setup(self) -> None:
         p = self.params
-        self.db = dbcs.load(self.ctx.path(p.dbc))
+        self.db = dbcs.load(dbcs.resolve(p.dbc, self.ctx))
         by_name = {m.name: m for m in self.db.messages}
 
         def check(names: list[str], what: str) -> list[Any]:

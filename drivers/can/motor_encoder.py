@@ -73,7 +73,7 @@ class MotorEncoder(Node):
             raise ValueError(f"{self.name}: slip must be in [0, 1), got {p.slip}")
         if p.R <= 0 or p.L <= 0 or p.J <= 0:
             raise ValueError(f"{self.name}: R, L and J must be positive")
-        self.db = dbcs.load(self.ctx.path(p.dbc) if p.dbc else dbcs.MOTOR_DBC)
+        self.db = dbcs.load(dbcs.resolve(p.dbc, self.ctx) if p.dbc else dbcs.MOTOR_DBC)
         try:
             self._cmd = self.db.get_message_by_name(COMMAND)
             self._fb = self.db.get_message_by_name(FEEDBACK)
