@@ -175,6 +175,8 @@ def test_json_schema_covers_node_params():
     doc = json.loads(proc.stdout)
     text = json.dumps(doc)
     assert '"const": "pid"' in text and "derivative_tau" in text
+    kinds = doc["$defs"]["Rig"]["properties"]["devices"]["additionalProperties"]["anyOf"]
+    assert {"$ref": "#/$defs/CanConfig"} in kinds and "bitrate" in doc["$defs"]["CanConfig"]["properties"]
 
 
 def test_external_node_joins_and_matches_inproc(write_scenario, tmp_path):

@@ -1,4 +1,5 @@
-"""The scenario's JSON Schema, for editors (YAML language servers read it): node parameters included."""
+"""The scenario's JSON Schema, for editors (YAML language servers read it): node parameters and device
+kinds' configurations included."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import json
 
 import msgspec
 
-from hil import registry
+from hil import devices, registry
 from hil.scenario.schema import Scenario
 
 
@@ -26,4 +27,17 @@ def scenario_json_schema() -> str:
     node_def = doc["$defs"].get("NodeSpec")
     if node_def is not None:
         node_def["allOf"] = branches
+    # A rig device is one of the kinds' configurations (each names its kind by its own required key).
+    kinds = []
+    for name in devices.available():
+        try:
+            kind = devices.kind(name)
+        except LookupError:
+            continue
+        (config_schema,), defs = msgspec.json.schema_components([kind.Config], ref_template="#/$defs/{name}")
+        doc["$defs"].update(defs)
+        kinds.append(config_schema)
+    rig_def = doc["$defs"].get("Rig")
+    if rig_def is not None and kinds:
+        rig_def["properties"]["devices"] = {"type": "object", "additionalProperties": {"anyOf": kinds}}
     return json.dumps(doc, indent=2, sort_keys=True)
