@@ -14,17 +14,14 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from pymavlink.dialects.v20 import common as M  # noqa: E402
 
 from hil.drivers.mavlink.vehicle import MavlinkVehicle  # noqa: E402
-from hil.node import NodeContext  # noqa: E402
+from hil.testing import Harness  # noqa: E402
 
 
 def parse_publish(n: int = 60_000) -> float:
-    ctx = NodeContext(name="fc", run_id=f"bench-{os.getpid()}", clock="realtime",
-                      devices={"x3d": {"kind": "mavlink", "connection": "emulated", "emulated": True, "options": {}}})
-    drv = MavlinkVehicle("fc", MavlinkVehicle.Params(device="x3d", tlog=False), ctx)
-    drv.setup()
-    drv.start(0)
-    for port in drv.outputs.values():  # encode every sample as the bus would, then drop it
-        port._sink = lambda port, header, payload: None
+    # The driver on the framework's engine with its device emulated (opened by the harness, not stepped):
+    # every sample is encoded and handed to the local transport as in a run (the harness keeps it).
+    drv = MavlinkVehicle("fc", MavlinkVehicle.Params(device="x3d", tlog=False))
+    h = Harness(drv, devices={"x3d": {"mavlink": "emulated"}}, run_id=f"bench-{os.getpid()}", sync=False).start()
     mav = M.MAVLink(None, 1, 1)
     drv.target_sys = 1
     frames = []
@@ -45,7 +42,7 @@ def parse_publish(n: int = 60_000) -> float:
             drv._handle(m, 0)
         done += len(frames)
     dt = time.perf_counter() - t0
-    drv.stop()
+    h.close()
     return done / dt
 
 

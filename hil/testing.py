@@ -105,6 +105,12 @@ class Harness:
         self.hosts = [NodeHost(m) for m in members]
         for host in self.hosts:
             host.setup()
+        for text, w in zip(wires, wire_list):  # ports exist once declared: name a missing one clearly
+            try:
+                self._output(w.source)
+                self._port(f"{w.node}/{w.port}", "input")
+            except (KeyError, ValueError) as exc:
+                raise type(exc)(f"wire {text.strip()!r}: {exc.args[0]}") from None
         for m, host in zip(members, self.hosts):
             m.manifest = host.node.manifest()
         self.transport = LocalTransport(self.system)
@@ -118,16 +124,22 @@ class Harness:
         self._stopped = False
 
     # -- inputs -------------------------------------------------------------------------------------
-    def _input(self, ref: str):
+    def _port(self, ref: str, what: str):
+        """``node/port`` (or ``port`` with one node) -> (topic, the node's input or output port)."""
         node, sep, port = ref.partition("/")
         if not sep:
             if len(self.nodes) != 1:
                 raise ValueError(f"name the node: 'node/{ref}'")
             node, port = self.nodes[0].name, ref
-        inputs = self.by_name[node].inputs
-        if port not in inputs:
-            raise KeyError(f"{node} has no input {port!r} (inputs: {', '.join(inputs) or 'none'})")
-        return f"{node}/{port}", inputs[port]
+        if node not in self.by_name:
+            raise KeyError(f"no node {node!r} (nodes: {', '.join(self.by_name)})")
+        ports = self.by_name[node].inputs if what == "input" else self.by_name[node].outputs
+        if port not in ports:
+            raise KeyError(f"{node} has no {what} {port!r} ({what}s: {', '.join(ports) or 'none'})")
+        return f"{node}/{port}", ports[port]
+
+    def _input(self, ref: str):
+        return self._port(ref, "input")
 
     def feed(self, port: str, value: float | Message, *, at: Duration = 0, latency: Duration = 0) -> None:
         """Publish ``value`` (a message, or a number for a Scalar input) into an input at time ``at``: it is
@@ -190,15 +202,11 @@ class Harness:
     def _capture(self, topic: str, port: Any, header: Header, payload: bytes) -> None:
         self._published.setdefault(topic, []).append((header.t_ns, codec.decoder(port.schema).decode(payload)))
 
+    def _output(self, ref: str):
+        return self._port(ref, "output")
+
     def _topic(self, ref: str) -> str:
-        node, sep, port = ref.partition("/")
-        if not sep:
-            if len(self.nodes) != 1:
-                raise ValueError(f"name the node: 'node/{ref}'")
-            node, port = self.nodes[0].name, ref
-        if port not in self.by_name[node].outputs:
-            raise KeyError(f"{node} has no output {port!r} (outputs: {', '.join(self.by_name[node].outputs)})")
-        return f"{node}/{port}"
+        return self._output(ref)[0]
 
     def published(self, port: str) -> list[tuple[int, Any]]:
         """Every sample an output published so far: [(t_ns, message)], oldest first."""

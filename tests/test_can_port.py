@@ -4,8 +4,8 @@ import can
 import pytest
 
 from hil.drivers.can.port import CanPort
-from hil.drivers.can.testing import virtual_device
 from hil.node import StallError
+from hil.testing import emulated_devices
 
 
 def frame(can_id, *data):
@@ -14,13 +14,13 @@ def frame(can_id, *data):
 
 @pytest.fixture
 def ports():
-    dev = virtual_device()
+    dev = emulated_devices({"can0": {"can": "emulated"}})["can0"].settings  # hil_virtual, a fresh channel
     made = []
 
     def make(**kw):
         p = CanPort("can0", dev, **kw)
         made.append(p)
-        return p
+        return p.open()
 
     yield make
     for p in made:

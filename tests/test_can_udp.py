@@ -10,23 +10,34 @@ import sys
 import textwrap
 
 import can
+import msgspec
 import pytest
 
+from hil import devices
+from hil.devices import ResolvedDevice, RunInfo
+from hil.drivers.can.bridge import CanBridge
+from hil.drivers.can.dbc import MOTOR_DBC
+from hil.drivers.can.motor_encoder import MotorEncoder
 from hil.drivers.can.port import CanPort
-from hil.drivers.can.testing import virtual_device
+from hil.node import NodeContext
+from hil.testing import Harness
 
 
 def udp_device():
-    rnd = random.Random(os.getpid() * 7919 + random.randrange(1 << 30))
-    return {
-        "kind": "can", "interface": "udp_multicast", "channel": f"239.{rnd.randrange(100, 200)}.{rnd.randrange(256)}.{rnd.randrange(1, 255)}",
-        "bitrate": None, "fd": False, "emulated": True, "options": {"port": rnd.randrange(40000, 60000)},
-    }
+    """An emulated can0 as the procs layout resolves it (``hil_udp_multicast`` on loopback), for a fresh run."""
+    run_id = f"udp-test-{os.getpid()}-{random.randrange(1 << 30)}"
+    kind = devices.kind("can")
+    config = msgspec.convert({"can": "emulated"}, kind.Config)
+    return ResolvedDevice("can0", "can", True, kind.resolve("can0", config, RunInfo(run_id, "procs")), kind)
+
+
+def port(dev, name="can0"):
+    return CanPort(name, dev.settings).open()
 
 
 def _loopback_ok():
     try:
-        p = CanPort("probe", udp_device())
+        p = port(udp_device(), "probe")
     except Exception:
         return False
     p.close()
@@ -41,7 +52,7 @@ def frame(can_id, *data):
 
 
 def test_socket_stays_on_loopback():
-    p = CanPort("can0", udp_device())
+    p = port(udp_device())
     try:
         sock = p.bus._multicast._socket
         assert socket.inet_ntoa(sock.getsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, 4)) == "127.0.0.1"
@@ -53,7 +64,8 @@ def test_socket_stays_on_loopback():
 
 def test_own_echoes_are_filtered_and_timestamps_kept():
     dev = udp_device()
-    a, b = CanPort("can0", dev), CanPort("can0", dev)
+    a, b = port(dev), port(dev)
+    assert a.config["interface"] == "hil_udp_multicast" and a.echoes
     try:
         for k in range(3):
             a.send(frame(0x10, k), k * 1_000_000)
@@ -75,87 +87,74 @@ def test_own_echoes_are_filtered_and_timestamps_kept():
 MOTOR_SIDE = textwrap.dedent(
     """
     import json, sys
+    from hil import devices
+    from hil.devices import ResolvedDevice
     from hil.drivers.can.motor_encoder import MotorEncoder
     from hil.node import NodeContext
-    dev, steps = json.loads(sys.argv[1]), int(sys.argv[2])
+    from hil.testing import Harness
+    settings, steps = json.loads(sys.argv[1]), int(sys.argv[2])
+    dev = ResolvedDevice("can0", "can", True, settings, devices.kind("can"))
     me = MotorEncoder("motor", MotorEncoder.Params(device="can0", noise_counts=3.0),
                       NodeContext(name="motor", seed=42, layout="procs", devices={"can0": dev}))
-    me.setup()
-    omega = []
-    me.outputs["omega"]._sink = lambda port, header, payload: omega.append(payload.decode())
-    me.start(0)
+    h = Harness(me, periods={"motor": "1ms"}).start()  # the port opens here
     print("ready", flush=True)
     sys.stdin.readline()  # every port of the run is open: time may start (frames sent earlier are lost)
     for k in range(steps):
         t = k * 1_000_000
-        me.port.sync(k, 10.0, t)  # the bridge sends one frame a step: k frames before step k
-        me.now_ns = t
-        me.step(t)
-    me.stop()
-    print(json.dumps({"omega": omega, "stats": me.stats, "port": me.port.stats}), flush=True)
+        # the harness counts only this process's senders: sync on the bridge's frames in the other process as
+        # a run's transport would (it sends one a step: k before step k); the harness's own sync adds none
+        me.port.sync(k, 10.0, t)
+        h.run(until=t + 1)
+    h.close()
+    print(json.dumps({"omega": h.values("omega"), "stats": me.stats, "port": me.port.stats}), flush=True)
     """
 )
 
 
-def _bridge_run(dev, steps, motor_step=None, started=None):
-    """The controller side: a bridge sending 6 V then -3 V, recording decoded counts (one frame a step)."""
-    from hil.bus import codec
-    from hil.bus.header import Header
-    from hil.bus.schemas import Scalar
-    from hil.drivers.can.bridge import CanBridge
-    from hil.drivers.can.dbc import MOTOR_DBC
-    from hil.node import NodeContext
-
+def _bridge_run(dev, steps, started=None):
+    """The controller side alone (the motor ECU in another process): a bridge sending 6 V, then -3 V from the
+    middle on, recording decoded counts (one frame a step)."""
     br = CanBridge("ctl", CanBridge.Params(device="can0", dbc=MOTOR_DBC, node="ControllerECU"),
-                   NodeContext(name="ctl", devices={"can0": dev}))
-    br.setup()
-    counts = []
-    br.outputs["EncoderFeedback.Count"]._sink = lambda port, header, payload: counts.append((header.t_ns, payload.decode()))
-    br.start(0)
-    if started is not None:
-        started()
-    volts = br.inputs["MotorCommand.Voltage"]
-    for k in range(steps):
-        t = k * 1_000_000
-        if k in (0, steps // 2):
-            volts._deliver(t, k, Header(t, k, "src"), codec.encode(Scalar(value=6.0 if k == 0 else -3.0)))
-        br.port.sync(k, 10.0, t)  # the motor sends one frame a step
-        br.now_ns = t
-        volts._advance(t)
-        br.step(t)
-        if motor_step is not None:
-            motor_step(k, t)
-    br.stop()
-    return counts, br.stats
+                   NodeContext(name="ctl", layout="procs", devices={"can0": dev}))
+    with Harness(br, periods={"ctl": "1ms"}) as h:
+        _commands(h, steps)
+        h.start()  # the port opens here
+        if started is not None:
+            started()
+        for k in range(steps):
+            t = k * 1_000_000
+            br.port.sync(k, 10.0, t)  # the motor, in the other process, sends one frame a step
+            h.run(until=t + 1)
+    return _counts(h), br.stats
+
+
+def _commands(h, steps):
+    h.feed("ctl/MotorCommand.Voltage", 6.0, at=0)  # visible from the step at 1 ms on
+    h.feed("ctl/MotorCommand.Voltage", -3.0, at=steps // 2 * 1_000_000)
+
+
+def _counts(h):
+    return [(t, msg.value) for t, msg in h.published("ctl/EncoderFeedback.Count")]
 
 
 def test_two_processes_match_the_in_process_run():
     steps = 400
-    # reference: both nodes in this process on the virtual bus, same lockstep
-    from hil.drivers.can.motor_encoder import MotorEncoder
-    from hil.node import NodeContext
-
-    vdev = virtual_device()
-    me = MotorEncoder("motor", MotorEncoder.Params(device="can0", noise_counts=3.0),
-                      NodeContext(name="motor", seed=42, devices={"can0": vdev}))
-    me.setup()
-    ref_omega = []
-    me.outputs["omega"]._sink = lambda port, header, payload: ref_omega.append(payload.decode())
-    me.start(0)
-
-    def motor_step(k, t):  # the motor steps at the same t, after the bridge (Jacobi: it syncs on k frames)
-        me.port.sync(k, 5.0, t)
-        me.now_ns = t
-        me.step(t)
-
-    ref_counts, _ = _bridge_run(vdev, steps, motor_step)
-    me.stop()
+    # reference: both nodes in this process on the in-process virtual bus, on the engine (Jacobi: the motor
+    # syncs on the k frames the bridge sent before step k, the bridge on the motor's)
+    ctl = CanBridge("ctl", CanBridge.Params(device="can0", dbc=MOTOR_DBC, node="ControllerECU"))
+    me = MotorEncoder("motor", MotorEncoder.Params(device="can0", noise_counts=3.0), NodeContext(name="motor", seed=42))
+    with Harness([ctl, me], devices={"can0": {"can": "emulated"}}, periods={"ctl": "1ms", "motor": "1ms"}) as h:
+        assert me.ctx.devices["can0"]["interface"] == "hil_virtual"
+        _commands(h, steps)
+        h.run(until=steps * 1_000_000)
+    ref_counts, ref_omega = _counts(h), h.values("motor/omega")
     assert len(ref_counts) == steps - 1 and len(set(c for _, c in ref_counts)) > 50
+    assert len(ref_omega) == steps
 
     # the same, the motor ECU in another process over udp_multicast on loopback
     dev = udp_device()
     child = subprocess.Popen(
-        [sys.executable, "-c", MOTOR_SIDE, json.dumps(dev), str(steps)],
+        [sys.executable, "-c", MOTOR_SIDE, json.dumps(dev.settings), str(steps)],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=os.path.dirname(os.path.dirname(__file__)),
     )
 

@@ -1,26 +1,31 @@
 """Per-frame cost of the CAN path: ``python -m hil.drivers.can.bench [frames]``; prints a table (microseconds).
 
 * ``chain``: cantools encode (range check + ``strict=False``) + ``can.Message`` + ``CanPort.send`` +
-  ``CanPort.sync`` + ``CanPort.receive`` + cantools decode, one frame at a time.
+  ``CanPort.sync`` + ``CanPort.receive`` + cantools decode, one frame at a time, on an emulated device as
+  one process (``hil_virtual``) or several (``hil_udp_multicast`` on loopback) see it.
 * ``chain strict=True``: the same with cantools' own strict encode.
 * ``bridge tx+rx step``: a ``can.bridge`` sending EncoderFeedback (3 signals from its inputs) and another
-  receiving it and publishing the 3 signals (sink: no-op), each frame a virtual-time step of both.
+  receiving it and publishing the 3 signals and the stamp, each frame one virtual-time tick of both on the
+  framework's engine (``hil.testing.Harness``: the engine's tick and traffic sync included, and the harness
+  keeping the 4 published samples).
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
 import can
 
-from hil.bus.header import Header
-from hil.bus import codec
-from hil.bus.schemas import Scalar
+from hil import devices
+from hil.devices import RunInfo
 from hil.drivers.can.bridge import CanBridge
 from hil.drivers.can.dbc import MOTOR_DBC, load
 from hil.drivers.can.port import CanPort
-from hil.drivers.can.testing import context, virtual_device
+from hil.testing import Harness, emulated_devices
+
+CAN0 = {"can0": {"can": "emulated"}}
 
 
 def _best(f, n: int, repeat: int = 5) -> float:
@@ -32,9 +37,17 @@ def _best(f, n: int, repeat: int = 5) -> float:
     return best
 
 
+def emulated(layout: str) -> dict:
+    """The settings of an emulated can0 as a run with this layout (``inproc``, ``procs``) resolves it."""
+    if layout == "inproc":
+        return emulated_devices(CAN0)["can0"].settings
+    kind = devices.kind("can")
+    return kind.resolve("can0", kind.Config(can="emulated"), RunInfo(f"can-bench-{os.getpid()}", layout))
+
+
 def chain(dev: dict, n: int, strict: bool) -> float:
     m = load(MOTOR_DBC).get_message_by_name("EncoderFeedback")
-    a, b = CanPort("can0", dev), CanPort("can0", dev)
+    a, b = CanPort("can0", dev).open(), CanPort("can0", dev).open()
     sigs = [(s.name, s.minimum, s.maximum) for s in m.signals]
     decode, encode = m.decode, m.encode
 
@@ -62,45 +75,27 @@ def chain(dev: dict, n: int, strict: bool) -> float:
 
 
 def bridge_steps(n: int) -> float:
-    dev = {"can0": virtual_device()}
-    tx = CanBridge("tx", CanBridge.Params(device="can0", dbc=MOTOR_DBC, node="MotorECU"), context("tx", dev))
-    rx = CanBridge("rx", CanBridge.Params(device="can0", dbc=MOTOR_DBC, rx=["EncoderFeedback"], stats_period=0),
-                   context("rx", dev))
-    for node in (tx, rx):
-        node.setup()
-        for port in node.outputs.values():
-            port._sink = lambda port, header, payload: None
-        node.start(0)
-    payload = codec.encode(Scalar(value=1.0))
-    for i, port in enumerate(tx.inputs.values()):
-        port._deliver(0, i, Header(0, 1, "src"), payload)
-        port._advance(0)
-    t = [0]
+    tx = CanBridge("tx", CanBridge.Params(device="can0", dbc=MOTOR_DBC, node="MotorECU"))
+    rx = CanBridge("rx", CanBridge.Params(device="can0", dbc=MOTOR_DBC, rx=["EncoderFeedback"], stats_period=0))
+    with Harness([tx, rx], devices=CAN0, periods={"tx": "1ms", "rx": "1ms"}) as h:
+        for name in tx.inputs:
+            h.feed(f"tx/{name}", 1.0, at=0)  # visible from the step at 1 ms: tx sends from then on
+        h.run(until=2_000_000)  # ... and rx receives a frame every tick from 2 ms on
 
-    def run(k: int) -> None:
-        for _ in range(k):
-            t[0] += 1_000_000
-            now = t[0]
-            rx.port.sync(tx.port.sent, 1.0, now)
-            tx.now_ns = rx.now_ns = now
-            tx.step(now)
-            rx.step(now)
+        def run(k: int) -> None:
+            h.run(until=h.now_ns + k * 1_000_000)
 
-    try:
-        return _best(run, n)
-    finally:
-        tx.stop()
-        rx.stop()
+        best = _best(run, n)
+        assert rx.stats["received"] == tx.stats["sent"] - 1 and rx.stats["unknown_id"] == 0
+        return best
 
 
 def main(argv: list[str]) -> None:
     n = int(argv[0]) if argv else 20000
-    udp = {"kind": "can", "interface": "udp_multicast", "channel": "239.77.9.9", "bitrate": None, "fd": False,
-           "emulated": True, "options": {"port": 47399}}
     rows = [
-        ("chain, virtual", chain(virtual_device(), n, strict=False)),
-        ("chain strict=True, virtual", chain(virtual_device(), n, strict=True)),
-        ("chain, udp_multicast loopback (1 process)", chain(udp, max(n // 4, 1000), strict=False)),
+        ("chain, virtual", chain(emulated("inproc"), n, strict=False)),
+        ("chain strict=True, virtual", chain(emulated("inproc"), n, strict=True)),
+        ("chain, udp_multicast loopback (1 process)", chain(emulated("procs"), max(n // 4, 1000), strict=False)),
         ("bridge tx+rx step (3 signals), virtual", bridge_steps(n)),
     ]
     print(f"{'per frame':46s} {'us':>8s}")
