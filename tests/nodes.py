@@ -118,3 +118,15 @@ class LampNode(Node):
 
     def stop(self):
         LAMP_EVENTS.append(("stop", "open" if self.lamp.is_open else "closed"))
+
+
+class NanSource(Node):
+    """Publishes 1.0, then NaN from its fifth step (a diverging signal)."""
+
+    def setup(self):
+        self.out = self.output("out")
+        self.n = 0
+
+    def step(self, t_ns):
+        self.n += 1
+        self.out.publish(value=float("nan") if self.n >= 5 else 1.0)

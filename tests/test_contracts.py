@@ -128,3 +128,14 @@ def test_a_device_kinds_config_errors_name_the_place(lamp_kind):
     with pytest.raises(ScenarioError) as exc:
         validate(unknown)
     assert exc.value.path == "rig.devices.lamp0" and "lamp" in exc.value.message and "can" in exc.value.message
+
+
+def test_a_nan_on_a_wire_is_a_named_fault_not_a_traceback(tmp_path):
+    """JSON carries a NaN as null: the consumer's step is a run-time fault naming node, input and time."""
+    doc = {"name": "nan", "duration": "20ms",
+           "rig": {"nodes": [{"name": "src", "type": "tests.nodes:NanSource", "period": "1ms"},
+                             {"name": "pid", "type": "pid", "period": "1ms"}]},
+           "wiring": ["src/out -> pid/measurement"]}
+    res = run(validate(doc), out_dir=str(tmp_path / "out"))
+    assert res.exit_code == FAULT
+    assert "'pid'" in res.error and "'measurement'" in res.error and "t=5ms" in res.error

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
+import msgspec
+
 from hil.bus.schemas import Log
 from hil.engine.system import Member
 from hil.node import Node, NodeError, StallError
@@ -61,9 +63,13 @@ class NodeHost:
         while self._params and self._params[0][0] <= t_ns:
             _, name, value = self._params.pop(0)
             self._guard(f"set_param({name}={value!r})", t_ns, lambda: node.set_param(name, value))
-        for port in node.inputs.values():
-            if port._pending or port.fresh:  # nothing arrived and nothing to clear: skip
-                port._advance(t_ns)
+        try:
+            for port in node.inputs.values():
+                if port._pending or port.fresh:  # nothing arrived and nothing to clear: skip
+                    port._advance(t_ns)
+        except msgspec.ValidationError as exc:  # e.g. a NaN, which JSON carries as null
+            raise NodeError(f"node {self.name!r}: a sample on input {port.name!r} at t={format_ns(t_ns)} "
+                            f"does not fit {port.schema.__name__}: {exc}") from None
         if others_sent is not None:
             for ex in node.exchanges:
                 try:

@@ -83,7 +83,7 @@ class LocalTransport:
     def before_step(self, host: NodeHost, t_ns: int) -> None:
         """Everything a local node may see at ``t_ns`` is already here."""
 
-    def remote_sent(self, device: str, t_ns: int) -> int:
+    def remote_sent(self, host: NodeHost, device: str, t_ns: int) -> int:
         """Frames sent on ``device`` before ``t_ns`` by nodes in other processes: none here."""
         return 0
 

@@ -128,5 +128,5 @@ class Engine:
             if dev in out:
                 continue
             n = sum(sent.get(dev, 0) for name, sent in snapshot.items() if name != host.name)
-            out[dev] = n + self.transport.remote_sent(dev, t_ns)
+            out[dev] = n + self.transport.remote_sent(host, dev, t_ns)
         return out

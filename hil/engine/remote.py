@@ -89,20 +89,20 @@ class _Peer:
 
 
 class ZenohTransport(LocalTransport):
+    """``local``: the nodes of this process. The ``leader`` (the runner) also records every sample, judges
+    stalls (``alive()`` raises for a dead process) and speaks on ``@ctl``; followers hear it."""
+
     def __init__(self, system: System, session: zenoh.Session, local: list[str], *, leader: bool = False,
                  recorder: Any = None, records: Callable[[str], bool] | None = None,
                  alive: Callable[[], None] | None = None, schemas: dict[str, str] | None = None):
         super().__init__(system, recorder=recorder, records=records, session=session, mirror=False)
-        self.local, self.leader = set(local), leader
-        self.run_id = system.run_id
-        self.virtual = system.virtual
-        self._alive = alive or (lambda: None)
-        self._schemas = schemas or {}
+        self.local, self.leader, self.virtual = set(local), leader, system.virtual
+        self._alive, self._schemas = alive or (lambda: None), schemas or {}
         self._inbox: collections.deque = collections.deque()
         self._cond = threading.Condition()
         self._waiting = False
         self.control: protocol.Control | None = None  # the leader's last word (followers)
-        self._status: dict[str, str] = {}
+        self._status: dict[str, str] = {}  # node -> what it said it waits on (leader)
         self.peers = {m.name: _Peer(m) for m in system.members if m.name not in self.local}
         self._by_device: dict[str, list[_Peer]] = {}
         for peer in self.peers.values():
@@ -111,7 +111,8 @@ class ZenohTransport(LocalTransport):
         self._remote_inputs: dict[str, list[tuple[str, str, int]]] = {}  # local node -> [(port, source, lag)]
         self._have: dict[str, int] = {}  # source topic -> newest sequence received
         self._subs: list[Any] = []
-        self._acks_pub: dict[str, Any] = {}
+        self._acks: dict[str, Any] = {}
+        self._hosts: list[NodeHost] = []
         self._last_progress = time.monotonic()
         self._recorded_upto = -1
         self._ticks = 0
@@ -120,46 +121,39 @@ class ZenohTransport(LocalTransport):
     def wire(self, hosts: list[NodeHost]) -> None:
         super().wire(hosts)
         self._hosts = hosts
-        s, run = self.session, self.run_id
-        by_name = {h.name: h.node for h in hosts}
+        s, run = self.session, self.system.run_id
+        nodes = {h.name: h.node for h in hosts}
         feeds: dict[str, list[LinkModel]] = {}
         for w in self.system.wires:
-            if w.node in by_name and w.source_node not in self.local:
-                consumer = f"{w.node}/{w.port}"
-                feeds.setdefault(w.source, []).append(
-                    LinkModel(f"{w.source}->{consumer}", by_name[w.node].inputs[w.port], w.latency_ns, w.faults()))
+            if w.node in nodes and w.source_node not in self.local:
+                feeds.setdefault(w.source, []).append(LinkModel(f"{w.source}->{w.node}/{w.port}",
+                                                                nodes[w.node].inputs[w.port], w.latency_ns, w.faults()))
                 self._remote_inputs.setdefault(w.node, []).append((w.port, w.source, w.lag_ns))
                 peer = self.peers[w.source_node]
                 peer.lag_ns = max(peer.lag_ns, w.lag_ns)
+        on_data = self._on_data(feeds)
         if self.leader:  # the recorder hears every sample of the run; links take the ones they need
-            self._subs.append(s.declare_subscriber(keys.run_data(run), self._on_any_sample(feeds)))
+            self._subs.append(s.declare_subscriber(keys.run_data(run), on_data))
             for peer in self.peers.values():
                 for pname, port in peer.member.manifest.get("outputs", {}).items():
                     if self.recorder is not None:
                         self.recorder.declare(f"{peer.member.name}/{pname}", port["unit"])
-        else:
-            for source, links in feeds.items():
-                node, _, port = source.partition("/")
-                self._have[source] = 0
-                self._subs.append(s.declare_subscriber(keys.data_key(run, node, port), self._on_sample(source, links)))
-        wanted = set(self.peers) if self.leader else self._depended_on(by_name)
-        for name in wanted:
-            self._subs.append(s.declare_subscriber(keys.control_key(run, "ack", name), self._on_ack))
-        if self.leader:
+            wanted = set(self.peers)
             self._subs.append(s.declare_subscriber(keys.control_key(run, "status", "*"), self._on_status))
         else:
+            for source in feeds:
+                self._have[source] = 0
+                self._subs.append(s.declare_subscriber(keys.data_key(run, *source.split("/", 1)), on_data))
+            wanted = {src.partition("/")[0] for src in feeds}  # producers, and the devices' other users
+            for name in nodes:
+                for dev in self.system.member(name).exchanges:
+                    wanted |= {p.member.name for p in self._by_device.get(dev, [])}
             self._subs.append(s.declare_subscriber(keys.control_key(run, "ctl"), self._on_control))
+        for name in wanted:
+            self._subs.append(s.declare_subscriber(keys.control_key(run, "ack", name), self._on_ack))
         for h in hosts:
-            self._acks_pub[h.name] = s.declare_publisher(keys.control_key(run, "ack", h.name),
-                                                         congestion_control=zenoh.CongestionControl.BLOCK)
-
-    def _depended_on(self, local_nodes: dict[str, Any]) -> set[str]:
-        """Remote nodes whose progress a local node waits for: its producers and its devices' other users."""
-        out = {src.partition("/")[0] for ins in self._remote_inputs.values() for _, src, _ in ins}
-        for name in local_nodes:
-            for dev in self.system.member(name).exchanges:
-                out |= {p.member.name for p in self._by_device.get(dev, [])}
-        return out
+            self._acks[h.name] = s.declare_publisher(keys.control_key(run, "ack", h.name),
+                                                     congestion_control=zenoh.CongestionControl.BLOCK)
 
     # -- callbacks (Zenoh threads): queue and wake, nothing else ------------------------------------
     def _push(self, item) -> None:
@@ -168,30 +162,24 @@ class ZenohTransport(LocalTransport):
             with self._cond:
                 self._cond.notify()
 
-    def _on_sample(self, source: str, links: list[LinkModel]):
-        def on(sample) -> None:
-            self._push((source, links, Header.unpack(sample.attachment.to_bytes()), sample.payload.to_bytes()))
-        return on
-
-    def _on_any_sample(self, feeds: dict[str, list[LinkModel]]):
+    def _on_data(self, feeds: dict[str, list[LinkModel]]):
         def on(sample) -> None:
             _, node, port = keys.split_data_key(str(sample.key_expr))
-            if node in self.local:  # our own samples, recorded as they were published
-                return
-            source = f"{node}/{port}"
-            self._push((source, feeds.get(source, ()), Header.unpack(sample.attachment.to_bytes()),
-                        sample.payload.to_bytes()))
+            if node not in self.local:  # (our own samples were recorded as they were published)
+                source = f"{node}/{port}"
+                self._push((source, feeds.get(source, ()), Header.unpack(sample.attachment.to_bytes()),
+                            sample.payload.to_bytes()))
         return on
 
     def _on_ack(self, sample) -> None:
         self._push(protocol.decode_ack(sample.payload.to_bytes()))
 
+    def _on_control(self, sample) -> None:
+        self._push(protocol.decode_control(sample.payload.to_bytes()))
+
     def _on_status(self, sample) -> None:
         st = protocol.decode_status(sample.payload.to_bytes())
         self._status[st.node] = f"at t={format_ns(st.t)} it waits for {st.waiting}"
-
-    def _on_control(self, sample) -> None:
-        self._push(protocol.decode_control(sample.payload.to_bytes()))
 
     # -- the main thread's side ---------------------------------------------------------------------
     def _pump(self) -> None:
@@ -208,7 +196,18 @@ class ZenohTransport(LocalTransport):
                 if record and self._records_topic(source):
                     self.recorder.add(source, self._schemas.get(source, "hil.Log"), header, payload)
             elif isinstance(item, protocol.Ack):
-                self._on_progress(item)
+                peer = self.peers.get(item.node)
+                if peer is None:
+                    continue
+                self._last_progress = time.monotonic()
+                if item.error:
+                    peer.error = item
+                if item.done:
+                    peer.done = item
+                    continue
+                peer.add(item.t, item.seqs, item.sent)
+                if self.leader:  # the leader only ever reads the newest
+                    peer.prune(item.t + peer.lag_ns)
             else:
                 self.control = item
 
@@ -218,36 +217,31 @@ class ZenohTransport(LocalTransport):
             keep = self._recorded[topic] = self._records(topic)
         return keep
 
-    def _on_progress(self, ack: protocol.Ack) -> None:
-        peer = self.peers.get(ack.node)
-        if peer is None:
-            return
-        self._last_progress = time.monotonic()
-        if ack.error:
-            peer.error = ack
-        if ack.done:
-            peer.done = ack
-            return
-        peer.add(ack.t, ack.seqs, ack.sent)
-        if self.leader:  # the leader only ever reads the newest
-            peer.prune(ack.t + peer.lag_ns)
-
-    def _wait(self, ready: Callable[[], bool], what: Callable[[], str], node: str, t_ns: int) -> None:
-        """Block until ``ready()``; a follower tells the leader what it waits on, the leader judges stalls."""
+    def _wait(self, ready: Callable[[], bool], what: Callable[[], str] | None = None, node: str = "",
+              t_ns: int = 0, timeout_s: float | None = None) -> None:
+        """Block until ``ready()``. A follower tells the leader what it waits on and ends on its abort; the
+        leader judges stalls (no acknowledgement from anyone for ``stall_timeout``) and dead processes."""
         since = time.monotonic()
         reported = False
         while True:
             self._pump()
-            self._check()
+            if self.leader:
+                self._alive()
+                for peer in self.peers.values():
+                    if peer.error is not None:
+                        raise (StallError if peer.error.stall else NodeError)(peer.error.error)
+            elif self.control is not None and self.control.op == "abort":
+                raise RunAborted("the run was stopped by the runner")
             if ready():
                 return
             now = time.monotonic()
-            if self.leader:
-                if now - self._last_progress > self.system.stall_timeout_s:
-                    raise StallError(self._describe_stall())
-            elif not reported and now - since > STATUS_AFTER_S:
+            if timeout_s is not None and now - since > timeout_s:
+                raise StallError(f"no word from the runner within {timeout_s:g} s")
+            if self.leader and now - self._last_progress > self.system.stall_timeout_s:
+                raise StallError(self._describe_stall())
+            if what is not None and not reported and now - since > STATUS_AFTER_S:
                 reported = True
-                self.session.put(keys.control_key(self.run_id, "status", node),
+                self.session.put(keys.control_key(self.system.run_id, "status", node),
                                  protocol.encode(protocol.Status(node=node, t=t_ns, waiting=what())))
             with self._cond:
                 self._waiting = True
@@ -255,57 +249,45 @@ class ZenohTransport(LocalTransport):
                     self._cond.wait(0.05)
                 self._waiting = False
 
-    def _check(self) -> None:
-        """Errors of other nodes, the leader's abort, dead processes: end this wait."""
-        if self.leader:
-            self._alive()
-            for peer in self.peers.values():
-                if peer.error is not None:
-                    raise (StallError if peer.error.stall else NodeError)(peer.error.error)
-        elif self.control is not None and self.control.op in ("abort", "stop"):
-            raise RunAborted("the run was stopped by the runner")
-
     def _describe_stall(self) -> str:
         live = [p for p in self.peers.values() if p.done is None]
         if not live:
             return f"no node answered within {self.system.stall_timeout_s:g} s"
         laggard = min(live, key=lambda p: -2 if p.acked is None else p.acked)
-        m = laggard.member
-        nxt = m.offset_ns if laggard.acked is None or laggard.acked < m.offset_ns else laggard.acked + m.period_ns
+        m, acked = laggard.member, laggard.acked
+        nxt = m.offset_ns if acked is None or acked < m.offset_ns else acked + m.period_ns
         waiting = self._status.get(m.name)
         return (f"node {m.name!r} stalled at step t={nxt / 1e9:.6f} s: no progress within "
                 f"{self.system.stall_timeout_s:g} s" + (f"; {waiting}" if waiting else ""))
 
+    def _step_of(self, peer: _Peer, bound_ns: int, node: str, t_ns: int, why: str):
+        """(seqs, sent) of ``peer`` as of its last step at or before ``bound_ns``, once it has acknowledged it."""
+        step = peer.need(bound_ns)
+        if peer.at(step) is None:
+            self._wait(lambda: peer.at(step) is not None, lambda: f"{peer.member.name}'s step {format_ns(step)}{why}",
+                       node, t_ns)
+        return peer.at(step)
+
     # -- the engine's hooks -------------------------------------------------------------------------
     def before_step(self, host: NodeHost, t_ns: int) -> None:
+        self._pump()
         if not self.virtual:
-            self._pump()
             return
         for port, source, lag in self._remote_inputs.get(host.name, ()):
             peer = self.peers[source.partition("/")[0]]
-            step = peer.need(t_ns - lag)
-            self._wait(lambda: peer.at(step) is not None, lambda: f"{peer.member.name}'s step {format_ns(step)}",
-                       host.name, t_ns)
-            want = peer.at(step)[0].get(source.partition("/")[2], 0)
+            want = self._step_of(peer, t_ns - lag, host.name, t_ns, "")[0].get(source.partition("/")[2], 0)
             if self._have.get(source, 0) < want:
                 self._wait(lambda: self._have.get(source, 0) >= want,
                            lambda: f"input {port!r} (sample {want} from {source}, has {self._have.get(source, 0)})",
                            host.name, t_ns)
-        self._pump()
 
-    def remote_sent(self, device: str, t_ns: int) -> int:
-        total = 0
-        for peer in self._by_device.get(device, ()):
-            step = peer.need(t_ns - 1)
-            self._wait(lambda: peer.at(step) is not None,
-                       lambda: f"{peer.member.name}'s step {format_ns(step)} (traffic on device {device!r})",
-                       peer.member.name, t_ns)
-            total += peer.at(step)[1].get(device, 0)
-        return total
+    def remote_sent(self, host: NodeHost, device: str, t_ns: int) -> int:
+        return sum(self._step_of(peer, t_ns - 1, host.name, t_ns, f" (traffic on device {device!r})")[1].get(device, 0)
+                   for peer in self._by_device.get(device, ()))
 
     def _ack(self, host: NodeHost, t: int, **kw: Any) -> None:
         node = host.node
-        self._acks_pub[host.name].put(protocol.encode(protocol.Ack(
+        self._acks[host.name].put(protocol.encode(protocol.Ack(
             node=host.name, t=t, seqs={p: port.seq for p, port in node.outputs.items()}, sent=host.sent(), **kw)))
 
     def started(self, hosts: list[NodeHost]) -> None:
@@ -317,12 +299,6 @@ class ZenohTransport(LocalTransport):
         if self.virtual:
             self._ack(host, t_ns)
 
-    def failed(self, hosts: list[NodeHost], error: str, stall: bool) -> None:
-        """Tell the leader this process's run ended in an error (followers)."""
-        for h in hosts:
-            self._acks_pub[h.name].put(protocol.encode(protocol.Ack(node=h.name, done=True, error=error, stall=stall)))
-            error, stall = None, False  # once is enough: the first node names it
-
     def after_tick(self, t_ns: int) -> None:
         if not self.leader:
             self._ticks += 1
@@ -330,15 +306,12 @@ class ZenohTransport(LocalTransport):
                 for peer in self.peers.values():
                     peer.prune(t_ns)
             return
-        self._pump()
-        self._check()
+        self._wait(lambda: True)  # take what came in; raise for failed or dead nodes
         if not self.virtual:
             if self.recorder is not None:
                 self.recorder.flush(t_ns - REALTIME_SLACK_NS)
-            return
-        self._flush(t_ns)
-        if t_ns - self._recorded_upto > LEAD_WINDOW_NS:  # the timeline waits for the rest of the run
-            self._wait(lambda: self._flush(t_ns) >= t_ns - LEAD_WINDOW_NS // 2, lambda: "", "", t_ns)
+        elif self._flush(t_ns) < t_ns - LEAD_WINDOW_NS:  # the timeline waits for the rest of the run
+            self._wait(lambda: self._flush(t_ns) >= t_ns - LEAD_WINDOW_NS // 2)
 
     def _flush(self, local_t: int) -> int:
         """Record everything every node has acknowledged and delivered; the time recorded up to."""
@@ -354,9 +327,8 @@ class ZenohTransport(LocalTransport):
                 upto = min(upto, acked + m.period_ns - 1 if acked >= m.offset_ns else m.offset_ns - 1)
                 seqs = peer.newest()[0]
             name = peer.member.name
-            for port, seq in seqs.items():
-                if self._have.get(f"{name}/{port}", 0) < seq:
-                    return self._recorded_upto
+            if any(self._have.get(f"{name}/{port}", 0) < seq for port, seq in seqs.items()):
+                return self._recorded_upto
         if upto > self._recorded_upto:
             self._recorded_upto = upto
             if self.recorder is not None:
@@ -368,37 +340,36 @@ class ZenohTransport(LocalTransport):
             for h in self._hosts:
                 st = stats.get(h.name)
                 self._ack(h, end_ns, done=True, stats=st.summary() if st is not None else None)
-            self.wait_control(("stop",))
+            self.wait_control("stop")
             return
         self._last_progress = time.monotonic()
         peers = list(self.peers.values())
-        self._wait(lambda: all(p.done is not None for p in peers), lambda: "", "", end_ns)
+        self._wait(lambda: all(p.done is not None for p in peers))
+        final = {f"{p.member.name}/{port}": seq for p in peers for port, seq in (p.done.seqs or {}).items()}
         if self.virtual:
-            final = {f"{p.member.name}/{port}": seq for p in peers for port, seq in (p.done.seqs or {}).items()}
-            self._wait(lambda: all(self._have.get(t, 0) >= s for t, s in final.items()), lambda: "", "", end_ns)
+            self._wait(lambda: all(self._have.get(t, 0) >= s for t, s in final.items()))
         self._pump()
         if self.recorder is not None:
             self.recorder.flush()
 
-    def wait_control(self, ops: tuple[str, ...], timeout_s: float | None = None) -> protocol.Control:
-        """A follower waits for the leader's go (or stop/abort)."""
-        deadline = None if timeout_s is None else time.monotonic() + timeout_s
-        while True:
-            self._pump()
-            if self.control is not None and self.control.op in ops + ("abort",):
-                return self.control
-            if deadline is not None and time.monotonic() > deadline:
-                raise StallError(f"no word from the runner within {timeout_s:g} s")
-            with self._cond:
-                self._waiting = True
-                if not self._inbox:
-                    self._cond.wait(0.05)
-                self._waiting = False
+    def failed(self, error: str, stall: bool) -> None:
+        """A follower's run ended in an error: the leader names it (once, by the first node)."""
+        self._acks[self._hosts[0].name].put(protocol.encode(protocol.Ack(
+            node=self._hosts[0].name, done=True, error=error, stall=stall)))
+
+    def wait_control(self, op: str, timeout_s: float | None = None) -> protocol.Control:
+        """A follower waits for the leader's ``op`` (``go``, ``stop``); an abort ends the wait too."""
+        try:
+            self._wait(lambda: self.control is not None and self.control.op == op, timeout_s=timeout_s)
+        except RunAborted:
+            pass
+        return self.control
 
     def say(self, op: str, t0_wall: int = 0) -> None:
         """The leader's word to every process."""
         self._last_progress = time.monotonic()
-        self.session.put(keys.control_key(self.run_id, "ctl"), protocol.encode(protocol.Control(op=op, t0_wall=t0_wall)),
+        self.session.put(keys.control_key(self.system.run_id, "ctl"),
+                         protocol.encode(protocol.Control(op=op, t0_wall=t0_wall)),
                          congestion_control=zenoh.CongestionControl.BLOCK)
 
     def close(self) -> None:

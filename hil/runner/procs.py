@@ -64,13 +64,10 @@ class ProcsExecutor:
         return self.engine.steps if self.engine is not None else 0
 
     @property
-    def stats(self) -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        if self.transport is not None:
-            for name, peer in self.transport.peers.items():
-                if peer.done is not None and peer.done.stats:
-                    out[name] = _Summary(peer.done.stats)
-        return out
+    def stats(self) -> dict[str, dict[str, float]]:
+        """Real-time statistics of every node, as its process reported them."""
+        peers = self.transport.peers.values() if self.transport is not None else ()
+        return {p.member.name: p.done.stats for p in peers if p.done is not None and p.done.stats}
 
     def _check_alive(self) -> None:
         for name, proc in self.procs.items():
@@ -169,16 +166,6 @@ class ProcsExecutor:
         self.session.close()
 
 
-class _Summary:
-    """A node process's real-time statistics, as the run's report reads them."""
-
-    def __init__(self, summary: dict[str, float]):
-        self._summary = summary
-
-    def summary(self) -> dict[str, float]:
-        return self._summary
-
-
 def load_plan(path: str) -> tuple[Plan, str | None]:
     with open(path) as f:
         spec = json.load(f)
@@ -210,8 +197,8 @@ def node_main(args) -> int:
         group = system.member(names[0]).process
         token = session.liveliness().declare_token(keys.control_key(plan.run_id, "alive", group))
         try:
-            go = transport.wait_control(("go",))
-            if go.op != "go":
+            go = transport.wait_control("go")
+            if go is None or go.op != "go":
                 return 0
             engine = Engine(system, hosts, clock=_clock(plan, hosts, go.t0_wall), transport=transport)
             try:
@@ -220,8 +207,11 @@ def node_main(args) -> int:
                 return 0
             except (NodeError, StallError) as exc:
                 print(f"hil node {' '.join(names)}: {exc}", file=sys.stderr)
-                transport.failed(hosts, str(exc), isinstance(exc, StallError))
-                _wait_quietly(transport)
+                transport.failed(str(exc), isinstance(exc, StallError))
+                try:
+                    transport.wait_control("stop", timeout_s=10.0)
+                except StallError:
+                    pass
                 return 3
             except KeyboardInterrupt:
                 return 130
@@ -229,10 +219,3 @@ def node_main(args) -> int:
         finally:
             token.undeclare()
             transport.close()
-
-
-def _wait_quietly(transport: ZenohTransport) -> None:
-    try:
-        transport.wait_control(("stop",), timeout_s=10.0)
-    except (StallError, NodeError):
-        pass

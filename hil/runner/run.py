@@ -67,8 +67,8 @@ class InprocExecutor:
         return self.engine.steps if self.engine is not None else 0
 
     @property
-    def stats(self) -> dict[str, Any]:
-        return self.engine.stats if self.engine is not None else {}
+    def stats(self) -> dict[str, dict[str, float]]:
+        return {k: v.summary() for k, v in self.engine.stats.items()} if self.engine is not None else {}
 
     def build(self) -> None:
         system = self.plan.system
@@ -169,7 +169,7 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
         if bar is not None:
             bar.stop()
         if executor is not None:  # first: the procs executor records what is still in flight as it closes
-            result.steps, result.stats = executor.steps, {k: v.summary() for k, v in executor.stats.items()}
+            result.steps, result.stats = executor.steps, executor.stats
             executor.close()
         if recorder is not None:
             recorder.close()
