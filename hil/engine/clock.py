@@ -13,7 +13,8 @@ from hil.time.realtime import Pacer, StepStats, spin_for
 class VirtualClock:
     """Lockstep: a tick runs as soon as the previous one is done."""
 
-    virtual = True
+    virtual = True  # devices are synchronised between steps
+    paces = False  # no wall-clock waits, skips or step statistics
     stats: dict[str, StepStats] = {}
 
     def wait_until(self, t_ns: int) -> int:
@@ -41,6 +42,7 @@ class PacedClock:
     (``overrun: skip``) or run late (``catch_up``); lateness and duration of every step are kept."""
 
     virtual = False
+    paces = True
 
     def __init__(self, pacing: Pacing, periods: dict[str, int], *, t0_ns: int | None = None, processes: int = 1):
         self.pacing = pacing

@@ -21,6 +21,9 @@ class LocalTransport:
     """``recorder`` (``declare``/``add``/``flush``) keeps the topics ``records(topic)`` accepts; ``session``
     mirrors each topic on Zenoh while a subscriber matches it."""
 
+    #: Whether the engine must call ``before_step``, ``remote_sent`` and ``after_step`` (other processes).
+    remote = False
+
     def __init__(self, system: System, *, recorder: Any = None, records: Callable[[str], bool] | None = None,
                  session: Any = None, mirror: bool = True):
         self.system, self.recorder, self.session = system, recorder, session

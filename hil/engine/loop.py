@@ -89,26 +89,38 @@ class Engine:
     def run_until(self, end_ns: int) -> None:
         """Run every tick before ``end_ns``."""
         hosts, clock, transport, dog = self.hosts, self.clock, self.transport, self._dog
-        virtual = clock.virtual
-        synced = self._synced if virtual else []
+        synced = self._synced if clock.virtual else []
+        paced, remote = clock.paces, transport.remote  # (skip the hooks a local virtual run does not need)
         progress = self.progress
         while self._next is not None and self._next[0] < end_ns:
             t, due = self._next
-            late = clock.wait_until(t)
-            snapshot = {h.name: h.sent() for h in synced} if synced else None
+            late = clock.wait_until(t) if paced else 0
+            totals: dict[str, int] | None = None
+            if synced:  # what every local node had sent on each device before this tick
+                totals = {}
+                for h in synced:
+                    for dev, n in h.sent().items():
+                        totals[dev] = totals.get(dev, 0) + n
             for i in due:
                 host = hosts[i]
-                if not clock.admit(host.name, late):
-                    continue
-                started = clock.begin(host.name)
-                transport.before_step(host, t)
-                others = self._others_sent(host, t, snapshot) if snapshot is not None and host.node.exchanges else None
+                if paced:
+                    if not clock.admit(host.name, late):
+                        continue
+                    started = clock.begin(host.name)
+                if remote:
+                    transport.before_step(host, t)
+                others = None
+                if totals is not None and host.node.exchanges:
+                    others = {dev: totals.get(dev, 0) - n + (transport.remote_sent(host, dev, t) if remote else 0)
+                              for dev, n in host.sent().items()}
                 if dog is not None:
                     dog.arm(host.label, t)
                 host.prepare(t, others)
                 host.step(t)
-                transport.after_step(host, t)
-                clock.end(host.name, t, started)
+                if remote:
+                    transport.after_step(host, t)
+                if paced:
+                    clock.end(host.name, t, started)
             if dog is not None:
                 dog.disarm()
             transport.after_tick(t)
@@ -119,14 +131,3 @@ class Engine:
                 progress(t)
             self._next = next(self._ticks, None)
         self.t_ns = max(self.t_ns, end_ns)
-
-    def _others_sent(self, host: NodeHost, t_ns: int, snapshot: dict[str, dict[str, int]]) -> dict[str, int]:
-        """Per device of ``host``: what every other node had sent on it before ``t_ns``."""
-        out: dict[str, int] = {}
-        for ex in host.node.exchanges:
-            dev = ex.device
-            if dev in out:
-                continue
-            n = sum(sent.get(dev, 0) for name, sent in snapshot.items() if name != host.name)
-            out[dev] = n + self.transport.remote_sent(host, dev, t_ns)
-        return out

@@ -92,6 +92,8 @@ class ZenohTransport(LocalTransport):
     """``local``: the nodes of this process. The ``leader`` (the runner) also records every sample, judges
     stalls (``alive()`` raises for a dead process) and speaks on ``@ctl``; followers hear it."""
 
+    remote = True
+
     def __init__(self, system: System, session: zenoh.Session, local: list[str], *, leader: bool = False,
                  recorder: Any = None, records: Callable[[str], bool] | None = None,
                  alive: Callable[[], None] | None = None, schemas: dict[str, str] | None = None):
