@@ -143,7 +143,9 @@ class InputPort:
         if len(due) > 1:
             due.sort(key=lambda p: (p[0], p[1]))
         decode = self._decode
-        self.samples = [(header, decode(payload)) for _, _, header, payload in due]
+        # In one process a sample arrives as the message object itself; from another (or through a fault
+        # that rewrites it) as its JSON bytes.
+        self.samples = [(header, decode(data) if type(data) is bytes else data) for _, _, header, data in due]
         header, self.msg = self.samples[-1]
         self.t_ns = header.t_ns
         self.fresh = True
@@ -158,17 +160,23 @@ class OutputPort:
         self.name, self.schema, self.unit = name, schema, unit
         self.seq = 0
         self._node = node
-        self._sink: Callable[[OutputPort, Header, bytes], None] | None = None
+        #: The framework's: receives (port, header, message); it encodes only for who needs bytes.
+        self._sink: Callable[[OutputPort, Header, Message], None] | None = None
 
     def publish(self, msg: Message | None = None, /, **fields: Any) -> None:
+        """Publish a message (``Scalar`` values are made floats, as a JSON round trip across processes
+        would make them, so that every layout hands consumers the same thing)."""
         if msg is None:
+            if self.schema is Scalar and type(fields.get("value")) is not float:
+                fields["value"] = float(fields["value"])
             msg = self.schema(**fields)
         elif type(msg) is not self.schema:
             raise TypeError(f"{self._node.name}/{self.name} publishes {self.schema.__name__}, not {type(msg).__name__}")
+        elif type(msg) is Scalar and type(msg.value) is not float:
+            msg = Scalar(value=float(msg.value))
         self.seq += 1
-        header = Header(self._node.now_ns, self.seq, self._node.name)
         if self._sink is not None:
-            self._sink(self, header, codec.encode(msg))
+            self._sink(self, Header(self._node.now_ns, self.seq, self._node.name), msg)
 
 
 class Exchange:

@@ -199,12 +199,8 @@ class Harness:
         self.close()
 
     # -- outputs ------------------------------------------------------------------------------------
-    def _capture(self, topic: str, port: Any, header: Header, payload: bytes) -> None:
-        # kept as published and decoded when read, so capturing costs a step next to nothing
-        self._published.setdefault(topic, []).append((header.t_ns, port.schema, payload))
-
-    def _decoded(self, topic: str) -> list[tuple[int, Any]]:
-        return [(t, codec.decoder(schema).decode(payload)) for t, schema, payload in self._published.get(topic, [])]
+    def _capture(self, topic: str, port: Any, header: Header, msg: Any) -> None:
+        self._published.setdefault(topic, []).append((header.t_ns, msg))
 
     def _output(self, ref: str):
         return self._port(ref, "output")
@@ -214,7 +210,7 @@ class Harness:
 
     def published(self, port: str) -> list[tuple[int, Any]]:
         """Every sample an output published so far: [(t_ns, message)], oldest first."""
-        return self._decoded(self._topic(port))
+        return list(self._published.get(self._topic(port), []))
 
     def values(self, port: str) -> list[float]:
         """The ``value`` of every sample of a Scalar output."""
@@ -223,4 +219,4 @@ class Harness:
     def last(self, port: str) -> Any:
         """The newest message of an output (None if it published nothing)."""
         got = self._published.get(self._topic(port))
-        return codec.decoder(got[-1][1]).decode(got[-1][2]) if got else None
+        return got[-1][1] if got else None

@@ -6,7 +6,9 @@ publishing step itself (at least 1 ns later), so every consumer due at ``t`` see
 
 from __future__ import annotations
 
+from hil.bus import codec
 from hil.bus.header import Header
+from hil.bus.schemas import Message
 from hil.faults import FaultOp
 from hil.node import InputPort
 
@@ -19,10 +21,12 @@ class LinkModel:
         self.faults = faults or []
         self._last: bytes | None = None  # the last payload delivered before any fault changed it (for freeze)
 
-    def push(self, header: Header, payload: bytes) -> None:
+    def push(self, header: Header, data: Message | bytes) -> None:
+        """``data``: the message object (in one process) or its JSON bytes (from another)."""
         if not self.faults:  # the common case, kept cheap
-            self.port._pending.append((header.t_ns + (self.latency_ns or 1), header.seq * 4, header, payload))
+            self.port._pending.append((header.t_ns + (self.latency_ns or 1), header.seq * 4, header, data))
             return
+        payload = data if type(data) is bytes else codec.encode(data)  # faults act on the wire's bytes
         deliveries = [(payload, self.latency_ns)]
         for op in self.faults:
             if op.active(header.t_ns):

@@ -8,7 +8,8 @@ from typing import Any, Callable
 
 from hil.bus import keys
 from hil.bus.header import Header
-from hil.bus.schemas import schema_name
+from hil.bus.codec import encode
+from hil.bus.schemas import Message, Scalar, schema_name
 from hil.engine.host import NodeHost
 from hil.engine.links import LinkModel
 from hil.engine.system import System
@@ -32,8 +33,8 @@ class LocalTransport:
         self._links: dict[str, list[LinkModel]] = {}
         self._pubs: dict[str, Any] = {}
         self._recorded: dict[str, bool] = {}
-        #: Extra taps (the test harness): callables(topic, port, header, payload) seeing every sample.
-        self.taps: list[Callable[[str, OutputPort, Header, bytes], None]] = []
+        #: Extra taps (the test harness): callables(topic, port, header, message) seeing every sample.
+        self.taps: list[Callable[[str, OutputPort, Header, Message], None]] = []
 
     # -- building -----------------------------------------------------------------------------------
     def wire(self, hosts: list[NodeHost]) -> None:
@@ -66,21 +67,33 @@ class LocalTransport:
             state["listener"] = pub.declare_matching_listener(lambda st, state=state: state.__setitem__("on", st.matching))
         self._pubs[topic] = state
 
-    def _emit(self, topic: str, port: OutputPort, header: Header, payload: bytes) -> None:
+    def _emit(self, topic: str, port: OutputPort, header: Header, msg: Message) -> None:
+        """A published sample: to the wires in this process as the message object when it is a finite
+        Scalar (what a JSON round trip would give back), else as its JSON bytes, decoded by the consumer as
+        in another process (so a NaN is the same fault in every layout); JSON encoded once, only when
+        someone needs it (the recorder, Zenoh, a wire)."""
+        payload = None
         recorder = self.recorder
         if recorder is not None:
             keep = self._recorded.get(topic)
             if keep is None:
                 keep = self._recorded[topic] = self._records(topic)
             if keep:
+                payload = encode(msg)
                 recorder.add(topic, _schema_name(port.schema), header, payload)
-        for link in self._links.get(topic, ()):
-            link.push(header, payload)
+        links = self._links.get(topic)
+        if links:
+            if type(msg) is Scalar and msg.value - msg.value == 0.0:
+                data = msg
+            else:
+                data = payload = payload if payload is not None else encode(msg)
+            for link in links:
+                link.push(header, data)
         pub = self._pubs.get(topic)
         if pub is not None and pub["on"]:
-            pub["pub"].put(payload, attachment=header.pack())
+            pub["pub"].put(payload if payload is not None else encode(msg), attachment=header.pack())
         for tap in self.taps:
-            tap(topic, port, header, payload)
+            tap(topic, port, header, msg)
 
     # -- the engine's hooks -------------------------------------------------------------------------
     def before_step(self, host: NodeHost, t_ns: int) -> None:

@@ -10,7 +10,6 @@ writer, which matters at a dozen samples per millisecond. Reading back uses ``mc
 
 from __future__ import annotations
 
-import heapq
 from importlib.metadata import version
 
 import foxglove
@@ -21,6 +20,14 @@ from hil.bus.header import Header
 from hil.bus.schemas import resolve_schema
 
 PROFILE = "hil"
+
+
+#: A flush that must split the buffer (samples beyond ``upto``) happens at most this often (simulated).
+PARTIAL_EVERY_NS = 20_000_000
+
+
+def _order(sample: tuple) -> tuple:
+    return sample[:3]  # (time, topic, sequence): unique, so the payload is never compared
 
 
 class Recorder:
@@ -39,6 +46,8 @@ class Recorder:
         self._log: dict[str, object] = {}  # topic -> the channel's native log (skips the Python wrapper)
         self._units: dict[str, str] = {}
         self._pending: list[tuple[int, str, int, str, bytes]] = []
+        self._newest = -1  # the newest sample time buffered
+        self._partial = -PARTIAL_EVERY_NS  # the last flush that had to split the buffer
         self.count = 0
         self._closed = False
 
@@ -47,14 +56,29 @@ class Recorder:
         self._units[topic] = unit
 
     def add(self, topic: str, schema: str, header: Header, payload: bytes) -> None:
-        heapq.heappush(self._pending, (header.t_ns, topic, header.seq, schema, payload))
+        t_ns = header.t_ns
+        self._pending.append((t_ns, topic, header.seq, schema, payload))
+        if t_ns > self._newest:
+            self._newest = t_ns
 
     def flush(self, upto_ns: int | None = None) -> None:
-        """Write every buffered sample published at or before ``upto_ns`` (all of them when None)."""
-        pending, logs, kept = self._pending, self._log, self._kept_flags
-        pop = heapq.heappop
-        while pending and (upto_ns is None or pending[0][0] <= upto_ns):
-            t_ns, topic, seq, schema, payload = pop(pending)
+        """Write every buffered sample published at or before ``upto_ns`` (all of them when None), in
+        canonical order. One sort a batch: in one process a batch is one tick's samples, all due."""
+        pending = self._pending
+        if not pending:
+            return
+        if upto_ns is None or self._newest <= upto_ns:
+            batch, self._pending, self._newest = pending, [], -1
+        elif upto_ns - self._partial < PARTIAL_EVERY_NS and len(pending) < 1 << 14:
+            return  # samples from other processes run ahead of what is complete: split seldom
+        else:
+            self._partial = upto_ns
+            batch = [p for p in pending if p[0] <= upto_ns]
+            self._pending = [p for p in pending if p[0] > upto_ns]
+            self._newest = max(p[0] for p in self._pending) if self._pending else -1
+        batch.sort(key=_order)
+        logs, kept = self._log, self._kept_flags
+        for t_ns, topic, seq, schema, payload in batch:
             log = logs.get(topic) or self._channel(topic, schema)
             # The channel numbers its messages 1, 2, ...: the port's own sequence, as every sample is kept.
             log(payload, t_ns, None)
