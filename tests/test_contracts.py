@@ -139,3 +139,15 @@ def test_a_nan_on_a_wire_is_a_named_fault_not_a_traceback(tmp_path):
     res = run(validate(doc), out_dir=str(tmp_path / "out"))
     assert res.exit_code == FAULT
     assert "'pid'" in res.error and "'measurement'" in res.error and "t=5ms" in res.error
+
+
+def test_a_long_runs_checks_read_the_file_instead_of_memory(tmp_path, monkeypatch):
+    """Checked signals stay in memory only up to a bound; beyond it the checks read the recording, with
+    the same results (so memory does not grow with the run's length)."""
+    import hil.record.writer as writer
+
+    short = run(load(SLICE, overrides=["duration=1.5s"]), out_dir=str(tmp_path / "memory"))
+    monkeypatch.setattr(writer, "KEEP_LIMIT", 100)
+    long = run(load(SLICE, overrides=["duration=1.5s"]), out_dir=str(tmp_path / "file"))
+    assert [(r.name, r.passed, r.value) for r in short.results] == [(r.name, r.passed, r.value) for r in long.results]
+    assert short.exit_code == long.exit_code

@@ -67,7 +67,7 @@ class LocalTransport:
             state["listener"] = pub.declare_matching_listener(lambda st, state=state: state.__setitem__("on", st.matching))
         self._pubs[topic] = state
 
-    def _emit(self, topic: str, port: OutputPort, header: Header, msg: Message) -> None:
+    def _emit(self, topic: str, port: OutputPort, header: Header, msg: Message) -> bytes | None:
         """A published sample: to the wires in this process as the message object when it is a finite
         Scalar (what a JSON round trip would give back), else as its JSON bytes, decoded by the consumer as
         in another process (so a NaN is the same fault in every layout); JSON encoded once, only when
@@ -91,9 +91,11 @@ class LocalTransport:
                 link.push(header, data)
         pub = self._pubs.get(topic)
         if pub is not None and pub["on"]:
-            pub["pub"].put(payload if payload is not None else encode(msg), attachment=header.pack())
+            payload = payload if payload is not None else encode(msg)
+            pub["pub"].put(payload, attachment=header.pack())
         for tap in self.taps:
             tap(topic, port, header, msg)
+        return payload
 
     # -- the engine's hooks -------------------------------------------------------------------------
     def before_step(self, host: NodeHost, t_ns: int) -> None:

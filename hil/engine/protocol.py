@@ -1,8 +1,9 @@
 """What processes of one run say to each other over Zenoh (besides the samples themselves).
 
-``@ack/<node>``: after each virtual step (and once after start, as step ``t = -1``) a node says how far it
-is: the sequence number of each output and how many out-of-bus messages it sent on each device, all
-cumulative. A consumer in another process steps at ``t`` once each producer has acknowledged its last
+``@ack/<process>``: after each step (and once after start, as step ``t = -1``) a node sends one frame: the
+samples it published in that step, and how far it is — the sequence number of each output and how many
+out-of-bus messages it sent on each device, all cumulative. One message a step, whatever the node
+publishes; a process sends the frames of one tick together (``Frame``). A consumer in another process steps at ``t`` once each producer has acknowledged its last
 step that ``t`` may see and the samples those numbers name have arrived — no central grant, nothing
 depending on arrival order. ``done`` ends a node's run (with an error, or real-time statistics).
 ``@ctl``: the runner's go (with the real-time start), stop and abort. ``@status/<node>``: what a node has
@@ -19,12 +20,21 @@ STARTED = -1  # the time of the acknowledgement sent after start()
 class Ack(msgspec.Struct, kw_only=True, omit_defaults=True):
     node: str
     t: int = STARTED
+    #: The step's samples: (port, time ns, sequence, JSON payload as it is).
+    samples: list[tuple[str, int, int, msgspec.Raw]] = []
     seqs: dict[str, int] = {}
     sent: dict[str, int] = {}
     done: bool = False
     error: str | None = None
     stall: bool = False
     stats: dict[str, float] | None = None
+
+
+class Frame(msgspec.Struct, kw_only=True):
+    """What one process says after a tick (``@ack/<process>``): the acknowledgements of its nodes that
+    stepped — one put a tick, however many nodes and samples."""
+
+    acks: list[Ack]
 
 
 class Control(msgspec.Struct, kw_only=True, omit_defaults=True):
@@ -40,6 +50,6 @@ class Status(msgspec.Struct, kw_only=True):
 
 
 encode = msgspec.json.Encoder().encode
-decode_ack = msgspec.json.Decoder(Ack).decode
+decode_frame = msgspec.json.Decoder(Frame).decode
 decode_control = msgspec.json.Decoder(Control).decode
 decode_status = msgspec.json.Decoder(Status).decode

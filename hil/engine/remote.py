@@ -1,8 +1,10 @@
 """The Zenoh transport: the nodes of a run spread over processes, kept in lockstep without a central round.
 
 Every process runs the same loop (``hil.engine.loop``) over its own nodes. A sample goes to the inputs it
-feeds in this process directly and to Zenoh for the others and the recorder. In virtual time each node
-acknowledges every step (``protocol.Ack``: cumulative sequence numbers and out-of-bus counts); before a
+feeds in this process directly, and to the others and the recorder in its node's frame: after every step
+each node sends one message (``protocol.Ack``) with the step's samples and how far it is (cumulative
+sequence numbers and out-of-bus counts) — one put a step instead of one a sample. (The per-port keys
+``hil/<run>/<node>/<port>`` carry samples only while someone outside listens, ``hil bus echo``.) Before a
 local node steps at ``t`` the transport waits, per input fed from another process, for the producer's
 acknowledgement of its last step that ``t`` may see (``t - max(latency, 1)``) and for the samples it
 names; per device, for every remote user's acknowledgement of its last step before ``t``. That is
@@ -24,9 +26,11 @@ import threading
 import time
 from typing import Any, Callable
 
+import msgspec
 import zenoh
 
 from hil.bus import keys
+from hil.bus.codec import encode
 from hil.bus.header import Header
 from hil.engine import protocol
 from hil.engine.host import NodeHost
@@ -42,6 +46,11 @@ STATUS_AFTER_S = 1.0
 LEAD_WINDOW_NS = 200_000_000
 #: Real time: samples may arrive this late (simulated ns) and still be recorded in order.
 REALTIME_SLACK_NS = 50_000_000
+
+
+def _proc_key(process: str) -> str:
+    """A process's key chunk: its name, or ``-runner`` for the runner's (no node or group can be called that)."""
+    return "-runner" if process.startswith("@") else process
 
 
 class RunAborted(NodeError):
@@ -97,7 +106,7 @@ class ZenohTransport(LocalTransport):
     def __init__(self, system: System, session: zenoh.Session, local: list[str], *, leader: bool = False,
                  recorder: Any = None, records: Callable[[str], bool] | None = None,
                  alive: Callable[[], None] | None = None, schemas: dict[str, str] | None = None):
-        super().__init__(system, recorder=recorder, records=records, session=session, mirror=False)
+        super().__init__(system, recorder=recorder, records=records, session=session, mirror=True)
         self.local, self.leader, self.virtual = set(local), leader, system.virtual
         self._alive, self._schemas = alive or (lambda: None), schemas or {}
         self._inbox: collections.deque = collections.deque()
@@ -113,8 +122,10 @@ class ZenohTransport(LocalTransport):
         self._remote_inputs: dict[str, list[tuple[str, str, int]]] = {}  # local node -> [(port, source, lag)]
         self._have: dict[str, int] = {}  # source topic -> newest sequence received
         self._subs: list[Any] = []
-        self._acks: dict[str, Any] = {}
+        self._frame_pub: Any = None
+        self._tick: list[protocol.Ack] = []  # this tick's acknowledgements, sent together
         self._hosts: list[NodeHost] = []
+        self._outbox: dict[str, list] = {}  # local node -> the samples of its current step
         self._last_progress = time.monotonic()
         self._recorded_upto = -1
         self._ticks = 0
@@ -133,9 +144,10 @@ class ZenohTransport(LocalTransport):
                 self._remote_inputs.setdefault(w.node, []).append((w.port, w.source, w.lag_ns))
                 peer = self.peers[w.source_node]
                 peer.lag_ns = max(peer.lag_ns, w.lag_ns)
-        on_data = self._on_data(feeds)
-        if self.leader:  # the recorder hears every sample of the run; links take the ones they need
-            self._subs.append(s.declare_subscriber(keys.run_data(run), on_data))
+        self._feeds = feeds
+        for h in hosts:
+            self._outbox[h.name] = []
+        if self.leader:  # the recorder hears every frame of the run; links take the samples they need
             for peer in self.peers.values():
                 for pname, port in peer.member.manifest.get("outputs", {}).items():
                     if self.recorder is not None:
@@ -145,17 +157,19 @@ class ZenohTransport(LocalTransport):
         else:
             for source in feeds:
                 self._have[source] = 0
-                self._subs.append(s.declare_subscriber(keys.data_key(run, *source.split("/", 1)), on_data))
             wanted = {src.partition("/")[0] for src in feeds}  # producers, and the devices' other users
             for name in nodes:
                 for dev in self.system.member(name).exchanges:
                     wanted |= {p.member.name for p in self._by_device.get(dev, [])}
             self._subs.append(s.declare_subscriber(keys.control_key(run, "ctl"), self._on_control))
-        for name in wanted:
-            self._subs.append(s.declare_subscriber(keys.control_key(run, "ack", name), self._on_ack))
-        for h in hosts:
-            self._acks[h.name] = s.declare_publisher(keys.control_key(run, "ack", h.name),
-                                                     congestion_control=zenoh.CongestionControl.BLOCK)
+        if self.leader:
+            self._subs.append(s.declare_subscriber(keys.control_key(run, "ack", "*"), self._on_ack))
+        else:
+            for proc in sorted({self.system.member(name).process for name in wanted}):
+                self._subs.append(s.declare_subscriber(keys.control_key(run, "ack", _proc_key(proc)), self._on_ack))
+        if hosts:
+            self._frame_pub = s.declare_publisher(keys.control_key(run, "ack", _proc_key(hosts[0].member.process)),
+                                                  congestion_control=zenoh.CongestionControl.BLOCK)
 
     # -- callbacks (Zenoh threads): queue and wake, nothing else ------------------------------------
     def _push(self, item) -> None:
@@ -164,17 +178,9 @@ class ZenohTransport(LocalTransport):
             with self._cond:
                 self._cond.notify()
 
-    def _on_data(self, feeds: dict[str, list[LinkModel]]):
-        def on(sample) -> None:
-            _, node, port = keys.split_data_key(str(sample.key_expr))
-            if node not in self.local:  # (our own samples were recorded as they were published)
-                source = f"{node}/{port}"
-                self._push((source, feeds.get(source, ()), Header.unpack(sample.attachment.to_bytes()),
-                            sample.payload.to_bytes()))
-        return on
-
     def _on_ack(self, sample) -> None:
-        self._push(protocol.decode_ack(sample.payload.to_bytes()))
+        for ack in protocol.decode_frame(sample.payload.to_bytes()).acks:
+            self._push(ack)
 
     def _on_control(self, sample) -> None:
         self._push(protocol.decode_control(sample.payload.to_bytes()))
@@ -187,25 +193,29 @@ class ZenohTransport(LocalTransport):
     def _pump(self) -> None:
         inbox, have = self._inbox, self._have
         record = self.leader and self.recorder is not None
+        feeds = self._feeds
         while inbox:
             item = inbox.popleft()
-            if type(item) is tuple:
-                source, links, header, payload = item
-                for link in links:
-                    link.push(header, payload)
-                if header.seq > have.get(source, 0):
-                    have[source] = header.seq
-                if record and self._records_topic(source):
-                    self.recorder.add(source, self._schemas.get(source, "hil.Log"), header, payload)
-            elif isinstance(item, protocol.Ack):
+            if isinstance(item, protocol.Ack):
                 peer = self.peers.get(item.node)
                 if peer is None:
                     continue
+                node = item.node
+                for port, t, seq, raw in item.samples:
+                    source, header, payload = f"{node}/{port}", Header(t, seq, node), bytes(raw)
+                    for link in feeds.get(source, ()):
+                        link.push(header, payload)
+                    if seq > have.get(source, 0):
+                        have[source] = seq
+                    if record and self._records_topic(source):
+                        self.recorder.add(source, self._schemas.get(source, "hil.Log"), header, payload)
                 self._last_progress = time.monotonic()
                 if item.error:
                     peer.error = item
                 if item.done:
                     peer.done = item
+                    continue
+                if not self.virtual:  # real time: samples only, nobody waits on a step
                     continue
                 peer.add(item.t, item.seqs, item.sent)
                 if self.leader:  # the leader only ever reads the newest
@@ -287,21 +297,35 @@ class ZenohTransport(LocalTransport):
         return sum(self._step_of(peer, t_ns - 1, host.name, t_ns, f" (traffic on device {device!r})")[1].get(device, 0)
                    for peer in self._by_device.get(device, ()))
 
+    def _emit(self, topic: str, port: Any, header: Header, msg: Any) -> bytes | None:
+        payload = super()._emit(topic, port, header, msg)
+        box = self._outbox.get(header.source)
+        if box is not None:  # goes out in the node's frame after its step
+            box.append((port.name, header.t_ns, header.seq, msgspec.Raw(payload if payload is not None else encode(msg))))
+        return payload
+
     def _ack(self, host: NodeHost, t: int, **kw: Any) -> None:
         node = host.node
-        self._acks[host.name].put(protocol.encode(protocol.Ack(
-            node=host.name, t=t, seqs={p: port.seq for p, port in node.outputs.items()}, sent=host.sent(), **kw)))
+        samples, self._outbox[host.name] = self._outbox[host.name], []
+        self._tick.append(protocol.Ack(node=host.name, t=t, samples=samples,
+                                       seqs={p: port.seq for p, port in node.outputs.items()}, sent=host.sent(), **kw))
+
+    def _send(self) -> None:
+        """This tick's acknowledgements, in one message."""
+        if self._tick:
+            acks, self._tick = self._tick, []
+            self._frame_pub.put(protocol.encode(protocol.Frame(acks=acks)))
 
     def started(self, hosts: list[NodeHost]) -> None:
-        if self.virtual:
-            for h in hosts:
-                self._ack(h, protocol.STARTED)
+        for h in hosts:
+            self._ack(h, protocol.STARTED)
+        self._send()
 
     def after_step(self, host: NodeHost, t_ns: int) -> None:
-        if self.virtual:
-            self._ack(host, t_ns)
+        self._ack(host, t_ns)
 
     def after_tick(self, t_ns: int) -> None:
+        self._send()
         if not self.leader:
             self._ticks += 1
             if self.virtual and self._ticks % 64 == 0:
@@ -342,6 +366,7 @@ class ZenohTransport(LocalTransport):
             for h in self._hosts:
                 st = stats.get(h.name)
                 self._ack(h, end_ns, done=True, stats=st.summary() if st is not None else None)
+            self._send()
             self.wait_control("stop")
             return
         self._last_progress = time.monotonic()
@@ -356,8 +381,8 @@ class ZenohTransport(LocalTransport):
 
     def failed(self, error: str, stall: bool) -> None:
         """A follower's run ended in an error: the leader names it (once, by the first node)."""
-        self._acks[self._hosts[0].name].put(protocol.encode(protocol.Ack(
-            node=self._hosts[0].name, done=True, error=error, stall=stall)))
+        self._tick = [protocol.Ack(node=self._hosts[0].name, done=True, error=error, stall=stall)]
+        self._send()
 
     def wait_control(self, op: str, timeout_s: float | None = None) -> protocol.Control:
         """A follower waits for the leader's ``op`` (``go``, ``stop``); an abort ends the wait too."""

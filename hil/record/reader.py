@@ -36,10 +36,12 @@ def iter_messages(path: str) -> Iterator[tuple[str, str, int, int, bytes]]:
             return
 
 
-def read_samples(path: str) -> dict[str, list[Sample]]:
+def read_samples(path: str, keep=None) -> dict[str, list[Sample]]:
+    """Every sample by topic (only the topics ``keep(topic)`` accepts, when given)."""
     out: dict[str, list[Sample]] = defaultdict(list)
     for topic, _, t, seq, data in iter_messages(path):
-        out[topic].append((t, seq, data))
+        if keep is None or keep(topic):
+            out[topic].append((t, seq, data))
     return dict(out)
 
 
@@ -57,8 +59,8 @@ class RecordingSignals:
         self._cache: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
     @classmethod
-    def from_file(cls, path: str, end_ns: int | None = None) -> "RecordingSignals":
-        samples = read_samples(path)
+    def from_file(cls, path: str, end_ns: int | None = None, keep=None) -> "RecordingSignals":
+        samples = read_samples(path, keep)
         last = max((s[-1][0] for s in samples.values() if s), default=0)
         return cls(samples, end_ns if end_ns is not None else last)
 

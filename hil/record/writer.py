@@ -22,6 +22,9 @@ from hil.bus.schemas import resolve_schema
 PROFILE = "hil"
 
 
+#: Samples of checked topics kept in memory at most (about 100 B each); beyond, checks read the file.
+KEEP_LIMIT = 500_000
+
 #: A flush that must split the buffer (samples beyond ``upto``) happens at most this often (simulated).
 PARTIAL_EVERY_NS = 20_000_000
 
@@ -31,13 +34,16 @@ def _order(sample: tuple) -> tuple:
 
 
 class Recorder:
-    def __init__(self, path: str, *, chunk_size: int = 256 * 1024, keep=None):
+    def __init__(self, path: str, *, chunk_size: int = 256 * 1024, keep=None, keep_limit: int | None = None):
         """``keep(topic) -> bool``: topics whose samples also stay in memory (``kept``), so that checks
-        need not read the file back."""
+        need not read the file back — up to ``keep_limit`` samples: a longer run drops them
+        (``kept_complete`` False) and its checks read the file, so memory does not grow with run length."""
         self.path = path
         self._keep = keep
         self._kept_flags: dict[str, list | None] = {}
         self.kept: dict[str, list[tuple[int, int, bytes]]] = {}
+        self.kept_complete = True
+        self._keep_room = KEEP_LIMIT if keep_limit is None else keep_limit
         self._ctx = foxglove.Context()
         self._writer = foxglove.open_mcap(path, allow_overwrite=True, context=self._ctx,
                                           writer_options=MCAPWriteOptions(chunk_size=chunk_size, profile=PROFILE))
@@ -86,6 +92,16 @@ class Recorder:
             memory = kept[topic]
             if memory is not None:
                 memory.append((t_ns, seq, payload))
+                self._keep_room -= 1
+                if self._keep_room < 0:
+                    self._drop_kept()
+
+    def _drop_kept(self) -> None:
+        self.kept_complete = False
+        self.kept = {}
+        self._keep = None
+        for topic in self._kept_flags:
+            self._kept_flags[topic] = None
 
     def _channel(self, topic: str, schema: str):
         sch = self._schemas.get(schema)

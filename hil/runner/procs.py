@@ -202,7 +202,12 @@ def node_main(args) -> int:
                 return 0
             engine = Engine(system, hosts, clock=_clock(plan, hosts, go.t0_wall), transport=transport)
             try:
-                engine.run()
+                if os.environ.get("HIL_PROFILE"):  # developer aid: profile this node process
+                    import cProfile
+
+                    cProfile.runctx("engine.run()", globals(), locals(), f"{os.environ['HIL_PROFILE']}.{group}.prof")
+                else:
+                    engine.run()
             except RunAborted:
                 return 0
             except (NodeError, StallError) as exc:

@@ -180,7 +180,8 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
         return result
     if recorder is not None:
         # What the checks and plots read stayed in memory: the same bytes as the file, without reading it back.
-        store = RecordingSignals(recorder.kept, plan.end_ns)
+        store = (RecordingSignals(recorder.kept, plan.end_ns) if recorder.kept_complete
+                 else RecordingSignals.from_file(recorder.path, plan.end_ns, keep=plan.checked))
         result.results = evaluate(list(plan.scenario.checks), store)
         if result.exit_code == PASSED and not all(r.passed for r in result.results):
             result.exit_code = FAILED

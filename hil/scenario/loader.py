@@ -172,11 +172,19 @@ def _device_config(v: "_Validator", entry: Any, where: Path_) -> tuple[str, Any]
 
 
 def resolve_devices(loaded: "Loaded", run: RunInfo) -> dict[str, ResolvedDevice]:
-    """Every device of the rig as nodes see it in this run and layout (each kind resolves its own)."""
+    """Every device of the rig as nodes see it in this run and layout (each kind resolves its own). In the
+    procs layout a device whose users all share one process is resolved as in one process (an emulated
+    CAN bus then stays a python-can virtual bus instead of crossing loopback UDP)."""
+    users: dict[str, set[str]] = {}
+    if run.layout != "inproc" and loaded.manifests:
+        for spec in loaded.active_nodes:
+            for dev in loaded.manifests.get(spec.name, {}).get("devices", {}):
+                users.setdefault(dev, set()).add("@external/" + spec.name if spec.external else spec.process or spec.name)
     out = {}
     for name, (kind_name, config) in loaded.device_configs.items():
         kind = device_kinds.kind(kind_name)
-        out[name] = ResolvedDevice(name, kind_name, kind.emulated(config), kind.resolve(name, config, run), kind)
+        here = RunInfo(run.run_id, "inproc") if len(users.get(name, ())) == 1 else run
+        out[name] = ResolvedDevice(name, kind_name, kind.emulated(config), kind.resolve(name, config, here), kind)
     return out
 
 
@@ -217,6 +225,11 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) 
             check_name(spec.name, "node name")
         except ValueError as exc:
             raise v.error(str(exc), where + ["name"]) from None
+        if spec.process is not None:
+            try:
+                check_name(spec.process, "process name")
+            except ValueError as exc:
+                raise v.error(str(exc), where + ["process"]) from None
         try:
             cls = registry.resolve(spec.type, search_path=[base_dir])
         except LookupError as exc:
