@@ -19,9 +19,10 @@ from hil.testing import Harness  # noqa: E402
 
 def parse_publish(n: int = 60_000) -> float:
     # The driver on the framework's engine with its device emulated (opened by the harness, not stepped):
-    # every sample is encoded and handed to the local transport as in a run (the harness keeps it).
+    # every sample is handed to the local transport as in a run without recording (nobody keeps it).
     drv = MavlinkVehicle("fc", MavlinkVehicle.Params(device="x3d", tlog=False))
-    h = Harness(drv, devices={"x3d": {"mavlink": "emulated"}}, run_id=f"bench-{os.getpid()}", sync=False).start()
+    h = Harness(drv, devices={"x3d": {"mavlink": "emulated"}}, run_id=f"bench-{os.getpid()}", sync=False,
+                keep=False).start()
     mav = M.MAVLink(None, 1, 1)
     drv.target_sys = 1
     frames = []

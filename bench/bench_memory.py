@@ -23,7 +23,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import ROOT, console, machine, markdown, show, table  # noqa: E402
 
-from hil.runner import run as run_module  # noqa: E402
+import importlib  # noqa: E402
+
+run_module = importlib.import_module("hil.runner.run")  # (the package exports a function of that name)
 from hil.scenario.loader import load  # noqa: E402
 
 PAGE = os.sysconf("SC_PAGE_SIZE")

@@ -16,7 +16,8 @@ Rows (per 1 ms simulated step; the slice steps 4 nodes and the timeline at 1 kHz
 * **bare + cantools + python-can**: the same frames also wrapped in ``can.Message`` and sent/received on
   the slice's in-process virtual bus (``hil.drivers.can.virtual.VirtualBus``, python-can's ``virtual``).
 * **hil inproc** (no recording: ``out_dir=None``; with recording: MCAP + checks' input), **hil procs**
-  (one process per node, coordinated over Zenoh, no recording).
+  (one process per node, coordinated over Zenoh, no recording), **hil procs, 2 process groups** (motor ECU +
+  bridge in one process, estimator + PID in another).
 
 The hil rows are the *marginal* cost of a step: each is run for two durations and
 ``(wall(D2) - wall(D1)) / (steps(D2) - steps(D1))``, so that session opening, node setup, imports (scipy
@@ -333,9 +334,17 @@ class LoopTimer:
             setattr(cls, name, orig)
 
 
+#: Two process groups for the procs layout: the motor ECU with its bridge, the estimator with the PID.
+GROUPS = ["rig.nodes.motor.process=ecu", "rig.nodes.bridge.process=ecu", "rig.nodes.speed.process=ctl",
+          "rig.nodes.pid.process=ctl"]
+
+
 def hil_run(path: str, seconds: float, layout: str, record: bool):
-    """One run; returns (RunResult, (last speed, last motor angle) from the recording or None, loop seconds)."""
-    loaded = load(path, overrides=[f"duration={seconds * 1000:g}ms"])
+    """One run; returns (RunResult, (last speed, last motor angle) from the recording or None, loop seconds).
+    ``layout`` "groups": procs with the two process groups of ``GROUPS``."""
+    groups = layout == "groups"
+    layout = "procs" if groups else layout
+    loaded = load(path, overrides=[f"duration={seconds * 1000:g}ms"] + (GROUPS if groups else []))
     with tempfile.TemporaryDirectory(prefix="bench_slice_") as d, LoopTimer() as lt:
         r = run(loaded, layout=layout, out_dir=d if record else None, reports=False)
         if r.error:
@@ -452,6 +461,8 @@ def main() -> int:
            "hil inproc, recording": marginal(a.scenario, "inproc", True, d1, d2, repeats)}
     console.print(f"[dim]inproc done ({load_line()}); procs ...[/]")
     hil["hil procs, no recording"] = marginal(a.scenario, "procs", False, p1, p2, max(1, min(repeats, 3)))
+    hil["hil procs, 2 process groups, no recording"] = marginal(a.scenario, "groups", False, p1, p2,
+                                                              max(1, min(repeats, 3)))
 
     base = median(bare["bare loop"])
     rows = []

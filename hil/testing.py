@@ -75,9 +75,10 @@ class Harness:
     def __init__(self, nodes: Node | Iterable[Node], *, wires: Iterable[str] = (),
                  devices: Mapping[str, Mapping[str, Any]] | None = None,
                  periods: Mapping[str, Duration] | None = None, offsets: Mapping[str, Duration] | None = None,
-                 run_id: str | None = None, sync: bool = True):
+                 run_id: str | None = None, sync: bool = True, keep: bool = True):
         """``sync=False``: devices are not synchronised between steps but read whatever has arrived, and
-        nodes see ``ctx.clock == "realtime"`` — for a node talking to a peer outside the harness."""
+        nodes see ``ctx.clock == "realtime"`` — for a node talking to a peer outside the harness.
+        ``keep=False``: published samples are not kept (``published`` stays empty), for benchmarks."""
         self.nodes = [nodes] if isinstance(nodes, Node) else list(nodes)
         self.by_name = {n.name: n for n in self.nodes}
         resolved = emulated_devices(devices, run_id) if devices else {}
@@ -115,7 +116,8 @@ class Harness:
             m.manifest = host.node.manifest()
         self.transport = LocalTransport(self.system)
         self.transport.wire(self.hosts)
-        self.transport.taps.append(self._capture)
+        if keep:
+            self.transport.taps.append(self._capture)
         self.engine = Engine(self.system, self.hosts, clock=VirtualClock() if sync else FreeClock(),
                              transport=self.transport, end_ns=FOREVER)
         self._published: dict[str, list[tuple[int, Any]]] = {}
