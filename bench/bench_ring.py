@@ -18,7 +18,7 @@ run, repeats interleaved (row 1, 2, ..., 6, row 1, ...):
    runner and 2 node processes; two of the four hops cross processes.
 4. **HELICS inproc**: 4 value federates in 4 threads of this process, on ``inproc`` cores: (a) all four on
    one core (``--federates=4 --autobroker``), (b) each on a core of its own, with an inproc broker. (a) is
-   the faster (~1.8x); the target ratio is taken against it. Cores are named (``helicsFederateInfoSetCoreName``):
+   the faster (~2x); the target ratio is taken against it. Cores are named (``helicsFederateInfoSetCoreName``):
    with unnamed cores, a federate now and then joined another's core and the federation hung in
    ``helicsFederateEnterExecutingMode`` (seen in the third repeat of a run).
 5. **HELICS zmq**: 4 federates in 4 processes (``multiprocessing``, spawn), each on a ``zmq`` core, and a
@@ -26,9 +26,10 @@ run, repeats interleaved (row 1, 2, ..., 6, row 1, ...):
    port that a bound ephemeral socket had a moment before (``--local_port``), the cores are told
    ``--broker_address`` and get their own ports from HELICS.
 
-Brokers and cores log at ``error``: at ``warning`` the zmq broker reports, at the end of every run, that it
-drops a federate's last publication (at n - 1 ms) addressed to a federate that has already disconnected
-(nobody reads a value of the last step, in hil either), and inproc cores report "multiple connect calls".
+Brokers and cores log at ``error``: at ``warning`` the brokers (zmq and inproc) report, at the end of every
+run, that they drop a federate's last publication (at n - 1 ms) addressed to a federate that has already
+disconnected (nobody reads a value of the last step, in hil either), and the shared inproc core reports
+"multiple connect calls" as federates join it.
 
 Every HELICS federate has period 1 ms and is uninterruptible; per step it requests the next 1 ms grant
 (none before the first step at 0), reads its one input (``helicsInputGetDouble``), computes, and
@@ -42,8 +43,9 @@ other's values published at t (no iteration is requested); a value published at 
 input from its next grant, t + 1 ms; before the first publication an input reads its default, set to
 0.0. So at step k every node, hil or HELICS, reads what its upstream computed at step k - 1 (0.0 at
 k = 0), and all compute with the same functions (``ring_nodes.lag``, ``gain``, ``pi``, ``saturate``), with
-the same constants (1 ms = ``1_000_000 / 1e9`` s in both), in float64 end to end (hil's JSON encodes a
-float by its shortest round-trip repr). The check: every row must end on the same final plant value
+the same constants (1 ms = ``1_000_000 / 1e9`` s in both), in float64 end to end (in one process a hil
+``Scalar`` reaches its wire as the message object; across processes hil's JSON carries a float as its
+shortest round-trip repr). The check: every row must end on the same final plant value
 *and* the same sum of the plant's value over all steps, bit for bit. The sum is there because the final
 value is a fixed point of the loop that a wrong delay would reach too (after 10 s the error has decayed);
 the sum carries the transient, which does depend on every delay. A HELICS federate also counts grants
@@ -400,10 +402,13 @@ def main() -> int:
     def ratio_row(label, fast, slow, target, met):
         per = [s["us"] / f["us"] for f, s in zip(res[fast], res[slow])]
         r = med(slow) / med(fast)
-        return (label, f"{r:.2f}x", spread(per, "{:.2f}") + "x", target, "met" if met(r) else "missed")
+        k = sum(1 for x in per if met(x))
+        status = "met" if k == len(per) else "missed" if k == 0 else f"met in {k} of {len(per)} repeats"
+        return (label, f"{r:.2f}x", spread(per, "{:.2f}") + "x", target, status)
 
     t2 = table(
-        "Speed ratios (hil speed / HELICS speed = HELICS µs per step / hil µs per step)",
+        "Speed ratios (hil speed / HELICS speed = HELICS µs per step / hil µs per step); per repeat: the ratio within "
+        "each repeat; status: the target met in every repeat, in none, or in some",
         ["ratio", "of the medians", "per repeat", "target", "status"],
         [ratio_row("hil procs / HELICS zmq", "hil procs (5 processes: runner + 4 nodes)", "HELICS zmq (4 processes + broker)", "> 1", lambda r: r > 1),
          ratio_row("hil procs, 2 groups / HELICS zmq", "hil procs, 2 groups (3 processes)", "HELICS zmq (4 processes + broker)", "> 1", lambda r: r > 1),
