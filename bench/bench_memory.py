@@ -5,7 +5,8 @@
 The slice (``scenarios/motor_speed_pid.yaml``, its timeline repeating after 4 s of held setpoint) runs in
 one process with recording, checks and no report. A thread reads this process's resident set size
 (``/proc/self/statm``) every 0.25 s wall; the simulated time of each reading comes from the run's own
-progress callback. Target (issue 8): RSS grows less than 10 % after the first simulated minute —
+progress callback; after the last step the checks run (beyond a bound, on the signals they read back from
+the file), reported apart. Target (issue 8): RSS grows less than 10 % after the first simulated minute —
 nothing grows with the run's length but the file.
 """
 
@@ -44,13 +45,15 @@ def main() -> int:
     minutes = 1.0 if a.quick else a.minutes
     console.print(f"bench_memory {machine()}")
     loaded = load(ROOT / "scenarios" / "motor_speed_pid.yaml", overrides=[f"duration={minutes * 60:g}s"])
-    readings: list[tuple[float, float]] = []  # (simulated s, RSS MB)
+    readings: list[tuple[float, float]] = []  # (simulated s, RSS MB) while it steps
+    after: list[float] = []  # RSS MB once stepping is over (the checks read the recording back)
     sim = [0.0]
+    end_s = minutes * 60
     stop = threading.Event()
 
     def sample():
         while not stop.wait(0.25):
-            readings.append((sim[0], rss_mb()))
+            (after.append(rss_mb()) if sim[0] >= end_s - 0.1 else readings.append((sim[0], rss_mb())))
 
     orig = run_module._progress_bar
 
@@ -80,9 +83,10 @@ def main() -> int:
     first, last, peak = after_first[0], readings[-1][1], max(mb for _, mb in readings)
     rows = [["RSS before the run", f"{before:.0f} MB"],
             ["RSS at 1 min simulated", f"{first:.0f} MB"],
-            ["RSS at the end", f"{last:.0f} MB"],
-            ["peak RSS", f"{peak:.0f} MB"],
+            ["RSS at the last step", f"{last:.0f} MB"],
+            ["peak RSS while stepping", f"{peak:.0f} MB"],
             ["growth after the first minute", f"{(last - first) / first * 100:+.1f} %  (target < 10 %)"],
+            ["peak RSS after the steps (checks read the recording back)", f"{max(after, default=last):.0f} MB"],
             ["recording", f"{size:.0f} MB, {res.samples:,} samples"],
             ["run", f"{minutes * 60:g} s simulated in {wall:.0f} s ({minutes * 60 / wall:.1f}x real time)"]]
     t = table(f"Memory of a {minutes:g}-minute slice run with recording (RSS, one process)", ["", "figure"], rows)

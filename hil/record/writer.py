@@ -23,7 +23,7 @@ PROFILE = "hil"
 
 
 #: Samples of checked topics kept in memory at most (about 100 B each); beyond, checks read the file.
-KEEP_LIMIT = 500_000
+KEEP_LIMIT = 200_000
 
 #: A flush that must split the buffer (samples beyond ``upto``) happens at most this often (simulated).
 PARTIAL_EVERY_NS = 20_000_000
