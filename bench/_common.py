@@ -11,6 +11,7 @@ import os
 import platform
 import statistics
 import sys
+import time
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -82,3 +83,38 @@ def markdown(t: Table) -> str:
     for i in range(len(cells[0]) if cells else 0):
         lines.append("| " + " | ".join(str(col[i]).replace("\\[", "[") for col in cells) + " |")
     return "\n".join(lines)
+
+
+class LoopTimer:
+    """Times the engine's stepping loop (``Engine.run_until``: the steps only, after build, open and start,
+    before stop; in the procs layout also the runner's wait for the last steps and samples,
+    ``ZenohTransport.finish``) by wrapping it in this process; the framework is not changed. ``seconds`` is
+    the loop's wall seconds."""
+
+    def __enter__(self):
+        from hil.engine.loop import Engine
+        from hil.engine.remote import ZenohTransport
+
+        self.saved = [(Engine, "run_until", Engine.run_until), (ZenohTransport, "finish", ZenohTransport.finish)]
+        timer = self
+        self.seconds = 0.0
+
+        for cls, name, orig in self.saved:
+            def timed(obj, *args, _orig=orig):
+                t0 = time.perf_counter()
+                try:
+                    return _orig(obj, *args)
+                finally:
+                    timer.seconds += time.perf_counter() - t0
+
+            setattr(cls, name, timed)
+        return self
+
+    def __exit__(self, *exc):
+        for cls, name, orig in self.saved:
+            setattr(cls, name, orig)
+
+
+#: Two process groups for the procs layout: the motor ECU with its bridge, the estimator with the PID.
+GROUPS = ["rig.nodes.motor.process=ecu", "rig.nodes.bridge.process=ecu", "rig.nodes.speed.process=ctl",
+          "rig.nodes.pid.process=ctl"]

@@ -81,7 +81,7 @@ from pathlib import Path
 BENCH = Path(__file__).resolve().parent
 sys.path.insert(0, str(BENCH))
 
-from _common import console, load_line, machine, markdown, median, show, spread, table  # noqa: E402
+from _common import LoopTimer, console, load_line, machine, markdown, median, show, spread, table  # noqa: E402
 
 import ring_nodes as rn  # noqa: E402
 
@@ -117,33 +117,6 @@ def scenario(seconds: float, final_file: str, groups: bool) -> dict:
         "wiring": [{"from": src, "to": dst, "latency": 0} for src, dst in WIRES],
         "outputs": {"record": [], "junit": False, "report": False},
     }
-
-
-class LoopTimer:
-    """Wall seconds in the engine's stepping loop (``Engine.run_until``, and in procs the runner's wait for
-    the last steps, ``ZenohTransport.finish``), timed by wrapping both in this process (hil unchanged)."""
-
-    def __enter__(self):
-        from hil.engine.loop import Engine
-        from hil.engine.remote import ZenohTransport
-
-        self.saved = [(Engine, "run_until", Engine.run_until), (ZenohTransport, "finish", ZenohTransport.finish)]
-        self.seconds = 0.0
-        timer = self
-        for cls, name, orig in self.saved:
-            def timed(obj, *args, _orig=orig):
-                t0 = time.perf_counter()
-                try:
-                    return _orig(obj, *args)
-                finally:
-                    timer.seconds += time.perf_counter() - t0
-
-            setattr(cls, name, timed)
-        return self
-
-    def __exit__(self, *exc):
-        for cls, name, orig in self.saved:
-            setattr(cls, name, orig)
 
 
 def hil_run(seconds: float, layout: str, groups: bool) -> dict:

@@ -44,7 +44,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import ROOT, console, load_line, machine, markdown, median, show, spread, table  # noqa: E402
+from _common import ROOT, LoopTimer, console, load_line, machine, markdown, median, show, spread, table  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -304,41 +304,6 @@ def bare_can(s: Setup, bus: bool = False) -> tuple[float, float]:
 # --------------------------------------------------------------------------------------------------
 # hil runs
 # --------------------------------------------------------------------------------------------------
-class LoopTimer:
-    """Times the engine's stepping loop (``Engine.run_until``: the steps only, after build, open and start,
-    before stop; in the procs layout also the runner's wait for the last steps and samples,
-    ``ZenohTransport.finish``) by wrapping it in this process; the framework is not changed. ``last`` is
-    the loop's wall seconds."""
-
-    def __enter__(self):
-        from hil.engine.loop import Engine
-        from hil.engine.remote import ZenohTransport
-
-        self.saved = [(Engine, "run_until", Engine.run_until), (ZenohTransport, "finish", ZenohTransport.finish)]
-        timer = self
-        self.last = 0.0
-
-        for cls, name, orig in self.saved:
-            def timed(obj, *args, _orig=orig):
-                t0 = time.perf_counter()
-                try:
-                    return _orig(obj, *args)
-                finally:
-                    timer.last += time.perf_counter() - t0
-
-            setattr(cls, name, timed)
-        return self
-
-    def __exit__(self, *exc):
-        for cls, name, orig in self.saved:
-            setattr(cls, name, orig)
-
-
-#: Two process groups for the procs layout: the motor ECU with its bridge, the estimator with the PID.
-GROUPS = ["rig.nodes.motor.process=ecu", "rig.nodes.bridge.process=ecu", "rig.nodes.speed.process=ctl",
-          "rig.nodes.pid.process=ctl"]
-
-
 def hil_run(path: str, seconds: float, layout: str, record: bool):
     """One run; returns (RunResult, (last speed, last motor angle) from the recording or None, loop seconds).
     ``layout`` "groups": procs with the two process groups of ``GROUPS``."""
@@ -355,7 +320,7 @@ def hil_run(path: str, seconds: float, layout: str, record: bool):
 
             store = RecordingSignals.from_file(r.recording)
             last = (float(store.series("speed/speed")[1][-1]), float(store.series("motor/theta")[1][-1]))
-    return r, last, lt.last
+    return r, last, lt.seconds
 
 
 def marginal(path: str, layout: str, record: bool, d1: float, d2: float, repeats: int) -> dict:
