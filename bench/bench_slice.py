@@ -304,6 +304,11 @@ def bare_can(s: Setup, bus: bool = False) -> tuple[float, float]:
 # --------------------------------------------------------------------------------------------------
 # hil runs
 # --------------------------------------------------------------------------------------------------
+#: Two process groups for the procs layout: the motor ECU with its bridge, the estimator with the PID.
+GROUPS = ["rig.nodes.motor.process=ecu", "rig.nodes.bridge.process=ecu", "rig.nodes.speed.process=ctl",
+          "rig.nodes.pid.process=ctl"]
+
+
 def hil_run(path: str, seconds: float, layout: str, record: bool):
     """One run; returns (RunResult, (last speed, last motor angle) from the recording or None, loop seconds).
     ``layout`` "groups": procs with the two process groups of ``GROUPS``."""
