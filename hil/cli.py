@@ -168,12 +168,9 @@ def _list_type(type_name: str, param_args: list[str]) -> int:
     except msgspec.ValidationError as exc:
         out.print(f"ports follow from the parameters; give the required ones with --param NAME=VALUE ({exc})")
         return PASSED
-    host = NodeHost(Member(type_name.replace(":", "_").replace("/", "_") if ":" in type_name else "node",
-                           lambda: cls("node", p, NodeContext(name="node")), 1))
-    try:
-        host.setup()
-    except NodeError as exc:
-        out.print(f"ports follow from the parameters and devices: {exc}")
+    host = _declare(cls, p)
+    if isinstance(host, str):
+        out.print(f"ports follow from the parameters and devices: {host}")
         return PASSED
     ports = Table(title="ports", title_justify="left")
     for col in ("direction", "port", "schema", "unit"):
@@ -184,6 +181,36 @@ def _list_type(type_name: str, param_args: list[str]) -> int:
             ports.add_row(direction[:-1], name, spec["schema"], spec["unit"])
     out.print(ports)
     return PASSED
+
+
+def _declare(cls, params):
+    """The node declared (setup only) with every device it asks for emulated; an error text if it cannot be."""
+    import re
+
+    from hil import devices as kinds
+    from hil.engine.host import NodeHost
+    from hil.engine.system import Member
+    from hil.node import NodeContext, NodeError
+    from hil.testing import emulated_devices
+
+    rig: dict = {}
+    for _ in range(16):  # add or correct one emulated device a round, as the node's errors say
+        host = NodeHost(Member("node", lambda: cls("node", params, NodeContext(
+            name="node", devices=emulated_devices(rig) if rig else {})), 1))
+        try:
+            host.setup()
+            return host
+        except NodeError as exc:
+            text = str(exc)
+            wrong = re.search(r"device '([^']+)' is a '[^']+' device, not '([^']+)'", text)
+            missing = re.search(r"no device '([^']+)'", text)
+            if wrong:
+                rig[wrong.group(1)] = {wrong.group(2): "emulated"}
+            elif missing and missing.group(1) not in rig:
+                rig[missing.group(1)] = {next(iter(kinds.available())): "emulated"}
+            else:
+                return text
+    return "too many devices"
 
 
 def _type_label(t) -> str:

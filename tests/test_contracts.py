@@ -65,8 +65,9 @@ def test_hil_list_shows_a_types_parameters_and_ports():
     for word in ("kp", "derivative_tau", "setpoint", "measurement", "hil.Scalar"):
         assert word in res.stdout
     bridge = _hil("list", "can.bridge", "--param", "device=can0", "--param", "dbc=motor", "--param", "node=ControllerECU")
-    assert bridge.returncode == 0
-    assert "EncoderFeedback.Count" in bridge.stdout or "device" in bridge.stdout
+    assert bridge.returncode == 0 and "EncoderFeedback.Count" in bridge.stdout and "MotorCommand.Voltage" in bridge.stdout
+    x3d = _hil("list", "mavlink.x3d")  # its device is emulated for the listing, of the kind it asks for
+    assert x3d.returncode == 0 and "armed" in x3d.stdout and "x_enu" in x3d.stdout
 
 
 # -- a device kind of the user's own ------------------------------------------------------------------
