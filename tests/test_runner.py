@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
 from hil.record import RecordingSignals, read_samples
 from hil.runner import FAULT, INVALID, PASSED, run
 from hil.scenario import load
-from tests.conftest import SCENARIOS, hil_cli
+from tests.conftest import ROOT, SCENARIOS, hil_cli
 
 CHAIN = """\
 name: chain
@@ -280,3 +283,17 @@ timeline:
     assert (tmp_path / "a/recording.mcap").read_bytes() == (tmp_path / "b/recording.mcap").read_bytes()
     seen = [v for _, v in zip(*_values(tmp_path / "a", "b/seen"))]
     assert len(set(seen)) > 40  # the noise really is in there
+
+
+def test_stall_is_caught_when_the_process_ignores_sigint(write_scenario, tmp_path):
+    """A run started by a parent that ignores SIGINT (it is inherited) still names the stalled node and
+    keeps its recording: the watchdog interrupts with a signal of its own."""
+    path = write_scenario(HANG.replace("wiring:\n  - source/out -> wedged/inp", "wiring: []"))
+    code = ("import runpy, signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+            f"sys.argv = ['hil', 'run', {str(path)!r}, '--out', {str(tmp_path / 'o')!r}, '-q']; "
+            "runpy.run_module('hil.cli', run_name='__main__')")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == FAULT, proc.stderr
+    assert "'wedged'" in proc.stderr and "ignores interruption" not in proc.stderr
+    t, v = _values(tmp_path / "o", "source/out")
+    assert len(v) >= 49 and v[48] == 49
