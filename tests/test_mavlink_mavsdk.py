@@ -14,7 +14,16 @@ from tests.conftest import ROOT
 mavsdk = pytest.importorskip("mavsdk")
 
 
-async def _fly() -> dict:
+def _free_udp_port() -> int:
+    """A loopback UDP port the OS had free a moment ago (the machine is shared: no fixed ports)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+async def _fly(port: int) -> dict:
     from mavsdk import ComponentType, Configuration
     from mavsdk.asyncio import Mavsdk
     from mavsdk.asyncio.plugins.action import ActionAsync
@@ -23,7 +32,7 @@ async def _fly() -> dict:
     seen: dict = {}
     config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
     async with Mavsdk(config) as m:
-        await m.add_any_connection("udpin://127.0.0.1:14540")
+        await m.add_any_connection(f"udpin://127.0.0.1:{port}")
         system = await m.first_autopilot(timeout_s=20.0)
         assert system is not None, "MAVSDK saw no autopilot"
         seen["vehicle"] = await system.vehicle_type()
@@ -50,11 +59,13 @@ async def _fly() -> dict:
 
 
 def test_mavsdk_arms_takes_off_and_lands(tmp_path):
+    port = _free_udp_port()  # the vehicle mirrors its link there; MAVSDK listens on it
     vehicle = subprocess.Popen([sys.executable, "-m", "hil.cli", "run", str(ROOT / "scenarios/x3d_gcs.yaml"),
-                                "--set", "duration=45s", "--out", str(tmp_path / "run"), "-q"], cwd=ROOT,
+                                "--set", "duration=45s", "--set", f'rig.nodes.x3d.params.mirrors=["udpout:127.0.0.1:{port}"]',
+                                "--out", str(tmp_path / "run"), "-q"], cwd=ROOT,
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        seen = asyncio.run(asyncio.wait_for(_fly(), 40))
+        seen = asyncio.run(asyncio.wait_for(_fly(port), 40))
     finally:
         vehicle.terminate()
         out = vehicle.communicate(timeout=30)[0]
