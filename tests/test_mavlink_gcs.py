@@ -281,3 +281,19 @@ def test_link_loss_detected_and_optionally_fatal():
     finally:
         drv.harness.close()
         fake.sock.close()
+
+
+def test_a_failed_link_in_real_time_is_named():
+    """A link error while reading (a serial adapter pulled) stops the driver with a message saying so."""
+    from hil.drivers.mavlink.link import LinkError
+
+    drv = _driver(f"linkerr-{time.monotonic_ns()}", tlog=False)
+    try:
+        def pulled():
+            raise LinkError("device reports readiness to read but returned no data")
+
+        drv.ep.poll = pulled
+        with pytest.raises(NodeError, match="MAVLink link failed: device reports readiness"):
+            _step(drv, 0)
+    finally:
+        drv.harness.close()

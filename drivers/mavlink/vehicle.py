@@ -24,6 +24,7 @@ from hil.time.duration import Duration, to_ns
 
 from . import modes
 from .endpoint import MavEndpoint, signing_key
+from .link import LinkError
 from .schemas import (Attitude, AttitudeQuaternion, CommandAck, ExtendedSysState, GlobalPositionInt, Heartbeat,
                       HighresImu, LocalPositionNed, MavlinkStats, SysStatus)
 
