@@ -140,9 +140,6 @@ def _list_type(type_name: str, param_args: list[str]) -> int:
     from rich.table import Table
 
     from hil import registry
-    from hil.engine.host import NodeHost
-    from hil.engine.system import Member
-    from hil.node import NodeContext, NodeError
     from hil.scenario.loader import parse_value
 
     try:

@@ -15,7 +15,6 @@ peer must send first), ``udpout:HOST:PORT`` sends to that address (``udp:`` is `
 from __future__ import annotations
 
 import errno
-import hashlib
 import select
 import socket
 import time

@@ -74,13 +74,9 @@ class LocalTransport:
         someone needs it (the recorder, Zenoh, a wire)."""
         payload = None
         recorder = self.recorder
-        if recorder is not None:
-            keep = self._recorded.get(topic)
-            if keep is None:
-                keep = self._recorded[topic] = self._records(topic)
-            if keep:
-                payload = encode(msg)
-                recorder.add(topic, _schema_name(port.schema), header, payload)
+        if recorder is not None and self._keeps(topic):
+            payload = encode(msg)
+            recorder.add(topic, _schema_name(port.schema), header, payload)
         links = self._links.get(topic)
         if links:
             if type(msg) is Scalar and msg.value - msg.value == 0.0:
@@ -96,6 +92,13 @@ class LocalTransport:
         for tap in self.taps:
             tap(topic, port, header, msg)
         return payload
+
+    def _keeps(self, topic: str) -> bool:
+        """Whether the recorder keeps ``topic`` (the filter, asked once per topic)."""
+        keep = self._recorded.get(topic)
+        if keep is None:
+            keep = self._recorded[topic] = self._records(topic)
+        return keep
 
     # -- the engine's hooks -------------------------------------------------------------------------
     def before_step(self, host: NodeHost, t_ns: int) -> None:

@@ -207,7 +207,7 @@ class ZenohTransport(LocalTransport):
                         link.push(header, payload)
                     if seq > have.get(source, 0):
                         have[source] = seq
-                    if record and self._records_topic(source):
+                    if record and self._keeps(source):
                         self.recorder.add(source, self._schemas.get(source, "hil.Log"), header, payload)
                 self._last_progress = time.monotonic()
                 if item.error:
@@ -222,12 +222,6 @@ class ZenohTransport(LocalTransport):
                     peer.prune(item.t + peer.lag_ns)
             else:
                 self.control = item
-
-    def _records_topic(self, topic: str) -> bool:
-        keep = self._recorded.get(topic)
-        if keep is None:
-            keep = self._recorded[topic] = self._records(topic)
-        return keep
 
     def _wait(self, ready: Callable[[], bool], what: Callable[[], str] | None = None, node: str = "",
               t_ns: int = 0, timeout_s: float | None = None) -> None:

@@ -77,14 +77,12 @@ class InprocExecutor:
             host.setup()
         self.transport = LocalTransport(system, recorder=self.recorder, records=self.plan.records, session=self.session)
         self.transport.wire(hosts)
-        clock = None
-        if not system.virtual:
-            clock = PacedClock(system.pacing, {h.name: h.member.period_ns for h in hosts})
-        self.engine = Engine(system, hosts, clock=clock, transport=self.transport, progress=self.progress)
+        self.engine = Engine(system, hosts, transport=self.transport, progress=self.progress)
 
     def run(self) -> None:
-        if isinstance(self.engine.clock, PacedClock):  # time starts now, not when the plan was made
-            self.engine.clock = PacedClock(self.plan.system.pacing, {h.name: h.member.period_ns for h in self.engine.hosts})
+        system = self.plan.system
+        if not system.virtual:  # real time starts now, not when the plan was made
+            self.engine.clock = PacedClock(system.pacing, {h.name: h.member.period_ns for h in self.engine.hosts})
         self.engine.run()
 
     def close(self) -> None:

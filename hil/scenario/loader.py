@@ -321,7 +321,6 @@ def _declare(v: _Validator, loaded: Loaded, devices: dict[str, ResolvedDevice]) 
             continue
         cls, p = loaded.node_classes[spec.name], loaded.node_params[spec.name]
         ctx = NodeContext(name=spec.name, base_dir=loaded.base_dir, devices=devices, stall_timeout_s=scn.stall_timeout)
-        host = None
         try:
             host = NodeHost(Member(spec.name, lambda: cls(spec.name, p, ctx), 1))
             host.setup()
