@@ -308,6 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     n.add_argument("--plan", required=True, help="the run's plan file (written by hil run)")
     n.add_argument("--name", required=True, action="append", help="node name (repeat: several nodes in this process)")
     n.add_argument("--connect", action="append", default=[], help="Zenoh endpoint of the run")
+    n.add_argument("--secret", help="the run's secret file (default: bus.secret beside the plan)")
     n.set_defaults(fn=cmd_node)
 
     f = sub.add_parser("fmu", help="FMU tools")

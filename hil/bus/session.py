@@ -1,18 +1,23 @@
 """Zenoh sessions that are safe on a shared machine: loopback only, multicast scouting off.
 
 A multi-host rig passes ``connect``/``listen`` endpoints (a router's address, TLS endpoints and their
-certificates through ``extra``); ``hil router`` starts a router.
+certificates through ``extra``); ``hil router`` starts a router. In a multi-process run every process gets
+the same transport settings (``process_bus``): TLS, mTLS, user/password and access control apply to all of
+them alike, and the run's secret (``hil.bus.auth``) authenticates them unless the scenario's own settings do.
 """
 
 from __future__ import annotations
 
 import json
+import re
 import socket
 from contextlib import contextmanager
 from typing import Any, Iterator
 
 import msgspec
 import zenoh
+
+from hil.bus.auth import USRPWD, RunSecret, configures_auth
 
 
 class BusConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -31,6 +36,29 @@ def free_tcp_endpoint(host: str = "127.0.0.1") -> str:
     with socket.socket() as s:
         s.bind((host, 0))
         return f"tcp/{host}:{s.getsockname()[1]}"
+
+
+def free_endpoint(template: str) -> str:
+    """``template`` (``tcp/127.0.0.1:0``, ``tls/10.0.0.2:0``) with its port 0 replaced by a port that was free a
+    moment ago; the protocol and host stay (a TLS listener stays TLS)."""
+    m = re.fullmatch(r"(\w+)/(.+):0", template)
+    if m is None:
+        return template
+    proto, host = m.groups()
+    return free_tcp_endpoint(host.strip("[]")).replace("tcp/", f"{proto}/", 1)
+
+
+def process_bus(bus: BusConfig, secret: RunSecret, *, mode: str, listen: list[str], connect: list[str],
+                dictionary_file: str | None = None) -> BusConfig:
+    """The session of one process of a multi-process run: the scenario's Zenoh settings as they are, plus the
+    run's secret (presented when connecting; checked against ``dictionary_file`` when accepting) unless the
+    scenario authenticates sessions itself."""
+    extra = dict(bus.extra)
+    if not configures_auth(extra):
+        extra.update(secret.client())
+        if dictionary_file is not None:
+            extra[f"{USRPWD}/dictionary_file"] = dictionary_file
+    return BusConfig(mode=mode, listen=listen, connect=connect, extra=extra)
 
 
 def make_config(cfg: BusConfig) -> zenoh.Config:

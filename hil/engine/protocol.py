@@ -8,9 +8,14 @@ step that ``t`` may see and the samples those numbers name have arrived — no c
 depending on arrival order. ``done`` ends a node's run (with an error, or real-time statistics).
 ``@ctl``: the runner's go (with the real-time start), stop and abort. ``@status/<node>``: what a node has
 been waiting on for a while, so that a stall names it.
+
+Every frame is tagged with the run's secret (``hil.bus.auth``) and decoded into these typed structs before
+anything acts on it; a frame that fails either is dropped and counted, never raised.
 """
 
 from __future__ import annotations
+
+from typing import Literal
 
 import msgspec
 
@@ -28,6 +33,8 @@ class Ack(msgspec.Struct, kw_only=True, omit_defaults=True):
     error: str | None = None
     stall: bool = False
     stats: dict[str, float] | None = None
+    #: With ``done``: the frames this process dropped (reason -> count), for the run's report.
+    dropped: dict[str, int] = {}
 
 
 class Frame(msgspec.Struct, kw_only=True):
@@ -38,7 +45,7 @@ class Frame(msgspec.Struct, kw_only=True):
 
 
 class Control(msgspec.Struct, kw_only=True, omit_defaults=True):
-    op: str  # "go" | "stop" | "abort"
+    op: Literal["go", "stop", "abort"]
     #: Real time only: the monotonic ns at which simulated time 0 happens (same clock on one machine).
     t0_wall: int = 0
 

@@ -16,6 +16,12 @@ up to the time all nodes have acknowledged, detects stalls (no acknowledgement f
 ``stall_timeout``: the laggard is named with its step and what it waits on) and dead processes, and
 says go, stop and abort. In real time there are no acknowledgements: every process paces its nodes from
 the start time the leader sends, and reads whatever has arrived.
+
+Nothing from the bus is trusted as it comes: a frame must carry the run's tag (``hil.bus.auth``), decode
+into its typed struct, come from the process that hosts the node it speaks for, name that node's declared
+outputs and move its sequence numbers and steps forward. Anything else is dropped and counted by reason
+(``dropped``), on a Zenoh thread, without raising: a stray or hostile publisher can neither steer nor stop a
+run, nor crash it.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ import msgspec
 import zenoh
 
 from hil.bus import keys
+from hil.bus.auth import FrameSigner
 from hil.bus.codec import encode
 from hil.bus.header import Header
 from hil.engine import protocol
@@ -48,22 +55,32 @@ LEAD_WINDOW_NS = 200_000_000
 REALTIME_SLACK_NS = 50_000_000
 
 
+#: The runner's process in keys (no node or group can be called that).
+RUNNER_KEY = "-runner"
+
+
 def _proc_key(process: str) -> str:
-    """A process's key chunk: its name, or ``-runner`` for the runner's (no node or group can be called that)."""
-    return "-runner" if process.startswith("@") else process
+    """A process's key chunk: its name, or ``-runner`` for the runner's."""
+    return RUNNER_KEY if process.startswith("@") else process
 
 
 class RunAborted(NodeError):
     """The leader ended the run (another node failed, or the user interrupted it)."""
 
 
+class RunLost(NodeError):
+    """A follower lost the leader: its liveliness token left the bus (it died, or the link or router went)."""
+
+
 class _Peer:
     """What this process knows of a node in another process: its acknowledgements, in time order."""
 
-    __slots__ = ("member", "times", "history", "acked", "done", "error", "lag_ns")
+    __slots__ = ("member", "key", "outputs", "times", "history", "acked", "done", "error", "lag_ns")
 
     def __init__(self, member):
         self.member = member
+        self.key = _proc_key(member.process)  # the only `@ack/<key>` it may speak on
+        self.outputs = frozenset(member.manifest.get("outputs", ()))
         self.times: list[int] = []
         self.history: list[tuple[dict[str, int], dict[str, int]]] = []  # (seqs, sent) at each time
         self.acked: int | None = None  # the time of its newest acknowledgement
@@ -99,16 +116,25 @@ class _Peer:
 
 class ZenohTransport(LocalTransport):
     """``local``: the nodes of this process. The ``leader`` (the runner) also records every sample, judges
-    stalls (``alive()`` raises for a dead process) and speaks on ``@ctl``; followers hear it."""
+    stalls (``alive()`` raises for a dead process) and speaks on ``@ctl``; followers hear it. ``signer`` (the
+    run's secret) tags every frame sent and checks every frame received."""
 
     remote = True
 
     def __init__(self, system: System, session: zenoh.Session, local: list[str], *, leader: bool = False,
                  recorder: Any = None, records: Callable[[str], bool] | None = None,
-                 alive: Callable[[], None] | None = None, schemas: dict[str, str] | None = None):
+                 alive: Callable[[], None] | None = None, schemas: dict[str, str] | None = None,
+                 signer: FrameSigner | None = None):
         super().__init__(system, recorder=recorder, records=records, session=session, mirror=True)
         self.local, self.leader, self.virtual = set(local), leader, system.virtual
         self._alive, self._schemas = alive or (lambda: None), schemas or {}
+        self.signer = signer
+        #: Frames from the bus that were not taken, by reason ("unauthenticated", "malformed", ...).
+        self.dropped: collections.Counter = collections.Counter()
+        self._drop_lock = threading.Lock()
+        self._own_key = ""
+        self._token: Any = None
+        self.runner_lost = False  # (followers) the leader's liveliness token went away
         self._inbox: collections.deque = collections.deque()
         self._cond = threading.Condition()
         self._waiting = False
@@ -162,14 +188,18 @@ class ZenohTransport(LocalTransport):
                 for dev in self.system.member(name).exchanges:
                     wanted |= {p.member.name for p in self._by_device.get(dev, [])}
             self._subs.append(s.declare_subscriber(keys.control_key(run, "ctl"), self._on_control))
+            self._subs.append(s.liveliness().declare_subscriber(keys.control_key(run, "alive", RUNNER_KEY),
+                                                                self._on_runner, history=True))
         if self.leader:
             self._subs.append(s.declare_subscriber(keys.control_key(run, "ack", "*"), self._on_ack))
+            # Followers watch it: a partition or a router restart ends their run too, never a hang.
+            self._token = s.liveliness().declare_token(keys.control_key(run, "alive", RUNNER_KEY))
         else:
             for proc in sorted({self.system.member(name).process for name in wanted}):
                 self._subs.append(s.declare_subscriber(keys.control_key(run, "ack", _proc_key(proc)), self._on_ack))
         if hosts:
-            self._frame_pub = s.declare_publisher(keys.control_key(run, "ack", _proc_key(hosts[0].member.process)),
-                                                  congestion_control=zenoh.CongestionControl.BLOCK)
+            self._own_key = keys.control_key(run, "ack", _proc_key(hosts[0].member.process))
+            self._frame_pub = s.declare_publisher(self._own_key, congestion_control=zenoh.CongestionControl.BLOCK)
 
     # -- callbacks (Zenoh threads): queue and wake, nothing else ------------------------------------
     def _push(self, item) -> None:
@@ -178,16 +208,69 @@ class ZenohTransport(LocalTransport):
             with self._cond:
                 self._cond.notify()
 
+    def _drop(self, reason: str) -> None:
+        with self._drop_lock:
+            self.dropped[reason] += 1
+
+    def _frame(self, sample, decode: Callable[[bytes], Any]) -> Any:
+        """The typed frame a sample carries; None (dropped, counted) if its tag or its content is wrong."""
+        payload = sample.payload.to_bytes()
+        if self.signer is not None:
+            att = sample.attachment
+            if not self.signer.verify(str(sample.key_expr), payload, att.to_bytes() if att is not None else None):
+                self._drop("unauthenticated")
+                return None
+        try:
+            return decode(payload)
+        except msgspec.DecodeError:  # also a ValidationError: JSON that does not fit the struct
+            self._drop("malformed")
+            return None
+
     def _on_ack(self, sample) -> None:
-        for ack in protocol.decode_frame(sample.payload.to_bytes()).acks:
-            self._push(ack)
+        key = str(sample.key_expr)
+        if key == self._own_key:  # the leader's `@ack/*` hears its own frames too
+            return
+        frame = self._frame(sample, protocol.decode_frame)
+        if frame is not None:
+            self._push((key.rpartition("/")[2], frame.acks))
 
     def _on_control(self, sample) -> None:
-        self._push(protocol.decode_control(sample.payload.to_bytes()))
+        control = self._frame(sample, protocol.decode_control)
+        if control is not None:
+            self._push(control)
+
+    def _on_runner(self, sample) -> None:
+        if sample.kind == zenoh.SampleKind.DELETE:
+            self.runner_lost = True
+            with self._cond:
+                self._cond.notify()
 
     def _on_status(self, sample) -> None:
-        st = protocol.decode_status(sample.payload.to_bytes())
+        st = self._frame(sample, protocol.decode_status)
+        if st is None:
+            return
+        if st.node not in self.peers:
+            self._drop("unknown source")
+            return
         self._status[st.node] = f"at t={format_ns(st.t)} it waits for {st.waiting}"
+
+    def _consistent(self, proc: str, ack: protocol.Ack) -> str | None:
+        """Why an acknowledgement cannot be genuine (None if it can): it must come from its node's process,
+        name that node's outputs, and move its sequence numbers and steps forward."""
+        peer = self.peers.get(ack.node)
+        if peer is None or peer.key != proc:
+            return "unknown source"
+        if peer.done is not None:
+            return "after its end"
+        last: dict[str, int] = {}
+        for port, _t, seq, _raw in ack.samples:
+            source = f"{ack.node}/{port}"
+            if port not in peer.outputs or seq <= last.get(source, self._have.get(source, 0)):
+                return "inconsistent"
+            last[source] = seq
+        if self.virtual and not ack.done and peer.acked is not None and ack.t <= peer.acked:
+            return "inconsistent"
+        return None
 
     # -- the main thread's side ---------------------------------------------------------------------
     def _pump(self) -> None:
@@ -195,12 +278,17 @@ class ZenohTransport(LocalTransport):
         record = self.leader and self.recorder is not None
         feeds = self._feeds
         while inbox:
-            item = inbox.popleft()
-            if isinstance(item, protocol.Ack):
-                peer = self.peers.get(item.node)
-                if peer is None:
+            entry = inbox.popleft()
+            if type(entry) is not tuple:
+                self.control = entry
+                continue
+            proc, acks = entry
+            for item in acks:
+                why = self._consistent(proc, item)
+                if why is not None:
+                    self._drop(why)
                     continue
-                node = item.node
+                peer, node = self.peers[item.node], item.node
                 for port, t, seq, raw in item.samples:
                     source, header, payload = f"{node}/{port}", Header(t, seq, node), bytes(raw)
                     for link in feeds.get(source, ()):
@@ -220,8 +308,6 @@ class ZenohTransport(LocalTransport):
                 peer.add(item.t, item.seqs, item.sent)
                 if self.leader:  # the leader only ever reads the newest
                     peer.prune(item.t + peer.lag_ns)
-            else:
-                self.control = item
 
     def _wait(self, ready: Callable[[], bool], what: Callable[[], str] | None = None, node: str = "",
               t_ns: int = 0, timeout_s: float | None = None) -> None:
@@ -231,13 +317,15 @@ class ZenohTransport(LocalTransport):
         reported = False
         while True:
             self._pump()
-            if self.leader:
-                self._alive()
+            if self.leader:  # a node's own report of its failure first; then dead or lost processes
                 for peer in self.peers.values():
                     if peer.error is not None:
                         raise (StallError if peer.error.stall else NodeError)(peer.error.error)
+                self._alive()
             elif self.control is not None and self.control.op == "abort":
                 raise RunAborted("the run was stopped by the runner")
+            elif self.runner_lost:
+                raise RunLost(self._lost())
             if ready():
                 return
             now = time.monotonic()
@@ -247,13 +335,17 @@ class ZenohTransport(LocalTransport):
                 raise StallError(self._describe_stall())
             if what is not None and not reported and now - since > STATUS_AFTER_S:
                 reported = True
-                self.session.put(keys.control_key(self.system.run_id, "status", node),
-                                 protocol.encode(protocol.Status(node=node, t=t_ns, waiting=what())))
+                self._put(keys.control_key(self.system.run_id, "status", node),
+                          protocol.encode(protocol.Status(node=node, t=t_ns, waiting=what())))
             with self._cond:
                 self._waiting = True
                 if not self._inbox:
                     self._cond.wait(0.05)
                 self._waiting = False
+
+    def _lost(self) -> str:
+        return (f"lost the runner of run {self.system.run_id!r}: its session left the bus (it died, or the "
+                f"link to it or the router went down)")
 
     def _describe_stall(self) -> str:
         live = [p for p in self.peers.values() if p.done is None]
@@ -308,7 +400,8 @@ class ZenohTransport(LocalTransport):
         """This tick's acknowledgements, in one message."""
         if self._tick:
             acks, self._tick = self._tick, []
-            self._frame_pub.put(protocol.encode(protocol.Frame(acks=acks)))
+            payload = protocol.encode(protocol.Frame(acks=acks))
+            self._frame_pub.put(payload, attachment=self._tag(self._own_key, payload))
 
     def started(self, hosts: list[NodeHost]) -> None:
         for h in hosts:
@@ -321,6 +414,8 @@ class ZenohTransport(LocalTransport):
     def after_tick(self, t_ns: int) -> None:
         self._send()
         if not self.leader:
+            if self.runner_lost:  # real time waits on nothing: look every tick
+                raise RunLost(self._lost())
             self._ticks += 1
             if self.virtual and self._ticks % 64 == 0:
                 for peer in self.peers.values():
@@ -359,7 +454,8 @@ class ZenohTransport(LocalTransport):
         if not self.leader:  # say so, with final counts and statistics; stop when the runner says
             for h in self._hosts:
                 st = stats.get(h.name)
-                self._ack(h, end_ns, done=True, stats=st.summary() if st is not None else None)
+                self._ack(h, end_ns, done=True, stats=st.summary() if st is not None else None,
+                          dropped=dict(self.dropped) if h is self._hosts[0] else {})  # once a process
             self._send()
             self.wait_control("stop")
             return
@@ -375,7 +471,8 @@ class ZenohTransport(LocalTransport):
 
     def failed(self, error: str, stall: bool) -> None:
         """A follower's run ended in an error: the leader names it (once, by the first node)."""
-        self._tick = [protocol.Ack(node=self._hosts[0].name, done=True, error=error, stall=stall)]
+        self._tick = [protocol.Ack(node=self._hosts[0].name, done=True, error=error, stall=stall,
+                                   dropped=dict(self.dropped))]
         self._send()
 
     def wait_control(self, op: str, timeout_s: float | None = None) -> protocol.Control:
@@ -389,9 +486,22 @@ class ZenohTransport(LocalTransport):
     def say(self, op: str, t0_wall: int = 0) -> None:
         """The leader's word to every process."""
         self._last_progress = time.monotonic()
-        self.session.put(keys.control_key(self.system.run_id, "ctl"),
-                         protocol.encode(protocol.Control(op=op, t0_wall=t0_wall)),
-                         congestion_control=zenoh.CongestionControl.BLOCK)
+        self._put(keys.control_key(self.system.run_id, "ctl"), protocol.encode(protocol.Control(op=op, t0_wall=t0_wall)),
+                  congestion_control=zenoh.CongestionControl.BLOCK)
+
+    def _tag(self, key: str, payload: bytes) -> bytes | None:
+        return self.signer.tag(key, payload) if self.signer is not None else None
+
+    def _put(self, key: str, payload: bytes, **kw: Any) -> None:
+        self.session.put(key, payload, attachment=self._tag(key, payload), **kw)
+
+    def all_dropped(self) -> dict[str, int]:
+        """The leader's view at the end: frames dropped here and in every node process (reason -> count)."""
+        total = collections.Counter(self.dropped)
+        for peer in self.peers.values():
+            if peer.done is not None:
+                total.update(peer.done.dropped)
+        return dict(total)
 
     def close(self) -> None:
         for sub in self._subs:
@@ -400,4 +510,10 @@ class ZenohTransport(LocalTransport):
             except Exception:
                 pass
         self._subs = []
+        if self._token is not None:
+            try:
+                self._token.undeclare()
+            except Exception:
+                pass
+            self._token = None
         super().close()

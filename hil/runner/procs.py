@@ -5,6 +5,11 @@ The runner's session is a router on a loopback port (or the scenario's ``bus.lis
 its clients. The runner hosts the timeline and the recorder, spawns one process per process group (a
 node's ``process:``, default its own name), waits until every node process is up, says go, and at the end
 stop. A node process that dies, or a run that stalls, ends the run with the node named.
+
+Every process of the run presents the run's secret (``hil.bus.auth``), made here and handed over in an
+owner-only file beside the plan (``--secret``); the router refuses sessions without it, and the frames
+carry its tag. The scenario's transport settings (TLS, mTLS, user/password, access control) apply to every
+process, ``hil node run`` on another host included.
 """
 
 from __future__ import annotations
@@ -20,16 +25,19 @@ from typing import Any, Callable
 import zenoh
 
 from hil.bus import keys
-from hil.bus.session import BusConfig, free_tcp_endpoint, make_config, open_session
+from hil.bus.auth import RunSecret
+from hil.bus.session import free_endpoint, make_config, open_session, process_bus
 from hil.engine.clock import PacedClock, VirtualClock
 from hil.engine.host import NodeHost
 from hil.engine.loop import Engine
-from hil.engine.remote import RunAborted, ZenohTransport
+from hil.engine.remote import RunAborted, RunLost, ZenohTransport
 from hil.node import NodeError, StallError
 from hil.scenario.loader import TIMELINE, validate
 from hil.scenario.plan import RUNNER, Plan, make_plan
 
 READY_TIMEOUT_S = 60.0
+#: The run's secret, beside the plan (a Zenoh user/password dictionary file, mode 0600).
+SECRET_FILE = "bus.secret"
 #: Real time: the start lies this far ahead of go, so every process is waiting when it comes.
 REALTIME_LEAD_NS = 200_000_000
 
@@ -53,11 +61,16 @@ class ProcsExecutor:
         self.engine: Engine | None = None
         self.transport: ZenohTransport | None = None
         self.alive: set[str] = set()
-        listen = plan.scenario.bus.listen
+        self._up: set[str] = set()  # process groups that came up (lost if they leave before the end)
+        bus = plan.scenario.bus
         # Loopback unless the scenario listens elsewhere (a node on another machine must reach the router).
-        self.endpoint = listen[0] if listen and not listen[0].endswith(":0") else free_tcp_endpoint()
-        self.session = zenoh.open(make_config(BusConfig(mode="router", listen=[self.endpoint],
-                                                        extra=plan.scenario.bus.extra)))
+        self.endpoint = free_endpoint(bus.listen[0] if bus.listen else "tcp/127.0.0.1:0")
+        self._plan_dir = out_dir or os.path.join(tempfile.gettempdir(), f"hil-{plan.run_id}")
+        os.makedirs(os.path.join(self._plan_dir, "logs"), exist_ok=True)
+        self.secret, self.secret_file = RunSecret.new(), os.path.abspath(os.path.join(self._plan_dir, SECRET_FILE))
+        self.secret.write(self.secret_file)
+        self.session = zenoh.open(make_config(process_bus(bus, self.secret, mode="router", listen=[self.endpoint],
+                                                          connect=bus.connect, dictionary_file=self.secret_file)))
 
     @property
     def steps(self) -> int:
@@ -69,10 +82,27 @@ class ProcsExecutor:
         peers = self.transport.peers.values() if self.transport is not None else ()
         return {p.member.name: p.done.stats for p in peers if p.done is not None and p.done.stats}
 
+    @property
+    def dropped(self) -> dict[str, int]:
+        """Frames from the bus that no process of the run took (reason -> count)."""
+        return self.transport.all_dropped() if self.transport is not None else {}
+
     def _check_alive(self) -> None:
         for name, proc in self.procs.items():
             if proc.poll() is not None:
                 raise NodeError(f"node process {name!r} exited with code {proc.returncode}{self._log_tail(name)}")
+        for name in sorted(self._up - self.alive):
+            proc = self.procs.get(name)
+            if proc is not None:  # it may be exiting: then its exit code and log say more
+                try:
+                    proc.wait(2.0)
+                except subprocess.TimeoutExpired:
+                    pass
+                else:
+                    raise NodeError(f"node process {name!r} exited with code {proc.returncode}{self._log_tail(name)}")
+            nodes = ", ".join(self.plan.system.processes().get(name, [name]))
+            raise NodeError(f"lost node process {name!r} (nodes {nodes}): its session left the bus (the process "
+                            f"died, or the link to it or the router went down)")
 
     def _log_tail(self, name: str) -> str:
         try:
@@ -87,7 +117,8 @@ class ProcsExecutor:
         timeline = NodeHost(system.member(TIMELINE), system.stall_timeout_s)
         timeline.setup()
         self.transport = ZenohTransport(system, self.session, [TIMELINE], leader=True, recorder=self.recorder,
-                                        records=plan.records, alive=self._check_alive, schemas=plan.schemas())
+                                        records=plan.records, alive=self._check_alive, schemas=plan.schemas(),
+                                        signer=self.secret.signer())
         self.transport.wire([timeline])
         self._token_sub = self.session.liveliness().declare_subscriber(
             keys.control_key(plan.run_id, "alive", "*"), self._on_alive, history=True)
@@ -107,13 +138,13 @@ class ProcsExecutor:
         name = str(sample.key_expr).rsplit("/", 1)[-1]
         if sample.kind == zenoh.SampleKind.PUT:
             self.alive.add(name)
+            self._up.add(name)
         else:
             self.alive.discard(name)
 
     def _spawn(self) -> None:
         plan = self.plan
-        plan_dir = self._plan_dir = self.out_dir or os.path.join(tempfile.gettempdir(), f"hil-{plan.run_id}")
-        os.makedirs(os.path.join(plan_dir, "logs"), exist_ok=True)
+        plan_dir = self._plan_dir
         plan_file = os.path.abspath(os.path.join(plan_dir, "plan.json"))
         with open(plan_file, "w") as f:
             json.dump({"document": plan.loaded.document, "file": plan.loaded.file, "base_dir": plan.loaded.base_dir,
@@ -126,13 +157,16 @@ class ProcsExecutor:
                 continue
             names = [arg for name in members for arg in ("--name", name)]
             if any(n in plan.external for n in members):
-                print(f"hil: waiting for external node(s) {', '.join(members)}; on their machine run:\n"
-                      f"  hil node run --plan {plan_file} {' '.join(names)} --connect {self.endpoint}", file=sys.stderr)
+                connect = (plan.scenario.bus.connect or [self.endpoint])[0]
+                print(f"hil: waiting for external node(s) {', '.join(members)}; copy {plan_file} and {self.secret_file} "
+                      f"(the run's secret: keep it private) to their machine and run:\n"
+                      f"  hil node run --plan {plan_file} --secret {self.secret_file} {' '.join(names)} --connect {connect}",
+                      file=sys.stderr)
                 continue
             log = self._logs[group] = open(os.path.join(plan_dir, "logs", f"{group}.log"), "w")
             self.procs[group] = subprocess.Popen(
-                [sys.executable, "-m", "hil.cli", "node", "run", "--plan", plan_file, *names, "--connect", self.endpoint],
-                stdout=log, stderr=subprocess.STDOUT, env=env)
+                [sys.executable, "-m", "hil.cli", "node", "run", "--plan", plan_file, "--secret", self.secret_file,
+                 *names, "--connect", self.endpoint], stdout=log, stderr=subprocess.STDOUT, env=env)
 
     def run(self) -> None:
         t0 = time.monotonic_ns() + REALTIME_LEAD_NS
@@ -164,6 +198,10 @@ class ProcsExecutor:
         if self.transport is not None:
             self.transport.close()
         self.session.close()
+        try:  # worthless after the run, but nobody needs to find it
+            os.remove(self.secret_file)
+        except OSError:
+            pass
 
 
 def load_plan(path: str) -> tuple[Plan, str | None]:
@@ -181,8 +219,16 @@ def node_main(args) -> int:
     plan, _ = load_plan(args.plan)
     system = plan.system
     names = list(args.name)
-    with open_session(BusConfig(mode="client", listen=[], connect=args.connect)) as session:
-        transport = ZenohTransport(system, session, names)
+    secret_file = args.secret or os.path.join(os.path.dirname(os.path.abspath(args.plan)), SECRET_FILE)
+    try:
+        secret = RunSecret.read(secret_file)
+    except (OSError, ValueError) as exc:
+        print(f"hil node: cannot read the run's secret ({exc}); pass --secret FILE (the {SECRET_FILE} beside the "
+              f"runner's plan)", file=sys.stderr)
+        return 2
+    bus = process_bus(plan.scenario.bus, secret, mode="client", listen=[], connect=args.connect)
+    with open_session(bus) as session:
+        transport = ZenohTransport(system, session, names, signer=secret.signer())
         hosts: list[NodeHost] = []
         try:
             for name in names:
@@ -197,7 +243,11 @@ def node_main(args) -> int:
         group = system.member(names[0]).process
         token = session.liveliness().declare_token(keys.control_key(plan.run_id, "alive", group))
         try:
-            go = transport.wait_control("go")
+            try:
+                go = transport.wait_control("go")
+            except RunLost as exc:
+                print(f"hil node {' '.join(names)}: {exc}", file=sys.stderr)
+                return 3
             if go is None or go.op != "go":
                 return 0
             engine = Engine(system, hosts, clock=_clock(plan, hosts, go.t0_wall), transport=transport)
@@ -210,17 +260,22 @@ def node_main(args) -> int:
                     engine.run()
             except RunAborted:
                 return 0
+            except RunLost as exc:  # nobody left to tell
+                print(f"hil node {' '.join(names)}: {exc}", file=sys.stderr)
+                return 3
             except (NodeError, StallError) as exc:
                 print(f"hil node {' '.join(names)}: {exc}", file=sys.stderr)
                 transport.failed(str(exc), isinstance(exc, StallError))
                 try:
                     transport.wait_control("stop", timeout_s=10.0)
-                except StallError:
+                except (StallError, RunLost):
                     pass
                 return 3
             except KeyboardInterrupt:
                 return 130
             return 0
         finally:
+            if transport.dropped:  # into this process's log; the runner reports the run's total
+                print(f"hil node {' '.join(names)}: dropped frames from the bus: {dict(transport.dropped)}", file=sys.stderr)
             token.undeclare()
             transport.close()
