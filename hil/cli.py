@@ -59,6 +59,9 @@ def cmd_run(args) -> int:
             print_summary(res.results, console=out)
         if res.error:
             console.print(f"[red]run-time fault:[/] {res.error}")
+        if res.dropped:
+            console.print("[yellow]bus frames dropped[/] (not from this run, or malformed): "
+                          + ", ".join(f"{n} {why}" for why, n in sorted(res.dropped.items())))
         out.print(f"{res.plan.scenario.name}: {res.sim_s:g} s simulated in {res.wall_s:.2f} s "
                   f"({res.speed:.1f}x real time, {res.plan.clock}, {res.plan.layout}); outputs in {out_dir}")
         if res.stats and not args.quiet:
@@ -230,13 +233,17 @@ def cmd_bus(args) -> int:
     from hil.bus.tools import echo, hz
 
     fn = echo if args.action == "echo" else hz
-    return fn(args.key, connect=args.connect, count=args.count, duration=args.duration, console=out)
+    return fn(args.key, connect=args.connect, count=args.count, duration=args.duration, console=out, secret=args.secret)
 
 
 def cmd_router(args) -> int:
     from hil.bus.tools import router
 
-    return router(args.listen, console=out)
+    try:
+        return router(args.listen, config=args.config, console=out)
+    except (OSError, ValueError) as exc:
+        console.print(f"error: {exc}", markup=False)
+        return INVALID
 
 
 def cmd_node(args) -> int:
@@ -297,10 +304,13 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--connect", action="append", default=[], help="Zenoh endpoint of a run or router (tcp/127.0.0.1:PORT)")
     b.add_argument("--count", type=int, default=0, help="stop after this many samples")
     b.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds")
+    b.add_argument("--secret", help="a multi-process run's secret file (its bus.secret), to be let in")
     b.set_defaults(fn=cmd_bus)
 
     ro = sub.add_parser("router", help="start a Zenoh router for multi-host rigs")
     ro.add_argument("--listen", action="append", default=[], help="endpoint (default tcp/127.0.0.1:7887)")
+    ro.add_argument("--config", help="YAML file shaped like a scenario's bus: section (listen, connect, extra: TLS, "
+                                     "user/password, access_control)")
     ro.set_defaults(fn=cmd_router)
 
     n = sub.add_parser("node", help="host one node of a run in this process (used by --layout procs, or on another machine)")

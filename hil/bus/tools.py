@@ -6,18 +6,21 @@ import collections
 import threading
 import time
 
+import msgspec
 import zenoh
 from rich.console import Console
 
+from hil.bus.auth import RunSecret
 from hil.bus.header import Header
-from hil.bus.session import BusConfig, open_session
+from hil.bus.session import BusConfig, make_config, open_session
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7887"
 
 
-def _config(connect: list[str]) -> BusConfig:
+def _config(connect: list[str], secret: str | None = None) -> BusConfig:
     # With no endpoint given, look for a local router on hil's default port.
-    return BusConfig(mode="client", listen=[], connect=connect or [DEFAULT_ROUTER])
+    extra = RunSecret.read(secret).client() if secret else {}
+    return BusConfig(mode="client", listen=[], connect=connect or [DEFAULT_ROUTER], extra=extra)
 
 
 def _describe(sample) -> str:
@@ -31,10 +34,11 @@ def _describe(sample) -> str:
     return f"{sample.key_expr}{header} {sample.payload.to_string()}"
 
 
-def echo(key: str, *, connect: list[str], count: int = 0, duration: float = 0.0, console: Console) -> int:
+def echo(key: str, *, connect: list[str], count: int = 0, duration: float = 0.0, console: Console,
+         secret: str | None = None) -> int:
     """Print every sample on ``key`` until ``count`` samples or ``duration`` seconds (0: until Ctrl-C)."""
     seen = 0
-    with open_session(_config(connect)) as s:
+    with open_session(_config(connect, secret)) as s:
         sub = s.declare_subscriber(key, zenoh.handlers.FifoChannel(4096))
         end = time.monotonic() + duration if duration else None
         try:
@@ -53,7 +57,8 @@ def echo(key: str, *, connect: list[str], count: int = 0, duration: float = 0.0,
     return 0 if seen or not count else 1
 
 
-def hz(key: str, *, connect: list[str], count: int = 0, duration: float = 0.0, console: Console) -> int:
+def hz(key: str, *, connect: list[str], count: int = 0, duration: float = 0.0, console: Console,
+       secret: str | None = None) -> int:
     """Print the rate of each key matching ``key`` once a second (wall clock), like ``ros2 topic hz``."""
     counts: collections.Counter = collections.Counter()
     lock = threading.Lock()
@@ -62,7 +67,7 @@ def hz(key: str, *, connect: list[str], count: int = 0, duration: float = 0.0, c
         with lock:
             counts[str(sample.key_expr)] += 1
 
-    with open_session(_config(connect)) as s:
+    with open_session(_config(connect, secret)) as s:
         sub = s.declare_subscriber(key, on_sample)
         start = last = time.monotonic()
         total = 0
@@ -84,13 +89,36 @@ def hz(key: str, *, connect: list[str], count: int = 0, duration: float = 0.0, c
     return 0
 
 
-def router(listen: list[str], *, console: Console) -> int:
-    """A Zenoh router for multi-host rigs; runs until Ctrl-C."""
-    cfg = BusConfig(mode="router", listen=listen or [DEFAULT_ROUTER])
-    with open_session(cfg):
-        console.print(f"hil router listening on {', '.join(cfg.listen)} (Ctrl-C stops)")
-        try:
-            threading.Event().wait()
-        except KeyboardInterrupt:
-            pass
+def load_bus(path: str) -> BusConfig:
+    """A bus configuration file: YAML (or JSON) shaped like a scenario's ``bus:`` section."""
+    from ruamel.yaml import YAML
+
+    with open(path) as f:
+        doc = YAML(typ="safe", pure=True).load(f) or {}
+    try:
+        return msgspec.convert(doc, BusConfig)
+    except msgspec.ValidationError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+def router(listen: list[str], *, console: Console, config: str | None = None) -> int:
+    """A Zenoh router for multi-host rigs (TLS, authentication and access control from ``config``); runs
+    until Ctrl-C or SIGTERM."""
+    import signal
+
+    base = load_bus(config) if config else BusConfig(listen=[])
+    cfg = msgspec.structs.replace(base, mode="router", listen=listen or base.listen or [DEFAULT_ROUTER])
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # a service manager's stop: close cleanly
+    try:
+        session = zenoh.open(make_config(cfg))
+    except zenoh.ZError as exc:  # a taken port, a missing certificate, a bad access_control block
+        console.print(f"hil router: cannot start: {exc}", markup=False, highlight=False)
+        return 3
+    try:
+        console.print(f"hil router listening on {', '.join(cfg.listen)} (Ctrl-C stops)", markup=False, highlight=False)
+        threading.Event().wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        session.close()
     return 0

@@ -42,6 +42,8 @@ class RunResult:
     stats: dict[str, dict[str, float]] = field(default_factory=dict)
     plan: Plan | None = None
     endpoint: str | None = None
+    #: Frames from the bus that no process took (multi-process runs): reason -> count.
+    dropped: dict[str, int] = field(default_factory=dict)
 
     @property
     def speed(self) -> float:
@@ -149,7 +151,9 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
                 executor = InprocExecutor(plan, recorder, session)
             executor.build()
             if progress:
-                console.print(f"[dim]run {run_id}; watch it live: hil bus echo 'hil/{run_id}/**' --connect {result.endpoint}[/]")
+                secret = f" --secret {executor.secret_file}" if plan.layout == "procs" else ""
+                console.print(f"[dim]run {run_id}; watch it live: hil bus echo 'hil/{run_id}/**' --connect "
+                              f"{result.endpoint}{secret}[/]")
             if progress and console.is_terminal:
                 bar, executor.progress = _progress_bar(console, plan)
                 if executor.engine is not None:
@@ -168,6 +172,7 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
             bar.stop()
         if executor is not None:  # first: the procs executor records what is still in flight as it closes
             result.steps, result.stats = executor.steps, executor.stats
+            result.dropped = getattr(executor, "dropped", {})
             executor.close()
         if recorder is not None:
             recorder.close()
@@ -202,6 +207,8 @@ def _write_reports(plan: Plan, result: RunResult, store: RecordingSignals) -> No
         "scenario": scn.name, "run": plan.run_id, "seed": str(plan.seed), "clock": plan.clock, "layout": plan.layout,
         "simulated": f"{result.sim_s:g} s", "wall": f"{result.wall_s:.2f} s", "speed": f"{result.speed:.1f}x real time",
         "samples": str(result.samples),
+        **({"bus frames dropped": ", ".join(f"{n} {why}" for why, n in sorted(result.dropped.items()))}
+           if result.dropped else {}),
         "outcome": {PASSED: "passed", FAILED: "failed", FAULT: f"run-time fault: {result.error}"}[result.exit_code],
     }
     extra: dict[str, Any] = {}
