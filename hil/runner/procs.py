@@ -26,7 +26,7 @@ import zenoh
 
 from hil.bus import keys
 from hil.bus.auth import RunSecret
-from hil.bus.session import free_endpoint, make_config, open_session, process_bus
+from hil.bus.session import free_endpoint, make_config, process_bus
 from hil.engine.clock import PacedClock, VirtualClock
 from hil.engine.host import NodeHost
 from hil.engine.loop import Engine
@@ -227,7 +227,12 @@ def node_main(args) -> int:
               f"runner's plan)", file=sys.stderr)
         return 2
     bus = process_bus(plan.scenario.bus, secret, mode="client", listen=[], connect=args.connect)
-    with open_session(bus) as session:
+    try:
+        session = zenoh.open(make_config(bus))
+    except zenoh.ZError as exc:  # refused (credentials, certificates, access control) or unreachable
+        print(f"hil node {' '.join(names)}: cannot join the run at {', '.join(args.connect)}: {exc}", file=sys.stderr)
+        return 3
+    with session:  # closed in every ending: a callback subscriber keeps the process alive otherwise
         transport = ZenohTransport(system, session, names, signer=secret.signer())
         hosts: list[NodeHost] = []
         try:
