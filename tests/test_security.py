@@ -252,3 +252,128 @@ def test_mtls_and_acl_apply_to_every_process_and_refuse_peers_without_credential
     assert cert_only == (layout == "procs")
     if layout == "inproc":
         assert heard["hil-rig"] > 0 and heard["guest"] == 0, heard
+
+
+# -- item 15: a rig on two hosts through a router, in network namespaces ----------------------------------
+
+def _netns_unavailable() -> str | None:
+    """Why network namespaces cannot be made here (None if they can)."""
+    if shutil.which("ip") is None:
+        return "the ip command (iproute2) is not installed"
+    probe = f"hil-probe-{uuid.uuid4().hex[:6]}"
+    made = subprocess.run(["ip", "netns", "add", probe], capture_output=True, text=True)
+    if made.returncode != 0:
+        return f"ip netns add failed: {made.stderr.strip()} (needs root or CAP_SYS_ADMIN)"
+    subprocess.run(["ip", "netns", "del", probe], capture_output=True)
+    return None
+
+
+class Rig:
+    """Three network namespaces, a router and two hosts, joined by veth pairs (nothing else reaches them):
+    host a (10.231.1.2) -- (10.231.1.1) router (10.231.2.1) -- (10.231.2.2) host b."""
+
+    def __init__(self):
+        tag = uuid.uuid4().hex[:6]
+        self.ns = {h: f"hil-{tag}-{h}" for h in ("r", "a", "b")}
+        self.dev = {h: f"h{tag}{h}" for h in ("a", "b", "ra", "rb")}
+        self.procs: list[subprocess.Popen] = []
+
+    def ip(self, *args: str) -> None:
+        subprocess.run(["ip", *args], check=True, capture_output=True)
+
+    def __enter__(self) -> "Rig":
+        for ns in self.ns.values():
+            self.ip("netns", "add", ns)
+        for host, peer, net in (("a", "ra", 1), ("b", "rb", 2)):
+            self.ip("link", "add", self.dev[host], "netns", self.ns[host], "type", "veth", "peer", "name",
+                    self.dev[peer], "netns", self.ns["r"])
+            for ns, dev, addr in ((self.ns[host], self.dev[host], f"10.231.{net}.2/24"),
+                                  (self.ns["r"], self.dev[peer], f"10.231.{net}.1/24")):
+                self.ip("-n", ns, "addr", "add", addr, "dev", dev)
+                self.ip("-n", ns, "link", "set", dev, "up")
+                self.ip("-n", ns, "link", "set", "lo", "up")
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for proc in self.procs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        for ns in self.ns.values():
+            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
+
+    def free_port(self) -> int:
+        """A port the OS chooses, inside the router's namespace (nobody else lives there)."""
+        code = "import socket; s = socket.socket(); s.bind(('10.231.1.1', 0)); print(s.getsockname()[1])"
+        return int(subprocess.run(["ip", "netns", "exec", self.ns["r"], sys.executable, "-c", code], check=True,
+                                  capture_output=True, text=True).stdout)
+
+    def start(self, host: str, args: list, log: Path) -> subprocess.Popen:
+        proc = subprocess.Popen(["ip", "netns", "exec", self.ns[host], sys.executable, "-m", "hil.cli", *map(str, args)],
+                                cwd=ROOT, stdout=log.open("w"), stderr=subprocess.STDOUT)
+        self.procs.append(proc)
+        return proc
+
+
+@pytest.mark.skipif(_netns_unavailable() is not None, reason=str(_netns_unavailable()))
+def test_two_hosts_through_a_router_detect_a_partition_and_a_router_restart(write_scenario, tmp_path):
+    """Runner (with node a) on host a, node b on host b, a `hil router` between them; mTLS everywhere and the
+    router's access control on. A partition of host b's link, and then (in a second run) a router restart,
+    each end the run with exit 3 naming what was lost, on both hosts, within seconds."""
+    ca = RigCA(tmp_path)
+    lease = {"transport/link/tx/lease": 1000}  # detect a silent link in about a second (default 10 s)
+    with Rig() as rig:
+        port = rig.free_port()
+        listen = [f"tls/10.231.1.1:{port}", f"tls/10.231.2.1:{port}"]
+        router_cfg = tmp_path / "router.yaml"
+        router_tls = ca.mtls("router", ["10.231.1.1", "10.231.2.1"])
+        router_cfg.write_text(json.dumps({"listen": listen, "extra": {**router_tls, **rig_acl("hil-rig"), **lease}}))
+        rig_tls = ca.mtls("hil-rig", [])
+        doc = PAIR.format(duration="3600s", clock="virtual").replace("period: 10ms}\nwiring", "period: 10ms, external: true}\nwiring")
+        assert "external" in doc
+        scenario = write_scenario(doc)
+        overrides = ["--set", f"bus.connect=[{listen[0]}]", "--set", f"bus.extra={json.dumps({**rig_tls, **lease})}"]
+
+        def start_run(name: str):
+            began = time.monotonic()
+            out = tmp_path / name  # the runner keeps trying the router while that starts: both at once
+            router = rig.start("r", ["router", "--config", router_cfg], tmp_path / f"{name}-router.log")
+            runner = rig.start("a", ["run", scenario, "--layout", "procs", "--out", out, "-q", *overrides],
+                               tmp_path / f"{name}-runner.log")
+            _wait_for(lambda: (out / "plan.json").exists() and (out / "bus.secret").exists(), 60, "the runner's plan")
+            node_b = rig.start("b", ["node", "run", "--plan", out / "plan.json", "--name", "b", "--connect", listen[1]],
+                               tmp_path / f"{name}-b.log")
+            rec = out / "recording.mcap"
+            _wait_for(lambda: (rec.exists() and rec.stat().st_size > 30_000) or runner.poll() is not None, 60,
+                      "the run to go through the router")
+            assert runner.poll() is None, (tmp_path / f"{name}-runner.log").read_text()
+            print(f"{name}: going after {time.monotonic() - began:.1f} s")
+            return router, runner, node_b
+
+        def ended(name: str, runner, node_b, since: float) -> None:
+            rc_runner, rc_b = runner.wait(30), node_b.wait(30)
+            took = time.monotonic() - since
+            runner_log, b_log = (tmp_path / f"{name}-runner.log").read_text(), (tmp_path / f"{name}-b.log").read_text()
+            error = (tmp_path / name / "error.log").read_text() if (tmp_path / name / "error.log").exists() else ""
+            assert rc_runner == FAULT, runner_log
+            assert "lost node process 'b'" in error, runner_log + error
+            assert rc_b == FAULT and "lost the runner" in b_log, b_log
+            print(f"{name}: noticed in {took:.1f} s")
+            assert took < 25, f"{name}: took {took:.1f} s to notice"
+
+        # 1. Host b's link goes down: nothing is sent, nothing is closed; only the lease tells.
+        router, runner, node_b = start_run("partition")
+        t0 = time.monotonic()
+        rig.ip("-n", rig.ns["b"], "link", "set", rig.dev["b"], "down")
+        ended("partition", runner, node_b, t0)
+        router.send_signal(signal.SIGTERM)
+        assert router.wait(15) == 0
+        rig.ip("-n", rig.ns["b"], "link", "set", rig.dev["b"], "up")
+
+        # 2. The router dies and comes back.
+        router, runner, node_b = start_run("restart")
+        t0 = time.monotonic()
+        router.kill()
+        router.wait()
+        rig.start("r", ["router", "--config", router_cfg], tmp_path / "restart-router2.log")
+        ended("restart", runner, node_b, t0)

@@ -49,13 +49,16 @@ def free_endpoint(template: str) -> str:
 
 
 def process_bus(bus: BusConfig, secret: RunSecret, *, mode: str, listen: list[str], connect: list[str],
-                dictionary_file: str | None = None) -> BusConfig:
-    """The session of one process of a multi-process run: the scenario's Zenoh settings as they are, plus the
-    run's secret (presented when connecting; checked against ``dictionary_file`` when accepting) unless the
-    scenario authenticates sessions itself."""
+                to_runner: bool, dictionary_file: str | None = None) -> BusConfig:
+    """The session of one process of a multi-process run: the scenario's Zenoh settings as they are, plus,
+    unless the scenario authenticates sessions itself, the run's secret — checked against ``dictionary_file``
+    when accepting (the runner), presented only when connecting ``to_runner``: Zenoh refuses a session that
+    presents a user/password to a router that has none configured (measured, eclipse-zenoh 1.10), so a rig
+    through a router of its own uses that router's authentication (and the frames' tags still hold)."""
     extra = dict(bus.extra)
     if not configures_auth(extra):
-        extra.update(secret.client())
+        if to_runner:
+            extra.update(secret.client())
         if dictionary_file is not None:
             extra[f"{USRPWD}/dictionary_file"] = dictionary_file
     return BusConfig(mode=mode, listen=listen, connect=connect, extra=extra)
@@ -74,6 +77,13 @@ def make_config(cfg: BusConfig) -> zenoh.Config:
     for path, value in cfg.extra.items():
         z.insert_json5(path, json.dumps(value))
     return z
+
+
+def token_alive(session: zenoh.Session, key: str, timeout_s: float = 1.0) -> bool:
+    """Whether a liveliness token on ``key`` answers now. A token's DELETE is a hint, not proof: when a
+    router link drops, Zenoh 1.10 may also retract tokens that are still alive by another route (measured:
+    a runner's own token, at its direct clients, when its link to the rig's router went)."""
+    return any(reply.ok is not None for reply in session.liveliness().get(key, timeout=timeout_s))
 
 
 @contextmanager

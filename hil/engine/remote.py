@@ -39,6 +39,7 @@ from hil.bus import keys
 from hil.bus.auth import FrameSigner
 from hil.bus.codec import encode
 from hil.bus.header import Header
+from hil.bus.session import token_alive
 from hil.engine import protocol
 from hil.engine.host import NodeHost
 from hil.engine.links import LinkModel
@@ -134,7 +135,7 @@ class ZenohTransport(LocalTransport):
         self._drop_lock = threading.Lock()
         self._own_key = ""
         self._token: Any = None
-        self.runner_lost = False  # (followers) the leader's liveliness token went away
+        self._runner_gone = False  # (followers) the leader's liveliness token went away: check it
         self._inbox: collections.deque = collections.deque()
         self._cond = threading.Condition()
         self._waiting = False
@@ -240,10 +241,17 @@ class ZenohTransport(LocalTransport):
             self._push(control)
 
     def _on_runner(self, sample) -> None:
-        if sample.kind == zenoh.SampleKind.DELETE:
-            self.runner_lost = True
+        self._runner_gone = sample.kind == zenoh.SampleKind.DELETE
+        if self._runner_gone:
             with self._cond:
                 self._cond.notify()
+
+    def _check_runner(self) -> None:
+        """Raise ``RunLost`` if the leader's token went away and does not answer any more."""
+        if self._runner_gone:
+            if not token_alive(self.session, keys.control_key(self.system.run_id, "alive", RUNNER_KEY)):
+                raise RunLost(self._lost())
+            self._runner_gone = False
 
     def _on_status(self, sample) -> None:
         st = self._frame(sample, protocol.decode_status)
@@ -324,8 +332,8 @@ class ZenohTransport(LocalTransport):
                 self._alive()
             elif self.control is not None and self.control.op == "abort":
                 raise RunAborted("the run was stopped by the runner")
-            elif self.runner_lost:
-                raise RunLost(self._lost())
+            elif self._runner_gone:
+                self._check_runner()
             if ready():
                 return
             now = time.monotonic()
@@ -414,8 +422,8 @@ class ZenohTransport(LocalTransport):
     def after_tick(self, t_ns: int) -> None:
         self._send()
         if not self.leader:
-            if self.runner_lost:  # real time waits on nothing: look every tick
-                raise RunLost(self._lost())
+            if self._runner_gone:  # real time waits on nothing: look every tick
+                self._check_runner()
             self._ticks += 1
             if self.virtual and self._ticks % 64 == 0:
                 for peer in self.peers.values():

@@ -26,7 +26,7 @@ import zenoh
 
 from hil.bus import keys
 from hil.bus.auth import RunSecret
-from hil.bus.session import free_endpoint, make_config, process_bus
+from hil.bus.session import free_endpoint, make_config, process_bus, token_alive
 from hil.engine.clock import PacedClock, VirtualClock
 from hil.engine.host import NodeHost
 from hil.engine.loop import Engine
@@ -70,7 +70,8 @@ class ProcsExecutor:
         self.secret, self.secret_file = RunSecret.new(), os.path.abspath(os.path.join(self._plan_dir, SECRET_FILE))
         self.secret.write(self.secret_file)
         self.session = zenoh.open(make_config(process_bus(bus, self.secret, mode="router", listen=[self.endpoint],
-                                                          connect=bus.connect, dictionary_file=self.secret_file)))
+                                                          connect=bus.connect, to_runner=False,
+                                                          dictionary_file=self.secret_file)))
 
     @property
     def steps(self) -> int:
@@ -92,6 +93,9 @@ class ProcsExecutor:
             if proc.poll() is not None:
                 raise NodeError(f"node process {name!r} exited with code {proc.returncode}{self._log_tail(name)}")
         for name in sorted(self._up - self.alive):
+            if token_alive(self.session, keys.control_key(self.plan.run_id, "alive", name)):
+                self.alive.add(name)  # retracted on one route, alive on another
+                continue
             proc = self.procs.get(name)
             if proc is not None:  # it may be exiting: then its exit code and log say more
                 try:
@@ -149,7 +153,7 @@ class ProcsExecutor:
         with open(plan_file, "w") as f:
             json.dump({"document": plan.loaded.document, "file": plan.loaded.file, "base_dir": plan.loaded.base_dir,
                        "run_id": plan.run_id, "seed": plan.seed, "clock": plan.clock, "layout": plan.layout,
-                       "out_dir": self.out_dir}, f)
+                       "out_dir": self.out_dir, "endpoint": self.endpoint}, f)
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join([os.getcwd(), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
         for group, members in plan.system.processes().items():
@@ -217,6 +221,8 @@ def load_plan(path: str) -> tuple[Plan, str | None]:
 def node_main(args) -> int:
     """``hil node run``: host the named nodes of a run in this process, on the engine."""
     plan, _ = load_plan(args.plan)
+    with open(args.plan) as f:
+        runner_endpoint = json.load(f).get("endpoint")
     system = plan.system
     names = list(args.name)
     secret_file = args.secret or os.path.join(os.path.dirname(os.path.abspath(args.plan)), SECRET_FILE)
@@ -226,7 +232,9 @@ def node_main(args) -> int:
         print(f"hil node: cannot read the run's secret ({exc}); pass --secret FILE (the {SECRET_FILE} beside the "
               f"runner's plan)", file=sys.stderr)
         return 2
-    bus = process_bus(plan.scenario.bus, secret, mode="client", listen=[], connect=args.connect)
+    # Straight to the runner (always, without a router of the rig's own): show the run's secret to get in.
+    to_runner = not plan.scenario.bus.connect or runner_endpoint in args.connect
+    bus = process_bus(plan.scenario.bus, secret, mode="client", listen=[], connect=args.connect, to_runner=to_runner)
     try:
         session = zenoh.open(make_config(bus))
     except zenoh.ZError as exc:  # refused (credentials, certificates, access control) or unreachable
