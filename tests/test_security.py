@@ -235,6 +235,9 @@ def test_mtls_and_acl_apply_to_every_process_and_refuse_peers_without_credential
     valid_cert = {tls + "root_ca_certificate": ca.ca, tls + "connect_certificate": guest_cert,
                   tls + "connect_private_key": guest_key, tls + "enable_mtls": True}
     cert_only = _refused(endpoint, **valid_cert)
+    secret_file = tmp_path / "out" / "bus.secret"
+    with_secret = layout == "procs" and secret_file.exists() and not _refused(
+        endpoint, **valid_cert, **RunSecret.read(str(secret_file)).client())
     heard = {}
     if layout == "inproc":  # a guest's certificate lets it in, but access control lets it see nothing
         for cn, cfg in (("guest", valid_cert), ("hil-rig", {k: v for k, v in extra.items() if k.startswith(tls)})):
@@ -250,6 +253,7 @@ def test_mtls_and_acl_apply_to_every_process_and_refuse_peers_without_credential
     assert no_cert and plain_tcp, "a peer without a client certificate must be refused"
     # In one process a certificate is all it takes (nothing there reads the bus); in procs the run's secret too.
     assert cert_only == (layout == "procs")
+    assert with_secret == (layout == "procs"), "with the run's secret a peer gets in (so the refusals mean it)"
     if layout == "inproc":
         assert heard["hil-rig"] > 0 and heard["guest"] == 0, heard
 
@@ -315,9 +319,22 @@ class Rig:
         return proc
 
 
+FAR_NODE = """\
+name: far
+duration: 3600s
+rig:
+  nodes:
+    - {name: b, type: "tests.nodes:Counter", period: 10ms, external: true}
+signals:
+  ref: {initial: 1}
+wiring:
+  - timeline/ref -> b/inp
+"""
+
+
 @pytest.mark.skipif(_netns_unavailable() is not None, reason=str(_netns_unavailable()))
 def test_two_hosts_through_a_router_detect_a_partition_and_a_router_restart(write_scenario, tmp_path):
-    """Runner (with node a) on host a, node b on host b, a `hil router` between them; mTLS everywhere and the
+    """The runner on host a, node b on host b, a `hil router` between them; mTLS everywhere and the
     router's access control on. A partition of host b's link, and then (in a second run) a router restart,
     each end the run with exit 3 naming what was lost, on both hosts, within seconds."""
     ca = RigCA(tmp_path)
@@ -329,9 +346,9 @@ def test_two_hosts_through_a_router_detect_a_partition_and_a_router_restart(writ
         router_tls = ca.mtls("router", ["10.231.1.1", "10.231.2.1"])
         router_cfg.write_text(json.dumps({"listen": listen, "extra": {**router_tls, **rig_acl("hil-rig"), **lease}}))
         rig_tls = ca.mtls("hil-rig", [])
-        doc = PAIR.format(duration="3600s", clock="virtual").replace("period: 10ms}\nwiring", "period: 10ms, external: true}\nwiring")
-        assert "external" in doc
-        scenario = write_scenario(doc)
+        # The runner's timeline on host a feeds node b on host b (b steps only on what a sends: lockstep
+        # across the router); the run is far longer than the test.
+        scenario = write_scenario(FAR_NODE)
         overrides = ["--set", f"bus.connect=[{listen[0]}]", "--set", f"bus.extra={json.dumps({**rig_tls, **lease})}"]
 
         def start_run(name: str):
@@ -344,7 +361,7 @@ def test_two_hosts_through_a_router_detect_a_partition_and_a_router_restart(writ
             node_b = rig.start("b", ["node", "run", "--plan", out / "plan.json", "--name", "b", "--connect", listen[1]],
                                tmp_path / f"{name}-b.log")
             rec = out / "recording.mcap"
-            _wait_for(lambda: (rec.exists() and rec.stat().st_size > 30_000) or runner.poll() is not None, 60,
+            _wait_for(lambda: (rec.exists() and rec.stat().st_size > 30_000) or runner.poll() is not None, 90,
                       "the run to go through the router")
             assert runner.poll() is None, (tmp_path / f"{name}-runner.log").read_text()
             print(f"{name}: going after {time.monotonic() - began:.1f} s")

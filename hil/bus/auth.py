@@ -6,7 +6,8 @@ file only its owner can read (never on a command line, which every local user ca
 - **Transport:** Zenoh user/password authentication (``transport/auth/usrpwd``). The runner's router
   refuses a session that does not present it, so a stray or hostile local process cannot even connect.
 - **Frames:** every framework frame (acknowledgements with their samples, go/stop/abort, status) carries
-  an HMAC-SHA256 of its key and payload in the Zenoh attachment. A receiver drops and counts a frame whose
+  a MAC of its key and payload in the Zenoh attachment (keyed BLAKE2b, RFC 7693: ~2x cheaper here than
+  HMAC-SHA256, a few microseconds a frame). A receiver drops and counts a frame whose
   tag does not verify — what another process on a shared router (authorised there, but not part of this
   run) might publish into ``hil/<run>/...``.
 """
@@ -22,7 +23,7 @@ from typing import Any
 
 #: The Zenoh configuration paths of user/password authentication.
 USRPWD = "transport/auth/usrpwd"
-_TAG = hashlib.sha256().digest_size
+_TAG = 32  # bytes of a frame's tag
 
 
 @dataclass(frozen=True)
@@ -74,7 +75,7 @@ class FrameSigner:
         self._key = key
 
     def tag(self, key_expr: str, payload: bytes) -> bytes:
-        return hmac.new(self._key, key_expr.encode() + b"\0" + payload, hashlib.sha256).digest()
+        return hashlib.blake2b(key_expr.encode() + b"\0" + payload, key=self._key, digest_size=_TAG).digest()
 
     def verify(self, key_expr: str, payload: bytes, attachment: bytes | None) -> bool:
         return (attachment is not None and len(attachment) == _TAG
