@@ -37,7 +37,8 @@ class RunSecret:
 
     def write(self, path: str) -> None:
         """As a Zenoh dictionary file (``user:password``), readable by its owner only."""
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o600)
+        os.fchmod(fd, 0o600)  # also when the file was there before
         with os.fdopen(fd, "w") as f:
             f.write(f"{self.user}:{self.password}\n")
 
