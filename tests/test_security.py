@@ -395,3 +395,16 @@ def test_two_hosts_through_a_router_detect_a_partition_and_a_router_restart(writ
         router.wait()
         rig.start("r", ["router", "--config", router_cfg], tmp_path / "restart-router2.log")
         ended("restart", runner, node_b, t0)
+
+
+def test_router_config_errors_are_clear(tmp_path):
+    """A router file that is missing or has an unknown key: exit 2, a message naming it, no traceback."""
+    from tests.conftest import hil_cli
+
+    missing = hil_cli("router", "--config", tmp_path / "nope.yaml", timeout=60)
+    bad = tmp_path / "router.yaml"
+    bad.write_text("listen: [tcp/127.0.0.1:0]\nextras: {}\n")
+    unknown = hil_cli("router", "--config", bad, timeout=60)
+    for proc, words in ((missing, "nope.yaml"), (unknown, "extras")):
+        assert proc.returncode == 2 and words in proc.stdout + proc.stderr, proc.stdout + proc.stderr
+        assert "Traceback" not in proc.stderr

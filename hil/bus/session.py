@@ -33,9 +33,10 @@ class BusConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
 
 def free_tcp_endpoint(host: str = "127.0.0.1") -> str:
     """A TCP endpoint on a port that was free a moment ago (so that child processes can be told where to connect)."""
-    with socket.socket() as s:
+    v6 = ":" in host
+    with socket.socket(socket.AF_INET6 if v6 else socket.AF_INET) as s:
         s.bind((host, 0))
-        return f"tcp/{host}:{s.getsockname()[1]}"
+        return f"tcp/[{host}]:{s.getsockname()[1]}" if v6 else f"tcp/{host}:{s.getsockname()[1]}"
 
 
 def free_endpoint(template: str) -> str:
