@@ -13,4 +13,4 @@ rig:
       type: mavlink.x3d
       emulates: x3d
       period: 5ms
-      params: {device: x3d, mirrors: ["udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540"]}
+      params: {device: x3d, tlog: true, mirrors: ["udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540"]}

@@ -11,8 +11,9 @@ from __future__ import annotations
 import math
 
 from .frames import qmul, wrap_pi
+from .params import INT32
 
-#: The autopilot's parameter set: name -> default (all REAL32 on the wire).
+#: The autopilot's parameter set: name -> default (REAL32 on the wire unless in :data:`PARAM_TYPES`).
 DEFAULT_PARAMS: dict[str, float] = {
     "MPC_XY_P": 0.95,
     "MPC_XY_VEL_P_ACC": 1.8,
@@ -30,13 +31,36 @@ DEFAULT_PARAMS: dict[str, float] = {
     "MC_ROLL_P": 6.5,
     "MC_PITCH_P": 6.5,
     "MC_YAW_P": 2.8,
+    "MC_ROLLRATE_MAX": 220.0,  # deg/s: offboard body-rate setpoints are limited to these
+    "MC_PITCHRATE_MAX": 220.0,
+    "MC_YAWRATE_MAX": 200.0,
+    "MPC_XY_CRUISE": 5.0,  # m/s: missions and reposition
+    "NAV_ACC_RAD": 2.0,  # m: a waypoint is reached within this radius (unless the item says)
     "MIS_TAKEOFF_ALT": 2.5,  # m above home
     "COM_DL_LOSS_T": 3.0,  # s without a GCS heartbeat before the data-link failsafe (land)
     "COM_OF_LOSS_T": 1.0,  # s without offboard setpoints before falling back to hold
     "COM_DISARM_LAND": 2.0,  # s on the ground after landing before auto-disarm (<0: never)
     "COM_DISARM_PRFLT": 10.0,  # s armed on the ground without taking off before auto-disarm (<0: never)
-    "NAV_DLL_ACT": 3.0,  # data-link loss action: 0 none, 3 land
+    "NAV_DLL_ACT": 3.0,  # data-link loss action (PX4): 0 none, 1 hold, 2 return, 3 land, 5 terminate, 6 lockdown
     "SYS_AUTOSTART": 4001.0,
+}
+
+#: The INT32 parameters (as in PX4); the others are REAL32.
+PARAM_TYPES: dict[str, int] = {"COM_DL_LOSS_T": INT32, "NAV_DLL_ACT": INT32, "SYS_AUTOSTART": INT32}
+#: Parameters that take only some values (PX4's enum parameters).
+PARAM_CHOICES: dict[str, tuple[float, ...]] = {"NAV_DLL_ACT": (0, 1, 2, 3, 5, 6)}
+#: Valid ranges (PX4's parameter metadata, widened where the emulated vehicle still flies); a set outside
+#: is refused, as QGroundControl refuses it before sending.
+PARAM_RANGES: dict[str, tuple[float, float]] = {
+    "MPC_XY_P": (0.0, 2.0), "MPC_XY_VEL_P_ACC": (0.0, 10.0), "MPC_XY_VEL_I_ACC": (0.0, 60.0),
+    "MPC_XY_VEL_MAX": (0.0, 20.0), "MPC_Z_P": (0.0, 1.5), "MPC_Z_VEL_P_ACC": (0.0, 15.0),
+    "MPC_Z_VEL_I_ACC": (0.0, 10.0), "MPC_Z_VEL_MAX_UP": (0.5, 8.0), "MPC_Z_VEL_MAX_DN": (0.5, 4.0),
+    "MPC_TKO_SPEED": (0.5, 5.0), "MPC_LAND_SPEED": (0.2, 5.0), "MPC_TILTMAX_AIR": (20.0, 89.0),
+    "MPC_THR_HOVER": (0.05, 0.95), "MC_ROLL_P": (0.0, 12.0), "MC_PITCH_P": (0.0, 12.0), "MC_YAW_P": (0.0, 5.0),
+    "MC_ROLLRATE_MAX": (0.0, 1800.0), "MC_PITCHRATE_MAX": (0.0, 1800.0), "MC_YAWRATE_MAX": (0.0, 1800.0),
+    "MPC_XY_CRUISE": (0.5, 20.0), "NAV_ACC_RAD": (0.05, 200.0), "MIS_TAKEOFF_ALT": (0.0, 80.0),
+    "COM_DL_LOSS_T": (1, 300), "COM_OF_LOSS_T": (0.0, 60.0), "COM_DISARM_LAND": (-1.0, 20.0),
+    "COM_DISARM_PRFLT": (-1.0, 60.0), "SYS_AUTOSTART": (0, 9_999_999),
 }
 
 G = 9.807

@@ -9,12 +9,15 @@ driver drains what has arrived (``recv``), or waits on ``wait_readable`` for the
 Connection strings follow pymavlink's: ``udpin:HOST:PORT`` listens and answers whoever spoke last (the
 peer must send first), ``udpout:HOST:PORT`` sends to that address (``udp:`` is ``udpin:``),
 ``tcp:HOST:PORT`` connects, ``tcpin:HOST:PORT`` accepts one client, ``serial:DEVICE[:BAUD]`` (or a bare
-``/dev/...`` path) opens a serial port through pyserial.
+``/dev/...`` path) opens a serial port through pyserial. An empty HOST is loopback (127.0.0.1), never every
+interface; ``udpout:`` sends from loopback to a loopback peer (options ``source_address`` and ``source_port``
+choose another local address and port).
 """
 
 from __future__ import annotations
 
 import errno
+import ipaddress
 import select
 import socket
 import time
@@ -59,7 +62,7 @@ def _split_hostport(rest: str, what: str) -> Addr:
     host, sep, port = rest.rpartition(":")
     if not sep or not port.isdigit():
         raise LinkError(f"{what}: expected HOST:PORT, got {rest!r}")
-    return (host or "0.0.0.0"), int(port)
+    return (host or "127.0.0.1"), int(port)  # no host: loopback (every interface only when asked: 0.0.0.0)
 
 
 class UdpTransport(Transport):
@@ -249,9 +252,10 @@ def open_link(connection: str, *, baud: int = 57600, options: dict[str, Any] | N
         return UdpTransport(_split_hostport(rest, connection), None, learn_peer=True)
     if scheme == "udpout":
         peer = _split_hostport(rest, connection)
-        bind = options.get("source_port")
-        return UdpTransport(("0.0.0.0", int(bind)) if bind else None, peer, learn_peer=False,
-                            broadcast=peer[0].endswith(".255"))
+        # send from loopback to a loopback peer; elsewhere from the address the rig names (default: any)
+        default = "127.0.0.1" if is_loopback(peer[0]) else "0.0.0.0"
+        bind = (str(options.get("source_address") or default), int(options.get("source_port") or 0))
+        return UdpTransport(bind, peer, learn_peer=False, broadcast=peer[0].endswith(".255"))
     if scheme == "tcp":
         return TcpTransport(_split_hostport(rest, connection), server=False)
     if scheme == "tcpin":
@@ -262,6 +266,13 @@ def open_link(connection: str, *, baud: int = 57600, options: dict[str, Any] | N
             rest, baud = device, int(b)
         return SerialTransport(rest, int(options.get("baud", baud)))
     raise LinkError(f"unknown MAVLink connection {connection!r}: expected udpin:, udpout:, tcp:, tcpin: or serial:")
+
+
+def is_loopback(host: str) -> bool:
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host == "localhost"
 
 
 def wall_signing_timestamp() -> int:

@@ -130,3 +130,6 @@ class MavlinkStats(Message):
     tx_retries: int = 0
     #: Well-formed messages this side could not act on (a request it does not support, odd fields).
     unhandled: int = 0
+    #: Well-formed messages refused for their contents (NaN, Inf, out of range, unknown enum value, wrong
+    #: parameter type): ignored or answered with the MAV_RESULT that says so.
+    rejected: int = 0

@@ -31,6 +31,8 @@ from .schemas import (Attitude, AttitudeQuaternion, CommandAck, ExtendedSysState
 M = mavlink
 _RESULTS = {v.name: k for k, v in M.enums["MAV_RESULT"].items()}
 _RESULT_NAMES = {k: v.name.replace("MAV_RESULT_", "") for k, v in M.enums["MAV_RESULT"].items()}
+#: A queued "command" that is PARAM_SET MIS_TAKEOFF_ALT (answered by PARAM_VALUE), not a MAV_CMD.
+_SET_TAKEOFF_ALT = -1
 _POS_IN = ("x_sp", "y_sp", "z_sp")
 _VEL_IN = ("vx_sp", "vy_sp", "vz_sp")
 
@@ -128,6 +130,7 @@ class MavlinkVehicle(Node):
         self.queue: list[tuple[str, int, list[float]]] = []
         self.inflight: dict[str, Any] | None = None
         self.vehicle_armed = False
+        self.vehicle_autopilot: int | None = None
         self.home_amsl: float | None = None
         p = self.params
         if p.arm is not None:
@@ -172,6 +175,9 @@ class MavlinkVehicle(Node):
                            [float(M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(main), float(sub), 0, 0, 0, 0]))
 
     def _cmd_takeoff(self) -> None:
+        # PX4 climbs at least to MIS_TAKEOFF_ALT whatever param7 says: set it first, as MAVSDK's
+        # set_takeoff_altitude does (only when the vehicle is a PX4 one, see _commands)
+        self.queue.append(("takeoff altitude", _SET_TAKEOFF_ALT, [0.0] * 7))
         # param7 is AMSL (PX4); NaN until the home altitude is known is filled in at send time
         self.queue.append(("takeoff", M.MAV_CMD_NAV_TAKEOFF, [0.0, 0, 0, math.nan, math.nan, math.nan, math.nan]))
 
@@ -234,6 +240,7 @@ class MavlinkVehicle(Node):
             self.last_hb_rx = t
             armed = bool(m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
             self.vehicle_armed = armed
+            self.vehicle_autopilot = m.autopilot
             self.o_hb.publish(Heartbeat(system_id=src, type=m.type, autopilot=m.autopilot, base_mode=m.base_mode,
                                         custom_mode=m.custom_mode, system_status=m.system_status, armed=armed,
                                         mode=modes.name_of(m.custom_mode)))
@@ -290,6 +297,12 @@ class MavlinkVehicle(Node):
                     f["sent_t"] = t  # keep waiting
                     return
                 self._finish(m.result, t)
+        elif mid == M.MAVLINK_MSG_ID_PARAM_VALUE:
+            f = self.inflight
+            pid = m.param_id if isinstance(m.param_id, str) else m.param_id.decode(errors="replace")
+            if f is not None and f["command"] == _SET_TAKEOFF_ALT and pid.rstrip("\x00") == "MIS_TAKEOFF_ALT":
+                ok = abs(m.param_value - self.params.takeoff_altitude) < 1e-3
+                self._finish(M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED, t)
         elif mid == M.MAVLINK_MSG_ID_STATUSTEXT:
             text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
             self.log(f"vehicle: {text.rstrip(chr(0))}", "warning" if m.severity <= M.MAV_SEVERITY_WARNING else "info")
@@ -308,6 +321,8 @@ class MavlinkVehicle(Node):
             return
         if self.queue and self.target_sys and self.last_hb_rx is not None:
             name, cmd, prm = self.queue.pop(0)
+            if cmd == _SET_TAKEOFF_ALT and self.vehicle_autopilot != M.MAV_AUTOPILOT_PX4:
+                return
             if cmd == M.MAV_CMD_NAV_TAKEOFF:
                 prm = list(prm)
                 prm[6] = (self.home_amsl + p.takeoff_altitude) if self.home_amsl is not None else math.nan
@@ -317,8 +332,12 @@ class MavlinkVehicle(Node):
     def _send_command(self, t: int) -> None:
         f = self.inflight
         assert f is not None
-        self._send(M.MAVLink_command_long_message(self.target_sys, self.params.target_component, f["command"],
-                                                  f["attempts"], *f["params"]), t)
+        if f["command"] == _SET_TAKEOFF_ALT:
+            self._send(M.MAVLink_param_set_message(self.target_sys, self.params.target_component, b"MIS_TAKEOFF_ALT",
+                                                   self.params.takeoff_altitude, M.MAV_PARAM_TYPE_REAL32), t)
+        else:
+            self._send(M.MAVLink_command_long_message(self.target_sys, self.params.target_component, f["command"],
+                                                      f["attempts"], *f["params"]), t)
         f["attempts"] += 1
         f["sent_t"] = t
 

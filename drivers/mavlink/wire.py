@@ -1,0 +1,60 @@
+"""Checks of the fields the emulated vehicle receives, as PX4 makes them: a message whose values cannot be
+acted on is ignored (a setpoint) or refused with a MAV_RESULT (a command), and counted — never fatal.
+
+:class:`Rejected` carries the reason and the result; :func:`check_enums` refuses an enum field holding a value
+its enum does not define; :func:`finite` and :func:`within` check numbers. The bounds below are the emulated
+vehicle's (PX4 has no single table): beyond them a number is not a position, speed or angle it could fly.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink
+
+M = mavlink
+MAX_DISTANCE = 100_000.0  # m from home (local positions, offsets, global targets)
+MAX_SPEED = 1_000.0  # m/s
+MAX_ACCEL = 1_000.0  # m/s²
+MAX_ALT = 100_000.0  # m, AMSL or above home
+
+# Enum fields not checked here: an unknown command gets MAV_RESULT_UNSUPPORTED / MAV_MISSION_UNSUPPORTED in
+# its handler, and SET_MODE's base_mode is a set of flags (MAVProxy sends 1) although its enum is MAV_MODE.
+_UNCHECKED = frozenset({"command", "base_mode"})
+
+
+class Rejected(Exception):
+    """A message refused for its contents; ``result`` is the MAV_RESULT a command is answered with."""
+
+    def __init__(self, reason: str, result: int = M.MAV_RESULT_DENIED):
+        super().__init__(reason)
+        self.result = result
+
+
+def check_enums(m: Any) -> None:
+    """Refuse an enum field (not a bitmask) whose value the enum does not define."""
+    displays = getattr(m, "fielddisplays_by_name", {})
+    for field, enum in getattr(m, "fieldenums_by_name", {}).items():
+        if field in _UNCHECKED or displays.get(field) == "bitmask" or enum not in M.enums:
+            continue
+        value = getattr(m, field)
+        if value not in M.enums[enum] or M.enums[enum][value].name.endswith("_ENUM_END"):
+            raise Rejected(f"{m.get_type()}.{field} = {value} is not a {enum}")
+
+
+def finite(what: str, *values: float) -> None:
+    for v in values:
+        if not math.isfinite(v):
+            raise Rejected(f"{what} is {v}")
+
+
+def within(what: str, value: float, lo: float, hi: float) -> float:
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise Rejected(f"{what} = {value} is outside [{lo:g}, {hi:g}]")
+    return value
+
+
+def optional(what: str, value: float, lo: float, hi: float) -> float | None:
+    """A parameter where NaN means "unchanged / default" (MAVLink's convention): None, else checked."""
+    return None if math.isnan(value) else within(what, value, lo, hi)
