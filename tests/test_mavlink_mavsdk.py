@@ -1,9 +1,13 @@
-"""MAVSDK — a standard MAVLink API with its own native core, not our code — flies the emulated X3D:
-connect, arm, take off to 1.5 m, land and disarm, in real time over UDP on loopback."""
+"""MAVSDK — a standard MAVLink API with its own native core, not our code — as a ground station of the
+emulated X3D (``scenarios/x3d_gcs.yaml`` in real time over UDP on loopback): health and GPS, parameters of
+both types, a mission uploaded, downloaded and flown, goto, offboard in every frame, return to launch and
+kill, and the vehicle's tlog. One vehicle and one MAVSDK connection serve the module; the tests run in
+order, each starting where the one before left the vehicle."""
 
 from __future__ import annotations
 
 import asyncio
+import math
 import subprocess
 import sys
 
@@ -12,6 +16,8 @@ import pytest
 from tests.conftest import ROOT
 
 mavsdk = pytest.importorskip("mavsdk")
+
+HOME = (47.397742, 8.545594, 488.0)
 
 
 def _free_udp_port() -> int:
@@ -23,53 +29,222 @@ def _free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-async def _fly(port: int) -> dict:
-    from mavsdk import ComponentType, Configuration
-    from mavsdk.asyncio import Mavsdk
-    from mavsdk.asyncio.plugins.action import ActionAsync
-    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+def _offset(north: float, east: float) -> tuple[float, float]:
+    return (HOME[0] + math.degrees(north / 6_378_137.0),
+            HOME[1] + math.degrees(east / (6_378_137.0 * math.cos(math.radians(HOME[0])))))
 
-    seen: dict = {}
-    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-    async with Mavsdk(config) as m:
+
+class Gcs:
+    """The vehicle process, a MAVSDK connection to it, and one event loop for the module's coroutines."""
+
+    def __init__(self, out):
+        self.out = out
+        port = _free_udp_port()  # the vehicle mirrors its link there; MAVSDK listens on it
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "hil.cli", "run", str(ROOT / "scenarios/x3d_gcs.yaml"), "--set", "duration=150s",
+             "--set", f'rig.nodes.x3d.params.mirrors=["udpout:127.0.0.1:{port}"]', "--out", str(out), "-q"],
+            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.loop = asyncio.new_event_loop()
+        self.output = ""
+        try:
+            self.run(self._connect(port), 30)
+        except BaseException:
+            self.close()
+            raise
+
+    async def _connect(self, port):
+        from mavsdk import ComponentType, Configuration
+        from mavsdk.asyncio import Mavsdk
+        from mavsdk.asyncio.plugins.action import ActionAsync
+        from mavsdk.asyncio.plugins.mission import MissionAsync
+        from mavsdk.asyncio.plugins.offboard import OffboardAsync
+        from mavsdk.asyncio.plugins.param import ParamAsync
+        from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+        self.mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        m = await self.mavsdk.__aenter__()
         await m.add_any_connection(f"udpin://127.0.0.1:{port}")
         system = await m.first_autopilot(timeout_s=20.0)
         assert system is not None, "MAVSDK saw no autopilot"
-        seen["vehicle"] = await system.vehicle_type()
-        tel, act = TelemetryAsync(system), ActionAsync(system)
-        await act.set_takeoff_altitude(1.5)
-        await act.arm()
-        async for armed in tel.subscribe_armed():
-            seen["armed"] = armed
-            break
-        await act.takeoff()
-        await asyncio.sleep(7.0)
-        async for pos in tel.subscribe_position():
-            seen["altitude"] = pos.relative_altitude_m
-            break
-        await act.land()
+        self.system = system
+        self.tel, self.action, self.param = TelemetryAsync(system), ActionAsync(system), ParamAsync(system)
+        self.mission, self.offboard = MissionAsync(system), OffboardAsync(system)
+
+    def run(self, coro, timeout):
+        return self.loop.run_until_complete(asyncio.wait_for(coro, timeout))
+
+    async def first(self, stream):
+        async for v in stream:
+            return v
+
+    async def until(self, stream_fn, pred, timeout):
+        async def wait():
+            async for v in stream_fn():
+                if pred(v):
+                    return v
+        return await asyncio.wait_for(wait(), timeout)
+
+    def stop(self) -> str:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            self.output = self.proc.communicate(timeout=30)[0]
+        return self.output
+
+    def close(self):
+        try:
+            if hasattr(self, "mavsdk"):
+                self.loop.run_until_complete(self.mavsdk.__aexit__(None, None, None))
+        finally:
+            self.loop.close()
+            self.stop()
+
+
+@pytest.fixture(scope="module")
+def gcs(tmp_path_factory):
+    g = Gcs(tmp_path_factory.mktemp("mavsdk") / "run")
+    yield g
+    g.close()
+
+
+def test_health_gps_home_and_battery(gcs):
+    async def go():
+        health = await gcs.until(gcs.tel.subscribe_health, lambda h: h.is_armable, 10)
+        assert health.is_global_position_ok and health.is_home_position_ok
+        gps = await gcs.until(gcs.tel.subscribe_gps_info, lambda g: g.num_satellites > 0, 10)
+        assert gps.fix_type.name == "FIX_3D"
+        home = await gcs.first(gcs.tel.subscribe_home())
+        assert abs(home.latitude_deg - HOME[0]) < 1e-6 and abs(home.absolute_altitude_m - HOME[2]) < 0.01
+        battery = await gcs.until(gcs.tel.subscribe_battery, lambda b: b.remaining_percent > 0, 10)
+        assert 14 < battery.voltage_v < 17
+    gcs.run(go(), 30)
+
+
+def test_parameters_of_both_types(gcs):
+    from mavsdk.plugins.param import ParamError
+
+    async def go():
+        p = gcs.param
+        assert await p.get_param_int("NAV_DLL_ACT") == 3
+        await p.set_param_int("NAV_DLL_ACT", 2)  # the link-loss failsafe: return
+        assert await p.get_param_int("NAV_DLL_ACT") == 2
+        with pytest.raises(ParamError):
+            await p.set_param_float("NAV_DLL_ACT", 1.0)  # the wrong type
+        assert await p.get_param_int("NAV_DLL_ACT") == 2
+        await p.set_param_float("MPC_XY_CRUISE", 4.0)
+        assert abs(await p.get_param_float("MPC_XY_CRUISE") - 4.0) < 1e-6
+        with pytest.raises(ParamError):
+            await p.set_param_int("MPC_XY_CRUISE", 3)
+        await p.set_param_int("NAV_DLL_ACT", 3)
+    gcs.run(go(), 30)
+
+
+def test_mission_uploaded_downloaded_and_flown(gcs):
+    from mavsdk.plugins.mission import MissionItem, MissionPlan
+
+    def item(north, east, alt, action=MissionItem.VehicleAction.NONE, speed=None):
+        lat, lon = _offset(north, east)
+        return MissionItem(lat, lon, alt, speed, False, None, None, MissionItem.CameraAction.NONE, None, None, 0.5,
+                           None, None, action)
+
+    plan = MissionPlan([item(0, 0, 2.0, MissionItem.VehicleAction.TAKEOFF), item(3, 0, 2.0, speed=3.0),
+                        item(3, 2, 2.5)])
+
+    async def go():
+        await gcs.mission.clear_mission()
+        await gcs.mission.upload_mission(plan)
+        back = await gcs.mission.download_mission()
+        assert len(back.mission_items) == 3
+        assert abs(back.mission_items[2].relative_altitude_m - 2.5) < 1e-3
+        await gcs.action.arm()
+        await gcs.mission.start_mission()
+        await gcs.until(gcs.mission.subscribe_mission_progress, lambda p: p.current == p.total, 30)
         for _ in range(100):
-            await asyncio.sleep(0.2)
-            async for armed in tel.subscribe_armed():
-                seen["armed_after_landing"] = armed
+            if await gcs.mission.is_mission_finished():
                 break
-            if not seen["armed_after_landing"]:
-                break
-    return seen
+            await asyncio.sleep(0.1)
+        pos = await gcs.first(gcs.tel.subscribe_position_velocity_ned())
+        assert abs(pos.position.north_m - 3) < 0.6 and abs(pos.position.east_m - 2) < 0.6, pos
+        assert await gcs.mission.is_mission_finished()
+    gcs.run(go(), 45)
 
 
-def test_mavsdk_arms_takes_off_and_lands(tmp_path):
-    port = _free_udp_port()  # the vehicle mirrors its link there; MAVSDK listens on it
-    vehicle = subprocess.Popen([sys.executable, "-m", "hil.cli", "run", str(ROOT / "scenarios/x3d_gcs.yaml"),
-                                "--set", "duration=45s", "--set", f'rig.nodes.x3d.params.mirrors=["udpout:127.0.0.1:{port}"]',
-                                "--out", str(tmp_path / "run"), "-q"], cwd=ROOT,
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        seen = asyncio.run(asyncio.wait_for(_fly(port), 40))
-    finally:
-        vehicle.terminate()
-        out = vehicle.communicate(timeout=30)[0]
+def test_goto_location(gcs):
+    async def go():
+        lat, lon = _offset(-1.0, 0.0)
+        await gcs.action.goto_location(lat, lon, HOME[2] + 3.0, 0.0)
+        pos = await gcs.until(gcs.tel.subscribe_position_velocity_ned,
+                              lambda p: math.hypot(p.position.north_m + 1, p.position.east_m) < 0.3
+                              and abs(p.position.down_m + 3) < 0.3, 20)
+        assert pos.position.down_m < -2.5
+    gcs.run(go(), 25)
+
+
+def test_offboard_in_every_frame(gcs):
+    from mavsdk.plugins.offboard import (AccelerationNed, Attitude, AttitudeRate, PositionGlobalYaw, PositionNedYaw,
+                                         VelocityBodyYawspeed, VelocityNedYaw)
+
+    async def active():
+        await asyncio.sleep(1.0)
+        assert await gcs.offboard.is_active()
+        mode = await gcs.first(gcs.tel.subscribe_flight_mode())
+        assert mode.name == "OFFBOARD", mode
+
+    async def go():
+        o = gcs.offboard
+        await o.set_position_ned(PositionNedYaw(-1.0, 0.0, -3.0, 0.0))
+        await o.start()
+        await active()
+        start = (await gcs.first(gcs.tel.subscribe_position_velocity_ned())).position
+        await o.set_velocity_body(VelocityBodyYawspeed(1.0, 0.0, 0.0, 0.0))  # heading north: forward is north
+        await active()
+        moved = (await gcs.first(gcs.tel.subscribe_position_velocity_ned())).position
+        assert moved.north_m - start.north_m > 0.4 and abs(moved.east_m - start.east_m) < 0.3
+        await o.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
+        await active()
+        lat, lon = _offset(0.0, 0.0)
+        await o.set_position_global(PositionGlobalYaw(lat, lon, 3.0, 0.0, PositionGlobalYaw.AltitudeType.REL_HOME))
+        await active()
+        await o.set_acceleration_ned(AccelerationNed(0.0, 0.0, 0.0))
+        await active()
+        await o.set_attitude(Attitude(0.0, 0.0, 0.0, 0.5))
+        await active()
+        await o.set_attitude_rate(AttitudeRate(0.0, 0.0, 0.0, 0.5))
+        await active()
+        await o.set_position_ned(PositionNedYaw(0.0, 0.0, -3.0, 0.0))
+        await active()
+        await o.stop()
+    gcs.run(go(), 30)
+
+
+def test_return_to_launch_lands_and_disarms(gcs):
+    async def go():
+        await gcs.action.return_to_launch()
+        await gcs.until(gcs.tel.subscribe_armed, lambda armed: not armed, 30)
+        pos = (await gcs.first(gcs.tel.subscribe_position_velocity_ned())).position
+        assert math.hypot(pos.north_m, pos.east_m) < 0.5 and abs(pos.down_m) < 0.1
+    gcs.run(go(), 35)
+
+
+def test_kill_in_the_air(gcs):
+    async def go():
+        await gcs.action.set_takeoff_altitude(1.5)
+        await gcs.action.arm()
+        await gcs.action.takeoff()
+        await gcs.until(gcs.tel.subscribe_position, lambda p: p.relative_altitude_m > 1.3, 15)
+        await gcs.action.kill()
+        await gcs.until(gcs.tel.subscribe_armed, lambda armed: not armed, 3)
+    gcs.run(go(), 25)
+
+
+def test_the_vehicle_wrote_a_tlog_and_no_fault(gcs):
+    from pymavlink import mavutil
+
+    out = gcs.stop()
     assert "fault" not in out, out
-    assert seen["armed"] is True
-    assert 1.3 < seen["altitude"] < 1.7, seen
-    assert seen["armed_after_landing"] is False
+    log = mavutil.mavlink_connection(str(gcs.out / "mavlink" / "x3d.tlog"), dialect="common")
+    kinds = set()
+    while (m := log.recv_match()) is not None:
+        kinds.add(m.get_type())
+    # what MAVSDK sent and what the vehicle answered, both in the vehicle's own log
+    assert {"PARAM_SET", "MISSION_ITEM_INT", "SET_POSITION_TARGET_LOCAL_NED", "COMMAND_LONG"} <= kinds, kinds
+    assert {"HEARTBEAT", "MISSION_ITEM_REACHED", "GPS_RAW_INT", "BATTERY_STATUS"} <= kinds, kinds
