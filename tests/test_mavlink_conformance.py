@@ -276,14 +276,21 @@ def test_mission_protocol_upload_download_clear_and_fly(sim):
     sim.seen.clear()
     sim.gcs.mav.mission_set_current_send(1, 1, 0)
     assert sim.until(lambda m: m.get_type() == "MISSION_CURRENT" and m.seq == 0).total == len(MISSION)
-    # fly it: arm, MISSION mode; every item reached in order, landed and disarmed at the last one
+    # fly it: MISSION mode, then arm (as PX4 allows); every item reached in order, landed and disarmed at the last
+    sim.seen.clear()
+    sim.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 4)
+    assert sim.until(_ack(M.MAV_CMD_DO_SET_MODE)).result == M.MAV_RESULT_ACCEPTED
     sim.seen.clear()
     sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     sim.until(_ack(M.MAV_CMD_COMPONENT_ARM_DISARM))
-    sim.seen.clear()
-    sim.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 4)
-    _wait(sim, lambda: not sim.veh.armed, 30)
-    assert next(m for m in sim.seen if m.get_type() == "COMMAND_ACK").result == M.MAV_RESULT_ACCEPTED
+    took_off_at = []  # the altitude when the takeoff item is reported reached
+
+    def landed():
+        if not took_off_at and any(m.get_type() == "MISSION_ITEM_REACHED" for m in sim.seen):
+            took_off_at.append(sim.veh.s["z"])
+        return not sim.veh.armed
+    _wait(sim, landed, 30)
+    assert took_off_at[0] > 1.5
     reached = [m.seq for m in sim.seen if m.get_type() == "MISSION_ITEM_REACHED"]
     assert reached == list(range(len(MISSION)))
     hb = [m for m in sim.seen if m.get_type() == "HEARTBEAT"]
@@ -406,3 +413,24 @@ def test_links_and_mirrors_bind_loopback_unless_told():
         assert [m.sock.getsockname()[0] for m in veh.ep.extra] == ["127.0.0.1"]
     finally:
         h.close()
+
+
+def test_the_driver_skips_and_counts_telemetry_with_nan():
+    """PX4 sends NaN for what it does not know; the driver must not publish it (its consumers would fault)."""
+    from tests.test_mavlink_gcs import FakeVehicle, _driver, _step
+
+    run = f"drvnan-{time.monotonic_ns()}"
+    fake = FakeVehicle(run)
+    drv = _driver(run, tlog=False)
+    try:
+        fake.heartbeat()
+        fake.send(M.MAVLink_local_position_ned_message(1, math.nan, 2.0, -3.0, 0, 0, 0))
+        fake.send(M.MAVLink_attitude_message(1, 0.1, math.inf, 0, 0, 0, 0))
+        fake.send(M.MAVLink_local_position_ned_message(2, 1.0, 2.0, -3.0, 0, 0, 0))
+        time.sleep(0.05)
+        _step(drv, 10_000_000)
+        assert drv.ep.counts["rejected"] == 2
+        assert drv.harness.values("fc/x") == [1.0] and drv.harness.published("fc/roll") == []
+    finally:
+        drv.harness.close()
+        fake.sock.close()

@@ -33,6 +33,13 @@ _RESULTS = {v.name: k for k, v in M.enums["MAV_RESULT"].items()}
 _RESULT_NAMES = {k: v.name.replace("MAV_RESULT_", "") for k, v in M.enums["MAV_RESULT"].items()}
 #: A queued "command" that is PARAM_SET MIS_TAKEOFF_ALT (answered by PARAM_VALUE), not a MAV_CMD.
 _SET_TAKEOFF_ALT = -1
+#: Telemetry whose float fields the driver publishes: a message with a non-finite one is skipped and counted.
+_FLOAT_TELEMETRY = {
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: ("x", "y", "z", "vx", "vy", "vz"),
+    M.MAVLINK_MSG_ID_ATTITUDE: ("roll", "pitch", "yaw", "rollspeed", "pitchspeed", "yawspeed"),
+    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: ("q1", "q2", "q3", "q4", "rollspeed", "pitchspeed", "yawspeed"),
+    M.MAVLINK_MSG_ID_HIGHRES_IMU: ("xacc", "yacc", "zacc", "xgyro", "ygyro", "zgyro", "abs_pressure", "temperature"),
+}
 _POS_IN = ("x_sp", "y_sp", "z_sp")
 _VEL_IN = ("vx_sp", "vy_sp", "vz_sp")
 
@@ -247,6 +254,11 @@ class MavlinkVehicle(Node):
             self.o_armed.publish(value=1.0 if armed else 0.0)
             return
         if self.target_sys and src != self.target_sys:
+            return
+        fields = _FLOAT_TELEMETRY.get(mid)
+        if fields is not None and not all(math.isfinite(getattr(m, f)) for f in fields):
+            # PX4 sends NaN for a value it does not have; a NaN sample would fault the nodes it feeds
+            self.ep.counts["rejected"] += 1
             return
         if mid == M.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
             tb = m.time_boot_ms / 1e3

@@ -254,7 +254,7 @@ class EmulatedX3D(Node):
             self._receive(msg, t_ns)
         self.missions.poll(t_ns)
         self._supervise(t_ns)
-        if self.mode == "mission":
+        if self.mode == "mission" and self.armed:
             self._fly_mission(t_ns)
         self.cmd = self._control(t_ns, dt)
         if self.armed:
@@ -444,7 +444,7 @@ class EmulatedX3D(Node):
             if name is None:
                 return R.MAV_RESULT_DENIED
             if -1 < us < 0:
-                raise Rejected(f"interval {us} µs: -1 (off), 0 (default) or > 0")
+                raise Rejected(f"interval {us} us: -1 (off), 0 (default) or > 0")
             self.rates[name] = DEFAULT_RATES[name] if us == 0 else (0.0 if us < 0 else 1e6 / max(us, 1.0))
             self.due[name] = t
             return R.MAV_RESULT_ACCEPTED
@@ -562,6 +562,7 @@ class EmulatedX3D(Node):
         if on and self.mode != "takeoff":
             self.target = [self.s["x"], self.s["y"], max(self.s["z"], 0.0)]
             self.target_yaw = self.s["yaw"]
+            self.item_started = None  # armed in MISSION mode: its current item starts now
         self._text(M.MAV_SEVERITY_INFO, "armed" if on else "disarmed")
 
     def _terminate(self, t: int) -> None:
