@@ -154,8 +154,6 @@ class EmulatedX3D(Node):
             if k not in self.rates:
                 raise NodeError(f"{self.name}: no telemetry stream {k!r}; known: {', '.join(self.rates)}")
             self.rates[k] = float(v)
-        if self.virtual and p.mirrors:
-            self.log("mirrors are ignored in virtual time", "warning")
 
     def open(self) -> None:
         """The link is open: the endpoint on it, real-time mirrors (a GCS port), the plant FMU."""
@@ -219,6 +217,8 @@ class EmulatedX3D(Node):
         self.pending_once: list[str] = []
         self.statustext: list[tuple[int, str]] = []
         self.truth_ns = to_ns(self.params.truth_period)
+        if self.virtual and self.params.mirrors:
+            self.log("mirrors are ignored in virtual time (they would break determinism)", "warning")
         self.consumed_mah = 0.0
         self.reject_log_t: int | None = None
         self.missions = mis.MissionServer(lambda msg, t: self.ep.send(msg, t), self._text, self._mission_changed)
@@ -501,6 +501,8 @@ class EmulatedX3D(Node):
         alt = None if math.isnan(prm[6]) else self._altitude(prm[6], frame)
         if (lat is None) != (lon is None):
             raise Rejected("latitude and longitude: both or neither")
+        if frame is not None and frame not in mis.GLOBAL_FRAMES:
+            raise Rejected(f"frame {_frame_name(frame)}: DO_REPOSITION needs a global frame")
         if not self.armed or self.on_ground:
             return M.MAV_RESULT_TEMPORARILY_REJECTED  # PX4: reposition needs a flying vehicle
         x, y = (self.s["x"], self.s["y"]) if lat is None else self._enu_of(lat, lon)
