@@ -939,6 +939,7 @@ class EmulatedX3D(Node):
             # sensors never fail, so it is healthy whenever the vehicle is armed or on the ground.
             present = sensors | M.MAV_SYS_STATUS_PREARM_CHECK
             health = present if (self.armed or self.on_ground) else sensors
+            health |= M.MAV_SYS_STATUS_GEOFENCE  # no fence, never breached (MAVProxy says "fence breach" else)
             c = self.ep.counts
             errors = c["bad_crc"] + c["bad_prefix"] + c["bad_length"] + c["truncated"] + c["bad_signature"]
             ep.send(M.MAVLink_sys_status_message(present, present, health, 150, int(self._voltage() * 1000),
