@@ -1,6 +1,7 @@
 # The emulated X3D alone, in real time, for a ground station or an offboard API to fly:
 #   hil run scenarios/x3d_gcs.yaml --clock realtime
-# then QGroundControl (UDP 14550), MAVProxy (--master=udpin:127.0.0.1:14550) or MAVSDK (udpin://0.0.0.0:14540).
+# then QGroundControl (UDP 14550), MAVProxy (--master=udpin:127.0.0.1:14550) or MAVSDK (udpin://127.0.0.1:14540).
+# The vehicle writes its own tlog (<out>/mavlink/x3d.tlog): every message in and out, the mirrors too.
 name: x3d_gcs
 description: The emulated X3D quadrotor on its own, mirrored to 14550 (GCS) and 14540 (offboard API), for people and tools.
 duration: 600s
