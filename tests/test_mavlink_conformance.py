@@ -276,10 +276,11 @@ def test_mission_protocol_upload_download_clear_and_fly(sim):
     sim.seen.clear()
     sim.gcs.mav.mission_set_current_send(1, 1, 0)
     assert sim.until(lambda m: m.get_type() == "MISSION_CURRENT" and m.seq == 0).total == len(MISSION)
-    # fly it: MISSION mode, then arm (as PX4 allows); every item reached in order, landed and disarmed at the last
+    # fly it: MISSION_START (QGroundControl's way; MAVSDK switches the mode), then arm (as PX4 allows); every
+    # item reached in order, landed and disarmed at the last one
     sim.seen.clear()
-    sim.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 4)
-    assert sim.until(_ack(M.MAV_CMD_DO_SET_MODE)).result == M.MAV_RESULT_ACCEPTED
+    sim.command(M.MAV_CMD_MISSION_START, 0, 0)
+    assert sim.until(_ack(M.MAV_CMD_MISSION_START)).result == M.MAV_RESULT_ACCEPTED
     sim.seen.clear()
     sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     sim.until(_ack(M.MAV_CMD_COMPONENT_ARM_DISARM))

@@ -438,6 +438,11 @@ class EmulatedX3D(Node):
             self.item_started = None
             self.missions.send_current(t, self.mission_state, self.mode == "mission")
             return R.MAV_RESULT_ACCEPTED
+        if cmd == R.MAV_CMD_MISSION_START:
+            first = optional("param1 (first item)", prm[0], 0, mis.MAX_ITEMS)
+            if first is not None and self.missions.items and not self.missions.set_current(int(first)):
+                raise Rejected(f"no mission item {int(first)}")
+            return self._set_mode_custom(modes.custom_mode("mission"), t)
         if cmd == R.MAV_CMD_SET_MESSAGE_INTERVAL:
             name = self._msg_name(int(within("param1 (message id)", prm[0], 0, 2 ** 24 - 1)))
             us = within("param2 (interval)", prm[1], -1, 1e9)
