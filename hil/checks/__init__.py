@@ -19,11 +19,11 @@ from .spec import (
     Within,
     canonical_ref,
 )
-from .store import ArrayStore, SignalStore, missing_signal
+from .store import ArrayStore, ColumnStore, SignalStore, missing_signal
 from .values import fmt_value
 
 __all__ = [
-    "KINDS", "ArrayStore", "Bounds", "Check", "CheckResult", "Latency", "LatencyResult", "Overshoot",
+    "KINDS", "ArrayStore", "Bounds", "ColumnStore", "Check", "CheckResult", "Latency", "LatencyResult", "Overshoot",
     "RiseTime", "Rmse", "SettlingTime", "SignalStore", "SteadyStateError", "StepMetrics", "Within",
     "canonical_ref", "entry_index", "evaluate", "first_change", "fmt_value", "latency", "missing_signal",
     "rmse", "step_metrics", "zoh",

@@ -33,6 +33,11 @@ def canonical_ref(ref: str) -> str:
     return ref if field else ref + ".value"
 
 
+def signal_refs(checks) -> list[str]:
+    """Every signal a list of checks reads (its ``signal``, ``ref`` and ``source``)."""
+    return [r for c in checks for r in (getattr(c, f, None) for f in ("signal", "ref", "source")) if isinstance(r, str)]
+
+
 def _check_ref(ref: str, what: str) -> None:
     head, sep, tail = ref.rpartition("/")
     if not sep or not head or not tail or tail.startswith(".") or tail.endswith("."):

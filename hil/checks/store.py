@@ -1,11 +1,15 @@
-"""What checks read: a signal store (the recording read back), and a small in-memory one."""
+"""What checks read: the signal store protocol, a column store filled during a run, and a small in-memory one."""
 
 from __future__ import annotations
 
 import difflib
-from collections.abc import Mapping
+import math
+import tempfile
+from array import array
+from collections.abc import Iterable, Mapping
 from typing import Protocol, runtime_checkable
 
+import msgspec
 import numpy as np
 
 from .spec import canonical_ref
@@ -49,3 +53,124 @@ class ArrayStore:
         if key not in self._signals:
             raise missing_signal(key, sorted(self._signals))
         return self._signals[key]
+
+
+#: Samples a column holds in memory before it spills to its file (16 bytes each).
+SPILL_BLOCK = 1 << 16
+
+
+class _Column:
+    """One signal's (t_ns, value) as two growing arrays; with a spill folder, full blocks go to unlinked files."""
+
+    __slots__ = ("topic", "path", "t", "v", "error", "_files", "_spilled")
+
+    def __init__(self, topic: str, path: list[str], spill_dir: str | None):
+        self.topic, self.path = topic, path
+        self.t, self.v = array("q"), array("d")
+        self.error: str | None = None
+        self._files = None
+        if spill_dir is not None:
+            self._files = (tempfile.TemporaryFile(dir=spill_dir, prefix=".signal-"),
+                           tempfile.TemporaryFile(dir=spill_dir, prefix=".signal-"))
+        self._spilled = 0
+
+    def append(self, t_ns: int, value: float) -> None:
+        self.t.append(t_ns)
+        self.v.append(value)
+        if self._files is not None and len(self.t) >= SPILL_BLOCK:
+            self._spill()
+
+    def _spill(self) -> None:
+        ft, fv = self._files
+        ft.write(self.t.tobytes())
+        fv.write(self.v.tobytes())
+        self._spilled += len(self.t)
+        self.t, self.v = array("q"), array("d")
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._files is None or not self._spilled:
+            return np.array(self.t, dtype=np.int64), np.array(self.v, dtype=np.float64)
+        self._spill()
+        ft, fv = self._files
+        ft.flush()
+        fv.flush()
+        n = self._spilled
+        return (np.memmap(ft, dtype=np.int64, mode="r", shape=(n,)),
+                np.memmap(fv, dtype=np.float64, mode="r", shape=(n,)))
+
+
+class ColumnStore:
+    """A SignalStore filled while a run goes: only the signals its checks and plots read, 16 bytes a sample.
+
+    The recorder offers it each topic once (``wants``) and hands it every sample of a topic it wants
+    (``add``: the JSON payload, decoded once for all of that topic's fields). With ``spill_dir`` (the run
+    folder) each column keeps at most ``SPILL_BLOCK`` samples in memory and writes the rest to an unlinked
+    file there, which ``series`` maps back: memory does not grow with the length of the run, and the
+    checks never read the recording back.
+    """
+
+    def __init__(self, refs: Iterable[str], end_ns: int = 0, *, spill_dir: str | None = None):
+        self.end_ns = end_ns
+        self._refs = sorted({canonical_ref(r) for r in refs})
+        self._spill_dir = spill_dir
+        self._topics: list[str] = []  # every topic offered, for near matches
+        self._columns: dict[str, _Column] = {}  # ref -> column
+        self._by_topic: dict[str, list[_Column]] = {}
+        self._wanted: dict[str, bool] = {}
+        self._cache: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+
+    def wants(self, topic: str) -> bool:
+        """Whether samples of ``topic`` hold a wanted signal (the longest topic a reference names wins:
+        port names may hold dots, "bridge/EncoderFeedback.Count")."""
+        if topic in self._wanted:
+            return self._wanted[topic]
+        self._topics.append(topic)
+        for ref in self._refs:
+            if ref != topic and not ref.startswith(topic + "."):
+                continue
+            old = self._columns.get(ref)
+            if old is not None:
+                if len(old.topic) >= len(topic):
+                    continue
+                self._by_topic[old.topic].remove(old)
+            path = ref[len(topic) + 1:].split(".") if ref != topic else ["value"]
+            col = self._columns[ref] = _Column(topic, path, self._spill_dir)
+            self._by_topic.setdefault(topic, []).append(col)
+        wanted = self._wanted[topic] = bool(self._by_topic.get(topic))
+        return wanted
+
+    def add(self, topic: str, t_ns: int, payload: bytes) -> None:
+        doc = msgspec.json.decode(payload)
+        for col in self._by_topic[topic]:
+            if col.error is not None:
+                continue
+            try:
+                v = doc
+                for part in col.path:
+                    v = v[int(part)] if isinstance(v, list) else v[part]
+                col.append(t_ns, float(v) if v is not None else math.nan)  # NaN travels as JSON null
+            except (KeyError, IndexError, TypeError, ValueError):
+                col.error = f"the samples of {topic} have no numeric field {'.'.join(col.path)!r}"
+
+    def feed(self, messages: Iterable[tuple[str, int, bytes]]) -> "ColumnStore":
+        """Fill from ``(topic, t_ns, payload)`` in time order per topic (a recording read back)."""
+        for topic, t_ns, payload in messages:
+            if self.wants(topic):
+                self.add(topic, t_ns, payload)
+        return self
+
+    def series(self, ref: str) -> tuple[np.ndarray, np.ndarray]:
+        key = canonical_ref(ref)
+        cached = self._cache.get(key)
+        if cached is not None:
+            return cached
+        col = self._columns.get(key)
+        if col is None:
+            if key in self._refs:
+                raise missing_signal(key, self._topics)
+            raise KeyError(f"signal '{key}' was not kept: only what the checks and plots name is "
+                           f"({', '.join(self._refs)})")
+        if col.error is not None:
+            raise KeyError(f"signal '{key}': {col.error}")
+        out = self._cache[key] = col.arrays()
+        return out

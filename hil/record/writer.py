@@ -22,9 +22,6 @@ from hil.bus.schemas import resolve_schema
 PROFILE = "hil"
 
 
-#: Samples of checked topics kept in memory at most (about 100 B each); beyond, checks read the file.
-KEEP_LIMIT = 200_000
-
 #: A flush that must split the buffer (samples beyond ``upto``) happens at most this often (simulated).
 PARTIAL_EVERY_NS = 20_000_000
 
@@ -34,16 +31,13 @@ def _order(sample: tuple) -> tuple:
 
 
 class Recorder:
-    def __init__(self, path: str, *, chunk_size: int = 256 * 1024, keep=None, keep_limit: int | None = None):
-        """``keep(topic) -> bool``: topics whose samples also stay in memory (``kept``), so that checks
-        need not read the file back — up to ``keep_limit`` samples: a longer run drops them
-        (``kept_complete`` False) and its checks read the file, so memory does not grow with run length."""
+    def __init__(self, path: str, *, chunk_size: int = 256 * 1024, tap=None):
+        """``tap``: what else gets the samples as they are written, so that checks need not read the file
+        back -- an object with ``wants(topic) -> bool`` (asked once a topic) and ``add(topic, t_ns, payload)``
+        (:class:`hil.checks.store.ColumnStore`, which keeps only what the checks read, bounded)."""
         self.path = path
-        self._keep = keep
-        self._kept_flags: dict[str, list | None] = {}
-        self.kept: dict[str, list[tuple[int, int, bytes]]] = {}
-        self.kept_complete = True
-        self._keep_room = KEEP_LIMIT if keep_limit is None else keep_limit
+        self._tap = tap
+        self._taps: dict[str, object] = {}  # topic -> tap.add, or None
         self._ctx = foxglove.Context()
         self._writer = foxglove.open_mcap(path, allow_overwrite=True, context=self._ctx,
                                           writer_options=MCAPWriteOptions(chunk_size=chunk_size, profile=PROFILE))
@@ -83,25 +77,15 @@ class Recorder:
             self._pending = [p for p in pending if p[0] > upto_ns]
             self._newest = max(p[0] for p in self._pending) if self._pending else -1
         batch.sort(key=_order)
-        logs, kept = self._log, self._kept_flags
+        logs, taps = self._log, self._taps
         for t_ns, topic, seq, schema, payload in batch:
             log = logs.get(topic) or self._channel(topic, schema)
             # The channel numbers its messages 1, 2, ...: the port's own sequence, as every sample is kept.
             log(payload, t_ns, None)
             self.count += 1
-            memory = kept[topic]
-            if memory is not None:
-                memory.append((t_ns, seq, payload))
-                self._keep_room -= 1
-                if self._keep_room < 0:
-                    self._drop_kept()
-
-    def _drop_kept(self) -> None:
-        self.kept_complete = False
-        self.kept = {}
-        self._keep = None
-        for topic in self._kept_flags:
-            self._kept_flags[topic] = None
+            tap = taps[topic]
+            if tap is not None:
+                tap(topic, t_ns, payload)
 
     def _channel(self, topic: str, schema: str):
         sch = self._schemas.get(schema)
@@ -110,10 +94,7 @@ class Recorder:
             sch = self._schemas[schema] = foxglove.Schema(name=schema, encoding="jsonschema", data=data)
         node, _, port = topic.partition("/")
         meta = {"node": node, "port": port, "unit": self._units.get(topic, ""), "hil": version("hil")}
-        if self._keep is not None and self._keep(topic):
-            self._kept_flags[topic] = self.kept.setdefault(topic, [])
-        else:
-            self._kept_flags[topic] = None
+        self._taps[topic] = self._tap.add if self._tap is not None and self._tap.wants(topic) else None
         ch = self._channels[topic] = foxglove.Channel(topic, schema=sch, message_encoding="json", metadata=meta,
                                                       context=self._ctx)
         log = self._log[topic] = ch.base.log

@@ -10,7 +10,7 @@ from rich.console import Console
 from hil.bus import keys
 from hil.bus.header import Header
 from hil.bus.session import BusConfig, open_session
-from hil.record.reader import RecordingSignals, iter_messages
+from hil.record.reader import iter_messages
 
 
 def _recording(path: str) -> str:
@@ -23,13 +23,17 @@ def replay(path: str, *, speed: float, connect: list[str], run: str, console: Co
         console.print(f"no recording at {path}")
         return 2
     if scenario is not None:
-        from hil.checks import evaluate
+        from hil.checks import ColumnStore, evaluate
+        from hil.checks.spec import signal_refs
         from hil.report import print_summary
         from hil.scenario.loader import load
         from hil.time.duration import to_ns
 
         loaded = load(scenario)
-        results = evaluate(list(loaded.scenario.checks), RecordingSignals.from_file(path, to_ns(loaded.scenario.duration)))
+        checks = list(loaded.scenario.checks)
+        store = ColumnStore(signal_refs(checks), to_ns(loaded.scenario.duration)).feed(
+            (topic, t_ns, payload) for topic, _, t_ns, _, payload in iter_messages(path))
+        results = evaluate(checks, store)
         print_summary(results, console=console)
         return 0 if all(r.passed for r in results) else 1
     cfg = BusConfig(mode="peer" if not connect else "client", connect=connect)

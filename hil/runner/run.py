@@ -15,13 +15,13 @@ from rich.console import Console
 from ruamel.yaml import YAML
 
 from hil.bus.session import free_tcp_endpoint, open_session
-from hil.checks import CheckResult, evaluate
+from hil.checks import CheckResult, ColumnStore, evaluate
 from hil.engine.clock import PacedClock
 from hil.engine.host import NodeHost
 from hil.engine.local import LocalTransport
 from hil.engine.loop import Engine
 from hil.node import NodeError, StallError
-from hil.record import Recorder, RecordingSignals
+from hil.record import Recorder
 from hil.scenario.errors import ScenarioError
 from hil.scenario.loader import Loaded
 from hil.scenario.plan import Plan, make_plan
@@ -128,7 +128,9 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
     if out_dir is not None:
         os.makedirs(out_dir, exist_ok=True)
         _write_resolved(plan, out_dir)
-    recorder = Recorder(os.path.join(out_dir, "recording.mcap"), keep=plan.checked) if out_dir is not None else None
+    # What the checks and plots read is kept as the samples are written (compact, spilled to the run folder).
+    store = ColumnStore(plan.signal_refs(), plan.end_ns, spill_dir=out_dir) if out_dir is not None else None
+    recorder = Recorder(os.path.join(out_dir, "recording.mcap"), tap=store) if out_dir is not None else None
     bar = None
     wall0 = time.perf_counter()
     executor = None
@@ -182,9 +184,6 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
     if result.exit_code == INVALID:
         return result
     if recorder is not None:
-        # What the checks and plots read stayed in memory: the same bytes as the file, without reading it back.
-        store = (RecordingSignals(recorder.kept, plan.end_ns) if recorder.kept_complete
-                 else RecordingSignals.from_file(recorder.path, plan.end_ns, keep=plan.checked))
         result.results = evaluate(list(plan.scenario.checks), store)
         if result.exit_code == PASSED and not all(r.passed for r in result.results):
             result.exit_code = FAILED
@@ -199,7 +198,7 @@ def _write_traceback(out_dir: str | None, exc: BaseException) -> None:
             f.write("".join(traceback.format_exception(exc)))
 
 
-def _write_reports(plan: Plan, result: RunResult, store: RecordingSignals) -> None:
+def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
     from hil.report import PlotSpec, plot_specs, write_junit, write_report
 
     scn = plan.scenario

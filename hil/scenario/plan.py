@@ -11,6 +11,7 @@ import fnmatch
 from dataclasses import dataclass
 from typing import Any
 
+from hil.checks.spec import signal_refs
 from hil.devices import ResolvedDevice, RunInfo
 from hil.engine.system import Member, Pacing, System, Wire
 from hil.faults import FaultOp
@@ -44,10 +45,7 @@ class Plan:
 
     def signal_refs(self) -> list[str]:
         """Every signal the checks and plots read ("node/port" or "node/port.field")."""
-        refs = list(self.scenario.outputs.plots)
-        for check in self.scenario.checks:
-            refs += [r for r in (getattr(check, f, None) for f in ("signal", "ref", "source")) if isinstance(r, str)]
-        return refs
+        return list(self.scenario.outputs.plots) + signal_refs(self.scenario.checks)
 
     def checked(self, topic: str) -> bool:
         """Whether a check or plot reads ``topic`` (a port name may hold dots: "n/Msg.Sig")."""
