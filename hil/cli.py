@@ -62,6 +62,8 @@ def cmd_run(args) -> int:
         if res.dropped:
             console.print("[yellow]bus frames dropped[/] (not from this run, or malformed): "
                           + ", ".join(f"{n} {why}" for why, n in sorted(res.dropped.items())))
+        for warning in res.warnings:
+            console.print(f"warning: {warning}", markup=False, style="yellow")
         out.print(f"{res.plan.scenario.name}: {res.sim_s:g} s simulated in {res.wall_s:.2f} s "
                   f"({res.speed:.1f}x real time, {res.plan.clock}, {res.plan.layout}); outputs in {out_dir}")
         if res.stats and not args.quiet:

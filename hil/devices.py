@@ -71,11 +71,49 @@ class DeviceKind:
         """One node's unopened handle on ``device`` (``options`` come from the node's declaration)."""
         raise NotImplementedError
 
+    def joins(self, device: ResolvedDevice) -> str | None:
+        """Where a process outside the run can join this device in this run (printed at start), or None."""
+        return None
+
     def open(self, handle: Any) -> None:
         handle.open()
 
     def close(self, handle: Any) -> None:
         handle.close()
+
+
+def counters_path(node: Any, device: str) -> str | None:
+    """Where a node's handle on ``device`` leaves its counters: ``devices/<device>.<node>.json`` in the run
+    folder (None without one). The report's device table reads them (:func:`read_counters`)."""
+    return node.ctx.output_path("devices", f"{device}.{node.name}.json")
+
+
+def write_counters(path: str, counters: dict[str, int], warnings: list[str] = ()) -> None:
+    """Write a handle's final counters and warnings (at close; never raises: the run's outcome comes first)."""
+    import json
+
+    try:
+        with open(path, "w") as f:
+            json.dump({"counters": counters, "warnings": list(warnings)}, f, indent=1)
+    except (OSError, TypeError, ValueError):
+        pass
+
+
+def read_counters(out_dir: str) -> dict[str, dict[str, Any]]:
+    """``{"<device>.<node>": {"counters": {...}, "warnings": [...]}}`` of a finished run, by file name."""
+    import json
+    import os
+
+    folder = os.path.join(out_dir, "devices")
+    out: dict[str, dict[str, Any]] = {}
+    for name in sorted(os.listdir(folder)) if os.path.isdir(folder) else []:
+        if name.endswith(".json"):
+            try:
+                with open(os.path.join(folder, name)) as f:
+                    out[name[:-5]] = json.load(f)
+            except (OSError, ValueError):
+                continue
+    return out
 
 
 _REGISTERED: dict[str, str] = {}

@@ -7,7 +7,10 @@ Scalar input per signal, ``<Message>.<Signal>``; at every step each tx message i
 its signals have a value (the latest input, else the DBC initial value ``GenSigStartValue``).
 
 Bad frames are counted, never fatal (the ``stats`` attribute, and the ``stats`` output every ``stats_period``): ``unknown_id`` (not in the DBC),
-``ignored`` (in the DBC but not in ``rx``), ``wrong_length`` (DLC differs from the DBC), ``decode_error``.
+``ignored`` (in the DBC but not in ``rx``), ``wrong_length`` (DLC differs from the DBC), ``decode_error``;
+error frames are skipped. The ``stats`` record also carries the bus counters of the device
+(:data:`hil.drivers.can.port.BUS_COUNTERS`: undecodable datagrams, frames from outside the run, restamped,
+FD and error frames), and the warnings the device raises go to the ``log`` output.
 
 Encoding is strict: the bridge checks every value against the signal's DBC range itself (then encodes with
 ``strict=False``, which is cantools' ``strict=True`` less its 4 us range check) and re-encodes with
@@ -138,6 +141,8 @@ class CanBridge(Node):
         stats = self.stats
         rx_get = self._rx.get
         for frame in self.port.receive():
+            if frame.is_error_frame:  # a bus event, counted by the port (error_frames), not data
+                continue
             stats["received"] += 1
             key = frame.arbitration_id | (_KEY_EXT if frame.is_extended_id else 0)
             entry = rx_get(key)
@@ -211,5 +216,5 @@ class CanBridge(Node):
             self.stats["send_errors"] += 1
 
     def _publish_stats(self) -> None:
-        self.stats_out.publish(fields=dict(self.stats))
+        self.stats_out.publish(fields={**self.stats, **self.port.bus_stats()})
 

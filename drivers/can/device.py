@@ -11,6 +11,10 @@ run and device) and a loopback ``udp_multicast`` group across processes (``hil_u
 and port per run and device, so concurrent runs never hear each other). A node's handle is a
 :class:`~hil.drivers.can.port.CanPort` (``self.device(name, "can", log=True)``): its frames, synchronised
 in virtual time, and a candump log in the run folder unless ``log=False``.
+
+An outside process joins an emulated bus where ``hil run`` says at start (:meth:`CanDevice.joins`): across
+processes with a stock ``can.Bus(interface="udp_multicast", channel=GROUP, port=PORT, hop_limit=0)``.
+Its frames are counted as ``outside`` and, in virtual time, kept out of the run (see :mod:`.port`).
 """
 
 from __future__ import annotations
@@ -20,7 +24,8 @@ from typing import Any
 
 import msgspec
 
-from hil.devices import DeviceKind, ResolvedDevice, RunInfo
+from hil.bus.schemas import Log
+from hil.devices import DeviceKind, ResolvedDevice, RunInfo, counters_path
 
 from .port import CanPort, log_path
 
@@ -54,5 +59,21 @@ class CanDevice(DeviceKind):
                 "fd": config.fd, "options": options}
 
     def handle(self, device: ResolvedDevice, node: Any, *, log: bool = True) -> CanPort:
+        if "log" not in node.outputs:  # the port's warnings (outside senders, stale stamps) go to the node's log
+            node.output("log", Log)
         return CanPort(device.name, device.settings, clock=node.ctx.clock,
-                       log_path=log_path(node, device.name) if log else None, owner=node.name)
+                       log_path=log_path(node, device.name) if log else None, owner=node.name,
+                       warn=lambda text: node.log(text, "warning"), now=lambda: node.now_ns,
+                       counters_path=counters_path(node, device.name))
+
+    def joins(self, device: ResolvedDevice) -> str | None:
+        s = device.settings
+        if s.get("interface") == "hil_udp_multicast":
+            port = s["options"]["port"]
+            return (f"python-can interface 'udp_multicast', channel (group) '{s['channel']}', port {port}, on "
+                    f"loopback (can.Bus(interface='udp_multicast', channel='{s['channel']}', port={port}, "
+                    f"hop_limit=0){', fd=True' if s.get('fd') else ''})")
+        if s.get("interface") == "hil_virtual":
+            return (f"python-can interface 'virtual', channel '{s['channel']}', in this process only "
+                    "(--layout procs puts an emulated bus on a loopback udp_multicast group that other processes can join)")
+        return None

@@ -16,7 +16,8 @@ at constant V: ``omega = Kt V / (R b + Kt Ke)``; the defaults (a small 12 V gear
 The encoder counts ``floor(theta_enc * counts_per_rev / 2 pi)`` where ``theta_enc`` follows the shaft minus
 a ``slip`` fraction of its motion; ``noise_counts`` adds Gaussian count noise (std, in counts, rounded)
 from ``ctx.rng`` (deterministic). The ECU holds the last command; after ``command_timeout`` without a
-command frame it applies 0 V and sets ``Fault`` (a watchdog), until commands come back.
+command frame it applies 0 V and sets ``Fault`` (a watchdog), until commands come back. Its ``stats`` record
+carries its own counters and the device's bus counters (:data:`hil.drivers.can.port.BUS_COUNTERS`).
 """
 
 from __future__ import annotations
@@ -202,7 +203,7 @@ class MotorEncoder(Node):
         self.current_out.publish(value=self.i)
         self.voltage_out.publish(value=self.voltage)
         if self._next_stats is not None and t_ns >= self._next_stats:
-            self.stats_out.publish(fields=dict(self.stats))
+            self.stats_out.publish(fields={**self.stats, **self.port.bus_stats()})
             while self._next_stats <= t_ns:
                 self._next_stats += self._stats_period
 

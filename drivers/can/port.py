@@ -19,20 +19,42 @@ Emulated devices open hil's python-can interfaces: ``hil_virtual`` in one proces
 (:class:`hil.drivers.can.virtual.VirtualBus`) and ``hil_udp_multicast`` across processes
 (:class:`hil.drivers.can.udp.UdpMulticastBus`: loopback only and keeping the sender's simulated timestamps). A lost datagram in virtual time is a stall (:class:`hil.node.StallError`), never a silent
 divergence.
+
+Outside peers. On an emulated bus every port marks the frames it sends (``channel`` = ``hil:<node>``, which
+python-can's ``udp_multicast`` carries on the wire), so a frame without a mark comes from a process outside
+the run (a python-can script, ``cangen``...). It is counted (``outside``) and, in virtual time, kept out of
+the exchange with a warning: it cannot be placed in simulated time, and counting it would shift every
+frame of the run by one step. In real time it is delivered like any frame. A frame from outside (or from
+a real adapter) whose timestamp does not advance past the previous one of its ID (python-can leaves
+``timestamp`` at 0 unless told) gets the time of the step that received it, for that ID from then on,
+with a warning (``restamped``).
+
+Counters (``stats``) go into the node's ``stats`` record while it runs and, when it closes, into
+``devices/<device>.<node>.json`` in the run folder (the report's device table).
 """
 
 from __future__ import annotations
 
+import itertools
+import os
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import can
 
+from hil.devices import write_counters
 from hil.node import Exchange, NodeError, StallError
 
-#: Interfaces that deliver every frame back to its sender (own echoes are filtered by ID).
+#: Interfaces that deliver every frame back to its sender (own echoes are filtered by ID, or by mark).
 ECHOING_INTERFACES = frozenset({"udp_multicast", "hil_udp_multicast"})
+#: hil's emulated buses: they carry the sender's mark (``channel``), so frames from outside the run are known.
+MARKING_INTERFACES = frozenset({"hil_virtual", "hil_udp_multicast"})
+MARK = "hil:"
+#: Counters of the bus itself (the node's own, such as decode errors, are the node's); not ``echoes``, which
+#: depend on the layout (udp_multicast echoes, the virtual bus does not), so that recordings stay identical.
+BUS_COUNTERS = ("bad_packets", "outside", "restamped", "fd_frames", "fd_dropped", "error_frames")
+_unnamed = itertools.count(1)
 
 
 def open_bus(config: Mapping[str, Any]) -> can.BusABC:
@@ -58,8 +80,12 @@ def open_bus(config: Mapping[str, Any]) -> can.BusABC:
 class CanPort(Exchange):
     """One node's access to one CAN device: ``send``, ``receive``, ``close``; the device's Exchange.
 
-    ``stats`` counts ``sent``, ``received`` (frames handed to the node), ``echoes`` (own frames dropped),
-    ``send_errors`` and ``bad_packets`` (datagrams that are not CAN frames).
+    ``stats`` counts ``sent``, ``received`` (frames handed to the node), ``send_errors`` and the bus
+    counters (:data:`BUS_COUNTERS`): ``echoes`` (own frames dropped), ``bad_packets`` (datagrams that are
+    not CAN frames), ``outside`` (frames from a sender outside the run), ``restamped`` (frames given their
+    arrival time), ``fd_frames`` and ``error_frames`` received, ``fd_dropped`` (FD frames a classic
+    emulated bus dropped). ``warn(text)`` reports what a user must know (the node's log); ``now()`` is the
+    node's time in ns (a restamped frame's arrival time).
     """
 
     def __init__(
@@ -70,6 +96,9 @@ class CanPort(Exchange):
         clock: str = "virtual",
         log_path: str | None = None,
         owner: str = "",
+        warn: Callable[[str], None] | None = None,
+        now: Callable[[], int] | None = None,
+        counters_path: str | None = None,
     ):
         super().__init__(device)
         self.config = dict(config)
@@ -77,12 +106,22 @@ class CanPort(Exchange):
         self.owner = owner
         self.realtime = clock == "realtime"
         self.echoes = self.interface in ECHOING_INTERFACES
+        self.marked = self.interface in MARKING_INTERFACES
+        self.mark = MARK + (owner or f"{os.getpid()}.{next(_unnamed)}")
         self.bus: can.BusABC | None = None  # opened by open() (the framework calls it after setup)
         self._log_path = log_path
+        self._counters_path = counters_path
+        self._warn = warn
+        self._now = now
+        self.warnings: list[str] = []
         self.raw_received = 0  # frames taken from the bus, own echoes included
         self._recv_nowait = self._bus_recv_nowait
-        self.stats: dict[str, int] = {"sent": 0, "received": 0, "echoes": 0, "send_errors": 0, "bad_packets": 0}
+        self.stats: dict[str, int] = {"sent": 0, "received": 0, "send_errors": 0, "echoes": 0,
+                                      **dict.fromkeys(BUS_COUNTERS, 0)}
         self._own_ids: set[int] = set()  # arbitration id | (extended << 29)
+        self._stamps: dict[int, float] = {}  # key -> last timestamp of an unmarked frame
+        self._restamp: set[int] = set()  # keys whose stamps did not advance: arrival time from then on
+        self._outside_ids: set[int] = set()
         self._batch: list[can.Message] = []
         self._early: list[can.Message] = []  # read from the bus, stamped at or after the step being synced
         self._synced = False
@@ -118,7 +157,7 @@ class CanPort(Exchange):
                 else:
                     self._early.append(msg)
         recv, nowait = self.bus.recv, self._recv_nowait
-        echoes, own_ids = self.echoes, self._own_ids
+        echoes, own_ids, marked, mark = self.echoes, self._own_ids, self.marked, self.mark
         deadline: float | None = None
         while self.raw_received < needed:
             try:
@@ -133,6 +172,8 @@ class CanPort(Exchange):
                             f" (have {self.raw_received} of {needed}"
                             + (", own echoes included" if self.echoes else "")
                             + (f", {len(self._early)} later ones held back" if self._early else "")
+                            + (f", {self._fd_dropped()} CAN FD frames dropped: the device is not fd"
+                               if self._fd_dropped() else "")
                             + ")"
                         )
                     msg = recv(min(deadline - now, 0.25))
@@ -141,11 +182,20 @@ class CanPort(Exchange):
             except can.CanOperationError:
                 self.stats["bad_packets"] += 1
                 continue
+            if marked:  # (the per-frame hot path: _take, inlined)
+                channel = msg.channel
+                if channel == mark:
+                    self.raw_received += 1
+                    self.stats["echoes"] += 1
+                    continue
+                if type(channel) is not str or not channel.startswith(MARK):
+                    self._outside(msg, kept_out=True)  # not part of the exchange: it has no place in simulated time
+                    continue
             if limit is not None and msg.timestamp >= limit:
                 self._early.append(msg)
                 continue
-            self.raw_received += 1  # (_take, inlined: this is the per-frame hot path)
-            if echoes and (msg.arbitration_id | (msg.is_extended_id << 29)) in own_ids:
+            self.raw_received += 1
+            if not marked and echoes and (msg.arbitration_id | (msg.is_extended_id << 29)) in own_ids:
                 self.stats["echoes"] += 1
             else:
                 batch.append(msg)
@@ -154,11 +204,47 @@ class CanPort(Exchange):
         self._synced = True
 
     def _take(self, msg: can.Message, batch: list[can.Message]) -> None:
+        """A frame read from the bus (real time, or held back early): count it, drop own echoes."""
+        if self.marked:
+            channel = msg.channel
+            if channel == self.mark:
+                self.raw_received += 1
+                self.stats["echoes"] += 1
+                return
+            if type(channel) is not str or not channel.startswith(MARK):
+                self._outside(msg, kept_out=not self.realtime)
+                if self.realtime:
+                    batch.append(msg)
+                return
         self.raw_received += 1
         if self.echoes and (msg.arbitration_id | (msg.is_extended_id << 29)) in self._own_ids:
             self.stats["echoes"] += 1
         else:
             batch.append(msg)
+
+    def _outside(self, msg: can.Message, *, kept_out: bool) -> None:
+        self.stats["outside"] += 1
+        key = msg.arbitration_id | (msg.is_extended_id << 29)
+        if key not in self._outside_ids:
+            self._outside_ids.add(key)
+            self.warning(
+                f"CAN device {self.device!r}: frames with ID 0x{msg.arbitration_id:X} come from a sender outside the run"
+                + (" -- kept out of the virtual-time exchange (they have no place in simulated time; run in real "
+                   "time to talk to an outside peer)" if kept_out else ""))
+
+    def warning(self, text: str) -> None:
+        """Report ``text`` (once per cause; the callers see to that): the node's log and the counters file."""
+        self.warnings.append(text)
+        if self._warn is not None:
+            self._warn(text)
+
+    def _fd_dropped(self) -> int:
+        return getattr(self.bus, "fd_dropped", 0)
+
+    def bus_stats(self) -> dict[str, int]:
+        """The bus counters (:data:`BUS_COUNTERS`), for a node's ``stats`` record."""
+        self.stats["fd_dropped"] = self._fd_dropped()
+        return {k: self.stats[k] for k in BUS_COUNTERS}
 
     # -- node side ---------------------------------------------------------------------------------
     def receive(self) -> list[can.Message]:
@@ -167,7 +253,16 @@ class CanPort(Exchange):
             batch, self._batch, self._synced = self._batch, [], False
         else:
             batch = self._drain()
-        self.stats["received"] += len(batch)
+        stats = self.stats
+        stats["received"] += len(batch)
+        for msg in batch:
+            if msg.is_fd:
+                stats["fd_frames"] += 1
+            if msg.is_error_frame:
+                stats["error_frames"] += 1
+            channel = msg.channel
+            if not self.marked or type(channel) is not str or not channel.startswith(MARK):
+                self._check_stamp(msg)
         writer = self._writer
         if writer is not None:
             for msg in batch:
@@ -178,6 +273,23 @@ class CanPort(Exchange):
                 writer.on_message_received(msg)
         return batch
 
+    def _check_stamp(self, msg: can.Message) -> None:
+        """An unmarked frame's timestamp must advance per ID; if it does not, that ID gets arrival times."""
+        key = msg.arbitration_id | (msg.is_extended_id << 29)
+        if key not in self._restamp:
+            last = self._stamps.get(key)
+            self._stamps[key] = msg.timestamp
+            if last is None or msg.timestamp > last:
+                return
+            self._restamp.add(key)
+            self.warning(
+                f"CAN device {self.device!r}: timestamps of ID 0x{msg.arbitration_id:X} do not advance "
+                f"({last:g} s, then {msg.timestamp:g} s; python-can leaves them at 0 unless the sender sets them) "
+                "-- using the arrival time instead")
+        if self._now is not None:
+            msg.timestamp = self._now() / 1e9
+        self.stats["restamped"] += 1
+
     def send(self, msg: can.Message, t_ns: int) -> bool:
         """Send ``msg`` stamped with simulated time ``t_ns`` (seconds in ``msg.timestamp``); False if it failed.
 
@@ -186,12 +298,14 @@ class CanPort(Exchange):
         """
         msg.timestamp = t_ns / 1e9
         msg.is_rx = False
-        msg.channel = self.device
+        msg.channel = self.mark  # on the wire: who sent it (see the module docstring)
         try:
             self.bus.send(msg)
         except can.CanError:
             self.stats["send_errors"] += 1
             return False
+        finally:
+            msg.channel = self.device
         self.sent += 1
         self.stats["sent"] += 1
         self._own_ids.add(msg.arbitration_id | (msg.is_extended_id << 29))
@@ -200,7 +314,11 @@ class CanPort(Exchange):
         return True
 
     def close(self) -> None:
-        """Shut the bus and flush the log; never raises."""
+        """Shut the bus, flush the log, write the counters file; never raises."""
+        counters = None
+        if self._counters_path is not None and self.bus is not None:
+            self.bus_stats()
+            counters = dict(self.stats)
         bus, self.bus = self.bus, None
         if bus is not None:
             try:
@@ -213,6 +331,9 @@ class CanPort(Exchange):
             except Exception:  # pragma: no cover
                 pass
             self._writer = None
+        if counters is not None:
+            path, self._counters_path = self._counters_path, None
+            write_counters(path, counters, self.warnings)
 
     def _bus_recv_nowait(self) -> can.Message | None:
         return self.bus.recv(0.0)

@@ -12,6 +12,7 @@ replaces each frame's timestamp with the receive time. :class:`UdpMulticastBus` 
 * ``preserve_timestamps=True`` (the default): a received frame keeps the timestamp its sender packed
   (simulated time in a virtual-time run), like the ``virtual`` bus with ``preserve_timestamps=True``.
 * a larger receive buffer (``rcvbuf``, 4 MiB requested) so a burst of a virtual-time step is not dropped.
+* a CAN FD frame on a classic bus (``fd=False``) is dropped as python-can does, but counted (``fd_dropped``).
 
 The wire format (msgpack) is python-can's own, so it interoperates with ``can.Bus(interface="udp_multicast")``
 on the same group and port (with TTL 0 only on this host). Every instance still receives its own frames:
@@ -117,6 +118,7 @@ class UdpMulticastBus(_udp.UdpMulticastBus):
         self._multicast = _Multicast(str(channel), int(port), hop_limit, local_only=local_only, rcvbuf=rcvbuf)
         self._can_protocol = can.CanProtocol.CAN_FD if fd else can.CanProtocol.CAN_20
         self.channel_info = f"udp_multicast {channel}:{port}" + (" (loopback)" if local_only else "")
+        self.fd_dropped = 0
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         result = self._multicast.recv(timeout)
@@ -128,5 +130,6 @@ class UdpMulticastBus(_udp.UdpMulticastBus):
         except Exception as exc:
             raise can.CanOperationError("could not unpack received message") from exc
         if self._can_protocol is not can.CanProtocol.CAN_FD and msg.is_fd:
+            self.fd_dropped += 1
             return None, False
         return msg, False

@@ -2,7 +2,9 @@
 
 :class:`can.interfaces.virtual.VirtualBus` deep-copies every frame for every receiver (about 7 us a copy
 here). :class:`VirtualBus` makes a shallow copy with a fresh ``bytes`` payload (about 2 us) and is
-otherwise the same class: it joins the same channels, so it talks to stock ``virtual`` buses too.
+otherwise the same class: it joins the same channels, so it talks to stock ``virtual`` buses too. A copy
+keeps the sender's ``channel`` when it has one (hil's ports mark their frames there, as ``udp_multicast``
+carries it on the wire); a stock ``virtual`` bus stamps its own channel id.
 ``recv_nowait`` takes the next queued frame without ``BusABC.recv``'s timing loop (CanPort uses it; no
 software filters are installed on these buses).
 """
@@ -32,7 +34,7 @@ class VirtualBus(_VirtualBus):
                 is_extended_id=msg.is_extended_id,
                 is_remote_frame=msg.is_remote_frame,
                 is_error_frame=msg.is_error_frame,
-                channel=self.channel_id,
+                channel=self.channel_id if msg.channel is None else msg.channel,
                 dlc=msg.dlc,
                 data=data,
                 is_fd=msg.is_fd,

@@ -167,7 +167,7 @@ class ColumnStore:
         col = self._columns.get(key)
         if col is None:
             if key in self._refs:
-                raise missing_signal(key, self._topics)
+                raise missing_signal(key, [canonical_ref(t) for t in self._topics])
             raise KeyError(f"signal '{key}' was not kept: only what the checks and plots name is "
                            f"({', '.join(self._refs)})")
         if col.error is not None:

@@ -15,6 +15,7 @@ from rich.console import Console
 from ruamel.yaml import YAML
 
 from hil.bus.session import free_tcp_endpoint, open_session
+from hil.devices import read_counters
 from hil.checks import CheckResult, ColumnStore, evaluate
 from hil.engine.clock import PacedClock
 from hil.engine.host import NodeHost
@@ -44,6 +45,15 @@ class RunResult:
     endpoint: str | None = None
     #: Frames from the bus that no process took (multi-process runs): reason -> count.
     dropped: dict[str, int] = field(default_factory=dict)
+    #: Device -> where a process outside the run can join it (emulated devices that allow it).
+    joins: dict[str, str] = field(default_factory=dict)
+    #: "<device>.<node>" -> {"counters": {...}, "warnings": [...]}: what each device handle counted.
+    devices: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    @property
+    def warnings(self) -> list[str]:
+        """What the devices warned about (an outside sender, stamps that do not advance ...)."""
+        return [w for d in self.devices.values() for w in d.get("warnings", [])]
 
     @property
     def speed(self) -> float:
@@ -152,10 +162,13 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
             else:
                 executor = InprocExecutor(plan, recorder, session)
             executor.build()
+            result.joins = {name: j for name, d in plan.devices.items() if d.emulated and (j := d.plugin.joins(d))}
             if progress:
                 secret = f" --secret {executor.secret_file}" if plan.layout == "procs" else ""
                 console.print(f"[dim]run {run_id}; watch it live: hil bus echo 'hil/{run_id}/**' --connect "
                               f"{result.endpoint}{secret}[/]")
+                for name, where in result.joins.items():
+                    console.print(f"{name}: outside processes join at {where}", markup=False, style="dim")
             if progress and console.is_terminal:
                 bar, executor.progress = _progress_bar(console, plan)
                 if executor.engine is not None:
@@ -179,6 +192,8 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
         if recorder is not None:
             recorder.close()
             result.samples = recorder.count
+        if out_dir is not None:
+            result.devices = read_counters(out_dir)
     result.wall_s = time.perf_counter() - wall0
     result.sim_s = plan.end_ns / 1e9
     if result.exit_code == INVALID:
@@ -190,6 +205,22 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
         if reports:
             _write_reports(plan, result, store)
     return result
+
+
+def _devices_section(result: RunResult) -> str:
+    """What each device handle counted (bad datagrams, frames from outside ...), its warnings, and where
+    outside processes could join the emulated devices."""
+    lines: list[str] = []
+    if result.devices:
+        keys = list(dict.fromkeys(k for d in result.devices.values() for k in d.get("counters", {})))
+        lines += ["| device.node | " + " | ".join(keys) + " |", "|---|" + "---|" * len(keys)]
+        for name, d in result.devices.items():
+            c = d.get("counters", {})
+            lines.append(f"| {name} | " + " | ".join(str(c.get(k, "")) for k in keys) + " |")
+        lines.append("")
+    lines += [f"- warning: {w}" for w in result.warnings]
+    lines += [f"- {name}: outside processes join at {where}" for name, where in result.joins.items()]
+    return "\n".join(lines)
 
 
 def _write_traceback(out_dir: str | None, exc: BaseException) -> None:
@@ -217,6 +248,8 @@ def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
             rows.append(f"| {name} | {s['steps']} | {s['jitter_p50_us']:.1f} | {s['jitter_p99_us']:.1f} | "
                         f"{s['jitter_p999_us']:.1f} | {s['jitter_max_us']:.1f} | {s['overruns']} | {s['skipped']} |")
         extra["Real-time statistics"] = "\n".join(rows)
+    if result.devices or result.joins:
+        extra["Devices"] = _devices_section(result)
     props = {k: summary[k] for k in ("run", "seed", "clock", "layout")}
     if scn.outputs.junit:
         write_junit(os.path.join(result.out_dir, "junit.xml"), scn.name, result.results, result.wall_s, props,
