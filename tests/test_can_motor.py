@@ -8,6 +8,7 @@ import pytest
 from hil.drivers.can.bridge import CanBridge
 from hil.drivers.can.dbc import MOTOR_DBC
 from hil.drivers.can.motor_encoder import MotorEncoder
+from hil.drivers.can.port import LOG_EPOCH
 from hil.estimation.encoder import EncoderSpeed
 from hil.node import Node, NodeContext
 from hil.testing import Harness
@@ -158,8 +159,10 @@ def test_can_logs_are_written_and_readable(tmp_path):
     frames = list(can.LogReader(str(tmp_path / "can" / "can0.ctl.log")))
     tx = [m for m in frames if not m.is_rx]
     rx = [m for m in frames if m.is_rx]
-    assert [m.timestamp for m in tx] == [k / 1000 for k in range(10)] and {m.arbitration_id for m in tx} == {0x101}
-    assert [m.timestamp for m in rx] == [k / 1000 for k in range(9)] and {m.arbitration_id for m in rx} == {0x181}
+    sim = [round(m.timestamp - LOG_EPOCH, 6) for m in tx]  # the log counts simulated time from LOG_EPOCH
+    assert sim == [k / 1000 for k in range(10)] and {m.arbitration_id for m in tx} == {0x101}
+    assert [round(m.timestamp - LOG_EPOCH, 6) for m in rx] == [k / 1000 for k in range(9)]
+    assert {m.arbitration_id for m in rx} == {0x181}
     motor_log = list(can.LogReader(str(tmp_path / "can" / "can0.motor.log")))
     assert sum(not m.is_rx for m in motor_log) == 10
 

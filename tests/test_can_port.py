@@ -3,7 +3,7 @@
 import can
 import pytest
 
-from hil.drivers.can.port import CanPort
+from hil.drivers.can.port import LOG_EPOCH, CanPort
 from hil.node import StallError
 from hil.testing import emulated_devices
 
@@ -113,8 +113,9 @@ def test_candump_log_round_trip(ports, tmp_path):
         b.send(frame(0x101, 0xE0, k), t)
     b.close()
     frames = list(can.LogReader(str(path)))
-    sent = [(m.timestamp, m.arbitration_id, bytes(m.data)) for m in frames if not m.is_rx]
-    recv = [(m.timestamp, m.arbitration_id, bytes(m.data)) for m in frames if m.is_rx]
+    # the log counts simulated time from LOG_EPOCH (log2asc needs Unix times past the first second)
+    sent = [(round(m.timestamp - LOG_EPOCH, 6), m.arbitration_id, bytes(m.data)) for m in frames if not m.is_rx]
+    recv = [(round(m.timestamp - LOG_EPOCH, 6), m.arbitration_id, bytes(m.data)) for m in frames if m.is_rx]
     assert sent == [(k / 1000, 0x101, bytes([0xE0, k])) for k in range(5)]
     assert recv == [(k / 1000, 0x181, bytes([k, 0x40])) for k in range(4)]  # the last one is for the next step
     assert all(m.channel == "can0" for m in frames)

@@ -12,9 +12,12 @@ and port per run and device, so concurrent runs never hear each other). A node's
 :class:`~hil.drivers.can.port.CanPort` (``self.device(name, "can", log=True)``): its frames, synchronised
 in virtual time, and a candump log in the run folder unless ``log=False``.
 
-An outside process joins an emulated bus where ``hil run`` says at start (:meth:`CanDevice.joins`): across
-processes with a stock ``can.Bus(interface="udp_multicast", channel=GROUP, port=PORT, hop_limit=0)``.
-Its frames are counted as ``outside`` and, in virtual time, kept out of the run (see :mod:`.port`).
+An outside process joins an emulated bus where ``hil run`` says at start (:meth:`CanDevice.joins`): a
+``udp_multicast`` bus (any layout with ``outside_peers: true``; procs when nodes of two processes share it)
+with ``can.Bus(interface="hil_udp_multicast", channel=GROUP, port=PORT)`` -- python-can's own wire format;
+hil's interface only keeps it on loopback (stock ``udp_multicast`` sends through the default route, where
+a loopback-only bus does not hear it). Its frames are counted as ``outside`` and, in virtual time, kept out
+of the run (see :mod:`.port`).
 """
 
 from __future__ import annotations
@@ -38,6 +41,9 @@ class CanConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     fd: bool = False
     #: Extra keyword arguments for ``can.Bus(...)``.
     options: dict[str, Any] = {}
+    #: Emulated only: open the bus to processes outside the run on this host (a loopback ``udp_multicast``
+    #: group in every layout, where ``hil run`` says at start), e.g. a python-can script playing an ECU.
+    outside_peers: bool = False
 
 
 class CanDevice(DeviceKind):
@@ -49,7 +55,7 @@ class CanDevice(DeviceKind):
         if config.can != "emulated":
             return {"interface": config.can, "channel": config.channel, "bitrate": config.bitrate, "fd": config.fd,
                     "options": options}
-        if run.layout == "inproc":
+        if run.layout == "inproc" and not config.outside_peers:
             options.setdefault("preserve_timestamps", True)
             return {"interface": "hil_virtual", "channel": f"hil-{run.run_id}-{device}", "bitrate": None,
                     "fd": config.fd, "options": options}
@@ -70,10 +76,10 @@ class CanDevice(DeviceKind):
         s = device.settings
         if s.get("interface") == "hil_udp_multicast":
             port = s["options"]["port"]
-            return (f"python-can interface 'udp_multicast', channel (group) '{s['channel']}', port {port}, on "
-                    f"loopback (can.Bus(interface='udp_multicast', channel='{s['channel']}', port={port}, "
-                    f"hop_limit=0){', fd=True' if s.get('fd') else ''})")
+            return (f"python-can interface 'hil_udp_multicast' (python-can's udp_multicast kept on loopback), "
+                    f"group '{s['channel']}', port {port}: can.Bus(interface='hil_udp_multicast', "
+                    f"channel='{s['channel']}', port={port}{', fd=True' if s.get('fd') else ''})")
         if s.get("interface") == "hil_virtual":
             return (f"python-can interface 'virtual', channel '{s['channel']}', in this process only "
-                    "(--layout procs puts an emulated bus on a loopback udp_multicast group that other processes can join)")
+                    "(outside_peers: true on the device opens it to other processes)")
         return None

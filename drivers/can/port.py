@@ -51,6 +51,10 @@ ECHOING_INTERFACES = frozenset({"udp_multicast", "hil_udp_multicast"})
 #: hil's emulated buses: they carry the sender's mark (``channel``), so frames from outside the run are known.
 MARKING_INTERFACES = frozenset({"hil_virtual", "hil_udp_multicast"})
 MARK = "hil:"
+#: The candump logs count hil time from this Unix time (2000-01-01 00:00:00 UTC): candump's timestamps are
+#: Unix times, and can-utils' log2asc mistakes every line of a log's first second (t < 1 s) for its start.
+LOG_EPOCH = 946_684_800
+
 #: Counters of the bus itself (the node's own, such as decode errors, are the node's); not ``echoes``, which
 #: depend on the layout (udp_multicast echoes, the virtual bus does not), so that recordings stay identical.
 BUS_COUNTERS = ("bad_packets", "outside", "restamped", "fd_frames", "fd_dropped", "error_frames")
@@ -255,23 +259,40 @@ class CanPort(Exchange):
             batch = self._drain()
         stats = self.stats
         stats["received"] += len(batch)
+        writer = self._writer
+        logged = [] if writer is not None else None
+        arrival = None
         for msg in batch:
             if msg.is_fd:
                 stats["fd_frames"] += 1
             if msg.is_error_frame:
                 stats["error_frames"] += 1
             channel = msg.channel
-            if not self.marked or type(channel) is not str or not channel.startswith(MARK):
+            if self.marked and type(channel) is str and channel.startswith(MARK):
+                at = msg.timestamp  # a hil frame: stamped with the simulated time it was sent at
+            else:  # from outside the run or a real adapter: logged at its arrival, as candump does
                 self._check_stamp(msg)
-        writer = self._writer
-        if writer is not None:
-            for msg in batch:
+                if arrival is None:
+                    arrival = self._now() / 1e9 if self._now is not None else msg.timestamp
+                at = arrival
+            if logged is not None:
+                logged.append((at, msg))
+        if logged:
+            for _, msg in logged:
                 msg.channel = self.device
                 msg.is_rx = True
-            # the log goes in time order (the batch is in ID order; candump readers expect rising time)
-            for msg in sorted(batch, key=_timestamp) if len(batch) > 1 else batch:
-                writer.on_message_received(msg)
+            logged.sort(key=_first)  # the log goes in time order (the batch is in ID order)
+            for at, msg in logged:
+                self._log(msg, at)
         return batch
+
+    def _log(self, msg: can.Message, at_s: float) -> None:
+        """One line of the candump log, at ``LOG_EPOCH + at_s`` (the frame itself keeps its timestamp)."""
+        stamp, msg.timestamp = msg.timestamp, LOG_EPOCH + at_s
+        try:
+            self._writer.on_message_received(msg)
+        finally:
+            msg.timestamp = stamp
 
     def _check_stamp(self, msg: can.Message) -> None:
         """An unmarked frame's timestamp must advance per ID; if it does not, that ID gets arrival times."""
@@ -310,7 +331,7 @@ class CanPort(Exchange):
         self.stats["sent"] += 1
         self._own_ids.add(msg.arbitration_id | (msg.is_extended_id << 29))
         if self._writer is not None:
-            self._writer.on_message_received(msg)
+            self._log(msg, msg.timestamp)
         return True
 
     def close(self) -> None:
@@ -359,8 +380,8 @@ def _arbitration_id(msg: can.Message) -> int:
     return msg.arbitration_id
 
 
-def _timestamp(msg: can.Message) -> float:
-    return msg.timestamp
+def _first(item: tuple) -> float:
+    return item[0]
 
 
 def log_path(node: Any, device: str) -> str | None:
@@ -368,6 +389,7 @@ def log_path(node: Any, device: str) -> str | None:
 
     One file per node and device: several nodes share a device (the bridge and the emulated ECU), and in
     the ``procs`` layout they live in different processes, so one shared file per device cannot work.
-    Each file has the node's sent (``T``) and received (``R``) frames with simulated timestamps.
+    Each file has the node's sent (``T``) and received (``R``) frames at :data:`LOG_EPOCH` + hil time: a
+    frame sent by a node of the run at the simulated time it was sent, any other at its arrival.
     """
     return node.ctx.output_path("can", f"{device}.{node.name}.log")

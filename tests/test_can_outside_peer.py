@@ -1,0 +1,158 @@
+"""Outside peers on an emulated CAN bus: a plain python-can process (``tests/can_peer.py``) on hil's loopback
+bus as the motor ECU (with and without timestamps, real time) and as an injector of foreign frames and
+undecodable datagrams (virtual time). Nothing an outside process sends changes a virtual-time run; a peer
+that leaves its stamps at 0 is restamped with a warning; every count reaches the report."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import textwrap
+
+import msgspec
+import pytest
+
+from hil import devices
+from hil.devices import RunInfo
+from hil.record import read_samples
+from hil.runner import PASSED, run
+from hil.scenario import load
+from tests.conftest import ROOT
+from tests.test_can_udp import _loopback_ok
+
+pytestmark = pytest.mark.skipif(not _loopback_ok(), reason="IPv4 multicast on 127.0.0.1 is not available here")
+
+SLICE = ROOT / "scenarios" / "motor_speed_pid.yaml"
+
+ECU_SCENARIO = textwrap.dedent("""\
+    name: outside_ecu
+    duration: 2.5s
+    clock: realtime
+    rig:
+      devices:
+        can0: {can: emulated, outside_peers: true}
+      nodes:
+        - {name: bridge, type: can.bridge, period: 1ms, params: {device: can0, dbc: motor, node: ControllerECU}}
+        - {name: speed, type: encoder.speed, period: 1ms, params: {stamped: true, filter_tau: 5ms}}
+        - {name: pid, type: pid, period: 1ms, params: {kp: 0.3, ki: 6.0, u_min: -12, u_max: 12}}
+    wiring:
+      - bridge/EncoderFeedback.Count -> speed/count
+      - bridge/EncoderFeedback.stamp -> speed/stamp
+      - speed/speed -> pid/measurement
+      - timeline/speed_ref -> pid/setpoint
+      - pid/u -> bridge/MotorCommand.Voltage
+    signals:
+      speed_ref: {initial: 0, unit: rad/s}
+    timeline:
+      - {at: 0.3s, set: {speed_ref: 10}}
+    checks:
+      - {name: holds 10 rad/s, kind: steady_state_error, signal: speed/speed, ref: timeline/speed_ref, window: [1.5s, 2.5s], max: 1.5}
+      - {name: no runaway, kind: bounds, signal: pid/u, window: [1.5s, 2.5s], min: -11.5, max: 11.5}
+    """)
+
+
+def where(run_id: str, layout: str = "inproc") -> tuple[str, int]:
+    """The group and port of can0 in run ``run_id`` (what `hil run` prints at start)."""
+    kind = devices.kind("can")
+    cfg = msgspec.convert({"can": "emulated", "outside_peers": True}, kind.Config)
+    s = kind.resolve("can0", cfg, RunInfo(run_id, layout))
+    assert s["interface"] == "hil_udp_multicast"
+    return s["channel"], s["options"]["port"]
+
+
+class Peer:
+    def __init__(self, run_id: str, mode: str):
+        group, port = where(run_id)
+        self.proc = subprocess.Popen([sys.executable, str(ROOT / "tests" / "can_peer.py"), group, str(port), mode, "60"],
+                                     stdout=subprocess.PIPE, text=True, cwd=ROOT)
+        assert self.proc.stdout.readline().strip() == "ready"
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.proc.kill()
+        self.proc.wait()
+
+
+def counters(res, name="can0.bridge"):
+    return res.devices[name]["counters"]
+
+
+def test_foreign_frames_change_nothing_in_virtual_time(tmp_path):
+    """An injector of frames with the run's own IDs and of garbage datagrams, in virtual time: the run is
+    the same as without it (every sample but the counters), and the injection is counted and reported."""
+    loaded = load(SLICE, overrides=["duration=2.2s", "rig.devices.can0.outside_peers=true"])
+    clean = run(loaded, run_id="peer-clean", out_dir=str(tmp_path / "clean"))
+    with Peer("peer-dirty", "inject"):
+        dirty = run(loaded, run_id="peer-dirty", out_dir=str(tmp_path / "dirty"))
+    assert dirty.error is None
+    # the checks up to 2.2 s pass (the ruckig profile comes later), with the same values as the clean run
+    assert [r.passed for r in dirty.results[:4]] == [True] * 4, [r.message for r in dirty.results]
+    assert [(r.passed, r.value) for r in dirty.results] == [(r.passed, r.value) for r in clean.results]
+    c = counters(dirty)
+    assert c["outside"] > 100 and c["bad_packets"] > 5, c
+    assert counters(dirty, "can0.motor")["outside"] > 100
+    assert counters(clean)["outside"] == counters(clean)["bad_packets"] == 0
+    assert any("kept out of the virtual-time exchange" in w for w in dirty.warnings), dirty.warnings
+    a, b = read_samples(clean.recording), read_samples(dirty.recording)
+    data = sorted(t for t in a if not t.endswith(("/stats", "/log")))
+    assert data == sorted(t for t in b if not t.endswith(("/stats", "/log")))
+    assert all(a[t] == b[t] for t in data)  # bit for bit
+    # published while it runs (the bridge's stats record) and in the report
+    last = msgspec.json.decode(b["bridge/stats"][-1][2])["fields"]
+    assert last["outside"] > 0 and last["bad_packets"] > 0
+    report = (tmp_path / "dirty" / "report.md").read_text()
+    assert "## Devices" in report and "bad_packets" in report and "kept out of the virtual-time exchange" in report
+    assert f"{where('peer-dirty')[0]}" in report  # where outside processes join
+
+
+@pytest.mark.parametrize("mode", ["ecu", "ecu-stamped"])
+def test_an_outside_ecu_in_real_time(tmp_path, mode):
+    """A python-can process plays the motor ECU in real time. Without timestamps (python-can's default 0)
+    the bridge's stamps would never advance, encoder.speed would read 0 and the PID run away at 12 V: the
+    port restamps with the arrival time and says so. With its own stamps nothing is restamped."""
+    path = tmp_path / "ecu.yaml"
+    path.write_text(ECU_SCENARIO)
+    loaded = load(path)
+    with Peer(f"peer-{mode}", mode):
+        res = run(loaded, run_id=f"peer-{mode}", out_dir=str(tmp_path / "out"))
+    assert res.exit_code == PASSED, (res.error, [r.message for r in res.results if not r.passed])
+    c = counters(res)
+    assert c["outside"] > 1000  # every feedback frame comes from outside the run, delivered in real time
+    if mode == "ecu":
+        assert c["restamped"] > 1000
+        assert any("do not advance" in w and "0x181" in w for w in res.warnings), res.warnings
+    else:  # only the unstamped stray frames (ID 0x7F0, one in 11) are restamped
+        assert 0 < c["restamped"] < c["outside"] / 5
+        assert not any("do not advance" in w and "0x181" in w for w in res.warnings), res.warnings
+    assert "bridge/log" in read_samples(res.recording)  # the warnings are recorded on the node's log
+
+
+def test_first_second_of_the_candump_log_converts_with_log2asc(tmp_path):
+    """The candump log of a run: python-can reads it back, and can-utils' log2asc converts its first second
+    into one ASC header and one line per frame with rising times (timestamps under 1 s used to restart the
+    header on every line)."""
+    import can
+
+    from hil.drivers.can.port import LOG_EPOCH
+
+    res = run(load(SLICE, overrides=["duration=1.2s", "checks=[]"]), out_dir=str(tmp_path))
+    assert res.exit_code == PASSED
+    log = tmp_path / "can" / "can0.bridge.log"
+    first = [line for line in log.read_text().splitlines() if float(line[1:line.index(")")]) < LOG_EPOCH + 1.0]
+    assert len(first) == 2000  # 1000 sent, 1000 received (at the time they were sent)
+    frames = list(can.LogReader(str(log)))
+    assert frames[0].channel == "can0" and round(frames[0].timestamp - LOG_EPOCH, 6) == 0.0
+    if shutil.which("log2asc") is None:
+        pytest.skip("can-utils' log2asc is not installed (apt-get install can-utils; .ci/run installs it)")
+    part = tmp_path / "first.log"
+    part.write_text("\n".join(first) + "\n")
+    out = subprocess.run(["log2asc", "-I", str(part), "can0"], capture_output=True, text=True, check=True).stdout
+    lines = out.splitlines()
+    assert sum(line.startswith("date ") for line in lines) == 1, lines[:6]
+    rows = [line.split() for line in lines[3:]]
+    assert len(rows) == len(first) and all(r[1] == "1" for r in rows)
+    times = [float(r[0]) for r in rows]
+    assert times == sorted(times) and times[-1] == pytest.approx(0.999, abs=1e-6)
