@@ -119,3 +119,66 @@ def test_candump_log_round_trip(ports, tmp_path):
     assert sent == [(k / 1000, 0x101, bytes([0xE0, k])) for k in range(5)]
     assert recv == [(k / 1000, 0x181, bytes([k, 0x40])) for k in range(4)]  # the last one is for the next step
     assert all(m.channel == "can0" for m in frames)
+
+
+def test_a_frame_from_outside_the_run_is_kept_out_of_the_exchange(ports):
+    """python-can's own virtual bus on the run's channel plays a sender outside the run: in virtual time its
+    frames are counted and reported, never taken in place of a frame of the run (which shifted every later
+    frame by one step)."""
+    warnings = []
+    a, b = ports(owner="a"), ports(owner="b", warn=warnings.append)
+    outsider = can.Bus(interface="virtual", channel=b.config["channel"])
+    try:
+        outsider.send(frame(0x181, 0xEE))  # python-can's default timestamp, 0
+        a.send(frame(0x181, 1), 0)
+        b.sync(a.sent, 1.0, 1_000_000)
+        got = b.receive()
+        assert [m.data[0] for m in got] == [1] and b.raw_received == 1
+        assert b.stats["outside"] == 1 and len(warnings) == 1
+        assert "0x181" in warnings[0] and "kept out of the virtual-time exchange" in warnings[0]
+        outsider.send(frame(0x181, 0xEF))
+        a.send(frame(0x181, 2), 1_000_000)
+        b.sync(a.sent, 1.0, 2_000_000)
+        assert [m.data[0] for m in b.receive()] == [2]
+        assert b.stats["outside"] == 2 and len(warnings) == 1  # warned once per ID
+    finally:
+        outsider.shutdown()
+
+
+def test_outside_frames_are_delivered_in_real_time_and_stale_stamps_replaced(ports):
+    warnings, now = [], [5_000_000]
+    b = ports(owner="b", clock="realtime", warn=warnings.append, now=lambda: now[0])
+    # the sender's stamps travel, as they do over hil's udp_multicast
+    outsider = can.Bus(interface="virtual", channel=b.config["channel"], preserve_timestamps=True)
+    try:
+        outsider.send(can.Message(arbitration_id=0x181, is_extended_id=False, data=b"\x01", timestamp=0.0))
+        assert [(m.data[0], m.timestamp) for m in b.receive()] == [(1, 0.0)]  # the first one cannot be judged
+        now[0] = 6_000_000
+        outsider.send(can.Message(arbitration_id=0x181, is_extended_id=False, data=b"\x02", timestamp=0.0))
+        assert [(m.data[0], m.timestamp) for m in b.receive()] == [(2, 0.006)]  # arrival time
+        now[0] = 7_000_000
+        outsider.send(can.Message(arbitration_id=0x181, is_extended_id=False, data=b"\x03", timestamp=99.0))
+        assert [m.timestamp for m in b.receive()] == [0.007]  # that ID keeps arrival times from then on
+        outsider.send(can.Message(arbitration_id=0x200, is_extended_id=False, data=b"\x04", timestamp=1.0))
+        outsider.send(can.Message(arbitration_id=0x200, is_extended_id=False, data=b"\x05", timestamp=1.5))
+        assert [m.timestamp for m in b.receive()] == [1.0, 1.5]  # stamps that advance are kept
+        assert b.stats["outside"] == 5 and b.stats["restamped"] == 2
+        assert len(warnings) == 1 and "do not advance" in warnings[0] and "0x181" in warnings[0]
+    finally:
+        outsider.shutdown()
+
+
+def test_fd_and_error_frames_are_counted_and_counters_written_at_close(ports, tmp_path):
+    import json
+
+    path = tmp_path / "counters.json"
+    a, b = ports(owner="a"), ports(owner="b", counters_path=str(path))
+    a.send(can.Message(arbitration_id=0x10, is_fd=True, data=bytes(12)), 0)
+    a.send(can.Message(arbitration_id=0x0, is_error_frame=True, data=bytes(8)), 0)
+    b.sync(a.sent, 1.0, 1_000_000)
+    assert len(b.receive()) == 2
+    assert b.bus_stats()["fd_frames"] == 1 and b.bus_stats()["error_frames"] == 1
+    b.close()
+    written = json.loads(path.read_text())
+    assert written["counters"]["fd_frames"] == 1 and written["counters"]["received"] == 2
+    assert written["warnings"] == []

@@ -19,7 +19,7 @@ from hil.drivers.can.bridge import CanBridge
 from hil.drivers.can.dbc import MOTOR_DBC
 from hil.drivers.can.motor_encoder import MotorEncoder
 from hil.drivers.can.port import CanPort
-from hil.node import NodeContext
+from hil.node import NodeContext, StallError
 from hil.testing import Harness
 
 
@@ -174,3 +174,17 @@ def test_two_processes_match_the_in_process_run():
     assert counts == ref_counts  # bit-identical decoded traffic, noise included
     assert result["omega"] == ref_omega
     assert result["port"]["echoes"] == steps - 1 and stats["unknown_id"] == 0
+
+
+def test_fd_frames_on_a_classic_bus_are_counted_and_named_in_the_stall():
+    dev = udp_device()
+    fd = CanPort("can0", {**dev.settings, "fd": True}).open()
+    classic = CanPort("can0", {**dev.settings, "options": {**dev.settings["options"], "fd": False}}).open()
+    try:
+        fd.send(can.Message(arbitration_id=0x10, is_fd=True, data=bytes(16)), 0)
+        with pytest.raises(StallError, match="1 CAN FD frames dropped: the device is not fd"):
+            classic.sync(fd.sent, 0.5, 1_000_000)
+        assert classic.bus_stats()["fd_dropped"] == 1
+    finally:
+        fd.close()
+        classic.close()

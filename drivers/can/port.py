@@ -227,14 +227,15 @@ class CanPort(Exchange):
             batch.append(msg)
 
     def _outside(self, msg: can.Message, *, kept_out: bool) -> None:
+        """A frame from outside the run: counted; in virtual time kept out, with a warning once per ID."""
         self.stats["outside"] += 1
         key = msg.arbitration_id | (msg.is_extended_id << 29)
-        if key not in self._outside_ids:
+        if kept_out and key not in self._outside_ids:
             self._outside_ids.add(key)
             self.warning(
-                f"CAN device {self.device!r}: frames with ID 0x{msg.arbitration_id:X} come from a sender outside the run"
-                + (" -- kept out of the virtual-time exchange (they have no place in simulated time; run in real "
-                   "time to talk to an outside peer)" if kept_out else ""))
+                f"CAN device {self.device!r}: frames with ID 0x{msg.arbitration_id:X} come from a sender outside the "
+                "run -- kept out of the virtual-time exchange (they have no place in simulated time; run in real "
+                "time to talk to an outside peer)")
 
     def warning(self, text: str) -> None:
         """Report ``text`` (once per cause; the callers see to that): the node's log and the counters file."""
