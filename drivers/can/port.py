@@ -118,6 +118,7 @@ class CanPort(Exchange):
         self._warn = warn
         self._now = now
         self.warnings: list[str] = []
+        self._warned = 0  # warnings handed to warn()
         self.raw_received = 0  # frames taken from the bus, own echoes included
         self._recv_nowait = self._bus_recv_nowait
         self.stats: dict[str, int] = {"sent": 0, "received": 0, "send_errors": 0, "echoes": 0,
@@ -238,10 +239,9 @@ class CanPort(Exchange):
                 "time to talk to an outside peer)")
 
     def warning(self, text: str) -> None:
-        """Report ``text`` (once per cause; the callers see to that): the node's log and the counters file."""
+        """Report ``text`` (once per cause; the callers see to that): the counters file, and the node's log
+        at the next ``receive`` -- within the node's step, where a node may publish (``sync`` runs before it)."""
         self.warnings.append(text)
-        if self._warn is not None:
-            self._warn(text)
 
     def _fd_dropped(self) -> int:
         return getattr(self.bus, "fd_dropped", 0)
@@ -285,6 +285,11 @@ class CanPort(Exchange):
             logged.sort(key=_first)  # the log goes in time order (the batch is in ID order)
             for at, msg in logged:
                 self._log(msg, at)
+        if self._warned < len(self.warnings):
+            if self._warn is not None:
+                for text in self.warnings[self._warned:]:
+                    self._warn(text)
+            self._warned = len(self.warnings)
         return batch
 
     def _log(self, msg: can.Message, at_s: float) -> None:

@@ -14,9 +14,10 @@ replaces each frame's timestamp with the receive time. :class:`UdpMulticastBus` 
 * a larger receive buffer (``rcvbuf``, 4 MiB requested) so a burst of a virtual-time step is not dropped.
 * a CAN FD frame on a classic bus (``fd=False``) is dropped as python-can does, but counted (``fd_dropped``).
 
-The wire format (msgpack) is python-can's own, so it interoperates with ``can.Bus(interface="udp_multicast")``
-on the same group and port (with TTL 0 only on this host). Every instance still receives its own frames:
-:class:`hil.drivers.can.port.CanPort` filters those.
+The wire format (msgpack) is python-can's own: a stock ``can.Bus(interface="udp_multicast")`` on the same
+group and port hears these frames, but it sends through the default route, which a loopback-only socket
+does not hear -- an outside program joins with ``interface="hil_udp_multicast"``. Every instance still
+receives its own frames: :class:`hil.drivers.can.port.CanPort` filters those.
 """
 
 from __future__ import annotations
