@@ -3,6 +3,8 @@ closes, a wire checked at validation, every device closed after any failure."""
 
 from __future__ import annotations
 
+import os
+
 import subprocess
 import sys
 
@@ -142,13 +144,21 @@ def test_a_nan_on_a_wire_is_a_named_fault_not_a_traceback(tmp_path):
     assert "'pid'" in res.error and "'measurement'" in res.error and "t=5ms" in res.error
 
 
-def test_a_long_runs_checks_read_the_file_instead_of_memory(tmp_path, monkeypatch):
-    """Checked signals stay in memory only up to a bound; beyond it the checks read the recording, with
-    the same results (so memory does not grow with the run's length)."""
-    import hil.record.writer as writer
+def test_a_long_runs_checks_spill_to_the_run_folder_with_the_same_results(tmp_path, monkeypatch):
+    """Checked signals are kept as compact columns, at most a block of them in memory; beyond it they spill
+    to unlinked files in the run folder (so memory does not grow with the run's length), with the same
+    results -- the same as the checks evaluated on the recording read back."""
+    import hil.checks.store as store
+    from hil.checks import evaluate
+    from hil.record import RecordingSignals
 
-    short = run(load(SLICE, overrides=["duration=1.5s"]), out_dir=str(tmp_path / "memory"))
-    monkeypatch.setattr(writer, "KEEP_LIMIT", 100)
-    long = run(load(SLICE, overrides=["duration=1.5s"]), out_dir=str(tmp_path / "file"))
-    assert [(r.name, r.passed, r.value) for r in short.results] == [(r.name, r.passed, r.value) for r in long.results]
+    loaded = load(SLICE, overrides=["duration=1.5s"])
+    short = run(loaded, out_dir=str(tmp_path / "memory"))
+    monkeypatch.setattr(store, "SPILL_BLOCK", 100)
+    long = run(loaded, out_dir=str(tmp_path / "spilled"))
+    results = [(r.name, r.passed, r.value) for r in short.results]
+    assert results == [(r.name, r.passed, r.value) for r in long.results]
+    back = evaluate(list(loaded.scenario.checks), RecordingSignals.from_file(long.recording, long.plan.end_ns))
+    assert results == [(r.name, r.passed, r.value) for r in back]
     assert short.exit_code == long.exit_code
+    assert not [f for f in os.listdir(tmp_path / "spilled") if f.startswith(".signal-")]  # nothing left behind
