@@ -130,6 +130,32 @@ def test_an_outside_ecu_in_real_time(tmp_path, mode):
     assert "bridge/log" in read_samples(res.recording)  # the warnings are recorded on the node's log
 
 
+def test_an_injector_in_real_time_is_delivered_counted_and_named(tmp_path):
+    """Real time: outside frames are the bus's traffic (a rogue ECU is on the bus), delivered and counted;
+    an outside sender of an ID a node of the run sends is named; garbage datagrams are counted."""
+    loaded = load(SLICE, overrides=["duration=1s", "checks=[]", "rig.devices.can0.outside_peers=true"])
+    with Peer("peer-rt-inject", "inject"):
+        res = run(loaded, run_id="peer-rt-inject", clock="realtime", out_dir=str(tmp_path))
+    assert res.exit_code == PASSED, res.error
+    assert counters(res)["outside"] > 300 and counters(res)["bad_packets"] > 5
+    assert counters(res, "can0.motor")["outside"] > 300
+    assert any("0x181" in w and "'motor'" in w and "two senders" in w for w in res.warnings), res.warnings
+    assert any("0x101" in w and "'bridge'" in w and "two senders" in w for w in res.warnings), res.warnings
+    assert not any("kept out" in w for w in res.warnings)
+
+
+def test_an_outside_ecu_in_virtual_time_is_reported_not_used(tmp_path):
+    """Virtual time: the outside ECU's frames cannot take part, so the run has no feedback -- the checks
+    fail for want of data and the warning says why, instead of a silently wrong result."""
+    path = tmp_path / "ecu.yaml"
+    path.write_text(ECU_SCENARIO.replace("clock: realtime", "clock: virtual"))
+    with Peer("peer-ecu-virtual", "ecu"):
+        res = run(load(path), run_id="peer-ecu-virtual", out_dir=str(tmp_path / "out"))
+    assert res.exit_code == 1 and res.error is None
+    assert any("0x181" in w and "kept out of the virtual-time exchange" in w for w in res.warnings), res.warnings
+    assert counters(res)["received"] == 0 and counters(res)["outside"] > 0
+
+
 def test_first_second_of_the_candump_log_converts_with_log2asc(tmp_path):
     """The candump log of a run: python-can reads it back, and can-utils' log2asc converts its first second
     into one ASC header and one line per frame with rising times (timestamps under 1 s used to restart the

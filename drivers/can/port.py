@@ -228,15 +228,23 @@ class CanPort(Exchange):
             batch.append(msg)
 
     def _outside(self, msg: can.Message, *, kept_out: bool) -> None:
-        """A frame from outside the run: counted; in virtual time kept out, with a warning once per ID."""
+        """A frame from outside the run: counted; a warning once per ID when it is kept out (virtual time)
+        or when this node sends that ID too (two senders of one ID, which a CAN bus forbids)."""
         self.stats["outside"] += 1
         key = msg.arbitration_id | (msg.is_extended_id << 29)
-        if kept_out and key not in self._outside_ids:
+        if key in self._outside_ids:
+            return
+        if kept_out:
             self._outside_ids.add(key)
             self.warning(
                 f"CAN device {self.device!r}: frames with ID 0x{msg.arbitration_id:X} come from a sender outside the "
                 "run -- kept out of the virtual-time exchange (they have no place in simulated time; run in real "
                 "time to talk to an outside peer)")
+        elif key in self._own_ids:
+            self._outside_ids.add(key)
+            self.warning(
+                f"CAN device {self.device!r}: ID 0x{msg.arbitration_id:X} is sent by node {self.owner or '?'!r} and by "
+                "a sender outside the run (two senders of one ID)")
 
     def warning(self, text: str) -> None:
         """Report ``text`` (once per cause; the callers see to that): the counters file, and the node's log
