@@ -19,11 +19,13 @@ def test_default_scenario_passes_and_repeats_bit_for_bit(tmp_path):
     b = run(loaded, out_dir=str(tmp_path / "b"))
     assert a.exit_code == b.exit_code == PASSED, [r.message for r in a.results if not r.passed]
     assert (tmp_path / "a/recording.mcap").read_bytes() == (tmp_path / "b/recording.mcap").read_bytes()
-    # The CAN log of the driver holds every frame both ways, with simulated timestamps.
+    # The CAN log of the driver holds every frame both ways, with simulated timestamps (from LOG_EPOCH).
     import can
 
+    from hil.drivers.can.port import LOG_EPOCH
+
     frames = list(can.LogReader(str(tmp_path / "a/can/can0.bridge.log")))
-    assert len(frames) >= 7900 and frames[0].timestamp < 0.002
+    assert len(frames) >= 7900 and frames[0].timestamp - LOG_EPOCH < 0.002
 
 
 def test_slice_layouts_identical_over_udp_multicast(tmp_path):
