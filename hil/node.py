@@ -43,7 +43,14 @@ class Params(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
 
 
 class NodeError(Exception):
-    """A node failed at run time (hardware missing, a model error, a protocol fault). Exit code 3."""
+    """A node failed at run time (hardware missing, a model error, a protocol fault). Exit code 3.
+
+    Raised from ``setup`` (which validation runs), it is a scenario error at the node's entry; ``where``
+    (e.g. ``["params", "start_values", "R"]``) points further into that entry."""
+
+    def __init__(self, message: str = "", *, where: list[str | int] | None = None):
+        super().__init__(message)
+        self.where = list(where or ())
 
 
 class StallError(NodeError):

@@ -29,19 +29,35 @@ import tempfile
 import weakref
 import zipfile
 from collections import deque
-from ctypes import POINTER, byref, c_bool, c_char_p, c_double, c_float, c_int, c_int32, c_int64, c_uint, c_uint32, c_void_p
+from ctypes import (POINTER, byref, c_bool, c_char_p, c_double, c_float, c_int, c_int8, c_int16, c_int32, c_int64,
+                    c_size_t, c_uint, c_uint8, c_uint16, c_uint32, c_uint64, c_void_p, cast, string_at)
 from typing import Any, Iterable, NamedTuple, Sequence
 
 from hil.node import NodeError
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
-#: FMI type name -> kind of access ("real", "int", "bool", "str").
+#: FMI type name -> kind of value ("real", "f32", "int", "bool", "str", "bin").
 _KIND = {
     "Real": "real", "Float64": "real", "Float32": "f32",
     "Integer": "int", "Enumeration": "int", "Int8": "int", "UInt8": "int", "Int16": "int", "UInt16": "int",
     "Int32": "int", "UInt32": "int", "Int64": "int", "UInt64": "int",
-    "Boolean": "bool", "String": "str",
+    "Boolean": "bool", "String": "str", "Binary": "bin",
+}
+
+#: FMI 3.0 type -> (C type of one element, range of an integer type). Enumerations use the Int64 API.
+_C3: dict[str, tuple[Any, tuple[int, int] | None]] = {
+    "Float64": (c_double, None), "Float32": (c_float, None),
+    "Int8": (c_int8, (-2**7, 2**7 - 1)), "UInt8": (c_uint8, (0, 2**8 - 1)),
+    "Int16": (c_int16, (-2**15, 2**15 - 1)), "UInt16": (c_uint16, (0, 2**16 - 1)),
+    "Int32": (c_int32, (-2**31, 2**31 - 1)), "UInt32": (c_uint32, (0, 2**32 - 1)),
+    "Int64": (c_int64, (-2**63, 2**63 - 1)), "UInt64": (c_uint64, (0, 2**64 - 1)),
+    "Boolean": (c_bool, None), "String": (c_char_p, None), "Binary": (POINTER(c_uint8), None),
+}
+#: FMI 2.0 type -> (C type, range); Enumerations use the Integer API.
+_C2: dict[str, tuple[Any, tuple[int, int] | None]] = {
+    "Real": (c_double, None), "Integer": (c_int, (-2**31, 2**31 - 1)), "Boolean": (c_int, None),
+    "String": (c_char_p, None),
 }
 
 
@@ -81,6 +97,15 @@ class FmuError(NodeError):
         super().__init__(text)
 
 
+class FmuTerminated(Exception):
+    """The FMU asked to end the simulation (``terminateSimulation``, or fmi2DoStep's discard with the
+    ``fmi2Terminated`` status): a normal end of the model's simulation, not a fault."""
+
+    def __init__(self, path: str, time: float):
+        self.path, self.time = path, time
+        super().__init__(f"FMU {path} requested the end of the simulation at t = {time:.9g} s")
+
+
 class Variable(NamedTuple):
     """A model variable as the model description declares it."""
 
@@ -89,41 +114,69 @@ class Variable(NamedTuple):
     causality: str     # input, output, parameter, calculatedParameter, local, independent, ...
     variability: str   # constant, fixed, tunable, discrete, continuous
     unit: str
-    start: Any
+    start: Any         # a list for an array variable, bytes for a Binary
     description: str
     vr: int
     initial: str | None
+    size: int = 1      # number of elements: 1 for a scalar, the product of the dimensions for an array
 
     @property
     def kind(self) -> str:
         return _KIND.get(self.type, "real")
 
     @property
+    def is_array(self) -> bool:
+        return self.size != 1
+
+    @property
+    def discrete(self) -> bool:
+        """Changes only at events: FMI forbids setting it in continuous-time mode (model exchange)."""
+        return self.variability != "continuous" or self.kind not in ("real", "f32")
+
+    @property
     def tunable(self) -> bool:
         return self.causality in ("parameter", "input") and self.variability == "tunable"
+
+    @property
+    def settable_in_run(self) -> bool:
+        """An input (of any variability) or a tunable parameter: may change while the model runs."""
+        return self.causality == "input" or self.tunable
 
 
 def read_variables(md: Any) -> dict[str, Variable]:
     """name -> :class:`Variable`, from an fmpy ``ModelDescription``."""
     out: dict[str, Variable] = {}
+    by_vr = {v.valueReference: v for v in md.modelVariables}
     for v in md.modelVariables:
         unit = v.unit or (v.declaredType.unit if v.declaredType is not None and getattr(v.declaredType, "unit", None) else "")
+        size = 1
+        for d in getattr(v, "dimensions", None) or ():
+            if d.start is not None:
+                size *= int(d.start)
+            else:  # sized by a structural parameter
+                size *= int(_parse_start("Int64", by_vr[d.valueReference].start))
+        dims = bool(getattr(v, "dimensions", None))
         out[v.name] = Variable(v.name, v.type, v.causality or "local", v.variability or "continuous", unit or "",
-                               _parse_start(v.type, v.start), v.description or "", v.valueReference, v.initial)
+                               _parse_start(v.type, v.start, array=dims), v.description or "", v.valueReference,
+                               v.initial, size)
     return out
 
 
-def _parse_start(type_: str, start: Any) -> Any:
+def _parse_start(type_: str, start: Any, array: bool = False) -> Any:
     if start is None or not isinstance(start, str):
         return start
     kind = _KIND.get(type_, "real")
+    if array and kind not in ("str", "bin"):
+        return [_parse_start(type_, s) for s in start.split()]
     try:
-        if kind == "real":
+        if kind in ("real", "f32"):
             return float(start)
         if kind == "int":
             return int(start)
         if kind == "bool":
             return start.strip().lower() in ("true", "1")
+        if kind == "bin":
+            return bytes.fromhex(start)
     except ValueError:
         return start
     return start
@@ -143,54 +196,180 @@ def load_model_description(path: str) -> Any:
         raise FmuError(path, "read_model_description", f"failed: not a valid FMU ({exc})") from None
 
 
+def interfaces(md: Any) -> list[str]:
+    """The interfaces an FMU offers: ``cs``, ``me``, ``se`` (FMI 3.0 scheduled execution)."""
+    return [k for k, part in (("cs", md.coSimulation), ("me", md.modelExchange),
+                              ("se", getattr(md, "scheduledExecution", None))) if part is not None]
+
+
+_INTERFACE_NAMES = {"cs": "co-simulation (cs)", "me": "model exchange (me)", "se": "scheduled execution"}
+
+
+def binary_platforms(path: str) -> list[str]:
+    """The platforms an FMU carries a binary for (``binaries/<platform>/``), and ``sources`` if it has them."""
+    with zipfile.ZipFile(path) as zf:
+        names = zf.namelist()
+    found = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2
+                    and not n.endswith("/")})
+    if any(n.startswith("sources/") and not n.endswith("/") for n in names):
+        found.append("sources")
+    return found
+
+
+def this_platform(md: Any) -> str:
+    """The platform folder an FMU needs for this machine (``linux64``; FMI 3.0: ``x86_64-linux``)."""
+    import fmpy
+
+    return fmpy.platform_tuple if md.fmiVersion.startswith("3") else fmpy.platform
+
+
+def _to_int(x: Any, bounds: tuple[int, int] | None) -> int:
+    if isinstance(x, bool) or isinstance(x, int):
+        i = int(x)
+    elif isinstance(x, float) and x.is_integer():
+        i = int(x)
+    else:
+        raise ValueError(f"{x!r} is not an integer")
+    if bounds is not None and not bounds[0] <= i <= bounds[1]:
+        raise ValueError(f"{x!r} is out of range ({bounds[0]} to {bounds[1]})")
+    return i
+
+
+def _binary(x: Any) -> bytes:
+    if isinstance(x, (bytes, bytearray)):
+        return bytes(x)
+    if isinstance(x, str):
+        return bytes.fromhex(x)  # as in a model description
+    raise ValueError(f"{x!r} is not bytes or a hex string")
+
+
+def value_problem(v: Variable, value: Any) -> str | None:
+    """Why ``value`` cannot be the start value of ``v`` (None when it can): its type, size and range."""
+    kind = v.kind
+    items = value if isinstance(value, list) else [value]
+    if v.is_array != isinstance(value, list) and kind not in ("str", "bin"):
+        return (f"{v.name} is an array of {v.size}: give a list" if v.is_array
+                else f"{v.name} is a scalar {v.type}, got a list")
+    if v.is_array and len(items) != v.size:
+        return f"{v.name} has {v.size} elements, got {len(items)}"
+    for x in items:
+        if kind in ("real", "f32") and (isinstance(x, bool) or not isinstance(x, (int, float))):
+            return f"{v.type} takes a number, got {x!r}"
+        if kind == "int":
+            bounds = (_C3.get(v.type) or _C2.get(v.type) or (None, None))[1]
+            try:
+                _to_int(x, bounds)
+            except ValueError as exc:
+                return f"{v.type} takes an integer: {exc}"
+        if kind == "bool" and not isinstance(x, bool):
+            return f"Boolean takes true or false, got {x!r}"
+        if kind == "str" and not isinstance(x, str):
+            return f"String takes a string, got {x!r}"
+        if kind == "bin":
+            try:
+                bytes.fromhex(x) if isinstance(x, str) else None
+            except ValueError:
+                return f"Binary takes a hex string (like 'ff00'), got {x!r}"
+            if not isinstance(x, str):
+                return f"Binary takes a hex string (like 'ff00'), got {x!r}"
+    return None
+
+
 class Block:
     """A fixed list of variables of one FMU with their value references and buffers cached: the hot path.
 
     ``set(values)`` writes them in one FMI call per type; ``get()`` reads them into a list (all variables
-    of a block are usually Real: then it is exactly one ``fmi2SetReal``/``fmi2GetReal`` call).
+    of a block are usually scalar reals: then it is exactly one ``fmi2SetReal``/``fmi2GetReal`` call).
+    An array variable takes and gives a list of its elements; a Binary takes bytes (or a hex string).
+    Values that do not fit the variable's type raise :class:`FmuError` naming the variable.
     """
 
-    __slots__ = ("names", "_model", "_groups", "_single", "_n")
+    __slots__ = ("names", "discrete", "_model", "_groups", "_single", "_n", "_keep")
 
     def __init__(self, model: "FmuModel", names: Sequence[str]):
         self.names = tuple(names)
         self._model = model
         self._n = len(self.names)
-        by_kind: dict[tuple[str, str], list[int]] = {}
-        for i, name in enumerate(self.names):
-            v = model.variable(name)
-            tname = v.type if (model._fmi3 and v.kind == "int") else "Int32"
-            by_kind.setdefault((v.kind, tname), []).append(i)
-        # (kind, positions in the block, vr array, value buffer, n, FMI type name)
+        self._keep: list[Any] = []
+        variables = [model.variable(name) for name in self.names]
+        #: Whether any of the variables may only change at an event.
+        self.discrete = any(v.discrete for v in variables)
+        by_type: dict[str, list[int]] = {}
+        for i, v in enumerate(variables):
+            by_type.setdefault(model._api_type(v), []).append(i)
+        # (API type, positions in the block, vr array, value buffer, n refs, n values, sizes, set fn, get fn,
+        #  range, kind, binary sizes buffer)
         self._groups = []
-        for (kind, tname), pos in by_kind.items():
-            vrs = (c_uint * len(pos))(*(model.variables[self.names[i]].vr for i in pos))
-            buf = (model._ctype(kind, self.names[pos[0]]) * len(pos))()
-            self._groups.append((kind, pos, vrs, buf, len(pos), tname))
-        self._single = self._groups[0] if len(self._groups) == 1 and self._groups[0][0] == "real" else None
+        for api, pos in by_type.items():
+            ctype, bounds = (_C3 if model._fmi3 else _C2)[api]
+            sizes = tuple(variables[i].size for i in pos)
+            vrs = (c_uint * len(pos))(*(variables[i].vr for i in pos))
+            buf = (ctype * sum(sizes))()
+            lens = (c_size_t * sum(sizes))() if api == "Binary" else None
+            p = "fmi3" if model._fmi3 else "fmi2"
+            self._groups.append((api, pos, vrs, buf, len(pos), sum(sizes), sizes, f"{p}Set{api}", f"{p}Get{api}",
+                                 bounds, variables[pos[0]].kind, lens))
+        g = self._groups[0] if len(self._groups) == 1 else None
+        self._single = g if g is not None and g[0] in ("Real", "Float64") and g[5] == g[4] else None
+
+    def _fail(self, call: str, status: int, pos: Sequence[int]) -> None:
+        self._model._fail(f"{call}({', '.join(self.names[i] for i in pos)})", status)
 
     def set(self, values: Sequence[Any]) -> None:
         m = self._model
         g = self._single
         if g is not None:
             buf = g[3]
-            buf[:] = values
+            try:
+                buf[:] = values
+            except TypeError:
+                raise self._value_error(values) from None
             st = m._set_real(m._c, g[2], g[4], buf, g[4]) if m._fmi3 else m._set_real(m._c, g[2], g[4], buf)
             if st > 1:
-                m._fail(m._set_real_name, st)
+                self._fail(m._set_real_name, st, g[1])
             return
-        for kind, pos, vrs, buf, n, tname in self._groups:
-            if kind == "str":
-                buf[:] = [None if values[i] is None else str(values[i]).encode() for i in pos]
-            elif kind == "bool":
-                buf[:] = [bool(values[i]) for i in pos]
-            elif kind == "int":
-                buf[:] = [int(values[i]) for i in pos]
-            elif kind == "f32":
-                buf[:] = [float(values[i]) for i in pos]
+        for api, pos, vrs, buf, n, nv, sizes, set_name, _, bounds, kind, lens in self._groups:
+            flat: list[Any] = []
+            for i, size in zip(pos, sizes):
+                v = m.variables[self.names[i]]
+                x = values[i]
+                try:
+                    items = list(x) if size != 1 or isinstance(x, (list, tuple)) else [x]
+                    if len(items) != size:
+                        raise ValueError(f"it has {size} element(s), got {len(items)}")
+                    if kind == "int":
+                        items = [_to_int(e, bounds) for e in items]
+                    elif kind in ("real", "f32"):
+                        items = [float(e) for e in items]
+                    elif kind == "bool":
+                        items = [bool(e) for e in items]
+                    elif kind == "str":
+                        items = [None if e is None else str(e).encode() for e in items]
+                    else:
+                        items = [_binary(e) for e in items]
+                except (TypeError, ValueError) as exc:
+                    raise FmuError(m.path, f"set {v.name}", f"failed: {v.type} variable {v.name!r}: {exc}",
+                                   time=m.time) from None
+                flat += items
+            if api == "Binary":
+                self._keep = [(c_uint8 * max(1, len(b))).from_buffer_copy(b.ljust(1, b"\0")) for b in flat]
+                for j, (b, arr) in enumerate(zip(flat, self._keep)):
+                    buf[j] = cast(arr, POINTER(c_uint8))
+                    lens[j] = len(b)
+                fn = m._fmu._functions[set_name]
+                st = fn(m._c, vrs, n, lens, buf, nv)
             else:
-                buf[:] = [float(values[i]) for i in pos]
-            m._call_set(kind, vrs, n, buf, tname)
+                buf[:] = flat
+                fn = m._fmu._functions[set_name]
+                st = fn(m._c, vrs, n, buf, nv) if m._fmi3 else fn(m._c, vrs, n, buf)
+            if st > 1:
+                self._fail(set_name, st, pos)
+
+    def _value_error(self, values: Sequence[Any]) -> FmuError:
+        m = self._model
+        bad = next((n for n, x in zip(self.names, values) if not isinstance(x, (int, float))), self.names[0])
+        return FmuError(m.path, f"set {bad}", f"failed: {m.variables[bad].type} variable {bad!r} takes a number, "
+                                              f"got {values[self.names.index(bad)]!r}", time=m.time)
 
     def get(self) -> list[Any]:
         m = self._model
@@ -199,16 +378,40 @@ class Block:
             buf = g[3]
             st = m._get_real(m._c, g[2], g[4], buf, g[4]) if m._fmi3 else m._get_real(m._c, g[2], g[4], buf)
             if st > 1:
-                m._fail(m._get_real_name, st)
+                self._fail(m._get_real_name, st, g[1])
             return buf[:]
         out: list[Any] = [None] * self._n
-        for kind, pos, vrs, buf, n, tname in self._groups:
-            m._call_get(kind, vrs, n, buf, tname)
-            vals = buf[:]
-            for j, i in enumerate(pos):
-                v = vals[j]
-                out[i] = bool(v) if kind == "bool" else (v.decode() if kind == "str" and v is not None else v)
+        for api, pos, vrs, buf, n, nv, sizes, _, get_name, _, kind, lens in self._groups:
+            fn = m._fmu._functions[get_name]
+            if api == "Binary":
+                st = fn(m._c, vrs, n, lens, buf, nv)
+            else:
+                st = fn(m._c, vrs, n, buf, nv) if m._fmi3 else fn(m._c, vrs, n, buf)
+            if st > 1:
+                self._fail(get_name, st, pos)
+            if api == "Binary":
+                vals: list[Any] = [string_at(buf[j], lens[j]) if buf[j] else b"" for j in range(nv)]
+            else:
+                vals = buf[:]
+                if kind == "bool":
+                    vals = [bool(x) for x in vals]
+                elif kind == "str":
+                    vals = [x.decode() if x is not None else None for x in vals]
+            at = 0
+            for i, size in zip(pos, sizes):
+                out[i] = vals[at] if size == 1 else vals[at:at + size]
+                at += size
         return out
+
+
+def _cvode_set_stop_time() -> Any:
+    """SUNDIALS' ``CVodeSetStopTime`` from the library fmpy loaded (fmpy does not bind it)."""
+    from fmpy.sundials.libraries import sundials_cvode
+    from fmpy.sundials.sundials_types import sunrealtype
+
+    fn = sundials_cvode.CVodeSetStopTime
+    fn.argtypes, fn.restype = [c_void_p, sunrealtype], c_int
+    return fn
 
 
 class _NoInput:
@@ -253,12 +456,13 @@ class FmuModel:
         self._fmi3 = md.fmiVersion.startswith("3")
         if not (md.fmiVersion == "2.0" or self._fmi3):
             raise FmuError(self.path, "open", f"failed: FMI {md.fmiVersion} is not supported (FMI 2.0 and 3.0 are)")
-        self.kinds = [k for k, part in (("cs", md.coSimulation), ("me", md.modelExchange)) if part is not None]
+        self.kinds = [k for k in interfaces(md) if k != "se"]
         if kind is None:
             kind = self.kinds[0] if self.kinds else "cs"
         if kind not in self.kinds:
-            raise FmuError(self.path, "open", f"failed: the FMU has no {kind.upper()} interface "
-                                              f"(it has {', '.join(k.upper() for k in self.kinds) or 'none'})")
+            has = ", ".join(_INTERFACE_NAMES[k] for k in interfaces(md)) or "no interface at all"
+            raise FmuError(self.path, "open", f"failed: the FMU has no {_INTERFACE_NAMES[kind]} interface "
+                                              f"(it has {has}; hil runs co-simulation and model exchange)")
         self.kind = kind
         self.variables: dict[str, Variable] = read_variables(md)
         self.model_identifier = (md.coSimulation if kind == "cs" else md.modelExchange).modelIdentifier
@@ -282,6 +486,7 @@ class FmuModel:
         md = self.md
         kw = dict(guid=md.guid, unzipDirectory=self._unzipdir, modelIdentifier=self.model_identifier,
                   instanceName=self.instance_name)
+        cwd = os.getcwd()
         try:
             if self._fmi3:
                 from fmpy import fmi3
@@ -295,7 +500,9 @@ class FmuModel:
                 self._fmu = cls(**kw)
         except Exception as exc:
             self._cleanup()
-            raise FmuError(self.path, "load", f"failed: {exc}") from None
+            raise self._load_error(exc) from None
+        finally:
+            os.chdir(cwd)  # fmpy enters the binaries folder to load the library and stays there when that fails
         self._instantiate()
         f = self._fmu._functions
         p = "fmi3" if self._fmi3 else "fmi2"
@@ -308,6 +515,18 @@ class FmuModel:
                 self._ev, self._term, self._early, self._last = c_bool(), c_bool(), c_bool(), c_double()
                 self._ev_p, self._term_p = byref(self._ev), byref(self._term)
                 self._early_p, self._last_p = byref(self._early), byref(self._last)
+
+    def _load_error(self, exc: Exception) -> FmuError:
+        """Why the FMU's library did not load, naming the file and the platforms the FMU has."""
+        platform = this_platform(self.md)
+        has = binary_platforms(self.path)
+        lib = f"binaries/{platform}/{self.model_identifier}{'.dll' if os.name == 'nt' else '.so'}"
+        if platform not in has:
+            why = f"it has no binary for this platform ({platform})"
+        else:
+            detail = str(exc).replace(self._unzipdir or "\0", "").strip()
+            why = f"its binary {lib} does not load here ({detail})"
+        return FmuError(self.path, "load", f"failed: {why}; the FMU has: {', '.join(has) or 'no binaries'}")
 
     def _instantiate(self) -> None:
         fmu = self._fmu
@@ -347,7 +566,7 @@ class FmuModel:
             raise FmuError(self.path, "instantiate", f"failed: {exc}", log=self.log) from None
         self._c = fmu.component
         if self.fmi_logging:
-            cats = [c[0] if isinstance(c, tuple) else str(c) for c in (self.md.logCategories or [])]
+            cats = [getattr(c, "name", c) for c in (self.md.logCategories or [])]  # fmpy's Category objects
             if cats:
                 self._check("setDebugLogging", lambda: fmu.setDebugLogging(True, cats))
 
@@ -387,41 +606,11 @@ class FmuModel:
         """Variables of one causality, in model-description order (e.g. ``names("input")``)."""
         return [n for n, v in self.variables.items() if v.causality == causality]
 
-    def _ctype(self, kind: str, name: str) -> Any:
-        if kind == "real":
-            return c_double
-        if kind == "f32":
-            return c_float
-        if kind == "bool":
-            return c_bool if self._fmi3 else c_int
-        if kind == "str":
-            return c_char_p
-        if not self._fmi3:
-            return c_int
-        t = self.variables[name].type
-        return {"Int64": c_int64, "UInt64": c_int64, "UInt32": c_uint32}.get(t, c_int32)
-
-    def _fn(self, kind: str, op: str, type_name: str) -> tuple[str, Any]:
+    def _api_type(self, v: Variable) -> str:
+        """The FMI type whose get/set functions serve ``v`` (enumerations use Int64 / Integer)."""
         if self._fmi3:
-            t = {"real": "Float64", "f32": "Float32", "bool": "Boolean", "str": "String"}.get(kind, type_name)
-            if kind == "int" and type_name == "Enumeration":
-                t = "Int64"
-            name = f"fmi3{op}{t}"
-        else:
-            name = "fmi2" + op + {"real": "Real", "int": "Integer", "bool": "Boolean", "str": "String"}[kind]
-        return name, self._fmu._functions[name]
-
-    def _call_set(self, kind: str, vrs: Any, n: int, buf: Any, type_name: str = "Int32") -> None:
-        name, fn = self._fn(kind, "Set", type_name)
-        st = fn(self._c, vrs, n, buf, n) if self._fmi3 else fn(self._c, vrs, n, buf)
-        if st > 1:
-            self._fail(name, st)
-
-    def _call_get(self, kind: str, vrs: Any, n: int, buf: Any, type_name: str = "Int32") -> None:
-        name, fn = self._fn(kind, "Get", type_name)
-        st = fn(self._c, vrs, n, buf, n) if self._fmi3 else fn(self._c, vrs, n, buf)
-        if st > 1:
-            self._fail(name, st)
+            return "Int64" if v.type == "Enumeration" else v.type
+        return "Integer" if v.type == "Enumeration" else v.type
 
     def block(self, names: Iterable[str]) -> Block:
         """A cached :class:`Block` for these variables (the hot path)."""
@@ -462,7 +651,7 @@ class FmuModel:
             self._apply_start(instantiated=False)
             self._check("fmi3ExitInitializationMode", fmu.exitInitializationMode)
             if self.kind == "me":
-                self._me_event_iteration(first=True)
+                self._me_event_iteration()
                 self._check("fmi3EnterContinuousTimeMode", fmu.enterContinuousTimeMode)
         else:
             self._check("fmi2SetupExperiment",
@@ -471,14 +660,17 @@ class FmuModel:
             self._apply_start(instantiated=False)
             self._check("fmi2ExitInitializationMode", fmu.exitInitializationMode)
             if self.kind == "me":
-                self._me_event_iteration(first=True)
+                self._me_event_iteration()
                 self._check("fmi2EnterContinuousTimeMode", fmu.enterContinuousTimeMode)
         if self.kind == "me":
             self._me_setup()
         self._initialized = True
 
     def do_step(self, t: float, h: float) -> None:
-        """Advance the FMU from communication point ``t`` by ``h`` (inputs held constant over the step)."""
+        """Advance the FMU from communication point ``t`` by ``h`` (inputs held constant over the step).
+
+        Raises :class:`FmuTerminated` when the FMU asks to end the simulation (``self.time`` is then the
+        time it reached), :class:`FmuError` when it fails."""
         self.time = t
         if self.kind == "me":
             self._me_step(t, h)
@@ -488,15 +680,49 @@ class FmuModel:
             if st > 1:
                 self._fail("fmi3DoStep", st)
             if self._term.value:
-                raise FmuError(self.path, "fmi3DoStep", "requested termination", time=t, log=self.log)
+                self._terminated(self._last.value)
             if self._early.value:
                 raise FmuError(self.path, "fmi3DoStep", f"returned early at t = {self._last.value:.9g} s "
                                                         "(early return is not supported)", time=t, log=self.log)
         else:
             st = self._do_step_fn(self._c, t, h, 1)
+            if st == 2 and self._fmi2_terminated():
+                self._terminated(self._fmi2_last_time(t))
             if st > 1:
                 self._fail("fmi2DoStep", st)
         self.time = t + h
+
+    def _fmi2_terminated(self) -> bool:
+        """fmi2DoStep returned discard: did the slave end the simulation (``fmi2Terminated``)?"""
+        flag = c_int(0)
+        st = self._fmu._functions["fmi2GetBooleanStatus"](self._c, 3, byref(flag))  # 3: fmi2Terminated
+        return st == 0 and bool(flag.value)
+
+    def _fmi2_last_time(self, t: float) -> float:
+        last = c_double(t)
+        self._fmu._functions["fmi2GetRealStatus"](self._c, 2, byref(last))  # 2: fmi2LastSuccessfulTime
+        return last.value
+
+    def _terminated(self, time: float) -> None:
+        self.time = time
+        self.log.append(f"[OK] the FMU requested the end of the simulation at t = {time:.9g} s")
+        raise FmuTerminated(self.path, time)
+
+    def set_inputs(self, names: Sequence[str], values: Sequence[Any]) -> None:
+        """Set inputs (or tunable parameters) while the model runs, as FMI allows: in model exchange, a change
+        of a discrete variable happens at an event (event mode, the event iteration, then the solver
+        restarts); continuous ones are set directly. May raise :class:`FmuTerminated`."""
+        block = self.block(names)
+        if self.kind != "me" or not block.discrete or not self._initialized:
+            block.set(values)
+            return
+        fmu = self._fmu
+        p = "fmi3" if self._fmi3 else "fmi2"
+        self._check(f"{p}EnterEventMode", fmu.enterEventMode)
+        block.set(values)
+        self._me_event_iteration()
+        self._check(f"{p}EnterContinuousTimeMode", fmu.enterContinuousTimeMode)
+        self._restart_solver = True
 
     def reset(self) -> None:
         """Back to the instantiated state with the start values applied; call :meth:`initialize` again."""
@@ -559,7 +785,8 @@ class FmuModel:
             pass
 
     # -- model exchange ------------------------------------------------------------------------------
-    def _me_event_iteration(self, first: bool = False) -> None:
+    def _me_event_iteration(self) -> None:
+        """In event mode: update the discrete states until they settle; the FMU may ask to terminate."""
         fmu = self._fmu
         needed, terminate = True, False
         while needed and not terminate:
@@ -570,7 +797,7 @@ class FmuModel:
             needed, terminate = r[0], r[1]
             self._next_event = r[5] if r[4] else math.inf
         if terminate:
-            raise FmuError(self.path, "event update", "requested termination", time=self.time, log=self.log)
+            self._terminated(self.time)
 
     def _me_setup(self) -> None:
         fmu, md = self._fmu, self.md
@@ -582,18 +809,27 @@ class FmuModel:
 
         if self.solver_name == "euler":
             self._solver = ForwardEuler(**args)
+            self._stop_at = None
         else:
             from fmpy.sundials import CVodeSolver
 
             self._solver = CVodeSolver(get_nominals=fmu.getNominalsOfContinuousStates, set_time=fmu.setTime,
                                        startTime=self.time, relativeTolerance=self.tolerance or 1e-5, **args)
+            self._stop_at = _cvode_set_stop_time()
         self._need_completed = bool(md.modelExchange.needsCompletedIntegratorStep)
+        self._restart_solver = False
 
     def _me_step(self, t: float, h: float) -> None:
+        """Integrate over [t, t + h]. The solver keeps its state (step size, history) from one communication
+        step to the next, as a solver does over one long simulation; it restarts only after an event (a
+        state, time or step event, or a discrete input set at an event by :meth:`set_inputs`)."""
         fmu, solver = self._fmu, self._solver
         t_end = t + h
-        # The inputs may have changed at t (a discontinuity of the right-hand side): restart the solver.
-        self._check("reset solver", lambda: solver.reset(t))
+        if self._restart_solver:
+            self._check("reset solver", lambda: solver.reset(t))
+            self._restart_solver = False
+        if self._stop_at is not None:  # never step past t_end: the inputs may change there
+            self._stop_at(solver.cvode_mem, t_end)
         max_h = self.solver_step if (self.solver_name == "euler" and self.solver_step) else h
         eps = 1e-12 * max(1.0, abs(t_end))
         time = t
@@ -608,8 +844,7 @@ class FmuModel:
             if self._need_completed:
                 step_event, terminate = self._check("completedIntegratorStep", fmu.completedIntegratorStep)
                 if terminate:
-                    raise FmuError(self.path, "completedIntegratorStep", "requested termination",
-                                   time=time, log=self.log)
+                    self._terminated(time)
             time_event = abs(time - self._next_event) <= eps
             if state_event or step_event or time_event:
                 self._check("enterEventMode", fmu.enterEventMode)

@@ -14,8 +14,21 @@ Parameters (``FmuNode.Params``)::
         inputs: [V]                   # variables exposed as input ports (default: every input)
         outputs: [omega, i]           # variables exposed as output ports (default: every output)
 
-Ports: one ``Scalar`` port per variable, named after the variable (its unit from the model
-description); Integer and Boolean outputs are published as floats.
+Ports: one port per variable, named after the variable (its unit from the model description): a
+``Scalar`` for a scalar, a ``Vector`` for an FMI 3.0 array. Integer, Enumeration and Boolean values travel
+as floats (exact up to 2^53; an integer input fed a value out of its type's range is an error naming the
+variable, never a silent wrap). String and Binary variables are no ports (they are left out of the default
+outputs); set them with ``start_values`` or change them from the timeline (``param: {plant.label: x}``).
+A Binary value is given as a hex string, as in a model description; an array as a list.
+
+Inputs are set only when they change. In model exchange a change of a discrete input (Integer, Boolean,
+String, Enumeration, a Real of variability ``discrete``) or of a tunable parameter happens at an event, as
+FMI requires: event mode, the event iteration, and the solver restarts; continuous inputs are set in
+continuous-time mode, and the solver keeps its state across communication steps.
+
+When the FMU asks to end the simulation (``terminateSimulation``, or fmi2DoStep's discard with the
+``fmi2Terminated`` status), that is the normal end of the model: the node logs it, stops stepping the FMU
+and holds its outputs at their final values until the run ends. It is no fault.
 
 Stepping semantics (sampled data, like every other node). The inputs visible at a step ``t_k`` are
 held over ``[t_k, t_k+1)`` (zero-order hold) and the outputs published at ``t_k`` are the FMU's state
@@ -45,11 +58,14 @@ from __future__ import annotations
 import os
 from typing import Any, Literal
 
-from hil.bus.schemas import Scalar
+from hil.bus.schemas import Scalar, Vector
 from hil.node import Node, NodeError, Params
 from hil.time.duration import Duration, to_ns
 
-from .model import FmuError, FmuModel, load_model_description, read_variables
+from .model import FmuError, FmuModel, FmuTerminated, interfaces, load_model_description, read_variables, value_problem
+
+#: A start value: a number, a bool, a string (String, or Binary as hex), or a list (an array variable).
+StartValue = float | int | bool | str | list[float | int | bool]
 
 
 def resolve_fmu(spec: str, ctx: Any) -> str:
@@ -74,9 +90,9 @@ class FmuNode(Node):
         #: Or a rig device of kind ``fmu``; its path wins unless the device is ``emulated``.
         device: str | None = None
         #: FMU parameters (causality ``parameter``) set before initialization; on the timeline, tunable ones.
-        parameters: dict[str, float | int | bool | str] = {}
+        parameters: dict[str, StartValue] = {}
         #: Other start values (inputs, initial states), set before initialization.
-        start_values: dict[str, float | int | bool | str] = {}
+        start_values: dict[str, StartValue] = {}
         #: FMU communication step; default the node's period, which it must divide.
         step_size: Duration | None = None
         #: Variables exposed as input / output ports (default: every input / every non-string output).
@@ -109,40 +125,66 @@ class FmuNode(Node):
         return resolve_fmu(p.fmu, self.ctx)
 
     def setup(self) -> None:
-        """Ports from the model description alone; the FMU is instantiated in :meth:`open`."""
+        """Ports from the model description alone (the FMU is instantiated in :meth:`open`). Validation runs
+        this, so a wrong file, interface, variable name or start value is a scenario error with its place."""
         p = self.params
         self.fmu_file = self._fmu_file()
-        variables = self.variables = read_variables(load_model_description(self.fmu_file))
+        md = load_model_description(self.fmu_file)
+        variables = self.variables = read_variables(md)
+        has = interfaces(md)
+        want = p.interface or next((k for k in ("cs", "me") if k in has), None)
+        if want not in has:
+            names = {"cs": "co-simulation (cs)", "me": "model exchange (me)", "se": "scheduled execution"}
+            raise NodeError(f"node {self.name!r}: {self.fmu_file} has no {names.get(want, 'co-simulation or model exchange')} "
+                            f"interface (it has {', '.join(names[k] for k in has) or 'none'}; "
+                            "hil runs co-simulation and model exchange)", where=["params", "interface"] if p.interface else [])
 
         def names(causality: str) -> list[str]:
             return [n for n, v in variables.items() if v.causality == causality]
 
-        for n in p.parameters:
-            v = variables.get(n)
-            if v is not None and v.causality != "parameter":
-                raise NodeError(f"node {self.name!r}: {n!r} is not a parameter of {self.fmu_file} "
-                                f"(it is {v.causality}; put it in start_values)")
+        def unknown(n: str, where: list) -> NodeError:
+            return NodeError(f"node {self.name!r}: {self.fmu_file} has no variable {n!r} "
+                             f"(inputs: {', '.join(names('input')) or 'none'}; outputs: {', '.join(names('output')) or 'none'}; "
+                             f"parameters: {', '.join(names('parameter')) or 'none'})", where=where)
+
+        for field in ("parameters", "start_values"):
+            for n, value in getattr(p, field).items():
+                v = variables.get(n)
+                if v is None:
+                    raise unknown(n, ["params", field, n])
+                if field == "parameters" and v.causality != "parameter":
+                    raise NodeError(f"node {self.name!r}: {n!r} is not a parameter of {self.fmu_file} "
+                                    f"(it is {v.causality}; put it in start_values)", where=["params", field, n])
+                problem = value_problem(v, value)
+                if problem:
+                    raise NodeError(f"node {self.name!r}: {field} {n!r}: {problem}", where=["params", field, n])
         ins = p.inputs if p.inputs is not None else names("input")
-        outs = p.outputs if p.outputs is not None else [n for n in names("output") if variables[n].kind != "str"]
-        for n in list(ins) + list(outs) + list(p.parameters):
-            if n not in variables:
-                raise NodeError(f"node {self.name!r}: {self.fmu_file} has no variable {n!r} "
-                                f"(inputs: {', '.join(names('input'))}; outputs: {', '.join(names('output'))})")
-        for n in outs:
-            if variables[n].kind == "str":
-                raise NodeError(f"node {self.name!r}: {n!r} is a String variable; ports are Scalar (numbers)")
+        outs = p.outputs if p.outputs is not None else [n for n in names("output") if variables[n].kind not in ("str", "bin")]
+        for field, listed in (("inputs", ins), ("outputs", outs)):
+            for n in listed:
+                v = variables.get(n)
+                if v is None:
+                    raise unknown(n, ["params", field])
+                if v.kind in ("str", "bin"):
+                    raise NodeError(f"node {self.name!r}: {n!r} is a {v.type} variable; ports carry numbers "
+                                    "(set it with start_values or from the timeline)", where=["params", field])
         for n in ins:
             v = variables[n]
-            if v.causality not in ("input", "parameter") or (v.causality == "parameter" and v.variability != "tunable"):
-                raise NodeError(f"node {self.name!r}: {n!r} cannot be an input port (it is {v.causality}, {v.variability})")
+            if not v.settable_in_run:
+                raise NodeError(f"node {self.name!r}: {n!r} cannot be an input port (it is {v.causality}, {v.variability})",
+                                where=["params", "inputs"])
         self._in_names, self._out_names = list(ins), list(outs)
         try:
-            self._in_ports = [self.input(n, unit=variables[n].unit) for n in ins]
-            self._out_ports = [self.output(n, unit=variables[n].unit) for n in outs]
+            self._in_ports = [self.input(n, Vector if variables[n].is_array else Scalar, unit=variables[n].unit) for n in ins]
+            self._out_ports = [self.output(n, Vector if variables[n].is_array else Scalar, unit=variables[n].unit) for n in outs]
         except ValueError as exc:
             raise NodeError(f"node {self.name!r}: {exc}") from None
-        self._u = [0.0] * len(ins)
+        self._in_arrays = [variables[n].is_array for n in ins]
+        self._out_arrays = [variables[n].is_array for n in outs]
+        self._u: list = [None] * len(ins)
         self._pending_params: dict[str, Any] = {}
+        self._ended_at: float | None = None
+        self._held: list[Any] = []
 
     def open(self) -> None:
         p = self.params
@@ -154,7 +196,6 @@ class FmuNode(Node):
                                   tolerance=p.tolerance)
         except FmuError as exc:
             raise NodeError(f"node {self.name!r}: {exc}") from None
-        self._in_block = self.model.block(self._in_names)
         self._out_block = self.model.block(self._out_names)
 
     def start(self, t_ns: int) -> None:
@@ -163,41 +204,71 @@ class FmuNode(Node):
         self._h_ns = to_ns(self.params.step_size) if self.params.step_size is not None else None
         if self._h_ns is not None and self._h_ns <= 0:
             raise NodeError(f"node {self.name!r}: step_size must be positive")
-        self._u = [m.variables[n].start if m.variables[n].start is not None else 0.0 for n in self._in_names]
         self._t_ns = t_ns
         try:
             m.initialize(t_ns / 1e9)
+        except FmuTerminated as end:
+            self._end(end)
         except FmuError as exc:
             raise NodeError(f"node {self.name!r}: {exc}") from None
 
     # -- hot path ------------------------------------------------------------------------------------
     def step(self, t_ns: int) -> None:
+        if self._ended_at is not None:
+            self._publish(self._held)
+            return
         try:
             if t_ns > self._t_ns:
                 # The interval since the previous step, with the inputs set then (zero-order hold).
                 self._advance(self._t_ns, t_ns)
             vals = self._out_block.get()
-            for port, v in zip(self._out_ports, vals):
-                port.publish(Scalar(value=float(v)))
+            self._publish(vals)
             if self._pending_params:
                 self._apply_params()
-            changed = False
+            changed: list[int] = []
             u = self._u
             i = 0
             for port in self._in_ports:
                 if port.fresh:
-                    u[i] = port.msg.value
-                    changed = True
+                    u[i] = port.msg.values if self._in_arrays[i] else port.msg.value
+                    changed.append(i)
                 i += 1
-            if changed:
-                self._in_block.set(u)
+            if changed:  # only what changed: FMI restricts when each kind of variable may be set
+                names = self._in_names if len(changed) == len(u) else [self._in_names[k] for k in changed]
+                self.model.set_inputs(names, u if len(changed) == len(u) else [u[k] for k in changed])
+        except FmuTerminated as end:
+            self._end(end)
+            self._publish(self._held)  # (a no-op when the outputs were published already this step)
         except FmuError as exc:
             raise NodeError(f"node {self.name!r}: {exc}") from None
+
+    def _publish(self, vals: list[Any]) -> None:
+        if self._out_published == self.now_ns:
+            return
+        self._out_published = self.now_ns
+        for port, is_array, v in zip(self._out_ports, self._out_arrays, vals):
+            port.publish(Vector(values=[float(x) for x in v]) if is_array else Scalar(value=float(v)))
+
+    _out_published: int | None = None
+
+    def _end(self, end: FmuTerminated) -> None:
+        """The FMU ended its simulation: hold the outputs it has now (at the time it reached)."""
+        m = self.model
+        assert m is not None
+        self._ended_at = end.time
+        try:
+            self._held = self._out_block.get()
+            m.terminate()
+        except FmuError as exc:
+            raise NodeError(f"node {self.name!r}: {exc}") from None
+        self.log(f"{self.fmu_file} requested the end of its simulation at t = {end.time:.9g} s; "
+                 "its outputs hold their final values until the run ends")
 
     def _advance(self, t0: int, t1: int) -> None:
         m, h_ns = self.model, self._h_ns
         span = t1 - t0
         if h_ns is None or h_ns == span:
+            self._t_ns = t1
             m.do_step(t0 / 1e9, span / 1e9)
         else:
             n, rest = divmod(span, h_ns)
@@ -205,9 +276,9 @@ class FmuNode(Node):
                 raise NodeError(f"node {self.name!r}: step_size {h_ns} ns does not divide the interval "
                                 f"{span} ns between steps at t = {t0 / 1e9:.9g} s (make it divide the period)")
             h = h_ns / 1e9
+            self._t_ns = t1
             for k in range(n):
                 m.do_step((t0 + k * h_ns) / 1e9, h)
-        self._t_ns = t1
 
     def stop(self) -> None:
         if self.model is not None:
@@ -217,24 +288,22 @@ class FmuNode(Node):
     # -- timeline parameter changes ------------------------------------------------------------------
     @classmethod
     def param_problem(cls, name: str, params: Any, ctx: Any) -> str | None:
-        """A timeline may change the node's own parameters or any tunable variable of the FMU by name."""
+        """A timeline may change the node's own parameters or any input or tunable parameter of the FMU by name."""
         if name in cls.Params.__struct_fields__:
             return None
         try:
-            from fmpy import read_model_description
-
-            md = read_model_description(cls(ctx.name, params, ctx)._fmu_file())
+            variables = read_variables(load_model_description(cls(ctx.name, params, ctx)._fmu_file()))
         except Exception:  # the FMU is not at hand yet (a real device): the run checks it instead
             return None
-        var = next((v for v in md.modelVariables if v.name == name), None)
+        var = variables.get(name)
         if var is None:
             return f"no parameter {name!r}, and its FMU has no variable of that name"
-        if var.variability != "tunable":
+        if not var.settable_in_run:
             return f"FMU variable {name!r} is {var.causality}/{var.variability}, not tunable"
         return None
 
     def set_param(self, name: str, value: Any) -> None:
-        """``parameters`` (a dict of tunable FMU parameters) or a tunable variable's own name."""
+        """``parameters`` (a dict of tunable FMU parameters) or an input's or tunable variable's own name."""
         variables = getattr(self, "variables", {})
         if name == "parameters" and isinstance(value, dict):
             changes = dict(value)
@@ -246,7 +315,7 @@ class FmuNode(Node):
             v = variables.get(n)
             if v is None:
                 raise NodeError(f"node {self.name!r}: {self.fmu_file} has no parameter {n!r}")
-            if not v.tunable:
+            if not v.settable_in_run:
                 raise NodeError(f"node {self.name!r}: {n!r} of {self.fmu_file} is {v.causality}/{v.variability}, "
                                 "not tunable: it cannot change during a run")
         # Applied at the start of the step (the framework calls set_param just before it).
@@ -257,6 +326,6 @@ class FmuNode(Node):
     def _apply_params(self) -> None:
         m = self.model
         assert m is not None
-        for n, val in self._pending_params.items():
-            m.set(n, val)
-        self._pending_params = {}
+        changes, self._pending_params = self._pending_params, {}
+        m.set_inputs(list(changes), list(changes.values()))
+

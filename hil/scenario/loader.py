@@ -325,7 +325,7 @@ def _declare(v: _Validator, loaded: Loaded, devices: dict[str, ResolvedDevice]) 
             host = NodeHost(Member(spec.name, lambda: cls(spec.name, p, ctx), 1))
             host.setup()
         except NodeError as exc:
-            raise v.error(str(exc), ["rig", "nodes", i]) from None
+            raise v.error(str(exc), ["rig", "nodes", i] + getattr(exc, "where", [])) from None
         loaded.manifests[spec.name] = host.node.manifest()
 
 
