@@ -837,7 +837,9 @@ class FmuModel:
             t_next = min(t_end, time + max_h, self._next_event)
             if t_end - t_next < eps:
                 t_next = t_end
-            state_event, _, time = self._check("solver step", lambda: solver.step(time, t_next))
+            state_event, roots, time = self._check("solver step", lambda: solver.step(time, t_next))
+            if self._stop_at is not None:  # CVode's return at the stop time is no event: only a root is
+                state_event = bool(roots.any())
             self._check("setTime", lambda: fmu.setTime(time))
             self.time = time
             step_event = False

@@ -95,7 +95,7 @@ class FmuNode(Node):
         start_values: dict[str, StartValue] = {}
         #: FMU communication step; default the node's period, which it must divide.
         step_size: Duration | None = None
-        #: Variables exposed as input / output ports (default: every input / every non-string output).
+        #: Variables exposed as input / output ports (default: every input / output but String and Binary).
         inputs: list[str] | None = None
         outputs: list[str] | None = None
         #: ``cs`` or ``me`` (default: co-simulation when the FMU offers it).
@@ -158,8 +158,11 @@ class FmuNode(Node):
                 problem = value_problem(v, value)
                 if problem:
                     raise NodeError(f"node {self.name!r}: {field} {n!r}: {problem}", where=["params", field, n])
-        ins = p.inputs if p.inputs is not None else names("input")
-        outs = p.outputs if p.outputs is not None else [n for n in names("output") if variables[n].kind not in ("str", "bin")]
+        def numeric(causality: str) -> list[str]:
+            return [n for n in names(causality) if variables[n].kind not in ("str", "bin")]
+
+        ins = p.inputs if p.inputs is not None else numeric("input")
+        outs = p.outputs if p.outputs is not None else numeric("output")
         for field, listed in (("inputs", ins), ("outputs", outs)):
             for n in listed:
                 v = variables.get(n)
@@ -230,10 +233,12 @@ class FmuNode(Node):
             i = 0
             for port in self._in_ports:
                 if port.fresh:
-                    u[i] = port.msg.values if self._in_arrays[i] else port.msg.value
-                    changed.append(i)
+                    x = port.msg.values if self._in_arrays[i] else port.msg.value
+                    if x != u[i]:
+                        u[i] = x
+                        changed.append(i)
                 i += 1
-            if changed:  # only what changed: FMI restricts when each kind of variable may be set
+            if changed:  # only values that changed: in model exchange a discrete one costs an event
                 names = self._in_names if len(changed) == len(u) else [self._in_names[k] for k in changed]
                 self.model.set_inputs(names, u if len(changed) == len(u) else [u[k] for k in changed])
         except FmuTerminated as end:
