@@ -343,6 +343,23 @@ def test_terminate_request_ends_the_models_simulation_normally(tmp_path, kind):
     assert len(logs) == 1 and logs[0][0] == 51_000_000 and "t = 0.0505 s" in logs[0][1]
 
 
+def test_fmi2_discard_with_terminated_status_ends_the_models_simulation(tmp_path):
+    """fmi2DoStep's discard with fmi2Terminated (the tank ran dry at 0.4 s) is the end of the model's
+    simulation, not "fmi2DoStep returned discard" (exit 3); the recording equals fmpy's up to there."""
+    from fmpy import simulate_fmu
+
+    res = _run(_doc("tank", duration="0.6s"), tmp_path)
+    assert res.exit_code == 0, res.error
+    rs = _signals(res)
+    t, h = rs.series("plant/h")
+    ref = simulate_fmu(str(fmu_path("tank")), stop_time=0.6, output_interval=1e-3, output=["h"])
+    assert len(ref) == 401 and ref["time"][-1] == pytest.approx(0.4)  # fmpy stops where the slave did
+    np.testing.assert_allclose(h[:401], ref["h"], rtol=0, atol=1e-12)
+    assert len(h) == 600 and np.all(h[401:] == h[400]) and abs(h[400]) < 1e-9
+    logs = _logs(rs)
+    assert len(logs) == 1 and "t = 0.4 s" in logs[0][1] and "tank.fmu" in logs[0][1]
+
+
 def test_scheduled_execution_only_fmu_says_what_it_has(tmp_path):
     def se_only(name, data):
         if name == "modelDescription.xml":

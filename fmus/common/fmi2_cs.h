@@ -16,6 +16,9 @@
  *   static void model_substep(Instance *c, double dt)   advance the states by dt (inputs held)
  *   static void model_calc(Instance *c)          algebraic outputs from states and inputs
  *   static void model_begin_step(Instance *c, double h) (optional hook, see HAVE_BEGIN_STEP)
+ *   static int  model_terminate(Instance *c)     (optional, with HAVE_TERMINATE) 1 when the model ends the
+ *                simulation after a substep: fmi2DoStep then returns fmi2Discard, fmi2GetBooleanStatus
+ *                (fmi2Terminated) says true and fmi2GetRealStatus(fmi2LastSuccessfulTime) gives the time reached
  *
  * All variables are fmi2Real. The whole model state (s) is one flat struct, so get/set/serialize
  * FMU state are plain copies. A doStep of size h is split into n = ceil(h / h_max) equal substeps.
@@ -47,6 +50,7 @@ typedef struct {
     double x[NEXTRA]; /* private model data (e.g. the previous value of an input) */
     double time;
     int phase;
+    int terminated; /* the model ended the simulation (HAVE_TERMINATE) */
 } ModelState;
 
 typedef struct {
@@ -417,6 +421,9 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueRefer
 #ifdef HAVE_BEGIN_STEP
 static void model_begin_step(Instance *c, double h);
 #endif
+#ifdef HAVE_TERMINATE
+static int model_terminate(Instance *c);
+#endif
 
 fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     Instance *c = (Instance *)comp;
@@ -442,7 +449,19 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
     model_begin_step(c, h);
 #endif
     if (h > 0.0)
-        for (k = 0; k < n; k++) model_substep(c, dt);
+        for (k = 0; k < n; k++) {
+            model_substep(c, dt);
+#ifdef HAVE_TERMINATE
+            if (model_terminate(c)) {
+                c->s.time = t + (double)(k + 1) * dt;
+                model_calc(c);
+                c->s.terminated = 1;
+                c->s.phase = PH_TERMINATED;
+                hil_log(c, fmi2OK, "logEvents", "the model ends the simulation at t = %g", c->s.time);
+                return fmi2Discard;
+            }
+#endif
+        }
     c->s.time = t + h;
     model_calc(c);
     for (i = 0; i < NVARS; i++)
@@ -478,7 +497,7 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 }
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v) {
     if (s == fmi2Terminated) {
-        *v = fmi2False;
+        *v = c && ((Instance *)c)->s.terminated ? fmi2True : fmi2False;
         return fmi2OK;
     }
     return no_status(c);
