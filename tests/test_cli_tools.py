@@ -51,4 +51,4 @@ def test_replay_checks_reevaluates(tmp_path):
     assert res.exit_code == PASSED
     proc = hil_cli("replay", tmp_path / "r", "--checks", SCENARIOS / "first_order_pid.yaml")
     assert proc.returncode == 0 and "PASS" in proc.stdout
-    assert len(read_samples(res.recording)["plant/y"]) == 2000
+    assert len(read_samples(res.recording)["plant/y"]) == 2001

@@ -163,10 +163,10 @@ def test_me_van_der_pol_is_as_accurate_as_fmpy_me(tmp_path):
                tmp_path)
     assert res.exit_code == 0, res.error
     t, x0 = _signals(res).series("plant/x0")
-    kw = dict(fmi_type="ModelExchange", stop_time=9.99, output_interval=0.01, output=["x0"])
+    kw = dict(fmi_type="ModelExchange", stop_time=10.0, output_interval=0.01, output=["x0"])
     exact = simulate_fmu(fmu, relative_tolerance=1e-11, **kw)["x0"]
     theirs = simulate_fmu(fmu, relative_tolerance=1e-5, **kw)["x0"]
-    assert len(x0) == len(exact) == 1000
+    assert len(x0) == len(exact) == 1001
     err_ours, err_fmpy = np.abs(x0 - exact).max(), np.abs(theirs - exact).max()
     assert err_ours <= 2 * err_fmpy, (err_ours, err_fmpy)
 
@@ -177,7 +177,7 @@ def test_me_bounce_times_match_fmpy(tmp_path):
     res = _run(_doc("bouncing_ball_fmi3", {"interface": "me"}, duration="3s"), tmp_path)
     assert res.exit_code == 0, res.error
     t, bounces = _signals(res).series("plant/bounces")
-    ref = simulate_fmu(str(fmu_path("bouncing_ball_fmi3")), fmi_type="ModelExchange", stop_time=2.999,
+    ref = simulate_fmu(str(fmu_path("bouncing_ball_fmi3")), fmi_type="ModelExchange", stop_time=3.0,
                        output_interval=1e-3, output=["h", "bounces"], record_events=False)
     ours, theirs = _bounce_times(t, bounces), _bounce_times(np.round(ref["time"] * 1e9), ref["bounces"])
     assert len(ours) == len(theirs) == 7
@@ -242,7 +242,7 @@ def test_node_publishes_every_numeric_type_and_arrays_like_fmpy(tmp_path):
     res = _run(doc, tmp_path)
     assert res.exit_code == 0, res.error
     rs = _signals(res)
-    ref = simulate_fmu(str(fmu_path("all_types_fmi3")), stop_time=0.09, output_interval=0.01,
+    ref = simulate_fmu(str(fmu_path("all_types_fmi3")), stop_time=0.1, output_interval=0.01,
                        start_values={**starts, "gains": [2, 3, 4]})
     for t in TYPES:
         if t in ("Int64", "UInt64"):
@@ -252,7 +252,7 @@ def test_node_publishes_every_numeric_type_and_arrays_like_fmpy(tmp_path):
     _, integral = rs.series("plant/integral")
     np.testing.assert_allclose(integral, ref["integral"], rtol=0, atol=1e-12)
     vec = [m["values"] for _, m in _rows(rs, "plant/vec_out")]
-    assert len(vec) == 10 and vec[0] == [1.0, -3.0, 8.0]
+    assert len(vec) == 11 and vec[0] == [1.0, -3.0, 8.0]
     shifted = [m["values"] for _, m in _rows(rs, "plant/shifted")]
     # offsets change at 50 ms and show from the next sample (10 ms period)
     assert shifted[5] == [100 + 32767 - 2**16, -100 + 32767] and shifted[6] == [1 + 32767 - 2**16, 2 + 32767 - 2**16]
@@ -336,7 +336,7 @@ def test_terminate_request_ends_the_models_simulation_normally(tmp_path, kind):
     assert res.exit_code == 0, res.error
     rs = _signals(res)
     t, integral = rs.series("plant/integral")
-    assert len(t) == 100
+    assert len(t) == 101  # 0 to 0.1 s
     assert integral[50] == pytest.approx(2.5 * 0.050, abs=1e-9)
     assert np.all(integral[51:] == pytest.approx(2.5 * 0.0505, abs=1e-9))  # reached 50.5 ms, then held
     logs = _logs(rs)
@@ -355,7 +355,7 @@ def test_fmi2_discard_with_terminated_status_ends_the_models_simulation(tmp_path
     ref = simulate_fmu(str(fmu_path("tank")), stop_time=0.6, output_interval=1e-3, output=["h"])
     assert len(ref) == 401 and ref["time"][-1] == pytest.approx(0.4)  # fmpy stops where the slave did
     np.testing.assert_allclose(h[:401], ref["h"], rtol=0, atol=1e-12)
-    assert len(h) == 600 and np.all(h[401:] == h[400]) and abs(h[400]) < 1e-9
+    assert len(h) == 601 and np.all(h[401:] == h[400]) and abs(h[400]) < 1e-9
     logs = _logs(rs)
     assert len(logs) == 1 and "t = 0.4 s" in logs[0][1] and "tank.fmu" in logs[0][1]
 

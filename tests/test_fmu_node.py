@@ -105,16 +105,16 @@ def test_node_equals_simulate_fmu(tmp_path, step_size):
     assert res.exit_code == 0, res.error
     t_ns, omega = _series(res, "motor/omega")
     _, current = _series(res, "motor/i")
-    assert t_ns[0] == 0 and np.all(np.diff(t_ns) == 1_000_000) and len(t_ns) == 300
+    assert t_ns[0] == 0 and np.all(np.diff(t_ns) == 1_000_000) and len(t_ns) == 301
 
     h = 1e-4 if step_size else 1e-3
     # Linear interpolation between table rows: exactly 0 up to 0.1005 s and 12 from 0.101 s; the
     # communication points in between (h = 0.1 ms) must see the step exactly at 0.101 s, so add a row
     # just before it.
     table = np.array([(0.0, 0.0), (0.101 - 1e-9, 0.0), (0.101, 12.0), (1.0, 12.0)], dtype=[("time", float), ("V", float)])
-    ref = simulate_fmu(str(fmu_path("dc_motor")), stop_time=0.299, step_size=h, output_interval=1e-3,
+    ref = simulate_fmu(str(fmu_path("dc_motor")), stop_time=0.3, step_size=h, output_interval=1e-3,
                        input=table, output=["omega", "i"], start_values={"R": 2.5, "omega_start": 1.0})
-    assert len(ref) == 300
+    assert len(ref) == 301
     np.testing.assert_allclose(ref["time"], t_ns / 1e9, rtol=0, atol=1e-12)
     np.testing.assert_allclose(omega, ref["omega"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(current, ref["i"], rtol=0, atol=1e-12)

@@ -81,7 +81,7 @@ timeline:
         runs.setdefault(seed, []).append(_values(out, "b/seen")[1])
     np.testing.assert_array_equal(runs[1][0], runs[1][1])
     assert not np.array_equal(runs[1][0], runs[2][0])
-    assert np.std(runs[1][0][1:] - np.arange(1, 20)) == pytest.approx(0.5, rel=0.5)
+    assert np.std(runs[1][0][1:] - np.arange(1, 21)) == pytest.approx(0.5, rel=0.5)
 
 
 @pytest.mark.parametrize("fault, check", [
@@ -90,7 +90,7 @@ timeline:
     ("{on: b/inp, kind: bias, bias: 100}", lambda t, v: np.all(v[(t > 5e6) & (t <= 10e6)] == np.arange(6, 11) + 100)),
     # Delayed samples arrive 2 ms late; the one from 9 ms lands after the undelayed one from 10 ms (reordering).
     ("{on: b/inp, kind: delay, delay: 2ms}", lambda t, v: list(v[5:13]) == [5, 5, 6, 7, 8, 9, 10, 12]),
-    ("{on: b/inp, kind: duplicate, probability: 1.0}", lambda t, v: np.array_equal(v[1:], np.arange(1, 20))),
+    ("{on: b/inp, kind: duplicate, probability: 1.0}", lambda t, v: np.array_equal(v[1:], np.arange(1, 21))),
 ])
 def test_link_faults(write_scenario, tmp_path, fault, check):
     """Faults act on samples published inside [at, until): here 5 ms to 10 ms."""
@@ -99,7 +99,7 @@ def test_link_faults(write_scenario, tmp_path, fault, check):
     assert res.exit_code == PASSED
     t, v = _values(tmp_path / "o", "b/seen")
     assert check(t, v), v
-    assert v[-1] == 19  # faults end at `until`
+    assert v[-1] == 20  # faults end at `until`; the last step is at the end, 20 ms
 
 
 def test_timeline_param_change(write_scenario, tmp_path):
@@ -153,10 +153,10 @@ def test_realtime_keeps_period_on_average(write_scenario, tmp_path):
     assert res.exit_code == PASSED
     assert 0.95 < res.wall_s / 1.0 < 1.6  # start-up included
     t, _ = _values(tmp_path / "o", "a/out")
-    assert len(t) == 1000  # catch_up runs every step
+    assert len(t) == 1001  # catch_up runs every step, 0 to 1 s
     stats = res.stats["a"]
     # Tails are not asserted: this machine class is descheduled for milliseconds at a time.
-    assert stats["steps"] == 1000 and 0 <= stats["jitter_p50_us"] <= stats["jitter_p99_us"] <= stats["jitter_max_us"]
+    assert stats["steps"] == 1001 and 0 <= stats["jitter_p50_us"] <= stats["jitter_p99_us"] <= stats["jitter_max_us"]
     assert "jitter p50" in (tmp_path / "o/report.md").read_text()
 
 

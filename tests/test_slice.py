@@ -46,7 +46,7 @@ def test_fmu_motor_matches_the_built_in_model(tmp_path):
     assert a.exit_code == b.exit_code == PASSED
     wa = RecordingSignals.from_file(a.recording).series("motor/omega")[1]
     wb = RecordingSignals.from_file(b.recording).series("motor/omega")[1]
-    assert len(wa) == len(wb) == 4000
+    assert len(wa) == len(wb) == 4001
     assert np.max(np.abs(wa - wb)) < 1e-3 and np.max(np.abs(wa)) > 19
 
 

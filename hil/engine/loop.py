@@ -70,7 +70,7 @@ class Engine:
                     host.open()
                 dog.disarm()
                 self.start(0)
-                self.run_until(self.end_ns)
+                self.run_until(self.end_ns + 1)  # the last tick is at the end itself
                 self.transport.finish(self.end_ns, self.clock.stats)
             except KeyboardInterrupt:
                 if dog.fired:

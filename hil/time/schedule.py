@@ -7,7 +7,9 @@ from typing import Iterator
 
 
 class Schedule:
-    """Time points ``offset + k * period`` of every node, merged; nodes due together come in declaration order."""
+    """Time points ``offset + k * period`` of every node up to and including the end (a run of 1 s at 1 ms
+    has 1001 steps, the last at t = 1 s, so the state at the end is recorded), merged; nodes due together
+    come in declaration order."""
 
     def __init__(self, entries: list[tuple[str, int, int]], end_ns: int):
         for name, period, offset in entries:
@@ -18,10 +20,10 @@ class Schedule:
         self.entries, self.end_ns = entries, end_ns
 
     def __iter__(self) -> Iterator[tuple[int, list[int]]]:
-        """(t_ns, [indices of due nodes]) for every time point before the end."""
+        """(t_ns, [indices of due nodes]) for every time point up to and including the end."""
         heap = [(offset, i) for i, (_, _, offset) in enumerate(self.entries)]
         heapq.heapify(heap)
-        while heap and heap[0][0] < self.end_ns:
+        while heap and heap[0][0] <= self.end_ns:
             t = heap[0][0]
             due = []
             while heap and heap[0][0] == t:
@@ -34,4 +36,4 @@ class Schedule:
     def steps(self, index: int) -> int:
         """How many steps node ``index`` takes in the run."""
         _, period, offset = self.entries[index]
-        return max(0, -(-(self.end_ns - offset) // period))
+        return (self.end_ns - offset) // period + 1 if self.end_ns >= offset else 0
