@@ -106,6 +106,7 @@ def test_node_equals_simulate_fmu(tmp_path, step_size):
     t_ns, omega = _series(res, "motor/omega")
     _, current = _series(res, "motor/i")
     assert t_ns[0] == 0 and np.all(np.diff(t_ns) == 1_000_000) and len(t_ns) == 301
+    assert t_ns[-1] == 300_000_000  # the state at t = duration is recorded
 
     h = 1e-4 if step_size else 1e-3
     # Linear interpolation between table rows: exactly 0 up to 0.1005 s and 12 from 0.101 s; the
