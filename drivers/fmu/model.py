@@ -12,7 +12,14 @@ model exchange (``FMU2Model``/``FMU3Model`` integrated by fmpy's ``ForwardEuler`
 Every FMI call's status is checked: anything worse than a warning (discard, error, fatal), and any
 failure to load or instantiate, raises :class:`FmuError` (a :class:`hil.node.NodeError`, so a run stops
 with exit code 3) whose message names the FMU file, the FMI call, the simulated time, and the log lines
-the FMU reported through its logger callback (errors arrive there even with ``fmi_logging`` off).
+the FMU reported through its logger callback (errors arrive there even with ``fmi_logging`` off). A
+library that does not load names the platforms the FMU has. An FMU's own request to end the simulation
+raises :class:`FmuTerminated` instead: a normal end, not a fault.
+
+Every FMI 3.0 type has its C buffer (Int8 ... UInt64; Enumeration through the Int64 API; Binary as bytes),
+array variables take and give lists, and a value that does not fit its variable's type, range or size
+raises :class:`FmuError` naming the variable. In model exchange :meth:`FmuModel.set_inputs` sets discrete
+variables at an event, and the solver keeps its state across communication steps (see ``_me_step``).
 
 The hot path (:meth:`Block.set`, :meth:`Block.get`, :meth:`FmuModel.do_step`) calls the FMU's C functions
 directly with preallocated ctypes arrays, so a step costs one foreign call per operation and no
