@@ -53,13 +53,17 @@ def _fmpy_me(fmu: str, **kw):
     continuous-time mode, which FMI forbids (the conformance frame refuses it); between events they keep
     their value, so the instance handed to fmpy drops just those calls."""
     from fmpy import extract, read_model_description, simulate_fmu
+    from fmpy.fmi2 import FMU2Model
     from fmpy.fmi3 import FMU3Model
 
     md = read_model_description(fmu)
-    discrete = {v.valueReference for v in md.modelVariables if v.causality == "input" and
-                (v.variability != "continuous" or v.type not in ("Float32", "Float64"))}
+    fmi3 = md.fmiVersion.startswith("3")
+    # (FMI 2.0 value references are per type; these FMUs use Real references no discrete input shares)
+    discrete = {(v.type, v.valueReference) for v in md.modelVariables if v.causality == "input" and
+                (v.variability != "continuous" or v.type not in ("Float32", "Float64", "Real"))}
     unzipped = extract(fmu)
-    inst = FMU3Model(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.modelExchange.modelIdentifier)
+    cls = FMU3Model if fmi3 else FMU2Model
+    inst = cls(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.modelExchange.modelIdentifier)
     inst.instantiate()
     mode = {"continuous": False}
 
@@ -69,17 +73,18 @@ def _fmpy_me(fmu: str, **kw):
             return fn(*a)
         return call
 
-    def guarded(fn):
-        def call(component, vrs, n, values, n_values):
-            if mode["continuous"] and all(vrs[k] in discrete for k in range(n)):
+    def guarded(fn, type_):
+        def call(component, vrs, n, *values):
+            if mode["continuous"] and all((type_, vrs[k]) in discrete for k in range(n)):
                 return 0
-            return fn(component, vrs, n, values, n_values)
+            return fn(component, vrs, n, *values)
         return call
 
     inst.enterEventMode = tracking(inst.enterEventMode, False)
     inst.enterContinuousTimeMode = tracking(inst.enterContinuousTimeMode, True)
-    for t in ("Float64", "Int32", "Boolean"):
-        setattr(inst, f"fmi3Set{t}", guarded(getattr(inst, f"fmi3Set{t}")))
+    for t in (("Float64", "Int32", "Boolean") if fmi3 else ("Real", "Integer", "Boolean")):
+        name = f"fmi3Set{t}" if fmi3 else f"fmi2Set{t}"
+        setattr(inst, name, guarded(getattr(inst, name), t))
     try:
         return simulate_fmu(fmu, fmi_type="ModelExchange", fmu_instance=inst, **kw)
     finally:
@@ -88,10 +93,14 @@ def _fmpy_me(fmu: str, **kw):
 
 
 # -- item 7: model exchange with discrete inputs ----------------------------------------------------------
-def test_me_wiring_one_continuous_input_sets_only_it(tmp_path):
+BALLS = ["bouncing_ball", "bouncing_ball_fmi3"]  # FMI 2.0 (Real, Integer, Boolean, String) and FMI 3.0
+
+
+@pytest.mark.parametrize("ball", BALLS)
+def test_me_wiring_one_continuous_input_sets_only_it(tmp_path, ball):
     """Only the wired continuous input changes, so only it is set; the discrete inputs (e, max_bounces,
     sticky, label) are left alone in continuous-time mode (setting them there is an FMI error)."""
-    doc = _doc("bouncing_ball_fmi3", {"interface": "me"}, duration="0.5s", signals={"push": {"initial": 0.0}},
+    doc = _doc(ball, {"interface": "me"}, duration="0.5s", signals={"push": {"initial": 0.0}},
                wiring=["timeline/push -> plant/push"], timeline=[{"at": "0.1s", "set": {"push": 4.0}}])
     res = _run(doc, tmp_path)
     assert res.exit_code == 0, res.error
@@ -103,13 +112,12 @@ def test_me_wiring_one_continuous_input_sets_only_it(tmp_path):
     assert h[k] == pytest.approx(expected, abs=1e-4)  # CVode at its default tolerance, 1e-5
 
 
-def test_me_discrete_inputs_change_at_events_like_fmpy(tmp_path):
-    """Float64 (discrete), Int32, Boolean and String inputs change during a model-exchange run; each change
+@pytest.mark.parametrize("ball", BALLS)
+def test_me_discrete_inputs_change_at_events_like_fmpy(tmp_path, ball):
+    """Discrete Real, Integer, Boolean and String inputs change during a model-exchange run; each change
     is an event. The bounces match fmpy's own model-exchange run with the same input changes."""
-    from fmpy import simulate_fmu
-
     signals = {"e": {"initial": 0.7}, "sticky": {"initial": 0}, "max_bounces": {"initial": 1000}}
-    doc = _doc("bouncing_ball_fmi3", {"interface": "me", "outputs": ["h", "v", "bounces", "label_length"]},
+    doc = _doc(ball, {"interface": "me", "outputs": ["h", "v", "bounces", "label_length"]},
                duration="3s", signals=signals,
                wiring=["timeline/e -> plant/e", "timeline/sticky -> plant/sticky",
                        "timeline/max_bounces -> plant/max_bounces"],
@@ -129,7 +137,7 @@ def test_me_discrete_inputs_change_at_events_like_fmpy(tmp_path):
     # the same changes in fmpy's own ME run: discrete inputs at 1.201 s and 2.001 s
     table = np.array([(0.0, 0.7, 1000), (1.201, 0.7, 1000), (1.201, 0.9, 1000), (2.001, 0.9, 1000),
                       (2.001, 0.9, 5), (3.0, 0.9, 5)], dtype=[("time", float), ("e", float), ("max_bounces", np.int32)])
-    ref = _fmpy_me(str(fmu_path("bouncing_ball_fmi3")), stop_time=3.0, output_interval=1e-3, input=table,
+    ref = _fmpy_me(str(fmu_path(ball)), stop_time=3.0, output_interval=1e-3, input=table,
                    output=["h", "bounces"], record_events=False)
     ours, theirs = _bounce_times(t, bounces), _bounce_times(np.round(ref["time"] * 1e9), ref["bounces"])
     assert len(theirs) == 4 and len(ours) == 5  # fmpy stops at the 5th bounce before recording it

@@ -16,7 +16,7 @@ Where the FMUs go (``BUILD_DIR``, fixed at import):
 
 Convention (one folder per plant)::
 
-    fmus/<name>/modelDescription.xml        FMI 2.0 co-simulation; modelIdentifier == <name>;
+    fmus/<name>/modelDescription.xml        FMI 2.0 co-simulation (or model exchange only); modelIdentifier == <name>;
                                             <CoSimulation><SourceFiles><File name="<name>.c"/>...
     fmus/<name>/sources/*.c, *.h            the C sources (the files named in <SourceFiles> are compiled)
     fmus/<name>/fmi3/modelDescription.xml   optional FMI 3.0 variant, modelIdentifier == <name>_fmi3
@@ -105,6 +105,13 @@ FMI2_REQUIRED = (
     "fmi2GetRealStatus fmi2GetIntegerStatus fmi2GetBooleanStatus fmi2GetStringStatus"
 ).split()
 
+#: What a model-exchange-only FMI 2.0 FMU exports instead of the co-simulation functions.
+FMI2_CS_ONLY = ("fmi2SetRealInputDerivatives fmi2GetRealOutputDerivatives fmi2DoStep fmi2CancelStep fmi2GetStatus "
+                "fmi2GetRealStatus fmi2GetIntegerStatus fmi2GetBooleanStatus fmi2GetStringStatus").split()
+FMI2_ME = ("fmi2EnterEventMode fmi2NewDiscreteStates fmi2EnterContinuousTimeMode fmi2CompletedIntegratorStep "
+           "fmi2SetTime fmi2SetContinuousStates fmi2GetDerivatives fmi2GetEventIndicators fmi2GetContinuousStates "
+           "fmi2GetNominalsOfContinuousStates").split()
+
 FMI3_REQUIRED = (
     "fmi3GetVersion fmi3SetDebugLogging fmi3InstantiateCoSimulation fmi3FreeInstance "
     "fmi3EnterInitializationMode fmi3ExitInitializationMode fmi3Terminate fmi3Reset "
@@ -135,6 +142,7 @@ class FmuTarget:
     fmi_version: int
     model_identifier: str = ""
     compile_files: list[str] = field(default_factory=list)
+    interfaces: list[str] = field(default_factory=list)
 
     @property
     def output(self) -> Path:
@@ -197,8 +205,11 @@ def _parse(target: FmuTarget) -> None:
     except ET.ParseError as e:
         raise BuildError(f"{target.name}: {_rel(md)} is not well-formed XML: {e}") from None
     cs = root.find("CoSimulation")
+    if cs is None:  # a model-exchange-only FMU
+        cs = root.find("ModelExchange")
     if cs is None:
-        raise BuildError(f"{target.name}: {_rel(md)} has no <CoSimulation> element")
+        raise BuildError(f"{target.name}: {_rel(md)} has no <CoSimulation> or <ModelExchange> element")
+    target.interfaces = [k for k in ("CoSimulation", "ModelExchange") if root.find(k) is not None]
     mid = cs.get("modelIdentifier", "")
     expected = target.name
     if mid != expected:
@@ -211,7 +222,7 @@ def _parse(target: FmuTarget) -> None:
         files = [f.get("name", "") for f in cs.findall("SourceFiles/File")]
         if not files:
             raise BuildError(
-                f"{target.name}: no <SourceFiles><File name=.../></SourceFiles> in <CoSimulation> "
+                f"{target.name}: no <SourceFiles><File name=.../></SourceFiles> in <{cs.tag}> "
                 f"of {_rel(md)}"
             )
     else:
@@ -224,7 +235,10 @@ def _parse(target: FmuTarget) -> None:
 
 def _check_exports(so: Path, target: FmuTarget) -> None:
     lib = ctypes.CDLL(str(so))
-    required = FMI2_REQUIRED if target.fmi_version == 2 else FMI3_REQUIRED
+    if target.fmi_version == 2 and "CoSimulation" not in target.interfaces:
+        required = [f for f in FMI2_REQUIRED if f not in FMI2_CS_ONLY] + FMI2_ME
+    else:
+        required = FMI2_REQUIRED if target.fmi_version == 2 else FMI3_REQUIRED
     missing = [fn for fn in required if not hasattr(lib, fn)]
     if missing:
         raise BuildError(f"{target.name}: the compiled library does not export {', '.join(missing)}")
