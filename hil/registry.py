@@ -23,6 +23,9 @@ NODE_TYPES: dict[str, tuple[str, str]] = {
     "can.bridge": ("hil.drivers.can.bridge", "CanBridge"),
     "can.motor_encoder": ("hil.drivers.can.motor_encoder", "MotorEncoder"),
     "encoder.speed": ("hil.estimation.encoder", "EncoderSpeed"),
+    "kf": ("hil.estimation.kalman", "KalmanFilterNode"),
+    "ekf": ("hil.estimation.kalman", "ExtendedKalmanFilterNode"),
+    "ukf": ("hil.estimation.kalman", "UnscentedKalmanFilterNode"),
     "fmu": ("hil.drivers.fmu.node", "FmuNode"),
     "mavlink.vehicle": ("hil.drivers.mavlink.vehicle", "MavlinkVehicle"),
     "mavlink.x3d": ("hil.drivers.mavlink.x3d", "EmulatedX3D"),
@@ -82,6 +85,11 @@ def _import(module: str, search_path: Sequence[str]) -> ModuleType:
     if here is not None and origin and os.path.realpath(origin).startswith(here + os.sep):
         _FROM_FOLDER[top] = here
     return loaded
+
+
+def import_module(module: str, search_path: Sequence[str] = ()) -> ModuleType:
+    """Import a user's module the way node types are: the folders of ``search_path`` (a scenario's) first."""
+    return _import(module, search_path)
 
 
 def resolve(type_name: str, search_path: Sequence[str] = ()) -> type[Node]:

@@ -112,7 +112,8 @@ class MavlinkVehicle(Node):
         self.o_stats = self.output("stats", MavlinkStats)
         self.scalars = {n: self.output(n, unit=u) for n, u in (
             ("x", "m"), ("y", "m"), ("z", "m"), ("vx", "m/s"), ("vy", "m/s"), ("vz", "m/s"),
-            ("roll", "rad"), ("pitch", "rad"), ("yaw", "rad"), ("altitude", "m"))}
+            ("roll", "rad"), ("pitch", "rad"), ("yaw", "rad"), ("altitude", "m"),
+            ("ax", "m/s^2"), ("ay", "m/s^2"), ("az", "m/s^2"))}
         self.o_link = self.output("link_ok")
         self.output("log", Log)  # declared up front so every layout records it
         self.o_armed = self.output("armed")
@@ -295,6 +296,10 @@ class MavlinkVehicle(Node):
             self.o_imu.publish(HighresImu(time_s=m.time_usec / 1e6, xacc_frd=m.xacc, yacc_frd=m.yacc,
                                           zacc_frd=m.zacc, xgyro_frd=m.xgyro, ygyro_frd=m.ygyro, zgyro_frd=m.zgyro,
                                           abs_pressure_hpa=m.abs_pressure, temperature_c=m.temperature))
+            sc = self.scalars  # the accelerometer (body FRD) as Scalars, for estimators
+            sc["ax"].publish(value=m.xacc)
+            sc["ay"].publish(value=m.yacc)
+            sc["az"].publish(value=m.zacc)
         elif mid == M.MAVLINK_MSG_ID_SYS_STATUS:
             self.o_sys.publish(SysStatus(voltage_v=m.voltage_battery / 1e3, current_a=m.current_battery / 100,
                                          battery_remaining=m.battery_remaining / 100, load=m.load / 1000,

@@ -47,6 +47,24 @@ class Vector(Message):
     names: list[str] = []
 
 
+class Estimate(Message):
+    """A state estimate: the mean ``x`` and covariance ``P`` by state name (``P[a][b]`` = cov(a, b)), so a
+    recording addresses ``x.vx`` and ``P.vx.vx`` by name."""
+
+    x: dict[str, float]
+    P: dict[str, dict[str, float]]
+
+
+class Innovation(Message):
+    """A filter's measurement update: the residual ``y = z - h(x)`` and its covariance ``S`` by measurement
+    component, and the normalised innovation squared ``nis = yᵀ S⁻¹ y`` over ``dim`` components."""
+
+    y: dict[str, float]
+    S: dict[str, dict[str, float]]
+    nis: float
+    dim: int
+
+
 class Record(Message):
     """Named fields, for driver messages whose layout comes from a database (a DBC message, a MAVLink message)."""
 
@@ -61,7 +79,7 @@ class Log(Message):
 
 
 SCHEMAS: dict[str, type[Message]] = {
-    cls.__name__: cls for cls in (Scalar, Vector3, Quaternion, Pose2D, Vector, Record, Log)
+    cls.__name__: cls for cls in (Scalar, Vector3, Quaternion, Pose2D, Vector, Estimate, Innovation, Record, Log)
 }
 
 

@@ -11,6 +11,8 @@ from .spec import (
     Bounds,
     Check,
     Latency,
+    Nees,
+    Nis,
     Overshoot,
     RiseTime,
     Rmse,
@@ -23,7 +25,7 @@ from .store import ArrayStore, SignalStore, missing_signal
 from .values import fmt_value
 
 __all__ = [
-    "KINDS", "ArrayStore", "Bounds", "Check", "CheckResult", "Latency", "LatencyResult", "Overshoot",
+    "KINDS", "ArrayStore", "Bounds", "Check", "CheckResult", "Latency", "LatencyResult", "Nees", "Nis", "Overshoot",
     "RiseTime", "Rmse", "SettlingTime", "SignalStore", "SteadyStateError", "StepMetrics", "Within",
     "canonical_ref", "entry_index", "evaluate", "first_change", "fmt_value", "latency", "missing_signal",
     "rmse", "step_metrics", "zoh",

@@ -12,10 +12,13 @@ import numpy as np
 from hil.time.duration import to_ns
 
 from . import metrics
+from .consistency import Unevaluable, evaluate_nees, evaluate_nis
 from .spec import (
     Bounds,
     Check,
     Latency,
+    Nees,
+    Nis,
     Overshoot,
     RiseTime,
     Rmse,
@@ -282,6 +285,15 @@ def _latency(c: Latency, store: SignalStore) -> CheckResult:
                    at_s=res.response_t / 1e9)
 
 
+def _consistency(c: Nees | Nis, store: SignalStore) -> CheckResult:
+    start, end = _span(c, store)
+    try:
+        ok, value, limit, message = (evaluate_nees if isinstance(c, Nees) else evaluate_nis)(c, store, start, end)
+    except Unevaluable as exc:
+        raise _Unevaluable(str(exc)) from None
+    return _result(c, ok, value, limit, "", message)
+
+
 _EVALUATORS: dict[type, Callable[..., CheckResult]] = {
     RiseTime: _rise_time,
     SettlingTime: _settling_time,
@@ -291,4 +303,6 @@ _EVALUATORS: dict[type, Callable[..., CheckResult]] = {
     Bounds: _bounds,
     Within: _within,
     Latency: _latency,
+    Nees: _consistency,
+    Nis: _consistency,
 }

@@ -66,6 +66,10 @@ class _CheckBase(msgspec.Struct, tag_field="kind", forbid_unknown_fields=True, k
         """The name shown in reports: the user's ``name`` or ``kind(signal)``."""
         return self.name or f"{self.kind}({self.signal})"
 
+    def signals(self) -> list[str]:
+        """Every signal the check reads (what a run must record for it)."""
+        return [r for r in (getattr(self, f, None) for f in ("signal", "ref", "source")) if isinstance(r, str)]
+
     def window_ns(self) -> tuple[int, int | None]:
         """(start, end) in ns; end None means 'the end of the run'."""
         if self.window is None:
@@ -206,7 +210,76 @@ class Latency(_CheckBase, tag="latency", kw_only=True):
         return self.name or f"latency({self.source} -> {self.signal})"
 
 
-Check = RiseTime | SettlingTime | Overshoot | SteadyStateError | Rmse | Bounds | Within | Latency
+class Truth(msgspec.Struct, forbid_unknown_fields=True, kw_only=True):
+    """A ground-truth signal for one state, mapped into the estimate's frame: ``scale * signal + offset``
+    (``scale: -1`` turns an ENU z into a NED one); ``wrap`` is the period an angle's error wraps at (2π)."""
+
+    signal: str
+    scale: float = 1.0
+    offset: float = 0.0
+    wrap: float | None = None
+
+    def __post_init__(self) -> None:
+        _check_ref(self.signal, "truth signal")
+        if self.wrap is not None and self.wrap <= 0:
+            raise ValueError(f"wrap: must be positive, got {self.wrap!r}")
+
+
+def _check_confidence(value: Fraction) -> float:
+    c = to_fraction(value, "confidence")
+    if not 0.0 < c < 1.0:
+        raise ValueError(f"confidence: expected a fraction between 0 and 1 such as '95%', got {value!r}")
+    return c
+
+
+class Nees(_CheckBase, tag="nees", kw_only=True):
+    """Mean normalised estimation error squared of an estimate against ground truth, inside its chi-square
+    acceptance interval: ``signal`` is a ``hil.Estimate`` port (a filter's ``estimate``), ``truth`` maps state
+    names to truth signals (a subset of the states: their block of P is used). With N estimates of n states
+    and a consistent filter, N·mean is chi-square with N·n degrees of freedom; the check passes when the mean
+    lies in the two-sided interval at ``confidence``.
+
+    Estimation errors are correlated from one step to the next, which the interval does not allow for:
+    ``spacing`` uses estimates at least that far apart (about the filter's settling time). ``delay`` compares
+    the estimate at t with the truth at t - delay (a measurement pipeline's latency)."""
+
+    truth: dict[str, str | Truth]
+    confidence: Fraction = 0.95
+    delay: Duration = 0
+    spacing: Duration = 0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.truth:
+            raise ValueError("truth: name at least one state and its ground-truth signal")
+        for ref in self.truth.values():
+            if isinstance(ref, str):
+                _check_ref(ref, "truth")
+        _check_confidence(self.confidence)
+        _check_duration(self.delay, "delay")
+        _check_duration(self.spacing, "spacing")
+
+    def truths(self) -> dict[str, Truth]:
+        return {k: Truth(signal=v) if isinstance(v, str) else v for k, v in self.truth.items()}
+
+    def signals(self) -> list[str]:
+        return [self.signal] + [t.signal for t in self.truths().values()]
+
+
+class Nis(_CheckBase, tag="nis", kw_only=True):
+    """Mean normalised innovation squared of a filter's updates inside its chi-square acceptance interval:
+    ``signal`` is a ``hil.Innovation`` port (``innovation_<group>``); the sum of the NIS of N updates of
+    dimensions d_k is chi-square with Σd_k degrees of freedom (innovations of a consistent filter are
+    white, so no spacing is needed)."""
+
+    confidence: Fraction = 0.95
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_confidence(self.confidence)
+
+
+Check = RiseTime | SettlingTime | Overshoot | SteadyStateError | Rmse | Bounds | Within | Latency | Nees | Nis
 
 #: The kinds a scenario may name, for docs and error messages.
 KINDS = tuple(c.__struct_config__.tag for c in Check.__args__)  # type: ignore[attr-defined]

@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from hil.checks import Bounds, Check, Latency, SignalStore, canonical_ref
+from hil.checks import Bounds, Check, Latency, Nees, Nis, SignalStore, canonical_ref
 from hil.checks.spec import _Referenced
 
 
@@ -36,7 +36,10 @@ def plot_specs(checks: list[Check]) -> list[PlotSpec]:
     """One PlotSpec per checked signal, in order of first appearance, merging what its checks name."""
     acc: dict[str, dict[str, list]] = {}
     for c in checks:
-        d = acc.setdefault(canonical_ref(c.signal), {"refs": [], "targets": [], "limits": [], "windows": []})
+        if isinstance(c, Nees):  # a covariance, not a curve: the result's message says it all
+            continue
+        signal = f"{c.signal}.nis" if isinstance(c, Nis) else c.signal
+        d = acc.setdefault(canonical_ref(signal), {"refs": [], "targets": [], "limits": [], "windows": []})
         if isinstance(c, _Referenced):
             (d["refs"].append(canonical_ref(c.ref)) if c.ref else d["targets"].append(float(c.target)))
         if isinstance(c, Latency):

@@ -46,7 +46,7 @@ class Plan:
         """Every signal the checks and plots read ("node/port" or "node/port.field")."""
         refs = list(self.scenario.outputs.plots)
         for check in self.scenario.checks:
-            refs += [r for r in (getattr(check, f, None) for f in ("signal", "ref", "source")) if isinstance(r, str)]
+            refs += check.signals()
         return refs
 
     def checked(self, topic: str) -> bool:
