@@ -5,6 +5,11 @@ A consistent filter's errors match its own covariance: the normalised estimation
 squared ``yᵀ S⁻¹ y`` of a d-dimensional update chi-square with d. Over a run the sums are chi-square with
 the summed degrees of freedom, which gives a two-sided interval for the mean at a stated confidence
 (Bar-Shalom, Li, Kirubarajan, *Estimation with Applications to Tracking and Navigation*, §5.4).
+
+Innovations of a consistent filter are white, so the NIS terms are independent. Estimation errors are not:
+one run's NEES sequence is correlated over the filter's time constant, so its interval is that of the
+effective number of independent terms (N over the integrated autocorrelation time of the sequence) —
+the test Bar-Shalom states for N independent Monte Carlo runs, applied to one run.
 """
 
 from __future__ import annotations
@@ -38,6 +43,21 @@ def nees_series(est: np.ndarray, cov: np.ndarray, truth: np.ndarray,
         if w is not None:
             e[:, i] -= w * np.floor(e[:, i] / w + 0.5)
     return np.einsum("ki,ki->k", e, np.linalg.solve(cov, e[..., None])[..., 0])
+
+
+def effective_count(series: np.ndarray) -> float:
+    """How many independent samples a correlated series is worth: N / τ, with τ = 1 + 2 Σ ρ_k the integrated
+    autocorrelation time, summed until the autocorrelation ρ_k first drops to zero or below (1 <= result <= N)."""
+    n = series.size
+    x = series - series.mean()
+    var = float(x @ x)
+    if n < 3 or var == 0.0:
+        return float(n)
+    f = np.fft.rfft(x, 2 * n)
+    acf = np.fft.irfft(f * np.conj(f))[:n] / var
+    stop = np.nonzero(acf[1:] <= 0.0)[0]
+    tau = 1.0 + 2.0 * float(acf[1:1 + (stop[0] if stop.size else n - 1)].sum())
+    return float(min(n, max(1.0, n / tau)))
 
 
 def _spaced(t: np.ndarray, spacing_ns: int) -> np.ndarray:
@@ -87,12 +107,13 @@ def evaluate_nees(c: Nees, store, start: int, end: int) -> tuple[bool, float, st
     keep = _spaced(t, to_ns(c.spacing))
     nees = nees_series(est[keep], cov[keep], ref[keep], [truths[a].wrap for a in names])
     count = int(keep.size)
+    independent = effective_count(nees)
     conf = to_fraction(c.confidence, "confidence")
-    lo, hi = chi2_interval(count * n, count, conf)
+    lo, hi = chi2_interval(independent * n, independent, conf)
     mean = float(np.mean(nees))
     ok, limit, phrase = _verdict(mean, lo, hi, conf)
-    return ok, mean, limit, (f"mean NEES {fmt_num(mean)} of {n} states ({', '.join(names)}) over {count} estimates, "
-                             f"{phrase} (expected {n})")
+    return ok, mean, limit, (f"mean NEES {fmt_num(mean)} of {n} states ({', '.join(names)}) over {count} estimates "
+                             f"(worth {independent:.0f} independent ones), {phrase} (expected {n})")
 
 
 def evaluate_nis(c: Nis, store, start: int, end: int) -> tuple[bool, float, str, str]:

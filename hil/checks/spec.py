@@ -239,9 +239,10 @@ class Nees(_CheckBase, tag="nees", kw_only=True):
     and a consistent filter, N·mean is chi-square with N·n degrees of freedom; the check passes when the mean
     lies in the two-sided interval at ``confidence``.
 
-    Estimation errors are correlated from one step to the next, which the interval does not allow for:
-    ``spacing`` uses estimates at least that far apart (about the filter's settling time). ``delay`` compares
-    the estimate at t with the truth at t - delay (a measurement pipeline's latency)."""
+    Estimation errors are correlated from one step to the next: the interval is that of the effective number
+    of independent estimates (N over the NEES sequence's integrated autocorrelation time); ``spacing`` also
+    thins the estimates to at least that far apart. ``delay`` compares the estimate at t with the truth at
+    t - delay (a measurement pipeline's latency)."""
 
     truth: dict[str, str | Truth]
     confidence: Fraction = 0.95

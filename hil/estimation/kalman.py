@@ -154,6 +154,8 @@ class _KalmanNode(Node):
     # -- the step --------------------------------------------------------------------------------------
     def step(self, t_ns: int) -> None:
         if any(c.msg is None for c in self.controls):
+            # x0 is the state at the step before the inputs are in: the first prediction spans one period
+            self.last_t = t_ns
             return
         u = np.array([c.msg.value for c in self.controls])
         if self.model.control is not None:
