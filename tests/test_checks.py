@@ -169,6 +169,107 @@ def test_rmse_against_target_in_window():
     assert r.value == pytest.approx(1.0) and r.passed is False
 
 
+def test_rmse_against_truth_in_another_frame_and_behind_a_pipeline():
+    """An estimate in NED, 20 ms behind the ENU truth it tracks: zero error once mapped and delayed."""
+    t = _t(200)
+    truth = np.sin(t / 1e8)
+    est_t = t[20:]
+    est = -truth[:-20]  # the truth of 20 ms earlier, z up -> z down
+    plain = _one({"kind": "rmse", "signal": "kf/z", "ref": "x3d/z_enu"}, {"kf/z": (est_t, est), "x3d/z_enu": (t, truth)})
+    mapped = _one({"kind": "rmse", "signal": "kf/z", "ref": "x3d/z_enu", "ref_scale": -1, "delay": "20ms", "max": 1e-12},
+                  {"kf/z": (est_t, est), "x3d/z_enu": (t, truth)})
+    assert plain.value > 0.5 and mapped.value == 0.0 and mapped.passed
+
+
+# --- nees, nis -------------------------------------------------------------------------------------------
+
+
+def _estimates(n: int, scale: float, seed: int = 1, rho: float = 0.0):
+    """A 2-state estimate with covariance diag(1, 4) whose errors have covariance scale * diag(1, 4) (AR(1)
+    in time with correlation rho), and the truth it estimates."""
+    rng = np.random.default_rng(seed)
+    t = _t(n)
+    e = np.zeros((n, 2))
+    for k in range(n):
+        w = rng.standard_normal(2) * np.sqrt([1.0, 4.0]) * math.sqrt(scale)
+        e[k] = w if k == 0 else rho * e[k - 1] + math.sqrt(1 - rho * rho) * w
+    truth = np.column_stack([np.sin(t / 1e8), np.cos(t / 1e8)])
+    est = truth + e
+    sig = {"f/estimate.x.a": (t, est[:, 0]), "f/estimate.x.b": (t, est[:, 1]),
+           "f/estimate.P.a.a": (t, np.ones(n)), "f/estimate.P.b.b": (t, np.full(n, 4.0)),
+           "f/estimate.P.a.b": (t, np.zeros(n)), "f/estimate.P.b.a": (t, np.zeros(n)),
+           "sim/a": (t, truth[:, 0]), "sim/b": (t, truth[:, 1])}
+    return sig
+
+
+NEES = {"kind": "nees", "signal": "f/estimate", "truth": {"a": "sim/a", "b": "sim/b"}}
+
+
+def test_nees_accepts_a_consistent_estimate_and_rejects_over_and_under_confident_ones():
+    ok = _one(NEES, _estimates(2000, 1.0))
+    assert ok.passed and ok.value == pytest.approx(2.0, abs=0.2) and "expected 2" in ok.message
+    lo, hi = (float(x) for x in ok.limit.strip("[]").split(","))
+    assert lo < 2.0 < hi and hi - lo < 0.4  # 2000 independent estimates: a sharp test
+    over = _one(NEES, _estimates(2000, 2.0))
+    under = _one(NEES, _estimates(2000, 0.5))
+    assert not over.passed and "above the 95 % interval" in over.message
+    assert not under.passed and "below the 95 % interval" in under.message
+
+
+def test_nees_interval_widens_for_correlated_errors():
+    """Errors correlated over ~100 samples are worth ~20 independent ones of 2000: the interval says so."""
+    r = _one(NEES, _estimates(2000, 1.0, rho=0.98))
+    assert "worth" in r.message
+    worth = float(r.message.split("worth ")[1].split()[0])
+    assert 5 < worth < 100
+    lo, hi = (float(x) for x in r.limit.strip("[]").split(","))
+    assert hi - lo > 1.0
+
+
+def test_nees_maps_truth_and_wraps_angles():
+    t = _t(500)
+    rng = np.random.default_rng(2)
+    truth = np.remainder(t / 1e8 + math.pi, 2 * math.pi) - math.pi  # wraps
+    est = np.remainder(truth + 0.1 * rng.standard_normal(500) + math.pi, 2 * math.pi) - math.pi
+    sig = {"f/estimate.x.psi": (t, -est), "f/estimate.P.psi.psi": (t, np.full(500, 0.01)), "sim/yaw": (t, truth)}
+    spec = {"kind": "nees", "signal": "f/estimate",
+            "truth": {"psi": {"signal": "sim/yaw", "scale": -1, "wrap": 2 * math.pi}}}
+    r = _one(spec, sig)
+    assert r.passed and r.value == pytest.approx(1.0, abs=0.2)
+    unwrapped = _one(spec | {"truth": {"psi": {"signal": "sim/yaw", "scale": -1}}}, sig)
+    assert not unwrapped.passed
+
+
+def test_nis_sums_degrees_of_freedom_over_updates_of_any_dimension():
+    rng = np.random.default_rng(4)
+    dims = np.where(np.arange(1000) % 3 == 0, 3, 1)  # a 3-D update every third time, 1-D otherwise
+    nis = np.array([rng.chisquare(d) for d in dims])
+    t = _t(1000)
+    sig = {"f/innovation_pose.nis": (t, nis), "f/innovation_pose.dim": (t, dims.astype(float))}
+    r = _one({"kind": "nis", "signal": "f/innovation_pose"}, sig)
+    assert r.passed and "(1668 degrees of freedom)" in r.message
+    bad = _one({"kind": "nis", "signal": "f/innovation_pose"}, {**sig, "f/innovation_pose.nis": (t, nis / 100)})
+    assert not bad.passed and "below" in bad.message
+
+
+def test_consistency_checks_say_why_they_cannot_be_evaluated():
+    r = _one(NEES | {"window": ["10s", "20s"]}, _estimates(100, 1.0))
+    assert not r.passed and "no estimates of f/estimate in the window" in r.message
+    r = _one({"kind": "nis", "signal": "f/nothing"}, _estimates(10, 1.0))
+    assert not r.passed and "cannot evaluate" in r.message
+
+
+@pytest.mark.parametrize("entry,message", [
+    ({"kind": "nees", "signal": "f/estimate", "truth": {}}, "truth: name at least one state"),
+    (NEES | {"confidence": "120%"}, "confidence: expected a fraction between 0 and 1"),
+    ({"kind": "nis", "signal": "f/innovation", "confidence": 1.0}, "confidence: expected a fraction between 0 and 1"),
+    (NEES | {"truth": {"a": "nonsense"}}, "truth: expected a signal such as 'node/port'"),
+])
+def test_consistency_check_specs_are_validated(entry, message):
+    with pytest.raises(msgspec.ValidationError, match=message):
+        _checks(entry)
+
+
 def test_bounds_fails_at_first_violating_sample():
     t = _t(20)
     y = np.arange(20, dtype=float)

@@ -8,6 +8,7 @@ from hil.scenario import load
 from tests.conftest import ROOT
 
 LQG = ROOT / "scenarios" / "x3d_lqg.yaml"
+MOTOR_KF = ROOT / "scenarios" / "motor_speed_kf.yaml"
 
 
 def _failed(res):
@@ -30,3 +31,10 @@ def test_lqg_with_r_times_100_fails_nees_and_nis(tmp_path):
     failed = {r.kind: r for r in res.results if not r.passed}
     assert {"nees", "nis"} <= set(failed), _failed(res)  # (the noisier estimate also costs the LQR its z step)
     assert "below" in failed["nis"].message and "below" in failed["nees"].message
+
+
+def test_motor_speed_from_a_kalman_filter_beats_differencing_a_noisy_encoder(tmp_path):
+    res = run(load(str(MOTOR_KF)), out_dir=str(tmp_path))
+    assert res.exit_code == PASSED, _failed(res)
+    rmse = {r.name: r.value for r in res.results if r.kind == "rmse"}
+    assert rmse["kf speed error"] < 0.7 * rmse["encoder.speed error"]

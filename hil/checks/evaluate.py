@@ -204,10 +204,10 @@ def _ref_text(c: _Referenced) -> str:
 def _rmse(c: Rmse, store: SignalStore) -> CheckResult:
     start, end = _span(c, store)
     t, y = _windowed(store, c.signal, start, end)
-    r, ok = _reference_on(c, store, t)
+    r, ok = _reference_on(c, store, t - to_ns(c.delay))
     if not ok.any():
         raise _Unevaluable(f"{c.ref} has no sample before the end of the window {_span_text(start, end)}")
-    value = metrics.rmse(y[ok], r[ok])
+    value = metrics.rmse(y[ok], c.ref_scale * r[ok])
     passed, lim, phrase = _compare(value, c.max, "")
     return _result(c, passed, value, lim, "", f"rmse vs {_ref_text(c)} {phrase} over {int(ok.sum())} samples")
 

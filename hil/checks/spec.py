@@ -155,9 +155,18 @@ class SteadyStateError(_Referenced, tag="steady_state_error", kw_only=True):
 
 
 class Rmse(_Referenced, tag="rmse", kw_only=True):
-    """Root-mean-square error of the signal against the reference (zero-order hold), in signal units."""
+    """Root-mean-square error of the signal against the reference (zero-order hold), in signal units.
+
+    Against ground truth in another frame or behind a pipeline: the reference is ``ref_scale`` times its
+    value at t - ``delay`` (``ref_scale: -1`` turns an ENU z into a NED one)."""
 
     max: float | None = None
+    ref_scale: float = 1.0
+    delay: Duration = 0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_duration(self.delay, "delay")
 
 
 class Bounds(_CheckBase, tag="bounds", kw_only=True):
