@@ -85,6 +85,36 @@ def test_kf_is_consistent_with_its_noise_and_fails_with_r_times_100():
     assert "below the 95 % interval" in nees.message and "below the 95 % interval" in nis.message
 
 
+def test_kf_constant_acceleration_is_consistent():
+    """White jerk of spectral density q, its exact discretisation, position measured every other step."""
+    n, q, r = 2000, 20.0, 1e-4
+    rng = np.random.default_rng(9)
+    F = np.array([[1, DT, DT * DT / 2], [0, 1, DT], [0, 0, 1]])
+    Q = q * np.array([[DT ** 5 / 20, DT ** 4 / 8, DT ** 3 / 6], [DT ** 4 / 8, DT ** 3 / 3, DT ** 2 / 2],
+                      [DT ** 3 / 6, DT ** 2 / 2, DT]])
+    L = np.linalg.cholesky(Q)
+    x, truth = np.array([0.0, 0.5, -0.2]), []
+    for k in range(n):
+        if k:
+            x = F @ x + L @ rng.standard_normal(3)
+        truth.append(x)
+    truth = np.array(truth)
+    x0 = truth[0] + np.sqrt([1e-4, 1e-2, 1e-2]) * rng.standard_normal(3)
+    node = KalmanFilterNode("kf", KalmanFilterNode.Params(
+        model="constant_acceleration", model_params={"unit": "m"}, q=q, R={"position": r},
+        x0=dict(zip(("pos", "vel", "acc"), x0)), P0={"pos": 1e-4, "vel": 1e-2, "acc": 1e-2}))
+    with Harness(node, periods={"kf": DT_NS}) as h:
+        for k in range(2, n, 2):
+            h.feed("position", truth[k, 0] + math.sqrt(r) * rng.standard_normal(), at=k * DT_NS - 1)
+        h.run(until=n * DT_NS)
+        ts = [k * DT_NS for k in range(n)]
+        store = signals(h, "kf", {f"sim/{a}": (ts, truth[:, i]) for i, a in enumerate(("pos", "vel", "acc"))})
+    assert [node.outputs[a].unit for a in ("pos", "vel", "acc")] == ["m", "m/s", "m/s^2"]
+    nees = check(store, kind="nees", signal="kf/estimate", truth={a: f"sim/{a}" for a in ("pos", "vel", "acc")})
+    nis = check(store, kind="nis", signal="kf/innovation_position")
+    assert nees.passed and nis.passed, (nees.message, nis.message)
+
+
 def test_kf_predicts_every_step_and_updates_when_a_measurement_arrives():
     h, _, meas = run_cv(R=0.01, n=200, every=5)
     innov = h.published("innovation_position")

@@ -20,6 +20,7 @@ rate and pose).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -93,6 +94,14 @@ class Model:
     @property
     def dim(self) -> int:
         return len(self.states)
+
+
+@functools.lru_cache(maxsize=64)
+def _white_noise_block(dt: float) -> np.ndarray:
+    """filterpy's 2-state continuous white noise over dt for a unit spectral density (slow to build: cached)."""
+    block = Q_continuous_white_noise(2, dt, 1.0)
+    block.flags.writeable = False
+    return block
 
 
 def wrap_angle(a: float | np.ndarray) -> Any:
@@ -242,7 +251,7 @@ def planar_odometry(drive: str = "unicycle", speed_noise_std: float = 0.05, yaw_
         psi_m = x[2] + 0.5 * x[3] * dt
         c, s = math.cos(psi_m), math.sin(psi_m)
         return np.array([x[0] + dt * (c * vx - s * vy), x[1] + dt * (s * vx + c * vy),
-                         float(wrap_angle(x[2] + x[3] * dt)), x[3]])
+                         math.remainder(x[2] + x[3] * dt, TWO_PI), x[3]])
 
     def F(x: Vec, u: Vec, dt: float) -> np.ndarray:
         vx, vy = body(u)
@@ -254,10 +263,14 @@ def planar_odometry(drive: str = "unicycle", speed_noise_std: float = 0.05, yaw_
 
     def Qd(x: Vec, u: Vec, dt: float, qv: Vec) -> np.ndarray:
         q = np.zeros((4, 4))
-        c, s = math.cos(x[2]), math.sin(x[2])
-        rot = np.array([[c, -s], [s, c]]) if omni else np.array([[c], [s]])
-        q[:2, :2] = float(qv[0]) * dt * dt * (rot @ rot.T)
-        q[2:, 2:] = Q_continuous_white_noise(2, dt, float(qv[1]))
+        sv = float(qv[0]) * dt * dt
+        if omni:  # isotropic in the body frame: the same in the world
+            q[0, 0] = q[1, 1] = sv
+        else:  # along the heading only
+            c, s = math.cos(x[2]), math.sin(x[2])
+            q[0, 0], q[0, 1], q[1, 1] = sv * c * c, sv * c * s, sv * s * s
+            q[1, 0] = q[0, 1]
+        q[2:, 2:] = float(qv[1]) * _white_noise_block(dt)
         return q
 
     H_w = np.array([[0.0, 0.0, 0.0, 1.0]])
