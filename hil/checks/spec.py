@@ -278,7 +278,11 @@ class Nees(_CheckBase, tag="nees", kw_only=True):
         return {k: Truth(signal=v) if isinstance(v, str) else v for k, v in self.truth.items()}
 
     def signals(self) -> list[str]:
-        return [self.signal] + [t.signal for t in self.truths().values()]
+        """The estimate's fields it reads (``x.a`` and the upper triangle of ``P``) and the truths."""
+        names = list(self.truth)
+        fields = [f"{self.signal}.x.{a}" for a in names]
+        fields += [f"{self.signal}.P.{a}.{b}" for i, a in enumerate(names) for b in names[i:]]
+        return fields + [t.signal for t in self.truths().values()]
 
 
 class Nis(_CheckBase, tag="nis", kw_only=True):
@@ -292,6 +296,9 @@ class Nis(_CheckBase, tag="nis", kw_only=True):
     def __post_init__(self) -> None:
         super().__post_init__()
         _check_confidence(self.confidence)
+
+    def signals(self) -> list[str]:
+        return [f"{self.signal}.nis", f"{self.signal}.dim"]
 
 
 Check = RiseTime | SettlingTime | Overshoot | SteadyStateError | Rmse | Bounds | Within | Latency | Nees | Nis
