@@ -28,6 +28,9 @@ NODE_TYPES: dict[str, tuple[str, str]] = {
     "mavlink.x3d": ("hil.drivers.mavlink.x3d", "EmulatedX3D"),
     "lqr": ("hil.control.lqr", "LQR"),
     "position": ("hil.control.position", "PositionController"),
+    "x3d.pid": ("hil.control.cascade", "X3DPID"),
+    "x3d.fuzzy": ("hil.control.fuzzy", "X3DFuzzy"),
+    "x3d.mrac": ("hil.control.mrac", "X3DMRAC"),
 }
 
 _ENTRY_GROUP = "hil.nodes"
