@@ -1,4 +1,4 @@
-"""The ``hil`` command: run, validate, list, schema, replay, bus echo|hz, router, node run, fmu info.
+"""The ``hil`` command: run, validate, list, schema, replay, report, bus echo|hz, router, node run, fmu info.
 
 Exit codes: 0 passed, 1 a check failed, 2 invalid input, 3 a run-time fault.
 """
@@ -231,6 +231,37 @@ def cmd_replay(args) -> int:
                   scenario=args.checks)
 
 
+def cmd_report(args) -> int:
+    """``hil report x3d [RUN...]``: the X3D paper's Tables 6-8 beside the runs (run the scenarios first if
+    no run folder is given)."""
+    from hil.report.paper import write_paper_report
+
+    run_dirs = list(args.runs)
+    if not run_dirs:
+        from hil.runner.run import run
+        from hil.scenario.loader import load
+
+        scenarios = sorted(Path(args.scenarios).glob("*.yaml"))
+        if not scenarios:
+            console.print(f"[red]error:[/] no scenarios in {args.scenarios}")
+            return INVALID
+        for path in scenarios:
+            out_dir = os.path.join(args.out, path.stem)
+            res = run(load(str(path)), out_dir=out_dir, console=console, progress=not args.quiet)
+            if res.exit_code not in (PASSED, FAILED):
+                console.print(f"[red]error:[/] {path}: {res.error}")
+                return res.exit_code
+            console.print(f"{path}: {'passed' if res.exit_code == PASSED else 'checks failed'} -> {out_dir}")
+            run_dirs.append(out_dir)
+    try:
+        path = write_paper_report(run_dirs, args.out)
+    except (ValueError, KeyError) as exc:
+        console.print(f"[red]error:[/] {exc.args[0] if exc.args else exc}")
+        return INVALID
+    out.print(f"paper report: {path}")
+    return PASSED
+
+
 def cmd_bus(args) -> int:
     from hil.bus.tools import echo, hz
 
@@ -299,6 +330,14 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--run", default="replay", help="run id to publish under (hil/<run>/...)")
     rp.add_argument("--checks", metavar="SCENARIO", help="evaluate this scenario's checks on the recording instead")
     rp.set_defaults(fn=cmd_replay)
+
+    rep = sub.add_parser("report", help="a paper's tables beside runs (x3d: Shakeel et al. 2022, Tables 6-8)")
+    rep.add_argument("paper", choices=["x3d"])
+    rep.add_argument("runs", nargs="*", help="run folders (default: run every scenario of --scenarios first)")
+    rep.add_argument("--scenarios", default="scenarios/x3d_paper", help="folder of the scenarios to run")
+    rep.add_argument("--out", default=os.path.join("runs", "x3d_paper"), help="output folder")
+    rep.add_argument("-q", "--quiet", action="store_true")
+    rep.set_defaults(fn=cmd_report)
 
     b = sub.add_parser("bus", help="live introspection")
     b.add_argument("action", choices=["echo", "hz"])

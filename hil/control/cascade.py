@@ -28,7 +28,7 @@ from typing import Literal
 
 import msgspec
 
-from .quad import Derivative, QuadController, QuadParams, QuadState, clip, ebh
+from .quad import Derivative, QuadController, QuadParams, QuadState, TorqueToRate, clip, ebh
 
 
 
@@ -58,11 +58,16 @@ class X3DPIDParams(QuadParams):
 class X3DPID(QuadController):
     Params = X3DPIDParams
 
+    def setup(self) -> None:
+        super().setup()
+        p = self.params
+        self.body = TorqueToRate(p.inertia, p.rate_max, p.yaw_rate_max)
+
     def start(self, t_ns: int) -> None:
         self.i = [0.0] * 6  # integrators: x, y, z, roll, pitch, yaw
         self.d = [Derivative() for _ in range(3)]  # attitude errors
         self.last_t: int | None = None
-        self.w = [0.0, 0.0, 0.0]  # Euler-angle rates of the torque reading's rigid body
+        self.body.reset()
 
     def _integrate(self, k: int, ki: float, e: float, dt: float) -> float:
         if ki:
@@ -74,20 +79,23 @@ class X3DPID(QuadController):
         dt = (t_ns - self.last_t) / 1e9 if self.last_t is not None else 0.0
         self.last_t = t_ns
         ex, ey, ez = s.x_ref - s.x, s.y_ref - s.y, s.z_ref - s.z
-        # ẍ = g·pitch, ÿ = −g·roll: positive pitch moves +x, positive roll moves −y
-        torque = p.attitude_output == "torque"
-        scale = 1.0 / p.g if torque else 1.0  # an acceleration set-point -> an angle
         ux = p.kp_xy * ex - p.kd_xy * s.vx + self._integrate(0, p.ki_xy, ex, dt)
         uy = p.kp_xy * ey - p.kd_xy * s.vy + self._integrate(1, p.ki_xy, ey, dt)
+        dthrust = p.kp_z * ez - p.kd_z * s.vz + self._integrate(2, p.ki_z, ez, dt)
+        return self.attitude(s, ux, uy, dthrust, dt)
+
+    def attitude(self, s: QuadState, ux: float, uy: float, dthrust: float, dt: float):
+        """The inner loops: x/y outputs (m/s², or rad in the rate reading) -> attitude set-points -> the
+        attitude PIDs -> body rates; (p, q, r, δT)."""
+        p = self.params
+        torque = p.attitude_output == "torque"
+        scale = 1.0 / p.g if torque else 1.0  # an acceleration set-point -> an angle
+        # ẍ = g·pitch, ÿ = −g·roll: positive pitch moves +x, positive roll moves −y
         pitch_d = clip(scale * ux, p.tilt_max)
         roll_d = -clip(scale * uy, p.tilt_max)
-        dthrust = p.kp_z * ez - p.kd_z * s.vz + self._integrate(2, p.ki_z, ez, dt)
-        w = self.w
+        w = [0.0, 0.0, 0.0]
         for k, e in ((0, roll_d - s.roll), (1, pitch_d - s.pitch), (2, -s.yaw_err)):
             de = self.d[k].update(s.t_att, e)
             u = p.kp_att * e + p.kd_att * de + self._integrate(3 + k, p.ki_att, e, dt)
-            if torque:  # ω̇ = τ / I on the rigid body, held within the rate limits
-                w[k] = clip(w[k] + u / p.inertia[k] * dt, p.yaw_rate_max if k == 2 else p.rate_max)
-            else:
-                w[k] = u
+            w[k] = self.body.update(k, u, dt) if torque else u
         return (*ebh(s.roll, s.pitch, w[0], w[1], w[2]), dthrust)

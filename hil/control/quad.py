@@ -147,3 +147,28 @@ class Derivative:
             self.value = (v - self._v) * 1e9 / (t_ns - self._t)
             self._t, self._v = t_ns, v
         return self.value
+
+
+class TorqueToRate:
+    """Euler-angle rates of a rigid body driven by attitude torques: ω̇ = τ / I, held within the rate limits.
+
+    It lets a controller written for a torque-actuated X3D (the paper's Simulink plant, with Table 2's
+    inertias) command the rate-commanded vehicle: the rates the body would have are the rate command."""
+
+    __slots__ = ("w", "inertia", "limits")
+
+    def __init__(self, inertia: list[float], rate_max: float, yaw_rate_max: float):
+        if len(inertia) != 3 or min(inertia) <= 0:
+            from hil.node import NodeError
+
+            raise NodeError(f"inertia: expected three positive values (I_xx, I_yy, I_zz), got {inertia}")
+        self.w = [0.0, 0.0, 0.0]
+        self.inertia = inertia
+        self.limits = (rate_max, rate_max, yaw_rate_max)
+
+    def reset(self) -> None:
+        self.w = [0.0, 0.0, 0.0]
+
+    def update(self, k: int, torque: float, dt: float) -> float:
+        self.w[k] = clip(self.w[k] + torque / self.inertia[k] * dt, self.limits[k])
+        return self.w[k]

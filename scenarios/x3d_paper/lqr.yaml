@@ -2,10 +2,10 @@ name: x3d_paper_lqr
 description: >
   Shakeel et al. 2022 (Appl. Sci. 12, 9254), LQR (python-control, Eq. 25) with Q = I and R = I in place of the missing Eq. 24: the X3D on
   the paper's Table 2 parameters takes off to 1 m over MAVLink, then in offboard mode the controller on
-  the bus steps 1 m on x (north), then y (east), then z (up), each held for 30 s, commanding body rates
+  the bus steps 1 m on x (north), then y (east), then z (up), each held for 20 s, commanding body rates
   and thrust (SET_ATTITUDE_TARGET). `hil report x3d` puts the metrics beside the paper's Tables 6-8.
 seed: 11
-duration: 95s
+duration: 65s
 rig:
   devices:
     x3d: {mavlink: emulated}
@@ -53,18 +53,22 @@ timeline:
   - {at: 0.6s, param: {fc.takeoff: true}}
   - {at: 4s, param: {fc.mode: offboard}}
   - {at: 5s, set: {x_ref: 1.0}}
-  - {at: 35s, set: {y_ref: 1.0}}
-  - {at: 65s, set: {z_ref: -2.0}}
+  - {at: 25s, set: {y_ref: 1.0}}
+  - {at: 45s, set: {z_ref: -2.0}}
 checks:
   - {name: link up, kind: bounds, signal: fc/link_ok, min: 1}
-  - {kind: rise_time, signal: fc/x, target: 1.0, window: [5s, 35s]}
-  - {kind: settling_time, signal: fc/x, target: 1.0, window: [5s, 35s]}
-  - {kind: overshoot, signal: fc/x, target: 1.0, window: [5s, 35s]}
-  - {kind: rise_time, signal: fc/y, target: 1.0, window: [35s, 65s]}
-  - {kind: settling_time, signal: fc/y, target: 1.0, window: [35s, 65s]}
-  - {kind: overshoot, signal: fc/y, target: 1.0, window: [35s, 65s]}
-  - {kind: rise_time, signal: fc/z, target: -2.0, window: [65s, 95s]}
-  - {kind: settling_time, signal: fc/z, target: -2.0, window: [65s, 95s]}
-  - {kind: overshoot, signal: fc/z, target: -2.0, window: [65s, 95s]}
+  - {name: x within 10 % 5 s after its step, kind: within, signal: fc/x, target: 1.0, tolerance: 0.1, by: 10s, window: [5s, 25s]}
+  - {kind: overshoot, signal: fc/x, target: 1.0, window: [5s, 25s], max: "1%"}
+  - {name: y within 10 % 5 s after its step, kind: within, signal: fc/y, target: 1.0, tolerance: 0.1, by: 30s, window: [25s, 45s]}
+  - {kind: overshoot, signal: fc/y, target: 1.0, window: [25s, 45s], max: "1%"}
+  - {name: z within 10 % 5 s after its step, kind: within, signal: fc/z, target: -2.0, tolerance: 0.1, by: 50s, window: [45s, 65s]}
+  - {kind: overshoot, signal: fc/z, target: -2.0, window: [45s, 65s], max: "1%"}
+  # issue 11's target: within 15 % of the paper's settling and rise times (Tables 6-8), no overshoot
+  - {kind: settling_time, signal: fc/x, target: 1.0, window: [5s, 25s], max: 4.81s}
+  - {kind: rise_time, signal: fc/x, target: 1.0, window: [5s, 25s], max: 2.93s}
+  - {kind: settling_time, signal: fc/y, target: 1.0, window: [25s, 45s], max: 4.81s}
+  - {kind: rise_time, signal: fc/y, target: 1.0, window: [25s, 45s], max: 2.88s}
+  - {kind: settling_time, signal: fc/z, target: -2.0, window: [45s, 65s], max: 4.78s}
+  - {kind: rise_time, signal: fc/z, target: -2.0, window: [45s, 65s], max: 2.59s}
 outputs:
   plots: [fc/x, fc/y, fc/z, ctl/thrust]
