@@ -55,9 +55,8 @@ class LQR(QuadController):
     def setup(self) -> None:
         super().setup()
         self.K, self.A, self.B = design(self.params)
-        self._negK = [[float(-k) for k in row] for row in self.K]
+        self._negK = -self.K
 
     def control(self, t_ns: int, s: QuadState) -> tuple[float, float, float, float]:
         err = (s.x - s.x_ref, s.y - s.y_ref, s.z - s.z_ref, s.roll, s.pitch, s.yaw_err, s.vx, s.vy, s.vz)
-        # 4x9 times 9 in plain Python: faster than numpy at this size (bench/bench_control.py)
-        return tuple(sum(k * e for k, e in zip(row, err)) for row in self._negK)  # type: ignore[return-value]
+        return tuple((self._negK @ np.array(err)).tolist())  # type: ignore[return-value]

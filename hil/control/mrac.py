@@ -32,6 +32,7 @@ from typing import Literal
 import msgspec
 
 from hil.node import NodeError
+from hil.time.duration import Duration, to_ns
 
 from .cascade import X3DPID, X3DPIDParams
 from .quad import QuadState
@@ -48,6 +49,9 @@ class X3DMRACParams(X3DPIDParams):
     #: Gains stay within [0, gain_max × their Table 3 value] (K_I within [0, gain_max]).
     gain_max: float = 5.0
     adapt: bool = True
+    #: Period of the ``ym_*`` and gain outputs (they are for plots; 12 samples a step would cost more
+    #: than the control).
+    monitor_period: Duration = "100ms"
 
 
 class _Axis:
@@ -84,6 +88,8 @@ class X3DMRAC(X3DPID):
         self.axes = [_Axis(p.kp_xy, p.ki_xy, p.kd_xy), _Axis(p.kp_xy, p.ki_xy, p.kd_xy), _Axis(p.kp_z, p.ki_z, p.kd_z)]
         self.limits = [(p.kp_xy, p.ki_xy, p.kd_xy)] * 2 + [(p.kp_z, p.ki_z, p.kd_z)]
         self.a1 = DAMPING[p.reference_model]
+        self.monitor_ns = to_ns(p.monitor_period)
+        self.next_monitor = t_ns
 
     def control(self, t_ns: int, s: QuadState) -> tuple[float, float, float, float]:
         p = self.params
@@ -114,10 +120,12 @@ class X3DMRAC(X3DPID):
                 ax.integral = min(max(ax.integral + dt * e, -p.i_max / max(ax.ki, 1e-9)), p.i_max / max(ax.ki, 1e-9)) \
                     if ax.ki > 0 else ax.integral
             u.append(ax.kp * e + ax.ki * ax.integral - ax.kd * v)
-        for port, ax in zip(self.o_model, self.axes):
-            port.publish(value=ax.xm)
-        for a, ax in zip("xyz", self.axes):
-            self.o_gains[f"kp_{a}"].publish(value=ax.kp)
-            self.o_gains[f"ki_{a}"].publish(value=ax.ki)
-            self.o_gains[f"kd_{a}"].publish(value=ax.kd)
+        if t_ns >= self.next_monitor:
+            self.next_monitor = t_ns + self.monitor_ns
+            for port, ax in zip(self.o_model, self.axes):
+                port.publish(value=ax.xm)
+            for a, ax in zip("xyz", self.axes):
+                self.o_gains[f"kp_{a}"].publish(value=ax.kp)
+                self.o_gains[f"ki_{a}"].publish(value=ax.ki)
+                self.o_gains[f"kd_{a}"].publish(value=ax.kd)
         return self.attitude(s, u[0], u[1], u[2], dt)

@@ -216,7 +216,7 @@ def write_paper_report(run_dirs: list[str | Path], out_dir: str | Path) -> Path:
                     mark = "⚠ " + ", ".join(str(notes.index(f) + 1) for f in flags)
                 if m == "settling_time" and math.isinf(ours):
                     mark = (mark + "; " if mark else "") + f"not within 2 % by {ax.window_s:g} s"
-                lines.append(f"| {paper['controllers'][c]} | {paper['metrics'][m]} | {_fmt(theirs, m, "g")} | "
+                lines.append(f"| {paper['controllers'][c]} | {paper['metrics'][m]} | {_fmt(theirs, m, 'g')} | "
                              f"{_fmt(ours, m)} | {difference(ours, theirs, m)} | {mark} |")
         lines.append("")
         lines += [f"{i + 1}. {n}" for i, n in enumerate(notes)]
@@ -231,7 +231,9 @@ def write_paper_report(run_dirs: list[str | Path], out_dir: str | Path) -> Path:
         rk = rankings(paper, runs)
         for row in rk:
             name = paper["metrics"][row["metric"]]
-            lines.append(f"| {row['axis']} | {name} | {' < '.join(row['paper'])} | {' < '.join(row['ours'])} | "
+            label = paper["controllers"]
+            lines.append(f"| {row['axis']} | {name} | {' < '.join(label[c] for c in row['paper'])} | "
+                         f"{' < '.join(label[c] for c in row['ours'])} | "
                          f"{'yes' if row['reproduced'] else 'no'} | {'yes' if row['consistent'] else 'no'} |")
         good = [r for r in rk if r["consistent"]]
         lines += ["", f"Where the paper's column is self-consistent: {sum(r['reproduced'] for r in good)} of "

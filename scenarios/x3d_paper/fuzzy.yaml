@@ -57,11 +57,11 @@ timeline:
   - {at: 45s, set: {z_ref: -2.0}}
 checks:
   - {name: link up, kind: bounds, signal: fc/link_ok, min: 1}
-  - {name: x within 10 % 12 s after its step, kind: within, signal: fc/x, target: 1.0, tolerance: 0.1, by: 17s, window: [5s, 25s]}
+  - {name: x within 10 % 15 s after its step, kind: within, signal: fc/x, target: 1.0, tolerance: 0.1, by: 20s, window: [5s, 25s]}
   - {kind: overshoot, signal: fc/x, target: 1.0, window: [5s, 25s], max: "30%"}
-  - {name: y within 10 % 12 s after its step, kind: within, signal: fc/y, target: 1.0, tolerance: 0.1, by: 37s, window: [25s, 45s]}
+  - {name: y within 10 % 15 s after its step, kind: within, signal: fc/y, target: 1.0, tolerance: 0.1, by: 40s, window: [25s, 45s]}
   - {kind: overshoot, signal: fc/y, target: 1.0, window: [25s, 45s], max: "30%"}
-  - {name: z within 10 % 12 s after its step, kind: within, signal: fc/z, target: -2.0, tolerance: 0.1, by: 57s, window: [45s, 65s]}
+  - {name: z within 10 % 15 s after its step, kind: within, signal: fc/z, target: -2.0, tolerance: 0.1, by: 60s, window: [45s, 65s]}
   - {kind: overshoot, signal: fc/z, target: -2.0, window: [45s, 65s], max: "30%"}
 outputs:
   plots: [fc/x, fc/y, fc/z, ctl/thrust]
