@@ -66,9 +66,9 @@ def test_report_sets_paper_beside_ours(runs, tmp_path):
     assert main(["report", "x3d", *(str(runs / c) for c in CONTROLLERS), "--out", str(tmp_path)]) == 0
     text = (tmp_path / "paper_report.md").read_text()
     names = ("| PID |", "| LQR |", "| Fuzzy Logic |", "| MRAPC with MIT |")
-    rows = [line for line in text.splitlines() if line.startswith(names) and " | Settling time" in line]
-    assert len(rows) == 3 * 4  # every axis and controller, the other metrics likewise
-    assert text.count("| RMS error (m) |") == 12
+    rows = [line for line in text.splitlines() if line.startswith(names)]
+    assert len(rows) == 3 * 4 * 6  # every axis, controller and metric
+    assert sum(" | RMS error (m) | " in r for r in rows) == 12
     assert "| LQR | Settling time T_s (s) | 4.18 | 4.34 | +4 % |" in text  # paper, ours, difference
     assert "T_r 32.75 s > T_s 14.21 s" in text  # the paper's inconsistencies are stated, not tuned to
     for a in AXES:

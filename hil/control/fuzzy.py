@@ -30,6 +30,8 @@ from typing import Literal
 import msgspec
 import numpy as np
 
+from hil.node import NodeError
+
 from .quad import Derivative, QuadController, QuadParams, QuadState, TorqueToRate, clip, ebh
 
 N, Z, P = 0, 1, 2
@@ -136,8 +138,6 @@ class X3DFuzzy(QuadController):
     def setup(self) -> None:
         super().setup()
         p = self.params
-        from hil.node import NodeError
-
         if len(p.e_range) != 3 or len(p.de_range) != 3 or min(p.e_range + p.de_range) <= 0:
             raise NodeError(f"{self.name}: e_range and de_range need three positive half-widths "
                             "(position, altitude, attitude)")

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from hil.node import Node, Params
+from hil.node import Node, NodeError, Params
 
 STATE = ("x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz")
 REFS = ("x", "y", "z", "yaw")
@@ -159,8 +159,6 @@ class TorqueToRate:
 
     def __init__(self, inertia: list[float], rate_max: float, yaw_rate_max: float):
         if len(inertia) != 3 or min(inertia) <= 0:
-            from hil.node import NodeError
-
             raise NodeError(f"inertia: expected three positive values (I_xx, I_yy, I_zz), got {inertia}")
         self.w = [0.0, 0.0, 0.0]
         self.inertia = inertia
