@@ -238,7 +238,9 @@ def write_paper_report(run_dirs: list[str | Path], out_dir: str | Path) -> Path:
         good = [r for r in rk if r["consistent"]]
         lines += ["", f"Where the paper's column is self-consistent: {sum(r['reproduced'] for r in good)} of "
                   f"{len(good)} rankings reproduced.", ""]
-    lines += ["## Where the paper cannot be compared as printed", ""]
+    lines += ["## Why ours differ", ""]
+    lines += [f"- {paper['controllers'][c]}: {paper['why_ours_differ'][c]}" for c in runs]
+    lines += ["", "## Where the paper cannot be compared as printed", ""]
     lines += [f"- {m}: {why}" for m, why in paper["not_comparable"].items()]
     lines += [f"- {c}" for c in paper["claims"]]
     lines += [f"- {paper['controllers'][f['controller']]} on {f['axis'] if f['axis'] != '*' else 'every axis'}: "
