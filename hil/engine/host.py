@@ -13,6 +13,12 @@ from hil.node import Node, NodeError, StallError
 from hil.time.duration import format_ns
 
 
+def _describe(exc: BaseException) -> str:
+    if isinstance(exc, SystemExit):
+        return f"it called sys.exit({exc.code!r})"
+    return f"{type(exc).__name__}: {exc}"
+
+
 class NodeHost:
     def __init__(self, member: Member, stall_timeout_s: float = 10.0):
         self.member = member
@@ -29,9 +35,9 @@ class NodeHost:
             return fn()
         except (NodeError, KeyboardInterrupt):
             raise
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:  # sys.exit() in a node is its failure, not the run's exit code
             raise NodeError(f"node {self.name!r} ({getattr(self, '_type', '?')}) failed in {what} at "
-                            f"t={format_ns(t_ns)}: {type(exc).__name__}: {exc}") from exc
+                            f"t={format_ns(t_ns)}: {_describe(exc)}") from exc
 
     # -- lifecycle ----------------------------------------------------------------------------------
     def setup(self) -> None:
@@ -84,17 +90,16 @@ class NodeHost:
             node.step(t_ns)
         except (NodeError, KeyboardInterrupt):
             raise
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:
             raise NodeError(f"node {self.name!r} ({self._type}) failed in step at t={format_ns(t_ns)}: "
-                            f"{type(exc).__name__}: {exc}") from exc
+                            f"{_describe(exc)}") from exc
 
     def stop(self) -> None:
-        """The node's stop, then its devices closed; never raises (the run's own outcome comes first)."""
+        """The node's stop, then its devices closed whatever happened; a failure in stop raises NodeError."""
         try:
-            self.node.stop()
-        except Exception:
-            pass
-        self.close()
+            self._guard("stop", self.node.now_ns, self.node.stop)
+        finally:
+            self.close()
 
     def close(self) -> None:
         while self._opened:

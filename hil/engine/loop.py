@@ -17,7 +17,7 @@ from hil.engine.host import NodeHost
 from hil.engine.local import LocalTransport
 from hil.engine.system import System
 from hil.engine.watchdog import Watchdog
-from hil.node import StallError
+from hil.node import NodeError, StallError
 from hil.time.schedule import Schedule
 
 #: How often (simulated ns) the progress callback is told the time.
@@ -40,6 +40,8 @@ class Engine:
         self._next: tuple[int, list[int]] | None = None
         self._last_report = 0
         self._dog: Watchdog | None = None
+        #: What went wrong in the nodes' ``stop()`` (reported with the run's outcome).
+        self.stop_errors: list[str] = []
 
     @property
     def stats(self) -> dict:
@@ -50,40 +52,52 @@ class Engine:
         entries = [(h.name, h.member.period_ns, h.member.offset_ns) for h in self.hosts]
         self._ticks = iter(Schedule(entries, self.end_ns))
         self._next = next(self._ticks, None)
-        dog = self._dog
         for host in self.hosts:
-            if dog is not None:
-                dog.arm(f"{host.label} in start")
-            host.start(t_ns)
-        if dog is not None:
-            dog.disarm()
+            self._watched(f"{host.label} in start", lambda: host.start(t_ns))
         self.transport.started(self.hosts)
 
+    def _watched(self, what: str, fn: Callable[[], None]) -> None:
+        if self._dog is None:
+            fn()
+        else:
+            self._dog.call(what, fn)
+
     def run(self) -> None:
-        """Start, run every tick to the end, finish with the transport, stop; the watchdog names a node that
-        does not come back from a step."""
+        """Open, start, run every tick to the end, finish with the transport, stop: every phase watched (a
+        node that does not come back is named), every node stopped whatever happened. A failure in ``stop``
+        ends an otherwise good run; after another failure it is kept in ``stop_errors``."""
         with Watchdog(self.system.stall_timeout_s) as dog:
             self._dog = dog
             try:
                 for host in self.hosts:
-                    dog.arm(f"{host.label} opening its devices")
-                    host.open()
-                dog.disarm()
+                    dog.call(f"{host.label} opening its devices", host.open)
                 self.start(0)
                 self.run_until(self.end_ns + 1)  # the last tick is at the end itself
                 self.transport.finish(self.end_ns, self.clock.stats)
             except KeyboardInterrupt:
-                if dog.fired:
-                    raise StallError(dog.fired) from None
+                fired = dog.take()
+                if fired:
+                    raise StallError(fired) from None
                 raise
             finally:
                 dog.disarm()
                 self.stop()
+            if self.stop_errors:
+                raise NodeError("; ".join(self.stop_errors))
 
     def stop(self) -> None:
+        """Stop every node, each watched; failures go to ``stop_errors`` (the run's own outcome comes first)."""
         self.transport.stopping()
+        interrupted = None
         for host in self.hosts:
-            host.stop()
+            try:
+                self._watched(f"{host.label} in stop", host.stop)
+            except NodeError as exc:
+                self.stop_errors.append(str(exc))
+            except KeyboardInterrupt as exc:  # the user's: stop the others first
+                interrupted = exc
+        if interrupted is not None:
+            raise interrupted
 
     # -- the loop -----------------------------------------------------------------------------------
     def run_until(self, end_ns: int) -> None:

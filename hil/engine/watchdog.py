@@ -1,4 +1,6 @@
-"""Stop a run whose node does not come back from a step: the message names the node and the step."""
+"""Stop a run whose node does not come back from a call (setup, open, start, a step, stop): the message
+names the node, the phase and the step. A node that ignores the interruption gets a last resort: the
+registered last words (the runner writes its outputs), then exit 3."""
 
 from __future__ import annotations
 
@@ -7,20 +9,29 @@ import signal
 import sys
 import threading
 import time
+from typing import Any, Callable
 
+from hil.node import StallError
 
 #: The signal that interrupts the main thread when a node does not come back.
 SIGNAL = signal.SIGUSR2
+
+#: Called (from the watchdog's thread, with the reason) before a last-resort exit: the runner closes its
+#: recording and writes its reports there, as the main thread is wedged in a node.
+LAST_WORDS: list[Callable[[str], None]] = []
 
 
 class Watchdog:
     def __init__(self, timeout_s: float):
         self.timeout_s = timeout_s
+        #: How long an interrupted node has to come back before the last resort.
+        self.grace_s = max(1.0, min(10.0, timeout_s))
         self.fired: str | None = None
         self._previous = None  # the handler of SIGNAL before this watchdog (set on entry)
         self._what: str | None = None
         self._t: int | None = None
         self._since = 0.0
+        self._calls = 0  # counts arm/disarm: the main thread came back when it changes
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._watch, name="hil-watchdog", daemon=True)
 
@@ -45,20 +56,53 @@ class Watchdog:
     def arm(self, what: str, t_ns: int | None = None) -> None:
         """Watch a call; ``what`` names it (a node), ``t_ns`` the step (formatted only if the dog fires)."""
         self._since, self._what, self._t = time.monotonic(), what, t_ns
+        self._calls += 1
 
     def disarm(self) -> None:
         self._what = None
+        self._calls += 1
+
+    def take(self) -> str | None:
+        """Why the dog fired (None if it did not), clearing it: a KeyboardInterrupt without it is the user's."""
+        fired, self.fired = self.fired, None
+        return fired
+
+    def call(self, what: str, fn: Callable[[], Any], t_ns: int | None = None) -> Any:
+        """``fn()`` watched; a call that does not come back raises StallError naming ``what``."""
+        self.arm(what, t_ns)
+        try:
+            return fn()
+        except KeyboardInterrupt:
+            fired = self.take()
+            if fired:
+                raise StallError(fired) from None
+            raise
+        finally:
+            self.disarm()
 
     def _watch(self) -> None:
         while not self._stop.wait(min(0.1, self.timeout_s / 4)):
-            what, t = self._what, self._t
-            if what is not None and time.monotonic() - self._since > self.timeout_s:
-                at = f" at step t={t / 1e9:.6f} s" if t is not None else ""
-                self.fired = f"{what}{at} did not return within {self.timeout_s:g} s"
-                # A real signal, so that even a blocking wait in the node is interrupted (KeyboardInterrupt).
-                signal.pthread_kill(threading.main_thread().ident,
-                                    SIGNAL if self._previous is not None else signal.SIGINT)
-                if self._stop.wait(10.0):
+            what, t, calls = self._what, self._t, self._calls
+            if what is None or time.monotonic() - self._since <= self.timeout_s:
+                continue
+            at = f" at step t={t / 1e9:.6f} s" if t is not None else ""
+            self.fired = f"{what}{at} did not return within {self.timeout_s:g} s"
+            # A real signal, so that even a blocking wait in the node is interrupted (KeyboardInterrupt).
+            signal.pthread_kill(threading.main_thread().ident, SIGNAL if self._previous is not None else signal.SIGINT)
+            deadline = time.monotonic() + self.grace_s
+            while self._calls == calls:  # the main thread has not come back from the node
+                if self._stop.wait(0.05):
                     return
-                print(f"hil: {self.fired}; the node ignores interruption, exiting", file=sys.stderr)
-                os._exit(3)
+                if time.monotonic() > deadline:
+                    self._last_resort(self.fired)
+
+    def _last_resort(self, why: str) -> None:
+        message = f"{why}; the node ignores interruption, exiting"
+        print(f"hil: {message}", file=sys.stderr)
+        for words in list(LAST_WORDS):
+            try:
+                words(message)
+            except BaseException as exc:  # the exit below must happen
+                print(f"hil: while writing the outputs: {type(exc).__name__}: {exc}", file=sys.stderr)
+        sys.stderr.flush()
+        os._exit(3)

@@ -1,8 +1,11 @@
 """MCAP recording: every sample with its schema, log time = publish time = simulated time.
 
 Samples are written in a canonical order (time, topic, sequence) whatever order they arrived in, so the
-file is byte-identical across runs and process layouts. Chunks are small and the file is finished in a
-``finally``, so a run that fails keeps everything recorded before the failure.
+file is byte-identical across runs and process layouts. A chunk ends, and is written out, at every
+``CHUNK_NS`` of simulated time (and after the first instant), so a killed run loses at most the chunk being
+filled; the file is finished in a ``finally``, so a run that fails keeps everything recorded before the
+failure. A killed run's file lacks its summary: hil's reader reads it anyway, ``hil recover`` rewrites it
+for strict readers. A write that fails (disk full) raises ``RecordingError`` with the path and the OS error.
 
 The writer is the Foxglove SDK's (Rust): about 1.3 µs a message against 6 µs for the pure-Python ``mcap``
 writer, which matters at a dozen samples per millisecond. Reading back uses ``mcap``.
@@ -10,6 +13,7 @@ writer, which matters at a dozen samples per millisecond. Reading back uses ``mc
 
 from __future__ import annotations
 
+import os
 from importlib.metadata import version
 
 import foxglove
@@ -26,12 +30,20 @@ PROFILE = "hil"
 PARTIAL_EVERY_NS = 20_000_000
 
 
+#: A chunk ends at every multiple of this much simulated time (deterministic: it follows simulated time).
+CHUNK_NS = 100_000_000
+
+
+class RecordingError(OSError):
+    """The recording could not be written (disk full, file too large, an I/O error)."""
+
+
 def _order(sample: tuple) -> tuple:
     return sample[:3]  # (time, topic, sequence): unique, so the payload is never compared
 
 
 class Recorder:
-    def __init__(self, path: str, *, chunk_size: int = 256 * 1024, tap=None):
+    def __init__(self, path: str, *, chunk_size: int = 8 << 20, tap=None):
         """``tap``: what else gets the samples as they are written, so that checks need not read the file
         back -- an object with ``wants(topic) -> bool`` (asked once a topic) and ``add(topic, t_ns, payload)``
         (:class:`hil.checks.store.ColumnStore`, which keeps only what the checks read, bounded)."""
@@ -39,8 +51,12 @@ class Recorder:
         self._tap = tap
         self._taps: dict[str, object] = {}  # topic -> tap.add, or None
         self._ctx = foxglove.Context()
-        self._writer = foxglove.open_mcap(path, allow_overwrite=True, context=self._ctx,
-                                          writer_options=MCAPWriteOptions(chunk_size=chunk_size, profile=PROFILE))
+        self.failed = False  # a write failed: the file ends at the last chunk written
+        # chunk_size only caps a chunk: chunks end on simulated time (``_end_chunk``), where errors surface.
+        self._writer = self._io(lambda: foxglove.open_mcap(
+            path, allow_overwrite=True, context=self._ctx,
+            writer_options=MCAPWriteOptions(chunk_size=chunk_size, profile=PROFILE)))
+        self._chunk_end = 1  # the first chunk ends after the first instant: a short run keeps something
         self._schemas: dict[str, foxglove.Schema] = {}
         self._channels: dict[str, foxglove.Channel] = {}
         self._log: dict[str, object] = {}  # topic -> the channel's native log (skips the Python wrapper)
@@ -79,6 +95,8 @@ class Recorder:
         batch.sort(key=_order)
         logs, taps = self._log, self._taps
         for t_ns, topic, seq, schema, payload in batch:
+            if t_ns >= self._chunk_end:
+                self._end_chunk(t_ns)
             log = logs.get(topic) or self._channel(topic, schema)
             # The channel numbers its messages 1, 2, ...: the port's own sequence, as every sample is kept.
             log(payload, t_ns, None)
@@ -86,6 +104,38 @@ class Recorder:
             tap = taps[topic]
             if tap is not None:
                 tap(topic, t_ns, payload)
+
+    def _end_chunk(self, t_ns: int) -> None:
+        """Write the chunk being filled; the next ends at the next multiple of ``CHUNK_NS`` after ``t_ns``."""
+        self._chunk_end = (t_ns // CHUNK_NS + 1) * CHUNK_NS
+        if self.count:
+            self._io(self._writer.flush)
+
+    def _io(self, fn):
+        try:
+            return fn()
+        except OSError as exc:
+            self.failed = True
+            raise RecordingError(f"cannot write the recording {self.path}: {exc}") from None
+        except RuntimeError as exc:  # the writer's own error says "I/O error" only: ask the OS what it is
+            self.failed = True
+            raise RecordingError(f"cannot write the recording {self.path}: {self._os_error() or exc}") from None
+
+    def _os_error(self) -> str | None:
+        """The OS error a write at the end of the file gets now (ENOSPC, EFBIG, ...), or None."""
+        try:
+            fd = os.open(self.path, os.O_WRONLY)
+        except OSError as exc:
+            return exc.strerror
+        try:
+            size = os.fstat(fd).st_size
+            os.pwrite(fd, b"\0", size)
+            os.ftruncate(fd, size)
+        except OSError as exc:
+            return f"[Errno {exc.errno}] {exc.strerror}"
+        finally:
+            os.close(fd)
+        return None
 
     def _channel(self, topic: str, schema: str):
         sch = self._schemas.get(schema)
@@ -105,6 +155,13 @@ class Recorder:
             return
         self._closed = True
         try:
-            self.flush()
+            if not self.failed:
+                self.flush()
         finally:
-            self._writer.close()
+            if self.failed:  # already reported; the writer would only repeat it
+                try:
+                    self._writer.close()
+                except RuntimeError:
+                    pass
+            else:
+                self._io(self._writer.close)

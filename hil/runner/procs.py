@@ -88,6 +88,11 @@ class ProcsExecutor:
         """Frames from the bus that no process of the run took (reason -> count)."""
         return self.transport.all_dropped() if self.transport is not None else {}
 
+    @property
+    def sim_ns(self) -> int:
+        """The simulated time the runner's timeline reached."""
+        return self.engine.t_ns if self.engine is not None else 0
+
     def _check_alive(self) -> None:
         for name, proc in self.procs.items():
             if proc.poll() is not None:

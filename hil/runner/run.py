@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import threading
 import time
 import traceback
 import uuid
@@ -11,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import msgspec
+import zenoh
 from rich.console import Console
 from ruamel.yaml import YAML
 
@@ -18,6 +20,7 @@ from hil.bus.session import free_tcp_endpoint, open_session
 from hil.devices import read_counters
 from hil.checks import CheckResult, ColumnStore, evaluate
 from hil.engine.clock import PacedClock
+from hil.engine.watchdog import LAST_WORDS, Watchdog
 from hil.engine.host import NodeHost
 from hil.engine.local import LocalTransport
 from hil.engine.loop import Engine
@@ -26,6 +29,7 @@ from hil.record import Recorder
 from hil.scenario.errors import ScenarioError
 from hil.scenario.loader import Loaded
 from hil.scenario.plan import Plan, make_plan
+from hil.time.duration import format_ns
 
 PASSED, FAILED, INVALID, FAULT = 0, 1, 2, 3
 
@@ -82,11 +86,19 @@ class InprocExecutor:
     def stats(self) -> dict[str, dict[str, float]]:
         return {k: v.summary() for k, v in self.engine.stats.items()} if self.engine is not None else {}
 
+    @property
+    def sim_ns(self) -> int:
+        """The simulated time reached."""
+        return self.engine.t_ns if self.engine is not None else 0
+
     def build(self) -> None:
         system = self.plan.system
-        hosts = [NodeHost(m, system.stall_timeout_s) for m in system.members]
-        for host in hosts:
-            host.setup()
+        hosts = []
+        with Watchdog(system.stall_timeout_s) as dog:  # a node may hang in its constructor or setup too
+            for m in system.members:
+                host = dog.call(f"node {m.name!r} in setup", lambda m=m: NodeHost(m, system.stall_timeout_s))
+                dog.call(f"node {m.name!r} in setup", host.setup)
+                hosts.append(host)
         self.transport = LocalTransport(system, recorder=self.recorder, records=self.plan.records, session=self.session)
         self.transport.wire(hosts)
         self.engine = Engine(system, hosts, transport=self.transport, progress=self.progress)
@@ -127,7 +139,11 @@ def _progress_bar(console: Console, plan: Plan):
 def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, seed: int | None = None,
         out_dir: str | None = None, run_id: str | None = None, console: Console | None = None,
         progress: bool = False, reports: bool = True) -> RunResult:
-    """Run one scenario (no sweep) and write its outputs into ``out_dir`` (no files when None)."""
+    """Run one scenario (no sweep) and write its outputs into ``out_dir`` (no files when None).
+
+    Every ending writes the outputs: a pass or a failed check, a fault (exit 3: a node, a stall, the disk,
+    the bus), an interruption (Ctrl-C or SIGTERM: exit 130, at the simulated time reached), and the
+    watchdog's last resort when a node ignores interruption."""
     console = console or Console(stderr=True)
     run_id = run_id or new_run_id(loaded.scenario.name)
     try:
@@ -135,15 +151,21 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
     except ScenarioError as exc:
         return RunResult(INVALID, out_dir, error=str(exc))
     result = RunResult(PASSED, out_dir, plan=plan)
-    if out_dir is not None:
-        os.makedirs(out_dir, exist_ok=True)
-        _write_resolved(plan, out_dir)
-    # What the checks and plots read is kept as the samples are written (compact, spilled to the run folder).
-    store = ColumnStore(plan.signal_refs(), plan.end_ns, spill_dir=out_dir) if out_dir is not None else None
-    recorder = Recorder(os.path.join(out_dir, "recording.mcap"), tap=store) if out_dir is not None else None
+    try:
+        if out_dir is not None:
+            os.makedirs(out_dir, exist_ok=True)
+            _write_resolved(plan, out_dir)
+        # What the checks and plots read is kept as the samples are written (compact, spilled to the run folder).
+        store = ColumnStore(plan.signal_refs(), plan.end_ns, spill_dir=out_dir) if out_dir is not None else None
+        recorder = Recorder(os.path.join(out_dir, "recording.mcap"), tap=store) if out_dir is not None else None
+    except OSError as exc:  # an unwritable output folder, a file where the folder should be, a full disk
+        result.exit_code, result.error = FAULT, _os_error(exc, out_dir)
+        return result
     bar = None
     wall0 = time.perf_counter()
     executor = None
+    ending = _Ending(plan, result, recorder, store, reports, wall0)
+    LAST_WORDS.append(ending.last_words)
     try:
         if plan.layout == "procs":  # the procs executor opens its own session, a router
             stack = contextlib.nullcontext()
@@ -161,6 +183,7 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
                 result.endpoint = executor.endpoint
             else:
                 executor = InprocExecutor(plan, recorder, session)
+            ending.executor = executor
             executor.build()
             result.joins = {name: j for name, d in plan.devices.items() if d.emulated and (j := d.plugin.joins(d))}
             if progress:
@@ -179,32 +202,131 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
         result.exit_code, result.error = INVALID, str(exc)
     except (NodeError, StallError) as exc:
         result.exit_code, result.error = FAULT, str(exc)
-        _write_traceback(out_dir, exc)
-    except KeyboardInterrupt:
-        result.exit_code, result.error = FAULT, "interrupted"
+        ending.exc = exc
+    except OSError as exc:  # the disk filled up, the folder went away
+        result.exit_code, result.error = FAULT, _os_error(exc, out_dir)
+        ending.exc = exc
+    except zenoh.ZError as exc:  # the bus: a fixed port already taken, an endpoint that cannot be opened
+        result.exit_code, result.error = FAULT, f"the bus could not be opened: {exc}"
+        ending.exc = exc
+    except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (hil run turns it into one)
+        result.exit_code = INTERRUPTED
+    except Exception as exc:  # a defect of hil itself: still a fault with outputs, the traceback in error.log
+        result.exit_code, result.error = FAULT, f"internal error: {type(exc).__name__}: {exc} (traceback in error.log)"
+        ending.exc = exc
     finally:
         if bar is not None:
             bar.stop()
-        if executor is not None:  # first: the procs executor records what is still in flight as it closes
+        ending.close_executor()
+        LAST_WORDS.remove(ending.last_words)
+    ending.write()
+    return result
+
+
+#: Exit code of an interrupted run (Ctrl-C, SIGTERM), as a shell reports a process ended by SIGINT.
+INTERRUPTED = 130
+
+
+def _os_error(exc: OSError, out_dir: str | None) -> str:
+    """An OS error as the user can act on it: the path and the OS's words."""
+    if exc.filename is not None:
+        return f"cannot write {exc.filename}: {exc.strerror or exc}"
+    text = str(exc)
+    return text if out_dir is None or out_dir in text else f"cannot write the outputs in {out_dir}: {text}"
+
+
+class _Ending:
+    """How a run ends, once: close the executor and the recording, evaluate the checks, write junit, report
+    and error.log. The main thread does it, or the watchdog's thread when a node never comes back."""
+
+    def __init__(self, plan: Plan, result: RunResult, recorder: Recorder | None, store: ColumnStore | None,
+                 reports: bool, wall0: float):
+        self.plan, self.result, self.recorder, self.store = plan, result, recorder, store
+        self.reports, self.wall0 = reports, wall0
+        self.executor: Any = None
+        self.exc: BaseException | None = None
+        self._lock = threading.Lock()
+        self._closed = self._written = False
+
+    def close_executor(self) -> None:
+        """First: the procs executor records what is still in flight as it closes."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+        result, executor = self.result, self.executor
+        if executor is not None:
             result.steps, result.stats = executor.steps, executor.stats
             result.dropped = getattr(executor, "dropped", {})
-            executor.close()
-        if recorder is not None:
-            recorder.close()
-            result.samples = recorder.count
-        if out_dir is not None:
-            result.devices = read_counters(out_dir)
-    result.wall_s = time.perf_counter() - wall0
-    result.sim_s = plan.end_ns / 1e9
-    if result.exit_code == INVALID:
-        return result
-    if recorder is not None:
-        result.results = evaluate(list(plan.scenario.checks), store)
-        if result.exit_code == PASSED and not all(r.passed for r in result.results):
-            result.exit_code = FAILED
-        if reports:
-            _write_reports(plan, result, store)
-    return result
+            reached = executor.sim_ns
+            engine = executor.engine
+            if engine is not None and engine.stop_errors and result.exit_code not in (PASSED, FAILED):
+                result.error = "; ".join([result.error or "", *engine.stop_errors]).lstrip("; ")
+            try:
+                executor.close()
+            except Exception as exc:
+                self._problem(f"while closing the run: {type(exc).__name__}: {exc}")
+        else:
+            reached = 0
+        result.sim_s = (self.plan.end_ns if result.exit_code in (PASSED, FAILED) else min(reached, self.plan.end_ns)) / 1e9
+        if result.exit_code == INTERRUPTED:
+            result.error = f"interrupted at t = {format_ns(int(result.sim_s * 1e9))}"
+        if self.recorder is not None:
+            try:
+                self.recorder.close()
+            except OSError as exc:
+                self._problem(_os_error(exc, result.out_dir))
+            result.samples = self.recorder.count
+        if result.out_dir is not None:
+            result.devices = read_counters(result.out_dir)
+
+    def last_words(self, why: str) -> None:
+        """The watchdog's last resort (its thread; the main thread is wedged in a node): write everything."""
+        self.result.exit_code, self.result.error = FAULT, why
+        self.executor = _Wedged(self.executor)  # its session and devices are the process exit's to close
+        self.close_executor()
+        self.write()
+
+    def _problem(self, text: str) -> None:
+        result = self.result
+        if result.exit_code in (PASSED, FAILED):
+            result.exit_code, result.error = FAULT, text
+        else:
+            result.error = f"{result.error}; {text}" if result.error else text
+
+    def write(self) -> None:
+        with self._lock:
+            if self._written:
+                return
+            self._written = True
+        plan, result, recorder = self.plan, self.result, self.recorder
+        result.wall_s = time.perf_counter() - self.wall0
+        if result.exit_code == INVALID or recorder is None:
+            return
+        try:
+            if result.exit_code == FAULT:
+                _write_error_log(result.out_dir, self.exc, result.error)
+            store = self.store
+            result.results = evaluate(list(plan.scenario.checks), store)
+            if result.exit_code == PASSED and not all(r.passed for r in result.results):
+                result.exit_code = FAILED
+            if self.reports:
+                _write_reports(plan, result, store)
+        except OSError as exc:
+            self._problem(_os_error(exc, result.out_dir))
+
+
+class _Wedged:
+    """The executor as the last resort sees it: its figures, nothing closed (the process exits next)."""
+
+    def __init__(self, executor: Any):
+        self.steps = executor.steps if executor is not None else 0
+        self.sim_ns = executor.sim_ns if executor is not None else 0
+        self.stats: dict = {}
+        self.engine = None
+
+    def close(self) -> None:
+        pass
 
 
 def _devices_section(result: RunResult) -> str:
@@ -223,10 +345,10 @@ def _devices_section(result: RunResult) -> str:
     return "\n".join(lines)
 
 
-def _write_traceback(out_dir: str | None, exc: BaseException) -> None:
+def _write_error_log(out_dir: str | None, exc: BaseException | None, error: str | None) -> None:
     if out_dir is not None:
         with open(os.path.join(out_dir, "error.log"), "w") as f:
-            f.write("".join(traceback.format_exception(exc)))
+            f.write("".join(traceback.format_exception(exc)) if exc is not None else f"{error}\n")
 
 
 def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
@@ -239,7 +361,8 @@ def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
         "samples": str(result.samples),
         **({"bus frames dropped": ", ".join(f"{n} {why}" for why, n in sorted(result.dropped.items()))}
            if result.dropped else {}),
-        "outcome": {PASSED: "passed", FAILED: "failed", FAULT: f"run-time fault: {result.error}"}[result.exit_code],
+        "outcome": {PASSED: "passed", FAILED: "failed", FAULT: f"run-time fault: {result.error}",
+                    INTERRUPTED: str(result.error)}[result.exit_code],
     }
     extra: dict[str, Any] = {}
     if result.stats:
@@ -253,11 +376,11 @@ def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
     props = {k: summary[k] for k in ("run", "seed", "clock", "layout")}
     if scn.outputs.junit:
         write_junit(os.path.join(result.out_dir, "junit.xml"), scn.name, result.results, result.wall_s, props,
-                    error=result.error if result.exit_code == FAULT else None)
+                    error=result.error if result.exit_code in (FAULT, INTERRUPTED) else None)
     if not scn.outputs.report:
         return
     plots = plot_specs(list(scn.checks))
     checked = {p.signal for p in plots}
     plots += [PlotSpec(signal=ref) for ref in scn.outputs.plots if ref not in checked]
     write_report(result.out_dir, title=f"hil run: {scn.name}", summary=summary, results=result.results, store=store,
-                 plots=plots, extra_sections=extra or None, error=result.error if result.exit_code == FAULT else None)
+                 plots=plots, extra_sections=extra or None, error=result.error if result.exit_code in (FAULT, INTERRUPTED) else None)
