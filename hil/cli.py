@@ -1,4 +1,4 @@
-"""The ``hil`` command: run, validate, list, schema, replay, bus echo|hz, router, node run, fmu info.
+"""The ``hil`` command: run, validate, list, schema, replay, recover, bus echo|hz, router, node run, fmu info.
 
 Exit codes: 0 passed, 1 a check failed, 2 invalid input, 3 a run-time fault.
 """
@@ -7,13 +7,15 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
 from rich.console import Console
 
-from hil.runner.run import FAILED, FAULT, INVALID, PASSED
+from hil.runner.run import FAILED, FAULT, INTERRUPTED, INVALID, PASSED
 
 console = Console(stderr=True, highlight=False)
 out = Console(highlight=False)
@@ -26,7 +28,17 @@ def _load(args):
 
 
 def _default_out(name: str) -> str:
-    return os.path.join("runs", f"{name}-{time.strftime('%Y%m%d-%H%M%S')}")
+    """A new folder runs/<name>-<time>, made here: a second run started in the same second gets -2, -3, ..."""
+    base = os.path.join("runs", f"{name}-{time.strftime('%Y%m%d-%H%M%S')}")
+    os.makedirs("runs", exist_ok=True)
+    for n in range(1, 10_000):
+        path = base if n == 1 else f"{base}-{n}"
+        try:
+            os.mkdir(path)  # atomic: exactly one run gets each folder
+            return path
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"{base}: too many runs in one second")
 
 
 def cmd_run(args) -> int:
@@ -35,7 +47,11 @@ def cmd_run(args) -> int:
     from hil.scenario.loader import apply_override, sweep_points, validate
 
     loaded = _load(args)
-    base_out = args.out or _default_out(loaded.scenario.name)
+    try:
+        base_out = args.out or _default_out(loaded.scenario.name)
+    except OSError as exc:
+        console.print(f"[red]run-time fault:[/] cannot create the output folder: {exc}")
+        return FAULT
     points = sweep_points(loaded)
     rows, worst = [], PASSED
     for i, point in enumerate(points):
@@ -57,7 +73,9 @@ def cmd_run(args) -> int:
             return INVALID
         if not args.quiet:
             print_summary(res.results, console=out)
-        if res.error:
+        if res.exit_code == INTERRUPTED:
+            console.print(f"[red]{res.error}[/] (of {res.plan.end_ns / 1e9:g} s planned)")
+        elif res.error:
             console.print(f"[red]run-time fault:[/] {res.error}")
         if res.dropped:
             console.print("[yellow]bus frames dropped[/] (not from this run, or malformed): "
@@ -75,6 +93,8 @@ def cmd_run(args) -> int:
         rows.append(SweepRow(params=point, passed=sum(r.passed for r in res.results),
                              failed=sum(not r.passed for r in res.results), exit_code=res.exit_code, run_dir=out_dir))
         worst = max(worst, res.exit_code)
+        if res.exit_code == INTERRUPTED:  # the rest of a sweep is not run
+            break
     if len(points) > 1:
         print_sweep_summary(rows, console=out)
     return worst
@@ -231,6 +251,22 @@ def cmd_replay(args) -> int:
                   scenario=args.checks)
 
 
+def cmd_recover(args) -> int:
+    from mcap.exceptions import McapError
+
+    from hil.record.recover import recover
+
+    path = os.path.join(args.recording, "recording.mcap") if os.path.isdir(args.recording) else args.recording
+    try:
+        done = recover(path, args.output)
+    except (OSError, McapError) as exc:
+        console.print(f"[red]error:[/] cannot recover {path}: {exc}")
+        return FAULT
+    state = "was complete" if done.complete else "was cut short"
+    out.print(f"{path} {state}: {done.messages} messages written to {args.output or path}")
+    return PASSED
+
+
 def cmd_bus(args) -> int:
     from hil.bus.tools import echo, hz
 
@@ -300,6 +336,11 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--checks", metavar="SCENARIO", help="evaluate this scenario's checks on the recording instead")
     rp.set_defaults(fn=cmd_replay)
 
+    rc = sub.add_parser("recover", help="rewrite a recording cut short (a killed run) so that strict MCAP readers open it")
+    rc.add_argument("recording", help="recording.mcap or a run folder")
+    rc.add_argument("-o", "--output", help="write here instead of rewriting the file in place")
+    rc.set_defaults(fn=cmd_recover)
+
     b = sub.add_parser("bus", help="live introspection")
     b.add_argument("action", choices=["echo", "hz"])
     b.add_argument("key", help="key expression, e.g. 'hil/**' or 'hil/<run>/pid/u'")
@@ -330,10 +371,17 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _terminate(signum, frame) -> None:
+    """SIGTERM ends a command as Ctrl-C does: outputs written, node processes stopped, exit 130."""
+    raise KeyboardInterrupt("terminated")
+
+
 def main(argv: list[str] | None = None) -> int:
     from hil.scenario.errors import ScenarioError
 
     args = build_parser().parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
     try:
         return args.fn(args)
     except ScenarioError as exc:
@@ -341,7 +389,7 @@ def main(argv: list[str] | None = None) -> int:
         return INVALID
     except KeyboardInterrupt:
         console.print("[red]interrupted[/]")
-        return FAULT
+        return INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -130,3 +130,66 @@ class NanSource(Node):
     def step(self, t_ns):
         self.n += 1
         self.out.publish(value=float("nan") if self.n >= 5 else 1.0)
+
+
+class Fault(Node):
+    """Misbehaves in one phase (``phase``: init, setup, open, start, step, stop), as ``do`` says: raise,
+    hang (blocks on an event nobody sets), wedge (hangs and swallows every interruption), exit
+    (sys.exit(5)), abort (os.abort()) or kill (SIGKILLs its own process); ``at_step``: which step."""
+
+    class Params(Params):
+        phase: str = "step"
+        do: str = "raise"
+        at_step: int = 10
+
+    def __init__(self, *args, **kw):
+        super().__init__(*args, **kw)
+        self.n = 0
+        self._maybe("init")
+
+    def _maybe(self, phase: str) -> None:
+        if phase != self.params.phase:
+            return
+        do = self.params.do
+        if do == "raise":
+            raise RuntimeError(f"injected failure in {phase}")
+        if do == "hang":
+            threading.Event().wait()
+        if do == "wedge":
+            while True:
+                try:
+                    threading.Event().wait()
+                except BaseException:
+                    pass
+        if do == "exit":
+            import sys
+
+            sys.exit(5)
+        if do == "abort":
+            import os
+
+            os.abort()
+        if do == "kill":
+            import os
+            import signal
+
+            os.kill(os.getpid(), signal.SIGKILL)
+
+    def setup(self):
+        self.out = self.output("out")
+        self._maybe("setup")
+
+    def open(self):
+        self._maybe("open")
+
+    def start(self, t_ns):
+        self._maybe("start")
+
+    def step(self, t_ns):
+        self.n += 1
+        if self.n == self.params.at_step:
+            self._maybe("step")
+        self.out.publish(value=float(self.n))
+
+    def stop(self):
+        self._maybe("stop")

@@ -5,9 +5,14 @@ step still runs; nodes never see the clock, only the time it hands them."""
 from __future__ import annotations
 
 import time
+from typing import Callable
 
 from hil.engine.system import Pacing
 from hil.time.realtime import Pacer, StepStats, spin_for
+
+
+#: A paced wait longer than this is cut into slices, calling ``idle`` between them.
+IDLE_NS = 100_000_000
 
 
 class VirtualClock:
@@ -44,13 +49,19 @@ class PacedClock:
     virtual = False
     paces = True
 
-    def __init__(self, pacing: Pacing, periods: dict[str, int], *, t0_ns: int | None = None, processes: int = 1):
-        self.pacing = pacing
+    def __init__(self, pacing: Pacing, periods: dict[str, int], *, t0_ns: int | None = None, processes: int = 1,
+                 idle: Callable[[], None] | None = None):
+        """``idle()`` is called at least every ``IDLE_NS`` of a long wait (the runner watches its processes)."""
+        self.pacing, self.idle = pacing, idle
         self.pacer = Pacer(pacing.speed, t0_ns=t0_ns, spin_ns=spin_for(pacing, processes))
         self.skip = pacing.overrun == "skip"
         self.stats = {name: StepStats(p, int((pacing.deadline_ns or p) / pacing.speed)) for name, p in periods.items()}
 
     def wait_until(self, t_ns: int) -> int:
+        if self.idle is not None:
+            while self.pacer.wall_of(t_ns) - time.monotonic_ns() > IDLE_NS:
+                time.sleep(IDLE_NS / 1e9)
+                self.idle()
         return self.pacer.wait_until(t_ns)
 
     def admit(self, name: str, late_ns: int) -> bool:

@@ -377,7 +377,9 @@ class ZenohTransport(LocalTransport):
     # -- the engine's hooks -------------------------------------------------------------------------
     def before_step(self, host: NodeHost, t_ns: int) -> None:
         self._pump()
-        if not self.virtual:
+        if not self.virtual:  # nobody waits in real time: hear the leader's abort here
+            if not self.leader and self.control is not None and self.control.op == "abort":
+                raise RunAborted("the run was stopped by the runner")
             return
         for port, source, lag in self._remote_inputs.get(host.name, ()):
             peer = self.peers[source.partition("/")[0]]
@@ -429,7 +431,7 @@ class ZenohTransport(LocalTransport):
                 for peer in self.peers.values():
                     peer.prune(t_ns)
             return
-        self._wait(lambda: True)  # take what came in; raise for failed or dead nodes
+        self.check()
         if not self.virtual:
             if self.recorder is not None:
                 self.recorder.flush(t_ns - REALTIME_SLACK_NS)
@@ -490,6 +492,10 @@ class ZenohTransport(LocalTransport):
         except RunAborted:
             pass
         return self.control
+
+    def check(self) -> None:
+        """Take what came in; raise for a failed or dead node (the leader), or an abort (a follower)."""
+        self._wait(lambda: True)
 
     def say(self, op: str, t0_wall: int = 0) -> None:
         """The leader's word to every process."""

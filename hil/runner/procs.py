@@ -16,9 +16,11 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from typing import Any, Callable
 
@@ -31,6 +33,7 @@ from hil.engine.clock import PacedClock, VirtualClock
 from hil.engine.host import NodeHost
 from hil.engine.loop import Engine
 from hil.engine.remote import RunAborted, RunLost, ZenohTransport
+from hil.engine.watchdog import Watchdog
 from hil.node import NodeError, StallError
 from hil.scenario.loader import TIMELINE, validate
 from hil.scenario.plan import RUNNER, Plan, make_plan
@@ -38,16 +41,22 @@ from hil.scenario.plan import RUNNER, Plan, make_plan
 READY_TIMEOUT_S = 60.0
 #: The run's secret, beside the plan (a Zenoh user/password dictionary file, mode 0600).
 SECRET_FILE = "bus.secret"
+#: Node processes exit within this long of the runner's stop (their nodes' stop() included).
+STOP_TIMEOUT_S = 10.0
+#: After an abort, how long each step (abort, SIGTERM, SIGKILL) waits for node processes to exit.
+ABORT_WAIT_S = 2.0
+#: The runner's pid, handed to node processes: they die with it (``_die_with_runner``).
+PARENT_ENV = "HIL_RUNNER_PID"
 #: Real time: the start lies this far ahead of go, so every process is waiting when it comes.
 REALTIME_LEAD_NS = 200_000_000
 
 
-def _clock(plan: Plan, hosts: list[NodeHost], t0_wall: int):
+def _clock(plan: Plan, hosts: list[NodeHost], t0_wall: int, idle=None):
     if plan.system.virtual:
         return VirtualClock()
     processes = len(plan.system.processes())
     return PacedClock(plan.system.pacing, {h.name: h.member.period_ns for h in hosts}, t0_ns=t0_wall,
-                      processes=processes)
+                      processes=processes, idle=idle)
 
 
 class ProcsExecutor:
@@ -160,6 +169,7 @@ class ProcsExecutor:
                        "run_id": plan.run_id, "seed": plan.seed, "clock": plan.clock, "layout": plan.layout,
                        "out_dir": self.out_dir, "endpoint": self.endpoint}, f)
         env = dict(os.environ)
+        env[PARENT_ENV] = str(os.getpid())
         env["PYTHONPATH"] = os.pathsep.join([os.getcwd(), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
         for group, members in plan.system.processes().items():
             if group == RUNNER:
@@ -180,15 +190,21 @@ class ProcsExecutor:
     def run(self) -> None:
         t0 = time.monotonic_ns() + REALTIME_LEAD_NS
         self.transport.say("go", t0_wall=t0)
-        self.engine.clock = _clock(self.plan, self.engine.hosts, t0)
+        # Real time: the timeline may wait long between its steps; the processes are watched meanwhile.
+        self.engine.clock = _clock(self.plan, self.engine.hosts, t0, idle=self.transport.check)
         self.engine.run()
         self.transport.say("stop")
-        deadline = time.monotonic() + 10.0
-        for proc in self.procs.values():
+        deadline = time.monotonic() + STOP_TIMEOUT_S
+        for name, proc in self.procs.items():
             try:
-                proc.wait(max(0.1, deadline - time.monotonic()))
+                code = proc.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 proc.kill()
+                raise StallError(f"node process {name!r} did not exit within {STOP_TIMEOUT_S:g} s of the "
+                                 f"end of the run{self._log_tail(name)}") from None
+            if code != 0:  # e.g. a node's stop() failed, after every sample was in
+                raise NodeError(f"node process {name!r} exited with code {code} at the end of the run"
+                                f"{self._log_tail(name)}")
 
     def close(self) -> None:
         if self.transport is not None and any(p.poll() is None for p in self.procs.values()):
@@ -196,12 +212,17 @@ class ProcsExecutor:
                 self.transport.say("abort")
             except Exception:
                 pass
-        for proc in self.procs.values():
-            try:
-                proc.wait(5.0)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        # Then SIGTERM (a process still starting has not heard the abort), then SIGKILL: none is left behind.
+        for ending in (None, subprocess.Popen.terminate, subprocess.Popen.kill):
+            live = [p for p in self.procs.values() if p.poll() is None]
+            for proc in live if ending is not None else ():
+                ending(proc)
+            deadline = time.monotonic() + ABORT_WAIT_S
+            for proc in live:
+                try:
+                    proc.wait(max(0.01, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
         for log in self._logs.values():
             log.close()
         if self.transport is not None:
@@ -223,8 +244,33 @@ def load_plan(path: str) -> tuple[Plan, str | None]:
     return plan, spec.get("out_dir")
 
 
+def _die_with_runner() -> None:
+    """Linux: this process gets SIGTERM when the runner that spawned it dies, even by SIGKILL (the
+    parent-death signal). Elsewhere, and for a node started by hand, the runner's liveliness token does it."""
+    runner = os.environ.pop(PARENT_ENV, None)  # not for this process's own children
+    if runner is None or not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    PR_SET_PDEATHSIG = 1
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM))
+    if os.getppid() != int(runner):  # it died before we asked
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _terminate(signum, frame) -> None:
+    """SIGTERM (the runner died, or someone stops this process): end as on Ctrl-C, and for certain soon."""
+    timer = threading.Timer(STOP_TIMEOUT_S / 2, os._exit, (130,))
+    timer.daemon = True
+    timer.start()
+    raise KeyboardInterrupt("terminated")
+
+
 def node_main(args) -> int:
     """``hil node run``: host the named nodes of a run in this process, on the engine."""
+    _die_with_runner()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
     plan, _ = load_plan(args.plan)
     with open(args.plan) as f:
         runner_endpoint = json.load(f).get("endpoint")
@@ -245,18 +291,23 @@ def node_main(args) -> int:
     except zenoh.ZError as exc:  # refused (credentials, certificates, access control) or unreachable
         print(f"hil node {' '.join(names)}: cannot join the run at {', '.join(args.connect)}: {exc}", file=sys.stderr)
         return 3
+    label = f"hil node {' '.join(names)}"
     with session:  # closed in every ending: a callback subscriber keeps the process alive otherwise
         transport = ZenohTransport(system, session, names, signer=secret.signer())
         hosts: list[NodeHost] = []
         try:
-            for name in names:
-                host = NodeHost(system.member(name), system.stall_timeout_s)
-                host.setup()
-                hosts.append(host)
+            with Watchdog(system.stall_timeout_s) as dog:  # a node may hang in its constructor or setup too
+                for name in names:
+                    member = system.member(name)
+                    host = dog.call(f"node {name!r} in setup", lambda m=member: NodeHost(m, system.stall_timeout_s))
+                    dog.call(f"node {name!r} in setup", host.setup)
+                    hosts.append(host)
             transport.wire(hosts)
         except NodeError as exc:  # the runner sees this process exit and shows the log's tail
-            print(f"hil node {' '.join(names)}: {exc}", file=sys.stderr)
+            print(f"{label}: {exc}", file=sys.stderr)
             return 3
+        except KeyboardInterrupt:
+            return 130
         # Declared last: once the runner sees this token, every subscription above is known to the router.
         group = system.member(names[0]).process
         token = session.liveliness().declare_token(keys.control_key(plan.run_id, "alive", group))
@@ -282,16 +333,16 @@ def node_main(args) -> int:
                 print(f"hil node {' '.join(names)}: {exc}", file=sys.stderr)
                 return 3
             except (NodeError, StallError) as exc:
-                print(f"hil node {' '.join(names)}: {exc}", file=sys.stderr)
+                print(f"{label}: {exc}", file=sys.stderr)
                 transport.failed(str(exc), isinstance(exc, StallError))
                 try:
                     transport.wait_control("stop", timeout_s=10.0)
                 except (StallError, RunLost):
                     pass
                 return 3
-            except KeyboardInterrupt:
-                return 130
             return 0
+        except KeyboardInterrupt:
+            return 130
         finally:
             if transport.dropped:  # into this process's log; the runner reports the run's total
                 print(f"hil node {' '.join(names)}: dropped frames from the bus: {dict(transport.dropped)}", file=sys.stderr)

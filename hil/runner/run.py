@@ -260,8 +260,9 @@ class _Ending:
             result.dropped = getattr(executor, "dropped", {})
             reached = executor.sim_ns
             engine = executor.engine
-            if engine is not None and engine.stop_errors and result.exit_code not in (PASSED, FAILED):
-                result.error = "; ".join([result.error or "", *engine.stop_errors]).lstrip("; ")
+            for text in (engine.stop_errors if engine is not None else ()):  # after another failure
+                if text not in (result.error or ""):
+                    self._problem(text)
             try:
                 executor.close()
             except Exception as exc:

@@ -19,6 +19,7 @@ from hil import registry
 from hil.bus.keys import check_name
 from hil.devices import ResolvedDevice, RunInfo
 from hil.engine.host import NodeHost
+from hil.engine.watchdog import Watchdog
 from hil.engine.system import Member
 from hil.node import NodeContext, NodeError
 from hil.scenario.document import Path_, format_path, line_of, load_yaml, split_msgspec_error, to_plain
@@ -316,17 +317,22 @@ def _declare(v: _Validator, loaded: Loaded, devices: dict[str, ResolvedDevice]) 
     timeline.setup()
     loaded.manifests[TIMELINE] = timeline.node.manifest()
     active = {n.name for n in loaded.active_nodes}
-    for i, spec in enumerate(scn.rig.nodes):
-        if spec.name not in active:
-            continue
-        cls, p = loaded.node_classes[spec.name], loaded.node_params[spec.name]
-        ctx = NodeContext(name=spec.name, base_dir=loaded.base_dir, devices=devices, stall_timeout_s=scn.stall_timeout)
-        try:
-            host = NodeHost(Member(spec.name, lambda: cls(spec.name, p, ctx), 1))
-            host.setup()
-        except NodeError as exc:
-            raise v.error(str(exc), ["rig", "nodes", i] + getattr(exc, "where", [])) from None
-        loaded.manifests[spec.name] = host.node.manifest()
+    # A node's constructor or setup that never returns is named, as at run time (not a hung validation).
+    patience = scn.stall_timeout if scn.stall_timeout > 0 else 10.0
+    with Watchdog(patience) as dog:
+        for i, spec in enumerate(scn.rig.nodes):
+            if spec.name not in active:
+                continue
+            cls, p = loaded.node_classes[spec.name], loaded.node_params[spec.name]
+            ctx = NodeContext(name=spec.name, base_dir=loaded.base_dir, devices=devices,
+                              stall_timeout_s=scn.stall_timeout)
+            what = f"node {spec.name!r} in setup"
+            try:
+                host = dog.call(what, lambda: NodeHost(Member(spec.name, lambda: cls(spec.name, p, ctx), 1)))
+                dog.call(what, host.setup)
+            except NodeError as exc:
+                raise v.error(str(exc), ["rig", "nodes", i] + getattr(exc, "where", [])) from None
+            loaded.manifests[spec.name] = host.node.manifest()
 
 
 def _check_wiring(v: _Validator, loaded: Loaded) -> None:
