@@ -72,7 +72,7 @@ class UdpTransport(Transport):
     def __init__(self, bind: Addr | None, peer: Addr | None, *, learn_peer: bool, rcvbuf: int = 4 << 20,
                  write_timeout: float = 2.0, broadcast: bool = False):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        # No SO_REUSEADDR: on Linux it lets a second socket bind the same UDP port and take its datagrams.
         try:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, rcvbuf)

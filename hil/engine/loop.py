@@ -70,7 +70,7 @@ class Engine:
             self._dog = dog
             try:
                 for host in self.hosts:
-                    dog.call(f"{host.label} opening its devices", host.open)
+                    dog.call(f"{host.label} in open", host.open)
                 self.start(0)
                 self.run_until(self.end_ns + 1)  # the last tick is at the end itself
                 self.transport.finish(self.end_ns, self.clock.stats)

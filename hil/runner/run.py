@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import threading
 import time
 import traceback
@@ -207,7 +208,7 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
         result.exit_code, result.error = FAULT, _os_error(exc, out_dir)
         ending.exc = exc
     except zenoh.ZError as exc:  # the bus: a fixed port already taken, an endpoint that cannot be opened
-        result.exit_code, result.error = FAULT, f"the bus could not be opened: {exc}"
+        result.exit_code, result.error = FAULT, f"the bus could not be opened: {_zenoh_error(exc)}"
         ending.exc = exc
     except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (hil run turns it into one)
         result.exit_code = INTERRUPTED
@@ -233,6 +234,12 @@ def _os_error(exc: OSError, out_dir: str | None) -> str:
         return f"cannot write {exc.filename}: {exc.strerror or exc}"
     text = str(exc)
     return text if out_dir is None or out_dir in text else f"cannot write the outputs in {out_dir}: {text}"
+
+
+def _zenoh_error(exc: Exception) -> str:
+    """Zenoh's message without the Rust source locations it carries."""
+    text = re.sub(r"\s*at \S+\.rs:\d+\.?", "", str(exc)).replace("[", "").replace("]", "")
+    return " ".join(text.split())
 
 
 class _Ending:

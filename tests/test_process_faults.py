@@ -1,0 +1,289 @@
+"""Process faults: a node that raises, hangs, exits or dies in each phase, in each layout and clock; a run
+interrupted (Ctrl-C, SIGTERM) or killed; a full disk, an unwritable folder, taken ports. Every case ends with
+the right exit code, its outputs written, and no process left behind. Real processes, real Zenoh."""
+
+from __future__ import annotations
+
+import os
+import resource
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from hil.record import iter_messages, read_samples
+from hil.runner import FAULT, run
+from hil.runner.run import INTERRUPTED
+from hil.scenario import load
+from hil.scenario.errors import ScenarioError
+from hil.record.recover import recover
+from tests.conftest import ROOT, SCENARIOS, hil_cli
+
+FAULTY = """\
+name: faulty
+duration: {duration}
+stall_timeout: 0.3
+clock: {clock}
+rig:
+  nodes:
+    - {{name: good, type: "tests.nodes:Counter", period: 1ms}}
+    - {{name: bad, type: "tests.nodes:Fault", period: 1ms, params: {{phase: {phase}, do: {do}, at_step: {at_step}}}}}
+wiring:
+  - good/out -> good/inp
+"""
+
+def _scenario(tmp_path, *, phase="step", do="raise", clock="virtual", duration="100ms", at_step=10, **nodes) -> Path:
+    text = FAULTY.format(phase=phase, do=do, clock=clock, duration=duration, at_step=at_step)
+    if nodes.get("alone"):  # only the faulty node (one node process in procs)
+        text = text.replace('    - {name: good, type: "tests.nodes:Counter", period: 1ms}\n', "").replace(
+            "  - good/out -> good/inp\n", "").replace("wiring:\n", "wiring: []\n")
+    path = tmp_path / f"{phase}-{do}-{clock}.yaml"
+    path.write_text(text)
+    return path
+
+
+def _strictly_readable(path) -> int:
+    """Messages in a recording opened by the strict reader (it wants the summary a finished file has)."""
+    with open(path, "rb") as f:
+        return make_reader(f).get_summary().statistics.message_count
+
+
+def _outputs_written(out: Path, error_words: list[str]) -> None:
+    junit, report = (out / "junit.xml").read_text(), (out / "report.md").read_text()
+    for words in error_words:
+        assert words in junit and words in report, (words, report[:400])
+    assert (out / "error.log").exists() or "interrupted" in report
+
+
+def _left_behind(out: Path) -> list[int]:
+    """Processes of a run still alive: the node processes name its plan file on their command line."""
+    plan = str(out / "plan.json").encode()
+    pids = []
+    for entry in Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and plan in (entry / "cmdline").read_bytes():
+                pids.append(int(entry.name))
+        except OSError:
+            pass
+    return pids
+
+
+def _gone(out: Path, within_s: float) -> list[int]:
+    deadline = time.monotonic() + within_s
+    while (left := _left_behind(out)) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return left
+
+
+# -- one process: every phase, both clocks --------------------------------------------------------------
+
+
+@pytest.mark.parametrize("clock", ["virtual", "realtime"])
+@pytest.mark.parametrize("phase,do", [(p, d) for p in ("open", "start", "step", "stop") for d in ("raise", "hang")]
+                         + [("step", "exit")])
+def test_a_fault_in_any_phase_is_exit_3_with_outputs(tmp_path, clock, phase, do):
+    out = tmp_path / "o"
+    res = run(load(_scenario(tmp_path, phase=phase, do=do, clock=clock)), out_dir=str(out))
+    assert res.exit_code == FAULT, res.error
+    assert "'bad'" in res.error and phase in res.error, res.error
+    words = {"raise": "injected failure", "hang": "did not return within 0.3 s", "exit": "sys.exit(5)"}[do]
+    assert words in res.error
+    _outputs_written(out, [words])
+    assert _strictly_readable(out / "recording.mcap") == res.samples
+    if phase in ("step", "stop"):  # what came before the fault is kept
+        assert len(read_samples(res.recording)["good/out"]) >= 9
+
+
+@pytest.mark.parametrize("phase", ["init", "setup"])
+@pytest.mark.parametrize("do", ["raise", "hang"])
+def test_a_fault_while_declaring_is_named_at_validation(tmp_path, phase, do):
+    """Nodes are declared (constructed, set up) when the scenario is validated: a hang there is named too."""
+    t0 = time.monotonic()
+    with pytest.raises(ScenarioError) as info:
+        load(_scenario(tmp_path, phase=phase, do=do))
+    assert "rig.nodes[1]" in str(info.value) and "'bad'" in str(info.value)
+    assert time.monotonic() - t0 < 5
+
+
+def test_failure_in_stop_after_another_failure_is_reported_too(tmp_path):
+    path = _scenario(tmp_path, phase="stop", do="raise").read_text().replace(
+        "wiring:", '    - {name: crash, type: "tests.nodes:Crash", period: 1ms, params: {at_step: 5}}\nwiring:')
+    (tmp_path / "both.yaml").write_text(path)
+    res = run(load(tmp_path / "both.yaml"), out_dir=str(tmp_path / "o"))
+    assert res.exit_code == FAULT
+    assert "sensor unplugged" in res.error and "failed in stop" in res.error and "injected failure" in res.error
+
+
+def test_a_node_that_ignores_interruption_gets_the_last_resort_with_outputs(tmp_path):
+    """The watchdog's last resort (the node swallows its interruption) still writes junit, report and a
+    recording the strict reader opens."""
+    out = tmp_path / "o"
+    proc = hil_cli("run", _scenario(tmp_path, do="wedge"), "--out", out, "-q", timeout=60)
+    assert proc.returncode == FAULT, proc.stderr
+    assert "ignores interruption" in proc.stderr
+    _outputs_written(out, ["'bad'", "did not return within 0.3 s"])
+    assert _strictly_readable(out / "recording.mcap") >= 18
+
+
+# -- node processes ----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("phase,do", [("setup", "hang"), ("open", "raise"), ("start", "hang"), ("stop", "raise"),
+                                      ("stop", "hang"), ("step", "wedge"), ("step", "abort")])
+def test_a_fault_in_a_node_process_is_exit_3_and_leaves_no_process(tmp_path, phase, do):
+    out = tmp_path / "o"
+    path = _scenario(tmp_path, phase=phase, do=do, alone=True)
+    loaded = load(path) if phase != "setup" else None
+    if loaded is None:  # a setup that hangs only in the node process: validation declared it quickly
+        path.write_text(path.read_text().replace("phase: setup", "phase: none"))
+        loaded = load(path)
+        loaded.document["rig"]["nodes"][0]["params"]["phase"] = "setup"  # what the node process sees
+    res = run(loaded, layout="procs", out_dir=str(out))
+    assert res.exit_code == FAULT, res.error
+    assert "'bad'" in res.error, res.error
+    _outputs_written(out, ["'bad'"])
+    assert _gone(out, 3.0) == []
+
+
+@pytest.mark.parametrize("do", ["raise", "kill"])
+def test_realtime_node_process_fault_is_noticed_within_a_second(tmp_path, do):
+    """Real time, procs: the node kills its own process (or raises) 0.3 s into a 5 s run; the runner stops
+    at once, naming it, instead of at the end of the run."""
+    out = tmp_path / "o"
+    res = run(load(_scenario(tmp_path, do=do, clock="realtime", duration="5s", at_step=300, alone=True)),
+              layout="procs", out_dir=str(out))
+    assert res.exit_code == FAULT, res.error
+    assert "'bad'" in res.error and ("code -9" if do == "kill" else "injected failure") in res.error, res.error
+    assert res.sim_s < 0.3 + 1.0, res.sim_s
+    _outputs_written(out, ["'bad'"])
+    assert _gone(out, 3.0) == []
+
+
+# -- interrupted and killed runs ---------------------------------------------------------------------------
+
+
+def _start(path: Path, out: Path, *args: str) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "run", str(path), "--out", str(out), "-q", *args],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    rec = out / "recording.mcap"
+    while not (rec.exists() and next(iter_messages(str(rec)), None)):  # the first chunk is out: it runs
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.05)
+    return proc
+
+
+@pytest.mark.parametrize("layout,sig", [("inproc", signal.SIGINT), ("inproc", signal.SIGTERM),
+                                        ("procs", signal.SIGTERM)])
+def test_interrupted_run_exits_130_at_the_time_reached_with_outputs(tmp_path, layout, sig):
+    out = tmp_path / "o"
+    proc = _start(_scenario(tmp_path, phase="none", clock="realtime", duration="20s"), out, "--layout", layout)
+    time.sleep(0.3)
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == INTERRUPTED, stderr
+    assert "interrupted at t = " in stderr and "of 20 s planned" in stderr
+    reached = float(stdout.split(" s simulated")[0].rsplit(" ", 1)[-1])
+    assert 0 < reached < 20
+    _outputs_written(out, ["interrupted at t = "])
+    assert _strictly_readable(out / "recording.mcap") > 0
+    assert _gone(out, 3.0) == []
+
+
+def test_killed_runner_takes_its_node_processes_along_and_its_recording_recovers(tmp_path):
+    """SIGKILL to the runner (no handler runs): node processes die with it (parent-death signal), and
+    `hil recover` rewrites the cut recording so that the strict reader opens it."""
+    out = tmp_path / "o"
+    proc = _start(_scenario(tmp_path, phase="none", clock="realtime", duration="20s"), out, "--layout", "procs")
+    assert _left_behind(out)
+    proc.kill()
+    proc.communicate()
+    assert _gone(out, 5.0) == []
+    rec = out / "recording.mcap"
+    with pytest.raises(Exception):
+        _strictly_readable(rec)
+    kept = sum(len(v) for v in read_samples(str(rec)).values())
+    done = recover(str(rec))  # `hil recover RUN`
+    assert not done.complete and done.messages == kept > 0
+    assert _strictly_readable(rec) == kept
+
+
+def test_a_short_run_killed_early_keeps_its_first_instant(tmp_path):
+    """The first chunk is written right after the first instant, and then every 100 ms simulated: a real-time
+    run killed half a second in has its data on disk, not in a 256 KB chunk still being filled."""
+    out = tmp_path / "o"
+    proc = _start(_scenario(tmp_path, phase="none", clock="realtime", duration="5s"), out)
+    time.sleep(0.5)
+    proc.kill()
+    proc.communicate()
+    samples = read_samples(str(out / "recording.mcap"))
+    assert samples["good/out"][0][0] == 0 and len(samples["good/out"]) >= 100
+
+
+# -- the disk, the folder, the ports -----------------------------------------------------------------------
+
+
+def test_full_disk_is_exit_3_with_the_path_and_the_os_error(tmp_path):
+    """A file-size limit (RLIMIT_FSIZE) stands in for a full disk: the write fails with the OS's error."""
+    out = tmp_path / "o"
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (150_000, 150_000))
+
+    proc = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(_scenario(tmp_path, phase="none", duration="60s")),
+                           "--out", str(out), "-q"], cwd=ROOT, capture_output=True, text=True, preexec_fn=limit,
+                          timeout=120)
+    assert proc.returncode == FAULT, proc.stderr
+    err = " ".join(proc.stderr.split())
+    assert f"{out}/recording.mcap" in err and "File too large" in err and "Traceback" not in err
+    assert "File too large" in (out / "error.log").read_text()
+    assert read_samples(str(out / "recording.mcap"))["good/out"]  # what was written before stays readable
+    assert (out / "junit.xml").exists()
+
+
+def test_unwritable_output_folder_is_exit_3_with_the_path(tmp_path):
+    (tmp_path / "file").write_text("not a folder")
+    res = run(load(SCENARIOS / "first_order_pid.yaml"), out_dir=str(tmp_path / "file" / "o"))
+    assert res.exit_code == FAULT
+    assert "Not a directory" in res.error and str(tmp_path / "file") in res.error
+
+
+def test_two_runs_in_the_same_second_get_their_own_folders(tmp_path, monkeypatch):
+    from hil.cli import _default_out
+
+    monkeypatch.chdir(tmp_path)
+    folders = {_default_out("same") for _ in range(3)}
+    assert len(folders) == 3 and all(os.path.isdir(f) for f in folders)
+
+
+def test_a_taken_zenoh_port_is_a_clear_error(tmp_path):
+    taken = socket.socket()
+    taken.bind(("127.0.0.1", 0))
+    taken.listen()
+    port = taken.getsockname()[1]
+    for layout in ("inproc", "procs"):
+        res = run(load(_scenario(tmp_path, phase="none"), overrides=[f"bus.listen=[tcp/127.0.0.1:{port}]"]),
+                  layout=layout, out_dir=str(tmp_path / layout))
+        assert res.exit_code == FAULT
+        assert f"tcp/127.0.0.1:{port}" in res.error and "Address already in use" in res.error, res.error
+        assert ".rs:" not in res.error
+    taken.close()
+
+
+def test_a_fixed_udp_port_cannot_be_bound_twice():
+    """No SO_REUSEADDR on MAVLink's UDP sockets: a second bind of the same port is an error, not cross-talk."""
+    from hil.drivers.mavlink.link import LinkError, UdpTransport
+
+    first = UdpTransport(("127.0.0.1", 0), None, learn_peer=True)
+    port = first.sock.getsockname()[1]
+    try:
+        with pytest.raises(LinkError, match=f"cannot bind UDP 127.0.0.1:{port}: Address already in use"):
+            UdpTransport(("127.0.0.1", port), None, learn_peer=True)
+    finally:
+        first.close()
+
