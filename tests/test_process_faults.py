@@ -17,8 +17,7 @@ import pytest
 from mcap.reader import make_reader
 
 from hil.record import iter_messages, read_samples
-from hil.runner import FAULT, run
-from hil.runner.run import INTERRUPTED
+from hil.runner import FAULT, INTERRUPTED, run
 from hil.scenario import load
 from hil.scenario.errors import ScenarioError
 from hil.record.recover import recover
