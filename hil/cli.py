@@ -42,16 +42,78 @@ def _default_out(name: str) -> str:
 
 
 def cmd_run(args) -> int:
-    from hil.report import SweepRow, print_summary, print_sweep_summary
-    from hil.runner.run import run
-    from hil.scenario.loader import apply_override, sweep_points, validate
-
+    """``hil run``, watched: the run happens in a child process, so that a node that aborts, crashes in native
+    code or calls ``os._exit`` (no handler sees those) still ends in exit 3 with the outputs written."""
     loaded = _load(args)
     try:
         base_out = args.out or _default_out(loaded.scenario.name)
     except OSError as exc:
         console.print(f"[red]run-time fault:[/] cannot create the output folder: {exc}")
         return FAULT
+    if not hasattr(os, "fork") or threading.active_count() > 1:  # forking a threaded process is unsafe
+        return _run_points(args, loaded, base_out)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:
+        _run_child(args, loaded, base_out)
+    return _watch_child(pid, loaded, base_out)
+
+
+def _run_child(args, loaded, base_out: str) -> None:
+    from hil.runner.procs import die_with
+
+    code = FAULT
+    try:
+        os.setpgid(0, 0)  # Ctrl-C reaches the watching parent, which passes it on once
+        die_with(os.getppid())
+        code = _run_points(args, loaded, base_out)
+    except KeyboardInterrupt:
+        code = INTERRUPTED
+    except BaseException:
+        import traceback
+
+        traceback.print_exc()
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+
+
+def _watch_child(pid: int, loaded, base_out: str) -> int:
+    from hil.runner.run import finish_crashed, finished
+
+    def forward(signum, frame):
+        try:
+            os.kill(pid, signum)
+        except ProcessLookupError:
+            pass
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, forward)
+    code = os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+    if code in (PASSED, FAILED, INVALID, FAULT, INTERRUPTED):
+        return code
+    how = f"died of {signal.Signals(-code).name}" if code < 0 else f"exited with code {code}"
+    why = (f"the run's process {how} (a node aborted, crashed in native code or called os._exit; "
+           f"--layout procs keeps such a node in a process of its own)")
+    console.print(f"[red]run-time fault:[/] {why}")
+    folders = [base_out] + sorted(str(p) for p in Path(base_out).glob("[0-9][0-9][0-9]") if p.is_dir())
+    for out_dir in folders:
+        if not finished(out_dir):
+            try:
+                finish_crashed(out_dir, why, file=loaded.file, base_dir=loaded.base_dir)
+            except Exception as exc:  # what could be written is written; the exit code says the rest
+                console.print(f"[red]while writing the outputs in {out_dir}:[/] {type(exc).__name__}: {exc}")
+            out.print(f"outputs in {out_dir}")
+    return FAULT
+
+
+def _run_points(args, loaded, base_out: str) -> int:
+    from hil.report import SweepRow, print_summary, print_sweep_summary
+    from hil.runner.run import run
+    from hil.scenario.loader import apply_override, sweep_points, validate
+
     points = sweep_points(loaded)
     rows, worst = [], PASSED
     for i, point in enumerate(points):

@@ -135,7 +135,8 @@ class NanSource(Node):
 class Fault(Node):
     """Misbehaves in one phase (``phase``: init, setup, open, start, step, stop), as ``do`` says: raise,
     hang (blocks on an event nobody sets), wedge (hangs and swallows every interruption), exit
-    (sys.exit(5)), abort (os.abort()) or kill (SIGKILLs its own process); ``at_step``: which step."""
+    (sys.exit(5)), hard_exit (os._exit(7)), abort (os.abort()) or kill (SIGKILLs its own process);
+    ``at_step``: which step."""
 
     class Params(Params):
         phase: str = "step"
@@ -169,6 +170,10 @@ class Fault(Node):
             import os
 
             os.abort()
+        if do == "hard_exit":
+            import os
+
+            os._exit(7)
         if do == "kill":
             import os
             import signal

@@ -20,7 +20,6 @@ from hil.record import iter_messages, read_samples
 from hil.runner import FAULT, INTERRUPTED, run
 from hil.scenario import load
 from hil.scenario.errors import ScenarioError
-from hil.record.recover import recover
 from tests.conftest import ROOT, SCENARIOS, hil_cli
 
 FAULTY = """\
@@ -129,6 +128,19 @@ def test_a_node_that_ignores_interruption_gets_the_last_resort_with_outputs(tmp_
     assert _strictly_readable(out / "recording.mcap") >= 18
 
 
+@pytest.mark.parametrize("do", ["abort", "hard_exit"])
+def test_a_hard_exit_in_one_process_is_exit_3_with_outputs(tmp_path, do):
+    """No handler sees os.abort() or os._exit(): `hil run` watches the run from a parent process, which
+    writes the outputs (the recording recovered) and exits 3."""
+    out = tmp_path / "o"
+    proc = hil_cli("run", _scenario(tmp_path, do=do), "--out", out, "-q", timeout=60)
+    assert proc.returncode == FAULT, proc.stderr
+    words = "died of SIGABRT" if do == "abort" else "exited with code 7"
+    assert words in " ".join(proc.stderr.split())
+    _outputs_written(out, [words])
+    assert _strictly_readable(out / "recording.mcap") >= 3  # the first instant's chunk at least
+
+
 # -- node processes ----------------------------------------------------------------------------------------
 
 
@@ -194,22 +206,24 @@ def test_interrupted_run_exits_130_at_the_time_reached_with_outputs(tmp_path, la
     assert _gone(out, 3.0) == []
 
 
-def test_killed_runner_takes_its_node_processes_along_and_its_recording_recovers(tmp_path):
-    """SIGKILL to the runner (no handler runs): node processes die with it (parent-death signal), and
-    `hil recover` rewrites the cut recording so that the strict reader opens it."""
+def _runner(proc: subprocess.Popen) -> int:
+    """The process that runs (`hil run` watches it from its parent)."""
+    (child,) = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
+    return int(child)
+
+
+def test_killed_runner_takes_its_node_processes_along_and_its_outputs_are_written(tmp_path):
+    """SIGKILL to the runner (no handler runs): node processes die with it (parent-death signal); the
+    watching `hil run` recovers the cut recording for strict readers and writes junit and report."""
     out = tmp_path / "o"
     proc = _start(_scenario(tmp_path, phase="none", clock="realtime", duration="20s"), out, "--layout", "procs")
     assert _left_behind(out)
-    proc.kill()
-    proc.communicate()
+    os.kill(_runner(proc), signal.SIGKILL)
+    _, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == FAULT and "died of SIGKILL" in stderr
     assert _gone(out, 5.0) == []
-    rec = out / "recording.mcap"
-    with pytest.raises(Exception):
-        _strictly_readable(rec)
-    kept = sum(len(v) for v in read_samples(str(rec)).values())
-    done = recover(str(rec))  # `hil recover RUN`
-    assert not done.complete and done.messages == kept > 0
-    assert _strictly_readable(rec) == kept
+    _outputs_written(out, ["died of SIGKILL"])
+    assert _strictly_readable(out / "recording.mcap") > 0
 
 
 def test_a_short_run_killed_early_keeps_its_first_instant(tmp_path):
@@ -218,10 +232,23 @@ def test_a_short_run_killed_early_keeps_its_first_instant(tmp_path):
     out = tmp_path / "o"
     proc = _start(_scenario(tmp_path, phase="none", clock="realtime", duration="5s"), out)
     time.sleep(0.5)
-    proc.kill()
-    proc.communicate()
+    os.kill(_runner(proc), signal.SIGKILL)
+    proc.communicate(timeout=30)
     samples = read_samples(str(out / "recording.mcap"))
     assert samples["good/out"][0][0] == 0 and len(samples["good/out"]) >= 100
+
+
+def test_hil_recover_rewrites_a_cut_recording_for_strict_readers(tmp_path):
+    res = run(load(_scenario(tmp_path, phase="none", duration="2s")), out_dir=str(tmp_path / "o"))
+    rec = Path(res.recording)
+    data = rec.read_bytes()
+    rec.write_bytes(data[: len(data) * 2 // 3])  # as a killed writer leaves it: no summary, a chunk cut
+    with pytest.raises(Exception):
+        _strictly_readable(rec)
+    kept = sum(len(v) for v in read_samples(str(rec)).values())
+    done = hil_cli("recover", tmp_path / "o")
+    assert done.returncode == 0 and "was cut short" in done.stdout and f"{kept} messages" in done.stdout, done.stderr
+    assert _strictly_readable(rec) == kept > 1000
 
 
 # -- the disk, the folder, the ports -----------------------------------------------------------------------

@@ -46,6 +46,7 @@ class Watchdog:
 
     def __exit__(self, *exc) -> None:
         self._stop.set()
+        self._thread.join(1.0)  # gone with the watch (a later fork finds one thread)
         if self._previous is not None:
             signal.signal(SIGNAL, self._previous)
 

@@ -244,18 +244,24 @@ def load_plan(path: str) -> tuple[Plan, str | None]:
     return plan, spec.get("out_dir")
 
 
-def _die_with_runner() -> None:
-    """Linux: this process gets SIGTERM when the runner that spawned it dies, even by SIGKILL (the
-    parent-death signal). Elsewhere, and for a node started by hand, the runner's liveliness token does it."""
-    runner = os.environ.pop(PARENT_ENV, None)  # not for this process's own children
-    if runner is None or not sys.platform.startswith("linux"):
+def die_with(parent: int) -> None:
+    """Linux: this process gets SIGTERM when ``parent`` (the process that started it) dies, even by SIGKILL
+    (the parent-death signal). Elsewhere nothing: node processes also watch the runner's liveliness token."""
+    if not sys.platform.startswith("linux"):
         return
     import ctypes
 
     PR_SET_PDEATHSIG = 1
     ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM))
-    if os.getppid() != int(runner):  # it died before we asked
+    if os.getppid() != parent:  # it died before we asked
         os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _die_with_runner() -> None:
+    """A node process the runner spawned dies with it; one started by hand watches its token only."""
+    runner = os.environ.pop(PARENT_ENV, None)  # not for this process's own children
+    if runner is not None:
+        die_with(int(runner))
 
 
 def _terminate(signum, frame) -> None:

@@ -26,7 +26,7 @@ from hil.engine.host import NodeHost
 from hil.engine.local import LocalTransport
 from hil.engine.loop import Engine
 from hil.node import NodeError, StallError
-from hil.record import Recorder
+from hil.record import Recorder, iter_messages
 from hil.scenario.errors import ScenarioError
 from hil.scenario.loader import Loaded
 from hil.scenario.plan import Plan, make_plan
@@ -351,6 +351,42 @@ def _devices_section(result: RunResult) -> str:
     lines += [f"- warning: {w}" for w in result.warnings]
     lines += [f"- {name}: outside processes join at {where}" for name, where in result.joins.items()]
     return "\n".join(lines)
+
+
+def finished(out_dir: str) -> bool:
+    """Whether the run in ``out_dir`` ended its recording (a file cut short lacks the closing magic)."""
+    try:
+        with open(os.path.join(out_dir, "recording.mcap"), "rb") as f:
+            f.seek(-8, os.SEEK_END)
+            return f.read() == b"\x89MCAP0\r\n"
+    except OSError:
+        return True  # no recording: nothing to finish
+
+
+def finish_crashed(out_dir: str, why: str, *, file: str, base_dir: str) -> RunResult:
+    """The outputs of a run whose process died without a word (a node's ``os.abort()``, a crash in native
+    code, ``os._exit``), written by the process that watched it: the recording recovered, the checks over
+    what it kept, junit, report and error.log."""
+    from hil.record.recover import recover
+    from hil.scenario.loader import validate
+
+    with open(os.path.join(out_dir, "scenario.yaml")) as f:
+        run_id = f.readline().split("run ", 1)[1].split(" ", 1)[0]  # the header _write_resolved wrote
+        doc = YAML(typ="safe", pure=True).load(f)
+    loaded = validate(doc, file=file)
+    loaded.base_dir = base_dir
+    plan = make_plan(loaded, run_id=run_id, seed=doc["seed"], clock=doc["clock"], layout=doc["layout"],
+                     out_dir=out_dir)
+    result = RunResult(FAULT, out_dir, error=why, plan=plan)
+    path = os.path.join(out_dir, "recording.mcap")
+    result.samples = recover(path).messages
+    store = ColumnStore(plan.signal_refs(), plan.end_ns).feed(
+        (topic, t_ns, payload) for topic, _, t_ns, _, payload in iter_messages(path))
+    result.sim_s = max((t for _, _, t, _, _ in iter_messages(path)), default=0) / 1e9
+    result.results = evaluate(list(plan.scenario.checks), store)
+    _write_error_log(out_dir, None, why)
+    _write_reports(plan, result, store)
+    return result
 
 
 def _write_error_log(out_dir: str | None, exc: BaseException | None, error: str | None) -> None:
