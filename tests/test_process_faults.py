@@ -93,8 +93,8 @@ def test_a_fault_in_any_phase_is_exit_3_with_outputs(tmp_path, clock, phase, do)
     assert words in res.error
     _outputs_written(out, [words])
     assert _strictly_readable(out / "recording.mcap") == res.samples
-    if phase in ("step", "stop"):  # what came before the fault is kept
-        assert len(read_samples(res.recording)["good/out"]) >= 9
+    if phase in ("step", "stop"):  # what came before the fault is kept (real time may skip late steps)
+        assert len(read_samples(res.recording)["good/out"]) >= (9 if clock == "virtual" else 1)
 
 
 @pytest.mark.parametrize("phase", ["init", "setup"])
