@@ -1,4 +1,5 @@
-"""The ``hil`` command: run, validate, list, schema, replay, report, bus echo|hz, router, node run, fmu info.
+"""The ``hil`` command: run, validate, list, schema, replay, recover, report, bus echo|hz, router, node run,
+fmu info.
 
 Exit codes: 0 passed, 1 a check failed, 2 invalid input, 3 a run-time fault.
 """
@@ -7,13 +8,15 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
 from rich.console import Console
 
-from hil.runner.run import FAILED, FAULT, INVALID, PASSED
+from hil.runner.run import FAILED, FAULT, INTERRUPTED, INVALID, PASSED
 
 console = Console(stderr=True, highlight=False)
 out = Console(highlight=False)
@@ -26,16 +29,92 @@ def _load(args):
 
 
 def _default_out(name: str) -> str:
-    return os.path.join("runs", f"{name}-{time.strftime('%Y%m%d-%H%M%S')}")
+    """A new folder runs/<name>-<time>, made here: a second run started in the same second gets -2, -3, ..."""
+    base = os.path.join("runs", f"{name}-{time.strftime('%Y%m%d-%H%M%S')}")
+    os.makedirs("runs", exist_ok=True)
+    for n in range(1, 10_000):
+        path = base if n == 1 else f"{base}-{n}"
+        try:
+            os.mkdir(path)  # atomic: exactly one run gets each folder
+            return path
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"{base}: too many runs in one second")
 
 
 def cmd_run(args) -> int:
+    """``hil run``, watched: the run happens in a child process, so that a node that aborts, crashes in native
+    code or calls ``os._exit`` (no handler sees those) still ends in exit 3 with the outputs written."""
+    loaded = _load(args)
+    try:
+        base_out = args.out or _default_out(loaded.scenario.name)
+    except OSError as exc:
+        console.print(f"[red]run-time fault:[/] cannot create the output folder: {exc}")
+        return FAULT
+    if not hasattr(os, "fork") or threading.active_count() > 1:  # forking a threaded process is unsafe
+        return _run_points(args, loaded, base_out)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:
+        _run_child(args, loaded, base_out)
+    return _watch_child(pid, loaded, base_out)
+
+
+def _run_child(args, loaded, base_out: str) -> None:
+    from hil.runner.procs import die_with
+
+    code = FAULT
+    try:
+        os.setpgid(0, 0)  # Ctrl-C reaches the watching parent, which passes it on once
+        die_with(os.getppid())
+        code = _run_points(args, loaded, base_out)
+    except KeyboardInterrupt:
+        code = INTERRUPTED
+    except BaseException:
+        import traceback
+
+        traceback.print_exc()
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+
+
+def _watch_child(pid: int, loaded, base_out: str) -> int:
+    from hil.runner.run import finish_crashed, finished
+
+    def forward(signum, frame):
+        try:
+            os.kill(pid, signum)
+        except ProcessLookupError:
+            pass
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, forward)
+    code = os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+    if code in (PASSED, FAILED, INVALID, FAULT, INTERRUPTED):
+        return code
+    how = f"died of {signal.Signals(-code).name}" if code < 0 else f"exited with code {code}"
+    why = (f"the run's process {how} (a node aborted, crashed in native code or called os._exit; "
+           f"--layout procs keeps such a node in a process of its own)")
+    console.print(f"[red]run-time fault:[/] {why}")
+    folders = [base_out] + sorted(str(p) for p in Path(base_out).glob("[0-9][0-9][0-9]") if p.is_dir())
+    for out_dir in folders:
+        if not finished(out_dir):
+            try:
+                finish_crashed(out_dir, why, file=loaded.file, base_dir=loaded.base_dir)
+            except Exception as exc:  # what could be written is written; the exit code says the rest
+                console.print(f"[red]while writing the outputs in {out_dir}:[/] {type(exc).__name__}: {exc}")
+            out.print(f"outputs in {out_dir}")
+    return FAULT
+
+
+def _run_points(args, loaded, base_out: str) -> int:
     from hil.report import SweepRow, print_summary, print_sweep_summary
     from hil.runner.run import run
     from hil.scenario.loader import apply_override, sweep_points, validate
 
-    loaded = _load(args)
-    base_out = args.out or _default_out(loaded.scenario.name)
     points = sweep_points(loaded)
     rows, worst = [], PASSED
     for i, point in enumerate(points):
@@ -57,7 +136,9 @@ def cmd_run(args) -> int:
             return INVALID
         if not args.quiet:
             print_summary(res.results, console=out)
-        if res.error:
+        if res.exit_code == INTERRUPTED:
+            console.print(f"[red]{res.error}[/] (of {res.plan.end_ns / 1e9:g} s planned)")
+        elif res.error:
             console.print(f"[red]run-time fault:[/] {res.error}")
         if res.dropped:
             console.print("[yellow]bus frames dropped[/] (not from this run, or malformed): "
@@ -75,6 +156,8 @@ def cmd_run(args) -> int:
         rows.append(SweepRow(params=point, passed=sum(r.passed for r in res.results),
                              failed=sum(not r.passed for r in res.results), exit_code=res.exit_code, run_dir=out_dir))
         worst = max(worst, res.exit_code)
+        if res.exit_code == INTERRUPTED:  # the rest of a sweep is not run
+            break
     if len(points) > 1:
         print_sweep_summary(rows, console=out)
     return worst
@@ -262,6 +345,22 @@ def cmd_report(args) -> int:
     return PASSED
 
 
+def cmd_recover(args) -> int:
+    from mcap.exceptions import McapError
+
+    from hil.record.recover import recover
+
+    path = os.path.join(args.recording, "recording.mcap") if os.path.isdir(args.recording) else args.recording
+    try:
+        done = recover(path, args.output)
+    except (OSError, McapError) as exc:
+        console.print(f"[red]error:[/] cannot recover {path}: {exc}")
+        return FAULT
+    state = "was complete" if done.complete else "was cut short"
+    out.print(f"{path} {state}: {done.messages} messages written to {args.output or path}")
+    return PASSED
+
+
 def cmd_bus(args) -> int:
     from hil.bus.tools import echo, hz
 
@@ -339,6 +438,11 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("-q", "--quiet", action="store_true")
     rep.set_defaults(fn=cmd_report)
 
+    rc = sub.add_parser("recover", help="rewrite a recording cut short (a killed run) so that strict MCAP readers open it")
+    rc.add_argument("recording", help="recording.mcap or a run folder")
+    rc.add_argument("-o", "--output", help="write here instead of rewriting the file in place")
+    rc.set_defaults(fn=cmd_recover)
+
     b = sub.add_parser("bus", help="live introspection")
     b.add_argument("action", choices=["echo", "hz"])
     b.add_argument("key", help="key expression, e.g. 'hil/**' or 'hil/<run>/pid/u'")
@@ -369,10 +473,17 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _terminate(signum, frame) -> None:
+    """SIGTERM ends a command as Ctrl-C does: outputs written, node processes stopped, exit 130."""
+    raise KeyboardInterrupt("terminated")
+
+
 def main(argv: list[str] | None = None) -> int:
     from hil.scenario.errors import ScenarioError
 
     args = build_parser().parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
     try:
         return args.fn(args)
     except ScenarioError as exc:
@@ -380,7 +491,7 @@ def main(argv: list[str] | None = None) -> int:
         return INVALID
     except KeyboardInterrupt:
         console.print("[red]interrupted[/]")
-        return FAULT
+        return INTERRUPTED
 
 
 if __name__ == "__main__":
