@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 from rich.console import Console
+from rich.text import Text
 
 from hil.runner.run import FAILED, FAULT, INTERRUPTED, INVALID, PASSED
 
@@ -22,10 +23,22 @@ console = Console(stderr=True, highlight=False)
 out = Console(highlight=False)
 
 
+def print_error(label: str, text: str) -> None:
+    """``label: text`` on stderr as plain text: nothing in ``text`` is read as markup (``[/]``) or emoji
+    (``:100:``), and it is never wrapped, so ``file:line`` stays whole."""
+    console.print(Text.assemble((f"{label}:", "red"), " ", str(text)), soft_wrap=True)
+
+
+def plain(text: str) -> Text:
+    """A user's or a node's text (a docstring, a description, a value) shown verbatim in rich output."""
+    return Text(str(text))
+
+
 def _load(args):
     from hil.scenario.loader import load
 
-    return load(args.scenario, rig=getattr(args, "rig", None), overrides=getattr(args, "set", None) or [])
+    return load(args.scenario, rig=getattr(args, "rig", None), overrides=getattr(args, "set", None) or [],
+                allow_import=not getattr(args, "no_import", False))
 
 
 def _default_out(name: str) -> str:
@@ -126,20 +139,21 @@ def _run_points(args, loaded, base_out: str) -> int:
             doc = copy.deepcopy(loaded.document)
             for path, value in point.items():
                 apply_override(doc, path, value)
-            this = validate(doc, file=loaded.file, raw=loaded.raw)
+            this = validate(doc, file=loaded.file, raw=loaded.raw, sweep=False)
             out_dir = os.path.join(base_out, f"{i:03d}")
-            console.print(f"[bold]sweep {i + 1}/{len(points)}[/]: " + ", ".join(f"{k}={v}" for k, v in point.items()))
+            console.print(Text.assemble((f"sweep {i + 1}/{len(points)}", "bold"), ": ",
+                                        ", ".join(f"{k}={v}" for k, v in point.items())), soft_wrap=True)
         res = run(this, clock=args.clock, layout=args.layout, seed=args.seed, out_dir=out_dir, console=console,
                   progress=not args.quiet)
         if res.exit_code == INVALID:
-            console.print(f"[red]error:[/] {res.error}")
+            print_error("error", res.error)
             return INVALID
         if not args.quiet:
             print_summary(res.results, console=out)
         if res.exit_code == INTERRUPTED:
             console.print(f"[red]{res.error}[/] (of {res.plan.end_ns / 1e9:g} s planned)")
         elif res.error:
-            console.print(f"[red]run-time fault:[/] {res.error}")
+            print_error("run-time fault", res.error)
         if res.dropped:
             console.print("[yellow]bus frames dropped[/] (not from this run, or malformed): "
                           + ", ".join(f"{n} {why}" for why, n in sorted(res.dropped.items())))
@@ -166,8 +180,8 @@ def _run_points(args, loaded, base_out: str) -> int:
 def cmd_validate(args) -> int:
     loaded = _load(args)
     scn = loaded.scenario
-    out.print(f"{args.scenario}: valid — {len(loaded.active_nodes)} nodes, {len(loaded.links)} wires, "
-              f"{len(scn.timeline)} events, {len(scn.checks)} checks")
+    out.print(plain(f"{args.scenario}: valid — {len(loaded.active_nodes)} nodes, {len(loaded.links)} wires, "
+                    f"{len(scn.timeline)} events, {len(scn.checks)} checks"), soft_wrap=True)
     return PASSED
 
 
@@ -177,7 +191,7 @@ def cmd_schema(args) -> int:
     text = scenario_json_schema()
     if args.output:
         Path(args.output).write_text(text)
-        out.print(f"wrote {args.output}")
+        out.print(plain(f"wrote {args.output}"))
     else:
         print(text)
     return PASSED
@@ -198,11 +212,10 @@ def cmd_list(args) -> int:
         table.add_column("summary")
         for name, target in registry.available().items():
             try:
-                cls = registry.resolve(name)
-                doc = (cls.__doc__ or "").strip().splitlines()[0] if cls.__doc__ else ""
+                doc = plain(_summary(registry.resolve(name).__doc__))
             except LookupError as exc:
-                doc = f"[red]unavailable: {exc}[/]"
-            table.add_row(name, target, doc)
+                doc = Text(f"unavailable: {exc}", style="red")
+            table.add_row(plain(name), plain(target), doc)
         out.print(table)
     if what in ("all", "scenarios"):
         from hil.scenario.loader import load
@@ -214,10 +227,9 @@ def cmd_list(args) -> int:
         root = Path(args.dir)
         for path in sorted(root.rglob("*.yaml")):
             try:
-                desc = load(path).scenario.description.strip().splitlines()[0:1]
-                table.add_row(str(path), desc[0] if desc else "")
+                table.add_row(plain(path), plain(_summary(load(path).scenario.description)))
             except ScenarioError as exc:
-                table.add_row(str(path), f"[red]invalid: {exc.message}[/]")
+                table.add_row(plain(path), Text(f"invalid: {exc.message}", style="red"))
         out.print(table)
     return PASSED
 
@@ -233,16 +245,16 @@ def _list_type(type_name: str, param_args: list[str]) -> int:
     try:
         cls = registry.resolve(type_name)
     except LookupError as exc:
-        console.print(f"[red]error:[/] {exc}")
+        print_error("error", str(exc))
         return INVALID
-    out.print(f"[bold]{type_name}[/] ({cls.__module__}:{cls.__name__}) — {(cls.__doc__ or '').strip().splitlines()[0] if cls.__doc__ else ''}")
+    out.print(Text.assemble((type_name, "bold"), f" ({cls.__module__}:{cls.__name__}) — {_summary(cls.__doc__)}"))
     params = Table(title="parameters", title_justify="left")
     for col in ("name", "type", "default"):
         params.add_column(col)
     info = msgspec.inspect.type_info(cls.Params)
     for f in info.fields:
         default = "(required)" if f.required else repr(f.default if f.default is not msgspec.NODEFAULT else f.default_factory())
-        params.add_row(f.name, _type_label(f.type), default)
+        params.add_row(plain(f.name), plain(_type_label(f.type)), plain(default))
     out.print(params)
     values = {}
     for item in param_args:
@@ -251,11 +263,11 @@ def _list_type(type_name: str, param_args: list[str]) -> int:
     try:
         p = msgspec.convert(values, cls.Params)
     except msgspec.ValidationError as exc:
-        out.print(f"ports follow from the parameters; give the required ones with --param NAME=VALUE ({exc})")
+        out.print(plain(f"ports follow from the parameters; give the required ones with --param NAME=VALUE ({exc})"))
         return PASSED
     host = _declare(cls, p)
     if isinstance(host, str):
-        out.print(f"ports follow from the parameters and devices: {host}")
+        out.print(plain(f"ports follow from the parameters and devices: {host}"))
         return PASSED
     ports = Table(title="ports", title_justify="left")
     for col in ("direction", "port", "schema", "unit"):
@@ -263,7 +275,7 @@ def _list_type(type_name: str, param_args: list[str]) -> int:
     man = host.node.manifest()
     for direction in ("inputs", "outputs"):
         for name, spec in man[direction].items():
-            ports.add_row(direction[:-1], name, spec["schema"], spec["unit"])
+            ports.add_row(direction[:-1], plain(name), plain(spec["schema"]), plain(spec["unit"]))
     out.print(ports)
     return PASSED
 
@@ -296,6 +308,12 @@ def _declare(cls, params):
             else:
                 return text
     return "too many devices"
+
+
+def _summary(doc: str | None) -> str:
+    """The first line of a docstring or description, verbatim."""
+    lines = (doc or "").strip().splitlines()
+    return lines[0].strip() if lines else ""
 
 
 def _type_label(t) -> str:
@@ -410,6 +428,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     v = sub.add_parser("validate", help="check a scenario without running it")
     scenario_args(v)
+    v.add_argument("--no-import", action="store_true",
+                   help="registered node types only: refuse a 'module:Class' type instead of importing (running) "
+                        "its module; for scenarios you do not trust")
     v.set_defaults(fn=cmd_validate)
 
     s = sub.add_parser("schema", help="export the scenario JSON Schema (for editors)")
@@ -487,7 +508,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.fn(args)
     except ScenarioError as exc:
-        console.print(f"[red]error:[/] {exc}")
+        print_error("error", str(exc))
         return INVALID
     except KeyboardInterrupt:
         console.print("[red]interrupted[/]")

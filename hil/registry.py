@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import re
 import sys
 from collections.abc import Sequence
 from importlib.metadata import entry_points
@@ -37,6 +38,9 @@ NODE_TYPES: dict[str, tuple[str, str]] = {
 }
 
 _ENTRY_GROUP = "hil.nodes"
+
+#: ``package.module:Class``: dotted identifiers, no relative import.
+_TARGET = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*$")
 
 
 def _entry_point_types() -> dict[str, str]:
@@ -95,25 +99,33 @@ def import_module(module: str, search_path: Sequence[str] = ()) -> ModuleType:
     return _import(module, search_path)
 
 
-def resolve(type_name: str, search_path: Sequence[str] = ()) -> type[Node]:
+def resolve(type_name: str, search_path: Sequence[str] = (), *, allow_import: bool = True) -> type[Node]:
     """The node class for a scenario's ``type:``; raises LookupError with the known names.
 
     ``search_path``: folders searched before ``sys.path`` for the module of a ``"module:Class"`` type
     (the scenario loader passes the scenario's folder); built-in and entry-point types ignore it.
+    ``allow_import=False`` refuses ``module:Class`` types: importing a module runs its code, so an
+    untrusted scenario is validated with registered types only (``hil validate --no-import``).
     """
     if type_name in NODE_TYPES:
         target = ":".join(NODE_TYPES[type_name])
     elif type_name in (eps := _entry_point_types()):
         target = eps[type_name]
     elif ":" in type_name:
+        if not _TARGET.match(type_name):
+            raise LookupError(f"node type {type_name!r} is neither a known type nor 'package.module:Class'; "
+                              f"known types: {', '.join(available())}")
+        if not allow_import:
+            raise LookupError(f"node type {type_name!r} would import its module, which --no-import refuses "
+                              f"(registered types: {', '.join(available())})")
         target = type_name
     else:
         raise LookupError(f"unknown node type {type_name!r}; known types: {', '.join(available())}")
     mod, _, cls_name = target.partition(":")
     try:
         cls = getattr(_import(mod, search_path if target == type_name else ()), cls_name)
-    except (ImportError, AttributeError) as exc:
-        raise LookupError(f"node type {type_name!r} ({target}) cannot be loaded: {exc}") from exc
+    except Exception as exc:  # its module may fail any way at import (a SyntaxError, its own raise)
+        raise LookupError(f"node type {type_name!r} ({target}) cannot be loaded: {type(exc).__name__}: {exc}") from exc
     if not (isinstance(cls, type) and issubclass(cls, Node)):
         raise LookupError(f"node type {type_name!r} ({target}) is not a hil Node")
     return cls

@@ -20,6 +20,8 @@ Conventions, shared by every kind:
 
 from __future__ import annotations
 
+import math
+
 import msgspec
 
 from hil.time.duration import Duration, to_ns
@@ -62,6 +64,10 @@ class _CheckBase(msgspec.Struct, tag_field="kind", forbid_unknown_fields=True, k
     def __post_init__(self) -> None:
         _check_ref(self.signal, "signal")
         self.window_ns()
+        for name in self.__struct_fields__:  # a NaN limit would pass every comparison: refuse it here
+            value = getattr(self, name)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f"{name}: must be a finite number, got {value!r}")
 
     @property
     def kind(self) -> str:

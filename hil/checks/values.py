@@ -24,10 +24,8 @@ def to_fraction(value: Fraction, what: str) -> float:
     """A fraction from ``"5%"`` or ``0.05``; plain numbers are fractions, never percent."""
     if isinstance(value, bool):
         raise ValueError(f"{what}: expected a fraction such as 0.05 or '5%', got {value!r}")
-    if isinstance(value, (int, float)):
-        return float(value)
-    pct = parse_percent(value)
-    if pct is None:
+    pct = float(value) if isinstance(value, (int, float)) else parse_percent(value)
+    if pct is None or not math.isfinite(pct):
         raise ValueError(f"{what}: expected a fraction such as 0.05 or '5%', got {value!r}")
     return pct
 
@@ -36,12 +34,11 @@ def split_abs_rel(value: AbsOrRel, what: str) -> tuple[float, bool]:
     """``(amount, relative)``: ``"5%"`` -> (0.05, True), ``0.2`` -> (0.2, False)."""
     if isinstance(value, bool):
         raise ValueError(f"{what}: expected a number or a percentage such as '5%', got {value!r}")
-    if isinstance(value, (int, float)):
-        return float(value), False
-    pct = parse_percent(value)
-    if pct is None:
-        raise ValueError(f"{what}: expected a number or a percentage such as '5%', got {value!r}")
-    return pct, True
+    relative = not isinstance(value, (int, float))
+    amount = parse_percent(value) if relative else float(value)
+    if amount is None or not math.isfinite(amount):
+        raise ValueError(f"{what}: expected a finite number or a percentage such as '5%', got {value!r}")
+    return amount, relative
 
 
 def fmt_num(x: float) -> str:

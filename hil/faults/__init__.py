@@ -8,13 +8,12 @@ every process layout.
 
 from __future__ import annotations
 
+import math
 import zlib
-from typing import Any
+from typing import Any, Literal
 
 import msgspec
 import numpy as np
-
-from typing import Literal
 
 from hil.time.duration import Duration, to_ns
 
@@ -35,6 +34,18 @@ class Fault(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     bias: float = 0.0
     #: For noise, bias and freeze on structured payloads: which numeric field (default: every number).
     field: str | None = None
+
+    def __post_init__(self) -> None:
+        # Checked where written, so a run never meets a fault it cannot apply.
+        for name in ("delay", "jitter"):
+            if to_ns(getattr(self, name)) < 0:
+                raise ValueError(f"{name}: must not be negative, got {getattr(self, name)!r}")
+        if not 0.0 <= self.probability <= 1.0:
+            raise ValueError(f"probability: must be between 0 and 1, got {self.probability!r}")
+        if not (math.isfinite(self.std) and self.std >= 0):
+            raise ValueError(f"std: must be a finite number >= 0, got {self.std!r}")
+        if not math.isfinite(self.bias):
+            raise ValueError(f"bias: must be a finite number, got {self.bias!r}")
 
 
 def _map_numbers(obj: Any, fn, field: str | None, prefix: str = "") -> Any:

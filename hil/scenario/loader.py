@@ -25,6 +25,7 @@ from hil.node import NodeContext, NodeError
 from hil.scenario.document import Path_, format_path, line_of, load_yaml, split_msgspec_error, to_plain
 from hil.scenario.errors import ScenarioError
 from hil.scenario.schema import Link, NodeSpec, Scenario, Signal
+from hil.scenario.timeline import EventError, build_profiles
 from hil.time.duration import to_ns
 
 TIMELINE = "timeline"  # the reserved name of the node that publishes the timeline's signals
@@ -68,7 +69,12 @@ class Loaded:
 
 def parse_value(text: str) -> Any:
     """A ``--set`` value as YAML: ``5`` -> 5, ``0.5`` -> 0.5, ``[1, 2]`` -> list, ``10ms`` -> '10ms'."""
-    return to_plain(YAML(typ="safe").load(text))
+    try:
+        return to_plain(YAML(typ="safe").load(text))
+    except ScenarioError as exc:
+        raise ScenarioError(f"value {text!r}: {exc.message}") from None
+    except Exception as exc:  # any way the YAML parser rejects the text
+        raise ScenarioError(f"value {text!r} is not YAML: {str(exc).splitlines()[0]}") from None
 
 
 def _walk(doc: Any, parts: list[str], create: bool = True) -> tuple[Any, Any]:
@@ -125,7 +131,8 @@ class _Validator:
     def __init__(self, file: str, raw: Any):
         self.file, self.raw = file, raw
 
-    def error(self, message: str, path: Path_) -> ScenarioError:
+    def error(self, message: str, path: Path_, prefix: Path_ = ()) -> ScenarioError:
+        path = list(prefix) + list(path)
         return ScenarioError(message, file=self.file, line=line_of(self.raw, path), path=format_path(path))
 
     def convert(self, data: Any, typ: Any, prefix: Path_) -> Any:
@@ -133,19 +140,45 @@ class _Validator:
             return msgspec.convert(data, typ)
         except msgspec.ValidationError as exc:
             text, sub = split_msgspec_error(str(exc))
-            raise self.error(text, prefix + sub) from None
+            raise self.error(*_field_named(text, data, sub), prefix) from None
 
 
-def load(path: str | Path, *, rig: str | Path | None = None, overrides: list[str] = ()) -> Loaded:
-    """Load and validate a scenario file, with an optional rig file and ``PATH=VALUE`` overrides."""
+def _field_named(text: str, data: Any, path: Path_) -> tuple[str, Path_]:
+    """A struct's own check says ``"field.key: problem"``: point the path at that field, so the error
+    shows its line."""
+    node = data
+    for part in path:
+        try:
+            node = node[part]
+        except (KeyError, IndexError, TypeError):
+            return text, path
+    head, sep, rest = text.partition(": ")
+    parts = head.split(".") if sep else []
+    found: Path_ = []
+    for part in parts:
+        if not (isinstance(node, dict) and part in node):
+            break
+        found.append(part)
+        node = node[part]
+    if not found or len(found) != len(parts):
+        return text, path
+    return rest, path + found
+
+
+def load(path: str | Path, *, rig: str | Path | None = None, overrides: list[str] = (),
+         allow_import: bool = True) -> Loaded:
+    """Load and validate a scenario file, with an optional rig file and ``PATH=VALUE`` overrides.
+
+    ``allow_import=False``: node types must be registered ones; a ``module:Class`` type is refused rather
+    than imported (importing runs the module's code: ``hil validate --no-import`` for untrusted files)."""
     file = str(path)
     raw = load_yaml(path)
     if not isinstance(raw, dict):
         raise ScenarioError("a scenario is a mapping with name, duration, rig, ...", file=file, line=1)
-    doc = to_plain(raw)
+    doc = to_plain(raw, raw, file)
     if rig is not None:
         rig_raw = load_yaml(rig)
-        rig_doc = to_plain(rig_raw)
+        rig_doc = to_plain(rig_raw, rig_raw, str(rig))
         under = isinstance(rig_doc, dict) and "devices" in rig_doc
         devices = rig_doc.get("devices") if under else rig_doc
         if not isinstance(devices, dict):
@@ -159,7 +192,7 @@ def load(path: str | Path, *, rig: str | Path | None = None, overrides: list[str
         if not eq:
             raise ScenarioError(f"--set takes PATH=VALUE, got {item!r}")
         apply_override(doc, key.strip(), parse_value(value))
-    return validate(doc, file=file, raw=raw)
+    return validate(doc, file=file, raw=raw, allow_import=allow_import)
 
 
 def _device_config(v: "_Validator", entry: Any, where: Path_) -> tuple[str, Any]:
@@ -193,7 +226,13 @@ def resolve_devices(loaded: "Loaded", run: RunInfo) -> dict[str, ResolvedDevice]
 VALIDATION_RUN = RunInfo("validate", "inproc")
 
 
-def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) -> Loaded:
+#: At most this many runs in one sweep (the product of its value lists).
+MAX_SWEEP_POINTS = 10_000
+
+
+def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None, allow_import: bool = True,
+             sweep: bool = True) -> Loaded:
+    """A plain scenario document checked and typed. ``sweep``: also check every sweep value on its own."""
     v = _Validator(file, raw if raw is not None else doc)
     base_dir = str(Path(file).resolve().parent) if file != "<scenario>" else "."
     # msgspec names a bad mapping value only as `[...]`: check named entries one by one to name them.
@@ -208,10 +247,18 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) 
         for name, value in raw_devices.items():
             device_configs[str(name)] = _device_config(v, value, ["rig", "devices", name])
     scn: Scenario = v.convert(doc, Scenario, [])
+    _check(v, lambda: check_name(scn.name, "scenario name"), ["name"])  # a key part and a folder name
     for field in ("duration", "timeline_period"):
         value = getattr(scn, field)
         if value is not None:
             _duration(v, value, [field], positive=True)
+    if scn.realtime.deadline is not None:
+        _duration(v, scn.realtime.deadline, ["realtime", "deadline"], positive=True)
+    if scn.realtime.spin is not None:
+        _duration(v, scn.realtime.spin, ["realtime", "spin"])
+    _check_bus(v, scn)
+    for name in scn.signals:  # each becomes an output of the timeline
+        _check(v, lambda: check_name(name, "signal name"), ["signals", name])
 
     # Nodes.
     classes: dict[str, type] = {}
@@ -232,7 +279,7 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) 
             except ValueError as exc:
                 raise v.error(str(exc), where + ["process"]) from None
         try:
-            cls = registry.resolve(spec.type, search_path=[base_dir])
+            cls = registry.resolve(spec.type, search_path=[base_dir], allow_import=allow_import)
         except LookupError as exc:
             raise v.error(str(exc), where + ["type"]) from None
         classes[spec.name] = cls
@@ -261,9 +308,9 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) 
                     raise ValueError(f"unknown node {node!r} in {end!r}")
             if split_port(link.source)[0] == TIMELINE and split_port(link.source)[1] not in scn.signals:
                 raise ValueError(f"no signal {split_port(link.source)[1]!r} (signals: {', '.join(scn.signals) or 'none'})")
-            to_ns(link.latency)
         except ValueError as exc:
             raise v.error(str(exc), ["wiring", i]) from None
+        _duration(v, link.latency, ["wiring", i] + ([] if isinstance(wire, str) else ["latency"]))
         if link.to in fed:
             raise v.error(f"input {link.to} is already fed by wiring[{fed[link.to]}]; an input has one source", ["wiring", i])
         fed[link.to] = i
@@ -284,6 +331,8 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) 
                     raise v.error(f"no signal {sig!r} (signals: {', '.join(scn.signals) or 'none'})", where + [kind, sig])
         if kind == "ramp" and ev.over is None:
             raise v.error("a ramp needs 'over: <duration>'", where)
+        if ev.over is not None:
+            _duration(v, ev.over, where + ["over"], positive=True)
         if kind == "param":
             for key, value in ev.param.items():
                 node, _, pname = key.partition(".")
@@ -293,16 +342,22 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None) 
                 problem = classes[node].param_problem(pname, params[node], ctx)
                 if problem:
                     raise v.error(f"node {node!r}: {problem}", where + ["param", key])
+                if pname in classes[node].Params.__struct_fields__:  # the value, as its schema would take it
+                    changed = {**msgspec.structs.asdict(params[node]), pname: value}
+                    try:
+                        msgspec.convert(changed, classes[node].Params)
+                    except msgspec.ValidationError as exc:
+                        raise v.error(f"node {node!r}: {split_msgspec_error(str(exc))[0]}", where + ["param", key]) from None
         if kind == "fault" and ev.fault.on not in fed:
             raise v.error(f"fault on {ev.fault.on!r}: no wire feeds that input", where + ["fault", "on"])
-        if ev.until is not None and to_ns(ev.until) <= to_ns(ev.at):
+        if ev.until is not None and _duration(v, ev.until, where + ["until"]) <= to_ns(ev.at):
             raise v.error("'until' must come after 'at'", where + ["until"])
+    try:  # every trajectory planned now, so the timeline node cannot fail to build in a run
+        build_profiles(scn)
+    except EventError as exc:
+        raise v.error(str(exc), ["timeline", exc.index]) from None
 
-    for path in scn.sweep:
-        try:
-            _walk(copy.deepcopy(doc), path.replace("[", ".").replace("]", "").split("."), create=True)
-        except (KeyError, IndexError, TypeError):
-            raise v.error(f"sweep path {path!r} is not a place in the scenario", ["sweep", path]) from None
+    _check_sweep(v, scn, doc, file, raw, allow_import, sweep)
 
     loaded.links = links
     _declare(v, loaded, validation_devices)
@@ -357,6 +412,59 @@ def _check_wiring(v: _Validator, loaded: Loaded) -> None:
                        f"{inputs[d_port]['unit']!r}")
         if problem:
             raise v.error(problem, ["wiring", index])
+
+
+def _check(v: _Validator, fn, where: Path_) -> None:
+    """``fn()``, its ValueError an error at ``where``."""
+    try:
+        fn()
+    except ValueError as exc:
+        raise v.error(str(exc), where) from None
+
+
+def _check_bus(v: _Validator, scn: Scenario) -> None:
+    """The bus settings as Zenoh will take them (endpoints, options), ports in range."""
+    from hil.bus.session import make_config
+
+    for field in ("listen", "connect"):
+        for i, endpoint in enumerate(getattr(scn.bus, field)):
+            address = endpoint.partition("#")[0].partition("?")[0]
+            _, _, port = address.rpartition(":")
+            if address.split("/", 1)[0] in ("tcp", "udp", "tls", "quic", "ws") and not (
+                    port.isdigit() and 0 <= int(port) <= 65535):
+                raise v.error(f"endpoint {endpoint!r}: expected PROTOCOL/HOST:PORT with a port 0..65535",
+                              ["bus", field, i])
+    try:
+        make_config(scn.bus)
+    except Exception as exc:  # zenoh.ZError or ValueError: the text names the bad part
+        text = str(exc)
+        inner = text.split('msg: "', 1)[1].split('"', 1)[0] if 'msg: "' in text else text.split(" at /", 1)[0]
+        raise v.error(f"bus configuration rejected by Zenoh: {inner}", ["bus"]) from None
+
+
+def _check_sweep(v: _Validator, scn: Scenario, doc: dict, file: str, raw: Any, allow_import: bool,
+                 sweep: bool) -> None:
+    """Every sweep path is a place, every value valid there (each alone), and the product not absurd."""
+    points = 1
+    for path, values in scn.sweep.items():
+        points *= max(len(values), 1)
+        if points > MAX_SWEEP_POINTS:
+            raise v.error(f"the sweep has more than {MAX_SWEEP_POINTS:,} combinations", ["sweep", path])
+    if not sweep:
+        return
+    for path, values in scn.sweep.items():
+        try:
+            _walk(copy.deepcopy(doc), path.replace("[", ".").replace("]", "").split("."), create=True)
+        except (KeyError, IndexError, TypeError):
+            raise v.error(f"sweep path {path!r} is not a place in the scenario", ["sweep", path]) from None
+        for j, value in enumerate(values):
+            changed = copy.deepcopy(doc)
+            apply_override(changed, path, value)
+            try:
+                validate(changed, file=file, raw=raw, allow_import=allow_import, sweep=False)
+            except ScenarioError as exc:
+                raise v.error(f"sweep value {value!r} for {path}: {exc.path + ': ' if exc.path else ''}"
+                              f"{exc.message}", ["sweep", path, j]) from None
 
 
 def _duration(v: _Validator, value: Any, where: Path_, positive: bool = False) -> int:

@@ -5,7 +5,8 @@ Every struct forbids unknown fields, so a typo is an error with its path, not a 
 
 from __future__ import annotations
 
-from typing import Any, Literal
+import math
+from typing import Annotated, Any, Literal
 
 import msgspec
 
@@ -15,8 +16,29 @@ from hil.faults import Fault
 from hil.time.duration import Duration
 
 
+#: Fields whose values are someone else's to judge (a node's parameters, a sweep's, Zenoh's options).
+_NOT_MINE = frozenset({"params", "sweep", "bus", "devices"})
+
+
+def _finite(value: Any, what: str) -> None:
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"{what}: must be a finite number, got {value!r}")
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _finite(v, f"{what}.{k}")
+
+
 class _S(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
-    pass
+    def __post_init__(self) -> None:
+        # NaN and inf are typos in a scenario (a setpoint, a limit): refuse them where they are written.
+        for name in self.__struct_fields__:
+            if name not in _NOT_MINE:
+                _finite(getattr(self, name), name)
+
+
+def _positive(value: float, what: str) -> None:
+    if not value > 0:
+        raise ValueError(f"{what}: must be positive, got {value!r}")
 
 
 class NodeSpec(_S, kw_only=True):
@@ -65,6 +87,11 @@ class Trajectory(_S, kw_only=True):
     max_acceleration: float
     max_jerk: float
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("max_velocity", "max_acceleration", "max_jerk"):
+            _positive(getattr(self, name), name)
+
 
 class Event(_S, kw_only=True):
     """One timeline entry: at ``at``, do exactly one of set, ramp, trajectory, param, fault."""
@@ -89,6 +116,10 @@ class RealTime(_S, kw_only=True):
     #: procs layout when there are more processes than CPUs (spinning processes would starve each other).
     spin: Duration | None = None
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _positive(self.speed, "speed")
+
 
 class Outputs(_S, kw_only=True):
     #: Topics to record ("node/port" glob patterns). Checked and plotted signals are always recorded.
@@ -103,7 +134,7 @@ class Outputs(_S, kw_only=True):
 class Scenario(_S, kw_only=True):
     name: str
     description: str = ""
-    seed: int = 0
+    seed: Annotated[int, msgspec.Meta(ge=0, le=2**63 - 1)] = 0
     duration: Duration
     clock: Literal["virtual", "realtime"] = "virtual"
     layout: Literal["inproc", "procs"] = "inproc"
@@ -111,7 +142,7 @@ class Scenario(_S, kw_only=True):
     #: Period of the timeline's signal sources (default: the fastest node's period).
     timeline_period: Duration | None = None
     #: Wall seconds a node may take for one virtual step before the run stops as stalled.
-    stall_timeout: float = 10.0
+    stall_timeout: Annotated[float, msgspec.Meta(gt=0, le=86_400)] = 10.0
     rig: Rig
     wiring: list[str | Link] = []
     signals: dict[str, Signal] = {}

@@ -72,17 +72,28 @@ class SignalProfile:
         self.segments.sort(key=lambda s: s.t0)
 
 
+class EventError(ValueError):
+    """A timeline event whose profile cannot be made (``index``: its place in ``timeline``)."""
+
+    def __init__(self, index: int, message: str):
+        super().__init__(message)
+        self.index = index
+
+
 def build_profiles(scn: Scenario) -> dict[str, SignalProfile]:
     profiles = {name: SignalProfile(sig.initial) for name, sig in scn.signals.items()}
     events = sorted(enumerate(scn.timeline), key=lambda e: (to_ns(e[1].at), e[0]))
-    for _, ev in events:
+    for index, ev in events:
         t0 = to_ns(ev.at)
-        for name, target in (ev.set or {}).items():
-            profiles[name].add(t0, "set", target)
-        for name, target in (ev.ramp or {}).items():
-            profiles[name].add(t0, "ramp", target, span=to_ns(ev.over))
-        for name, traj in (ev.trajectory or {}).items():
-            profiles[name].add(t0, "traj", traj.to, limits=traj)
+        try:
+            for name, target in (ev.set or {}).items():
+                profiles[name].add(t0, "set", target)
+            for name, target in (ev.ramp or {}).items():
+                profiles[name].add(t0, "ramp", target, span=to_ns(ev.over))
+            for name, traj in (ev.trajectory or {}).items():
+                profiles[name].add(t0, "traj", traj.to, limits=traj)
+        except ValueError as exc:
+            raise EventError(index, str(exc)) from None
     return profiles
 
 
