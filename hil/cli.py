@@ -26,7 +26,9 @@ out = Console(highlight=False)
 def print_error(label: str, text: str) -> None:
     """``label: text`` on stderr as plain text: nothing in ``text`` is read as markup (``[/]``) or emoji
     (``:100:``), and it is never wrapped, so ``file:line`` stays whole."""
-    console.print(Text.assemble((f"{label}:", "red"), " ", str(text)), soft_wrap=True)
+    from hil.scenario.errors import printable
+
+    console.print(Text.assemble((f"{label}:", "red"), " ", printable(str(text))), soft_wrap=True)
 
 
 def plain(text: str) -> Text:
