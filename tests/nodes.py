@@ -198,3 +198,19 @@ class Fault(Node):
 
     def stop(self):
         self._maybe("stop")
+
+
+class Finite(Node):
+    """Refuses a non-finite input, as a careful controller would (raises in its step)."""
+
+    def setup(self):
+        self.inp = self.input("inp")
+        self.out = self.output("out")
+
+    def step(self, t_ns):
+        import math
+
+        if self.inp.msg is not None:
+            if not math.isfinite(self.inp.value):
+                raise ValueError(f"non-finite input {self.inp.value!r}")
+            self.out.publish(value=self.inp.value)

@@ -10,10 +10,12 @@ import sys
 
 import can.interfaces.virtual as virtual_can
 import msgspec
+import numpy as np
 import pytest
 
 from hil import devices
 from hil.devices import DeviceKind
+from hil.record import RecordingSignals
 from hil.runner.run import FAULT, PASSED, run
 from hil.scenario.errors import ScenarioError
 from hil.scenario.loader import load, validate
@@ -133,15 +135,24 @@ def test_a_device_kinds_config_errors_name_the_place(lamp_kind):
     assert exc.value.path == "rig.devices.lamp0" and "lamp" in exc.value.message and "can" in exc.value.message
 
 
-def test_a_nan_on_a_wire_is_a_named_fault_not_a_traceback(tmp_path):
-    """JSON carries a NaN as null: the consumer's step is a run-time fault naming node, input and time."""
+@pytest.mark.parametrize("layout", ["inproc", "procs"])
+def test_a_nan_on_a_wire_is_delivered_and_a_node_raising_on_it_is_a_named_fault(tmp_path, layout):
+    """Non-finite samples are the nodes' business: they arrive as sent (JSON spells them "NaN"), in every
+    layout; a node that raises on one is a run-time fault (exit 3) naming it, never a traceback."""
     doc = {"name": "nan", "duration": "20ms",
            "rig": {"nodes": [{"name": "src", "type": "tests.nodes:NanSource", "period": "1ms"},
-                             {"name": "pid", "type": "pid", "period": "1ms"}]},
-           "wiring": ["src/out -> pid/measurement"]}
-    res = run(validate(doc), out_dir=str(tmp_path / "out"))
+                             {"name": "plant", "type": "tests.nodes:FirstOrder", "period": "1ms"},
+                             {"name": "careful", "type": "tests.nodes:Finite", "period": "1ms"}]},
+           "wiring": ["src/out -> plant/u", "src/out -> careful/inp"],
+           "checks": [{"kind": "bounds", "signal": "plant/y", "min": -1, "max": 1}]}
+    relaxed = {**doc, "rig": {"nodes": doc["rig"]["nodes"][:2]}, "wiring": doc["wiring"][:1]}
+    res = run(validate(relaxed), out_dir=str(tmp_path / "relaxed"), layout=layout)
+    assert res.exit_code in (0, 1) and res.error is None  # the plant took the NaN and computed on
+    y = RecordingSignals.from_file(res.recording, res.plan.end_ns).series("plant/y.value")[1]
+    assert np.isfinite(y[:5]).all() and np.isnan(y[6:]).all()
+    res = run(validate(doc), out_dir=str(tmp_path / "strict"), layout=layout)
     assert res.exit_code == FAULT
-    assert "'pid'" in res.error and "'measurement'" in res.error and "t=5ms" in res.error
+    assert "'careful'" in res.error and "non-finite input nan" in res.error and "t=5ms" in res.error
 
 
 def test_a_long_runs_checks_spill_to_the_run_folder_with_the_same_results(tmp_path, monkeypatch):

@@ -73,7 +73,7 @@ class NodeHost:
             for port in node.inputs.values():
                 if port._pending or port.fresh:  # nothing arrived and nothing to clear: skip
                     port._advance(t_ns)
-        except msgspec.ValidationError as exc:  # e.g. a NaN, which JSON carries as null
+        except msgspec.ValidationError as exc:  # a payload that does not fit the schema (from another process)
             raise NodeError(f"node {self.name!r}: a sample on input {port.name!r} at t={format_ns(t_ns)} "
                             f"does not fit {port.schema.__name__}: {exc}") from None
         if others_sent is not None:
