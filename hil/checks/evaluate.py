@@ -1,5 +1,7 @@
 """Evaluate checks against a finished run's signals. A check that cannot be evaluated (missing signal,
-empty window, no step) fails with a message; it never raises, so one typo doesn't hide the other results."""
+empty window, no step) fails with a message; it never raises, so one typo doesn't hide the other results.
+After a run-time fault or an interrupt every check is "not evaluable": its data stop where the run broke, so a PASS would
+be a claim about a run that did not happen."""
 
 from __future__ import annotations
 
@@ -45,23 +47,35 @@ class CheckResult(msgspec.Struct, kw_only=True):
     unit: str
     message: str
     at_s: float | None = None  # run time of the deciding sample, when there is one (for plots)
+    #: False when the run broke before its end: the check is neither passed nor failed on its merits.
+    evaluable: bool = True
+
+    @property
+    def verdict(self) -> str:
+        return "PASS" if self.passed else ("FAIL" if self.evaluable else "NOT EVALUABLE")
 
 
 class _Unevaluable(Exception):
     """The data can't answer the check; becomes a failed result with this message."""
 
 
-def evaluate(checks: list[Check], store: SignalStore) -> list[CheckResult]:
-    """One result per check, in order."""
+def evaluate(checks: list[Check], store: SignalStore, *, fault: str | None = None) -> list[CheckResult]:
+    """One result per check, in order. ``fault``: why the run stopped early (a node crashed or stalled,
+    Ctrl-C); each result is then not evaluable, with what its data so far would say."""
     out = []
     for check in checks:
         try:
-            out.append(_EVALUATORS[type(check)](check, store))
+            result = _EVALUATORS[type(check)](check, store)
         except KeyError as exc:  # the store's message names the signal and near matches
             msg = exc.args[0] if exc.args else str(exc)
-            out.append(_fail(check, f"cannot evaluate: {msg}"))
+            result = _fail(check, f"cannot evaluate: {msg}")
         except _Unevaluable as exc:
-            out.append(_fail(check, f"cannot evaluate: {exc}"))
+            result = _fail(check, f"cannot evaluate: {exc}")
+        if fault is not None:
+            result = msgspec.structs.replace(result, passed=False, evaluable=False, limit=result.limit,
+                                             message=f"not evaluable: the run stopped early; the data so far "
+                                                     f"say: {result.message}")
+        out.append(result)
     return out
 
 

@@ -27,11 +27,13 @@ def write_junit(
 ) -> Path:
     """Write ``path``: a failed check is a ``<failure>``; a run-time fault (``error``) an extra ``<error>``
     testcase named ``run``, since the checks alone would not show that the run broke."""
-    failures = sum(not r.passed for r in results)
+    failures = sum(not r.passed and r.evaluable for r in results)
+    skipped = sum(not r.evaluable for r in results)
     errors = 1 if error else 0
     counts = {"tests": str(len(results) + errors), "failures": str(failures), "errors": str(errors)}
     root = ET.Element("testsuites", {"name": suite, **counts, "time": f"{duration_s:.3f}"})
-    ts = ET.SubElement(root, "testsuite", {"name": suite, **counts, "skipped": "0", "time": f"{duration_s:.3f}"})
+    ts = ET.SubElement(root, "testsuite", {"name": suite, **counts, "skipped": str(skipped),
+                                           "time": f"{duration_s:.3f}"})
     if properties:
         props = ET.SubElement(ts, "properties")
         for k, v in properties.items():
@@ -39,7 +41,9 @@ def write_junit(
     for r in results:
         # Checks are evaluated after the run, so they take no time of their own.
         case = ET.SubElement(ts, "testcase", {"name": _clean(r.name), "classname": f"{suite}.{r.kind}", "time": "0"})
-        if not r.passed:
+        if not r.evaluable:  # the run broke first: neither passed nor failed (the `run` case is the error)
+            ET.SubElement(case, "skipped", {"message": _clean(r.message)})
+        elif not r.passed:
             fail = ET.SubElement(case, "failure", {"message": _clean(r.message), "type": r.kind})
             fail.text = _clean(f"{r.message}\nsignal: {r.signal}\nvalue: {fmt_value(r.value, r.unit)}\nlimit: {r.limit}")
         ET.SubElement(case, "system-out").text = _clean(r.message)

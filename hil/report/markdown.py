@@ -64,10 +64,9 @@ def write_report(
     lines += ["", "## Checks", ""]
     if results:
         lines += _table(["Check", "Signal", "Value", "Limit", "Result"],
-                        [[r.name, r.signal, fmt_value(r.value, r.unit), r.limit, "PASS" if r.passed else "**FAIL**"]
-                         for r in results])
+                        [[r.name, r.signal, fmt_value(r.value, r.unit), r.limit, _verdict(r)] for r in results])
         lines += ["", "### Details", ""]
-        lines += [f"- {'PASS' if r.passed else '**FAIL**'} `{r.name}`: {r.message}" for r in results]
+        lines += [f"- {_verdict(r)} `{r.name}`: {r.message}" for r in results]
     else:
         lines.append("No checks.")
     lines += ["", "## Plots", ""]
@@ -91,3 +90,7 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
     return path
+
+
+def _verdict(r: CheckResult) -> str:
+    return r.verdict if r.passed else f"**{r.verdict}**"

@@ -7,8 +7,11 @@ from collections.abc import Mapping
 import msgspec
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 from hil.checks import CheckResult, fmt_value
+
+_STYLE = {"PASS": "bold green", "FAIL": "bold red", "NOT EVALUABLE": "bold yellow"}
 
 #: Exit codes of `hil run` (DESIGN.md), as words for the sweep table.
 EXIT_STATUS = {0: "passed", 1: "check failed", 2: "invalid input", 3: "run-time fault"}
@@ -31,15 +34,20 @@ def print_summary(results: list[CheckResult], console: Console | None = None) ->
     for col in ("check", "value", "limit", "result"):
         table.add_column(col, justify="right" if col == "value" else "left")
     for r in results:
-        table.add_row(r.name, fmt_value(r.value, r.unit), r.limit,
-                      "[bold green]PASS[/]" if r.passed else "[bold red]FAIL[/]")
+        # A check's name and message hold the user's text: shown verbatim (Text), never read as markup.
+        table.add_row(Text(r.name), fmt_value(r.value, r.unit), Text(r.limit), Text(r.verdict, style=_STYLE[r.verdict]))
     console.print(table)
     for r in results:
         if not r.passed:
-            console.print(f"[red]FAIL[/] {r.name}: {r.message}", highlight=False)
-    failed = sum(not r.passed for r in results)
-    console.print(f"[bold red]{failed} of {len(results)} checks failed[/]" if failed
-                  else f"[bold green]all {len(results)} checks passed[/]")
+            console.print(Text.assemble((r.verdict, _STYLE[r.verdict]), f" {r.name}: {r.message}"), soft_wrap=True)
+    failed = sum(not r.passed and r.evaluable for r in results)
+    unevaluable = sum(not r.evaluable for r in results)
+    if unevaluable:
+        console.print(f"[bold yellow]{unevaluable} of {len(results)} checks not evaluable[/] (the run stopped early)")
+    elif failed:
+        console.print(f"[bold red]{failed} of {len(results)} checks failed[/]")
+    else:
+        console.print(f"[bold green]all {len(results)} checks passed[/]")
     return table
 
 

@@ -315,7 +315,9 @@ class _Ending:
             if result.exit_code == FAULT:
                 _write_error_log(result.out_dir, self.exc, result.error)
             store = self.store
-            result.results = evaluate(list(plan.scenario.checks), store)
+            # A run that stopped early (a fault, an interrupt) has no verdicts: its data end where it broke.
+            early = result.error if result.exit_code in (FAULT, INTERRUPTED) else None
+            result.results = evaluate(list(plan.scenario.checks), store, fault=early)
             if result.exit_code == PASSED and not all(r.passed for r in result.results):
                 result.exit_code = FAILED
             if self.reports:
