@@ -42,7 +42,9 @@ class Gcs:
         port = _free_udp_port()  # the vehicle mirrors its link there; MAVSDK listens on it
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "hil.cli", "run", str(ROOT / "scenarios/x3d_gcs.yaml"), "--set", "duration=150s",
-             "--set", f'rig.nodes.x3d.params.mirrors=["udpout:127.0.0.1:{port}"]', "--out", str(out), "-q"],
+             "--set", f'rig.nodes.x3d.params.mirrors=["udpout:127.0.0.1:{port}"]',
+             "--set", "rig.devices.x3d.options={}",  # not the scenario's fixed link ports 14580/14581
+             "--out", str(out), "-q"],
             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.loop = asyncio.new_event_loop()
         self.output = ""
