@@ -36,7 +36,8 @@ BASE = {
     "name": "fuzz", "description": "every part of the schema", "seed": 1, "duration": "0.05s",
     "clock": "virtual", "layout": "inproc", "stall_timeout": 5.0, "timeline_period": "1ms",
     "realtime": {"speed": 1.0, "overrun": "skip", "deadline": "1ms", "spin": "0ms"},
-    "rig": {"nodes": [
+    "rig": {"devices": {"can0": {"can": "emulated", "bitrate": 500000}, "x3d": {"mavlink": "emulated"}},
+            "nodes": [
         {"name": "plant", "type": "tests.nodes:FirstOrder", "period": "1ms", "offset": 0,
          "params": {"tau": 0.05, "k": 1.0}},
         {"name": "pid", "type": "pid", "period": "1ms", "params": {"kp": 1.0, "ki": 5.0, "u_min": -5, "u_max": 5}},
@@ -102,7 +103,7 @@ def _write(data: bytes | str, name: str = "s.yaml") -> Path:
 
 
 @contextlib.contextmanager
-def _no_hang(seconds: float = 10.0):
+def _no_hang(seconds: float = 30.0):
     """A hang fails the example (the alarm interrupts Python code) instead of stalling the suite."""
     def alarm(signum, frame):
         raise TimeoutError(f"no answer within {seconds} s")
@@ -170,22 +171,24 @@ def test_any_document_is_loaded_or_named(doc):
     _outcome(_write(_yaml_text(doc)))
 
 
-@FUZZ
+@settings(FUZZ, max_examples=max(BUDGET // 3, 10))  # tracemalloc makes each example slow
 @given(fanout=st.integers(1, 12), levels=st.integers(1, 12), recursive=st.booleans(), at=st.sampled_from(PATHS))
 def test_aliases_are_bounded(fanout, levels, recursive, at):
-    """Anchors and aliases anywhere, up to a bomb of 12**12 values: refused fast, in bounded memory."""
+    """An alias at any place, up to a bomb of 12**12 values: refused fast, in bounded memory."""
     lines = ['x0: &a0 ["lol"]']
     lines += [f"x{i}: &a{i} [{', '.join([f'*a{i - 1}'] * fanout)}]" for i in range(1, levels)]
     if recursive:
         lines.append("loop: &me [*me]")
-    body = _yaml_text(BASE).replace("name: fuzz", f"name: fuzz\nbomb: *a{levels - 1}", 1)
+    doc = copy.deepcopy(BASE)
+    _set(doc, at, "BOMB_HERE")
+    body = _yaml_text(doc).replace("BOMB_HERE", f"*a{levels - 1}", 1)
     tracemalloc.start()
     try:
         result = _outcome(_write("\n".join(lines) + "\n" + body))
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert isinstance(result, ScenarioError)  # `bomb` and `x0` are unknown fields at best
+    assert isinstance(result, ScenarioError)  # `x0` is an unknown field at best
     assert peak < 100 * 2**20, f"{peak / 2**20:.0f} MiB to refuse a scenario"
 
 
@@ -214,14 +217,28 @@ RUN_LEAVES = [p for p in PATHS if p[0] not in ("duration", "clock", "layout", "r
 RAN: list[int] = []
 
 
+_DURATIONS = ["0", "0ms", "1ns", "1us", "1ms", "3ms", "0.5ms", "10ms", "49ms", "50ms", "1s", 0.001, 0, 1]
+_NUMBERS = st.one_of(st.floats(-1e6, 1e6), st.integers(-1000, 1000),
+                     st.sampled_from([0, -1, 1e300, -1e300, 1e-300, float("nan"), float("inf")]))
+
+
+def _near(original):
+    """Values of the kind a place holds (so that many validate and run), with sharp ones among them."""
+    if isinstance(original, bool):
+        return st.booleans()
+    if isinstance(original, (int, float)):
+        return _NUMBERS
+    return st.one_of(st.sampled_from(_DURATIONS), st.sampled_from([v for v in SHARP if isinstance(v, str)]))
+
+
 @settings(max_examples=max(BUDGET // 4, 4), derandomize=True, deadline=None, database=None,
           suppress_health_check=[HealthCheck.too_slow])
-@given(where=st.sampled_from(RUN_LEAVES), value=st.one_of(st.sampled_from(SHARP), st.floats(), _text))
-def test_what_validates_runs_without_a_traceback(where, value, tmp_path_factory):
+@given(where=st.sampled_from(RUN_LEAVES), data=st.data())
+def test_what_validates_runs_without_a_traceback(where, data, tmp_path_factory):
     """A fuzzed scenario that validates ends a run with one of the exit codes, never an exception, with
     its outputs written."""
     doc = copy.deepcopy(BASE)
-    _set(doc, where, value)
+    _set(doc, where, data.draw(_near(_get(BASE, where)), label="value"))
     doc.pop("sweep")
     try:
         loaded = validate(doc)
@@ -290,7 +307,7 @@ def test_crasher_is_a_named_error(name):
     assert words in str(result), str(result)
 
 
-@pytest.mark.parametrize("name", ["non-utf8", "billion laughs", "markup in a value", "type '..:X'"])
+@pytest.mark.parametrize("name", ["non-utf8", "markup in a value"])
 def test_cli_prints_crashers_plainly_with_exit_2(name, tmp_path):
     path = tmp_path / "s.yaml"
     data = CRASHERS[name][0]

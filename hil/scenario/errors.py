@@ -9,6 +9,10 @@ import re
 _UNPRINTABLE = re.compile("[\x00-\x1f\x7f-\x9f\u2028\u2029\u202a-\u202e\u2066-\u2069]")
 
 
+#: An error echoes the value it refuses; a value of 100,000 items is cut, the message stays readable.
+MAX_MESSAGE = 500
+
+
 def printable(text: str) -> str:
     """``text`` on one line: each unprintable character as its escape (``\\r``, ``\\x07``, ``\\u202e``)."""
     return _UNPRINTABLE.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), text)
@@ -19,6 +23,8 @@ class ScenarioError(Exception):
 
     def __init__(self, message: str, *, file: str | None = None, line: int | None = None, path: str | None = None):
         message, path = printable(message), printable(path) if path else path
+        if len(message) > MAX_MESSAGE:
+            message = message[:MAX_MESSAGE] + f"… ({len(message) - MAX_MESSAGE:,} more characters)"
         self.message, self.file, self.line, self.path = message, file, line, path
         where = printable(file) if file else "<scenario>"
         if line is not None:
