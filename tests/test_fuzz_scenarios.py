@@ -307,6 +307,14 @@ def test_crasher_is_a_named_error(name):
     assert words in str(result), str(result)
 
 
+def test_core_tags_are_plain_values():
+    """YAML's own tags (`!!str 5`, `!!float 1`) are plain values; others are refused at their line."""
+    loaded = _outcome(_write("name: !!str t\nduration: !!float 1\nrig: {nodes: [{name: a, type: pid, period: 1ms}]}\n"))
+    assert isinstance(loaded, Loaded) and loaded.scenario.name == "t"
+    err = _outcome(_write("name: t\nduration: 1s\nrig: {}\nx: !!set {a}\n"))
+    assert isinstance(err, ScenarioError) and err.line == 4 and "!!set" in err.message
+
+
 @pytest.mark.parametrize("name", ["non-utf8", "markup in a value"])
 def test_cli_prints_crashers_plainly_with_exit_2(name, tmp_path):
     path = tmp_path / "s.yaml"

@@ -122,3 +122,23 @@ def test_rig_file_swaps_a_device_in_one_line(tmp_path):
 def test_bad_device_in_scenario_is_named(write_scenario):
     err, _ = _error(write_scenario, GOOD.replace("rig:\n", "rig:\n  devices:\n    can0: {can: emulated, bitrat: 5}\n"))
     assert err.path == "rig.devices.can0" and err.line == 5 and "bitrat" in err.message
+
+
+def test_a_structs_own_check_names_the_fields_line(write_scenario):
+    """A value refused by a struct's own check (not its type) is reported at the field's own line."""
+    err, _ = _error(write_scenario, GOOD + "signals: {r: {initial: .inf}}\n")
+    assert (err.path, err.line) == ("signals.r.initial", 11) and "finite" in err.message
+    err, _ = _error(write_scenario, GOOD.replace("duration: 1s", "duration: 1e999"))
+    assert (err.path, err.line) == ("duration", 2)
+
+
+def test_bad_override_and_rig_file_are_named(write_scenario, tmp_path):
+    path = write_scenario(GOOD)
+    with pytest.raises(ScenarioError) as exc:
+        load(path, overrides=["rig.nodes.a.period=[1,"])
+    assert "not YAML" in exc.value.message
+    rig = tmp_path / "rig.yaml"
+    rig.write_bytes(b"can0: {can: emulated}\nx: \xff\n")
+    with pytest.raises(ScenarioError) as exc:
+        load(path, rig=rig)
+    assert exc.value.file == str(rig) and exc.value.line == 2

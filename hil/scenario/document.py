@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ruamel.yaml import YAML
-from ruamel.yaml.comments import CommentedMap, CommentedSeq
+from ruamel.yaml.comments import CommentedMap, CommentedSeq, TaggedScalar
 from ruamel.yaml.error import MarkedYAMLError, YAMLError
 from ruamel.yaml.events import AliasEvent, CollectionEndEvent, CollectionStartEvent, NodeEvent
 
@@ -64,7 +64,8 @@ def _check_events(yaml: YAML, text: str, file: str) -> None:
         elif isinstance(ev, NodeEvent):
             tag = getattr(ev, "tag", None)
             if tag is not None and tag not in _CORE_TAGS and tag != "!":
-                raise ScenarioError(f"YAML tag {tag} is not supported in a scenario (plain values only)",
+                shown = "!!" + tag[len("tag:yaml.org,2002:"):] if tag.startswith("tag:yaml.org,2002:") else tag
+                raise ScenarioError(f"YAML tag {shown} is not supported in a scenario (plain values only)",
                                     file=file, line=line)
             if isinstance(ev, CollectionStartEvent):
                 if len(open_) >= MAX_DEPTH:
@@ -145,6 +146,8 @@ def to_plain(node: Any, doc: Any = None, file: str | None = None, path: Path_ | 
         return str(node)
     if isinstance(node, (datetime.date, datetime.datetime)):
         return node.isoformat()
+    if isinstance(node, TaggedScalar) and str(getattr(node.tag, "value", node.tag)) == "tag:yaml.org,2002:str":
+        return str(node.value)  # `!!str 5`: round-trip YAML keeps the tag; the value is the text
     raise _bad(f"a {type(node).__name__} is not a scenario value (write plain YAML)", doc, file, path)
 
 
