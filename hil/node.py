@@ -152,7 +152,12 @@ class InputPort:
         decode = self._decode
         # In one process a sample arrives as the message object itself; from another (or through a fault
         # that rewrites it) as its JSON bytes.
-        self.samples = [(header, decode(data) if type(data) is bytes else data) for _, _, header, data in due]
+        try:
+            self.samples = [(header, decode(data) if type(data) is bytes else data) for _, _, header, data in due]
+        except msgspec.ValidationError:  # a null number (NaN or inf on the wire): codec.decode reads it as NaN
+            schema = self.schema
+            self.samples = [(header, codec.decode(schema, data) if type(data) is bytes else data)
+                            for _, _, header, data in due]
         header, self.msg = self.samples[-1]
         self.t_ns = header.t_ns
         self.fresh = True

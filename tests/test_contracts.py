@@ -137,7 +137,7 @@ def test_a_device_kinds_config_errors_name_the_place(lamp_kind):
 
 @pytest.mark.parametrize("layout", ["inproc", "procs"])
 def test_a_nan_on_a_wire_is_delivered_and_a_node_raising_on_it_is_a_named_fault(tmp_path, layout):
-    """Non-finite samples are the nodes' business: they arrive as sent (JSON spells them "NaN"), in every
+    """Non-finite samples are the nodes' business: they arrive (JSON's null read back as NaN), in every
     layout; a node that raises on one is a run-time fault (exit 3) naming it, never a traceback."""
     doc = {"name": "nan", "duration": "20ms",
            "rig": {"nodes": [{"name": "src", "type": "tests.nodes:NanSource", "period": "1ms"},

@@ -2,9 +2,9 @@
 
 JSON because Foxglove and PlotJuggler open JSON-with-JSON-Schema MCAP channels without plugins, and
 because msgspec writes floats in their shortest round-trip form, so a value crosses a process boundary
-bit-exact. JSON has no NaN or infinity: they are written as the strings ``"NaN"``, ``"Infinity"`` and
-``"-Infinity"`` (JavaScript's spelling) and decoded back into floats, so a diverging signal reaches its
-consumers as it was sent, in every layout; what a consumer does with it is the node's business.
+bit-exact. JSON has no NaN or infinity: msgspec writes them as ``null`` (a gap in a viewer's plot), and
+a consumer decodes a ``null`` number back as NaN (:func:`decode`), so a diverging signal reaches its
+consumers in every layout; what a node does with it is its own business.
 """
 
 from __future__ import annotations
@@ -18,34 +18,36 @@ import msgspec
 from hil.bus.schemas import Message
 
 _encoder = msgspec.json.Encoder()
-_SPELLED = {math.inf: "Infinity", -math.inf: "-Infinity"}
-
-
-def encode(msg: Message) -> bytes:
-    data = _encoder.encode(msg)
-    if b"null" in data:  # msgspec writes NaN and infinities as null (rare: only then the slow path)
-        data = _encoder.encode(_spelled(msgspec.to_builtins(msg)))
-    return data
-
-
-def _spelled(obj):
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else ("NaN" if obj != obj else _SPELLED[obj])
-    if isinstance(obj, dict):
-        return {k: _spelled(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_spelled(v) for v in obj]
-    return obj
+encode = _encoder.encode
 
 
 @lru_cache(maxsize=None)
 def decoder(schema: type[Message]) -> msgspec.json.Decoder:
-    # Not strict: a float field takes "NaN", "Infinity" and "-Infinity" (see the module's docstring).
-    return msgspec.json.Decoder(schema, strict=False)
+    return msgspec.json.Decoder(schema)
 
 
 def decode(schema: type[Message], data: bytes) -> Message:
-    return decoder(schema).decode(data)
+    """``data`` as ``schema``; a ``null`` where a number belongs (a NaN or an infinity) becomes NaN. The
+    fast decoder first: only a payload it refuses takes the second look."""
+    try:
+        return decoder(schema).decode(data)
+    except msgspec.ValidationError:
+        doc = msgspec.json.decode(data)
+        try:
+            return msgspec.convert(_nan_for_null(doc), schema)
+        except msgspec.ValidationError:
+            pass
+        raise
+
+
+def _nan_for_null(obj):
+    if obj is None:
+        return math.nan
+    if isinstance(obj, dict):
+        return {k: _nan_for_null(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_nan_for_null(v) for v in obj]
+    return obj
 
 
 @lru_cache(maxsize=None)
