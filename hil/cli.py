@@ -394,7 +394,7 @@ def cmd_router(args) -> int:
     try:
         return router(args.listen, config=args.config, console=out)
     except (OSError, ValueError) as exc:
-        console.print(f"error: {exc}", markup=False)
+        print_error("error", str(exc))
         return INVALID
 
 
