@@ -13,6 +13,9 @@ import importlib
 import os
 import re
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from collections.abc import Sequence
 from importlib.metadata import entry_points
 from types import ModuleType
@@ -62,6 +65,21 @@ def register(name: str, target: str) -> None:
     NODE_TYPES[name] = (mod, cls)
 
 
+#: False while an untrusted scenario is validated (``hil validate --no-import``): no user module is imported.
+_USER_IMPORTS: ContextVar[bool] = ContextVar("hil_user_imports", default=True)
+
+
+@contextmanager
+def no_user_imports() -> Iterator[None]:
+    """Within: a ``module:Class`` node type or any user module (``import_module``) is refused, not
+    imported (importing runs the module's code); registered types still resolve."""
+    token = _USER_IMPORTS.set(False)
+    try:
+        yield
+    finally:
+        _USER_IMPORTS.reset(token)
+
+
 #: Top-level module name -> the search-path folder it was imported from (see ``_import``).
 _FROM_FOLDER: dict[str, str] = {}
 
@@ -95,17 +113,20 @@ def _import(module: str, search_path: Sequence[str]) -> ModuleType:
 
 
 def import_module(module: str, search_path: Sequence[str] = ()) -> ModuleType:
-    """Import a user's module the way node types are: the folders of ``search_path`` (a scenario's) first."""
+    """Import a user's module the way node types are: the folders of ``search_path`` (a scenario's) first.
+    Refused (ImportError) under :func:`no_user_imports`."""
+    if not _USER_IMPORTS.get():
+        raise ImportError(f"module {module!r} is not imported: --no-import validates without user modules")
     return _import(module, search_path)
 
 
-def resolve(type_name: str, search_path: Sequence[str] = (), *, allow_import: bool = True) -> type[Node]:
+def resolve(type_name: str, search_path: Sequence[str] = ()) -> type[Node]:
     """The node class for a scenario's ``type:``; raises LookupError with the known names.
 
     ``search_path``: folders searched before ``sys.path`` for the module of a ``"module:Class"`` type
     (the scenario loader passes the scenario's folder); built-in and entry-point types ignore it.
-    ``allow_import=False`` refuses ``module:Class`` types: importing a module runs its code, so an
-    untrusted scenario is validated with registered types only (``hil validate --no-import``).
+    Under :func:`no_user_imports` a ``module:Class`` type is refused: importing a module runs its code, so
+    an untrusted scenario is validated with registered types only (``hil validate --no-import``).
     """
     if type_name in NODE_TYPES:
         target = ":".join(NODE_TYPES[type_name])
@@ -115,7 +136,7 @@ def resolve(type_name: str, search_path: Sequence[str] = (), *, allow_import: bo
         if not _TARGET.match(type_name):
             raise LookupError(f"node type {type_name!r} is neither a known type nor 'package.module:Class'; "
                               f"known types: {', '.join(available())}")
-        if not allow_import:
+        if not _USER_IMPORTS.get():
             raise LookupError(f"node type {type_name!r} would import its module, which --no-import refuses "
                               f"(registered types: {', '.join(available())})")
         target = type_name

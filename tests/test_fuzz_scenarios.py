@@ -341,3 +341,10 @@ def test_no_import_refuses_a_module_path_but_keeps_registered_types(tmp_path):
     good = tmp_path / "good.yaml"
     good.write_text("name: t\nduration: 1s\nrig: {nodes: [{name: a, type: pid, period: 1ms}]}\n")
     assert hil_cli("validate", "--no-import", good).returncode == 0
+    # A registered type that imports a user module of its own (a Kalman filter's model factory) neither.
+    (tmp_path / "ran").unlink()
+    model = tmp_path / "model.yaml"
+    model.write_text("name: t\nduration: 1s\nrig: {nodes: [{name: kf, type: kf, period: 10ms,\n"
+                     "  params: {model: 'evil:make', R: {position: 0.01}}}]}\n")
+    proc = hil_cli("validate", "--no-import", model)
+    assert proc.returncode == 2 and "--no-import" in proc.stderr and not (tmp_path / "ran").exists()

@@ -5,6 +5,7 @@ Every mistake becomes a :class:`ScenarioError` naming file, line and the path in
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import itertools
 from dataclasses import dataclass
@@ -169,8 +170,9 @@ def load(path: str | Path, *, rig: str | Path | None = None, overrides: list[str
          allow_import: bool = True) -> Loaded:
     """Load and validate a scenario file, with an optional rig file and ``PATH=VALUE`` overrides.
 
-    ``allow_import=False``: node types must be registered ones; a ``module:Class`` type is refused rather
-    than imported (importing runs the module's code: ``hil validate --no-import`` for untrusted files)."""
+    ``allow_import=False``: node types must be registered ones; a ``module:Class`` type (or a module a
+    node's parameters name, through ``registry.import_module``) is refused rather than imported (importing
+    runs the module's code: ``hil validate --no-import`` for untrusted files)."""
     file = str(path)
     raw = load_yaml(path)
     if not isinstance(raw, dict):
@@ -232,7 +234,13 @@ MAX_SWEEP_POINTS = 10_000
 
 def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None, allow_import: bool = True,
              sweep: bool = True) -> Loaded:
-    """A plain scenario document checked and typed. ``sweep``: also check every sweep value on its own."""
+    """A plain scenario document checked and typed. ``sweep``: also check every sweep value on its own.
+    ``allow_import=False``: no user module is imported (node types, model factories: see ``load``)."""
+    with contextlib.nullcontext() if allow_import else registry.no_user_imports():
+        return _validate(doc, file, raw, sweep)
+
+
+def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool) -> Loaded:
     v = _Validator(file, raw if raw is not None else doc)
     base_dir = str(Path(file).resolve().parent) if file != "<scenario>" else "."
     # msgspec names a bad mapping value only as `[...]`: check named entries one by one to name them.
@@ -279,7 +287,7 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None, 
             except ValueError as exc:
                 raise v.error(str(exc), where + ["process"]) from None
         try:
-            cls = registry.resolve(spec.type, search_path=[base_dir], allow_import=allow_import)
+            cls = registry.resolve(spec.type, search_path=[base_dir])
         except LookupError as exc:
             raise v.error(str(exc), where + ["type"]) from None
         classes[spec.name] = cls
@@ -357,7 +365,7 @@ def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None, 
     except EventError as exc:
         raise v.error(str(exc), ["timeline", exc.index]) from None
 
-    _check_sweep(v, scn, doc, file, raw, allow_import, sweep)
+    _check_sweep(v, scn, doc, file, raw, sweep)
 
     loaded.links = links
     _declare(v, loaded, validation_devices)
@@ -442,8 +450,7 @@ def _check_bus(v: _Validator, scn: Scenario) -> None:
         raise v.error(f"bus configuration rejected by Zenoh: {inner}", ["bus"]) from None
 
 
-def _check_sweep(v: _Validator, scn: Scenario, doc: dict, file: str, raw: Any, allow_import: bool,
-                 sweep: bool) -> None:
+def _check_sweep(v: _Validator, scn: Scenario, doc: dict, file: str, raw: Any, sweep: bool) -> None:
     """Every sweep path is a place, every value valid there (each alone), and the product not absurd."""
     points = 1
     for path, values in scn.sweep.items():
@@ -461,7 +468,7 @@ def _check_sweep(v: _Validator, scn: Scenario, doc: dict, file: str, raw: Any, a
             changed = copy.deepcopy(doc)
             apply_override(changed, path, value)
             try:
-                validate(changed, file=file, raw=raw, allow_import=allow_import, sweep=False)
+                _validate(changed, file, raw, sweep=False)
             except ScenarioError as exc:
                 raise v.error(f"sweep value {value!r} for {path}: {exc.path + ': ' if exc.path else ''}"
                               f"{exc.message}", ["sweep", path, j]) from None
