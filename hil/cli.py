@@ -346,20 +346,20 @@ def cmd_report(args) -> int:
 
         scenarios = sorted(Path(args.scenarios).glob("*.yaml"))
         if not scenarios:
-            console.print(f"[red]error:[/] no scenarios in {args.scenarios}")
+            print_error("error", f"no scenarios in {args.scenarios}")
             return INVALID
         for path in scenarios:
             out_dir = os.path.join(args.out, path.stem)
             res = run(load(str(path)), out_dir=out_dir, console=console, progress=not args.quiet)
             if res.exit_code not in (PASSED, FAILED):
-                console.print(f"[red]error:[/] {path}: {res.error}")
+                print_error("error", f"{path}: {res.error}")
                 return res.exit_code
             console.print(f"{path}: {'passed' if res.exit_code == PASSED else 'checks failed'} -> {out_dir}")
             run_dirs.append(out_dir)
     try:
         path = write_paper_report(run_dirs, args.out)
     except (ValueError, KeyError) as exc:
-        console.print(f"[red]error:[/] {exc.args[0] if exc.args else exc}")
+        print_error("error", str(exc.args[0] if exc.args else exc))
         return INVALID
     out.print(f"paper report: {path}")
     return PASSED
