@@ -64,7 +64,7 @@ def cmd_run(args) -> int:
     try:
         base_out = args.out or _default_out(loaded.scenario.name)
     except OSError as exc:
-        console.print(f"[red]run-time fault:[/] cannot create the output folder: {exc}")
+        print_error("run-time fault", f"cannot create the output folder: {exc}")
         return FAULT
     if not hasattr(os, "fork") or threading.active_count() > 1:  # forking a threaded process is unsafe
         return _run_points(args, loaded, base_out)
@@ -113,15 +113,15 @@ def _watch_child(pid: int, loaded, base_out: str) -> int:
     how = f"died of {signal.Signals(-code).name}" if code < 0 else f"exited with code {code}"
     why = (f"the run's process {how} (a node aborted, crashed in native code or called os._exit; "
            f"--layout procs keeps such a node in a process of its own)")
-    console.print(f"[red]run-time fault:[/] {why}")
+    print_error("run-time fault", why)
     folders = [base_out] + sorted(str(p) for p in Path(base_out).glob("[0-9][0-9][0-9]") if p.is_dir())
     for out_dir in folders:
         if not finished(out_dir):
             try:
                 finish_crashed(out_dir, why, file=loaded.file, base_dir=loaded.base_dir)
             except Exception as exc:  # what could be written is written; the exit code says the rest
-                console.print(f"[red]while writing the outputs in {out_dir}:[/] {type(exc).__name__}: {exc}")
-            out.print(f"outputs in {out_dir}")
+                print_error(f"while writing the outputs in {out_dir}", f"{type(exc).__name__}: {exc}")
+            out.print(f"outputs in {out_dir}", markup=False, soft_wrap=True)
     return FAULT
 
 
@@ -135,7 +135,6 @@ def _run_points(args, loaded, base_out: str) -> int:
     for i, point in enumerate(points):
         this, out_dir = loaded, base_out
         if point:
-            doc = {k: v for k, v in loaded.document.items()}
             import copy
 
             doc = copy.deepcopy(loaded.document)
@@ -153,7 +152,7 @@ def _run_points(args, loaded, base_out: str) -> int:
         if not args.quiet:
             print_summary(res.results, console=out)
         if res.exit_code == INTERRUPTED:
-            console.print(f"[red]{res.error}[/] (of {res.plan.end_ns / 1e9:g} s planned)")
+            console.print(f"{res.error} (of {res.plan.end_ns / 1e9:g} s planned)", markup=False, style="red", soft_wrap=True)
         elif res.error:
             print_error("run-time fault", res.error)
         if res.dropped:
@@ -162,7 +161,8 @@ def _run_points(args, loaded, base_out: str) -> int:
         for warning in res.warnings:
             console.print(f"warning: {warning}", markup=False, style="yellow")
         out.print(f"{res.plan.scenario.name}: {res.sim_s:g} s simulated in {res.wall_s:.2f} s "
-                  f"({res.speed:.1f}x real time, {res.plan.clock}, {res.plan.layout}); outputs in {out_dir}")
+                  f"({res.speed:.1f}x real time, {res.plan.clock}, {res.plan.layout}); outputs in {out_dir}",
+                  markup=False, soft_wrap=True)
         if res.stats and not args.quiet:
             worst_node = max(res.stats.items(), key=lambda kv: kv[1]["jitter_p99_us"])
             s = worst_node[1]
@@ -354,7 +354,7 @@ def cmd_report(args) -> int:
             if res.exit_code not in (PASSED, FAILED):
                 print_error("error", f"{path}: {res.error}")
                 return res.exit_code
-            console.print(f"{path}: {'passed' if res.exit_code == PASSED else 'checks failed'} -> {out_dir}")
+            console.print(f"{path}: {'passed' if res.exit_code == PASSED else 'checks failed'} -> {out_dir}", markup=False)
             run_dirs.append(out_dir)
     try:
         path = write_paper_report(run_dirs, args.out)
@@ -374,7 +374,7 @@ def cmd_recover(args) -> int:
     try:
         done = recover(path, args.output)
     except (OSError, McapError) as exc:
-        console.print(f"[red]error:[/] cannot recover {path}: {exc}")
+        print_error("error", f"cannot recover {path}: {exc}")
         return FAULT
     state = "was complete" if done.complete else "was cut short"
     out.print(f"{path} {state}: {done.messages} messages written to {args.output or path}")

@@ -52,3 +52,12 @@ def test_replay_checks_reevaluates(tmp_path):
     proc = hil_cli("replay", tmp_path / "r", "--checks", SCENARIOS / "first_order_pid.yaml")
     assert proc.returncode == 0 and "PASS" in proc.stdout
     assert len(read_samples(res.recording)["plant/y"]) == 2001
+
+
+def test_run_prints_an_output_folder_with_markup_characters_verbatim(tmp_path):
+    """`[/]` in --out used to reach rich as markup after the run (MarkupError, a traceback at the end)."""
+    out = tmp_path / "a[/]b [bold]c"
+    proc = hil_cli("run", SCENARIOS / "first_order_pid.yaml", "--out", out, "-q")
+    assert proc.returncode == 0, proc.stderr
+    assert f"outputs in {out}" in proc.stdout.replace("\n", "")
+    assert "Traceback" not in proc.stderr and (out / "recording.mcap").exists()
