@@ -1,4 +1,4 @@
-"""The ``hil`` command: run, validate, list, schema, replay, recover, report, bus echo|hz, router, node run,
+"""The ``hil`` command: run, sweep, validate, list, schema, replay, recover, report, bus echo|hz, router, node run,
 fmu info.
 
 Exit codes: 0 passed, 1 a check failed, 2 invalid input, 3 a run-time fault.
@@ -61,13 +61,18 @@ def cmd_run(args) -> int:
     """``hil run``, watched: the run happens in a child process, so that a node that aborts, crashes in native
     code or calls ``os._exit`` (no handler sees those) still ends in exit 3 with the outputs written."""
     loaded = _load(args)
+    if loaded.sweep.params or loaded.sweep.seeds > 1:  # a sweep: its points one after another, here
+        args.set = (args.set or []) + [f"{k}={v}" for k in ("seed", "clock", "layout")
+                                       if (v := getattr(args, k)) is not None]
+        args.workers, args.scheduler, args.resume, args.runs, args.metric = 1, None, None, None, None
+        return cmd_sweep(args)
     try:
         base_out = args.out or _default_out(loaded.scenario.name)
     except OSError as exc:
         print_error("run-time fault", f"cannot create the output folder: {exc}")
         return FAULT
     if not hasattr(os, "fork") or threading.active_count() > 1:  # forking a threaded process is unsafe
-        return _run_points(args, loaded, base_out)
+        return _run_one(args, loaded, base_out)
     sys.stdout.flush()
     sys.stderr.flush()
     pid = os.fork()
@@ -83,7 +88,7 @@ def _run_child(args, loaded, base_out: str) -> None:
     try:
         os.setpgid(0, 0)  # Ctrl-C reaches the watching parent, which passes it on once
         die_with(os.getppid())
-        code = _run_points(args, loaded, base_out)
+        code = _run_one(args, loaded, base_out)
     except KeyboardInterrupt:
         code = INTERRUPTED
     except BaseException:
@@ -114,8 +119,7 @@ def _watch_child(pid: int, loaded, base_out: str) -> int:
     why = (f"the run's process {how} (a node aborted, crashed in native code or called os._exit; "
            f"--layout procs keeps such a node in a process of its own)")
     print_error("run-time fault", why)
-    folders = [base_out] + sorted(str(p) for p in Path(base_out).glob("[0-9][0-9][0-9]") if p.is_dir())
-    for out_dir in folders:
+    for out_dir in [base_out]:
         if not finished(out_dir):
             try:
                 finish_crashed(out_dir, why, file=loaded.file, base_dir=loaded.base_dir)
@@ -125,58 +129,60 @@ def _watch_child(pid: int, loaded, base_out: str) -> int:
     return FAULT
 
 
-def _run_points(args, loaded, base_out: str) -> int:
-    from hil.report import SweepRow, print_summary, print_sweep_summary
+def _run_one(args, loaded, out_dir: str) -> int:
+    from hil.report import print_summary
     from hil.runner.run import run
-    from hil.scenario.loader import apply_override, sweep_points, validate
 
-    points = sweep_points(loaded)
-    rows, worst = [], PASSED
-    for i, point in enumerate(points):
-        this, out_dir = loaded, base_out
-        if point:
-            import copy
+    res = run(loaded, clock=args.clock, layout=args.layout, seed=args.seed, out_dir=out_dir, console=console,
+              progress=not args.quiet)
+    if res.exit_code == INVALID:
+        print_error("error", res.error)
+        return INVALID
+    if not args.quiet:
+        print_summary(res.results, console=out)
+    if res.exit_code == INTERRUPTED:
+        console.print(f"{res.error} (of {res.plan.end_ns / 1e9:g} s planned)", markup=False, style="red", soft_wrap=True)
+    elif res.error:
+        print_error("run-time fault", res.error)
+    if res.dropped:
+        console.print("[yellow]bus frames dropped[/] (not from this run, or malformed): "
+                      + ", ".join(f"{n} {why}" for why, n in sorted(res.dropped.items())))
+    for warning in res.warnings:
+        console.print(f"warning: {warning}", markup=False, style="yellow")
+    out.print(f"{res.plan.scenario.name}: {res.sim_s:g} s simulated in {res.wall_s:.2f} s "
+              f"({res.speed:.1f}x real time, {res.plan.clock}, {res.plan.layout}); outputs in {out_dir}",
+              markup=False, soft_wrap=True)
+    if res.stats and not args.quiet:
+        worst_node = max(res.stats.items(), key=lambda kv: kv[1]["jitter_p99_us"])
+        s = worst_node[1]
+        out.print(f"real time: jitter p50 {s['jitter_p50_us']:.0f} µs, p99 {s['jitter_p99_us']:.0f} µs "
+                  f"({worst_node[0]}), overruns {sum(v['overruns'] for v in res.stats.values())}, "
+                  f"skipped {sum(v['skipped'] for v in res.stats.values())}")
+    return res.exit_code
 
-            doc = copy.deepcopy(loaded.document)
-            for path, value in point.items():
-                apply_override(doc, path, value)
-            this = validate(doc, file=loaded.file, raw=loaded.raw, sweep=False)
-            out_dir = os.path.join(base_out, f"{i:03d}")
-            console.print(Text.assemble((f"sweep {i + 1}/{len(points)}", "bold"), ": ",
-                                        ", ".join(f"{k}={v}" for k, v in point.items())), soft_wrap=True)
-        res = run(this, clock=args.clock, layout=args.layout, seed=args.seed, out_dir=out_dir, console=console,
-                  progress=not args.quiet)
-        if res.exit_code == INVALID:
-            print_error("error", res.error)
-            return INVALID
-        if not args.quiet:
-            print_summary(res.results, console=out)
-        if res.exit_code == INTERRUPTED:
-            console.print(f"{res.error} (of {res.plan.end_ns / 1e9:g} s planned)", markup=False, style="red", soft_wrap=True)
-        elif res.error:
-            print_error("run-time fault", res.error)
-        if res.dropped:
-            console.print("[yellow]bus frames dropped[/] (not from this run, or malformed): "
-                          + ", ".join(f"{n} {why}" for why, n in sorted(res.dropped.items())))
-        for warning in res.warnings:
-            console.print(f"warning: {warning}", markup=False, style="yellow")
-        out.print(f"{res.plan.scenario.name}: {res.sim_s:g} s simulated in {res.wall_s:.2f} s "
-                  f"({res.speed:.1f}x real time, {res.plan.clock}, {res.plan.layout}); outputs in {out_dir}",
-                  markup=False, soft_wrap=True)
-        if res.stats and not args.quiet:
-            worst_node = max(res.stats.items(), key=lambda kv: kv[1]["jitter_p99_us"])
-            s = worst_node[1]
-            out.print(f"real time: jitter p50 {s['jitter_p50_us']:.0f} µs, p99 {s['jitter_p99_us']:.0f} µs "
-                      f"({worst_node[0]}), overruns {sum(v['overruns'] for v in res.stats.values())}, "
-                      f"skipped {sum(v['skipped'] for v in res.stats.values())}")
-        rows.append(SweepRow(params=point, passed=sum(r.passed for r in res.results),
-                             failed=sum(not r.passed for r in res.results), exit_code=res.exit_code, run_dir=out_dir))
-        worst = max(worst, res.exit_code)
-        if res.exit_code == INTERRUPTED:  # the rest of a sweep is not run
-            break
-    if len(points) > 1:
-        print_sweep_summary(rows, console=out)
-    return worst
+
+def cmd_sweep(args) -> int:
+    """``hil sweep``: every point of the scenario's sweep, in parallel (see hil.sweep), one merged report."""
+    from hil.report import SweepRow, print_sweep_summary
+    from hil.sweep import ManifestError, run_sweep
+
+    loaded = _load(args)
+    out_dir = args.resume or args.out or _default_out(loaded.scenario.name + "-sweep")
+    try:
+        res = run_sweep(loaded, out_dir, workers=args.workers, scheduler=args.scheduler, runs=args.runs,
+                        resume=bool(args.resume), metric=args.metric, console=console, progress=not args.quiet)
+    except ManifestError as exc:
+        print_error("error", str(exc))
+        return INVALID
+    except KeyboardInterrupt:
+        print_error("interrupted", f"finished points are kept; continue with --resume {out_dir}")
+        return INTERRUPTED
+    print_sweep_summary([SweepRow(params={**r.params, "seed": r.seed}, passed=sum(c.passed for c in r.results),
+                                  failed=sum(not c.passed for c in r.results), exit_code=r.exit_code,
+                                  run_dir=r.run_dir) for r in res.ordered], console=out)
+    out.print(f"{len(res.points)} points ({res.resumed} resumed, {len(res.lost)} lost) {res.where} in "
+              f"{res.wall_s:.1f} s; report in {os.path.join(out_dir, 'report.md')}", markup=False, soft_wrap=True)
+    return res.exit_code
 
 
 def cmd_validate(args) -> int:
@@ -427,6 +433,20 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="output folder (default runs/<name>-<time>)")
     r.add_argument("-q", "--quiet", action="store_true")
     r.set_defaults(fn=cmd_run)
+
+    sw = sub.add_parser("sweep", help="run a scenario's sweep in parallel (Dask), one merged report")
+    scenario_args(sw)
+    sw.add_argument("--workers", type=int, help="worker processes of the local cluster (default: one per core; "
+                                                 "1: in this process, for debugging)")
+    sw.add_argument("--scheduler", help="an existing Dask cluster: tcp://HOST:8786 or a scheduler file")
+    sw.add_argument("--out", help="output folder (default runs/<name>-sweep-<time>)")
+    sw.add_argument("--resume", metavar="DIR", help="continue the interrupted sweep in DIR (finished points stay)")
+    sw.add_argument("--runs", metavar="DIR|URL", help="where each point's run folder goes: a folder the workers "
+                                                      "share (default OUT/points) or an fsspec URL to upload to")
+    sw.add_argument("--metric", help="the check whose value is plotted against the parameters (default: the "
+                                     "sweep's metric, or the first check)")
+    sw.add_argument("-q", "--quiet", action="store_true")
+    sw.set_defaults(fn=cmd_sweep)
 
     v = sub.add_parser("validate", help="check a scenario without running it")
     scenario_args(v)

@@ -25,7 +25,7 @@ from hil.engine.system import Member
 from hil.node import NodeContext, NodeError
 from hil.scenario.document import Path_, format_path, line_of, load_yaml, split_msgspec_error, to_plain
 from hil.scenario.errors import ScenarioError
-from hil.scenario.schema import Link, NodeSpec, Scenario, Signal
+from hil.scenario.schema import Link, NodeSpec, Scenario, Signal, Sweep
 from hil.scenario.timeline import EventError, build_profiles
 from hil.time.duration import to_ns
 
@@ -48,6 +48,8 @@ class Loaded:
     device_configs: dict[str, tuple[str, Any]] = None  # type: ignore[assignment]
     #: Node name -> its ports and devices as declared in setup (``Node.manifest()``), the timeline's too.
     manifests: dict[str, dict[str, Any]] = None  # type: ignore[assignment]
+    #: The ``sweep:`` section in its full form (empty params when there is none).
+    sweep: Sweep = None  # type: ignore[assignment]
 
     def emulated(self, device: str) -> bool:
         kind, config = self.device_configs[device]
@@ -228,7 +230,7 @@ def resolve_devices(loaded: "Loaded", run: RunInfo) -> dict[str, ResolvedDevice]
 VALIDATION_RUN = RunInfo("validate", "inproc")
 
 
-#: At most this many runs in one sweep (the product of its value lists).
+#: At most this many runs in one sweep (its values crossed or zipped, times its seeds).
 MAX_SWEEP_POINTS = 10_000
 
 
@@ -365,7 +367,7 @@ def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool) -> Loaded:
     except EventError as exc:
         raise v.error(str(exc), ["timeline", exc.index]) from None
 
-    _check_sweep(v, scn, doc, file, raw, sweep)
+    loaded.sweep = _sweep(v, scn, doc, file, raw, sweep)
 
     loaded.links = links
     _declare(v, loaded, validation_devices)
@@ -450,30 +452,6 @@ def _check_bus(v: _Validator, scn: Scenario) -> None:
         raise v.error(f"bus configuration rejected by Zenoh: {inner}", ["bus"]) from None
 
 
-def _check_sweep(v: _Validator, scn: Scenario, doc: dict, file: str, raw: Any, sweep: bool) -> None:
-    """Every sweep path is a place, every value valid there (each alone), and the product not absurd."""
-    points = 1
-    for path, values in scn.sweep.items():
-        points *= max(len(values), 1)
-        if points > MAX_SWEEP_POINTS:
-            raise v.error(f"the sweep has more than {MAX_SWEEP_POINTS:,} combinations", ["sweep", path])
-    if not sweep:
-        return
-    for path, values in scn.sweep.items():
-        try:
-            _walk(copy.deepcopy(doc), path.replace("[", ".").replace("]", "").split("."), create=True)
-        except (KeyError, IndexError, TypeError):
-            raise v.error(f"sweep path {path!r} is not a place in the scenario", ["sweep", path]) from None
-        for j, value in enumerate(values):
-            changed = copy.deepcopy(doc)
-            apply_override(changed, path, value)
-            try:
-                _validate(changed, file, raw, sweep=False)
-            except ScenarioError as exc:
-                raise v.error(f"sweep value {value!r} for {path}: {exc.path + ': ' if exc.path else ''}"
-                              f"{exc.message}", ["sweep", path, j]) from None
-
-
 def _duration(v: _Validator, value: Any, where: Path_, positive: bool = False) -> int:
     try:
         ns = to_ns(value)
@@ -484,8 +462,51 @@ def _duration(v: _Validator, value: Any, where: Path_, positive: bool = False) -
     return ns
 
 
+def _sweep(v: _Validator, scn: Scenario, doc: dict[str, Any], file: str, raw: Any, each: bool) -> Sweep:
+    """The ``sweep:`` section in full form: every path a place, the point count not absurd, and (``each``)
+    every value valid there on its own."""
+    full = bool(scn.sweep.keys() & set(Sweep.__struct_fields__))
+    params, where = (scn.sweep.get("params"), ["sweep", "params"]) if full else (scn.sweep, ["sweep"])
+    for path, values in (params.items() if isinstance(params, dict) else ()):  # msgspec would say `$[...]`
+        if not isinstance(values, list):
+            raise v.error(f"a swept path takes a list of values, got {values!r}", where + [path])
+    spec = v.convert(scn.sweep, Sweep, ["sweep"]) if full else Sweep(params=scn.sweep)
+    if spec.mode == "zip" and len({len(vals) for vals in spec.params.values()}) > 1:
+        lengths = ", ".join(f"{p}: {len(vals)}" for p, vals in spec.params.items())
+        raise v.error(f"zipped paths need as many values each ({lengths})", ["sweep", "params"])
+    if spec.seeds < 1:
+        raise v.error(f"seeds must be 1 or more, got {spec.seeds}", ["sweep", "seeds"])
+    names = [c.label() for c in scn.checks]
+    if spec.metric is not None and spec.metric not in names:
+        raise v.error(f"no check named {spec.metric!r} (checks: {', '.join(map(repr, names)) or 'none'})",
+                      ["sweep", "metric"])
+    points = spec.seeds
+    for path, values in spec.params.items():
+        points = max(points, spec.seeds * len(values)) if spec.mode == "zip" else points * max(len(values), 1)
+        if points > MAX_SWEEP_POINTS:
+            raise v.error(f"the sweep has more than {MAX_SWEEP_POINTS:,} points", where + [path])
+    if not each:
+        return spec
+    for path, values in spec.params.items():
+        try:
+            _walk(copy.deepcopy(doc), path.replace("[", ".").replace("]", "").split("."), create=True)
+        except (KeyError, IndexError, TypeError):
+            raise v.error(f"sweep path {path!r} is not a place in the scenario", where + [path]) from None
+        for j, value in enumerate(values):
+            changed = copy.deepcopy(doc)
+            apply_override(changed, path, value)
+            try:
+                _validate(changed, file, raw, sweep=False)
+            except ScenarioError as exc:
+                raise v.error(f"sweep value {value!r} for {path}: {exc.path + ': ' if exc.path else ''}"
+                              f"{exc.message}", where + [path, j]) from None
+    return spec
+
+
 def sweep_points(loaded: Loaded) -> list[dict[str, Any]]:
-    """The combinations of a sweep, in a stable order: [{path: value, ...}, ...] (one empty dict when none)."""
-    sweep = loaded.scenario.sweep
-    keys = list(sweep)
-    return [dict(zip(keys, combo)) for combo in itertools.product(*(sweep[k] for k in keys))] or [{}]
+    """The parameter combinations of a sweep, in a stable order: [{path: value, ...}, ...] (one empty dict
+    when there is none); crossed or zipped as the sweep says."""
+    params = loaded.sweep.params
+    keys = list(params)
+    combos = zip(*params.values()) if loaded.sweep.mode == "zip" else itertools.product(*params.values())
+    return [dict(zip(keys, combo)) for combo in combos] or [{}]

@@ -131,6 +131,19 @@ class Outputs(_S, kw_only=True):
     report: bool = True
 
 
+class Sweep(_S, kw_only=True):
+    """A sweep in full. The short form ``sweep: {path: [values], ...}`` means ``{params: {...}}``, crossed."""
+
+    #: Document path -> values (``rig.nodes.pid.params.kp: [0.5, 0.8]``).
+    params: dict[str, list[Any]] = {}
+    #: ``cross``: every combination of the values; ``zip``: the i-th value of every path together.
+    mode: Literal["cross", "zip"] = "cross"
+    #: Runs per combination, each with its own seed (derived from the scenario's seed and the point).
+    seeds: int = 1
+    #: The check whose value the merged report plots against the swept parameters (default: the first).
+    metric: str | None = None
+
+
 class Scenario(_S, kw_only=True):
     name: str
     description: str = ""
@@ -149,6 +162,6 @@ class Scenario(_S, kw_only=True):
     timeline: list[Event] = []
     checks: list[Check] = []
     outputs: Outputs = msgspec.field(default_factory=Outputs)
-    #: Parameter sweep: document path -> values; one run per combination.
-    sweep: dict[str, list[Any]] = {}
+    #: Parameter sweep (see :class:`Sweep`): ``{path: [values]}`` crossed, or the full form; one run a point.
+    sweep: dict[str, Any] = {}
     bus: BusConfig = msgspec.field(default_factory=BusConfig)

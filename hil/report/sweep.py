@@ -1,0 +1,169 @@
+"""A sweep's merged report: every point's checks and metrics, the pass/fail matrix over the swept
+parameters, a chosen metric plotted against each parameter (mean over seeds with a 95 % confidence
+interval), and one JUnit file with a test suite per point."""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+from os import PathLike
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from hil.checks import CheckResult, fmt_value
+
+from .junit import JunitSuite, write_junit_suites
+from .markdown import _table
+from .plots import file_name
+from .table import EXIT_STATUS
+
+
+class SweptRun(Protocol):
+    """What the report needs of one point's result."""
+
+    params: dict[str, Any]
+    replicate: int
+    seed: int
+    exit_code: int
+    results: list[CheckResult]
+    error: str | None
+    run_dir: str | None
+    wall_s: float
+
+
+def point_name(params: dict[str, Any], replicate: int) -> str:
+    """``kp=0.5,ki=10#1``: the point's values by the last part of their path, and its seed's number."""
+    values = ",".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in params.items())
+    return f"{values}#{replicate}" if values else f"#{replicate}"
+
+
+def confidence_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float]:
+    """Mean and half-width of the Student-t confidence interval (0 with one value)."""
+    from scipy.stats import t
+
+    a = np.asarray(values, dtype=float)
+    if len(a) < 2:
+        return float(a.mean()), 0.0
+    return float(a.mean()), float(t.ppf(0.5 + level / 2, len(a) - 1) * a.std(ddof=1) / math.sqrt(len(a)))
+
+
+def _finite(v: float | None) -> bool:
+    return v is not None and math.isfinite(v)
+
+
+def plot_metric(runs: Sequence[SweptRun], metric: str, param: str, path: Path) -> Path | None:
+    """``metric`` against ``param``: a line per combination of the other parameters (one line, over all of
+    them, when there are more than six), each point the mean over seeds with its 95 % interval. None if
+    the parameter is not numeric or no run measured the metric."""
+    groups: dict[tuple, dict[float, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for r in runs:
+        x = r.params.get(param)
+        value = next((c.value for c in r.results if c.name == metric), None)
+        if not isinstance(x, (int, float)) or isinstance(x, bool) or not _finite(value):
+            continue
+        others = tuple((k, v) for k, v in r.params.items() if k != param)
+        groups[others][float(x)].append(float(value))
+    if not groups:
+        return None
+    if len(groups) > 6:
+        merged: dict[float, list[float]] = defaultdict(list)
+        for g in groups.values():
+            for x, vs in g.items():
+                merged[x] += vs
+        groups = {(): merged}
+    fig = Figure(figsize=(7, 4), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    for others, by_x in groups.items():
+        xs = sorted(by_x)
+        mean, half = zip(*(confidence_interval(by_x[x]) for x in xs))
+        label = ", ".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in others) or metric
+        ax.errorbar(xs, mean, yerr=half, marker="o", capsize=3, lw=1.2, label=label)
+    unit = next((c.unit for r in runs for c in r.results if c.name == metric), "")
+    ax.set_xlabel(param)
+    ax.set_ylabel(f"{metric} [{unit}]" if unit else metric)
+    ax.set_title(f"{metric} vs {param.rsplit('.', 1)[-1]} (mean, 95 % CI over seeds)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, format="png", metadata={"Software": None})
+    return path
+
+
+def pass_fail_matrix(runs: Sequence[SweptRun]) -> list[str]:
+    """Markdown: runs passed of runs, by the first swept parameter (rows) and the second (columns), over
+    seeds and any further parameters."""
+    names = list(dict.fromkeys(k for r in runs for k in r.params))
+    if not names:
+        return []
+    rows_key, cols_key = names[0], (names[1] if len(names) > 1 else None)
+    cells: dict[tuple, list[int]] = defaultdict(lambda: [0, 0])
+    row_vals, col_vals = {}, {}
+    for r in runs:
+        rv, cv = r.params.get(rows_key), r.params.get(cols_key) if cols_key else ""
+        row_vals[repr(rv)], col_vals[repr(cv)] = rv, cv
+        cell = cells[(repr(rv), repr(cv))]
+        cell[0] += r.exit_code == 0
+        cell[1] += 1
+    header = [f"{rows_key} \\ {cols_key}", *map(str, col_vals.values())] if cols_key else [rows_key, "passed"]
+    out = []
+    for rk, rv in row_vals.items():
+        row = [str(rv)]
+        for ck in col_vals:
+            ok, n = cells.get((rk, ck), (0, 0))
+            row.append(("✅ " if ok == n else "❌ ") + f"{ok}/{n}" if n else "")
+        out.append(row)
+    return _table(header, out)
+
+
+def write_sweep_report(
+    out_dir: str | PathLike[str],
+    *,
+    name: str,
+    title: str,
+    summary: dict[str, str],
+    runs: Sequence[SweptRun],
+    metric: str | None,
+) -> Path:
+    """Write ``out_dir/report.md``, ``out_dir/plots/*.png`` and ``out_dir/junit.xml`` (its suites named
+    ``name[point]``); ``runs`` in point order."""
+    out = Path(out_dir)
+    names = list(dict.fromkeys(k for r in runs for k in r.params))
+    checks = list(dict.fromkeys(c.name for r in runs for c in r.results))
+    ok = sum(r.exit_code == 0 for r in runs)
+    lines = [f"# {title}", "", f"**{ok} of {len(runs)} runs passed.**", ""]
+    lines += _table(["", ""], [[k, v] for k, v in summary.items()]) + [""]
+    if names:
+        lines += ["## Pass/fail matrix", ""] + pass_fail_matrix(runs) + [""]
+    if metric and names:
+        lines += [f"## {metric}", ""]
+        for p in names:
+            png = plot_metric(runs, metric, p, out / "plots" / file_name(f"{metric}-{p}"))
+            if png is not None:
+                lines += [f"![{metric} vs {p}](plots/{png.name})", ""]
+    lines += ["## Every point", ""]
+    rows = []
+    for i, r in enumerate(runs):
+        verdicts = {c.name: ("✅ " if c.passed else "❌ ") + fmt_value(c.value, c.unit) for c in r.results}
+        rows.append([str(i), *(str(r.params.get(n, "")) for n in names), str(r.seed),
+                     EXIT_STATUS.get(r.exit_code, f"exit {r.exit_code}"), *(verdicts.get(c, "") for c in checks),
+                     r.run_dir or ""])
+    lines += _table(["#", *names, "seed", "status", *checks, "run folder"], rows) + [""]
+    faults = [(i, r) for i, r in enumerate(runs) if r.error]
+    if faults:
+        lines += ["## Faults", ""] + [f"- point {i} ({point_name(r.params, r.replicate)}): {r.error}" for i, r in faults]
+        lines += [""]
+    write_junit_suites(out / "junit.xml", name, [
+        JunitSuite(f"{name}[{point_name(r.params, r.replicate)}]", r.results, r.wall_s,
+                   {"seed": str(r.seed), **{k: str(v) for k, v in r.params.items()}},
+                   r.error if r.exit_code in (2, 3) else None)
+        for r in runs])
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path
