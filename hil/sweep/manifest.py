@@ -50,6 +50,7 @@ class Manifest:
             raise ManifestError(f"{self.out_dir} holds another sweep ({meta.get('scenario')}): the scenario, its "
                                 "overrides or its points changed since; start a new one with --out")
         done: dict[int, PointResult] = {}
+        good: list[bytes] = []
         if os.path.exists(self.points_path):
             with open(self.points_path, "rb") as f:
                 for line in f:
@@ -58,6 +59,10 @@ class Manifest:
                     except (ValueError, msgspec.ValidationError):
                         continue  # the last line of an interrupted write
                     done[r.point.index] = r
+                    good.append(line.rstrip(b"\n") + b"\n")
+        # Without the torn line: the next result must start a line of its own.
+        with open(self.points_path, "wb") as f:
+            f.writelines(good)
         return done
 
     def append(self, result: PointResult) -> None:

@@ -40,12 +40,12 @@ class PointResult(msgspec.Struct, kw_only=True):
     exit_code: int
     results: list[CheckResult] = []
     error: str | None = None
-    #: Where the run's folder is (a path on ``host``, or the URL it was uploaded to).
+    #: Where the run's folder is (a path on ``host``'s machine, or the URL it was uploaded to).
     run_dir: str | None = None
     #: SHA-256 of the run's recording.mcap (the same sweep gives the same digests in every layout).
     digest: str | None = None
     wall_s: float = 0.0
-    host: str = ""
+    host: str = ""  # host:pid of the process that ran it
 
     @property
     def params(self) -> dict[str, Any]:
@@ -91,7 +91,7 @@ def _upload(local: str, url: str) -> None:
 def run_point(task: PointTask) -> PointResult:
     """Run one point. A fault or an invalid value is a result (the sweep goes on), never an exception."""
     point = task.point
-    host = socket.gethostname()
+    host = f"{socket.gethostname()}:{os.getpid()}"  # which worker process ran it
     url = is_url(task.runs)
     dest = f"{task.runs.rstrip('/')}/{point.key}"
     out_dir = tempfile.mkdtemp(prefix=f"hil-point-{point.key}-") if url else dest
