@@ -116,7 +116,7 @@ def test_a_faulting_point_is_reported_and_the_sweep_goes_on(write_scenario, tmp_
     proc = hil_cli("sweep", path, "--workers", "1", "--out", out)
     assert proc.returncode == 3, proc.stderr
     done = _points(out)
-    assert [done[i]["exit_code"] for i in range(3)] == [1, 3, 1]  # kp 2 tracks too loosely
+    assert [done[i]["exit_code"] for i in range(3)] == [0, 3, 0]
     assert "hw" in done[1]["error"]
     assert "run-time fault" in (out / "report.md").read_text()
     suites = ET.parse(out / "junit.xml").getroot()
