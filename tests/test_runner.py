@@ -165,7 +165,7 @@ def test_sweep_runs_each_point(write_scenario, tmp_path):
     proc = hil_cli("run", path, "--out", tmp_path / "o", "-q")
     assert proc.returncode == 0, proc.stderr
     for i, gain in enumerate((1, 2)):
-        t, v = _values(tmp_path / f"o/{i:03d}", "a/out")
+        t, v = _values(tmp_path / f"o/points/{i:04d}", "a/out")
         assert v[0] == gain
     assert "sweep" in proc.stdout
 
