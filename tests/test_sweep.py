@@ -3,6 +3,7 @@ process); the real Dask engine is in test_sweep_dask.py."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import xml.etree.ElementTree as ET
 
@@ -131,3 +132,19 @@ def test_hil_run_on_a_sweep_goes_through_the_sweep(write_scenario, tmp_path):
     assert [r["point"]["seed"] for r in done.values()] == [point_seed(9, {"rig.nodes.pid.params.kp": kp}, 0)
                                                            for kp in (1.0, 4.0)]
     assert "1 of 2 runs passed" in proc.stdout
+
+
+def test_run_folders_uploaded_to_an_fsspec_url(write_scenario, tmp_path):
+    """With --runs URL each point runs in a scratch folder and its folder is uploaded (here file://, the
+    same code path as s3:// or gcs:// with their fsspec packages)."""
+    path = write_scenario(NOISY + SWEEP.replace("seeds: 3", "seeds: 1"))
+    store = tmp_path / "store"
+    proc = hil_cli("sweep", path, "--workers", "1", "--out", tmp_path / "o", "--runs", f"file://{store}")
+    assert proc.returncode == 1, proc.stderr
+    done = _points(tmp_path / "o")
+    for i, r in done.items():
+        assert r["run_dir"] == f"file://{store}/{i:04d}"
+        recording = (store / f"{i:04d}" / "recording.mcap").read_bytes()
+        assert hashlib.sha256(recording).hexdigest() == r["digest"]
+        assert (store / f"{i:04d}" / "junit.xml").exists()
+    assert not (tmp_path / "o" / "points").exists()
