@@ -13,6 +13,7 @@ import os
 import shutil
 import socket
 import tempfile
+import time
 from typing import Any
 
 import msgspec
@@ -44,7 +45,9 @@ class PointResult(msgspec.Struct, kw_only=True):
     run_dir: str | None = None
     #: SHA-256 of the run's recording.mcap (the same sweep gives the same digests in every layout).
     digest: str | None = None
+    #: Wall seconds of the run itself, and of the whole point on the worker (set-up, checks, reports, upload).
     wall_s: float = 0.0
+    task_s: float = 0.0
     host: str = ""  # host:pid of the process that ran it
 
     @property
@@ -91,6 +94,7 @@ def _upload(local: str, url: str) -> None:
 def run_point(task: PointTask) -> PointResult:
     """Run one point. A fault or an invalid value is a result (the sweep goes on), never an exception."""
     point = task.point
+    t0 = time.perf_counter()
     host = f"{socket.gethostname()}:{os.getpid()}"  # which worker process ran it
     url = is_url(task.runs)
     dest = f"{task.runs.rstrip('/')}/{point.key}"
@@ -107,6 +111,7 @@ def run_point(task: PointTask) -> PointResult:
                              wall_s=res.wall_s, host=host)
         if url:
             _upload(out_dir, dest)
+        result.task_s = time.perf_counter() - t0
         return result
     except ScenarioError as exc:
         return PointResult(point=point, exit_code=INVALID, error=str(exc), host=host)
