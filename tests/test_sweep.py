@@ -11,7 +11,7 @@ import pytest
 
 from hil.scenario import load
 from hil.sweep import expand, point_seed
-from tests.conftest import hil_cli
+from tests.conftest import ROOT, hil_cli
 
 NOISY = """\
 name: noisy
@@ -148,3 +148,15 @@ def test_run_folders_uploaded_to_an_fsspec_url(write_scenario, tmp_path):
         assert hashlib.sha256(recording).hexdigest() == r["digest"]
         assert (store / f"{i:04d}" / "junit.xml").exists()
     assert not (tmp_path / "o" / "points").exists()
+
+
+def test_the_shipped_sweep(tmp_path):
+    """scenarios/sweeps/pid_gains.yaml: 3 kp x 2 ki x 3 seeds; one of its points run through `hil sweep`."""
+    shipped = ROOT / "scenarios/sweeps/pid_gains.yaml"
+    points = expand(load(shipped))
+    assert len(points) == 18 and len({p.seed for p in points}) == 18
+    proc = hil_cli("sweep", shipped, "--workers", "1", "--out", tmp_path / "o", "--set", "sweep.seeds=1",
+                   "--set", "sweep.params={rig.nodes.pid.params.kp: [0.8], rig.nodes.pid.params.ki: [12.0]}")
+    assert proc.returncode == 0, proc.stderr
+    assert "**1 of 1 runs passed.**" in (tmp_path / "o/report.md").read_text()
+    assert len(list((tmp_path / "o/plots").glob("tracks_the_ruckig_profile-*.png"))) == 2
