@@ -6,7 +6,8 @@ this process, and on a Dask LocalCluster of 1 and 2 worker processes (``--worker
 The scenario is tests/scenarios/first_order_pid.yaml (kp x seeds), sized so that one run takes about a
 second here. Runs/minute counts from the first submission to the last result (cluster start-up, a fixed
 cost, is shown apart). Overhead per point = workers x wall / points - mean time of a point on its worker
-(scheduling, result transfer, idle workers at the end), against that mean. A second table times Dask
+(scheduling, result transfer, idle workers at the end), against that mean. A plain multiprocessing pool
+of two processes is the control: it shows what this machine's cores give, without Dask. A second table times Dask
 alone: round trips of a no-op task returning a PointResult-sized answer. All in one run: compare ratios.
 """
 
@@ -44,6 +45,23 @@ def sequential(loaded, out: str) -> tuple[float, list[float]]:
         run_point(task)
         times.append(time.perf_counter() - t)
     return time.perf_counter() - t0, times
+
+
+def bare_pool(loaded, out: str, workers: int) -> tuple[float, list[float]]:
+    """The control: the same points on a plain multiprocessing pool (no Dask), to tell the machine's
+    parallelism from the engine's."""
+    import multiprocessing
+
+    tasks = [PointTask(document=loaded.document, file=loaded.file, point=p, runs=out) for p in expand(loaded)]
+    with multiprocessing.get_context("spawn").Pool(workers) as pool:
+        pool.map(_import_hil, range(workers))
+        t0 = time.perf_counter()
+        results = pool.map(run_point, tasks, chunksize=1)
+        return time.perf_counter() - t0, [r.task_s for r in results]
+
+
+def _import_hil(_):
+    __import__("hil.sweep.point")
 
 
 def on_cluster(loaded, out: str, workers: int) -> tuple[float, float, list[float]]:
@@ -108,6 +126,11 @@ def main() -> None:
         mean = statistics.mean(times)
         rows.append(["sequential loop (hil run before)", "-", f"{wall:.1f}", f"{base:.1f}", "1.00x", f"{mean:.2f}",
                      "-", load_line()])
+        wall, task_s = bare_pool(loaded, f"{tmp}/pool", 2)
+        mean = statistics.mean(task_s)
+        rows.append(["control: multiprocessing pool, 2 processes", "-", f"{wall:.1f}", f"{n / wall * 60:.1f}",
+                     f"{n / wall * 60 / base:.2f}x", f"{mean:.2f}", f"{(2 * wall / n - mean) * 1000:.0f} ms "
+                     f"({(2 * wall / n - mean) / mean:.1%})", load_line()])
         for workers in (1, 2):
             startup, wall, task_s = on_cluster(loaded, f"{tmp}/w{workers}", workers)
             mean = statistics.mean(task_s)
