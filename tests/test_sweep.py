@@ -148,6 +148,13 @@ def test_run_folders_uploaded_to_an_fsspec_url(write_scenario, tmp_path):
         assert hashlib.sha256(recording).hexdigest() == r["digest"]
         assert (store / f"{i:04d}" / "junit.xml").exists()
     assert not (tmp_path / "o" / "points").exists()
+    # A resume puts the rest where the sweep put its first points, without being told again.
+    manifest = tmp_path / "o/points.jsonl"
+    manifest.write_text(manifest.read_text().splitlines(keepends=True)[0])
+    proc = hil_cli("sweep", path, "--workers", "1", "--resume", tmp_path / "o")
+    assert proc.returncode == 1, proc.stderr
+    assert _points(tmp_path / "o")[1]["run_dir"] == f"file://{store}/0001"
+    assert not (tmp_path / "o" / "points").exists()
 
 
 def test_the_shipped_sweep(tmp_path):

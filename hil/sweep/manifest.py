@@ -40,6 +40,13 @@ class Manifest:
             json.dump(meta, f, indent=1)
         open(self.points_path, "w").close()
 
+    def runs(self) -> str | None:
+        """Where the sweep in this folder put its run folders (None if there is none)."""
+        if not os.path.exists(self.sweep_path):
+            return None
+        with open(self.sweep_path) as f:
+            return json.load(f).get("runs")
+
     def resume(self, fp: str) -> dict[int, PointResult]:
         """The finished points of the sweep in this folder; ManifestError if it is not this sweep."""
         if not os.path.exists(self.sweep_path):

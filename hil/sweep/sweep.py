@@ -61,10 +61,10 @@ def run_sweep(loaded: Loaded, out_dir: str, *, workers: int | None = None, sched
     console = console or Console(stderr=True)
     points = expand(loaded)
     fp = fingerprint(loaded.document, points)
-    runs = runs or os.path.join(out_dir, "points")
+    manifest = Manifest(out_dir)
+    runs = runs or (manifest.runs() if resume else None) or os.path.join(out_dir, "points")
     if "://" not in runs:
         runs = os.path.abspath(runs)  # workers may run in another directory
-    manifest = Manifest(out_dir)
     result = SweepResult(out_dir, points)
     if resume:
         result.results = manifest.resume(fp)
