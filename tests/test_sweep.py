@@ -5,6 +5,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import signal
+import subprocess
+import sys
+import time
 import xml.etree.ElementTree as ET
 
 import pytest
@@ -167,3 +171,26 @@ def test_the_shipped_sweep(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "**1 of 1 runs passed.**" in (tmp_path / "o/report.md").read_text()
     assert len(list((tmp_path / "o/plots").glob("tracks_the_ruckig_profile-*.png"))) == 2
+
+
+def test_ctrl_c_stops_the_sweep_and_resume_finishes_it(write_scenario, tmp_path):
+    """Ctrl-C mid-point: exit 130, the interrupted point is not recorded as done, and --resume runs it and
+    the rest, giving the same points as an uninterrupted sweep."""
+    path = write_scenario(NOISY.replace("duration: 150ms", "duration: 4s") + SWEEP)  # Ctrl-C lands in a run
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "sweep", str(path), "--workers", "1", "--out", str(out)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not ((out / "points.jsonl").exists() and (out / "points.jsonl").read_text().count("\n") >= 1):
+        assert time.monotonic() < deadline and proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "--resume" in stderr
+    done = _points(out)
+    assert 1 <= len(done) < 6 and all(r["exit_code"] in (0, 1) for r in done.values())
+    proc = hil_cli("sweep", path, "--workers", "1", "--resume", out)
+    assert proc.returncode == 1, proc.stderr
+    assert sorted(_points(out)) == list(range(6))
+    assert f"{len(done)} points resumed" in (out / "report.md").read_text()

@@ -14,7 +14,7 @@ import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
-from hil.sweep.point import PointResult, PointTask, run_point
+from hil.sweep.point import PointInterrupted, PointResult, PointTask, run_point
 
 #: Retries of a point whose task raised (run_point returns faults as results; this covers the transport).
 RETRIES = 2
@@ -35,7 +35,10 @@ class InProcess:
 
     def run(self, tasks: Iterable[PointTask], name: str) -> Iterator[PointResult | Lost]:
         for task in tasks:
-            yield run_point(task)
+            try:
+                yield run_point(task)
+            except PointInterrupted as exc:
+                raise KeyboardInterrupt(str(exc)) from None
 
 
 class OnDask:

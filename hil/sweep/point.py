@@ -19,7 +19,7 @@ from typing import Any
 import msgspec
 
 from hil.checks import CheckResult
-from hil.runner.run import FAULT, INVALID, run
+from hil.runner.run import FAULT, INTERRUPTED, INVALID, run
 from hil.scenario.errors import ScenarioError
 from hil.scenario.loader import apply_override, validate
 from hil.sweep.grid import Point
@@ -68,6 +68,11 @@ class PointResult(msgspec.Struct, kw_only=True):
         return {r.name: r.value for r in self.results}
 
 
+class PointInterrupted(Exception):
+    """The point's run was interrupted (Ctrl-C, SIGTERM): not a result. Dask retries it elsewhere; in this
+    process the sweep stops, and a resume runs the point again."""
+
+
 def is_url(runs: str) -> bool:
     return "://" in runs
 
@@ -106,6 +111,8 @@ def run_point(task: PointTask) -> PointResult:
             apply_override(doc, path, value)
         loaded = validate(doc, file=task.file)
         res = run(loaded, seed=point.seed, out_dir=out_dir, run_id=f"{loaded.scenario.name}-{point.key}")
+        if res.exit_code == INTERRUPTED:
+            raise PointInterrupted(res.error)
         result = PointResult(point=point, exit_code=res.exit_code, results=res.results, error=res.error,
                              run_dir=dest, digest=_digest(os.path.join(out_dir, "recording.mcap")),
                              wall_s=res.wall_s, host=host)
@@ -113,6 +120,8 @@ def run_point(task: PointTask) -> PointResult:
             _upload(out_dir, dest)
         result.task_s = time.perf_counter() - t0
         return result
+    except PointInterrupted:
+        raise
     except ScenarioError as exc:
         return PointResult(point=point, exit_code=INVALID, error=str(exc), host=host)
     except Exception as exc:  # a bug in a node type or a driver: this point faults, the sweep goes on
