@@ -79,8 +79,8 @@ def run_sweep(loaded: Loaded, out_dir: str, *, workers: int | None = None, sched
     with open_executor(workers, scheduler) as executor:
         result.where = executor.description
         if progress:
-            console.print(f"[dim]sweep {loaded.scenario.name}: {len(points)} points ({len(todo)} to run) "
-                          f"{executor.description}; outputs in {out_dir}[/]")
+            console.print(f"sweep {loaded.scenario.name}: {len(points)} points ({len(todo)} to run) "
+                          f"{executor.description}; outputs in {out_dir}", style="dim", markup=False, soft_wrap=True)
             if console.is_terminal:
                 bar, task = _progress(console, len(points), result.resumed)
                 bar.start()
@@ -89,13 +89,15 @@ def run_sweep(loaded: Loaded, out_dir: str, *, workers: int | None = None, sched
                 if isinstance(item, Lost):
                     result.lost.append(item)
                     failed += 1
-                    console.print(f"[red]point {item.task.point.index} lost:[/] {item.error}", markup=True)
+                    console.print(f"point {item.task.point.index} lost: {item.error}", style="red", markup=False,
+                                  soft_wrap=True)
                 else:
                     manifest.append(item)
                     result.results[item.point.index] = item
                     failed += item.exit_code != PASSED
                     if item.exit_code in (INVALID, FAULT) and progress:
-                        console.print(f"[red]point {item.point.index}:[/] {item.error}")
+                        console.print(f"point {item.point.index}: {item.error}", style="red", markup=False,
+                                      soft_wrap=True)
                 if bar is not None:
                     bar.update(task, advance=1, failed=f"[red]{failed} failed[/]" if failed else "")
         finally:
