@@ -484,7 +484,8 @@ def _sweep(v: _Validator, scn: Scenario, doc: dict[str, Any], file: str, raw: An
     for path, values in spec.params.items():
         points = max(points, spec.seeds * len(values)) if spec.mode == "zip" else points * max(len(values), 1)
         if points > MAX_SWEEP_POINTS:
-            raise v.error(f"the sweep has more than {MAX_SWEEP_POINTS:,} points", where + [path])
+            raise v.error(f"the sweep has more than {MAX_SWEEP_POINTS:,} combinations (of values, times seeds)",
+                          where + [path])
     if not each:
         return spec
     for path, values in spec.params.items():
