@@ -84,7 +84,12 @@ def open_executor(workers: int | None = None, scheduler: str | None = None):
         with Client(timeout="20s", **kw) as client:
             yield OnDask(client, f"on {client.scheduler.address} ({len(client.scheduler_info()['workers'])} workers)")
         return
+    import dask
+
     n = workers or default_workers()
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+    # Dask's statistical profiler samples every thread's stack each 10 ms under the GIL: on pure-Python runs
+    # it made a point ~20 % slower (bench/bench_sweep.py). The nannies hand this config to their workers.
+    with dask.config.set({"distributed.worker.profile.enabled": False}), \
+            LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                         silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
         yield OnDask(client, f"on a local Dask cluster of {n} worker processes")
