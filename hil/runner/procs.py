@@ -164,10 +164,13 @@ class ProcsExecutor:
         plan = self.plan
         plan_dir = self._plan_dir
         plan_file = os.path.abspath(os.path.join(plan_dir, "plan.json"))
-        with open(plan_file, "w") as f:
+        # Written whole, then renamed into place: whoever reads it (a node process, a person copying it to
+        # another host) never sees half a plan.
+        with open(plan_file + ".part", "w") as f:
             json.dump({"document": plan.loaded.document, "file": plan.loaded.file, "base_dir": plan.loaded.base_dir,
                        "run_id": plan.run_id, "seed": plan.seed, "clock": plan.clock, "layout": plan.layout,
                        "out_dir": self.out_dir, "endpoint": self.endpoint}, f)
+        os.replace(plan_file + ".part", plan_file)
         env = dict(os.environ)
         env[PARENT_ENV] = str(os.getpid())
         env["PYTHONPATH"] = os.pathsep.join([os.getcwd(), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
