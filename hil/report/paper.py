@@ -174,12 +174,9 @@ def _overlay(runs: dict[str, PaperRun], paper: dict, axis: str, path: Path) -> P
     ax.axhspan(0.98, 1.02, color="tab:gray", alpha=0.15, lw=0)
     ax.set_title(f"1 m step on {axis} (normalised), ours — {paper['tables'][axis]['table']} of the paper")
     ax.set_xlabel("time since the step [s]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format="png", metadata={"Software": None})
-    return path
+    from .plots import save_figure
+
+    return save_figure(fig, ax, path)
 
 
 def write_paper_report(run_dirs: list[str | Path], out_dir: str | Path) -> Path:

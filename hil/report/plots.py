@@ -82,6 +82,11 @@ def plot_signal(spec: PlotSpec, store: SignalStore, path: Path) -> Path:
         ax.axvline(x, color="tab:red", lw=0.8)
     ax.set_title(spec.title or canonical_ref(spec.signal))
     ax.set_xlabel("time [s]")
+    return save_figure(fig, ax, path)
+
+
+def save_figure(fig: Figure, ax, path: Path) -> Path:
+    """Grid, legend and a PNG written byte-identically run after run (no software stamp): every report plot ends here."""
     ax.grid(True, alpha=0.3)
     # Outside the axes: never hides data, and "best" placement is slow on long recordings.
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)

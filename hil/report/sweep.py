@@ -88,12 +88,9 @@ def plot_metric(runs: Sequence[SweptRun], metric: str, param: str, path: Path) -
     ax.set_xlabel(param)
     ax.set_ylabel(f"{metric} [{unit}]" if unit else metric)
     ax.set_title(f"{metric} vs {param.rsplit('.', 1)[-1]} (mean, 95 % CI over seeds)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format="png", metadata={"Software": None})
-    return path
+    from .plots import save_figure
+
+    return save_figure(fig, ax, path)
 
 
 def pass_fail_matrix(runs: Sequence[SweptRun]) -> list[str]:
