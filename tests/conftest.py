@@ -12,6 +12,15 @@ SCENARIOS = ROOT / "tests" / "scenarios"
 os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
 
 
+def free_udp_port() -> int:
+    """A loopback UDP port the OS had free a moment ago (the machine is shared: no fixed ports)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def hil_cli(*args, cwd=ROOT, timeout=240):
     """Run the real `hil` command; return the completed process (text output)."""
     return subprocess.run([sys.executable, "-m", "hil.cli", *map(str, args)], cwd=cwd, capture_output=True,

@@ -15,6 +15,7 @@ from pymavlink.dialects.v20 import common as M
 from hil.drivers.mavlink.x3d import EmulatedX3D
 from hil.drivers.mavlink.link import open_link
 from hil.node import NodeError
+from tests.conftest import free_udp_port
 from tests.test_mavlink_gcs import Sim, _ack, _harness
 
 HOME = (47.397742, 8.545594, 488.0)
@@ -397,7 +398,8 @@ def test_telemetry_px4_streams(sim):
 
 # -- 6. mirrors bind loopback ---------------------------------------------------------------------------
 def test_links_and_mirrors_bind_loopback_unless_told():
-    out = open_link("udpout:127.0.0.1:14550")
+    port = free_udp_port()  # datagrams go to a port the OS chose, not a GCS's 14550 on a shared machine
+    out = open_link(f"udpout:127.0.0.1:{port}")
     listen = open_link("udpin::0")  # no host: loopback, not every interface
     try:
         assert out.sock.getsockname()[0] == "127.0.0.1" and listen.sock.getsockname()[0] == "127.0.0.1"
@@ -407,7 +409,7 @@ def test_links_and_mirrors_bind_loopback_unless_told():
     veh = EmulatedX3D("x3d", EmulatedX3D.Params(mirrors=["udpout:192.0.2.10:14550"]))
     with pytest.raises(NodeError, match="leaves this machine.*mirror_bind"):
         _harness(veh, f"mirror-{time.monotonic_ns()}", "5ms")
-    veh = EmulatedX3D("x3d", EmulatedX3D.Params(mirrors=["udpout:127.0.0.1:14550"]))
+    veh = EmulatedX3D("x3d", EmulatedX3D.Params(mirrors=[f"udpout:127.0.0.1:{port}"]))
     h = _harness(veh, f"mirror-{time.monotonic_ns()}", "5ms")
     try:
         h.run(until=1)

@@ -13,20 +13,11 @@ import sys
 
 import pytest
 
-from tests.conftest import ROOT
+from tests.conftest import ROOT, free_udp_port
 
 mavsdk = pytest.importorskip("mavsdk")
 
 HOME = (47.397742, 8.545594, 488.0)
-
-
-def _free_udp_port() -> int:
-    """A loopback UDP port the OS had free a moment ago (the machine is shared: no fixed ports)."""
-    import socket
-
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _offset(north: float, east: float) -> tuple[float, float]:
@@ -39,7 +30,7 @@ class Gcs:
 
     def __init__(self, out):
         self.out = out
-        port = _free_udp_port()  # the vehicle mirrors its link there; MAVSDK listens on it
+        port = free_udp_port()  # the vehicle mirrors its link there; MAVSDK listens on it
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "hil.cli", "run", str(ROOT / "scenarios/x3d_gcs.yaml"), "--set", "duration=150s",
              "--set", f'rig.nodes.x3d.params.mirrors=["udpout:127.0.0.1:{port}"]',
