@@ -119,13 +119,12 @@ def _watch_child(pid: int, loaded, base_out: str) -> int:
     why = (f"the run's process {how} (a node aborted, crashed in native code or called os._exit; "
            f"--layout procs keeps such a node in a process of its own)")
     print_error("run-time fault", why)
-    for out_dir in [base_out]:
-        if not finished(out_dir):
-            try:
-                finish_crashed(out_dir, why, file=loaded.file, base_dir=loaded.base_dir)
-            except Exception as exc:  # what could be written is written; the exit code says the rest
-                print_error(f"while writing the outputs in {out_dir}", f"{type(exc).__name__}: {exc}")
-            out.print(f"outputs in {out_dir}", markup=False, soft_wrap=True)
+    if not finished(base_out):
+        try:
+            finish_crashed(base_out, why, file=loaded.file, base_dir=loaded.base_dir)
+        except Exception as exc:  # what could be written is written; the exit code says the rest
+            print_error(f"while writing the outputs in {base_out}", f"{type(exc).__name__}: {exc}")
+        out.print(f"outputs in {base_out}", markup=False, soft_wrap=True)
     return FAULT
 
 
