@@ -340,18 +340,20 @@ def cmd_replay(args) -> int:
 
 
 def cmd_report(args) -> int:
-    """``hil report x3d [RUN...]``: the X3D paper's Tables 6-8 beside the runs (run the scenarios first if
-    no run folder is given)."""
-    from hil.report.paper import write_paper_report
+    """``hil report PAPER [RUN...]``: a seed paper's tables beside the runs (the paper's scenarios are run
+    first when no run folder is given)."""
+    from hil.report.paper import paper_module, write_paper_report
 
+    folder = args.scenarios or paper_module(args.paper).SCENARIOS
+    args.out = args.out or os.path.join("runs", Path(folder).name)
     run_dirs = list(args.runs)
     if not run_dirs:
         from hil.runner.run import run
         from hil.scenario.loader import load
 
-        scenarios = sorted(Path(args.scenarios).glob("*.yaml"))
+        scenarios = sorted(Path(folder).glob("*.yaml"))
         if not scenarios:
-            print_error("error", f"no scenarios in {args.scenarios}")
+            print_error("error", f"no scenarios in {folder}")
             return INVALID
         for path in scenarios:
             out_dir = os.path.join(args.out, path.stem)
@@ -362,7 +364,7 @@ def cmd_report(args) -> int:
             console.print(f"{path}: {'passed' if res.exit_code == PASSED else 'checks failed'} -> {out_dir}", markup=False)
             run_dirs.append(out_dir)
     try:
-        path = write_paper_report(run_dirs, args.out)
+        path = write_paper_report(args.paper, run_dirs, args.out)
     except (ValueError, KeyError) as exc:
         print_error("error", str(exc.args[0] if exc.args else exc))
         return INVALID
@@ -472,11 +474,13 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--checks", metavar="SCENARIO", help="evaluate this scenario's checks on the recording instead")
     rp.set_defaults(fn=cmd_replay)
 
-    rep = sub.add_parser("report", help="a paper's tables beside runs (x3d: Shakeel et al. 2022, Tables 6-8)")
-    rep.add_argument("paper", choices=["x3d"])
+    from hil.report.paper import PAPERS
+
+    rep = sub.add_parser("report", help="a seed paper's tables beside runs (x3d: Shakeel et al. 2022, Tables 6-8)")
+    rep.add_argument("paper", choices=sorted(PAPERS))
     rep.add_argument("runs", nargs="*", help="run folders (default: run every scenario of --scenarios first)")
-    rep.add_argument("--scenarios", default="scenarios/x3d_paper", help="folder of the scenarios to run")
-    rep.add_argument("--out", default=os.path.join("runs", "x3d_paper"), help="output folder")
+    rep.add_argument("--scenarios", help="folder of the scenarios to run (default: the paper's own)")
+    rep.add_argument("--out", help="output folder (default: runs/<the scenario folder's name>)")
     rep.add_argument("-q", "--quiet", action="store_true")
     rep.set_defaults(fn=cmd_report)
 

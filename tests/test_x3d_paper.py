@@ -8,7 +8,7 @@ import math
 import pytest
 
 from hil.cli import main
-from hil.report.paper import AXES, METRICS, paper_tables, read_run, rankings
+from hil.report.papers.x3d import AXES, METRICS, paper_tables, read_run, rankings
 from hil.runner import PASSED, run
 from hil.scenario import load
 from tests.conftest import ROOT

@@ -1,0 +1,1 @@
+"""One module per seed paper, registered in hil.report.paper.PAPERS."""
