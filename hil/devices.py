@@ -33,6 +33,8 @@ class RunInfo:
 
     run_id: str
     layout: str  # "inproc": every node in one process; "procs": nodes in several processes
+    #: Validation declares nodes without planning a run: resolve nothing that takes a resource (a port).
+    validating: bool = False
 
 
 @dataclass

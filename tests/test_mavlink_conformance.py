@@ -423,8 +423,8 @@ def test_the_driver_skips_and_counts_telemetry_with_nan():
     from tests.test_mavlink_gcs import FakeVehicle, _driver, _step
 
     run = f"drvnan-{time.monotonic_ns()}"
-    fake = FakeVehicle(run)
     drv = _driver(run, tlog=False)
+    fake = FakeVehicle(drv)
     try:
         fake.heartbeat()
         fake.send(M.MAVLink_local_position_ned_message(1, math.nan, 2.0, -3.0, 0, 0, 0))

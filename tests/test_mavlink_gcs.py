@@ -13,7 +13,6 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as M
 
 from hil.drivers.mavlink.autopilot import DEFAULT_PARAMS
-from hil.drivers.mavlink.device import emulated_ports
 from hil.testing import Harness
 from hil.drivers.mavlink.vehicle import MavlinkVehicle
 from hil.drivers.mavlink.x3d import EmulatedX3D
@@ -32,10 +31,10 @@ class Sim:
     """An emulated X3D stepped at 5 ms of simulated time, and a pymavlink GCS on its driver port."""
 
     def __init__(self, run_id, signing=False, gcs_key=None, **params):
-        vport, dport = emulated_ports(run_id, "x3d")
         p = EmulatedX3D.Params(device="x3d", signing_key=KEY if signing else None, **params)
         self.veh = EmulatedX3D("x3d", p)
         self.h = _harness(self.veh, run_id, "5ms")
+        vport, dport = ports(self.veh)
         self.gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{dport}", source_system=255, source_component=190,
                                               dialect="common")
         if gcs_key is not None:
@@ -189,11 +188,17 @@ def test_signing_rejects_unsigned_commands(request):
         s.close()
 
 
-class FakeVehicle:
-    """A raw UDP socket on the emulated vehicle port, speaking pymavlink as system 1."""
+def ports(node) -> tuple[int, int]:
+    """The loopback ports (vehicle, driver) the OS gave the node's emulated device ``x3d`` for this run."""
+    dev = node.ctx.devices["x3d"]
+    return dev["vehicle_port"], dev["driver_port"]
 
-    def __init__(self, run_id):
-        self.vport, self.dport = emulated_ports(run_id, "x3d")
+
+class FakeVehicle:
+    """A raw UDP socket on the emulated vehicle port of the driver ``drv``, speaking pymavlink as system 1."""
+
+    def __init__(self, drv):
+        self.vport, self.dport = ports(drv)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", self.vport))
         self.mav = M.MAVLink(None, 1, 1)
@@ -224,8 +229,8 @@ def _step(drv, t):
 
 def test_bad_packets_are_counted_not_fatal():
     run = f"bad-{time.monotonic_ns()}"
-    fake = FakeVehicle(run)
     drv = _driver(run, tlog=False)
+    fake = FakeVehicle(drv)
     try:
         fake.heartbeat()
         fake.raw(b"\x00garbage bytes\xff" * 3)
@@ -253,8 +258,8 @@ def test_bad_packets_are_counted_not_fatal():
 
 def test_link_loss_detected_and_optionally_fatal():
     run = f"loss-{time.monotonic_ns()}"
-    fake = FakeVehicle(run)
     drv = _driver(run, link_timeout="3s", tlog=False)
+    fake = FakeVehicle(drv)
     try:
         t = 0
         for i in range(20):  # 2 s of heartbeats at 10 Hz
@@ -297,3 +302,26 @@ def test_a_failed_link_in_real_time_is_named():
             _step(drv, 0)
     finally:
         drv.harness.close()
+
+
+def test_emulated_ports_are_free_ones_the_os_chose_and_validation_takes_none():
+    """Ports derived from the run id could be any program's on a shared machine; the OS's free ones cannot be.
+    The plan hands them to node processes (test_mavlink_scenarios runs x3d_hover in procs, bit-identical)."""
+    from hil.devices import RunInfo
+    from hil.drivers.mavlink.device import MavlinkConfig, MavlinkDevice
+
+    kind, cfg = MavlinkDevice(), MavlinkConfig(mavlink="emulated")
+    first = kind.resolve("x3d", cfg, RunInfo("same-run", "procs"))
+    held = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2)]
+    try:
+        held[0].bind(("127.0.0.1", first["vehicle_port"]))
+        held[1].bind(("127.0.0.1", first["driver_port"]))
+        again = kind.resolve("x3d", cfg, RunInfo("same-run", "procs"))  # the same run id, its ports taken
+        assert {again["vehicle_port"], again["driver_port"]}.isdisjoint({first["vehicle_port"], first["driver_port"]})
+        assert again["vehicle_port"] != again["driver_port"]
+    finally:
+        for s in held:
+            s.close()
+    assert kind.resolve("x3d", cfg, RunInfo("validate", "inproc", validating=True))["vehicle_port"] == 0
+    fixed = MavlinkConfig(mavlink="emulated", options={"vehicle_port": 5, "driver_port": 6})
+    assert (kind.resolve("x3d", fixed, RunInfo("r", "inproc"))["driver_port"]) == 6

@@ -7,15 +7,15 @@ In a rig::
     x3d: {mavlink: "serial:/dev/ttyACM0:921600", options: {signing_key: "..."}}
 
 An emulated device is a pair of loopback UDP ports (vehicle, driver), from ``options.vehicle_port`` and
-``options.driver_port`` or derived from the run id and device name, so both ends agree without talking
-and concurrent runs do not collide. A node's handle is a :class:`MavlinkLink`: the driver's end
+``options.driver_port`` or chosen by the operating system when the run is planned (free ports, so that
+concurrent runs and whatever else the machine runs do not collide); the plan hands them to every process. A node's handle is a :class:`MavlinkLink`: the driver's end
 (``role="driver"``) or the emulated vehicle's (``role="vehicle"``); it is the device's exchange in virtual
 time once the node has put a :class:`~hil.drivers.mavlink.endpoint.MavEndpoint` on it.
 """
 
 from __future__ import annotations
 
-import hashlib
+import socket
 from typing import Any
 
 import msgspec
@@ -34,14 +34,23 @@ class MavlinkConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     options: dict[str, Any] = {}
 
 
-def emulated_ports(run_id: str, device: str, options: dict[str, Any] | None = None) -> tuple[int, int]:
-    """The loopback UDP ports (vehicle, driver) of an emulated MAVLink device."""
+def emulated_ports(options: dict[str, Any] | None = None, *, choose: bool = True) -> tuple[int, int]:
+    """The loopback UDP ports (vehicle, driver) of an emulated MAVLink device: the options' if they give both,
+    else two the OS has free now (0, 0 with ``choose=False``: validation plans no run)."""
     options = options or {}
     if "vehicle_port" in options and "driver_port" in options:
         return int(options["vehicle_port"]), int(options["driver_port"])
-    h = int.from_bytes(hashlib.sha256(f"{run_id}/{device}/mavlink".encode()).digest()[:4], "big")
-    base = 20000 + 2 * (h % 6000)  # 20000..31999: below Linux's ephemeral port range (32768..)
-    return base, base + 1
+    if not choose:
+        return 0, 0
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2)]
+    try:  # both bound at once, so the two differ; released for the link to bind right after
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        vport, dport = (s.getsockname()[1] for s in socks)
+        return vport, dport
+    finally:
+        for s in socks:
+            s.close()
 
 
 class MavlinkLink(MavExchange):
@@ -90,7 +99,7 @@ class MavlinkDevice(DeviceKind):
         options = dict(config.options)
         if config.mavlink != "emulated":
             return {"connection": config.mavlink, "options": options}
-        vport, dport = emulated_ports(run.run_id, device, options)
+        vport, dport = emulated_ports(options, choose=not run.validating)
         return {"connection": None, "vehicle_port": vport, "driver_port": dport, "options": options}
 
     def handle(self, device: ResolvedDevice, node: Any, *, role: str = "driver", baud: int = 57600) -> MavlinkLink:

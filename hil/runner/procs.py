@@ -169,7 +169,8 @@ class ProcsExecutor:
         with open(plan_file + ".part", "w") as f:
             json.dump({"document": plan.loaded.document, "file": plan.loaded.file, "base_dir": plan.loaded.base_dir,
                        "run_id": plan.run_id, "seed": plan.seed, "clock": plan.clock, "layout": plan.layout,
-                       "out_dir": self.out_dir, "endpoint": self.endpoint}, f)
+                       "out_dir": self.out_dir, "endpoint": self.endpoint,
+                       "devices": {name: d.settings for name, d in plan.devices.items()}}, f)
         os.replace(plan_file + ".part", plan_file)
         env = dict(os.environ)
         env[PARENT_ENV] = str(os.getpid())
@@ -243,7 +244,7 @@ def load_plan(path: str) -> tuple[Plan, str | None]:
     loaded = validate(spec["document"], file=spec["file"])
     loaded.base_dir = spec["base_dir"]
     plan = make_plan(loaded, run_id=spec["run_id"], seed=spec["seed"], clock=spec["clock"], layout=spec["layout"],
-                     out_dir=spec.get("out_dir"))
+                     out_dir=spec.get("out_dir"), devices=spec.get("devices"))
     return plan, spec.get("out_dir")
 
 

@@ -10,6 +10,7 @@ import copy
 import itertools
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Mapping
 from typing import Any
 
 import msgspec
@@ -209,10 +210,11 @@ def _device_config(v: "_Validator", entry: Any, where: Path_) -> tuple[str, Any]
     return name, v.convert(entry, kind.Config, where)
 
 
-def resolve_devices(loaded: "Loaded", run: RunInfo) -> dict[str, ResolvedDevice]:
+def resolve_devices(loaded: "Loaded", run: RunInfo, settings: Mapping[str, dict] | None = None) -> dict[str, ResolvedDevice]:
     """Every device of the rig as nodes see it in this run and layout (each kind resolves its own). In the
     procs layout a device whose users all share one process is resolved as in one process (an emulated
-    CAN bus then stays a python-can virtual bus instead of crossing loopback UDP)."""
+    CAN bus then stays a python-can virtual bus instead of crossing loopback UDP). ``settings``: what the
+    runner resolved (by device name), which every node process of the run must see the same."""
     users: dict[str, set[str]] = {}
     if run.layout != "inproc" and loaded.manifests:
         for spec in loaded.active_nodes:
@@ -221,13 +223,14 @@ def resolve_devices(loaded: "Loaded", run: RunInfo) -> dict[str, ResolvedDevice]
     out = {}
     for name, (kind_name, config) in loaded.device_configs.items():
         kind = device_kinds.kind(kind_name)
-        here = RunInfo(run.run_id, "inproc") if len(users.get(name, ())) == 1 else run
-        out[name] = ResolvedDevice(name, kind_name, kind.emulated(config), kind.resolve(name, config, here), kind)
+        here = RunInfo(run.run_id, "inproc", run.validating) if len(users.get(name, ())) == 1 else run
+        resolved = settings[name] if settings and name in settings else kind.resolve(name, config, here)
+        out[name] = ResolvedDevice(name, kind_name, kind.emulated(config), resolved, kind)
     return out
 
 
 #: The run that validation declares nodes for: one process, nothing opened.
-VALIDATION_RUN = RunInfo("validate", "inproc")
+VALIDATION_RUN = RunInfo("validate", "inproc", validating=True)
 
 
 #: At most this many runs in one sweep (its values crossed or zipped, times its seeds).

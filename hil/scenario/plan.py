@@ -62,7 +62,9 @@ class Plan:
 
 
 def make_plan(loaded: Loaded, *, run_id: str, seed: int | None = None, clock: str | None = None,
-              layout: str | None = None, out_dir: str | None = None) -> Plan:
+              layout: str | None = None, out_dir: str | None = None, devices: dict[str, dict] | None = None) -> Plan:
+    """The run of ``loaded``; ``devices``: device settings the runner resolved (a node process gets them from
+    the plan file, so that ports the OS chose are the same in every process)."""
     scn = loaded.scenario
     clock = clock or scn.clock
     layout = layout or scn.layout
@@ -71,7 +73,7 @@ def make_plan(loaded: Loaded, *, run_id: str, seed: int | None = None, clock: st
         for i, spec in enumerate(scn.rig.nodes):
             if spec.external:
                 raise loaded.error("an external node needs the procs layout (--layout procs)", ["rig", "nodes", i, "external"])
-    devices = resolve_devices(loaded, RunInfo(run_id, layout))
+    devices = resolve_devices(loaded, RunInfo(run_id, layout), devices)
     params: dict[str, list[tuple[int, str, Any]]] = {}
     faults: dict[str, list[tuple[Any, int, int | None, int]]] = {}
     for i, ev in enumerate(scn.timeline):
