@@ -134,7 +134,8 @@ class NanSource(Node):
 
 class Fault(Node):
     """Misbehaves in one phase (``phase``: init, setup, open, start, step, stop), as ``do`` says: raise,
-    hang (blocks on an event nobody sets), wedge (hangs and swallows every interruption), exit
+    hang (blocks on an event nobody sets), spin (loops in Python), wedge (hangs and swallows every
+    interruption), exit
     (sys.exit(5)), hard_exit (os._exit(7)), abort (os.abort()) or kill (SIGKILLs its own process);
     ``at_step``: which step."""
 
@@ -156,6 +157,9 @@ class Fault(Node):
             raise RuntimeError(f"injected failure in {phase}")
         if do == "hang":
             threading.Event().wait()
+        if do == "spin":
+            while True:
+                pass
         if do == "wedge":
             while True:
                 try:

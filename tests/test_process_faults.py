@@ -128,6 +128,25 @@ def test_a_node_that_ignores_interruption_gets_the_last_resort_with_outputs(tmp_
     assert _strictly_readable(out / "recording.mcap") >= 18
 
 
+def test_a_stalled_node_off_the_main_thread_is_exit_3_and_the_main_thread_is_left_alone(tmp_path):
+    """A sweep's point runs on a Dask worker's thread: the watchdog interrupts that thread, never the main one
+    (a SIGINT there took the whole worker down, and the point came back lost instead of exit 3)."""
+    import threading
+
+    got: dict = {}
+    worker = threading.Thread(target=lambda: got.update(res=run(load(_scenario(tmp_path, do="spin")),
+                                                                  out_dir=str(tmp_path / "o"))))
+    try:
+        worker.start()
+        worker.join(30)
+    except KeyboardInterrupt:  # what the old watchdog sent to the main thread
+        pytest.fail("the watchdog interrupted the main thread")
+    assert not worker.is_alive()
+    res = got["res"]
+    assert res.exit_code == FAULT and "'bad'" in res.error and "did not return within 0.3 s" in res.error, res.error
+    _outputs_written(tmp_path / "o", ["did not return within 0.3 s"])
+
+
 @pytest.mark.parametrize("do", ["abort", "hard_exit"])
 def test_a_hard_exit_in_one_process_is_exit_3_with_outputs(tmp_path, do):
     """No handler sees os.abort() or os._exit(): `hil run` watches the run from a parent process, which

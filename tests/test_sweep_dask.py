@@ -118,3 +118,39 @@ def test_local_cluster_gives_the_same_points(scenario, reference, tmp_path):
     assert _outcome(points) == reference
     assert len({r["host"] for r in points.values()}) == 2  # both worker processes ran points
     assert "local Dask cluster of 2 worker processes" in " ".join(proc.stderr.split())
+
+
+WEDGED = """\
+name: wedged
+duration: 100ms
+stall_timeout: 0.3
+rig:
+  nodes:
+    - {name: good, type: "tests.nodes:Counter", period: 1ms}
+    - {name: bad, type: "tests.nodes:Fault", period: 1ms, params: {phase: step, do: raise, at_step: 10}}
+wiring:
+  - good/out -> good/inp
+sweep:
+  params: {rig.nodes.bad.params.do: [spin, hang]}
+"""
+
+
+def test_a_stalled_node_on_a_worker_is_its_points_fault_not_a_lost_point(tmp_path):
+    """spin (Python) is interrupted on the worker's thread; hang (blocked in C) gets the last resort, which
+    ends the worker after writing the run's outputs: both points are exit 3 naming the node."""
+    import dask
+
+    from hil.runner import FAULT
+    from hil.scenario import load
+    from hil.sweep import run_sweep
+
+    path = tmp_path / "wedged.yaml"
+    path.write_text(WEDGED)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):  # one death is enough here
+        res = run_sweep(load(path), str(tmp_path / "o"), workers=2, progress=False)
+    assert not res.lost and len(res.results) == 2
+    for r in res.ordered:
+        assert r.exit_code == FAULT and "'bad'" in r.error and "did not return within 0.3 s" in r.error, r.error
+    spin, hang = res.ordered
+    assert "worker process was ended" not in spin.error  # interrupted, its worker kept
+    assert "ignores interruption" in hang.error and "worker process was ended" in hang.error

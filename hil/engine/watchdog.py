@@ -1,9 +1,15 @@
 """Stop a run whose node does not come back from a call (setup, open, start, a step, stop): the message
 names the node, the phase and the step. A node that ignores the interruption gets a last resort: the
-registered last words (the runner writes its outputs), then exit 3."""
+registered last words (the runner writes its outputs), then exit 3.
+
+The interruption is a signal when the run is on the main thread (it breaks any blocking wait). Off the
+main thread (a sweep's point on a Dask worker) a signal would hit the worker's own loop, so the watched
+thread gets an asynchronous KeyboardInterrupt instead: it breaks a node looping in Python, though not one
+blocked inside a C call, which only the last resort ends."""
 
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
 import sys
@@ -34,11 +40,14 @@ class Watchdog:
         self._calls = 0  # counts arm/disarm: the main thread came back when it changes
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._watch, name="hil-watchdog", daemon=True)
+        self._watched = threading.main_thread().ident  # the thread that runs the nodes (set on entry)
+        self._interrupting = threading.Lock()  # an asynchronous interrupt is sent only while the call is out
 
     def __enter__(self) -> "Watchdog":
         # A signal of our own, with our own handler: SIGINT may be ignored in this process (a parent that
         # ignores it passes that on to its children), and then the watchdog could not interrupt a node.
         self._previous = None
+        self._watched = threading.get_ident()
         if threading.current_thread() is threading.main_thread():
             self._previous = signal.signal(SIGNAL, self._interrupt)
         self._thread.start()
@@ -62,6 +71,9 @@ class Watchdog:
     def disarm(self) -> None:
         self._what = None
         self._calls += 1
+        if self.fired and self._previous is None:  # off the main thread: an interrupt sent too late goes
+            with self._interrupting:
+                _async_raise(self._watched, None)
 
     def take(self) -> str | None:
         """Why the dog fired (None if it did not), clearing it: a KeyboardInterrupt without it is the user's."""
@@ -88,8 +100,13 @@ class Watchdog:
                 continue
             at = f" at step t={t / 1e9:.6f} s" if t is not None else ""
             self.fired = f"{what}{at} did not return within {self.timeout_s:g} s"
-            # A real signal, so that even a blocking wait in the node is interrupted (KeyboardInterrupt).
-            signal.pthread_kill(threading.main_thread().ident, SIGNAL if self._previous is not None else signal.SIGINT)
+            if self._previous is not None:
+                # A real signal, so that even a blocking wait in the node is interrupted (KeyboardInterrupt).
+                signal.pthread_kill(self._watched, SIGNAL)
+            else:
+                with self._interrupting:
+                    if self._calls == calls:
+                        _async_raise(self._watched, KeyboardInterrupt)
             deadline = time.monotonic() + self.grace_s
             while self._calls == calls:  # the main thread has not come back from the node
                 if self._stop.wait(0.05):
@@ -107,3 +124,8 @@ class Watchdog:
                 print(f"hil: while writing the outputs: {type(exc).__name__}: {exc}", file=sys.stderr)
         sys.stderr.flush()
         os._exit(3)
+
+
+def _async_raise(thread_id: int, exc: type[BaseException] | None) -> None:
+    """Raise ``exc`` in thread ``thread_id`` at its next Python instruction (None withdraws a pending one)."""
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(thread_id), ctypes.py_object(exc) if exc else None)

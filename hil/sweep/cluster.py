@@ -3,7 +3,8 @@
 by its scheduler's address or scheduler file.
 
 A worker that dies mid-point has its points re-run on another worker by the scheduler (up to
-``distributed.scheduler.allowed-failures`` times); a point lost more often comes back as ``Lost``.
+``distributed.scheduler.allowed-failures`` times); a point lost more often comes back as ``Lost``, unless
+its run folder says why (a node wedged beyond interruption: then it is that fault, exit 3).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
-from hil.sweep.point import PointInterrupted, PointResult, PointTask, run_point
+from hil.sweep.point import PointInterrupted, PointResult, PointTask, run_point, salvage
 
 #: Retries of a point whose task raised (run_point returns faults as results; this covers the transport).
 RETRIES = 2
@@ -58,7 +59,7 @@ class OnDask:
                 try:
                     yield fut.result()
                 except Exception as exc:  # KilledWorker: it took its workers down every time
-                    yield Lost(futures[fut], f"{type(exc).__name__}: {exc}")
+                    yield salvage(futures[fut]) or Lost(futures[fut], f"{type(exc).__name__}: {exc}")
                 finally:
                     fut.release()
         finally:

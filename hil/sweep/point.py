@@ -96,6 +96,25 @@ def _upload(local: str, url: str) -> None:
         fs.put(os.path.join(local, name), f"{root.rstrip('/')}/{name}", recursive=True)
 
 
+def salvage(task: PointTask) -> PointResult | None:
+    """The fault of a point whose worker died in it, as its run folder records it, or None (then the point
+    is lost, and a resume runs it again). A node wedged in a C call cannot be interrupted off the main
+    thread: the watchdog's last resort writes the run's outputs, error.log naming the node, then ends the
+    worker's process (hil.engine.watchdog)."""
+    if is_url(task.runs):
+        return None
+    dest = f"{task.runs.rstrip('/')}/{task.point.key}"
+    try:
+        with open(os.path.join(dest, "error.log"), encoding="utf-8") as f:
+            lines = [line.strip() for line in f if line.strip()]
+    except OSError:
+        return None
+    if not lines:
+        return None
+    return PointResult(point=task.point, exit_code=FAULT, error=f"{lines[-1]} (its worker process was ended)",
+                       run_dir=dest, digest=_digest(os.path.join(dest, "recording.mcap")))
+
+
 def run_point(task: PointTask) -> PointResult:
     """Run one point. A fault or an invalid value is a result (the sweep goes on), never an exception."""
     point = task.point
