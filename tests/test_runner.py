@@ -160,6 +160,30 @@ def test_realtime_keeps_period_on_average(write_scenario, tmp_path):
     assert "jitter p50" in (tmp_path / "o/report.md").read_text()
 
 
+def test_realtime_procs_start_is_told_on_the_wall_clock_another_machine_can_use(write_scenario, tmp_path,
+                                                                                 monkeypatch):
+    """The runner's monotonic clock means nothing on another host: go carries epoch ns, and each node process
+    turns it into its own monotonic clock (a wrong conversion would wait decades, or start at once)."""
+    import time
+
+    from hil.engine.remote import ZenohTransport
+    from hil.time.realtime import epoch_to_monotonic, monotonic_to_epoch
+
+    mono = time.monotonic_ns()
+    assert abs(epoch_to_monotonic(monotonic_to_epoch(mono)) - mono) < 1_000_000
+    said = []
+    say = ZenohTransport.say
+    monkeypatch.setattr(ZenohTransport, "say", lambda self, op, t0_wall=0: (said.append((op, t0_wall)),
+                                                                           say(self, op, t0_wall))[1])
+    path = write_scenario(CHAIN.replace("duration: 20ms", "duration: 300ms") + "clock: realtime\n")
+    res = run(load(path), layout="procs", out_dir=str(tmp_path / "o"))
+    assert res.exit_code == PASSED, res.error
+    t0 = next(t for op, t in said if op == "go")
+    assert abs(t0 - time.time_ns()) < 60e9  # an epoch instant of this run, not a monotonic one
+    t, _ = _values(tmp_path / "o", "a/out")
+    assert len(t) >= 250 and 0.3 <= res.wall_s < 30
+
+
 def test_sweep_runs_each_point(write_scenario, tmp_path):
     path = write_scenario(CHAIN + "sweep:\n  rig.nodes.a.params.gain: [1, 2]\n")
     proc = hil_cli("run", path, "--out", tmp_path / "o", "-q")

@@ -46,7 +46,8 @@ class Frame(msgspec.Struct, kw_only=True):
 
 class Control(msgspec.Struct, kw_only=True, omit_defaults=True):
     op: Literal["go", "stop", "abort"]
-    #: Real time only: the monotonic ns at which simulated time 0 happens (same clock on one machine).
+    #: Real time only: the wall-clock (epoch) ns at which simulated time 0 happens. Not the runner's monotonic
+    #: clock, which means nothing on another machine; each process turns it into its own.
     t0_wall: int = 0
 
 

@@ -37,6 +37,7 @@ from hil.engine.watchdog import Watchdog
 from hil.node import NodeError, StallError
 from hil.scenario.loader import TIMELINE, validate
 from hil.scenario.plan import RUNNER, Plan, make_plan
+from hil.time.realtime import epoch_to_monotonic, monotonic_to_epoch
 
 READY_TIMEOUT_S = 60.0
 #: The run's secret, beside the plan (a Zenoh user/password dictionary file, mode 0600).
@@ -193,7 +194,7 @@ class ProcsExecutor:
 
     def run(self) -> None:
         t0 = time.monotonic_ns() + REALTIME_LEAD_NS
-        self.transport.say("go", t0_wall=t0)
+        self.transport.say("go", t0_wall=monotonic_to_epoch(t0))
         # Real time: the timeline may wait long between its steps; the processes are watched meanwhile.
         self.engine.clock = _clock(self.plan, self.engine.hosts, t0, idle=self.transport.check)
         self.engine.run()
@@ -329,7 +330,7 @@ def node_main(args) -> int:
                 return 3
             if go is None or go.op != "go":
                 return 0
-            engine = Engine(system, hosts, clock=_clock(plan, hosts, go.t0_wall), transport=transport)
+            engine = Engine(system, hosts, clock=_clock(plan, hosts, epoch_to_monotonic(go.t0_wall)), transport=transport)
             try:
                 if os.environ.get("HIL_PROFILE"):  # developer aid: profile this node process
                     import cProfile

@@ -15,6 +15,17 @@ import numpy as np
 SPIN_NS = 300_000
 
 
+def monotonic_to_epoch(t_mono_ns: int) -> int:
+    """A monotonic instant of this machine as wall-clock (epoch) ns: the form another machine can use."""
+    return t_mono_ns + time.time_ns() - time.monotonic_ns()
+
+
+def epoch_to_monotonic(t_epoch_ns: int) -> int:
+    """A wall-clock (epoch) instant, e.g. from another machine, on this machine's monotonic clock. Across
+    machines it is as right as their clocks agree (NTP: about a millisecond; PTP: microseconds)."""
+    return t_epoch_ns - time.time_ns() + time.monotonic_ns()
+
+
 class Pacer:
     """Maps simulated time to the monotonic clock: simulated t happens at ``t0 + t / speed``.
 
