@@ -98,7 +98,7 @@ def test_model_description_follows_convention(name):
     for v in md.modelVariables:
         assert v.type == "Real"
         assert v.description, f"{v.name} undocumented"
-        if v.name not in ("contact",) and not v.name.startswith("s_"):
+        if v.name not in ("contact", "wave_seed") and not v.name.startswith("s_"):  # dimensionless
             assert v.unit in units, f"{v.name} has no SI unit"
         if v.causality == "parameter":
             assert v.variability in ("fixed", "tunable") and v.start is not None

@@ -15,6 +15,7 @@
     <Unit name="m"><BaseUnit m="1"/></Unit>
     <Unit name="rad"><BaseUnit rad="1"/></Unit>
     <Unit name="s"><BaseUnit s="1"/></Unit>
+    <Unit name="Hz"><BaseUnit s="-1"/></Unit>
   </UnitDefinitions>
   <LogCategories>
     <Category name="logStatusError" description="errors: invalid parameters or inputs, misuse"/>
@@ -217,6 +218,58 @@
       description="maximum internal step (exact arc per substep)">
       <Real unit="s" start="0.001"/>
     </ScalarVariable>
+    <!-- 50 --><ScalarVariable name="deck_x" valueReference="49" causality="output" variability="continuous"
+      description="world x of the deck origin (where the platform tracker sits)">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- 51 --><ScalarVariable name="deck_y" valueReference="50" causality="output" variability="continuous"
+      description="world y of the deck origin">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- 52 --><ScalarVariable name="deck_z" valueReference="51" causality="output" variability="continuous"
+      description="world z of the deck origin (heave)">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- 53 --><ScalarVariable name="deck_psi" valueReference="52" causality="output" variability="continuous"
+      description="deck yaw in the world (heading of its x axis), inputs and waves">
+      <Real unit="rad"/>
+    </ScalarVariable>
+    <!-- 54 --><ScalarVariable name="deck_roll" valueReference="53" causality="output" variability="continuous"
+      description="deck roll, inputs and waves (what the chassis IMU records)">
+      <Real unit="rad"/>
+    </ScalarVariable>
+    <!-- 55 --><ScalarVariable name="deck_pitch" valueReference="54" causality="output" variability="continuous"
+      description="deck pitch, inputs and waves">
+      <Real unit="rad"/>
+    </ScalarVariable>
+    <!-- 56 --><ScalarVariable name="wave_tilt" valueReference="55" causality="parameter" variability="fixed" initial="exact"
+      description="the deck's own motion: peak roll and peak pitch">
+      <Real unit="rad" start="0.0"/>
+    </ScalarVariable>
+    <!-- 57 --><ScalarVariable name="wave_heave" valueReference="56" causality="parameter" variability="fixed" initial="exact"
+      description="the deck's own motion: peak heave">
+      <Real unit="m" start="0.0"/>
+    </ScalarVariable>
+    <!-- 58 --><ScalarVariable name="wave_shift" valueReference="57" causality="parameter" variability="fixed" initial="exact"
+      description="the deck's own motion: peak horizontal displacement per axis">
+      <Real unit="m" start="0.0"/>
+    </ScalarVariable>
+    <!-- 59 --><ScalarVariable name="wave_yaw" valueReference="58" causality="parameter" variability="fixed" initial="exact"
+      description="the deck's own motion: peak yaw">
+      <Real unit="rad" start="0.0"/>
+    </ScalarVariable>
+    <!-- 60 --><ScalarVariable name="wave_freq" valueReference="59" causality="parameter" variability="fixed" initial="exact"
+      description="base frequency of the deck's motion (components 1x, 1.6x, 2.7x)">
+      <Real unit="Hz" start="0.2"/>
+    </ScalarVariable>
+    <!-- 61 --><ScalarVariable name="wave_seed" valueReference="60" causality="parameter" variability="fixed" initial="exact"
+      description="phases and frequency spread of the deck's motion (an integer)">
+      <Real start="0.0"/>
+    </ScalarVariable>
+    <!-- 62 --><ScalarVariable name="wave_ramp" valueReference="61" causality="parameter" variability="fixed" initial="exact"
+      description="roll, pitch and heave grow from 0 over this time (smoothstep)">
+      <Real unit="s" start="2.0"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -234,6 +287,12 @@
       <Unknown index="21"/>
       <Unknown index="22"/>
       <Unknown index="23"/>
+      <Unknown index="50"/>
+      <Unknown index="51"/>
+      <Unknown index="52"/>
+      <Unknown index="53"/>
+      <Unknown index="54"/>
+      <Unknown index="55"/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="10"/>
@@ -250,6 +309,12 @@
       <Unknown index="21"/>
       <Unknown index="22"/>
       <Unknown index="23"/>
+      <Unknown index="50"/>
+      <Unknown index="51"/>
+      <Unknown index="52"/>
+      <Unknown index="53"/>
+      <Unknown index="54"/>
+      <Unknown index="55"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

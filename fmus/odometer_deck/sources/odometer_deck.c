@@ -23,12 +23,17 @@
  *     gyro_z = deck_yaw_rate - sin(pitch) * droll/dt + cos(pitch) cos(roll) * wz
  * with droll/dt the finite difference of the roll input over the last communication step.
  *
+ * The deck's own motion (wave_* parameters, all 0 by default): roll, pitch, heave, x, y and yaw each add
+ * a sum of three sinusoids (0.1-1 Hz class, digest A6 item 6; see wave()) to the inputs, seeded by
+ * wave_seed. deck_x, deck_y, deck_z, deck_psi are the world pose of the deck origin, where the platform
+ * tracker sits; deck_roll, deck_pitch its attitude (what the chassis IMU records as the "floating degree").
+ *
  * Integration: inputs are held over a communication step; the deck-frame pose then moves linearly,
  * the chassis heading linearly, and the wheel increments are integrated in closed form (exact for any
  * step). Substeps <= h_max (1 ms) only bound the work per substep.
  */
 #define MODEL_GUID "{2e3ee1e2-45c7-5c9f-80d0-6d58c341d7af}"
-#define NVARS 49
+#define NVARS 62
 #define VR_VX 0
 #define VR_VY 1
 #define VR_WZ 2
@@ -78,10 +83,25 @@
 #define VR_DECK_Y_START 46
 #define VR_DECK_PSI_START 47
 #define VR_H_MAX 48
-#define NEXTRA 5 /* x[0] previous roll input, x[1] roll rate, x[2..4] deck world x, y, yaw */
-#define HAVE_BEGIN_STEP /* model_begin_step() estimates the roll rate */
+#define VR_DECK_X 49
+#define VR_DECK_Y 50
+#define VR_DECK_Z 51
+#define VR_DECK_PSI 52
+#define VR_DECK_ROLL 53
+#define VR_DECK_PITCH 54
+#define VR_WAVE_TILT 55
+#define VR_WAVE_HEAVE 56
+#define VR_WAVE_SHIFT 57
+#define VR_WAVE_YAW 58
+#define VR_WAVE_FREQ 59
+#define VR_WAVE_SEED 60
+#define VR_WAVE_RAMP 61
+#define NEXTRA 6 /* x[0] previous roll input, x[1] roll rate, x[2..4] deck world x, y, yaw (inputs
+                    integrated), x[5] model time within the step (for the deck's own motion) */
+#define HAVE_BEGIN_STEP /* model_begin_step() estimates the roll rate, starts the deck-motion clock */
 
 #include "fmi2_cs.h"
+#include <stdint.h>
 
 /* generated from the same spec as modelDescription.xml: value reference == index */
 static const VarInfo VARS[NVARS] = {
@@ -134,6 +154,19 @@ static const VarInfo VARS[NVARS] = {
     {"deck_y_start", C_PARAM_FIXED, 0.0}, /* 46 [m] initial world y of the deck origin */
     {"deck_psi_start", C_PARAM_FIXED, 0.0}, /* 47 [rad] initial deck yaw */
     {"h_max", C_PARAM_FIXED, 0.001}, /* 48 [s] maximum internal step (exact arc per substep) */
+    {"deck_x", C_OUTPUT, 0.0}, /* 49 [m] world x of the deck origin (where the platform tracker sits) */
+    {"deck_y", C_OUTPUT, 0.0}, /* 50 [m] world y of the deck origin */
+    {"deck_z", C_OUTPUT, 0.0}, /* 51 [m] world z of the deck origin (heave) */
+    {"deck_psi", C_OUTPUT, 0.0}, /* 52 [rad] deck yaw in the world (heading of its x axis), inputs and waves */
+    {"deck_roll", C_OUTPUT, 0.0}, /* 53 [rad] deck roll, inputs and waves (what the chassis IMU records) */
+    {"deck_pitch", C_OUTPUT, 0.0}, /* 54 [rad] deck pitch, inputs and waves */
+    {"wave_tilt", C_PARAM_FIXED, 0.0}, /* 55 [rad] the deck's own motion: peak roll and peak pitch */
+    {"wave_heave", C_PARAM_FIXED, 0.0}, /* 56 [m] the deck's own motion: peak heave */
+    {"wave_shift", C_PARAM_FIXED, 0.0}, /* 57 [m] the deck's own motion: peak horizontal displacement per axis */
+    {"wave_yaw", C_PARAM_FIXED, 0.0}, /* 58 [rad] the deck's own motion: peak yaw */
+    {"wave_freq", C_PARAM_FIXED, 0.2}, /* 59 [Hz] base frequency of the deck's motion (components 1x, 1.6x, 2.7x) */
+    {"wave_seed", C_PARAM_FIXED, 0.0}, /* 60 [1] phases and frequency spread of the deck's motion (an integer) */
+    {"wave_ramp", C_PARAM_FIXED, 2.0}, /* 61 [s] roll, pitch and heave grow from 0 over this time (smoothstep) */
 };
 
 static const int VR_PHI[4] = {VR_PHI_1, VR_PHI_2, VR_PHI_3, VR_PHI_4};
@@ -154,11 +187,57 @@ static int model_validate(Instance *c) {
         }
     }
     bad |= require_positive(c, VR_SLOPE_MAX);
+    bad |= require_nonnegative(c, VR_WAVE_TILT);
+    bad |= require_nonnegative(c, VR_WAVE_HEAVE);
+    bad |= require_nonnegative(c, VR_WAVE_SHIFT);
+    bad |= require_nonnegative(c, VR_WAVE_YAW);
+    bad |= require_positive(c, VR_WAVE_FREQ);
+    bad |= require_nonnegative(c, VR_WAVE_RAMP);
     return bad ? -1 : 0;
 }
 
-static double slope_of(const double *r) {
-    double cs = cos(r[VR_ROLL]) * cos(r[VR_PITCH]);
+/* The deck's own motion (digest A6 item 6: two people drag, turn and shake it): each of roll, pitch, heave,
+ * x, y and yaw is a sum of three sinusoids at incommensurate frequencies f (1, 1.6, 2.7) x wave_freq, each
+ * spread by +-20 % and phased by a hash of (wave_seed, channel, component); weights 0.5, 0.3, 0.2 of the
+ * channel's peak, so |roll|, |pitch| <= wave_tilt. The deck starts level and still: roll, pitch and heave
+ * grow in over wave_ramp seconds (a smoothstep envelope), x, y and yaw start at 0 (sin(w t + p) - sin p:
+ * their peak displacement is up to twice the amplitude). Analytic: exact at any time, the rates too. */
+enum { W_ROLL, W_PITCH, W_HEAVE, W_X, W_Y, W_YAW, W_CHANNELS };
+
+static double unit_hash(double seed, int channel, int k) { /* splitmix64 -> [0, 1) */
+    uint64_t z = (uint64_t)(int64_t)seed * 0x9E3779B97F4A7C15ULL + (uint64_t)(channel * 3 + k + 1) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    z ^= z >> 31;
+    return (double)(z >> 11) * (1.0 / 9007199254740992.0);
+}
+
+static void wave(const double *r, int channel, double t, double *value, double *rate) {
+    static const double MULT[3] = {1.0, 1.618033988749895, 2.718281828459045}, WEIGHT[3] = {0.5, 0.3, 0.2};
+    static const int PEAK[W_CHANNELS] = {VR_WAVE_TILT, VR_WAVE_TILT, VR_WAVE_HEAVE, VR_WAVE_SHIFT, VR_WAVE_SHIFT, VR_WAVE_YAW};
+    double amp = r[PEAK[channel]], v = 0.0, dv = 0.0;
+    int k, from_zero = channel >= W_X;
+    for (k = 0; k < 3 && amp > 0.0; k++) {
+        double w = 2.0 * M_PI * r[VR_WAVE_FREQ] * MULT[k] * (0.8 + 0.4 * unit_hash(r[VR_WAVE_SEED], channel, k));
+        double ph = 2.0 * M_PI * unit_hash(r[VR_WAVE_SEED], channel + W_CHANNELS, k), a = amp * WEIGHT[k];
+        v += a * (sin(w * t + ph) - (from_zero ? sin(ph) : 0.0));
+        dv += a * w * cos(w * t + ph);
+    }
+    if (!from_zero && r[VR_WAVE_RAMP] > 0.0 && t < r[VR_WAVE_RAMP]) {
+        double u = t > 0.0 ? t / r[VR_WAVE_RAMP] : 0.0, e = u * u * (3.0 - 2.0 * u);
+        dv = e * dv + 6.0 * u * (1.0 - u) / r[VR_WAVE_RAMP] * v;
+        v *= e;
+    }
+    *value = v;
+    if (rate) *rate = dv;
+}
+
+/* deck attitude now: the inputs plus the deck's own motion */
+static double deck_roll(const Instance *c) { double v; wave(c->s.r, W_ROLL, c->s.x[5], &v, 0); return c->s.r[VR_ROLL] + v; }
+static double deck_pitch(const Instance *c) { double v; wave(c->s.r, W_PITCH, c->s.x[5], &v, 0); return c->s.r[VR_PITCH] + v; }
+
+static double slope_of(double roll, double pitch) {
+    double cs = cos(roll) * cos(pitch);
     return acos(cs > 1.0 ? 1.0 : (cs < -1.0 ? -1.0 : cs));
 }
 
@@ -174,9 +253,11 @@ static void model_init(Instance *c) {
     c->s.x[2] = r[VR_DECK_X_START];
     c->s.x[3] = r[VR_DECK_Y_START];
     c->s.x[4] = r[VR_DECK_PSI_START];
+    c->s.x[5] = c->s.time;
 }
 
 static void model_begin_step(Instance *c, double h) {
+    c->s.x[5] = c->s.time; /* the substeps advance it: the deck's own motion at each substep's start */
     c->s.x[1] = h > 0.0 ? (c->s.r[VR_ROLL] - c->s.x[0]) / h : c->s.x[1];
     c->s.x[0] = c->s.r[VR_ROLL];
 }
@@ -191,7 +272,7 @@ static void model_substep(Instance *c, double h) {
     double ex = S * vx + C * vy, ey = -C * vx + S * vy;
     double Dx = cos(psi0) * ex + sin(psi0) * ey, Dy = -sin(psi0) * ex + cos(psi0) * ey;
     int n;
-    if (slope_of(r) <= r[VR_SLOPE_MAX]) {
+    if (slope_of(deck_roll(c), deck_pitch(c)) <= r[VR_SLOPE_MAX]) {
         for (n = 0; n < 4; n++) {
             double b = r[VR_BW[n]], cb = cos(b), sb = sin(b);
             double arm = r[VR_LW[n]] + r[VR_CX] * cb + r[VR_CY] * sb; /* (z x p_n) . u_n */
@@ -205,11 +286,12 @@ static void model_substep(Instance *c, double h) {
     c->s.x[2] += r[VR_DECK_VX] * h;
     c->s.x[3] += r[VR_DECK_VY] * h;
     c->s.x[4] += r[VR_DECK_YAW_RATE] * h;
+    c->s.x[5] += h;
 }
 
 /* v_world = Rz(psi) Ry(pitch) Rx(roll) v_deck */
-static void deck_to_world(const double *r, double psi, const double *v, double *w) {
-    double cr = cos(r[VR_ROLL]), sr = sin(r[VR_ROLL]), cp = cos(r[VR_PITCH]), sp = sin(r[VR_PITCH]);
+static void deck_to_world(double roll, double pitch, double psi, const double *v, double *w) {
+    double cr = cos(roll), sr = sin(roll), cp = cos(pitch), sp = sin(pitch);
     double a0 = v[0], a1 = v[1] * cr - v[2] * sr, a2 = v[1] * sr + v[2] * cr; /* Rx */
     double b0 = a0 * cp + a2 * sp, b1 = a1, b2 = -a0 * sp + a2 * cp;         /* Ry */
     w[0] = b0 * cos(psi) - b1 * sin(psi);                                     /* Rz */
@@ -218,20 +300,36 @@ static void deck_to_world(const double *r, double psi, const double *v, double *
 }
 
 static void model_calc(Instance *c) {
-    double *r = c->s.r, pd = c->s.x[4];
+    double *r = c->s.r, t = c->s.time;
+    double wr, wr_rate, wp, wh, wx, wy, wyaw, wyaw_rate, roll, pitch, pd;
     double p[3] = {r[VR_X_REL], r[VR_Y_REL], 0.0}, pw[3];
     double hd[3] = {cos(r[VR_PSI_REL]), sin(r[VR_PSI_REL]), 0.0}, hw[3], dpsi;
-    deck_to_world(r, pd, p, pw);
-    r[VR_X_W] = c->s.x[2] + pw[0];
-    r[VR_Y_W] = c->s.x[3] + pw[1];
-    r[VR_Z_W] = r[VR_HEAVE] + pw[2];
+    wave(r, W_ROLL, t, &wr, &wr_rate);
+    wave(r, W_PITCH, t, &wp, 0);
+    wave(r, W_HEAVE, t, &wh, 0);
+    wave(r, W_X, t, &wx, 0);
+    wave(r, W_Y, t, &wy, 0);
+    wave(r, W_YAW, t, &wyaw, &wyaw_rate);
+    roll = r[VR_ROLL] + wr;
+    pitch = r[VR_PITCH] + wp;
+    pd = c->s.x[4] + wyaw;
+    r[VR_DECK_X] = c->s.x[2] + wx;
+    r[VR_DECK_Y] = c->s.x[3] + wy;
+    r[VR_DECK_Z] = r[VR_HEAVE] + wh;
+    r[VR_DECK_PSI] = pd;
+    r[VR_DECK_ROLL] = roll;
+    r[VR_DECK_PITCH] = pitch;
+    deck_to_world(roll, pitch, pd, p, pw);
+    r[VR_X_W] = r[VR_DECK_X] + pw[0];
+    r[VR_Y_W] = r[VR_DECK_Y] + pw[1];
+    r[VR_Z_W] = r[VR_DECK_Z] + pw[2];
     /* unwrapped world heading: deck yaw + relative heading + the (small) tilt correction */
-    deck_to_world(r, 0.0, hd, hw);
+    deck_to_world(roll, pitch, 0.0, hd, hw);
     dpsi = atan2(hw[1], hw[0]) - r[VR_PSI_REL];
     dpsi = atan2(sin(dpsi), cos(dpsi));
     r[VR_PSI_W] = pd + r[VR_PSI_REL] + dpsi;
-    r[VR_GYRO_Z] = r[VR_DECK_YAW_RATE] - sin(r[VR_PITCH]) * c->s.x[1] +
-                   cos(r[VR_PITCH]) * cos(r[VR_ROLL]) * r[VR_WZ];
-    r[VR_SLOPE] = slope_of(r);
+    r[VR_GYRO_Z] = r[VR_DECK_YAW_RATE] + wyaw_rate - sin(pitch) * (c->s.x[1] + wr_rate) +
+                   cos(pitch) * cos(roll) * r[VR_WZ];
+    r[VR_SLOPE] = slope_of(roll, pitch);
     r[VR_CONTACT] = r[VR_SLOPE] <= r[VR_SLOPE_MAX] ? 1.0 : 0.0;
 }

@@ -1,0 +1,112 @@
+name: odometry_s_curve
+description: >
+  Lu et al. 2021 section 3.3 (Fig. 30): the chassis driven in an irregular S-curve on fixed ground, with the
+  VIVE ground truth, the four-wheel odometer and the gyro + two-wheel baseline logged together (the
+  paper: maximum error 1.18 cm; the gyro baseline drifts more and more). An EKF fusing the odometer with
+  the gyro (ekf, planar_odometry) runs beside them.
+seed: 1
+duration: 22.5s
+rig:
+  devices:
+    can0: {can: emulated}
+  nodes:
+    # the plant side: the chassis on its deck, the operator's drive, the four encoders on CAN
+    - name: deck
+      type: fmu
+      period: 1ms
+      process: plant
+      params:
+        fmu: odometer_deck
+        # true L = 0.15 m (1 - 0.0502 %): with the radius errors below, Table A-3's rotation scale 1 + 1.15/720 (A5)
+        parameters: {L_1: 0.1499247, L_2: 0.1499247, L_3: 0.1499247, L_4: 0.1499247}
+    - {name: drive, type: holonomic.drive, period: 1ms, process: plant}
+    - name: encoders
+      type: can.wheel_encoders
+      emulates: can0
+      period: 1ms
+      process: plant
+      # radius errors eps (R_nominal = R_true (1 + eps)): Table A-1's 1.1 cm and A-2's 1.0 cm per 5 m (A5)
+      params: {device: can0, radius_error: [0.0020, 0.0022, 0.0020, 0.0022], noise_counts: 0.5}
+    # the odometry computer: SYNC at 200 Hz, the odometer, the gyro baseline; VIVE ground truth
+    - {name: host, type: can.bridge, period: 5ms, process: host, params: {device: can0, dbc: wheel_encoders, node: OdometryHost}}
+    - {name: odometer, type: odometry.wheels, period: 5ms, offset: 1ms, process: host}
+    - {name: gyro_odometer, type: odometry.gyro_baseline, period: 5ms, offset: 1ms, process: host}
+    - name: ekf
+      type: ekf
+      period: 5ms
+      offset: 2ms
+      process: host
+      params:
+        model: planar_odometry
+        model_params: {drive: omni, speed_noise_std: 0.01, yaw_accel_psd: 1.0}
+        R: {gyro: 1.0e-4, odom_omega: 1.0e-4}
+        P0: 1.0e-6
+    - {name: vive, type: odometry.vive, period: 5ms, offset: 2ms, process: host, params: {platform: false}}
+    - {name: error, type: odometry.error, period: 5ms, offset: 2ms, process: host, params: {delay: 4ms}}
+    - {name: gyro_error, type: odometry.error, period: 5ms, offset: 2ms, process: host, params: {delay: 4ms}}
+    - {name: ekf_error, type: odometry.error, period: 5ms, offset: 3ms, process: host, params: {delay: 5ms}}
+wiring:
+  - timeline/v_forward -> drive/v_forward
+  - timeline/v_left -> drive/v_left
+  - timeline/yaw_rate -> drive/yaw_rate
+  - deck/psi_rel -> drive/psi
+  - drive/vx -> deck/vx
+  - drive/vy -> deck/vy
+  - drive/wz -> deck/wz
+  - deck/phi_1 -> encoders/phi_1
+  - deck/phi_2 -> encoders/phi_2
+  - deck/phi_3 -> encoders/phi_3
+  - deck/phi_4 -> encoders/phi_4
+  - host/Wheel1.Count -> odometer/count_1
+  - host/Wheel2.Count -> odometer/count_2
+  - host/Wheel3.Count -> odometer/count_3
+  - host/Wheel4.Count -> odometer/count_4
+  - host/Wheel1.Count -> gyro_odometer/count_1
+  - host/Wheel2.Count -> gyro_odometer/count_2
+  - deck/gyro_z -> gyro_odometer/gyro
+  - deck/x_w -> vive/x_w
+  - deck/y_w -> vive/y_w
+  - deck/psi_w -> vive/psi_w
+  - odometer/x -> error/x
+  - odometer/y -> error/y
+  - odometer/psi -> error/psi
+  - vive/x -> error/x_ref
+  - vive/y -> error/y_ref
+  - vive/psi -> error/psi_ref
+  - gyro_odometer/x -> gyro_error/x
+  - gyro_odometer/y -> gyro_error/y
+  - gyro_odometer/psi -> gyro_error/psi
+  - vive/x -> gyro_error/x_ref
+  - vive/y -> gyro_error/y_ref
+  - vive/psi -> gyro_error/psi_ref
+  - ekf/x -> ekf_error/x
+  - ekf/y -> ekf_error/y
+  - ekf/psi -> ekf_error/psi
+  - vive/x -> ekf_error/x_ref
+  - vive/y -> ekf_error/y_ref
+  - vive/psi -> ekf_error/psi_ref
+  - odometer/vx -> ekf/vx
+  - odometer/vy -> ekf/vy
+  - odometer/omega -> ekf/odom_omega
+  - deck/gyro_z -> ekf/gyro
+signals:
+  v_forward: {initial: 0, unit: m/s}
+  v_left: {initial: 0, unit: m/s}
+  yaw_rate: {initial: 0, unit: rad/s}
+timeline:
+  - {at: 0.5s, ramp: {v_forward: 0.4}, over: 1s}
+  - {at: 1.5s, ramp: {yaw_rate: 0.5}, over: 1s}
+  - {at: 4.5s, ramp: {yaw_rate: -0.6}, over: 1s}
+  - {at: 7.5s, ramp: {yaw_rate: 0.55}, over: 1s}
+  - {at: 10.5s, ramp: {yaw_rate: -0.45}, over: 1s}
+  - {at: 13.5s, ramp: {yaw_rate: 0.6}, over: 1s}
+  - {at: 16.5s, ramp: {yaw_rate: -0.5}, over: 1s}
+  - {at: 19.5s, ramp: {yaw_rate: 0}, over: 1s}
+  - {at: 20.5s, ramp: {v_forward: 0}, over: 1s}
+  # the gyro baseline's ADC-read gyro: a bias of 0.05 deg/s and white noise
+  - {at: 0s, until: 22.5s, fault: {on: gyro_odometer/gyro, kind: bias, bias: 0.00087}}
+checks:
+  - {name: odometer within the paper's acceptable 3 cm, kind: bounds, signal: error/distance, max: 0.03}
+  - {name: the gyro baseline drifts beyond it, kind: bounds, signal: gyro_error/distance, min: 0.03, window: [22s, 22.5s]}
+outputs:
+  plots: [odometer/x, odometer/y, vive/x, vive/y, gyro_odometer/x, gyro_odometer/y, error/distance, gyro_error/distance, ekf_error/distance]

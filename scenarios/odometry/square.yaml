@@ -1,0 +1,99 @@
+name: odometry_square
+description: >
+  Lu et al. 2021 section 3.2.4, Table A-4: a counter-clockwise square of side 1.8 m on the 2.4 m x 2.4 m
+  floating platform (tilted up to 5 deg and heaved), turning 90 deg in place at each corner: P0 (0, 0,
+  0 deg) -> P1 (1.8, 0, 90) -> P2 (1.8, 1.8, 180) -> P3 (0, 1.8, 270) -> P0' (0, 0, 360).
+seed: 1
+duration: 33s
+rig:
+  devices:
+    can0: {can: emulated}
+  nodes:
+    # the plant side: the chassis on its deck, the operator's drive, the four encoders on CAN
+    - name: deck
+      type: fmu
+      period: 1ms
+      process: plant
+      params:
+        fmu: odometer_deck
+        # true L = 0.15 m (1 - 0.0502 %): with the radius errors below, Table A-3's rotation scale 1 + 1.15/720 (A5)
+        parameters: {L_1: 0.1499247, L_2: 0.1499247, L_3: 0.1499247, L_4: 0.1499247, wave_tilt: 0.0873, wave_heave: 0.02, wave_freq: 0.3, wave_seed: 4}
+    - {name: drive, type: holonomic.drive, period: 1ms, process: plant}
+    - name: encoders
+      type: can.wheel_encoders
+      emulates: can0
+      period: 1ms
+      process: plant
+      # radius errors eps (R_nominal = R_true (1 + eps)): Table A-1's 1.1 cm and A-2's 1.0 cm per 5 m (A5)
+      params: {device: can0, radius_error: [0.0020, 0.0022, 0.0020, 0.0022], noise_counts: 0.5}
+    # the odometry computer: SYNC at 200 Hz, the odometer, the gyro baseline; VIVE ground truth
+    - {name: host, type: can.bridge, period: 5ms, process: host, params: {device: can0, dbc: wheel_encoders, node: OdometryHost}}
+    - {name: odometer, type: odometry.wheels, period: 5ms, offset: 1ms, process: host}
+    - {name: gyro_odometer, type: odometry.gyro_baseline, period: 5ms, offset: 1ms, process: host}
+    - {name: vive, type: odometry.vive, period: 5ms, offset: 2ms, process: host, params: {platform: true}}
+    - {name: error, type: odometry.error, period: 5ms, offset: 2ms, process: host, params: {delay: 4ms}}
+    - {name: gyro_error, type: odometry.error, period: 5ms, offset: 2ms, process: host, params: {delay: 4ms}}
+wiring:
+  - timeline/v_forward -> drive/v_forward
+  - timeline/v_left -> drive/v_left
+  - timeline/yaw_rate -> drive/yaw_rate
+  - deck/psi_rel -> drive/psi
+  - drive/vx -> deck/vx
+  - drive/vy -> deck/vy
+  - drive/wz -> deck/wz
+  - deck/phi_1 -> encoders/phi_1
+  - deck/phi_2 -> encoders/phi_2
+  - deck/phi_3 -> encoders/phi_3
+  - deck/phi_4 -> encoders/phi_4
+  - host/Wheel1.Count -> odometer/count_1
+  - host/Wheel2.Count -> odometer/count_2
+  - host/Wheel3.Count -> odometer/count_3
+  - host/Wheel4.Count -> odometer/count_4
+  - host/Wheel1.Count -> gyro_odometer/count_1
+  - host/Wheel2.Count -> gyro_odometer/count_2
+  - deck/gyro_z -> gyro_odometer/gyro
+  - deck/x_w -> vive/x_w
+  - deck/y_w -> vive/y_w
+  - deck/psi_w -> vive/psi_w
+  - deck/deck_x -> vive/deck_x
+  - deck/deck_y -> vive/deck_y
+  - deck/deck_psi -> vive/deck_psi
+  - odometer/x -> error/x
+  - odometer/y -> error/y
+  - odometer/psi -> error/psi
+  - vive/x -> error/x_ref
+  - vive/y -> error/y_ref
+  - vive/psi -> error/psi_ref
+  - gyro_odometer/x -> gyro_error/x
+  - gyro_odometer/y -> gyro_error/y
+  - gyro_odometer/psi -> gyro_error/psi
+  - vive/x -> gyro_error/x_ref
+  - vive/y -> gyro_error/y_ref
+  - vive/psi -> gyro_error/psi_ref
+signals:
+  v_forward: {initial: 0, unit: m/s}
+  v_left: {initial: 0, unit: m/s}
+  yaw_rate: {initial: 0, unit: rad/s}
+timeline:
+  - {at: 0.5s, set: {v_forward: 0.5}}
+  - {at: 4.1s, set: {v_forward: 0}}
+  - {at: 4.3s, set: {yaw_rate: 0.39269908169872414}}
+  - {at: 8.3s, set: {yaw_rate: 0}}
+  - {at: 8.5s, set: {v_forward: 0.5}}
+  - {at: 12.1s, set: {v_forward: 0}}
+  - {at: 12.3s, set: {yaw_rate: 0.39269908169872414}}
+  - {at: 16.3s, set: {yaw_rate: 0}}
+  - {at: 16.5s, set: {v_forward: 0.5}}
+  - {at: 20.1s, set: {v_forward: 0}}
+  - {at: 20.3s, set: {yaw_rate: 0.39269908169872414}}
+  - {at: 24.3s, set: {yaw_rate: 0}}
+  - {at: 24.5s, set: {v_forward: 0.5}}
+  - {at: 28.1s, set: {v_forward: 0}}
+  - {at: 28.3s, set: {yaw_rate: 0.39269908169872414}}
+  - {at: 32.3s, set: {yaw_rate: 0}}
+checks:
+  - {name: the chassis closes the square, kind: bounds, signal: deck/x_rel, min: -1.0e-6, max: 1.0e-6, window: [32.5s, 33s]}
+  - {name: closure within Table A-4's 1.6 cm, kind: bounds, signal: error/distance, max: 0.016, window: [32.5s, 33s]}
+  - {name: closure heading within Table A-4's 1.42 deg, kind: bounds, signal: error/heading, min: -0.02478, max: 0.02478, window: [32.5s, 33s]}
+outputs:
+  plots: [odometer/x, odometer/y, vive/x, vive/y, error/distance, error/heading]
