@@ -12,27 +12,32 @@ rig:
     # the plant side: the chassis on its deck, the operator's drive, the four encoders on CAN
     - name: deck
       type: fmu
-      period: 1ms
+      period: 5ms
       process: plant
       params:
         fmu: odometer_deck
+        outputs: [phi_1, phi_2, phi_3, phi_4, x_rel, y_rel, psi_rel, x_w, y_w, psi_w, gyro_z, deck_x, deck_y,
+                  deck_psi, deck_roll, deck_pitch, slope, contact]
         # true L = 0.15 m (1 - 0.0502 %): with the radius errors below, Table A-3's rotation scale 1 + 1.15/720 (A5)
         parameters: {L_1: 0.1499247, L_2: 0.1499247, L_3: 0.1499247, L_4: 0.1499247, cx: 0.005}
-    - {name: drive, type: holonomic.drive, period: 1ms, process: plant}
+    - {name: drive, type: holonomic.drive, period: 5ms, process: plant}
     - name: encoders
       type: can.wheel_encoders
       emulates: can0
-      period: 1ms
+      period: 5ms
+      offset: 1ms
       process: plant
       # radius errors eps (R_nominal = R_true (1 + eps)): Table A-1's 1.1 cm and A-2's 1.0 cm per 5 m (A5)
       params: {device: can0, radius_error: [0.0020, 0.0022, 0.0020, 0.0022], noise_counts: 0.5}
-    # the odometry computer: SYNC at 200 Hz, the odometer, the gyro baseline; VIVE ground truth
+    # the odometry computer: SYNC at 200 Hz, the odometer, the gyro baseline; VIVE ground truth.
+    # One SYNC at t0 -> the encoders sample at t0 and answer at t0 + 1 ms -> the host decodes at t0 + 5 ms ->
+    # the odometer's pose of t0 at t0 + 6 ms; VIVE's of t0 at t0 + 1 ms (the error nodes' delay: 5 ms)
     - {name: host, type: can.bridge, period: 5ms, process: host, params: {device: can0, dbc: wheel_encoders, node: OdometryHost}}
     - {name: odometer, type: odometry.wheels, period: 5ms, offset: 1ms, process: host}
     - {name: gyro_odometer, type: odometry.gyro_baseline, period: 5ms, offset: 1ms, process: host}
-    - {name: vive, type: odometry.vive, period: 5ms, offset: 2ms, process: host, params: {platform: true}}
-    - {name: error, type: odometry.error, period: 5ms, offset: 2ms, process: host, params: {delay: 4ms}}
-    - {name: gyro_error, type: odometry.error, period: 5ms, offset: 2ms, process: host, params: {delay: 4ms}}
+    - {name: vive, type: odometry.vive, period: 5ms, offset: 1ms, process: host, params: {platform: true}}
+    - {name: error, type: odometry.error, period: 5ms, offset: 2ms, process: host, params: {delay: 5ms}}
+    - {name: gyro_error, type: odometry.error, period: 5ms, offset: 2ms, process: host, params: {delay: 5ms}}
 wiring:
   - timeline/v_forward -> drive/v_forward
   - timeline/v_left -> drive/v_left
@@ -85,7 +90,8 @@ timeline:
   - {at: 18s, set: {yaw_rate: 0}}
 checks:
   # heading scale (1 + mean eps)(L_true / L_nominal) = 1.001597: Table A-3's 1.15 deg per 720 deg
-  - {name: heading reads the rotation scale, kind: rmse, signal: odometer/psi, ref: deck/psi_rel, ref_scale: 1.00159695, delay: 5ms, max: 1.0e-4}
+  # (to the counts: a 14-bit count's floor reads half a count low on average, 3e-5 rad of heading)
+  - {name: heading reads the rotation scale, kind: rmse, signal: odometer/psi, ref: deck/psi_rel, ref_scale: 1.00159695, delay: 6ms, max: 1.0e-4}
   - {name: 180 deg after the first half turn, kind: bounds, signal: deck/psi_rel, min: 3.14159, max: 3.1416, window: [4.6s, 4.9s]}
   - {name: 720 deg heading error is the budget's 1.15 deg as VIVE sees it (within 0.1 deg), kind: steady_state_error, signal: error/heading, target: 0.020068, max: 0.00175, average: 0.3s, window: [18.6s, 19s]}
   - {name: the 5 mm centre offset makes the pose wobble by 1 cm (Table A-3's x-y drift), kind: bounds, signal: error/distance, max: 0.013}
