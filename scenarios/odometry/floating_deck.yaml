@@ -120,4 +120,7 @@ checks:
   - {name: the gyro baseline is worse, kind: bounds, signal: gyro_error/rms, min: 0.018875, window: [41.5s, 42s]}
   - {name: the gyro-fused EKF is worse, kind: bounds, signal: ekf_error/rms, min: 0.018875, window: [41.5s, 42s]}
 outputs:
+  # the plant's truth, the counts on CAN, every estimate and error (not the frames' other fields)
+  record: [timeline/*, deck/*, drive/*, encoders/stats, host/Wheel*.Count, host/stats, odometer/*,
+           gyro_odometer/*, ekf/x, ekf/y, ekf/psi, ekf/omega, vive/*, error/*, gyro_error/*, ekf_error/*, '*/log']
   plots: [odometer/x, odometer/y, vive/x, vive/y, gyro_odometer/x, gyro_odometer/y, deck/deck_roll, deck/deck_pitch, error/distance, gyro_error/distance, ekf_error/distance]

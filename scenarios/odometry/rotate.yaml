@@ -96,4 +96,7 @@ checks:
   - {name: 720 deg heading error is the budget's 1.15 deg as VIVE sees it (within 0.1 deg), kind: steady_state_error, signal: error/heading, target: 0.020068, max: 0.00175, average: 0.3s, window: [18.6s, 19s]}
   - {name: the 5 mm centre offset makes the pose wobble by 1 cm (Table A-3's x-y drift), kind: bounds, signal: error/distance, max: 0.013}
 outputs:
+  # the plant's truth, the counts on CAN, every estimate and error (not the frames' other fields)
+  record: [timeline/*, deck/*, drive/*, encoders/stats, host/Wheel*.Count, host/stats, odometer/*,
+           gyro_odometer/*, ekf/x, ekf/y, ekf/psi, ekf/omega, vive/*, error/*, gyro_error/*, ekf_error/*, '*/log']
   plots: [odometer/psi, vive/psi, gyro_odometer/psi, error/heading, error/distance]

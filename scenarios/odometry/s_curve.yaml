@@ -114,4 +114,7 @@ checks:
   - {name: odometer within the paper's acceptable 3 cm, kind: bounds, signal: error/distance, max: 0.03}
   - {name: the gyro baseline drifts beyond it, kind: bounds, signal: gyro_error/distance, min: 0.03, window: [22s, 22.5s]}
 outputs:
+  # the plant's truth, the counts on CAN, every estimate and error (not the frames' other fields)
+  record: [timeline/*, deck/*, drive/*, encoders/stats, host/Wheel*.Count, host/stats, odometer/*,
+           gyro_odometer/*, ekf/x, ekf/y, ekf/psi, ekf/omega, vive/*, error/*, gyro_error/*, ekf_error/*, '*/log']
   plots: [odometer/x, odometer/y, vive/x, vive/y, gyro_odometer/x, gyro_odometer/y, error/distance, gyro_error/distance, ekf_error/distance]

@@ -101,4 +101,7 @@ checks:
   - {name: closure within Table A-4's 1.6 cm, kind: bounds, signal: error/distance, max: 0.016, window: [32.5s, 33s]}
   - {name: closure heading within Table A-4's 1.42 deg, kind: bounds, signal: error/heading, min: -0.02478, max: 0.02478, window: [32.5s, 33s]}
 outputs:
+  # the plant's truth, the counts on CAN, every estimate and error (not the frames' other fields)
+  record: [timeline/*, deck/*, drive/*, encoders/stats, host/Wheel*.Count, host/stats, odometer/*,
+           gyro_odometer/*, ekf/x, ekf/y, ekf/psi, ekf/omega, vive/*, error/*, gyro_error/*, ekf_error/*, '*/log']
   plots: [odometer/x, odometer/y, vive/x, vive/y, error/distance, error/heading]

@@ -98,4 +98,7 @@ checks:
   - {name: leg 1 error 5 m eps (Table A-1 worst row 1.1 cm), kind: bounds, signal: odometer/x, min: 5.01097, max: 5.01103, window: [5.6s, 5.9s]}
   - {name: sideways drift under 2 mm, kind: bounds, signal: odometer/y, min: -0.002, max: 0.002}
 outputs:
+  # the plant's truth, the counts on CAN, every estimate and error (not the frames' other fields)
+  record: [timeline/*, deck/*, drive/*, encoders/stats, host/Wheel*.Count, host/stats, odometer/*,
+           gyro_odometer/*, ekf/x, ekf/y, ekf/psi, ekf/omega, vive/*, error/*, gyro_error/*, ekf_error/*, '*/log']
   plots: [odometer/x, vive/x, gyro_odometer/x, gyro_odometer/y, error/distance]

@@ -98,4 +98,7 @@ checks:
   - {name: leg 1 error 5 m eps (Table A-2 worst row 1.0 cm), kind: bounds, signal: odometer/y, min: 5.00997, max: 5.01003, window: [5.6s, 5.9s]}
   - {name: sideways drift under 2 mm, kind: bounds, signal: odometer/x, min: -0.002, max: 0.002}
 outputs:
+  # the plant's truth, the counts on CAN, every estimate and error (not the frames' other fields)
+  record: [timeline/*, deck/*, drive/*, encoders/stats, host/Wheel*.Count, host/stats, odometer/*,
+           gyro_odometer/*, ekf/x, ekf/y, ekf/psi, ekf/omega, vive/*, error/*, gyro_error/*, ekf_error/*, '*/log']
   plots: [odometer/y, vive/y, gyro_odometer/y, gyro_odometer/x, error/distance]
