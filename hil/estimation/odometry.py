@@ -76,7 +76,7 @@ def arc(psi: float, dx: float, dy: float, dpsi: float) -> tuple[float, float]:
 
 
 class WheelOdometer(Node):
-    """``odometry.wheels``: pose and twist from N wheel encoder counts (see the module docstring)."""
+    """Pose and twist from N wheel encoder counts (see the module docstring)."""
 
     class Params(Params):
         counts_per_rev: int = 16384
@@ -176,7 +176,7 @@ class WheelOdometer(Node):
 
 
 class GyroBaseline(WheelOdometer):
-    """``odometry.gyro_baseline``: heading from the integrated gyro, translation from two wheels (§A2.1)."""
+    """Heading from the integrated gyro, translation from two wheels (the paper's baseline, §A2.1)."""
 
     class Params(WheelOdometer.Params):
         #: The wheels (1-based, of the layout) whose encoders the baseline reads: one orthogonal pair.
@@ -221,7 +221,7 @@ class GyroBaseline(WheelOdometer):
 
 
 class PoseError(Node):
-    """``odometry.error``: how far an estimate (``x y psi``) is from a reference (``x_ref y_ref psi_ref``).
+    """How far an estimate (``x y psi``) is from a reference (``x_ref y_ref psi_ref``).
 
     Out: ``distance`` [m], ``heading`` [rad, wrapped to (-pi, pi]], ``dx``, ``dy`` [m], at every step an
     estimate arrives, against the reference published ``delay`` before it (the reference's newest sample at
