@@ -94,7 +94,7 @@ checks:
   - {name: heading reads the rotation scale, kind: rmse, signal: odometer/psi, ref: deck/psi_rel, ref_scale: 1.00159695, delay: 6ms, max: 1.0e-4}
   - {name: 180 deg after the first half turn, kind: bounds, signal: deck/psi_rel, min: 3.14159, max: 3.1416, window: [4.6s, 4.9s]}
   - {name: 720 deg heading error is the budget's 1.15 deg as VIVE sees it (within 0.1 deg), kind: steady_state_error, signal: error/heading, target: 0.020068, max: 0.00175, average: 0.3s, window: [18.6s, 19s]}
-  - {name: the 5 mm centre offset makes the pose wobble by 1 cm (Table A-3's x-y drift), kind: bounds, signal: error/distance, max: 0.013}
+  - {name: the 5 mm centre offset makes the pose wobble by 1 cm (Table A-3's x-y drift), kind: bounds, signal: error/max, min: 0.008, max: 0.013, window: [18.6s, 19s]}
 outputs:
   # the plant's truth, the counts on CAN, every estimate and error (not the frames' other fields)
   record: [timeline/*, deck/*, drive/*, encoders/stats, host/Wheel*.Count, host/stats, odometer/*,
