@@ -198,20 +198,29 @@ def error_plot(run: OdometryRun, path: Path) -> Path:
     """Distance to VIVE over time per estimator (the paper's Figs. 30b and 34), and the deck's tilt."""
     from hil.report.plots import save_figure
 
-    fig, ax = _figure((8, 3.6))
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    deck = run.has("deck/deck_roll")  # the paper's Fig. 34: the deck's "floating degree" under the error
+    fig = Figure(figsize=(8, 5.0 if deck else 3.6), dpi=100)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 1, sharex=True, height_ratios=[3, 1]) if deck else [fig.add_subplot()]
+    ax = axes[0]
     for node, label in (("error", "four-wheel odometer"), ("gyro_error", "gyro baseline"), ("ekf_error", "EKF")):
         if run.has(f"{node}/distance"):
             t, d = run.store.series(f"{node}/distance.value")
             ax.plot(t / 1e9, 100 * d, lw=1.0, label=label)
     ax.set_yscale("log")
-    ax.set_xlabel("time [s]")
     ax.set_ylabel("distance to VIVE [cm]")
-    if run.has("deck/deck_roll"):
-        tilt = ax.twinx()
-        for sig in ("deck_roll", "deck_pitch"):
+    axes[-1].set_xlabel("time [s]")
+    if deck:
+        tilt = axes[1]
+        for sig, style in (("deck_roll", "-"), ("deck_pitch", "--")):
             t, a = run.store.series(f"deck/{sig}.value")
-            tilt.plot(t / 1e9, np.degrees(a), lw=0.6, alpha=0.4, label=sig)
-        tilt.set_ylabel("deck tilt [deg]")
+            tilt.plot(t / 1e9, np.degrees(a), color="0.4", lw=0.7, ls=style, label=sig)
+        tilt.set_ylabel("tilt [deg]")
+        tilt.grid(True, alpha=0.3)
+        tilt.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
     ax.set_title(f"{run.experiment}: error against VIVE")
     return save_figure(fig, ax, path)
 
