@@ -1,5 +1,5 @@
-"""The ``hil`` command: run, sweep, validate, list, schema, replay, recover, report, bus echo|hz, router, node run,
-fmu info.
+"""The ``hil`` command: run, sweep, validate, list, schema, replay, recover, report, calibrate, bus echo|hz, router,
+node run, fmu info.
 
 Exit codes: 0 passed, 1 a check failed, 2 invalid input, 3 a run-time fault.
 """
@@ -372,6 +372,49 @@ def cmd_report(args) -> int:
     return PASSED
 
 
+def cmd_calibrate(args) -> int:
+    """``hil calibrate RUNS|SCENARIO``: fit the omni base's nine kinematic parameters on the paper's training
+    subsets of recorded flower runs, validate on the held-out ones, print and write the table. Given a
+    scenario, its sweep runs first (into OUT/runs)."""
+    from hil.estimation.calibration import calibrate
+    from hil.estimation.omni import STRATEGIES
+    from hil.report import calibration as report
+
+    source = args.runs
+    if source.endswith((".yaml", ".yml")) and os.path.isfile(source):
+        from hil.sweep import run_sweep
+
+        args.scenario = source
+        loaded = _load(args)
+        out_dir = args.out or _default_out(loaded.scenario.name + "-calibration")
+        source = os.path.join(out_dir, "runs")
+        res = run_sweep(loaded, source, workers=args.workers, console=console, progress=not args.quiet)
+        if res.exit_code not in (PASSED, FAILED):
+            print_error("error", f"the sweep of {args.scenario} did not finish every run (exit {res.exit_code})")
+            return res.exit_code
+    out_dir = args.out or source
+    strategies = [s.strip() for s in args.strategies.split(",") if s.strip()]
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    unknown = [s for s in strategies if s not in STRATEGIES] + [m for m in methods if m not in ("de", "ls")]
+    if unknown:
+        print_error("error", f"unknown strategy or method {', '.join(unknown)} (strategies: {', '.join(STRATEGIES)}; "
+                             "methods: de, ls)")
+        return INVALID
+    try:
+        runs, minv, planted = report.read_runs(source)
+        reps = [int(z) for z in args.reps.split(",")] if args.reps else None
+        table = calibrate(runs, minv, strategies=strategies, methods=methods, train_reps=args.train_reps,
+                          reps=reps, seed=args.seed, planted=planted)
+    except (OSError, ValueError) as exc:
+        print_error("error", str(exc))
+        return INVALID
+    md, js = report.write(table, runs, out_dir)
+    if not args.quiet:
+        out.print("\n".join(report.table_markdown(table)), markup=False, soft_wrap=True)
+    out.print(f"{len(runs)} runs; table in {md} and {js}", markup=False, soft_wrap=True)
+    return PASSED
+
+
 def cmd_recover(args) -> int:
     from mcap.exceptions import McapError
 
@@ -483,6 +526,21 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", help="output folder (default: runs/<the scenario folder's name>)")
     rep.add_argument("-q", "--quiet", action="store_true")
     rep.set_defaults(fn=cmd_report)
+
+    ca = sub.add_parser("calibrate", help="fit the omni base's kinematics on recorded flower runs (Palacin et al. 2022)")
+    ca.add_argument("runs", help="a sweep folder of flower runs, or a scenario whose sweep runs first "
+                                 "(scenarios/omni_calibration/flower.yaml)")
+    ca.add_argument("--strategies", default="STA,STB,STC,STD,STE", help="training subsets (default: all five)")
+    ca.add_argument("--methods", default="de,ls", help="de (differential evolution, for the paper's GA), "
+                                                       "ls (bounded least squares, for its Fmin)")
+    ca.add_argument("--train-reps", type=int, help="repetitions per trajectory that train (default: half; the rest validate)")
+    ca.add_argument("--reps", help="training repetitions per fit, e.g. 1,5 (default: 1 and every training one)")
+    ca.add_argument("--seed", type=int, default=0, help="seed of the differential evolution")
+    ca.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", help="override in the scenario")
+    ca.add_argument("--workers", type=int, help="the sweep's worker processes (1: in this process; default: one per core)")
+    ca.add_argument("--out", help="where calibration.md/.json go (default: the runs folder)")
+    ca.add_argument("-q", "--quiet", action="store_true")
+    ca.set_defaults(fn=cmd_calibrate)
 
     rc = sub.add_parser("recover", help="rewrite a recording cut short (a killed run) so that strict MCAP readers open it")
     rc.add_argument("recording", help="recording.mcap or a run folder")

@@ -117,6 +117,18 @@
       description="maximum internal step (exact arc per substep, so only output timing depends on it)">
       <Real unit="s" start="0.001"/>
     </ScalarVariable>
+    <!-- 25 --><ScalarVariable name="phi_a" valueReference="24" causality="output" variability="continuous"
+      description="angle of wheel a (integral of omega_a; what its encoder measures)">
+      <Real unit="rad"/>
+    </ScalarVariable>
+    <!-- 26 --><ScalarVariable name="phi_b" valueReference="25" causality="output" variability="continuous"
+      description="angle of wheel b">
+      <Real unit="rad"/>
+    </ScalarVariable>
+    <!-- 27 --><ScalarVariable name="phi_c" valueReference="26" causality="output" variability="continuous"
+      description="angle of wheel c">
+      <Real unit="rad"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -128,6 +140,9 @@
       <Unknown index="9"/>
       <Unknown index="10"/>
       <Unknown index="11"/>
+      <Unknown index="25"/>
+      <Unknown index="26"/>
+      <Unknown index="27"/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="4"/>
@@ -138,6 +153,9 @@
       <Unknown index="9"/>
       <Unknown index="10"/>
       <Unknown index="11"/>
+      <Unknown index="25"/>
+      <Unknown index="26"/>
+      <Unknown index="27"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

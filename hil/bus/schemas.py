@@ -40,6 +40,14 @@ class Pose2D(Message):
     psi: float
 
 
+class Twist2D(Message):
+    """Planar velocity in the body frame: vx forward, vy left [m/s], omega the yaw rate [rad/s], CCW positive."""
+
+    vx: float
+    vy: float
+    omega: float
+
+
 class Vector(Message):
     """A fixed-length vector of numbers (names say which component is which)."""
 
@@ -79,7 +87,7 @@ class Log(Message):
 
 
 SCHEMAS: dict[str, type[Message]] = {
-    cls.__name__: cls for cls in (Scalar, Vector3, Quaternion, Pose2D, Vector, Estimate, Innovation, Record, Log)
+    cls.__name__: cls for cls in (Scalar, Vector3, Quaternion, Pose2D, Twist2D, Vector, Estimate, Innovation, Record, Log)
 }
 
 

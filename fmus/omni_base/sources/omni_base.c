@@ -17,10 +17,11 @@
  * advanced by the exact circular arc (no discretisation error). Substeps are <= h_max (1 ms) only to
  * bound the work per substep; the result does not depend on h_max. (The paper's odometry is the
  * forward-Euler eq. 4 at T = 10 ms; that belongs to the odometry under test, not to this plant.)
- * The robot is assumed to roll without slip (as the paper assumes).
+ * The robot is assumed to roll without slip (as the paper assumes). The wheel angles phi_i (the
+ * integrals of the inputs, exact for inputs held over a step) are what the wheel encoders measure.
  */
 #define MODEL_GUID "{303786a9-512e-54a8-8d0c-9cb95f3fbb03}"
-#define NVARS 24
+#define NVARS 27
 #define VR_OMEGA_A 0
 #define VR_OMEGA_B 1
 #define VR_OMEGA_C 2
@@ -45,6 +46,9 @@
 #define VR_Y_START 21
 #define VR_PSI_START 22
 #define VR_H_MAX 23
+#define VR_PHI_A 24
+#define VR_PHI_B 25
+#define VR_PHI_C 26
 #define NEXTRA 9 /* M^-1, row major */
 
 #include "fmi2_cs.h"
@@ -75,6 +79,9 @@ static const VarInfo VARS[NVARS] = {
     {"y_start", C_PARAM_FIXED, 0.0}, /* 21 [m] initial y */
     {"psi_start", C_PARAM_FIXED, 0.0}, /* 22 [rad] initial heading */
     {"h_max", C_PARAM_FIXED, 0.001}, /* 23 [s] maximum internal step (exact arc per substep, so only output timing depends on it) */
+    {"phi_a", C_OUTPUT, 0.0}, /* 24 [rad] angle of wheel a (integral of omega_a; what its encoder measures) */
+    {"phi_b", C_OUTPUT, 0.0}, /* 25 [rad] angle of wheel b */
+    {"phi_c", C_OUTPUT, 0.0}, /* 26 [rad] angle of wheel c */
 };
 
 static const int VR_L3[3] = {VR_L_A, VR_L_B, VR_L_C};
@@ -153,6 +160,9 @@ static void model_substep(Instance *c, double h) {
     r[VR_X] += cp * dxb - sp * dyb;
     r[VR_Y] += sp * dxb + cp * dyb;
     r[VR_PSI] += a;
+    r[VR_PHI_A] += h * r[VR_OMEGA_A];
+    r[VR_PHI_B] += h * r[VR_OMEGA_B];
+    r[VR_PHI_C] += h * r[VR_OMEGA_C];
 }
 
 static void model_calc(Instance *c) {
