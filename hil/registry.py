@@ -26,6 +26,7 @@ NODE_TYPES: dict[str, tuple[str, str]] = {
     "pid": ("hil.control.pid", "PID"),
     "can.bridge": ("hil.drivers.can.bridge", "CanBridge"),
     "can.motor_encoder": ("hil.drivers.can.motor_encoder", "MotorEncoder"),
+    "can.wheel_encoders": ("hil.drivers.can.wheel_encoders", "WheelEncoders"),
     "encoder.speed": ("hil.estimation.encoder", "EncoderSpeed"),
     "omni.flower": ("hil.estimation.omni", "FlowerPlanner"),
     "omni.odometry": ("hil.estimation.omni", "OmniOdometry"),
