@@ -106,7 +106,10 @@ def test_flower_run_plants_true_kinematics_and_is_identical_across_layouts(tmp_p
 
     a = run(load(str(FLOWER_YAML)), out_dir=str(tmp_path / "a"))
     assert a.exit_code == PASSED, a.error or [r.message for r in a.results if not r.passed]
-    b = run(load(str(FLOWER_YAML)), layout="procs", out_dir=str(tmp_path / "b"))
+    # four node processes: the encoders and the host's bridge apart (CAN between processes), the rest paired
+    grouped = [f"rig.nodes.{n}.process={p}" for n, p in (("planner", "plant"), ("base", "plant"),
+                                                         ("odom", "robot"), ("truth", "robot"))]
+    b = run(load(str(FLOWER_YAML), overrides=grouped), layout="procs", out_dir=str(tmp_path / "b"))
     assert b.exit_code == PASSED, b.error
     assert (tmp_path / "a" / "recording.mcap").read_bytes() == (tmp_path / "b" / "recording.mcap").read_bytes()
 

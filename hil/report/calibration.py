@@ -16,7 +16,7 @@ from pathlib import Path
 
 import msgspec
 import numpy as np
-from ruamel.yaml import YAML
+import yaml
 
 from hil.estimation import calibration as cal
 from hil.estimation.omni import FLOWER, PARAM_NAMES, OmniOdometry, STRATEGIES
@@ -56,9 +56,11 @@ def read_run(run_dir: str | Path, replicate: int = 0, seed: int = 0) -> tuple[ca
     """One run folder -> (its Run, its resolved scenario)."""
     run_dir = Path(run_dir)
     try:
-        doc = YAML(typ="safe").load((run_dir / "scenario.yaml").read_text(encoding="utf-8"))
+        text = (run_dir / "scenario.yaml").read_text(encoding="utf-8")
     except OSError as exc:
         raise RunFormatError(f"{run_dir}: no scenario.yaml ({exc.strerror})") from None
+    # libyaml's loader: a calibration reads hundreds of these (ruamel's pure-Python one is 10x slower)
+    doc = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     odom, planner, truth = (_node(doc, k, run_dir) for k in ("omni.odometry", "omni.flower", "ground_truth.pose"))
     trajectory = planner.get("params", {}).get("trajectory")
     if trajectory not in FLOWER:

@@ -3,14 +3,18 @@
 #   hil sweep scenarios/omni_calibration/flower.yaml --out runs/flower      # 360 runs, recorded
 #   hil calibrate runs/flower                                              # Table B-4 / B-6, ours
 # One run: the planner commands (v, alpha, omega) for 1 m as nominal wheel speeds; the base (the omni_base FMU)
-# moves by its TRUE kinematics, planted below; the odometry integrates its encoders with the NOMINAL ones
-# (Eq. 4, T = 10 ms); a SLAM-like reference samples the true pose every 200-300 ms with noise.
+# moves by its TRUE kinematics, planted below; three 14-bit wheel encoders answer the odometry host's SYNC on
+# CAN (one frame per wheel); the odometry integrates the counts with the NOMINAL kinematics (Eq. 4, T = 10 ms);
+# a SLAM-like reference samples the true pose every 200-300 ms with noise.
 name: omni_flower
 description: One flower-shaped calibration trajectory of the three-wheeled omni base; the sweep runs all 36 x 10.
 seed: 2022
 duration: 3.3s      # 0.1 s still, 2.857 s moving, then still until a reference sample after the stop
 
 rig:
+  devices:
+    can0: {can: emulated, bitrate: 500000}
+    # can0: {can: socketcan, channel: can0, bitrate: 500000}   # the robot's own encoders: this one line
   nodes:
     - name: planner
       type: omni.flower
@@ -33,10 +37,19 @@ rig:
           delta_a: 1.0426544592             # 59.7397 deg
           delta_b: 3.1360425066             # 179.6820 deg
           delta_c: 5.2634505118             # 301.5735 deg
+    - name: encoders                  # the emulated device: 16,384 counts/rev, sampled on SYNC
+      type: can.wheel_encoders
+      emulates: can0
+      period: 10ms
+      params: {device: can0, wheels: 3, input: angle, sample_clock: sync}
+    - name: host                      # the odometry host's CAN driver: sends SYNC every 10 ms, decodes Wheel1..3
+      type: can.bridge
+      period: 10ms
+      params: {device: can0, dbc: wheel_encoders, node: OdometryHost, rx: [Wheel1, Wheel2, Wheel3]}
     - name: odom
       type: omni.odometry
       period: 10ms
-      params: {counts_per_rev: 0}     # nominal kinematics (the robot before calibration)
+      params: {counts_per_rev: 16384}  # nominal kinematics (the robot before calibration)
     - name: truth
       type: ground_truth.pose
       period: 10ms
@@ -48,9 +61,12 @@ wiring:
   - planner/omega_a -> base/omega_a
   - planner/omega_b -> base/omega_b
   - planner/omega_c -> base/omega_c
-  - base/phi_a -> odom/a
-  - base/phi_b -> odom/b
-  - base/phi_c -> odom/c
+  - base/phi_a -> encoders/phi_1
+  - base/phi_b -> encoders/phi_2
+  - base/phi_c -> encoders/phi_3
+  - host/Wheel1.Count -> odom/a
+  - host/Wheel2.Count -> odom/b
+  - host/Wheel3.Count -> odom/c
   - base/x -> truth/x
   - base/y -> truth/y
   - base/psi -> truth/psi
