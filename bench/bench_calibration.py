@@ -58,8 +58,8 @@ def main() -> None:
             tables[st] = cal.calibrate(runs, minv, strategies=[st], planted=planted)
             fits = [r for r in tables[st].rows if r.fit is not None]
             rows.append([st, len(fits), f"{time.perf_counter() - t0:.1f}",
-                         " ".join(f"{r.label}:{r.fit.nfev}" for r in fits)])
-        show(t2 := table("calibration", ["strategy", "fits", "wall (s)", "evaluations (DE: generations)"],
+                         " ".join(f"{r.label}:{r.fit.nit}" for r in fits)])
+        show(t2 := table("calibration", ["strategy", "fits", "wall (s)", "DE generations / LS evaluations"],
                          [["read recordings", len(runs), f"{read_s:.1f}", ""]] + rows))
     base = tables[next(iter(tables))].rows[0].validation
     ste = next((r for r in tables.get("STE", cal.Table(minv, [], 0, 0)).rows if r.label.startswith("STE-DE")

@@ -357,9 +357,15 @@ def cmd_report(args) -> int:
             return INVALID
         for path in scenarios:
             out_dir = os.path.join(args.out, path.stem)
-            res = run(load(str(path)), out_dir=out_dir, console=console, progress=not args.quiet)
+            loaded = load(str(path))
+            if loaded.sweep.params or loaded.sweep.seeds > 1:  # as hil run does: a sweep runs its points
+                from hil.sweep import run_sweep
+
+                res = run_sweep(loaded, out_dir, console=console, progress=not args.quiet)
+            else:
+                res = run(loaded, out_dir=out_dir, console=console, progress=not args.quiet)
             if res.exit_code not in (PASSED, FAILED):
-                print_error("error", f"{path}: {res.error}")
+                print_error("error", f"{path}: {getattr(res, 'error', None) or f'exit code {res.exit_code}'}")
                 return res.exit_code
             console.print(f"{path}: {'passed' if res.exit_code == PASSED else 'checks failed'} -> {out_dir}", markup=False)
             run_dirs.append(out_dir)
@@ -519,7 +525,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from hil.report.paper import PAPERS
 
-    rep = sub.add_parser("report", help="a seed paper's tables beside runs (x3d: Shakeel et al. 2022, Tables 6-8)")
+    rep = sub.add_parser("report", help="a seed paper's tables beside runs (x3d: Shakeel et al. 2022, Tables 6-8; "
+                                        "omni: Palacin et al. 2022, Tables 4-6)")
     rep.add_argument("paper", choices=sorted(PAPERS))
     rep.add_argument("runs", nargs="*", help="run folders (default: run every scenario of --scenarios first)")
     rep.add_argument("--scenarios", help="folder of the scenarios to run (default: the paper's own)")

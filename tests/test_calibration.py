@@ -127,6 +127,12 @@ def test_calibrate_reproduces_its_table_from_a_fresh_scenario(tmp_path):
     assert main(["calibrate", str(out / "runs"), "--strategies", "STA,STB", "--methods", "ls", "--out",
                  str(tmp_path / "again"), "-q"]) == 0
     assert json.loads((tmp_path / "again" / "calibration.json").read_text()) == table
+    # the paper beside it: hil report omni reads this table and the runs beside it
+    assert main(["report", "omni", str(out), "--out", str(tmp_path / "report")]) == 0
+    report = (tmp_path / "report" / "paper_report.md").read_text()
+    assert "| STB-LS1 | STB-Fmin1 | CF_VAL | 0.0691 |" in report and "0.1242" in report
+    assert "curved subsets (STB, STD, STE) better than every straight one (STA, STC): paper yes, ours yes" in report
+    assert (tmp_path / "report" / "plots" / "omni_flower.png").stat().st_size > 10_000
 
 
 def test_calibrate_names_a_folder_without_runs(tmp_path, capsys):

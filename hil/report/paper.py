@@ -21,6 +21,7 @@ from types import ModuleType
 #: Report name -> ``module:function`` writing it. A new paper adds one line and one module.
 PAPERS: dict[str, str] = {
     "x3d": "hil.report.papers.x3d:write_report",
+    "omni": "hil.report.papers.omni:write_report",
 }
 
 

@@ -1,0 +1,194 @@
+"""The omni calibration paper beside our runs: Palacín, Rubies, Clotet 2022, Tables 4–6 (B-4, B-5, B-6)
+and Eq. 17, against ``hil calibrate``'s table of a flower sweep (``hil report omni [SWEEP]``; the shared
+mechanism is :mod:`hil.report.paper`).
+
+The paper's values come from ``data/omni_palacin2022.json`` (with their source and the paper's
+inconsistencies); ours from the sweep's recordings: its ``calibration.json`` when ``hil calibrate`` wrote
+one there, otherwise the calibration is run here (and written there). Our DE stands beside the paper's GA,
+our bounded least squares beside its Fmin. The emulated base's planted parameters are the paper's Table
+B-5 values, so the recovered parameters are compared with them.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from hil.estimation import calibration as cal
+from hil.estimation.omni import FLOWER, PARAM_NAMES, integrate, inverse
+from hil.report import calibration as calrep
+from hil.report.paper import Row, comparison_table, paper_data, write_markdown
+
+#: The folder ``hil report omni`` runs (its sweep) when it is given no run folder.
+SCENARIOS = "scenarios/omni_calibration"
+
+METHOD = {"de": "GA", "ls": "Fmin"}
+METRIC_NAMES = {"rms_dist": ("RMS distance", "m"), "rms_angle_deg": ("RMS angle", "°"),
+                "max_dist": ("max distance", "m"), "max_angle_deg": ("max angle", "°"),
+                "final_dist": ("final distance", "m"), "final_angle_deg": ("final angle", "°"),
+                "cf": ("CF_VALIDATION", "")}
+
+
+def paper_tables() -> dict:
+    return paper_data("omni_palacin2022")
+
+
+def ours(folder: Path) -> tuple[dict, list[cal.Run] | None]:
+    """Our calibration table (``Table.to_json`` form) of a sweep folder, and its runs when they were read."""
+    done = folder / "calibration.json"
+    if done.exists():
+        return json.loads(done.read_text(encoding="utf-8")), None
+    runs, minv, planted = calrep.read_runs(sweep_folder(folder))
+    table = cal.calibrate(runs, minv, planted=planted)
+    calrep.write(table, runs, folder)
+    return table.to_json(), runs
+
+
+def sweep_folder(folder: Path) -> Path:
+    """The sweep of a folder ``hil calibrate SCENARIO --out`` wrote (its ``runs/``), or the folder itself."""
+    return folder / "runs" if (folder / "runs" / "points.jsonl").exists() else folder
+
+
+def _paper_label(label: str) -> str:
+    """STE-DE5 -> STE-GA5, STB-LS1 -> STB-Fmin1 (ours' counterpart in the paper)."""
+    if label == "None":
+        return label
+    st, _, rest = label.partition("-")
+    return f"{st}-{METHOD[rest[:2].lower()]}{rest[2:]}"
+
+
+def _explained(unc: float, cal_: float, b6: dict, key: str) -> float:
+    i = b6["metrics"].index(key)
+    p_unc, p_cal = b6["uncalibrated"][i], b6["calibrated"][i]
+    return float(np.sqrt(max(unc ** 2 - cal_ ** 2, 0.0)) / np.sqrt(p_unc ** 2 - p_cal ** 2))
+
+
+def _best(rows: list[dict], key: str, value) -> dict[str, float]:
+    best: dict[str, float] = {}
+    for r in rows:
+        if r["strategy"] != "None":
+            best[r["strategy"]] = min(best.get(r["strategy"], float("inf")), value(r))
+    return best
+
+
+def _flower_plot(runs: list[cal.Run], table: dict, path: Path) -> Path:
+    """One repetition of every trajectory: the reference, the uncalibrated odometry and the best fit's."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from hil.report.plots import save_figure
+
+    rows = [r for r in table["rows"] if r["fit"] is not None]
+    best = min(rows, key=lambda r: r["validation"]["cf"])
+    fig = Figure(figsize=(7.5, 6.5), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    rep = max(r.replicate for r in runs)
+    shown = sorted((r for r in runs if r.replicate == rep), key=lambda r: list(FLOWER).index(r.trajectory))
+    for i, r in enumerate(shown):
+        first = i == 0
+        ax.plot(r.gt[:, 0], r.gt[:, 1], "o", ms=2.5, color="black", label="reference (SLAM-like)" if first else None)
+        odo = integrate(r.increments, np.asarray(table["nominal_Minv"]), r.start)
+        ax.plot(odo[:, 0], odo[:, 1], color="tab:red", lw=0.8, label="odometry, nominal" if first else None)
+        odo = integrate(r.increments, np.asarray(best["fit"]["Minv"]), r.start)
+        ax.plot(odo[:, 0], odo[:, 1], color="tab:blue", lw=0.8, label=f"odometry, {best['label']}" if first else None)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"The 36 flower trajectories (repetition {rep}, a validation run)")
+    return save_figure(fig, ax, path)
+
+
+def write_report(run_dirs: list[str | Path], out_dir: str | Path) -> Path:
+    """``out_dir/paper_report.md``: Table B-6 (before and after), Table B-4 (each strategy and method),
+    the subsets' ranking, the recovered parameters against the planted ones, the paper's inconsistencies,
+    and the flower plot. ``run_dirs``: one flower sweep folder."""
+    if len(run_dirs) != 1:
+        raise ValueError(f"hil report omni takes one flower sweep folder, got {len(run_dirs)}")
+    folder = Path(run_dirs[0])
+    paper = paper_tables()
+    table, runs = ours(folder)
+    rows = {r["label"]: r for r in table["rows"]}
+    out = Path(out_dir)
+    lines = ["# Omni base calibration: the paper beside our runs", "", f"Paper: {paper['source']}", "",
+             f"Ours: {folder} — {table['n_validation']} validation runs, training on the first "
+             f"{table['train_reps']} repetitions; DE (differential evolution) for the paper's GA, LS (bounded "
+             "least squares) for its Fmin. The emulated base's true kinematics are planted (the paper's Table 5 "
+             "values); the reference's noise is read from the calibrated row of Table 6. The paper's numbers are "
+             "targets, not results.", ""]
+
+    # Table B-6: before and after, with the best curved calibration (the paper's STE-GA5)
+    b6 = paper["table_b6"]
+    fitted = [r for r in table["rows"] if r["fit"] is not None]
+    after = rows.get(f"STE-DE{max((r['reps'] for r in fitted if r['strategy'] == 'STE'), default=1)}") or (
+        min(fitted, key=lambda r: r["validation"]["cf"]) if fitted else None)
+    lines += ["## Table 6: validation metrics before and after calibration", ""]
+    t6 = []
+    for i, key in enumerate(b6["metrics"]):
+        name, unit = METRIC_NAMES[key]
+        before_ours = rows["None"]["validation"][key]
+        t6.append(Row((name, "uncalibrated"), b6["uncalibrated"][i], before_ours, unit, digits=".4g"))
+        if after is not None:
+            ours_after = after["validation"][key]
+            t6.append(Row((name, f"calibrated (paper STE-GA5, ours {after['label']})"), b6["calibrated"][i],
+                          ours_after, unit, digits=".4g"))
+            t6.append(Row((name, "improvement"), b6["improvement_pct"][i], 100 * (before_ours - ours_after) / before_ours,
+                          "%", diff="points", digits=".1f"))
+    lines += comparison_table(t6, ("Metric", "")) + [""]
+    if after is not None:
+        lines += ["How much of the paper's own systematic error its calibrated parameters explain (our uncalibrated "
+                  "error is that of the planted robot, its Table 5): with the reference's noise floor (the "
+                  "calibrated row) removed from both, √(uncal² − cal²) ours / paper's = " + ", ".join(
+                      f"{METRIC_NAMES[k][0]} {_explained(rows['None']['validation'][k], after['validation'][k], b6, k):.0%}"
+                      for k in ("rms_dist", "rms_angle_deg")) + ". The paper's reductions need errors its own "
+                  "calibration does not account for; we plant none to meet them.", ""]
+
+    # Table B-4: every strategy and method
+    lines += ["## Table 4: strategies and methods", ""]
+    pb4 = {r["label"]: r for r in paper["table_b4"]["rows"]}
+    t4 = []
+    for r in table["rows"]:
+        if r["fit"] is None:
+            continue
+        p = pb4.get(_paper_label(r["label"]), {})
+        lab = (r["label"], _paper_label(r["label"]))
+        t4.append(Row(lab + ("CF_CAL",), p.get("cf_cal"), r["fit"]["cf_cal"], digits=".4f"))
+        t4.append(Row(lab + ("CF_VAL",), p.get("cf_val"), r["validation"]["cf"], digits=".4f"))
+        t4.append(Row(lab + ("improvement",), p.get("improvement_pct"), 100 * r["improvement_cf"], "%",
+                      diff="points", digits=".1f"))
+    lines += comparison_table(t4, ("Ours", "Paper's", "Quantity")) + [""]
+
+    # the ranking of the training subsets, by each one's best validation CF
+    pbest = _best(paper["table_b4"]["rows"], "cf_val", lambda r: r["cf_val"])
+    obest = _best(table["rows"], "cf", lambda r: r["validation"]["cf"])
+    order = lambda d: " < ".join(sorted(d, key=d.get))  # noqa: E731
+    curved, straight = ("STB", "STD", "STE"), ("STA", "STC")
+    holds = lambda d: all(d[c] < d[s] for c in curved for s in straight if c in d and s in d)  # noqa: E731
+    lines += ["## The training subsets' ranking (best validation CF of each)", "",
+              f"- paper: {order(pbest)}", f"- ours: {order(obest)}",
+              f"- curved subsets (STB, STD, STE) better than every straight one (STA, STC): paper "
+              f"{'yes' if holds(pbest) else 'no'}, ours {'yes' if holds(obest) else 'no'}. Within the curved group "
+              "and within the straight one the paper's order is not self-consistent (GA and Fmin swap, Z = 1 "
+              "beats Z = 5), so only the two groups are compared.", ""]
+
+    # parameters: the paper's calibration (Table 5, Eq. 17) beside the planted and recovered ones
+    if after is not None and table.get("planted"):
+        b5 = paper["table_b5"]
+        lines += ["## Parameters: the paper's calibrated robot (Table 5) is our planted one", "",
+                  "| | " + " | ".join(PARAM_NAMES) + " |", "|---" * 10 + "|",
+                  "| paper, Table 5 (= planted) | " + " | ".join(f"{v:g}" for v in b5["calibrated"]) + " |",
+                  f"| ours, {after['label']} | " + " | ".join(f"{after['fit']['params'][k]:.6g}" for k in PARAM_NAMES) + " |",
+                  f"| ours − planted | " + " | ".join(
+                      f"{after['fit']['params'][k] - table['planted'][k]:+.2g}" for k in PARAM_NAMES) + " |", ""]
+        eq17 = np.asarray(paper["eq17"]["Minv"])
+        lines += [f"Eq. 17 (the paper's M⁻¹ of STE-GA5) differs from the M⁻¹ of its own Table 5 by up to "
+                  f"{np.abs(eq17 - inverse([*b5['calibrated']])).max():.4f}; ours differs from the planted M⁻¹ by "
+                  f"{np.abs(np.asarray(after['fit']['Minv']) - inverse(list(table['planted'].values()))).max():.1e}.", ""]
+    lines += ["## Where the paper contradicts itself", ""] + [f"- {s}" for s in paper["inconsistencies"]] + [""]
+    if runs is None:
+        runs = calrep.read_runs(sweep_folder(folder))[0]
+    plot = _flower_plot(runs, table, out / "plots" / "omni_flower.png")
+    lines += [f"![flower trajectories]({plot.relative_to(out).as_posix()})", ""]
+    return write_markdown(out / "paper_report.md", lines)
