@@ -128,3 +128,22 @@ def test_flower_run_plants_true_kinematics_and_is_identical_across_layouts(tmp_p
     # the reference: every 200-300 ms, the last one after the stop
     gaps = np.diff(r.t_gt) / 1e6
     assert gaps.min() >= 200 and gaps.max() <= 310 and r.t_gt[-1] / 1e9 > 0.1 + 1.0 / 0.35
+
+
+def test_odometry_with_the_true_kinematics_follows_the_plant(tmp_path):
+    """The calibration's output put on the robot (odom's R, r, delta_deg): with the planted values the
+    odometry stays on the true path to Eq. 4's own discretisation (about a millimetre), where the
+    nominal kinematics drift by centimetres."""
+    from hil.report.calibration import planted
+
+    doc_run = run(load(str(FLOWER_YAML)), out_dir=str(tmp_path / "nominal"))
+    from ruamel.yaml import YAML
+
+    p = planted(YAML(typ="safe").load((tmp_path / "nominal" / "scenario.yaml").read_text()))
+    p = [float(v) for v in p]
+    sets = [f"rig.nodes.odom.params.R={p[0:3]}", f"rig.nodes.odom.params.r={p[3:6]}",
+            f"rig.nodes.odom.params.delta_deg={p[6:9]}"]
+    true_run = run(load(str(FLOWER_YAML), overrides=sets), out_dir=str(tmp_path / "true"))
+    err = {r.name: r.value for r in true_run.results}
+    nominal = {r.name: r.value for r in doc_run.results}
+    assert max(err.values()) < 2e-3 < 0.01 < max(nominal.values())

@@ -157,6 +157,14 @@ def table_markdown(table: cal.Table) -> list[str]:
         v = r.validation
         lines.append(f"| {r.label} | {v['rms_dist']:.4f} | {v['rms_angle_deg']:.2f} | {v['max_dist']:.4f} | "
                      f"{v['max_angle_deg']:.2f} | {v['final_dist']:.4f} | {v['final_angle_deg']:.2f} | {v['cf']:.4f} |")
+    fitted = [r for r in table.rows if r.fit is not None]
+    if fitted:
+        best = min(fitted, key=lambda r: r.validation["cf"])
+        p = best.fit.params
+        lines += ["", f"Best validation: {best.label}. To run the odometry with it: `--set "
+                  f"'rig.nodes.odom.params.R=[{p[0]:.6f}, {p[1]:.6f}, {p[2]:.6f}]' --set "
+                  f"'rig.nodes.odom.params.r=[{p[3]:.6f}, {p[4]:.6f}, {p[5]:.6f}]' --set "
+                  f"'rig.nodes.odom.params.delta_deg=[{p[6]:.4f}, {p[7]:.4f}, {p[8]:.4f}]'`"]
     if table.planted is not None:
         lines += ["", "Recovered parameters against the planted ones (R, r in mm, δ in degrees; error = fit − planted):",
                   "", "| | " + " | ".join(PARAM_NAMES) + " |", "|---" * 10 + "|",

@@ -82,19 +82,19 @@ def _flower_plot(runs: list[cal.Run], table: dict, path: Path) -> Path:
 
     rows = [r for r in table["rows"] if r["fit"] is not None]
     best = min(rows, key=lambda r: r["validation"]["cf"])
-    fig = Figure(figsize=(7.5, 6.5), dpi=100)
+    fig = Figure(figsize=(9.5, 7.0), dpi=100)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     rep = max(r.replicate for r in runs)
     shown = sorted((r for r in runs if r.replicate == rep), key=lambda r: list(FLOWER).index(r.trajectory))
     for i, r in enumerate(shown):
         first = i == 0
-        ax.plot(r.gt[:, 0], r.gt[:, 1], "o", ms=2.5, color="black", label="reference (SLAM-like)" if first else None)
+        ax.plot(r.gt[:, 0], r.gt[:, 1], "o", ms=2.5, color="black", label="reference" if first else None)
         odo = integrate(r.increments, np.asarray(table["nominal_Minv"]), r.start)
         ax.plot(odo[:, 0], odo[:, 1], color="tab:red", lw=0.8, label="odometry, nominal" if first else None)
         odo = integrate(r.increments, np.asarray(best["fit"]["Minv"]), r.start)
         ax.plot(odo[:, 0], odo[:, 1], color="tab:blue", lw=0.8, label=f"odometry, {best['label']}" if first else None)
-    ax.set_aspect("equal")
+    ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(f"The 36 flower trajectories (repetition {rep}, a validation run)")
