@@ -361,7 +361,7 @@ def cmd_report(args) -> int:
             if loaded.sweep.params or loaded.sweep.seeds > 1:  # as hil run does: a sweep runs its points
                 from hil.sweep import run_sweep
 
-                res = run_sweep(loaded, out_dir, console=console, progress=not args.quiet)
+                res = run_sweep(loaded, out_dir, workers=1, console=console, progress=not args.quiet)
             else:
                 res = run(loaded, out_dir=out_dir, console=console, progress=not args.quiet)
             if res.exit_code not in (PASSED, FAILED):

@@ -65,8 +65,9 @@ def test_curved_subsets_recover_planted_parameters_exactly(strategy):
 
 
 def test_differential_evolution_finds_the_same_optimum():
-    f = cal.fit(runs_of("STB"), "de", seed=1, maxiter=100)  # noise-free: the relative tolerance never ends it
-    assert np.abs(f.params[:6] - PLANTED[:6]).max() < 5e-4 and f.cf_cal < 5e-4  # 0.5 mm; LS: 1e-6
+    f = cal.fit(runs_of("STB"), "de", seed=1)
+    assert np.abs(f.params[:6] - PLANTED[:6]).max() < 1e-6 and np.abs(f.params[6:] - PLANTED[6:]).max() < 1e-4
+    assert f.cf_cal < 1e-5
 
 
 def test_straight_runs_cannot_observe_the_centre_wheel_distances():
@@ -138,3 +139,23 @@ def test_calibrate_reproduces_its_table_from_a_fresh_scenario(tmp_path):
 def test_calibrate_names_a_folder_without_runs(tmp_path, capsys):
     assert main(["calibrate", str(tmp_path)]) == 2
     assert "no recorded runs" in capsys.readouterr().err
+
+
+def test_hil_report_omni_runs_the_folders_sweep(tmp_path):
+    """Given no run folder, ``hil report omni`` runs its scenarios as ``hil run`` would: a sweep runs its
+    points (before: one run of the base scenario, which no calibration can use)."""
+    from ruamel.yaml import YAML
+
+    yaml = YAML()
+    doc = yaml.load((ROOT / "scenarios" / "omni_calibration" / "flower.yaml").read_text())
+    doc["sweep"]["params"]["rig.nodes.planner.params.trajectory"] = ["B2"]
+    doc["sweep"]["seeds"] = 2
+    (tmp_path / "scenarios").mkdir()
+    with open(tmp_path / "scenarios" / "flower.yaml", "w") as f:
+        yaml.dump(doc, f)
+    out = tmp_path / "report"
+    assert main(["report", "omni", "--scenarios", str(tmp_path / "scenarios"), "--out", str(out), "-q"]) == 0
+    assert len(list((out / "flower" / "points").iterdir())) == 2
+    table = json.loads((out / "flower" / "calibration.json").read_text())
+    assert table["n_validation"] == 1 and "STB-DE1" in {r["label"] for r in table["rows"]}
+    assert (out / "paper_report.md").exists()

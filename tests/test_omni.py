@@ -147,3 +147,28 @@ def test_odometry_with_the_true_kinematics_follows_the_plant(tmp_path):
     err = {r.name: r.value for r in true_run.results}
     nominal = {r.name: r.value for r in doc_run.results}
     assert max(err.values()) < 2e-3 < 0.01 < max(nominal.values())
+
+
+def test_the_papers_tables_recompute_where_the_paper_is_consistent():
+    """hil/report/data/omni_palacin2022.json: Table 4's improvements follow from its CF_VAL (within
+    rounding), Table 5's percentages from its values, Eq. 17 is Table 4's STE-GA5 row — and Table 5 does
+    not give Eq. 17, whose parameters put R_b above the paper's own bound (the known inconsistency)."""
+    from hil.report.paper import paper_data
+
+    d = paper_data("omni_palacin2022")
+    rows = {r["label"]: r for r in d["table_b4"]["rows"]}
+    base = rows["None"]["cf_val"]
+    for r in rows.values():
+        if r["improvement_pct"] is not None:
+            assert 100 * (base - r["cf_val"]) / base == pytest.approx(r["improvement_pct"], abs=0.2), r["label"]
+    b5 = d["table_b5"]
+    nominal = list(NOMINAL)
+    pct = [100 * (c - n) / n for c, n in zip(b5["calibrated"], nominal)]
+    assert np.allclose(pct, b5["difference_pct"], atol=0.006)
+    eq17 = np.array(d["eq17"]["Minv"])
+    assert np.abs(eq17 - np.array(rows["STE-GA5"]["Minv"])).max() < 6e-5
+    assert np.abs(eq17 - inverse(b5["calibrated"])).max() > 3e-3  # Table 5 is not Eq. 17
+    Mm = np.linalg.inv(eq17)
+    r = 1 / np.hypot(Mm[:, 0], Mm[:, 1])
+    R = Mm[:, 2] * r
+    assert R[1] == pytest.approx(0.223457, abs=1e-6) and R[1] > d["bounds"]["upper"][1]

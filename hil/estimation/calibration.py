@@ -7,7 +7,8 @@ pose: CF (Eq. 14) = ‖(Δx, Δy, Δθ)‖, θ in radians (erratum 7: the publis
 
 * ``de`` (in place of the paper's GA): ``scipy.optimize.differential_evolution`` minimising the mean CF
   over the training runs, in the paper's bounds (Eq. 16), the nominal parameters in the first population
-  (the paper's ``InitialPopulation``), ``tol`` 1e-6 (its ``FunctionTolerance``), a fixed seed.
+  (the paper's ``InitialPopulation``), ``tol`` 1e-6 (its ``FunctionTolerance``) with an absolute floor of
+  1e-7, a fixed seed, then polished (L-BFGS-B).
 * ``ls`` (in place of "Fmin", a bounded local method): ``scipy.optimize.least_squares`` (trust-region
   reflective, bounded) on the final-pose residuals from the nominal start, xtol 1e-10 (its StepTolerance).
   A sum of squares is smooth where the mean of norms is not, so it converges where fmincon stalls.
@@ -122,7 +123,9 @@ def fit(runs: Sequence[Run], method: str = "de", *, seed: int = 0, bounds: tuple
                 out[i:i + 16] = batch.cost(inverses(X[i:i + 16]))
             return out
 
-        res = differential_evolution(energy, list(zip(lo, hi)), x0=x0, tol=tol, seed=seed, maxiter=maxiter,
+        # atol: a population whose CF spread is below 0.1 µm has converged whatever its mean (a set the nine
+        # parameters fit exactly has CF -> 0, where the relative tol alone never ends the search)
+        res = differential_evolution(energy, list(zip(lo, hi)), x0=x0, tol=tol, atol=1e-7, seed=seed, maxiter=maxiter,
                                      popsize=popsize, polish=True, vectorized=True, updating="deferred")
         p = np.asarray(res.x)
         return Fit("de", p, inverse(p), float(batch.cost(inverse(p))[0]), int(res.nfev), int(res.nit),
