@@ -78,13 +78,12 @@ def test_sync_frames_share_the_sample_and_counts_wrap_and_match_the_angle():
         counts = h.published(f"br/Wheel{n}.Count")
         angles = dict(h.published(f"enc/angle_{n}"))
         assert all(0 <= m.value < CPR for _, m in counts)
-        # each frame carries (in the bridge's stamp) the time it was sent, when the encoder sampled it
+        # each frame carries (in the bridge's stamp) the time it was sent, with the angle sampled at the SYNC
         stamps = [round(m.value * 1e9) for _, m in h.published(f"br/Wheel{n}.stamp")]
         for t, (_, m) in zip(stamps, counts):
             assert m.value == math.floor(angles[t].value * CPR / (2 * math.pi)) % CPR
-        # the sampled angle is the plant's, extrapolated from its last two samples to the sample instant
-        # (exact at a constant rate; the first sample, at 1 ms, has only the plant's sample of t = 0)
-        assert all(angles[t].value == pytest.approx(rate * t / 1e9, abs=1e-9) for t in stamps[1:])
+        # the SYNC sent at t0 is answered at t0 + 1 ms with the angle at t0: the plant's sample of t0
+        assert all(angles[t].value == pytest.approx(rate * (t - 1_000_000) / 1e9, abs=1e-12) for t in stamps)
         expected = (angles[stamps[-1]].value - angles[stamps[0]].value) * CPR / (2 * math.pi)
         assert unwrap(m.value for _, m in counts) == pytest.approx(expected, abs=1)
     w1 = [m.value for _, m in h.published("br/Wheel1.Count")]
@@ -95,9 +94,10 @@ def test_sync_frames_share_the_sample_and_counts_wrap_and_match_the_angle():
         assert h.values(f"br/Wheel{n}.SampleTime") == h.values("br/Wheel1.SampleTime")
     assert h.values("br/Wheel1.Sequence")[:3] == [0.0, 1.0, 2.0]
     assert set(h.values("br/Wheel1.OnSync")) == {1.0}
-    # the SYNC sent at 0 is answered at 1 ms: sample time 1 ms, wrapping every 0.65536 s
+    # sampled at the SYNCs (every 5 ms from 0), in 10 us ticks wrapping every 0.65536 s
     stamps = h.values("br/Wheel1.SampleTime")
-    assert stamps[0] == pytest.approx(0.001) and stamps[131] == pytest.approx(0.656 - 0.65536, abs=1e-9)
+    assert stamps[0] == 0.0 and stamps[131] == pytest.approx(0.655)
+    assert stamps[132] == pytest.approx(0.660 - 0.65536, abs=1e-9)
 
 
 def test_free_running_clocks_drift_apart():
@@ -158,11 +158,13 @@ def test_speed_input_is_integrated_as_an_fmu_holds_it():
     h, _, _ = rig([3.0, -7.5], speed=True)
     with h:
         h.run(until="1001ms")
-    # the speed published at 0 is seen from 1 ms on and held over each step: angle(t) = rate * (t - 1 ms)
+    # the speed published at 0 is seen from 1 ms on and held over each step: angle(t) = rate * (t - 1 ms),
+    # sampled at each SYNC (t0), sent at t0 + 1 ms
     for n, rate in ((1, 3.0), (2, -7.5)):
         samples = h.published(f"enc/angle_{n}")
         assert len(samples) == 200 and samples[-1][0] == 996_000_000
-        assert all(m.value == pytest.approx(rate * (t - 1_000_000) / 1e9, rel=1e-12, abs=1e-15) for t, m in samples)
+        for t, m in samples:
+            assert m.value == pytest.approx(rate * max(0, t - 2_000_000) / 1e9, rel=1e-12, abs=1e-15)
 
 
 def test_five_metres_on_the_deck_plant_is_513306_counts():

@@ -11,10 +11,11 @@ that fails or drifts does so alone, and 8 bytes hold one wheel's count with its 
 
 Sample clock (``sample_clock``):
 
-- ``sync`` (default): every encoder samples when it receives the SYNC frame (``Sync``, CANopen COB-ID
-  0x080, no data; the odometry host sends it, e.g. a ``can.bridge`` with ``tx: [Sync]`` at the odometry
-  rate) and answers with its frame; all wheels share the sample instant and the ``Sequence`` (the SYNC's
-  number), which is what the odometry equations assume.
+- ``sync`` (default): every encoder samples at the SYNC frame (``Sync``, CANopen COB-ID 0x080, no data;
+  the odometry host sends it, e.g. a ``can.bridge`` playing ``OdometryHost`` at the odometry rate) and
+  answers with its frame at its next step; all wheels share the sample instant (the SYNC's stamp when it
+  falls since the device's previous step, as an emulated sender's does, else the step that received
+  it) and the ``Sequence`` (the SYNC's number), which is what the odometry equations assume.
 - ``free``: each encoder samples on its own oscillator every ``sample_period`` of its local time; the
   oscillator runs ``drift_ppm`` fast (per wheel), so the wheels' sample instants drift apart and the
   receiver sees the skew.
@@ -178,6 +179,7 @@ class WheelEncoders(Node):
         self._speed: list[float] = [0.0] * len(self.wheels)
         self._t0 = t_ns
         self._sync_seq = 0
+        self._t_prev: int | None = t_ns  # a SYNC from before the start is sampled when it is received
         self._next_stats = t_ns + self._stats_period if self._stats_period > 0 else None
 
     # -- the wheels' angles ------------------------------------------------------------------------
@@ -238,21 +240,28 @@ class WheelEncoders(Node):
             self.stats["send_errors"] += 1
         w.out.publish(value=angle)
 
+    def _sync_instant(self, frame: can.Message, t_ns: int) -> int:
+        """When the SYNC was on the bus: its stamp (an emulated sender's simulated time) when that falls since
+        the previous step, else now (a real adapter stamps frames with its own clock)."""
+        stamp_ns = round(frame.timestamp * 1e9)
+        return stamp_ns if self._t_prev is not None and self._t_prev <= stamp_ns <= t_ns else t_ns
+
     def step(self, t_ns: int) -> None:
         p = self.params
         self._read_plant(t_ns)
-        syncs = 0
+        syncs = []
         for frame in self.port.receive():
             if (self._sync is not None and frame.arbitration_id == self._sync.frame_id
                     and frame.is_extended_id == bool(self._sync.is_extended_frame)):
-                syncs += 1
+                syncs.append(frame)
             elif not frame.is_error_frame:
                 self.stats["ignored"] += 1
         if p.sample_clock == "sync":
-            for _ in range(syncs):  # every encoder samples now, on the one clock of this device
+            for frame in syncs:  # every encoder samples at the SYNC, on the one clock of this device
                 self.stats["syncs"] += 1
+                sample_ns = self._sync_instant(frame, t_ns)
                 for w in self.wheels:
-                    self._send(w, t_ns, t_ns, t_ns - self._t0, self._sync_seq, True)
+                    self._send(w, t_ns, sample_ns, sample_ns - self._t0, self._sync_seq, True)
                 self._sync_seq += 1
         else:
             for w in self.wheels:
@@ -263,6 +272,7 @@ class WheelEncoders(Node):
                     self._send(w, t_ns, sample_ns, w.next_local, w.seq, False)
                     w.seq += 1
                     w.next_local += self._period_ns
+        self._t_prev = t_ns
         if self._next_stats is not None and t_ns >= self._next_stats:
             self.stats_out.publish(fields={**self.stats, **self.port.bus_stats()})
             while self._next_stats <= t_ns:

@@ -41,7 +41,8 @@ class Pose2D(Message):
 
 
 class Twist2D(Message):
-    """Planar velocity in the body frame: vx forward, vy left [m/s], omega the yaw rate [rad/s], CCW positive."""
+    """Planar velocity in the body frame: ``vx`` forward, ``vy`` to the left [m/s], yaw rate ``omega``
+    CCW [rad/s]."""
 
     vx: float
     vy: float

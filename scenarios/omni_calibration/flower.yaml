@@ -74,9 +74,9 @@ wiring:
 checks:
   # Sanity of each run, not the calibration (that is `hil calibrate`'s): the uncalibrated odometry stays
   # within the paper's class of error (Table B-6: max 0.076 m on average) of the true path. The odometry
-  # is 20 ms behind the plant (SYNC, the encoders' answer, the bridge), hence the delay.
-  - {name: odometry x near the true path, kind: rmse, signal: odom/pose.x, ref: base/x, delay: 20ms, max: 0.15}
-  - {name: odometry y near the true path, kind: rmse, signal: odom/pose.y, ref: base/y, delay: 20ms, max: 0.15}
+  # is 30 ms behind the plant (the SYNC, the encoders' answer, the bridge, each a 10 ms step), hence the delay.
+  - {name: odometry x near the true path, kind: rmse, signal: odom/pose.x, ref: base/x, delay: 30ms, max: 0.15}
+  - {name: odometry y near the true path, kind: rmse, signal: odom/pose.y, ref: base/y, delay: 30ms, max: 0.15}
 
 outputs:
   plots: []
