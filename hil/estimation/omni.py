@@ -26,6 +26,7 @@ import numpy as np
 from hil.bus.schemas import Pose2D, Twist2D, Vector
 from hil.node import Node, NodeError, Params
 from hil.time import Duration
+from hil.time.duration import to_ns
 
 #: The paper's nominal parameters (Eq. 15) and calibration bounds (Eq. 16): R, r in metres, δ in degrees.
 NOMINAL = (0.195, 0.195, 0.195, 0.148, 0.148, 0.148, 60.0, 180.0, 300.0)
@@ -170,8 +171,6 @@ class FlowerPlanner(Node):
             raise NodeError("v and distance must be positive", where=["params"])
         self.targets = np.linalg.solve(p.inverse_matrix(), [v * math.cos(math.radians(alpha)),
                                                             v * math.sin(math.radians(alpha)), omega])
-        from hil.time.duration import to_ns
-
         self._t0 = to_ns(p.start)
         self._t1 = self._t0 + round(p.distance / v * 1e9)
         self.outs = [self.output(f"omega_{w}", unit="rad/s") for w in WHEELS]
