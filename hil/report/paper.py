@@ -22,6 +22,7 @@ from types import ModuleType
 PAPERS: dict[str, str] = {
     "x3d": "hil.report.papers.x3d:write_report",
     "odometry": "hil.report.papers.odometry:write_report",
+    "omni": "hil.report.papers.omni:write_report",
 }
 
 
