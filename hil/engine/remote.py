@@ -54,6 +54,12 @@ STATUS_AFTER_S = 1.0
 LEAD_WINDOW_NS = 200_000_000
 #: Real time: samples may arrive this late (simulated ns) and still be recorded in order.
 REALTIME_SLACK_NS = 50_000_000
+#: Virtual time: a process sends its frame at the latest after this many ticks (and always before it waits).
+BATCH_TICKS = 16
+#: The leader takes the run's frames from a queue this often while it waits (nobody waits on it per frame).
+LEADER_POLL_S = 0.002
+#: Frames the leader's queue holds before Zenoh waits for it to take them (it takes them every poll).
+LEADER_QUEUE = 1 << 16
 
 
 #: The runner's process in keys (no node or group can be called that).
@@ -150,7 +156,9 @@ class ZenohTransport(LocalTransport):
         self._have: dict[str, int] = {}  # source topic -> newest sequence received
         self._subs: list[Any] = []
         self._frame_pub: Any = None
-        self._tick: list[protocol.Ack] = []  # this tick's acknowledgements, sent together
+        self._acks: Any = None  # (leader) the queue of every process's frames
+        self._tick: list[protocol.Ack] = []  # the acknowledgements not sent yet, sent together
+        self._held = 0  # ticks in ``_tick``
         self._hosts: list[NodeHost] = []
         self._outbox: dict[str, list] = {}  # local node -> the samples of its current step
         self._last_progress = time.monotonic()
@@ -191,8 +199,9 @@ class ZenohTransport(LocalTransport):
             self._subs.append(s.declare_subscriber(keys.control_key(run, "ctl"), self._on_control))
             self._subs.append(s.liveliness().declare_subscriber(keys.control_key(run, "alive", RUNNER_KEY),
                                                                 self._on_runner, history=True))
-        if self.leader:
-            self._subs.append(s.declare_subscriber(keys.control_key(run, "ack", "*"), self._on_ack))
+        if self.leader:  # a queue, taken in batches: no Python on a Zenoh thread, no wake-up a frame
+            self._acks = s.declare_subscriber(keys.control_key(run, "ack", "*"), zenoh.handlers.FifoChannel(LEADER_QUEUE))
+            self._subs.append(self._acks)
             # Followers watch it: a partition or a router restart ends their run too, never a hang.
             self._token = s.liveliness().declare_token(keys.control_key(run, "alive", RUNNER_KEY))
         else:
@@ -282,6 +291,9 @@ class ZenohTransport(LocalTransport):
 
     # -- the main thread's side ---------------------------------------------------------------------
     def _pump(self) -> None:
+        if self._acks is not None:
+            while (sample := self._acks.try_recv()) is not None:
+                self._on_ack(sample)
         inbox, have = self._inbox, self._have
         record = self.leader and self.recorder is not None
         feeds = self._feeds
@@ -345,10 +357,12 @@ class ZenohTransport(LocalTransport):
                 reported = True
                 self._put(keys.control_key(self.system.run_id, "status", node),
                           protocol.encode(protocol.Status(node=node, t=t_ns, waiting=what())))
+            if self._tick:  # whoever waits on us gets what we have before we sleep
+                self._send()
             with self._cond:
                 self._waiting = True
                 if not self._inbox:
-                    self._cond.wait(0.05)
+                    self._cond.wait(LEADER_POLL_S if self.leader else 0.05)
                 self._waiting = False
 
     def _lost(self) -> str:
@@ -390,6 +404,8 @@ class ZenohTransport(LocalTransport):
                            host.name, t_ns)
 
     def remote_sent(self, host: NodeHost, device: str, t_ns: int) -> int:
+        if self._tick and self._by_device.get(device):  # its driver may wait on a peer that waits on us
+            self._send()
         return sum(self._step_of(peer, t_ns - 1, host.name, t_ns, f" (traffic on device {device!r})")[1].get(device, 0)
                    for peer in self._by_device.get(device, ()))
 
@@ -407,9 +423,9 @@ class ZenohTransport(LocalTransport):
                                        seqs={p: port.seq for p, port in node.outputs.items()}, sent=host.sent(), **kw))
 
     def _send(self) -> None:
-        """This tick's acknowledgements, in one message."""
+        """The acknowledgements not sent yet, in one message."""
         if self._tick:
-            acks, self._tick = self._tick, []
+            acks, self._tick, self._held = self._tick, [], 0
             payload = protocol.encode(protocol.Frame(acks=acks))
             self._frame_pub.put(payload, attachment=self._tag(self._own_key, payload))
 
@@ -422,7 +438,11 @@ class ZenohTransport(LocalTransport):
         self._ack(host, t_ns)
 
     def after_tick(self, t_ns: int) -> None:
-        self._send()
+        # Virtual time: a process that runs ahead sends every BATCH_TICKS ticks; one that is waited on
+        # sends when it waits itself (``_wait``), i.e. every tick in lockstep.
+        self._held += 1
+        if not self.virtual or self._held >= BATCH_TICKS:
+            self._send()
         if not self.leader:
             if self._runner_gone:  # real time waits on nothing: look every tick
                 self._check_runner()
