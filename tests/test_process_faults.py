@@ -194,6 +194,46 @@ def test_realtime_node_process_fault_is_noticed_within_a_second(tmp_path, do):
     assert _gone(out, 3.0) == []
 
 
+FROZEN = """\
+name: frozen
+duration: 600s
+stall_timeout: 3
+rig:
+  nodes:
+    - {name: a, type: "tests.nodes:Counter", period: 10ms}
+    - {name: b, type: "tests.nodes:Counter", period: 10ms}
+wiring:
+  - a/out -> b/inp
+"""
+
+
+def test_a_frozen_node_process_is_named_with_its_step_and_who_waits_on_it(tmp_path):
+    """Virtual time, procs: node a's process is stopped (SIGSTOP: no exit, no word, its session alive) in
+    the middle of a run; within the stall timeout the runner ends the run naming a, the step it did not
+    finish, and what b (in its own process) waits on; nothing is left behind."""
+    path = tmp_path / "frozen.yaml"
+    path.write_text(FROZEN)
+    out = tmp_path / "o"
+    proc = _start(path, out, "--layout", "procs")
+    (a,) = [pid for pid in _left_behind(out) if b"\0a\0" in Path(f"/proc/{pid}/cmdline").read_bytes()]
+    os.kill(a, signal.SIGSTOP)
+    stopped = time.monotonic()
+    try:
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        try:
+            os.kill(a, signal.SIGCONT)
+        except ProcessLookupError:  # the runner has ended it (SIGKILL reaches a stopped process)
+            pass
+    took = time.monotonic() - stopped
+    error = " ".join(stderr.split())
+    assert proc.returncode == FAULT, stderr
+    assert "node 'a' stalled at step t=" in error and "no progress within 3 s" in error, error
+    assert "'b' waits at t=" in error and "for a's step" in error, error
+    assert took < 3 + 10, took  # the stall timeout, plus the teardown on a loaded machine
+    assert _gone(out, 5.0) == []
+
+
 # -- interrupted and killed runs ---------------------------------------------------------------------------
 
 

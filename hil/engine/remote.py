@@ -56,6 +56,11 @@ LEAD_WINDOW_NS = 200_000_000
 REALTIME_SLACK_NS = 50_000_000
 #: Virtual time: a process sends its frame at the latest after this many ticks (and always before it waits).
 BATCH_TICKS = 16
+#: ... or once its oldest unsent acknowledgement is this far behind (simulated): the leader records up to it.
+BATCH_NS = LEAD_WINDOW_NS // 4
+#: A process no other node process waits on (only the leader reads its frames) sends before it waits only
+#: after waiting this long: the leader still learns, within this, where it waits (a stall names the right node).
+HOLD_WAIT_S = 0.02
 #: The leader takes the run's frames from a queue this often while it waits (nobody waits on it per frame).
 LEADER_POLL_S = 0.002
 #: Frames the leader's queue holds before Zenoh waits for it to take them (it takes them every poll).
@@ -146,7 +151,7 @@ class ZenohTransport(LocalTransport):
         self._cond = threading.Condition()
         self._waiting = False
         self.control: protocol.Control | None = None  # the leader's last word (followers)
-        self._status: dict[str, str] = {}  # node -> what it said it waits on (leader)
+        self._status: dict[str, protocol.Status] = {}  # node -> what it said it waits on (leader)
         self.peers = {m.name: _Peer(m) for m in system.members if m.name not in self.local}
         self._by_device: dict[str, list[_Peer]] = {}
         for peer in self.peers.values():
@@ -159,6 +164,8 @@ class ZenohTransport(LocalTransport):
         self._acks: Any = None  # (leader) the queue of every process's frames
         self._tick: list[protocol.Ack] = []  # the acknowledgements not sent yet, sent together
         self._held = 0  # ticks in ``_tick``
+        self._held_since = 0  # the time of the oldest acknowledgement in ``_tick``
+        self._waited_on = True  # (set in wire) a node of another node process waits on this one's frames
         self._hosts: list[NodeHost] = []
         self._outbox: dict[str, list] = {}  # local node -> the samples of its current step
         self._last_progress = time.monotonic()
@@ -207,6 +214,9 @@ class ZenohTransport(LocalTransport):
         else:
             for proc in sorted({self.system.member(name).process for name in wanted}):
                 self._subs.append(s.declare_subscriber(keys.control_key(run, "ack", _proc_key(proc)), self._on_ack))
+        # Nobody in another node process waits on us: our frames may wait for a batch (the leader reads them).
+        self._waited_on = (any(w.source_node in nodes and w.node not in self.local for w in self.system.wires)
+                           or any(self._by_device.get(dev) for name in nodes for dev in self.system.member(name).exchanges))
         if hosts:
             self._own_key = keys.control_key(run, "ack", _proc_key(hosts[0].member.process))
             self._frame_pub = s.declare_publisher(self._own_key, congestion_control=zenoh.CongestionControl.BLOCK)
@@ -269,7 +279,7 @@ class ZenohTransport(LocalTransport):
         if st.node not in self.peers:
             self._drop("unknown source")
             return
-        self._status[st.node] = f"at t={format_ns(st.t)} it waits for {st.waiting}"
+        self._status[st.node] = st
 
     def _consistent(self, proc: str, ack: protocol.Ack) -> str | None:
         """Why an acknowledgement cannot be genuine (None if it can): it must come from its node's process,
@@ -357,12 +367,14 @@ class ZenohTransport(LocalTransport):
                 reported = True
                 self._put(keys.control_key(self.system.run_id, "status", node),
                           protocol.encode(protocol.Status(node=node, t=t_ns, waiting=what())))
-            if self._tick:  # whoever waits on us gets what we have before we sleep
-                self._send()
+            holding = bool(self._tick)
+            if holding and (self._waited_on or now - since >= HOLD_WAIT_S):  # whoever waits on us gets what
+                self._send()                                                    # we have before we sleep
+                holding = False
             with self._cond:
                 self._waiting = True
                 if not self._inbox:
-                    self._cond.wait(LEADER_POLL_S if self.leader else 0.05)
+                    self._cond.wait(LEADER_POLL_S if self.leader else HOLD_WAIT_S if holding else 0.05)
                 self._waiting = False
 
     def _lost(self) -> str:
@@ -376,9 +388,12 @@ class ZenohTransport(LocalTransport):
         laggard = min(live, key=lambda p: -2 if p.acked is None else p.acked)
         m, acked = laggard.member, laggard.acked
         nxt = m.offset_ns if acked is None or acked < m.offset_ns else acked + m.period_ns
-        waiting = self._status.get(m.name)
+        # What it said it waits on, and who still waits (at the step they reported) on what.
+        said = [(f"at t={format_ns(st.t)} it waits for " if name == m.name else f"{name!r} waits at t={format_ns(st.t)} for ")
+                + st.waiting for name, st in sorted(self._status.items(), key=lambda kv: kv[0] != m.name)
+                if name == m.name or self.peers[name].acked is None or self.peers[name].acked < st.t]
         return (f"node {m.name!r} stalled at step t={nxt / 1e9:.6f} s: no progress within "
-                f"{self.system.stall_timeout_s:g} s" + (f"; {waiting}" if waiting else ""))
+                f"{self.system.stall_timeout_s:g} s" + "".join(f"; {w}" for w in said))
 
     def _step_of(self, peer: _Peer, bound_ns: int, node: str, t_ns: int, why: str):
         """(seqs, sent) of ``peer`` as of its last step at or before ``bound_ns``, once it has acknowledged it."""
@@ -419,6 +434,8 @@ class ZenohTransport(LocalTransport):
     def _ack(self, host: NodeHost, t: int, **kw: Any) -> None:
         node = host.node
         samples, self._outbox[host.name] = self._outbox[host.name], []
+        if not self._tick:
+            self._held_since = t
         self._tick.append(protocol.Ack(node=host.name, t=t, samples=samples,
                                        seqs={p: port.seq for p, port in node.outputs.items()}, sent=host.sent(), **kw))
 
@@ -426,6 +443,8 @@ class ZenohTransport(LocalTransport):
         """The acknowledgements not sent yet, in one message."""
         if self._tick:
             acks, self._tick, self._held = self._tick, [], 0
+            if self.leader and not self._waited_on:  # it records its own samples; nobody else reads them
+                return
             payload = protocol.encode(protocol.Frame(acks=acks))
             self._frame_pub.put(payload, attachment=self._tag(self._own_key, payload))
 
@@ -441,7 +460,7 @@ class ZenohTransport(LocalTransport):
         # Virtual time: a process that runs ahead sends every BATCH_TICKS ticks; one that is waited on
         # sends when it waits itself (``_wait``), i.e. every tick in lockstep.
         self._held += 1
-        if not self.virtual or self._held >= BATCH_TICKS:
+        if not self.virtual or self._held >= BATCH_TICKS or t_ns - self._held_since >= BATCH_NS:
             self._send()
         if not self.leader:
             if self._runner_gone:  # real time waits on nothing: look every tick
