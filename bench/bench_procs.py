@@ -1,0 +1,218 @@
+"""Across processes: the CAN slice and the 4-node ring in the procs layout, and where their steps go.
+
+    python bench/bench_procs.py [--repeats 3] [--quick] [--markdown]
+
+1. **Speed**: the procs rows of ``bench_slice.py`` (``scenarios/motor_speed_pid.yaml``, no recording: one
+   node a process, and two process groups) and of ``bench_ring.py`` (the ring plant -> sensor ->
+   controller -> actuator at 1 kHz: one node a process, and two groups), measured by those scripts' own
+   functions: the marginal wall time of a step of two durations, so that start-up cancels; median
+   [min-max] of ``--repeats``, the four rows interleaved.
+2. **Where a cross-process step goes**: one longer run of each row. Once every node process is up, the
+   CPU time and the voluntary context switches (each one a wake-up: the thread slept and something woke
+   it) of every thread of the runner and of every node process are read from ``/proc`` twice, a
+   ``--window`` apart; the steps in between are the advance of the slowest node's acknowledgements as
+   the runner holds them (the runner's ``ZenohTransport``). Threads named ``rx-*``, ``tx-*``, ``app-*``,
+   ``acc-*``, ``net-*`` are Zenoh's (its runtime's workers); the rest are Python's (the main thread, which
+   steps the nodes and handles the frames, and helpers). Linux only.
+
+On a shared virtual machine CPU time includes time stolen by the hypervisor and by cache contention:
+compare the rows of one sitting (the load average is printed with each).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parent
+sys.path.insert(0, str(BENCH))
+
+from _common import console, load_line, machine, markdown, median, show, spread, table  # noqa: E402
+
+import bench_ring  # noqa: E402
+import bench_slice  # noqa: E402
+
+SLICE = str(BENCH.parent / "scenarios" / "motor_speed_pid.yaml")
+ZENOH_THREADS = ("rx-", "tx-", "app-", "acc-", "net-")
+TICK = os.sysconf("SC_CLK_TCK")
+ROWS = {
+    "CAN slice, one node a process (5 processes)": ("slice", False),
+    "CAN slice, 2 process groups (3 processes)": ("slice", True),
+    "ring, one node a process (5 processes)": ("ring", False),
+    "ring, 2 process groups (3 processes)": ("ring", True),
+}
+
+
+def speed(kind: str, groups: bool, d1: float, d2: float) -> float:
+    """Marginal µs per step of one repeat, with the scripts' own measurement."""
+    if kind == "slice":
+        return bench_slice.marginal(SLICE, "groups" if groups else "procs", False, d1, d2, 1)["us"][0]
+    r1, r2 = bench_ring.hil_run(d1, "procs", groups), bench_ring.hil_run(d2, "procs", groups)
+    return (r2["wall"] - r1["wall"]) / (r2["steps"] - r1["steps"]) * 1e6
+
+
+# -- /proc ------------------------------------------------------------------------------------------------
+def _process_name(pid: int) -> str:
+    args = Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace").split("\0")
+    names = [args[i + 1] for i, a in enumerate(args[:-1]) if a == "--name"]
+    return "+".join(names) if names else "runner"
+
+
+def _threads(pid: int) -> dict[int, tuple[str, float, int]]:
+    """tid -> (name, CPU s, voluntary context switches) of every thread of ``pid``."""
+    out = {}
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            stat = Path(f"/proc/{pid}/task/{tid}/stat").read_text()
+            status = Path(f"/proc/{pid}/task/{tid}/status").read_text()
+        except OSError:  # the thread ended
+            continue
+        name = stat[stat.index("(") + 1:stat.rindex(")")]
+        fields = stat[stat.rindex(")") + 2:].split()
+        vcsw = int(status.split("\nvoluntary_ctxt_switches:")[1].split()[0])
+        out[int(tid)] = (name, (int(fields[11]) + int(fields[12])) / TICK, vcsw)
+    return out
+
+
+def _snapshot() -> dict[int, tuple[str, dict]]:
+    """The runner (this process) and its node processes: pid -> (name, threads)."""
+    me = os.getpid()
+    pids = [me] + [int(p) for p in Path(f"/proc/{me}/task/{me}/children").read_text().split()]
+    out = {}
+    for pid in pids:
+        try:
+            out[pid] = (_process_name(pid), _threads(pid))
+        except OSError:
+            pass
+    return out
+
+
+class _Leader:
+    """Catches the runner's transport (to read how far the slowest node has acknowledged)."""
+
+    def __enter__(self):
+        from hil.engine.remote import ZenohTransport
+
+        self.cls, self.orig, self.transport = ZenohTransport, ZenohTransport.__init__, None
+        box = self
+
+        def init(obj, *args, **kw):
+            box.orig(obj, *args, **kw)
+            if kw.get("leader"):
+                box.transport = obj
+
+        ZenohTransport.__init__ = init
+        return self
+
+    def __exit__(self, *exc):
+        self.cls.__init__ = self.orig
+
+    def acked_ns(self) -> int | None:
+        peers = list(self.transport.peers.values()) if self.transport is not None else []
+        acked = [p.acked for p in peers]
+        return None if not peers or any(a is None for a in acked) else min(acked)
+
+
+def where(kind: str, groups: bool, seconds: float, window_s: float) -> dict:
+    """Per process of one run: CPU µs and wake-ups per step in a window of steady stepping."""
+    box: dict = {}
+
+    def sample(leader: _Leader, done: threading.Event) -> None:
+        while not done.is_set():  # every node process has opened its Zenoh session and started stepping
+            snap = _snapshot()
+            nodes = [s for pid, s in snap.items() if pid != os.getpid()]
+            if nodes and all(any(n.startswith("tx-") for n, _, _ in th.values()) for _, th in nodes) \
+                    and (leader.acked_ns() or 0) > 0:
+                break
+            time.sleep(0.05)
+        time.sleep(0.3)
+        a, ta, t0 = _snapshot(), leader.acked_ns(), time.perf_counter()
+        done.wait(window_s)
+        b, tb, t1 = _snapshot(), leader.acked_ns(), time.perf_counter()
+        box.update(a=a, b=b, steps=((tb or 0) - (ta or 0)) / 1e6, wall=t1 - t0, ended=done.is_set())
+
+    done = threading.Event()
+    with _Leader() as leader:
+        th = threading.Thread(target=sample, args=(leader, done), daemon=True)
+        th.start()
+        try:
+            if kind == "slice":
+                bench_slice.hil_run(SLICE, seconds, "groups" if groups else "procs", False)
+            else:
+                bench_ring.hil_run(seconds, "procs", groups)
+        finally:
+            done.set()
+            th.join()
+    if "a" not in box or box["ended"] or box["steps"] <= 0:
+        raise RuntimeError(f"{kind}: the run ended before the window did; use a longer --where-seconds")
+    steps, rows = box["steps"], []
+    for pid, (name, after) in sorted(box["b"].items(), key=lambda kv: kv[1][0] != "runner"):
+        before = box["a"].get(pid, (name, {}))[1]
+        py = zen = wake = 0.0
+        for tid, (tname, cpu, vcsw) in after.items():
+            b0 = before.get(tid, (tname, 0.0, 0))
+            dc, dv = cpu - b0[1], vcsw - b0[2]
+            if tname.startswith(ZENOH_THREADS):
+                zen += dc
+            else:
+                py += dc
+            wake += dv
+        rows.append({"process": name, "py": py / steps * 1e6, "zenoh": zen / steps * 1e6, "wakeups": wake / steps})
+    return {"rows": rows, "steps": steps, "wall_us": box["wall"] / steps * 1e6, "load": load_line()}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=None, help="default 3 (--quick: 1)")
+    ap.add_argument("--quick", action="store_true", help="short runs, one repeat")
+    ap.add_argument("--window", type=float, default=2.0, help="seconds of /proc sampling per row (default 2)")
+    ap.add_argument("--where-seconds", type=float, default=None, help="simulated s of the sampled runs (default 20)")
+    ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
+    a = ap.parse_args()
+    repeats = a.repeats or (1 if a.quick else 3)
+    d1, d2 = (0.1, 0.5) if a.quick else (0.5, 2.0)
+    where_s = a.where_seconds or (8.0 if a.quick else 20.0)
+    console.print(f"[bold]bench_procs[/] {machine()}")
+
+    res: dict[str, list[float]] = {k: [] for k in ROWS}
+    loads: dict[str, list[str]] = {k: [] for k in ROWS}
+    for rep in range(repeats):
+        for name, (kind, groups) in ROWS.items():
+            res[name].append(speed(kind, groups, d1, d2))
+            loads[name].append(load_line().replace("load average ", ""))
+            console.print(f"[dim]repeat {rep + 1}/{repeats} {name}: {res[name][-1]:.0f} µs/step ({load_line()})[/]")
+    t1 = table(f"Across processes: marginal µs per 1 ms step (wall({d2:g} s) - wall({d1:g} s)) / extra steps, "
+               f"no recording; median [min-max] of {repeats}",
+               ["variant", "µs / step", "speed (sim s / wall s)", "target", "load average at each repeat"],
+               [(name, spread(xs), f"{1e3 / median(xs):.2f}x", "≥ 3x" if name.startswith("CAN") else "> HELICS zmq",
+                 "; ".join(loads[name])) for name, xs in res.items()])
+    show(t1)
+
+    tables = [t1]
+    for name, (kind, groups) in ROWS.items():
+        w = where(kind, groups, where_s, a.window)
+        rows = [(r["process"], f"{r['py']:.0f}", f"{r['zenoh']:.0f}", f"{r['py'] + r['zenoh']:.0f}", f"{r['wakeups']:.1f}")
+                for r in w["rows"]]
+        tot = {k: sum(r[k] for r in w["rows"]) for k in ("py", "zenoh", "wakeups")}
+        rows.append(("all processes", f"{tot['py']:.0f}", f"{tot['zenoh']:.0f}", f"{tot['py'] + tot['zenoh']:.0f}",
+                     f"{tot['wakeups']:.1f}"))
+        t = table(f"Where a cross-process step goes: {name} (per 1 ms step; {w['steps']:.0f} steps sampled, "
+                  f"{w['wall_us']:.0f} µs wall a step, {(tot['py'] + tot['zenoh']) / w['wall_us']:.2f} cores busy; "
+                  f"{w['load']})",
+                  ["process", "Python threads CPU µs", "Zenoh threads CPU µs", "CPU µs", "wake-ups"], rows)
+        show(t)
+        tables.append(t)
+    if a.markdown:
+        for t in tables:
+            print(markdown(t))
+            print()
+    console.print(f"[dim]{load_line()}[/]")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
