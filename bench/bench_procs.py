@@ -2,18 +2,22 @@
 
     python bench/bench_procs.py [--repeats 3] [--quick] [--markdown]
 
-1. **Speed**: the procs rows of ``bench_slice.py`` (``scenarios/motor_speed_pid.yaml``, no recording: one
-   node a process, and two process groups) and of ``bench_ring.py`` (the ring plant -> sensor ->
-   controller -> actuator at 1 kHz: one node a process, and two groups), measured by those scripts' own
-   functions: the marginal wall time of a step of two durations, so that start-up cancels; median
-   [min-max] of ``--repeats``, the four rows interleaved.
-2. **Where a cross-process step goes**: one longer run of each row. Once every node process is up, the
-   CPU time and the voluntary context switches (each one a wake-up: the thread slept and something woke
-   it) of every thread of the runner and of every node process are read from ``/proc`` twice, a
-   ``--window`` apart; the steps in between are the advance of the slowest node's acknowledgements as
-   the runner holds them (the runner's ``ZenohTransport``). Threads named ``rx-*``, ``tx-*``, ``app-*``,
-   ``acc-*``, ``net-*`` are Zenoh's (its runtime's workers); the rest are Python's (the main thread, which
-   steps the nodes and handles the frames, and helpers). Linux only.
+Rows: the procs runs of ``bench_slice.py`` (``scenarios/motor_speed_pid.yaml``, no recording: one node a
+process, and its two process groups) and of ``bench_ring.py`` (the ring plant -> sensor -> controller ->
+actuator at 1 kHz, no recording: one node a process, and two groups), run by those scripts' own
+functions, ``--seconds`` simulated (20 s), ``--repeats`` times, the four rows interleaved.
+
+**Speed in steady stepping**: once every node process is up and stepping, the runner's view of the
+slowest node's acknowledged time (the runner's ``ZenohTransport``) is read twice, ``--window`` seconds
+apart: wall µs per simulated 1 ms step in between. Unlike the marginal of two durations (``bench_ring.py``,
+``bench_slice.py``), start-up does not enter it at all -- on a loaded machine a node process's start-up
+varies by seconds, which swamps a marginal over a few thousand steps.
+
+**Where a cross-process step goes** (the same window of the median repeat): the CPU time and the
+voluntary context switches (each one a wake-up: the thread slept and something woke it) of every thread
+of the runner and of every node process, from ``/proc``. Threads named ``rx-*``, ``tx-*``, ``app-*``,
+``acc-*``, ``net-*`` are Zenoh's (its runtime's workers); the rest are Python's (the main thread, which
+steps the nodes and handles the frames, and helpers). Linux only.
 
 On a shared virtual machine CPU time includes time stolen by the hypervisor and by cache contention:
 compare the rows of one sitting (the load average is printed with each).
@@ -45,14 +49,6 @@ ROWS = {
     "ring, one node a process (5 processes)": ("ring", False),
     "ring, 2 process groups (3 processes)": ("ring", True),
 }
-
-
-def speed(kind: str, groups: bool, d1: float, d2: float) -> float:
-    """Marginal µs per step of one repeat, with the scripts' own measurement."""
-    if kind == "slice":
-        return bench_slice.marginal(SLICE, "groups" if groups else "procs", False, d1, d2, 1)["us"][0]
-    r1, r2 = bench_ring.hil_run(d1, "procs", groups), bench_ring.hil_run(d2, "procs", groups)
-    return (r2["wall"] - r1["wall"]) / (r2["steps"] - r1["steps"]) * 1e6
 
 
 # -- /proc ------------------------------------------------------------------------------------------------
@@ -133,7 +129,8 @@ def where(kind: str, groups: bool, seconds: float, window_s: float) -> dict:
         a, ta, t0 = _snapshot(), leader.acked_ns(), time.perf_counter()
         done.wait(window_s)
         b, tb, t1 = _snapshot(), leader.acked_ns(), time.perf_counter()
-        box.update(a=a, b=b, steps=((tb or 0) - (ta or 0)) / 1e6, wall=t1 - t0, ended=done.is_set())
+        box.update(a=a, b=b, steps=((tb or 0) - (ta or 0)) / 1e6,  # both scenarios step at 1 ms
+                   wall=t1 - t0, ended=done.is_set())
 
     done = threading.Event()
     with _Leader() as leader:
@@ -148,7 +145,7 @@ def where(kind: str, groups: bool, seconds: float, window_s: float) -> dict:
             done.set()
             th.join()
     if "a" not in box or box["ended"] or box["steps"] <= 0:
-        raise RuntimeError(f"{kind}: the run ended before the window did; use a longer --where-seconds")
+        raise RuntimeError(f"{kind}: the run ended before the window did; use a longer --seconds")
     steps, rows = box["steps"], []
     for pid, (name, after) in sorted(box["b"].items(), key=lambda kv: kv[1][0] != "runner"):
         before = box["a"].get(pid, (name, {}))[1]
@@ -168,33 +165,33 @@ def where(kind: str, groups: bool, seconds: float, window_s: float) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=None, help="default 3 (--quick: 1)")
-    ap.add_argument("--quick", action="store_true", help="short runs, one repeat")
-    ap.add_argument("--window", type=float, default=2.0, help="seconds of /proc sampling per row (default 2)")
-    ap.add_argument("--where-seconds", type=float, default=None, help="simulated s of the sampled runs (default 20)")
+    ap.add_argument("--quick", action="store_true", help="shorter runs, one repeat")
+    ap.add_argument("--seconds", type=float, default=None, help="simulated s of each run (default 20; --quick: 8)")
+    ap.add_argument("--window", type=float, default=None, help="wall s sampled in each run (default 3; --quick: 1)")
     ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
     a = ap.parse_args()
     repeats = a.repeats or (1 if a.quick else 3)
-    d1, d2 = (0.1, 0.5) if a.quick else (0.5, 2.0)
-    where_s = a.where_seconds or (8.0 if a.quick else 20.0)
+    seconds = a.seconds or (8.0 if a.quick else 20.0)
+    window = a.window or (1.0 if a.quick else 3.0)
     console.print(f"[bold]bench_procs[/] {machine()}")
 
-    res: dict[str, list[float]] = {k: [] for k in ROWS}
-    loads: dict[str, list[str]] = {k: [] for k in ROWS}
+    res: dict[str, list[dict]] = {k: [] for k in ROWS}
     for rep in range(repeats):
         for name, (kind, groups) in ROWS.items():
-            res[name].append(speed(kind, groups, d1, d2))
-            loads[name].append(load_line().replace("load average ", ""))
-            console.print(f"[dim]repeat {rep + 1}/{repeats} {name}: {res[name][-1]:.0f} µs/step ({load_line()})[/]")
-    t1 = table(f"Across processes: marginal µs per 1 ms step (wall({d2:g} s) - wall({d1:g} s)) / extra steps, "
-               f"no recording; median [min-max] of {repeats}",
+            res[name].append(where(kind, groups, seconds, window))
+            console.print(f"[dim]repeat {rep + 1}/{repeats} {name}: {res[name][-1]['wall_us']:.0f} µs/step "
+                          f"({load_line()})[/]")
+    t1 = table(f"Across processes, steady stepping: wall µs per 1 ms step over {window:g} s of each run "
+               f"({seconds:g} s simulated, no recording); median [min-max] of {repeats}",
                ["variant", "µs / step", "speed (sim s / wall s)", "target", "load average at each repeat"],
-               [(name, spread(xs), f"{1e3 / median(xs):.2f}x", "≥ 3x" if name.startswith("CAN") else "> HELICS zmq",
-                 "; ".join(loads[name])) for name, xs in res.items()])
+               [(name, spread([w["wall_us"] for w in ws]), f"{1e3 / median(w['wall_us'] for w in ws):.2f}x",
+                 "≥ 3x" if name.startswith("CAN") else "> HELICS zmq (bench_ring.py)",
+                 "; ".join(w["load"].replace("load average ", "") for w in ws)) for name, ws in res.items()])
     show(t1)
 
     tables = [t1]
-    for name, (kind, groups) in ROWS.items():
-        w = where(kind, groups, where_s, a.window)
+    for name, ws in res.items():
+        w = sorted(ws, key=lambda w: w["wall_us"])[len(ws) // 2]  # the median repeat
         rows = [(r["process"], f"{r['py']:.0f}", f"{r['zenoh']:.0f}", f"{r['py'] + r['zenoh']:.0f}", f"{r['wakeups']:.1f}")
                 for r in w["rows"]]
         tot = {k: sum(r[k] for r in w["rows"]) for k in ("py", "zenoh", "wakeups")}
