@@ -205,6 +205,7 @@ def main() -> int:
         tables.append(t)
     if a.markdown:
         for t in tables:
+            print(f"{t.title}:\n")
             print(markdown(t))
             print()
     console.print(f"[dim]{load_line()}[/]")
