@@ -2,10 +2,10 @@
 
 ``@ack/<process>``: after each step (and once after start, as step ``t = -1``) a node sends one frame: the
 samples it published in that step, and how far it is — the sequence number of each output and how many
-out-of-bus messages it sent on each device, all cumulative. One message a step, whatever the node
-publishes; a process sends the frames of one tick together (``Frame``). A consumer in another process steps at ``t`` once each producer has acknowledged its last
-step that ``t`` may see and the samples those numbers name have arrived — no central grant, nothing
-depending on arrival order. ``done`` ends a node's run (with an error, or real-time statistics).
+out-of-bus messages it sent on each device, all cumulative. A process sends its nodes' acknowledgements
+together (``Frame``): before it waits on anything, else every few ticks. A consumer in another process
+steps at ``t`` once each producer has acknowledged its last step that ``t`` may see and the samples those
+numbers name have arrived — no central grant, nothing depending on arrival order. ``done`` ends a node's run (with an error, or real-time statistics).
 ``@ctl``: the runner's go (with the real-time start), stop and abort. ``@status/<node>``: what a node has
 been waiting on for a while, so that a stall names it.
 

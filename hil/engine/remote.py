@@ -1,9 +1,11 @@
 """The Zenoh transport: the nodes of a run spread over processes, kept in lockstep without a central round.
 
 Every process runs the same loop (``hil.engine.loop``) over its own nodes. A sample goes to the inputs it
-feeds in this process directly, and to the others and the recorder in its node's frame: after every step
-each node sends one message (``protocol.Ack``) with the step's samples and how far it is (cumulative
-sequence numbers and out-of-bus counts) — one put a step instead of one a sample. (The per-port keys
+feeds in this process directly, and to the others and the recorder in its node's acknowledgement: after
+every step each node adds one (``protocol.Ack``) with the step's samples and how far it is (cumulative
+sequence numbers and out-of-bus counts), and the process sends what it holds in one frame before it waits
+on anything, or after ``BATCH_TICKS`` ticks -- once a tick in lockstep, in batches when it runs ahead, or
+when nobody but the leader reads it. (The per-port keys
 ``hil/<run>/<node>/<port>`` carry samples only while someone outside listens, ``hil bus echo``.) Before a
 local node steps at ``t`` the transport waits, per input fed from another process, for the producer's
 acknowledgement of its last step that ``t`` may see (``t - max(latency, 1)``) and for the samples it
@@ -20,8 +22,9 @@ the start time the leader sends, and reads whatever has arrived.
 Nothing from the bus is trusted as it comes: a frame must carry the run's tag (``hil.bus.auth``), decode
 into its typed struct, come from the process that hosts the node it speaks for, name that node's declared
 outputs and move its sequence numbers and steps forward. Anything else is dropped and counted by reason
-(``dropped``), on a Zenoh thread, without raising: a stray or hostile publisher can neither steer nor stop a
-run, nor crash it.
+(``dropped``), without raising: a stray or hostile publisher can neither steer nor stop a run, nor crash
+it. The leader takes the frames from a Zenoh queue in batches (its Zenoh threads route the run: no Python
+runs on them); followers check theirs in a callback.
 """
 
 from __future__ import annotations
