@@ -5,7 +5,8 @@ samples it published in that step, and how far it is — the sequence number of 
 out-of-bus messages it sent on each device, all cumulative. A process sends its nodes' acknowledgements
 together (``Frame``): before it waits on anything, else every few ticks. A consumer in another process
 steps at ``t`` once each producer has acknowledged its last step that ``t`` may see and the samples those
-numbers name have arrived — no central grant, nothing depending on arrival order. ``done`` ends a node's run (with an error, or real-time statistics).
+numbers name have arrived — no central grant, nothing depending on arrival order. ``done`` ends a node's
+run (with an error, or real-time statistics).
 ``@ctl``: the runner's go (with the real-time start), stop and abort. ``@status/<node>``: what a node has
 been waiting on for a while, so that a stall names it.
 
