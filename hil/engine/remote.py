@@ -1,9 +1,11 @@
 """The Zenoh transport: the nodes of a run spread over processes, kept in lockstep without a central round.
 
 Every process runs the same loop (``hil.engine.loop``) over its own nodes. A sample goes to the inputs it
-feeds in this process directly, and to the others and the recorder in its node's frame: after every step
-each node sends one message (``protocol.Ack``) with the step's samples and how far it is (cumulative
-sequence numbers and out-of-bus counts) — one put a step instead of one a sample. (The per-port keys
+feeds in this process directly, and to the others and the recorder in its node's acknowledgement: after
+every step each node adds one (``protocol.Ack``) with the step's samples and how far it is (cumulative
+sequence numbers and out-of-bus counts), and the process sends what it holds in one frame before it waits
+on anything, or after ``BATCH_TICKS`` ticks -- once a tick in lockstep, in batches when it runs ahead, or
+when nobody but the leader reads it. (The per-port keys
 ``hil/<run>/<node>/<port>`` carry samples only while someone outside listens, ``hil bus echo``.) Before a
 local node steps at ``t`` the transport waits, per input fed from another process, for the producer's
 acknowledgement of its last step that ``t`` may see (``t - max(latency, 1)``) and for the samples it
@@ -20,8 +22,9 @@ the start time the leader sends, and reads whatever has arrived.
 Nothing from the bus is trusted as it comes: a frame must carry the run's tag (``hil.bus.auth``), decode
 into its typed struct, come from the process that hosts the node it speaks for, name that node's declared
 outputs and move its sequence numbers and steps forward. Anything else is dropped and counted by reason
-(``dropped``), on a Zenoh thread, without raising: a stray or hostile publisher can neither steer nor stop a
-run, nor crash it.
+(``dropped``), without raising: a stray or hostile publisher can neither steer nor stop a run, nor crash
+it. The leader takes the frames from a Zenoh queue in batches (its Zenoh threads route the run: no Python
+runs on them); followers check theirs in a callback.
 """
 
 from __future__ import annotations
@@ -54,6 +57,17 @@ STATUS_AFTER_S = 1.0
 LEAD_WINDOW_NS = 200_000_000
 #: Real time: samples may arrive this late (simulated ns) and still be recorded in order.
 REALTIME_SLACK_NS = 50_000_000
+#: Virtual time: a process sends its frame at the latest after this many ticks (and always before it waits).
+BATCH_TICKS = 16
+#: ... or once its oldest unsent acknowledgement is this far behind (simulated): the leader records up to it.
+BATCH_NS = LEAD_WINDOW_NS // 4
+#: A process no other node process waits on (only the leader reads its frames) sends before it waits only
+#: after waiting this long: the leader still learns, within this, where it waits (a stall names the right node).
+HOLD_WAIT_S = 0.02
+#: The leader takes the run's frames from a queue this often while it waits (nobody waits on it per frame).
+LEADER_POLL_S = 0.002
+#: Frames the leader's queue holds before Zenoh waits for it to take them (it takes them every poll).
+LEADER_QUEUE = 1 << 16
 
 
 #: The runner's process in keys (no node or group can be called that).
@@ -140,7 +154,7 @@ class ZenohTransport(LocalTransport):
         self._cond = threading.Condition()
         self._waiting = False
         self.control: protocol.Control | None = None  # the leader's last word (followers)
-        self._status: dict[str, str] = {}  # node -> what it said it waits on (leader)
+        self._status: dict[str, protocol.Status] = {}  # node -> what it said it waits on (leader)
         self.peers = {m.name: _Peer(m) for m in system.members if m.name not in self.local}
         self._by_device: dict[str, list[_Peer]] = {}
         for peer in self.peers.values():
@@ -150,7 +164,11 @@ class ZenohTransport(LocalTransport):
         self._have: dict[str, int] = {}  # source topic -> newest sequence received
         self._subs: list[Any] = []
         self._frame_pub: Any = None
-        self._tick: list[protocol.Ack] = []  # this tick's acknowledgements, sent together
+        self._acks: Any = None  # (leader) the queue of every process's frames
+        self._tick: list[protocol.Ack] = []  # the acknowledgements not sent yet, sent together
+        self._held = 0  # ticks in ``_tick``
+        self._held_since = 0  # the time of the oldest acknowledgement in ``_tick``
+        self._waited_on = True  # (set in wire) a node of another node process waits on this one's frames
         self._hosts: list[NodeHost] = []
         self._outbox: dict[str, list] = {}  # local node -> the samples of its current step
         self._last_progress = time.monotonic()
@@ -191,13 +209,17 @@ class ZenohTransport(LocalTransport):
             self._subs.append(s.declare_subscriber(keys.control_key(run, "ctl"), self._on_control))
             self._subs.append(s.liveliness().declare_subscriber(keys.control_key(run, "alive", RUNNER_KEY),
                                                                 self._on_runner, history=True))
-        if self.leader:
-            self._subs.append(s.declare_subscriber(keys.control_key(run, "ack", "*"), self._on_ack))
+        if self.leader:  # a queue, taken in batches: no Python on a Zenoh thread, no wake-up a frame
+            self._acks = s.declare_subscriber(keys.control_key(run, "ack", "*"), zenoh.handlers.FifoChannel(LEADER_QUEUE))
+            self._subs.append(self._acks)
             # Followers watch it: a partition or a router restart ends their run too, never a hang.
             self._token = s.liveliness().declare_token(keys.control_key(run, "alive", RUNNER_KEY))
         else:
             for proc in sorted({self.system.member(name).process for name in wanted}):
                 self._subs.append(s.declare_subscriber(keys.control_key(run, "ack", _proc_key(proc)), self._on_ack))
+        # Nobody in another node process waits on us: our frames may wait for a batch (the leader reads them).
+        self._waited_on = (any(w.source_node in nodes and w.node not in self.local for w in self.system.wires)
+                           or any(self._by_device.get(dev) for name in nodes for dev in self.system.member(name).exchanges))
         if hosts:
             self._own_key = keys.control_key(run, "ack", _proc_key(hosts[0].member.process))
             self._frame_pub = s.declare_publisher(self._own_key, congestion_control=zenoh.CongestionControl.BLOCK)
@@ -260,7 +282,7 @@ class ZenohTransport(LocalTransport):
         if st.node not in self.peers:
             self._drop("unknown source")
             return
-        self._status[st.node] = f"at t={format_ns(st.t)} it waits for {st.waiting}"
+        self._status[st.node] = st
 
     def _consistent(self, proc: str, ack: protocol.Ack) -> str | None:
         """Why an acknowledgement cannot be genuine (None if it can): it must come from its node's process,
@@ -282,6 +304,9 @@ class ZenohTransport(LocalTransport):
 
     # -- the main thread's side ---------------------------------------------------------------------
     def _pump(self) -> None:
+        if self._acks is not None:
+            while (sample := self._acks.try_recv()) is not None:
+                self._on_ack(sample)
         inbox, have = self._inbox, self._have
         record = self.leader and self.recorder is not None
         feeds = self._feeds
@@ -345,10 +370,14 @@ class ZenohTransport(LocalTransport):
                 reported = True
                 self._put(keys.control_key(self.system.run_id, "status", node),
                           protocol.encode(protocol.Status(node=node, t=t_ns, waiting=what())))
+            holding = bool(self._tick)
+            if holding and (self._waited_on or now - since >= HOLD_WAIT_S):  # whoever waits on us gets what
+                self._send()                                                    # we have before we sleep
+                holding = False
             with self._cond:
                 self._waiting = True
                 if not self._inbox:
-                    self._cond.wait(0.05)
+                    self._cond.wait(LEADER_POLL_S if self.leader else HOLD_WAIT_S if holding else 0.05)
                 self._waiting = False
 
     def _lost(self) -> str:
@@ -362,9 +391,12 @@ class ZenohTransport(LocalTransport):
         laggard = min(live, key=lambda p: -2 if p.acked is None else p.acked)
         m, acked = laggard.member, laggard.acked
         nxt = m.offset_ns if acked is None or acked < m.offset_ns else acked + m.period_ns
-        waiting = self._status.get(m.name)
+        # What it said it waits on, and who still waits (at the step they reported) on what.
+        said = [(f"at t={format_ns(st.t)} it waits for " if name == m.name else f"{name!r} waits at t={format_ns(st.t)} for ")
+                + st.waiting for name, st in sorted(self._status.items(), key=lambda kv: kv[0] != m.name)
+                if name == m.name or self.peers[name].acked is None or self.peers[name].acked < st.t]
         return (f"node {m.name!r} stalled at step t={nxt / 1e9:.6f} s: no progress within "
-                f"{self.system.stall_timeout_s:g} s" + (f"; {waiting}" if waiting else ""))
+                f"{self.system.stall_timeout_s:g} s" + "".join(f"; {w}" for w in said))
 
     def _step_of(self, peer: _Peer, bound_ns: int, node: str, t_ns: int, why: str):
         """(seqs, sent) of ``peer`` as of its last step at or before ``bound_ns``, once it has acknowledged it."""
@@ -390,6 +422,8 @@ class ZenohTransport(LocalTransport):
                            host.name, t_ns)
 
     def remote_sent(self, host: NodeHost, device: str, t_ns: int) -> int:
+        if self._tick and self._by_device.get(device):  # its driver may wait on a peer that waits on us
+            self._send()
         return sum(self._step_of(peer, t_ns - 1, host.name, t_ns, f" (traffic on device {device!r})")[1].get(device, 0)
                    for peer in self._by_device.get(device, ()))
 
@@ -403,13 +437,17 @@ class ZenohTransport(LocalTransport):
     def _ack(self, host: NodeHost, t: int, **kw: Any) -> None:
         node = host.node
         samples, self._outbox[host.name] = self._outbox[host.name], []
+        if not self._tick:
+            self._held_since = t
         self._tick.append(protocol.Ack(node=host.name, t=t, samples=samples,
                                        seqs={p: port.seq for p, port in node.outputs.items()}, sent=host.sent(), **kw))
 
     def _send(self) -> None:
-        """This tick's acknowledgements, in one message."""
+        """The acknowledgements not sent yet, in one message."""
         if self._tick:
-            acks, self._tick = self._tick, []
+            acks, self._tick, self._held = self._tick, [], 0
+            if self.leader and not self._waited_on:  # it records its own samples; nobody else reads them
+                return
             payload = protocol.encode(protocol.Frame(acks=acks))
             self._frame_pub.put(payload, attachment=self._tag(self._own_key, payload))
 
@@ -422,7 +460,11 @@ class ZenohTransport(LocalTransport):
         self._ack(host, t_ns)
 
     def after_tick(self, t_ns: int) -> None:
-        self._send()
+        # Virtual time: a process that runs ahead sends every BATCH_TICKS ticks; one that is waited on
+        # sends when it waits itself (``_wait``), i.e. every tick in lockstep.
+        self._held += 1
+        if not self.virtual or self._held >= BATCH_TICKS or t_ns - self._held_since >= BATCH_NS:
+            self._send()
         if not self.leader:
             if self._runner_gone:  # real time waits on nothing: look every tick
                 self._check_runner()
