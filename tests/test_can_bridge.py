@@ -40,7 +40,7 @@ def test_ports_follow_the_dbc_node():
                    NodeContext("br", devices=emulated_devices(CAN0)))
     br.setup()
     assert set(br.inputs) == {"MotorCommand.Voltage", "MotorCommand.Enable"}
-    assert {n for n in br.outputs if n not in ("stats", "log")} == {"EncoderFeedback.Count", "EncoderFeedback.Fault",
+    assert {n for n in br.outputs if n not in ("stats", "bus_state", "log")} == {"EncoderFeedback.Count", "EncoderFeedback.Fault",
                                                         "EncoderFeedback.Counter", "EncoderFeedback.stamp"}
     assert br.inputs["MotorCommand.Voltage"].unit == "V"
     assert br.outputs["EncoderFeedback.Count"].unit == "counts"

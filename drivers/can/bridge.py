@@ -10,7 +10,13 @@ Bad frames are counted, never fatal (the ``stats`` attribute, and the ``stats`` 
 ``ignored`` (in the DBC but not in ``rx``), ``wrong_length`` (DLC differs from the DBC), ``decode_error``;
 error frames are skipped. The ``stats`` record also carries the bus counters of the device
 (:data:`hil.drivers.can.port.BUS_COUNTERS`: undecodable datagrams, frames from outside the run, restamped,
-FD and error frames), and the warnings the device raises go to the ``log`` output.
+FD and error frames; on an emulated bus with a bitrate :data:`~hil.drivers.can.port.MEDIUM_COUNTERS`: bus
+errors, error-passive and bus-off entries, recoveries, TEC and REC) and, when the bit rate is known,
+``bus_load``: the fraction of the time since the previous ``stats`` the wire was busy (``bounds`` checks it:
+``signal: bridge/stats.fields.bus_load``). Every change of the device's error state is published on ``bus_state``
+(``state``: ``error_active``, ``error_passive`` or ``bus_off``; ``tec``, ``rec``; ``t``, when it changed). FD
+messages (DBC ``VFrameFormat`` ``StandardCAN_FD``/``ExtendedCAN_FD``) go out as FD frames, with BRS as the
+DBC's ``CANFD_BRS`` says. The warnings the device raises go to the ``log`` output.
 
 Encoding is strict: the bridge checks every value against the signal's DBC range itself (then encodes with
 ``strict=False``, which is cantools' ``strict=True`` less its 4 us range check) and re-encodes with
@@ -40,14 +46,26 @@ _KEY_EXT = 1 << 29
 
 
 class _Tx:
-    __slots__ = ("message", "signals", "msg", "arbitration_id", "is_extended_id", "is_fd")
+    __slots__ = ("message", "signals", "msg", "arbitration_id", "is_extended_id", "is_fd", "brs")
 
-    def __init__(self, message: Any, signals: list[tuple[str, Any, float | None, float | None, float | None]]):
+    def __init__(self, message: Any, signals: list[tuple[str, Any, float | None, float | None, float | None]],
+                 brs: bool = False):
         self.message = message
         self.signals = signals  # (name, input port, initial, minimum, maximum)
         self.arbitration_id = message.frame_id
         self.is_extended_id = bool(message.is_extended_frame)
         self.is_fd = bool(message.is_fd)
+        self.brs = self.is_fd and brs
+
+
+def bit_rate_switch(message: Any, db: Any) -> bool:
+    """A CAN FD message's BRS flag: its DBC attribute ``CANFD_BRS`` (Vector's), else the attribute's default,
+    else set (Vector's default for an FD message)."""
+    attrs = message.dbc.attributes if message.dbc is not None else {}
+    if "CANFD_BRS" in attrs:
+        return str(attrs["CANFD_BRS"].value) == "1"
+    definition = (db.dbc.attribute_definitions if db.dbc is not None else {}).get("CANFD_BRS")
+    return definition is None or str(definition.default_value) != "0"
 
 
 class _Rx:
@@ -128,14 +146,17 @@ class CanBridge(Node):
                 if s.raw_initial is not None:
                     initial = float(s.raw_to_scaled(s.raw_initial, decode_choices=False))
                 signals.append((s.name, port, initial, s.minimum, s.maximum))
-            self._tx.append(_Tx(m, signals))
+            self._tx.append(_Tx(m, signals, bit_rate_switch(m, self.db)))
         self.stats_out = self.output("stats", Record)
+        #: The device's error state at each change (``state``: error_active / error_passive / bus_off, TEC, REC).
+        self.bus_state_out = self.output("bus_state", Record)
         self._stats_period = to_ns(p.stats_period)
         self._next_stats: int | None = None
         self.port: CanPort = self.device(p.device, "can")
 
     def start(self, t_ns: int) -> None:
         self._next_stats = t_ns + self._stats_period if self._stats_period > 0 else None
+        self._load_from = (t_ns, self.port.busy_ns(t_ns) or 0)
 
     def step(self, t_ns: int) -> None:
         stats = self.stats
@@ -162,10 +183,15 @@ class CanBridge(Node):
             for name, value in values.items():
                 ports[name].publish(value=float(value))
             entry.stamp.publish(value=frame.timestamp)
+        port = self.port
+        if port.state_changes:
+            for at, state, tec, rec in port.state_changes:
+                self.bus_state_out.publish(fields={"t": at / 1e9, "state": state, "tec": tec, "rec": rec})
+            port.state_changes.clear()
         for tx in self._tx:
             self._send(tx, t_ns)
         if self._next_stats is not None and t_ns >= self._next_stats:
-            self._publish_stats()
+            self._publish_stats(t_ns)
             while self._next_stats <= t_ns:
                 self._next_stats += self._stats_period
 
@@ -208,13 +234,20 @@ class CanBridge(Node):
                 return
             self.stats["encode_clamped"] += 1
         frame = can.Message(
-            arbitration_id=tx.arbitration_id, is_extended_id=tx.is_extended_id, is_fd=tx.is_fd, data=data, check=False
+            arbitration_id=tx.arbitration_id, is_extended_id=tx.is_extended_id, is_fd=tx.is_fd,
+            bitrate_switch=tx.brs, data=data, check=False
         )
         if self.port.send(frame, t_ns):
             self.stats["sent"] += 1
         else:
             self.stats["send_errors"] += 1
 
-    def _publish_stats(self) -> None:
-        self.stats_out.publish(fields={**self.stats, **self.port.bus_stats()})
+    def _publish_stats(self, t_ns: int) -> None:
+        fields = {**self.stats, **self.port.bus_stats()}
+        busy = self.port.busy_ns(t_ns)
+        if busy is not None:  # the bus load since the last stats: busy time of the wire over elapsed time
+            t0, busy0 = self._load_from
+            fields["bus_load"] = (busy - busy0) / (t_ns - t0) if t_ns > t0 else 0.0
+            self._load_from = (t_ns, busy)
+        self.stats_out.publish(fields=fields)
 

@@ -29,22 +29,85 @@ import msgspec
 
 from hil.bus.schemas import Log
 from hil.devices import DeviceKind, ResolvedDevice, RunInfo, counters_path
+from hil.time import Duration
+from hil.time.duration import to_ns
 
-from .port import CanPort, log_path
+from .logs import FORMATS
+from .port import MARK, CanPort, log_path
+
+FAULT_KINDS = ("bit_errors", "babbling")
+
+
+class CanFault(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    """A fault of an emulated bus with a bitrate, over ``[at, until)`` of simulated time (see :mod:`.medium`)."""
+
+    #: ``bit_errors``: each bit of a transmission is flipped with probability ``rate`` (seeded), of every
+    #: sender or only ``node``'s; ``babbling``: a node outside the run sends frame ``id`` back to back.
+    kind: str
+    at: Duration = 0
+    until: Duration | None = None
+    rate: float = 0.0
+    node: str | None = None
+    id: int = 0
+    extended: bool = False
+    data: list[int] = msgspec.field(default_factory=lambda: [0] * 8)
+
+    def __post_init__(self) -> None:
+        if self.kind not in FAULT_KINDS:
+            raise ValueError(f"CAN fault kind {self.kind!r} is not one of {', '.join(FAULT_KINDS)}")
+        if not 0.0 <= self.rate <= 1.0:
+            raise ValueError(f"bit error rate must be in [0, 1], got {self.rate}")
+        if self.kind == "bit_errors" and self.rate == 0:
+            raise ValueError("bit_errors needs a rate above 0 (a probability per bit, e.g. 1e-4)")
+        if not 0 <= self.id < (1 << 29 if self.extended else 1 << 11):
+            raise ValueError(f"id 0x{self.id:X} does not fit a {'29' if self.extended else '11'}-bit identifier")
+        if len(self.data) > 8 or any(not 0 <= b < 256 for b in self.data):
+            raise ValueError("data: at most 8 bytes, each 0..255")
+        if self.until is not None and to_ns(self.until) <= to_ns(self.at):
+            raise ValueError("until must be after at")
 
 
 class CanConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     #: ``emulated``, or the python-can interface of the real bus (``socketcan``, ``pcan``, ``kvaser`` ...).
     can: str
     channel: str | None = None
+    #: Nominal bit rate. On an emulated bus it turns on the medium (virtual time): wire time, arbitration,
+    #: bus load, errors; without it the emulated bus is ideal (every frame arrives at the next step).
     bitrate: int | None = None
+    #: CAN FD data-phase bit rate (frames with BRS); default: the nominal rate.
+    data_bitrate: int | None = None
     fd: bool = False
+    #: Faults of an emulated bus (needs ``bitrate``).
+    faults: list[CanFault] = []
+    #: Log formats each node's handle writes (``log`` candump, ``asc`` Vector ASCII, ``blf`` Vector binary).
+    logs: list[str] = msgspec.field(default_factory=lambda: ["log"])
     #: Extra keyword arguments for ``can.Bus(...)``.
     options: dict[str, Any] = {}
     #: Emulated only: open the bus to processes outside the run on this host (a loopback ``udp_multicast``
     #: group in every layout, where ``hil run`` says at start), e.g. a python-can script playing an ECU.
     outside_peers: bool = False
 
+    def __post_init__(self) -> None:
+        for b in (self.bitrate, self.data_bitrate):
+            if b is not None and not 0 < b <= 20_000_000:
+                raise ValueError(f"bit rate {b} is not in (0, 20000000] bit/s")
+        if self.faults and (self.can != "emulated" or self.bitrate is None):
+            raise ValueError("faults need an emulated bus with a bitrate")
+        for f in self.logs:
+            if f not in FORMATS:
+                raise ValueError(f"log format {f!r} is not one of {', '.join(FORMATS)}")
+
+
+def medium_settings(config: CanConfig) -> dict[str, Any] | None:
+    """What :class:`~hil.drivers.can.medium.Medium` needs of an emulated bus, times in ns (None: no bitrate)."""
+    if config.bitrate is None:
+        return None
+    faults = []
+    for f in config.faults:
+        faults.append({"kind": f.kind, "at": to_ns(f.at), "until": to_ns(f.until) if f.until is not None else 1 << 62,
+                       "rate": f.rate, "node": None if f.node is None else MARK + f.node, "id": f.id,
+                       "extended": f.extended, "data": list(f.data)})
+    return {"bitrate": config.bitrate, "data_bitrate": config.data_bitrate, "faults": faults}
 
 class CanDevice(DeviceKind):
     name = "can"
@@ -53,16 +116,18 @@ class CanDevice(DeviceKind):
     def resolve(self, device: str, config: CanConfig, run: RunInfo) -> dict[str, Any]:
         options = dict(config.options)
         if config.can != "emulated":
+            if config.data_bitrate is not None:
+                options.setdefault("data_bitrate", config.data_bitrate)
             return {"interface": config.can, "channel": config.channel, "bitrate": config.bitrate, "fd": config.fd,
-                    "options": options}
+                    "options": options, "logs": list(config.logs)}
+        common = {"bitrate": None, "fd": config.fd, "medium": medium_settings(config), "logs": list(config.logs)}
         if run.layout == "inproc" and not config.outside_peers:
             options.setdefault("preserve_timestamps", True)
-            return {"interface": "hil_virtual", "channel": f"hil-{run.run_id}-{device}", "bitrate": None,
-                    "fd": config.fd, "options": options}
+            return {"interface": "hil_virtual", "channel": f"hil-{run.run_id}-{device}", **common, "options": options}
         h = hashlib.sha256(f"{run.run_id}/{device}".encode()).digest()
         options.setdefault("port", 20000 + int.from_bytes(h[3:5], "big") % 20000)
-        return {"interface": "hil_udp_multicast", "channel": f"239.{h[0]}.{h[1]}.{h[2] or 1}", "bitrate": None,
-                "fd": config.fd, "options": options}
+        return {"interface": "hil_udp_multicast", "channel": f"239.{h[0]}.{h[1]}.{h[2] or 1}", **common,
+                "options": options}
 
     def handle(self, device: ResolvedDevice, node: Any, *, log: bool = True) -> CanPort:
         if "log" not in node.outputs:  # the port's warnings (outside senders, stale stamps) go to the node's log
@@ -70,7 +135,8 @@ class CanDevice(DeviceKind):
         return CanPort(device.name, device.settings, clock=node.ctx.clock,
                        log_path=log_path(node, device.name) if log else None, owner=node.name,
                        warn=lambda text: node.log(text, "warning"), now=lambda: node.now_ns,
-                       counters_path=counters_path(node, device.name))
+                       counters_path=counters_path(node, device.name), seed=node.ctx.seed,
+                       log_formats=tuple(device.settings.get("logs") or ("log",)))
 
     def joins(self, device: ResolvedDevice) -> str | None:
         s = device.settings

@@ -44,7 +44,11 @@ from typing import Any
 import can
 
 from hil.devices import write_counters
+from hil.drivers.can.logs import open_logs
+from hil.drivers.can.medium import Medium
+from hil.drivers.can.wire import message_bits, wire_ns
 from hil.node import Exchange, NodeError, StallError
+
 
 #: Interfaces that deliver every frame back to its sender (own echoes are filtered by ID, or by mark).
 ECHOING_INTERFACES = frozenset({"udp_multicast", "hil_udp_multicast"})
@@ -58,6 +62,10 @@ LOG_EPOCH = 946_684_800
 #: Counters of the bus itself (the node's own, such as decode errors, are the node's); not ``echoes``, which
 #: depend on the layout (udp_multicast echoes, the virtual bus does not), so that recordings stay identical.
 BUS_COUNTERS = ("bad_packets", "outside", "restamped", "fd_frames", "fd_dropped", "error_frames")
+#: Counters of an emulated bus with a bitrate (:mod:`.medium`): bus errors, state changes, frames dropped at
+#: bus-off, the longest arbitration queue, and the node's error counters at the last step.
+MEDIUM_COUNTERS = ("bus_errors", "error_passive", "bus_off", "recovered", "bus_off_dropped", "queued_max",
+                   "tec", "rec")
 _unnamed = itertools.count(1)
 
 
@@ -103,6 +111,8 @@ class CanPort(Exchange):
         warn: Callable[[str], None] | None = None,
         now: Callable[[], int] | None = None,
         counters_path: str | None = None,
+        seed: int = 0,
+        log_formats: tuple[str, ...] = ("log",),
     ):
         super().__init__(device)
         self.config = dict(config)
@@ -130,7 +140,21 @@ class CanPort(Exchange):
         self._batch: list[can.Message] = []
         self._early: list[can.Message] = []  # read from the bus, stamped at or after the step being synced
         self._synced = False
-        self._writer: can.CanutilsLogWriter | None = None
+        self._writers: list[can.io.generic.MessageWriter] = []
+        self._log_formats = tuple(log_formats)
+        self._seed = seed
+        medium = self.config.get("medium")
+        #: The emulated bus as this node sees it (virtual time, a bitrate given); None otherwise.
+        self.medium: Medium | None = None
+        if medium and not self.realtime:
+            self.medium = Medium(self.mark, bitrate=medium["bitrate"], data_bitrate=medium.get("data_bitrate"),
+                                 faults=medium.get("faults", ()), seed=seed, device=device)
+            self.stats.update(dict.fromkeys(MEDIUM_COUNTERS, 0))
+        #: Nominal and data bit rates for the bus load (from the device's ``bitrate``), if known.
+        self.bitrate = int((medium or {}).get("bitrate") or self.config.get("bitrate") or 0) or None
+        self.data_bitrate = (medium or {}).get("data_bitrate") or (self.config.get("options") or {}).get("data_bitrate")
+        self._seen_ns = 0  # real time / real bus: wire time of the frames this port saw
+        self.state_changes: list[tuple[int, str, int, int]] = []  # (t_ns, state, tec, rec), the node takes them
 
     def open(self) -> "CanPort":
         """Open the bus (and the candump log); :class:`NodeError` when the hardware is missing."""
@@ -138,7 +162,7 @@ class CanPort(Exchange):
         nowait = getattr(self.bus, "recv_nowait", None)
         self._recv_nowait = nowait if nowait is not None else self._bus_recv_nowait
         if self._log_path is not None:
-            self._writer = can.CanutilsLogWriter(self._log_path, channel=self.device)
+            self._writers = open_logs(self._log_path, self._log_formats, self.device)
         return self
 
     # -- virtual time ------------------------------------------------------------------------------
@@ -152,7 +176,9 @@ class CanPort(Exchange):
         count alone then takes a current-step frame in place of a late earlier one.
         """
         needed = others_sent + (self.sent if self.echoes else 0)
-        batch = self._batch if self._synced else []  # sync twice without receive: keep what was taken
+        kept = self._batch if self._synced else []  # sync twice without receive: keep what was taken
+        medium = self.medium if t_ns is not None else None
+        batch = [] if medium is not None else kept
         limit = None if t_ns is None else t_ns / 1e9
         if self._early:
             early, self._early = self._early, []
@@ -204,7 +230,16 @@ class CanPort(Exchange):
                 self.stats["echoes"] += 1
             else:
                 batch.append(msg)
-        batch.sort(key=_arbitration_id)  # stable: one sender per ID keeps each ID's own order
+        if medium is not None:
+            add = medium.add
+            for msg in batch:
+                add(msg, msg.channel, round(msg.timestamp * 1e9))
+            batch = kept + medium.advance(t_ns)  # in wire order, stamped when they left the wire
+            if medium.changes:
+                self.state_changes.extend(medium.changes)
+                medium.changes.clear()
+        else:
+            batch.sort(key=_arbitration_id)  # stable: one sender per ID keeps each ID's own order
         self._batch = batch
         self._synced = True
 
@@ -255,9 +290,24 @@ class CanPort(Exchange):
         return getattr(self.bus, "fd_dropped", 0)
 
     def bus_stats(self) -> dict[str, int]:
-        """The bus counters (:data:`BUS_COUNTERS`), for a node's ``stats`` record."""
-        self.stats["fd_dropped"] = self._fd_dropped()
-        return {k: self.stats[k] for k in BUS_COUNTERS}
+        """The bus counters (:data:`BUS_COUNTERS`, and :data:`MEDIUM_COUNTERS` on a medium), for a node's
+        ``stats`` record."""
+        stats = self.stats
+        stats["fd_dropped"] = self._fd_dropped()
+        medium = self.medium
+        if medium is None:
+            return {k: stats[k] for k in BUS_COUNTERS}
+        stats.update(medium.stats)
+        me = medium.counters()
+        stats["tec"], stats["rec"] = me.tec, me.rec
+        return {k: stats[k] for k in BUS_COUNTERS + MEDIUM_COUNTERS}
+
+    def busy_ns(self, t_ns: int) -> int | None:
+        """How long the bus was busy before ``t_ns`` (the medium's wire), or the wire time of the frames this
+        port saw (real time, a real bus with a known ``bitrate``); None without a bitrate."""
+        if self.medium is not None:
+            return self.medium.busy_ns(t_ns)
+        return self._seen_ns if self.bitrate is not None else None
 
     # -- node side ---------------------------------------------------------------------------------
     def receive(self) -> list[can.Message]:
@@ -268,14 +318,16 @@ class CanPort(Exchange):
             batch = self._drain()
         stats = self.stats
         stats["received"] += len(batch)
-        writer = self._writer
-        logged = [] if writer is not None else None
+        logged = [] if self._writers else None
         arrival = None
+        count_wire = self.medium is None and self.bitrate is not None
         for msg in batch:
             if msg.is_fd:
                 stats["fd_frames"] += 1
             if msg.is_error_frame:
                 stats["error_frames"] += 1
+            elif count_wire:
+                self._seen_ns += wire_ns(message_bits(msg), self.bitrate, self.data_bitrate)
             channel = msg.channel
             if self.marked and type(channel) is str and channel.startswith(MARK):
                 at = msg.timestamp  # a hil frame: stamped with the simulated time it was sent at
@@ -290,7 +342,7 @@ class CanPort(Exchange):
             for _, msg in logged:
                 msg.channel = self.device
                 msg.is_rx = True
-            logged.sort(key=_first)  # the log goes in time order (the batch is in ID order)
+            logged.sort(key=_first)  # the log goes in time order (a batch without a medium is in ID order)
             for at, msg in logged:
                 self._log(msg, at)
         if self._warned < len(self.warnings):
@@ -301,10 +353,11 @@ class CanPort(Exchange):
         return batch
 
     def _log(self, msg: can.Message, at_s: float) -> None:
-        """One line of the candump log, at ``LOG_EPOCH + at_s`` (the frame itself keeps its timestamp)."""
+        """One entry in each log, at ``LOG_EPOCH + at_s`` (the frame itself keeps its timestamp)."""
         stamp, msg.timestamp = msg.timestamp, LOG_EPOCH + at_s
         try:
-            self._writer.on_message_received(msg)
+            for writer in self._writers:
+                writer.on_message_received(msg)
         finally:
             msg.timestamp = stamp
 
@@ -331,6 +384,10 @@ class CanPort(Exchange):
         A failed send (adapter buffer full, bus off) is counted in ``stats["send_errors"]``, not raised:
         the frame did not reach the bus, so it is not counted as sent either.
         """
+        medium = self.medium
+        if medium is not None and medium.bus_off(t_ns):  # a controller that is bus-off sends nothing
+            self.stats["send_errors"] += 1
+            return False
         msg.timestamp = t_ns / 1e9
         msg.is_rx = False
         msg.channel = self.mark  # on the wire: who sent it (see the module docstring)
@@ -344,7 +401,14 @@ class CanPort(Exchange):
         self.sent += 1
         self.stats["sent"] += 1
         self._own_ids.add(msg.arbitration_id | (msg.is_extended_id << 29))
-        if self._writer is not None:
+        if medium is not None:  # a copy: the caller may reuse its message
+            medium.add(can.Message(timestamp=msg.timestamp, arbitration_id=msg.arbitration_id,
+                                   is_extended_id=msg.is_extended_id, is_remote_frame=msg.is_remote_frame,
+                                   channel=self.mark, dlc=msg.dlc, data=bytes(msg.data), is_fd=msg.is_fd,
+                                   bitrate_switch=msg.bitrate_switch, check=False), self.mark, t_ns)
+        elif self.bitrate is not None:
+            self._seen_ns += wire_ns(message_bits(msg), self.bitrate, self.data_bitrate)
+        if self._writers:
             self._log(msg, msg.timestamp)
         return True
 
@@ -360,12 +424,12 @@ class CanPort(Exchange):
                 bus.shutdown()
             except Exception:  # pragma: no cover - best effort at stop
                 pass
-        if self._writer is not None:
+        writers, self._writers = self._writers, []
+        for writer in writers:
             try:
-                self._writer.stop()
+                writer.stop()
             except Exception:  # pragma: no cover
                 pass
-            self._writer = None
         if counters is not None:
             path, self._counters_path = self._counters_path, None
             write_counters(path, counters, self.warnings)

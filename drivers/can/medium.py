@@ -1,0 +1,283 @@
+"""The emulated CAN bus as a medium in virtual time: arbitration, wire time, bus load, errors, bus-off.
+
+Every :class:`~hil.drivers.can.port.CanPort` on an emulated bus with a ``bitrate`` keeps a replica of the
+medium: it sees every frame of the run with the simulated time it was sent at (its own and, after
+``sync``, every other node's), so each replica plays the same bus and reaches the same result in every
+process layout. The bus is one wire:
+
+* When it is idle, every pending frame contends and the lowest arbitration ID wins (a standard frame
+  before an extended one with the same base ID); ties between senders of one ID go by sender name. The
+  winner holds the wire for its bits (:mod:`.wire`: stuff bits, FD data phase at ``data_bitrate``), the
+  others wait: a saturated bus queues frames and delays them. A frame is delivered, stamped with the time
+  its last bit left the wire, at the first step at or after it.
+* Arbitration at time ``a`` needs every frame sent at or before ``a``; at a step ``T`` a replica holds the
+  frames sent before ``T``, so it decides every transmission that starts before ``T`` and no other.
+* Faults (``faults`` of the device): ``bit_errors`` (a bit-error rate, optionally of one sender's
+  frames) corrupts a transmission at a seeded random bit: an error frame follows, the sender's TEC rises
+  by 8 and every receiver's REC by 1 (:mod:`.errors`), and the controller retransmits. ``babbling``: a
+  node outside the run (a "babbling idiot") sends one frame back to back during its window, winning every
+  arbitration it has the priority for. A sender whose TEC passes 255 goes bus-off: its pending frames are
+  dropped, it sends nothing, and after 128 x 11 bit times it is error-active again with both counters 0.
+* Load: the wire's busy time (frames, error frames, intermission) up to any time before the last step.
+
+Random draws come from the run's seed and the device name, one per attempt when a bit-error rate
+applies, in wire order: the same in every replica and layout.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import random
+from collections import deque
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import can
+
+from .errors import BUS_OFF, ERROR_PASSIVE, FaultConfinement, bus_error_frame, state_frame
+from .wire import BUS_OFF_RECOVERY_BITS, ERROR_FRAME_BITS, SUSPEND_BITS, TRAILER_BITS, bits_ns, message_bits, wire_ns
+
+#: The sender name of a babbler's frames and the channel of the frames the bus itself makes (error frames).
+BABBLER = "hil:babbler"
+BUS = "hil:"
+_NEVER = 1 << 62
+
+
+def priority(msg: can.Message) -> int:
+    """Arbitration order as an integer (lower wins): base ID, then RTR/SRR, IDE, the extended ID, RTR."""
+    rtr = 1 if (msg.is_remote_frame and not msg.is_fd) else 0
+    aid = msg.arbitration_id
+    if msg.is_extended_id:
+        return ((aid >> 18) << 21) | (1 << 20) | (1 << 19) | ((aid & 0x3FFFF) << 1) | rtr
+    return (aid << 21) | (rtr << 20)
+
+
+class Medium:
+    """One replica of an emulated bus, seen from node ``me`` (see the module docstring).
+
+    ``add(msg, sender, t_ns)`` a frame sent on the bus; ``advance(T)`` decides the wire up to ``T`` and
+    returns what ``me`` receives up to ``T`` (frames of others, error frames, its state changes);
+    ``bus_off(T)`` whether ``me`` may not send at ``T``; ``busy_ns(T)`` the wire's busy time before ``T``.
+    """
+
+    def __init__(self, me: str, *, bitrate: int, data_bitrate: int | None = None,
+                 faults: Iterable[Mapping[str, Any]] = (), seed: int = 0, device: str = "") -> None:
+        if bitrate <= 0:
+            raise ValueError(f"bitrate must be positive, not {bitrate}")
+        self.me = me
+        self.bitrate = int(bitrate)
+        self.data_bitrate = int(data_bitrate) if data_bitrate else None
+        self.faults = [dict(f) for f in faults]
+        self.rng = random.Random(f"{seed}/{device}")  # str seeds are hashed the same in every process
+        self.nodes: dict[str, FaultConfinement] = {me: FaultConfinement()}
+        self._incoming: list[tuple[int, int, str, int, can.Message]] = []  # (t_send, seq, sender, prio, msg)
+        self._ready: list[tuple[int, str, int, int, can.Message]] = []  # (prio, sender, seq, t_send, msg)
+        self._seq = 0
+        self._free_at = 0  # the wire is idle from then on
+        self._not_before: dict[str, int] = {}  # error-passive senders wait 8 bits after their frame or error
+        self._bus_off: dict[str, tuple[int, int]] = {}  # sender -> (since, recovers at)
+        self._discard_before: dict[str, int] = {}  # frames a sender had pending when it went bus-off
+        self._deliver: deque[tuple[int, can.Message]] = deque()
+        self._busy = 0  # busy ns of every transmission decided so far
+        self._last_end = 0
+        self.changes: list[tuple[int, str, int, int]] = []  # me: (t_ns, state, tec, rec)
+        self.stats = {"bus_errors": 0, "error_passive": 0, "bus_off": 0, "recovered": 0, "bus_off_dropped": 0,
+                      "queued_max": 0}
+        self._babblers = [f for f in self.faults if f["kind"] == "babbling"]
+        self._bit_errors = [f for f in self.faults if f["kind"] == "bit_errors"]
+        self._babble_msgs = {id(f): can.Message(arbitration_id=int(f.get("id", 0)),
+                                                is_extended_id=bool(f.get("extended", False)),
+                                                data=bytes(f.get("data", bytes(8))), channel=BABBLER, check=False)
+                             for f in self._babblers}
+
+    # -- input ---------------------------------------------------------------------------------------
+    def add(self, msg: can.Message, sender: str, t_ns: int) -> None:
+        """A frame ``sender`` sent at ``t_ns`` (the sender's own replica adds it at send, the others after sync)."""
+        if t_ns < self._discard_before.get(sender, -1):
+            return  # it was pending when its sender went bus-off
+        self.nodes.setdefault(sender, FaultConfinement())
+        self._seq += 1
+        heapq.heappush(self._incoming, (t_ns, self._seq, sender, priority(msg), msg))
+
+    def bus_off(self, t_ns: int) -> bool:
+        """Whether ``me`` is off the bus at ``t_ns`` (after ``advance(t_ns)``)."""
+        off = self._bus_off.get(self.me)
+        return off is not None and off[0] <= t_ns < off[1]
+
+    @property
+    def state(self) -> str:
+        return self.nodes[self.me].state
+
+    def counters(self) -> FaultConfinement:
+        return self.nodes[self.me]
+
+    def busy_ns(self, t_ns: int) -> int:
+        """Busy time of the wire before ``t_ns`` (every transmission starting before it is decided)."""
+        return self._busy - max(0, self._last_end - t_ns)
+
+    # -- the wire --------------------------------------------------------------------------------------
+    def advance(self, t_ns: int) -> list[can.Message]:
+        """Decide every transmission that starts before ``t_ns``; what ``me`` receives up to ``t_ns``."""
+        incoming, ready = self._incoming, self._ready
+        while True:
+            a = self._free_at
+            if not ready:
+                nxt = incoming[0][0] if incoming else _NEVER
+                nxt = min(nxt, self._next_babble(a))
+                a = max(a, nxt)
+            if a >= t_ns:
+                break
+            self._recoveries(a)
+            while incoming and incoming[0][0] <= a:
+                t_send, seq, sender, prio, msg = heapq.heappop(incoming)
+                if t_send < self._discard_before.get(sender, -1):
+                    continue
+                heapq.heappush(ready, (prio, sender, seq, t_send, msg))
+            if len(ready) > self.stats["queued_max"]:
+                self.stats["queued_max"] = len(ready)
+            winner = self._arbitrate(a)
+            if winner is None:  # only suspended (error-passive) senders or a babbler outside its window
+                wait = min([t for s, t in self._not_before.items() if t > a] + [self._next_babble(a + 1), _NEVER])
+                if incoming:
+                    wait = min(wait, incoming[0][0])
+                if wait >= _NEVER:
+                    break
+                self._free_at = max(a + 1, wait)
+                continue
+            self._transmit(a, *winner)
+        self._recoveries(t_ns)
+        out = []
+        deliver = self._deliver
+        while deliver and deliver[0][0] <= t_ns:
+            out.append(deliver.popleft()[1])
+        return out
+
+    def _next_babble(self, a: int) -> int:
+        """When a babbler next wants the bus, from ``a`` on."""
+        best = _NEVER
+        for f in self._babblers:
+            start = max(a, f["at"], self._not_before.get(BABBLER, 0))
+            off = self._bus_off.get(BABBLER)
+            if off is not None and off[0] <= start < off[1]:
+                start = off[1]
+            if start < f["until"]:
+                best = min(best, start)
+        return best
+
+    def _arbitrate(self, a: int) -> tuple[str, can.Message, tuple | None] | None:
+        """The frame that wins the bus at ``a``: (sender, frame, its ready entry, taken off the heap; None
+        for a babbler's)."""
+        ready = self._ready
+        skipped, found = [], None
+        while ready:
+            entry = heapq.heappop(ready)
+            if self._not_before.get(entry[1], 0) > a:  # an error-passive sender still suspended
+                skipped.append(entry)
+                continue
+            found = entry
+            break
+        for e in skipped:
+            heapq.heappush(ready, e)
+        if self._babblers and self._next_babble(a) == a:
+            for f in self._babblers:
+                if f["at"] <= a < f["until"]:
+                    msg = self._babble_msgs[id(f)]
+                    if found is None or priority(msg) < found[0]:
+                        if found is not None:
+                            heapq.heappush(ready, found)
+                        return BABBLER, msg, None
+        if found is None:
+            return None
+        return found[1], found[4], found
+
+    def _transmit(self, a: int, sender: str, msg: can.Message, entry: tuple | None) -> None:
+        """One transmission attempt starting at ``a``: a frame on the wire, or an error frame and a retry."""
+        node = self.nodes.setdefault(sender, FaultConfinement())
+        esi = msg.is_fd and node.passive
+        bits = message_bits(msg if esi == msg.error_state_indicator else _with_esi(msg, esi))
+        rate = sum(f["rate"] for f in self._bit_errors
+                   if f["at"] <= a < f["until"] and f.get("node") in (None, sender))
+        error_at = None
+        if rate > 0:
+            u = self.rng.random()
+            pos = 0 if rate >= 1 else int(math.log1p(-u) / math.log1p(-rate))
+            if pos < bits.total - 10:  # up to the ACK delimiter (an error in EOF is not modelled)
+                error_at = pos
+        me = self.nodes[self.me]
+        listening = sender != self.me and not self.bus_off(a)
+        if error_at is None:
+            end = a + wire_ns(bits, self.bitrate, self.data_bitrate)
+            self._change(sender, node.transmitted(), end)
+            if listening:
+                self._deliver.append((end, _delivered(msg, end, esi)))
+                self._change(self.me, me.received(), end)
+        else:
+            self.stats["bus_errors"] += 1
+            head = bits.arbitration - TRAILER_BITS  # the bits before the data phase (all of them without BRS)
+            if bits.data and error_at >= head:
+                sent_ns = bits_ns(head, self.bitrate) + bits_ns(error_at + 1 - head, self.data_bitrate or self.bitrate)
+            else:
+                sent_ns = bits_ns(error_at + 1, self.bitrate)
+            end = a + sent_ns + bits_ns(ERROR_FRAME_BITS, self.bitrate)
+            if entry is not None:
+                heapq.heappush(self._ready, entry)  # retransmitted (unless its sender goes bus-off now)
+            new = node.transmit_error()
+            if sender == self.me:
+                self._deliver.append((end, bus_error_frame(end, me, transmitting=True, channel=BUS)))
+            self._change(sender, new, end)
+            if listening:
+                new = me.receive_error()
+                self._deliver.append((end, bus_error_frame(end, me, transmitting=False, channel=BUS)))
+                self._change(self.me, new, end)
+        if node.state == ERROR_PASSIVE:
+            self._not_before[sender] = end + bits_ns(SUSPEND_BITS, self.bitrate)
+        else:
+            self._not_before.pop(sender, None)
+        self._busy += end - a
+        self._last_end = end
+        self._free_at = end
+
+    def _change(self, who: str, new: str | None, t_ns: int) -> None:
+        """``who``'s counters changed at ``t_ns``; ``new`` is its state if that changed."""
+        if new is None:
+            return
+        node = self.nodes[who]
+        if new == BUS_OFF:
+            self._bus_off[who] = (t_ns, t_ns + bits_ns(BUS_OFF_RECOVERY_BITS, self.bitrate))
+            self._discard_before[who] = t_ns
+            kept = [e for e in self._ready if e[1] != who]
+            if who == self.me:
+                self.stats["bus_off_dropped"] += len(self._ready) - len(kept)
+            self._ready[:] = kept  # in place: advance() holds the list
+            heapq.heapify(self._ready)
+        if who == self.me:
+            if new in (BUS_OFF, ERROR_PASSIVE):
+                self.stats[new] += 1
+            self.changes.append((t_ns, new, node.tec, node.rec))
+            self._deliver.append((t_ns, state_frame(t_ns, new, node, channel=BUS)))
+
+    def _recoveries(self, t_ns: int) -> None:
+        """Bus-off senders whose 128 x 11 recessive bits are over by ``t_ns`` are error-active again."""
+        for who, (since, until) in list(self._bus_off.items()):
+            if until <= t_ns:
+                del self._bus_off[who]
+                node = self.nodes[who]
+                node.recover()
+                if who == self.me:
+                    self.stats["recovered"] += 1
+                    self.changes.append((until, node.state, 0, 0))
+                    self._deliver.append((until, state_frame(until, node.state, node, recovered=True, channel=BUS)))
+
+
+def _with_esi(msg: can.Message, esi: bool) -> can.Message:
+    return can.Message(arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id, data=msg.data,
+                       is_fd=msg.is_fd, bitrate_switch=msg.bitrate_switch, error_state_indicator=esi, check=False)
+
+
+def _delivered(msg: can.Message, end_ns: int, esi: bool) -> can.Message:
+    """The copy a receiver gets: stamped with the end of the frame on the wire; ESI as the sender's state."""
+    return can.Message(timestamp=end_ns / 1e9, arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id,
+                       is_remote_frame=msg.is_remote_frame, channel=msg.channel, dlc=msg.dlc, data=msg.data,
+                       is_fd=msg.is_fd, is_rx=True, bitrate_switch=msg.bitrate_switch,
+                       error_state_indicator=esi if msg.is_fd else False, check=False)

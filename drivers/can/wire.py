@@ -1,0 +1,219 @@
+"""Bits on the wire of one CAN frame (ISO 11898-1:2015), stuff bits included, and the time they take.
+
+A classic frame (CAN 2.0: SOF, identifier, RTR/SRR/IDE, r0/r1, DLC, data, CRC-15) is bit-stuffed from SOF
+to the end of the CRC sequence: after five equal bits a complementary one is inserted. Its CRC is part of
+the stuffed stream, so the stuff count depends on it and :func:`frame_bits` computes it. A CAN FD frame
+(ISO CAN FD: FDF, BRS, ESI, DLC up to 64 bytes) is stuffed dynamically from SOF to the end of the data,
+then carries the stuff count (3 Gray-coded bits + parity) and a CRC-17 (up to 16 data bytes) or CRC-21 with
+*fixed* stuff bits (one before the stuff count, then one after every 4 bits), so its length does not depend
+on the CRC value. With BRS set, the bits after the BRS bit up to the CRC delimiter go at the data bit rate.
+
+Every frame ends with CRC delimiter, ACK slot, ACK delimiter, 7 bits EOF and 3 bits intermission (which the
+counts here include: the bus is busy for them). An error frame is the bits sent up to the error, a 6-bit
+error flag, an 8-bit delimiter and the intermission, at the nominal rate.
+"""
+
+from __future__ import annotations
+
+import re
+from functools import lru_cache
+from typing import NamedTuple
+
+#: Data lengths a CAN FD DLC can code (a payload is padded up to the next one).
+FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
+#: Bits after the CRC sequence (CRC delimiter, ACK slot, ACK delimiter, EOF 7, intermission 3).
+TRAILER_BITS = 1 + 1 + 1 + 7 + 3
+#: Error flag (6) + error delimiter (8) + intermission (3): what an error adds after the failing bit.
+ERROR_FRAME_BITS = 6 + 8 + 3
+#: An error-passive transmitter waits this many more bits after an error or a frame (suspend transmission).
+SUSPEND_BITS = 8
+#: Bus-off recovery: 128 occurrences of 11 consecutive recessive bits.
+BUS_OFF_RECOVERY_BITS = 128 * 11
+
+CRC15 = (15, 0x4599)
+CRC17 = (17, 0x1685B)
+CRC21 = (21, 0x102899)
+_GRAY = (0b000, 0b001, 0b011, 0b010, 0b110, 0b111, 0b101, 0b100)
+_RUNS4 = re.compile(r"0{4,}|1{4,}")
+
+
+class FrameBits(NamedTuple):
+    """A frame's length on the wire: bits at the nominal rate, bits at the data rate (FD with BRS), stuff bits."""
+
+    arbitration: int
+    data: int
+    stuff: int
+
+    @property
+    def total(self) -> int:
+        return self.arbitration + self.data
+
+
+def crc(bits: str, spec: tuple[int, int], init: int = 0) -> int:
+    """The CAN CRC (width, polynomial) of a bit string, MSB first (ISO 11898-1's shift register)."""
+    width, poly = spec
+    top, mask = 1 << (width - 1), (1 << width) - 1
+    reg = init
+    for b in bits:
+        nxt = (b == "1") ^ bool(reg & top)
+        reg = (reg << 1) & mask
+        if nxt:
+            reg ^= poly
+    return reg
+
+
+def _crc15(head: str, data: bytes) -> int:
+    """CRC-15 of the header bits, then the data bytewise (the table makes an 8-byte frame about 5 us)."""
+    reg = crc(head, CRC15)
+    table = _CRC15_TABLE
+    for byte in data:
+        reg = ((reg << 8) & 0x7FFF) ^ table[((reg >> 7) ^ byte) & 0xFF]
+    return reg
+
+
+def _table(width: int, poly: int) -> list[int]:
+    out = []
+    for i in range(256):
+        reg = i << (width - 8)
+        for _ in range(8):
+            reg = ((reg << 1) ^ poly) if reg & (1 << (width - 1)) else (reg << 1)
+        out.append(reg & ((1 << width) - 1))
+    return out
+
+
+_CRC15_TABLE = _table(*CRC15)
+
+
+def dlc_length(length: int) -> int:
+    """The payload length a CAN FD frame carries for ``length`` bytes of data (padded to a DLC step)."""
+    for n in FD_LENGTHS:
+        if n >= length:
+            return n
+    raise ValueError(f"a CAN FD frame carries at most 64 bytes, not {length}")
+
+
+def _dlc(length: int) -> int:
+    return FD_LENGTHS.index(length) if length > 8 else length
+
+
+def _header(arbitration_id: int, extended: bool, remote: bool, fd: bool, brs: bool, esi: bool,
+            length: int) -> tuple[str, int]:
+    """SOF to DLC as a bit string (0 dominant), and how many of its bits go at the nominal rate."""
+    rtr = "0" if fd else ("1" if remote else "0")  # FD: RRS, always dominant
+    if extended:
+        bits = "0" + f"{arbitration_id >> 18:011b}" + "11" + f"{arbitration_id & 0x3FFFF:018b}" + rtr
+    else:
+        bits = "0" + f"{arbitration_id:011b}" + rtr + "0"
+    if fd:
+        bits += "10" + ("1" if brs else "0")  # FDF, res, BRS
+        nominal = len(bits)
+        bits += "1" if esi else "0"
+    else:
+        bits += "00" if extended else "0"  # r1 r0, or r0
+        nominal = None
+    bits += f"{_dlc(length):04b}"
+    return bits, len(bits) if nominal is None else nominal
+
+
+def _stuff(bits: str, boundary: int = 0) -> tuple[int, int, bool]:
+    """Dynamic stuff bits of ``bits``: (how many fall after its first ``boundary`` bits, how many in all,
+    whether the last one is due right after the last bit). Only runs of 4 or more equal bits can need one
+    (5 equal bits, or 4 after a stuff bit of their value), so only those are visited."""
+    before = total = 0
+    prev_end, carry, at_end = -1, 0, False
+    for m in _RUNS4.finditer(bits):
+        start, end = m.span()
+        c = carry if start == prev_end else 0  # the previous run ended on a stuff bit of this run's value
+        n = end - start + c
+        s = n // 5
+        if s:
+            total += s
+            first = start + 4 - c  # the bit after which the first stuff bit goes
+            if first < boundary:
+                before += min(s, (boundary - 1 - first) // 5 + 1)
+            at_end = end == len(bits) and n % 5 == 0
+        carry = 1 if s and n % 5 == 0 else 0
+        prev_end = end
+    return total - before, total, at_end
+
+
+@lru_cache(maxsize=4096)  # periodic frames repeat their payloads
+def frame_bits(arbitration_id: int, data: bytes = b"", *, extended: bool = False, remote: bool = False,
+               fd: bool = False, brs: bool = False, esi: bool = False, dlc: int | None = None) -> FrameBits:
+    """The bits this frame takes on the wire (intermission included); see the module docstring."""
+    if fd:
+        length = dlc_length(len(data))
+        payload = bytes(data) + b"\x00" * (length - len(data))  # python-can pads with zeros too
+    else:
+        if len(data) > 8:
+            raise ValueError(f"a classic CAN frame carries at most 8 bytes, not {len(data)}")
+        length = len(data) if dlc is None else min(int(dlc), 8) if remote else len(data)
+        payload = b"" if remote else bytes(data)
+    head, nominal = _header(arbitration_id, extended, remote, fd, brs and fd, esi, length)
+    data_bits = f"{int.from_bytes(payload, 'big'):0{8 * len(payload)}b}" if payload else ""
+    if not fd:
+        crc15 = _crc15(head, payload)
+        _, stuff, _ = _stuff(head + data_bits + f"{crc15:015b}")
+        return FrameBits(len(head) + len(data_bits) + 15 + stuff + TRAILER_BITS, 0, stuff)
+    # dynamic stuffing SOF..data; the stuff bits of the bits up to BRS go at the nominal rate
+    s_data, total, at_end = _stuff(head + data_bits, nominal)
+    s_arb = total - s_data
+    if at_end:  # a stuff bit due right after the data is the fixed one before the stuff count
+        s_data -= 1
+    crc_len = 17 if length <= 16 else 21
+    fixed = (4 + crc_len + 3) // 4  # stuff count (4) + CRC: one fixed stuff bit before and after each 4 bits
+    tail = 4 + crc_len + fixed  # stuff count field, CRC, fixed stuff bits
+    n_data = len(head) - nominal + len(data_bits) + s_data + tail
+    n_arb = nominal + s_arb + TRAILER_BITS
+    if not brs:
+        return FrameBits(n_arb + n_data, 0, s_arb + s_data + fixed)
+    return FrameBits(n_arb, n_data, s_arb + s_data + fixed)
+
+
+def fd_crc(arbitration_id: int, data: bytes, *, extended: bool = False, brs: bool = False,
+           esi: bool = False) -> tuple[int, int]:
+    """(stuff count mod 8, CRC-17/21) of a CAN FD frame: ISO CAN FD's CRC over the dynamically stuffed stream
+    and the stuff count field, its register starting at 1 followed by zeros."""
+    length = dlc_length(len(data))
+    payload = bytes(data) + b"\x00" * (length - len(data))
+    head, _ = _header(arbitration_id, extended, False, True, brs, esi, length)
+    stream = _stuffed(head + "".join(f"{b:08b}" for b in payload))
+    count = (len(stream) - len(head) - 8 * length) % 8
+    gray = _GRAY[count]
+    field = f"{gray:03b}" + str(bin(gray).count("1") & 1)
+    spec = CRC17 if length <= 16 else CRC21
+    return count, crc(stream + field, spec, init=1 << (spec[0] - 1))
+
+
+def _stuffed(bits: str) -> str:
+    """``bits`` with dynamic stuff bits inserted (the slow, literal form; for checks and FD CRCs)."""
+    out, run, last = [], 0, ""
+    for b in bits:
+        run = run + 1 if b == last else 1
+        last = b
+        out.append(b)
+        if run == 5:
+            last = "1" if b == "0" else "0"
+            out.append(last)
+            run = 1
+    return "".join(out)
+
+
+def wire_ns(bits: FrameBits, bitrate: int, data_bitrate: int | None = None) -> int:
+    """Nanoseconds the bus is busy for ``bits`` (rounded up to whole ns, exact in integers)."""
+    dbr = data_bitrate or bitrate
+    num = bits.arbitration * 10**9 * dbr + bits.data * 10**9 * bitrate
+    den = bitrate * dbr
+    return -(-num // den)
+
+
+def bits_ns(n: int, bitrate: int) -> int:
+    """Nanoseconds of ``n`` bits at the nominal rate (rounded up)."""
+    return -(-n * 10**9 // bitrate)
+
+
+def message_bits(msg) -> FrameBits:
+    """:func:`frame_bits` of a ``can.Message``."""
+    return frame_bits(msg.arbitration_id, bytes(msg.data), extended=msg.is_extended_id,
+                      remote=msg.is_remote_frame, fd=msg.is_fd, brs=msg.bitrate_switch,
+                      esi=msg.error_state_indicator, dlc=msg.dlc)
