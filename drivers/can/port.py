@@ -66,6 +66,8 @@ BUS_COUNTERS = ("bad_packets", "outside", "restamped", "fd_frames", "fd_dropped"
 #: bus-off, the longest arbitration queue, and the node's error counters at the last step.
 MEDIUM_COUNTERS = ("bus_errors", "error_passive", "bus_off", "recovered", "bus_off_dropped", "queued_max",
                    "tec", "rec")
+#: How many error-state changes a port reports as warnings (the counters have them all).
+STATE_NOTES = 10
 _unnamed = itertools.count(1)
 
 
@@ -155,6 +157,8 @@ class CanPort(Exchange):
         self.data_bitrate = (medium or {}).get("data_bitrate") or (self.config.get("options") or {}).get("data_bitrate")
         self._seen_ns = 0  # real time / real bus: wire time of the frames this port saw
         self.state_changes: list[tuple[int, str, int, int]] = []  # (t_ns, state, tec, rec), the node takes them
+        self._last_state = "error_active"
+        self._state_notes = 0
 
     def open(self) -> "CanPort":
         """Open the bus (and the candump log); :class:`NodeError` when the hardware is missing."""
@@ -236,6 +240,7 @@ class CanPort(Exchange):
                 add(msg, msg.channel, round(msg.timestamp * 1e9))
             batch = kept + medium.advance(t_ns)  # in wire order, stamped when they left the wire
             if medium.changes:
+                self._state_warnings(medium.changes)
                 self.state_changes.extend(medium.changes)
                 medium.changes.clear()
         else:
@@ -280,6 +285,21 @@ class CanPort(Exchange):
             self.warning(
                 f"CAN device {self.device!r}: ID 0x{msg.arbitration_id:X} is sent by node {self.owner or '?'!r} and by "
                 "a sender outside the run (two senders of one ID)")
+
+    def _state_warnings(self, changes: list[tuple[int, str, int, int]]) -> None:
+        """Error-passive and bus-off (and the way back from bus-off) are worth a line in the run's output:
+        the first few of them; the counters keep the rest."""
+        for t_ns, state, tec, rec in changes:
+            if state == "error_active" and self._last_state != "bus_off":
+                self._last_state = state
+                continue
+            self._last_state = state
+            self._state_notes += 1
+            if self._state_notes <= STATE_NOTES:
+                what = {"bus_off": "went bus-off", "error_passive": "became error-passive"}.get(state, "recovered from bus-off")
+                self.warning(f"CAN device {self.device!r}: node {self.owner or '?'!r} {what} at t={t_ns / 1e9:.6f} s "
+                             f"(TEC {tec}, REC {rec})" + (
+                                 "; further state changes are only counted" if self._state_notes == STATE_NOTES else ""))
 
     def warning(self, text: str) -> None:
         """Report ``text`` (once per cause; the callers see to that): the counters file, and the node's log

@@ -33,7 +33,6 @@ BUS_OFF_RECOVERY_BITS = 128 * 11
 CRC15 = (15, 0x4599)
 CRC17 = (17, 0x1685B)
 CRC21 = (21, 0x102899)
-_GRAY = (0b000, 0b001, 0b011, 0b010, 0b110, 0b111, 0b101, 0b100)
 _RUNS4 = re.compile(r"0{4,}|1{4,}")
 
 
@@ -170,23 +169,8 @@ def frame_bits(arbitration_id: int, data: bytes = b"", *, extended: bool = False
     return FrameBits(n_arb, n_data, s_arb + s_data + fixed)
 
 
-def fd_crc(arbitration_id: int, data: bytes, *, extended: bool = False, brs: bool = False,
-           esi: bool = False) -> tuple[int, int]:
-    """(stuff count mod 8, CRC-17/21) of a CAN FD frame: ISO CAN FD's CRC over the dynamically stuffed stream
-    and the stuff count field, its register starting at 1 followed by zeros."""
-    length = dlc_length(len(data))
-    payload = bytes(data) + b"\x00" * (length - len(data))
-    head, _ = _header(arbitration_id, extended, False, True, brs, esi, length)
-    stream = _stuffed(head + "".join(f"{b:08b}" for b in payload))
-    count = (len(stream) - len(head) - 8 * length) % 8
-    gray = _GRAY[count]
-    field = f"{gray:03b}" + str(bin(gray).count("1") & 1)
-    spec = CRC17 if length <= 16 else CRC21
-    return count, crc(stream + field, spec, init=1 << (spec[0] - 1))
-
-
 def _stuffed(bits: str) -> str:
-    """``bits`` with dynamic stuff bits inserted (the slow, literal form; for checks and FD CRCs)."""
+    """``bits`` with stuff bits inserted, bit by bit (the literal rule, which the tests check against)."""
     out, run, last = [], 0, ""
     for b in bits:
         run = run + 1 if b == last else 1

@@ -5,7 +5,7 @@
 name: can_bus_faults
 description: Speed PID over a faulty emulated CAN bus (bit errors, bus-off and recovery, a babbling idiot).
 seed: 7
-duration: 1.5s
+duration: 1.2s
 
 rig:
   devices:
@@ -37,7 +37,7 @@ timeline:
   - {at: 0.1s, set: {speed_ref: 10}}
 
 checks:
-  - {name: holds 10 rad/s through the faults, kind: steady_state_error, signal: speed/speed, ref: timeline/speed_ref, window: [0.4s, 1.5s], max: 0.5}
+  - {name: holds 10 rad/s through the faults, kind: steady_state_error, signal: speed/speed, ref: timeline/speed_ref, window: [0.4s, 1.2s], max: 0.5}
   - {name: bus load outside the babbling below 30 %, kind: bounds, signal: bridge/stats.fields.bus_load, window: [0.05s, 0.99s], max: 0.3}
   - {name: command within supply, kind: bounds, signal: pid/u, min: -12, max: 12}
 

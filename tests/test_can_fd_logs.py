@@ -1,0 +1,89 @@
+"""CAN FD through the bridge and the emulated bus (a DBC message of 64 bytes with VFrameFormat and
+CANFD_BRS), and the logs a port writes -- candump .log, Vector .asc and .blf -- read back by python-can's
+LogReader and decoded by cantools (its candump log parser too), FD frames and error frames included."""
+
+import can
+import cantools
+import pytest
+
+from hil.drivers.can.bridge import CanBridge
+from hil.node import NodeContext
+from hil.testing import Harness
+
+FD_DBC = """\
+VERSION ""
+NS_ :
+BS_:
+BU_: Sensor Host
+BO_ 1280 Wrench: 64 Sensor
+ SG_ Fx : 0|32@1- (0.001,0) [-1000|1000] "N" Host
+ SG_ Seq : 32|16@1+ (1,0) [0|65535] "" Host
+ SG_ Tail : 496|16@1+ (1,0) [0|65535] "" Host
+BO_ 1281 Status: 8 Sensor
+ SG_ Code : 0|8@1+ (1,0) [0|255] "" Host
+BA_DEF_ BO_ "VFrameFormat" ENUM "StandardCAN","ExtendedCAN","reserved","reserved","reserved","reserved","reserved","reserved","reserved","reserved","reserved","reserved","reserved","reserved","StandardCAN_FD","ExtendedCAN_FD";
+BA_DEF_ BO_ "CANFD_BRS" ENUM "0","1";
+BA_DEF_DEF_ "VFrameFormat" "StandardCAN";
+BA_DEF_DEF_ "CANFD_BRS" "1";
+BA_ "VFrameFormat" BO_ 1280 14;
+"""
+STEPS = 20
+
+
+@pytest.fixture(scope="module")
+def fd_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("fd")
+    (tmp / "ft.dbc").write_text(FD_DBC)
+    dbc = str(tmp / "ft.dbc")
+    tx = CanBridge("tx", CanBridge.Params(device="can0", dbc=dbc, node="Sensor", stats_period="5ms"),
+                   NodeContext("tx", out_dir=str(tmp), base_dir=str(tmp)))
+    rx = CanBridge("rx", CanBridge.Params(device="can0", dbc=dbc, node="Host", stats_period="5ms"),
+                   NodeContext("rx", out_dir=str(tmp), base_dir=str(tmp)))
+    device = {"can": "emulated", "fd": True, "bitrate": 1_000_000, "data_bitrate": 5_000_000,
+              "logs": ["log", "asc", "blf"],
+              "faults": [{"kind": "bit_errors", "rate": 1.0, "node": "tx", "at": "5ms", "until": "5.05ms"}]}
+    with Harness([tx, rx], devices={"can0": device}, periods={"tx": "1ms", "rx": "1ms"}) as h:
+        h.feed("tx/Wrench.Fx", -12.345, at=0)
+        h.feed("tx/Wrench.Seq", 7, at=0)
+        h.feed("tx/Wrench.Tail", 65535, at=0)
+        h.feed("tx/Status.Code", 3, at=0)
+        h.run(until=STEPS * 1_000_000)
+        fx = h.values("rx/Wrench.Fx")
+        stats = [m for _, m in h.published("rx/stats")]
+    return tmp, cantools.database.load_file(dbc), fx, stats, rx
+
+
+def test_fd_messages_go_through_the_bridge_with_brs(fd_run):
+    _, _, fx, stats, rx = fd_run
+    assert len(fx) >= STEPS - 3 and all(v == pytest.approx(-12.345) for v in fx)
+    assert rx.stats["wrong_length"] == 0 and rx.stats["decode_error"] == 0
+    last = stats[-1]
+    assert last.fields["fd_frames"] > 0 and last.fields["bus_errors"] >= 1
+    assert 0 < last.fields["bus_load"] < 0.5  # an FD frame of 64 bytes at 5 Mbit/s and a classic one per ms
+
+
+@pytest.mark.parametrize("suffix", ["log", "asc", "blf"])
+def test_logs_open_in_python_can_and_decode_with_cantools(fd_run, suffix):
+    tmp, db, _, _, _ = fd_run
+    frames = list(can.LogReader(str(tmp / "can" / f"can0.rx.{suffix}")))
+    errors_ = [m for m in frames if m.is_error_frame]
+    wrench = [m for m in frames if not m.is_error_frame and m.arbitration_id == 1280]
+    status = [m for m in frames if not m.is_error_frame and m.arbitration_id == 1281]
+    assert errors_, "the bit errors of the fault are in the log as error frames"
+    assert len(wrench) >= STEPS - 3 and len(status) >= STEPS - 3
+    assert all(m.is_fd and m.bitrate_switch and len(m.data) == 64 for m in wrench)
+    assert not any(m.is_fd for m in status)
+    decoded = db.decode_message(1280, bytes(wrench[0].data))
+    assert decoded["Fx"] == pytest.approx(-12.345) and decoded["Seq"] == 7 and decoded["Tail"] == 65535
+    assert db.decode_message(1281, bytes(status[0].data)) == {"Code": 3}
+    stamps = [m.timestamp for m in frames]
+    assert stamps == sorted(stamps)
+
+
+def test_the_candump_log_parses_with_cantools_logreader(fd_run):
+    tmp, db, _, _, _ = fd_run
+    with open(tmp / "can" / "can0.rx.log") as f:
+        parsed = [frame for _, frame in cantools.logreader.Parser(f).iterlines() if frame is not None]
+    wrench = [fr for fr in parsed if fr.frame_id == 1280]
+    assert wrench and all(len(fr.data) == 64 for fr in wrench)
+    assert db.decode_message(wrench[0].frame_id, wrench[0].data)["Fx"] == pytest.approx(-12.345)

@@ -1,0 +1,134 @@
+"""The emulated CAN bus as a medium (drivers/can/medium.py) through CanPorts on python-can's virtual bus:
+arbitration and queueing on a saturated wire, ISO fault confinement (error-passive at TEC 128, bus-off at
+TEC > 255, recovery after 128 x 11 bit times), seeded bit errors identical run after run, a babbling node,
+FD frames (BRS, ESI), and the bus load."""
+
+import can
+import pytest
+
+from hil.drivers.can import errors
+from hil.drivers.can.port import CanPort
+from hil.drivers.can.wire import BUS_OFF_RECOVERY_BITS, message_bits, wire_ns
+from hil.testing import emulated_devices
+
+MS = 1_000_000
+
+
+def frame(can_id, data=bytes(8), **kw):
+    return can.Message(arbitration_id=can_id, is_extended_id=False, data=data, **kw)
+
+
+@pytest.fixture
+def bus():
+    made = []
+
+    def make(names, **device):
+        dev = emulated_devices({"can0": {"can": "emulated", "bitrate": 1_000_000, **device}})["can0"].settings
+        ports = [CanPort("can0", dev, owner=n, seed=3).open() for n in names]
+        made.extend(ports)
+        return ports
+
+    yield make
+    for p in made:
+        p.close()
+
+
+def step(ports, t_ns):
+    """Every port syncs to step ``t_ns`` (each holds what the others sent before it) and receives."""
+    out = []
+    for p in ports:
+        p.sync(sum(q.sent for q in ports if q is not p), 2.0, t_ns)
+        out.append(p.receive())
+    return out
+
+
+def test_a_saturated_bus_queues_frames_by_id_and_delays_them_by_their_wire_time(bus):
+    a, b, rx = bus(["a", "b", "rx"])
+    for k in range(5):  # 10 frames at t = 0: 1.25 ms of wire at 1 Mbit/s, more than a 1 ms step
+        a.send(frame(0x300 + k), 0)
+        b.send(frame(0x100 + k), 0)
+    got = step([a, b, rx], 1 * MS)[2] + step([a, b, rx], 2 * MS)[2]
+    ids = [m.arbitration_id for m in got]
+    assert ids == sorted(ids)  # lowest ID first, b's frames before all of a's
+    ends, t = [], 0
+    for m in got:  # back to back, each stamped when its last bit left the wire
+        t += wire_ns(message_bits(m), 1_000_000)
+        ends.append(t)
+    assert [round(m.timestamp * 1e9) for m in got] == ends
+    assert ends[-1] > 1 * MS  # ... so the last ones arrived a step later
+    assert len(step([a, b, rx], 1 * MS + 1)[2]) == 0
+    assert rx.busy_ns(2 * MS) == ends[-1]
+
+
+def test_bus_off_after_32_transmit_errors_and_back_after_128_x_11_bits(bus):
+    """Every frame of a corrupted: TEC 8 per error, error-passive at the 16th (TEC 128), bus-off at the 32nd
+    (TEC 256), frames refused while bus-off, error-active with both counters 0 after 1408 bit times."""
+    a, rx = bus(["a", "rx"], faults=[{"kind": "bit_errors", "rate": 1.0, "node": "a", "until": "1ms"}])
+    assert a.send(frame(0x100), 0)
+    got_a, got_rx = step([a, rx], 1 * MS)
+    bus_errors = [m for m in got_a if m.is_error_frame and m.arbitration_id & errors.CAN_ERR_BUSERROR]
+    assert [m.data[6] for m in bus_errors] == [min(8 * k, 255) for k in range(1, 33)]  # TEC (a byte) after each
+    assert all(m.data[2] & errors.CAN_ERR_PROT_TX for m in bus_errors)  # as the transmitter
+    (t_passive, s1, tec1, _), (t_off, s2, tec2, _) = a.state_changes
+    assert (s1, tec1, s2, tec2) == ("error_passive", 128, "bus_off", 256)
+    assert got_a[-1].arbitration_id & errors.CAN_ERR_BUSOFF and got_a[-1].timestamp == t_off / 1e9
+    # the receiver saw 32 errors as a receiver (REC 32: still error-active) and no frame
+    assert [m.data[7] for m in got_rx if m.is_error_frame] == list(range(1, 33))
+    assert rx.medium.state == "error_active"
+    assert not a.send(frame(0x100), 1 * MS) and a.stats["send_errors"] == 1  # bus-off: refused
+    recover_at = t_off + BUS_OFF_RECOVERY_BITS * 1000
+    step([a, rx], recover_at)
+    assert a.state_changes[-1] == (recover_at, "error_active", 0, 0)
+    assert a.send(frame(0x100), recover_at)  # the fault is over: this one goes through
+    assert [m.arbitration_id for m in step([a, rx], recover_at + MS)[1]] == [0x100]
+    assert a.bus_stats()["bus_off"] == 1 and a.bus_stats()["recovered"] == 1 and a.bus_stats()["tec"] == 0
+
+
+def _noisy_run(bus, seed_names):
+    a, b, rx = bus(seed_names, faults=[{"kind": "bit_errors", "rate": 2e-3}])
+    seen = []
+    for k in range(40):
+        a.send(frame(0x200, bytes([k] * 8)), k * MS)
+        b.send(frame(0x100, bytes([k] * 8), is_fd=True, bitrate_switch=True), k * MS)
+        seen += [(round(m.timestamp * 1e9), m.arbitration_id, m.is_error_frame, bytes(m.data), m.is_fd,
+                  m.error_state_indicator) for m in step([a, b, rx], (k + 1) * MS)[2]]
+    return seen, rx.bus_stats()
+
+
+def test_seeded_bit_errors_are_the_same_run_after_run(bus):
+    first, stats = _noisy_run(bus, ["a", "b", "rx"])
+    again, _ = _noisy_run(bus, ["a", "b", "rx"])
+    assert first == again
+    assert stats["bus_errors"] > 5 and stats["error_frames"] == stats["bus_errors"]
+    data = [f for f in first if not f[2]]
+    assert len(data) == 80  # every frame got through in the end (retransmitted)
+    assert [f[3][0] for f in data if f[1] == 0x100] == list(range(40))  # FD frames, in order
+    assert all(f[4] for f in data if f[1] == 0x100)
+
+
+def test_an_error_passive_fd_sender_sets_esi(bus):
+    """16 errors (18 us each at 1 Mbit/s, error at the first bit) make a error-passive (TEC 128): its next FD
+    frame carries ESI; that success brings TEC to 127, error-active, and the frames after it have no ESI."""
+    a, rx = bus(["a", "rx"], data_bitrate=4_000_000,
+                faults=[{"kind": "bit_errors", "rate": 1.0, "node": "a", "until": "280us"}])
+    for k in range(3):
+        a.send(frame(0x100, bytes([k]) * 64, is_fd=True, bitrate_switch=True), 0)
+    got = step([a, rx], 1 * MS)[1]
+    assert [s for _, s, _, _ in a.state_changes] == ["error_passive", "error_active"]
+    frames = [m for m in got if not m.is_error_frame]
+    assert [m.data[0] for m in frames] == [0, 1, 2] and all(m.is_fd and m.bitrate_switch for m in frames)
+    assert [m.error_state_indicator for m in frames] == [True, False, False]
+
+
+def test_a_babbling_node_holds_the_bus_and_lower_ids_wait(bus):
+    a, rx = bus(["a", "rx"], faults=[{"kind": "babbling", "id": 0x001, "at": "1ms", "until": "3ms"}])
+    got = []
+    for k in range(5):
+        a.send(frame(0x100, bytes([k])), k * MS)
+        got += step([a, rx], (k + 1) * MS)[1]
+    mine = [m for m in got if m.arbitration_id == 0x100]
+    babble = [m for m in got if m.arbitration_id == 0x001]
+    assert len(babble) >= 15 and [m.data[0] for m in mine] == [0, 1, 2, 3, 4]
+    delayed = [m for m in mine if 1 <= m.data[0] <= 2]
+    assert all(m.timestamp >= 0.003 for m in delayed)  # frames of 1 and 2 ms only went after the babbling
+    assert (rx.busy_ns(3 * MS) - rx.busy_ns(1 * MS)) == pytest.approx(2 * MS, abs=200_000)
