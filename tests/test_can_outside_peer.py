@@ -168,7 +168,7 @@ def test_first_second_of_the_candump_log_converts_with_log2asc(tmp_path):
     assert res.exit_code == PASSED
     log = tmp_path / "can" / "can0.bridge.log"
     first = [line for line in log.read_text().splitlines() if float(line[1:line.index(")")]) < LOG_EPOCH + 1.0]
-    assert len(first) == 2000  # 1000 sent, 1000 received (at the time they were sent)
+    assert len(first) == 2000  # 1000 sent, 1000 received (when their last bit left the 500 kbit/s wire)
     frames = list(can.LogReader(str(log)))
     assert frames[0].channel == "can0" and round(frames[0].timestamp - LOG_EPOCH, 6) == 0.0
     if shutil.which("log2asc") is None:
@@ -181,4 +181,4 @@ def test_first_second_of_the_candump_log_converts_with_log2asc(tmp_path):
     rows = [line.split() for line in lines[3:]]
     assert len(rows) == len(first) and all(r[1] == "1" for r in rows)
     times = [float(r[0]) for r in rows]
-    assert times == sorted(times) and times[-1] == pytest.approx(0.999, abs=1e-6)
+    assert times == sorted(times) and 0.999 < times[-1] < 0.9995  # sent at 0.999 s behind the command (lower ID)
