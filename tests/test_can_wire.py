@@ -33,7 +33,7 @@ def test_stuff_bits_agree_with_a_literal_stuffer():
         got = wire.frame_bits(aid, data, extended=ext, fd=fd, brs=fd)
         head, nominal = wire._header(aid, ext, False, fd, fd, False, n)
         if not fd:
-            raw = head + _bits(data) + f"{wire._crc15(head, data):015b}"
+            raw = head + _bits(data) + f"{wire.crc(head + _bits(data), wire.CRC15):015b}"  # bit by bit
             assert got.stuff == _literal_stuff_count(raw)
             assert got.total == len(raw) + got.stuff + wire.TRAILER_BITS
         else:

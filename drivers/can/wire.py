@@ -15,7 +15,6 @@ error flag, an 8-bit delimiter and the intermission, at the nominal rate.
 
 from __future__ import annotations
 
-import re
 from functools import lru_cache
 from typing import NamedTuple
 
@@ -33,7 +32,6 @@ BUS_OFF_RECOVERY_BITS = 128 * 11
 CRC15 = (15, 0x4599)
 CRC17 = (17, 0x1685B)
 CRC21 = (21, 0x102899)
-_RUNS4 = re.compile(r"0{4,}|1{4,}")
 
 
 class FrameBits(NamedTuple):
@@ -58,15 +56,6 @@ def crc(bits: str, spec: tuple[int, int], init: int = 0) -> int:
         reg = (reg << 1) & mask
         if nxt:
             reg ^= poly
-    return reg
-
-
-def _crc15(head: str, data: bytes) -> int:
-    """CRC-15 of the header bits, then the data bytewise (the table makes an 8-byte frame about 5 us)."""
-    reg = crc(head, CRC15)
-    table = _CRC15_TABLE
-    for byte in data:
-        reg = ((reg << 8) & 0x7FFF) ^ table[((reg >> 7) ^ byte) & 0xFF]
     return reg
 
 
@@ -114,26 +103,65 @@ def _header(arbitration_id: int, extended: bool, remote: bool, fd: bool, brs: bo
     return bits, len(bits) if nominal is None else nominal
 
 
-def _stuff(bits: str, boundary: int = 0) -> tuple[int, int, bool]:
-    """Dynamic stuff bits of ``bits``: (how many fall after its first ``boundary`` bits, how many in all,
-    whether the last one is due right after the last bit). Only runs of 4 or more equal bits can need one
-    (5 equal bits, or 4 after a stuff bit of their value), so only those are visited."""
-    before = total = 0
-    prev_end, carry, at_end = -1, 0, False
-    for m in _RUNS4.finditer(bits):
-        start, end = m.span()
-        c = carry if start == prev_end else 0  # the previous run ended on a stuff bit of this run's value
-        n = end - start + c
-        s = n // 5
-        if s:
-            total += s
-            first = start + 4 - c  # the bit after which the first stuff bit goes
-            if first < boundary:
-                before += min(s, (boundary - 1 - first) // 5 + 1)
-            at_end = end == len(bits) and n % 5 == 0
-        carry = 1 if s and n % 5 == 0 else 0
-        prev_end = end
-    return total - before, total, at_end
+# Stuffing as a state machine: the state is the last bit and how many equal bits end the stream (1..4; 0 at
+# SOF). A whole byte is one table lookup: (state after it, stuff bits it needs, whether one is due right
+# after its last bit).
+def _bit(state: int, b: int) -> tuple[int, bool]:
+    if state == 0:
+        return 1 + 4 * b, False
+    v, run = (state - 1) // 4, (state - 1) % 4 + 1
+    if b != v:
+        return 1 + 4 * b, False
+    if run == 4:  # the fifth equal bit: a complementary stuff bit follows, and starts a run of one
+        return 1 + 4 * (1 - v), True
+    return state + 1, False
+
+
+def _byte_table(nbits: int = 8) -> list[list[tuple[int, int, bool]]]:
+    table = []
+    for state in range(9):
+        row = []
+        for byte in range(1 << nbits):
+            st, count, last = state, 0, False
+            for i in range(nbits - 1, -1, -1):
+                st, last = _bit(st, (byte >> i) & 1)
+                count += last
+            row.append((st, count, last))
+        table.append(row)
+    return table
+
+
+_STUFF = _byte_table()
+_STUFF7 = _byte_table(7)  # the first 7 bits of a CRC-15
+
+
+def _stuff_bits(state: int, bits: str) -> tuple[int, int, bool]:
+    """(state, stuff bits, one due right at the end) after ``bits`` from ``state``."""
+    count, last = 0, False
+    for ch in bits:
+        state, last = _bit(state, ch == "1")
+        count += last
+    return state, count, last
+
+
+def _stuff_bytes(state: int, data: bytes) -> tuple[int, int, bool]:
+    count, last = 0, False
+    for byte in data:
+        state, n, last = _STUFF[state][byte]
+        count += n
+    return state, count, last
+
+
+@lru_cache(maxsize=4096)
+def _head(arbitration_id: int, extended: bool, remote: bool, fd: bool, brs: bool, esi: bool,
+          length: int) -> tuple[int, int, int, int, int, bool, int]:
+    """SOF..DLC of a frame: (its bits, bits at the nominal rate, stuff bits among those, stuff bits in the
+    rest, stuffing state after it, a stuff bit due right at its end, the CRC-15 register after it)."""
+    head, nominal = _header(arbitration_id, extended, remote, fd, brs, esi, length)
+    state, s_nominal, last = _stuff_bits(0, head[:nominal])
+    state, s_rest, last_rest = _stuff_bits(state, head[nominal:])
+    return (len(head), nominal, s_nominal, s_rest, state, last_rest if nominal < len(head) else last,
+            crc(head, CRC15))
 
 
 @lru_cache(maxsize=4096)  # periodic frames repeat their payloads
@@ -148,25 +176,32 @@ def frame_bits(arbitration_id: int, data: bytes = b"", *, extended: bool = False
             raise ValueError(f"a classic CAN frame carries at most 8 bytes, not {len(data)}")
         length = len(data) if dlc is None else min(int(dlc), 8) if remote else len(data)
         payload = b"" if remote else bytes(data)
-    head, nominal = _header(arbitration_id, extended, remote, fd, brs and fd, esi, length)
-    data_bits = f"{int.from_bytes(payload, 'big'):0{8 * len(payload)}b}" if payload else ""
+    n_head, nominal, s_nominal, s_rest, state, at_end, reg = _head(arbitration_id, extended, remote, fd,
+                                                                   brs and fd, esi, length)
     if not fd:
-        crc15 = _crc15(head, payload)
-        _, stuff, _ = _stuff(head + data_bits + f"{crc15:015b}")
-        return FrameBits(len(head) + len(data_bits) + 15 + stuff + TRAILER_BITS, 0, stuff)
+        table = _CRC15_TABLE
+        for byte in payload:
+            reg = ((reg << 8) & 0x7FFF) ^ table[((reg >> 7) ^ byte) & 0xFF]
+        state, s_data, _ = _stuff_bytes(state, payload)
+        state, s_crc_hi, _ = _STUFF7[state][reg >> 8]
+        s_crc_lo = _STUFF[state][reg & 0xFF][1]
+        stuff = s_nominal + s_rest + s_data + s_crc_hi + s_crc_lo
+        return FrameBits(n_head + 8 * length + 15 + stuff + TRAILER_BITS, 0, stuff)
     # dynamic stuffing SOF..data; the stuff bits of the bits up to BRS go at the nominal rate
-    s_data, total, at_end = _stuff(head + data_bits, nominal)
-    s_arb = total - s_data
+    s_data = s_rest
+    if payload:
+        _, n, at_end = _stuff_bytes(state, payload)
+        s_data += n
     if at_end:  # a stuff bit due right after the data is the fixed one before the stuff count
         s_data -= 1
     crc_len = 17 if length <= 16 else 21
     fixed = (4 + crc_len + 3) // 4  # stuff count (4) + CRC: one fixed stuff bit before and after each 4 bits
     tail = 4 + crc_len + fixed  # stuff count field, CRC, fixed stuff bits
-    n_data = len(head) - nominal + len(data_bits) + s_data + tail
-    n_arb = nominal + s_arb + TRAILER_BITS
+    n_data = n_head - nominal + 8 * length + s_data + tail
+    n_arb = nominal + s_nominal + TRAILER_BITS
     if not brs:
-        return FrameBits(n_arb + n_data, 0, s_arb + s_data + fixed)
-    return FrameBits(n_arb, n_data, s_arb + s_data + fixed)
+        return FrameBits(n_arb + n_data, 0, s_nominal + s_data + fixed)
+    return FrameBits(n_arb, n_data, s_nominal + s_data + fixed)
 
 
 def _stuffed(bits: str) -> str:
