@@ -35,7 +35,7 @@ from typing import Any
 
 import can
 
-from .errors import BUS_OFF, ERROR_PASSIVE, FaultConfinement, bus_error_frame, state_frame
+from .errors import BUS_OFF, ERROR_ACTIVE, ERROR_PASSIVE, FaultConfinement, bus_error_frame, state_frame
 from .wire import BUS_OFF_RECOVERY_BITS, ERROR_FRAME_BITS, SUSPEND_BITS, TRAILER_BITS, bits_ns, message_bits, wire_ns
 
 #: The sender name of a babbler's frames and the channel of the frames the bus itself makes (error frames).
@@ -71,8 +71,10 @@ class Medium:
         self.faults = [dict(f) for f in faults]
         self.rng = random.Random(f"{seed}/{device}")  # str seeds are hashed the same in every process
         self.nodes: dict[str, FaultConfinement] = {me: FaultConfinement()}
-        self._incoming: list[tuple[int, int, str, int, can.Message]] = []  # (t_send, seq, sender, prio, msg)
-        self._ready: list[tuple[int, str, int, int, can.Message]] = []  # (prio, sender, seq, t_send, msg)
+        # frames not yet on the wire: (t_send, seq, sender, prio, msg, bits) until sent, then
+        # (prio, sender, seq, t_send, msg, bits) while they contend; seq keeps each sender's own order
+        self._incoming: list[tuple] = []
+        self._ready: list[tuple] = []
         self._seq = 0
         self._free_at = 0  # the wire is idle from then on
         self._not_before: dict[str, int] = {}  # error-passive senders wait 8 bits after their frame or error
@@ -96,9 +98,10 @@ class Medium:
         """A frame ``sender`` sent at ``t_ns`` (the sender's own replica adds it at send, the others after sync)."""
         if t_ns < self._discard_before.get(sender, -1):
             return  # it was pending when its sender went bus-off
-        self.nodes.setdefault(sender, FaultConfinement())
+        if sender not in self.nodes:
+            self.nodes[sender] = FaultConfinement()
         self._seq += 1
-        heapq.heappush(self._incoming, (t_ns, self._seq, sender, priority(msg), msg))
+        heapq.heappush(self._incoming, (t_ns, self._seq, sender, priority(msg), msg, message_bits(msg)))
 
     def bus_off(self, t_ns: int) -> bool:
         """Whether ``me`` is off the bus at ``t_ns`` (after ``advance(t_ns)``)."""
@@ -130,10 +133,10 @@ class Medium:
                 break
             self._recoveries(a)
             while incoming and incoming[0][0] <= a:
-                t_send, seq, sender, prio, msg = heapq.heappop(incoming)
+                t_send, seq, sender, prio, msg, bits = heapq.heappop(incoming)
                 if t_send < self._discard_before.get(sender, -1):
                     continue
-                heapq.heappush(ready, (prio, sender, seq, t_send, msg))
+                heapq.heappush(ready, (prio, sender, seq, t_send, msg, bits))
             if len(ready) > self.stats["queued_max"]:
                 self.stats["queued_max"] = len(ready)
             winner = self._arbitrate(a)
@@ -165,7 +168,7 @@ class Medium:
                 best = min(best, start)
         return best
 
-    def _arbitrate(self, a: int) -> tuple[str, can.Message, tuple | None] | None:
+    def _arbitrate(self, a: int) -> tuple[str, can.Message, Any, tuple | None] | None:
         """The frame that wins the bus at ``a``: (sender, frame, its ready entry, taken off the heap; None
         for a babbler's)."""
         ready = self._ready
@@ -186,18 +189,23 @@ class Medium:
                     if found is None or priority(msg) < found[0]:
                         if found is not None:
                             heapq.heappush(ready, found)
-                        return BABBLER, msg, None
+                        copy = can.Message(arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id,
+                                           data=msg.data, channel=BABBLER, check=False)
+                        return BABBLER, copy, message_bits(copy), None
         if found is None:
             return None
-        return found[1], found[4], found
+        return found[1], found[4], found[5], found
 
-    def _transmit(self, a: int, sender: str, msg: can.Message, entry: tuple | None) -> None:
+    def _transmit(self, a: int, sender: str, msg: can.Message, bits: Any, entry: tuple | None) -> None:
         """One transmission attempt starting at ``a``: a frame on the wire, or an error frame and a retry."""
-        node = self.nodes.setdefault(sender, FaultConfinement())
-        esi = msg.is_fd and node.passive
-        bits = message_bits(msg if esi == msg.error_state_indicator else _with_esi(msg, esi))
-        rate = sum(f["rate"] for f in self._bit_errors
-                   if f["at"] <= a < f["until"] and f.get("node") in (None, sender))
+        node = self.nodes[sender] if sender in self.nodes else self.nodes.setdefault(sender, FaultConfinement())
+        esi = msg.is_fd and node.state != ERROR_ACTIVE
+        if esi != msg.error_state_indicator:  # the ESI bit is stuffed too
+            bits = message_bits(_with_esi(msg, esi))
+        rate = 0.0
+        if self._bit_errors:
+            rate = sum(f["rate"] for f in self._bit_errors
+                       if f["at"] <= a < f["until"] and f.get("node") in (None, sender))
         error_at = None
         if rate > 0:
             u = self.rng.random()
@@ -208,10 +216,15 @@ class Medium:
         listening = sender != self.me and not self.bus_off(a)
         if error_at is None:
             end = a + wire_ns(bits, self.bitrate, self.data_bitrate)
-            self._change(sender, node.transmitted(), end)
+            if node.tec:
+                self._change(sender, node.transmitted(), end)
             if listening:
-                self._deliver.append((end, _delivered(msg, end, esi)))
-                self._change(self.me, me.received(), end)
+                msg.timestamp = end / 1e9  # (the transport's copy is this replica's own)
+                msg.error_state_indicator = esi
+                msg.is_rx = True
+                self._deliver.append((end, msg))
+                if me.rec:
+                    self._change(self.me, me.received(), end)
         else:
             self.stats["bus_errors"] += 1
             head = bits.arbitration - TRAILER_BITS  # the bits before the data phase (all of them without BRS)
@@ -273,11 +286,3 @@ class Medium:
 def _with_esi(msg: can.Message, esi: bool) -> can.Message:
     return can.Message(arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id, data=msg.data,
                        is_fd=msg.is_fd, bitrate_switch=msg.bitrate_switch, error_state_indicator=esi, check=False)
-
-
-def _delivered(msg: can.Message, end_ns: int, esi: bool) -> can.Message:
-    """The copy a receiver gets: stamped with the end of the frame on the wire; ESI as the sender's state."""
-    return can.Message(timestamp=end_ns / 1e9, arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id,
-                       is_remote_frame=msg.is_remote_frame, channel=msg.channel, dlc=msg.dlc, data=msg.data,
-                       is_fd=msg.is_fd, is_rx=True, bitrate_switch=msg.bitrate_switch,
-                       error_state_indicator=esi if msg.is_fd else False, check=False)

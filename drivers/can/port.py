@@ -421,11 +421,11 @@ class CanPort(Exchange):
         self.sent += 1
         self.stats["sent"] += 1
         self._own_ids.add(msg.arbitration_id | (msg.is_extended_id << 29))
-        if medium is not None:  # a copy: the caller may reuse its message
-            medium.add(can.Message(timestamp=msg.timestamp, arbitration_id=msg.arbitration_id,
-                                   is_extended_id=msg.is_extended_id, is_remote_frame=msg.is_remote_frame,
-                                   channel=self.mark, dlc=msg.dlc, data=bytes(msg.data), is_fd=msg.is_fd,
-                                   bitrate_switch=msg.bitrate_switch, check=False), self.mark, t_ns)
+        if medium is not None:  # its bits are taken now; an FD frame is copied (its ESI may change its bits later)
+            medium.add(msg if not msg.is_fd else can.Message(
+                arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id, channel=self.mark,
+                dlc=msg.dlc, data=bytes(msg.data), is_fd=True, bitrate_switch=msg.bitrate_switch, check=False),
+                self.mark, t_ns)
         elif self.bitrate is not None:
             self._seen_ns += wire_ns(message_bits(msg), self.bitrate, self.data_bitrate)
         if self._writers:

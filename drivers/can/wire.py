@@ -164,7 +164,6 @@ def _head(arbitration_id: int, extended: bool, remote: bool, fd: bool, brs: bool
             crc(head, CRC15))
 
 
-@lru_cache(maxsize=4096)  # periodic frames repeat their payloads
 def frame_bits(arbitration_id: int, data: bytes = b"", *, extended: bool = False, remote: bool = False,
                fd: bool = False, brs: bool = False, esi: bool = False, dlc: int | None = None) -> FrameBits:
     """The bits this frame takes on the wire (intermission included); see the module docstring."""
@@ -233,6 +232,10 @@ def bits_ns(n: int, bitrate: int) -> int:
 
 def message_bits(msg) -> FrameBits:
     """:func:`frame_bits` of a ``can.Message``."""
-    return frame_bits(msg.arbitration_id, bytes(msg.data), extended=msg.is_extended_id,
-                      remote=msg.is_remote_frame, fd=msg.is_fd, brs=msg.bitrate_switch,
-                      esi=msg.error_state_indicator, dlc=msg.dlc)
+    return _cached(msg.arbitration_id, bytes(msg.data), msg.is_extended_id, msg.is_remote_frame, msg.is_fd,
+                   msg.bitrate_switch, msg.error_state_indicator, msg.dlc)
+
+
+@lru_cache(maxsize=4096)  # periodic frames repeat their payloads; positional: the cheapest key
+def _cached(aid: int, data: bytes, extended: bool, remote: bool, fd: bool, brs: bool, esi: bool, dlc: int) -> FrameBits:
+    return frame_bits(aid, data, extended=extended, remote=remote, fd=fd, brs=brs, esi=esi, dlc=dlc)
