@@ -6,10 +6,11 @@ process layouts. The bus-load check is shown able to fail (its window moved over
 import json
 
 import can
+import pytest
 
 from hil.record.reader import read_samples
 from hil.runner import FAILED, PASSED, run
-from hil.scenario import load
+from hil.scenario import ScenarioError, load
 from tests.conftest import ROOT
 
 SCENARIO = ROOT / "scenarios" / "can" / "bus_faults.yaml"
@@ -59,3 +60,15 @@ def test_the_bus_load_check_fails_over_the_babbling(tmp_path):
     assert res.exit_code == FAILED
     (failed,) = [r for r in res.results if not r.passed]
     assert failed.name.startswith("bus load") and "bus_load = 1 at t=1.010 s is beyond max 0.3" in failed.message
+
+
+@pytest.mark.parametrize("override, message", [
+    ("rig.devices.can0.bitrate=null", "12: rig.devices.can0: faults need an emulated bus with a bitrate"),
+    ("rig.devices.can0.faults[0].rate=2", "17: rig.devices.can0.faults[0]: bit error rate must be in [0, 1], got 2.0"),
+    ("rig.devices.can0.faults[2].id=4096", "19: rig.devices.can0.faults[2]: id 0x1000 does not fit in 11 bits (standard identifier)"),
+    ("rig.devices.can0.logs=[mf4]", "12: rig.devices.can0: log format 'mf4' is not one of log, asc, blf"),
+])
+def test_bus_settings_are_checked_where_they_are_written(override, message):
+    with pytest.raises(ScenarioError) as err:
+        load(str(SCENARIO), overrides=[override])
+    assert str(err.value).endswith(f"bus_faults.yaml:{message}")

@@ -3,6 +3,8 @@ arbitration and queueing on a saturated wire, ISO fault confinement (error-passi
 TEC > 255, recovery after 128 x 11 bit times), seeded bit errors identical run after run, a babbling node,
 FD frames (BRS, ESI), and the bus load."""
 
+import json
+
 import can
 import pytest
 
@@ -132,3 +134,15 @@ def test_a_babbling_node_holds_the_bus_and_lower_ids_wait(bus):
     delayed = [m for m in mine if 1 <= m.data[0] <= 2]
     assert all(m.timestamp >= 0.003 for m in delayed)  # frames of 1 and 2 ms only went after the babbling
     assert (rx.busy_ns(3 * MS) - rx.busy_ns(1 * MS)) == pytest.approx(2 * MS, abs=200_000)
+
+
+def test_a_fault_naming_a_node_that_never_sends_is_reported(tmp_path):
+    dev = emulated_devices({"can0": {"can": "emulated", "bitrate": 500_000,
+                                     "faults": [{"kind": "bit_errors", "rate": 0.5, "node": "motr"}]}})["can0"].settings
+    a = CanPort("can0", dev, owner="motor", counters_path=str(tmp_path / "a.json")).open()
+    a.send(frame(0x181), 0)
+    a.sync(0, 1.0, MS)
+    a.close()
+    warnings = json.loads((tmp_path / "a.json").read_text())["warnings"]
+    assert warnings == ["CAN device 'can0': a fault names node 'motr', which sent nothing on this bus (a typo?)"]
+    assert a.stats["bus_errors"] == 0

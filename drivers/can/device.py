@@ -60,7 +60,8 @@ class CanFault(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
         if self.kind == "bit_errors" and self.rate == 0:
             raise ValueError("bit_errors needs a rate above 0 (a probability per bit, e.g. 1e-4)")
         if not 0 <= self.id < (1 << 29 if self.extended else 1 << 11):
-            raise ValueError(f"id 0x{self.id:X} does not fit a {'29' if self.extended else '11'}-bit identifier")
+            raise ValueError(f"id 0x{self.id:X} does not fit in {'29 bits (extended' if self.extended else '11 bits (standard'}"
+                             " identifier)")
         if len(self.data) > 8 or any(not 0 <= b < 256 for b in self.data):
             raise ValueError("data: at most 8 bytes, each 0..255")
         if self.until is not None and to_ns(self.until) <= to_ns(self.at):

@@ -438,6 +438,10 @@ class CanPort(Exchange):
         if self._counters_path is not None and self.bus is not None:
             self.bus_stats()
             counters = dict(self.stats)
+            if self.medium is not None:
+                for name in self.medium.unknown_fault_nodes():
+                    self.warning(f"CAN device {self.device!r}: a fault names node {name!r}, which sent nothing "
+                                 "on this bus (a typo?)")
         bus, self.bus = self.bus, None
         if bus is not None:
             try:
