@@ -19,8 +19,8 @@ Three processes on one loopback ``hil_udp_multicast`` bus (hil's emulated bus ac
 
 Lost = frames sent minus distinct sequence numbers received (the sender's own echoes are not counted).
 CPU per frame = the process's user + system CPU time over the run / frames received. The bus load the
-bridge measures (``stats.bus_load``: the wire time of the frames it saw over the elapsed time) is
-printed too. Figures go to docs/PERFORMANCE.md ("CAN bus at full load").
+bridge measures (what ``stats.bus_load`` reports: the wire time of the frames it saw, here over the span
+from the first to the last frame's send time) is printed too. Figures go to docs/PERFORMANCE.md ("CAN bus at full load").
 """
 
 from __future__ import annotations
@@ -77,6 +77,7 @@ def bridge_process(args, dbc: str, ready, done, out) -> None:
 
     latencies = array("d")
     seqs = set()
+    span = [float("inf"), 0.0]  # the first and last frame's send time
     msg_name = "LoadFD" if args.fd else "Load"
 
     class TimedBridge(CanBridge):
@@ -100,6 +101,8 @@ def bridge_process(args, dbc: str, ready, done, out) -> None:
                 if not f.is_error_frame:
                     latencies.append(now - f.timestamp)
                     seqs.add(int.from_bytes(f.data[:4], "little"))
+                    span[0] = min(span[0], f.timestamp)
+                    span[1] = max(span[1], f.timestamp)
 
     bridge = TimedBridge("bridge", CanBridge.Params(device="can0", dbc=dbc, rx=[msg_name], stats_period="1s"),
                          NodeContext("bridge", base_dir=os.path.dirname(dbc)))
@@ -123,7 +126,8 @@ def bridge_process(args, dbc: str, ready, done, out) -> None:
             else:
                 deadline = time.perf_counter()  # late: do not catch up in a burst
         cpu, wall = _cpu() - cpu0, time.perf_counter() - wall0
-        load = ((bridge.port.busy_ns(0) or 0) - busy0) / (wall * 1e9)
+        # the wire time of the frames the bridge saw, over the time they were sent in
+        load = ((bridge.port.busy_ns(0) or 0) - busy0) / max((span[1] - span[0]) * 1e9, 1.0)
         stats = dict(bridge.stats)
     out.put({"role": "bridge", "latencies": latencies.tobytes(), "seqs": len(seqs), "frames": len(latencies),
              "cpu": cpu, "wall": wall, "load": load, "decode_errors": stats["decode_error"] + stats["wrong_length"]})

@@ -8,6 +8,7 @@ import socket
 import subprocess
 import sys
 import textwrap
+import time
 
 import can
 import msgspec
@@ -188,3 +189,26 @@ def test_fd_frames_on_a_classic_bus_are_counted_and_named_in_the_stall():
     finally:
         fd.close()
         classic.close()
+
+
+def test_a_datagram_that_is_not_a_frame_is_counted_and_the_next_frames_still_arrive():
+    """recv_nowait (the port's drain, without select) counts garbage as bad_packets and goes on."""
+    dev = udp_device()
+    a, b = port(dev), CanPort("can0", dev.settings, clock="realtime").open()
+    raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        raw.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton("127.0.0.1"))
+        a.send(frame(0x10, 1), 0)
+        raw.sendto(b"\xc1 not msgpack", (dev.settings["channel"], dev.settings["options"]["port"]))
+        a.send(frame(0x10, 2), 1_000_000)
+        got = []
+        for _ in range(200):
+            got += b.receive()
+            if len(got) == 2:
+                break
+            time.sleep(0.005)
+        assert [m.data[0] for m in got] == [1, 2] and b.stats["bad_packets"] == 1
+    finally:
+        raw.close()
+        a.close()
+        b.close()

@@ -13,6 +13,9 @@ replaces each frame's timestamp with the receive time. :class:`UdpMulticastBus` 
   (simulated time in a virtual-time run), like the ``virtual`` bus with ``preserve_timestamps=True``.
 * a larger receive buffer (``rcvbuf``, 4 MiB requested) so a burst of a virtual-time step is not dropped.
 * a CAN FD frame on a classic bus (``fd=False``) is dropped as python-can does, but counted (``fd_dropped``).
+* ``recv_nowait()``: the next datagram without ``select`` and the receive-time ancillary data
+  (:class:`~hil.drivers.can.port.CanPort` drains the socket with it; about a third of python-can's
+  per-frame receive cost).
 
 The wire format (msgpack) is python-can's own: a stock ``can.Bus(interface="udp_multicast")`` on the same
 group and port hears these frames, but it sends through the default route, which a loopback-only socket
@@ -24,6 +27,7 @@ from __future__ import annotations
 
 import socket
 import struct
+import time
 from typing import Any
 
 import can
@@ -120,6 +124,26 @@ class UdpMulticastBus(_udp.UdpMulticastBus):
         self._can_protocol = can.CanProtocol.CAN_FD if fd else can.CanProtocol.CAN_20
         self.channel_info = f"udp_multicast {channel}:{port}" + (" (loopback)" if local_only else "")
         self.fd_dropped = 0
+
+    def recv_nowait(self) -> can.Message | None:
+        """The next frame if one has arrived, else None (no filters are installed on hil's ports)."""
+        multicast = self._multicast
+        while True:
+            try:
+                data = multicast._socket.recv(multicast.max_buffer, socket.MSG_DONTWAIT)
+            except BlockingIOError:
+                return None
+            except OSError as exc:
+                raise can.CanOperationError(f"Failed to receive: {exc}") from exc
+            try:
+                msg = unpack_message(data, None if self.preserve_timestamps else {"timestamp": time.time()},
+                                     check=True)
+            except Exception as exc:
+                raise can.CanOperationError("could not unpack received message") from exc
+            if self._can_protocol is not can.CanProtocol.CAN_FD and msg.is_fd:
+                self.fd_dropped += 1  # dropped as python-can does, and the next one taken
+                continue
+            return msg
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         result = self._multicast.recv(timeout)
