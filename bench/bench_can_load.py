@@ -65,6 +65,22 @@ def _device(args) -> dict:
             "data_bitrate": args.data_bitrate if args.fd else None}
 
 
+class Seen:
+    """Distinct sequence numbers, one bit each (10 minutes at 8 k/s: 600 kB, where a set takes 300 MB)."""
+
+    def __init__(self) -> None:
+        self.bits = bytearray(1 << 20)
+        self.count = 0
+
+    def add(self, seq: int) -> None:
+        byte, bit = seq >> 3, 1 << (seq & 7)
+        if byte >= len(self.bits):
+            self.bits.extend(bytes(max(byte + 1 - len(self.bits), len(self.bits))))
+        if not self.bits[byte] & bit:
+            self.bits[byte] |= bit
+            self.count += 1
+
+
 def _cpu() -> float:
     r = resource.getrusage(resource.RUSAGE_SELF)
     return r.ru_utime + r.ru_stime
@@ -76,7 +92,7 @@ def bridge_process(args, dbc: str, ready, done, out) -> None:
     from hil.testing import Harness
 
     latencies = array("d")
-    seqs = set()
+    seqs = Seen()
     span = [float("inf"), 0.0]  # the first and last frame's send time
     msg_name = "LoadFD" if args.fd else "Load"
 
@@ -129,7 +145,7 @@ def bridge_process(args, dbc: str, ready, done, out) -> None:
         # the wire time of the frames the bridge saw, over the time they were sent in
         load = ((bridge.port.busy_ns(0) or 0) - busy0) / max((span[1] - span[0]) * 1e9, 1.0)
         stats = dict(bridge.stats)
-    out.put({"role": "bridge", "latencies": latencies.tobytes(), "seqs": len(seqs), "frames": len(latencies),
+    out.put({"role": "bridge", "latencies": latencies.tobytes(), "seqs": seqs.count, "frames": len(latencies),
              "cpu": cpu, "wall": wall, "load": load, "decode_errors": stats["decode_error"] + stats["wrong_length"]})
 
 
@@ -140,7 +156,7 @@ def baseline_process(args, ready, done, out) -> None:
 
     s = emulated_devices({"can0": _device(args)}, args.run_id)["can0"].settings
     bus = can.Bus(interface=s["interface"], channel=s["channel"], **s["options"], fd=True)
-    seqs = set()
+    seqs = Seen()
     frames = 0
     ready.set()
     cpu0, wall0 = _cpu(), time.perf_counter()
@@ -157,7 +173,7 @@ def baseline_process(args, ready, done, out) -> None:
                     break
     finally:
         bus.shutdown()
-    out.put({"role": "baseline", "seqs": len(seqs), "frames": frames, "cpu": _cpu() - cpu0,
+    out.put({"role": "baseline", "seqs": seqs.count, "frames": frames, "cpu": _cpu() - cpu0,
              "wall": time.perf_counter() - wall0})
 
 

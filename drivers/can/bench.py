@@ -4,6 +4,8 @@
   ``CanPort.sync`` + ``CanPort.receive`` + cantools decode, one frame at a time, on an emulated device as
   one process (``hil_virtual``) or several (``hil_udp_multicast`` on loopback) see it.
 * ``chain strict=True``: the same with cantools' own strict encode.
+* ``chain, 1 Mbit/s medium``: the first row on a bus with a bitrate (:mod:`.medium`: wire time, arbitration,
+  fault confinement in both ports' replicas).
 * ``bridge tx+rx step``: a ``can.bridge`` sending EncoderFeedback (3 signals from its inputs) and another
   receiving it and publishing the 3 signals and the stamp, each frame one virtual-time tick of both on the
   framework's engine (``hil.testing.Harness``: the engine's tick and traffic sync included, and the harness
@@ -37,12 +39,12 @@ def _best(f, n: int, repeat: int = 5) -> float:
     return best
 
 
-def emulated(layout: str) -> dict:
+def emulated(layout: str, **config) -> dict:
     """The settings of an emulated can0 as a run with this layout (``inproc``, ``procs``) resolves it."""
     if layout == "inproc":
-        return emulated_devices(CAN0)["can0"].settings
+        return emulated_devices({"can0": {"can": "emulated", **config}})["can0"].settings
     kind = devices.kind("can")
-    return kind.resolve("can0", kind.Config(can="emulated"), RunInfo(f"can-bench-{os.getpid()}", layout))
+    return kind.resolve("can0", kind.Config(can="emulated", **config), RunInfo(f"can-bench-{os.getpid()}", layout))
 
 
 def chain(dev: dict, n: int, strict: bool) -> float:
@@ -51,8 +53,10 @@ def chain(dev: dict, n: int, strict: bool) -> float:
     sigs = [(s.name, s.minimum, s.maximum) for s in m.signals]
     decode, encode = m.decode, m.encode
 
+    clock = [0]  # steps of 1 ms, on across repeats (a bus with a bitrate does not go back in time)
+
     def run(k: int) -> None:
-        for i in range(k):
+        for i in range(clock[0], clock[0] + k):
             values = {"Count": i & 0x3FFF, "Fault": 0, "Counter": i & 0xF}
             if strict:
                 data = encode(values, strict=True)
@@ -62,10 +66,11 @@ def chain(dev: dict, n: int, strict: bool) -> float:
                     if (lo is not None and v < lo) or (hi is not None and v > hi):
                         raise ValueError
                 data = encode(values, strict=False)
-            a.send(can.Message(arbitration_id=0x181, is_extended_id=False, data=data, check=False), i)
-            b.sync(a.sent, 1.0, i + 1)
+            a.send(can.Message(arbitration_id=0x181, is_extended_id=False, data=data, check=False), i * 1_000_000)
+            b.sync(a.sent, 1.0, (i + 1) * 1_000_000)
             for f in b.receive():
                 decode(f.data, decode_choices=False)
+        clock[0] += k
 
     try:
         return _best(run, n)
@@ -95,6 +100,7 @@ def main(argv: list[str]) -> None:
     rows = [
         ("chain, virtual", chain(emulated("inproc"), n, strict=False)),
         ("chain strict=True, virtual", chain(emulated("inproc"), n, strict=True)),
+        ("chain, virtual, 1 Mbit/s medium", chain(emulated("inproc", bitrate=1_000_000), n, strict=False)),
         ("chain, udp_multicast loopback (1 process)", chain(emulated("procs"), max(n // 4, 1000), strict=False)),
         ("bridge tx+rx step (3 signals), virtual", bridge_steps(n)),
     ]

@@ -82,6 +82,7 @@ class Medium:
         self._discard_before: dict[str, int] = {}  # frames a sender had pending when it went bus-off
         self._deliver: deque[tuple[int, can.Message]] = deque()
         self._busy = 0  # busy ns of every transmission decided so far
+        self._wire: dict[Any, int] = {}  # frame bits -> ns on this bus (a few hundred distinct lengths)
         self._last_end = 0
         self.changes: list[tuple[int, str, int, int]] = []  # me: (t_ns, state, tec, rec)
         self.stats = {"bus_errors": 0, "error_passive": 0, "bus_off": 0, "recovered": 0, "bus_off_dropped": 0,
@@ -128,22 +129,26 @@ class Medium:
     def advance(self, t_ns: int) -> list[can.Message]:
         """Decide every transmission that starts before ``t_ns``; what ``me`` receives up to ``t_ns``."""
         incoming, ready = self._incoming, self._ready
+        babblers, discard, stats = self._babblers, self._discard_before, self.stats
         while True:
             a = self._free_at
             if not ready:
                 nxt = incoming[0][0] if incoming else _NEVER
-                nxt = min(nxt, self._next_babble(a))
-                a = max(a, nxt)
+                if babblers:
+                    nxt = min(nxt, self._next_babble(a))
+                if nxt > a:
+                    a = nxt
             if a >= t_ns:
                 break
-            self._recoveries(a)
+            if self._bus_off:
+                self._recoveries(a)
             while incoming and incoming[0][0] <= a:
                 t_send, seq, sender, prio, msg, bits = heapq.heappop(incoming)
-                if t_send < self._discard_before.get(sender, -1):
+                if discard and t_send < discard.get(sender, -1):
                     continue
                 heapq.heappush(ready, (prio, sender, seq, t_send, msg, bits))
-            if len(ready) > self.stats["queued_max"]:
-                self.stats["queued_max"] = len(ready)
+            if len(ready) > stats["queued_max"]:
+                stats["queued_max"] = len(ready)
             winner = self._arbitrate(a)
             if winner is None:  # only suspended (error-passive) senders or a babbler outside its window
                 wait = min([t for s, t in self._not_before.items() if t > a] + [self._next_babble(a + 1), _NEVER])
@@ -154,7 +159,8 @@ class Medium:
                 self._free_at = max(a + 1, wait)
                 continue
             self._transmit(a, *winner)
-        self._recoveries(t_ns)
+        if self._bus_off:
+            self._recoveries(t_ns)
         out = []
         deliver = self._deliver
         while deliver and deliver[0][0] <= t_ns:
@@ -203,7 +209,7 @@ class Medium:
 
     def _transmit(self, a: int, sender: str, msg: can.Message, bits: Any, entry: tuple | None) -> None:
         """One transmission attempt starting at ``a``: a frame on the wire, or an error frame and a retry."""
-        node = self.nodes[sender] if sender in self.nodes else self.nodes.setdefault(sender, FaultConfinement())
+        node = self.nodes.get(sender) or self.nodes.setdefault(sender, FaultConfinement())
         esi = msg.is_fd and node.state != ERROR_ACTIVE
         if esi != msg.error_state_indicator:  # the ESI bit is stuffed too
             bits = message_bits(_with_esi(msg, esi))
@@ -218,9 +224,12 @@ class Medium:
             if pos < bits.total - 10:  # up to the ACK delimiter (an error in EOF is not modelled)
                 error_at = pos
         me = self.nodes[self.me]
-        listening = sender != self.me and not self.bus_off(a)
+        listening = sender != self.me and (not self._bus_off or not self.bus_off(a))
         if error_at is None:
-            end = a + wire_ns(bits, self.bitrate, self.data_bitrate)
+            ns = self._wire.get(bits)
+            if ns is None:
+                ns = self._wire[bits] = wire_ns(bits, self.bitrate, self.data_bitrate)
+            end = a + ns
             if node.tec:
                 self._change(sender, node.transmitted(), end)
             if listening:

@@ -20,6 +20,12 @@ Emulated devices open hil's python-can interfaces: ``hil_virtual`` in one proces
 (:class:`hil.drivers.can.udp.UdpMulticastBus`: loopback only and keeping the sender's simulated timestamps). A lost datagram in virtual time is a stall (:class:`hil.node.StallError`), never a silent
 divergence.
 
+An emulated bus with a ``bitrate`` (the device's ``medium`` settings) is a medium in virtual time
+(:class:`hil.drivers.can.medium.Medium`, one replica in every port): ``sync`` feeds it the frames the
+others sent before the step and hands the node what left the wire by then, in wire order and stamped
+with the end of each frame, error frames and the node's state changes included (``state_changes``);
+``send`` refuses a frame while the node is bus-off. Without a bitrate a batch is sorted by arbitration ID.
+
 Outside peers. On an emulated bus every port marks the frames it sends (``channel`` = ``hil:<node>``, which
 python-can's ``udp_multicast`` carries on the wire), so a frame without a mark comes from a process outside
 the run (a python-can script, ``cangen``...). It is counted (``outside``) and, in virtual time, kept out of
@@ -30,7 +36,8 @@ a real adapter) whose timestamp does not advance past the previous one of its ID
 with a warning (``restamped``).
 
 Counters (``stats``) go into the node's ``stats`` record while it runs and, when it closes, into
-``devices/<device>.<node>.json`` in the run folder (the report's device table).
+``devices/<device>.<node>.json`` in the run folder (the report's device table). Logs: candump ``.log``,
+and ``.asc``/``.blf`` when the device's ``logs`` asks for them (:mod:`hil.drivers.can.logs`).
 """
 
 from __future__ import annotations
