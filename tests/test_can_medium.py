@@ -146,3 +146,63 @@ def test_a_fault_naming_a_node_that_never_sends_is_reported(tmp_path):
     warnings = json.loads((tmp_path / "a.json").read_text())["warnings"]
     assert warnings == ["CAN device 'can0': a fault names node 'motr', which sent nothing on this bus (a typo?)"]
     assert a.stats["bus_errors"] == 0
+
+
+def _replay(step_ns):
+    """One observer's replica fed as ``sync`` feeds it (at each step, the frames sent before it), stepping
+    every ``step_ns``: an error-passive sender (its suspend time), a babbler and a second sender."""
+    from hil.drivers.can.medium import Medium
+
+    m = Medium("hil:z", bitrate=1_000_000, seed=9, device="can0",
+               faults=[{"kind": "bit_errors", "rate": 1.0, "node": "hil:x", "at": 0, "until": 300_000},
+                       {"kind": "bit_errors", "rate": 3e-3, "node": None, "at": 0, "until": 1 << 62},
+                       {"kind": "babbling", "id": 0x050, "data": b"\x01" * 8, "at": 2_000_000, "until": 2_300_000}])
+    sends = [(0, "hil:x", 0x300 + k) for k in range(30)] + [(k * 37_000 + 1, "hil:y", 0x100) for k in range(100)]
+    sends.sort()
+    out, i, t = [], 0, 0
+    while t < 6_000_000:
+        t += step_ns
+        while i < len(sends) and sends[i][0] < t:
+            at, who, aid = sends[i]
+            m.add(frame(aid, bytes([i & 0xFF]) * 8, channel=who), who, at)
+            i += 1
+        out += [(round(f.timestamp * 1e9), f.arbitration_id, f.is_error_frame, bytes(f.data)) for f in m.advance(t)]
+    return [f for f in out if f[0] < 5_500_000], m.stats  # (the last step differs)
+
+
+def test_the_wire_is_the_same_whatever_steps_a_replica_takes():
+    """Each node's replica syncs at its own steps (1 ms, 10 ms, an offset): they must decide the same wire."""
+    fine, stats = _replay(50_000)
+    assert stats["bus_errors"] > 16 and fine
+    assert _replay(1_000_000)[0] == fine
+    assert _replay(3_100_000)[0] == fine
+
+
+def test_a_replica_that_steps_inside_an_error_passive_gap_decides_the_same_wire():
+    """An error-passive sender waits 8 bits after each frame; a frame another node sends inside that gap
+    starts at once. A replica whose step falls inside the gap does not know that frame yet and must not
+    decide the idle bus past its step (regression: it started the frame at the gap's end)."""
+    from hil.drivers.can.medium import Medium
+
+    def medium():
+        return Medium("hil:z", bitrate=1_000_000, faults=[
+            {"kind": "bit_errors", "rate": 1.0, "node": "hil:x", "at": 0, "until": 330_000}])
+
+    def run(steps, y_at):
+        m, out = medium(), []
+        sends = sorted([(0, "hil:x", 0x300)] * 12 + [(t, "hil:y", 0x100) for t in y_at])
+        i = 0
+        for t in steps:
+            while i < len(sends) and sends[i][0] < t:
+                m.add(frame(sends[i][2], channel=sends[i][1]), sends[i][1], sends[i][0])
+                i += 1
+            out += [(round(f.timestamp * 1e9), f.arbitration_id) for f in m.advance(t) if not f.is_error_frame]
+        return out
+
+    probe = run(range(1000, 3_000_000, 1000), [])
+    gaps = [end + 3000 for end, _ in probe[:3]]  # inside the 8 us after each of x's first frames
+    fine = run(range(1000, 3_000_000, 1000), gaps)
+    coarse = run(gaps + [3_000_000], gaps)
+    first_y = next(end for end, aid in fine if aid == 0x100)
+    assert first_y - gaps[0] == wire_ns(message_bits(frame(0x100)), 1_000_000)  # it went at once, inside the gap
+    assert coarse == fine

@@ -29,7 +29,6 @@ from __future__ import annotations
 import heapq
 import math
 import random
-from collections import deque
 from collections.abc import Iterable, Mapping
 from typing import Any
 
@@ -80,7 +79,8 @@ class Medium:
         self._not_before: dict[str, int] = {}  # error-passive senders wait 8 bits after their frame or error
         self._bus_off: dict[str, tuple[int, int]] = {}  # sender -> (since, recovers at)
         self._discard_before: dict[str, int] = {}  # frames a sender had pending when it went bus-off
-        self._deliver: deque[tuple[int, can.Message]] = deque()
+        self._deliver: list[tuple[int, int, can.Message]] = []  # a heap: (t_ns, n, frame) for me
+        self._delivered = 0
         self._busy = 0  # busy ns of every transmission decided so far
         self._wire: dict[Any, int] = {}  # frame bits -> ns on this bus (a few hundred distinct lengths)
         self._last_end = 0
@@ -150,13 +150,13 @@ class Medium:
             if len(ready) > stats["queued_max"]:
                 stats["queued_max"] = len(ready)
             winner = self._arbitrate(a)
-            if winner is None:  # only suspended (error-passive) senders or a babbler outside its window
-                wait = min([t for s, t in self._not_before.items() if t > a] + [self._next_babble(a + 1), _NEVER])
+            if winner is None:  # only suspended (error-passive) senders are ready: the bus idles until...
+                wait = min([t for t in self._not_before.values() if t > a] + [self._next_babble(a + 1)])
                 if incoming:
                     wait = min(wait, incoming[0][0])
-                if wait >= _NEVER:
+                if wait >= t_ns:  # ... a time a later step decides, when every frame sent before it is known
                     break
-                self._free_at = max(a + 1, wait)
+                self._free_at = wait
                 continue
             self._transmit(a, *winner)
         if self._bus_off:
@@ -164,8 +164,13 @@ class Medium:
         out = []
         deliver = self._deliver
         while deliver and deliver[0][0] <= t_ns:
-            out.append(deliver.popleft()[1])
+            out.append(heapq.heappop(deliver)[2])
         return out
+
+    def _put(self, t_ns: int, msg: can.Message) -> None:
+        """``msg`` reaches me at ``t_ns`` (a recovery may be decided after a frame that ends later)."""
+        self._delivered += 1
+        heapq.heappush(self._deliver, (t_ns, self._delivered, msg))
 
     def _next_babble(self, a: int) -> int:
         """When a babbler next wants the bus, from ``a`` on."""
@@ -236,7 +241,7 @@ class Medium:
                 msg.timestamp = end / 1e9  # (the transport's copy is this replica's own)
                 msg.error_state_indicator = esi
                 msg.is_rx = True
-                self._deliver.append((end, msg))
+                self._put(end, msg)
                 if me.rec:
                     self._change(self.me, me.received(), end)
         else:
@@ -251,11 +256,11 @@ class Medium:
                 heapq.heappush(self._ready, entry)  # retransmitted (unless its sender goes bus-off now)
             new = node.transmit_error()
             if sender == self.me:
-                self._deliver.append((end, bus_error_frame(end, me, transmitting=True, channel=BUS)))
+                self._put(end, bus_error_frame(end, me, transmitting=True, channel=BUS))
             self._change(sender, new, end)
             if listening:
                 new = me.receive_error()
-                self._deliver.append((end, bus_error_frame(end, me, transmitting=False, channel=BUS)))
+                self._put(end, bus_error_frame(end, me, transmitting=False, channel=BUS))
                 self._change(self.me, new, end)
         if node.state == ERROR_PASSIVE:
             self._not_before[sender] = end + bits_ns(SUSPEND_BITS, self.bitrate)
@@ -282,7 +287,7 @@ class Medium:
             if new in (BUS_OFF, ERROR_PASSIVE):
                 self.stats[new] += 1
             self.changes.append((t_ns, new, node.tec, node.rec))
-            self._deliver.append((t_ns, state_frame(t_ns, new, node, channel=BUS)))
+            self._put(t_ns, state_frame(t_ns, new, node, channel=BUS))
 
     def _recoveries(self, t_ns: int) -> None:
         """Bus-off senders whose 128 x 11 recessive bits are over by ``t_ns`` are error-active again."""
@@ -294,7 +299,7 @@ class Medium:
                 if who == self.me:
                     self.stats["recovered"] += 1
                     self.changes.append((until, node.state, 0, 0))
-                    self._deliver.append((until, state_frame(until, node.state, node, recovered=True, channel=BUS)))
+                    self._put(until, state_frame(until, node.state, node, recovered=True, channel=BUS))
 
 
 def _with_esi(msg: can.Message, esi: bool) -> can.Message:
