@@ -6,7 +6,10 @@ the stuffed stream, so the stuff count depends on it and :func:`frame_bits` comp
 (ISO CAN FD: FDF, BRS, ESI, DLC up to 64 bytes) is stuffed dynamically from SOF to the end of the data,
 then carries the stuff count (3 Gray-coded bits + parity) and a CRC-17 (up to 16 data bytes) or CRC-21 with
 *fixed* stuff bits (one before the stuff count, then one after every 4 bits), so its length does not depend
-on the CRC value. With BRS set, the bits after the BRS bit up to the CRC delimiter go at the data bit rate.
+on the CRC value (``CRC17``/``CRC21`` are the polynomials, for reference). A dynamic stuff bit due right
+after the last data bit is counted as that first fixed one. With BRS set, the bits after the BRS bit up to
+the CRC delimiter go at the data bit rate (counted from the bit after BRS: the sample-point shift is not
+modelled).
 
 Every frame ends with CRC delimiter, ACK slot, ACK delimiter, 7 bits EOF and 3 bits intermission (which the
 counts here include: the bus is busy for them). An error frame is the bits sent up to the error, a 6-bit
