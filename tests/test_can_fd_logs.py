@@ -87,3 +87,47 @@ def test_the_candump_log_parses_with_cantools_logreader(fd_run):
     wrench = [fr for fr in parsed if fr.frame_id == 1280]
     assert wrench and all(len(fr.data) == 64 for fr in wrench)
     assert db.decode_message(wrench[0].frame_id, wrench[0].data)["Fx"] == pytest.approx(-12.345)
+
+
+FD_SCENARIO = """\
+name: fd_bridges
+seed: 3
+duration: 0.06s
+rig:
+  devices:
+    can0: {can: emulated, fd: true, bitrate: 1000000, data_bitrate: 5000000,
+           faults: [{kind: bit_errors, rate: 2.0e-3}]}
+  nodes:
+    - {name: tx, type: can.bridge, period: 1ms, params: {device: can0, dbc: ft.dbc, node: Sensor, stats_period: 10ms}}
+    - {name: rx, type: can.bridge, period: 1ms, params: {device: can0, dbc: ft.dbc, node: Host, stats_period: 10ms}}
+wiring:
+  - timeline/fx -> tx/Wrench.Fx
+  - timeline/seq -> tx/Wrench.Seq
+  - timeline/tail -> tx/Wrench.Tail
+  - timeline/code -> tx/Status.Code
+signals:
+  fx: {initial: -12.345, unit: N}
+  seq: {initial: 7}
+  tail: {initial: 65535}
+  code: {initial: 3}
+timeline:
+  - {at: 20ms, ramp: {fx: 100}, over: 20ms}
+checks:
+  - {name: the force arrives, kind: within, signal: rx/Wrench.Fx, target: 100, tolerance: 0.01, by: 45ms}
+"""
+
+
+def test_fd_frames_through_bridges_are_identical_in_both_layouts(tmp_path):
+    """64-byte FD frames with BRS on a 1/5 Mbit/s bus with bit errors: one process (python-can's virtual bus)
+    and one process a node (hil_udp_multicast) give the same recording and the same candump log."""
+    from hil.runner import PASSED, run
+    from hil.scenario import load
+
+    (tmp_path / "ft.dbc").write_text(FD_DBC)
+    (tmp_path / "fd.yaml").write_text(FD_SCENARIO)
+    a = run(load(str(tmp_path / "fd.yaml")), out_dir=str(tmp_path / "a"))
+    b = run(load(str(tmp_path / "fd.yaml")), layout="procs", out_dir=str(tmp_path / "b"))
+    assert a.exit_code == PASSED and b.exit_code == PASSED, (a.error, b.error, [r.message for r in a.results])
+    assert a.devices["can0.rx"]["counters"]["fd_frames"] > 40 and a.devices["can0.rx"]["counters"]["bus_errors"] > 0
+    assert (tmp_path / "a" / "recording.mcap").read_bytes() == (tmp_path / "b" / "recording.mcap").read_bytes()
+    assert (tmp_path / "a" / "can" / "can0.rx.log").read_bytes() == (tmp_path / "b" / "can" / "can0.rx.log").read_bytes()
