@@ -206,3 +206,30 @@ def test_a_replica_that_steps_inside_an_error_passive_gap_decides_the_same_wire(
     first_y = next(end for end, aid in fine if aid == 0x100)
     assert first_y - gaps[0] == wire_ns(message_bits(frame(0x100)), 1_000_000)  # it went at once, inside the gap
     assert coarse == fine
+
+
+def test_a_real_adapters_error_frames_report_its_state_changes():
+    """In real time (no medium) SocketCAN-style error frames from the adapter -- error-passive, bus-off,
+    restarted -- become the port's state changes (the bridge publishes them), a bus error alone does not."""
+    dev = emulated_devices({"can0": {"can": "emulated"}})["can0"].settings
+    port = CanPort("can0", dev, clock="realtime", owner="bridge").open()
+    adapter = can.Bus(interface="virtual", channel=dev["channel"], preserve_timestamps=True)
+    try:
+        counters = errors.FaultConfinement()
+        counters.tec, counters.rec = 136, 0
+        reports = [errors.bus_error_frame(1_000, counters, transmitting=True),
+                   errors.state_frame(2_000, "error_passive", counters)]
+        counters.tec = 256
+        reports.append(errors.state_frame(3_000, "bus_off", counters))
+        counters.tec = 0
+        reports.append(errors.state_frame(4_000, "error_active", counters, recovered=True))
+        for r in reports:
+            adapter.send(r)
+        got = port.receive()
+        assert len(got) == 4 and all(m.is_error_frame for m in got)
+        assert port.state_changes == [(2_000, "error_passive", 136, 0), (3_000, "bus_off", 255, 0),  # (a byte)
+                                      (4_000, "error_active", 0, 0)]
+        assert "went bus-off at t=0.000003 s (TEC 255, REC 0)" in " ".join(port.warnings)
+    finally:
+        adapter.shutdown()
+        port.close()

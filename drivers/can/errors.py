@@ -95,6 +95,27 @@ class FaultConfinement:
         return self.state != ERROR_ACTIVE
 
 
+def reported_state(msg: can.Message) -> tuple[str, int | None, int | None] | None:
+    """The controller state a SocketCAN-style error frame reports (``state``, TEC, REC; the counters None
+    when the frame carries none), or None when it reports no state (a bus error alone): how a real
+    adapter's state changes reach the bridge."""
+    if not msg.is_error_frame:
+        return None
+    cls = msg.arbitration_id
+    data = bytes(msg.data) + bytes(8 - min(len(msg.data), 8))
+    tec, rec = (data[6], data[7]) if cls & CAN_ERR_CNT else (None, None)
+    if cls & CAN_ERR_BUSOFF:
+        return BUS_OFF, tec, rec
+    if cls & CAN_ERR_RESTARTED:
+        return ERROR_ACTIVE, tec, rec
+    if cls & CAN_ERR_CRTL:
+        if data[1] & (CAN_ERR_CRTL_TX_PASSIVE | CAN_ERR_CRTL_RX_PASSIVE):
+            return ERROR_PASSIVE, tec, rec
+        if data[1] & CAN_ERR_CRTL_ACTIVE:
+            return ERROR_ACTIVE, tec, rec
+    return None
+
+
 def _frame(t_ns: int, class_bits: int, counters: FaultConfinement, crtl: int = 0, prot: int = 0,
            channel: str | None = None) -> can.Message:
     data = bytearray(8)

@@ -51,6 +51,7 @@ from typing import Any
 import can
 
 from hil.devices import write_counters
+from hil.drivers.can.errors import reported_state
 from hil.drivers.can.logs import open_logs
 from hil.drivers.can.medium import Medium
 from hil.drivers.can.wire import message_bits, wire_ns
@@ -163,7 +164,9 @@ class CanPort(Exchange):
         self.bitrate = int((medium or {}).get("bitrate") or self.config.get("bitrate") or 0) or None
         self.data_bitrate = (medium or {}).get("data_bitrate") or (self.config.get("options") or {}).get("data_bitrate")
         self._seen_ns = 0  # real time / real bus: wire time of the frames this port saw
-        self.state_changes: list[tuple[int, str, int, int]] = []  # (t_ns, state, tec, rec), the node takes them
+        #: Error-state changes (t_ns, state, TEC, REC; -1 when unknown), from the medium or from a real adapter's
+        #: error frames; the node takes them (``can.bridge`` publishes them on ``bus_state``).
+        self.state_changes: list[tuple[int, str, int, int]] = []
         self._last_state = "error_active"
         self._state_notes = 0
 
@@ -304,9 +307,20 @@ class CanPort(Exchange):
             self._state_notes += 1
             if self._state_notes <= STATE_NOTES:
                 what = {"bus_off": "went bus-off", "error_passive": "became error-passive"}.get(state, "recovered from bus-off")
-                self.warning(f"CAN device {self.device!r}: node {self.owner or '?'!r} {what} at t={t_ns / 1e9:.6f} s "
-                             f"(TEC {tec}, REC {rec})" + (
+                counters = f" (TEC {tec}, REC {rec})" if tec >= 0 else ""
+                self.warning(f"CAN device {self.device!r}: node {self.owner or '?'!r} {what} at t={t_ns / 1e9:.6f} s"
+                             + counters + (
                                  "; further state changes are only counted" if self._state_notes == STATE_NOTES else ""))
+
+    def _adapter_state(self, msg: can.Message) -> None:
+        """A SocketCAN-style error frame that reports a state change: into ``state_changes`` (and a warning)."""
+        reported = reported_state(msg)
+        if reported is None or reported[0] == self._last_state:
+            return
+        state, tec, rec = reported
+        change = (round(msg.timestamp * 1e9), state, -1 if tec is None else tec, -1 if rec is None else rec)
+        self._state_warnings([change])
+        self.state_changes.append(change)
 
     def warning(self, text: str) -> None:
         """Report ``text`` (once per cause; the callers see to that): the counters file, and the node's log
@@ -353,6 +367,8 @@ class CanPort(Exchange):
                 stats["fd_frames"] += 1
             if msg.is_error_frame:
                 stats["error_frames"] += 1
+                if self.medium is None:  # a real adapter's (or an outside) report of its controller's state
+                    self._adapter_state(msg)
             elif count_wire:
                 self._seen_ns += wire_ns(message_bits(msg), self.bitrate, self.data_bitrate)
             channel = msg.channel
