@@ -110,6 +110,11 @@ def medium_settings(config: CanConfig) -> dict[str, Any] | None:
                        "extended": f.extended, "data": list(f.data)})
     return {"bitrate": config.bitrate, "data_bitrate": config.data_bitrate, "faults": faults}
 
+def _logs(config: CanConfig) -> dict[str, Any]:
+    """The log formats, in the settings only when they are not the default (candump alone)."""
+    return {"logs": list(config.logs)} if config.logs != ["log"] else {}
+
+
 class CanDevice(DeviceKind):
     name = "can"
     Config = CanConfig
@@ -120,8 +125,9 @@ class CanDevice(DeviceKind):
             if config.data_bitrate is not None:
                 options.setdefault("data_bitrate", config.data_bitrate)
             return {"interface": config.can, "channel": config.channel, "bitrate": config.bitrate, "fd": config.fd,
-                    "options": options, "logs": list(config.logs)}
-        common = {"bitrate": None, "fd": config.fd, "medium": medium_settings(config), "logs": list(config.logs)}
+                    "options": options, **_logs(config)}
+        medium = medium_settings(config)
+        common = {"bitrate": None, "fd": config.fd, **({"medium": medium} if medium else {}), **_logs(config)}
         if run.layout == "inproc" and not config.outside_peers:
             options.setdefault("preserve_timestamps", True)
             return {"interface": "hil_virtual", "channel": f"hil-{run.run_id}-{device}", **common, "options": options}
