@@ -27,6 +27,7 @@ NODE_TYPES: dict[str, tuple[str, str]] = {
     "can.bridge": ("hil.drivers.can.bridge", "CanBridge"),
     "can.motor_encoder": ("hil.drivers.can.motor_encoder", "MotorEncoder"),
     "can.wheel_encoders": ("hil.drivers.can.wheel_encoders", "WheelEncoders"),
+    "can.force_sensor": ("hil.drivers.can.force_sensor", "ForceSensor"),
     "encoder.speed": ("hil.estimation.encoder", "EncoderSpeed"),
     "odometry.wheels": ("hil.estimation.odometry", "WheelOdometer"),
     "odometry.gyro_baseline": ("hil.estimation.odometry", "GyroBaseline"),
@@ -47,6 +48,8 @@ NODE_TYPES: dict[str, tuple[str, str]] = {
     "x3d.pid": ("hil.control.cascade", "X3DPID"),
     "x3d.fuzzy": ("hil.control.fuzzy", "X3DFuzzy"),
     "x3d.mrac": ("hil.control.mrac", "X3DMRAC"),
+    "teleop.slave": ("hil.control.teleop", "SlaveController"),
+    "teleop.operator": ("hil.control.operator", "Operator"),
 }
 
 _ENTRY_GROUP = "hil.nodes"
