@@ -137,8 +137,8 @@ class Operator(Node):
         error = self._view.y1 - self._view.y2
         round_trip = 2 * self._age_ns + self._tau_h
         waiting = round_trip > self._wait_above
-        if waiting != (self._mode > 0):
-            self._mode = 1.0 if waiting else 0.0
+        if self._mode != float(waiting):  # published when it changes (and first)
+            self._mode = float(waiting)
             self.mode_out.publish(value=self._mode)
         if not waiting:
             return p.kp * error
