@@ -23,6 +23,7 @@ PAPERS: dict[str, str] = {
     "x3d": "hil.report.papers.x3d:write_report",
     "odometry": "hil.report.papers.odometry:write_report",
     "omni": "hil.report.papers.omni:write_report",
+    "force_feedback": "hil.report.papers.force_feedback:write_report",
 }
 
 

@@ -31,6 +31,9 @@ from hil.report.sweep import confidence_interval
 from hil.time.duration import to_ns
 
 NAME = "force_feedback"
+#: What ``hil report force_feedback`` runs without run folders (the experiment itself is a 1500-run sweep:
+#: run it with ``hil sweep`` and give the report its folder).
+SCENARIOS = "scenarios/force_feedback"
 DATA = "force_feedback_huang2024"
 #: The scenario whose runs are trials of the experiment (others given to the report are left out, named).
 SCENARIO = "force_feedback"
