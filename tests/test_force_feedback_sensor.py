@@ -116,3 +116,17 @@ def test_dropped_frames_leave_gaps_in_seq_drawn_from_the_seed():
 def test_bad_parameters_are_named():
     with pytest.raises(Exception, match="drop_probability"):
         rig(drop_probability=1.5).start()
+
+
+def test_sensor_faults_scenario_sees_each_fault_through_the_bridge(tmp_path):
+    from hil.runner import FAILED, PASSED, run
+    from hil.scenario import load
+    from tests.conftest import ROOT
+
+    path = str(ROOT / "scenarios" / "force_feedback" / "sensor_faults.yaml")
+    res = run(load(path), out_dir=str(tmp_path / "a"))
+    assert res.exit_code == PASSED, [r.message for r in res.results if not r.passed]
+    # a sensor that never notices its stuck gauge: the check that looks for the report fails
+    res = run(load(path, overrides=["rig.nodes.ft.params.stuck_detect=0"]), out_dir=str(tmp_path / "b"))
+    assert res.exit_code == FAILED
+    assert [r.name for r in res.results if not r.passed] == ["stuck gauge reported"]

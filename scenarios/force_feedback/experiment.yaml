@@ -19,7 +19,7 @@ rig:
        params: {device: can0, dbc: force_torque, node: RobotController, rx: [FT_Force, FT_Status], stats_period: 0}}
     - {name: slave, type: teleop.slave, period: 3.5ms, offset: 1ms, params: {method: method2, delays: [50ms, 250ms]}}
     - {name: arms, type: fmu, period: 3.5ms, offset: 1.5ms, params: {fmu: dual_arms}}
-    - {name: op1, type: teleop.operator, period: 3.5ms}
+    - {name: op1, type: teleop.operator, period: 3.5ms}   # the digest's operator (5.4), plus move-and-wait
     - {name: op2, type: teleop.operator, period: 3.5ms}
 wiring:
   - {from: op1/position, to: slave/m1, latency: 50ms}     # user 1's network, up
