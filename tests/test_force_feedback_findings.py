@@ -100,5 +100,5 @@ def test_on_real_trials_force_grows_with_delay_and_not_with_the_delays_removed(t
     text = report.read_text()
     assert "doi:10.3390/app14209376" in text and "| force grows with delay (conventional) |" in text
     assert "| conventional | 0 | 600 | 6 |" in text  # delayed and removed runs both claim (0, 600): 6 trials
-    assert "|Δ total| = 600 ms | 0 % |" in text  # Fig. 7: never 'not different' 600 ms apart (paper)
+    assert "\\|Δ total\\| = 600 ms | 0 % |" in text  # Fig. 7: never 'not different' 600 ms apart (paper)
     assert (tmp_path / "report" / "plots" / "force_avg_vs_total_delay.png").stat().st_size > 10_000

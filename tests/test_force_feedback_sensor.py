@@ -116,6 +116,8 @@ def test_dropped_frames_leave_gaps_in_seq_drawn_from_the_seed():
 def test_bad_parameters_are_named():
     with pytest.raises(Exception, match="drop_probability"):
         rig(drop_probability=1.5).start()
+    with pytest.raises(Exception, match="beyond what the DBC's signals carry"):
+        rig(full_scale_force=500.0).start()
 
 
 def test_sensor_faults_scenario_sees_each_fault_through_the_bridge(tmp_path):

@@ -87,6 +87,9 @@ class ForceSensor(Node):
                             where=["params", "dbc"]) from exc
         self._lsb = np.array([self._force.get_signal_by_name(a).scale for a in ("Fx", "Fy", "Fz")]
                              + [self._torque.get_signal_by_name(a).scale for a in ("Mx", "My", "Mz")])
+        self._code_max = (min(self._force.get_signal_by_name(a).maximum for a in ("Fx", "Fy", "Fz")),
+                          min(self._torque.get_signal_by_name(a).maximum for a in ("Mx", "My", "Mz")))
+        self._check_range(p)
         self.wrench_in = [self.input(n, unit="N") for n in ("fx", "fy", "fz")] + \
                          [self.input(n, unit="N.m") for n in ("mx", "my", "mz")]
         self.stats_out = self.output("stats", Record)
@@ -107,9 +110,16 @@ class ForceSensor(Node):
             raise NodeError(f"drop_probability must be in [0, 1], got {p.drop_probability}",
                             where=["params", "drop_probability"])
 
+    def _check_range(self, p: "ForceSensor.Params") -> None:
+        for name, code_max in zip(("full_scale_force", "full_scale_torque"), self._code_max):
+            if code_max is not None and getattr(p, name) > code_max:
+                raise NodeError(f"{name} {getattr(p, name)} is beyond what the DBC's signals carry ({code_max})",
+                                where=["params", name])
+
     def set_param(self, name: str, value) -> None:
         super().set_param(name, value)
         self._check(self.params)
+        self._check_range(self.params)
 
     def _derive(self) -> None:
         p = self._derived = self.params

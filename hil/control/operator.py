@@ -19,9 +19,12 @@ error grows with his delay*: the prototype's users keep correcting an error thei
 corrections have already removed but they cannot see yet, so a user's error grows at least linearly with
 delay and no weighting of two users can both favour full authority at 250-300 ms (method 1 beating the
 conventional method) and 0.8 authority at 600 ms (method 2 beating method 1) -- the contradiction §5.8
-shows. A waiting user does not over-correct, so his contribution grows more slowly at large delays.
-The other two candidates (the low-weight user's effort dropping, force-dependent noise) leave the
-linear growth in place. Below the threshold the user corrects continuously (``kp``). The user knows his
+shows. A waiting user does not over-correct, so his contribution should grow more slowly at large
+delays; the other two candidates (the low-weight user's effort dropping, force-dependent noise) leave the
+linear growth in place. Measured on the rig (3 trials, (0, 600) ms): with move-and-wait the conventional
+method's mean |F| was 1.36 N and method 2's 0.93 N, without it 1.27 and 0.91 N (95 % CIs +-0.06-0.13 N) --
+no significant change, and method 1 (the zero-delay user alone, ~0.6 N) stays below method 2: in this
+model the mechanism does not resolve the contradiction (see the guide). Below the threshold the user corrects continuously (``kp``). The user knows his
 round trip as a user would: from how old the video is (the state's time stamp), not from a setting.
 
 Inputs: ``state`` (:class:`hil.control.teleop.SlaveState`, from the slave through the delayed link).

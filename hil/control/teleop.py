@@ -23,7 +23,7 @@ Inputs: ``m1 m2`` [m] (the users' device positions, workspace-mapped), ``fx fy f
 force, decoded from the CAN force sensor), ``y1 y2`` [m] (the arms' positions: what the slave's camera
 shows). Outputs: ``command`` [m] (S_t, to arm 2's servo), ``force`` [N] (|F|, the paper's logged
 magnitude), ``state`` (:class:`SlaveState`, force and camera view, one sample per cycle, to both users),
-``w1`` (user 1's weight).
+``w1`` (user 1's weight, at the first step).
 """
 
 from __future__ import annotations
@@ -119,6 +119,7 @@ class SlaveController(Node):
         self.w = weights(p.method, *(d / 1e6 for d in self._delays_ns))
         self.command = p.initial
         self._warned = False
+        self._first = True
 
     def step(self, t_ns: int) -> None:
         p = self.params
@@ -141,4 +142,6 @@ class SlaveController(Node):
         self.state_out.publish(SlaveState(fx=f[0], fy=f[1], fz=f[2],
                                           y1=self.y1_in.msg.value if self.y1_in.msg is not None else 0.0,
                                           y2=self.y2_in.msg.value if self.y2_in.msg is not None else 0.0))
-        self.w1_out.publish(value=self.w[0])
+        if self._first:
+            self._first = False
+            self.w1_out.publish(value=self.w[0])

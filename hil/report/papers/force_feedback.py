@@ -266,6 +266,16 @@ def _method2_below_method1(m1: dict, m2: dict) -> Finding:
 
 
 # -- the report -------------------------------------------------------------------------------------
+def _cell(text: str) -> str:
+    """Text for a Markdown table cell: its bars (|F|, |d2 - d1|) escaped."""
+    return text.replace("|", "\\|")
+
+
+def _trial_counts(conds: Sequence[Condition]) -> str:
+    counts = sorted({len(c.avg) for c in conds})
+    return "-".join(map(str, [counts[0], counts[-1]] if len(counts) > 1 else counts)) if counts else "0"
+
+
 def plot_force_against_total(conds: dict, metric: str, path: Path) -> Path:
     """Mean |F| per condition against d1 + d2, one series per method, with 95 % CIs."""
     import matplotlib
@@ -310,7 +320,7 @@ def write_report(run_dirs: Sequence[str | Path], out_dir: str | Path) -> Path:
     for f in found:
         src = stated.get(f.id, {}).get("source", "digest 5.7")
         verdict = ("holds" if f.passed else "does not hold") + (" (advisory)" if f.advisory else "")
-        lines.append(f"| {f.title} | {src} | {f.detail} | {verdict} |")
+        lines.append(f"| {_cell(f.title)} | {src} | {_cell(f.detail)} | {verdict} |")
     conv = [c for (m, _, _), c in conds.items() if m == "conventional"]
     share = yellow_share(conv)
     ys = paper["yellow_share"]
@@ -318,10 +328,13 @@ def write_report(run_dirs: Sequence[str | Path], out_dir: str | Path) -> Path:
     for delta, yellow, legible in zip(ys["delta_total_ms"], ys["yellow"], ys["legible"]):
         if delta in share:
             ours_yes, ours_n = share[delta]
-            rows.append(Row(f"|Δ total| = {delta} ms", 100.0 * yellow / legible, 100.0 * ours_yes / ours_n, unit="%",
+            rows.append(Row(_cell(f"|Δ total| = {delta} ms"), round(100.0 * yellow / legible, 1),
+                            round(100.0 * ours_yes / ours_n, 1), unit="%",
                             note=f"paper {yellow}/{legible} legible pairs, ours {ours_yes}/{ours_n}", diff="points"))
     lines += ["", "## Fig. 7: pairs of conditions not significantly different (conventional)", "",
-              f"{ys['source']}. Ours: every pair of our conventional conditions, t-tests on both metrics.", ""]
+              f"{ys['source']}. Ours: every pair of our conventional conditions, t-tests on both metrics, with "
+              f"{_trial_counts(conv)} trials per condition (the paper: {paper['trials']['value']}; fewer trials "
+              "find fewer differences).", ""]
     lines += comparison_table(rows, first="Pairs with a p-value > 0.05") if rows else ["(no pairs)"]
     lines += ["", "## Our conditions", "", "| Method | d1 [ms] | d2 [ms] | trials | average |F| [N] (95 % CI) | "
               "maximum |F| [N] (95 % CI) |", "|---|---|---|---|---|---|"]
