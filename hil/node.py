@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass, field
+from functools import partial
 from typing import TYPE_CHECKING, Any, Callable, ClassVar
 
 import msgspec
@@ -36,6 +37,9 @@ from hil.bus.schemas import Log, Message, Scalar, schema_name
 
 if TYPE_CHECKING:
     from hil.time import Duration
+
+#: ``Header(t, seq, source)`` without NamedTuple's Python-level ``__new__`` (a third of its cost, every sample).
+_header = partial(tuple.__new__, Header)
 
 
 class Params(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -138,6 +142,20 @@ class InputPort:
             if self.samples:
                 self.samples = []
             return
+        # The common cases: one sample a step, due now, and perhaps the producer's sample of this very step
+        # (it stepped first; visible after this step).
+        first = pending[0]
+        if first[0] <= t_ns and (len(pending) == 1 or (len(pending) == 2 and pending[1][0] > t_ns)):
+            self._pending = pending[1:]
+            _, _, header, data = first
+            if type(data) is bytes:
+                try:
+                    data = self._decode(data)
+                except msgspec.ValidationError:  # a null number (NaN or inf on the wire): read as NaN
+                    data = codec.decode(self.schema, data)
+            self.samples = [(header, data)]
+            self.msg, self.t_ns, self.fresh = data, header.t_ns, True
+            return
         if all(p[0] <= t_ns for p in pending):
             due, self._pending = pending, []
         else:
@@ -172,7 +190,8 @@ class OutputPort:
         self.name, self.schema, self.unit = name, schema, unit
         self.seq = 0
         self._node = node
-        #: The framework's: receives (port, header, message); it encodes only for who needs bytes.
+        #: The framework's: receives (port, header, message); it encodes only for who needs bytes. None while
+        #: nobody takes this port's samples (they are only counted).
         self._sink: Callable[[OutputPort, Header, Message], None] | None = None
 
     def publish(self, msg: Message | None = None, /, **fields: Any) -> None:
@@ -187,8 +206,10 @@ class OutputPort:
         elif type(msg) is Scalar and type(msg.value) is not float:
             msg = Scalar(value=float(msg.value))
         self.seq += 1
-        if self._sink is not None:
-            self._sink(self, Header(self._node.now_ns, self.seq, self._node.name), msg)
+        sink = self._sink
+        if sink is not None:
+            node = self._node
+            sink(self, _header((node.now_ns, self.seq, node.name)), msg)
 
 
 class Exchange:

@@ -29,6 +29,7 @@ class NodeHost:
         self._type = type(self.node).__name__
         self._params = list(member.params)
         self._opened: list[tuple[str, Any]] = []
+        self._inputs: tuple = ()  # the node's input ports (declared by now: taken at start)
 
     def _guard(self, what: str, t_ns: int, fn: Callable[[], Any]) -> Any:
         try:
@@ -60,6 +61,7 @@ class NodeHost:
             raise
 
     def start(self, t_ns: int) -> None:
+        self._inputs = tuple(self.node.inputs.values())
         self.node.now_ns = t_ns
         self._guard("start", t_ns, lambda: self.node.start(t_ns))
 
@@ -70,7 +72,7 @@ class NodeHost:
             _, name, value = self._params.pop(0)
             self._guard(f"set_param({name}={value!r})", t_ns, lambda: node.set_param(name, value))
         try:
-            for port in node.inputs.values():
+            for port in self._inputs:
                 if port._pending or port.fresh:  # nothing arrived and nothing to clear: skip
                     port._advance(t_ns)
         except msgspec.ValidationError as exc:  # a payload that does not fit the schema (from another process)

@@ -1,5 +1,11 @@
 """The local transport: nodes in this process hand samples straight to the inputs they feed (through the
-wire's latency and faults), to the recorder, and to Zenoh while someone listens (``hil bus echo``)."""
+wire's latency and faults), to the recorder, and to Zenoh while someone listens (``hil bus echo``).
+
+The lean path: a sample reaches the inputs it feeds as the message object whenever that object is what
+its JSON would decode to (``codec.lean``); it is encoded once, and only when the recorder keeps it,
+Zenoh carries it, or it is not plain. A port whose samples nobody takes (not wired here, not recorded,
+nobody listening) gets no sink at all: publishing then only counts.
+"""
 
 from __future__ import annotations
 
@@ -8,8 +14,8 @@ from typing import Any, Callable
 
 from hil.bus import keys
 from hil.bus.header import Header
-from hil.bus.codec import encode
-from hil.bus.schemas import Message, Scalar, schema_name
+from hil.bus.codec import encode, lean
+from hil.bus.schemas import Message, schema_name
 from hil.engine.host import NodeHost
 from hil.engine.links import LinkModel
 from hil.engine.system import System
@@ -33,7 +39,10 @@ class LocalTransport:
         self._links: dict[str, list[LinkModel]] = {}
         self._pubs: dict[str, Any] = {}
         self._recorded: dict[str, bool] = {}
-        #: Extra taps (the test harness): callables(topic, port, header, message) seeing every sample.
+        self._outputs: dict[str, OutputPort] = {}
+        self._lean: dict[str, Callable[[Message], Message | None]] = {}
+        #: Extra taps (the test harness): callables(topic, port, header, message) seeing every sample;
+        #: add them before the run starts.
         self.taps: list[Callable[[str, OutputPort, Header, Message], None]] = []
 
     # -- building -----------------------------------------------------------------------------------
@@ -52,7 +61,51 @@ class LocalTransport:
                     self.recorder.declare(topic, port.unit)
                 if self.session is not None:
                     self._declare_publisher(topic)
-                port._sink = partial(self._emit, topic)
+                self._outputs[topic] = port
+                self._lean[topic] = lean(port.schema)
+                port._sink = partial(self._first, topic)
+
+    def _first(self, topic: str, port: OutputPort, header: Header, msg: Message) -> None:
+        """The first sample of a port: from now on its sink is what its samples need (``_refresh``)."""
+        self._refresh(topic)
+        self._emit(topic, port, header, msg)
+
+    def _refresh(self, topic: str) -> None:
+        """Give ``topic``'s port the sink its samples need now; called again when that changes (a Zenoh
+        listener comes or goes, the recording ends). None when nobody takes them; the general ``_emit``
+        with Zenoh, taps or another process (``remote``: every sample goes in the node's frame); else a
+        closure doing only what is needed -- the recorder, the wires -- this being every sample's path."""
+        port = self._outputs[topic]
+        pub = self._pubs.get(topic)
+        if self.remote or self.taps or (pub is not None and pub["on"]):
+            port._sink = partial(self._emit, topic)
+            return
+        links = tuple(self._links.get(topic, ()))
+        record = self.recorder.add if self.recorder is not None and self._keeps(topic) else None
+        if not links and record is None:
+            port._sink = None
+            return
+        handover, schema = self._lean[topic], _schema_name(port.schema)
+        pushes = tuple(link.push for link in links)
+
+        def sink(port: OutputPort, header: Header, msg: Message) -> None:
+            payload = None
+            if record is not None:
+                payload = encode(msg)
+                record(topic, schema, header, payload)
+            if pushes:
+                data = handover(msg)
+                if data is None:
+                    data = payload if payload is not None else encode(msg)
+                for push in pushes:
+                    push(header, data)
+
+        port._sink = sink
+
+    def started(self, hosts: list[NodeHost]) -> None:
+        """Every local node has started (the taps are in)."""
+        for topic in self._outputs:
+            self._refresh(topic)
 
     def _declare_publisher(self, topic: str) -> None:
         import zenoh
@@ -63,15 +116,21 @@ class LocalTransport:
         pub = self.session.declare_publisher(keys.data_key(self.system.run_id, node, port),
                                              congestion_control=zenoh.CongestionControl.BLOCK)
         state = {"pub": pub, "on": not self._mirror_only_when_matched}
-        if self._mirror_only_when_matched:
-            state["listener"] = pub.declare_matching_listener(lambda st, state=state: state.__setitem__("on", st.matching))
         self._pubs[topic] = state
+        if self._mirror_only_when_matched:
+            state["listener"] = pub.declare_matching_listener(lambda st: self._matching(topic, st.matching))
+
+    def _matching(self, topic: str, on: bool) -> None:
+        """(A Zenoh thread.) Someone started or stopped listening to ``topic``."""
+        self._pubs[topic]["on"] = on
+        if topic in self._outputs:
+            self._refresh(topic)
 
     def _emit(self, topic: str, port: OutputPort, header: Header, msg: Message) -> bytes | None:
-        """A published sample: to the wires in this process as the message object when it is a finite
-        Scalar (what a JSON round trip would give back), else as its JSON bytes, decoded by the consumer as
-        in another process (so a NaN is the same fault in every layout); JSON encoded once, only when
-        someone needs it (the recorder, Zenoh, a wire)."""
+        """A published sample: to the wires in this process as the message object when it is plain
+        (``codec.lean``: what a JSON round trip would give back), else as its JSON bytes, decoded by the
+        consumer as in another process (so a NaN is the same fault in every layout); JSON encoded once,
+        only when someone needs it (the recorder, Zenoh, a sample that is not plain)."""
         payload = None
         recorder = self.recorder
         if recorder is not None and self._keeps(topic):
@@ -79,9 +138,8 @@ class LocalTransport:
             recorder.add(topic, _schema_name(port.schema), header, payload)
         links = self._links.get(topic)
         if links:
-            if type(msg) is Scalar and msg.value - msg.value == 0.0:
-                data = msg
-            else:
+            data = self._lean[topic](msg)
+            if data is None:
                 data = payload = payload if payload is not None else encode(msg)
             for link in links:
                 link.push(header, data)
@@ -115,15 +173,14 @@ class LocalTransport:
         if self.recorder is not None:
             self.recorder.flush(t_ns)
 
-    def started(self, hosts: list[NodeHost]) -> None:
-        """Every local node has started."""
-
     def finish(self, end_ns: int, stats: dict[str, Any]) -> None:
         """After the last tick (``stats``: the clock's per-node statistics)."""
 
     def stopping(self) -> None:
         """The run is over: samples published in ``stop()`` are not recorded, in any layout."""
         self.recorder = None
+        for topic in self._outputs:
+            self._refresh(topic)
 
     def close(self) -> None:
         for state in self._pubs.values():

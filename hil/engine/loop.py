@@ -111,9 +111,10 @@ class Engine:
             late = clock.wait_until(t) if paced else 0
             totals: dict[str, int] | None = None
             if synced:  # what every local node had sent on each device before this tick
-                totals = {}
+                totals, sent = {}, {}
                 for h in synced:
-                    for dev, n in h.sent().items():
+                    sent[h.name] = mine = h.sent()
+                    for dev, n in mine.items():
                         totals[dev] = totals.get(dev, 0) + n
             for i in due:
                 host = hosts[i]
@@ -126,7 +127,7 @@ class Engine:
                 others = None
                 if totals is not None and host.node.exchanges:
                     others = {dev: totals.get(dev, 0) - n + (transport.remote_sent(host, dev, t) if remote else 0)
-                              for dev, n in host.sent().items()}
+                              for dev, n in sent[host.name].items()}  # (it has not stepped in this tick yet)
                 if dog is not None:
                     dog.arm(host.label, t)
                 host.prepare(t, others)

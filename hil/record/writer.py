@@ -4,7 +4,13 @@ Samples are written in a canonical order (time, topic, sequence) whatever order 
 file is byte-identical across runs and process layouts. A chunk ends, and is written out, at every
 ``CHUNK_NS`` of simulated time (and after the first instant), so a killed run loses at most the chunk being
 filled; the file is finished in a ``finally``, so a run that fails keeps everything recorded before the
-failure. A killed run's file lacks its summary: hil's reader reads it anyway, ``hil recover`` rewrites it
+failure.
+
+Off the stepping path: ``add`` only keeps a sample; the samples of a chunk are sorted and handed to the
+writer together once the chunk is complete (every sample before its end is in), then the chunk is
+compressed and written -- once per ``CHUNK_NS`` instead of work at every step. Chunks are LZ4: about a
+fifth of zstd's CPU time per chunk here, for files 1.5x larger. (A writer thread would not help: the
+Foxglove writer holds the GIL while it compresses, measured.) A killed run's file lacks its summary: hil's reader reads it anyway, ``hil recover`` rewrites it
 for strict readers. A write that fails (disk full) raises ``RecordingError`` with the path and the OS error.
 
 The writer is the Foxglove SDK's (Rust): about 1.3 µs a message against 6 µs for the pure-Python ``mcap``
@@ -17,7 +23,7 @@ import os
 from importlib.metadata import version
 
 import foxglove
-from foxglove.mcap import MCAPWriteOptions
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
 from hil.bus import codec
 from hil.bus.header import Header
@@ -26,20 +32,12 @@ from hil.bus.schemas import resolve_schema
 PROFILE = "hil"
 
 
-#: A flush that must split the buffer (samples beyond ``upto``) happens at most this often (simulated).
-PARTIAL_EVERY_NS = 20_000_000
-
-
 #: A chunk ends at every multiple of this much simulated time (deterministic: it follows simulated time).
 CHUNK_NS = 100_000_000
 
 
 class RecordingError(OSError):
     """The recording could not be written (disk full, file too large, an I/O error)."""
-
-
-def _order(sample: tuple) -> tuple:
-    return sample[:3]  # (time, topic, sequence): unique, so the payload is never compared
 
 
 class Recorder:
@@ -52,18 +50,18 @@ class Recorder:
         self._taps: dict[str, object] = {}  # topic -> tap.add, or None
         self._ctx = foxglove.Context()
         self.failed = False  # a write failed: the file ends at the last chunk written
-        # chunk_size only caps a chunk: chunks end on simulated time (``_end_chunk``), where errors surface.
+        # chunk_size only caps a chunk: chunks end on simulated time (``flush``), where errors surface.
         self._writer = self._io(lambda: foxglove.open_mcap(
             path, allow_overwrite=True, context=self._ctx,
-            writer_options=MCAPWriteOptions(chunk_size=chunk_size, profile=PROFILE)))
-        self._chunk_end = 1  # the first chunk ends after the first instant: a short run keeps something
+            writer_options=MCAPWriteOptions(chunk_size=chunk_size, profile=PROFILE, compression=MCAPCompression.Lz4)))
+        #: Samples before this time make the chunk being filled; None: the next one ends after its first sample.
+        self._chunk_end: int | None = 1  # the first chunk ends after the first instant: a short run keeps something
         self._schemas: dict[str, foxglove.Schema] = {}
         self._channels: dict[str, foxglove.Channel] = {}
         self._log: dict[str, object] = {}  # topic -> the channel's native log (skips the Python wrapper)
         self._units: dict[str, str] = {}
         self._pending: list[tuple[int, str, int, str, bytes]] = []
-        self._newest = -1  # the newest sample time buffered
-        self._partial = -PARTIAL_EVERY_NS  # the last flush that had to split the buffer
+        self._oldest: int | None = None  # the oldest sample time buffered
         self.count = 0
         self._closed = False
 
@@ -74,42 +72,47 @@ class Recorder:
     def add(self, topic: str, schema: str, header: Header, payload: bytes) -> None:
         t_ns = header.t_ns
         self._pending.append((t_ns, topic, header.seq, schema, payload))
-        if t_ns > self._newest:
-            self._newest = t_ns
+        if self._oldest is None or t_ns < self._oldest:
+            self._oldest = t_ns
 
     def flush(self, upto_ns: int | None = None) -> None:
-        """Write every buffered sample published at or before ``upto_ns`` (all of them when None), in
-        canonical order. One sort a batch: in one process a batch is one tick's samples, all due."""
-        pending = self._pending
-        if not pending:
-            return
-        if upto_ns is None or self._newest <= upto_ns:
-            batch, self._pending, self._newest = pending, [], -1
-        elif upto_ns - self._partial < PARTIAL_EVERY_NS and len(pending) < 1 << 14:
-            return  # samples from other processes run ahead of what is complete: split seldom
-        else:
-            self._partial = upto_ns
-            batch = [p for p in pending if p[0] <= upto_ns]
-            self._pending = [p for p in pending if p[0] > upto_ns]
-            self._newest = max(p[0] for p in self._pending) if self._pending else -1
-        batch.sort(key=_order)
+        """Every sample published at or before ``upto_ns`` has been added (all of them, when None): write
+        each chunk that is now complete, its samples sorted once, and end it."""
+        while self._pending:
+            if self._chunk_end is None:  # the next chunk ends at the first multiple of CHUNK_NS after its first sample
+                if upto_ns is not None and self._oldest > upto_ns:
+                    return  # an older sample may still come
+                self._chunk_end = (self._oldest // CHUNK_NS + 1) * CHUNK_NS
+            end = self._chunk_end
+            if upto_ns is not None and upto_ns < end - 1:
+                return  # the chunk being filled may still get samples
+            pending = self._pending
+            if max(p[0] for p in pending) < end:
+                batch, self._pending, self._oldest = pending, [], None
+            else:
+                batch = [p for p in pending if p[0] < end]
+                self._pending = [p for p in pending if p[0] >= end]
+                self._oldest = min(p[0] for p in self._pending)
+            self._write(batch)
+            if upto_ns is None and not self._pending:
+                return  # the chunk may still grow (or ``close`` ends it)
+            self._chunk_end = None
+            if self.count:
+                self._io(self._writer.flush)
+
+    def _write(self, batch: list) -> None:
+        """One chunk's samples, in canonical order: (time, topic, sequence) is unique, so sorting the
+        tuples never compares payloads."""
+        batch.sort()
         logs, taps = self._log, self._taps
         for t_ns, topic, seq, schema, payload in batch:
-            if t_ns >= self._chunk_end:
-                self._end_chunk(t_ns)
             log = logs.get(topic) or self._channel(topic, schema)
             # The channel numbers its messages 1, 2, ...: the port's own sequence, as every sample is kept.
             log(payload, t_ns, None)
-            self.count += 1
             tap = taps[topic]
             if tap is not None:
                 tap(topic, t_ns, payload)
-
-    def _end_chunk(self, t_ns: int) -> None:
-        """Write the chunk being filled; the next ends at the next multiple of ``CHUNK_NS`` after ``t_ns``."""
-        self._chunk_end = (t_ns // CHUNK_NS + 1) * CHUNK_NS
-        if self.count:
-            self._io(self._writer.flush)
+        self.count += len(batch)
 
     def _io(self, fn):
         try:

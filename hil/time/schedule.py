@@ -20,16 +20,27 @@ class Schedule:
         self.entries, self.end_ns = entries, end_ns
 
     def __iter__(self) -> Iterator[tuple[int, list[int]]]:
-        """(t_ns, [indices of due nodes]) for every time point up to and including the end."""
-        heap = [(offset, i) for i, (_, _, offset) in enumerate(self.entries)]
+        """(t_ns, [indices of due nodes]) for every time point up to and including the end. Nodes of the
+        same period and offset move together (one heap entry a group, the usual case being one group)."""
+        groups: dict[tuple[int, int], list[int]] = {}
+        for i, (_, period, offset) in enumerate(self.entries):
+            groups.setdefault((period, offset), []).append(i)
+        members = list(groups.values())  # each in declaration order
+        heap = [(offset, g, period) for g, (period, offset) in enumerate(groups)]
         heapq.heapify(heap)
-        while heap and heap[0][0] <= self.end_ns:
-            t = heap[0][0]
-            due = []
-            while heap and heap[0][0] == t:
-                _, i = heapq.heappop(heap)
-                due.append(i)
-                heapq.heappush(heap, (t + self.entries[i][1], i))
+        end = self.end_ns
+        pop, push = heapq.heappop, heapq.heappush
+        while heap and heap[0][0] <= end:
+            t, g, period = pop(heap)
+            push(heap, (t + period, g, period))
+            if not heap or heap[0][0] != t:
+                yield t, members[g]
+                continue
+            due = list(members[g])
+            while heap[0][0] == t:
+                _, g, period = pop(heap)
+                push(heap, (t + period, g, period))
+                due += members[g]
             due.sort()
             yield t, due
 
