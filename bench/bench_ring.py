@@ -322,6 +322,7 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="short smoke run: 1 s, one repeat")
     ap.add_argument("--repeats", type=int, default=None, help="default 3 (--quick: 1)")
     ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
+    ap.add_argument("--inproc", action="store_true", help="only the rows in one process (hil and HELICS inproc)")
     a = ap.parse_args()
     seconds = a.seconds or (1.0 if a.quick else 10.0)
     repeats = a.repeats or (1 if a.quick else 3)
@@ -337,6 +338,8 @@ def main() -> int:
         "HELICS inproc, 4 cores + broker (4 threads)": lambda: helics_inproc(n, timeout_s, False),
         "HELICS zmq (4 processes + broker)": lambda: helics_zmq(n, timeout_s),
     }
+    if a.inproc:
+        rows = {k: fn for k, fn in rows.items() if "inproc" in k}
     res: dict[str, list[dict]] = {k: [] for k in rows}
     t_all = time.perf_counter()
     for rep in range(repeats):
@@ -383,10 +386,12 @@ def main() -> int:
         "Speed ratios (hil speed / HELICS speed = HELICS µs per step / hil µs per step); per repeat: the ratio within "
         "each repeat; status: the target met in every repeat, in none, or in some",
         ["ratio", "of the medians", "per repeat", "target", "status"],
-        [ratio_row("hil procs / HELICS zmq", "hil procs (5 processes: runner + 4 nodes)", "HELICS zmq (4 processes + broker)", "> 1", lambda r: r > 1),
-         ratio_row("hil procs, 2 groups / HELICS zmq", "hil procs, 2 groups (3 processes)", "HELICS zmq (4 processes + broker)", "> 1", lambda r: r > 1),
-         ratio_row("hil inproc / HELICS inproc, 1 core", "hil inproc", "HELICS inproc, 1 core (4 threads)", "≥ 10", lambda r: r >= 10),
-         ratio_row("hil inproc / HELICS inproc, 4 cores + broker", "hil inproc", "HELICS inproc, 4 cores + broker (4 threads)", "≥ 10", lambda r: r >= 10)],
+        [ratio_row(*args) for args in [
+            ("hil procs / HELICS zmq", "hil procs (5 processes: runner + 4 nodes)", "HELICS zmq (4 processes + broker)", "> 1", lambda r: r > 1),
+            ("hil procs, 2 groups / HELICS zmq", "hil procs, 2 groups (3 processes)", "HELICS zmq (4 processes + broker)", "> 1", lambda r: r > 1),
+            ("hil inproc / HELICS inproc, 1 core", "hil inproc", "HELICS inproc, 1 core (4 threads)", "≥ 10", lambda r: r >= 10),
+            ("hil inproc / HELICS inproc, 4 cores + broker", "hil inproc", "HELICS inproc, 4 cores + broker (4 threads)", "≥ 10", lambda r: r >= 10),
+        ] if args[1] in res and args[2] in res],
     )
     show(t1)
     show(t2)

@@ -315,7 +315,7 @@ def hil_run(path: str, seconds: float, layout: str, record: bool):
     groups = layout == "groups"
     layout = "procs" if groups else layout
     loaded = load(path, overrides=[f"duration={seconds * 1000:g}ms"] + (GROUPS if groups else []))
-    with tempfile.TemporaryDirectory(prefix="bench_slice_") as d, LoopTimer() as lt:
+    with tempfile.TemporaryDirectory(prefix="bench_slice_") as d, LoopTimer() as lt, CpuTimer() as ct:
         r = run(loaded, layout=layout, out_dir=d if record else None, reports=False)
         if r.error:
             raise RuntimeError(f"{layout} run failed: {r.error}")
@@ -325,24 +325,52 @@ def hil_run(path: str, seconds: float, layout: str, record: bool):
 
             store = RecordingSignals.from_file(r.recording)
             last = (float(store.series("speed/speed")[1][-1]), float(store.series("motor/theta")[1][-1]))
+    r.loop_cpu_s = ct.seconds  # (the stepping loop's CPU time in this thread; inproc only)
     return r, last, lt.seconds
+
+
+class CpuTimer:
+    """The main thread's CPU time in ``Engine.run_until`` (``time.thread_time``): what the steps cost in
+    this process, less sensitive than wall time to other processes on a shared machine."""
+
+    def __enter__(self):
+        from hil.engine.loop import Engine
+
+        self.orig, self.seconds, timer = Engine.run_until, 0.0, self
+
+        def timed(engine, *args):
+            c0 = time.thread_time()
+            try:
+                return timer.orig(engine, *args)
+            finally:
+                timer.seconds += time.thread_time() - c0
+
+        Engine.run_until = timed
+        return self
+
+    def __exit__(self, *exc):
+        from hil.engine.loop import Engine
+
+        Engine.run_until = self.orig
 
 
 def marginal(path: str, layout: str, record: bool, d1: float, d2: float, repeats: int) -> dict:
     """Per repeat, runs of d1 and d2 simulated seconds: µs per step of the stepping loop (the d2 run), the
     marginal µs per step ``(wall(d2) - wall(d1)) / (steps(d2) - steps(d1))`` as a cross-check, start-up and
     shut-down (wall - loop of the d2 run) and the whole-run speed of the d2 run."""
-    loop, per_step, startup, whole = [], [], [], []
+    loop, per_step, startup, whole, cpu = [], [], [], [], []
     steps = samples = 0
     for _ in range(repeats):
         r1, _, _ = hil_run(path, d1, layout, record)
         r2, _, l2 = hil_run(path, d2, layout, record)
         loop.append(l2 / r2.steps * 1e6)
+        cpu.append(r2.loop_cpu_s / r2.steps * 1e6)
         per_step.append((r2.wall_s - r1.wall_s) / (r2.steps - r1.steps) * 1e6)
         startup.append(r2.wall_s - l2)
         whole.append(r2.speed)
         steps, samples = r2.steps, r2.samples
-    return {"loop": loop, "us": per_step, "startup": startup, "whole": whole, "steps": steps, "samples": samples}
+    return {"loop": loop, "us": per_step, "startup": startup, "whole": whole, "steps": steps, "samples": samples,
+            "cpu": cpu}
 
 
 def instrumented(path: str, seconds: float, record: bool) -> dict[str, float]:
@@ -384,12 +412,15 @@ def instrumented(path: str, seconds: float, record: bool) -> dict[str, float]:
     return out
 
 
-def time_bare(fn, s: Setup, repeats: int) -> list[float]:
+def time_bare(fn, s: Setup, repeats: int, cpu: list[float] | None = None) -> list[float]:
+    """µs per step, wall (and CPU, appended to ``cpu``)."""
     out = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         fn(s)
         out.append((time.perf_counter() - t0) / s.n * 1e6)
+        if cpu is not None:
+            cpu.append((time.thread_time() - c0) / s.n * 1e6)
     return out
 
 
@@ -399,6 +430,7 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=None)
     ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "motor_speed_pid.yaml"))
     ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
+    ap.add_argument("--inproc", action="store_true", help="only the rows in one process (no procs runs)")
     a = ap.parse_args()
     q = a.quick
     repeats = a.repeats or (1 if q else 5)
@@ -422,33 +454,37 @@ def main() -> int:
     fns = {"bare loop": bare_arith, "bare + cantools": bare_can,
            "bare + cantools + python-can": lambda s: bare_can(s, bus=True)}
     bare = {k: [] for k in fns}
+    bare_cpu = {k: [] for k in fns}
     for _ in range(max(5, repeats)):  # interleaved, so that a noisy moment does not hit one variant only
         for k, f in fns.items():
-            bare[k] += time_bare(f, s, 1)
+            bare[k] += time_bare(f, s, 1, bare_cpu[k])
 
     # 3. hil, marginal per step.
     hil = {"hil inproc, no recording": marginal(a.scenario, "inproc", False, d1, d2, repeats),
            "hil inproc, recording": marginal(a.scenario, "inproc", True, d1, d2, repeats)}
-    console.print(f"[dim]inproc done ({load_line()}); procs ...[/]")
-    hil["hil procs, no recording"] = marginal(a.scenario, "procs", False, p1, p2, max(1, min(repeats, 3)))
-    hil["hil procs, 2 process groups, no recording"] = marginal(a.scenario, "groups", False, p1, p2,
-                                                              max(1, min(repeats, 3)))
+    if not a.inproc:
+        console.print(f"[dim]inproc done ({load_line()}); procs ...[/]")
+        hil["hil procs, no recording"] = marginal(a.scenario, "procs", False, p1, p2, max(1, min(repeats, 3)))
+        hil["hil procs, 2 process groups, no recording"] = marginal(a.scenario, "groups", False, p1, p2,
+                                                                  max(1, min(repeats, 3)))
 
     base = median(bare["bare loop"])
+    proto = median(bare["bare + cantools + python-can"])
     rows = []
     for name, xs in bare.items():
         mu = median(xs)
         rows.append((name, spread(xs, "{:.2f}"), f"{1e3 / mu:,.0f}x", "-", "-", "-", f"{mu / base:.2f}x",
-                     "yes" if same[name] else "NO"))
+                     f"{mu / proto:.2f}x", "yes" if same[name] else "NO"))
     for name, h in hil.items():
         mu = median(h["loop"])
         rows.append((name, spread(h["loop"]), f"{1e3 / mu:,.1f}x", spread(h["us"]), spread(h["startup"], "{:.2f}"),
-                     spread(h["whole"], "{:.1f}") + "x", f"{mu / base:.0f}x",
+                     spread(h["whole"], "{:.1f}") + "x", f"{mu / base:.0f}x", f"{mu / proto:.2f}x",
                      "yes" if name == "hil inproc, recording" and last is not None else "-"))
     t1 = table(
         f"Virtual-time speed of the CAN slice ({loaded.scenario.name}, 1 kHz, 4 nodes + timeline); median [min-max] of {repeats}",
         ["variant", "µs / step", "speed (sim s / wall s, stepping)", "µs / step, marginal of 2 durations",
-         "start-up + shut-down s", "whole run speed", "vs bare loop", "same trajectory"],
+         "start-up + shut-down s", "whole run speed", "vs bare loop", "vs bare + cantools + python-can",
+         "same trajectory"],
         rows,
         caption=f"hil rows: 'µs / step' = wall time of the executor's stepping loop / steps, in runs of {d2:g} s "
                 f"(procs {p2:g} s); the marginal column = (wall({d2:g} s) - wall({d1:g} s)) / extra steps "
@@ -457,6 +493,21 @@ def main() -> int:
                 f"equal to the recorded hil run's bit for bit ({last[0]:.6f} rad/s, {last[1]:.6f} rad).",
     )
     show(t1)
+
+    # 3b. The issue's targets: hil inproc against the protocol's own loop, wall and CPU, in this run.
+    rows = []
+    for name, target in (("hil inproc, no recording", 1.5), ("hil inproc, recording", 2.0)):
+        wall = median(hil[name]["loop"]) / proto
+        cpu = median(hil[name]["cpu"]) / median(bare_cpu["bare + cantools + python-can"])
+        rows.append((f"{name} / bare + cantools + python-can", f"{wall:.2f}x", f"{cpu:.2f}x", f"≤ {target:g}",
+                     "met" if wall <= target else "missed"))
+    t_targets = table("Against the targets (issue 8): the stepping loop per step over the protocol loop's, this run",
+                      ["ratio", "wall time", "CPU time (this thread)", "target", "status (wall)"], rows,
+                      caption=f"CPU µs per step: bare + cantools + python-can "
+                              f"{median(bare_cpu['bare + cantools + python-can']):.2f}, hil inproc "
+                              f"{median(hil['hil inproc, no recording']['cpu']):.1f} (no recording), "
+                              f"{median(hil['hil inproc, recording']['cpu']):.1f} (recording).")
+    show(t_targets)
 
     # 4. Breakdown: instrumented runs, alternately without and with recording, medians.
     runs = {False: [], True: []}
@@ -488,6 +539,8 @@ def main() -> int:
     show(t2)
     if a.markdown:
         print(markdown(t1))
+        print()
+        print(markdown(t_targets))
         print()
         print(markdown(t2))
     console.print(f"[dim]{load_line()}[/]")

@@ -20,6 +20,7 @@ writer, which matters at a dozen samples per millisecond. Reading back uses ``mc
 from __future__ import annotations
 
 import os
+from functools import cache
 from importlib.metadata import version
 
 import foxglove
@@ -34,6 +35,11 @@ PROFILE = "hil"
 
 #: A chunk ends at every multiple of this much simulated time (deterministic: it follows simulated time).
 CHUNK_NS = 100_000_000
+
+
+@cache
+def _hil_version() -> str:
+    return version("hil")  # (reads the package metadata: a millisecond or two a call, so once a process)
 
 
 class RecordingError(OSError):
@@ -61,7 +67,6 @@ class Recorder:
         self._log: dict[str, object] = {}  # topic -> the channel's native log (skips the Python wrapper)
         self._units: dict[str, str] = {}
         self._pending: list[tuple[int, str, int, str, bytes]] = []
-        self._oldest: int | None = None  # the oldest sample time buffered
         self.count = 0
         self._closed = False
 
@@ -70,29 +75,26 @@ class Recorder:
         self._units[topic] = unit
 
     def add(self, topic: str, schema: str, header: Header, payload: bytes) -> None:
-        t_ns = header.t_ns
-        self._pending.append((t_ns, topic, header.seq, schema, payload))
-        if self._oldest is None or t_ns < self._oldest:
-            self._oldest = t_ns
+        self._pending.append((header.t_ns, topic, header.seq, schema, payload))
 
     def flush(self, upto_ns: int | None = None) -> None:
         """Every sample published at or before ``upto_ns`` has been added (all of them, when None): write
         each chunk that is now complete, its samples sorted once, and end it."""
         while self._pending:
             if self._chunk_end is None:  # the next chunk ends at the first multiple of CHUNK_NS after its first sample
-                if upto_ns is not None and self._oldest > upto_ns:
+                oldest = min(p[0] for p in self._pending)
+                if upto_ns is not None and oldest > upto_ns:
                     return  # an older sample may still come
-                self._chunk_end = (self._oldest // CHUNK_NS + 1) * CHUNK_NS
+                self._chunk_end = (oldest // CHUNK_NS + 1) * CHUNK_NS
             end = self._chunk_end
             if upto_ns is not None and upto_ns < end - 1:
                 return  # the chunk being filled may still get samples
             pending = self._pending
             if max(p[0] for p in pending) < end:
-                batch, self._pending, self._oldest = pending, [], None
+                batch, self._pending = pending, []
             else:
                 batch = [p for p in pending if p[0] < end]
                 self._pending = [p for p in pending if p[0] >= end]
-                self._oldest = min(p[0] for p in self._pending)
             self._write(batch)
             if upto_ns is None and not self._pending:
                 return  # the chunk may still grow (or ``close`` ends it)
@@ -146,7 +148,7 @@ class Recorder:
             data = codec.json_schema(resolve_schema(schema))
             sch = self._schemas[schema] = foxglove.Schema(name=schema, encoding="jsonschema", data=data)
         node, _, port = topic.partition("/")
-        meta = {"node": node, "port": port, "unit": self._units.get(topic, ""), "hil": version("hil")}
+        meta = {"node": node, "port": port, "unit": self._units.get(topic, ""), "hil": _hil_version()}
         self._taps[topic] = self._tap.add if self._tap is not None and self._tap.wants(topic) else None
         ch = self._channels[topic] = foxglove.Channel(topic, schema=sch, message_encoding="json", metadata=meta,
                                                       context=self._ctx)

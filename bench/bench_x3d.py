@@ -1,0 +1,139 @@
+"""Virtual-time speed of ``scenarios/x3d_hover.yaml`` in one process, with and without recording, and where a
+step goes.
+
+    python bench/bench_x3d.py [--quick] [--repeats 5] [--markdown]
+
+The scenario: the emulated X3D (FMU at 5 ms behind MAVLink over loopback UDP), the MAVLink driver (10 ms),
+a position controller (20 ms) and the timeline (20 ms); 10 s simulated, 2001 ticks. Rows, median
+[min-max] of the repeats (the two variants interleaved):
+
+* **speed**: simulated seconds per wall second of the whole ``hil.runner.run`` (set-up, FMU load, Zenoh
+  session, sockets, the recording closed and the checks evaluated; ``reports=False``) -- the issue's
+  figure -- and of the stepping loop alone (``Engine.run_until``);
+* **CPU µs / tick**: the main thread's CPU time in the stepping loop (``time.thread_time``) per tick: what
+  the work costs, less sensitive to other processes on this shared machine than wall time.
+
+The breakdown times every node's ``step``, every host's ``prepare`` (parameter changes, inputs made
+visible, MAVLink datagrams synchronised) and the recorder's ``flush`` (the chunks written) in one run each
+by wrapping them with ``perf_counter_ns``; the rest of the loop is the engine's own (schedule, watchdog).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import ROOT, console, load_line, machine, markdown, median, show, spread, table  # noqa: E402
+
+from hil.engine.loop import Engine  # noqa: E402
+from hil.runner.run import InprocExecutor, run  # noqa: E402
+from hil.scenario.loader import load  # noqa: E402
+
+SCENARIO = str(ROOT / "scenarios" / "x3d_hover.yaml")
+
+
+def hover(path: str, record: bool, parts: dict | None = None) -> dict:
+    """One inproc run: whole-run and stepping-loop speed, loop CPU per tick; ``parts`` (a dict): also time
+    the node steps, the hosts' prepare and the recorder's flush into it (µs per tick)."""
+    acc = {"loop": 0.0, "cpu": 0.0}
+    timers: dict[str, list[int]] = {}
+    orig_loop, orig_build = Engine.run_until, InprocExecutor.build
+    pc = time.perf_counter_ns
+
+    def wrap(key, f):
+        a = timers.setdefault(key, [0])
+
+        def timed(*args):
+            t0 = pc()
+            f(*args)
+            a[0] += pc() - t0
+
+        return timed
+
+    def loop(self, *args):
+        w0, c0 = time.perf_counter(), time.thread_time()
+        try:
+            return orig_loop(self, *args)
+        finally:
+            acc["loop"] += time.perf_counter() - w0
+            acc["cpu"] += time.thread_time() - c0
+
+    def build(self):
+        orig_build(self)
+        for h in self.engine.hosts:
+            h.node.step = wrap(f"{h.name} step", h.node.step)
+            h.prepare = wrap("prepare, all hosts", h.prepare)
+        rec = self.engine.transport.recorder
+        if rec is not None:
+            rec.flush = wrap("recorder flush (chunks written)", rec.flush)
+
+    Engine.run_until = loop
+    if parts is not None:
+        InprocExecutor.build = build
+    try:
+        with tempfile.TemporaryDirectory(prefix="bench_x3d_") as d:
+            r = run(load(path), layout="inproc", out_dir=d if record else None, reports=False)
+    finally:
+        Engine.run_until, InprocExecutor.build = orig_loop, orig_build
+    if r.error:
+        raise RuntimeError(f"x3d_hover failed: {r.error}")
+    if parts is not None:
+        parts.update({k: v[0] / 1e3 / r.steps for k, v in timers.items()})
+        parts["loop"] = acc["loop"] * 1e6 / r.steps
+    return {"whole": r.speed, "loop": r.sim_s / acc["loop"], "cpu": acc["cpu"] * 1e6 / r.steps,
+            "steps": r.steps, "samples": r.samples}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="one repeat")
+    ap.add_argument("--repeats", type=int, default=None, help="default 5 (--quick: 1)")
+    ap.add_argument("--scenario", default=SCENARIO)
+    ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
+    a = ap.parse_args()
+    repeats = a.repeats or (1 if a.quick else 5)
+    console.print(f"[bold]bench_x3d[/] {machine()}")
+    hover(a.scenario, True)  # warm: imports, the FMU's first load
+    res: dict[bool, list[dict]] = {False: [], True: []}
+    for _ in range(repeats):
+        for rec in (False, True):
+            res[rec].append(hover(a.scenario, rec))
+    rows = []
+    for rec, rs in res.items():
+        rows.append((f"x3d_hover inproc, {'with' if rec else 'no'} recording", spread([r["whole"] for r in rs]) + "x",
+                     spread([r["loop"] for r in rs]) + "x", spread([r["cpu"] for r in rs]), rs[0]["samples"]))
+    t1 = table(f"x3d_hover in one process, 10 s simulated, median [min-max] of {repeats}",
+               ["variant", "whole run (sim s / wall s)", "stepping loop (sim s / wall s)", "CPU µs / tick", "samples"],
+               rows, caption=f"{res[True][0]['steps']} ticks; target (issue 8): whole run with recording ≥ 100x. "
+                             f"{load_line()}")
+    show(t1)
+    parts = {False: [], True: []}
+    for _ in range(max(1, min(repeats, 3))):
+        for rec in (False, True):
+            p: dict = {}
+            hover(a.scenario, rec, p)
+            parts[rec].append(p)
+    med = {rec: {k: median(p.get(k, 0.0) for p in ps) for k in ps[-1]} for rec, ps in parts.items()}
+    keys = [k for k in med[True] if k != "loop"]
+    rows = [(k, f"{med[False].get(k, 0.0):.1f}" if k in med[False] else "-", f"{med[True][k]:.1f}") for k in keys]
+    for rec in (False, True):
+        med[rec]["rest"] = med[rec]["loop"] - sum(v for k, v in med[rec].items() if k not in ("loop",))
+    rows.append(("engine (schedule, watchdog, the rest)", f"{med[False]['rest']:.1f}", f"{med[True]['rest']:.1f}"))
+    rows.append(("= stepping loop per tick (wall)", f"{med[False]['loop']:.1f}", f"{med[True]['loop']:.1f}"))
+    t2 = table(f"Where an x3d_hover tick goes (µs per 5 ms tick, wall, median of {len(parts[True])}; node steps include "
+               "publishing their samples)", ["part", "no recording", "recording"], rows, caption=load_line())
+    show(t2)
+    if a.markdown:
+        print(markdown(t1))
+        print()
+        print(markdown(t2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
