@@ -227,8 +227,20 @@ def test_the_recorder_writes_a_chunk_once_it_is_complete(tmp_path):
     assert rec.count == 300
 
 
+def test_in_real_time_the_recorder_writes_what_is_complete_at_every_flush(tmp_path):
+    rec = Recorder(str(tmp_path / "r.mcap"))
+    rec.steady = True
+    for topic, header, payload in _samples(10):
+        rec.add(topic, "hil.Scalar", header, payload)
+        if topic == "a/x":
+            rec.flush(header.t_ns)
+            assert rec.count == 2 * (header.t_ns // MS + 1)  # nothing waits for the chunk's end
+    rec.close()
+
+
+@pytest.mark.parametrize("steady", [False, True])
 @pytest.mark.parametrize("every", [None, 1, 7, 333])
-def test_the_file_does_not_depend_on_when_it_is_flushed_or_the_order_samples_came(tmp_path, every):
+def test_the_file_does_not_depend_on_when_it_is_flushed_or_the_order_samples_came(tmp_path, every, steady):
     ref = tmp_path / "ref.mcap"
     rec = Recorder(str(ref))
     for topic, header, payload in _samples(250):
@@ -236,6 +248,7 @@ def test_the_file_does_not_depend_on_when_it_is_flushed_or_the_order_samples_cam
     rec.close()
     path = tmp_path / f"every{every}.mcap"
     rec = Recorder(str(path))
+    rec.steady = steady  # (real time: what is complete is written at every flush)
     samples = _samples(250)
     for k in range(0, len(samples), 20):  # each batch of 10 ms in reverse, as other processes might deliver
         for topic, header, payload in reversed(samples[k:k + 20]):

@@ -34,6 +34,8 @@ class LocalTransport:
     def __init__(self, system: System, *, recorder: Any = None, records: Callable[[str], bool] | None = None,
                  session: Any = None, mirror: bool = True):
         self.system, self.recorder, self.session = system, recorder, session
+        if recorder is not None:  # in real time no step may wait for a whole chunk to be written
+            recorder.steady = not system.virtual
         self._records = records or (lambda topic: True)
         self._mirror_only_when_matched = mirror
         self._links: dict[str, list[LinkModel]] = {}

@@ -8,7 +8,9 @@ failure.
 
 Off the stepping path: ``add`` only keeps a sample; the samples of a chunk are sorted and handed to the
 writer together once the chunk is complete (every sample before its end is in), then the chunk is
-compressed and written -- once per ``CHUNK_NS`` instead of work at every step. Chunks are LZ4: about a
+compressed and written -- once per ``CHUNK_NS`` instead of work at every step. In real time
+(``steady``) what is complete is written at every flush instead, so that no step waits for a whole chunk;
+the file is the same. Chunks are LZ4: about a
 fifth of zstd's CPU time per chunk here, for files 1.5x larger. (A writer thread would not help: the
 Foxglove writer holds the GIL while it compresses, measured.) A killed run's file lacks its summary: hil's reader reads it anyway, ``hil recover`` rewrites it
 for strict readers. A write that fails (disk full) raises ``RecordingError`` with the path and the OS error.
@@ -68,6 +70,8 @@ class Recorder:
         self._units: dict[str, str] = {}
         self._pending: list[tuple[int, str, int, str, bytes]] = []
         self.count = 0
+        #: Write what is complete at every flush, not whole chunks (real time: no step waits for a chunk).
+        self.steady = False
         self._closed = False
 
     def declare(self, topic: str, unit: str = "") -> None:
@@ -87,8 +91,10 @@ class Recorder:
                     return  # an older sample may still come
                 self._chunk_end = (oldest // CHUNK_NS + 1) * CHUNK_NS
             end = self._chunk_end
-            if upto_ns is not None and upto_ns < end - 1:
-                return  # the chunk being filled may still get samples
+            if upto_ns is not None and upto_ns < end - 1:  # the chunk being filled may still get samples
+                if self.steady:  # write what is complete now: canonical order holds, the chunk stays open
+                    self._write_upto(upto_ns)
+                return
             pending = self._pending
             if max(p[0] for p in pending) < end:
                 batch, self._pending = pending, []
@@ -101,6 +107,15 @@ class Recorder:
             self._chunk_end = None
             if self.count:
                 self._io(self._writer.flush)
+
+    def _write_upto(self, upto_ns: int) -> None:
+        pending = self._pending
+        if max(p[0] for p in pending) <= upto_ns:
+            batch, self._pending = pending, []
+        else:
+            batch = [p for p in pending if p[0] <= upto_ns]
+            self._pending = [p for p in pending if p[0] > upto_ns]
+        self._write(batch)
 
     def _write(self, batch: list) -> None:
         """One chunk's samples, in canonical order: (time, topic, sequence) is unique, so sorting the
