@@ -1,6 +1,6 @@
 """A 4-node ring at 1 kHz, hil against HELICS, side by side in one run.
 
-    python bench/bench_ring.py [--seconds 10] [--quick] [--repeats 3] [--markdown]
+    python bench/bench_ring.py [--seconds 10] [--quick] [--repeats 3] [--markdown] [--inproc]
 
 The ring (the same topology as a HELICS ring): plant -> sensor -> controller -> actuator -> plant, one
 scalar (a float64) per hop, every node at 1 ms, ``--seconds`` simulated (10 s; ``--quick``: 1 s, one
@@ -30,6 +30,11 @@ Brokers and cores log at ``error``: at ``warning`` the brokers (zmq and inproc) 
 run, that they drop a federate's last publication (at n - 1 ms) addressed to a federate that has already
 disconnected (nobody reads a value of the last step, in hil either), and the shared inproc core reports
 "multiple connect calls" as federates join it.
+
+CPU µs / step, for the rows in one process (``--inproc`` runs only those): the process's CPU time, every
+thread, over the stepping (hil: ``Engine.run_until``; HELICS: first federate executing to the last one's
+last step), per step -- the work itself, which other processes on a shared machine disturb less than
+the wall time.
 
 Every HELICS federate has period 1 ms and is uninterruptible; per step it requests the next 1 ms grant
 (none before the first step at 0), reads its one input (``helicsInputGetDouble``), computes, and
@@ -128,7 +133,7 @@ def hil_run(seconds: float, layout: str, groups: bool) -> dict:
         loaded = validate(scenario(seconds, final_file, groups), file=SCENARIO_FILE)
         run_id = f"ring4-{uuid.uuid4().hex[:8]}"
         try:
-            with LoopTimer() as lt:
+            with LoopTimer() as lt, ProcessCpu() as cpu:
                 r = run(loaded, layout=layout, out_dir=None, reports=False, run_id=run_id)
         finally:  # procs without out_dir keeps its plan and logs in the temp folder
             shutil.rmtree(os.path.join(tempfile.gettempdir(), f"hil-{run_id}"), ignore_errors=True)
@@ -136,7 +141,33 @@ def hil_run(seconds: float, layout: str, groups: bool) -> dict:
             raise RuntimeError(f"hil {layout} run failed ({r.exit_code}): {r.error}")
         with open(final_file) as f:
             final, total = (float(x) for x in f.read().split())
-    return {"wall": r.wall_s, "steps": r.steps, "loop": lt.seconds, "final": final, "total": total}
+    return {"wall": r.wall_s, "steps": r.steps, "loop": lt.seconds, "final": final, "total": total,
+            "cpu": cpu.seconds}
+
+
+class ProcessCpu:
+    """This process's CPU time (every thread) in ``Engine.run_until``: the work of the steps, less sensitive
+    than wall time to other processes on a shared machine (inproc only; procs nodes run elsewhere)."""
+
+    def __enter__(self):
+        from hil.engine.loop import Engine
+
+        self.orig, self.seconds, timer = Engine.run_until, 0.0, self
+
+        def timed(engine, *args):
+            c0 = time.process_time()
+            try:
+                return timer.orig(engine, *args)
+            finally:
+                timer.seconds += time.process_time() - c0
+
+        Engine.run_until = timed
+        return self
+
+    def __exit__(self, *exc):
+        from hil.engine.loop import Engine
+
+        Engine.run_until = self.orig
 
 
 def hil_measure(seconds: float, layout: str, groups: bool) -> dict:
@@ -145,7 +176,8 @@ def hil_measure(seconds: float, layout: str, groups: bool) -> dict:
     r2 = hil_run(seconds, layout, groups)
     us = (r2["wall"] - r1["wall"]) / (r2["steps"] - r1["steps"]) * 1e6
     return {"us": us, "loop_us": r2["loop"] / r2["steps"] * 1e6, "startup": r2["wall"] - r2["loop"],
-            "whole": r2["wall"], "steps": r2["steps"], "final": r2["final"], "total": r2["total"], "bad": 0}
+            "whole": r2["wall"], "steps": r2["steps"], "final": r2["final"], "total": r2["total"], "bad": 0,
+            "cpu_us": r2["cpu"] / r2["steps"] * 1e6 if layout == "inproc" else None}
 
 
 # --------------------------------------------------------------------------------------------------
@@ -201,7 +233,7 @@ def helics_federate(role: str, core_type: int, core_init: str, n: int, core_name
     request, get, publish = h.helicsFederateRequestTime, h.helicsInputGetDouble, h.helicsPublicationPublishDouble
     bad = 0
     h.helicsFederateEnterExecutingMode(fed)  # granted time 0
-    t0 = time.perf_counter_ns()
+    t0, c0 = time.perf_counter_ns(), time.process_time_ns()
     for k in range(n):
         if k:
             # Granted k ms: the input holds what the upstream published at (k-1) ms, not at k ms (the
@@ -211,19 +243,22 @@ def helics_federate(role: str, core_type: int, core_init: str, n: int, core_name
             if round(granted / PERIOD_S) != k:
                 bad += 1
         publish(pub, step(get(sub)))
-    t1 = time.perf_counter_ns()
+    t1, c1 = time.perf_counter_ns(), time.process_time_ns()
     h.helicsFederateDisconnect(fed)
     h.helicsFederateFree(fed)
     h.helicsFederateInfoFree(fi)
     final, total = result()
-    return {"role": role, "t0": t0, "t1": t1, "bad": bad, "final": final, "total": total}
+    return {"role": role, "t0": t0, "t1": t1, "c0": c0, "c1": c1, "bad": bad, "final": final, "total": total}
 
 
-def _summarise(results: list[dict], n: int, whole_s: float) -> dict:
+def _summarise(results: list[dict], n: int, whole_s: float, one_process: bool = False) -> dict:
     span = (max(r["t1"] for r in results) - min(r["t0"] for r in results)) / 1e9
+    # (in one process: the process's CPU time over the same span, every thread)
+    cpu = (max(r["c1"] for r in results) - min(r["c0"] for r in results)) / 1e9 if one_process else None
     plant = next(r for r in results if r["role"] == "plant")
     return {"us": span / n * 1e6, "loop_us": None, "startup": whole_s - span, "whole": whole_s, "steps": n,
-            "final": plant["final"], "total": plant["total"], "bad": sum(r["bad"] for r in results)}
+            "final": plant["final"], "total": plant["total"], "bad": sum(r["bad"] for r in results),
+            "cpu_us": cpu / n * 1e6 if cpu is not None else None}
 
 
 def helics_inproc(n: int, timeout_s: float, shared_core: bool) -> dict:
@@ -263,7 +298,7 @@ def helics_inproc(n: int, timeout_s: float, shared_core: bool) -> dict:
     whole = time.perf_counter() - t_start
     if errors or len(results) != 4:
         raise RuntimeError(f"HELICS inproc: {errors or 'a federate did not finish'}")
-    return _summarise(results, n, whole)
+    return _summarise(results, n, whole, one_process=True)
 
 
 def _zmq_federate_main(role: str, port: int, n: int, conn) -> None:
@@ -357,12 +392,14 @@ def main() -> int:
         loop = [x["loop_us"] for x in xs if x["loop_us"] is not None]
         same = all(x["final"] == ref["final"] and x["total"] == ref["total"] for x in xs)
         finals = {repr(x["final"]) for x in xs}
-        out_rows.append((name, spread(us), f"{1e3 / median(us):,.1f}x", spread(loop) if loop else "-",
+        cpu = [x["cpu_us"] for x in xs if x.get("cpu_us") is not None]
+        out_rows.append((name, spread(us), f"{1e3 / median(us):,.1f}x", spread(loop) if loop else "-", spread(cpu),
                          spread([x["startup"] for x in xs], "{:.2f}"), spread([x["whole"] for x in xs], "{:.2f}"),
                          " / ".join(sorted(finals)), "yes" if same and not any(x["bad"] for x in xs) else "NO"))
     t1 = table(
         f"4-node ring at 1 kHz, {seconds:g} s simulated ({n} steps), median [min-max] of {repeats}",
-        ["variant", "µs / 1 ms step", "speed (sim s / wall s)", "µs / step, stepping loop", "start-up + shut-down s",
+        ["variant", "µs / 1 ms step", "speed (sim s / wall s)", "µs / step, stepping loop",
+         "CPU µs / step (the process, in one)", "start-up + shut-down s",
          "whole run s", "final plant y", "same trajectory"],
         out_rows,
         caption=f"µs / step: hil = marginal (wall({seconds:g} s) - wall({seconds / 5:g} s)) / extra steps; HELICS = first "
@@ -380,12 +417,15 @@ def main() -> int:
         r = med(slow) / med(fast)
         k = sum(1 for x in per if met(x))
         status = "met" if k == len(per) else "missed" if k == 0 else f"met in {k} of {len(per)} repeats"
-        return (label, f"{r:.2f}x", spread(per, "{:.2f}") + "x", target, status)
+        cpu = "-"
+        if all(x.get("cpu_us") is not None for x in res[fast] + res[slow]):
+            cpu = f"{median(x['cpu_us'] for x in res[slow]) / median(x['cpu_us'] for x in res[fast]):.2f}x"
+        return (label, f"{r:.2f}x", spread(per, "{:.2f}") + "x", cpu, target, status)
 
     t2 = table(
         "Speed ratios (hil speed / HELICS speed = HELICS µs per step / hil µs per step); per repeat: the ratio within "
         "each repeat; status: the target met in every repeat, in none, or in some",
-        ["ratio", "of the medians", "per repeat", "target", "status"],
+        ["ratio", "of the medians", "per repeat", "of the CPU medians", "target", "status"],
         [ratio_row(*args) for args in [
             ("hil procs / HELICS zmq", "hil procs (5 processes: runner + 4 nodes)", "HELICS zmq (4 processes + broker)", "> 1", lambda r: r > 1),
             ("hil procs, 2 groups / HELICS zmq", "hil procs, 2 groups (3 processes)", "HELICS zmq (4 processes + broker)", "> 1", lambda r: r > 1),

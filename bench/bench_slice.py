@@ -1,6 +1,6 @@
 """Virtual-time speed of the CAN slice (``scenarios/motor_speed_pid.yaml``) against a bare Python loop.
 
-    python bench/bench_slice.py [--quick] [--repeats 5] [--scenario scenarios/motor_speed_pid.yaml]
+    python bench/bench_slice.py [--quick] [--repeats 5] [--scenario scenarios/motor_speed_pid.yaml] [--inproc]
 
 Rows (per 1 ms simulated step; the slice steps 4 nodes and the timeline at 1 kHz):
 
@@ -24,6 +24,10 @@ The hil rows are the *marginal* cost of a step: each is run for two durations an
 for ``expm``), process start-up and the end of the run cancel; ``start-up`` is ``wall(D1)`` less D1's
 steps at the marginal rate. The bare loops compute the same trajectory as the hil run, checked below:
 their last speed estimate and motor angle equal the recorded ones bit for bit.
+
+The targets table (issue 8) divides the hil inproc stepping loop's µs per step by the bare + cantools +
+python-can loop's, in wall time and in CPU time (``time.thread_time`` of the stepping thread, for the bare
+loops too): on this shared machine the CPU ratio is the one other processes disturb less.
 
 The breakdown times every node's ``step`` and every host's ``prepare`` (inputs made visible, CAN frames
 synchronised) in one inproc run by wrapping them with ``perf_counter_ns`` (no profiler); the rest of the

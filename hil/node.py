@@ -184,12 +184,13 @@ class InputPort:
 class OutputPort:
     """An output: ``publish(msg)`` or ``publish(**fields)``; the framework stamps time, sequence and source."""
 
-    __slots__ = ("name", "schema", "unit", "seq", "_node", "_sink")
+    __slots__ = ("name", "schema", "unit", "seq", "_node", "_sink", "_scalar")
 
     def __init__(self, node: "Node", name: str, schema: type[Message], unit: str = ""):
         self.name, self.schema, self.unit = name, schema, unit
         self.seq = 0
         self._node = node
+        self._scalar = schema is Scalar
         #: The framework's: receives (port, header, message); it encodes only for who needs bytes. None while
         #: nobody takes this port's samples (they are only counted).
         self._sink: Callable[[OutputPort, Header, Message], None] | None = None
@@ -198,7 +199,7 @@ class OutputPort:
         """Publish a message (``Scalar`` values are made floats, as a JSON round trip across processes
         would make them, so that every layout hands consumers the same thing)."""
         if msg is None:
-            if self.schema is Scalar and type(fields.get("value")) is not float:
+            if self._scalar and type(fields.get("value")) is not float:
                 fields["value"] = float(fields["value"])
             msg = self.schema(**fields)
         elif type(msg) is not self.schema:

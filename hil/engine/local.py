@@ -89,18 +89,24 @@ class LocalTransport:
             return
         handover, schema = self._lean[topic], _schema_name(port.schema)
         pushes = tuple(link.push for link in links)
+        if record is None and len(pushes) == 1:  # the commonest: one wire, nothing recorded
+            push = pushes[0]
 
-        def sink(port: OutputPort, header: Header, msg: Message) -> None:
-            payload = None
-            if record is not None:
-                payload = encode(msg)
-                record(topic, schema, header, payload)
-            if pushes:
+            def sink(port: OutputPort, header: Header, msg: Message) -> None:
                 data = handover(msg)
-                if data is None:
-                    data = payload if payload is not None else encode(msg)
-                for push in pushes:
-                    push(header, data)
+                push(header, data if data is not None else encode(msg))
+        else:
+            def sink(port: OutputPort, header: Header, msg: Message) -> None:
+                payload = None
+                if record is not None:
+                    payload = encode(msg)
+                    record(topic, schema, header, payload)
+                if pushes:
+                    data = handover(msg)
+                    if data is None:
+                        data = payload if payload is not None else encode(msg)
+                    for push in pushes:
+                        push(header, data)
 
         port._sink = sink
 
