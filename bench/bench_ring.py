@@ -361,7 +361,7 @@ def main() -> int:
     a = ap.parse_args()
     seconds = a.seconds or (1.0 if a.quick else 10.0)
     repeats = a.repeats or (1 if a.quick else 3)
-    n = round(seconds * 1000)
+    n = round(seconds * 1000) + 1  # steps at 0, 1, ..., seconds*1000 ms: hil runs the end itself too
     timeout_s = 120 + 20 * seconds
     console.print(f"[bold]bench_ring[/] {machine()}")
 
