@@ -159,8 +159,11 @@ def lean(schema: type[Message]):
     """``lean(schema)(msg)``: what a consumer in this process may be handed for ``msg`` instead of its JSON --
     ``msg`` itself, or its converted copy -- or None when only the bytes give what another process would
     decode (a NaN or an infinity, an int where a float belongs, a type not checked here)."""
-    info = msgspec.inspect.type_info(schema)
-    if info.array_like or info.tag_field is not None:
+    try:
+        info = msgspec.inspect.type_info(schema)
+    except Exception:  # (a type msgspec cannot describe: its own encode and decode will say so)
+        return _never
+    if not isinstance(info, msgspec.inspect.StructType) or info.array_like or info.tag_field is not None:
         return _never
     fields = [(f.name, f.type, _atom(f.type, f"m.{f.name}")) for f in info.fields]
     env = {"S": schema, "_INT_MIN": _INT_MIN, "_INT_MAX": _INT_MAX, "_finite_sum": _finite_sum,
