@@ -53,3 +53,19 @@ def test_an_unknown_paper_lists_the_ones_there_are(capsys):
     with pytest.raises(SystemExit):
         main(["report", "nosuchpaper"])
     assert "x3d" in capsys.readouterr().err
+
+
+def test_run_folders_expand_a_sweep_and_a_folder_without_a_run_is_named(tmp_path):
+    from hil.report.paper import read_scenario, run_folders
+
+    for point in ("points/0001", "points/0000"):
+        (tmp_path / "sweep" / point).mkdir(parents=True)
+        (tmp_path / "sweep" / point / "recording.mcap").write_bytes(b"")
+        (tmp_path / "sweep" / point / "scenario.yaml").write_text("name: s\nseed: 3\n")
+    found = run_folders([tmp_path / "sweep"])
+    assert [p.name for p in found] == ["0000", "0001"]
+    assert read_scenario(found[0]) == {"name": "s", "seed": 3}
+    with pytest.raises(ValueError, match="no such run folder"):
+        run_folders([tmp_path / "nothing"])
+    with pytest.raises(ValueError, match="not a run folder"):
+        read_scenario(tmp_path / "sweep")

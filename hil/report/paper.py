@@ -13,6 +13,7 @@ from __future__ import annotations
 import importlib
 import json
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
@@ -38,6 +39,31 @@ def write_paper_report(name: str, run_dirs: list[str | Path], out_dir: str | Pat
     """Write paper ``name``'s report of ``run_dirs`` into ``out_dir``; returns the Markdown file's path."""
     module = paper_module(name)
     return getattr(module, PAPERS[name].partition(":")[2])(run_dirs, out_dir)
+
+
+def run_folders(paths: Iterable[str | Path]) -> list[Path]:
+    """Run folders: each path that holds a recording, else every run folder below it (a sweep's points)."""
+    out = []
+    for p in map(Path, paths):
+        if (p / "recording.mcap").exists():
+            out.append(p)
+        elif p.is_dir():
+            out.extend(sorted(r.parent for r in p.glob("**/recording.mcap")))
+        else:
+            raise ValueError(f"{p}: no such run folder")
+    return out
+
+
+def read_scenario(run_dir: str | Path) -> dict:
+    """A run folder's resolved ``scenario.yaml``; ValueError when the folder is not a run's. Read with libyaml
+    where it is there: a report may read hundreds (ruamel's pure-Python loader is about 10x slower)."""
+    import yaml
+
+    path = Path(run_dir)
+    scen = path / "scenario.yaml"
+    if not scen.is_file() or not (path / "recording.mcap").is_file():
+        raise ValueError(f"{path}: not a run folder (needs scenario.yaml and recording.mcap)")
+    return yaml.load(scen.read_text(encoding="utf-8"), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
 
 
 def paper_data(file: str) -> dict:

@@ -22,10 +22,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from ruamel.yaml import YAML
 
 from hil.record.reader import RecordingSignals
-from hil.report.paper import Row, comparison_table, paper_data, write_markdown
+from hil.report.paper import Row, comparison_table, paper_data, read_scenario, run_folders, write_markdown
 from hil.report.plots import save_figure
 from hil.report.sweep import confidence_interval
 from hil.time.duration import to_ns
@@ -82,23 +81,10 @@ class Finding:
 
 
 # -- reading the runs -------------------------------------------------------------------------------
-def _run_dirs(paths: Iterable[str | Path]) -> list[Path]:
-    """Run folders: each path that holds a recording, else every run folder below it (a sweep's points)."""
-    out = []
-    for p in map(Path, paths):
-        if (p / "recording.mcap").exists():
-            out.append(p)
-        elif p.is_dir():
-            out.extend(sorted(r.parent for r in p.glob("**/recording.mcap")))
-        else:
-            raise ValueError(f"{p}: no such run folder")
-    return out
-
-
 def read_trial(run_dir: str | Path) -> Trial | None:
     """The trial a run folder holds, or None when it is not a run of the experiment."""
     run_dir = Path(run_dir)
-    doc = YAML(typ="safe").load((run_dir / "scenario.yaml").read_text(encoding="utf-8"))
+    doc = read_scenario(run_dir)
     if doc.get("name") != SCENARIO:
         return None
     slave = next((n for n in doc["rig"]["nodes"] if n.get("type") == SLAVE_TYPE), None)
@@ -303,7 +289,7 @@ def write_report(run_dirs: Sequence[str | Path], out_dir: str | Path) -> Path:
     out_dir = Path(out_dir)
     paper = paper_data(DATA)
     trials, skipped = [], []
-    for d in _run_dirs(run_dirs):
+    for d in run_folders(run_dirs):
         t = read_trial(d)
         (trials if t is not None else skipped).append(t if t is not None else d)
     if not trials:

@@ -19,10 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from ruamel.yaml import YAML
 
 from hil.record.reader import RecordingSignals
-from hil.report.paper import Row, comparison_table, paper_data, write_markdown
+from hil.report.paper import Row, comparison_table, paper_data, read_scenario, write_markdown
 
 #: The folder ``hil report odometry`` runs when it is given no run folder.
 SCENARIOS = "scenarios/odometry"
@@ -87,10 +86,7 @@ def _seconds(v) -> float:
 def read_run(run_dir: str | Path) -> OdometryRun:
     """One run folder of a ``scenarios/odometry`` scenario; ValueError names what is missing."""
     path = Path(run_dir)
-    scen, rec = path / "scenario.yaml", path / "recording.mcap"
-    if not scen.is_file() or not rec.is_file():
-        raise ValueError(f"{path}: not a run folder (needs scenario.yaml and recording.mcap)")
-    doc = YAML(typ="safe").load(scen.read_text(encoding="utf-8"))
+    doc, rec = read_scenario(path), path / "recording.mcap"
     name = str(doc.get("name", ""))
     experiment = name.removeprefix("odometry_")
     if experiment not in EXPERIMENTS:

@@ -20,11 +20,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from ruamel.yaml import YAML
 
 from hil.checks.metrics import step_metrics
 from hil.record.reader import RecordingSignals
-from hil.report.paper import Row, comparison_table, paper_data, write_markdown
+from hil.report.paper import Row, comparison_table, paper_data, read_scenario, write_markdown
 
 #: The folder ``hil report x3d`` runs when it is given no run folder.
 SCENARIOS = "scenarios/x3d_paper"
@@ -86,10 +85,7 @@ def axis_metrics(t_ns: np.ndarray, y: np.ndarray, t0_ns: int, t1_ns: int, initia
 def read_run(run_dir: str | Path) -> PaperRun:
     """The metrics of one run folder of an ``x3d_paper`` scenario; ValueError names what is missing."""
     path = Path(run_dir)
-    scen, rec = path / "scenario.yaml", path / "recording.mcap"
-    if not scen.is_file() or not rec.is_file():
-        raise ValueError(f"{path}: not a run folder (needs scenario.yaml and recording.mcap)")
-    doc = YAML(typ="safe").load(scen.read_text(encoding="utf-8"))
+    doc, rec = read_scenario(path), path / "recording.mcap"
     nodes = [n for n in doc["rig"]["nodes"] if n.get("type") in CONTROLLER_TYPES]
     if len(nodes) != 1:
         raise ValueError(f"{path}: expected one of the controllers {', '.join(CONTROLLER_TYPES)}, "
