@@ -406,7 +406,7 @@ def test_links_and_mirrors_bind_loopback_unless_told():
     finally:
         out.close()
         listen.close()
-    veh = EmulatedX3D("x3d", EmulatedX3D.Params(mirrors=["udpout:192.0.2.10:14550"]))
+    veh = EmulatedX3D("x3d", EmulatedX3D.Params(mirrors=[f"udpout:192.0.2.10:{port}"]))
     with pytest.raises(NodeError, match="leaves this machine.*mirror_bind"):
         _harness(veh, f"mirror-{time.monotonic_ns()}", "5ms")
     veh = EmulatedX3D("x3d", EmulatedX3D.Params(mirrors=[f"udpout:127.0.0.1:{port}"]))
