@@ -26,6 +26,19 @@ from rich.table import Table  # noqa: E402
 console = Console(width=None if sys.stdout.isatty() else 200)
 
 
+def timed(acc: dict[str, list[int]], key: str, f):
+    """``f`` wrapped to add its wall ns to ``acc[key][0]`` at every call (where a step goes)."""
+    a = acc.setdefault(key, [0])
+    pc = time.perf_counter_ns
+
+    def call(*args):
+        t0 = pc()
+        f(*args)
+        a[0] += pc() - t0
+
+    return call
+
+
 def machine() -> str:
     """One line naming the machine, the interpreter, the date and the load (this VM is shared and noisy)."""
     la = os.getloadavg()

@@ -48,7 +48,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import ROOT, LoopTimer, console, load_line, machine, markdown, median, show, spread, table  # noqa: E402
+from _common import ROOT, LoopTimer, console, load_line, machine, markdown, median, show, spread, table, timed  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -385,17 +385,9 @@ def instrumented(path: str, seconds: float, record: bool) -> dict[str, float]:
 
     acc: dict[str, list[int]] = {}
     orig_build, orig_loop = InprocExecutor.build, Engine.run_until
-    pc = time.perf_counter_ns
 
     def wrap(key, f):
-        a = acc.setdefault(key, [0])
-
-        def timed(*args):
-            t0 = pc()
-            f(*args)
-            a[0] += pc() - t0
-
-        return timed
+        return timed(acc, key, f)
 
     def build(self):
         orig_build(self)

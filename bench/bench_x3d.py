@@ -28,7 +28,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import ROOT, console, load_line, machine, markdown, median, show, spread, table  # noqa: E402
+from _common import ROOT, console, load_line, machine, markdown, median, show, spread, table, timed  # noqa: E402
 
 from hil.engine.loop import Engine  # noqa: E402
 from hil.runner.run import InprocExecutor, run  # noqa: E402
@@ -43,17 +43,9 @@ def hover(path: str, record: bool, parts: dict | None = None) -> dict:
     acc = {"loop": 0.0, "cpu": 0.0}
     timers: dict[str, list[int]] = {}
     orig_loop, orig_build = Engine.run_until, InprocExecutor.build
-    pc = time.perf_counter_ns
 
     def wrap(key, f):
-        a = timers.setdefault(key, [0])
-
-        def timed(*args):
-            t0 = pc()
-            f(*args)
-            a[0] += pc() - t0
-
-        return timed
+        return timed(timers, key, f)
 
     def loop(self, *args):
         w0, c0 = time.perf_counter(), time.thread_time()
