@@ -86,16 +86,22 @@ def test_external_scheduler_with_a_worker_killed_mid_sweep(scenario, reference, 
         _wait_for(lambda: all("Registered to" in (tmp_path / f"w{i}.log").read_text() for i in range(2)), 30,
                   "two workers")
         out = tmp_path / "o"
-        sweep = subprocess.Popen([sys.executable, "-m", "hil.cli", "sweep", str(scenario), "--scheduler",
-                                  str(sched_file), "--out", str(out)], stdout=subprocess.PIPE,
-                                 stderr=subprocess.PIPE, text=True)
-        procs.append(sweep)
-        manifest = out / "points.jsonl"
-        _wait_for(lambda: manifest.exists() and manifest.read_text().count("\n") >= 1, 60, "the first point")
-        with Client(scheduler_file=str(sched_file), timeout="10s") as client:
+        # The client is connected before the sweep starts: on a loaded machine, connecting after the first
+        # point could take longer than the rest of the sweep, and w1 would never be seen running a point.
+        with Client(scheduler_file=str(sched_file), timeout="30s") as client:
             w1 = next(a for a, w in client.scheduler_info()["workers"].items() if w["name"] == "w1")
+            sweep = subprocess.Popen([sys.executable, "-m", "hil.cli", "sweep", str(scenario), "--scheduler",
+                                      str(sched_file), "--out", str(out)], stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True)
+            procs.append(sweep)
             running: list[str] = []
-            _wait_for(lambda: running.extend(client.processing().get(w1, ())) or running, 30, "a point on w1")
+
+            def w1_is_running() -> bool:
+                assert sweep.poll() is None, "the sweep ended before w1 was seen running a point"
+                running.extend(client.processing().get(w1, ()))
+                return bool(running)
+
+            _wait_for(w1_is_running, 120, "a point on w1")
             os.killpg(workers[1].pid, signal.SIGKILL)  # mid-run: the scheduler says w1 is running `running`
         stdout, stderr = sweep.communicate(timeout=90)
         assert sweep.returncode == 1, stderr
