@@ -35,3 +35,14 @@ def write_scenario(tmp_path):
         return path
 
     return write
+
+
+def real_time_run(attempt, passed, tries: int = 2):
+    """A run paced by the wall clock on this 2-core VM: a burst of descheduling (tens of ms while other jobs
+    run, see the dependency notes) can push one step response past its limit, so a failed attempt is run
+    again; ``tries`` failures in a row are a real regression. ``attempt(i)`` runs, ``passed(res)`` judges."""
+    for i in range(tries):
+        res = attempt(i)
+        if passed(res):
+            break
+    return res

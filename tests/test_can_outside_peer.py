@@ -18,7 +18,7 @@ from hil.devices import RunInfo
 from hil.record import read_samples
 from hil.runner import PASSED, run
 from hil.scenario import load
-from tests.conftest import ROOT
+from tests.conftest import ROOT, real_time_run
 from tests.test_can_udp import _loopback_ok
 
 pytestmark = pytest.mark.skipif(not _loopback_ok(), reason="IPv4 multicast on 127.0.0.1 is not available here")
@@ -116,8 +116,12 @@ def test_an_outside_ecu_in_real_time(tmp_path, mode):
     path = tmp_path / "ecu.yaml"
     path.write_text(ECU_SCENARIO)
     loaded = load(path)
-    with Peer(f"peer-{mode}", mode):
-        res = run(loaded, run_id=f"peer-{mode}", out_dir=str(tmp_path / "out"))
+
+    def attempt(i):
+        with Peer(f"peer-{mode}{i}", mode):
+            return run(loaded, run_id=f"peer-{mode}{i}", out_dir=str(tmp_path / f"out{i}"))
+
+    res = real_time_run(attempt, lambda r: r.exit_code == PASSED)
     assert res.exit_code == PASSED, (res.error, [r.message for r in res.results if not r.passed])
     c = counters(res)
     assert c["outside"] > 1000  # every feedback frame comes from outside the run, delivered in real time

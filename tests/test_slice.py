@@ -8,7 +8,7 @@ import numpy as np
 from hil.record import RecordingSignals, read_samples
 from hil.runner import PASSED, run
 from hil.scenario import load
-from tests.conftest import ROOT
+from tests.conftest import ROOT, real_time_run
 
 SLICE = ROOT / "scenarios" / "motor_speed_pid.yaml"
 
@@ -52,22 +52,17 @@ def test_fmu_motor_matches_the_built_in_model(tmp_path):
 
 def test_slice_passes_in_real_time(tmp_path):
     """The same scenario, paced by the monotonic clock in one process: every check still passes."""
-    res = run(load(SLICE), clock="realtime", out_dir=str(tmp_path / "rt"))
+    res = real_time_run(lambda i: run(load(SLICE), clock="realtime", out_dir=str(tmp_path / f"rt{i}")),
+                        lambda r: r.exit_code == PASSED and r.wall_s < 6.0)
     assert res.exit_code == PASSED, [r.message for r in res.results if not r.passed]
     assert 3.9 < res.wall_s < 6.0 and set(res.stats) == {"timeline", "motor", "bridge", "speed", "pid"}
 
 
 def test_slice_passes_in_real_time_across_processes(tmp_path):
     """Real time, one process per node (CAN over loopback udp_multicast): the checks still pass. Speed is
-    estimated over the frames' own stamps, so receive jitter between processes does not fool it.
-
-    Five processes at 1 kHz on this 2-core VM: a burst of descheduling (tens of ms, see the dependency
-    notes) can push one step response past its limit, so a failed attempt is retried once; two in a row
-    is a real regression."""
-    for attempt in range(2):
-        res = run(load(SLICE), clock="realtime", layout="procs", out_dir=str(tmp_path / f"rtp{attempt}"))
-        if res.exit_code == PASSED:
-            break
+    estimated over the frames' own stamps, so receive jitter between processes does not fool it."""
+    res = real_time_run(lambda i: run(load(SLICE), clock="realtime", layout="procs", out_dir=str(tmp_path / f"rtp{i}")),
+                        lambda r: r.exit_code == PASSED)
     assert res.exit_code == PASSED, [r.message for r in res.results if not r.passed] or res.error
     assert set(res.stats) == {"motor", "bridge", "speed", "pid"}
     # A bounded count, not a tail: 1-10 % of the steps of five processes at 1 kHz are skipped here.

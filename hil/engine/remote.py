@@ -64,6 +64,9 @@ BATCH_NS = LEAD_WINDOW_NS // 4
 #: A process no other node process waits on (only the leader reads its frames) sends before it waits only
 #: after waiting this long: the leader still learns, within this, where it waits (a stall names the right node).
 HOLD_WAIT_S = 0.02
+#: A step that runs this long (wall) gets the acknowledgements held before it sent from a thread: a node
+#: that hangs inside its step is then named at that step, not at the last batch sent before it.
+LONG_STEP_S = 0.1
 #: The leader takes the run's frames from a queue this often while it waits (nobody waits on it per frame).
 LEADER_POLL_S = 0.002
 #: Frames the leader's queue holds before Zenoh waits for it to take them (it takes them every poll).
@@ -168,6 +171,9 @@ class ZenohTransport(LocalTransport):
         self._tick: list[protocol.Ack] = []  # the acknowledgements not sent yet, sent together
         self._held = 0  # ticks in ``_tick``
         self._held_since = 0  # the time of the oldest acknowledgement in ``_tick``
+        self._send_lock = threading.Lock()  # the main thread and the long-step flusher both send
+        self._last_send = time.monotonic()
+        self._closed = threading.Event()
         self._waited_on = True  # (set in wire) a node of another node process waits on this one's frames
         self._hosts: list[NodeHost] = []
         self._outbox: dict[str, list] = {}  # local node -> the samples of its current step
@@ -223,6 +229,13 @@ class ZenohTransport(LocalTransport):
         if hosts:
             self._own_key = keys.control_key(run, "ack", _proc_key(hosts[0].member.process))
             self._frame_pub = s.declare_publisher(self._own_key, congestion_control=zenoh.CongestionControl.BLOCK)
+            if self.virtual and not self.leader:
+                threading.Thread(target=self._flush_long_steps, name="hil-long-step", daemon=True).start()
+
+    def _flush_long_steps(self) -> None:
+        while not self._closed.wait(LONG_STEP_S):
+            if self._tick and time.monotonic() - self._last_send > LONG_STEP_S:
+                self._send()
 
     # -- callbacks (Zenoh threads): queue and wake, nothing else ------------------------------------
     def _push(self, item) -> None:
@@ -437,15 +450,20 @@ class ZenohTransport(LocalTransport):
     def _ack(self, host: NodeHost, t: int, **kw: Any) -> None:
         node = host.node
         samples, self._outbox[host.name] = self._outbox[host.name], []
-        if not self._tick:
-            self._held_since = t
-        self._tick.append(protocol.Ack(node=host.name, t=t, samples=samples,
-                                       seqs={p: port.seq for p, port in node.outputs.items()}, sent=host.sent(), **kw))
+        ack = protocol.Ack(node=host.name, t=t, samples=samples, seqs={p: port.seq for p, port in node.outputs.items()},
+                           sent=host.sent(), **kw)
+        with self._send_lock:
+            if not self._tick:
+                self._held_since = t
+            self._tick.append(ack)
 
     def _send(self) -> None:
         """The acknowledgements not sent yet, in one message."""
-        if self._tick:
+        with self._send_lock:
+            if not self._tick:
+                return
             acks, self._tick, self._held = self._tick, [], 0
+            self._last_send = time.monotonic()
             if self.leader and not self._waited_on:  # it records its own samples; nobody else reads them
                 return
             payload = protocol.encode(protocol.Frame(acks=acks))
@@ -523,8 +541,9 @@ class ZenohTransport(LocalTransport):
 
     def failed(self, error: str, stall: bool) -> None:
         """A follower's run ended in an error: the leader names it (once, by the first node)."""
-        self._tick = [protocol.Ack(node=self._hosts[0].name, done=True, error=error, stall=stall,
-                                   dropped=dict(self.dropped))]
+        with self._send_lock:
+            self._tick = [protocol.Ack(node=self._hosts[0].name, done=True, error=error, stall=stall,
+                                       dropped=dict(self.dropped))]
         self._send()
 
     def wait_control(self, op: str, timeout_s: float | None = None) -> protocol.Control:
@@ -560,6 +579,7 @@ class ZenohTransport(LocalTransport):
         return dict(total)
 
     def close(self) -> None:
+        self._closed.set()
         for sub in self._subs:
             try:
                 sub.undeclare()
