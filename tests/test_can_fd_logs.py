@@ -131,3 +131,22 @@ def test_fd_frames_through_bridges_are_identical_in_both_layouts(tmp_path):
     assert a.devices["can0.rx"]["counters"]["fd_frames"] > 40 and a.devices["can0.rx"]["counters"]["bus_errors"] > 0
     assert (tmp_path / "a" / "recording.mcap").read_bytes() == (tmp_path / "b" / "recording.mcap").read_bytes()
     assert (tmp_path / "a" / "can" / "can0.rx.log").read_bytes() == (tmp_path / "b" / "can" / "can0.rx.log").read_bytes()
+
+
+def test_logs_none_writes_no_log_and_changes_nothing_else(tmp_path):
+    """`logs: []` (a large sweep need not keep every point's traffic): no log file of any format, and the
+    run's recording is the default run's, bit for bit."""
+    from hil.record.reader import read_samples
+    from hil.runner import run
+    from hil.scenario import load
+    from tests.conftest import ROOT
+
+    slice_ = ROOT / "scenarios" / "motor_speed_pid.yaml"
+    short = ["duration=0.2s", "checks=[]"]
+    a = run(load(slice_, overrides=short), out_dir=str(tmp_path / "default"))
+    b = run(load(slice_, overrides=short + ["rig.devices.can0.logs=[]"]), out_dir=str(tmp_path / "none"))
+    assert a.exit_code == b.exit_code == 0
+    assert sorted(p.name for p in (tmp_path / "default" / "can").iterdir() if p.suffix == ".log")
+    assert not [p for p in (tmp_path / "none").rglob("*") if p.suffix in (".log", ".asc", ".blf") and "can" in p.parts]
+    sa, sb = read_samples(a.recording), read_samples(b.recording)
+    assert sa.keys() == sb.keys() and all(sa[k] == sb[k] for k in sa)

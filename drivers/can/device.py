@@ -80,7 +80,8 @@ class CanConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     fd: bool = False
     #: Faults of an emulated bus (needs ``bitrate``).
     faults: list[CanFault] = []
-    #: Log formats each node's handle writes (``log`` candump, ``asc`` Vector ASCII, ``blf`` Vector binary).
+    #: Log formats each node's handle writes (``log`` candump, ``asc`` Vector ASCII, ``blf`` Vector binary);
+    #: ``[]`` writes none (a large sweep need not keep every point's bus traffic).
     logs: list[str] = msgspec.field(default_factory=lambda: ["log"])
     #: Extra keyword arguments for ``can.Bus(...)``.
     options: dict[str, Any] = {}
@@ -139,11 +140,12 @@ class CanDevice(DeviceKind):
     def handle(self, device: ResolvedDevice, node: Any, *, log: bool = True) -> CanPort:
         if "log" not in node.outputs:  # the port's warnings (outside senders, stale stamps) go to the node's log
             node.output("log", Log)
+        formats = tuple(device.settings.get("logs", ("log",)))
         return CanPort(device.name, device.settings, clock=node.ctx.clock,
-                       log_path=log_path(node, device.name) if log else None, owner=node.name,
+                       log_path=log_path(node, device.name) if log and formats else None, owner=node.name,
                        warn=lambda text: node.log(text, "warning"), now=lambda: node.now_ns,
                        counters_path=counters_path(node, device.name), seed=node.ctx.seed,
-                       log_formats=tuple(device.settings.get("logs") or ("log",)))
+                       log_formats=formats)
 
     def joins(self, device: ResolvedDevice) -> str | None:
         s = device.settings
