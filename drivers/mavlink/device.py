@@ -11,6 +11,13 @@ An emulated device is a pair of loopback UDP ports (vehicle, driver), from ``opt
 concurrent runs and whatever else the machine runs do not collide); the plan hands them to every process. A node's handle is a :class:`MavlinkLink`: the driver's end
 (``role="driver"``) or the emulated vehicle's (``role="vehicle"``); it is the device's exchange in virtual
 time once the node has put a :class:`~hil.drivers.mavlink.endpoint.MavEndpoint` on it.
+
+When both ends of an emulated device are open in one process in virtual time (``hil run`` inproc, a process
+group of procs, a test harness with both nodes), the first exchange joins them in memory
+(:class:`~hil.drivers.mavlink.link.MemoryTransport`) and closes their sockets: the same MAVLink 2 frames
+(packed, signed and parsed by pymavlink, sequence numbers and CRC as on UDP) without a syscall. Everything
+else stays on UDP: an end alone in its process (the other in another process, or a test's own socket playing
+it), and real time, where a ground station or a mirror may join the vehicle's port.
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ from hil.devices import DeviceKind, ResolvedDevice, RunInfo
 from hil.node import NodeError
 
 from .endpoint import MavExchange
-from .link import LinkError, Transport, UdpTransport, open_link
+from .link import LinkError, MemoryTransport, Transport, UdpTransport, open_link
 
 
 class MavlinkConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -53,16 +60,23 @@ def emulated_ports(options: dict[str, Any] | None = None, *, choose: bool = True
             s.close()
 
 
+#: The emulated ends open in this process, by (run, device, vehicle port, driver port): {role: link}.
+_OPEN_ENDS: dict[tuple[str, str, int, int], dict[str, "MavlinkLink"]] = {}
+
+
 class MavlinkLink(MavExchange):
     """One node's end of a MAVLink device; ``transport`` once open."""
 
-    def __init__(self, device: ResolvedDevice, *, role: str, baud: int, virtual: bool):
+    def __init__(self, device: ResolvedDevice, *, role: str, baud: int, virtual: bool, run_id: str = "local"):
         super().__init__(device.name, None)
         if role not in ("driver", "vehicle"):
             raise NodeError(f"MAVLink device {device.name!r}: role must be driver or vehicle, not {role!r}")
         self.settings, self.emulated, self.role, self.baud, self.virtual = device.settings, device.emulated, role, baud, virtual
         self.options: dict[str, Any] = dict(device.get("options") or {})
         self.transport: Transport | None = None
+        self.run_id = run_id
+        self._key: tuple[str, str, int, int] | None = None
+        self._joined = False  # the first exchange has looked for the other end in this process
 
     def open(self) -> None:
         s = self.settings
@@ -71,6 +85,9 @@ class MavlinkLink(MavExchange):
                 vport, dport = s["vehicle_port"], s["driver_port"]
                 mine, peer = (dport, vport) if self.role == "driver" else (vport, dport)
                 self.transport = UdpTransport(("127.0.0.1", mine), ("127.0.0.1", peer), learn_peer=False)
+                if self.virtual:
+                    self._key = (self.run_id, self.device, vport, dport)
+                    _OPEN_ENDS.setdefault(self._key, {})[self.role] = self
             elif self.role == "vehicle":
                 raise NodeError(f"MAVLink device {self.device!r} is real ({s['connection']}): "
                                 "its emulated vehicle does not run")
@@ -83,7 +100,31 @@ class MavlinkLink(MavExchange):
         except LinkError as exc:
             raise NodeError(f"cannot open MAVLink device {self.device!r}: {exc}") from None
 
+    def sync(self, others_sent: int, timeout_s: float, t_ns: int | None = None) -> None:
+        if not self._joined:
+            self._join()
+        self.endpoint.receive_exact(others_sent, timeout_s)
+
+    def _join(self) -> None:
+        """Before the first exchange (every end is open by then): join the other end in memory if it is open in
+        this process, with its endpoint on it and nothing sent yet; else stay on UDP."""
+        self._joined = True
+        ends = _OPEN_ENDS.get(self._key) if self._key is not None else None
+        other = (ends or {}).get("vehicle" if self.role == "driver" else "driver")
+        if other is None or other._joined or self.endpoint is None or other.endpoint is None or self.sent or other.sent:
+            return
+        other._joined = True
+        mine, theirs = MemoryTransport.pair(f"in-process link of device {self.device!r} ({self.role} end)",
+                                            f"in-process link of device {self.device!r} ({other.role} end)")
+        for link, t in ((self, mine), (other, theirs)):
+            link.transport.close()  # its UDP socket: nothing was sent on it, nothing else listens in virtual time
+            link.transport = link.endpoint.transport = t
+
     def close(self) -> None:
+        if self._key is not None and _OPEN_ENDS.get(self._key, {}).get(self.role) is self:
+            del _OPEN_ENDS[self._key][self.role]
+            if not _OPEN_ENDS[self._key]:
+                del _OPEN_ENDS[self._key]
         if self.endpoint is not None:
             self.endpoint.close()  # its transport, mirrors and tlog
         elif self.transport is not None:
@@ -103,4 +144,4 @@ class MavlinkDevice(DeviceKind):
         return {"connection": None, "vehicle_port": vport, "driver_port": dport, "options": options}
 
     def handle(self, device: ResolvedDevice, node: Any, *, role: str = "driver", baud: int = 57600) -> MavlinkLink:
-        return MavlinkLink(device, role=role, baud=baud, virtual=node.ctx.clock == "virtual")
+        return MavlinkLink(device, role=role, baud=baud, virtual=node.ctx.clock == "virtual", run_id=node.ctx.run_id)

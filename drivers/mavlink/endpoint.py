@@ -30,6 +30,7 @@ from .schemas import MavlinkStats
 VIRTUAL_SIGNING_EPOCH = 28_399_680_000_000  # 2024-01-01 (48-bit field)
 
 _STAT_FIELDS = MavlinkStats.__struct_fields__
+_MAGIC_V2, _SIGNED = mavlink.PROTOCOL_MARKER_V2, mavlink.MAVLINK_IFLAG_SIGNED
 
 
 def signing_key(value: str | bytes | None) -> bytes | None:
@@ -114,7 +115,9 @@ class MavEndpoint:
         sig = self.mav.signing
         bad0, rej0 = sig.badsig_count, sig.reject_count
         try:
-            msgs = self.mav.parse_buffer(data) or []
+            msgs = self._one_frame(data) if datagram else None
+            if msgs is None:
+                msgs = self.mav.parse_buffer(data) or []
         except Exception:  # robust parsing should never raise; a broken frame is counted, never fatal
             msgs = []
             c["bad_length"] += 1
@@ -154,6 +157,25 @@ class MavEndpoint:
             self.mav.buf_index = 0
             self.mav.expected_length = mavlink.HEADER_LEN_V1 + 2
 
+    def _one_frame(self, data: bytes) -> list[Any] | None:
+        """A datagram that is exactly one MAVLink 2 frame by its header (what pymavlink sends: one frame a
+        datagram) goes to pymavlink's ``decode`` at once, which checks the length, the CRC and the signature as
+        its framing would: the message, or BAD_DATA with pymavlink's reason. None for anything else (MAVLink 1,
+        garbage, several or partial frames): pymavlink's byte-by-byte framing takes it."""
+        mav = self.mav
+        n = len(data)
+        if n < 12 or data[0] != _MAGIC_V2 or mav.buf or data[2] & ~_SIGNED:
+            return None
+        if n != data[1] + (25 if data[2] else 12):  # header 10 + CRC 2 (+ signature 13)
+            return None
+        mav.total_bytes_received += n
+        mav.total_packets_received += 1
+        try:
+            return [mav.decode(bytearray(data))]
+        except mavlink.MAVError as reason:
+            mav.total_receive_errors += 1
+            return [mavlink.MAVLink_bad_data(bytearray(data), reason.message)]
+
     def _from_peer(self, addr: Addr | None) -> bool:
         peer = self.transport.peer
         return peer is None or addr is None or (addr[1] == peer[1] and (addr[0] == peer[0] or peer[0] in ("0.0.0.0", "")))
@@ -180,6 +202,9 @@ class MavEndpoint:
         while self.received < total:
             got = t.recv()
             if got is None:
+                if not t.live:  # what the other end sent is in already: it never sent these
+                    raise StallError(f"waiting for {total - self.received} more MAVLink packets on device "
+                                     f"{self.device!r} ({t.description}); received {self.received} of {total}")
                 left = deadline - time.monotonic()
                 if left <= 0 or not t.wait_readable(min(left, 0.5)):
                     if time.monotonic() >= deadline:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import errno
 import ipaddress
+from collections import deque
 import select
 import socket
 import time
@@ -33,6 +34,8 @@ class LinkError(Exception):
 class Transport:
     #: True when one read returns one datagram (UDP), False for a byte stream (TCP, serial).
     datagram = True
+    #: False when nothing more can arrive while we wait (an in-process link: what was sent is already in).
+    live = True
     peer: Addr | None = None
     description = ""
 
@@ -56,6 +59,39 @@ class Transport:
 
     def close(self) -> None:
         pass
+
+
+class MemoryTransport(Transport):
+    """One end of a link inside the process: what one end sends, the other receives as it was sent, one
+    datagram a send, in order. For two nodes of one process in virtual time, where the steps run one after
+    the other on one thread (see :class:`drivers.mavlink.device.MavlinkLink`): no socket, no syscall."""
+
+    live = False
+
+    def __init__(self, description: str):
+        self.description = description
+        self.inbox: deque[bytes] = deque()
+        self.other: MemoryTransport | None = None
+
+    @classmethod
+    def pair(cls, a: str, b: str) -> tuple["MemoryTransport", "MemoryTransport"]:
+        """Two connected ends, described as ``a`` and ``b``."""
+        ta, tb = cls(a), cls(b)
+        ta.other, tb.other = tb, ta
+        return ta, tb
+
+    def fileno(self) -> int:
+        raise LinkError(f"{self.description} has no file descriptor")
+
+    def send(self, buf: bytes) -> bool:
+        self.other.inbox.append(buf)  # type: ignore[union-attr]
+        return True
+
+    def recv(self) -> tuple[bytes, Addr | None] | None:
+        return (self.inbox.popleft(), None) if self.inbox else None
+
+    def wait_readable(self, timeout: float) -> bool:
+        return bool(self.inbox)
 
 
 def _split_hostport(rest: str, what: str) -> Addr:
