@@ -198,7 +198,7 @@ class EmulatedX3D(Node):
         self.cmd = (0.0, 0.0, 0.0, 0.0)
         self.last_t: int | None = None
         self.t0 = t_ns
-        self.fc = FlightControl(self.ap, self.fmu_params["thrust_max"])
+        self.fc = FlightControl(self.ap.values, self.fmu_params["thrust_max"])  # the live values, read every step
         self.armed = False
         self.mode = modes.ALIASES.get(self.params.mode, self.params.mode)
         modes.resolve(self.mode)
@@ -214,6 +214,7 @@ class EmulatedX3D(Node):
         self.in_air = False
         self.landed_state = M.MAV_LANDED_STATE_ON_GROUND
         self.due: dict[str, int] = {n: t_ns for n in self.rates}
+        self.next_stream = t_ns  # the earliest due time of a stream: telemetry looks at them only then
         self.pending_once: list[str] = []
         self.statustext: list[tuple[int, str]] = []
         self.truth_ns = to_ns(self.params.truth_period)
@@ -451,7 +452,7 @@ class EmulatedX3D(Node):
             if -1 < us < 0:
                 raise Rejected(f"interval {us} us: -1 (off), 0 (default) or > 0")
             self.rates[name] = DEFAULT_RATES[name] if us == 0 else (0.0 if us < 0 else 1e6 / max(us, 1.0))
-            self.due[name] = t
+            self.due[name] = self.next_stream = t
             return R.MAV_RESULT_ACCEPTED
         if cmd == R.MAV_CMD_REQUEST_MESSAGE:
             mid = int(within("param1 (message id)", prm[0], 0, 2 ** 24 - 1))
@@ -773,7 +774,7 @@ class EmulatedX3D(Node):
 
     # -- supervision: failsafes, land detection, auto-disarm ---------------------------------------------
     def _supervise(self, t: int) -> None:
-        s, ap = self.s, self.ap
+        s, ap = self.s, self.ap.values
         if self.gcs_seen_t is not None and not self.link_lost and t - self.gcs_seen_t > ap["COM_DL_LOSS_T"] * 1e9:
             self.link_lost = True
             action = DLL_ACTIONS.get(int(ap["NAV_DLL_ACT"]))
@@ -821,7 +822,7 @@ class EmulatedX3D(Node):
     def _control(self, t: int, dt: float) -> tuple[float, float, float, float]:
         if not self.armed:
             return (0.0, 0.0, 0.0, 0.0)
-        s, fc, ap = self.s, self.fc, self.ap
+        s, fc, ap = self.s, self.fc, self.ap.values
         pos = (s["x"], s["y"], s["z"])
         vel = (s["vx"], s["vy"], s["vz"])
         q = (s["qw"], s["qx"], s["qy"], s["qz"])
@@ -876,19 +877,26 @@ class EmulatedX3D(Node):
 
     # -- telemetry -----------------------------------------------------------------------------------
     def _telemetry(self, t: int) -> None:
-        once, self.pending_once = self.pending_once, []
-        for name in once:
-            self._send_stream(name, t)
-        for name, hz in self.rates.items():
-            if hz <= 0:
-                continue
-            if t >= self.due[name]:
-                step = int(round(1e9 / hz))
-                self.due[name] = self.due[name] + step if self.due[name] + step > t else t + step
+        if self.pending_once:
+            once, self.pending_once = self.pending_once, []
+            for name in once:
                 self._send_stream(name, t)
-        for sev, text in self.statustext:
-            self.ep.send(M.MAVLink_statustext_message(sev, text[:50].encode(), 0, 0), t)
-        self.statustext = []
+        if t >= self.next_stream:
+            due, soonest = self.due, None
+            for name, hz in self.rates.items():
+                if hz <= 0:
+                    continue
+                if t >= due[name]:
+                    step = int(round(1e9 / hz))
+                    due[name] = due[name] + step if due[name] + step > t else t + step
+                    self._send_stream(name, t)
+                if soonest is None or due[name] < soonest:
+                    soonest = due[name]
+            self.next_stream = soonest if soonest is not None else 1 << 62
+        if self.statustext:
+            for sev, text in self.statustext:
+                self.ep.send(M.MAVLink_statustext_message(sev, text[:50].encode(), 0, 0), t)
+            self.statustext = []
 
     def _send_stream(self, name: str, t: int) -> None:
         s, p, ep = self.s, self.params, self.ep
