@@ -14,6 +14,7 @@ COMMAND_ACK with retries. Every message in and out goes to a tlog in the run fol
 from __future__ import annotations
 
 import math
+import operator
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -34,12 +35,14 @@ _RESULT_NAMES = {k: v.name.replace("MAV_RESULT_", "") for k, v in M.enums["MAV_R
 #: A queued "command" that is PARAM_SET MIS_TAKEOFF_ALT (answered by PARAM_VALUE), not a MAV_CMD.
 _SET_TAKEOFF_ALT = -1
 #: Telemetry whose float fields the driver publishes: a message with a non-finite one is skipped and counted.
-_FLOAT_TELEMETRY = {
+_FLOAT_FIELDS = {
     M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: ("x", "y", "z", "vx", "vy", "vz"),
     M.MAVLINK_MSG_ID_ATTITUDE: ("roll", "pitch", "yaw", "rollspeed", "pitchspeed", "yawspeed"),
     M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: ("q1", "q2", "q3", "q4", "rollspeed", "pitchspeed", "yawspeed"),
     M.MAVLINK_MSG_ID_HIGHRES_IMU: ("xacc", "yacc", "zacc", "xgyro", "ygyro", "zgyro", "abs_pressure", "temperature"),
 }
+#: The same as getters of those fields' values.
+_FLOAT_TELEMETRY = {mid: operator.attrgetter(*fields) for mid, fields in _FLOAT_FIELDS.items()}
 _POS_IN = ("x_sp", "y_sp", "z_sp")
 _VEL_IN = ("vx_sp", "vy_sp", "vz_sp")
 
@@ -256,8 +259,8 @@ class MavlinkVehicle(Node):
             return
         if self.target_sys and src != self.target_sys:
             return
-        fields = _FLOAT_TELEMETRY.get(mid)
-        if fields is not None and not all(math.isfinite(getattr(m, f)) for f in fields):
+        values = _FLOAT_TELEMETRY.get(mid)
+        if values is not None and not all(map(math.isfinite, values(m))):
             # PX4 sends NaN for a value it does not have; a NaN sample would fault the nodes it feeds
             self.ep.counts["rejected"] += 1
             return

@@ -34,13 +34,24 @@ class Rejected(Exception):
 
 def check_enums(m: Any) -> None:
     """Refuse an enum field (not a bitmask) whose value the enum does not define."""
-    displays = getattr(m, "fielddisplays_by_name", {})
-    for field, enum in getattr(m, "fieldenums_by_name", {}).items():
-        if field in _UNCHECKED or displays.get(field) == "bitmask" or enum not in M.enums:
-            continue
+    checks = _ENUM_CHECKS.get(type(m))
+    if checks is None:
+        checks = _ENUM_CHECKS[type(m)] = _enum_checks(m)
+    for field, enum, valid in checks:
         value = getattr(m, field)
-        if value not in M.enums[enum] or M.enums[enum][value].name.endswith("_ENUM_END"):
+        if value not in valid:
             raise Rejected(f"{m.get_type()}.{field} = {value} is not a {enum}")
+
+
+#: Per message class: (field, enum, the values it defines), worked out once (checked on every message).
+_ENUM_CHECKS: dict[type, tuple[tuple[str, str, frozenset[int]], ...]] = {}
+
+
+def _enum_checks(m: Any) -> tuple[tuple[str, str, frozenset[int]], ...]:
+    displays = getattr(m, "fielddisplays_by_name", {})
+    return tuple((field, enum, frozenset(v for v, e in M.enums[enum].items() if not e.name.endswith("_ENUM_END")))
+                 for field, enum in getattr(m, "fieldenums_by_name", {}).items()
+                 if field not in _UNCHECKED and displays.get(field) != "bitmask" and enum in M.enums)
 
 
 def finite(what: str, *values: float) -> None:
