@@ -291,7 +291,7 @@ class Block:
     Values that do not fit the variable's type raise :class:`FmuError` naming the variable.
     """
 
-    __slots__ = ("names", "discrete", "_model", "_groups", "_single", "_n", "_keep")
+    __slots__ = ("names", "discrete", "_model", "_groups", "_single", "_plain", "_n", "_keep")
 
     def __init__(self, model: "FmuModel", names: Sequence[str]):
         self.names = tuple(names)
@@ -318,6 +318,8 @@ class Block:
                                  bounds, variables[pos[0]].kind, lens))
         g = self._groups[0] if len(self._groups) == 1 else None
         self._single = g if g is not None and g[0] in ("Real", "Float64") and g[5] == g[4] else None
+        #: Scalars of one numeric type (a block of Booleans, say): ``get`` is one call and the buffer's values.
+        self._plain = g if g is not None and g[5] == g[4] and g[10] in ("int", "bool", "real", "f32") else None
 
     def _fail(self, call: str, status: int, pos: Sequence[int]) -> None:
         self._model._fail(f"{call}({', '.join(self.names[i] for i in pos)})", status)
@@ -387,6 +389,14 @@ class Block:
             if st > 1:
                 self._fail(m._get_real_name, st, g[1])
             return buf[:]
+        g = self._plain
+        if g is not None:
+            buf = g[3]
+            st = m._fmu._functions[g[8]](m._c, g[2], g[4], buf, g[4]) if m._fmi3 else \
+                m._fmu._functions[g[8]](m._c, g[2], g[4], buf)
+            if st > 1:
+                self._fail(g[8], st, g[1])
+            return [bool(x) for x in buf] if g[10] == "bool" else buf[:]
         out: list[Any] = [None] * self._n
         for api, pos, vrs, buf, n, nv, sizes, _, get_name, _, kind, lens in self._groups:
             fn = m._fmu._functions[get_name]
