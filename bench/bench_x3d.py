@@ -3,9 +3,11 @@ step goes.
 
     python bench/bench_x3d.py [--quick] [--repeats 5] [--markdown]
 
-The scenario: the emulated X3D (FMU at 5 ms behind MAVLink over loopback UDP), the MAVLink driver (10 ms),
-a position controller (20 ms) and the timeline (20 ms); 10 s simulated, 2001 ticks. Rows, median
-[min-max] of the repeats (the two variants interleaved):
+The scenario: the emulated X3D (FMU at 5 ms behind MAVLink), the MAVLink driver (10 ms), a position controller
+(20 ms) and the timeline (20 ms); 10 s simulated, 2001 ticks. In one process the two MAVLink ends join in memory
+(``MemoryTransport``); the row "MAVLink over loopback UDP" keeps them on their UDP sockets, as across processes
+(and as in one process before), for the transport's share in the same run. Rows, median [min-max] of the
+repeats (the variants interleaved):
 
 * **speed**: simulated seconds per wall second of the whole ``hil.runner.run`` (set-up, FMU load, Zenoh
   session, sockets, the recording closed and the checks evaluated; ``reports=False``) -- the issue's
@@ -30,6 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import ROOT, console, load_line, machine, markdown, median, show, spread, table, timed  # noqa: E402
 
+from hil.drivers.mavlink.device import MavlinkLink  # noqa: E402
 from hil.engine.loop import Engine  # noqa: E402
 from hil.runner.run import InprocExecutor, run  # noqa: E402
 from hil.scenario.loader import load  # noqa: E402
@@ -37,12 +40,13 @@ from hil.scenario.loader import load  # noqa: E402
 SCENARIO = str(ROOT / "scenarios" / "x3d_hover.yaml")
 
 
-def hover(path: str, record: bool, parts: dict | None = None) -> dict:
+def hover(path: str, record: bool, parts: dict | None = None, udp: bool = False) -> dict:
     """One inproc run: whole-run and stepping-loop speed, loop CPU per tick; ``parts`` (a dict): also time
-    the node steps, the hosts' prepare and the recorder's flush into it (µs per tick)."""
+    the node steps, the hosts' prepare and the recorder's flush into it (µs per tick); ``udp``: the MAVLink
+    ends stay on loopback UDP instead of joining in memory."""
     acc = {"loop": 0.0, "cpu": 0.0}
     timers: dict[str, list[int]] = {}
-    orig_loop, orig_build = Engine.run_until, InprocExecutor.build
+    orig_loop, orig_build, orig_join = Engine.run_until, InprocExecutor.build, MavlinkLink._join
 
     def wrap(key, f):
         return timed(timers, key, f)
@@ -67,11 +71,13 @@ def hover(path: str, record: bool, parts: dict | None = None) -> dict:
     Engine.run_until = loop
     if parts is not None:
         InprocExecutor.build = build
+    if udp:
+        MavlinkLink._join = lambda self: setattr(self, "_joined", True)  # never join: each end keeps its socket
     try:
         with tempfile.TemporaryDirectory(prefix="bench_x3d_") as d:
             r = run(load(path), layout="inproc", out_dir=d if record else None, reports=False)
     finally:
-        Engine.run_until, InprocExecutor.build = orig_loop, orig_build
+        Engine.run_until, InprocExecutor.build, MavlinkLink._join = orig_loop, orig_build, orig_join
     if r.error:
         raise RuntimeError(f"x3d_hover failed: {r.error}")
     if parts is not None:
@@ -91,18 +97,20 @@ def main() -> int:
     repeats = a.repeats or (1 if a.quick else 5)
     console.print(f"[bold]bench_x3d[/] {machine()}")
     hover(a.scenario, True)  # warm: imports, the FMU's first load
-    res: dict[bool, list[dict]] = {False: [], True: []}
+    variants = {"no recording": (False, False), "with recording": (True, False),
+                "with recording, MAVLink over loopback UDP": (True, True)}
+    res: dict[str, list[dict]] = {v: [] for v in variants}
     for _ in range(repeats):
-        for rec in (False, True):
-            res[rec].append(hover(a.scenario, rec))
+        for v, (rec, udp) in variants.items():
+            res[v].append(hover(a.scenario, rec, udp=udp))
     rows = []
-    for rec, rs in res.items():
-        rows.append((f"x3d_hover inproc, {'with' if rec else 'no'} recording", spread([r["whole"] for r in rs]) + "x",
+    for v, rs in res.items():
+        rows.append((f"x3d_hover inproc, {v}", spread([r["whole"] for r in rs]) + "x",
                      spread([r["loop"] for r in rs]) + "x", spread([r["cpu"] for r in rs]), rs[0]["samples"]))
     t1 = table(f"x3d_hover in one process, 10 s simulated, median [min-max] of {repeats}",
                ["variant", "whole run (sim s / wall s)", "stepping loop (sim s / wall s)", "CPU µs / tick", "samples"],
-               rows, caption=f"{res[True][0]['steps']} ticks; target (issue 8): whole run with recording ≥ 100x. "
-                             f"{load_line()}")
+               rows, caption=f"{res['with recording'][0]['steps']} ticks; target (issue 8): whole run with recording "
+                             f"≥ 100x. {load_line()}")
     show(t1)
     parts = {False: [], True: []}
     for _ in range(max(1, min(repeats, 3))):

@@ -2,7 +2,7 @@
 
 In a rig::
 
-    x3d: {mavlink: emulated}                   # the emulated X3D (node type mavlink.x3d) on loopback UDP
+    x3d: {mavlink: emulated}                   # the emulated X3D (node type mavlink.x3d): loopback UDP, or memory
     x3d: {mavlink: "udpin:0.0.0.0:14540"}      # a real autopilot: udpin:, udpout:, tcp:, tcpin:, serial:
     x3d: {mavlink: "serial:/dev/ttyACM0:921600", options: {signing_key: "..."}}
 

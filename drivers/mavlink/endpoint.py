@@ -8,7 +8,8 @@ frame, a bad or missing signature) are counted in :attr:`stats`, never raised.
 In virtual time the :class:`MavExchange` makes the exchange deterministic: every datagram an endpoint
 sends counts in ``sent``; before each step the framework tells it how many the other side had sent, and
 :meth:`MavEndpoint.receive_exact` waits for exactly that many (in arrival order; one sender per link, and
-loopback UDP keeps a sender's order), leaving anything sent at the current step for the next.
+loopback UDP keeps a sender's order, as the in-process ``MemoryTransport`` does), leaving anything sent at the
+current step for the next.
 """
 
 from __future__ import annotations

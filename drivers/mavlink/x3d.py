@@ -1,6 +1,7 @@
 """``mavlink.x3d``: the X3D quadrotor FMU behind a MAVLink endpoint that behaves like a PX4 autopilot.
 
-It speaks MAVLink 2 over UDP on 127.0.0.1 (ports from :func:`drivers.mavlink.device.emulated_ports`):
+It speaks MAVLink 2 over UDP on 127.0.0.1 (ports from :func:`drivers.mavlink.device.emulated_ports`; in memory
+when its driver runs in the same process in virtual time, see :mod:`drivers.mavlink.device`):
 HEARTBEAT as MAV_TYPE_QUADROTOR / MAV_AUTOPILOT_PX4 with PX4 custom modes, AUTOPILOT_VERSION, the
 parameter protocol over a small real parameter set with PX4's types and bytewise encoding
 (:mod:`drivers.mavlink.params`, :data:`drivers.mavlink.autopilot.DEFAULT_PARAMS`), COMMAND_LONG/COMMAND_INT
