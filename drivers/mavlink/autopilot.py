@@ -124,30 +124,29 @@ class FlightControl:
     def thrust_and_attitude(self, vel, vel_sp, yaw_sp: float, dt: float, acc_ff=(0.0, 0.0, 0.0),
                             integrate: bool = True):
         """Velocity PI -> (thrust in N, desired attitude quaternion FLU->ENU)."""
-        p = self.p
-        kp = (p["MPC_XY_VEL_P_ACC"], p["MPC_XY_VEL_P_ACC"], p["MPC_Z_VEL_P_ACC"])
-        ki = (p["MPC_XY_VEL_I_ACC"], p["MPC_XY_VEL_I_ACC"], p["MPC_Z_VEL_I_ACC"])
-        acc = [0.0, 0.0, 0.0]
-        for i in range(3):
-            e = vel_sp[i] - vel[i]
-            acc[i] = acc_ff[i] + kp[i] * e + self.vel_int[i]
-        # specific thrust direction: acceleration plus gravity compensation, tilt limited
-        f = [acc[0], acc[1], acc[2] + G]
-        f[2] = max(f[2], 0.1 * G)
+        p, vi = self.p, self.vel_int
+        kxy, kz = p["MPC_XY_VEL_P_ACC"], p["MPC_Z_VEL_P_ACC"]
+        ex, ey, ez = vel_sp[0] - vel[0], vel_sp[1] - vel[1], vel_sp[2] - vel[2]
+        # specific thrust direction: acceleration (PI on the velocity error) plus gravity compensation, tilt
+        # limited (written out per axis: this runs every step)
+        fx = acc_ff[0] + kxy * ex + vi[0]
+        fy = acc_ff[1] + kxy * ey + vi[1]
+        fz = max(acc_ff[2] + kz * ez + vi[2] + G, 0.1 * G)
         tilt_max = math.radians(p["MPC_TILTMAX_AIR"])
-        h = math.hypot(f[0], f[1])
-        hmax = f[2] * math.tan(tilt_max)
+        h = math.hypot(fx, fy)
+        hmax = fz * math.tan(tilt_max)
         saturated = h > hmax
         if saturated:
-            f[0], f[1] = f[0] * hmax / h, f[1] * hmax / h
-        thrust_norm = p["MPC_THR_HOVER"] * math.sqrt(f[0] ** 2 + f[1] ** 2 + f[2] ** 2) / G
+            fx, fy = fx * hmax / h, fy * hmax / h
+        thrust_norm = p["MPC_THR_HOVER"] * math.sqrt(fx ** 2 + fy ** 2 + fz ** 2) / G
         thrust_norm = min(max(thrust_norm, 0.0), 1.0)
         # integrate (anti-windup: freeze on the ground and when the thrust or the tilt saturates)
         if integrate and dt > 0 and not saturated and 0.0 < thrust_norm < 1.0:
-            for i in range(3):
-                self.vel_int[i] += ki[i] * (vel_sp[i] - vel[i]) * dt
-                self.vel_int[i] = min(max(self.vel_int[i], -5.0), 5.0)
-        b3 = _norm(f)
+            kixy, kiz = p["MPC_XY_VEL_I_ACC"], p["MPC_Z_VEL_I_ACC"]
+            vi[0] = min(max(vi[0] + kixy * ex * dt, -5.0), 5.0)
+            vi[1] = min(max(vi[1] + kixy * ey * dt, -5.0), 5.0)
+            vi[2] = min(max(vi[2] + kiz * ez * dt, -5.0), 5.0)
+        b3 = _norm((fx, fy, fz))
         b1c = (math.cos(yaw_sp), math.sin(yaw_sp), 0.0)
         b2 = _norm(_cross(b3, b1c))
         b1 = _cross(b2, b3)
