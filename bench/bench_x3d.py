@@ -17,7 +17,8 @@ repeats (the variants interleaved):
 
 The breakdown times every node's ``step``, every host's ``prepare`` (parameter changes, inputs made
 visible, MAVLink datagrams synchronised) and the recorder's ``flush`` (the chunks written) in one run each
-by wrapping them with ``perf_counter_ns``; the rest of the loop is the engine's own (schedule, watchdog).
+by wrapping them with ``perf_counter_ns``; the rest of the loop is the engine's own (schedule, watchdog). The
+"of which" rows are inside those: pymavlink's ``decode`` and framing (``_pack``) and the FMU's calls.
 """
 
 from __future__ import annotations
@@ -32,12 +33,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import ROOT, console, load_line, machine, markdown, median, show, spread, table, timed  # noqa: E402
 
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from hil.drivers.fmu.model import Block, FmuModel  # noqa: E402
 from hil.drivers.mavlink.device import MavlinkLink  # noqa: E402
 from hil.engine.loop import Engine  # noqa: E402
 from hil.runner.run import InprocExecutor, run  # noqa: E402
 from hil.scenario.loader import load  # noqa: E402
 
 SCENARIO = str(ROOT / "scenarios" / "x3d_hover.yaml")
+#: Inside the MAVLink nodes' steps and syncs: the protocol library's and the FMU's share ("of which" rows).
+INNER = {"of which pymavlink decode": [(mavlink.MAVLink, "decode")],
+         "of which pymavlink framing (pack)": [(mavlink.MAVLink_message, "_pack")],
+         "of which FMU calls (set, do_step, get)": [(Block, "set"), (FmuModel, "do_step"), (Block, "get")]}
 
 
 def hover(path: str, record: bool, parts: dict | None = None, udp: bool = False) -> dict:
@@ -50,6 +58,18 @@ def hover(path: str, record: bool, parts: dict | None = None, udp: bool = False)
 
     def wrap(key, f):
         return timed(timers, key, f)
+
+    def inner(key, f):  # like timed, keeping the return value
+        a, pc = timers.setdefault(key, [0]), time.perf_counter_ns
+
+        def call(*args, **kwargs):
+            t0 = pc()
+            try:
+                return f(*args, **kwargs)
+            finally:
+                a[0] += pc() - t0
+
+        return call
 
     def loop(self, *args):
         w0, c0 = time.perf_counter(), time.thread_time()
@@ -69,8 +89,12 @@ def hover(path: str, record: bool, parts: dict | None = None, udp: bool = False)
             rec.flush = wrap("recorder flush (chunks written)", rec.flush)
 
     Engine.run_until = loop
+    originals = [(cls, name, getattr(cls, name)) for methods in INNER.values() for cls, name in methods]
     if parts is not None:
         InprocExecutor.build = build
+        for key, methods in INNER.items():
+            for cls, name in methods:
+                setattr(cls, name, inner(key, getattr(cls, name)))
     if udp:
         MavlinkLink._join = lambda self: setattr(self, "_joined", True)  # never join: each end keeps its socket
     try:
@@ -78,6 +102,8 @@ def hover(path: str, record: bool, parts: dict | None = None, udp: bool = False)
             r = run(load(path), layout="inproc", out_dir=d if record else None, reports=False)
     finally:
         Engine.run_until, InprocExecutor.build, MavlinkLink._join = orig_loop, orig_build, orig_join
+        for cls, name, f in originals:
+            setattr(cls, name, f)
     if r.error:
         raise RuntimeError(f"x3d_hover failed: {r.error}")
     if parts is not None:
@@ -119,10 +145,10 @@ def main() -> int:
             hover(a.scenario, rec, p)
             parts[rec].append(p)
     med = {rec: {k: median(p.get(k, 0.0) for p in ps) for k in ps[-1]} for rec, ps in parts.items()}
-    keys = [k for k in med[True] if k != "loop"]
+    keys = [k for k in med[True] if k != "loop" and k not in INNER] + [k for k in INNER if k in med[True]]
     rows = [(k, f"{med[False].get(k, 0.0):.1f}" if k in med[False] else "-", f"{med[True][k]:.1f}") for k in keys]
     for rec in (False, True):
-        med[rec]["rest"] = med[rec]["loop"] - sum(v for k, v in med[rec].items() if k not in ("loop",))
+        med[rec]["rest"] = med[rec]["loop"] - sum(v for k, v in med[rec].items() if k != "loop" and k not in INNER)
     rows.append(("engine (schedule, watchdog, the rest)", f"{med[False]['rest']:.1f}", f"{med[True]['rest']:.1f}"))
     rows.append(("= stepping loop per tick (wall)", f"{med[False]['loop']:.1f}", f"{med[True]['loop']:.1f}"))
     t2 = table(f"Where an x3d_hover tick goes (µs per 5 ms tick, wall, median of {len(parts[True])}; node steps include "
