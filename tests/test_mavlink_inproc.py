@@ -133,3 +133,25 @@ def test_one_frame_decoded_at_once_counts_exactly_as_the_framing():
     assert _feed_all(True, None).counts["packets_rx"] == 9  # no key: every well-formed frame, signed or not
     signed = _feed_all(True, KEY).counts
     assert signed["packets_rx"] == 2 and signed["bad_signature"] == 1  # only the well-signed frames
+
+
+def test_a_process_group_holding_both_ends_records_what_one_process_does(tmp_path):
+    """procs with the vehicle and its driver in one process group (joined in memory there): the recording is
+    bit-identical to the inproc run's."""
+    from hil.runner import PASSED, run
+    from hil.scenario import load
+    from tests.conftest import ROOT
+
+    text = (ROOT / "scenarios" / "x3d_hover.yaml").read_text()
+    text = text.replace("period: 5ms, params: {device: x3d}}", "period: 5ms, process: mav, params: {device: x3d}}")
+    text = text.replace("      type: mavlink.vehicle\n      period: 10ms\n",
+                        "      type: mavlink.vehicle\n      period: 10ms\n      process: mav\n")
+    text = text.replace("duration: 10s", "duration: 3s")
+    text = "\n".join(line for line in text.splitlines() if not line.startswith("  - {name:") or "link up" in line)
+    assert text.count("process: mav") == 2
+    path = tmp_path / "group.yaml"
+    path.write_text(text)
+    one = run(load(str(path)), layout="inproc", out_dir=str(tmp_path / "inproc"))
+    grouped = run(load(str(path)), layout="procs", out_dir=str(tmp_path / "procs"))
+    assert one.exit_code == PASSED and grouped.exit_code == PASSED, (one.error, grouped.error)
+    assert (tmp_path / "inproc" / "recording.mcap").read_bytes() == (tmp_path / "procs" / "recording.mcap").read_bytes()
