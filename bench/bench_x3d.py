@@ -18,7 +18,8 @@ repeats (the variants interleaved):
 The breakdown times every node's ``step``, every host's ``prepare`` (parameter changes, inputs made
 visible, MAVLink datagrams synchronised) and the recorder's ``flush`` (the chunks written) in one run each
 by wrapping them with ``perf_counter_ns``; the rest of the loop is the engine's own (schedule, watchdog). The
-"of which" rows are inside those: pymavlink's ``decode`` and framing (``_pack``) and the FMU's calls.
+"of which" rows are inside those: pymavlink's ``decode`` and framing (``_pack``) and the FMU's calls, timed in
+runs of their own (their wrappers would slow the steps above).
 """
 
 from __future__ import annotations
@@ -48,10 +49,10 @@ INNER = {"of which pymavlink decode": [(mavlink.MAVLink, "decode")],
          "of which FMU calls (set, do_step, get)": [(Block, "set"), (FmuModel, "do_step"), (Block, "get")]}
 
 
-def hover(path: str, record: bool, parts: dict | None = None, udp: bool = False) -> dict:
+def hover(path: str, record: bool, parts: dict | None = None, udp: bool = False, inner: bool = False) -> dict:
     """One inproc run: whole-run and stepping-loop speed, loop CPU per tick; ``parts`` (a dict): also time
-    the node steps, the hosts' prepare and the recorder's flush into it (µs per tick); ``udp``: the MAVLink
-    ends stay on loopback UDP instead of joining in memory."""
+    the node steps, the hosts' prepare and the recorder's flush into it (µs per tick), and with ``inner`` the
+    :data:`INNER` calls instead; ``udp``: the MAVLink ends stay on loopback UDP instead of joining in memory."""
     acc = {"loop": 0.0, "cpu": 0.0}
     timers: dict[str, list[int]] = {}
     orig_loop, orig_build, orig_join = Engine.run_until, InprocExecutor.build, MavlinkLink._join
@@ -59,7 +60,7 @@ def hover(path: str, record: bool, parts: dict | None = None, udp: bool = False)
     def wrap(key, f):
         return timed(timers, key, f)
 
-    def inner(key, f):  # like timed, keeping the return value
+    def keeping(key, f):  # like timed, keeping the return value
         a, pc = timers.setdefault(key, [0]), time.perf_counter_ns
 
         def call(*args, **kwargs):
@@ -90,11 +91,12 @@ def hover(path: str, record: bool, parts: dict | None = None, udp: bool = False)
 
     Engine.run_until = loop
     originals = [(cls, name, getattr(cls, name)) for methods in INNER.values() for cls, name in methods]
-    if parts is not None:
+    if parts is not None and not inner:
         InprocExecutor.build = build
+    if parts is not None and inner:  # (separate runs: their wrappers would slow the steps timed above)
         for key, methods in INNER.items():
             for cls, name in methods:
-                setattr(cls, name, inner(key, getattr(cls, name)))
+                setattr(cls, name, keeping(key, getattr(cls, name)))
     if udp:
         MavlinkLink._join = lambda self: setattr(self, "_joined", True)  # never join: each end keeps its socket
     try:
@@ -108,7 +110,8 @@ def hover(path: str, record: bool, parts: dict | None = None, udp: bool = False)
         raise RuntimeError(f"x3d_hover failed: {r.error}")
     if parts is not None:
         parts.update({k: v[0] / 1e3 / r.steps for k, v in timers.items()})
-        parts["loop"] = acc["loop"] * 1e6 / r.steps
+        if not inner:
+            parts["loop"] = acc["loop"] * 1e6 / r.steps
     return {"whole": r.speed, "loop": r.sim_s / acc["loop"], "cpu": acc["cpu"] * 1e6 / r.steps,
             "steps": r.steps, "samples": r.samples}
 
@@ -144,6 +147,9 @@ def main() -> int:
             p: dict = {}
             hover(a.scenario, rec, p)
             parts[rec].append(p)
+    for rec in (False, True):
+        for p in parts[rec]:
+            hover(a.scenario, rec, p, inner=True)
     med = {rec: {k: median(p.get(k, 0.0) for p in ps) for k in ps[-1]} for rec, ps in parts.items()}
     keys = [k for k in med[True] if k != "loop" and k not in INNER] + [k for k in INNER if k in med[True]]
     rows = [(k, f"{med[False].get(k, 0.0):.1f}" if k in med[False] else "-", f"{med[True][k]:.1f}") for k in keys]
