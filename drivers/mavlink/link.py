@@ -12,16 +12,19 @@ peer must send first), ``udpout:HOST:PORT`` sends to that address (``udp:`` is `
 ``/dev/...`` path) opens a serial port through pyserial. An empty HOST is loopback (127.0.0.1), never every
 interface; ``udpout:`` sends from loopback to a loopback peer (options ``source_address`` and ``source_port``
 choose another local address and port).
+
+:class:`MemoryTransport` is the in-process pair the two ends of an emulated device use when both run in one
+process in virtual time (chosen by :class:`drivers.mavlink.device.MavlinkLink`, never named in a rig).
 """
 
 from __future__ import annotations
 
 import errno
 import ipaddress
-from collections import deque
 import select
 import socket
 import time
+from collections import deque
 from typing import Any
 
 Addr = tuple[str, int]
