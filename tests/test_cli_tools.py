@@ -25,15 +25,24 @@ def test_list_shows_node_types_and_scenarios():
         assert expected in proc.stdout
 
 
+def _wait_line(stream, text: str) -> None:
+    """Read ``stream`` until a line has ``text`` (the process says it is ready); fail at its end."""
+    for line in stream:
+        if text in line:
+            return
+    raise AssertionError(f"the process ended without printing {text!r}")
+
+
 def test_router_echo_and_replay(tmp_path):
     res = run(load(SCENARIOS / "first_order_pid.yaml", overrides=["duration=0.2s", "checks=[]"]), out_dir=str(tmp_path / "r"))
     assert res.exit_code == PASSED
     endpoint = free_tcp_endpoint()
     router = _cli("router", "--listen", endpoint)
     try:
-        time.sleep(1.5)
+        _wait_line(router.stdout, "hil router listening")  # each says when it is up: no guessed sleeps
         echo = _cli("bus", "echo", "hil/replayed/plant/y", "--connect", endpoint, "--count", "5", "--duration", "60")
-        time.sleep(2.0)  # let echo subscribe before the replay publishes
+        _wait_line(echo.stderr, "listening on hil/replayed/plant/y")
+        time.sleep(0.5)  # the subscription reaches the router
         replay = hil_cli("replay", tmp_path / "r", "--connect", endpoint, "--run", "replayed", "--speed", "0")
         assert replay.returncode == 0, replay.stderr
         out, err = echo.communicate(timeout=60)

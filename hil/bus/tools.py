@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import collections
+import sys
 import threading
 import time
 
@@ -40,6 +41,8 @@ def echo(key: str, *, connect: list[str], count: int = 0, duration: float = 0.0,
     seen = 0
     with open_session(_config(connect, secret)) as s:
         sub = s.declare_subscriber(key, zenoh.handlers.FifoChannel(4096))
+        # On stderr, so stdout stays the samples alone: a script can wait for it before it publishes.
+        print(f"hil bus echo: listening on {key}", file=sys.stderr, flush=True)
         end = time.monotonic() + duration if duration else None
         try:
             while end is None or time.monotonic() < end:
