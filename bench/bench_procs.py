@@ -1,6 +1,6 @@
 """Across processes: the CAN slice and the 4-node ring in the procs layout, and where their steps go.
 
-    python bench/bench_procs.py [--repeats 3] [--quick] [--markdown]
+    python bench/bench_procs.py [--repeats 3] [--quick] [--only slice|ring] [--markdown]
 
 Rows: the procs runs of ``bench_slice.py`` (``scenarios/motor_speed_pid.yaml``, no recording: one node a
 process, and its two process groups) and of ``bench_ring.py`` (the ring plant -> sensor -> controller ->
@@ -168,16 +168,18 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="shorter runs, one repeat")
     ap.add_argument("--seconds", type=float, default=None, help="simulated s of each run (default 20; --quick: 8)")
     ap.add_argument("--window", type=float, default=None, help="wall s sampled in each run (default 3; --quick: 1)")
+    ap.add_argument("--only", choices=("slice", "ring"), help="only the CAN slice's rows, or only the ring's")
     ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
     a = ap.parse_args()
+    rows = {k: v for k, v in ROWS.items() if a.only is None or v[0] == a.only}
     repeats = a.repeats or (1 if a.quick else 3)
     seconds = a.seconds or (8.0 if a.quick else 20.0)
     window = a.window or (1.0 if a.quick else 3.0)
     console.print(f"[bold]bench_procs[/] {machine()}")
 
-    res: dict[str, list[dict]] = {k: [] for k in ROWS}
+    res: dict[str, list[dict]] = {k: [] for k in rows}
     for rep in range(repeats):
-        for name, (kind, groups) in ROWS.items():
+        for name, (kind, groups) in rows.items():
             res[name].append(where(kind, groups, seconds, window))
             console.print(f"[dim]repeat {rep + 1}/{repeats} {name}: {res[name][-1]['wall_us']:.0f} µs/step "
                           f"({load_line()})[/]")

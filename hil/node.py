@@ -231,6 +231,22 @@ class Exchange:
         stamped at or after it that arrived early."""
         raise NotImplementedError
 
+    # Across processes in virtual time the framework may carry the traffic itself, in the acknowledgements
+    # its processes exchange anyway, instead of the driver's own transport: a driver that can says so in
+    # ``carry`` and then hands over what it sent (``carried``) and takes what the others sent (``deliver``).
+    def carry(self) -> bool:
+        """Let the framework carry this device's traffic from now on (virtual time, users in several
+        processes); False: the driver keeps its own transport."""
+        return False
+
+    def carried(self) -> list:
+        """What this handle sent since the last call, as JSON-able items (the framework sends them)."""
+        return []
+
+    def deliver(self, sender: str, items: list) -> None:  # pragma: no cover
+        """What node ``sender`` sent on the device (``carried`` items there), in its order."""
+        raise NotImplementedError
+
 
 class Node:
     """Base class of every node type. Override ``setup`` (declare ports), ``start``, ``step``, ``stop``."""

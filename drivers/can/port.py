@@ -20,6 +20,15 @@ Emulated devices open hil's python-can interfaces: ``hil_virtual`` in one proces
 (:class:`hil.drivers.can.udp.UdpMulticastBus`: loopback only and keeping the sender's simulated timestamps). A lost datagram in virtual time is a stall (:class:`hil.node.StallError`), never a silent
 divergence.
 
+Across processes in virtual time the framework carries the frames itself (:meth:`CanPort.carry`): a
+port hands what it sent to the engine (``carried``), which puts it in the node's acknowledgement of the
+step -- the message the others wait for anyway -- and hands every other user of the device the frames in
+it (``deliver``); ``sync`` then has them all by the time the counts say so, and never waits on a socket.
+The frames still go onto the ``udp_multicast`` group (``UdpMulticastBus.mirror_only``: from a source
+address the run's own sockets block), so an outside listener hears the run as before, and what the port
+still reads from the group comes from outside the run (counted and kept out, as below). Real time stays
+on the group.
+
 An emulated bus with a ``bitrate`` (the device's ``medium`` settings) is a medium in virtual time
 (:class:`hil.drivers.can.medium.Medium`, one replica in every port): ``sync`` feeds it the frames the
 others sent before the step and hands the node what left the wire by then, in wire order and stamped
@@ -77,6 +86,8 @@ MEDIUM_COUNTERS = ("bus_errors", "error_passive", "bus_off", "recovered", "bus_o
 #: How many error-state changes a port reports as warnings (the counters have them all).
 STATE_NOTES = 10
 _unnamed = itertools.count(1)
+#: Flags of a carried frame (``CanPort.carried``): extended ID, remote, error frame, FD, BRS, ESI.
+_EXT, _RTR, _ERR, _FD, _BRS, _ESI = 1, 2, 4, 8, 16, 32
 
 
 def open_bus(config: Mapping[str, Any]) -> can.BusABC:
@@ -150,6 +161,10 @@ class CanPort(Exchange):
         self._batch: list[can.Message] = []
         self._early: list[can.Message] = []  # read from the bus, stamped at or after the step being synced
         self._synced = False
+        self.carrying = False  # (virtual time across processes) the framework carries the frames
+        self._out: list[tuple[int, int, int, int, str]] = []  # carried: sent since the engine last took them
+        self._delivered: list[can.Message] = []  # carried: the others' frames, in the order they came
+        self._carried_fd_dropped = 0
         self._writers: list[can.io.generic.MessageWriter] = []
         self._log_formats = tuple(log_formats)
         self._seed = seed
@@ -175,9 +190,74 @@ class CanPort(Exchange):
         self.bus = open_bus(self.config)
         nowait = getattr(self.bus, "recv_nowait", None)
         self._recv_nowait = nowait if nowait is not None else self._bus_recv_nowait
+        if self.carrying:
+            self._mirror_only()
         if self._log_path is not None:
             self._writers = open_logs(self._log_path, self._log_formats, self.device)
         return self
+
+    # -- virtual time across processes: the framework carries the frames -------------------------
+    def carry(self) -> bool:
+        """hil's ``udp_multicast`` bus in virtual time: yes (see the module docstring). Every handle of a
+        device answers the same, whichever process it is in."""
+        if self.realtime or self.interface != "hil_udp_multicast":
+            return False
+        self.carrying = True
+        if self.bus is not None:
+            self._mirror_only()
+        return True
+
+    def _mirror_only(self) -> None:
+        mirror_only = getattr(self.bus, "mirror_only", None)
+        if mirror_only is not None:  # (else the run's frames read back are dropped by their mark)
+            mirror_only()
+
+    def carried(self) -> list[tuple[int, int, int, int, str]]:
+        """The frames sent since the last call: (t ns, arbitration ID, flags, DLC, data in hex)."""
+        out, self._out = self._out, []
+        return out
+
+    def deliver(self, sender: str, items: list) -> None:
+        """Frames node ``sender`` sent (its ``carried`` items), as the bus would have delivered them: marked
+        with the sender, stamped with its simulated time; an FD frame on a classic bus dropped and counted."""
+        channel, classic = MARK + sender, self.bus is not None and self.bus.protocol is can.CanProtocol.CAN_20
+        out = self._delivered
+        for t_ns, arbitration_id, flags, dlc, data in items:
+            if classic and flags & _FD:
+                self._carried_fd_dropped += 1
+                continue
+            out.append(can.Message(timestamp=t_ns / 1e9, arbitration_id=arbitration_id, is_extended_id=bool(flags & _EXT),
+                                   is_remote_frame=bool(flags & _RTR), is_error_frame=bool(flags & _ERR), channel=channel,
+                                   dlc=dlc, data=bytes.fromhex(data), is_fd=bool(flags & _FD),
+                                   bitrate_switch=bool(flags & _BRS), error_state_indicator=bool(flags & _ESI)))
+
+    def _sync_carried(self, needed: int, limit: float | None, batch: list[can.Message]) -> None:
+        """``sync`` of a carried port: the frames are all here by now (each came with the acknowledgement that
+        counts it); what the group still brings is from outside the run."""
+        nowait = self._recv_nowait
+        while True:
+            try:
+                msg = nowait()
+            except can.CanOperationError:
+                self.stats["bad_packets"] += 1
+                continue
+            if msg is None:
+                break
+            channel = msg.channel
+            if type(channel) is not str or not channel.startswith(MARK):
+                self._outside(msg, kept_out=True)
+            # (a frame of the run read back -- mirror_only unavailable -- came in its acknowledgement too)
+        delivered, later = self._delivered, []
+        for msg in delivered:
+            if self.raw_received < needed and (limit is None or msg.timestamp < limit):
+                self.raw_received += 1
+                batch.append(msg)
+            else:
+                later.append(msg)
+        self._delivered = later
+        if self.raw_received < needed:  # the transport waited for the acknowledgements that carry them
+            raise StallError(f"{needed - self.raw_received} CAN frames on device {self.device!r} counted by the "
+                             f"other nodes' acknowledgements were not in them (have {self.raw_received} of {needed})")
 
     # -- virtual time ------------------------------------------------------------------------------
     def sync(self, others_sent: int, timeout_s: float, t_ns: int | None = None) -> None:
@@ -189,12 +269,15 @@ class CanPort(Exchange):
         deliver frames of two senders out of order (each one's frames go through the CPU it ran on); a
         count alone then takes a current-step frame in place of a late earlier one.
         """
-        needed = others_sent + (self.sent if self.echoes else 0)
+        carrying = self.carrying
+        needed = others_sent + (self.sent if self.echoes and not carrying else 0)
         kept = self._batch if self._synced else []  # sync twice without receive: keep what was taken
         medium = self.medium if t_ns is not None else None
         batch = [] if medium is not None else kept
         limit = None if t_ns is None else t_ns / 1e9
-        if self._early:
+        if carrying:
+            self._sync_carried(needed, limit, batch)
+        elif self._early:
             early, self._early = self._early, []
             for msg in early:
                 if self.raw_received < needed and (limit is None or msg.timestamp < limit):
@@ -204,7 +287,7 @@ class CanPort(Exchange):
         recv, nowait = self.bus.recv, self._recv_nowait
         echoes, own_ids, marked, mark = self.echoes, self._own_ids, self.marked, self.mark
         deadline: float | None = None
-        while self.raw_received < needed:
+        while not carrying and self.raw_received < needed:
             try:
                 msg = nowait()
                 if msg is None:
@@ -328,7 +411,7 @@ class CanPort(Exchange):
         self.warnings.append(text)
 
     def _fd_dropped(self) -> int:
-        return getattr(self.bus, "fd_dropped", 0)
+        return getattr(self.bus, "fd_dropped", 0) + self._carried_fd_dropped
 
     def bus_stats(self) -> dict[str, int]:
         """The bus counters (:data:`BUS_COUNTERS`, and :data:`MEDIUM_COUNTERS` on a medium), for a node's
@@ -443,6 +526,10 @@ class CanPort(Exchange):
             msg.channel = self.device
         self.sent += 1
         self.stats["sent"] += 1
+        if self.carrying:
+            self._out.append((t_ns, msg.arbitration_id, msg.is_extended_id | msg.is_remote_frame << 1
+                              | msg.is_error_frame << 2 | msg.is_fd << 3 | msg.bitrate_switch << 4
+                              | msg.error_state_indicator << 5, msg.dlc, bytes(msg.data).hex()))
         self._own_ids.add(msg.arbitration_id | (msg.is_extended_id << 29))
         if medium is not None:  # its bits are taken now; an FD frame is copied (its ESI may change its bits later)
             medium.add(msg if not msg.is_fd else can.Message(

@@ -13,6 +13,10 @@ replaces each frame's timestamp with the receive time. :class:`UdpMulticastBus` 
   (simulated time in a virtual-time run), like the ``virtual`` bus with ``preserve_timestamps=True``.
 * a larger receive buffer (``rcvbuf``, 4 MiB requested) so a burst of a virtual-time step is not dropped.
 * a CAN FD frame on a classic bus (``fd=False``) is dropped as python-can does, but counted (``fd_dropped``).
+* ``mirror_only()`` (virtual time across processes, where hil carries the run's frames in its own
+  acknowledgements): from then on the bus sends from :data:`MIRROR_SOURCE` and its socket blocks that source
+  (``IP_BLOCK_SOURCE``), so outside listeners still hear every frame while no port of the run reads the
+  run's frames back; what it still receives comes from outside the run.
 * ``recv_nowait()``: the next datagram without ``select`` and the receive-time ancillary data
   (:class:`~hil.drivers.can.port.CanPort` drains the socket with it; about a third of python-can's
   per-frame receive cost).
@@ -32,9 +36,13 @@ from typing import Any
 
 import can
 from can.interfaces.udp_multicast import bus as _udp
-from can.interfaces.udp_multicast.utils import is_msgpack_installed, unpack_message
+from can.interfaces.udp_multicast.utils import is_msgpack_installed, pack_message, unpack_message
 
 IP_MULTICAST_ALL = getattr(socket, "IP_MULTICAST_ALL", 49)  # Linux; absent from older Python builds
+IP_BLOCK_SOURCE = getattr(socket, "IP_BLOCK_SOURCE", 38)  # Linux (struct ip_mreq_source: group, interface, source)
+#: The source address of a run's frames once its ports carry them themselves (``mirror_only``): another
+#: loopback address (Linux answers for all of 127.0.0.0/8 on ``lo``), which only the run's own sockets block.
+MIRROR_SOURCE = "127.0.0.2"
 DEFAULT_RCVBUF = 4 * 1024 * 1024
 
 
@@ -124,6 +132,45 @@ class UdpMulticastBus(_udp.UdpMulticastBus):
         self._can_protocol = can.CanProtocol.CAN_FD if fd else can.CanProtocol.CAN_20
         self.channel_info = f"udp_multicast {channel}:{port}" + (" (loopback)" if local_only else "")
         self.fd_dropped = 0
+        self._mirror: socket.socket | None = None
+
+    def mirror_only(self) -> bool:
+        """Send from :data:`MIRROR_SOURCE` from now on and stop receiving what is sent from there: the run's
+        frames still reach outside listeners, never the run's own sockets. False (nothing changed) off IPv4
+        loopback: the caller then drops the run's frames it reads back by their mark."""
+        multicast = self._multicast
+        if not self.local_only or multicast.ip_version != 4:
+            return False
+        lo, group = socket.inet_aton("127.0.0.1"), socket.inet_aton(multicast.group)
+        mirror = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            mirror.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, struct.pack("@I", 0))
+            mirror.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+            mirror.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, lo)
+            mirror.bind((MIRROR_SOURCE, 0))
+            multicast._socket.setsockopt(socket.IPPROTO_IP, IP_BLOCK_SOURCE, group + lo + socket.inet_aton(MIRROR_SOURCE))
+        except OSError:  # pragma: no cover - not Linux: stay as it was
+            mirror.close()
+            return False
+        self._mirror = mirror
+        return True
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        mirror = self._mirror
+        if mirror is None:
+            return super().send(msg, timeout)
+        if self._can_protocol is not can.CanProtocol.CAN_FD and msg.is_fd:
+            raise can.CanOperationError("cannot send FD message over bus with CAN FD disabled")
+        try:
+            mirror.sendto(pack_message(msg), self._multicast._send_destination)
+        except OSError as error:
+            raise can.CanOperationError("failed to send via socket") from error
+
+    def shutdown(self) -> None:
+        if self._mirror is not None:
+            self._mirror.close()
+            self._mirror = None
+        super().shutdown()
 
     def recv_nowait(self) -> can.Message | None:
         """The next frame if one has arrived, else None (no filters are installed on hil's ports)."""

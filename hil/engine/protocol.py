@@ -2,7 +2,9 @@
 
 ``@ack/<process>``: after each step (and once after start, as step ``t = -1``) a node sends one frame: the
 samples it published in that step, and how far it is — the sequence number of each output and how many
-out-of-bus messages it sent on each device, all cumulative. A process sends its nodes' acknowledgements
+out-of-bus messages it sent on each device, all cumulative -- and, in virtual time, those messages
+themselves when the device's driver lets the engine carry them (``hil.node.Exchange.carry``: the CAN
+frames of an emulated bus shared across processes). A process sends its nodes' acknowledgements
 together (``Frame``): before it waits on anything, else every few ticks. A consumer in another process
 steps at ``t`` once each producer has acknowledged its last step that ``t`` may see and the samples those
 numbers name have arrived — no central grant, nothing depending on arrival order. ``done`` ends a node's
@@ -16,7 +18,7 @@ anything acts on it; a frame that fails either is dropped and counted, never rai
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 import msgspec
 
@@ -30,6 +32,8 @@ class Ack(msgspec.Struct, kw_only=True, omit_defaults=True):
     samples: list[tuple[str, int, int, msgspec.Raw]] = []
     seqs: dict[str, int] = {}
     sent: dict[str, int] = {}
+    #: Virtual time: what the step sent on each carried device (``Exchange.carried`` items), in its order.
+    traffic: dict[str, list[Any]] = {}
     done: bool = False
     error: str | None = None
     stall: bool = False

@@ -177,6 +177,10 @@ class ZenohTransport(LocalTransport):
         self._waited_on = True  # (set in wire) a node of another node process waits on this one's frames
         self._hosts: list[NodeHost] = []
         self._outbox: dict[str, list] = {}  # local node -> the samples of its current step
+        #: Virtual time: the local handles whose device traffic the acknowledgements carry (device -> handles),
+        #: and each local node's (``carrying``).
+        self._carriers: dict[str, list[Any]] = {}
+        self._carrying: dict[str, list[Any]] = {}
         self._last_progress = time.monotonic()
         self._recorded_upto = -1
         self._ticks = 0
@@ -198,6 +202,12 @@ class ZenohTransport(LocalTransport):
         self._feeds = feeds
         for h in hosts:
             self._outbox[h.name] = []
+            # A device shared with another process: its traffic travels in the acknowledgements (every
+            # process decides alike: the same drivers see the same settings).
+            for ex in h.node.exchanges if self.virtual else ():
+                if self._by_device.get(ex.device) and ex.carry():
+                    self._carriers.setdefault(ex.device, []).append(ex)
+                    self._carrying.setdefault(h.name, []).append(ex)
         if self.leader:  # the recorder hears every frame of the run; links take the samples they need
             for peer in self.peers.values():
                 for pname, port in peer.member.manifest.get("outputs", {}).items():
@@ -313,6 +323,14 @@ class ZenohTransport(LocalTransport):
             last[source] = seq
         if self.virtual and not ack.done and peer.acked is not None and ack.t <= peer.acked:
             return "inconsistent"
+        if ack.traffic or self._carriers:  # carried frames: on its devices, and exactly what its counts add
+            if ack.done or not self.virtual:
+                return "inconsistent" if ack.traffic else None
+            before, devices = peer.history[-1][1] if peer.history else {}, peer.member.exchanges
+            for dev in ack.traffic.keys() | (self._carriers.keys() & set(devices)):
+                if dev not in devices or (dev in self._carriers and
+                                          len(ack.traffic.get(dev, ())) != ack.sent.get(dev, 0) - before.get(dev, 0)):
+                    return "inconsistent"
         return None
 
     # -- the main thread's side ---------------------------------------------------------------------
@@ -343,6 +361,9 @@ class ZenohTransport(LocalTransport):
                         have[source] = seq
                     if record and self._keeps(source):
                         self.recorder.add(source, self._schemas.get(source, "hil.Log"), header, payload)
+                for dev, items in item.traffic.items():
+                    for ex in self._carriers.get(dev, ()):
+                        ex.deliver(node, items)
                 self._last_progress = time.monotonic()
                 if item.error:
                     peer.error = item
@@ -450,8 +471,16 @@ class ZenohTransport(LocalTransport):
     def _ack(self, host: NodeHost, t: int, **kw: Any) -> None:
         node = host.node
         samples, self._outbox[host.name] = self._outbox[host.name], []
+        traffic = {}
+        for ex in self._carrying.get(host.name, ()):
+            items = ex.carried()
+            if items:
+                traffic[ex.device] = items
+                for other in self._carriers[ex.device]:  # the device's users in this process
+                    if other is not ex:
+                        other.deliver(host.name, items)
         ack = protocol.Ack(node=host.name, t=t, samples=samples, seqs={p: port.seq for p, port in node.outputs.items()},
-                           sent=host.sent(), **kw)
+                           sent=host.sent(), traffic=traffic, **kw)
         with self._send_lock:
             if not self._tick:
                 self._held_since = t
