@@ -186,3 +186,50 @@ def test_first_second_of_the_candump_log_converts_with_log2asc(tmp_path):
     assert len(rows) == len(first) and all(r[1] == "1" for r in rows)
     times = [float(r[0]) for r in rows]
     assert times == sorted(times) and 0.999 < times[-1] < 0.9995  # sent at 0.999 s behind the command (lower ID)
+
+
+def test_procs_in_virtual_time_carries_the_frames_mirrors_them_and_keeps_outside_frames_out(tmp_path):
+    """procs, virtual time: the CAN frames travel in the engine's acknowledgements, so no port reads the run's
+    frames back from the multicast group (no echoes), yet a listener on the group hears every frame the run
+    sent, and an injector's frames are counted and kept out: the data are bit for bit those of one process."""
+    import threading
+
+    import can
+
+    loaded = load(SLICE, overrides=["duration=1s", "checks=[]"])
+    clean = run(loaded, run_id="procs-clean", out_dir=str(tmp_path / "clean"))
+    group, port = where("procs-dirty", "procs")
+    listener = can.Bus(interface="hil_udp_multicast", channel=group, port=port)
+    heard: dict[str, int] = {}
+    done = threading.Event()
+
+    def listen() -> None:  # while the run runs: a socket buffer may not hold a whole run
+        while True:
+            try:
+                msg = listener.recv(0.2)
+            except can.CanOperationError:  # the injector's datagrams that are not CAN frames
+                continue
+            if msg is None and done.is_set():
+                return
+            if msg is not None and isinstance(msg.channel, str) and msg.channel.startswith("hil:"):
+                heard[msg.channel] = heard.get(msg.channel, 0) + 1
+
+    thread = threading.Thread(target=listen)
+    thread.start()
+    try:
+        with Peer("procs-dirty", "inject"):  # (the group and port do not depend on the layout)
+            dirty = run(loaded, run_id="procs-dirty", layout="procs", out_dir=str(tmp_path / "dirty"))
+    finally:
+        done.set()
+        thread.join()
+        listener.shutdown()
+    assert dirty.error is None, dirty.error
+    bridge, motor = counters(dirty), counters(dirty, "can0.motor")
+    assert bridge["echoes"] == motor["echoes"] == 0, (bridge, motor)  # nothing read back: carried
+    assert bridge["received"] == counters(clean)["received"] and motor["received"] == counters(clean, "can0.motor")["received"]
+    assert bridge["outside"] > 100 and motor["outside"] > 100 and bridge["bad_packets"] > 5, bridge
+    assert heard == {"hil:bridge": bridge["sent"], "hil:motor": motor["sent"]}, (heard, bridge["sent"], motor["sent"])
+    a, b = read_samples(clean.recording), read_samples(dirty.recording)
+    data = sorted(t for t in a if not t.endswith(("/stats", "/log")))
+    assert data == sorted(t for t in b if not t.endswith(("/stats", "/log")))
+    assert all(a[t] == b[t] for t in data)  # bit for bit

@@ -212,3 +212,55 @@ def test_a_datagram_that_is_not_a_frame_is_counted_and_the_next_frames_still_arr
         raw.close()
         a.close()
         b.close()
+
+
+def _fields(m):
+    return (m.timestamp, m.arbitration_id, m.is_extended_id, m.is_remote_frame, m.is_error_frame, m.channel, m.dlc,
+            bytes(m.data), m.is_fd, m.bitrate_switch, m.error_state_indicator)
+
+
+def test_carried_frames_are_the_frames_the_group_delivers():
+    """Across processes in virtual time the engine carries a port's frames in its acknowledgements (JSON):
+    what ``deliver`` hands the other port is field for field what the group delivered (FD, BRS, ESI, remote,
+    extended IDs, error frames), the run's own frames never come back from the group, and a listener on the
+    group still hears them (from the mirror address)."""
+    from hil.engine import protocol
+
+    kind = devices.kind("can")
+    run_id = f"udp-carry-{os.getpid()}-{random.randrange(1 << 30)}"
+    dev = ResolvedDevice("can0", "can", True, kind.resolve("can0", msgspec.convert({"can": "emulated", "fd": True}, kind.Config),
+                                                           RunInfo(run_id, "procs")), kind)
+    frames = [can.Message(arbitration_id=0x18FF1234, is_extended_id=True, data=b"\x01\x02"),
+              can.Message(arbitration_id=0x123, is_extended_id=False, is_remote_frame=True, dlc=4),
+              can.Message(arbitration_id=0x7A, is_extended_id=False, is_fd=True, bitrate_switch=True,
+                          error_state_indicator=True, data=bytes(range(12))),
+              can.Message(arbitration_id=0x0, is_extended_id=False, is_error_frame=True, data=b"\x00" * 8)]
+    plain_tx, plain_rx = CanPort("can0", dev.settings, owner="a").open(), CanPort("can0", dev.settings, owner="b").open()
+    a, b = CanPort("can0", dev.settings, owner="a"), CanPort("can0", dev.settings, owner="b")
+    assert a.carry() and b.carry()
+    a.open(), b.open()
+    listener = can.Bus(interface="hil_udp_multicast", channel=dev.settings["channel"], port=dev.settings["options"]["port"], fd=True)
+    try:
+        for k, f in enumerate(frames):
+            plain_tx.send(f, k * 1_000_000)
+        plain_rx.sync(plain_tx.sent, 2.0)
+        for k, f in enumerate(frames):
+            a.send(can.Message(**{s: getattr(f, s) for s in ("arbitration_id", "is_extended_id", "is_remote_frame",
+                                                             "is_error_frame", "dlc", "data", "is_fd", "bitrate_switch",
+                                                             "error_state_indicator")}), k * 1_000_000)
+        ack = protocol.Ack(node="a", t=3_000_000, traffic={"can0": a.carried()})
+        wire = msgspec.json.decode(protocol.encode(protocol.Frame(acks=[ack])), type=protocol.Frame).acks[0]
+        b.deliver("a", wire.traffic["can0"])
+        b.sync(a.sent, 2.0, 4_000_000)
+        expected = plain_rx.receive()  # (sorted by ID, as b's batch)
+        got = b.receive()
+        assert [_fields(m) for m in got] == [_fields(m) for m in expected]
+        assert b.stats["echoes"] == 0 and a.carried() == [] and b.raw_received == 4
+        heard = []
+        while (m := listener.recv(0.5)) is not None:
+            heard.append(m)
+        assert sum(m.channel == "hil:a" for m in heard) == 8  # plain_tx's (owner a too) and a's mirrored
+    finally:
+        for p in (plain_tx, plain_rx, a, b):
+            p.close()
+        listener.shutdown()
