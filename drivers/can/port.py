@@ -17,7 +17,8 @@ time ``sync`` is not called and ``receive`` reads, without blocking, whatever ha
 
 Emulated devices open hil's python-can interfaces: ``hil_virtual`` in one process
 (:class:`hil.drivers.can.virtual.VirtualBus`) and ``hil_udp_multicast`` across processes
-(:class:`hil.drivers.can.udp.UdpMulticastBus`: loopback only and keeping the sender's simulated timestamps). A lost datagram in virtual time is a stall (:class:`hil.node.StallError`), never a silent
+(:class:`hil.drivers.can.udp.UdpMulticastBus`: loopback only and keeping the sender's simulated timestamps). A lost
+datagram on the group (a port that does not carry) is a stall (:class:`hil.node.StallError`), never a silent
 divergence.
 
 Across processes in virtual time the framework carries the frames itself (:meth:`CanPort.carry`): a
