@@ -1,6 +1,6 @@
 """Across processes: the CAN slice and the 4-node ring in the procs layout, and where their steps go.
 
-    python bench/bench_procs.py [--repeats 3] [--quick] [--only slice|ring] [--markdown]
+    python bench/bench_procs.py [--repeats 3] [--quick] [--only slice|ring|can] [--markdown]
 
 Rows: the procs runs of ``bench_slice.py`` (``scenarios/motor_speed_pid.yaml``, no recording: one node a
 process, and its two process groups) and of ``bench_ring.py`` (the ring plant -> sensor -> controller ->
@@ -18,6 +18,14 @@ voluntary context switches (each one a wake-up: the thread slept and something w
 of the runner and of every node process, from ``/proc``. Threads named ``rx-*``, ``tx-*``, ``app-*``,
 ``acc-*``, ``net-*`` are Zenoh's (its runtime's workers); the rest are Python's (the main thread, which
 steps the nodes and handles the frames, and helpers). Linux only.
+
+**The CAN exchange of a step** (``--only can``, also run by default): the motor's and the bridge's ports
+of the slice (``hil_udp_multicast`` as procs resolves it, 500 kbit/s medium, one 8-byte frame each a step)
+in one process, each step's ``sync``, ``receive`` and ``send`` -- over the multicast group as before the
+frames were carried (``recvmsg``, msgpack, ``can.Message``; no waiting: loopback delivers before ``send``
+returns), and carried (``carried``, into an acknowledgement, encoded and decoded as JSON, ``deliver``, and
+the mirror's ``sendto``): CPU µs of this thread a step for both ports. It leaves out what the group costs
+besides (the wake-ups of a receiver that waits in ``select``), which only the runs above show.
 
 On a shared virtual machine CPU time includes time stolen by the hypervisor and by cache contention:
 compare the rows of one sitting (the load average is printed with each).
@@ -162,13 +170,55 @@ def where(kind: str, groups: bool, seconds: float, window_s: float) -> dict:
     return {"rows": rows, "steps": steps, "wall_us": box["wall"] / steps * 1e6, "load": load_line()}
 
 
+def can_exchange(carried: bool, steps: int) -> float:
+    """CPU µs a step of two ports exchanging one frame each a step (see the module docstring)."""
+    import random
+
+    import can
+    import msgspec
+
+    from hil import devices
+    from hil.devices import RunInfo
+    from hil.drivers.can.port import CanPort
+    from hil.engine import protocol
+
+    kind = devices.kind("can")
+    config = msgspec.convert({"can": "emulated", "bitrate": 500000}, kind.Config)
+    settings = kind.resolve("can0", config, RunInfo(f"bench-can-{os.getpid()}-{random.randrange(1 << 30)}", "procs"))
+    ports = [CanPort("can0", settings, owner=name) for name in ("motor", "bridge")]
+    if carried:
+        for p in ports:
+            assert p.carry()
+    for p in ports:
+        p.open()
+    decode = msgspec.json.Decoder(protocol.Frame).decode
+    try:
+        t0 = time.thread_time_ns()
+        for k in range(1, steps + 1):
+            t = k * 1_000_000
+            before = [p.sent for p in ports]  # what each had sent before this tick
+            for me, other in ((0, 1), (1, 0)):
+                port = ports[me]
+                port.sync(before[other], 2.0, t)
+                port.receive()
+                port.send(can.Message(arbitration_id=0x181 + me, is_extended_id=False, data=bytes(8)), t)
+                if carried:  # what the transport does with it: the acknowledgement, on the wire and back
+                    ack = protocol.Ack(node=port.owner, t=t, sent={"can0": port.sent}, traffic={"can0": port.carried()})
+                    for item in decode(protocol.encode(protocol.Frame(acks=[ack]))).acks:
+                        ports[other].deliver(item.node, item.traffic["can0"])
+        return (time.thread_time_ns() - t0) / steps / 1e3
+    finally:
+        for p in ports:
+            p.close()
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=None, help="default 3 (--quick: 1)")
     ap.add_argument("--quick", action="store_true", help="shorter runs, one repeat")
     ap.add_argument("--seconds", type=float, default=None, help="simulated s of each run (default 20; --quick: 8)")
     ap.add_argument("--window", type=float, default=None, help="wall s sampled in each run (default 3; --quick: 1)")
-    ap.add_argument("--only", choices=("slice", "ring"), help="only the CAN slice's rows, or only the ring's")
+    ap.add_argument("--only", choices=("slice", "ring", "can"), help="only the CAN slice's runs, the ring's, or the CAN exchange")
     ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
     a = ap.parse_args()
     rows = {k: v for k, v in ROWS.items() if a.only is None or v[0] == a.only}
@@ -183,15 +233,16 @@ def main() -> int:
             res[name].append(where(kind, groups, seconds, window))
             console.print(f"[dim]repeat {rep + 1}/{repeats} {name}: {res[name][-1]['wall_us']:.0f} µs/step "
                           f"({load_line()})[/]")
-    t1 = table(f"Across processes, steady stepping: wall µs per 1 ms step over {window:g} s of each run "
-               f"({seconds:g} s simulated, no recording); median [min-max] of {repeats}",
-               ["variant", "µs / step", "speed (sim s / wall s)", "target", "load average at each repeat"],
-               [(name, spread([w["wall_us"] for w in ws]), f"{1e3 / median(w['wall_us'] for w in ws):.2f}x",
-                 "≥ 3x" if name.startswith("CAN") else "> HELICS zmq (bench_ring.py)",
-                 "; ".join(w["load"].replace("load average ", "") for w in ws)) for name, ws in res.items()])
-    show(t1)
+    if rows:
+        t1 = table(f"Across processes, steady stepping: wall µs per 1 ms step over {window:g} s of each run "
+                   f"({seconds:g} s simulated, no recording); median [min-max] of {repeats}",
+                   ["variant", "µs / step", "speed (sim s / wall s)", "target", "load average at each repeat"],
+                   [(name, spread([w["wall_us"] for w in ws]), f"{1e3 / median(w['wall_us'] for w in ws):.2f}x",
+                     "≥ 3x" if name.startswith("CAN") else "> HELICS zmq (bench_ring.py)",
+                     "; ".join(w["load"].replace("load average ", "") for w in ws)) for name, ws in res.items()])
+        show(t1)
 
-    tables = [t1]
+    tables = [t1] if rows else []
     for name, ws in res.items():
         w = sorted(ws, key=lambda w: w["wall_us"])[len(ws) // 2]  # the median repeat
         rows = [(r["process"], f"{r['py']:.0f}", f"{r['zenoh']:.0f}", f"{r['py'] + r['zenoh']:.0f}", f"{r['wakeups']:.1f}")
@@ -203,6 +254,15 @@ def main() -> int:
                   f"{w['wall_us']:.0f} µs wall a step, {(tot['py'] + tot['zenoh']) / w['wall_us']:.2f} cores busy; "
                   f"{w['load']})",
                   ["process", "Python threads CPU µs", "Zenoh threads CPU µs", "CPU µs", "wake-ups"], rows)
+        show(t)
+        tables.append(t)
+    if a.only in (None, "can"):
+        steps = 2000 if a.quick else 5000
+        cpu = {v: [can_exchange(v, steps) for _ in range(repeats)] for v in (False, True)}
+        t = table(f"The CAN exchange of a step, two ports in one process ({steps} steps; CPU µs a step, both ports; "
+                  f"median [min-max] of {repeats}; {load_line()})", ["path", "CPU µs / step"],
+                  [("over the multicast group (before)", spread(cpu[False])), ("carried in the acknowledgements", spread(cpu[True])),
+                   ("before / carried", f"{median(cpu[False]) / median(cpu[True]):.2f}x")])
         show(t)
         tables.append(t)
     if a.markdown:
