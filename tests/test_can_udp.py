@@ -264,3 +264,55 @@ def test_carried_frames_are_the_frames_the_group_delivers():
         for p in (plain_tx, plain_rx, a, b):
             p.close()
         listener.shutdown()
+
+
+def test_the_transport_carries_frames_only_as_the_counts_say():
+    """A node process's transport (real Zenoh session) carries the CAN frames of a device shared with another
+    process: an acknowledgement's frames reach the local port; an acknowledgement whose frames do not match
+    the count it adds (one missing, one extra, a device its node does not use, frames with ``done``) is
+    dropped as inconsistent, one whose frames do not have a frame's shape as malformed: neither delivers."""
+    import zenoh
+
+    from hil.bus.session import BusConfig, make_config
+    from hil.engine import protocol
+    from hil.engine.host import NodeHost
+    from hil.engine.remote import ZenohTransport
+    from hil.engine.system import Member, System
+    from hil.node import Node
+
+    dev = udp_device()
+
+    class User(Node):
+        def setup(self):
+            self.port = CanPort("can0", dev.settings, owner=self.name)
+            self.exchanges.append(self.port)
+
+    manifest = {"exchanges": ["can0"], "outputs": {}}
+    members = [Member(n, lambda n=n: User(n), 1_000_000, process=f"p{n}", manifest=manifest) for n in ("a", "b")]
+    system = System(run_id=f"carry-{os.getpid()}", end_ns=10_000_000, members=members)
+    session = zenoh.open(make_config(BusConfig(listen=[])))
+    host = NodeHost(members[1])
+    host.setup()
+    transport = ZenohTransport(system, session, ["b"])
+    try:
+        transport.wire([host])
+        host.open()
+        assert host.node.port.carrying
+        frame = [0, 0x181, 0, 8, "00" * 8]
+
+        def ack(t, sent, traffic=None, **kw):
+            return protocol.Ack(node="a", t=t, sent={"can0": sent}, traffic={} if traffic is None else traffic, **kw)
+
+        assert transport._consistent("pa", ack(0, 1, {"can0": [frame]})) is None
+        for bad in (ack(0, 2, {"can0": [frame]}), ack(0, 1), ack(0, 0, {"can0": [frame]}),
+                    ack(0, 1, {"can0": [frame], "can1": [frame]}), ack(0, 1, {"can0": [frame]}, done=True)):
+            assert transport._consistent("pa", bad) == "inconsistent", bad
+        transport._inbox.append(("pa", [ack(0, 2, {"can0": [frame]}), ack(0, 1, {"can0": [[0, 0x181, "x", 8, "00"]]}),
+                                        ack(0, 1, {"can0": [frame]})]))
+        transport._pump()
+        assert transport.dropped["inconsistent"] == 1 and transport.dropped["malformed"] == 1
+        assert [(m.arbitration_id, m.channel, m.timestamp) for m in host.node.port._delivered] == [(0x181, "hil:a", 0.0)]
+    finally:
+        host.close()
+        transport.close()
+        session.close()

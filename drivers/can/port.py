@@ -59,6 +59,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import can
+import msgspec
 
 from hil.devices import write_counters
 from hil.drivers.can.errors import reported_state
@@ -89,6 +90,7 @@ STATE_NOTES = 10
 _unnamed = itertools.count(1)
 #: Flags of a carried frame (``CanPort.carried``): extended ID, remote, error frame, FD, BRS, ESI.
 _EXT, _RTR, _ERR, _FD, _BRS, _ESI = 1, 2, 4, 8, 16, 32
+_CARRIED = list[tuple[int, int, int, int, str]]
 
 
 def open_bus(config: Mapping[str, Any]) -> can.BusABC:
@@ -220,17 +222,19 @@ class CanPort(Exchange):
 
     def deliver(self, sender: str, items: list) -> None:
         """Frames node ``sender`` sent (its ``carried`` items), as the bus would have delivered them: marked
-        with the sender, stamped with its simulated time; an FD frame on a classic bus dropped and counted."""
+        with the sender, stamped with its simulated time; an FD frame on a classic bus dropped and counted.
+        Items of the wrong shape raise ``msgspec.ValidationError`` and deliver nothing."""
         channel, classic = MARK + sender, self.bus is not None and self.bus.protocol is can.CanProtocol.CAN_20
-        out = self._delivered
-        for t_ns, arbitration_id, flags, dlc, data in items:
+        new = []
+        for t_ns, arbitration_id, flags, dlc, data in msgspec.convert(items, _CARRIED):
             if classic and flags & _FD:
                 self._carried_fd_dropped += 1
                 continue
-            out.append(can.Message(timestamp=t_ns / 1e9, arbitration_id=arbitration_id, is_extended_id=bool(flags & _EXT),
+            new.append(can.Message(timestamp=t_ns / 1e9, arbitration_id=arbitration_id, is_extended_id=bool(flags & _EXT),
                                    is_remote_frame=bool(flags & _RTR), is_error_frame=bool(flags & _ERR), channel=channel,
                                    dlc=dlc, data=bytes.fromhex(data), is_fd=bool(flags & _FD),
                                    bitrate_switch=bool(flags & _BRS), error_state_indicator=bool(flags & _ESI)))
+        self._delivered.extend(new)
 
     def _sync_carried(self, needed: int, limit: float | None, batch: list[can.Message]) -> None:
         """``sync`` of a carried port: the frames are all here by now (each came with the acknowledgement that

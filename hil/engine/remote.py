@@ -93,12 +93,14 @@ class RunLost(NodeError):
 class _Peer:
     """What this process knows of a node in another process: its acknowledgements, in time order."""
 
-    __slots__ = ("member", "key", "outputs", "times", "history", "acked", "done", "error", "lag_ns")
+    __slots__ = ("member", "key", "outputs", "devices", "carried", "times", "history", "acked", "done", "error", "lag_ns")
 
     def __init__(self, member):
         self.member = member
         self.key = _proc_key(member.process)  # the only `@ack/<key>` it may speak on
         self.outputs = frozenset(member.manifest.get("outputs", ()))
+        self.devices = frozenset(member.exchanges)
+        self.carried: frozenset[str] = frozenset()  # its devices whose traffic its acknowledgements carry to us
         self.times: list[int] = []
         self.history: list[tuple[dict[str, int], dict[str, int]]] = []  # (seqs, sent) at each time
         self.acked: int | None = None  # the time of its newest acknowledgement
@@ -208,6 +210,8 @@ class ZenohTransport(LocalTransport):
                 if self._by_device.get(ex.device) and ex.carry():
                     self._carriers.setdefault(ex.device, []).append(ex)
                     self._carrying.setdefault(h.name, []).append(ex)
+        for peer in self.peers.values():
+            peer.carried = frozenset(self._carriers).intersection(peer.devices)
         if self.leader:  # the recorder hears every frame of the run; links take the samples they need
             for peer in self.peers.values():
                 for pname, port in peer.member.manifest.get("outputs", {}).items():
@@ -323,13 +327,13 @@ class ZenohTransport(LocalTransport):
             last[source] = seq
         if self.virtual and not ack.done and peer.acked is not None and ack.t <= peer.acked:
             return "inconsistent"
-        if ack.traffic or self._carriers:  # carried frames: on its devices, and exactly what its counts add
-            if ack.done or not self.virtual:
-                return "inconsistent" if ack.traffic else None
-            before, devices = peer.history[-1][1] if peer.history else {}, peer.member.exchanges
-            for dev in ack.traffic.keys() | (self._carriers.keys() & set(devices)):
-                if dev not in devices or (dev in self._carriers and
-                                          len(ack.traffic.get(dev, ())) != ack.sent.get(dev, 0) - before.get(dev, 0)):
+        traffic = ack.traffic
+        if traffic and (ack.done or not self.virtual or not peer.devices.issuperset(traffic)):
+            return "inconsistent"
+        if peer.carried and not ack.done:  # the frames carried to us: exactly what its counts add up
+            before = peer.history[-1][1] if peer.history else {}
+            for dev in peer.carried:
+                if len(traffic.get(dev, ())) != ack.sent.get(dev, 0) - before.get(dev, 0):
                     return "inconsistent"
         return None
 
@@ -353,6 +357,13 @@ class ZenohTransport(LocalTransport):
                     self._drop(why)
                     continue
                 peer, node = self.peers[item.node], item.node
+                try:  # (before anything else acts on it: a port takes all of a step's frames or none)
+                    for dev, items in item.traffic.items():
+                        for ex in self._carriers.get(dev, ()):
+                            ex.deliver(node, items)
+                except (ValueError, TypeError, msgspec.ValidationError):
+                    self._drop("malformed")
+                    continue
                 for port, t, seq, raw in item.samples:
                     source, header, payload = f"{node}/{port}", Header(t, seq, node), bytes(raw)
                     for link in feeds.get(source, ()):
@@ -361,9 +372,6 @@ class ZenohTransport(LocalTransport):
                         have[source] = seq
                     if record and self._keeps(source):
                         self.recorder.add(source, self._schemas.get(source, "hil.Log"), header, payload)
-                for dev, items in item.traffic.items():
-                    for ex in self._carriers.get(dev, ()):
-                        ex.deliver(node, items)
                 self._last_progress = time.monotonic()
                 if item.error:
                     peer.error = item
