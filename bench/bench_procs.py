@@ -203,9 +203,10 @@ def can_exchange(carried: bool, steps: int) -> float:
                 port.receive()
                 port.send(can.Message(arbitration_id=0x181 + me, is_extended_id=False, data=bytes(8)), t)
                 if carried:  # what the transport does with it: the acknowledgement, on the wire and back
-                    ack = protocol.Ack(node=port.owner, t=t, sent={"can0": port.sent}, traffic={"can0": port.carried()})
+                    ack = protocol.Ack(node=port.owner, t=t, sent={"can0": port.sent},
+                                       traffic={"can0": msgspec.Raw(port.carried())})
                     for item in decode(protocol.encode(protocol.Frame(acks=[ack]))).acks:
-                        ports[other].deliver(item.node, item.traffic["can0"])
+                        ports[other].deliver(item.node, bytes(item.traffic["can0"]), 1)
         return (time.thread_time_ns() - t0) / steps / 1e3
     finally:
         for p in ports:

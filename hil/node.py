@@ -239,12 +239,13 @@ class Exchange:
         processes); False: the driver keeps its own transport."""
         return False
 
-    def carried(self) -> list:
-        """What this handle sent since the last call, as JSON-able items (the framework sends them)."""
-        return []
+    def carried(self) -> bytes | None:
+        """What this handle sent since the last call, encoded as one JSON value by the driver (None: nothing)."""
+        return None
 
-    def deliver(self, sender: str, items: list) -> None:  # pragma: no cover
-        """What node ``sender`` sent on the device (``carried`` items there), in its order."""
+    def deliver(self, sender: str, data: bytes, count: int) -> None:  # pragma: no cover
+        """What node ``sender`` sent on the device: its ``carried`` value, ``count`` messages by its counts. A
+        value that does not decode or holds another number raises ``ValueError`` and delivers nothing."""
         raise NotImplementedError
 
 

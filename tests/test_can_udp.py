@@ -248,14 +248,16 @@ def test_carried_frames_are_the_frames_the_group_delivers():
             a.send(can.Message(**{s: getattr(f, s) for s in ("arbitration_id", "is_extended_id", "is_remote_frame",
                                                              "is_error_frame", "dlc", "data", "is_fd", "bitrate_switch",
                                                              "error_state_indicator")}), k * 1_000_000)
-        ack = protocol.Ack(node="a", t=3_000_000, traffic={"can0": a.carried()})
+        ack = protocol.Ack(node="a", t=3_000_000, traffic={"can0": msgspec.Raw(a.carried())})
         wire = msgspec.json.decode(protocol.encode(protocol.Frame(acks=[ack])), type=protocol.Frame).acks[0]
-        b.deliver("a", wire.traffic["can0"])
+        with pytest.raises(ValueError):  # not the number of frames the counts say: nothing delivered
+            b.deliver("a", bytes(wire.traffic["can0"]), 3)
+        b.deliver("a", bytes(wire.traffic["can0"]), 4)
         b.sync(a.sent, 2.0, 4_000_000)
         expected = plain_rx.receive()  # (sorted by ID, as b's batch)
         got = b.receive()
         assert [_fields(m) for m in got] == [_fields(m) for m in expected]
-        assert b.stats["echoes"] == 0 and a.carried() == [] and b.raw_received == 4
+        assert b.stats["echoes"] == 0 and a.carried() is None and b.raw_received == 4
         heard = []
         while (m := listener.recv(0.5)) is not None:
             heard.append(m)
@@ -269,8 +271,9 @@ def test_carried_frames_are_the_frames_the_group_delivers():
 def test_the_transport_carries_frames_only_as_the_counts_say():
     """A node process's transport (real Zenoh session) carries the CAN frames of a device shared with another
     process: an acknowledgement's frames reach the local port; an acknowledgement whose frames do not match
-    the count it adds (one missing, one extra, a device its node does not use, frames with ``done``) is
-    dropped as inconsistent, one whose frames do not have a frame's shape as malformed: neither delivers."""
+    the counts it adds (frames without a count that moved or the other way round, a device its node does not use,
+    frames with ``done``) is dropped as inconsistent; one whose frames do not decode as frames, or are not as
+    many as its count adds, as malformed: none of them delivers anything."""
     import zenoh
 
     from hil.bus.session import BusConfig, make_config
@@ -301,16 +304,17 @@ def test_the_transport_carries_frames_only_as_the_counts_say():
         frame = [0, 0x181, 0, 8, "00" * 8]
 
         def ack(t, sent, traffic=None, **kw):
-            return protocol.Ack(node="a", t=t, sent={"can0": sent}, traffic={} if traffic is None else traffic, **kw)
+            raw = {dev: msgspec.Raw(msgspec.json.encode(frames)) for dev, frames in (traffic or {}).items()}
+            return protocol.Ack(node="a", t=t, sent={"can0": sent}, traffic=raw, **kw)
 
         assert transport._consistent("pa", ack(0, 1, {"can0": [frame]})) is None
-        for bad in (ack(0, 2, {"can0": [frame]}), ack(0, 1), ack(0, 0, {"can0": [frame]}),
+        for bad in (ack(0, 1), ack(0, 0, {"can0": [frame]}),
                     ack(0, 1, {"can0": [frame], "can1": [frame]}), ack(0, 1, {"can0": [frame]}, done=True)):
             assert transport._consistent("pa", bad) == "inconsistent", bad
-        transport._inbox.append(("pa", [ack(0, 2, {"can0": [frame]}), ack(0, 1, {"can0": [[0, 0x181, "x", 8, "00"]]}),
-                                        ack(0, 1, {"can0": [frame]})]))
+        transport._inbox.append(("pa", [ack(0, 0, {"can0": [frame]}), ack(0, 1, {"can0": [[0, 0x181, "x", 8, "00"]]}),
+                                        ack(0, 2, {"can0": [frame]}), ack(0, 1, {"can0": [frame]})]))
         transport._pump()
-        assert transport.dropped["inconsistent"] == 1 and transport.dropped["malformed"] == 1
+        assert transport.dropped["inconsistent"] == 1 and transport.dropped["malformed"] == 2
         assert [(m.arbitration_id, m.channel, m.timestamp) for m in host.node.port._delivered] == [(0x181, "hil:a", 0.0)]
     finally:
         host.close()

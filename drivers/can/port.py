@@ -90,7 +90,8 @@ STATE_NOTES = 10
 _unnamed = itertools.count(1)
 #: Flags of a carried frame (``CanPort.carried``): extended ID, remote, error frame, FD, BRS, ESI.
 _EXT, _RTR, _ERR, _FD, _BRS, _ESI = 1, 2, 4, 8, 16, 32
-_CARRIED = list[tuple[int, int, int, int, str]]
+_encode_carried = msgspec.json.Encoder().encode
+_decode_carried = msgspec.json.Decoder(list[tuple[int, int, int, int, str]]).decode
 
 
 def open_bus(config: Mapping[str, Any]) -> can.BusABC:
@@ -215,24 +216,29 @@ class CanPort(Exchange):
         if mirror_only is not None:  # (else the run's frames read back are dropped by their mark)
             mirror_only()
 
-    def carried(self) -> list[tuple[int, int, int, int, str]]:
-        """The frames sent since the last call: (t ns, arbitration ID, flags, DLC, data in hex)."""
+    def carried(self) -> bytes | None:
+        """The frames sent since the last call, as JSON: [[t ns, arbitration ID, flags, DLC, data in hex], ...]."""
+        if not self._out:
+            return None
         out, self._out = self._out, []
-        return out
+        return _encode_carried(out)
 
-    def deliver(self, sender: str, items: list) -> None:
+    def deliver(self, sender: str, data: bytes, count: int) -> None:
         """Frames node ``sender`` sent (its ``carried`` items), as the bus would have delivered them: marked
         with the sender, stamped with its simulated time; an FD frame on a classic bus dropped and counted.
-        Items of the wrong shape raise ``msgspec.ValidationError`` and deliver nothing."""
+        JSON that is not such a list (``msgspec.DecodeError``) or holds other than ``count`` frames raises
+        ``ValueError`` and delivers nothing."""
         channel, classic = MARK + sender, self.bus is not None and self.bus.protocol is can.CanProtocol.CAN_20
-        new = []
-        for t_ns, arbitration_id, flags, dlc, data in msgspec.convert(items, _CARRIED):
+        new, frames = [], _decode_carried(data)
+        if len(frames) != count:
+            raise ValueError(f"{len(frames)} frames where {sender!r} counts {count}")
+        for t_ns, arbitration_id, flags, dlc, hexdata in frames:
             if classic and flags & _FD:
                 self._carried_fd_dropped += 1
                 continue
             new.append(can.Message(timestamp=t_ns / 1e9, arbitration_id=arbitration_id, is_extended_id=bool(flags & _EXT),
                                    is_remote_frame=bool(flags & _RTR), is_error_frame=bool(flags & _ERR), channel=channel,
-                                   dlc=dlc, data=bytes.fromhex(data), is_fd=bool(flags & _FD),
+                                   dlc=dlc, data=bytes.fromhex(hexdata), is_fd=bool(flags & _FD),
                                    bitrate_switch=bool(flags & _BRS), error_state_indicator=bool(flags & _ESI)))
         self._delivered.extend(new)
 

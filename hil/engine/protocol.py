@@ -18,7 +18,7 @@ anything acts on it; a frame that fails either is dropped and counted, never rai
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Literal
 
 import msgspec
 
@@ -32,8 +32,8 @@ class Ack(msgspec.Struct, kw_only=True, omit_defaults=True):
     samples: list[tuple[str, int, int, msgspec.Raw]] = []
     seqs: dict[str, int] = {}
     sent: dict[str, int] = {}
-    #: Virtual time: what the step sent on each carried device (``Exchange.carried`` items), in its order.
-    traffic: dict[str, list[Any]] = {}
+    #: Virtual time: what the step sent on each carried device (``Exchange.carried``: JSON its driver encoded).
+    traffic: dict[str, msgspec.Raw] = {}
     done: bool = False
     error: str | None = None
     stall: bool = False

@@ -183,6 +183,7 @@ class ZenohTransport(LocalTransport):
         #: and each local node's (``carrying``).
         self._carriers: dict[str, list[Any]] = {}
         self._carrying: dict[str, list[Any]] = {}
+        self._carried_upto: dict[Any, int] = {}  # local handle -> its `sent` when its traffic was last taken
         self._last_progress = time.monotonic()
         self._recorded_upto = -1
         self._ticks = 0
@@ -330,10 +331,10 @@ class ZenohTransport(LocalTransport):
         traffic = ack.traffic
         if traffic and (ack.done or not self.virtual or not peer.devices.issuperset(traffic)):
             return "inconsistent"
-        if peer.carried and not ack.done:  # the frames carried to us: exactly what its counts add up
+        if peer.carried and not ack.done:  # frames carried to us exactly when its counts moved
             before = peer.history[-1][1] if peer.history else {}
             for dev in peer.carried:
-                if len(traffic.get(dev, ())) != ack.sent.get(dev, 0) - before.get(dev, 0):
+                if (dev in traffic) != (ack.sent.get(dev, 0) > before.get(dev, 0)):
                     return "inconsistent"
         return None
 
@@ -358,10 +359,12 @@ class ZenohTransport(LocalTransport):
                     continue
                 peer, node = self.peers[item.node], item.node
                 try:  # (before anything else acts on it: a port takes all of a step's frames or none)
-                    for dev, items in item.traffic.items():
-                        for ex in self._carriers.get(dev, ()):
-                            ex.deliver(node, items)
-                except (ValueError, TypeError, msgspec.ValidationError):
+                    if item.traffic:
+                        before = peer.history[-1][1] if peer.history else {}
+                        for dev, raw in item.traffic.items():
+                            for ex in self._carriers.get(dev, ()):
+                                ex.deliver(node, bytes(raw), item.sent.get(dev, 0) - before.get(dev, 0))
+                except ValueError:  # (msgspec's DecodeError is one)
                     self._drop("malformed")
                     continue
                 for port, t, seq, raw in item.samples:
@@ -481,12 +484,13 @@ class ZenohTransport(LocalTransport):
         samples, self._outbox[host.name] = self._outbox[host.name], []
         traffic = {}
         for ex in self._carrying.get(host.name, ()):
-            items = ex.carried()
-            if items:
-                traffic[ex.device] = items
+            data = ex.carried()
+            if data is not None:
+                traffic[ex.device] = msgspec.Raw(data)
+                count, self._carried_upto[ex] = ex.sent - self._carried_upto.get(ex, 0), ex.sent
                 for other in self._carriers[ex.device]:  # the device's users in this process
                     if other is not ex:
-                        other.deliver(host.name, items)
+                        other.deliver(host.name, data, count)
         ack = protocol.Ack(node=host.name, t=t, samples=samples, seqs={p: port.seq for p, port in node.outputs.items()},
                            sent=host.sent(), traffic=traffic, **kw)
         with self._send_lock:
