@@ -1,11 +1,26 @@
-"""Run outputs for people and CI: JUnit XML, a Markdown report with plots, terminal tables."""
+"""Run outputs for people and CI: JUnit XML, a Markdown report with plots, terminal tables.
 
-from .junit import write_junit
-from .markdown import write_report
-from .plots import PlotSpec, plot_signal, plot_specs
-from .table import EXIT_STATUS, SweepRow, print_summary, print_sweep_summary
+The names below are loaded on first use (PEP 562): ``hil.report.paper``'s registry, which every ``hil``
+command's parser reads, must not pull matplotlib into each node process of a procs run (seconds of start-up).
+"""
 
-__all__ = [
-    "EXIT_STATUS", "PlotSpec", "SweepRow", "plot_signal", "plot_specs", "print_summary",
-    "print_sweep_summary", "write_junit", "write_report",
-]
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_WHERE = {
+    "write_junit": ".junit", "write_report": ".markdown", "PlotSpec": ".plots", "plot_signal": ".plots",
+    "plot_specs": ".plots", "EXIT_STATUS": ".table", "SweepRow": ".table", "print_summary": ".table",
+    "print_sweep_summary": ".table",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = globals()[name] = getattr(importlib.import_module(module, __name__), name)
+    return value
