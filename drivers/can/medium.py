@@ -93,11 +93,14 @@ class Medium:
                                                 is_extended_id=bool(f.get("extended", False)),
                                                 data=bytes(f.get("data", bytes(8))), channel=BABBLER, check=False)
                              for f in self._babblers}
+        if not self.faults:  # no errors can happen: every node stays error-active with both counters at 0
+            self.advance = self._advance_plain
 
     # -- input ---------------------------------------------------------------------------------------
     def add(self, msg: can.Message, sender: str, t_ns: int) -> None:
         """A frame ``sender`` sent at ``t_ns`` (the sender's own replica adds it at send, the others after sync)."""
-        if t_ns < self._discard_before.get(sender, -1):
+        discard = self._discard_before
+        if discard and t_ns < discard.get(sender, -1):
             return  # it was pending when its sender went bus-off
         if sender not in self.nodes:
             self.nodes[sender] = FaultConfinement()
@@ -126,6 +129,48 @@ class Medium:
         return self._busy - max(0, self._last_end - t_ns)
 
     # -- the wire --------------------------------------------------------------------------------------
+    def _advance_plain(self, t_ns: int) -> list[can.Message]:
+        """``advance`` of a bus without faults (the common case, every step of every port): nothing can fail,
+        so nobody is suspended, bus-off or counting errors, and a transmission is the winner's wire time.
+        The same decisions as ``advance``, without the checks that cannot apply."""
+        incoming, ready, deliver, stats, wire = self._incoming, self._ready, self._deliver, self.stats, self._wire
+        me = self.me
+        pop, push = heapq.heappop, heapq.heappush
+        while True:
+            a = self._free_at
+            if not ready:
+                if not incoming:
+                    break
+                nxt = incoming[0][0]
+                if nxt > a:
+                    a = nxt
+            if a >= t_ns:
+                break
+            while incoming and incoming[0][0] <= a:
+                t_send, seq, sender, prio, msg, bits = pop(incoming)
+                push(ready, (prio, sender, seq, t_send, msg, bits))
+            if len(ready) > stats["queued_max"]:
+                stats["queued_max"] = len(ready)
+            _, sender, _, _, msg, bits = pop(ready)
+            if msg.error_state_indicator:  # (an error-active node sends ESI clear; the bit is stuffed too)
+                bits = message_bits(_with_esi(msg, False))
+            ns = wire.get(bits)
+            if ns is None:
+                ns = wire[bits] = wire_ns(bits, self.bitrate, self.data_bitrate)
+            end = a + ns
+            if sender != me:
+                msg.timestamp = end / 1e9  # (the transport's copy is this replica's own)
+                msg.error_state_indicator = False
+                msg.is_rx = True
+                self._delivered += 1
+                push(deliver, (end, self._delivered, msg))
+            self._busy += ns
+            self._last_end = self._free_at = end
+        out = []
+        while deliver and deliver[0][0] <= t_ns:
+            out.append(pop(deliver)[2])
+        return out
+
     def advance(self, t_ns: int) -> list[can.Message]:
         """Decide every transmission that starts before ``t_ns``; what ``me`` receives up to ``t_ns``."""
         incoming, ready = self._incoming, self._ready

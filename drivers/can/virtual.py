@@ -6,19 +6,31 @@ otherwise the same class: it joins the same channels, so it talks to stock ``vir
 keeps the sender's ``channel`` when it has one (hil's ports mark their frames there, as ``udp_multicast``
 carries it on the wire); a stock ``virtual`` bus stamps its own channel id.
 ``recv_nowait`` takes the next queued frame without ``BusABC.recv``'s timing loop (CanPort uses it; no
-software filters are installed on these buses).
+software filters are installed on these buses). An unbounded receive queue (``rx_queue_size`` 0, the
+default) is a ``queue.SimpleQueue``: the same ``put``/``get`` for the other buses of the channel, without
+``queue.Queue``'s condition variables (about 1.2 us a frame).
 """
 
 from __future__ import annotations
 
 import queue
 import time
+from typing import Any
 
 import can
-from can.interfaces.virtual import VirtualBus as _VirtualBus
+from can.interfaces.virtual import VirtualBus as _VirtualBus, channels_lock
 
 
 class VirtualBus(_VirtualBus):
+    def __init__(self, channel: Any = "channel-0", receive_own_messages: bool = False, rx_queue_size: int = 0,
+                 **kwargs: Any) -> None:
+        super().__init__(channel, receive_own_messages, rx_queue_size, **kwargs)
+        if rx_queue_size <= 0:
+            with channels_lock:  # (no frame can be in it yet: it joined the channel just now)
+                fast: queue.SimpleQueue = queue.SimpleQueue()
+                self.channel[self.channel.index(self.queue)] = fast
+                self.queue = fast
+
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         self._check_if_open()
         timestamp = msg.timestamp if self.preserve_timestamps else time.time()

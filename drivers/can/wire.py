@@ -18,7 +18,7 @@ error flag, an 8-bit delimiter and the intermission, at the nominal rate.
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import lru_cache, partial
 from typing import NamedTuple
 
 #: Data lengths a CAN FD DLC can code (a payload is padded up to the next one).
@@ -47,6 +47,10 @@ class FrameBits(NamedTuple):
     @property
     def total(self) -> int:
         return self.arbitration + self.data
+
+
+#: ``FrameBits(...)`` without NamedTuple's Python-level ``__new__`` (its fields in a tuple).
+_frame_bits = partial(tuple.__new__, FrameBits)
 
 
 def crc(bits: str, spec: tuple[int, int], init: int = 0) -> int:
@@ -180,15 +184,16 @@ def frame_bits(arbitration_id: int, data: bytes = b"", *, extended: bool = False
         payload = b"" if remote else bytes(data)
     n_head, nominal, s_nominal, s_rest, state, at_end, reg = _head(arbitration_id, extended, remote, fd,
                                                                    brs and fd, esi, length)
-    if not fd:
-        table = _CRC15_TABLE
+    if not fd:  # (the CRC and the stuffing of the data in one pass: every frame of a run comes here)
+        table, stuffing = _CRC15_TABLE, _STUFF
+        stuff = s_nominal + s_rest
         for byte in payload:
             reg = ((reg << 8) & 0x7FFF) ^ table[((reg >> 7) ^ byte) & 0xFF]
-        state, s_data, _ = _stuff_bytes(state, payload)
-        state, s_crc_hi, _ = _STUFF7[state][reg >> 8]
-        s_crc_lo = _STUFF[state][reg & 0xFF][1]
-        stuff = s_nominal + s_rest + s_data + s_crc_hi + s_crc_lo
-        return FrameBits(n_head + 8 * length + 15 + stuff + TRAILER_BITS, 0, stuff)
+            state, n, _ = stuffing[state][byte]
+            stuff += n
+        state, n, _ = _STUFF7[state][reg >> 8]
+        stuff += n + stuffing[state][reg & 0xFF][1]
+        return _frame_bits((n_head + 8 * length + 15 + stuff + TRAILER_BITS, 0, stuff))
     # dynamic stuffing SOF..data; the stuff bits of the bits up to BRS go at the nominal rate
     s_data = s_rest
     if payload:
