@@ -146,7 +146,7 @@ class InputPort:
         # (it stepped first; visible after this step).
         first = pending[0]
         if first[0] <= t_ns and (len(pending) == 1 or (len(pending) == 2 and pending[1][0] > t_ns)):
-            self._pending = pending[1:]
+            del pending[0]  # (in place: links append to the port's list as they find it)
             _, _, header, data = first
             if type(data) is bytes:
                 try:
@@ -199,9 +199,13 @@ class OutputPort:
         """Publish a message (``Scalar`` values are made floats, as a JSON round trip across processes
         would make them, so that every layout hands consumers the same thing)."""
         if msg is None:
-            if self._scalar and type(fields.get("value")) is not float:
-                fields["value"] = float(fields["value"])
-            msg = self.schema(**fields)
+            if self._scalar and len(fields) == 1 and "value" in fields:  # the commonest sample of all
+                value = fields["value"]
+                msg = Scalar(value=value if type(value) is float else float(value))
+            else:
+                if self._scalar and type(fields.get("value")) is not float:
+                    fields["value"] = float(fields["value"])
+                msg = self.schema(**fields)
         elif type(msg) is not self.schema:
             raise TypeError(f"{self._node.name}/{self.name} publishes {self.schema.__name__}, not {type(msg).__name__}")
         elif type(msg) is Scalar and type(msg.value) is not float:

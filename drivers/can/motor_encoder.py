@@ -85,6 +85,8 @@ class MotorEncoder(Node):
             raise ValueError(f"{self.name}: counts_per_rev {p.counts_per_rev} does not fit the Count signal (max {count_max})")
         self._cmd_key = self._cmd.frame_id
         self._cmd_len = self._cmd.length
+        self._cmd_ext = bool(self._cmd.is_extended_frame)
+        self._fb_id, self._fb_ext, self._fb_encode = self._fb.frame_id, bool(self._fb.is_extended_frame), self._fb.encode
         self._timeout_ns = to_ns(p.command_timeout)
         self.omega_out = self.output("omega", unit="rad/s")
         self.theta_out = self.output("theta", unit="rad")
@@ -123,6 +125,7 @@ class MotorEncoder(Node):
         self._last_cmd_ns = t_ns
         self._rng = self.ctx.rng
         self._phi_cache: dict = {}
+        self._phi_dt, self._phi_params, self._phi = None, None, None  # the last transition looked up
         if self.plant is not None:
             self.plant.initialize(t_ns)
             self.i, self.omega, self.theta = self._plant_out.get()
@@ -137,6 +140,8 @@ class MotorEncoder(Node):
         system. Exact for any step, and ~1 us instead of Python RK4 substeps.
         """
         p = self.params
+        if dt_ns == self._phi_dt and p is self._phi_params:  # the usual: the same step, the same parameters
+            return self._phi
         key = (dt_ns, p.R, p.L, p.Kt, p.Ke, p.J, p.b)
         cached = self._phi_cache.get(key)
         if cached is None:
@@ -149,6 +154,7 @@ class MotorEncoder(Node):
             m[2, 1] = 1.0
             e = expm(m * (dt_ns / 1e9))
             cached = self._phi_cache[key] = tuple(tuple(float(x) for x in row) for row in e[:3])
+        self._phi_dt, self._phi_params, self._phi = dt_ns, p, cached
         return cached
 
     def integrate(self, dt_ns: int) -> None:
@@ -193,9 +199,9 @@ class MotorEncoder(Node):
         else:
             self.fault = False
             self.voltage = self._command
-        data = self._fb.encode({"Count": self.count(), "Fault": int(self.fault), "Counter": self.counter}, strict=True)
+        data = self._fb_encode({"Count": self.count(), "Fault": int(self.fault), "Counter": self.counter}, strict=True)
         self.counter = (self.counter + 1) & 0xF
-        frame = can.Message(arbitration_id=self._fb.frame_id, is_extended_id=bool(self._fb.is_extended_frame), data=data, check=False)
+        frame = can.Message(arbitration_id=self._fb_id, is_extended_id=self._fb_ext, data=data, check=False)
         if self.port.send(frame, t_ns):
             self.stats["sent"] += 1
         self.omega_out.publish(value=self.omega)
@@ -209,7 +215,7 @@ class MotorEncoder(Node):
 
     def _on_frame(self, frame: can.Message, t_ns: int) -> None:
         self.stats["received"] += 1
-        if frame.arbitration_id != self._cmd_key or frame.is_extended_id != bool(self._cmd.is_extended_frame):
+        if frame.arbitration_id != self._cmd_key or frame.is_extended_id != self._cmd_ext:
             self.stats["ignored"] += 1
             return
         if len(frame.data) != self._cmd_len:

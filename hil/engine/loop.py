@@ -36,6 +36,16 @@ class Engine:
         self.t_ns = 0  # the next tick is at or after this
         self.end_ns = system.end_ns if end_ns is None else end_ns
         self._synced = [h for h in hosts if h.node.exchanges]
+        # The device-traffic arithmetic as indices, once: every local exchange, and per host the devices it
+        # syncs with the exchanges of the *other* local hosts on each (what they sent before a tick is theirs).
+        self._exchanges = [ex for h in self._synced for ex in h.node.exchanges]
+        self._others: list[tuple[tuple[str, tuple[int, ...]], ...] | None] = []
+        for h in hosts:
+            mine = h.node.exchanges
+            devices = dict.fromkeys(ex.device for ex in mine)
+            self._others.append(tuple(
+                (dev, tuple(j for j, ex in enumerate(self._exchanges) if ex.device == dev and ex not in mine))
+                for dev in devices) if mine else None)
         self._ticks: Iterator[tuple[int, list[int]]] | None = None
         self._next: tuple[int, list[int]] | None = None
         self._last_report = 0
@@ -103,19 +113,16 @@ class Engine:
     def run_until(self, end_ns: int) -> None:
         """Run every tick before ``end_ns``."""
         hosts, clock, transport, dog = self.hosts, self.clock, self.transport, self._dog
-        synced = self._synced if clock.virtual else []
+        synced = bool(self._synced) and clock.virtual
+        exchanges, plans = self._exchanges, self._others
         paced, remote = clock.paces, transport.remote  # (skip the hooks a local virtual run does not need)
+        remote_sent = transport.remote_sent
         progress = self.progress
         while self._next is not None and self._next[0] < end_ns:
             t, due = self._next
             late = clock.wait_until(t) if paced else 0
-            totals: dict[str, int] | None = None
-            if synced:  # what every local node had sent on each device before this tick
-                totals, sent = {}, {}
-                for h in synced:
-                    sent[h.name] = mine = h.sent()
-                    for dev, n in mine.items():
-                        totals[dev] = totals.get(dev, 0) + n
+            if synced:  # what every local node had sent on its devices before this tick
+                counts = [ex.sent for ex in exchanges]
             for i in due:
                 host = hosts[i]
                 if paced:
@@ -125,9 +132,9 @@ class Engine:
                 if remote:
                     transport.before_step(host, t)
                 others = None
-                if totals is not None and host.node.exchanges:
-                    others = {dev: totals.get(dev, 0) - n + (transport.remote_sent(host, dev, t) if remote else 0)
-                              for dev, n in sent[host.name].items()}  # (it has not stepped in this tick yet)
+                if synced and plans[i] is not None:  # (counts of the others: this host has not stepped yet)
+                    others = {dev: sum([counts[j] for j in idx]) + (remote_sent(host, dev, t) if remote else 0)
+                              for dev, idx in plans[i]}
                 if dog is not None:
                     dog.arm(host.label, t)
                 host.prepare(t, others)
