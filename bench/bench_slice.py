@@ -15,7 +15,14 @@ Rows (per 1 ms simulated step; the slice steps 4 nodes and the timeline at 1 kHz
   ``strict=False`` encode in the bridge, decode in the motor) -- exactly what the nodes call.
 * **bare + cantools + python-can**: the same frames also wrapped in ``can.Message`` and sent/received on
   the slice's in-process virtual bus (``hil.drivers.can.virtual.VirtualBus``, python-can's ``virtual``).
-* **hil inproc** (no recording: ``out_dir=None``; with recording: MCAP + checks' input), **hil procs**
+* **bare + cantools + python-can + wire timing** (when the scenario's bus has a ``bitrate``, as the slice's
+  has: then hil runs the emulated medium, ``hil.drivers.can.medium``): the same, and each frame's time on
+  the wire as the medium gives it for this traffic -- its bits with stuff bits (``hil.drivers.can.wire``),
+  both frames of a step contending at its start, the lower ID first, each stamped with the end of its last
+  bit, and the speed differentiated over the feedback frames' stamps. The rows above compute the slice on
+  an ideal bus, and end on hil's trajectory on an ideal bus; this one ends on the scenario's.
+* **hil inproc** (no recording: ``out_dir=None``; with recording: MCAP + checks' input; and without recording
+  on an ideal bus, ``bitrate`` removed, the work of the three rows without wire timing), **hil procs**
   (one process per node, coordinated over Zenoh, no recording), **hil procs, 2 process groups** (motor ECU +
   bridge in one process, estimator + PID in another).
 
@@ -26,7 +33,8 @@ steps at the marginal rate. The bare loops compute the same trajectory as the hi
 their last speed estimate and motor angle equal the recorded ones bit for bit.
 
 The targets table (issue 8) divides the hil inproc stepping loop's µs per step by the bare + cantools +
-python-can loop's, in wall time and in CPU time (``time.thread_time`` of the stepping thread, for the bare
+python-can loop's (the issue's targets), and by the loop that does the same work (wire timing, or hil on an
+ideal bus), in wall time and in CPU time (``time.thread_time`` of the stepping thread, for the bare
 loops too): on this shared machine the CPU ratio is the one other processes disturb less.
 
 The breakdown times every node's ``step`` and every host's ``prepare`` (inputs made visible, CAN frames
@@ -182,21 +190,31 @@ def bare_arith(s: Setup) -> tuple[float, float]:
     return speed_sig, th
 
 
-def bare_can(s: Setup, bus: bool = False) -> tuple[float, float]:
-    """``bare_arith`` with the two frames encoded/decoded by cantools (and, with ``bus``, sent over python-can)."""
+def bare_can(s: Setup, bus: bool = False, bitrate: int | None = None) -> tuple[float, float]:
+    """``bare_arith`` with the two frames encoded/decoded by cantools (and, with ``bus``, sent over python-can).
+
+    ``bitrate`` (with ``bus``): the wire timing of the scenario's emulated bus as well, as the medium decides
+    it for this traffic -- each frame's bits (stuff bits included: ``hil.drivers.can.wire``), both frames of a
+    step contending at its start, the lower ID first, each stamped with the end of its last bit; the speed
+    estimate differentiates over the feedback frames' stamps (the scenario's ``stamped: true``)."""
     import can
 
     from hil.drivers.can.dbc import MOTOR_DBC, load as load_dbc
     from hil.drivers.can.virtual import VirtualBus
+    from hil.drivers.can.wire import message_bits, wire_ns
 
     db = load_dbc(MOTOR_DBC)
     fb_msg, cmd_msg = db.get_message_by_name("EncoderFeedback"), db.get_message_by_name("MotorCommand")
     fb_encode, fb_decode, cmd_encode, cmd_decode = fb_msg.encode, fb_msg.decode, cmd_msg.encode, cmd_msg.decode
     fb_id, cmd_id = fb_msg.frame_id, cmd_msg.frame_id
     v_lo, v_hi = cmd_msg.get_signal_by_name("Voltage").minimum, cmd_msg.get_signal_by_name("Voltage").maximum
+    wire = bitrate is not None
+    if wire and not (bus and cmd_id < fb_id):
+        raise ValueError("wire timing needs the bus, and the command winning arbitration (its ID is lower)")
     if bus:
         channel = f"bench-slice-{os.getpid()}"
-        motor_bus, bridge_bus = VirtualBus(channel=channel), VirtualBus(channel=channel)
+        motor_bus = VirtualBus(channel=channel, preserve_timestamps=wire)
+        bridge_bus = VirtualBus(channel=channel, preserve_timestamps=wire)
         motor_rx, bridge_rx = motor_bus.recv_nowait, bridge_bus.recv_nowait
         Message = can.Message
 
@@ -216,6 +234,8 @@ def bare_can(s: Setup, bus: bool = False) -> tuple[float, float]:
     last_cmd, fault, counter = 0, False, 0
     fb = cmd = None  # frame payloads (bytes) written at step t, read at t+1
     count_sig = u_sig = speed_sig = ref_sig = None
+    fb_stamp = stamp_sig = None  # (wire) the feedback frame's end on the wire, s; the bridge's stamp signal
+    ns_of: dict = {}  # (wire) frame bits -> ns on the wire (a few distinct lengths)
     raw_prev = None
     unwrapped, angle, angle_prev, t_prev, speed = 0, 0.0, 0.0, None, 0.0
     integral, y_f, d_f, last_t = 0.0, None, 0.0, None
@@ -225,11 +245,12 @@ def bare_can(s: Setup, bus: bool = False) -> tuple[float, float]:
             if bus:  # what the other side sent last step
                 f = bridge_rx()
                 fb_in = f.data if f is not None else None
+                fb_stamp = f.timestamp if f is not None else None
                 f = motor_rx()
                 cmd_in = f.data if f is not None else None
             else:
                 fb_in, cmd_in = fb, cmd
-            count_in, u_in, speed_in, ref_in = count_sig, u_sig, speed_sig, ref_sig
+            count_in, u_in, speed_in, ref_in, stamp_in = count_sig, u_sig, speed_sig, ref_sig, stamp_sig
             ref_sig = ref[k]
             # motor
             if k:
@@ -253,18 +274,54 @@ def bare_can(s: Setup, bus: bool = False) -> tuple[float, float]:
             fb = fb_encode({"Count": c % cpr, "Fault": int(fault), "Counter": counter}, strict=True)
             counter = (counter + 1) & 0xF
             if bus:
-                motor_bus.send(Message(arbitration_id=fb_id, is_extended_id=False, data=fb, check=False))
+                fb_frame = Message(arbitration_id=fb_id, is_extended_id=False, data=fb, check=False)
+                if not wire:
+                    motor_bus.send(fb_frame)
             # bridge
             if fb_in is not None:
                 count_sig = float(fb_decode(fb_in, decode_choices=False)["Count"])
+                stamp_sig = fb_stamp
             v = u_in if u_in is not None else 0.0
             if not (v_lo <= v <= v_hi):
                 raise ValueError("out of range")
             cmd = cmd_encode({"Voltage": v, "Enable": 1.0}, strict=False)
             if bus:
-                bridge_bus.send(Message(arbitration_id=cmd_id, is_extended_id=False, data=cmd, check=False))
+                cmd_frame = Message(arbitration_id=cmd_id, is_extended_id=False, data=cmd, check=False)
+                if wire:  # both contend at t on an idle bus; the command (lower ID) goes first
+                    bits = message_bits(cmd_frame)
+                    ns = ns_of.get(bits)
+                    if ns is None:
+                        ns = ns_of[bits] = wire_ns(bits, bitrate)
+                    cmd_end = t + ns
+                    bits = message_bits(fb_frame)
+                    ns = ns_of.get(bits)
+                    if ns is None:
+                        ns = ns_of[bits] = wire_ns(bits, bitrate)
+                    fb_end = cmd_end + ns
+                    if fb_end > t + STEP_NS:
+                        raise ValueError("the two frames do not fit in a step: the bus would queue them")
+                    cmd_frame.timestamp, fb_frame.timestamp = cmd_end / 1e9, fb_end / 1e9
+                    motor_bus.send(fb_frame)
+                bridge_bus.send(cmd_frame)
             # encoder speed
-            if count_in is not None:
+            if count_in is not None and wire:  # the count's measurement time: its frame's stamp
+                t_meas = round(stamp_in * 1e9)
+                raw = int(round(count_in)) % n_enc
+                if raw_prev is None:
+                    unwrapped = raw
+                else:
+                    unwrapped += (raw - raw_prev + half) % n_enc - half
+                raw_prev = raw
+                angle = unwrapped * rad_per_count
+                if t_prev is not None and t_meas > t_prev:
+                    dt = (t_meas - t_prev) / 1e9
+                    raw_speed = (angle - angle_prev) / dt
+                    if tau_s > 0.0:
+                        speed += (1.0 - exp(-dt / tau_s)) * (raw_speed - speed)
+                    else:
+                        speed = raw_speed
+                angle_prev, t_prev = angle, t_meas
+            elif count_in is not None:
                 raw = int(round(count_in)) % n_enc
                 if raw_prev is None:
                     unwrapped = raw
@@ -313,12 +370,16 @@ GROUPS = ["rig.nodes.motor.process=ecu", "rig.nodes.bridge.process=ecu", "rig.no
           "rig.nodes.pid.process=ctl"]
 
 
-def hil_run(path: str, seconds: float, layout: str, record: bool):
+#: The slice on an ideal emulated bus (no bitrate: no medium, every frame arrives at the next step).
+IDEAL = ["rig.devices.can0.bitrate=null"]
+
+
+def hil_run(path: str, seconds: float, layout: str, record: bool, overrides: list[str] = ()):
     """One run; returns (RunResult, (last speed, last motor angle) from the recording or None, loop seconds).
     ``layout`` "groups": procs with the two process groups of ``GROUPS``."""
     groups = layout == "groups"
     layout = "procs" if groups else layout
-    loaded = load(path, overrides=[f"duration={seconds * 1000:g}ms"] + (GROUPS if groups else []))
+    loaded = load(path, overrides=[f"duration={seconds * 1000:g}ms"] + (GROUPS if groups else []) + list(overrides))
     with tempfile.TemporaryDirectory(prefix="bench_slice_") as d, LoopTimer() as lt, CpuTimer() as ct:
         r = run(loaded, layout=layout, out_dir=d if record else None, reports=False)
         if r.error:
@@ -358,15 +419,16 @@ class CpuTimer:
         Engine.run_until = self.orig
 
 
-def marginal(path: str, layout: str, record: bool, d1: float, d2: float, repeats: int) -> dict:
+def marginal(path: str, layout: str, record: bool, d1: float, d2: float, repeats: int,
+             overrides: list[str] = ()) -> dict:
     """Per repeat, runs of d1 and d2 simulated seconds: µs per step of the stepping loop (the d2 run), the
     marginal µs per step ``(wall(d2) - wall(d1)) / (steps(d2) - steps(d1))`` as a cross-check, start-up and
     shut-down (wall - loop of the d2 run) and the whole-run speed of the d2 run."""
     loop, per_step, startup, whole, cpu = [], [], [], [], []
     steps = samples = 0
     for _ in range(repeats):
-        r1, _, _ = hil_run(path, d1, layout, record)
-        r2, _, l2 = hil_run(path, d2, layout, record)
+        r1, _, _ = hil_run(path, d1, layout, record, overrides)
+        r2, _, l2 = hil_run(path, d2, layout, record, overrides)
         loop.append(l2 / r2.steps * 1e6)
         cpu.append(r2.loop_cpu_s / r2.steps * 1e6)
         per_step.append((r2.wall_s - r1.wall_s) / (r2.steps - r1.steps) * 1e6)
@@ -437,18 +499,26 @@ def main() -> int:
     loaded = load(a.scenario)
     end_s = to_ns(loaded.scenario.duration) / 1e9
 
-    # 1. The hil run of the scenario as written, recorded: the reference trajectory and the whole-run speed.
+    # 1. The hil run of the scenario as written, recorded: the reference trajectory and the whole-run speed;
+    # and on an ideal bus (no medium), the reference of the bare loops without wire timing.
     r_full, last, _ = hil_run(a.scenario, end_s, "inproc", True)
+    _, last_ideal, _ = hil_run(a.scenario, end_s, "inproc", True, IDEAL)
+    bitrate = (loaded.scenario.rig.devices.get("can0") or {}).get("bitrate")
+    wire_row = f"bare + cantools + python-can + wire timing ({bitrate} bit/s)"
     s_check = Setup(loaded, r_full.steps)
     check = {"bare loop": bare_arith(s_check), "bare + cantools": bare_can(s_check),
              "bare + cantools + python-can": bare_can(s_check, bus=True)}
-    same = {k: v == last for k, v in check.items()}
+    same = {k: "yes" if v == last else "ideal bus: yes" if v == last_ideal else "NO" for k, v in check.items()}
+    if bitrate:
+        same[wire_row] = "yes" if bare_can(s_check, bus=True, bitrate=bitrate) == last else "NO"
 
     # 2. Bare loops, timed over a longer stretch (the profile holds its last value).
     nb = 5_000 if q else 20_000
     s = Setup(loaded, nb)
     fns = {"bare loop": bare_arith, "bare + cantools": bare_can,
            "bare + cantools + python-can": lambda s: bare_can(s, bus=True)}
+    if bitrate:
+        fns[wire_row] = lambda s: bare_can(s, bus=True, bitrate=bitrate)
     bare = {k: [] for k in fns}
     bare_cpu = {k: [] for k in fns}
     for _ in range(max(5, repeats)):  # interleaved, so that a noisy moment does not hit one variant only
@@ -458,6 +528,9 @@ def main() -> int:
     # 3. hil, marginal per step.
     hil = {"hil inproc, no recording": marginal(a.scenario, "inproc", False, d1, d2, repeats),
            "hil inproc, recording": marginal(a.scenario, "inproc", True, d1, d2, repeats)}
+    if bitrate:
+        hil["hil inproc, ideal bus (no bitrate), no recording"] = marginal(a.scenario, "inproc", False, d1, d2,
+                                                                         repeats, IDEAL)
     if not a.inproc:
         console.print(f"[dim]inproc done ({load_line()}); procs ...[/]")
         hil["hil procs, no recording"] = marginal(a.scenario, "procs", False, p1, p2, max(1, min(repeats, 3)))
@@ -470,12 +543,13 @@ def main() -> int:
     for name, xs in bare.items():
         mu = median(xs)
         rows.append((name, spread(xs, "{:.2f}"), f"{1e3 / mu:,.0f}x", "-", "-", "-", f"{mu / base:.2f}x",
-                     f"{mu / proto:.2f}x", "yes" if same[name] else "NO"))
+                     f"{mu / proto:.2f}x", same[name]))
     for name, h in hil.items():
         mu = median(h["loop"])
         rows.append((name, spread(h["loop"]), f"{1e3 / mu:,.1f}x", spread(h["us"]), spread(h["startup"], "{:.2f}"),
                      spread(h["whole"], "{:.1f}") + "x", f"{mu / base:.0f}x", f"{mu / proto:.2f}x",
                      "yes" if name == "hil inproc, recording" and last is not None else "-"))
+    # (the reference trajectories: the recorded runs above, on the scenario's bus and on an ideal one)
     t1 = table(
         f"Virtual-time speed of the CAN slice ({loaded.scenario.name}, 1 kHz, 4 nodes + timeline); median [min-max] of {repeats}",
         ["variant", "µs / step", "speed (sim s / wall s, stepping)", "µs / step, marginal of 2 durations",
@@ -492,15 +566,22 @@ def main() -> int:
 
     # 3b. The issue's targets: hil inproc against the protocol's own loop, wall and CPU, in this run.
     rows = []
-    for name, target in (("hil inproc, no recording", 1.5), ("hil inproc, recording", 2.0)):
-        wall = median(hil[name]["loop"]) / proto
-        cpu = median(hil[name]["cpu"]) / median(bare_cpu["bare + cantools + python-can"])
-        rows.append((f"{name} / bare + cantools + python-can", f"{wall:.2f}x", f"{cpu:.2f}x", f"≤ {target:g}",
-                     "met" if wall <= target else "missed"))
+    pairs = [("hil inproc, no recording", "bare + cantools + python-can", 1.5),
+             ("hil inproc, recording", "bare + cantools + python-can", 2.0)]
+    if bitrate:  # the same work on both sides: the wire timing in the bare loop, or no medium in hil
+        pairs += [("hil inproc, no recording", wire_row, 1.5), ("hil inproc, recording", wire_row, 2.0),
+                  ("hil inproc, ideal bus (no bitrate), no recording", "bare + cantools + python-can", 1.5)]
+    for name, ref, target in pairs:
+        wall = median(hil[name]["loop"]) / median(bare[ref])
+        cpu = median(hil[name]["cpu"]) / median(bare_cpu[ref])
+        rows.append((f"{name} / {ref}", f"{wall:.2f}x", f"{cpu:.2f}x", f"≤ {target:g}",
+                     f"{'met' if wall <= target else 'missed'} / {'met' if cpu <= target else 'missed'}"))
     t_targets = table("Against the targets (issue 8): the stepping loop per step over the protocol loop's, this run",
-                      ["ratio", "wall time", "CPU time (this thread)", "target", "status (wall)"], rows,
-                      caption=f"CPU µs per step: bare + cantools + python-can "
-                              f"{median(bare_cpu['bare + cantools + python-can']):.2f}, hil inproc "
+                      ["ratio", "wall time", "CPU time (this thread)", "target", "status (wall / CPU)"], rows,
+                      caption=f"The issue's targets are the first two rows. CPU µs per step: bare + cantools + python-can "
+                              f"{median(bare_cpu['bare + cantools + python-can']):.2f}"
+                              + (f", with wire timing {median(bare_cpu[wire_row]):.2f}" if bitrate else "")
+                              + ", hil inproc "
                               f"{median(hil['hil inproc, no recording']['cpu']):.1f} (no recording), "
                               f"{median(hil['hil inproc, recording']['cpu']):.1f} (recording).")
     show(t_targets)
