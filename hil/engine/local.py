@@ -83,13 +83,13 @@ class LocalTransport:
             port._sink = partial(self._emit, topic)
             return
         links = tuple(self._links.get(topic, ()))
-        record = self.recorder.add if self.recorder is not None and self._keeps(topic) else None
-        if not links and record is None:
+        keep = self.recorder.keep if self.recorder is not None and self._keeps(topic) else None
+        if not links and keep is None:
             port._sink = None
             return
         handover, schema = self._lean[topic], _schema_name(port.schema)
         pushes = tuple(link.push for link in links)
-        if record is None and len(pushes) == 1:  # the commonest: one wire, nothing recorded
+        if keep is None and len(pushes) == 1:  # the commonest: one wire, nothing recorded
             push = pushes[0]
 
             def sink(port: OutputPort, header: Header, msg: Message) -> None:
@@ -98,9 +98,9 @@ class LocalTransport:
         else:
             def sink(port: OutputPort, header: Header, msg: Message) -> None:
                 payload = None
-                if record is not None:
+                if keep is not None:  # (the recorder's add, inlined)
                     payload = encode(msg)
-                    record(topic, schema, header, payload)
+                    keep((header[0], topic, header[1], schema, payload))
                 if pushes:
                     data = handover(msg)
                     if data is None:

@@ -68,7 +68,10 @@ class Recorder:
         self._channels: dict[str, foxglove.Channel] = {}
         self._log: dict[str, object] = {}  # topic -> the channel's native log (skips the Python wrapper)
         self._units: dict[str, str] = {}
-        self._pending: list[tuple[int, str, int, str, bytes]] = []
+        self._pending: list[tuple[int, str, int, str, bytes]] = []  # (kept in place: ``keep`` is its append)
+        #: ``keep((t_ns, topic, seq, schema, payload))``: ``add`` without the call around it (a closure that
+        #: records every sample of a port calls it; the list is only ever emptied in place).
+        self.keep = self._pending.append
         self.count = 0
         #: Write what is complete at every flush, not whole chunks (real time: no step waits for a chunk).
         self.steady = False
@@ -97,10 +100,11 @@ class Recorder:
                 return
             pending = self._pending
             if max(p[0] for p in pending) < end:
-                batch, self._pending = pending, []
+                batch = pending[:]
+                pending.clear()
             else:
                 batch = [p for p in pending if p[0] < end]
-                self._pending = [p for p in pending if p[0] >= end]
+                pending[:] = [p for p in pending if p[0] >= end]
             self._write(batch)
             if upto_ns is None and not self._pending:
                 return  # the chunk may still grow (or ``close`` ends it)
@@ -111,10 +115,11 @@ class Recorder:
     def _write_upto(self, upto_ns: int) -> None:
         pending = self._pending
         if max(p[0] for p in pending) <= upto_ns:
-            batch, self._pending = pending, []
+            batch = pending[:]
+            pending.clear()
         else:
             batch = [p for p in pending if p[0] <= upto_ns]
-            self._pending = [p for p in pending if p[0] > upto_ns]
+            pending[:] = [p for p in pending if p[0] > upto_ns]
         self._write(batch)
 
     def _write(self, batch: list) -> None:
