@@ -67,10 +67,9 @@ class NodeHost:
 
     def prepare(self, t_ns: int, others_sent: dict[str, int] | None) -> None:
         """Before the step at ``t_ns``: due parameter changes, visible inputs, out-of-bus traffic."""
-        node = self.node
         while self._params and self._params[0][0] <= t_ns:
             _, name, value = self._params.pop(0)
-            self._guard(f"set_param({name}={value!r})", t_ns, lambda: node.set_param(name, value))
+            self._guard(f"set_param({name}={value!r})", t_ns, lambda: self.node.set_param(name, value))
         try:
             for port in self._inputs:
                 if port._pending or port.fresh:  # nothing arrived and nothing to clear: skip
@@ -79,22 +78,26 @@ class NodeHost:
             raise NodeError(f"node {self.name!r}: a sample on input {port.name!r} at t={format_ns(t_ns)} "
                             f"does not fit {port.schema.__name__}: {exc}") from None
         if others_sent is not None:
-            for ex in node.exchanges:
+            for ex in self.node.exchanges:
                 try:
                     ex.sync(others_sent.get(ex.device, 0), self.stall_timeout_s, t_ns)
                 except StallError as exc:
                     raise StallError(f"node {self.name!r} stalled at t={format_ns(t_ns)}: {exc}") from None
 
     def step(self, t_ns: int) -> None:
+        """The node's step at ``t_ns`` (the engine runs this inline, every step of every node)."""
         node = self.node
         node.now_ns = t_ns
-        try:  # _guard's work, inlined: this runs every step of every node
+        try:  # _guard's work, inlined
             node.step(t_ns)
         except (NodeError, KeyboardInterrupt):
             raise
         except (Exception, SystemExit) as exc:
-            raise NodeError(f"node {self.name!r} ({self._type}) failed in step at t={format_ns(t_ns)}: "
-                            f"{_describe(exc)}") from exc
+            raise self.step_error(t_ns, exc) from exc
+
+    def step_error(self, t_ns: int, exc: BaseException) -> NodeError:
+        """What a failure of the node's step at ``t_ns`` raises."""
+        return NodeError(f"node {self.name!r} ({self._type}) failed in step at t={format_ns(t_ns)}: {_describe(exc)}")
 
     def stop(self) -> None:
         """The node's stop, then its devices closed whatever happened; a failure in stop raises NodeError."""

@@ -24,7 +24,7 @@ class LinkModel:
     def push(self, header: Header, data: Message | bytes) -> None:
         """``data``: the message object (in one process) or its JSON bytes (from another)."""
         if not self.faults:  # the common case, kept cheap
-            self.port._pending.append((header.t_ns + (self.latency_ns or 1), header.seq * 4, header, data))
+            self.port._pending.append((header[0] + (self.latency_ns or 1), header[1] * 4, header, data))  # (t_ns, seq)
             return
         payload = data if type(data) is bytes else codec.encode(data)  # faults act on the wire's bytes
         deliveries = [(payload, self.latency_ns)]

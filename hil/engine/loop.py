@@ -118,13 +118,16 @@ class Engine:
         paced, remote = clock.paces, transport.remote  # (skip the hooks a local virtual run does not need)
         remote_sent = transport.remote_sent
         progress = self.progress
+        # What every step needs of its host, looked up once rather than per step.
+        calls = [(h, h.label, h.prepare, h.node, h.node.step, plans[i] if synced else None)
+                 for i, h in enumerate(hosts)]
         while self._next is not None and self._next[0] < end_ns:
             t, due = self._next
             late = clock.wait_until(t) if paced else 0
             if synced:  # what every local node had sent on its devices before this tick
                 counts = [ex.sent for ex in exchanges]
             for i in due:
-                host = hosts[i]
+                host, label, prepare, node, step, plan = calls[i]
                 if paced:
                     if not clock.admit(host.name, late):
                         continue
@@ -132,13 +135,19 @@ class Engine:
                 if remote:
                     transport.before_step(host, t)
                 others = None
-                if synced and plans[i] is not None:  # (counts of the others: this host has not stepped yet)
+                if plan is not None:  # (counts of the others: this host has not stepped yet)
                     others = {dev: sum([counts[j] for j in idx]) + (remote_sent(host, dev, t) if remote else 0)
-                              for dev, idx in plans[i]}
+                              for dev, idx in plan}
                 if dog is not None:
-                    dog.arm(host.label, t)
-                host.prepare(t, others)
-                host.step(t)
+                    dog.arm(label, t)
+                prepare(t, others)
+                node.now_ns = t  # (NodeHost.step, inlined: one call less a step)
+                try:
+                    step(t)
+                except (NodeError, KeyboardInterrupt):
+                    raise
+                except (Exception, SystemExit) as exc:
+                    raise host.step_error(t, exc) from exc
                 if remote:
                     transport.after_step(host, t)
                 if paced:
