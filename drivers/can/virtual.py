@@ -1,8 +1,8 @@
 """python-can's in-process ``virtual`` bus with a cheaper send, and a non-blocking read without BusABC overhead.
 
 :class:`can.interfaces.virtual.VirtualBus` deep-copies every frame for every receiver (about 7 us a copy
-here). :class:`VirtualBus` makes a shallow copy with a fresh ``bytes`` payload (about 2 us) and is
-otherwise the same class: it joins the same channels, so it talks to stock ``virtual`` buses too. A copy
+here). :class:`VirtualBus` makes a shallow copy with a fresh payload (0.3 us: the fields ``can.Message``
+would set, set directly) and is otherwise the same class: it joins the same channels, so it talks to stock ``virtual`` buses too. A copy
 keeps the sender's ``channel`` when it has one (hil's ports mark their frames there, as ``udp_multicast``
 carries it on the wire); a stock ``virtual`` bus stamps its own channel id.
 ``recv_nowait`` takes the next queued frame without ``BusABC.recv``'s timing loop (CanPort uses it; no
@@ -21,6 +21,9 @@ import can
 from can.interfaces.virtual import VirtualBus as _VirtualBus, channels_lock
 
 
+_new, _Message = object.__new__, can.Message
+
+
 class VirtualBus(_VirtualBus):
     def __init__(self, channel: Any = "channel-0", receive_own_messages: bool = False, rx_queue_size: int = 0,
                  **kwargs: Any) -> None:
@@ -34,27 +37,26 @@ class VirtualBus(_VirtualBus):
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         self._check_if_open()
         timestamp = msg.timestamp if self.preserve_timestamps else time.time()
-        data = bytes(msg.data)
+        channel = self.channel_id if msg.channel is None else msg.channel
         all_sent = True
         for bus_queue in self.channel:
             own = bus_queue is self.queue
             if own and not self.receive_own_messages:
                 continue
-            copy = can.Message(
-                timestamp=timestamp,
-                arbitration_id=msg.arbitration_id,
-                is_extended_id=msg.is_extended_id,
-                is_remote_frame=msg.is_remote_frame,
-                is_error_frame=msg.is_error_frame,
-                channel=self.channel_id if msg.channel is None else msg.channel,
-                dlc=msg.dlc,
-                data=data,
-                is_fd=msg.is_fd,
-                is_rx=not own,
-                bitrate_switch=msg.bitrate_switch,
-                error_state_indicator=msg.error_state_indicator,
-                check=False,
-            )
+            # What can.Message(..., check=False) makes of these fields, set directly (a quarter of its time).
+            copy = _new(_Message)
+            copy.timestamp = timestamp
+            copy.arbitration_id = msg.arbitration_id
+            copy.is_extended_id = msg.is_extended_id
+            copy.is_remote_frame = msg.is_remote_frame
+            copy.is_error_frame = msg.is_error_frame
+            copy.channel = channel
+            copy.data = bytearray() if msg.is_remote_frame else bytearray(msg.data)
+            copy.dlc = len(copy.data) if msg.dlc is None else msg.dlc
+            copy.is_fd = msg.is_fd
+            copy.is_rx = not own
+            copy.bitrate_switch = msg.bitrate_switch
+            copy.error_state_indicator = msg.error_state_indicator
             try:
                 bus_queue.put(copy, block=True, timeout=timeout)
             except queue.Full:
