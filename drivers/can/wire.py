@@ -171,6 +171,20 @@ def _head(arbitration_id: int, extended: bool, remote: bool, fd: bool, brs: bool
             crc(head, CRC15))
 
 
+def _classic_bits(arbitration_id: int, extended: bool, remote: bool, length: int, payload: bytes) -> FrameBits:
+    """A classic frame's bits (``payload``: its data, empty for a remote frame; ``length`` its DLC)."""
+    n_head, _, s_nominal, s_rest, state, _, reg = _head(arbitration_id, extended, remote, False, False, False, length)
+    table, stuffing = _CRC15_TABLE, _STUFF
+    stuff = s_nominal + s_rest
+    for byte in payload:  # the CRC and the stuffing of the data in one pass
+        reg = ((reg << 8) & 0x7FFF) ^ table[((reg >> 7) ^ byte) & 0xFF]
+        state, n, _ = stuffing[state][byte]
+        stuff += n
+    state, n, _ = _STUFF7[state][reg >> 8]
+    stuff += n + stuffing[state][reg & 0xFF][1]
+    return _frame_bits((n_head + 8 * length + 15 + stuff + TRAILER_BITS, 0, stuff))
+
+
 def frame_bits(arbitration_id: int, data: bytes = b"", *, extended: bool = False, remote: bool = False,
                fd: bool = False, brs: bool = False, esi: bool = False, dlc: int | None = None) -> FrameBits:
     """The bits this frame takes on the wire (intermission included); see the module docstring."""
@@ -181,19 +195,9 @@ def frame_bits(arbitration_id: int, data: bytes = b"", *, extended: bool = False
         if len(data) > 8:
             raise ValueError(f"a classic CAN frame carries at most 8 bytes, not {len(data)}")
         length = len(data) if dlc is None else min(int(dlc), 8) if remote else len(data)
-        payload = b"" if remote else bytes(data)
-    n_head, nominal, s_nominal, s_rest, state, at_end, reg = _head(arbitration_id, extended, remote, fd,
-                                                                   brs and fd, esi, length)
-    if not fd:  # (the CRC and the stuffing of the data in one pass: every frame of a run comes here)
-        table, stuffing = _CRC15_TABLE, _STUFF
-        stuff = s_nominal + s_rest
-        for byte in payload:
-            reg = ((reg << 8) & 0x7FFF) ^ table[((reg >> 7) ^ byte) & 0xFF]
-            state, n, _ = stuffing[state][byte]
-            stuff += n
-        state, n, _ = _STUFF7[state][reg >> 8]
-        stuff += n + stuffing[state][reg & 0xFF][1]
-        return _frame_bits((n_head + 8 * length + 15 + stuff + TRAILER_BITS, 0, stuff))
+        return _classic_bits(arbitration_id, extended, remote, length, b"" if remote else bytes(data))
+    n_head, nominal, s_nominal, s_rest, state, at_end, reg = _head(arbitration_id, extended, remote, fd, brs, esi,
+                                                                   length)
     # dynamic stuffing SOF..data; the stuff bits of the bits up to BRS go at the nominal rate
     s_data = s_rest
     if payload:
@@ -240,8 +244,17 @@ def bits_ns(n: int, bitrate: int) -> int:
 
 def message_bits(msg) -> FrameBits:
     """:func:`frame_bits` of a ``can.Message``."""
+    if not (msg.is_fd or msg.is_remote_frame):  # a classic data frame: its ID and data say it all
+        return _classic_cached(msg.arbitration_id, msg.is_extended_id, bytes(msg.data))
     return _cached(msg.arbitration_id, bytes(msg.data), msg.is_extended_id, msg.is_remote_frame, msg.is_fd,
                    msg.bitrate_switch, msg.error_state_indicator, msg.dlc)
+
+
+@lru_cache(maxsize=4096)  # (three keys hash faster than eight: every frame of a run comes here, twice)
+def _classic_cached(aid: int, extended: bool, data: bytes) -> FrameBits:
+    if len(data) > 8:
+        raise ValueError(f"a classic CAN frame carries at most 8 bytes, not {len(data)}")
+    return _classic_bits(aid, extended, False, len(data), data)
 
 
 @lru_cache(maxsize=4096)  # periodic frames repeat their payloads; positional: the cheapest key
