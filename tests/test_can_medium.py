@@ -233,3 +233,29 @@ def test_a_real_adapters_error_frames_report_its_state_changes():
     finally:
         adapter.shutdown()
         port.close()
+
+
+def test_a_bus_without_faults_decides_the_wire_as_the_general_path_does():
+    """A medium without faults takes a shorter path (nothing can fail there); random traffic from three
+    senders, a saturated stretch included, must come out of it exactly as out of the general one."""
+    import random
+
+    from hil.drivers.can.medium import Medium
+
+    def run(general):
+        m, rng, out = Medium("hil:me", bitrate=500_000), random.Random(7), []
+        advance = (lambda t: Medium.advance(m, t)) if general else m.advance
+        for k in range(400):
+            t = k * 100_000
+            for who in ("hil:me", "hil:a", "hil:b"):
+                for _ in range(rng.choice((0, 1, 1, 2, 6 if 100 < k < 140 else 1))):
+                    aid = rng.randrange(1 << 11)
+                    m.add(frame(aid, bytes(rng.randrange(256) for _ in range(rng.randrange(9))), channel=who,
+                                error_state_indicator=rng.random() < 0.1), who, t - rng.randrange(100_000))
+            out += [(f.timestamp, f.arbitration_id, bytes(f.data), f.error_state_indicator) for f in advance(t + 1)]
+        return out, m.busy_ns(40_000_000), m.stats
+
+    assert Medium("hil:me", bitrate=500_000).advance.__func__ is not Medium.advance  # the short path is taken
+    plain, general = run(False), run(True)
+    assert plain == general
+    assert plain[2]["queued_max"] > 5 and len(plain[0]) > 100  # (a saturated wire: frames queued, then sent)

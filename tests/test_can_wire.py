@@ -73,3 +73,23 @@ def test_fd_data_phase_goes_at_the_data_rate_with_brs_only():
     assert wire.frame_bits(0x123, bytes(60), fd=True) == wire.frame_bits(0x123, bytes(64), fd=True)  # padded
     with pytest.raises(ValueError):
         wire.frame_bits(0x123, bytes(9))
+
+
+def test_a_messages_bits_are_its_frames_bits():
+    """``message_bits`` (cached per frame, a shorter key for classic data frames) gives what ``frame_bits``
+    gives for the same frame: classic, remote, FD, with or without BRS and ESI."""
+    import can
+
+    rng = random.Random(11)
+    for _ in range(3000):
+        fd = rng.random() < 0.3
+        remote = not fd and rng.random() < 0.15
+        ext = rng.random() < 0.5
+        aid = rng.randrange(1 << 29) if ext else rng.randrange(1 << 11)
+        n = rng.choice(wire.FD_LENGTHS) if fd else rng.randrange(9)
+        data = b"" if remote else bytes(rng.choice((0, 0xFF, rng.randrange(256))) for _ in range(n))
+        brs, esi, dlc = rng.random() < 0.5, rng.random() < 0.5, rng.randrange(9) if remote else None
+        msg = can.Message(arbitration_id=aid, is_extended_id=ext, is_remote_frame=remote, is_fd=fd, dlc=dlc,
+                          bitrate_switch=brs, error_state_indicator=esi, data=data, check=False)
+        assert wire.message_bits(msg) == wire.frame_bits(aid, data, extended=ext, remote=remote, fd=fd, brs=brs,
+                                                         esi=esi, dlc=msg.dlc)

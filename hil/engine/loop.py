@@ -44,7 +44,8 @@ class Engine:
             mine = h.node.exchanges
             devices = dict.fromkeys(ex.device for ex in mine)
             self._others.append(tuple(
-                (dev, tuple(j for j, ex in enumerate(self._exchanges) if ex.device == dev and ex not in mine))
+                (dev, tuple(j for j, ex in enumerate(self._exchanges)
+                            if ex.device == dev and not any(ex is m for m in mine)))
                 for dev in devices) if mine else None)
         self._ticks: Iterator[tuple[int, list[int]]] | None = None
         self._next: tuple[int, list[int]] | None = None
