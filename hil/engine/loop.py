@@ -119,16 +119,16 @@ class Engine:
         paced, remote = clock.paces, transport.remote  # (skip the hooks a local virtual run does not need)
         remote_sent = transport.remote_sent
         progress = self.progress
-        # What every step needs of its host, looked up once rather than per step.
-        calls = [(h, h.label, h.prepare, h.node, h.node.step, plans[i] if synced else None)
-                 for i, h in enumerate(hosts)]
+        # What every step needs of its host, looked up once rather than per step (not the node's ``step``: a
+        # node may rebind it as it runs).
+        calls = [(h, h.label, h.prepare, h.node, plans[i] if synced else None) for i, h in enumerate(hosts)]
         while self._next is not None and self._next[0] < end_ns:
             t, due = self._next
             late = clock.wait_until(t) if paced else 0
             if synced:  # what every local node had sent on its devices before this tick
                 counts = [ex.sent for ex in exchanges]
             for i in due:
-                host, label, prepare, node, step, plan = calls[i]
+                host, label, prepare, node, plan = calls[i]
                 if paced:
                     if not clock.admit(host.name, late):
                         continue
@@ -144,7 +144,7 @@ class Engine:
                 prepare(t, others)
                 node.now_ns = t  # (NodeHost.step, inlined: one call less a step)
                 try:
-                    step(t)
+                    node.step(t)
                 except (NodeError, KeyboardInterrupt):
                     raise
                 except (Exception, SystemExit) as exc:
