@@ -55,7 +55,7 @@ from __future__ import annotations
 import itertools
 import os
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
 import can
@@ -245,15 +245,7 @@ class CanPort(Exchange):
     def _sync_carried(self, needed: int, limit: float | None, batch: list[can.Message]) -> None:
         """``sync`` of a carried port: the frames are all here by now (each came with the acknowledgement that
         counts it); what the group still brings is from outside the run."""
-        nowait = self._recv_nowait
-        while True:
-            try:
-                msg = nowait()
-            except can.CanOperationError:
-                self.stats["bad_packets"] += 1
-                continue
-            if msg is None:
-                break
+        for msg in self._arrived():
             channel = msg.channel
             if type(channel) is not str or not channel.startswith(MARK):
                 self._outside(msg, kept_out=True)
@@ -582,11 +574,8 @@ class CanPort(Exchange):
     def _bus_recv_nowait(self) -> can.Message | None:
         return self.bus.recv(0.0)
 
-    def _drain(self) -> list[can.Message]:
-        out: list[can.Message] = []
-        early, self._early = self._early, []
-        for msg in early:
-            self._take(msg, out)
+    def _arrived(self) -> Iterator[can.Message]:
+        """What the bus holds now, without waiting; a packet that does not decode is counted and skipped."""
         nowait = self._recv_nowait
         while True:
             try:
@@ -595,8 +584,17 @@ class CanPort(Exchange):
                 self.stats["bad_packets"] += 1
                 continue
             if msg is None:
-                return out
+                return
+            yield msg
+
+    def _drain(self) -> list[can.Message]:
+        out: list[can.Message] = []
+        early, self._early = self._early, []
+        for msg in early:
             self._take(msg, out)
+        for msg in self._arrived():
+            self._take(msg, out)
+        return out
 
 
 def _arbitration_id(msg: can.Message) -> int:
