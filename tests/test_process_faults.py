@@ -204,13 +204,16 @@ rig:
     - {name: b, type: "tests.nodes:Counter", period: 10ms}
 wiring:
   - a/out -> b/inp
+  - b/out -> a/inp
 """
 
 
 def test_a_frozen_node_process_is_named_with_its_step_and_who_waits_on_it(tmp_path):
     """Virtual time, procs: node a's process is stopped (SIGSTOP: no exit, no word, its session alive) in
     the middle of a run; within the stall timeout the runner ends the run naming a, the step it did not
-    finish, and what b (in its own process) waits on; nothing is left behind."""
+    finish, and what b (in its own process) waits on; nothing is left behind. The two are a loop, as a rig is:
+    without b's samples a could run ahead of b without bound, and b, catching up on a's backlog for longer than
+    Zenoh's 10 s lease, would keep the run progressing until a's session was declared lost instead."""
     path = tmp_path / "frozen.yaml"
     path.write_text(FROZEN)
     out = tmp_path / "o"
