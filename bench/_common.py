@@ -128,6 +128,35 @@ class LoopTimer:
             setattr(cls, name, orig)
 
 
+class LoopCpu:
+    """CPU seconds spent in ``Engine.run_until`` (the steps' work, less sensitive than wall time to other
+    processes on a shared machine): ``clock`` is ``time.thread_time`` (the stepping thread) or
+    ``time.process_time`` (every thread of this process). In one process only: procs nodes run elsewhere."""
+
+    def __init__(self, clock=time.thread_time):
+        self.clock = clock
+
+    def __enter__(self):
+        from hil.engine.loop import Engine
+
+        self.orig, self.seconds, timer, clock = Engine.run_until, 0.0, self, self.clock
+
+        def timed(engine, *args):
+            c0 = clock()
+            try:
+                return timer.orig(engine, *args)
+            finally:
+                timer.seconds += clock() - c0
+
+        Engine.run_until = timed
+        return self
+
+    def __exit__(self, *exc):
+        from hil.engine.loop import Engine
+
+        Engine.run_until = self.orig
+
+
 #: Two process groups for the procs layout: the motor ECU with its bridge, the estimator with the PID.
 GROUPS = ["rig.nodes.motor.process=ecu", "rig.nodes.bridge.process=ecu", "rig.nodes.speed.process=ctl",
           "rig.nodes.pid.process=ctl"]

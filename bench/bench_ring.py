@@ -86,7 +86,7 @@ from pathlib import Path
 BENCH = Path(__file__).resolve().parent
 sys.path.insert(0, str(BENCH))
 
-from _common import LoopTimer, console, load_line, machine, markdown, median, show, spread, table  # noqa: E402
+from _common import LoopCpu, LoopTimer, console, load_line, machine, markdown, median, show, spread, table  # noqa: E402
 
 import ring_nodes as rn  # noqa: E402
 
@@ -133,7 +133,7 @@ def hil_run(seconds: float, layout: str, groups: bool) -> dict:
         loaded = validate(scenario(seconds, final_file, groups), file=SCENARIO_FILE)
         run_id = f"ring4-{uuid.uuid4().hex[:8]}"
         try:
-            with LoopTimer() as lt, ProcessCpu() as cpu:
+            with LoopTimer() as lt, LoopCpu(time.process_time) as cpu:  # every thread of this process
                 r = run(loaded, layout=layout, out_dir=None, reports=False, run_id=run_id)
         finally:  # procs without out_dir keeps its plan and logs in the temp folder
             shutil.rmtree(os.path.join(tempfile.gettempdir(), f"hil-{run_id}"), ignore_errors=True)
@@ -143,31 +143,6 @@ def hil_run(seconds: float, layout: str, groups: bool) -> dict:
             final, total = (float(x) for x in f.read().split())
     return {"wall": r.wall_s, "steps": r.steps, "loop": lt.seconds, "final": final, "total": total,
             "cpu": cpu.seconds}
-
-
-class ProcessCpu:
-    """This process's CPU time (every thread) in ``Engine.run_until``: the work of the steps, less sensitive
-    than wall time to other processes on a shared machine (inproc only; procs nodes run elsewhere)."""
-
-    def __enter__(self):
-        from hil.engine.loop import Engine
-
-        self.orig, self.seconds, timer = Engine.run_until, 0.0, self
-
-        def timed(engine, *args):
-            c0 = time.process_time()
-            try:
-                return timer.orig(engine, *args)
-            finally:
-                timer.seconds += time.process_time() - c0
-
-        Engine.run_until = timed
-        return self
-
-    def __exit__(self, *exc):
-        from hil.engine.loop import Engine
-
-        Engine.run_until = self.orig
 
 
 def hil_measure(seconds: float, layout: str, groups: bool) -> dict:

@@ -56,7 +56,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import ROOT, LoopTimer, console, load_line, machine, markdown, median, show, spread, table, timed  # noqa: E402
+from _common import ROOT, LoopCpu, LoopTimer, console, load_line, machine, markdown, median, show, spread, table, timed  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -380,7 +380,7 @@ def hil_run(path: str, seconds: float, layout: str, record: bool, overrides: lis
     groups = layout == "groups"
     layout = "procs" if groups else layout
     loaded = load(path, overrides=[f"duration={seconds * 1000:g}ms"] + (GROUPS if groups else []) + list(overrides))
-    with tempfile.TemporaryDirectory(prefix="bench_slice_") as d, LoopTimer() as lt, CpuTimer() as ct:
+    with tempfile.TemporaryDirectory(prefix="bench_slice_") as d, LoopTimer() as lt, LoopCpu() as ct:
         r = run(loaded, layout=layout, out_dir=d if record else None, reports=False)
         if r.error:
             raise RuntimeError(f"{layout} run failed: {r.error}")
@@ -392,31 +392,6 @@ def hil_run(path: str, seconds: float, layout: str, record: bool, overrides: lis
             last = (float(store.series("speed/speed")[1][-1]), float(store.series("motor/theta")[1][-1]))
     r.loop_cpu_s = ct.seconds  # (the stepping loop's CPU time in this thread; inproc only)
     return r, last, lt.seconds
-
-
-class CpuTimer:
-    """The main thread's CPU time in ``Engine.run_until`` (``time.thread_time``): what the steps cost in
-    this process, less sensitive than wall time to other processes on a shared machine."""
-
-    def __enter__(self):
-        from hil.engine.loop import Engine
-
-        self.orig, self.seconds, timer = Engine.run_until, 0.0, self
-
-        def timed(engine, *args):
-            c0 = time.thread_time()
-            try:
-                return timer.orig(engine, *args)
-            finally:
-                timer.seconds += time.thread_time() - c0
-
-        Engine.run_until = timed
-        return self
-
-    def __exit__(self, *exc):
-        from hil.engine.loop import Engine
-
-        Engine.run_until = self.orig
 
 
 def marginal(path: str, layout: str, record: bool, d1: float, d2: float, repeats: int,
