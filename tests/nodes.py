@@ -80,6 +80,26 @@ class Counter(Node):
         self.seen.publish(value=self.inp.value if self.inp.msg is not None else -1.0)
 
 
+class Busy(Node):
+    """A slow consumer: ``work`` rounds of arithmetic a step (real work: nodes never sleep), then passes on
+    what it saw on its input."""
+
+    class Params(Params):
+        work: int = 10_000
+
+    def setup(self):
+        self.inp = self.input("inp")
+        self.out = self.output("out")
+        self.acc = self.output("acc")
+
+    def step(self, t_ns):
+        acc = 0
+        for i in range(self.params.work):
+            acc = (acc + i * i) % 65_521
+        self.out.publish(value=self.inp.value if self.inp.msg is not None else -1.0)
+        self.acc.publish(value=float(acc))
+
+
 class Chatty(Node):
     """Logs a line every tenth step (its `log` output appears only then)."""
 

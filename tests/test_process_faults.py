@@ -206,33 +206,42 @@ wiring:
   - a/out -> b/inp
   - b/out -> a/inp
 """
+#: A chain whose consumer is much slower a step: nothing but the lead window holds the producer back.
+FROZEN_CHAIN = FROZEN.replace("  - b/out -> a/inp\n", "").replace(
+    '{name: b, type: "tests.nodes:Counter", period: 10ms}', '{name: b, type: "tests.nodes:Busy", period: 10ms, params: {work: 20000}}')
 
 
-def test_a_frozen_node_process_is_named_with_its_step_and_who_waits_on_it(tmp_path):
-    """Virtual time, procs: node a's process is stopped (SIGSTOP: no exit, no word, its session alive) in
-    the middle of a run; within the stall timeout the runner ends the run naming a, the step it did not
-    finish, and what b (in its own process) waits on; nothing is left behind. The two are a loop, as a rig is:
-    without b's samples a could run ahead of b without bound, and b, catching up on a's backlog for longer than
-    Zenoh's 10 s lease, would keep the run progressing until a's session was declared lost instead."""
+@pytest.mark.parametrize("wiring,frozen", [("loop", "a"), ("chain", "a"), ("chain", "b")])
+def test_a_frozen_node_process_is_named_with_its_step_and_who_waits_on_it(tmp_path, wiring, frozen):
+    """Virtual time, procs: a node's process is stopped (SIGSTOP: no exit, no word, its session alive) in
+    the middle of a run; within the stall timeout the runner ends the run naming it, the step it did not
+    finish, and what the other (in its own process) waits on; nothing is left behind. In a loop each waits on
+    the other; in a chain a, which waits on nobody, runs at most the lead window ahead of what is recorded:
+    without it a ran ahead of b without bound, and then b, catching up on a's backlog for longer than Zenoh's
+    10 s lease, kept the run progressing until a's session was declared lost (a frozen), or a ran on to the
+    end of the run before b's stall was named (b frozen)."""
     path = tmp_path / "frozen.yaml"
-    path.write_text(FROZEN)
+    path.write_text(FROZEN if wiring == "loop" else FROZEN_CHAIN)
     out = tmp_path / "o"
     proc = _start(path, out, "--layout", "procs")
-    (a,) = [pid for pid in _left_behind(out) if b"\0a\0" in Path(f"/proc/{pid}/cmdline").read_bytes()]
-    os.kill(a, signal.SIGSTOP)
+    time.sleep(1.0)  # (the moment a producer left unbounded needs to be far ahead)
+    (pid,) = [p for p in _left_behind(out) if f"\0{frozen}\0".encode() in Path(f"/proc/{p}/cmdline").read_bytes()]
+    os.kill(pid, signal.SIGSTOP)
     stopped = time.monotonic()
     try:
         _, stderr = proc.communicate(timeout=60)
     finally:
         try:
-            os.kill(a, signal.SIGCONT)
+            os.kill(pid, signal.SIGCONT)
         except ProcessLookupError:  # the runner has ended it (SIGKILL reaches a stopped process)
             pass
     took = time.monotonic() - stopped
     error = " ".join(stderr.split())
+    other = "b" if frozen == "a" else "a"
     assert proc.returncode == FAULT, stderr
-    assert "node 'a' stalled at step t=" in error and "no progress within 3 s" in error, error
-    assert "'b' waits at t=" in error and "for a's step" in error, error
+    assert f"node {frozen!r} stalled at step t=" in error and "no progress within 3 s" in error, error
+    waits = "for a's step" if frozen == "a" else "for the recording to reach"  # (a consumer of b, or the window)
+    assert f"{other!r} waits at t=" in error and waits in error, error
     assert took < 3 + 10, took  # the stall timeout, plus the teardown on a loaded machine
     assert _gone(out, 5.0) == []
 

@@ -309,6 +309,33 @@ timeline:
     assert len(set(seen)) > 40  # the noise really is in there
 
 
+SLOW_CONSUMER = """\
+name: slow_consumer
+duration: 3s
+rig:
+  nodes:
+    - {name: a, type: "tests.nodes:Counter", period: 10ms}
+    - {name: b, type: "tests.nodes:Busy", period: 10ms, params: {work: 20000}}
+wiring:
+  - a/out -> b/inp
+"""
+
+
+def test_a_producer_runs_at_most_the_lead_window_ahead_of_a_slow_consumer(write_scenario, tmp_path):
+    """Virtual time, procs: a waits on nobody and b is much slower a step, each in its own process. a runs
+    ahead, but never more than the lead window beyond what the runner has recorded (before, it ran to the end
+    of the run while b was a fraction of the way: its samples queued in b's process and in the runner, growing
+    with the run); the recording is still the one of one process."""
+    from hil.engine.remote import LEAD_WINDOW_NS
+
+    path = write_scenario(SLOW_CONSUMER)
+    ref = run(load(path), out_dir=str(tmp_path / "inproc"))
+    res = run(load(path), layout="procs", out_dir=str(tmp_path / "procs"))
+    assert res.exit_code == ref.exit_code == PASSED, res.error
+    assert LEAD_WINDOW_NS // 2 < res.lead_ns <= LEAD_WINDOW_NS, res.lead_ns  # it ran ahead, as far as allowed
+    assert (tmp_path / "procs/recording.mcap").read_bytes() == (tmp_path / "inproc/recording.mcap").read_bytes()
+
+
 def test_stall_is_caught_when_the_process_ignores_sigint(write_scenario, tmp_path):
     """A run started by a parent that ignores SIGINT (it is inherited) still names the stalled node and
     keeps its recording: the watchdog interrupts with a signal of its own."""

@@ -9,8 +9,9 @@ together (``Frame``): before it waits on anything, else every few ticks. A consu
 steps at ``t`` once each producer has acknowledged its last step that ``t`` may see and the samples those
 numbers name have arrived — no central grant, nothing depending on arrival order. ``done`` ends a node's
 run (with an error, or real-time statistics).
-``@ctl``: the runner's go (with the real-time start), stop and abort. ``@status/<node>``: what a node has
-been waiting on for a while, so that a stall names it.
+``@ctl``: the runner's go (with the real-time start), stop and abort, and in virtual time how far it has
+recorded (each time that moved half the lead window on: no node process steps more than the window beyond
+it). ``@status/<node>``: what a node has been waiting on for a while, so that a stall names it.
 
 Every frame is tagged with the run's secret (``hil.bus.auth``) and decoded into these typed structs before
 anything acts on it; a frame that fails either is dropped and counted, never raised.
@@ -50,10 +51,12 @@ class Frame(msgspec.Struct, kw_only=True):
 
 
 class Control(msgspec.Struct, kw_only=True, omit_defaults=True):
-    op: Literal["go", "stop", "abort"]
+    op: Literal["go", "recorded", "stop", "abort"]
     #: Real time only: the wall-clock (epoch) ns at which simulated time 0 happens. Not the runner's monotonic
     #: clock, which means nothing on another machine; each process turns it into its own.
     t0_wall: int = 0
+    #: With ``recorded`` (virtual time): the runner has recorded everything before and at this time (ns).
+    t: int = 0
 
 
 class Status(msgspec.Struct, kw_only=True):

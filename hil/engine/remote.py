@@ -53,8 +53,13 @@ from hil.time.duration import format_ns
 
 #: After this long waiting on another process, tell the leader what we wait on (it decides on a stall).
 STATUS_AFTER_S = 1.0
-#: The leader's own nodes (the timeline) run at most this far (simulated) ahead of what is recorded.
+#: Virtual time: no process steps its nodes more than this far (simulated) ahead of what is recorded (the
+#: leader's timeline included): a producer nobody else waits on cannot leave its consumers behind unbounded.
 LEAD_WINDOW_NS = 200_000_000
+#: The leader tells the node processes how far it has recorded (``@ctl``, ``recorded``) each time that moved this far.
+RECORDED_EVERY_NS = LEAD_WINDOW_NS // 2
+#: (the leader) Its timeline is held by ``after_tick`` instead.
+NO_LIMIT = 1 << 62
 #: Real time: samples may arrive this late (simulated ns) and still be recorded in order.
 REALTIME_SLACK_NS = 50_000_000
 #: Virtual time: a process sends its frame at the latest after this many ticks (and always before it waits).
@@ -186,6 +191,12 @@ class ZenohTransport(LocalTransport):
         self._carried_upto: dict[Any, int] = {}  # local handle -> its `sent` when its traffic was last taken
         self._last_progress = time.monotonic()
         self._recorded_upto = -1
+        self._said_recorded = -1  # (leader) the time ``@recorded`` said last
+        #: (followers) a local node steps at ``t`` only if ``t`` is at most this: what the leader said it has
+        #: recorded up to, plus the window.
+        self._lead_limit = NO_LIMIT if leader else -1 + LEAD_WINDOW_NS
+        #: (leader, virtual) The furthest a node process's acknowledged step was ahead of what was recorded.
+        self.lead_ns = 0
         self._ticks = 0
 
     # -- building -----------------------------------------------------------------------------------
@@ -349,7 +360,10 @@ class ZenohTransport(LocalTransport):
         while inbox:
             entry = inbox.popleft()
             if type(entry) is not tuple:
-                self.control = entry
+                if entry.op == "recorded":  # (only ever forward: an old or replayed one holds nothing)
+                    self._lead_limit = max(self._lead_limit, entry.t + LEAD_WINDOW_NS)
+                else:
+                    self.control = entry
                 continue
             proc, acks = entry
             for item in acks:
@@ -458,6 +472,12 @@ class ZenohTransport(LocalTransport):
             if not self.leader and self.control is not None and self.control.op == "abort":
                 raise RunAborted("the run was stopped by the runner")
             return
+        if t_ns > self._lead_limit:  # the window ahead of what the run has recorded: let the others catch up
+            self._wait(lambda: t_ns <= self._lead_limit,
+                       lambda: f"the recording to reach {format_ns(t_ns - LEAD_WINDOW_NS)} (it holds what is before "
+                               f"{format_ns(self._lead_limit - LEAD_WINDOW_NS + 1)}; a node process runs at most "
+                               f"{format_ns(LEAD_WINDOW_NS)} ahead of it)",
+                       host.name, t_ns)
         for port, source, lag in self._remote_inputs.get(host.name, ()):
             peer = self.peers[source.partition("/")[0]]
             want = self._step_of(peer, t_ns - lag, host.name, t_ns, "")[0].get(source.partition("/")[2], 0)
@@ -540,17 +560,21 @@ class ZenohTransport(LocalTransport):
             self._wait(lambda: self._flush(t_ns) >= t_ns - LEAD_WINDOW_NS // 2)
 
     def _flush(self, local_t: int) -> int:
-        """Record everything every node has acknowledged and delivered; the time recorded up to."""
-        upto = local_t
+        """Record everything every node has acknowledged and delivered; the time recorded up to. Each time that
+        moved ``RECORDED_EVERY_NS`` on, the node processes hear it (they step at most the window beyond it)."""
+        upto, newest = local_t, -1
         for peer in self.peers.values():
             if peer.done is not None:
                 seqs = peer.done.seqs
+                last = peer.member.last_step_at_or_before(peer.done.t)  # (it ran to the end)
+                newest = max(newest, -1 if last is None else last)
             elif peer.acked is None:
                 return self._recorded_upto
             else:
                 m, acked = peer.member, peer.acked
                 # everything it publishes from now on is stamped at its next step or later
                 upto = min(upto, acked + m.period_ns - 1 if acked >= m.offset_ns else m.offset_ns - 1)
+                newest = max(newest, acked)
                 seqs = peer.newest()[0]
             name = peer.member.name
             if any(self._have.get(f"{name}/{port}", 0) < seq for port, seq in seqs.items()):
@@ -559,6 +583,12 @@ class ZenohTransport(LocalTransport):
             self._recorded_upto = upto
             if self.recorder is not None:
                 self.recorder.flush(upto)
+            if upto - self._said_recorded >= RECORDED_EVERY_NS:
+                self._said_recorded = upto
+                self._put(keys.control_key(self.system.run_id, "ctl"), protocol.encode(protocol.Control(op="recorded", t=upto)),
+                          congestion_control=zenoh.CongestionControl.BLOCK)  # (never dropped: a follower may wait on it)
+        if newest - self._recorded_upto > self.lead_ns:
+            self.lead_ns = newest - self._recorded_upto
         return self._recorded_upto
 
     def finish(self, end_ns: int, stats: dict[str, Any]) -> None:
@@ -572,7 +602,13 @@ class ZenohTransport(LocalTransport):
             return
         self._last_progress = time.monotonic()
         peers = list(self.peers.values())
-        self._wait(lambda: all(p.done is not None for p in peers))
+
+        def finished() -> bool:
+            if self.virtual:  # recording on meanwhile: a node process may wait for that to step its last steps
+                self._flush(end_ns)
+            return all(p.done is not None for p in peers)
+
+        self._wait(finished)
         final = {f"{p.member.name}/{port}": seq for p in peers for port, seq in (p.done.seqs or {}).items()}
         if self.virtual:
             self._wait(lambda: all(self._have.get(t, 0) >= s for t, s in final.items()))

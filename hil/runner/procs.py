@@ -99,6 +99,11 @@ class ProcsExecutor:
         return self.transport.all_dropped() if self.transport is not None else {}
 
     @property
+    def lead_ns(self) -> int:
+        """Virtual time: the furthest a node process got ahead (simulated) of what was recorded."""
+        return self.transport.lead_ns if self.transport is not None else 0
+
+    @property
     def sim_ns(self) -> int:
         """The simulated time the runner's timeline reached."""
         return self.engine.t_ns if self.engine is not None else 0

@@ -50,6 +50,9 @@ class RunResult:
     endpoint: str | None = None
     #: Frames from the bus that no process took (multi-process runs): reason -> count.
     dropped: dict[str, int] = field(default_factory=dict)
+    #: Virtual time across processes: the furthest (simulated ns) a node process got ahead of what the runner
+    #: had recorded; at most the lead window (``hil.engine.remote.LEAD_WINDOW_NS``, 200 ms).
+    lead_ns: int = 0
     #: Device -> where a process outside the run can join it (emulated devices that allow it).
     joins: dict[str, str] = field(default_factory=dict)
     #: "<device>.<node>" -> {"counters": {...}, "warnings": [...]}: what each device handle counted.
@@ -265,6 +268,7 @@ class _Ending:
         if executor is not None:
             result.steps, result.stats = executor.steps, executor.stats
             result.dropped = getattr(executor, "dropped", {})
+            result.lead_ns = getattr(executor, "lead_ns", 0)
             reached = executor.sim_ns
             engine = executor.engine
             for text in (engine.stop_errors if engine is not None else ()):  # after another failure
