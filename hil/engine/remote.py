@@ -14,7 +14,9 @@ conservative synchronisation with the wire latency as lookahead (Chandyâ€“Misraâ
 acknowledgements acting as null messages): a node runs as far ahead as its inputs allow.
 
 The leader (the runner's process, hosting the timeline) also records every sample, flushing the recorder
-up to the time all nodes have acknowledged, detects stalls (no acknowledgement from anyone for
+up to the time all nodes have acknowledged -- and no process steps more than ``LEAD_WINDOW_NS`` beyond that
+time (the leader says it on ``@ctl`` every half window): a producer that waits on nobody stays within the
+window of its slowest consumer --, detects stalls (no acknowledgement from anyone for
 ``stall_timeout``: the laggard is named with its step and what it waits on) and dead processes, and
 says go, stop and abort. In real time there are no acknowledgements: every process paces its nodes from
 the start time the leader sends, and reads whatever has arrived.
