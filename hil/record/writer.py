@@ -22,6 +22,7 @@ writer, which matters at a dozen samples per millisecond. Reading back uses ``mc
 from __future__ import annotations
 
 import os
+from bisect import bisect_left
 from functools import cache
 from importlib.metadata import version
 
@@ -55,7 +56,6 @@ class Recorder:
         (:class:`hil.checks.store.ColumnStore`, which keeps only what the checks read, bounded)."""
         self.path = path
         self._tap = tap
-        self._taps: dict[str, object] = {}  # topic -> tap.add, or None
         self._ctx = foxglove.Context()
         self.failed = False  # a write failed: the file ends at the last chunk written
         # chunk_size only caps a chunk: chunks end on simulated time (``flush``), where errors surface.
@@ -66,7 +66,7 @@ class Recorder:
         self._chunk_end: int | None = 1  # the first chunk ends after the first instant: a short run keeps something
         self._schemas: dict[str, foxglove.Schema] = {}
         self._channels: dict[str, foxglove.Channel] = {}
-        self._log: dict[str, object] = {}  # topic -> the channel's native log (skips the Python wrapper)
+        self._writes: dict[str, object] = {}  # topic -> write(payload, t_ns): its channel's log, and the tap's add
         self._units: dict[str, str] = {}
         self._pending: list[tuple[int, str, int, str, bytes]] = []  # (kept in place: ``keep`` is its append)
         #: ``keep((t_ns, topic, seq, schema, payload))``: ``add`` without the call around it (a closure that
@@ -98,14 +98,7 @@ class Recorder:
                 if self.steady:  # write what is complete now: canonical order holds, the chunk stays open
                     self._write_upto(upto_ns)
                 return
-            pending = self._pending
-            if max(p[0] for p in pending) < end:
-                batch = pending[:]
-                pending.clear()
-            else:
-                batch = [p for p in pending if p[0] < end]
-                pending[:] = [p for p in pending if p[0] >= end]
-            self._write(batch)
+            self._write(self._take_before(end))
             if upto_ns is None and not self._pending:
                 return  # the chunk may still grow (or ``close`` ends it)
             self._chunk_end = None
@@ -113,27 +106,24 @@ class Recorder:
                 self._io(self._writer.flush)
 
     def _write_upto(self, upto_ns: int) -> None:
+        self._write(self._take_before(upto_ns + 1))
+
+    def _take_before(self, end_ns: int) -> list:
+        """The pending samples published before ``end_ns``, taken out in canonical order: (time, topic,
+        sequence) is unique, so sorting the tuples never compares payloads; what stays is sorted already."""
         pending = self._pending
-        if max(p[0] for p in pending) <= upto_ns:
-            batch = pending[:]
-            pending.clear()
-        else:
-            batch = [p for p in pending if p[0] <= upto_ns]
-            pending[:] = [p for p in pending if p[0] > upto_ns]
-        self._write(batch)
+        pending.sort()
+        cut = bisect_left(pending, (end_ns,))  # the first sample at or after end_ns
+        batch = pending[:cut]
+        del pending[:cut]  # (in place: ``keep`` is its append)
+        return batch
 
     def _write(self, batch: list) -> None:
-        """One chunk's samples, in canonical order: (time, topic, sequence) is unique, so sorting the
-        tuples never compares payloads."""
-        batch.sort()
-        logs, taps = self._log, self._taps
+        """Samples in canonical order, each to its channel's log (and the tap, for the topics it wants)."""
+        writes = self._writes
         for t_ns, topic, seq, schema, payload in batch:
-            log = logs.get(topic) or self._channel(topic, schema)
             # The channel numbers its messages 1, 2, ...: the port's own sequence, as every sample is kept.
-            log(payload, t_ns, None)
-            tap = taps[topic]
-            if tap is not None:
-                tap(topic, t_ns, payload)
+            (writes.get(topic) or self._channel(topic, schema))(payload, t_ns)
         self.count += len(batch)
 
     def _io(self, fn):
@@ -169,11 +159,18 @@ class Recorder:
             sch = self._schemas[schema] = foxglove.Schema(name=schema, encoding="jsonschema", data=data)
         node, _, port = topic.partition("/")
         meta = {"node": node, "port": port, "unit": self._units.get(topic, ""), "hil": _hil_version()}
-        self._taps[topic] = self._tap.add if self._tap is not None and self._tap.wants(topic) else None
         ch = self._channels[topic] = foxglove.Channel(topic, schema=sch, message_encoding="json", metadata=meta,
                                                       context=self._ctx)
-        log = self._log[topic] = ch.base.log
-        return log
+        log = ch.base.log  # (the channel's native log: skips the Python wrapper)
+        tap = self._tap.add if self._tap is not None and self._tap.wants(topic) else None
+        if tap is None:
+            write = log
+        else:
+            def write(payload: bytes, t_ns: int) -> None:
+                log(payload, t_ns)
+                tap(topic, t_ns, payload)
+        self._writes[topic] = write
+        return write
 
     def close(self) -> None:
         if self._closed:
