@@ -32,6 +32,7 @@ VIRTUAL_SIGNING_EPOCH = 28_399_680_000_000  # 2024-01-01 (48-bit field)
 
 _STAT_FIELDS = MavlinkStats.__struct_fields__
 _MAGIC_V2, _SIGNED = mavlink.PROTOCOL_MARKER_V2, mavlink.MAVLINK_IFLAG_SIGNED
+_BAD_DATA, _UNKNOWN = mavlink.MAVLINK_MSG_ID_BAD_DATA, mavlink.MAVLINK_MSG_ID_UNKNOWN
 
 
 def signing_key(value: str | bytes | None) -> bytes | None:
@@ -113,18 +114,22 @@ class MavEndpoint:
     def _feed(self, data: bytes, datagram: bool) -> None:
         c = self.counts
         c["bytes_rx"] += len(data)
-        sig = self.mav.signing
+        mav = self.mav
+        sig = mav.signing
         bad0, rej0 = sig.badsig_count, sig.reject_count
-        try:
-            msgs = self._one_frame(data) if datagram else None
-            if msgs is None:
-                msgs = self.mav.parse_buffer(data) or []
-        except Exception:  # robust parsing should never raise; a broken frame is counted, never fatal
-            msgs = []
-            c["bad_length"] += 1
+        m = self._one_frame(data) if datagram else None
+        if m is not None:
+            msgs: Any = (m,)  # (nothing went into pymavlink's framing buffer)
+        else:
+            try:
+                msgs = mav.parse_buffer(data) or []
+            except Exception:  # robust parsing should never raise; a broken frame is counted, never fatal
+                msgs = []
+                c["bad_length"] += 1
         for m in msgs:
-            mid = m.get_msgId()
-            if mid == mavlink.MAVLINK_MSG_ID_BAD_DATA:
+            h = m.get_header()  # (msgId, srcSystem, srcComponent, seq: what get_msgId() ... read)
+            mid = h.msgId
+            if mid == _BAD_DATA:
                 reason = getattr(m, "reason", "")
                 if "signature" in reason:
                     pass  # counted from the signing counters below
@@ -135,13 +140,13 @@ class MavEndpoint:
                 else:
                     c["bad_length"] += 1
                 continue
-            if mid == mavlink.MAVLINK_MSG_ID_UNKNOWN or isinstance(m, mavlink.MAVLink_unknown):
+            if mid == _UNKNOWN or isinstance(m, mavlink.MAVLink_unknown):
                 c["unknown_id"] += 1
                 continue
-            key = (m.get_srcSystem(), m.get_srcComponent())
-            seq = m.get_seq()
+            key = (h.srcSystem, h.srcComponent)
+            seq = h.seq
             last = self._seq.get(key)
-            if last is not None:
+            if last is not None and seq != (last + 1) & 255:
                 c["seq_lost"] += (seq - last - 1) % 256
             self._seq[key] = seq
             c["packets_rx"] += 1
@@ -149,16 +154,17 @@ class MavEndpoint:
             if self._tlog is not None:
                 self._tlog_pending.append(bytes(m.get_msgbuf()))
         badsig = sig.badsig_count - bad0
-        c["bad_signature"] += badsig
-        c["unsigned_rejected"] += max(0, sig.reject_count - rej0 - badsig)
-        if datagram and self.mav.buf_len() > 0:
+        if badsig or sig.reject_count != rej0:
+            c["bad_signature"] += badsig
+            c["unsigned_rejected"] += max(0, sig.reject_count - rej0 - badsig)
+        if datagram and m is None and mav.buf_len() > 0:
             # a datagram ended inside a frame: it was truncated; never let it eat the next one
             c["truncated"] += 1
-            self.mav.buf = bytearray()
-            self.mav.buf_index = 0
-            self.mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+            mav.buf = bytearray()
+            mav.buf_index = 0
+            mav.expected_length = mavlink.HEADER_LEN_V1 + 2
 
-    def _one_frame(self, data: bytes) -> list[Any] | None:
+    def _one_frame(self, data: bytes) -> Any:
         """A datagram that is exactly one MAVLink 2 frame by its header (what pymavlink sends: one frame a
         datagram) goes to pymavlink's ``decode`` at once, which checks the length, the CRC and the signature as
         its framing would: the message, or BAD_DATA with pymavlink's reason. None for anything else (MAVLink 1,
@@ -172,10 +178,10 @@ class MavEndpoint:
         mav.total_bytes_received += n
         mav.total_packets_received += 1
         try:
-            return [mav.decode(bytearray(data))]
+            return mav.decode(bytearray(data))
         except mavlink.MAVError as reason:
             mav.total_receive_errors += 1
-            return [mavlink.MAVLink_bad_data(bytearray(data), reason.message)]
+            return mavlink.MAVLink_bad_data(bytearray(data), reason.message)
 
     def _from_peer(self, addr: Addr | None) -> bool:
         peer = self.transport.peer
@@ -195,22 +201,26 @@ class MavEndpoint:
 
     def receive_exact(self, total: int, timeout_s: float) -> None:
         """Virtual time: block until ``total`` datagrams from the peer have been received, no more."""
-        need = total - self.received
-        if need <= 0:
+        if total <= self.received:
+            return
+        t = self.transport
+        if not t.live:  # in memory: what the other end sent is in already, from the peer (one per link)
+            recv, feed, datagram = t.recv, self._feed, t.datagram
+            while self.received < total:
+                got = recv()
+                if got is None:  # it never sent these
+                    raise self._stalled(total)
+                self.received += 1
+                feed(got[0], datagram)
             return
         deadline = time.monotonic() + timeout_s  # bounded framework wait, not node time
-        t = self.transport
         while self.received < total:
             got = t.recv()
             if got is None:
-                if not t.live:  # what the other end sent is in already: it never sent these
-                    raise StallError(f"waiting for {total - self.received} more MAVLink packets on device "
-                                     f"{self.device!r} ({t.description}); received {self.received} of {total}")
                 left = deadline - time.monotonic()
                 if left <= 0 or not t.wait_readable(min(left, 0.5)):
                     if time.monotonic() >= deadline:
-                        raise StallError(f"waiting for {total - self.received} more MAVLink packets on device "
-                                         f"{self.device!r} ({t.description}); received {self.received} of {total}")
+                        raise self._stalled(total)
                 continue
             data, addr = got
             if self.virtual and not self._from_peer(addr):
@@ -218,6 +228,10 @@ class MavEndpoint:
                 continue
             self.received += 1
             self._feed(data, t.datagram)
+
+    def _stalled(self, total: int) -> StallError:
+        return StallError(f"waiting for {total - self.received} more MAVLink packets on device {self.device!r} "
+                          f"({self.transport.description}); received {self.received} of {total}")
 
     def take(self, t_ns: int) -> list[Any]:
         """The messages received since the last call (and log them in the tlog at ``t_ns``)."""
