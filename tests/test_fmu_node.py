@@ -67,6 +67,19 @@ def test_model_get_set_block_reset():
         m.close()
 
 
+def test_a_block_of_a_closed_model_raises_instead_of_calling_the_freed_instance():
+    m = FmuModel(fmu_path("dc_motor"))
+    m.initialize(0.0)
+    vin, vout, one = m.block(["V", "tau_load"]), m.block(["omega", "i"]), m.block(["omega"])
+    vin.set([12.0, 0.0])
+    m.do_step(0.0, 1e-3)
+    assert vout.get()[0] > 0
+    m.close()
+    for call in (lambda: vin.set([1.0, 0.0]), vout.get, one.get):
+        with pytest.raises(FmuError, match="closed"):
+            call()
+
+
 def test_model_invalid_parameter_names_file_call_time_and_log():
     m = FmuModel(fmu_path("x3d"), start_values={"mass": -1.0})
     with pytest.raises(FmuError) as e:
