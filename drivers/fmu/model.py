@@ -292,7 +292,7 @@ class Block:
     Values that do not fit the variable's type raise :class:`FmuError` naming the variable.
     """
 
-    __slots__ = ("names", "discrete", "_model", "_groups", "_single", "_plain", "_n", "_keep", "_set_call", "_get_call")
+    __slots__ = ("names", "discrete", "_model", "_groups", "_single", "_plain", "_n", "_keep", "_set_call", "_get_call", "_view")
 
     def __init__(self, model: "FmuModel", names: Sequence[str]):
         self.names = tuple(names)
@@ -324,8 +324,10 @@ class Block:
         # Their FMI calls with every argument bound, as the C functions take them (the instance pointer, the
         # value references, the count as size_t, the buffer): without the per-call conversions of fmpy's
         # argtypes (0.4 instead of 1.3 µs a call, measured), the hot path's only cost that is not the model's.
-        self._set_call = self._get_call = None
+        self._set_call = self._get_call = self._view = None
         if self._plain is not None:
+            # the buffer read as Python values in one C call (a ctypes array makes them one by one)
+            self._view = memoryview(g[3]).cast("B").cast(type(g[3])._type_._type_)
             args = model._bound_args(g[2], g[4], g[3])
             self._get_call = partial(model._raw(g[8]), *args)
             if g is self._single:
@@ -401,8 +403,8 @@ class Block:
             st = self._get_call()
             if st > 1:
                 self._fail(g[8], st, g[1])
-            buf = g[3]
-            return [bool(x) for x in buf] if g[10] == "bool" else buf[:]
+            values = self._view.tolist()
+            return list(map(bool, values)) if g[10] == "bool" else values
         out: list[Any] = [None] * self._n
         for api, pos, vrs, buf, n, nv, sizes, _, get_name, _, kind, lens in self._groups:
             fn = m._fmu._functions[get_name]
