@@ -655,8 +655,8 @@ class EmulatedX3D(Node):
         if not any(used):
             return None
         for i, v in enumerate(values):
-            if used[i]:
-                within(f"{what}[{i}]", v, -limit, limit)
+            if used[i] and not (math.isfinite(v) and -limit <= v <= limit):
+                within(f"{what}[{i}]", v, -limit, limit)  # (raises, naming the axis: formatted only then)
         return tuple(v if u else None for v, u in zip(values, used))
 
     def _set_offboard(self, pos, vel, acc, mask, tm: int, yaw: float, yaw_rate: float, t: int) -> None:
