@@ -11,9 +11,12 @@ writer together once the chunk is complete (every sample before its end is in), 
 compressed and written -- once per ``CHUNK_NS`` instead of work at every step. In real time
 (``steady``) what is complete is written at every flush instead, so that no step waits for a whole chunk;
 the file is the same. Chunks are LZ4: about a
-fifth of zstd's CPU time per chunk here, for files 1.5x larger. (A writer thread would not help: the
-Foxglove writer holds the GIL while it compresses, measured.) A killed run's file lacks its summary: hil's reader reads it anyway, ``hil recover`` rewrites it
-for strict readers. A write that fails (disk full) raises ``RecordingError`` with the path and the OS error.
+fifth of zstd's CPU time per chunk here, for files 1.5x larger. (A writer thread does not help, measured:
+the Foxglove writer's ``log`` holds the GIL; its ``flush``, which ends the chunk, releases it, but a stepping
+thread in virtual time gives the GIL up only in C calls such as an FMU's, so the writer thread waits for
+it and the switches cost more than the ~40 µs a chunk it could overlap; see PERFORMANCE.md, issue 8.)
+A killed run's file lacks its summary: hil's reader reads it anyway, ``hil recover`` rewrites it for strict
+readers. A write that fails (disk full) raises ``RecordingError`` with the path and the OS error.
 
 The writer is the Foxglove SDK's (Rust): about 1.3 µs a message against 6 µs for the pure-Python ``mcap``
 writer, which matters at a dozen samples per millisecond. Reading back uses ``mcap``.
