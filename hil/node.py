@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass, field
-from functools import partial
 from typing import TYPE_CHECKING, Any, Callable, ClassVar
 
 import msgspec
@@ -38,8 +37,6 @@ from hil.bus.schemas import Log, Message, Scalar, schema_name
 if TYPE_CHECKING:
     from hil.time import Duration
 
-#: ``Header(t, seq, source)`` without NamedTuple's Python-level ``__new__`` (a third of its cost, every sample).
-_header = partial(tuple.__new__, Header)
 
 
 class Params(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -191,9 +188,10 @@ class OutputPort:
         self.seq = 0
         self._node = node
         self._scalar = schema is Scalar
-        #: The framework's: receives (port, header, message); it encodes only for who needs bytes. None while
-        #: nobody takes this port's samples (they are only counted).
-        self._sink: Callable[[OutputPort, Header, Message], None] | None = None
+        #: The framework's: receives (port, stamp, message), the stamp being the sample's header fields
+        #: ``(t_ns, seq, source)`` as a plain tuple (a ``Header`` is made only for a consumer); it encodes only
+        #: for who needs bytes. None while nobody takes this port's samples (they are only counted).
+        self._sink: Callable[[OutputPort, tuple[int, int, str], Message], None] | None = None
 
     def publish(self, msg: Message | None = None, /, **fields: Any) -> None:
         """Publish a message (``Scalar`` values are made floats, as a JSON round trip across processes
@@ -214,7 +212,7 @@ class OutputPort:
         sink = self._sink
         if sink is not None:
             node = self._node
-            sink(self, _header((node.now_ns, self.seq, node.name)), msg)
+            sink(self, (node.now_ns, self.seq, node.name), msg)
 
 
 class Exchange:

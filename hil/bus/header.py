@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import struct
+from functools import partial
 from typing import NamedTuple
 
 _FMT = struct.Struct("<qQ")  # time ns (int64), sequence (uint64); the source node's name follows, UTF-8
@@ -22,3 +23,9 @@ class Header(NamedTuple):
             raise ValueError(f"sample header too short ({len(data)} bytes)")
         t_ns, seq = _FMT.unpack_from(data)
         return cls(t_ns, seq, data[_FMT.size :].decode())
+
+
+#: ``Header`` of a ``(t_ns, seq, source)`` tuple without NamedTuple's Python-level ``__new__``. Still ~5x the
+#: plain tuple (a tuple subclass is allocated and filled apart), so a sample's stamp stays a plain tuple until
+#: a consumer is handed the sample (``hil.engine.local``).
+header_of = partial(tuple.__new__, Header)

@@ -13,7 +13,7 @@ from functools import lru_cache, partial
 from typing import Any, Callable
 
 from hil.bus import keys
-from hil.bus.header import Header
+from hil.bus.header import Header, header_of
 from hil.bus.codec import encode, lean
 from hil.bus.schemas import Message, schema_name
 from hil.engine.host import NodeHost
@@ -67,20 +67,24 @@ class LocalTransport:
                 self._lean[topic] = lean(port.schema)
                 port._sink = partial(self._first, topic)
 
-    def _first(self, topic: str, port: OutputPort, header: Header, msg: Message) -> None:
+    def _first(self, topic: str, port: OutputPort, stamp: tuple[int, int, str], msg: Message) -> None:
         """The first sample of a port: from now on its sink is what its samples need (``_refresh``)."""
         self._refresh(topic)
-        self._emit(topic, port, header, msg)
+        self._emit(topic, port, header_of(stamp), msg)
+
+    def _emit_stamped(self, topic: str, port: OutputPort, stamp: tuple[int, int, str], msg: Message) -> None:
+        self._emit(topic, port, header_of(stamp), msg)
 
     def _refresh(self, topic: str) -> None:
         """Give ``topic``'s port the sink its samples need now; called again when that changes (a Zenoh
         listener comes or goes, the recording ends). None when nobody takes them; the general ``_emit``
         with Zenoh, taps or another process (``remote``: every sample goes in the node's frame); else a
-        closure doing only what is needed -- the recorder, the wires -- this being every sample's path."""
+        closure doing only what is needed -- the recorder, the wires -- this being every sample's path (its
+        ``Header`` made only for the wires: the recorder takes the stamp's time and sequence)."""
         port = self._outputs[topic]
         pub = self._pubs.get(topic)
         if self.remote or self.taps or (pub is not None and pub["on"]):
-            port._sink = partial(self._emit, topic)
+            port._sink = partial(self._emit_stamped, topic)
             return
         links = tuple(self._links.get(topic, ()))
         keep = self.recorder.keep if self.recorder is not None and self._keeps(topic) else None
@@ -92,19 +96,20 @@ class LocalTransport:
         if keep is None and len(pushes) == 1:  # the commonest: one wire, nothing recorded
             push = pushes[0]
 
-            def sink(port: OutputPort, header: Header, msg: Message) -> None:
+            def sink(port: OutputPort, stamp: tuple[int, int, str], msg: Message) -> None:
                 data = handover(msg)
-                push(header, data if data is not None else encode(msg))
+                push(header_of(stamp), data if data is not None else encode(msg))
         else:
-            def sink(port: OutputPort, header: Header, msg: Message) -> None:
+            def sink(port: OutputPort, stamp: tuple[int, int, str], msg: Message) -> None:
                 payload = None
                 if keep is not None:  # (the recorder's add, inlined)
                     payload = encode(msg)
-                    keep((header[0], topic, header[1], schema, payload))
+                    keep((stamp[0], topic, stamp[1], schema, payload))
                 if pushes:
                     data = handover(msg)
                     if data is None:
                         data = payload if payload is not None else encode(msg)
+                    header = header_of(stamp)
                     for push in pushes:
                         push(header, data)
 
