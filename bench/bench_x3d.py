@@ -20,11 +20,21 @@ visible, MAVLink datagrams synchronised) and the recorder's ``flush`` (the chunk
 by wrapping them with ``perf_counter_ns``; the rest of the loop is the engine's own (schedule, watchdog). The
 "of which" rows are inside those: pymavlink's ``decode`` and framing (``_pack``) and the FMU's calls, timed in
 runs of their own (their wrappers would slow the steps above).
+
+``--instructions`` counts instead of timing: one run with recording under Valgrind's callgrind, collecting only
+inside the stepping loop (it is called through ``functools.reduce``, whose C function callgrind toggles on), and
+prints the machine instructions a tick. The count does not depend on the machine's load (the CPU and wall
+figures above move by 10-30 % on this shared machine from one sitting to the next); it needs ``valgrind`` (the
+Debian package) and takes a few minutes.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
+import os
+import re
+import subprocess
 import sys
 import tempfile
 import time
@@ -116,13 +126,57 @@ def hover(path: str, record: bool, parts: dict | None = None, udp: bool = False,
             "steps": r.steps, "samples": r.samples}
 
 
+def counted(path: str, record: bool = True) -> None:
+    """(Under callgrind.) One run whose stepping loop runs inside ``functools.reduce`` (the collected part);
+    the watchdog's patience is stretched, Valgrind running the nodes' set-up some 50x slower."""
+    from hil.engine import watchdog
+
+    orig_loop, orig_dog = Engine.run_until, watchdog.Watchdog.__init__
+    Engine.run_until = lambda self, *args: functools.reduce(lambda _a, _b: orig_loop(self, *args), [0, 1])
+    watchdog.Watchdog.__init__ = lambda self, timeout_s: orig_dog(self, timeout_s * 100)
+    try:
+        with tempfile.TemporaryDirectory(prefix="bench_x3d_") as d:
+            r = run(load(path), layout="inproc", out_dir=d if record else None, reports=False)
+    finally:
+        Engine.run_until, watchdog.Watchdog.__init__ = orig_loop, orig_dog
+    if r.error:
+        raise RuntimeError(f"x3d_hover failed: {r.error}")
+    print(f"ticks {r.steps}")
+
+
+def instructions(path: str) -> int:
+    """Run :func:`counted` under callgrind and print the stepping loop's instructions a tick."""
+    with tempfile.TemporaryDirectory(prefix="bench_x3d_cg_") as d:
+        cmd = ["valgrind", "--tool=callgrind", "--collect-atstart=no", "--toggle-collect=functools_reduce",
+               f"--callgrind-out-file={d}/callgrind.out", sys.executable, __file__, "--counted", "--scenario", path]
+        env = {**os.environ, "PYTHONHASHSEED": "0"}  # (the same dict layouts every run)
+        p = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    collected = re.search(r"Collected : (\d+)", p.stderr)
+    ticks = re.search(r"ticks (\d+)", p.stdout)
+    if p.returncode != 0 or not collected or not ticks:
+        print(p.stdout[-2000:], p.stderr[-2000:], file=sys.stderr)
+        return 1
+    n, steps = int(collected.group(1)), int(ticks.group(1))
+    console.print(f"x3d_hover inproc, with recording: {n:,} instructions in the stepping loop, {steps} ticks: "
+                  f"[bold]{n / steps / 1e3:.1f} k instructions a tick[/] (callgrind; {load_line()})")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="one repeat")
     ap.add_argument("--repeats", type=int, default=None, help="default 5 (--quick: 1)")
     ap.add_argument("--scenario", default=SCENARIO)
     ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
+    ap.add_argument("--instructions", action="store_true",
+                    help="count the stepping loop's instructions a tick under callgrind instead (needs valgrind)")
+    ap.add_argument("--counted", action="store_true", help=argparse.SUPPRESS)  # (the run under callgrind)
     a = ap.parse_args()
+    if a.counted:
+        counted(a.scenario)
+        return 0
+    if a.instructions:
+        return instructions(a.scenario)
     repeats = a.repeats or (1 if a.quick else 5)
     console.print(f"[bold]bench_x3d[/] {machine()}")
     hover(a.scenario, True)  # warm: imports, the FMU's first load
