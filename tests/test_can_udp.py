@@ -311,9 +311,8 @@ def test_the_transport_carries_frames_only_as_the_counts_say():
         for bad in (ack(0, 1), ack(0, 0, {"can0": [frame]}),
                     ack(0, 1, {"can0": [frame], "can1": [frame]}), ack(0, 1, {"can0": [frame]}, done=True)):
             assert transport._consistent("pa", bad) == "inconsistent", bad
-        transport._inbox.append(("pa", [ack(0, 0, {"can0": [frame]}), ack(0, 1, {"can0": [[0, 0x181, "x", 8, "00"]]}),
-                                        ack(0, 2, {"can0": [frame]}), ack(0, 1, {"can0": [frame]})]))
-        transport._pump()
+        transport._apply("pa", [ack(0, 0, {"can0": [frame]}), ack(0, 1, {"can0": [[0, 0x181, "x", 8, "00"]]}),
+                                ack(0, 2, {"can0": [frame]}), ack(0, 1, {"can0": [frame]})])
         assert transport.dropped["inconsistent"] == 1 and transport.dropped["malformed"] == 2
         assert [(m.arbitration_id, m.channel, m.timestamp) for m in host.node.port._delivered] == [(0x181, "hil:a", 0.0)]
     finally:

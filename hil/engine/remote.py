@@ -25,14 +25,16 @@ Nothing from the bus is trusted as it comes: a frame must carry the run's tag (`
 into its typed struct, come from the process that hosts the node it speaks for, name that node's declared
 outputs and move its sequence numbers and steps forward. Anything else is dropped and counted by reason
 (``dropped``), without raising: a stray or hostile publisher can neither steer nor stop a run, nor crash
-it. The leader takes the frames from a Zenoh queue in batches (its Zenoh threads route the run: no Python
-runs on them); followers check theirs in a callback.
+it. Every check runs on the main thread: the leader takes the frames from a Zenoh queue in batches (its
+Zenoh threads route the run: no Python runs on them); a follower's Zenoh thread only puts each sample in a
+C queue (``queue.SimpleQueue``) its main thread blocks on -- no Python thread in between, one wake-up.
 """
 
 from __future__ import annotations
 
 import bisect
 import collections
+import queue
 import threading
 import time
 from typing import Any, Callable
@@ -162,9 +164,11 @@ class ZenohTransport(LocalTransport):
         self._own_key = ""
         self._token: Any = None
         self._runner_gone = False  # (followers) the leader's liveliness token went away: check it
-        self._inbox: collections.deque = collections.deque()
-        self._cond = threading.Condition()
-        self._waiting = False
+        #: What came from the bus, unchecked (Zenoh samples, or None to wake the main thread up): taken there.
+        self._inbox: queue.SimpleQueue = queue.SimpleQueue()
+        run = system.run_id
+        self._ack_prefix = keys.control_key(run, "ack") + "/"
+        self._ctl_key = keys.control_key(run, "ctl")
         self.control: protocol.Control | None = None  # the leader's last word (followers)
         self._status: dict[str, protocol.Status] = {}  # node -> what it said it waits on (leader)
         self.peers = {m.name: _Peer(m) for m in system.members if m.name not in self.local}
@@ -240,9 +244,11 @@ class ZenohTransport(LocalTransport):
             for name in nodes:
                 for dev in self.system.member(name).exchanges:
                     wanted |= {p.member.name for p in self._by_device.get(dev, [])}
-            self._subs.append(s.declare_subscriber(keys.control_key(run, "ctl"), self._on_control))
-            self._subs.append(s.liveliness().declare_subscriber(keys.control_key(run, "alive", RUNNER_KEY),
-                                                                self._on_runner, history=True))
+            # Zenoh's thread only queues the sample (a C call: no Python thread to wake, no Python run there).
+            take = zenoh.handlers.Callback(self._inbox.put, indirect=False)
+            self._subs.append(s.declare_subscriber(self._ctl_key, take))
+            self._subs.append(s.liveliness().declare_subscriber(keys.control_key(run, "alive", RUNNER_KEY), take,
+                                                                history=True))
         if self.leader:  # a queue, taken in batches: no Python on a Zenoh thread, no wake-up a frame
             self._acks = s.declare_subscriber(keys.control_key(run, "ack", "*"), zenoh.handlers.FifoChannel(LEADER_QUEUE))
             self._subs.append(self._acks)
@@ -250,7 +256,7 @@ class ZenohTransport(LocalTransport):
             self._token = s.liveliness().declare_token(keys.control_key(run, "alive", RUNNER_KEY))
         else:
             for proc in sorted({self.system.member(name).process for name in wanted}):
-                self._subs.append(s.declare_subscriber(keys.control_key(run, "ack", _proc_key(proc)), self._on_ack))
+                self._subs.append(s.declare_subscriber(keys.control_key(run, "ack", _proc_key(proc)), take))
         # Nobody in another node process waits on us: our frames may wait for a batch (the leader reads them).
         self._waited_on = (any(w.source_node in nodes and w.node not in self.local for w in self.system.wires)
                            or any(self._by_device.get(dev) for name in nodes for dev in self.system.member(name).exchanges))
@@ -265,13 +271,7 @@ class ZenohTransport(LocalTransport):
             if self._tick and time.monotonic() - self._last_send > LONG_STEP_S:
                 self._send()
 
-    # -- callbacks (Zenoh threads): queue and wake, nothing else ------------------------------------
-    def _push(self, item) -> None:
-        self._inbox.append(item)
-        if self._waiting:
-            with self._cond:
-                self._cond.notify()
-
+    # -- what came from the bus (on the main thread; the leader's status on a Zenoh thread) -----------
     def _drop(self, reason: str) -> None:
         with self._drop_lock:
             self.dropped[reason] += 1
@@ -290,24 +290,26 @@ class ZenohTransport(LocalTransport):
             self._drop("malformed")
             return None
 
-    def _on_ack(self, sample) -> None:
-        key = str(sample.key_expr)
-        if key == self._own_key:  # the leader's `@ack/*` hears its own frames too
+    def _take(self, sample) -> None:
+        """One sample from the bus: an acknowledgement frame, the leader's word, or its liveliness token."""
+        if sample is None:  # (a wake-up, nothing to take)
             return
-        frame = self._frame(sample, protocol.decode_frame)
-        if frame is not None:
-            self._push((key.rpartition("/")[2], frame.acks))
-
-    def _on_control(self, sample) -> None:
-        control = self._frame(sample, protocol.decode_control)
-        if control is not None:
-            self._push(control)
-
-    def _on_runner(self, sample) -> None:
-        self._runner_gone = sample.kind == zenoh.SampleKind.DELETE
-        if self._runner_gone:
-            with self._cond:
-                self._cond.notify()
+        key = str(sample.key_expr)
+        if key.startswith(self._ack_prefix):
+            if key != self._own_key:  # the leader's `@ack/*` hears its own frames too
+                frame = self._frame(sample, protocol.decode_frame)
+                if frame is not None:
+                    self._apply(key[len(self._ack_prefix):], frame.acks)
+        elif key == self._ctl_key:
+            control = self._frame(sample, protocol.decode_control)
+            if control is None:
+                pass
+            elif control.op == "recorded":  # (only ever forward: an old or replayed one holds nothing)
+                self._lead_limit = max(self._lead_limit, control.t + LEAD_WINDOW_NS)
+            else:
+                self.control = control
+        else:  # (followers) the leader's liveliness token
+            self._runner_gone = sample.kind == zenoh.SampleKind.DELETE
 
     def _check_runner(self) -> None:
         """Raise ``RunLost`` if the leader's token went away and does not answer any more."""
@@ -353,55 +355,52 @@ class ZenohTransport(LocalTransport):
 
     # -- the main thread's side ---------------------------------------------------------------------
     def _pump(self) -> None:
+        """Take everything that has come in."""
         if self._acks is not None:
             while (sample := self._acks.try_recv()) is not None:
-                self._on_ack(sample)
-        inbox, have = self._inbox, self._have
+                self._take(sample)
+        inbox = self._inbox
+        while not inbox.empty():
+            self._take(inbox.get_nowait())
+
+    def _apply(self, proc: str, acks: list[protocol.Ack]) -> None:
+        """The acknowledgements of a verified frame from process ``proc``: each checked, then acted on."""
+        have, feeds = self._have, self._feeds
         record = self.leader and self.recorder is not None
-        feeds = self._feeds
-        while inbox:
-            entry = inbox.popleft()
-            if type(entry) is not tuple:
-                if entry.op == "recorded":  # (only ever forward: an old or replayed one holds nothing)
-                    self._lead_limit = max(self._lead_limit, entry.t + LEAD_WINDOW_NS)
-                else:
-                    self.control = entry
+        for item in acks:
+            why = self._consistent(proc, item)
+            if why is not None:
+                self._drop(why)
                 continue
-            proc, acks = entry
-            for item in acks:
-                why = self._consistent(proc, item)
-                if why is not None:
-                    self._drop(why)
-                    continue
-                peer, node = self.peers[item.node], item.node
-                try:  # (before anything else acts on it: a port takes all of a step's frames or none)
-                    if item.traffic:
-                        before = peer.history[-1][1] if peer.history else {}
-                        for dev, raw in item.traffic.items():
-                            for ex in self._carriers.get(dev, ()):
-                                ex.deliver(node, bytes(raw), item.sent.get(dev, 0) - before.get(dev, 0))
-                except ValueError:  # (msgspec's DecodeError is one)
-                    self._drop("malformed")
-                    continue
-                for port, t, seq, raw in item.samples:
-                    source, header, payload = f"{node}/{port}", Header(t, seq, node), bytes(raw)
-                    for link in feeds.get(source, ()):
-                        link.push(header, payload)
-                    if seq > have.get(source, 0):
-                        have[source] = seq
-                    if record and self._keeps(source):
-                        self.recorder.add(source, self._schemas.get(source, "hil.Log"), header, payload)
-                self._last_progress = time.monotonic()
-                if item.error:
-                    peer.error = item
-                if item.done:
-                    peer.done = item
-                    continue
-                if not self.virtual:  # real time: samples only, nobody waits on a step
-                    continue
-                peer.add(item.t, item.seqs, item.sent)
-                if self.leader:  # the leader only ever reads the newest
-                    peer.prune(item.t + peer.lag_ns)
+            peer, node = self.peers[item.node], item.node
+            try:  # (before anything else acts on it: a port takes all of a step's frames or none)
+                if item.traffic:
+                    before = peer.history[-1][1] if peer.history else {}
+                    for dev, raw in item.traffic.items():
+                        for ex in self._carriers.get(dev, ()):
+                            ex.deliver(node, bytes(raw), item.sent.get(dev, 0) - before.get(dev, 0))
+            except ValueError:  # (msgspec's DecodeError is one)
+                self._drop("malformed")
+                continue
+            for port, t, seq, raw in item.samples:
+                source, header, payload = f"{node}/{port}", Header(t, seq, node), bytes(raw)
+                for link in feeds.get(source, ()):
+                    link.push(header, payload)
+                if seq > have.get(source, 0):
+                    have[source] = seq
+                if record and self._keeps(source):
+                    self.recorder.add(source, self._schemas.get(source, "hil.Log"), header, payload)
+            self._last_progress = time.monotonic()
+            if item.error:
+                peer.error = item
+            if item.done:
+                peer.done = item
+                continue
+            if not self.virtual:  # real time: samples only, nobody waits on a step
+                continue
+            peer.add(item.t, item.seqs, item.sent)
+            if self.leader:  # the leader only ever reads the newest
+                peer.prune(item.t + peer.lag_ns)
 
     def _wait(self, ready: Callable[[], bool], what: Callable[[], str] | None = None, node: str = "",
               t_ns: int = 0, timeout_s: float | None = None) -> None:
@@ -435,11 +434,10 @@ class ZenohTransport(LocalTransport):
             if holding and (self._waited_on or now - since >= HOLD_WAIT_S):  # whoever waits on us gets what
                 self._send()                                                    # we have before we sleep
                 holding = False
-            with self._cond:
-                self._waiting = True
-                if not self._inbox:
-                    self._cond.wait(LEADER_POLL_S if self.leader else HOLD_WAIT_S if holding else 0.05)
-                self._waiting = False
+            try:  # (the leader polls its queue of frames: nothing comes in here)
+                self._take(self._inbox.get(timeout=LEADER_POLL_S if self.leader else HOLD_WAIT_S if holding else 0.05))
+            except queue.Empty:
+                pass
 
     def _lost(self) -> str:
         return (f"lost the runner of run {self.system.run_id!r}: its session left the bus (it died, or the "
