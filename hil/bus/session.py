@@ -9,6 +9,7 @@ them alike, and the run's secret (``hil.bus.auth``) authenticates them unless th
 from __future__ import annotations
 
 import json
+import os
 import re
 import socket
 from contextlib import contextmanager
@@ -85,6 +86,29 @@ def token_alive(session: zenoh.Session, key: str, timeout_s: float = 1.0) -> boo
     router link drops, Zenoh 1.10 may also retract tokens that are still alive by another route (measured:
     a runner's own token, at its direct clients, when its link to the rig's router went)."""
     return any(reply.ok is not None for reply in session.liveliness().get(key, timeout=timeout_s))
+
+
+#: Zenoh's threads (``ZENOH_RUNTIME``, RON) for a process that runs no Python on them: one thread receives,
+#: sends, accepts and keeps time, instead of five (two of them receiving): a frame through a router woke
+#: three threads. Not for a process whose callbacks run on Zenoh's thread and wait for the GIL there: its
+#: sends would wait with them.
+ONE_THREAD = "(rx: (handover: app), tx: (handover: app), acc: (handover: app), net: (handover: app))"
+RUNTIME_ENV = "ZENOH_RUNTIME"
+
+
+@contextmanager
+def zenoh_runtime(spec: str) -> Iterator[None]:
+    """Zenoh's threads as ``spec`` says, if this process starts Zenoh inside (Zenoh reads ``ZENOH_RUNTIME``
+    once, when a process first uses it) and the user set no ``ZENOH_RUNTIME`` of their own; child
+    processes started after it keep Zenoh's default."""
+    if RUNTIME_ENV in os.environ:
+        yield
+        return
+    os.environ[RUNTIME_ENV] = spec
+    try:
+        yield
+    finally:
+        os.environ.pop(RUNTIME_ENV, None)
 
 
 @contextmanager

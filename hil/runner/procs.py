@@ -28,7 +28,7 @@ import zenoh
 
 from hil.bus import keys
 from hil.bus.auth import RunSecret
-from hil.bus.session import free_endpoint, make_config, process_bus, token_alive
+from hil.bus.session import ONE_THREAD, free_endpoint, make_config, process_bus, token_alive, zenoh_runtime
 from hil.engine.clock import PacedClock, VirtualClock
 from hil.engine.host import NodeHost
 from hil.engine.loop import Engine
@@ -79,9 +79,12 @@ class ProcsExecutor:
         os.makedirs(os.path.join(self._plan_dir, "logs"), exist_ok=True)
         self.secret, self.secret_file = RunSecret.new(), os.path.abspath(os.path.join(self._plan_dir, SECRET_FILE))
         self.secret.write(self.secret_file)
-        self.session = zenoh.open(make_config(process_bus(bus, self.secret, mode="router", listen=[self.endpoint],
-                                                          connect=bus.connect, to_runner=False,
-                                                          dictionary_file=self.secret_file)))
+        # The router on one Zenoh thread (when this process starts Zenoh here, as `hil run` does): the frames go
+        # to a FIFO (``ZenohTransport``) and the callbacks to Python threads, so no Python runs on it.
+        with zenoh_runtime(ONE_THREAD):
+            self.session = zenoh.open(make_config(process_bus(bus, self.secret, mode="router", listen=[self.endpoint],
+                                                              connect=bus.connect, to_runner=False,
+                                                              dictionary_file=self.secret_file)))
 
     @property
     def steps(self) -> int:
