@@ -164,7 +164,7 @@ class ZenohTransport(LocalTransport):
         self._own_key = ""
         self._token: Any = None
         self._runner_gone = False  # (followers) the leader's liveliness token went away: check it
-        #: What came from the bus, unchecked (Zenoh samples, or None to wake the main thread up): taken there.
+        #: (Followers) the Zenoh samples that came in, unchecked: the main thread takes them (``_take``).
         self._inbox: queue.SimpleQueue = queue.SimpleQueue()
         run = system.run_id
         self._ack_prefix = keys.control_key(run, "ack") + "/"
@@ -271,7 +271,7 @@ class ZenohTransport(LocalTransport):
             if self._tick and time.monotonic() - self._last_send > LONG_STEP_S:
                 self._send()
 
-    # -- what came from the bus (on the main thread; the leader's status on a Zenoh thread) -----------
+    # -- what came from the bus: on the main thread (the leader's status: on zenoh-python's callback thread)
     def _drop(self, reason: str) -> None:
         with self._drop_lock:
             self.dropped[reason] += 1
@@ -292,8 +292,6 @@ class ZenohTransport(LocalTransport):
 
     def _take(self, sample) -> None:
         """One sample from the bus: an acknowledgement frame, the leader's word, or its liveliness token."""
-        if sample is None:  # (a wake-up, nothing to take)
-            return
         key = str(sample.key_expr)
         if key.startswith(self._ack_prefix):
             if key != self._own_key:  # the leader's `@ack/*` hears its own frames too
