@@ -300,11 +300,9 @@ class ZenohTransport(LocalTransport):
                     self._apply(key[len(self._ack_prefix):], frame.acks)
         elif key == self._ctl_key:
             control = self._frame(sample, protocol.decode_control)
-            if control is None:
-                pass
-            elif control.op == "recorded":  # (only ever forward: an old or replayed one holds nothing)
+            if control is not None and control.op == "recorded":  # (only forward: an old or replayed one holds nothing)
                 self._lead_limit = max(self._lead_limit, control.t + LEAD_WINDOW_NS)
-            else:
+            elif control is not None:
                 self.control = control
         else:  # (followers) the leader's liveliness token
             self._runner_gone = sample.kind == zenoh.SampleKind.DELETE
