@@ -6,8 +6,8 @@ Rows (per 1 ms simulated step; the slice steps 4 nodes and the timeline at 1 kHz
 
 * **bare loop**: the slice's arithmetic with no framework and no CAN, written out below: the DC motor's
   exact ZOH update (the same ``expm`` transition matrix), the quadrature count with slip, count noise
-  (the same numpy generator and seed) and wrap-around, the DBC's 1 mV quantisation of the command, the
-  encoder unwrapping and filtered differentiation, the PID with derivative filter, limits and
+  (the same numpy generator and seed, drawn a block at a time as the ECU draws them) and wrap-around, the
+  DBC's 1 mV quantisation of the command, the encoder unwrapping and filtered differentiation, the PID with derivative filter, limits and
   back-calculation anti-windup, with the slice's sampled-data delays (every value read at step t was
   written at step t-1). The setpoint is the scenario's profile, evaluated once before the loop.
 * **bare + cantools**: the same, with the two frames really encoded and decoded by cantools
@@ -93,8 +93,19 @@ class Setup:
         self.ref = [float(prof.at(k * STEP_NS)[0]) for k in range(n)]
         self.n = n
 
-    def rng(self):
-        return np.random.default_rng([self.seed, zlib.crc32(b"motor")])
+    def normal(self):
+        """The motor ECU's count noise: ``rng.normal(loc, scale)`` bit for bit, from standard normal draws
+        taken a block at a time, as the ECU takes them (``hil.drivers.can.motor_encoder.NOISE_BLOCK``)."""
+        from hil.drivers.can.motor_encoder import NOISE_BLOCK
+
+        rng, z = np.random.default_rng([self.seed, zlib.crc32(b"motor")]), []
+
+        def normal(loc: float, scale: float) -> float:
+            if not z:
+                z.extend(reversed(rng.standard_normal(NOISE_BLOCK).tolist()))
+            return loc + scale * z.pop()
+
+        return normal
 
 
 def bare_arith(s: Setup) -> tuple[float, float]:
@@ -103,7 +114,7 @@ def bare_arith(s: Setup) -> tuple[float, float]:
     m, enc, p = s.m, s.enc, s.pid
     tl, supply, cpr, keep, noise = m.load_torque, m.supply_voltage, m.counts_per_rev, 1.0 - m.slip, m.noise_counts
     timeout = to_ns(m.command_timeout)
-    normal = s.rng().normal
+    normal = s.normal()
     n_enc = enc.counts_per_rev
     half, rad_per_count, tau_s = n_enc // 2, TWO_PI / n_enc, to_ns(enc.filter_tau) / 1e9
     kp, ki, kd, bias, u_min, u_max = p.kp, p.ki, p.kd, p.bias, p.u_min, p.u_max
@@ -222,7 +233,7 @@ def bare_can(s: Setup, bus: bool = False, bitrate: int | None = None) -> tuple[f
     m, enc, p = s.m, s.enc, s.pid
     tl, supply, cpr, keep, noise = m.load_torque, m.supply_voltage, m.counts_per_rev, 1.0 - m.slip, m.noise_counts
     timeout = to_ns(m.command_timeout)
-    normal = s.rng().normal
+    normal = s.normal()
     n_enc = enc.counts_per_rev
     half, rad_per_count, tau_s = n_enc // 2, TWO_PI / n_enc, to_ns(enc.filter_tau) / 1e9
     kp, ki, kd, bias, u_min, u_max = p.kp, p.ki, p.kd, p.bias, p.u_min, p.u_max

@@ -138,6 +138,17 @@ def test_noise_is_deterministic_per_seed():
     assert counts(1) != counts(2)
 
 
+def test_count_noise_is_one_normal_draw_a_reading():
+    """The ECU draws its noise a block at a time; each reading's noise is still ``rng.normal(0, std)`` of
+    the node's generator, one draw a reading, in order (so recordings are those of one call a reading)."""
+    h, _, me = slice_(0.0, seed=5, noise_counts=3.0)  # the shaft stays at 0: a count is its noise
+    with h:
+        through(h, 600_000_000)  # 601 readings: past two blocks of draws
+    rng = me.ctx.rng
+    expected = [int(round(rng.normal(0.0, 3.0))) % 16384 for _ in range(600)]
+    assert h.values("ctl/EncoderFeedback.Count") == expected  # (published a step after each reading)
+
+
 def test_slip_loses_a_fraction_of_the_motion():
     h, _, me = slice_(12.0, slip=0.25)
     with h:

@@ -36,6 +36,8 @@ from hil.time.duration import to_ns
 COMMAND = "MotorCommand"
 FEEDBACK = "EncoderFeedback"
 TWO_PI = 2.0 * math.pi
+#: Count-noise draws taken from the generator at a time.
+NOISE_BLOCK = 256
 
 
 class MotorEncoder(Node):
@@ -124,6 +126,7 @@ class MotorEncoder(Node):
         self._t = t_ns
         self._last_cmd_ns = t_ns
         self._rng = self.ctx.rng
+        self._draws: list[float] = []  # standard normal draws not yet used, the next one last
         self._phi_cache: dict = {}
         self._phi_dt, self._phi_params, self._phi = None, None, None  # the last transition looked up
         if self.plant is not None:
@@ -181,7 +184,14 @@ class MotorEncoder(Node):
         p = self.params
         c = math.floor(self.theta_enc * p.counts_per_rev / TWO_PI)
         if p.noise_counts > 0.0:
-            c += int(round(self._rng.normal(0.0, p.noise_counts)))
+            # rng.normal(0.0, std), bit for bit (numpy: loc + scale * a standard normal), from draws taken a
+            # block at a time: one call into numpy costs more than the whole count (the block's draws are
+            # the same as one at a time; nothing else draws from this generator)
+            z = self._draws
+            if not z:
+                z = self._draws = self._rng.standard_normal(NOISE_BLOCK).tolist()
+                z.reverse()
+            c += int(round(0.0 + p.noise_counts * z.pop()))
         return c % p.counts_per_rev
 
     # -- step --------------------------------------------------------------------------------------
