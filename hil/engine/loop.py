@@ -136,9 +136,13 @@ class Engine:
                 if remote:
                     transport.before_step(host, t)
                 others = None
-                if plan is not None:  # (counts of the others: this host has not stepped yet)
-                    others = {dev: sum([counts[j] for j in idx]) + (remote_sent(host, dev, t) if remote else 0)
-                              for dev, idx in plan}
+                if plan is not None:  # (counts of the others: this host has not stepped yet; loops, not a
+                    others = {}  # comprehension: that is two function calls a host a tick)
+                    for dev, idx in plan:
+                        n = remote_sent(host, dev, t) if remote else 0
+                        for j in idx:
+                            n += counts[j]
+                        others[dev] = n
                 if dog is not None:
                     dog.arm(label, t)
                 prepare(t, others)
