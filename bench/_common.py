@@ -27,14 +27,17 @@ console = Console(width=None if sys.stdout.isatty() else 200)
 
 
 def timed(acc: dict[str, list[int]], key: str, f):
-    """``f`` wrapped to add its wall ns to ``acc[key][0]`` at every call (where a step goes)."""
+    """``f`` wrapped to add its wall ns to ``acc[key][0]`` at every call (where a step goes); it returns what
+    ``f`` returns."""
     a = acc.setdefault(key, [0])
     pc = time.perf_counter_ns
 
-    def call(*args):
+    def call(*args, **kwargs):
         t0 = pc()
-        f(*args)
-        a[0] += pc() - t0
+        try:
+            return f(*args, **kwargs)
+        finally:
+            a[0] += pc() - t0
 
     return call
 

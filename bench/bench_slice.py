@@ -39,7 +39,9 @@ loops too): on this shared machine the CPU ratio is the one other processes dist
 
 The breakdown times every node's ``step`` and every host's ``prepare`` (inputs made visible, CAN frames
 synchronised) in one inproc run by wrapping them with ``perf_counter_ns`` (no profiler); the rest of the
-marginal step is the runner's loop (schedule, watchdog, CAN frame counting). The cost of a recorded
+marginal step is the runner's loop (schedule, watchdog, CAN frame counting). The "of which" rows time calls
+inside those (``CanPort``'s send/sync/receive, the medium, the candump logs, cantools, the recorder's flush)
+in runs of their own, so that their wrappers do not slow the parts above. The cost of a recorded
 sample is the difference between the recording and non-recording marginal steps over the samples per step.
 """
 
@@ -425,9 +427,28 @@ def marginal(path: str, layout: str, record: bool, d1: float, d2: float, repeats
             "cpu": cpu}
 
 
-def instrumented(path: str, seconds: float, record: bool) -> dict[str, float]:
+def inner_calls() -> dict[str, list[tuple[type, str]]]:
+    """The calls inside the node steps and syncs that the "of which" rows time (in runs of their own: their
+    wrappers would slow the parts timed around them). The CanPort row holds the medium and log rows."""
+    from cantools.database.can.message import Message
+
+    from hil.drivers.can.medium import Medium
+    from hil.drivers.can.port import CanPort
+    from hil.record.writer import Recorder
+
+    return {"of which CanPort send, sync, receive (their bus, medium and logs inside)":
+            [(CanPort, "send"), (CanPort, "sync"), (CanPort, "receive")],
+            "of which the medium (frames added, the wire decided)":
+            [(Medium, "add"), (Medium, "advance"), (Medium, "_advance_plain")],
+            "of which candump logs (python-can's writer)": [(CanPort, "_log")],
+            "of which cantools encode + decode": [(Message, "encode"), (Message, "decode")],
+            "of which recorder flush (chunks written)": [(Recorder, "flush")]}
+
+
+def instrumented(path: str, seconds: float, record: bool, inner: bool = False) -> dict[str, float]:
     """µs per 1 ms step in each node's ``step``, in all hosts' ``prepare`` and in the whole virtual-time loop
-    (``Engine.run_until``, which excludes build, start and stop), from one inproc run with perf_counter_ns timers."""
+    (``Engine.run_until``, which excludes build, start and stop), from one inproc run with perf_counter_ns timers;
+    with ``inner``, in the calls of :func:`inner_calls` instead."""
     from hil.engine.loop import Engine
     from hil.runner.run import InprocExecutor
 
@@ -436,6 +457,19 @@ def instrumented(path: str, seconds: float, record: bool) -> dict[str, float]:
 
     def wrap(key, f):
         return timed(acc, key, f)
+
+    if inner:
+        originals = [(cls, name, cls.__dict__[name]) for calls in inner_calls().values() for cls, name in calls]
+
+        for key, calls in inner_calls().items():
+            for cls, name in calls:
+                setattr(cls, name, wrap(key, getattr(cls, name)))
+        try:
+            r, _, _ = hil_run(path, seconds, "inproc", record)
+        finally:
+            for cls, name, f in originals:
+                setattr(cls, name, f)
+        return {k: v[0] / 1e3 / r.steps for k, v in acc.items()}
 
     def build(self):
         orig_build(self)
@@ -579,6 +613,11 @@ def main() -> int:
             runs[rec].append(instrumented(a.scenario, d2, rec))
     parts = {rec: {k: median(p[k] for p in rs) for k in rs[0]} for rec, rs in runs.items()}
     norec, rec = parts[False], parts[True]
+    inner = {False: [], True: []}
+    for _ in range(max(1, min(repeats, 3))):
+        for r in (False, True):
+            inner[r].append(instrumented(a.scenario, d2, r, inner=True))
+    inner_parts = {r: {k: median(p.get(k, 0.0) for p in rs) for k in inner_calls()} for r, rs in inner.items()}
     sps = rec["samples_per_step"]
     node_keys = [k for k in norec if k.endswith(".step")]
     inside = lambda p: sum(p[k] for k in node_keys) + p["prepare"]  # noqa: E731
@@ -587,6 +626,9 @@ def main() -> int:
     rows.append(("runner loop (schedule, watchdog, frame counts, recorder flush)",
                  f"{norec['loop'] - inside(norec):.1f}", f"{rec['loop'] - inside(rec):.1f}"))
     rows.append(("= whole virtual-time loop per step", f"{norec['loop']:.1f}", f"{rec['loop']:.1f}"))
+    for k in inner_calls():
+        no, yes = inner_parts[False][k], inner_parts[True][k]
+        rows.append((k, f"{no:.1f}" if no else "-", f"{yes:.1f}" if yes else "-"))
     per_sample = (rec["loop"] - norec["loop"]) / sps
     bare_can_us = median(bare["bare + cantools"]) - base
     bare_bus_us = median(bare["bare + cantools + python-can"]) - median(bare["bare + cantools"])
@@ -597,7 +639,8 @@ def main() -> int:
         rows,
         caption=f"Recording: {sps:.1f} samples / step, {per_sample:.2f} µs / sample. For scale: the slice's arithmetic "
                 f"{base:.2f} µs; cantools encode+decode of both frames +{bare_can_us:.1f} µs; python-can Message + "
-                f"virtual bus +{bare_bus_us:.1f} µs. Timers add ~0.1 µs per wrapped call (10 per step).",
+                f"virtual bus +{bare_bus_us:.1f} µs. Timers add ~0.1 µs per wrapped call (10 per step). The "
+                "'of which' rows are inside the parts above, each timed in runs of its own.",
     )
     show(t2)
     if a.markdown:
