@@ -199,11 +199,17 @@ class OutputPort:
         if msg is None:
             if self._scalar and len(fields) == 1 and "value" in fields:  # the commonest sample of all
                 value = fields["value"]
-                msg = Scalar(value=value if type(value) is float else float(value))
-            else:
-                if self._scalar and type(fields.get("value")) is not float:
-                    fields["value"] = float(fields["value"])
-                msg = self.schema(**fields)
+                if type(value) is not float:
+                    value = float(value)
+                self.seq += 1
+                sink = self._sink
+                if sink is not None:  # (nobody takes it: no message to build)
+                    node = self._node
+                    sink(self, _header((node.now_ns, self.seq, node.name)), Scalar(value=value))
+                return
+            if self._scalar and type(fields.get("value")) is not float:
+                fields["value"] = float(fields["value"])
+            msg = self.schema(**fields)
         elif type(msg) is not self.schema:
             raise TypeError(f"{self._node.name}/{self.name} publishes {self.schema.__name__}, not {type(msg).__name__}")
         elif type(msg) is Scalar and type(msg.value) is not float:
