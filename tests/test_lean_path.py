@@ -147,6 +147,26 @@ def test_a_port_nobody_takes_gets_no_sink():
         assert len(h.published("out")) == 3
 
 
+def test_a_value_that_is_no_number_fails_whether_anyone_takes_it_or_not():
+    """Nobody taking a Scalar port's samples skips building them, not checking them: a value that is no
+    number fails as on a wired port (and is not counted); an int is made a float and counted."""
+
+    class Counter(Node):
+        def setup(self):
+            self.out = self.output("out")
+
+        def step(self, t_ns):
+            self.out.publish(value=int(t_ns // MS))
+
+    c = Counter("c")
+    with Harness([c], keep=False) as h:
+        h.run(until="3ms")
+        assert c.out._sink is None and c.out.seq == 3
+        with pytest.raises((TypeError, ValueError)):
+            c.out.publish(value="fast")
+        assert c.out.seq == 3
+
+
 # -- the same thing in every layout --------------------------------------------------------------------
 
 class Sloppy(Node):
