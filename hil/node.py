@@ -205,7 +205,7 @@ class OutputPort:
                 sink = self._sink
                 if sink is not None:  # (nobody takes it: no message to build)
                     node = self._node
-                    sink(self, _header((node.now_ns, self.seq, node.name)), Scalar(value=value))
+                    sink(self, (node.now_ns, self.seq, node.name), Scalar(value=value))
                 return
             if self._scalar and type(fields.get("value")) is not float:
                 fields["value"] = float(fields["value"])
