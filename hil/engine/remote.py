@@ -581,7 +581,7 @@ class ZenohTransport(LocalTransport):
                 self.recorder.flush(upto)
             if upto - self._said_recorded >= RECORDED_EVERY_NS:
                 self._said_recorded = upto
-                self._put(keys.control_key(self.system.run_id, "ctl"), protocol.encode(protocol.Control(op="recorded", t=upto)),
+                self._put(self._ctl_key, protocol.encode(protocol.Control(op="recorded", t=upto)),
                           congestion_control=zenoh.CongestionControl.BLOCK)  # (never dropped: a follower may wait on it)
         if newest - self._recorded_upto > self.lead_ns:
             self.lead_ns = newest - self._recorded_upto
@@ -634,7 +634,7 @@ class ZenohTransport(LocalTransport):
     def say(self, op: str, t0_wall: int = 0) -> None:
         """The leader's word to every process."""
         self._last_progress = time.monotonic()
-        self._put(keys.control_key(self.system.run_id, "ctl"), protocol.encode(protocol.Control(op=op, t0_wall=t0_wall)),
+        self._put(self._ctl_key, protocol.encode(protocol.Control(op=op, t0_wall=t0_wall)),
                   congestion_control=zenoh.CongestionControl.BLOCK)
 
     def _tag(self, key: str, payload: bytes) -> bytes | None:
