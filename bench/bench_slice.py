@@ -317,8 +317,8 @@ def bare_can(s: Setup, bus: bool = False, bitrate: int | None = None) -> tuple[f
                     motor_bus.send(fb_frame)
                 bridge_bus.send(cmd_frame)
             # encoder speed
-            if count_in is not None and wire:  # the count's measurement time: its frame's stamp
-                t_meas = round(stamp_in * 1e9)
+            if count_in is not None:  # measured at its frame's stamp on a wire, at the step on an ideal bus
+                t_meas = round(stamp_in * 1e9) if wire else t
                 raw = int(round(count_in)) % n_enc
                 if raw_prev is None:
                     unwrapped = raw
@@ -334,22 +334,6 @@ def bare_can(s: Setup, bus: bool = False, bitrate: int | None = None) -> tuple[f
                     else:
                         speed = raw_speed
                 angle_prev, t_prev = angle, t_meas
-            elif count_in is not None:
-                raw = int(round(count_in)) % n_enc
-                if raw_prev is None:
-                    unwrapped = raw
-                else:
-                    unwrapped += (raw - raw_prev + half) % n_enc - half
-                raw_prev = raw
-                angle = unwrapped * rad_per_count
-                if t_prev is not None and t > t_prev:
-                    dt = (t - t_prev) / 1e9
-                    raw_speed = (angle - angle_prev) / dt
-                    if tau_s > 0.0:
-                        speed += (1.0 - exp(-dt / tau_s)) * (raw_speed - speed)
-                    else:
-                        speed = raw_speed
-                angle_prev, t_prev = angle, t
             if raw_prev is not None:
                 speed_sig = speed
             # PID
