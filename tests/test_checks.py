@@ -128,7 +128,7 @@ def test_failing_check_reports_value_and_limit():
     r = _one({"kind": "settling_time", "signal": "plant/speed", "target": 150, "window": [1, 4], "max": "200ms"},
              _shifted_step(100.0, 50.0))
     assert r.passed is False
-    assert r.message == "settling time (2 %) 0.392 s > max 0.200 s"
+    assert r.message == "settling time (2 % band, 20ms centred median) 0.392 s > max 0.200 s"
 
 
 def test_step_that_never_settles_fails_with_inf():

@@ -14,6 +14,7 @@ the test Bar-Shalom states for N independent Monte Carlo runs, applied to one ru
 
 from __future__ import annotations
 
+import msgspec
 import numpy as np
 
 from hil.time.duration import to_ns
@@ -21,6 +22,27 @@ from hil.time.duration import to_ns
 from . import metrics
 from .spec import Nees, Nis, canonical_ref
 from .values import fmt_num, fmt_s, to_fraction
+
+
+class Pooled(msgspec.Struct, frozen=True, kw_only=True):
+    """What a consistency check summed over one run, so that N runs pool into one test (Bar-Shalom's Monte
+    Carlo test: the NEES or NIS averaged over N runs against the chi-square interval of the runs' summed
+    degrees of freedom). ``total`` is the sum of the terms, ``count`` how many, ``independent`` how many
+    independent ones they are worth, ``dof`` the chi-square degrees of freedom of ``independent`` terms."""
+
+    total: float
+    count: int
+    independent: float
+    dof: float
+
+
+def pooled_test(runs: list[Pooled], confidence: float) -> tuple[bool, float, float, float]:
+    """``(inside, mean, low, high)``: the mean term over every run against the two-sided chi-square interval
+    of the summed degrees of freedom (N runs of k terms of n dimensions: N·k·n), at ``confidence``."""
+    count = sum(r.count for r in runs)
+    mean = sum(r.total for r in runs) / count
+    lo, hi = chi2_interval(sum(r.dof for r in runs), sum(r.independent for r in runs), confidence)
+    return lo <= mean <= hi, mean, lo, hi
 
 
 class Unevaluable(Exception):
@@ -78,8 +100,8 @@ def _verdict(mean: float, lo: float, hi: float, confidence: float) -> tuple[bool
     return ok, f"[{fmt_num(lo)}, {fmt_num(hi)}]", f"{where} the {confidence * 100:g} % interval [{fmt_num(lo)}, {fmt_num(hi)}]"
 
 
-def evaluate_nees(c: Nees, store, start: int, end: int) -> tuple[bool, float, str, str]:
-    """(passed, mean NEES, limit text, message)."""
+def evaluate_nees(c: Nees, store, start: int, end: int) -> tuple[bool, float, str, str, Pooled]:
+    """(passed, mean NEES, limit text, message, the sums to pool over runs)."""
     names = list(c.truth)
     truths = c.truths()
     t, _ = store.series(f"{c.signal}.x.{names[0]}")
@@ -112,11 +134,13 @@ def evaluate_nees(c: Nees, store, start: int, end: int) -> tuple[bool, float, st
     lo, hi = chi2_interval(independent * n, independent, conf)
     mean = float(np.mean(nees))
     ok, limit, phrase = _verdict(mean, lo, hi, conf)
-    return ok, mean, limit, (f"mean NEES {fmt_num(mean)} of {n} states ({', '.join(names)}) over {count} estimates "
-                             f"(worth {independent:.0f} independent ones), {phrase} (expected {n})")
+    message = (f"mean NEES {fmt_num(mean)} of {n} states ({', '.join(names)}) over {count} estimates "
+               f"(worth {independent:.0f} independent ones), {phrase} (expected {n})")
+    return ok, mean, limit, message, Pooled(total=float(np.sum(nees)), count=count, independent=independent,
+                                            dof=independent * n)
 
 
-def evaluate_nis(c: Nis, store, start: int, end: int) -> tuple[bool, float, str, str]:
+def evaluate_nis(c: Nis, store, start: int, end: int) -> tuple[bool, float, str, str, Pooled]:
     t, nis = store.series(f"{c.signal}.nis")
     _, dim = store.series(f"{c.signal}.dim")
     m = (t >= start) & (t <= end)
@@ -128,5 +152,6 @@ def evaluate_nis(c: Nis, store, start: int, end: int) -> tuple[bool, float, str,
     lo, hi = chi2_interval(dof, count, conf)
     mean = float(np.mean(nis))
     ok, limit, phrase = _verdict(mean, lo, hi, conf)
-    return ok, mean, limit, (f"mean NIS {fmt_num(mean)} over {count} updates ({dof:g} degrees of freedom), "
-                             f"{phrase} (expected {fmt_num(dof / count)})")
+    message = (f"mean NIS {fmt_num(mean)} over {count} updates ({dof:g} degrees of freedom), "
+               f"{phrase} (expected {fmt_num(dof / count)})")
+    return ok, mean, limit, message, Pooled(total=float(np.sum(nis)), count=count, independent=float(count), dof=dof)

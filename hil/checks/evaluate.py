@@ -11,10 +11,10 @@ from collections.abc import Callable
 import msgspec
 import numpy as np
 
-from hil.time.duration import to_ns
+from hil.time.duration import format_ns, to_ns
 
 from . import metrics
-from .consistency import Unevaluable, evaluate_nees, evaluate_nis
+from .consistency import Pooled, Unevaluable, evaluate_nees, evaluate_nis
 from .spec import (
     Bounds,
     Check,
@@ -27,6 +27,7 @@ from .spec import (
     SettlingTime,
     SteadyStateError,
     Within,
+    _Filtered,
     _Referenced,
     canonical_ref,
 )
@@ -49,6 +50,10 @@ class CheckResult(msgspec.Struct, kw_only=True):
     at_s: float | None = None  # run time of the deciding sample, when there is one (for plots)
     #: False when the run broke before its end: the check is neither passed nor failed on its merits.
     evaluable: bool = True
+    #: How the value was measured, when a check has a choice ("on the 20ms centred moving median").
+    definition: str = ""
+    #: A consistency check's sums, which a multi-seed verdict pools over runs (hil.checks.consistency).
+    pooled: Pooled | None = None
 
     @property
     def verdict(self) -> str:
@@ -89,7 +94,7 @@ def _fail(check: Check, message: str, value: float | None = None, unit: str = ""
 def _result(check: Check, passed: bool, value: float | None, limit: str, unit: str, message: str,
             at_s: float | None = None) -> CheckResult:
     return CheckResult(name=check.label(), kind=check.kind, signal=check.signal, passed=bool(passed),
-                       value=value, limit=limit, unit=unit, message=message, at_s=at_s)
+                       value=value, limit=limit, unit=unit, message=message, at_s=at_s, definition=definition(check))
 
 
 def _span(check: Check, store: SignalStore) -> tuple[int, int]:
@@ -130,15 +135,34 @@ def _compare(value: float, limit: float | None, unit: str) -> tuple[bool, str, s
 # --- step responses ----------------------------------------------------------------------------------
 
 
+def _series(store: SignalStore, check: _Referenced) -> tuple[np.ndarray, np.ndarray]:
+    """The check's signal as it measures it: its ``filter`` median (step-response checks), or raw."""
+    t, v = store.series(canonical_ref(check.signal))
+    window = check.filter_ns() if isinstance(check, _Filtered) else 0
+    return (t, metrics.moving_median(t, v, window)) if window else (t, v)
+
+
+def definition(check: Check) -> str:
+    """How a step-response check reads its signal (``20ms centred median``: the centred moving median over
+    20 ms; ``raw samples``), as the report shows it beside the value."""
+    if not isinstance(check, _Filtered):
+        return ""
+    window = check.filter_ns()
+    return f"{format_ns(window)} centred median" if window else "raw samples"
+
+
 def _step(check: _Referenced, store: SignalStore, **kw) -> tuple[metrics.StepMetrics, int, int]:
     start, end = _span(check, store)
-    t, y = _windowed(store, check.signal, start, end)
+    ts, vs = _series(store, check)
+    inside = (ts >= start) & (ts <= end)
+    if not inside.any():
+        raise _Unevaluable(f"no samples of {check.signal} in the window {_span_text(start, end)}")
+    t, y = ts[inside], vs[inside]
     # The target is the reference's value at the window end: the setpoint the response should reach.
     target = check.target if check.target is not None else _at(store, check.ref, end)
-    try:
-        y0 = _at(store, check.signal, start)
-    except _Unevaluable:
-        y0 = float(y[0])  # the signal starts inside the window: its first sample is the initial value
+    before = np.searchsorted(ts, start, side="right") - 1
+    # The initial value: the (filtered) signal at the window start, or its first sample inside the window.
+    y0 = float(vs[before]) if before >= 0 else float(y[0])
     try:
         m = metrics.step_metrics(t / 1e9, y, target=target, initial=y0, t0=start / 1e9, **kw)
     except ValueError as exc:
@@ -166,10 +190,10 @@ def _settling_time(c: SettlingTime, store: SignalStore) -> CheckResult:
     limit = None if c.max is None else to_ns(c.max) / 1e9
     if math.isinf(m.settling_time):
         return _result(c, False, math.inf, _compare(0, limit, "s")[1], "s",
-                       f"never settled within {tol * 100:g} % of {fmt_num(m.target)} by the window end "
+                       f"never settled within {tol * 100:g} % of {fmt_num(m.target)} ({definition(c)}) by the window end "
                        f"{fmt_s(end / 1e9)} (last value {fmt_num(m.final)})")
     ok, lim, phrase = _compare(m.settling_time, limit, "s")
-    return _result(c, ok, m.settling_time, lim, "s", f"settling time ({tol * 100:g} %) {phrase}",
+    return _result(c, ok, m.settling_time, lim, "s", f"settling time ({tol * 100:g} % band, {definition(c)}) {phrase}",
                    at_s=start / 1e9 + m.settling_time)
 
 
@@ -178,13 +202,15 @@ def _overshoot(c: Overshoot, store: SignalStore) -> CheckResult:
     limit = None if c.max is None else 100 * to_fraction(c.max, "max")
     ok, lim, phrase = _compare(m.overshoot, limit, "%")
     return _result(c, ok, m.overshoot, lim, "%",
-                   f"overshoot {phrase} (peak {fmt_num(m.peak)} at {fmt_s(start / 1e9 + m.peak_time)}, "
+                   f"overshoot ({definition(c)}) {phrase} (peak {fmt_num(m.peak)} at {fmt_s(start / 1e9 + m.peak_time)}, "
                    f"target {fmt_num(m.target)})", at_s=start / 1e9 + m.peak_time)
 
 
 def _steady_state_error(c: SteadyStateError, store: SignalStore) -> CheckResult:
     m, start, end = _step(c, store)
-    t, y = _windowed(store, c.signal, start, end)
+    ts, vs = _series(store, c)
+    keep = (ts >= start) & (ts <= end)
+    t, y = ts[keep], vs[keep]
     avg = to_ns(c.average)
     final = float(np.mean(y[t >= t[-1] - avg])) if avg else float(y[-1])
     err = abs(final - m.target)
@@ -196,7 +222,7 @@ def _steady_state_error(c: SteadyStateError, store: SignalStore) -> CheckResult:
     ok, lim, phrase = _compare(value, limit, unit)
     of_step = " of the step" if relative else ""
     return _result(c, ok, value, lim, unit,
-                   f"steady-state error {phrase}{of_step} (final {fmt_num(final)}, target {fmt_num(m.target)})",
+                   f"steady-state error ({definition(c)}) {phrase}{of_step} (final {fmt_num(final)}, target {fmt_num(m.target)})",
                    at_s=end / 1e9)
 
 
@@ -302,10 +328,10 @@ def _latency(c: Latency, store: SignalStore) -> CheckResult:
 def _consistency(c: Nees | Nis, store: SignalStore) -> CheckResult:
     start, end = _span(c, store)
     try:
-        ok, value, limit, message = (evaluate_nees if isinstance(c, Nees) else evaluate_nis)(c, store, start, end)
+        ok, value, limit, message, pooled = (evaluate_nees if isinstance(c, Nees) else evaluate_nis)(c, store, start, end)
     except Unevaluable as exc:
         raise _Unevaluable(str(exc)) from None
-    return _result(c, ok, value, limit, "", message)
+    return msgspec.structs.replace(_result(c, ok, value, limit, "", message), pooled=pooled)
 
 
 _EVALUATORS: dict[type, Callable[..., CheckResult]] = {

@@ -88,6 +88,29 @@ def _settling(tt: np.ndarray, yn: np.ndarray, tolerance: float) -> float:
     return float(tt[k]) if k < tt.size else math.inf
 
 
+def moving_median(t: np.ndarray, y: np.ndarray, window: float) -> np.ndarray:
+    """The centred moving median of ``y`` over ``window`` (in ``t``'s unit): each sample replaced by the
+    median of the samples within ``window / 2`` of it, by the signal's median sample period (near the ends,
+    of those there are). Any run of fewer than half a window's samples (one noise sample, a burst) cannot
+    move it, and on a monotone stretch it is the signal itself, so a clean step's figures do not change.
+    A window shorter than three samples returns ``y`` unchanged."""
+    y = np.asarray(y, dtype=float)
+    t = np.asarray(t)
+    if y.size < 3 or window <= 0:
+        return y.copy()
+    dt = float(np.median(np.diff(t)))
+    half = int(window / 2 // dt) if dt > 0 else 0
+    if half < 1:
+        return y.copy()
+    width = 2 * half + 1
+    out = y.copy()
+    if y.size >= width:  # the interior: whole windows
+        out[half:y.size - half] = np.median(np.lib.stride_tricks.sliding_window_view(y, width), axis=1)
+    for k in (*range(min(half, y.size)), *range(max(half, y.size - half), y.size)):  # the ends: what there is
+        out[k] = np.median(y[max(0, k - half):k + half + 1])
+    return out
+
+
 def zoh(t_src: np.ndarray, v_src: np.ndarray, t_query: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Zero-order hold: the last source value at or before each query time.
 

@@ -16,6 +16,11 @@ Conventions, shared by every kind:
   ``latency.threshold``) are a bare number in the signal's unit, or ``"5%"`` relative to the step size
   (or, for ``within``, to the target).
 * ``max`` may be left out on a metric: the metric is then measured and reported, and always passes.
+* ``acceptance`` states what the check must show over many seeds (``hil run --seeds N``): see
+  hil.checks.acceptance; a ``metric`` rule's ``max`` is written as the check's own ``max``.
+* Step responses on a noisy signal (``settling_time``, ``overshoot``, ``steady_state_error``) are measured
+  on the signal's centred moving median over ``filter`` (default 20 ms; ``filter: none`` for the raw
+  samples): one noise sample, or any run of fewer than half the window's samples, cannot move them.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ import msgspec
 
 from hil.time.duration import Duration, to_ns
 
+from .acceptance import Acceptance
 from .values import AbsOrRel, Fraction, split_abs_rel, to_fraction
 
 
@@ -60,10 +66,17 @@ class _CheckBase(msgspec.Struct, tag_field="kind", forbid_unknown_fields=True, k
     name: str | None = None
     signal: str
     window: tuple[Duration, Duration] | None = None
+    #: What the check must show over many seeds (hil.checks.acceptance); a single run only mentions it.
+    acceptance: Acceptance | None = None
 
     def __post_init__(self) -> None:
         _check_ref(self.signal, "signal")
         self.window_ns()
+        if self.acceptance is not None and self.acceptance.max is not None:
+            try:
+                self.bound(self.acceptance.max)
+            except ValueError as exc:
+                raise ValueError(f"acceptance.max: {exc}") from None
         for name in self.__struct_fields__:  # a NaN limit would pass every comparison: refuse it here
             value = getattr(self, name)
             if isinstance(value, float) and not math.isfinite(value):
@@ -76,6 +89,12 @@ class _CheckBase(msgspec.Struct, tag_field="kind", forbid_unknown_fields=True, k
     def label(self) -> str:
         """The name shown in reports: the user's ``name`` or ``kind(signal)``."""
         return self.name or f"{self.kind}({self.signal})"
+
+    def bound(self, value: float | str) -> float:
+        """An upper limit written as this check's ``max`` (an acceptance rule's), in its result's unit."""
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"expected a number, got {value!r}")
+        return float(value)
 
     def signals(self) -> list[str]:
         """Every signal the check reads (what a run must record for it)."""
@@ -106,7 +125,44 @@ class _Referenced(_CheckBase, kw_only=True):
             _check_ref(self.ref, "ref")
 
 
-class RiseTime(_Referenced, tag="rise_time", kw_only=True):
+def _seconds(value: Duration) -> float:
+    ns = to_ns(value)
+    if ns < 0:
+        raise ValueError(f"must not be negative, got {value!r}")
+    return ns / 1e9
+
+
+class _Timed:
+    """Checks whose value is a time: a bound is a duration."""
+
+    def bound(self, value: float | str) -> float:
+        return _seconds(value)
+
+
+#: The default filter of step-response checks: a centred moving median over this window.
+DEFAULT_FILTER = "20ms"
+
+
+class _Filtered(_Referenced, kw_only=True):
+    """A step-response check measured on the signal's centred moving median over ``filter`` (``none``: raw)."""
+
+    filter: Duration = DEFAULT_FILTER
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.filter_ns()
+
+    def filter_ns(self) -> int:
+        """The median's window in ns (0: the raw samples)."""
+        if isinstance(self.filter, str) and self.filter.strip().lower() == "none":
+            return 0
+        try:
+            return _check_duration(self.filter, "filter")
+        except ValueError as exc:
+            raise ValueError(f"{exc} (or 'none' for the raw samples)") from None
+
+
+class RiseTime(_Timed, _Referenced, tag="rise_time", kw_only=True):
     """Time from ``rise_limits[0]`` to ``rise_limits[1]`` of the step (default 10 % -> 90 %)."""
 
     max: Duration | None = None
@@ -124,8 +180,9 @@ class RiseTime(_Referenced, tag="rise_time", kw_only=True):
         return to_fraction(self.rise_limits[0], "rise_limits"), to_fraction(self.rise_limits[1], "rise_limits")
 
 
-class SettlingTime(_Referenced, tag="settling_time", kw_only=True):
-    """Time from the window start until the signal stays within ``tolerance`` of the step (default 2 %)."""
+class SettlingTime(_Timed, _Filtered, tag="settling_time", kw_only=True):
+    """Time from the window start until the signal (its ``filter`` median) stays within ``tolerance`` of
+    the step (default 2 %)."""
 
     max: Duration | None = None
     tolerance: Fraction = 0.02
@@ -138,8 +195,8 @@ class SettlingTime(_Referenced, tag="settling_time", kw_only=True):
             _check_duration(self.max, "max")
 
 
-class Overshoot(_Referenced, tag="overshoot", kw_only=True):
-    """Peak beyond the target, as a percentage of the step size."""
+class Overshoot(_Filtered, tag="overshoot", kw_only=True):
+    """Peak (of the ``filter`` median) beyond the target, as a percentage of the step size."""
 
     max: Fraction | None = None
 
@@ -148,11 +205,15 @@ class Overshoot(_Referenced, tag="overshoot", kw_only=True):
         if self.max is not None and to_fraction(self.max, "max") < 0:
             raise ValueError(f"max: must not be negative, got {self.max!r}")
 
+    def bound(self, value: float | str) -> float:
+        return 100 * to_fraction(value, "max")
 
-class SteadyStateError(_Referenced, tag="steady_state_error", kw_only=True):
+
+class SteadyStateError(_Filtered, tag="steady_state_error", kw_only=True):
     """``|final - target|`` at the window end, absolute (``max: 0.1``) or relative to the step (``"2%"``).
 
-    ``average`` (a duration) averages the final value over the last part of the window, against noise.
+    The final value is the ``filter`` median's at the window end; ``average`` (a duration) averages it
+    over the last part of the window instead.
     """
 
     max: AbsOrRel | None = None
@@ -163,6 +224,14 @@ class SteadyStateError(_Referenced, tag="steady_state_error", kw_only=True):
         if self.max is not None and split_abs_rel(self.max, "max")[0] < 0:
             raise ValueError(f"max: must not be negative, got {self.max!r}")
         _check_duration(self.average, "average")
+
+    def bound(self, value: float | str) -> float:
+        amount, relative = split_abs_rel(value, "max")
+        mine = self.max is not None and split_abs_rel(self.max, "max")[1]
+        if relative != mine:
+            raise ValueError(f"the check's value is {'relative to the step' if mine else 'absolute'} (as its max), "
+                             f"so the bound must be too, got {value!r}")
+        return 100 * amount if relative else amount
 
 
 class Rmse(_Referenced, tag="rmse", kw_only=True):
@@ -193,8 +262,13 @@ class Bounds(_CheckBase, tag="bounds", kw_only=True):
         if self.min is not None and self.max is not None and self.min > self.max:
             raise ValueError(f"bounds: min {self.min} is above max {self.max}")
 
+    def bound(self, value: float | str) -> float:
+        if self.max is None:
+            raise ValueError("this check's value is the signal's minimum (it has no max): bound its pass rate instead")
+        return super().bound(value)
 
-class Within(_Referenced, tag="within", kw_only=True):
+
+class Within(_Timed, _Referenced, tag="within", kw_only=True):
     """Within ``tolerance`` of the reference by time ``by``; with ``hold`` (default), stays there until the
     window end (or the end of the run)."""
 
@@ -209,7 +283,7 @@ class Within(_Referenced, tag="within", kw_only=True):
         _check_duration(self.by, "by")
 
 
-class Latency(_CheckBase, tag="latency", kw_only=True):
+class Latency(_Timed, _CheckBase, tag="latency", kw_only=True):
     """Time from the first change of ``from`` in the window to the first sample of ``signal`` that has
     moved more than ``threshold`` from its value at that change. ``threshold`` is absolute, or ``"10%"``
     of the size of the change of ``from``."""
