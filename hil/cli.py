@@ -1,7 +1,8 @@
 """The ``hil`` command: run, sweep, validate, list, schema, replay, recover, report, calibrate, bus echo|hz, router,
 node run, fmu info.
 
-Exit codes: 0 passed, 1 a check failed, 2 invalid input, 3 a run-time fault.
+Exit codes: 0 passed, 1 a check failed, 2 invalid input, 3 a run-time fault, 5 an inconclusive verdict over
+seeds (``--seeds``: too few to decide an acceptance rule), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -61,10 +62,12 @@ def cmd_run(args) -> int:
     """``hil run``, watched: the run happens in a child process, so that a node that aborts, crashes in native
     code or calls ``os._exit`` (no handler sees those) still ends in exit 3 with the outputs written."""
     loaded = _load(args)
+    if args.seeds is not None:
+        return cmd_seeds(args, loaded)
     if loaded.sweep.params or loaded.sweep.seeds > 1:  # a sweep: its points one after another, here
         args.set = (args.set or []) + [f"{k}={v}" for k in ("seed", "clock", "layout")
                                        if (v := getattr(args, k)) is not None]
-        args.workers, args.scheduler, args.resume, args.runs, args.metric = 1, None, None, None, None
+        args.workers, args.scheduler, args.resume, args.runs, args.metric = args.workers or 1, args.scheduler, None, None, None
         return cmd_sweep(args)
     try:
         base_out = args.out or _default_out(loaded.scenario.name)
@@ -79,6 +82,57 @@ def cmd_run(args) -> int:
     if pid == 0:
         _run_child(args, loaded, base_out)
     return _watch_child(pid, loaded, base_out)
+
+
+def cmd_seeds(args, loaded) -> int:
+    """``hil run --seeds``: the scenario once a seed, on Dask as a sweep, one merged statistical report."""
+    import shlex
+
+    from hil.report.seeds import print_seeds_summary
+    from hil.scenario.loader import load
+    from hil.sweep.grid import parse_seeds
+    from hil.sweep.seeds import run_seeds
+
+    try:
+        seeds = parse_seeds(args.seeds)
+    except ValueError as exc:
+        print_error("error", str(exc))
+        return INVALID
+    if args.seed is not None:
+        print_error("error", "--seed and --seeds exclude each other (--seeds 5 runs seeds 1 to 5)")
+        return INVALID
+    if loaded.sweep.params or loaded.sweep.seeds > 1:
+        print_error("error", f"{args.scenario} is a sweep: its seeds are its sweep's (sweep.seeds); run it with hil sweep")
+        return INVALID
+    # The clock and layout as document values: every seed's run reads them from its document.
+    fixed = [f"{k}={v}" for k in ("clock", "layout") if (v := getattr(args, k)) is not None]
+    if fixed:
+        loaded = load(args.scenario, rig=args.rig, overrides=(args.set or []) + fixed)
+    base = ["hil", "run", args.scenario, *(["--rig", args.rig] if args.rig else []),
+            *(a for s in args.set or [] for a in ("--set", s)),
+            *(a for k in ("clock", "layout") if getattr(args, k) for a in (f"--{k}", getattr(args, k)))]
+
+    def command(seed: int) -> str:
+        return shlex.join([*base, "--seed", str(seed)])
+
+    try:
+        out_dir = args.out or _default_out(loaded.scenario.name + "-seeds")
+    except OSError as exc:
+        print_error("run-time fault", f"cannot create the output folder: {exc}")
+        return FAULT
+    try:
+        res = run_seeds(loaded, seeds, out_dir, command=command, workers=args.workers, scheduler=args.scheduler,
+                        console=console, progress=not args.quiet)
+    except KeyboardInterrupt:
+        print_error("interrupted", f"finished seeds are in {out_dir}")
+        return INTERRUPTED
+    for r in res.runs:
+        if r.exit_code in (INVALID, FAULT):
+            print_error(f"seed {r.seed}", r.error or "fault")
+    print_seeds_summary(res.verdicts, command, console=out)
+    out.print(f"{len(res.runs)} seeds {res.sweep.where} in {res.sweep.wall_s:.1f} s; report in "
+              f"{os.path.join(out_dir, 'report.md')}", markup=False, soft_wrap=True)
+    return res.exit_code
 
 
 def _run_child(args, loaded, base_out: str) -> None:
@@ -151,6 +205,10 @@ def _run_one(args, loaded, out_dir: str) -> int:
     out.print(f"{res.plan.scenario.name}: {res.sim_s:g} s simulated in {res.wall_s:.2f} s "
               f"({res.speed:.1f}x real time, {res.plan.clock}, {res.plan.layout}); outputs in {out_dir}",
               markup=False, soft_wrap=True)
+    from hil.runner.run import acceptance_note
+
+    if (note := acceptance_note(res.plan.scenario)) is not None:
+        console.print(note, markup=False, style="dim", soft_wrap=True)
     if res.stats and not args.quiet:
         worst_node = max(res.stats.items(), key=lambda kv: kv[1]["jitter_p99_us"])
         s = worst_node[1]
@@ -480,6 +538,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--clock", choices=["virtual", "realtime"])
     r.add_argument("--layout", choices=["inproc", "procs"])
     r.add_argument("--seed", type=int)
+    r.add_argument("--seeds", metavar="N|A-B|A,B,...", help="run once a seed (50: seeds 1 to 50; 1-50; 3,7,9) and "
+                                                          "judge each check over them (its acceptance rule); "
+                                                          "exit 5 if too few seeds to decide")
+    r.add_argument("--workers", type=int, help="with --seeds: worker processes of the local Dask cluster "
+                                                "(default: one per core; 1: in this process)")
+    r.add_argument("--scheduler", help="with --seeds: an existing Dask cluster (tcp://HOST:8786 or a scheduler file)")
     r.add_argument("--out", help="output folder (default runs/<name>-<time>)")
     r.add_argument("-q", "--quiet", action="store_true")
     r.set_defaults(fn=cmd_run)

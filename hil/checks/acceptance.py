@@ -17,8 +17,6 @@ the pooled Monte Carlo test instead (hil.checks.consistency), unless their own `
 
 from __future__ import annotations
 
-from typing import Literal
-
 import msgspec
 
 from .values import Fraction, to_fraction
@@ -31,12 +29,14 @@ class Acceptance(msgspec.Struct, forbid_unknown_fields=True, kw_only=True):
     """One rule: ``pass_rate``, or ``metric`` with ``max``; ``confidence`` of the interval (default 95 %)."""
 
     pass_rate: Fraction | None = None
-    metric: Literal["mean", "max", "p50", "p90", "p95", "p99"] | None = None
+    metric: str | None = None
     #: The bound on ``metric``, in the check's own syntax (its ``max``); read by the check (spec.py).
     max: float | str | None = None
     confidence: Fraction = 0.95
 
     def __post_init__(self) -> None:
+        if self.metric is not None and self.metric not in STATISTICS:
+            raise ValueError(f"metric: expected one of {', '.join(STATISTICS)}, got {self.metric!r}")
         if (self.pass_rate is None) == (self.metric is None):
             raise ValueError("give exactly one of 'pass_rate' (e.g. 0.95) or 'metric' (one of "
                              f"{', '.join(STATISTICS)}) with 'max'")

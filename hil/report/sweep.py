@@ -36,9 +36,12 @@ class SweptRun(Protocol):
     wall_s: float
 
 
-def point_name(params: dict[str, Any], replicate: int) -> str:
-    """``kp=0.5,ki=10#1``: the point's values by the last part of their path, and its seed's number."""
+def point_name(params: dict[str, Any], replicate: int | None) -> str:
+    """``kp=0.5,ki=10#1``: the point's values by the last part of their path, and its seed's number
+    (``replicate`` None: the combination alone, ``kp=0.5,ki=10``)."""
     values = ",".join(f"{k.rsplit('.', 1)[-1]}={v}" for k, v in params.items())
+    if replicate is None:
+        return values or "(no parameters)"
     return f"{values}#{replicate}" if values else f"#{replicate}"
 
 
@@ -127,6 +130,7 @@ def write_sweep_report(
     summary: dict[str, str],
     runs: Sequence[SweptRun],
     metric: str | None,
+    verdicts: dict[str, list] | None = None,
 ) -> Path:
     """Write ``out_dir/report.md``, ``out_dir/plots/*.png`` and ``out_dir/junit.xml`` (its suites named
     ``name[point]``); ``runs`` in point order."""
@@ -138,6 +142,13 @@ def write_sweep_report(
     lines += _table(["", ""], [[k, v] for k, v in summary.items()]) + [""]
     if names:
         lines += ["## Pass/fail matrix", ""] + pass_fail_matrix(runs) + [""]
+    if verdicts:
+        from .seeds import verdict_rows
+
+        lines += ["## Verdicts over seeds", "", "Each combination's checks over its seeds, by their acceptance "
+                  "rules (see `hil run --seeds`).", ""]
+        header, rows = verdict_rows([(combo, v) for combo, vs in verdicts.items() for v in vs])
+        lines += _table(header, rows) + [""]
     if metric and names:
         lines += [f"## {metric}", ""]
         for p in names:

@@ -229,6 +229,8 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
 
 #: Exit code of an interrupted run (Ctrl-C, SIGTERM), as a shell reports a process ended by SIGINT.
 INTERRUPTED = 130
+#: Exit code of a multi-seed verdict too close to call: too few seeds for an acceptance rule at its confidence.
+INCONCLUSIVE = 5
 
 
 def _os_error(exc: OSError, out_dir: str | None) -> str:
@@ -395,6 +397,17 @@ def finish_crashed(out_dir: str, why: str, *, file: str, base_dir: str) -> RunRe
     return result
 
 
+def acceptance_note(scn) -> str | None:
+    """What a single run says of the scenario's acceptance rules: they need many seeds, so it ignores them."""
+    named = [c.label() for c in scn.checks if c.acceptance is not None]
+    if scn.acceptance is None and not named:
+        return None
+    which = "the scenario's default rule" + (f" and the rules of {', '.join(map(repr, named))}" if named else "") \
+        if scn.acceptance is not None else f"the acceptance rules of {', '.join(map(repr, named))}"
+    return (f"This single run judges each check on its own; {which} apply over many seeds: "
+            f"hil run --seeds N.")
+
+
 def _write_error_log(out_dir: str | None, exc: BaseException | None, error: str | None) -> None:
     if out_dir is not None:
         with open(os.path.join(out_dir, "error.log"), "w") as f:
@@ -423,6 +436,8 @@ def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
         extra["Real-time statistics"] = "\n".join(rows)
     if result.devices or result.joins:
         extra["Devices"] = _devices_section(result)
+    if (note := acceptance_note(scn)) is not None:
+        extra["Acceptance over seeds"] = note
     props = {k: summary[k] for k in ("run", "seed", "clock", "layout")}
     if scn.outputs.junit:
         write_junit(os.path.join(result.out_dir, "junit.xml"), scn.name, result.results, result.wall_s, props,

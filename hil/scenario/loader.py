@@ -370,6 +370,9 @@ def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool) -> Loaded:
     except EventError as exc:
         raise v.error(str(exc), ["timeline", exc.index]) from None
 
+    if scn.acceptance is not None and scn.acceptance.metric is not None:
+        raise v.error("a scenario-wide acceptance states a pass rate (pass_rate: 0.95); a bound on a metric "
+                      "belongs to its check (checks[i].acceptance)", ["acceptance", "metric"])
     loaded.sweep = _sweep(v, scn, doc, file, raw, sweep)
 
     loaded.links = links

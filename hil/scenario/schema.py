@@ -11,6 +11,7 @@ from typing import Annotated, Any, Literal
 import msgspec
 
 from hil.bus.session import BusConfig
+from hil.checks.acceptance import Acceptance
 from hil.checks.spec import Check
 from hil.faults import Fault
 from hil.time.duration import Duration
@@ -161,6 +162,9 @@ class Scenario(_S, kw_only=True):
     signals: dict[str, Signal] = {}
     timeline: list[Event] = []
     checks: list[Check] = []
+    #: The default acceptance rule over many seeds of the checks without one of their own (a pass rate:
+    #: a metric's bound belongs to its check); without it a check must pass on every seed.
+    acceptance: Acceptance | None = None
     outputs: Outputs = msgspec.field(default_factory=Outputs)
     #: Parameter sweep (see :class:`Sweep`): ``{path: [values]}`` crossed, or the full form; one run a point.
     sweep: dict[str, Any] = {}

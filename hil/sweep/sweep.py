@@ -5,16 +5,19 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from rich.console import Console
 
+from hil.checks.montecarlo import SeedsVerdict
 from hil.runner.run import FAULT, INVALID, PASSED
 from hil.scenario.loader import Loaded
 from hil.sweep.cluster import Lost, open_executor
 from hil.sweep.grid import Point, expand
 from hil.sweep.manifest import Manifest, fingerprint
 from hil.sweep.point import PointResult, PointTask
+from hil.sweep.verdicts import exit_code, judge_runs
 
 
 @dataclass
@@ -28,6 +31,8 @@ class SweepResult:
     resumed: int = 0
     wall_s: float = 0.0
     where: str = ""
+    #: Parameter combination -> its checks' verdicts over its seeds (a sweep with ``seeds`` > 1).
+    verdicts: dict[str, list[SeedsVerdict]] = field(default_factory=dict)
 
     @property
     def ordered(self) -> list[PointResult]:
@@ -35,15 +40,28 @@ class SweepResult:
 
     @property
     def exit_code(self) -> int:
-        """The worst of the points' exit codes (a lost point counts as a fault)."""
+        """The worst of the points' exit codes (a lost point counts as a fault); with seeds per combination,
+        a fault first, then the statistical verdicts (FAIL 1, INCONCLUSIVE 5)."""
+        if self.verdicts:
+            return exit_code([v for vs in self.verdicts.values() for v in vs], self.ordered, len(self.lost))
         codes = [r.exit_code for r in self.results.values()] + [FAULT] * len(self.lost)
         return max(codes, default=PASSED)
 
 
-def _progress(console: Console, total: int, done: int):
+def group_by_params(runs: Sequence[PointResult]) -> dict[str, list[PointResult]]:
+    """The runs of each parameter combination (its name as the report shows it), in order."""
+    from hil.report.sweep import point_name
+
+    groups: dict[str, list[PointResult]] = {}
+    for r in runs:
+        groups.setdefault(point_name(r.params, None), []).append(r)
+    return groups
+
+
+def _progress(console: Console, total: int, done: int, label: str = "sweep"):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    bar = Progress(TextColumn("[bold]sweep"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[failed]}"),
+    bar = Progress(TextColumn(f"[bold]{label}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[failed]}"),
                    TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=console, transient=True)
     task = bar.add_task("sweep", total=total, completed=done, failed="")
     return bar, task
@@ -51,15 +69,19 @@ def _progress(console: Console, total: int, done: int):
 
 def run_sweep(loaded: Loaded, out_dir: str, *, workers: int | None = None, scheduler: str | None = None,
               runs: str | None = None, resume: bool = False, metric: str | None = None,
-              console: Console | None = None, progress: bool = True) -> SweepResult:
+              console: Console | None = None, progress: bool = True, points: list[Point] | None = None,
+              label: str = "sweep") -> SweepResult:
     """Run every point of ``loaded``'s sweep and write ``out_dir/report.md``, ``junit.xml`` and the manifest.
 
     ``runs``: where each point's run folder goes — a folder every worker can write (default
     ``out_dir/points``: this machine, or a shared file system) or an fsspec URL the folders are uploaded to.
     ``resume``: ``out_dir`` holds this sweep interrupted; its finished points are not run again.
+    ``points``: these points instead of the sweep's (``hil run --seeds``: one a seed, their report the
+    caller's); ``label`` names them in the progress line.
     """
     console = console or Console(stderr=True)
-    points = expand(loaded)
+    own = points is None
+    points = expand(loaded) if own else points
     fp = fingerprint(loaded.document, points)
     manifest = Manifest(out_dir)
     runs = runs or (manifest.runs() if resume else None) or os.path.join(out_dir, "points")
@@ -79,10 +101,10 @@ def run_sweep(loaded: Loaded, out_dir: str, *, workers: int | None = None, sched
     with open_executor(workers, scheduler) as executor:
         result.where = executor.description
         if progress:
-            console.print(f"sweep {loaded.scenario.name}: {len(points)} points ({len(todo)} to run) "
+            console.print(f"{label} {loaded.scenario.name}: {len(points)} points ({len(todo)} to run) "
                           f"{executor.description}; outputs in {out_dir}", style="dim", markup=False, soft_wrap=True)
             if console.is_terminal:
-                bar, task = _progress(console, len(points), result.resumed)
+                bar, task = _progress(console, len(points), result.resumed, label)
                 bar.start()
         try:
             for item in executor.run(todo, fp):
@@ -104,6 +126,10 @@ def run_sweep(loaded: Loaded, out_dir: str, *, workers: int | None = None, sched
             if bar is not None:
                 bar.stop()
     result.wall_s = time.perf_counter() - wall0
+    if not own:
+        return result
+    if loaded.sweep.seeds > 1:  # several seeds a combination: each combination's statistical verdicts
+        result.verdicts = {name: judge_runs(loaded, group) for name, group in group_by_params(result.ordered).items()}
     _write_report(loaded, result, metric or loaded.sweep.metric or next(
         (c.label() for c in loaded.scenario.checks), None), runs)
     return result
@@ -122,4 +148,4 @@ def _write_report(loaded: Loaded, result: SweepResult, metric: str | None, runs:
         **({"lost (resume to re-run)": ", ".join(str(x.task.point.index) for x in result.lost)} if result.lost else {}),
     }
     write_sweep_report(result.out_dir, name=loaded.scenario.name, title=f"hil sweep: {loaded.scenario.name}",
-                       summary=summary, runs=result.ordered, metric=metric)
+                       summary=summary, runs=result.ordered, metric=metric, verdicts=result.verdicts)
