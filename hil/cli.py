@@ -237,6 +237,11 @@ def cmd_sweep(args) -> int:
     print_sweep_summary([SweepRow(params={**r.params, "seed": r.seed}, passed=sum(c.passed for c in r.results),
                                   failed=sum(not c.passed for c in r.results), exit_code=r.exit_code,
                                   run_dir=r.run_dir) for r in res.ordered], console=out)
+    for combo, verdicts in res.verdicts.items():  # seeds per combination: each one's statistical verdict
+        from hil.checks.montecarlo import overall
+
+        out.print(f"{combo}: {overall(verdicts)} over its seeds (" + ", ".join(f"{v.name} {v.verdict}" for v in verdicts)
+                  + ")", markup=False, soft_wrap=True)
     out.print(f"{len(res.points)} points ({res.resumed} resumed, {len(res.lost)} lost) {res.where} in "
               f"{res.wall_s:.1f} s; report in {os.path.join(out_dir, 'report.md')}", markup=False, soft_wrap=True)
     return res.exit_code

@@ -48,6 +48,16 @@ timeline:
   - {at: 1.2s, set: {speed_ref: 20}}
   - {at: 2.2s, trajectory: {speed_ref: {to: 5, max_velocity: 40, max_acceleration: 200, max_jerk: 4000}}}
 
+# The limits, and why they hold on every seed (hil run --seeds 50: seeds 1-50 all pass, 2 workers):
+# - The PI loop settles each 10 rad/s step into its 5 % band (0.5 rad/s) in about 0.16 s (seeds 1-50: p95
+#   0.164 s, worst 0.170 s). 0.4 s is the requirement this slice demonstrates, 2.4x the worst seed's: room
+#   for a real motor's spread, not for a loop detuned by half.
+# - The measured speed carries about 0.11 rad/s of noise (encoder quantisation through the 2 ms filter),
+#   with rare samples 4-5 sigma out. The step checks therefore read the speed's 20 ms centred median (the
+#   checks' default `filter`), which no single sample moves: on the raw samples seed 5 "settles" 10->20 at
+#   0.856 s because of one sample out of the band at 2.055 s, and the last raw sample of seeds 29 and 32
+#   is more than 0.3 rad/s off (--set 'checks.settles 10->20 rad/s.filter=none' and so on shows it).
+# - Steady state within 0.3 rad/s (1.5 %) on that median: worst 0.063 rad/s over seeds 1-50.
 checks:
   - {name: settles 0->10 rad/s, kind: settling_time, signal: speed/speed, ref: timeline/speed_ref, window: [0.2s, 1.199s], tolerance: "5%", max: 0.4s}
   - {name: overshoot 0->10 rad/s, kind: overshoot, signal: speed/speed, ref: timeline/speed_ref, window: [0.2s, 1.199s], max: "15%"}

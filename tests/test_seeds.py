@@ -263,3 +263,20 @@ def test_default_scenario_passes_on_ten_seeds(tmp_path):
                    "--out", tmp_path / "o", timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "PASS over 10 seeds: 6 PASS of 6 checks" in proc.stdout
+
+
+def test_sweep_with_seeds_judges_each_combination_and_names_its_worst_seed(noisy, tmp_path):
+    path = tmp_path / "sweep.yaml"
+    path.write_text(noisy.read_text() + "sweep:\n  params: {rig.nodes.pid.params.kp: [1.0, 4.0]}\n  seeds: 3\n")
+    out = tmp_path / "o"
+    proc = hil_cli("sweep", path, "--workers", "1", "--out", out, "-q")
+    assert proc.returncode == 1, proc.stderr  # kp 1 fails on every seed
+    assert "kp=1.0: FAIL over its seeds" in proc.stdout and "kp=4.0: PASS over its seeds" in proc.stdout
+    report = (out / "report.md").read_text()
+    command = re.search(r"- kp=1\.0 `tracks` \*\*FAIL\*\*.*alone: `([^`]+)`", report).group(1)
+    args = shlex.split(command)
+    seed = int(args[args.index("--seed") + 1])
+    alone = tmp_path / "alone"
+    assert hil_cli(*args[1:], "--out", alone, "-q").returncode == 1
+    digests = {r["point"]["seed"]: r["digest"] for r in map(json.loads, (out / "points.jsonl").read_text().splitlines())}
+    assert _digest(alone / "recording.mcap") == digests[seed]

@@ -88,7 +88,7 @@ def write_seeds_report(
               "are judged by the pooled Monte Carlo test.", ""]
     lines += ["### Details", ""]
     for v in verdicts:
-        how = f" Measured {v.definition}." if v.definition else ""
+        how = f" Measured on the {v.definition}." if v.definition else ""
         lines += [f"- **{v.verdict}** `{v.name}` — {v.rule}: {v.statistic}.{how} Worst seed {v.worst_seed} "
                   f"({fmt_value(v.worst_value, v.unit)}), alone: `{command(v.worst_seed)}`"]
     lines += [""] + [f"- {n}" for n in notes] + ([""] if notes else [])

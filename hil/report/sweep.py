@@ -131,6 +131,7 @@ def write_sweep_report(
     runs: Sequence[SweptRun],
     metric: str | None,
     verdicts: dict[str, list] | None = None,
+    command: Any = None,
 ) -> Path:
     """Write ``out_dir/report.md``, ``out_dir/plots/*.png`` and ``out_dir/junit.xml`` (its suites named
     ``name[point]``); ``runs`` in point order."""
@@ -149,6 +150,13 @@ def write_sweep_report(
                   "rules (see `hil run --seeds`).", ""]
         header, rows = verdict_rows([(combo, v) for combo, vs in verdicts.items() for v in vs])
         lines += _table(header, rows) + [""]
+        params = {point_name(r.params, None): r.params for r in runs}
+        for combo, vs in verdicts.items():
+            for v in vs:
+                alone = f", alone: `{command(params[combo], v.worst_seed)}`" if command else ""
+                lines.append(f"- {combo} `{v.name}` **{v.verdict}** — {v.rule}: {v.statistic}; worst seed "
+                             f"{v.worst_seed}{alone}")
+        lines += [""]
     if metric and names:
         lines += [f"## {metric}", ""]
         for p in names:

@@ -148,4 +148,16 @@ def _write_report(loaded: Loaded, result: SweepResult, metric: str | None, runs:
         **({"lost (resume to re-run)": ", ".join(str(x.task.point.index) for x in result.lost)} if result.lost else {}),
     }
     write_sweep_report(result.out_dir, name=loaded.scenario.name, title=f"hil sweep: {loaded.scenario.name}",
-                       summary=summary, runs=result.ordered, metric=metric, verdicts=result.verdicts)
+                       summary=summary, runs=result.ordered, metric=metric, verdicts=result.verdicts,
+                       command=lambda params, seed: alone_command(loaded.file, params, seed))
+
+
+def alone_command(file: str, params: dict, seed: int) -> str:
+    """The command that runs one point of a sweep alone (the sweep switched off, its values set): the same
+    recording as the point's. Overrides given to the sweep itself are not known here: add them."""
+    import shlex
+
+    args = ["hil", "run", file, "--set", "sweep={}"]
+    for path, value in params.items():
+        args += ["--set", f"{path}={value}"]
+    return shlex.join([*args, "--seed", str(seed)])
