@@ -280,3 +280,21 @@ def test_sweep_with_seeds_judges_each_combination_and_names_its_worst_seed(noisy
     assert hil_cli(*args[1:], "--out", alone, "-q").returncode == 1
     digests = {r["point"]["seed"]: r["digest"] for r in map(json.loads, (out / "points.jsonl").read_text().splitlines())}
     assert _digest(alone / "recording.mcap") == digests[seed]
+
+
+def test_pooled_nees_judges_a_slightly_over_conservative_filter_on_ten_runs():
+    """Errors 7 % smaller than the filter's covariance: most runs of 500 estimates pass alone, the NEES
+    averaged over ten runs (5000 estimates, 10000 degrees of freedom) does not."""
+    from tests.test_checks import NEES, _estimates
+
+    check = msgspec.convert(NEES, Check)
+    seeds = list(range(1, 11))
+    results = [evaluate([check], ArrayStore(_estimates(500, 0.93, seed=s)))[0] for s in seeds]
+    assert all(r.pooled is not None and r.pooled.dof == pytest.approx(2 * r.pooled.independent) for r in results)
+    assert sum(r.passed for r in results) >= 7
+    v = judge(check, seeds, results)
+    assert v.verdict == FAIL and v.rule.startswith("pooled NEES: averaged over the 10 runs")
+    inside, mean, lo, hi = pooled_test([r.pooled for r in results], 0.95)
+    assert not inside and mean < lo and f"below [{lo:.6g}, {hi:.6g}]" in v.statistic
+    consistent = [evaluate([check], ArrayStore(_estimates(500, 1.0, seed=s)))[0] for s in seeds]
+    assert judge(check, seeds, consistent).verdict == PASS
