@@ -64,7 +64,7 @@ def test_report_writes_markdown_and_plots_deterministically(tmp_path):
     text = a.read_text()
     assert text == b.read_text()
     assert "**Result: FAILED** — 2 of 5 checks failed." in text
-    assert "| settling_time(plant/speed) | plant/speed | 0.392 s | <= 1.000 s | PASS |" in text
+    assert "| settling_time(plant/speed) | plant/speed | 0.392 s (20ms centred median) | <= 1.000 s | PASS |" in text
     assert "## Faults" in text and "plant/missing.value: not plotted" in text
     pngs = sorted(p.name for p in (tmp_path / "a" / "plots").iterdir())
     assert pngs == ["plant_speed.value.png", "timeline_speed_ref.value.png"]

@@ -64,7 +64,8 @@ def write_report(
     lines += ["", "## Checks", ""]
     if results:
         lines += _table(["Check", "Signal", "Value", "Limit", "Result"],
-                        [[r.name, r.signal, fmt_value(r.value, r.unit), r.limit, _verdict(r)] for r in results])
+                        [[r.name, r.signal, fmt_value(r.value, r.unit) + (f" ({r.definition})" if r.definition else ""),
+                          r.limit, _verdict(r)] for r in results])
         lines += ["", "### Details", ""]
         lines += [f"- {_verdict(r)} `{r.name}`: {r.message}" for r in results]
     else:
