@@ -50,7 +50,7 @@ class CheckResult(msgspec.Struct, kw_only=True):
     at_s: float | None = None  # run time of the deciding sample, when there is one (for plots)
     #: False when the run broke before its end: the check is neither passed nor failed on its merits.
     evaluable: bool = True
-    #: How the value was measured, when a check has a choice ("on the 20ms centred moving median").
+    #: How the value was measured, when a check has a choice ("20ms centred median", "raw samples").
     definition: str = ""
     #: A consistency check's sums, which a multi-seed verdict pools over runs (hil.checks.consistency).
     pooled: Pooled | None = None
