@@ -5,6 +5,8 @@ In a rig::
     x3d: {mavlink: emulated}                   # the emulated X3D (node type mavlink.x3d): loopback UDP, or memory
     x3d: {mavlink: "udpin:0.0.0.0:14540"}      # a real autopilot: udpin:, udpout:, tcp:, tcpin:, serial:
     x3d: {mavlink: "serial:/dev/ttyACM0:921600", options: {signing_key: "..."}}
+    sim: {mavlink: emulated, serve: "serial:/dev/pts/3:921600"}   # the emulated X3D on a serial line
+
 
 An emulated device is a pair of loopback UDP ports (vehicle, driver), from ``options.vehicle_port`` and
 ``options.driver_port`` or chosen by the operating system when the run is planned (free ports, so that
@@ -39,6 +41,17 @@ class MavlinkConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     mavlink: str
     #: ``signing_key``, ``vehicle_port``/``driver_port`` (emulated), ``baud``, ``source_port`` (udpout).
     options: dict[str, Any] = {}
+    #: Emulated only: the link the emulated vehicle listens on instead of its loopback UDP pair, a connection
+    #: string like a real autopilot's (``serial:/dev/pts/3:921600``, ``tcpin:127.0.0.1:5760``). Its driver is
+    #: then a device of its own on the other end (``serial:/dev/pts/4:921600``), as with real hardware. Real
+    #: time only.
+    serve: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.serve is not None and self.mavlink != "emulated":
+            raise ValueError("serve is for an emulated vehicle (mavlink: emulated); a real one is its connection")
+        if self.serve is not None and not self.serve.strip():
+            raise ValueError("serve needs a connection string, e.g. serial:/dev/pts/3:921600")
 
 
 def emulated_ports(options: dict[str, Any] | None = None, *, choose: bool = True) -> tuple[int, int]:
@@ -81,7 +94,9 @@ class MavlinkLink(MavExchange):
     def open(self) -> None:
         s = self.settings
         try:
-            if self.emulated:
+            if self.emulated and s.get("serve"):
+                self._open_served(s["serve"])
+            elif self.emulated:
                 vport, dport = s["vehicle_port"], s["driver_port"]
                 mine, peer = (dport, vport) if self.role == "driver" else (vport, dport)
                 self.transport = UdpTransport(("127.0.0.1", mine), ("127.0.0.1", peer), learn_peer=False)
@@ -99,6 +114,17 @@ class MavlinkLink(MavExchange):
                                            options=self.options)
         except LinkError as exc:
             raise NodeError(f"cannot open MAVLink device {self.device!r}: {exc}") from None
+
+    def _open_served(self, serve: str) -> None:
+        """The emulated vehicle on a link of its own (``serve``): a serial line, a TCP port."""
+        if self.role == "driver":
+            raise NodeError(f"MAVLink device {self.device!r} is an emulated vehicle served on {serve}: a driver "
+                            "connects to the other end of that link as to real hardware (a device of its own, e.g. "
+                            "mavlink: \"serial:/dev/pts/4:921600\")")
+        if self.virtual:
+            raise NodeError(f"MAVLink device {self.device!r} is served on {serve}, where a client runs on the wall "
+                            "clock: run it with --clock realtime")
+        self.transport = open_link(serve, baud=int(self.options.get("baud", self.baud)), options=self.options)
 
     def sync(self, others_sent: int, timeout_s: float, t_ns: int | None = None) -> None:
         if not self._joined:
@@ -140,6 +166,8 @@ class MavlinkDevice(DeviceKind):
         options = dict(config.options)
         if config.mavlink != "emulated":
             return {"connection": config.mavlink, "options": options}
+        if config.serve is not None:
+            return {"connection": None, "serve": config.serve, "options": options}
         vport, dport = emulated_ports(options, choose=not run.validating)
         return {"connection": None, "vehicle_port": vport, "driver_port": dport, "options": options}
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import errno
 import ipaddress
+import os
 import select
 import socket
 import time
@@ -244,6 +245,12 @@ class TcpTransport(Transport):
 
 
 class SerialTransport(Transport):
+    """A serial line (a USB autopilot, a telemetry radio, a pseudo-terminal) through pyserial: raw mode (no
+    echo, no line discipline, 8N1, no flow control), the baud rate set, opened exclusively (a second program on
+    the same port would take half its bytes). Reads return whatever the line holds, never blocking: MAVLink's
+    framing across reads is pymavlink's (a byte stream, :attr:`datagram` False). A line that goes away (the
+    adapter unplugged, the other end of a pty closed) raises :class:`LinkError` naming the device."""
+
     datagram = False
 
     def __init__(self, device: str, baud: int, **kwargs: Any):
@@ -251,33 +258,55 @@ class SerialTransport(Transport):
             import serial  # pyserial
         except ImportError:
             raise LinkError("serial links need pyserial: pip install pyserial") from None
+        self.device = device
         try:
+            # pyserial puts the tty in raw mode (termios: ICANON, ECHO, ISIG, OPOST, IXON ... off; CS8, CLOCAL)
             self.port = serial.Serial(device, baudrate=baud, timeout=0, write_timeout=kwargs.pop("write_timeout", 2.0),
-                                      **kwargs)
+                                      exclusive=True, **kwargs)
         except (serial.SerialException, OSError, ValueError) as exc:
             raise LinkError(f"cannot open serial port {device} at {baud} baud: {exc}") from None
+        self._fd = self.port.fileno()
+        self._poll = select.poll()
+        self._poll.register(self._fd, select.POLLIN | select.POLLPRI | select.POLLHUP | select.POLLERR)
         self.description = f"serial {device} at {baud} baud"
 
     def fileno(self) -> int:
-        return self.port.fileno()
+        return self._fd
+
+    def _gone(self, why: str) -> LinkError:
+        return LinkError(f"serial device {self.device} is gone ({why}: unplugged, or the other end of the line "
+                         "closed)")
 
     def send(self, buf: bytes) -> bool:
         try:
-            n = self.port.write(buf)
+            n = self.port.write(buf)  # loops over partial writes until write_timeout
         except Exception as exc:
-            raise LinkError(f"serial write failed: {exc}") from None
+            if getattr(exc, "errno", None) == errno.EIO or "Input/output error" in str(exc):
+                raise self._gone("write: input/output error") from None
+            raise LinkError(f"serial write to {self.device} failed: {exc}") from None
         if n != len(buf):
-            raise LinkError(f"serial write wrote {n} of {len(buf)} bytes")
+            raise LinkError(f"serial write to {self.device} wrote {n} of {len(buf)} bytes")
         return True
 
     def recv(self) -> tuple[bytes, Addr | None] | None:
-        n = self.port.in_waiting
-        if not n:
+        # A raw tty with VMIN=VTIME=0 reads 0 bytes both when it is empty and when it hung up: poll tells them apart.
+        if not self._poll.poll(0):
             return None
-        return self.port.read(n), None
+        try:
+            data = os.read(self._fd, 65536)  # non-blocking (pyserial opens the port O_NONBLOCK)
+        except (BlockingIOError, InterruptedError):
+            return None
+        except OSError as exc:
+            raise self._gone(f"read: {exc.strerror or exc}") from None
+        if not data:  # readable (or hung up) with nothing to read
+            raise self._gone("hung up")
+        return data, None
 
     def close(self) -> None:
-        self.port.close()
+        try:
+            self.port.close()
+        except Exception:  # a vanished device may refuse even that
+            pass
 
 
 def open_link(connection: str, *, baud: int = 57600, options: dict[str, Any] | None = None) -> Transport:

@@ -1,7 +1,8 @@
 """``mavlink.x3d``: the X3D quadrotor FMU behind a MAVLink endpoint that behaves like a PX4 autopilot.
 
 It speaks MAVLink 2 over UDP on 127.0.0.1 (ports from :func:`drivers.mavlink.device.emulated_ports`; in memory
-when its driver runs in the same process in virtual time, see :mod:`drivers.mavlink.device`):
+when its driver runs in the same process in virtual time, see :mod:`drivers.mavlink.device`; on a serial line
+or a TCP port of its own when the device says ``serve:``, in real time):
 HEARTBEAT as MAV_TYPE_QUADROTOR / MAV_AUTOPILOT_PX4 with PX4 custom modes, AUTOPILOT_VERSION, the
 parameter protocol over a small real parameter set with PX4's types and bytewise encoding
 (:mod:`drivers.mavlink.params`, :data:`drivers.mavlink.autopilot.DEFAULT_PARAMS`), COMMAND_LONG/COMMAND_INT
@@ -243,6 +244,12 @@ class EmulatedX3D(Node):
 
     # -- the step ------------------------------------------------------------------------------------
     def step(self, t_ns: int) -> None:
+        try:
+            self._step(t_ns)
+        except LinkError as exc:  # its own link went away (a serial line unplugged): said so, not a traceback
+            raise NodeError(f"{self.name}: MAVLink link of device {self.params.device!r} failed: {exc}") from None
+
+    def _step(self, t_ns: int) -> None:
         if self.last_t is not None and t_ns > self.last_t:
             self.input_block.set(self.cmd)
             self.fmu.do_step(self.last_t / 1e9, (t_ns - self.last_t) / 1e9)
