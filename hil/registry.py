@@ -28,6 +28,7 @@ NODE_TYPES: dict[str, tuple[str, str]] = {
     "can.motor_encoder": ("hil.drivers.can.motor_encoder", "MotorEncoder"),
     "can.wheel_encoders": ("hil.drivers.can.wheel_encoders", "WheelEncoders"),
     "can.force_sensor": ("hil.drivers.can.force_sensor", "ForceSensor"),
+    "can.slcan_adapter": ("hil.drivers.can.slcan_adapter", "SlcanAdapter"),
     "encoder.speed": ("hil.estimation.encoder", "EncoderSpeed"),
     "odometry.wheels": ("hil.estimation.odometry", "WheelOdometer"),
     "odometry.gyro_baseline": ("hil.estimation.odometry", "GyroBaseline"),

@@ -123,6 +123,8 @@ class CanDevice(DeviceKind):
     def resolve(self, device: str, config: CanConfig, run: RunInfo) -> dict[str, Any]:
         options = dict(config.options)
         if config.can != "emulated":
+            if config.can == "slcan":  # hil reads the bus without waiting: python-can's default 1 ms read timeout
+                options.setdefault("timeout", 0)  # would hold every empty read of a real-time step that long
             if config.data_bitrate is not None:
                 options.setdefault("data_bitrate", config.data_bitrate)
             return {"interface": config.can, "channel": config.channel, "bitrate": config.bitrate, "fd": config.fd,
