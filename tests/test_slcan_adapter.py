@@ -15,9 +15,12 @@ import tty
 import can
 import pytest
 
+from hil.devices import read_counters
 from hil.drivers.can.slcan_adapter import SlcanAdapter, sja1000_bitrate
 from hil.node import NodeError
 from hil.testing import Harness
+from tests.conftest import ROOT, hil_cli, real_time_run
+from tests.motor_loop import check_motor_loop, loop_closed
 from tests.ptys import PtyPair
 
 RUN = 0
@@ -287,3 +290,35 @@ def test_the_adapter_refuses_virtual_time_and_a_missing_line(tmp_path):
     node = SlcanAdapter("adapter", SlcanAdapter.Params(device="bus", serve=str(tmp_path / "file")))
     with pytest.raises(NodeError, match="is not a terminal"):
         Harness(node, devices={"bus": {"can": "emulated"}}, sync=False).start()
+
+
+def test_motor_speed_loop_closes_through_python_can_slcan_and_the_emulated_adapter(tmp_path):
+    """scenarios/can/motor_speed_slcan.yaml in real time with the real ``hil run``: hil's CAN bridge on python-can's
+    ``slcan`` interface, one tty, the emulated adapter, the emulated motor ECU behind it.
+
+    What must hold whatever the machine's load: no fault; every protocol counter clean (no command refused,
+    unknown or malformed, no overrun); every EncoderFeedback frame reaches the bridge, in order (its rolling
+    counter never skips); commands and feedback are conserved end to end; and the loop is closed: the motor's
+    true speed follows the reference up (10 -> 20 rad/s) and down (-> 5 rad/s) on average, below the open
+    loop's 29 rad/s (tests/motor_loop.py), in one of two runs (a burst of load can starve one). The scenario's own timing checks (settling, overshoot:
+    motor_speed_pid's) are reported, not required: on this 2-core machine shared by other jobs they fail most
+    runs (measured in docs/guide.md, real hardware)."""
+    def attempt(i):
+        out = tmp_path / f"run{i}"
+        with PtyPair() as pair:
+            res = hil_cli("run", ROOT / "scenarios/can/motor_speed_slcan.yaml", "--out", out, "-q",
+                          "--set", f"rig.nodes.adapter.params.serve={pair.a}",
+                          "--set", f"rig.devices.can0.channel={pair.b}@115200", timeout=120)
+        assert res.returncode in (0, 1), res.stdout + res.stderr
+        counters = read_counters(str(out))
+        adapter = counters["slcan.adapter"]["counters"]
+        clean = ("unknown", "malformed", "refused", "overrun", "bitrate_mismatch", "send_errors")
+        assert {k: adapter[k] for k in clean} == dict.fromkeys(clean, 0), adapter
+        at10, at20, at5 = check_motor_loop(out, "can0.bridge", "motor_bus.motor")
+        motor, bridge = counters["motor_bus.motor"]["counters"], counters["can0.bridge"]["counters"]
+        assert adapter["frames_to_bus"] == motor["received"] and adapter["frames_to_host"] >= bridge["received"]
+        print(f"motor_speed_slcan: checks {'PASSED' if res.returncode == 0 else 'FAILED'}; motor speed "
+              f"{at10:.2f} / {at20:.2f} / {at5:.2f} rad/s (refs 10 / 20 / 5); the ECU sent {motor['sent']} frames")
+        return at10, at20, at5
+
+    assert loop_closed(*real_time_run(attempt, lambda r: loop_closed(*r)))

@@ -30,7 +30,8 @@ gets through, as on a real bus, where the controller only sees errors: the statu
 buffer; beyond it they are dropped, counted (``overrun``) and flagged (data overrun).
 
 Real time only (its client runs on the wall clock). Counters go on ``stats`` (a Record) with the CAN side's
-bus counters; a tty that hangs up (its other end closed) ends the run with an error naming the device.
+bus counters, and at the end into ``devices/slcan.<node>.json`` (the report's device table); a tty that
+hangs up (its other end closed) ends the run with an error naming the device.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ from typing import Any
 import can
 
 from hil.bus.schemas import Record
+from hil.devices import counters_path, write_counters
 from hil.drivers.can.port import CanPort
 from hil.node import Node, NodeError, Params
 from hil.time import Duration
@@ -219,6 +221,9 @@ class SlcanAdapter(Node):
         if self.line is not None:
             self.line.close()
             self.line = None
+        path = counters_path(self, "slcan")  # the report's device table: the adapter's protocol counters
+        if path is not None:
+            write_counters(path, self.stats)
 
     # -- host -> adapter ---------------------------------------------------------------------------
     def _commands(self, data: bytes, t_ns: int) -> None:
