@@ -292,3 +292,36 @@ def test_mavsdk_flies_the_emulated_x3d_over_a_pty(pair, tmp_path):
         code, output = veh.stop()
     assert pos.relative_altitude_m > 1.4
     assert code == 130, output  # ended by us (SIGTERM), not a fault
+
+
+def _hover(out, *extra):
+    return hil_cli("run", ROOT / "scenarios/x3d_hover.yaml", "--out", out, "-q", "--set", "duration=3s",
+                   "--set", "checks=[]", *extra, timeout=180)
+
+
+def test_virtual_time_over_a_serial_line_is_bit_identical_to_udp_and_across_layouts(tmp_path):
+    """Both ends of one device on a tty pair (``serve`` and ``connect``): the exchange counts frames on the byte
+    stream, so x3d_hover's recording through the kernel's ttys is the one it makes over UDP (in memory, inproc),
+    byte for byte, in one process and with the vehicle and its driver in processes of their own."""
+    res = _hover(tmp_path / "udp")
+    assert res.returncode == 0, res.stdout + res.stderr
+    for layout in ("inproc", "procs"):
+        with PtyPair() as pair:
+            line = f'{{mavlink: emulated, serve: "serial:{pair.a}:{BAUD}", connect: "serial:{pair.b}:{BAUD}"}}'
+            res = _hover(tmp_path / layout, "--layout", layout, "--set", f"rig.devices.x3d={line}")
+        assert res.returncode == 0, res.stdout + res.stderr
+        assert (tmp_path / layout / "recording.mcap").read_bytes() == (tmp_path / "udp/recording.mcap").read_bytes(), \
+            layout
+    samples = read_samples(str(tmp_path / "procs/recording.mcap"), keep=lambda t: t == "x3d/z_enu")
+    assert json.loads(samples["x3d/z_enu"][-1][2])["value"] > 0.9  # it flew (took off to 1 m)
+
+
+def test_a_served_vehicle_names_what_is_missing(pair, tmp_path):
+    served = f'{{mavlink: emulated, serve: "serial:{pair.a}:{BAUD}"}}'
+    res = _hover(tmp_path / "v", "--set", f"rig.devices.x3d={served}")
+    assert res.returncode == 3 and "give the driver's end as connect" in res.stderr, res.stderr
+    res = _hover(tmp_path / "r", "--clock", "realtime", "--set", f"rig.devices.x3d={served}")
+    assert res.returncode == 3 and "a driver connects to the other end of that link" in res.stderr, res.stderr
+    res = hil_cli("validate", ROOT / "scenarios/x3d_hover.yaml", "--set",
+                  f'rig.devices.x3d={{mavlink: "udpin:127.0.0.1:0", serve: "serial:{pair.a}"}}')
+    assert res.returncode == 2 and "serve is for an emulated vehicle" in res.stderr + res.stdout

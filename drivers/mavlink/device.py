@@ -6,6 +6,7 @@ In a rig::
     x3d: {mavlink: "udpin:0.0.0.0:14540"}      # a real autopilot: udpin:, udpout:, tcp:, tcpin:, serial:
     x3d: {mavlink: "serial:/dev/ttyACM0:921600", options: {signing_key: "..."}}
     sim: {mavlink: emulated, serve: "serial:/dev/pts/3:921600"}   # the emulated X3D on a serial line
+    x3d: {mavlink: emulated, serve: "serial:/dev/pts/3:921600", connect: "serial:/dev/pts/4:921600"}  # both ends
 
 
 An emulated device is a pair of loopback UDP ports (vehicle, driver), from ``options.vehicle_port`` and
@@ -46,12 +47,21 @@ class MavlinkConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     #: then a device of its own on the other end (``serial:/dev/pts/4:921600``), as with real hardware. Real
     #: time only.
     serve: str | None = None
+    #: With ``serve``: the other end of that link, where a driver on this same device connects
+    #: (``serial:/dev/pts/4:921600``). Both ends in one device run in virtual time too: the exchange counts
+    #: the frames on the line, deterministically.
+    connect: str | None = None
 
     def __post_init__(self) -> None:
         if self.serve is not None and self.mavlink != "emulated":
             raise ValueError("serve is for an emulated vehicle (mavlink: emulated); a real one is its connection")
-        if self.serve is not None and not self.serve.strip():
-            raise ValueError("serve needs a connection string, e.g. serial:/dev/pts/3:921600")
+        for name in ("serve", "connect"):
+            value = getattr(self, name)
+            if value is not None and not value.strip():
+                raise ValueError(f"{name} needs a connection string, e.g. serial:/dev/pts/3:921600")
+        if self.connect is not None and self.serve is None:
+            raise ValueError("connect is the other end of serve: give serve too (or make the device that "
+                             "connection: mavlink: \"serial:...\")")
 
 
 def emulated_ports(options: dict[str, Any] | None = None, *, choose: bool = True) -> tuple[int, int]:
@@ -116,15 +126,18 @@ class MavlinkLink(MavExchange):
             raise NodeError(f"cannot open MAVLink device {self.device!r}: {exc}") from None
 
     def _open_served(self, serve: str) -> None:
-        """The emulated vehicle on a link of its own (``serve``): a serial line, a TCP port."""
-        if self.role == "driver":
+        """The emulated vehicle on a link of its own (``serve``: a serial line, a TCP port), and the driver on its
+        other end (``connect``)."""
+        connect = self.settings.get("connect")
+        if self.role == "driver" and connect is None:
             raise NodeError(f"MAVLink device {self.device!r} is an emulated vehicle served on {serve}: a driver "
-                            "connects to the other end of that link as to real hardware (a device of its own, e.g. "
-                            "mavlink: \"serial:/dev/pts/4:921600\")")
-        if self.virtual:
+                            "connects to the other end of that link, given as the device's connect (or as a device "
+                            "of its own, e.g. mavlink: \"serial:/dev/pts/4:921600\")")
+        if self.virtual and connect is None:
             raise NodeError(f"MAVLink device {self.device!r} is served on {serve}, where a client runs on the wall "
-                            "clock: run it with --clock realtime")
-        self.transport = open_link(serve, baud=int(self.options.get("baud", self.baud)), options=self.options)
+                            "clock: run it with --clock realtime (or give the driver's end as connect)")
+        link = serve if self.role == "vehicle" else connect
+        self.transport = open_link(link, baud=int(self.options.get("baud", self.baud)), options=self.options)
 
     def sync(self, others_sent: int, timeout_s: float, t_ns: int | None = None) -> None:
         if not self._joined:
@@ -167,7 +180,7 @@ class MavlinkDevice(DeviceKind):
         if config.mavlink != "emulated":
             return {"connection": config.mavlink, "options": options}
         if config.serve is not None:
-            return {"connection": None, "serve": config.serve, "options": options}
+            return {"connection": None, "serve": config.serve, "connect": config.connect, "options": options}
         vport, dport = emulated_ports(options, choose=not run.validating)
         return {"connection": None, "vehicle_port": vport, "driver_port": dport, "options": options}
 

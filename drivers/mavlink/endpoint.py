@@ -9,7 +9,8 @@ In virtual time the :class:`MavExchange` makes the exchange deterministic: every
 sends counts in ``sent``; before each step the framework tells it how many the other side had sent, and
 :meth:`MavEndpoint.receive_exact` waits for exactly that many (in arrival order; one sender per link, and
 loopback UDP keeps a sender's order, as the in-process ``MemoryTransport`` does), leaving anything sent at the
-current step for the next.
+current step for the next. On a byte stream (a serial line) it counts whole frames instead of reads: each
+send is one frame, and the bytes of frames beyond the count wait in pymavlink's buffer for the next step.
 """
 
 from __future__ import annotations
@@ -126,6 +127,46 @@ class MavEndpoint:
             except Exception:  # robust parsing should never raise; a broken frame is counted, never fatal
                 msgs = []
                 c["bad_length"] += 1
+        self._account(msgs, bad0, rej0)
+        if datagram and m is None and mav.buf_len() > 0:
+            # a datagram ended inside a frame: it was truncated; never let it eat the next one
+            c["truncated"] += 1
+            mav.buf = bytearray()
+            mav.buf_index = 0
+            mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+
+    def _stream_frames(self, data: bytes, limit: int) -> int:
+        """Virtual time on a byte stream (a serial line): ``data`` joins what pymavlink holds, and at most
+        ``limit`` whole frames are taken from it (a frame with a bad CRC counts, bytes between frames do not);
+        the rest waits there for a later step, as the datagrams sent at this step wait on UDP. How many frames
+        were taken."""
+        mav, c = self.mav, self.counts
+        c["bytes_rx"] += len(data)
+        sig = mav.signing
+        bad0, rej0 = sig.badsig_count, sig.reject_count
+        if data:
+            mav.buf.extend(data)
+            mav.total_bytes_received += len(data)
+        msgs, frames = [], 0
+        while frames < limit:
+            try:
+                m = mav.parse_char(b"")
+            except Exception:  # (robust parsing should never raise)
+                c["bad_length"] += 1
+                break
+            if m is None:
+                break
+            msgs.append(m)
+            if m.get_msgId() != _BAD_DATA or "CRC" in getattr(m, "reason", "") or "signature" in getattr(m, "reason", ""):
+                frames += 1
+        self._account(msgs, bad0, rej0)
+        return frames
+
+    def _account(self, msgs: Any, bad0: int, rej0: int) -> None:
+        """Count parsed messages (bad ones by kind) and put the good ones in the inbox; ``bad0``/``rej0``: the
+        signing counters before they were parsed."""
+        c = self.counts
+        sig = self.mav.signing
         for m in msgs:
             h = m.get_header()  # (msgId, srcSystem, srcComponent, seq: what get_msgId() ... read)
             mid = h.msgId
@@ -157,12 +198,6 @@ class MavEndpoint:
         if badsig or sig.reject_count != rej0:
             c["bad_signature"] += badsig
             c["unsigned_rejected"] += max(0, sig.reject_count - rej0 - badsig)
-        if datagram and m is None and mav.buf_len() > 0:
-            # a datagram ended inside a frame: it was truncated; never let it eat the next one
-            c["truncated"] += 1
-            mav.buf = bytearray()
-            mav.buf_index = 0
-            mav.expected_length = mavlink.HEADER_LEN_V1 + 2
 
     def _one_frame(self, data: bytes) -> Any:
         """A datagram that is exactly one MAVLink 2 frame by its header (what pymavlink sends: one frame a
@@ -214,7 +249,12 @@ class MavEndpoint:
                 feed(got[0], datagram)
             return
         deadline = time.monotonic() + timeout_s  # bounded framework wait, not node time
+        stream = not t.datagram  # a serial line: count frames, not reads
         while self.received < total:
+            if stream:  # whole frames read at an earlier step first
+                self.received += self._stream_frames(b"", total - self.received)
+                if self.received >= total:
+                    break
             got = t.recv()
             if got is None:
                 left = deadline - time.monotonic()
@@ -225,6 +265,9 @@ class MavEndpoint:
             data, addr = got
             if self.virtual and not self._from_peer(addr):
                 self.counts["foreign"] += 1  # not part of the deterministic exchange
+                continue
+            if stream:
+                self.received += self._stream_frames(data, total - self.received)
                 continue
             self.received += 1
             self._feed(data, t.datagram)
