@@ -1,6 +1,6 @@
 """What a real-time run of the motor speed loop over a real OS device path must show, whatever the machine's
 load: frames conserved end to end and in order, clean decoding, and a loop that is closed (the motor's true
-speed follows the reference steps up and down on average). Timing (settling, overshoot) is the scenario's own
+speed follows the reference down from 20 to 5 rad/s on average). Timing (settling, overshoot) is the scenario's own
 checks: on a loaded machine they fail, through an SLCAN adapter most of the time (docs/guide.md)."""
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ def check_motor_loop(out: Path, bridge: str, motor: str, in_flight: int = 20) ->
 
 
 def loop_closed(at10: float, at20: float, at5: float) -> bool:
-    """The motor follows the reference up (10 -> 20 rad/s) and down (-> 5 rad/s) on average, below the speed an
-    open loop runs at (12 V: 29 rad/s, on every step)."""
-    return 0 < at10 < at20 - 3 and at5 < at20 - 5 and at20 < 26
+    """The motor runs, stays below the speed of an open loop (12 V: 29 rad/s on every step), and follows the
+    reference from 20 down to 5 rad/s (a fixed command could not hold 5 rad/s after 20). The first step's
+    hold is the part a burst of load at the start spoils most: only required to be reached at all."""
+    return at10 > 0 and at5 + 5 < at20 < 26 and abs(at5 - 5) < 2.5

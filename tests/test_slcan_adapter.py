@@ -299,8 +299,8 @@ def test_motor_speed_loop_closes_through_python_can_slcan_and_the_emulated_adapt
     What must hold whatever the machine's load: no fault; every protocol counter clean (no command refused,
     unknown or malformed, no overrun); every EncoderFeedback frame reaches the bridge, in order (its rolling
     counter never skips); commands and feedback are conserved end to end; and the loop is closed: the motor's
-    true speed follows the reference up (10 -> 20 rad/s) and down (-> 5 rad/s) on average, below the open
-    loop's 29 rad/s (tests/motor_loop.py), in one of two runs (a burst of load can starve one). The scenario's own timing checks (settling, overshoot:
+    true speed follows the reference from 20 down to 5 rad/s on average, below the open loop's 29 rad/s
+    (tests/motor_loop.py), in one of two runs (a burst of load can starve one). The scenario's own timing checks (settling, overshoot:
     motor_speed_pid's) are reported, not required: on this 2-core machine shared by other jobs they fail most
     runs (measured in docs/guide.md, real hardware)."""
     def attempt(i):
