@@ -322,3 +322,18 @@ def test_motor_speed_loop_closes_through_python_can_slcan_and_the_emulated_adapt
         return at10, at20, at5
 
     assert loop_closed(*real_time_run(attempt, lambda r: loop_closed(*r)))
+
+
+def test_commands_sent_before_the_adapter_opened_its_line_are_answered():
+    """A client may open its end first (another process of a procs run): what it sent waits on the line."""
+    with PtyPair() as pair:
+        host = Host(pair.b)
+        host.send(b"S6\rO\rV\r")
+        time.sleep(0.1)
+        rig = Rig(pair)
+        try:
+            assert host.read_until(3) == [b"\r", b"\r", b"V1013\r"]
+            assert rig.node.mode == "open"
+        finally:
+            rig.close()
+            host.close()

@@ -98,7 +98,7 @@ class SerialLine:
             raise NodeError(f"cannot open the adapter's serial line {path}: {exc.strerror or exc}") from None
         try:
             fcntl.ioctl(self.fd, termios.TIOCEXCL)  # a second program on the line would take half its bytes
-            tty.setraw(self.fd)
+            tty.setraw(self.fd, termios.TCSANOW)  # (not TCSAFLUSH: keep what a client sent before we opened)
             attrs = termios.tcgetattr(self.fd)
             speed = getattr(termios, f"B{baud}", None)
             if speed is None:
