@@ -43,9 +43,9 @@ class MavlinkConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     #: ``signing_key``, ``vehicle_port``/``driver_port`` (emulated), ``baud``, ``source_port`` (udpout).
     options: dict[str, Any] = {}
     #: Emulated only: the link the emulated vehicle listens on instead of its loopback UDP pair, a connection
-    #: string like a real autopilot's (``serial:/dev/pts/3:921600``, ``tcpin:127.0.0.1:5760``). Its driver is
-    #: then a device of its own on the other end (``serial:/dev/pts/4:921600``), as with real hardware. Real
-    #: time only.
+    #: string like a real autopilot's (``serial:/dev/pts/3:921600``; serial lines are what the tests cover).
+    #: Its driver is then a device of its own on the other end (``serial:/dev/pts/4:921600``), as with real
+    #: hardware, in real time; or this device's ``connect``.
     serve: str | None = None
     #: With ``serve``: the other end of that link, where a driver on this same device connects
     #: (``serial:/dev/pts/4:921600``). Both ends in one device run in virtual time too: the exchange counts
