@@ -133,7 +133,7 @@ def _run_one(args, loaded, out_dir: str) -> int:
     from hil.runner.run import run
 
     res = run(loaded, clock=args.clock, layout=args.layout, seed=args.seed, out_dir=out_dir, console=console,
-              progress=not args.quiet)
+              progress=not args.quiet, live=getattr(args, "live", None))
     if res.exit_code == INVALID:
         print_error("error", res.error)
         return INVALID
@@ -148,6 +148,8 @@ def _run_one(args, loaded, out_dir: str) -> int:
                       + ", ".join(f"{n} {why}" for why, n in sorted(res.dropped.items())))
     for warning in res.warnings:
         console.print(f"warning: {warning}", markup=False, style="yellow")
+    if res.live:
+        console.print(res.live, markup=False, soft_wrap=True)
     out.print(f"{res.plan.scenario.name}: {res.sim_s:g} s simulated in {res.wall_s:.2f} s "
               f"({res.speed:.1f}x real time, {res.plan.clock}, {res.plan.layout}); outputs in {out_dir}",
               markup=False, soft_wrap=True)
@@ -335,6 +337,10 @@ def _type_label(t) -> str:
 def cmd_replay(args) -> int:
     from hil.runner.replay import replay
 
+    if args.live is not None:
+        from hil.record.playback import serve_recording
+
+        return serve_recording(args.recording, args.live, speed=args.speed or 1.0, console=out)
     return replay(args.recording, speed=args.speed, connect=args.connect, run=args.run, console=out,
                   scenario=args.checks)
 
@@ -481,6 +487,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--layout", choices=["inproc", "procs"])
     r.add_argument("--seed", type=int)
     r.add_argument("--out", help="output folder (default runs/<name>-<time>)")
+    r.add_argument("--live", nargs="?", const="", metavar="HOST:PORT",
+                   help="serve the run to Foxglove over its WebSocket protocol (default 127.0.0.1, a port the OS "
+                        "chooses, printed)")
     r.add_argument("-q", "--quiet", action="store_true")
     r.set_defaults(fn=cmd_run)
 
@@ -521,6 +530,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--connect", action="append", default=[], help="Zenoh endpoint to connect to")
     rp.add_argument("--run", default="replay", help="run id to publish under (hil/<run>/...)")
     rp.add_argument("--checks", metavar="SCENARIO", help="evaluate this scenario's checks on the recording instead")
+    rp.add_argument("--live", nargs="?", const="", metavar="HOST:PORT",
+                    help="serve the recording to Foxglove with playback control (pause, seek, speed) instead")
     rp.set_defaults(fn=cmd_replay)
 
     from hil.report.paper import PAPERS

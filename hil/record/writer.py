@@ -84,6 +84,18 @@ class Recorder:
         """Give a topic's unit; its channel is written with its first sample (so in canonical order)."""
         self._units[topic] = unit
 
+    @property
+    def context(self) -> foxglove.Context:
+        """The Foxglove context the channels log into (a live view's server is a second sink on it)."""
+        return self._ctx
+
+    def advertise(self, topics: dict[str, str]) -> None:
+        """Create the channels of ``topics`` (topic -> schema name) now, so that a live view advertises them
+        as the run starts; the file is the same (the MCAP sink writes a channel with its first message)."""
+        for topic, schema in topics.items():
+            if topic not in self._writes:
+                self._channel(topic, schema)
+
     def add(self, topic: str, schema: str, header: Header, payload: bytes) -> None:
         self._pending.append((header.t_ns, topic, header.seq, schema, payload))
 

@@ -27,6 +27,8 @@ from hil.engine.local import LocalTransport
 from hil.engine.loop import Engine
 from hil.node import NodeError, StallError
 from hil.record import Recorder, iter_messages
+from hil.record.live import LiveError
+from hil.runner.live import start_live
 from hil.scenario.errors import ScenarioError
 from hil.scenario.loader import Loaded
 from hil.scenario.plan import Plan, make_plan
@@ -57,6 +59,8 @@ class RunResult:
     joins: dict[str, str] = field(default_factory=dict)
     #: "<device>.<node>" -> {"counters": {...}, "warnings": [...]}: what each device handle counted.
     devices: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: The live view's address, clients and overflows (``--live``), or None.
+    live: str | None = None
 
     @property
     def warnings(self) -> list[str]:
@@ -142,12 +146,13 @@ def _progress_bar(console: Console, plan: Plan):
 
 def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, seed: int | None = None,
         out_dir: str | None = None, run_id: str | None = None, console: Console | None = None,
-        progress: bool = False, reports: bool = True) -> RunResult:
+        progress: bool = False, reports: bool = True, live: str | None = None) -> RunResult:
     """Run one scenario (no sweep) and write its outputs into ``out_dir`` (no files when None).
 
     Every ending writes the outputs: a pass or a failed check, a fault (exit 3: a node, a stall, the disk,
     the bus), an interruption (Ctrl-C or SIGTERM: exit 130, at the simulated time reached), and the
-    watchdog's last resort when a node ignores interruption."""
+    watchdog's last resort when a node ignores interruption. ``live``: serve the run over the Foxglove
+    WebSocket protocol at this address (``HOST:PORT``; the scenario's ``live:`` when None)."""
     console = console or Console(stderr=True)
     run_id = run_id or new_run_id(loaded.scenario.name)
     try:
@@ -189,6 +194,9 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
                 executor = InprocExecutor(plan, recorder, session)
             ending.executor = executor
             executor.build()
+            if recorder is not None and (live is not None or plan.scenario.live is not None):
+                ending.live = start_live(plan, recorder, live, console)
+                ending.wall0 += ending.live.waited_s  # waiting for a client is not the run's time
             result.joins = {name: j for name, d in plan.devices.items() if d.emulated and (j := d.plugin.joins(d))}
             if progress:
                 secret = f" --secret {executor.secret_file}" if plan.layout == "procs" else ""
@@ -207,6 +215,8 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
     except (NodeError, StallError) as exc:
         result.exit_code, result.error = FAULT, str(exc)
         ending.exc = exc
+    except LiveError as exc:  # the live view's address: malformed, taken or not this host's
+        result.exit_code, result.error = INVALID, str(exc)
     except OSError as exc:  # the disk filled up, the folder went away
         result.exit_code, result.error = FAULT, _os_error(exc, out_dir)
         ending.exc = exc
@@ -254,6 +264,7 @@ class _Ending:
         self.plan, self.result, self.recorder, self.store = plan, result, recorder, store
         self.reports, self.wall0 = reports, wall0
         self.executor: Any = None
+        self.live: Any = None
         self.exc: BaseException | None = None
         self._lock = threading.Lock()
         self._closed = self._written = False
@@ -289,6 +300,9 @@ class _Ending:
             except OSError as exc:
                 self._problem(_os_error(exc, result.out_dir))
             result.samples = self.recorder.count
+        if self.live is not None:  # after the recording's last chunk: the clients get it too
+            result.live = self.live.summary()
+            self.live.close()
         if result.out_dir is not None:
             result.devices = read_counters(result.out_dir)
 
@@ -409,6 +423,7 @@ def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
         "scenario": scn.name, "run": plan.run_id, "seed": str(plan.seed), "clock": plan.clock, "layout": plan.layout,
         "simulated": f"{result.sim_s:g} s", "wall": f"{result.wall_s:.2f} s", "speed": f"{result.speed:.1f}x real time",
         "samples": str(result.samples),
+        **({"live view": result.live} if result.live else {}),
         **({"bus frames dropped": ", ".join(f"{n} {why}" for why, n in sorted(result.dropped.items()))}
            if result.dropped else {}),
         "outcome": {PASSED: "passed", FAILED: "failed", FAULT: f"run-time fault: {result.error}",

@@ -131,6 +131,15 @@ class Outputs(_S, kw_only=True):
     report: bool = True
 
 
+class Live(_S, kw_only=True):
+    """The run served live over the Foxglove WebSocket protocol (as ``hil run --live``)."""
+
+    #: HOST:PORT to listen on: loopback and a port the OS chooses unless given (another host only when asked).
+    address: str = "127.0.0.1:0"
+    #: Wall seconds to wait before the run starts for a client to subscribe (0: start at once).
+    wait: Annotated[float, msgspec.Meta(ge=0, le=3600)] = 0.0
+
+
 class Sweep(_S, kw_only=True):
     """A sweep in full. The short form ``sweep: {path: [values], ...}`` means ``{params: {...}}``, crossed."""
 
@@ -162,6 +171,8 @@ class Scenario(_S, kw_only=True):
     timeline: list[Event] = []
     checks: list[Check] = []
     outputs: Outputs = msgspec.field(default_factory=Outputs)
+    #: Serve the run live to Foxglove (see :class:`Live`); ``hil run --live`` does it for one run.
+    live: Live | None = None
     #: Parameter sweep (see :class:`Sweep`): ``{path: [values]}`` crossed, or the full form; one run a point.
     sweep: dict[str, Any] = {}
     bus: BusConfig = msgspec.field(default_factory=BusConfig)
