@@ -8,6 +8,7 @@ from pathlib import Path
 
 from hil.checks import CheckResult, SignalStore, canonical_ref, fmt_value
 
+from .html import write_html
 from .plots import PlotSpec, file_name, plot_signal
 
 
@@ -46,7 +47,7 @@ def write_report(
     extra_sections: dict[str, str] | None = None,
     error: str | None = None,
 ) -> Path:
-    """Write ``out_dir/report.md`` and ``out_dir/plots/*.png``; returns the report's path.
+    """Write ``out_dir/report.md``, ``out_dir/plots/*.png`` and ``out_dir/report.html``; returns report.md's path.
 
     ``plots``: PlotSpecs (see ``plot_specs(checks)``) or signal references; None plots each checked
     signal. ``error`` is a run-time fault, shown at the top.
@@ -89,6 +90,7 @@ def write_report(
     path = out / "report.md"
     out.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
+    write_html(path)  # report.html beside it, rendered from it
     return path
 
 

@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 
 from hil.checks import CheckResult, fmt_value
 
+from .html import write_html
 from .junit import JunitSuite, write_junit_suites
 from .markdown import _table
 from .plots import file_name
@@ -163,4 +164,5 @@ def write_sweep_report(
         for r in runs])
     path = out / "report.md"
     path.write_text("\n".join(lines))
+    write_html(path)  # report.html beside it, rendered from it
     return path

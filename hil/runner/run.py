@@ -19,7 +19,7 @@ from ruamel.yaml import YAML
 
 from hil.bus.session import free_tcp_endpoint, open_session
 from hil.devices import read_counters
-from hil.checks import CheckResult, ColumnStore, evaluate
+from hil.checks import CheckResult, ColumnStore, canonical_ref, evaluate
 from hil.engine.clock import PacedClock
 from hil.engine.watchdog import LAST_WORDS, Watchdog
 from hil.engine.host import NodeHost
@@ -426,6 +426,8 @@ def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
         **({"live view": result.live} if result.live else {}),
         **({"bus frames dropped": ", ".join(f"{n} {why}" for why, n in sorted(result.dropped.items()))}
            if result.dropped else {}),
+        "command": f"hil run {plan.loaded.file} --seed {plan.seed} --clock {plan.clock} --layout {plan.layout}"
+                   " (scenario.yaml here: the scenario as run, --set overrides applied)",
         "outcome": {PASSED: "passed", FAILED: "failed", FAULT: f"run-time fault: {result.error}",
                     INTERRUPTED: str(result.error)}[result.exit_code],
     }
@@ -445,7 +447,11 @@ def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
     if not scn.outputs.report:
         return
     plots = plot_specs(list(scn.checks))
-    checked = {p.signal for p in plots}
-    plots += [PlotSpec(signal=ref) for ref in scn.outputs.plots if ref not in checked]
+    # One figure a signal: an extra plot of a checked signal ("pid/u" is "pid/u.value") is that signal's.
+    shown = {canonical_ref(p.signal) for p in plots}
+    for ref in scn.outputs.plots:
+        if canonical_ref(ref) not in shown:
+            shown.add(canonical_ref(ref))
+            plots.append(PlotSpec(signal=ref))
     write_report(result.out_dir, title=f"hil run: {scn.name}", summary=summary, results=result.results, store=store,
                  plots=plots, extra_sections=extra or None, error=result.error if result.exit_code in (FAULT, INTERRUPTED) else None)
