@@ -8,6 +8,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "tests" / "scenarios"
 
+# hil's pytest plugin collects scenario files in folders named on the command line (`pytest tests/`): the
+# scenarios the tests themselves run are no tests of their own.
+collect_ignore_glob = ["scenarios/*.yaml"]
+
 # Test node types live in tests/nodes.py; child processes of the procs layout import them too.
 os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
 
