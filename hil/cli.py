@@ -1,5 +1,5 @@
-"""The ``hil`` command: run, sweep, validate, list, schema, replay, recover, report, calibrate, bus echo|hz, router,
-node run, fmu info.
+"""The ``hil`` command: run, sweep, validate, list, init, schema, replay, recover, report, calibrate, bus echo|hz,
+router, node run, fmu info.
 
 Exit codes: 0 passed, 1 a check failed, 2 invalid input, 3 a run-time fault.
 """
@@ -37,8 +37,16 @@ def plain(text: str) -> Text:
 
 
 def _load(args):
+    from hil.scenario.errors import ScenarioError
     from hil.scenario.loader import load
 
+    if args.scenario.startswith("example:"):  # a scenario shipped with hil (hil list names them)
+        from hil import examples
+
+        try:
+            args.scenario = str(examples.resolve(args.scenario))
+        except LookupError as exc:
+            raise ScenarioError(str(exc.args[0]), file=args.scenario) from None
     return load(args.scenario, rig=getattr(args, "rig", None), overrides=getattr(args, "set", None) or [],
                 allow_import=not getattr(args, "no_import", False))
 
@@ -207,39 +215,85 @@ def cmd_schema(args) -> int:
 
 
 def cmd_list(args) -> int:
+    """``hil list``: node types, device kinds and scenarios (the folder's, and the examples hil ships),
+    readable at 80 columns: class paths with ``--classes``."""
     from rich.table import Table
 
-    from hil import registry
+    from hil import devices, registry
 
     what = args.what
-    if what not in ("all", "nodes", "scenarios"):
+    if what not in ("all", "nodes", "devices", "scenarios"):
         return _list_type(what, args.param or [])
     if what in ("all", "nodes"):
-        table = Table(title="node types", title_justify="left")
-        table.add_column("type")
-        table.add_column("class")
+        table = Table(title="node types (hil list TYPE: parameters, ports)", title_justify="left")
+        table.add_column("type", no_wrap=True)
+        if args.classes:
+            table.add_column("class", overflow="fold")
         table.add_column("summary")
         for name, target in registry.available().items():
             try:
-                doc = plain(_summary(registry.resolve(name).__doc__))
+                doc = plain(_summary(registry.resolve(name)))
             except LookupError as exc:
                 doc = Text(f"unavailable: {exc}", style="red")
-            table.add_row(plain(name), plain(target), doc)
+            table.add_row(plain(name), *([plain(target)] if args.classes else []), doc)
+        out.print(table)
+    if what in ("all", "devices"):
+        table = Table(title="device kinds (rig.devices)", title_justify="left")
+        table.add_column("kind", no_wrap=True)
+        if args.classes:
+            table.add_column("class", overflow="fold")
+        table.add_column("summary")
+        for name, target in devices.available().items():
+            table.add_row(plain(name), *([plain(target)] if args.classes else []),
+                          plain(_summary(devices.kind(name))))
         out.print(table)
     if what in ("all", "scenarios"):
-        from hil.scenario.loader import load
-        from hil.scenario.errors import ScenarioError
+        from hil import examples
 
-        table = Table(title="scenarios", title_justify="left")
-        table.add_column("file")
-        table.add_column("description")
         root = Path(args.dir)
-        for path in sorted(root.rglob("*.yaml")):
-            try:
-                table.add_row(plain(path), plain(_summary(load(path).scenario.description)))
-            except ScenarioError as exc:
-                table.add_row(plain(path), Text(f"invalid: {exc.message}", style="red"))
-        out.print(table)
+        if root.is_dir():
+            out.print(_scenario_table(f"scenarios in {root}", sorted(root.rglob("*.yaml")),
+                                      lambda p: p.relative_to(root).as_posix()))
+        shipped = examples.folder()
+        if not root.is_dir() or root.resolve() != shipped.resolve():
+            out.print(_scenario_table("examples (hil run example:NAME; hil init DIR copies a starter set)",
+                                      [examples.resolve(n) for n in examples.names()],
+                                      lambda p: "example:" + p.relative_to(shipped).with_suffix("").as_posix()))
+    return PASSED
+
+
+def _scenario_table(title: str, paths: list[Path], label):
+    from rich.table import Table
+
+    from hil.scenario.errors import ScenarioError
+    from hil.scenario.loader import load
+
+    table = Table(title=title, title_justify="left")
+    table.add_column("scenario", no_wrap=True)
+    table.add_column("description", overflow="fold")
+    for path in paths:
+        if "rig:" not in path.read_text(encoding="utf-8", errors="replace"):
+            continue  # a rig file (devices only), not a scenario
+        try:
+            table.add_row(plain(label(path)), plain(_summary(load(path).scenario.description)))
+        except ScenarioError as exc:
+            table.add_row(plain(label(path)), Text(f"invalid: {exc.message}", style="red"))
+    return table
+
+
+def cmd_init(args) -> int:
+    """``hil init [DIR]``: copy the starter scenarios hil ships into DIR, runnable from there."""
+    from hil import examples
+
+    try:
+        written = examples.copy_starter(args.dir, force=args.force)
+    except FileExistsError as exc:
+        print_error("error", str(exc))
+        return INVALID
+    out.print(plain(f"{len(written)} files in {args.dir}: " + ", ".join(str(p.relative_to(args.dir)) for p in written)),
+              soft_wrap=True)
+    out.print(plain(f"next: cd {args.dir} && hil run motor_speed_pid.yaml   (README.md says what each shows)"),
+              soft_wrap=True)
     return PASSED
 
 
@@ -256,7 +310,7 @@ def _list_type(type_name: str, param_args: list[str]) -> int:
     except LookupError as exc:
         print_error("error", str(exc))
         return INVALID
-    out.print(Text.assemble((type_name, "bold"), f" ({cls.__module__}:{cls.__name__}) — {_summary(cls.__doc__)}"))
+    out.print(Text.assemble((type_name, "bold"), f" ({cls.__module__}:{cls.__name__}) — {_summary(cls)}"))
     params = Table(title="parameters", title_justify="left")
     for col in ("name", "type", "default"):
         params.add_column(col)
@@ -319,10 +373,24 @@ def _declare(cls, params):
     return "too many devices"
 
 
-def _summary(doc: str | None) -> str:
-    """The first line of a docstring or description, verbatim."""
-    lines = (doc or "").strip().splitlines()
-    return lines[0].strip() if lines else ""
+def _summary(doc) -> str:
+    """A one-line summary: of a description (its first line), or of a class (its docstring's first line, else
+    its module docstring's first sentence without the leading "``name``: ")."""
+    import inspect
+    import re
+
+    if doc is None or isinstance(doc, str):
+        lines = (doc or "").strip().splitlines()
+        return lines[0].strip() if lines else ""
+    own = inspect.getdoc(doc) if doc.__doc__ else None
+    if own:
+        sentence = own.splitlines()[0].strip()
+    else:
+        module = sys.modules.get(doc.__module__)
+        para = " ".join(((module.__doc__ if module else "") or "").strip().split("\n\n")[0].split())
+        sentence = re.split(r"(?<=[.!?])\s", para, maxsplit=1)[0]
+    sentence = re.sub(r"^(Device kind )?``[^`]+``:\s*", "", sentence)  # the table names it already
+    return sentence[:1].upper() + sentence[1:]
 
 
 def _type_label(t) -> str:
@@ -519,10 +587,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(fn=cmd_schema)
 
     ls = sub.add_parser("list", help="list node types and scenarios, or one node type's parameters and ports")
-    ls.add_argument("what", nargs="?", default="all", help="all, nodes, scenarios, or a node type (e.g. pid)")
+    ls.add_argument("what", nargs="?", default="all", help="all, nodes, devices, scenarios, or a node type (e.g. pid)")
     ls.add_argument("--param", action="append", metavar="NAME=VALUE", help="a parameter of the node type (hil list TYPE)")
-    ls.add_argument("--dir", default="scenarios")
+    ls.add_argument("--dir", default="scenarios", help="the folder of scenarios to list (default: scenarios)")
+    ls.add_argument("--classes", action="store_true", help="show each type's Python class")
     ls.set_defaults(fn=cmd_list)
+
+    ini = sub.add_parser("init", help="copy hil's starter scenarios (CAN slice, FMU plant, X3D, a sweep, a rig "
+                                      "file) into a folder")
+    ini.add_argument("dir", nargs="?", default="hil-starter", help="the folder (default: hil-starter)")
+    ini.add_argument("--force", action="store_true", help="overwrite files already there")
+    ini.set_defaults(fn=cmd_init)
 
     rp = sub.add_parser("replay", help="publish a recording on the bus at its recorded pace, or re-run its checks")
     rp.add_argument("recording", help="recording.mcap or a run folder")

@@ -74,6 +74,14 @@ def test_wheel_holds_drivers_dbc_and_fmu_sources(tmp_path):
         "hil/drivers/fmu/sources/dc_motor/fmi3/buildDescription.xml",
         "hil/drivers/fmu/sources/dc_motor/fmi3/sources/dc_motor_fmi3.c",
         "hil/drivers/fmu/sources/x3d/sources/x3d.c",
+        "hil/examples/__init__.py",  # the example scenarios (scenarios/): hil run example:NAME, hil init
+        "hil/examples/README.md",
+        "hil/examples/motor_speed_pid.yaml",
+        "hil/examples/sweeps/pid_gains.yaml",
+        "hil/examples/rigs/bench-socketcan.yaml",
+        "hil/record/layouts/motor_speed_pid.json",  # the Foxglove layouts
+        "hil/record/layouts/x3d.json",
+        "hil/pytest_plugin.py",
     }
     assert expected - names == set()
     # Every FMU source and every driver module of the checkout is in it, nothing from outside hil/.
@@ -84,6 +92,8 @@ def test_wheel_holds_drivers_dbc_and_fmu_sources(tmp_path):
         elif rel.parts[0] == "drivers" and f.suffix in (".py", ".dbc"):
             assert "hil/" + rel.as_posix() in names
     assert {n.split("/")[0] for n in names} == {"hil", wheel.name.split("-py3")[0] + ".dist-info"}
+    entry_points = zipfile.ZipFile(wheel).read(wheel.name.split("-py3")[0] + ".dist-info/entry_points.txt").decode()
+    assert "[pytest11]\nhil = hil.pytest_plugin" in entry_points
 
 
 SCENARIO = """\

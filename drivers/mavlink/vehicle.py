@@ -85,6 +85,8 @@ class MavlinkVehicleParams(Params):
 
 
 class MavlinkVehicle(Node):
+    """The driver between the hil bus and a MAVLink autopilot (PX4, ArduPilot, the emulated X3D)."""
+
     Params = MavlinkVehicleParams
     period = "10ms"
 

@@ -114,6 +114,8 @@ class EmulatedX3DParams(Params):
 
 
 class EmulatedX3D(Node):
+    """The X3D quadrotor FMU behind a MAVLink endpoint that behaves like a PX4 autopilot."""
+
     Params = EmulatedX3DParams
     period = "5ms"
 

@@ -56,6 +56,8 @@ class X3DPIDParams(QuadParams):
 
 
 class X3DPID(QuadController):
+    """The paper's PID cascade for the X3D (Shakeel et al. 2022, Table 3)."""
+
     Params = X3DPIDParams
 
     def setup(self) -> None:

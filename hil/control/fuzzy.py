@@ -133,6 +133,8 @@ class X3DFuzzyParams(QuadParams):
 
 
 class X3DFuzzy(QuadController):
+    """The paper's Mamdani fuzzy controllers for the X3D (Shakeel et al. 2022, Table 4)."""
+
     Params = X3DFuzzyParams
 
     def setup(self) -> None:

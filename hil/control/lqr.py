@@ -50,6 +50,8 @@ def design(p: LQRParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 class LQR(QuadController):
+    """LQR hover control of the X3D (body-rate commands), designed with python-control."""
+
     Params = LQRParams
 
     def setup(self) -> None:

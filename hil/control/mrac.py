@@ -72,6 +72,8 @@ class _Axis:
 
 
 class X3DMRAC(X3DPID):
+    """Model-reference adaptive PID for the X3D, MIT rule (Shakeel et al. 2022, Table 5)."""
+
     Params = X3DMRACParams
 
     def setup(self) -> None:

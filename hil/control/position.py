@@ -30,6 +30,8 @@ class PositionControllerParams(Params):
 
 
 class PositionController(Node):
+    """A multirotor position controller, per axis: velocity set-points (PI) or positions passed through."""
+
     Params = PositionControllerParams
     period = "20ms"
 
