@@ -128,6 +128,7 @@ def test_chromium_renders_the_page_every_check_and_every_image(default_run):
     loaded = int(re.search(r'data-images-loaded="(\d+)"', root).group(1))
     assert total == 3 and loaded == total, root
     assert "data-errors" not in root, root
+    assert int(re.search(r'data-loaded-ms="(\d+)"', root).group(1)) > 0  # (the figure: docs/PERFORMANCE.md)
     assert "Result: PASSED" in dom
     for name in ("settles 0-&gt;10 rad/s", "overshoot 0-&gt;10 rad/s", "steady state at 20 rad/s",
                  "tracks the ruckig profile", "command within supply"):

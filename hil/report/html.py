@@ -4,8 +4,8 @@ no script or font from the network), for a browser or CI's artifact viewer.
 It is rendered from report.md itself (markdown-it, which rich already brings), so the two always hold the
 same content -- whatever section a run or a sweep adds to report.md is in the page too; only the look
 differs: the verdict as a coloured banner, PASS/FAIL cells coloured, wide tables scrolling. A few lines of
-script record, on the page, whether every image decoded and any script error (``data-images-loaded``,
-``data-errors`` on <html>), which the browser test reads back.
+script record, on the page, whether every image decoded, any script error and when the page had loaded
+(``data-images-loaded``, ``data-errors``, ``data-loaded-ms`` on <html>), which the browser test reads back.
 """
 
 from __future__ import annotations
@@ -49,6 +49,7 @@ _SCRIPT = """
     var imgs = Array.prototype.slice.call(document.images);
     root.dataset.imagesTotal = imgs.length;
     root.dataset.imagesLoaded = imgs.filter(function (i) { return i.complete && i.naturalWidth > 0; }).length;
+    root.dataset.loadedMs = Math.round(performance.now());  // from navigation start: parse, decode, layout
   }
   window.addEventListener("load", count);
   document.addEventListener("DOMContentLoaded", count);
