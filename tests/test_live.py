@@ -28,7 +28,7 @@ def _start(args: list[str], stream: str = "stderr") -> tuple[subprocess.Popen, s
     lines = []
     for line in getattr(proc, stream):
         lines.append(line)
-        if m := re.search(r"live view: (ws://\S+)", line):
+        if m := re.search(r"live view: (wss?://\S+)", line):
             return proc, m.group(1)
     proc.kill()
     raise AssertionError("no live view address printed: " + "".join(lines) + proc.stderr.read())
@@ -182,3 +182,39 @@ def test_shipped_layouts_plot_topics_the_scenarios_publish(layout, scenarios):
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
 
     assert sorted(leaves(doc["layout"])) == sorted(doc["configById"])
+
+
+def test_live_view_over_tls_serves_wss_only(tmp_path, write_scenario):
+    import ssl
+
+    from tests.test_security import RigCA
+
+    ca = RigCA(tmp_path)
+    cert, key = ca.issue("localhost", ["127.0.0.1"])
+    out = tmp_path / "run"
+    proc, url = _start(["run", SCENARIO, "--set", f"live={{wait: 60, tls_cert: {cert}, tls_key: {key}}}",
+                        "--out", str(out), "-q"])
+    assert url.startswith("wss://127.0.0.1:")
+    from websockets.sync.client import connect
+
+    with pytest.raises(Exception):  # plain ws:// is refused
+        connect(url.replace("wss://", "ws://"), subprotocols=["foxglove.sdk.v1"], open_timeout=5).recv(timeout=5)
+    ctx = ssl.create_default_context(cafile=ca.ca)
+    with connect(url, ssl=ctx, subprotocols=["foxglove.sdk.v1"], max_size=None, open_timeout=10) as ws:
+        info = json.loads(ws.recv(timeout=10))
+        assert info["op"] == "serverInfo"
+        channels = []
+        while not channels:
+            channels = json.loads(ws.recv(timeout=10)).get("channels", [])
+        ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": i + 1, "channelId": c["id"]}
+                                                                   for i, c in enumerate(channels)]}))
+        frame = ws.recv(timeout=30)
+        assert isinstance(frame, bytes) and frame[0] == 1  # message data, over TLS
+    assert proc.wait(timeout=120) == 0, proc.stderr.read()
+
+
+def test_a_bad_live_address_is_invalid_input(tmp_path):
+    from tests.conftest import hil_cli
+
+    proc = hil_cli("run", SCENARIO, "--live", "127.0.0.1:http", "--out", tmp_path / "o", "-q")
+    assert proc.returncode == 2 and "the port must be a number" in proc.stderr

@@ -110,7 +110,9 @@ class LiveServer:
     """A Foxglove WebSocket server on ``context`` (the recorder's, or a replay's own)."""
 
     def __init__(self, context: foxglove.Context, address: str | None = None, *, name: str = "hil",
-                 playback_range: tuple[int, int] | None = None, playback=None):
+                 playback_range: tuple[int, int] | None = None, playback=None,
+                 tls: tuple[bytes, bytes] | None = None):
+        """``tls``: (PEM certificate, PEM PKCS#8 key): the server then accepts wss:// only."""
         host, port = parse_address(address)
         _count_overflows()
         self._overflows0 = _overflows.count
@@ -120,9 +122,10 @@ class LiveServer:
             self.server = foxglove.start_server(
                 name=name, host=host, port=port, context=context, capabilities=caps,
                 server_listener=self.listener, supported_encodings=["json"], playback_time_range=playback_range,
-                message_backlog_size=BACKLOG)
-        except RuntimeError as exc:  # the address is taken or cannot be bound
+                message_backlog_size=BACKLOG, tls_cert=tls[0] if tls else None, tls_key=tls[1] if tls else None)
+        except (RuntimeError, ValueError) as exc:  # the address is taken or cannot be bound, a bad certificate
             raise LiveError(f"live view: cannot listen on {host}:{port}: {exc}") from None
+        self.tls = tls is not None
         self.host = host
         self.port = self.server.port
         self._closed = False
@@ -131,7 +134,11 @@ class LiveServer:
     @property
     def url(self) -> str:
         host = f"[{self.host}]" if ":" in self.host else self.host
-        return f"ws://{host}:{self.port}"
+        return f"{'wss' if self.tls else 'ws'}://{host}:{self.port}"
+
+    @property
+    def loopback(self) -> bool:
+        return self.host in ("127.0.0.1", "localhost", "::1") or self.host.startswith("127.")
 
     @property
     def clients(self) -> int:

@@ -138,6 +138,9 @@ class Live(_S, kw_only=True):
     address: str = "127.0.0.1:0"
     #: Wall seconds to wait before the run starts for a client to subscribe (0: start at once).
     wait: Annotated[float, msgspec.Meta(ge=0, le=3600)] = 0.0
+    #: PEM certificate and PKCS#8 key (files, relative to the scenario): serve wss:// only.
+    tls_cert: str | None = None
+    tls_key: str | None = None
 
 
 class Sweep(_S, kw_only=True):
