@@ -218,3 +218,16 @@ def test_a_bad_live_address_is_invalid_input(tmp_path):
 
     proc = hil_cli("run", SCENARIO, "--live", "127.0.0.1:http", "--out", tmp_path / "o", "-q")
     assert proc.returncode == 2 and "the port must be a number" in proc.stderr
+
+
+def test_the_recording_is_the_same_with_the_live_view(tmp_path):
+    """Channels advertised up front change nothing in the file: the MCAP sink writes a channel with its
+    first message, so a run with --live records byte for byte what it records without."""
+    from hil.runner.run import run
+    from hil.scenario import load
+
+    loaded = load(str(ROOT / "tests" / "scenarios" / "first_order_pid.yaml"))
+    a = run(loaded, out_dir=str(tmp_path / "a"), run_id="same", reports=False)
+    b = run(loaded, out_dir=str(tmp_path / "b"), run_id="same", reports=False, live="127.0.0.1:0")
+    assert a.exit_code == b.exit_code == 0 and b.live
+    assert (tmp_path / "a" / "recording.mcap").read_bytes() == (tmp_path / "b" / "recording.mcap").read_bytes()

@@ -36,7 +36,6 @@ def _open_channels(path: str, ctx: foxglove.Context) -> _Channels:
     """A channel on ``ctx`` for every channel of the recording, and its time range."""
     schemas: dict[str, foxglove.Schema] = {}
     channels: dict[str, foxglove.Channel] = {}
-    first = last = None
     with open(path, "rb") as f:
         summary = make_reader(f).get_summary()
     if summary is None or summary.statistics is None:
