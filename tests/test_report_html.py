@@ -86,6 +86,7 @@ def test_the_default_runs_page_stands_alone_and_holds_the_markdown_reports_conte
     assert md_cells and md_cells == page.cells
     assert 'class="verdict passed"' in text and "Result: PASSED" in text
     assert "hil run " in text and "--seed 1" in text  # the command that reproduces the run
+    assert "scenario.yaml, as run" in text and "name: motor_speed_pid" in text  # and what ran
 
 
 def test_a_failed_check_is_marked_on_the_page(write_scenario, tmp_path):

@@ -3,7 +3,8 @@ no script or font from the network), for a browser or CI's artifact viewer.
 
 It is rendered from report.md itself (markdown-it, which rich already brings), so the two always hold the
 same content -- whatever section a run or a sweep adds to report.md is in the page too; only the look
-differs: the verdict as a coloured banner, PASS/FAIL cells coloured, wide tables scrolling. A few lines of
+differs: the verdict as a coloured banner, PASS/FAIL cells coloured, wide tables scrolling, and the run's
+scenario.yaml folded in at the end (report.md has it beside it; the page stands alone). A few lines of
 script record, on the page, whether every image decoded, any script error and when the page had loaded
 (``data-images-loaded``, ``data-errors``, ``data-loaded-ms`` on <html>), which the browser test reads back.
 """
@@ -33,6 +34,7 @@ td.pass { color: var(--pass); font-weight: 600; }
 td.fail { color: var(--fail); font-weight: 600; }
 td.unevaluable { color: var(--warn); font-weight: 600; }
 code { background: #f6f8fa; padding: .05rem .3rem; border-radius: 4px; font-size: 90%; }
+pre { background: #f6f8fa; padding: .6rem; border-radius: 6px; overflow-x: auto; }
 img { max-width: 100%; height: auto; border: 1px solid var(--line); border-radius: 4px; }
 .verdict { font-size: 1.15rem; padding: .6rem 1rem; border-radius: 6px; border: 1px solid; }
 .verdict.passed { background: #dafbe1; border-color: var(--pass); }
@@ -93,11 +95,16 @@ def _mark_verdicts(body: str) -> str:
 
 
 def render_html(markdown: str, folder: str | PathLike[str], title: str | None = None) -> str:
-    """The page for ``markdown`` (a report.md), its images read from ``folder``."""
+    """The page for ``markdown`` (a report.md), its images read from ``folder``; the run's scenario.yaml
+    there, when it has one, goes at the end (folded): the page alone says what ran."""
     md = MarkdownIt("commonmark", {"html": False}).enable("table")
     tokens = md.parse(markdown)
     _inline_images(tokens, Path(folder))
     body = _mark_verdicts(md.renderer.render(tokens, md.options, {}))
+    scenario = Path(folder) / "scenario.yaml"
+    if scenario.is_file():
+        body += ("<h2>Scenario</h2>\n<details><summary>scenario.yaml, as run</summary>\n<pre><code>"
+                 f"{html.escape(scenario.read_text(encoding='utf-8', errors='replace'))}</code></pre>\n</details>\n")
     if title is None:
         m = re.search(r"^# (.+)$", markdown, re.M)
         title = m.group(1) if m else "hil report"
