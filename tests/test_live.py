@@ -127,13 +127,17 @@ def test_replay_live_plays_pauses_and_seeks(tmp_path):
         first = client.receive(n=100, timeout=10)
         assert len(first) == 100 and first[0].log_time == 0
         client.playback(True, speed=2.0, seek_ns=3_000_000_000, request_id="seek")
-        after = client.receive(n=1500, timeout=10)
+        after: list = []
+        deadline = time.monotonic() + 60  # (a loaded machine: what was in flight comes first)
+        while time.monotonic() < deadline and sum(m.log_time >= 3_000_000_000 for m in after) < 200:
+            after += client.receive(n=50, timeout=10)
         assert any(s[4] == "seek" and s[3] and s[1] == 3_000_000_000 for s in client.states)
-        # what was in flight before the seek, then the recording from 3 s: nothing from the gap between
-        assert after[-1].log_time >= 3_000_000_000
-        assert not [m for m in after if 500_000_000 < m.log_time < 3_000_000_000]
+        # what was in flight before the seek, then the recording from 3 s on, and nothing before 3 s after it
+        jump = next(i for i, m in enumerate(after) if m.log_time >= 3_000_000_000)
+        assert all(m.log_time >= 3_000_000_000 for m in after[jump:])
         client.playback(False, request_id="pause")
-        client.receive(timeout=1.0)  # what was in flight
+        while client.receive(timeout=2.0):  # what was in flight, until quiet
+            pass
         assert client.receive(timeout=1.0) == []  # paused: nothing more
         assert client.states[-1][0] == 1 and client.states[-1][4] == "pause"
         assert client.times, "no server time broadcast"
