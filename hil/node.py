@@ -58,6 +58,12 @@ class StallError(NodeError):
     """A node did not finish a step in time; the message names the node, the step and what it waited on."""
 
 
+class RealTimeLost(StallError):
+    """Real time: a step ran past its step budget (the run ends naming the node; exit code 4)."""
+
+    PREFIX = "real time lost: "
+
+
 @dataclass
 class NodeContext:
     """What the framework hands a node: who it is, its run, its seed and devices, where outputs go."""

@@ -44,24 +44,39 @@ class FreeClock(VirtualClock):
 
 class PacedClock:
     """Real time: simulated ``t`` happens at ``t0 + t / speed``; a step later than its deadline is skipped
-    (``overrun: skip``) or run late (``catch_up``); lateness and duration of every step are kept."""
+    (``overrun: skip``) or run late (``catch_up``); lateness, response and duration of every step are kept.
+
+    A node's release in a tick is the tick's time plus what this thread spent on the steps before it in
+    that tick: its lateness is what the machine and the loop added, never another node's step (those are
+    in its response: end of step against the tick's time, which the deadline judges)."""
 
     virtual = False
     paces = True
 
     def __init__(self, pacing: Pacing, periods: dict[str, int], *, t0_ns: int | None = None, processes: int = 1,
-                 idle: Callable[[], None] | None = None):
-        """``idle()`` is called at least every ``IDLE_NS`` of a long wait (the runner watches its processes)."""
+                 idle: Callable[[], None] | None = None, end_ns: int | None = None):
+        """``idle()`` is called at least every ``IDLE_NS`` of a long wait (the runner watches its processes);
+        ``end_ns`` sizes the statistics (preallocated). The OS settings adjust the pacer (``hil.engine.rtos``)."""
         self.pacing, self.idle = pacing, idle
         self.pacer = Pacer(pacing.speed, t0_ns=t0_ns, spin_ns=spin_for(pacing, processes))
+        #: Time 0 is the first step's, not the clock's making: the engine sets it once the nodes are open
+        #: (unless a start was given, which other processes share).
+        self.rebase = t0_ns is None
         self.skip = pacing.overrun == "skip"
-        self.stats = {name: StepStats(p, int((pacing.deadline_ns or p) / pacing.speed)) for name, p in periods.items()}
+        budget = pacing.budget
+        self.stats = {}
+        for name, p in periods.items():
+            deadline = int((pacing.deadline_ns or p) / pacing.speed)
+            capacity = (end_ns // p + 2) if end_ns is not None else 1024
+            self.stats[name] = StepStats(p, deadline, capacity, budget.lateness_ns(name, deadline))
+        self._busy = 0  # wall ns this thread spent on the tick's steps so far
 
     def wait_until(self, t_ns: int) -> int:
         if self.idle is not None:
             while self.pacer.wall_of(t_ns) - time.monotonic_ns() > IDLE_NS:
                 time.sleep(IDLE_NS / 1e9)
                 self.idle()
+        self._busy = 0
         return self.pacer.wait_until(t_ns)
 
     def admit(self, name: str, late_ns: int) -> bool:
@@ -75,4 +90,8 @@ class PacedClock:
         return time.monotonic_ns()
 
     def end(self, name: str, t_ns: int, started: int) -> None:
-        self.stats[name].add(started - self.pacer.wall_of(t_ns), time.monotonic_ns() - started)
+        now = time.monotonic_ns()
+        duration = now - started
+        wall = self.pacer.wall_of(t_ns)
+        self.stats[name].add(started - wall - self._busy, duration, now - wall)
+        self._busy += duration

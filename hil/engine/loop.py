@@ -10,6 +10,7 @@ the local nodes' counts as of the start of the tick, plus what the transport kno
 
 from __future__ import annotations
 
+import time
 from typing import Callable, Iterator
 
 from hil.engine.clock import PacedClock, VirtualClock
@@ -17,7 +18,9 @@ from hil.engine.host import NodeHost
 from hil.engine.local import LocalTransport
 from hil.engine.system import System
 from hil.engine.watchdog import Watchdog
-from hil.node import NodeError, StallError
+from hil.node import NodeError
+from hil.engine.rtos import apply_realtime
+from hil.time.rtsettings import Applied
 from hil.time.schedule import Schedule
 
 #: How often (simulated ns) the progress callback is told the time.
@@ -51,6 +54,9 @@ class Engine:
         self._next: tuple[int, list[int]] | None = None
         self._last_report = 0
         self._dog: Watchdog | None = None
+        self._order = list(range(len(hosts)))
+        #: Real time: what this process asked the OS for and got (``hil.time.rtsettings.Applied``).
+        self.realtime: Applied | None = None
         #: What went wrong in the nodes' ``stop()`` (reported with the run's outcome).
         self.stop_errors: list[str] = []
 
@@ -60,7 +66,13 @@ class Engine:
 
     # -- lifecycle ----------------------------------------------------------------------------------
     def start(self, t_ns: int = 0) -> None:
-        entries = [(h.name, h.member.period_ns, h.member.offset_ns) for h in self.hosts]
+        # The order within a tick: by deadline in real time (the earliest first), then as declared. Steps of
+        # one tick never see each other's samples (sampled data: a wire delivers after at least 1 ns), so no
+        # data dependency constrains it; in virtual time the declared order is kept.
+        stats = self.clock.stats if self.clock.paces else {}
+        self._order = sorted(range(len(self.hosts)), key=lambda i: (
+            stats[self.hosts[i].name].deadline_ns if self.hosts[i].name in stats else 0, i))
+        entries = [(h.name, h.member.period_ns, h.member.offset_ns) for h in (self.hosts[i] for i in self._order)]
         self._ticks = iter(Schedule(entries, self.end_ns))
         self._next = next(self._ticks, None)
         for host in self.hosts:
@@ -79,19 +91,26 @@ class Engine:
         ends an otherwise good run; after another failure it is kept in ``stop_errors``."""
         with Watchdog(self.system.stall_timeout_s) as dog:
             self._dog = dog
+            applied = None
             try:
                 for host in self.hosts:
                     dog.call(f"{host.label} in open", host.open)
+                if self.clock.paces:  # after setup and open, before the first step
+                    applied = self.realtime = apply_realtime(self.system.pacing, self.hosts, self.clock, dog)
+                    if self.clock.rebase:
+                        self.clock.pacer.t0_ns = time.monotonic_ns()
                 self.start(0)
                 self.run_until(self.end_ns + 1)  # the last tick is at the end itself
                 self.transport.finish(self.end_ns, self.clock.stats)
             except KeyboardInterrupt:
                 fired = dog.take()
                 if fired:
-                    raise StallError(fired) from None
+                    raise dog.error(fired) from None
                 raise
             finally:
                 dog.disarm()
+                if applied is not None:
+                    applied.restore()
                 self.stop()
             if self.stop_errors:
                 raise NodeError("; ".join(self.stop_errors))
@@ -121,7 +140,8 @@ class Engine:
         progress = self.progress
         # What every step needs of its host, looked up once rather than per step (not the node's ``step``: a
         # node may rebind it as it runs).
-        calls = [(h, h.label, h.prepare, h.node, plans[i] if synced else None) for i, h in enumerate(hosts)]
+        calls = [(h, h.label, h.prepare, h.node, plans[i] if synced else None) for i, h in
+                 ((i, hosts[i]) for i in self._order)]  # (in the schedule's order)
         while self._next is not None and self._next[0] < end_ns:
             t, due = self._next
             late = clock.wait_until(t) if paced else 0

@@ -52,7 +52,7 @@ from hil.engine.host import NodeHost
 from hil.engine.links import LinkModel
 from hil.engine.local import LocalTransport
 from hil.engine.system import System
-from hil.node import NodeError, StallError
+from hil.node import NodeError, RealTimeLost, StallError
 from hil.time.duration import format_ns
 
 #: After this long waiting on another process, tell the leader what we wait on (it decides on a stall).
@@ -409,7 +409,9 @@ class ZenohTransport(LocalTransport):
             if self.leader:  # a node's own report of its failure first; then dead or lost processes
                 for peer in self.peers.values():
                     if peer.error is not None:
-                        raise (StallError if peer.error.stall else NodeError)(peer.error.error)
+                        text = peer.error.error
+                        raise (RealTimeLost if text.startswith(RealTimeLost.PREFIX) else StallError if peer.error.stall
+                               else NodeError)(text)
                 self._alive()
             elif self.control is not None and self.control.op == "abort":
                 raise RunAborted("the run was stopped by the runner")

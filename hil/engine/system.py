@@ -12,6 +12,8 @@ from typing import Any, Callable
 
 from hil.faults import FaultOp
 from hil.node import Node
+from hil.time.realtime import Budget
+from hil.time.rtsettings import RtSettings
 
 
 @dataclass
@@ -73,6 +75,15 @@ class Pacing:
     overrun: str = "skip"  # "skip" | "catch_up"
     deadline_ns: int | None = None  # default: the node's period
     spin_ns: int | None = None  # default: spin only when every process has a CPU
+    #: The budget (``hil.time.realtime.Budget``): late steps and lateness each node may have.
+    budget: Budget = field(default_factory=lambda: Budget())
+    #: What each process asks the OS for: process group -> settings ("default": the groups not named).
+    os: dict[str, RtSettings] = field(default_factory=dict)
+    #: A single step longer than this (wall ns) ends the run as real time lost (None: the stall timeout).
+    step_budget_ns: int | None = None
+
+    def settings_for(self, process: str) -> RtSettings:
+        return self.os.get(process) or self.os.get("default") or RtSettings()
 
 
 @dataclass

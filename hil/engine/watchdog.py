@@ -17,7 +17,7 @@ import threading
 import time
 from typing import Any, Callable
 
-from hil.node import StallError
+from hil.node import RealTimeLost, StallError
 
 #: The signal that interrupts the main thread when a node does not come back.
 SIGNAL = signal.SIGUSR2
@@ -42,6 +42,8 @@ class Watchdog:
         self._thread = threading.Thread(target=self._watch, name="hil-watchdog", daemon=True)
         self._watched = threading.main_thread().ident  # the thread that runs the nodes (set on entry)
         self._interrupting = threading.Lock()  # an asynchronous interrupt is sent only while the call is out
+        self.step_budget_s: float | None = None  # real time: a step's budget (``budget_steps``)
+        self._lost = False
 
     def __enter__(self) -> "Watchdog":
         # A signal of our own, with our own handler: SIGINT may be ignored in this process (a parent that
@@ -59,6 +61,11 @@ class Watchdog:
         if self._previous is not None:
             signal.signal(SIGNAL, self._previous)
 
+    @property
+    def thread_id(self) -> int | None:
+        """The watching thread's OS id (for its scheduling), once it runs."""
+        return self._thread.native_id
+
     def _interrupt(self, signum, frame) -> None:
         if self.fired:
             raise KeyboardInterrupt(self.fired)
@@ -67,6 +74,11 @@ class Watchdog:
         """Watch a call; ``what`` names it (a node), ``t_ns`` the step (formatted only if the dog fires)."""
         self._since, self._what, self._t = time.monotonic(), what, t_ns
         self._calls += 1
+
+    def budget_steps(self, budget_s: float) -> None:
+        """Real time: a step (a call armed with its ``t_ns``) that runs longer than ``budget_s`` ends the run
+        as real time lost (``RealTimeLost``), naming the node; the other calls keep the stall timeout."""
+        self.step_budget_s = budget_s
 
     def disarm(self) -> None:
         self._what = None
@@ -80,6 +92,11 @@ class Watchdog:
         fired, self.fired = self.fired, None
         return fired
 
+    def error(self, fired: str) -> StallError:
+        """The exception for what fired: a step past its real-time budget, or a stall."""
+        lost, self._lost = self._lost, False
+        return RealTimeLost(fired) if lost else StallError(fired)
+
     def call(self, what: str, fn: Callable[[], Any], t_ns: int | None = None) -> Any:
         """``fn()`` watched; a call that does not come back raises StallError naming ``what``."""
         self.arm(what, t_ns)
@@ -88,18 +105,24 @@ class Watchdog:
         except KeyboardInterrupt:
             fired = self.take()
             if fired:
-                raise StallError(fired) from None
+                raise self.error(fired) from None
             raise
         finally:
             self.disarm()
 
     def _watch(self) -> None:
-        while not self._stop.wait(min(0.1, self.timeout_s / 4)):
+        while not self._stop.wait(min(0.1, self.timeout_s / 4, (self.step_budget_s or 1.0) / 4)):
             what, t, calls = self._what, self._t, self._calls
-            if what is None or time.monotonic() - self._since <= self.timeout_s:
+            budget = self.step_budget_s if t is not None and self.step_budget_s is not None else None
+            if what is None or time.monotonic() - self._since <= (budget or self.timeout_s):
                 continue
             at = f" at step t={t / 1e9:.6f} s" if t is not None else ""
-            self.fired = f"{what}{at} did not return within {self.timeout_s:g} s"
+            if budget is not None:
+                self._lost = True
+                self.fired = (f"{RealTimeLost.PREFIX}{what}{at} ran longer than its step budget of {budget:g} s "
+                              f"(realtime.step_budget)")
+            else:
+                self.fired = f"{what}{at} did not return within {self.timeout_s:g} s"
             if self._previous is not None:
                 # A real signal, so that even a blocking wait in the node is interrupted (KeyboardInterrupt).
                 signal.pthread_kill(self._watched, SIGNAL)

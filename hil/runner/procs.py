@@ -57,7 +57,7 @@ def _clock(plan: Plan, hosts: list[NodeHost], t0_wall: int, idle=None):
         return VirtualClock()
     processes = len(plan.system.processes())
     return PacedClock(plan.system.pacing, {h.name: h.member.period_ns for h in hosts}, t0_ns=t0_wall,
-                      processes=processes, idle=idle)
+                      processes=processes, idle=idle, end_ns=plan.system.end_ns)
 
 
 class ProcsExecutor:

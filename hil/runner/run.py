@@ -110,7 +110,8 @@ class InprocExecutor:
     def run(self) -> None:
         system = self.plan.system
         if not system.virtual:  # real time starts now, not when the plan was made
-            self.engine.clock = PacedClock(system.pacing, {h.name: h.member.period_ns for h in self.engine.hosts})
+            self.engine.clock = PacedClock(system.pacing, {h.name: h.member.period_ns for h in self.engine.hosts},
+                                           end_ns=system.end_ns)
         self.engine.run()
 
     def close(self) -> None:

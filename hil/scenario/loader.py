@@ -29,6 +29,7 @@ from hil.scenario.errors import ScenarioError
 from hil.scenario.schema import Link, NodeSpec, Scenario, Signal, Sweep
 from hil.scenario.timeline import EventError, build_profiles
 from hil.time.duration import to_ns
+from hil.time.realtime import parse_share
 
 TIMELINE = "timeline"  # the reserved name of the node that publishes the timeline's signals
 
@@ -269,6 +270,7 @@ def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool) -> Loaded:
         _duration(v, scn.realtime.deadline, ["realtime", "deadline"], positive=True)
     if scn.realtime.spin is not None:
         _duration(v, scn.realtime.spin, ["realtime", "spin"])
+    _check_realtime(v, scn)
     _check_bus(v, scn)
     for name in scn.signals:  # each becomes an output of the timeline
         _check(v, lambda: check_name(name, "signal name"), ["signals", name])
@@ -433,6 +435,36 @@ def _check(v: _Validator, fn, where: Path_) -> None:
         fn()
     except ValueError as exc:
         raise v.error(str(exc), where) from None
+
+
+def _check_realtime(v: _Validator, scn: Scenario) -> None:
+    """The real-time budget and OS settings: shares and durations well formed, nodes and groups that exist."""
+    rt = scn.realtime
+    where = ["realtime"]
+    for w, spec, lateness in [(where, rt.max_late_steps, rt.max_lateness)] + [
+            (where + ["nodes", name], b.max_late_steps, b.max_lateness) for name, b in rt.nodes.items()]:
+        if isinstance(spec, int) and spec < 0:
+            raise v.error(f"must be zero or more, got {spec!r}", w + ["max_late_steps"])
+        if isinstance(spec, str):
+            _check(v, lambda: parse_share(spec), w + ["max_late_steps"])
+        if lateness is not None:
+            _duration(v, lateness, w + ["max_lateness"])
+    nodes = {n.name for n in scn.rig.nodes} | {TIMELINE}
+    for name in rt.nodes:
+        if name not in nodes:
+            raise v.error(f"no node named {name!r} (nodes: {', '.join(sorted(nodes))})", where + ["nodes", name])
+    if rt.step_budget is not None:
+        _duration(v, rt.step_budget, where + ["step_budget"], positive=True)
+    if rt.priority is not None and rt.policy == "other":
+        raise v.error("a priority needs policy fifo or rr (SCHED_OTHER has none)", where + ["priority"])
+    groups = {n.process or n.name for n in scn.rig.nodes} | {"runner", "default"}
+    cpus = rt.cpus if isinstance(rt.cpus, dict) else {None: rt.cpus} if rt.cpus is not None else {}
+    for group, cs in cpus.items():
+        w = where + ["cpus"] + ([group] if group is not None else [])
+        if group is not None and group not in groups:
+            raise v.error(f"no process group named {group!r} (groups: {', '.join(sorted(groups))})", w)
+        if not cs or any(c < 0 for c in cs):
+            raise v.error(f"a non-empty list of CPU numbers (0, 1, ...), got {cs!r}", w)
 
 
 def _check_bus(v: _Validator, scn: Scenario) -> None:

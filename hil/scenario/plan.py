@@ -8,7 +8,7 @@ latency, fault and parameter change.
 from __future__ import annotations
 
 import fnmatch
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from hil.checks.spec import signal_refs
@@ -18,6 +18,8 @@ from hil.faults import FaultOp
 from hil.node import NodeContext
 from hil.scenario.loader import TIMELINE, Loaded, resolve_devices, split_port
 from hil.time.duration import to_ns
+from hil.time.realtime import Budget
+from hil.time.rtsettings import RtSettings
 
 #: The process (procs layout) that hosts the timeline and records: the runner's own.
 RUNNER = "@runner"
@@ -115,7 +117,31 @@ def make_plan(loaded: Loaded, *, run_id: str, seed: int | None = None, clock: st
     if clock == "realtime":
         rt = scn.realtime
         pacing = Pacing(rt.speed, rt.overrun, to_ns(rt.deadline) if rt.deadline is not None else None,
-                        to_ns(rt.spin) if rt.spin is not None else None)
+                        to_ns(rt.spin) if rt.spin is not None else None, budget=_budget(rt), os=_os_settings(rt),
+                        step_budget_ns=to_ns(rt.step_budget) if rt.step_budget is not None else None)
     system = System(run_id, to_ns(scn.duration), members, wires, pacing, scn.stall_timeout)
     external = {spec.name for spec in loaded.active_nodes if spec.external}
     return Plan(loaded, run_id, seed, clock, layout, system, devices, external)
+
+
+def _budget(rt) -> Budget:
+    """The scenario's real-time budget, in ns."""
+    nodes = {name: (b.max_late_steps, to_ns(b.max_lateness) if b.max_lateness is not None else None)
+             for name, b in rt.nodes.items()}
+    return Budget(rt.max_late_steps, to_ns(rt.max_lateness) if rt.max_lateness is not None else None, nodes)
+
+
+def _os_settings(rt) -> dict[str, RtSettings]:
+    """Process group -> what it asks the OS for (``runner`` is the runner's process: every node inproc)."""
+    policy = rt.policy or ("fifo" if rt.priority is not None else "other")
+    priority = (rt.priority or DEFAULT_PRIORITY) if policy in ("fifo", "rr") else 0
+    base = RtSettings(policy, priority, None, rt.mlock, rt.gc)
+    cpus = rt.cpus if isinstance(rt.cpus, dict) else {"default": rt.cpus} if rt.cpus is not None else {}
+    out = {"default": base}
+    for group, cs in cpus.items():
+        out[RUNNER if group == "runner" else group] = replace(base, cpus=tuple(cs))
+    return out
+
+
+#: The SCHED_FIFO/RR priority when a policy is named without one (chrt's and many rigs' middle choice).
+DEFAULT_PRIORITY = 50

@@ -106,6 +106,15 @@ class Event(_S, kw_only=True):
     until: Duration | None = None
 
 
+class NodeBudget(_S, kw_only=True):
+    """One node's real-time budget (``realtime.nodes.<node>``): what it may miss before real time is lost."""
+
+    #: Late steps allowed: a count (``0``) or a share of the node's steps (``"0.5%"``).
+    max_late_steps: int | str | None = None
+    #: A step that starts later than this after its release is late (default: the run's ``max_lateness``).
+    max_lateness: Duration | None = None
+
+
 class RealTime(_S, kw_only=True):
     speed: float = 1.0
     #: What to do when a node misses its deadline: skip the missed steps, or run them late to catch up.
@@ -115,6 +124,30 @@ class RealTime(_S, kw_only=True):
     #: Spin (busy-wait) this long before each deadline for precision. Default 300us in one process; 0 in the
     #: procs layout when there are more processes than CPUs (spinning processes would starve each other).
     spin: Duration | None = None
+    # The budget: a run whose pacing misses it ends as REALTIME_LOST (exit 4), its checks not judged.
+    #: Late steps a node may have: a count or a share of its steps (a step is late when it was skipped, started
+    #: more than ``max_lateness`` after its release, or ended after its deadline).
+    max_late_steps: int | str = "1%"
+    #: A step that starts later than this after its release is late (default: the deadline).
+    max_lateness: Duration | None = None
+    #: Per node: ``{pid: {max_late_steps: 0, max_lateness: 200us}}`` (the rest as the run's).
+    nodes: dict[str, NodeBudget] = {}
+    # What the OS is asked for (each reported asked vs got; a refusal is a warning, the run goes on).
+    #: Scheduling policy of the stepping thread (default: fifo when a priority is given, else other).
+    policy: Literal["other", "fifo", "rr"] | None = None
+    #: SCHED_FIFO/RR priority, 1-99 (cyclictest's -p 80 is a common choice; leave the top for the kernel).
+    priority: Annotated[int, msgspec.Meta(ge=1, le=99)] | None = None
+    #: CPUs the stepping thread may use: a list for every process, or per process group (``runner``: the
+    #: runner's process, which hosts every node inproc; ``default``: the groups not named).
+    cpus: list[int] | dict[str, list[int]] | None = None
+    #: Lock all memory (mlockall: current and future), so that no step waits for a page to come back.
+    mlock: bool = False
+    #: Python's garbage collector: default; slack (frozen after setup, collected only in a step's slack);
+    #: off (frozen after setup, no collection during the run unless a memory bound is passed).
+    gc: Literal["default", "slack", "off"] = "default"
+    #: A single step that runs longer than this ends the run as real time lost, naming the node (the
+    #: watchdog; default: 1 s with a real-time policy, else the stall timeout).
+    step_budget: Duration | None = None
 
     def __post_init__(self) -> None:
         super().__post_init__()
