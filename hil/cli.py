@@ -17,7 +17,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.text import Text
 
-from hil.runner.run import FAILED, FAULT, INTERRUPTED, INVALID, PASSED
+from hil.runner.run import FAILED, FAULT, INTERRUPTED, INVALID, PASSED, REALTIME_LOST
 
 console = Console(stderr=True, highlight=False)
 out = Console(highlight=False)
@@ -39,8 +39,26 @@ def plain(text: str) -> Text:
 def _load(args):
     from hil.scenario.loader import load
 
-    return load(args.scenario, rig=getattr(args, "rig", None), overrides=getattr(args, "set", None) or [],
+    return load(args.scenario, rig=getattr(args, "rig", None),
+                overrides=(getattr(args, "set", None) or []) + _realtime_overrides(args),
                 allow_import=not getattr(args, "no_import", False))
+
+
+#: ``hil run``'s real-time flags -> the ``realtime:`` field each sets (``--set realtime.X=...`` spelled short).
+_RT_FLAGS = {"rt_policy": "policy", "rt_priority": "priority", "cpus": "cpus", "mlock": "mlock", "gc": "gc",
+             "max_late_steps": "max_late_steps"}
+
+
+def _realtime_overrides(args) -> list[str]:
+    out = []
+    for flag, field in _RT_FLAGS.items():
+        value = getattr(args, flag, None)
+        if value is None or value is False:
+            continue
+        if flag == "cpus":
+            value = "[" + value + "]"
+        out.append(f"realtime.{field}={str(value).lower() if value is True else value}")
+    return out
 
 
 def _default_out(name: str) -> str:
@@ -113,7 +131,7 @@ def _watch_child(pid: int, loaded, base_out: str) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, forward)
     code = os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
-    if code in (PASSED, FAILED, INVALID, FAULT, INTERRUPTED):
+    if code in (PASSED, FAILED, INVALID, FAULT, INTERRUPTED, REALTIME_LOST):
         return code
     how = f"died of {signal.Signals(-code).name}" if code < 0 else f"exited with code {code}"
     why = (f"the run's process {how} (a node aborted, crashed in native code or called os._exit; "
@@ -139,8 +157,12 @@ def _run_one(args, loaded, out_dir: str) -> int:
         return INVALID
     if not args.quiet:
         print_summary(res.results, console=out)
+    for proc, rt in res.realtime.items():
+        console.print(f"real time, {proc}: " + "; ".join(rt.get("settings", [])), markup=False, style="dim", soft_wrap=True)
     if res.exit_code == INTERRUPTED:
         console.print(f"{res.error} (of {res.plan.end_ns / 1e9:g} s planned)", markup=False, style="red", soft_wrap=True)
+    elif res.exit_code == REALTIME_LOST:
+        print_error("REALTIME_LOST", f"{res.error}; the checks are not judged")
     elif res.error:
         print_error("run-time fault", res.error)
     if res.dropped:
@@ -154,9 +176,10 @@ def _run_one(args, loaded, out_dir: str) -> int:
     if res.stats and not args.quiet:
         worst_node = max(res.stats.items(), key=lambda kv: kv[1]["jitter_p99_us"])
         s = worst_node[1]
-        out.print(f"real time: jitter p50 {s['jitter_p50_us']:.0f} µs, p99 {s['jitter_p99_us']:.0f} µs "
-                  f"({worst_node[0]}), overruns {sum(v['overruns'] for v in res.stats.values())}, "
-                  f"skipped {sum(v['skipped'] for v in res.stats.values())}")
+        out.print(f"real time {'lost' if res.exit_code == REALTIME_LOST else 'held'}: lateness p50 "
+                  f"{s['jitter_p50_us']:.0f} µs, p99 {s['jitter_p99_us']:.0f} µs ({worst_node[0]}), late steps "
+                  f"{sum(v.get('late', 0) for v in res.stats.values()):.0f}, overruns "
+                  f"{sum(v['overruns'] for v in res.stats.values())}, skipped {sum(v['skipped'] for v in res.stats.values())}")
     return res.exit_code
 
 
@@ -480,6 +503,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--clock", choices=["virtual", "realtime"])
     r.add_argument("--layout", choices=["inproc", "procs"])
     r.add_argument("--seed", type=int)
+    rt = r.add_argument_group("real time (the scenario's realtime: section; each reported asked vs got)")
+    rt.add_argument("--rt-policy", choices=["fifo", "rr", "other"], help="scheduling policy of the stepping thread")
+    rt.add_argument("--rt-priority", type=int, metavar="N", help="SCHED_FIFO/RR priority 1-99 (implies fifo)")
+    rt.add_argument("--cpus", metavar="LIST", help="CPUs for the stepping thread of every process, e.g. 1 or 0,1")
+    rt.add_argument("--mlock", action="store_true", default=None, help="lock all memory (mlockall)")
+    rt.add_argument("--gc", choices=["default", "slack", "off"], help="the garbage collector during the run")
+    rt.add_argument("--max-late-steps", metavar="N|P%%", help="late steps a node may have before real time is lost")
     r.add_argument("--out", help="output folder (default runs/<name>-<time>)")
     r.add_argument("-q", "--quiet", action="store_true")
     r.set_defaults(fn=cmd_run)

@@ -46,3 +46,20 @@ def real_time_run(attempt, passed, tries: int = 2):
         if passed(res):
             break
     return res
+
+
+#: The real-time settings a real-time test asks for where it may (root): SCHED_FIFO 80 and the garbage
+#: collector out of the steps (``--set`` overrides; each process of the run applies them to its loop).
+RT_SETTINGS = ["realtime.priority=80", "realtime.gc=slack"] if os.geteuid() == 0 else []
+
+
+def assert_held_or_lost(res) -> None:
+    """A real-time run under whatever load the machine has: it passed, or it ended as REALTIME_LOST with its
+    checks not judged and the nodes named -- never a check failure blamed on the controller."""
+    from hil.runner import PASSED, REALTIME_LOST
+
+    assert res.exit_code in (PASSED, REALTIME_LOST), (res.exit_code, res.error,
+                                                       [r.message for r in res.results if not r.passed])
+    if res.exit_code == REALTIME_LOST:
+        assert res.error.startswith("real time lost: node ") and res.realtime_lost, res.error
+        assert all(r.verdict == "NOT JUDGED" for r in res.results)

@@ -49,6 +49,23 @@ class Hang(Node):
         self.out.publish(value=float(self.n))
 
 
+class Burn(Node):
+    """Computes for a while every step (``iterations`` of arithmetic, no clock): a node too slow for its
+    period, as a real-time run must notice."""
+
+    class Params(Params):
+        iterations: int = 0
+
+    def setup(self):
+        self.out = self.output("out")
+
+    def step(self, t_ns):
+        x = 0
+        for i in range(self.params.iterations):
+            x = (x * 31 + i) % 1_000_003
+        self.out.publish(value=float(x))
+
+
 class Crash(Node):
     class Params(Params):
         at_step: int = 10

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ import pytest
 from hil.record import RecordingSignals, read_samples
 from hil.runner import FAULT, INVALID, PASSED, run
 from hil.scenario import load
-from tests.conftest import ROOT, SCENARIOS, hil_cli
+from tests.conftest import ROOT, RT_SETTINGS, SCENARIOS, assert_held_or_lost, hil_cli, real_time_run
 
 CHAIN = """\
 name: chain
@@ -148,7 +149,9 @@ def test_crash_keeps_recording_and_exit_3(write_scenario, tmp_path):
 
 def test_realtime_keeps_period_on_average(write_scenario, tmp_path):
     """Real time: mean step interval equals the period; jitter is measured and reported (tails not asserted)."""
-    path = write_scenario(CHAIN.replace("duration: 20ms", "duration: 1s") + "clock: realtime\nrealtime: {overrun: catch_up}\n")
+    # (Any number of late steps: this is about the mean period; the budget's verdict is tests/test_realtime.py's.)
+    path = write_scenario(CHAIN.replace("duration: 20ms", "duration: 1s")
+                          + "clock: realtime\nrealtime: {overrun: catch_up, max_late_steps: 100%}\n")
     res = run(load(path), out_dir=str(tmp_path / "o"))
     assert res.exit_code == PASSED
     assert 0.95 < res.wall_s / 1.0 < 1.6  # start-up included
@@ -157,7 +160,7 @@ def test_realtime_keeps_period_on_average(write_scenario, tmp_path):
     stats = res.stats["a"]
     # Tails are not asserted: this machine class is descheduled for milliseconds at a time.
     assert stats["steps"] == 1001 and 0 <= stats["jitter_p50_us"] <= stats["jitter_p99_us"] <= stats["jitter_max_us"]
-    assert "jitter p50" in (tmp_path / "o/report.md").read_text()
+    assert "lateness p50" in (tmp_path / "o/report.md").read_text()
 
 
 def test_realtime_procs_start_is_told_on_the_wall_clock_another_machine_can_use(write_scenario, tmp_path,
@@ -176,12 +179,13 @@ def test_realtime_procs_start_is_told_on_the_wall_clock_another_machine_can_use(
     monkeypatch.setattr(ZenohTransport, "say", lambda self, op, t0_wall=0: (said.append((op, t0_wall)),
                                                                            say(self, op, t0_wall))[1])
     path = write_scenario(CHAIN.replace("duration: 20ms", "duration: 300ms") + "clock: realtime\n")
-    res = run(load(path), layout="procs", out_dir=str(tmp_path / "o"))
-    assert res.exit_code == PASSED, res.error
+    res = real_time_run(lambda i: run(load(path, overrides=RT_SETTINGS), layout="procs", out_dir=str(tmp_path / f"o{i}")),
+                        lambda r: r.exit_code == PASSED)
+    assert_held_or_lost(res)  # a machine too busy for 1 kHz says so (REALTIME_LOST); the start is what is tested
     t0 = next(t for op, t in said if op == "go")
     assert abs(t0 - time.time_ns()) < 60e9  # an epoch instant of this run, not a monotonic one
-    t, _ = _values(tmp_path / "o", "a/out")
-    assert len(t) >= 250 and 0.3 <= res.wall_s < 30
+    t, _ = _values(Path(res.out_dir), "a/out")
+    assert len(t) >= (250 if res.exit_code == PASSED else 1) and 0.3 <= res.wall_s < 30
 
 
 def test_sweep_runs_each_point(write_scenario, tmp_path):

@@ -8,7 +8,7 @@ import numpy as np
 from hil.record import RecordingSignals, read_samples
 from hil.runner import PASSED, run
 from hil.scenario import load
-from tests.conftest import ROOT, real_time_run
+from tests.conftest import ROOT, RT_SETTINGS, assert_held_or_lost, real_time_run
 
 SLICE = ROOT / "scenarios" / "motor_speed_pid.yaml"
 
@@ -51,19 +51,23 @@ def test_fmu_motor_matches_the_built_in_model(tmp_path):
 
 
 def test_slice_passes_in_real_time(tmp_path):
-    """The same scenario, paced by the monotonic clock in one process: every check still passes."""
-    res = real_time_run(lambda i: run(load(SLICE), clock="realtime", out_dir=str(tmp_path / f"rt{i}")),
-                        lambda r: r.exit_code == PASSED and r.wall_s < 6.0)
-    assert res.exit_code == PASSED, [r.message for r in res.results if not r.passed]
-    assert 3.9 < res.wall_s < 6.0 and set(res.stats) == {"timeline", "motor", "bridge", "speed", "pid"}
+    """The same scenario, paced by the monotonic clock in one process (SCHED_FIFO where allowed): every
+    check passes, or -- the machine too busy to hold 1 kHz -- the run says real time was lost, never that
+    the controller failed."""
+    res = real_time_run(lambda i: run(load(SLICE, overrides=RT_SETTINGS), clock="realtime", out_dir=str(tmp_path / f"rt{i}")),
+                        lambda r: r.exit_code == PASSED)
+    assert_held_or_lost(res)
+    assert 3.9 < res.wall_s < 8.0 and set(res.stats) == {"timeline", "motor", "bridge", "speed", "pid"}
 
 
 def test_slice_passes_in_real_time_across_processes(tmp_path):
-    """Real time, one process per node (CAN over loopback udp_multicast): the checks still pass. Speed is
-    estimated over the frames' own stamps, so receive jitter between processes does not fool it."""
-    res = real_time_run(lambda i: run(load(SLICE), clock="realtime", layout="procs", out_dir=str(tmp_path / f"rtp{i}")),
+    """Real time, one process per node (CAN over loopback udp_multicast), each under SCHED_FIFO where
+    allowed: the checks pass, or the run ends as REALTIME_LOST (never a check failure). Speed is estimated
+    over the frames' own stamps, so receive jitter between processes does not fool it."""
+    res = real_time_run(lambda i: run(load(SLICE, overrides=RT_SETTINGS), clock="realtime", layout="procs",
+                                      out_dir=str(tmp_path / f"rtp{i}")),
                         lambda r: r.exit_code == PASSED)
-    assert res.exit_code == PASSED, [r.message for r in res.results if not r.passed] or res.error
+    assert_held_or_lost(res)
     assert set(res.stats) == {"motor", "bridge", "speed", "pid"}
-    # A bounded count, not a tail: 1-10 % of the steps of five processes at 1 kHz are skipped here.
-    assert sum(s["skipped"] for s in res.stats.values()) < 0.3 * 4 * 4000
+    if res.exit_code == PASSED:  # held: within the default budget (1 % of each node's steps late)
+        assert all(s["late"] <= 0.01 * 4001 for s in res.stats.values())

@@ -49,9 +49,13 @@ class CheckResult(msgspec.Struct, kw_only=True):
     at_s: float | None = None  # run time of the deciding sample, when there is one (for plots)
     #: False when the run broke before its end: the check is neither passed nor failed on its merits.
     evaluable: bool = True
+    #: Why the check was not judged although the data are there (``"real time lost"``): not evaluable.
+    unjudged: str = ""
 
     @property
     def verdict(self) -> str:
+        if self.unjudged:
+            return "NOT JUDGED"
         return "PASS" if self.passed else ("FAIL" if self.evaluable else "NOT EVALUABLE")
 
 
@@ -59,9 +63,11 @@ class _Unevaluable(Exception):
     """The data can't answer the check; becomes a failed result with this message."""
 
 
-def evaluate(checks: list[Check], store: SignalStore, *, fault: str | None = None) -> list[CheckResult]:
+def evaluate(checks: list[Check], store: SignalStore, *, fault: str | None = None,
+             unjudged: str | None = None) -> list[CheckResult]:
     """One result per check, in order. ``fault``: why the run stopped early (a node crashed or stalled,
-    Ctrl-C); each result is then not evaluable, with what its data so far would say."""
+    Ctrl-C); each result is then not evaluable, with what its data so far would say. ``unjudged``: why no
+    check is judged although the run ended (``"real time lost"``: the data are not the controller's)."""
     out = []
     for check in checks:
         try:
@@ -75,6 +81,9 @@ def evaluate(checks: list[Check], store: SignalStore, *, fault: str | None = Non
             result = msgspec.structs.replace(result, passed=False, evaluable=False, limit=result.limit,
                                              message=f"not evaluable: the run stopped early; the data so far "
                                                      f"say: {result.message}")
+        if unjudged is not None:
+            result = msgspec.structs.replace(result, passed=False, evaluable=False, unjudged=unjudged,
+                                             message=f"not judged ({unjudged}); the data say: {result.message}")
         out.append(result)
     return out
 

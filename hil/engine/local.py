@@ -186,8 +186,9 @@ class LocalTransport:
         if self.recorder is not None:
             self.recorder.flush(t_ns)
 
-    def finish(self, end_ns: int, stats: dict[str, Any]) -> None:
-        """After the last tick (``stats``: the clock's per-node statistics)."""
+    def finish(self, end_ns: int, stats: dict[str, Any], realtime: dict[str, list[str]] | None = None) -> None:
+        """After the last tick (``stats``: the clock's per-node statistics; ``realtime``: this process's OS
+        settings as applied, ``{"settings": [...], "warnings": [...]}``)."""
 
     def stopping(self) -> None:
         """The run is over: samples published in ``stop()`` are not recorded, in any layout."""

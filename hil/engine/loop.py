@@ -64,6 +64,13 @@ class Engine:
     def stats(self) -> dict:
         return self.clock.stats
 
+    def realtime_report(self) -> dict[str, list[str]]:
+        """Real time: what this process asked the OS for and got, and the warnings (empty: nothing asked)."""
+        rt = self.realtime
+        if rt is None or not rt.settings.asks:
+            return {}
+        return {"settings": rt.lines(), "warnings": rt.warnings}
+
     # -- lifecycle ----------------------------------------------------------------------------------
     def start(self, t_ns: int = 0) -> None:
         # The order within a tick: by deadline in real time (the earliest first), then as declared. Steps of
@@ -101,7 +108,7 @@ class Engine:
                         self.clock.pacer.t0_ns = time.monotonic_ns()
                 self.start(0)
                 self.run_until(self.end_ns + 1)  # the last tick is at the end itself
-                self.transport.finish(self.end_ns, self.clock.stats)
+                self.transport.finish(self.end_ns, self.clock.stats, self.realtime_report())
             except KeyboardInterrupt:
                 fired = dog.take()
                 if fired:

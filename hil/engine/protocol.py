@@ -41,6 +41,8 @@ class Ack(msgspec.Struct, kw_only=True, omit_defaults=True):
     stats: dict[str, float] | None = None
     #: With ``done``: the frames this process dropped (reason -> count), for the run's report.
     dropped: dict[str, int] = {}
+    #: With ``done``, real time: what this process asked the OS for and got (``settings``), and ``warnings``.
+    realtime: dict[str, list[str]] = {}
 
 
 class Frame(msgspec.Struct, kw_only=True):

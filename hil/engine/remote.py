@@ -589,12 +589,13 @@ class ZenohTransport(LocalTransport):
             self.lead_ns = newest - self._recorded_upto
         return self._recorded_upto
 
-    def finish(self, end_ns: int, stats: dict[str, Any]) -> None:
+    def finish(self, end_ns: int, stats: dict[str, Any], realtime: dict[str, list[str]] | None = None) -> None:
         if not self.leader:  # say so, with final counts and statistics; stop when the runner says
             for h in self._hosts:
                 st = stats.get(h.name)
+                first = h is self._hosts[0]  # (once a process)
                 self._ack(h, end_ns, done=True, stats=st.summary() if st is not None else None,
-                          dropped=dict(self.dropped) if h is self._hosts[0] else {})  # once a process
+                          dropped=dict(self.dropped) if first else {}, realtime=(realtime or {}) if first else {})
             self._send()
             self.wait_control("stop")
             return

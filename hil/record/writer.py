@@ -175,6 +175,10 @@ class Recorder:
         self._writes[topic] = write
         return write
 
+    def metadata(self, name: str, values: dict[str, str]) -> None:
+        """A metadata record (MCAP ``Metadata``): string pairs under ``name``, e.g. a real-time run's settings."""
+        self._io(lambda: self._writer.write_metadata(name, values))
+
     def close(self) -> None:
         if self._closed:
             return

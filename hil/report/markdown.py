@@ -45,11 +45,13 @@ def write_report(
     plots: list[PlotSpec | str] | None = None,
     extra_sections: dict[str, str] | None = None,
     error: str | None = None,
+    lead: tuple[str | None, str] | None = None,
 ) -> Path:
     """Write ``out_dir/report.md`` and ``out_dir/plots/*.png``; returns the report's path.
 
     ``plots``: PlotSpecs (see ``plot_specs(checks)``) or signal references; None plots each checked
-    signal. ``error`` is a run-time fault, shown at the top.
+    signal. ``error`` is a run-time fault, shown at the top. ``lead``: (a verdict that comes first instead
+    of the checks', markdown shown right after it) -- a real-time run's pacing.
     """
     out = Path(out_dir)
     failed = [r for r in results if not r.passed]
@@ -59,7 +61,9 @@ def write_report(
         verdict = f"**Result: FAILED** — {len(failed)} of {len(results)} checks failed."
     else:
         verdict = f"**Result: PASSED** — all {len(results)} checks passed."
-    lines = [f"# {title}", "", verdict, "", "## Summary", ""]
+    if lead is not None and lead[0]:
+        verdict = lead[0]
+    lines = [f"# {title}", "", verdict, ""] + ([lead[1].rstrip(), ""] if lead is not None else []) + ["## Summary", ""]
     lines += _table(["Item", "Value"], [[k, v] for k, v in summary.items()])
     lines += ["", "## Checks", ""]
     if results:

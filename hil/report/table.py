@@ -11,10 +11,10 @@ from rich.text import Text
 
 from hil.checks import CheckResult, fmt_value
 
-_STYLE = {"PASS": "bold green", "FAIL": "bold red", "NOT EVALUABLE": "bold yellow"}
+_STYLE = {"PASS": "bold green", "FAIL": "bold red", "NOT EVALUABLE": "bold yellow", "NOT JUDGED": "bold yellow"}
 
 #: Exit codes of `hil run` (DESIGN.md), as words for the sweep table.
-EXIT_STATUS = {0: "passed", 1: "check failed", 2: "invalid input", 3: "run-time fault"}
+EXIT_STATUS = {0: "passed", 1: "check failed", 2: "invalid input", 3: "run-time fault", 4: "real time lost"}
 
 
 class SweepRow(msgspec.Struct, kw_only=True):
@@ -42,7 +42,10 @@ def print_summary(results: list[CheckResult], console: Console | None = None) ->
             console.print(Text.assemble((r.verdict, _STYLE[r.verdict]), f" {r.name}: {r.message}"), soft_wrap=True)
     failed = sum(not r.passed and r.evaluable for r in results)
     unevaluable = sum(not r.evaluable for r in results)
-    if unevaluable:
+    unjudged = [r.unjudged for r in results if r.unjudged]
+    if unjudged:
+        console.print(f"[bold yellow]{len(unjudged)} of {len(results)} checks not judged[/] ({unjudged[0]})")
+    elif unevaluable:
         console.print(f"[bold yellow]{unevaluable} of {len(results)} checks not evaluable[/] (the run stopped early)")
     elif failed:
         console.print(f"[bold red]{failed} of {len(results)} checks failed[/]")

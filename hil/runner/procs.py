@@ -97,6 +97,14 @@ class ProcsExecutor:
         return {p.member.name: p.done.stats for p in peers if p.done is not None and p.done.stats}
 
     @property
+    def realtime(self) -> dict[str, dict[str, list[str]]]:
+        """Process -> the OS settings it asked for and got (``Engine.realtime_report``), as each reported them."""
+        out = {"runner": self.engine.realtime_report()} if self.engine is not None else {}
+        peers = self.transport.peers.values() if self.transport is not None else ()
+        out.update({p.member.process: p.done.realtime for p in peers if p.done is not None and p.done.realtime})
+        return {k: v for k, v in out.items() if v}
+
+    @property
     def dropped(self) -> dict[str, int]:
         """Frames from the bus that no process of the run took (reason -> count)."""
         return self.transport.all_dropped() if self.transport is not None else {}

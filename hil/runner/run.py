@@ -1,4 +1,5 @@
-"""One run of a scenario: plan, execute, record, check, report. Exit codes 0 passed, 1 failed, 2 invalid, 3 fault."""
+"""One run of a scenario: plan, execute, record, check, report. Exit codes 0 passed, 1 failed, 2 invalid, 3 fault,
+4 real time lost, 130 interrupted."""
 
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ from hil.engine.watchdog import LAST_WORDS, Watchdog
 from hil.engine.host import NodeHost
 from hil.engine.local import LocalTransport
 from hil.engine.loop import Engine
-from hil.node import NodeError, StallError
+from hil.node import NodeError, RealTimeLost, StallError
 from hil.record import Recorder, iter_messages
 from hil.scenario.errors import ScenarioError
 from hil.scenario.loader import Loaded
@@ -57,11 +58,17 @@ class RunResult:
     joins: dict[str, str] = field(default_factory=dict)
     #: "<device>.<node>" -> {"counters": {...}, "warnings": [...]}: what each device handle counted.
     devices: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: Real time: process -> {"settings": [asked vs got], "warnings": [refusals]} (``hil.time.rtsettings``).
+    realtime: dict[str, dict[str, list[str]]] = field(default_factory=dict)
+    #: Real time: why the run's pacing missed its budget, per node (empty: it held, or virtual time).
+    realtime_lost: list[str] = field(default_factory=list)
 
     @property
     def warnings(self) -> list[str]:
-        """What the devices warned about (an outside sender, stamps that do not advance ...)."""
-        return [w for d in self.devices.values() for w in d.get("warnings", [])]
+        """What the devices warned about (an outside sender, stamps that do not advance ...), and the real-time
+        settings the OS refused."""
+        return ([w for d in self.devices.values() for w in d.get("warnings", [])]
+                + [w for r in self.realtime.values() for w in r.get("warnings", [])])
 
     @property
     def speed(self) -> float:
@@ -94,6 +101,12 @@ class InprocExecutor:
     def sim_ns(self) -> int:
         """The simulated time reached."""
         return self.engine.t_ns if self.engine is not None else 0
+
+    @property
+    def realtime(self) -> dict[str, dict[str, list[str]]]:
+        """The OS settings this process asked for and got (one process: the runner's)."""
+        report = self.engine.realtime_report() if self.engine is not None else {}
+        return {"runner": report} if report else {}
 
     def build(self) -> None:
         system = self.plan.system
@@ -205,6 +218,8 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
             executor.run()
     except ScenarioError as exc:
         result.exit_code, result.error = INVALID, str(exc)
+    except RealTimeLost as exc:  # a step past its real-time budget: the run ends naming the node
+        result.exit_code, result.error = REALTIME_LOST, str(exc)
     except (NodeError, StallError) as exc:
         result.exit_code, result.error = FAULT, str(exc)
         ending.exc = exc
@@ -230,6 +245,9 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
 
 #: Exit code of an interrupted run (Ctrl-C, SIGTERM), as a shell reports a process ended by SIGINT.
 INTERRUPTED = 130
+#: Exit code of a real-time run whose pacing missed its budget (``realtime.max_late_steps``, a step past
+#: ``realtime.step_budget``): its checks are not judged, as the data are not the controller's.
+REALTIME_LOST = 4
 
 
 def _os_error(exc: OSError, out_dir: str | None) -> str:
@@ -268,6 +286,12 @@ class _Ending:
         result, executor = self.result, self.executor
         if executor is not None:
             result.steps, result.stats = executor.steps, executor.stats
+            result.realtime = getattr(executor, "realtime", {})
+            if result.exit_code == PASSED and result.stats and self.plan.system.pacing is not None:
+                result.realtime_lost = self.plan.system.pacing.budget.judge(result.stats)
+                if result.realtime_lost:
+                    result.exit_code = REALTIME_LOST
+                    result.error = f"{RealTimeLost.PREFIX}" + "; ".join(result.realtime_lost)
             result.dropped = getattr(executor, "dropped", {})
             result.lead_ns = getattr(executor, "lead_ns", 0)
             reached = executor.sim_ns
@@ -281,11 +305,14 @@ class _Ending:
                 self._problem(f"while closing the run: {type(exc).__name__}: {exc}")
         else:
             reached = 0
-        result.sim_s = (self.plan.end_ns if result.exit_code in (PASSED, FAILED) else min(reached, self.plan.end_ns)) / 1e9
+        ended = result.exit_code in (PASSED, FAILED) or (result.exit_code == REALTIME_LOST and result.realtime_lost)
+        result.sim_s = (self.plan.end_ns if ended else min(reached, self.plan.end_ns)) / 1e9
         if result.exit_code == INTERRUPTED:
             result.error = f"interrupted at t = {format_ns(int(result.sim_s * 1e9))}"
         if self.recorder is not None:
             try:
+                if self.plan.system.pacing is not None:  # real time: the settings and the verdict, in the file
+                    self.recorder.metadata("hil.realtime", _realtime_metadata(result))
                 self.recorder.close()
             except OSError as exc:
                 self._problem(_os_error(exc, result.out_dir))
@@ -322,7 +349,8 @@ class _Ending:
             store = self.store
             # A run that stopped early (a fault, an interrupt) has no verdicts: its data end where it broke.
             early = result.error if result.exit_code in (FAULT, INTERRUPTED) else None
-            result.results = evaluate(list(plan.scenario.checks), store, fault=early)
+            lost = "real time lost" if result.exit_code == REALTIME_LOST else None
+            result.results = evaluate(list(plan.scenario.checks), store, fault=early, unjudged=lost)
             if result.exit_code == PASSED and not all(r.passed for r in result.results):
                 result.exit_code = FAILED
             if self.reports:
@@ -342,6 +370,20 @@ class _Wedged:
 
     def close(self) -> None:
         pass
+
+
+def _realtime_metadata(result: RunResult) -> dict[str, str]:
+    """The recording's ``hil.realtime`` metadata: the verdict, each process's settings, each node's figures."""
+    meta = {"verdict": str(result.error) if result.exit_code == REALTIME_LOST else "held its budget"}
+    for proc, r in result.realtime.items():
+        meta[f"settings.{proc}"] = "; ".join(r.get("settings", []))
+        if r.get("warnings"):
+            meta[f"warnings.{proc}"] = "; ".join(r["warnings"])
+    for node, s in result.stats.items():
+        meta[f"node.{node}"] = (f"steps {s['steps']:.0f}, late {s.get('late', 0):.0f}, skipped {s['skipped']:.0f}, "
+                                f"lateness p50 {s['jitter_p50_us']:.1f} µs, p99 {s['jitter_p99_us']:.1f} µs, "
+                                f"p99.9 {s['jitter_p999_us']:.1f} µs, max {s['jitter_max_us']:.1f} µs")
+    return meta
 
 
 def _devices_section(result: RunResult) -> str:
@@ -413,15 +455,15 @@ def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
         **({"bus frames dropped": ", ".join(f"{n} {why}" for why, n in sorted(result.dropped.items()))}
            if result.dropped else {}),
         "outcome": {PASSED: "passed", FAILED: "failed", FAULT: f"run-time fault: {result.error}",
-                    INTERRUPTED: str(result.error)}[result.exit_code],
+                    INTERRUPTED: str(result.error), REALTIME_LOST: str(result.error)}[result.exit_code],
     }
     extra: dict[str, Any] = {}
-    if result.stats:
-        rows = ["| node | steps | jitter p50 µs | p99 µs | p99.9 µs | max µs | overruns | skipped |", "|---|---|---|---|---|---|---|---|"]
-        for name, s in result.stats.items():
-            rows.append(f"| {name} | {s['steps']} | {s['jitter_p50_us']:.1f} | {s['jitter_p99_us']:.1f} | "
-                        f"{s['jitter_p999_us']:.1f} | {s['jitter_max_us']:.1f} | {s['overruns']} | {s['skipped']} |")
-        extra["Real-time statistics"] = "\n".join(rows)
+    lead = None
+    if plan.system.pacing is not None:  # real time: the verdict on the pacing first, with its figures
+        from hil.report.realtime import realtime_lead
+
+        lead = realtime_lead(result.stats, result.realtime, lost=result.exit_code == REALTIME_LOST,
+                             why=result.error or "")
     if result.devices or result.joins:
         extra["Devices"] = _devices_section(result)
     props = {k: summary[k] for k in ("run", "seed", "clock", "layout")}
@@ -434,4 +476,5 @@ def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
     checked = {p.signal for p in plots}
     plots += [PlotSpec(signal=ref) for ref in scn.outputs.plots if ref not in checked]
     write_report(result.out_dir, title=f"hil run: {scn.name}", summary=summary, results=result.results, store=store,
-                 plots=plots, extra_sections=extra or None, error=result.error if result.exit_code in (FAULT, INTERRUPTED) else None)
+                 plots=plots, extra_sections=extra or None, error=result.error if result.exit_code in (FAULT, INTERRUPTED) else None,
+                 lead=lead)

@@ -91,10 +91,20 @@ class Budget:
         own = self.nodes.get(node, (None, None))[0]
         return allowance(own if own is not None else self.max_late_steps, steps)
 
-    def text(self, node: str, deadline_ns: int) -> str:
+    def spec(self, node: str) -> int | str:
         own = self.nodes.get(node, (None, None))[0]
-        spec = own if own is not None else self.max_late_steps
-        return f"at most {spec} late steps, lateness ≤ {self.lateness_ns(node, deadline_ns) / 1e3:g} µs"
+        return own if own is not None else self.max_late_steps
+
+    def judge(self, stats: dict[str, dict[str, float]]) -> list[str]:
+        """Per node over its budget, why (``stats``: ``StepStats.summary()`` by node); empty: real time held."""
+        out = []
+        for node, s in stats.items():
+            planned = int(s["steps"] + s["skipped"])
+            late, allowed = int(s.get("late", s["skipped"])), self.allowed(node, planned)
+            if late > allowed:
+                out.append(f"node {node!r} {late} of {planned} steps late ({int(s['skipped'])} skipped, "
+                           f"{int(s['overruns'])} past the deadline; max_late_steps {self.spec(node)!r}: {allowed})")
+        return out
 
 
 def allowance(spec: int | str, steps: int) -> int:
