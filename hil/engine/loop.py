@@ -102,11 +102,11 @@ class Engine:
             try:
                 for host in self.hosts:
                     dog.call(f"{host.label} in open", host.open)
-                if self.clock.paces:  # after setup and open, before the first step
+                self.start(0)
+                if self.clock.paces:  # after setup, open and start (their objects frozen), before the first step
                     applied = self.realtime = apply_realtime(self.system.pacing, self.hosts, self.clock, dog)
                     if self.clock.rebase:
                         self.clock.pacer.t0_ns = time.monotonic_ns()
-                self.start(0)
                 self.run_until(self.end_ns + 1)  # the last tick is at the end itself
                 self.transport.finish(self.end_ns, self.clock.stats, self.realtime_report())
             except KeyboardInterrupt:

@@ -15,6 +15,8 @@ from hil.engine.system import Pacing
 from hil.engine.watchdog import Watchdog
 from hil.time.rtsettings import Applied, Outcome, apply
 
+#: Under a real-time policy the pacer spins this long before a deadline (the wake-up latency of a sleep).
+RT_SPIN_NS = 30_000
 #: The step budget under a real-time policy when the scenario names none (wall seconds).
 RT_STEP_BUDGET_S = 1.0
 
@@ -27,8 +29,8 @@ def apply_realtime(pacing: Pacing, hosts: list, clock, dog: Watchdog) -> Applied
     rt = settings.realtime_policy and os.sched_getscheduler(0) in (os.SCHED_FIFO, os.SCHED_RR)
     pacer = clock.pacer
     if rt:
-        if pacing.spin_ns is None:
-            pacer.spin_ns = 0  # a FIFO thread's sleep wakes on time; its spin would starve the CPU
+        if pacing.spin_ns is None:  # a FIFO thread's sleep wakes nearly on time (no timer slack): spin only
+            pacer.spin_ns = RT_SPIN_NS  # the last few µs, so that lower priorities keep the CPU meanwhile
         pacer.always_yield = True
         _watchdog_above(dog, os.sched_getparam(0).sched_priority, applied)
     if applied.collector is not None:

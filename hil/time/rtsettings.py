@@ -90,7 +90,9 @@ class Collector:
         elif young < gc.get_threshold()[0]:
             return
         t = time.perf_counter_ns()
-        gc.collect(2 if gc.get_count()[2] >= gc.get_threshold()[2] else 1 if gc.get_count()[1] >= gc.get_threshold()[1] else 0)
+        # The young generations only (their size is bounded by the thresholds: tens of µs); the oldest, whose
+        # collection costs milliseconds after an import, waits for the end of the run.
+        gc.collect(1 if gc.get_count()[1] >= gc.get_threshold()[1] else 0)
         d = time.perf_counter_ns() - t
         self.collections += 1
         self.total_ns += d
@@ -162,6 +164,11 @@ def apply(settings: RtSettings) -> Applied:
         _apply_policy(settings, done)
     if settings.cpus is not None:
         _apply_cpus(settings, done)
+    elif settings.realtime_policy and len(os.sched_getaffinity(0)) > 1:
+        # No CPUs named: keep the first for everything else. Several FIFO loops that together want more than
+        # the CPUs they share would starve every other thread (their own Zenoh threads too: with RT
+        # throttling off, for good); on the other CPUs they only compete with each other.
+        _apply_cpus(RtSettings(cpus=tuple(sorted(os.sched_getaffinity(0))[1:])), done, note=" (default: all but the first)")
     if settings.mlock:
         _apply_mlock(done)
     if settings.gc != "default":
@@ -183,9 +190,9 @@ def _apply_policy(s: RtSettings, done: Applied) -> None:
     done.outcomes.append(Outcome("scheduling", asked, got, warning))
 
 
-def _apply_cpus(s: RtSettings, done: Applied) -> None:
+def _apply_cpus(s: RtSettings, done: Applied, note: str = "") -> None:
     before = os.sched_getaffinity(0)
-    asked = ",".join(map(str, s.cpus))
+    asked = ",".join(map(str, s.cpus)) + note
     warning = ""
     try:
         os.sched_setaffinity(0, s.cpus)
