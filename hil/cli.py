@@ -157,6 +157,8 @@ def _run_one(args, loaded, out_dir: str) -> int:
         return INVALID
     if not args.quiet:
         print_summary(res.results, console=out)
+    if _realtime_overrides(args) and res.plan.clock != "realtime":
+        console.print("warning: the real-time flags apply in real time only (--clock realtime)", style="yellow")
     for proc, rt in res.realtime.items():
         console.print(f"real time, {proc}: " + "; ".join(rt.get("settings", [])), markup=False, style="dim", soft_wrap=True)
     if res.exit_code == INTERRUPTED:

@@ -189,3 +189,38 @@ def test_bad_realtime_settings_name_file_line_and_path(write_scenario, text, whe
         load(path)
     msg = str(info.value)
     assert f"{path}:" in msg and where in msg and words in msg, msg
+
+
+def test_a_tick_runs_its_steps_by_deadline_in_real_time(write_scenario):
+    """Nodes due together step earliest deadline first in real time (declared order in virtual time): the
+    1 ms node, declared after the 2 ms one, goes first."""
+    from hil.engine.clock import PacedClock
+    from hil.runner.run import InprocExecutor
+    from hil.scenario.plan import make_plan
+
+    text = QUIET.replace("period: 1ms}\n    - {name: b", "period: 2ms}\n    - {name: b")
+    plan = make_plan(load(write_scenario(text)), run_id="order", seed=0, clock="realtime", layout="inproc",
+                     out_dir=None)
+    ex = InprocExecutor(plan, None, None)
+    ex.build()
+    engine = ex.engine
+    names = [h.name for h in engine.hosts]
+    assert names == ["timeline", "a", "b"]
+    engine.start(0)
+    assert [names[i] for i in engine._order] == ["timeline", "a", "b"]  # virtual time: as declared
+    engine.clock = PacedClock(plan.system.pacing, {h.name: h.member.period_ns for h in engine.hosts})
+    engine.start(0)
+    assert [names[i] for i in engine._order] == ["timeline", "b", "a"]  # 1 ms deadlines first, then 2 ms
+
+
+def test_hil_run_exits_4_when_real_time_is_lost_and_takes_the_flags(write_scenario, tmp_path):
+    from tests.conftest import hil_cli
+
+    path = write_scenario(BURN)
+    proc = hil_cli("run", path, "--out", tmp_path / "o", "--max-late-steps", "0", "--gc", "slack", "-q")
+    assert proc.returncode == 4, proc.stderr
+    assert "REALTIME_LOST: real time lost: node " in proc.stderr and "node 'hot'" in proc.stderr
+    assert "the checks are not judged" in proc.stderr
+    resolved = (tmp_path / "o/scenario.yaml").read_text()
+    assert "max_late_steps: 0" in resolved and "gc: slack" in resolved
+    assert "gc: asked frozen after setup" in proc.stderr  # asked vs got, on the console
