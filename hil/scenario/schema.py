@@ -122,7 +122,8 @@ class RealTime(_S, kw_only=True):
     #: A step that ends later than this after its start counts as a deadline miss (default: the period).
     deadline: Duration | None = None
     #: Spin (busy-wait) this long before each deadline for precision. Default 300us in one process; 0 in the
-    #: procs layout when there are more processes than CPUs (spinning processes would starve each other).
+    #: procs layout when there are more processes than CPUs (spinning processes would starve each other);
+    #: 30us under a real-time policy (its sleeps wake on time).
     spin: Duration | None = None
     # The budget: a run whose pacing misses it ends as REALTIME_LOST (exit 4), its checks not judged.
     #: Late steps a node may have: a count or a share of its steps (a step is late when it was skipped, started
