@@ -69,5 +69,8 @@ def test_slice_passes_in_real_time_across_processes(tmp_path):
                         lambda r: r.exit_code == PASSED)
     assert_held_or_lost(res)
     assert set(res.stats) == {"motor", "bridge", "speed", "pid"}
+    if RT_SETTINGS:  # every process applied the settings to its own loop, and said what it got
+        assert set(res.realtime) == {"runner", "motor", "bridge", "speed", "pid"}
+        assert all("scheduling: asked SCHED_FIFO 80, got SCHED_FIFO 80" in r["settings"] for r in res.realtime.values())
     if res.exit_code == PASSED:  # held: within the default budget (1 % of each node's steps late)
         assert all(s["late"] <= 0.01 * 4001 for s in res.stats.values())

@@ -16,10 +16,10 @@ from typing import Callable, Iterator
 from hil.engine.clock import PacedClock, VirtualClock
 from hil.engine.host import NodeHost
 from hil.engine.local import LocalTransport
+from hil.engine.rtos import apply_realtime
 from hil.engine.system import System
 from hil.engine.watchdog import Watchdog
 from hil.node import NodeError
-from hil.engine.rtos import apply_realtime
 from hil.time.rtsettings import Applied
 from hil.time.schedule import Schedule
 
