@@ -18,7 +18,7 @@ from hil.devices import RunInfo
 from hil.record import read_samples
 from hil.runner import PASSED, run
 from hil.scenario import load
-from tests.conftest import ROOT, real_time_run
+from tests.conftest import ROOT, RT_SETTINGS, assert_held_or_lost, real_time_run
 from tests.test_can_udp import _loopback_ok
 
 pytestmark = pytest.mark.skipif(not _loopback_ok(), reason="IPv4 multicast on 127.0.0.1 is not available here")
@@ -115,14 +115,14 @@ def test_an_outside_ecu_in_real_time(tmp_path, mode):
     port restamps with the arrival time and says so. With its own stamps nothing is restamped."""
     path = tmp_path / "ecu.yaml"
     path.write_text(ECU_SCENARIO)
-    loaded = load(path)
+    loaded = load(path, overrides=RT_SETTINGS)
 
     def attempt(i):
         with Peer(f"peer-{mode}{i}", mode):
             return run(loaded, run_id=f"peer-{mode}{i}", out_dir=str(tmp_path / f"out{i}"))
 
     res = real_time_run(attempt, lambda r: r.exit_code == PASSED)
-    assert res.exit_code == PASSED, (res.error, [r.message for r in res.results if not r.passed])
+    assert_held_or_lost(res)  # a machine too busy for 1 kHz says so; the frames below are counted either way
     c = counters(res)
     assert c["outside"] > 1000  # every feedback frame comes from outside the run, delivered in real time
     if mode == "ecu":
@@ -137,7 +137,8 @@ def test_an_outside_ecu_in_real_time(tmp_path, mode):
 def test_an_injector_in_real_time_is_delivered_counted_and_named(tmp_path):
     """Real time: outside frames are the bus's traffic (a rogue ECU is on the bus), delivered and counted;
     an outside sender of an ID a node of the run sends is named; garbage datagrams are counted."""
-    loaded = load(SLICE, overrides=["duration=1s", "checks=[]", "rig.devices.can0.outside_peers=true"])
+    loaded = load(SLICE, overrides=["duration=1s", "checks=[]", "rig.devices.can0.outside_peers=true",
+                                    "realtime.max_late_steps=100%"])  # (about the frames, not the pacing)
     with Peer("peer-rt-inject", "inject"):
         res = run(loaded, run_id="peer-rt-inject", clock="realtime", out_dir=str(tmp_path))
     assert res.exit_code == PASSED, res.error

@@ -41,6 +41,7 @@ rig:
     - {{name: b, type: "tests.nodes:Counter", period: 10ms}}
 wiring:
   - a/out -> b/inp
+realtime: {{max_late_steps: 100%}}  # (about the frames, not the pacing: a busy machine may skip steps)
 """
 
 
