@@ -54,9 +54,13 @@ class CheckResult(msgspec.Struct, kw_only=True):
     definition: str = ""
     #: A consistency check's sums, which a multi-seed verdict pools over runs (hil.checks.consistency).
     pooled: Pooled | None = None
+    #: Why the check was not judged although the data are there (``"real time lost"``): not evaluable.
+    unjudged: str = ""
 
     @property
     def verdict(self) -> str:
+        if self.unjudged:
+            return "NOT JUDGED"
         return "PASS" if self.passed else ("FAIL" if self.evaluable else "NOT EVALUABLE")
 
 
@@ -64,9 +68,11 @@ class _Unevaluable(Exception):
     """The data can't answer the check; becomes a failed result with this message."""
 
 
-def evaluate(checks: list[Check], store: SignalStore, *, fault: str | None = None) -> list[CheckResult]:
+def evaluate(checks: list[Check], store: SignalStore, *, fault: str | None = None,
+             unjudged: str | None = None) -> list[CheckResult]:
     """One result per check, in order. ``fault``: why the run stopped early (a node crashed or stalled,
-    Ctrl-C); each result is then not evaluable, with what its data so far would say."""
+    Ctrl-C); each result is then not evaluable, with what its data so far would say. ``unjudged``: why no
+    check is judged although the run ended (``"real time lost"``: the data are not the controller's)."""
     out = []
     for check in checks:
         try:
@@ -80,6 +86,9 @@ def evaluate(checks: list[Check], store: SignalStore, *, fault: str | None = Non
             result = msgspec.structs.replace(result, passed=False, evaluable=False, limit=result.limit,
                                              message=f"not evaluable: the run stopped early; the data so far "
                                                      f"say: {result.message}")
+        if unjudged is not None:
+            result = msgspec.structs.replace(result, passed=False, evaluable=False, unjudged=unjudged,
+                                             message=f"not judged ({unjudged}); the data say: {result.message}")
         out.append(result)
     return out
 

@@ -52,7 +52,7 @@ from hil.engine.host import NodeHost
 from hil.engine.links import LinkModel
 from hil.engine.local import LocalTransport
 from hil.engine.system import System
-from hil.node import NodeError, StallError
+from hil.node import NodeError, RealTimeLost, StallError
 from hil.time.duration import format_ns
 
 #: After this long waiting on another process, tell the leader what we wait on (it decides on a stall).
@@ -409,7 +409,9 @@ class ZenohTransport(LocalTransport):
             if self.leader:  # a node's own report of its failure first; then dead or lost processes
                 for peer in self.peers.values():
                     if peer.error is not None:
-                        raise (StallError if peer.error.stall else NodeError)(peer.error.error)
+                        text = peer.error.error
+                        raise (RealTimeLost if text.startswith(RealTimeLost.PREFIX) else StallError if peer.error.stall
+                               else NodeError)(text)
                 self._alive()
             elif self.control is not None and self.control.op == "abort":
                 raise RunAborted("the run was stopped by the runner")
@@ -587,12 +589,13 @@ class ZenohTransport(LocalTransport):
             self.lead_ns = newest - self._recorded_upto
         return self._recorded_upto
 
-    def finish(self, end_ns: int, stats: dict[str, Any]) -> None:
+    def finish(self, end_ns: int, stats: dict[str, Any], realtime: dict[str, list[str]] | None = None) -> None:
         if not self.leader:  # say so, with final counts and statistics; stop when the runner says
             for h in self._hosts:
                 st = stats.get(h.name)
+                first = h is self._hosts[0]  # (once a process)
                 self._ack(h, end_ns, done=True, stats=st.summary() if st is not None else None,
-                          dropped=dict(self.dropped) if h is self._hosts[0] else {})  # once a process
+                          dropped=dict(self.dropped) if first else {}, realtime=(realtime or {}) if first else {})
             self._send()
             self.wait_control("stop")
             return

@@ -57,7 +57,7 @@ def _clock(plan: Plan, hosts: list[NodeHost], t0_wall: int, idle=None):
         return VirtualClock()
     processes = len(plan.system.processes())
     return PacedClock(plan.system.pacing, {h.name: h.member.period_ns for h in hosts}, t0_ns=t0_wall,
-                      processes=processes, idle=idle)
+                      processes=processes, idle=idle, end_ns=plan.system.end_ns)
 
 
 class ProcsExecutor:
@@ -95,6 +95,14 @@ class ProcsExecutor:
         """Real-time statistics of every node, as its process reported them."""
         peers = self.transport.peers.values() if self.transport is not None else ()
         return {p.member.name: p.done.stats for p in peers if p.done is not None and p.done.stats}
+
+    @property
+    def realtime(self) -> dict[str, dict[str, list[str]]]:
+        """Process -> the OS settings it asked for and got (``Engine.realtime_report``), as each reported them."""
+        out = {"runner": self.engine.realtime_report()} if self.engine is not None else {}
+        peers = self.transport.peers.values() if self.transport is not None else ()
+        out.update({p.member.process: p.done.realtime for p in peers if p.done is not None and p.done.realtime})
+        return {k: v for k, v in out.items() if v}
 
     @property
     def dropped(self) -> dict[str, int]:
