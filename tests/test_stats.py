@@ -40,3 +40,13 @@ def test_distribution_names_the_worst_run_and_keeps_a_run_that_never_settled():
     assert distribution([0.3, 0.2], higher_is_worse=False).worst_index == 1
     d = distribution([0.3, math.inf, 0.2])
     assert (d.worst_index, d.mean, d.p95, d.std) == (1, math.inf, math.inf, math.inf)
+
+
+def test_many_runs_end_in_their_most_telling_code_not_the_largest_number():
+    from hil.runner.run import FAILED, FAULT, INCONCLUSIVE, INTERRUPTED, INVALID, PASSED, REALTIME_LOST, worst_exit_code
+
+    assert worst_exit_code([PASSED, REALTIME_LOST, FAULT]) == FAULT  # a fault outranks lost pacing (4 > 3)
+    assert worst_exit_code([INCONCLUSIVE, FAILED]) == FAILED  # a failed run outranks an undecided verdict
+    assert worst_exit_code([REALTIME_LOST, FAILED]) == REALTIME_LOST  # unjudged checks are not a pass
+    assert worst_exit_code([INVALID, INTERRUPTED]) == INTERRUPTED
+    assert worst_exit_code([]) == PASSED

@@ -14,7 +14,8 @@ from hil.checks import CheckResult, fmt_value
 _STYLE = {"PASS": "bold green", "FAIL": "bold red", "NOT EVALUABLE": "bold yellow", "NOT JUDGED": "bold yellow"}
 
 #: Exit codes of `hil run` (DESIGN.md), as words for the sweep table.
-EXIT_STATUS = {0: "passed", 1: "check failed", 2: "invalid input", 3: "run-time fault", 4: "real time lost"}
+EXIT_STATUS = {0: "passed", 1: "check failed", 2: "invalid input", 3: "run-time fault", 4: "real time lost",
+               5: "inconclusive", 130: "interrupted"}
 
 
 class SweepRow(msgspec.Struct, kw_only=True):

@@ -260,6 +260,16 @@ INCONCLUSIVE = 5
 #: Exit code of a real-time run whose pacing missed its budget (``realtime.max_late_steps``, a step past
 #: ``realtime.step_budget``): its checks are not judged, as the data are not the controller's.
 REALTIME_LOST = 4
+#: Exit codes from the most to the least telling, for many runs ending in one code (a sweep, --seeds): an
+#: interruption, then invalid input, a fault, real time lost (its checks unjudged), a failed check, an
+#: inconclusive verdict, a pass. Numeric order would put real time lost (4) above a fault (3).
+SEVERITY = (INTERRUPTED, INVALID, FAULT, REALTIME_LOST, FAILED, INCONCLUSIVE, PASSED)
+
+
+def worst_exit_code(codes) -> int:
+    """The most telling of ``codes`` (SEVERITY; an unknown code first), PASSED for none."""
+    rank = {c: i for i, c in enumerate(SEVERITY)}
+    return min(codes, key=lambda c: rank.get(c, -1), default=PASSED)
 
 
 def _os_error(exc: OSError, out_dir: str | None) -> str:

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from rich.console import Console
 
 from hil.checks.montecarlo import SeedsVerdict
-from hil.runner.run import FAULT, INVALID, PASSED
+from hil.runner.run import FAULT, INVALID, PASSED, worst_exit_code
 from hil.scenario.loader import Loaded
 from hil.sweep.cluster import Lost, open_executor
 from hil.sweep.grid import Point, expand
@@ -44,8 +44,7 @@ class SweepResult:
         a fault first, then the statistical verdicts (FAIL 1, INCONCLUSIVE 5)."""
         if self.verdicts:
             return exit_code([v for vs in self.verdicts.values() for v in vs], self.ordered, len(self.lost))
-        codes = [r.exit_code for r in self.results.values()] + [FAULT] * len(self.lost)
-        return max(codes, default=PASSED)
+        return worst_exit_code([r.exit_code for r in self.results.values()] + [FAULT] * len(self.lost))
 
 
 def group_by_params(runs: Sequence[PointResult]) -> dict[str, list[PointResult]]:

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 from hil.checks import CheckResult
 from hil.checks.montecarlo import FAIL, INCONCLUSIVE, PASS, SeedsVerdict, judge, overall
-from hil.runner.run import FAILED, FAULT, INCONCLUSIVE as INCONCLUSIVE_EXIT, INVALID, PASSED
+from hil.runner.run import FAILED, FAULT, INCONCLUSIVE as INCONCLUSIVE_EXIT, INVALID, PASSED, REALTIME_LOST, worst_exit_code
 from hil.scenario.loader import Loaded
 from hil.sweep.point import PointResult
 
@@ -37,10 +37,9 @@ def _missing(check, run: PointResult) -> CheckResult:
 
 
 def exit_code(verdicts: Sequence[SeedsVerdict], runs: Sequence[PointResult], lost: int = 0) -> int:
-    """Invalid input (2) or a fault (3, a lost run too) first; then FAIL 1, INCONCLUSIVE 5, PASS 0."""
-    worst = max((r.exit_code for r in runs if r.exit_code in (INVALID, FAULT)), default=None)
-    if lost:
-        worst = max(worst or FAULT, FAULT)
-    if worst is not None:
-        return worst
-    return VERDICT_EXIT[overall(verdicts)] if verdicts else max((r.exit_code for r in runs), default=PASSED)
+    """Invalid input (2), a fault (3, a lost run too) or real time lost (4) first (in that order); then
+    FAIL 1, INCONCLUSIVE 5, PASS 0."""
+    broken = [r.exit_code for r in runs if r.exit_code in (INVALID, FAULT, REALTIME_LOST)] + [FAULT] * bool(lost)
+    if broken:
+        return worst_exit_code(broken)
+    return VERDICT_EXIT[overall(verdicts)] if verdicts else worst_exit_code(r.exit_code for r in runs)
