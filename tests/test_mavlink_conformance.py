@@ -105,6 +105,38 @@ def test_int_parameters_are_bytewise_and_the_link_loss_failsafe_acts_as_set(sim)
     assert any(m.get_type() == "STATUSTEXT" and "returning" in m.text for m in sim.seen)
 
 
+def test_undefined_enum_values_are_answered_not_left_to_time_out(sim):
+    """PARAM_SET with param_type 99 and mission messages with mission_type 7 get their answer: the unchanged
+    value (the parameter protocol: "in the case of error, with the current/unchanged parameter value") and
+    MISSION_ACK MAV_MISSION_UNSUPPORTED. A refused set sends its warning once (STATUSTEXT and log)."""
+    sim.seen.clear()
+    sim.gcs.mav.param_set_send(1, 1, b"MPC_XY_P", 1.5, 99)
+    pv = sim.until(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "MPC_XY_P")
+    assert pv.param_value == pytest.approx(0.95) and pv.param_type == M.MAV_PARAM_TYPE_REAL32
+    sim.step(3)
+    texts = [m.text for m in sim.seen if m.get_type() == "STATUSTEXT"]
+    assert len(texts) == 1 and "MPC_XY_P" in texts[0], texts
+    logs = [msg.text for _, msg in sim.h.published("x3d/log") if "MPC_XY_P" in msg.text]
+    assert len(logs) == 1, logs
+    assert sim.veh.ap["MPC_XY_P"] == 0.95
+    for send in (lambda: sim.gcs.mav.mission_count_send(1, 1, 2, 7),
+                 lambda: sim.gcs.mav.mission_request_list_send(1, 1, 7),
+                 lambda: sim.gcs.mav.mission_request_int_send(1, 1, 0, 7),
+                 lambda: sim.gcs.mav.mission_clear_all_send(1, 1, 7)):
+        sim.seen.clear()
+        send()
+        ack = sim.until(lambda m: m.get_type() == "MISSION_ACK")
+        assert (ack.type, ack.mission_type) == (M.MAV_MISSION_UNSUPPORTED, 7)
+    # an item with an undefined frame during an upload: refused with its result, not dropped
+    sim.seen.clear()
+    sim.gcs.mav.mission_count_send(1, 1, 1, M.MAV_MISSION_TYPE_MISSION)
+    sim.until(lambda m: m.get_type() == "MISSION_REQUEST_INT")
+    sim.seen.clear()
+    sim.gcs.mav.mission_item_int_send(1, 1, 0, 99, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, math.nan,
+                                      *_latlon(1, 1), 2.0, M.MAV_MISSION_TYPE_MISSION)
+    assert sim.until(lambda m: m.get_type() == "MISSION_ACK").type == M.MAV_MISSION_UNSUPPORTED_FRAME
+
+
 # -- 2. every field from the wire --------------------------------------------------------------------
 _BAD_FLOATS = (math.nan, math.inf, -math.inf, 3e38)
 _INT_MAX = {"uint8_t": 255, "int8_t": 127, "uint16_t": 65535, "int16_t": 32767, "uint32_t": 2 ** 32 - 1,

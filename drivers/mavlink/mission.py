@@ -139,7 +139,9 @@ class MissionServer:
             self.send(M.MAVLink_mission_count_message(src[0], src[1], len(self.lists[mtype]), mtype), t)
         elif mid in (M.MAVLINK_MSG_ID_MISSION_REQUEST_INT, M.MAVLINK_MSG_ID_MISSION_REQUEST):
             items = self.lists.get(mtype)
-            if items is None or not 0 <= m.seq < len(items):
+            if items is None:
+                return self._ack(src, M.MAV_MISSION_UNSUPPORTED, mtype, t)
+            if not 0 <= m.seq < len(items):
                 return self._ack(src, M.MAV_MISSION_INVALID_SEQUENCE, mtype, t)
             it = items[m.seq]
             if mid == M.MAVLINK_MSG_ID_MISSION_REQUEST_INT:

@@ -20,8 +20,11 @@ MAX_ACCEL = 1_000.0  # m/s²
 MAX_ALT = 100_000.0  # m, AMSL or above home
 
 # Enum fields not checked here: an unknown command gets MAV_RESULT_UNSUPPORTED / MAV_MISSION_UNSUPPORTED in
-# its handler, and SET_MODE's base_mode is a set of flags (MAVProxy sends 1) although its enum is MAV_MODE.
-_UNCHECKED = frozenset({"command", "base_mode"})
+# its handler, SET_MODE's base_mode is a set of flags (MAVProxy sends 1) although its enum is MAV_MODE, and the
+# parameter protocol answers every PARAM_SET: an undefined param_type gets the unchanged value (the mission
+# protocol's messages are not checked here at all: :mod:`.mission` answers each field with its
+# MAV_MISSION_RESULT), so a ground station that sends an undefined value gets an answer instead of a timeout.
+_UNCHECKED = frozenset({"command", "base_mode", "param_type"})
 
 
 class Rejected(Exception):

@@ -280,7 +280,8 @@ class EmulatedX3D(Node):
             return  # a message a PX4 autopilot ignores too (another GCS's telemetry, TIMESYNC ...)
         before = self.missions.rejects
         try:
-            check_enums(m)
+            if m.get_msgId() not in ACCEPTED_MISSION:  # (the mission protocol answers each bad field itself)
+                check_enums(m)
             handler(m, t)
         except Rejected as exc:
             self._rejected(m, str(exc), t)
@@ -363,9 +364,10 @@ class EmulatedX3D(Node):
         try:
             self.ap.set_from_wire(name, m.param_value, m.param_type)
         except ParamError as exc:
-            # PX4 answers a refused set with the unchanged value, so the client sees it did not take
+            # The parameter protocol answers a refused set of a known parameter with the unchanged value, so
+            # the client sees at once that it did not take (PX4 itself only logs it on its console, and the
+            # client times out); the warning goes out once, as every refusal's (_rejected).
             self._send_param(i, t)
-            self._text(M.MAV_SEVERITY_WARNING, f"param set refused: {exc}")
             raise Rejected(str(exc)) from None
         self._send_param(i, t)
 
