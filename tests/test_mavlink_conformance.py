@@ -270,6 +270,7 @@ MISSION = [(REL, M.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, math.nan), 0, 0, 2.0),
            (REL, M.MAV_CMD_NAV_WAYPOINT, (0, 0.5, 0, math.nan), 4.0, 0, 2.0),
            (M.MAV_FRAME_MISSION, M.MAV_CMD_DO_CHANGE_SPEED, (1, 2.0, -1, 0), 0, 0, 0),
            (REL, M.MAV_CMD_NAV_LOITER_TIME, (1.0, 0, 0, math.nan), 4.0, 3.0, 2.5),
+           (M.MAV_FRAME_MISSION, M.MAV_CMD_NAV_DELAY, (0.5, -1, -1, -1), 0, 0, 0),  # MAVSDK's loiter_time_s
            (REL, M.MAV_CMD_NAV_LAND, (0, 0, 0, math.nan), 4.0, 3.0, 0.0)]
 
 

@@ -161,6 +161,31 @@ def test_mission_uploaded_downloaded_and_flown(gcs):
     gcs.run(go(), 45)
 
 
+def test_mission_with_loiter_time_holds_there(gcs):
+    """MAVSDK turns ``loiter_time_s`` into a MAV_CMD_NAV_DELAY item after the waypoint (MAV_FRAME_MISSION);
+    PX4 flies it by holding the waypoint for param1 seconds."""
+    from mavsdk.plugins.mission import MissionItem, MissionPlan
+
+    def item(north, east, alt, loiter=None):
+        lat, lon = _offset(north, east)
+        return MissionItem(lat, lon, alt, None, False, None, None, MissionItem.CameraAction.NONE, loiter, None, 0.3,
+                           None, None, MissionItem.VehicleAction.NONE)
+
+    async def go():
+        await gcs.mission.upload_mission(MissionPlan([item(3, 2, 2.5), item(1, 2, 2.5, loiter=3.0)]))
+        await gcs.mission.start_mission()
+        loop = asyncio.get_running_loop()
+        await gcs.until(gcs.tel.subscribe_position_velocity_ned,
+                        lambda p: math.hypot(p.position.north_m - 1, p.position.east_m - 2) < 0.3, 20)
+        arrived = loop.time()
+        while not await gcs.mission.is_mission_finished():
+            pos = (await gcs.first(gcs.tel.subscribe_position_velocity_ned())).position
+            assert math.hypot(pos.north_m - 1, pos.east_m - 2) < 0.5, pos  # holding there meanwhile
+            await asyncio.sleep(0.1)
+        assert loop.time() - arrived > 2.5  # (the waypoint is reached within 0.3 m; the delay then runs 3 s)
+    gcs.run(go(), 30)
+
+
 def test_goto_location(gcs):
     async def go():
         lat, lon = _offset(-1.0, 0.0)

@@ -7,7 +7,9 @@ MISSION_REQUEST) -> MISSION_ITEM_INT (MISSION_ITEM). MISSION_CLEAR_ALL -> MISSIO
 MAV_CMD_DO_SET_MISSION_CURRENT) -> MISSION_CURRENT. A list is replaced only when its upload completed.
 
 Missions hold NAV_WAYPOINT, NAV_TAKEOFF, NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_LOITER_TIME and DO_CHANGE_SPEED in
-global frames (AMSL or relative to home); anything else is refused item by item with the MAV_MISSION_RESULT that
+global frames (AMSL or relative to home), and NAV_DELAY in any frame (MAVSDK's ``loiter_time_s``: hold where
+the vehicle is for param1 seconds; as PX4, a negative delay is none and the time-of-day fields are not used);
+anything else is refused item by item with the MAV_MISSION_RESULT that
 says why. Geofence and rally lists exist and are empty: downloading or clearing them succeeds, uploading items
 to them is refused with MAV_MISSION_UNSUPPORTED (the emulated vehicle enforces no fence).
 """
@@ -25,7 +27,7 @@ MISSION, FENCE, RALLY, ALL = (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FEN
                               M.MAV_MISSION_TYPE_ALL)
 NAV_COMMANDS = (M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_LAND, M.MAV_CMD_NAV_LOITER_TIME)
 #: Commands a mission may hold.
-SUPPORTED = (*NAV_COMMANDS, M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_DO_CHANGE_SPEED)
+SUPPORTED = (*NAV_COMMANDS, M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_NAV_DELAY, M.MAV_CMD_DO_CHANGE_SPEED)
 #: frame -> True when the altitude is relative to home, False when AMSL.
 GLOBAL_FRAMES = {M.MAV_FRAME_GLOBAL: False, M.MAV_FRAME_GLOBAL_INT: False,
                  M.MAV_FRAME_GLOBAL_RELATIVE_ALT: True, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: True}
@@ -73,8 +75,8 @@ def check_item(it: Item) -> None:
         if not (math.isfinite(it.param2) and 0 <= it.param2 <= 100 or it.param2 == -1):
             raise InvalidItem(M.MAV_MISSION_INVALID_PARAM2, f"speed {it.param2} m/s")
         return
-    if it.command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-        return
+    if it.command in (M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_NAV_DELAY):
+        return  # no position (MAVSDK sends NAV_DELAY in MAV_FRAME_MISSION)
     if it.frame not in GLOBAL_FRAMES:
         name = M.enums["MAV_FRAME"].get(it.frame)
         raise InvalidItem(M.MAV_MISSION_UNSUPPORTED_FRAME, f"frame {name.name if name else it.frame}: "

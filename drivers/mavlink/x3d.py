@@ -718,6 +718,14 @@ class EmulatedX3D(Node):
         if it.command == M.MAV_CMD_DO_CHANGE_SPEED:
             self.speed = None if it.param2 < 0 else it.param2
             return self._item_reached(t)
+        if it.command == M.MAV_CMD_NAV_DELAY:  # PX4: hold the position reached for max(param1, 0) s
+            if self.item_started is None:
+                self.item_started = t
+                self.target = self.target or [s["x"], s["y"], s["z"]]
+            delay = it.param1 if it.param1 > 0 else 0.0  # (NaN: none)
+            if t - self.item_started >= delay * 1e9:
+                self._item_reached(t)
+            return
         if it.command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self._item_reached(t, advance=False)
             self.mission_state = M.MISSION_STATE_COMPLETE
