@@ -234,13 +234,32 @@ def test_offboard_in_every_frame(gcs):
     gcs.run(go(), 30)
 
 
-def test_return_to_launch_lands_and_disarms(gcs):
+def test_return_to_launch_climbs_to_its_altitude_lands_and_disarms(gcs):
+    """PX4's RTL_RETURN_ALT (MAVSDK's get/set_return_to_launch_altitude): the return climbs to it where the
+    vehicle is, flies home at that altitude, lands and disarms."""
     async def go():
+        assert await gcs.action.get_return_to_launch_altitude() == pytest.approx(60.0)  # PX4's default
+        await gcs.action.set_return_to_launch_altitude(5.0)
+        assert await gcs.action.get_return_to_launch_altitude() == pytest.approx(5.0)
+        lat, lon = _offset(3.0, 0.0)
+        await gcs.action.goto_location(lat, lon, HOME[2] + 3.0, 0.0)
+        start = (await gcs.until(gcs.tel.subscribe_position_velocity_ned,
+                                 lambda p: math.hypot(p.position.north_m - 3, p.position.east_m) < 0.2, 20)).position
         await gcs.action.return_to_launch()
+        highest = None  # the track: still over the start while below the return altitude
+        async for p in gcs.tel.subscribe_position_velocity_ned():
+            pos = p.position
+            if -pos.down_m < 4.0 and highest is None:
+                assert math.hypot(pos.north_m - start.north_m, pos.east_m - start.east_m) < 0.5, pos
+            if -pos.down_m > 4.5:
+                highest = max(highest or 0.0, -pos.down_m)
+            if highest is not None and math.hypot(pos.north_m, pos.east_m) < 0.5:
+                break
+        assert highest > 4.5
         await gcs.until(gcs.tel.subscribe_armed, lambda armed: not armed, 30)
         pos = (await gcs.first(gcs.tel.subscribe_position_velocity_ned())).position
         assert math.hypot(pos.north_m, pos.east_m) < 0.5 and abs(pos.down_m) < 0.1
-    gcs.run(go(), 35)
+    gcs.run(go(), 45)
 
 
 def test_kill_in_the_air(gcs):

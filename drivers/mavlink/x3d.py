@@ -67,6 +67,8 @@ LOCAL_FRAMES = {M.MAV_FRAME_LOCAL_NED: (False, False), M.MAV_FRAME_LOCAL_OFFSET_
                 M.MAV_FRAME_BODY_FRD: (True, True)}
 #: NAV_DLL_ACT -> what the data-link failsafe does
 DLL_ACTIONS = {0: None, 1: "hold", 2: "rtl", 3: "land", 5: "terminate", 6: "terminate"}
+#: Return mode: the climb to RTL_RETURN_ALT counts as done this close below it (PX4's NAV_MC_ALT_RAD default).
+RTL_ALT_RADIUS = 0.8
 
 
 #: The mission protocol's messages (handled by :class:`drivers.mavlink.mission.MissionServer`).
@@ -227,6 +229,7 @@ class EmulatedX3D(Node):
         self.mission_state = M.MISSION_STATE_NO_MISSION
         self.item_started: int | None = None  # when the current mission item's hold began
         self.descending = False  # a mission's land item
+        self.rtl_climbing = False  # return mode, first phase: climbing to the return altitude where it was
         self.handlers = {
             M.MAVLINK_MSG_ID_HEARTBEAT: self._heartbeat,
             M.MAVLINK_MSG_ID_COMMAND_LONG: self._command_long,
@@ -592,6 +595,11 @@ class EmulatedX3D(Node):
                 self.mission_state = M.MISSION_STATE_PAUSED
         if mode not in ("mission", "hold"):
             self.speed = None
+        if mode == "rtl" and self.mode != "rtl" and not self.on_ground:
+            # PX4: climb to RTL_RETURN_ALT where it is (if lower), then fly home at that altitude, then land
+            # (landed, PX4 does not return: it lands where it is)
+            self.target = [self.s["x"], self.s["y"], max(self.s["z"], self.ap["RTL_RETURN_ALT"])]
+            self.rtl_climbing = True
         self.mode = mode
 
     # -- offboard setpoints ----------------------------------------------------------------------------
@@ -818,7 +826,9 @@ class EmulatedX3D(Node):
         if self.mode == "takeoff" and self.target is not None and abs(s["z"] - self.target[2]) < 0.05:
             self._enter("hold", t, keep_target=True)
         if self.mode == "rtl" and self.target is not None:
-            if math.hypot(s["x"], s["y"]) < 0.3:
+            if self.rtl_climbing and s["z"] >= self.target[2] - RTL_ALT_RADIUS:
+                self.rtl_climbing = False  # at the return altitude: now home
+            if not self.rtl_climbing and math.hypot(s["x"], s["y"]) < 0.3:
                 self._enter("land", t)
         if not self.armed:
             self.landed_state = M.MAV_LANDED_STATE_ON_GROUND
@@ -870,8 +880,8 @@ class EmulatedX3D(Node):
             if self.target is None:
                 self.target = [pos[0], pos[1], pos[2]]
             tgt = self.target
-            if mode == "rtl":
-                tgt = [0.0, 0.0, max(tgt[2], pos[2])]
+            if mode == "rtl" and not self.rtl_climbing:
+                tgt = [0.0, 0.0, tgt[2]]
             vel_sp = fc.velocity_setpoint(pos, tgt)
             if mode in ("mission", "hold") and self.speed is not None:
                 h = math.hypot(vel_sp[0], vel_sp[1])
