@@ -158,8 +158,10 @@ def test_link_loss_failsafe_lands_and_disarms(sim):
     assert sim.veh.s["z"] > 0.8 and sim.veh.mode in ("takeoff", "hold")
     text = sim.until(lambda m: m.get_type() == "STATUSTEXT" and "link lost" in m.text, max_s=3)
     assert "landing" in text.text
+    assert sim.veh.mode == "land"
     sim.step(1000)
-    assert sim.veh.mode == "land" and not sim.veh.armed and sim.veh.s["z"] == 0.0
+    # landed and disarmed: back in the mode before the failsafe, as PX4 after an autonomous landing (PR 19720)
+    assert sim.veh.mode == "hold" and not sim.veh.armed and sim.veh.s["z"] == 0.0
 
 
 def test_signing_rejects_unsigned_commands(request):

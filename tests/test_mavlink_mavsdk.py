@@ -262,15 +262,25 @@ def test_return_to_launch_climbs_to_its_altitude_lands_and_disarms(gcs):
     gcs.run(go(), 45)
 
 
-def test_kill_in_the_air(gcs):
+def test_kill_during_takeoff_and_the_next_arm_stays_on_the_ground(gcs):
+    """Killed while still climbing in TAKEOFF, the vehicle drops, disarmed, back in the mode it was in before
+    the takeoff (PX4 since PR 25735: takeoff is never the mode after disarming), so a plain arm does not climb."""
     async def go():
         await gcs.action.set_takeoff_altitude(1.5)
         await gcs.action.arm()
         await gcs.action.takeoff()
-        await gcs.until(gcs.tel.subscribe_position, lambda p: p.relative_altitude_m > 1.3, 15)
+        await gcs.until(gcs.tel.subscribe_position, lambda p: p.relative_altitude_m > 1.0, 15)
+        assert (await gcs.first(gcs.tel.subscribe_flight_mode())).name == "TAKEOFF"
         await gcs.action.kill()
         await gcs.until(gcs.tel.subscribe_armed, lambda armed: not armed, 3)
-    gcs.run(go(), 25)
+        await gcs.until(gcs.tel.subscribe_position, lambda p: p.relative_altitude_m < 0.05, 5)
+        mode = await gcs.until(gcs.tel.subscribe_flight_mode, lambda m: m.name != "TAKEOFF", 3)
+        assert mode.name == "HOLD", mode
+        await gcs.action.arm()
+        await asyncio.sleep(2.0)
+        assert (await gcs.first(gcs.tel.subscribe_position())).relative_altitude_m < 0.1
+        await gcs.action.disarm()
+    gcs.run(go(), 30)
 
 
 def test_the_vehicle_wrote_a_tlog_and_no_fault(gcs):

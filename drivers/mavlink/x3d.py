@@ -67,6 +67,10 @@ LOCAL_FRAMES = {M.MAV_FRAME_LOCAL_NED: (False, False), M.MAV_FRAME_LOCAL_OFFSET_
                 M.MAV_FRAME_BODY_FRD: (True, True)}
 #: NAV_DLL_ACT -> what the data-link failsafe does
 DLL_ACTIONS = {0: None, 1: "hold", 2: "rtl", 3: "land", 5: "terminate", 6: "terminate"}
+#: Modes a disarm does not stay in: it returns to the last mode selected before them (PX4's UserModeIntention:
+#: modes that prevent arming -- return, land -- and, since PX4 PR 25735, takeoff, so that the next arm after a
+#: kill or a landing during a takeoff does not take off at once).
+NOT_AFTER_DISARM = frozenset({"takeoff", "land", "rtl"})
 #: Return mode: the climb to RTL_RETURN_ALT counts as done this close below it (PX4's NAV_MC_ALT_RAD default).
 RTL_ALT_RADIUS = 0.8
 
@@ -205,6 +209,7 @@ class EmulatedX3D(Node):
         self.armed = False
         self.mode = modes.ALIASES.get(self.params.mode, self.params.mode)
         modes.resolve(self.mode)
+        self.mode_after_disarm = self.mode if self.mode not in NOT_AFTER_DISARM else "hold"
         self.target: list[float] | None = None  # hold/takeoff target position (ENU)
         self.target_yaw = 0.0
         self.speed: float | None = None  # horizontal speed limit of missions and reposition (m/s)
@@ -578,6 +583,8 @@ class EmulatedX3D(Node):
             self.target_yaw = self.s["yaw"]
             self.item_started = None  # armed in MISSION mode: its current item starts now
         self._text(M.MAV_SEVERITY_INFO, "armed" if on else "disarmed")
+        if not on and self.mode != self.mode_after_disarm:
+            self._enter(self.mode_after_disarm, t)
 
     def _terminate(self, t: int) -> None:
         """Flight termination / kill: motors off wherever the vehicle is."""
@@ -595,6 +602,8 @@ class EmulatedX3D(Node):
                 self.mission_state = M.MISSION_STATE_PAUSED
         if mode not in ("mission", "hold"):
             self.speed = None
+        if mode not in NOT_AFTER_DISARM:
+            self.mode_after_disarm = mode
         if mode == "rtl" and self.mode != "rtl" and not self.on_ground:
             # PX4: climb to RTL_RETURN_ALT where it is (if lower), then fly home at that altitude, then land
             # (landed, PX4 does not return: it lands where it is)
