@@ -108,6 +108,51 @@ def test_foreign_frames_change_nothing_in_virtual_time(tmp_path):
     assert f"{where('peer-dirty')[0]}" in report  # where outside processes join
 
 
+def test_a_capture_of_one_run_replayed_into_the_next_is_outside(tmp_path):
+    """Stock ``can.logger`` records run A; stock ``can.player`` plays that capture back into run B (virtual
+    time, outside peers on). The capture keeps the frames' channel -- hil's mark -- and the player sends it
+    again, so the mark carries a token of its run: run B counts the replayed frames as outside, keeps them out
+    and is bit for bit a run without them."""
+    import os
+    import signal
+    import time
+
+    loaded = load(SLICE, overrides=["duration=2.2s", "rig.devices.can0.outside_peers=true"])
+    capture = tmp_path / "capture.log"
+    group, port = where("replay-a")
+    logger = subprocess.Popen([sys.executable, "-m", "can.logger", "-i", "hil_udp_multicast", "-c", group,
+                               "--bus-kwargs", f"port={port}", "-f", str(capture)],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+    assert "Connected to" in logger.stdout.readline()
+    try:
+        first = run(loaded, run_id="replay-a", out_dir=str(tmp_path / "a"))
+    finally:
+        logger.send_signal(signal.SIGINT)
+        logger.communicate(timeout=30)
+    assert first.error is None
+    frames = [line.split() for line in capture.read_text().splitlines()]
+    assert len(frames) > 4000 and {f[1].rpartition(":")[2] for f in frames} == {"bridge", "motor"}, frames[:3]
+    assert all(f[1].startswith("hil:") for f in frames)  # the mark, as the capture keeps it
+    group, port = where("replay-b")
+    player = subprocess.Popen(  # stock can.player, over and over with the capture's own timing, while run B runs
+        ["bash", "-c", f"while true; do {sys.executable} -m can.player -i hil_udp_multicast -c {group} "
+                       f"--bus-kwargs=port={port} {capture}; done"], start_new_session=True, cwd=ROOT,
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(1.5)  # (the player is sending)
+        replayed = run(loaded, run_id="replay-b", out_dir=str(tmp_path / "b"))
+    finally:
+        os.killpg(player.pid, signal.SIGKILL)
+        player.wait()
+    clean = run(loaded, run_id="replay-clean", out_dir=str(tmp_path / "clean"))
+    assert replayed.error is None
+    assert [(r.passed, r.value) for r in replayed.results] == [(r.passed, r.value) for r in clean.results]
+    assert counters(replayed)["outside"] > 100 and counters(replayed, "can0.motor")["outside"] > 100
+    a, b = read_samples(clean.recording), read_samples(replayed.recording)
+    data = sorted(t for t in a if not t.endswith(("/stats", "/log")))
+    assert all(a[t] == b[t] for t in data)  # bit for bit
+
+
 @pytest.mark.parametrize("mode", ["ecu", "ecu-stamped"])
 def test_an_outside_ecu_in_real_time(tmp_path, mode):
     """A python-can process plays the motor ECU in real time. Without timestamps (python-can's default 0)
@@ -212,7 +257,8 @@ def test_procs_in_virtual_time_carries_the_frames_mirrors_them_and_keeps_outside
             if msg is None and done.is_set():
                 return
             if msg is not None and isinstance(msg.channel, str) and msg.channel.startswith("hil:"):
-                heard[msg.channel] = heard.get(msg.channel, 0) + 1
+                node = msg.channel.rpartition(":")[2]  # (hil:<run token>:<node>)
+                heard[node] = heard.get(node, 0) + 1
 
     thread = threading.Thread(target=listen)
     thread.start()
@@ -228,7 +274,7 @@ def test_procs_in_virtual_time_carries_the_frames_mirrors_them_and_keeps_outside
     assert bridge["echoes"] == motor["echoes"] == 0, (bridge, motor)  # nothing read back: carried
     assert bridge["received"] == counters(clean)["received"] and motor["received"] == counters(clean, "can0.motor")["received"]
     assert bridge["outside"] > 100 and motor["outside"] > 100 and bridge["bad_packets"] > 5, bridge
-    assert heard == {"hil:bridge": bridge["sent"], "hil:motor": motor["sent"]}, (heard, bridge["sent"], motor["sent"])
+    assert heard == {"bridge": bridge["sent"], "motor": motor["sent"]}, (heard, bridge["sent"], motor["sent"])
     a, b = read_samples(clean.recording), read_samples(dirty.recording)
     data = sorted(t for t in a if not t.endswith(("/stats", "/log")))
     assert data == sorted(t for t in b if not t.endswith(("/stats", "/log")))

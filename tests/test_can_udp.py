@@ -261,7 +261,8 @@ def test_carried_frames_are_the_frames_the_group_delivers():
         heard = []
         while (m := listener.recv(0.5)) is not None:
             heard.append(m)
-        assert sum(m.channel == "hil:a" for m in heard) == 8  # plain_tx's (owner a too) and a's mirrored
+        assert sum(m.channel == a.mark for m in heard) == 8  # plain_tx's (owner a too) and a's mirrored
+        assert a.mark.startswith("hil:") and a.mark != "hil:a"  # hil:<the run's token>:a
     finally:
         for p in (plain_tx, plain_rx, a, b):
             p.close()
@@ -314,7 +315,8 @@ def test_the_transport_carries_frames_only_as_the_counts_say():
         transport._apply("pa", [ack(0, 0, {"can0": [frame]}), ack(0, 1, {"can0": [[0, 0x181, "x", 8, "00"]]}),
                                 ack(0, 2, {"can0": [frame]}), ack(0, 1, {"can0": [frame]})])
         assert transport.dropped["inconsistent"] == 1 and transport.dropped["malformed"] == 2
-        assert [(m.arbitration_id, m.channel, m.timestamp) for m in host.node.port._delivered] == [(0x181, "hil:a", 0.0)]
+        mark = host.node.port.run_mark + "a"
+        assert [(m.arbitration_id, m.channel, m.timestamp) for m in host.node.port._delivered] == [(0x181, mark, 0.0)]
     finally:
         host.close()
         transport.close()

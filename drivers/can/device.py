@@ -23,6 +23,7 @@ of the run (see :mod:`.port`).
 from __future__ import annotations
 
 import hashlib
+import secrets
 from typing import Any
 
 import msgspec
@@ -128,7 +129,10 @@ class CanDevice(DeviceKind):
             return {"interface": config.can, "channel": config.channel, "bitrate": config.bitrate, "fd": config.fd,
                     "options": options, **_logs(config)}
         medium = medium_settings(config)
-        common = {"bitrate": None, "fd": config.fd, **({"medium": medium} if medium else {}), **_logs(config)}
+        # the run's mark (see .port): a random token per run, so a capture of one run played back into another
+        # (can.logger, can.player) is not taken for the run's own frames
+        common = {"bitrate": None, "fd": config.fd, **({"medium": medium} if medium else {}), **_logs(config),
+                  "mark": f"{MARK}{secrets.token_hex(4)}:"}
         if run.layout == "inproc" and not config.outside_peers:
             options.setdefault("preserve_timestamps", True)
             return {"interface": "hil_virtual", "channel": f"hil-{run.run_id}-{device}", **common, "options": options}

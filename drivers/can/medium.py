@@ -122,7 +122,7 @@ class Medium:
     def unknown_fault_nodes(self) -> list[str]:
         """Nodes a fault names that never sent a frame this replica saw (their name without the mark)."""
         named = {f["node"] for f in self._bit_errors if f.get("node")}
-        return sorted(n.partition(":")[2] for n in named - set(self.nodes))
+        return sorted(n.rpartition(":")[2] for n in named - set(self.nodes))
 
     def busy_ns(self, t_ns: int) -> int:
         """Busy time of the wire before ``t_ns`` (every transmission starting before it is decided)."""

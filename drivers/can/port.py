@@ -36,9 +36,10 @@ others sent before the step and hands the node what left the wire by then, in wi
 with the end of each frame, error frames and the node's state changes included (``state_changes``);
 ``send`` refuses a frame while the node is bus-off. Without a bitrate a batch is sorted by arbitration ID.
 
-Outside peers. On an emulated bus every port marks the frames it sends (``channel`` = ``hil:<node>``, which
-python-can's ``udp_multicast`` carries on the wire), so a frame without a mark comes from a process outside
-the run (a python-can script, ``cangen``...). It is counted (``outside``) and, in virtual time, kept out of
+Outside peers. On an emulated bus every port marks the frames it sends (``channel`` = ``hil:<run token>:<node>``,
+which python-can's ``udp_multicast`` carries on the wire; the token is drawn when the run is planned, the
+device's ``mark``), so a frame without the run's mark comes from a process outside the run (a python-can script,
+``cangen``, a capture of another run played back by ``can.player``, which keeps the channel it recorded). It is counted (``outside``) and, in virtual time, kept out of
 the exchange with a warning: it cannot be placed in simulated time, and counting it would shift every
 frame of the run by one step. In real time it is delivered like any frame. A frame from outside (or from
 a real adapter) whose timestamp does not advance past the previous one of its ID (python-can leaves
@@ -64,7 +65,7 @@ import msgspec
 from hil.devices import write_counters
 from hil.drivers.can.errors import reported_state
 from hil.drivers.can.logs import open_logs
-from hil.drivers.can.medium import Medium
+from hil.drivers.can.medium import BABBLER, BUS, Medium
 from hil.drivers.can.wire import message_bits, wire_ns
 from hil.node import Exchange, NodeError, StallError
 
@@ -74,6 +75,8 @@ ECHOING_INTERFACES = frozenset({"udp_multicast", "hil_udp_multicast"})
 #: hil's emulated buses: they carry the sender's mark (``channel``), so frames from outside the run are known.
 MARKING_INTERFACES = frozenset({"hil_virtual", "hil_udp_multicast"})
 MARK = "hil:"
+#: The channels of the frames a medium makes itself (error frames, a babbler's): the run's, in simulated time.
+BUS_CHANNELS = frozenset({BUS, BABBLER})
 #: The candump logs count hil time from this Unix time (2000-01-01 00:00:00 UTC): candump's timestamps are
 #: Unix times, and can-utils' log2asc mistakes every line of a log's first second (t < 1 s) for its start.
 LOG_EPOCH = 946_684_800
@@ -146,7 +149,9 @@ class CanPort(Exchange):
         self.realtime = clock == "realtime"
         self.echoes = self.interface in ECHOING_INTERFACES
         self.marked = self.interface in MARKING_INTERFACES
-        self.mark = MARK + (owner or f"{os.getpid()}.{next(_unnamed)}")
+        #: The prefix of every mark of this run: ``hil:<run token>:`` (the device's ``mark``; ``hil:`` without one)
+        self.run_mark = str(self.config.get("mark") or MARK)
+        self.mark = self.run_mark + (owner or f"{os.getpid()}.{next(_unnamed)}")
         self.bus: can.BusABC | None = None  # opened by open() (the framework calls it after setup)
         self._log_path = log_path
         self._counters_path = counters_path
@@ -166,6 +171,7 @@ class CanPort(Exchange):
         self._early: list[can.Message] = []  # read from the bus, stamped at or after the step being synced
         self._synced = False
         self.carrying = False  # (virtual time across processes) the framework carries the frames
+        self._mirrored = False  # carrying, and the group no longer brings the run's own frames back
         self._out: list[tuple[int, int, int, int, str]] = []  # carried: sent since the engine last took them
         self._delivered: list[can.Message] = []  # carried: the others' frames, in the order they came
         self._carried_fd_dropped = 0
@@ -176,8 +182,10 @@ class CanPort(Exchange):
         #: The emulated bus as this node sees it (virtual time, a bitrate given); None otherwise.
         self.medium: Medium | None = None
         if medium and not self.realtime:
+            faults = [dict(f, node=self.run_mark + f["node"][len(MARK):]) if f.get("node") else f
+                      for f in medium.get("faults", ())]  # (a fault names the node: "hil:<node>")
             self.medium = Medium(self.mark, bitrate=medium["bitrate"], data_bitrate=medium.get("data_bitrate"),
-                                 faults=medium.get("faults", ()), seed=seed, device=device)
+                                 faults=faults, seed=seed, device=device)
             self.stats.update(dict.fromkeys(MEDIUM_COUNTERS, 0))
         #: Nominal and data bit rates for the bus load (from the device's ``bitrate``), if known.
         self.bitrate = int((medium or {}).get("bitrate") or self.config.get("bitrate") or 0) or None
@@ -214,7 +222,7 @@ class CanPort(Exchange):
     def _mirror_only(self) -> None:
         mirror_only = getattr(self.bus, "mirror_only", None)
         if mirror_only is not None:  # (else the run's frames read back are dropped by their mark)
-            mirror_only()
+            self._mirrored = bool(mirror_only())
 
     def carried(self) -> bytes | None:
         """The frames sent since the last call, as JSON: [[t ns, arbitration ID, flags, DLC, data in hex], ...]."""
@@ -228,7 +236,7 @@ class CanPort(Exchange):
         with the sender, stamped with its simulated time; an FD frame on a classic bus dropped and counted.
         JSON that is not such a list (``msgspec.DecodeError``) or holds other than ``count`` frames raises
         ``ValueError`` and delivers nothing."""
-        channel, classic = MARK + sender, self.bus is not None and self.bus.protocol is can.CanProtocol.CAN_20
+        channel, classic = self.run_mark + sender, self.bus is not None and self.bus.protocol is can.CanProtocol.CAN_20
         new, frames = [], _decode_carried(data)
         if len(frames) != count:
             raise ValueError(f"{len(frames)} frames where {sender!r} counts {count}")
@@ -245,11 +253,12 @@ class CanPort(Exchange):
     def _sync_carried(self, needed: int, limit: float | None, batch: list[can.Message]) -> None:
         """``sync`` of a carried port: the frames are all here by now (each came with the acknowledgement that
         counts it); what the group still brings is from outside the run."""
+        run_mark, mirrored = self.run_mark, self._mirrored
         for msg in self._arrived():
             channel = msg.channel
-            if type(channel) is not str or not channel.startswith(MARK):
-                self._outside(msg, kept_out=True)
-            # (a frame of the run read back -- mirror_only unavailable -- came in its acknowledgement too)
+            if mirrored or type(channel) is not str or not channel.startswith(run_mark):
+                self._outside(msg, kept_out=True)  # (mirrored: the run's own never come back; this one was replayed)
+            # (else a frame of the run read back -- mirror_only unavailable -- came in its acknowledgement too)
         delivered, later = self._delivered, []
         for msg in delivered:
             if self.raw_received < needed and (limit is None or msg.timestamp < limit):
@@ -288,7 +297,7 @@ class CanPort(Exchange):
                 else:
                     self._early.append(msg)
         recv, nowait = self.bus.recv, self._recv_nowait
-        echoes, own_ids, marked, mark = self.echoes, self._own_ids, self.marked, self.mark
+        echoes, own_ids, marked, mark, run_mark = self.echoes, self._own_ids, self.marked, self.mark, self.run_mark
         deadline: float | None = None
         while not carrying and self.raw_received < needed:
             try:
@@ -319,7 +328,7 @@ class CanPort(Exchange):
                     self.raw_received += 1
                     self.stats["echoes"] += 1
                     continue
-                if type(channel) is not str or not channel.startswith(MARK):
+                if type(channel) is not str or not channel.startswith(run_mark):
                     self._outside(msg, kept_out=True)  # not part of the exchange: it has no place in simulated time
                     continue
             if limit is not None and msg.timestamp >= limit:
@@ -352,7 +361,7 @@ class CanPort(Exchange):
                 self.raw_received += 1
                 self.stats["echoes"] += 1
                 return
-            if type(channel) is not str or not channel.startswith(MARK):
+            if type(channel) is not str or not channel.startswith(self.run_mark):
                 self._outside(msg, kept_out=not self.realtime)
                 if self.realtime:
                     batch.append(msg)
@@ -458,8 +467,8 @@ class CanPort(Exchange):
             elif count_wire:
                 self._seen_ns += wire_ns(message_bits(msg), self.bitrate, self.data_bitrate)
             channel = msg.channel
-            if self.marked and type(channel) is str and channel.startswith(MARK):
-                at = msg.timestamp  # a hil frame: stamped with the simulated time it was sent at
+            if self.marked and type(channel) is str and (channel.startswith(self.run_mark) or channel in BUS_CHANNELS):
+                at = msg.timestamp  # a frame of the run (or of its medium): stamped with the simulated time it was sent at
             else:  # from outside the run or a real adapter: logged at its arrival, as candump does
                 self._check_stamp(msg)
                 if arrival is None:
