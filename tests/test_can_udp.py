@@ -219,6 +219,32 @@ def _fields(m):
             bytes(m.data), m.is_fd, m.bitrate_switch, m.error_state_indicator)
 
 
+def test_an_unstamped_outside_frame_gets_its_kernel_receive_time_in_real_time():
+    """A peer that leaves python-can's timestamps at 0 (real time, hil_udp_multicast): frames that arrive
+    50 ms apart but are read in one step (a late step, a loaded machine) keep their spacing, from the kernel's
+    receive time (SO_TIMESTAMPNS, as stock udp_multicast stamps every frame) -- not all the receiving step's
+    time, which made encoder.speed divide by zero-length intervals."""
+    import time
+
+    dev = udp_device()
+    now = [5_000_000_000]  # the node's clock: one step, long after the frames came
+    p = CanPort("can0", dev.settings, clock="realtime", owner="bridge", now=lambda: now[0]).open()
+    peer = can.Bus(interface="hil_udp_multicast", channel=dev.settings["channel"], port=dev.settings["options"]["port"])
+    try:
+        for k in range(4):
+            peer.send(can.Message(arbitration_id=0x181, is_extended_id=False, data=bytes([k]), timestamp=0.0))
+            time.sleep(0.05)
+        time.sleep(0.1)
+        got = p.receive()
+    finally:
+        peer.shutdown()
+        p.close()
+    assert [m.data[0] for m in got] == [0, 1, 2, 3] and p.stats["restamped"] >= 3
+    gaps = [b.timestamp - a.timestamp for a, b in zip(got, got[1:])]
+    assert all(0.045 < g < 1.0 for g in gaps[1:]), gaps  # (the first frame sets the stamps, the others follow)
+    assert got[-1].timestamp <= now[0] / 1e9 + 1e-6  # on the node's clock, not after the step that read it
+
+
 def test_carried_frames_are_the_frames_the_group_delivers():
     """Across processes in virtual time the engine carries a port's frames in its acknowledgements (JSON):
     what ``deliver`` hands the other port is field for field what the group delivered (FD, BRS, ESI, remote,

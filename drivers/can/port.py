@@ -43,8 +43,10 @@ device's ``mark``), so a frame without the run's mark comes from a process outsi
 the exchange with a warning: it cannot be placed in simulated time, and counting it would shift every
 frame of the run by one step. In real time it is delivered like any frame. A frame from outside (or from
 a real adapter) whose timestamp does not advance past the previous one of its ID (python-can leaves
-``timestamp`` at 0 unless told) gets the time of the step that received it, for that ID from then on,
-with a warning (``restamped``).
+``timestamp`` at 0 unless told) gets its arrival time, for that ID from then on, with a warning
+(``restamped``): on ``hil_udp_multicast`` the datagram's kernel receive time (``SO_TIMESTAMPNS``, as stock
+``udp_multicast`` stamps every frame), on the node's clock (the offset fixed at the first batch that needs it), so frames
+that queue behind a late step keep their spacing; elsewhere the time of the step that received it.
 
 Counters (``stats``) go into the node's ``stats`` record while it runs and, when it closes, into
 ``devices/<device>.<node>.json`` in the run folder (the report's device table). Logs: candump ``.log``,
@@ -167,6 +169,8 @@ class CanPort(Exchange):
         self._stamps: dict[int, float] = {}  # key -> last timestamp of an unmarked frame
         self._restamp: set[int] = set()  # keys whose stamps did not advance: arrival time from then on
         self._outside_ids: set[int] = set()
+        self._rx_times: dict[int, float] = {}  # id(frame) -> its kernel receive time (real time, outside frames)
+        self._rx_offset: float | None = None  # kernel time - node time, fixed at the first restamped batch
         self._batch: list[can.Message] = []
         self._early: list[can.Message] = []  # read from the bus, stamped at or after the step being synced
         self._synced = False
@@ -204,6 +208,8 @@ class CanPort(Exchange):
         self._recv_nowait = nowait if nowait is not None else self._bus_recv_nowait
         if self.carrying:
             self._mirror_only()
+        if self.realtime and hasattr(self.bus, "kernel_times"):
+            self.bus.kernel_times = True  # (hil_udp_multicast) a restamped frame gets its kernel receive time
         if self._log_path is not None:
             self._writers = open_logs(self._log_path, self._log_formats, self.device)
         return self
@@ -364,6 +370,9 @@ class CanPort(Exchange):
             if type(channel) is not str or not channel.startswith(self.run_mark):
                 self._outside(msg, kept_out=not self.realtime)
                 if self.realtime:
+                    rx = getattr(self.bus, "rx_time", None)
+                    if rx is not None:
+                        self._rx_times[id(msg)] = rx
                     batch.append(msg)
                 return
         self.raw_received += 1
@@ -483,6 +492,7 @@ class CanPort(Exchange):
             logged.sort(key=_first)  # the log goes in time order (a batch without a medium is in ID order)
             for at, msg in logged:
                 self._log(msg, at)
+        self._rx_times.clear()
         if self._warned < len(self.warnings):
             if self._warn is not None:
                 for text in self.warnings[self._warned:]:
@@ -512,7 +522,12 @@ class CanPort(Exchange):
                 f"CAN device {self.device!r}: timestamps of ID 0x{msg.arbitration_id:X} do not advance "
                 f"({last:g} s, then {msg.timestamp:g} s; python-can leaves them at 0 unless the sender sets them) "
                 "-- using the arrival time instead")
-        if self._now is not None:
+        rx = self._rx_times.get(id(msg))
+        if rx is not None and self._now is not None:  # the kernel's receive time, on the node's clock
+            if self._rx_offset is None:  # fixed once: the newest frame of the first such batch is "now"
+                self._rx_offset = max(self._rx_times.values()) - self._now() / 1e9
+            msg.timestamp = rx - self._rx_offset
+        elif self._now is not None:
             msg.timestamp = self._now() / 1e9
         self.stats["restamped"] += 1
 

@@ -19,7 +19,9 @@ replaces each frame's timestamp with the receive time. :class:`UdpMulticastBus` 
   run's frames back; what it still receives comes from outside the run.
 * ``recv_nowait()``: the next datagram without ``select`` and the receive-time ancillary data
   (:class:`~hil.drivers.can.port.CanPort` drains the socket with it; about a third of python-can's
-  per-frame receive cost).
+  per-frame receive cost) -- unless ``kernel_times`` is set (real time): then each frame's kernel receive
+  time (``SO_TIMESTAMPNS``, Unix seconds) is in ``rx_time`` once it is returned, for a sender that leaves its
+  stamps at 0 (:meth:`~hil.drivers.can.port.CanPort.receive` restamps with it).
 
 The wire format (msgpack) is python-can's own: a stock ``can.Bus(interface="udp_multicast")`` on the same
 group and port hears these frames, but it sends through the default route, which a loopback-only socket
@@ -133,6 +135,9 @@ class UdpMulticastBus(_udp.UdpMulticastBus):
         self.channel_info = f"udp_multicast {channel}:{port}" + (" (loopback)" if local_only else "")
         self.fd_dropped = 0
         self._mirror: socket.socket | None = None
+        #: Read each datagram's kernel receive time into ``rx_time`` (costs a recvmsg; real time only).
+        self.kernel_times = False
+        self.rx_time: float | None = None
 
     def mirror_only(self) -> bool:
         """Send from :data:`MIRROR_SOURCE` from now on and stop receiving what is sent from there: the run's
@@ -177,7 +182,12 @@ class UdpMulticastBus(_udp.UdpMulticastBus):
         multicast = self._multicast
         while True:
             try:
-                data = multicast._socket.recv(multicast.max_buffer, socket.MSG_DONTWAIT)
+                if self.kernel_times and multicast.timestamp_nanosecond:
+                    data, ancillary, _, _ = multicast._socket.recvmsg(
+                        multicast.max_buffer, multicast.received_ancillary_buffer_size, socket.MSG_DONTWAIT)
+                    self.rx_time = _kernel_time(ancillary, multicast.received_timestamp_struct)
+                else:
+                    data = multicast._socket.recv(multicast.max_buffer, socket.MSG_DONTWAIT)
             except BlockingIOError:
                 return None
             except OSError as exc:
@@ -197,6 +207,7 @@ class UdpMulticastBus(_udp.UdpMulticastBus):
         if not result:
             return None, False
         data, _, timestamp = result
+        self.rx_time = timestamp
         try:
             msg = unpack_message(data, None if self.preserve_timestamps else {"timestamp": timestamp}, check=True)
         except Exception as exc:
@@ -205,3 +216,12 @@ class UdpMulticastBus(_udp.UdpMulticastBus):
             self.fd_dropped += 1
             return None, False
         return msg, False
+
+
+def _kernel_time(ancillary: list, layout: str) -> float | None:
+    """The SO_TIMESTAMPNS control message of a datagram, in Unix seconds (None without one)."""
+    for level, kind, data in ancillary:
+        if level == socket.SOL_SOCKET and kind == _udp.SO_TIMESTAMPNS:
+            seconds, nanoseconds = struct.unpack(layout, data[:struct.calcsize(layout)])
+            return seconds + nanoseconds * 1e-9
+    return None
