@@ -153,6 +153,40 @@ def test_a_capture_of_one_run_replayed_into_the_next_is_outside(tmp_path):
     assert all(a[t] == b[t] for t in data)  # bit for bit
 
 
+def test_a_flood_of_foreign_ids_is_one_warning_per_kind(tmp_path):
+    """1,500 random foreign IDs in virtual time: the console and the report get one line per node for them,
+    with the count and the first IDs; every ID's own line is in the node's log in the recording."""
+    loaded = load(SLICE, overrides=["duration=1s", "checks=[]", "rig.devices.can0.outside_peers=true"])
+    group, port = where("peer-flood")
+    flood = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""\
+        import random, time, can
+        bus = can.Bus(interface="hil_udp_multicast", channel="{group}", port={port})
+        ids = random.Random(7).sample(range(0x200, 0x7FF), 1500)
+        print("ready", flush=True)
+        while True:
+            for i in ids:
+                bus.send(can.Message(arbitration_id=i, is_extended_id=False, data=b"\\x01"))
+                time.sleep(0.0002)
+        """)], stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    assert flood.stdout.readline().strip() == "ready"
+    try:
+        res = run(loaded, run_id="peer-flood", out_dir=str(tmp_path))
+    finally:
+        flood.kill()
+        flood.wait()
+    assert res.error is None
+    seen = counters(res)["outside"]
+    mine = [w for w in res.warnings if "kept out" in w]
+    assert len(mine) == 2, mine  # bridge and motor: one line each
+    assert all("IDs (0x" in w and ", ...)" in w for w in mine), mine
+    n = int(mine[0].split("frames with ", 1)[1].split(" IDs", 1)[0])
+    assert 100 < n <= 1500 and seen >= n
+    report = (tmp_path / "report.md").read_text()
+    assert report.count("kept out of the virtual-time exchange") == 2
+    logs = [msgspec.json.decode(s[2])["text"] for s in read_samples(res.recording)["bridge/log"]]
+    assert sum("kept out" in text for text in logs) == n  # the details, ID by ID
+
+
 @pytest.mark.parametrize("mode", ["ecu", "ecu-stamped"])
 def test_an_outside_ecu_in_real_time(tmp_path, mode):
     """A python-can process plays the motor ECU in real time. Without timestamps (python-can's default 0)

@@ -92,6 +92,17 @@ MEDIUM_COUNTERS = ("bus_errors", "error_passive", "bus_off", "recovered", "bus_o
                    "tec", "rec")
 #: How many error-state changes a port reports as warnings (the counters have them all).
 STATE_NOTES = 10
+#: The kinds of outside traffic a port warns about once each (at close, with the number of IDs; every ID has
+#: its own line in the node's log): the text after the device, ``{ids}`` the IDs, ``{node}`` the port's node.
+NOTES = {
+    "kept_out": "frames with {ids} come from a sender outside the run -- kept out of the virtual-time exchange "
+                "(they have no place in simulated time; run in real time to talk to an outside peer)",
+    "two_senders": "{ids} sent by node {node!r} and by a sender outside the run (two senders of one ID)",
+    "restamped": "timestamps of {ids} do not advance (python-can leaves them at 0 unless the sender sets them) "
+                 "-- using the arrival time instead",
+}
+#: How many IDs a summary names.
+NAMED_IDS = 5
 _unnamed = itertools.count(1)
 #: Flags of a carried frame (``CanPort.carried``): extended ID, remote, error frame, FD, BRS, ESI.
 _EXT, _RTR, _ERR, _FD, _BRS, _ESI = 1, 2, 4, 8, 16, 32
@@ -169,6 +180,8 @@ class CanPort(Exchange):
         self._stamps: dict[int, float] = {}  # key -> last timestamp of an unmarked frame
         self._restamp: set[int] = set()  # keys whose stamps did not advance: arrival time from then on
         self._outside_ids: set[int] = set()
+        self._notes: list[str] = []  # per-ID lines for the node's log only (the recording)
+        self._noted: dict[str, list[int]] = {}  # kind -> the IDs noted, for one summary line each at close
         self._rx_times: dict[int, float] = {}  # id(frame) -> its kernel receive time (real time, outside frames)
         self._rx_offset: float | None = None  # kernel time - node time, fixed at the first restamped batch
         self._batch: list[can.Message] = []
@@ -390,15 +403,14 @@ class CanPort(Exchange):
             return
         if kept_out:
             self._outside_ids.add(key)
-            self.warning(
-                f"CAN device {self.device!r}: frames with ID 0x{msg.arbitration_id:X} come from a sender outside the "
-                "run -- kept out of the virtual-time exchange (they have no place in simulated time; run in real "
-                "time to talk to an outside peer)")
+            self._note("kept_out", msg.arbitration_id,
+                       f"CAN device {self.device!r}: frames with ID 0x{msg.arbitration_id:X} come from a sender outside "
+                       "the run -- kept out of the virtual-time exchange")
         elif key in self._own_ids:
             self._outside_ids.add(key)
-            self.warning(
-                f"CAN device {self.device!r}: ID 0x{msg.arbitration_id:X} is sent by node {self.owner or '?'!r} and by "
-                "a sender outside the run (two senders of one ID)")
+            self._note("two_senders", msg.arbitration_id,
+                       f"CAN device {self.device!r}: ID 0x{msg.arbitration_id:X} is sent by node {self.owner or '?'!r} "
+                       "and by a sender outside the run (two senders of one ID)")
 
     def _state_warnings(self, changes: list[tuple[int, str, int, int]]) -> None:
         """Error-passive and bus-off (and the way back from bus-off) are worth a line in the run's output:
@@ -425,6 +437,22 @@ class CanPort(Exchange):
         change = (round(msg.timestamp * 1e9), state, -1 if tec is None else tec, -1 if rec is None else rec)
         self._state_warnings([change])
         self.state_changes.append(change)
+
+    def _note(self, kind: str, arbitration_id: int, detail: str) -> None:
+        """An ID of a kind of outside traffic (:data:`NOTES`): its line goes to the node's log, the kind gets one
+        warning at close, with the count (a bus full of foreign IDs must not flood the console and report)."""
+        self._noted.setdefault(kind, []).append(arbitration_id)
+        self._notes.append(detail)
+
+    def _summaries(self) -> list[str]:
+        """One warning per kind of outside traffic noted: how many IDs, the first few by name."""
+        out = []
+        for kind, ids in self._noted.items():
+            named = ", ".join(f"0x{i:X}" for i in ids[:NAMED_IDS]) + (", ..." if len(ids) > NAMED_IDS else "")
+            what = f"ID {named}" if len(ids) == 1 else f"{len(ids)} IDs ({named})"
+            out.append(f"CAN device {self.device!r}: " + NOTES[kind].format(ids=what, node=self.owner or "?")
+                       + (f"; each ID is in the log of node {self.owner!r}" if len(ids) > 1 and self.owner else ""))
+        return out
 
     def warning(self, text: str) -> None:
         """Report ``text`` (once per cause; the callers see to that): the counters file, and the node's log
@@ -493,11 +521,12 @@ class CanPort(Exchange):
             for at, msg in logged:
                 self._log(msg, at)
         self._rx_times.clear()
-        if self._warned < len(self.warnings):
+        if self._warned < len(self.warnings) or self._notes:
             if self._warn is not None:
-                for text in self.warnings[self._warned:]:
+                for text in self.warnings[self._warned:] + self._notes:
                     self._warn(text)
             self._warned = len(self.warnings)
+            self._notes = []
         return batch
 
     def _log(self, msg: can.Message, at_s: float) -> None:
@@ -518,10 +547,9 @@ class CanPort(Exchange):
             if last is None or msg.timestamp > last:
                 return
             self._restamp.add(key)
-            self.warning(
-                f"CAN device {self.device!r}: timestamps of ID 0x{msg.arbitration_id:X} do not advance "
-                f"({last:g} s, then {msg.timestamp:g} s; python-can leaves them at 0 unless the sender sets them) "
-                "-- using the arrival time instead")
+            self._note("restamped", msg.arbitration_id,
+                       f"CAN device {self.device!r}: timestamps of ID 0x{msg.arbitration_id:X} do not advance "
+                       f"({last:g} s, then {msg.timestamp:g} s) -- using the arrival time instead")
         rx = self._rx_times.get(id(msg))
         if rx is not None and self._now is not None:  # the kernel's receive time, on the node's clock
             if self._rx_offset is None:  # fixed once: the newest frame of the first such batch is "now"
@@ -593,7 +621,7 @@ class CanPort(Exchange):
                 pass
         if counters is not None:
             path, self._counters_path = self._counters_path, None
-            write_counters(path, counters, self.warnings)
+            write_counters(path, counters, self.warnings + self._summaries())
 
     def _bus_recv_nowait(self) -> can.Message | None:
         return self.bus.recv(0.0)
