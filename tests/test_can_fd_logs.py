@@ -150,3 +150,40 @@ def test_logs_none_writes_no_log_and_changes_nothing_else(tmp_path):
     assert not [p for p in (tmp_path / "none").rglob("*") if p.suffix in (".log", ".asc", ".blf") and "can" in p.parts]
     sa, sb = read_samples(a.recording), read_samples(b.recording)
     assert sa.keys() == sb.keys() and all(sa[k] == sb[k] for k in sa)
+
+
+def test_error_frames_keep_their_class_and_data_in_the_candump_log(tmp_path):
+    """A bus error, error-passive, bus-off and restarted, as a SocketCAN controller reports them: the .log
+    has each as candump writes it (CAN_ERR_FLAG | class bits # 8 data bytes; python-can's writer put every one
+    down as 20000080#, a bus error), the .blf reads back exactly, the .asc has an ErrorFrame line each."""
+    import shutil
+    import subprocess
+
+    from hil.drivers.can import errors
+    from hil.drivers.can.logs import open_logs
+
+    fc = errors.FaultConfinement()
+    fc.tec, fc.rec = 136, 3
+    frames = [errors.bus_error_frame(1_000_000, fc, transmitting=True),
+              errors.state_frame(2_000_000, errors.ERROR_PASSIVE, fc),
+              errors.state_frame(3_000_000, errors.BUS_OFF, fc),
+              errors.state_frame(4_000_000, errors.ERROR_ACTIVE, fc, recovered=True)]
+    writers = open_logs(str(tmp_path / "can0.x.log"), ("log", "asc", "blf"), "can0")
+    for m in frames:
+        for w in writers:
+            w.on_message_received(m)
+    for w in writers:
+        w.stop()
+    lines = (tmp_path / "can0.x.log").read_text().splitlines()
+    want = [f"({m.timestamp:f}) can0 {0x20000000 | m.arbitration_id:08X}#{bytes(m.data).hex().upper()}" for m in frames]
+    assert lines == want, lines
+    assert lines[2] == "(0.003000) can0 20000240#0000000000008803"  # bus-off, TEC 136, REC 3
+    back = list(can.LogReader(str(tmp_path / "can0.x.blf")))
+    assert [(m.is_error_frame, m.arbitration_id, bytes(m.data)) for m in back] == [
+        (True, m.arbitration_id, bytes(m.data)) for m in frames]
+    assert sum("ErrorFrame" in line for line in (tmp_path / "can0.x.asc").read_text().splitlines()) == 4
+    if shutil.which("log2asc") is None:
+        pytest.skip("can-utils' log2asc is not installed (apt-get install can-utils; .ci/run installs it)")
+    out = subprocess.run(["log2asc", "-I", str(tmp_path / "can0.x.log"), "can0"], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.count("ErrorFrame") == 4, out

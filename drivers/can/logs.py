@@ -2,9 +2,19 @@
 
 ``log`` is candump's log format (``can.CanutilsLogWriter``: can-utils' ``canplayer``, ``log2asc``, cantools'
 ``logreader``), ``asc`` Vector's ASCII log (``can.ASCWriter``: CANalyzer, CANoe, asammdf) and ``blf`` Vector's
-binary log (``can.BLFWriter``). Each file is opened by suffix with :class:`can.Logger`, exactly as
-``python -m can.logger -f FILE`` would, so ``can.LogReader`` reads every one back; FD frames (BRS, ESI) and
-error frames are kept in all three.
+binary log (``can.BLFWriter``). Each file is opened by suffix as ``python -m can.logger -f FILE`` would, so
+``can.LogReader`` reads every one back; FD frames (BRS, ESI) are kept in all three.
+
+Error frames (SocketCAN's: the class bits in ``arbitration_id``, controller state and counters in ``data``):
+
+* ``blf`` keeps all of it, and python-can reads it back exactly.
+* ``log`` holds them as candump writes them: ``CAN_ERR_FLAG`` | the class bits, then the 8 data bytes
+  (``20000240#0000000000000800`` for a bus-off with TEC 8). python-can's own writer puts every error frame down as
+  a bus error (``20000080#``), losing its class, so :class:`CandumpLogWriter` writes that line instead. Note
+  python-can's reader (4.6) returns only lines with the bus-error bit as error frames, without their data; the
+  others it reads as extended data frames -- can-utils reads them all.
+* ``asc`` has an ``ErrorFrame`` line at the frame's time: Vector's format has no place for SocketCAN's class
+  and data.
 """
 
 from __future__ import annotations
@@ -12,9 +22,26 @@ from __future__ import annotations
 import os
 
 import can
+from can.io.canutils import CAN_ERR_FLAG
 
 #: The formats a port can write, by file suffix.
 FORMATS = ("log", "asc", "blf")
+
+
+class CandumpLogWriter(can.CanutilsLogWriter):
+    """python-can's candump writer, with error frames as candump writes them (see the module docstring)."""
+
+    def on_message_received(self, msg: can.Message) -> None:
+        if not msg.is_error_frame:
+            return super().on_message_received(msg)
+        if self.last_timestamp is None:  # (python-can's rule: a log's times never go back)
+            self.last_timestamp = msg.timestamp or 0.0
+        timestamp = self.last_timestamp if msg.timestamp is None or msg.timestamp < self.last_timestamp else msg.timestamp
+        channel = msg.channel if msg.channel is not None else self.channel
+        if isinstance(channel, int) or (isinstance(channel, str) and channel.isdigit()):
+            channel = f"can{channel}"
+        self.file.write(f"({timestamp:f}) {channel} {CAN_ERR_FLAG | (msg.arbitration_id & 0x1FFFFFFF):08X}#"
+                        f"{bytes(msg.data).hex().upper()}\n")
 
 
 def open_logs(path: str, formats: tuple[str, ...], channel: str) -> list[can.io.generic.MessageWriter]:
@@ -24,6 +51,8 @@ def open_logs(path: str, formats: tuple[str, ...], channel: str) -> list[can.io.
     for fmt in formats:
         if fmt not in FORMATS:
             raise ValueError(f"CAN log format {fmt!r} is not one of {', '.join(FORMATS)}")
-        kwargs = {"channel": channel} if fmt == "log" else {}
-        writers.append(can.Logger(f"{stem}.{fmt}", **kwargs))
+        if fmt == "log":
+            writers.append(CandumpLogWriter(f"{stem}.log", channel=channel))
+        else:
+            writers.append(can.Logger(f"{stem}.{fmt}"))
     return writers
