@@ -10,6 +10,7 @@ import asyncio
 import math
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -30,6 +31,7 @@ class Gcs:
 
     def __init__(self, out):
         self.out = out
+        self.started = time.time()
         port = free_udp_port()  # the vehicle mirrors its link there; MAVSDK listens on it
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "hil.cli", "run", str(ROOT / "scenarios/x3d_gcs.yaml"), "--set", "duration=150s",
@@ -289,9 +291,12 @@ def test_the_vehicle_wrote_a_tlog_and_no_fault(gcs):
     out = gcs.stop()
     assert "fault" not in out, out
     log = mavutil.mavlink_connection(str(gcs.out / "mavlink" / "x3d.tlog"), dialect="common")
-    kinds = set()
+    kinds, stamps = set(), []
     while (m := log.recv_match()) is not None:
         kinds.add(m.get_type())
+        stamps.append(m._timestamp)
+    # a real-time run's tlog is stamped with the wall clock, as MAVProxy's (not simulated time from 1970)
+    assert gcs.started - 5 < stamps[0] <= stamps[-1] < time.time() + 1, (stamps[0], stamps[-1], gcs.started)
     # what MAVSDK sent and what the vehicle answered, both in the vehicle's own log
     assert {"PARAM_SET", "MISSION_ITEM_INT", "SET_POSITION_TARGET_LOCAL_NED", "COMMAND_LONG"} <= kinds, kinds
     assert {"HEARTBEAT", "MISSION_ITEM_REACHED", "GPS_RAW_INT", "BATTERY_STATUS"} <= kinds, kinds

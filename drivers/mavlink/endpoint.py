@@ -107,7 +107,7 @@ class MavEndpoint:
         self.counts["packets_tx"] += 1
         self.counts["bytes_tx"] += len(buf)
         if self._tlog is not None:
-            self._tlog.write(struct.pack(">Q", max(0, t_ns) // 1000) + buf)
+            self._tlog.write(self._tlog_stamp(t_ns) + buf)
         return True
 
     # -- receiving ---------------------------------------------------------------------------------
@@ -233,11 +233,16 @@ class MavEndpoint:
         return StallError(f"waiting for {total - self.received} more MAVLink packets on device {self.device!r} "
                           f"({self.transport.description}); received {self.received} of {total}")
 
+    def _tlog_stamp(self, t_ns: int) -> bytes:
+        """A tlog record's time (µs since 1970, big-endian): the simulated time in virtual time (the same log
+        every run), the wall clock in real time (what MAVProxy writes, so a log shows when it was flown)."""
+        return struct.pack(">Q", max(0, t_ns) // 1000 if self.virtual else time.time_ns() // 1000)
+
     def take(self, t_ns: int) -> list[Any]:
         """The messages received since the last call (and log them in the tlog at ``t_ns``)."""
         msgs, self.inbox = self.inbox, []
         if self._tlog is not None and self._tlog_pending:
-            stamp = struct.pack(">Q", max(0, t_ns) // 1000)
+            stamp = self._tlog_stamp(t_ns)
             for raw in self._tlog_pending:
                 self._tlog.write(stamp + raw)
             self._tlog_pending = []
