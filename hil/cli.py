@@ -147,7 +147,7 @@ def _run_one(args, loaded, out_dir: str) -> int:
         console.print("[yellow]bus frames dropped[/] (not from this run, or malformed): "
                       + ", ".join(f"{n} {why}" for why, n in sorted(res.dropped.items())))
     for warning in res.warnings:
-        console.print(f"warning: {warning}", markup=False, style="yellow")
+        console.print(f"warning: {warning}", markup=False, style="yellow", soft_wrap=True)
     out.print(f"{res.plan.scenario.name}: {res.sim_s:g} s simulated in {res.wall_s:.2f} s "
               f"({res.speed:.1f}x real time, {res.plan.clock}, {res.plan.layout}); outputs in {out_dir}",
               markup=False, soft_wrap=True)

@@ -290,6 +290,8 @@ def test_the_vehicle_wrote_a_tlog_and_no_fault(gcs):
 
     out = gcs.stop()
     assert "fault" not in out, out
+    # the vehicle's refusals reach the console (one line a kind, with the count), as CAN warnings do
+    assert "warning: MAVLink device 'x3d': PARAM_SET refused 2 times (first: NAV_DLL_ACT is INT32" in out, out
     log = mavutil.mavlink_connection(str(gcs.out / "mavlink" / "x3d.tlog"), dialect="common")
     kinds, stamps = set(), []
     while (m := log.recv_match()) is not None:

@@ -26,6 +26,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from hil.bus.schemas import Log
+from hil.devices import counters_path, write_counters
 from hil.node import Node, NodeError, Params
 from hil.time.duration import Duration, to_ns
 
@@ -230,6 +231,7 @@ class EmulatedX3D(Node):
             self.log("mirrors are ignored in virtual time (they would break determinism)", "warning")
         self.consumed_mah = 0.0
         self.reject_log_t: int | None = None
+        self.refusals: dict[str, list] = {}  # what was refused -> [how often, the first reason]
         self.missions = mis.MissionServer(lambda msg, t: self.ep.send(msg, t), self._text, self._mission_changed)
         self.mission_state = M.MISSION_STATE_NO_MISSION
         self.item_started: int | None = None  # when the current mission item's hold began
@@ -307,7 +309,9 @@ class EmulatedX3D(Node):
 
     def _log_reject(self, what: str, reason: str, t: int) -> None:
         """The first refusal of each second goes to the log and, as STATUSTEXT, to the ground station (a
-        flood of bad messages must flood neither)."""
+        flood of bad messages must flood neither); every one counts in :attr:`refusals`, one console line a kind."""
+        seen = self.refusals.setdefault(what, [0, reason])
+        seen[0] += 1
         if self.reject_log_t is None or t - self.reject_log_t >= 1_000_000_000:
             self.reject_log_t = t
             self.log(f"{what}: {reason}", "warning")
@@ -1058,6 +1062,12 @@ class EmulatedX3D(Node):
         return (r00 * mx + r01 * my + r02 * mz, r10 * mx + r11 * my + r12 * mz, r20 * mx + r21 * my + r22 * mz)
 
     def stop(self) -> None:
+        ep = getattr(self, "ep", None)
+        path = counters_path(self, self.params.device) if ep is not None else None
+        if path is not None:  # the link's counters and one warning per kind of refusal: the report and console
+            write_counters(path, dict(ep.counts), [
+                f"MAVLink device {self.params.device!r}: {what} {n} time{'s' if n > 1 else ''} (first: {reason})"
+                for what, (n, reason) in getattr(self, "refusals", {}).items()])
         fmu = getattr(self, "fmu", None)
         if fmu is not None:
             try:
