@@ -273,6 +273,10 @@ def test_interrupted_run_exits_130_at_the_time_reached_with_outputs(tmp_path, la
     reached = float(stdout.split(" s simulated")[0].rsplit(" ", 1)[-1])
     assert 0 < reached < 20
     _outputs_written(out, ["interrupted at t = "])
+    # interrupted, not an error (the design's rule): the report says so, JUnit skips the run instead of an <error>
+    report, junit = (out / "report.md").read_text(), (out / "junit.xml").read_text()
+    assert "**Result: INTERRUPTED** — interrupted at t = " in report and "Result: ERROR" not in report, report[:300]
+    assert 'errors="0"' in junit and "<error" not in junit and '<skipped message="interrupted at t = ' in junit, junit
     assert _strictly_readable(out / "recording.mcap") > 0
     assert _gone(out, 3.0) == []
 

@@ -25,10 +25,12 @@ def write_junit(
     duration_s: float,
     properties: dict[str, str] | None = None,
     error: str | None = None,
+    interrupted: bool = False,
 ) -> Path:
     """Write ``path``: a failed check is a ``<failure>``; a run-time fault (``error``) an extra ``<error>``
-    testcase named ``run``, since the checks alone would not show that the run broke."""
-    return write_junit_suites(path, suite, [JunitSuite(suite, results, duration_s, properties, error)])
+    testcase named ``run``, since the checks alone would not show that the run broke -- a ``<skipped>`` one
+    when the user interrupted it (``interrupted``: no error of the run's)."""
+    return write_junit_suites(path, suite, [JunitSuite(suite, results, duration_s, properties, error, interrupted)])
 
 
 @dataclass
@@ -40,6 +42,7 @@ class JunitSuite:
     duration_s: float
     properties: dict[str, str] | None = None
     error: str | None = None
+    interrupted: bool = False  # ``error`` says where the user stopped the run
 
 
 def write_junit_suites(path: str | PathLike[str], name: str, suites: list[JunitSuite]) -> Path:
@@ -48,10 +51,12 @@ def write_junit_suites(path: str | PathLike[str], name: str, suites: list[JunitS
     root = ET.Element("testsuites", {"name": name})
     for s in suites:
         counts = {"tests": len(s.results) + bool(s.error),
-                  "failures": sum(not r.passed and r.evaluable for r in s.results), "errors": int(bool(s.error))}
+                  "failures": sum(not r.passed and r.evaluable for r in s.results),
+                  "errors": int(bool(s.error) and not s.interrupted)}
         for k, v in counts.items():
             total[k] += v
-        _suite(root, s, {k: str(v) for k, v in counts.items()}, skipped=sum(not r.evaluable for r in s.results))
+        _suite(root, s, {k: str(v) for k, v in counts.items()},
+               skipped=sum(not r.evaluable for r in s.results) + int(bool(s.error) and s.interrupted))
     root.attrib.update({k: str(v) for k, v in total.items()})
     root.set("time", f"{sum(s.duration_s for s in suites):.3f}")
     ET.indent(root)
@@ -80,4 +85,7 @@ def _suite(root: ET.Element, s: JunitSuite, counts: dict[str, str], skipped: int
         ET.SubElement(case, "system-out").text = _clean(r.message)
     if s.error:
         case = ET.SubElement(ts, "testcase", {"name": "run", "classname": _clean(suite), "time": f"{duration_s:.3f}"})
-        ET.SubElement(case, "error", {"message": _clean(s.error), "type": "RunError"}).text = _clean(s.error)
+        if s.interrupted:
+            ET.SubElement(case, "skipped", {"message": _clean(s.error)})
+        else:
+            ET.SubElement(case, "error", {"message": _clean(s.error), "type": "RunError"}).text = _clean(s.error)

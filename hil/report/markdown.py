@@ -45,15 +45,18 @@ def write_report(
     plots: list[PlotSpec | str] | None = None,
     extra_sections: dict[str, str] | None = None,
     error: str | None = None,
+    interrupted: bool = False,
 ) -> Path:
     """Write ``out_dir/report.md`` and ``out_dir/plots/*.png``; returns the report's path.
 
     ``plots``: PlotSpecs (see ``plot_specs(checks)``) or signal references; None plots each checked
-    signal. ``error`` is a run-time fault, shown at the top.
+    signal. ``error`` is a run-time fault, shown at the top -- or, ``interrupted``, where the user stopped it.
     """
     out = Path(out_dir)
     failed = [r for r in results if not r.passed]
-    if error:
+    if error and interrupted:
+        verdict = f"**Result: INTERRUPTED** — {error}; the checks were not evaluated."
+    elif error:
         verdict = f"**Result: ERROR** — run-time fault: {error}"
     elif failed:
         verdict = f"**Result: FAILED** — {len(failed)} of {len(results)} checks failed."

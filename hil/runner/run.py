@@ -426,11 +426,13 @@ def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
     props = {k: summary[k] for k in ("run", "seed", "clock", "layout")}
     if scn.outputs.junit:
         write_junit(os.path.join(result.out_dir, "junit.xml"), scn.name, result.results, result.wall_s, props,
-                    error=result.error if result.exit_code in (FAULT, INTERRUPTED) else None)
+                    error=result.error if result.exit_code in (FAULT, INTERRUPTED) else None,
+                    interrupted=result.exit_code == INTERRUPTED)
     if not scn.outputs.report:
         return
     plots = plot_specs(list(scn.checks))
     checked = {p.signal for p in plots}
     plots += [PlotSpec(signal=ref) for ref in scn.outputs.plots if ref not in checked]
     write_report(result.out_dir, title=f"hil run: {scn.name}", summary=summary, results=result.results, store=store,
-                 plots=plots, extra_sections=extra or None, error=result.error if result.exit_code in (FAULT, INTERRUPTED) else None)
+                 plots=plots, extra_sections=extra or None, error=result.error if result.exit_code in (FAULT, INTERRUPTED) else None,
+                 interrupted=result.exit_code == INTERRUPTED)
