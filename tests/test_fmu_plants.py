@@ -541,3 +541,13 @@ def test_build_reports_gcc_errors(tmp_path):
     (d / "modelDescription.xml").write_text(orig)  # modelIdentifier != folder name
     with pytest.raises(BuildError, match="modelIdentifier is 'dc_motor'.*expected 'broken_fmu'"):
         build_one(t)
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in (Path(__file__).resolve().parents[1] / "scenarios" / "plants").glob("*.yaml")))
+def test_every_shipped_plant_scenario_passes_out_of_the_box(name, tmp_path):
+    """A shipped scenario must pass as shipped (its checks are derived by hand in its comments)."""
+    from hil.runner import PASSED, run
+    from hil.scenario import load
+
+    res = run(load(Path(__file__).resolve().parents[1] / "scenarios" / "plants" / f"{name}.yaml"), out_dir=str(tmp_path))
+    assert res.exit_code == PASSED, [r.message for r in res.results if not r.passed] or res.error
