@@ -382,3 +382,22 @@ def test_spec_fields_and_defaults():
     five = _one({"kind": "settling_time", "signal": "plant/speed", "target": 1, "window": [1, 4], "tolerance": "5%"}, sig)
     frac = _one({"kind": "settling_time", "signal": "plant/speed", "target": 1, "window": [1, 4], "tolerance": 0.05}, sig)
     assert five.value == frac.value == pytest.approx(0.1 * math.log(20), abs=DT)
+
+
+def test_every_check_value_is_a_plain_float_even_on_nan_data():
+    """A sweep writes each point's results as JSON: a value that is numpy's float64 (NaN data, an RMSE, a
+    mean) crashed it ("Encoding objects of type numpy.float64 is unsupported")."""
+    t = _t(1000)
+    y = np.where(t > 500 * MS, np.nan, 1.0 - np.exp(-(t / 1e9) / 0.05))
+    signals = {"a/y": (t, y), "a/r": (t, np.ones_like(y))}
+    common = {"signal": "a/y", "ref": "a/r"}
+    checks = _checks({"kind": "rmse", "max": 1.0, **common}, {"kind": "steady_state_error", "max": 1.0, **common},
+                     {"kind": "overshoot", "max": "5%", **common}, {"kind": "settling_time", "max": 0.4, **common},
+                     {"kind": "rise_time", "max": 0.4, **common}, {"kind": "bounds", "signal": "a/y", "min": 0, "max": 2},
+                     {"kind": "within", "signal": "a/y", "target": 1.0, "tolerance": 0.01, "by": 0.9},
+                     {"kind": "within", "signal": "a/r", "target": 1.0, "tolerance": 0.01, "by": 0.9},
+                     {"kind": "bounds", "signal": "a/r", "min": 0, "max": 0.5})
+    results = evaluate(checks, ArrayStore(signals))
+    assert all(r.value is None or type(r.value) is float for r in results), [(r.kind, type(r.value)) for r in results]
+    assert all(r.at_s is None or type(r.at_s) is float for r in results)
+    msgspec.json.encode(msgspec.to_builtins(results))  # what the sweep's manifest does

@@ -142,3 +142,25 @@ def test_bad_override_and_rig_file_are_named(write_scenario, tmp_path):
     with pytest.raises(ScenarioError) as exc:
         load(path, rig=rig)
     assert exc.value.file == str(rig) and exc.value.line == 2
+
+
+def test_validate_a_trajectory_ruckig_cannot_plan_is_invalid_input(write_scenario):
+    """max_velocity 1e-300 is positive, so the schema takes it; ruckig raises RuckigError (was a traceback)."""
+    text = GOOD + ("signals: {r: {initial: 0}}\n"
+                   "timeline:\n  - {at: 0.1s, trajectory: {r: {to: 5, max_velocity: 1.0e-300, max_acceleration: 200, "
+                   "max_jerk: 4000}}}\n")
+    proc = hil_cli("validate", write_scenario(text))
+    assert proc.returncode == 2, proc.stderr
+    assert "timeline[0]" in proc.stderr and "ruckig cannot plan a move from 0 to 5 with max_velocity 1e-300" in proc.stderr
+    assert "Traceback" not in proc.stderr + proc.stdout
+
+
+def test_a_lone_surrogate_in_a_parameter_is_invalid_input(write_scenario):
+    """YAML's "\\ud800" escape is half a UTF-16 pair, no character: a clear error at its line (was a
+    UnicodeEncodeError traceback)."""
+    path = write_scenario(GOOD.replace('type: "tests.nodes:Counter", period: 1ms}',
+                                       'type: "tests.nodes:Counter", period: 1ms, params: {label: "x\\ud800"}}'))
+    proc = hil_cli("validate", path)
+    assert proc.returncode == 2, proc.stderr
+    assert f"{path.name}:5" in proc.stderr and "rig.nodes[0].params.label" in proc.stderr and "U+D800" in proc.stderr
+    assert "Traceback" not in proc.stderr + proc.stdout

@@ -88,8 +88,10 @@ def _fail(check: Check, message: str, value: float | None = None, unit: str = ""
 
 def _result(check: Check, passed: bool, value: float | None, limit: str, unit: str, message: str,
             at_s: float | None = None) -> CheckResult:
+    # plain floats: a value computed with numpy is its float64, which JSON encoders (a sweep's manifest) refuse
     return CheckResult(name=check.label(), kind=check.kind, signal=check.signal, passed=bool(passed),
-                       value=value, limit=limit, unit=unit, message=message, at_s=at_s)
+                       value=None if value is None else float(value), limit=limit, unit=unit, message=message,
+                       at_s=None if at_s is None else float(at_s))
 
 
 def _span(check: Check, store: SignalStore) -> tuple[int, int]:

@@ -131,7 +131,7 @@ def to_plain(node: Any, doc: Any = None, file: str | None = None, path: Path_ | 
         for k, v in node.items():
             if isinstance(k, (dict, list, tuple, set)) or k is None:
                 raise _bad(f"a mapping key must be a plain name, got {type(k).__name__} {k!r}"[:200], doc, file, path)
-            key = str(k)
+            key = _text(str(k), doc, file, path)
             out[key] = to_plain(v, doc, file, path + [key])
         return out
     if isinstance(node, (list, tuple)):
@@ -143,12 +143,24 @@ def to_plain(node: Any, doc: Any = None, file: str | None = None, path: Path_ | 
     if isinstance(node, float):
         return float(node)
     if isinstance(node, str):
-        return str(node)
+        return _text(str(node), doc, file, path)
     if isinstance(node, (datetime.date, datetime.datetime)):
         return node.isoformat()
     if isinstance(node, TaggedScalar) and str(getattr(node.tag, "value", node.tag)) == "tag:yaml.org,2002:str":
         return str(node.value)  # `!!str 5`: round-trip YAML keeps the tag; the value is the text
     raise _bad(f"a {type(node).__name__} is not a scenario value (write plain YAML)", doc, file, path)
+
+
+_SURROGATE = re.compile("[\ud800-\udfff]")
+
+
+def _text(text: str, doc: Any, file: str | None, path: Path_) -> str:
+    """Text as it came, unless it holds a lone surrogate (YAML's ``"\ud800"`` escape): that is no character
+    and cannot be written anywhere as UTF-8."""
+    if not text.isascii() and (m := _SURROGATE.search(text)):
+        raise _bad(f"text holds U+{ord(m.group()):04X}, a lone surrogate (half of a UTF-16 pair), which is not "
+                   "a character", doc, file, path)
+    return text
 
 
 def _bad(message: str, doc: Any, file: str | None, path: Path_) -> ScenarioError:

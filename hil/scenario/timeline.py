@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ruckig import InputParameter, Result, Ruckig, Trajectory as RuckigTrajectory
+from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory as RuckigTrajectory
 
 from hil.node import Node
 from hil.scenario.schema import Scenario
@@ -65,7 +65,13 @@ class SignalProfile:
             inp.target_position, inp.target_velocity, inp.target_acceleration = [target], [0.0], [0.0]
             inp.max_velocity, inp.max_acceleration, inp.max_jerk = [limits.max_velocity], [limits.max_acceleration], [limits.max_jerk]
             traj = RuckigTrajectory(1)
-            result = Ruckig(1).calculate(inp, traj)
+            try:
+                result = Ruckig(1).calculate(inp, traj)
+            except RuckigError as exc:  # limits it cannot work with (max_velocity 1e-300); its message dumps its input
+                why = str(exc).strip().splitlines()[0].replace("[ruckig] ", "").split(", dof")[0]
+                raise ValueError(f"ruckig cannot plan a move from {p:g} to {target:g} with max_velocity "
+                                 f"{limits.max_velocity:g}, max_acceleration {limits.max_acceleration:g}, max_jerk "
+                                 f"{limits.max_jerk:g} ({why})") from None
             if result not in (Result.Working, Result.Finished):
                 raise ValueError(f"ruckig cannot plan this trajectory ({result})")
             self.segments.append(_Segment(t0, "traj", p, target, traj=traj))
