@@ -18,6 +18,7 @@ from mcap.reader import make_reader
 
 from hil.record import iter_messages, read_samples
 from hil.runner import FAULT, INTERRUPTED, run
+from hil.runner.run import INVALID
 from hil.scenario import load
 from hil.scenario.errors import ScenarioError
 from tests.conftest import ROOT, SCENARIOS, hil_cli
@@ -389,3 +390,22 @@ def test_a_fixed_udp_port_cannot_be_bound_twice():
     finally:
         first.close()
 
+
+
+def test_a_second_run_into_the_same_folder_is_refused(tmp_path):
+    """Two runs with one --out used to both exit 0 and leave a recording no reader opens: the second is refused
+    (exit 2) naming the first, which runs on; the folder is free again once the first has ended."""
+    out = tmp_path / "o"
+    path = _scenario(tmp_path, phase="none", clock="realtime", duration="3s")
+    first = _start(path, out)
+    second = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(path), "--out", str(out), "-q"], cwd=ROOT,
+                            capture_output=True, text=True, timeout=120)
+    assert second.returncode == INVALID, second.stderr
+    assert f"output folder {out} is in use by run " in second.stderr and "own --out" in second.stderr
+    assert "Traceback" not in second.stderr
+    stdout, stderr = first.communicate(timeout=60)
+    assert first.returncode == 0, stderr
+    assert _strictly_readable(out / "recording.mcap") > 0
+    third = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(path), "--out", str(out), "-q",
+                            "--set", "duration=0.2s"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert third.returncode == 0, third.stderr

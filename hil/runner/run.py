@@ -27,6 +27,7 @@ from hil.engine.local import LocalTransport
 from hil.engine.loop import Engine
 from hil.node import NodeError, StallError
 from hil.record import Recorder, iter_messages
+from hil.runner.outlock import FolderBusy, OutLock
 from hil.scenario.errors import ScenarioError
 from hil.scenario.loader import Loaded
 from hil.scenario.plan import Plan, make_plan
@@ -155,15 +156,22 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
     except ScenarioError as exc:
         return RunResult(INVALID, out_dir, error=str(exc))
     result = RunResult(PASSED, out_dir, plan=plan)
+    lock = None
     try:
         if out_dir is not None:
             os.makedirs(out_dir, exist_ok=True)
+            lock = OutLock(out_dir).acquire(run_id)  # one run per folder (FolderBusy: exit 2)
             _write_resolved(plan, out_dir)
         # What the checks and plots read is kept as the samples are written (compact, spilled to the run folder).
         store = ColumnStore(plan.signal_refs(), plan.end_ns, spill_dir=out_dir) if out_dir is not None else None
         recorder = Recorder(os.path.join(out_dir, "recording.mcap"), tap=store) if out_dir is not None else None
+    except FolderBusy as exc:
+        result.exit_code, result.error = INVALID, str(exc)
+        return result
     except OSError as exc:  # an unwritable output folder, a file where the folder should be, a full disk
         result.exit_code, result.error = FAULT, _os_error(exc, out_dir)
+        if lock is not None:
+            lock.release()
         return result
     bar = None
     wall0 = time.perf_counter()
@@ -224,6 +232,8 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
         ending.close_executor()
         LAST_WORDS.remove(ending.last_words)
     ending.write()
+    if lock is not None:
+        lock.release()
     return result
 
 
