@@ -292,7 +292,9 @@ def test_killed_runner_takes_its_node_processes_along_and_its_outputs_are_writte
     """SIGKILL to the runner (no handler runs): node processes die with it (parent-death signal); the
     watching `hil run` recovers the cut recording for strict readers and writes junit and report."""
     out = tmp_path / "o"
-    proc = _start(_scenario(tmp_path, phase="none", clock="realtime", duration="20s"), out, "--layout", "procs")
+    path = _scenario(tmp_path, phase="none", clock="realtime", duration="20s")
+    path.write_text(path.read_text() + "checks:\n  - {kind: bounds, signal: good/out, min: 0, max: 1.0e9}\n")
+    proc = _start(path, out, "--layout", "procs")
     assert _left_behind(out)
     os.kill(_runner(proc), signal.SIGKILL)
     _, stderr = proc.communicate(timeout=30)
@@ -300,6 +302,10 @@ def test_killed_runner_takes_its_node_processes_along_and_its_outputs_are_writte
     assert _gone(out, 5.0) == []
     _outputs_written(out, ["died of SIGKILL"])
     assert _strictly_readable(out / "recording.mcap") > 0
+    # the run broke: its check holds over what was recorded, but that is no verdict on a 20 s run
+    junit, report = (out / "junit.xml").read_text(), (out / "report.md").read_text()
+    assert 'skipped="1"' in junit and "NOT EVALUABLE" in report and "| PASS" not in report, report
+    assert not (out / "bus.secret").exists()  # the run's bus credential does not outlive it
 
 
 def test_a_short_run_killed_early_keeps_its_first_instant(tmp_path):

@@ -399,7 +399,13 @@ def finish_crashed(out_dir: str, why: str, *, file: str, base_dir: str) -> RunRe
     store = ColumnStore(plan.signal_refs(), plan.end_ns).feed(
         (topic, t_ns, payload) for topic, _, t_ns, _, payload in iter_messages(path))
     result.sim_s = max((t for _, _, t, _, _ in iter_messages(path)), default=0) / 1e9
-    result.results = evaluate(list(plan.scenario.checks), store)
+    result.results = evaluate(list(plan.scenario.checks), store, fault=why)  # it broke: no verdicts, NOT EVALUABLE
+    from hil.runner.procs import SECRET_FILE
+
+    try:  # the procs run's bus credential, which its own ending would have removed
+        os.remove(os.path.join(out_dir, SECRET_FILE))
+    except OSError:
+        pass
     _write_error_log(out_dir, None, why)
     _write_reports(plan, result, store)
     return result
