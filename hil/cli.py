@@ -137,7 +137,7 @@ def _run_one(args, loaded, out_dir: str) -> int:
     if res.exit_code == INVALID:
         print_error("error", res.error)
         return INVALID
-    if not args.quiet:
+    if not args.quiet and (res.results or not res.error):  # (a run that broke before any check has no table)
         print_summary(res.results, console=out)
     if res.exit_code == INTERRUPTED:
         console.print(f"{res.error} (of {res.plan.end_ns / 1e9:g} s planned)", markup=False, style="red", soft_wrap=True)
@@ -148,9 +148,11 @@ def _run_one(args, loaded, out_dir: str) -> int:
                       + ", ".join(f"{n} {why}" for why, n in sorted(res.dropped.items())))
     for warning in res.warnings:
         console.print(f"warning: {warning}", markup=False, style="yellow", soft_wrap=True)
+    speed = f"{res.speed:.1f}x real time, " if res.sim_s > 0 and res.wall_s > 0 else ""
+    where = (f"outputs in {out_dir}" if os.path.isdir(out_dir) and os.listdir(out_dir)
+             else f"no outputs written ({out_dir} could not be used)")
     out.print(f"{res.plan.scenario.name}: {res.sim_s:g} s simulated in {res.wall_s:.2f} s "
-              f"({res.speed:.1f}x real time, {res.plan.clock}, {res.plan.layout}); outputs in {out_dir}",
-              markup=False, soft_wrap=True)
+              f"({speed}{res.plan.clock}, {res.plan.layout}); {where}", markup=False, soft_wrap=True)
     if res.stats and not args.quiet:
         worst_node = max(res.stats.items(), key=lambda kv: kv[1]["jitter_p99_us"])
         s = worst_node[1]

@@ -415,3 +415,15 @@ def test_a_second_run_into_the_same_folder_is_refused(tmp_path):
     third = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(path), "--out", str(out), "-q",
                             "--set", "duration=0.2s"], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert third.returncode == 0, third.stderr
+
+
+def test_an_output_folder_that_cannot_be_made_is_not_reported_as_outputs(tmp_path):
+    """--out names a file: exit 3 with the OS error, and no 'all 0 checks passed', no 'infx real time', no
+    'outputs in' a folder that does not exist."""
+    (tmp_path / "file").write_text("")
+    proc = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(_scenario(tmp_path)), "--out",
+                           str(tmp_path / "file")], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == FAULT, proc.stderr
+    assert "cannot write" in proc.stderr and str(tmp_path / "file") in proc.stderr
+    assert "checks passed" not in proc.stdout and "inf" not in proc.stdout and "outputs in" not in proc.stdout, proc.stdout
+    assert "no outputs written" in proc.stdout
