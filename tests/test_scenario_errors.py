@@ -164,3 +164,12 @@ def test_a_lone_surrogate_in_a_parameter_is_invalid_input(write_scenario):
     assert proc.returncode == 2, proc.stderr
     assert f"{path.name}:5" in proc.stderr and "rig.nodes[0].params.label" in proc.stderr and "U+D800" in proc.stderr
     assert "Traceback" not in proc.stderr + proc.stdout
+
+
+def test_a_period_shorter_than_a_step_can_be_is_refused(write_scenario):
+    """period: 1ns validated, then the run stalled at t = 12 ms (exit 3): validation says why instead."""
+    path = write_scenario(GOOD.replace("period: 2ms", "period: 1ns"))
+    proc = hil_cli("validate", path)
+    assert proc.returncode == 2, proc.stderr
+    assert "rig.nodes[1].period" in proc.stderr and "shorter than 1 µs" in proc.stderr and "1e+09 steps" in proc.stderr
+    assert "Traceback" not in proc.stderr

@@ -263,8 +263,9 @@ def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool) -> Loaded:
     _check(v, lambda: check_name(scn.name, "scenario name"), ["name"])  # a key part and a folder name
     for field in ("duration", "timeline_period"):
         value = getattr(scn, field)
-        if value is not None:
-            _duration(v, value, [field], positive=True)
+        if value is not None and _duration(v, value, [field], positive=True) < MIN_PERIOD_NS and field != "duration":
+            raise v.error(f"{field} {value} is shorter than {MIN_PERIOD_NS // 1000} µs, the shortest step hil's "
+                          "clocks take", [field])
     if scn.realtime.deadline is not None:
         _duration(v, scn.realtime.deadline, ["realtime", "deadline"], positive=True)
     if scn.realtime.spin is not None:
@@ -300,7 +301,10 @@ def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool) -> Loaded:
         period = spec.period if spec.period is not None else cls.period
         if period is None:
             raise v.error(f"node type {spec.type!r} has no default period: give one, e.g. period: 1ms", where + ["period"])
-        _duration(v, period, where + ["period"], positive=True)
+        if _duration(v, period, where + ["period"], positive=True) < MIN_PERIOD_NS:
+            raise v.error(f"period {period} is shorter than {MIN_PERIOD_NS // 1000} µs, the shortest step hil's clocks "
+                          "take (a step costs microseconds of CPU: this one would need "
+                          f"{1e9 / to_ns(period):.0e} steps per simulated second)", where + ["period"])
         _duration(v, spec.offset, where + ["offset"])
         if spec.emulates is not None and spec.emulates not in scn.rig.devices:
             raise v.error(f"emulates unknown device {spec.emulates!r} (devices: {', '.join(scn.rig.devices) or 'none'})", where + ["emulates"])
@@ -453,6 +457,11 @@ def _check_bus(v: _Validator, scn: Scenario) -> None:
         text = str(exc)
         inner = text.split('msg: "', 1)[1].split('"', 1)[0] if 'msg: "' in text else text.split(" at /", 1)[0]
         raise v.error(f"bus configuration rejected by Zenoh: {inner}", ["bus"]) from None
+
+
+#: The shortest period a node (or the timeline) may have: a step costs microseconds, so a shorter one cannot
+#: keep up in real time and, in virtual time, stalls the run for hours of CPU per simulated second.
+MIN_PERIOD_NS = 1_000
 
 
 def _duration(v: _Validator, value: Any, where: Path_, positive: bool = False) -> int:
