@@ -177,6 +177,8 @@ def test_a_fault_in_a_node_process_is_exit_3_and_leaves_no_process(tmp_path, pha
     res = run(loaded, layout="procs", out_dir=str(out))
     assert res.exit_code == FAULT, res.error
     assert "'bad'" in res.error, res.error
+    if do == "hang" and phase == "start":  # before its first step, not "waits for bad's step -1ns"
+        assert "never started" in res.error and "open() or start()" in res.error and "-1ns" not in res.error, res.error
     _outputs_written(out, ["'bad'"])
     assert _gone(out, 3.0) == []
 

@@ -450,6 +450,10 @@ class ZenohTransport(LocalTransport):
         said = [(f"at t={format_ns(st.t)} it waits for " if name == m.name else f"{name!r} waits at t={format_ns(st.t)} for ")
                 + st.waiting for name, st in sorted(self._status.items(), key=lambda kv: kv[0] != m.name)
                 if name == m.name or self.peers[name].acked is None or self.peers[name].acked < st.t]
+        if acked is None:  # it never got to a step: its process is still in setup, open() or start()
+            return (f"node {m.name!r} never started: no first step within {self.system.stall_timeout_s:g} s (it hangs "
+                    f"before it, in its setup, open() or start(); its output: logs/{m.process or m.name}.log)"
+                    + "".join(f"; {w}" for w in said))
         return (f"node {m.name!r} stalled at step t={nxt / 1e9:.6f} s: no progress within "
                 f"{self.system.stall_timeout_s:g} s" + "".join(f"; {w}" for w in said))
 
@@ -457,8 +461,9 @@ class ZenohTransport(LocalTransport):
         """(seqs, sent) of ``peer`` as of its last step at or before ``bound_ns``, once it has acknowledged it."""
         step = peer.need(bound_ns)
         if peer.at(step) is None:
-            self._wait(lambda: peer.at(step) is not None, lambda: f"{peer.member.name}'s step {format_ns(step)}{why}",
-                       node, t_ns)
+            self._wait(lambda: peer.at(step) is not None,
+                       lambda: (f"{peer.member.name}'s step {format_ns(step)}" if step >= 0 else
+                                f"{peer.member.name} to start") + why, node, t_ns)
         return peer.at(step)
 
     # -- the engine's hooks -------------------------------------------------------------------------
