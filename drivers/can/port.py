@@ -103,6 +103,9 @@ NOTES = {
 }
 #: How many IDs a summary names.
 NAMED_IDS = 5
+#: Real time: the most datagrams one ``receive`` reads (about 2.5 ms of a saturated 1 Mbit/s bus per 1 ms step
+#: would be ~20; a flood beyond this is read over the next steps).
+DRAIN_MAX = 1000
 _unnamed = itertools.count(1)
 #: Flags of a carried frame (``CanPort.carried``): extended ID, remote, error frame, FD, BRS, ESI.
 _EXT, _RTR, _ERR, _FD, _BRS, _ESI = 1, 2, 4, 8, 16, 32
@@ -640,12 +643,16 @@ class CanPort(Exchange):
             yield msg
 
     def _drain(self) -> list[can.Message]:
+        """Real time: what has arrived, at most :data:`DRAIN_MAX` datagrams a step (a sender that floods the
+        bus faster than they are read must not keep the node from ever finishing its step; the rest waits)."""
         out: list[can.Message] = []
         early, self._early = self._early, []
         for msg in early:
             self._take(msg, out)
-        for msg in self._arrived():
+        for n, msg in enumerate(self._arrived(), 1):
             self._take(msg, out)
+            if n >= DRAIN_MAX:
+                break
         return out
 
 
