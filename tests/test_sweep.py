@@ -75,6 +75,24 @@ def test_sweep_section_errors_name_the_line(write_scenario, sweep, line, message
     assert message in text and f"{path.name}:{NOISY.count(chr(10)) + 1 + line}:" in text
 
 
+def test_a_sweep_over_seeds_checks_each_seed_not_each_document(write_scenario, monkeypatch):
+    """2,000 swept seeds: validated as seeds (12-18 s quiet, minutes under load, when each was a whole document);
+    a bad one is still named by its index."""
+    from hil.scenario import loader
+    from hil.scenario import ScenarioError
+
+    calls = []
+    real = loader._validate
+    monkeypatch.setattr(loader, "_validate", lambda *a, **k: calls.append(1) or real(*a, **k))
+    seeds = list(range(2000))
+    load(write_scenario(NOISY + f"sweep:\n  params: {{seed: {seeds}}}\n"))
+    assert len(calls) == 1  # the document once; the seeds by their type
+    seeds[1234] = -3
+    with pytest.raises(ScenarioError) as exc:
+        load(write_scenario(NOISY + f"sweep:\n  params: {{seed: {seeds}}}\n"))
+    assert exc.value.path == "sweep.params.seed[1234]" and ">= 0" in exc.value.message
+
+
 def test_sweep_in_process_report_junit_and_resume(write_scenario, tmp_path):
     path = write_scenario(NOISY + SWEEP)
     out = tmp_path / "o"

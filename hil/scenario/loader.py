@@ -505,6 +505,15 @@ def _sweep(v: _Validator, scn: Scenario, doc: dict[str, Any], file: str, raw: An
             _walk(copy.deepcopy(doc), path.replace("[", ".").replace("]", "").split("."), create=True)
         except (KeyError, IndexError, TypeError):
             raise v.error(f"sweep path {path!r} is not a place in the scenario", where + [path]) from None
+        if path == "seed":  # nothing a scenario declares depends on its seed: each value is checked as a seed
+            seed_type = next(f.type for f in msgspec.structs.fields(Scenario) if f.name == "seed")
+            for j, value in enumerate(values):
+                try:
+                    msgspec.convert(value, seed_type)
+                except msgspec.ValidationError as exc:
+                    raise v.error(f"sweep value {value!r} for seed: {split_msgspec_error(str(exc))[0]}",
+                                  where + [path, j]) from None
+            continue
         for j, value in enumerate(values):
             changed = copy.deepcopy(doc)
             apply_override(changed, path, value)
