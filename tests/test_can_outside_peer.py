@@ -291,8 +291,7 @@ def test_procs_in_virtual_time_carries_the_frames_mirrors_them_and_keeps_outside
             if msg is None and done.is_set():
                 return
             if msg is not None and isinstance(msg.channel, str) and msg.channel.startswith("hil:"):
-                node = msg.channel.rpartition(":")[2]  # (hil:<run token>:<node>)
-                heard[node] = heard.get(node, 0) + 1
+                heard[msg.channel] = heard.get(msg.channel, 0) + 1  # hil:<run token>:<node>
 
     thread = threading.Thread(target=listen)
     thread.start()
@@ -308,7 +307,11 @@ def test_procs_in_virtual_time_carries_the_frames_mirrors_them_and_keeps_outside
     assert bridge["echoes"] == motor["echoes"] == 0, (bridge, motor)  # nothing read back: carried
     assert bridge["received"] == counters(clean)["received"] and motor["received"] == counters(clean, "can0.motor")["received"]
     assert bridge["outside"] > 100 and motor["outside"] > 100 and bridge["bad_packets"] > 5, bridge
-    assert heard == {"bridge": bridge["sent"], "motor": motor["sent"]}, (heard, bridge["sent"], motor["sent"])
+    runs: dict[str, dict[str, int]] = {}  # by run token (the same test elsewhere on this machine uses the group too)
+    for channel, n in heard.items():
+        token, _, node = channel[len("hil:"):].partition(":")
+        runs.setdefault(token, {})[node] = n
+    assert {"bridge": bridge["sent"], "motor": motor["sent"]} in runs.values(), (runs, bridge["sent"], motor["sent"])
     a, b = read_samples(clean.recording), read_samples(dirty.recording)
     data = sorted(t for t in a if not t.endswith(("/stats", "/log")))
     assert data == sorted(t for t in b if not t.endswith(("/stats", "/log")))
