@@ -108,6 +108,85 @@ def test_foreign_frames_change_nothing_in_virtual_time(tmp_path):
     assert f"{where('peer-dirty')[0]}" in report  # where outside processes join
 
 
+def test_a_capture_of_one_run_replayed_into_the_next_is_outside(tmp_path):
+    """Stock ``can.logger`` records run A; stock ``can.player`` plays that capture back into run B (virtual
+    time, outside peers on). The capture keeps the frames' channel -- hil's mark -- and the player sends it
+    again, so the mark carries a token of its run: run B counts the replayed frames as outside, keeps them out
+    and is bit for bit a run without them."""
+    import os
+    import signal
+    import time
+
+    loaded = load(SLICE, overrides=["duration=2.2s", "rig.devices.can0.outside_peers=true"])
+    capture = tmp_path / "capture.log"
+    group, port = where("replay-a")
+    logger = subprocess.Popen([sys.executable, "-m", "can.logger", "-i", "hil_udp_multicast", "-c", group,
+                               "--bus-kwargs", f"port={port}", "-f", str(capture)],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+    assert "Connected to" in logger.stdout.readline()
+    try:
+        first = run(loaded, run_id="replay-a", out_dir=str(tmp_path / "a"))
+    finally:
+        logger.send_signal(signal.SIGINT)
+        logger.communicate(timeout=30)
+    assert first.error is None
+    frames = [line.split() for line in capture.read_text().splitlines()]
+    assert len(frames) > 4000 and {f[1].rpartition(":")[2] for f in frames} == {"bridge", "motor"}, frames[:3]
+    assert all(f[1].startswith("hil:") for f in frames)  # the mark, as the capture keeps it
+    group, port = where("replay-b")
+    player = subprocess.Popen(  # stock can.player, over and over with the capture's own timing, while run B runs
+        ["bash", "-c", f"while true; do {sys.executable} -m can.player -i hil_udp_multicast -c {group} "
+                       f"--bus-kwargs=port={port} {capture}; done"], start_new_session=True, cwd=ROOT,
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(1.5)  # (the player is sending)
+        replayed = run(loaded, run_id="replay-b", out_dir=str(tmp_path / "b"))
+    finally:
+        os.killpg(player.pid, signal.SIGKILL)
+        player.wait()
+    clean = run(loaded, run_id="replay-clean", out_dir=str(tmp_path / "clean"))
+    assert replayed.error is None
+    assert [(r.passed, r.value) for r in replayed.results] == [(r.passed, r.value) for r in clean.results]
+    assert counters(replayed)["outside"] > 100 and counters(replayed, "can0.motor")["outside"] > 100
+    a, b = read_samples(clean.recording), read_samples(replayed.recording)
+    data = sorted(t for t in a if not t.endswith(("/stats", "/log")))
+    assert all(a[t] == b[t] for t in data)  # bit for bit
+
+
+def test_a_flood_of_foreign_ids_is_one_warning_per_kind(tmp_path):
+    """1,500 random foreign IDs in virtual time: the console and the report get one line per node for them,
+    with the count and the first IDs; every ID's own line is in the node's log in the recording."""
+    loaded = load(SLICE, overrides=["duration=1s", "checks=[]", "rig.devices.can0.outside_peers=true"])
+    group, port = where("peer-flood")
+    flood = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""\
+        import random, time, can
+        bus = can.Bus(interface="hil_udp_multicast", channel="{group}", port={port})
+        ids = random.Random(7).sample(range(0x200, 0x7FF), 1500)
+        print("ready", flush=True)
+        while True:
+            for i in ids:
+                bus.send(can.Message(arbitration_id=i, is_extended_id=False, data=b"\\x01"))
+                time.sleep(0.0002)
+        """)], stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    assert flood.stdout.readline().strip() == "ready"
+    try:
+        res = run(loaded, run_id="peer-flood", out_dir=str(tmp_path))
+    finally:
+        flood.kill()
+        flood.wait()
+    assert res.error is None
+    seen = counters(res)["outside"]
+    mine = [w for w in res.warnings if "kept out" in w]
+    assert len(mine) == 2, mine  # bridge and motor: one line each
+    assert all("IDs (0x" in w and ", ...)" in w for w in mine), mine
+    n = int(mine[0].split("frames with ", 1)[1].split(" IDs", 1)[0])
+    assert 100 < n <= 1500 and seen >= n
+    report = (tmp_path / "report.md").read_text()
+    assert report.count("kept out of the virtual-time exchange") == 2
+    logs = [msgspec.json.decode(s[2])["text"] for s in read_samples(res.recording)["bridge/log"]]
+    assert sum("kept out" in text for text in logs) == n  # the details, ID by ID
+
+
 @pytest.mark.parametrize("mode", ["ecu", "ecu-stamped"])
 def test_an_outside_ecu_in_real_time(tmp_path, mode):
     """A python-can process plays the motor ECU in real time. Without timestamps (python-can's default 0)
@@ -213,7 +292,7 @@ def test_procs_in_virtual_time_carries_the_frames_mirrors_them_and_keeps_outside
             if msg is None and done.is_set():
                 return
             if msg is not None and isinstance(msg.channel, str) and msg.channel.startswith("hil:"):
-                heard[msg.channel] = heard.get(msg.channel, 0) + 1
+                heard[msg.channel] = heard.get(msg.channel, 0) + 1  # hil:<run token>:<node>
 
     thread = threading.Thread(target=listen)
     thread.start()
@@ -229,7 +308,11 @@ def test_procs_in_virtual_time_carries_the_frames_mirrors_them_and_keeps_outside
     assert bridge["echoes"] == motor["echoes"] == 0, (bridge, motor)  # nothing read back: carried
     assert bridge["received"] == counters(clean)["received"] and motor["received"] == counters(clean, "can0.motor")["received"]
     assert bridge["outside"] > 100 and motor["outside"] > 100 and bridge["bad_packets"] > 5, bridge
-    assert heard == {"hil:bridge": bridge["sent"], "hil:motor": motor["sent"]}, (heard, bridge["sent"], motor["sent"])
+    runs: dict[str, dict[str, int]] = {}  # by run token (the same test elsewhere on this machine uses the group too)
+    for channel, n in heard.items():
+        token, _, node = channel[len("hil:"):].partition(":")
+        runs.setdefault(token, {})[node] = n
+    assert {"bridge": bridge["sent"], "motor": motor["sent"]} in runs.values(), (runs, bridge["sent"], motor["sent"])
     a, b = read_samples(clean.recording), read_samples(dirty.recording)
     data = sorted(t for t in a if not t.endswith(("/stats", "/log")))
     assert data == sorted(t for t in b if not t.endswith(("/stats", "/log")))

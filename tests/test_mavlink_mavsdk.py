@@ -10,6 +10,7 @@ import asyncio
 import math
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -30,6 +31,7 @@ class Gcs:
 
     def __init__(self, out):
         self.out = out
+        self.started = time.time()
         port = free_udp_port()  # the vehicle mirrors its link there; MAVSDK listens on it
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "hil.cli", "run", str(ROOT / "scenarios/x3d_gcs.yaml"), "--set", "duration=150s",
@@ -161,6 +163,31 @@ def test_mission_uploaded_downloaded_and_flown(gcs):
     gcs.run(go(), 45)
 
 
+def test_mission_with_loiter_time_holds_there(gcs):
+    """MAVSDK turns ``loiter_time_s`` into a MAV_CMD_NAV_DELAY item after the waypoint (MAV_FRAME_MISSION);
+    PX4 flies it by holding the waypoint for param1 seconds."""
+    from mavsdk.plugins.mission import MissionItem, MissionPlan
+
+    def item(north, east, alt, loiter=None):
+        lat, lon = _offset(north, east)
+        return MissionItem(lat, lon, alt, None, False, None, None, MissionItem.CameraAction.NONE, loiter, None, 0.3,
+                           None, None, MissionItem.VehicleAction.NONE)
+
+    async def go():
+        await gcs.mission.upload_mission(MissionPlan([item(3, 2, 2.5), item(1, 2, 2.5, loiter=3.0)]))
+        await gcs.mission.start_mission()
+        loop = asyncio.get_running_loop()
+        await gcs.until(gcs.tel.subscribe_position_velocity_ned,
+                        lambda p: math.hypot(p.position.north_m - 1, p.position.east_m - 2) < 0.3, 20)
+        arrived = loop.time()
+        while not await gcs.mission.is_mission_finished():
+            pos = (await gcs.first(gcs.tel.subscribe_position_velocity_ned())).position
+            assert math.hypot(pos.north_m - 1, pos.east_m - 2) < 0.5, pos  # holding there meanwhile
+            await asyncio.sleep(0.1)
+        assert loop.time() - arrived > 2.5  # (the waypoint is reached within 0.3 m; the delay then runs 3 s)
+    gcs.run(go(), 30)
+
+
 def test_goto_location(gcs):
     async def go():
         lat, lon = _offset(-1.0, 0.0)
@@ -209,24 +236,53 @@ def test_offboard_in_every_frame(gcs):
     gcs.run(go(), 30)
 
 
-def test_return_to_launch_lands_and_disarms(gcs):
+def test_return_to_launch_climbs_to_its_altitude_lands_and_disarms(gcs):
+    """PX4's RTL_RETURN_ALT (MAVSDK's get/set_return_to_launch_altitude): the return climbs to it where the
+    vehicle is, flies home at that altitude, lands and disarms."""
     async def go():
+        assert await gcs.action.get_return_to_launch_altitude() == pytest.approx(60.0)  # PX4's default
+        await gcs.action.set_return_to_launch_altitude(5.0)
+        assert await gcs.action.get_return_to_launch_altitude() == pytest.approx(5.0)
+        lat, lon = _offset(3.0, 0.0)
+        await gcs.action.goto_location(lat, lon, HOME[2] + 3.0, 0.0)
+        start = (await gcs.until(gcs.tel.subscribe_position_velocity_ned,
+                                 lambda p: math.hypot(p.position.north_m - 3, p.position.east_m) < 0.2, 20)).position
         await gcs.action.return_to_launch()
+        highest = None  # the track: still over the start while below the return altitude
+        async for p in gcs.tel.subscribe_position_velocity_ned():
+            pos = p.position
+            if -pos.down_m < 4.0 and highest is None:
+                assert math.hypot(pos.north_m - start.north_m, pos.east_m - start.east_m) < 0.5, pos
+            if -pos.down_m > 4.5:
+                highest = max(highest or 0.0, -pos.down_m)
+            if highest is not None and math.hypot(pos.north_m, pos.east_m) < 0.5:
+                break
+        assert highest > 4.5
         await gcs.until(gcs.tel.subscribe_armed, lambda armed: not armed, 30)
         pos = (await gcs.first(gcs.tel.subscribe_position_velocity_ned())).position
         assert math.hypot(pos.north_m, pos.east_m) < 0.5 and abs(pos.down_m) < 0.1
-    gcs.run(go(), 35)
+    gcs.run(go(), 45)
 
 
-def test_kill_in_the_air(gcs):
+def test_kill_during_takeoff_and_the_next_arm_stays_on_the_ground(gcs):
+    """Killed while still climbing in TAKEOFF, the vehicle drops, disarmed, back in the mode it was in before
+    the takeoff (PX4 since PR 25735: takeoff is never the mode after disarming), so a plain arm does not climb."""
     async def go():
         await gcs.action.set_takeoff_altitude(1.5)
         await gcs.action.arm()
         await gcs.action.takeoff()
-        await gcs.until(gcs.tel.subscribe_position, lambda p: p.relative_altitude_m > 1.3, 15)
+        await gcs.until(gcs.tel.subscribe_position, lambda p: p.relative_altitude_m > 1.0, 15)
+        assert (await gcs.first(gcs.tel.subscribe_flight_mode())).name == "TAKEOFF"
         await gcs.action.kill()
         await gcs.until(gcs.tel.subscribe_armed, lambda armed: not armed, 3)
-    gcs.run(go(), 25)
+        await gcs.until(gcs.tel.subscribe_position, lambda p: p.relative_altitude_m < 0.05, 5)
+        mode = await gcs.until(gcs.tel.subscribe_flight_mode, lambda m: m.name != "TAKEOFF", 3)
+        assert mode.name == "HOLD", mode
+        await gcs.action.arm()
+        await asyncio.sleep(2.0)
+        assert (await gcs.first(gcs.tel.subscribe_position())).relative_altitude_m < 0.1
+        await gcs.action.disarm()
+    gcs.run(go(), 30)
 
 
 def test_the_vehicle_wrote_a_tlog_and_no_fault(gcs):
@@ -234,10 +290,15 @@ def test_the_vehicle_wrote_a_tlog_and_no_fault(gcs):
 
     out = gcs.stop()
     assert "fault" not in out, out
+    # the vehicle's refusals reach the console (one line a kind, with the count), as CAN warnings do
+    assert "warning: MAVLink device 'x3d': PARAM_SET refused 2 times (first: NAV_DLL_ACT is INT32" in out, out
     log = mavutil.mavlink_connection(str(gcs.out / "mavlink" / "x3d.tlog"), dialect="common")
-    kinds = set()
+    kinds, stamps = set(), []
     while (m := log.recv_match()) is not None:
         kinds.add(m.get_type())
+        stamps.append(m._timestamp)
+    # a real-time run's tlog is stamped with the wall clock, as MAVProxy's (not simulated time from 1970)
+    assert gcs.started - 5 < stamps[0] <= stamps[-1] < time.time() + 1, (stamps[0], stamps[-1], gcs.started)
     # what MAVSDK sent and what the vehicle answered, both in the vehicle's own log
     assert {"PARAM_SET", "MISSION_ITEM_INT", "SET_POSITION_TARGET_LOCAL_NED", "COMMAND_LONG"} <= kinds, kinds
     assert {"HEARTBEAT", "MISSION_ITEM_REACHED", "GPS_RAW_INT", "BATTERY_STATUS"} <= kinds, kinds

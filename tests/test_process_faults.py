@@ -18,6 +18,7 @@ from mcap.reader import make_reader
 
 from hil.record import iter_messages, read_samples
 from hil.runner import FAULT, INTERRUPTED, run
+from hil.runner.run import INVALID
 from hil.scenario import load
 from hil.scenario.errors import ScenarioError
 from tests.conftest import ROOT, SCENARIOS, hil_cli
@@ -176,6 +177,8 @@ def test_a_fault_in_a_node_process_is_exit_3_and_leaves_no_process(tmp_path, pha
     res = run(loaded, layout="procs", out_dir=str(out))
     assert res.exit_code == FAULT, res.error
     assert "'bad'" in res.error, res.error
+    if do == "hang" and phase == "start":  # before its first step, not "waits for bad's step -1ns"
+        assert "never started" in res.error and "open() or start()" in res.error and "-1ns" not in res.error, res.error
     _outputs_written(out, ["'bad'"])
     assert _gone(out, 3.0) == []
 
@@ -273,6 +276,10 @@ def test_interrupted_run_exits_130_at_the_time_reached_with_outputs(tmp_path, la
     reached = float(stdout.split(" s simulated")[0].rsplit(" ", 1)[-1])
     assert 0 < reached < 20
     _outputs_written(out, ["interrupted at t = "])
+    # interrupted, not an error (the design's rule): the report says so, JUnit skips the run instead of an <error>
+    report, junit = (out / "report.md").read_text(), (out / "junit.xml").read_text()
+    assert "**Result: INTERRUPTED** — interrupted at t = " in report and "Result: ERROR" not in report, report[:300]
+    assert 'errors="0"' in junit and "<error" not in junit and '<skipped message="interrupted at t = ' in junit, junit
     assert _strictly_readable(out / "recording.mcap") > 0
     assert _gone(out, 3.0) == []
 
@@ -287,7 +294,9 @@ def test_killed_runner_takes_its_node_processes_along_and_its_outputs_are_writte
     """SIGKILL to the runner (no handler runs): node processes die with it (parent-death signal); the
     watching `hil run` recovers the cut recording for strict readers and writes junit and report."""
     out = tmp_path / "o"
-    proc = _start(_scenario(tmp_path, phase="none", clock="realtime", duration="20s"), out, "--layout", "procs")
+    path = _scenario(tmp_path, phase="none", clock="realtime", duration="20s")
+    path.write_text(path.read_text() + "checks:\n  - {kind: bounds, signal: good/out, min: 0, max: 1.0e9}\n")
+    proc = _start(path, out, "--layout", "procs")
     assert _left_behind(out)
     os.kill(_runner(proc), signal.SIGKILL)
     _, stderr = proc.communicate(timeout=30)
@@ -295,6 +304,10 @@ def test_killed_runner_takes_its_node_processes_along_and_its_outputs_are_writte
     assert _gone(out, 5.0) == []
     _outputs_written(out, ["died of SIGKILL"])
     assert _strictly_readable(out / "recording.mcap") > 0
+    # the run broke: its check holds over what was recorded, but that is no verdict on a 20 s run
+    junit, report = (out / "junit.xml").read_text(), (out / "report.md").read_text()
+    assert 'skipped="1"' in junit and "NOT EVALUABLE" in report and "| PASS" not in report, report
+    assert not (out / "bus.secret").exists()  # the run's bus credential does not outlive it
 
 
 def test_a_short_run_killed_early_keeps_its_first_instant(tmp_path):
@@ -385,3 +398,34 @@ def test_a_fixed_udp_port_cannot_be_bound_twice():
     finally:
         first.close()
 
+
+
+def test_a_second_run_into_the_same_folder_is_refused(tmp_path):
+    """Two runs with one --out used to both exit 0 and leave a recording no reader opens: the second is refused
+    (exit 2) naming the first, which runs on; the folder is free again once the first has ended."""
+    out = tmp_path / "o"
+    path = _scenario(tmp_path, phase="none", clock="realtime", duration="3s")
+    first = _start(path, out)
+    second = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(path), "--out", str(out), "-q"], cwd=ROOT,
+                            capture_output=True, text=True, timeout=120)
+    assert second.returncode == INVALID, second.stderr
+    assert f"output folder {out} is in use by run " in second.stderr and "own --out" in second.stderr
+    assert "Traceback" not in second.stderr
+    stdout, stderr = first.communicate(timeout=60)
+    assert first.returncode == 0, stderr
+    assert _strictly_readable(out / "recording.mcap") > 0
+    third = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(path), "--out", str(out), "-q",
+                            "--set", "duration=0.2s"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert third.returncode == 0, third.stderr
+
+
+def test_an_output_folder_that_cannot_be_made_is_not_reported_as_outputs(tmp_path):
+    """--out names a file: exit 3 with the OS error, and no 'all 0 checks passed', no 'infx real time', no
+    'outputs in' a folder that does not exist."""
+    (tmp_path / "file").write_text("")
+    proc = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(_scenario(tmp_path)), "--out",
+                           str(tmp_path / "file")], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == FAULT, proc.stderr
+    assert "cannot write" in proc.stderr and str(tmp_path / "file") in proc.stderr
+    assert "checks passed" not in proc.stdout and "inf" not in proc.stdout and "outputs in" not in proc.stdout, proc.stdout
+    assert "no outputs written" in proc.stdout

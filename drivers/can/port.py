@@ -36,14 +36,17 @@ others sent before the step and hands the node what left the wire by then, in wi
 with the end of each frame, error frames and the node's state changes included (``state_changes``);
 ``send`` refuses a frame while the node is bus-off. Without a bitrate a batch is sorted by arbitration ID.
 
-Outside peers. On an emulated bus every port marks the frames it sends (``channel`` = ``hil:<node>``, which
-python-can's ``udp_multicast`` carries on the wire), so a frame without a mark comes from a process outside
-the run (a python-can script, ``cangen``...). It is counted (``outside``) and, in virtual time, kept out of
+Outside peers. On an emulated bus every port marks the frames it sends (``channel`` = ``hil:<run token>:<node>``,
+which python-can's ``udp_multicast`` carries on the wire; the token is drawn when the run is planned, the
+device's ``mark``), so a frame without the run's mark comes from a process outside the run (a python-can script,
+``cangen``, a capture of another run played back by ``can.player``, which keeps the channel it recorded). It is counted (``outside``) and, in virtual time, kept out of
 the exchange with a warning: it cannot be placed in simulated time, and counting it would shift every
 frame of the run by one step. In real time it is delivered like any frame. A frame from outside (or from
 a real adapter) whose timestamp does not advance past the previous one of its ID (python-can leaves
-``timestamp`` at 0 unless told) gets the time of the step that received it, for that ID from then on,
-with a warning (``restamped``).
+``timestamp`` at 0 unless told) gets its arrival time, for that ID from then on, with a warning
+(``restamped``): on ``hil_udp_multicast`` the datagram's kernel receive time (``SO_TIMESTAMPNS``, as stock
+``udp_multicast`` stamps every frame), on the node's clock (the offset fixed at the first batch that needs it), so frames
+that queue behind a late step keep their spacing; elsewhere the time of the step that received it.
 
 Counters (``stats``) go into the node's ``stats`` record while it runs and, when it closes, into
 ``devices/<device>.<node>.json`` in the run folder (the report's device table). Logs: candump ``.log``,
@@ -64,7 +67,7 @@ import msgspec
 from hil.devices import write_counters
 from hil.drivers.can.errors import reported_state
 from hil.drivers.can.logs import open_logs
-from hil.drivers.can.medium import Medium
+from hil.drivers.can.medium import BABBLER, BUS, Medium
 from hil.drivers.can.wire import message_bits, wire_ns
 from hil.node import Exchange, NodeError, StallError
 
@@ -74,6 +77,8 @@ ECHOING_INTERFACES = frozenset({"udp_multicast", "hil_udp_multicast"})
 #: hil's emulated buses: they carry the sender's mark (``channel``), so frames from outside the run are known.
 MARKING_INTERFACES = frozenset({"hil_virtual", "hil_udp_multicast"})
 MARK = "hil:"
+#: The channels of the frames a medium makes itself (error frames, a babbler's): the run's, in simulated time.
+BUS_CHANNELS = frozenset({BUS, BABBLER})
 #: The candump logs count hil time from this Unix time (2000-01-01 00:00:00 UTC): candump's timestamps are
 #: Unix times, and can-utils' log2asc mistakes every line of a log's first second (t < 1 s) for its start.
 LOG_EPOCH = 946_684_800
@@ -87,6 +92,20 @@ MEDIUM_COUNTERS = ("bus_errors", "error_passive", "bus_off", "recovered", "bus_o
                    "tec", "rec")
 #: How many error-state changes a port reports as warnings (the counters have them all).
 STATE_NOTES = 10
+#: The kinds of outside traffic a port warns about once each (at close, with the number of IDs; every ID has
+#: its own line in the node's log): the text after the device, ``{ids}`` the IDs, ``{node}`` the port's node.
+NOTES = {
+    "kept_out": "frames with {ids} come from a sender outside the run -- kept out of the virtual-time exchange "
+                "(they have no place in simulated time; run in real time to talk to an outside peer)",
+    "two_senders": "{ids} sent by node {node!r} and by a sender outside the run (two senders of one ID)",
+    "restamped": "timestamps of {ids} do not advance (python-can leaves them at 0 unless the sender sets them) "
+                 "-- using the arrival time instead",
+}
+#: How many IDs a summary names.
+NAMED_IDS = 5
+#: Real time: the most datagrams one ``receive`` reads (about 2.5 ms of a saturated 1 Mbit/s bus per 1 ms step
+#: would be ~20; a flood beyond this is read over the next steps).
+DRAIN_MAX = 1000
 _unnamed = itertools.count(1)
 #: Flags of a carried frame (``CanPort.carried``): extended ID, remote, error frame, FD, BRS, ESI.
 _EXT, _RTR, _ERR, _FD, _BRS, _ESI = 1, 2, 4, 8, 16, 32
@@ -146,7 +165,9 @@ class CanPort(Exchange):
         self.realtime = clock == "realtime"
         self.echoes = self.interface in ECHOING_INTERFACES
         self.marked = self.interface in MARKING_INTERFACES
-        self.mark = MARK + (owner or f"{os.getpid()}.{next(_unnamed)}")
+        #: The prefix of every mark of this run: ``hil:<run token>:`` (the device's ``mark``; ``hil:`` without one)
+        self.run_mark = str(self.config.get("mark") or MARK)
+        self.mark = self.run_mark + (owner or f"{os.getpid()}.{next(_unnamed)}")
         self.bus: can.BusABC | None = None  # opened by open() (the framework calls it after setup)
         self._log_path = log_path
         self._counters_path = counters_path
@@ -162,10 +183,15 @@ class CanPort(Exchange):
         self._stamps: dict[int, float] = {}  # key -> last timestamp of an unmarked frame
         self._restamp: set[int] = set()  # keys whose stamps did not advance: arrival time from then on
         self._outside_ids: set[int] = set()
+        self._notes: list[str] = []  # per-ID lines for the node's log only (the recording)
+        self._noted: dict[str, list[int]] = {}  # kind -> the IDs noted, for one summary line each at close
+        self._rx_times: dict[int, float] = {}  # id(frame) -> its kernel receive time (real time, outside frames)
+        self._rx_offset: float | None = None  # kernel time - node time, fixed at the first restamped batch
         self._batch: list[can.Message] = []
         self._early: list[can.Message] = []  # read from the bus, stamped at or after the step being synced
         self._synced = False
         self.carrying = False  # (virtual time across processes) the framework carries the frames
+        self._mirrored = False  # carrying, and the group no longer brings the run's own frames back
         self._out: list[tuple[int, int, int, int, str]] = []  # carried: sent since the engine last took them
         self._delivered: list[can.Message] = []  # carried: the others' frames, in the order they came
         self._carried_fd_dropped = 0
@@ -176,8 +202,10 @@ class CanPort(Exchange):
         #: The emulated bus as this node sees it (virtual time, a bitrate given); None otherwise.
         self.medium: Medium | None = None
         if medium and not self.realtime:
+            faults = [dict(f, node=self.run_mark + f["node"][len(MARK):]) if f.get("node") else f
+                      for f in medium.get("faults", ())]  # (a fault names the node: "hil:<node>")
             self.medium = Medium(self.mark, bitrate=medium["bitrate"], data_bitrate=medium.get("data_bitrate"),
-                                 faults=medium.get("faults", ()), seed=seed, device=device)
+                                 faults=faults, seed=seed, device=device)
             self.stats.update(dict.fromkeys(MEDIUM_COUNTERS, 0))
         #: Nominal and data bit rates for the bus load (from the device's ``bitrate``), if known.
         self.bitrate = int((medium or {}).get("bitrate") or self.config.get("bitrate") or 0) or None
@@ -196,6 +224,8 @@ class CanPort(Exchange):
         self._recv_nowait = nowait if nowait is not None else self._bus_recv_nowait
         if self.carrying:
             self._mirror_only()
+        if self.realtime and hasattr(self.bus, "kernel_times"):
+            self.bus.kernel_times = True  # (hil_udp_multicast) a restamped frame gets its kernel receive time
         if self._log_path is not None:
             self._writers = open_logs(self._log_path, self._log_formats, self.device)
         return self
@@ -214,7 +244,7 @@ class CanPort(Exchange):
     def _mirror_only(self) -> None:
         mirror_only = getattr(self.bus, "mirror_only", None)
         if mirror_only is not None:  # (else the run's frames read back are dropped by their mark)
-            mirror_only()
+            self._mirrored = bool(mirror_only())
 
     def carried(self) -> bytes | None:
         """The frames sent since the last call, as JSON: [[t ns, arbitration ID, flags, DLC, data in hex], ...]."""
@@ -228,7 +258,7 @@ class CanPort(Exchange):
         with the sender, stamped with its simulated time; an FD frame on a classic bus dropped and counted.
         JSON that is not such a list (``msgspec.DecodeError``) or holds other than ``count`` frames raises
         ``ValueError`` and delivers nothing."""
-        channel, classic = MARK + sender, self.bus is not None and self.bus.protocol is can.CanProtocol.CAN_20
+        channel, classic = self.run_mark + sender, self.bus is not None and self.bus.protocol is can.CanProtocol.CAN_20
         new, frames = [], _decode_carried(data)
         if len(frames) != count:
             raise ValueError(f"{len(frames)} frames where {sender!r} counts {count}")
@@ -245,11 +275,12 @@ class CanPort(Exchange):
     def _sync_carried(self, needed: int, limit: float | None, batch: list[can.Message]) -> None:
         """``sync`` of a carried port: the frames are all here by now (each came with the acknowledgement that
         counts it); what the group still brings is from outside the run."""
+        run_mark, mirrored = self.run_mark, self._mirrored
         for msg in self._arrived():
             channel = msg.channel
-            if type(channel) is not str or not channel.startswith(MARK):
-                self._outside(msg, kept_out=True)
-            # (a frame of the run read back -- mirror_only unavailable -- came in its acknowledgement too)
+            if mirrored or type(channel) is not str or not channel.startswith(run_mark):
+                self._outside(msg, kept_out=True)  # (mirrored: the run's own never come back; this one was replayed)
+            # (else a frame of the run read back -- mirror_only unavailable -- came in its acknowledgement too)
         delivered, later = self._delivered, []
         for msg in delivered:
             if self.raw_received < needed and (limit is None or msg.timestamp < limit):
@@ -288,7 +319,7 @@ class CanPort(Exchange):
                 else:
                     self._early.append(msg)
         recv, nowait = self.bus.recv, self._recv_nowait
-        echoes, own_ids, marked, mark = self.echoes, self._own_ids, self.marked, self.mark
+        echoes, own_ids, marked, mark, run_mark = self.echoes, self._own_ids, self.marked, self.mark, self.run_mark
         deadline: float | None = None
         while not carrying and self.raw_received < needed:
             try:
@@ -319,7 +350,7 @@ class CanPort(Exchange):
                     self.raw_received += 1
                     self.stats["echoes"] += 1
                     continue
-                if type(channel) is not str or not channel.startswith(MARK):
+                if type(channel) is not str or not channel.startswith(run_mark):
                     self._outside(msg, kept_out=True)  # not part of the exchange: it has no place in simulated time
                     continue
             if limit is not None and msg.timestamp >= limit:
@@ -352,9 +383,12 @@ class CanPort(Exchange):
                 self.raw_received += 1
                 self.stats["echoes"] += 1
                 return
-            if type(channel) is not str or not channel.startswith(MARK):
+            if type(channel) is not str or not channel.startswith(self.run_mark):
                 self._outside(msg, kept_out=not self.realtime)
                 if self.realtime:
+                    rx = getattr(self.bus, "rx_time", None)
+                    if rx is not None:
+                        self._rx_times[id(msg)] = rx
                     batch.append(msg)
                 return
         self.raw_received += 1
@@ -372,15 +406,14 @@ class CanPort(Exchange):
             return
         if kept_out:
             self._outside_ids.add(key)
-            self.warning(
-                f"CAN device {self.device!r}: frames with ID 0x{msg.arbitration_id:X} come from a sender outside the "
-                "run -- kept out of the virtual-time exchange (they have no place in simulated time; run in real "
-                "time to talk to an outside peer)")
+            self._note("kept_out", msg.arbitration_id,
+                       f"CAN device {self.device!r}: frames with ID 0x{msg.arbitration_id:X} come from a sender outside "
+                       "the run -- kept out of the virtual-time exchange")
         elif key in self._own_ids:
             self._outside_ids.add(key)
-            self.warning(
-                f"CAN device {self.device!r}: ID 0x{msg.arbitration_id:X} is sent by node {self.owner or '?'!r} and by "
-                "a sender outside the run (two senders of one ID)")
+            self._note("two_senders", msg.arbitration_id,
+                       f"CAN device {self.device!r}: ID 0x{msg.arbitration_id:X} is sent by node {self.owner or '?'!r} "
+                       "and by a sender outside the run (two senders of one ID)")
 
     def _state_warnings(self, changes: list[tuple[int, str, int, int]]) -> None:
         """Error-passive and bus-off (and the way back from bus-off) are worth a line in the run's output:
@@ -407,6 +440,22 @@ class CanPort(Exchange):
         change = (round(msg.timestamp * 1e9), state, -1 if tec is None else tec, -1 if rec is None else rec)
         self._state_warnings([change])
         self.state_changes.append(change)
+
+    def _note(self, kind: str, arbitration_id: int, detail: str) -> None:
+        """An ID of a kind of outside traffic (:data:`NOTES`): its line goes to the node's log, the kind gets one
+        warning at close, with the count (a bus full of foreign IDs must not flood the console and report)."""
+        self._noted.setdefault(kind, []).append(arbitration_id)
+        self._notes.append(detail)
+
+    def _summaries(self) -> list[str]:
+        """One warning per kind of outside traffic noted: how many IDs, the first few by name."""
+        out = []
+        for kind, ids in self._noted.items():
+            named = ", ".join(f"0x{i:X}" for i in ids[:NAMED_IDS]) + (", ..." if len(ids) > NAMED_IDS else "")
+            what = f"ID {named}" if len(ids) == 1 else f"{len(ids)} IDs ({named})"
+            out.append(f"CAN device {self.device!r}: " + NOTES[kind].format(ids=what, node=self.owner or "?")
+                       + (f"; each ID is in the log of node {self.owner!r}" if len(ids) > 1 and self.owner else ""))
+        return out
 
     def warning(self, text: str) -> None:
         """Report ``text`` (once per cause; the callers see to that): the counters file, and the node's log
@@ -458,8 +507,8 @@ class CanPort(Exchange):
             elif count_wire:
                 self._seen_ns += wire_ns(message_bits(msg), self.bitrate, self.data_bitrate)
             channel = msg.channel
-            if self.marked and type(channel) is str and channel.startswith(MARK):
-                at = msg.timestamp  # a hil frame: stamped with the simulated time it was sent at
+            if self.marked and type(channel) is str and (channel.startswith(self.run_mark) or channel in BUS_CHANNELS):
+                at = msg.timestamp  # a frame of the run (or of its medium): stamped with the simulated time it was sent at
             else:  # from outside the run or a real adapter: logged at its arrival, as candump does
                 self._check_stamp(msg)
                 if arrival is None:
@@ -474,11 +523,13 @@ class CanPort(Exchange):
             logged.sort(key=_first)  # the log goes in time order (a batch without a medium is in ID order)
             for at, msg in logged:
                 self._log(msg, at)
-        if self._warned < len(self.warnings):
+        self._rx_times.clear()
+        if self._warned < len(self.warnings) or self._notes:
             if self._warn is not None:
-                for text in self.warnings[self._warned:]:
+                for text in self.warnings[self._warned:] + self._notes:
                     self._warn(text)
             self._warned = len(self.warnings)
+            self._notes = []
         return batch
 
     def _log(self, msg: can.Message, at_s: float) -> None:
@@ -499,11 +550,15 @@ class CanPort(Exchange):
             if last is None or msg.timestamp > last:
                 return
             self._restamp.add(key)
-            self.warning(
-                f"CAN device {self.device!r}: timestamps of ID 0x{msg.arbitration_id:X} do not advance "
-                f"({last:g} s, then {msg.timestamp:g} s; python-can leaves them at 0 unless the sender sets them) "
-                "-- using the arrival time instead")
-        if self._now is not None:
+            self._note("restamped", msg.arbitration_id,
+                       f"CAN device {self.device!r}: timestamps of ID 0x{msg.arbitration_id:X} do not advance "
+                       f"({last:g} s, then {msg.timestamp:g} s) -- using the arrival time instead")
+        rx = self._rx_times.get(id(msg))
+        if rx is not None and self._now is not None:  # the kernel's receive time, on the node's clock
+            if self._rx_offset is None:  # fixed once: the newest frame of the first such batch is "now"
+                self._rx_offset = max(self._rx_times.values()) - self._now() / 1e9
+            msg.timestamp = rx - self._rx_offset
+        elif self._now is not None:
             msg.timestamp = self._now() / 1e9
         self.stats["restamped"] += 1
 
@@ -569,7 +624,7 @@ class CanPort(Exchange):
                 pass
         if counters is not None:
             path, self._counters_path = self._counters_path, None
-            write_counters(path, counters, self.warnings)
+            write_counters(path, counters, self.warnings + self._summaries())
 
     def _bus_recv_nowait(self) -> can.Message | None:
         return self.bus.recv(0.0)
@@ -588,12 +643,16 @@ class CanPort(Exchange):
             yield msg
 
     def _drain(self) -> list[can.Message]:
+        """Real time: what has arrived, at most :data:`DRAIN_MAX` datagrams a step (a sender that floods the
+        bus faster than they are read must not keep the node from ever finishing its step; the rest waits)."""
         out: list[can.Message] = []
         early, self._early = self._early, []
         for msg in early:
             self._take(msg, out)
-        for msg in self._arrived():
+        for n, msg in enumerate(self._arrived(), 1):
             self._take(msg, out)
+            if n >= DRAIN_MAX:
+                break
         return out
 
 

@@ -27,6 +27,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from hil.bus.schemas import Log
+from hil.devices import counters_path, write_counters
 from hil.node import Node, NodeError, Params
 from hil.time.duration import Duration, to_ns
 
@@ -68,6 +69,12 @@ LOCAL_FRAMES = {M.MAV_FRAME_LOCAL_NED: (False, False), M.MAV_FRAME_LOCAL_OFFSET_
                 M.MAV_FRAME_BODY_FRD: (True, True)}
 #: NAV_DLL_ACT -> what the data-link failsafe does
 DLL_ACTIONS = {0: None, 1: "hold", 2: "rtl", 3: "land", 5: "terminate", 6: "terminate"}
+#: Modes a disarm does not stay in: it returns to the last mode selected before them (PX4's UserModeIntention:
+#: modes that prevent arming -- return, land -- and, since PX4 PR 25735, takeoff, so that the next arm after a
+#: kill or a landing during a takeoff does not take off at once).
+NOT_AFTER_DISARM = frozenset({"takeoff", "land", "rtl"})
+#: Return mode: the climb to RTL_RETURN_ALT counts as done this close below it (PX4's NAV_MC_ALT_RAD default).
+RTL_ALT_RADIUS = 0.8
 
 
 #: The mission protocol's messages (handled by :class:`drivers.mavlink.mission.MissionServer`).
@@ -206,6 +213,7 @@ class EmulatedX3D(Node):
         self.armed = False
         self.mode = modes.ALIASES.get(self.params.mode, self.params.mode)
         modes.resolve(self.mode)
+        self.mode_after_disarm = self.mode if self.mode not in NOT_AFTER_DISARM else "hold"
         self.target: list[float] | None = None  # hold/takeoff target position (ENU)
         self.target_yaw = 0.0
         self.speed: float | None = None  # horizontal speed limit of missions and reposition (m/s)
@@ -226,10 +234,12 @@ class EmulatedX3D(Node):
             self.log("mirrors are ignored in virtual time (they would break determinism)", "warning")
         self.consumed_mah = 0.0
         self.reject_log_t: int | None = None
+        self.refusals: dict[str, list] = {}  # what was refused -> [how often, the first reason]
         self.missions = mis.MissionServer(lambda msg, t: self.ep.send(msg, t), self._text, self._mission_changed)
         self.mission_state = M.MISSION_STATE_NO_MISSION
         self.item_started: int | None = None  # when the current mission item's hold began
         self.descending = False  # a mission's land item
+        self.rtl_climbing = False  # return mode, first phase: climbing to the return altitude where it was
         self.handlers = {
             M.MAVLINK_MSG_ID_HEARTBEAT: self._heartbeat,
             M.MAVLINK_MSG_ID_COMMAND_LONG: self._command_long,
@@ -289,7 +299,8 @@ class EmulatedX3D(Node):
             return  # a message a PX4 autopilot ignores too (another GCS's telemetry, TIMESYNC ...)
         before = self.missions.rejects
         try:
-            check_enums(m)
+            if m.get_msgId() not in ACCEPTED_MISSION:  # (the mission protocol answers each bad field itself)
+                check_enums(m)
             handler(m, t)
         except Rejected as exc:
             self._rejected(m, str(exc), t)
@@ -307,7 +318,9 @@ class EmulatedX3D(Node):
 
     def _log_reject(self, what: str, reason: str, t: int) -> None:
         """The first refusal of each second goes to the log and, as STATUSTEXT, to the ground station (a
-        flood of bad messages must flood neither)."""
+        flood of bad messages must flood neither); every one counts in :attr:`refusals`, one console line a kind."""
+        seen = self.refusals.setdefault(what, [0, reason])
+        seen[0] += 1
         if self.reject_log_t is None or t - self.reject_log_t >= 1_000_000_000:
             self.reject_log_t = t
             self.log(f"{what}: {reason}", "warning")
@@ -372,9 +385,10 @@ class EmulatedX3D(Node):
         try:
             self.ap.set_from_wire(name, m.param_value, m.param_type)
         except ParamError as exc:
-            # PX4 answers a refused set with the unchanged value, so the client sees it did not take
+            # The parameter protocol answers a refused set of a known parameter with the unchanged value, so
+            # the client sees at once that it did not take (PX4 itself only logs it on its console, and the
+            # client times out); the warning goes out once, as every refusal's (_rejected).
             self._send_param(i, t)
-            self._text(M.MAV_SEVERITY_WARNING, f"param set refused: {exc}")
             raise Rejected(str(exc)) from None
         self._send_param(i, t)
 
@@ -582,6 +596,8 @@ class EmulatedX3D(Node):
             self.target_yaw = self.s["yaw"]
             self.item_started = None  # armed in MISSION mode: its current item starts now
         self._text(M.MAV_SEVERITY_INFO, "armed" if on else "disarmed")
+        if not on and self.mode != self.mode_after_disarm:
+            self._enter(self.mode_after_disarm, t)
 
     def _terminate(self, t: int) -> None:
         """Flight termination / kill: motors off wherever the vehicle is."""
@@ -599,6 +615,13 @@ class EmulatedX3D(Node):
                 self.mission_state = M.MISSION_STATE_PAUSED
         if mode not in ("mission", "hold"):
             self.speed = None
+        if mode not in NOT_AFTER_DISARM:
+            self.mode_after_disarm = mode
+        if mode == "rtl" and self.mode != "rtl" and not self.on_ground:
+            # PX4: climb to RTL_RETURN_ALT where it is (if lower), then fly home at that altitude, then land
+            # (landed, PX4 does not return: it lands where it is)
+            self.target = [self.s["x"], self.s["y"], max(self.s["z"], self.ap["RTL_RETURN_ALT"])]
+            self.rtl_climbing = True
         self.mode = mode
 
     # -- offboard setpoints ----------------------------------------------------------------------------
@@ -725,6 +748,14 @@ class EmulatedX3D(Node):
         if it.command == M.MAV_CMD_DO_CHANGE_SPEED:
             self.speed = None if it.param2 < 0 else it.param2
             return self._item_reached(t)
+        if it.command == M.MAV_CMD_NAV_DELAY:  # PX4: hold the position reached for max(param1, 0) s
+            if self.item_started is None:
+                self.item_started = t
+                self.target = self.target or [s["x"], s["y"], s["z"]]
+            delay = it.param1 if it.param1 > 0 else 0.0  # (NaN: none)
+            if t - self.item_started >= delay * 1e9:
+                self._item_reached(t)
+            return
         if it.command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self._item_reached(t, advance=False)
             self.mission_state = M.MISSION_STATE_COMPLETE
@@ -817,7 +848,9 @@ class EmulatedX3D(Node):
         if self.mode == "takeoff" and self.target is not None and abs(s["z"] - self.target[2]) < 0.05:
             self._enter("hold", t, keep_target=True)
         if self.mode == "rtl" and self.target is not None:
-            if math.hypot(s["x"], s["y"]) < 0.3:
+            if self.rtl_climbing and s["z"] >= self.target[2] - RTL_ALT_RADIUS:
+                self.rtl_climbing = False  # at the return altitude: now home
+            if not self.rtl_climbing and math.hypot(s["x"], s["y"]) < 0.3:
                 self._enter("land", t)
         if not self.armed:
             self.landed_state = M.MAV_LANDED_STATE_ON_GROUND
@@ -869,8 +902,8 @@ class EmulatedX3D(Node):
             if self.target is None:
                 self.target = [pos[0], pos[1], pos[2]]
             tgt = self.target
-            if mode == "rtl":
-                tgt = [0.0, 0.0, max(tgt[2], pos[2])]
+            if mode == "rtl" and not self.rtl_climbing:
+                tgt = [0.0, 0.0, tgt[2]]
             vel_sp = fc.velocity_setpoint(pos, tgt)
             if mode in ("mission", "hold") and self.speed is not None:
                 h = math.hypot(vel_sp[0], vel_sp[1])
@@ -1038,6 +1071,12 @@ class EmulatedX3D(Node):
         return (r00 * mx + r01 * my + r02 * mz, r10 * mx + r11 * my + r12 * mz, r20 * mx + r21 * my + r22 * mz)
 
     def stop(self) -> None:
+        ep = getattr(self, "ep", None)
+        path = counters_path(self, self.params.device) if ep is not None else None
+        if path is not None:  # the link's counters and one warning per kind of refusal: the report and console
+            write_counters(path, dict(ep.counts), [
+                f"MAVLink device {self.params.device!r}: {what} {n} time{'s' if n > 1 else ''} (first: {reason})"
+                for what, (n, reason) in getattr(self, "refusals", {}).items()])
         fmu = getattr(self, "fmu", None)
         if fmu is not None:
             try:

@@ -47,16 +47,20 @@ def write_report(
     extra_sections: dict[str, str] | None = None,
     error: str | None = None,
     lead: tuple[str | None, str] | None = None,
+    interrupted: bool = False,
 ) -> Path:
     """Write ``out_dir/report.md``, ``out_dir/plots/*.png`` and ``out_dir/report.html``; returns report.md's path.
 
     ``plots``: PlotSpecs (see ``plot_specs(checks)``) or signal references; None plots each checked
-    signal. ``error`` is a run-time fault, shown at the top. ``lead``: (a verdict that comes first instead
-    of the checks', markdown shown right after it) -- a real-time run's pacing.
+    signal. ``error`` is a run-time fault, shown at the top -- or, ``interrupted``, where the user stopped it.
+    ``lead``: (a verdict that comes first instead of the checks', markdown shown right after it) -- a
+    real-time run's pacing.
     """
     out = Path(out_dir)
     failed = [r for r in results if not r.passed]
-    if error:
+    if error and interrupted:
+        verdict = f"**Result: INTERRUPTED** — {error}; the checks were not evaluated."
+    elif error:
         verdict = f"**Result: ERROR** — run-time fault: {error}"
     elif failed:
         verdict = f"**Result: FAILED** — {len(failed)} of {len(results)} checks failed."

@@ -30,6 +30,7 @@ from hil.node import NodeError, RealTimeLost, StallError
 from hil.record import Recorder, iter_messages
 from hil.record.live import LiveError
 from hil.runner.live import start_live
+from hil.runner.outlock import FolderBusy, OutLock
 from hil.scenario.errors import ScenarioError
 from hil.scenario.loader import Loaded
 from hil.scenario.plan import Plan, make_plan
@@ -174,15 +175,22 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
     except ScenarioError as exc:
         return RunResult(INVALID, out_dir, error=str(exc))
     result = RunResult(PASSED, out_dir, plan=plan)
+    lock = None
     try:
         if out_dir is not None:
             os.makedirs(out_dir, exist_ok=True)
+            lock = OutLock(out_dir).acquire(run_id)  # one run per folder (FolderBusy: exit 2)
             _write_resolved(plan, out_dir)
         # What the checks and plots read is kept as the samples are written (compact, spilled to the run folder).
         store = ColumnStore(plan.signal_refs(), plan.end_ns, spill_dir=out_dir) if out_dir is not None else None
         recorder = Recorder(os.path.join(out_dir, "recording.mcap"), tap=store) if out_dir is not None else None
+    except FolderBusy as exc:
+        result.exit_code, result.error = INVALID, str(exc)
+        return result
     except OSError as exc:  # an unwritable output folder, a file where the folder should be, a full disk
         result.exit_code, result.error = FAULT, _os_error(exc, out_dir)
+        if lock is not None:
+            lock.release()
         return result
     bar = None
     wall0 = time.perf_counter()
@@ -250,6 +258,8 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
         ending.close_executor()
         LAST_WORDS.remove(ending.last_words)
     ending.write()
+    if lock is not None:
+        lock.release()
     return result
 
 
@@ -458,7 +468,13 @@ def finish_crashed(out_dir: str, why: str, *, file: str, base_dir: str) -> RunRe
     store = ColumnStore(plan.signal_refs(), plan.end_ns).feed(
         (topic, t_ns, payload) for topic, _, t_ns, _, payload in iter_messages(path))
     result.sim_s = max((t for _, _, t, _, _ in iter_messages(path)), default=0) / 1e9
-    result.results = evaluate(list(plan.scenario.checks), store)
+    result.results = evaluate(list(plan.scenario.checks), store, fault=why)  # it broke: no verdicts, NOT EVALUABLE
+    from hil.runner.procs import SECRET_FILE
+
+    try:  # the procs run's bus credential, which its own ending would have removed
+        os.remove(os.path.join(out_dir, SECRET_FILE))
+    except OSError:
+        pass
     _write_error_log(out_dir, None, why)
     _write_reports(plan, result, store)
     return result
@@ -511,7 +527,8 @@ def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
     props = {k: summary[k] for k in ("run", "seed", "clock", "layout")}
     if scn.outputs.junit:
         write_junit(os.path.join(result.out_dir, "junit.xml"), scn.name, result.results, result.wall_s, props,
-                    error=result.error if result.exit_code in (FAULT, INTERRUPTED) else None)
+                    error=result.error if result.exit_code in (FAULT, INTERRUPTED) else None,
+                    interrupted=result.exit_code == INTERRUPTED)
     if not scn.outputs.report:
         return
     plots = plot_specs(list(scn.checks))
@@ -523,4 +540,4 @@ def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
             plots.append(PlotSpec(signal=ref))
     write_report(result.out_dir, title=f"hil run: {scn.name}", summary=summary, results=result.results, store=store,
                  plots=plots, extra_sections=extra or None, error=result.error if result.exit_code in (FAULT, INTERRUPTED) else None,
-                 lead=lead)
+                 lead=lead, interrupted=result.exit_code == INTERRUPTED)

@@ -264,8 +264,9 @@ def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool) -> Loaded:
     _check(v, lambda: check_name(scn.name, "scenario name"), ["name"])  # a key part and a folder name
     for field in ("duration", "timeline_period"):
         value = getattr(scn, field)
-        if value is not None:
-            _duration(v, value, [field], positive=True)
+        if value is not None and _duration(v, value, [field], positive=True) < MIN_PERIOD_NS and field != "duration":
+            raise v.error(f"{field} {value} is shorter than {MIN_PERIOD_NS // 1000} µs, the shortest step hil's "
+                          "clocks take", [field])
     if scn.realtime.deadline is not None:
         _duration(v, scn.realtime.deadline, ["realtime", "deadline"], positive=True)
     if scn.realtime.spin is not None:
@@ -302,7 +303,10 @@ def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool) -> Loaded:
         period = spec.period if spec.period is not None else cls.period
         if period is None:
             raise v.error(f"node type {spec.type!r} has no default period: give one, e.g. period: 1ms", where + ["period"])
-        _duration(v, period, where + ["period"], positive=True)
+        if _duration(v, period, where + ["period"], positive=True) < MIN_PERIOD_NS:
+            raise v.error(f"period {period} is shorter than {MIN_PERIOD_NS // 1000} µs, the shortest step hil's clocks "
+                          "take (a step costs microseconds of CPU: this one would need "
+                          f"{1e9 / to_ns(period):.0e} steps per simulated second)", where + ["period"])
         _duration(v, spec.offset, where + ["offset"])
         if spec.emulates is not None and spec.emulates not in scn.rig.devices:
             raise v.error(f"emulates unknown device {spec.emulates!r} (devices: {', '.join(scn.rig.devices) or 'none'})", where + ["emulates"])
@@ -490,6 +494,11 @@ def _check_bus(v: _Validator, scn: Scenario) -> None:
         raise v.error(f"bus configuration rejected by Zenoh: {inner}", ["bus"]) from None
 
 
+#: The shortest period a node (or the timeline) may have: a step costs microseconds, so a shorter one cannot
+#: keep up in real time and, in virtual time, stalls the run for hours of CPU per simulated second.
+MIN_PERIOD_NS = 1_000
+
+
 def _duration(v: _Validator, value: Any, where: Path_, positive: bool = False) -> int:
     try:
         ns = to_ns(value)
@@ -531,6 +540,15 @@ def _sweep(v: _Validator, scn: Scenario, doc: dict[str, Any], file: str, raw: An
             _walk(copy.deepcopy(doc), path.replace("[", ".").replace("]", "").split("."), create=True)
         except (KeyError, IndexError, TypeError):
             raise v.error(f"sweep path {path!r} is not a place in the scenario", where + [path]) from None
+        if path == "seed":  # nothing a scenario declares depends on its seed: each value is checked as a seed
+            seed_type = next(f.type for f in msgspec.structs.fields(Scenario) if f.name == "seed")
+            for j, value in enumerate(values):
+                try:
+                    msgspec.convert(value, seed_type)
+                except msgspec.ValidationError as exc:
+                    raise v.error(f"sweep value {value!r} for seed: {split_msgspec_error(str(exc))[0]}",
+                                  where + [path, j]) from None
+            continue
         for j, value in enumerate(values):
             changed = copy.deepcopy(doc)
             apply_override(changed, path, value)
