@@ -351,6 +351,12 @@ class Node:
             return None
         return f"no parameter {name!r} (it has: {', '.join(fields) or 'none'})"
 
+    @classmethod
+    def param_value_problem(cls, name: str, value: Any, params: Params, ctx: NodeContext) -> tuple[str, list] | None:
+        """Why a timeline ``param:`` event may not set ``name`` to ``value`` beyond its schema: ``(problem, path
+        inside the value)``, or None. Checked when the scenario is validated; the default finds none."""
+        return None
+
     def set_param(self, name: str, value: Any) -> None:
         """A timeline parameter change; the default validates it against the schema and replaces it."""
         fields = msgspec.structs.asdict(self.params)

@@ -168,9 +168,34 @@ def test_not_an_fmu_file_is_a_clear_error(tmp_path):
 
 
 def test_non_tunable_change_is_refused(tmp_path):
+    """Validation refuses a fixed parameter in ``param: {motor.parameters: ...}`` (exit 2, its place), and the
+    node itself still refuses it when a caller bypasses the loader."""
     doc = _scenario({}, timeline=[{"at": "10ms", "param": {"motor.parameters": {"J": 1.0}}}])
-    res = _run(doc, tmp_path)
-    assert res.exit_code == 3 and "'J'" in res.error and "not tunable" in res.error
+    with pytest.raises(ScenarioError, match=r"timeline\[0\]\.param\.motor\.parameters\.J: .*'J'.*not tunable"):
+        validate(doc)
+    from hil.drivers.fmu.node import FmuNode
+    from hil.node import NodeError
+
+    node = FmuNode("motor", FmuNode.Params(fmu="dc_motor"))
+    node.setup()
+    with pytest.raises(NodeError, match="'J'.*not tunable"):
+        node.set_param("parameters", {"J": 1.0})
+
+
+@pytest.mark.parametrize("change, where, what", [
+    ({"Q": 1.0}, "Q", "no variable 'Q' .tunable: R, b."),
+    ({"R": "x"}, "R", "takes a number"),
+])
+def test_validate_checks_each_name_and_value_of_a_parameters_change(change, where, what):
+    doc = _scenario({}, timeline=[{"at": "10ms", "param": {"motor.parameters": change}}])
+    with pytest.raises(ScenarioError, match=rf"parameters\.{where}: node 'motor': .*{what}"):
+        validate(doc)
+
+
+def test_validate_refuses_a_step_size_that_does_not_divide_the_period():
+    with pytest.raises(ScenarioError, match=r"rig\.nodes\[0\]\.params\.step_size: .*300us does not divide .*1ms"):
+        validate(_scenario({"step_size": "300us"}))
+    validate(_scenario({"step_size": "250us"}))  # 4 steps a period
 
 
 # -- tunable parameters from the timeline ------------------------------------------------------------

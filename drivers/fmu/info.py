@@ -2,13 +2,15 @@
 
 ``PATH`` is a ``.fmu`` file or the name of a built-in plant (``dc_motor``, ``x3d``...). Exit code 0; 2
 when the file is missing or is not an FMU; 3 when it cannot run here: no binary for this platform, or a
-binary that does not load (corrupt, or built for another architecture) — the message names the platforms
-the FMU has. The FMU is never instantiated; its library is only loaded to check it.
+binary that does not load (truncated, corrupt, or built for another machine type) — the message names the
+cause and the platforms the FMU has; 2 also for an archive that is corrupt (a CRC error). The FMU is never
+instantiated, and its library is never loaded into this process: its ELF header is read and a child
+process loads it (``binary.load_problem``), so a library that crashes its loader is a message, not a crash.
+The temporary folder is always removed.
 """
 
 from __future__ import annotations
 
-import ctypes
 import os
 import tempfile
 import zipfile
@@ -17,7 +19,8 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from .model import FmuError, binary_platforms, interfaces, load_model_description, read_variables, this_platform
+from .binary import load_problem
+from .model import ZIP_ERRORS, FmuError, binary_platforms, interfaces, load_model_description, read_variables, this_platform
 
 
 def _resolve(spec: str) -> str:
@@ -91,9 +94,14 @@ def info(path: str, console: Console | None = None) -> int:
     for col in ("name", "causality", "variability", "type", "unit", "start", "description"):
         t.add_column(col, overflow="fold", no_wrap=col in ("name",))
     for v in sorted(variables.values(), key=lambda v: order.get(v.causality, 9)):
-        t.add_row(v.name, v.causality, v.variability, v.type, v.unit, _fmt(v.start), v.description)
+        t.add_row(v.name, v.causality, v.variability, v.type + (f"[{', '.join(v.dims)}]" if v.dims else ""), v.unit,
+                  _fmt(v.start), v.description)
     console.print(t)
-    problem = runnable_problem(file, md)
+    try:
+        problem = runnable_problem(file, md)
+    except ZIP_ERRORS as exc:  # e.g. "Bad CRC-32 for file 'binaries/linux64/m.so'"
+        console.print(f"[red]error[/]: {file}: the archive is corrupt ({exc})")
+        return 2
     if problem:
         console.print(f"[red]error[/]: {file}: {problem}")
         return 3
@@ -113,10 +121,9 @@ def runnable_problem(path: str, md: Any) -> str | None:
             member = f"binaries/{platform}/{mid}{'.dll' if os.name == 'nt' else '.so'}"
             if member not in zf.namelist():
                 return f"{member} is missing; it has: {', '.join(has)}"
-            lib = zf.extract(member, tmp)
-            try:
-                ctypes.CDLL(lib)
-            except OSError as exc:
-                detail = str(exc).replace(os.path.dirname(lib) + os.sep, "")
-                return f"its binary {member} does not load here ({detail}); it has: {', '.join(has)}"
+            lib = zf.extract(member, tmp)  # (a CRC error raises zipfile.BadZipFile: the caller reports it)
+            # checked in a child process, never loaded here: a truncated or corrupt library kills its loader
+            problem = load_problem(lib, name=f"{path}:{member}")
+            if problem is not None:
+                return f"its binary {member} does not load here: {problem}; it has: {', '.join(has)}"
     return None

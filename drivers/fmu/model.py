@@ -35,6 +35,7 @@ import shutil
 import tempfile
 import weakref
 import zipfile
+import zlib
 from collections import deque
 from ctypes import (POINTER, byref, c_bool, c_char_p, c_double, c_float, c_int, c_int8, c_int16, c_int32, c_int64,
                     c_size_t, c_uint, c_uint8, c_uint16, c_uint32, c_uint64, c_void_p, cast, string_at)
@@ -100,8 +101,8 @@ class FmuError(NodeError):
         self.path, self.call, self.time, self.status, self.log = path, call, time, status, list(log)
         where = f" at t = {time:.9g} s" if time is not None else ""
         text = f"FMU {path}: {call} {message}{where}"
-        if self.log:
-            text += "\n  FMU log:\n" + "\n".join(f"    {line}" for line in self.log)
+        if self.log:  # one line, as every run-time error is printed (a newline would show as an escape)
+            text += "; FMU log: " + " | ".join(" ".join(line.split()) for line in self.log)
         super().__init__(text)
 
 
@@ -127,6 +128,7 @@ class Variable(NamedTuple):
     vr: int
     initial: str | None
     size: int = 1      # number of elements: 1 for a scalar, the product of the dimensions for an array
+    dims: tuple[str, ...] = ()  # an array's dimensions as declared: "3", or "n = 3" (a structural parameter)
 
     @property
     def kind(self) -> str:
@@ -158,15 +160,19 @@ def read_variables(md: Any) -> dict[str, Variable]:
     for v in md.modelVariables:
         unit = v.unit or (v.declaredType.unit if v.declaredType is not None and getattr(v.declaredType, "unit", None) else "")
         size = 1
+        shape: list[str] = []
         for d in getattr(v, "dimensions", None) or ():
             if d.start is not None:
                 size *= int(d.start)
+                shape.append(str(int(d.start)))
             else:  # sized by a structural parameter
-                size *= int(_parse_start("Int64", by_vr[d.valueReference].start))
+                n = int(_parse_start("Int64", by_vr[d.valueReference].start))
+                size *= n
+                shape.append(f"{by_vr[d.valueReference].name} = {n}")
         dims = bool(getattr(v, "dimensions", None))
         out[v.name] = Variable(v.name, v.type, v.causality or "local", v.variability or "continuous", unit or "",
                                _parse_start(v.type, v.start, array=dims), v.description or "", v.valueReference,
-                               v.initial, size)
+                               v.initial, size, tuple(shape))
     return out
 
 
@@ -429,6 +435,19 @@ class Block:
         return out
 
 
+#: What reading a damaged zip member raises: a CRC mismatch (BadZipFile), corrupt deflate data (zlib.error),
+#: a member cut short (EOFError).
+ZIP_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError)
+
+
+def _zip_error(exc: Exception) -> str:
+    """A zip failure as one line: ``Bad CRC-32 for file 'x'`` means the archive is corrupt."""
+    text = str(exc) or type(exc).__name__
+    if isinstance(exc, ZIP_ERRORS):
+        return f"the archive is corrupt ({text})"
+    return text
+
+
 def _cvode_set_stop_time() -> Any:
     """SUNDIALS' ``CVodeSetStopTime`` from the library fmpy loaded (fmpy does not bind it)."""
     from fmpy.sundials.libraries import sundials_cvode
@@ -454,13 +473,15 @@ class FmuModel:
     after :meth:`reset`; ``fmi_logging`` turns on the FMU's debug logging (all categories); ``kind``
     ``"cs"`` or ``"me"`` (default: co-simulation when the FMU has it); ``solver`` (``"cvode"`` or
     ``"euler"``) and ``solver_step`` (Euler step, default the communication step) for model exchange;
-    ``tolerance`` for model exchange and ``setupExperiment``.
+    ``tolerance`` for model exchange and ``setupExperiment``; ``log_sink``, a list that receives every line
+    the FMU logs as ``(status, category, message)`` (``log`` keeps only the most recent ``log_lines``).
     """
 
     def __init__(self, path: str | os.PathLike, *, instance_name: str = "fmu",
                  start_values: dict[str, Any] | None = None, fmi_logging: bool = False,
                  kind: str | None = None, solver: str = "cvode", solver_step: float | None = None,
-                 tolerance: float | None = None, log_lines: int = 50):
+                 tolerance: float | None = None, log_lines: int = 50,
+                 log_sink: list[tuple[int, str, str]] | None = None):
         self.path = str(path)
         self.instance_name = instance_name
         self.start_values = dict(start_values or {})
@@ -469,6 +490,8 @@ class FmuModel:
         self.time: float | None = None
         #: The FMU's log lines, "[STATUS] category: message", the most recent ``log_lines``.
         self.log: deque[str] = deque(maxlen=log_lines)
+        #: Every log line as ``(status, category, message)`` when a list is given (the node records them).
+        self.log_sink: list[tuple[int, str, str]] | None = log_sink
         self._unzipdir: str | None = None
         self._fmu: Any = None
         self._c: Any = None
@@ -504,10 +527,24 @@ class FmuModel:
     def _load(self) -> None:
         from fmpy import extract
 
+        self._unzipdir = tempfile.mkdtemp(prefix="hil-fmu-")
         try:
-            self._unzipdir = extract(self.path, tempfile.mkdtemp(prefix="hil-fmu-"))
-        except Exception as exc:
-            raise FmuError(self.path, "extract", f"failed: {exc}") from None
+            extract(self.path, self._unzipdir)
+        except Exception as exc:  # e.g. zipfile.BadZipFile "Bad CRC-32 for file ..."
+            self._cleanup()  # no partly extracted folder left behind
+            raise FmuError(self.path, "extract", f"failed: {_zip_error(exc)}") from None
+        lib = os.path.join(self._unzipdir, "binaries", this_platform(self.md),
+                           self.model_identifier + {"nt": ".dll", "posix": ".so"}.get(os.name, ".so"))
+        if os.path.isfile(lib):
+            from .binary import load_problem
+
+            # a bad library must not load here: it could kill the process
+            problem = load_problem(lib, name=f"{self.path}:{self._member(lib)}")
+            if problem is not None:
+                error = FmuError(self.path, "load", f"failed: its binary {self._member(lib)} does not load here: "
+                                                    f"{problem}; the FMU has: {', '.join(binary_platforms(self.path))}")
+                self._cleanup()
+                raise error
         md = self.md
         kw = dict(guid=md.guid, unzipDirectory=self._unzipdir, modelIdentifier=self.model_identifier,
                   instanceName=self.instance_name)
@@ -524,8 +561,9 @@ class FmuModel:
                 cls = fmi2.FMU2Slave if self.kind == "cs" else fmi2.FMU2Model
                 self._fmu = cls(**kw)
         except Exception as exc:
+            error = self._load_error(exc)  # (before the cleanup: it names paths inside the extracted folder)
             self._cleanup()
-            raise self._load_error(exc) from None
+            raise error from None
         finally:
             os.chdir(cwd)  # fmpy enters the binaries folder to load the library and stays there when that fails
         self._instantiate()
@@ -560,9 +598,15 @@ class FmuModel:
         if platform not in has:
             why = f"it has no binary for this platform ({platform})"
         else:
-            detail = str(exc).replace(self._unzipdir or "\0", "").strip()
-            why = f"its binary {lib} does not load here ({detail})"
+            detail = str(exc)
+            if self._unzipdir:  # name the file inside the FMU, not the extracted (soon deleted) copy
+                detail = detail.replace(self._unzipdir + os.sep, f"{self.path}:").replace(self._unzipdir, self.path)
+            why = f"its binary {lib} does not load here ({detail.strip()})"
         return FmuError(self.path, "load", f"failed: {why}; the FMU has: {', '.join(has) or 'no binaries'}")
+
+    def _member(self, extracted: str) -> str:
+        """The name inside the FMU of an extracted file (``binaries/linux64/m.so``)."""
+        return os.path.relpath(extracted, self._unzipdir).replace(os.sep, "/")
 
     def _instantiate(self) -> None:
         fmu = self._fmu
@@ -609,8 +653,11 @@ class FmuModel:
     def _on_log(self, status: int, category: bytes | None, message: bytes | None) -> None:
         label = _STATUS[status].upper() if 0 <= status < len(_STATUS) else str(status)
         cat = category.decode(errors="replace") if category else ""
-        msg = message.decode(errors="replace") if message else ""
-        self.log.append(f"[{label}] {cat}: {msg}" if cat else f"[{label}] {msg}")
+        msg = message.decode(errors="replace").rstrip() if message else ""
+        line = f"[{label}] {cat}: {msg}" if cat else f"[{label}] {msg}"
+        self.log.append(line)
+        if self.log_sink is not None:
+            self.log_sink.append((status, cat, msg))
 
     # -- errors --------------------------------------------------------------------------------------
     def _fail(self, call: str, status: int) -> None:

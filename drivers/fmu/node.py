@@ -48,6 +48,16 @@ outputs at ``t``, then applies the inputs at ``t`` and steps). A timeline signal
 to the node from its step at ``t0 + period`` (sampled-data visibility), so the node's recording equals
 ``simulate_fmu`` with the input change at ``t0 + period``.
 
+The FMU's default experiment: its ``startTime`` is the FMU's time at the run's start (``start_time:``
+overrides it; ``hil fmu info`` shows it), its ``tolerance`` the default ``tolerance:``. Its ``stopTime`` and
+``stepSize`` are suggestions the scenario decides instead: the run lasts the scenario's ``duration``, the
+FMU steps at ``step_size`` (default the node's period).
+
+In model exchange the same holds: the output published at the step where an input changes is the state
+reached with the old input; fmpy's ``simulate_fmu`` records an input event's time twice, before and after
+the event, so its row just after the change shows the new input's effect where hil's sample at that time
+shows the value just before (the next sample, one period later, agrees with fmpy's).
+
 Tunable parameters change at run time from the timeline: ``param: {plant.parameters: {R: 3.0}}``
 (only the names given change; each must be declared ``tunable`` by the FMU). ``set_param("R", 3.0)``
 with a variable's own name works too, for callers that bypass the scenario loader.
@@ -60,7 +70,7 @@ from typing import Any, Literal
 
 from hil.bus.schemas import Scalar, Vector
 from hil.node import Node, NodeError, Params
-from hil.time.duration import Duration, to_ns
+from hil.time.duration import Duration, format_ns, to_ns
 
 from .model import FmuError, FmuModel, FmuTerminated, interfaces, load_model_description, read_variables, value_problem
 
@@ -103,8 +113,12 @@ class FmuNode(Node):
         #: Model exchange: ``cvode`` or ``euler``, and the Euler step (default: the communication step).
         solver: Literal["cvode", "euler"] = "cvode"
         solver_step: Duration | None = None
+        #: Relative tolerance (model exchange, and what the FMU is told); default: its default experiment's.
         tolerance: float | None = None
-        #: Turn on the FMU's debug logging (its lines appear in error messages).
+        #: The FMU's time at the run's start, in seconds; default: its default experiment's startTime, else 0.
+        start_time: float | None = None
+        #: Turn on the FMU's debug logging: its lines go to the node's ``log`` channel (recorded, and listed in
+        #: the report) as well as into error messages.
         fmi_logging: bool = False
 
     def __init__(self, name, params=None, ctx=None):
@@ -130,6 +144,10 @@ class FmuNode(Node):
         p = self.params
         self.fmu_file = self._fmu_file()
         md = load_model_description(self.fmu_file)
+        de = md.defaultExperiment
+        self._start_s = p.start_time if p.start_time is not None else float(getattr(de, "startTime", None) or 0.0)
+        self._tolerance = p.tolerance if p.tolerance is not None else (
+            float(de.tolerance) if de is not None and de.tolerance is not None else None)
         variables = self.variables = read_variables(md)
         has = interfaces(md)
         want = p.interface or next((k for k in ("cs", "me") if k in has), None)
@@ -176,6 +194,13 @@ class FmuNode(Node):
             if not v.settable_in_run:
                 raise NodeError(f"node {self.name!r}: {n!r} cannot be an input port (it is {v.causality}, {v.variability})",
                                 where=["params", "inputs"])
+        period = getattr(self.ctx, "period_ns", 0)
+        if p.step_size is not None and period > 0:
+            h = to_ns(p.step_size)
+            if h <= 0 or period % h:
+                raise NodeError(f"node {self.name!r}: step_size {p.step_size} does not divide the node's period "
+                                f"({format_ns(period)}): the FMU is stepped a whole number of times a period",
+                                where=["params", "step_size"])
         self._in_names, self._out_names = list(ins), list(outs)
         try:
             self._in_ports = [self.input(n, Vector if variables[n].is_array else Scalar, unit=variables[n].unit) for n in ins]
@@ -191,12 +216,15 @@ class FmuNode(Node):
 
     def open(self) -> None:
         p = self.params
+        # The FMU's log lines, recorded on the node's log channel at the next step (FMU errors are in the
+        # messages of the errors they cause; with fmi_logging every line is recorded).
+        self._fmu_log: list[tuple[int, str, str]] | None = [] if p.fmi_logging else None
         try:
             self.model = FmuModel(self.fmu_file, instance_name=self.name,
                                   start_values={**p.start_values, **p.parameters}, fmi_logging=p.fmi_logging,
                                   kind=p.interface, solver=p.solver,
                                   solver_step=to_ns(p.solver_step) / 1e9 if p.solver_step is not None else None,
-                                  tolerance=p.tolerance)
+                                  tolerance=self._tolerance, log_sink=self._fmu_log)
         except FmuError as exc:
             raise NodeError(f"node {self.name!r}: {exc}") from None
         self._out_block = self.model.block(self._out_names)
@@ -209,7 +237,7 @@ class FmuNode(Node):
             raise NodeError(f"node {self.name!r}: step_size must be positive")
         self._t_ns = t_ns
         try:
-            m.initialize(t_ns / 1e9)
+            m.initialize(self._fmu_time(t_ns))
         except FmuTerminated as end:
             self._end(end)
         except FmuError as exc:
@@ -217,6 +245,13 @@ class FmuNode(Node):
 
     # -- hot path ------------------------------------------------------------------------------------
     def step(self, t_ns: int) -> None:
+        try:
+            self._step(t_ns)
+        finally:
+            if self._fmu_log:
+                self._record_log()
+
+    def _step(self, t_ns: int) -> None:
         if self._ended_at is not None:
             self._publish(self._held)
             return
@@ -247,6 +282,16 @@ class FmuNode(Node):
         except FmuError as exc:
             raise NodeError(f"node {self.name!r}: {exc}") from None
 
+    _LEVELS = ("info", "warning", "warning", "error", "error", "info")  # by FMI status: ok ... pending
+
+    def _record_log(self) -> None:
+        """The FMU's log lines of this step (and, at the first step, of instantiation and initialization) on
+        the ``log`` channel, stamped with the step's time."""
+        lines, self._fmu_log[:] = list(self._fmu_log), []
+        for status, cat, msg in lines:
+            level = self._LEVELS[status] if 0 <= status < len(self._LEVELS) else "error"
+            self.log(f"FMU {cat}: {msg}" if cat else f"FMU: {msg}", level)
+
     def _publish(self, vals: list[Any]) -> None:
         if self._out_published == self.now_ns:
             return
@@ -274,7 +319,7 @@ class FmuNode(Node):
         span = t1 - t0
         if h_ns is None or h_ns == span:
             self._t_ns = t1
-            m.do_step(t0 / 1e9, span / 1e9)
+            m.do_step(self._fmu_time(t0), span / 1e9)
         else:
             n, rest = divmod(span, h_ns)
             if rest:
@@ -283,7 +328,11 @@ class FmuNode(Node):
             h = h_ns / 1e9
             self._t_ns = t1
             for k in range(n):
-                m.do_step((t0 + k * h_ns) / 1e9, h)
+                m.do_step(self._fmu_time(t0 + k * h_ns), h)
+
+    def _fmu_time(self, t_ns: int) -> float:
+        """The FMU's time at the run's ``t_ns`` (its default experiment may start elsewhere than 0)."""
+        return t_ns / 1e9 + self._start_s if self._start_s else t_ns / 1e9
 
     def stop(self) -> None:
         if self.model is not None:
@@ -292,19 +341,46 @@ class FmuNode(Node):
 
     # -- timeline parameter changes ------------------------------------------------------------------
     @classmethod
+    def _variables_of(cls, params: Any, ctx: Any) -> dict | None:
+        try:
+            return read_variables(load_model_description(cls(ctx.name, params, ctx)._fmu_file()))
+        except Exception:  # the FMU is not at hand yet (a real device): the run checks it instead
+            return None
+
+    @staticmethod
+    def _tunable_problem(name: str, variables: dict) -> str | None:
+        var = variables.get(name)
+        if var is None:
+            return f"its FMU has no variable {name!r} (tunable: {', '.join(n for n, v in variables.items() if v.tunable) or 'none'})"
+        if not var.settable_in_run:
+            return f"FMU variable {name!r} is {var.causality}/{var.variability}, not tunable: it cannot change during a run"
+        return None
+
+    @classmethod
     def param_problem(cls, name: str, params: Any, ctx: Any) -> str | None:
         """A timeline may change the node's own parameters or any input or tunable parameter of the FMU by name."""
         if name in cls.Params.__struct_fields__:
             return None
-        try:
-            variables = read_variables(load_model_description(cls(ctx.name, params, ctx)._fmu_file()))
-        except Exception:  # the FMU is not at hand yet (a real device): the run checks it instead
+        variables = cls._variables_of(params, ctx)
+        if variables is None:
             return None
-        var = variables.get(name)
-        if var is None:
+        if name not in variables:
             return f"no parameter {name!r}, and its FMU has no variable of that name"
-        if not var.settable_in_run:
-            return f"FMU variable {name!r} is {var.causality}/{var.variability}, not tunable"
+        return cls._tunable_problem(name, variables)
+
+    @classmethod
+    def param_value_problem(cls, name: str, value: Any, params: Any, ctx: Any) -> tuple[str, list] | None:
+        """``param: {plant.parameters: {R: 3.0}}``: every name a tunable variable of the FMU, every value one
+        it takes (the run would stop on either with exit code 3)."""
+        if name != "parameters" or not isinstance(value, dict):
+            return None
+        variables = cls._variables_of(params, ctx)
+        if variables is None:
+            return None
+        for n, x in value.items():
+            problem = cls._tunable_problem(n, variables) or value_problem(variables[n], x)
+            if problem:
+                return problem, [n]
         return None
 
     def set_param(self, name: str, value: Any) -> None:

@@ -109,6 +109,8 @@ class ColumnStore:
     checks never read the recording back.
     """
 
+    LOG_LINES = 200
+
     def __init__(self, refs: Iterable[str], end_ns: int = 0, *, spill_dir: str | None = None):
         self.end_ns = end_ns
         self._refs = sorted({canonical_ref(r) for r in refs})
@@ -118,13 +120,20 @@ class ColumnStore:
         self._by_topic: dict[str, list[_Column]] = {}
         self._wanted: dict[str, bool] = {}
         self._cache: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self._log_topics: set[str] = set()
+        #: Node log lines ``(t_ns, node, level, text)``, the first ``LOG_LINES`` of ``log_count``.
+        self.logs: list[tuple[int, str, str, str]] = []
+        self.log_count = 0
 
     def wants(self, topic: str) -> bool:
         """Whether samples of ``topic`` hold a wanted signal (the longest topic a reference names wins:
-        port names may hold dots, "bridge/EncoderFeedback.Count")."""
+        port names may hold dots, "bridge/EncoderFeedback.Count"), or are a node's log lines (kept for the
+        report, the first ``LOG_LINES``)."""
         if topic in self._wanted:
             return self._wanted[topic]
         self._topics.append(topic)
+        if topic.count("/") == 1 and topic.endswith("/log"):
+            self._log_topics.add(topic)
         for ref in self._refs:
             if ref != topic and not ref.startswith(topic + "."):
                 continue
@@ -136,12 +145,16 @@ class ColumnStore:
             path = ref[len(topic) + 1:].split(".") if ref != topic else ["value"]
             col = self._columns[ref] = _Column(topic, path, self._spill_dir)
             self._by_topic.setdefault(topic, []).append(col)
-        wanted = self._wanted[topic] = bool(self._by_topic.get(topic))
+        wanted = self._wanted[topic] = bool(self._by_topic.get(topic)) or topic in self._log_topics
         return wanted
 
     def add(self, topic: str, t_ns: int, payload: bytes) -> None:
         doc = msgspec.json.decode(payload)
-        for col in self._by_topic[topic]:
+        if topic in self._log_topics:
+            self.log_count += 1
+            if len(self.logs) < self.LOG_LINES and isinstance(doc, dict):
+                self.logs.append((t_ns, topic[:-4], str(doc.get("level", "")), str(doc.get("text", ""))))
+        for col in self._by_topic.get(topic, ()):
             if col.error is not None:
                 continue
             try:

@@ -108,8 +108,14 @@ class ProcsExecutor:
 
     @property
     def sim_ns(self) -> int:
-        """The simulated time the runner's timeline reached."""
-        return self.engine.t_ns if self.engine is not None else 0
+        """The simulated time the run reached: the runner's timeline, or less when a node process got less far
+        (a node that failed at start acknowledged no step: the run simulated nothing)."""
+        reached = self.engine.t_ns if self.engine is not None else 0
+        peers = self.transport.peers.values() if self.transport is not None else ()
+        for p in peers:
+            if p.done is None or p.error is not None:  # (a node that finished well ran to the end)
+                reached = min(reached, p.acked if p.acked is not None else 0)
+        return reached
 
     def _check_alive(self) -> None:
         for name, proc in self.procs.items():

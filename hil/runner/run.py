@@ -403,6 +403,7 @@ def _write_error_log(out_dir: str | None, exc: BaseException | None, error: str 
 
 def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
     from hil.report import PlotSpec, plot_specs, write_junit, write_report
+    from hil.report.logs import log_section
 
     scn = plan.scenario
     summary = {
@@ -423,6 +424,8 @@ def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
         extra["Real-time statistics"] = "\n".join(rows)
     if result.devices or result.joins:
         extra["Devices"] = _devices_section(result)
+    if store.logs:
+        extra["Node logs"] = log_section(store.logs, store.log_count)
     props = {k: summary[k] for k in ("run", "seed", "clock", "layout")}
     if scn.outputs.junit:
         write_junit(os.path.join(result.out_dir, "junit.xml"), scn.name, result.results, result.wall_s, props,

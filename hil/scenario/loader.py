@@ -355,6 +355,9 @@ def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool) -> Loaded:
                 problem = classes[node].param_problem(pname, params[node], ctx)
                 if problem:
                     raise v.error(f"node {node!r}: {problem}", where + ["param", key])
+                found = classes[node].param_value_problem(pname, value, params[node], ctx)
+                if found:  # (what the value holds: an FMU's parameters by name, say)
+                    raise v.error(f"node {node!r}: {found[0]}", where + ["param", key] + list(found[1]))
                 if pname in classes[node].Params.__struct_fields__:  # the value, as its schema would take it
                     changed = {**msgspec.structs.asdict(params[node]), pname: value}
                     try:
@@ -392,8 +395,9 @@ def _declare(v: _Validator, loaded: Loaded, devices: dict[str, ResolvedDevice]) 
             if spec.name not in active:
                 continue
             cls, p = loaded.node_classes[spec.name], loaded.node_params[spec.name]
+            period = spec.period if spec.period is not None else cls.period
             ctx = NodeContext(name=spec.name, base_dir=loaded.base_dir, devices=devices,
-                              stall_timeout_s=scn.stall_timeout)
+                              stall_timeout_s=scn.stall_timeout, period_ns=to_ns(period) if period is not None else 0)
             what = f"node {spec.name!r} in setup"
             try:
                 host = dog.call(what, lambda: NodeHost(Member(spec.name, lambda: cls(spec.name, p, ctx), 1)))
