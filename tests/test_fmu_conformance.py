@@ -381,11 +381,11 @@ def test_scheduled_execution_only_fmu_says_what_it_has(tmp_path):
         return name, data
 
     path = _rewrite(fmu_path("all_types_fmi3"), tmp_path / "se.fmu", se_only)
-    with pytest.raises(ScenarioError) as exc:
+    with pytest.raises(ScenarioError) as exc:  # (scheduled execution runs: see test_fmu_clocks.py)
         validate(_doc(str(path)))
-    assert "no co-simulation or model exchange interface (it has scheduled execution" in exc.value.message
+    assert "offers scheduled execution but has no input clock" in exc.value.message
     with pytest.raises(FmuError, match=r"no co-simulation \(cs\) interface \(it has scheduled execution"):
-        FmuModel(path)
+        FmuModel(path, kind="cs")
 
 
 def test_validate_names_the_place_of_an_fmu_mistake(tmp_path):

@@ -204,12 +204,11 @@ def _parse(target: FmuTarget) -> None:
         root = ET.parse(md).getroot()
     except ET.ParseError as e:
         raise BuildError(f"{target.name}: {_rel(md)} is not well-formed XML: {e}") from None
-    cs = root.find("CoSimulation")
-    if cs is None:  # a model-exchange-only FMU
-        cs = root.find("ModelExchange")
+    kinds = ("CoSimulation", "ModelExchange", "ScheduledExecution")
+    cs = next((root.find(k) for k in kinds if root.find(k) is not None), None)
     if cs is None:
-        raise BuildError(f"{target.name}: {_rel(md)} has no <CoSimulation> or <ModelExchange> element")
-    target.interfaces = [k for k in ("CoSimulation", "ModelExchange") if root.find(k) is not None]
+        raise BuildError(f"{target.name}: {_rel(md)} has no <CoSimulation>, <ModelExchange> or <ScheduledExecution> element")
+    target.interfaces = [k for k in kinds if root.find(k) is not None]
     mid = cs.get("modelIdentifier", "")
     expected = target.name
     if mid != expected:

@@ -20,6 +20,7 @@ from rich.console import Console
 from rich.table import Table
 
 from .binary import load_problem
+from .clocks import read_clocks
 from .model import ZIP_ERRORS, FmuError, binary_platforms, interfaces, load_model_description, read_variables, this_platform
 
 
@@ -59,7 +60,7 @@ def info(path: str, console: Console | None = None) -> int:
     for label, part in (("co-simulation", md.coSimulation), ("model exchange", md.modelExchange)):
         if part is not None:
             caps = [c for c in ("canHandleVariableCommunicationStepSize", "canGetAndSetFMUstate",
-                                "canSerializeFMUstate", "needsCompletedIntegratorStep")
+                                "canSerializeFMUstate", "needsCompletedIntegratorStep", "hasEventMode")
                     if getattr(part, c, False)]
             kinds.append(f"{label} ({part.modelIdentifier})" + (f": {', '.join(caps)}" if caps else ""))
     de = md.defaultExperiment
@@ -93,9 +94,14 @@ def info(path: str, console: Console | None = None) -> int:
     t = Table(title="variables", title_justify="left")
     for col in ("name", "causality", "variability", "type", "unit", "start", "description"):
         t.add_column(col, overflow="fold", no_wrap=col in ("name",))
+    clocks = read_clocks(file) if md.fmiVersion.startswith("3") else {}
     for v in sorted(variables.values(), key=lambda v: order.get(v.causality, 9)):
-        t.add_row(v.name, v.causality, v.variability, v.type + (f"[{', '.join(v.dims)}]" if v.dims else ""), v.unit,
-                  _fmt(v.start), v.description)
+        kind = v.type + (f"[{', '.join(v.dims)}]" if v.dims else "")
+        c = clocks.get(v.name)
+        if c is not None:  # Clock (periodic 0.01 s), Clock (countdown), ...
+            kind += f" ({c.variability}" + (f" {c.interval:g} s" if c.interval else "") + \
+                (f", shift {c.shift:g} s" if c.shift else "") + ")"
+        t.add_row(v.name, v.causality, v.variability, kind, v.unit, _fmt(v.start), v.description)
     console.print(t)
     try:
         problem = runnable_problem(file, md)
@@ -111,7 +117,8 @@ def info(path: str, console: Console | None = None) -> int:
 def runnable_problem(path: str, md: Any) -> str | None:
     """Why the FMU at ``path`` cannot run on this machine (None when its library loads here)."""
     platform, has = this_platform(md), binary_platforms(path)
-    ids = {part.modelIdentifier for k, part in (("cs", md.coSimulation), ("me", md.modelExchange)) if part is not None}
+    ids = {part.modelIdentifier for part in (md.coSimulation, md.modelExchange, getattr(md, "scheduledExecution", None))
+           if part is not None}
     if not ids:
         return f"it offers no interface hil runs (it has {', '.join(interfaces(md)) or 'none'})"
     if platform not in has:

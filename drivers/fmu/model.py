@@ -504,7 +504,7 @@ class FmuModel:
         self._fmi3 = md.fmiVersion.startswith("3")
         if not (md.fmiVersion == "2.0" or self._fmi3):
             raise FmuError(self.path, "open", f"failed: FMI {md.fmiVersion} is not supported (FMI 2.0 and 3.0 are)")
-        self.kinds = [k for k in interfaces(md) if k != "se"]
+        self.kinds = interfaces(md)
         if kind is None:
             kind = self.kinds[0] if self.kinds else "cs"
         if kind not in self.kinds:
@@ -513,7 +513,18 @@ class FmuModel:
                                               f"(it has {has}; hil runs co-simulation and model exchange)")
         self.kind = kind
         self.variables: dict[str, Variable] = read_variables(md)
-        self.model_identifier = (md.coSimulation if kind == "cs" else md.modelExchange).modelIdentifier
+        part = {"cs": md.coSimulation, "me": md.modelExchange, "se": getattr(md, "scheduledExecution", None)}[kind]
+        self.model_identifier = part.modelIdentifier
+        from .clocks import read_clocks
+
+        #: FMI 3.0 clocks by name (see ``clocks.py``); co-simulation with clocks runs in event mode.
+        self.clocks = read_clocks(self.path) if self._fmi3 else {}
+        self.event_mode = kind == "cs" and bool(self.clocks)
+        if self.event_mode and not getattr(md.coSimulation, "hasEventMode", False):
+            raise FmuError(self.path, "open", "failed: it has clocks but its co-simulation interface has no event "
+                                              "mode (hasEventMode), which clocks need")
+        self.clock_updated = False  # scheduled execution: the FMU called clockUpdate since this was reset
+        self.event_needed = False   # co-simulation in event mode: the last doStep asked for event handling
         solver = solver.lower()
         if solver not in ("cvode", "euler"):
             raise FmuError(self.path, "open", f"failed: unknown solver {solver!r} (cvode or euler)")
@@ -553,7 +564,7 @@ class FmuModel:
             if self._fmi3:
                 from fmpy import fmi3
 
-                cls = fmi3.FMU3Slave if self.kind == "cs" else fmi3.FMU3Model
+                cls = {"cs": fmi3.FMU3Slave, "me": fmi3.FMU3Model, "se": fmi3.FMU3ScheduledExecution}[self.kind]
                 self._fmu = cls(**kw)
             else:
                 from fmpy import fmi2
@@ -619,7 +630,9 @@ class FmuModel:
 
                 self._log_cb = log3
                 if self.kind == "cs":
-                    fmu.instantiate(loggingOn=self.fmi_logging, logMessage=log3)
+                    fmu.instantiate(loggingOn=self.fmi_logging, logMessage=log3, eventModeUsed=self.event_mode)
+                elif self.kind == "se":
+                    self._instantiate_se(log3)
                 else:
                     fmu.instantiate(loggingOn=self.fmi_logging, logMessage=log3)
                 _ = fmi3
@@ -649,6 +662,93 @@ class FmuModel:
             cats = [getattr(c, "name", c) for c in (self.md.logCategories or [])]  # fmpy's Category objects
             if cats:
                 self._check("setDebugLogging", lambda: fmu.setDebugLogging(True, cats))
+
+    def _instantiate_se(self, log3: Any) -> None:
+        """fmpy's ``FMU3ScheduledExecution.instantiate`` with a clockUpdate callback that is heard (fmpy's
+        is a no-op): the FMU calls it when an output clock ticks or a countdown interval is set."""
+        from fmpy import fmi3
+
+        fmu = self._fmu
+
+        def clock_update(env):
+            self.clock_updated = True
+
+        def noop(env):
+            pass
+
+        fmu.logMessage = fmi3.fmi3LogMessageCallback(log3)
+        fmu.clockUpdate = fmi3.fmi3ClockUpdateCallback(clock_update)
+        fmu.lockPreemption = fmi3.fmi3LockPreemptionCallback(noop)
+        fmu.unlockPreemption = fmi3.fmi3UnlockPreemptionCallback(noop)
+        resources = os.path.join(fmu.unzipDirectory, "resources") + os.path.sep
+        fmu.component = fmu.fmi3InstantiateScheduledExecution(
+            fmu.instanceName.encode(), fmu.guid.encode(), resources.encode(), fmi3.fmi3Boolean(False),
+            fmi3.fmi3Boolean(self.fmi_logging), fmi3.fmi3InstanceEnvironment(), fmu.logMessage, fmu.clockUpdate,
+            fmu.lockPreemption, fmu.unlockPreemption)
+        if not fmu.component:
+            raise RuntimeError("fmi3InstantiateScheduledExecution returned NULL")
+
+    # -- clocks and event mode (FMI 3.0; the algorithm is ``clocked.ClockDriver``'s) -------------------
+    def enter_event_mode(self) -> None:
+        self._check("fmi3EnterEventMode", self._fmu.enterEventMode)
+
+    def enter_step_mode(self) -> None:
+        self._check("fmi3EnterStepMode", self._fmu.enterStepMode)
+
+    def update_discrete_states(self) -> None:
+        """The event iteration (``fmi3UpdateDiscreteStates`` until it settles); may raise FmuTerminated."""
+        self._me_event_iteration()
+
+    def set_clocks(self, vrs: Sequence[int]) -> None:
+        """Tick these input clocks (event mode)."""
+        from fmpy.fmi3 import fmi3Clock, fmi3ValueReference
+
+        st = self._fmu._functions["fmi3SetClock"](self._c, (fmi3ValueReference * len(vrs))(*vrs), len(vrs),
+                                                  (fmi3Clock * len(vrs))(*([True] * len(vrs))))
+        if st > 1:
+            self._fail("fmi3SetClock(" + ", ".join(self._clock_names(vrs)) + ")", st)
+
+    def get_clocks(self, vrs: Sequence[int]) -> list[bool]:
+        """Which of these output clocks ticked (reading an output clock resets it)."""
+        from fmpy.fmi3 import fmi3Clock, fmi3ValueReference
+
+        out = (fmi3Clock * len(vrs))()
+        st = self._fmu._functions["fmi3GetClock"](self._c, (fmi3ValueReference * len(vrs))(*vrs), len(vrs), out)
+        if st > 1:
+            self._fail("fmi3GetClock(" + ", ".join(self._clock_names(vrs)) + ")", st)
+        return [bool(x) for x in out]
+
+    def get_intervals(self, vrs: Sequence[int]) -> list[tuple[float, int]]:
+        """``(interval s, qualifier)`` of these clocks: 0 not yet known, 1 unchanged, 2 changed."""
+        from fmpy.fmi3 import fmi3Float64, fmi3IntervalQualifier, fmi3ValueReference
+
+        n = len(vrs)
+        iv, q = (fmi3Float64 * n)(), (fmi3IntervalQualifier * n)()
+        st = self._fmu._functions["fmi3GetIntervalDecimal"](self._c, (fmi3ValueReference * n)(*vrs), n, iv, q)
+        if st > 1:
+            self._fail("fmi3GetIntervalDecimal(" + ", ".join(self._clock_names(vrs)) + ")", st)
+        return [(iv[k], int(q[k])) for k in range(n)]
+
+    def get_shifts(self, vrs: Sequence[int]) -> list[float]:
+        from fmpy.fmi3 import fmi3Float64, fmi3ValueReference
+
+        n = len(vrs)
+        out = (fmi3Float64 * n)()
+        st = self._fmu._functions["fmi3GetShiftDecimal"](self._c, (fmi3ValueReference * n)(*vrs), n, out)
+        if st > 1:
+            self._fail("fmi3GetShiftDecimal(" + ", ".join(self._clock_names(vrs)) + ")", st)
+        return list(out)
+
+    def activate(self, vr: int, t: float) -> None:
+        """Scheduled execution: run the model partition of input clock ``vr`` at ``t``."""
+        self.time = t
+        st = self._fmu._functions["fmi3ActivateModelPartition"](self._c, vr, t)
+        if st > 1:
+            self._fail(f"fmi3ActivateModelPartition({', '.join(self._clock_names([vr]))})", st)
+
+    def _clock_names(self, vrs: Sequence[int]) -> list[str]:
+        names = {c.vr: n for n, c in self.clocks.items()}
+        return [names.get(v, str(v)) for v in vrs]
 
     def _on_log(self, status: int, category: bytes | None, message: bytes | None) -> None:
         label = _STATUS[status].upper() if 0 <= status < len(_STATUS) else str(status)
@@ -724,8 +824,12 @@ class FmuModel:
                 self.set(name, value)
 
     # -- lifecycle -----------------------------------------------------------------------------------
-    def initialize(self, start_time: float = 0.0, stop_time: float | None = None) -> None:
-        """Set up the experiment and leave initialization mode; outputs then hold their values at ``start_time``."""
+    def initialize(self, start_time: float = 0.0, stop_time: float | None = None, *, stay_in_event_mode: bool = False) -> None:
+        """Set up the experiment and leave initialization mode; outputs then hold their values at ``start_time``.
+
+        Co-simulation with clocks (``event_mode``) leaves initialization into event mode: the event iteration
+        runs and the FMU enters step mode, unless ``stay_in_event_mode`` (the caller ticks the clocks due at
+        the start first). Scheduled execution leaves it into clock activation mode."""
         fmu = self._fmu
         self.time = float(start_time)
         if self._fmi3:
@@ -733,6 +837,10 @@ class FmuModel:
                         lambda: fmu.enterInitializationMode(tolerance=self.tolerance, startTime=self.time, stopTime=stop_time))
             self._apply_start(instantiated=False)
             self._check("fmi3ExitInitializationMode", fmu.exitInitializationMode)
+            if self.event_mode and not stay_in_event_mode:
+                self._initialized = True
+                self.update_discrete_states()
+                self.enter_step_mode()
             if self.kind == "me":
                 self._me_event_iteration()
                 self._check("fmi3EnterContinuousTimeMode", fmu.enterContinuousTimeMode)
@@ -764,6 +872,8 @@ class FmuModel:
                 self._fail("fmi3DoStep", st)
             if self._term.value:
                 self._terminated(self._last.value)
+            if self._ev.value:
+                self.event_needed = True  # (event mode: the caller enters it at t + h)
             if self._early.value:
                 raise FmuError(self.path, "fmi3DoStep", f"returned early at t = {self._last.value:.9g} s "
                                                         "(early return is not supported)", time=t, log=self.log)

@@ -13,6 +13,12 @@ Parameters (``FmuNode.Params``)::
         step_size: 100us              # FMU communication step (default: the period; must divide it)
         inputs: [V]                   # variables exposed as input ports (default: every input)
         outputs: [omega, i]           # variables exposed as output ports (default: every output)
+        # interface: se               # cs, me or se (FMI 3.0 scheduled execution)
+        # clock_ticks: {trigger: [5ms]}  # FMI 3.0: ticks of a triggered input clock
+
+FMI 3.0 clocks (``clocked.ClockDriver``): co-simulation in event mode or scheduled execution; a port per
+triggered input clock (a sample ticks it) and per output clock (its tick count, at the step it ticked);
+clocked inputs are set only when their clock ticks. See docs/guide.md, "FMI 3.0 clocks and event mode".
 
 Ports: one port per variable, named after the variable (its unit from the model description): a
 ``Scalar`` for a scalar, a ``Vector`` for an FMI 3.0 array. Integer, Enumeration and Boolean values travel
@@ -72,6 +78,7 @@ from hil.bus.schemas import Scalar, Vector
 from hil.node import Node, NodeError, Params
 from hil.time.duration import Duration, format_ns, to_ns
 
+from .clocks import read_clocks
 from .model import FmuError, FmuModel, FmuTerminated, interfaces, load_model_description, read_variables, value_problem
 
 #: A start value: a number, a bool, a string (String, or Binary as hex), or a list (an array variable).
@@ -109,7 +116,9 @@ class FmuNode(Node):
         inputs: list[str] | None = None
         outputs: list[str] | None = None
         #: ``cs`` or ``me`` (default: co-simulation when the FMU offers it).
-        interface: Literal["cs", "me"] | None = None
+        interface: Literal["cs", "me", "se"] | None = None
+        #: FMI 3.0 triggered input clocks ticked at these times (besides a sample on their port).
+        clock_ticks: dict[str, list[Duration]] = {}
         #: Model exchange: ``cvode`` or ``euler``, and the Euler step (default: the communication step).
         solver: Literal["cvode", "euler"] = "cvode"
         solver_step: Duration | None = None
@@ -150,12 +159,21 @@ class FmuNode(Node):
             float(de.tolerance) if de is not None and de.tolerance is not None else None)
         variables = self.variables = read_variables(md)
         has = interfaces(md)
-        want = p.interface or next((k for k in ("cs", "me") if k in has), None)
+        want = p.interface or next((k for k in ("cs", "me", "se") if k in has), None)
         if want not in has:
-            names = {"cs": "co-simulation (cs)", "me": "model exchange (me)", "se": "scheduled execution"}
+            names = {"cs": "co-simulation (cs)", "me": "model exchange (me)", "se": "scheduled execution (se)"}
             raise NodeError(f"node {self.name!r}: {self.fmu_file} has no {names.get(want, 'co-simulation or model exchange')} "
                             f"interface (it has {', '.join(names[k] for k in has) or 'none'}; "
-                            "hil runs co-simulation and model exchange)", where=["params", "interface"] if p.interface else [])
+                            "hil runs co-simulation, model exchange and scheduled execution)",
+                            where=["params", "interface"] if p.interface else [])
+        self._kind = want
+        self._clocks = read_clocks(self.fmu_file) if md.fmiVersion.startswith("3") else {}
+        if want == "se" and not any(c.causality == "input" for c in self._clocks.values()):
+            raise NodeError(f"node {self.name!r}: {self.fmu_file} offers scheduled execution but has no input clock "
+                            "(nothing would activate its model partitions)", where=["params", "interface"] if p.interface else [])
+        if self._clocks and want == "me":
+            raise NodeError(f"node {self.name!r}: {self.fmu_file} has clocks; hil drives them in co-simulation "
+                            "and scheduled execution, not in model exchange", where=["params", "interface"])
 
         def names(causality: str) -> list[str]:
             return [n for n, v in variables.items() if v.causality == causality]
@@ -177,7 +195,7 @@ class FmuNode(Node):
                 if problem:
                     raise NodeError(f"node {self.name!r}: {field} {n!r}: {problem}", where=["params", field, n])
         def numeric(causality: str) -> list[str]:
-            return [n for n in names(causality) if variables[n].kind not in ("str", "bin")]
+            return [n for n in names(causality) if variables[n].kind not in ("str", "bin") and variables[n].type != "Clock"]
 
         ins = p.inputs if p.inputs is not None else numeric("input")
         outs = p.outputs if p.outputs is not None else numeric("output")
@@ -189,6 +207,9 @@ class FmuNode(Node):
                 if v.kind in ("str", "bin"):
                     raise NodeError(f"node {self.name!r}: {n!r} is a {v.type} variable; ports carry numbers "
                                     "(set it with start_values or from the timeline)", where=["params", field])
+                if v.type == "Clock":
+                    raise NodeError(f"node {self.name!r}: {n!r} is a clock: it has a port of its own (leave it out "
+                                    f"of {field})", where=["params", field])
         for n in ins:
             v = variables[n]
             if not v.settable_in_run:
@@ -207,12 +228,47 @@ class FmuNode(Node):
             self._out_ports = [self.output(n, Vector if variables[n].is_array else Scalar, unit=variables[n].unit) for n in outs]
         except ValueError as exc:
             raise NodeError(f"node {self.name!r}: {exc}") from None
+        self._setup_clocks(md, ins)
         self._in_arrays = [variables[n].is_array for n in ins]
         self._out_arrays = [variables[n].is_array for n in outs]
         self._u: list = [None] * len(ins)
         self._pending_params: dict[str, Any] = {}
         self._ended_at: float | None = None
         self._held: list[Any] = []
+
+    def _setup_clocks(self, md: Any, ins: list[str]) -> None:
+        """Ports of the clocks (an input port per triggered input clock: a sample ticks it; an output port per
+        output clock: its tick count, published at the node's step after a tick) and the schedule."""
+        p, clocks = self.params, self._clocks
+        self._clock_in_ports: list[tuple[str, Any]] = []
+        self._clock_out_ports: list[tuple[str, Any]] = []
+        self._clock_counts: dict[str, int] = {}
+        self._schedule: dict[str, list[int]] = {}
+        for name, ts in p.clock_ticks.items():
+            c = clocks.get(name)
+            if c is None or c.causality != "input" or c.variability != "triggered":
+                triggered = [n for n, k in clocks.items() if k.causality == "input" and k.variability == "triggered"]
+                raise NodeError(f"node {self.name!r}: {name!r} is no triggered input clock of {self.fmu_file} "
+                                f"(triggered input clocks: {', '.join(triggered) or 'none'})", where=["params", "clock_ticks", name])
+            self._schedule[name] = sorted(to_ns(t) for t in ts)
+        #: clock -> the clocked input ports set when it ticks.
+        self._clocked_inputs: dict[str, list[str]] = {}
+        for v in md.modelVariables:
+            if v.name in ins and v.clocks:
+                for c in v.clocks:
+                    self._clocked_inputs.setdefault(c.name, []).append(v.name)  # (fmpy resolves clocks= to variables)
+        self._clocked = {n for names in self._clocked_inputs.values() for n in names}
+        if not clocks:
+            return
+        if self._kind == "cs" and not getattr(md.coSimulation, "hasEventMode", False):
+            raise NodeError(f"node {self.name!r}: {self.fmu_file} has clocks but no event mode (hasEventMode) in "
+                            "co-simulation, which clocks need")
+        for name, c in clocks.items():
+            if c.causality == "input" and c.variability == "triggered":
+                self._clock_in_ports.append((name, self.input(name, Scalar)))
+            elif c.causality == "output":
+                self._clock_out_ports.append((name, self.output(name, Scalar)))
+                self._clock_counts[name] = 0
 
     def open(self) -> None:
         p = self.params
@@ -236,7 +292,20 @@ class FmuNode(Node):
         if self._h_ns is not None and self._h_ns <= 0:
             raise NodeError(f"node {self.name!r}: step_size must be positive")
         self._t_ns = t_ns
+        self._driver = None
+        if m.clocks:
+            from .clocked import ClockDriver
+
+            md = m.md
+            self._driver = ClockDriver(m, schedule={k: list(v) for k, v in self._schedule.items()},
+                                       clocked_inputs=self._clocked_inputs, h_ns=self._h_ns,
+                                       variable_steps=bool(md.coSimulation is not None and
+                                                           md.coSimulation.canHandleVariableCommunicationStepSize))
         try:
+            if self._driver is not None:
+                m.initialize(self._fmu_time(t_ns), stay_in_event_mode=True)
+                self._driver.start(t_ns, self._fmu_time(t_ns))
+                return
             m.initialize(self._fmu_time(t_ns))
         except FmuTerminated as end:
             self._end(end)
@@ -263,6 +332,8 @@ class FmuNode(Node):
             self._publish(vals)
             if self._pending_params:
                 self._apply_params()
+            if self._clock_out_ports:
+                self._publish_clocks()
             changed: list[int] = []
             u = self._u
             i = 0
@@ -273,9 +344,17 @@ class FmuNode(Node):
                         u[i] = x
                         changed.append(i)
                 i += 1
+            if self._clocked and changed:  # clocked inputs wait for their clock's tick
+                for k in [k for k in changed if self._in_names[k] in self._clocked]:
+                    self._driver.pending[self._in_names[k]] = u[k]
+                changed = [k for k in changed if self._in_names[k] not in self._clocked]
             if changed:  # only values that changed: in model exchange a discrete one costs an event
                 names = self._in_names if len(changed) == len(u) else [self._in_names[k] for k in changed]
                 self.model.set_inputs(names, u if len(changed) == len(u) else [u[k] for k in changed])
+            if self._clock_in_ports:
+                ticked = [name for name, port in self._clock_in_ports if port.fresh]
+                if ticked:
+                    self._driver.tick(t_ns, ticked)
         except FmuTerminated as end:
             self._end(end)
             self._publish(self._held)  # (a no-op when the outputs were published already this step)
@@ -314,8 +393,20 @@ class FmuNode(Node):
         self.log(f"{self.fmu_file} requested the end of its simulation at t = {end.time:.9g} s; "
                  "its outputs hold their final values until the run ends")
 
+    def _publish_clocks(self) -> None:
+        """An output clock's tick count on its port, at the first step after it ticked."""
+        ticks = self._driver.ticks
+        for name, port in self._clock_out_ports:
+            if ticks[name] != self._clock_counts[name]:
+                self._clock_counts[name] = ticks[name]
+                port.publish(Scalar(value=float(ticks[name])))
+
     def _advance(self, t0: int, t1: int) -> None:
         m, h_ns = self.model, self._h_ns
+        if self._driver is not None:
+            self._driver.advance(t1)
+            self._t_ns = t1
+            return
         span = t1 - t0
         if h_ns is None or h_ns == span:
             self._t_ns = t1
