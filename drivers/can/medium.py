@@ -85,6 +85,10 @@ class Medium:
         self._wire: dict[Any, int] = {}  # frame bits -> ns on this bus (a few hundred distinct lengths)
         self._last_end = 0
         self.changes: list[tuple[int, str, int, int]] = []  # me: (t_ns, state, tec, rec)
+        #: me: (t_ns the last bit left the wire, frame) of each frame of its own transmitted without error, when
+        #: ``confirms`` (a sender that wants confirmations, as FMI-LS-BUS's Confirm operation).
+        self.done: list[tuple[int, can.Message]] = []
+        self.confirms = False
         self.stats = {"bus_errors": 0, "error_passive": 0, "bus_off": 0, "recovered": 0, "bus_off_dropped": 0,
                       "queued_max": 0}
         self._babblers = [f for f in self.faults if f["kind"] == "babbling"]
@@ -164,6 +168,8 @@ class Medium:
                 msg.is_rx = True
                 self._delivered += 1
                 push(deliver, (end, self._delivered, msg))
+            elif self.confirms:
+                self.done.append((end, msg))
             self._busy += ns
             self._last_end = self._free_at = end
         out = []
@@ -282,6 +288,8 @@ class Medium:
             end = a + ns
             if node.tec:
                 self._change(sender, node.transmitted(), end)
+            if sender == self.me and self.confirms:
+                self.done.append((end, msg))
             if listening:
                 msg.timestamp = end / 1e9  # (the transport's copy is this replica's own)
                 msg.error_state_indicator = esi

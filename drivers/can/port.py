@@ -186,6 +186,7 @@ class CanPort(Exchange):
         #: Error-state changes (t_ns, state, TEC, REC; -1 when unknown), from the medium or from a real adapter's
         #: error frames; the node takes them (``can.bridge`` publishes them on ``bus_state``).
         self.state_changes: list[tuple[int, str, int, int]] = []
+        self._confirming: list[tuple[int, can.Message]] | None = None  # see confirmations()
         self._last_state = "error_active"
         self._state_notes = 0
 
@@ -534,6 +535,8 @@ class CanPort(Exchange):
                               | msg.is_error_frame << 2 | msg.is_fd << 3 | msg.bitrate_switch << 4
                               | msg.error_state_indicator << 5, msg.dlc, bytes(msg.data).hex()))
         self._own_ids.add(msg.arbitration_id | (msg.is_extended_id << 29))
+        if self._confirming is not None and medium is None:
+            self._confirming.append((t_ns, msg))
         if medium is not None:  # its bits are taken now; an FD frame is copied (its ESI may change its bits later)
             medium.add(msg if not msg.is_fd else can.Message(
                 arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id, channel=self.mark,
@@ -544,6 +547,21 @@ class CanPort(Exchange):
         if self._writers:
             self._log(msg, msg.timestamp)
         return True
+
+    def confirmations(self, t_ns: int) -> list[tuple[int, can.Message]]:
+        """The node's own frames that have been transmitted by ``t_ns``, once each, as ``(t_ns, frame)`` (the
+        first call turns the tracking on). On an emulated bus with a bitrate: when the medium put the frame's
+        last bit on the wire without an error; otherwise (an ideal bus, a real adapter): a frame the bus
+        accepted before ``t_ns``, which an ideal bus delivers by then."""
+        if self._confirming is None:
+            self._confirming = []
+            if self.medium is not None:
+                self.medium.confirms = True
+        pending = self.medium.done if self.medium is not None else self._confirming
+        out = [(t, m) for t, m in pending if t <= t_ns and (self.medium is not None or t < t_ns)]
+        if out:
+            pending[:] = [e for e in pending if e[0] > t_ns or (self.medium is None and e[0] == t_ns)]
+        return out
 
     def close(self) -> None:
         """Shut the bus, flush the log, write the counters file; never raises."""

@@ -56,6 +56,8 @@ class ClockDriver:
         self.due: dict[str, int] = {}                 # countdown clock -> its tick time ns
         #: output clock -> ticks so far.
         self.ticks = {c.name: 0 for c in self.outputs}
+        #: output clock -> called with the time when it ticks, in event mode (an LS-BUS terminal reads its Tx data).
+        self.on_tick: dict[str, Any] = {}
         self.t_ns = 0
 
     # -- the times of the ticks ------------------------------------------------------------------------------
@@ -179,6 +181,9 @@ class ClockDriver:
         if ticking:
             m.set_clocks([c.vr for c in ticking])
             self._set_clocked_inputs(ticking)
+        # Output clocks before the event iteration, which may reset what they clock (an LS-BUS Tx buffer),
+        # and after it, for an FMU that ticks them there.
+        self._read_output_clocks(t_ns)
         m.update_discrete_states()
         self._after_event(t_ns)
         m.enter_step_mode()
@@ -186,12 +191,18 @@ class ClockDriver:
         if again:
             self._event(t_ns, again)
 
-    def _after_event(self, t_ns: int) -> None:
-        m = self.model
+    def _read_output_clocks(self, t_ns: int) -> None:
         if self._out_vrs:
-            for c, ticked in zip(self.outputs, m.get_clocks(self._out_vrs)):
+            for c, ticked in zip(self.outputs, self.model.get_clocks(self._out_vrs)):
                 if ticked:
                     self.ticks[c.name] += 1
+                    hook = self.on_tick.get(c.name)
+                    if hook is not None:
+                        hook(t_ns)
+
+    def _after_event(self, t_ns: int) -> None:
+        m = self.model
+        self._read_output_clocks(t_ns)
         if self._countdowns:
             for c, (interval, q) in zip(self._countdowns, m.get_intervals([c.vr for c in self._countdowns])):
                 if q == _CHANGED:

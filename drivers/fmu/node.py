@@ -79,6 +79,7 @@ from hil.node import Node, NodeError, Params
 from hil.time.duration import Duration, format_ns, to_ns
 
 from .clocks import read_clocks
+from .lsbus import read_can_terminals
 from .model import FmuError, FmuModel, FmuTerminated, interfaces, load_model_description, read_variables, value_problem
 
 #: A start value: a number, a bool, a string (String, or Binary as hex), or a list (an array variable).
@@ -119,6 +120,8 @@ class FmuNode(Node):
         interface: Literal["cs", "me", "se"] | None = None
         #: FMI 3.0 triggered input clocks ticked at these times (besides a sample on their port).
         clock_ticks: dict[str, list[Duration]] = {}
+        #: FMI-LS-BUS: the FMU's CAN bus terminals on rig CAN devices, terminal -> device ({CanChannel: can0}).
+        bus: dict[str, str] = {}
         #: Model exchange: ``cvode`` or ``euler``, and the Euler step (default: the communication step).
         solver: Literal["cvode", "euler"] = "cvode"
         solver_step: Duration | None = None
@@ -240,6 +243,7 @@ class FmuNode(Node):
         """Ports of the clocks (an input port per triggered input clock: a sample ticks it; an output port per
         output clock: its tick count, published at the node's step after a tick) and the schedule."""
         p, clocks = self.params, self._clocks
+        self._links: list[Any] = []
         self._clock_in_ports: list[tuple[str, Any]] = []
         self._clock_out_ports: list[tuple[str, Any]] = []
         self._clock_counts: dict[str, int] = {}
@@ -259,11 +263,27 @@ class FmuNode(Node):
                     self._clocked_inputs.setdefault(c.name, []).append(v.name)  # (fmpy resolves clocks= to variables)
         self._clocked = {n for names in self._clocked_inputs.values() for n in names}
         if not clocks:
+            if p.bus:
+                raise NodeError(f"node {self.name!r}: {self.fmu_file} has no clocks, so no FMI-LS-BUS terminal",
+                                where=["params", "bus"])
             return
         if self._kind == "cs" and not getattr(md.coSimulation, "hasEventMode", False):
             raise NodeError(f"node {self.name!r}: {self.fmu_file} has clocks but no event mode (hasEventMode) in "
                             "co-simulation, which clocks need")
+        terminals = read_can_terminals(self.fmu_file) if p.bus else {}
+        bus_driven: set[str] = set()
+        self._ports_of: dict[str, Any] = {}
+        for term, dev in p.bus.items():
+            t = terminals.get(term)
+            if t is None:
+                raise NodeError(f"node {self.name!r}: {self.fmu_file} has no FMI-LS-BUS CAN terminal {term!r} "
+                                f"(it has: {', '.join(terminals) or 'none'})", where=["params", "bus", term])
+            self._ports_of[term] = (t, self.device(dev, "can"), dev)
+            bus_driven.add(t.rx_clock)
+            self._clocked_inputs.setdefault(t.rx_clock, []).append(t.rx_data)
         for name, c in clocks.items():
+            if name in bus_driven:
+                continue
             if c.causality == "input" and c.variability == "triggered":
                 self._clock_in_ports.append((name, self.input(name, Scalar)))
             elif c.causality == "output":
@@ -301,6 +321,13 @@ class FmuNode(Node):
                                        clocked_inputs=self._clocked_inputs, h_ns=self._h_ns,
                                        variable_steps=bool(md.coSimulation is not None and
                                                            md.coSimulation.canHandleVariableCommunicationStepSize))
+        if self._driver is not None and self._ports_of:
+            from .can_terminal import CanTerminalLink
+
+            for term, (t, port, dev) in self._ports_of.items():
+                link = CanTerminalLink(self, t, port, dev)
+                self._links.append(link)
+                self._driver.on_tick[t.tx_clock] = link.on_tx
         try:
             if self._driver is not None:
                 m.initialize(self._fmu_time(t_ns), stay_in_event_mode=True)
@@ -355,6 +382,8 @@ class FmuNode(Node):
                 ticked = [name for name, port in self._clock_in_ports if port.fresh]
                 if ticked:
                     self._driver.tick(t_ns, ticked)
+            for link in self._links:
+                self._bus_step(link, t_ns)
         except FmuTerminated as end:
             self._end(end)
             self._publish(self._held)  # (a no-op when the outputs were published already this step)
@@ -392,6 +421,17 @@ class FmuNode(Node):
             raise NodeError(f"node {self.name!r}: {exc}") from None
         self.log(f"{self.fmu_file} requested the end of its simulation at t = {end.time:.9g} s; "
                  "its outputs hold their final values until the run ends")
+
+    def _bus_step(self, link: Any, t_ns: int) -> None:
+        """An LS-BUS terminal at this step: the FMU's frames onto the device, the bus's operations to the FMU
+        (an Rx tick, in whose event the FMU may transmit: those frames go out at this step too)."""
+        link.send(t_ns)
+        rx = link.incoming(t_ns)
+        if rx:
+            t = link.terminal
+            self._driver.pending[t.rx_data] = rx
+            self._driver.tick(t_ns, [t.rx_clock])
+            link.send(t_ns)
 
     def _publish_clocks(self) -> None:
         """An output clock's tick count on its port, at the first step after it ticked."""

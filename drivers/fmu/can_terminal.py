@@ -1,0 +1,137 @@
+"""``CanTerminalLink``: an FMU's FMI-LS-BUS CAN terminal on a hil CAN device -- hil is the Bus Simulation.
+
+The ``fmu`` node with ``bus: {CanChannel: can0}`` links the terminal ``CanChannel`` to the rig's CAN device
+``can0`` (emulated -- with its medium's arbitration, bit timing and error states when it has a bitrate --
+or a real python-can interface: changing the device line is all it takes). Per step of the node:
+
+* **FMU -> bus.** When the terminal's ``Tx_Clock`` ticks (at an event: after a ``doStep`` that asks for
+  it, or in the event that delivered operations to the FMU), its ``Tx_Data`` is read and its operations
+  carried out: a CAN (FD) Transmit becomes a frame sent on the device at the node's step (the
+  communication point that ends the interval it was made in); a Configuration is checked against the
+  device (a baud rate other than the device's bit rate is a warning on the node's log; arbitration lost
+  behaviour ``DISCARD_AND_NOTIFY`` is not modelled -- hil's bus buffers and retransmits, as real
+  controllers do -- and is a warning too); an operation hil cannot read is answered with a Format Error
+  holding its bytes, the operations before it still count.
+* **Bus -> FMU.** What the device delivered by the step becomes operations, in order: CAN (FD) Transmit
+  for each frame of another node, Confirm for each of the FMU's frames that has left the wire (on an
+  emulated bus with a bitrate: its last bit sent without error; otherwise: accepted by the bus before
+  the step), Bus Error for each error frame (as sender: a bit error, primary error flag, the id of its
+  oldest unconfirmed frame; as receiver: a form error, secondary flag), Status when the node's error
+  state changes (error active, error passive, bus off), and the Format Errors above. When there are any,
+  ``Rx_Clock`` ticks at the step with ``Rx_Data`` holding them (and the FMU may answer in that event:
+  its Transmit operations are sent at the same step).
+
+Counters (``stats``): frames sent and received, confirmations, bus errors, status changes, format errors,
+operations of each kind from the FMU.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import can
+
+from . import lsbus
+
+#: SocketCAN error-frame bits (linux/can/error.h, what python-can adapters and hil's emulated bus report).
+CAN_ERR_BUSERROR, CAN_ERR_PROT_TX = 0x080, 0x80
+
+
+class CanTerminalLink:
+    def __init__(self, node: Any, terminal: lsbus.CanTerminal, port: Any, device: str):
+        self.node, self.terminal, self.port, self.device = node, terminal, port, device
+        self.outbox: list[can.Message] = []
+        self._rx_extra: list[bytes] = []  # operations for the FMU besides the bus's (format errors)
+        self._unconfirmed: list[can.Message] = []
+        self.stats = dict.fromkeys(("sent", "received", "confirmed", "bus_errors", "status", "format_errors",
+                                    "send_errors", "configurations"), 0)
+
+    # -- FMU -> bus ---------------------------------------------------------------------------------------
+    def on_tx(self, t_ns: int) -> None:
+        """Tx_Clock ticked: read Tx_Data now (event mode) and carry its operations out."""
+        data = self.node.model.block([self.terminal.tx_data]).get()[0] or b""
+        try:
+            ops = lsbus.parse(data)
+        except lsbus.FormatError as exc:
+            ops = exc.ops  # type: ignore[attr-defined]
+            self.stats["format_errors"] += 1
+            self._rx_extra.append(lsbus.encode_format_error(exc.raw))
+            self.node.log(f"CAN terminal {self.terminal.name}: an operation from the FMU cannot be read ({exc}); "
+                          "it gets a Format Error", "warning")
+        for op in ops:
+            self._carry_out(op)
+
+    def _carry_out(self, op: lsbus.Op) -> None:
+        f = op.fields
+        if op.code == lsbus.CAN_TRANSMIT:
+            self.outbox.append(can.Message(arbitration_id=f["id"], is_extended_id=f["ide"], is_remote_frame=f["rtr"],
+                                           dlc=f["dlc"], data=f["data"], check=False))
+        elif op.code == lsbus.CANFD_TRANSMIT:
+            self.outbox.append(can.Message(arbitration_id=f["id"], is_extended_id=f["ide"], is_fd=True,
+                                           bitrate_switch=f["brs"], error_state_indicator=f["esi"], data=f["data"],
+                                           check=False))
+        elif op.code == lsbus.CONFIGURATION:
+            self.stats["configurations"] += 1
+            bitrate = getattr(self.port, "bitrate", None)
+            if f["parameter"] == lsbus.CAN_BAUDRATE and bitrate is not None and f["value"] != bitrate:
+                self.node.log(f"CAN terminal {self.terminal.name}: the FMU configures {f['value']} bit/s, device "
+                              f"{self.device!r} runs at {bitrate} bit/s (the device's rate applies)", "warning")
+            if f["parameter"] == lsbus.ARBITRATION_LOST_BEHAVIOR and f["value"] == lsbus.DISCARD_AND_NOTIFY:
+                self.node.log(f"CAN terminal {self.terminal.name}: arbitration lost behaviour DISCARD_AND_NOTIFY "
+                              "is not modelled: frames that lose arbitration are buffered and retransmitted", "warning")
+        else:  # (an FMU sends no Confirm, Bus Error, Status...: the bus simulation does)
+            self.node.log(f"CAN terminal {self.terminal.name}: ignored a {lsbus.NAMES.get(op.code, hex(op.code))} "
+                          "operation from the FMU (only the bus simulation sends it)", "warning")
+
+    def send(self, t_ns: int) -> None:
+        """The frames the FMU transmitted since the last step, onto the device at ``t_ns``."""
+        out, self.outbox = self.outbox, []
+        for msg in out:
+            if self.port.send(msg, t_ns):
+                self.stats["sent"] += 1
+                self._unconfirmed.append(msg)
+            else:
+                self.stats["send_errors"] += 1
+
+    # -- bus -> FMU ---------------------------------------------------------------------------------------
+    def incoming(self, t_ns: int) -> bytes:
+        """The operations for the FMU at this step (empty: no Rx tick)."""
+        # (the CAN driver's reading of a controller's state from an error frame; imported here, where a
+        # terminal is on a CAN device, as the CAN driver imports this one's model for its FMU plants)
+        from hil.drivers.can.errors import BUS_OFF, ERROR_ACTIVE, ERROR_PASSIVE, reported_state
+
+        status = {ERROR_ACTIVE: lsbus.ERROR_ACTIVE, ERROR_PASSIVE: lsbus.ERROR_PASSIVE, BUS_OFF: lsbus.BUS_OFF}
+        ops: list[bytes] = []
+        for done_ns, msg in self.port.confirmations(t_ns):
+            ops.append(lsbus.encode_confirm(msg.arbitration_id))
+            self.stats["confirmed"] += 1
+            key = (msg.arbitration_id, bytes(msg.data))
+            for k, m in enumerate(self._unconfirmed):
+                if (m.arbitration_id, bytes(m.data)) == key:
+                    del self._unconfirmed[k]
+                    break
+        for msg in self.port.receive():
+            if msg.is_error_frame:
+                state = reported_state(msg)
+                if state is not None and state[0] in status:
+                    ops.append(lsbus.encode_status(status[state[0]]))
+                    self.stats["status"] += 1
+                if msg.arbitration_id & CAN_ERR_BUSERROR:
+                    sender = bool(len(msg.data) > 2 and msg.data[2] & CAN_ERR_PROT_TX)
+                    cid = self._unconfirmed[0].arbitration_id if sender and self._unconfirmed else 0
+                    ops.append(lsbus.encode_bus_error(cid, lsbus.BIT_ERROR if sender else lsbus.FORM_ERROR,
+                                                      lsbus.PRIMARY_ERROR_FLAG if sender else lsbus.SECONDARY_ERROR_FLAG,
+                                                      sender))
+                    self.stats["bus_errors"] += 1
+                continue
+            self.stats["received"] += 1
+            if msg.is_fd:
+                ops.append(lsbus.encode_fd_transmit(msg.arbitration_id, bytes(msg.data), ide=msg.is_extended_id,
+                                                    brs=msg.bitrate_switch, esi=msg.error_state_indicator))
+            else:
+                ops.append(lsbus.encode_transmit(msg.arbitration_id, bytes(msg.data), ide=msg.is_extended_id,
+                                                 rtr=msg.is_remote_frame, dlc=msg.dlc))
+        if self._rx_extra:
+            ops += self._rx_extra
+            self._rx_extra = []
+        return b"".join(ops)

@@ -1,0 +1,478 @@
+/* can_ecu_fmi3.c -- a virtual ECU as an FMI-LS-BUS 1.0 CAN Network FMU (co-simulation, event mode), for hil.
+ *
+ * Terminal "CanChannel": Rx_Data / Tx_Data (Binary, the bus operations), Rx_Clock / Tx_Clock. What it does:
+ * see modelDescription.xml. What it refuses (fmi3Error, the reason in the log): an instance without event
+ * mode; setting Rx_Data unless Rx_Clock ticks in this event; reading Tx_Data unless Tx_Clock was read
+ * active in this event; leaving event mode (fmi3EnterStepMode) with Tx operations not read; an operation
+ * in Rx_Data it cannot read.
+ * The operations are written and read field by field, little-endian, as FMI-LS-BUS 1.0 lays them out.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi3Functions.h"
+
+#define BUF 2048
+enum { OP_FORMAT_ERROR = 0x1, OP_TRANSMIT = 0x10, OP_CONFIRM = 0x20, OP_ARB_LOST = 0x30, OP_BUS_ERROR = 0x31,
+       OP_CONFIG = 0x40, OP_STATUS = 0x41 };
+enum { VR_RX_DATA = 1, VR_TX_DATA = 2, VR_RX_CLOCK = 3, VR_TX_CLOCK = 4 };
+typedef enum { M_INSTANTIATED, M_INIT, M_EVENT, M_STEP, M_TERMINATED } Mode;
+
+typedef struct {
+    double time, period, malformed_at;
+    int heartbeat_id, request_id, response_id, baudrate;
+    int sent, received, answered, confirmed, bus_errors, format_errors, status, last_request;
+    long beats;                 /* heartbeats sent */
+    int malformed_done;
+    unsigned char rx[BUF], tx[BUF];
+    size_t rx_len, tx_len;
+    int rx_active, tx_active, tx_readable, tx_read;
+    Mode mode;
+    int logging;
+    fmi3InstanceEnvironment env;
+    fmi3LogMessageCallback log;
+} Instance;
+
+static void say(Instance *c, fmi3Status st, const char *fmt, ...) {
+    char buf[400];
+    va_list ap;
+    if (!c || !c->log || (st == fmi3OK && !c->logging)) return;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    c->log(c->env, st, st == fmi3OK ? "logEvents" : "logStatusError", buf);
+}
+#define FAIL(...) do { say(c, fmi3Error, __VA_ARGS__); return fmi3Error; } while (0)
+
+static void put_u32(unsigned char *p, unsigned v) { p[0] = v; p[1] = v >> 8; p[2] = v >> 16; p[3] = v >> 24; }
+static void put_u16(unsigned char *p, unsigned v) { p[0] = v; p[1] = v >> 8; }
+static unsigned get_u32(const unsigned char *p) { return p[0] | p[1] << 8 | p[2] << 16 | (unsigned)p[3] << 24; }
+static unsigned get_u16(const unsigned char *p) { return p[0] | p[1] << 8; }
+
+/* Append one operation (header + body) to the Tx buffer; a buffer already read starts over. */
+static int tx_op(Instance *c, unsigned code, const unsigned char *body, size_t n) {
+    if (c->tx_read) { c->tx_len = 0; c->tx_read = 0; }
+    if (c->tx_len + 8 + n > BUF) { say(c, fmi3Warning, "Tx buffer full: operation 0x%X dropped", code); return 0; }
+    put_u32(c->tx + c->tx_len, code);
+    put_u32(c->tx + c->tx_len + 4, (unsigned)(8 + n));
+    memcpy(c->tx + c->tx_len + 8, body, n);
+    c->tx_len += 8 + n;
+    c->tx_active = 1;
+    return 1;
+}
+
+static void transmit(Instance *c, unsigned id, const unsigned char *data, unsigned n) {
+    unsigned char body[8 + 64];
+    put_u32(body, id);
+    body[4] = 0;  /* ide: standard */
+    body[5] = 0;  /* rtr */
+    put_u16(body + 6, n);
+    memcpy(body + 8, data, n);
+    if (tx_op(c, OP_TRANSMIT, body, 8 + n)) c->sent++;
+}
+
+static void configure(Instance *c) {
+    unsigned char body[5];
+    body[0] = 1;  /* CAN baud rate */
+    put_u32(body + 1, (unsigned)c->baudrate);
+    tx_op(c, OP_CONFIG, body, 5);
+    body[0] = 4;  /* arbitration lost behaviour: buffer and retransmit */
+    body[1] = 1;
+    tx_op(c, OP_CONFIG, body, 2);
+}
+
+/* The operations the bus simulation sent (Rx_Data of this event). */
+static fmi3Status read_rx(Instance *c) {
+    size_t at = 0;
+    while (at < c->rx_len) {
+        unsigned code, len;
+        const unsigned char *op = c->rx + at, *b = op + 8;
+        if (c->rx_len - at < 8) FAIL("Rx_Data: %zu byte(s) at offset %zu, short of an operation header", c->rx_len - at, at);
+        code = get_u32(op);
+        len = get_u32(op + 4);
+        if (len < 8 || at + len > c->rx_len) FAIL("Rx_Data: operation 0x%X at offset %zu has length %u", code, at, len);
+        switch (code) {
+        case OP_TRANSMIT: {
+            unsigned id = get_u32(b), n = get_u16(b + 6);
+            if (len != 16 + n || n > 8) FAIL("Rx_Data: CAN Transmit of length %u with dataLength %u", len, n);
+            c->received++;
+            if ((int)id == c->request_id) {
+                unsigned char out[8];
+                unsigned k;
+                for (k = 0; k < n; k++) out[k] = (unsigned char)(b[8 + k] + 1);
+                c->last_request = n ? b[8] : 0;
+                transmit(c, (unsigned)c->response_id, out, n);
+                c->answered++;
+                say(c, fmi3OK, "t = %g: request 0x%X answered", c->time, id);
+            }
+            break;
+        }
+        case OP_CONFIRM: c->confirmed++; break;
+        case OP_BUS_ERROR: c->bus_errors++; break;
+        case OP_FORMAT_ERROR: c->format_errors++; say(c, fmi3OK, "t = %g: the bus simulation could not read an operation", c->time); break;
+        case OP_STATUS: c->status = b[0]; break;
+        case OP_ARB_LOST: case OP_CONFIG: break;
+        default: FAIL("Rx_Data: unknown operation 0x%X", code);
+        }
+        at += len;
+    }
+    c->rx_len = 0;
+    return fmi3OK;
+}
+
+const char *fmi3GetVersion(void) { return fmi3Version; }
+
+fmi3Status fmi3SetDebugLogging(fmi3Instance i, fmi3Boolean on, size_t n, const fmi3String cats[]) {
+    (void)n; (void)cats;
+    ((Instance *)i)->logging = on;
+    return fmi3OK;
+}
+
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3String res, fmi3Boolean visible,
+                                         fmi3Boolean loggingOn, fmi3Boolean eventModeUsed,
+                                         fmi3Boolean earlyReturnAllowed, const fmi3ValueReference required[],
+                                         size_t nRequired, fmi3InstanceEnvironment env, fmi3LogMessageCallback log,
+                                         fmi3IntermediateUpdateCallback intermediateUpdate) {
+    Instance *c;
+    (void)name; (void)token; (void)res; (void)visible; (void)earlyReturnAllowed; (void)required; (void)nRequired;
+    (void)intermediateUpdate;
+    if (!eventModeUsed) {
+        if (log) log(env, fmi3Error, "logStatusError", "a Network FMU needs event mode (eventModeUsed = true)");
+        return NULL;
+    }
+    c = calloc(1, sizeof(Instance));
+    if (!c) return NULL;
+    c->env = env; c->log = log; c->logging = loggingOn;
+    c->period = 0.01; c->malformed_at = -1;
+    c->heartbeat_id = 0x300; c->request_id = 0x310; c->response_id = 0x311; c->baudrate = 500000;
+    c->status = 1; c->last_request = -1;
+    c->mode = M_INSTANTIATED;
+    return c;
+}
+
+void fmi3FreeInstance(fmi3Instance i) { free(i); }
+
+fmi3Status fmi3EnterInitializationMode(fmi3Instance i, fmi3Boolean tolDefined, fmi3Float64 tol, fmi3Float64 start,
+                                       fmi3Boolean stopDefined, fmi3Float64 stop) {
+    Instance *c = (Instance *)i;
+    (void)tolDefined; (void)tol; (void)stopDefined; (void)stop;
+    c->time = start;
+    c->mode = M_INIT;
+    return fmi3OK;
+}
+
+fmi3Status fmi3ExitInitializationMode(fmi3Instance i) {
+    Instance *c = (Instance *)i;
+    if (c->mode != M_INIT) FAIL("fmi3ExitInitializationMode: not in initialization mode");
+    configure(c);  /* the bus configuration goes out in the first event */
+    c->mode = M_EVENT;
+    return fmi3OK;
+}
+
+fmi3Status fmi3EnterEventMode(fmi3Instance i) {
+    Instance *c = (Instance *)i;
+    if (c->mode != M_STEP) FAIL("fmi3EnterEventMode: not in step mode");
+    c->mode = M_EVENT;
+    return fmi3OK;
+}
+
+fmi3Status fmi3EnterStepMode(fmi3Instance i) {
+    Instance *c = (Instance *)i;
+    if (c->mode != M_EVENT) FAIL("fmi3EnterStepMode: not in event mode");
+    if (c->tx_active) FAIL("fmi3EnterStepMode: Tx_Clock ticked at t = %g s but was not read (fmi3GetClock)", c->time);
+    if (c->tx_readable && !c->tx_read) FAIL("fmi3EnterStepMode: Tx_Clock ticked at t = %g s but Tx_Data was not read", c->time);
+    if (c->rx_active) FAIL("fmi3EnterStepMode: Rx_Clock ticked but fmi3UpdateDiscreteStates was not called");
+    c->tx_readable = 0;
+    c->mode = M_STEP;
+    return fmi3OK;
+}
+
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance i, fmi3Boolean *needUpdate, fmi3Boolean *terminate,
+                                    fmi3Boolean *nominalsChanged, fmi3Boolean *valuesChanged,
+                                    fmi3Boolean *nextTimeDefined, fmi3Float64 *nextTime) {
+    Instance *c = (Instance *)i;
+    if (c->mode != M_EVENT) FAIL("fmi3UpdateDiscreteStates: not in event mode");
+    if (c->rx_active) {
+        c->rx_active = 0;
+        if (read_rx(c) != fmi3OK) return fmi3Error;
+    }
+    *needUpdate = *terminate = *nominalsChanged = *valuesChanged = *nextTimeDefined = fmi3False;
+    *nextTime = 0;
+    return fmi3OK;
+}
+
+fmi3Status fmi3Terminate(fmi3Instance i) { ((Instance *)i)->mode = M_TERMINATED; return fmi3OK; }
+
+fmi3Status fmi3DoStep(fmi3Instance i, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noSetPrior,
+                      fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminate, fmi3Boolean *earlyReturn,
+                      fmi3Float64 *lastSuccessfulTime) {
+    Instance *c = (Instance *)i;
+    double t_end = t + h;
+    (void)noSetPrior;
+    if (c->mode != M_STEP) FAIL("fmi3DoStep outside step mode");
+    if (c->period > 0)
+        while ((c->beats + 1) * c->period <= t_end + 1e-9) {
+            unsigned char d[8] = {0};
+            c->beats++;
+            d[0] = c->beats & 0xFF; d[1] = (c->beats >> 8) & 0xFF;
+            transmit(c, (unsigned)c->heartbeat_id, d, 8);
+        }
+    if (c->malformed_at >= 0 && !c->malformed_done && c->malformed_at <= t_end + 1e-9) {
+        unsigned char body[8 + 9] = {0};  /* a CAN Transmit of 9 bytes: no classic CAN frame */
+        put_u32(body, 0x123);
+        put_u16(body + 6, 9);
+        tx_op(c, OP_TRANSMIT, body, sizeof body);
+        c->malformed_done = 1;
+    }
+    c->time = t_end;
+    *eventHandlingNeeded = c->tx_active ? fmi3True : fmi3False;
+    *terminate = *earlyReturn = fmi3False;
+    *lastSuccessfulTime = t_end;
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetClock(fmi3Instance i, const fmi3ValueReference vr[], size_t n, const fmi3Clock v[]) {
+    Instance *c = (Instance *)i;
+    size_t k;
+    if (c->mode != M_EVENT) FAIL("fmi3SetClock outside event mode");
+    for (k = 0; k < n; k++) {
+        if (vr[k] != VR_RX_CLOCK) FAIL("fmi3SetClock: %u is no input clock", vr[k]);
+        c->rx_active = v[k] ? 1 : 0;
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetClock(fmi3Instance i, const fmi3ValueReference vr[], size_t n, fmi3Clock v[]) {
+    Instance *c = (Instance *)i;
+    size_t k;
+    if (c->mode != M_EVENT) FAIL("fmi3GetClock outside event mode");
+    for (k = 0; k < n; k++) {
+        if (vr[k] == VR_TX_CLOCK) {
+            v[k] = c->tx_active;
+            if (c->tx_active) { c->tx_readable = 1; c->tx_read = 0; }
+            c->tx_active = 0;  /* active once per tick */
+        } else if (vr[k] == VR_RX_CLOCK) v[k] = c->rx_active;
+        else FAIL("fmi3GetClock: %u is no clock", vr[k]);
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetBinary(fmi3Instance i, const fmi3ValueReference vr[], size_t n, size_t sizes[], fmi3Binary v[],
+                         size_t nv) {
+    Instance *c = (Instance *)i;
+    size_t k;
+    if (nv != n) FAIL("fmi3GetBinary: nValues %zu for %zu variables", nv, n);
+    for (k = 0; k < n; k++) {
+        if (vr[k] == VR_TX_DATA) {
+            if (c->mode != M_EVENT || !c->tx_readable)
+                FAIL("fmi3GetBinary: Tx_Data is clocked by Tx_Clock: read it in the event where Tx_Clock is active");
+            v[k] = c->tx; sizes[k] = c->tx_len;
+            c->tx_read = 1;
+        } else if (vr[k] == VR_RX_DATA) { v[k] = c->rx; sizes[k] = c->rx_len; }
+        else FAIL("fmi3GetBinary: no Binary variable %u", vr[k]);
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetBinary(fmi3Instance i, const fmi3ValueReference vr[], size_t n, const size_t sizes[],
+                         const fmi3Binary v[], size_t nv) {
+    Instance *c = (Instance *)i;
+    size_t k;
+    if (nv != n) FAIL("fmi3SetBinary: nValues %zu for %zu variables", nv, n);
+    for (k = 0; k < n; k++) {
+        if (vr[k] != VR_RX_DATA) FAIL("fmi3SetBinary: %u is not settable", vr[k]);
+        if (c->mode == M_INSTANTIATED || c->mode == M_INIT) { if (sizes[k] == 0) continue; }
+        if (c->mode != M_EVENT || !c->rx_active)
+            FAIL("fmi3SetBinary: Rx_Data is clocked by Rx_Clock: set it only when Rx_Clock ticks (t = %g s)", c->time);
+        if (c->rx_len + sizes[k] > BUF) FAIL("fmi3SetBinary: Rx_Data of %zu bytes overflows the buffer", sizes[k]);
+        memcpy(c->rx + c->rx_len, v[k], sizes[k]);
+        c->rx_len += sizes[k];
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetFloat64(fmi3Instance i, const fmi3ValueReference vr[], size_t n, fmi3Float64 v[], size_t nv) {
+    Instance *c = (Instance *)i;
+    size_t k;
+    if (nv != n) FAIL("fmi3GetFloat64: nValues %zu for %zu variables", nv, n);
+    for (k = 0; k < n; k++) {
+        if (vr[k] == 0) v[k] = c->time;
+        else if (vr[k] == 11) v[k] = c->period;
+        else if (vr[k] == 14) v[k] = c->malformed_at;
+        else FAIL("fmi3GetFloat64: no Float64 variable %u", vr[k]);
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetFloat64(fmi3Instance i, const fmi3ValueReference vr[], size_t n, const fmi3Float64 v[], size_t nv) {
+    Instance *c = (Instance *)i;
+    size_t k;
+    if (nv != n) FAIL("fmi3SetFloat64: nValues %zu for %zu variables", nv, n);
+    if (c->mode != M_INSTANTIATED && c->mode != M_INIT) FAIL("fmi3SetFloat64: the parameters are fixed");
+    for (k = 0; k < n; k++) {
+        if (vr[k] == 11) c->period = v[k];
+        else if (vr[k] == 14) c->malformed_at = v[k];
+        else FAIL("fmi3SetFloat64: %u is not settable", vr[k]);
+    }
+    return fmi3OK;
+}
+
+static int *int_var(Instance *c, fmi3ValueReference vr) {
+    switch (vr) {
+    case 10: return &c->heartbeat_id; case 12: return &c->request_id; case 13: return &c->response_id;
+    case 15: return &c->baudrate; case 20: return &c->sent; case 21: return &c->received;
+    case 22: return &c->answered; case 23: return &c->confirmed; case 24: return &c->bus_errors;
+    case 25: return &c->format_errors; case 26: return &c->status; case 27: return &c->last_request;
+    default: return NULL;
+    }
+}
+
+fmi3Status fmi3GetInt32(fmi3Instance i, const fmi3ValueReference vr[], size_t n, fmi3Int32 v[], size_t nv) {
+    Instance *c = (Instance *)i;
+    size_t k;
+    if (nv != n) FAIL("fmi3GetInt32: nValues %zu for %zu variables", nv, n);
+    for (k = 0; k < n; k++) {
+        int *p = int_var(c, vr[k]);
+        if (!p) FAIL("fmi3GetInt32: no Int32 variable %u", vr[k]);
+        v[k] = *p;
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetInt32(fmi3Instance i, const fmi3ValueReference vr[], size_t n, const fmi3Int32 v[], size_t nv) {
+    Instance *c = (Instance *)i;
+    size_t k;
+    if (nv != n) FAIL("fmi3SetInt32: nValues %zu for %zu variables", nv, n);
+    if (c->mode != M_INSTANTIATED && c->mode != M_INIT) FAIL("fmi3SetInt32: the parameters are fixed");
+    for (k = 0; k < n; k++) {
+        if (vr[k] != 10 && vr[k] != 12 && vr[k] != 13 && vr[k] != 15) FAIL("fmi3SetInt32: %u is not settable", vr[k]);
+        *int_var(c, vr[k]) = v[k];
+    }
+    return fmi3OK;
+}
+
+/* -- what this FMU does not offer (its model description declares none of it) ------------------------------------- */
+#define NONE(fn) do { Instance *c = (Instance *)i; FAIL("%s is not supported by this FMU", fn); } while (0)
+#define GET_SET_NONE(T, CT)                                                                                         \
+    fmi3Status fmi3Get##T(fmi3Instance i, const fmi3ValueReference vr[], size_t n, CT v[], size_t nv) {             \
+        (void)vr; (void)n; (void)v; (void)nv; NONE("fmi3Get" #T);                                                   \
+    }                                                                                                               \
+    fmi3Status fmi3Set##T(fmi3Instance i, const fmi3ValueReference vr[], size_t n, const CT v[], size_t nv) {       \
+        (void)vr; (void)n; (void)v; (void)nv; NONE("fmi3Set" #T);                                                   \
+    }
+GET_SET_NONE(Float32, fmi3Float32)
+GET_SET_NONE(Int8, fmi3Int8)
+GET_SET_NONE(UInt8, fmi3UInt8)
+GET_SET_NONE(Int16, fmi3Int16)
+GET_SET_NONE(UInt16, fmi3UInt16)
+GET_SET_NONE(UInt32, fmi3UInt32)
+GET_SET_NONE(Int64, fmi3Int64)
+GET_SET_NONE(UInt64, fmi3UInt64)
+GET_SET_NONE(Boolean, fmi3Boolean)
+GET_SET_NONE(String, fmi3String)
+
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance i, fmi3ValueReference vr, size_t *n) {
+    (void)vr; (void)n; NONE("fmi3GetNumberOfVariableDependencies");
+}
+fmi3Status fmi3GetVariableDependencies(fmi3Instance i, fmi3ValueReference dependent, size_t e1[],
+                                       fmi3ValueReference independents[], size_t e2[], fmi3DependencyKind k[],
+                                       size_t n) {
+    (void)dependent; (void)e1; (void)independents; (void)e2; (void)k; (void)n; NONE("fmi3GetVariableDependencies");
+}
+fmi3Status fmi3GetFMUState(fmi3Instance i, fmi3FMUState *s) { (void)s; NONE("fmi3GetFMUState"); }
+fmi3Status fmi3SetFMUState(fmi3Instance i, fmi3FMUState s) { (void)s; NONE("fmi3SetFMUState"); }
+fmi3Status fmi3FreeFMUState(fmi3Instance i, fmi3FMUState *s) { (void)s; NONE("fmi3FreeFMUState"); }
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance i, fmi3FMUState s, size_t *n) { (void)s; (void)n; NONE("fmi3SerializedFMUStateSize"); }
+fmi3Status fmi3SerializeFMUState(fmi3Instance i, fmi3FMUState s, fmi3Byte b[], size_t n) {
+    (void)s; (void)b; (void)n; NONE("fmi3SerializeFMUState");
+}
+fmi3Status fmi3DeserializeFMUState(fmi3Instance i, const fmi3Byte b[], size_t n, fmi3FMUState *s) {
+    (void)s; (void)b; (void)n; NONE("fmi3DeserializeFMUState");
+}
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance i, const fmi3ValueReference u[], size_t nu,
+                                        const fmi3ValueReference k[], size_t nk, const fmi3Float64 seed[],
+                                        size_t ns, fmi3Float64 sens[], size_t nsens) {
+    (void)u; (void)nu; (void)k; (void)nk; (void)seed; (void)ns; (void)sens; (void)nsens; NONE("fmi3GetDirectionalDerivative");
+}
+fmi3Status fmi3GetAdjointDerivative(fmi3Instance i, const fmi3ValueReference u[], size_t nu,
+                                    const fmi3ValueReference k[], size_t nk, const fmi3Float64 seed[], size_t ns,
+                                    fmi3Float64 sens[], size_t nsens) {
+    (void)u; (void)nu; (void)k; (void)nk; (void)seed; (void)ns; (void)sens; (void)nsens; NONE("fmi3GetAdjointDerivative");
+}
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance i) { NONE("fmi3EnterConfigurationMode"); }
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance i) { NONE("fmi3ExitConfigurationMode"); }
+fmi3Status fmi3GetIntervalFraction(fmi3Instance i, const fmi3ValueReference vr[], size_t n, fmi3UInt64 ct[],
+                                   fmi3UInt64 r[], fmi3IntervalQualifier q[]) {
+    (void)vr; (void)n; (void)ct; (void)r; (void)q; NONE("fmi3GetIntervalFraction");
+}
+fmi3Status fmi3GetShiftFraction(fmi3Instance i, const fmi3ValueReference vr[], size_t n, fmi3UInt64 ct[],
+                                fmi3UInt64 r[]) {
+    (void)vr; (void)n; (void)ct; (void)r; NONE("fmi3GetShiftFraction");
+}
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance i, const fmi3ValueReference vr[], size_t n, const fmi3Float64 v[]) {
+    (void)vr; (void)n; (void)v; NONE("fmi3SetIntervalDecimal");
+}
+fmi3Status fmi3SetIntervalFraction(fmi3Instance i, const fmi3ValueReference vr[], size_t n, const fmi3UInt64 ct[],
+                                   const fmi3UInt64 r[]) {
+    (void)vr; (void)n; (void)ct; (void)r; NONE("fmi3SetIntervalFraction");
+}
+fmi3Status fmi3SetShiftDecimal(fmi3Instance i, const fmi3ValueReference vr[], size_t n, const fmi3Float64 v[]) {
+    (void)vr; (void)n; (void)v; NONE("fmi3SetShiftDecimal");
+}
+fmi3Status fmi3SetShiftFraction(fmi3Instance i, const fmi3ValueReference vr[], size_t n, const fmi3UInt64 ct[],
+                                const fmi3UInt64 r[]) {
+    (void)vr; (void)n; (void)ct; (void)r; NONE("fmi3SetShiftFraction");
+}
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance i) { NONE("fmi3EvaluateDiscreteStates"); }
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance i) { NONE("fmi3EnterContinuousTimeMode"); }
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance i, fmi3Boolean noSetPrior, fmi3Boolean *ev, fmi3Boolean *term) {
+    (void)noSetPrior; (void)ev; (void)term; NONE("fmi3CompletedIntegratorStep");
+}
+fmi3Status fmi3SetTime(fmi3Instance i, fmi3Float64 t) { (void)t; NONE("fmi3SetTime"); }
+fmi3Status fmi3SetContinuousStates(fmi3Instance i, const fmi3Float64 x[], size_t n) { (void)x; (void)n; NONE("fmi3SetContinuousStates"); }
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance i, fmi3Float64 d[], size_t n) {
+    (void)d; (void)n; NONE("fmi3GetContinuousStateDerivatives");
+}
+fmi3Status fmi3GetEventIndicators(fmi3Instance i, fmi3Float64 z[], size_t n) { (void)z; (void)n; NONE("fmi3GetEventIndicators"); }
+fmi3Status fmi3GetContinuousStates(fmi3Instance i, fmi3Float64 x[], size_t n) { (void)x; (void)n; NONE("fmi3GetContinuousStates"); }
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance i, fmi3Float64 x[], size_t n) {
+    (void)x; (void)n; NONE("fmi3GetNominalsOfContinuousStates");
+}
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance i, size_t *n) { (void)n; NONE("fmi3GetNumberOfEventIndicators"); }
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance i, size_t *n) { (void)n; NONE("fmi3GetNumberOfContinuousStates"); }
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance i, const fmi3ValueReference vr[], size_t n, const fmi3Int32 o[],
+                                    fmi3Float64 v[], size_t nv) {
+    (void)vr; (void)n; (void)o; (void)v; (void)nv; NONE("fmi3GetOutputDerivatives");
+}
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance i, const fmi3ValueReference vr[], size_t n, fmi3Float64 v[],
+                                  fmi3IntervalQualifier q[]) {
+    (void)vr; (void)n; (void)v; (void)q; NONE("fmi3GetIntervalDecimal");
+}
+fmi3Status fmi3GetShiftDecimal(fmi3Instance i, const fmi3ValueReference vr[], size_t n, fmi3Float64 v[]) {
+    (void)vr; (void)n; (void)v; NONE("fmi3GetShiftDecimal");
+}
+fmi3Status fmi3ActivateModelPartition(fmi3Instance i, fmi3ValueReference clock, fmi3Float64 t) {
+    (void)clock; (void)t; NONE("fmi3ActivateModelPartition");
+}
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String name, fmi3String token, fmi3String res,
+                                               fmi3Boolean visible, fmi3Boolean loggingOn,
+                                               fmi3InstanceEnvironment env, fmi3LogMessageCallback log,
+                                               fmi3ClockUpdateCallback clockUpdate,
+                                               fmi3LockPreemptionCallback lockPreemption,
+                                               fmi3UnlockPreemptionCallback unlockPreemption) {
+    (void)name; (void)token; (void)res; (void)visible; (void)loggingOn; (void)clockUpdate; (void)lockPreemption;
+    (void)unlockPreemption;
+    if (log) log(env, fmi3Error, "logStatusError", "scheduled execution is not offered");
+    return NULL;
+}
+fmi3Instance fmi3InstantiateModelExchange(fmi3String name, fmi3String token, fmi3String res, fmi3Boolean visible,
+                                          fmi3Boolean loggingOn, fmi3InstanceEnvironment env,
+                                          fmi3LogMessageCallback log) {
+    (void)name; (void)token; (void)res; (void)visible; (void)loggingOn;
+    if (log) log(env, fmi3Error, "logStatusError", "model exchange is not offered");
+    return NULL;
+}
+fmi3Status fmi3Reset(fmi3Instance i) { NONE("fmi3Reset"); }
