@@ -1,5 +1,5 @@
 """The ``hil`` command: run, sweep, validate, list, schema, replay, recover, report, calibrate, bus echo|hz, router,
-node run, fmu info.
+node run, fmu info, import ssp.
 
 Exit codes: 0 passed, 1 a check failed, 2 invalid input, 3 a run-time fault.
 """
@@ -466,6 +466,26 @@ def cmd_fmu(args) -> int:
     return info(args.path, console=out)
 
 
+def cmd_import(args) -> int:
+    """``hil import ssp SYSTEM.ssp -o scenario.yaml``: exit 0, or 2 with ``file:line: what`` for what hil
+    cannot express (``hil.drivers.fmu.ssp``)."""
+    import zipfile
+
+    from hil.drivers.fmu.ssp import SspError, import_ssp
+
+    try:
+        doc = import_ssp(args.path, args.out, period=args.period)
+    except SspError as exc:
+        print_error("error", str(exc))
+        return 2
+    except (OSError, zipfile.BadZipFile) as exc:
+        print_error("error", f"{args.path}: {exc}")
+        return 2
+    out.print(plain(f"{args.out}: {len(doc['rig']['nodes'])} fmu node(s), {len(doc['wiring'])} wire(s), "
+                    f"duration {doc['duration']}"))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="hil", description="Hardware-in-the-loop scenarios on a Zenoh bus.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -576,6 +596,13 @@ def build_parser() -> argparse.ArgumentParser:
     n.add_argument("--connect", action="append", default=[], help="Zenoh endpoint of the run")
     n.add_argument("--secret", help="the run's secret file (default: bus.secret beside the plan)")
     n.set_defaults(fn=cmd_node)
+
+    im = sub.add_parser("import", help="a system from another tool as a scenario: ssp (SSP 1.0, FMUs)")
+    im.add_argument("format", choices=["ssp"])
+    im.add_argument("path", help="the .ssp file")
+    im.add_argument("-o", "--out", required=True, help="the scenario YAML to write (its FMUs go beside it)")
+    im.add_argument("--period", default="1ms", help="every node's period (default 1ms)")
+    im.set_defaults(fn=cmd_import)
 
     f = sub.add_parser("fmu", help="FMU tools")
     f.add_argument("action", choices=["info"])
