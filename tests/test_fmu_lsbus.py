@@ -11,6 +11,7 @@ import subprocess
 import sys
 import textwrap
 
+import msgspec
 import pytest
 from rich.console import Console
 
@@ -120,7 +121,7 @@ def test_two_network_fmus_and_the_motor_ecu_share_one_arbitrated_bus(tmp_path):
     ecu, tester = _last(res, "ecu"), _last(res, "tester")
     assert tester["sent"] == 5 and ecu["answered"] == 4  # the request at 100 ms reaches the ECU after the run
     assert ecu["sent"] == 10 + 4 and ecu["last_request"] == 4
-    assert ecu["received"] == 100 + 4 - 1  # the motor's feedback every ms (but the last) and 4 requests
+    assert ecu["received"] == 100 + 4  # the motor's feedback every ms (delivered by the next step) and 4 requests
     assert ecu["bus_errors"] == ecu["format_errors"] == 0 and ecu["status"] == 1
     # Confirm: every frame of the ECU but the last (sent at the run's last step, still on the wire)
     assert ecu["confirmed"] == ecu["sent"] - 1 and tester["confirmed"] == tester["sent"] - 1
@@ -209,4 +210,27 @@ def test_an_outside_python_can_process_gets_answers_in_real_time(tmp_path):
 
     res, answers = real_time_run(attempt, lambda r: r[0].exit_code == 0 and len(r[1]) >= 10)
     assert res.exit_code == 0, res.error
-    assert len(answers) >= 10 and answers[0] == "0208"  # [1, 7] + 1
+    # request [k, 7] -> answer [k + 1, 8], in order (requests sent before the run had started are not answered)
+    firsts = [int(a[:2], 16) for a in answers]
+    assert len(answers) >= 10 and all(a[2:] == "08" for a in answers) and firsts == list(range(firsts[0], firsts[0] + len(firsts)))
+
+
+def test_a_network_fmu_talks_to_a_dbc_bridge(tmp_path):
+    """The FMU plays the motor ECU's side of the motor DBC for a ``can.bridge`` (ControllerECU): its
+    heartbeat is EncoderFeedback (0x181, 4 bytes: Count = its counter), decoded by the bridge; the
+    bridge's MotorCommand (0x101, every step) is its request, each answered (with a frame of an ID no DBC
+    knows, which the bridge counts as unknown)."""
+    ecu = {"fmu": ECU, "bus": {"CanChannel": "can0"},
+           "parameters": {"heartbeat_id": 0x181, "heartbeat_length": 4, "heartbeat_period": 0.005,
+                          "request_id": 0x101, "response_id": 0x7F0}}
+    bridge = {"name": "bridge", "type": "can.bridge", "period": "1ms",
+              "params": {"device": "can0", "dbc": "motor", "node": "ControllerECU", "stats_period": "10ms"}}
+    doc = _doc(ecu_params=ecu, nodes=(bridge,), motor=False, duration="0.05s")
+    res = _run(doc, tmp_path)
+    sig = RecordingSignals.from_file(res.recording)
+    t, count = sig.series("bridge/EncoderFeedback.Count")
+    assert list(count) == list(range(1, len(count) + 1)) and len(count) == 9  # every 5 ms; the 10th after the end
+    last = _last(res, "ecu")
+    assert last["received"] == last["answered"] == 50  # the bridge's MotorCommand at every step but the last
+    stats = [msgspec.json.decode(p)["fields"] for _, _, p in read_samples(res.recording, keep=lambda t: t == "bridge/stats")["bridge/stats"]]
+    assert stats[-1]["unknown_id"] > 0

@@ -689,34 +689,70 @@ class FmuModel:
             raise RuntimeError("fmi3InstantiateScheduledExecution returned NULL")
 
     # -- clocks and event mode (FMI 3.0; the algorithm is ``clocked.ClockDriver``'s) -------------------
+    def _clock_calls(self) -> Any:
+        """The C functions of event mode with their arguments preallocated (a step with an event makes
+        several of these calls: without fmpy's wrappers and per-call arrays they cost a foreign call each)."""
+        calls = getattr(self, "_clock_c", None)
+        if calls is None:
+            f = self._fmu._functions
+            flags = [c_bool() for _ in range(5)]
+            nxt = c_double()
+            calls = self._clock_c = {
+                "enter": partial(self._raw("fmi3EnterEventMode"), c_void_p(self._c)),
+                "step": partial(self._raw("fmi3EnterStepMode"), c_void_p(self._c)),
+                "update": partial(f["fmi3UpdateDiscreteStates"], self._c, *map(byref, flags), byref(nxt)),
+                "flags": flags, "next": nxt, "arrays": {}}
+        return calls
+
     def enter_event_mode(self) -> None:
-        self._check("fmi3EnterEventMode", self._fmu.enterEventMode)
+        st = self._clock_calls()["enter"]()
+        if st > 1:
+            self._fail("fmi3EnterEventMode", st)
 
     def enter_step_mode(self) -> None:
-        self._check("fmi3EnterStepMode", self._fmu.enterStepMode)
+        st = self._clock_calls()["step"]()
+        if st > 1:
+            self._fail("fmi3EnterStepMode", st)
 
     def update_discrete_states(self) -> None:
         """The event iteration (``fmi3UpdateDiscreteStates`` until it settles); may raise FmuTerminated."""
-        self._me_event_iteration()
+        calls = self._clock_calls()
+        needed, terminate, _, _, defined = calls["flags"]
+        needed.value = True
+        while needed.value:
+            st = calls["update"]()
+            if st > 1:
+                self._fail("fmi3UpdateDiscreteStates", st)
+            if terminate.value:
+                self._terminated(self.time)
+        self._next_event = calls["next"].value if defined.value else math.inf
+
+    def _vr_array(self, vrs: Sequence[int], kind: str) -> tuple:
+        """Cached (value references, values) arrays for a clock call over ``vrs``."""
+        from fmpy.fmi3 import fmi3Clock, fmi3ValueReference
+
+        arrays = self._clock_calls()["arrays"]
+        key = (kind, tuple(vrs))
+        got = arrays.get(key)
+        if got is None:
+            n = len(vrs)
+            got = arrays[key] = ((fmi3ValueReference * n)(*vrs), (fmi3Clock * n)(*([True] * n)), n)
+        return got
 
     def set_clocks(self, vrs: Sequence[int]) -> None:
         """Tick these input clocks (event mode)."""
-        from fmpy.fmi3 import fmi3Clock, fmi3ValueReference
-
-        st = self._fmu._functions["fmi3SetClock"](self._c, (fmi3ValueReference * len(vrs))(*vrs), len(vrs),
-                                                  (fmi3Clock * len(vrs))(*([True] * len(vrs))))
+        refs, values, n = self._vr_array(vrs, "set")
+        st = self._fmu._functions["fmi3SetClock"](self._c, refs, n, values)
         if st > 1:
             self._fail("fmi3SetClock(" + ", ".join(self._clock_names(vrs)) + ")", st)
 
     def get_clocks(self, vrs: Sequence[int]) -> list[bool]:
         """Which of these output clocks ticked (reading an output clock resets it)."""
-        from fmpy.fmi3 import fmi3Clock, fmi3ValueReference
-
-        out = (fmi3Clock * len(vrs))()
-        st = self._fmu._functions["fmi3GetClock"](self._c, (fmi3ValueReference * len(vrs))(*vrs), len(vrs), out)
+        refs, out, n = self._vr_array(vrs, "get")
+        st = self._fmu._functions["fmi3GetClock"](self._c, refs, n, out)
         if st > 1:
             self._fail("fmi3GetClock(" + ", ".join(self._clock_names(vrs)) + ")", st)
-        return [bool(x) for x in out]
+        return out[:]
 
     def get_intervals(self, vrs: Sequence[int]) -> list[tuple[float, int]]:
         """``(interval s, qualifier)`` of these clocks: 0 not yet known, 1 unchanged, 2 changed."""

@@ -352,7 +352,10 @@ class FmuNode(Node):
             self._publish(self._held)
             return
         try:
-            if t_ns > self._t_ns:
+            advanced = t_ns > self._t_ns
+            if advanced:
+                if self._links:  # the bus's operations tick Rx_Clock at t, in the event that ends the interval
+                    self._bus_in(t_ns)
                 # The interval since the previous step, with the inputs set then (zero-order hold).
                 self._advance(self._t_ns, t_ns)
             vals = self._out_block.get()
@@ -382,8 +385,11 @@ class FmuNode(Node):
                 ticked = [name for name, port in self._clock_in_ports if port.fresh]
                 if ticked:
                     self._driver.tick(t_ns, ticked)
-            for link in self._links:
-                self._bus_step(link, t_ns)
+            if self._links:
+                if not advanced:
+                    self._bus_in(t_ns, now=True)
+                for link in self._links:
+                    link.send(t_ns)
         except FmuTerminated as end:
             self._end(end)
             self._publish(self._held)  # (a no-op when the outputs were published already this step)
@@ -422,16 +428,21 @@ class FmuNode(Node):
         self.log(f"{self.fmu_file} requested the end of its simulation at t = {end.time:.9g} s; "
                  "its outputs hold their final values until the run ends")
 
-    def _bus_step(self, link: Any, t_ns: int) -> None:
-        """An LS-BUS terminal at this step: the FMU's frames onto the device, the bus's operations to the FMU
-        (an Rx tick, in whose event the FMU may transmit: those frames go out at this step too)."""
-        link.send(t_ns)
-        rx = link.incoming(t_ns)
-        if rx:
-            t = link.terminal
-            self._driver.pending[t.rx_data] = rx
-            self._driver.tick(t_ns, [t.rx_clock])
-            link.send(t_ns)
+    def _bus_in(self, t_ns: int, now: bool = False) -> None:
+        """The operations the bus has for each LS-BUS terminal at ``t_ns`` (frames delivered by then,
+        confirmations, errors, status): Rx_Data, and an Rx_Clock tick at ``t_ns`` -- in the event at the end
+        of the interval to ``t_ns`` (scheduled), or ``now`` (the first step). What the FMU transmits in that
+        event goes out at this step (``CanTerminalLink.send`` after the inputs)."""
+        driver = self._driver
+        for link in self._links:
+            rx = link.incoming(t_ns)
+            if rx:
+                t = link.terminal
+                driver.pending[t.rx_data] = rx
+                if now:
+                    driver.tick(t_ns, [t.rx_clock])
+                else:
+                    driver.schedule.setdefault(t.rx_clock, []).append(t_ns)
 
     def _publish_clocks(self) -> None:
         """An output clock's tick count on its port, at the first step after it ticked."""

@@ -31,6 +31,7 @@
     <Int32 name="request_id" valueReference="12" causality="parameter" variability="fixed" start="784" description="0x310"/>
     <Int32 name="response_id" valueReference="13" causality="parameter" variability="fixed" start="785" description="0x311"/>
     <Float64 name="malformed_at" valueReference="14" causality="parameter" variability="fixed" start="-1" unit="s" description="when to put a malformed operation in the Tx buffer (-1: never)"/>
+    <Int32 name="heartbeat_length" valueReference="16" causality="parameter" variability="fixed" start="8" min="1" max="8" description="bytes of the heartbeat frame"/>
     <Int32 name="baudrate" valueReference="15" causality="parameter" variability="fixed" start="500000" description="configured at start (bit/s)"/>
     <Int32 name="sent" valueReference="20" causality="output" variability="discrete" initial="exact" start="0" description="CAN Transmit operations put out"/>
     <Int32 name="received" valueReference="21" causality="output" variability="discrete" initial="exact" start="0" description="CAN Transmit operations received"/>

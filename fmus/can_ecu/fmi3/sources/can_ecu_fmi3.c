@@ -3,8 +3,8 @@
  * Terminal "CanChannel": Rx_Data / Tx_Data (Binary, the bus operations), Rx_Clock / Tx_Clock. What it does:
  * see modelDescription.xml. What it refuses (fmi3Error, the reason in the log): an instance without event
  * mode; setting Rx_Data unless Rx_Clock ticks in this event; reading Tx_Data unless Tx_Clock was read
- * active in this event; leaving event mode (fmi3EnterStepMode) with Tx operations not read; an operation
- * in Rx_Data it cannot read.
+ * active in this event; leaving event mode (fmi3EnterStepMode) with a Tx_Clock tick not read; an operation
+ * in Rx_Data it cannot read. (Tx_Data left unread is dropped: a terminal may be left unconnected.)
  * The operations are written and read field by field, little-endian, as FMI-LS-BUS 1.0 lays them out.
  */
 #include <math.h>
@@ -23,7 +23,7 @@ typedef enum { M_INSTANTIATED, M_INIT, M_EVENT, M_STEP, M_TERMINATED } Mode;
 
 typedef struct {
     double time, period, malformed_at;
-    int heartbeat_id, request_id, response_id, baudrate;
+    int heartbeat_id, request_id, response_id, baudrate, heartbeat_length;
     int sent, received, answered, confirmed, bus_errors, format_errors, status, last_request;
     long beats;                 /* heartbeats sent */
     int malformed_done;
@@ -148,6 +148,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3
     c->env = env; c->log = log; c->logging = loggingOn;
     c->period = 0.01; c->malformed_at = -1;
     c->heartbeat_id = 0x300; c->request_id = 0x310; c->response_id = 0x311; c->baudrate = 500000;
+    c->heartbeat_length = 8;
     c->status = 1; c->last_request = -1;
     c->mode = M_INSTANTIATED;
     return c;
@@ -183,7 +184,10 @@ fmi3Status fmi3EnterStepMode(fmi3Instance i) {
     Instance *c = (Instance *)i;
     if (c->mode != M_EVENT) FAIL("fmi3EnterStepMode: not in event mode");
     if (c->tx_active) FAIL("fmi3EnterStepMode: Tx_Clock ticked at t = %g s but was not read (fmi3GetClock)", c->time);
-    if (c->tx_readable && !c->tx_read) FAIL("fmi3EnterStepMode: Tx_Clock ticked at t = %g s but Tx_Data was not read", c->time);
+    if (c->tx_readable && !c->tx_read) {  /* an importer may leave a terminal unconnected: its operations are lost */
+        say(c, fmi3OK, "t = %g: Tx_Data was not read; %zu bytes of operations dropped", c->time, c->tx_len);
+        c->tx_read = 1;
+    }
     if (c->rx_active) FAIL("fmi3EnterStepMode: Rx_Clock ticked but fmi3UpdateDiscreteStates was not called");
     c->tx_readable = 0;
     c->mode = M_STEP;
@@ -218,7 +222,7 @@ fmi3Status fmi3DoStep(fmi3Instance i, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
             unsigned char d[8] = {0};
             c->beats++;
             d[0] = c->beats & 0xFF; d[1] = (c->beats >> 8) & 0xFF;
-            transmit(c, (unsigned)c->heartbeat_id, d, 8);
+            transmit(c, (unsigned)c->heartbeat_id, d, (unsigned)c->heartbeat_length);
         }
     if (c->malformed_at >= 0 && !c->malformed_done && c->malformed_at <= t_end + 1e-9) {
         unsigned char body[8 + 9] = {0};  /* a CAN Transmit of 9 bytes: no classic CAN frame */
@@ -323,7 +327,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance i, const fmi3ValueReference vr[], size_t 
 static int *int_var(Instance *c, fmi3ValueReference vr) {
     switch (vr) {
     case 10: return &c->heartbeat_id; case 12: return &c->request_id; case 13: return &c->response_id;
-    case 15: return &c->baudrate; case 20: return &c->sent; case 21: return &c->received;
+    case 15: return &c->baudrate; case 16: return &c->heartbeat_length; case 20: return &c->sent; case 21: return &c->received;
     case 22: return &c->answered; case 23: return &c->confirmed; case 24: return &c->bus_errors;
     case 25: return &c->format_errors; case 26: return &c->status; case 27: return &c->last_request;
     default: return NULL;
@@ -348,7 +352,9 @@ fmi3Status fmi3SetInt32(fmi3Instance i, const fmi3ValueReference vr[], size_t n,
     if (nv != n) FAIL("fmi3SetInt32: nValues %zu for %zu variables", nv, n);
     if (c->mode != M_INSTANTIATED && c->mode != M_INIT) FAIL("fmi3SetInt32: the parameters are fixed");
     for (k = 0; k < n; k++) {
-        if (vr[k] != 10 && vr[k] != 12 && vr[k] != 13 && vr[k] != 15) FAIL("fmi3SetInt32: %u is not settable", vr[k]);
+        if (vr[k] != 10 && vr[k] != 12 && vr[k] != 13 && vr[k] != 15 && vr[k] != 16)
+            FAIL("fmi3SetInt32: %u is not settable", vr[k]);
+        if (vr[k] == 16 && (v[k] < 1 || v[k] > 8)) FAIL("fmi3SetInt32: heartbeat_length %d is not 1..8", v[k]);
         *int_var(c, vr[k]) = v[k];
     }
     return fmi3OK;
