@@ -43,13 +43,15 @@ class CanTerminalLink:
         self.outbox: list[can.Message] = []
         self._rx_extra: list[bytes] = []  # operations for the FMU besides the bus's (format errors)
         self._unconfirmed: list[can.Message] = []
+        self.set_rx, _ = node.model.binary_io(terminal.rx_data)
+        _, self._get_tx = node.model.binary_io(terminal.tx_data)
         self.stats = dict.fromkeys(("sent", "received", "confirmed", "bus_errors", "status", "format_errors",
                                     "send_errors", "configurations"), 0)
 
     # -- FMU -> bus ---------------------------------------------------------------------------------------
     def on_tx(self, t_ns: int) -> None:
         """Tx_Clock ticked: read Tx_Data now (event mode) and carry its operations out."""
-        data = self.node.model.block([self.terminal.tx_data]).get()[0] or b""
+        data = self._get_tx()
         try:
             ops = lsbus.parse(data)
         except lsbus.FormatError as exc:

@@ -58,6 +58,8 @@ class ClockDriver:
         self.ticks = {c.name: 0 for c in self.outputs}
         #: output clock -> called with the time when it ticks, in event mode (an LS-BUS terminal reads its Tx data).
         self.on_tick: dict[str, Any] = {}
+        #: clocked Binary input -> its prepared setter (``FmuModel.binary_io``).
+        self.binary_setters: dict[str, Any] = {}
         self.t_ns = 0
 
     # -- the times of the ticks ------------------------------------------------------------------------------
@@ -168,9 +170,16 @@ class ClockDriver:
 
     # -- co-simulation: event mode ------------------------------------------------------------------------------
     def _set_clocked_inputs(self, clocks: list[Clock]) -> None:
-        names = [n for c in clocks for n in self.clocked_inputs.get(c.name, ()) if n in self.pending]
+        pending = self.pending
+        if not pending:
+            return
+        names = [n for c in clocks for n in self.clocked_inputs.get(c.name, ()) if n in pending]
+        binary = self.binary_setters
+        for n in [n for n in names if n in binary]:  # an LS-BUS terminal's Rx_Data: its prepared call
+            binary[n](pending.pop(n))
+        names = [n for n in names if n in pending]
         if names:
-            self.model.block(names).set([self.pending.pop(n) for n in names])
+            self.model.block(names).set([pending.pop(n) for n in names])
 
     def _event(self, t_ns: int, ticking: list[Clock], *, entered: bool = False) -> None:
         m = self.model

@@ -694,13 +694,12 @@ class FmuModel:
         several of these calls: without fmpy's wrappers and per-call arrays they cost a foreign call each)."""
         calls = getattr(self, "_clock_c", None)
         if calls is None:
-            f = self._fmu._functions
             flags = [c_bool() for _ in range(5)]
             nxt = c_double()
             calls = self._clock_c = {
                 "enter": partial(self._raw("fmi3EnterEventMode"), c_void_p(self._c)),
                 "step": partial(self._raw("fmi3EnterStepMode"), c_void_p(self._c)),
-                "update": partial(f["fmi3UpdateDiscreteStates"], self._c, *map(byref, flags), byref(nxt)),
+                "update": partial(self._raw("fmi3UpdateDiscreteStates"), c_void_p(self._c), *map(byref, flags), byref(nxt)),
                 "flags": flags, "next": nxt, "arrays": {}}
         return calls
 
@@ -736,20 +735,52 @@ class FmuModel:
         got = arrays.get(key)
         if got is None:
             n = len(vrs)
-            got = arrays[key] = ((fmi3ValueReference * n)(*vrs), (fmi3Clock * n)(*([True] * n)), n)
+            refs, values = (fmi3ValueReference * n)(*vrs), (fmi3Clock * n)(*([True] * n))
+            fn = self._raw("fmi3SetClock" if kind == "set" else "fmi3GetClock")
+            got = arrays[key] = (partial(fn, c_void_p(self._c), refs, c_size_t(n), values), values)
         return got
+
+    def binary_io(self, name: str) -> tuple[Any, Any]:
+        """``(set, get)`` of one scalar Binary variable with its buffers prepared (an LS-BUS terminal's
+        Rx_Data / Tx_Data, each event): ``set(data: bytes)``, ``get() -> bytes``."""
+        from fmpy.fmi3 import fmi3ValueReference
+
+        v = self.variable(name)
+        vr = (fmi3ValueReference * 1)(v.vr)
+        size, ptr = (c_size_t * 1)(), (POINTER(c_uint8) * 1)()
+        one, inst = c_size_t(1), c_void_p(self._c)
+        setter = partial(self._raw("fmi3SetBinary"), inst, vr, one, size, ptr, one)
+        getter = partial(self._raw("fmi3GetBinary"), inst, vr, one, size, ptr, one)
+        keep: list[Any] = []
+
+        def set_(data: bytes) -> None:
+            buf = (c_uint8 * max(1, len(data))).from_buffer_copy(data.ljust(1, b"\0"))
+            keep[:] = [buf]  # (alive until the next set: the FMU may read it later than the call)
+            ptr[0] = cast(buf, POINTER(c_uint8))
+            size[0] = len(data)
+            st = setter()
+            if st > 1:
+                self._fail(f"fmi3SetBinary({name})", st)
+
+        def get() -> bytes:
+            st = getter()
+            if st > 1:
+                self._fail(f"fmi3GetBinary({name})", st)
+            return string_at(ptr[0], size[0]) if ptr[0] and size[0] else b""
+
+        return set_, get
 
     def set_clocks(self, vrs: Sequence[int]) -> None:
         """Tick these input clocks (event mode)."""
-        refs, values, n = self._vr_array(vrs, "set")
-        st = self._fmu._functions["fmi3SetClock"](self._c, refs, n, values)
+        call, _ = self._vr_array(vrs, "set")
+        st = call()
         if st > 1:
             self._fail("fmi3SetClock(" + ", ".join(self._clock_names(vrs)) + ")", st)
 
     def get_clocks(self, vrs: Sequence[int]) -> list[bool]:
         """Which of these output clocks ticked (reading an output clock resets it)."""
-        refs, out, n = self._vr_array(vrs, "get")
-        st = self._fmu._functions["fmi3GetClock"](self._c, refs, n, out)
+        call, out = self._vr_array(vrs, "get")
+        st = call()
         if st > 1:
             self._fail("fmi3GetClock(" + ", ".join(self._clock_names(vrs)) + ")", st)
         return out[:]

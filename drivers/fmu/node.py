@@ -328,6 +328,7 @@ class FmuNode(Node):
                 link = CanTerminalLink(self, t, port, dev)
                 self._links.append(link)
                 self._driver.on_tick[t.tx_clock] = link.on_tx
+                self._driver.binary_setters[t.rx_data] = link.set_rx
         try:
             if self._driver is not None:
                 m.initialize(self._fmu_time(t_ns), stay_in_event_mode=True)
