@@ -247,8 +247,21 @@ def test_clock_parameters_are_validated(params, where, what):
 
 def test_co_simulation_without_event_mode_is_refused_by_the_fmu_and_hil_uses_event_mode():
     """The FMU refuses an instance without event mode (clocks need it); hil's instance has it."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi3 import FMU3Slave
+
     from hil.drivers.fmu.model import FmuModel
 
+    md = read_model_description(str(fmu_path(FMU)))
+    unzipped = extract(str(fmu_path(FMU)))
+    lines = []
+    try:
+        fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="clocks_fmi3", instanceName="no_events")
+        with pytest.raises(Exception, match="Failed to instantiate"):
+            fmu.instantiate(eventModeUsed=False, logMessage=lambda env, st, cat, msg: lines.append(msg))
+        assert lines == [b"this FMU has clocks: instantiate it with eventModeUsed = true"]
+    finally:
+        shutil.rmtree(unzipped, ignore_errors=True)
     m = FmuModel(fmu_path(FMU))
     try:
         assert m.event_mode and set(m.clocks) == {"tick", "trigger", "countdown", "alarm", "crossing"}
