@@ -188,7 +188,16 @@ def _line_of(text: str, needle: str) -> int:
      'name="base"', "type 'application/x-ssp-package': hil imports FMUs"),
     (('<ssv:Parameter name="motor.R">', '<ssv:Parameter name="motor.Rx">'), 'name="motor.Rx"' , None),
 ])
-def test_what_hil_cannot_express_is_an_error_at_its_line(tmp_path, change, needle, what):
+def test_what_hil_cannot_express_is_an_error_at_its_line(tmp_path, monkeypatch, change, needle, what):
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    _check_errors(tmp_path, change, needle, what)
+    assert list((tmp_path / "tmp").iterdir()) == []  # no temporary copy of the FMUs left behind
+
+
+def _check_errors(tmp_path, change, needle, what):
     ssd = SSD.replace(*change)
     assert ssd != SSD
     if what is None:  # a parameter the FMU does not have: named with its component's line

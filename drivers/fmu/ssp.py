@@ -256,16 +256,16 @@ class _Importer:
         from .model import load_model_description, read_variables
 
         self.variables: dict[str, dict] = {}
-        tmp = {}
-        for path, comp in self.components.items():
-            d = tmp.setdefault("dir", tempfile.mkdtemp(prefix="hil-ssp-"))
-            local = self.zf.extract(comp.fmu, d)
-            try:
-                self.variables[path] = read_variables(load_model_description(local))
-            except Exception as exc:
-                raise SspError(f"{self.path}!SystemStructure.ssd", comp.line, f"component {path!r}: {exc}") from None
-        if "dir" in tmp:
-            shutil.rmtree(tmp["dir"], ignore_errors=True)
+        tmp = tempfile.mkdtemp(prefix="hil-ssp-")
+        try:  # each FMU's model description, from a copy removed whatever happens
+            for path, comp in self.components.items():
+                local = self.zf.extract(comp.fmu, tmp)
+                try:
+                    self.variables[path] = read_variables(load_model_description(local))
+                except Exception as exc:
+                    raise SspError(f"{self.path}!SystemStructure.ssd", comp.line, f"component {path!r}: {exc}") from None
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
         for path, comp in self.components.items():
             variables = self.variables[path]
             for cname, (kind, unit, line) in comp.connectors.items():
