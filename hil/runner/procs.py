@@ -113,8 +113,10 @@ class ProcsExecutor:
         reached = self.engine.t_ns if self.engine is not None else 0
         peers = self.transport.peers.values() if self.transport is not None else ()
         for p in peers:
-            if p.done is None or p.error is not None:  # (a node that finished well ran to the end)
+            if p.error is not None:  # (it acknowledged nothing when it failed at start)
                 reached = min(reached, p.acked if p.acked is not None else 0)
+            elif p.done is None and p.acked is not None:  # (in real time nobody acknowledges steps)
+                reached = min(reached, p.acked)
         return reached
 
     def _check_alive(self) -> None:
