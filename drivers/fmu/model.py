@@ -35,6 +35,7 @@ import shutil
 import tempfile
 import weakref
 import zipfile
+import zlib
 from collections import deque
 from ctypes import (POINTER, byref, c_bool, c_char_p, c_double, c_float, c_int, c_int8, c_int16, c_int32, c_int64,
                     c_size_t, c_uint, c_uint8, c_uint16, c_uint32, c_uint64, c_void_p, cast, string_at)
@@ -100,8 +101,8 @@ class FmuError(NodeError):
         self.path, self.call, self.time, self.status, self.log = path, call, time, status, list(log)
         where = f" at t = {time:.9g} s" if time is not None else ""
         text = f"FMU {path}: {call} {message}{where}"
-        if self.log:
-            text += "\n  FMU log:\n" + "\n".join(f"    {line}" for line in self.log)
+        if self.log:  # one line, as every run-time error is printed (a newline would show as an escape)
+            text += "; FMU log: " + " | ".join(" ".join(line.split()) for line in self.log)
         super().__init__(text)
 
 
@@ -127,6 +128,7 @@ class Variable(NamedTuple):
     vr: int
     initial: str | None
     size: int = 1      # number of elements: 1 for a scalar, the product of the dimensions for an array
+    dims: tuple[str, ...] = ()  # an array's dimensions as declared: "3", or "n = 3" (a structural parameter)
 
     @property
     def kind(self) -> str:
@@ -158,15 +160,19 @@ def read_variables(md: Any) -> dict[str, Variable]:
     for v in md.modelVariables:
         unit = v.unit or (v.declaredType.unit if v.declaredType is not None and getattr(v.declaredType, "unit", None) else "")
         size = 1
+        shape: list[str] = []
         for d in getattr(v, "dimensions", None) or ():
             if d.start is not None:
                 size *= int(d.start)
+                shape.append(str(int(d.start)))
             else:  # sized by a structural parameter
-                size *= int(_parse_start("Int64", by_vr[d.valueReference].start))
+                n = int(_parse_start("Int64", by_vr[d.valueReference].start))
+                size *= n
+                shape.append(f"{by_vr[d.valueReference].name} = {n}")
         dims = bool(getattr(v, "dimensions", None))
         out[v.name] = Variable(v.name, v.type, v.causality or "local", v.variability or "continuous", unit or "",
                                _parse_start(v.type, v.start, array=dims), v.description or "", v.valueReference,
-                               v.initial, size)
+                               v.initial, size, tuple(shape))
     return out
 
 
@@ -429,6 +435,19 @@ class Block:
         return out
 
 
+#: What reading a damaged zip member raises: a CRC mismatch (BadZipFile), corrupt deflate data (zlib.error),
+#: a member cut short (EOFError).
+ZIP_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError)
+
+
+def _zip_error(exc: Exception) -> str:
+    """A zip failure as one line: ``Bad CRC-32 for file 'x'`` means the archive is corrupt."""
+    text = str(exc) or type(exc).__name__
+    if isinstance(exc, ZIP_ERRORS):
+        return f"the archive is corrupt ({text})"
+    return text
+
+
 def _cvode_set_stop_time() -> Any:
     """SUNDIALS' ``CVodeSetStopTime`` from the library fmpy loaded (fmpy does not bind it)."""
     from fmpy.sundials.libraries import sundials_cvode
@@ -454,13 +473,15 @@ class FmuModel:
     after :meth:`reset`; ``fmi_logging`` turns on the FMU's debug logging (all categories); ``kind``
     ``"cs"`` or ``"me"`` (default: co-simulation when the FMU has it); ``solver`` (``"cvode"`` or
     ``"euler"``) and ``solver_step`` (Euler step, default the communication step) for model exchange;
-    ``tolerance`` for model exchange and ``setupExperiment``.
+    ``tolerance`` for model exchange and ``setupExperiment``; ``log_sink``, a list that receives every line
+    the FMU logs as ``(status, category, message)`` (``log`` keeps only the most recent ``log_lines``).
     """
 
     def __init__(self, path: str | os.PathLike, *, instance_name: str = "fmu",
                  start_values: dict[str, Any] | None = None, fmi_logging: bool = False,
                  kind: str | None = None, solver: str = "cvode", solver_step: float | None = None,
-                 tolerance: float | None = None, log_lines: int = 50):
+                 tolerance: float | None = None, log_lines: int = 50,
+                 log_sink: list[tuple[int, str, str]] | None = None):
         self.path = str(path)
         self.instance_name = instance_name
         self.start_values = dict(start_values or {})
@@ -469,6 +490,8 @@ class FmuModel:
         self.time: float | None = None
         #: The FMU's log lines, "[STATUS] category: message", the most recent ``log_lines``.
         self.log: deque[str] = deque(maxlen=log_lines)
+        #: Every log line as ``(status, category, message)`` when a list is given (the node records them).
+        self.log_sink: list[tuple[int, str, str]] | None = log_sink
         self._unzipdir: str | None = None
         self._fmu: Any = None
         self._c: Any = None
@@ -481,7 +504,7 @@ class FmuModel:
         self._fmi3 = md.fmiVersion.startswith("3")
         if not (md.fmiVersion == "2.0" or self._fmi3):
             raise FmuError(self.path, "open", f"failed: FMI {md.fmiVersion} is not supported (FMI 2.0 and 3.0 are)")
-        self.kinds = [k for k in interfaces(md) if k != "se"]
+        self.kinds = interfaces(md)
         if kind is None:
             kind = self.kinds[0] if self.kinds else "cs"
         if kind not in self.kinds:
@@ -490,7 +513,18 @@ class FmuModel:
                                               f"(it has {has}; hil runs co-simulation and model exchange)")
         self.kind = kind
         self.variables: dict[str, Variable] = read_variables(md)
-        self.model_identifier = (md.coSimulation if kind == "cs" else md.modelExchange).modelIdentifier
+        part = {"cs": md.coSimulation, "me": md.modelExchange, "se": getattr(md, "scheduledExecution", None)}[kind]
+        self.model_identifier = part.modelIdentifier
+        from .clocks import read_clocks
+
+        #: FMI 3.0 clocks by name (see ``clocks.py``); co-simulation with clocks runs in event mode.
+        self.clocks = read_clocks(self.path) if self._fmi3 else {}
+        self.event_mode = kind == "cs" and bool(self.clocks)
+        if self.event_mode and not getattr(md.coSimulation, "hasEventMode", False):
+            raise FmuError(self.path, "open", "failed: it has clocks but its co-simulation interface has no event "
+                                              "mode (hasEventMode), which clocks need")
+        self.clock_updated = False  # scheduled execution: the FMU called clockUpdate since this was reset
+        self.event_needed = False   # co-simulation in event mode: the last doStep asked for event handling
         solver = solver.lower()
         if solver not in ("cvode", "euler"):
             raise FmuError(self.path, "open", f"failed: unknown solver {solver!r} (cvode or euler)")
@@ -504,10 +538,24 @@ class FmuModel:
     def _load(self) -> None:
         from fmpy import extract
 
+        self._unzipdir = tempfile.mkdtemp(prefix="hil-fmu-")
         try:
-            self._unzipdir = extract(self.path, tempfile.mkdtemp(prefix="hil-fmu-"))
-        except Exception as exc:
-            raise FmuError(self.path, "extract", f"failed: {exc}") from None
+            extract(self.path, self._unzipdir)
+        except Exception as exc:  # e.g. zipfile.BadZipFile "Bad CRC-32 for file ..."
+            self._cleanup()  # no partly extracted folder left behind
+            raise FmuError(self.path, "extract", f"failed: {_zip_error(exc)}") from None
+        lib = os.path.join(self._unzipdir, "binaries", this_platform(self.md),
+                           self.model_identifier + {"nt": ".dll", "posix": ".so"}.get(os.name, ".so"))
+        if os.path.isfile(lib):
+            from .binary import load_problem
+
+            # a bad library must not load here: it could kill the process
+            problem = load_problem(lib, name=f"{self.path}:{self._member(lib)}")
+            if problem is not None:
+                error = FmuError(self.path, "load", f"failed: its binary {self._member(lib)} does not load here: "
+                                                    f"{problem}; the FMU has: {', '.join(binary_platforms(self.path))}")
+                self._cleanup()
+                raise error
         md = self.md
         kw = dict(guid=md.guid, unzipDirectory=self._unzipdir, modelIdentifier=self.model_identifier,
                   instanceName=self.instance_name)
@@ -516,7 +564,7 @@ class FmuModel:
             if self._fmi3:
                 from fmpy import fmi3
 
-                cls = fmi3.FMU3Slave if self.kind == "cs" else fmi3.FMU3Model
+                cls = {"cs": fmi3.FMU3Slave, "me": fmi3.FMU3Model, "se": fmi3.FMU3ScheduledExecution}[self.kind]
                 self._fmu = cls(**kw)
             else:
                 from fmpy import fmi2
@@ -524,8 +572,9 @@ class FmuModel:
                 cls = fmi2.FMU2Slave if self.kind == "cs" else fmi2.FMU2Model
                 self._fmu = cls(**kw)
         except Exception as exc:
+            error = self._load_error(exc)  # (before the cleanup: it names paths inside the extracted folder)
             self._cleanup()
-            raise self._load_error(exc) from None
+            raise error from None
         finally:
             os.chdir(cwd)  # fmpy enters the binaries folder to load the library and stays there when that fails
         self._instantiate()
@@ -560,9 +609,15 @@ class FmuModel:
         if platform not in has:
             why = f"it has no binary for this platform ({platform})"
         else:
-            detail = str(exc).replace(self._unzipdir or "\0", "").strip()
-            why = f"its binary {lib} does not load here ({detail})"
+            detail = str(exc)
+            if self._unzipdir:  # name the file inside the FMU, not the extracted (soon deleted) copy
+                detail = detail.replace(self._unzipdir + os.sep, f"{self.path}:").replace(self._unzipdir, self.path)
+            why = f"its binary {lib} does not load here ({detail.strip()})"
         return FmuError(self.path, "load", f"failed: {why}; the FMU has: {', '.join(has) or 'no binaries'}")
+
+    def _member(self, extracted: str) -> str:
+        """The name inside the FMU of an extracted file (``binaries/linux64/m.so``)."""
+        return os.path.relpath(extracted, self._unzipdir).replace(os.sep, "/")
 
     def _instantiate(self) -> None:
         fmu = self._fmu
@@ -575,7 +630,9 @@ class FmuModel:
 
                 self._log_cb = log3
                 if self.kind == "cs":
-                    fmu.instantiate(loggingOn=self.fmi_logging, logMessage=log3)
+                    fmu.instantiate(loggingOn=self.fmi_logging, logMessage=log3, eventModeUsed=self.event_mode)
+                elif self.kind == "se":
+                    self._instantiate_se(log3)
                 else:
                     fmu.instantiate(loggingOn=self.fmi_logging, logMessage=log3)
                 _ = fmi3
@@ -606,11 +663,168 @@ class FmuModel:
             if cats:
                 self._check("setDebugLogging", lambda: fmu.setDebugLogging(True, cats))
 
+    def _instantiate_se(self, log3: Any) -> None:
+        """fmpy's ``FMU3ScheduledExecution.instantiate`` with a clockUpdate callback that is heard (fmpy's
+        is a no-op): the FMU calls it when an output clock ticks or a countdown interval is set."""
+        from fmpy import fmi3
+
+        fmu = self._fmu
+
+        def clock_update(env):
+            self.clock_updated = True
+
+        def noop(env):
+            pass
+
+        fmu.logMessage = fmi3.fmi3LogMessageCallback(log3)
+        fmu.clockUpdate = fmi3.fmi3ClockUpdateCallback(clock_update)
+        fmu.lockPreemption = fmi3.fmi3LockPreemptionCallback(noop)
+        fmu.unlockPreemption = fmi3.fmi3UnlockPreemptionCallback(noop)
+        resources = os.path.join(fmu.unzipDirectory, "resources") + os.path.sep
+        fmu.component = fmu.fmi3InstantiateScheduledExecution(
+            fmu.instanceName.encode(), fmu.guid.encode(), resources.encode(), fmi3.fmi3Boolean(False),
+            fmi3.fmi3Boolean(self.fmi_logging), fmi3.fmi3InstanceEnvironment(), fmu.logMessage, fmu.clockUpdate,
+            fmu.lockPreemption, fmu.unlockPreemption)
+        if not fmu.component:
+            raise RuntimeError("fmi3InstantiateScheduledExecution returned NULL")
+
+    # -- clocks and event mode (FMI 3.0; the algorithm is ``clocked.ClockDriver``'s) -------------------
+    def _clock_calls(self) -> Any:
+        """The C functions of event mode with their arguments preallocated (a step with an event makes
+        several of these calls: without fmpy's wrappers and per-call arrays they cost a foreign call each)."""
+        calls = getattr(self, "_clock_c", None)
+        if calls is None:
+            flags = [c_bool() for _ in range(5)]
+            nxt = c_double()
+            calls = self._clock_c = {
+                "enter": partial(self._raw("fmi3EnterEventMode"), c_void_p(self._c)),
+                "step": partial(self._raw("fmi3EnterStepMode"), c_void_p(self._c)),
+                "update": partial(self._raw("fmi3UpdateDiscreteStates"), c_void_p(self._c), *map(byref, flags), byref(nxt)),
+                "flags": flags, "next": nxt, "arrays": {}}
+        return calls
+
+    def enter_event_mode(self) -> None:
+        st = self._clock_calls()["enter"]()
+        if st > 1:
+            self._fail("fmi3EnterEventMode", st)
+
+    def enter_step_mode(self) -> None:
+        st = self._clock_calls()["step"]()
+        if st > 1:
+            self._fail("fmi3EnterStepMode", st)
+
+    def update_discrete_states(self) -> None:
+        """The event iteration (``fmi3UpdateDiscreteStates`` until it settles); may raise FmuTerminated."""
+        calls = self._clock_calls()
+        needed, terminate, _, _, defined = calls["flags"]
+        needed.value = True
+        while needed.value:
+            st = calls["update"]()
+            if st > 1:
+                self._fail("fmi3UpdateDiscreteStates", st)
+            if terminate.value:
+                self._terminated(self.time)
+        self._next_event = calls["next"].value if defined.value else math.inf
+
+    def _vr_array(self, vrs: Sequence[int], kind: str) -> tuple:
+        """Cached (value references, values) arrays for a clock call over ``vrs``."""
+        from fmpy.fmi3 import fmi3Clock, fmi3ValueReference
+
+        arrays = self._clock_calls()["arrays"]
+        key = (kind, tuple(vrs))
+        got = arrays.get(key)
+        if got is None:
+            n = len(vrs)
+            refs, values = (fmi3ValueReference * n)(*vrs), (fmi3Clock * n)(*([True] * n))
+            fn = self._raw("fmi3SetClock" if kind == "set" else "fmi3GetClock")
+            got = arrays[key] = (partial(fn, c_void_p(self._c), refs, c_size_t(n), values), values)
+        return got
+
+    def binary_io(self, name: str) -> tuple[Any, Any]:
+        """``(set, get)`` of one scalar Binary variable with its buffers prepared (an LS-BUS terminal's
+        Rx_Data / Tx_Data, each event): ``set(data: bytes)``, ``get() -> bytes``."""
+        from fmpy.fmi3 import fmi3ValueReference
+
+        v = self.variable(name)
+        vr = (fmi3ValueReference * 1)(v.vr)
+        size, ptr = (c_size_t * 1)(), (POINTER(c_uint8) * 1)()
+        one, inst = c_size_t(1), c_void_p(self._c)
+        setter = partial(self._raw("fmi3SetBinary"), inst, vr, one, size, ptr, one)
+        getter = partial(self._raw("fmi3GetBinary"), inst, vr, one, size, ptr, one)
+        keep: list[Any] = []
+
+        def set_(data: bytes) -> None:
+            buf = (c_uint8 * max(1, len(data))).from_buffer_copy(data.ljust(1, b"\0"))
+            keep[:] = [buf]  # (alive until the next set: the FMU may read it later than the call)
+            ptr[0] = cast(buf, POINTER(c_uint8))
+            size[0] = len(data)
+            st = setter()
+            if st > 1:
+                self._fail(f"fmi3SetBinary({name})", st)
+
+        def get() -> bytes:
+            st = getter()
+            if st > 1:
+                self._fail(f"fmi3GetBinary({name})", st)
+            return string_at(ptr[0], size[0]) if ptr[0] and size[0] else b""
+
+        return set_, get
+
+    def set_clocks(self, vrs: Sequence[int]) -> None:
+        """Tick these input clocks (event mode)."""
+        call, _ = self._vr_array(vrs, "set")
+        st = call()
+        if st > 1:
+            self._fail("fmi3SetClock(" + ", ".join(self._clock_names(vrs)) + ")", st)
+
+    def get_clocks(self, vrs: Sequence[int]) -> list[bool]:
+        """Which of these output clocks ticked (reading an output clock resets it)."""
+        call, out = self._vr_array(vrs, "get")
+        st = call()
+        if st > 1:
+            self._fail("fmi3GetClock(" + ", ".join(self._clock_names(vrs)) + ")", st)
+        return out[:]
+
+    def get_intervals(self, vrs: Sequence[int]) -> list[tuple[float, int]]:
+        """``(interval s, qualifier)`` of these clocks: 0 not yet known, 1 unchanged, 2 changed."""
+        from fmpy.fmi3 import fmi3Float64, fmi3IntervalQualifier, fmi3ValueReference
+
+        n = len(vrs)
+        iv, q = (fmi3Float64 * n)(), (fmi3IntervalQualifier * n)()
+        st = self._fmu._functions["fmi3GetIntervalDecimal"](self._c, (fmi3ValueReference * n)(*vrs), n, iv, q)
+        if st > 1:
+            self._fail("fmi3GetIntervalDecimal(" + ", ".join(self._clock_names(vrs)) + ")", st)
+        return [(iv[k], int(q[k])) for k in range(n)]
+
+    def get_shifts(self, vrs: Sequence[int]) -> list[float]:
+        from fmpy.fmi3 import fmi3Float64, fmi3ValueReference
+
+        n = len(vrs)
+        out = (fmi3Float64 * n)()
+        st = self._fmu._functions["fmi3GetShiftDecimal"](self._c, (fmi3ValueReference * n)(*vrs), n, out)
+        if st > 1:
+            self._fail("fmi3GetShiftDecimal(" + ", ".join(self._clock_names(vrs)) + ")", st)
+        return list(out)
+
+    def activate(self, vr: int, t: float) -> None:
+        """Scheduled execution: run the model partition of input clock ``vr`` at ``t``."""
+        self.time = t
+        st = self._fmu._functions["fmi3ActivateModelPartition"](self._c, vr, t)
+        if st > 1:
+            self._fail(f"fmi3ActivateModelPartition({', '.join(self._clock_names([vr]))})", st)
+
+    def _clock_names(self, vrs: Sequence[int]) -> list[str]:
+        names = {c.vr: n for n, c in self.clocks.items()}
+        return [names.get(v, str(v)) for v in vrs]
+
     def _on_log(self, status: int, category: bytes | None, message: bytes | None) -> None:
         label = _STATUS[status].upper() if 0 <= status < len(_STATUS) else str(status)
         cat = category.decode(errors="replace") if category else ""
-        msg = message.decode(errors="replace") if message else ""
-        self.log.append(f"[{label}] {cat}: {msg}" if cat else f"[{label}] {msg}")
+        msg = message.decode(errors="replace").rstrip() if message else ""
+        line = f"[{label}] {cat}: {msg}" if cat else f"[{label}] {msg}"
+        self.log.append(line)
+        if self.log_sink is not None:
+            self.log_sink.append((status, cat, msg))
 
     # -- errors --------------------------------------------------------------------------------------
     def _fail(self, call: str, status: int) -> None:
@@ -677,8 +891,12 @@ class FmuModel:
                 self.set(name, value)
 
     # -- lifecycle -----------------------------------------------------------------------------------
-    def initialize(self, start_time: float = 0.0, stop_time: float | None = None) -> None:
-        """Set up the experiment and leave initialization mode; outputs then hold their values at ``start_time``."""
+    def initialize(self, start_time: float = 0.0, stop_time: float | None = None, *, stay_in_event_mode: bool = False) -> None:
+        """Set up the experiment and leave initialization mode; outputs then hold their values at ``start_time``.
+
+        Co-simulation with clocks (``event_mode``) leaves initialization into event mode: the event iteration
+        runs and the FMU enters step mode, unless ``stay_in_event_mode`` (the caller ticks the clocks due at
+        the start first). Scheduled execution leaves it into clock activation mode."""
         fmu = self._fmu
         self.time = float(start_time)
         if self._fmi3:
@@ -686,6 +904,10 @@ class FmuModel:
                         lambda: fmu.enterInitializationMode(tolerance=self.tolerance, startTime=self.time, stopTime=stop_time))
             self._apply_start(instantiated=False)
             self._check("fmi3ExitInitializationMode", fmu.exitInitializationMode)
+            if self.event_mode and not stay_in_event_mode:
+                self._initialized = True
+                self.update_discrete_states()
+                self.enter_step_mode()
             if self.kind == "me":
                 self._me_event_iteration()
                 self._check("fmi3EnterContinuousTimeMode", fmu.enterContinuousTimeMode)
@@ -717,6 +939,8 @@ class FmuModel:
                 self._fail("fmi3DoStep", st)
             if self._term.value:
                 self._terminated(self._last.value)
+            if self._ev.value:
+                self.event_needed = True  # (event mode: the caller enters it at t + h)
             if self._early.value:
                 raise FmuError(self.path, "fmi3DoStep", f"returned early at t = {self._last.value:.9g} s "
                                                         "(early return is not supported)", time=t, log=self.log)

@@ -13,6 +13,12 @@ Parameters (``FmuNode.Params``)::
         step_size: 100us              # FMU communication step (default: the period; must divide it)
         inputs: [V]                   # variables exposed as input ports (default: every input)
         outputs: [omega, i]           # variables exposed as output ports (default: every output)
+        # interface: se               # cs, me or se (FMI 3.0 scheduled execution)
+        # clock_ticks: {trigger: [5ms]}  # FMI 3.0: ticks of a triggered input clock
+
+FMI 3.0 clocks (``clocked.ClockDriver``): co-simulation in event mode or scheduled execution; a port per
+triggered input clock (a sample ticks it) and per output clock (its tick count, at the step it ticked);
+clocked inputs are set only when their clock ticks. See docs/guide.md, "FMI 3.0 clocks and event mode".
 
 Ports: one port per variable, named after the variable (its unit from the model description): a
 ``Scalar`` for a scalar, a ``Vector`` for an FMI 3.0 array. Integer, Enumeration and Boolean values travel
@@ -48,6 +54,16 @@ outputs at ``t``, then applies the inputs at ``t`` and steps). A timeline signal
 to the node from its step at ``t0 + period`` (sampled-data visibility), so the node's recording equals
 ``simulate_fmu`` with the input change at ``t0 + period``.
 
+The FMU's default experiment: its ``startTime`` is the FMU's time at the run's start (``start_time:``
+overrides it; ``hil fmu info`` shows it), its ``tolerance`` the default ``tolerance:``. Its ``stopTime`` and
+``stepSize`` are suggestions the scenario decides instead: the run lasts the scenario's ``duration``, the
+FMU steps at ``step_size`` (default the node's period).
+
+In model exchange the same holds: the output published at the step where an input changes is the state
+reached with the old input; fmpy's ``simulate_fmu`` records an input event's time twice, before and after
+the event, so its row just after the change shows the new input's effect where hil's sample at that time
+shows the value just before (the next sample, one period later, agrees with fmpy's).
+
 Tunable parameters change at run time from the timeline: ``param: {plant.parameters: {R: 3.0}}``
 (only the names given change; each must be declared ``tunable`` by the FMU). ``set_param("R", 3.0)``
 with a variable's own name works too, for callers that bypass the scenario loader.
@@ -60,8 +76,10 @@ from typing import Any, Literal
 
 from hil.bus.schemas import Scalar, Vector
 from hil.node import Node, NodeError, Params
-from hil.time.duration import Duration, to_ns
+from hil.time.duration import Duration, format_ns, to_ns
 
+from .clocks import read_clocks
+from .lsbus import read_can_terminals
 from .model import FmuError, FmuModel, FmuTerminated, interfaces, load_model_description, read_variables, value_problem
 
 #: A start value: a number, a bool, a string (String, or Binary as hex), or a list (an array variable).
@@ -99,12 +117,20 @@ class FmuNode(Node):
         inputs: list[str] | None = None
         outputs: list[str] | None = None
         #: ``cs`` or ``me`` (default: co-simulation when the FMU offers it).
-        interface: Literal["cs", "me"] | None = None
+        interface: Literal["cs", "me", "se"] | None = None
+        #: FMI 3.0 triggered input clocks ticked at these times (besides a sample on their port).
+        clock_ticks: dict[str, list[Duration]] = {}
+        #: FMI-LS-BUS: the FMU's CAN bus terminals on rig CAN devices, terminal -> device ({CanChannel: can0}).
+        bus: dict[str, str] = {}
         #: Model exchange: ``cvode`` or ``euler``, and the Euler step (default: the communication step).
         solver: Literal["cvode", "euler"] = "cvode"
         solver_step: Duration | None = None
+        #: Relative tolerance (model exchange, and what the FMU is told); default: its default experiment's.
         tolerance: float | None = None
-        #: Turn on the FMU's debug logging (its lines appear in error messages).
+        #: The FMU's time at the run's start, in seconds; default: its default experiment's startTime, else 0.
+        start_time: float | None = None
+        #: Turn on the FMU's debug logging: its lines go to the node's ``log`` channel (recorded, and listed in
+        #: the report) as well as into error messages.
         fmi_logging: bool = False
 
     def __init__(self, name, params=None, ctx=None):
@@ -130,14 +156,27 @@ class FmuNode(Node):
         p = self.params
         self.fmu_file = self._fmu_file()
         md = load_model_description(self.fmu_file)
+        de = md.defaultExperiment
+        self._start_s = p.start_time if p.start_time is not None else float(getattr(de, "startTime", None) or 0.0)
+        self._tolerance = p.tolerance if p.tolerance is not None else (
+            float(de.tolerance) if de is not None and de.tolerance is not None else None)
         variables = self.variables = read_variables(md)
         has = interfaces(md)
-        want = p.interface or next((k for k in ("cs", "me") if k in has), None)
+        want = p.interface or next((k for k in ("cs", "me", "se") if k in has), None)
         if want not in has:
-            names = {"cs": "co-simulation (cs)", "me": "model exchange (me)", "se": "scheduled execution"}
+            names = {"cs": "co-simulation (cs)", "me": "model exchange (me)", "se": "scheduled execution (se)"}
             raise NodeError(f"node {self.name!r}: {self.fmu_file} has no {names.get(want, 'co-simulation or model exchange')} "
                             f"interface (it has {', '.join(names[k] for k in has) or 'none'}; "
-                            "hil runs co-simulation and model exchange)", where=["params", "interface"] if p.interface else [])
+                            "hil runs co-simulation, model exchange and scheduled execution)",
+                            where=["params", "interface"] if p.interface else [])
+        self._kind = want
+        self._clocks = read_clocks(self.fmu_file) if md.fmiVersion.startswith("3") else {}
+        if want == "se" and not any(c.causality == "input" for c in self._clocks.values()):
+            raise NodeError(f"node {self.name!r}: {self.fmu_file} offers scheduled execution but has no input clock "
+                            "(nothing would activate its model partitions)", where=["params", "interface"] if p.interface else [])
+        if self._clocks and want == "me":
+            raise NodeError(f"node {self.name!r}: {self.fmu_file} has clocks; hil drives them in co-simulation "
+                            "and scheduled execution, not in model exchange", where=["params", "interface"])
 
         def names(causality: str) -> list[str]:
             return [n for n, v in variables.items() if v.causality == causality]
@@ -159,7 +198,7 @@ class FmuNode(Node):
                 if problem:
                     raise NodeError(f"node {self.name!r}: {field} {n!r}: {problem}", where=["params", field, n])
         def numeric(causality: str) -> list[str]:
-            return [n for n in names(causality) if variables[n].kind not in ("str", "bin")]
+            return [n for n in names(causality) if variables[n].kind not in ("str", "bin") and variables[n].type != "Clock"]
 
         ins = p.inputs if p.inputs is not None else numeric("input")
         outs = p.outputs if p.outputs is not None else numeric("output")
@@ -171,17 +210,28 @@ class FmuNode(Node):
                 if v.kind in ("str", "bin"):
                     raise NodeError(f"node {self.name!r}: {n!r} is a {v.type} variable; ports carry numbers "
                                     "(set it with start_values or from the timeline)", where=["params", field])
+                if v.type == "Clock":
+                    raise NodeError(f"node {self.name!r}: {n!r} is a clock: it has a port of its own (leave it out "
+                                    f"of {field})", where=["params", field])
         for n in ins:
             v = variables[n]
             if not v.settable_in_run:
                 raise NodeError(f"node {self.name!r}: {n!r} cannot be an input port (it is {v.causality}, {v.variability})",
                                 where=["params", "inputs"])
+        period = getattr(self.ctx, "period_ns", 0)
+        if p.step_size is not None and period > 0:
+            h = to_ns(p.step_size)
+            if h <= 0 or period % h:
+                raise NodeError(f"node {self.name!r}: step_size {p.step_size} does not divide the node's period "
+                                f"({format_ns(period)}): the FMU is stepped a whole number of times a period",
+                                where=["params", "step_size"])
         self._in_names, self._out_names = list(ins), list(outs)
         try:
             self._in_ports = [self.input(n, Vector if variables[n].is_array else Scalar, unit=variables[n].unit) for n in ins]
             self._out_ports = [self.output(n, Vector if variables[n].is_array else Scalar, unit=variables[n].unit) for n in outs]
         except ValueError as exc:
             raise NodeError(f"node {self.name!r}: {exc}") from None
+        self._setup_clocks(md, ins)
         self._in_arrays = [variables[n].is_array for n in ins]
         self._out_arrays = [variables[n].is_array for n in outs]
         self._u: list = [None] * len(ins)
@@ -189,14 +239,68 @@ class FmuNode(Node):
         self._ended_at: float | None = None
         self._held: list[Any] = []
 
+    def _setup_clocks(self, md: Any, ins: list[str]) -> None:
+        """Ports of the clocks (an input port per triggered input clock: a sample ticks it; an output port per
+        output clock: its tick count, published at the node's step after a tick) and the schedule."""
+        p, clocks = self.params, self._clocks
+        self._links: list[Any] = []
+        self._clock_in_ports: list[tuple[str, Any]] = []
+        self._clock_out_ports: list[tuple[str, Any]] = []
+        self._clock_counts: dict[str, int] = {}
+        self._schedule: dict[str, list[int]] = {}
+        for name, ts in p.clock_ticks.items():
+            c = clocks.get(name)
+            if c is None or c.causality != "input" or c.variability != "triggered":
+                triggered = [n for n, k in clocks.items() if k.causality == "input" and k.variability == "triggered"]
+                raise NodeError(f"node {self.name!r}: {name!r} is no triggered input clock of {self.fmu_file} "
+                                f"(triggered input clocks: {', '.join(triggered) or 'none'})", where=["params", "clock_ticks", name])
+            self._schedule[name] = sorted(to_ns(t) for t in ts)
+        #: clock -> the clocked input ports set when it ticks.
+        self._clocked_inputs: dict[str, list[str]] = {}
+        for v in md.modelVariables:
+            if v.name in ins and v.clocks:
+                for c in v.clocks:
+                    self._clocked_inputs.setdefault(c.name, []).append(v.name)  # (fmpy resolves clocks= to variables)
+        self._clocked = {n for names in self._clocked_inputs.values() for n in names}
+        if not clocks:
+            if p.bus:
+                raise NodeError(f"node {self.name!r}: {self.fmu_file} has no clocks, so no FMI-LS-BUS terminal",
+                                where=["params", "bus"])
+            return
+        if self._kind == "cs" and not getattr(md.coSimulation, "hasEventMode", False):
+            raise NodeError(f"node {self.name!r}: {self.fmu_file} has clocks but no event mode (hasEventMode) in "
+                            "co-simulation, which clocks need")
+        terminals = read_can_terminals(self.fmu_file) if p.bus else {}
+        bus_driven: set[str] = set()
+        self._ports_of: dict[str, Any] = {}
+        for term, dev in p.bus.items():
+            t = terminals.get(term)
+            if t is None:
+                raise NodeError(f"node {self.name!r}: {self.fmu_file} has no FMI-LS-BUS CAN terminal {term!r} "
+                                f"(it has: {', '.join(terminals) or 'none'})", where=["params", "bus", term])
+            self._ports_of[term] = (t, self.device(dev, "can"), dev)
+            bus_driven.add(t.rx_clock)
+            self._clocked_inputs.setdefault(t.rx_clock, []).append(t.rx_data)
+        for name, c in clocks.items():
+            if name in bus_driven:
+                continue
+            if c.causality == "input" and c.variability == "triggered":
+                self._clock_in_ports.append((name, self.input(name, Scalar)))
+            elif c.causality == "output":
+                self._clock_out_ports.append((name, self.output(name, Scalar)))
+                self._clock_counts[name] = 0
+
     def open(self) -> None:
         p = self.params
+        # The FMU's log lines, recorded on the node's log channel at the next step (FMU errors are in the
+        # messages of the errors they cause; with fmi_logging every line is recorded).
+        self._fmu_log: list[tuple[int, str, str]] | None = [] if p.fmi_logging else None
         try:
             self.model = FmuModel(self.fmu_file, instance_name=self.name,
                                   start_values={**p.start_values, **p.parameters}, fmi_logging=p.fmi_logging,
                                   kind=p.interface, solver=p.solver,
                                   solver_step=to_ns(p.solver_step) / 1e9 if p.solver_step is not None else None,
-                                  tolerance=p.tolerance)
+                                  tolerance=self._tolerance, log_sink=self._fmu_log)
         except FmuError as exc:
             raise NodeError(f"node {self.name!r}: {exc}") from None
         self._out_block = self.model.block(self._out_names)
@@ -208,8 +312,29 @@ class FmuNode(Node):
         if self._h_ns is not None and self._h_ns <= 0:
             raise NodeError(f"node {self.name!r}: step_size must be positive")
         self._t_ns = t_ns
+        self._driver = None
+        if m.clocks:
+            from .clocked import ClockDriver
+
+            md = m.md
+            self._driver = ClockDriver(m, schedule={k: list(v) for k, v in self._schedule.items()},
+                                       clocked_inputs=self._clocked_inputs, h_ns=self._h_ns,
+                                       variable_steps=bool(md.coSimulation is not None and
+                                                           md.coSimulation.canHandleVariableCommunicationStepSize))
+        if self._driver is not None and self._ports_of:
+            from .can_terminal import CanTerminalLink
+
+            for term, (t, port, dev) in self._ports_of.items():
+                link = CanTerminalLink(self, t, port, dev)
+                self._links.append(link)
+                self._driver.on_tick[t.tx_clock] = link.on_tx
+                self._driver.binary_setters[t.rx_data] = link.set_rx
         try:
-            m.initialize(t_ns / 1e9)
+            if self._driver is not None:
+                m.initialize(self._fmu_time(t_ns), stay_in_event_mode=True)
+                self._driver.start(t_ns, self._fmu_time(t_ns))
+                return
+            m.initialize(self._fmu_time(t_ns))
         except FmuTerminated as end:
             self._end(end)
         except FmuError as exc:
@@ -217,17 +342,29 @@ class FmuNode(Node):
 
     # -- hot path ------------------------------------------------------------------------------------
     def step(self, t_ns: int) -> None:
+        try:
+            self._step(t_ns)
+        finally:
+            if self._fmu_log:
+                self._record_log()
+
+    def _step(self, t_ns: int) -> None:
         if self._ended_at is not None:
             self._publish(self._held)
             return
         try:
-            if t_ns > self._t_ns:
+            advanced = t_ns > self._t_ns
+            if advanced:
+                if self._links:  # the bus's operations tick Rx_Clock at t, in the event that ends the interval
+                    self._bus_in(t_ns)
                 # The interval since the previous step, with the inputs set then (zero-order hold).
                 self._advance(self._t_ns, t_ns)
             vals = self._out_block.get()
             self._publish(vals)
             if self._pending_params:
                 self._apply_params()
+            if self._clock_out_ports:
+                self._publish_clocks()
             changed: list[int] = []
             u = self._u
             i = 0
@@ -238,14 +375,37 @@ class FmuNode(Node):
                         u[i] = x
                         changed.append(i)
                 i += 1
+            if self._clocked and changed:  # clocked inputs wait for their clock's tick
+                for k in [k for k in changed if self._in_names[k] in self._clocked]:
+                    self._driver.pending[self._in_names[k]] = u[k]
+                changed = [k for k in changed if self._in_names[k] not in self._clocked]
             if changed:  # only values that changed: in model exchange a discrete one costs an event
                 names = self._in_names if len(changed) == len(u) else [self._in_names[k] for k in changed]
                 self.model.set_inputs(names, u if len(changed) == len(u) else [u[k] for k in changed])
+            if self._clock_in_ports:
+                ticked = [name for name, port in self._clock_in_ports if port.fresh]
+                if ticked:
+                    self._driver.tick(t_ns, ticked)
+            if self._links:
+                if not advanced:
+                    self._bus_in(t_ns, now=True)
+                for link in self._links:
+                    link.send(t_ns)
         except FmuTerminated as end:
             self._end(end)
             self._publish(self._held)  # (a no-op when the outputs were published already this step)
         except FmuError as exc:
             raise NodeError(f"node {self.name!r}: {exc}") from None
+
+    _LEVELS = ("info", "warning", "warning", "error", "error", "info")  # by FMI status: ok ... pending
+
+    def _record_log(self) -> None:
+        """The FMU's log lines of this step (and, at the first step, of instantiation and initialization) on
+        the ``log`` channel, stamped with the step's time."""
+        lines, self._fmu_log[:] = list(self._fmu_log), []
+        for status, cat, msg in lines:
+            level = self._LEVELS[status] if 0 <= status < len(self._LEVELS) else "error"
+            self.log(f"FMU {cat}: {msg}" if cat else f"FMU: {msg}", level)
 
     def _publish(self, vals: list[Any]) -> None:
         if self._out_published == self.now_ns:
@@ -269,12 +429,40 @@ class FmuNode(Node):
         self.log(f"{self.fmu_file} requested the end of its simulation at t = {end.time:.9g} s; "
                  "its outputs hold their final values until the run ends")
 
+    def _bus_in(self, t_ns: int, now: bool = False) -> None:
+        """The operations the bus has for each LS-BUS terminal at ``t_ns`` (frames delivered by then,
+        confirmations, errors, status): Rx_Data, and an Rx_Clock tick at ``t_ns`` -- in the event at the end
+        of the interval to ``t_ns`` (scheduled), or ``now`` (the first step). What the FMU transmits in that
+        event goes out at this step (``CanTerminalLink.send`` after the inputs)."""
+        driver = self._driver
+        for link in self._links:
+            rx = link.incoming(t_ns)
+            if rx:
+                t = link.terminal
+                driver.pending[t.rx_data] = rx
+                if now:
+                    driver.tick(t_ns, [t.rx_clock])
+                else:
+                    driver.schedule.setdefault(t.rx_clock, []).append(t_ns)
+
+    def _publish_clocks(self) -> None:
+        """An output clock's tick count on its port, at the first step after it ticked."""
+        ticks = self._driver.ticks
+        for name, port in self._clock_out_ports:
+            if ticks[name] != self._clock_counts[name]:
+                self._clock_counts[name] = ticks[name]
+                port.publish(Scalar(value=float(ticks[name])))
+
     def _advance(self, t0: int, t1: int) -> None:
         m, h_ns = self.model, self._h_ns
+        if self._driver is not None:
+            self._driver.advance(t1)
+            self._t_ns = t1
+            return
         span = t1 - t0
         if h_ns is None or h_ns == span:
             self._t_ns = t1
-            m.do_step(t0 / 1e9, span / 1e9)
+            m.do_step(self._fmu_time(t0), span / 1e9)
         else:
             n, rest = divmod(span, h_ns)
             if rest:
@@ -283,7 +471,11 @@ class FmuNode(Node):
             h = h_ns / 1e9
             self._t_ns = t1
             for k in range(n):
-                m.do_step((t0 + k * h_ns) / 1e9, h)
+                m.do_step(self._fmu_time(t0 + k * h_ns), h)
+
+    def _fmu_time(self, t_ns: int) -> float:
+        """The FMU's time at the run's ``t_ns`` (its default experiment may start elsewhere than 0)."""
+        return t_ns / 1e9 + self._start_s if self._start_s else t_ns / 1e9
 
     def stop(self) -> None:
         if self.model is not None:
@@ -292,19 +484,46 @@ class FmuNode(Node):
 
     # -- timeline parameter changes ------------------------------------------------------------------
     @classmethod
+    def _variables_of(cls, params: Any, ctx: Any) -> dict | None:
+        try:
+            return read_variables(load_model_description(cls(ctx.name, params, ctx)._fmu_file()))
+        except Exception:  # the FMU is not at hand yet (a real device): the run checks it instead
+            return None
+
+    @staticmethod
+    def _tunable_problem(name: str, variables: dict) -> str | None:
+        var = variables.get(name)
+        if var is None:
+            return f"its FMU has no variable {name!r} (tunable: {', '.join(n for n, v in variables.items() if v.tunable) or 'none'})"
+        if not var.settable_in_run:
+            return f"FMU variable {name!r} is {var.causality}/{var.variability}, not tunable: it cannot change during a run"
+        return None
+
+    @classmethod
     def param_problem(cls, name: str, params: Any, ctx: Any) -> str | None:
         """A timeline may change the node's own parameters or any input or tunable parameter of the FMU by name."""
         if name in cls.Params.__struct_fields__:
             return None
-        try:
-            variables = read_variables(load_model_description(cls(ctx.name, params, ctx)._fmu_file()))
-        except Exception:  # the FMU is not at hand yet (a real device): the run checks it instead
+        variables = cls._variables_of(params, ctx)
+        if variables is None:
             return None
-        var = variables.get(name)
-        if var is None:
+        if name not in variables:
             return f"no parameter {name!r}, and its FMU has no variable of that name"
-        if not var.settable_in_run:
-            return f"FMU variable {name!r} is {var.causality}/{var.variability}, not tunable"
+        return cls._tunable_problem(name, variables)
+
+    @classmethod
+    def param_value_problem(cls, name: str, value: Any, params: Any, ctx: Any) -> tuple[str, list] | None:
+        """``param: {plant.parameters: {R: 3.0}}``: every name a tunable variable of the FMU, every value one
+        it takes (the run would stop on either with exit code 3)."""
+        if name != "parameters" or not isinstance(value, dict):
+            return None
+        variables = cls._variables_of(params, ctx)
+        if variables is None:
+            return None
+        for n, x in value.items():
+            problem = cls._tunable_problem(n, variables) or value_problem(variables[n], x)
+            if problem:
+                return problem, [n]
         return None
 
     def set_param(self, name: str, value: Any) -> None:

@@ -116,8 +116,16 @@ class ProcsExecutor:
 
     @property
     def sim_ns(self) -> int:
-        """The simulated time the runner's timeline reached."""
-        return self.engine.t_ns if self.engine is not None else 0
+        """The simulated time the run reached: the runner's timeline, or less when a node process got less far
+        (a node that failed at start acknowledged no step: the run simulated nothing)."""
+        reached = self.engine.t_ns if self.engine is not None else 0
+        peers = self.transport.peers.values() if self.transport is not None else ()
+        for p in peers:
+            if p.error is not None:  # (it acknowledged nothing when it failed at start)
+                reached = min(reached, p.acked if p.acked is not None else 0)
+            elif p.done is None and p.acked is not None:  # (in real time nobody acknowledges steps)
+                reached = min(reached, p.acked)
+        return reached
 
     def _check_alive(self) -> None:
         for name, proc in self.procs.items():
