@@ -149,7 +149,7 @@ class CanDevice(DeviceKind):
         formats = tuple(device.settings.get("logs", ("log",)))
         return CanPort(device.name, device.settings, clock=node.ctx.clock,
                        log_path=log_path(node, device.name) if log and formats else None, owner=node.name,
-                       warn=lambda text: node.log(text, "warning"), now=lambda: node.now_ns,
+                       warn=node.log, now=lambda: node.now_ns,
                        counters_path=counters_path(node, device.name), seed=node.ctx.seed,
                        log_formats=formats)
 

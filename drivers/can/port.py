@@ -152,7 +152,7 @@ class CanPort(Exchange):
         clock: str = "virtual",
         log_path: str | None = None,
         owner: str = "",
-        warn: Callable[[str], None] | None = None,
+        warn: Callable[[str, str], None] | None = None,  # (text, level): a node's log
         now: Callable[[], int] | None = None,
         counters_path: str | None = None,
         seed: int = 0,
@@ -527,8 +527,10 @@ class CanPort(Exchange):
         self._rx_times.clear()
         if self._warned < len(self.warnings) or self._notes:
             if self._warn is not None:
-                for text in self.warnings[self._warned:] + self._notes:
-                    self._warn(text)
+                for text in self.warnings[self._warned:]:
+                    self._warn(text, "warning")
+                for text in self._notes:  # per-ID details: the recording's, not the report's (one line per kind there)
+                    self._warn(text, "debug")
             self._warned = len(self.warnings)
             self._notes = []
         return batch

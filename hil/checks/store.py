@@ -121,7 +121,7 @@ class ColumnStore:
         self._wanted: dict[str, bool] = {}
         self._cache: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._log_topics: set[str] = set()
-        #: Node log lines ``(t_ns, node, level, text)``, the first ``LOG_LINES`` of ``log_count``.
+        #: Node log lines ``(t_ns, node, level, text)``, the first ``LOG_LINES`` not at level debug, of ``log_count``.
         self.logs: list[tuple[int, str, str, str]] = []
         self.log_count = 0
 
@@ -152,7 +152,8 @@ class ColumnStore:
         doc = msgspec.json.decode(payload)
         if topic in self._log_topics:
             self.log_count += 1
-            if len(self.logs) < self.LOG_LINES and isinstance(doc, dict):
+            # debug lines (a CAN port's per-ID details) stay in the recording: the report shows the rest
+            if len(self.logs) < self.LOG_LINES and isinstance(doc, dict) and doc.get("level") != "debug":
                 self.logs.append((t_ns, topic[:-4], str(doc.get("level", "")), str(doc.get("text", ""))))
         for col in self._by_topic.get(topic, ()):
             if col.error is not None:
