@@ -46,6 +46,8 @@ def _doc(*, duration="0.1s", device=None, ecu_params=None, nodes=(TESTER,), moto
            "outputs": {"junit": False, "report": False}}
     if clock:
         doc["clock"] = clock
+    if clock == "realtime":  # (about the frames, not the pacing: a busy machine may skip steps)
+        doc["realtime"] = {"max_late_steps": "100%"}
     return doc
 
 

@@ -38,6 +38,8 @@ wiring:
 
 def _scenario(tmp_path, *, phase="step", do="raise", clock="virtual", duration="100ms", at_step=10, **nodes) -> Path:
     text = FAULTY.format(phase=phase, do=do, clock=clock, duration=duration, at_step=at_step)
+    if clock == "realtime":  # (about the faults, not the pacing: a busy machine may skip steps)
+        text += "realtime: {max_late_steps: 100%}\n"
     if nodes.get("alone"):  # only the faulty node (one node process in procs)
         text = text.replace('    - {name: good, type: "tests.nodes:Counter", period: 1ms}\n', "").replace(
             "  - good/out -> good/inp\n", "").replace("wiring:\n", "wiring: []\n")

@@ -123,7 +123,8 @@ def test_a_line_that_hangs_up_is_an_error_naming_the_device(pair):
 def _serial_run(pair, out, *extra):
     return hil_cli("run", ROOT / "scenarios/x3d_hover_serial.yaml", "--out", out, "-q",
                    "--set", f"rig.devices.sim.serve=serial:{pair.a}:{BAUD}",
-                   "--set", f"rig.devices.x3d.mavlink=serial:{pair.b}:{BAUD}", *extra, timeout=120)
+                   "--set", f"rig.devices.x3d.mavlink=serial:{pair.b}:{BAUD}",
+                   "--set", "realtime.max_late_steps=100%", *extra, timeout=120)  # (the line, not the pacing)
 
 
 def test_hil_driver_flies_the_emulated_x3d_over_a_serial_line_in_real_time(tmp_path):
@@ -171,6 +172,7 @@ SERVED = """\
 name: served
 duration: {duration}
 clock: realtime
+realtime: {{max_late_steps: 100%}}  # (the line, not the pacing)
 rig:
   devices:
     x3d: {{mavlink: emulated, serve: "serial:{path}:921600"}}

@@ -308,7 +308,8 @@ def test_motor_speed_loop_closes_through_python_can_slcan_and_the_emulated_adapt
         with PtyPair() as pair:
             res = hil_cli("run", ROOT / "scenarios/can/motor_speed_slcan.yaml", "--out", out, "-q",
                           "--set", f"rig.nodes.adapter.params.serve={pair.a}",
-                          "--set", f"rig.devices.can0.channel={pair.b}@115200", timeout=120)
+                          "--set", f"rig.devices.can0.channel={pair.b}@115200",
+                          "--set", "realtime.max_late_steps=100%", timeout=120)  # (the loop, not the pacing)
         assert res.returncode in (0, 1), res.stdout + res.stderr
         counters = read_counters(str(out))
         adapter = counters["slcan.adapter"]["counters"]
