@@ -23,7 +23,8 @@ signals:
 # Phase 2 (from 1.1 s): forward at vx_b = 0.5 m/s: omega_a = -sin(60) 0.5 / 0.148 = -2.925761,
 #   omega_b = -sin(180) ... = 0, omega_c = -sin(300) 0.5 / 0.148 = +2.925761 rad/s -> vx_b = 0.5, vy_b = 0,
 #   yaw_rate = 0; heading stays 1.517949 rad, so the world velocity is 0.5 (cos psi, sin psi)
-#   = (0.02640, 0.49930) m/s; the plant moves from 1.101 s; at the last step, 1.999 s, y = 0.49930 * 0.898 = 0.448373 m.
+#   = (0.02640, 0.49930) m/s; the plant moves from 1.101 s; at the run's last sample, 2.000 s (the end is
+#   sampled too), y = 0.4993019 * 0.899 = 0.448872 m.
 timeline:
   - {at: 0.1s, set: {omega_a: 2.0, omega_b: 2.0, omega_c: 2.0}}
   - {at: 1.1s, set: {omega_a: -2.925761499271752, omega_b: 0.0, omega_c: 2.925761499271752}}
@@ -35,4 +36,4 @@ checks:
   - {name: forward speed, kind: bounds, signal: base/vx_b, min: 0.499999, max: 0.500001, window: [1.102s, 2.0s]}
   - {name: no side slip, kind: bounds, signal: base/vy_b, min: -1.0e-9, max: 1.0e-9, window: [1.102s, 2.0s]}
   - {name: world velocity along the heading, kind: bounds, signal: base/vy, min: 0.49929, max: 0.49931, window: [1.102s, 2.0s]}
-  - {name: distance travelled along y, kind: within, signal: base/y, target: 0.448373, tolerance: 1.0e-5, by: 1.999s, window: [1.1s, 2.0s]}
+  - {name: distance travelled along y, kind: within, signal: base/y, target: 0.448872, tolerance: 1.0e-5, by: 2.0s, window: [1.1s, 2.0s]}
