@@ -7,7 +7,7 @@ import math
 import pytest
 
 from hil.cli import main
-from hil.report.paper import PAPERS, Row, comparison_table, paper_data, paper_module
+from hil.report.paper import PAPERS, Row, comparison_table, merge_rows, paper_data, paper_module
 
 
 def test_rows_put_the_paper_beside_ours_with_the_difference_each_quantity_needs():
@@ -24,6 +24,35 @@ def test_comparison_table_is_markdown_with_the_leading_columns_asked_for():
     lines = comparison_table([Row(("a", "b"), 1.0, 2.0)], first=("Controller", "Metric"))
     assert lines == ["| Controller | Metric | Paper | Ours | Difference | Note |", "|---|---|---|---|---|---|",
                      "| a | b | 1 | 2 | +100 % |  |"]
+
+
+def test_over_seeds_ours_is_the_mean_its_interval_and_range_and_the_verdict_comes_from_the_interval():
+    # mean 2.41, s = 0.0841, t(0.975, 3) = 3.182: half-width 0.134 -> [2.28, 2.54]
+    row = Row("max", 2.43, [2.3, 2.5, 2.4, 2.44], unit="cm", diff="abs", digits=".2f")
+    assert row.cells() == ["max", "2.43 cm", "2.41 ± 0.13 cm (range 2.30–2.50, 4 seeds)", "-0.02 cm", ""]
+    assert row.verdict() == "within"
+    assert Row("x", 1.0, [1.2, 1.21, 1.19]).verdict() == "above"  # the whole interval is above the paper's
+    assert Row("x", 1.0, [0.5, 0.52, 0.51]).verdict() == "below"
+    # one draw far from the paper's value but spread wide: not "above", one seed cannot say
+    assert Row("x", 1.0, [1.3, 0.8]).verdict() == "within"
+    assert Row("x", 1.0, [1.3]).verdict() == "—" and Row("x", 1.0, [1.3]).cells()[2] == "1.3 (1 seed)"
+    never = Row("T_s", 4.0, [math.inf, 3.0, 5.0])
+    assert never.verdict() == "—" and never.cells()[2:4] == ["never in 1 of 3 seeds; else 3–5", "—"]
+    lines = comparison_table([row, Row("y", 5.0, 5.0)])
+    assert lines[0] == "| Quantity | Paper | Ours | Difference | Ours vs paper (95 %) | Note |"
+    assert lines[2].endswith("| -0.02 cm | within |  |") and lines[3] == "| y | 5 | 5 | +0 % | — |  |"
+
+
+def test_merge_rows_folds_each_seeds_rows_into_one_row_per_quantity():
+    seeds = [[Row("a", 1.0, v, note=f"rolled {v}"), Row("b", 2.0, "never"), Row("c", 3.0, v, note="⚠ 1")]
+             for v in (1.0, 3.0)]
+    a, b, c = merge_rows(seeds)
+    assert a.ours == [1.0, 3.0] and a.note == "seed 1: rolled 1.0" and c.note == "⚠ 1"
+    assert b.ours == "never"  # not a number: as the first seed has it
+    some = merge_rows([[Row("a", 1.0, 1.0, note="")], [Row("a", 1.0, 2.0, note="not settled")]])
+    assert some[0].note == "not settled (some seeds)"
+    with pytest.raises(ValueError, match="not runs of the same scenario"):
+        merge_rows([[Row("a", 1.0, 1.0)], [Row("b", 1.0, 1.0)]])
 
 
 def test_every_registered_paper_has_its_writer_its_scenarios_and_its_sourced_data():

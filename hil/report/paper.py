@@ -6,6 +6,11 @@ folder is given). The paper's numbers live verbatim in ``hil/report/data/<file>.
 ``"source"`` (:func:`paper_data`); ours are computed from the runs' recordings. The shared parts are here:
 the side-by-side table (:class:`Row`, :func:`comparison_table`) and writing the Markdown. Paper values
 are targets put beside ours, never results.
+
+Ours is normally a value per seed (``hil report --seeds N`` runs each scenario on seeds 1..N): the row shows
+the mean ± its 95 % Student-t interval and the range, and says whether the paper's number is "within" that
+interval or the interval lies "above" or "below" it (:meth:`Row.verdict`), so a match is not one lucky draw.
+Per-seed rows of the same table are folded into such rows by :func:`merge_rows`.
 """
 
 from __future__ import annotations
@@ -13,11 +18,15 @@ from __future__ import annotations
 import importlib
 import json
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
 from types import ModuleType
+
+import numpy as np
+
+from hil.checks.stats import mean_interval
 
 #: Report name -> ``module:function`` writing it. A new paper adds one line and one module.
 PAPERS: dict[str, str] = {
@@ -80,23 +89,63 @@ class Row:
     """One quantity of the side-by-side table: the paper's value beside ours.
 
     ``label`` is a string or a tuple (one string per leading column). A value is a number, a string
-    printed as it is (e.g. "never"), or None (not given). ``diff`` says how the two are compared:
-    ``percent`` of the paper's, ``points`` (for quantities that are already percentages), ``abs`` (ours −
-    paper's, in ``unit``) or ``none``.
+    printed as it is (e.g. "never"), or None (not given); ours may also be a list, one value per seed.
+    ``diff`` says how the two are compared: ``percent`` of the paper's, ``points`` (for quantities that are
+    already percentages), ``abs`` (ours − paper's, in ``unit``) or ``none``; over seeds, of ours' mean.
     """
 
     label: str | tuple[str, ...]
     paper: float | str | None
-    ours: float | str | None
+    ours: float | str | None | list[float]
     unit: str = ""
     note: str = ""
     diff: str = "percent"
     digits: str = ".3g"
 
+    @property
+    def seeds(self) -> bool:
+        return isinstance(self.ours, list)
+
+    @property
+    def mean(self) -> float | str | None:
+        """Ours as one number: the value, or the mean over seeds (inf when a seed's is inf)."""
+        if not self.seeds:
+            return self.ours
+        return float(np.mean(self.ours)) if self.ours else None
+
     def cells(self) -> list[str]:
         labels = list(self.label) if isinstance(self.label, tuple) else [self.label]
-        return labels + [self._value(self.paper, "g"), self._value(self.ours, self.digits), self.difference(),
-                         self.note]
+        return labels + [self._value(self.paper, "g"), self._ours(), self.difference(), self.note]
+
+    def _ours(self) -> str:
+        if not self.seeds:
+            return self._value(self.ours, self.digits)
+        x = np.asarray(self.ours, dtype=float)
+        if x.size == 0:
+            return "—"
+        if x.size == 1 or not np.all(np.isfinite(x)):
+            never = int(np.sum(np.isinf(x)))
+            return (self._value(float(x[0]), self.digits) + " (1 seed)" if x.size == 1 else
+                    f"never in {never} of {x.size} seeds" + (
+                        f"; else {self._num(float(np.min(x[np.isfinite(x)])))}–{self._value(float(np.max(x[np.isfinite(x)])), self.digits)}"
+                        if never < x.size else ""))
+        m, lo, hi = mean_interval(x)
+        return (f"{self._num(m)} ± {self._num((hi - lo) / 2)}" + (f" {self.unit}" if self.unit else "")
+                + f" (range {self._num(float(x.min()))}–{self._num(float(x.max()))}, {x.size} seeds)")
+
+    def _num(self, v: float) -> str:
+        return f"{v:{self.digits}}"
+
+    def verdict(self) -> str:
+        """Over seeds: the paper's number "within" ours' 95 % interval of the mean, or the interval "above"
+        or "below" it; "—" for one value, a missing one or a run that never got there."""
+        if not self.seeds or not isinstance(self.paper, (int, float)) or len(self.ours) < 2:
+            return "—"
+        x = np.asarray(self.ours, dtype=float)
+        if not np.all(np.isfinite(x)) or not math.isfinite(self.paper):
+            return "—"
+        _, lo, hi = mean_interval(x)
+        return "within" if lo <= self.paper <= hi else ("above" if lo > self.paper else "below")
 
     def _value(self, v, digits: str) -> str:
         if v is None:
@@ -109,7 +158,7 @@ class Row:
 
     def difference(self) -> str:
         """Ours against the paper's, as ``diff`` says; "—" where either is missing or not a number."""
-        a, b = self.ours, self.paper
+        a, b = self.mean, self.paper
         if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in (a, b)) or self.diff == "none":
             return "—"
         if self.diff == "points":
@@ -121,11 +170,39 @@ class Row:
         return f"{100 * (a - b) / b:+.0f} %"
 
 
+def merge_rows(per_seed: Sequence[Sequence[Row]]) -> list[Row]:
+    """One run's rows per seed (the same quantities in the same order) -> rows of ours over the seeds. A note
+    every seed has differently is the first seed's (said so); one only some seeds have says so."""
+    if not per_seed:
+        return []
+    first = per_seed[0]
+    if any(len(rows) != len(first) or [r.label for r in rows] != [r.label for r in first] for rows in per_seed):
+        raise ValueError("merge_rows: the seeds' rows differ (not runs of the same scenario)")
+    out = []
+    for i, row in enumerate(first):
+        values = [rows[i].ours for rows in per_seed]
+        if not all(isinstance(v, (int, float)) for v in values):  # a string (or none): as the first seed has it
+            out.append(row)
+            continue
+        notes = list(dict.fromkeys(rows[i].note for rows in per_seed))
+        note = (notes[0] if len(notes) == 1 else f"seed 1: {row.note}" if all(notes)
+                else "; ".join(n for n in notes if n) + " (some seeds)")
+        out.append(Row(row.label, row.paper, [float(v) for v in values], row.unit, note, row.diff, row.digits))
+    return out
+
+
 def comparison_table(rows: list[Row], first: str | tuple[str, ...] = "Quantity") -> list[str]:
-    """Markdown lines: the leading column(s) ``first``, then Paper | Ours | Difference | Note."""
-    heads = (list(first) if isinstance(first, tuple) else [first]) + ["Paper", "Ours", "Difference", "Note"]
+    """Markdown lines: the leading column(s) ``first``, then Paper | Ours | Difference | Note; with rows over
+    seeds, ours is "mean ± 95 % (range, seeds)" and a column "Ours vs paper (95 %)" gives the verdict."""
+    seeds = any(r.seeds for r in rows)
+    heads = (list(first) if isinstance(first, tuple) else [first]) + ["Paper", "Ours", "Difference"]
+    heads += ["Ours vs paper (95 %)", "Note"] if seeds else ["Note"]
     lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
-    lines += ["| " + " | ".join(r.cells()) + " |" for r in rows]
+    for r in rows:
+        cells = r.cells()
+        if seeds:
+            cells.insert(len(cells) - 1, r.verdict())
+        lines.append("| " + " | ".join(cells) + " |")
     return lines
 
 
