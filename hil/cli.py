@@ -348,27 +348,41 @@ def cmd_report(args) -> int:
     args.out = args.out or os.path.join("runs", Path(folder).name)
     run_dirs = list(args.runs)
     if not run_dirs:
-        from hil.runner.run import run
         from hil.scenario.loader import load
+        from hil.seed_runs import run_seeds
 
         scenarios = sorted(Path(folder).glob("*.yaml"))
         if not scenarios:
             print_error("error", f"no scenarios in {folder}")
             return INVALID
+        if args.seeds < 1:
+            print_error("error", f"--seeds must be at least 1, got {args.seeds}")
+            return INVALID
+        vary = getattr(paper_module(args.paper), "SEED_PARAMS", {})
         for path in scenarios:
             out_dir = os.path.join(args.out, path.stem)
             loaded = load(str(path))
             if loaded.sweep.params or loaded.sweep.seeds > 1:  # as hil run does: a sweep runs its points
                 from hil.sweep import run_sweep
 
-                res = run_sweep(loaded, out_dir, workers=1, console=console, progress=not args.quiet)
-            else:
-                res = run(loaded, out_dir=out_dir, console=console, progress=not args.quiet)
-            if res.exit_code not in (PASSED, FAILED):
-                print_error("error", f"{path}: {getattr(res, 'error', None) or f'exit code {res.exit_code}'}")
-                return res.exit_code
-            console.print(f"{path}: {'passed' if res.exit_code == PASSED else 'checks failed'} -> {out_dir}", markup=False)
-            run_dirs.append(out_dir)
+                res = run_sweep(loaded, out_dir, workers=args.workers or 1, console=console, progress=not args.quiet)
+                if res.exit_code not in (PASSED, FAILED):
+                    print_error("error", f"{path}: exit code {res.exit_code}")
+                    return res.exit_code
+                console.print(f"{path}: {'passed' if res.exit_code == PASSED else 'checks failed'} -> {out_dir}",
+                              markup=False)
+                run_dirs.append(out_dir)
+                continue
+            # a single run: on seeds 1..N (and the paper's parameter values for it), in parallel
+            results = run_seeds(path, range(1, args.seeds + 1), out_dir, params=vary.get(path.stem, ({},)),
+                                workers=args.workers)
+            broken = next((r for r in results if r.exit_code not in (PASSED, FAILED)), None)
+            if broken is not None:
+                print_error("error", f"{path} at seed {broken.point.seed}: {broken.error or f'exit code {broken.exit_code}'}")
+                return broken.exit_code
+            passed = sum(r.exit_code == PASSED for r in results)
+            console.print(f"{path}: {passed} of {len(results)} runs passed -> {out_dir}", markup=False)
+            run_dirs += [r.run_dir for r in results]
     try:
         path = write_paper_report(args.paper, run_dirs, args.out)
     except (ValueError, KeyError) as exc:
@@ -531,6 +545,10 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("runs", nargs="*", help="run folders (default: run every scenario of --scenarios first)")
     rep.add_argument("--scenarios", help="folder of the scenarios to run (default: the paper's own)")
     rep.add_argument("--out", help="output folder (default: runs/<the scenario folder's name>)")
+    rep.add_argument("--seeds", type=int, default=10, help="run each single-run scenario on seeds 1..N (default 10): "
+                                                         "ours is the mean, its 95 %% interval and the range")
+    rep.add_argument("--workers", type=int, help="processes running the seeds (default: one per core; 1: in this process); a sweep runs in this "
+                                               "process unless given")
     rep.add_argument("-q", "--quiet", action="store_true")
     rep.set_defaults(fn=cmd_report)
 

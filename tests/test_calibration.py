@@ -133,6 +133,9 @@ def test_calibrate_reproduces_its_table_from_a_fresh_scenario(tmp_path):
     report = (tmp_path / "report" / "paper_report.md").read_text()
     assert "| STB-LS1 | STB-Fmin1 | CF_VAL | 0.0691 |" in report and "0.1242" in report
     assert "curved subsets (STB, STD, STE) better than every straight one (STA, STC): paper yes, ours yes" in report
+    # the calibrated row of Table 6 is where the reference's noise came from: it says so, the others do not
+    t6 = [line for line in report.splitlines() if line.startswith(("| RMS distance |", "| max angle |"))]
+    assert t6 and all(("noise was read from this row" in line) == ("| calibrated (paper" in line) for line in t6)
     assert (tmp_path / "report" / "plots" / "omni_flower.png").stat().st_size > 10_000
 
 

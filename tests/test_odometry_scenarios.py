@@ -8,7 +8,7 @@ from __future__ import annotations
 import pytest
 
 from hil.cli import main
-from hil.report.papers.odometry import paper_tables, read_run, straight_rows
+from hil.report.papers.odometry import FROM_INPUT, paper_tables, read_run, straight_rows
 from hil.runner import PASSED, run
 from hil.scenario import load
 from tests.conftest import ROOT
@@ -42,7 +42,8 @@ def test_floating_deck_is_in_the_papers_class_and_the_gyro_baseline_is_worse(run
     assert deck.exit_code == PASSED, _failed(deck)
     by = {r.name: r for r in deck.results}
     paper = paper_tables()["tables"]["floating_deck"]
-    assert by["max error within the paper's 2.43 (+-0.075) cm"].value <= (paper["max_error_cm"] + paper["uncertainty_cm"]) / 100
+    worst = by["max error within the paper's acceptable 3 cm"].value
+    assert worst <= 0.03 and abs(worst - paper["max_error_cm"] / 100) <= 0.25 * paper["max_error_cm"] / 100
     rms = by["RMSE within 25 % of the paper's 1.51 cm"].value
     assert abs(rms - paper["rmse_cm"] / 100) <= 0.25 * paper["rmse_cm"] / 100
     # the gyro reads the world's yaw, not the deck's: both gyro-based estimates are far off
@@ -78,6 +79,24 @@ def test_report_sets_the_paper_beside_ours(runs, capsys):
     rows = straight_rows(read_run(out / "straight_x"), paper_tables()["tables"]["straight_x"], "x")
     assert rows[0].paper == 500.5 and rows[0].ours == pytest.approx(501.10, abs=0.005)
     assert rows[1].paper == 0.5 and rows[1].ours == pytest.approx(1.10, abs=0.005)
+
+
+def test_report_over_runs_gives_the_interval_and_the_decks_distribution(runs, tmp_path):
+    """Several runs of one experiment fold into one row each (here the same deck run twice: no spread), the
+    floating deck's max error with its distribution over the runs, and the rows set from an input say so."""
+    out, deck, _ = runs
+    assert main(["report", "odometry", str(out / "floating_deck"), str(out / "floating_deck"), str(out / "straight_x"),
+                 "--out", str(tmp_path / "r")]) == 0
+    text = (tmp_path / "r" / "paper_report.md").read_text()
+    worst = 100 * next(r.value for r in deck.results if r.name.startswith("max error"))
+    assert f"| four-wheel odometer: max error | 2.43 cm | {worst:.2f} ± 0.00 cm (range {worst:.2f}–{worst:.2f}, 2 seeds) |" in text
+    assert f"Max error over 2 runs (1 wave seeds 7 × 1 run seeds 1): mean {worst:.2f} cm" in text
+    assert f"{int(worst > 2.43)} of 2 above the paper's 2.43 cm" in text
+    # eps came from Table 1's worst leg (1.1 cm): that row says it matches by construction, the others do not
+    leg = next(line for line in text.splitlines() if line.startswith("| leg 1: error |"))
+    assert "set from this row" not in leg
+    worst_leg = {"rows": [{"actual": 501.1, "error": 1.1}, {"actual": 500.5, "error": 0.5}]}
+    assert straight_rows(read_run(out / "straight_x"), worst_leg, "x")[1].note == FROM_INPUT
 
 
 def test_report_of_a_run_of_another_scenario_is_a_clear_error(runs, tmp_path, capsys):

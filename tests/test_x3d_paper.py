@@ -4,6 +4,7 @@ LQR one bit-identically in both layouts, and `hil report x3d` puts the paper's T
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 
@@ -80,6 +81,25 @@ def test_report_sets_paper_beside_ours(runs, tmp_path):
     settling_x = next(r for r in ranked if r["axis"] == "x" and r["metric"] == "settling_time")
     assert settling_x["ours"][0] == "lqr" and not settling_x["consistent"]  # the MRAPC x row contradicts itself
     assert all(math.isfinite(ours["lqr"].axes[a].metrics["settling_time"]) for a in AXES)
+
+
+def test_report_over_seeds_gives_each_metric_as_mean_interval_and_range_with_a_verdict(tmp_path):
+    """`hil report x3d --seeds 2` runs the folder's scenario on seeds 1 and 2; every row is over both."""
+    folder = tmp_path / "scenarios"
+    folder.mkdir()
+    (folder / "lqr.yaml").symlink_to(SCENARIOS / "lqr.yaml")
+    out = tmp_path / "report"
+    assert main(["report", "x3d", "--scenarios", str(folder), "--seeds", "2", "--workers", "1", "--out", str(out),
+                 "-q"]) == 0
+    assert sorted(p.name for p in (out / "lqr").iterdir()) == ["0000", "0001"]
+    text = (out / "paper_report.md").read_text()
+    assert "| Controller | Metric | Paper | Ours | Difference | Ours vs paper (95 %) | Note |" in text
+    rows = [line for line in text.splitlines() if line.startswith("| LQR |")]
+    assert len(rows) == 3 * 6
+    row = re.compile(r"\| LQR \| Settling time T_s \(s\) \| 4\.18 \| [\d.]+ ± [\d.e-]+ \(range [\d.]+–[\d.]+, 2 seeds\) "
+                     r"\| [+-]\d+ % \| (within|above|below) \|")
+    assert row.search(text), [r for r in rows if "Settling" in r]
+    assert "LQR = 2 runs in" in text
 
 
 def test_report_of_a_folder_that_is_no_run_is_a_clear_error(tmp_path):

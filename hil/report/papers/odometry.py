@@ -10,6 +10,11 @@ counts to arrive. Ground truth for the tables is the plant's own pose on the dec
 what the paper's theoretical values stand for; the S-curve and the floating deck compare against the
 emulated VIVE trackers, as the paper does. Plots: each run's trajectory (VIVE, the four-wheel odometer,
 the gyro baseline, the EKF where it runs) and the error curves of the S-curve and the floating deck.
+
+Several runs of one experiment (``hil report odometry --seeds N``: seeds 1..N, and for the floating deck
+each of them on the wave seeds of :data:`SEED_PARAMS`) give ours as the mean ± 95 % interval and the range;
+the floating deck's max error also as its distribution over wave and run seeds. The rows whose paper value
+an input of ours was set from (the error budget, A5) say so: they match by construction.
 """
 
 from __future__ import annotations
@@ -21,7 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from hil.record.reader import RecordingSignals
-from hil.report.paper import Row, comparison_table, paper_data, read_scenario, write_markdown
+from hil.checks.stats import distribution
+from hil.report.paper import Row, comparison_table, merge_rows, paper_data, read_scenario, write_markdown
 
 #: The folder ``hil report odometry`` runs when it is given no run folder.
 SCENARIOS = "scenarios/odometry"
@@ -30,6 +36,13 @@ EXPERIMENTS = ("straight_x", "straight_y", "rotate", "square", "s_curve", "float
 SETTLE_S = 0.15
 #: The estimators a run may hold, and how the report names them.
 ESTIMATORS = {"odometer": "four-wheel odometer", "gyro_odometer": "gyro + two-wheel baseline", "ekf": "EKF (odometer + gyro)"}
+#: The deck's wave (its FMU's own seed) in the floating-deck scenario.
+WAVE_SEED = "rig.nodes.deck.params.parameters.wave_seed"
+#: Scenario -> the parameter values ``hil report odometry --seeds N`` runs each seed at: the deck's motion is
+#: as random as the encoders' noise, so the floating deck runs on five waves.
+SEED_PARAMS = {"floating_deck": [{WAVE_SEED: w} for w in range(1, 6)]}
+#: Where a paper row is what an input of ours was set from (the digest's error budget, A5).
+FROM_INPUT = "input: the error budget (A5) was set from this row, so it matches by construction"
 
 
 def paper_tables() -> dict:
@@ -43,6 +56,8 @@ class OdometryRun:
     path: Path
     store: RecordingSignals = field(repr=False)
     timeline: list[dict] = field(repr=False)
+    seed: int | None = None  # the run's seed
+    wave: int | None = None  # the deck's wave seed, where the deck waves
 
     def at(self, ref: str, t_s: float) -> float:
         """The signal's newest sample at or before ``t_s`` (zero-order hold)."""
@@ -92,7 +107,10 @@ def read_run(run_dir: str | Path) -> OdometryRun:
     if experiment not in EXPERIMENTS:
         raise ValueError(f"{path}: scenario {name!r} is none of the odometry experiments "
                          f"({', '.join('odometry_' + e for e in EXPERIMENTS)})")
-    return OdometryRun(experiment, path, RecordingSignals.from_file(str(rec)), list(doc.get("timeline") or []))
+    deck = next((n for n in doc.get("rig", {}).get("nodes", []) if n.get("name") == "deck"), {})
+    wave = deck.get("params", {}).get("parameters", {}).get("wave_seed")
+    return OdometryRun(experiment, path, RecordingSignals.from_file(str(rec)), list(doc.get("timeline") or []),
+                       seed=doc.get("seed"), wave=wave)
 
 
 # -- the tables ----------------------------------------------------------------------------------------
@@ -108,7 +126,9 @@ def straight_rows(run: OdometryRun, table: dict, axis: str) -> list[Row]:
         truth = abs(run.at(f"deck/{axis}_rel", end) - run.at(f"deck/{axis}_rel", a)) * 100
         rows.append(Row(f"leg {k}: distance read", paper["actual"], odo, "cm", f"rolled {truth:.2f} cm", diff="abs",
                         digits=".2f"))
-        rows.append(Row(f"leg {k}: error", paper["error"], odo - truth, "cm", diff="abs", digits=".3f"))
+        worst = paper["error"] == max(r["error"] for r in table["rows"])  # A5: eps from the worst leg
+        rows.append(Row(f"leg {k}: error", paper["error"], odo - truth, "cm", FROM_INPUT if worst else "",
+                        diff="abs", digits=".3f"))
     return rows
 
 
@@ -121,7 +141,9 @@ def rotate_rows(run: OdometryRun, table: dict) -> list[Row]:
         th = paper["theoretical"]
         rows.append(Row(f"{th:g} deg: angle read", paper["actual"], odo, "deg", f"turned {truth:.3f} deg",
                         diff="abs", digits=".2f"))
-        rows.append(Row(f"{th:g} deg: error", paper["error"], odo - truth, "deg", diff="abs", digits=".3f"))
+        last = th == table["rows"][-1]["theoretical"]  # A5: L from the 720 deg row's scale
+        rows.append(Row(f"{th:g} deg: error", paper["error"], odo - truth, "deg", FROM_INPUT if last else "",
+                        diff="abs", digits=".3f"))
     return rows
 
 
@@ -224,23 +246,43 @@ def error_plot(run: OdometryRun, path: Path) -> Path:
 # -- the report ----------------------------------------------------------------------------------------
 
 
+def deck_distribution(runs: list[OdometryRun]) -> str:
+    """The floating deck's max error over its runs (wave and run seeds) against the paper's 2.43 cm."""
+    values = [100 * r.last("error/max") for r in runs]
+    d = distribution(values)
+    waves = sorted({r.wave for r in runs if r.wave is not None})
+    seeds = sorted({r.seed for r in runs if r.seed is not None})
+    above = sum(v > 2.43 for v in values)
+    worst = runs[d.worst_index]
+    return (f"Max error over {d.n} runs ({len(waves)} wave seeds {_span(waves)} × {len(seeds)} run seeds "
+            f"{_span(seeds)}): mean {d.mean:.2f} cm, p5 {d.p5:.2f}, median {d.p50:.2f}, p95 {d.p95:.2f}, range "
+            f"{d.min:.2f}–{d.max:.2f} cm; {above} of {d.n} above the paper's 2.43 cm; worst: wave seed "
+            f"{worst.wave}, run seed {worst.seed} ({d.worst:.2f} cm).")
+
+
+def _span(v: list[int]) -> str:
+    return f"{v[0]}–{v[-1]}" if len(v) > 1 and v == list(range(v[0], v[-1] + 1)) else ", ".join(map(str, v))
+
+
 def write_report(run_dirs: list[str | Path], out_dir: str | Path) -> Path:
     """``out_dir/paper_report.md`` (+ ``plots/odometry_<experiment>_*.png``): each table of the paper beside
-    ours, the headline numbers, the paper's inconsistencies. Returns its path."""
+    ours (over every run of the experiment given: seeds), the headline numbers, the paper's
+    inconsistencies. Returns its path."""
     paper = paper_tables()
-    runs: dict[str, OdometryRun] = {}
+    runs: dict[str, list[OdometryRun]] = {}
     for d in run_dirs:
         r = read_run(d)
-        if r.experiment in runs:
-            raise ValueError(f"two runs of {r.experiment}: {runs[r.experiment].path} and {r.path}")
-        runs[r.experiment] = r
+        runs.setdefault(r.experiment, []).append(r)
     out = Path(out_dir)
     tables = paper["tables"]
     lines = ["# Orthogonal-wheel odometer: the paper beside our runs", "", f"Paper: {paper['source']}", "",
-             "Ours: " + ", ".join(f"{e} = `{r.path}`" for e, r in runs.items()), "",
+             "Ours: " + ", ".join(f"{e} = `{rs[0].path}`" if len(rs) == 1 else f"{e} = {len(rs)} runs in "
+                                  f"`{rs[0].path.parent}`" for e, rs in runs.items()), "",
              "Paper values are the targets put beside ours, never results. Our errors are those of the error "
              "budget the digest derives from Tables 1-3 (A5: wheel radii 0.20 % / 0.22 % large, L 0.05 % short), "
-             "injected into the emulated encoders and the plant, and of the VIVE trackers' view of a tilting deck.", ""]
+             "injected into the emulated encoders and the plant, and of the VIVE trackers' view of a tilting deck. "
+             "Over several runs (seeds), ours is the mean ± its 95 % Student-t interval and the range; ‘within’ "
+             "means the paper's value lies in that interval, ‘above’/‘below’ that the whole interval does.", ""]
     sections = {
         "straight_x": ("5 m along X", lambda r: straight_rows(r, tables["straight_x"], "x")),
         "straight_y": ("5 m along Y", lambda r: straight_rows(r, tables["straight_y"], "y")),
@@ -251,18 +293,23 @@ def write_report(run_dirs: list[str | Path], out_dir: str | Path) -> Path:
     }
     for exp, (title, rows_of) in sections.items():
         lines += [f"## {title}: {tables[exp]['table']}", ""]
-        run = runs.get(exp)
-        if run is None:
+        seeds = runs.get(exp)
+        if not seeds:
             lines += ["(not run)", ""]
             continue
+        run = seeds[0]
         first = ("Point", "Quantity") if exp == "square" else "Quantity"
-        lines += comparison_table(rows_of(run), first=first) + [""]
+        rows = rows_of(run) if len(seeds) == 1 else merge_rows([rows_of(r) for r in seeds])
+        lines += comparison_table(rows, first=first) + [""]
+        if exp == "floating_deck":
+            lines += [deck_distribution(seeds), ""]
         if "text" in tables[exp]:
             lines += [f"The paper: “{tables[exp]['text']}”.", ""]
         plots = [trajectory_plot(run, out / "plots" / f"odometry_{exp}_trajectory.png")]
         if exp in ("s_curve", "floating_deck"):
             plots.append(error_plot(run, out / "plots" / f"odometry_{exp}_error.png"))
-        lines += [f"![{p.stem}](plots/{p.name})" for p in plots] + [""]
+        lines += [f"![{p.stem}](plots/{p.name}) (the first run)" if len(seeds) > 1 else f"![{p.stem}](plots/{p.name})"
+                  for p in plots] + [""]
     lines += ["## Where the paper contradicts itself", ""]
     lines += [f"- **{f['where']}, {f['cell']}**: {f['reason']}" for f in paper["inconsistent"]]
     return write_markdown(out / "paper_report.md", lines)

@@ -25,6 +25,8 @@ from hil.report.paper import Row, comparison_table, paper_data, write_markdown
 SCENARIOS = "scenarios/omni_calibration"
 
 METHOD = {"de": "GA", "ls": "Fmin"}
+#: The calibrated row of Table 6 is where the reference's noise (σ 9.2 mm, 0.86°) was read from.
+FROM_INPUT = "input: the reference's noise was read from this row, so it matches by construction"
 METRIC_NAMES = {"rms_dist": ("RMS distance", "m"), "rms_angle_deg": ("RMS angle", "°"),
                 "max_dist": ("max distance", "m"), "max_angle_deg": ("max angle", "°"),
                 "final_dist": ("final distance", "m"), "final_angle_deg": ("final angle", "°"),
@@ -133,7 +135,7 @@ def write_report(run_dirs: list[str | Path], out_dir: str | Path) -> Path:
         if after is not None:
             ours_after = after["validation"][key]
             t6.append(Row((name, f"calibrated (paper STE-GA5, ours {after['label']})"), b6["calibrated"][i],
-                          ours_after, unit, digits=".4g"))
+                          ours_after, unit, FROM_INPUT, digits=".4g"))
             t6.append(Row((name, "improvement"), b6["improvement_pct"][i], 100 * (before_ours - ours_after) / before_ours,
                           "%", diff="points", digits=".1f"))
     lines += comparison_table(t6, ("Metric", "")) + [""]

@@ -10,7 +10,9 @@ window runs from its reference's step to the next reference change (or the run's
 Metrics follow MATLAB ``stepinfo``: 10–90 % rise time, 2 % settling band, overshoot and peak time relative
 to the step (:func:`hil.checks.metrics.step_metrics`, on python-control's ``step_info``); RMS of
 reference − response over the window; NRMS = RMS / (max − min) of the response (the definition that fits
-the paper's rows; it never gives one).
+the paper's rows; it never gives one). Several runs of one controller (``hil report x3d --seeds N``: seeds
+1..N of its scenario) give ours as the mean ± 95 % interval and the range over them; the rankings rank
+the means.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import numpy as np
 
 from hil.checks.metrics import step_metrics
 from hil.record.reader import RecordingSignals
-from hil.report.paper import Row, comparison_table, paper_data, read_scenario, write_markdown
+from hil.report.paper import Row, comparison_table, merge_rows, paper_data, read_scenario, write_markdown
 
 #: The folder ``hil report x3d`` runs when it is given no run folder.
 SCENARIOS = "scenarios/x3d_paper"
@@ -124,15 +126,22 @@ def ranking(values: dict[str, float]) -> list[str]:
     return sorted(values, key=lambda c: (values[c], order.index(c)))
 
 
-def rankings(paper: dict, runs: dict[str, PaperRun]) -> list[dict]:
-    """Per axis and metric: the paper's ranking, ours, and whether the paper's column can be ranked (none
-    of its cells is one the paper contradicts, and the metric is comparable across windows)."""
+def _mean_metric(runs: PaperRun | list[PaperRun], axis: str, metric: str) -> float:
+    """A controller's metric: its run's, or the mean over its runs (seeds)."""
+    runs = runs if isinstance(runs, list) else [runs]
+    return float(np.mean([r.axes[axis].metrics[metric] for r in runs]))
+
+
+def rankings(paper: dict, runs: dict[str, PaperRun | list[PaperRun]]) -> list[dict]:
+    """Per axis and metric: the paper's ranking, ours (of the means over seeds), and whether the paper's
+    column can be ranked (none of its cells is one the paper contradicts, and the metric is comparable
+    across windows)."""
     out = []
     for a in AXES:
         for m in METRICS:
             ctrls = [c for c in runs if c in paper["tables"][a]]
             theirs = ranking({c: paper["tables"][a][c][m] for c in ctrls})
-            ours = ranking({c: runs[c].axes[a].metrics[m] for c in ctrls})
+            ours = ranking({c: _mean_metric(runs[c], a, m) for c in ctrls})
             why = [f"{paper['controllers'][c]}: {r}" for c in ctrls for r in _flags(paper, a, c, m)]
             if m in paper["not_comparable"]:
                 why.append(paper["not_comparable"][m])
@@ -142,6 +151,7 @@ def rankings(paper: dict, runs: dict[str, PaperRun]) -> list[dict]:
 
 
 def _overlay(runs: dict[str, PaperRun], paper: dict, axis: str, path: Path) -> Path:
+    """Each controller's first run (seed), normalised to the step."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -162,40 +172,48 @@ def _overlay(runs: dict[str, PaperRun], paper: dict, axis: str, path: Path) -> P
 
 def write_report(run_dirs: list[str | Path], out_dir: str | Path) -> Path:
     """``out_dir/paper_report.md`` (+ ``plots/x3d_step_<axis>.png``): every metric and controller, the paper's
-    value, ours and the difference; the rankings; the paper's inconsistencies. Returns its path."""
+    value, ours (over every run of the controller given: seeds) and the difference; the rankings; the
+    paper's inconsistencies. Returns its path."""
     paper = paper_tables()
-    runs: dict[str, PaperRun] = {}
+    seeds: dict[str, list[PaperRun]] = {}
     for d in run_dirs:
         r = read_run(d)
-        if r.controller in runs:
-            raise ValueError(f"two runs of the {r.controller} controller: {runs[r.controller].path} and {r.path}")
-        runs[r.controller] = r
-    runs = {c: runs[c] for c in CONTROLLER_TYPES.values() if c in runs}
+        seeds.setdefault(r.controller, []).append(r)
+    seeds = {c: seeds[c] for c in CONTROLLER_TYPES.values() if c in seeds}
+    runs = {c: rs[0] for c, rs in seeds.items()}  # the first run of each: its window, the overlay
     out = Path(out_dir)
     lines = ["# X3D: the paper beside our runs", "", f"Paper: {paper['source']}", "",
-             "Ours: " + ", ".join(f"{paper['controllers'][c]} = `{r.path}` ({r.scenario})" for c, r in runs.items()),
-             "", "Paper values are the targets put beside ours, never results. A cell marked ⚠ is one the paper "
+             "Ours: " + ", ".join(f"{paper['controllers'][c]} = {_runs_named(rs)} ({rs[0].scenario})"
+                                  for c, rs in seeds.items()),
+             "", "Paper values are the targets put beside ours, never results. Ours over several runs (seeds) is "
+             "the mean ± its 95 % Student-t interval and the range; ‘within’ means the paper's value lies in that "
+             "interval, ‘above’/‘below’ that the whole interval does. A cell marked ⚠ is one the paper "
              "contradicts itself in (reasons below the table); ‘never’ means not settled within our window.", ""]
     for a in AXES:
         lines += [f"## {a}: {paper['tables'][a]['table']}", ""]
         rows: list[Row] = []
         notes: list[str] = []
-        for c, r in runs.items():
-            ax = r.axes[a]
-            for m in METRICS:
-                ours = ax.metrics[m]
-                flags = _flags(paper, a, c, m)
-                mark = ""
-                if flags:
-                    for f in flags:
-                        if f not in notes:
-                            notes.append(f)
-                    mark = "⚠ " + ", ".join(str(notes.index(f) + 1) for f in flags)
-                if m == "settling_time" and math.isinf(ours):
-                    mark = (mark + "; " if mark else "") + f"not within 2 % by {ax.window_s:g} s"
-                pct = m == "overshoot"
-                rows.append(Row((paper["controllers"][c], paper["metrics"][m]), paper["tables"][a][c][m], ours,
-                                unit="%" if pct else "", note=mark, diff="points" if pct else "percent"))
+        for c, rs in seeds.items():
+            per_seed = []
+            for r in rs:
+                ax = r.axes[a]
+                seed_rows = []
+                for m in METRICS:
+                    ours = ax.metrics[m]
+                    flags = _flags(paper, a, c, m)
+                    mark = ""
+                    if flags:
+                        for f in flags:
+                            if f not in notes:
+                                notes.append(f)
+                        mark = "⚠ " + ", ".join(str(notes.index(f) + 1) for f in flags)
+                    if m == "settling_time" and math.isinf(ours):
+                        mark = (mark + "; " if mark else "") + f"not within 2 % by {ax.window_s:g} s"
+                    pct = m == "overshoot"
+                    seed_rows.append(Row((paper["controllers"][c], paper["metrics"][m]), paper["tables"][a][c][m],
+                                         ours, unit="%" if pct else "", note=mark, diff="points" if pct else "percent"))
+                per_seed.append(seed_rows)
+            rows += per_seed[0] if len(per_seed) == 1 else merge_rows(per_seed)
         lines += comparison_table(rows, first=("Controller", "Metric"))
         lines.append("")
         lines += [f"{i + 1}. {n}" for i, n in enumerate(notes)]
@@ -205,9 +223,10 @@ def write_report(run_dirs: list[str | Path], out_dir: str | Path) -> Path:
         _overlay(runs, paper, a, out / "plots" / name)
         lines += [f"![step on {a}](plots/{name})", ""]
     if len(runs) > 1:
-        lines += ["## Rankings (best first)", "",
+        lines += ["## Rankings (best first" + (", of our means over seeds" if any(len(rs) > 1 for rs in seeds.values())
+                                                else "") + ")", "",
                   "| Axis | Metric | Paper | Ours | Reproduced | Paper column rankable |", "|---|---|---|---|---|---|"]
-        rk = rankings(paper, runs)
+        rk = rankings(paper, seeds)
         for row in rk:
             name = paper["metrics"][row["metric"]]
             label = paper["controllers"]
@@ -225,3 +244,10 @@ def write_report(run_dirs: list[str | Path], out_dir: str | Path) -> Path:
     lines += [f"- {paper['controllers'][f['controller']]} on {f['axis'] if f['axis'] != '*' else 'every axis'}: "
               f"{f['reason']}" for f in paper["inconsistent"]]
     return write_markdown(out / "paper_report.md", lines)
+
+
+def _runs_named(runs: list[PaperRun]) -> str:
+    """`path` for one run; the count and the common folder for several (seeds)."""
+    if len(runs) == 1:
+        return f"`{runs[0].path}`"
+    return f"{len(runs)} runs in `{runs[0].path.parent}`"
