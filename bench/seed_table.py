@@ -84,7 +84,7 @@ def table(done: dict[tuple[str, int], dict], scenarios: list[str], seeds: list[i
         results = [done[(path, s)] for s in seeds if (path, s) in done]
         rel = Path(path).resolve().relative_to(ROOT).as_posix()
         if len(results) < len(seeds):
-            lines.append(f"| `{rel}` | (not run on every seed) | {len(results)} runs | — | — | — |")
+            lines.append(f"| `{rel}` | (only seeds {_ran(results)} ran) | {len(results)} runs | — | — | — |")
         for r in results:
             if r["exit"] not in (0, 1):
                 lines.append(f"| `{rel}` | (the run) | — | {r['seed']} | exit {r['exit']} | {r['error']} |")
@@ -100,6 +100,11 @@ def table(done: dict[tuple[str, int], dict], scenarios: list[str], seeds: list[i
     return lines, failing
 
 
+def _ran(results: list[dict]) -> str:
+    s = sorted(r["seed"] for r in results)
+    return f"{s[0]}-{s[-1]}" if s and s == list(range(s[0], s[-1] + 1)) else ", ".join(map(str, s)) or "none"
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenarios", nargs="*", type=Path)
@@ -107,6 +112,7 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--cache", type=Path, default=Path("seed_table.jsonl"), help="results so far (JSON lines)")
     ap.add_argument("--out", type=Path, help="write the Markdown table here (default: print it)")
+    ap.add_argument("--cached", action="store_true", help="run nothing: the table of what --cache holds")
     args = ap.parse_args()
     scenarios = [str(p.resolve()) for p in (args.scenarios or shipped())]
     seeds = list(range(1, args.seeds + 1))
@@ -115,7 +121,7 @@ def main() -> int:
         for line in args.cache.read_text(encoding="utf-8").splitlines():
             r = json.loads(line)
             done[(r["scenario"], r["seed"])] = r
-    todo = [(p, s) for p in scenarios for s in seeds if (p, s) not in done]
+    todo = [] if args.cached else [(p, s) for p in scenarios for s in seeds if (p, s) not in done]
     t0 = time.perf_counter()
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool, args.cache.open("a", encoding="utf-8") as cache:
         for r in pool.imap(run_one, todo):
@@ -123,7 +129,7 @@ def main() -> int:
             cache.write(json.dumps(r) + "\n")
             cache.flush()
     lines, failing = table(done, scenarios, seeds)
-    cpu = sum(done[(p, s)]["wall_s"] for p in scenarios for s in seeds)
+    cpu = sum(done[(p, s)]["wall_s"] for p in scenarios for s in seeds if (p, s) in done)
     head = [f"Made by `python bench/seed_table.py --seeds {args.seeds} --workers {args.workers}` on {machine()}: "
             f"{cpu:.0f} s of runs ({time.perf_counter() - t0:.0f} s wall this sitting); {failing} check(s) fail "
             "on some seed.", ""]

@@ -44,8 +44,8 @@ def test_floating_deck_is_in_the_papers_class_and_the_gyro_baseline_is_worse(run
     paper = paper_tables()["tables"]["floating_deck"]
     worst = by["max error within the paper's acceptable 3 cm"].value
     assert worst <= 0.03 and abs(worst - paper["max_error_cm"] / 100) <= 0.25 * paper["max_error_cm"] / 100
-    rms = by["RMSE within 25 % of the paper's 1.51 cm"].value
-    assert abs(rms - paper["rmse_cm"] / 100) <= 0.25 * paper["rmse_cm"] / 100
+    rms = by["RMSE at most 25 % above the paper's 1.51 cm"].value
+    assert abs(rms - paper["rmse_cm"] / 100) <= 0.25 * paper["rmse_cm"] / 100  # at the shipped seed, in its class
     # the gyro reads the world's yaw, not the deck's: both gyro-based estimates are far off
     assert by["the gyro baseline is worse"].value > 10 * rms
     assert by["the gyro-fused EKF is worse"].value > 5 * rms
