@@ -131,8 +131,8 @@ def main() -> int:
     lines, failing = table(done, scenarios, seeds)
     cpu = sum(done[(p, s)]["wall_s"] for p in scenarios for s in seeds if (p, s) in done)
     head = [f"Made by `python bench/seed_table.py --seeds {args.seeds} --workers {args.workers}` on {machine()}: "
-            f"{cpu:.0f} s of runs ({time.perf_counter() - t0:.0f} s wall this sitting); {failing} check(s) fail "
-            "on some seed.", ""]
+            f"{cpu:.0f} s of runs" + ("" if args.cached else f" ({time.perf_counter() - t0:.0f} s wall this sitting)")
+            + f"; {failing} check(s) fail on some seed.", ""]
     text = "\n".join(head + lines) + "\n"
     if args.out:
         args.out.write_text(text, encoding="utf-8")
