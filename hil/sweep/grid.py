@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import msgspec
@@ -37,9 +38,13 @@ def point_seed(sweep_seed: int, params: dict[str, Any], replicate: int) -> int:
     return int.from_bytes(hashlib.blake2b(coords.encode(), digest_size=4).digest(), "big")
 
 
-def seed_points(seeds: list[int]) -> list[Point]:
-    """One point a seed, each run with that very seed (``hil run --seeds``: seed K is ``hil run --seed K``)."""
-    return [Point(index=i, params={}, replicate=i, seed=s, name=f"seed-{s}") for i, s in enumerate(seeds)]
+def seed_points(seeds: Sequence[int], params: Sequence[Mapping[str, Any]] = ({},)) -> list[Point]:
+    """One point a seed for each ``params`` combination (scenario path -> value, as ``--set``), the seeds of
+    one combination together, each run with that very seed (seed K is ``hil run --seed K``). One combination:
+    the points are named ``seed-K`` (``hil run --seeds``' folders)."""
+    one = len(params) == 1
+    return [Point(index=i, params=dict(values), replicate=rep, seed=int(s), name=f"seed-{int(s)}" if one else "")
+            for i, (values, rep, s) in enumerate((v, rep, s) for v in params for rep, s in enumerate(seeds))]
 
 
 def parse_seeds(text: str) -> list[int]:

@@ -1,19 +1,24 @@
 """``hil run SCENARIO --seeds N``: the scenario once a seed (seed K exactly as ``hil run --seed K``), on the
 sweep's executors (this process, a local Dask cluster, an existing one), each seed's run folder under the
-output folder, and one merged report with each check's statistical verdict."""
+output folder, and one merged report with each check's statistical verdict; ``run_seed_grid``: the same
+runs (and a parameter grid) without a report, for the paper reports and the seed table."""
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
 from dataclasses import dataclass, field
 
 from rich.console import Console
 
 from hil.checks.montecarlo import SeedsVerdict
-from hil.scenario.loader import Loaded
+from hil.runner.run import FAULT
+from hil.scenario.loader import Loaded, load
+from hil.sweep.cluster import Lost, open_executor
 from hil.sweep.grid import seed_points
-from hil.sweep.point import PointResult
+from hil.sweep.point import PointResult, PointTask
 from hil.sweep.sweep import SweepResult, run_sweep
 from hil.sweep.verdicts import exit_code, judge_runs
 
@@ -70,3 +75,23 @@ def _seed_text(seeds: list[int]) -> str:
             parts.append(str(start) if start == a else f"{start}-{a}")
             start = b
     return f"{', '.join(parts)} ({len(seeds)} seeds)"
+
+
+def run_seed_grid(scenario: str | Path, seeds: Sequence[int], out_dir: str | Path, *,
+                  params: Sequence[Mapping[str, Any]] = ({},), workers: int | None = None,
+                  scheduler: str | None = None) -> list[PointResult]:
+    """Run ``scenario`` at each seed, for each ``params`` combination (scenario path -> value, as ``--set``),
+    into ``out_dir/<point>``, and return the results in that order, writing no report: the runs a paper
+    report or the seed table (``bench/seed_table.py``) judge a scenario on. A run no worker could finish
+    comes back as a fault naming why."""
+    loaded = load(str(scenario))
+    runs = os.path.abspath(out_dir)
+    tasks = [PointTask(document=loaded.document, file=os.path.abspath(loaded.file), point=p, runs=runs)
+             for p in seed_points(list(seeds), params)]
+    out: dict[int, PointResult] = {}
+    with open_executor(workers, scheduler) as executor:
+        for r in executor.run(tasks, f"{loaded.scenario.name}-seeds"):
+            if isinstance(r, Lost):
+                r = PointResult(point=r.task.point, exit_code=FAULT, error=f"lost: {r.error}")
+            out[r.point.index] = r
+    return [out[i] for i in sorted(out)]
