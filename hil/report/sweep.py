@@ -47,13 +47,15 @@ def point_name(params: dict[str, Any], replicate: int | None) -> str:
 
 
 def confidence_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float]:
-    """Mean and half-width of the Student-t confidence interval (0 with one value)."""
-    from scipy.stats import t
+    """Mean and half-width of the Student-t confidence interval (hil.checks.stats.mean_interval), 0 with one
+    value: an error bar on a plot, where one value is drawn without one."""
+    from hil.checks.stats import mean_interval
 
     a = np.asarray(values, dtype=float)
     if len(a) < 2:
         return float(a.mean()), 0.0
-    return float(a.mean()), float(t.ppf(0.5 + level / 2, len(a) - 1) * a.std(ddof=1) / math.sqrt(len(a)))
+    mean, low, _ = mean_interval(a, level)
+    return mean, mean - low
 
 
 def _finite(v: float | None) -> bool:
