@@ -126,7 +126,7 @@ def test_a_frame_from_outside_the_run_is_kept_out_of_the_exchange(ports):
     frames are counted and reported, never taken in place of a frame of the run (which shifted every later
     frame by one step)."""
     warnings = []
-    a, b = ports(owner="a"), ports(owner="b", warn=warnings.append)
+    a, b = ports(owner="a"), ports(owner="b", warn=lambda text, level: warnings.append(text))
     outsider = can.Bus(interface="virtual", channel=b.config["channel"])
     try:
         outsider.send(frame(0x181, 0xEE))  # python-can's default timestamp, 0
@@ -147,7 +147,7 @@ def test_a_frame_from_outside_the_run_is_kept_out_of_the_exchange(ports):
 
 def test_outside_frames_are_delivered_in_real_time_and_stale_stamps_replaced(ports):
     warnings, now = [], [5_000_000]
-    b = ports(owner="b", clock="realtime", warn=warnings.append, now=lambda: now[0])
+    b = ports(owner="b", clock="realtime", warn=lambda text, level: warnings.append(text), now=lambda: now[0])
     # the sender's stamps travel, as they do over hil's udp_multicast
     outsider = can.Bus(interface="virtual", channel=b.config["channel"], preserve_timestamps=True)
     try:

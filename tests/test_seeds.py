@@ -249,7 +249,7 @@ def test_pooled_nis_over_seeds(tmp_path):
     assert proc.returncode in (0, 1), proc.stderr
     rows = [json.loads(line) for line in (out / "points.jsonl").read_text().splitlines()]
     pooled = [Pooled(**next(c for c in r["results"] if c["kind"] == "nis")["pooled"]) for r in rows]
-    inside, mean, lo, hi = pooled_test(pooled, 0.95)
+    inside, mean, lo, hi = pooled_test(pooled, 0.999)  # the check's own confidence (motor_speed_kf.yaml)
     dof = sum(p.dof for p in pooled)
     assert dof == sum(p.count for p in pooled) > 2000  # one-dimensional updates: N runs x k updates
     report = (out / "report.md").read_text()

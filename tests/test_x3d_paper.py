@@ -91,7 +91,7 @@ def test_report_over_seeds_gives_each_metric_as_mean_interval_and_range_with_a_v
     out = tmp_path / "report"
     assert main(["report", "x3d", "--scenarios", str(folder), "--seeds", "2", "--workers", "1", "--out", str(out),
                  "-q"]) == 0
-    assert sorted(p.name for p in (out / "lqr").iterdir()) == ["0000", "0001"]
+    assert sorted(p.name for p in (out / "lqr").iterdir()) == ["seed-1", "seed-2"]
     text = (out / "paper_report.md").read_text()
     assert "| Controller | Metric | Paper | Ours | Difference | Ours vs paper (95 %) | Note |" in text
     rows = [line for line in text.splitlines() if line.startswith("| LQR |")]
