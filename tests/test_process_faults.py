@@ -180,7 +180,10 @@ def test_a_fault_in_a_node_process_is_exit_3_and_leaves_no_process(tmp_path, pha
     assert res.exit_code == FAULT, res.error
     assert "'bad'" in res.error, res.error
     if do == "hang" and phase == "start":  # before its first step, not "waits for bad's step -1ns"
-        assert "never started" in res.error and "open() or start()" in res.error and "-1ns" not in res.error, res.error
+        # whichever notices first: the node process's own hook watchdog (the phase by name) or the runner
+        named = "in start did not return" in res.error or (
+            "never started" in res.error and "open() or start()" in res.error)
+        assert named and "-1ns" not in res.error, res.error
     _outputs_written(out, ["'bad'"])
     assert _gone(out, 3.0) == []
 
