@@ -12,7 +12,8 @@ exit, output folders in a temporary directory), in one sitting so that the ratio
 - ``hil run SCENARIO --seeds N --workers 2``: on a local Dask cluster of two worker processes (target:
   >= 1.7x faster than one worker; it includes the cluster's start-up).
 
-The machine is shared: the load average is printed beside each row.
+The machine is shared: the load average is printed beside each row, and a control row runs the same
+CPU-bound loop in one process and in two at once: the speed-up two workers can have at that moment.
 """
 
 from __future__ import annotations
@@ -39,6 +40,19 @@ def hil(*args: str) -> float:
     return wall
 
 
+_SPIN = "import time\nt = time.perf_counter()\nx = 0\nfor i in range(20_000_000): x += i\nprint(time.perf_counter() - t)"
+
+
+def cores_now() -> float:
+    """How much faster two CPU-bound processes finish than one after the other (2.0 on two free cores)."""
+    one = float(subprocess.run([sys.executable, "-c", _SPIN], capture_output=True, text=True).stdout)
+    t0 = time.perf_counter()
+    procs = [subprocess.Popen([sys.executable, "-c", _SPIN], stdout=subprocess.DEVNULL) for _ in range(2)]
+    for p in procs:
+        p.wait()
+    return 2 * one / (time.perf_counter() - t0)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=50)
@@ -58,6 +72,7 @@ def main() -> None:
             results[workers] = wall
             rows.append([f"hil run --seeds {n} --workers {workers}", f"{wall:.1f}", f"{wall / separate:.2f}x",
                          f"{results[1] / wall:.2f}x", before])
+        rows.append(["control: a CPU-bound loop, 2 processes vs 1", "-", "-", f"{cores_now():.2f}x", load_line()])
     t = table(f"{n} seeds of {Path(scn).name}",
               ["how", "wall s", "vs separate runs", "speed-up vs 1 worker", "load before"], rows)
     show(t)
