@@ -305,39 +305,40 @@ def cmd_schema(args) -> int:
     return PASSED
 
 
+def _kinds_table(title: str, column: str, available: dict[str, str], summary, classes: bool):
+    """Registered names (node types, device kinds) with their summaries, and their classes when asked."""
+    from rich.table import Table
+
+    table = Table(title=title, title_justify="left")
+    table.add_column(column, no_wrap=True)
+    if classes:
+        table.add_column("class", overflow="fold")
+    table.add_column("summary")
+    for name, target in available.items():
+        table.add_row(plain(name), *([plain(target)] if classes else []), summary(name))
+    return table
+
+
 def cmd_list(args) -> int:
     """``hil list``: node types, device kinds and scenarios (the folder's, and the examples hil ships),
     readable at 80 columns: class paths with ``--classes``."""
-    from rich.table import Table
-
     from hil import devices, registry
 
     what = args.what
     if what not in ("all", "nodes", "devices", "scenarios"):
         return _list_type(what, args.param or [])
     if what in ("all", "nodes"):
-        table = Table(title="node types (hil list TYPE: parameters, ports)", title_justify="left")
-        table.add_column("type", no_wrap=True)
-        if args.classes:
-            table.add_column("class", overflow="fold")
-        table.add_column("summary")
-        for name, target in registry.available().items():
+        def node_summary(name):
             try:
-                doc = plain(_summary(registry.resolve(name)))
+                return plain(_summary(registry.resolve(name)))
             except LookupError as exc:
-                doc = Text(f"unavailable: {exc}", style="red")
-            table.add_row(plain(name), *([plain(target)] if args.classes else []), doc)
-        out.print(table)
+                return Text(f"unavailable: {exc}", style="red")
+
+        out.print(_kinds_table("node types (hil list TYPE: parameters, ports)", "type", registry.available(),
+                               node_summary, args.classes))
     if what in ("all", "devices"):
-        table = Table(title="device kinds (rig.devices)", title_justify="left")
-        table.add_column("kind", no_wrap=True)
-        if args.classes:
-            table.add_column("class", overflow="fold")
-        table.add_column("summary")
-        for name, target in devices.available().items():
-            table.add_row(plain(name), *([plain(target)] if args.classes else []),
-                          plain(_summary(devices.kind(name))))
-        out.print(table)
+        out.print(_kinds_table("device kinds (rig.devices)", "kind", devices.available(),
+                               lambda name: plain(_summary(devices.kind(name))), args.classes))
     if what in ("all", "scenarios"):
         from hil import examples
 
