@@ -1,0 +1,73 @@
+"""SHA-256 of the recording of every shipped single-run scenario, to prove a refactor changes no byte.
+
+    python bench/recording_digests.py [--layout inproc|procs] [--only NAME ...] [--check FILE] > digests.json
+
+Each scenario runs in virtual time with its own seed and duration (x3d_gcs, which waits for a ground
+station for 600 s, is cut to 20 s). ``--check FILE`` compares with an earlier output and exits 1 naming
+every scenario whose recording changed. Scenarios that need hardware or a real-time clock are skipped.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import subprocess
+import sys
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+# Hardware or serial lines, a rig file, and the sweeps whose points are shipped single runs already (``hil
+# run`` of flower.yaml is one run, so it stays).
+SKIP = {"x3d_hover_serial", "can/motor_speed_slcan", "rigs/bench-socketcan", "sweeps/pid_gains",
+        "force_feedback/experiment"}
+SETS = {"x3d_gcs": ["duration=20s"]}
+
+
+def scenarios() -> list[str]:
+    names = []
+    for path in sorted((ROOT / "scenarios").rglob("*.yaml")):
+        name = str(path.relative_to(ROOT / "scenarios").with_suffix(""))
+        if name not in SKIP:
+            names.append(name)
+    return names
+
+
+def digest(name: str, layout: str) -> tuple[str, str]:
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "hil.cli", "run", str(ROOT / "scenarios" / f"{name}.yaml"), "-q",
+               "--layout", layout, "--out", tmp, "--clock", "virtual"]
+        for s in SETS.get(name, []):
+            cmd += ["--set", s]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        rec = Path(tmp) / "recording.mcap"
+        print(f"{name}: exit {proc.returncode}", file=sys.stderr)
+        if not rec.exists():
+            return name, f"no recording (exit {proc.returncode}): {proc.stderr.strip()[-200:]}"
+        return name, hashlib.sha256(rec.read_bytes()).hexdigest()
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--layout", default="inproc", choices=["inproc", "procs"])
+    ap.add_argument("--only", nargs="*")
+    ap.add_argument("--check", type=Path)
+    ap.add_argument("--jobs", type=int, default=2)
+    a = ap.parse_args()
+    names = a.only or scenarios()
+    with ThreadPoolExecutor(a.jobs) as pool:
+        got = dict(pool.map(lambda n: digest(n, a.layout), names))
+    if not a.check:
+        json.dump(got, sys.stdout, indent=1, sort_keys=True)
+        print()
+        return 0
+    want = json.loads(a.check.read_text())
+    changed = [n for n in names if want.get(n) != got[n]]
+    for n in names:
+        print(f"{'CHANGED' if n in changed else 'same   '} {n}  {got[n][:16]}  (was {str(want.get(n))[:16]})")
+    return 1 if changed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
