@@ -3,7 +3,8 @@
     python bench/recording_digests.py [--layout inproc|procs] [--only NAME ...] [--check FILE] > digests.json
 
 Each scenario runs in virtual time with its own seed and duration (x3d_gcs, which waits for a ground
-station for 600 s, is cut to 20 s). ``--check FILE`` compares with an earlier output and exits 1 naming
+station for 600 s, is cut to 20 s); a scenario with a ``sweep:`` of its own (flower.yaml) gets one digest
+over its points' recordings. ``--check FILE`` compares with an earlier output and exits 1 naming
 every scenario whose recording changed. Scenarios that need hardware or a real-time clock are skipped.
 """
 from __future__ import annotations
@@ -43,6 +44,12 @@ def digest(name: str, layout: str) -> tuple[str, str]:
         proc = subprocess.run(cmd, capture_output=True, text=True)
         rec = Path(tmp) / "recording.mcap"
         print(f"{name}: exit {proc.returncode}", file=sys.stderr)
+        points = sorted(Path(tmp).glob("points/*/recording.mcap"))
+        if not rec.exists() and points:  # a scenario with its own sweep: one digest over its points' recordings
+            h = hashlib.sha256()
+            for p in points:
+                h.update(p.parent.name.encode() + hashlib.sha256(p.read_bytes()).digest())
+            return name, h.hexdigest()
         if not rec.exists():
             return name, f"no recording (exit {proc.returncode}): {proc.stderr.strip()[-200:]}"
         return name, hashlib.sha256(rec.read_bytes()).hexdigest()
