@@ -362,6 +362,31 @@ def test_full_disk_is_exit_3_with_the_path_and_the_os_error(tmp_path):
     assert (out / "junit.xml").exists()
 
 
+@pytest.fixture
+def small_disk(tmp_path):
+    """A real file system that fills: a 3 MiB tmpfs (needs root; skipped without)."""
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=3m", "tmpfs", str(mnt)], capture_output=True, text=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs here: {done.stderr.strip()}")
+    yield mnt
+    subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+def test_a_disk_that_fills_still_gets_error_log_and_report(small_disk):
+    """ENOSPC, not a per-file limit: the run's disk reserve (in its lock file) is given back for its last words."""
+    out = small_disk / "o"
+    proc = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(_scenario(small_disk.parent, phase="none",
+                           duration="600s")), "--out", str(out), "-q"], cwd=ROOT, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == FAULT, proc.stderr
+    assert "No space left on device" in " ".join(proc.stderr.split()) and "Traceback" not in proc.stderr
+    assert "No space left on device" in (out / "error.log").read_text()
+    assert "No space left on device" in (out / "junit.xml").read_text()
+    assert read_samples(str(out / "recording.mcap"))["good/out"]  # what was written before stays readable
+
+
 def test_unwritable_output_folder_is_exit_3_with_the_path(tmp_path):
     (tmp_path / "file").write_text("not a folder")
     res = run(load(SCENARIOS / "first_order_pid.yaml"), out_dir=str(tmp_path / "file" / "o"))
