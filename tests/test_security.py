@@ -409,3 +409,57 @@ def test_router_config_errors_are_clear(tmp_path):
     for proc, words in ((missing, "nope.yaml"), (unknown, "extras")):
         assert proc.returncode == 2 and words in proc.stdout + proc.stderr, proc.stdout + proc.stderr
         assert "Traceback" not in proc.stderr
+
+
+# -- issue 26: a run in one process that listens beyond loopback serves only clients with its secret --------
+
+SERVED = """\
+name: served
+duration: 3600s
+clock: realtime
+rig:
+  nodes:
+    - {name: a, type: "tests.nodes:Counter", period: 10ms}
+wiring: []
+realtime: {max_late_steps: 100%}
+"""
+
+
+def test_inproc_run_listening_beyond_loopback_wants_its_secret(write_scenario, tmp_path):
+    """Runner in the router's namespace listening on 10.231.1.1, `hil bus echo` from host a: refused
+    without the run's secret, served with it; the console says what is served to whom; the secret goes
+    with the run."""
+    with Rig() as rig:
+        endpoint = f"tcp/10.231.1.1:{rig.free_port()}"
+        out = tmp_path / "o"
+        runner = rig.start("r", ["run", write_scenario(SERVED), "--out", out, "--set", f"bus.listen=[{endpoint}]"],
+                           tmp_path / "runner.log")
+        _wait_for(lambda: (out / "bus.secret").exists() or runner.poll() is not None, 60, "the run's secret")
+        assert runner.poll() is None, (tmp_path / "runner.log").read_text()
+        assert (out / "bus.secret").stat().st_mode & 0o077 == 0  # owner only
+
+        def echo(*extra) -> subprocess.CompletedProcess:
+            return subprocess.run(["ip", "netns", "exec", rig.ns["a"], sys.executable, "-m", "hil.cli", "bus", "echo",
+                                   "hil/**", "--connect", endpoint, "--count", "1", "--duration", "20", *extra],
+                                  cwd=ROOT, capture_output=True, text=True, timeout=60)
+
+        stranger = echo()
+        assert stranger.returncode != 0 and "a/out" not in stranger.stdout, stranger.stdout + stranger.stderr
+        member = echo("--secret", str(out / "bus.secret"))
+        assert member.returncode == 0 and "a/out" in member.stdout, member.stdout + member.stderr
+        runner.send_signal(signal.SIGINT)
+        assert runner.wait(30) == 130
+        log = (tmp_path / "runner.log").read_text()
+        assert f"served at {endpoint} to clients presenting its secret" in " ".join(log.split()), log
+        assert f"--secret {out}/bus.secret" in " ".join(log.split()), log
+        assert not (out / "bus.secret").exists()
+
+
+def test_loopback_listener_says_it_serves_this_machine(write_scenario, tmp_path):
+    res = subprocess.run([sys.executable, "-m", "hil.cli", "run", write_scenario(SERVED.replace("3600s", "0.05s")
+                          .replace("realtime", "virtual", 1)), "--out", str(tmp_path / "o")],
+                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert res.returncode == PASSED, res.stderr
+    text = " ".join((res.stdout + res.stderr).split())
+    assert "to any process of this machine" in text and "--secret" not in text, text
+    assert not (tmp_path / "o" / "bus.secret").exists()

@@ -21,6 +21,8 @@ import secrets
 from dataclasses import dataclass
 from typing import Any
 
+#: A run's secret, in its output folder (a Zenoh user/password dictionary file, mode 0600; removed at the end).
+SECRET_FILE = "bus.secret"
 #: The Zenoh configuration paths of user/password authentication.
 USRPWD = "transport/auth/usrpwd"
 _TAG = 32  # bytes of a frame's tag

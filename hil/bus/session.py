@@ -8,6 +8,7 @@ them alike, and the run's secret (``hil.bus.auth``) authenticates them unless th
 
 from __future__ import annotations
 
+import ipaddress
 import json
 import os
 import re
@@ -48,6 +49,30 @@ def free_endpoint(template: str) -> str:
         return template
     proto, host = m.groups()
     return free_tcp_endpoint(host.strip("[]")).replace("tcp/", f"{proto}/", 1)
+
+
+def is_local_endpoint(endpoint: str) -> bool:
+    """Whether only this machine's processes can reach a Zenoh endpoint: a loopback address or a unix socket."""
+    proto, _, address = endpoint.partition("#")[0].partition("?")[0].partition("/")
+    if proto.startswith("unixsock"):
+        return True
+    host = address.rsplit(":", 1)[0].strip("[]")
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host == "localhost"
+
+
+def guard_listener(bus: BusConfig, secret_file: str) -> tuple[BusConfig, bool]:
+    """The session of a run in one process, as it listens. A loopback listener serves this machine only, as
+    ``hil bus echo`` expects; one that other hosts reach (``bus.listen: [tcp/0.0.0.0:7447]``) would serve
+    every sample to anyone, so unless the scenario authenticates sessions itself, clients must present a
+    secret made for the run: written to ``secret_file`` (mode 0600, a Zenoh user/password dictionary) and
+    passed as ``hil bus echo --secret``. True if it did so."""
+    if all(is_local_endpoint(e) for e in bus.listen) or configures_auth(bus.extra):
+        return bus, False
+    RunSecret.new().write(secret_file)
+    return msgspec.structs.replace(bus, extra={**bus.extra, f"{USRPWD}/dictionary_file": secret_file}), True
 
 
 def process_bus(bus: BusConfig, secret: RunSecret, *, mode: str, listen: list[str], connect: list[str],

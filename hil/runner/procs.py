@@ -27,7 +27,7 @@ from typing import Any, Callable
 import zenoh
 
 from hil.bus import keys
-from hil.bus.auth import RunSecret
+from hil.bus.auth import SECRET_FILE, RunSecret
 from hil.bus.session import ONE_THREAD, free_endpoint, make_config, process_bus, token_alive, zenoh_runtime
 from hil.engine.clock import PacedClock, VirtualClock
 from hil.engine.host import NodeHost
@@ -40,8 +40,6 @@ from hil.scenario.plan import RUNNER, Plan, make_plan
 from hil.time.realtime import epoch_to_monotonic, monotonic_to_epoch
 
 READY_TIMEOUT_S = 60.0
-#: The run's secret, beside the plan (a Zenoh user/password dictionary file, mode 0600).
-SECRET_FILE = "bus.secret"
 #: Node processes exit within this long of the runner's stop (their nodes' stop() included).
 STOP_TIMEOUT_S = 10.0
 #: After an abort, how long each step (abort, SIGTERM, SIGKILL) waits for node processes to exit.

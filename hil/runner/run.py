@@ -4,8 +4,10 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import re
+import tempfile
 import threading
 import time
 import traceback
@@ -18,7 +20,8 @@ import zenoh
 from rich.console import Console
 from ruamel.yaml import YAML
 
-from hil.bus.session import free_tcp_endpoint, open_session
+from hil.bus.auth import SECRET_FILE
+from hil.bus.session import free_tcp_endpoint, guard_listener, is_local_endpoint, open_session
 from hil.devices import read_counters
 from hil.checks import CheckResult, ColumnStore, canonical_ref, evaluate
 from hil.engine.clock import PacedClock
@@ -30,7 +33,7 @@ from hil.node import NodeError, RealTimeLost, StallError
 from hil.record import Recorder, iter_messages
 from hil.record.live import LiveError
 from hil.runner.live import start_live
-from hil.runner.outlock import FolderBusy, OutLock
+from hil.runner.outlock import FolderBusy, OutLock, free_reserve
 from hil.scenario.errors import ScenarioError
 from hil.scenario.loader import Loaded
 from hil.scenario.plan import Plan, make_plan
@@ -193,6 +196,7 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
             lock.release()
         return result
     bar = None
+    secret_file: str | None = None  # the run's bus secret, when its session needs one
     wall0 = time.perf_counter()
     executor = None
     ending = _Ending(plan, result, recorder, store, reports, wall0)
@@ -204,6 +208,11 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
             bus = plan.scenario.bus
             if bus.listen == ["tcp/127.0.0.1:0"]:  # a known port, so that `hil bus echo --connect` finds the run
                 bus = msgspec.structs.replace(bus, listen=[free_tcp_endpoint()])
+            secret_file = os.path.join(out_dir or tempfile.gettempdir(), f"bus-{run_id}.secret" if out_dir is None
+                                       else SECRET_FILE)
+            bus, guarded = guard_listener(bus, secret_file)
+            if not guarded:
+                secret_file = None
             stack = open_session(bus)
             result.endpoint = bus.listen[0] if bus.listen else None
         with stack as session:
@@ -220,10 +229,18 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
                 ending.live = start_live(plan, recorder, live, console)
                 ending.wall0 += ending.live.waited_s  # waiting for a client is not the run's time
             result.joins = {name: j for name, d in plan.devices.items() if d.emulated and (j := d.plugin.joins(d))}
+            if plan.layout == "procs":
+                secret_file = executor.secret_file
             if progress:
-                secret = f" --secret {executor.secret_file}" if plan.layout == "procs" else ""
+                secret = f" --secret {secret_file}" if secret_file else ""
                 console.print(f"[dim]run {run_id}; watch it live: hil bus echo 'hil/{run_id}/**' --connect "
                               f"{result.endpoint}{secret}[/]")
+                if plan.layout != "procs":  # what the run's own session serves, and to whom
+                    who = ("clients presenting its secret" if secret_file else
+                           "any process of this machine" if all(is_local_endpoint(e) for e in bus.listen) else
+                           "clients passing the scenario's bus authentication")
+                    console.print(f"bus: every sample of the run is served at {', '.join(bus.listen)} to {who}",
+                                  markup=False, style="dim")
                 for name, where in result.joins.items():
                     console.print(f"{name}: outside processes join at {where}", markup=False, style="dim")
             if progress and console.is_terminal:
@@ -258,6 +275,9 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
         ending.close_executor()
         LAST_WORDS.remove(ending.last_words)
     ending.write()
+    if plan.layout != "procs" and secret_file:
+        with contextlib.suppress(OSError):
+            os.remove(secret_file)
     if lock is not None:
         lock.release()
     return result
@@ -469,8 +489,6 @@ def finish_crashed(out_dir: str, why: str, *, file: str, base_dir: str) -> RunRe
         (topic, t_ns, payload) for topic, _, t_ns, _, payload in iter_messages(path))
     result.sim_s = max((t for _, _, t, _, _ in iter_messages(path)), default=0) / 1e9
     result.results = evaluate(list(plan.scenario.checks), store, fault=why)  # it broke: no verdicts, NOT EVALUABLE
-    from hil.runner.procs import SECRET_FILE
-
     try:  # the procs run's bus credential, which its own ending would have removed
         os.remove(os.path.join(out_dir, SECRET_FILE))
     except OSError:
@@ -492,9 +510,18 @@ def acceptance_note(scn) -> str | None:
 
 
 def _write_error_log(out_dir: str | None, exc: BaseException | None, error: str | None) -> None:
-    if out_dir is not None:
-        with open(os.path.join(out_dir, "error.log"), "w") as f:
-            f.write("".join(traceback.format_exception(exc)) if exc is not None else f"{error}\n")
+    if out_dir is None:
+        return
+    text = "".join(traceback.format_exception(exc)) if exc is not None else f"{error}\n"
+    path = os.path.join(out_dir, "error.log")
+    try:
+        with open(path, "w") as f:
+            f.write(text)
+    except OSError as full:
+        if full.errno != errno.ENOSPC or not free_reserve(out_dir):
+            raise
+        with open(path, "w") as f:  # the disk filled: the run's reserve makes room for its last words
+            f.write(text)
 
 
 def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
