@@ -450,8 +450,8 @@ def test_inproc_run_listening_beyond_loopback_wants_its_secret(write_scenario, t
         runner.send_signal(signal.SIGINT)
         assert runner.wait(30) == 130
         log = (tmp_path / "runner.log").read_text()
-        assert f"served at {endpoint} to clients presenting its secret" in " ".join(log.split()), log
-        assert f"--secret {out}/bus.secret" in " ".join(log.split()), log
+        assert f"servedat{endpoint}toclientspresentingitssecret" in "".join(log.split()), log
+        assert f"--secret{out}/bus.secret" in "".join(log.split()), log  # (the console may wrap the path)
         assert not (out / "bus.secret").exists()
 
 
