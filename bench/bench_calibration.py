@@ -21,8 +21,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import ROOT, console, machine, markdown, show, table  # noqa: E402
 
-from hil.estimation import calibration as cal  # noqa: E402
-from hil.report import calibration as report  # noqa: E402
+from hil.systems.omni import calibration as cal  # noqa: E402
+from hil.systems.omni import runs as report  # noqa: E402
 from hil.scenario import load  # noqa: E402
 from hil.sweep import run_sweep  # noqa: E402
 

@@ -19,10 +19,10 @@ import numpy as np
 from _common import console, machine, spread
 from rich.table import Table
 
-from hil.control.cascade import X3DPID
-from hil.control.fuzzy import PD_RULES, Mamdani, X3DFuzzy
-from hil.control.lqr import LQR, design
-from hil.control.mrac import X3DMRAC
+from hil.systems.x3d.cascade import X3DPID
+from hil.systems.x3d.fuzzy import PD_RULES, Mamdani, X3DFuzzy
+from hil.systems.x3d.lqr import LQR, design
+from hil.systems.x3d.mrac import X3DMRAC
 from hil.testing import Harness
 
 STATE = {"x": 0.3, "y": -0.3, "z": -0.8, "roll": 0.05, "pitch": -0.04, "yaw": math.pi / 2 + 0.02,

@@ -562,9 +562,9 @@ def cmd_calibrate(args) -> int:
     """``hil calibrate RUNS|SCENARIO``: fit the omni base's nine kinematic parameters on the paper's training
     subsets of recorded flower runs, validate on the held-out ones, print and write the table. Given a
     scenario, its sweep runs first (into OUT/runs)."""
-    from hil.estimation.calibration import calibrate
-    from hil.estimation.omni import STRATEGIES
-    from hil.report import calibration as report
+    from hil.systems.omni.calibration import calibrate
+    from hil.systems.omni.kinematics import STRATEGIES
+    from hil.systems.omni import runs as report
 
     source = args.runs
     if source.endswith((".yaml", ".yml")) and os.path.isfile(source):

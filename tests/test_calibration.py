@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from hil.cli import main
-from hil.estimation import calibration as cal
-from hil.estimation.omni import FLOWER, NOMINAL, STRATEGIES, inverse, matrix, wheel_targets
+from hil.systems.omni import calibration as cal
+from hil.systems.omni.kinematics import FLOWER, NOMINAL, STRATEGIES, inverse, matrix, wheel_targets
 from tests.conftest import ROOT
 
 #: Inside the paper's bounds, off-nominal in every parameter (δ in degrees).
@@ -32,7 +32,7 @@ def synthetic_run(name: str, p_true=PLANTED, replicate: int = 0, exact: bool = F
     t_gt = np.r_[np.arange(0, STEPS * T, 0.25), STEPS * T]
     k_gt = np.round(t_gt / T).astype(int)
     if not exact:
-        from hil.estimation.omni import integrate
+        from hil.systems.omni.kinematics import integrate
 
         return cal.Run(name, replicate, t_odo=np.arange(STEPS + 1) * round(T * 1e9), increments=inc,
                        t_gt=k_gt * round(T * 1e9), gt=integrate(inc, inverse(p_true))[k_gt])

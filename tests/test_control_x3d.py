@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from hil.checks.metrics import step_metrics
-from hil.control.cascade import X3DPID
-from hil.control.fuzzy import PD_RULES, Z_PSI_AS_PRINTED, Mamdani, X3DFuzzy, centroid, full_scale, memberships
-from hil.control.lqr import LQR
-from hil.control.mrac import X3DMRAC
+from hil.systems.x3d.cascade import X3DPID
+from hil.systems.x3d.fuzzy import PD_RULES, Z_PSI_AS_PRINTED, Mamdani, X3DFuzzy, centroid, full_scale, memberships
+from hil.systems.x3d.lqr import LQR
+from hil.systems.x3d.mrac import X3DMRAC
 from hil.node import NodeError
 from hil.testing import Harness
 

@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from hil.control.teleop import weights
+from hil.systems.force_feedback.slave import weights
 from hil.report.paper import PAPERS, paper_data, write_paper_report
-from hil.report.papers.force_feedback import (
+from hil.systems.force_feedback.report import (
     DATA, Trial, conditions, findings, read_trial, yellow_share,
 )
 from hil.runner import PASSED, run

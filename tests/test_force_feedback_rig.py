@@ -10,8 +10,8 @@ import math
 import pytest
 from ruamel.yaml import YAML
 
-from hil.control.operator import Operator
-from hil.control.teleop import SlaveController, SlaveState, reflect, weights
+from hil.systems.force_feedback.operator import Operator
+from hil.systems.force_feedback.slave import SlaveController, SlaveState, reflect, weights
 from hil.runner import PASSED, run
 from hil.scenario import load
 from hil.testing import Harness

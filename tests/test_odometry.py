@@ -9,8 +9,8 @@ import pytest
 
 from hil.bus.schemas import Pose2D
 from hil.drivers.fmu.node import FmuNode
-from hil.estimation.odometry import GyroBaseline, PoseError, WheelOdometer, arc, orthogonal_layout, wheel_jacobian
-from hil.estimation.vive import ViveTrackers
+from hil.systems.odometry.odometer import GyroBaseline, PoseError, WheelOdometer, arc, orthogonal_layout, wheel_jacobian
+from hil.systems.odometry.vive import ViveTrackers
 from hil.node import Node, NodeError
 from hil.testing import Harness
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 import pytest
 
 from hil.cli import main
-from hil.report.papers.odometry import FROM_INPUT, paper_tables, read_run, straight_rows
+from hil.systems.odometry.report import FROM_INPUT, paper_tables, read_run, straight_rows
 from hil.runner import PASSED, run
 from hil.scenario import load
 from tests.conftest import ROOT

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from hil.estimation import omni
-from hil.estimation.omni import FLOWER, NOMINAL, FlowerPlanner, OmniOdometry, integrate, inverse, matrix
+from hil.systems.omni.kinematics import FLOWER, NOMINAL, FlowerPlanner, OmniOdometry, integrate, inverse, matrix
 from hil.runner import PASSED, run
 from hil.scenario import load
 from hil.testing import Harness
@@ -102,7 +102,7 @@ def _exact_arc(tw: np.ndarray, t: float) -> np.ndarray:
 
 def test_flower_run_plants_true_kinematics_and_is_identical_across_layouts(tmp_path):
     from hil.record.reader import RecordingSignals
-    from hil.report.calibration import planted, read_run
+    from hil.systems.omni.runs import planted, read_run
 
     a = run(load(str(FLOWER_YAML)), out_dir=str(tmp_path / "a"))
     assert a.exit_code == PASSED, a.error or [r.message for r in a.results if not r.passed]
@@ -134,7 +134,7 @@ def test_odometry_with_the_true_kinematics_follows_the_plant(tmp_path):
     """The calibration's output put on the robot (odom's R, r, delta_deg): with the planted values the
     odometry stays on the true path to Eq. 4's own discretisation (about a millimetre), where the
     nominal kinematics drift by centimetres."""
-    from hil.report.calibration import planted
+    from hil.systems.omni.runs import planted
 
     doc_run = run(load(str(FLOWER_YAML)), out_dir=str(tmp_path / "nominal"))
     from ruamel.yaml import YAML

@@ -9,7 +9,7 @@ import re
 import pytest
 
 from hil.cli import main
-from hil.report.papers.x3d import AXES, METRICS, paper_tables, read_run, rankings
+from hil.systems.x3d.report import AXES, METRICS, paper_tables, read_run, rankings
 from hil.runner import PASSED, run
 from hil.scenario import load
 from tests.conftest import ROOT

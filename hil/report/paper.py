@@ -30,10 +30,10 @@ from hil.checks.stats import mean_interval
 
 #: Report name -> ``module:function`` writing it. A new paper adds one line and one module.
 PAPERS: dict[str, str] = {
-    "x3d": "hil.report.papers.x3d:write_report",
-    "odometry": "hil.report.papers.odometry:write_report",
-    "omni": "hil.report.papers.omni:write_report",
-    "force_feedback": "hil.report.papers.force_feedback:write_report",
+    "x3d": "hil.systems.x3d.report:write_report",
+    "odometry": "hil.systems.odometry.report:write_report",
+    "omni": "hil.systems.omni.report:write_report",
+    "force_feedback": "hil.systems.force_feedback.report:write_report",
 }
 
 

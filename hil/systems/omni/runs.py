@@ -18,8 +18,8 @@ import msgspec
 import numpy as np
 import yaml
 
-from hil.estimation import calibration as cal
-from hil.estimation.omni import FLOWER, PARAM_NAMES, OmniOdometry, STRATEGIES
+from hil.systems.omni import calibration as cal
+from hil.systems.omni.kinematics import FLOWER, PARAM_NAMES, OmniOdometry, STRATEGIES
 from hil.record.reader import read_samples
 
 
@@ -41,7 +41,7 @@ def planted(doc: dict) -> np.ndarray | None:
     if not base:
         return None
     given = base[0].get("params", {}).get("parameters", {}) or {}
-    from hil.estimation.omni import NOMINAL
+    from hil.systems.omni.kinematics import NOMINAL
 
     p = list(NOMINAL)
     for i, w in enumerate("abc"):

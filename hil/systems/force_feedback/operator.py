@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from hil.control.teleop import SlaveState, reflect
+from hil.systems.force_feedback.slave import SlaveState, reflect
 from hil.node import Node, NodeError, Params
 from hil.time import Duration
 from hil.time.duration import to_ns

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.estimation import calibration as cal
-from hil.estimation.omni import FLOWER, PARAM_NAMES, integrate, inverse
-from hil.report import calibration as calrep
+from hil.systems.omni import calibration as cal
+from hil.systems.omni.kinematics import FLOWER, PARAM_NAMES, integrate, inverse
+from hil.systems.omni import runs as calrep
 from hil.report.paper import Row, comparison_table, paper_data, write_markdown
 
 #: The folder ``hil report omni`` runs (its sweep) when it is given no run folder.

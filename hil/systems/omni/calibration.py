@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import differential_evolution, least_squares
 
-from hil.estimation.omni import LOWER, NOMINAL, PARAM_NAMES, STRATEGIES, UPPER, integrate, inverse, inverses
+from hil.systems.omni.kinematics import LOWER, NOMINAL, PARAM_NAMES, STRATEGIES, UPPER, integrate, inverse, inverses
 
 TWO_PI = 2.0 * math.pi
 

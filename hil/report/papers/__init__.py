@@ -1,1 +1,0 @@
-"""One module per seed paper, registered in hil.report.paper.PAPERS."""
