@@ -1,5 +1,6 @@
-"""The ``hil`` command: run, sweep, validate, list, init, schema, replay, recover, report, calibrate, bus echo|hz,
-router, node run, fmu info, import ssp.
+"""The ``hil`` command: run, sweep, validate, list, init, schema, replay, recover, report, bus echo|hz, router,
+node run; and the commands installed packages register in the ``hil.commands`` entry-point group (hil's own:
+``fmu info`` and ``import ssp`` from the FMU driver, ``calibrate`` from the omni system).
 
 Exit codes: 0 passed, 1 a check failed, 2 invalid input, 3 a run-time fault, 4 real time lost (pacing missed
 its budget), 5 an inconclusive verdict over seeds (``--seeds``: too few to decide an acceptance rule),
@@ -558,49 +559,6 @@ def cmd_report(args) -> int:
     return PASSED
 
 
-def cmd_calibrate(args) -> int:
-    """``hil calibrate RUNS|SCENARIO``: fit the omni base's nine kinematic parameters on the paper's training
-    subsets of recorded flower runs, validate on the held-out ones, print and write the table. Given a
-    scenario, its sweep runs first (into OUT/runs)."""
-    from hil.systems.omni.calibration import calibrate
-    from hil.systems.omni.kinematics import STRATEGIES
-    from hil.systems.omni import runs as report
-
-    source = args.runs
-    if source.endswith((".yaml", ".yml")) and os.path.isfile(source):
-        from hil.sweep import run_sweep
-
-        args.scenario = source
-        loaded = _load(args)
-        out_dir = args.out or _default_out(loaded.scenario.name + "-calibration")
-        source = os.path.join(out_dir, "runs")
-        res = run_sweep(loaded, source, workers=args.workers, console=console, progress=not args.quiet)
-        if res.exit_code not in (PASSED, FAILED):
-            print_error("error", f"the sweep of {args.scenario} did not finish every run (exit {res.exit_code})")
-            return res.exit_code
-    out_dir = args.out or source
-    strategies = [s.strip() for s in args.strategies.split(",") if s.strip()]
-    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
-    unknown = [s for s in strategies if s not in STRATEGIES] + [m for m in methods if m not in ("de", "ls")]
-    if unknown:
-        print_error("error", f"unknown strategy or method {', '.join(unknown)} (strategies: {', '.join(STRATEGIES)}; "
-                             "methods: de, ls)")
-        return INVALID
-    try:
-        runs, minv, planted = report.read_runs(source)
-        reps = [int(z) for z in args.reps.split(",")] if args.reps else None
-        table = calibrate(runs, minv, strategies=strategies, methods=methods, train_reps=args.train_reps,
-                          reps=reps, seed=args.seed, planted=planted)
-    except (OSError, ValueError) as exc:
-        print_error("error", str(exc))
-        return INVALID
-    md, js = report.write(table, runs, out_dir)
-    if not args.quiet:
-        out.print("\n".join(report.table_markdown(table)), markup=False, soft_wrap=True)
-    out.print(f"{len(runs)} runs; table in {md} and {js}", markup=False, soft_wrap=True)
-    return PASSED
-
-
 def cmd_recover(args) -> int:
     from mcap.exceptions import McapError
 
@@ -640,43 +598,26 @@ def cmd_node(args) -> int:
     return node_main(args)
 
 
-def cmd_fmu(args) -> int:
-    from hil.drivers.fmu.info import info
-
-    return info(args.path, console=out)
-
-
-def cmd_import(args) -> int:
-    """``hil import ssp SYSTEM.ssp -o scenario.yaml``: exit 0, or 2 with ``file:line: what`` for what hil
-    cannot express (``hil.drivers.fmu.ssp``)."""
-    import zipfile
-
-    from hil.drivers.fmu.ssp import SspError, import_ssp
-
-    try:
-        doc = import_ssp(args.path, args.out, period=args.period)
-    except SspError as exc:
-        print_error("error", str(exc))
-        return 2
-    except (OSError, zipfile.BadZipFile) as exc:
-        print_error("error", f"{args.path}: {exc}")
-        return 2
-    out.print(plain(f"{args.out}: {len(doc['rig']['nodes'])} fmu node(s), {len(doc['wiring'])} wire(s), "
-                    f"duration {doc['duration']}"))
-    return 0
-
-
 def build_parser() -> argparse.ArgumentParser:
+    """The ``hil`` parser: the core's subcommands, then those the installed packages register (drivers',
+    systems', a user's) through the ``hil.commands`` entry-point group."""
     p = argparse.ArgumentParser(prog="hil", description="Hardware-in-the-loop scenarios on a Zenoh bus.")
     sub = p.add_subparsers(dest="command", required=True)
+    for add in (_add_run, _add_sweep, _add_inspection, _add_recordings, _add_report, _add_bus):
+        add(sub)
+    _add_registered(sub)
+    return p
 
-    def scenario_args(sp):
-        sp.add_argument("scenario", help="scenario YAML file")
-        sp.add_argument("--rig", help="rig file: device name -> emulated or a real interface")
-        sp.add_argument("--set", action="append", metavar="PATH=VALUE", help="override a value, e.g. rig.nodes.pid.params.kp=0.5")
 
+def _scenario_args(sp) -> None:
+    sp.add_argument("scenario", help="scenario YAML file")
+    sp.add_argument("--rig", help="rig file: device name -> emulated or a real interface")
+    sp.add_argument("--set", action="append", metavar="PATH=VALUE", help="override a value, e.g. rig.nodes.pid.params.kp=0.5")
+
+
+def _add_run(sub) -> None:
     r = sub.add_parser("run", help="run a scenario; exit 0 only if every check passed")
-    scenario_args(r)
+    _scenario_args(r)
     r.add_argument("--clock", choices=["virtual", "realtime"])
     r.add_argument("--layout", choices=["inproc", "procs"])
     r.add_argument("--seed", type=int)
@@ -700,8 +641,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("-q", "--quiet", action="store_true")
     r.set_defaults(fn=cmd_run)
 
+
+def _add_sweep(sub) -> None:
     sw = sub.add_parser("sweep", help="run a scenario's sweep in parallel (Dask), one merged report")
-    scenario_args(sw)
+    _scenario_args(sw)
     sw.add_argument("--workers", type=int, help="worker processes of the local cluster (default: one per core; "
                                                  "1: in this process, for debugging)")
     sw.add_argument("--scheduler", help="an existing Dask cluster: tcp://HOST:8786 or a scheduler file")
@@ -714,8 +657,11 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("-q", "--quiet", action="store_true")
     sw.set_defaults(fn=cmd_sweep)
 
+
+def _add_inspection(sub) -> None:
+    """validate, schema, list, init: a scenario or what hil knows, without running anything."""
     v = sub.add_parser("validate", help="check a scenario without running it")
-    scenario_args(v)
+    _scenario_args(v)
     v.add_argument("--no-import", action="store_true",
                    help="registered node types only: refuse a 'module:Class' type instead of importing (running) "
                         "its module; for scenarios you do not trust")
@@ -738,6 +684,8 @@ def build_parser() -> argparse.ArgumentParser:
     ini.add_argument("--force", action="store_true", help="overwrite files already there")
     ini.set_defaults(fn=cmd_init)
 
+
+def _add_recordings(sub) -> None:
     rp = sub.add_parser("replay", help="publish a recording on the bus at its recorded pace, or re-run its checks")
     rp.add_argument("recording", help="recording.mcap or a run folder")
     rp.add_argument("--speed", type=float, default=1.0, help="pace factor (0: as fast as possible)")
@@ -748,11 +696,18 @@ def build_parser() -> argparse.ArgumentParser:
                     help="serve the recording to Foxglove with playback control (pause, seek, speed) instead")
     rp.set_defaults(fn=cmd_replay)
 
-    from hil.report.paper import PAPERS
+    rc = sub.add_parser("recover", help="rewrite a recording cut short (a killed run) so that strict MCAP readers open it")
+    rc.add_argument("recording", help="recording.mcap or a run folder")
+    rc.add_argument("-o", "--output", help="write here instead of rewriting the file in place")
+    rc.set_defaults(fn=cmd_recover)
 
-    rep = sub.add_parser("report", help="a seed paper's tables beside runs (x3d: Shakeel et al. 2022, Tables 6-8; "
-                                        "omni: Palacin et al. 2022, Tables 4-6)")
-    rep.add_argument("paper", choices=sorted(PAPERS))
+
+def _add_report(sub) -> None:
+    from hil.report.paper import papers
+
+    known = papers()  # the hil.reports entry points: the systems register their papers
+    rep = sub.add_parser("report", help=f"a seed paper's tables beside runs ({', '.join(known) or 'none installed'})")
+    rep.add_argument("paper", choices=list(known))
     rep.add_argument("runs", nargs="*", help="run folders (default: run every scenario of --scenarios first)")
     rep.add_argument("--scenarios", help="folder of the scenarios to run (default: the paper's own)")
     rep.add_argument("--out", help="output folder (default: runs/<the scenario folder's name>)")
@@ -763,26 +718,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("-q", "--quiet", action="store_true")
     rep.set_defaults(fn=cmd_report)
 
-    ca = sub.add_parser("calibrate", help="fit the omni base's kinematics on recorded flower runs (Palacin et al. 2022)")
-    ca.add_argument("runs", help="a sweep folder of flower runs, or a scenario whose sweep runs first "
-                                 "(scenarios/omni_calibration/flower.yaml)")
-    ca.add_argument("--strategies", default="STA,STB,STC,STD,STE", help="training subsets (default: all five)")
-    ca.add_argument("--methods", default="de,ls", help="de (differential evolution, for the paper's GA), "
-                                                       "ls (bounded least squares, for its Fmin)")
-    ca.add_argument("--train-reps", type=int, help="repetitions per trajectory that train (default: half; the rest validate)")
-    ca.add_argument("--reps", help="training repetitions per fit, e.g. 1,5 (default: 1 and every training one)")
-    ca.add_argument("--seed", type=int, default=0, help="seed of the differential evolution")
-    ca.add_argument("--set", action="append", default=[], metavar="PATH=VALUE", help="override in the scenario")
-    ca.add_argument("--workers", type=int, help="the sweep's worker processes (1: in this process; default: one per core)")
-    ca.add_argument("--out", help="where calibration.md/.json go (default: the runs folder)")
-    ca.add_argument("-q", "--quiet", action="store_true")
-    ca.set_defaults(fn=cmd_calibrate)
 
-    rc = sub.add_parser("recover", help="rewrite a recording cut short (a killed run) so that strict MCAP readers open it")
-    rc.add_argument("recording", help="recording.mcap or a run folder")
-    rc.add_argument("-o", "--output", help="write here instead of rewriting the file in place")
-    rc.set_defaults(fn=cmd_recover)
-
+def _add_bus(sub) -> None:
+    """bus echo|hz, router, node run: the bus and the processes of a run."""
     b = sub.add_parser("bus", help="live introspection")
     b.add_argument("action", choices=["echo", "hz"])
     b.add_argument("key", help="key expression, e.g. 'hil/**' or 'hil/<run>/pid/u'")
@@ -806,18 +744,22 @@ def build_parser() -> argparse.ArgumentParser:
     n.add_argument("--secret", help="the run's secret file (default: bus.secret beside the plan)")
     n.set_defaults(fn=cmd_node)
 
-    im = sub.add_parser("import", help="a system from another tool as a scenario: ssp (SSP 1.0, FMUs)")
-    im.add_argument("format", choices=["ssp"])
-    im.add_argument("path", help="the .ssp file")
-    im.add_argument("-o", "--out", required=True, help="the scenario YAML to write (its FMUs go beside it)")
-    im.add_argument("--period", default="1ms", help="every node's period (default 1ms)")
-    im.set_defaults(fn=cmd_import)
 
-    f = sub.add_parser("fmu", help="FMU tools")
-    f.add_argument("action", choices=["info"])
-    f.add_argument("path")
-    f.set_defaults(fn=cmd_fmu)
-    return p
+def _add_registered(sub) -> None:
+    """Each ``hil.commands`` entry point's ``register(subparsers)``. One that fails to load, or names a command
+    there already is, is skipped with a warning: a broken plugin must not take ``hil`` down with it."""
+    from importlib.metadata import entry_points
+
+    for ep in sorted(entry_points(group="hil.commands"), key=lambda e: e.name):
+        if ep.name in sub.choices:
+            console.print(f"warning: command {ep.name!r} of {ep.value} is skipped: hil has a command of that name",
+                          markup=False, style="yellow", soft_wrap=True)
+            continue
+        try:
+            ep.load()(sub)
+        except Exception as exc:  # a plugin's module may fail any way at import
+            console.print(f"warning: command {ep.name!r} ({ep.value}) is unavailable: {type(exc).__name__}: {exc}",
+                          markup=False, style="yellow", soft_wrap=True)
 
 
 def _terminate(signum, frame) -> None:

@@ -1,7 +1,7 @@
 """Node types by name, modelled on python-can's BACKENDS: name -> (module, class), imported only when used.
 
-A user's package adds types through the ``hil.nodes`` entry-point group
-(``mytype = "mypkg.nodes:MyNode"``); a scenario may also name a class directly as ``"pkg.module:Class"``.
+The core names only its own generic types (:data:`NODE_TYPES`); the drivers' and the seed systems' types,
+like a user's package's, come through the ``hil.nodes`` entry-point group (``mytype = "mypkg.nodes:MyNode"``); a scenario may also name a class directly as ``"pkg.module:Class"``.
 Such a module is looked up first in the scenario's own folder (``resolve(..., search_path=[folder])``),
 then on ``sys.path``, so a node module beside its scenario imports the same from any working directory,
 in every process layout and from an installed package.
@@ -9,6 +9,7 @@ in every process layout and from an installed package.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import os
 import re
@@ -22,35 +23,17 @@ from types import ModuleType
 
 from hil.node import Node
 
+#: The core's own, generic node types. Drivers' and seed systems' types register through the ``hil.nodes``
+#: entry-point group (pyproject.toml) as a user's package does: the framework names no protocol and no paper.
 NODE_TYPES: dict[str, tuple[str, str]] = {
     "pid": ("hil.control.pid", "PID"),
-    "can.bridge": ("hil.drivers.can.bridge", "CanBridge"),
-    "can.motor_encoder": ("hil.drivers.can.motor_encoder", "MotorEncoder"),
-    "can.wheel_encoders": ("hil.drivers.can.wheel_encoders", "WheelEncoders"),
-    "can.force_sensor": ("hil.drivers.can.force_sensor", "ForceSensor"),
-    "can.slcan_adapter": ("hil.drivers.can.slcan_adapter", "SlcanAdapter"),
+    "position": ("hil.control.position", "PositionController"),
+    "holonomic.drive": ("hil.control.holonomic", "BodyDrive"),
     "encoder.speed": ("hil.estimation.encoder", "EncoderSpeed"),
-    "odometry.wheels": ("hil.systems.odometry.odometer", "WheelOdometer"),
-    "odometry.gyro_baseline": ("hil.systems.odometry.odometer", "GyroBaseline"),
-    "odometry.error": ("hil.systems.odometry.odometer", "PoseError"),
-    "odometry.vive": ("hil.systems.odometry.vive", "ViveTrackers"),
-    "omni.flower": ("hil.systems.omni.kinematics", "FlowerPlanner"),
-    "omni.odometry": ("hil.systems.omni.kinematics", "OmniOdometry"),
     "ground_truth.pose": ("hil.estimation.ground_truth", "GroundTruthPose"),
     "kf": ("hil.estimation.kalman", "KalmanFilterNode"),
     "ekf": ("hil.estimation.kalman", "ExtendedKalmanFilterNode"),
     "ukf": ("hil.estimation.kalman", "UnscentedKalmanFilterNode"),
-    "fmu": ("hil.drivers.fmu.node", "FmuNode"),
-    "mavlink.vehicle": ("hil.drivers.mavlink.vehicle", "MavlinkVehicle"),
-    "mavlink.x3d": ("hil.drivers.mavlink.x3d", "EmulatedX3D"),
-    "lqr": ("hil.systems.x3d.lqr", "LQR"),
-    "position": ("hil.control.position", "PositionController"),
-    "holonomic.drive": ("hil.control.holonomic", "BodyDrive"),
-    "x3d.pid": ("hil.systems.x3d.cascade", "X3DPID"),
-    "x3d.fuzzy": ("hil.systems.x3d.fuzzy", "X3DFuzzy"),
-    "x3d.mrac": ("hil.systems.x3d.mrac", "X3DMRAC"),
-    "teleop.slave": ("hil.systems.force_feedback.slave", "SlaveController"),
-    "teleop.operator": ("hil.systems.force_feedback.operator", "Operator"),
 }
 
 _ENTRY_GROUP = "hil.nodes"
@@ -59,6 +42,7 @@ _ENTRY_GROUP = "hil.nodes"
 _TARGET = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*$")
 
 
+@functools.cache  # the installed distributions do not change while a process runs; a scan costs ~2 ms
 def _entry_point_types() -> dict[str, str]:
     return {ep.name: ep.value for ep in entry_points(group=_ENTRY_GROUP)}
 

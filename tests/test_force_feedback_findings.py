@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from hil.systems.force_feedback.slave import weights
-from hil.report.paper import PAPERS, paper_data, write_paper_report
+from hil.report.paper import paper_data, papers, write_paper_report
 from hil.systems.force_feedback.report import (
     DATA, Trial, conditions, findings, read_trial, yellow_share,
 )
@@ -19,7 +19,7 @@ from hil.scenario import load
 from tests.conftest import ROOT
 
 EXPERIMENT = ROOT / "scenarios" / "force_feedback" / "experiment.yaml"
-PAIRS = [tuple(p) for p in paper_data(DATA)["delay_pairs"]["ms"]]
+PAIRS = [tuple(p) for p in paper_data(DATA, "hil.systems.force_feedback")["delay_pairs"]["ms"]]
 
 
 def synthetic(lag=0.004, averaging=True, split=False, n=20, seed=0):
@@ -95,7 +95,7 @@ def test_on_real_trials_force_grows_with_delay_and_not_with_the_delays_removed(t
     flat = {f.id: f for f in findings(conditions(read_trial(d) for d in base + removed))}["grows_with_delay"]
     assert not flat.passed, flat.detail
 
-    assert "force_feedback" in PAPERS
+    assert "force_feedback" in papers()
     report = write_paper_report("force_feedback", [str(tmp_path)], tmp_path / "report")
     text = report.read_text()
     assert "doi:10.3390/app14209376" in text and "| force grows with delay (conventional) |" in text

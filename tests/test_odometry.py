@@ -1,4 +1,4 @@
-"""Wheel odometry (hil.estimation.odometry, hil.estimation.vive) and the odometer_deck FMU's deck motion:
+"""Wheel odometry (hil.systems.odometry.odometer, hil.systems.odometry.vive) and the odometer_deck FMU's deck motion:
 the errata's kinematics, the nodes on the harness with counts from the generic wheel model, the VIVE
 platform-frame transform, the pose error, and the FMU's seeded deck motion."""
 

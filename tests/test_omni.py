@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from hil.estimation import omni
+from hil.systems.omni import kinematics as omni
 from hil.systems.omni.kinematics import FLOWER, NOMINAL, FlowerPlanner, OmniOdometry, integrate, inverse, matrix
 from hil.runner import PASSED, run
 from hil.scenario import load
@@ -150,12 +150,12 @@ def test_odometry_with_the_true_kinematics_follows_the_plant(tmp_path):
 
 
 def test_the_papers_tables_recompute_where_the_paper_is_consistent():
-    """hil/report/data/omni_palacin2022.json: Table 4's improvements follow from its CF_VAL (within
+    """hil/systems/omni/data/omni_palacin2022.json: Table 4's improvements follow from its CF_VAL (within
     rounding), Table 5's percentages from its values, Eq. 17 is Table 4's STE-GA5 row — and Table 5 does
     not give Eq. 17, whose parameters put R_b above the paper's own bound (the known inconsistency)."""
     from hil.report.paper import paper_data
 
-    d = paper_data("omni_palacin2022")
+    d = paper_data("omni_palacin2022", "hil.systems.omni")
     rows = {r["label"]: r for r in d["table_b4"]["rows"]}
     base = rows["None"]["cf_val"]
     for r in rows.values():

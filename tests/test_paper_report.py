@@ -7,7 +7,7 @@ import math
 import pytest
 
 from hil.cli import main
-from hil.report.paper import PAPERS, Row, comparison_table, merge_rows, paper_data, paper_module
+from hil.report.paper import Row, comparison_table, merge_rows, paper_data, paper_module, papers
 
 
 def test_rows_put_the_paper_beside_ours_with_the_difference_each_quantity_needs():
@@ -56,11 +56,11 @@ def test_merge_rows_folds_each_seeds_rows_into_one_row_per_quantity():
 
 
 def test_every_registered_paper_has_its_writer_its_scenarios_and_its_sourced_data():
-    for name, target in PAPERS.items():
+    for name, target in papers().items():
         module = paper_module(name)
         assert callable(getattr(module, target.partition(":")[2])), name
         assert isinstance(module.SCENARIOS, str), name
-    assert "doi:10.3390/app12189254" in paper_data("x3d_shakeel2022")["source"]
+    assert "doi:10.3390/app12189254" in paper_data("x3d_shakeel2022", "hil.systems.x3d")["source"]
 
 
 def test_data_without_a_source_is_refused(tmp_path, monkeypatch):
@@ -70,7 +70,7 @@ def test_data_without_a_source_is_refused(tmp_path, monkeypatch):
     (tmp_path / "data" / "nosource.json").write_text(json.dumps({"tables": {}}))
     monkeypatch.setattr(paper, "files", lambda _pkg: tmp_path)
     with pytest.raises(ValueError, match="must carry its 'source'"):
-        paper_data("nosource")
+        paper_data("nosource", "hil.systems.x3d")
 
 
 def test_report_names_a_folder_that_is_not_a_run(tmp_path, capsys):

@@ -1,8 +1,9 @@
 """A paper beside our runs: one mechanism for every seed paper (``hil report <paper> [RUN...]``).
 
-Each paper is one module ``hil/report/papers/<name>.py`` registered in :data:`PAPERS`, with
+Each paper is a system's module (``hil/systems/<paper>/report.py``) registered in the ``hil.reports``
+entry-point group (``name = "package.module:write_report"``, :func:`papers`), with
 ``write_report(run_dirs, out_dir) -> Path`` and ``SCENARIOS`` (the folder ``hil report`` runs when no run
-folder is given). The paper's numbers live verbatim in ``hil/report/data/<file>.json`` with their
+folder is given). The paper's numbers live verbatim in its package's ``data/<file>.json`` with their
 ``"source"`` (:func:`paper_data`); ours are computed from the runs' recordings. The shared parts are here:
 the side-by-side table (:class:`Row`, :func:`comparison_table`) and writing the Markdown. Paper values
 are targets put beside ours, never results.
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import importlib
 import json
+from importlib.metadata import entry_points
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -28,26 +30,24 @@ import numpy as np
 
 from hil.checks.stats import mean_interval
 
-#: Report name -> ``module:function`` writing it. A new paper adds one line and one module.
-PAPERS: dict[str, str] = {
-    "x3d": "hil.systems.x3d.report:write_report",
-    "odometry": "hil.systems.odometry.report:write_report",
-    "omni": "hil.systems.omni.report:write_report",
-    "force_feedback": "hil.systems.force_feedback.report:write_report",
-}
+def papers() -> dict[str, str]:
+    """Report name -> ``module:function`` writing it, as the installed packages register them (group
+    ``hil.reports``): a new paper adds one entry point and one module, the framework names none."""
+    return dict(sorted((ep.name, ep.value) for ep in entry_points(group="hil.reports")))
 
 
 def paper_module(name: str) -> ModuleType:
     """The module of a registered paper; KeyError lists the papers there are."""
-    if name not in PAPERS:
-        raise KeyError(f"no paper report {name!r}; there are: {', '.join(sorted(PAPERS))}")
-    return importlib.import_module(PAPERS[name].partition(":")[0])
+    known = papers()
+    if name not in known:
+        raise KeyError(f"no paper report {name!r}; there are: {', '.join(known) or 'none installed'}")
+    return importlib.import_module(known[name].partition(":")[0])
 
 
 def write_paper_report(name: str, run_dirs: list[str | Path], out_dir: str | Path) -> Path:
     """Write paper ``name``'s report of ``run_dirs`` into ``out_dir``; returns the Markdown file's path."""
     module = paper_module(name)
-    return getattr(module, PAPERS[name].partition(":")[2])(run_dirs, out_dir)
+    return getattr(module, papers()[name].partition(":")[2])(run_dirs, out_dir)
 
 
 def run_folders(paths: Iterable[str | Path]) -> list[Path]:
@@ -75,12 +75,13 @@ def read_scenario(run_dir: str | Path) -> dict:
     return yaml.load(scen.read_text(encoding="utf-8"), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
 
 
-def paper_data(file: str) -> dict:
-    """A paper's tables as shipped (``hil/report/data/<file>.json``); each must say where it is from."""
+def paper_data(file: str, package: str) -> dict:
+    """A paper's tables as shipped in its system's package (``<package>/data/<file>.json``; a report passes
+    its ``__package__``); each must say where it is from."""
     name = file if file.endswith(".json") else f"{file}.json"
-    data = json.loads(files("hil.report").joinpath("data", name).read_text(encoding="utf-8"))
+    data = json.loads(files(package).joinpath("data", name).read_text(encoding="utf-8"))
     if not data.get("source"):
-        raise ValueError(f"hil/report/data/{name}: a paper's data must carry its 'source'")
+        raise ValueError(f"{package.replace('.', '/')}/data/{name}: a paper's data must carry its 'source'")
     return data
 
 

@@ -27,7 +27,7 @@ no significant change, and method 1 (the zero-delay user alone, ~0.6 N) stays be
 model the mechanism does not resolve the contradiction (see the guide). Below the threshold the user corrects continuously (``kp``). The user knows his
 round trip as a user would: from how old the video is (the state's time stamp), not from a setting.
 
-Inputs: ``state`` (:class:`hil.control.teleop.SlaveState`, from the slave through the delayed link).
+Inputs: ``state`` (:class:`hil.systems.force_feedback.slave.SlaveState`, from the slave through the delayed link).
 Outputs: ``position`` [m] (M, to the slave through the delayed link), ``force`` [N] (Eq. 3, the force the
 device renders, along the motion axis), ``mode`` (1 while moving-and-waiting, else 0).
 The noise comes from ``ctx.rng`` (the scenario seed and the node's name), so two users' noises differ

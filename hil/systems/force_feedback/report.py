@@ -287,7 +287,7 @@ def plot_force_against_total(conds: dict, metric: str, path: Path) -> Path:
 def write_report(run_dirs: Sequence[str | Path], out_dir: str | Path) -> Path:
     """The paper's findings and Fig. 7's structure beside ours, per-condition statistics and plots."""
     out_dir = Path(out_dir)
-    paper = paper_data(DATA)
+    paper = paper_data(DATA, __package__)
     trials, skipped = [], []
     for d in run_folders(run_dirs):
         t = read_trial(d)

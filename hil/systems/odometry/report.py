@@ -47,7 +47,7 @@ FROM_INPUT = "input: the error budget (A5) was set from this row, so it matches 
 
 def paper_tables() -> dict:
     """The paper's tables with source and inconsistencies (the shipped JSON)."""
-    return paper_data("odometry_lu2021")
+    return paper_data("odometry_lu2021", __package__)
 
 
 @dataclass

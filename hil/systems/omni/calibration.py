@@ -2,7 +2,7 @@
 2022, digest ``papers/odometry.md`` Part B4): the paper's procedure with scipy in place of MATLAB.
 
 For a candidate p, every training run's logged wheel increments E(k) are integrated again with M⁻¹(p)
-(Eq. 4, :func:`hil.estimation.omni.integrate`) and the final pose compared with the reference's final
+(Eq. 4, :func:`hil.systems.omni.kinematics.integrate`) and the final pose compared with the reference's final
 pose: CF (Eq. 14) = ‖(Δx, Δy, Δθ)‖, θ in radians (erratum 7: the published numbers are radians).
 
 * ``de`` (in place of the paper's GA): ``scipy.optimize.differential_evolution`` minimising the mean CF

@@ -34,7 +34,7 @@ METRIC_NAMES = {"rms_dist": ("RMS distance", "m"), "rms_angle_deg": ("RMS angle"
 
 
 def paper_tables() -> dict:
-    return paper_data("omni_palacin2022")
+    return paper_data("omni_palacin2022", __package__)
 
 
 def ours(folder: Path) -> tuple[dict, list[cal.Run] | None]:

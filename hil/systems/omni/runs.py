@@ -1,10 +1,10 @@
 """The omni base's calibration from recorded runs (``hil calibrate``): run folders -> the calibration's
-:class:`hil.estimation.calibration.Run` series, and its table as Markdown and JSON.
+:class:`hil.systems.omni.calibration.Run` series, and its table as Markdown and JSON.
 
 A run is recognised by its resolved ``scenario.yaml``: the ``omni.odometry`` node (its E(k) ``wheels``
 and O(k) ``pose``, and the kinematics it ran with, the uncalibrated ones), the ``omni.flower`` planner
 (the trajectory's name), the ``ground_truth.pose`` node (GT(p)) and, when there is one, the ``omni_base``
-FMU's planted parameters. A sweep's folder gives each point's repetition (``points.jsonl``).
+plant's planted parameters (:func:`planted`). A sweep's folder gives each point's repetition (``points.jsonl``).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import yaml
 from hil.systems.omni import calibration as cal
 from hil.systems.omni.kinematics import FLOWER, PARAM_NAMES, OmniOdometry, STRATEGIES
 from hil.record.reader import read_samples
+from hil.scenario.loader import parse_wire
 
 
 class RunFormatError(ValueError):
@@ -35,9 +36,16 @@ def _node(doc: dict, kind: str, where: Path) -> dict:
 
 
 def planted(doc: dict) -> np.ndarray | None:
-    """The omni_base FMU's parameters of a resolved scenario as (R, r, δ°), defaults where not set."""
-    base = [n for n in doc.get("rig", {}).get("nodes", [])
-            if n.get("type") == "fmu" and str(n.get("params", {}).get("fmu", "")).startswith("omni_base")]
+    """The planted ("true") kinematics of a resolved scenario as (R, r, δ°), defaults where not set: the
+    ``parameters`` of the plant the ``omni.flower`` planner drives (whatever its node type: the omni_base
+    FMU, a model of the user's, real hardware, which has none). None without a planner."""
+    planner = {n["name"] for n in doc.get("rig", {}).get("nodes", []) if n.get("type") == "omni.flower"}
+    driven = set()
+    for wire in doc.get("wiring", []):
+        link = parse_wire(wire) if isinstance(wire, str) else parse_wire(f"{wire.get('from')} -> {wire.get('to')}")
+        if link.source.partition("/")[0] in planner:
+            driven.add(link.to.partition("/")[0])
+    base = [n for n in doc.get("rig", {}).get("nodes", []) if n.get("name") in driven]
     if not base:
         return None
     given = base[0].get("params", {}).get("parameters", {}) or {}

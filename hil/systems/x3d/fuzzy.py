@@ -2,7 +2,7 @@
 
 Six fuzzy controllers, FC(X), FC(Y), FC(Z), FC(φ), FC(θ), FC(ψ), each with inputs e = desired − measured
 and de (its rate), three terms N, Z, P on each input and on the output, and the rule tables of Table 4.
-The cascade is the PID's (:mod:`hil.control.cascade`, ``attitude_output: torque``): FC(X)/FC(Y) give
+The cascade is the PID's (:mod:`hil.systems.x3d.cascade`, ``attitude_output: torque``): FC(X)/FC(Y) give
 accelerations turned into attitude set-points, FC(φ)/FC(θ)/FC(ψ) torques on the Table 2 rigid body
 whose rates are the rate command, FC(Z) the thrust beyond hover.
 

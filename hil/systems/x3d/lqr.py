@@ -3,7 +3,7 @@
 The design model is the linearised hover model of ``fmus/x3d/README.md`` (the paper's Eq. 12 in the
 FMU's ENU/FLU convention): state x = [x, y, z, roll, pitch, yaw, vx, vy, vz], input u = [p, q, r, δT]
 (body FLU rates, thrust minus m·g). K = ``control.lqr(A, B, Q, R)`` (the paper's Eq. 25); u = −K·(x − x_ref),
-with position and velocity errors yaw-aligned. Ports and frames: :mod:`hil.control.quad`.
+with position and velocity errors yaw-aligned. Ports and frames: :mod:`hil.systems.x3d.quad`.
 
 The paper chose Q and R by Bryson's rule and does not print them (its Eq. 24 is missing); Q = I₉, R = I₄
 (the defaults) reproduce its LQR rows on the rebuilt model (digest §4.2).

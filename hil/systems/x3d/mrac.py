@@ -8,10 +8,10 @@ With ε = y_p − y_m (Eq. 32) and D(s) the model's denominator, the MIT rule (E
     dK_P/dt = −γ_P·ε·[s/D]e,   dK_I/dt = −γ_I·ε·[1/D]e,   dK_D/dt = +γ_D·ε·[s²/D]y_p
 
 (with γ_D in the K_D law, where the paper's Eq. 35 has γ_P). The sign assumes a positive plant gain; the
-channel mapping of :mod:`hil.control.quad` makes every position chain positive (digest pitfall 12). The
+channel mapping of :mod:`hil.systems.x3d.quad` makes every position chain positive (digest pitfall 12). The
 gains start at Table 3's and are kept within [0, ``gain_max``·initial] (a projection the paper does not
 have; the MIT rule is known to diverge at high γ, which the paper calls "impulsive"). The attitude loops
-are the PID cascade's (:mod:`hil.control.cascade`): the paper adapts six loops, but a 20 s reference model
+are the PID cascade's (:mod:`hil.systems.x3d.cascade`): the paper adapts six loops, but a 20 s reference model
 is a position model.
 
 ``reference_model``: ``intended`` (default) is Table 5: ω_n² = 0.1058, 2ζω_n = 0.4599. ``as_printed`` is

@@ -38,7 +38,7 @@ METRICS = ("settling_time", "rise_time", "overshoot", "peak_time", "rms", "nrms"
 
 def paper_tables() -> dict:
     """The paper's Tables 6–8 with source, inconsistencies and caveats (the shipped JSON)."""
-    return paper_data("x3d_shakeel2022")
+    return paper_data("x3d_shakeel2022", __package__)
 
 
 @dataclass
