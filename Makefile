@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 SCENARIO ?= scenarios/motor_speed_pid.yaml
 
-.PHONY: setup fmus run test bench clean
+.PHONY: setup fmus run test lint bench clean
 
 $(BIN)/hil: pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -21,10 +21,14 @@ fmus: $(BIN)/hil
 run: setup
 	$(BIN)/hil run $(SCENARIO)
 
-# The import layers (pyproject [tool.importlinter]) first: an upward import fails the tests.
+# The import contracts (pyproject [tool.importlinter]) first, over hil as installed (drivers included): an
+# upward import or one driver importing another fails the tests. `make lint` runs them alone (~5 s).
 test: setup
-	$(BIN)/lint-imports --no-cache
+	.ci/lint-imports
 	$(BIN)/python -m pytest -q
+
+lint: setup
+	.ci/lint-imports
 
 bench: setup
 	for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done
