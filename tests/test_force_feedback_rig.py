@@ -98,7 +98,7 @@ def test_experiment_runs_the_trials_rig():
     d1, d2 = params["wiring.0.latency"], params["wiring.2.latency"]
     assert params["wiring.1.latency"] == d1 and params["wiring.3.latency"] == d2  # both directions delayed
     assert [list(p) for p in params["rig.nodes.slave.params.delays"]] == [[a, b] for a, b in zip(d1, d2)]
-    paper = json.loads((ROOT / "hil" / "report" / "data" / "force_feedback_huang2024.json").read_text())
+    paper = json.loads((ROOT / "hil" / "systems" / "force_feedback" / "data" / "force_feedback_huang2024.json").read_text())
     ms = [[int(a.removesuffix("ms")), int(b.removesuffix("ms"))] for a, b in zip(d1, d2)]
     assert ms == paper["delay_pairs"]["ms"] * 3  # the paper's 25 pairs, once per method
 
