@@ -515,9 +515,6 @@ def cmd_report(args) -> int:
     args.out = args.out or os.path.join("runs", Path(folder).name)
     run_dirs = list(args.runs)
     if not run_dirs:
-        from hil.scenario.loader import load
-        from hil.sweep.seeds import run_seed_grid
-
         scenarios = sorted(Path(folder).glob("*.yaml"))
         if not scenarios:
             print_error("error", f"no scenarios in {folder}")
@@ -527,29 +524,10 @@ def cmd_report(args) -> int:
             return INVALID
         vary = getattr(paper_module(args.paper), "SEED_PARAMS", {})
         for path in scenarios:
-            out_dir = os.path.join(args.out, path.stem)
-            loaded = load(str(path))
-            if loaded.sweep.params or loaded.sweep.seeds > 1:  # as hil run does: a sweep runs its points
-                from hil.sweep import run_sweep
-
-                res = run_sweep(loaded, out_dir, workers=args.workers or 1, console=console, progress=not args.quiet)
-                if res.exit_code not in (PASSED, FAILED):
-                    print_error("error", f"{path}: exit code {res.exit_code}")
-                    return res.exit_code
-                console.print(f"{path}: {'passed' if res.exit_code == PASSED else 'checks failed'} -> {out_dir}",
-                              markup=False)
-                run_dirs.append(out_dir)
-                continue
-            # a single run: on seeds 1..N (and the paper's parameter values for it), in parallel
-            results = run_seed_grid(path, range(1, args.seeds + 1), out_dir, params=vary.get(path.stem, ({},)),
-                                workers=args.workers)
-            broken = next((r for r in results if r.exit_code not in (PASSED, FAILED)), None)
-            if broken is not None:
-                print_error("error", f"{path} at seed {broken.point.seed}: {broken.error or f'exit code {broken.exit_code}'}")
-                return broken.exit_code
-            passed = sum(r.exit_code == PASSED for r in results)
-            console.print(f"{path}: {passed} of {len(results)} runs passed -> {out_dir}", markup=False)
-            run_dirs += [r.run_dir for r in results]
+            ran = _run_paper_scenario(args, path, vary.get(path.stem, ({},)))
+            if isinstance(ran, int):
+                return ran
+            run_dirs += ran
     try:
         path = write_paper_report(args.paper, run_dirs, args.out)
     except (ValueError, KeyError) as exc:
@@ -557,6 +535,34 @@ def cmd_report(args) -> int:
         return INVALID
     out.print(f"paper report: {path}")
     return PASSED
+
+
+def _run_paper_scenario(args, path: Path, params) -> list[str] | int:
+    """One scenario of ``hil report``: its run folders, or the exit code of a run that broke. A sweep runs its
+    points (as ``hil run`` does); a single run runs on seeds 1..N with the paper's parameter values for it."""
+    from hil.scenario.loader import load
+    from hil.sweep.seeds import run_seed_grid
+
+    out_dir = os.path.join(args.out, path.stem)
+    loaded = load(str(path))
+    if loaded.sweep.params or loaded.sweep.seeds > 1:
+        from hil.sweep import run_sweep
+
+        res = run_sweep(loaded, out_dir, workers=args.workers or 1, console=console, progress=not args.quiet)
+        if res.exit_code not in (PASSED, FAILED):
+            print_error("error", f"{path}: exit code {res.exit_code}")
+            return res.exit_code
+        console.print(f"{path}: {'passed' if res.exit_code == PASSED else 'checks failed'} -> {out_dir}",
+                      markup=False)
+        return [out_dir]
+    results = run_seed_grid(path, range(1, args.seeds + 1), out_dir, params=params, workers=args.workers)
+    broken = next((r for r in results if r.exit_code not in (PASSED, FAILED)), None)
+    if broken is not None:
+        print_error("error", f"{path} at seed {broken.point.seed}: {broken.error or f'exit code {broken.exit_code}'}")
+        return broken.exit_code
+    passed = sum(r.exit_code == PASSED for r in results)
+    console.print(f"{path}: {passed} of {len(results)} runs passed -> {out_dir}", markup=False)
+    return [r.run_dir for r in results]
 
 
 def cmd_recover(args) -> int:
