@@ -96,3 +96,28 @@ def test_every_package_of_hil_is_placed_in_the_contracts():
     assert {s.strip() for s in layers[0].split("|")} == drivers - {"plant"} and layers[1] == "(plant)"
     systems = {p.name for p in (ROOT / "hil" / "systems").iterdir() if (p / "__init__.py").is_file()}
     assert set(CONTRACTS[SYSTEMS]["modules"]) == {f"hil.systems.{s}" for s in systems}
+
+
+def test_a_command_plugin_that_fails_or_takes_a_core_name_is_skipped_with_a_warning(monkeypatch, capsys):
+    """hil.commands entry points add subcommands after the core's; a broken one does not take hil down."""
+    import importlib.metadata as md
+
+    from hil.cli import build_parser
+
+    real = md.entry_points
+
+    def entry_points(group=None, **kw):
+        found = list(real(group=group, **kw))
+        if group == "hil.commands":
+            found += [md.EntryPoint("broken", "no_such_module_xyz:register", group),
+                      md.EntryPoint("run", "hil.systems.omni.command:register", group)]
+        return found
+
+    monkeypatch.setattr(md, "entry_points", entry_points)
+    parser = build_parser()
+    err = capsys.readouterr().err
+    assert "command 'broken' (no_such_module_xyz:register) is unavailable: ModuleNotFoundError" in err
+    assert "command 'run' of hil.systems.omni.command:register is skipped" in err
+    commands = parser._subparsers._group_actions[0].choices
+    assert {"fmu", "import", "calibrate", "run"} <= set(commands) and "broken" not in commands
+    assert commands["run"].get_default("fn").__name__ == "cmd_run"  # the core's, not the plugin's

@@ -82,6 +82,12 @@ def test_wheel_holds_drivers_dbc_and_fmu_sources(tmp_path):
         "hil/record/layouts/motor_speed_pid.json",  # the Foxglove layouts
         "hil/record/layouts/x3d.json",
         "hil/pytest_plugin.py",
+        "hil/drivers/fmu/command.py",  # hil fmu, hil import (hil.commands)
+        "hil/systems/omni/command.py",  # hil calibrate
+        "hil/systems/x3d/data/x3d_shakeel2022.json",  # each paper's numbers, in its system
+        "hil/systems/odometry/data/odometry_lu2021.json",
+        "hil/systems/omni/data/omni_palacin2022.json",
+        "hil/systems/force_feedback/data/force_feedback_huang2024.json",
     }
     assert expected - names == set()
     # Every FMU source and every driver module of the checkout is in it, nothing from outside hil/.
@@ -94,6 +100,10 @@ def test_wheel_holds_drivers_dbc_and_fmu_sources(tmp_path):
     assert {n.split("/")[0] for n in names} == {"hil", wheel.name.split("-py3")[0] + ".dist-info"}
     entry_points = zipfile.ZipFile(wheel).read(wheel.name.split("-py3")[0] + ".dist-info/entry_points.txt").decode()
     assert "[pytest11]\nhil = hil.pytest_plugin" in entry_points
+    # Drivers and systems reach the core through entry points only (docs/architecture.md).
+    for line in ("fmu = hil.drivers.fmu.node:FmuNode", "x3d.pid = hil.systems.x3d.cascade:X3DPID",
+                 "calibrate = hil.systems.omni.command:register", "x3d = hil.systems.x3d.report:write_report"):
+        assert line in entry_points
 
 
 SCENARIO = """\
