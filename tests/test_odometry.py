@@ -1,4 +1,4 @@
-"""Wheel odometry (hil.estimation.odometry, hil.estimation.vive) and the odometer_deck FMU's deck motion:
+"""Wheel odometry (hil.systems.odometry.odometer, hil.systems.odometry.vive) and the odometer_deck FMU's deck motion:
 the errata's kinematics, the nodes on the harness with counts from the generic wheel model, the VIVE
 platform-frame transform, the pose error, and the FMU's seeded deck motion."""
 
@@ -9,8 +9,8 @@ import pytest
 
 from hil.bus.schemas import Pose2D
 from hil.drivers.fmu.node import FmuNode
-from hil.estimation.odometry import GyroBaseline, PoseError, WheelOdometer, arc, orthogonal_layout, wheel_jacobian
-from hil.estimation.vive import ViveTrackers
+from hil.systems.odometry.odometer import GyroBaseline, PoseError, WheelOdometer, arc, orthogonal_layout, wheel_jacobian
+from hil.systems.odometry.vive import ViveTrackers
 from hil.node import Node, NodeError
 from hil.testing import Harness
 

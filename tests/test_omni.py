@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from hil.estimation import omni
-from hil.estimation.omni import FLOWER, NOMINAL, FlowerPlanner, OmniOdometry, integrate, inverse, matrix
+from hil.systems.omni import kinematics as omni
+from hil.systems.omni.kinematics import FLOWER, NOMINAL, FlowerPlanner, OmniOdometry, integrate, inverse, matrix
 from hil.runner import PASSED, run
 from hil.scenario import load
 from hil.testing import Harness
@@ -102,7 +102,7 @@ def _exact_arc(tw: np.ndarray, t: float) -> np.ndarray:
 
 def test_flower_run_plants_true_kinematics_and_is_identical_across_layouts(tmp_path):
     from hil.record.reader import RecordingSignals
-    from hil.report.calibration import planted, read_run
+    from hil.systems.omni.runs import planted, read_run
 
     a = run(load(str(FLOWER_YAML)), out_dir=str(tmp_path / "a"))
     assert a.exit_code == PASSED, a.error or [r.message for r in a.results if not r.passed]
@@ -134,7 +134,7 @@ def test_odometry_with_the_true_kinematics_follows_the_plant(tmp_path):
     """The calibration's output put on the robot (odom's R, r, delta_deg): with the planted values the
     odometry stays on the true path to Eq. 4's own discretisation (about a millimetre), where the
     nominal kinematics drift by centimetres."""
-    from hil.report.calibration import planted
+    from hil.systems.omni.runs import planted
 
     doc_run = run(load(str(FLOWER_YAML)), out_dir=str(tmp_path / "nominal"))
     from ruamel.yaml import YAML
@@ -150,12 +150,12 @@ def test_odometry_with_the_true_kinematics_follows_the_plant(tmp_path):
 
 
 def test_the_papers_tables_recompute_where_the_paper_is_consistent():
-    """hil/report/data/omni_palacin2022.json: Table 4's improvements follow from its CF_VAL (within
+    """hil/systems/omni/data/omni_palacin2022.json: Table 4's improvements follow from its CF_VAL (within
     rounding), Table 5's percentages from its values, Eq. 17 is Table 4's STE-GA5 row — and Table 5 does
     not give Eq. 17, whose parameters put R_b above the paper's own bound (the known inconsistency)."""
     from hil.report.paper import paper_data
 
-    d = paper_data("omni_palacin2022")
+    d = paper_data("omni_palacin2022", "hil.systems.omni")
     rows = {r["label"]: r for r in d["table_b4"]["rows"]}
     base = rows["None"]["cf_val"]
     for r in rows.values():

@@ -2,7 +2,7 @@
 2022, digest ``papers/odometry.md`` Part B4): the paper's procedure with scipy in place of MATLAB.
 
 For a candidate p, every training run's logged wheel increments E(k) are integrated again with M⁻¹(p)
-(Eq. 4, :func:`hil.estimation.omni.integrate`) and the final pose compared with the reference's final
+(Eq. 4, :func:`hil.systems.omni.kinematics.integrate`) and the final pose compared with the reference's final
 pose: CF (Eq. 14) = ‖(Δx, Δy, Δθ)‖, θ in radians (erratum 7: the published numbers are radians).
 
 * ``de`` (in place of the paper's GA): ``scipy.optimize.differential_evolution`` minimising the mean CF
@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import differential_evolution, least_squares
 
-from hil.estimation.omni import LOWER, NOMINAL, PARAM_NAMES, STRATEGIES, UPPER, integrate, inverse, inverses
+from hil.systems.omni.kinematics import LOWER, NOMINAL, PARAM_NAMES, STRATEGIES, UPPER, integrate, inverse, inverses
 
 TWO_PI = 2.0 * math.pi
 
