@@ -52,7 +52,7 @@ def _fly(sim, alt=2.0):
     sim.until(_ack(M.MAV_CMD_COMPONENT_ARM_DISARM))
     sim.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, math.nan)
     assert sim.until(_ack(M.MAV_CMD_NAV_TAKEOFF)).result == M.MAV_RESULT_ACCEPTED
-    _wait(sim, lambda: sim.veh.mode == "hold" and abs(sim.veh.s["z"] - alt) < 0.1, 8)
+    _wait(sim, lambda: sim.veh.pilot.mode == "hold" and abs(sim.veh.pilot.s["z"] - alt) < 0.1, 8)
 
 
 def _wait(sim, cond, max_s):
@@ -63,7 +63,7 @@ def _wait(sim, cond, max_s):
         sim.step()
         if cond():
             return
-    raise AssertionError(f"not reached in {max_s} s: mode {sim.veh.mode}, z {sim.veh.s['z']:.2f}")
+    raise AssertionError(f"not reached in {max_s} s: mode {sim.veh.pilot.mode}, z {sim.veh.pilot.s['z']:.2f}")
 
 
 def _param(sim, name):
@@ -101,7 +101,7 @@ def test_int_parameters_are_bytewise_and_the_link_loss_failsafe_acts_as_set(sim)
     assert sim.until(_ack(M.MAV_CMD_DO_REPOSITION)).result == M.MAV_RESULT_ACCEPTED
     for _ in range(700):  # 3.5 s without heartbeats
         sim.step()
-    assert sim.veh.mode in ("rtl", "land"), sim.veh.mode
+    assert sim.veh.pilot.mode in ("rtl", "land"), sim.veh.pilot.mode
     assert any(m.get_type() == "STATUSTEXT" and "returning" in m.text for m in sim.seen)
 
 
@@ -145,8 +145,8 @@ _INT_MAX = {"uint8_t": 255, "int8_t": 127, "uint16_t": 65535, "int16_t": 32767, 
 
 def _baselines(sim):
     """A valid message of every type the vehicle accepts (commands: several), for the vehicle in the air."""
-    here = _latlon(sim.veh.s["y"], sim.veh.s["x"])
-    alt = HOME[2] + sim.veh.s["z"]
+    here = _latlon(sim.veh.pilot.s["y"], sim.veh.pilot.s["x"])
+    alt = HOME[2] + sim.veh.pilot.s["z"]
     q = [1.0, 0.0, 0.0, 0.0]
     long = [  # command, params
         (M.MAV_CMD_COMPONENT_ARM_DISARM, [1, 0, 0, 0, 0, 0, 0]),
@@ -163,7 +163,7 @@ def _baselines(sim):
         out.append(M.MAVLink_command_int_message(1, 1, M.MAV_FRAME_GLOBAL_INT, cmd, 0, 0, *p[:4],
                                                  int(p[4] * 1e7) if cmd == M.MAV_CMD_DO_REPOSITION else 0,
                                                  int(p[5] * 1e7) if cmd == M.MAV_CMD_DO_REPOSITION else 0, p[6]))
-    x, y, z = sim.veh.s["y"], sim.veh.s["x"], -sim.veh.s["z"]
+    x, y, z = sim.veh.pilot.s["y"], sim.veh.pilot.s["x"], -sim.veh.pilot.s["z"]
     out += [
         M.MAVLink_set_position_target_local_ned_message(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0, x, y, z, 0, 0, 0,
                                                         0, 0, 0, 0, 0),
@@ -206,7 +206,7 @@ def _mutations(msg):
 def test_every_field_nan_inf_and_out_of_range_is_counted_never_fatal(sim):
     _fly(sim, 2.0)
     kinds = {m.get_msgId() for m in _baselines(sim)}
-    assert kinds == set(sim.veh.handlers)  # every type the vehicle accepts
+    assert kinds == set(sim.veh.server.handlers)  # every type the vehicle accepts
     sent = refused = 0
     for base in _baselines(sim):
         for field, bad in _mutations(base):
@@ -232,8 +232,8 @@ def test_every_field_nan_inf_and_out_of_range_is_counted_never_fatal(sim):
             if sent % 50 == 0:
                 sim.heartbeat()
     # the vehicle flew on, its state finite; every refusal is in the statistics it publishes
-    assert sim.veh.armed and all(math.isfinite(v) for v in sim.veh.s.values())
-    assert sim.veh.s["z"] > 1.0, sim.veh.s["z"]
+    assert sim.veh.pilot.armed and all(math.isfinite(v) for v in sim.veh.pilot.s.values())
+    assert sim.veh.pilot.s["z"] > 1.0, sim.veh.pilot.s["z"]
     stats = sim.veh.ep.stats()
     assert sent > 400 and refused > 200 and stats.rejected + stats.unhandled >= refused
     # the original report: NaN interval, NaN thrust, NaN position (each once ended the run with exit 3)
@@ -245,7 +245,7 @@ def test_every_field_nan_inf_and_out_of_range_is_counted_never_fatal(sim):
                                                    0, 0, 0, 0, 0, 0, 0, 0)
     sim.step(20)
     assert sim.veh.ep.counts["rejected"] == before + 3
-    assert sim.veh.rates["ATTITUDE"] == 50.0 and all(math.isfinite(v) for v in sim.veh.s.values())
+    assert sim.veh.rates["ATTITUDE"] == 50.0 and all(math.isfinite(v) for v in sim.veh.pilot.s.values())
 
 
 # -- 3. missions --------------------------------------------------------------------------------------
@@ -322,15 +322,15 @@ def test_mission_protocol_upload_download_clear_and_fly(sim):
 
     def landed():
         if not took_off_at and any(m.get_type() == "MISSION_ITEM_REACHED" for m in sim.seen):
-            took_off_at.append(sim.veh.s["z"])
-        return not sim.veh.armed
+            took_off_at.append(sim.veh.pilot.s["z"])
+        return not sim.veh.pilot.armed
     _wait(sim, landed, 30)
     assert took_off_at[0] > 1.5
     reached = [m.seq for m in sim.seen if m.get_type() == "MISSION_ITEM_REACHED"]
     assert reached == list(range(len(MISSION)))
     hb = [m for m in sim.seen if m.get_type() == "HEARTBEAT"]
     assert any(m.custom_mode == (4 << 16) | (4 << 24) for m in hb)
-    assert abs(sim.veh.s["y"] - 4.0) < 0.3 and abs(sim.veh.s["x"] - 3.0) < 0.3 and sim.veh.s["z"] == 0.0
+    assert abs(sim.veh.pilot.s["y"] - 4.0) < 0.3 and abs(sim.veh.pilot.s["x"] - 3.0) < 0.3 and sim.veh.pilot.s["z"] == 0.0
     # clear
     sim.seen.clear()
     sim.gcs.mav.mission_clear_all_send(1, 1, M.MAV_MISSION_TYPE_MISSION)
@@ -354,30 +354,30 @@ def test_body_frame_velocity_global_setpoints_and_reposition(sim):
     vel_only = 0b110111000111
     # heading east (NED yaw 90°), then 1 m/s forward in BODY_NED: the vehicle moves east, not north
     mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0b100111111000,
-                                           sim.veh.s["y"], sim.veh.s["x"], -2, 0, 0, 0, 0, 0, 0, math.pi / 2, 0)
+                                           sim.veh.pilot.s["y"], sim.veh.pilot.s["x"], -2, 0, 0, 0, 0, 0, 0, math.pi / 2, 0)
     sim.step()
     sim.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
     _offboard(sim, lambda: mav.set_position_target_local_ned_send(
         0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0b100111111000, 0, 0, -2, 0, 0, 0, 0, 0, 0, math.pi / 2, 0), 3)
-    assert sim.veh.mode == "offboard"
-    x0, y0 = sim.veh.s["x"], sim.veh.s["y"]
+    assert sim.veh.pilot.mode == "offboard"
+    x0, y0 = sim.veh.pilot.s["x"], sim.veh.pilot.s["y"]
     for frame in (M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_FRD):
         _offboard(sim, lambda: mav.set_position_target_local_ned_send(0, 1, 1, frame, vel_only | (1 << 10), 0, 0, 0,
                                                                       1.0, 0, 0, 0, 0, 0, 0, 0), 1.5)
-    assert sim.veh.mode == "offboard"
-    assert sim.veh.s["x"] - x0 > 2.0 and abs(sim.veh.s["y"] - y0) < 0.3, (sim.veh.s["x"] - x0, sim.veh.s["y"] - y0)
+    assert sim.veh.pilot.mode == "offboard"
+    assert sim.veh.pilot.s["x"] - x0 > 2.0 and abs(sim.veh.pilot.s["y"] - y0) < 0.3, (sim.veh.pilot.s["x"] - x0, sim.veh.pilot.s["y"] - y0)
     # LOCAL_OFFSET_NED: 1 m north of where the vehicle is
-    here = sim.veh.s["y"]
+    here = sim.veh.pilot.s["y"]
     mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_OFFSET_NED, 0b101111111000, 1.0, 0, 0,
                                            0, 0, 0, 0, 0, 0, 0, 0)
     sim.step()
-    assert abs(sim.veh.offboard["pos"][1] - (here + 1.0)) < 0.05
+    assert abs(sim.veh.pilot.offboard["pos"][1] - (here + 1.0)) < 0.05
     # SET_POSITION_TARGET_GLOBAL_INT: 2 m above home, 5 m north 1 m east of it
     lat, lon = _latlon(5.0, 1.0)
     _offboard(sim, lambda: mav.set_position_target_global_int_send(
         0, 1, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0b101111111000, lat, lon, 2.5, 0, 0, 0, 0, 0, 0, 0, 0), 6)
-    s = sim.veh.s
-    assert sim.veh.mode == "offboard" and abs(s["y"] - 5) < 0.2 and abs(s["x"] - 1) < 0.2 and abs(s["z"] - 2.5) < 0.2
+    s = sim.veh.pilot.s
+    assert sim.veh.pilot.mode == "offboard" and abs(s["y"] - 5) < 0.2 and abs(s["x"] - 1) < 0.2 and abs(s["z"] - 2.5) < 0.2
     # an unsupported frame is refused and said so, never silently
     c0 = sim.veh.ep.counts["rejected"]
     sim.seen.clear()
@@ -390,8 +390,8 @@ def test_body_frame_velocity_global_setpoints_and_reposition(sim):
     mav.command_int_send(1, 1, M.MAV_FRAME_GLOBAL_INT, M.MAV_CMD_DO_REPOSITION, 0, 0, -1,
                          M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, math.nan, lat, lon, HOME[2] + 3.0)
     assert sim.until(_ack(M.MAV_CMD_DO_REPOSITION)).result == M.MAV_RESULT_ACCEPTED
-    _wait(sim, lambda: math.hypot(sim.veh.s["y"] + 2, sim.veh.s["x"] + 3) < 0.2 and abs(sim.veh.s["z"] - 3) < 0.2, 8)
-    assert sim.veh.mode == "hold"
+    _wait(sim, lambda: math.hypot(sim.veh.pilot.s["y"] + 2, sim.veh.pilot.s["x"] + 3) < 0.2 and abs(sim.veh.pilot.s["z"] - 3) < 0.2, 8)
+    assert sim.veh.pilot.mode == "hold"
 
 
 def test_takeoff_as_mavproxy_sends_it_is_accepted_like_px4(sim):
@@ -401,8 +401,8 @@ def test_takeoff_as_mavproxy_sends_it_is_accepted_like_px4(sim):
     assert sim.until(lambda m: m.get_type() == "STATUSTEXT").text.startswith("Using minimum takeoff altitude")
     sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     assert sim.until(_ack(M.MAV_CMD_COMPONENT_ARM_DISARM)).result == M.MAV_RESULT_ACCEPTED
-    _wait(sim, lambda: sim.veh.mode == "hold", 6)
-    assert abs(sim.veh.s["z"] - sim.veh.ap["MIS_TAKEOFF_ALT"]) < 0.1
+    _wait(sim, lambda: sim.veh.pilot.mode == "hold", 6)
+    assert abs(sim.veh.pilot.s["z"] - sim.veh.ap["MIS_TAKEOFF_ALT"]) < 0.1
     # a command the vehicle does not know is answered UNSUPPORTED and counted
     sim.command(M.MAV_CMD_DO_SET_SERVO, 1, 1500)
     assert sim.until(_ack(M.MAV_CMD_DO_SET_SERVO)).result == M.MAV_RESULT_UNSUPPORTED

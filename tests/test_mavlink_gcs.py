@@ -137,7 +137,7 @@ def test_heartbeat_params_arm_takeoff_and_telemetry(sim):
     for _ in range(8):
         sim.heartbeat()
         sim.step(100)
-    assert not sim.veh.armed and sim.veh.s["z"] == 0.0
+    assert not sim.veh.pilot.armed and sim.veh.pilot.s["z"] == 0.0
 
 
 def modes_name(custom):
@@ -155,13 +155,13 @@ def test_link_loss_failsafe_lands_and_disarms(sim):
     sim.until(_ack(M.MAV_CMD_NAV_TAKEOFF))
     sim.heartbeat()
     sim.step(500)  # 2.5 s: climbing, GCS still fresh
-    assert sim.veh.s["z"] > 0.8 and sim.veh.mode in ("takeoff", "hold")
+    assert sim.veh.pilot.s["z"] > 0.8 and sim.veh.pilot.mode in ("takeoff", "hold")
     text = sim.until(lambda m: m.get_type() == "STATUSTEXT" and "link lost" in m.text, max_s=3)
     assert "landing" in text.text
-    assert sim.veh.mode == "land"
+    assert sim.veh.pilot.mode == "land"
     sim.step(1000)
     # landed and disarmed: back in the mode before the failsafe, as PX4 after an autonomous landing (PR 19720)
-    assert sim.veh.mode == "hold" and not sim.veh.armed and sim.veh.s["z"] == 0.0
+    assert sim.veh.pilot.mode == "hold" and not sim.veh.pilot.armed and sim.veh.pilot.s["z"] == 0.0
 
 
 def test_signing_rejects_unsigned_commands(request):
@@ -172,20 +172,20 @@ def test_signing_rejects_unsigned_commands(request):
         s.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)  # unsigned
         s.step(20)
         assert not any(m.get_type() == "COMMAND_ACK" for m in s.seen)
-        assert not s.veh.armed
+        assert not s.veh.pilot.armed
         assert s.veh.ep.counts["unsigned_rejected"] >= 1
         # the same command, signed with the right key, is accepted
         s.gcs.setup_signing(bytes.fromhex(KEY), sign_outgoing=True)
         s.gcs.mav.signing.timestamp = s.veh.ep.mav.signing.timestamp  # same clock base as the vehicle
         s.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         assert s.until(_ack(M.MAV_CMD_COMPONENT_ARM_DISARM)).result == M.MAV_RESULT_ACCEPTED
-        assert s.veh.armed
+        assert s.veh.pilot.armed
         # a wrong key is rejected too
         s.gcs.setup_signing(b"\x01" * 32, sign_outgoing=True)
         s.gcs.mav.signing.timestamp = s.veh.ep.mav.signing.timestamp + 10
         s.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0)
         s.step(20)
-        assert s.veh.armed and s.veh.ep.counts["bad_signature"] >= 1
+        assert s.veh.pilot.armed and s.veh.ep.counts["bad_signature"] >= 1
     finally:
         s.close()
 

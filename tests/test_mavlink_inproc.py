@@ -32,7 +32,7 @@ def test_both_ends_in_one_process_join_in_memory_and_free_their_ports():
         h.run(until="2s")
         assert isinstance(veh.ep.transport, MemoryTransport) and isinstance(drv.ep.transport, MemoryTransport)
         # the real protocol all the same: the driver found the vehicle, armed it, counted every frame
-        assert drv.target_sys == 1 and veh.armed and drv.link_ok
+        assert drv.target_sys == 1 and veh.pilot.armed and drv.link_ok
         assert drv.ep.counts["packets_rx"] > 300 and veh.ep.counts["packets_rx"] >= 3
         assert drv.ep.counts["seq_lost"] == 0 and veh.ep.counts["seq_lost"] == 0
         assert drv.ep.counts["packets_rx"] == veh.ep.counts["packets_tx"] - len(veh.ep.transport.other.inbox)
@@ -53,7 +53,7 @@ def test_signed_frames_cross_the_memory_link_and_a_bad_key_is_still_refused():
         h.run(until="1s")
         assert isinstance(drv.ep.transport, MemoryTransport)
         assert drv.ep.mav.signing.goodsig_count > 100 and drv.ep.counts["bad_signature"] == 0
-        assert veh.armed
+        assert veh.pilot.armed
     finally:
         h.close()
     veh, drv, h = _pair(f"memsig2-{time.monotonic_ns()}", signing_key="the vehicle's key")
@@ -61,7 +61,7 @@ def test_signed_frames_cross_the_memory_link_and_a_bad_key_is_still_refused():
     try:
         h.run(until="1s")
         assert drv.ep.counts["bad_signature"] > 100 and drv.ep.counts["packets_rx"] == 0
-        assert not veh.armed and drv.target_sys == 0
+        assert not veh.pilot.armed and drv.target_sys == 0
     finally:
         h.close()
 

@@ -25,6 +25,7 @@ from hil.time.duration import Duration, to_ns
 
 from . import modes
 from .endpoint import MavEndpoint, signing_key
+from .frames import euler_to_quat
 from .link import LinkError
 from .schemas import (Attitude, AttitudeQuaternion, CommandAck, ExtendedSysState, GlobalPositionInt, Heartbeat,
                       HighresImu, LocalPositionNed, MavlinkStats, SysStatus)
@@ -45,6 +46,7 @@ _FLOAT_FIELDS = {
 _FLOAT_TELEMETRY = {mid: operator.attrgetter(*fields) for mid, fields in _FLOAT_FIELDS.items()}
 _POS_IN = ("x_sp", "y_sp", "z_sp")
 _VEL_IN = ("vx_sp", "vy_sp", "vz_sp")
+_ATT_IN = ("roll_sp", "pitch_sp", "p_sp", "q_sp", "r_sp", "thrust_sp")
 
 
 class MavlinkVehicleParams(Params):
@@ -145,6 +147,7 @@ class MavlinkVehicle(Node):
         self.vehicle_armed = False
         self.vehicle_autopilot: int | None = None
         self.home_amsl: float | None = None
+        self._handlers = self._handler_table()
         p = self.params
         if p.arm is not None:
             self._cmd_arm(p.arm)
@@ -241,93 +244,124 @@ class MavlinkVehicle(Node):
     # -- telemetry in --------------------------------------------------------------------------------
     def _handle(self, m: Any, t: int) -> None:
         mid = m.get_msgId()
-        src = m.get_srcSystem()
         if mid == M.MAVLINK_MSG_ID_HEARTBEAT:
-            if m.type == M.MAV_TYPE_GCS or m.autopilot == M.MAV_AUTOPILOT_INVALID:
-                return
-            if not self.target_sys:
-                self.target_sys = src
-                self.log(f"vehicle {src} found")
-            if src != self.target_sys:
-                return
-            self.last_hb_rx = t
-            armed = bool(m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
-            self.vehicle_armed = armed
-            self.vehicle_autopilot = m.autopilot
-            self.o_hb.publish(Heartbeat(system_id=src, type=m.type, autopilot=m.autopilot, base_mode=m.base_mode,
-                                        custom_mode=m.custom_mode, system_status=m.system_status, armed=armed,
-                                        mode=modes.name_of(m.custom_mode)))
-            self.o_armed.publish(value=1.0 if armed else 0.0)
+            self._heartbeat(m, t)
             return
-        if self.target_sys and src != self.target_sys:
+        if self.target_sys and m.get_srcSystem() != self.target_sys:
             return
         values = _FLOAT_TELEMETRY.get(mid)
         if values is not None and not all(map(math.isfinite, values(m))):
             # PX4 sends NaN for a value it does not have; a NaN sample would fault the nodes it feeds
             self.ep.counts["rejected"] += 1
             return
-        if mid == M.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-            tb = m.time_boot_ms / 1e3
-            self.o_lpos.publish(LocalPositionNed(time_boot_s=tb, x_ned=m.x, y_ned=m.y, z_ned=m.z,
-                                                 vx_ned=m.vx, vy_ned=m.vy, vz_ned=m.vz))
-            sc = self.scalars
-            sc["x"].publish(value=m.x)
-            sc["y"].publish(value=m.y)
-            sc["z"].publish(value=m.z)
-            sc["vx"].publish(value=m.vx)
-            sc["vy"].publish(value=m.vy)
-            sc["vz"].publish(value=m.vz)
-            sc["altitude"].publish(value=-m.z)
-        elif mid == M.MAVLINK_MSG_ID_ATTITUDE:
-            self.o_att.publish(Attitude(time_boot_s=m.time_boot_ms / 1e3, roll_ned=m.roll, pitch_ned=m.pitch,
-                                        yaw_ned=m.yaw, rollspeed_frd=m.rollspeed, pitchspeed_frd=m.pitchspeed,
-                                        yawspeed_frd=m.yawspeed))
-            sc = self.scalars
-            sc["roll"].publish(value=m.roll)
-            sc["pitch"].publish(value=m.pitch)
-            sc["yaw"].publish(value=m.yaw)
-        elif mid == M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
-            self.o_attq.publish(AttitudeQuaternion(time_boot_s=m.time_boot_ms / 1e3, qw_ned=m.q1, qx_ned=m.q2,
-                                                   qy_ned=m.q3, qz_ned=m.q4, rollspeed_frd=m.rollspeed,
-                                                   pitchspeed_frd=m.pitchspeed, yawspeed_frd=m.yawspeed))
-        elif mid == M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
-            self.home_amsl = (m.alt - m.relative_alt) / 1e3
-            hdg = math.radians(m.hdg / 100) if m.hdg != 65535 else math.nan
-            self.o_gpos.publish(GlobalPositionInt(time_boot_s=m.time_boot_ms / 1e3, lat_deg=m.lat / 1e7,
-                                                  lon_deg=m.lon / 1e7, alt_amsl_m=m.alt / 1e3,
-                                                  relative_alt_m=m.relative_alt / 1e3, vx_ned=m.vx / 100,
-                                                  vy_ned=m.vy / 100, vz_ned=m.vz / 100, heading_ned=hdg))
-        elif mid == M.MAVLINK_MSG_ID_HIGHRES_IMU:
-            self.o_imu.publish(HighresImu(time_s=m.time_usec / 1e6, xacc_frd=m.xacc, yacc_frd=m.yacc,
-                                          zacc_frd=m.zacc, xgyro_frd=m.xgyro, ygyro_frd=m.ygyro, zgyro_frd=m.zgyro,
-                                          abs_pressure_hpa=m.abs_pressure, temperature_c=m.temperature))
-            sc = self.scalars  # the accelerometer (body FRD) as Scalars, for estimators
-            sc["ax"].publish(value=m.xacc)
-            sc["ay"].publish(value=m.yacc)
-            sc["az"].publish(value=m.zacc)
-        elif mid == M.MAVLINK_MSG_ID_SYS_STATUS:
-            self.o_sys.publish(SysStatus(voltage_v=m.voltage_battery / 1e3, current_a=m.current_battery / 100,
-                                         battery_remaining=m.battery_remaining / 100, load=m.load / 1000,
-                                         drop_rate_comm=m.drop_rate_comm / 10000, errors_comm=m.errors_comm,
-                                         sensors_health=m.onboard_control_sensors_health))
-        elif mid == M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
-            self.o_ext.publish(ExtendedSysState(landed_state=m.landed_state, vtol_state=m.vtol_state))
-        elif mid == M.MAVLINK_MSG_ID_COMMAND_ACK:
-            f = self.inflight
-            if f is not None and m.command == f["command"] and m.target_system in (0, self.params.system_id):
-                if m.result == M.MAV_RESULT_IN_PROGRESS:
-                    f["sent_t"] = t  # keep waiting
-                    return
-                self._finish(m.result, t)
-        elif mid == M.MAVLINK_MSG_ID_PARAM_VALUE:
-            f = self.inflight
-            pid = m.param_id if isinstance(m.param_id, str) else m.param_id.decode(errors="replace")
-            if f is not None and f["command"] == _SET_TAKEOFF_ALT and pid.rstrip("\x00") == "MIS_TAKEOFF_ALT":
-                ok = abs(m.param_value - self.params.takeoff_altitude) < 1e-3
-                self._finish(M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED, t)
-        elif mid == M.MAVLINK_MSG_ID_STATUSTEXT:
-            text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
-            self.log(f"vehicle: {text.rstrip(chr(0))}", "warning" if m.severity <= M.MAV_SEVERITY_WARNING else "info")
+        handler = self._handlers.get(mid)
+        if handler is not None:
+            handler(m, t)
+
+    def _handler_table(self) -> dict[int, Any]:
+        """Message id -> what publishes it (or answers a command in flight)."""
+        return {
+            M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self._local_position,
+            M.MAVLINK_MSG_ID_ATTITUDE: self._attitude,
+            M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: self._attitude_quaternion,
+            M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self._global_position,
+            M.MAVLINK_MSG_ID_HIGHRES_IMU: self._imu,
+            M.MAVLINK_MSG_ID_SYS_STATUS: self._sys_status,
+            M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self._extended_sys_state,
+            M.MAVLINK_MSG_ID_COMMAND_ACK: self._command_ack,
+            M.MAVLINK_MSG_ID_PARAM_VALUE: self._param_value,
+            M.MAVLINK_MSG_ID_STATUSTEXT: self._statustext,
+        }
+
+    def _heartbeat(self, m: Any, t: int) -> None:
+        src = m.get_srcSystem()
+        if m.type == M.MAV_TYPE_GCS or m.autopilot == M.MAV_AUTOPILOT_INVALID:
+            return
+        if not self.target_sys:
+            self.target_sys = src
+            self.log(f"vehicle {src} found")
+        if src != self.target_sys:
+            return
+        self.last_hb_rx = t
+        armed = bool(m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+        self.vehicle_armed = armed
+        self.vehicle_autopilot = m.autopilot
+        self.o_hb.publish(Heartbeat(system_id=src, type=m.type, autopilot=m.autopilot, base_mode=m.base_mode,
+                                    custom_mode=m.custom_mode, system_status=m.system_status, armed=armed,
+                                    mode=modes.name_of(m.custom_mode)))
+        self.o_armed.publish(value=1.0 if armed else 0.0)
+
+    def _local_position(self, m: Any, t: int) -> None:
+        tb = m.time_boot_ms / 1e3
+        self.o_lpos.publish(LocalPositionNed(time_boot_s=tb, x_ned=m.x, y_ned=m.y, z_ned=m.z,
+                                             vx_ned=m.vx, vy_ned=m.vy, vz_ned=m.vz))
+        sc = self.scalars
+        sc["x"].publish(value=m.x)
+        sc["y"].publish(value=m.y)
+        sc["z"].publish(value=m.z)
+        sc["vx"].publish(value=m.vx)
+        sc["vy"].publish(value=m.vy)
+        sc["vz"].publish(value=m.vz)
+        sc["altitude"].publish(value=-m.z)
+
+    def _attitude(self, m: Any, t: int) -> None:
+        self.o_att.publish(Attitude(time_boot_s=m.time_boot_ms / 1e3, roll_ned=m.roll, pitch_ned=m.pitch,
+                                    yaw_ned=m.yaw, rollspeed_frd=m.rollspeed, pitchspeed_frd=m.pitchspeed,
+                                    yawspeed_frd=m.yawspeed))
+        sc = self.scalars
+        sc["roll"].publish(value=m.roll)
+        sc["pitch"].publish(value=m.pitch)
+        sc["yaw"].publish(value=m.yaw)
+
+    def _attitude_quaternion(self, m: Any, t: int) -> None:
+        self.o_attq.publish(AttitudeQuaternion(time_boot_s=m.time_boot_ms / 1e3, qw_ned=m.q1, qx_ned=m.q2,
+                                               qy_ned=m.q3, qz_ned=m.q4, rollspeed_frd=m.rollspeed,
+                                               pitchspeed_frd=m.pitchspeed, yawspeed_frd=m.yawspeed))
+
+    def _global_position(self, m: Any, t: int) -> None:
+        self.home_amsl = (m.alt - m.relative_alt) / 1e3
+        hdg = math.radians(m.hdg / 100) if m.hdg != 65535 else math.nan
+        self.o_gpos.publish(GlobalPositionInt(time_boot_s=m.time_boot_ms / 1e3, lat_deg=m.lat / 1e7,
+                                              lon_deg=m.lon / 1e7, alt_amsl_m=m.alt / 1e3,
+                                              relative_alt_m=m.relative_alt / 1e3, vx_ned=m.vx / 100,
+                                              vy_ned=m.vy / 100, vz_ned=m.vz / 100, heading_ned=hdg))
+
+    def _imu(self, m: Any, t: int) -> None:
+        self.o_imu.publish(HighresImu(time_s=m.time_usec / 1e6, xacc_frd=m.xacc, yacc_frd=m.yacc,
+                                      zacc_frd=m.zacc, xgyro_frd=m.xgyro, ygyro_frd=m.ygyro, zgyro_frd=m.zgyro,
+                                      abs_pressure_hpa=m.abs_pressure, temperature_c=m.temperature))
+        sc = self.scalars  # the accelerometer (body FRD) as Scalars, for estimators
+        sc["ax"].publish(value=m.xacc)
+        sc["ay"].publish(value=m.yacc)
+        sc["az"].publish(value=m.zacc)
+
+    def _sys_status(self, m: Any, t: int) -> None:
+        self.o_sys.publish(SysStatus(voltage_v=m.voltage_battery / 1e3, current_a=m.current_battery / 100,
+                                     battery_remaining=m.battery_remaining / 100, load=m.load / 1000,
+                                     drop_rate_comm=m.drop_rate_comm / 10000, errors_comm=m.errors_comm,
+                                     sensors_health=m.onboard_control_sensors_health))
+
+    def _extended_sys_state(self, m: Any, t: int) -> None:
+        self.o_ext.publish(ExtendedSysState(landed_state=m.landed_state, vtol_state=m.vtol_state))
+
+    def _command_ack(self, m: Any, t: int) -> None:
+        f = self.inflight
+        if f is not None and m.command == f["command"] and m.target_system in (0, self.params.system_id):
+            if m.result == M.MAV_RESULT_IN_PROGRESS:
+                f["sent_t"] = t  # keep waiting
+                return
+            self._finish(m.result, t)
+
+    def _param_value(self, m: Any, t: int) -> None:
+        f = self.inflight
+        pid = m.param_id if isinstance(m.param_id, str) else m.param_id.decode(errors="replace")
+        if f is not None and f["command"] == _SET_TAKEOFF_ALT and pid.rstrip("\x00") == "MIS_TAKEOFF_ALT":
+            ok = abs(m.param_value - self.params.takeoff_altitude) < 1e-3
+            self._finish(M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED, t)
+
+    def _statustext(self, m: Any, t: int) -> None:
+        text = m.text if isinstance(m.text, str) else m.text.decode(errors="replace")
+        self.log(f"vehicle: {text.rstrip(chr(0))}", "warning" if m.severity <= M.MAV_SEVERITY_WARNING else "info")
 
     # -- commands ------------------------------------------------------------------------------------
     def _commands(self, t: int) -> None:
@@ -380,56 +414,54 @@ class MavlinkVehicle(Node):
 
     # -- setpoints out ---------------------------------------------------------------------------------
     def _setpoints(self, t: int) -> bool:
-        sp = self.sp
-        att = [sp[n] for n in ("roll_sp", "pitch_sp", "p_sp", "q_sp", "r_sp", "thrust_sp")]
+        """SET_ATTITUDE_TARGET and/or SET_POSITION_TARGET_LOCAL_NED from the setpoint inputs with data."""
         sent = False
-        if any(s.msg is not None for s in att):
-            mask = 0
-            rates = [sp[n].msg.value if sp[n].msg is not None else 0.0 for n in ("p_sp", "q_sp", "r_sp")]
-            if all(sp[n].msg is None for n in ("p_sp", "q_sp", "r_sp")):
-                mask |= 0b111
-            have_att = sp["roll_sp"].msg is not None or sp["pitch_sp"].msg is not None
-            if have_att:
-                from .frames import euler_to_quat
-
-                yaw = sp["yaw_sp"].msg.value if sp["yaw_sp"].msg is not None else 0.0
-                q = list(euler_to_quat(sp["roll_sp"].get(_Zero).value, sp["pitch_sp"].get(_Zero).value, yaw))
-            else:
-                mask |= 1 << 7
-                q = [1.0, 0.0, 0.0, 0.0]
-            thrust = sp["thrust_sp"].msg.value if sp["thrust_sp"].msg is not None else 0.0
-            if sp["thrust_sp"].msg is None:
-                mask |= 1 << 6
-            self._send(M.MAVLink_set_attitude_target_message(t // 1_000_000, self.target_sys,
-                                                             self.params.target_component, mask, q, *rates,
-                                                             thrust), t)
+        if any(self.sp[n].msg is not None for n in _ATT_IN):
+            self._send(self._attitude_target(t), t)
             sent = True
-        pos = [sp[n].msg for n in _POS_IN]
-        vel = [sp[n].msg for n in _VEL_IN]
-        if any(v is not None for v in pos + vel):
-            mask = 0b111 << 6  # no acceleration
-            for i, v in enumerate(pos):
-                if v is None:
-                    mask |= 1 << i
-            for i, v in enumerate(vel):
-                if v is None:
-                    mask |= 1 << (3 + i)
-            yaw = 0.0
-            yaw_rate = 0.0
-            if sp["yaw_sp"].msg is not None:
-                yaw = sp["yaw_sp"].msg.value
-            else:
-                mask |= 1 << 10
-            if sp["yaw_rate_sp"].msg is not None:
-                yaw_rate = sp["yaw_rate_sp"].msg.value
-            else:
-                mask |= 1 << 11
-            val = [v.value if v is not None else 0.0 for v in pos + vel]
-            self._send(M.MAVLink_set_position_target_local_ned_message(
-                t // 1_000_000, self.target_sys, self.params.target_component, M.MAV_FRAME_LOCAL_NED, mask,
-                *val, 0.0, 0.0, 0.0, yaw, yaw_rate), t)
+        if any(self.sp[n].msg is not None for n in _POS_IN + _VEL_IN):
+            self._send(self._position_target(t), t)
             sent = True
         return sent
+
+    def _attitude_target(self, t: int) -> Any:
+        sp = self.sp
+        mask = 0
+        rates = [sp[n].msg.value if sp[n].msg is not None else 0.0 for n in ("p_sp", "q_sp", "r_sp")]
+        if all(sp[n].msg is None for n in ("p_sp", "q_sp", "r_sp")):
+            mask |= 0b111
+        if sp["roll_sp"].msg is not None or sp["pitch_sp"].msg is not None:
+            yaw = sp["yaw_sp"].msg.value if sp["yaw_sp"].msg is not None else 0.0
+            q = list(euler_to_quat(sp["roll_sp"].get(_Zero).value, sp["pitch_sp"].get(_Zero).value, yaw))
+        else:
+            mask |= 1 << 7
+            q = [1.0, 0.0, 0.0, 0.0]
+        thrust = sp["thrust_sp"].msg.value if sp["thrust_sp"].msg is not None else 0.0
+        if sp["thrust_sp"].msg is None:
+            mask |= 1 << 6
+        return M.MAVLink_set_attitude_target_message(t // 1_000_000, self.target_sys, self.params.target_component,
+                                                     mask, q, *rates, thrust)
+
+    def _position_target(self, t: int) -> Any:
+        sp = self.sp
+        given = [sp[n].msg for n in _POS_IN + _VEL_IN]
+        mask = 0b111 << 6  # no acceleration
+        for i, v in enumerate(given):
+            if v is None:
+                mask |= 1 << i
+        yaw = yaw_rate = 0.0
+        if sp["yaw_sp"].msg is not None:
+            yaw = sp["yaw_sp"].msg.value
+        else:
+            mask |= 1 << 10
+        if sp["yaw_rate_sp"].msg is not None:
+            yaw_rate = sp["yaw_rate_sp"].msg.value
+        else:
+            mask |= 1 << 11
+        val = [v.value if v is not None else 0.0 for v in given]
+        return M.MAVLink_set_position_target_local_ned_message(
+            t // 1_000_000, self.target_sys, self.params.target_component, M.MAV_FRAME_LOCAL_NED, mask,
+            *val, 0.0, 0.0, 0.0, yaw, yaw_rate)
 
     def open(self) -> None:
         """The link is open: put the endpoint (codec, signing, tlog, statistics) on it."""

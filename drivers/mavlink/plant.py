@@ -1,0 +1,69 @@
+"""The X3D plant FMU hosted inside the emulated vehicle's node: loaded, initialised and stepped with the
+commands of the previous step, exactly as the ``fmu`` node would (state at ``t``, then the commands set at
+``t`` hold until the next step), but with no bus hop between the plant and its autopilot.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+#: The FMU's outputs the autopilot and the telemetry read (world ENU, body FLU).
+STATE_VARS = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "qw", "qx", "qy", "qz",
+              "p", "q", "r", "ax", "ay", "az", "gx", "gy", "gz", "thrust")
+#: Its rate-command inputs (profile 0): thrust in N, body rates FLU in rad/s.
+COMMAND_VARS = ("thrust_cmd", "p_cmd", "q_cmd", "r_cmd")
+#: Defaults of the physical parameters the autopilot needs, where the model description has no start value.
+_DEFAULTS = {"mass": 0.54, "g": 9.807, "thrust_max": 10.59}
+
+
+class X3DPlant:
+    """The quadrotor FMU: :meth:`advance` to ``t`` with the last command, then read :attr:`state`."""
+
+    def __init__(self, path: str, start_values: dict[str, float]):
+        from hil.drivers.fmu.model import load_model_description, read_variables
+
+        self.path = path
+        self.start_values = {"profile": 0, **start_values}
+        self.variables = read_variables(load_model_description(path))
+        self.physical = {n: self.start_values.get(n, self._default(n)) for n in ("mass", "g", "thrust_max")}
+        self.model: Any = None
+
+    def _default(self, name: str) -> float:
+        v = self.variables.get(name)
+        return float(getattr(v, "start", None) or _DEFAULTS[name])
+
+    def open(self, instance_name: str) -> None:
+        from hil.drivers.fmu.model import FmuModel
+
+        self.model = FmuModel(self.path, instance_name=instance_name, start_values=self.start_values)
+
+    def initialize(self, t_ns: int) -> None:
+        fmu = self.model
+        fmu.initialize(t_ns / 1e9)
+        self._state = fmu.block(STATE_VARS)
+        self._inputs = fmu.block(COMMAND_VARS)
+        self._ground = fmu.block(("on_ground",))
+        self.cmd = (0.0, 0.0, 0.0, 0.0)
+        self.last_t: int | None = None
+
+    def advance(self, t_ns: int) -> float:
+        """Step from the previous call to ``t_ns`` with :attr:`cmd`; the seconds stepped (0 at the first)."""
+        last = self.last_t
+        if last is not None and t_ns > last:
+            self._inputs.set(self.cmd)
+            self.model.do_step(last / 1e9, (t_ns - last) / 1e9)
+        self.last_t = t_ns
+        return (t_ns - last) / 1e9 if last is not None else 0.0
+
+    def state(self) -> dict[str, float]:
+        return dict(zip(STATE_VARS, self._state.get()))
+
+    def on_ground(self) -> bool:
+        return bool(self._ground.get()[0])
+
+    def close(self) -> None:
+        if self.model is not None:
+            try:
+                self.model.close()
+            except Exception:
+                pass
