@@ -43,6 +43,7 @@ NODE_TYPES: dict[str, tuple[str, str]] = {
     "fmu": ("hil.drivers.fmu.node", "FmuNode"),
     "mavlink.vehicle": ("hil.drivers.mavlink.vehicle", "MavlinkVehicle"),
     "mavlink.x3d": ("hil.drivers.mavlink.x3d", "EmulatedX3D"),
+    "mavlink.autopilot": ("hil.drivers.mavlink.emulated", "EmulatedAutopilot"),
     "lqr": ("hil.control.lqr", "LQR"),
     "position": ("hil.control.position", "PositionController"),
     "holonomic.drive": ("hil.control.holonomic", "BodyDrive"),

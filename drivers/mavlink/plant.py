@@ -1,6 +1,8 @@
 """The X3D plant FMU hosted inside the emulated vehicle's node: loaded, initialised and stepped with the
 commands of the previous step, exactly as the ``fmu`` node would (state at ``t``, then the commands set at
 ``t`` hold until the next step), but with no bus hop between the plant and its autopilot.
+
+This module is the MAVLink driver's only use of the plant-model layer (``FmuModel``, the built FMUs).
 """
 
 from __future__ import annotations
@@ -14,6 +16,13 @@ STATE_VARS = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "qw", "qx
 COMMAND_VARS = ("thrust_cmd", "p_cmd", "q_cmd", "r_cmd")
 #: Defaults of the physical parameters the autopilot needs, where the model description has no start value.
 _DEFAULTS = {"mass": 0.54, "g": 9.807, "thrust_max": 10.59}
+
+
+def built_x3d() -> str:
+    """The x3d FMU this repository builds."""
+    from hil.drivers.fmu.build import fmu_path
+
+    return str(fmu_path("x3d"))
 
 
 class X3DPlant:

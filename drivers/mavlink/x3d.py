@@ -18,33 +18,21 @@ on the hil bus in ENU (``x_enu`` ... ``yaw_enu``).
 The FMU state at step ``t`` is the result of stepping from the previous step with the commands computed
 there; so the node needs no period of its own and works at any rate.
 
-The node wires parts that each do one job: the plant FMU (:mod:`.plant`), the autopilot's modes, failsafes
+:class:`~drivers.mavlink.emulated.EmulatedVehicle` wires the parts that each do one job: the plant FMU (:mod:`.plant`), the autopilot's modes, failsafes
 and flight control (:mod:`.pilot`), mission flight (:mod:`.navigator`), the MAVLink server (:mod:`.server`)
 with its commands (:mod:`.commands`) and offboard setpoints (:mod:`.setpoints`), and the telemetry
-(:mod:`.telemetry`) over the sensor models (:mod:`.sensors`).
+(:mod:`.telemetry`) over the sensor models (:mod:`.sensors`). The same autopilot with its plant on the bus
+(an ``fmu`` node) is ``mavlink.autopilot`` (:mod:`.emulated`).
 """
 
 from __future__ import annotations
 
 from hil.bus.schemas import Log
-from hil.devices import counters_path, write_counters
-from hil.node import Node, NodeError, Params
+from hil.node import Params
 from hil.time.duration import Duration, to_ns
 
-from . import mission as mis
-from .autopilot import DEFAULT_PARAMS, PARAM_CHOICES, PARAM_RANGES, PARAM_TYPES
-from .commands import Commands
-from .endpoint import MavEndpoint, signing_key
-from .link import LinkError, UdpTransport, is_loopback, open_link
-from .navigator import Navigator
-from .params import ParamError, ParamStore
-from .pilot import Autopilot
-from .plant import X3DPlant
-from .schemas import MavlinkStats
-from .sensors import Battery, Home
-from .server import MavlinkServer, StatusText
-from .setpoints import SetpointReader
-from .telemetry import DEFAULT_RATES, Telemetry
+from .emulated import EmulatedVehicle
+from .plant import X3DPlant, built_x3d
 
 _TRUTH = (("x", "m"), ("y", "m"), ("z", "m"), ("vx", "m/s"), ("vy", "m/s"), ("vz", "m/s"),
           ("roll", "rad"), ("pitch", "rad"), ("yaw", "rad"))
@@ -82,146 +70,54 @@ class EmulatedX3DParams(Params):
     truth_period: Duration = "20ms"
 
 
-class EmulatedX3D(Node):
+class EmulatedX3D(EmulatedVehicle):
     """The X3D quadrotor FMU behind a MAVLink endpoint that behaves like a PX4 autopilot."""
 
     Params = EmulatedX3DParams
-    period = "5ms"
 
-    # -- setup -------------------------------------------------------------------------------------
     def setup(self) -> None:
         p = self.params
-        self.virtual = self.ctx.clock == "virtual"
-        self.link = self.device(p.device, "mavlink", role="vehicle")
+        self._setup_link()
         self.truth = {n: self.output(f"{n}_enu", unit=u) for n, u in _TRUTH}
         self.armed_out = self.output("armed")
         self.output("log", Log)  # declared up front so every layout records it
-        self.stats_out = self.output("stats", MavlinkStats)
         self.plant = X3DPlant(self._fmu_path(), p.fmu_params)  # instantiated in open()
-        self.ap = self._autopilot_params(self.plant.physical)
-        self.rates = dict(DEFAULT_RATES)
-        for k, v in p.rates.items():
-            if k not in self.rates:
-                raise NodeError(f"{self.name}: no telemetry stream {k!r}; known: {', '.join(self.rates)}")
-            self.rates[k] = float(v)
+        physical = self.plant.physical
+        self._setup_autopilot(physical["mass"] * physical["g"], physical["thrust_max"])
 
     def _fmu_path(self) -> str:
-        if self.params.fmu is not None:
-            return self.ctx.path(self.params.fmu)
-        from hil.drivers.fmu.build import fmu_path
-
-        return str(fmu_path("x3d"))
-
-    def _autopilot_params(self, physical: dict[str, float]) -> ParamStore:
-        """PX4's defaults, the hover thrust of this airframe, then the scenario's overrides."""
-        ap = ParamStore(DEFAULT_PARAMS, PARAM_TYPES, PARAM_CHOICES, PARAM_RANGES)
-        ap.set("MPC_THR_HOVER", physical["mass"] * physical["g"] / physical["thrust_max"])
-        for k, v in self.params.autopilot.items():
-            if k not in ap:
-                raise NodeError(f"{self.name}: unknown autopilot parameter {k!r}; known: {', '.join(ap.names)}")
-            try:
-                ap.set(k, v)
-            except ParamError as exc:
-                raise NodeError(f"{self.name}: autopilot.{k}: {exc}") from None
-        return ap
+        return self.ctx.path(self.params.fmu) if self.params.fmu is not None else built_x3d()
 
     def open(self) -> None:
         """The link is open: the endpoint on it, real-time mirrors (a GCS port), the plant FMU."""
-        p = self.params
-        key = signing_key(p.signing_key or self.link.options.get("signing_key"))
-        extra = []
-        try:
-            for c in (p.mirrors if not self.virtual else []):
-                extra.append(self._open_mirror(c))
-        except (LinkError, NodeError) as exc:
-            for link in extra:
-                link.close()
-            raise NodeError(f"{self.name}: {exc}") from None
-        tlog = self.ctx.output_path("mavlink", f"{self.name}.tlog") if p.tlog else None
-        self.ep = MavEndpoint(self.link.transport, device=p.device, system_id=p.system_id,
-                              component_id=p.component_id, key=key, accept_unsigned=key is None,
-                              virtual=self.virtual, extra=extra, exchange=self.link, tlog_path=tlog)
+        super().open()
         self.plant.open(self.name)
 
-    def _open_mirror(self, connection: str):
-        """A mirror link, sending from ``mirror_bind`` (loopback unless the rig says otherwise)."""
-        bind = self.params.mirror_bind
-        link = open_link(connection, options={"source_address": bind})
-        if isinstance(link, UdpTransport) and link.peer is not None and is_loopback(bind) and \
-                not is_loopback(link.peer[0]):
-            link.close()
-            raise NodeError(f"mirror {connection!r} leaves this machine but mirrors bind 127.0.0.1; set "
-                            "mirror_bind to the interface address to send from (or 0.0.0.0)")
-        return link
-
     def start(self, t_ns: int) -> None:
-        """The parts, wired: plant -> autopilot -> commands; server and telemetry over the endpoint."""
-        p, ep = self.params, self.ep
         self.plant.initialize(t_ns)
-        home = Home(p.home_lat, p.home_lon, p.home_alt)
-        text = self.text = StatusText(self.log)
-        thrust_max = self.plant.physical["thrust_max"]
-        self.missions = mis.MissionServer(lambda msg, t: self.ep.send(msg, t), text.say,
-                                          lambda: self.navigator.changed())
-        self.pilot = Autopilot(self.ap, thrust_max, p.mode, self.missions, text.say, self.log)
-        self.navigator = Navigator(self.pilot, self.missions, home, ep.send)
-        self.battery = Battery()
-        self.telemetry = Telemetry(ep.send, ep.counts, self.pilot, self.battery, home, self.missions, self.rates,
-                                   t_ns)
-        commands = Commands(self.pilot, self.telemetry, self.missions, home, ep.send, text.refused, ep.counts)
-        self.server = MavlinkServer(ep, p.system_id, p.component_id, self.pilot, self.ap, commands,
-                                    SetpointReader(self.ap, home, thrust_max), self.missions, text)
-        self.truth_ns = to_ns(p.truth_period)
-        self.next_truth = self.next_stats = 0
-        if self.virtual and p.mirrors:
-            self.log("mirrors are ignored in virtual time (they would break determinism)", "warning")
+        super().start(t_ns)
+        self.truth_ns = to_ns(self.params.truth_period)
+        self.next_truth = 0
 
-    # -- the step ------------------------------------------------------------------------------------
-    def step(self, t_ns: int) -> None:
-        try:
-            self._step(t_ns)
-        except LinkError as exc:  # its own link went away (a serial line unplugged): said so, not a traceback
-            raise NodeError(f"{self.name}: MAVLink link of device {self.params.device!r} failed: {exc}") from None
-
-    def _step(self, t_ns: int) -> None:
-        plant, pilot = self.plant, self.pilot
+    def _observe(self, t_ns: int) -> tuple[dict[str, float], bool, float]:
+        plant = self.plant
         dt = plant.advance(t_ns)
-        pilot.observe(plant.state(), plant.on_ground())
-        if not self.virtual:
-            self.ep.poll()
-        for msg in self.ep.take(t_ns):
-            self.server.receive(msg, t_ns)
-        self.missions.poll(t_ns)
-        pilot.supervise(t_ns)
-        if pilot.mode == "mission" and pilot.armed:
-            self.navigator.fly(t_ns)
-        plant.cmd = pilot.control(t_ns, dt)
-        self.battery.update(plant.cmd[0], pilot.armed, dt)
-        self.telemetry.tick(t_ns)
-        if self.text.queue:
-            self.text.flush(self.ep.send, t_ns)
-        self._publish(t_ns)
+        return plant.state(), plant.on_ground(), dt
+
+    def _actuate(self, cmd: tuple[float, float, float, float]) -> None:
+        self.plant.cmd = cmd
 
     def _publish(self, t_ns: int) -> None:
-        """Ground truth and armed at ``truth_period``, the link's statistics every second."""
+        """Ground truth and armed at ``truth_period``."""
         if t_ns >= self.next_truth:
             self.next_truth = t_ns + self.truth_ns
             s = self.pilot.s
             for n, port in self.truth.items():
                 port.publish(value=s[n])
             self.armed_out.publish(value=1.0 if self.pilot.armed else 0.0)
-        if t_ns >= self.next_stats:
-            self.next_stats = t_ns + 1_000_000_000
-            self.stats_out.publish(self.ep.stats())
 
     def stop(self) -> None:
-        ep = getattr(self, "ep", None)
-        path = counters_path(self, self.params.device) if ep is not None else None
-        if path is not None:  # the link's counters and one warning per kind of refusal: the report and console
-            text = getattr(self, "text", None)
-            write_counters(path, dict(ep.counts), [
-                f"MAVLink device {self.params.device!r}: {what} {n} time{'s' if n > 1 else ''} (first: {reason})"
-                for what, (n, reason) in (text.refusals.items() if text is not None else ())])
+        super().stop()
         plant = getattr(self, "plant", None)
         if plant is not None:
             plant.close()
