@@ -61,6 +61,11 @@ class EmulatedVehicle(Node):
 
     period = "5ms"
 
+    @classmethod
+    def devices_for(cls, params) -> dict[str, str]:
+        """The devices a node of these parameters opens (by kind): its MAVLink link."""
+        return {params.device: "mavlink"}
+
     # -- hooks -------------------------------------------------------------------------------------
     def _observe(self, t_ns: int) -> tuple[dict[str, float], bool, float]:
         raise NotImplementedError
