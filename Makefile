@@ -16,7 +16,7 @@ setup: $(BIN)/hil fmus
 
 # FMUs are build outputs: compiled from fmus/ with fmpy's FMI headers.
 fmus: $(BIN)/hil
-	$(BIN)/python -m hil.drivers.fmu.build
+	$(BIN)/python -m hil.drivers.plant.build
 
 run: setup
 	$(BIN)/hil run $(SCENARIO)

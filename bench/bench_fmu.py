@@ -36,8 +36,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
-from hil.drivers.fmu.build import fmu_path  # noqa: E402
-from hil.drivers.fmu.model import FmuModel  # noqa: E402
+from hil.drivers.plant.build import fmu_path  # noqa: E402
+from hil.drivers.plant.model import FmuModel  # noqa: E402
 from hil.drivers.fmu.node import FmuNode  # noqa: E402
 
 H = 1e-3

@@ -1,4 +1,4 @@
-"""What checking an FMU's library before loading it costs (``hil.drivers.fmu.binary``).
+"""What checking an FMU's library before loading it costs (``hil.drivers.plant.binary``).
 
     python bench/bench_fmu_probe.py [--repeats 15]
 
@@ -33,9 +33,9 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=15)
     a = ap.parse_args()
-    from hil.drivers.fmu import binary
-    from hil.drivers.fmu.build import fmu_path
-    from hil.drivers.fmu.model import FmuModel
+    from hil.drivers.plant import binary
+    from hil.drivers.plant.build import fmu_path
+    from hil.drivers.plant.model import FmuModel
 
     fmu = str(fmu_path("dc_motor"))
     with tempfile.TemporaryDirectory() as tmp:

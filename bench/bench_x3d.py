@@ -46,7 +46,7 @@ from _common import ROOT, console, load_line, machine, markdown, median, show, s
 
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from hil.drivers.fmu.model import Block, FmuModel  # noqa: E402
+from hil.drivers.plant.model import Block, FmuModel  # noqa: E402
 from hil.drivers.mavlink.device import MavlinkLink  # noqa: E402
 from hil.engine.loop import Engine  # noqa: E402
 from hil.runner.run import InprocExecutor, run  # noqa: E402

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-from hil.drivers.fmu.build import fmu_path
+from hil.drivers.plant.build import fmu_path
 from hil.record import RecordingSignals
 from hil.runner import run
 from hil.scenario.errors import ScenarioError
@@ -250,7 +250,7 @@ def test_co_simulation_without_event_mode_is_refused_by_the_fmu_and_hil_uses_eve
     from fmpy import extract, read_model_description
     from fmpy.fmi3 import FMU3Slave
 
-    from hil.drivers.fmu.model import FmuModel
+    from hil.drivers.plant.model import FmuModel
 
     md = read_model_description(str(fmu_path(FMU)))
     unzipped = extract(str(fmu_path(FMU)))

@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-from hil.drivers.fmu.build import fmu_path
+from hil.drivers.plant.build import fmu_path
 from hil.drivers.fmu.info import info
-from hil.drivers.fmu.model import FmuError, FmuModel
+from hil.drivers.plant.model import FmuError, FmuModel
 from hil.record import RecordingSignals
 from hil.runner import run
 from hil.scenario.errors import ScenarioError

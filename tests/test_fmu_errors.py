@@ -16,10 +16,10 @@ import zipfile
 import pytest
 from rich.console import Console
 
-from hil.drivers.fmu import binary
-from hil.drivers.fmu.build import fmu_path
+from hil.drivers.plant import binary
+from hil.drivers.plant.build import fmu_path
 from hil.drivers.fmu.info import info
-from hil.drivers.fmu.model import FmuError, FmuModel
+from hil.drivers.plant.model import FmuError, FmuModel
 from hil.record.reader import read_samples
 from hil.runner import run
 from hil.scenario.loader import validate

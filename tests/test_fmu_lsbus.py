@@ -16,7 +16,7 @@ import pytest
 from rich.console import Console
 
 from hil.drivers.fmu import lsbus
-from hil.drivers.fmu.build import fmu_path
+from hil.drivers.plant.build import fmu_path
 from hil.drivers.fmu.info import info
 from hil.record import RecordingSignals
 from hil.record.reader import read_samples

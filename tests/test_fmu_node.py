@@ -10,10 +10,10 @@ import pytest
 from hil.scenario.errors import ScenarioError
 from rich.console import Console
 
-from hil.drivers.fmu.build import fmu_path
+from hil.drivers.plant.build import fmu_path
 from tests.conftest import ROOT
 from hil.drivers.fmu.info import info
-from hil.drivers.fmu.model import FmuError, FmuModel
+from hil.drivers.plant.model import FmuError, FmuModel
 from hil.record import RecordingSignals
 from hil.runner import run
 from hil.scenario.loader import validate

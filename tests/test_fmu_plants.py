@@ -17,7 +17,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 from scipy.linalg import expm
 
-from hil.drivers.fmu.build import FMUS_DIR, discover, fmu_path
+from hil.drivers.plant.build import FMUS_DIR, discover, fmu_path
 
 PLANTS = ["dc_motor", "omni_base", "odometer_deck", "dual_arms"]
 
@@ -523,7 +523,7 @@ def test_build_is_incremental():
 
 
 def test_build_reports_gcc_errors(tmp_path):
-    from hil.drivers.fmu.build import BuildError, FmuTarget, build_one
+    from hil.drivers.plant.build import BuildError, FmuTarget, build_one
 
     src = FMUS_DIR / "dc_motor"
     d = tmp_path / "broken_fmu"

@@ -12,7 +12,7 @@ import zipfile
 import pytest
 from rich.console import Console
 
-from hil.drivers.fmu.build import fmu_path
+from hil.drivers.plant.build import fmu_path
 from hil.drivers.fmu.ssp import SspError, import_ssp
 from hil.record import RecordingSignals
 from hil.runner import run

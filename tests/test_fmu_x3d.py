@@ -17,7 +17,7 @@ from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
-from hil.drivers.fmu.build import fmu_path  # noqa: E402
+from hil.drivers.plant.build import fmu_path  # noqa: E402
 
 M, G, L = 0.54, 9.807, 0.225  # Table 2
 B, D = 3.13e-5, 7.5e-7  # OS4 thrust / drag-torque coefficients

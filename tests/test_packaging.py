@@ -63,7 +63,7 @@ def test_wheel_holds_drivers_dbc_and_fmu_sources(tmp_path):
         "hil/drivers/__init__.py",
         "hil/drivers/can/bridge.py",
         "hil/drivers/can/dbc/motor.dbc",
-        "hil/drivers/fmu/build.py",
+        "hil/drivers/plant/build.py",
         "hil/drivers/fmu/node.py",
         "hil/drivers/mavlink/x3d.py",
         "hil/drivers/fmu/sources/__init__.py",

@@ -105,7 +105,7 @@ class MotorEncoder(Node):
     def open(self) -> None:
         p = self.params
         if p.fmu is not None:
-            from hil.drivers.fmu.model import FmuModel
+            from hil.drivers.plant.model import FmuModel
             from hil.drivers.fmu.node import resolve_fmu
 
             self.plant = FmuModel(resolve_fmu(p.fmu, self.ctx), instance_name=self.name,

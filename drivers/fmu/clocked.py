@@ -30,8 +30,8 @@ from __future__ import annotations
 
 from typing import Any, Iterable
 
-from .clocks import Clock, to_ns
-from .model import FmuError, FmuModel
+from hil.drivers.plant.clocks import Clock, to_ns
+from hil.drivers.plant.model import FmuError, FmuModel
 
 _CHANGED = 2
 

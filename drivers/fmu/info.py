@@ -19,15 +19,15 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from .binary import load_problem
-from .clocks import read_clocks
-from .model import ZIP_ERRORS, FmuError, binary_platforms, interfaces, load_model_description, read_variables, this_platform
+from hil.drivers.plant.binary import load_problem
+from hil.drivers.plant.clocks import read_clocks
+from hil.drivers.plant.model import ZIP_ERRORS, FmuError, binary_platforms, interfaces, load_model_description, read_variables, this_platform
 
 
 def _resolve(spec: str) -> str:
     if os.path.exists(spec) or os.sep in spec or spec.endswith(".fmu"):
         return spec
-    from .build import discover, fmu_path
+    from hil.drivers.plant.build import discover, fmu_path
 
     if spec in discover():
         return str(fmu_path(spec))

@@ -78,9 +78,9 @@ from hil.bus.schemas import Scalar, Vector
 from hil.node import Node, NodeError, Params
 from hil.time.duration import Duration, format_ns, to_ns
 
-from .clocks import read_clocks
+from hil.drivers.plant.clocks import read_clocks
 from .lsbus import read_can_terminals
-from .model import FmuError, FmuModel, FmuTerminated, interfaces, load_model_description, read_variables, value_problem
+from hil.drivers.plant.model import FmuError, FmuModel, FmuTerminated, interfaces, load_model_description, read_variables, value_problem
 
 #: A start value: a number, a bool, a string (String, or Binary as hex), or a list (an array variable).
 StartValue = float | int | bool | str | list[float | int | bool]
@@ -91,7 +91,7 @@ def resolve_fmu(spec: str, ctx: Any) -> str:
     path = ctx.path(spec)
     if os.path.exists(path) or os.sep in spec or spec.endswith(".fmu"):
         return path
-    from .build import discover, fmu_path
+    from hil.drivers.plant.build import discover, fmu_path
 
     if spec in discover():
         return str(fmu_path(spec))

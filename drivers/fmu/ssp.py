@@ -253,7 +253,7 @@ class _Importer:
 
     # -- the scenario ---------------------------------------------------------------------------------------
     def _check(self) -> dict[str, Any]:
-        from .model import load_model_description, read_variables
+        from hil.drivers.plant.model import load_model_description, read_variables
 
         self.variables: dict[str, dict] = {}
         tmp = tempfile.mkdtemp(prefix="hil-ssp-")

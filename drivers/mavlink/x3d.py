@@ -137,11 +137,11 @@ class EmulatedX3D(Node):
         self.armed_out = self.output("armed")
         self.output("log", Log)  # declared up front so every layout records it
         self.stats_out = self.output("stats", MavlinkStats)
-        from hil.drivers.fmu.model import load_model_description, read_variables
+        from hil.drivers.plant.model import load_model_description, read_variables
 
         path = p.fmu
         if path is None:
-            from hil.drivers.fmu.build import fmu_path
+            from hil.drivers.plant.build import fmu_path
 
             path = str(fmu_path("x3d"))
         else:
@@ -168,7 +168,7 @@ class EmulatedX3D(Node):
 
     def open(self) -> None:
         """The link is open: the endpoint on it, real-time mirrors (a GCS port), the plant FMU."""
-        from hil.drivers.fmu.model import FmuModel
+        from hil.drivers.plant.model import FmuModel
 
         p = self.params
         key = signing_key(p.signing_key or self.link.options.get("signing_key"))

@@ -1,7 +1,7 @@
 """Build the C source FMUs in ``fmus/`` into ``*.fmu`` files: ``build/fmus/`` in a source checkout, a user
 cache folder in an installed package.
 
-Run it as ``python -m hil.drivers.fmu.build`` (``make fmus`` does that).
+Run it as ``python -m hil.drivers.plant.build`` (``make fmus`` does that).
 
 Where the sources are: the package ``hil.drivers.fmu.sources``, found through ``importlib.resources``. In a
 source checkout (editable install) it is the repository's top-level ``fmus/`` folder, mapped by
@@ -371,7 +371,7 @@ def fmu_path(name: str) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m hil.drivers.fmu.build", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m hil.drivers.plant.build", description=__doc__.split("\n")[0])
     ap.add_argument("--force", action="store_true", help="rebuild even when up to date")
     ap.add_argument("--only", action="append", metavar="NAME", help="build only this FMU (repeatable)")
     ap.add_argument("--validate", action="store_true", help="run fmpy.validation on each FMU")
