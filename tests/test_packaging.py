@@ -37,7 +37,7 @@ def test_pyproject_lists_every_package_folder():
     cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     listed = set(cfg["packages"])
     mapped = {pkg: ROOT / folder for pkg, folder in cfg["package-dir"].items()}
-    assert mapped["hil.drivers.fmu.sources"] == ROOT / "fmus"
+    assert mapped["hil.drivers.plant.sources"] == ROOT / "fmus"
     wanted = set()
     for py in _tracked("hil", "drivers"):
         if py.suffix != ".py":
@@ -66,14 +66,14 @@ def test_wheel_holds_drivers_dbc_and_fmu_sources(tmp_path):
         "hil/drivers/plant/build.py",
         "hil/drivers/fmu/node.py",
         "hil/drivers/mavlink/x3d.py",
-        "hil/drivers/fmu/sources/__init__.py",
-        "hil/drivers/fmu/sources/common/fmi2_cs.h",
-        "hil/drivers/fmu/sources/dc_motor/modelDescription.xml",
-        "hil/drivers/fmu/sources/dc_motor/sources/dc_motor.c",
-        "hil/drivers/fmu/sources/dc_motor/fmi3/modelDescription.xml",
-        "hil/drivers/fmu/sources/dc_motor/fmi3/buildDescription.xml",
-        "hil/drivers/fmu/sources/dc_motor/fmi3/sources/dc_motor_fmi3.c",
-        "hil/drivers/fmu/sources/x3d/sources/x3d.c",
+        "hil/drivers/plant/sources/__init__.py",
+        "hil/drivers/plant/sources/common/fmi2_cs.h",
+        "hil/drivers/plant/sources/dc_motor/modelDescription.xml",
+        "hil/drivers/plant/sources/dc_motor/sources/dc_motor.c",
+        "hil/drivers/plant/sources/dc_motor/fmi3/modelDescription.xml",
+        "hil/drivers/plant/sources/dc_motor/fmi3/buildDescription.xml",
+        "hil/drivers/plant/sources/dc_motor/fmi3/sources/dc_motor_fmi3.c",
+        "hil/drivers/plant/sources/x3d/sources/x3d.c",
         "hil/examples/__init__.py",  # the example scenarios (scenarios/): hil run example:NAME, hil init
         "hil/examples/README.md",
         "hil/examples/motor_speed_pid.yaml",
@@ -88,7 +88,7 @@ def test_wheel_holds_drivers_dbc_and_fmu_sources(tmp_path):
     for f in _tracked("drivers", "fmus"):
         rel = f.relative_to(ROOT)
         if rel.parts[0] == "fmus" and f.suffix in (".xml", ".c", ".h"):
-            assert "hil/drivers/fmu/sources/" + "/".join(rel.parts[1:]) in names
+            assert "hil/drivers/plant/sources/" + "/".join(rel.parts[1:]) in names
         elif rel.parts[0] == "drivers" and f.suffix in (".py", ".dbc"):
             assert "hil/" + rel.as_posix() in names
     assert {n.split("/")[0] for n in names} == {"hil", wheel.name.split("-py3")[0] + ".dist-info"}

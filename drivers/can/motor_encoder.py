@@ -106,7 +106,7 @@ class MotorEncoder(Node):
         p = self.params
         if p.fmu is not None:
             from hil.drivers.plant.model import FmuModel
-            from hil.drivers.fmu.node import resolve_fmu
+            from hil.drivers.plant.resolve import resolve_fmu
 
             self.plant = FmuModel(resolve_fmu(p.fmu, self.ctx), instance_name=self.name,
                                   start_values=dict(p.fmu_parameters))

@@ -17,7 +17,9 @@ or a real python-can interface: changing the device line is all it takes). Per s
   emulated bus with a bitrate: its last bit sent without error; otherwise: accepted by the bus before
   the step), Bus Error for each error frame (as sender: a bit error, primary error flag, the id of its
   oldest unconfirmed frame; as receiver: a form error, secondary flag), Status when the node's error
-  state changes (error active, error passive, bus off), and the Format Errors above. When there are any,
+  state changes (error active, error passive, bus off: the ``can`` device's ``state_changes``, read from
+  its medium or from a real adapter's error frames, so this driver needs nothing of the CAN driver's), and
+  the Format Errors above. When there are any,
   ``Rx_Clock`` ticks at the step with ``Rx_Data`` holding them (and the FMU may answer in that event:
   its Transmit operations are sent at the same step).
 
@@ -35,6 +37,8 @@ from . import lsbus
 
 #: SocketCAN error-frame bits (linux/can/error.h, what python-can adapters and hil's emulated bus report).
 CAN_ERR_BUSERROR, CAN_ERR_PROT_TX = 0x080, 0x80
+#: The ``can`` device handle's error states (``CanPort.state_changes``) as LS-BUS Status values.
+_STATUS = {"error_active": lsbus.ERROR_ACTIVE, "error_passive": lsbus.ERROR_PASSIVE, "bus_off": lsbus.BUS_OFF}
 
 
 class CanTerminalLink:
@@ -98,11 +102,24 @@ class CanTerminalLink:
     # -- bus -> FMU ---------------------------------------------------------------------------------------
     def incoming(self, t_ns: int) -> bytes:
         """The operations for the FMU at this step (empty: no Rx tick)."""
-        # (the CAN driver's reading of a controller's state from an error frame; imported here, where a
-        # terminal is on a CAN device, as the CAN driver imports this one's model for its FMU plants)
-        from hil.drivers.can.errors import BUS_OFF, ERROR_ACTIVE, ERROR_PASSIVE, reported_state
+        ops = self._confirmed(t_ns)
+        frames = self.port.receive()
+        # The device's own reading of its controller's state (the medium's, or a real adapter's error frames):
+        # a Status operation each change, placed among the frames by its time (after a bus error at that time).
+        changes = [(at, _STATUS[state]) for at, state, _, _ in self.port.state_changes if state in _STATUS]
+        self.port.state_changes.clear()
+        for msg in frames:
+            while changes and changes[0][0] < round(msg.timestamp * 1e9):
+                ops.append(self._status(changes.pop(0)[1]))
+            ops += self._from_bus(msg)
+        ops += [self._status(code) for _, code in changes]
+        if self._rx_extra:
+            ops += self._rx_extra
+            self._rx_extra = []
+        return b"".join(ops)
 
-        status = {ERROR_ACTIVE: lsbus.ERROR_ACTIVE, ERROR_PASSIVE: lsbus.ERROR_PASSIVE, BUS_OFF: lsbus.BUS_OFF}
+    def _confirmed(self, t_ns: int) -> list[bytes]:
+        """A Confirm for each of the FMU's frames that has left the wire by ``t_ns``."""
         ops: list[bytes] = []
         for done_ns, msg in self.port.confirmations(t_ns):
             ops.append(lsbus.encode_confirm(msg.arbitration_id))
@@ -112,28 +129,25 @@ class CanTerminalLink:
                 if (m.arbitration_id, bytes(m.data)) == key:
                     del self._unconfirmed[k]
                     break
-        for msg in self.port.receive():
-            if msg.is_error_frame:
-                state = reported_state(msg)
-                if state is not None and state[0] in status:
-                    ops.append(lsbus.encode_status(status[state[0]]))
-                    self.stats["status"] += 1
-                if msg.arbitration_id & CAN_ERR_BUSERROR:
-                    sender = bool(len(msg.data) > 2 and msg.data[2] & CAN_ERR_PROT_TX)
-                    cid = self._unconfirmed[0].arbitration_id if sender and self._unconfirmed else 0
-                    ops.append(lsbus.encode_bus_error(cid, lsbus.BIT_ERROR if sender else lsbus.FORM_ERROR,
-                                                      lsbus.PRIMARY_ERROR_FLAG if sender else lsbus.SECONDARY_ERROR_FLAG,
-                                                      sender))
-                    self.stats["bus_errors"] += 1
-                continue
-            self.stats["received"] += 1
-            if msg.is_fd:
-                ops.append(lsbus.encode_fd_transmit(msg.arbitration_id, bytes(msg.data), ide=msg.is_extended_id,
-                                                    brs=msg.bitrate_switch, esi=msg.error_state_indicator))
-            else:
-                ops.append(lsbus.encode_transmit(msg.arbitration_id, bytes(msg.data), ide=msg.is_extended_id,
-                                                 rtr=msg.is_remote_frame, dlc=msg.dlc))
-        if self._rx_extra:
-            ops += self._rx_extra
-            self._rx_extra = []
-        return b"".join(ops)
+        return ops
+
+    def _status(self, code: int) -> bytes:
+        self.stats["status"] += 1
+        return lsbus.encode_status(code)
+
+    def _from_bus(self, msg: can.Message) -> list[bytes]:
+        """A frame of another node as a Transmit operation; a bus error as a Bus Error operation."""
+        if msg.is_error_frame:  # (a state report is in the device's state_changes)
+            if not msg.arbitration_id & CAN_ERR_BUSERROR:
+                return []
+            sender = bool(len(msg.data) > 2 and msg.data[2] & CAN_ERR_PROT_TX)
+            cid = self._unconfirmed[0].arbitration_id if sender and self._unconfirmed else 0
+            self.stats["bus_errors"] += 1
+            return [lsbus.encode_bus_error(cid, lsbus.BIT_ERROR if sender else lsbus.FORM_ERROR,
+                                           lsbus.PRIMARY_ERROR_FLAG if sender else lsbus.SECONDARY_ERROR_FLAG, sender)]
+        self.stats["received"] += 1
+        if msg.is_fd:
+            return [lsbus.encode_fd_transmit(msg.arbitration_id, bytes(msg.data), ide=msg.is_extended_id,
+                                             brs=msg.bitrate_switch, esi=msg.error_state_indicator)]
+        return [lsbus.encode_transmit(msg.arbitration_id, bytes(msg.data), ide=msg.is_extended_id,
+                                      rtr=msg.is_remote_frame, dlc=msg.dlc)]

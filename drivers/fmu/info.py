@@ -22,17 +22,7 @@ from rich.table import Table
 from hil.drivers.plant.binary import load_problem
 from hil.drivers.plant.clocks import read_clocks
 from hil.drivers.plant.model import ZIP_ERRORS, FmuError, binary_platforms, interfaces, load_model_description, read_variables, this_platform
-
-
-def _resolve(spec: str) -> str:
-    if os.path.exists(spec) or os.sep in spec or spec.endswith(".fmu"):
-        return spec
-    from hil.drivers.plant.build import discover, fmu_path
-
-    if spec in discover():
-        return str(fmu_path(spec))
-    raise FmuError(spec, "open", f"failed: no such file and no built-in plant of that name "
-                                 f"(built-in: {', '.join(sorted(discover()))})")
+from hil.drivers.plant.resolve import resolve_fmu
 
 
 def _fmt(v: Any) -> str:
@@ -46,7 +36,7 @@ def _fmt(v: Any) -> str:
 def info(path: str, console: Console | None = None) -> int:
     console = console or Console(highlight=False)
     try:
-        file = _resolve(path)
+        file = resolve_fmu(path)
         md = load_model_description(file)
     except FmuError as exc:
         console.print(f"[red]error[/]: {exc}")

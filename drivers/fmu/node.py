@@ -71,32 +71,19 @@ with a variable's own name works too, for callers that bypass the scenario loade
 
 from __future__ import annotations
 
-import os
 from typing import Any, Literal
 
 from hil.bus.schemas import Scalar, Vector
+from hil.drivers.plant.clocks import read_clocks
+from hil.drivers.plant.model import FmuError, FmuModel, FmuTerminated, interfaces, load_model_description, read_variables, value_problem
+from hil.drivers.plant.resolve import resolve_fmu
 from hil.node import Node, NodeError, Params
 from hil.time.duration import Duration, format_ns, to_ns
 
-from hil.drivers.plant.clocks import read_clocks
 from .lsbus import read_can_terminals
-from hil.drivers.plant.model import FmuError, FmuModel, FmuTerminated, interfaces, load_model_description, read_variables, value_problem
 
 #: A start value: a number, a bool, a string (String, or Binary as hex), or a list (an array variable).
 StartValue = float | int | bool | str | list[float | int | bool]
-
-
-def resolve_fmu(spec: str, ctx: Any) -> str:
-    """A ``fmu:`` value: a file path (relative to the scenario folder) or the name of a built-in plant."""
-    path = ctx.path(spec)
-    if os.path.exists(path) or os.sep in spec or spec.endswith(".fmu"):
-        return path
-    from hil.drivers.plant.build import discover, fmu_path
-
-    if spec in discover():
-        return str(fmu_path(spec))
-    raise NodeError(f"FMU {spec!r}: no such file ({path}) and no built-in plant of that name "
-                    f"(built-in: {', '.join(sorted(discover()))})")
 
 
 class FmuNode(Node):

@@ -3,9 +3,9 @@ cache folder in an installed package.
 
 Run it as ``python -m hil.drivers.plant.build`` (``make fmus`` does that).
 
-Where the sources are: the package ``hil.drivers.fmu.sources``, found through ``importlib.resources``. In a
+Where the sources are: the package ``hil.drivers.plant.sources``, found through ``importlib.resources``. In a
 source checkout (editable install) it is the repository's top-level ``fmus/`` folder, mapped by
-``pyproject.toml``; in a wheel it is ``hil/drivers/fmu/sources/`` (package data).
+``pyproject.toml``; in a wheel it is ``hil/drivers/plant/sources/`` (package data).
 
 Where the FMUs go (``BUILD_DIR``, fixed at import):
 
@@ -54,11 +54,11 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-SOURCES_PACKAGE = "hil.drivers.fmu.sources"
+SOURCES_PACKAGE = "hil.drivers.plant.sources"
 
 
 def sources_dir() -> Path:
-    """The folder of the FMU sources: the package ``hil.drivers.fmu.sources`` (a checkout's ``fmus/``)."""
+    """The folder of the FMU sources: the package ``hil.drivers.plant.sources`` (a checkout's ``fmus/``)."""
     src = Path(str(importlib.resources.files(SOURCES_PACKAGE)))
     if not src.is_dir():
         raise RuntimeError(f"{SOURCES_PACKAGE} is not a folder on disk ({src}); install hil unzipped")
