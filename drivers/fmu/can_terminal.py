@@ -47,8 +47,8 @@ class CanTerminalLink:
         self.outbox: list[can.Message] = []
         self._rx_extra: list[bytes] = []  # operations for the FMU besides the bus's (format errors)
         self._unconfirmed: list[can.Message] = []
-        self.set_rx, _ = node.model.binary_io(terminal.rx_data)
-        _, self._get_tx = node.model.binary_io(terminal.tx_data)
+        self.set_rx, _ = node.model.events.binary_io(terminal.rx_data)
+        _, self._get_tx = node.model.events.binary_io(terminal.tx_data)
         self.stats = dict.fromkeys(("sent", "received", "confirmed", "bus_errors", "status", "format_errors",
                                     "send_errors", "configurations"), 0)
 

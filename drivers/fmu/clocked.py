@@ -58,7 +58,7 @@ class ClockDriver:
         self.ticks = {c.name: 0 for c in self.outputs}
         #: output clock -> called with the time when it ticks, in event mode (an LS-BUS terminal reads its Tx data).
         self.on_tick: dict[str, Any] = {}
-        #: clocked Binary input -> its prepared setter (``FmuModel.binary_io``).
+        #: clocked Binary input -> its prepared setter (``EventMode.binary_io``).
         self.binary_setters: dict[str, Any] = {}
         self.t_ns = 0
 
@@ -68,8 +68,8 @@ class ClockDriver:
         if not clocks:
             return
         from_fmu = [c for c in clocks if c.variability != "constant"]
-        intervals = dict(zip((c.name for c in from_fmu), self.model.get_intervals([c.vr for c in from_fmu]))) if from_fmu else {}
-        shifts = dict(zip((c.name for c in from_fmu), self.model.get_shifts([c.vr for c in from_fmu]))) if from_fmu else {}
+        intervals = dict(zip((c.name for c in from_fmu), self.model.events.get_intervals([c.vr for c in from_fmu]))) if from_fmu else {}
+        shifts = dict(zip((c.name for c in from_fmu), self.model.events.get_shifts([c.vr for c in from_fmu]))) if from_fmu else {}
         for c in clocks:
             interval, shift = (c.interval, c.shift) if c.variability == "constant" else (intervals[c.name][0], shifts[c.name])
             if interval is None or interval <= 0:
@@ -185,24 +185,24 @@ class ClockDriver:
         m = self.model
         m.time = self._s(t_ns)
         if not entered:
-            m.enter_event_mode()
+            m.events.enter_event_mode()
         self._consume(ticking, t_ns)
         if ticking:
-            m.set_clocks([c.vr for c in ticking])
+            m.events.set_clocks([c.vr for c in ticking])
             self._set_clocked_inputs(ticking)
         # Output clocks before the event iteration, which may reset what they clock (an LS-BUS Tx buffer),
         # and after it, for an FMU that ticks them there.
         self._read_output_clocks(t_ns)
-        m.update_discrete_states()
+        m.events.update_discrete_states()
         self._after_event(t_ns)
-        m.enter_step_mode()
+        m.events.enter_step_mode()
         again = [c for c in self._countdowns if self.due.get(c.name) == t_ns]  # an interval of 0: due now
         if again:
             self._event(t_ns, again)
 
     def _read_output_clocks(self, t_ns: int) -> None:
         if self._out_vrs:
-            for c, ticked in zip(self.outputs, self.model.get_clocks(self._out_vrs)):
+            for c, ticked in zip(self.outputs, self.model.events.get_clocks(self._out_vrs)):
                 if ticked:
                     self.ticks[c.name] += 1
                     hook = self.on_tick.get(c.name)
@@ -213,7 +213,7 @@ class ClockDriver:
         m = self.model
         self._read_output_clocks(t_ns)
         if self._countdowns:
-            for c, (interval, q) in zip(self._countdowns, m.get_intervals([c.vr for c in self._countdowns])):
+            for c, (interval, q) in zip(self._countdowns, m.events.get_intervals([c.vr for c in self._countdowns])):
                 if q == _CHANGED:
                     if interval < 0:
                         raise FmuError(m.path, "fmi3GetIntervalDecimal", f"gave countdown clock {c.name!r} a negative "
@@ -233,7 +233,7 @@ class ClockDriver:
             self._consume([c], t_ns)
             self._set_clocked_inputs([c])
             m.clock_updated = False
-            m.activate(c.vr, self._s(t_ns))
+            m.events.activate(c.vr, self._s(t_ns))
             done.add(c.name)
             if m.clock_updated:
                 self._after_event(t_ns)

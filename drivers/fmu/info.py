@@ -45,7 +45,21 @@ def info(path: str, console: Console | None = None) -> int:
         console.print(f"[red]error[/]: {path}: {exc}")
         return 2
     variables = read_variables(md)
+    console.print(_header(file, md, variables))
+    console.print(_variables_table(file, md, variables))
+    try:
+        problem = runnable_problem(file, md)
+    except ZIP_ERRORS as exc:  # e.g. "Bad CRC-32 for file 'binaries/linux64/m.so'"
+        console.print(f"[red]error[/]: {file}: the archive is corrupt ({exc})")
+        return 2
+    if problem:
+        console.print(f"[red]error[/]: {file}: {problem}")
+        return 3
+    return 0
 
+
+def _interfaces(md: Any) -> list[str]:
+    """Each interface with its model identifier and capabilities."""
     kinds = []
     for label, part in (("co-simulation", md.coSimulation), ("model exchange", md.modelExchange)):
         if part is not None:
@@ -53,21 +67,25 @@ def info(path: str, console: Console | None = None) -> int:
                                 "canSerializeFMUstate", "needsCompletedIntegratorStep", "hasEventMode")
                     if getattr(part, c, False)]
             kinds.append(f"{label} ({part.modelIdentifier})" + (f": {', '.join(caps)}" if caps else ""))
+    if getattr(md, "scheduledExecution", None) is not None:
+        kinds.append(f"scheduled execution ({md.scheduledExecution.modelIdentifier})")
+    return kinds
+
+
+def _header(file: str, md: Any, variables: dict[str, Any]) -> Table:
+    """What the FMU is: model, FMI version, interfaces, platforms, default experiment, terminals, counts."""
     de = md.defaultExperiment
     exp = "none"
     if de is not None:
         exp = ", ".join(f"{k} {getattr(de, k)}" for k in ("startTime", "stopTime", "stepSize", "tolerance")
                         if getattr(de, k, None) is not None) or "none"
-
     head = Table.grid(padding=(0, 2))
     head.add_column(style="bold")
     head.add_column()
     head.add_row("file", file)
     head.add_row("model", f"{md.modelName}" + (f" — {md.description}" if md.description else ""))
     head.add_row("FMI", md.fmiVersion)
-    if getattr(md, "scheduledExecution", None) is not None:
-        kinds.append(f"scheduled execution ({md.scheduledExecution.modelIdentifier})")
-    head.add_row("interfaces", "\n".join(kinds) or "none")
+    head.add_row("interfaces", "\n".join(_interfaces(md)) or "none")
     head.add_row("platforms", ", ".join(binary_platforms(file)) or "none")
     head.add_row("default experiment", exp)
     if md.fmiVersion.startswith("3"):
@@ -85,30 +103,26 @@ def info(path: str, console: Console | None = None) -> int:
     head.add_row("variables", ", ".join(f"{n} {c}" for c, n in counts.items()))
     if md.modelExchange is not None:
         head.add_row("states / event indicators", f"{md.numberOfContinuousStates} / {md.numberOfEventIndicators}")
-    console.print(head)
+    return head
 
-    order = {"input": 0, "output": 1, "parameter": 2, "calculatedParameter": 3, "local": 4, "independent": 5}
+
+_ORDER = {"input": 0, "output": 1, "parameter": 2, "calculatedParameter": 3, "local": 4, "independent": 5}
+
+
+def _variables_table(file: str, md: Any, variables: dict[str, Any]) -> Table:
+    """Every variable: causality, variability, type (array dimensions, clock kind), unit, start, description."""
     t = Table(title="variables", title_justify="left")
     for col in ("name", "causality", "variability", "type", "unit", "start", "description"):
         t.add_column(col, overflow="fold", no_wrap=col in ("name",))
     clocks = read_clocks(file) if md.fmiVersion.startswith("3") else {}
-    for v in sorted(variables.values(), key=lambda v: order.get(v.causality, 9)):
+    for v in sorted(variables.values(), key=lambda v: _ORDER.get(v.causality, 9)):
         kind = v.type + (f"[{', '.join(v.dims)}]" if v.dims else "")
         c = clocks.get(v.name)
         if c is not None:  # Clock (periodic 0.01 s), Clock (countdown), ...
             kind += f" ({c.variability}" + (f" {c.interval:g} s" if c.interval else "") + \
                 (f", shift {c.shift:g} s" if c.shift else "") + ")"
         t.add_row(v.name, v.causality, v.variability, kind, v.unit, _fmt(v.start), v.description)
-    console.print(t)
-    try:
-        problem = runnable_problem(file, md)
-    except ZIP_ERRORS as exc:  # e.g. "Bad CRC-32 for file 'binaries/linux64/m.so'"
-        console.print(f"[red]error[/]: {file}: the archive is corrupt ({exc})")
-        return 2
-    if problem:
-        console.print(f"[red]error[/]: {file}: {problem}")
-        return 3
-    return 0
+    return t
 
 
 def runnable_problem(path: str, md: Any) -> str | None:

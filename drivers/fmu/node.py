@@ -75,12 +75,13 @@ from typing import Any, Literal
 
 from hil.bus.schemas import Scalar, Vector
 from hil.drivers.plant.clocks import read_clocks
-from hil.drivers.plant.model import FmuError, FmuModel, FmuTerminated, interfaces, load_model_description, read_variables, value_problem
+from hil.drivers.plant.model import FmuError, FmuModel, FmuTerminated, load_model_description, read_variables, value_problem
 from hil.drivers.plant.resolve import resolve_fmu
 from hil.node import Node, NodeError, Params
-from hil.time.duration import Duration, format_ns, to_ns
+from hil.time.duration import Duration, to_ns
 
-from .lsbus import read_can_terminals
+from .clock_ports import ClockPorts
+from .validate import FmuParamsCheck
 
 #: A start value: a number, a bool, a string (String, or Binary as hex), or a list (an array variable).
 StartValue = float | int | bool | str | list[float | int | bool]
@@ -139,86 +140,29 @@ class FmuNode(Node):
 
     def setup(self) -> None:
         """Ports from the model description alone (the FMU is instantiated in :meth:`open`). Validation runs
-        this, so a wrong file, interface, variable name or start value is a scenario error with its place."""
+        this, so a wrong file, interface, variable name or start value is a scenario error with its place
+        (the checks: ``validate.py``; clocks and bus terminals: ``clock_ports.py``)."""
         p = self.params
         self.fmu_file = self._fmu_file()
         md = load_model_description(self.fmu_file)
-        de = md.defaultExperiment
-        self._start_s = p.start_time if p.start_time is not None else float(getattr(de, "startTime", None) or 0.0)
-        self._tolerance = p.tolerance if p.tolerance is not None else (
-            float(de.tolerance) if de is not None and de.tolerance is not None else None)
+        self._experiment(md)
         variables = self.variables = read_variables(md)
-        has = interfaces(md)
-        want = p.interface or next((k for k in ("cs", "me", "se") if k in has), None)
-        if want not in has:
-            names = {"cs": "co-simulation (cs)", "me": "model exchange (me)", "se": "scheduled execution (se)"}
-            raise NodeError(f"node {self.name!r}: {self.fmu_file} has no {names.get(want, 'co-simulation or model exchange')} "
-                            f"interface (it has {', '.join(names[k] for k in has) or 'none'}; "
-                            "hil runs co-simulation, model exchange and scheduled execution)",
-                            where=["params", "interface"] if p.interface else [])
-        self._kind = want
         self._clocks = read_clocks(self.fmu_file) if md.fmiVersion.startswith("3") else {}
-        if want == "se" and not any(c.causality == "input" for c in self._clocks.values()):
-            raise NodeError(f"node {self.name!r}: {self.fmu_file} offers scheduled execution but has no input clock "
-                            "(nothing would activate its model partitions)", where=["params", "interface"] if p.interface else [])
-        if self._clocks and want == "me":
-            raise NodeError(f"node {self.name!r}: {self.fmu_file} has clocks; hil drives them in co-simulation "
-                            "and scheduled execution, not in model exchange", where=["params", "interface"])
-
-        def names(causality: str) -> list[str]:
-            return [n for n, v in variables.items() if v.causality == causality]
-
-        def unknown(n: str, where: list) -> NodeError:
-            return NodeError(f"node {self.name!r}: {self.fmu_file} has no variable {n!r} "
-                             f"(inputs: {', '.join(names('input')) or 'none'}; outputs: {', '.join(names('output')) or 'none'}; "
-                             f"parameters: {', '.join(names('parameter')) or 'none'})", where=where)
-
-        for field in ("parameters", "start_values"):
-            for n, value in getattr(p, field).items():
-                v = variables.get(n)
-                if v is None:
-                    raise unknown(n, ["params", field, n])
-                if field == "parameters" and v.causality != "parameter":
-                    raise NodeError(f"node {self.name!r}: {n!r} is not a parameter of {self.fmu_file} "
-                                    f"(it is {v.causality}; put it in start_values)", where=["params", field, n])
-                problem = value_problem(v, value)
-                if problem:
-                    raise NodeError(f"node {self.name!r}: {field} {n!r}: {problem}", where=["params", field, n])
-        def numeric(causality: str) -> list[str]:
-            return [n for n in names(causality) if variables[n].kind not in ("str", "bin") and variables[n].type != "Clock"]
-
-        ins = p.inputs if p.inputs is not None else numeric("input")
-        outs = p.outputs if p.outputs is not None else numeric("output")
-        for field, listed in (("inputs", ins), ("outputs", outs)):
-            for n in listed:
-                v = variables.get(n)
-                if v is None:
-                    raise unknown(n, ["params", field])
-                if v.kind in ("str", "bin"):
-                    raise NodeError(f"node {self.name!r}: {n!r} is a {v.type} variable; ports carry numbers "
-                                    "(set it with start_values or from the timeline)", where=["params", field])
-                if v.type == "Clock":
-                    raise NodeError(f"node {self.name!r}: {n!r} is a clock: it has a port of its own (leave it out "
-                                    f"of {field})", where=["params", field])
-        for n in ins:
-            v = variables[n]
-            if not v.settable_in_run:
-                raise NodeError(f"node {self.name!r}: {n!r} cannot be an input port (it is {v.causality}, {v.variability})",
-                                where=["params", "inputs"])
-        period = getattr(self.ctx, "period_ns", 0)
-        if p.step_size is not None and period > 0:
-            h = to_ns(p.step_size)
-            if h <= 0 or period % h:
-                raise NodeError(f"node {self.name!r}: step_size {p.step_size} does not divide the node's period "
-                                f"({format_ns(period)}): the FMU is stepped a whole number of times a period",
-                                where=["params", "step_size"])
-        self._in_names, self._out_names = list(ins), list(outs)
+        check = FmuParamsCheck(self.name, self.fmu_file, variables)
+        self._kind = check.interface(md, p.interface, self._clocks)
+        check.start_values(p)
+        ins, outs = check.ports(p)
+        check.step_size(p.step_size, getattr(self.ctx, "period_ns", 0))
+        self._in_names, self._out_names = ins, outs
         try:
             self._in_ports = [self.input(n, Vector if variables[n].is_array else Scalar, unit=variables[n].unit) for n in ins]
             self._out_ports = [self.output(n, Vector if variables[n].is_array else Scalar, unit=variables[n].unit) for n in outs]
         except ValueError as exc:
             raise NodeError(f"node {self.name!r}: {exc}") from None
-        self._setup_clocks(md, ins)
+        clk = self._clock_ports = ClockPorts(self, md, self._clocks, ins)
+        # (the hot path's view of them)
+        self._links, self._clocked = clk.links, clk.clocked
+        self._clock_in_ports, self._clock_out_ports = clk.in_ports, clk.out_ports
         self._in_arrays = [variables[n].is_array for n in ins]
         self._out_arrays = [variables[n].is_array for n in outs]
         self._u: list = [None] * len(ins)
@@ -226,56 +170,12 @@ class FmuNode(Node):
         self._ended_at: float | None = None
         self._held: list[Any] = []
 
-    def _setup_clocks(self, md: Any, ins: list[str]) -> None:
-        """Ports of the clocks (an input port per triggered input clock: a sample ticks it; an output port per
-        output clock: its tick count, published at the node's step after a tick) and the schedule."""
-        p, clocks = self.params, self._clocks
-        self._links: list[Any] = []
-        self._clock_in_ports: list[tuple[str, Any]] = []
-        self._clock_out_ports: list[tuple[str, Any]] = []
-        self._clock_counts: dict[str, int] = {}
-        self._schedule: dict[str, list[int]] = {}
-        for name, ts in p.clock_ticks.items():
-            c = clocks.get(name)
-            if c is None or c.causality != "input" or c.variability != "triggered":
-                triggered = [n for n, k in clocks.items() if k.causality == "input" and k.variability == "triggered"]
-                raise NodeError(f"node {self.name!r}: {name!r} is no triggered input clock of {self.fmu_file} "
-                                f"(triggered input clocks: {', '.join(triggered) or 'none'})", where=["params", "clock_ticks", name])
-            self._schedule[name] = sorted(to_ns(t) for t in ts)
-        #: clock -> the clocked input ports set when it ticks.
-        self._clocked_inputs: dict[str, list[str]] = {}
-        for v in md.modelVariables:
-            if v.name in ins and v.clocks:
-                for c in v.clocks:
-                    self._clocked_inputs.setdefault(c.name, []).append(v.name)  # (fmpy resolves clocks= to variables)
-        self._clocked = {n for names in self._clocked_inputs.values() for n in names}
-        if not clocks:
-            if p.bus:
-                raise NodeError(f"node {self.name!r}: {self.fmu_file} has no clocks, so no FMI-LS-BUS terminal",
-                                where=["params", "bus"])
-            return
-        if self._kind == "cs" and not getattr(md.coSimulation, "hasEventMode", False):
-            raise NodeError(f"node {self.name!r}: {self.fmu_file} has clocks but no event mode (hasEventMode) in "
-                            "co-simulation, which clocks need")
-        terminals = read_can_terminals(self.fmu_file) if p.bus else {}
-        bus_driven: set[str] = set()
-        self._ports_of: dict[str, Any] = {}
-        for term, dev in p.bus.items():
-            t = terminals.get(term)
-            if t is None:
-                raise NodeError(f"node {self.name!r}: {self.fmu_file} has no FMI-LS-BUS CAN terminal {term!r} "
-                                f"(it has: {', '.join(terminals) or 'none'})", where=["params", "bus", term])
-            self._ports_of[term] = (t, self.device(dev, "can"), dev)
-            bus_driven.add(t.rx_clock)
-            self._clocked_inputs.setdefault(t.rx_clock, []).append(t.rx_data)
-        for name, c in clocks.items():
-            if name in bus_driven:
-                continue
-            if c.causality == "input" and c.variability == "triggered":
-                self._clock_in_ports.append((name, self.input(name, Scalar)))
-            elif c.causality == "output":
-                self._clock_out_ports.append((name, self.output(name, Scalar)))
-                self._clock_counts[name] = 0
+    def _experiment(self, md: Any) -> None:
+        """The FMU's default experiment: its start time and tolerance, unless the node's parameters say."""
+        p, de = self.params, md.defaultExperiment
+        self._start_s = p.start_time if p.start_time is not None else float(getattr(de, "startTime", None) or 0.0)
+        self._tolerance = p.tolerance if p.tolerance is not None else (
+            float(de.tolerance) if de is not None and de.tolerance is not None else None)
 
     def open(self) -> None:
         p = self.params
@@ -299,23 +199,7 @@ class FmuNode(Node):
         if self._h_ns is not None and self._h_ns <= 0:
             raise NodeError(f"node {self.name!r}: step_size must be positive")
         self._t_ns = t_ns
-        self._driver = None
-        if m.clocks:
-            from .clocked import ClockDriver
-
-            md = m.md
-            self._driver = ClockDriver(m, schedule={k: list(v) for k, v in self._schedule.items()},
-                                       clocked_inputs=self._clocked_inputs, h_ns=self._h_ns,
-                                       variable_steps=bool(md.coSimulation is not None and
-                                                           md.coSimulation.canHandleVariableCommunicationStepSize))
-        if self._driver is not None and self._ports_of:
-            from .can_terminal import CanTerminalLink
-
-            for term, (t, port, dev) in self._ports_of.items():
-                link = CanTerminalLink(self, t, port, dev)
-                self._links.append(link)
-                self._driver.on_tick[t.tx_clock] = link.on_tx
-                self._driver.binary_setters[t.rx_data] = link.set_rx
+        self._driver = self._clock_ports.start(m, self._h_ns)
         try:
             if self._driver is not None:
                 m.initialize(self._fmu_time(t_ns), stay_in_event_mode=True)
@@ -343,46 +227,43 @@ class FmuNode(Node):
             advanced = t_ns > self._t_ns
             if advanced:
                 if self._links:  # the bus's operations tick Rx_Clock at t, in the event that ends the interval
-                    self._bus_in(t_ns)
+                    self._clock_ports.bus_in(t_ns)
                 # The interval since the previous step, with the inputs set then (zero-order hold).
                 self._advance(self._t_ns, t_ns)
-            vals = self._out_block.get()
-            self._publish(vals)
+            self._publish(self._out_block.get())
             if self._pending_params:
                 self._apply_params()
             if self._clock_out_ports:
-                self._publish_clocks()
-            changed: list[int] = []
-            u = self._u
-            i = 0
-            for port in self._in_ports:
-                if port.fresh:
-                    x = port.msg.values if self._in_arrays[i] else port.msg.value
-                    if x != u[i]:
-                        u[i] = x
-                        changed.append(i)
-                i += 1
-            if self._clocked and changed:  # clocked inputs wait for their clock's tick
-                for k in [k for k in changed if self._in_names[k] in self._clocked]:
-                    self._driver.pending[self._in_names[k]] = u[k]
-                changed = [k for k in changed if self._in_names[k] not in self._clocked]
-            if changed:  # only values that changed: in model exchange a discrete one costs an event
-                names = self._in_names if len(changed) == len(u) else [self._in_names[k] for k in changed]
-                self.model.set_inputs(names, u if len(changed) == len(u) else [u[k] for k in changed])
+                self._clock_ports.publish_ticks()
+            self._set_inputs()
             if self._clock_in_ports:
-                ticked = [name for name, port in self._clock_in_ports if port.fresh]
-                if ticked:
-                    self._driver.tick(t_ns, ticked)
+                self._clock_ports.tick_inputs(t_ns)
             if self._links:
-                if not advanced:
-                    self._bus_in(t_ns, now=True)
-                for link in self._links:
-                    link.send(t_ns)
+                self._clock_ports.send(t_ns, advanced)
         except FmuTerminated as end:
             self._end(end)
             self._publish(self._held)  # (a no-op when the outputs were published already this step)
         except FmuError as exc:
             raise NodeError(f"node {self.name!r}: {exc}") from None
+
+    def _set_inputs(self) -> None:
+        """The inputs visible now into the FMU: only values that changed (in model exchange a discrete one
+        costs an event); clocked ones wait for their clock's tick."""
+        changed: list[int] = []
+        u = self._u
+        i = 0
+        for port in self._in_ports:
+            if port.fresh:
+                x = port.msg.values if self._in_arrays[i] else port.msg.value
+                if x != u[i]:
+                    u[i] = x
+                    changed.append(i)
+            i += 1
+        if self._clocked and changed:
+            changed = self._clock_ports.hold_clocked(self._in_names, changed, u)
+        if changed:
+            names = self._in_names if len(changed) == len(u) else [self._in_names[k] for k in changed]
+            self.model.set_inputs(names, u if len(changed) == len(u) else [u[k] for k in changed])
 
     _LEVELS = ("info", "warning", "warning", "error", "error", "info")  # by FMI status: ok ... pending
 
@@ -415,30 +296,6 @@ class FmuNode(Node):
             raise NodeError(f"node {self.name!r}: {exc}") from None
         self.log(f"{self.fmu_file} requested the end of its simulation at t = {end.time:.9g} s; "
                  "its outputs hold their final values until the run ends")
-
-    def _bus_in(self, t_ns: int, now: bool = False) -> None:
-        """The operations the bus has for each LS-BUS terminal at ``t_ns`` (frames delivered by then,
-        confirmations, errors, status): Rx_Data, and an Rx_Clock tick at ``t_ns`` -- in the event at the end
-        of the interval to ``t_ns`` (scheduled), or ``now`` (the first step). What the FMU transmits in that
-        event goes out at this step (``CanTerminalLink.send`` after the inputs)."""
-        driver = self._driver
-        for link in self._links:
-            rx = link.incoming(t_ns)
-            if rx:
-                t = link.terminal
-                driver.pending[t.rx_data] = rx
-                if now:
-                    driver.tick(t_ns, [t.rx_clock])
-                else:
-                    driver.schedule.setdefault(t.rx_clock, []).append(t_ns)
-
-    def _publish_clocks(self) -> None:
-        """An output clock's tick count on its port, at the first step after it ticked."""
-        ticks = self._driver.ticks
-        for name, port in self._clock_out_ports:
-            if ticks[name] != self._clock_counts[name]:
-                self._clock_counts[name] = ticks[name]
-                port.publish(Scalar(value=float(ticks[name])))
 
     def _advance(self, t0: int, t1: int) -> None:
         m, h_ns = self.model, self._h_ns
