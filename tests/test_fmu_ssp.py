@@ -5,6 +5,7 @@ cannot express is an error naming the file, the line and the element."""
 from __future__ import annotations
 
 import io
+import os
 import subprocess
 import sys
 import zipfile
@@ -226,3 +227,42 @@ def _empty(tmp_path):
     with zipfile.ZipFile(path, "w") as zf:
         zf.writestr("README.txt", "no system here")
     return path
+
+
+# -- hil run SYSTEM.ssp ------------------------------------------------------------------------------------
+def test_hil_run_takes_the_ssp_itself(tmp_path, monkeypatch):
+    """``load("system.ssp")`` (so ``hil run``/``hil validate``) runs what ``hil import ssp`` writes: the same
+    signals; the import is made once, in a cache folder named after the archive's SHA-256."""
+    monkeypatch.setenv("HIL_SSP_CACHE", str(tmp_path / "cache"))
+    ssp = _ssp(tmp_path)
+    direct = run(load(ssp), out_dir=str(tmp_path / "a"), console=Console(file=io.StringIO()))
+    import_ssp(str(ssp), str(tmp_path / "plant.yaml"))
+    imported = run(load(tmp_path / "plant.yaml"), out_dir=str(tmp_path / "b"), console=Console(file=io.StringIO()))
+    assert direct.exit_code == imported.exit_code == 0
+    a, b = RecordingSignals.from_file(direct.recording), RecordingSignals.from_file(imported.recording)
+    for ref in ("lower/h", "upper/h", "drive_motor/omega", "base/x", "base/psi"):
+        assert list(a.series(ref)[1]) == list(b.series(ref)[1]), ref
+    (cached,) = (tmp_path / "cache").iterdir()  # one folder, nothing half-written beside it
+    assert (cached / "system.yaml").is_file() and (cached / "system_fmus" / "resources" / "tank.fmu").is_file()
+    mtime = (cached / "system.yaml").stat().st_mtime_ns
+    load(ssp)
+    assert (cached / "system.yaml").stat().st_mtime_ns == mtime  # (reused, not imported again)
+
+
+def test_hil_run_on_an_ssp_hil_cannot_express_exits_2_at_its_line(tmp_path):
+    env = {**os.environ, "HIL_SSP_CACHE": str(tmp_path / "cache")}
+    ssd = SSD.replace('<ssd:Connection startElement="upper" startConnector="q_out" endElement="lower" endConnector="q_in"/>',
+                      '<ssd:Connection startElement="upper" startConnector="q_out" endElement="lower" endConnector="q_in">'
+                      '<ssc:LinearTransformation factor="2"/></ssd:Connection>')
+    bad = _ssp(tmp_path, ssd, name="bad.ssp")
+    for command in ("validate", "run"):
+        proc = subprocess.run([sys.executable, "-m", "hil.cli", command, str(bad)], cwd=tmp_path, env=env,
+                              capture_output=True, text=True, timeout=120)
+        out = proc.stdout + proc.stderr
+        assert proc.returncode == 2 and "Traceback" not in out, out
+        assert f"bad.ssp!SystemStructure.ssd:{_line_of(ssd, 'ssc:LinearTransformation')}:" in out
+        assert "LinearTransformation is not supported" in out
+    proc = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(_empty(tmp_path)), "-q"], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "not in the archive" in proc.stdout + proc.stderr
+    assert list((tmp_path / "cache").iterdir()) == []  # no half import left in the cache

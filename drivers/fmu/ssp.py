@@ -25,6 +25,7 @@ a unit conversion, an unknown connector, a parameter the FMU does not have.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import tempfile
@@ -45,7 +46,7 @@ class SspError(Exception):
     """``file:line: what`` -- an SSP hil cannot import, or a broken one."""
 
     def __init__(self, file: str, line: int | None, message: str):
-        self.file, self.line = file, line
+        self.file, self.line, self.what = file, line, message
         super().__init__(f"{file}:{line}: {message}" if line else f"{file}: {message}")
 
 
@@ -369,3 +370,34 @@ def import_ssp(path: str, out: str, *, period: str = "1ms") -> dict[str, Any]:
             f.write(f"# node {comp.node}: SSP component {comp.path} ({comp.fmu})\n")
         yaml.dump(doc, f)
     return doc
+
+
+def scenario_file(path: str) -> str:
+    """``hil run SYSTEM.ssp`` (entry point ``hil.scenario_formats``): the SSP imported as by ``hil import ssp``
+    into a cache folder named after the archive's SHA-256 (``$HIL_SSP_CACHE``, else
+    ``$XDG_CACHE_HOME/hil/ssp``, default ``~/.cache/hil/ssp``), once; returns the scenario's path there."""
+    try:
+        with open(path, "rb") as f:
+            digest = hashlib.file_digest(f, "sha256").hexdigest()[:16]
+    except FileNotFoundError:
+        raise SspError(path, None, "no such file") from None
+    root = os.environ.get("HIL_SSP_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "hil", "ssp")
+    folder = os.path.join(root, digest)
+    out = os.path.join(folder, os.path.splitext(os.path.basename(path))[0] + ".yaml")
+    if os.path.isfile(out):
+        return out
+    os.makedirs(root, exist_ok=True)
+    work = tempfile.mkdtemp(prefix=f".{digest}-", dir=root)  # (renamed into place whole: no half import is seen)
+    try:
+        try:
+            import_ssp(path, os.path.join(work, os.path.basename(out)))
+        except zipfile.BadZipFile as exc:
+            raise SspError(path, None, f"not a readable SSP archive ({exc})") from None
+        try:
+            os.rename(work, folder)
+        except OSError:  # another process imported it first: theirs is the same
+            pass
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return out

@@ -26,6 +26,7 @@ from hil.engine.system import Member
 from hil.node import NodeContext, NodeError
 from hil.scenario.document import Path_, format_path, line_of, load_yaml, split_msgspec_error, to_plain
 from hil.scenario.errors import ScenarioError
+from hil.scenario.formats import scenario_file
 from hil.scenario.schema import Link, NodeSpec, Scenario, Signal, Sweep
 from hil.scenario.timeline import EventError, build_profiles
 from hil.time.duration import to_ns
@@ -176,7 +177,9 @@ def load(path: str | Path, *, rig: str | Path | None = None, overrides: list[str
 
     ``allow_import=False``: node types must be registered ones; a ``module:Class`` type (or a module a
     node's parameters name, through ``registry.import_module``) is refused rather than imported (importing
-    runs the module's code: ``hil validate --no-import`` for untrusted files)."""
+    runs the module's code: ``hil validate --no-import`` for untrusted files). A file in another format
+    (``.ssp``) is converted to a scenario first (``formats.py``)."""
+    path = scenario_file(path)
     file = str(path)
     raw = load_yaml(path)
     if not isinstance(raw, dict):
