@@ -266,3 +266,63 @@ def test_hil_run_on_an_ssp_hil_cannot_express_exits_2_at_its_line(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "not in the archive" in proc.stdout + proc.stderr
     assert list((tmp_path / "cache").iterdir()) == []  # no half import left in the cache
+
+
+# -- an SSP written by another tool ----------------------------------------------------------------------
+def _pyssp_tanks(tmp_path):
+    """Two tanks in cascade written with pyssp_standard (a Python SSP library from the package index, its
+    own writer: generationTool="pyssp_standard"): an .ssv bound at the system, names ``<element>.<var>``."""
+    pyssp = pytest.importorskip("pyssp_standard.ssp", reason="pyssp-standard (the dev extra) is not installed")
+    from pyssp_standard.common_content_ssc import TypeReal
+    from pyssp_standard.ssd import Component, Connection, Connector, DefaultExperiment, ParameterBinding, System
+    from pyssp_standard.ssv import SSV
+
+    with SSV(tmp_path / "tanks.ssv", mode="w") as ssv:
+        ssv.add_parameter("upper.q_in", value=0.002, unit="m3/s")
+        ssv.add_parameter("lower.A", value=0.5, unit="m2")
+    path = tmp_path / "tanks.ssp"
+    with pyssp.SSP(path, mode="w") as ssp:
+        ssp.add_resource(fmu_path("tank"))
+        ssp.add_resource(tmp_path / "tanks.ssv")
+        with ssp.system_structure as ssd:
+            ssd.name, ssd.version = "tanks", "1.0"
+            system = System(name="root")
+            for name, connectors in (("upper", [("q_in", "input", "m3/s"), ("q_out", "output", "m3/s")]),
+                                     ("lower", [("q_in", "input", "m3/s"), ("h", "output", "m")])):
+                c = Component()
+                c.name, c.source, c.implementation = name, "resources/tank.fmu", "CoSimulation"
+                c.component_type = "application/x-fmu-sharedlibrary"
+                c.connectors = [Connector(name=n, kind=k, type_=TypeReal(unit)) for n, k, unit in connectors]
+                system.elements.append(c)
+            system.connections.append(Connection(start_element="upper", start_connector="q_out",
+                                                 end_element="lower", end_connector="q_in"))
+            system.parameter_bindings = [ParameterBinding(source="resources/tanks.ssv")]
+            ssd.system = system
+            ssd.default_experiment = DefaultExperiment()
+            ssd.default_experiment.start_time, ssd.default_experiment.stop_time = 0.0, 0.5
+    return path
+
+
+def test_an_ssp_written_by_pyssp_standard_runs_like_the_hand_written_system(tmp_path, monkeypatch):
+    monkeypatch.setenv("HIL_SSP_CACHE", str(tmp_path / "cache"))
+    path = _pyssp_tanks(tmp_path)
+    with zipfile.ZipFile(path) as zf:
+        assert b'generationTool="pyssp_standard"' in zf.read("SystemStructure.ssd")
+    from fmpy.ssp.ssd import read_ssd
+
+    read_ssd(str(path), validate=True)  # (fmpy checks it against the SSP 1.0 schema: the file is standard)
+    loaded = load(path)
+    fmu = str(fmu_path("tank"))
+    hand = {"name": "tanks", "duration": "0.5s", "outputs": {"junit": False, "report": False},
+            "rig": {"nodes": [
+                {"name": "upper", "type": "fmu", "period": "1ms", "params": {"fmu": fmu, "start_values": {"q_in": 0.002}}},
+                {"name": "lower", "type": "fmu", "period": "1ms", "params": {"fmu": fmu, "parameters": {"A": 0.5}}}]},
+            "wiring": ["upper/q_out -> lower/q_in"]}
+    a = run(loaded, out_dir=str(tmp_path / "a"), console=Console(file=io.StringIO()))
+    b = run(validate(hand), out_dir=str(tmp_path / "b"), console=Console(file=io.StringIO()))
+    sa, sb = RecordingSignals.from_file(a.recording), RecordingSignals.from_file(b.recording)
+    for ref in ("upper/h", "upper/q_out", "lower/h"):
+        assert list(sa.series(ref)[1]) == list(sb.series(ref)[1]), ref
+    doc = import_ssp(str(path), str(tmp_path / "t.yaml"))  # (the bindings, through the system's .ssv)
+    params = {n["name"]: n["params"] for n in doc["rig"]["nodes"]}
+    assert params["upper"]["start_values"] == {"q_in": 0.002} and params["lower"]["parameters"] == {"A": 0.5}
