@@ -21,8 +21,9 @@ from rich.table import Table
 
 from hil.drivers.plant.binary import load_problem
 from hil.drivers.plant.clocks import read_clocks
-from hil.drivers.plant.model import ZIP_ERRORS, FmuError, binary_platforms, interfaces, load_model_description, read_variables, this_platform
+from hil.drivers.plant.model import ZIP_ERRORS, binary_platforms, interfaces, load_model_description, read_variables, this_platform
 from hil.drivers.plant.resolve import resolve_fmu
+from hil.node import NodeError
 
 
 def _fmt(v: Any) -> str:
@@ -38,7 +39,7 @@ def info(path: str, console: Console | None = None) -> int:
     try:
         file = resolve_fmu(path)
         md = load_model_description(file)
-    except FmuError as exc:
+    except NodeError as exc:  # (an FmuError too)
         console.print(f"[red]error[/]: {exc}")
         return 2
     except Exception as exc:  # e.g. a failed build of a built-in plant

@@ -5,13 +5,13 @@ from __future__ import annotations
 import os
 from typing import Any
 
-from .model import FmuError
+from hil.node import NodeError
 
 
 def resolve_fmu(spec: str, ctx: Any = None) -> str:
     """The ``.fmu`` file ``spec`` names: a path (relative to the scenario folder when a node's ``ctx`` is
     given, else to the working directory) or a built-in plant's name (``dc_motor``, ``x3d``...), which is
-    built from ``fmus/`` if it is missing or out of date. Neither: :class:`FmuError` listing the built-in ones."""
+    built from ``fmus/`` if it is missing or out of date. Neither: a NodeError listing the built-in ones."""
     path = ctx.path(spec) if ctx is not None else spec
     if os.path.exists(path) or os.sep in spec or spec.endswith(".fmu"):
         return path
@@ -19,5 +19,5 @@ def resolve_fmu(spec: str, ctx: Any = None) -> str:
 
     if spec in discover():
         return str(fmu_path(spec))
-    raise FmuError(spec, "open", f"failed: no such file ({path}) and no built-in plant of that name "
-                                 f"(built-in: {', '.join(sorted(discover()))})")
+    raise NodeError(f"FMU {spec!r}: no such file ({path}) and no built-in plant of that name "
+                    f"(built-in: {', '.join(sorted(discover()))})")
