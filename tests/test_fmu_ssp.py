@@ -5,6 +5,7 @@ cannot express is an error naming the file, the line and the element."""
 from __future__ import annotations
 
 import io
+import os
 import subprocess
 import sys
 import zipfile
@@ -12,7 +13,7 @@ import zipfile
 import pytest
 from rich.console import Console
 
-from hil.drivers.fmu.build import fmu_path
+from hil.drivers.plant.build import fmu_path
 from hil.drivers.fmu.ssp import SspError, import_ssp
 from hil.record import RecordingSignals
 from hil.runner import run
@@ -226,3 +227,102 @@ def _empty(tmp_path):
     with zipfile.ZipFile(path, "w") as zf:
         zf.writestr("README.txt", "no system here")
     return path
+
+
+# -- hil run SYSTEM.ssp ------------------------------------------------------------------------------------
+def test_hil_run_takes_the_ssp_itself(tmp_path, monkeypatch):
+    """``load("system.ssp")`` (so ``hil run``/``hil validate``) runs what ``hil import ssp`` writes: the same
+    signals; the import is made once, in a cache folder named after the archive's SHA-256."""
+    monkeypatch.setenv("HIL_SSP_CACHE", str(tmp_path / "cache"))
+    ssp = _ssp(tmp_path)
+    direct = run(load(ssp), out_dir=str(tmp_path / "a"), console=Console(file=io.StringIO()))
+    import_ssp(str(ssp), str(tmp_path / "plant.yaml"))
+    imported = run(load(tmp_path / "plant.yaml"), out_dir=str(tmp_path / "b"), console=Console(file=io.StringIO()))
+    assert direct.exit_code == imported.exit_code == 0
+    a, b = RecordingSignals.from_file(direct.recording), RecordingSignals.from_file(imported.recording)
+    for ref in ("lower/h", "upper/h", "drive_motor/omega", "base/x", "base/psi"):
+        assert list(a.series(ref)[1]) == list(b.series(ref)[1]), ref
+    (cached,) = (tmp_path / "cache").iterdir()  # one folder, nothing half-written beside it
+    assert (cached / "system.yaml").is_file() and (cached / "system_fmus" / "resources" / "tank.fmu").is_file()
+    mtime = (cached / "system.yaml").stat().st_mtime_ns
+    load(ssp)
+    assert (cached / "system.yaml").stat().st_mtime_ns == mtime  # (reused, not imported again)
+
+
+def test_hil_run_on_an_ssp_hil_cannot_express_exits_2_at_its_line(tmp_path):
+    env = {**os.environ, "HIL_SSP_CACHE": str(tmp_path / "cache")}
+    ssd = SSD.replace('<ssd:Connection startElement="upper" startConnector="q_out" endElement="lower" endConnector="q_in"/>',
+                      '<ssd:Connection startElement="upper" startConnector="q_out" endElement="lower" endConnector="q_in">'
+                      '<ssc:LinearTransformation factor="2"/></ssd:Connection>')
+    bad = _ssp(tmp_path, ssd, name="bad.ssp")
+    for command in ("validate", "run"):
+        proc = subprocess.run([sys.executable, "-m", "hil.cli", command, str(bad)], cwd=tmp_path, env=env,
+                              capture_output=True, text=True, timeout=120)
+        out = proc.stdout + proc.stderr
+        assert proc.returncode == 2 and "Traceback" not in out, out
+        assert f"bad.ssp!SystemStructure.ssd:{_line_of(ssd, 'ssc:LinearTransformation')}:" in out
+        assert "LinearTransformation is not supported" in out
+    proc = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(_empty(tmp_path)), "-q"], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "not in the archive" in proc.stdout + proc.stderr
+    assert list((tmp_path / "cache").iterdir()) == []  # no half import left in the cache
+
+
+# -- an SSP written by another tool ----------------------------------------------------------------------
+def _pyssp_tanks(tmp_path):
+    """Two tanks in cascade written with pyssp_standard (a Python SSP library from the package index, its
+    own writer: generationTool="pyssp_standard"): an .ssv bound at the system, names ``<element>.<var>``."""
+    pyssp = pytest.importorskip("pyssp_standard.ssp", reason="pyssp-standard (the dev extra) is not installed")
+    from pyssp_standard.common_content_ssc import TypeReal
+    from pyssp_standard.ssd import Component, Connection, Connector, DefaultExperiment, ParameterBinding, System
+    from pyssp_standard.ssv import SSV
+
+    with SSV(tmp_path / "tanks.ssv", mode="w") as ssv:
+        ssv.add_parameter("upper.q_in", value=0.002, unit="m3/s")
+        ssv.add_parameter("lower.A", value=0.5, unit="m2")
+    path = tmp_path / "tanks.ssp"
+    with pyssp.SSP(path, mode="w") as ssp:
+        ssp.add_resource(fmu_path("tank"))
+        ssp.add_resource(tmp_path / "tanks.ssv")
+        with ssp.system_structure as ssd:
+            ssd.name, ssd.version = "tanks", "1.0"
+            system = System(name="root")
+            for name, connectors in (("upper", [("q_in", "input", "m3/s"), ("q_out", "output", "m3/s")]),
+                                     ("lower", [("q_in", "input", "m3/s"), ("h", "output", "m")])):
+                c = Component()
+                c.name, c.source, c.implementation = name, "resources/tank.fmu", "CoSimulation"
+                c.component_type = "application/x-fmu-sharedlibrary"
+                c.connectors = [Connector(name=n, kind=k, type_=TypeReal(unit)) for n, k, unit in connectors]
+                system.elements.append(c)
+            system.connections.append(Connection(start_element="upper", start_connector="q_out",
+                                                 end_element="lower", end_connector="q_in"))
+            system.parameter_bindings = [ParameterBinding(source="resources/tanks.ssv")]
+            ssd.system = system
+            ssd.default_experiment = DefaultExperiment()
+            ssd.default_experiment.start_time, ssd.default_experiment.stop_time = 0.0, 0.5
+    return path
+
+
+def test_an_ssp_written_by_pyssp_standard_runs_like_the_hand_written_system(tmp_path, monkeypatch):
+    monkeypatch.setenv("HIL_SSP_CACHE", str(tmp_path / "cache"))
+    path = _pyssp_tanks(tmp_path)
+    with zipfile.ZipFile(path) as zf:
+        assert b'generationTool="pyssp_standard"' in zf.read("SystemStructure.ssd")
+    from fmpy.ssp.ssd import read_ssd
+
+    read_ssd(str(path), validate=True)  # (fmpy checks it against the SSP 1.0 schema: the file is standard)
+    loaded = load(path)
+    fmu = str(fmu_path("tank"))
+    hand = {"name": "tanks", "duration": "0.5s", "outputs": {"junit": False, "report": False},
+            "rig": {"nodes": [
+                {"name": "upper", "type": "fmu", "period": "1ms", "params": {"fmu": fmu, "start_values": {"q_in": 0.002}}},
+                {"name": "lower", "type": "fmu", "period": "1ms", "params": {"fmu": fmu, "parameters": {"A": 0.5}}}]},
+            "wiring": ["upper/q_out -> lower/q_in"]}
+    a = run(loaded, out_dir=str(tmp_path / "a"), console=Console(file=io.StringIO()))
+    b = run(validate(hand), out_dir=str(tmp_path / "b"), console=Console(file=io.StringIO()))
+    sa, sb = RecordingSignals.from_file(a.recording), RecordingSignals.from_file(b.recording)
+    for ref in ("upper/h", "upper/q_out", "lower/h"):
+        assert list(sa.series(ref)[1]) == list(sb.series(ref)[1]), ref
+    doc = import_ssp(str(path), str(tmp_path / "t.yaml"))  # (the bindings, through the system's .ssv)
+    params = {n["name"]: n["params"] for n in doc["rig"]["nodes"]}
+    assert params["upper"]["start_values"] == {"q_in": 0.002} and params["lower"]["parameters"] == {"A": 0.5}

@@ -20,7 +20,7 @@ _DEFAULTS = {"mass": 0.54, "g": 9.807, "thrust_max": 10.59}
 
 def built_x3d() -> str:
     """The x3d FMU this repository builds."""
-    from hil.drivers.fmu.build import fmu_path
+    from hil.drivers.plant.build import fmu_path
 
     return str(fmu_path("x3d"))
 
@@ -29,7 +29,7 @@ class X3DPlant:
     """The quadrotor FMU: :meth:`advance` to ``t`` with the last command, then read :attr:`state`."""
 
     def __init__(self, path: str, start_values: dict[str, float]):
-        from hil.drivers.fmu.model import load_model_description, read_variables
+        from hil.drivers.plant.model import load_model_description, read_variables
 
         self.path = path
         self.start_values = {"profile": 0, **start_values}
@@ -42,7 +42,7 @@ class X3DPlant:
         return float(getattr(v, "start", None) or _DEFAULTS[name])
 
     def open(self, instance_name: str) -> None:
-        from hil.drivers.fmu.model import FmuModel
+        from hil.drivers.plant.model import FmuModel
 
         self.model = FmuModel(self.path, instance_name=instance_name, start_values=self.start_values)
 

@@ -1,11 +1,11 @@
 """Build the C source FMUs in ``fmus/`` into ``*.fmu`` files: ``build/fmus/`` in a source checkout, a user
 cache folder in an installed package.
 
-Run it as ``python -m hil.drivers.fmu.build`` (``make fmus`` does that).
+Run it as ``python -m hil.drivers.plant.build`` (``make fmus`` does that).
 
-Where the sources are: the package ``hil.drivers.fmu.sources``, found through ``importlib.resources``. In a
+Where the sources are: the package ``hil.drivers.plant.sources``, found through ``importlib.resources``. In a
 source checkout (editable install) it is the repository's top-level ``fmus/`` folder, mapped by
-``pyproject.toml``; in a wheel it is ``hil/drivers/fmu/sources/`` (package data).
+``pyproject.toml``; in a wheel it is ``hil/drivers/plant/sources/`` (package data).
 
 Where the FMUs go (``BUILD_DIR``, fixed at import):
 
@@ -54,11 +54,11 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-SOURCES_PACKAGE = "hil.drivers.fmu.sources"
+SOURCES_PACKAGE = "hil.drivers.plant.sources"
 
 
 def sources_dir() -> Path:
-    """The folder of the FMU sources: the package ``hil.drivers.fmu.sources`` (a checkout's ``fmus/``)."""
+    """The folder of the FMU sources: the package ``hil.drivers.plant.sources`` (a checkout's ``fmus/``)."""
     src = Path(str(importlib.resources.files(SOURCES_PACKAGE)))
     if not src.is_dir():
         raise RuntimeError(f"{SOURCES_PACKAGE} is not a folder on disk ({src}); install hil unzipped")
@@ -371,7 +371,7 @@ def fmu_path(name: str) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m hil.drivers.fmu.build", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m hil.drivers.plant.build", description=__doc__.split("\n")[0])
     ap.add_argument("--force", action="store_true", help="rebuild even when up to date")
     ap.add_argument("--only", action="append", metavar="NAME", help="build only this FMU (repeatable)")
     ap.add_argument("--validate", action="store_true", help="run fmpy.validation on each FMU")
