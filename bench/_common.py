@@ -104,14 +104,14 @@ def markdown(t: Table) -> str:
 class LoopTimer:
     """Times the engine's stepping loop (``Engine.run_until``: the steps only, after build, open and start,
     before stop; in the procs layout also the runner's wait for the last steps and samples,
-    ``ZenohTransport.finish``) by wrapping it in this process; the framework is not changed. ``seconds`` is
+    ``ZenohLeader.finish``) by wrapping it in this process; the framework is not changed. ``seconds`` is
     the loop's wall seconds."""
 
     def __enter__(self):
         from hil.engine.loop import Engine
-        from hil.engine.remote import ZenohTransport
+        from hil.engine.leader import ZenohLeader
 
-        self.saved = [(Engine, "run_until", Engine.run_until), (ZenohTransport, "finish", ZenohTransport.finish)]
+        self.saved = [(Engine, "run_until", Engine.run_until), (ZenohLeader, "finish", ZenohLeader.finish)]
         timer = self
         self.seconds = 0.0
 

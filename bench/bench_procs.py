@@ -8,7 +8,7 @@ actuator at 1 kHz, no recording: one node a process, and two groups), run by tho
 functions, ``--seconds`` simulated (20 s), ``--repeats`` times, the four rows interleaved.
 
 **Speed in steady stepping**: once every node process is up and stepping, the runner's view of the
-slowest node's acknowledged time (the runner's ``ZenohTransport``) is read twice, ``--window`` seconds
+slowest node's acknowledged time (the runner's ``ZenohLeader``) is read twice, ``--window`` seconds
 apart: wall µs per simulated 1 ms step in between. Unlike the marginal of two durations (``bench_ring.py``,
 ``bench_slice.py``), start-up does not enter it at all -- on a loaded machine a node process's start-up
 varies by seconds, which swamps a marginal over a few thousand steps.
@@ -99,17 +99,16 @@ class _Leader:
     """Catches the runner's transport (to read how far the slowest node has acknowledged)."""
 
     def __enter__(self):
-        from hil.engine.remote import ZenohTransport
+        from hil.engine.leader import ZenohLeader
 
-        self.cls, self.orig, self.transport = ZenohTransport, ZenohTransport.__init__, None
+        self.cls, self.orig, self.transport = ZenohLeader, ZenohLeader.__init__, None
         box = self
 
         def init(obj, *args, **kw):
             box.orig(obj, *args, **kw)
-            if kw.get("leader"):
-                box.transport = obj
+            box.transport = obj
 
-        ZenohTransport.__init__ = init
+        ZenohLeader.__init__ = init
         return self
 
     def __exit__(self, *exc):

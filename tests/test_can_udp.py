@@ -306,7 +306,7 @@ def test_the_transport_carries_frames_only_as_the_counts_say():
     from hil.bus.session import BusConfig, make_config
     from hil.engine import protocol
     from hil.engine.host import NodeHost
-    from hil.engine.remote import ZenohTransport
+    from hil.engine.follower import ZenohFollower
     from hil.engine.system import Member, System
     from hil.node import Node
 
@@ -323,7 +323,7 @@ def test_the_transport_carries_frames_only_as_the_counts_say():
     session = zenoh.open(make_config(BusConfig(listen=[])))
     host = NodeHost(members[1])
     host.setup()
-    transport = ZenohTransport(system, session, ["b"])
+    transport = ZenohFollower(system, session, ["b"])
     try:
         transport.wire([host])
         host.open()
@@ -334,11 +334,11 @@ def test_the_transport_carries_frames_only_as_the_counts_say():
             raw = {dev: msgspec.Raw(msgspec.json.encode(frames)) for dev, frames in (traffic or {}).items()}
             return protocol.Ack(node="a", t=t, sent={"can0": sent}, traffic=raw, **kw)
 
-        assert transport._consistent("pa", ack(0, 1, {"can0": [frame]})) is None
+        assert transport.link.consistent("pa", ack(0, 1, {"can0": [frame]})) is None
         for bad in (ack(0, 1), ack(0, 0, {"can0": [frame]}),
                     ack(0, 1, {"can0": [frame], "can1": [frame]}), ack(0, 1, {"can0": [frame]}, done=True)):
-            assert transport._consistent("pa", bad) == "inconsistent", bad
-        transport._apply("pa", [ack(0, 0, {"can0": [frame]}), ack(0, 1, {"can0": [[0, 0x181, "x", 8, "00"]]}),
+            assert transport.link.consistent("pa", bad) == "inconsistent", bad
+        transport.link.apply("pa", [ack(0, 0, {"can0": [frame]}), ack(0, 1, {"can0": [[0, 0x181, "x", 8, "00"]]}),
                                 ack(0, 2, {"can0": [frame]}), ack(0, 1, {"can0": [frame]})])
         assert transport.dropped["inconsistent"] == 1 and transport.dropped["malformed"] == 2
         mark = host.node.port.run_mark + "a"

@@ -169,14 +169,14 @@ def test_realtime_procs_start_is_told_on_the_wall_clock_another_machine_can_use(
     turns it into its own monotonic clock (a wrong conversion would wait decades, or start at once)."""
     import time
 
-    from hil.engine.remote import ZenohTransport
+    from hil.engine.leader import ZenohLeader
     from hil.time.realtime import epoch_to_monotonic, monotonic_to_epoch
 
     mono = time.monotonic_ns()
     assert abs(epoch_to_monotonic(monotonic_to_epoch(mono)) - mono) < 1_000_000
     said = []
-    say = ZenohTransport.say
-    monkeypatch.setattr(ZenohTransport, "say", lambda self, op, t0_wall=0: (said.append((op, t0_wall)),
+    say = ZenohLeader.say
+    monkeypatch.setattr(ZenohLeader, "say", lambda self, op, t0_wall=0: (said.append((op, t0_wall)),
                                                                            say(self, op, t0_wall))[1])
     path = write_scenario(CHAIN.replace("duration: 20ms", "duration: 300ms") + "clock: realtime\n")
     res = real_time_run(lambda i: run(load(path, overrides=RT_SETTINGS), layout="procs", out_dir=str(tmp_path / f"o{i}")),

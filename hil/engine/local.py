@@ -19,6 +19,7 @@ from hil.bus.schemas import Message, schema_name
 from hil.engine.host import NodeHost
 from hil.engine.links import LinkModel
 from hil.engine.system import System
+from hil.engine.transport import NO_HOOKS, StepHooks
 from hil.node import OutputPort
 
 _schema_name = lru_cache(maxsize=None)(schema_name)
@@ -26,14 +27,14 @@ _schema_name = lru_cache(maxsize=None)(schema_name)
 
 class LocalTransport:
     """``recorder`` (``declare``/``add``/``flush``) keeps the topics ``records(topic)`` accepts; ``session``
-    mirrors each topic on Zenoh while a subscriber matches it."""
-
-    #: Whether the engine must call ``before_step``, ``remote_sent`` and ``after_step`` (other processes).
-    remote = False
+    mirrors each topic on Zenoh while a subscriber matches it. ``forward(port, header, payload)`` (the Zenoh
+    transports, which deliver in this process through this one) is handed every sample as its JSON bytes."""
 
     def __init__(self, system: System, *, recorder: Any = None, records: Callable[[str], bool] | None = None,
-                 session: Any = None, mirror: bool = True):
+                 session: Any = None, mirror: bool = True,
+                 forward: Callable[[OutputPort, Header, bytes], None] | None = None):
         self.system, self.recorder, self.session = system, recorder, session
+        self._forward = forward
         if recorder is not None:  # in real time no step may wait for a whole chunk to be written
             recorder.steady = not system.virtual
         self._records = records or (lambda topic: True)
@@ -78,16 +79,16 @@ class LocalTransport:
     def _refresh(self, topic: str) -> None:
         """Give ``topic``'s port the sink its samples need now; called again when that changes (a Zenoh
         listener comes or goes, the recording ends). None when nobody takes them; the general ``_emit``
-        with Zenoh, taps or another process (``remote``: every sample goes in the node's frame); else a
+        with Zenoh, taps or ``forward`` (every sample goes in the node's frame); else a
         closure doing only what is needed -- the recorder, the wires -- this being every sample's path (its
         ``Header`` made only for the wires: the recorder takes the stamp's time and sequence)."""
         port = self._outputs[topic]
         pub = self._pubs.get(topic)
-        if self.remote or self.taps or (pub is not None and pub["on"]):
+        if self._forward is not None or self.taps or (pub is not None and pub["on"]):
             port._sink = partial(self._emit_stamped, topic)
             return
         links = tuple(self._links.get(topic, ()))
-        keep = self.recorder.keep if self.recorder is not None and self._keeps(topic) else None
+        keep = self.recorder.keep if self.recorder is not None and self.keeps(topic) else None
         if not links and keep is None:
             port._sink = None
             return
@@ -139,14 +140,14 @@ class LocalTransport:
         if topic in self._outputs:
             self._refresh(topic)
 
-    def _emit(self, topic: str, port: OutputPort, header: Header, msg: Message) -> bytes | None:
+    def _emit(self, topic: str, port: OutputPort, header: Header, msg: Message) -> None:
         """A published sample: to the wires in this process as the message object when it is plain
         (``codec.lean``: what a JSON round trip would give back), else as its JSON bytes, decoded by the
         consumer as in another process (so a NaN is the same fault in every layout); JSON encoded once,
         only when someone needs it (the recorder, Zenoh, a sample that is not plain)."""
         payload = None
         recorder = self.recorder
-        if recorder is not None and self._keeps(topic):
+        if recorder is not None and self.keeps(topic):
             payload = encode(msg)
             recorder.add(topic, _schema_name(port.schema), header, payload)
         links = self._links.get(topic)
@@ -162,25 +163,20 @@ class LocalTransport:
             pub["pub"].put(payload, attachment=header.pack())
         for tap in self.taps:
             tap(topic, port, header, msg)
-        return payload
+        if self._forward is not None:
+            self._forward(port, header, payload if payload is not None else encode(msg))
 
-    def _keeps(self, topic: str) -> bool:
+    def keeps(self, topic: str) -> bool:
         """Whether the recorder keeps ``topic`` (the filter, asked once per topic)."""
         keep = self._recorded.get(topic)
         if keep is None:
             keep = self._recorded[topic] = self._records(topic)
         return keep
 
-    # -- the engine's hooks -------------------------------------------------------------------------
-    def before_step(self, host: NodeHost, t_ns: int) -> None:
-        """Everything a local node may see at ``t_ns`` is already here."""
-
-    def remote_sent(self, host: NodeHost, device: str, t_ns: int) -> int:
-        """Frames sent on ``device`` before ``t_ns`` by nodes in other processes: none here."""
-        return 0
-
-    def after_step(self, host: NodeHost, t_ns: int) -> None:
-        pass
+    # -- the engine's hooks (``hil.engine.transport.Transport``) -------------------------------------
+    def hooks(self, host: NodeHost) -> StepHooks:
+        """Everything a local node may see is already here, and nobody elsewhere sends on its devices."""
+        return NO_HOOKS
 
     def after_tick(self, t_ns: int) -> None:
         if self.recorder is not None:

@@ -18,6 +18,7 @@ from hil.engine.host import NodeHost
 from hil.engine.local import LocalTransport
 from hil.engine.rtos import apply_realtime
 from hil.engine.system import System
+from hil.engine.transport import Transport
 from hil.engine.watchdog import Watchdog
 from hil.node import NodeError
 from hil.time.rtsettings import Applied
@@ -29,27 +30,17 @@ PROGRESS_NS = 100_000_000
 
 class Engine:
     def __init__(self, system: System, hosts: list[NodeHost], *, clock: VirtualClock | PacedClock | None = None,
-                 transport: LocalTransport | None = None, progress: Callable[[int], None] | None = None,
+                 transport: Transport | None = None, progress: Callable[[int], None] | None = None,
                  end_ns: int | None = None):
         self.system, self.hosts = system, hosts
         self.clock = clock or VirtualClock()
-        self.transport = transport or LocalTransport(system)
+        self.transport: Transport = transport or LocalTransport(system)
         self.progress = progress
         self.steps = 0  # ticks run
         self.t_ns = 0  # the next tick is at or after this
         self.end_ns = system.end_ns if end_ns is None else end_ns
         self._synced = [h for h in hosts if h.node.exchanges]
-        # The device-traffic arithmetic as indices, once: every local exchange, and per host the devices it
-        # syncs with the exchanges of the *other* local hosts on each (what they sent before a tick is theirs).
-        self._exchanges = [ex for h in self._synced for ex in h.node.exchanges]
-        self._others: list[tuple[tuple[str, tuple[int, ...]], ...] | None] = []
-        for h in hosts:
-            mine = h.node.exchanges
-            devices = dict.fromkeys(ex.device for ex in mine)
-            self._others.append(tuple(
-                (dev, tuple(j for j, ex in enumerate(self._exchanges)
-                            if ex.device == dev and not any(ex is m for m in mine)))
-                for dev in devices) if mine else None)
+        self._exchanges, self._others = _device_plans(hosts)
         self._ticks: Iterator[tuple[int, list[int]]] | None = None
         self._next: tuple[int, list[int]] | None = None
         self._last_report = 0
@@ -137,51 +128,50 @@ class Engine:
             raise interrupted
 
     # -- the loop -----------------------------------------------------------------------------------
+    def _calls(self) -> list[tuple]:
+        """What every step needs of its host, in the schedule's order, looked up once rather than per step:
+        the host, its label, ``prepare``, the node (not its ``step``: a node may rebind it as it runs), its
+        device plan (virtual time only) and the transport's hooks around its step."""
+        synced = bool(self._synced) and self.clock.virtual
+        out = []
+        for i in self._order:
+            h = self.hosts[i]
+            out.append((h, h.label, h.prepare, h.node, self._others[i] if synced else None, self.transport.hooks(h)))
+        return out
+
     def run_until(self, end_ns: int) -> None:
-        """Run every tick before ``end_ns``."""
-        hosts, clock, transport, dog = self.hosts, self.clock, self.transport, self._dog
-        synced = bool(self._synced) and clock.virtual
-        exchanges, plans = self._exchanges, self._others
-        paced, remote = clock.paces, transport.remote  # (skip the hooks a local virtual run does not need)
-        remote_sent = transport.remote_sent
-        progress = self.progress
-        # What every step needs of its host, looked up once rather than per step (not the node's ``step``: a
-        # node may rebind it as it runs).
-        calls = [(h, h.label, h.prepare, h.node, plans[i] if synced else None) for i, h in
-                 ((i, hosts[i]) for i in self._order)]  # (in the schedule's order)
+        """Run every tick before ``end_ns``: per due host the transport's wait, its inputs and devices synced
+        (``prepare``), the step (``NodeHost.step``, inlined: this is every step's path), the transport's
+        acknowledgement; per tick the transport's ``after_tick`` and progress."""
+        clock, transport, dog, progress = self.clock, self.transport, self._dog, self.progress
+        exchanges = self._exchanges if self._synced and clock.virtual else None
+        paced, others_sent = clock.paces, _others_sent
+        calls = self._calls()
         while self._next is not None and self._next[0] < end_ns:
             t, due = self._next
             late = clock.wait_until(t) if paced else 0
-            if synced:  # what every local node had sent on its devices before this tick
-                counts = [ex.sent for ex in exchanges]
+            counts = [ex.sent for ex in exchanges] if exchanges is not None else None  # before this tick
             for i in due:
-                host, label, prepare, node, plan = calls[i]
+                host, label, prepare, node, plan, (before, elsewhere, after) = calls[i]
                 if paced:
                     if not clock.admit(host.name, late):
                         continue
                     started = clock.begin(host.name)
-                if remote:
-                    transport.before_step(host, t)
-                others = None
-                if plan is not None:  # (counts of the others: this host has not stepped yet; loops, not a
-                    others = {}  # comprehension: that is two function calls a host a tick)
-                    for dev, idx in plan:
-                        n = remote_sent(host, dev, t) if remote else 0
-                        for j in idx:
-                            n += counts[j]
-                        others[dev] = n
+                if before is not None:
+                    before(t)
+                others = others_sent(plan, elsewhere, counts, t) if plan is not None else None  # (may wait: unwatched)
                 if dog is not None:
                     dog.arm(label, t)
                 prepare(t, others)
-                node.now_ns = t  # (NodeHost.step, inlined: one call less a step)
+                node.now_ns = t
                 try:
                     node.step(t)
                 except (NodeError, KeyboardInterrupt):
                     raise
                 except (Exception, SystemExit) as exc:
                     raise host.step_error(t, exc) from exc
-                if remote:
-                    transport.after_step(host, t)
+                if after is not None:
+                    after(t)
                 if paced:
                     clock.end(host.name, t, started)
             if dog is not None:
@@ -194,3 +184,29 @@ class Engine:
                 progress(t)
             self._next = next(self._ticks, None)
         self.t_ns = max(self.t_ns, end_ns)
+
+
+def _device_plans(hosts: list[NodeHost]) -> tuple[list, list[tuple[tuple[str, tuple[int, ...]], ...] | None]]:
+    """The device-traffic arithmetic as indices, once: every local exchange, and per host the devices it
+    syncs with the exchanges of the *other* local hosts on each (what they sent before a tick is theirs)."""
+    exchanges = [ex for h in hosts for ex in h.node.exchanges]
+    plans: list[tuple[tuple[str, tuple[int, ...]], ...] | None] = []
+    for h in hosts:
+        mine = h.node.exchanges
+        devices = dict.fromkeys(ex.device for ex in mine)
+        plans.append(tuple(
+            (dev, tuple(j for j, ex in enumerate(exchanges) if ex.device == dev and not any(ex is m for m in mine)))
+            for dev in devices) if mine else None)
+    return exchanges, plans
+
+
+def _others_sent(plan, elsewhere: Callable[[str, int], int] | None, counts: list[int], t: int) -> dict[str, int]:
+    """What every other node had sent on each of a host's devices before ``t``: the local ones (``counts``,
+    as of the tick's start: this host has not stepped yet) and, from the transport, those elsewhere."""
+    others = {}
+    for dev, idx in plan:
+        n = elsewhere(dev, t) if elsewhere is not None else 0
+        for j in idx:
+            n += counts[j]
+        others[dev] = n
+    return others

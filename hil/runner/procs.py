@@ -1,5 +1,5 @@
 """The procs layout: nodes in their own processes (``hil node run``), each running the engine over its
-nodes, kept in lockstep over Zenoh by ``hil.engine.remote`` with no central round per step.
+nodes, kept in lockstep over Zenoh by ``hil.engine.leader`` and ``hil.engine.follower`` with no central round per step.
 
 The runner's session is a router on a loopback port (or the scenario's ``bus.listen``); node processes are
 its clients. The runner hosts the timeline and the recorder, spawns one process per process group (a
@@ -32,7 +32,9 @@ from hil.bus.session import ONE_THREAD, free_endpoint, make_config, process_bus,
 from hil.engine.clock import PacedClock, VirtualClock
 from hil.engine.host import NodeHost
 from hil.engine.loop import Engine
-from hil.engine.remote import RunAborted, RunLost, ZenohTransport
+from hil.engine.follower import ZenohFollower
+from hil.engine.leader import ZenohLeader
+from hil.engine.remote import RunAborted, RunLost
 from hil.engine.watchdog import Watchdog
 from hil.node import NodeError, StallError
 from hil.scenario.loader import TIMELINE, validate
@@ -69,7 +71,7 @@ class ProcsExecutor:
         self._logs: dict[str, Any] = {}
         self._plan_dir = "."
         self.engine: Engine | None = None
-        self.transport: ZenohTransport | None = None
+        self.transport: ZenohLeader | None = None
         self.alive: set[str] = set()
         self._up: set[str] = set()  # process groups that came up (lost if they leave before the end)
         bus = plan.scenario.bus
@@ -80,7 +82,7 @@ class ProcsExecutor:
         self.secret, self.secret_file = RunSecret.new(), os.path.abspath(os.path.join(self._plan_dir, SECRET_FILE))
         self.secret.write(self.secret_file)
         # The router on one Zenoh thread (when this process starts Zenoh here, as `hil run` does): the frames go
-        # to a FIFO (``ZenohTransport``) and the callbacks to Python threads, so no Python runs on it.
+        # to a FIFO (``ZenohLeader``) and the callbacks to Python threads, so no Python runs on it.
         with zenoh_runtime(ONE_THREAD):
             self.session = zenoh.open(make_config(process_bus(bus, self.secret, mode="router", listen=[self.endpoint],
                                                               connect=bus.connect, to_runner=False,
@@ -159,9 +161,8 @@ class ProcsExecutor:
         plan, system = self.plan, self.plan.system
         timeline = NodeHost(system.member(TIMELINE), system.stall_timeout_s)
         timeline.setup()
-        self.transport = ZenohTransport(system, self.session, [TIMELINE], leader=True, recorder=self.recorder,
-                                        records=plan.records, alive=self._check_alive, schemas=plan.schemas(),
-                                        signer=self.secret.signer())
+        self.transport = ZenohLeader(system, self.session, [TIMELINE], recorder=self.recorder, records=plan.records,
+                                     alive=self._check_alive, schemas=plan.schemas(), signer=self.secret.signer())
         self.transport.wire([timeline])
         self._token_sub = self.session.liveliness().declare_subscriber(
             keys.control_key(plan.run_id, "alive", "*"), self._on_alive, history=True)
@@ -328,7 +329,7 @@ def node_main(args) -> int:
         return 3
     label = f"hil node {' '.join(names)}"
     with session:  # closed in every ending: a callback subscriber keeps the process alive otherwise
-        transport = ZenohTransport(system, session, names, signer=secret.signer())
+        transport = ZenohFollower(system, session, names, signer=secret.signer())
         hosts: list[NodeHost] = []
         try:
             with Watchdog(system.stall_timeout_s) as dog:  # a node may hang in its constructor or setup too
