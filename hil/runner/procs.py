@@ -196,7 +196,10 @@ class ProcsExecutor:
             json.dump({"document": plan.loaded.document, "file": plan.loaded.file, "base_dir": plan.loaded.base_dir,
                        "run_id": plan.run_id, "seed": plan.seed, "clock": plan.clock, "layout": plan.layout,
                        "out_dir": self.out_dir, "endpoint": self.endpoint,
-                       "devices": {name: d.settings for name, d in plan.devices.items()}}, f)
+                       "devices": {name: d.settings for name, d in plan.devices.items()},
+                       # every node's ports and devices as validation declared them: a node process
+                       # declares (sets up) only the nodes it hosts, once
+                       "manifests": plan.loaded.manifests}, f)
         os.replace(plan_file + ".part", plan_file)
         env = dict(os.environ)
         env[PARENT_ENV] = str(os.getpid())
@@ -267,7 +270,7 @@ class ProcsExecutor:
 def load_plan(path: str) -> tuple[Plan, str | None]:
     with open(path) as f:
         spec = json.load(f)
-    loaded = validate(spec["document"], file=spec["file"])
+    loaded = validate(spec["document"], file=spec["file"], sweep=False, manifests=spec.get("manifests"))
     loaded.base_dir = spec["base_dir"]
     plan = make_plan(loaded, run_id=spec["run_id"], seed=spec["seed"], clock=spec["clock"], layout=spec["layout"],
                      out_dir=spec.get("out_dir"), devices=spec.get("devices"))

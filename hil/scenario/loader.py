@@ -239,14 +239,17 @@ MAX_SWEEP_POINTS = 10_000
 
 
 def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None, allow_import: bool = True,
-             sweep: bool = True) -> Loaded:
+             sweep: bool = True, manifests: dict[str, dict[str, Any]] | None = None) -> Loaded:
     """A plain scenario document checked and typed. ``sweep``: also check every sweep value on its own.
-    ``allow_import=False``: no user module is imported (node types, model factories: see ``load``)."""
+    ``allow_import=False``: no user module is imported (node types, model factories: see ``load``).
+    ``manifests``: every node's as an earlier validation of this document declared them (a node process
+    of a run: the plan carries them), so that no node is declared here."""
     with contextlib.nullcontext() if allow_import else registry.no_user_imports():
-        return _validate(doc, file, raw, sweep)
+        return _validate(doc, file, raw, sweep, manifests)
 
 
-def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool) -> Loaded:
+def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool,
+              manifests: dict[str, dict[str, Any]] | None = None) -> Loaded:
     v = _Validator(file, raw if raw is not None else doc)
     base_dir = str(Path(file).resolve().parent) if file != "<scenario>" else "."
     # msgspec names a bad mapping value only as `[...]`: check named entries one by one to name them.
@@ -385,7 +388,10 @@ def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool) -> Loaded:
     loaded.sweep = _sweep(v, scn, doc, file, raw, sweep)
 
     loaded.links = links
-    _declare(v, loaded, validation_devices)
+    if manifests is None:
+        _declare(v, loaded, validation_devices)
+    else:
+        loaded.manifests = dict(manifests)
     _check_wiring(v, loaded)
     return loaded
 
