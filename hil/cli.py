@@ -420,6 +420,14 @@ def _list_type(type_name: str, param_args: list[str]) -> int:
     except msgspec.ValidationError as exc:
         out.print(plain(f"ports follow from the parameters; give the required ones with --param NAME=VALUE ({exc})"))
         return PASSED
+    stated = cls.devices_for(p)
+    if stated:
+        devs = Table(title="devices", title_justify="left")
+        for col in ("device", "kind"):
+            devs.add_column(col)
+        for name, kind in stated.items():
+            devs.add_row(plain(name), plain(kind))
+        out.print(devs)
     host = _declare(cls, p)
     if isinstance(host, str):
         out.print(plain(f"ports follow from the parameters and devices: {host}"))
@@ -436,33 +444,23 @@ def _list_type(type_name: str, param_args: list[str]) -> int:
 
 
 def _declare(cls, params):
-    """The node declared (setup only) with every device it asks for emulated; an error text if it cannot be."""
-    import re
-
-    from hil import devices as kinds
+    """The node declared (setup only) with the devices its type states it uses (``Node.devices_for``)
+    emulated; an error text if it cannot be."""
     from hil.engine.host import NodeHost
     from hil.engine.system import Member
     from hil.node import NodeContext, NodeError
-    from hil.testing import emulated_devices
+    from hil.testing import emulated_devices, emulated_rig
 
-    rig: dict = {}
-    for _ in range(16):  # add or correct one emulated device a round, as the node's errors say
-        host = NodeHost(Member("node", lambda: cls("node", params, NodeContext(
-            name="node", devices=emulated_devices(rig) if rig else {})), 1))
-        try:
-            host.setup()
-            return host
-        except NodeError as exc:
-            text = str(exc)
-            wrong = re.search(r"device '([^']+)' is a '[^']+' device, not '([^']+)'", text)
-            missing = re.search(r"no device '([^']+)'", text)
-            if wrong:
-                rig[wrong.group(1)] = {wrong.group(2): "emulated"}
-            elif missing and missing.group(1) not in rig:
-                rig[missing.group(1)] = {next(iter(kinds.available())): "emulated"}
-            else:
-                return text
-    return "too many devices"
+    try:
+        devices = emulated_devices(emulated_rig((cls, params)))
+    except (ValueError, LookupError) as exc:
+        return str(exc)
+    host = NodeHost(Member("node", lambda: cls("node", params, NodeContext(name="node", devices=devices)), 1))
+    try:
+        host.setup()
+    except NodeError as exc:
+        return str(exc)
+    return host
 
 
 def _summary(doc) -> str:

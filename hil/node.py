@@ -348,6 +348,13 @@ class Node:
         Must not raise. Samples published here are not recorded (they belong to no step)."""
 
     @classmethod
+    def devices_for(cls, params: Params) -> dict[str, str]:
+        """The rig devices a node of these parameters uses, as data: device name -> kind (what its ``setup``
+        asks ``self.device`` for). ``hil list TYPE`` and ``hil.testing.Harness`` read it to emulate them;
+        a node type that uses devices overrides it (the default: none)."""
+        return {}
+
+    @classmethod
     def param_problem(cls, name: str, params: Params, ctx: NodeContext) -> str | None:
         """Why a timeline ``param:`` event may not change ``name`` (None: it may). Checked when the scenario
         is validated; the default accepts the fields of ``Params``. A node with parameters of its own

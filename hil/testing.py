@@ -17,7 +17,8 @@ synchronised as in virtual time. ::
             assert h.published("u") == [(1_000_000, Scalar(value=1.5)), (2_000_000, Scalar(value=1.5))]
             # nothing at 0: what is fed at 0 is visible from the next step on
 
-Several nodes: ``Harness([a, b], wires=["a/y -> b/u"], devices={"can0": {"can": "emulated"}})``.
+Several nodes: ``Harness([a, b], wires=["a/y -> b/u"], devices={"can0": {"can": "emulated"}})``; every device
+the nodes state they use, emulated: ``devices=emulated_rig(a, b)``.
 """
 
 from __future__ import annotations
@@ -67,6 +68,17 @@ def emulated_devices(rig: Mapping[str, Mapping[str, Any]], run_id: str | None = 
         config = msgspec.convert(dict(entry), kind.Config)
         out[name] = ResolvedDevice(name, kind_name, kind.emulated(config), kind.resolve(name, config, run), kind)
     return out
+
+
+def emulated_rig(*nodes: Node | tuple[type[Node], Any]) -> dict[str, dict[str, str]]:
+    """Every device these nodes (or (node type, params) pairs) state they use (``Node.devices_for``), as
+    emulated rig entries: ``Harness(node, devices=emulated_rig(node))``."""
+    rig: dict[str, dict[str, str]] = {}
+    for n in nodes:
+        cls, params = (type(n), n.params) if isinstance(n, Node) else n
+        for name, kind in cls.devices_for(params).items():
+            rig[name] = {kind: "emulated"}
+    return rig
 
 
 class Harness:

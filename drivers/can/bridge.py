@@ -104,6 +104,10 @@ class CanBridge(Node):
         "encode_clamped", "encode_error", "send_errors",
     )
 
+    @classmethod
+    def devices_for(cls, params) -> dict[str, str]:
+        return {params.device: "can"}
+
     def setup(self) -> None:
         p = self.params
         self.db = dbcs.load(dbcs.resolve(p.dbc, self.ctx))

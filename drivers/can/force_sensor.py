@@ -75,6 +75,10 @@ class ForceSensor(Node):
 
     period = "1ms"
 
+    @classmethod
+    def devices_for(cls, params) -> dict[str, str]:
+        return {params.device: "can"}
+
     def setup(self) -> None:
         p = self.params
         self._check(p)

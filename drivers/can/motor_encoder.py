@@ -70,6 +70,10 @@ class MotorEncoder(Node):
 
     period = "1ms"
 
+    @classmethod
+    def devices_for(cls, params) -> dict[str, str]:
+        return {params.device: "can"}
+
     def setup(self) -> None:
         p = self.params
         if not 0.0 <= p.slip < 1.0:

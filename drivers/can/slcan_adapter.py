@@ -169,6 +169,10 @@ class SlcanAdapter(Node):
 
     period = "1ms"
 
+    @classmethod
+    def devices_for(cls, params) -> dict[str, str]:
+        return {params.device: "can"}
+
     def setup(self) -> None:
         p = self.params
         if len(p.serial_number) != 4 or not p.serial_number.isascii() or not p.serial_number.isalnum():

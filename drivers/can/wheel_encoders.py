@@ -115,6 +115,10 @@ class WheelEncoders(Node):
 
     period = "1ms"
 
+    @classmethod
+    def devices_for(cls, params) -> dict[str, str]:
+        return {params.device: "can"}
+
     def setup(self) -> None:
         p = self.params
         n = p.wheels

@@ -137,6 +137,11 @@ class FmuNode(Node):
         super().__init__(name, params, ctx)
         self.model: FmuModel | None = None
 
+    @classmethod
+    def devices_for(cls, params) -> dict[str, str]:
+        """Its ``device`` (an FMU) and the CAN devices its FMI-LS-BUS terminals are on (``bus``)."""
+        return {**({params.device: "fmu"} if params.device is not None else {}), **dict.fromkeys(params.bus.values(), "can")}
+
     # -- setup ---------------------------------------------------------------------------------------
     def _fmu_file(self) -> str:
         p = self.params

@@ -90,6 +90,10 @@ class MavlinkVehicle(Node):
     Params = MavlinkVehicleParams
     period = "10ms"
 
+    @classmethod
+    def devices_for(cls, params) -> dict[str, str]:
+        return {params.device: "mavlink"}
+
     def setup(self) -> None:
         p = self.params
         self.virtual = self.ctx.clock == "virtual"

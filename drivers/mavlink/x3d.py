@@ -128,6 +128,10 @@ class EmulatedX3D(Node):
     period = "5ms"
 
     # -- setup -------------------------------------------------------------------------------------
+    @classmethod
+    def devices_for(cls, params) -> dict[str, str]:
+        return {params.device: "mavlink"}
+
     def setup(self) -> None:
         p = self.params
         self.virtual = self.ctx.clock == "virtual"
