@@ -420,14 +420,7 @@ def _list_type(type_name: str, param_args: list[str]) -> int:
     except msgspec.ValidationError as exc:
         out.print(plain(f"ports follow from the parameters; give the required ones with --param NAME=VALUE ({exc})"))
         return PASSED
-    stated = cls.devices_for(p)
-    if stated:
-        devs = Table(title="devices", title_justify="left")
-        for col in ("device", "kind"):
-            devs.add_column(col)
-        for name, kind in stated.items():
-            devs.add_row(plain(name), plain(kind))
-        out.print(devs)
+    _print_devices(cls.devices_for(p))
     host = _declare(cls, p)
     if isinstance(host, str):
         out.print(plain(f"ports follow from the parameters and devices: {host}"))
@@ -441,6 +434,19 @@ def _list_type(type_name: str, param_args: list[str]) -> int:
             ports.add_row(direction[:-1], plain(name), plain(spec["schema"]), plain(spec["unit"]))
     out.print(ports)
     return PASSED
+
+
+def _print_devices(stated: dict[str, str]) -> None:
+    """The rig devices a node type states it uses (``Node.devices_for``), if any."""
+    from rich.table import Table
+
+    if stated:
+        table = Table(title="devices", title_justify="left")
+        for col in ("device", "kind"):
+            table.add_column(col)
+        for name, kind in stated.items():
+            table.add_row(plain(name), plain(kind))
+        out.print(table)
 
 
 def _declare(cls, params):

@@ -159,12 +159,10 @@ class ProcessLink:
         #: Called while waiting (``watch`` before each look at ``ready``, ``patience`` after): raise to end it.
         self.watch: Callable[[], None] = lambda: None
         self.patience: Callable[[], None] = lambda: None
-        #: What came from the bus here: the newest control word (followers), and whether the leader's liveliness
-        #: token went away (``runner_gone``: check it).
+        #: (Followers) the leader's newest control word; whether its liveliness token went away (check it);
+        #: virtual time: what it said it has recorded up to (``@ctl``, ``recorded``).
         self.control: protocol.Control | None = None
-        self.runner_gone = False
-        #: (Followers) virtual time: what the leader said it has recorded up to (``@ctl``, ``recorded``).
-        self.recorded_said = -1
+        self.runner_gone, self.recorded_said = False, -1
         #: Frames from the bus that were not taken, by reason ("unauthenticated", "malformed", ...).
         self.dropped: collections.Counter = collections.Counter()
         self._drop_lock = threading.Lock()
@@ -191,8 +189,7 @@ class ProcessLink:
         self.discard_unread = False
         self._frame_pub: Any = None
         self._tick: list[protocol.Ack] = []  # the acknowledgements not sent yet, sent together
-        self.held = 0  # ticks in ``_tick``
-        self.held_since = 0  # the time of the oldest acknowledgement in ``_tick``
+        self.held, self.held_since = 0, 0  # ticks in ``_tick``, the time of its oldest acknowledgement
         self._send_lock = threading.Lock()  # the main thread and the long-step flusher both send
         self._last_send = time.monotonic()
         self.closed = threading.Event()

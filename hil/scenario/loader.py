@@ -252,6 +252,29 @@ def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool,
               manifests: dict[str, dict[str, Any]] | None = None) -> Loaded:
     v = _Validator(file, raw if raw is not None else doc)
     base_dir = str(Path(file).resolve().parent) if file != "<scenario>" else "."
+    scn, device_configs = _typed(v, doc)
+    _check_settings(v, scn)
+    classes, params = _check_nodes(v, scn, base_dir)
+    loaded = Loaded(scn, file, base_dir, doc, [], classes, params, raw, device_configs, {})
+    validation_devices = resolve_devices(loaded, VALIDATION_RUN)
+    links, fed = _check_links(v, scn)
+    _check_timeline(v, loaded, validation_devices, fed)
+    if scn.acceptance is not None and scn.acceptance.metric is not None:
+        raise v.error("a scenario-wide acceptance states a pass rate (pass_rate: 0.95); a bound on a metric "
+                      "belongs to its check (checks[i].acceptance)", ["acceptance", "metric"])
+    loaded.sweep = _sweep(v, scn, doc, file, raw, sweep)
+
+    loaded.links = links
+    if manifests is None:
+        _declare(v, loaded, validation_devices)
+    else:
+        loaded.manifests = dict(manifests)
+    _check_wiring(v, loaded)
+    return loaded
+
+
+def _typed(v: _Validator, doc: dict[str, Any]) -> tuple[Scenario, dict[str, tuple[str, Any]]]:
+    """The document as a Scenario, and each rig device as its kind's typed configuration."""
     # msgspec names a bad mapping value only as `[...]`: check named entries one by one to name them.
     signals = doc.get("signals") if isinstance(doc, dict) else None
     if isinstance(signals, dict):
@@ -263,7 +286,11 @@ def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool,
     if isinstance(raw_devices, dict):
         for name, value in raw_devices.items():
             device_configs[str(name)] = _device_config(v, value, ["rig", "devices", name])
-    scn: Scenario = v.convert(doc, Scenario, [])
+    return v.convert(doc, Scenario, []), device_configs
+
+
+def _check_settings(v: _Validator, scn: Scenario) -> None:
+    """The scenario's name, durations, real-time and bus settings, and signal names."""
     _check(v, lambda: check_name(scn.name, "scenario name"), ["name"])  # a key part and a folder name
     for field in ("duration", "timeline_period"):
         value = getattr(scn, field)
@@ -279,48 +306,48 @@ def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool,
     for name in scn.signals:  # each becomes an output of the timeline
         _check(v, lambda: check_name(name, "signal name"), ["signals", name])
 
-    # Nodes.
+
+def _check_nodes(v: _Validator, scn: Scenario, base_dir: str) -> tuple[dict[str, type], dict[str, Any]]:
+    """Every node's name, type, parameters (typed), period, offset and emulated device."""
     classes: dict[str, type] = {}
     params: dict[str, Any] = {}
-    seen: set[str] = set()
     for i, spec in enumerate(scn.rig.nodes):
         where: Path_ = ["rig", "nodes", i]
-        if spec.name in seen or spec.name == TIMELINE:
+        if spec.name in classes or spec.name == TIMELINE:
             raise v.error(f"node name {spec.name!r} is {'reserved' if spec.name == TIMELINE else 'used twice'}", where + ["name"])
-        seen.add(spec.name)
-        try:
-            check_name(spec.name, "node name")
-        except ValueError as exc:
-            raise v.error(str(exc), where + ["name"]) from None
+        _check(v, lambda: check_name(spec.name, "node name"), where + ["name"])
         if spec.process is not None:
-            try:
-                check_name(spec.process, "process name")
-            except ValueError as exc:
-                raise v.error(str(exc), where + ["process"]) from None
+            _check(v, lambda: check_name(spec.process, "process name"), where + ["process"])
         try:
             cls = registry.resolve(spec.type, search_path=[base_dir])
         except LookupError as exc:
             raise v.error(str(exc), where + ["type"]) from None
         classes[spec.name] = cls
         params[spec.name] = v.convert(spec.params, cls.Params, where + ["params"])
-        period = spec.period if spec.period is not None else cls.period
-        if period is None:
-            raise v.error(f"node type {spec.type!r} has no default period: give one, e.g. period: 1ms", where + ["period"])
-        if _duration(v, period, where + ["period"], positive=True) < MIN_PERIOD_NS:
-            raise v.error(f"period {period} is shorter than {MIN_PERIOD_NS // 1000} µs, the shortest step hil's clocks "
-                          "take (a step costs microseconds of CPU: this one would need "
-                          f"{1e9 / to_ns(period):.0e} steps per simulated second)", where + ["period"])
-        _duration(v, spec.offset, where + ["offset"])
+        _check_timing(v, spec, cls, where)
         if spec.emulates is not None and spec.emulates not in scn.rig.devices:
             raise v.error(f"emulates unknown device {spec.emulates!r} (devices: {', '.join(scn.rig.devices) or 'none'})", where + ["emulates"])
+    return classes, params
 
-    loaded = Loaded(scn, file, base_dir, doc, [], classes, params, raw, device_configs, {})
-    validation_devices = resolve_devices(loaded, VALIDATION_RUN)
 
-    # Wiring: one source per input; ports named node/port.
+def _check_timing(v: _Validator, spec: NodeSpec, cls: type, where: Path_) -> None:
+    """A node's period (its own or its type's default: one there must be, and not too short) and offset."""
+    period = spec.period if spec.period is not None else cls.period
+    if period is None:
+        raise v.error(f"node type {spec.type!r} has no default period: give one, e.g. period: 1ms", where + ["period"])
+    if _duration(v, period, where + ["period"], positive=True) < MIN_PERIOD_NS:
+        raise v.error(f"period {period} is shorter than {MIN_PERIOD_NS // 1000} µs, the shortest step hil's clocks "
+                      "take (a step costs microseconds of CPU: this one would need "
+                      f"{1e9 / to_ns(period):.0e} steps per simulated second)", where + ["period"])
+    _duration(v, spec.offset, where + ["offset"])
+
+
+def _check_links(v: _Validator, scn: Scenario) -> tuple[list[Link], dict[str, int]]:
+    """Wiring: one source per input; ports named node/port of known nodes (the timeline's: its signals).
+    The links, and each fed input's wiring index."""
     links: list[Link] = []
     fed: dict[str, int] = {}
-    known = seen | {TIMELINE}
+    known = {n.name for n in scn.rig.nodes} | {TIMELINE}
     for i, wire in enumerate(scn.wiring):
         try:
             link = parse_wire(wire) if isinstance(wire, str) else wire
@@ -337,8 +364,12 @@ def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool,
             raise v.error(f"input {link.to} is already fed by wiring[{fed[link.to]}]; an input has one source", ["wiring", i])
         fed[link.to] = i
         links.append(link)
+    return links, fed
 
-    # Timeline.
+
+def _check_timeline(v: _Validator, loaded: Loaded, devices: dict[str, ResolvedDevice], fed: dict[str, int]) -> None:
+    """Every event does one thing, to something that exists, at valid times; every trajectory plans."""
+    scn = loaded.scenario
     actions = ("set", "ramp", "trajectory", "param", "fault")
     for i, ev in enumerate(scn.timeline):
         where = ["timeline", i]
@@ -357,22 +388,7 @@ def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool,
             _duration(v, ev.over, where + ["over"], positive=True)
         if kind == "param":
             for key, value in ev.param.items():
-                node, _, pname = key.partition(".")
-                if node not in classes:
-                    raise v.error(f"unknown node {node!r} (write node.param)", where + ["param", key])
-                ctx = NodeContext(name=node, base_dir=base_dir, devices=validation_devices)
-                problem = classes[node].param_problem(pname, params[node], ctx)
-                if problem:
-                    raise v.error(f"node {node!r}: {problem}", where + ["param", key])
-                found = classes[node].param_value_problem(pname, value, params[node], ctx)
-                if found:  # (what the value holds: an FMU's parameters by name, say)
-                    raise v.error(f"node {node!r}: {found[0]}", where + ["param", key] + list(found[1]))
-                if pname in classes[node].Params.__struct_fields__:  # the value, as its schema would take it
-                    changed = {**msgspec.structs.asdict(params[node]), pname: value}
-                    try:
-                        msgspec.convert(changed, classes[node].Params)
-                    except msgspec.ValidationError as exc:
-                        raise v.error(f"node {node!r}: {split_msgspec_error(str(exc))[0]}", where + ["param", key]) from None
+                _check_param_event(v, loaded, devices, key, value, where + ["param", key])
         if kind == "fault" and ev.fault.on not in fed:
             raise v.error(f"fault on {ev.fault.on!r}: no wire feeds that input", where + ["fault", "on"])
         if ev.until is not None and _duration(v, ev.until, where + ["until"]) <= to_ns(ev.at):
@@ -382,18 +398,27 @@ def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool,
     except EventError as exc:
         raise v.error(str(exc), ["timeline", exc.index]) from None
 
-    if scn.acceptance is not None and scn.acceptance.metric is not None:
-        raise v.error("a scenario-wide acceptance states a pass rate (pass_rate: 0.95); a bound on a metric "
-                      "belongs to its check (checks[i].acceptance)", ["acceptance", "metric"])
-    loaded.sweep = _sweep(v, scn, doc, file, raw, sweep)
 
-    loaded.links = links
-    if manifests is None:
-        _declare(v, loaded, validation_devices)
-    else:
-        loaded.manifests = dict(manifests)
-    _check_wiring(v, loaded)
-    return loaded
+def _check_param_event(v: _Validator, loaded: Loaded, devices: dict[str, ResolvedDevice], key: str, value: Any,
+                       where: Path_) -> None:
+    """A timeline ``param:`` change ``node.param: value``: the node may change it, to that value."""
+    classes, params = loaded.node_classes, loaded.node_params
+    node, _, pname = key.partition(".")
+    if node not in classes:
+        raise v.error(f"unknown node {node!r} (write node.param)", where)
+    ctx = NodeContext(name=node, base_dir=loaded.base_dir, devices=devices)
+    problem = classes[node].param_problem(pname, params[node], ctx)
+    if problem:
+        raise v.error(f"node {node!r}: {problem}", where)
+    found = classes[node].param_value_problem(pname, value, params[node], ctx)
+    if found:  # (what the value holds: an FMU's parameters by name, say)
+        raise v.error(f"node {node!r}: {found[0]}", where + list(found[1]))
+    if pname in classes[node].Params.__struct_fields__:  # the value, as its schema would take it
+        changed = {**msgspec.structs.asdict(params[node]), pname: value}
+        try:
+            msgspec.convert(changed, classes[node].Params)
+        except msgspec.ValidationError as exc:
+            raise v.error(f"node {node!r}: {split_msgspec_error(str(exc))[0]}", where) from None
 
 
 def _declare(v: _Validator, loaded: Loaded, devices: dict[str, ResolvedDevice]) -> None:
