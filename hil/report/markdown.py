@@ -57,31 +57,51 @@ def write_report(
     real-time run's pacing.
     """
     out = Path(out_dir)
-    failed = [r for r in results if not r.passed]
-    if error and interrupted:
-        verdict = f"**Result: INTERRUPTED** — {error}; the checks were not evaluated."
-    elif error:
-        verdict = f"**Result: ERROR** — run-time fault: {error}"
-    elif failed:
-        verdict = f"**Result: FAILED** — {len(failed)} of {len(results)} checks failed."
-    else:
-        verdict = f"**Result: PASSED** — all {len(results)} checks passed."
+    verdict = _headline(results, error, interrupted)
     if lead is not None and lead[0]:
         verdict = lead[0]
     lines = [f"# {title}", "", verdict, ""] + ([lead[1].rstrip(), ""] if lead is not None else []) + ["## Summary", ""]
     lines += _table(["Item", "Value"], [[k, v] for k, v in summary.items()])
-    lines += ["", "## Checks", ""]
-    if results:
-        lines += _table(["Check", "Signal", "Value", "Limit", "Result"],
-                        [[r.name, r.signal, fmt_value(r.value, r.unit) + (f" ({r.definition})" if r.definition else ""),
-                          r.limit, _verdict(r)] for r in results])
-        lines += ["", "### Details", ""]
-        lines += [f"- {_verdict(r)} `{r.name}`: {r.message}" for r in results]
-    else:
-        lines.append("No checks.")
-    lines += ["", "## Plots", ""]
+    lines += ["", "## Checks", ""] + _checks_section(results)
+    lines += ["", "## Plots", ""] + _plots_section(out, _specs(plots, results), store)
+    for heading, body in (extra_sections or {}).items():
+        lines += [f"## {heading}", "", body.rstrip(), ""]
+    path = out / "report.md"
+    out.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
+    write_html(path)  # report.html beside it, rendered from it
+    return path
+
+
+def _headline(results: list[CheckResult], error: str | None, interrupted: bool) -> str:
+    """The report's verdict line."""
+    failed = [r for r in results if not r.passed]
+    if error and interrupted:
+        return f"**Result: INTERRUPTED** — {error}; the checks were not evaluated."
+    if error:
+        return f"**Result: ERROR** — run-time fault: {error}"
+    if failed:
+        return f"**Result: FAILED** — {len(failed)} of {len(results)} checks failed."
+    return f"**Result: PASSED** — all {len(results)} checks passed."
+
+
+def _checks_section(results: list[CheckResult]) -> list[str]:
+    """The checks' table and each one's details."""
+    if not results:
+        return ["No checks."]
+    lines = _table(["Check", "Signal", "Value", "Limit", "Result"],
+                   [[r.name, r.signal, fmt_value(r.value, r.unit) + (f" ({r.definition})" if r.definition else ""),
+                     r.limit, _verdict(r)] for r in results])
+    lines += ["", "### Details", ""]
+    lines += [f"- {_verdict(r)} `{r.name}`: {r.message}" for r in results]
+    return lines
+
+
+def _plots_section(out: Path, specs: list[PlotSpec], store: SignalStore) -> list[str]:
+    """Each figure drawn into ``out/plots`` and linked (or why it could not be)."""
+    lines: list[str] = []
     used: set[str] = set()
-    for spec in _specs(plots, results):
+    for spec in specs:
         name = file_name(spec.signal)
         n = 2
         while name in used:  # two figures of one signal (e.g. different windows) get distinct files
@@ -94,13 +114,7 @@ def write_report(
             lines += [f"- {label}: not plotted ({exc.args[0] if exc.args else exc})", ""]
             continue
         lines += [f"### {label}", "", f"![{label}](plots/{name})", ""]
-    for heading, body in (extra_sections or {}).items():
-        lines += [f"## {heading}", "", body.rstrip(), ""]
-    path = out / "report.md"
-    out.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
-    write_html(path)  # report.html beside it, rendered from it
-    return path
+    return lines
 
 
 def _verdict(r: CheckResult) -> str:

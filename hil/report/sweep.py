@@ -125,6 +125,35 @@ def pass_fail_matrix(runs: Sequence[SweptRun]) -> list[str]:
     return _table(header, out)
 
 
+def _verdicts_section(runs: Sequence[SweptRun], verdicts: dict[str, list], command: Any) -> list[str]:
+    """Each combination's statistical verdicts over its seeds, and how to rerun its worst seed alone."""
+    from .seeds import verdict_rows
+
+    lines = ["## Verdicts over seeds", "", "Each combination's checks over its seeds, by their acceptance "
+             "rules (see `hil run --seeds`).", ""]
+    header, rows = verdict_rows([(combo, v) for combo, vs in verdicts.items() for v in vs])
+    lines += _table(header, rows) + [""]
+    params = {point_name(r.params, None): r.params for r in runs}
+    for combo, vs in verdicts.items():
+        for v in vs:
+            alone = f", alone: `{command(params[combo], v.worst_seed)}`" if command else ""
+            lines.append(f"- {combo} `{v.name}` **{v.verdict}** — {v.rule}: {v.statistic}; worst seed "
+                         f"{v.worst_seed}{alone}")
+    return lines + [""]
+
+
+def _points_table(runs: Sequence[SweptRun], names: list[str]) -> list[str]:
+    """One row a point: its swept values, seed, status, each check's verdict and value, its run folder."""
+    checks = list(dict.fromkeys(c.name for r in runs for c in r.results))
+    rows = []
+    for i, r in enumerate(runs):
+        verdicts = {c.name: ("✅ " if c.passed else "❌ ") + fmt_value(c.value, c.unit) for c in r.results}
+        rows.append([str(i), *(str(r.params.get(n, "")) for n in names), str(r.seed),
+                     EXIT_STATUS.get(r.exit_code, f"exit {r.exit_code}"), *(verdicts.get(c, "") for c in checks),
+                     r.run_dir or ""])
+    return _table(["#", *names, "seed", "status", *checks, "run folder"], rows)
+
+
 def write_sweep_report(
     out_dir: str | PathLike[str],
     *,
@@ -140,40 +169,20 @@ def write_sweep_report(
     ``name[point]``); ``runs`` in point order."""
     out = Path(out_dir)
     names = list(dict.fromkeys(k for r in runs for k in r.params))
-    checks = list(dict.fromkeys(c.name for r in runs for c in r.results))
     ok = sum(r.exit_code == 0 for r in runs)
     lines = [f"# {title}", "", f"**{ok} of {len(runs)} runs passed.**", ""]
     lines += _table(["", ""], [[k, v] for k, v in summary.items()]) + [""]
     if names:
         lines += ["## Pass/fail matrix", ""] + pass_fail_matrix(runs) + [""]
     if verdicts:
-        from .seeds import verdict_rows
-
-        lines += ["## Verdicts over seeds", "", "Each combination's checks over its seeds, by their acceptance "
-                  "rules (see `hil run --seeds`).", ""]
-        header, rows = verdict_rows([(combo, v) for combo, vs in verdicts.items() for v in vs])
-        lines += _table(header, rows) + [""]
-        params = {point_name(r.params, None): r.params for r in runs}
-        for combo, vs in verdicts.items():
-            for v in vs:
-                alone = f", alone: `{command(params[combo], v.worst_seed)}`" if command else ""
-                lines.append(f"- {combo} `{v.name}` **{v.verdict}** — {v.rule}: {v.statistic}; worst seed "
-                             f"{v.worst_seed}{alone}")
-        lines += [""]
+        lines += _verdicts_section(runs, verdicts, command)
     if metric and names:
         lines += [f"## {metric}", ""]
         for p in names:
             png = plot_metric(runs, metric, p, out / "plots" / file_name(f"{metric}-{p}"))
             if png is not None:
                 lines += [f"![{metric} vs {p}](plots/{png.name})", ""]
-    lines += ["## Every point", ""]
-    rows = []
-    for i, r in enumerate(runs):
-        verdicts = {c.name: ("✅ " if c.passed else "❌ ") + fmt_value(c.value, c.unit) for c in r.results}
-        rows.append([str(i), *(str(r.params.get(n, "")) for n in names), str(r.seed),
-                     EXIT_STATUS.get(r.exit_code, f"exit {r.exit_code}"), *(verdicts.get(c, "") for c in checks),
-                     r.run_dir or ""])
-    lines += _table(["#", *names, "seed", "status", *checks, "run folder"], rows) + [""]
+    lines += ["## Every point", ""] + _points_table(runs, names) + [""]
     faults = [(i, r) for i, r in enumerate(runs) if r.error]
     if faults:
         lines += ["## Faults", ""] + [f"- point {i} ({point_name(r.params, r.replicate)}): {r.error}" for i, r in faults]

@@ -311,10 +311,40 @@ def node_main(args) -> int:
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminate)
     plan, _ = load_plan(args.plan)
+    names = list(args.name)
+    label = f"hil node {' '.join(names)}"
+    joined = _join(args, plan, label)
+    if isinstance(joined, int):
+        return joined
+    session, signer = joined
+    with session:  # closed in every ending: a callback subscriber keeps the process alive otherwise
+        transport = ZenohFollower(plan.system, session, names, signer=signer)
+        try:
+            hosts = _build_hosts(plan.system, names)
+            transport.wire(hosts)
+        except NodeError as exc:  # the runner sees this process exit and shows the log's tail
+            print(f"{label}: {exc}", file=sys.stderr)
+            return 3
+        except KeyboardInterrupt:
+            return 130
+        # Declared last: once the runner sees this token, every subscription above is known to the router.
+        group = plan.system.member(names[0]).process
+        token = session.liveliness().declare_token(keys.control_key(plan.run_id, "alive", group))
+        try:
+            return _follow(plan, hosts, transport, label, group)
+        except KeyboardInterrupt:
+            return 130
+        finally:
+            if transport.dropped:  # into this process's log; the runner reports the run's total
+                print(f"{label}: dropped frames from the bus: {dict(transport.dropped)}", file=sys.stderr)
+            token.undeclare()
+            transport.close()
+
+
+def _join(args, plan: Plan, label: str) -> tuple[zenoh.Session, Any] | int:
+    """This process's Zenoh session in the run and the run's frame signer, or the exit code why not."""
     with open(args.plan) as f:
         runner_endpoint = json.load(f).get("endpoint")
-    system = plan.system
-    names = list(args.name)
     secret_file = args.secret or os.path.join(os.path.dirname(os.path.abspath(args.plan)), SECRET_FILE)
     try:
         secret = RunSecret.read(secret_file)
@@ -328,62 +358,51 @@ def node_main(args) -> int:
     try:
         session = zenoh.open(make_config(bus))
     except zenoh.ZError as exc:  # refused (credentials, certificates, access control) or unreachable
-        print(f"hil node {' '.join(names)}: cannot join the run at {', '.join(args.connect)}: {exc}", file=sys.stderr)
+        print(f"{label}: cannot join the run at {', '.join(args.connect)}: {exc}", file=sys.stderr)
         return 3
-    label = f"hil node {' '.join(names)}"
-    with session:  # closed in every ending: a callback subscriber keeps the process alive otherwise
-        transport = ZenohFollower(system, session, names, signer=secret.signer())
-        hosts: list[NodeHost] = []
-        try:
-            with Watchdog(system.stall_timeout_s) as dog:  # a node may hang in its constructor or setup too
-                for name in names:
-                    member = system.member(name)
-                    host = dog.call(f"node {name!r} in setup", lambda m=member: NodeHost(m, system.stall_timeout_s))
-                    dog.call(f"node {name!r} in setup", host.setup)
-                    hosts.append(host)
-            transport.wire(hosts)
-        except NodeError as exc:  # the runner sees this process exit and shows the log's tail
-            print(f"{label}: {exc}", file=sys.stderr)
-            return 3
-        except KeyboardInterrupt:
-            return 130
-        # Declared last: once the runner sees this token, every subscription above is known to the router.
-        group = system.member(names[0]).process
-        token = session.liveliness().declare_token(keys.control_key(plan.run_id, "alive", group))
-        try:
-            try:
-                go = transport.wait_control("go")
-            except RunLost as exc:
-                print(f"hil node {' '.join(names)}: {exc}", file=sys.stderr)
-                return 3
-            if go is None or go.op != "go":
-                return 0
-            engine = Engine(system, hosts, clock=_clock(plan, hosts, epoch_to_monotonic(go.t0_wall)), transport=transport)
-            try:
-                if os.environ.get("HIL_PROFILE"):  # developer aid: profile this node process
-                    import cProfile
+    return session, secret.signer()
 
-                    cProfile.runctx("engine.run()", globals(), locals(), f"{os.environ['HIL_PROFILE']}.{group}.prof")
-                else:
-                    engine.run()
-            except RunAborted:
-                return 0
-            except RunLost as exc:  # nobody left to tell
-                print(f"hil node {' '.join(names)}: {exc}", file=sys.stderr)
-                return 3
-            except (NodeError, StallError) as exc:
-                print(f"{label}: {exc}", file=sys.stderr)
-                transport.failed(str(exc), isinstance(exc, StallError))
-                try:
-                    transport.wait_control("stop", timeout_s=10.0)
-                except (StallError, RunLost):
-                    pass
-                return 3
-            return 0
-        except KeyboardInterrupt:
-            return 130
-        finally:
-            if transport.dropped:  # into this process's log; the runner reports the run's total
-                print(f"hil node {' '.join(names)}: dropped frames from the bus: {dict(transport.dropped)}", file=sys.stderr)
-            token.undeclare()
-            transport.close()
+
+def _build_hosts(system, names: list[str]) -> list[NodeHost]:
+    """This process's nodes, built and declared (a node may hang in its constructor or setup too)."""
+    hosts: list[NodeHost] = []
+    with Watchdog(system.stall_timeout_s) as dog:
+        for name in names:
+            member = system.member(name)
+            host = dog.call(f"node {name!r} in setup", lambda m=member: NodeHost(m, system.stall_timeout_s))
+            dog.call(f"node {name!r} in setup", host.setup)
+            hosts.append(host)
+    return hosts
+
+
+def _follow(plan: Plan, hosts: list[NodeHost], transport: ZenohFollower, label: str, group: str) -> int:
+    """Wait for the runner's go, run the engine over this process's nodes; the exit code."""
+    try:
+        go = transport.wait_control("go")
+    except RunLost as exc:
+        print(f"{label}: {exc}", file=sys.stderr)
+        return 3
+    if go is None or go.op != "go":
+        return 0
+    engine = Engine(plan.system, hosts, clock=_clock(plan, hosts, epoch_to_monotonic(go.t0_wall)), transport=transport)
+    try:
+        if os.environ.get("HIL_PROFILE"):  # developer aid: profile this node process
+            import cProfile
+
+            cProfile.runctx("engine.run()", globals(), locals(), f"{os.environ['HIL_PROFILE']}.{group}.prof")
+        else:
+            engine.run()
+    except RunAborted:
+        return 0
+    except RunLost as exc:  # nobody left to tell
+        print(f"{label}: {exc}", file=sys.stderr)
+        return 3
+    except (NodeError, StallError) as exc:
+        print(f"{label}: {exc}", file=sys.stderr)
+        transport.failed(str(exc), isinstance(exc, StallError))
+        try:
+            transport.wait_control("stop", timeout_s=10.0)
+        except (StallError, RunLost):
+            pass
+        return 3
+    return 0

@@ -192,25 +192,42 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
         if lock is not None:
             lock.release()
         return result
-    bar = None
-    wall0 = time.perf_counter()
-    executor = None
-    ending = _Ending(plan, result, recorder, store, reports, wall0)
+    ending = _Ending(plan, result, recorder, store, reports, time.perf_counter())
     LAST_WORDS.append(ending.last_words)
     try:
-        if plan.layout == "procs":  # the procs executor opens its own session, a router
-            stack = contextlib.nullcontext()
-        else:
-            bus = plan.scenario.bus
-            if bus.listen == ["tcp/127.0.0.1:0"]:  # a known port, so that `hil bus echo --connect` finds the run
-                bus = msgspec.structs.replace(bus, listen=[free_tcp_endpoint()])
-            stack = open_session(bus)
-            result.endpoint = bus.listen[0] if bus.listen else None
-        with stack as session:
+        _execute(plan, recorder, ending, console, progress=progress, live=live)
+    except (Exception, KeyboardInterrupt) as exc:
+        _judge(exc, result, ending)
+    finally:
+        ending.close_executor()
+        LAST_WORDS.remove(ending.last_words)
+    ending.write()
+    if lock is not None:
+        lock.release()
+    return result
+
+
+def _session(plan: Plan, result: RunResult):
+    """This process's Zenoh session for the run (the procs executor opens its own, a router: none here)."""
+    if plan.layout == "procs":
+        return contextlib.nullcontext()
+    bus = plan.scenario.bus
+    if bus.listen == ["tcp/127.0.0.1:0"]:  # a known port, so that `hil bus echo --connect` finds the run
+        bus = msgspec.structs.replace(bus, listen=[free_tcp_endpoint()])
+    result.endpoint = bus.listen[0] if bus.listen else None
+    return open_session(bus)
+
+
+def _execute(plan: Plan, recorder: Recorder | None, ending: "_Ending", console: Console, *, progress: bool,
+             live: str | None) -> None:
+    """Build the layout's executor, start the live view, tell where to watch, run (with a progress bar)."""
+    result, bar = ending.result, None
+    try:
+        with _session(plan, result) as session:
             if plan.layout == "procs":
                 from hil.runner.procs import ProcsExecutor
 
-                executor = ProcsExecutor(plan, recorder, out_dir)
+                executor = ProcsExecutor(plan, recorder, result.out_dir)
                 result.endpoint = executor.endpoint
             else:
                 executor = InprocExecutor(plan, recorder, session)
@@ -221,46 +238,50 @@ def run(loaded: Loaded, *, clock: str | None = None, layout: str | None = None, 
                 ending.wall0 += ending.live.waited_s  # waiting for a client is not the run's time
             result.joins = {name: j for name, d in plan.devices.items() if d.emulated and (j := d.plugin.joins(d))}
             if progress:
-                secret = f" --secret {executor.secret_file}" if plan.layout == "procs" else ""
-                console.print(f"[dim]run {run_id}; watch it live: hil bus echo 'hil/{run_id}/**' --connect "
-                              f"{result.endpoint}{secret}[/]")
-                for name, where in result.joins.items():
-                    console.print(f"{name}: outside processes join at {where}", markup=False, style="dim")
+                _announce(console, plan, result, executor)
             if progress and console.is_terminal:
                 bar, executor.progress = _progress_bar(console, plan)
                 if executor.engine is not None:
                     executor.engine.progress = executor.progress
                 bar.start()
             executor.run()
-    except ScenarioError as exc:
-        result.exit_code, result.error = INVALID, str(exc)
-    except RealTimeLost as exc:  # a step past its real-time budget: the run ends naming the node
-        result.exit_code, result.error = REALTIME_LOST, str(exc)
-    except (NodeError, StallError) as exc:
-        result.exit_code, result.error = FAULT, str(exc)
-        ending.exc = exc
-    except LiveError as exc:  # the live view's address: malformed, taken or not this host's
-        result.exit_code, result.error = INVALID, str(exc)
-    except OSError as exc:  # the disk filled up, the folder went away
-        result.exit_code, result.error = FAULT, _os_error(exc, out_dir)
-        ending.exc = exc
-    except zenoh.ZError as exc:  # the bus: a fixed port already taken, an endpoint that cannot be opened
-        result.exit_code, result.error = FAULT, f"the bus could not be opened: {_zenoh_error(exc)}"
-        ending.exc = exc
-    except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (hil run turns it into one)
-        result.exit_code = INTERRUPTED
-    except Exception as exc:  # a defect of hil itself: still a fault with outputs, the traceback in error.log
-        result.exit_code, result.error = FAULT, f"internal error: {type(exc).__name__}: {exc} (traceback in error.log)"
-        ending.exc = exc
     finally:
         if bar is not None:
             bar.stop()
-        ending.close_executor()
-        LAST_WORDS.remove(ending.last_words)
-    ending.write()
-    if lock is not None:
-        lock.release()
-    return result
+
+
+def _announce(console: Console, plan: Plan, result: RunResult, executor: Any) -> None:
+    """Where to watch the run live, and where outside processes join its emulated devices."""
+    secret = f" --secret {executor.secret_file}" if plan.layout == "procs" else ""
+    console.print(f"[dim]run {plan.run_id}; watch it live: hil bus echo 'hil/{plan.run_id}/**' --connect "
+                  f"{result.endpoint}{secret}[/]")
+    for name, where in result.joins.items():
+        console.print(f"{name}: outside processes join at {where}", markup=False, style="dim")
+
+
+def _judge(exc: BaseException, result: RunResult, ending: "_Ending") -> None:
+    """How the run ended when ``exc`` ended it: its exit code and error (``ending.exc``: the ones whose
+    traceback goes to error.log)."""
+    if isinstance(exc, ScenarioError):
+        result.exit_code, result.error = INVALID, str(exc)
+    elif isinstance(exc, RealTimeLost):  # a step past its real-time budget: the run ends naming the node
+        result.exit_code, result.error = REALTIME_LOST, str(exc)
+    elif isinstance(exc, (NodeError, StallError)):
+        result.exit_code, result.error = FAULT, str(exc)
+        ending.exc = exc
+    elif isinstance(exc, LiveError):  # the live view's address: malformed, taken or not this host's
+        result.exit_code, result.error = INVALID, str(exc)
+    elif isinstance(exc, OSError):  # the disk filled up, the folder went away
+        result.exit_code, result.error = FAULT, _os_error(exc, result.out_dir)
+        ending.exc = exc
+    elif isinstance(exc, zenoh.ZError):  # the bus: a fixed port already taken, an endpoint that cannot be opened
+        result.exit_code, result.error = FAULT, f"the bus could not be opened: {_zenoh_error(exc)}"
+        ending.exc = exc
+    elif isinstance(exc, KeyboardInterrupt):  # Ctrl-C, or SIGTERM (hil run turns it into one)
+        result.exit_code = INTERRUPTED
+    else:  # a defect of hil itself: still a fault with outputs, the traceback in error.log
+        result.exit_code, result.error = FAULT, f"internal error: {type(exc).__name__}: {exc} (traceback in error.log)"
+        ending.exc = exc
 
 
 #: Exit code of an interrupted run (Ctrl-C, SIGTERM), as a shell reports a process ended by SIGINT.

@@ -76,6 +76,23 @@ def make_plan(loaded: Loaded, *, run_id: str, seed: int | None = None, clock: st
             if spec.external:
                 raise loaded.error("an external node needs the procs layout (--layout procs)", ["rig", "nodes", i, "external"])
     devices = resolve_devices(loaded, RunInfo(run_id, layout), devices)
+    params, faults = _timeline_events(scn)
+
+    def context(name: str, period_ns: int) -> NodeContext:
+        return NodeContext(name=name, run_id=run_id, seed=seed, clock=clock, layout=layout, period_ns=period_ns,
+                           out_dir=out_dir, devices=devices, base_dir=loaded.base_dir,
+                           stall_timeout_s=scn.stall_timeout)
+
+    members = _members(loaded, context, params)
+    system = System(run_id, to_ns(scn.duration), members, _wires(loaded, {m.name for m in members}, faults, seed),
+                    _pacing(scn) if clock == "realtime" else None, scn.stall_timeout)
+    external = {spec.name for spec in loaded.active_nodes if spec.external}
+    return Plan(loaded, run_id, seed, clock, layout, system, devices, external)
+
+
+def _timeline_events(scn) -> tuple[dict[str, list[tuple[int, str, Any]]], dict[str, list[tuple[Any, int, int | None, int]]]]:
+    """The timeline's parameter changes (node -> [(t, parameter, value)], in time order) and faults (input
+    -> [(fault, on, off, event index)])."""
     params: dict[str, list[tuple[int, str, Any]]] = {}
     faults: dict[str, list[tuple[Any, int, int | None, int]]] = {}
     for i, ev in enumerate(scn.timeline):
@@ -87,12 +104,12 @@ def make_plan(loaded: Loaded, *, run_id: str, seed: int | None = None, clock: st
             params.setdefault(node, []).append((t, pname, value))
     for events in params.values():
         events.sort(key=lambda e: e[0])
+    return params, faults
 
-    def context(name: str, period_ns: int) -> NodeContext:
-        return NodeContext(name=name, run_id=run_id, seed=seed, clock=clock, layout=layout, period_ns=period_ns,
-                           out_dir=out_dir, devices=devices, base_dir=loaded.base_dir,
-                           stall_timeout_s=scn.stall_timeout)
 
+def _members(loaded: Loaded, context, params: dict[str, list[tuple[int, str, Any]]]) -> list[Member]:
+    """The running nodes, the timeline first (at the fastest node's period unless the scenario says)."""
+    scn = loaded.scenario
     members = []
     for spec in loaded.active_nodes:
         cls, p = loaded.node_classes[spec.name], loaded.node_params[spec.name]
@@ -104,7 +121,11 @@ def make_plan(loaded: Loaded, *, run_id: str, seed: int | None = None, clock: st
     timeline_period = to_ns(scn.timeline_period) if scn.timeline_period is not None else fastest
     members.insert(0, Member(TIMELINE, lambda: loaded.make_timeline(context(TIMELINE, timeline_period)),
                              timeline_period, 0, [], RUNNER, loaded.manifests[TIMELINE]))
-    active = {m.name for m in members}
+    return members
+
+
+def _wires(loaded: Loaded, active: set[str], faults: dict[str, list], seed: int) -> list[Wire]:
+    """The links between running nodes, each with its latency and the faults the timeline puts on it."""
     wires = []
     for link in loaded.links:
         src_node, _ = split_port(link.source)
@@ -113,15 +134,15 @@ def make_plan(loaded: Loaded, *, run_id: str, seed: int | None = None, clock: st
             fs = faults.get(link.to, [])
             wires.append(Wire(link.source, dst_node, dst_port, to_ns(link.latency),
                               lambda fs=fs: [FaultOp(spec, on, off, seed, i) for spec, on, off, i in fs]))
-    pacing = None
-    if clock == "realtime":
-        rt = scn.realtime
-        pacing = Pacing(rt.speed, rt.overrun, to_ns(rt.deadline) if rt.deadline is not None else None,
-                        to_ns(rt.spin) if rt.spin is not None else None, budget=_budget(rt), os=_os_settings(rt),
-                        step_budget_ns=to_ns(rt.step_budget) if rt.step_budget is not None else None)
-    system = System(run_id, to_ns(scn.duration), members, wires, pacing, scn.stall_timeout)
-    external = {spec.name for spec in loaded.active_nodes if spec.external}
-    return Plan(loaded, run_id, seed, clock, layout, system, devices, external)
+    return wires
+
+
+def _pacing(scn) -> Pacing:
+    """Real time: the scenario's pacing, budget and OS settings."""
+    rt = scn.realtime
+    return Pacing(rt.speed, rt.overrun, to_ns(rt.deadline) if rt.deadline is not None else None,
+                  to_ns(rt.spin) if rt.spin is not None else None, budget=_budget(rt), os=_os_settings(rt),
+                  step_budget_ns=to_ns(rt.step_budget) if rt.step_budget is not None else None)
 
 
 def _budget(rt) -> Budget:

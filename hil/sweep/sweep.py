@@ -95,35 +95,12 @@ def run_sweep(loaded: Loaded, out_dir: str, *, workers: int | None = None, sched
     todo = [PointTask(document=loaded.document, file=os.path.abspath(loaded.file), point=p, runs=runs)
             for p in points if p.index not in result.results]
     wall0 = time.perf_counter()
-    bar = task = None
-    failed = sum(r.exit_code != PASSED for r in result.results.values())
     with open_executor(workers, scheduler) as executor:
         result.where = executor.description
         if progress:
             console.print(f"{label} {loaded.scenario.name}: {len(points)} points ({len(todo)} to run) "
                           f"{executor.description}; outputs in {out_dir}", style="dim", markup=False, soft_wrap=True)
-            if console.is_terminal:
-                bar, task = _progress(console, len(points), result.resumed, label)
-                bar.start()
-        try:
-            for item in executor.run(todo, fp):
-                if isinstance(item, Lost):
-                    result.lost.append(item)
-                    failed += 1
-                    console.print(f"point {item.task.point.index} lost: {item.error}", style="red", markup=False,
-                                  soft_wrap=True)
-                else:
-                    manifest.append(item)
-                    result.results[item.point.index] = item
-                    failed += item.exit_code != PASSED
-                    if item.exit_code in (INVALID, FAULT) and progress:
-                        console.print(f"point {item.point.index}: {item.error}", style="red", markup=False,
-                                      soft_wrap=True)
-                if bar is not None:
-                    bar.update(task, advance=1, failed=f"[red]{failed} failed[/]" if failed else "")
-        finally:
-            if bar is not None:
-                bar.stop()
+        _collect(executor.run(todo, fp), result, manifest, console, progress, label)
     result.wall_s = time.perf_counter() - wall0
     if not own:
         return result
@@ -132,6 +109,35 @@ def run_sweep(loaded: Loaded, out_dir: str, *, workers: int | None = None, sched
     _write_report(loaded, result, metric or loaded.sweep.metric or next(
         (c.label() for c in loaded.scenario.checks), None), runs)
     return result
+
+
+def _collect(items, result: SweepResult, manifest: Manifest, console: Console, progress: bool, label: str) -> None:
+    """Each point's outcome as it comes (a result, or a point lost with its worker) into ``result`` and the
+    manifest, with a progress bar on a terminal."""
+    bar = task = None
+    failed = sum(r.exit_code != PASSED for r in result.results.values())
+    if progress and console.is_terminal:
+        bar, task = _progress(console, len(result.points), result.resumed, label)
+        bar.start()
+    try:
+        for item in items:
+            if isinstance(item, Lost):
+                result.lost.append(item)
+                failed += 1
+                console.print(f"point {item.task.point.index} lost: {item.error}", style="red", markup=False,
+                              soft_wrap=True)
+            else:
+                manifest.append(item)
+                result.results[item.point.index] = item
+                failed += item.exit_code != PASSED
+                if item.exit_code in (INVALID, FAULT) and progress:
+                    console.print(f"point {item.point.index}: {item.error}", style="red", markup=False,
+                                  soft_wrap=True)
+            if bar is not None:
+                bar.update(task, advance=1, failed=f"[red]{failed} failed[/]" if failed else "")
+    finally:
+        if bar is not None:
+            bar.stop()
 
 
 def _write_report(loaded: Loaded, result: SweepResult, metric: str | None, runs: str) -> None:
