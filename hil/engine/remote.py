@@ -457,10 +457,6 @@ class ProcessLink:
             payload = protocol.encode(protocol.Frame(acks=acks))
             self._frame_pub.put(payload, attachment=self._tag(self.own_key, payload))
 
-    @property
-    def holding(self) -> bool:
-        return bool(self._tick)
-
     def _tag(self, key: str, payload: bytes) -> bytes | None:
         return self.signer.tag(key, payload) if self.signer is not None else None
 
