@@ -136,7 +136,7 @@ class Engine:
         out = []
         for i in self._order:
             h = self.hosts[i]
-            out.append((h, h.label, h.prepare, h.node, self._others[i] if synced else None, self.transport.hooks(h)))
+            out.append((h, h.label, h.prepare, h.node, self._others[i] if synced else None, *self.transport.hooks(h)))
         return out
 
     def run_until(self, end_ns: int) -> None:
@@ -152,7 +152,7 @@ class Engine:
             late = clock.wait_until(t) if paced else 0
             counts = [ex.sent for ex in exchanges] if exchanges is not None else None  # before this tick
             for i in due:
-                host, label, prepare, node, plan, (before, elsewhere, after) = calls[i]
+                host, label, prepare, node, plan, before, elsewhere, after = calls[i]
                 if paced:
                     if not clock.admit(host.name, late):
                         continue
