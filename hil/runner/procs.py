@@ -1,5 +1,5 @@
 """The procs layout: nodes in their own processes (``hil node run``), each running the engine over its
-nodes, kept in lockstep over Zenoh by ``hil.engine.remote`` with no central round per step.
+nodes, kept in lockstep over Zenoh by ``hil.engine.leader`` and ``hil.engine.follower`` with no central round per step.
 
 The runner's session is a router on a loopback port (or the scenario's ``bus.listen``); node processes are
 its clients. The runner hosts the timeline and the recorder, spawns one process per process group (a
@@ -32,7 +32,9 @@ from hil.bus.session import ONE_THREAD, free_endpoint, make_config, process_bus,
 from hil.engine.clock import PacedClock, VirtualClock
 from hil.engine.host import NodeHost
 from hil.engine.loop import Engine
-from hil.engine.remote import RunAborted, RunLost, ZenohTransport
+from hil.engine.follower import ZenohFollower
+from hil.engine.leader import ZenohLeader
+from hil.engine.remote import RunAborted, RunLost
 from hil.engine.watchdog import Watchdog
 from hil.node import NodeError, StallError
 from hil.scenario.loader import TIMELINE, validate
@@ -67,7 +69,7 @@ class ProcsExecutor:
         self._logs: dict[str, Any] = {}
         self._plan_dir = "."
         self.engine: Engine | None = None
-        self.transport: ZenohTransport | None = None
+        self.transport: ZenohLeader | None = None
         self.alive: set[str] = set()
         self._up: set[str] = set()  # process groups that came up (lost if they leave before the end)
         bus = plan.scenario.bus
@@ -78,7 +80,7 @@ class ProcsExecutor:
         self.secret, self.secret_file = RunSecret.new(), os.path.abspath(os.path.join(self._plan_dir, SECRET_FILE))
         self.secret.write(self.secret_file)
         # The router on one Zenoh thread (when this process starts Zenoh here, as `hil run` does): the frames go
-        # to a FIFO (``ZenohTransport``) and the callbacks to Python threads, so no Python runs on it.
+        # to a FIFO (``ZenohLeader``) and the callbacks to Python threads, so no Python runs on it.
         with zenoh_runtime(ONE_THREAD):
             self.session = zenoh.open(make_config(process_bus(bus, self.secret, mode="router", listen=[self.endpoint],
                                                               connect=bus.connect, to_runner=False,
@@ -157,9 +159,8 @@ class ProcsExecutor:
         plan, system = self.plan, self.plan.system
         timeline = NodeHost(system.member(TIMELINE), system.stall_timeout_s)
         timeline.setup()
-        self.transport = ZenohTransport(system, self.session, [TIMELINE], leader=True, recorder=self.recorder,
-                                        records=plan.records, alive=self._check_alive, schemas=plan.schemas(),
-                                        signer=self.secret.signer())
+        self.transport = ZenohLeader(system, self.session, [TIMELINE], recorder=self.recorder, records=plan.records,
+                                     alive=self._check_alive, schemas=plan.schemas(), signer=self.secret.signer())
         self.transport.wire([timeline])
         self._token_sub = self.session.liveliness().declare_subscriber(
             keys.control_key(plan.run_id, "alive", "*"), self._on_alive, history=True)
@@ -193,7 +194,10 @@ class ProcsExecutor:
             json.dump({"document": plan.loaded.document, "file": plan.loaded.file, "base_dir": plan.loaded.base_dir,
                        "run_id": plan.run_id, "seed": plan.seed, "clock": plan.clock, "layout": plan.layout,
                        "out_dir": self.out_dir, "endpoint": self.endpoint,
-                       "devices": {name: d.settings for name, d in plan.devices.items()}}, f)
+                       "devices": {name: d.settings for name, d in plan.devices.items()},
+                       # every node's ports and devices as validation declared them: a node process
+                       # declares (sets up) only the nodes it hosts, once
+                       "manifests": plan.loaded.manifests}, f)
         os.replace(plan_file + ".part", plan_file)
         env = dict(os.environ)
         env[PARENT_ENV] = str(os.getpid())
@@ -264,7 +268,7 @@ class ProcsExecutor:
 def load_plan(path: str) -> tuple[Plan, str | None]:
     with open(path) as f:
         spec = json.load(f)
-    loaded = validate(spec["document"], file=spec["file"])
+    loaded = validate(spec["document"], file=spec["file"], sweep=False, manifests=spec.get("manifests"))
     loaded.base_dir = spec["base_dir"]
     plan = make_plan(loaded, run_id=spec["run_id"], seed=spec["seed"], clock=spec["clock"], layout=spec["layout"],
                      out_dir=spec.get("out_dir"), devices=spec.get("devices"))
@@ -305,10 +309,40 @@ def node_main(args) -> int:
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminate)
     plan, _ = load_plan(args.plan)
+    names = list(args.name)
+    label = f"hil node {' '.join(names)}"
+    joined = _join(args, plan, label)
+    if isinstance(joined, int):
+        return joined
+    session, signer = joined
+    with session:  # closed in every ending: a callback subscriber keeps the process alive otherwise
+        transport = ZenohFollower(plan.system, session, names, signer=signer)
+        try:
+            hosts = _build_hosts(plan.system, names)
+            transport.wire(hosts)
+        except NodeError as exc:  # the runner sees this process exit and shows the log's tail
+            print(f"{label}: {exc}", file=sys.stderr)
+            return 3
+        except KeyboardInterrupt:
+            return 130
+        # Declared last: once the runner sees this token, every subscription above is known to the router.
+        group = plan.system.member(names[0]).process
+        token = session.liveliness().declare_token(keys.control_key(plan.run_id, "alive", group))
+        try:
+            return _follow(plan, hosts, transport, label, group)
+        except KeyboardInterrupt:
+            return 130
+        finally:
+            if transport.dropped:  # into this process's log; the runner reports the run's total
+                print(f"{label}: dropped frames from the bus: {dict(transport.dropped)}", file=sys.stderr)
+            token.undeclare()
+            transport.close()
+
+
+def _join(args, plan: Plan, label: str) -> tuple[zenoh.Session, Any] | int:
+    """This process's Zenoh session in the run and the run's frame signer, or the exit code why not."""
     with open(args.plan) as f:
         runner_endpoint = json.load(f).get("endpoint")
-    system = plan.system
-    names = list(args.name)
     secret_file = args.secret or os.path.join(os.path.dirname(os.path.abspath(args.plan)), SECRET_FILE)
     try:
         secret = RunSecret.read(secret_file)
@@ -322,62 +356,51 @@ def node_main(args) -> int:
     try:
         session = zenoh.open(make_config(bus))
     except zenoh.ZError as exc:  # refused (credentials, certificates, access control) or unreachable
-        print(f"hil node {' '.join(names)}: cannot join the run at {', '.join(args.connect)}: {exc}", file=sys.stderr)
+        print(f"{label}: cannot join the run at {', '.join(args.connect)}: {exc}", file=sys.stderr)
         return 3
-    label = f"hil node {' '.join(names)}"
-    with session:  # closed in every ending: a callback subscriber keeps the process alive otherwise
-        transport = ZenohTransport(system, session, names, signer=secret.signer())
-        hosts: list[NodeHost] = []
-        try:
-            with Watchdog(system.stall_timeout_s) as dog:  # a node may hang in its constructor or setup too
-                for name in names:
-                    member = system.member(name)
-                    host = dog.call(f"node {name!r} in setup", lambda m=member: NodeHost(m, system.stall_timeout_s))
-                    dog.call(f"node {name!r} in setup", host.setup)
-                    hosts.append(host)
-            transport.wire(hosts)
-        except NodeError as exc:  # the runner sees this process exit and shows the log's tail
-            print(f"{label}: {exc}", file=sys.stderr)
-            return 3
-        except KeyboardInterrupt:
-            return 130
-        # Declared last: once the runner sees this token, every subscription above is known to the router.
-        group = system.member(names[0]).process
-        token = session.liveliness().declare_token(keys.control_key(plan.run_id, "alive", group))
-        try:
-            try:
-                go = transport.wait_control("go")
-            except RunLost as exc:
-                print(f"hil node {' '.join(names)}: {exc}", file=sys.stderr)
-                return 3
-            if go is None or go.op != "go":
-                return 0
-            engine = Engine(system, hosts, clock=_clock(plan, hosts, epoch_to_monotonic(go.t0_wall)), transport=transport)
-            try:
-                if os.environ.get("HIL_PROFILE"):  # developer aid: profile this node process
-                    import cProfile
+    return session, secret.signer()
 
-                    cProfile.runctx("engine.run()", globals(), locals(), f"{os.environ['HIL_PROFILE']}.{group}.prof")
-                else:
-                    engine.run()
-            except RunAborted:
-                return 0
-            except RunLost as exc:  # nobody left to tell
-                print(f"hil node {' '.join(names)}: {exc}", file=sys.stderr)
-                return 3
-            except (NodeError, StallError) as exc:
-                print(f"{label}: {exc}", file=sys.stderr)
-                transport.failed(str(exc), isinstance(exc, StallError))
-                try:
-                    transport.wait_control("stop", timeout_s=10.0)
-                except (StallError, RunLost):
-                    pass
-                return 3
-            return 0
-        except KeyboardInterrupt:
-            return 130
-        finally:
-            if transport.dropped:  # into this process's log; the runner reports the run's total
-                print(f"hil node {' '.join(names)}: dropped frames from the bus: {dict(transport.dropped)}", file=sys.stderr)
-            token.undeclare()
-            transport.close()
+
+def _build_hosts(system, names: list[str]) -> list[NodeHost]:
+    """This process's nodes, built and declared (a node may hang in its constructor or setup too)."""
+    hosts: list[NodeHost] = []
+    with Watchdog(system.stall_timeout_s) as dog:
+        for name in names:
+            member = system.member(name)
+            host = dog.call(f"node {name!r} in setup", lambda m=member: NodeHost(m, system.stall_timeout_s))
+            dog.call(f"node {name!r} in setup", host.setup)
+            hosts.append(host)
+    return hosts
+
+
+def _follow(plan: Plan, hosts: list[NodeHost], transport: ZenohFollower, label: str, group: str) -> int:
+    """Wait for the runner's go, run the engine over this process's nodes; the exit code."""
+    try:
+        go = transport.wait_control("go")
+    except RunLost as exc:
+        print(f"{label}: {exc}", file=sys.stderr)
+        return 3
+    if go is None or go.op != "go":
+        return 0
+    engine = Engine(plan.system, hosts, clock=_clock(plan, hosts, epoch_to_monotonic(go.t0_wall)), transport=transport)
+    try:
+        if os.environ.get("HIL_PROFILE"):  # developer aid: profile this node process
+            import cProfile
+
+            cProfile.runctx("engine.run()", globals(), locals(), f"{os.environ['HIL_PROFILE']}.{group}.prof")
+        else:
+            engine.run()
+    except RunAborted:
+        return 0
+    except RunLost as exc:  # nobody left to tell
+        print(f"{label}: {exc}", file=sys.stderr)
+        return 3
+    except (NodeError, StallError) as exc:
+        print(f"{label}: {exc}", file=sys.stderr)
+        transport.failed(str(exc), isinstance(exc, StallError))
+        try:
+            transport.wait_control("stop", timeout_s=10.0)
+        except (StallError, RunLost):
+            pass
+        return 3
+    return 0
