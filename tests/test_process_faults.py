@@ -434,15 +434,19 @@ def test_a_second_run_into_the_same_folder_is_refused(tmp_path):
     """Two runs with one --out used to both exit 0 and leave a recording no reader opens: the second is refused
     (exit 2) naming the first, which runs on; the folder is free again once the first has ended."""
     out = tmp_path / "o"
-    path = _scenario(tmp_path, phase="none", clock="realtime", duration="3s")
+    # (Long, and interrupted once the second is refused: on a loaded machine the first chunk of a 3 s run
+    # came out so late that the first run ended, and freed the folder, before the second began.)
+    path = _scenario(tmp_path, phase="none", clock="realtime", duration="600s")
     first = _start(path, out)
-    second = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(path), "--out", str(out), "-q"], cwd=ROOT,
-                            capture_output=True, text=True, timeout=120)
+    second = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(path), "--out", str(out), "-q",
+                             "--set", "duration=0.2s"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert first.poll() is None, "the first run ended before the second was tried"
     assert second.returncode == INVALID, second.stderr
     assert f"output folder {out} is in use by run " in second.stderr and "own --out" in second.stderr
     assert "Traceback" not in second.stderr
+    first.send_signal(signal.SIGINT)
     stdout, stderr = first.communicate(timeout=60)
-    assert first.returncode == 0, stderr
+    assert first.returncode == INTERRUPTED, stderr
     assert _strictly_readable(out / "recording.mcap") > 0
     third = subprocess.run([sys.executable, "-m", "hil.cli", "run", str(path), "--out", str(out), "-q",
                             "--set", "duration=0.2s"], cwd=ROOT, capture_output=True, text=True, timeout=120)
