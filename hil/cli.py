@@ -531,13 +531,18 @@ def cmd_report(args) -> int:
             if loaded.sweep.params or loaded.sweep.seeds > 1:  # as hil run does: a sweep runs its points
                 from hil.sweep import run_sweep
 
-                res = run_sweep(loaded, out_dir, workers=args.workers or 1, console=console, progress=not args.quiet)
-                if res.exit_code not in (PASSED, FAILED):
-                    print_error("error", f"{path}: exit code {res.exit_code}")
-                    return res.exit_code
-                console.print(f"{path}: {'passed' if res.exit_code == PASSED else 'checks failed'} -> {out_dir}",
-                              markup=False)
-                run_dirs.append(out_dir)
+                # a sweep that is one replicate of the paper's experiment runs once a seed (scenario seed K)
+                over = getattr(paper_module(args.paper), "SWEEP_OVER_SEEDS", False)
+                for k in range(1, args.seeds + 1) if over else [None]:
+                    where = out_dir if k is None else os.path.join(out_dir, f"seed-{k}")
+                    res = run_sweep(loaded if k is None else load(str(path), overrides=[f"seed={k}"]), where,
+                                    workers=args.workers or 1, console=console, progress=not args.quiet)
+                    if res.exit_code not in (PASSED, FAILED):
+                        print_error("error", f"{path}: exit code {res.exit_code}")
+                        return res.exit_code
+                    console.print(f"{path}: {'passed' if res.exit_code == PASSED else 'checks failed'} -> {where}",
+                                  markup=False)
+                    run_dirs.append(where)
                 continue
             # a single run: on seeds 1..N (and the paper's parameter values for it), in parallel
             results = run_seed_grid(path, range(1, args.seeds + 1), out_dir, params=vary.get(path.stem, ({},)),
@@ -756,8 +761,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("runs", nargs="*", help="run folders (default: run every scenario of --scenarios first)")
     rep.add_argument("--scenarios", help="folder of the scenarios to run (default: the paper's own)")
     rep.add_argument("--out", help="output folder (default: runs/<the scenario folder's name>)")
-    rep.add_argument("--seeds", type=int, default=10, help="run each single-run scenario on seeds 1..N (default 10): "
-                                                         "ours is the mean, its 95 %% interval and the range")
+    rep.add_argument("--seeds", type=int, default=10, help="run each single-run scenario on seeds 1..N (default 10), and a "
+                                                         "sweep that is one replicate of the experiment (omni's flower) "
+                                                         "once a seed: ours is the mean, its 95 %% interval and the range")
     rep.add_argument("--workers", type=int, help="processes running the seeds (default: one per core; 1: in this process); a sweep runs in this "
                                                "process unless given")
     rep.add_argument("-q", "--quiet", action="store_true")

@@ -157,8 +157,16 @@ def test_hil_report_omni_runs_the_folders_sweep(tmp_path):
     with open(tmp_path / "scenarios" / "flower.yaml", "w") as f:
         yaml.dump(doc, f)
     out = tmp_path / "report"
-    assert main(["report", "omni", "--scenarios", str(tmp_path / "scenarios"), "--out", str(out), "-q"]) == 0
-    assert len(list((out / "flower" / "points").iterdir())) == 2
-    table = json.loads((out / "flower" / "calibration.json").read_text())
-    assert table["n_validation"] == 1 and "STB-DE1" in {r["label"] for r in table["rows"]}
-    assert (out / "paper_report.md").exists()
+    assert main(["report", "omni", "--scenarios", str(tmp_path / "scenarios"), "--out", str(out), "--seeds", "2",
+                 "-q"]) == 0
+    # the sweep is one replicate of the experiment: it runs once a seed, each calibrated on its own
+    tables = []
+    for k in (1, 2):
+        assert len(list((out / "flower" / f"seed-{k}" / "points").iterdir())) == 2
+        tables.append(json.loads((out / "flower" / f"seed-{k}" / "calibration.json").read_text()))
+        assert tables[-1]["n_validation"] == 1 and "STB-DE1" in {r["label"] for r in tables[-1]["rows"]}
+    assert tables[0] != tables[1]  # the reference's noise differs with the seed
+    report = (out / "paper_report.md").read_text()
+    # ours over the two experiments: mean ± interval (range, seeds) and the verdict from the interval
+    t6 = [line for line in report.splitlines() if line.startswith("| RMS distance | uncalibrated |")]
+    assert t6 and "(range " in t6[0] and "2 seeds)" in t6[0] and any(v in t6[0] for v in ("within", "above", "below"))

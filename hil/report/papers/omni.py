@@ -19,7 +19,7 @@ import numpy as np
 from hil.estimation import calibration as cal
 from hil.estimation.omni import FLOWER, PARAM_NAMES, integrate, inverse
 from hil.report import calibration as calrep
-from hil.report.paper import Row, comparison_table, paper_data, write_markdown
+from hil.report.paper import Row, comparison_table, merge_rows, paper_data, write_markdown
 
 #: The folder ``hil report omni`` runs (its sweep) when it is given no run folder.
 SCENARIOS = "scenarios/omni_calibration"
@@ -103,53 +103,40 @@ def _flower_plot(runs: list[cal.Run], table: dict, path: Path) -> Path:
     return save_figure(fig, ax, path)
 
 
-def write_report(run_dirs: list[str | Path], out_dir: str | Path) -> Path:
-    """``out_dir/paper_report.md``: Table B-6 (before and after), Table B-4 (each strategy and method),
-    the subsets' ranking, the recovered parameters against the planted ones, the paper's inconsistencies,
-    and the flower plot. ``run_dirs``: one flower sweep folder."""
-    if len(run_dirs) != 1:
-        raise ValueError(f"hil report omni takes one flower sweep folder, got {len(run_dirs)}")
-    folder = Path(run_dirs[0])
-    paper = paper_tables()
-    table, runs = ours(folder)
-    rows = {r["label"]: r for r in table["rows"]}
-    out = Path(out_dir)
-    lines = ["# Omni base calibration: the paper beside our runs", "", f"Paper: {paper['source']}", "",
-             f"Ours: {folder} — {table['n_validation']} validation runs, training on the first "
-             f"{table['train_reps']} repetitions; DE (differential evolution) for the paper's GA, LS (bounded "
-             "least squares) for its Fmin. The emulated base's true kinematics are planted (the paper's Table 5 "
-             "values); the reference's noise is read from the calibrated row of Table 6. The paper's numbers are "
-             "targets, not results.", ""]
+#: ``hil report omni --seeds N`` runs the flower sweep (one replicate of the paper's experiment: 36
+#: trajectories x 10 repetitions) once a seed, its scenario seed K, into ``seed-K``: ours is then each
+#: quantity over N independent experiments (the reference's noise differs), as the other papers' rows are.
+SWEEP_OVER_SEEDS = True
 
-    # Table B-6: before and after, with the best curved calibration (the paper's STE-GA5)
-    b6 = paper["table_b6"]
+
+def _after(table: dict) -> dict | None:
+    """The row put beside the paper's calibrated one: our STE-DE with the most repetitions (its STE-GA5)."""
+    rows = {r["label"]: r for r in table["rows"]}
     fitted = [r for r in table["rows"] if r["fit"] is not None]
-    after = rows.get(f"STE-DE{max((r['reps'] for r in fitted if r['strategy'] == 'STE'), default=1)}") or (
+    return rows.get(f"STE-DE{max((r['reps'] for r in fitted if r['strategy'] == 'STE'), default=1)}") or (
         min(fitted, key=lambda r: r["validation"]["cf"]) if fitted else None)
-    lines += ["## Table 6: validation metrics before and after calibration", ""]
+
+
+def _table6_rows(table: dict, b6: dict) -> list[Row]:
+    """Table B-6 before and after calibration, with the best curved calibration, for one experiment."""
+    before, after = next(r for r in table["rows"] if r["label"] == "None"), _after(table)
     t6 = []
     for i, key in enumerate(b6["metrics"]):
         name, unit = METRIC_NAMES[key]
-        before_ours = rows["None"]["validation"][key]
-        t6.append(Row((name, "uncalibrated"), b6["uncalibrated"][i], before_ours, unit, digits=".4g"))
+        t6.append(Row((name, "uncalibrated"), b6["uncalibrated"][i], before["validation"][key], unit, digits=".4g"))
         if after is not None:
             ours_after = after["validation"][key]
             t6.append(Row((name, f"calibrated (paper STE-GA5, ours {after['label']})"), b6["calibrated"][i],
                           ours_after, unit, FROM_INPUT, digits=".4g"))
-            t6.append(Row((name, "improvement"), b6["improvement_pct"][i], 100 * (before_ours - ours_after) / before_ours,
+            t6.append(Row((name, "improvement"), b6["improvement_pct"][i],
+                          100 * (before["validation"][key] - ours_after) / before["validation"][key],
                           "%", diff="points", digits=".1f"))
-    lines += comparison_table(t6, ("Metric", "")) + [""]
-    if after is not None:
-        lines += ["How much of the paper's own systematic error its calibrated parameters explain (our uncalibrated "
-                  "error is that of the planted robot, its Table 5): with the reference's noise floor (the "
-                  "calibrated row) removed from both, √(uncal² − cal²) ours / paper's = " + ", ".join(
-                      f"{METRIC_NAMES[k][0]} {_explained(rows['None']['validation'][k], after['validation'][k], b6, k):.0%}"
-                      for k in ("rms_dist", "rms_angle_deg")) + ". The paper's reductions need errors its own "
-                  "calibration does not account for; we plant none to meet them.", ""]
+    return t6
 
-    # Table B-4: every strategy and method
-    lines += ["## Table 4: strategies and methods", ""]
-    pb4 = {r["label"]: r for r in paper["table_b4"]["rows"]}
+
+def _table4_rows(table: dict, b4: dict) -> list[Row]:
+    """Table B-4: every fitted strategy and method beside the paper's counterpart, for one experiment."""
+    pb4 = {r["label"]: r for r in b4["rows"]}
     t4 = []
     for r in table["rows"]:
         if r["fit"] is None:
@@ -160,37 +147,93 @@ def write_report(run_dirs: list[str | Path], out_dir: str | Path) -> Path:
         t4.append(Row(lab + ("CF_VAL",), p.get("cf_val"), r["validation"]["cf"], digits=".4f"))
         t4.append(Row(lab + ("improvement",), p.get("improvement_pct"), 100 * r["improvement_cf"], "%",
                       diff="points", digits=".1f"))
-    lines += comparison_table(t4, ("Ours", "Paper's", "Quantity")) + [""]
+    return t4
 
-    # the ranking of the training subsets, by each one's best validation CF
+
+def _over_seeds(per_seed: list[list[Row]]) -> list[Row]:
+    return per_seed[0] if len(per_seed) == 1 else merge_rows(per_seed)
+
+
+def _ranking(paper: dict, tables: list[dict]) -> list[str]:
+    """The training subsets by each one's best validation CF (ours: the mean over the experiments)."""
     pbest = _best(paper["table_b4"]["rows"], "cf_val", lambda r: r["cf_val"])
-    obest = _best(table["rows"], "cf", lambda r: r["validation"]["cf"])
+    each = [_best(t["rows"], "cf", lambda r: r["validation"]["cf"]) for t in tables]
+    obest = {k: float(np.mean([b[k] for b in each])) for k in each[0]}
     order = lambda d: " < ".join(sorted(d, key=d.get))  # noqa: E731
     curved, straight = ("STB", "STD", "STE"), ("STA", "STC")
     holds = lambda d: all(d[c] < d[s] for c in curved for s in straight if c in d and s in d)  # noqa: E731
-    lines += ["## The training subsets' ranking (best validation CF of each)", "",
-              f"- paper: {order(pbest)}", f"- ours: {order(obest)}",
-              f"- curved subsets (STB, STD, STE) better than every straight one (STA, STC): paper "
-              f"{'yes' if holds(pbest) else 'no'}, ours {'yes' if holds(obest) else 'no'}. Within the curved group "
-              "and within the straight one the paper's order is not self-consistent (GA and Fmin swap, Z = 1 "
-              "beats Z = 5), so only the two groups are compared.", ""]
+    ours = f"ours{f' (means over {len(tables)} experiments; in {sum(map(holds, each))} of them)' if len(tables) > 1 else ''}"
+    return ["## The training subsets' ranking (best validation CF of each)", "",
+            f"- paper: {order(pbest)}", f"- ours: {order(obest)}",
+            f"- curved subsets (STB, STD, STE) better than every straight one (STA, STC): paper "
+            f"{'yes' if holds(pbest) else 'no'}, {ours} {'yes' if holds(obest) else 'no'}. Within the curved group "
+            "and within the straight one the paper's order is not self-consistent (GA and Fmin swap, Z = 1 "
+            "beats Z = 5), so only the two groups are compared.", ""]
 
-    # parameters: the paper's calibration (Table 5, Eq. 17) beside the planted and recovered ones
+
+def _parameters(paper: dict, table: dict, after: dict, first: str) -> list[str]:
+    """The paper's calibration (Table 5, Eq. 17) beside the planted and the recovered parameters."""
+    b5 = paper["table_b5"]
+    lines = [f"## Parameters: the paper's calibrated robot (Table 5) is our planted one{first}", "",
+             "| | " + " | ".join(PARAM_NAMES) + " |", "|---" * 10 + "|",
+             "| paper, Table 5 (= planted) | " + " | ".join(f"{v:g}" for v in b5["calibrated"]) + " |",
+             f"| ours, {after['label']} | " + " | ".join(f"{after['fit']['params'][k]:.6g}" for k in PARAM_NAMES) + " |",
+             "| ours − planted | " + " | ".join(
+                 f"{after['fit']['params'][k] - table['planted'][k]:+.2g}" for k in PARAM_NAMES) + " |", ""]
+    eq17 = np.asarray(paper["eq17"]["Minv"])
+    return lines + [f"Eq. 17 (the paper's M⁻¹ of STE-GA5) differs from the M⁻¹ of its own Table 5 by up to "
+                    f"{np.abs(eq17 - inverse([*b5['calibrated']])).max():.4f}; ours differs from the planted M⁻¹ by "
+                    f"{np.abs(np.asarray(after['fit']['Minv']) - inverse(list(table['planted'].values()))).max():.1e}.", ""]
+
+
+def write_report(run_dirs: list[str | Path], out_dir: str | Path) -> Path:
+    """``out_dir/paper_report.md``: Table B-6 (before and after), Table B-4 (each strategy and method),
+    the subsets' ranking, the recovered parameters against the planted ones, the paper's inconsistencies,
+    and the flower plot. ``run_dirs``: flower sweep folders, one an experiment (``hil report omni --seeds
+    N``: one a seed); over several, each row is ours' mean ± 95 % over them, the parameters and the plot
+    the first one's."""
+    if not run_dirs:
+        raise ValueError("hil report omni takes flower sweep folders (one an experiment), got none")
+    folders = [Path(d) for d in run_dirs]
+    paper = paper_tables()
+    done = [ours(f) for f in folders]
+    tables = [t for t, _ in done]
+    table, runs = done[0]
+    out = Path(out_dir)
+    many = len(folders) > 1
+    where = (f"{len(folders)} flower sweeps (one an experiment, seeds differ: {folders[0].parent})" if many
+             else str(folders[0]))
+    lines = ["# Omni base calibration: the paper beside our runs", "", f"Paper: {paper['source']}", "",
+             f"Ours: {where} — {table['n_validation']} validation runs each, training on the first "
+             f"{table['train_reps']} repetitions; DE (differential evolution) for the paper's GA, LS (bounded "
+             "least squares) for its Fmin. The emulated base's true kinematics are planted (the paper's Table 5 "
+             "values); the reference's noise is read from the calibrated row of Table 6. The paper's numbers are "
+             "targets, not results." + (" Over several experiments ours is the mean ± its 95 % interval (and "
+                                        "the range), and the verdict comes from the interval." if many else ""), ""]
+    b6 = paper["table_b6"]
+    lines += ["## Table 6: validation metrics before and after calibration", ""]
+    lines += comparison_table(_over_seeds([_table6_rows(t, b6) for t in tables]), ("Metric", "")) + [""]
+    after = _after(table)
+    if after is not None:
+        lines += ["How much of the paper's own systematic error its calibrated parameters explain (our uncalibrated "
+                  "error is that of the planted robot, its Table 5): with the reference's noise floor (the "
+                  "calibrated row) removed from both, √(uncal² − cal²) ours / paper's = " + ", ".join(
+                      f"{METRIC_NAMES[k][0]} {np.mean([_explained(_row(t, 'None')['validation'][k], _after(t)['validation'][k], b6, k) for t in tables]):.0%}"
+                      for k in ("rms_dist", "rms_angle_deg")) + ". The paper's reductions need errors its own "
+                  "calibration does not account for; we plant none to meet them.", ""]
+    lines += ["## Table 4: strategies and methods", ""]
+    lines += comparison_table(_over_seeds([_table4_rows(t, paper["table_b4"]) for t in tables]),
+                              ("Ours", "Paper's", "Quantity")) + [""]
+    lines += _ranking(paper, tables)
     if after is not None and table.get("planted"):
-        b5 = paper["table_b5"]
-        lines += ["## Parameters: the paper's calibrated robot (Table 5) is our planted one", "",
-                  "| | " + " | ".join(PARAM_NAMES) + " |", "|---" * 10 + "|",
-                  "| paper, Table 5 (= planted) | " + " | ".join(f"{v:g}" for v in b5["calibrated"]) + " |",
-                  f"| ours, {after['label']} | " + " | ".join(f"{after['fit']['params'][k]:.6g}" for k in PARAM_NAMES) + " |",
-                  f"| ours − planted | " + " | ".join(
-                      f"{after['fit']['params'][k] - table['planted'][k]:+.2g}" for k in PARAM_NAMES) + " |", ""]
-        eq17 = np.asarray(paper["eq17"]["Minv"])
-        lines += [f"Eq. 17 (the paper's M⁻¹ of STE-GA5) differs from the M⁻¹ of its own Table 5 by up to "
-                  f"{np.abs(eq17 - inverse([*b5['calibrated']])).max():.4f}; ours differs from the planted M⁻¹ by "
-                  f"{np.abs(np.asarray(after['fit']['Minv']) - inverse(list(table['planted'].values()))).max():.1e}.", ""]
+        lines += _parameters(paper, table, after, f" (the first experiment, {folders[0].name})" if many else "")
     lines += ["## Where the paper contradicts itself", ""] + [f"- {s}" for s in paper["inconsistencies"]] + [""]
     if runs is None:
-        runs = calrep.read_runs(sweep_folder(folder))[0]
+        runs = calrep.read_runs(sweep_folder(folders[0]))[0]
     plot = _flower_plot(runs, table, out / "plots" / "omni_flower.png")
     lines += [f"![flower trajectories]({plot.relative_to(out).as_posix()})", ""]
     return write_markdown(out / "paper_report.md", lines)
+
+
+def _row(table: dict, label: str) -> dict:
+    return next(r for r in table["rows"] if r["label"] == label)
