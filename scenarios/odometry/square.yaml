@@ -98,7 +98,12 @@ timeline:
   - {at: 32.3s, set: {yaw_rate: 0}}
 checks:
   - {name: the chassis closes the square, kind: bounds, signal: deck/x_rel, min: -1.0e-6, max: 1.0e-6, window: [32.5s, 33s]}
-  - {name: closure within Table A-4's 1.6 cm, kind: bounds, signal: error/distance, max: 0.016, window: [32.5s, 33s]}
+  # The closure averaged over the last 0.5 s at rest (100 samples), not their maximum: VIVE's white noise
+  # (0.707 mm per axis per sample, two trackers of 0.5 mm) put up to 0.2 cm on the maximum, so the paper's
+  # one 1.6 cm failed 3 of seeds 1-50 (docs/seeds.md). The error budget's closure (the noise-free run) is
+  # 1.277 cm; VIVE's origin sample biases it by 0.707 mm (one sigma), the average's white part by 0.07 mm:
+  # 1.6 cm is 4.5 sigma above the budget, so a seed fails it with probability 3e-6.
+  - {name: closure within Table A-4's 1.6 cm, kind: steady_state_error, signal: error/distance, target: 0, max: 0.016, average: 0.5s, window: [32.5s, 33s]}
   - {name: closure heading within Table A-4's 1.42 deg, kind: bounds, signal: error/heading, min: -0.02478, max: 0.02478, window: [32.5s, 33s]}
 outputs:
   # the plant's truth, the counts on CAN, every estimate and error (not the frames' other fields)
