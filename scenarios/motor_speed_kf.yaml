@@ -10,9 +10,9 @@
 # steps and to the noise fed back through the filter, so q is the density at which the filter is
 # consistent over many runs (Bar-Shalom's Monte Carlo test): q = 50 gave a pooled NIS of 0.935 on seeds
 # 1-10 (the filter ~7 % over-conservative), q = 30 gives 0.998 there and 0.988 over seeds 1-50, every
-# run in 0.944-1.041 (q = 20: 1.07). The pooled chi-square interval of 50 x 2900 samples (+-0.7 %) is
-# narrower than that last 1 %, but it assumes white innovations, which a filter in its own loop does not
-# have (docs/seeds.md).
+# run in 0.944-1.041 (q = 20: 1.07). 0.988 is just below the pooled test's 99.9 % interval over seeds 1-50
+# ([0.9878, 1.0123], 145,050 terms: `hil run --seeds 50` failed it); between the two, q = 28.5 gives 0.9949,
+# inside it (docs/seeds.md).
 #
 # The NIS check of one run is a test at a stated confidence: at 95 % it rejects a consistent filter on one
 # seed in twenty by construction, and the innovations of a filter driving its own loop are correlated, so
@@ -35,7 +35,7 @@ rig:
       params:
         model: constant_velocity
         model_params: {counts_per_rev: 16384, states: [angle, speed]}
-        q: 30.0                    # white angular acceleration [rad^2/s^3]: consistent over seeds (above)
+        q: 28.5                    # white angular acceleration [rad^2/s^3]: consistent over seeds (above)
         R: {count: 9.1667}         # 3^2 + 1/12 + 1/12 counts^2 (above)
         P0: {angle: 10.0, speed: 1.0}
     - {name: speed, type: encoder.speed, period: 1ms, params: {counts_per_rev: 16384, filter_tau: 2ms}}
