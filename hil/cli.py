@@ -529,20 +529,9 @@ def cmd_report(args) -> int:
             out_dir = os.path.join(args.out, path.stem)
             loaded = load(str(path))
             if loaded.sweep.params or loaded.sweep.seeds > 1:  # as hil run does: a sweep runs its points
-                from hil.sweep import run_sweep
-
-                # a sweep that is one replicate of the paper's experiment runs once a seed (scenario seed K)
-                over = getattr(paper_module(args.paper), "SWEEP_OVER_SEEDS", False)
-                for k in range(1, args.seeds + 1) if over else [None]:
-                    where = out_dir if k is None else os.path.join(out_dir, f"seed-{k}")
-                    res = run_sweep(loaded if k is None else load(str(path), overrides=[f"seed={k}"]), where,
-                                    workers=args.workers or 1, console=console, progress=not args.quiet)
-                    if res.exit_code not in (PASSED, FAILED):
-                        print_error("error", f"{path}: exit code {res.exit_code}")
-                        return res.exit_code
-                    console.print(f"{path}: {'passed' if res.exit_code == PASSED else 'checks failed'} -> {where}",
-                                  markup=False)
-                    run_dirs.append(where)
+                code = _report_sweep(args, path, loaded, out_dir, run_dirs)
+                if code is not None:
+                    return code
                 continue
             # a single run: on seeds 1..N (and the paper's parameter values for it), in parallel
             results = run_seed_grid(path, range(1, args.seeds + 1), out_dir, params=vary.get(path.stem, ({},)),
@@ -561,6 +550,27 @@ def cmd_report(args) -> int:
         return INVALID
     out.print(f"paper report: {path}")
     return PASSED
+
+
+def _report_sweep(args, path: Path, loaded, out_dir: str, run_dirs: list) -> int | None:
+    """``hil report``'s run of a sweep scenario into ``out_dir`` (its folder appended to ``run_dirs``); a sweep
+    that is one replicate of the paper's experiment (``SWEEP_OVER_SEEDS``) once a seed, scenario seed K into
+    ``out_dir/seed-K``. The exit code when a run did not finish, else None."""
+    from hil.report.paper import paper_module
+    from hil.scenario.loader import load
+    from hil.sweep import run_sweep
+
+    over = getattr(paper_module(args.paper), "SWEEP_OVER_SEEDS", False)
+    for k in range(1, args.seeds + 1) if over else [None]:
+        where = out_dir if k is None else os.path.join(out_dir, f"seed-{k}")
+        res = run_sweep(loaded if k is None else load(str(path), overrides=[f"seed={k}"]), where,
+                        workers=args.workers or 1, console=console, progress=not args.quiet)
+        if res.exit_code not in (PASSED, FAILED):
+            print_error("error", f"{path}: exit code {res.exit_code}")
+            return res.exit_code
+        console.print(f"{path}: {'passed' if res.exit_code == PASSED else 'checks failed'} -> {where}", markup=False)
+        run_dirs.append(where)
+    return None
 
 
 def cmd_calibrate(args) -> int:
