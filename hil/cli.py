@@ -550,15 +550,7 @@ def _run_paper_scenario(args, path: Path, params) -> list[str] | int:
     out_dir = os.path.join(args.out, path.stem)
     loaded = load(str(path))
     if loaded.sweep.params or loaded.sweep.seeds > 1:
-        from hil.sweep import run_sweep
-
-        res = run_sweep(loaded, out_dir, workers=args.workers or 1, console=console, progress=not args.quiet)
-        if res.exit_code not in (PASSED, FAILED):
-            print_error("error", f"{path}: exit code {res.exit_code}")
-            return res.exit_code
-        console.print(f"{path}: {'passed' if res.exit_code == PASSED else 'checks failed'} -> {out_dir}",
-                      markup=False)
-        return [out_dir]
+        return _report_sweep(args, path, loaded, out_dir)
     results = run_seed_grid(path, range(1, args.seeds + 1), out_dir, params=params, workers=args.workers)
     broken = next((r for r in results if r.exit_code not in (PASSED, FAILED)), None)
     if broken is not None:
@@ -567,6 +559,28 @@ def _run_paper_scenario(args, path: Path, params) -> list[str] | int:
     passed = sum(r.exit_code == PASSED for r in results)
     console.print(f"{path}: {passed} of {len(results)} runs passed -> {out_dir}", markup=False)
     return [r.run_dir for r in results]
+
+
+def _report_sweep(args, path: Path, loaded, out_dir: str) -> list[str] | int:
+    """``hil report``'s run of a sweep scenario into ``out_dir``: its run folders, or the exit code of a run
+    that broke. A sweep that is one replicate of the paper's experiment (``SWEEP_OVER_SEEDS``) runs once a
+    seed, scenario seed K into ``out_dir/seed-K``."""
+    from hil.report.paper import paper_module
+    from hil.scenario.loader import load
+    from hil.sweep import run_sweep
+
+    over = getattr(paper_module(args.paper), "SWEEP_OVER_SEEDS", False)
+    folders = []
+    for k in range(1, args.seeds + 1) if over else [None]:
+        where = out_dir if k is None else os.path.join(out_dir, f"seed-{k}")
+        res = run_sweep(loaded if k is None else load(str(path), overrides=[f"seed={k}"]), where,
+                        workers=args.workers or 1, console=console, progress=not args.quiet)
+        if res.exit_code not in (PASSED, FAILED):
+            print_error("error", f"{path}: exit code {res.exit_code}")
+            return res.exit_code
+        console.print(f"{path}: {'passed' if res.exit_code == PASSED else 'checks failed'} -> {where}", markup=False)
+        folders.append(where)
+    return folders
 
 
 def cmd_recover(args) -> int:
@@ -721,8 +735,9 @@ def _add_report(sub) -> None:
     rep.add_argument("runs", nargs="*", help="run folders (default: run every scenario of --scenarios first)")
     rep.add_argument("--scenarios", help="folder of the scenarios to run (default: the paper's own)")
     rep.add_argument("--out", help="output folder (default: runs/<the scenario folder's name>)")
-    rep.add_argument("--seeds", type=int, default=10, help="run each single-run scenario on seeds 1..N (default 10): "
-                                                         "ours is the mean, its 95 %% interval and the range")
+    rep.add_argument("--seeds", type=int, default=10, help="run each single-run scenario on seeds 1..N (default 10), and a "
+                                                         "sweep that is one replicate of the experiment (omni's flower) "
+                                                         "once a seed: ours is the mean, its 95 %% interval and the range")
     rep.add_argument("--workers", type=int, help="processes running the seeds (default: one per core; 1: in this process); a sweep runs in this "
                                                "process unless given")
     rep.add_argument("-q", "--quiet", action="store_true")
