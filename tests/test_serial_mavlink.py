@@ -20,7 +20,7 @@ from pymavlink.dialects.v20 import common as M
 
 from hil.drivers.mavlink.endpoint import MavEndpoint
 from hil.drivers.mavlink.link import LinkError, SerialTransport, open_link
-from hil.record import read_samples
+from hil.record import iter_messages, read_samples
 from tests.conftest import ROOT, hil_cli, real_time_run
 from tests.ptys import PtyPair
 
@@ -155,8 +155,11 @@ def test_a_vanished_line_ends_the_run_with_a_fault_naming_the_device(tmp_path):
              "--set", f"rig.devices.x3d.mavlink=serial:{pair.b}:{BAUD}"],
             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:
-            time.sleep(3)  # flying by now
-            assert proc.poll() is None, proc.communicate()[0]
+            # Flying once the recording has its first chunk (a fixed 3 s wait was too short under load).
+            rec, deadline = tmp_path / "run" / "recording.mcap", time.monotonic() + 60
+            while not (rec.exists() and next(iter_messages(str(rec)), None)):
+                assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()[0]
+                time.sleep(0.05)
             pair.hang_up()  # the cable pulled: both ends hang up
             output = proc.communicate(timeout=30)[0]
         finally:
