@@ -37,7 +37,7 @@ def test_sync_takes_exactly_the_frames_sent_before_the_step(ports):
     b.sync(before, 1.0)
     got = b.receive()
     assert [m.data[0] for m in got] == [0, 1, 2]  # not the 2 frames of the current step
-    assert b.raw_received == 3
+    assert b.taken == 3
     b.sync(a.sent, 1.0)  # the next step
     assert [m.data[0] for m in b.receive()] == [10, 11]
 
@@ -64,7 +64,7 @@ def test_frames_of_the_current_step_arriving_early_are_held_back(ports):
     assert [(m.arbitration_id, m.timestamp) for m in b.receive()] == [(0x10, 0.0)]
     b.sync(2, 1.0, t_ns=2_000_000)
     assert [(m.arbitration_id, m.timestamp) for m in b.receive()] == [(0x20, 0.001)]
-    assert b.raw_received == 2
+    assert b.taken == 2
 
 
 def test_batch_is_stably_sorted_by_id(ports):
@@ -133,7 +133,7 @@ def test_a_frame_from_outside_the_run_is_kept_out_of_the_exchange(ports):
         a.send(frame(0x181, 1), 0)
         b.sync(a.sent, 1.0, 1_000_000)
         got = b.receive()
-        assert [m.data[0] for m in got] == [1] and b.raw_received == 1
+        assert [m.data[0] for m in got] == [1] and b.taken == 1
         assert b.stats["outside"] == 1 and len(warnings) == 1
         assert "0x181" in warnings[0] and "kept out of the virtual-time exchange" in warnings[0]
         outsider.send(frame(0x181, 0xEF))

@@ -76,7 +76,7 @@ def test_own_echoes_are_filtered_and_timestamps_kept():
         a.sync(b.sent, 2.0)
         got = a.receive()
         assert [(m.arbitration_id, m.data[0], m.timestamp) for m in got] == [(0x20, 7, 0.002), (0x20, 8, 0.002)]
-        assert a.stats["echoes"] == 3 and a.raw_received == 5
+        assert a.stats["echoes"] == 3 and a.taken == 5
         b.sync(a.sent, 2.0)
         assert [(m.data[0], m.timestamp) for m in b.receive()] == [(0, 0.0), (1, 0.001), (2, 0.002)]
         assert b.stats["echoes"] == 2
@@ -283,7 +283,7 @@ def test_carried_frames_are_the_frames_the_group_delivers():
         expected = plain_rx.receive()  # (sorted by ID, as b's batch)
         got = b.receive()
         assert [_fields(m) for m in got] == [_fields(m) for m in expected]
-        assert b.stats["echoes"] == 0 and a.carried() is None and b.raw_received == 4
+        assert b.stats["echoes"] == 0 and a.carried() is None and b.taken == 4
         heard = []
         while (m := listener.recv(0.5)) is not None:
             heard.append(m)
@@ -328,7 +328,7 @@ def test_the_transport_carries_frames_only_as_the_counts_say():
         transport.wire([host])
         host.open()
         assert host.node.port.carrying
-        frame = [0, 0x181, 0, 8, "00" * 8]
+        frame = [0, [0x181, 0, 8, "00" * 8]]  # [t_ns, [ID, flags, DLC, data]]
 
         def ack(t, sent, traffic=None, **kw):
             raw = {dev: msgspec.Raw(msgspec.json.encode(frames)) for dev, frames in (traffic or {}).items()}
@@ -338,11 +338,11 @@ def test_the_transport_carries_frames_only_as_the_counts_say():
         for bad in (ack(0, 1), ack(0, 0, {"can0": [frame]}),
                     ack(0, 1, {"can0": [frame], "can1": [frame]}), ack(0, 1, {"can0": [frame]}, done=True)):
             assert transport._consistent("pa", bad) == "inconsistent", bad
-        transport._apply("pa", [ack(0, 0, {"can0": [frame]}), ack(0, 1, {"can0": [[0, 0x181, "x", 8, "00"]]}),
+        transport._apply("pa", [ack(0, 0, {"can0": [frame]}), ack(0, 1, {"can0": [[0, [0x181, "x", 8, "00"]]]}),
                                 ack(0, 2, {"can0": [frame]}), ack(0, 1, {"can0": [frame]})])
         assert transport.dropped["inconsistent"] == 1 and transport.dropped["malformed"] == 2
         mark = host.node.port.run_mark + "a"
-        assert [(m.arbitration_id, m.channel, m.timestamp) for m in host.node.port._delivered] == [(0x181, mark, 0.0)]
+        assert [(m.arbitration_id, m.channel, m.timestamp) for _, m in host.node.port._delivered] == [(0x181, mark, 0.0)]
     finally:
         host.close()
         transport.close()

@@ -6,14 +6,14 @@ framework opens it (``can.Bus(interface=...)`` with the device's resolved settin
     {"interface": "hil_virtual" | "hil_udp_multicast" | "socketcan" | "pcan" | ...,
      "channel": "...", "bitrate": 500000 | None, "fd": False, "options": {...}}
 
-and is the node's :class:`hil.node.Exchange` for that device. In virtual time the framework calls
-:meth:`CanPort.sync` before each step with the number of frames the *other* nodes had sent on the device
-before the step; the port then takes exactly the frames it must see, in arrival order, and no more
-(frames other nodes send at the current step may already be queued: they belong to the next step), drops
-its own echoes (``udp_multicast`` delivers every frame to its sender too; on a CAN bus each arbitration
-ID has one sender, so an ID this port sent is an echo) and stable-sorts the batch by arbitration ID, which
-makes the batch identical whatever the process layout. :meth:`CanPort.receive` returns that batch. In real
-time ``sync`` is not called and ``receive`` reads, without blocking, whatever has arrived.
+and is the node's exchange for that device, on :class:`hil.exchange.DeviceHandle`: the base counts what the
+port sends, takes in ``sync`` exactly the frames the others sent before the step (frames stamped at or after
+it wait for a later step), drops the port's own echoes and carries frames across processes; ``receive``
+returns that batch. This class is the CAN policy: how a frame says who sent it and when (``udp_multicast``
+delivers every frame to its sender too: a frame with this port's mark, or on an unmarked bus an ID this port
+sent, is an echo), the batch's order (stably sorted by arbitration ID, which makes it identical whatever the
+process layout; on a medium, wire order), outside peers, error states and logs. In real time ``sync`` is not
+called and ``receive`` reads, without blocking, whatever has arrived.
 
 Emulated devices open hil's python-can interfaces: ``hil_virtual`` in one process
 (:class:`hil.drivers.can.virtual.VirtualBus`) and ``hil_udp_multicast`` across processes
@@ -21,10 +21,10 @@ Emulated devices open hil's python-can interfaces: ``hil_virtual`` in one proces
 datagram on the group (a port that does not carry) is a stall (:class:`hil.node.StallError`), never a silent
 divergence.
 
-Across processes in virtual time the framework carries the frames itself (:meth:`CanPort.carry`): a
-port hands what it sent to the engine (``carried``), which puts it in the node's acknowledgement of the
-step -- the message the others wait for anyway -- and hands every other user of the device the frames in
-it (``deliver``); ``sync`` then has them all by the time the counts say so, and never waits on a socket.
+Across processes in virtual time the framework carries the frames itself (``carry``, the base's): a port
+hands what it sent to the engine (``carried``), which puts it in the node's acknowledgement of the step --
+the message the others wait for anyway -- and hands every other user of the device the frames in it
+(``deliver``); ``sync`` then has them all by the time the counts say so, and never waits on a socket.
 The frames still go onto the ``udp_multicast`` group (``UdpMulticastBus.mirror_only``: from a source
 address the run's own sockets block), so an outside listener hears the run as before, and what the port
 still reads from the group comes from outside the run (counted and kept out, as below). Real time stays
@@ -57,19 +57,19 @@ from __future__ import annotations
 
 import itertools
 import os
-import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import can
-import msgspec
 
 from hil.devices import write_counters
 from hil.drivers.can.errors import reported_state
 from hil.drivers.can.logs import open_logs
 from hil.drivers.can.medium import BABBLER, BUS, Medium
+from hil.drivers.can.outside import OutsideTraffic, frame_key
 from hil.drivers.can.wire import message_bits, wire_ns
-from hil.node import Exchange, NodeError, StallError
+from hil.exchange import ECHO, OUTSIDE, DeviceHandle
+from hil.node import NodeError
 
 
 #: Interfaces that deliver every frame back to its sender (own echoes are filtered by ID, or by mark).
@@ -92,25 +92,9 @@ MEDIUM_COUNTERS = ("bus_errors", "error_passive", "bus_off", "recovered", "bus_o
                    "tec", "rec")
 #: How many error-state changes a port reports as warnings (the counters have them all).
 STATE_NOTES = 10
-#: The kinds of outside traffic a port warns about once each (at close, with the number of IDs; every ID has
-#: its own line in the node's log): the text after the device, ``{ids}`` the IDs, ``{node}`` the port's node.
-NOTES = {
-    "kept_out": "frames with {ids} come from a sender outside the run -- kept out of the virtual-time exchange "
-                "(they have no place in simulated time; run in real time to talk to an outside peer)",
-    "two_senders": "{ids} sent by node {node!r} and by a sender outside the run (two senders of one ID)",
-    "restamped": "timestamps of {ids} do not advance (python-can leaves them at 0 unless the sender sets them) "
-                 "-- using the arrival time instead",
-}
-#: How many IDs a summary names.
-NAMED_IDS = 5
-#: Real time: the most datagrams one ``receive`` reads (about 2.5 ms of a saturated 1 Mbit/s bus per 1 ms step
-#: would be ~20; a flood beyond this is read over the next steps).
-DRAIN_MAX = 1000
 _unnamed = itertools.count(1)
-#: Flags of a carried frame (``CanPort.carried``): extended ID, remote, error frame, FD, BRS, ESI.
+#: Flags of a carried frame (``CanPort._pack``): extended ID, remote, error frame, FD, BRS, ESI.
 _EXT, _RTR, _ERR, _FD, _BRS, _ESI = 1, 2, 4, 8, 16, 32
-_encode_carried = msgspec.json.Encoder().encode
-_decode_carried = msgspec.json.Decoder(list[tuple[int, int, int, int, str]]).decode
 
 
 def open_bus(config: Mapping[str, Any]) -> can.BusABC:
@@ -133,83 +117,52 @@ def open_bus(config: Mapping[str, Any]) -> can.BusABC:
         raise NodeError(f"cannot open CAN interface {interface!r} channel {channel!r}: {exc}") from exc
 
 
-class CanPort(Exchange):
-    """One node's access to one CAN device: ``send``, ``receive``, ``close``; the device's Exchange.
+
+class CanPort(DeviceHandle):
+    """One node's access to one CAN device: ``send``, ``receive``, ``close``, on :class:`hil.exchange.DeviceHandle`
+    (which makes it deterministic); this class is the CAN policy: marks, the medium, outside peers, error
+    states and logs.
 
     ``stats`` counts ``sent``, ``received`` (frames handed to the node), ``send_errors`` and the bus
     counters (:data:`BUS_COUNTERS`): ``echoes`` (own frames dropped), ``bad_packets`` (datagrams that are
     not CAN frames), ``outside`` (frames from a sender outside the run), ``restamped`` (frames given their
     arrival time), ``fd_frames`` and ``error_frames`` received, ``fd_dropped`` (FD frames a classic
-    emulated bus dropped). ``warn(text)`` reports what a user must know (the node's log); ``now()`` is the
-    node's time in ns (a restamped frame's arrival time).
+    emulated bus dropped). ``warn(text, level)`` reports what a user must know (the node's log); ``now()`` is
+    the node's time in ns (a restamped frame's arrival time).
     """
 
-    def __init__(
-        self,
-        device: str,
-        config: Mapping[str, Any],
-        *,
-        clock: str = "virtual",
-        log_path: str | None = None,
-        owner: str = "",
-        warn: Callable[[str, str], None] | None = None,  # (text, level): a node's log
-        now: Callable[[], int] | None = None,
-        counters_path: str | None = None,
-        seed: int = 0,
-        log_formats: tuple[str, ...] = ("log",),
-    ):
-        super().__init__(device)
+    noun = "CAN frames"
+    Packed = tuple[int, int, int, str]  # arbitration ID, flags, DLC, data in hex
+
+    def __init__(self, device: str, config: Mapping[str, Any], *, clock: str = "virtual", log_path: str | None = None,
+                 owner: str = "", warn: Callable[[str, str], None] | None = None, now: Callable[[], int] | None = None,
+                 counters_path: str | None = None, seed: int = 0, log_formats: tuple[str, ...] = ("log",)):
+        super().__init__(device, owner=owner, virtual=clock != "realtime")
         self.config = dict(config)
         self.interface = str(self.config.get("interface"))
-        self.owner = owner
         self.realtime = clock == "realtime"
         self.echoes = self.interface in ECHOING_INTERFACES
         self.marked = self.interface in MARKING_INTERFACES
+        self.carries = self.interface == "hil_udp_multicast"  # (the framework carries; the group mirrors)
         #: The prefix of every mark of this run: ``hil:<run token>:`` (the device's ``mark``; ``hil:`` without one)
         self.run_mark = str(self.config.get("mark") or MARK)
         self.mark = self.run_mark + (owner or f"{os.getpid()}.{next(_unnamed)}")
         self.bus: can.BusABC | None = None  # opened by open() (the framework calls it after setup)
-        self._log_path = log_path
+        self._log_path, self._log_formats, self._writers = log_path, tuple(log_formats), []
         self._counters_path = counters_path
         self._warn = warn
         self._now = now
         self.warnings: list[str] = []
         self._warned = 0  # warnings handed to warn()
-        self.raw_received = 0  # frames taken from the bus, own echoes included
         self._recv_nowait = self._bus_recv_nowait
         self.stats: dict[str, int] = {"sent": 0, "received": 0, "send_errors": 0, "echoes": 0,
                                       **dict.fromkeys(BUS_COUNTERS, 0)}
         self._own_ids: set[int] = set()  # arbitration id | (extended << 29)
-        self._stamps: dict[int, float] = {}  # key -> last timestamp of an unmarked frame
-        self._restamp: set[int] = set()  # keys whose stamps did not advance: arrival time from then on
-        self._outside_ids: set[int] = set()
-        self._notes: list[str] = []  # per-ID lines for the node's log only (the recording)
-        self._noted: dict[str, list[int]] = {}  # kind -> the IDs noted, for one summary line each at close
-        self._rx_times: dict[int, float] = {}  # id(frame) -> its kernel receive time (real time, outside frames)
-        self._rx_offset: float | None = None  # kernel time - node time, fixed at the first restamped batch
-        self._batch: list[can.Message] = []
-        self._early: list[can.Message] = []  # read from the bus, stamped at or after the step being synced
-        self._synced = False
-        self.carrying = False  # (virtual time across processes) the framework carries the frames
+        self.outside = OutsideTraffic(device, owner, self.stats, self._own_ids, now)
         self._mirrored = False  # carrying, and the group no longer brings the run's own frames back
-        self._out: list[tuple[int, int, int, int, str]] = []  # carried: sent since the engine last took them
-        self._delivered: list[can.Message] = []  # carried: the others' frames, in the order they came
+        self._classic = False  # (open) the bus is classic CAN: a carried FD frame is dropped
         self._carried_fd_dropped = 0
-        self._writers: list[can.io.generic.MessageWriter] = []
-        self._log_formats = tuple(log_formats)
-        self._seed = seed
-        medium = self.config.get("medium")
-        #: The emulated bus as this node sees it (virtual time, a bitrate given); None otherwise.
-        self.medium: Medium | None = None
-        if medium and not self.realtime:
-            faults = [dict(f, node=self.run_mark + f["node"][len(MARK):]) if f.get("node") else f
-                      for f in medium.get("faults", ())]  # (a fault names the node: "hil:<node>")
-            self.medium = Medium(self.mark, bitrate=medium["bitrate"], data_bitrate=medium.get("data_bitrate"),
-                                 faults=faults, seed=seed, device=device)
-            self.stats.update(dict.fromkeys(MEDIUM_COUNTERS, 0))
-        #: Nominal and data bit rates for the bus load (from the device's ``bitrate``), if known.
-        self.bitrate = int((medium or {}).get("bitrate") or self.config.get("bitrate") or 0) or None
-        self.data_bitrate = (medium or {}).get("data_bitrate") or (self.config.get("options") or {}).get("data_bitrate")
+        self._init_medium(seed)
         self._seen_ns = 0  # real time / real bus: wire time of the frames this port saw
         #: Error-state changes (t_ns, state, TEC, REC; -1 when unknown), from the medium or from a real adapter's
         #: error frames; the node takes them (``can.bridge`` publishes them on ``bus_state``).
@@ -218,26 +171,114 @@ class CanPort(Exchange):
         self._last_state = "error_active"
         self._state_notes = 0
 
-    def open(self) -> "CanPort":
+    def _init_medium(self, seed: int) -> None:
+        medium = self.config.get("medium")
+        #: The emulated bus as this node sees it (virtual time, a bitrate given); None otherwise.
+        self.medium: Medium | None = None
+        if medium and not self.realtime:
+            faults = [dict(f, node=self.run_mark + f["node"][len(MARK):]) if f.get("node") else f
+                      for f in medium.get("faults", ())]  # (a fault names the node: "hil:<node>")
+            self.medium = Medium(self.mark, bitrate=medium["bitrate"], data_bitrate=medium.get("data_bitrate"),
+                                 faults=faults, seed=seed, device=self.device)
+            self.stats.update(dict.fromkeys(MEDIUM_COUNTERS, 0))
+        #: Nominal and data bit rates for the bus load (from the device's ``bitrate``), if known.
+        self.bitrate = int((medium or {}).get("bitrate") or self.config.get("bitrate") or 0) or None
+        self.data_bitrate = (medium or {}).get("data_bitrate") or (self.config.get("options") or {}).get("data_bitrate")
+
+    @property
+    def raw_received(self) -> int:
+        """Frames taken from the bus for the exchange, own echoes included (the base's ``taken``)."""
+        return self.taken
+
+    def _open(self) -> None:
         """Open the bus (and the candump log); :class:`NodeError` when the hardware is missing."""
         self.bus = open_bus(self.config)
         nowait = getattr(self.bus, "recv_nowait", None)
         self._recv_nowait = nowait if nowait is not None else self._bus_recv_nowait
+        self._classic = self.bus.protocol is can.CanProtocol.CAN_20
         if self.carrying:
             self._mirror_only()
         if self.realtime and hasattr(self.bus, "kernel_times"):
             self.bus.kernel_times = True  # (hil_udp_multicast) a restamped frame gets its kernel receive time
         if self._log_path is not None:
             self._writers = open_logs(self._log_path, self._log_formats, self.device)
-        return self
 
-    # -- virtual time across processes: the framework carries the frames -------------------------
-    def carry(self) -> bool:
-        """hil's ``udp_multicast`` bus in virtual time: yes (see the module docstring). Every handle of a
-        device answers the same, whichever process it is in."""
-        if self.realtime or self.interface != "hil_udp_multicast":
+    # -- the exchange: raw send and receive, and what the wire says of a frame -----------------------
+    def _transmit(self, msg: can.Message, t_ns: int) -> bool:
+        if self.medium is not None and self.medium.bus_off(t_ns):  # a controller that is bus-off sends nothing
+            self.stats["send_errors"] += 1
             return False
-        self.carrying = True
+        msg.timestamp = t_ns / 1e9
+        msg.is_rx = False
+        msg.channel = self.mark  # on the wire: who sent it (see the module docstring)
+        try:
+            self.bus.send(msg)
+        except can.CanError:
+            self.stats["send_errors"] += 1
+            return False
+        finally:
+            msg.channel = self.device
+        return True
+
+    def _receive(self, timeout_s: float) -> can.Message | None:
+        """The next frame (a packet that does not decode is counted and skipped)."""
+        while True:
+            try:
+                return self._recv_nowait() if timeout_s <= 0 else self.bus.recv(timeout_s)
+            except can.CanOperationError:
+                self.stats["bad_packets"] += 1
+                timeout_s = 0.0
+
+    def _bus_recv_nowait(self) -> can.Message | None:
+        return self.bus.recv(0.0)
+
+    def _classify(self, msg: can.Message) -> int | None:
+        """A run's frame is marked with its sender (echo: this port's mark); an unmarked bus echoes by ID (on a
+        CAN bus each ID has one sender). An outside frame is kept out in virtual time, delivered in real time."""
+        if self.marked:
+            channel = msg.channel
+            if channel == self.mark:
+                self.stats["echoes"] += 1
+                return ECHO
+            if type(channel) is not str or not channel.startswith(self.run_mark):
+                self.outside.frame(msg, kept_out=not self.realtime)
+                if not self.realtime:
+                    return OUTSIDE  # it has no place in simulated time
+                rx = getattr(self.bus, "rx_time", None)
+                if rx is not None:
+                    self.outside.rx_times[id(msg)] = rx
+                return None
+        elif self.echoes and frame_key(msg) in self._own_ids:
+            self.stats["echoes"] += 1
+            return ECHO
+        return round(msg.timestamp * 1e9)
+
+    def _order(self, batch: list[can.Message], t_ns: int | None) -> list[can.Message]:
+        """On a medium: what left the wire by ``t_ns``, in wire order; else stably sorted by ID (one sender per
+        ID keeps each ID's own order), which makes the batch the same whatever the layout."""
+        medium = self.medium
+        if medium is None or t_ns is None:
+            batch.sort(key=_arbitration_id)
+            return batch
+        add = medium.add
+        for msg in batch:
+            add(msg, msg.channel, round(msg.timestamp * 1e9))
+        out = medium.advance(t_ns)  # stamped when they left the wire
+        if medium.changes:
+            self._state_warnings(medium.changes)
+            self.state_changes.extend(medium.changes)
+            medium.changes.clear()
+        return out
+
+    def _stall_detail(self) -> str:
+        n = self._fd_dropped()
+        return f", {n} CAN FD frames dropped: the device is not fd" if n else ""
+
+    # -- virtual time across processes: the framework carries the frames -------------------------------
+    def carry(self) -> bool:
+        """hil's ``udp_multicast`` bus in virtual time: yes (see the module docstring)."""
+        if not super().carry():
+            return False
         if self.bus is not None:
             self._mirror_only()
         return True
@@ -247,175 +288,31 @@ class CanPort(Exchange):
         if mirror_only is not None:  # (else the run's frames read back are dropped by their mark)
             self._mirrored = bool(mirror_only())
 
-    def carried(self) -> bytes | None:
-        """The frames sent since the last call, as JSON: [[t ns, arbitration ID, flags, DLC, data in hex], ...]."""
-        if not self._out:
+    def _pack(self, msg: can.Message) -> tuple[int, int, int, str]:
+        return (msg.arbitration_id, msg.is_extended_id | msg.is_remote_frame << 1 | msg.is_error_frame << 2
+                | msg.is_fd << 3 | msg.bitrate_switch << 4 | msg.error_state_indicator << 5, msg.dlc,
+                bytes(msg.data).hex())
+
+    def _unpack(self, sender: str, t_ns: int, packed: tuple[int, int, int, str]) -> can.Message | None:
+        """A carried frame as the bus would have delivered it: marked with its sender, stamped with its simulated
+        time; an FD frame on a classic bus dropped and counted."""
+        arbitration_id, flags, dlc, hexdata = packed
+        if self._classic and flags & _FD:
+            self._carried_fd_dropped += 1
             return None
-        out, self._out = self._out, []
-        return _encode_carried(out)
+        return can.Message(timestamp=t_ns / 1e9, arbitration_id=arbitration_id, is_extended_id=bool(flags & _EXT),
+                           is_remote_frame=bool(flags & _RTR), is_error_frame=bool(flags & _ERR),
+                           channel=self.run_mark + sender, dlc=dlc, data=bytes.fromhex(hexdata),
+                           is_fd=bool(flags & _FD), bitrate_switch=bool(flags & _BRS),
+                           error_state_indicator=bool(flags & _ESI))
 
-    def deliver(self, sender: str, data: bytes, count: int) -> None:
-        """Frames node ``sender`` sent (its ``carried`` items), as the bus would have delivered them: marked
-        with the sender, stamped with its simulated time; an FD frame on a classic bus dropped and counted.
-        JSON that is not such a list (``msgspec.DecodeError``) or holds other than ``count`` frames raises
-        ``ValueError`` and delivers nothing."""
-        channel, classic = self.run_mark + sender, self.bus is not None and self.bus.protocol is can.CanProtocol.CAN_20
-        new, frames = [], _decode_carried(data)
-        if len(frames) != count:
-            raise ValueError(f"{len(frames)} frames where {sender!r} counts {count}")
-        for t_ns, arbitration_id, flags, dlc, hexdata in frames:
-            if classic and flags & _FD:
-                self._carried_fd_dropped += 1
-                continue
-            new.append(can.Message(timestamp=t_ns / 1e9, arbitration_id=arbitration_id, is_extended_id=bool(flags & _EXT),
-                                   is_remote_frame=bool(flags & _RTR), is_error_frame=bool(flags & _ERR), channel=channel,
-                                   dlc=dlc, data=bytes.fromhex(hexdata), is_fd=bool(flags & _FD),
-                                   bitrate_switch=bool(flags & _BRS), error_state_indicator=bool(flags & _ESI)))
-        self._delivered.extend(new)
+    def _stray(self, msg: can.Message) -> None:
+        channel = msg.channel  # (mirrored: the run's own never come back; a run's frame now was replayed)
+        if self._mirrored or type(channel) is not str or not channel.startswith(self.run_mark):
+            self.outside.frame(msg, kept_out=True)
+        # (else a frame of the run read back -- mirror_only unavailable -- came in its acknowledgement too)
 
-    def _sync_carried(self, needed: int, limit: float | None, batch: list[can.Message]) -> None:
-        """``sync`` of a carried port: the frames are all here by now (each came with the acknowledgement that
-        counts it); what the group still brings is from outside the run."""
-        run_mark, mirrored = self.run_mark, self._mirrored
-        for msg in self._arrived():
-            channel = msg.channel
-            if mirrored or type(channel) is not str or not channel.startswith(run_mark):
-                self._outside(msg, kept_out=True)  # (mirrored: the run's own never come back; this one was replayed)
-            # (else a frame of the run read back -- mirror_only unavailable -- came in its acknowledgement too)
-        delivered, later = self._delivered, []
-        for msg in delivered:
-            if self.raw_received < needed and (limit is None or msg.timestamp < limit):
-                self.raw_received += 1
-                batch.append(msg)
-            else:
-                later.append(msg)
-        self._delivered = later
-        if self.raw_received < needed:  # the transport waited for the acknowledgements that carry them
-            raise StallError(f"{needed - self.raw_received} CAN frames on device {self.device!r} counted by the "
-                             f"other nodes' acknowledgements were not in them (have {self.raw_received} of {needed})")
-
-    # -- virtual time ------------------------------------------------------------------------------
-    def sync(self, others_sent: int, timeout_s: float, t_ns: int | None = None) -> None:
-        """Hold exactly the frames sent by others before this step (blocking, bounded by ``timeout_s``).
-
-        ``t_ns`` (the step about to run; optional, beyond the :class:`Exchange` contract) makes the split
-        robust to arrival order: a frame stamped at or after ``t_ns`` was sent at this step or later, so it
-        is held back for a later step instead of being counted now. Across processes ``udp_multicast`` can
-        deliver frames of two senders out of order (each one's frames go through the CPU it ran on); a
-        count alone then takes a current-step frame in place of a late earlier one.
-        """
-        carrying = self.carrying
-        needed = others_sent + (self.sent if self.echoes and not carrying else 0)
-        kept = self._batch if self._synced else []  # sync twice without receive: keep what was taken
-        medium = self.medium if t_ns is not None else None
-        batch = [] if medium is not None else kept
-        limit = None if t_ns is None else t_ns / 1e9
-        if carrying:
-            self._sync_carried(needed, limit, batch)
-        elif self._early:
-            early, self._early = self._early, []
-            for msg in early:
-                if self.raw_received < needed and (limit is None or msg.timestamp < limit):
-                    self._take(msg, batch)
-                else:
-                    self._early.append(msg)
-        recv, nowait = self.bus.recv, self._recv_nowait
-        echoes, own_ids, marked, mark, run_mark = self.echoes, self._own_ids, self.marked, self.mark, self.run_mark
-        deadline: float | None = None
-        while not carrying and self.raw_received < needed:
-            try:
-                msg = nowait()
-                if msg is None:
-                    now = time.monotonic()
-                    if deadline is None:
-                        deadline = now + timeout_s
-                    elif now >= deadline:
-                        raise StallError(
-                            f"waiting for {needed - self.raw_received} more CAN frames on device {self.device!r}"
-                            f" (have {self.raw_received} of {needed}"
-                            + (", own echoes included" if self.echoes else "")
-                            + (f", {len(self._early)} later ones held back" if self._early else "")
-                            + (f", {self._fd_dropped()} CAN FD frames dropped: the device is not fd"
-                               if self._fd_dropped() else "")
-                            + ")"
-                        )
-                    msg = recv(min(deadline - now, 0.25))
-                    if msg is None:
-                        continue
-            except can.CanOperationError:
-                self.stats["bad_packets"] += 1
-                continue
-            if marked:  # (the per-frame hot path: _take, inlined)
-                channel = msg.channel
-                if channel == mark:
-                    self.raw_received += 1
-                    self.stats["echoes"] += 1
-                    continue
-                if type(channel) is not str or not channel.startswith(run_mark):
-                    self._outside(msg, kept_out=True)  # not part of the exchange: it has no place in simulated time
-                    continue
-            if limit is not None and msg.timestamp >= limit:
-                self._early.append(msg)
-                continue
-            self.raw_received += 1
-            if not marked and echoes and (msg.arbitration_id | (msg.is_extended_id << 29)) in own_ids:
-                self.stats["echoes"] += 1
-            else:
-                batch.append(msg)
-        if medium is not None:
-            add = medium.add
-            for msg in batch:
-                add(msg, msg.channel, round(msg.timestamp * 1e9))
-            batch = kept + medium.advance(t_ns)  # in wire order, stamped when they left the wire
-            if medium.changes:
-                self._state_warnings(medium.changes)
-                self.state_changes.extend(medium.changes)
-                medium.changes.clear()
-        else:
-            batch.sort(key=_arbitration_id)  # stable: one sender per ID keeps each ID's own order
-        self._batch = batch
-        self._synced = True
-
-    def _take(self, msg: can.Message, batch: list[can.Message]) -> None:
-        """A frame read from the bus (real time, or held back early): count it, drop own echoes."""
-        if self.marked:
-            channel = msg.channel
-            if channel == self.mark:
-                self.raw_received += 1
-                self.stats["echoes"] += 1
-                return
-            if type(channel) is not str or not channel.startswith(self.run_mark):
-                self._outside(msg, kept_out=not self.realtime)
-                if self.realtime:
-                    rx = getattr(self.bus, "rx_time", None)
-                    if rx is not None:
-                        self._rx_times[id(msg)] = rx
-                    batch.append(msg)
-                return
-        self.raw_received += 1
-        if self.echoes and (msg.arbitration_id | (msg.is_extended_id << 29)) in self._own_ids:
-            self.stats["echoes"] += 1
-        else:
-            batch.append(msg)
-
-    def _outside(self, msg: can.Message, *, kept_out: bool) -> None:
-        """A frame from outside the run: counted; a warning once per ID when it is kept out (virtual time)
-        or when this node sends that ID too (two senders of one ID, which a CAN bus forbids)."""
-        self.stats["outside"] += 1
-        key = msg.arbitration_id | (msg.is_extended_id << 29)
-        if key in self._outside_ids:
-            return
-        if kept_out:
-            self._outside_ids.add(key)
-            self._note("kept_out", msg.arbitration_id,
-                       f"CAN device {self.device!r}: frames with ID 0x{msg.arbitration_id:X} come from a sender outside "
-                       "the run -- kept out of the virtual-time exchange")
-        elif key in self._own_ids:
-            self._outside_ids.add(key)
-            self._note("two_senders", msg.arbitration_id,
-                       f"CAN device {self.device!r}: ID 0x{msg.arbitration_id:X} is sent by node {self.owner or '?'!r} "
-                       "and by a sender outside the run (two senders of one ID)")
-
+    # -- error states --------------------------------------------------------------------------------
     def _state_warnings(self, changes: list[tuple[int, str, int, int]]) -> None:
         """Error-passive and bus-off (and the way back from bus-off) are worth a line in the run's output:
         the first few of them; the counters keep the rest."""
@@ -441,22 +338,6 @@ class CanPort(Exchange):
         change = (round(msg.timestamp * 1e9), state, -1 if tec is None else tec, -1 if rec is None else rec)
         self._state_warnings([change])
         self.state_changes.append(change)
-
-    def _note(self, kind: str, arbitration_id: int, detail: str) -> None:
-        """An ID of a kind of outside traffic (:data:`NOTES`): its line goes to the node's log, the kind gets one
-        warning at close, with the count (a bus full of foreign IDs must not flood the console and report)."""
-        self._noted.setdefault(kind, []).append(arbitration_id)
-        self._notes.append(detail)
-
-    def _summaries(self) -> list[str]:
-        """One warning per kind of outside traffic noted: how many IDs, the first few by name."""
-        out = []
-        for kind, ids in self._noted.items():
-            named = ", ".join(f"0x{i:X}" for i in ids[:NAMED_IDS]) + (", ..." if len(ids) > NAMED_IDS else "")
-            what = f"ID {named}" if len(ids) == 1 else f"{len(ids)} IDs ({named})"
-            out.append(f"CAN device {self.device!r}: " + NOTES[kind].format(ids=what, node=self.owner or "?")
-                       + (f"; each ID is in the log of node {self.owner!r}" if len(ids) > 1 and self.owner else ""))
-        return out
 
     def warning(self, text: str) -> None:
         """Report ``text`` (once per cause; the callers see to that): the counters file, and the node's log
@@ -489,13 +370,25 @@ class CanPort(Exchange):
     # -- node side ---------------------------------------------------------------------------------
     def receive(self) -> list[can.Message]:
         """This step's frames (virtual time: the batch ``sync`` took; real time: whatever has arrived)."""
-        if self._synced:
-            batch, self._batch, self._synced = self._batch, [], False
-        else:
-            batch = self._drain()
+        batch = super().receive()
+        self.stats["received"] += len(batch)
+        logged = self._account(batch)
+        if logged:
+            for _, msg in logged:
+                msg.channel = self.device
+                msg.is_rx = True
+            logged.sort(key=_first)  # the log goes in time order (a batch without a medium is in ID order)
+            for at, msg in logged:
+                self._log(msg, at)
+        self.outside.rx_times.clear()
+        self._report()
+        return batch
+
+    def _account(self, batch: list[can.Message]) -> list[tuple[float, can.Message]] | None:
+        """Count a batch's frames (FD, error frames, wire time; an adapter's state report) and stamp outside
+        ones: ``(log time, frame)`` for the logs (None without logs)."""
         stats = self.stats
-        stats["received"] += len(batch)
-        logged = [] if self._writers else None
+        logged: list[tuple[float, can.Message]] | None = [] if self._writers else None
         arrival = None
         count_wire = self.medium is None and self.bitrate is not None
         for msg in batch:
@@ -511,29 +404,25 @@ class CanPort(Exchange):
             if self.marked and type(channel) is str and (channel.startswith(self.run_mark) or channel in BUS_CHANNELS):
                 at = msg.timestamp  # a frame of the run (or of its medium): stamped with the simulated time it was sent at
             else:  # from outside the run or a real adapter: logged at its arrival, as candump does
-                self._check_stamp(msg)
+                self.outside.stamp(msg)
                 if arrival is None:
                     arrival = self._now() / 1e9 if self._now is not None else msg.timestamp
                 at = arrival
             if logged is not None:
                 logged.append((at, msg))
-        if logged:
-            for _, msg in logged:
-                msg.channel = self.device
-                msg.is_rx = True
-            logged.sort(key=_first)  # the log goes in time order (a batch without a medium is in ID order)
-            for at, msg in logged:
-                self._log(msg, at)
-        self._rx_times.clear()
-        if self._warned < len(self.warnings) or self._notes:
+        return logged
+
+    def _report(self) -> None:
+        """Hand new warnings and per-ID notes to the node's log (inside its step, where it may publish)."""
+        notes = self.outside.notes
+        if self._warned < len(self.warnings) or notes:
             if self._warn is not None:
                 for text in self.warnings[self._warned:]:
                     self._warn(text, "warning")
-                for text in self._notes:  # per-ID details: the recording's, not the report's (one line per kind there)
+                for text in notes:  # per-ID details: the recording's, not the report's (one line per kind there)
                     self._warn(text, "debug")
             self._warned = len(self.warnings)
-            self._notes = []
-        return batch
+            notes.clear()
 
     def _log(self, msg: can.Message, at_s: float) -> None:
         """One entry in each log, at ``LOG_EPOCH + at_s`` (the frame itself keeps its timestamp)."""
@@ -544,54 +433,17 @@ class CanPort(Exchange):
         finally:
             msg.timestamp = stamp
 
-    def _check_stamp(self, msg: can.Message) -> None:
-        """An unmarked frame's timestamp must advance per ID; if it does not, that ID gets arrival times."""
-        key = msg.arbitration_id | (msg.is_extended_id << 29)
-        if key not in self._restamp:
-            last = self._stamps.get(key)
-            self._stamps[key] = msg.timestamp
-            if last is None or msg.timestamp > last:
-                return
-            self._restamp.add(key)
-            self._note("restamped", msg.arbitration_id,
-                       f"CAN device {self.device!r}: timestamps of ID 0x{msg.arbitration_id:X} do not advance "
-                       f"({last:g} s, then {msg.timestamp:g} s) -- using the arrival time instead")
-        rx = self._rx_times.get(id(msg))
-        if rx is not None and self._now is not None:  # the kernel's receive time, on the node's clock
-            if self._rx_offset is None:  # fixed once: the newest frame of the first such batch is "now"
-                self._rx_offset = max(self._rx_times.values()) - self._now() / 1e9
-            msg.timestamp = rx - self._rx_offset
-        elif self._now is not None:
-            msg.timestamp = self._now() / 1e9
-        self.stats["restamped"] += 1
-
     def send(self, msg: can.Message, t_ns: int) -> bool:
         """Send ``msg`` stamped with simulated time ``t_ns`` (seconds in ``msg.timestamp``); False if it failed.
 
         A failed send (adapter buffer full, bus off) is counted in ``stats["send_errors"]``, not raised:
         the frame did not reach the bus, so it is not counted as sent either.
         """
-        medium = self.medium
-        if medium is not None and medium.bus_off(t_ns):  # a controller that is bus-off sends nothing
-            self.stats["send_errors"] += 1
+        if not super().send(msg, t_ns):
             return False
-        msg.timestamp = t_ns / 1e9
-        msg.is_rx = False
-        msg.channel = self.mark  # on the wire: who sent it (see the module docstring)
-        try:
-            self.bus.send(msg)
-        except can.CanError:
-            self.stats["send_errors"] += 1
-            return False
-        finally:
-            msg.channel = self.device
-        self.sent += 1
         self.stats["sent"] += 1
-        if self.carrying:
-            self._out.append((t_ns, msg.arbitration_id, msg.is_extended_id | msg.is_remote_frame << 1
-                              | msg.is_error_frame << 2 | msg.is_fd << 3 | msg.bitrate_switch << 4
-                              | msg.error_state_indicator << 5, msg.dlc, bytes(msg.data).hex()))
-        self._own_ids.add(msg.arbitration_id | (msg.is_extended_id << 29))
+        self._own_ids.add(frame_key(msg))
+        medium = self.medium
         if self._confirming is not None and medium is None:
             self._confirming.append((t_ns, msg))
         if medium is not None:  # its bits are taken now; an FD frame is copied (its ESI may change its bits later)
@@ -620,8 +472,8 @@ class CanPort(Exchange):
             pending[:] = [e for e in pending if e[0] > t_ns or (self.medium is None and e[0] == t_ns)]
         return out
 
-    def close(self) -> None:
-        """Shut the bus, flush the log, write the counters file; never raises."""
+    def _close(self) -> None:
+        """Shut the bus, flush the log, write the counters file."""
         counters = None
         if self._counters_path is not None and self.bus is not None:
             self.bus_stats()
@@ -644,36 +496,7 @@ class CanPort(Exchange):
                 pass
         if counters is not None:
             path, self._counters_path = self._counters_path, None
-            write_counters(path, counters, self.warnings + self._summaries())
-
-    def _bus_recv_nowait(self) -> can.Message | None:
-        return self.bus.recv(0.0)
-
-    def _arrived(self) -> Iterator[can.Message]:
-        """What the bus holds now, without waiting; a packet that does not decode is counted and skipped."""
-        nowait = self._recv_nowait
-        while True:
-            try:
-                msg = nowait()
-            except can.CanOperationError:
-                self.stats["bad_packets"] += 1
-                continue
-            if msg is None:
-                return
-            yield msg
-
-    def _drain(self) -> list[can.Message]:
-        """Real time: what has arrived, at most :data:`DRAIN_MAX` datagrams a step (a sender that floods the
-        bus faster than they are read must not keep the node from ever finishing its step; the rest waits)."""
-        out: list[can.Message] = []
-        early, self._early = self._early, []
-        for msg in early:
-            self._take(msg, out)
-        for n, msg in enumerate(self._arrived(), 1):
-            self._take(msg, out)
-            if n >= DRAIN_MAX:
-                break
-        return out
+            write_counters(path, counters, self.warnings + self.outside.summaries())
 
 
 def _arbitration_id(msg: can.Message) -> int:
