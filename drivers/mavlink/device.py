@@ -90,8 +90,9 @@ _OPEN_ENDS: dict[tuple[str, str, int, int], dict[str, "MavlinkLink"]] = {}
 class MavlinkLink(MavExchange):
     """One node's end of a MAVLink device; ``transport`` once open."""
 
-    def __init__(self, device: ResolvedDevice, *, role: str, baud: int, virtual: bool, run_id: str = "local"):
-        super().__init__(device.name, None)
+    def __init__(self, device: ResolvedDevice, *, role: str, baud: int, virtual: bool, run_id: str = "local",
+                 owner: str = ""):
+        super().__init__(device.name, None, owner=owner, virtual=virtual)
         if role not in ("driver", "vehicle"):
             raise NodeError(f"MAVLink device {device.name!r}: role must be driver or vehicle, not {role!r}")
         self.settings, self.emulated, self.role, self.baud, self.virtual = device.settings, device.emulated, role, baud, virtual
@@ -101,7 +102,7 @@ class MavlinkLink(MavExchange):
         self._key: tuple[str, str, int, int] | None = None
         self._joined = False  # the first exchange has looked for the other end in this process
 
-    def open(self) -> None:
+    def _open(self) -> None:
         s = self.settings
         try:
             if self.emulated and s.get("serve"):
@@ -142,7 +143,7 @@ class MavlinkLink(MavExchange):
     def sync(self, others_sent: int, timeout_s: float, t_ns: int | None = None) -> None:
         if not self._joined:
             self._join()
-        self.endpoint.receive_exact(others_sent, timeout_s)
+        super().sync(others_sent, timeout_s, t_ns)
 
     def _join(self) -> None:
         """Before the first exchange (every end is open by then): join the other end in memory if it is open in
@@ -159,7 +160,7 @@ class MavlinkLink(MavExchange):
             link.transport.close()  # its UDP socket: nothing was sent on it, nothing else listens in virtual time
             link.transport = link.endpoint.transport = t
 
-    def close(self) -> None:
+    def _close(self) -> None:
         if self._key is not None and _OPEN_ENDS.get(self._key, {}).get(self.role) is self:
             del _OPEN_ENDS[self._key][self.role]
             if not _OPEN_ENDS[self._key]:
@@ -185,4 +186,5 @@ class MavlinkDevice(DeviceKind):
         return {"connection": None, "vehicle_port": vport, "driver_port": dport, "options": options}
 
     def handle(self, device: ResolvedDevice, node: Any, *, role: str = "driver", baud: int = 57600) -> MavlinkLink:
-        return MavlinkLink(device, role=role, baud=baud, virtual=node.ctx.clock == "virtual", run_id=node.ctx.run_id)
+        return MavlinkLink(device, role=role, baud=baud, virtual=node.ctx.clock == "virtual", run_id=node.ctx.run_id,
+                           owner=node.name)

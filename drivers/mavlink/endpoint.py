@@ -5,12 +5,13 @@ Received datagrams are parsed at once and their messages wait in an inbox until 
 them (``take``). Bad packets (a bad CRC, garbage bytes, a bad length, an unknown message id, a truncated
 frame, a bad or missing signature) are counted in :attr:`stats`, never raised.
 
-In virtual time the :class:`MavExchange` makes the exchange deterministic: every datagram an endpoint
-sends counts in ``sent``; before each step the framework tells it how many the other side had sent, and
-:meth:`MavEndpoint.receive_exact` waits for exactly that many (in arrival order; one sender per link, and
-loopback UDP keeps a sender's order, as the in-process ``MemoryTransport`` does), leaving anything sent at the
-current step for the next. On a byte stream (a serial line) it counts whole frames instead of reads: each
-send is one frame, and the bytes of frames beyond the count wait in pymavlink's buffer for the next step.
+In virtual time the :class:`MavExchange` (on :class:`hil.exchange.DeviceHandle`, which does the counting, the
+exact sync and the stall) makes the exchange deterministic: every datagram an endpoint sends counts in
+``sent``; before each step the framework tells it how many the other side had sent, and it takes exactly
+that many (in arrival order; one sender per link, and loopback UDP keeps a sender's order, as the in-process
+``MemoryTransport`` does), leaving anything sent at the current step for the next. On a byte stream (a serial
+line) it counts whole frames instead of reads: each send is one frame, and the bytes of frames beyond the
+count wait in pymavlink's buffer for the next step.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from hil.node import Exchange, StallError
+from hil.exchange import DeviceHandle
 
 from .link import Addr, LinkError, Transport
 from .schemas import MavlinkStats
@@ -51,13 +52,29 @@ def signing_key(value: str | bytes | None) -> bytes | None:
     return hashlib.sha256(value.encode()).digest()
 
 
-class MavExchange(Exchange):
-    def __init__(self, device: str, endpoint: "MavEndpoint | None"):
-        super().__init__(device)
+class MavExchange(DeviceHandle):
+    """An endpoint's exchange, on :class:`hil.exchange.DeviceHandle` (which counts, syncs exactly and stalls):
+    raw send is one datagram (or one frame on a byte stream) to the peer, raw receive the messages of the next
+    datagram or whole frame from it. A link has one sender each way and keeps its order, so the count alone
+    splits the steps (no stamps on the wire, no echoes)."""
+
+    noun = "MAVLink packets"
+
+    def __init__(self, device: str, endpoint: "MavEndpoint | None", *, owner: str = "", virtual: bool = True):
+        super().__init__(device, owner=owner, virtual=virtual)
         self.endpoint = endpoint
 
-    def sync(self, others_sent: int, timeout_s: float, t_ns: int | None = None) -> None:
-        self.endpoint.receive_exact(others_sent, timeout_s)
+    def _transmit(self, buf: bytes, t_ns: int) -> bool:
+        return self.endpoint.transport.send(buf)
+
+    def _receive(self, timeout_s: float) -> list[Any] | None:
+        return self.endpoint.next_unit(timeout_s)
+
+    def _more(self) -> bool:
+        return self.endpoint.transport.live
+
+    def _stall_detail(self) -> str:
+        return f", on {self.endpoint.transport.description}"
 
 
 class MavEndpoint:
@@ -71,11 +88,10 @@ class MavEndpoint:
         self.mav.robust_parsing = True
         self.virtual = virtual
         self.device = device
-        self.ex = exchange if exchange is not None else MavExchange(device, self)
+        self.ex = exchange if exchange is not None else MavExchange(device, self, virtual=virtual)
         self.ex.endpoint = self
         self.counts: dict[str, int] = dict.fromkeys(_STAT_FIELDS, 0)
         self.inbox: list[Any] = []
-        self.received = 0  # datagrams (or stream chunks) from the peer, for the exchange
         self._seq: dict[tuple[int, int], int] = {}
         self._tlog = open(tlog_path, "wb") if tlog_path else None
         self._tlog_pending: list[bytes] = []
@@ -92,10 +108,7 @@ class MavEndpoint:
     def send(self, msg: Any, t_ns: int) -> bool:
         buf = msg.pack(self.mav)
         self.mav.seq = (self.mav.seq + 1) % 256
-        try:
-            ok = self.transport.send(buf)
-        except LinkError:
-            raise
+        ok = self.ex.send(buf, t_ns)  # (counted there; a LinkError is the node's)
         for link in self.extra:
             try:
                 link.send(buf)
@@ -104,7 +117,6 @@ class MavEndpoint:
         if not ok:
             self.counts["tx_no_peer"] += 1
             return False
-        self.ex.sent += 1
         self.counts["packets_tx"] += 1
         self.counts["bytes_tx"] += len(buf)
         if self._tlog is not None:
@@ -113,6 +125,10 @@ class MavEndpoint:
 
     # -- receiving ---------------------------------------------------------------------------------
     def _feed(self, data: bytes, datagram: bool) -> None:
+        self.inbox.extend(self._parse(data, datagram))
+
+    def _parse(self, data: bytes, datagram: bool) -> list[Any]:
+        """The good messages of a datagram (or a chunk of a stream), the bad ones counted."""
         c = self.counts
         c["bytes_rx"] += len(data)
         mav = self.mav
@@ -127,19 +143,19 @@ class MavEndpoint:
             except Exception:  # robust parsing should never raise; a broken frame is counted, never fatal
                 msgs = []
                 c["bad_length"] += 1
-        self._account(msgs, bad0, rej0)
+        good = self._account(msgs, bad0, rej0)
         if datagram and m is None and mav.buf_len() > 0:
             # a datagram ended inside a frame: it was truncated; never let it eat the next one
             c["truncated"] += 1
             mav.buf = bytearray()
             mav.buf_index = 0
             mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        return good
 
-    def _stream_frames(self, data: bytes, limit: int) -> int:
-        """Virtual time on a byte stream (a serial line): ``data`` joins what pymavlink holds, and at most
-        ``limit`` whole frames are taken from it (a frame with a bad CRC counts, bytes between frames do not);
-        the rest waits there for a later step, as the datagrams sent at this step wait on UDP. How many frames
-        were taken."""
+    def _stream_frame(self, data: bytes) -> list[Any] | None:
+        """Virtual time on a byte stream (a serial line): ``data`` joins what pymavlink holds, and one whole
+        frame is taken from it (a frame with a bad CRC counts, bytes between frames do not): its good messages,
+        or None while no whole frame is in; the rest waits there, as the datagrams of a later step wait on UDP."""
         mav, c = self.mav, self.counts
         c["bytes_rx"] += len(data)
         sig = mav.signing
@@ -147,8 +163,8 @@ class MavEndpoint:
         if data:
             mav.buf.extend(data)
             mav.total_bytes_received += len(data)
-        msgs, frames = [], 0
-        while frames < limit:
+        msgs, framed = [], False
+        while not framed:
             try:
                 m = mav.parse_char(b"")
             except Exception:  # (robust parsing should never raise)
@@ -157,15 +173,15 @@ class MavEndpoint:
             if m is None:
                 break
             msgs.append(m)
-            if m.get_msgId() != _BAD_DATA or "CRC" in getattr(m, "reason", "") or "signature" in getattr(m, "reason", ""):
-                frames += 1
-        self._account(msgs, bad0, rej0)
-        return frames
+            framed = m.get_msgId() != _BAD_DATA or "CRC" in getattr(m, "reason", "") or "signature" in getattr(m, "reason", "")
+        good = self._account(msgs, bad0, rej0)
+        return good if framed else None
 
-    def _account(self, msgs: Any, bad0: int, rej0: int) -> None:
-        """Count parsed messages (bad ones by kind) and put the good ones in the inbox; ``bad0``/``rej0``: the
-        signing counters before they were parsed."""
+    def _account(self, msgs: Any, bad0: int, rej0: int) -> list[Any]:
+        """Count parsed messages (bad ones by kind); the good ones. ``bad0``/``rej0``: the signing counters
+        before they were parsed."""
         c = self.counts
+        good = []
         sig = self.mav.signing
         for m in msgs:
             h = m.get_header()  # (msgId, srcSystem, srcComponent, seq: what get_msgId() ... read)
@@ -191,13 +207,14 @@ class MavEndpoint:
                 c["seq_lost"] += (seq - last - 1) % 256
             self._seq[key] = seq
             c["packets_rx"] += 1
-            self.inbox.append(m)
+            good.append(m)
             if self._tlog is not None:
                 self._tlog_pending.append(bytes(m.get_msgbuf()))
         badsig = sig.badsig_count - bad0
         if badsig or sig.reject_count != rej0:
             c["bad_signature"] += badsig
             c["unsigned_rejected"] += max(0, sig.reject_count - rej0 - badsig)
+        return good
 
     def _one_frame(self, data: bytes) -> Any:
         """A datagram that is exactly one MAVLink 2 frame by its header (what pymavlink sends: one frame a
@@ -234,47 +251,38 @@ class MavEndpoint:
                 n += 1
         return n
 
-    def receive_exact(self, total: int, timeout_s: float) -> None:
-        """Virtual time: block until ``total`` datagrams from the peer have been received, no more."""
-        if total <= self.received:
-            return
+    def next_unit(self, timeout_s: float) -> list[Any] | None:
+        """Virtual time: the good messages of the next datagram from the peer (or whole frame, on a byte
+        stream), waiting up to ``timeout_s``; None when none has arrived. A datagram from elsewhere is counted
+        (``foreign``), never part of the exchange."""
         t = self.transport
-        if not t.live:  # in memory: what the other end sent is in already, from the peer (one per link)
-            recv, feed, datagram = t.recv, self._feed, t.datagram
-            while self.received < total:
-                got = recv()
-                if got is None:  # it never sent these
-                    raise self._stalled(total)
-                self.received += 1
-                feed(got[0], datagram)
-            return
-        deadline = time.monotonic() + timeout_s  # bounded framework wait, not node time
         stream = not t.datagram  # a serial line: count frames, not reads
-        while self.received < total:
-            if stream:  # whole frames read at an earlier step first
-                self.received += self._stream_frames(b"", total - self.received)
-                if self.received >= total:
-                    break
+        while True:
+            if stream and (unit := self._stream_frame(b"")) is not None:  # whole frames read at an earlier step
+                return unit
             got = t.recv()
             if got is None:
-                left = deadline - time.monotonic()
-                if left <= 0 or not t.wait_readable(min(left, 0.5)):
-                    if time.monotonic() >= deadline:
-                        raise self._stalled(total)
+                if timeout_s <= 0 or not t.live or not t.wait_readable(timeout_s):
+                    return None
+                timeout_s = 0.0
                 continue
             data, addr = got
             if self.virtual and not self._from_peer(addr):
                 self.counts["foreign"] += 1  # not part of the deterministic exchange
                 continue
-            if stream:
-                self.received += self._stream_frames(data, total - self.received)
-                continue
-            self.received += 1
-            self._feed(data, t.datagram)
+            if not stream:
+                return self._parse(data, True)
+            if (unit := self._stream_frame(data)) is not None:
+                return unit
 
-    def _stalled(self, total: int) -> StallError:
-        return StallError(f"waiting for {total - self.received} more MAVLink packets on device {self.device!r} "
-                          f"({self.transport.description}); received {self.received} of {total}")
+    def receive_exact(self, total: int, timeout_s: float) -> None:
+        """Virtual time: block until ``total`` datagrams (frames) from the peer have been received, no more."""
+        self.ex.sync(total, timeout_s)
+
+    @property
+    def received(self) -> int:
+        """Datagrams (or stream frames) from the peer taken for the exchange."""
+        return self.ex.taken
 
     def _tlog_stamp(self, t_ns: int) -> bytes:
         """A tlog record's time (µs since 1970, big-endian): the simulated time in virtual time (the same log
@@ -282,8 +290,12 @@ class MavEndpoint:
         return struct.pack(">Q", max(0, t_ns) // 1000 if self.virtual else time.time_ns() // 1000)
 
     def take(self, t_ns: int) -> list[Any]:
-        """The messages received since the last call (and log them in the tlog at ``t_ns``)."""
+        """The messages received since the last call (and log them in the tlog at ``t_ns``): in virtual time the
+        ones of the datagrams the exchange synced."""
         msgs, self.inbox = self.inbox, []
+        if self.virtual:
+            for unit in self.ex.receive():
+                msgs += unit
         if self._tlog is not None and self._tlog_pending:
             stamp = self._tlog_stamp(t_ns)
             for raw in self._tlog_pending:

@@ -225,9 +225,20 @@ def resolve_devices(loaded: "Loaded", run: RunInfo, settings: Mapping[str, dict]
     for name, (kind_name, config) in loaded.device_configs.items():
         kind = device_kinds.kind(kind_name)
         here = RunInfo(run.run_id, "inproc", run.validating) if len(users.get(name, ())) == 1 else run
-        resolved = settings[name] if settings and name in settings else kind.resolve(name, config, here)
+        resolved = settings[name] if settings and name in settings else _resolve(loaded, kind, name, config, here)
         out[name] = ResolvedDevice(name, kind_name, kind.emulated(config), resolved, kind)
     return out
+
+
+def _resolve(loaded: "Loaded", kind: device_kinds.DeviceKind, name: str, config: Any, run: RunInfo) -> dict[str, Any]:
+    """A kind's resolution of one device, guarded like a node's hooks: whatever it raises (a bad address, a
+    name that does not resolve) is a scenario error at the device's entry, naming file and line."""
+    try:
+        return kind.resolve(name, config, run)
+    except Exception as exc:
+        why = str(exc) if isinstance(exc, (ValueError, LookupError, OSError)) else f"{type(exc).__name__}: {exc}"
+        v = _Validator(loaded.file, loaded.raw if loaded.raw is not None else loaded.document)
+        raise v.error(f"device {name!r} ({kind.name}): {why}", ["rig", "devices", name]) from None
 
 
 #: The run that validation declares nodes for: one process, nothing opened.
