@@ -25,6 +25,9 @@ import msgspec
 
 ENTRY_GROUP = "hil.devices"
 EMULATED = "emulated"
+#: Kinds registered at run time (``name=module:Class;...``): the node processes a run starts inherit it, so they
+#: find a kind its author registered without packaging it (``hil.testing.check_device_kind``).
+REGISTERED_ENV = "HIL_DEVICE_KINDS"
 
 
 @dataclass(frozen=True)
@@ -124,17 +127,25 @@ _LOADED: dict[str, DeviceKind] = {}
 
 def register(name: str, target: str | type[DeviceKind]) -> None:
     """Add a kind at run time: ``register("serial_ft", "mypkg.ft:SerialForceSensor")`` or a class."""
+    import os
+
     _LOADED.pop(name, None)
     if isinstance(target, str):
         _REGISTERED[name] = target
     else:
         _REGISTERED[name] = f"{target.__module__}:{target.__qualname__}"
         _LOADED[name] = target()
+    os.environ[REGISTERED_ENV] = ";".join(f"{k}={v}" for k, v in _REGISTERED.items())
 
 
 def available() -> dict[str, str]:
     """Every known kind -> where it lives (not imported)."""
+    import os
+
     found = {ep.name: ep.value for ep in entry_points(group=ENTRY_GROUP)}
+    for item in filter(None, os.environ.get(REGISTERED_ENV, "").split(";")):  # (a parent process's)
+        name, _, target = item.partition("=")
+        found[name] = target
     found.update(_REGISTERED)
     return dict(sorted(found.items()))
 

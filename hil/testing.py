@@ -30,9 +30,10 @@ from typing import Any
 import msgspec
 
 from hil import devices as device_kinds
+from hil import registry
 from hil.bus import codec
 from hil.bus.header import Header
-from hil.bus.schemas import Message, Scalar
+from hil.bus.schemas import Log, Message, Scalar
 from hil.devices import ResolvedDevice, RunInfo
 from hil.engine.clock import FreeClock, VirtualClock
 from hil.engine.host import NodeHost
@@ -40,7 +41,7 @@ from hil.engine.links import LinkModel
 from hil.engine.local import LocalTransport
 from hil.engine.loop import Engine
 from hil.engine.system import Member, System, Wire
-from hil.node import Node
+from hil.node import Node, Params
 from hil.time.duration import Duration, to_ns
 
 _runs = itertools.count()
@@ -222,3 +223,111 @@ class Harness:
         """The newest message of an output (None if it published nothing)."""
         got = self._published.get(self._topic(port))
         return got[-1][1] if got else None
+
+
+# -- a device kind's conformance check ----------------------------------------------------------------------
+def _load(ref: str) -> Any:
+    """``module:name`` imported."""
+    module, _, name = ref.partition(":")
+    return getattr(registry.import_module(module), name)
+
+
+class ConformanceSender(Node):
+    """``check_device_kind``'s sender: at every step, ``count`` messages made by ``message(index, k)`` (``k``
+    counts its messages from 0), sent on ``device``."""
+
+    class Params(Params):
+        device: str
+        message: str  # "module:function"
+        index: int = 0
+        count: int = 1
+        options: dict[str, Any] = {}
+
+    def setup(self):
+        self.handle = self.device(self.params.device, **self.params.options)
+        self.k = 0
+
+    def open(self):
+        self.make = _load(self.params.message)
+
+    def step(self, t_ns):
+        for _ in range(self.params.count):
+            self.handle.send(self.make(self.params.index, self.k), t_ns)
+            self.k += 1
+
+
+class ConformanceReceiver(Node):
+    """``check_device_kind``'s receiver: publishes every step's batch as ``describe``-d JSON on ``batch``."""
+
+    class Params(Params):
+        device: str
+        describe: str = ""  # "module:function"; default repr
+        options: dict[str, Any] = {}
+
+    def setup(self):
+        self.handle = self.device(self.params.device, **self.params.options)
+        self.batch = self.output("batch", Log)
+
+    def open(self):
+        self.describe = _load(self.params.describe) if self.params.describe else repr
+
+    def step(self, t_ns):
+        got = [self.describe(m) for m in self.handle.receive()]
+        self.batch.publish(level="info", text=msgspec.json.encode(got).decode())
+
+
+def check_device_kind(device: Mapping[str, Any], message: str, *, describe: str = "", senders: int = 1,
+                      count: int = 1, steps: int = 40, period: str = "1ms",
+                      sender_options: Mapping[str, Any] | None = None,
+                      receiver_options: Mapping[str, Any] | None = None,
+                      layouts: Iterable[str] = ("inproc", "procs")) -> None:
+    """A device kind's conformance check, for its author's tests: ``senders`` sender nodes and one receiver on
+    one device (the rig entry ``device``, e.g. ``{"udp_datagram": "emulated"}``), run for ``steps`` steps in
+    every layout (one process; one process per node); the batches the receiver is handed must be identical
+    step by step, and hold every message sent before the last step. ``message`` ("module:function") makes
+    sender ``i``'s ``k``-th message, ``describe`` turns a received one into JSON-able data (default ``repr``);
+    both are imported by name, in each node process. Raises AssertionError naming the first differing step.
+    The kind must be findable in node processes: an entry point, or :func:`hil.devices.register` (inherited)."""
+    import tempfile
+
+    import yaml
+
+    from hil.record.reader import read_samples
+    from hil.runner import PASSED, run
+    from hil.scenario import load
+
+    steps_ns = to_ns(period)
+    nodes = [{"name": f"sender{i}", "type": "hil.testing:ConformanceSender", "period": period,
+              "params": {"device": "dev", "message": message, "index": i, "count": count,
+                         "options": dict(sender_options or {})}} for i in range(senders)]
+    nodes.append({"name": "receiver", "type": "hil.testing:ConformanceReceiver", "period": period,
+                  "params": {"device": "dev", "describe": describe, "options": dict(receiver_options or {})}})
+    doc = {"name": "device_kind_check", "duration": f"{steps * steps_ns}ns",
+           "rig": {"devices": {"dev": dict(device)}, "nodes": nodes}}
+    batches: dict[str, list[tuple[int, list]]] = {}
+    with tempfile.TemporaryDirectory(prefix="hil-kind-check-") as tmp:
+        path = os.path.join(tmp, "check.yaml")
+        with open(path, "w") as f:
+            yaml.safe_dump(doc, f)
+        for layout in layouts:
+            out = os.path.join(tmp, layout)
+            res = run(load(path), layout=layout, out_dir=out)
+            assert res.exit_code == PASSED, f"device kind check, layout {layout}: the run failed: {res.error}"
+            (samples,) = read_samples(os.path.join(out, "recording.mcap"),
+                                      keep=lambda t: t == "receiver/batch").values()
+            batches[layout] = [(t, msgspec.json.decode(msgspec.json.decode(d)["text"])) for t, _, d in samples]
+    _compare_batches(batches, per_step=senders * count)
+
+
+def _compare_batches(batches: Mapping[str, list[tuple[int, list]]], per_step: int) -> None:
+    """The receiver's batches of each layout (``[(t_ns, [message, ...]), ...]``) identical, step by step, and
+    holding every message sent before the last step (``per_step`` a step)."""
+    (first, a), *others = batches.items()
+    got, expected = sum(len(b) for _, b in a), per_step * (len(a) - 1)
+    assert got == expected, (f"device kind check, layout {first}: the receiver was handed {got} messages, not the "
+                             f"{expected} sent before the last step")
+    for layout, b in others:
+        for k, ((ta, ma), (tb, mb)) in enumerate(zip(a, b)):
+            assert (ta, ma) == (tb, mb), (f"device kind check: step {k} (t={ta} ns) differs between layouts {first} "
+                                          f"and {layout}: {first} handed {ma!r}, {layout} {mb!r}")
+        assert len(a) == len(b), f"device kind check: {first} has {len(a)} steps, {layout} {len(b)}"

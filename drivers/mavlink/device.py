@@ -141,9 +141,27 @@ class MavlinkLink(MavExchange):
         self.transport = open_link(link, baud=int(self.options.get("baud", self.baud)), options=self.options)
 
     def sync(self, others_sent: int, timeout_s: float, t_ns: int | None = None) -> None:
+        if self.endpoint is None:
+            self._bare()
         if not self._joined:
             self._join()
         super().sync(others_sent, timeout_s, t_ns)
+
+    def send(self, buf: bytes, t_ns: int) -> bool:
+        """One packed MAVLink frame (a node normally sends through its endpoint, which calls this)."""
+        if self.endpoint is None:
+            self._bare()
+        return super().send(buf, t_ns)
+
+    def _bare(self) -> None:
+        """A node that puts no endpoint on its end (``hil.testing.check_device_kind``'s sender and receiver) gets
+        a plain one: MAVLink 2 framing and statistics, no signing, no tlog; ``receive`` gives each datagram's
+        messages."""
+        from .endpoint import MavEndpoint
+
+        system, component = (1, 1) if self.role == "vehicle" else (255, 190)
+        MavEndpoint(self.transport, device=self.device, system_id=system, component_id=component,
+                    virtual=self.virtual, exchange=self)
 
     def _join(self) -> None:
         """Before the first exchange (every end is open by then): join the other end in memory if it is open in

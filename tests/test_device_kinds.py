@@ -1,0 +1,93 @@
+"""The device base's contract, kind by kind: ``hil.testing.check_device_kind`` (a sender and a receiver on one
+device, in one process and across processes: the batches the receiver is handed are identical step by step)
+on the example kind of the guide (docs/examples/udp_datagram.py), on can and on mavlink; and the check shown
+able to fail on a kind that breaks the contract."""
+
+from typing import Literal
+
+import can
+import msgspec
+import pytest
+
+from docs.examples.udp_datagram import UdpDatagramDevice
+from hil import devices
+from hil.testing import _compare_batches, check_device_kind
+
+devices.register("udp_datagram", "docs.examples.udp_datagram:UdpDatagramDevice")
+
+
+def datagram(i, k):
+    return f"{i}:{k}".encode()
+
+
+def described(d):
+    return [d.t_ns, d.sender, d.payload.decode()]
+
+
+def test_the_example_kind_is_deterministic_across_layouts():
+    check_device_kind({"udp_datagram": "emulated"}, "tests.test_device_kinds:datagram",
+                      describe="tests.test_device_kinds:described", senders=2, count=3)
+
+
+class UncarriedConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    udp_uncarried: Literal["emulated"]
+
+
+class UdpNotCarried(UdpDatagramDevice):
+    """The example with its traffic on the multicast group across processes (the framework carries nothing):
+    hold-back and the order by stamp and sender are what make it deterministic."""
+
+    name, Config = "udp_uncarried", UncarriedConfig
+
+    def handle(self, device, node, **options):
+        h = super().handle(device, node, **options)
+        h.carries = False
+        return h
+
+
+devices.register("udp_uncarried", "tests.test_device_kinds:UdpNotCarried")
+
+
+def test_the_example_kind_on_its_own_sockets_across_processes():
+    check_device_kind({"udp_uncarried": "emulated"}, "tests.test_device_kinds:datagram",
+                      describe="tests.test_device_kinds:described", senders=2, count=3)
+
+
+def can_frame(i, k):
+    return can.Message(arbitration_id=0x100 + i, is_extended_id=False, data=bytes([k % 256, i]))
+
+
+def can_described(m):
+    return [m.arbitration_id, m.data.hex(), round(m.timestamp * 1e9)]
+
+
+def test_can_is_deterministic_across_layouts():
+    check_device_kind({"can": "emulated"}, "tests.test_device_kinds:can_frame",
+                      describe="tests.test_device_kinds:can_described", senders=2, count=2)
+
+
+def mavlink_heartbeat(i, k):
+    from pymavlink.dialects.v20 import common as mavlink
+
+    mav = mavlink.MAVLink(None, 1, 1)
+    mav.seq = k % 256
+    return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, k, 0, 3).pack(mav)
+
+
+def mavlink_described(unit):
+    return [[m.get_type(), m.get_seq(), m.custom_mode] for m in unit]
+
+
+def test_mavlink_is_deterministic_across_layouts():
+    check_device_kind({"mavlink": "emulated"}, "tests.test_device_kinds:mavlink_heartbeat",
+                      describe="tests.test_device_kinds:mavlink_described", count=2,
+                      sender_options={"role": "vehicle"}, receiver_options={"role": "driver"})
+
+
+def test_the_check_names_the_first_differing_step():
+    a = [(0, []), (1_000_000, [[0, "s", "x"]]), (2_000_000, [[1_000_000, "s", "y"]])]
+    b = [(0, []), (1_000_000, [[0, "s", "x"]]), (2_000_000, [])]
+    with pytest.raises(AssertionError, match=r"step 2 \(t=2000000 ns\) differs between layouts inproc and procs"):
+        _compare_batches({"inproc": a, "procs": b}, per_step=1)
+    with pytest.raises(AssertionError, match="handed 1 messages, not the 2 sent before the last step"):
+        _compare_batches({"inproc": b, "procs": b}, per_step=1)
