@@ -91,3 +91,48 @@ def test_the_check_names_the_first_differing_step():
         _compare_batches({"inproc": a, "procs": b}, per_step=1)
     with pytest.raises(AssertionError, match="handed 1 messages, not the 2 sent before the last step"):
         _compare_batches({"inproc": b, "procs": b}, per_step=1)
+
+
+class BadAddressConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    bad_address: str
+
+
+class BadAddress(UdpDatagramDevice):
+    """A kind whose resolve fails on the address it is given, and whose handle fails to open on "refuse"."""
+
+    name, Config = "bad_address", BadAddressConfig
+
+    def resolve(self, device, config, run):
+        if config.bad_address == "nowhere":
+            raise ValueError("cannot resolve host 'nowhere'")
+        return super().resolve(device, config, run)
+
+    def handle(self, device, node, **options):
+        h = super().handle(device, node, **options)
+        h._open = lambda: (_ for _ in ()).throw(OSError("address already in use"))
+        return h
+
+
+devices.register("bad_address", "tests.test_device_kinds:BadAddress")
+
+GUARDED = """name: guarded
+duration: 5ms
+rig:
+  devices:
+    dev: {{bad_address: {address}}}
+  nodes:
+    - {{name: tx, type: "hil.testing:ConformanceSender", period: 1ms,
+       params: {{device: dev, message: "tests.test_device_kinds:datagram"}}}}
+"""
+
+
+def test_a_bad_address_is_a_scenario_error_at_the_device_and_a_failed_open_names_node_and_device(write_scenario):
+    from tests.conftest import hil_cli
+
+    bad = hil_cli("validate", write_scenario(GUARDED.format(address="nowhere")))
+    assert bad.returncode == 2, bad.stderr
+    assert "s.yaml:5" in bad.stderr and "cannot resolve host 'nowhere'" in bad.stderr, bad.stderr
+    assert "Traceback" not in bad.stderr
+    failed = hil_cli("run", write_scenario(GUARDED.format(address="refuse")), "-q")
+    assert failed.returncode == 3, failed.stderr
+    assert "node 'tx' failed opening device 'dev': OSError: address already in use" in failed.stdout + failed.stderr
