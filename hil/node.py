@@ -233,7 +233,11 @@ class Exchange:
     In virtual time the framework counts what every node ``sent`` on a device and, before a step, calls
     :meth:`sync` with how many messages the other nodes had sent on that device before this step; the
     driver blocks until it holds exactly those, so a frame sent at step ``t`` is seen strictly after ``t``
-    whatever the process layout. In real time ``sync`` is not called; drivers read what has arrived.
+    whatever the process layout, and hands the node exactly those. In real time ``sync`` is not called;
+    drivers read what has arrived.
+
+    This is what the engine sees. A device kind does not implement it: it builds its handle on
+    :class:`hil.exchange.DeviceHandle`, which implements all of it over the kind's raw send and receive.
     """
 
     def __init__(self, device: str):

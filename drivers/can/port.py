@@ -185,11 +185,6 @@ class CanPort(DeviceHandle):
         self.bitrate = int((medium or {}).get("bitrate") or self.config.get("bitrate") or 0) or None
         self.data_bitrate = (medium or {}).get("data_bitrate") or (self.config.get("options") or {}).get("data_bitrate")
 
-    @property
-    def raw_received(self) -> int:
-        """Frames taken from the bus for the exchange, own echoes included (the base's ``taken``)."""
-        return self.taken
-
     def _open(self) -> None:
         """Open the bus (and the candump log); :class:`NodeError` when the hardware is missing."""
         self.bus = open_bus(self.config)
