@@ -11,6 +11,8 @@ import pytest
 
 from docs.examples.udp_datagram import UdpDatagramDevice
 from hil import devices
+from hil.exchange import Datagrams
+from hil.node import StallError
 from hil.testing import _compare_batches, check_device_kind
 
 devices.register("udp_datagram", "docs.examples.udp_datagram:UdpDatagramDevice")
@@ -136,3 +138,72 @@ def test_a_bad_address_is_a_scenario_error_at_the_device_and_a_failed_open_names
     failed = hil_cli("run", write_scenario(GUARDED.format(address="refuse")), "-q")
     assert failed.returncode == 3, failed.stderr
     assert "node 'tx' failed opening device 'dev': OSError: address already in use" in failed.stdout + failed.stderr
+
+
+class Bus(list):
+    """An in-process broadcast medium: every handle's inbox gets every message, the sender's too (echoes)."""
+
+
+class OnBus(Datagrams):
+    echoes = True
+
+    def __init__(self, bus, owner):
+        super().__init__("bus0", owner=owner)
+        self.bus, self.inbox = bus, []
+        bus.append(self)
+
+    def _write(self, data):
+        for h in self.bus:
+            h.inbox.append(data)
+        return True
+
+    def _read(self, timeout_s):
+        return self.inbox.pop(0) if self.inbox else None
+
+    def _more(self):
+        return False  # in memory: what was sent is in
+
+
+def test_the_base_counts_holds_back_drops_echoes_orders_and_stalls():
+    bus = Bus()
+    a, b, r = OnBus(bus, "a"), OnBus(bus, "b"), OnBus(bus, "r")
+    b.send(b"b0", 0)
+    a.send(b"a1", 1_000_000)  # a is already at the next step: it arrives first, but waits for it
+    a.send(b"a0", 0)  # (out of order on purpose: a late message of the previous step)
+    r.send(b"r0", 0)  # r's own: an echo, counted, never handed over
+    r.sync(2, 1.0, t_ns=1_000_000)  # the others had sent 2 before this step (b0, and one of a's)
+    assert [(d.t_ns, d.sender, d.payload) for d in r.receive()] == [(0, "a", b"a0"), (0, "b", b"b0")]
+    assert r.taken == 3 and r.sent == 1  # two of the others' and its echo
+    r.sync(3, 1.0, t_ns=2_000_000)
+    assert [d.payload for d in r.receive()] == [b"a1"]
+    with pytest.raises(StallError, match=r"waiting for 1 more messages on device 'bus0' \(have 4 of 5, own echoes "):
+        r.sync(4, 1.0, t_ns=3_000_000)
+    b.inbox.append(b"not a frame")  # (b's inbox also holds what everybody sent: it never synced)
+    b.sync(1, 1.0, t_ns=1_000_000)
+    assert b.bad == 0 and [d.payload for d in b.receive()] == [b"a0"]  # its own b0 dropped as an echo
+    b.sync(3, 1.0, t_ns=2_000_000)
+    assert [d.payload for d in b.receive()] == [b"r0", b"a1"]  # by stamp (r0 at 0, a1 at 1 ms)
+    with pytest.raises(StallError):
+        b.sync(4, 1.0, t_ns=3_000_000)
+    assert b.bad == 1  # a datagram that is not a frame: counted, skipped
+
+
+def test_carried_traffic_is_delivered_as_counted_and_held_back_by_its_stamps():
+    bus = Bus()
+    a, r = OnBus(bus, "a"), OnBus(bus, "r")
+    assert a.carry() and r.carry()
+    a.send(b"x", 0)
+    a.send(b"y", 1_000_000)
+    data = a.carried()
+    assert a.carried() is None  # taken
+    with pytest.raises(ValueError, match="2 messages where 'a' counts 3"):
+        r.deliver("a", data, 3)
+    with pytest.raises(ValueError):
+        r.deliver("a", b"[[0, 1]]", 1)
+    r.deliver("a", data, 2)
+    r.sync(1, 1.0, t_ns=1_000_000)  # what the group still brings (a's own datagrams) is no part of it
+    assert [(d.t_ns, d.sender, d.payload) for d in r.receive()] == [(0, "a", b"x")]
+    r.sync(2, 1.0, t_ns=2_000_000)
+    assert [d.payload for d in r.receive()] == [b"y"]
+    with pytest.raises(StallError, match="counted by the other nodes' acknowledgements were not in them"):
+        r.sync(3, 1.0, t_ns=3_000_000)
