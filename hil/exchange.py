@@ -41,7 +41,7 @@ from hil.node import Exchange, NodeError, StallError
 #: medium (counted with the others', never handed to the node) ...
 ECHO = -1
 #: ... and for a message that is no part of the run's exchange (from outside the run: neither counted nor
-#: handed over in virtual time; the kind counts or reports it).
+#: handed over in virtual time; the kind counts or reports it). (Stamps are never negative: time starts at 0.)
 OUTSIDE = -2
 #: Real time: the most messages one ``receive`` reads (a sender that floods the medium faster than it is read
 #: must not keep the node from ever finishing its step; the rest waits for the next steps).
@@ -63,7 +63,7 @@ class DeviceHandle(Exchange):
     #: The medium hands a sender its own messages back (a multicast group): they count, as ECHO.
     echoes: bool = False
     #: The framework may carry this kind's traffic across processes in virtual time (:meth:`carry`).
-    carries: ClassVar[bool] = False
+    carries: bool = False
     #: The type of one packed message (:meth:`_pack`), for decoding what another process carried.
     Packed: ClassVar[Any] = Any
 
