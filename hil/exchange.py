@@ -21,8 +21,8 @@ kind needs to give the same result in every process layout, so that a kind write
 In real time ``sync`` is not called: ``receive`` reads, without waiting, whatever has arrived.
 
 A kind implements :meth:`~DeviceHandle._open`, :meth:`~DeviceHandle._close`, :meth:`~DeviceHandle._transmit`
-(raw send: put one message on the medium) and :meth:`~DeviceHandle._receive` (raw receive: one message that
-has arrived, or None). A kind whose wire carries when and by whom a message was sent says so in
+(raw send: put one message on the medium) and :meth:`~DeviceHandle._poll` (raw receive: a non-blocking poll,
+one message that has arrived or None), and may give :meth:`~DeviceHandle._wait` (block until one arrives). A kind whose wire carries when and by whom a message was sent says so in
 :meth:`~DeviceHandle._classify` (its stamp, or that it is an echo) and gives the batch its order in
 :meth:`~DeviceHandle._order`; one with opaque byte payloads uses :class:`Datagrams`, which frames each payload
 with its sender and stamp itself. ``hil.testing.check_device_kind`` checks a kind in both layouts.
@@ -31,6 +31,7 @@ with its sender and stamp itself. ``hil.testing.check_device_kind`` checks a kin
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from typing import Any, ClassVar
 
 import msgspec
@@ -66,6 +67,8 @@ class DeviceHandle(Exchange):
     carries: bool = False
     #: The type of one packed message (:meth:`_pack`), for decoding what another process carried.
     Packed: ClassVar[Any] = Any
+    #: Exceptions of :meth:`_poll` that mean "a packet that is not a message": passed to :meth:`_bad`, skipped.
+    BadPacket: ClassVar[tuple[type[Exception], ...]] = ()
 
     def __init__(self, device: str, *, owner: str = "", virtual: bool = True):
         super().__init__(device)
@@ -94,9 +97,18 @@ class DeviceHandle(Exchange):
         """Put ``msg`` (sent at ``t_ns``) on the medium; False when it did not go (not counted as sent)."""
         raise NotImplementedError
 
-    def _receive(self, timeout_s: float) -> Any | None:
-        """One message that has arrived, else None: with ``timeout_s`` 0 never wait, else wait up to that long."""
+    def _poll(self) -> Any | None:
+        """One message that has arrived, else None; never waits (a kind may make it an attribute: a bound method
+        of its library, such as a bus's ``recv_nowait``)."""
         raise NotImplementedError
+
+    def _wait(self, timeout_s: float) -> Any | None:
+        """Wait up to ``timeout_s`` for a message: it, or None (default: a short sleep, then a poll)."""
+        time.sleep(min(timeout_s, 0.001))
+        return self._poll()
+
+    def _bad(self, exc: Exception) -> None:
+        """A packet :meth:`_poll` refused with one of :attr:`BadPacket` (the kind counts it)."""
 
     def _classify(self, msg: Any) -> int | None:
         """A message read from the medium: the simulated time it was sent at (ns), :data:`ECHO`, :data:`OUTSIDE`,
@@ -168,17 +180,47 @@ class DeviceHandle(Exchange):
         """Hold exactly the messages the others sent before the step at ``t_ns`` (blocking, bounded by
         ``timeout_s``); with ``t_ns``, messages stamped at or after it wait for a later step."""
         needed = others_sent + (self.sent if self.echoes and not self.carrying else 0)
-        kept = self._batch if self._synced else []  # sync twice without receive: keep what was taken
         batch: list[Any] = []
         if self.carrying:
             self._take_carried(needed, t_ns, batch)
         else:
             if self._early:
                 self._take_early(needed, t_ns, batch)
-            if self.taken < needed:
-                self._take_medium(needed, t_ns, timeout_s, batch)
-        self._batch = kept + self._order(batch, t_ns)
-        self._synced = True
+            taken = self.taken
+            if taken < needed:  # (every message of every step comes through here: one loop, on locals)
+                poll, classify, early, bad = self._poll, self._classify, self._early, self.BadPacket
+                deadline: float | None = None
+                while taken < needed:
+                    try:
+                        msg = poll()
+                        if msg is None:
+                            now = time.monotonic()  # a bounded framework wait, not node time
+                            if deadline is None:
+                                deadline = now + timeout_s
+                            if now >= deadline or not self._more():
+                                self.taken = taken
+                                raise self._stalled(needed)
+                            msg = self._wait(min(deadline - now, WAIT_SLICE_S))
+                            if msg is None:
+                                continue
+                    except bad as exc:
+                        self._bad(exc)
+                        continue
+                    stamp = classify(msg)
+                    if stamp is not None:
+                        if stamp < 0:  # ECHO (counted, dropped) or OUTSIDE (neither)
+                            taken += stamp == ECHO
+                            continue
+                        if t_ns is not None and stamp >= t_ns:  # sent at this step or later: held back
+                            early.append((stamp, msg))
+                            continue
+                    taken += 1
+                    batch.append(msg)
+                self.taken = taken
+        batch = self._order(batch, t_ns)
+        if self._synced:  # sync twice without receive: keep what was taken
+            batch = self._batch + batch
+        self._batch, self._synced = batch, True
 
     def _take_early(self, needed: int, limit: int | None, batch: list[Any]) -> None:
         early, self._early = self._early, []
@@ -188,33 +230,6 @@ class DeviceHandle(Exchange):
                 batch.append(msg)
             else:
                 self._early.append((stamp, msg))
-
-    def _take_medium(self, needed: int, limit: int | None, timeout_s: float, batch: list[Any]) -> None:
-        receive, classify, early = self._receive, self._classify, self._early
-        deadline: float | None = None
-        while self.taken < needed:
-            msg = receive(0.0)
-            if msg is None:
-                now = time.monotonic()  # a bounded framework wait, not node time
-                if deadline is None:
-                    deadline = now + timeout_s
-                if now >= deadline or not self._more():
-                    raise self._stalled(needed)
-                msg = receive(min(deadline - now, WAIT_SLICE_S))
-                if msg is None:
-                    continue
-            stamp = classify(msg)
-            if stamp is not None:
-                if stamp == OUTSIDE:
-                    continue
-                if stamp == ECHO:
-                    self.taken += 1
-                    continue
-                if limit is not None and stamp >= limit:
-                    early.append((stamp, msg))
-                    continue
-            self.taken += 1
-            batch.append(msg)
 
     def _stalled(self, needed: int) -> StallError:
         held = f", {len(self._early)} later ones held back" if self._early else ""
@@ -226,16 +241,26 @@ class DeviceHandle(Exchange):
         """Real time: what has arrived, at most :data:`DRAIN_MAX` messages a step; own echoes dropped."""
         out = [msg for _, msg in self._early]
         self._early = []
-        for _ in range(DRAIN_MAX):
-            msg = self._receive(0.0)
-            if msg is None:
-                break
+        for msg in self._arrived(DRAIN_MAX):
             stamp = self._classify(msg)
             if stamp == ECHO:
                 self.taken += 1
             elif stamp != OUTSIDE:
                 out.append(msg)
         return out
+
+    def _arrived(self, most: int = -1) -> Iterator[Any]:
+        """What the medium holds now (at most ``most`` packets read), without waiting; bad packets skipped."""
+        while most != 0:
+            most -= 1
+            try:
+                msg = self._poll()
+            except self.BadPacket as exc:
+                self._bad(exc)
+                continue
+            if msg is None:
+                return
+            yield msg
 
     # -- virtual time across processes: the framework carries the traffic ---------------------------
     def carry(self) -> bool:
@@ -267,7 +292,7 @@ class DeviceHandle(Exchange):
     def _take_carried(self, needed: int, limit: int | None, batch: list[Any]) -> None:
         """``sync`` of a carried handle: every message is here by now (each came with the acknowledgement that
         counts it); what the medium still brings is not part of the exchange."""
-        while (msg := self._receive(0.0)) is not None:
+        for msg in self._arrived():
             self._stray(msg)
         later = []
         for t, msg in self._delivered:
@@ -319,14 +344,18 @@ class Datagrams(DeviceHandle):
     def _transmit(self, msg: bytes, t_ns: int) -> bool:
         return self._write(_encode_datagram(Datagram(t_ns, self.owner, bytes(msg))))
 
-    def _receive(self, timeout_s: float) -> Datagram | None:
-        while (data := self._read(timeout_s)) is not None:
-            try:
-                return _decode_datagram(data)
-            except msgspec.DecodeError:  # (ValidationError is one)
-                self.bad += 1
-                timeout_s = 0.0
-        return None
+    def _poll(self) -> Datagram | None:
+        data = self._read(0.0)
+        return None if data is None else _decode_datagram(data)
+
+    def _wait(self, timeout_s: float) -> Datagram | None:
+        data = self._read(timeout_s)
+        return None if data is None else _decode_datagram(data)
+
+    BadPacket = (msgspec.DecodeError,)  # (ValidationError is one)
+
+    def _bad(self, exc: Exception) -> None:
+        self.bad += 1
 
     def _classify(self, msg: Datagram) -> int:
         return ECHO if msg.sender == self.owner else msg.t_ns

@@ -154,7 +154,7 @@ class CanPort(DeviceHandle):
         self._now = now
         self.warnings: list[str] = []
         self._warned = 0  # warnings handed to warn()
-        self._recv_nowait = self._bus_recv_nowait
+        self._poll = self._bus_recv_nowait  # (open: the bus's recv_nowait when it has one)
         self.stats: dict[str, int] = {"sent": 0, "received": 0, "send_errors": 0, "echoes": 0,
                                       **dict.fromkeys(BUS_COUNTERS, 0)}
         self._own_ids: set[int] = set()  # arbitration id | (extended << 29)
@@ -189,7 +189,7 @@ class CanPort(DeviceHandle):
         """Open the bus (and the candump log); :class:`NodeError` when the hardware is missing."""
         self.bus = open_bus(self.config)
         nowait = getattr(self.bus, "recv_nowait", None)
-        self._recv_nowait = nowait if nowait is not None else self._bus_recv_nowait
+        self._poll = nowait if nowait is not None else self._bus_recv_nowait
         self._classic = self.bus.protocol is can.CanProtocol.CAN_20
         if self.carrying:
             self._mirror_only()
@@ -200,7 +200,11 @@ class CanPort(DeviceHandle):
 
     # -- the exchange: raw send and receive, and what the wire says of a frame -----------------------
     def _transmit(self, msg: can.Message, t_ns: int) -> bool:
-        if self.medium is not None and self.medium.bus_off(t_ns):  # a controller that is bus-off sends nothing
+        """``send(msg, t_ns)``: ``msg`` stamped with simulated time ``t_ns`` (seconds in ``msg.timestamp``) and
+        this port's mark. A failed send (adapter buffer full, bus off) is counted in ``stats["send_errors"]``,
+        not raised: the frame did not reach the bus, so it is not counted as sent either."""
+        medium = self.medium
+        if medium is not None and medium.bus_off(t_ns):  # a controller that is bus-off sends nothing
             self.stats["send_errors"] += 1
             return False
         msg.timestamp = t_ns / 1e9
@@ -213,16 +217,28 @@ class CanPort(DeviceHandle):
             return False
         finally:
             msg.channel = self.device
+        self.stats["sent"] += 1
+        self._own_ids.add(msg.arbitration_id | (msg.is_extended_id << 29))  # (frame_key, inlined: every frame)
+        if self._confirming is not None and medium is None:
+            self._confirming.append((t_ns, msg))
+        if medium is not None:  # its bits are taken now; an FD frame is copied (its ESI may change its bits later)
+            medium.add(msg if not msg.is_fd else can.Message(
+                arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id, channel=self.mark,
+                dlc=msg.dlc, data=bytes(msg.data), is_fd=True, bitrate_switch=msg.bitrate_switch, check=False),
+                self.mark, t_ns)
+        elif self.bitrate is not None:
+            self._seen_ns += wire_ns(message_bits(msg), self.bitrate, self.data_bitrate)
+        if self._writers:
+            self._log(msg, msg.timestamp)
         return True
 
-    def _receive(self, timeout_s: float) -> can.Message | None:
-        """The next frame (a packet that does not decode is counted and skipped)."""
-        while True:
-            try:
-                return self._recv_nowait() if timeout_s <= 0 else self.bus.recv(timeout_s)
-            except can.CanOperationError:
-                self.stats["bad_packets"] += 1
-                timeout_s = 0.0
+    BadPacket = (can.CanOperationError,)  # a datagram that is not a CAN frame
+
+    def _bad(self, exc: Exception) -> None:
+        self.stats["bad_packets"] += 1
+
+    def _wait(self, timeout_s: float) -> can.Message | None:
+        return self.bus.recv(timeout_s)
 
     def _bus_recv_nowait(self) -> can.Message | None:
         return self.bus.recv(0.0)
@@ -376,7 +392,8 @@ class CanPort(DeviceHandle):
             for at, msg in logged:
                 self._log(msg, at)
         self.outside.rx_times.clear()
-        self._report()
+        if self._warned < len(self.warnings) or self.outside.notes:
+            self._report()
         return batch
 
     def _account(self, batch: list[can.Message]) -> list[tuple[float, can.Message]] | None:
@@ -410,14 +427,13 @@ class CanPort(DeviceHandle):
     def _report(self) -> None:
         """Hand new warnings and per-ID notes to the node's log (inside its step, where it may publish)."""
         notes = self.outside.notes
-        if self._warned < len(self.warnings) or notes:
-            if self._warn is not None:
-                for text in self.warnings[self._warned:]:
-                    self._warn(text, "warning")
-                for text in notes:  # per-ID details: the recording's, not the report's (one line per kind there)
-                    self._warn(text, "debug")
-            self._warned = len(self.warnings)
-            notes.clear()
+        if self._warn is not None:
+            for text in self.warnings[self._warned:]:
+                self._warn(text, "warning")
+            for text in notes:  # per-ID details: the recording's, not the report's (one line per kind there)
+                self._warn(text, "debug")
+        self._warned = len(self.warnings)
+        notes.clear()
 
     def _log(self, msg: can.Message, at_s: float) -> None:
         """One entry in each log, at ``LOG_EPOCH + at_s`` (the frame itself keeps its timestamp)."""
@@ -427,30 +443,6 @@ class CanPort(DeviceHandle):
                 writer.on_message_received(msg)
         finally:
             msg.timestamp = stamp
-
-    def send(self, msg: can.Message, t_ns: int) -> bool:
-        """Send ``msg`` stamped with simulated time ``t_ns`` (seconds in ``msg.timestamp``); False if it failed.
-
-        A failed send (adapter buffer full, bus off) is counted in ``stats["send_errors"]``, not raised:
-        the frame did not reach the bus, so it is not counted as sent either.
-        """
-        if not super().send(msg, t_ns):
-            return False
-        self.stats["sent"] += 1
-        self._own_ids.add(frame_key(msg))
-        medium = self.medium
-        if self._confirming is not None and medium is None:
-            self._confirming.append((t_ns, msg))
-        if medium is not None:  # its bits are taken now; an FD frame is copied (its ESI may change its bits later)
-            medium.add(msg if not msg.is_fd else can.Message(
-                arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id, channel=self.mark,
-                dlc=msg.dlc, data=bytes(msg.data), is_fd=True, bitrate_switch=msg.bitrate_switch, check=False),
-                self.mark, t_ns)
-        elif self.bitrate is not None:
-            self._seen_ns += wire_ns(message_bits(msg), self.bitrate, self.data_bitrate)
-        if self._writers:
-            self._log(msg, msg.timestamp)
-        return True
 
     def confirmations(self, t_ns: int) -> list[tuple[int, can.Message]]:
         """The node's own frames that have been transmitted by ``t_ns``, once each, as ``(t_ns, frame)`` (the

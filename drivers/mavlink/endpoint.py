@@ -67,7 +67,10 @@ class MavExchange(DeviceHandle):
     def _transmit(self, buf: bytes, t_ns: int) -> bool:
         return self.endpoint.transport.send(buf)
 
-    def _receive(self, timeout_s: float) -> list[Any] | None:
+    def _poll(self) -> list[Any] | None:
+        return self.endpoint.next_unit(0.0)
+
+    def _wait(self, timeout_s: float) -> list[Any] | None:
         return self.endpoint.next_unit(timeout_s)
 
     def _more(self) -> bool:
