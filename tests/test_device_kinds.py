@@ -15,7 +15,20 @@ from hil.exchange import Datagrams
 from hil.node import StallError
 from hil.testing import _compare_batches, check_device_kind
 
-devices.register("udp_datagram", "docs.examples.udp_datagram:UdpDatagramDevice")
+#: The kinds these tests register (for this module's tests only: other tests list the kinds hil knows).
+KINDS = {"udp_datagram": "docs.examples.udp_datagram:UdpDatagramDevice",
+         "udp_uncarried": "tests.test_device_kinds:UdpNotCarried",
+         "bad_address": "tests.test_device_kinds:BadAddress"}
+
+
+@pytest.fixture(autouse=True)
+def registered(monkeypatch):
+    """The kinds above, registered as a plugin author would (inherited by the node processes), then gone."""
+    monkeypatch.setattr(devices, "_REGISTERED", dict(devices._REGISTERED))
+    monkeypatch.setattr(devices, "_LOADED", dict(devices._LOADED))
+    monkeypatch.setenv(devices.REGISTERED_ENV, "")
+    for name, target in KINDS.items():
+        devices.register(name, target)
 
 
 def datagram(i, k):
@@ -47,7 +60,6 @@ class UdpNotCarried(UdpDatagramDevice):
         return h
 
 
-devices.register("udp_uncarried", "tests.test_device_kinds:UdpNotCarried")
 
 
 def test_the_example_kind_on_its_own_sockets_across_processes():
@@ -115,7 +127,6 @@ class BadAddress(UdpDatagramDevice):
         return h
 
 
-devices.register("bad_address", "tests.test_device_kinds:BadAddress")
 
 GUARDED = """name: guarded
 duration: 5ms
