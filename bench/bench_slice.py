@@ -443,7 +443,8 @@ def instrumented(path: str, seconds: float, record: bool, inner: bool = False) -
         return timed(acc, key, f)
 
     if inner:
-        originals = [(cls, name, cls.__dict__[name]) for calls in inner_calls().values() for cls, name in calls]
+        # (a method may be inherited, CanPort's send and sync from hil.exchange.DeviceHandle: restored by deleting)
+        originals = [(cls, name, cls.__dict__.get(name)) for calls in inner_calls().values() for cls, name in calls]
 
         for key, calls in inner_calls().items():
             for cls, name in calls:
@@ -452,7 +453,10 @@ def instrumented(path: str, seconds: float, record: bool, inner: bool = False) -
             r, _, _ = hil_run(path, seconds, "inproc", record)
         finally:
             for cls, name, f in originals:
-                setattr(cls, name, f)
+                if f is None:
+                    delattr(cls, name)
+                else:
+                    setattr(cls, name, f)
         return {k: v[0] / 1e3 / r.steps for k, v in acc.items()}
 
     def build(self):
