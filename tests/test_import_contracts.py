@@ -23,7 +23,7 @@ CONTRACTS = {c["name"]: c for c in CONFIG["contracts"]}
 CORE_LAYERS = "hil's core layers: each imports only the layers below it"
 NO_DRIVER = "the framework imports no driver and no seed system (they register through entry points)"
 INDEPENDENT = "drivers are independent of each other (a plant model both need lives in hil.drivers.plant)"
-DRIVER_DEPS = "drivers use only the node, devices, bus and time layers (and hil.drivers.plant)"
+DRIVER_DEPS = "drivers use only the node, exchange, devices, bus and time layers (and hil.drivers.plant)"
 SYSTEMS = "the seed systems are independent of each other"
 
 
