@@ -89,7 +89,7 @@ def test_every_package_of_hil_is_placed_in_the_contracts():
              or (p.is_dir() and (p / "__init__.py").is_file())} | installed_names
     framework = {f"hil.{n}" for n in names} - {"hil.drivers", "hil.systems"}
     assert set(CONTRACTS[NO_DRIVER]["source_modules"]) == framework
-    driver_may_use = {"hil.node", "hil.devices", "hil.bus", "hil.time"}
+    driver_may_use = {"hil.exchange", "hil.node", "hil.devices", "hil.bus", "hil.time"}
     assert set(CONTRACTS[DRIVER_DEPS]["forbidden_modules"]) == framework - driver_may_use | {"hil.systems"}
     drivers = {p.name for p in (ROOT / "drivers").iterdir() if (p / "__init__.py").is_file()}
     layers = CONTRACTS[INDEPENDENT]["layers"]
