@@ -18,7 +18,8 @@ from hil.testing import _compare_batches, check_device_kind
 #: The kinds these tests register (for this module's tests only: other tests list the kinds hil knows).
 KINDS = {"udp_datagram": "docs.examples.udp_datagram:UdpDatagramDevice",
          "udp_uncarried": "tests.test_device_kinds:UdpNotCarried",
-         "bad_address": "tests.test_device_kinds:BadAddress"}
+         "bad_address": "tests.test_device_kinds:BadAddress",
+         "plain_refusing": "tests.test_device_kinds:PlainRefusing"}
 
 
 @pytest.fixture(autouse=True)
@@ -128,6 +129,19 @@ class BadAddress(UdpDatagramDevice):
 
 
 
+class PlainRefusingConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
+    plain_refusing: str
+
+
+class PlainRefusing(UdpDatagramDevice):
+    """A kind whose own ``open`` (not the device base's) fails: the framework names node and device alike."""
+
+    name, Config = "plain_refusing", PlainRefusingConfig
+
+    def open(self, handle):
+        raise OSError("no such serial port")
+
+
 GUARDED = """name: guarded
 duration: 5ms
 rig:
@@ -149,6 +163,9 @@ def test_a_bad_address_is_a_scenario_error_at_the_device_and_a_failed_open_names
     failed = hil_cli("run", write_scenario(GUARDED.format(address="refuse")), "-q")
     assert failed.returncode == 3, failed.stderr
     assert "node 'tx' failed opening device 'dev': OSError: address already in use" in failed.stdout + failed.stderr
+    plain = hil_cli("run", write_scenario(GUARDED.format(address="x").replace("bad_address", "plain_refusing")), "-q")
+    assert plain.returncode == 3, plain.stderr
+    assert "node 'tx' failed opening device 'dev': OSError: no such serial port" in plain.stdout + plain.stderr
 
 
 class Bus(list):

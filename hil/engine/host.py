@@ -53,12 +53,22 @@ class NodeHost:
         try:
             for name, handle in node.devices.items():
                 plugin = node.ctx.devices[name].plugin
-                self._guard(f"opening device {name!r}", 0, lambda: plugin.open(handle))
+                self._open_device(name, plugin, handle)
                 self._opened.append((name, handle))
             self._guard("open", 0, node.open)
         except BaseException:
             self.close()
             raise
+
+    def _open_device(self, name: str, plugin: Any, handle: Any) -> None:
+        """Every kind's failed open reads alike, whether or not its handle is on the device base (which says
+        it so itself): ``node 'x' failed opening device 'y': ...``."""
+        try:
+            plugin.open(handle)
+        except (NodeError, KeyboardInterrupt):
+            raise
+        except (Exception, SystemExit) as exc:
+            raise NodeError(f"node {self.name!r} failed opening device {name!r}: {_describe(exc)}") from exc
 
     def start(self, t_ns: int) -> None:
         self._inputs = tuple(self.node.inputs.values())
