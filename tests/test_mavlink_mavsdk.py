@@ -36,7 +36,7 @@ class Gcs:
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "hil.cli", "run", str(ROOT / "scenarios/x3d_gcs.yaml"), "--set", "duration=150s",
              "--set", f'rig.nodes.x3d.params.mirrors=["udpout:127.0.0.1:{port}"]',
-             "--set", "rig.devices.x3d.options={}",  # not the scenario's fixed link ports 14580/14581
+             "--set", "rig.devices.x3d.options={}",  # not the scenario's fixed link ports 14580/14570
              "--out", str(out), "-q"],
             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.loop = asyncio.new_event_loop()

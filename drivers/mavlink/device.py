@@ -33,6 +33,7 @@ import msgspec
 from hil.devices import DeviceKind, ResolvedDevice, RunInfo
 from hil.node import NodeError
 
+from . import instance as px4
 from .endpoint import MavExchange
 from .link import LinkError, MemoryTransport, Transport, UdpTransport, open_link
 
@@ -51,8 +52,17 @@ class MavlinkConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     #: (``serial:/dev/pts/4:921600``). Both ends in one device run in virtual time too: the exchange counts
     #: the frames on the line, deterministically.
     connect: str | None = None
+    #: Emulated only: PX4 SITL's instance number (``px4 -i N``, :mod:`~hil.drivers.mavlink.instance`): fixed
+    #: ``vehicle_port``/``driver_port`` + N, the vehicle's system id 1 + N and its mirrors' ports offset as PX4's,
+    #: so several vehicles run at once.
+    instance: int = 0
 
     def __post_init__(self) -> None:
+        if not 0 <= self.instance <= px4.MAX_INSTANCE:
+            raise ValueError(f"instance must be 0..{px4.MAX_INSTANCE} (system id 1 + instance), "
+                             f"not {self.instance}")
+        if self.instance and self.mavlink != "emulated":
+            raise ValueError("instance is for an emulated vehicle (mavlink: emulated); a real one has its own ports")
         if self.serve is not None and self.mavlink != "emulated":
             raise ValueError("serve is for an emulated vehicle (mavlink: emulated); a real one is its connection")
         for name in ("serve", "connect"):
@@ -64,12 +74,12 @@ class MavlinkConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
                              "connection: mavlink: \"serial:...\")")
 
 
-def emulated_ports(options: dict[str, Any] | None = None, *, choose: bool = True) -> tuple[int, int]:
-    """The loopback UDP ports (vehicle, driver) of an emulated MAVLink device: the options' if they give both,
-    else two the OS has free now (0, 0 with ``choose=False``: validation plans no run)."""
+def emulated_ports(options: dict[str, Any] | None = None, *, choose: bool = True, n: int = 0) -> tuple[int, int]:
+    """The loopback UDP ports (vehicle, driver) of an emulated MAVLink device: the options' if they give both
+    (+ instance ``n``), else two the OS has free now (0, 0 with ``choose=False``: validation plans no run)."""
     options = options or {}
     if "vehicle_port" in options and "driver_port" in options:
-        return int(options["vehicle_port"]), int(options["driver_port"])
+        return px4.port(int(options["vehicle_port"]), n), px4.port(int(options["driver_port"]), n)
     if not choose:
         return 0, 0
     socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2)]
@@ -180,9 +190,11 @@ class MavlinkDevice(DeviceKind):
         if config.mavlink != "emulated":
             return {"connection": config.mavlink, "options": options}
         if config.serve is not None:
-            return {"connection": None, "serve": config.serve, "connect": config.connect, "options": options}
-        vport, dport = emulated_ports(options, choose=not run.validating)
-        return {"connection": None, "vehicle_port": vport, "driver_port": dport, "options": options}
+            return {"connection": None, "serve": config.serve, "connect": config.connect, "options": options,
+                    "instance": config.instance}
+        vport, dport = emulated_ports(options, choose=not run.validating, n=config.instance)
+        return {"connection": None, "vehicle_port": vport, "driver_port": dport, "options": options,
+                "instance": config.instance}
 
     def handle(self, device: ResolvedDevice, node: Any, *, role: str = "driver", baud: int = 57600) -> MavlinkLink:
         return MavlinkLink(device, role=role, baud=baud, virtual=node.ctx.clock == "virtual", run_id=node.ctx.run_id)

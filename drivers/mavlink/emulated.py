@@ -32,6 +32,7 @@ from hil.bus.schemas import Log
 from hil.devices import counters_path, write_counters
 from hil.node import Node, NodeError, Params
 
+from . import instance as px4
 from . import mission as mis
 from .autopilot import DEFAULT_PARAMS, PARAM_CHOICES, PARAM_RANGES, PARAM_TYPES
 from .commands import Commands
@@ -80,6 +81,10 @@ class EmulatedVehicle(Node):
     def _setup_link(self) -> None:
         self.virtual = self.ctx.clock == "virtual"
         self.link = self.device(self.params.device, "mavlink", role="vehicle")
+        #: The device's PX4 instance N: system id 1 + N unless the params name one, mirrors offset as PX4's.
+        self.instance = int(self.link.settings.get("instance") or 0)
+        self.system_id = self.params.system_id if self.params.system_id is not None else \
+            px4.system_id(self.instance)
 
     def _setup_autopilot(self, hover_thrust: float, thrust_max: float) -> None:
         """PX4's parameters with this airframe's hover thrust, then the scenario's overrides; the streams."""
@@ -108,13 +113,13 @@ class EmulatedVehicle(Node):
         extra = []
         try:
             for c in (p.mirrors if not self.virtual else []):
-                extra.append(self._open_mirror(c))
+                extra.append(self._open_mirror(px4.link(c, self.instance)))
         except (LinkError, NodeError) as exc:
             for link in extra:
                 link.close()
             raise NodeError(f"{self.name}: {exc}") from None
         tlog = self.ctx.output_path("mavlink", f"{self.name}.tlog") if p.tlog else None
-        self.ep = MavEndpoint(self.link.transport, device=p.device, system_id=p.system_id,
+        self.ep = MavEndpoint(self.link.transport, device=p.device, system_id=self.system_id,
                               component_id=p.component_id, key=key, accept_unsigned=key is None,
                               virtual=self.virtual, extra=extra, exchange=self.link, tlog_path=tlog)
 
@@ -142,7 +147,7 @@ class EmulatedVehicle(Node):
         self.telemetry = Telemetry(ep.send, ep.counts, self.pilot, self.battery, home, self.missions, self.rates,
                                    t_ns)
         commands = Commands(self.pilot, self.telemetry, self.missions, home, ep.send, text.refused, ep.counts)
-        self.server = MavlinkServer(ep, p.system_id, p.component_id, self.pilot, self.ap, commands,
+        self.server = MavlinkServer(ep, self.system_id, p.component_id, self.pilot, self.ap, commands,
                                     SetpointReader(self.ap, home, self.thrust_max), self.missions, text)
         self.next_stats = 0
         if self.virtual and p.mirrors:
@@ -194,7 +199,8 @@ class EmulatedAutopilotParams(Params):
     #: The airframe: thrust at full throttle and in hover (N); the x3d FMU's defaults (m·g = 0.54 · 9.807).
     thrust_max: float = 10.59
     hover_thrust: float = 5.29578
-    system_id: int = 1
+    #: Default: 1 + the device's ``instance`` (PX4's MAV_SYS_ID of ``px4 -i N``).
+    system_id: int | None = None
     component_id: int = 1
     home_lat: float = 47.397742  # PX4 SITL's default home
     home_lon: float = 8.545594

@@ -45,7 +45,8 @@ class EmulatedX3DParams(Params):
     fmu: str | None = None
     #: FMU start values (physical and IMU parameters: ``mass``, ``tau_rate``, ``gyro_noise_std``, ``z0``...).
     fmu_params: dict[str, float] = {}
-    system_id: int = 1
+    #: Default: 1 + the device's ``instance`` (PX4's MAV_SYS_ID of ``px4 -i N``).
+    system_id: int | None = None
     component_id: int = 1
     home_lat: float = 47.397742  # PX4 SITL's default home
     home_lon: float = 8.545594
