@@ -408,6 +408,65 @@ def test_takeoff_as_mavproxy_sends_it_is_accepted_like_px4(sim):
     assert sim.until(_ack(M.MAV_CMD_DO_SET_SERVO)).result == M.MAV_RESULT_UNSUPPORTED
 
 
+def _set(sim, name, value):
+    sim.seen.clear()
+    sim.gcs.mav.param_set_send(1, 1, name.encode(), value, M.MAV_PARAM_TYPE_REAL32)
+    assert sim.until(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name).param_value == value
+
+
+def test_return_climbs_flies_home_descends_hovers_and_lands_as_px4(sim):
+    """PX4's return (docs.px4.io, Return Mode (Multicopter); rtl_params.c: RTL_DESCEND_ALT 30 m in 2..100,
+    RTL_LAND_DELAY 0 s in -1..300): climb to RTL_RETURN_ALT where it is, fly home at it, descend to
+    RTL_DESCEND_ALT, hover RTL_LAND_DELAY s, land, disarm; the mode is RETURN all along, as PX4's."""
+    for name, value in (("RTL_RETURN_ALT", 6.0), ("RTL_DESCEND_ALT", 3.0), ("RTL_LAND_DELAY", 2.0)):
+        _set(sim, name, value)
+    _fly(sim, 2.0)
+    lat, lon = _latlon(4.0, 0.0)
+    sim.command(M.MAV_CMD_DO_REPOSITION, -1, M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, math.nan,
+                lat / 1e7, lon / 1e7, HOME[2] + 2.0)
+    pilot = sim.veh.pilot
+    _wait(sim, lambda: math.hypot(pilot.s["y"] - 4, pilot.s["x"]) < 0.1 and pilot.mode == "hold", 10)
+    sim.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    assert sim.until(_ack(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)).result == M.MAV_RESULT_ACCEPTED
+    track = []  # (t s, north, east, up, mode, landed state)
+    _wait(sim, lambda: track.append((sim.t / 1e9, pilot.s["y"], pilot.s["x"], pilot.s["z"], pilot.mode,
+                                     pilot.landed_state)) or not pilot.armed, 40)
+    assert {m for *_, m, _ in track[:-1]} == {"rtl"}  # RETURN until disarmed, no LAND mode on the way
+    up_there = next(i for i, r in enumerate(track) if r[3] >= 5.2)
+    assert all(math.hypot(n - 4, e) < 0.3 for _, n, e, *_ in track[:up_there]), "it climbs where it is first"
+    home = next(r for r in track if math.hypot(r[1], r[2]) < 0.3)
+    assert 5.2 < home[3] < 6.5, home  # home at the return altitude
+    assert max(r[3] for r in track) < 6.5
+    down = next(r[0] for r in track if r[0] > home[0] and r[3] <= 3.8)  # descended to RTL_DESCEND_ALT
+    land = next(r[0] for r in track if r[0] > down and r[3] < 2.7)  # landing started
+    assert land - down >= 2.0, (down, land)  # RTL_LAND_DELAY s over home first
+    assert any(r[5] == M.MAV_LANDED_STATE_LANDING for r in track if r[0] > land)
+    s = pilot.s
+    assert math.hypot(s["x"], s["y"]) < 0.3 and s["z"] == 0.0 and pilot.mode == "hold"  # the mode before
+
+
+def test_return_with_land_delay_minus_one_hovers_over_home(sim):
+    """RTL_LAND_DELAY -1 (PX4): "the system will not land but loiter at RTL_DESCEND_ALT"."""
+    for name, value in (("RTL_RETURN_ALT", 4.0), ("RTL_DESCEND_ALT", 3.0), ("RTL_LAND_DELAY", -1.0)):
+        _set(sim, name, value)
+    _fly(sim, 2.0)
+    sim.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    assert sim.until(_ack(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)).result == M.MAV_RESULT_ACCEPTED
+    pilot = sim.veh.pilot
+    _wait(sim, lambda: pilot.rtl_phase == "loiter", 15)
+    said = [m.text for m in sim.seen if m.get_type() == "STATUSTEXT"]
+    assert any("not landing" in t for t in said), said
+    for _ in range(3):  # 15 s more: still there, armed, in RETURN
+        with pytest.raises(AssertionError):
+            _wait(sim, lambda: not pilot.armed or pilot.s["z"] < 2.7, 5)
+    assert pilot.mode == "rtl" and abs(pilot.s["z"] - 3.0) < 0.2 and pilot.landed_state == M.MAV_LANDED_STATE_IN_AIR
+    # out of range or typed wrong: refused as PX4's metadata says
+    c0 = sim.veh.ep.counts["rejected"]
+    sim.gcs.mav.param_set_send(1, 1, b"RTL_DESCEND_ALT", 1.0, M.MAV_PARAM_TYPE_REAL32)
+    sim.step(3)
+    assert sim.veh.ep.counts["rejected"] == c0 + 1 and sim.veh.ap["RTL_DESCEND_ALT"] == 3.0
+
+
 # -- 5. telemetry ------------------------------------------------------------------------------------
 def test_telemetry_px4_streams(sim):
     sim.step(2000)  # 10 s

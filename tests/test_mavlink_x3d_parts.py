@@ -146,18 +146,32 @@ def test_offboard_loss_holds_and_landing_auto_disarms():
     assert parts.pilot.landed_state == M.MAV_LANDED_STATE_ON_GROUND
 
 
-def test_return_climbs_first_then_flies_home_then_lands():
+def test_return_climbs_first_then_flies_home_descends_hovers_then_lands():
+    """PX4's return phases: climb where it is, home at RTL_RETURN_ALT, down to RTL_DESCEND_ALT, RTL_LAND_DELAY
+    s there, land; the mode is RETURN throughout."""
     parts = Parts()
+    parts.ap.set("RTL_LAND_DELAY", 1.0)
     parts.pilot.observe(state(x=30.0, y=40.0, z=10.0), False)
     parts.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, 21196)
     parts.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
-    assert parts.pilot.mode == "rtl" and parts.pilot.target == [30.0, 40.0, 60.0] and parts.pilot.rtl_climbing
+    pilot = parts.pilot
+    assert pilot.mode == "rtl" and pilot.target == [30.0, 40.0, 60.0] and pilot.rtl_phase == "climb"
     thrust, p, q, r = parts.step(state(x=30.0, y=40.0, z=10.0), False, 5_000_000)
     assert thrust > HOVER and abs(p) < 1e-9 and abs(q) < 1e-9  # straight up first
     parts.step(state(x=30.0, y=40.0, z=59.5), False, 10_000_000)
-    assert not parts.pilot.rtl_climbing
+    assert pilot.rtl_phase == "return" and pilot.target == [0.0, 0.0, 60.0]
     parts.step(state(x=0.1, y=0.1, z=60.0), False, 15_000_000)
-    assert parts.pilot.mode == "land"
+    assert pilot.rtl_phase == "descend" and pilot.target == [0.0, 0.0, 30.0]  # RTL_DESCEND_ALT
+    thrust, *_ = parts.step(state(z=50.0), False, 20_000_000)
+    assert thrust < HOVER and pilot.landed_state == M.MAV_LANDED_STATE_IN_AIR
+    parts.step(state(z=30.2), False, 25_000_000)
+    assert pilot.rtl_phase == "loiter"
+    parts.step(state(z=30.0), False, 1_020_000_000)  # 0.995 s there: still hovering
+    assert pilot.rtl_phase == "loiter"
+    parts.step(state(z=30.0), False, 1_030_000_000)
+    assert pilot.rtl_phase == "land" and pilot.mode == "rtl"
+    thrust, *_ = parts.step(state(z=29.0), False, 1_035_000_000)
+    assert thrust < HOVER and pilot.landed_state == M.MAV_LANDED_STATE_LANDING
 
 
 # -- commands ------------------------------------------------------------------------------------------

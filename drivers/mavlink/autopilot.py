@@ -38,6 +38,8 @@ DEFAULT_PARAMS: dict[str, float] = {
     "NAV_ACC_RAD": 2.0,  # m: a waypoint is reached within this radius (unless the item says)
     "MIS_TAKEOFF_ALT": 2.5,  # m above home
     "RTL_RETURN_ALT": 60.0,  # m above home: return climbs to it first (if lower), then flies home (PX4's default)
+    "RTL_DESCEND_ALT": 30.0,  # m above home: over home, return descends to it (if higher) before landing
+    "RTL_LAND_DELAY": 0.0,  # s hovering at RTL_DESCEND_ALT before landing (-1: hover there, never land)
     "COM_DL_LOSS_T": 3.0,  # s without a GCS heartbeat before the data-link failsafe (land)
     "COM_OF_LOSS_T": 1.0,  # s without offboard setpoints before falling back to hold
     "COM_DISARM_LAND": 2.0,  # s on the ground after landing before auto-disarm (<0: never)
@@ -60,7 +62,7 @@ PARAM_RANGES: dict[str, tuple[float, float]] = {
     "MPC_THR_HOVER": (0.05, 0.95), "MC_ROLL_P": (0.0, 12.0), "MC_PITCH_P": (0.0, 12.0), "MC_YAW_P": (0.0, 5.0),
     "MC_ROLLRATE_MAX": (0.0, 1800.0), "MC_PITCHRATE_MAX": (0.0, 1800.0), "MC_YAWRATE_MAX": (0.0, 1800.0),
     "MPC_XY_CRUISE": (0.5, 20.0), "NAV_ACC_RAD": (0.05, 200.0), "MIS_TAKEOFF_ALT": (0.0, 80.0),
-    "RTL_RETURN_ALT": (0.0, 150.0),
+    "RTL_RETURN_ALT": (0.0, 150.0), "RTL_DESCEND_ALT": (2.0, 100.0), "RTL_LAND_DELAY": (-1.0, 300.0),
     "COM_DL_LOSS_T": (1, 300), "COM_OF_LOSS_T": (0.0, 60.0), "COM_DISARM_LAND": (-1.0, 20.0),
     "COM_DISARM_PRFLT": (-1.0, 60.0), "SYS_AUTOSTART": (0, 9_999_999),
 }

@@ -26,8 +26,12 @@ _DLL_VERBS = {"hold": "holding", "rtl": "returning", "land": "landing", "termina
 #: modes that prevent arming -- return, land -- and, since PX4 PR 25735, takeoff, so that the next arm after a
 #: kill or a landing during a takeoff does not take off at once).
 NOT_AFTER_DISARM = frozenset({"takeoff", "land", "rtl"})
-#: Return mode: the climb to RTL_RETURN_ALT counts as done this close below it (PX4's NAV_MC_ALT_RAD default).
+#: Return mode: the climb to RTL_RETURN_ALT (and the descent to RTL_DESCEND_ALT) counts as done this close to
+#: it (PX4's NAV_MC_ALT_RAD default).
 RTL_ALT_RADIUS = 0.8
+#: Return mode's phases, as PX4's (home return type): climb where it is, fly home, descend over home, hover
+#: RTL_LAND_DELAY, land. The flight mode stays RETURN throughout, as on PX4.
+RTL_PHASES = ("climb", "return", "descend", "loiter", "land")
 #: Modes that need a stick (RC or MANUAL_CONTROL), which is not emulated.
 MANUAL_MODES = ("acro", "manual", "stabilized", "altitude", "position")
 _ZERO = (0.0, 0.0, 0.0)
@@ -65,7 +69,8 @@ class Autopilot:
         self.mission_state = M.MISSION_STATE_NO_MISSION
         self.item_started: int | None = None  # when the current mission item's hold began
         self.descending = False  # a mission's land item
-        self.rtl_climbing = False  # return mode, first phase: climbing to the return altitude where it was
+        self.rtl_phase = "land"  # return mode's phase (RTL_PHASES)
+        self.rtl_loiter_t = 0  # when the hover over home at RTL_DESCEND_ALT began
         self.s: dict[str, float] = {}
         self.on_ground = True
 
@@ -119,11 +124,12 @@ class Autopilot:
             self.speed = None
         if mode not in NOT_AFTER_DISARM:
             self.mode_after_disarm = mode
-        if mode == "rtl" and self.mode != "rtl" and not self.on_ground:
-            # PX4: climb to RTL_RETURN_ALT where it is (if lower), then fly home at that altitude, then land
+        if mode == "rtl" and self.mode != "rtl":
+            # PX4: climb to RTL_RETURN_ALT where it is (if lower), fly home at that altitude, descend, land
             # (landed, PX4 does not return: it lands where it is)
-            self.target = [self.s["x"], self.s["y"], max(self.s["z"], self.ap["RTL_RETURN_ALT"])]
-            self.rtl_climbing = True
+            self.rtl_phase = "land" if self.on_ground else "climb"
+            if not self.on_ground:
+                self.target = [self.s["x"], self.s["y"], max(self.s["z"], self.ap["RTL_RETURN_ALT"])]
         self.mode = mode
 
     def set_mode(self, name: str, t: int) -> int:
@@ -233,7 +239,7 @@ class Autopilot:
             self.landed_t = t
         limit = ap["COM_DISARM_LAND"] if self.landed_t is not None else ap["COM_DISARM_PRFLT"]
         since = self.landed_t if self.landed_t is not None else self.armed_t
-        if (self.mode == "land" or self.descending) and self.landed_t is not None:
+        if (self.landing or self.descending) and self.landed_t is not None:
             limit = min(limit, 0.5) if limit >= 0 else limit
         if limit >= 0 and t - since > limit * 1e9 and self.mode != "takeoff":
             self.say(M.MAV_SEVERITY_INFO, "auto-disarmed on the ground")
@@ -245,17 +251,40 @@ class Autopilot:
         if self.mode == "takeoff" and self.target is not None and abs(s["z"] - self.target[2]) < 0.05:
             self.enter("hold", t, keep_target=True)
         if self.mode == "rtl" and self.target is not None:
-            if self.rtl_climbing and s["z"] >= self.target[2] - RTL_ALT_RADIUS:
-                self.rtl_climbing = False  # at the return altitude: now home
-            if not self.rtl_climbing and math.hypot(s["x"], s["y"]) < 0.3:
-                self.enter("land", t)
+            self._return(t)
+
+    def _return(self, t: int) -> None:
+        """Return mode's next phase when this one is done (PX4's RTL: home return type)."""
+        s, ap, phase = self.s, self.ap.values, self.rtl_phase
+        if phase == "climb" and s["z"] >= self.target[2] - RTL_ALT_RADIUS:
+            self.rtl_phase = "return"  # at the return altitude: now home at it
+            self.target = [0.0, 0.0, self.target[2]]
+        elif phase == "return" and math.hypot(s["x"], s["y"]) < 0.3:
+            # over home: down to RTL_DESCEND_ALT if higher (PX4: min(home + RTL_DESCEND_ALT, return altitude))
+            self.rtl_phase = "descend"
+            self.target = [0.0, 0.0, min(ap["RTL_DESCEND_ALT"], self.target[2])]
+        elif phase == "descend" and s["z"] <= self.target[2] + RTL_ALT_RADIUS:
+            self.rtl_phase, self.rtl_loiter_t = "loiter", t
+            if ap["RTL_LAND_DELAY"] < 0:
+                self.say(M.MAV_SEVERITY_INFO,
+                         f"RTL: hovering at {self.target[2]:.1f} m, not landing (RTL_LAND_DELAY -1)")
+        if self.rtl_phase == "loiter" and 0 <= ap["RTL_LAND_DELAY"] and \
+                t - self.rtl_loiter_t >= ap["RTL_LAND_DELAY"] * 1e9:
+            self.rtl_phase = "land"
+            self.log("RTL: landing")
+
+    @property
+    def landing(self) -> bool:
+        """Descending to land: land mode, a mission's land item, return mode's last phase."""
+        return self.mode == "land" or (self.mode == "mission" and self.descending) or \
+            (self.mode == "rtl" and self.rtl_phase == "land")
 
     def _landed_state(self) -> int:
         if not self.armed:
             return M.MAV_LANDED_STATE_ON_GROUND
         if self.mode == "takeoff":
             return M.MAV_LANDED_STATE_TAKEOFF
-        if (self.mode == "land" or self.descending) and not self.on_ground:
+        if (self.landing or self.descending) and not self.on_ground:
             return M.MAV_LANDED_STATE_LANDING
         return M.MAV_LANDED_STATE_ON_GROUND if self.on_ground else M.MAV_LANDED_STATE_IN_AIR
 
@@ -316,8 +345,6 @@ class Autopilot:
         if self.target is None:
             self.target = [pos[0], pos[1], pos[2]]
         tgt = self.target
-        if mode == "rtl" and not self.rtl_climbing:
-            tgt = [0.0, 0.0, tgt[2]]
         vel_sp = self.fc.velocity_setpoint(pos, tgt)
         if mode in ("mission", "hold") and self.speed is not None:
             h = math.hypot(vel_sp[0], vel_sp[1])
@@ -326,6 +353,6 @@ class Autopilot:
                 vel_sp[0], vel_sp[1] = vel_sp[0] * limit / h, vel_sp[1] * limit / h
         if mode == "takeoff":
             vel_sp[2] = min(vel_sp[2], ap["MPC_TKO_SPEED"])
-        if mode == "land" or (mode == "mission" and self.descending):
+        if self.landing:
             vel_sp[2] = -ap["MPC_LAND_SPEED"]
         return vel_sp
