@@ -258,6 +258,8 @@ def test_return_to_launch_climbs_to_its_altitude_lands_and_disarms(gcs):
             if highest is not None and math.hypot(pos.north_m, pos.east_m) < 0.5:
                 break
         assert highest > 4.5
+        # over home it descends and lands in RETURN, as PX4 (no LAND mode on the way: was LAND before)
+        assert (await gcs.first(gcs.tel.subscribe_flight_mode())).name == "RETURN_TO_LAUNCH"
         await gcs.until(gcs.tel.subscribe_armed, lambda armed: not armed, 30)
         pos = (await gcs.first(gcs.tel.subscribe_position_velocity_ned())).position
         assert math.hypot(pos.north_m, pos.east_m) < 0.5 and abs(pos.down_m) < 0.1
