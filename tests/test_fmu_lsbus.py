@@ -11,10 +11,12 @@ import subprocess
 import sys
 import textwrap
 
+import can
 import msgspec
 import pytest
 from rich.console import Console
 
+from hil.drivers.can.wire import message_bits, wire_ns
 from hil.drivers.fmu import lsbus
 from hil.drivers.plant.build import fmu_path
 from hil.drivers.fmu.info import info
@@ -236,3 +238,59 @@ def test_a_network_fmu_talks_to_a_dbc_bridge(tmp_path):
     assert last["received"] == last["answered"] == 50  # the bridge's MotorCommand at every step but the last
     stats = [msgspec.json.decode(p)["fields"] for _, _, p in read_samples(res.recording, keep=lambda t: t == "bridge/stats")["bridge/stats"]]
     assert stats[-1]["unknown_id"] > 0
+
+
+# -- arbitration lost: discard and notify ------------------------------------------------------------------
+def _contenders():
+    """Three Network FMUs whose heartbeats meet on the bus (no requests): ``a`` (0x300 every 10 ms) discards
+    a frame that loses arbitration, ``b`` (0x2F0 every 20 ms, the winner whenever they meet) and ``c`` (0x310
+    every 10 ms, always beaten by ``a`` or ``b``) buffer and retransmit."""
+    def node(name, hid, period, behaviour):
+        return {"name": name, "type": "fmu", "period": "1ms",
+                "params": {"fmu": ECU, "bus": {"CanChannel": "can0"},
+                           "parameters": {"heartbeat_id": hid, "heartbeat_period": period, "request_id": 0x7FF,
+                                          "response_id": 0x7FE, "arbitration_lost_behavior": behaviour}}}
+    doc = _doc(duration="0.1s", nodes=(node("b", 0x2F0, 0.02, 1), node("c", 0x310, 0.01, 1)), motor=False)
+    doc["rig"]["nodes"][0] = node("a", 0x300, 0.01, 2)
+    return doc
+
+
+def _counts(res, node, names=("sent", "received", "confirmed", "arbitration_lost", "last_lost_id")):
+    sig = RecordingSignals.from_file(res.recording)
+    return {k: int(sig.series(f"{node}/{k}")[1][-1]) for k in names}
+
+
+def test_a_frame_that_loses_arbitration_is_discarded_and_its_fmu_notified(tmp_path):
+    """At 20, 40, 60, 80 ms a's 0x300 meets b's 0x2F0 (and c's 0x310) in the same bit time: b wins, a's frame
+    is dropped by every copy of the medium -- nobody receives it -- and a gets an Arbitration Lost for 0x300
+    at its next step; c's frame, beaten too, is buffered and sent after b's. At 10, 30, 50, 70, 90 ms a wins
+    over c and its frame goes through. (The frames sent at 100 ms, the last step, are still pending.)"""
+    res = _run(_contenders(), tmp_path)
+    a, b, c = (_counts(res, n) for n in "abc")
+    assert a["sent"] == 10 and a["arbitration_lost"] == 4 and a["last_lost_id"] == 0x300
+    assert a["confirmed"] == 5  # 10, 30, 50, 70, 90 ms
+    assert b["arbitration_lost"] == c["arbitration_lost"] == 0 and b["last_lost_id"] == c["last_lost_id"] == -1
+    assert b["confirmed"] == b["sent"] - 1 == 4 and c["confirmed"] == c["sent"] - 1 == 9  # nothing of theirs lost
+    assert b["received"] == 5 + 9 and c["received"] == 5 + 4  # a's frames that won, and each other's
+    out = tmp_path / "out"
+    for rx in "bc":  # a's 0x300 reached nobody at the times it lost
+        times = sorted(round(t * 1e3) for t, cid, _, d in _frames(out, rx) if cid == 0x300 and d == "R")
+        assert times == [10, 30, 50, 70, 90], times
+    at_20 = [(round(t * 1e6), cid) for t, cid, _, d in _frames(out, "a") if d == "R" and 0.02 <= t < 0.021]
+    c2 = can.Message(arbitration_id=0x310, is_extended_id=False, data=bytes([2]) + bytes(7))  # c's 2nd heartbeat
+    after_b = 20250 + wire_ns(message_bits(c2), 500_000) // 1000
+    assert at_20 == [(20250, 0x2F0), (after_b, 0x310)]  # b's frame won; c's went right after it, a's never went
+    # the notification: in a's Rx event at 21 ms, the step after it lost (in the arbitration field, 20.008 ms)
+    t, lost = RecordingSignals.from_file(res.recording).series("a/arbitration_lost")
+    firsts = [round(t[k] / 1e6) for k in range(1, len(lost)) if lost[k] != lost[k - 1]]  # (ns)
+    assert firsts == [21, 41, 61, 81], firsts
+
+
+def test_discard_and_notify_is_identical_across_runs_and_layouts(tmp_path):
+    doc = _contenders()
+    a = _run(doc, tmp_path, "a")
+    b = _run(doc, tmp_path, "b")
+    p = _run(doc, tmp_path, "p", layout="procs")
+    data = open(a.recording, "rb").read()
+    assert data == open(b.recording, "rb").read() == open(p.recording, "rb").read()
+    assert _counts(p, "a")["arbitration_lost"] == 4

@@ -18,6 +18,12 @@ process layout. The bus is one wire:
   node outside the run (a "babbling idiot") sends one frame back to back during its window, winning every
   arbitration it has the priority for. A sender whose TEC passes 255 goes bus-off: its pending frames are
   dropped, it sends nothing, and after 128 x 11 bit times it is error-active again with both counters 0.
+* Arbitration lost, discard on loss (FMI-LS-BUS's ``DISCARD_AND_NOTIFY``, a CAN controller's one-shot
+  mode): a frame sent with ``discard=True`` that loses an arbitration to another sender's frame is dropped:
+  it never reaches the wire, nobody receives it, and its sender's replica lists it in ``lost``, stamped with
+  the end of the arbitration bit it lost at (stuff bits not counted). Each sender contends with its first
+  pending frame (its others wait, as in a controller's transmit queue); an error-passive sender still
+  suspended does not contend. Every other frame that loses waits for the next arbitration, as before.
 * Load: the wire's busy time (frames, error frames, intermission) up to any time before the last step.
 
 Random draws come from the run's seed and the device name, one per attempt when a bit-error rate
@@ -79,6 +85,7 @@ class Medium:
         self._not_before: dict[str, int] = {}  # error-passive senders wait 8 bits after their frame or error
         self._bus_off: dict[str, tuple[int, int]] = {}  # sender -> (since, recovers at)
         self._discard_before: dict[str, int] = {}  # frames a sender had pending when it went bus-off
+        self._discarding: set[int] = set()  # seq of the pending frames their senders drop on losing arbitration
         self._deliver: list[tuple[int, int, can.Message]] = []  # a heap: (t_ns, n, frame) for me
         self._delivered = 0
         self._busy = 0  # busy ns of every transmission decided so far
@@ -89,6 +96,8 @@ class Medium:
         #: ``confirms`` (a sender that wants confirmations, as FMI-LS-BUS's Confirm operation).
         self.done: list[tuple[int, can.Message]] = []
         self.confirms = False
+        #: me: (t_ns it lost, frame) of each frame of its own sent with ``discard`` and dropped on losing arbitration.
+        self.lost: list[tuple[int, can.Message]] = []
         self.stats = {"bus_errors": 0, "error_passive": 0, "bus_off": 0, "recovered": 0, "bus_off_dropped": 0,
                       "queued_max": 0}
         self._babblers = [f for f in self.faults if f["kind"] == "babbling"]
@@ -101,14 +110,17 @@ class Medium:
             self.advance = self._advance_plain
 
     # -- input ---------------------------------------------------------------------------------------
-    def add(self, msg: can.Message, sender: str, t_ns: int) -> None:
-        """A frame ``sender`` sent at ``t_ns`` (the sender's own replica adds it at send, the others after sync)."""
-        discard = self._discard_before
-        if discard and t_ns < discard.get(sender, -1):
+    def add(self, msg: can.Message, sender: str, t_ns: int, discard: bool = False) -> None:
+        """A frame ``sender`` sent at ``t_ns`` (the sender's own replica adds it at send, the others after sync);
+        ``discard``: its sender drops it if it loses arbitration (see the module docstring)."""
+        off = self._discard_before
+        if off and t_ns < off.get(sender, -1):
             return  # it was pending when its sender went bus-off
         if sender not in self.nodes:
             self.nodes[sender] = FaultConfinement()
         self._seq += 1
+        if discard:
+            self._discarding.add(self._seq)
         heapq.heappush(self._incoming, (t_ns, self._seq, sender, priority(msg), msg, message_bits(msg)))
 
     def bus_off(self, t_ns: int) -> bool:
@@ -155,7 +167,11 @@ class Medium:
                 push(ready, (prio, sender, seq, t_send, msg, bits))
             if len(ready) > stats["queued_max"]:
                 stats["queued_max"] = len(ready)
-            _, sender, _, _, msg, bits = pop(ready)
+            _, sender, seq, _, msg, bits = pop(ready)
+            if self._discarding:  # (nothing fails here: the winner is on the wire for good)
+                self._discarding.discard(seq)
+                if ready:
+                    self._lose(a, sender, msg)
             if msg.error_state_indicator:  # (an error-active node sends ESI clear; the bit is stuffed too)
                 bits = message_bits(_with_esi(msg, False))
             ns = wire.get(bits)
@@ -196,6 +212,7 @@ class Medium:
             while incoming and incoming[0][0] <= a:
                 t_send, seq, sender, prio, msg, bits = heapq.heappop(incoming)
                 if discard and t_send < discard.get(sender, -1):
+                    self._discarding.discard(seq)
                     continue
                 heapq.heappush(ready, (prio, sender, seq, t_send, msg, bits))
             if len(ready) > stats["queued_max"]:
@@ -209,6 +226,8 @@ class Medium:
                     break
                 self._free_at = wait
                 continue
+            if self._discarding and ready:
+                self._lose(a, winner[0], winner[1])
             self._transmit(a, *winner)
         if self._bus_off:
             self._recoveries(t_ns)
@@ -290,6 +309,8 @@ class Medium:
                 self._change(sender, node.transmitted(), end)
             if sender == self.me and self.confirms:
                 self.done.append((end, msg))
+            if entry is not None and self._discarding:
+                self._discarding.discard(entry[2])  # on the wire: nothing can discard it any more
             if listening:
                 msg.timestamp = end / 1e9  # (the transport's copy is this replica's own)
                 msg.error_state_indicator = esi
@@ -332,6 +353,7 @@ class Medium:
             self._bus_off[who] = (t_ns, t_ns + bits_ns(BUS_OFF_RECOVERY_BITS, self.bitrate))
             self._discard_before[who] = t_ns
             kept = [e for e in self._ready if e[1] != who]
+            self._discarding.difference_update(e[2] for e in self._ready if e[1] == who)
             if who == self.me:
                 self.stats["bus_off_dropped"] += len(self._ready) - len(kept)
             self._ready[:] = kept  # in place: advance() holds the list
@@ -341,6 +363,26 @@ class Medium:
                 self.stats[new] += 1
             self.changes.append((t_ns, new, node.tec, node.rec))
             self._put(t_ns, state_frame(t_ns, new, node, channel=BUS))
+
+    def _lose(self, a: int, winner: str, msg: can.Message) -> None:
+        """``winner``'s ``msg`` won the arbitration at ``a``: the frames that contended with it and lost, and whose
+        senders discard them on a loss, are dropped (in every replica alike: the same frames, the same order)."""
+        ready, discarding, not_before = self._ready, self._discarding, self._not_before
+        first: dict[str, tuple] = {}  # each other sender's frame on the bus: its first pending one
+        for e in ready:
+            who = e[1]
+            if who != winner and (who not in first or e < first[who]) and not_before.get(who, 0) <= a:
+                first[who] = e
+        gone = {e[2] for e in first.values() if e[2] in discarding}
+        if not gone:
+            return
+        discarding -= gone
+        own = [e for e in ready if e[2] in gone and e[1] == self.me]
+        ready[:] = [e for e in ready if e[2] not in gone]  # in place: advance() holds the list
+        heapq.heapify(ready)
+        top = priority(msg)
+        for e in sorted(own):
+            self.lost.append((a + bits_ns(1 + _lost_at(top, e[0], msg.is_extended_id), self.bitrate), e[4]))
 
     def _recoveries(self, t_ns: int) -> None:
         """Bus-off senders whose 128 x 11 recessive bits are over by ``t_ns`` are error-active again."""
@@ -353,6 +395,16 @@ class Medium:
                     self.stats["recovered"] += 1
                     self.changes.append((until, node.state, 0, 0))
                     self._put(until, state_frame(until, node.state, node, recovered=True, channel=BUS))
+
+
+def _lost_at(winner: int, loser: int, extended: bool) -> int:
+    """How many bits after SOF a frame of priority ``loser`` sends before it loses to ``winner`` (stuff bits not
+    counted): up to its first recessive bit where the winner's is dominant (the priority's bits are the
+    arbitration field's, in wire order); a tie (one ID, two senders: decided by name) at the field's end."""
+    diff = winner ^ loser
+    if diff:
+        return 33 - diff.bit_length()
+    return 32 if extended else 12
 
 
 def _with_esi(msg: can.Message, esi: bool) -> can.Message:

@@ -35,6 +35,9 @@ An emulated bus with a ``bitrate`` (the device's ``medium`` settings) is a mediu
 others sent before the step and hands the node what left the wire by then, in wire order and stamped
 with the end of each frame, error frames and the node's state changes included (``state_changes``);
 ``send`` refuses a frame while the node is bus-off. Without a bitrate a batch is sorted by arbitration ID.
+``send_discarding`` sends a frame its controller drops if it loses arbitration (FMI-LS-BUS's
+``DISCARD_AND_NOTIFY``): every replica must drop it alike, so the frame says so itself -- its mark ends in
+:data:`DISCARD_TAG` on the wire, a flag when carried -- and ``losses`` lists the node's own frames dropped.
 
 Outside peers. On an emulated bus every port marks the frames it sends (``channel`` = ``hil:<run token>:<node>``,
 which python-can's ``udp_multicast`` carries on the wire; the token is drawn when the run is planned, the
@@ -77,6 +80,9 @@ ECHOING_INTERFACES = frozenset({"udp_multicast", "hil_udp_multicast"})
 #: hil's emulated buses: they carry the sender's mark (``channel``), so frames from outside the run are known.
 MARKING_INTERFACES = frozenset({"hil_virtual", "hil_udp_multicast"})
 MARK = "hil:"
+#: The end of the mark of a frame its sender drops if it loses arbitration (``send_discarding``; no node name
+#: has a ``!``): each port's medium reads it and takes it off the mark.
+DISCARD_TAG = "!discard"
 #: The channels of the frames a medium makes itself (error frames, a babbler's): the run's, in simulated time.
 BUS_CHANNELS = frozenset({BUS, BABBLER})
 #: The candump logs count hil time from this Unix time (2000-01-01 00:00:00 UTC): candump's timestamps are
@@ -93,8 +99,8 @@ MEDIUM_COUNTERS = ("bus_errors", "error_passive", "bus_off", "recovered", "bus_o
 #: How many error-state changes a port reports as warnings (the counters have them all).
 STATE_NOTES = 10
 _unnamed = itertools.count(1)
-#: Flags of a carried frame (``CanPort._pack``): extended ID, remote, error frame, FD, BRS, ESI.
-_EXT, _RTR, _ERR, _FD, _BRS, _ESI = 1, 2, 4, 8, 16, 32
+#: Flags of a carried frame (``CanPort._pack``): extended ID, remote, error frame, FD, BRS, ESI, discard on loss.
+_EXT, _RTR, _ERR, _FD, _BRS, _ESI, _DISCARD = 1, 2, 4, 8, 16, 32, 64
 
 
 def open_bus(config: Mapping[str, Any]) -> can.BusABC:
@@ -147,6 +153,8 @@ class CanPort(DeviceHandle):
         #: The prefix of every mark of this run: ``hil:<run token>:`` (the device's ``mark``; ``hil:`` without one)
         self.run_mark = str(self.config.get("mark") or MARK)
         self.mark = self.run_mark + (owner or f"{os.getpid()}.{next(_unnamed)}")
+        self._discard_mark = self.mark + DISCARD_TAG
+        self._discarding = False  # the frame being sent is dropped if it loses arbitration (send_discarding)
         self.bus: can.BusABC | None = None  # opened by open() (the framework calls it after setup)
         self._log_path, self._log_formats, self._writers = log_path, tuple(log_formats), []
         self._counters_path = counters_path
@@ -209,7 +217,8 @@ class CanPort(DeviceHandle):
             return False
         msg.timestamp = t_ns / 1e9
         msg.is_rx = False
-        msg.channel = self.mark  # on the wire: who sent it (see the module docstring)
+        discard = self._discarding and medium is not None
+        msg.channel = self._discard_mark if discard else self.mark  # on the wire: who sent it (see the module)
         try:
             self.bus.send(msg)
         except can.CanError:
@@ -225,7 +234,7 @@ class CanPort(DeviceHandle):
             medium.add(msg if not msg.is_fd else can.Message(
                 arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id, channel=self.mark,
                 dlc=msg.dlc, data=bytes(msg.data), is_fd=True, bitrate_switch=msg.bitrate_switch, check=False),
-                self.mark, t_ns)
+                self.mark, t_ns, discard)
         elif self.bitrate is not None:
             self._seen_ns += wire_ns(message_bits(msg), self.bitrate, self.data_bitrate)
         if self._writers:
@@ -248,7 +257,7 @@ class CanPort(DeviceHandle):
         CAN bus each ID has one sender). An outside frame is kept out in virtual time, delivered in real time."""
         if self.marked:
             channel = msg.channel
-            if channel == self.mark:
+            if channel == self.mark or channel == self._discard_mark:
                 self.stats["echoes"] += 1
                 return ECHO
             if type(channel) is not str or not channel.startswith(self.run_mark):
@@ -273,7 +282,12 @@ class CanPort(DeviceHandle):
             return batch
         add = medium.add
         for msg in batch:
-            add(msg, msg.channel, round(msg.timestamp * 1e9))
+            sender = msg.channel
+            if sender.endswith(DISCARD_TAG):  # (a frame of the run: its channel is its mark)
+                msg.channel = sender = sender[:-len(DISCARD_TAG)]
+                add(msg, sender, round(msg.timestamp * 1e9), True)
+            else:
+                add(msg, sender, round(msg.timestamp * 1e9))
         out = medium.advance(t_ns)  # stamped when they left the wire
         if medium.changes:
             self._state_warnings(medium.changes)
@@ -300,8 +314,9 @@ class CanPort(DeviceHandle):
             self._mirrored = bool(mirror_only())
 
     def _pack(self, msg: can.Message) -> tuple[int, int, int, str]:
+        discard = self._discarding and self.medium is not None  # (called by send, right after _transmit)
         return (msg.arbitration_id, msg.is_extended_id | msg.is_remote_frame << 1 | msg.is_error_frame << 2
-                | msg.is_fd << 3 | msg.bitrate_switch << 4 | msg.error_state_indicator << 5, msg.dlc,
+                | msg.is_fd << 3 | msg.bitrate_switch << 4 | msg.error_state_indicator << 5 | discard << 6, msg.dlc,
                 bytes(msg.data).hex())
 
     def _unpack(self, sender: str, t_ns: int, packed: tuple[int, int, int, str]) -> can.Message | None:
@@ -313,7 +328,8 @@ class CanPort(DeviceHandle):
             return None
         return can.Message(timestamp=t_ns / 1e9, arbitration_id=arbitration_id, is_extended_id=bool(flags & _EXT),
                            is_remote_frame=bool(flags & _RTR), is_error_frame=bool(flags & _ERR),
-                           channel=self.run_mark + sender, dlc=dlc, data=bytes.fromhex(hexdata),
+                           channel=self.run_mark + sender + (DISCARD_TAG if flags & _DISCARD else ""), dlc=dlc,
+                           data=bytes.fromhex(hexdata),
                            is_fd=bool(flags & _FD), bitrate_switch=bool(flags & _BRS),
                            error_state_indicator=bool(flags & _ESI))
 
@@ -443,6 +459,27 @@ class CanPort(DeviceHandle):
                 writer.on_message_received(msg)
         finally:
             msg.timestamp = stamp
+
+    def send_discarding(self, msg: can.Message, t_ns: int) -> bool:
+        """``send``, of a frame the node's controller drops if it loses arbitration to another node's frame (a
+        one-shot transmission: FMI-LS-BUS's ``DISCARD_AND_NOTIFY``), on an emulated bus with a bitrate; ``losses``
+        then names it. Elsewhere (no medium: an ideal bus, a real adapter) the same as ``send``."""
+        self._discarding = True
+        try:
+            return self.send(msg, t_ns)
+        finally:
+            self._discarding = False
+
+    def losses(self, t_ns: int) -> list[tuple[int, can.Message]]:
+        """The node's frames sent with ``send_discarding`` that lost arbitration by ``t_ns`` and were dropped, once
+        each, as ``(t_ns it lost, frame)`` (empty without a medium)."""
+        lost = self.medium.lost if self.medium is not None else None
+        if not lost:
+            return []
+        out = [e for e in lost if e[0] <= t_ns]
+        if out:
+            lost[:] = [e for e in lost if e[0] > t_ns]
+        return out
 
     def confirmations(self, t_ns: int) -> list[tuple[int, can.Message]]:
         """The node's own frames that have been transmitted by ``t_ns``, once each, as ``(t_ns, frame)`` (the

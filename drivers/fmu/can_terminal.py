@@ -8,14 +8,19 @@ or a real python-can interface: changing the device line is all it takes). Per s
   it, or in the event that delivered operations to the FMU), its ``Tx_Data`` is read and its operations
   carried out: a CAN (FD) Transmit becomes a frame sent on the device at the node's step (the
   communication point that ends the interval it was made in); a Configuration is checked against the
-  device (a baud rate other than the device's bit rate is a warning on the node's log; arbitration lost
-  behaviour ``DISCARD_AND_NOTIFY`` is not modelled -- hil's bus buffers and retransmits, as real
-  controllers do -- and is a warning too); an operation hil cannot read is answered with a Format Error
-  holding its bytes, the operations before it still count.
+  device (a baud rate other than the device's bit rate is a warning on the node's log) or applied: the
+  arbitration lost behaviour holds for the Transmit operations after it. ``BUFFER_AND_RETRANSMIT`` (the
+  default) leaves a frame that loses arbitration pending until it wins; ``DISCARD_AND_NOTIFY`` sends each
+  frame with ``CanPort.send_discarding``: on an emulated bus with a bitrate a frame that loses arbitration
+  to another node's is dropped by every copy of the medium (nobody receives it) and the FMU gets an
+  Arbitration Lost operation with its id; without a medium (no arbitration of hil's: an ideal bus, a real
+  adapter) it is a warning and frames go as the device sends them. An operation hil cannot read is
+  answered with a Format Error holding its bytes, the operations before it still count.
 * **Bus -> FMU.** What the device delivered by the step becomes operations, in order: CAN (FD) Transmit
   for each frame of another node, Confirm for each of the FMU's frames that has left the wire (on an
   emulated bus with a bitrate: its last bit sent without error; otherwise: accepted by the bus before
-  the step), Bus Error for each error frame (as sender: a bit error, primary error flag, the id of its
+  the step), Arbitration Lost for each dropped as above (by the time it lost, among the confirmations),
+  Bus Error for each error frame (as sender: a bit error, primary error flag, the id of its
   oldest unconfirmed frame; as receiver: a form error, secondary flag), Status when the node's error
   state changes (error active, error passive, bus off: the ``can`` device's ``state_changes``, read from
   its medium or from a real adapter's error frames, so this driver needs nothing of the CAN driver's), and
@@ -23,8 +28,8 @@ or a real python-can interface: changing the device line is all it takes). Per s
   ``Rx_Clock`` ticks at the step with ``Rx_Data`` holding them (and the FMU may answer in that event:
   its Transmit operations are sent at the same step).
 
-Counters (``stats``): frames sent and received, confirmations, bus errors, status changes, format errors,
-operations of each kind from the FMU.
+Counters (``stats``): frames sent and received, confirmations, arbitration losses, bus errors, status
+changes, format errors, configurations.
 """
 
 from __future__ import annotations
@@ -44,13 +49,14 @@ _STATUS = {"error_active": lsbus.ERROR_ACTIVE, "error_passive": lsbus.ERROR_PASS
 class CanTerminalLink:
     def __init__(self, node: Any, terminal: lsbus.CanTerminal, port: Any, device: str):
         self.node, self.terminal, self.port, self.device = node, terminal, port, device
-        self.outbox: list[can.Message] = []
+        self.outbox: list[tuple[can.Message, bool]] = []  # (frame, dropped if it loses arbitration)
+        self.discard = False  # the arbitration lost behaviour is DISCARD_AND_NOTIFY (a Configuration sets it)
         self._rx_extra: list[bytes] = []  # operations for the FMU besides the bus's (format errors)
         self._unconfirmed: list[can.Message] = []
         self.set_rx, _ = node.model.events.binary_io(terminal.rx_data)
         _, self._get_tx = node.model.events.binary_io(terminal.tx_data)
-        self.stats = dict.fromkeys(("sent", "received", "confirmed", "bus_errors", "status", "format_errors",
-                                    "send_errors", "configurations"), 0)
+        self.stats = dict.fromkeys(("sent", "received", "confirmed", "arbitration_lost", "bus_errors", "status",
+                                    "format_errors", "send_errors", "configurations"), 0)
 
     # -- FMU -> bus ---------------------------------------------------------------------------------------
     def on_tx(self, t_ns: int) -> None:
@@ -70,30 +76,42 @@ class CanTerminalLink:
     def _carry_out(self, op: lsbus.Op) -> None:
         f = op.fields
         if op.code == lsbus.CAN_TRANSMIT:
-            self.outbox.append(can.Message(arbitration_id=f["id"], is_extended_id=f["ide"], is_remote_frame=f["rtr"],
-                                           dlc=f["dlc"], data=f["data"], check=False))
+            self.outbox.append((can.Message(arbitration_id=f["id"], is_extended_id=f["ide"], is_remote_frame=f["rtr"],
+                                            dlc=f["dlc"], data=f["data"], check=False), self.discard))
         elif op.code == lsbus.CANFD_TRANSMIT:
-            self.outbox.append(can.Message(arbitration_id=f["id"], is_extended_id=f["ide"], is_fd=True,
-                                           bitrate_switch=f["brs"], error_state_indicator=f["esi"], data=f["data"],
-                                           check=False))
+            self.outbox.append((can.Message(arbitration_id=f["id"], is_extended_id=f["ide"], is_fd=True,
+                                            bitrate_switch=f["brs"], error_state_indicator=f["esi"], data=f["data"],
+                                            check=False), self.discard))
         elif op.code == lsbus.CONFIGURATION:
-            self.stats["configurations"] += 1
-            bitrate = getattr(self.port, "bitrate", None)
-            if f["parameter"] == lsbus.CAN_BAUDRATE and bitrate is not None and f["value"] != bitrate:
-                self.node.log(f"CAN terminal {self.terminal.name}: the FMU configures {f['value']} bit/s, device "
-                              f"{self.device!r} runs at {bitrate} bit/s (the device's rate applies)", "warning")
-            if f["parameter"] == lsbus.ARBITRATION_LOST_BEHAVIOR and f["value"] == lsbus.DISCARD_AND_NOTIFY:
-                self.node.log(f"CAN terminal {self.terminal.name}: arbitration lost behaviour DISCARD_AND_NOTIFY "
-                              "is not modelled: frames that lose arbitration are buffered and retransmitted", "warning")
+            self._configure(f["parameter"], f["value"])
         else:  # (an FMU sends no Confirm, Bus Error, Status...: the bus simulation does)
             self.node.log(f"CAN terminal {self.terminal.name}: ignored a {lsbus.NAMES.get(op.code, hex(op.code))} "
                           "operation from the FMU (only the bus simulation sends it)", "warning")
 
+    def _configure(self, parameter: int, value: int) -> None:
+        self.stats["configurations"] += 1
+        name = self.terminal.name
+        bitrate = getattr(self.port, "bitrate", None)
+        if parameter == lsbus.CAN_BAUDRATE and bitrate is not None and value != bitrate:
+            self.node.log(f"CAN terminal {name}: the FMU configures {value} bit/s, device {self.device!r} runs at "
+                          f"{bitrate} bit/s (the device's rate applies)", "warning")
+        elif parameter == lsbus.ARBITRATION_LOST_BEHAVIOR:
+            if value not in (lsbus.BUFFER_AND_RETRANSMIT, lsbus.DISCARD_AND_NOTIFY):
+                self.node.log(f"CAN terminal {name}: arbitration lost behaviour {value} is neither "
+                              "BUFFER_AND_RETRANSMIT (1) nor DISCARD_AND_NOTIFY (2); the behaviour stays", "warning")
+                return
+            self.discard = value == lsbus.DISCARD_AND_NOTIFY
+            if self.discard and getattr(self.port, "medium", None) is None:
+                self.node.log(f"CAN terminal {name}: arbitration lost behaviour DISCARD_AND_NOTIFY needs an emulated "
+                              f"bus with a bitrate (hil's arbitration); device {self.device!r} has none, so its "
+                              "frames go as the device sends them and no Arbitration Lost comes back", "warning")
+
     def send(self, t_ns: int) -> None:
         """The frames the FMU transmitted since the last step, onto the device at ``t_ns``."""
         out, self.outbox = self.outbox, []
-        for msg in out:
-            if self.port.send(msg, t_ns):
+        port = self.port
+        for msg, discard in out:
+            if (port.send_discarding if discard else port.send)(msg, t_ns):
                 self.stats["sent"] += 1
                 self._unconfirmed.append(msg)
             else:
@@ -102,7 +120,7 @@ class CanTerminalLink:
     # -- bus -> FMU ---------------------------------------------------------------------------------------
     def incoming(self, t_ns: int) -> bytes:
         """The operations for the FMU at this step (empty: no Rx tick)."""
-        ops = self._confirmed(t_ns)
+        ops = self._notifications(t_ns)
         frames = self.port.receive()
         # The device's own reading of its controller's state (the medium's, or a real adapter's error frames):
         # a Status operation each change, placed among the frames by its time (after a bus error at that time).
@@ -118,12 +136,21 @@ class CanTerminalLink:
             self._rx_extra = []
         return b"".join(ops)
 
-    def _confirmed(self, t_ns: int) -> list[bytes]:
-        """A Confirm for each of the FMU's frames that has left the wire by ``t_ns``."""
+    def _notifications(self, t_ns: int) -> list[bytes]:
+        """A Confirm for each of the FMU's frames that has left the wire by ``t_ns`` and an Arbitration Lost for
+        each dropped on losing arbitration, by their times (a loss is known at its arbitration bit)."""
+        done = [(at, lsbus.CONFIRM, msg) for at, msg in self.port.confirmations(t_ns)]
+        lost = self.port.losses(t_ns)
+        if lost:
+            done = sorted(done + [(at, lsbus.ARBITRATION_LOST, msg) for at, msg in lost], key=_time)
         ops: list[bytes] = []
-        for done_ns, msg in self.port.confirmations(t_ns):
-            ops.append(lsbus.encode_confirm(msg.arbitration_id))
-            self.stats["confirmed"] += 1
+        for _, code, msg in done:
+            if code == lsbus.CONFIRM:
+                ops.append(lsbus.encode_confirm(msg.arbitration_id))
+                self.stats["confirmed"] += 1
+            else:
+                ops.append(lsbus.encode_arbitration_lost(msg.arbitration_id))
+                self.stats["arbitration_lost"] += 1
             key = (msg.arbitration_id, bytes(msg.data))
             for k, m in enumerate(self._unconfirmed):
                 if (m.arbitration_id, bytes(m.data)) == key:
@@ -151,3 +178,7 @@ class CanTerminalLink:
                                              brs=msg.bitrate_switch, esi=msg.error_state_indicator)]
         return [lsbus.encode_transmit(msg.arbitration_id, bytes(msg.data), ide=msg.is_extended_id,
                                       rtr=msg.is_remote_frame, dlc=msg.dlc)]
+
+
+def _time(item: tuple) -> int:
+    return item[0]

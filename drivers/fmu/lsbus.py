@@ -190,6 +190,10 @@ def encode_confirm(cid: int) -> bytes:
     return _op(CONFIRM, struct.pack("<I", cid))
 
 
+def encode_arbitration_lost(cid: int) -> bytes:
+    return _op(ARBITRATION_LOST, struct.pack("<I", cid))
+
+
 def encode_bus_error(cid: int, error: int, flag: int, sender: bool) -> bytes:
     return _op(BUS_ERROR, struct.pack("<IBBB", cid, error, flag, sender))
 

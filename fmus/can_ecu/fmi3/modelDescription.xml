@@ -3,7 +3,8 @@
      written for hil. One CAN terminal "CanChannel": it sends a heartbeat frame every heartbeat_period
      (id heartbeat_id, its counter in the first two bytes) and answers each request frame (id request_id)
      with a response (id response_id, every byte of the request plus 1). It counts what the bus
-     simulation tells it: confirmations, bus errors, format errors, its last status. At malformed_at it
+     simulation tells it: confirmations, arbitration losses, bus errors, format errors, its last status. It
+     configures its arbitration lost behaviour at start (arbitration_lost_behavior). At malformed_at it
      puts an operation no bus simulation can read (a CAN Transmit of 9 bytes) into its Tx buffer.
      See sources/can_ecu_fmi3.c for what it refuses. -->
 <fmiModelDescription fmiVersion="3.0" modelName="can_ecu" description="FMI-LS-BUS CAN node: heartbeat and request/response"
@@ -32,6 +33,7 @@
     <Int32 name="response_id" valueReference="13" causality="parameter" variability="fixed" start="785" description="0x311"/>
     <Float64 name="malformed_at" valueReference="14" causality="parameter" variability="fixed" start="-1" unit="s" description="when to put a malformed operation in the Tx buffer (-1: never)"/>
     <Int32 name="heartbeat_length" valueReference="16" causality="parameter" variability="fixed" start="8" min="1" max="8" description="bytes of the heartbeat frame"/>
+    <Int32 name="arbitration_lost_behavior" valueReference="17" causality="parameter" variability="fixed" start="1" min="1" max="2" description="configured at start: 1 buffer and retransmit, 2 discard and notify"/>
     <Int32 name="baudrate" valueReference="15" causality="parameter" variability="fixed" start="500000" description="configured at start (bit/s)"/>
     <Int32 name="sent" valueReference="20" causality="output" variability="discrete" initial="exact" start="0" description="CAN Transmit operations put out"/>
     <Int32 name="received" valueReference="21" causality="output" variability="discrete" initial="exact" start="0" description="CAN Transmit operations received"/>
@@ -41,6 +43,8 @@
     <Int32 name="format_errors" valueReference="25" causality="output" variability="discrete" initial="exact" start="0" description="Format Error operations received"/>
     <Int32 name="status" valueReference="26" causality="output" variability="discrete" initial="exact" start="1" description="the last Status: 1 error active, 2 error passive, 3 bus off"/>
     <Int32 name="last_request" valueReference="27" causality="output" variability="discrete" initial="exact" start="-1" description="first byte of the last request (-1: none)"/>
+    <Int32 name="arbitration_lost" valueReference="28" causality="output" variability="discrete" initial="exact" start="0" description="Arbitration Lost operations received (frames discarded)"/>
+    <Int32 name="last_lost_id" valueReference="29" causality="output" variability="discrete" initial="exact" start="-1" description="id of the last frame that lost arbitration (-1: none)"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="2"/>
@@ -53,6 +57,8 @@
     <Output valueReference="25"/>
     <Output valueReference="26"/>
     <Output valueReference="27"/>
+    <Output valueReference="28"/>
+    <Output valueReference="29"/>
     <InitialUnknown valueReference="4"/>
   </ModelStructure>
 </fmiModelDescription>

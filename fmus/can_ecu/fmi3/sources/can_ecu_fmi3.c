@@ -23,8 +23,9 @@ typedef enum { M_INSTANTIATED, M_INIT, M_EVENT, M_STEP, M_TERMINATED } Mode;
 
 typedef struct {
     double time, period, malformed_at;
-    int heartbeat_id, request_id, response_id, baudrate, heartbeat_length;
+    int heartbeat_id, request_id, response_id, baudrate, heartbeat_length, arbitration_lost_behavior;
     int sent, received, answered, confirmed, bus_errors, format_errors, status, last_request;
+    int arbitration_lost, last_lost_id;
     long beats;                 /* heartbeats sent */
     int malformed_done;
     unsigned char rx[BUF], tx[BUF];
@@ -79,8 +80,8 @@ static void configure(Instance *c) {
     body[0] = 1;  /* CAN baud rate */
     put_u32(body + 1, (unsigned)c->baudrate);
     tx_op(c, OP_CONFIG, body, 5);
-    body[0] = 4;  /* arbitration lost behaviour: buffer and retransmit */
-    body[1] = 1;
+    body[0] = 4;  /* arbitration lost behaviour: 1 buffer and retransmit, 2 discard and notify */
+    body[1] = (unsigned char)c->arbitration_lost_behavior;
     tx_op(c, OP_CONFIG, body, 2);
 }
 
@@ -114,7 +115,13 @@ static fmi3Status read_rx(Instance *c) {
         case OP_BUS_ERROR: c->bus_errors++; break;
         case OP_FORMAT_ERROR: c->format_errors++; say(c, fmi3OK, "t = %g: the bus simulation could not read an operation", c->time); break;
         case OP_STATUS: c->status = b[0]; break;
-        case OP_ARB_LOST: case OP_CONFIG: break;
+        case OP_ARB_LOST:  /* (a real ECU might send the frame again; this one counts it) */
+            if (len != 12) FAIL("Rx_Data: Arbitration Lost of length %u", len);
+            c->arbitration_lost++;
+            c->last_lost_id = (int)get_u32(b);
+            say(c, fmi3OK, "t = %g: frame 0x%X lost arbitration and was discarded", c->time, get_u32(b));
+            break;
+        case OP_CONFIG: break;
         default: FAIL("Rx_Data: unknown operation 0x%X", code);
         }
         at += len;
@@ -148,7 +155,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3
     c->env = env; c->log = log; c->logging = loggingOn;
     c->period = 0.01; c->malformed_at = -1;
     c->heartbeat_id = 0x300; c->request_id = 0x310; c->response_id = 0x311; c->baudrate = 500000;
-    c->heartbeat_length = 8;
+    c->heartbeat_length = 8; c->arbitration_lost_behavior = 1; c->last_lost_id = -1;
     c->status = 1; c->last_request = -1;
     c->mode = M_INSTANTIATED;
     return c;
@@ -330,6 +337,7 @@ static int *int_var(Instance *c, fmi3ValueReference vr) {
     case 15: return &c->baudrate; case 16: return &c->heartbeat_length; case 20: return &c->sent; case 21: return &c->received;
     case 22: return &c->answered; case 23: return &c->confirmed; case 24: return &c->bus_errors;
     case 25: return &c->format_errors; case 26: return &c->status; case 27: return &c->last_request;
+    case 17: return &c->arbitration_lost_behavior; case 28: return &c->arbitration_lost; case 29: return &c->last_lost_id;
     default: return NULL;
     }
 }
@@ -352,9 +360,11 @@ fmi3Status fmi3SetInt32(fmi3Instance i, const fmi3ValueReference vr[], size_t n,
     if (nv != n) FAIL("fmi3SetInt32: nValues %zu for %zu variables", nv, n);
     if (c->mode != M_INSTANTIATED && c->mode != M_INIT) FAIL("fmi3SetInt32: the parameters are fixed");
     for (k = 0; k < n; k++) {
-        if (vr[k] != 10 && vr[k] != 12 && vr[k] != 13 && vr[k] != 15 && vr[k] != 16)
+        if (vr[k] != 10 && vr[k] != 12 && vr[k] != 13 && vr[k] != 15 && vr[k] != 16 && vr[k] != 17)
             FAIL("fmi3SetInt32: %u is not settable", vr[k]);
         if (vr[k] == 16 && (v[k] < 1 || v[k] > 8)) FAIL("fmi3SetInt32: heartbeat_length %d is not 1..8", v[k]);
+        if (vr[k] == 17 && v[k] != 1 && v[k] != 2)
+            FAIL("fmi3SetInt32: arbitration_lost_behavior %d is neither 1 (buffer and retransmit) nor 2 (discard and notify)", v[k]);
         *int_var(c, vr[k]) = v[k];
     }
     return fmi3OK;
