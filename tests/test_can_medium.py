@@ -259,3 +259,73 @@ def test_a_bus_without_faults_decides_the_wire_as_the_general_path_does():
     plain, general = run(False), run(True)
     assert plain == general
     assert plain[2]["queued_max"] > 5 and len(plain[0]) > 100  # (a saturated wire: frames queued, then sent)
+
+
+# -- discard on loss (FMI-LS-BUS DISCARD_AND_NOTIFY) ----------------------------------------------------------
+def test_a_discarding_frame_that_loses_arbitration_reaches_nobody_and_its_sender_hears_of_it(bus):
+    """a (discarding) and b (retransmitting) send in the same bit time twice: b's 0x200 beats a's 0x300,
+    which every replica drops; then a's 0x100 beats b's 0x400, which waits and goes next. a's loss is
+    stamped at the end of the bit it lost at: 0x200 = 010 0000 0000, 0x300 = 011..., the third ID bit."""
+    a, b, rx = bus(["a", "b", "rx"])
+    a.confirmations(0)  # (tracked from now on)
+    assert a.send_discarding(frame(0x300), 0) and b.send(frame(0x200), 0)
+    got = step([a, b, rx], 1 * MS)
+    assert a.send_discarding(frame(0x100), 1 * MS) and b.send(frame(0x400), 1 * MS)
+    got += step([a, b, rx], 2 * MS) + step([a, b, rx], 3 * MS)
+    seen = [[m.arbitration_id for m in batch] for batch in got]
+    assert seen[2] + seen[5] + seen[8] == [0x200, 0x100, 0x400]  # rx: a's 0x300 never
+    assert 0x300 not in seen[1] + seen[4] + seen[7]  # nor b
+    lost = a.losses(3 * MS)
+    assert [(t, m.arbitration_id) for t, m in lost] == [((1 + 3) * 1000, 0x300)]  # SOF + 3 bits at 1 Mbit/s
+    assert a.losses(3 * MS) == [] and b.losses(3 * MS) == []  # once each; b's 0x400 lost nothing: it waited
+    assert [m.arbitration_id for _, m in a.confirmations(3 * MS)] == [0x100]
+
+
+def test_a_discarding_sender_contends_with_its_first_frame_only(bus):
+    """a's three discarding frames meet b's 0x100: only a's first (0x200) was on the bus and is dropped; its
+    0x300 and 0x400 waited in its queue, so they go after b's, as a retransmitting sender's would."""
+    a, b, rx = bus(["a", "b", "rx"])
+    for cid in (0x400, 0x200, 0x300):
+        a.send_discarding(frame(cid), 0)
+    b.send(frame(0x100), 0)
+    ids = [m.arbitration_id for m in step([a, b, rx], 1 * MS)[2]]
+    assert ids == [0x100, 0x300, 0x400]
+    assert [m.arbitration_id for _, m in a.losses(1 * MS)] == [0x200]
+
+
+def test_a_babbler_beats_discarding_frames_too(bus):
+    a, rx = bus(["a", "rx"], faults=[{"kind": "babbling", "id": 0x001, "at": "1ms", "until": "2ms"}])
+    a.send_discarding(frame(0x100, b"\x00"), 0)  # before the babbling: on the wire
+    got = step([a, rx], 1 * MS)[1]
+    a.send_discarding(frame(0x100, b"\x01"), 1 * MS)  # meets the babbler's frame: dropped
+    got += step([a, rx], 2 * MS)[1] + step([a, rx], 3 * MS)[1]
+    assert [bytes(m.data) for m in got if m.arbitration_id == 0x100] == [b"\x00"]
+    assert [bytes(m.data) for _, m in a.losses(3 * MS)] == [b"\x01"]
+
+
+def test_discard_on_loss_is_the_same_on_the_short_path_and_the_general_one():
+    """Random traffic of three senders, some frames discarding: the wire and the losses out of the medium's
+    short path (no faults) must equal the general path's, and a receiver's replica drops the same frames."""
+    import random
+
+    from hil.drivers.can.medium import Medium
+
+    def run(general, me="hil:me"):
+        m, rng, out = Medium(me, bitrate=500_000), random.Random(11), []
+        advance = (lambda t: Medium.advance(m, t)) if general else m.advance
+        for k in range(300):
+            t = k * 100_000
+            for who in ("hil:me", "hil:a", "hil:b"):
+                for _ in range(rng.choice((0, 1, 1, 2, 5 if 100 < k < 140 else 1))):
+                    aid = rng.randrange(1 << 11)
+                    m.add(frame(aid, bytes([k & 255, rng.randrange(256)]), channel=who), who,
+                          t - rng.randrange(100_000), discard=rng.random() < 0.4)
+            out += [(f.timestamp, f.arbitration_id, bytes(f.data)) for f in advance(t + 1)]
+        return out, [(t, f.arbitration_id, bytes(f.data)) for t, f in m.lost], m.busy_ns(30_000_000)
+
+    plain, general = run(False), run(True)
+    assert plain == general and len(plain[1]) > 10  # (many of me's frames lost, and dropped)
+    rx = run(False, me="hil:rx")  # the same traffic seen from a receiver: me's frames too
+    mine = {(i, d) for _, i, d in rx[0]} - {(i, d) for _, i, d in plain[0]}  # (each frame's data is unique)
+    assert len(mine) > 50 and not mine & {(i, d) for _, i, d in plain[1]}  # none that me lost reached it
+    assert rx[2] == plain[2]  # the same wire
