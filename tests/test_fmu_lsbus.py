@@ -294,3 +294,13 @@ def test_discard_and_notify_is_identical_across_runs_and_layouts(tmp_path):
     data = open(a.recording, "rb").read()
     assert data == open(b.recording, "rb").read() == open(p.recording, "rb").read()
     assert _counts(p, "a")["arbitration_lost"] == 4
+
+
+def test_discard_and_notify_without_a_medium_is_a_warning(tmp_path):
+    """An ideal bus (no bitrate) has no arbitration of hil's: the FMU's frames go as on any ideal bus."""
+    doc = _doc(device={"can": "emulated"}, ecu_params={"parameters": {"arbitration_lost_behavior": 2}}, nodes=(),
+               motor=False, duration="0.03s")
+    res = _run(doc, tmp_path)
+    assert _counts(res, "ecu")["sent"] == 3 and _counts(res, "ecu")["arbitration_lost"] == 0
+    lines = [p for _, _, p in read_samples(res.recording, keep=lambda t: t == "ecu/log")["ecu/log"]]
+    assert any(b"DISCARD_AND_NOTIFY needs an emulated bus with a bitrate" in p for p in lines), lines
