@@ -112,8 +112,10 @@ class MotorEncoder(Node):
             from hil.drivers.plant.model import FmuModel
             from hil.drivers.plant.resolve import resolve_fmu
 
+            from hil.drivers.plant.seed import fmu_seed
+
             self.plant = FmuModel(resolve_fmu(p.fmu, self.ctx), instance_name=self.name,
-                                  start_values=dict(p.fmu_parameters))
+                                  start_values=dict(p.fmu_parameters), seed=fmu_seed(self.ctx))
             self._plant_in = self.plant.block(["V", "tau_load"])
             self._plant_out = self.plant.block(["i", "omega", "theta"])
 

@@ -64,6 +64,10 @@ reached with the old input; fmpy's ``simulate_fmu`` records an input event's tim
 the event, so its row just after the change shows the new input's effect where hil's sample at that time
 shows the value just before (the next sample, one period later, agrees with fmpy's).
 
+An integer parameter named ``seed`` follows the run: unless ``parameters`` or ``start_values`` set it, it is
+the first draw of the node's ``ctx.rng`` (the run seed and the node's name), so an FMU's own noise differs
+from seed to seed and is the same in every layout (``hil.drivers.plant.seed``).
+
 Tunable parameters change at run time from the timeline: ``param: {plant.parameters: {R: 3.0}}``
 (only the names given change; each must be declared ``tunable`` by the FMU). ``set_param("R", 3.0)``
 with a variable's own name works too, for callers that bypass the scenario loader.
@@ -77,6 +81,7 @@ from hil.bus.schemas import Scalar, Vector
 from hil.drivers.plant.clocks import read_clocks
 from hil.drivers.plant.model import FmuError, FmuModel, FmuTerminated, load_model_description, read_variables, value_problem
 from hil.drivers.plant.resolve import resolve_fmu
+from hil.drivers.plant.seed import fmu_seed
 from hil.node import Node, NodeError, Params
 from hil.time.duration import Duration, to_ns
 
@@ -192,7 +197,7 @@ class FmuNode(Node):
                                   start_values={**p.start_values, **p.parameters}, fmi_logging=p.fmi_logging,
                                   kind=p.interface, solver=p.solver,
                                   solver_step=to_ns(p.solver_step) / 1e9 if p.solver_step is not None else None,
-                                  tolerance=self._tolerance, log_sink=self._fmu_log)
+                                  tolerance=self._tolerance, log_sink=self._fmu_log, seed=fmu_seed(self.ctx))
         except FmuError as exc:
             raise NodeError(f"node {self.name!r}: {exc}") from None
         self._out_block = self.model.block(self._out_names)

@@ -41,10 +41,11 @@ class X3DPlant:
         v = self.variables.get(name)
         return float(getattr(v, "start", None) or _DEFAULTS[name])
 
-    def open(self, instance_name: str) -> None:
+    def open(self, instance_name: str, seed: int | None = None) -> None:
+        """Instantiate it; ``seed`` goes to the FMU's IMU noise unless the start values set ``seed``."""
         from hil.drivers.plant.model import FmuModel
 
-        self.model = FmuModel(self.path, instance_name=instance_name, start_values=self.start_values)
+        self.model = FmuModel(self.path, instance_name=instance_name, start_values=self.start_values, seed=seed)
 
     def initialize(self, t_ns: int) -> None:
         fmu = self.model

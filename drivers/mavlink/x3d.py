@@ -28,6 +28,7 @@ with its commands (:mod:`.commands`) and offboard setpoints (:mod:`.setpoints`),
 from __future__ import annotations
 
 from hil.bus.schemas import Log
+from hil.drivers.plant.seed import fmu_seed
 from hil.node import Params
 from hil.time.duration import Duration, to_ns
 
@@ -44,6 +45,7 @@ class EmulatedX3DParams(Params):
     #: The FMU (default: the built ``x3d`` FMU of this repository).
     fmu: str | None = None
     #: FMU start values (physical and IMU parameters: ``mass``, ``tau_rate``, ``gyro_noise_std``, ``z0``...).
+    #: The IMU noise's ``seed`` follows the run (the node's ``ctx.rng``) unless given here.
     fmu_params: dict[str, float] = {}
     system_id: int = 1
     component_id: int = 1
@@ -91,7 +93,7 @@ class EmulatedX3D(EmulatedVehicle):
     def open(self) -> None:
         """The link is open: the endpoint on it, real-time mirrors (a GCS port), the plant FMU."""
         super().open()
-        self.plant.open(self.name)
+        self.plant.open(self.name, fmu_seed(self.ctx))  # its IMU noise follows the run seed
 
     def start(self, t_ns: int) -> None:
         self.plant.initialize(t_ns)

@@ -41,6 +41,7 @@ from .errors import ZIP_ERRORS, FmuError, FmuTerminated
 from .events import EventMode
 from .exchange import MeIntegrator
 from .loading import check_library, extract, instantiate2, instantiate3, open_fmu
+from .seed import with_run_seed
 from .variables import Variable, read_variables, value_problem
 
 # (the model's public names, importable from here as before the split)
@@ -57,7 +58,9 @@ class FmuModel:
     ``"cs"`` or ``"me"`` (default: co-simulation when the FMU has it); ``solver`` (``"cvode"`` or
     ``"euler"``) and ``solver_step`` (Euler step, default the communication step) for model exchange;
     ``tolerance`` for model exchange and ``setupExperiment``; ``log_sink``, a list that receives every line
-    the FMU logs as ``(status, category, message)`` (``log`` keeps only the most recent ``log_lines``).
+    the FMU logs as ``(status, category, message)`` (``log`` keeps only the most recent ``log_lines``);
+    ``seed``, the run's seed for an FMU that declares an integer parameter ``seed`` the start values do not
+    set (``seed.py``; None: the FMU's own start value).
 
     Its parts: ``block.Block`` (cached get/set), ``loading`` (unpack, check, instantiate),
     ``exchange.MeIntegrator`` (model exchange), ``events.EventMode`` (FMI 3.0 clocks, :attr:`events`).
@@ -67,7 +70,7 @@ class FmuModel:
                  start_values: dict[str, Any] | None = None, fmi_logging: bool = False,
                  kind: str | None = None, solver: str = "cvode", solver_step: float | None = None,
                  tolerance: float | None = None, log_lines: int = 50,
-                 log_sink: list[tuple[int, str, str]] | None = None):
+                 log_sink: list[tuple[int, str, str]] | None = None, seed: int | None = None):
         self.path = str(path)
         self.instance_name = instance_name
         self.start_values = dict(start_values or {})
@@ -88,6 +91,7 @@ class FmuModel:
         self._closed = False
         self.md = load_model_description(self.path)
         self._describe(kind)
+        self.start_values = with_run_seed(self.variables, self.start_values, seed)
         solver = solver.lower()
         if solver not in ("cvode", "euler"):
             raise FmuError(self.path, "open", f"failed: unknown solver {solver!r} (cvode or euler)")
