@@ -30,13 +30,13 @@ rig:
       period: 10ms
       params:
         model: x3d_translational
-        # the IMU noise of the FMU (0.2 m/s^2 a sample: the telemetry's ax, ay read 0.199), and white
-        # acceleration for what a held IMU sample misses within a 10 ms step: the truth's velocity increments
-        # less the IMU's leave (0.3-5)e-3 (m/s^2)^2 a step beyond 0.2^2 (z the most: the thrust changes), a
-        # density of ~2e-5 m^2/s^3; 0.0002 (ten times that) made the filter ~11 % over-conservative (pooled
-        # NEES 5.33 of 6 over seeds 1-50). Pooled over seeds 1-50 (docs/seeds.md): 0 -> 6.36 (seeds 1-10),
-        # 2e-5 -> 6.26, 5e-5 -> 6.06 (inside its 95 % interval), 2e-4 -> 5.33: 5e-5.
-        model_params: {frame: ned, accel_noise_std: 0.2, accel_psd: 5.0e-5}
+        # the IMU noise of the FMU (0.2 m/s^2 a sample: the telemetry's ax, ay read 0.199) and no white
+        # acceleration beyond it. What a held IMU sample misses within a 10 ms step is below what 50 seeds
+        # resolve: pooled NEES over seeds 1-50, each with its own IMU noise (docs/seeds.md), accel_psd
+        # 0 -> 5.956 of 6, 2e-5 -> 5.820, 5e-5 -> 5.638, against [5.813, 6.190] at 95 %: 0, the one near the
+        # middle (2e-5 is on the edge). (Before the FMU's seed followed the run, every seed drew seed 1's
+        # IMU noise and that one sequence asked for 5e-5.)
+        model_params: {frame: ned, accel_noise_std: 0.2, accel_psd: 0.0}
         R: {position: 0.0025}          # (5 cm)^2, the noise fault below
         P0: 0.01
     - name: lqr
@@ -93,9 +93,10 @@ checks:
   - {kind: settling_time, signal: fc/y, ref: timeline/y_ref, window: [10s, 15s], tolerance: "5%", max: 4s}
   - {kind: overshoot, signal: fc/y, target: 1.0, window: [10s, 15s], max: "10%"}
   # z: the vehicle holds what the filter estimates, so it wanders by the estimate's error (P: ~1 cm of the
-  # 5 cm position noise; the z overshoot in [15 s, 20 s] is 3.6 % on average, 4.7 % at p95). The 5 % band is
-  # the tail of that wander: seed 48 of 1-50 leaves it at 19.2 s by 5.4 cm (the truth too, so a longer median
-  # does not move it: fc/z is the telemetry, without the noise). Stated over seeds: >= 90 % of runs settle.
+  # 5 cm position noise; the z overshoot in [15 s, 20 s] is 1.8 % on average, 3.7 % at p95, 5.4 % at worst
+  # over seeds 1-50). The 5 % band is the tail of that wander (worst seed 33: settled in 3.39 s of the 4 s;
+  # with seed 1's IMU noise on every seed, seed 48 left it at 19.2 s, the truth too, so a longer median does
+  # not move it: fc/z is the telemetry, without the noise). Stated over seeds: >= 90 % of runs settle.
   - {kind: settling_time, signal: fc/z, ref: timeline/z_ref, window: [15s, 20s], tolerance: "5%", max: 4s,
      acceptance: {pass_rate: 0.9, confidence: 0.9}}
   - {kind: overshoot, signal: fc/z, target: -2.0, window: [15s, 20s], max: "10%"}
@@ -116,6 +117,6 @@ checks:
     window: [1s, 20s]
   - {name: filter consistent (NIS), kind: nis, signal: kf/innovation_position, window: [1s, 20s]}
   - {name: true altitude, kind: within, signal: x3d/z_enu, target: 2.0, tolerance: 0.05, by: 19s,
-     acceptance: {pass_rate: 0.9, confidence: 0.9}}   # the same wander, on the truth (seed 48: at 19.54 s)
+     acceptance: {pass_rate: 0.9, confidence: 0.9}}   # the same wander, on the truth (worst: 18.36 s, seed 33)
 outputs:
   plots: [fc/x, kf/x, kf/vz, lqr/thrust]
