@@ -93,11 +93,11 @@ import ring_nodes as rn  # noqa: E402
 PERIOD_NS = 1_000_000
 PERIOD_S = PERIOD_NS / 1e9  # what a hil node computes from ctx.period_ns: the same double as 1e-3
 ROLES = ("plant", "sensor", "controller", "actuator")
-UPSTREAM = {"plant": "actuator", "sensor": "plant", "controller": "sensor", "actuator": "controller"}
 PARAMS = {"plant": {"tau": 0.05}, "sensor": {"k": 1.0}, "controller": {"setpoint": 1.0, "kp": 3.0, "ki": 20.0},
           "actuator": {"limit": 1.2}}
 CLASSES = {"plant": "Plant", "sensor": "Sensor", "controller": "Controller", "actuator": "Actuator"}
-WIRES = [("plant/y", "sensor/x"), ("sensor/y", "controller/y"), ("controller/u", "actuator/u"), ("actuator/y", "plant/u")]
+IN = {"plant": "u", "sensor": "x", "controller": "y", "actuator": "u"}  # each role's input and output port
+OUT = {"plant": "y", "sensor": "y", "controller": "u", "actuator": "y"}
 #: The scenario's file name: only its folder matters (node types are looked up there); nothing is written.
 SCENARIO_FILE = str(BENCH / "ring4.yaml")
 
@@ -105,33 +105,46 @@ SCENARIO_FILE = str(BENCH / "ring4.yaml")
 # --------------------------------------------------------------------------------------------------
 # hil
 # --------------------------------------------------------------------------------------------------
-def scenario(seconds: float, final_file: str, groups: bool) -> dict:
-    nodes = []
-    for role in ROLES:
-        spec = {"name": role, "type": f"ring_nodes:{CLASSES[role]}", "period": "1ms", "params": dict(PARAMS[role])}
+def ring(n: int) -> list[tuple[str, str, str]]:
+    """The N-node ring (n a multiple of 4): (name, role, upstream name) of every node. Node i has role
+    ROLES[i % 4] and reads node i - 1 (node 0 reads node n - 1): the 4-node loop repeated n / 4 times, one
+    ring, so a sample goes once round it in n steps. At n = 4 the names are the roles (as before)."""
+    if n < 4 or n % 4:
+        raise ValueError(f"ring size must be a multiple of 4, got {n}")
+    names = list(ROLES) if n == 4 else [f"{ROLES[i % 4]}{i // 4}" for i in range(n)]
+    return [(names[i], ROLES[i % 4], names[i - 1]) for i in range(n)]
+
+
+def scenario(seconds: float, final_file: str, groups: bool, n: int = 4) -> dict:
+    """The ring as a scenario; ``groups``: the first half of the ring in ``process: a``, the second in
+    ``b`` (two of the n hops cross processes, as at n = 4)."""
+    nodes, wiring = [], []
+    for i, (name, role, up) in enumerate(ring(n)):
+        spec = {"name": name, "type": f"ring_nodes:{CLASSES[role]}", "period": "1ms", "params": dict(PARAMS[role])}
         if groups:
-            spec["process"] = "a" if role in ("plant", "sensor") else "b"
+            spec["process"] = "a" if i < n // 2 else "b"
         nodes.append(spec)
+        # Latency 0 on every hop: sampled-data visibility (strictly after publication) breaks the loop.
+        wiring.append({"from": f"{up}/{OUT[ROLES[(i - 1) % 4]]}", "to": f"{name}/{IN[role]}", "latency": 0})
     nodes[0]["params"]["final_file"] = final_file
     return {
-        "name": "ring4",
-        "description": "4-node ring at 1 kHz (bench/bench_ring.py)",
+        "name": f"ring{n}",
+        "description": f"{n}-node ring at 1 kHz (bench/bench_ring.py)",
         "duration": f"{round(seconds * 1000)}ms",
         "rig": {"nodes": nodes},
-        # Latency 0 on every hop: sampled-data visibility (strictly after publication) breaks the loop.
-        "wiring": [{"from": src, "to": dst, "latency": 0} for src, dst in WIRES],
+        "wiring": wiring,
         "outputs": {"record": [], "junit": False, "report": False},
     }
 
 
-def hil_run(seconds: float, layout: str, groups: bool) -> dict:
+def hil_run(seconds: float, layout: str, groups: bool, size: int = 4) -> dict:
     from hil.runner.run import run
     from hil.scenario.loader import validate
 
     with tempfile.TemporaryDirectory(prefix="bench_ring_") as tmp:
         final_file = os.path.join(tmp, "plant.txt")
-        loaded = validate(scenario(seconds, final_file, groups), file=SCENARIO_FILE)
-        run_id = f"ring4-{uuid.uuid4().hex[:8]}"
+        loaded = validate(scenario(seconds, final_file, groups, size), file=SCENARIO_FILE)
+        run_id = f"ring{size}-{uuid.uuid4().hex[:8]}"
         try:
             with LoopTimer() as lt, LoopCpu(time.process_time) as cpu:  # every thread of this process
                 r = run(loaded, layout=layout, out_dir=None, reports=False, run_id=run_id)
@@ -145,10 +158,10 @@ def hil_run(seconds: float, layout: str, groups: bool) -> dict:
             "cpu": cpu.seconds}
 
 
-def hil_measure(seconds: float, layout: str, groups: bool) -> dict:
+def hil_measure(seconds: float, layout: str, groups: bool, size: int = 4) -> dict:
     """One repeat: runs of D1 = seconds / 5 and D2 = seconds; the marginal µs per step and the D2 run's figures."""
-    r1 = hil_run(seconds / 5, layout, groups)
-    r2 = hil_run(seconds, layout, groups)
+    r1 = hil_run(seconds / 5, layout, groups, size)
+    r2 = hil_run(seconds, layout, groups, size)
     us = (r2["wall"] - r1["wall"]) / (r2["steps"] - r1["steps"]) * 1e6
     return {"us": us, "loop_us": r2["loop"] / r2["steps"] * 1e6, "startup": r2["wall"] - r2["loop"],
             "whole": r2["wall"], "steps": r2["steps"], "final": r2["final"], "total": r2["total"], "bad": 0,
@@ -189,8 +202,9 @@ def ring_math(role: str):
     return step, lambda: (state["x"], state["total"])
 
 
-def helics_federate(role: str, core_type: int, core_init: str, n: int, core_name: str = "") -> dict:
-    """One federate of the ring: n steps at 0, 1, ..., n-1 ms."""
+def helics_federate(node: tuple[str, str, str], core_type: int, core_init: str, n: int, core_name: str = "") -> dict:
+    """One federate of the ring (``node``: name, role, upstream name, an item of ``ring``): n steps at 0, 1,
+    ..., n-1 ms."""
     import helics as h
 
     fi = h.helicsCreateFederateInfo()
@@ -200,9 +214,10 @@ def helics_federate(role: str, core_type: int, core_init: str, n: int, core_name
     h.helicsFederateInfoSetCoreInitString(fi, core_init)
     h.helicsFederateInfoSetTimeProperty(fi, h.HELICS_PROPERTY_TIME_PERIOD, PERIOD_S)
     h.helicsFederateInfoSetFlagOption(fi, h.HELICS_FLAG_UNINTERRUPTIBLE, True)
-    fed = h.helicsCreateValueFederate(role, fi)
-    pub = h.helicsFederateRegisterGlobalPublication(fed, f"ring/{role}", h.HELICS_DATA_TYPE_DOUBLE, "")
-    sub = h.helicsFederateRegisterSubscription(fed, f"ring/{UPSTREAM[role]}", "")
+    name, role, upstream = node
+    fed = h.helicsCreateValueFederate(name, fi)
+    pub = h.helicsFederateRegisterGlobalPublication(fed, f"ring/{name}", h.HELICS_DATA_TYPE_DOUBLE, "")
+    sub = h.helicsFederateRegisterSubscription(fed, f"ring/{upstream}", "")
     h.helicsInputSetDefaultDouble(sub, 0.0)  # what a hil node reads before its first sample
     step, result = ring_math(role)
     request, get, publish = h.helicsFederateRequestTime, h.helicsInputGetDouble, h.helicsPublicationPublishDouble
@@ -223,43 +238,43 @@ def helics_federate(role: str, core_type: int, core_init: str, n: int, core_name
     h.helicsFederateFree(fed)
     h.helicsFederateInfoFree(fi)
     final, total = result()
-    return {"role": role, "t0": t0, "t1": t1, "c0": c0, "c1": c1, "bad": bad, "final": final, "total": total}
+    return {"name": name, "t0": t0, "t1": t1, "c0": c0, "c1": c1, "bad": bad, "final": final, "total": total}
 
 
 def _summarise(results: list[dict], n: int, whole_s: float, one_process: bool = False) -> dict:
     span = (max(r["t1"] for r in results) - min(r["t0"] for r in results)) / 1e9
     # (in one process: the process's CPU time over the same span, every thread)
     cpu = (max(r["c1"] for r in results) - min(r["c0"] for r in results)) / 1e9 if one_process else None
-    plant = next(r for r in results if r["role"] == "plant")
+    plant = next(r for r in results if r["name"] in ("plant", "plant0"))  # node 0: its final_file in hil
     return {"us": span / n * 1e6, "loop_us": None, "startup": whole_s - span, "whole": whole_s, "steps": n,
             "final": plant["final"], "total": plant["total"], "bad": sum(r["bad"] for r in results),
             "cpu_us": cpu / n * 1e6 if cpu is not None else None}
 
 
-def helics_inproc(n: int, timeout_s: float, shared_core: bool) -> dict:
-    """4 federates in 4 threads of this process on inproc cores: one core for all four (``--federates=4``,
+def helics_inproc(n: int, timeout_s: float, shared_core: bool, size: int = 4) -> dict:
+    """``size`` federates in as many threads of this process on inproc cores: one core for all four (``--federates=4``,
     ``--autobroker``), or one core each with an inproc broker."""
     import helics as h
 
     name = f"ring{uuid.uuid4().hex[:8]}"
     t_start = time.perf_counter()
-    broker = None if shared_core else h.helicsCreateBroker("inproc", name, "-f 4 --loglevel=error")
+    broker = None if shared_core else h.helicsCreateBroker("inproc", name, f"-f {size} --loglevel=error")
     results: list[dict] = []
     errors: list[BaseException] = []
 
-    def body(role):
+    def body(node):
         # Cores are named: an unnamed one may be joined by a federate meant for another core (of this run
         # or an earlier repeat), which then waits forever in enterInitializingMode.
         if shared_core:
-            init, core = "--federates=4 --autobroker --loglevel=error", f"{name}_core"
+            init, core = f"--federates={size} --autobroker --loglevel=error", f"{name}_core"
         else:
-            init, core = f"--federates=1 --broker={name} --loglevel=error", f"{name}_{role}"
+            init, core = f"--federates=1 --broker={name} --loglevel=error", f"{name}_{node[0]}"
         try:
-            results.append(helics_federate(role, h.HELICS_CORE_TYPE_INPROC, init, n, core_name=core))
+            results.append(helics_federate(node, h.HELICS_CORE_TYPE_INPROC, init, n, core_name=core))
         except BaseException as exc:  # noqa: BLE001 (reported below)
             errors.append(exc)
 
-    threads = [threading.Thread(target=body, args=(role,), daemon=True) for role in ROLES]
+    threads = [threading.Thread(target=body, args=(node,), daemon=True) for node in ring(size)]
     for t in threads:
         t.start()
     deadline = time.monotonic() + timeout_s
@@ -271,16 +286,16 @@ def helics_inproc(n: int, timeout_s: float, shared_core: bool) -> dict:
         h.helicsBrokerWaitForDisconnect(broker, 5000)
         h.helicsBrokerFree(broker)
     whole = time.perf_counter() - t_start
-    if errors or len(results) != 4:
+    if errors or len(results) != size:
         raise RuntimeError(f"HELICS inproc: {errors or 'a federate did not finish'}")
     return _summarise(results, n, whole, one_process=True)
 
 
-def _zmq_federate_main(role: str, port: int, n: int, conn) -> None:
+def _zmq_federate_main(node: tuple[str, str, str], port: int, n: int, conn) -> None:
     import helics as h
 
     try:
-        conn.send(helics_federate(role, h.HELICS_CORE_TYPE_ZMQ,
+        conn.send(helics_federate(node, h.HELICS_CORE_TYPE_ZMQ,
                                   f"--federates=1 --loglevel=error --broker_address=tcp://127.0.0.1:{port}", n))
     except BaseException as exc:  # noqa: BLE001
         conn.send({"error": f"{type(exc).__name__}: {exc}"})
@@ -288,7 +303,7 @@ def _zmq_federate_main(role: str, port: int, n: int, conn) -> None:
         h.helicsCloseLibrary()
 
 
-def helics_zmq(n: int, timeout_s: float) -> dict:
+def helics_zmq(n: int, timeout_s: float, size: int = 4) -> dict:
     import helics as h
 
     from hil.bus.session import free_tcp_endpoint
@@ -296,12 +311,12 @@ def helics_zmq(n: int, timeout_s: float) -> dict:
     ctx = mp.get_context("spawn")
     t_start = time.perf_counter()
     port = int(free_tcp_endpoint().rsplit(":", 1)[1])
-    broker = h.helicsCreateBroker("zmq", "", f"-f 4 --local_port={port} --loglevel=error")
+    broker = h.helicsCreateBroker("zmq", "", f"-f {size} --local_port={port} --loglevel=error")
     pipes, procs = [], []
     try:
-        for role in ROLES:
+        for node in ring(size):
             a, b = ctx.Pipe(duplex=False)
-            p = ctx.Process(target=_zmq_federate_main, args=(role, port, n, b), daemon=True)
+            p = ctx.Process(target=_zmq_federate_main, args=(node, port, n, b), daemon=True)
             p.start()
             pipes.append(a)
             procs.append(p)
@@ -326,40 +341,29 @@ def helics_zmq(n: int, timeout_s: float) -> dict:
 
 
 # --------------------------------------------------------------------------------------------------
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--seconds", type=float, default=None, help="simulated seconds (default 10; --quick: 1)")
-    ap.add_argument("--quick", action="store_true", help="short smoke run: 1 s, one repeat")
-    ap.add_argument("--repeats", type=int, default=None, help="default 3 (--quick: 1)")
-    ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
-    ap.add_argument("--inproc", action="store_true", help="only the rows in one process (hil and HELICS inproc)")
-    a = ap.parse_args()
-    seconds = a.seconds or (1.0 if a.quick else 10.0)
-    repeats = a.repeats or (1 if a.quick else 3)
-    n = round(seconds * 1000) + 1  # steps at 0, 1, ..., seconds*1000 ms: hil runs the end itself too
-    timeout_s = 120 + 20 * seconds
-    console.print(f"[bold]bench_ring[/] {machine()}")
-
+def variants(size: int, seconds: float, n: int, timeout_s: float, max_procs: int, inproc_only: bool) -> dict:
+    """The rows measured at one ring size: {label: measure()}. One node a process (hil and HELICS zmq) only
+    up to ``max_procs`` nodes (a Python process per node: ~40 MB and ~1 s of start-up each on this machine);
+    HELICS inproc with a core each only at 4 nodes (the 4-node comparison of earlier sittings)."""
     rows = {
-        "hil inproc": lambda: hil_measure(seconds, "inproc", False),
-        "hil procs (5 processes: runner + 4 nodes)": lambda: hil_measure(seconds, "procs", False),
-        "hil procs, 2 groups (3 processes)": lambda: hil_measure(seconds, "procs", True),
-        "HELICS inproc, 1 core (4 threads)": lambda: helics_inproc(n, timeout_s, True),
-        "HELICS inproc, 4 cores + broker (4 threads)": lambda: helics_inproc(n, timeout_s, False),
-        "HELICS zmq (4 processes + broker)": lambda: helics_zmq(n, timeout_s),
+        "hil inproc": lambda: hil_measure(seconds, "inproc", False, size),
+        f"hil procs ({size + 1} processes: runner + {size} nodes)": lambda: hil_measure(seconds, "procs", False, size),
+        "hil procs, 2 groups (3 processes)": lambda: hil_measure(seconds, "procs", True, size),
+        f"HELICS inproc, 1 core ({size} threads)": lambda: helics_inproc(n, timeout_s, True, size),
+        f"HELICS inproc, {size} cores + broker ({size} threads)": lambda: helics_inproc(n, timeout_s, False, size),
+        f"HELICS zmq ({size} processes + broker)": lambda: helics_zmq(n, timeout_s, size),
     }
-    if a.inproc:
+    if size > max_procs:
+        rows = {k: fn for k, fn in rows.items() if "processes:" not in k and "HELICS zmq" not in k}
+    if size != 4:
+        rows = {k: fn for k, fn in rows.items() if "cores + broker" not in k}
+    if inproc_only:
         rows = {k: fn for k, fn in rows.items() if "inproc" in k}
-    res: dict[str, list[dict]] = {k: [] for k in rows}
-    t_all = time.perf_counter()
-    for rep in range(repeats):
-        for name, fn in rows.items():
-            t0 = time.perf_counter()
-            res[name].append(fn())
-            console.print(f"[dim]repeat {rep + 1}/{repeats} {name}: {res[name][-1]['us']:.1f} µs/step "
-                          f"({time.perf_counter() - t0:.1f} s; {load_line()})[/]")
-    elapsed = time.perf_counter() - t_all
+    return rows
 
+
+def size_tables(size: int, seconds: float, n: int, repeats: int, res: dict[str, list[dict]]):
+    """The detailed table and the ratio table of one ring size."""
     ref = res["hil inproc"][0]
     out_rows = []
     for name, xs in res.items():
@@ -372,7 +376,7 @@ def main() -> int:
                          spread([x["startup"] for x in xs], "{:.2f}"), spread([x["whole"] for x in xs], "{:.2f}"),
                          " / ".join(sorted(finals)), "yes" if same and not any(x["bad"] for x in xs) else "NO"))
     t1 = table(
-        f"4-node ring at 1 kHz, {seconds:g} s simulated ({n} steps), median [min-max] of {repeats}",
+        f"{size}-node ring at 1 kHz, {seconds:g} s simulated ({n} steps), median [min-max] of {repeats}",
         ["variant", "µs / 1 ms step", "speed (sim s / wall s)", "µs / step, stepping loop",
          "CPU µs / step (the process, in one)", "start-up + shut-down s",
          "whole run s", "final plant y", "same trajectory"],
@@ -384,12 +388,12 @@ def main() -> int:
                 f"({ref['total']!r}) equal to hil inproc's bit for bit, and every HELICS grant on the 1 ms step.",
     )
 
-    def med(name):
-        return median(x["us"] for x in res[name])
+    def key(prefix):
+        return next((k for k in res if k.startswith(prefix)), None)
 
     def ratio_row(label, fast, slow, target, met):
         per = [s["us"] / f["us"] for f, s in zip(res[fast], res[slow])]
-        r = med(slow) / med(fast)
+        r = median(x["us"] for x in res[slow]) / median(x["us"] for x in res[fast])
         k = sum(1 for x in per if met(x))
         status = "met" if k == len(per) else "missed" if k == 0 else f"met in {k} of {len(per)} repeats"
         cpu = "-"
@@ -397,23 +401,92 @@ def main() -> int:
             cpu = f"{median(x['cpu_us'] for x in res[slow]) / median(x['cpu_us'] for x in res[fast]):.2f}x"
         return (label, f"{r:.2f}x", spread(per, "{:.2f}") + "x", cpu, target, status)
 
+    specs = [("hil procs / HELICS zmq", key("hil procs ("), key("HELICS zmq"), "> 1", lambda r: r > 1),
+             ("hil procs, 2 groups / HELICS zmq", key("hil procs, 2"), key("HELICS zmq"),
+              "≥ 2" if size == 16 else "> 1", (lambda r: r >= 2) if size == 16 else (lambda r: r > 1)),
+             ("hil inproc / HELICS inproc, 1 core", "hil inproc", key("HELICS inproc, 1"), "≥ 10", lambda r: r >= 10),
+             ("hil inproc / HELICS inproc, 4 cores + broker", "hil inproc", key("HELICS inproc, 4 cores"), "≥ 10",
+              lambda r: r >= 10)]
     t2 = table(
-        "Speed ratios (hil speed / HELICS speed = HELICS µs per step / hil µs per step); per repeat: the ratio within "
-        "each repeat; status: the target met in every repeat, in none, or in some",
+        f"{size}-node ring: speed ratios (hil speed / HELICS speed = HELICS µs per step / hil µs per step); per "
+        "repeat: the ratio within each repeat; status: the target met in every repeat, in none, or in some",
         ["ratio", "of the medians", "per repeat", "of the CPU medians", "target", "status"],
-        [ratio_row(*args) for args in [
-            ("hil procs / HELICS zmq", "hil procs (5 processes: runner + 4 nodes)", "HELICS zmq (4 processes + broker)", "> 1", lambda r: r > 1),
-            ("hil procs, 2 groups / HELICS zmq", "hil procs, 2 groups (3 processes)", "HELICS zmq (4 processes + broker)", "> 1", lambda r: r > 1),
-            ("hil inproc / HELICS inproc, 1 core", "hil inproc", "HELICS inproc, 1 core (4 threads)", "≥ 10", lambda r: r >= 10),
-            ("hil inproc / HELICS inproc, 4 cores + broker", "hil inproc", "HELICS inproc, 4 cores + broker (4 threads)", "≥ 10", lambda r: r >= 10),
-        ] if args[1] in res and args[2] in res],
+        [ratio_row(*args) for args in specs if args[1] and args[2]],
     )
-    show(t1)
-    show(t2)
+    return t1, t2
+
+
+def scaling_table(all_res: dict[int, dict[str, list[dict]]]):
+    """µs per node-step (µs per 1 ms step / ring size) of every variant at every size, and its ratio to the
+    smallest size's: how the cost of a node grows with the rig."""
+    sizes = sorted(all_res)
+    kinds = {"hil inproc": "hil inproc", "hil procs (": "hil, one node a process", "hil procs, 2": "hil, 2 groups",
+             "HELICS inproc, 1": "HELICS inproc, 1 core", "HELICS zmq": "HELICS zmq, one federate a process"}
+    rows = []
+    for (prefix, label), field in [(kv, "us") for kv in kinds.items()] + [
+            (("hil inproc", "hil inproc, CPU"), "cpu_us"), (("HELICS inproc, 1", "HELICS inproc, 1 core, CPU"), "cpu_us")]:
+        per = {}
+        for size in sizes:
+            k = next((k for k in all_res[size] if k.startswith(prefix)), None)
+            if k:
+                per[size] = median(x[field] for x in all_res[size][k]) / size
+        if not per:
+            continue
+        base = per[min(per)]
+        rows.append([label] + [f"{per[s]:.2f} ({per[s] / base:.2f}x)" if s in per else "-" for s in sizes])
+    return table("µs per node-step (µs per 1 ms step / nodes), median of the repeats; (x): against the smallest size; "
+                 "CPU: the process's CPU µs per step / nodes (in one process: less disturbed by other processes)",
+                 ["variant"] + [f"N = {s}" for s in sizes], rows,
+                 caption="target: hil inproc at N = 256 within 1.5x of N = 4; hil 2 groups at N = 16 ≥ 2x faster "
+                         "than HELICS zmq (the 16-node ratio table).")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=None, help="simulated seconds (default 10; --quick: 1)")
+    ap.add_argument("--quick", action="store_true", help="short smoke run: 1 s, one repeat")
+    ap.add_argument("--repeats", type=int, default=None, help="default 3 (--quick: 1)")
+    ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
+    ap.add_argument("--inproc", action="store_true", help="only the rows in one process (hil and HELICS inproc)")
+    ap.add_argument("--nodes", default="4", help="ring sizes, multiples of 4, comma-separated (e.g. 4,16,64,256)")
+    ap.add_argument("--max-procs", type=int, default=64,
+                    help="one node a process (hil and HELICS zmq) only up to this many nodes (default 64)")
+    ap.add_argument("--node-steps", type=float, default=None,
+                    help="scale the simulated time down with the size: seconds x min(1, node-steps / (1000 N)) "
+                         "(e.g. 16000: 4 s at 4 nodes, 0.25 s at 64)")
+    a = ap.parse_args()
+    seconds = a.seconds or (1.0 if a.quick else 10.0)
+    repeats = a.repeats or (1 if a.quick else 3)
+    sizes = [int(x) for x in a.nodes.split(",")]
+    for size in sizes:
+        ring(size)  # a clear error before anything runs
+    console.print(f"[bold]bench_ring[/] {machine()}")
+    all_res: dict[int, dict[str, list[dict]]] = {}
+    t_all = time.perf_counter()
+    tables = []
+    for size in sizes:
+        sec = seconds * min(1.0, a.node_steps / (1000 * size)) if a.node_steps else seconds
+        n = round(sec * 1000) + 1  # steps at 0, 1, ..., sec*1000 ms: hil runs the end itself too
+        rows = variants(size, sec, n, 120 + 20 * sec * size / 4, a.max_procs, a.inproc)
+        res: dict[str, list[dict]] = {k: [] for k in rows}
+        for rep in range(repeats):
+            for name, fn in rows.items():
+                t0 = time.perf_counter()
+                res[name].append(fn())
+                console.print(f"[dim]N={size} repeat {rep + 1}/{repeats} {name}: {res[name][-1]['us']:.1f} µs/step "
+                              f"({time.perf_counter() - t0:.1f} s; {load_line()})[/]")
+        all_res[size] = res
+        tables += size_tables(size, sec, n, repeats, res)
+        show(tables[-2])
+        show(tables[-1])
+    elapsed = time.perf_counter() - t_all
+    if len(sizes) > 1:
+        tables.append(scaling_table(all_res))
+        show(tables[-1])
     if a.markdown:
-        print(markdown(t1))
-        print()
-        print(markdown(t2))
+        for t in tables:
+            print(markdown(t))
+            print()
     console.print(f"[dim]{elapsed:.0f} s in all; {load_line()}[/]")
     return 0
 
