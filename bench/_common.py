@@ -105,7 +105,8 @@ class LoopTimer:
     """Times the engine's stepping loop (``Engine.run_until``: the steps only, after build, open and start,
     before stop; in the procs layout also the runner's wait for the last steps and samples,
     ``ZenohLeader.finish``) by wrapping it in this process; the framework is not changed. ``seconds`` is
-    the loop's wall seconds."""
+    the loop's wall seconds; ``first`` and ``last`` its first entry and last exit (``time.perf_counter``), so
+    that start-up (before ``first``) and shut-down (after ``last``) can be told apart."""
 
     def __enter__(self):
         from hil.engine.loop import Engine
@@ -114,14 +115,18 @@ class LoopTimer:
         self.saved = [(Engine, "run_until", Engine.run_until), (ZenohLeader, "finish", ZenohLeader.finish)]
         timer = self
         self.seconds = 0.0
+        self.first = self.last = None
 
         for cls, name, orig in self.saved:
             def timed(obj, *args, _orig=orig):
                 t0 = time.perf_counter()
+                if timer.first is None:
+                    timer.first = t0
                 try:
                     return _orig(obj, *args)
                 finally:
-                    timer.seconds += time.perf_counter() - t0
+                    timer.last = time.perf_counter()
+                    timer.seconds += timer.last - t0
 
             setattr(cls, name, timed)
         return self
