@@ -399,7 +399,13 @@ def size_tables(size: int, seconds: float, n: int, repeats: int, res: dict[str, 
         cpu = "-"
         if all(x.get("cpu_us") is not None for x in res[fast] + res[slow]):
             cpu = f"{median(x['cpu_us'] for x in res[slow]) / median(x['cpu_us'] for x in res[fast]):.2f}x"
-        return (label, f"{r:.2f}x", spread(per, "{:.2f}") + "x", cpu, target, status)
+        # hil's stepping loop against HELICS's stepping span: the same part of a run on both sides, and
+        # steadier than the marginal figure on a loaded machine (a difference of two noisy runs).
+        per_loop = [s["us"] / f["loop_us"] for f, s in zip(res[fast], res[slow])]
+        k = sum(1 for x in per_loop if met(x))
+        loop_status = "met" if k == len(per_loop) else "missed" if k == 0 else f"met in {k} of {len(per_loop)} repeats"
+        return (label, f"{r:.2f}x", spread(per, "{:.2f}") + "x", cpu, spread(per_loop, "{:.2f}") + "x", target, status,
+                loop_status)
 
     specs = [("hil procs / HELICS zmq", key("hil procs ("), key("HELICS zmq"), "> 1", lambda r: r > 1),
              ("hil procs, 2 groups / HELICS zmq", key("hil procs, 2"), key("HELICS zmq"),
@@ -410,7 +416,8 @@ def size_tables(size: int, seconds: float, n: int, repeats: int, res: dict[str, 
     t2 = table(
         f"{size}-node ring: speed ratios (hil speed / HELICS speed = HELICS µs per step / hil µs per step); per "
         "repeat: the ratio within each repeat; status: the target met in every repeat, in none, or in some",
-        ["ratio", "of the medians", "per repeat", "of the CPU medians", "target", "status"],
+        ["ratio", "of the medians", "per repeat", "of the CPU medians", "stepping loop, per repeat", "target",
+         "status", "status (stepping loop)"],
         [ratio_row(*args) for args in specs if args[1] and args[2]],
     )
     return t1, t2
@@ -423,7 +430,7 @@ def scaling_table(all_res: dict[int, dict[str, list[dict]]]):
     kinds = {"hil inproc": "hil inproc", "hil procs (": "hil, one node a process", "hil procs, 2": "hil, 2 groups",
              "HELICS inproc, 1": "HELICS inproc, 1 core", "HELICS zmq": "HELICS zmq, one federate a process"}
     rows = []
-    for (prefix, label), field in [(kv, "us") for kv in kinds.items()] + [
+    for (prefix, label), field in [(kv, "loop_us" if kv[0].startswith("hil") else "us") for kv in kinds.items()] + [
             (("hil inproc", "hil inproc, CPU"), "cpu_us"), (("HELICS inproc, 1", "HELICS inproc, 1 core, CPU"), "cpu_us")]:
         per = {}
         for size in sizes:
@@ -434,7 +441,8 @@ def scaling_table(all_res: dict[int, dict[str, list[dict]]]):
             continue
         base = per[min(per)]
         rows.append([label] + [f"{per[s]:.2f} ({per[s] / base:.2f}x)" if s in per else "-" for s in sizes])
-    return table("µs per node-step (µs per 1 ms step / nodes), median of the repeats; (x): against the smallest size; "
+    return table("µs per node-step (µs per 1 ms step / nodes), median of the repeats; (x): against the smallest size. "
+                 "hil: its stepping loop's wall time, HELICS: first federate executing to the last one's last step; "
                  "CPU: the process's CPU µs per step / nodes (in one process: less disturbed by other processes)",
                  ["variant"] + [f"N = {s}" for s in sizes], rows,
                  caption="target: hil inproc at N = 256 within 1.5x of N = 4; hil 2 groups at N = 16 ≥ 2x faster "
