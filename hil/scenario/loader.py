@@ -325,6 +325,9 @@ def _check_nodes(v: _Validator, scn: Scenario, base_dir: str) -> tuple[dict[str,
     """Every node's name, type, parameters (typed), period, offset and emulated device."""
     classes: dict[str, type] = {}
     params: dict[str, Any] = {}
+    # One resolution a type, not a node: each is an import with the scenario's folder put on sys.path
+    # (realpaths, stats), 40 % of validating a 256-node ring of four types.
+    types: dict[str, type] = {}
     for i, spec in enumerate(scn.rig.nodes):
         where: Path_ = ["rig", "nodes", i]
         if spec.name in classes or spec.name == TIMELINE:
@@ -332,10 +335,12 @@ def _check_nodes(v: _Validator, scn: Scenario, base_dir: str) -> tuple[dict[str,
         _check(v, lambda: check_name(spec.name, "node name"), where + ["name"])
         if spec.process is not None:
             _check(v, lambda: check_name(spec.process, "process name"), where + ["process"])
-        try:
-            cls = registry.resolve(spec.type, search_path=[base_dir])
-        except LookupError as exc:
-            raise v.error(str(exc), where + ["type"]) from None
+        cls = types.get(spec.type)
+        if cls is None:
+            try:
+                cls = types[spec.type] = registry.resolve(spec.type, search_path=[base_dir])
+            except LookupError as exc:
+                raise v.error(str(exc), where + ["type"]) from None
         classes[spec.name] = cls
         params[spec.name] = v.convert(spec.params, cls.Params, where + ["params"])
         _check_timing(v, spec, cls, where)
