@@ -480,9 +480,14 @@ def main() -> int:
         for rep in range(repeats):
             for name, fn in rows.items():
                 t0 = time.perf_counter()
-                res[name].append(fn())
+                try:
+                    res[name].append(fn())
+                except RuntimeError as exc:  # a failed run is a figure too: said, and the others go on
+                    console.print(f"[red]N={size} repeat {rep + 1}/{repeats} {name}: FAILED: {exc}[/]")
+                    continue
                 console.print(f"[dim]N={size} repeat {rep + 1}/{repeats} {name}: {res[name][-1]['us']:.1f} µs/step "
                               f"({time.perf_counter() - t0:.1f} s; {load_line()})[/]")
+        res = {k: xs for k, xs in res.items() if xs}
         all_res[size] = res
         tables += size_tables(size, sec, n, repeats, res)
         show(tables[-2])
