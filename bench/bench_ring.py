@@ -1,6 +1,14 @@
-"""A 4-node ring at 1 kHz, hil against HELICS, side by side in one run.
+"""N-node rings at 1 kHz (4 by default), hil against HELICS, side by side in one run.
 
     python bench/bench_ring.py [--seconds 10] [--quick] [--repeats 3] [--markdown] [--inproc]
+    python bench/bench_ring.py --nodes 4,16,64,256 [--max-procs 64] [--node-steps 32000] ...
+
+``--nodes``: ring sizes, multiples of 4 (``ring``): the 4-node loop below repeated N / 4 times as one ring,
+node i reading node i - 1, on both sides; per size the tables below, then a table of µs per node-step as N
+grows. Rows at N > 4: hil inproc, hil procs one node a process and HELICS zmq (both only up to
+``--max-procs`` nodes), hil procs in 2 groups (the ring's halves), HELICS inproc on one core.
+``--node-steps`` shortens the simulated time as N grows (seconds x min(1, node-steps / (1000 N))). A run
+that fails (e.g. a node process that does not exit in time on a loaded machine) is reported and left out.
 
 The ring (the same topology as a HELICS ring): plant -> sensor -> controller -> actuator -> plant, one
 scalar (a float64) per hop, every node at 1 ms, ``--seconds`` simulated (10 s; ``--quick``: 1 s, one
