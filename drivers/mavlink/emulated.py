@@ -193,12 +193,12 @@ class EmulatedVehicle(Node):
                 for what, (n, reason) in (text.refusals.items() if text is not None else ())])
 
 
-class EmulatedAutopilotParams(Params):
-    #: The MAVLink device this autopilot stands in for (``rig.devices``).
+class VehicleParams(Params):
+    """What every emulated PX4 vehicle takes: its device, identity, home, telemetry, autopilot parameters
+    and links. ``mavlink.x3d`` adds its FMU, ``mavlink.autopilot`` its airframe."""
+
+    #: The MAVLink device this vehicle stands in for (``rig.devices``).
     device: str = "x3d"
-    #: The airframe: thrust at full throttle and in hover (N); the x3d FMU's defaults (m·g = 0.54 · 9.807).
-    thrust_max: float = 10.59
-    hover_thrust: float = 5.29578
     #: Default: 1 + the device's ``instance`` (PX4's MAV_SYS_ID of ``px4 -i N``).
     system_id: int | None = None
     component_id: int = 1
@@ -211,14 +211,22 @@ class EmulatedAutopilotParams(Params):
     autopilot: dict[str, float] = {}
     #: MAVLink 2 signing key (64 hex digits or a passphrase); default: the device option ``signing_key``.
     signing_key: str | None = None
-    #: Real time only: extra links that get every message and may command the vehicle (``udpout:...``).
+    #: Real time only: extra links that get every message and may command the vehicle, e.g.
+    #: ``udpout:127.0.0.1:14550`` for QGroundControl and ``udpout:127.0.0.1:14540`` for MAVSDK.
     mirrors: list[str] = []
-    #: The local address ``udpout:`` mirrors send from; loopback by default.
+    #: The local address ``udpout:`` mirrors send from (and hear answers on). Loopback by default; a mirror to
+    #: another host needs an interface address here (or ``0.0.0.0``, every interface).
     mirror_bind: str = "127.0.0.1"
-    #: Write the autopilot's own tlog (``<out>/mavlink/<node>.tlog``).
+    #: Write the vehicle's own tlog (``<out>/mavlink/<node>.tlog``: every message in and out, mirrors too).
     tlog: bool = False
     #: Initial flight mode.
     mode: str = "hold"
+
+
+class EmulatedAutopilotParams(VehicleParams):
+    #: The airframe: thrust at full throttle and in hover (N); the x3d FMU's defaults (m·g = 0.54 · 9.807).
+    thrust_max: float = 10.59
+    hover_thrust: float = 5.29578
 
 
 class EmulatedAutopilot(EmulatedVehicle):

@@ -29,46 +29,21 @@ from __future__ import annotations
 
 from hil.bus.schemas import Log
 from hil.drivers.plant.seed import fmu_seed
-from hil.node import Params
 from hil.time.duration import Duration, to_ns
 
-from .emulated import EmulatedVehicle
+from .emulated import EmulatedVehicle, VehicleParams
 from .plant import X3DPlant, built_x3d
 
 _TRUTH = (("x", "m"), ("y", "m"), ("z", "m"), ("vx", "m/s"), ("vy", "m/s"), ("vz", "m/s"),
           ("roll", "rad"), ("pitch", "rad"), ("yaw", "rad"))
 
 
-class EmulatedX3DParams(Params):
-    #: The MAVLink device this vehicle stands in for (``rig.devices``).
-    device: str = "x3d"
+class EmulatedX3DParams(VehicleParams):
     #: The FMU (default: the built ``x3d`` FMU of this repository).
     fmu: str | None = None
     #: FMU start values (physical and IMU parameters: ``mass``, ``tau_rate``, ``gyro_noise_std``, ``z0``...).
     #: The IMU noise's ``seed`` follows the run (the node's ``ctx.rng``) unless given here.
     fmu_params: dict[str, float] = {}
-    #: Default: 1 + the device's ``instance`` (PX4's MAV_SYS_ID of ``px4 -i N``).
-    system_id: int | None = None
-    component_id: int = 1
-    home_lat: float = 47.397742  # PX4 SITL's default home
-    home_lon: float = 8.545594
-    home_alt: float = 488.0
-    #: Telemetry rates in Hz by message name (HEARTBEAT, ATTITUDE, ...), over the defaults.
-    rates: dict[str, float] = {}
-    #: Autopilot parameter overrides (PX4 names, see DEFAULT_PARAMS).
-    autopilot: dict[str, float] = {}
-    #: MAVLink 2 signing key (64 hex digits or a passphrase); default: the device option ``signing_key``.
-    signing_key: str | None = None
-    #: Real time only: extra links that get every message and may command the vehicle, e.g.
-    #: ``udpout:127.0.0.1:14550`` for QGroundControl and ``udpout:127.0.0.1:14540`` for MAVSDK.
-    mirrors: list[str] = []
-    #: The local address ``udpout:`` mirrors send from (and hear answers on). Loopback by default; a mirror to
-    #: another host needs an interface address here (or ``0.0.0.0``, every interface).
-    mirror_bind: str = "127.0.0.1"
-    #: Write the vehicle's own tlog (``<out>/mavlink/<node>.tlog``: every message in and out, mirrors too).
-    tlog: bool = False
-    #: Initial flight mode.
-    mode: str = "hold"
     #: Period of the ground-truth outputs (0: every step).
     truth_period: Duration = "20ms"
 
