@@ -80,10 +80,15 @@ def test_a_client_that_stops_reading_has_its_oldest_messages_dropped_and_counted
     """Virtual time outruns any client: one that reads nothing during the run loses the oldest of its queue,
     the run does not wait for it, and the report counts the overflows."""
     out = tmp_path / "run"
-    proc, url = _start(["run", SCENARIO, "--live", "127.0.0.1:0", "--set", "live.wait=60", "--out", str(out), "-q"])
+    # 30 s simulated stream ~10 MB to the client: more than the kernel can hold for it (the client's receive
+    # buffer pinned small before connecting, the server's send buffer at most net.ipv4.tcp_wmem's 4 MB) plus
+    # the server's queue, whatever the load; the default 4 s (~1.5 MB) could all fit in the send buffer.
+    proc, url = _start(["run", SCENARIO, "--live", "127.0.0.1:0", "--set", "live.wait=60", "--set", "duration=30s",
+                        "--out", str(out), "-q"])
     host, port = url.removeprefix("ws://").split(":")
-    sock = socket.create_connection((host, int(port)))
+    sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    sock.connect((host, int(port)))
     from websockets.sync.client import connect
 
     ws = connect(url, sock=sock, subprotocols=["foxglove.sdk.v1"], max_size=None, max_queue=1)

@@ -184,8 +184,12 @@ def test_realtime_procs_start_is_told_on_the_wall_clock_another_machine_can_use(
     assert_held_or_lost(res)  # a machine too busy for 1 kHz says so (REALTIME_LOST); the start is what is tested
     t0 = next(t for op, t in said if op == "go")
     assert abs(t0 - time.time_ns()) < 60e9  # an epoch instant of this run, not a monotonic one
-    t, _ = _values(Path(res.out_dir), "a/out")
-    assert len(t) >= (250 if res.exit_code == PASSED else 1) and 0.3 <= res.wall_s < 30
+    recording = RecordingSignals.from_file(str(Path(res.out_dir) / "recording.mcap"))  # readable either way
+    if res.exit_code == PASSED:
+        t, _ = recording.series("a/out")
+        assert len(t) >= 250 and 0.3 <= res.wall_s < 30
+    else:  # lost: a node may have been stopped before its first sample reached the recording
+        assert res.wall_s < 30
 
 
 def test_sweep_runs_each_point(write_scenario, tmp_path):

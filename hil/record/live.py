@@ -25,6 +25,8 @@ from foxglove.websocket import Capability, ChannelView, Client, ServerListener
 #: Data messages queued per client before the oldest are dropped (the SDK's default).
 BACKLOG = 1024
 DEFAULT_ADDRESS = "127.0.0.1:0"
+#: How long closing waits for clients to leave before the run ends without them (wall seconds).
+CLOSE_WAIT_S = 2.0
 
 
 def layout_path(name: str) -> Path:
@@ -169,6 +171,11 @@ class LiveServer:
         return f"live view {self.url}: {self.clients} client(s){dropped}"
 
     def close(self) -> None:
+        """Stop the server. The SDK's stop waits for every client to say goodbye, and a client that stopped
+        reading never does (it would hold the finished run for as long as its keepalive lets it live): the
+        stop gets ``CLOSE_WAIT_S`` and is then left to finish on its own thread while the run ends."""
         if not self._closed:
             self._closed = True
-            self.server.stop()
+            stopping = threading.Thread(target=self.server.stop, name="hil-live-stop", daemon=True)
+            stopping.start()
+            stopping.join(CLOSE_WAIT_S)
