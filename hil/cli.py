@@ -39,7 +39,10 @@ def plain(text: str) -> Text:
     return Text(str(text))
 
 
-def _load(args):
+def load_scenario(args):
+    """The scenario ``args.scenario`` names (a path or ``example:NAME``), with ``--rig``, ``--set`` and the
+    real-time flags applied: what a registered command (``hil.commands``) loads a scenario with, as ``hil
+    run`` does; errors are ``ScenarioError`` naming file, line and path."""
     from hil.scenario.errors import ScenarioError
     from hil.scenario.loader import load
 
@@ -72,7 +75,7 @@ def _realtime_overrides(args) -> list[str]:
     return out
 
 
-def _default_out(name: str) -> str:
+def default_out(name: str) -> str:
     """A new folder runs/<name>-<time>, made here: a second run started in the same second gets -2, -3, ..."""
     base = os.path.join("runs", f"{name}-{time.strftime('%Y%m%d-%H%M%S')}")
     os.makedirs("runs", exist_ok=True)
@@ -89,7 +92,7 @@ def _default_out(name: str) -> str:
 def cmd_run(args) -> int:
     """``hil run``, watched: the run happens in a child process, so that a node that aborts, crashes in native
     code or calls ``os._exit`` (no handler sees those) still ends in exit 3 with the outputs written."""
-    loaded = _load(args)
+    loaded = load_scenario(args)
     if args.seeds is not None:
         return cmd_seeds(args, loaded)
     if loaded.sweep.params or loaded.sweep.seeds > 1:  # a sweep: its points one after another, here
@@ -98,7 +101,7 @@ def cmd_run(args) -> int:
         args.workers, args.scheduler, args.resume, args.runs, args.metric = args.workers or 1, args.scheduler, None, None, None
         return cmd_sweep(args)
     try:
-        base_out = args.out or _default_out(loaded.scenario.name)
+        base_out = args.out or default_out(loaded.scenario.name)
     except OSError as exc:
         print_error("run-time fault", f"cannot create the output folder: {exc}")
         return FAULT
@@ -144,7 +147,7 @@ def cmd_seeds(args, loaded) -> int:
         return shlex.join([*base, "--seed", str(seed)])
 
     try:
-        out_dir = args.out or _default_out(loaded.scenario.name + "-seeds")
+        out_dir = args.out or default_out(loaded.scenario.name + "-seeds")
     except OSError as exc:
         print_error("run-time fault", f"cannot create the output folder: {exc}")
         return FAULT
@@ -262,8 +265,8 @@ def cmd_sweep(args) -> int:
     from hil.report import SweepRow, print_sweep_summary
     from hil.sweep import ManifestError, run_sweep
 
-    loaded = _load(args)
-    out_dir = args.resume or args.out or _default_out(loaded.scenario.name + "-sweep")
+    loaded = load_scenario(args)
+    out_dir = args.resume or args.out or default_out(loaded.scenario.name + "-sweep")
     try:
         res = run_sweep(loaded, out_dir, workers=args.workers, scheduler=args.scheduler, runs=args.runs,
                         resume=bool(args.resume), metric=args.metric, console=console, progress=not args.quiet)
@@ -287,7 +290,7 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    loaded = _load(args)
+    loaded = load_scenario(args)
     scn = loaded.scenario
     out.print(plain(f"{args.scenario}: valid — {len(loaded.active_nodes)} nodes, {len(loaded.links)} wires, "
                     f"{len(scn.timeline)} events, {len(scn.checks)} checks"), soft_wrap=True)

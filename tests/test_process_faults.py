@@ -395,10 +395,10 @@ def test_unwritable_output_folder_is_exit_3_with_the_path(tmp_path):
 
 
 def test_two_runs_in_the_same_second_get_their_own_folders(tmp_path, monkeypatch):
-    from hil.cli import _default_out
+    from hil.cli import default_out
 
     monkeypatch.chdir(tmp_path)
-    folders = {_default_out("same") for _ in range(3)}
+    folders = {default_out("same") for _ in range(3)}
     assert len(folders) == 3 and all(os.path.isdir(f) for f in folders)
 
 

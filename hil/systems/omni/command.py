@@ -45,8 +45,8 @@ def cmd_calibrate(args) -> int:
         from hil.sweep import run_sweep
 
         args.scenario = source
-        loaded = cli._load(args)
-        out_dir = args.out or cli._default_out(loaded.scenario.name + "-calibration")
+        loaded = cli.load_scenario(args)
+        out_dir = args.out or cli.default_out(loaded.scenario.name + "-calibration")
         source = os.path.join(out_dir, "runs")
         res = run_sweep(loaded, source, workers=args.workers, console=cli.console, progress=not args.quiet)
         if res.exit_code not in (PASSED, FAILED):
