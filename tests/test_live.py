@@ -191,7 +191,7 @@ def test_shipped_layouts_plot_topics_the_scenarios_publish(layout, scenarios):
 def test_live_view_over_tls_serves_wss_only(tmp_path, write_scenario):
     import ssl
 
-    from tests.test_security import RigCA
+    from tests.certs import RigCA
 
     ca = RigCA(tmp_path)
     cert, key = ca.issue("localhost", ["127.0.0.1"])

@@ -4,18 +4,13 @@ scenario's transport settings, and a rig through a router notices a partition an
 
 from __future__ import annotations
 
-import datetime
-import ipaddress
 import json
-import shutil
 import signal
 import socket
 import subprocess
 import sys
 import threading
 import time
-import uuid
-from pathlib import Path
 
 import msgspec
 import pytest
@@ -28,7 +23,9 @@ from hil.engine import protocol
 from hil.record import read_samples
 from hil.runner import FAULT, PASSED, run
 from hil.scenario import load
+from tests.certs import RigCA, rig_acl
 from tests.conftest import ROOT
+from tests.netns import Rig, netns_unavailable
 
 PAIR = """\
 name: pair
@@ -141,80 +138,6 @@ def test_procs_refuses_strangers_and_drops_forged_and_malformed_frames(write_sce
 
 # -- item 14: every transport option applies to every process of a run ------------------------------------
 
-class RigCA:
-    """A certificate authority made for one test, and certificates it signs (files in ``folder``)."""
-
-    def __init__(self, folder: Path):
-        from cryptography import x509
-        from cryptography.hazmat.primitives import hashes
-        from cryptography.hazmat.primitives.asymmetric import ec
-        from cryptography.x509.oid import NameOID
-
-        self._x509, self._hashes, self._ec, self._oid = x509, hashes, ec, NameOID
-        self.folder = folder
-        self._key = ec.generate_private_key(ec.SECP256R1())
-        self._name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "hil test CA")])
-        now = datetime.datetime.now(datetime.timezone.utc)
-        self._cert = (x509.CertificateBuilder().subject_name(self._name).issuer_name(self._name)
-                      .public_key(self._key.public_key()).serial_number(x509.random_serial_number())
-                      .not_valid_before(now - datetime.timedelta(minutes=5)).not_valid_after(now + datetime.timedelta(days=1))
-                      .add_extension(x509.BasicConstraints(ca=True, path_length=None), critical=True)
-                      .sign(self._key, hashes.SHA256()))
-        self.ca = self._write("ca.pem", self._pem(self._cert))
-
-    @staticmethod
-    def _pem(cert) -> bytes:
-        from cryptography.hazmat.primitives import serialization
-
-        return cert.public_bytes(serialization.Encoding.PEM)
-
-    def _write(self, name: str, data: bytes) -> str:
-        path = self.folder / name
-        path.write_bytes(data)
-        return str(path)
-
-    def issue(self, cn: str, ips: list[str]) -> tuple[str, str]:
-        """(certificate, key) files for ``cn``, valid for these addresses."""
-        from cryptography.hazmat.primitives import serialization
-
-        x509 = self._x509
-        key = self._ec.generate_private_key(self._ec.SECP256R1())
-        now = datetime.datetime.now(datetime.timezone.utc)
-        sans = [x509.DNSName(cn)] + [x509.IPAddress(ipaddress.ip_address(ip)) for ip in ips]
-        cert = (x509.CertificateBuilder().subject_name(x509.Name([x509.NameAttribute(self._oid.COMMON_NAME, cn)]))
-                .issuer_name(self._name).public_key(key.public_key()).serial_number(x509.random_serial_number())
-                .not_valid_before(now - datetime.timedelta(minutes=5)).not_valid_after(now + datetime.timedelta(days=1))
-                .add_extension(x509.SubjectAlternativeName(sans), critical=False)
-                .add_extension(x509.BasicConstraints(ca=False, path_length=None), critical=True)
-                .sign(self._key, self._hashes.SHA256()))
-        pem_key = key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8,
-                                    serialization.NoEncryption())
-        return self._write(f"{cn}.pem", self._pem(cert)), self._write(f"{cn}.key", pem_key)
-
-    def mtls(self, cn: str, ips: list[str]) -> dict[str, object]:
-        """Zenoh settings for mutual TLS with one certificate for listening and connecting."""
-        cert, key = self.issue(cn, ips)
-        tls = "transport/link/tls/"
-        return {tls + "root_ca_certificate": self.ca, tls + "listen_certificate": cert, tls + "listen_private_key": key,
-                tls + "connect_certificate": cert, tls + "connect_private_key": key, tls + "enable_mtls": True}
-
-
-ALL_MESSAGES = ["put", "delete", "declare_subscriber", "query", "reply", "declare_queryable", "liveliness_token",
-                "liveliness_query", "declare_liveliness_subscriber"]
-
-
-def rig_acl(*common_names: str) -> dict[str, object]:
-    """Access control: only sessions with these certificate names may touch ``hil/**``; the rest is denied."""
-    return {"access_control": {
-        "enabled": True, "default_permission": "deny",
-        "rules": [{"id": "hil", "messages": ALL_MESSAGES, "flows": ["ingress", "egress"], "permission": "allow",
-                   # `**` never matches a chunk that starts with `@`: hil's own traffic is named explicitly
-                   "key_exprs": ["hil/**", "hil/*/@ack/*", "hil/*/@ctl", "hil/*/@status/*", "hil/*/@alive/*"]}],
-        "subjects": [{"id": "rig", "cert_common_names": list(common_names)}],
-        "policies": [{"rules": ["hil"], "subjects": ["rig"]}],
-    }}
-
-
 @pytest.mark.parametrize("layout", ["inproc", "procs"])
 def test_mtls_and_acl_apply_to_every_process_and_refuse_peers_without_credentials(write_scenario, tmp_path, layout):
     """mTLS and access control from the scenario's bus: the run passes (every node process got them; before,
@@ -259,65 +182,6 @@ def test_mtls_and_acl_apply_to_every_process_and_refuse_peers_without_credential
 
 # -- item 15: a rig on two hosts through a router, in network namespaces ----------------------------------
 
-def _netns_unavailable() -> str | None:
-    """Why network namespaces cannot be made here (None if they can)."""
-    if shutil.which("ip") is None:
-        return "the ip command (iproute2) is not installed"
-    probe = f"hil-probe-{uuid.uuid4().hex[:6]}"
-    made = subprocess.run(["ip", "netns", "add", probe], capture_output=True, text=True)
-    if made.returncode != 0:
-        return f"ip netns add failed: {made.stderr.strip()} (needs root or CAP_SYS_ADMIN)"
-    subprocess.run(["ip", "netns", "del", probe], capture_output=True)
-    return None
-
-
-class Rig:
-    """Three network namespaces, a router and two hosts, joined by veth pairs (nothing else reaches them):
-    host a (10.231.1.2) -- (10.231.1.1) router (10.231.2.1) -- (10.231.2.2) host b."""
-
-    def __init__(self):
-        tag = uuid.uuid4().hex[:6]
-        self.ns = {h: f"hil-{tag}-{h}" for h in ("r", "a", "b")}
-        self.dev = {h: f"h{tag}{h}" for h in ("a", "b", "ra", "rb")}
-        self.procs: list[subprocess.Popen] = []
-
-    def ip(self, *args: str) -> None:
-        subprocess.run(["ip", *args], check=True, capture_output=True)
-
-    def __enter__(self) -> "Rig":
-        for ns in self.ns.values():
-            self.ip("netns", "add", ns)
-        for host, peer, net in (("a", "ra", 1), ("b", "rb", 2)):
-            self.ip("link", "add", self.dev[host], "netns", self.ns[host], "type", "veth", "peer", "name",
-                    self.dev[peer], "netns", self.ns["r"])
-            for ns, dev, addr in ((self.ns[host], self.dev[host], f"10.231.{net}.2/24"),
-                                  (self.ns["r"], self.dev[peer], f"10.231.{net}.1/24")):
-                self.ip("-n", ns, "addr", "add", addr, "dev", dev)
-                self.ip("-n", ns, "link", "set", dev, "up")
-                self.ip("-n", ns, "link", "set", "lo", "up")
-        return self
-
-    def __exit__(self, *exc) -> None:
-        for proc in self.procs:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-        for ns in self.ns.values():
-            subprocess.run(["ip", "netns", "del", ns], capture_output=True)
-
-    def free_port(self) -> int:
-        """A port the OS chooses, inside the router's namespace (nobody else lives there)."""
-        code = "import socket; s = socket.socket(); s.bind(('10.231.1.1', 0)); print(s.getsockname()[1])"
-        return int(subprocess.run(["ip", "netns", "exec", self.ns["r"], sys.executable, "-c", code], check=True,
-                                  capture_output=True, text=True).stdout)
-
-    def start(self, host: str, args: list, log: Path) -> subprocess.Popen:
-        proc = subprocess.Popen(["ip", "netns", "exec", self.ns[host], sys.executable, "-m", "hil.cli", *map(str, args)],
-                                cwd=ROOT, stdout=log.open("w"), stderr=subprocess.STDOUT)
-        self.procs.append(proc)
-        return proc
-
-
 FAR_NODE = """\
 name: far
 duration: 3600s
@@ -331,7 +195,7 @@ wiring:
 """
 
 
-NETNS_MISSING = _netns_unavailable()
+NETNS_MISSING = netns_unavailable()
 
 
 @pytest.mark.skipif(NETNS_MISSING is not None, reason=f"network namespaces unavailable: {NETNS_MISSING}")
