@@ -3,6 +3,7 @@ CAP_SYS_ADMIN, and iproute2's ``ip``)."""
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -69,3 +70,25 @@ class Rig:
                                 cwd=ROOT, stdout=log.open("w"), stderr=subprocess.STDOUT)
         self.procs.append(proc)
         return proc
+
+
+class TlsRouter:
+    """A ``hil router`` in the rig's router namespace, on one port of both its addresses, mutual TLS and
+    access control on (``tests.certs``): only certificates named ``hil-rig`` may touch ``hil/**``.
+    ``rig_tls``: the Zenoh settings every process of the rig uses; ``listen[0]``/``listen[1]``: the address
+    host a / host b dials. ``extra`` goes into the router's own settings too."""
+
+    def __init__(self, rig: Rig, folder: Path, extra: dict | None = None):
+        from tests.certs import RigCA, rig_acl
+
+        ca = RigCA(folder)
+        port = rig.free_port()
+        self.rig, self.folder = rig, folder
+        self.listen = [f"tls/10.231.1.1:{port}", f"tls/10.231.2.1:{port}"]
+        self.config = folder / "router.yaml"
+        tls = ca.mtls("router", ["10.231.1.1", "10.231.2.1"])
+        self.config.write_text(json.dumps({"listen": self.listen, "extra": {**tls, **rig_acl("hil-rig"), **(extra or {})}}))
+        self.rig_tls = ca.mtls("hil-rig", [])
+
+    def start(self, log_name: str = "router.log") -> subprocess.Popen:
+        return self.rig.start("r", ["router", "--config", self.config], self.folder / log_name)

@@ -75,14 +75,22 @@ def guard_listener(bus: BusConfig, secret_file: str) -> tuple[BusConfig, bool]:
     return msgspec.structs.replace(bus, extra={**bus.extra, f"{USRPWD}/dictionary_file": secret_file}), True
 
 
+#: Zenoh's setting of how long a link may stay silent before its peer drops it (10 s unless set).
+LEASE = "transport/link/tx/lease"
+
+
 def process_bus(bus: BusConfig, secret: RunSecret, *, mode: str, listen: list[str], connect: list[str],
-                to_runner: bool, dictionary_file: str | None = None) -> BusConfig:
+                to_runner: bool, dictionary_file: str | None = None, lease_s: float | None = None) -> BusConfig:
     """The session of one process of a multi-process run: the scenario's Zenoh settings as they are, plus,
     unless the scenario authenticates sessions itself, the run's secret — checked against ``dictionary_file``
     when accepting (the runner), presented only when connecting ``to_runner``: Zenoh refuses a session that
     presents a user/password to a router that has none configured (measured, eclipse-zenoh 1.10), so a rig
-    through a router of its own uses that router's authentication (and the frames' tags still hold)."""
+    through a router of its own uses that router's authentication (and the frames' tags still hold).
+    ``lease_s``: the lease this session announces (its peers drop its link after that long without a word
+    from it), unless the scenario sets one."""
     extra = dict(bus.extra)
+    if lease_s is not None and LEASE not in extra:  # (the scenario's own lease wins)
+        extra[LEASE] = max(2000, round(lease_s * 1000))  # (at least 2 s: a busy machine is no lost link)
     if not configures_auth(extra):
         if to_runner:
             extra.update(secret.client())

@@ -52,6 +52,14 @@ PARENT_ENV = "HIL_RUNNER_PID"
 REALTIME_LEAD_NS = 200_000_000
 
 
+def link_lease_s(plan: Plan) -> float | None:
+    """The lease every process of a run with nodes on other hosts (``external``) announces: half the stall
+    timeout (at most Zenoh's 10 s), so that a host whose link goes silent (a cable out, a veth down: nothing
+    is closed) leaves the bus, and is named as a lost process, before the run would call it a stall. On one
+    host no link goes silent (a frozen process stays a stall, named with its step): Zenoh's default."""
+    return min(10.0, plan.system.stall_timeout_s / 2) if plan.external else None  # (process_bus: ≥ 2 s)
+
+
 def _clock(plan: Plan, hosts: list[NodeHost], t0_wall: int, idle=None):
     if plan.system.virtual:
         return VirtualClock()
@@ -84,7 +92,8 @@ class ProcsExecutor:
         with zenoh_runtime(ONE_THREAD):
             self.session = zenoh.open(make_config(process_bus(bus, self.secret, mode="router", listen=[self.endpoint],
                                                               connect=bus.connect, to_runner=False,
-                                                              dictionary_file=self.secret_file)))
+                                                              dictionary_file=self.secret_file,
+                                                              lease_s=link_lease_s(plan))))
 
     @property
     def steps(self) -> int:
@@ -145,7 +154,7 @@ class ProcsExecutor:
                     raise NodeError(f"node process {name!r} exited with code {proc.returncode}{self._log_tail(name)}")
             nodes = ", ".join(self.plan.system.processes().get(name, [name]))
             raise NodeError(f"lost node process {name!r} (nodes {nodes}): its session left the bus (the process "
-                            f"died, or the link to it or the router went down)")
+                            f"died or froze, or the link to it or the router went down)")
 
     def _log_tail(self, name: str) -> str:
         try:
@@ -352,7 +361,8 @@ def _join(args, plan: Plan, label: str) -> tuple[zenoh.Session, Any] | int:
         return 2
     # Straight to the runner (always, without a router of the rig's own): show the run's secret to get in.
     to_runner = not plan.scenario.bus.connect or runner_endpoint in args.connect
-    bus = process_bus(plan.scenario.bus, secret, mode="client", listen=[], connect=args.connect, to_runner=to_runner)
+    bus = process_bus(plan.scenario.bus, secret, mode="client", listen=[], connect=args.connect, to_runner=to_runner,
+                      lease_s=link_lease_s(plan))
     try:
         session = zenoh.open(make_config(bus))
     except zenoh.ZError as exc:  # refused (credentials, certificates, access control) or unreachable
