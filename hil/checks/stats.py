@@ -12,7 +12,14 @@ from collections.abc import Sequence
 
 import msgspec
 import numpy as np
-from scipy import stats as _st
+
+
+def _st():
+    """scipy.stats, imported on first use: ~1 s of start-up for every ``hil`` command otherwise (the paper
+    registry that each command's parser reads imports this module)."""
+    from scipy import stats
+
+    return stats
 
 
 def pass_rate_interval(passed: int, runs: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -25,8 +32,8 @@ def pass_rate_interval(passed: int, runs: int, confidence: float = 0.95) -> tupl
     if not 0 < confidence < 1:
         raise ValueError(f"pass_rate_interval: confidence must be in (0, 1), got {confidence}")
     alpha = 1 - confidence
-    lo = 0.0 if passed == 0 else float(_st.beta.ppf(alpha / 2, passed, runs - passed + 1))
-    hi = 1.0 if passed == runs else float(_st.beta.ppf(1 - alpha / 2, passed + 1, runs - passed))
+    lo = 0.0 if passed == 0 else float(_st().beta.ppf(alpha / 2, passed, runs - passed + 1))
+    hi = 1.0 if passed == runs else float(_st().beta.ppf(1 - alpha / 2, passed + 1, runs - passed))
     return lo, hi
 
 
@@ -41,7 +48,7 @@ def mean_interval(values: Sequence[float] | np.ndarray, confidence: float = 0.95
     m = float(x.mean())
     if x.size == 1:
         return m, -math.inf, math.inf
-    half = float(_st.t.ppf(0.5 + confidence / 2, x.size - 1)) * float(x.std(ddof=1)) / math.sqrt(x.size)
+    half = float(_st().t.ppf(0.5 + confidence / 2, x.size - 1)) * float(x.std(ddof=1)) / math.sqrt(x.size)
     return m, m - half, m + half
 
 
