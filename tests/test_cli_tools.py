@@ -74,8 +74,11 @@ def test_run_prints_an_output_folder_with_markup_characters_verbatim(tmp_path):
 
 def test_the_command_line_parser_does_not_load_plotting():
     """Every `hil` command, a procs run's node processes (`hil node`) included, builds the parser first: it
-    must not import matplotlib (seconds of start-up for each node process on this machine)."""
-    code = "import sys, hil.cli; hil.cli.build_parser(); print(sorted(m for m in sys.modules if m.startswith('matplotlib')))"
+    must not import matplotlib, scipy's statistics or python-control (seconds of start-up for each node
+    process on this machine; the paper registry the parser reads once pulled in scipy.stats)."""
+    heavy = ("matplotlib", "scipy.stats", "control", "dask", "pymavlink", "fmpy")
+    code = ("import sys, hil.cli; hil.cli.build_parser(); "
+            f"print(sorted(m for m in sys.modules if m.split('.')[0] in {heavy!r} or m.startswith('scipy.stats')))")
     proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "[]"
