@@ -74,6 +74,11 @@ def _left_behind(out: Path) -> list[int]:
     return pids
 
 
+def _args(pid: int) -> list[bytes]:
+    """A process's command line as words: NUL-separated when exec'd, one title when forked (setproctitle)."""
+    return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b" ", b"\0").split(b"\0")
+
+
 def _gone(out: Path, within_s: float) -> list[int]:
     deadline = time.monotonic() + within_s
     while (left := _left_behind(out)) and time.monotonic() < deadline:
@@ -233,7 +238,7 @@ def test_a_frozen_node_process_is_named_with_its_step_and_who_waits_on_it(tmp_pa
     out = tmp_path / "o"
     proc = _start(path, out, "--layout", "procs")
     time.sleep(1.0)  # (the moment a producer left unbounded needs to be far ahead)
-    (pid,) = [p for p in _left_behind(out) if f"\0{frozen}\0".encode() in Path(f"/proc/{p}/cmdline").read_bytes()]
+    (pid,) = [p for p in _left_behind(out) if frozen.encode() in _args(p)]
     os.kill(pid, signal.SIGSTOP)
     stopped = time.monotonic()
     try:

@@ -14,6 +14,7 @@ process, ``hil node run`` on another host included.
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import signal
@@ -37,6 +38,8 @@ from hil.engine.leader import ZenohLeader
 from hil.engine.remote import RunAborted, RunLost
 from hil.engine.watchdog import Watchdog
 from hil.node import NodeError, StallError
+from hil.runner.launch import START_ENV, Forked, node_argv, start_method
+from hil.scenario.errors import ScenarioError
 from hil.scenario.loader import TIMELINE, validate
 from hil.scenario.plan import RUNNER, Plan, make_plan
 from hil.time.realtime import epoch_to_monotonic, monotonic_to_epoch
@@ -65,7 +68,7 @@ class ProcsExecutor:
 
     def __init__(self, plan: Plan, recorder: Any, out_dir: str | None, progress: Callable[[int], None] | None = None):
         self.plan, self.recorder, self.out_dir, self.progress = plan, recorder, out_dir, progress
-        self.procs: dict[str, subprocess.Popen] = {}
+        self.procs: dict[str, subprocess.Popen | Forked] = {}
         self._logs: dict[str, Any] = {}
         self._plan_dir = "."
         self.engine: Engine | None = None
@@ -79,12 +82,21 @@ class ProcsExecutor:
         os.makedirs(os.path.join(self._plan_dir, "logs"), exist_ok=True)
         self.secret, self.secret_file = RunSecret.new(), os.path.abspath(os.path.join(self._plan_dir, SECRET_FILE))
         self.secret.write(self.secret_file)
-        # The router on one Zenoh thread (when this process starts Zenoh here, as `hil run` does): the frames go
-        # to a FIFO (``ZenohLeader``) and the callbacks to Python threads, so no Python runs on it.
-        with zenoh_runtime(ONE_THREAD):
-            self.session = zenoh.open(make_config(process_bus(bus, self.secret, mode="router", listen=[self.endpoint],
-                                                              connect=bus.connect, to_runner=False,
-                                                              dictionary_file=self.secret_file)))
+        self.plan_file = os.path.abspath(os.path.join(self._plan_dir, "plan.json"))
+        # Forked before Zenoh starts here (``hil.runner.launch``); each waits until the router is up.
+        self._forked = self._fork_nodes()
+        try:
+            # The router on one Zenoh thread (when this process starts Zenoh here, as `hil run` does): the frames go
+            # to a FIFO (``ZenohLeader``) and the callbacks to Python threads, so no Python runs on it.
+            with zenoh_runtime(ONE_THREAD):
+                self.session = zenoh.open(make_config(process_bus(bus, self.secret, mode="router", listen=[self.endpoint],
+                                                                  connect=bus.connect, to_runner=False,
+                                                                  dictionary_file=self.secret_file)))
+        except BaseException:
+            for child in self._forked.values():
+                child.abandon()
+                child.wait()
+            raise
 
     @property
     def steps(self) -> int:
@@ -184,10 +196,46 @@ class ProcsExecutor:
         else:
             self.alive.discard(name)
 
+    def _groups(self) -> dict[str, list[str]]:
+        """Process group -> its nodes, for the node processes this runner starts (not the runner's own, not
+        those run by hand on another machine)."""
+        plan = self.plan
+        return {group: members for group, members in plan.system.processes().items()
+                if group != RUNNER and not any(n in plan.external for n in members)}
+
+    def _node_args(self, members: list[str]) -> argparse.Namespace:
+        return argparse.Namespace(action="run", plan=self.plan_file, secret=self.secret_file, name=list(members),
+                                  connect=[self.endpoint])
+
+    def _node_env(self) -> dict[str, str]:
+        env = dict(os.environ)
+        env[PARENT_ENV] = str(os.getpid())
+        env["PYTHONPATH"] = os.pathsep.join([os.getcwd(), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+        return env
+
+    def _fork_nodes(self) -> dict[str, Forked]:
+        """The node processes forked now (none when they start as fresh interpreters), held until ``_spawn``."""
+        try:
+            method = start_method()
+        except ValueError as exc:
+            raise ScenarioError(str(exc), file=START_ENV) from None
+        if method != "fork":
+            return {}
+        env, logs = self._node_env(), os.path.join(self._plan_dir, "logs")
+        forked: dict[str, Forked] = {}
+        try:
+            for group, members in self._groups().items():
+                forked[group] = Forked(self._node_args(members), env, os.path.join(logs, f"{group}.log"), node_main)
+        except BaseException:
+            for child in forked.values():
+                child.abandon()
+                child.wait()
+            raise
+        return forked
+
     def _spawn(self) -> None:
         plan = self.plan
-        plan_dir = self._plan_dir
-        plan_file = os.path.abspath(os.path.join(plan_dir, "plan.json"))
+        plan_dir, plan_file = self._plan_dir, self.plan_file
         # Written whole, then renamed into place: whoever reads it (a node process, a person copying it to
         # another host) never sees half a plan.
         with open(plan_file + ".part", "w") as f:
@@ -199,24 +247,26 @@ class ProcsExecutor:
                        # declares (sets up) only the nodes it hosts, once
                        "manifests": plan.loaded.manifests}, f)
         os.replace(plan_file + ".part", plan_file)
-        env = dict(os.environ)
-        env[PARENT_ENV] = str(os.getpid())
-        env["PYTHONPATH"] = os.pathsep.join([os.getcwd(), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
         for group, members in plan.system.processes().items():
-            if group == RUNNER:
+            if group == RUNNER or group in self._groups():
                 continue
             names = [arg for name in members for arg in ("--name", name)]
-            if any(n in plan.external for n in members):
-                connect = (plan.scenario.bus.connect or [self.endpoint])[0]
-                print(f"hil: waiting for external node(s) {', '.join(members)}; copy {plan_file} and {self.secret_file} "
-                      f"(the run's secret: keep it private) to their machine and run:\n"
-                      f"  hil node run --plan {plan_file} --secret {self.secret_file} {' '.join(names)} --connect {connect}",
-                      file=sys.stderr)
+            connect = (plan.scenario.bus.connect or [self.endpoint])[0]
+            print(f"hil: waiting for external node(s) {', '.join(members)}; copy {plan_file} and {self.secret_file} "
+                  f"(the run's secret: keep it private) to their machine and run:\n"
+                  f"  hil node run --plan {plan_file} --secret {self.secret_file} {' '.join(names)} --connect {connect}",
+                  file=sys.stderr)
+        env = None
+        for group, members in self._groups().items():
+            if group in self._forked:
+                self.procs[group] = self._forked[group]
+                self._forked[group].release()
                 continue
+            env = env or self._node_env()
+            args = self._node_args(members)  # (the same arguments a forked one gets)
             log = self._logs[group] = open(os.path.join(plan_dir, "logs", f"{group}.log"), "w")
-            self.procs[group] = subprocess.Popen(
-                [sys.executable, "-m", "hil.cli", "node", "run", "--plan", plan_file, "--secret", self.secret_file,
-                 *names, "--connect", self.endpoint], stdout=log, stderr=subprocess.STDOUT, env=env)
+            self.procs[group] = subprocess.Popen([sys.executable, "-m", "hil.cli", *node_argv(args)], stdout=log,
+                                                 stderr=subprocess.STDOUT, env=env)
 
     def run(self) -> None:
         t0 = time.monotonic_ns() + REALTIME_LEAD_NS
@@ -238,6 +288,9 @@ class ProcsExecutor:
                                 f"{self._log_tail(name)}")
 
     def close(self) -> None:
+        for group, child in self._forked.items():  # not yet released: it exits without joining
+            child.abandon()
+            self.procs.setdefault(group, child)
         if self.transport is not None and any(p.poll() is None for p in self.procs.values()):
             try:
                 self.transport.say("abort")
