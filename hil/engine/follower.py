@@ -8,7 +8,7 @@ from __future__ import annotations
 import collections
 import threading
 from functools import partial
-from typing import Any
+from typing import Any, Callable
 
 import zenoh
 
@@ -18,7 +18,8 @@ from hil.bus.session import token_alive
 from hil.engine import protocol
 from hil.engine.host import NodeHost
 from hil.engine.local import LocalTransport
-from hil.engine.remote import BATCH_NS, BATCH_TICKS, LEAD_WINDOW_NS, RUNNER_KEY, ProcessLink, RunAborted, RunLost, _proc_key
+from hil.engine.remote import (BATCH_NS, BATCH_TICKS, LEAD_WINDOW_NS, RUNNER_KEY, ProcessLink, RunAborted, RunLost,
+                               _proc_key, crossing)
 from hil.engine.system import System
 from hil.engine.transport import StepHooks
 from hil.time.duration import format_ns
@@ -26,13 +27,16 @@ from hil.time.duration import format_ns
 
 class ZenohFollower:
     """``local``: the nodes of this process; ``signer`` (the run's secret) tags every frame sent and checks
-    every frame received."""
+    every frame received; ``records``: the topics the runner records (None: it records nothing), which with
+    those read in other processes are all that go in this process's frames (``remote.crossing``)."""
 
-    def __init__(self, system: System, session: zenoh.Session, local: list[str], *, signer: FrameSigner | None = None):
+    def __init__(self, system: System, session: zenoh.Session, local: list[str], *, signer: FrameSigner | None = None,
+                 records: Callable[[str], bool] | None = None):
         self.system, self.session, self.virtual = system, session, system.virtual
         self.link = ProcessLink(system, session, local, signer=signer)
         self.link.watch = self._watch
-        self.local = LocalTransport(system, session=session, mirror=True, forward=self.link.outbox)
+        self.local = LocalTransport(system, session=session, mirror=True, forward=self.link.outbox,
+                                    forwards=crossing(system, records))
         self._subs: list[Any] = []
         self._hosts: list[NodeHost] = []
         self._ticks = 0

@@ -22,7 +22,7 @@ from hil.engine import protocol
 from hil.engine.host import NodeHost
 from hil.engine.local import LocalTransport
 from hil.engine.remote import (BATCH_NS, BATCH_TICKS, LEAD_WINDOW_NS, LEADER_POLL_S, LEADER_QUEUE, REALTIME_SLACK_NS,
-                               RECORDED_EVERY_NS, RUNNER_KEY, ProcessLink)
+                               RECORDED_EVERY_NS, RUNNER_KEY, ProcessLink, crossing)
 from hil.engine.system import System
 from hil.engine.transport import StepHooks
 from hil.node import NodeError, RealTimeLost, StallError
@@ -44,6 +44,8 @@ class ZenohLeader:
         self.local = LocalTransport(system, recorder=recorder, records=records, session=session, mirror=True,
                                     forward=self.link.outbox)
         self._alive, self._schemas = alive or (lambda: None), schemas or {}
+        # The node processes' samples that come in their frames (``remote.crossing``): what is waited for.
+        self._crossing = crossing(system, None if recorder is None else records or (lambda topic: True))
         self._status: dict[str, protocol.Status] = {}  # node -> what it said it waits on
         self._subs: list[Any] = []
         self._token: Any = None
@@ -143,8 +145,9 @@ class ZenohLeader:
                 upto = min(upto, acked + m.period_ns - 1 if acked >= m.offset_ns else m.offset_ns - 1)
                 newest = max(newest, acked)
                 seqs = peer.newest()[0]
-            name = peer.member.name
-            if any(self.link.have.get(f"{name}/{port}", 0) < seq for port, seq in seqs.items()):
+            name, crossing = peer.member.name, self._crossing
+            if any(self.link.have.get(topic, 0) < seq for port, seq in seqs.items()
+                   if crossing(topic := f"{name}/{port}")):
                 return self._recorded_upto
         if upto > self._recorded_upto:
             self._recorded_upto = upto
@@ -170,7 +173,8 @@ class ZenohLeader:
             return all(p.done is not None for p in peers)
 
         link.wait(finished)
-        final = {f"{p.member.name}/{port}": seq for p in peers for port, seq in (p.done.seqs or {}).items()}
+        final = {topic: seq for p in peers for port, seq in (p.done.seqs or {}).items()
+                 if self._crossing(topic := f"{p.member.name}/{port}")}
         if self.virtual:
             link.wait(lambda: all(link.have.get(t, 0) >= s for t, s in final.items()))
         link.pump()

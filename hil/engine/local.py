@@ -28,13 +28,16 @@ _schema_name = lru_cache(maxsize=None)(schema_name)
 class LocalTransport:
     """``recorder`` (``declare``/``add``/``flush``) keeps the topics ``records(topic)`` accepts; ``session``
     mirrors each topic on Zenoh while a subscriber matches it. ``forward(port, header, payload)`` (the Zenoh
-    transports, which deliver in this process through this one) is handed every sample as its JSON bytes."""
+    transports, which deliver in this process through this one) is handed every sample of the topics
+    ``forwards(topic)`` accepts (default all) as its JSON bytes."""
 
     def __init__(self, system: System, *, recorder: Any = None, records: Callable[[str], bool] | None = None,
                  session: Any = None, mirror: bool = True,
-                 forward: Callable[[OutputPort, Header, bytes], None] | None = None):
+                 forward: Callable[[OutputPort, Header, bytes], None] | None = None,
+                 forwards: Callable[[str], bool] | None = None):
         self.system, self.recorder, self.session = system, recorder, session
         self._forward = forward
+        self._forwards = forwards or (lambda topic: True)
         if recorder is not None:  # in real time no step may wait for a whole chunk to be written
             recorder.steady = not system.virtual
         self._records = records or (lambda topic: True)
@@ -84,7 +87,7 @@ class LocalTransport:
         ``Header`` made only for the wires: the recorder takes the stamp's time and sequence)."""
         port = self._outputs[topic]
         pub = self._pubs.get(topic)
-        if self._forward is not None or self.taps or (pub is not None and pub["on"]):
+        if (self._forward is not None and self._forwards(topic)) or self.taps or (pub is not None and pub["on"]):
             port._sink = partial(self._emit_stamped, topic)
             return
         links = tuple(self._links.get(topic, ()))
@@ -163,7 +166,7 @@ class LocalTransport:
             pub["pub"].put(payload, attachment=header.pack())
         for tap in self.taps:
             tap(topic, port, header, msg)
-        if self._forward is not None:
+        if self._forward is not None and self._forwards(topic):
             self._forward(port, header, payload if payload is not None else encode(msg))
 
     def keeps(self, topic: str) -> bool:

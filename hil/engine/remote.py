@@ -91,6 +91,18 @@ def _proc_key(process: str) -> str:
     return RUNNER_KEY if process.startswith("@") else process
 
 
+def crossing(system: System, records: Callable[[str], bool] | None) -> Callable[[str], bool]:
+    """Which topics' samples leave their node's process in its frames: those a node of another process reads
+    (a wire leaving the process) and those the runner records (``records``; None: the run records nothing).
+    The rest stay home -- encoding, sending and decoding them was most of a frame -- and the leader expects
+    (waits for, records) exactly these: both sides decide alike from the plan."""
+    process = {name: system.member(name).process for name in {w.node for w in system.wires} | {w.source_node for w in system.wires}}
+    wired = {w.source for w in system.wires if process[w.node] != process[w.source_node]}
+    if records is None:
+        return wired.__contains__
+    return lambda topic: topic in wired or records(topic)
+
+
 class RunAborted(NodeError):
     """The leader ended the run (another node failed, or the user interrupted it)."""
 

@@ -361,7 +361,7 @@ def node_main(args) -> int:
     _die_with_runner()
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminate)
-    plan, _ = load_plan(args.plan)
+    plan, out_dir = load_plan(args.plan)
     names = list(args.name)
     label = f"hil node {' '.join(names)}"
     joined = _join(args, plan, label)
@@ -369,7 +369,9 @@ def node_main(args) -> int:
         return joined
     session, signer = joined
     with session:  # closed in every ending: a callback subscriber keeps the process alive otherwise
-        transport = ZenohFollower(plan.system, session, names, signer=signer)
+        # The runner records what the plan says when it writes a recording (its out_dir), else nothing.
+        transport = ZenohFollower(plan.system, session, names, signer=signer,
+                                  records=plan.records if out_dir is not None else None)
         try:
             hosts = _build_hosts(plan.system, names)
             transport.wire(hosts)
