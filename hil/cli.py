@@ -164,7 +164,7 @@ def cmd_seeds(args, loaded) -> int:
 
 
 def _run_child(args, loaded, base_out: str) -> None:
-    from hil.runner.procs import die_with
+    from hil.runner.launch import die_with  # (not procs: an inproc run has no use for Zenoh's lockstep)
 
     code = FAULT
     try:

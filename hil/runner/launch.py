@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import faulthandler
 import gc
-import logging
 import os
 import signal
 import subprocess
@@ -27,8 +26,6 @@ import threading
 import time
 import traceback
 from typing import Callable
-
-from setproctitle import setproctitle
 
 START_ENV = "HIL_NODE_START"
 START_METHODS = ("auto", "fork", "exec")
@@ -159,6 +156,8 @@ def _child(go: int, args: argparse.Namespace, env: dict[str, str], log_path: str
     code = 1
     try:
         _fresh_process(go, log_path)
+        from setproctitle import setproctitle
+
         # Named as an exec'd one is (``ps``, ``pgrep -f``, a test looking for a node process by its plan file)
         setproctitle(" ".join([sys.executable, "-m", "hil.cli", *node_argv(args)]))
         if not os.read(go, 1):  # abandoned: the runner failed before the run
@@ -184,6 +183,8 @@ def _child(go: int, args: argparse.Namespace, env: dict[str, str], log_path: str
 
 
 def _fresh_process(go: int, log_path: str) -> None:
+    import logging
+
     from hil.engine.watchdog import LAST_WORDS
 
     log = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
@@ -213,3 +214,16 @@ def node_argv(args: argparse.Namespace) -> list[str]:
     """``hil node run``'s command line for ``args`` (after ``python -m hil.cli``)."""
     return ["node", "run", "--plan", args.plan, "--secret", args.secret, *(a for n in args.name for a in ("--name", n)),
             *(a for e in args.connect for a in ("--connect", e))]
+
+
+def die_with(parent: int) -> None:
+    """Linux: this process gets SIGTERM when ``parent`` (the process that started it) dies, even by SIGKILL
+    (the parent-death signal). Elsewhere nothing: node processes also watch the runner's liveliness token."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    PR_SET_PDEATHSIG = 1
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM))
+    if os.getppid() != parent:  # it died before we asked
+        os.kill(os.getpid(), signal.SIGTERM)

@@ -38,7 +38,7 @@ from hil.engine.leader import ZenohLeader
 from hil.engine.remote import RunAborted, RunLost
 from hil.engine.watchdog import Watchdog
 from hil.node import NodeError, StallError
-from hil.runner.launch import START_ENV, Forked, node_argv, start_method
+from hil.runner.launch import START_ENV, Forked, die_with, node_argv, start_method
 from hil.scenario.errors import ScenarioError
 from hil.scenario.loader import TIMELINE, validate
 from hil.scenario.plan import RUNNER, Plan, make_plan
@@ -326,19 +326,6 @@ def load_plan(path: str) -> tuple[Plan, str | None]:
     plan = make_plan(loaded, run_id=spec["run_id"], seed=spec["seed"], clock=spec["clock"], layout=spec["layout"],
                      out_dir=spec.get("out_dir"), devices=spec.get("devices"))
     return plan, spec.get("out_dir")
-
-
-def die_with(parent: int) -> None:
-    """Linux: this process gets SIGTERM when ``parent`` (the process that started it) dies, even by SIGKILL
-    (the parent-death signal). Elsewhere nothing: node processes also watch the runner's liveliness token."""
-    if not sys.platform.startswith("linux"):
-        return
-    import ctypes
-
-    PR_SET_PDEATHSIG = 1
-    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM))
-    if os.getppid() != parent:  # it died before we asked
-        os.kill(os.getpid(), signal.SIGTERM)
 
 
 def _die_with_runner() -> None:
