@@ -61,7 +61,8 @@ ROWS = {
 
 # -- /proc ------------------------------------------------------------------------------------------------
 def _process_name(pid: int) -> str:
-    args = Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace").split("\0")
+    # NUL-separated when exec'd; one space-separated title when forked from the runner (setproctitle)
+    args = Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace").replace(" ", "\0").split("\0")
     names = [args[i + 1] for i, a in enumerate(args[:-1]) if a == "--name"]
     return "+".join(names) if names else "runner"
 
