@@ -37,6 +37,12 @@ def scenario_json_schema() -> str:
         (config_schema,), defs = msgspec.json.schema_components([kind.Config], ref_template="#/$defs/{name}")
         doc["$defs"].update(defs)
         kinds.append(config_schema)
+    # include: fragments merged in before the document is typed (hil/scenario/include.py)
+    scenario_def = doc["$defs"].get("Scenario")
+    if scenario_def is not None:
+        scenario_def["properties"]["include"] = {
+            "description": "scenario fragments merged under this document (paths relative to its folder)",
+            "anyOf": [{"type": "string"}, {"type": "array", "items": {"type": "string"}}]}
     rig_def = doc["$defs"].get("Rig")
     if rig_def is not None and kinds:
         rig_def["properties"]["devices"] = {"type": "object", "additionalProperties": {"anyOf": kinds}}

@@ -27,6 +27,7 @@ from hil.node import NodeContext, NodeError
 from hil.scenario.document import Path_, format_path, line_of, load_yaml, split_msgspec_error, to_plain
 from hil.scenario.errors import ScenarioError
 from hil.scenario.formats import scenario_file
+from hil.scenario.include import Sources, expand
 from hil.scenario.schema import Link, NodeSpec, Scenario, Signal, Sweep
 from hil.scenario.timeline import EventError, build_profiles
 from hil.time.duration import to_ns
@@ -53,6 +54,8 @@ class Loaded:
     manifests: dict[str, dict[str, Any]] = None  # type: ignore[assignment]
     #: The ``sweep:`` section in its full form (empty params when there is none).
     sweep: Sweep = None  # type: ignore[assignment]
+    #: Where each value came from when the scenario includes fragments (None: all from ``file``).
+    sources: Sources | None = None
 
     def emulated(self, device: str) -> bool:
         kind, config = self.device_configs[device]
@@ -65,7 +68,8 @@ class Loaded:
 
     def error(self, message: str, path: Path_) -> ScenarioError:
         """A ScenarioError at a place in this scenario's document (file and line when known)."""
-        return _Validator(self.file, self.raw if self.raw is not None else self.document).error(message, path)
+        return _Validator(self.file, self.raw if self.raw is not None else self.document,
+                          self.sources).error(message, path)
 
     @property
     def active_nodes(self) -> list[NodeSpec]:
@@ -134,11 +138,15 @@ def split_port(ref: str) -> tuple[str, str]:
 
 
 class _Validator:
-    def __init__(self, file: str, raw: Any):
-        self.file, self.raw = file, raw
+    def __init__(self, file: str, raw: Any, sources: Sources | None = None):
+        self.file, self.raw, self.sources = file, raw, sources
 
     def error(self, message: str, path: Path_, prefix: Path_ = ()) -> ScenarioError:
         path = list(prefix) + list(path)
+        found = self.sources.locate(path) if self.sources is not None else None
+        if found is not None:  # a value from an included fragment: its file, line and path there
+            file, line, where = found
+            return ScenarioError(message, file=file, line=line, path=where)
         return ScenarioError(message, file=self.file, line=line_of(self.raw, path), path=format_path(path))
 
     def convert(self, data: Any, typ: Any, prefix: Path_) -> Any:
@@ -184,7 +192,7 @@ def load(path: str | Path, *, rig: str | Path | None = None, overrides: list[str
     raw = load_yaml(path)
     if not isinstance(raw, dict):
         raise ScenarioError("a scenario is a mapping with name, duration, rig, ...", file=file, line=1)
-    doc = to_plain(raw, raw, file)
+    doc, sources = expand(raw, file)  # fragments (include:) merged in, each value's origin kept
     if rig is not None:
         rig_raw = load_yaml(rig)
         rig_doc = to_plain(rig_raw, rig_raw, str(rig))
@@ -201,7 +209,7 @@ def load(path: str | Path, *, rig: str | Path | None = None, overrides: list[str
         if not eq:
             raise ScenarioError(f"--set takes PATH=VALUE, got {item!r}")
         apply_override(doc, key.strip(), parse_value(value))
-    return validate(doc, file=file, raw=raw, allow_import=allow_import)
+    return validate(doc, file=file, raw=raw, allow_import=allow_import, sources=sources)
 
 
 def _device_config(v: "_Validator", entry: Any, where: Path_) -> tuple[str, Any]:
@@ -240,7 +248,7 @@ def _resolve(loaded: "Loaded", kind: device_kinds.DeviceKind, name: str, config:
         return kind.resolve(name, config, run)
     except Exception as exc:
         why = str(exc) if isinstance(exc, (ValueError, LookupError, OSError)) else f"{type(exc).__name__}: {exc}"
-        v = _Validator(loaded.file, loaded.raw if loaded.raw is not None else loaded.document)
+        v = _Validator(loaded.file, loaded.raw if loaded.raw is not None else loaded.document, loaded.sources)
         raise v.error(f"device {name!r} ({kind.name}): {why}", ["rig", "devices", name]) from None
 
 
@@ -253,23 +261,25 @@ MAX_SWEEP_POINTS = 10_000
 
 
 def validate(doc: dict[str, Any], *, file: str = "<scenario>", raw: Any = None, allow_import: bool = True,
-             sweep: bool = True, manifests: dict[str, dict[str, Any]] | None = None) -> Loaded:
+             sweep: bool = True, manifests: dict[str, dict[str, Any]] | None = None,
+             sources: Sources | None = None) -> Loaded:
     """A plain scenario document checked and typed. ``sweep``: also check every sweep value on its own.
     ``allow_import=False``: no user module is imported (node types, model factories: see ``load``).
     ``manifests``: every node's as an earlier validation of this document declared them (a node process
-    of a run: the plan carries them), so that no node is declared here."""
+    of a run: the plan carries them), so that no node is declared here. ``sources``: where the values of a
+    document with fragments came from (``include.expand``), for errors."""
     with contextlib.nullcontext() if allow_import else registry.no_user_imports():
-        return _validate(doc, file, raw, sweep, manifests)
+        return _validate(doc, file, raw, sweep, manifests, sources)
 
 
 def _validate(doc: dict[str, Any], file: str, raw: Any, sweep: bool,
-              manifests: dict[str, dict[str, Any]] | None = None) -> Loaded:
-    v = _Validator(file, raw if raw is not None else doc)
+              manifests: dict[str, dict[str, Any]] | None = None, sources: Sources | None = None) -> Loaded:
+    v = _Validator(file, raw if raw is not None else doc, sources)
     base_dir = str(Path(file).resolve().parent) if file != "<scenario>" else "."
     scn, device_configs = _typed(v, doc)
     _check_settings(v, scn)
     classes, params = _check_nodes(v, scn, base_dir)
-    loaded = Loaded(scn, file, base_dir, doc, [], classes, params, raw, device_configs, {})
+    loaded = Loaded(scn, file, base_dir, doc, [], classes, params, raw, device_configs, {}, sources=sources)
     validation_devices = resolve_devices(loaded, VALIDATION_RUN)
     links, fed = _check_links(v, scn)
     _check_timeline(v, loaded, validation_devices, fed)
@@ -607,7 +617,7 @@ def _sweep(v: _Validator, scn: Scenario, doc: dict[str, Any], file: str, raw: An
             changed = copy.deepcopy(doc)
             apply_override(changed, path, value)
             try:
-                _validate(changed, file, raw, sweep=False)
+                _validate(changed, file, raw, sweep=False, sources=v.sources)
             except ScenarioError as exc:
                 raise v.error(f"sweep value {value!r} for {path}: {exc.path + ': ' if exc.path else ''}"
                               f"{exc.message}", where + [path, j]) from None
