@@ -57,7 +57,7 @@ def scenarios() -> list[str]:
     names = []
     for path in sorted((ROOT / "scenarios").rglob("*.yaml")):
         name = str(path.relative_to(ROOT / "scenarios").with_suffix(""))
-        if name not in SKIP:
+        if name not in SKIP and not name.startswith("fragments/"):  # (parts that scenarios include)
             names.append(name)
     return names
 

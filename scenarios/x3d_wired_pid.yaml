@@ -1,51 +1,20 @@
 name: x3d_wired_pid
 description: >
   The paper's PID cascade (x3d.pid, Shakeel et al. 2022, Table 3 gains) in place of the emulated autopilot's
-  flight control, on the same ports: the x3d FMU in an `fmu` node takes its body rates and thrust from the
-  controller instead of from the `mavlink.autopilot` node, which still reads the plant's state and serves
-  MAVLink telemetry to the driver. The controller works in the FMU's ENU/FLU frames (frame: enu): it takes
-  off to 1 m, then steps 1 m east (x) and 1 m north (y).
+  flight control, on the same ports: the X3D's wiring (scenarios/fragments/x3d.yaml) with the x3d FMU taking
+  its body rates and thrust from the controller instead of from the `mavlink.autopilot` node, which still
+  reads the plant's state, while the `mavlink.server` node serves MAVLink telemetry to the driver. The
+  controller works in the FMU's ENU/FLU frames (frame: enu): it takes off to 1 m, then steps 1 m east (x) and
+  1 m north (y).
 seed: 11
 duration: 30s
+include: fragments/x3d.yaml
 rig:
-  devices:
-    x3d: {mavlink: emulated}
   nodes:
-    - name: plant
-      type: fmu
-      period: 5ms
-      params:
-        fmu: x3d
-        inputs: [thrust_cmd, p_cmd, q_cmd, r_cmd]
-        outputs: [x, y, z, vx, vy, vz, roll, pitch, yaw, qw, qx, qy, qz, p, q, r, ax, ay, az, gx, gy, gz, on_ground]
-    - {name: x3d, type: mavlink.autopilot, emulates: x3d, period: 5ms, offset: 1ms, params: {device: x3d}}
     - {name: fc, type: mavlink.vehicle, period: 10ms, params: {device: x3d}}
     - {name: ctl, type: x3d.pid, period: 10ms, offset: 1ms, params: {frame: enu}}
 wiring:
-  # the plant's state into the autopilot (telemetry) and into the controller
-  - plant/x -> x3d/x
-  - plant/y -> x3d/y
-  - plant/z -> x3d/z
-  - plant/vx -> x3d/vx
-  - plant/vy -> x3d/vy
-  - plant/vz -> x3d/vz
-  - plant/roll -> x3d/roll
-  - plant/pitch -> x3d/pitch
-  - plant/yaw -> x3d/yaw
-  - plant/qw -> x3d/qw
-  - plant/qx -> x3d/qx
-  - plant/qy -> x3d/qy
-  - plant/qz -> x3d/qz
-  - plant/p -> x3d/p
-  - plant/q -> x3d/q
-  - plant/r -> x3d/r
-  - plant/ax -> x3d/ax
-  - plant/ay -> x3d/ay
-  - plant/az -> x3d/az
-  - plant/gx -> x3d/gx
-  - plant/gy -> x3d/gy
-  - plant/gz -> x3d/gz
-  - plant/on_ground -> x3d/on_ground
+  # the plant's state into the controller (the fragment feeds the autopilot and the server)
   - plant/x -> ctl/x
   - plant/y -> ctl/y
   - plant/z -> ctl/z
@@ -59,8 +28,10 @@ wiring:
   - timeline/y_ref -> ctl/y_ref
   - timeline/z_ref -> ctl/z_ref
   - timeline/yaw_ref -> ctl/yaw_ref
-  # the controller's commands where the autopilot's (x3d/thrust, x3d/p_cmd ...) would go
+  # the controller's commands where the autopilot's (autopilot/thrust, autopilot/p_cmd ...) go in the
+  # fragment: these wires feed the same inputs, so they replace the fragment's
   - ctl/thrust -> plant/thrust_cmd
+  - ctl/thrust -> x3d/thrust
   - ctl/p_cmd -> plant/p_cmd
   - ctl/q_cmd -> plant/q_cmd
   - ctl/r_cmd -> plant/r_cmd
@@ -79,6 +50,6 @@ checks:
   - {name: x within 10 % 8 s after its step, kind: within, signal: plant/x, target: 1.0, tolerance: 0.1, by: 18s, window: [10s, 20s]}
   - {name: y within 10 % 8 s after its step, kind: within, signal: plant/y, target: 1.0, tolerance: 0.1, by: 28s, window: [20s, 30s]}
   - {name: the telemetry sees it (NED x is north), kind: within, signal: fc/x, target: 1.0, tolerance: 0.1, by: 28s, window: [20s, 30s]}
-  - {name: the autopilot stays disarmed, kind: bounds, signal: x3d/armed, max: 0}
+  - {name: the autopilot stays disarmed, kind: bounds, signal: autopilot/armed, max: 0}
 outputs:
   plots: [plant/x, plant/y, plant/z, ctl/thrust]

@@ -7,5 +7,7 @@ The emulated vehicle is parts with one job each: the plant FMU's host (:mod:`.pl
 failsafes and flight control (:mod:`.pilot`, over the cascade of :mod:`.autopilot`), mission flight
 (:mod:`.navigator`), the MAVLink server (:mod:`.server`: parameters, :mod:`.commands`, offboard
 :mod:`.setpoints`, the mission protocol of :mod:`.mission`), the telemetry streams (:mod:`.telemetry`) and
-the sensor models (:mod:`.sensors`).
+the sensor models (:mod:`.sensors`). As nodes of their own on the bus: the autopilot ``mavlink.autopilot``
+(:mod:`.autopilot_node`) and the MAVLink server ``mavlink.server`` (:mod:`.server_node`), exchanging the
+messages of :mod:`.topics`.
 """

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 from .frames import qmul, wrap_pi
-from .params import INT32
+from .params import INT32, ParamError, ParamStore
 
 #: The autopilot's parameter set: name -> default (REAL32 on the wire unless in :data:`PARAM_TYPES`).
 DEFAULT_PARAMS: dict[str, float] = {
@@ -68,6 +68,21 @@ PARAM_RANGES: dict[str, tuple[float, float]] = {
 }
 
 G = 9.807
+
+
+def airframe_params(hover_thrust: float, thrust_max: float, overrides: dict[str, float]) -> ParamStore:
+    """PX4's parameters with this airframe's hover thrust, then a scenario's overrides (ValueError names the
+    one that is unknown or out of range)."""
+    ap = ParamStore(DEFAULT_PARAMS, PARAM_TYPES, PARAM_CHOICES, PARAM_RANGES)
+    ap.set("MPC_THR_HOVER", hover_thrust / thrust_max)
+    for k, v in overrides.items():
+        if k not in ap:
+            raise ValueError(f"unknown autopilot parameter {k!r}; known: {', '.join(ap.names)}")
+        try:
+            ap.set(k, v)
+        except ParamError as exc:
+            raise ValueError(f"autopilot.{k}: {exc}") from None
+    return ap
 
 
 def _norm(v):

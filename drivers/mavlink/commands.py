@@ -68,6 +68,11 @@ class Commands:
 
     def run(self, cmd: int, prm: list[float], frame: int | None, src_sys: int, src_comp: int, t: int) -> None:
         """Act on a command and answer COMMAND_ACK; invalid parameters are DENIED and counted."""
+        result = self.result(cmd, prm, frame, t)
+        self.send(M.MAVLink_command_ack_message(cmd, result, 0, 0, src_sys, src_comp), t)
+
+    def result(self, cmd: int, prm: list[float], frame: int | None, t: int) -> int:
+        """Act on a command: its MAV_RESULT (a refusal and an unsupported command counted)."""
         action = self.actions.get(cmd)
         try:
             result = action(prm, frame, t) if action is not None else M.MAV_RESULT_UNSUPPORTED
@@ -77,7 +82,7 @@ class Commands:
             self.refused(f"command {command_name(cmd)} refused", str(exc), t)
         if result == M.MAV_RESULT_UNSUPPORTED:
             self.counts["unhandled"] += 1
-        self.send(M.MAVLink_command_ack_message(cmd, result, 0, 0, src_sys, src_comp), t)
+        return result
 
     def set_mode_custom(self, custom: int, t: int) -> int:
         name = modes.name_of(custom)

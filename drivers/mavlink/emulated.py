@@ -1,29 +1,11 @@
-"""``mavlink.autopilot``: the emulated PX4 autopilot as a node of its own, its plant elsewhere on the bus.
+"""What every emulated PX4 vehicle with its MAVLink server in one node shares (``mavlink.x3d``): the link, the
+parts and the step (:class:`EmulatedVehicle`), and the parameters (:class:`VehicleParams`).
 
-It is the emulated X3D (:mod:`drivers.mavlink.x3d`) without the FMU inside: the MAVLink server, modes,
-failsafes, missions, flight control and telemetry over a ``mavlink`` device, reading the vehicle's state
-from input ports and publishing its commands. Wired to the ``fmu`` node running the x3d FMU it flies the same
-vehicle; any controller with the same ports can take the place of its flight control::
-
-    rig:
-      devices: {x3d: {mavlink: emulated}}
-      nodes:
-        - {name: plant, type: fmu, period: 5ms, params: {fmu: x3d}}
-        - {name: x3d, type: mavlink.autopilot, emulates: x3d, period: 5ms, offset: 1ms}
-    wiring:                                 # the FMU's outputs are the inputs of the same names
-      - plant/x -> x3d/x                    # ... y z vx vy vz roll pitch yaw qw qx qy qz p q r ax ay az gx gy gz
-      - plant/on_ground -> x3d/on_ground
-      - x3d/thrust -> plant/thrust_cmd      # or a paper controller's thrust, p_cmd, q_cmd, r_cmd
-      - x3d/p_cmd -> plant/p_cmd
-
-Inputs (world ENU, body FLU, SI): the x3d FMU's outputs ``x y z vx vy vz roll pitch yaw qw qx qy qz p q r ax ay
-az gx gy gz`` (``ax ay az`` specific force, ``gx gy gz`` the gyro) and ``on_ground``. Outputs: ``thrust`` (N),
-``p_cmd q_cmd r_cmd`` (rad/s, FLU), as the X3D controllers of the paper (``frame: enu``) publish them, and
-``armed``, ``stats``, ``log``. An offset of a millisecond or so lets each step see the plant's state of the
-same period; the plant applies the command from its next step (sampled data: one period of loop delay
-that the in-process ``mavlink.x3d`` does not have).
-
-:class:`EmulatedVehicle` is what both node types share: the link, the parts and the step.
+The same autopilot as a wiring of nodes, its plant an ``fmu`` node on the bus, is ``mavlink.autopilot``
+(:mod:`drivers.mavlink.autopilot_node`: modes, failsafes, missions, flight control) beside ``mavlink.server``
+(:mod:`drivers.mavlink.server_node`: parameters, commands, the mission protocol and the streams over the
+``mavlink`` device), wired in ``scenarios/fragments/x3d.yaml``. :data:`STATE_PORTS` and :data:`COMMAND_PORTS`
+are the plant's side of that wiring: the x3d FMU's outputs and inputs.
 """
 
 from __future__ import annotations
@@ -34,12 +16,11 @@ from hil.node import Node, NodeError, Params
 
 from . import instance as px4
 from . import mission as mis
-from .autopilot import DEFAULT_PARAMS, PARAM_CHOICES, PARAM_RANGES, PARAM_TYPES
+from .autopilot import airframe_params
 from .commands import Commands
 from .endpoint import MavEndpoint, signing_key
 from .link import LinkError, UdpTransport, is_loopback, open_link
 from .navigator import Navigator
-from .params import ParamError, ParamStore
 from .pilot import Autopilot
 from .schemas import MavlinkStats
 from .sensors import Battery, Home
@@ -53,6 +34,35 @@ STATE_PORTS = {**dict.fromkeys(("x", "y", "z"), "m"), **dict.fromkeys(("vx", "vy
                **dict.fromkeys(("p", "q", "r", "gx", "gy", "gz"), "rad/s"),
                **dict.fromkeys(("ax", "ay", "az"), "m/s2")}
 COMMAND_PORTS = (("thrust", "N"), ("p_cmd", "rad/s"), ("q_cmd", "rad/s"), ("r_cmd", "rad/s"))
+
+
+class PlantState:
+    """The vehicle's state as a plant on the bus publishes it: ``node``'s inputs :data:`STATE_PORTS` and
+    ``on_ground``; a port the plant never fed keeps its last value (level, at rest, on the ground)."""
+
+    def __init__(self, node: Node):
+        self.ports = {n: node.input(n, unit=u) for n, u in STATE_PORTS.items()}
+        self.ground = node.input("on_ground")
+        self.state = {n: 0.0 for n in STATE_PORTS}
+        self.state["qw"] = 1.0
+
+    def read(self) -> tuple[dict[str, float], bool]:
+        """(the state, on the ground) as last published."""
+        state = self.state
+        for n, port in self.ports.items():
+            if port.msg is not None:
+                state[n] = port.msg.value
+        return dict(state), self.ground.msg is None or self.ground.msg.value >= 0.5
+
+
+def stream_rates(node: str, rates: dict[str, float]) -> dict[str, float]:
+    """The telemetry's rates (Hz by message name): PX4's defaults, then a scenario's."""
+    out = dict(DEFAULT_RATES)
+    for k, v in rates.items():
+        if k not in out:
+            raise NodeError(f"{node}: no telemetry stream {k!r}; known: {', '.join(out)}")
+        out[k] = float(v)
+    return out
 
 
 class EmulatedVehicle(Node):
@@ -88,22 +98,12 @@ class EmulatedVehicle(Node):
 
     def _setup_autopilot(self, hover_thrust: float, thrust_max: float) -> None:
         """PX4's parameters with this airframe's hover thrust, then the scenario's overrides; the streams."""
-        p = self.params
-        ap = self.ap = ParamStore(DEFAULT_PARAMS, PARAM_TYPES, PARAM_CHOICES, PARAM_RANGES)
-        ap.set("MPC_THR_HOVER", hover_thrust / thrust_max)
-        for k, v in p.autopilot.items():
-            if k not in ap:
-                raise NodeError(f"{self.name}: unknown autopilot parameter {k!r}; known: {', '.join(ap.names)}")
-            try:
-                ap.set(k, v)
-            except ParamError as exc:
-                raise NodeError(f"{self.name}: autopilot.{k}: {exc}") from None
+        try:
+            self.ap = airframe_params(hover_thrust, thrust_max, self.params.autopilot)
+        except ValueError as exc:
+            raise NodeError(f"{self.name}: {exc}") from None
         self.thrust_max = thrust_max
-        self.rates = dict(DEFAULT_RATES)
-        for k, v in p.rates.items():
-            if k not in self.rates:
-                raise NodeError(f"{self.name}: no telemetry stream {k!r}; known: {', '.join(self.rates)}")
-            self.rates[k] = float(v)
+        self.rates = stream_rates(self.name, self.params.rates)
         self.stats_out = self.output("stats", MavlinkStats)
 
     def open(self) -> None:
@@ -193,9 +193,9 @@ class EmulatedVehicle(Node):
                 for what, (n, reason) in (text.refusals.items() if text is not None else ())])
 
 
-class VehicleParams(Params):
-    """What every emulated PX4 vehicle takes: its device, identity, home, telemetry, autopilot parameters
-    and links. ``mavlink.x3d`` adds its FMU, ``mavlink.autopilot`` its airframe."""
+class LinkParams(Params):
+    """What every emulated PX4 vehicle's MAVLink side takes: its device, identity, home, telemetry and links
+    (``mavlink.server``'s parameters)."""
 
     #: The MAVLink device this vehicle stands in for (``rig.devices``).
     device: str = "x3d"
@@ -207,8 +207,6 @@ class VehicleParams(Params):
     home_alt: float = 488.0
     #: Telemetry rates in Hz by message name (HEARTBEAT, ATTITUDE, ...), over the defaults.
     rates: dict[str, float] = {}
-    #: Autopilot parameter overrides (PX4 names, see DEFAULT_PARAMS).
-    autopilot: dict[str, float] = {}
     #: MAVLink 2 signing key (64 hex digits or a passphrase); default: the device option ``signing_key``.
     signing_key: str | None = None
     #: Real time only: extra links that get every message and may command the vehicle, e.g.
@@ -219,54 +217,13 @@ class VehicleParams(Params):
     mirror_bind: str = "127.0.0.1"
     #: Write the vehicle's own tlog (``<out>/mavlink/<node>.tlog``: every message in and out, mirrors too).
     tlog: bool = False
+
+
+class VehicleParams(LinkParams):
+    """An emulated vehicle with its autopilot in the same node (``mavlink.x3d``): the link's parameters and
+    the autopilot's."""
+
+    #: Autopilot parameter overrides (PX4 names, see DEFAULT_PARAMS).
+    autopilot: dict[str, float] = {}
     #: Initial flight mode.
     mode: str = "hold"
-
-
-class EmulatedAutopilotParams(VehicleParams):
-    #: The airframe: thrust at full throttle and in hover (N); the x3d FMU's defaults (m·g = 0.54 · 9.807).
-    thrust_max: float = 10.59
-    hover_thrust: float = 5.29578
-
-
-class EmulatedAutopilot(EmulatedVehicle):
-    """The emulated PX4 autopilot, its plant on the bus (inputs: the state; outputs: the commands)."""
-
-    Params = EmulatedAutopilotParams
-
-    def setup(self) -> None:
-        p = self.params
-        if not 0 < p.hover_thrust < p.thrust_max:
-            raise NodeError(f"{self.name}: hover_thrust {p.hover_thrust} N must be between 0 and thrust_max "
-                            f"{p.thrust_max} N")
-        self._setup_link()
-        self.state_in = {n: self.input(n, unit=u) for n, u in STATE_PORTS.items()}
-        self.ground_in = self.input("on_ground")
-        self.cmd_out = [self.output(n, unit=u) for n, u in COMMAND_PORTS]
-        self.armed_out = self.output("armed")
-        self.output("log", Log)  # declared up front so every layout records it
-        self._setup_autopilot(p.hover_thrust, p.thrust_max)
-
-    def start(self, t_ns: int) -> None:
-        super().start(t_ns)
-        self.last_t: int | None = None
-        self.state = {n: 0.0 for n in STATE_PORTS}
-        self.state["qw"] = 1.0  # level until the plant says otherwise
-
-    def _observe(self, t_ns: int) -> tuple[dict[str, float], bool, float]:
-        """The latest state the plant published (a port it never fed keeps its last value)."""
-        state = self.state
-        for n, port in self.state_in.items():
-            if port.msg is not None:
-                state[n] = port.msg.value
-        on_ground = self.ground_in.msg is None or self.ground_in.msg.value >= 0.5
-        dt = (t_ns - self.last_t) / 1e9 if self.last_t is not None else 0.0
-        self.last_t = t_ns
-        return dict(state), on_ground, dt
-
-    def _actuate(self, cmd: tuple[float, float, float, float]) -> None:
-        for port, value in zip(self.cmd_out, cmd):
-            port.publish(value=value)
-
-    def _publish(self, t_ns: int) -> None:
-        self.armed_out.publish(value=1.0 if self.pilot.armed else 0.0)

@@ -56,9 +56,13 @@ class StatusText:
             self.queue.append((M.MAV_SEVERITY_WARNING, reason))  # 50 characters: the reason first
 
     def flush(self, send: Callable[[Any, int], Any], t: int) -> None:
-        for sev, text in self.queue:
+        for sev, text in self.drain():
             send(M.MAVLink_statustext_message(sev, text[:50].encode(), 0, 0), t)
-        self.queue = []
+
+    def drain(self) -> list[tuple[int, str]]:
+        """What is to be said, oldest first; the queue is then empty."""
+        queue, self.queue = self.queue, []
+        return queue
 
 
 class MavlinkServer:

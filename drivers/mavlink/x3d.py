@@ -21,8 +21,9 @@ there; so the node needs no period of its own and works at any rate.
 :class:`~drivers.mavlink.emulated.EmulatedVehicle` wires the parts that each do one job: the plant FMU (:mod:`.plant`), the autopilot's modes, failsafes
 and flight control (:mod:`.pilot`), mission flight (:mod:`.navigator`), the MAVLink server (:mod:`.server`)
 with its commands (:mod:`.commands`) and offboard setpoints (:mod:`.setpoints`), and the telemetry
-(:mod:`.telemetry`) over the sensor models (:mod:`.sensors`). The same autopilot with its plant on the bus
-(an ``fmu`` node) is ``mavlink.autopilot`` (:mod:`.emulated`).
+(:mod:`.telemetry`) over the sensor models (:mod:`.sensors`). The same vehicle as a wiring of nodes -- the
+plant an ``fmu`` node, ``mavlink.autopilot`` (:mod:`.autopilot_node`) and ``mavlink.server``
+(:mod:`.server_node`) -- is the scenario fragment ``scenarios/fragments/x3d.yaml``.
 """
 
 from __future__ import annotations
