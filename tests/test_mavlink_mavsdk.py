@@ -29,12 +29,13 @@ def _offset(north: float, east: float) -> tuple[float, float]:
 class Gcs:
     """The vehicle process, a MAVSDK connection to it, and one event loop for the module's coroutines."""
 
-    def __init__(self, out):
+    def __init__(self, out, scenario=ROOT / "scenarios/x3d_gcs.yaml", duration="150s"):
+        """``scenario`` runs in real time with its node ``x3d`` mirroring its link to MAVSDK."""
         self.out = out
         self.started = time.time()
         port = free_udp_port()  # the vehicle mirrors its link there; MAVSDK listens on it
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "hil.cli", "run", str(ROOT / "scenarios/x3d_gcs.yaml"), "--set", "duration=150s",
+            [sys.executable, "-m", "hil.cli", "run", str(scenario), "--set", f"duration={duration}",
              "--set", f'rig.nodes.x3d.params.mirrors=["udpout:127.0.0.1:{port}"]',
              "--set", "rig.devices.x3d.options={}",  # not the scenario's fixed link ports 14580/14570
              "--out", str(out), "-q"],

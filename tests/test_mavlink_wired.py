@@ -264,3 +264,45 @@ def test_a_paper_controller_replaces_the_autopilots_flight_control_on_the_same_p
     assert np.all(thrust == 0.0)
     _, ctl_thrust = rec.series("ctl/thrust")
     assert np.max(ctl_thrust) > 5.0
+
+
+def test_mavsdk_flies_the_wired_x3d_in_real_time(tmp_path):
+    """MAVSDK (its own native core) against the fragment's three nodes in real time over UDP: health,
+    parameters of both types (served from the autopilot node's table, set there), arm, takeoff, a mission
+    uploaded to the server and flown by the autopilot, land and auto-disarm."""
+    pytest.importorskip("mavsdk")
+    from mavsdk.plugins.mission import MissionItem, MissionPlan
+
+    from tests.test_mavlink_mavsdk import Gcs, _offset
+
+    scn = tmp_path / "wired_gcs.yaml"
+    scn.write_text(f"name: wired_gcs\nduration: 90s\nclock: realtime\n"
+                   f"include: {ROOT / 'scenarios' / 'fragments' / 'x3d.yaml'}\n")
+    gcs = Gcs(tmp_path / "run", scenario=scn, duration="90s")
+
+    def item(north, east, alt):
+        lat, lon = _offset(north, east)
+        return MissionItem(lat, lon, alt, None, False, None, None, MissionItem.CameraAction.NONE, None, None, 0.5,
+                           None, None, MissionItem.VehicleAction.NONE)
+
+    async def go():
+        await gcs.until(gcs.tel.subscribe_health, lambda h: h.is_armable and h.is_global_position_ok, 15)
+        p = gcs.param
+        assert await p.get_param_int("NAV_DLL_ACT") == 3
+        await p.set_param_float("MIS_TAKEOFF_ALT", 2.0)
+        assert abs(await p.get_param_float("MIS_TAKEOFF_ALT") - 2.0) < 1e-6
+        await gcs.action.set_takeoff_altitude(2.0)
+        await gcs.action.arm()
+        await gcs.action.takeoff()
+        await gcs.until(gcs.tel.subscribe_position_velocity_ned, lambda v: abs(v.position.down_m + 2.0) < 0.1, 20)
+        await gcs.mission.upload_mission(MissionPlan([item(2, 0, 2.0), item(2, 2, 2.5)]))
+        await gcs.mission.start_mission()
+        await gcs.until(gcs.mission.subscribe_mission_progress, lambda m: m.current == m.total, 30)
+        pos = (await gcs.first(gcs.tel.subscribe_position_velocity_ned())).position
+        assert abs(pos.north_m - 2) < 0.6 and abs(pos.east_m - 2) < 0.6, pos
+        await gcs.action.land()
+        await gcs.until(gcs.tel.subscribe_armed, lambda armed: not armed, 30)
+    try:
+        gcs.run(go(), 80)
+    finally:
+        gcs.close()
