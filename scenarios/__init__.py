@@ -28,7 +28,7 @@ def names() -> list[str]:
     """Every example scenario, as ``hil run example:NAME`` takes it (its path without .yaml)."""
     root = folder()
     return sorted(p.relative_to(root).with_suffix("").as_posix() for p in root.rglob("*.yaml")
-                  if "rigs" not in p.relative_to(root).parts)
+                  if not {"rigs", "fragments"} & set(p.relative_to(root).parts))  # (parts, not scenarios)
 
 
 def resolve(name: str) -> Path:

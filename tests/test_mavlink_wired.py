@@ -256,6 +256,9 @@ def test_the_wired_x3d_flies_x3d_hover_close_to_the_in_process_one_and_repeats(t
 
 
 def test_a_paper_controller_replaces_the_autopilots_flight_control_on_the_same_ports(tmp_path):
+    links = load(str(WIRED_PID)).links  # the scenario's wires to the plant's inputs replace the fragment's
+    assert [w.source for w in links if w.to == "plant/thrust_cmd"] == ["ctl/thrust"]
+    assert [w.source for w in links if w.to == "x3d/thrust"] == ["ctl/thrust"]
     rec = _run(WIRED_PID, tmp_path / "pid")
     t, x = rec.series("plant/x")
     assert abs(x[np.searchsorted(t, 25 * 10**9)] - 1.0) < 0.1  # 1 m east at 25 s
