@@ -62,11 +62,13 @@ def test_the_autopilot_node_alone_acts_on_commands_and_commands_a_climb():
         assert {n for n, _ in COMMAND_PORTS} <= set(h.nodes[0].outputs)
         _at_rest(h, "ap")
         h.feed("ap/command", _command(M.MAV_CMD_COMPONENT_ARM_DISARM, 5.0), at="50ms")  # param1 is 0 or 1
+        h.feed("ap/command", _command(M.MAV_CMD_SET_MESSAGE_INTERVAL, 30, 1e5), at="60ms")  # the server's
         h.feed("ap/command", _command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0), at="100ms")
         h.feed("ap/command", _command(M.MAV_CMD_NAV_TAKEOFF, *[math.nan] * 6, 488.0 + 3.0), at="200ms")
         h.feed("ap/param_set", ParamSet(name="MPC_XY_P", value=0.5), at="300ms")
         h.run(until="2s")
-        bad, arm, takeoff = (m for _, m in h.published("ap/result"))
+        bad, stream, arm, takeoff = (m for _, m in h.published("ap/result"))
+        assert stream.result == M.MAV_RESULT_UNSUPPORTED
         assert (bad.result, bad.rejected, bad.target_system) == (M.MAV_RESULT_DENIED, True, GCS[0])
         assert "param1" in bad.reason and bad.what == "command COMPONENT_ARM_DISARM refused"
         assert (arm.result, arm.rejected, takeoff.result) == (M.MAV_RESULT_ACCEPTED, False, M.MAV_RESULT_ACCEPTED)

@@ -28,15 +28,15 @@ from hil.node import Node, NodeError, Params
 
 from .autopilot import airframe_params
 from .commands import Commands
-from .emulated import COMMAND_PORTS, PlantState
+from .emulated import COMMAND_PORTS, LinkParams, PlantState
 from .navigator import Navigator
 from .params import ParamError
 from .pilot import Autopilot
 from .sensors import Home
 from .server import StatusText
-from .topics import (CommandResult, HomePosition, MissionCurrent, MissionList, OffboardSetpoint, ParamSet,
-                     ParamTable, StatusText as StatusTextMsg, VehicleCommand, VehicleStatus, item_of,
-                     setpoint_dict)
+from .topics import (TELEMETRY_COMMANDS, CommandResult, HomePosition, MissionCurrent, MissionList,
+                     OffboardSetpoint, ParamSet, ParamTable, StatusText as StatusTextMsg, VehicleCommand,
+                     VehicleStatus, item_of, setpoint_dict)
 from .wire import Rejected
 
 #: The ports from the server, in the order each step reads them (home and parameters before what uses them,
@@ -88,6 +88,8 @@ class AutopilotCommands(Commands):
         self.refusal: tuple[str, str] | None = None
         super().__init__(pilot, None, missions, home, self._no_send, self._refused,
                          {"rejected": 0, "unhandled": 0})
+        for cmd in TELEMETRY_COMMANDS:  # (the server's: it has the streams)
+            del self.actions[cmd]
 
     def _no_send(self, msg: Any, t: int) -> None:  # (the server answers)
         raise AssertionError("the autopilot sends nothing on a link")
@@ -146,7 +148,8 @@ class AutopilotNode(Node):
     def start(self, t_ns: int) -> None:
         p = self.params
         self.last_t: int | None = None
-        self.home = Home(47.397742, 8.545594, 488.0)  # PX4 SITL's, until the server says where home is
+        d = LinkParams()  # PX4 SITL's home, until the server says where home is
+        self.home = Home(d.home_lat, d.home_lon, d.home_alt)
         self.text = StatusText(self.log)
         self.missions = MissionMirror(self.mission_out.publish, self.reached_out.publish, self.text.say)
         self.pilot = Autopilot(self.ap, p.thrust_max, p.mode, self.missions, self.text.say, self.log)

@@ -32,13 +32,10 @@ from .sensors import Battery, Home
 from .server import MavlinkServer, StatusText, _param_name
 from .setpoints import SetpointReader
 from .telemetry import Telemetry
-from .topics import (CommandResult, HomePosition, MissionCurrent, MissionList, OffboardSetpoint, ParamSet,
-                     ParamTable, StatusText as StatusTextMsg, VehicleCommand, VehicleStatus, item_message,
-                     setpoint_message)
+from .topics import (TELEMETRY_COMMANDS, CommandResult, HomePosition, MissionCurrent, MissionList,
+                     OffboardSetpoint, ParamSet, ParamTable, StatusText as StatusTextMsg, VehicleCommand,
+                     VehicleStatus, item_message, setpoint_message)
 
-#: The commands the telemetry answers (the server's own); every other one is the autopilot's.
-TELEMETRY_COMMANDS = frozenset({M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAV_CMD_REQUEST_MESSAGE,
-                                M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, M.MAV_CMD_GET_HOME_POSITION})
 _PARAM_MESSAGES = (M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST, M.MAVLINK_MSG_ID_PARAM_REQUEST_READ,
                    M.MAVLINK_MSG_ID_PARAM_SET)
 #: The ports from the autopilot: name -> schema.

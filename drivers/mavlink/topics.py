@@ -11,9 +11,10 @@ recording shows the exchange and a harness test feeds it by hand.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 import msgspec
+from pymavlink.dialects.v20 import common as M
 
 from hil.bus.schemas import Message
 
@@ -22,13 +23,16 @@ from .mission import Item
 #: What a VehicleCommand carries: a COMMAND_LONG / COMMAND_INT (``params`` are its seven, COMMAND_INT's x and
 #: y scaled as COMMAND_LONG's param5 and param6), a SET_MODE message (``params[0]`` the PX4 custom mode) or a
 #: MISSION_SET_CURRENT message (``params[0]`` the item). The last two are answered without a COMMAND_ACK.
-KINDS = ("command", "set_mode", "mission_current")
+Kind = Literal["command", "set_mode", "mission_current"]
+#: The commands the telemetry answers: the server's own, never passed on (the autopilot calls them unsupported).
+TELEMETRY_COMMANDS = frozenset({M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAV_CMD_REQUEST_MESSAGE,
+                                M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, M.MAV_CMD_GET_HOME_POSITION})
 
 
 class VehicleCommand(Message):
     """A command from the ground station, for the autopilot to act on and answer with a CommandResult."""
 
-    kind: str = "command"
+    kind: Kind = "command"
     command: int = 0
     #: The parameters as text (``repr``: lossless, and ``inf`` and ``nan`` too, which JSON numbers cannot
     #: carry from one process to another); :attr:`values` reads them.
@@ -43,7 +47,7 @@ class VehicleCommand(Message):
         return [float(v) for v in self.params]
 
     @classmethod
-    def of(cls, kind: str, command: int, values: list[float], **fields: Any) -> "VehicleCommand":
+    def of(cls, kind: Kind, command: int, values: list[float], **fields: Any) -> "VehicleCommand":
         return cls(kind=kind, command=command, params=[repr(float(v)) for v in values], **fields)
 
 
@@ -51,7 +55,7 @@ class CommandResult(Message):
     """The autopilot's answer: the MAV_RESULT for the COMMAND_ACK (when ``kind`` is ``command``), and what
     was refused (counted in the link's ``rejected``; ``reason`` said to the ground station once a second)."""
 
-    kind: str
+    kind: Kind
     command: int
     result: int
     target_system: int
@@ -65,7 +69,7 @@ class OffboardSetpoint(Message):
     """An offboard setpoint (:mod:`drivers.mavlink.setpoints`): ``position`` (pos / vel / acc, yaw / yaw
     rate, None for what the type_mask ignores) or ``attitude`` (q / body rates FLU / normalised thrust)."""
 
-    kind: str
+    kind: Literal["position", "attitude"]
     pos: tuple[float, float, float] | None = None
     vel: tuple[float, float, float] | None = None
     acc: tuple[float, float, float] | None = None
