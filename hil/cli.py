@@ -365,7 +365,8 @@ def _scenario_table(title: str, paths: list[Path], label):
     table.add_column("scenario", no_wrap=True)
     table.add_column("description", overflow="fold")
     for path in paths:
-        if "rig:" not in path.read_text(encoding="utf-8", errors="replace") or "fragments" in path.parts:
+        text = path.read_text(encoding="utf-8", errors="replace")
+        if ("rig:" not in text and "include:" not in text) or "fragments" in path.parts:
             continue  # a rig file (devices only) or a fragment (scenarios include it), not a scenario
         try:
             table.add_row(plain(label(path)), plain(_summary(load(path).scenario.description)))

@@ -30,7 +30,7 @@ from typing import Any
 
 import pytest
 
-_SCENARIO = re.compile(r"^rig:", re.M)
+_SCENARIO = re.compile(r"^(rig|include):", re.M)  # (a scenario may take its rig from a fragment)
 
 
 def pytest_addoption(parser) -> None:
@@ -74,8 +74,8 @@ def pytest_collect_file(file_path: Path, parent):
         text = file_path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError):
         return None
-    if not _SCENARIO.search(text):  # a rig file, a router's config ...: not a scenario
-        return None
+    if not _SCENARIO.search(text) or "fragments" in file_path.parts:  # a rig file, a router's config, a
+        return None  # fragment that scenarios include (include:) ...: not a scenario
     return ScenarioFile.from_parent(parent, path=file_path)
 
 

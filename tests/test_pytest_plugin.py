@@ -103,3 +103,17 @@ def test_the_guides_hil_run_example_passes(pytester):
     src = re.search(r"```python\n(def test_a_softer_gain.*?)```", guide, re.S).group(1)
     pytester.makepyfile(test_guide=src.replace('"scenarios/', f'"{ROOT}/scenarios/'))
     pytester.runpytest_subprocess("test_guide.py").assert_outcomes(passed=1)
+
+
+def test_a_scenario_that_includes_a_fragment_is_collected_and_the_fragment_is_not(pytester):
+    """A fragment (``include:``) holds ``rig:`` but is no scenario: in a ``fragments`` folder it is skipped."""
+    frag = pytester.mkdir("rigs").joinpath("fragments")
+    frag.mkdir()
+    head, _, rest = SCENARIO.partition("rig:\n")
+    body, _, tail = rest.partition("signals:")
+    (frag / "loop.yaml").write_text("rig:\n" + body)
+    (pytester.path / "rigs" / "a.yaml").write_text(head + "include: fragments/loop.yaml\nsignals:" + tail)
+    pytester.makeini("[pytest]\nhil_scenarios =\n    rigs/*.yaml\n    rigs/fragments/*.yaml\n")
+    res = pytester.runpytest_subprocess("--collect-only", "-q")
+    out = res.stdout.str()
+    assert "rigs/a.yaml::within supply" in out and "loop.yaml" not in out, out
