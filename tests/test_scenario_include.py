@@ -121,3 +121,14 @@ def test_the_json_schema_lets_an_editor_accept_include():
 
     include = json.loads(scenario_json_schema())["$defs"]["Scenario"]["properties"]["include"]
     assert {"type": "string"} in include["anyOf"]
+
+
+def test_a_device_entry_of_the_includer_replaces_the_fragments_whole(tmp_path):
+    from hil.scenario.document import load_yaml
+    from hil.scenario.include import expand
+
+    path = _write(tmp_path, TOP.replace("rig:\n", "rig:\n  devices:\n    bus: {can: socketcan, channel: can1}\n"))
+    doc, sources = expand(load_yaml(path), str(path))
+    assert doc["rig"]["devices"] == {"bus": {"can": "socketcan", "channel": "can1"}}  # not merged key by key
+    assert sources.locate(["rig", "devices", "bus", "channel"])[:2] == (str(path), 6)
+    assert sources.locate(["rig", "nodes", 0, "params", "gain"])[1:] == (5, "rig.nodes[0].params.gain")
