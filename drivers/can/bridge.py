@@ -36,6 +36,7 @@ import cantools
 
 from hil.bus.schemas import Record
 from hil.drivers.can import dbc as dbcs
+from hil.drivers.can.codec import codec
 from hil.drivers.can.port import CanPort
 from hil.node import Node, Params
 from hil.time import Duration
@@ -46,11 +47,12 @@ _KEY_EXT = 1 << 29
 
 
 class _Tx:
-    __slots__ = ("message", "signals", "msg", "arbitration_id", "is_extended_id", "is_fd", "brs")
+    __slots__ = ("message", "signals", "msg", "arbitration_id", "is_extended_id", "is_fd", "brs", "encode")
 
     def __init__(self, message: Any, signals: list[tuple[str, Any, float | None, float | None, float | None]],
                  brs: bool = False):
         self.message = message
+        self.encode = codec(message).encode  # (cantools' bytes, generated per message: hil.drivers.can.codec)
         self.signals = signals  # (name, input port, initial, minimum, maximum)
         self.arbitration_id = message.frame_id
         self.is_extended_id = bool(message.is_extended_frame)
@@ -75,7 +77,7 @@ class _Rx:
         self.message = message
         self.length = message.length
         self.ports = ports
-        self.decode = message.decode
+        self.decode = codec(message).decode  # (cantools' values, choices not decoded)
         self.stamp = stamp
 
 
@@ -179,7 +181,7 @@ class CanBridge(Node):
                 stats["wrong_length"] += 1
                 continue
             try:
-                values = entry.decode(data, decode_choices=False)
+                values = entry.decode(data)
             except Exception:
                 stats["decode_error"] += 1
                 continue
@@ -214,7 +216,7 @@ class CanBridge(Node):
             if not ((lo is None or v >= lo) and (hi is None or v <= hi)):
                 in_range = False
             values[name] = v
-        encode = tx.message.encode
+        encode = tx.encode
         try:
             if not in_range:
                 raise cantools.database.EncodeError("out of range")

@@ -36,6 +36,7 @@ import numpy as np
 
 from hil.bus.schemas import Record
 from hil.drivers.can import dbc as dbcs
+from hil.drivers.can.codec import codec
 from hil.drivers.can.port import CanPort
 from hil.node import Node, NodeError, Params
 from hil.time import Duration
@@ -89,6 +90,8 @@ class ForceSensor(Node):
         except KeyError as exc:
             raise NodeError(f"{self.name}: the DBC needs messages {FORCE}, {TORQUE}, {STATUS} and {COMMAND}: {exc}",
                             where=["params", "dbc"]) from exc
+        #: cantools' bytes and values, generated per message (hil.drivers.can.codec)
+        self._codecs = {m.name: codec(m) for m in (self._force, self._torque, self._status, self._cmd)}
         self._lsb = np.array([self._force.get_signal_by_name(a).scale for a in ("Fx", "Fy", "Fz")]
                              + [self._torque.get_signal_by_name(a).scale for a in ("Mx", "My", "Mz")])
         self._code_max = (min(self._force.get_signal_by_name(a).maximum for a in ("Fx", "Fy", "Fz")),
@@ -212,7 +215,7 @@ class ForceSensor(Node):
                 self._next_status += self._status_ns if self._status_ns > 0 else 1 << 62
 
     def _send(self, message, values: dict, t_ns: int) -> None:
-        data = message.encode(values, strict=True)
+        data = self._codecs[message.name].encode(values, strict=True)
         frame = can.Message(arbitration_id=message.frame_id, is_extended_id=bool(message.is_extended_frame),
                             data=data, check=False)
         if self.port.send(frame, t_ns):
@@ -223,7 +226,7 @@ class ForceSensor(Node):
             self.stats["ignored"] += 1
             return
         try:
-            cmd = self._cmd.decode(frame.data, decode_choices=False)
+            cmd = self._codecs[self._cmd.name].decode(frame.data)
         except Exception:
             self.stats["decode_error"] += 1
             return

@@ -28,6 +28,7 @@ import can
 
 from hil.bus.schemas import Record
 from hil.drivers.can import dbc as dbcs
+from hil.drivers.can.codec import codec
 from hil.drivers.can.port import CanPort
 from hil.node import Node, NodeError, Params
 from hil.time import Duration
@@ -92,7 +93,8 @@ class MotorEncoder(Node):
         self._cmd_key = self._cmd.frame_id
         self._cmd_len = self._cmd.length
         self._cmd_ext = bool(self._cmd.is_extended_frame)
-        self._fb_id, self._fb_ext, self._fb_encode = self._fb.frame_id, bool(self._fb.is_extended_frame), self._fb.encode
+        self._fb_id, self._fb_ext, self._fb_encode = self._fb.frame_id, bool(self._fb.is_extended_frame), codec(self._fb).encode
+        self._cmd_decode = codec(self._cmd).decode  # (cantools' bytes and values, generated per message)
         self._timeout_ns = to_ns(p.command_timeout)
         self.omega_out = self.output("omega", unit="rad/s")
         self.theta_out = self.output("theta", unit="rad")
@@ -238,7 +240,7 @@ class MotorEncoder(Node):
             self.stats["wrong_length"] += 1
             return
         try:
-            values = self._cmd.decode(frame.data, decode_choices=False)
+            values = self._cmd_decode(frame.data)
             v = float(values["Voltage"]) if int(values.get("Enable", 1)) else 0.0
         except Exception:
             self.stats["decode_error"] += 1
