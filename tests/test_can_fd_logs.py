@@ -187,3 +187,35 @@ def test_error_frames_keep_their_class_and_data_in_the_candump_log(tmp_path):
     out = subprocess.run(["log2asc", "-I", str(tmp_path / "can0.x.log"), "can0"], capture_output=True, text=True,
                          check=True).stdout
     assert out.count("ErrorFrame") == 4, out
+
+
+def test_the_candump_writer_writes_python_cans_lines(tmp_path):
+    """``CandumpLogWriter`` formats classic data frames itself (every frame of a run): the same lines as python-can's
+    ``CanutilsLogWriter`` for data frames standard and extended, sent and received, times going back, and the
+    frames it leaves to python-can (remote, FD, a numbered or missing channel, no timestamp)."""
+    import random
+
+    from can.io.canutils import CanutilsLogWriter
+
+    from hil.drivers.can.logs import CandumpLogWriter
+
+    rng = random.Random(7)
+    frames = []
+    for k in range(400):
+        ext = rng.random() < 0.3
+        fd = rng.random() < 0.1
+        remote = not fd and rng.random() < 0.05
+        n = rng.choice([0, 1, 4, 8] + ([12, 64] if fd else []))
+        channel = rng.choice(["can0", "can0", "can0", "3", 2, None])
+        stamp = rng.choice([k * 1e-3, k * 1e-3, 0.5 - k * 1e-3, 946684800 + k * 1e-3, None]) if k else 0.25
+        frames.append(can.Message(timestamp=stamp, arbitration_id=rng.getrandbits(29 if ext else 11),
+                                  is_extended_id=ext, is_remote_frame=remote, is_fd=fd, channel=channel,
+                                  is_rx=rng.random() < 0.5, dlc=n, data=None if remote else rng.randbytes(n),
+                                  bitrate_switch=fd and rng.random() < 0.5, check=False))
+    for name, cls in (("ours.log", CandumpLogWriter), ("theirs.log", CanutilsLogWriter)):
+        w = cls(str(tmp_path / name), channel="vcan0")
+        for f in frames:
+            w.on_message_received(f)
+        w.stop()
+    ours, theirs = (tmp_path / "ours.log").read_text(), (tmp_path / "theirs.log").read_text()
+    assert ours.count("\n") == len(frames) and ours == theirs

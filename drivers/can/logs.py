@@ -32,6 +32,17 @@ class CandumpLogWriter(can.CanutilsLogWriter):
     """python-can's candump writer, with error frames as candump writes them (see the module docstring)."""
 
     def on_message_received(self, msg: can.Message) -> None:
+        channel, stamp = msg.channel, msg.timestamp
+        if not (msg.is_error_frame or msg.is_remote_frame or msg.is_fd) and type(channel) is str \
+                and type(stamp) is float and not channel.isdigit():
+            # a classic data frame, every frame of a run: python-can's line in one format (4 a step in the slice)
+            first = self.last_timestamp
+            if first is None:  # (python-can's rule: a log's times never go back before its first frame's)
+                first = self.last_timestamp = stamp or 0.0
+            aid = f"{msg.arbitration_id:08X}" if msg.is_extended_id else f"{msg.arbitration_id:03X}"
+            self.file.write(f"({first if stamp < first else stamp:f}) {channel} {aid}#{msg.data.hex().upper()}"
+                            f"{' R' if msg.is_rx else ' T'}\n")
+            return None
         if not msg.is_error_frame:
             return super().on_message_received(msg)
         if self.last_timestamp is None:  # (python-can's rule: a log's times never go back)

@@ -41,7 +41,8 @@ from typing import Any
 import can
 
 from .errors import BUS_OFF, ERROR_ACTIVE, ERROR_PASSIVE, FaultConfinement, bus_error_frame, state_frame
-from .wire import BUS_OFF_RECOVERY_BITS, ERROR_FRAME_BITS, SUSPEND_BITS, TRAILER_BITS, bits_ns, message_bits, wire_ns
+from .wire import (BUS_OFF_RECOVERY_BITS, CLASSIC_BITS, ERROR_FRAME_BITS, SUSPEND_BITS, TRAILER_BITS, bits_ns,
+                   classic_bits_of, message_bits, wire_ns)
 
 #: The sender name of a babbler's frames and the channel of the frames the bus itself makes (error frames).
 BABBLER = "hil:babbler"
@@ -106,6 +107,8 @@ class Medium:
                                                 is_extended_id=bool(f.get("extended", False)),
                                                 data=bytes(f.get("data", bytes(8))), channel=BABBLER, check=False)
                              for f in self._babblers}
+        #: Whether anything can fail on this bus (faults given); else nobody is ever bus-off.
+        self.can_fail = bool(self.faults)
         if not self.faults:  # no errors can happen: every node stays error-active with both counters at 0
             self.advance = self._advance_plain
 
@@ -121,7 +124,13 @@ class Medium:
         self._seq += 1
         if discard:
             self._discarding.add(self._seq)
-        heapq.heappush(self._incoming, (t_ns, self._seq, sender, priority(msg), msg, message_bits(msg)))
+        if msg.is_extended_id or msg.is_remote_frame or msg.is_fd:
+            prio, bits = priority(msg), message_bits(msg)
+        else:  # a classic standard data frame, the commonest (priority and message_bits inlined: every frame, twice)
+            prio = msg.arbitration_id << 21
+            key = (msg.arbitration_id, False, bytes(msg.data))
+            bits = CLASSIC_BITS.get(key) or classic_bits_of(key)
+        heapq.heappush(self._incoming, (t_ns, self._seq, sender, prio, msg, bits))
 
     def bus_off(self, t_ns: int) -> bool:
         """Whether ``me`` is off the bus at ``t_ns`` (after ``advance(t_ns)``)."""

@@ -212,7 +212,7 @@ class CanPort(DeviceHandle):
         this port's mark. A failed send (adapter buffer full, bus off) is counted in ``stats["send_errors"]``,
         not raised: the frame did not reach the bus, so it is not counted as sent either."""
         medium = self.medium
-        if medium is not None and medium.bus_off(t_ns):  # a controller that is bus-off sends nothing
+        if medium is not None and medium.can_fail and medium.bus_off(t_ns):  # a controller that is bus-off sends nothing
             self.stats["send_errors"] += 1
             return False
         msg.timestamp = t_ns / 1e9

@@ -242,19 +242,31 @@ def bits_ns(n: int, bitrate: int) -> int:
     return -(-n * 10**9 // bitrate)
 
 
+#: Classic data frames' bits by (ID, extended, data): every frame of a run comes here, twice (its sender's
+#: replica of the medium and its receiver's), and periodic frames repeat their payloads. A plain dict (a
+#: lookup is half an ``lru_cache`` call), emptied when it reaches :data:`CLASSIC_CACHE` entries.
+CLASSIC_BITS: dict[tuple[int, bool, bytes], FrameBits] = {}
+CLASSIC_CACHE = 4096
+
+
 def message_bits(msg) -> FrameBits:
     """:func:`frame_bits` of a ``can.Message``."""
     if not (msg.is_fd or msg.is_remote_frame):  # a classic data frame: its ID and data say it all
-        return _classic_cached(msg.arbitration_id, msg.is_extended_id, bytes(msg.data))
+        key = (msg.arbitration_id, msg.is_extended_id, bytes(msg.data))
+        bits = CLASSIC_BITS.get(key)
+        return bits if bits is not None else classic_bits_of(key)
     return _cached(msg.arbitration_id, bytes(msg.data), msg.is_extended_id, msg.is_remote_frame, msg.is_fd,
                    msg.bitrate_switch, msg.error_state_indicator, msg.dlc)
 
 
-@lru_cache(maxsize=4096)  # (three keys hash faster than eight: every frame of a run comes here, twice)
-def _classic_cached(aid: int, extended: bool, data: bytes) -> FrameBits:
+def classic_bits_of(key: tuple[int, bool, bytes]) -> FrameBits:
+    aid, extended, data = key
     if len(data) > 8:
         raise ValueError(f"a classic CAN frame carries at most 8 bytes, not {len(data)}")
-    return _classic_bits(aid, extended, False, len(data), data)
+    if len(CLASSIC_BITS) >= CLASSIC_CACHE:
+        CLASSIC_BITS.clear()
+    bits = CLASSIC_BITS[key] = _classic_bits(aid, extended, False, len(data), data)
+    return bits
 
 
 @lru_cache(maxsize=4096)  # periodic frames repeat their payloads; positional: the cheapest key
