@@ -6,6 +6,9 @@
 * ``chain strict=True``: the same with cantools' own strict encode.
 * ``chain, 1 Mbit/s medium``: the first row on a bus with a bitrate (:mod:`.medium`: wire time, arbitration,
   fault confinement in both ports' replicas).
+* ``encode + decode, cantools`` / ``generated``: the slice's two messages (EncoderFeedback strict, MotorCommand
+  with ``strict=False``) encoded and decoded once each, by cantools and by the codec generated per message
+  (:mod:`.codec`), which gives the same bytes and values.
 * ``bridge tx+rx step``: a ``can.bridge`` sending EncoderFeedback (3 signals from its inputs) and another
   receiving it and publishing the 3 signals and the stamp, each frame one virtual-time tick of both on the
   framework's engine (``hil.testing.Harness``: the engine's tick and traffic sync included, and the harness
@@ -79,6 +82,25 @@ def chain(dev: dict, n: int, strict: bool) -> float:
         b.close()
 
 
+def codecs(n: int, generated: bool) -> float:
+    from hil.drivers.can.codec import codec
+
+    db = load(MOTOR_DBC)
+    fb, cmd = db.get_message_by_name("EncoderFeedback"), db.get_message_by_name("MotorCommand")
+    if generated:
+        (fb_encode, fb_decode), (cmd_encode, cmd_decode) = ((c.encode, c.decode) for c in (codec(fb), codec(cmd)))
+    else:
+        fb_encode, cmd_encode = fb.encode, cmd.encode
+        fb_decode, cmd_decode = (lambda d, m=m: m.decode(d, decode_choices=False) for m in (fb, cmd))
+
+    def run(k: int) -> None:
+        for i in range(k):
+            fb_decode(fb_encode({"Count": i & 0x3FFF, "Fault": 0, "Counter": i & 0xF}, strict=True))
+            cmd_decode(cmd_encode({"Voltage": (i % 24000) * 0.001, "Enable": 1.0}, strict=False))
+
+    return _best(run, n)
+
+
 def bridge_steps(n: int) -> float:
     tx = CanBridge("tx", CanBridge.Params(device="can0", dbc=MOTOR_DBC, node="MotorECU"))
     rx = CanBridge("rx", CanBridge.Params(device="can0", dbc=MOTOR_DBC, rx=["EncoderFeedback"], stats_period=0))
@@ -102,6 +124,8 @@ def main(argv: list[str]) -> None:
         ("chain strict=True, virtual", chain(emulated("inproc"), n, strict=True)),
         ("chain, virtual, 1 Mbit/s medium", chain(emulated("inproc", bitrate=1_000_000), n, strict=False)),
         ("chain, udp_multicast loopback (1 process)", chain(emulated("procs"), max(n // 4, 1000), strict=False)),
+        ("encode + decode of both messages, cantools", codecs(n, generated=False)),
+        ("encode + decode of both messages, generated", codecs(n, generated=True)),
         ("bridge tx+rx step (3 signals), virtual", bridge_steps(n)),
     ]
     print(f"{'per frame':46s} {'us':>8s}")
