@@ -40,7 +40,8 @@ loops too): on this shared machine the CPU ratio is the one other processes dist
 The breakdown times every node's ``step`` and every host's ``prepare`` (inputs made visible, CAN frames
 synchronised) in one inproc run by wrapping them with ``perf_counter_ns`` (no profiler); the rest of the
 marginal step is the runner's loop (schedule, watchdog, CAN frame counting). The "of which" rows time calls
-inside those (``CanPort``'s send/sync/receive, the medium, the candump logs, cantools, the recorder's flush)
+inside those (``CanPort``'s send/sync/receive, the medium, the candump logs, cantools, the DBC codecs generated
+per message (``hil.drivers.can.codec``, which the CAN nodes call instead of cantools), the recorder's flush)
 in runs of their own, so that their wrappers do not slow the parts above. The cost of a recorded
 sample is the difference between the recording and non-recording marginal steps over the samples per step.
 """
@@ -411,6 +412,11 @@ def marginal(path: str, layout: str, record: bool, d1: float, d2: float, repeats
             "cpu": cpu}
 
 
+#: The "of which" row of the DBC codecs generated per message (hil.drivers.can.codec; their encode and decode are
+#: the instance's own functions, so ``instrumented`` wraps them as each codec is made).
+CODEC_ROW = "of which generated DBC codecs' encode + decode"
+
+
 def inner_calls() -> dict[str, list[tuple[type, str]]]:
     """The calls inside the node steps and syncs that the "of which" rows time (in runs of their own: their
     wrappers would slow the parts timed around them). The CanPort row holds the medium and log rows."""
@@ -424,8 +430,9 @@ def inner_calls() -> dict[str, list[tuple[type, str]]]:
             [(CanPort, "send"), (CanPort, "sync"), (CanPort, "receive")],
             "of which the medium (frames added, the wire decided)":
             [(Medium, "add"), (Medium, "advance"), (Medium, "_advance_plain")],
-            "of which candump logs (python-can's writer)": [(CanPort, "_log")],
+            "of which candump logs (CandumpLogWriter)": [(CanPort, "_log")],
             "of which cantools encode + decode": [(Message, "encode"), (Message, "decode")],
+            CODEC_ROW: [],  # (the generated codecs' functions are per instance: see instrumented)
             "of which recorder flush (chunks written)": [(Recorder, "flush")]}
 
 
@@ -449,9 +456,19 @@ def instrumented(path: str, seconds: float, record: bool, inner: bool = False) -
         for key, calls in inner_calls().items():
             for cls, name in calls:
                 setattr(cls, name, wrap(key, getattr(cls, name)))
+        from hil.drivers.can.codec import Codec
+
+        made = Codec.__init__
+
+        def codec_init(self, message):
+            made(self, message)
+            self.encode, self.decode = wrap(CODEC_ROW, self.encode), wrap(CODEC_ROW, self.decode)
+
+        Codec.__init__ = codec_init
         try:
             r, _, _ = hil_run(path, seconds, "inproc", record)
         finally:
+            Codec.__init__ = made
             for cls, name, f in originals:
                 if f is None:
                     delattr(cls, name)

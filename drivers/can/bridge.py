@@ -18,7 +18,8 @@ errors, error-passive and bus-off entries, recoveries, TEC and REC) and, when th
 messages (DBC ``VFrameFormat`` ``StandardCAN_FD``/``ExtendedCAN_FD``) go out as FD frames, with BRS as the
 DBC's ``CANFD_BRS`` says. The warnings the device raises go to the ``log`` output.
 
-Encoding is strict: the bridge checks every value against the signal's DBC range itself (then encodes with
+Frames are encoded and decoded by code generated per DBC message (:mod:`hil.drivers.can.codec`: cantools' bytes
+and values, cantools itself where it does not cover a message). Encoding is strict: the bridge checks every value against the signal's DBC range itself (then encodes with
 ``strict=False``, which is cantools' ``strict=True`` less its 4 us range check) and re-encodes with
 ``strict=True`` on the rare out-of-range path. A value outside a signal's DBC range is **clamped** to the range and
 counted in ``encode_clamped``: the bridge plays an ECU, and an ECU saturates a command rather than go
