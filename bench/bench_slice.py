@@ -436,6 +436,21 @@ def inner_calls() -> dict[str, list[tuple[type, str]]]:
             "of which recorder flush (chunks written)": [(Recorder, "flush")]}
 
 
+def _time_codecs(wrap):
+    """Every generated codec made from now on has its encode and decode timed in :data:`CODEC_ROW` (they are the
+    instance's own functions, bound at the nodes' setup); returns the undo."""
+    from hil.drivers.can.codec import Codec
+
+    made = Codec.__init__
+
+    def codec_init(self, message):
+        made(self, message)
+        self.encode, self.decode = wrap(CODEC_ROW, self.encode), wrap(CODEC_ROW, self.decode)
+
+    Codec.__init__ = codec_init
+    return lambda: setattr(Codec, "__init__", made)
+
+
 def instrumented(path: str, seconds: float, record: bool, inner: bool = False) -> dict[str, float]:
     """µs per 1 ms step in each node's ``step``, in all hosts' ``prepare`` and in the whole virtual-time loop
     (``Engine.run_until``, which excludes build, start and stop), from one inproc run with perf_counter_ns timers;
@@ -456,19 +471,11 @@ def instrumented(path: str, seconds: float, record: bool, inner: bool = False) -
         for key, calls in inner_calls().items():
             for cls, name in calls:
                 setattr(cls, name, wrap(key, getattr(cls, name)))
-        from hil.drivers.can.codec import Codec
-
-        made = Codec.__init__
-
-        def codec_init(self, message):
-            made(self, message)
-            self.encode, self.decode = wrap(CODEC_ROW, self.encode), wrap(CODEC_ROW, self.decode)
-
-        Codec.__init__ = codec_init
+        restore = _time_codecs(wrap)
         try:
             r, _, _ = hil_run(path, seconds, "inproc", record)
         finally:
-            Codec.__init__ = made
+            restore()
             for cls, name, f in originals:
                 if f is None:
                     delattr(cls, name)

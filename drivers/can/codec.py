@@ -95,8 +95,12 @@ def _plan(message: Any) -> list[_Field] | None:
 # The generated source
 # --------------------------------------------------------------------------------------------------
 def _source(message: Any, plan: list[_Field], ns: dict[str, Any]) -> str:
-    length = message.length
+    """The module text of ``decode(data)`` and ``encode(values, strict=True)``; constants go into ``ns``."""
     words = sorted({f.word for f in plan})
+    return "\n".join(_decoder(message.length, plan, words, ns) + [""] + _encoder(message.length, plan, words, ns)) + "\n"
+
+
+def _decoder(length: int, plan: list[_Field], words: list[str], ns: dict[str, Any]) -> list[str]:
     lines = ["def decode(data):", f"    if len(data) != {length}:",
              "        return _slow_decode(data, decode_choices=False)"]
     for w in words:
@@ -109,8 +113,11 @@ def _source(message: Any, plan: list[_Field], ns: dict[str, Any]) -> str:
             lines.append(f"    {raw} -= ({raw} & {f.sign}) << 1")
         items.append(f"{f.name!r}: {_scaled(raw, f, k, ns)}")
     lines.append("    return {" + ", ".join(items) + "}")
+    return lines
 
-    lines += ["", "def encode(values, strict=True):",
+
+def _encoder(length: int, plan: list[_Field], words: list[str], ns: dict[str, Any]) -> list[str]:
+    lines = ["def encode(values, strict=True):",
               "    if type(values) is not _dict or (strict and len(values) != %d):" % len(plan),
               "        return _slow_encode(values, strict=strict)", "    try:"]
     lines += [f"        v{k} = values[{f.name!r}]" for k, f in enumerate(plan)]
@@ -151,7 +158,7 @@ def _source(message: Any, plan: list[_Field], ns: dict[str, Any]) -> str:
     else:  # both byte orders: the little-endian word's bytes read big-endian, as cantools joins them
         lines.append(f"    le = ({' | '.join(parts['le'])}).to_bytes({length}, 'little')")
         lines.append(f"    return (({' | '.join(parts['be'])}) | _from_bytes(le, 'big')).to_bytes({length}, 'big')")
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def _scaled(raw: str, f: _Field, k: int, ns: dict[str, Any]) -> str:
