@@ -6,11 +6,11 @@ signal: 2-4 µs a frame, as much as the rest of a node's step. :func:`codec` wri
 function that does what those calls do for this message only (``int.from_bytes`` once, then per signal a
 shift, a mask, a sign extension and the signal's scale and offset as cantools computes them) and compiles it.
 The result is checked against cantools for every message of the shipped DBCs and for big-endian, signed,
-scaled, offset and choice signals (``tests/test_can_codec.py``).
+scaled, offset and choice signals, both byte orders in one frame, CAN FD and extended IDs
+(``tests/test_can_codec.py``).
 
 Anything the generated code does not cover goes to cantools itself, so behaviour (errors included) stays
-cantools': a message that is multiplexed, a container, or has a float or a CAN FD-only layout the code does
-not handle is cantools' whole; per call, a payload of the wrong length, a value that is not an ``int`` or
+cantools': a message that is multiplexed, a container, or has a float signal is cantools' whole; per call, a payload of the wrong length, a value that is not an ``int`` or
 a ``float`` (a choice name, a ``NamedSignalValue``), a missing or extra signal under ``strict``, a value
 outside the signal's range (cantools' own check, with its tolerance), or a raw value that does not fit its
 field go to ``message.encode`` / ``message.decode``, which then answers or raises as it always did.
