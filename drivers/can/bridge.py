@@ -18,7 +18,8 @@ errors, error-passive and bus-off entries, recoveries, TEC and REC) and, when th
 messages (DBC ``VFrameFormat`` ``StandardCAN_FD``/``ExtendedCAN_FD``) go out as FD frames, with BRS as the
 DBC's ``CANFD_BRS`` says. The warnings the device raises go to the ``log`` output.
 
-Encoding is strict: the bridge checks every value against the signal's DBC range itself (then encodes with
+Frames are encoded and decoded by code generated per DBC message (:mod:`hil.drivers.can.codec`: cantools' bytes
+and values, cantools itself where it does not cover a message). Encoding is strict: the bridge checks every value against the signal's DBC range itself (then encodes with
 ``strict=False``, which is cantools' ``strict=True`` less its 4 us range check) and re-encodes with
 ``strict=True`` on the rare out-of-range path. A value outside a signal's DBC range is **clamped** to the range and
 counted in ``encode_clamped``: the bridge plays an ECU, and an ECU saturates a command rather than go
@@ -36,6 +37,7 @@ import cantools
 
 from hil.bus.schemas import Record
 from hil.drivers.can import dbc as dbcs
+from hil.drivers.can.codec import codec
 from hil.drivers.can.port import CanPort
 from hil.node import Node, Params
 from hil.time import Duration
@@ -46,11 +48,12 @@ _KEY_EXT = 1 << 29
 
 
 class _Tx:
-    __slots__ = ("message", "signals", "msg", "arbitration_id", "is_extended_id", "is_fd", "brs")
+    __slots__ = ("message", "signals", "msg", "arbitration_id", "is_extended_id", "is_fd", "brs", "encode")
 
     def __init__(self, message: Any, signals: list[tuple[str, Any, float | None, float | None, float | None]],
                  brs: bool = False):
         self.message = message
+        self.encode = codec(message).encode  # (cantools' bytes, generated per message: hil.drivers.can.codec)
         self.signals = signals  # (name, input port, initial, minimum, maximum)
         self.arbitration_id = message.frame_id
         self.is_extended_id = bool(message.is_extended_frame)
@@ -75,7 +78,7 @@ class _Rx:
         self.message = message
         self.length = message.length
         self.ports = ports
-        self.decode = message.decode
+        self.decode = codec(message).decode  # (cantools' values, choices not decoded)
         self.stamp = stamp
 
 
@@ -179,7 +182,7 @@ class CanBridge(Node):
                 stats["wrong_length"] += 1
                 continue
             try:
-                values = entry.decode(data, decode_choices=False)
+                values = entry.decode(data)
             except Exception:
                 stats["decode_error"] += 1
                 continue
@@ -214,7 +217,7 @@ class CanBridge(Node):
             if not ((lo is None or v >= lo) and (hi is None or v <= hi)):
                 in_range = False
             values[name] = v
-        encode = tx.message.encode
+        encode = tx.encode
         try:
             if not in_range:
                 raise cantools.database.EncodeError("out of range")
