@@ -5,6 +5,7 @@ that leaves its stamps at 0 is restamped with a warning; every count reaches the
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -61,11 +62,20 @@ def where(run_id: str, layout: str = "inproc") -> tuple[str, int]:
     return s["channel"], s["options"]["port"]
 
 
+def _real_time(mode: str):
+    """An ECU is a real-time device: as root its stand-in runs SCHED_FIFO 70 (below the run's 80), so that a
+    busy machine starves neither side -- a starved peer sent stale feedback and the PID ran away under load
+    10-15. Its loop sleeps to each millisecond, so it cannot hold a core. Elsewhere: the default policy."""
+    if os.geteuid() != 0 or not mode.startswith("ecu"):
+        return None
+    return lambda: os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(70))
+
+
 class Peer:
     def __init__(self, run_id: str, mode: str):
         group, port = where(run_id)
         self.proc = subprocess.Popen([sys.executable, str(ROOT / "tests" / "can_peer.py"), group, str(port), mode, "60"],
-                                     stdout=subprocess.PIPE, text=True, cwd=ROOT)
+                                     stdout=subprocess.PIPE, text=True, cwd=ROOT, preexec_fn=_real_time(mode))
         assert self.proc.stdout.readline().strip() == "ready"
 
     def __enter__(self):
