@@ -25,6 +25,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from hil.exchange import DeviceHandle
 
+from . import codec
 from .link import Addr, LinkError, Transport
 from .schemas import MavlinkStats
 
@@ -109,7 +110,7 @@ class MavEndpoint:
 
     # -- sending -----------------------------------------------------------------------------------
     def send(self, msg: Any, t_ns: int) -> bool:
-        buf = msg.pack(self.mav)
+        buf = codec.pack(msg, self.mav)  # (pymavlink's frame, by a plan per message)
         self.mav.seq = (self.mav.seq + 1) % 256
         ok = self.ex.send(buf, t_ns)  # (counted there; a LinkError is the node's)
         for link in self.extra:
@@ -222,7 +223,7 @@ class MavEndpoint:
     def _one_frame(self, data: bytes) -> Any:
         """A datagram that is exactly one MAVLink 2 frame by its header (what pymavlink sends: one frame a
         datagram) goes to pymavlink's ``decode`` at once, which checks the length, the CRC and the signature as
-        its framing would: the message, or BAD_DATA with pymavlink's reason. None for anything else (MAVLink 1,
+        its framing would (by :func:`codec.decode` where it can): the message, or BAD_DATA with pymavlink's reason. None for anything else (MAVLink 1,
         garbage, several or partial frames): pymavlink's byte-by-byte framing takes it."""
         mav = self.mav
         n = len(data)
@@ -232,6 +233,9 @@ class MavEndpoint:
             return None
         mav.total_bytes_received += n
         mav.total_packets_received += 1
+        m = codec.decode(mav, data)  # what pymavlink's decode would make, or None: pymavlink's decode
+        if m is not None:
+            return m
         try:
             return mav.decode(bytearray(data))
         except mavlink.MAVError as reason:

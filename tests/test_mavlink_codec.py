@@ -1,0 +1,124 @@
+"""The planned MAVLink codec (drivers.mavlink.codec) against pymavlink, for every message of the common dialect:
+the same frames byte for byte (truncated payloads, CRC extra, signing) and the same message objects field for
+field, after packing and after decoding; pymavlink keeps what the codec does not take."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+from pymavlink.dialects.v20 import common as M
+
+from hil.drivers.mavlink import codec
+
+pytestmark = pytest.mark.skipif(not codec.ENABLED, reason="the codec needs fastcrc (pymavlink's C CRC)")
+
+_INT = {"int8_t": (-128, 127), "uint8_t": (0, 255), "int16_t": (-32768, 32767), "uint16_t": (0, 65535),
+        "int32_t": (-2**31, 2**31 - 1), "uint32_t": (0, 2**32 - 1), "int64_t": (-2**63, 2**63 - 1),
+        "uint64_t": (0, 2**64 - 1)}
+CLASSES = sorted(M.mavlink_map.values(), key=lambda c: c.id)
+
+
+def _value(rng: random.Random, ftype: str, n: int, zero: bool):
+    if ftype == "char":
+        text = bytes(rng.choice(b"abcXYZ_09") for _ in range(rng.randint(0, n))) if not zero else b""
+        return text
+    one = (lambda: 0) if zero else (
+        (lambda: rng.choice([0.0, rng.uniform(-1e6, 1e6), -0.0, math.inf, 1e-30]))
+        if ftype in ("float", "double") else (lambda: rng.randint(*_INT[ftype]) if rng.random() < 0.8 else 0))
+    return [one() for _ in range(n)] if n else one()
+
+
+def _args(cls, rng: random.Random, trailing_zeros: int = 0) -> list:
+    """Constructor arguments (``fieldnames`` order); the last ``trailing_zeros`` wire fields zero."""
+    arrays = dict(zip(cls.ordered_fieldnames, cls.array_lengths))
+    zero_fields = set(cls.ordered_fieldnames[len(cls.ordered_fieldnames) - trailing_zeros:])
+    return [_value(rng, t, arrays[f], f in zero_fields) for f, t in zip(cls.fieldnames, cls.fieldtypes)]
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or (math.isnan(a) and math.isnan(b))
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return type(a) is type(b) and len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return type(a) is type(b) and a == b
+
+
+def _assert_same_object(ours, theirs) -> None:
+    assert type(ours) is type(theirs)
+    mine, ref = dict(vars(ours)), dict(vars(theirs))
+    assert vars(mine.pop("_header")) == vars(ref.pop("_header"))
+    assert mine.keys() == ref.keys()
+    for k in ref:
+        assert _same(mine[k], ref[k]), (theirs.get_type(), k, mine[k], ref[k])
+
+
+def _mav(seq: int, key: bytes | None = None, link_id: int = 0, ts: int = 0) -> M.MAVLink:
+    mav = M.MAVLink(None, 42, 7)
+    mav.seq = seq
+    if key is not None:
+        mav.signing.secret_key, mav.signing.sign_outgoing = key, True
+        mav.signing.link_id, mav.signing.timestamp = link_id, ts
+    return mav
+
+
+@pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.msgname)
+def test_every_message_packs_and_decodes_as_pymavlink(cls):
+    rng = random.Random(cls.id)
+    n = len(cls.ordered_fieldnames)
+    for trial, zeros in enumerate([0, 0, 0, 1, n // 2, n]):
+        args = _args(cls, rng, zeros)
+        seq = rng.randint(0, 255)
+        theirs, ours = cls(*args), cls(*args)
+        frame = theirs.pack(_mav(seq))
+        assert codec.pack(ours, _mav(seq)) == frame
+        _assert_same_object(ours, theirs)
+        # decoding the frame: the same object pymavlink's decode makes, through the planned path
+        ref = _mav(0).decode(bytearray(frame))
+        got = codec.decode(_mav(0), frame)
+        assert got is not None
+        _assert_same_object(got, ref)
+
+
+@pytest.mark.parametrize("cls", [M.MAVLink_attitude_message, M.MAVLink_statustext_message,
+                                 M.MAVLink_battery_status_message, M.MAVLink_param_value_message,
+                                 M.MAVLink_heartbeat_message], ids=lambda c: c.msgname)
+def test_signed_frames_are_pymavlinks_and_decoding_them_is_left_to_it(cls):
+    rng = random.Random(7)
+    key = bytes(range(32))
+    for _ in range(5):
+        args, seq, link, ts = _args(cls, rng), rng.randint(0, 255), rng.randint(0, 255), rng.randint(0, 2**48 - 2)
+        mine, ref = _mav(seq, key, link, ts), _mav(seq, key, link, ts)
+        theirs, ours = cls(*args), cls(*args)
+        frame = theirs.pack(ref)
+        assert codec.pack(ours, mine) == frame
+        assert mine.signing.timestamp == ref.signing.timestamp == ts + 1
+        _assert_same_object(ours, theirs)
+        assert codec.decode(_mav(0), frame) is None  # signed: pymavlink checks the signature
+        assert codec.decode(_mav(0, key), cls(*args).pack(_mav(seq))) is None  # a key: pymavlink's unsigned policy
+
+
+def test_what_the_codec_leaves_to_pymavlink():
+    mav = _mav(3)
+    frame = bytearray(M.MAVLink_attitude_message(1, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6).pack(mav))
+    assert codec.decode(_mav(0), bytes(frame)) is not None
+    bad_crc = bytes(frame[:-1] + bytes([frame[-1] ^ 1]))
+    assert codec.decode(_mav(0), bad_crc) is None
+    with pytest.raises(M.MAVError, match="CRC"):
+        _mav(0).decode(bytearray(bad_crc))
+    unknown = bytearray(frame)
+    unknown[7:10] = (0xF0, 0xFF, 0x00)  # an id the dialect does not define
+    assert codec.decode(_mav(0), bytes(unknown)) is None
+    assert isinstance(_mav(0).decode(unknown), M.MAVLink_unknown)
+    assert codec.decode(_mav(0), bytes(frame[:-3])) is None  # wrong length
+    v1 = M.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(_mav(0), force_mavlink1=True)
+    assert codec.decode(_mav(0), v1) is None  # MAVLink 1: pymavlink's
+
+
+def test_a_value_that_does_not_fit_raises_pymavlinks_error():
+    theirs, ours = M.MAVLink_heartbeat_message(2, 12, 300, 0, 3, 3), M.MAVLink_heartbeat_message(2, 12, 300, 0, 3, 3)
+    with pytest.raises(Exception) as ref:
+        theirs.pack(_mav(0))
+    with pytest.raises(type(ref.value)):
+        codec.pack(ours, _mav(0))
