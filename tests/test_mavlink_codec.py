@@ -122,3 +122,38 @@ def test_a_value_that_does_not_fit_raises_pymavlinks_error():
         theirs.pack(_mav(0))
     with pytest.raises(type(ref.value)):
         codec.pack(ours, _mav(0))
+
+
+def _endpoint_run(monkeypatch, enabled: bool, datagrams: list[bytes]):
+    from hil.drivers.mavlink.endpoint import MavEndpoint
+    from hil.drivers.mavlink.link import MemoryTransport
+
+    monkeypatch.setattr(codec, "ENABLED", enabled)
+    ep = MavEndpoint(MemoryTransport("test"), device="x3d", system_id=255, component_id=190)
+    got = [m for d in datagrams for m in ep._parse(d, True)]
+    mav = ep.mav
+    return got, dict(ep.counts), (mav.total_bytes_received, mav.total_packets_received, mav.total_receive_errors)
+
+
+def test_an_endpoint_counts_and_takes_the_same_with_and_without_the_codec(monkeypatch):
+    """Good frames (one lost in sequence), a bad CRC, an unknown id, garbage, a MAVLink 1 frame and a truncated
+    one: the codec's short way and pymavlink's give the same messages and the same counters."""
+    sender = _mav(0)
+    frames = []
+    for i in range(6):
+        frames.append(M.MAVLink_attitude_message(i, 0.1 * i, 0, 0, 0, 0, 0).pack(sender))
+        sender.seq = (sender.seq + (2 if i == 3 else 1)) % 256
+    bad_crc = bytearray(frames[1])
+    bad_crc[-1] ^= 0x55
+    unknown = bytearray(frames[2])
+    unknown[7:10] = (0xF0, 0xFF, 0x00)
+    v1 = M.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(M.MAVLink(None, 9, 9), force_mavlink1=True)
+    datagrams = [*frames[:3], bytes(bad_crc), bytes(unknown), b"\x00garbage", v1, frames[3][:-4], *frames[3:]]
+    fast = _endpoint_run(monkeypatch, True, datagrams)
+    slow = _endpoint_run(monkeypatch, False, datagrams)
+    assert fast[1] == slow[1] and fast[2] == slow[2]
+    assert fast[1]["seq_lost"] == 1 and fast[1]["bad_crc"] == 1 and fast[1]["unknown_id"] == 1
+    assert fast[1]["truncated"] + fast[1]["bad_length"] >= 1
+    assert len(fast[0]) == len(slow[0]) == 7
+    for a, b in zip(*(fast[0], slow[0])):
+        _assert_same_object(a, b)

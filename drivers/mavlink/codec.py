@@ -152,7 +152,7 @@ def decode(mav: Any, data: bytes) -> Any:
     """``mav.decode(bytearray(data))`` for one unsigned MAVLink 2 frame of a known message whose length and
     CRC are right, on a connection without a signing key: the message object pymavlink would make. None for
     anything else (the caller then asks pymavlink, which decodes it or words the error)."""
-    if not ENABLED or data[0] != _MAGIC or data[2] or mav.signing.secret_key is not None:
+    if not ENABLED or len(data) < 12 or data[0] != _MAGIC or data[2] or mav.signing.secret_key is not None:
         return None
     mlen, mid = data[1], data[7] | (data[8] << 8) | (data[9] << 16)
     if len(data) != mlen + 12:

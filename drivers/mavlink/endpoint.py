@@ -133,6 +133,10 @@ class MavEndpoint:
 
     def _parse(self, data: bytes, datagram: bool) -> list[Any]:
         """The good messages of a datagram (or a chunk of a stream), the bad ones counted."""
+        if datagram and self.key is None and not self.mav.buf:
+            m = codec.decode(self.mav, data)  # one good unsigned frame of a known message: the short way
+            if m is not None:
+                return self._one_good(m, len(data))
         c = self.counts
         c["bytes_rx"] += len(data)
         mav = self.mav
@@ -220,10 +224,29 @@ class MavEndpoint:
             c["unsigned_rejected"] += max(0, sig.reject_count - rej0 - badsig)
         return good
 
+    def _one_good(self, m: Any, n: int) -> list[Any]:
+        """A datagram of ``n`` bytes that :func:`codec.decode` made ``m`` of: counted as pymavlink's
+        ``decode`` and :meth:`_account` count a good message (no signing on this link, no counter of it moves)."""
+        mav, c = self.mav, self.counts
+        c["bytes_rx"] += n
+        mav.total_bytes_received += n
+        mav.total_packets_received += 1
+        h = m._header
+        key = (h.srcSystem, h.srcComponent)
+        seq = h.seq
+        last = self._seq.get(key)
+        if last is not None and seq != (last + 1) & 255:
+            c["seq_lost"] += (seq - last - 1) % 256
+        self._seq[key] = seq
+        c["packets_rx"] += 1
+        if self._tlog is not None:
+            self._tlog_pending.append(bytes(m._msgbuf))
+        return [m]
+
     def _one_frame(self, data: bytes) -> Any:
         """A datagram that is exactly one MAVLink 2 frame by its header (what pymavlink sends: one frame a
         datagram) goes to pymavlink's ``decode`` at once, which checks the length, the CRC and the signature as
-        its framing would (by :func:`codec.decode` where it can): the message, or BAD_DATA with pymavlink's reason. None for anything else (MAVLink 1,
+        its framing would: the message, or BAD_DATA with pymavlink's reason. None for anything else (MAVLink 1,
         garbage, several or partial frames): pymavlink's byte-by-byte framing takes it."""
         mav = self.mav
         n = len(data)
@@ -233,9 +256,6 @@ class MavEndpoint:
             return None
         mav.total_bytes_received += n
         mav.total_packets_received += 1
-        m = codec.decode(mav, data)  # what pymavlink's decode would make, or None: pymavlink's decode
-        if m is not None:
-            return m
         try:
             return mav.decode(bytearray(data))
         except mavlink.MAVError as reason:
