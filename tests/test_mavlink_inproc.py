@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import socket
 import time
+from unittest import mock
 
 from pymavlink.dialects.v20 import common as M
 
+from hil.drivers.mavlink import codec
 from hil.drivers.mavlink.endpoint import VIRTUAL_SIGNING_EPOCH, MavEndpoint
 from hil.drivers.mavlink.link import MemoryTransport, UdpTransport
 from hil.drivers.mavlink.vehicle import MavlinkVehicle
@@ -106,18 +108,23 @@ def _feed_all(one_frame: bool, key: bytes | None) -> MavEndpoint:
     ep = MavEndpoint(MemoryTransport("test"), device="x3d", system_id=255, component_id=190, key=key,
                      accept_unsigned=False)
     if not one_frame:
-        ep._one_frame = lambda data: None  # every datagram through pymavlink's framing
+        ep._one_frame = lambda data: None  # every datagram through pymavlink's framing (and not the codec's)
     else:
-        decode, ep.decoded = ep._one_frame, 0
+        decode, good, ep.decoded = ep._one_frame, ep._one_good, 0
 
         def counted(data):
             got = decode(data)
             ep.decoded += got is not None
             return got
 
-        ep._one_frame = counted
-    for d in _datagrams():
-        ep._feed(d, True)
+        def counted_good(m, n):  # (the codec's short way: one good frame)
+            ep.decoded += 1
+            return good(m, n)
+
+        ep._one_frame, ep._one_good = counted, counted_good
+    with mock.patch.object(codec, "ENABLED", one_frame):
+        for d in _datagrams():
+            ep._feed(d, True)
     return ep
 
 
