@@ -18,8 +18,9 @@ repeats (the variants interleaved):
 The breakdown times every node's ``step``, every host's ``prepare`` (parameter changes, inputs made
 visible, MAVLink datagrams synchronised) and the recorder's ``flush`` (the chunks written) in one run each
 by wrapping them with ``perf_counter_ns``; the rest of the loop is the engine's own (schedule, watchdog). The
-"of which" rows are inside those: pymavlink's ``decode`` and framing (``_pack``) and the FMU's calls, timed in
-runs of their own (their wrappers would slow the steps above).
+"of which" rows are inside those: the MAVLink decode and framing (``drivers.mavlink.codec``'s plan per message, and
+pymavlink's ``decode`` and ``_pack`` where the codec leaves a frame to it, or in code before the codec) and the FMU's
+calls, timed in runs of their own (their wrappers would slow the steps above).
 
 ``--instructions`` counts instead of timing: one run with recording under Valgrind's callgrind, collecting only
 inside the stepping loop (it is called through ``functools.reduce``, whose C function callgrind toggles on), and
@@ -52,10 +53,18 @@ from hil.engine.loop import Engine  # noqa: E402
 from hil.runner.run import InprocExecutor, run  # noqa: E402
 from hil.scenario.loader import load  # noqa: E402
 
+try:  # (the planned codec; absent in code before issue 25, which this script also measures)
+    from hil.drivers.mavlink import codec
+except ImportError:  # pragma: no cover
+    codec = None
+
 SCENARIO = str(ROOT / "scenarios" / "x3d_hover.yaml")
-#: Inside the MAVLink nodes' steps and syncs: the protocol library's and the FMU's share ("of which" rows).
-INNER = {"of which pymavlink decode": [(mavlink.MAVLink, "decode")],
-         "of which pymavlink framing (pack)": [(mavlink.MAVLink_message, "_pack")],
+#: Inside the MAVLink nodes' steps and syncs: the MAVLink codec's and the FMU's share ("of which" rows); the
+#: codec's plan per message where it takes a frame, pymavlink's generic path where it does not (or before it).
+INNER = {"of which MAVLink decode (codec, pymavlink)": [(mavlink.MAVLink, "decode"),
+                                                       *([(codec, "decode")] if codec else [])],
+         "of which MAVLink framing (codec, pymavlink's pack)": [(mavlink.MAVLink_message, "_pack"),
+                                                               *([(codec, "pack")] if codec else [])],
          "of which FMU calls (set, do_step, get)": [(Block, "set"), (FmuModel, "do_step"), (Block, "get")]}
 
 
