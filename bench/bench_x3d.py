@@ -1,7 +1,7 @@
 """Virtual-time speed of ``scenarios/x3d_hover.yaml`` in one process, with and without recording, and where a
 step goes.
 
-    python bench/bench_x3d.py [--quick] [--repeats 5] [--markdown]
+    python bench/bench_x3d.py [--quick] [--repeats 5] [--markdown] [--codec | --instructions]
 
 The scenario: the emulated X3D (FMU at 5 ms behind MAVLink), the MAVLink driver (10 ms), a position controller
 (20 ms) and the timeline (20 ms); 10 s simulated, 2001 ticks. In one process the two MAVLink ends join in memory
@@ -21,6 +21,9 @@ by wrapping them with ``perf_counter_ns``; the rest of the loop is the engine's 
 "of which" rows are inside those: the MAVLink decode and framing (``drivers.mavlink.codec``'s plan per message, and
 pymavlink's ``decode`` and ``_pack`` where the codec leaves a frame to it, or in code before the codec) and the FMU's
 calls, timed in runs of their own (their wrappers would slow the steps above).
+
+``--codec`` times only the MAVLink codec (``drivers.mavlink.codec``) against pymavlink's pack and decode, CPU µs a
+message for the messages the rig exchanges.
 
 ``--instructions`` counts instead of timing: one run with recording under Valgrind's callgrind, collecting only
 inside the stepping loop (it is called through ``functools.reduce``, whose C function callgrind toggles on), and
@@ -171,6 +174,45 @@ def instructions(path: str) -> int:
     return 0
 
 
+#: What the emulated vehicle and its driver exchange in x3d_hover, most of it every tick (``--codec``).
+CODEC_MESSAGES = {
+    "ATTITUDE": lambda: mavlink.MAVLink_attitude_message(1234, 0.01, -0.02, 1.57, 0.001, 0.002, 0.003),
+    "LOCAL_POSITION_NED": lambda: mavlink.MAVLink_local_position_ned_message(1234, 0.01, 0.02, -1.0, 0.0, 0.1, 0.0),
+    "HIGHRES_IMU": lambda: mavlink.MAVLink_highres_imu_message(1234567, 0.1, 0.2, -9.8, 0.0, 0.01, 0.0, 0.2, 0.0, 0.4,
+                                                               955.1, 0.0, 489.0, 25.0, 0x1FFF, 0),
+    "SET_POSITION_TARGET_LOCAL_NED": lambda: mavlink.MAVLink_set_position_target_local_ned_message(
+        1234, 1, 1, 1, 0x0DC7, 0.0, 0.0, 0.0, 0.1, -0.2, 0.05, 0.0, 0.0, 0.0, 0.0, 0.0),
+    "HEARTBEAT": lambda: mavlink.MAVLink_heartbeat_message(2, 12, 157, 393216, 4, 3),
+}
+
+
+def codec_figures(repeats: int) -> None:
+    """CPU µs to pack (the message made, then framed) and decode one message, pymavlink's generic path
+    against the codec's plan, for the messages of the rig (best of ``repeats`` runs of 20,000)."""
+    import timeit
+
+    def cpu(fn) -> float:
+        best = float("inf")
+        for _ in range(repeats):
+            c0 = time.thread_time()
+            timeit.timeit(fn, number=20_000)
+            best = min(best, (time.thread_time() - c0) / 20_000 * 1e6)
+        return best
+
+    mav = mavlink.MAVLink(None, 1, 1)
+    rows = []
+    for name, make in CODEC_MESSAGES.items():
+        frame = make().pack(mav)
+        assert codec.pack(make(), mav) == frame and codec.decode(mav, frame) is not None
+        figures = [cpu(lambda: make().pack(mav)), cpu(lambda: codec.pack(make(), mav)),
+                   cpu(lambda: mav.decode(bytearray(frame))), cpu(lambda: codec.decode(mav, frame))]
+        rows.append((name, len(frame), *(f"{v:.2f}" for v in figures),
+                     f"{figures[0] / figures[1]:.2f}x / {figures[2] / figures[3]:.2f}x"))
+    show(table(f"MAVLink pack and decode, CPU µs a message (best of {repeats} x 20,000)",
+               ["message", "frame bytes", "pymavlink pack", "codec pack", "pymavlink decode", "codec decode",
+                "faster (pack / decode)"], rows, caption=load_line()))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="one repeat")
@@ -179,8 +221,13 @@ def main() -> int:
     ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
     ap.add_argument("--instructions", action="store_true",
                     help="count the stepping loop's instructions a tick under callgrind instead (needs valgrind)")
+    ap.add_argument("--codec", action="store_true",
+                    help="time the MAVLink codec against pymavlink for the rig's messages instead")
     ap.add_argument("--counted", action="store_true", help=argparse.SUPPRESS)  # (the run under callgrind)
     a = ap.parse_args()
+    if a.codec:
+        codec_figures(a.repeats or 5)
+        return 0
     if a.counted:
         counted(a.scenario)
         return 0
