@@ -43,21 +43,18 @@ _Header = M.MAVLink_header
 class Plan:
     """One message class's codec: ``values(msg)`` (the payload's values in wire order, for ``struct.pack``)
     and ``fields(t)`` (the unpacked tuple as the fields in ``fieldnames`` order, as pymavlink's ``decode``
-    shapes them); ``plain``: no string field, so a decoded object can be filled in without its ``__init__``."""
+    shapes them); ``plain``: no string field, so a decoded object can be filled in without its ``__init__``
+(``make``)."""
 
-    __slots__ = ("cls", "mid", "extra", "struct", "size", "values", "fields", "names", "plain", "base")
+    __slots__ = ("cls", "mid", "extra", "struct", "size", "values", "fields", "make", "plain")
 
     def __init__(self, cls: type):
         self.cls, self.mid, self.extra = cls, cls.id, bytes((cls.crc_extra,))  # (the byte the CRC ends on)
         self.struct, self.size = cls.unpacker, cls.unpacker.size
         self.values, self.fields = _values_function(cls), _fields_function(cls)
-        self.names = tuple(cls.fieldnames)
-        chars = cls.native_format.decode()[1:]
-        self.plain = "c" not in chars
-        # what MAVLink_message.__init__ and the class's __init__ set besides the fields, in their order
-        self.base = {"_header": None, "_payload": None, "_msgbuf": None, "_crc": None, "_fieldnames": cls.fieldnames,
-                     "_type": cls.msgname, "_signed": False, "_link_id": None, "_instances": None,
-                     "_instance_field": cls.instance_field, "_instance_offset": cls.instance_offset}
+        self.plain = "c" not in cls.native_format.decode()[1:]
+        #: ``t -> message`` for a plain message: the object filled in as its ``__init__`` would fill it
+        self.make = _make_function(cls) if self.plain else None
 
 
 def _values_function(cls: type) -> Callable[[Any], tuple]:
@@ -78,6 +75,12 @@ def _values_function(cls: type) -> Callable[[Any], tuple]:
 def _fields_function(cls: type) -> Callable[[tuple], tuple]:
     """``t -> tuple``: the unpacked payload as the fields in ``fieldnames`` order: an array as a list of its
     elements, a string with its trailing NULs stripped (pymavlink's ``decode``, worked out once)."""
+    return _compile(f"lambda t: ({', '.join(_fields(cls))},)")
+
+
+def _fields(cls: type) -> list[str]:
+    """The expressions of the fields (``fieldnames`` order) over the unpacked payload ``t``: an array as a list
+    of its elements, a string with its trailing NULs stripped (pymavlink's ``decode``, worked out once)."""
     lengths = cls.lengths
     zero = cls.unpacker.unpack(bytes(cls.unpacker.size))  # (which elements are bytes: the char arrays)
     parts = []
@@ -89,7 +92,20 @@ def _fields_function(cls: type) -> Callable[[tuple], tuple]:
             parts.append(f"t[{tip}].rstrip(b'\\x00')")
         else:
             parts.append(f"t[{tip}]")
-    return _compile(f"lambda t: ({', '.join(parts)},)")
+    return parts
+
+
+def _make_function(cls: type) -> Callable[[tuple], Any]:
+    """``t -> message``: a new object of ``cls`` (no ``__init__``) whose attributes are what
+    ``MAVLink_message.__init__`` and the class's ``__init__`` set, in their order, then the fields."""
+    base = {"_header": None, "_payload": None, "_msgbuf": None, "_crc": None, "_fieldnames": cls.fieldnames,
+            "_type": cls.msgname, "_signed": False, "_link_id": None, "_instances": None,
+            "_instance_field": cls.instance_field, "_instance_offset": cls.instance_offset}
+    stores = "".join(f"    d[{name!r}] = {value}\n" for name, value in zip(cls.fieldnames, _fields(cls)))
+    source = f"def make(t):\n    m = new(cls)\n    d = m.__dict__\n    d.update(base)\n{stores}    return m\n"
+    scope = {"new": object.__new__, "cls": cls, "base": base}
+    exec(compile(source, f"<mavlink codec {cls.msgname}>", "exec"), scope)  # (from pymavlink's metadata only)
+    return scope["make"]
 
 
 def _compile(source: str) -> Callable:
@@ -168,15 +184,10 @@ def decode(mav: Any, data: bytes) -> Any:
         body += bytes(size - mlen)
     elif mlen > size:
         body = body[:size]
-    values = plan.fields(plan.struct.unpack(body))
+    t = plan.struct.unpack(body)
+    make = plan.make
+    m = make(t) if make is not None else plan.cls(*plan.fields(t))  # (a string: its __init__ decodes it)
     msgbuf = bytearray(data)
-    if plan.plain:
-        m = object.__new__(plan.cls)
-        d = m.__dict__
-        d.update(plan.base)
-        d.update(zip(plan.names, values))
-    else:
-        m = plan.cls(*values)
     m._msgbuf = msgbuf
     m._payload = msgbuf[6:-2]  # (pymavlink's slice: from byte 6 of a MAVLink 2 frame)
     m._crc = crc
