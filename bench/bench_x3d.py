@@ -213,7 +213,7 @@ def codec_figures(repeats: int) -> None:
                 "faster (pack / decode)"], rows, caption=load_line()))
 
 
-def main() -> int:
+def _arguments() -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="one repeat")
     ap.add_argument("--repeats", type=int, default=None, help="default 5 (--quick: 1)")
@@ -224,7 +224,11 @@ def main() -> int:
     ap.add_argument("--codec", action="store_true",
                     help="time the MAVLink codec against pymavlink for the rig's messages instead")
     ap.add_argument("--counted", action="store_true", help=argparse.SUPPRESS)  # (the run under callgrind)
-    a = ap.parse_args()
+    return ap.parse_args()
+
+
+def main() -> int:
+    a = _arguments()
     if a.codec:
         codec_figures(a.repeats or 5)
         return 0
