@@ -25,6 +25,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from hil.exchange import DeviceHandle
 
+from . import codec
 from .link import Addr, LinkError, Transport
 from .schemas import MavlinkStats
 
@@ -109,7 +110,7 @@ class MavEndpoint:
 
     # -- sending -----------------------------------------------------------------------------------
     def send(self, msg: Any, t_ns: int) -> bool:
-        buf = msg.pack(self.mav)
+        buf = codec.pack(msg, self.mav)  # (pymavlink's frame, by a plan per message)
         self.mav.seq = (self.mav.seq + 1) % 256
         ok = self.ex.send(buf, t_ns)  # (counted there; a LinkError is the node's)
         for link in self.extra:
@@ -132,6 +133,10 @@ class MavEndpoint:
 
     def _parse(self, data: bytes, datagram: bool) -> list[Any]:
         """The good messages of a datagram (or a chunk of a stream), the bad ones counted."""
+        if datagram and self.key is None and not self.mav.buf:
+            m = codec.decode(self.mav, data)  # one good unsigned frame of a known message: the short way
+            if m is not None:
+                return self._one_good(m, len(data))
         c = self.counts
         c["bytes_rx"] += len(data)
         mav = self.mav
@@ -218,6 +223,25 @@ class MavEndpoint:
             c["bad_signature"] += badsig
             c["unsigned_rejected"] += max(0, sig.reject_count - rej0 - badsig)
         return good
+
+    def _one_good(self, m: Any, n: int) -> list[Any]:
+        """A datagram of ``n`` bytes that :func:`codec.decode` made ``m`` of: counted as pymavlink's
+        ``decode`` and :meth:`_account` count a good message (no signing on this link, no counter of it moves)."""
+        mav, c = self.mav, self.counts
+        c["bytes_rx"] += n
+        mav.total_bytes_received += n
+        mav.total_packets_received += 1
+        h = m._header
+        key = (h.srcSystem, h.srcComponent)
+        seq = h.seq
+        last = self._seq.get(key)
+        if last is not None and seq != (last + 1) & 255:
+            c["seq_lost"] += (seq - last - 1) % 256
+        self._seq[key] = seq
+        c["packets_rx"] += 1
+        if self._tlog is not None:
+            self._tlog_pending.append(bytes(m._msgbuf))
+        return [m]
 
     def _one_frame(self, data: bytes) -> Any:
         """A datagram that is exactly one MAVLink 2 frame by its header (what pymavlink sends: one frame a
