@@ -62,6 +62,13 @@ class CanTerminalLink:
     def on_tx(self, t_ns: int) -> None:
         """Tx_Clock ticked: read Tx_Data now (event mode) and carry its operations out."""
         data = self._get_tx()
+        frames = lsbus.classic_transmits(data)
+        if frames is not None:  # (the usual buffer: classic frames only)
+            discard = self.discard
+            for cid, ide, rtr, n, payload in frames:
+                self.outbox.append((can.Message(arbitration_id=cid, is_extended_id=ide, is_remote_frame=rtr, dlc=n,
+                                                data=payload, check=False), discard))
+            return
         try:
             ops = lsbus.parse(data)
         except lsbus.FormatError as exc:
@@ -120,8 +127,23 @@ class CanTerminalLink:
     # -- bus -> FMU ---------------------------------------------------------------------------------------
     def incoming(self, t_ns: int) -> bytes:
         """The operations for the FMU at this step (empty: no Rx tick)."""
-        ops = self._notifications(t_ns)
-        frames = self.port.receive()
+        port = self.port
+        confirmed, lost = port.confirmations(t_ns), port.losses(t_ns)
+        frames = port.receive()
+        if not (lost or frames or port.state_changes or self._rx_extra):  # (the usual step: confirmations at most)
+            if not confirmed:
+                return b""
+            self.stats["confirmed"] += len(confirmed)
+            pending, encode = self._unconfirmed, lsbus.encode_confirm
+            ops = []
+            for _, msg in confirmed:
+                if pending and pending[0] is msg:  # (frames leave in the order they were sent, mostly)
+                    del pending[0]
+                else:
+                    self._forget(msg)
+                ops.append(encode(msg.arbitration_id))
+            return ops[0] if len(ops) == 1 else b"".join(ops)
+        ops = self._notifications(confirmed, lost)
         # The device's own reading of its controller's state (the medium's, or a real adapter's error frames):
         # a Status operation each change, placed among the frames by its time (after a bus error at that time).
         changes = [(at, _STATUS[state]) for at, state, _, _ in self.port.state_changes if state in _STATUS]
@@ -136,11 +158,12 @@ class CanTerminalLink:
             self._rx_extra = []
         return b"".join(ops)
 
-    def _notifications(self, t_ns: int) -> list[bytes]:
-        """A Confirm for each of the FMU's frames that has left the wire by ``t_ns`` and an Arbitration Lost for
-        each dropped on losing arbitration, by their times (a loss is known at its arbitration bit)."""
-        done = [(at, lsbus.CONFIRM, msg) for at, msg in self.port.confirmations(t_ns)]
-        lost = self.port.losses(t_ns)
+    def _notifications(self, confirmed: list[tuple[int, can.Message]],
+                       lost: list[tuple[int, can.Message]]) -> list[bytes]:
+        """A Confirm for each of the FMU's frames that has left the wire (``port.confirmations``) and an
+        Arbitration Lost for each dropped on losing arbitration (``port.losses``), by their times (a loss is
+        known at its arbitration bit)."""
+        done = [(at, lsbus.CONFIRM, msg) for at, msg in confirmed]
         if lost:
             done = sorted(done + [(at, lsbus.ARBITRATION_LOST, msg) for at, msg in lost], key=_time)
         ops: list[bytes] = []
@@ -151,12 +174,20 @@ class CanTerminalLink:
             else:
                 ops.append(lsbus.encode_arbitration_lost(msg.arbitration_id))
                 self.stats["arbitration_lost"] += 1
-            key = (msg.arbitration_id, bytes(msg.data))
-            for k, m in enumerate(self._unconfirmed):
-                if (m.arbitration_id, bytes(m.data)) == key:
-                    del self._unconfirmed[k]
-                    break
+            self._forget(msg)
         return ops
+
+    def _forget(self, msg: can.Message) -> None:
+        """``msg`` left the wire (or was dropped): no longer unconfirmed (the oldest of its id and data)."""
+        pending = self._unconfirmed
+        if pending and pending[0] is msg:
+            del pending[0]
+            return
+        key = (msg.arbitration_id, bytes(msg.data))
+        for k, m in enumerate(pending):
+            if (m.arbitration_id, bytes(m.data)) == key:
+                del pending[k]
+                break
 
     def _status(self, code: int) -> bytes:
         self.stats["status"] += 1

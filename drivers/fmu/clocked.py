@@ -45,6 +45,13 @@ class ClockDriver:
         self.outputs = [c for c in self.clocks.values() if c.causality == "output"]
         self._out_vrs = [c.vr for c in self.outputs]
         self._countdowns = [c for c in self.inputs if c.variability == "countdown"]
+        self._changing = [c for c in self.inputs if c.variability in ("tunable", "changing")]
+        # The calls every event makes, prepared once (an event is a handful of foreign calls: Python around
+        # them is most of its cost): fmi3GetClock of the output clocks, fmi3SetClock by ticking set.
+        self._ev = model.events if self.clocks else None
+        self._get_out = self._ev.clock_call(self._out_vrs, "get") if self._out_vrs else None
+        self._set_calls: dict[Any, Any] = {}  # (by the vr of one clock, or the tuple of several)
+        self._clocked_plan: dict[str, list[tuple[str, Any]]] = {}
         #: triggered clock -> the tick times still ahead (ns), from the node's ``clock_ticks``.
         self.schedule = {n: sorted(ts) for n, ts in schedule.items()}
         #: clock name -> the clocked input variables set when it ticks.
@@ -100,9 +107,12 @@ class ClockDriver:
             while t <= after_ns:
                 t += interval
             best = t if best is None else min(best, t)
-        for t in list(self.due.values()) + [ts[0] for ts in self.schedule.values() if ts]:
-            if t > after_ns:
-                best = t if best is None else min(best, t)
+        for t in self.due.values():
+            if t > after_ns and (best is None or t < best):
+                best = t
+        for ts in self.schedule.values():
+            if ts and ts[0] > after_ns and (best is None or ts[0] < best):
+                best = ts[0]
         return best
 
     def _consume(self, ticking: list[Clock], t_ns: int) -> None:
@@ -132,14 +142,14 @@ class ClockDriver:
     def advance(self, t1_ns: int) -> None:
         """From the last time to ``t1_ns``: every tick on the way (co-simulation: doStep to each, at most
         ``h_ns`` at a time)."""
-        m = self.model
+        m, h_ns = self.model, self.h_ns
         t = self.t_ns
         while t < t1_ns:
             nxt = self.next_tick(t)
             if m.kind == "cs":
-                end = t1_ns if self.h_ns is None else min(t1_ns, t + self.h_ns)
+                end = t1_ns if h_ns is None else min(t1_ns, t + h_ns)
                 if nxt is not None and nxt < end:
-                    if not self.variable_steps and self.h_ns is not None:
+                    if not self.variable_steps and h_ns is not None:
                         names = ", ".join(c.name for c in self._due_at(nxt)) or "a clock"
                         raise FmuError(m.path, "doStep", f"cannot stop at the tick of {names} at "
                                                          f"t = {nxt / 1e9:.9g} s: the FMU cannot change its step size "
@@ -173,37 +183,53 @@ class ClockDriver:
         pending = self.pending
         if not pending:
             return
-        names = [n for c in clocks for n in self.clocked_inputs.get(c.name, ()) if n in pending]
-        binary = self.binary_setters
-        for n in [n for n in names if n in binary]:  # an LS-BUS terminal's Rx_Data: its prepared call
-            binary[n](pending.pop(n))
-        names = [n for n in names if n in pending]
+        names = []
+        for c in clocks:
+            plan = self._clocked_plan.get(c.name)
+            if plan is None:  # (its inputs, each with its prepared setter if it has one: an LS-BUS Rx_Data)
+                plan = self._clocked_plan[c.name] = [(n, self.binary_setters.get(n))
+                                                     for n in self.clocked_inputs.get(c.name, ())]
+            for n, setter in plan:
+                if n in pending:
+                    if setter is not None:
+                        setter(pending.pop(n))
+                    else:
+                        names.append(n)
         if names:
             self.model.block(names).set([pending.pop(n) for n in names])
 
+    def _set_clocks(self, ticking: list[Clock]) -> None:
+        key = ticking[0].vr if len(ticking) == 1 else tuple([c.vr for c in ticking])
+        call = self._set_calls.get(key)
+        if call is None:
+            call = self._set_calls[key] = self._ev.clock_call([c.vr for c in ticking], "set")
+        call()
+
     def _event(self, t_ns: int, ticking: list[Clock], *, entered: bool = False) -> None:
-        m = self.model
+        m, ev = self.model, self._ev
         m.time = self._s(t_ns)
         if not entered:
-            m.events.enter_event_mode()
-        self._consume(ticking, t_ns)
+            ev.enter_event_mode()
         if ticking:
-            m.events.set_clocks([c.vr for c in ticking])
+            self._consume(ticking, t_ns)
+            self._set_clocks(ticking)
             self._set_clocked_inputs(ticking)
         # Output clocks before the event iteration, which may reset what they clock (an LS-BUS Tx buffer),
         # and after it, for an FMU that ticks them there.
         self._read_output_clocks(t_ns)
-        m.events.update_discrete_states()
+        ev.update_discrete_states()
         self._after_event(t_ns)
-        m.events.enter_step_mode()
-        again = [c for c in self._countdowns if self.due.get(c.name) == t_ns]  # an interval of 0: due now
-        if again:
-            self._event(t_ns, again)
+        ev.enter_step_mode()
+        if self._countdowns:
+            again = [c for c in self._countdowns if self.due.get(c.name) == t_ns]  # an interval of 0: due now
+            if again:
+                self._event(t_ns, again)
 
     def _read_output_clocks(self, t_ns: int) -> None:
-        if self._out_vrs:
-            for c, ticked in zip(self.outputs, self.model.events.get_clocks(self._out_vrs)):
-                if ticked:
+        if self._get_out is not None:
+            ticked = self._get_out()
+            for k, c in enumerate(self.outputs):
+                if ticked[k]:
                     self.ticks[c.name] += 1
                     hook = self.on_tick.get(c.name)
                     if hook is not None:
@@ -219,9 +245,8 @@ class ClockDriver:
                         raise FmuError(m.path, "fmi3GetIntervalDecimal", f"gave countdown clock {c.name!r} a negative "
                                                                         f"interval ({interval} s)", time=m.time)
                     self.due[c.name] = t_ns + to_ns(interval)
-        changing = [c for c in self.inputs if c.variability in ("tunable", "changing")]
-        if changing:
-            self._read_periods(changing)
+        if self._changing:
+            self._read_periods(self._changing)
 
     # -- scheduled execution --------------------------------------------------------------------------------------
     def _activate(self, t_ns: int, ticking: list[Clock]) -> None:

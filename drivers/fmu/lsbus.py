@@ -48,6 +48,10 @@ CAN_BAUDRATE, CANFD_BAUDRATE, CANXL_BAUDRATE, ARBITRATION_LOST_BEHAVIOR = 1, 2, 
 BUFFER_AND_RETRANSMIT, DISCARD_AND_NOTIFY = 1, 2
 
 _HEAD = struct.Struct("<II")
+# Whole operations in one (un)pack: the header with a CAN Transmit's fields; the header with an id (Confirm,
+# Arbitration Lost). A frame a step is one of each, so these are the hot path.
+_TRANSMIT = struct.Struct("<IIIBBH")
+_ID_OP = struct.Struct("<III")
 _FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
 
 
@@ -104,8 +108,15 @@ def parse(buf: bytes) -> list[Op]:
     """The operations in a Tx buffer, in order; :class:`FormatError` at the first one that is malformed
     (the operations before it are in ``FormatError.ops``)."""
     ops: list[Op] = []
-    at = 0
-    while at < len(buf):
+    at, end = 0, len(buf)
+    while at < end:
+        got = _classic_at(buf, at, end)
+        if got is not None:
+            length, cid, ide, rtr, n = got
+            ops.append(Op(CAN_TRANSMIT, {"id": cid, "ide": ide, "rtr": rtr, "dlc": n,
+                                         "data": bytes(buf[at + 16: at + length])}))
+            at += length
+            continue
         rest = bytes(buf[at:])
         if len(rest) < 8:
             raise _format(ops, f"{len(rest)} byte(s) left at offset {at}, short of an operation header", rest)
@@ -121,6 +132,33 @@ def parse(buf: bytes) -> list[Op]:
                           bytes(buf[at: at + length])) from None
         at += length
     return ops
+
+
+def classic_transmits(buf: bytes) -> list[tuple[int, bool, bool, int, bytes]] | None:
+    """The frames of a Tx buffer that holds well-formed classic CAN Transmit operations only (what an ECU
+    sends), as ``(id, ide, rtr, dlc, data)``, read without building :class:`Op` values; None when it holds
+    anything else (then :func:`parse` it)."""
+    out = []
+    at, end = 0, len(buf)
+    while at < end:
+        got = _classic_at(buf, at, end)
+        if got is None:
+            return None
+        length, cid, ide, rtr, n = got
+        out.append((cid, ide, rtr, n, bytes(buf[at + 16: at + length])))
+        at += length
+    return out
+
+
+def _classic_at(buf: bytes, at: int, end: int) -> tuple[int, int, bool, bool, int] | None:
+    """``(length, id, ide, rtr, dlc)`` of the well-formed classic CAN Transmit at ``at`` (one unpack), else None."""
+    if end - at < 16:
+        return None
+    code, length, cid, ide, rtr, n = _TRANSMIT.unpack_from(buf, at)
+    if (code == CAN_TRANSMIT and n <= 8 and length == 16 + (0 if rtr else n) and at + length <= end
+            and cid < (1 << 29 if ide else 1 << 11)):
+        return length, cid, bool(ide), bool(rtr), n
+    return None
 
 
 def _format(ops: list[Op], why: str, raw: bytes) -> FormatError:
@@ -178,8 +216,9 @@ def _op(code: int, body: bytes) -> bytes:
 
 
 def encode_transmit(cid: int, data: bytes, *, ide: bool = False, rtr: bool = False, dlc: int | None = None) -> bytes:
-    n = len(data) if not rtr else (dlc or 0)
-    return _op(CAN_TRANSMIT, struct.pack("<IBBH", cid, ide, rtr, n) + (b"" if rtr else bytes(data)))
+    if rtr:
+        return _TRANSMIT.pack(CAN_TRANSMIT, 16, cid, ide, True, dlc or 0)
+    return _TRANSMIT.pack(CAN_TRANSMIT, 16 + len(data), cid, ide, False, len(data)) + bytes(data)
 
 
 def encode_fd_transmit(cid: int, data: bytes, *, ide: bool = False, brs: bool = False, esi: bool = False) -> bytes:
@@ -187,11 +226,11 @@ def encode_fd_transmit(cid: int, data: bytes, *, ide: bool = False, brs: bool = 
 
 
 def encode_confirm(cid: int) -> bytes:
-    return _op(CONFIRM, struct.pack("<I", cid))
+    return _ID_OP.pack(CONFIRM, 12, cid)
 
 
 def encode_arbitration_lost(cid: int) -> bytes:
-    return _op(ARBITRATION_LOST, struct.pack("<I", cid))
+    return _ID_OP.pack(ARBITRATION_LOST, 12, cid)
 
 
 def encode_bus_error(cid: int, error: int, flag: int, sender: bool) -> bytes:

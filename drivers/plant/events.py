@@ -2,12 +2,13 @@
 ``hil.drivers.fmu.clocked.ClockDriver``'s. ``FmuModel.events`` is one of these.
 
 A step with an event makes several of these calls: they go to the FMU's C functions with their arguments
-preallocated (without fmpy's wrappers and per-call arrays each costs one foreign call).
+preallocated (without fmpy's wrappers and per-call arrays each costs one foreign call). A caller that makes
+the same call every event takes it once from :meth:`EventMode.clock_call` / :meth:`EventMode.binary_io`.
 """
 
 from __future__ import annotations
 
-from ctypes import POINTER, byref, c_bool, c_double, c_size_t, c_uint8, c_void_p, cast, string_at
+from ctypes import POINTER, byref, c_bool, c_char, c_char_p, c_double, c_size_t, c_void_p
 from functools import partial
 from typing import TYPE_CHECKING, Any, Sequence
 
@@ -25,6 +26,10 @@ class EventMode:
         self._step = partial(m._raw("fmi3EnterStepMode"), inst)
         self._update = partial(m._raw("fmi3UpdateDiscreteStates"), inst, *map(byref, self._flags), byref(self._next))
         self._arrays: dict[tuple, tuple] = {}
+        from fmpy.fmi3 import fmi3Clock, fmi3Float64, fmi3IntervalQualifier, fmi3ValueReference
+
+        # (fmpy is loaded once an instance exists; an import statement per call costs about a microsecond)
+        self._types = fmi3Clock, fmi3Float64, fmi3IntervalQualifier, fmi3ValueReference
 
     def enter_event_mode(self) -> None:
         st = self._enter()
@@ -50,16 +55,30 @@ class EventMode:
 
     def _vr_array(self, vrs: Sequence[int], kind: str) -> tuple:
         """Cached (call, values) for a clock call over ``vrs``."""
-        from fmpy.fmi3 import fmi3Clock, fmi3ValueReference
-
         key = (kind, tuple(vrs))
         got = self._arrays.get(key)
         if got is None:
+            fmi3Clock, _, _, fmi3ValueReference = self._types
             n = len(vrs)
             refs, values = (fmi3ValueReference * n)(*vrs), (fmi3Clock * n)(*([True] * n))
             fn = self.model._raw("fmi3SetClock" if kind == "set" else "fmi3GetClock")
             got = self._arrays[key] = (partial(fn, c_void_p(self.model._c), refs, c_size_t(n), values), values)
         return got
+
+    def clock_call(self, vrs: Sequence[int], kind: str) -> Any:
+        """``set_clocks(vrs)`` (``kind`` "set") or ``get_clocks(vrs)`` ("get") as one prepared call, for a caller
+        that makes it every event: ``call()`` ticks the clocks, or returns which ticked (a ctypes array)."""
+        call, values = self._vr_array(vrs, kind)
+        what = "fmi3SetClock" if kind == "set" else "fmi3GetClock"
+        fail = self._fail
+
+        def run() -> Any:
+            st = call()
+            if st > 1:
+                fail(what, vrs, st)
+            return values
+
+        return run
 
     def _fail(self, call: str, vrs: Sequence[int], status: int) -> None:
         names = {c.vr: n for n, c in self.model.clocks.items()}
@@ -82,8 +101,7 @@ class EventMode:
 
     def get_intervals(self, vrs: Sequence[int]) -> list[tuple[float, int]]:
         """``(interval s, qualifier)`` of these clocks: 0 not yet known, 1 unchanged, 2 changed."""
-        from fmpy.fmi3 import fmi3Float64, fmi3IntervalQualifier, fmi3ValueReference
-
+        _, fmi3Float64, fmi3IntervalQualifier, fmi3ValueReference = self._types
         m, n = self.model, len(vrs)
         iv, q = (fmi3Float64 * n)(), (fmi3IntervalQualifier * n)()
         st = m._fmu._functions["fmi3GetIntervalDecimal"](m._c, (fmi3ValueReference * n)(*vrs), n, iv, q)
@@ -92,8 +110,7 @@ class EventMode:
         return [(iv[k], int(q[k])) for k in range(n)]
 
     def get_shifts(self, vrs: Sequence[int]) -> list[float]:
-        from fmpy.fmi3 import fmi3Float64, fmi3ValueReference
-
+        _, fmi3Float64, _, fmi3ValueReference = self._types
         m, n = self.model, len(vrs)
         out = (fmi3Float64 * n)()
         st = m._fmu._functions["fmi3GetShiftDecimal"](m._c, (fmi3ValueReference * n)(*vrs), n, out)
@@ -111,22 +128,21 @@ class EventMode:
 
     def binary_io(self, name: str) -> tuple[Any, Any]:
         """``(set, get)`` of one scalar Binary variable with its buffers prepared (an LS-BUS terminal's
-        Rx_Data / Tx_Data, each event): ``set(data: bytes)``, ``get() -> bytes``."""
-        from fmpy.fmi3 import fmi3ValueReference
-
+        Rx_Data / Tx_Data, each event): ``set(data: bytes)``, ``get() -> bytes``. ``set`` hands the FMU the
+        bytes object's own buffer, kept alive until the next set (the FMU may read it later than the call)."""
+        fmi3ValueReference = self._types[3]
         m = self.model
         vr = (fmi3ValueReference * 1)(m.variable(name).vr)
-        size, ptr = (c_size_t * 1)(), (POINTER(c_uint8) * 1)()
         one, inst = c_size_t(1), c_void_p(m._c)
-        setter = partial(m._raw("fmi3SetBinary"), inst, vr, one, size, ptr, one)
-        getter = partial(m._raw("fmi3GetBinary"), inst, vr, one, size, ptr, one)
-        keep: list[Any] = []
+        # (a c_char_p element takes a bytes object without a copy and keeps it; a char pointer slices to bytes)
+        set_size, set_ptr = (c_size_t * 1)(), (c_char_p * 1)()
+        get_size, get_ptr = (c_size_t * 1)(), (POINTER(c_char) * 1)()
+        setter = partial(m._raw("fmi3SetBinary"), inst, vr, one, set_size, set_ptr, one)
+        getter = partial(m._raw("fmi3GetBinary"), inst, vr, one, get_size, get_ptr, one)
 
         def set_(data: bytes) -> None:
-            buf = (c_uint8 * max(1, len(data))).from_buffer_copy(data.ljust(1, b"\0"))
-            keep[:] = [buf]  # (alive until the next set: the FMU may read it later than the call)
-            ptr[0] = cast(buf, POINTER(c_uint8))
-            size[0] = len(data)
+            set_ptr[0] = bytes(data)
+            set_size[0] = len(data)
             st = setter()
             if st > 1:
                 m._fail(f"fmi3SetBinary({name})", st)
@@ -135,6 +151,8 @@ class EventMode:
             st = getter()
             if st > 1:
                 m._fail(f"fmi3GetBinary({name})", st)
-            return string_at(ptr[0], size[0]) if ptr[0] and size[0] else b""
+            n = get_size[0]
+            p = get_ptr[0]
+            return p[:n] if n and p else b""
 
         return set_, get

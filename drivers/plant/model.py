@@ -31,6 +31,7 @@ from __future__ import annotations
 import os
 import shutil
 from collections import deque
+from functools import partial
 from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_void_p
 from typing import Any, Iterable, Sequence
 
@@ -148,6 +149,11 @@ class FmuModel:
                 self._ev, self._term, self._early, self._last = c_bool(), c_bool(), c_bool(), c_double()
                 self._ev_p, self._term_p = byref(self._ev), byref(self._term)
                 self._early_p, self._last_p = byref(self._early), byref(self._last)
+                # fmi3DoStep with its arguments bound as C types, the step's times written into them: without
+                # fmpy's argtypes, which convert eight arguments each call (19 k instructions a step; 7 k so)
+                self._t_c, self._h_c = c_double(), c_double()
+                self._do_step3 = partial(self._raw("fmi3DoStep"), c_void_p(self._c), self._t_c, self._h_c, c_bool(True),
+                                         self._ev_p, self._term_p, self._early_p, self._last_p)
 
     def _instantiate(self) -> None:
         fmu = self._fmu
@@ -303,7 +309,10 @@ class FmuModel:
             self._me.step(t, h)
             return
         if self._fmi3:
-            st = self._do_step_fn(self._c, t, h, True, self._ev_p, self._term_p, self._early_p, self._last_p)
+            if self._c is None:
+                raise self._closed_error()
+            self._t_c.value, self._h_c.value = t, h
+            st = self._do_step3()
             if st > 1:
                 self._fail("fmi3DoStep", st)
             if self._term.value:
