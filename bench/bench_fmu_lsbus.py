@@ -83,9 +83,10 @@ ROWS = {"(a) Python node, a frame a step": _python_node,
 
 def _instructions(which: str, steps: int) -> float:
     """Run row ``which`` under callgrind: the instructions a step."""
+    launcher = sys.orig_argv[1:len(sys.orig_argv) - len(sys.argv)]  # (a script this one was run through)
     with tempfile.TemporaryDirectory(prefix="bench_lsbus_cg_") as d:
         cmd = ["valgrind", "--tool=callgrind", "--collect-atstart=no", "--toggle-collect=functools_reduce",
-               f"--callgrind-out-file={d}/callgrind.out", sys.executable, __file__, "--counted", which,
+               f"--callgrind-out-file={d}/callgrind.out", sys.executable, *launcher, __file__, "--counted", which,
                "--steps", str(steps)]
         p = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "PYTHONHASHSEED": "0"})
     collected = re.search(r"Collected : (\d+)", p.stderr)
