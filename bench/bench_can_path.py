@@ -1,14 +1,14 @@
-"""Per-frame cost of the CAN path: ``python -m hil.drivers.can.bench [frames]``; prints a table (microseconds).
+"""Per-frame cost of the CAN path: ``python bench/bench_can_path.py [frames]``; prints a table (microseconds).
 
 * ``chain``: cantools encode (range check + ``strict=False``) + ``can.Message`` + ``CanPort.send`` +
   ``CanPort.sync`` + ``CanPort.receive`` + cantools decode, one frame at a time, on an emulated device as
   one process (``hil_virtual``) or several (``hil_udp_multicast`` on loopback) see it.
 * ``chain strict=True``: the same with cantools' own strict encode.
-* ``chain, 1 Mbit/s medium``: the first row on a bus with a bitrate (:mod:`.medium`: wire time, arbitration,
+* ``chain, 1 Mbit/s medium``: the first row on a bus with a bitrate (:mod:`hil.drivers.can.medium`: wire time, arbitration,
   fault confinement in both ports' replicas).
 * ``encode + decode, cantools`` / ``generated``: the slice's two messages (EncoderFeedback strict, MotorCommand
   with ``strict=False``) encoded and decoded once each, by cantools and by the codec generated per message
-  (:mod:`.codec`), which gives the same bytes and values.
+  (:mod:`hil.drivers.can.codec`), which gives the same bytes and values.
 * ``bridge tx+rx step``: a ``can.bridge`` sending EncoderFeedback (3 signals from its inputs) and another
   receiving it and publishing the 3 signals and the stamp, each frame one virtual-time tick of both on the
   framework's engine (``hil.testing.Harness``: the engine's tick and traffic sync included, and the harness
