@@ -208,13 +208,7 @@ class MavEndpoint:
             if mid == _UNKNOWN or isinstance(m, mavlink.MAVLink_unknown):
                 c["unknown_id"] += 1
                 continue
-            key = (h.srcSystem, h.srcComponent)
-            seq = h.seq
-            last = self._seq.get(key)
-            if last is not None and seq != (last + 1) & 255:
-                c["seq_lost"] += (seq - last - 1) % 256
-            self._seq[key] = seq
-            c["packets_rx"] += 1
+            self._count_seq(h)
             good.append(m)
             if self._tlog is not None:
                 self._tlog_pending.append(bytes(m.get_msgbuf()))
@@ -224,14 +218,9 @@ class MavEndpoint:
             c["unsigned_rejected"] += max(0, sig.reject_count - rej0 - badsig)
         return good
 
-    def _one_good(self, m: Any, n: int) -> list[Any]:
-        """A datagram of ``n`` bytes that :func:`codec.decode` made ``m`` of: counted as pymavlink's
-        ``decode`` and :meth:`_account` count a good message (no signing on this link, no counter of it moves)."""
-        mav, c = self.mav, self.counts
-        c["bytes_rx"] += n
-        mav.total_bytes_received += n
-        mav.total_packets_received += 1
-        h = m._header
+    def _count_seq(self, h: Any) -> None:
+        """A good message from header ``h``: counted, and the sequence numbers it skipped since its sender's last."""
+        c = self.counts
         key = (h.srcSystem, h.srcComponent)
         seq = h.seq
         last = self._seq.get(key)
@@ -239,6 +228,15 @@ class MavEndpoint:
             c["seq_lost"] += (seq - last - 1) % 256
         self._seq[key] = seq
         c["packets_rx"] += 1
+
+    def _one_good(self, m: Any, n: int) -> list[Any]:
+        """A datagram of ``n`` bytes that :func:`codec.decode` made ``m`` of: counted as pymavlink's
+        ``decode`` and :meth:`_account` count a good message (no signing on this link, no counter of it moves)."""
+        mav, c = self.mav, self.counts
+        c["bytes_rx"] += n
+        mav.total_bytes_received += n
+        mav.total_packets_received += 1
+        self._count_seq(m._header)
         if self._tlog is not None:
             self._tlog_pending.append(bytes(m._msgbuf))
         return [m]
