@@ -275,6 +275,9 @@ class Node:
     #: Default period and offset when the scenario gives none.
     period: ClassVar["Duration | None"] = None
     offset: ClassVar["Duration"] = 0
+    #: The kind of the one device a node uses, named by its ``device`` parameter (``"can"``, ``"mavlink"``):
+    #: ``devices_for`` then states it; a node with other devices overrides ``devices_for`` instead.
+    device_kind: ClassVar[str | None] = None
 
     def __init__(self, name: str, params: Params | None = None, ctx: NodeContext | None = None):
         self.name = check_name(name, "node name")
@@ -355,8 +358,9 @@ class Node:
     def devices_for(cls, params: Params) -> dict[str, str]:
         """The rig devices a node of these parameters uses, as data: device name -> kind (what its ``setup``
         asks ``self.device`` for). ``hil list TYPE`` and ``hil.testing.Harness`` read it to emulate them;
-        a node type that uses devices overrides it (the default: none)."""
-        return {}
+        a node type that uses one device sets ``device_kind``, one with others overrides this (the default:
+        none)."""
+        return {params.device: cls.device_kind} if cls.device_kind else {}
 
     @classmethod
     def param_problem(cls, name: str, params: Params, ctx: NodeContext) -> str | None:

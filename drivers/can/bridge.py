@@ -101,15 +101,12 @@ class CanBridge(Node):
         stats_period: Duration = "100ms"
 
     period = "1ms"
+    device_kind = "can"
 
     STAT_KEYS = (
         "received", "sent", "unknown_id", "wrong_length", "decode_error", "ignored",
         "encode_clamped", "encode_error", "send_errors",
     )
-
-    @classmethod
-    def devices_for(cls, params) -> dict[str, str]:
-        return {params.device: "can"}
 
     def setup(self) -> None:
         p = self.params

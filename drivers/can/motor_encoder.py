@@ -70,10 +70,7 @@ class MotorEncoder(Node):
         can_log: bool = False
 
     period = "1ms"
-
-    @classmethod
-    def devices_for(cls, params) -> dict[str, str]:
-        return {params.device: "can"}
+    device_kind = "can"
 
     def setup(self) -> None:
         p = self.params

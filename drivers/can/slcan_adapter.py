@@ -168,10 +168,7 @@ class SlcanAdapter(Node):
         stats_period: Duration = "100ms"
 
     period = "1ms"
-
-    @classmethod
-    def devices_for(cls, params) -> dict[str, str]:
-        return {params.device: "can"}
+    device_kind = "can"
 
     def setup(self) -> None:
         p = self.params

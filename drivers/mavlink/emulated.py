@@ -71,11 +71,7 @@ class EmulatedVehicle(Node):
     commands), :meth:`_publish` (what it publishes besides the link's statistics)."""
 
     period = "5ms"
-
-    @classmethod
-    def devices_for(cls, params) -> dict[str, str]:
-        """The devices a node of these parameters opens (by kind): its MAVLink link."""
-        return {params.device: "mavlink"}
+    device_kind = "mavlink"
 
     # -- hooks -------------------------------------------------------------------------------------
     def _observe(self, t_ns: int) -> tuple[dict[str, float], bool, float]:

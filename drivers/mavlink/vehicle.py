@@ -91,10 +91,7 @@ class MavlinkVehicle(Node):
 
     Params = MavlinkVehicleParams
     period = "10ms"
-
-    @classmethod
-    def devices_for(cls, params) -> dict[str, str]:
-        return {params.device: "mavlink"}
+    device_kind = "mavlink"
 
     def setup(self) -> None:
         p = self.params
