@@ -91,8 +91,23 @@ def default_out(name: str) -> str:
 
 def cmd_run(args) -> int:
     """``hil run``, watched: the run happens in a child process, so that a node that aborts, crashes in native
-    code or calls ``os._exit`` (no handler sees those) still ends in exit 3 with the outputs written."""
+    code or calls ``os._exit`` (no handler sees those) still ends in exit 3 with the outputs written. The
+    report process starts first: it imports the report's libraries while this process loads the scenario."""
+    from hil.runner import report_process
+
+    report_process.start()
+    try:
+        return _cmd_run(args)
+    finally:
+        report_process.stop()
+
+
+def _cmd_run(args) -> int:
+    from hil.runner import report_process
+
     loaded = load_scenario(args)
+    if args.seeds is not None or loaded.sweep.params or loaded.sweep.seeds > 1:
+        report_process.stop()  # each point's run draws its own report
     if args.seeds is not None:
         return cmd_seeds(args, loaded)
     if loaded.sweep.params or loaded.sweep.seeds > 1:  # a sweep: its points one after another, here
@@ -112,6 +127,7 @@ def cmd_run(args) -> int:
     pid = os.fork()
     if pid == 0:
         _run_child(args, loaded, base_out)
+    report_process.hand_over()  # the run's process talks to it now
     return _watch_child(pid, loaded, base_out)
 
 
@@ -237,7 +253,9 @@ def _run_one(args, loaded, out_dir: str) -> int:
     if res.dropped:
         console.print("[yellow]bus frames dropped[/] (not from this run, or malformed): "
                       + ", ".join(f"{n} {why}" for why, n in sorted(res.dropped.items())))
-    for warning in res.warnings:
+    from hil.runner.report_process import trouble
+
+    for warning in res.warnings + ([why] if (why := trouble()) else []):
         console.print(f"warning: {warning}", markup=False, style="yellow", soft_wrap=True)
     if res.live:
         console.print(res.live, markup=False, soft_wrap=True)

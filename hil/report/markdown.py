@@ -8,8 +8,8 @@ from pathlib import Path
 
 from hil.checks import CheckResult, SignalStore, canonical_ref, fmt_value
 
-from .html import write_html
-from .plots import PlotSpec, file_name, plot_signal
+from .plots import PlotSpec, drawing, file_name
+from .render import HERE, Renderer
 
 
 def _cell(text: str) -> str:
@@ -48,13 +48,15 @@ def write_report(
     error: str | None = None,
     lead: tuple[str | None, str] | None = None,
     interrupted: bool = False,
+    renderer: Renderer = HERE,
 ) -> Path:
     """Write ``out_dir/report.md``, ``out_dir/plots/*.png`` and ``out_dir/report.html``; returns report.md's path.
 
     ``plots``: PlotSpecs (see ``plot_specs(checks)``) or signal references; None plots each checked
     signal. ``error`` is a run-time fault, shown at the top -- or, ``interrupted``, where the user stopped it.
     ``lead``: (a verdict that comes first instead of the checks', markdown shown right after it) -- a
-    real-time run's pacing.
+    real-time run's pacing. ``renderer``: who draws the figures and the page (this process by default).
+    A figure that cannot be drawn is listed as not plotted, saying why.
     """
     out = Path(out_dir)
     verdict = _headline(results, error, interrupted)
@@ -63,13 +65,13 @@ def write_report(
     lines = [f"# {title}", "", verdict, ""] + ([lead[1].rstrip(), ""] if lead is not None else []) + ["## Summary", ""]
     lines += _table(["Item", "Value"], [[k, v] for k, v in summary.items()])
     lines += ["", "## Checks", ""] + _checks_section(results)
-    lines += ["", "## Plots", ""] + _plots_section(out, _specs(plots, results), store)
+    lines += ["", "## Plots", ""] + _plots_section(out, _specs(plots, results), store, renderer)
     for heading, body in (extra_sections or {}).items():
         lines += [f"## {heading}", "", body.rstrip(), ""]
     path = out / "report.md"
     out.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
-    write_html(path)  # report.html beside it, rendered from it
+    renderer.page(path)  # report.html beside it, rendered from it
     return path
 
 
@@ -97,9 +99,10 @@ def _checks_section(results: list[CheckResult]) -> list[str]:
     return lines
 
 
-def _plots_section(out: Path, specs: list[PlotSpec], store: SignalStore) -> list[str]:
+def _plots_section(out: Path, specs: list[PlotSpec], store: SignalStore, renderer: Renderer) -> list[str]:
     """Each figure drawn into ``out/plots`` and linked (or why it could not be)."""
-    lines: list[str] = []
+    entries: list[tuple[str, str, str | None]] = []  # label, file name, why not (None: to draw)
+    drawings = []
     used: set[str] = set()
     for spec in specs:
         name = file_name(spec.signal)
@@ -109,9 +112,17 @@ def _plots_section(out: Path, specs: list[PlotSpec], store: SignalStore) -> list
         used.add(name)
         label = spec.title or canonical_ref(spec.signal)
         try:
-            plot_signal(spec, store, out / "plots" / name)
+            drawings.append(drawing(spec, store, out / "plots" / name))
         except KeyError as exc:
-            lines += [f"- {label}: not plotted ({exc.args[0] if exc.args else exc})", ""]
+            entries.append((label, name, str(exc.args[0] if exc.args else exc)))
+            continue
+        entries.append((label, name, None))
+    why_not = iter(renderer.draw(drawings) if drawings else [])
+    lines: list[str] = []
+    for label, name, why in entries:
+        why = why if why is not None else next(why_not)
+        if why is not None:
+            lines += [f"- {label}: not plotted ({why})", ""]
             continue
         lines += [f"### {label}", "", f"![{label}](plots/{name})", ""]
     return lines

@@ -2,7 +2,8 @@
 
 Uses matplotlib's Figure and the Agg canvas directly (no pyplot), so a library call never switches the
 user's backend or leaks figures. PNGs carry no software/date metadata, so the same data gives the same
-bytes run after run.
+bytes run after run. matplotlib is imported on first draw, not with this module: ``hil run``'s process reads
+the specs and hands the drawing to its report process (``hil.runner.report_process``), which imported it.
 """
 
 from __future__ import annotations
@@ -10,13 +11,16 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from hil.checks import Bounds, Check, Latency, Nees, Nis, SignalStore, canonical_ref
 from hil.checks.spec import _Referenced
+from hil.checks.store import ArrayStore
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 @dataclass(frozen=True)
@@ -60,6 +64,9 @@ def file_name(ref: str) -> str:
 
 def plot_signal(spec: PlotSpec, store: SignalStore, path: Path) -> Path:
     """Draw ``spec`` into ``path`` (PNG). Raises KeyError if the signal is not recorded."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     t, v = store.series(canonical_ref(spec.signal))
     fig = Figure(figsize=(8, 3.6), dpi=100)
     FigureCanvasAgg(fig)
@@ -87,10 +94,51 @@ def plot_signal(spec: PlotSpec, store: SignalStore, path: Path) -> Path:
 
 def save_figure(fig: Figure, ax, path: Path) -> Path:
     """Grid, legend and a PNG written byte-identically run after run (no software stamp): every report plot ends here."""
+    from matplotlib.layout_engine import TightLayoutEngine
+
     ax.grid(True, alpha=0.3)
     # Outside the axes: never hides data, and "best" placement is slow on long recordings.
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
-    fig.tight_layout()
+    # The tight layout computed once, as fig.tight_layout() does, but without leaving the figure a layout
+    # engine: savefig would lay it out a second time (a whole draw, ~a fifth of a plot) for the same pixels.
+    TightLayoutEngine().execute(fig)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, format="png", metadata={"Software": None})
     return path
+
+
+@dataclass(frozen=True)
+class Drawing:
+    """One figure to draw: its spec, the series it shows (a store of those alone, so that it can be handed to
+    another process) and the PNG's path."""
+
+    spec: PlotSpec
+    store: ArrayStore
+    path: Path
+
+
+def drawing(spec: PlotSpec, store: SignalStore, path: Path) -> Drawing:
+    """``spec``'s figure of ``store`` into ``path``. Raises KeyError (the store's message) if its signal is not
+    recorded; a reference that is not is left out, as :func:`plot_signal` leaves it."""
+    signals = {spec.signal: store.series(canonical_ref(spec.signal))}
+    for ref in spec.refs:
+        try:
+            signals[ref] = store.series(ref)
+        except KeyError:
+            continue
+    return Drawing(spec, ArrayStore(signals, store.end_ns), path)
+
+
+def draw(drawings: list[Drawing]) -> list[str | None]:
+    """Each figure drawn, in this process: None where it was, else why not (the exception, one line). A full
+    disk or an unwritable folder (OSError) is the run's fault, raised; any other failure is the figure's."""
+    why: list[str | None] = []
+    for d in drawings:
+        try:
+            plot_signal(d.spec, d.store, d.path)
+            why.append(None)
+        except OSError:
+            raise
+        except Exception as exc:
+            why.append(f"{type(exc).__name__}: {exc}".splitlines()[0])
+    return why

@@ -553,6 +553,7 @@ def _write_error_log(out_dir: str | None, exc: BaseException | None, error: str 
 def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
     from hil.report import PlotSpec, plot_specs, write_junit, write_report
     from hil.report.logs import log_section
+    from hil.runner.report_process import renderer
 
     scn = plan.scenario
     summary = {
@@ -596,4 +597,4 @@ def _write_reports(plan: Plan, result: RunResult, store: ColumnStore) -> None:
             plots.append(PlotSpec(signal=ref))
     write_report(result.out_dir, title=f"hil run: {scn.name}", summary=summary, results=result.results, store=store,
                  plots=plots, extra_sections=extra or None, error=result.error if result.exit_code in (FAULT, INTERRUPTED) else None,
-                 lead=lead, interrupted=result.exit_code == INTERRUPTED)
+                 lead=lead, interrupted=result.exit_code == INTERRUPTED, renderer=renderer())
