@@ -18,6 +18,7 @@ from mcap.reader import make_reader
 
 from hil.record import iter_messages, read_samples
 from hil.runner import FAULT, INTERRUPTED, run
+from hil.runner.report_process import TITLE
 from hil.runner.run import INVALID
 from hil.scenario import load
 from hil.scenario.errors import ScenarioError
@@ -295,8 +296,9 @@ def test_interrupted_run_exits_130_at_the_time_reached_with_outputs(tmp_path, la
 
 
 def _runner(proc: subprocess.Popen) -> int:
-    """The process that runs (`hil run` watches it from its parent)."""
-    (child,) = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
+    """The process that runs (`hil run` watches it from its parent; its other child is the report process)."""
+    children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
+    (child,) = [c for c in children if not Path(f"/proc/{c}/cmdline").read_bytes().startswith(TITLE.encode())]
     return int(child)
 
 

@@ -29,6 +29,8 @@ from hil.report.plots import Drawing
 from hil.report.render import HERE
 
 ENV = "HIL_REPORT_PROCESS"
+#: How ``ps`` names it.
+TITLE = "hil report process"
 _LENGTH = struct.Struct("<Q")
 
 
@@ -180,9 +182,12 @@ def _serve(req: int, rep: int, parent: int) -> None:  # pragma: no cover (a fork
     code = 0
     try:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the run's: it still writes its report
+        from setproctitle import setproctitle
+
         from hil.runner.launch import die_with
 
         die_with(parent)
+        setproctitle(f"{TITLE} (of hil run, pid {parent})")  # ps tells it from the run's own process
         import matplotlib.backends.backend_agg  # noqa: F401  (what the first figure would import)
         import matplotlib.figure  # noqa: F401
         import matplotlib.layout_engine  # noqa: F401
