@@ -10,7 +10,9 @@ validation, the node processes, the run, the reports and every exit are in it: w
 
 Variants: ``inproc`` (one process), ``procs`` (a process a node: 4 node processes), ``groups`` (procs, the
 motor and the bridge in one process, the speed filter and the PID in another), ``procs-exec`` (procs with
-``HIL_NODE_START=exec``: fresh interpreters, as before node processes were forked). ``--baseline DIR``: the same
+``HIL_NODE_START=exec``: fresh interpreters, as before node processes were forked), ``inproc-here`` and
+``procs-here`` (``HIL_REPORT_PROCESS=off``: the report drawn in the run's own process, as before the report
+process). ``--baseline DIR``: the same
 commands run from another checkout (its ``.venv/bin/python``), interleaved A B A B, and the ratio taken run by
 run (the machine is shared: pairing keeps the ratio meaningful when its speed drifts).
 """
@@ -39,6 +41,8 @@ VARIANTS = {
     "procs": (["--layout", "procs"], {}),
     "groups": (["--layout", "procs", *GROUPS], {}),
     "procs-exec": (["--layout", "procs"], {"HIL_NODE_START": "exec"}),
+    "inproc-here": ([], {"HIL_REPORT_PROCESS": "off"}),
+    "procs-here": (["--layout", "procs"], {"HIL_REPORT_PROCESS": "off"}),
 }
 
 
