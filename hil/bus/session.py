@@ -109,6 +109,8 @@ def make_config(cfg: BusConfig) -> zenoh.Config:
     z.insert_json5("scouting/multicast/enabled", "false")
     # Runs on one machine must never find each other by gossip either, unless they share a router.
     z.insert_json5("scouting/gossip/enabled", "false" if not cfg.connect else "true")
+    if not cfg.connect:  # nothing to scout for: open at once (a router waited its default 500 ms for peers)
+        z.insert_json5("scouting/delay", "0")
     for path, value in cfg.extra.items():
         z.insert_json5(path, json.dumps(value))
     return z
