@@ -128,7 +128,14 @@ def _cmd_run(args) -> int:
     if pid == 0:
         _run_child(args, loaded, base_out)
     report_process.hand_over()  # the run's process talks to it now
-    return _watch_child(pid, loaded, base_out)
+    code = _watch_child(pid, loaded, base_out)
+    _WATCHED.append(code)
+    return code
+
+
+#: The exit code of a watched ``hil run`` once it has ended: this process only loaded, forked and waited (the
+#: run's process wrote and closed every output), so :func:`entry` ends it without Python's finalization.
+_WATCHED: list[int] = []
 
 
 def cmd_seeds(args, loaded) -> int:
@@ -830,5 +837,19 @@ def main(argv: list[str] | None = None) -> int:
         return INTERRUPTED
 
 
+def entry() -> None:
+    """The ``hil`` command: :func:`main`, then exit. After a watched ``hil run`` the process ends at once: the
+    teardown of its modules and objects (~0.05 s of CPU, the last thing a short run waits for) serves nothing."""
+    code = main()
+    if _WATCHED:
+        import logging
+
+        logging.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
