@@ -64,7 +64,8 @@ def test_the_report_process_draws_the_same_files_as_the_run_itself(tmp_path, lay
     a, b = ((tmp_path / d / "report.md").read_text() for d in "ab")
     assert _masked(a) == _masked(b) and "not plotted" not in a and a.count("![") == 3
     html_a, html_b = ((tmp_path / d / "report.html").read_text() for d in "ab")
-    assert "data:image/png;base64," in html_a and len(html_a) == len(html_b)
+    images = [re.findall(r'src="(data:image/png;base64,[^"]+)"', h) for h in (html_a, html_b)]
+    assert len(images[0]) == 3 and images[0] == images[1]
     assert "warning" not in with_it.stderr
 
 
@@ -90,7 +91,8 @@ def test_a_figure_that_fails_is_named_and_the_others_are_drawn(tmp_path):
         proc.stop()
     assert got[:3] == [None, None, None] and got[3] == here[1]
     assert all(d.path.read_bytes() == expected for d in drawings[:3])
-    assert proc.died == "died of SIGKILL" and _report_processes(os.getpid()) == []
+    # (its pipe closed, it may have exited by itself before the kill)
+    assert proc.died in ("died of SIGKILL", "exited with code 0") and _report_processes(os.getpid()) == []
 
 
 def test_a_report_process_that_died_is_named_and_the_page_is_written_here(tmp_path):
@@ -156,10 +158,28 @@ def test_ctrl_c_ends_the_run_with_130_its_report_drawn_and_nothing_left(tmp_path
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
         time.sleep(0.05)
     assert len(_report_processes(proc.pid)) == 1  # it is there, idle, while the run runs
+    time.sleep(1.0)  # every plotted signal has samples by then (real time)
     os.killpg(proc.pid, signal.SIGINT)
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr
     report = (out / "report.md").read_text()
-    assert "**Result: INTERRUPTED**" in report and report.count("![") == 3 and "not plotted" not in report
+    assert "**Result: INTERRUPTED**" in report and report.count("![") == 3 and "not plotted" not in report, report
     assert len(list((out / "plots").glob("*.png"))) == 3
     assert _report_processes(proc.pid) == []
+
+
+def test_with_a_report_process_the_run_imports_neither_matplotlib_nor_markdown_it(tmp_path):
+    """What the report process is for: the run's own process never pays for the report's libraries."""
+    code = textwrap.dedent(f"""
+        import sys
+        from hil.runner import report_process
+        assert report_process.start() is not None
+        from hil.scenario.loader import load
+        from hil.runner.run import run
+        res = run(load({str(SLICE)!r}, overrides=["duration=50ms"]), out_dir={str(tmp_path / 'o')!r})
+        report_process.stop()
+        print(res.exit_code, sorted(m for m in ("matplotlib", "markdown_it", "PIL") if m in sys.modules))
+    """)
+    res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=240)
+    assert res.returncode == 0 and res.stdout.split() == ["1", "[]"], res.stdout + res.stderr
+    assert len(list((tmp_path / "o" / "plots").glob("*.png"))) == 3
