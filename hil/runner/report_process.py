@@ -106,7 +106,7 @@ class ReportProcess:
                 ok, answer = _recv(self._rep)
             except (EOFError, BrokenPipeError):
                 self.hand_over()
-                self.died = self.lost = self._reap(block=True)
+                self.died = self.lost = self._reap()
             else:
                 if not ok:
                     raise answer
@@ -120,12 +120,12 @@ class ReportProcess:
                 os.close(fd)
         self._req = self._rep = None
 
-    def _reap(self, *, block: bool) -> str:
+    def _reap(self) -> str:
+        """How it ended (waiting for it to end)."""
         try:
-            pid, status = os.waitpid(self.pid, 0 if block else os.WNOHANG)
+            return _how(os.waitpid(self.pid, 0)[1])
         except ChildProcessError:  # not this process's child (the run's process asks): gone all the same
             return f"ended unexpectedly, pid {self.pid}"
-        return _how(status) if pid == self.pid else f"ended unexpectedly, pid {self.pid}"
 
     def stop(self) -> None:
         """End it (the run is over: nothing of its is wanted any more) and reap it."""
@@ -135,7 +135,7 @@ class ReportProcess:
                 os.kill(self.pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
-            self.died = self._reap(block=True)
+            self.died = self._reap()
 
 
 _current: ReportProcess | None = None
