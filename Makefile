@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 SCENARIO ?= scenarios/motor_speed_pid.yaml
 
-.PHONY: setup fmus run test lint bench clean
+.PHONY: setup fmus run test lint bench clean compile uncompile
 
 $(BIN)/hil: pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -33,5 +33,16 @@ lint: setup
 bench: setup
 	for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
-clean:
+# The compiled path in this checkout (setup.py, hil/compiled.py): the hot modules compiled by Cython beside their
+# .py (~1-3 min on 2 cores); a module edited since runs as Python again until the next `make compile`.
+# `hil --version` says which path runs; HIL_PURE_PYTHON=1 runs pure Python anyway. A wheel is compiled by itself.
+compile: setup
+	HIL_COMPILE=1 $(BIN)/python setup.py -q build_ext --inplace
+	$(BIN)/hil --version
+
+uncompile:
+	find hil drivers -name '*.cpython-*.so' -delete
+	rm -f hil/_compiled.json
+
+clean: uncompile
 	rm -rf $(VENV) build runs

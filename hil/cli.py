@@ -20,6 +20,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.text import Text
 
+from hil import compiled
 from hil.runner.run import FAILED, FAULT, INTERRUPTED, INVALID, PASSED, REALTIME_LOST
 
 console = Console(stderr=True, highlight=False)
@@ -630,6 +631,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``hil`` parser: the core's subcommands, then those the installed packages register (drivers',
     systems', a user's) through the ``hil.commands`` entry-point group."""
     p = argparse.ArgumentParser(prog="hil", description="Hardware-in-the-loop scenarios on a Zenoh bus.")
+    compiled.add_version_option(p)
     sub = p.add_subparsers(dest="command", required=True)
     for add in (_add_run, _add_sweep, _add_inspection, _add_recordings, _add_report, _add_bus):
         add(sub)

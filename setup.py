@@ -1,0 +1,149 @@
+"""The optional compiled path: the hot modules of one stepping loop compiled by Cython from their own .py files.
+
+Everything else about the package is in pyproject.toml. Here only the extension modules: each listed module's
+``.py`` is compiled as it is (Cython's pure-Python mode; annotations are not used as C types, so no value changes
+type) and the ``.py`` ships beside it, so the pure-Python path is always there. ``hil/compiled.py`` chooses at
+import: the compiled module when it was built from the very source beside it (the sha256 in
+``hil/_compiled.json``, written here) and ``HIL_PURE_PYTHON`` is not set; the ``.py`` otherwise.
+
+When it compiles: a wheel (``pip wheel .``, ``pip install .``) when Cython (a build requirement) and a C compiler
+are there; an editable install (``make setup``) only with ``HIL_COMPILE=1`` (``make compile``), so that editing a
+module in a checkout never needs a rebuild; ``HIL_COMPILE=0`` builds pure Python. Without Cython, without a
+working C compiler, or when a module fails to compile, the build warns and installs those modules as .py only.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+from pathlib import Path
+
+from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
+
+ROOT = Path(__file__).resolve().parent
+
+#: Module -> its source, the hot path of a stepping loop (profiled: docs/PERFORMANCE.md, "The compiled path").
+#: A package's ``__init__`` and ``hil.compiled`` itself are never compiled (they choose).
+HOT = [
+    # the framework's step: nodes, samples and wires, the engine's loop, the recorder, the checks' store
+    "hil.node", "hil.exchange", "hil.engine.host", "hil.engine.local", "hil.engine.loop", "hil.engine.links",
+    "hil.engine.watchdog", "hil.time.schedule", "hil.record.writer", "hil.checks.store", "hil.control.position",
+    "hil.scenario.timeline",
+    # MAVLink: the emulated autopilot, the vehicle driver, the endpoint and the codec around pymavlink
+    "hil.drivers.mavlink.autopilot", "hil.drivers.mavlink.vehicle", "hil.drivers.mavlink.endpoint",
+    "hil.drivers.mavlink.codec", "hil.drivers.mavlink.pilot", "hil.drivers.mavlink.telemetry",
+    "hil.drivers.mavlink.emulated", "hil.drivers.mavlink.device", "hil.drivers.mavlink.frames",
+    "hil.drivers.mavlink.plant", "hil.drivers.mavlink.server", "hil.drivers.mavlink.setpoints",
+    "hil.drivers.mavlink.x3d", "hil.drivers.mavlink.params", "hil.drivers.mavlink.link",
+    # the FMU's blocks
+    "hil.drivers.plant.block", "hil.drivers.plant.model",
+    # CAN: the ports and the emulated medium, the frames' bits and logs, the slice's nodes and estimators
+    "hil.drivers.can.port", "hil.drivers.can.medium", "hil.drivers.can.wire", "hil.drivers.can.logs",
+    "hil.drivers.can.virtual", "hil.drivers.can.bridge", "hil.drivers.can.motor_encoder",
+    "hil.estimation.encoder", "hil.control.pid",
+]
+#: The package-dir mapping of pyproject.toml, for the sources of the drivers' modules.
+PACKAGE_DIRS = {"hil.drivers.can": "drivers/can", "hil.drivers.fmu": "drivers/fmu",
+                "hil.drivers.mavlink": "drivers/mavlink", "hil.drivers.plant": "drivers/plant"}
+
+
+def source(module: str) -> str:
+    """The .py of a module, through the package-dir mapping."""
+    package, _, name = module.rpartition(".")
+    return f"{PACKAGE_DIRS.get(package, package.replace('.', '/'))}/{name}.py"
+
+#: No value may change: IEEE double arithmetic exactly as the interpreter does it (no contraction into FMAs,
+#: no fast-math), and Cython's directives that keep Python's semantics (annotations are not C types, Python
+#: division and its ZeroDivisionError, negative indices, bound-checking).
+CFLAGS = ["-O1", "-g0", "-ffp-contract=off", "-fno-fast-math"]
+DIRECTIVES = {"language_level": 3, "annotation_typing": False, "binding": True, "embedsignature": False,
+              "always_allow_keywords": True, "cdivision": False, "infer_types": None}
+
+
+def _wanted(editable: bool) -> bool:
+    """HIL_COMPILE=1 compiles every build, 0 none; unset, a wheel compiles and an editable install does not."""
+    flag = os.environ.get("HIL_COMPILE", "")
+    return flag != "0" if flag else not editable
+
+
+def _warn(text: str) -> None:
+    print(f"hil: WARNING: {text}; hil runs as pure Python there", file=sys.stderr)
+
+
+class OptionalBuildExt(build_ext):
+    """build_ext that never fails the install: without Cython, without a working C compiler, or for a module
+    that does not compile, a warning says so and those modules stay pure Python; the manifest of what did
+    compile (module -> sha256 of its source) is written beside the package for hil/compiled.py."""
+
+    def finalize_options(self):
+        super().finalize_options()
+        if self.parallel is None:
+            self.parallel = os.cpu_count() or 1
+        self.built: list[str] = []
+
+    def run(self):
+        if not _wanted(getattr(self, "editable_mode", False)):
+            self.extensions = []
+        try:
+            super().run()
+        except Exception as e:  # (a compiler that cannot even be set up, for one)
+            _warn(f"the compiled path was not built ({e})")
+        self._write_manifest()
+
+    def build_extensions(self):
+        if not self._compiler_works():
+            _warn("no working C compiler: the compiled path was not built")
+            return
+        try:
+            from Cython.Build import cythonize
+        except ImportError:
+            _warn("Cython is not installed: the compiled path was not built")
+            return
+        self.extensions[:] = cythonize(self.extensions, compiler_directives=DIRECTIVES, quiet=True,
+                                       build_dir=os.path.join(self.build_temp, "cython"), nthreads=self.parallel)
+        super().build_extensions()
+
+    def build_extension(self, ext):
+        try:
+            super().build_extension(ext)
+        except Exception as e:
+            _warn(f"{ext.name} did not compile ({e})")
+            return
+        self.built.append(ext.name)
+
+    def _compiler_works(self) -> bool:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as d:
+            probe = Path(d, "probe.c")
+            probe.write_text("int hil_probe(void) { return 0; }\n")
+            try:
+                self.compiler.compile([str(probe)], output_dir=d)
+            except Exception:
+                return False
+        return True
+
+    def _manifest(self) -> Path:
+        if self.inplace or getattr(self, "editable_mode", False):
+            return ROOT / "hil" / "_compiled.json"
+        return Path(self.build_lib) / "hil" / "_compiled.json"
+
+    def _write_manifest(self):
+        if not self.built:
+            return
+        import Cython
+
+        modules = {m: hashlib.sha256((ROOT / source(m)).read_bytes()).hexdigest() for m in sorted(self.built)}
+        self._manifest().parent.mkdir(parents=True, exist_ok=True)
+        self._manifest().write_text(json.dumps({"compiler": f"Cython {Cython.__version__}", "modules": modules},
+                                               indent=1) + "\n")
+
+    def get_outputs(self):
+        return super().get_outputs() + ([str(self._manifest())] if self.built else [])
+
+
+setup(ext_modules=[Extension(name, [source(name)], extra_compile_args=CFLAGS) for name in HOT],
+      cmdclass={"build_ext": OptionalBuildExt})
