@@ -102,8 +102,11 @@ class OptionalBuildExt(build_ext):
         except ImportError:
             _warn("Cython is not installed: the compiled path was not built")
             return
-        self.extensions[:] = cythonize(self.extensions, compiler_directives=DIRECTIVES, quiet=True,
-                                       build_dir=os.path.join(self.build_temp, "cython"), nthreads=self.parallel)
+        translated = cythonize(self.extensions, compiler_directives=DIRECTIVES, quiet=True,
+                               build_dir=os.path.join(self.build_temp, "cython"), nthreads=self.parallel)
+        c_sources = {ext.name: ext.sources for ext in translated}
+        for ext in self.extensions:  # (setuptools' own Extension objects, which it has prepared, keep their C)
+            ext.sources = c_sources[ext.name]
         super().build_extensions()
 
     def build_extension(self, ext):
