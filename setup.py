@@ -58,6 +58,7 @@ def source(module: str) -> str:
 #: No value may change: IEEE double arithmetic exactly as the interpreter does it (no contraction into FMAs,
 #: no fast-math), and Cython's directives that keep Python's semantics (annotations are not C types, Python
 #: division and its ZeroDivisionError, negative indices, bound-checking).
+#: -O1 -g0: a third of -O3 -g's compile time for 1.8 % more instructions a tick (x3d_hover, callgrind).
 CFLAGS = ["-O1", "-g0", "-ffp-contract=off", "-fno-fast-math"]
 DIRECTIVES = {"language_level": 3, "annotation_typing": False, "binding": True, "embedsignature": False,
               "always_allow_keywords": True, "cdivision": False, "infer_types": None}
