@@ -25,7 +25,7 @@ from setuptools.command.build_ext import build_ext
 
 ROOT = Path(__file__).resolve().parent
 
-#: Module -> its source, the hot path of a stepping loop (profiled: docs/PERFORMANCE.md, "The compiled path").
+#: The modules compiled: the hot path of x3d_hover's and the CAN slice's stepping loops (docs/PERFORMANCE.md).
 #: A package's ``__init__`` and ``hil.compiled`` itself are never compiled (they choose).
 HOT = [
     # the framework's step: nodes, samples and wires, the engine's loop, the recorder, the checks' store
