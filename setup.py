@@ -18,6 +18,7 @@ import hashlib
 import json
 import os
 import sys
+import sysconfig
 from pathlib import Path
 
 from setuptools import Extension, setup
@@ -130,12 +131,18 @@ class OptionalBuildExt(build_ext):
                 return False
         return True
 
+    def _in_place(self) -> bool:
+        return bool(self.inplace or getattr(self, "editable_mode", False))
+
     def _manifest(self) -> Path:
-        if self.inplace or getattr(self, "editable_mode", False):
-            return ROOT / "hil" / "_compiled.json"
-        return Path(self.build_lib) / "hil" / "_compiled.json"
+        return (ROOT if self._in_place() else Path(self.build_lib)) / "hil" / "_compiled.json"
 
     def _write_manifest(self):
+        if self._in_place():  # (the manifest must name every .so beside a source: an earlier build's goes)
+            self._manifest().unlink(missing_ok=True)
+            keep = {(ROOT / source(m)).with_suffix(sysconfig.get_config_var("EXT_SUFFIX")) for m in self.built}
+            for stray in {*ROOT.glob("hil/**/*.cpython-*.so"), *ROOT.glob("drivers/**/*.cpython-*.so")} - keep:
+                stray.unlink()
         if not self.built:
             return
         import Cython
@@ -149,5 +156,7 @@ class OptionalBuildExt(build_ext):
         return super().get_outputs() + ([str(self._manifest())] if self.built else [])
 
 
-setup(ext_modules=[Extension(name, [source(name)], extra_compile_args=CFLAGS) for name in HOT],
+# (HIL_COMPILE=0 declares none: a pure wheel is then py3-none-any, as without this file)
+setup(ext_modules=[] if os.environ.get("HIL_COMPILE") == "0" else
+      [Extension(name, [source(name)], extra_compile_args=CFLAGS) for name in HOT],
       cmdclass={"build_ext": OptionalBuildExt})

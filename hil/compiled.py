@@ -5,7 +5,7 @@ A compiled module (``name.cpython-*.so``) sits beside its ``name.py``; Python's 
 is imported), takes it only when the manifest ``hil/_compiled.json`` that the build wrote says it was compiled
 from exactly the ``.py`` beside it (sha256), and ``HIL_PURE_PYTHON`` is not set; otherwise the ``.py`` runs.
 So an edited module in a checkout never runs its stale compiled code, and a package without the compiled
-path (no Cython or no C compiler at build time) simply has no ``.so`` to choose.
+path (no Cython or no C compiler at build time) has no manifest, no ``.so`` and no finder.
 """
 
 from __future__ import annotations
@@ -26,12 +26,11 @@ def _forced_pure() -> bool:
 
 
 class CompiledChooser:
-    """A meta-path finder for the modules under ``package`` (``hil``): a compiled module if it is fresh, its
-    source otherwise. ``choices`` records, per module whose ``.so`` was found, which path was taken and why."""
+    """A meta-path finder for the modules a build compiled (those its manifest names; the build removes the
+    in-place ``.so`` of any other): the compiled module if it is fresh, its source otherwise. ``choices``
+    records, per module whose ``.so`` was found, which path was taken and why."""
 
-    def __init__(self, package: str, manifest: Path, pure: bool = False):
-        self.package = package
-        self.prefix = package + "."
+    def __init__(self, manifest: Path, pure: bool = False):
         self.pure = pure
         try:
             data = json.loads(manifest.read_text())
@@ -42,41 +41,35 @@ class CompiledChooser:
         self.choices: dict[str, str] = {}
 
     def find_spec(self, name, path=None, target=None):
-        if not name.startswith(self.prefix) or path is None:
-            return None
+        if name not in self.hashes or path is None:
+            return None  # (any other import goes the usual way, unslowed)
         spec = importlib.machinery.PathFinder.find_spec(name, path)
         if spec is None or not isinstance(spec.loader, importlib.machinery.ExtensionFileLoader):
-            return None  # (a .py module, a package, or one another finder maps: the usual way)
+            return None  # (its .py alone: the usual way)
         source = Path(spec.origin).with_name(name.rpartition(".")[2] + ".py")
         why = self._pure_because(name, source)
-        if why is None:
-            self.choices[name] = "compiled"
-            return spec
-        self.choices[name] = why
-        if not source.is_file():
-            return spec  # (no source to fall back on: the compiled module is all there is)
+        self.choices[name] = why or "compiled"
+        if why is None or not source.is_file():
+            return spec  # (fresh; or no source to fall back on, the compiled module is all there is)
         return importlib.util.spec_from_file_location(name, source)
 
     def _pure_because(self, name: str, source: Path) -> str | None:
         if self.pure:
             return f"{PURE_ENV} set"
-        expected = self.hashes.get(name)
-        if expected is None:
-            return "not in the manifest"
         import hashlib  # (here: only a process with compiled modules needs it)
 
         try:
             digest = hashlib.sha256(source.read_bytes()).hexdigest()
         except OSError:
             return None
-        return None if digest == expected else "stale: its .py changed since it was compiled"
+        return None if digest == self.hashes[name] else "stale: its .py changed since it was compiled"
 
     def summary(self) -> str:
         """One line for ``hil --version``: which path is active."""
-        if self.pure:
-            return f"pure Python ({PURE_ENV} set)"
         if not self.hashes:
             return "pure Python (not compiled)"
+        if self.pure:
+            return f"pure Python ({PURE_ENV} set)"
         stale = sorted(m for m, why in self.choices.items() if why.startswith("stale"))
         line = f"compiled ({self.compiler}, {len(self.hashes)} modules)"
         if stale:
@@ -84,14 +77,17 @@ class CompiledChooser:
         return line
 
 
+_CHOOSER: CompiledChooser | None = None
+
+
 def install() -> CompiledChooser:
-    """Put the chooser for ``hil`` first on ``sys.meta_path`` (once)."""
-    for finder in sys.meta_path:
-        if isinstance(finder, CompiledChooser) and finder.package == "hil":
-            return finder
-    chooser = CompiledChooser("hil", Path(__file__).with_name("_compiled.json"), pure=_forced_pure())
-    sys.meta_path.insert(0, chooser)
-    return chooser
+    """The chooser for hil's manifest, first on ``sys.meta_path`` when the build compiled anything (once)."""
+    global _CHOOSER
+    if _CHOOSER is None:
+        _CHOOSER = CompiledChooser(Path(__file__).with_name("_compiled.json"), pure=_forced_pure())
+        if _CHOOSER.hashes:  # (nothing compiled: no finder, so pure Python costs nothing more)
+            sys.meta_path.insert(0, _CHOOSER)
+    return _CHOOSER
 
 
 def active() -> str:

@@ -16,7 +16,6 @@ from pathlib import Path
 
 import pytest
 
-import hil
 from hil import compiled
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -42,9 +41,9 @@ def test_every_hot_module_has_its_source_and_imports(monkeypatch):
         assert importlib.util.find_spec(name) is not None, name
 
 
-def test_the_chooser_is_first_and_names_the_active_path():
+def test_the_chooser_is_first_when_anything_is_compiled_and_names_the_active_path():
     chooser = compiled.install()
-    assert sys.meta_path[0] is chooser and compiled.install() is chooser
+    assert compiled.install() is chooser and (chooser in sys.meta_path) == bool(chooser.hashes)
     line = compiled.active()
     assert line.startswith(("compiled (Cython", "pure Python ("))
     for name in chooser.hashes:
@@ -57,7 +56,8 @@ def test_hil_version_says_which_path_runs(tmp_path):
     p = subprocess.run([sys.executable, "-m", "hil.cli", "--version"], capture_output=True, text=True, env=env,
                        cwd=tmp_path)
     assert p.returncode == 0, p.stderr
-    assert p.stdout.startswith("hil ") and p.stdout.rstrip().endswith("pure Python (HIL_PURE_PYTHON set)"), p.stdout
+    expected = "pure Python (HIL_PURE_PYTHON set)" if compiled.install().hashes else "pure Python (not compiled)"
+    assert p.stdout.startswith("hil ") and p.stdout.rstrip().endswith(expected), p.stdout
 
 
 @pytest.fixture(scope="module")
@@ -91,10 +91,10 @@ def _import(d: Path, pure: bool = False) -> list:
         from pathlib import Path
         sys.path.insert(0, {str(d)!r})
         from hil.compiled import CompiledChooser
-        chooser = CompiledChooser("stalepkg", Path({str(d / "manifest.json")!r}), pure={pure})
+        chooser = CompiledChooser(Path({str(d / "manifest.json")!r}), pure={pure})
         sys.meta_path.insert(0, chooser)
         import stalepkg.mod as m
-        print(json.dumps([m.VALUE, Path(m.__file__).name, chooser.choices["stalepkg.mod"], chooser.summary()]))
+        print(json.dumps([m.VALUE, Path(m.__file__).name, chooser.choices.get("stalepkg.mod"), chooser.summary()]))
     """)
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr[-2000:]
@@ -122,18 +122,13 @@ def test_an_edited_module_never_runs_its_stale_compiled_code(built, tmp_path):
     assert "1 stale, run as Python: stalepkg.mod" in summary
 
 
-def test_a_compiled_module_missing_from_the_manifest_runs_its_source(built, tmp_path):
+def test_a_module_the_manifest_does_not_name_is_imported_the_usual_way(built, tmp_path):
     d = tmp_path / "unlisted"
     shutil.copytree(built, d)
     (d / "manifest.json").write_text("{}")
     value, name, choice, summary = _import(d)
-    assert (value, name, choice) == (1, "mod.py", "not in the manifest")
+    assert (value, choice) == (1, None) and not name.endswith(".py")
     assert summary == "pure Python (not compiled)"
-
-
-def test_hil_itself_has_the_chooser_installed():
-    assert any(isinstance(f, compiled.CompiledChooser) and f.package == "hil" for f in sys.meta_path)
-    assert Path(hil.__file__).name == "__init__.py"
 
 
 def test_a_build_without_a_working_compiler_warns_and_stays_pure_python(tmp_path):

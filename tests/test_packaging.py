@@ -52,9 +52,11 @@ def test_wheel_holds_drivers_dbc_and_fmu_sources(tmp_path):
     # Built from a clean copy: setuptools reuses build/lib of an in-tree build, which may hold stale files.
     src = tmp_path / "src"
     shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(
-        ".venv", ".git", "build", "runs", "*.egg-info", "__pycache__", ".pytest_cache"))
+        ".venv", ".git", "build", "runs", "*.egg-info", "__pycache__", ".pytest_cache", "*.so", "_compiled.json"))
+    # (HIL_COMPILE=0: the pure wheel, quick; .ci/wheel builds and runs the compiled one, setup.py)
     proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path / "dist"),
-                           str(src)], capture_output=True, text=True, timeout=300)
+                           str(src)], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "HIL_COMPILE": "0"})
     assert proc.returncode == 0, proc.stderr
     (wheel,) = (tmp_path / "dist").glob("hil-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
