@@ -43,10 +43,13 @@ def timed(acc: dict[str, list[int]], key: str, f):
 
 
 def machine() -> str:
-    """One line naming the machine, the interpreter, the date and the load (this VM is shared and noisy)."""
+    """One line naming the machine, the interpreter, hil's path (compiled or pure Python), the date and the load
+    (this VM is shared and noisy)."""
+    from hil import compiled
+
     la = os.getloadavg()
     return (f"{platform.machine()}, {os.cpu_count()} CPUs, Linux {platform.release()}, Python {platform.python_version()}, "
-            f"{datetime.date.today().isoformat()}, load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}")
+            f"hil {compiled.active()}, {datetime.date.today().isoformat()}, load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}")
 
 
 def load_line() -> str:
