@@ -30,6 +30,7 @@ import zenoh
 from hil.bus import keys
 from hil.bus.auth import SECRET_FILE, RunSecret
 from hil.bus.session import ONE_THREAD, free_endpoint, make_config, process_bus, token_alive, zenoh_runtime
+from hil.engine import direct
 from hil.engine.clock import PacedClock, VirtualClock
 from hil.engine.host import NodeHost
 from hil.engine.loop import Engine
@@ -86,6 +87,9 @@ class ProcsExecutor:
         bus = plan.scenario.bus
         # Loopback unless the scenario listens elsewhere (a node on another machine must reach the router).
         self.endpoint = free_endpoint(bus.listen[0] if bus.listen else "tcp/127.0.0.1:0")
+        # The node processes linked to each other, not only through this router (``hil.engine.direct``).
+        self.links = (direct.endpoints(plan.system, list(self._groups()))
+                      if direct.usable(self.endpoint, bus.connect, bus.extra, plan.external) else {})
         self._plan_dir = out_dir or os.path.join(tempfile.gettempdir(), f"hil-{plan.run_id}")
         os.makedirs(os.path.join(self._plan_dir, "logs"), exist_ok=True)
         self.secret, self.secret_file = RunSecret.new(), os.path.abspath(os.path.join(self._plan_dir, SECRET_FILE))
@@ -250,7 +254,7 @@ class ProcsExecutor:
         with open(plan_file + ".part", "w") as f:
             json.dump({"document": plan.loaded.document, "file": plan.loaded.file, "base_dir": plan.loaded.base_dir,
                        "run_id": plan.run_id, "seed": plan.seed, "clock": plan.clock, "layout": plan.layout,
-                       "out_dir": self.out_dir, "endpoint": self.endpoint,
+                       "out_dir": self.out_dir, "endpoint": self.endpoint, "links": self.links,
                        "devices": {name: d.settings for name, d in plan.devices.items()},
                        # every node's ports and devices as validation declared them: a node process
                        # declares (sets up) only the nodes it hosts, once
@@ -363,7 +367,7 @@ def node_main(args) -> int:
     joined = _join(args, plan, label)
     if isinstance(joined, int):
         return joined
-    session, signer = joined
+    session, signer, linked = joined
     with session:  # closed in every ending: a callback subscriber keeps the process alive otherwise
         # The runner records what the plan says when it writes a recording (its out_dir), else nothing.
         transport = ZenohFollower(plan.system, session, names, signer=signer,
@@ -376,8 +380,11 @@ def node_main(args) -> int:
             return 3
         except KeyboardInterrupt:
             return 130
-        # Declared last: once the runner sees this token, every subscription above is known to the router.
         group = plan.system.member(names[0]).process
+        if linked and (code := _reach(session, plan, group, label)):
+            return code
+        # Declared last: once the runner sees this token, every subscription above is known to the router
+        # (and, linked directly, to every process this one exchanges frames with).
         token = session.liveliness().declare_token(keys.control_key(plan.run_id, "alive", group))
         try:
             return _follow(plan, hosts, transport, label, group)
@@ -390,10 +397,23 @@ def node_main(args) -> int:
             transport.close()
 
 
-def _join(args, plan: Plan, label: str) -> tuple[zenoh.Session, Any] | int:
-    """This process's Zenoh session in the run and the run's frame signer, or the exit code why not."""
+def _reach(session: zenoh.Session, plan: Plan, group: str, label: str) -> int:
+    """Linked directly: wait until every process this one exchanges frames with is reached (0), else 3."""
+    reach = direct.Reach(session, plan.system, group)
+    missing = reach.wait(timeout_s=READY_TIMEOUT_S)
+    if missing:
+        print(f"{label}: no direct link to node process(es) {', '.join(missing)} within {READY_TIMEOUT_S:g} s "
+              f"(HIL_NODE_LINKS=router runs every process through the runner's router)", file=sys.stderr)
+        return 3
+    return 0
+
+
+def _join(args, plan: Plan, label: str) -> tuple[zenoh.Session, Any, bool] | int:
+    """This process's Zenoh session in the run, the run's frame signer and whether it links directly to the
+    other node processes (``hil.engine.direct``), or the exit code why not."""
     with open(args.plan) as f:
-        runner_endpoint = json.load(f).get("endpoint")
+        written = json.load(f)
+    runner_endpoint = written.get("endpoint")
     secret_file = args.secret or os.path.join(os.path.dirname(os.path.abspath(args.plan)), SECRET_FILE)
     try:
         secret = RunSecret.read(secret_file)
@@ -403,14 +423,21 @@ def _join(args, plan: Plan, label: str) -> tuple[zenoh.Session, Any] | int:
         return 2
     # Straight to the runner (always, without a router of the rig's own): show the run's secret to get in.
     to_runner = not plan.scenario.bus.connect or runner_endpoint in args.connect
-    bus = process_bus(plan.scenario.bus, secret, mode="client", listen=[], connect=args.connect, to_runner=to_runner,
-                      lease_s=link_lease_s(plan))
+    links, group = written.get("links") or {}, plan.system.member(args.name[0]).process
+    linked = group in links and to_runner
+    if linked:  # a peer, linked to the others directly (``hil.engine.direct``)
+        bus = process_bus(plan.scenario.bus, secret, mode="peer", listen=[links[group]], to_runner=True,
+                          connect=args.connect + direct.connects(plan.system, group, links), dictionary_file=secret_file)
+        bus.extra.update(direct.PEER_SETTINGS)
+    else:
+        bus = process_bus(plan.scenario.bus, secret, mode="client", listen=[], connect=args.connect,
+                          to_runner=to_runner, lease_s=link_lease_s(plan))
     try:
         session = zenoh.open(make_config(bus))
     except zenoh.ZError as exc:  # refused (credentials, certificates, access control) or unreachable
         print(f"{label}: cannot join the run at {', '.join(args.connect)}: {exc}", file=sys.stderr)
         return 3
-    return session, secret.signer()
+    return session, secret.signer(), linked
 
 
 def _build_hosts(system, names: list[str]) -> list[NodeHost]:

@@ -1,0 +1,146 @@
+"""The floor under a lockstep step across processes: a raw Zenoh round trip between two node-like processes.
+
+    python bench/bench_hop.py [--rounds 20000] [--repeats 3] [--size 200] [--shm]
+
+The CAN slice in two process groups is sequential: the motor+bridge group steps at ``t`` and sends its
+frame, the speed+pid group waits for it, steps, sends its own, which the first group waits for before
+``t + 1``. So a step costs at least one round trip between the two group processes, whatever they do in
+between. This measures that round trip alone, the way a run makes it: the runner's process is a Zenoh
+router on one thread (``ONE_THREAD``) listening on loopback TCP; two client processes (as ``hil node run``
+opens them) each put a ``--size``-byte payload on their own key and take the other's from a
+``queue.SimpleQueue`` filled by a Zenoh callback on Zenoh's thread (``indirect=False``, as the followers
+do), their main thread blocking on it. ``--shm``: the payloads in Zenoh shared memory instead (both
+clients and the router with ``transport/shared_memory/enabled``), the candidate the issue names;
+``--direct``: the two as Zenoh peers linked to each other, the router off the path (the runner out of the
+critical path).
+
+Printed: wall µs a round trip (median of ``--repeats``, each the mean of ``--rounds``), and CPU µs a round
+trip of each process (the router, the pinger and the ponger, from ``/proc``), with the load average.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import os
+import queue
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import load_line, median  # noqa: E402
+
+TICK = os.sysconf("SC_CLK_TCK")
+
+
+def _cpu_s(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
+    return (int(fields[11]) + int(fields[12])) / TICK
+
+
+def _config(mode: str, listen: list[str], connect: list[str], shm: bool):
+    from hil.bus.session import BusConfig, make_config
+
+    extra = {"transport/shared_memory/enabled": True} if shm else {"transport/shared_memory/enabled": False}
+    return make_config(BusConfig(mode=mode, listen=listen, connect=connect, extra=extra))
+
+
+def client(role: str, endpoint: str, rounds: int, size: int, shm: bool, direct: str, ready, go, out) -> None:
+    import zenoh
+
+    inbox: queue.SimpleQueue = queue.SimpleQueue()
+    mine, theirs = ("bench/hop/ping", "bench/hop/pong") if role == "ping" else ("bench/hop/pong", "bench/hop/ping")
+    if not direct:
+        config = _config("client", [], [endpoint], shm)
+    else:  # two peers linked to each other (the pong listens), the router only a bystander
+        config = _config("peer", [direct] if role == "pong" else [], [endpoint] + ([direct] if role == "ping" else []), shm)
+    with zenoh.open(config) as s:
+        sub = s.declare_subscriber(theirs, zenoh.handlers.Callback(inbox.put, indirect=False))
+        pub = s.declare_publisher(mine, congestion_control=zenoh.CongestionControl.BLOCK)
+        provider = None
+        if shm:
+            provider = zenoh.shm.ShmProvider.default_backend(1 << 20)
+        payload = bytes(size)
+
+        def put() -> None:
+            if provider is None:
+                pub.put(payload)
+            else:
+                buf = provider.alloc(size, policy=zenoh.shm.BlockOn(zenoh.shm.GarbageCollect()))
+                buf[:] = payload
+                pub.put(buf)
+
+        while not pub.matching_status.matching:
+            time.sleep(0.01)
+        ready.put(role)
+        go.wait()
+        if role == "ping":
+            for _ in range(200):  # warm-up
+                put()
+                inbox.get()
+            c0, t0 = time.thread_time(), time.perf_counter()
+            for _ in range(rounds):
+                put()
+                inbox.get().payload.to_bytes()
+            out.put((time.perf_counter() - t0, time.thread_time() - c0))
+            put()  # (releases the ponger)
+        else:
+            for _ in range(200 + rounds + 1):
+                inbox.get().payload.to_bytes()
+                put()
+        sub.undeclare()
+
+
+def one(rounds: int, size: int, shm: bool, direct: bool) -> dict:
+    import zenoh
+
+    from hil.bus.session import ONE_THREAD, free_tcp_endpoint, zenoh_runtime
+
+    endpoint = free_tcp_endpoint()
+    peer = free_tcp_endpoint() if direct else ""
+    ctx = mp.get_context("spawn")
+    ready, out, go = ctx.Queue(), ctx.Queue(), ctx.Event()
+    with zenoh_runtime(ONE_THREAD):
+        router = zenoh.open(_config("router", [endpoint], [], shm))
+    try:
+        procs = {r: ctx.Process(target=client, args=(r, endpoint, rounds, size, shm, peer, ready, go, out), daemon=True)
+                 for r in ("pong", "ping")}
+        for p in procs.values():
+            p.start()
+        for _ in procs:
+            ready.get(timeout=60)
+        cpu0 = {"router": _cpu_s(os.getpid()), **{r: _cpu_s(p.pid) for r, p in procs.items()}}
+        go.set()
+        wall, ping_thread = out.get(timeout=600)
+        cpu1 = {"router": _cpu_s(os.getpid()), **{r: _cpu_s(p.pid) for r, p in procs.items()}}
+        for p in procs.values():
+            p.join(30)
+    finally:
+        router.close()
+    per = {k: (cpu1[k] - cpu0[k]) / rounds * 1e6 for k in cpu0}
+    return {"rtt_us": wall / rounds * 1e6, "ping_main_cpu_us": ping_thread / rounds * 1e6, **{f"{k}_cpu_us": v for k, v in per.items()}}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--rounds", type=int, default=20000)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--size", type=int, default=200, help="payload bytes (a two-group slice frame is ~150-300)")
+    ap.add_argument("--shm", action="store_true", help="payloads in Zenoh shared memory")
+    ap.add_argument("--direct", action="store_true", help="the two clients as peers linked directly (no router hop)")
+    a = ap.parse_args()
+    runs = []
+    for _ in range(a.repeats):
+        runs.append(one(a.rounds, a.size, a.shm, a.direct))
+        print(f"  round trip {runs[-1]['rtt_us']:.1f} µs  " + "  ".join(f"{k} {v:.1f}" for k, v in runs[-1].items()
+                                                             if k != "rtt_us") + f"  ({load_line()})", flush=True)
+    keys = runs[0].keys()
+    print(f"{'shm' if a.shm else 'tcp'}{' direct' if a.direct else ''} {a.size} B, median of {a.repeats}: "
+          + ", ".join(f"{k} {median([r[k] for r in runs]):.1f}" for k in keys) + f"  ({load_line()})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
