@@ -1,6 +1,6 @@
 """Across processes: the CAN slice and the 4-node ring in the procs layout, and where their steps go.
 
-    python bench/bench_procs.py [--repeats 3] [--quick] [--only slice|ring|can] [--markdown]
+    python bench/bench_procs.py [--repeats 3] [--quick] [--only slice|ring|can] [--links router,direct] [--markdown]
 
 Rows: the procs runs of ``bench_slice.py`` (``scenarios/motor_speed_pid.yaml``, no recording: one node a
 process, and its two process groups) and of ``bench_ring.py`` (the ring plant -> sensor -> controller ->
@@ -221,8 +221,12 @@ def main() -> int:
     ap.add_argument("--window", type=float, default=None, help="wall s sampled in each run (default 3; --quick: 1)")
     ap.add_argument("--only", choices=("slice", "ring", "can"), help="only the CAN slice's runs, the ring's, or the CAN exchange")
     ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
+    ap.add_argument("--links", default="", help="e.g. router,direct: each row with each HIL_NODE_LINKS, alternated "
+                                               "(hil.engine.direct; default: as the environment says)")
     a = ap.parse_args()
     rows = {k: v for k, v in ROWS.items() if a.only is None or v[0] == a.only}
+    if a.links:
+        rows = {f"{k}, {mode} links": (*v, mode) for k, v in rows.items() for mode in a.links.split(",")}
     repeats = a.repeats or (1 if a.quick else 3)
     seconds = a.seconds or (8.0 if a.quick else 20.0)
     window = a.window or (1.0 if a.quick else 3.0)
@@ -230,7 +234,9 @@ def main() -> int:
 
     res: dict[str, list[dict]] = {k: [] for k in rows}
     for rep in range(repeats):
-        for name, (kind, groups) in rows.items():
+        for name, (kind, groups, *links) in rows.items():
+            if links:
+                os.environ["HIL_NODE_LINKS"] = links[0]
             res[name].append(where(kind, groups, seconds, window))
             console.print(f"[dim]repeat {rep + 1}/{repeats} {name}: {res[name][-1]['wall_us']:.0f} µs/step "
                           f"({load_line()})[/]")

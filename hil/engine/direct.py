@@ -98,6 +98,7 @@ class Reach:
     def __init__(self, session: zenoh.Session, system: System, process: str):
         self.session, self.run_id = session, system.run_id
         self.others = sorted(linked(system, process))
+        # (kept for the whole run: a linked process may still be waiting to see it)
         self._sub = session.declare_subscriber(reach_key(self.run_id, process), lambda sample: None)
 
     def wait(self, timeout_s: float) -> list[str]:
@@ -114,9 +115,3 @@ class Reach:
         finally:
             for pub in pubs.values():
                 pub.undeclare()
-
-    def close(self) -> None:
-        try:
-            self._sub.undeclare()
-        except Exception:
-            pass

@@ -403,7 +403,7 @@ def _reach(session: zenoh.Session, plan: Plan, group: str, label: str) -> int:
     missing = reach.wait(timeout_s=READY_TIMEOUT_S)
     if missing:
         print(f"{label}: no direct link to node process(es) {', '.join(missing)} within {READY_TIMEOUT_S:g} s "
-              f"(HIL_NODE_LINKS=router runs every process through the runner's router)", file=sys.stderr)
+              f"(without HIL_NODE_LINKS=direct every process goes through the runner's router)", file=sys.stderr)
         return 3
     return 0
 
