@@ -2,10 +2,9 @@
 
     python bench/bench_hop.py [--rounds 20000] [--repeats 3] [--size 200] [--shm]
 
-The CAN slice in two process groups is sequential: the motor+bridge group steps at ``t`` and sends its
-frame, the speed+pid group waits for it, steps, sends its own, which the first group waits for before
-``t + 1``. So a step costs at least one round trip between the two group processes, whatever they do in
-between. This measures that round trip alone, the way a run makes it: the runner's process is a Zenoh
+The CAN slice in two process groups is sequential: each group steps as far as the other's last frame
+lets it (two ticks: counted, one frame each way per two ticks), sends its frame and waits for the other's.
+So a step costs at least half a round trip between the two group processes, whatever they do in between. This measures that round trip alone, the way a run makes it: the runner's process is a Zenoh
 router on one thread (``ONE_THREAD``) listening on loopback TCP; two client processes (as ``hil node run``
 opens them) each put a ``--size``-byte payload on their own key and take the other's from a
 ``queue.SimpleQueue`` filled by a Zenoh callback on Zenoh's thread (``indirect=False``, as the followers
