@@ -28,6 +28,7 @@ from hil.node import Node, NodeError, Params
 
 from .autopilot import airframe_params
 from .commands import Commands
+from .mission import MissionCursor
 from .emulated import COMMAND_PORTS, LinkParams, PlantState
 from .navigator import Navigator
 from .params import ParamError
@@ -55,25 +56,16 @@ class AutopilotParams(Params):
     hover_thrust: float = 5.29578
 
 
-class MissionMirror:
+class MissionMirror(MissionCursor):
     """The autopilot's copy of the server's mission list and the authority on its current item: what the
     server must tell the ground station goes out as a :class:`~drivers.mavlink.topics.MissionCurrent`."""
 
     def __init__(self, publish, publish_reached, say):
-        self.publish, self.publish_reached, self.say = publish, publish_reached, say
+        self.publish, self.publish_reached, self.text = publish, publish_reached, say
         self.items: list[Any] = []
         self.current = 0
 
-    def set_current(self, seq: int) -> bool:
-        if not 0 <= seq < len(self.items):
-            self.say(M.MAV_SEVERITY_WARNING, f"mission: no item {seq} (of {len(self.items)})")
-            return False
-        self.current = seq
-        return True
-
-    def send_current(self, t: int, state: int | None = None, in_mission_mode: bool = False) -> None:
-        if state is None:
-            state = M.MISSION_STATE_NO_MISSION if not self.items else M.MISSION_STATE_NOT_STARTED
+    def _announce_current(self, state: int, in_mission_mode: bool, t: int) -> None:
         self.publish(seq=self.current, total=len(self.items), state=state, mission_mode=in_mission_mode)
 
     def item_reached(self, msg: Any, t: int) -> None:

@@ -106,7 +106,34 @@ def _item_from(m: Any) -> Item:
     return Item(m.seq, m.frame, m.command, m.param1, m.param2, m.param3, m.param4, x, y, m.z, m.autocontinue)
 
 
-class MissionServer:
+class MissionCursor:
+    """The current item of a mission list (``items``, ``current``): moved by ``set_current``, told by
+    ``send_current``. A subclass gives ``items``, ``text(severity, text)`` and how the current item is
+    announced (``_announce_current``): a MISSION_CURRENT message, or a sample on the bus."""
+
+    items: list[Any]
+    current: int
+
+    def text(self, severity: int, text: str) -> None:
+        raise NotImplementedError
+
+    def _announce_current(self, state: int, in_mission_mode: bool, t: int) -> None:
+        raise NotImplementedError
+
+    def set_current(self, seq: int) -> bool:
+        if not 0 <= seq < len(self.items):
+            self.text(M.MAV_SEVERITY_WARNING, f"mission: no item {seq} (of {len(self.items)})")
+            return False
+        self.current = seq
+        return True
+
+    def send_current(self, t: int, state: int | None = None, in_mission_mode: bool = False) -> None:
+        if state is None:
+            state = M.MISSION_STATE_NO_MISSION if not self.items else M.MISSION_STATE_NOT_STARTED
+        self._announce_current(state, in_mission_mode, t)
+
+
+class MissionServer(MissionCursor):
     """The vehicle's side of the mission protocol: the lists (mission, fence, rally) and the current item.
 
     ``send(msg, t)`` sends a message; ``text(severity, text)`` reports to the ground station; ``changed()`` is
@@ -176,16 +203,7 @@ class MissionServer:
             return False
         return True
 
-    def set_current(self, seq: int) -> bool:
-        if not 0 <= seq < len(self.items):
-            self.text(M.MAV_SEVERITY_WARNING, f"mission: no item {seq} (of {len(self.items)})")
-            return False
-        self.current = seq
-        return True
-
-    def send_current(self, t: int, state: int | None = None, in_mission_mode: bool = False) -> None:
-        if state is None:
-            state = M.MISSION_STATE_NO_MISSION if not self.items else M.MISSION_STATE_NOT_STARTED
+    def _announce_current(self, state: int, in_mission_mode: bool, t: int) -> None:
         self.send(M.MAVLink_mission_current_message(self.current, len(self.items), state, int(in_mission_mode)), t)
 
     def _ack(self, src: tuple[int, int], result: int, mtype: int, t: int) -> bool:
