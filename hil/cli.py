@@ -96,7 +96,11 @@ def cmd_run(args) -> int:
     report process starts first: it imports the report's libraries while this process loads the scenario."""
     from hil.runner import report_process
 
-    report_process.start()
+    try:
+        report_process.start()
+    except ValueError as exc:  # a bad HIL_REPORT_TIMEOUT
+        print_error("error", str(exc))
+        return INVALID
     try:
         return _cmd_run(args)
     finally:

@@ -4,6 +4,7 @@ the run's outcome stands; nothing of it outlives the run, Ctrl-C included; no fo
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import signal
@@ -104,6 +105,45 @@ def test_a_report_process_that_died_is_named_and_the_page_is_written_here(tmp_pa
     md.write_text("# t\n\n**Result: PASSED** — all 0 checks passed.\n")
     assert proc.page(md).read_text().startswith("<!DOCTYPE html>")
     proc.stop()
+
+
+def test_a_report_process_that_hangs_is_stopped_named_and_the_page_is_written_here(tmp_path, monkeypatch):
+    """A drawing that never returns (the forked processes' drawing of ``hang*.png`` blocks for good): the
+    request times out, the process and its drawing helper are killed and reaped, its figures are named as
+    not plotted, the page is written here."""
+    import hil.runner.report_process as rp
+
+    drawn = rp._outcome
+    monkeypatch.setattr(rp, "_outcome", lambda ds: signal.pause() if ds[0].path.name.startswith("hang") else drawn(ds))
+    proc = ReportProcess()
+    good = _drawings(tmp_path)[:2]
+    assert proc.draw(good) == [None, None]  # ready (matplotlib imported), drawing in two processes
+    hang = [dataclasses.replace(d, path=d.path.with_name(f"hang{i}.png")) for i, d in enumerate(good)]
+    proc.timeout = 0.5
+    started = time.monotonic()
+    got = proc.draw(hang)
+    assert time.monotonic() - started < 60  # the timeout ended it, not the drawing
+    why = "did not answer within 0.5 s (HIL_REPORT_TIMEOUT) and was stopped"
+    assert got == [f"the report process {why}"] * 2 and proc.lost == proc.died == why
+    deadline = time.monotonic() + 10
+    while _report_processes(os.getpid()) and time.monotonic() < deadline:  # its drawing helper gets SIGTERM
+        time.sleep(0.05)
+    assert _report_processes(os.getpid()) == []  # killed, and its drawing helper with it
+    with pytest.raises(ChildProcessError):
+        os.waitpid(proc.pid, os.WNOHANG)  # and reaped
+    md = tmp_path / "report.md"
+    md.write_text("# t\n\n**Result: PASSED** — all 0 checks passed.\n")
+    assert proc.page(md).read_text().startswith("<!DOCTYPE html>")
+    proc.stop()
+    assert proc.died == why
+
+
+@pytest.mark.parametrize("value", ["soon", "0", "-3", "inf"])
+def test_a_bad_report_timeout_is_invalid_input_naming_it(tmp_path, value):
+    res = _hil_run(tmp_path / "o", "--set", "duration=50ms", env={"HIL_REPORT_TIMEOUT": value})
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert f"HIL_REPORT_TIMEOUT={value!r}: not a positive number of seconds" in res.stdout + res.stderr
+    assert not (tmp_path / "o").exists()  # nothing run, nothing written
 
 
 def test_a_run_whose_report_process_died_names_it_and_keeps_its_outcome(tmp_path):

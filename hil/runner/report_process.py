@@ -10,8 +10,10 @@ where no report process could be forked (not Linux, other threads: ``hil.runner.
 ``HIL_REPORT_PROCESS=off``, and after the report process died.
 
 A figure that fails is listed in report.md as not plotted, saying why; so is every figure a process died
-drawing, naming how it died; neither changes the run's outcome. The process ignores Ctrl-C (an interrupted
-run still writes its report), dies with its parent, and is ended when the run is (:func:`stop`).
+drawing, naming how it died; neither changes the run's outcome. A request it has not answered within
+``HIL_REPORT_TIMEOUT`` seconds (default 600: a figure that hangs) ends it the same way, so a hung drawing
+never holds the run. The process ignores Ctrl-C (an interrupted run still writes its report), dies with its
+parent, and is ended when the run is (:func:`stop`).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from __future__ import annotations
 import gc
 import os
 import pickle
+import select
 import signal
 import struct
 import sys
@@ -29,6 +32,10 @@ from hil.report.plots import Drawing
 from hil.report.render import HERE
 
 ENV = "HIL_REPORT_PROCESS"
+TIMEOUT_ENV = "HIL_REPORT_TIMEOUT"
+#: Seconds a request may take: far beyond any real report (a long run's figures take seconds), so only a
+#: drawing that hangs reaches it.
+DEFAULT_TIMEOUT = 600.0
 #: How ``ps`` names it.
 TITLE = "hil report process"
 _LENGTH = struct.Struct("<Q")
@@ -58,6 +65,27 @@ def _read(fd: int, n: int) -> bytes:
     return b"".join(chunks)
 
 
+def timeout() -> float:
+    """``HIL_REPORT_TIMEOUT`` in seconds (ValueError naming it if it is not a positive number)."""
+    text = os.environ.get(TIMEOUT_ENV, "").strip()
+    if not text:
+        return DEFAULT_TIMEOUT
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0 or value == float("inf"):
+        raise ValueError(f"{TIMEOUT_ENV}={text!r}: not a positive number of seconds")
+    return value
+
+
+def _answered(fd: int, seconds: float) -> bool:
+    """Whether ``fd`` has something to read (an answer, or its writer's end) within ``seconds``."""
+    poll = select.poll()
+    poll.register(fd, select.POLLIN)
+    return bool(poll.poll(seconds * 1000))
+
+
 def _how(status: int) -> str:
     code = os.waitstatus_to_exitcode(status)
     return f"died of {signal.Signals(-code).name}" if code < 0 else f"exited with code {code}"
@@ -66,7 +94,8 @@ def _how(status: int) -> str:
 class ReportProcess:
     """The report process, as the run sees it: a renderer (``draw``, ``page``) that answers over two pipes."""
 
-    def __init__(self) -> None:
+    def __init__(self, timeout: float = DEFAULT_TIMEOUT) -> None:
+        self.timeout = timeout
         req_r, req_w = os.pipe()
         rep_r, rep_w = os.pipe()
         parent = os.getpid()
@@ -103,6 +132,10 @@ class ReportProcess:
         if self.died is None and self._req is not None:
             try:
                 _send(self._req, (kind, payload))
+                if not _answered(self._rep, self.timeout):
+                    self.stop(why=f"did not answer within {self.timeout:g} s ({TIMEOUT_ENV}) and was stopped")
+                    self.lost = self.died
+                    return None
                 ok, answer = _recv(self._rep)
             except (EOFError, BrokenPipeError):
                 self.hand_over()
@@ -127,15 +160,18 @@ class ReportProcess:
         except ChildProcessError:  # not this process's child (the run's process asks): gone all the same
             return f"ended unexpectedly, pid {self.pid}"
 
-    def stop(self) -> None:
-        """End it (the run is over: nothing of its is wanted any more) and reap it."""
+    def stop(self, why: str | None = None) -> None:
+        """End it (the run is over, or it hangs: nothing of its is wanted any more) and reap it; ``why``, if
+        given, is how it ended."""
         self.hand_over()
         if self.died is None:
             try:
                 os.kill(self.pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
-            self.died = self._reap()
+            self.died = why or self._reap()
+            if why:
+                self._reap()
 
 
 _current: ReportProcess | None = None
@@ -147,7 +183,7 @@ def start() -> ReportProcess | None:
     from hil.runner.launch import fork_unsafe
 
     if _current is None and os.environ.get(ENV, "auto") != "off" and fork_unsafe() is None:
-        _current = ReportProcess()
+        _current = ReportProcess(timeout())
     return _current
 
 
@@ -218,8 +254,10 @@ def _serve(req: int, rep: int, parent: int) -> None:  # pragma: no cover (a fork
 def _draw_parallel(drawings: list[Drawing]) -> list[str | None]:  # pragma: no cover (in the report process)
     """``HERE.draw`` of ``drawings``, spread over a process a core (forked from this one; a share each)."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    from hil.runner.launch import die_with
+
     k = max(1, min(cores, len(drawings)))
-    workers = []
+    workers, me = [], os.getpid()
     for i in range(1, k):
         r, w = os.pipe()
         pid = os.fork()
@@ -227,6 +265,7 @@ def _draw_parallel(drawings: list[Drawing]) -> list[str | None]:  # pragma: no c
             os.close(r)
             code = 0
             try:
+                die_with(me)  # a report process killed (its run ended, it hung) takes its helpers with it
                 _send(w, _outcome(drawings[i::k]))
             except BaseException:
                 code = 1
