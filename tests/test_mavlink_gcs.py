@@ -17,6 +17,7 @@ from hil.testing import Harness
 from hil.drivers.mavlink.vehicle import MavlinkVehicle
 from hil.drivers.mavlink.x3d import EmulatedX3D
 from hil.node import NodeError
+from tests.gcs import StepsUntil
 
 KEY = "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff"
 
@@ -27,7 +28,7 @@ def _harness(node, run_id, period):
                    sync=False).start()
 
 
-class Sim:
+class Sim(StepsUntil):
     """An emulated X3D stepped at 5 ms of simulated time, and a pymavlink GCS on its driver port."""
 
     def __init__(self, run_id, signing=False, gcs_key=None, **params):
@@ -50,15 +51,6 @@ class Sim:
             while (m := self.gcs.recv_match(blocking=False)) is not None:
                 self.seen.append(m)
 
-    def until(self, pred, max_s=10.0):
-        steps = int(max_s / 0.005)
-        for _ in range(steps):
-            self.step()
-            for m in self.seen:
-                if pred(m):
-                    return m
-            self.seen.clear()
-        raise AssertionError("condition not met")
 
     def heartbeat(self):
         self.gcs.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)

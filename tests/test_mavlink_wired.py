@@ -30,6 +30,7 @@ from hil.runner import PASSED, run
 from hil.scenario import load
 from hil.testing import Harness
 from tests.conftest import ROOT
+from tests.gcs import StepsUntil
 
 WIRED = ROOT / "scenarios" / "x3d_wired.yaml"
 WIRED_PID = ROOT / "scenarios" / "x3d_wired_pid.yaml"
@@ -140,7 +141,7 @@ def test_the_server_node_alone_passes_commands_on_and_answers_with_the_autopilot
         h.close()
 
 
-class WiredGcs:
+class WiredGcs(StepsUntil):
     """The fragment's three nodes (plant FMU, autopilot, server) on the harness, stepped 5 ms at a time, and a
     pymavlink ground station on the server's driver port."""
 
@@ -167,14 +168,6 @@ class WiredGcs:
             while (m := self.gcs.recv_match(blocking=False)) is not None:
                 self.seen.append(m)
 
-    def until(self, pred, max_s=10.0):
-        for _ in range(int(max_s / 0.005)):
-            self.step()
-            for m in self.seen:
-                if pred(m):
-                    return m
-            self.seen.clear()
-        raise AssertionError("condition not met")
 
     def command(self, cmd, *prm):
         self.seen.clear()
