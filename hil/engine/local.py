@@ -135,7 +135,10 @@ class LocalTransport:
         state = {"pub": pub, "on": not self._mirror_only_when_matched}
         self._pubs[topic] = state
         if self._mirror_only_when_matched:
-            state["listener"] = pub.declare_matching_listener(lambda st: self._matching(topic, st.matching))
+            # Called on Zenoh's thread (indirect=False): zenoh-python's default starts a thread per callback,
+            # 46 for x3d_hover, ~25 ms to declare and undeclare them (~1 ms this way, measured).
+            state["listener"] = pub.declare_matching_listener(
+                zenoh.handlers.Callback(lambda st: self._matching(topic, st.matching), indirect=False))
 
     def _matching(self, topic: str, on: bool) -> None:
         """(A Zenoh thread.) Someone started or stopped listening to ``topic``."""
