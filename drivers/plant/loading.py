@@ -22,13 +22,22 @@ from .errors import FmuError, zip_error
 OnLog = Callable[[int, "bytes | None", "bytes | None"], None]
 
 
+#: What loading an FMU never reads (its C sources, its documentation): not unpacked (x3d: 4 of its 7 files).
+_NOT_LOADED = ("sources/", "documentation/")
+
+
+def _loaded(name: str) -> bool:
+    return not name.startswith(_NOT_LOADED)
+
+
 def extract(path: str) -> str:
-    """The FMU unpacked into a new temporary folder; a damaged archive leaves no partly extracted folder."""
+    """The FMU unpacked into a new temporary folder (what loading it reads: its binaries, resources and model
+    description); a damaged archive leaves no partly extracted folder."""
     from fmpy import extract as unzip
 
     folder = tempfile.mkdtemp(prefix="hil-fmu-")
     try:
-        unzip(path, folder)
+        unzip(path, folder, include=_loaded)
     except Exception as exc:  # e.g. zipfile.BadZipFile "Bad CRC-32 for file ..."
         shutil.rmtree(folder, ignore_errors=True)
         raise FmuError(path, "extract", f"failed: {zip_error(exc)}") from None
