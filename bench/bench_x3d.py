@@ -52,9 +52,14 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from hil.drivers.plant.model import Block, FmuModel  # noqa: E402
 from hil.drivers.mavlink.device import MavlinkLink  # noqa: E402
+from hil.engine.host import NodeHost  # noqa: E402
+from hil.engine.local import LocalTransport  # noqa: E402
 from hil.engine.loop import Engine  # noqa: E402
+from hil.record import Recorder  # noqa: E402
 from hil.runner.run import InprocExecutor, run  # noqa: E402
 from hil.scenario.loader import load  # noqa: E402
+
+runner = sys.modules["hil.runner.run"]  # (the module: hil.runner's ``run`` is the function)
 
 try:  # (the planned codec; absent in code before issue 25, which this script also measures)
     from hil.drivers.mavlink import codec
@@ -96,10 +101,12 @@ def hover(path: str, record: bool, parts: dict | None = None, udp: bool = False,
 
     def loop(self, *args):
         w0, c0 = time.perf_counter(), time.thread_time()
+        acc.setdefault("first", w0)
         try:
             return orig_loop(self, *args)
         finally:
-            acc["loop"] += time.perf_counter() - w0
+            acc["last"] = time.perf_counter()
+            acc["loop"] += acc["last"] - w0
             acc["cpu"] += time.thread_time() - c0
 
     def build(self):
@@ -123,7 +130,10 @@ def hover(path: str, record: bool, parts: dict | None = None, udp: bool = False,
         MavlinkLink._join = lambda self: setattr(self, "_joined", True)  # never join: each end keeps its socket
     try:
         with tempfile.TemporaryDirectory(prefix="bench_x3d_") as d:
-            r = run(load(path), layout="inproc", out_dir=d if record else None, reports=False)
+            loaded = load(path)
+            t0 = time.perf_counter()
+            r = run(loaded, layout="inproc", out_dir=d if record else None, reports=False)
+            t1 = time.perf_counter()
     finally:
         Engine.run_until, InprocExecutor.build, MavlinkLink._join = orig_loop, orig_build, orig_join
         for cls, name, f in originals:
@@ -135,7 +145,53 @@ def hover(path: str, record: bool, parts: dict | None = None, udp: bool = False,
         if not inner:
             parts["loop"] = acc["loop"] * 1e6 / r.steps
     return {"whole": r.speed, "loop": r.sim_s / acc["loop"], "cpu": acc["cpu"] * 1e6 / r.steps,
-            "steps": r.steps, "samples": r.samples}
+            "steps": r.steps, "samples": r.samples, "setup_ms": (acc["first"] - t0) * 1e3,
+            "close_ms": (t1 - acc["last"]) * 1e3, "outside_ms": (r.wall_s - acc["loop"]) * 1e3,
+            "loop_ms": acc["loop"] * 1e3}
+
+
+#: What set-up and close are made of (``setup_close_table``): (class, method, row); a NodeHost's by node.
+SETUP_PARTS = [(NodeHost, "setup", "node {} setup"), (NodeHost, "open", "node {} open"),
+               (NodeHost, "start", "node {} start"), (NodeHost, "stop", "node {} stop"),
+               (LocalTransport, "wire", "wiring (LocalTransport.wire: Zenoh publishers, matching listeners)"),
+               (Recorder, "close", "recording closed (Recorder.close)"),
+               (runner, "_write_resolved", "scenario.yaml written (before the run's clock starts)")]
+
+
+def setup_close_table(path: str, runs: list[dict], repeats: int):
+    """Set-up (``run`` called to the first tick) and close (the last tick to ``run`` returning) in ms wall,
+    what the whole-run figure counts of them (its clock starts after scenario.yaml and the recorder's
+    creation, stops before the checks), and the parts that cost most, timed in runs of their own."""
+    timers: dict[str, list[int]] = {}
+    saved = [(cls, name, getattr(cls, name)) for cls, name, _ in SETUP_PARTS]
+
+    def per_host(f, row):
+        def call(self, *args):
+            return timed(timers, row.format(self.name), f)(self, *args)
+        return call
+
+    for cls, name, row in SETUP_PARTS:
+        f = getattr(cls, name)
+        setattr(cls, name, per_host(f, row) if cls is NodeHost else timed(timers, row, f))
+    ms: dict[str, list[float]] = {}
+    try:
+        for _ in range(repeats):
+            for v in timers.values():
+                v[0] = 0
+            hover(path, True)
+            for k, v in timers.items():
+                ms.setdefault(k, []).append(v[0] / 1e6)
+    finally:
+        for cls, name, f in saved:
+            setattr(cls, name, f)
+    rows = [("set-up: run() called to the first tick", spread([r["setup_ms"] for r in runs]), "-"),
+            ("close: the last tick to run() returning", spread([r["close_ms"] for r in runs]), "-"),
+            ("counted in the whole-run figure outside the stepping loop", spread([r["outside_ms"] for r in runs]),
+             f"{median(r['outside_ms'] for r in runs) / median(r['outside_ms'] + r['loop_ms'] for r in runs) * 100:.0f} %"
+             if all("loop_ms" in r for r in runs) else "-")]
+    rows += [(k, f"{median(v):.2f}", "-") for k, v in sorted(ms.items(), key=lambda kv: -median(kv[1])) if median(v) >= 0.05]
+    return table(f"x3d_hover with recording: set-up and close, ms wall (median [min-max] of {len(runs)}; the parts: median "
+                 f"of {repeats} runs of their own)", ["part", "ms", "share of the whole run"], rows, caption=load_line())
 
 
 def counted(path: str, record: bool = True) -> None:
@@ -255,6 +311,8 @@ def main() -> int:
                rows, caption=f"{res['with recording'][0]['steps']} ticks; target (issue 8): whole run with recording "
                              f"≥ 100x. {load_line()}")
     show(t1)
+    t3 = setup_close_table(a.scenario, res["with recording"], max(1, min(repeats, 3)))
+    show(t3)
     parts = {False: [], True: []}
     for _ in range(max(1, min(repeats, 3))):
         for rec in (False, True):
@@ -276,6 +334,8 @@ def main() -> int:
     show(t2)
     if a.markdown:
         print(markdown(t1))
+        print()
+        print(markdown(t3))
         print()
         print(markdown(t2))
     return 0
