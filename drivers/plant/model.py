@@ -144,7 +144,6 @@ class FmuModel:
             raise
         self._instantiate()
         if self.kind == "cs":
-            self._do_step_fn = self._fmu._functions["fmi3DoStep" if self._fmi3 else "fmi2DoStep"]
             if self._fmi3:
                 self._ev, self._term, self._early, self._last = c_bool(), c_bool(), c_bool(), c_double()
                 self._ev_p, self._term_p = byref(self._ev), byref(self._term)
@@ -154,6 +153,9 @@ class FmuModel:
                 self._t_c, self._h_c = c_double(), c_double()
                 self._do_step3 = partial(self._raw("fmi3DoStep"), c_void_p(self._c), self._t_c, self._h_c, c_bool(True),
                                          self._ev_p, self._term_p, self._early_p, self._last_p)
+            else:  # fmi2DoStep likewise (four arguments converted by fmpy's argtypes each call otherwise)
+                self._t_c, self._h_c = c_double(), c_double()
+                self._do_step2 = partial(self._raw("fmi2DoStep"), c_void_p(self._c), self._t_c, self._h_c, c_int(1))
 
     def _instantiate(self) -> None:
         fmu = self._fmu
@@ -323,7 +325,10 @@ class FmuModel:
                 raise FmuError(self.path, "fmi3DoStep", f"returned early at t = {self._last.value:.9g} s "
                                                         "(early return is not supported)", time=t, log=self.log)
         else:
-            st = self._do_step_fn(self._c, t, h, 1)
+            if self._c is None:
+                raise self._closed_error()
+            self._t_c.value, self._h_c.value = t, h
+            st = self._do_step2()
             if st == 2 and self._fmi2_terminated():
                 self._terminated(self._fmi2_last_time(t))
             if st > 1:
