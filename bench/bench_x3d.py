@@ -1,7 +1,7 @@
 """Virtual-time speed of ``scenarios/x3d_hover.yaml`` in one process, with and without recording, and where a
 step goes.
 
-    python bench/bench_x3d.py [--quick] [--repeats 5] [--markdown] [--codec | --instructions]
+    python bench/bench_x3d.py [--quick] [--repeats 5] [--markdown] [--codec | --instructions | --setup-instructions]
 
 The scenario: the emulated X3D (FMU at 5 ms behind MAVLink), the MAVLink driver (10 ms), a position controller
 (20 ms) and the timeline (20 ms); 10 s simulated, 2001 ticks. In one process the two MAVLink ends join in memory
@@ -15,6 +15,11 @@ repeats (the variants interleaved):
 * **CPU µs / tick**: the main thread's CPU time in the stepping loop (``time.thread_time``) per tick: what
   the work costs, less sensitive to other processes on this shared machine than wall time.
 
+The set-up and close table: ``run()`` called to the first tick, the last tick to ``run()`` returning, and what
+the whole-run figure counts of them (its clock, ``RunResult.wall_s``, starts after scenario.yaml is written and
+the recorder made, and stops before the checks); then, in runs of their own, each node's ``setup``, ``open``,
+``start`` and ``stop``, the transport's wiring, the recording's close and scenario.yaml's writing.
+
 The breakdown times every node's ``step``, every host's ``prepare`` (parameter changes, inputs made
 visible, MAVLink datagrams synchronised) and the recorder's ``flush`` (the chunks written) in one run each
 by wrapping them with ``perf_counter_ns``; the rest of the loop is the engine's own (schedule, watchdog). The
@@ -27,7 +32,9 @@ message for the messages the rig exchanges.
 
 ``--instructions`` counts instead of timing: one run with recording under Valgrind's callgrind, collecting only
 inside the stepping loop (it is called through ``functools.reduce``, whose C function callgrind toggles on), and
-prints the machine instructions a tick. The count does not depend on the machine's load (the CPU and wall
+prints the machine instructions a tick. ``--setup-instructions`` counts set-up and close the same way: the
+instructions of a whole ``run()`` less those of its stepping loop, each in a second run of the process (as the
+timed runs are), two runs under callgrind. The count does not depend on the machine's load (the CPU and wall
 figures above move by 10-30 % on this shared machine from one sitting to the next); it needs ``valgrind`` (the
 Debian package) and takes a few minutes.
 """
@@ -194,39 +201,69 @@ def setup_close_table(path: str, runs: list[dict], repeats: int):
                  f"of {repeats} runs of their own)", ["part", "ms", "share of the whole run"], rows, caption=load_line())
 
 
-def counted(path: str, record: bool = True) -> None:
-    """(Under callgrind.) One run whose stepping loop runs inside ``functools.reduce`` (the collected part);
-    the watchdog's patience is stretched, Valgrind running the nodes' set-up some 50x slower."""
+def counted(path: str, part: str = "loop") -> None:
+    """(Under callgrind.) One run with recording whose ``part`` runs inside ``functools.reduce`` (the collected
+    part): ``loop`` its stepping loop, ``warm loop`` the same in a second run of the process (the figures'
+    runs are such), ``warm run`` the whole ``run()`` of a second run. The watchdog's patience is stretched,
+    Valgrind running the nodes' set-up some 50x slower."""
     from hil.engine import watchdog
 
-    orig_loop, orig_dog = Engine.run_until, watchdog.Watchdog.__init__
-    Engine.run_until = lambda self, *args: functools.reduce(lambda _a, _b: orig_loop(self, *args), [0, 1])
+    orig_loop, orig_dog, runs = Engine.run_until, watchdog.Watchdog.__init__, []
+
+    def once(collect_loop: bool, collect_run: bool):
+        Engine.run_until = (lambda self, *args: functools.reduce(lambda _a, _b: orig_loop(self, *args), [0, 1])) \
+            if collect_loop else orig_loop
+        with tempfile.TemporaryDirectory(prefix="bench_x3d_") as d:
+            loaded = load(path)
+            call = lambda: run(loaded, layout="inproc", out_dir=d, reports=False)  # noqa: E731
+            runs.append(functools.reduce(lambda _a, _b: call(), [0, 1]) if collect_run else call())
+
     watchdog.Watchdog.__init__ = lambda self, timeout_s: orig_dog(self, timeout_s * 100)
     try:
-        with tempfile.TemporaryDirectory(prefix="bench_x3d_") as d:
-            r = run(load(path), layout="inproc", out_dir=d if record else None, reports=False)
+        if part != "loop":
+            once(False, False)  # (imports, the FMU's first load, the codec's plans)
+        once(part != "warm run", part == "warm run")
     finally:
         Engine.run_until, watchdog.Watchdog.__init__ = orig_loop, orig_dog
-    if r.error:
-        raise RuntimeError(f"x3d_hover failed: {r.error}")
-    print(f"ticks {r.steps}")
+    if any(r.error for r in runs):
+        raise RuntimeError(f"x3d_hover failed: {[r.error for r in runs]}")
+    print(f"ticks {runs[-1].steps}")
 
 
-def instructions(path: str) -> int:
-    """Run :func:`counted` under callgrind and print the stepping loop's instructions a tick."""
+def _callgrind(path: str, part: str) -> tuple[int, int] | None:
+    """(instructions collected, ticks) of :func:`counted` with ``part`` under callgrind, None if it failed."""
     with tempfile.TemporaryDirectory(prefix="bench_x3d_cg_") as d:
         cmd = ["valgrind", "--tool=callgrind", "--collect-atstart=no", "--toggle-collect=functools_reduce",
-               f"--callgrind-out-file={d}/callgrind.out", sys.executable, __file__, "--counted", "--scenario", path]
+               f"--callgrind-out-file={d}/callgrind.out", sys.executable, __file__, "--counted", part,
+               "--scenario", path]
         env = {**os.environ, "PYTHONHASHSEED": "0"}  # (the same dict layouts every run)
         p = subprocess.run(cmd, capture_output=True, text=True, env=env)
     collected = re.search(r"Collected : (\d+)", p.stderr)
     ticks = re.search(r"ticks (\d+)", p.stdout)
     if p.returncode != 0 or not collected or not ticks:
         print(p.stdout[-2000:], p.stderr[-2000:], file=sys.stderr)
+        return None
+    return int(collected.group(1)), int(ticks.group(1))
+
+
+def instructions(path: str, setup: bool = False) -> int:
+    """The stepping loop's instructions a tick under callgrind (a first run); ``setup``: instead, in a second
+    run of the process (as the figures' runs), the whole run's and its loop's, and their difference: set-up
+    and close."""
+    if not setup:
+        got = _callgrind(path, "loop")
+        if got is None:
+            return 1
+        n, steps = got
+        console.print(f"x3d_hover inproc, with recording: {n:,} instructions in the stepping loop, {steps} ticks: "
+                      f"[bold]{n / steps / 1e3:.1f} k instructions a tick[/] (callgrind; {load_line()})")
+        return 0
+    whole, loop = _callgrind(path, "warm run"), _callgrind(path, "warm loop")
+    if whole is None or loop is None:
         return 1
-    n, steps = int(collected.group(1)), int(ticks.group(1))
-    console.print(f"x3d_hover inproc, with recording: {n:,} instructions in the stepping loop, {steps} ticks: "
-                  f"[bold]{n / steps / 1e3:.1f} k instructions a tick[/] (callgrind; {load_line()})")
+    console.print(f"x3d_hover inproc, with recording, a second run in the process: {whole[0]:,} instructions in "
+                  f"run(), {loop[0]:,} in its stepping loop ({loop[0] / loop[1] / 1e3:.1f} k a tick): [bold]set-up "
+                  f"and close {(whole[0] - loop[0]) / 1e6:.1f} M instructions[/] (callgrind; {load_line()})")
     return 0
 
 
@@ -279,7 +316,10 @@ def _arguments() -> argparse.Namespace:
                     help="count the stepping loop's instructions a tick under callgrind instead (needs valgrind)")
     ap.add_argument("--codec", action="store_true",
                     help="time the MAVLink codec against pymavlink for the rig's messages instead")
-    ap.add_argument("--counted", action="store_true", help=argparse.SUPPRESS)  # (the run under callgrind)
+    ap.add_argument("--setup-instructions", action="store_true",
+                    help="count the set-up and close instead: the whole run's instructions less its loop's, in a "
+                         "second run of the process (callgrind, needs valgrind)")
+    ap.add_argument("--counted", choices=["loop", "warm loop", "warm run"], help=argparse.SUPPRESS)  # (callgrind)
     return ap.parse_args()
 
 
@@ -289,10 +329,10 @@ def main() -> int:
         codec_figures(a.repeats or 5)
         return 0
     if a.counted:
-        counted(a.scenario)
+        counted(a.scenario, a.counted)
         return 0
-    if a.instructions:
-        return instructions(a.scenario)
+    if a.instructions or a.setup_instructions:
+        return instructions(a.scenario, setup=a.setup_instructions)
     repeats = a.repeats or (1 if a.quick else 5)
     console.print(f"[bold]bench_x3d[/] {machine()}")
     hover(a.scenario, True)  # warm: imports, the FMU's first load
