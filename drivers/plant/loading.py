@@ -22,7 +22,7 @@ from .errors import FmuError, zip_error
 OnLog = Callable[[int, "bytes | None", "bytes | None"], None]
 
 
-#: What loading an FMU never reads (its C sources, its documentation): not unpacked (x3d: 4 of its 7 files).
+#: What loading an FMU never reads (its C sources, its documentation): not unpacked (x3d: 5 of its 7 files).
 _NOT_LOADED = ("sources/", "documentation/")
 
 
