@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import sys
 import sysconfig
 from pathlib import Path
@@ -105,11 +106,27 @@ class OptionalBuildExt(build_ext):
             _warn("Cython is not installed: the compiled path was not built")
             return
         translated = cythonize(self.extensions, compiler_directives=DIRECTIVES, quiet=True,
-                               build_dir=os.path.join(self.build_temp, "cython"), nthreads=self.parallel)
+                               build_dir=os.path.join(self.build_temp, "cython"), nthreads=self.parallel,
+                               include_path=[self._declarations()])
         c_sources = {ext.name: ext.sources for ext in translated}
         for ext in self.extensions:  # (setuptools' own Extension objects, which it has prepared, keep their C)
             ext.sources = c_sources[ext.name]
         super().build_extensions()
+
+    def _declarations(self) -> str:
+        """A folder where Cython finds each hot module's ``.pxd`` (the C types of its extension types, beside its
+        ``.py``) under the module's own name: the drivers' sources are mapped under ``hil.drivers`` (pyproject's
+        package-dir), which Cython's search by module name does not know."""
+        root = Path(self.build_temp, "pxd")
+        for name in HOT:
+            pxd = (ROOT / source(name)).with_suffix(".pxd")
+            if pxd.exists():
+                target = root.joinpath(*name.split(".")).with_suffix(".pxd")
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(pxd, target)  # (its time too: cythonize rebuilds a module whose .pxd is newer)
+                for package in list(target.relative_to(root).parents)[:-1]:  # (Cython takes a folder for a package by it)
+                    root.joinpath(package, "__init__.py").touch()
+        return str(root)
 
     def build_extension(self, ext):
         try:

@@ -49,8 +49,11 @@ sample is the difference between the recording and non-recording marginal steps 
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import os
+import re
+import subprocess
 import sys
 import tempfile
 import time
@@ -429,7 +432,7 @@ def inner_calls() -> dict[str, list[tuple[type, str]]]:
     return {"of which CanPort send, sync, receive (their bus, medium and logs inside)":
             [(CanPort, "send"), (CanPort, "sync"), (CanPort, "receive")],
             "of which the medium (frames added, the wire decided)":
-            [(Medium, "add"), (Medium, "advance"), (Medium, "_advance_plain")],
+            [(Medium, "add"), (Medium, "_advance_faults"), (Medium, "_advance_plain")],
             "of which candump logs (CandumpLogWriter)": [(CanPort, "_log")],
             "of which cantools encode + decode": [(Message, "encode"), (Message, "decode")],
             CODEC_ROW: [],  # (the generated codecs' functions are per instance: see instrumented)
@@ -466,11 +469,15 @@ def instrumented(path: str, seconds: float, record: bool, inner: bool = False) -
 
     if inner:
         # (a method may be inherited, CanPort's send and sync from hil.exchange.DeviceHandle: restored by deleting)
-        originals = [(cls, name, cls.__dict__.get(name)) for calls in inner_calls().values() for cls, name in calls]
-
+        originals = []
         for key, calls in inner_calls().items():
             for cls, name in calls:
-                setattr(cls, name, wrap(key, getattr(cls, name)))
+                original = cls.__dict__.get(name)
+                try:
+                    setattr(cls, name, wrap(key, getattr(cls, name)))
+                except TypeError:  # an extension type (the compiled medium, drivers/can/medium.pxd): not timed
+                    continue
+                originals.append((cls, name, original))
         restore = _time_codecs(wrap)
         try:
             r, _, _ = hil_run(path, seconds, "inproc", record)
@@ -514,6 +521,42 @@ def time_bare(fn, s: Setup, repeats: int, cpu: list[float] | None = None) -> lis
     return out
 
 
+def counted(path: str, seconds: float, record: bool) -> None:
+    """(Under callgrind.) One inproc run whose stepping loop runs inside ``functools.reduce`` (the collected
+    part); the watchdog's patience is stretched, Valgrind running the nodes' set-up some 50x slower."""
+    from hil.engine import watchdog
+    from hil.engine.loop import Engine
+
+    orig_loop, orig_dog = Engine.run_until, watchdog.Watchdog.__init__
+    Engine.run_until = lambda self, *args: functools.reduce(lambda _a, _b: orig_loop(self, *args), [0, 1])
+    watchdog.Watchdog.__init__ = lambda self, timeout_s: orig_dog(self, timeout_s * 100)
+    try:
+        r, _, _ = hil_run(path, seconds, "inproc", record)
+    finally:
+        Engine.run_until, watchdog.Watchdog.__init__ = orig_loop, orig_dog
+    print(f"steps {r.steps}")
+
+
+def instructions(path: str, record: bool, d1: float = 0.2, d2: float = 2.2) -> float:
+    """The stepping loop's instructions a step under callgrind: runs of ``d1`` and ``d2`` simulated seconds,
+    the marginal of the extra steps (the set-up inside the loop cancels)."""
+    counts = []
+    for seconds in (d1, d2):
+        with tempfile.TemporaryDirectory(prefix="bench_slice_cg_") as d:
+            cmd = ["valgrind", "--tool=callgrind", "--collect-atstart=no", "--toggle-collect=functools_reduce",
+                   f"--callgrind-out-file={d}/callgrind.out", sys.executable, __file__, "--counted", f"{seconds:g}",
+                   "--scenario", path] + (["--record"] if record else [])
+            env = {**os.environ, "PYTHONHASHSEED": "0"}  # (the same dict layouts every run)
+            p = subprocess.run(cmd, capture_output=True, text=True, env=env)
+        collected = re.search(r"Collected : (\d+)", p.stderr)
+        steps = re.search(r"steps (\d+)", p.stdout)
+        if p.returncode != 0 or not collected or not steps:
+            raise RuntimeError(f"callgrind run failed: {p.stdout[-2000:]} {p.stderr[-2000:]}")
+        counts.append((int(collected.group(1)), int(steps.group(1))))
+    (n1, s1), (n2, s2) = counts
+    return (n2 - n1) / (s2 - s1)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="short smoke run")
@@ -521,7 +564,20 @@ def main() -> int:
     ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "motor_speed_pid.yaml"))
     ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
     ap.add_argument("--inproc", action="store_true", help="only the rows in one process (no procs runs)")
+    ap.add_argument("--instructions", action="store_true",
+                    help="count the inproc stepping loop's instructions a step under callgrind instead (needs valgrind)")
+    ap.add_argument("--counted", type=float, help=argparse.SUPPRESS)  # (one run of so many seconds, under callgrind)
+    ap.add_argument("--record", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
+    if a.counted is not None:
+        counted(a.scenario, a.counted, a.record)
+        return 0
+    if a.instructions:
+        for record in (False, True):
+            n = instructions(a.scenario, record)
+            console.print(f"hil inproc, {'recording' if record else 'no recording'}: [bold]{n / 1e3:.1f} k "
+                          f"instructions a step[/] (callgrind, marginal of 2,000 steps; {load_line()})")
+        return 0
     q = a.quick
     repeats = a.repeats or (1 if q else 5)
     d1, d2 = (0.2, 0.6) if q else (1.0, 5.0)

@@ -244,7 +244,7 @@ def test_a_bus_without_faults_decides_the_wire_as_the_general_path_does():
 
     def run(general):
         m, rng, out = Medium("hil:me", bitrate=500_000), random.Random(7), []
-        advance = (lambda t: Medium.advance(m, t)) if general else m.advance
+        advance = (lambda t: Medium._advance_faults(m, t)) if general else m.advance
         for k in range(400):
             t = k * 100_000
             for who in ("hil:me", "hil:a", "hil:b"):
@@ -255,7 +255,7 @@ def test_a_bus_without_faults_decides_the_wire_as_the_general_path_does():
             out += [(f.timestamp, f.arbitration_id, bytes(f.data), f.error_state_indicator) for f in advance(t + 1)]
         return out, m.busy_ns(40_000_000), m.stats
 
-    assert Medium("hil:me", bitrate=500_000).advance.__func__ is not Medium.advance  # the short path is taken
+    assert Medium("hil:me", bitrate=500_000).advance.__func__ is Medium._advance_plain  # the short path is taken
     plain, general = run(False), run(True)
     assert plain == general
     assert plain[2]["queued_max"] > 5 and len(plain[0]) > 100  # (a saturated wire: frames queued, then sent)
@@ -312,7 +312,7 @@ def test_discard_on_loss_is_the_same_on_the_short_path_and_the_general_one():
 
     def run(general, me="hil:me"):
         m, rng, out = Medium(me, bitrate=500_000), random.Random(11), []
-        advance = (lambda t: Medium.advance(m, t)) if general else m.advance
+        advance = (lambda t: Medium._advance_faults(m, t)) if general else m.advance
         for k in range(300):
             t = k * 100_000
             for who in ("hil:me", "hil:a", "hil:b"):

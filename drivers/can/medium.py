@@ -109,8 +109,9 @@ class Medium:
                              for f in self._babblers}
         #: Whether anything can fail on this bus (faults given); else nobody is ever bus-off.
         self.can_fail = bool(self.faults)
-        if not self.faults:  # no errors can happen: every node stays error-active with both counters at 0
-            self.advance = self._advance_plain
+        #: ``advance(T)``: on a bus without faults no errors can happen (every node stays error-active with both
+        #: counters at 0), so the short path decides it; else the general one.
+        self.advance = self._advance_plain if not self.faults else self._advance_faults
 
     # -- input ---------------------------------------------------------------------------------------
     def add(self, msg: can.Message, sender: str, t_ns: int, discard: bool = False) -> None:
@@ -157,7 +158,7 @@ class Medium:
     def _advance_plain(self, t_ns: int) -> list[can.Message]:
         """``advance`` of a bus without faults (the common case, every step of every port): nothing can fail,
         so nobody is suspended, bus-off or counting errors, and a transmission is the winner's wire time.
-        The same decisions as ``advance``, without the checks that cannot apply."""
+        The same decisions as ``_advance_faults``, without the checks that cannot apply."""
         incoming, ready, deliver, stats, wire = self._incoming, self._ready, self._deliver, self.stats, self._wire
         me = self.me
         pop, push = heapq.heappop, heapq.heappush
@@ -202,8 +203,8 @@ class Medium:
             out.append(pop(deliver)[2])
         return out
 
-    def advance(self, t_ns: int) -> list[can.Message]:
-        """Decide every transmission that starts before ``t_ns``; what ``me`` receives up to ``t_ns``."""
+    def _advance_faults(self, t_ns: int) -> list[can.Message]:
+        """``advance``: decide every transmission that starts before ``t_ns``; what ``me`` receives up to ``t_ns``."""
         incoming, ready = self._incoming, self._ready
         babblers, discard, stats = self._babblers, self._discard_before, self.stats
         while True:
