@@ -157,7 +157,7 @@ class InputPort:
                 except msgspec.ValidationError:  # a null number (NaN or inf on the wire): read as NaN
                     data = codec.decode(self.schema, data)
             self.samples = [(header, data)]
-            self.msg, self.t_ns, self.fresh = data, header[0], True  # (header.t_ns)
+            self.msg, self.t_ns, self.fresh = data, header.t_ns, True
             return
         if all(p[0] <= t_ns for p in pending):
             due, self._pending = pending, []

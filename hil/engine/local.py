@@ -96,26 +96,33 @@ class LocalTransport:
             port._sink = None
             return
         handover, schema = self._lean[topic], _schema_name(port.schema)
-        pushes = tuple(link.push for link in links)
-        if keep is None and len(pushes) == 1:  # the commonest: one wire, nothing recorded
-            push = pushes[0]
+        # A wire without faults is ``LinkModel.push``'s common case, inlined: the consumer's pending list gets the
+        # sample at its time plus the latency (at least 1 ns); a wire with faults keeps its push. (The input's
+        # list is looked up per sample: it replaces it as it takes samples.)
+        wires = tuple((None, link.push) if link.faults else (link.port, link.latency_ns or 1) for link in links)
+        if keep is None and len(wires) == 1 and wires[0][0] is not None:  # the commonest: one wire, nothing recorded
+            (dest, delay), = wires
 
             def sink(port: OutputPort, stamp: tuple[int, int, str], msg: Message) -> None:
                 data = handover(msg)
-                push(header_of(stamp), data if data is not None else encode(msg))
+                dest._pending.append((stamp[0] + delay, stamp[1] * 4, header_of(stamp),
+                                      data if data is not None else encode(msg)))
         else:
             def sink(port: OutputPort, stamp: tuple[int, int, str], msg: Message) -> None:
                 payload = None
                 if keep is not None:  # (the recorder's add, inlined)
                     payload = encode(msg)
                     keep((stamp[0], topic, stamp[1], schema, payload))
-                if pushes:
+                if wires:
                     data = handover(msg)
                     if data is None:
                         data = payload if payload is not None else encode(msg)
                     header = header_of(stamp)
-                    for push in pushes:
-                        push(header, data)
+                    for dest, how in wires:
+                        if dest is None:
+                            how(header, data)
+                        else:
+                            dest._pending.append((stamp[0] + how, stamp[1] * 4, header, data))
 
         port._sink = sink
 
