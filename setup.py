@@ -6,6 +6,10 @@ type) and the ``.py`` ships beside it, so the pure-Python path is always there. 
 import: the compiled module when it was built from the very source beside it (the sha256 in
 ``hil/_compiled.json``, written here) and ``HIL_PURE_PYTHON`` is not set; the ``.py`` otherwise.
 
+A hot module may have a ``.pxd`` beside its ``.py`` (Cython's augmenting declarations: an extension type with
+typed attribute slots, C-typed locals); the ``.py`` stays plain Python, and the build finds the ``.pxd`` under the
+module's package name (``_declarations``).
+
 When it compiles: a wheel (``pip wheel .``, ``pip install .``) when Cython (a build requirement) and a C compiler
 are there; an editable install (``make setup``) only with ``HIL_COMPILE=1`` (``make compile``), so that editing a
 module in a checkout never needs a rebuild; ``HIL_COMPILE=0`` builds pure Python. Without Cython, without a
