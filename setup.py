@@ -6,6 +6,10 @@ type) and the ``.py`` ships beside it, so the pure-Python path is always there. 
 import: the compiled module when it was built from the very source beside it (the sha256 in
 ``hil/_compiled.json``, written here) and ``HIL_PURE_PYTHON`` is not set; the ``.py`` otherwise.
 
+A hot module may have a ``.pxd`` beside its ``.py`` (Cython's augmenting declarations: an extension type with
+typed attribute slots, C-typed locals); the ``.py`` stays plain Python, and the build finds the ``.pxd`` under the
+module's package name (``_declarations``).
+
 When it compiles: a wheel (``pip wheel .``, ``pip install .``) when Cython (a build requirement) and a C compiler
 are there; an editable install (``make setup``) only with ``HIL_COMPILE=1`` (``make compile``), so that editing a
 module in a checkout never needs a rebuild; ``HIL_COMPILE=0`` builds pure Python. Without Cython, without a
@@ -17,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import sys
 import sysconfig
 from pathlib import Path
@@ -105,11 +110,27 @@ class OptionalBuildExt(build_ext):
             _warn("Cython is not installed: the compiled path was not built")
             return
         translated = cythonize(self.extensions, compiler_directives=DIRECTIVES, quiet=True,
-                               build_dir=os.path.join(self.build_temp, "cython"), nthreads=self.parallel)
+                               build_dir=os.path.join(self.build_temp, "cython"), nthreads=self.parallel,
+                               include_path=[self._declarations()])
         c_sources = {ext.name: ext.sources for ext in translated}
         for ext in self.extensions:  # (setuptools' own Extension objects, which it has prepared, keep their C)
             ext.sources = c_sources[ext.name]
         super().build_extensions()
+
+    def _declarations(self) -> str:
+        """A folder where Cython finds each hot module's ``.pxd`` (the C types of its extension types, beside its
+        ``.py``) under the module's own name: the drivers' sources are mapped under ``hil.drivers`` (pyproject's
+        package-dir), which Cython's search by module name does not know."""
+        root = Path(self.build_temp, "pxd")
+        for name in HOT:
+            pxd = (ROOT / source(name)).with_suffix(".pxd")
+            if pxd.exists():
+                target = root.joinpath(*name.split(".")).with_suffix(".pxd")
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(pxd, target)  # (its time too: cythonize rebuilds a module whose .pxd is newer)
+                for package in list(target.relative_to(root).parents)[:-1]:  # (Cython takes a folder for a package by it)
+                    root.joinpath(package, "__init__.py").touch()
+        return str(root)
 
     def build_extension(self, ext):
         try:
