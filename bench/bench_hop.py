@@ -1,6 +1,7 @@
 """The floor under a lockstep step across processes: a raw Zenoh round trip between two node-like processes.
 
-    python bench/bench_hop.py [--rounds 20000] [--repeats 3] [--size 200] [--shm]
+    python bench/bench_hop.py [--rounds 20000] [--repeats 3] [--size 200] [--shm] [--direct]
+                              [--receive callback|fifo] [--lowlatency]
 
 The CAN slice in two process groups is sequential: each group steps as far as the other's last frame
 lets it (two ticks: counted, one frame each way per two ticks), sends its frame and waits for the other's.
@@ -11,7 +12,11 @@ opens them) each put a ``--size``-byte payload on their own key and take the oth
 do), their main thread blocking on it. ``--shm``: the payloads in Zenoh shared memory instead (both
 clients and the router with ``transport/shared_memory/enabled``), the candidate the issue names;
 ``--direct``: the two as Zenoh peers linked to each other, the router off the path (the runner out of the
-critical path).
+critical path). ``--receive fifo``: each client takes the other's payload from a Zenoh ``FifoChannel``,
+its main thread blocking in Zenoh's ``recv()`` (Rust; the GIL released) instead of a ``SimpleQueue`` a
+Zenoh callback fills -- no Python on Zenoh's thread, one thread hop fewer. ``--lowlatency``: Zenoh's
+low-latency unicast transport (``transport/unicast/lowlatency``, which needs ``qos`` off) in every process,
+the router's too (both ends of a link must agree).
 
 Printed: wall µs a round trip (median of ``--repeats``, each the mean of ``--rounds``), and CPU µs a round
 trip of each process (the router, the pinger and the ponger, from ``/proc``), with the load average.
@@ -39,24 +44,33 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / TICK
 
 
-def _config(mode: str, listen: list[str], connect: list[str], shm: bool):
+def _config(mode: str, listen: list[str], connect: list[str], shm: bool, lowlatency: bool = False):
     from hil.bus.session import BusConfig, make_config
 
-    extra = {"transport/shared_memory/enabled": True} if shm else {"transport/shared_memory/enabled": False}
+    extra = {"transport/shared_memory/enabled": shm}
+    if lowlatency:
+        extra.update({"transport/unicast/lowlatency": True, "transport/unicast/qos/enabled": False})
     return make_config(BusConfig(mode=mode, listen=listen, connect=connect, extra=extra))
 
 
-def client(role: str, endpoint: str, rounds: int, size: int, shm: bool, direct: str, ready, go, out) -> None:
+def client(role: str, endpoint: str, rounds: int, size: int, shm: bool, direct: str, ready, go, out,
+           receive: str = "callback", lowlatency: bool = False) -> None:
     import zenoh
 
-    inbox: queue.SimpleQueue = queue.SimpleQueue()
     mine, theirs = ("bench/hop/ping", "bench/hop/pong") if role == "ping" else ("bench/hop/pong", "bench/hop/ping")
     if not direct:
-        config = _config("client", [], [endpoint], shm)
+        config = _config("client", [], [endpoint], shm, lowlatency)
     else:  # two peers linked to each other (the pong listens), the router only a bystander
-        config = _config("peer", [direct] if role == "pong" else [], [endpoint] + ([direct] if role == "ping" else []), shm)
+        config = _config("peer", [direct] if role == "pong" else [], [endpoint] + ([direct] if role == "ping" else []),
+                         shm, lowlatency)
     with zenoh.open(config) as s:
-        sub = s.declare_subscriber(theirs, zenoh.handlers.Callback(inbox.put, indirect=False))
+        if receive == "fifo":
+            sub = s.declare_subscriber(theirs, zenoh.handlers.FifoChannel(1024))
+            get = sub.handler.recv
+        else:
+            inbox: queue.SimpleQueue = queue.SimpleQueue()
+            sub = s.declare_subscriber(theirs, zenoh.handlers.Callback(inbox.put, indirect=False))
+            get = inbox.get
         pub = s.declare_publisher(mine, congestion_control=zenoh.CongestionControl.BLOCK)
         provider = None
         if shm:
@@ -78,21 +92,21 @@ def client(role: str, endpoint: str, rounds: int, size: int, shm: bool, direct: 
         if role == "ping":
             for _ in range(200):  # warm-up
                 put()
-                inbox.get()
+                get()
             c0, t0 = time.thread_time(), time.perf_counter()
             for _ in range(rounds):
                 put()
-                inbox.get().payload.to_bytes()
+                get().payload.to_bytes()
             out.put((time.perf_counter() - t0, time.thread_time() - c0))
             put()  # (releases the ponger)
         else:
             for _ in range(200 + rounds + 1):
-                inbox.get().payload.to_bytes()
+                get().payload.to_bytes()
                 put()
         sub.undeclare()
 
 
-def one(rounds: int, size: int, shm: bool, direct: bool) -> dict:
+def one(rounds: int, size: int, shm: bool, direct: bool, receive: str = "callback", lowlatency: bool = False) -> dict:
     import zenoh
 
     from hil.bus.session import ONE_THREAD, free_tcp_endpoint, zenoh_runtime
@@ -102,9 +116,10 @@ def one(rounds: int, size: int, shm: bool, direct: bool) -> dict:
     ctx = mp.get_context("spawn")
     ready, out, go = ctx.Queue(), ctx.Queue(), ctx.Event()
     with zenoh_runtime(ONE_THREAD):
-        router = zenoh.open(_config("router", [endpoint], [], shm))
+        router = zenoh.open(_config("router", [endpoint], [], shm, lowlatency))
     try:
-        procs = {r: ctx.Process(target=client, args=(r, endpoint, rounds, size, shm, peer, ready, go, out), daemon=True)
+        procs = {r: ctx.Process(target=client, args=(r, endpoint, rounds, size, shm, peer, ready, go, out,
+                                                              receive, lowlatency), daemon=True)
                  for r in ("pong", "ping")}
         for p in procs.values():
             p.start()
@@ -129,14 +144,18 @@ def main() -> int:
     ap.add_argument("--size", type=int, default=200, help="payload bytes (a two-group slice frame is ~150-300)")
     ap.add_argument("--shm", action="store_true", help="payloads in Zenoh shared memory")
     ap.add_argument("--direct", action="store_true", help="the two clients as peers linked directly (no router hop)")
+    ap.add_argument("--receive", choices=("callback", "fifo"), default="callback",
+                    help="callback: a SimpleQueue filled on Zenoh's thread (as the node processes); fifo: Zenoh's FifoChannel")
+    ap.add_argument("--lowlatency", action="store_true", help="Zenoh's low-latency unicast transport (qos off)")
     a = ap.parse_args()
     runs = []
     for _ in range(a.repeats):
-        runs.append(one(a.rounds, a.size, a.shm, a.direct))
+        runs.append(one(a.rounds, a.size, a.shm, a.direct, a.receive, a.lowlatency))
         print(f"  round trip {runs[-1]['rtt_us']:.1f} µs  " + "  ".join(f"{k} {v:.1f}" for k, v in runs[-1].items()
                                                              if k != "rtt_us") + f"  ({load_line()})", flush=True)
     keys = runs[0].keys()
-    print(f"{'shm' if a.shm else 'tcp'}{' direct' if a.direct else ''} {a.size} B, median of {a.repeats}: "
+    print(f"{'shm' if a.shm else 'tcp'}{' direct' if a.direct else ''} {a.receive}{' lowlatency' if a.lowlatency else ''} "
+          f"{a.size} B, median of {a.repeats}: "
           + ", ".join(f"{k} {median([r[k] for r in runs]):.1f}" for k in keys) + f"  ({load_line()})")
     return 0
 

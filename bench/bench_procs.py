@@ -1,6 +1,7 @@
 """Across processes: the CAN slice and the 4-node ring in the procs layout, and where their steps go.
 
-    python bench/bench_procs.py [--repeats 3] [--quick] [--only slice|ring|can] [--links router,direct] [--markdown]
+    python bench/bench_procs.py [--repeats 3] [--quick] [--only slice|ring|can] [--groups-only] [--links router,direct]
+                                [--receive callback,fifo] [--lowlatency 0,1] [--every-tick 0,1] [--markdown]
 
 Rows: the procs runs of ``bench_slice.py`` (``scenarios/motor_speed_pid.yaml``, no recording: one node a
 process, and its two process groups) and of ``bench_ring.py`` (the ring plant -> sensor -> controller ->
@@ -223,10 +224,21 @@ def main() -> int:
     ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
     ap.add_argument("--links", default="", help="e.g. router,direct: each row with each HIL_NODE_LINKS, alternated "
                                                "(hil.engine.direct; default: as the environment says)")
+    ap.add_argument("--receive", default="", help="e.g. callback,fifo: each row with each HIL_FRAME_RECEIVE, alternated "
+                                                 "(hil.engine.inbox; default: as the environment says)")
+    ap.add_argument("--lowlatency", default="", help="e.g. 0,1: each row with each HIL_ZENOH_LOWLATENCY, alternated "
+                                                    "(hil.bus.session; default: as the environment says)")
+    ap.add_argument("--every-tick", default="", help="e.g. 0,1: each row with each HIL_SEND_EVERY_TICK, alternated "
+                                                    "(hil.engine.remote; default: as the environment says)")
+    ap.add_argument("--groups-only", action="store_true", help="only the rows of two process groups")
     a = ap.parse_args()
-    rows = {k: v for k, v in ROWS.items() if a.only is None or v[0] == a.only}
-    if a.links:
-        rows = {f"{k}, {mode} links": (*v, mode) for k, v in rows.items() for mode in a.links.split(",")}
+    rows = {k: (*v, {}) for k, v in ROWS.items() if (a.only is None or v[0] == a.only) and (v[1] or not a.groups_only)}
+    for flag, env, what in ((a.links, "HIL_NODE_LINKS", "links"), (a.receive, "HIL_FRAME_RECEIVE", "receive"),
+                            (a.lowlatency, "HIL_ZENOH_LOWLATENCY", "lowlatency"),
+                            (a.every_tick, "HIL_SEND_EVERY_TICK", "every tick")):
+        if flag:
+            rows = {f"{k}, {mode} {what}": (kind, groups, {**envs, env: mode}) for k, (kind, groups, envs) in rows.items()
+                    for mode in flag.split(",")}
     repeats = a.repeats or (1 if a.quick else 3)
     seconds = a.seconds or (8.0 if a.quick else 20.0)
     window = a.window or (1.0 if a.quick else 3.0)
@@ -234,9 +246,8 @@ def main() -> int:
 
     res: dict[str, list[dict]] = {k: [] for k in rows}
     for rep in range(repeats):
-        for name, (kind, groups, *links) in rows.items():
-            if links:
-                os.environ["HIL_NODE_LINKS"] = links[0]
+        for name, (kind, groups, envs) in rows.items():
+            os.environ.update(envs)
             res[name].append(where(kind, groups, seconds, window))
             console.print(f"[dim]repeat {rep + 1}/{repeats} {name}: {res[name][-1]['wall_us']:.0f} µs/step "
                           f"({load_line()})[/]")

@@ -79,6 +79,16 @@ def guard_listener(bus: BusConfig, secret_file: str) -> tuple[BusConfig, bool]:
 LEASE = "transport/link/tx/lease"
 
 
+#: ``1``: every process of a multi-process run on Zenoh's low-latency unicast transport (``LOWLATENCY``), unless
+#: the scenario sets ``transport/unicast/...`` itself. Opt-in: it has no fragmentation, so a message larger
+#: than a batch (64 KiB) is dropped without a word (measured, eclipse-zenoh 1.10.2: a 60,000 B put never
+#: arrived), and it has no priorities (``qos`` off). Both ends of a link must ask for it, else the link is
+#: Zenoh's usual one.
+LOWLATENCY_ENV = "HIL_ZENOH_LOWLATENCY"
+UNICAST = "transport/unicast/"
+LOWLATENCY = {"transport/unicast/lowlatency": True, "transport/unicast/qos/enabled": False}
+
+
 def process_bus(bus: BusConfig, secret: RunSecret, *, mode: str, listen: list[str], connect: list[str],
                 to_runner: bool, dictionary_file: str | None = None, lease_s: float | None = None) -> BusConfig:
     """The session of one process of a multi-process run: the scenario's Zenoh settings as they are, plus,
@@ -89,6 +99,8 @@ def process_bus(bus: BusConfig, secret: RunSecret, *, mode: str, listen: list[st
     ``lease_s``: the lease this session announces (its peers drop its link after that long without a word
     from it), unless the scenario sets one."""
     extra = dict(bus.extra)
+    if os.environ.get(LOWLATENCY_ENV, "0") == "1" and not any(k.startswith(UNICAST) for k in extra):
+        extra.update(LOWLATENCY)
     if lease_s is not None and LEASE not in extra:  # (the scenario's own lease wins)
         extra[LEASE] = max(2000, round(lease_s * 1000))  # (at least 2 s: a busy machine is no lost link)
     if not configures_auth(extra):

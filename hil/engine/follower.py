@@ -15,10 +15,10 @@ import zenoh
 from hil.bus import keys
 from hil.bus.auth import FrameSigner
 from hil.bus.session import token_alive
-from hil.engine import protocol
+from hil.engine import inbox, protocol
 from hil.engine.host import NodeHost
 from hil.engine.local import LocalTransport
-from hil.engine.remote import (BATCH_NS, BATCH_TICKS, LEAD_WINDOW_NS, RUNNER_KEY, ProcessLink, RunAborted, RunLost,
+from hil.engine.remote import (BATCH_NS, BATCH_TICKS, EVERY_TICK, LEAD_WINDOW_NS, RUNNER_KEY, ProcessLink, RunAborted, RunLost,
                                _proc_key, crossing)
 from hil.engine.system import System
 from hil.engine.transport import StepHooks
@@ -69,13 +69,21 @@ class ZenohFollower:
         for h in hosts:
             for dev in self.system.member(h.name).exchanges:
                 wanted |= {p.member.name for p in link.by_device.get(dev, [])}
-        # Zenoh's thread only queues the sample (a C call: no Python thread to wake, no Python run there).
-        take = zenoh.handlers.Callback(link.inbox.put, indirect=False)
+        procs = sorted({self.system.member(name).process for name in wanted})
+        frames = [keys.control_key(run, "ack", _proc_key(proc)) for proc in procs]
+        if procs and inbox.fifo_receive():  # the main thread blocks in Zenoh's FIFO (``hil.engine.inbox``) ...
+            others = set(self.system.processes()) - {hosts[0].member.process}
+            if len(procs) == 1 or set(procs) == others:  # ... on one key: one process's, or every other's
+                key = frames[0] if len(procs) == 1 else keys.control_key(run, "ack", "*")
+                wake = protocol.encode(protocol.Frame(acks=[]))
+                self._subs.append(link.inbox.subscribe_fifo(s, key, frames[0], wake, link.tag(frames[0], wake)))
+                frames = []
+        take = link.inbox.callback()
         self._subs.append(s.declare_subscriber(link.ctl_key, take))
         self._subs.append(s.liveliness().declare_subscriber(keys.control_key(run, "alive", RUNNER_KEY), take,
                                                             history=True))
-        for proc in sorted({self.system.member(name).process for name in wanted}):
-            self._subs.append(s.declare_subscriber(keys.control_key(run, "ack", _proc_key(proc)), take))
+        for key in frames:
+            self._subs.append(s.declare_subscriber(key, take))
         if hosts and self.virtual:
             threading.Thread(target=link.flush_long_steps, name="hil-long-step", daemon=True).start()
 
@@ -109,8 +117,10 @@ class ZenohFollower:
         # sends when it waits itself (``ProcessLink.wait``), i.e. every tick in lockstep.
         link = self.link
         link.held += 1
-        if not self.virtual or link.held >= BATCH_TICKS or t_ns - link.held_since >= BATCH_NS:
+        if (not self.virtual or link.held >= BATCH_TICKS or t_ns - link.held_since >= BATCH_NS
+                or (EVERY_TICK and link.blocked and link.waited_on)):
             link.send()
+        link.blocked = False
         if link.runner_gone:  # real time waits on nothing: look every tick
             self._check_runner()
         self._ticks += 1
@@ -162,6 +172,7 @@ class ZenohFollower:
 
     def close(self) -> None:
         self.link.closed.set()
+        self.link.inbox.close()
         for sub in self._subs:
             try:
                 sub.undeclare()

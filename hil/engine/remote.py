@@ -29,15 +29,16 @@ into its typed struct, come from the process that hosts the node it speaks for, 
 outputs and move its sequence numbers and steps forward. Anything else is dropped and counted by reason
 (``dropped``), without raising: a stray or hostile publisher can neither steer nor stop a run, nor crash
 it. Every check runs on the main thread: the leader takes the frames from a Zenoh queue in batches (its
-Zenoh threads route the run: no Python runs on them); a follower's Zenoh thread only puts each sample in a
-C queue (``queue.SimpleQueue``) its main thread blocks on -- no Python thread in between, one wake-up.
+Zenoh threads route the run: no Python runs on them); a follower's main thread blocks on its ``Inbox``
+(``hil.engine.inbox``): a Zenoh FIFO for the frames of the one process it waits on, a C queue
+(``queue.SimpleQueue``) its subscriptions' callbacks fill for the rest.
 """
 
 from __future__ import annotations
 
 import bisect
 import collections
-import queue
+import os
 import threading
 import time
 from typing import Any, Callable
@@ -50,6 +51,7 @@ from hil.bus.auth import FrameSigner
 from hil.bus.header import Header
 from hil.engine import protocol
 from hil.engine.host import NodeHost
+from hil.engine.inbox import Inbox
 from hil.engine.links import LinkModel
 from hil.engine.system import System
 from hil.node import NodeError, StallError
@@ -68,6 +70,10 @@ NO_LIMIT = 1 << 62
 REALTIME_SLACK_NS = 50_000_000
 #: Virtual time: a process sends its frame at the latest after this many ticks (and always before it waits).
 BATCH_TICKS = 16
+#: ``1``: a process that waited in a tick sends its frame at the end of that tick, not at its next wait (after
+#: the next tick's first steps): in lockstep the processes then step each tick at once (opt-in, measured in
+#: docs/PERFORMANCE.md).
+EVERY_TICK = os.environ.get("HIL_SEND_EVERY_TICK", "0") == "1"
 #: ... or once its oldest unsent acknowledgement is this far behind (simulated): the leader records up to it.
 BATCH_NS = LEAD_WINDOW_NS // 4
 #: A process no other node process waits on (only the leader reads its frames) sends before it waits only
@@ -179,8 +185,8 @@ class ProcessLink:
         self.dropped: collections.Counter = collections.Counter()
         self._drop_lock = threading.Lock()
         #: The Zenoh samples that came in, unchecked: the main thread takes them (``take``). (The leader's
-        #: frames come through ``acks``, a Zenoh FIFO, instead.)
-        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
+        #: frames come through ``acks``, a Zenoh FIFO it polls, instead.)
+        self.inbox = Inbox()
         self.acks: Any = None
         run = system.run_id
         self.ack_prefix = keys.control_key(run, "ack") + "/"
@@ -198,6 +204,8 @@ class ProcessLink:
         #: Whether a node of another node process waits on this one's frames (else they may wait for a batch,
         #: and the leader's are not sent at all: it records its own samples).
         self.waited_on = True
+        #: Whether a wait found something missing since this was last cleared (``after_tick``: in lockstep).
+        self.blocked = False
         self.discard_unread = False
         self._frame_pub: Any = None
         self._tick: list[protocol.Ack] = []  # the acknowledgements not sent yet, sent together
@@ -232,8 +240,9 @@ class ProcessLink:
                           or any(self.by_device.get(dev) for name in nodes for dev in self.system.member(name).exchanges))
         if hosts:
             self.own_key = keys.control_key(self.system.run_id, "ack", _proc_key(hosts[0].member.process))
-            self._frame_pub = self.session.declare_publisher(self.own_key,
-                                                             congestion_control=zenoh.CongestionControl.BLOCK)
+            # (to other sessions only: none of this one's subscriptions wants its own frames back)
+            self._frame_pub = self.session.declare_publisher(self.own_key, congestion_control=zenoh.CongestionControl.BLOCK,
+                                                             allowed_destination=zenoh.Locality.REMOTE)
 
     def _wire_inputs(self, nodes: dict[str, Any]) -> None:
         for w in self.system.wires:
@@ -317,9 +326,8 @@ class ProcessLink:
         if self.acks is not None:
             while (sample := self.acks.try_recv()) is not None:
                 self.take(sample)
-        inbox = self.inbox
-        while not inbox.empty():
-            self.take(inbox.get_nowait())
+        for sample in self.inbox.drain():
+            self.take(sample)
 
     def apply(self, proc: str, acks: list[protocol.Ack]) -> None:
         """The acknowledgements of a verified frame from process ``proc``: each checked, then acted on."""
@@ -377,6 +385,7 @@ class ProcessLink:
             self.watch()
             if ready():
                 return
+            self.blocked = True
             now = time.monotonic()
             if timeout_s is not None and now - since > timeout_s:
                 raise StallError(f"no word from the runner within {timeout_s:g} s")
@@ -389,11 +398,10 @@ class ProcessLink:
             if holding and (self.waited_on or now - since >= HOLD_WAIT_S):  # whoever waits on us gets what
                 self.send()                                                  # we have before we sleep
                 holding = False
-            try:  # (the leader polls its queue of frames: nothing comes in here)
-                self.take(self.inbox.get(timeout=self.poll_s if self.poll_s is not None
-                                         else HOLD_WAIT_S if holding else 0.05))
-            except queue.Empty:
-                pass
+            # (the leader polls its queue of frames: nothing comes in here)
+            sample = self.inbox.get(self.poll_s if self.poll_s is not None else HOLD_WAIT_S if holding else 0.05)
+            if sample is not None:
+                self.take(sample)
 
     def step_of(self, peer: _Peer, bound_ns: int, node: str, t_ns: int, why: str):
         """(seqs, sent) of ``peer`` as of its last step at or before ``bound_ns``, once it has acknowledged it."""
@@ -467,10 +475,10 @@ class ProcessLink:
             if self.discard_unread and not self.waited_on:  # (the leader records its own samples)
                 return
             payload = protocol.encode(protocol.Frame(acks=acks))
-            self._frame_pub.put(payload, attachment=self._tag(self.own_key, payload))
+            self._frame_pub.put(payload, attachment=self.tag(self.own_key, payload))
 
-    def _tag(self, key: str, payload: bytes) -> bytes | None:
+    def tag(self, key: str, payload: bytes) -> bytes | None:
         return self.signer.tag(key, payload) if self.signer is not None else None
 
     def put(self, key: str, payload: bytes, **kw: Any) -> None:
-        self.session.put(key, payload, attachment=self._tag(key, payload), **kw)
+        self.session.put(key, payload, attachment=self.tag(key, payload), **kw)
