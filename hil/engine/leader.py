@@ -46,6 +46,7 @@ class ZenohLeader:
         self._alive, self._schemas = alive or (lambda: None), schemas or {}
         # The node processes' samples that come in their frames (``remote.crossing``): what is waited for.
         self._crossing = crossing(system, None if recorder is None else records or (lambda topic: True))
+        self._crossing_topics: dict[str, dict[str, str]] = {}  # node -> ``_topics``
         self._status: dict[str, protocol.Status] = {}  # node -> what it said it waits on
         self._subs: list[Any] = []
         self._token: Any = None
@@ -145,9 +146,8 @@ class ZenohLeader:
                 upto = min(upto, acked + m.period_ns - 1 if acked >= m.offset_ns else m.offset_ns - 1)
                 newest = max(newest, acked)
                 seqs = peer.newest()[0]
-            name, crossing = peer.member.name, self._crossing
-            if any(self.link.have.get(topic, 0) < seq for port, seq in seqs.items()
-                   if crossing(topic := f"{name}/{port}")):
+            have, topics = self.link.have, self._topics(peer)
+            if any(have.get(topic, 0) < seq for port, seq in seqs.items() if (topic := topics.get(port)) is not None):
                 return self._recorded_upto
         if upto > self._recorded_upto:
             self._recorded_upto = upto
@@ -160,6 +160,15 @@ class ZenohLeader:
         if newest - self._recorded_upto > self.lead_ns:
             self.lead_ns = newest - self._recorded_upto
         return self._recorded_upto
+
+    def _topics(self, peer) -> dict[str, str]:
+        """Port -> topic of ``peer``'s outputs that come in its frames (asked every tick: made once)."""
+        topics = self._crossing_topics.get(peer.member.name)
+        if topics is None:
+            name = peer.member.name
+            topics = self._crossing_topics[name] = {port: f"{name}/{port}" for port in peer.outputs
+                                                    if self._crossing(f"{name}/{port}")}
+        return topics
 
     def finish(self, end_ns: int, stats: dict[str, Any], realtime: dict[str, list[str]] | None = None) -> None:
         """Wait for every node process's last step and samples (recording on meanwhile), then record the rest."""

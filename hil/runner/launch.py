@@ -19,6 +19,7 @@ import argparse
 import faulthandler
 import gc
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -95,6 +96,7 @@ class Forked:
             _child(go_r, args, env, log_path, main)
         os.close(go_r)
         self.pid, self._go = pid, go_w
+        self._pidfd: int | None = None  # (``_exit_fd``)
 
     def release(self) -> None:
         """Let the child run ``hil node run`` (the plan is written, the router is up)."""
@@ -121,11 +123,19 @@ class Forked:
             pid, status = os.waitpid(self.pid, os.WNOHANG)
             if pid == self.pid:
                 self.returncode = os.waitstatus_to_exitcode(status)
+                if self._pidfd not in (None, -1):
+                    os.close(self._pidfd)
+                    self._pidfd = -1
         return self.returncode
 
     def wait(self, timeout: float | None = None) -> int:
         """Its exit code; ``subprocess.TimeoutExpired`` if it runs on past ``timeout`` seconds."""
         deadline = None if timeout is None else time.monotonic() + timeout
+        if self.poll() is None and self._exit_fd() is not None:  # woken by the exit itself (Linux ≥ 5.3)
+            select.select([self._pidfd], [], [], timeout)
+            if self.poll() is None:
+                raise subprocess.TimeoutExpired(self.args, timeout)
+            return self.returncode
         delay = 0.0005
         while self.poll() is None:
             left = None if deadline is None else deadline - time.monotonic()
@@ -134,6 +144,15 @@ class Forked:
             time.sleep(delay if left is None else min(delay, left))
             delay = min(delay * 2, 0.02)
         return self.returncode
+
+    def _exit_fd(self) -> int | None:
+        """A file descriptor that turns readable when the child exits (``os.pidfd_open``), or None."""
+        if self._pidfd is None and hasattr(os, "pidfd_open"):
+            try:
+                self._pidfd = os.pidfd_open(self.pid)
+            except OSError:  # (an old kernel, or a sandbox without it)
+                self._pidfd = -1
+        return None if self._pidfd in (None, -1) else self._pidfd
 
     def terminate(self) -> None:
         self._signal(signal.SIGTERM)

@@ -46,6 +46,8 @@ from hil.scenario.plan import RUNNER, Plan, make_plan
 from hil.time.realtime import epoch_to_monotonic, monotonic_to_epoch
 
 READY_TIMEOUT_S = 60.0
+#: How often the runner looks at its node processes' exit codes while the run goes (one system call each).
+ALIVE_EVERY_S = 0.005
 #: Node processes exit within this long of the runner's stop (their nodes' stop() included).
 STOP_TIMEOUT_S = 10.0
 #: After an abort, how long each step (abort, SIGTERM, SIGKILL) waits for node processes to exit.
@@ -84,6 +86,8 @@ class ProcsExecutor:
         self.transport: ZenohLeader | None = None
         self.alive: set[str] = set()
         self._up: set[str] = set()  # process groups that came up (lost if they leave before the end)
+        self._token_seen = threading.Event()
+        self._next_alive = 0.0  # (monotonic s) ``_check_alive`` looks at the exit codes again
         bus = plan.scenario.bus
         # Loopback unless the scenario listens elsewhere (a node on another machine must reach the router).
         self.endpoint = free_endpoint(bus.listen[0] if bus.listen else "tcp/127.0.0.1:0")
@@ -153,6 +157,11 @@ class ProcsExecutor:
         return reached
 
     def _check_alive(self) -> None:
+        # (called every tick and every look of a wait: the exit codes at most every ALIVE_EVERY_S)
+        now = time.monotonic()
+        if now < self._next_alive and self._up <= self.alive:
+            return
+        self._next_alive = now + ALIVE_EVERY_S
         for name, proc in self.procs.items():
             if proc.poll() is not None:
                 raise NodeError(f"node process {name!r} exited with code {proc.returncode}{self._log_tail(name)}")
@@ -199,13 +208,15 @@ class ProcsExecutor:
             if time.monotonic() > deadline:
                 missing = ", ".join(g for g in groups if g not in self.alive)
                 raise StallError(f"node processes did not come up within {ready_s:g} s: {missing}")
-            time.sleep(0.01)
+            self._token_seen.wait(0.01)  # (woken by the next token: the last one is not waited for)
+            self._token_seen.clear()
 
     def _on_alive(self, sample) -> None:
         name = str(sample.key_expr).rsplit("/", 1)[-1]
         if sample.kind == zenoh.SampleKind.PUT:
             self.alive.add(name)
             self._up.add(name)
+            self._token_seen.set()
         else:
             self.alive.discard(name)
 
