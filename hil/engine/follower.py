@@ -171,8 +171,8 @@ class ZenohFollower:
         return self.control
 
     def close(self) -> None:
+        self.link.inbox.close()  # (first: no wake put on the session from here on)
         self.link.closed.set()
-        self.link.inbox.close()
         for sub in self._subs:
             try:
                 sub.undeclare()

@@ -50,6 +50,7 @@ class Inbox:
         self._wake: Any = None  # () -> None: the empty frame on the FIFO's key, to this session only
         self._deadline = 0.0  # monotonic s at which a blocked ``get`` should return (0: none blocked)
         self._closed = threading.Event()
+        self._lock = threading.Lock()  # a wake and ``close``
 
     def callback(self) -> Any:
         """The handler of a subscription whose samples go to the queue."""
@@ -66,7 +67,10 @@ class Inbox:
         self._fifo = sub.handler
 
         def wake() -> None:
-            session.put(wake_key, wake_payload, attachment=wake_attachment, allowed_destination=zenoh.Locality.SESSION_LOCAL)
+            with self._lock:  # (never while the session closes: Zenoh raises "Already borrowed" in its close)
+                if not self._closed.is_set():
+                    session.put(wake_key, wake_payload, attachment=wake_attachment,
+                                allowed_destination=zenoh.Locality.SESSION_LOCAL)
 
         self._wake = wake
         threading.Thread(target=self._timeouts, name="hil-inbox", daemon=True).start()
@@ -115,4 +119,6 @@ class Inbox:
             self._deadline = 0.0
 
     def close(self) -> None:
-        self._closed.set()
+        """No wake from here on (before the session closes)."""
+        with self._lock:
+            self._closed.set()
