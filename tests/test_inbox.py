@@ -76,3 +76,28 @@ def test_without_fifo_the_queue_times_out():
     inbox = Inbox()
     assert inbox.get(0.001) is None
     assert list(inbox.drain()) == []
+
+
+def test_a_groups_run_receiving_through_the_fifo_records_the_bytes_of_one_process(tmp_path):
+    """``HIL_FRAME_RECEIVE=fifo`` (opt-in): the CAN slice in two process groups, its frames through the FIFO,
+    records what the same run in one process records."""
+    import os
+    import subprocess
+    import sys
+
+    from tests.conftest import ROOT
+
+    groups = ["rig.nodes.motor.process=plant", "rig.nodes.bridge.process=plant",
+              "rig.nodes.speed.process=control", "rig.nodes.pid.process=control"]
+
+    def run(out, *extra, env=None):
+        return subprocess.run([sys.executable, "-m", "hil.cli", "run", str(ROOT / "scenarios" / "motor_speed_pid.yaml"),
+                               "--set", "duration=300ms", "--set", "checks=[]", "--out", str(out), "-q", *extra],
+                              cwd=ROOT, env=dict(os.environ, **(env or {})), capture_output=True, text=True, timeout=240)
+
+    fifo = run(tmp_path / "fifo", "--layout", "procs", *[a for g in groups for a in ("--set", g)],
+               env={"HIL_FRAME_RECEIVE": "fifo"})
+    assert fifo.returncode == 0, fifo.stderr
+    one = run(tmp_path / "inproc")
+    assert one.returncode == 0, one.stderr
+    assert (tmp_path / "fifo" / "recording.mcap").read_bytes() == (tmp_path / "inproc" / "recording.mcap").read_bytes()

@@ -2,12 +2,12 @@
 
 Two ways in. Every subscription's Zenoh callback puts its sample in a ``queue.SimpleQueue`` (a C call on
 Zenoh's thread) that the main thread blocks on: each frame takes Zenoh's receiving thread through the GIL
-and it wakes the main thread -- two threads, two hand-overs on the path of every frame. Or, when a process
+and it wakes the main thread -- two threads, two hand-overs on the path of every frame. Or (opt-in, ``HIL_FRAME_RECEIVE=fifo``), when a process
 waits on the frames of one other process only (two process groups: each waits on the other), those frames
 go to a Zenoh ``FifoChannel`` instead and the main thread blocks in its ``recv()`` (in Rust, the GIL
 released): Zenoh's thread hands the frame over without Python, the main thread wakes once. Measured
-(``bench/bench_hop.py --receive fifo``, docs/PERFORMANCE.md): a round trip between two processes 0.55-0.8x
-of the callback's.
+(``bench/bench_hop.py --receive fifo``, docs/PERFORMANCE.md): a raw round trip between two processes 0.55-0.8x
+of the callback's; the CAN slice in two groups gained nothing clear from it.
 
 Zenoh's ``recv()`` has no timeout, and the main thread must also hear the rest (the leader's word, its
 liveliness token: rare) and give up waiting now and then (to tell the leader what it waits on, to send
@@ -30,15 +30,16 @@ import zenoh
 #: How often the timeout thread looks at a blocked wait: the precision of a wait's timeout (the waits time
 #: out after 20 ms to 1 s; a timeout only makes the main thread look around once more).
 WAKE_EVERY_S = 0.01
-#: ``fifo`` (the default): a process that waits on one other takes its frames from a FIFO; ``callback``: every
-#: sample through the queue (as before; for comparison).
+#: ``fifo`` (opt-in): a process that waits on one other takes its frames from a FIFO; ``callback`` (the default):
+#: every sample through the queue. Measured on the CAN slice in two groups it was not a clear win (FIFO 430 against
+#: 501 us a step at load 4, 591 against 546 at load 1.5-2: docs/PERFORMANCE.md), so it stays opt-in.
 RECEIVE_ENV = "HIL_FRAME_RECEIVE"
 #: Frames the FIFO holds before Zenoh's thread waits for the main thread to take them.
 FIFO_CAPACITY = 1 << 16
 
 
 def fifo_receive() -> bool:
-    return os.environ.get(RECEIVE_ENV, "fifo") != "callback"
+    return os.environ.get(RECEIVE_ENV, "callback") == "fifo"
 
 
 class Inbox:

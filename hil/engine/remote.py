@@ -30,8 +30,8 @@ outputs and move its sequence numbers and steps forward. Anything else is droppe
 (``dropped``), without raising: a stray or hostile publisher can neither steer nor stop a run, nor crash
 it. Every check runs on the main thread: the leader takes the frames from a Zenoh queue in batches (its
 Zenoh threads route the run: no Python runs on them); a follower's main thread blocks on its ``Inbox``
-(``hil.engine.inbox``): a Zenoh FIFO for the frames of the one process it waits on, a C queue
-(``queue.SimpleQueue``) its subscriptions' callbacks fill for the rest.
+(``hil.engine.inbox``): a C queue (``queue.SimpleQueue``) its subscriptions' callbacks fill, and with
+``HIL_FRAME_RECEIVE=fifo`` a Zenoh FIFO for the frames of the one process it waits on.
 """
 
 from __future__ import annotations
