@@ -47,7 +47,7 @@ def test_the_chooser_is_first_when_anything_is_compiled_and_names_the_active_pat
     line = compiled.active()
     assert line.startswith(("compiled (Cython", "pure Python ("))
     for name in chooser.hashes:
-        origin = sys.modules[name].__file__
+        origin = importlib.import_module(name).__file__  # (imported here: the test runs in any order)
         assert origin.endswith(".py") == (chooser.pure or chooser.choices.get(name) != "compiled"), (name, origin)
 
 
