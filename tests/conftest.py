@@ -1,4 +1,5 @@
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -11,6 +12,13 @@ SCENARIOS = ROOT / "tests" / "scenarios"
 # hil's pytest plugin collects scenario files in folders named on the command line (`pytest tests/`): the
 # scenarios the tests themselves run are no tests of their own.
 collect_ignore_glob = ["scenarios/*.yaml"]
+
+# The Ctrl-C tests send SIGINT to the runs they start. A suite started in the background by a shell without job
+# control (`make test &`, `nohup ... &`) has SIGINT ignored, and every process it starts would inherit that (hil,
+# like any Unix tool, keeps an ignored SIGINT ignored): restore the interpreter's own handler, so each run gets the
+# default disposition.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 # Test node types live in tests/nodes.py; child processes of the procs layout import them too.
 os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
