@@ -38,6 +38,10 @@ if TYPE_CHECKING:
     from hil.time import Duration
 
 
+#: A pending sample is ``(visible_at, order, header, payload)``; ``order`` is its header's sequence times this,
+#: plus the index of the copy a wire's faults made of it (fewer than this), so copies keep their sample's place.
+ORDER_SLOTS = 4
+
 
 class Params(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     """Base of a node type's parameters: a typed schema that validation and the JSON Schema export use."""

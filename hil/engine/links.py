@@ -10,7 +10,7 @@ from hil.bus import codec
 from hil.bus.header import Header
 from hil.bus.schemas import Message
 from hil.faults import FaultOp
-from hil.node import InputPort
+from hil.node import ORDER_SLOTS, InputPort
 
 
 class LinkModel:
@@ -24,7 +24,7 @@ class LinkModel:
     def push(self, header: Header, data: Message | bytes) -> None:
         """``data``: the message object (in one process) or its JSON bytes (from another)."""
         if not self.faults:  # the common case, kept cheap
-            self.port._pending.append((header[0] + (self.latency_ns or 1), header[1] * 4, header, data))  # (t_ns, seq)
+            self.port._pending.append((header[0] + (self.latency_ns or 1), header[1] * ORDER_SLOTS, header, data))
             return
         payload = data if type(data) is bytes else codec.encode(data)  # faults act on the wire's bytes
         deliveries = [(payload, self.latency_ns)]
@@ -34,4 +34,4 @@ class LinkModel:
         if not any(op.active(header.t_ns) for op in self.faults):
             self._last = payload
         for k, (data, latency) in enumerate(deliveries):
-            self.port._deliver(header.t_ns + max(latency, 1), header.seq * 4 + k, header, data)
+            self.port._deliver(header.t_ns + max(latency, 1), header.seq * ORDER_SLOTS + k, header, data)

@@ -20,7 +20,7 @@ from hil.engine.host import NodeHost
 from hil.engine.links import LinkModel
 from hil.engine.system import System
 from hil.engine.transport import NO_HOOKS, StepHooks
-from hil.node import OutputPort
+from hil.node import ORDER_SLOTS, OutputPort
 
 _schema_name = lru_cache(maxsize=None)(schema_name)
 
@@ -100,12 +100,13 @@ class LocalTransport:
         # sample at its time plus the latency (at least 1 ns); a wire with faults keeps its push. (The input's
         # list is looked up per sample: it replaces it as it takes samples.)
         wires = tuple((None, link.push) if link.faults else (link.port, link.latency_ns or 1) for link in links)
+        slots = ORDER_SLOTS  # (a closure's cell: no global lookup a sample)
         if keep is None and len(wires) == 1 and wires[0][0] is not None:  # the commonest: one wire, nothing recorded
             (dest, delay), = wires
 
             def sink(port: OutputPort, stamp: tuple[int, int, str], msg: Message) -> None:
                 data = handover(msg)
-                dest._pending.append((stamp[0] + delay, stamp[1] * 4, header_of(stamp),
+                dest._pending.append((stamp[0] + delay, stamp[1] * slots, header_of(stamp),
                                       data if data is not None else encode(msg)))
         else:
             def sink(port: OutputPort, stamp: tuple[int, int, str], msg: Message) -> None:
@@ -122,7 +123,7 @@ class LocalTransport:
                         if dest is None:
                             how(header, data)
                         else:
-                            dest._pending.append((stamp[0] + how, stamp[1] * 4, header, data))
+                            dest._pending.append((stamp[0] + how, stamp[1] * slots, header, data))
 
         port._sink = sink
 

@@ -169,9 +169,8 @@ class ReportProcess:
                 os.kill(self.pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
-            self.died = why or self._reap()
-            if why:
-                self._reap()
+            how = self._reap()
+            self.died = why or how
 
 
 _current: ReportProcess | None = None
