@@ -4,6 +4,7 @@ field, after packing and after decoding; pymavlink keeps what the codec does not
 
 from __future__ import annotations
 
+import inspect
 import math
 import random
 
@@ -79,6 +80,33 @@ def test_every_message_packs_and_decodes_as_pymavlink(cls):
         got = codec.decode(_mav(0), frame)
         assert got is not None
         _assert_same_object(got, ref)
+
+
+@pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.msgname)
+def test_a_message_framed_from_its_fields_is_the_objects_frame(cls):
+    rng = random.Random(cls.id + 1)
+    plain = "c" not in cls.native_format.decode()[1:]
+    n = len(cls.ordered_fieldnames)
+    for zeros in (0, 0, 1, n // 2, n):
+        args, seq = _args(cls, rng, zeros), rng.randint(0, 255)
+        frame = cls(*args).pack(_mav(seq))
+        got = codec.pack_fields(cls, tuple(args), _mav(seq))
+        assert got == (frame if plain else None)  # (a string field: the object's own __init__ and pack)
+        # the fields with defaults left out take the constructor's defaults
+        defaults = [p for p in inspect.signature(cls.__init__).parameters.values()
+                    if p.default is not inspect.Parameter.empty]
+        if plain and defaults:
+            short = args[:len(args) - len(defaults)]
+            assert codec.pack_fields(cls, tuple(short), _mav(seq)) == cls(*short).pack(_mav(seq))
+
+
+def test_framing_from_fields_leaves_signing_and_bad_values_to_the_object():
+    args = (2, 12, 0, 0, 3, 3)
+    assert codec.pack_fields(M.MAVLink_heartbeat_message, args, _mav(1, bytes(range(32)))) is None
+    assert codec.pack_fields(M.MAVLink_heartbeat_message, (2, 12, 300, 0, 3, 3), _mav(1)) is None  # 300: no uint8
+    assert codec.pack_fields(M.MAVLink_heartbeat_message, args[:2], _mav(1)) is None  # missing fields
+    assert codec.pack_fields(M.MAVLink_heartbeat_message, args, _mav(1)) == \
+        M.MAVLink_heartbeat_message(*args).pack(_mav(1))
 
 
 @pytest.mark.parametrize("cls", [M.MAVLink_attitude_message, M.MAVLink_statustext_message,

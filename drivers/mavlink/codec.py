@@ -11,7 +11,9 @@ is what pymavlink makes: MAVLink 2 header, trailing zeros of the payload truncat
 CRC-16/MCRF4XX with the CRC extra, and the signature (link id, 48-bit timestamp, the first 6 bytes of
 SHA-256 over key and frame) when the connection signs outgoing messages. A message object after :func:`pack`
 and one from :func:`decode` carry the attributes pymavlink's would (``tests/test_mavlink_codec.py`` checks
-every message of the dialect field for field and byte for byte against pymavlink).
+every message of the dialect field for field and byte for byte against pymavlink). :func:`pack_fields` frames
+a message from its constructor's arguments without making the object (a sender that keeps only the bytes:
+the telemetry streams), the same frame as the object's.
 
 pymavlink stays the path for everything else: :func:`decode` answers None (the caller then uses pymavlink's
 ``decode``) for a signed frame or a connection with a signing key (pymavlink checks the signature, its replay
@@ -24,6 +26,7 @@ and when a field does not fit (pymavlink raises its error). Without ``fastcrc`` 
 from __future__ import annotations
 
 import hashlib
+import inspect
 import struct
 from typing import Any, Callable
 
@@ -46,7 +49,7 @@ class Plan:
     shapes them); ``plain``: no string field, so a decoded object can be filled in without its ``__init__``
 (``make``)."""
 
-    __slots__ = ("cls", "mid", "extra", "struct", "size", "values", "fields", "make", "plain")
+    __slots__ = ("cls", "mid", "extra", "struct", "size", "values", "fields", "make", "plain", "_payload")
 
     def __init__(self, cls: type):
         self.cls, self.mid, self.extra = cls, cls.id, bytes((cls.crc_extra,))  # (the byte the CRC ends on)
@@ -55,6 +58,15 @@ class Plan:
         self.plain = "c" not in cls.native_format.decode()[1:]
         #: ``t -> message`` for a plain message: the object filled in as its ``__init__`` would fill it
         self.make = _make_function(cls) if self.plain else None
+        self._payload: Callable[..., bytes] | None = None
+
+    @property
+    def payload(self) -> Callable[..., bytes]:
+        """``(*fields) -> bytes`` for a plain message: the payload (not yet truncated) of ``cls(*fields)``,
+        the constructor's arguments and defaults taken as its ``__init__`` takes them (made at first use)."""
+        if self._payload is None:
+            self._payload = _payload_function(self.cls)
+        return self._payload
 
 
 def _values_function(cls: type) -> Callable[[Any], tuple]:
@@ -106,6 +118,32 @@ def _make_function(cls: type) -> Callable[[tuple], Any]:
     scope = {"new": object.__new__, "cls": cls, "base": base}
     exec(compile(source, f"<mavlink codec {cls.msgname}>", "exec"), scope)  # (from pymavlink's metadata only)
     return scope["make"]
+
+
+def _payload_function(cls: type) -> Callable[..., bytes]:
+    """``(*fields) -> bytes``: the arguments of the class's ``__init__`` (its names, order and defaults) packed
+    in wire order, as its ``pack`` packs what ``__init__`` stored (a plain message's ``__init__`` stores its
+    arguments as they are: a numeric array element by element)."""
+    params = list(inspect.signature(cls.__init__).parameters.values())[1:]
+    if [p.name for p in params] != list(cls.fieldnames):
+        raise TypeError(f"{cls.msgname}: __init__ does not take its fields in order")  # (never in pymavlink's)
+    scope: dict[str, Any] = {"pack": cls.unpacker.pack}
+    names = []
+    for p in params:
+        if p.default is inspect.Parameter.empty:
+            names.append(p.name)
+        else:
+            scope[f"_default_{p.name}"] = p.default
+            names.append(f"{p.name}=_default_{p.name}")
+    wire = []
+    for name, n in zip(cls.ordered_fieldnames, cls.array_lengths):
+        if n:
+            wire.extend(f"{name}[{i}]" for i in range(n))
+        else:
+            wire.append(name)
+    source = f"def payload({', '.join(names)}):\n    return pack({', '.join(wire)})\n"
+    exec(compile(source, f"<mavlink codec {cls.msgname} payload>", "exec"), scope)  # (pymavlink's metadata only)
+    return scope["payload"]
 
 
 def _compile(source: str) -> Callable:
@@ -162,6 +200,28 @@ def pack(msg: Any, mav: Any) -> bytes:
     msg._msgbuf = bytearray(frame)
     msg._crc = crc
     return frame
+
+
+def pack_fields(cls: type, fields: tuple, mav: Any) -> bytes | None:
+    """``codec.pack(cls(*fields), mav)`` without the message object (a sender that only wants the frame): the
+    same bytes, for a plain message of the dialect on a connection that does not sign. None for anything else,
+    and for a value that does not fit (the caller then makes the message and packs it: pymavlink's error)."""
+    plan = _PLANS.get(cls)
+    if plan is None:
+        if not ENABLED or M.mavlink_map.get(getattr(cls, "id", None)) is not cls:
+            return None
+        plan = plan_of(cls)
+    if not plan.plain or mav.signing.sign_outgoing:
+        return None
+    try:
+        payload = plan.payload(*fields)
+    except Exception:
+        return None
+    stripped = payload.rstrip(b"\x00") or payload[:1]
+    mid = plan.mid
+    frame = _HEADER.pack(_MAGIC, len(stripped), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, mid & 0xFFFF,
+                         mid >> 16) + stripped
+    return frame + _CRC.pack(_crc16(frame[1:] + plan.extra, 0xFFFF))
 
 
 def decode(mav: Any, data: bytes) -> Any:

@@ -141,7 +141,7 @@ class EmulatedVehicle(Node):
         self.navigator = Navigator(self.pilot, self.missions, home, ep.send)
         self.battery = Battery()
         self.telemetry = Telemetry(ep.send, ep.counts, self.pilot, self.battery, home, self.missions, self.rates,
-                                   t_ns)
+                                   t_ns, ep.send_fields)
         commands = Commands(self.pilot, self.telemetry, self.missions, home, ep.send, text.refused, ep.counts)
         self.server = MavlinkServer(ep, self.system_id, p.component_id, self.pilot, self.ap, commands,
                                     SetpointReader(self.ap, home, self.thrust_max), self.missions, text)

@@ -110,7 +110,16 @@ class MavEndpoint:
 
     # -- sending -----------------------------------------------------------------------------------
     def send(self, msg: Any, t_ns: int) -> bool:
-        buf = codec.pack(msg, self.mav)  # (pymavlink's frame, by a plan per message)
+        return self._send_frame(codec.pack(msg, self.mav), t_ns)  # (pymavlink's frame, by a plan per message)
+
+    def send_fields(self, cls: type, fields: tuple, t_ns: int) -> bool:
+        """``send(cls(*fields), t_ns)``, the same frame, without making the message object when the codec can
+        frame it from the fields alone (what the telemetry streams send: the object was made for nobody)."""
+        buf = codec.pack_fields(cls, fields, self.mav)
+        return self._send_frame(buf, t_ns) if buf is not None else self.send(cls(*fields), t_ns)
+
+    def _send_frame(self, buf: bytes, t_ns: int) -> bool:
+        """A packed frame out: the sequence number advanced, to the peer and the mirrors, counted, logged."""
         self.mav.seq = (self.mav.seq + 1) % 256
         ok = self.ex.send(buf, t_ns)  # (counted there; a LinkError is the node's)
         for link in self.extra:

@@ -148,7 +148,7 @@ class MavlinkServerNode(EmulatedVehicle):
         self.pilot = PilotMirror(self.setpoint_out, self.heartbeat_out)
         self.battery = Battery()
         self.telemetry = Telemetry(ep.send, ep.counts, self.pilot, self.battery, self.home, self.missions,
-                                   self.rates, t_ns)
+                                   self.rates, t_ns, ep.send_fields)
         commands = ServerCommands(self.command_out, self.pilot, self.telemetry, self.missions, self.home, ep.send,
                                   text.refused, ep.counts)
         self.server = BusServer(self.param_set_out, self.command_out, ep, self.system_id, p.component_id,

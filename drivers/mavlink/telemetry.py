@@ -51,12 +51,17 @@ class Telemetry:
     """Streams at their rates (:attr:`rates`, Hz by message name) and on request, sent with ``send(msg, t)``.
 
     ``counts`` are the link's counters (SYS_STATUS reports their errors); ``missions`` the mission server.
+    ``send_fields(cls, fields, t)``, if given, sends ``cls(*fields)`` without making it (an endpoint's
+    :meth:`~drivers.mavlink.endpoint.MavEndpoint.send_fields`: the streams' messages are made for nobody).
     """
 
     def __init__(self, send: Callable[[Any, int], Any], counts: dict[str, int], pilot: Autopilot,
-                 battery: Battery, home: Home, missions: Any, rates: dict[str, float], t0: int):
+                 battery: Battery, home: Home, missions: Any, rates: dict[str, float], t0: int,
+                 send_fields: Callable[[type, tuple, int], Any] | None = None):
         self.send, self.counts, self.pilot, self.battery, self.home, self.missions = \
             send, counts, pilot, battery, home, missions
+        self.send_fields = send_fields if send_fields is not None else \
+            (lambda cls, fields, t: send(cls(*fields), t))
         self.rates = rates
         self.t0 = t0
         self.due: dict[str, int] = {n: t0 for n in rates}
@@ -132,29 +137,30 @@ class Telemetry:
         status = M.MAV_STATE_ACTIVE if pilot.armed else M.MAV_STATE_STANDBY
         if pilot.link_lost and pilot.armed:
             status = M.MAV_STATE_CRITICAL
-        self.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, base,
-                                              modes.custom_mode(pilot.mode), status, 3), t)
+        self.send_fields(M.MAVLink_heartbeat_message, (M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, base,
+                                                       modes.custom_mode(pilot.mode), status, 3), t)
 
     def _attitude(self, s: dict[str, float], t: int) -> None:
         r, pi, y = euler_enu_to_ned(s["roll"], s["pitch"], s["yaw"])
         pr, qr, rr = flu_to_frd(s["p"], s["q"], s["r"])
-        self.send(M.MAVLink_attitude_message(t // 1_000_000, r, pi, y, pr, qr, rr), t)
+        self.send_fields(M.MAVLink_attitude_message, (t // 1_000_000, r, pi, y, pr, qr, rr), t)
 
     def _quaternion(self, s: dict[str, float], t: int) -> None:
         qn = quat_enu_to_ned((s["qw"], s["qx"], s["qy"], s["qz"]))
         pr, qr, rr = flu_to_frd(s["p"], s["q"], s["r"])
-        self.send(M.MAVLink_attitude_quaternion_message(t // 1_000_000, *qn, pr, qr, rr, [0.0, 0.0, 0.0, 0.0]), t)
+        self.send_fields(M.MAVLink_attitude_quaternion_message,
+                         (t // 1_000_000, *qn, pr, qr, rr, [0.0, 0.0, 0.0, 0.0]), t)
 
     def _local_position(self, s: dict[str, float], t: int) -> None:
         x, y, z = enu_to_ned(s["x"], s["y"], s["z"])
         vx, vy, vz = enu_to_ned(s["vx"], s["vy"], s["vz"])
-        self.send(M.MAVLink_local_position_ned_message(t // 1_000_000, x, y, z, vx, vy, vz), t)
+        self.send_fields(M.MAVLink_local_position_ned_message, (t // 1_000_000, x, y, z, vx, vy, vz), t)
 
     def _global_position(self, s: dict[str, float], t: int) -> None:
         lat, lon = self.home.latlon(s["x"], s["y"])
         vx, vy, vz = enu_to_ned(s["vx"], s["vy"], s["vz"])
         hdg = int(round(math.degrees(euler_enu_to_ned(0, 0, s["yaw"])[2]) * 100)) % 36000
-        self.send(M.MAVLink_global_position_int_message(
+        self.send_fields(M.MAVLink_global_position_int_message, (
             t // 1_000_000, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round((self.home.alt + s["z"]) * 1000)),
             int(round(s["z"] * 1000)), _i16(vx * 100), _i16(vy * 100), _i16(vz * 100), hdg), t)
 
@@ -163,8 +169,8 @@ class Telemetry:
         gx, gy, gz = flu_to_frd(s["gx"], s["gy"], s["gz"])
         mx, my, mz = magnetometer((s["qw"], s["qx"], s["qy"], s["qz"]))
         alt = self.home.alt + s["z"]
-        self.send(M.MAVLink_highres_imu_message(t // 1000, ax, ay, az, gx, gy, gz, mx, my, mz, pressure_hpa(alt),
-                                                0.0, alt, 25.0, 0x1FFF, 0), t)
+        self.send_fields(M.MAVLink_highres_imu_message, (t // 1000, ax, ay, az, gx, gy, gz, mx, my, mz,
+                                                         pressure_hpa(alt), 0.0, alt, 25.0, 0x1FFF, 0), t)
 
     def _sys_status(self, s: dict[str, float], t: int) -> None:
         # PX4 reports its pre-arm checks as a sensor: healthy when the vehicle could arm. The emulated
@@ -174,46 +180,45 @@ class Telemetry:
         health |= M.MAV_SYS_STATUS_GEOFENCE  # no fence, never breached (MAVProxy says "fence breach" else)
         errors = sum(self.counts[k] for k in _LINK_ERRORS)
         b = self.battery
-        self.send(M.MAVLink_sys_status_message(present, present, health, 150, int(b.voltage() * 1000),
-                                               int(b.current_a * 100), b.remaining(), 0, min(errors, 65535),
-                                               0, 0, 0, 0), t)
+        self.send_fields(M.MAVLink_sys_status_message, (present, present, health, 150, int(b.voltage() * 1000),
+                                                        int(b.current_a * 100), b.remaining(), 0, min(errors, 65535),
+                                                        0, 0, 0, 0), t)
 
     def _battery(self, s: dict[str, float], t: int) -> None:
         b = self.battery
         cells = [int(b.voltage() / 4 * 1000)] * 4 + [65535] * 6
-        self.send(M.MAVLink_battery_status_message(0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500,
-                                                   cells, int(b.current_a * 100), int(b.consumed_mah), -1,
-                                                   b.remaining(), 0, M.MAV_BATTERY_CHARGE_STATE_OK, [0, 0, 0, 0],
-                                                   0, 0), t)
+        self.send_fields(M.MAVLink_battery_status_message, (
+            0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500, cells, int(b.current_a * 100),
+            int(b.consumed_mah), -1, b.remaining(), 0, M.MAV_BATTERY_CHARGE_STATE_OK, [0, 0, 0, 0], 0, 0), t)
 
     def _gps(self, s: dict[str, float], t: int) -> None:
         lat, lon = self.home.latlon(s["x"], s["y"])
         ground = math.hypot(s["vx"], s["vy"])
         cog = int(round(math.degrees(math.atan2(s["vx"], s["vy"])) * 100)) % 36000 if ground > 0.1 else 65535
         alt_mm = int(round((self.home.alt + s["z"]) * 1000))
-        self.send(M.MAVLink_gps_raw_int_message(t // 1000, M.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)),
-                                                int(round(lon * 1e7)), alt_mm, 70, 100, int(round(ground * 100)),
-                                                cog, 12, alt_mm + 47_000, 500, 800, 200, 0, 0), t)
+        self.send_fields(M.MAVLink_gps_raw_int_message, (
+            t // 1000, M.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)), int(round(lon * 1e7)), alt_mm, 70, 100,
+            int(round(ground * 100)), cog, 12, alt_mm + 47_000, 500, 800, 200, 0, 0), t)
 
     def _system_time(self, s: dict[str, float], t: int) -> None:
-        self.send(M.MAVLink_system_time_message(UNIX_EPOCH_US + (t - self.t0) // 1000, t // 1_000_000), t)
+        self.send_fields(M.MAVLink_system_time_message, (UNIX_EPOCH_US + (t - self.t0) // 1000, t // 1_000_000), t)
 
     def _mission_current(self, s: dict[str, float], t: int) -> None:
         self.missions.send_current(t, self.pilot.mission_state, self.pilot.mode == "mission")
 
     def _extended_sys_state(self, s: dict[str, float], t: int) -> None:
-        self.send(M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, self.pilot.landed_state), t)
+        self.send_fields(M.MAVLink_extended_sys_state_message, (M.MAV_VTOL_STATE_UNDEFINED, self.pilot.landed_state), t)
 
     def _home_position(self, s: dict[str, float], t: int) -> None:
         h = self.home
-        self.send(M.MAVLink_home_position_message(int(round(h.lat * 1e7)), int(round(h.lon * 1e7)),
-                                                  int(round(h.alt * 1000)), 0.0, 0.0, 0.0,
-                                                  [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t // 1000), t)
+        self.send_fields(M.MAVLink_home_position_message, (int(round(h.lat * 1e7)), int(round(h.lon * 1e7)),
+                                                           int(round(h.alt * 1000)), 0.0, 0.0, 0.0,
+                                                           [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t // 1000), t)
 
     def _autopilot_version(self, s: dict[str, float], t: int) -> None:
-        self.send(M.MAVLink_autopilot_version_message(
+        self.send_fields(M.MAVLink_autopilot_version_message, (
             _CAPABILITIES, (1 << 24) | (15 << 16) | (0 << 8) | 255, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
             0x1209, 0x5741, 0x48494C5833440001 & 0xFFFFFFFFFFFFFFFF, [0] * 18), t)
 
     def _protocol_version(self, s: dict[str, float], t: int) -> None:
-        self.send(M.MAVLink_protocol_version_message(200, 100, 200, [0] * 8, [0] * 8), t)
+        self.send_fields(M.MAVLink_protocol_version_message, (200, 100, 200, [0] * 8, [0] * 8), t)

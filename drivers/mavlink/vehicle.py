@@ -226,8 +226,8 @@ class MavlinkVehicle(Node):
             self.o_link.publish(value=1.0 if self.link_ok else 0.0)
         if t_ns >= self.next_hb:
             self.next_hb = t_ns + self.hb_ns
-            self._send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0,
-                                                   M.MAV_STATE_ACTIVE, 3), t_ns)
+            self._send_fields(M.MAVLink_heartbeat_message, (M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                            M.MAV_STATE_ACTIVE, 3), t_ns)
         self._commands(t_ns)
         if t_ns >= self.next_sp and self.target_sys:
             if self._setpoints(t_ns):
@@ -239,6 +239,13 @@ class MavlinkVehicle(Node):
     def _send(self, msg: Any, t_ns: int) -> None:
         try:
             self.ep.send(msg, t_ns)
+        except LinkError as exc:
+            raise NodeError(f"{self.name}: MAVLink write failed: {exc}") from None
+
+    def _send_fields(self, cls: type, fields: tuple, t_ns: int) -> None:
+        """``_send(cls(*fields), t_ns)``, without the message object (the endpoint frames the fields)."""
+        try:
+            self.ep.send_fields(cls, fields, t_ns)
         except LinkError as exc:
             raise NodeError(f"{self.name}: MAVLink write failed: {exc}") from None
 
@@ -418,14 +425,15 @@ class MavlinkVehicle(Node):
         """SET_ATTITUDE_TARGET and/or SET_POSITION_TARGET_LOCAL_NED from the setpoint inputs with data."""
         sent = False
         if any(self.sp[n].msg is not None for n in _ATT_IN):
-            self._send(self._attitude_target(t), t)
+            self._send_fields(M.MAVLink_set_attitude_target_message, self._attitude_target(t), t)
             sent = True
         if any(self.sp[n].msg is not None for n in _POS_IN + _VEL_IN):
-            self._send(self._position_target(t), t)
+            self._send_fields(M.MAVLink_set_position_target_local_ned_message, self._position_target(t), t)
             sent = True
         return sent
 
-    def _attitude_target(self, t: int) -> Any:
+    def _attitude_target(self, t: int) -> tuple:
+        """SET_ATTITUDE_TARGET's fields."""
         sp = self.sp
         mask = 0
         rates = [sp[n].msg.value if sp[n].msg is not None else 0.0 for n in ("p_sp", "q_sp", "r_sp")]
@@ -440,10 +448,10 @@ class MavlinkVehicle(Node):
         thrust = sp["thrust_sp"].msg.value if sp["thrust_sp"].msg is not None else 0.0
         if sp["thrust_sp"].msg is None:
             mask |= 1 << 6
-        return M.MAVLink_set_attitude_target_message(t // 1_000_000, self.target_sys, self.params.target_component,
-                                                     mask, q, *rates, thrust)
+        return (t // 1_000_000, self.target_sys, self.params.target_component, mask, q, *rates, thrust)
 
-    def _position_target(self, t: int) -> Any:
+    def _position_target(self, t: int) -> tuple:
+        """SET_POSITION_TARGET_LOCAL_NED's fields."""
         sp = self.sp
         given = [sp[n].msg for n in _POS_IN + _VEL_IN]
         mask = 0b111 << 6  # no acceleration
@@ -460,9 +468,8 @@ class MavlinkVehicle(Node):
         else:
             mask |= 1 << 11
         val = [v.value if v is not None else 0.0 for v in given]
-        return M.MAVLink_set_position_target_local_ned_message(
-            t // 1_000_000, self.target_sys, self.params.target_component, M.MAV_FRAME_LOCAL_NED, mask,
-            *val, 0.0, 0.0, 0.0, yaw, yaw_rate)
+        return (t // 1_000_000, self.target_sys, self.params.target_component, M.MAV_FRAME_LOCAL_NED, mask,
+                *val, 0.0, 0.0, 0.0, yaw, yaw_rate)
 
     def open(self) -> None:
         """The link is open: put the endpoint (codec, signing, tlog, statistics) on it."""
