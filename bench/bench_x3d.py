@@ -78,8 +78,9 @@ SCENARIO = str(ROOT / "scenarios" / "x3d_hover.yaml")
 #: codec's plan per message where it takes a frame, pymavlink's generic path where it does not (or before it).
 INNER = {"of which MAVLink decode (codec, pymavlink)": [(mavlink.MAVLink, "decode"),
                                                        *([(codec, "decode")] if codec else [])],
-         "of which MAVLink framing (codec, pymavlink's pack)": [(mavlink.MAVLink_message, "_pack"),
-                                                               *([(codec, "pack")] if codec else [])],
+         "of which MAVLink framing (codec, pymavlink's pack)": [
+             (mavlink.MAVLink_message, "_pack"),
+             *[(codec, name) for name in ("pack", "pack_fields") if codec and hasattr(codec, name)]],
          "of which FMU calls (set, do_step, get)": [(Block, "set"), (FmuModel, "do_step"), (Block, "get")]}
 
 
