@@ -46,7 +46,8 @@ from hil.bus.session import free_tcp_endpoint, is_local_endpoint
 from hil.engine.remote import _proc_key
 from hil.engine.system import System
 
-#: ``direct``: the node processes linked directly; ``router`` (the default): every one a client of the router.
+#: ``direct``: the node processes linked directly; ``unix``: their frames over Unix-domain sockets
+#: (``hil.engine.sockets``); ``router`` (the default): every one a client of the router.
 LINKS_ENV = "HIL_NODE_LINKS"
 #: A node process's Zenoh settings besides its endpoints: no gossip (its links are the ones it is given), no
 #: wait at open for scouting (Zenoh's 0.5 s for a peer), and a link to a process that does not listen yet
@@ -55,11 +56,12 @@ PEER_SETTINGS = {"scouting/gossip/enabled": False, "scouting/delay": 0,
                  "connect/retry": {"period_init_ms": 10, "period_max_ms": 100, "period_increase_factor": 1.5}}
 
 
-def usable(endpoint: str, connect: list[str], extra: dict[str, Any], external: set[str]) -> bool:
+def usable(endpoint: str, connect: list[str], extra: dict[str, Any], external: set[str], mode: str = "direct") -> bool:
     """Whether the runner's node processes link directly: its router on loopback TCP, no router of the
     rig's own, no Zenoh settings of the scenario's (TLS, access control, authentication), no node run by
-    hand elsewhere, and asked for (``HIL_NODE_LINKS=direct``)."""
-    return (os.environ.get(LINKS_ENV, "router") == "direct" and endpoint.startswith("tcp/")
+    hand elsewhere, and asked for (``HIL_NODE_LINKS=direct``; ``mode="unix"``: over sockets,
+    ``hil.engine.sockets``)."""
+    return (os.environ.get(LINKS_ENV, "router") == mode and endpoint.startswith("tcp/")
             and is_local_endpoint(endpoint) and not connect and not extra and not external)
 
 

@@ -28,12 +28,14 @@ from hil.time.duration import format_ns
 class ZenohFollower:
     """``local``: the nodes of this process; ``signer`` (the run's secret) tags every frame sent and checks
     every frame received; ``records``: the topics the runner records (None: it records nothing), which with
-    those read in other processes are all that go in this process's frames (``remote.crossing``)."""
+    those read in other processes are all that go in this process's frames (``remote.crossing``);
+    ``sockets``: the frames go and come over these instead of Zenoh (``hil.engine.sockets``)."""
 
     def __init__(self, system: System, session: zenoh.Session, local: list[str], *, signer: FrameSigner | None = None,
-                 records: Callable[[str], bool] | None = None):
+                 records: Callable[[str], bool] | None = None, sockets: Any = None):
         self.system, self.session, self.virtual = system, session, system.virtual
         self.link = ProcessLink(system, session, local, signer=signer)
+        self.link.sockets = sockets
         self.link.watch = self._watch
         self.local = LocalTransport(system, session=session, mirror=True, forward=self.link.outbox,
                                     forwards=crossing(system, records))
@@ -71,7 +73,10 @@ class ZenohFollower:
                 wanted |= {p.member.name for p in link.by_device.get(dev, [])}
         procs = sorted({self.system.member(name).process for name in wanted})
         frames = [keys.control_key(run, "ack", _proc_key(proc)) for proc in procs]
-        if procs and inbox.fifo_receive():  # the main thread blocks in Zenoh's FIFO (``hil.engine.inbox``) ...
+        if link.sockets is not None:  # the frames come over sockets; the rest wakes the main thread's poll
+            link.inbox.wake_by(link.sockets.wake_fd)
+            frames = []
+        elif procs and inbox.fifo_receive():  # the main thread blocks in Zenoh's FIFO (``hil.engine.inbox``) ...
             others = set(self.system.processes()) - {hosts[0].member.process}
             if len(procs) == 1 or set(procs) == others:  # ... on one key: one process's, or every other's
                 key = frames[0] if len(procs) == 1 else keys.control_key(run, "ack", "*")
@@ -147,6 +152,8 @@ class ZenohFollower:
             raise RunAborted("the run was stopped by the runner")
         if self.link.runner_gone:
             self._check_runner()
+        if self.link.sockets is not None and RUNNER_KEY in self.link.sockets.lost:
+            raise RunLost(f"lost the runner of run {self.system.run_id!r}: its socket closed (it died)")
 
     def _check_runner(self) -> None:
         """Raise ``RunLost`` if the leader's token went away and does not answer any more."""
@@ -180,3 +187,5 @@ class ZenohFollower:
                 pass
         self._subs = []
         self.local.close()
+        if self.link.sockets is not None:  # (after the inbox: nothing wakes its pipe any more)
+            self.link.sockets.close()

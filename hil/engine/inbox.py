@@ -55,7 +55,7 @@ class Inbox:
 
     def callback(self) -> Any:
         """The handler of a subscription whose samples go to the queue."""
-        if self._fifo is None:  # (a C call on Zenoh's thread: no Python runs there)
+        if self._wake is None:  # (a C call on Zenoh's thread: no Python runs there)
             return zenoh.handlers.Callback(self._queue.put, indirect=False)
         return zenoh.handlers.Callback(self._put_and_wake, indirect=False)
 
@@ -76,6 +76,19 @@ class Inbox:
         self._wake = wake
         threading.Thread(target=self._timeouts, name="hil-inbox", daemon=True).start()
         return sub
+
+    def wake_by(self, fd: int) -> None:
+        """A sample for the queue also writes to ``fd``: a pipe the main thread's ``poll`` watches beside the
+        frames' sockets (``hil.engine.sockets``); declare the subscriptions after this."""
+        def wake() -> None:
+            with self._lock:
+                if not self._closed.is_set():
+                    try:
+                        os.write(fd, b"w")
+                    except BlockingIOError:  # (full: the main thread has more than enough to wake it)
+                        pass
+
+        self._wake = wake
 
     def _put_and_wake(self, sample: Any) -> None:
         self._queue.put(sample)

@@ -32,14 +32,18 @@ from hil.time.duration import format_ns
 class ZenohLeader:
     """``local``: the nodes of this process (the timeline). ``recorder`` keeps the topics ``records(topic)``
     accepts, the other processes' too (``schemas``: topic -> schema name); ``alive()`` raises for a dead node
-    process; ``signer`` (the run's secret) tags every frame sent and checks every frame received."""
+    process; ``signer`` (the run's secret) tags every frame sent and checks every frame received; ``sockets``:
+    the frames come and go over these (``hil.engine.sockets``), and ``lost(process)`` raises for a process
+    whose socket closed before its end."""
 
     def __init__(self, system: System, session: zenoh.Session, local: list[str], *, recorder: Any = None,
                  records: Callable[[str], bool] | None = None, alive: Callable[[], None] | None = None,
-                 schemas: dict[str, str] | None = None, signer: FrameSigner | None = None):
+                 schemas: dict[str, str] | None = None, signer: FrameSigner | None = None, sockets: Any = None,
+                 lost: Callable[[str], None] | None = None):
         self.system, self.session, self.virtual = system, session, system.virtual
         self.link = ProcessLink(system, session, local, record=self._record, poll_s=LEADER_POLL_S, signer=signer)
         self.link.discard_unread = True  # nobody else reads the timeline's frames unless a node waits on it
+        self.link.sockets, self._lost = sockets, lost
         self.link.watch, self.link.patience = self._watch, self._patience
         self.local = LocalTransport(system, recorder=recorder, records=records, session=session, mirror=True,
                                     forward=self.link.outbox)
@@ -81,8 +85,9 @@ class ZenohLeader:
                 if self.recorder is not None:
                     self.recorder.declare(f"{peer.member.name}/{pname}", port["unit"])
         self._subs.append(s.declare_subscriber(keys.control_key(run, "status", "*"), self._on_status))
-        self.link.acks = s.declare_subscriber(keys.control_key(run, "ack", "*"), zenoh.handlers.FifoChannel(LEADER_QUEUE))
-        self._subs.append(self.link.acks)
+        if self.link.sockets is None:  # (else they come over the sockets)
+            self.link.acks = s.declare_subscriber(keys.control_key(run, "ack", "*"), zenoh.handlers.FifoChannel(LEADER_QUEUE))
+            self._subs.append(self.link.acks)
         # Followers watch it: a partition or a router restart ends their run too, never a hang.
         self._token = s.liveliness().declare_token(keys.control_key(run, "alive", RUNNER_KEY))
 
@@ -202,6 +207,11 @@ class ZenohLeader:
                 raise (RealTimeLost if text.startswith(RealTimeLost.PREFIX) else StallError if peer.error.stall
                        else NodeError)(text)
         self._alive()
+        sockets = self.link.sockets
+        if sockets is not None and sockets.lost and self._lost is not None:
+            for peer in self.peers.values():
+                if peer.done is None and peer.key in sockets.lost:
+                    self._lost(peer.member.process)
 
     def _patience(self) -> None:
         if time.monotonic() - self.link.last_progress > self.system.stall_timeout_s:
@@ -258,3 +268,5 @@ class ZenohLeader:
                 pass
             self._token = None
         self.local.close()
+        if self.link.sockets is not None:
+            self.link.sockets.close()

@@ -188,6 +188,8 @@ class ProcessLink:
         #: frames come through ``acks``, a Zenoh FIFO it polls, instead.)
         self.inbox = Inbox()
         self.acks: Any = None
+        #: ``HIL_NODE_LINKS=unix``: the frames go and come over these (``hil.engine.sockets.FrameSockets``) instead.
+        self.sockets: Any = None
         run = system.run_id
         self.ack_prefix = keys.control_key(run, "ack") + "/"
         self.ctl_key = keys.control_key(run, "ctl")
@@ -321,8 +323,20 @@ class ProcessLink:
                     return "inconsistent"
         return None
 
+    def take_frame(self, proc: str, payload: bytes) -> None:
+        """A frame of process ``proc`` from its socket (``hil.engine.sockets``: the connection showed the run's secret)."""
+        try:
+            frame = protocol.decode_frame(payload)
+        except msgspec.DecodeError:
+            self.drop("malformed")
+            return
+        self.apply(proc, frame.acks)
+
     def pump(self) -> None:
         """Take everything that has come in."""
+        if self.sockets is not None:
+            for proc, payload in self.sockets.take():
+                self.take_frame(proc, payload)
         if self.acks is not None:
             while (sample := self.acks.try_recv()) is not None:
                 self.take(sample)
@@ -398,8 +412,12 @@ class ProcessLink:
             if holding and (self.waited_on or now - since >= HOLD_WAIT_S):  # whoever waits on us gets what
                 self.send()                                                  # we have before we sleep
                 holding = False
+            timeout = self.poll_s if self.poll_s is not None else HOLD_WAIT_S if holding else 0.05
+            if self.sockets is not None and self.poll_s is None:  # frames, or a sample in the inbox, wake it
+                self.sockets.wait(timeout)
+                continue
             # (the leader polls its queue of frames: nothing comes in here)
-            sample = self.inbox.get(self.poll_s if self.poll_s is not None else HOLD_WAIT_S if holding else 0.05)
+            sample = self.inbox.get(timeout)
             if sample is not None:
                 self.take(sample)
 
@@ -475,7 +493,10 @@ class ProcessLink:
             if self.discard_unread and not self.waited_on:  # (the leader records its own samples)
                 return
             payload = protocol.encode(protocol.Frame(acks=acks))
-            self._frame_pub.put(payload, attachment=self.tag(self.own_key, payload))
+            if self.sockets is not None:
+                self.sockets.send(payload)
+            else:
+                self._frame_pub.put(payload, attachment=self.tag(self.own_key, payload))
 
     def tag(self, key: str, payload: bytes) -> bytes | None:
         return self.signer.tag(key, payload) if self.signer is not None else None

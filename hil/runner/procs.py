@@ -17,12 +17,14 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
 import tempfile
 import threading
 import time
+from functools import partial
 from typing import Any, Callable
 
 import zenoh
@@ -30,7 +32,7 @@ import zenoh
 from hil.bus import keys
 from hil.bus.auth import SECRET_FILE, RunSecret
 from hil.bus.session import ONE_THREAD, free_endpoint, make_config, process_bus, token_alive, zenoh_runtime
-from hil.engine import direct
+from hil.engine import direct, sockets
 from hil.engine.clock import PacedClock, VirtualClock
 from hil.engine.host import NodeHost
 from hil.engine.loop import Engine
@@ -94,6 +96,11 @@ class ProcsExecutor:
         # The node processes linked to each other, not only through this router (``hil.engine.direct``).
         self.links = (direct.endpoints(plan.system, list(self._groups()))
                       if direct.usable(self.endpoint, bus.connect, bus.extra, plan.external) else {})
+        # ... or their frames over Unix-domain sockets (``hil.engine.sockets``): a path for each, in a private directory.
+        self._socket_dir, self.socket_paths = (sockets.paths(RUNNER, list(self._groups()))
+                                               if sockets.usable(self.endpoint, bus.connect, bus.extra, plan.external)
+                                               else ("", {}))
+        self._acceptor: sockets.Acceptor | None = None
         self._plan_dir = out_dir or os.path.join(tempfile.gettempdir(), f"hil-{plan.run_id}")
         os.makedirs(os.path.join(self._plan_dir, "logs"), exist_ok=True)
         self.secret, self.secret_file = RunSecret.new(), os.path.abspath(os.path.join(self._plan_dir, SECRET_FILE))
@@ -102,6 +109,9 @@ class ProcsExecutor:
         # Forked before Zenoh starts here (``hil.runner.launch``); each waits until the router is up.
         self._forked = self._fork_nodes()
         try:
+            if self.socket_paths:  # (after the fork: no node process holds the runner's listening socket)
+                self._acceptor = sockets.Acceptor(plan.system, self.socket_paths[RUNNER], self.secret.signer(),
+                                                  list(self._groups()))
             # The router on one Zenoh thread (when this process starts Zenoh here, as `hil run` does): the frames go
             # to a FIFO (``ZenohLeader``) and the callbacks to Python threads, so no Python runs on it.
             with zenoh_runtime(ONE_THREAD):
@@ -113,6 +123,7 @@ class ProcsExecutor:
             for child in self._forked.values():
                 child.abandon()
                 child.wait()
+            self._close_sockets()
             raise
 
     @property
@@ -169,17 +180,21 @@ class ProcsExecutor:
             if token_alive(self.session, keys.control_key(self.plan.run_id, "alive", name)):
                 self.alive.add(name)  # retracted on one route, alive on another
                 continue
-            proc = self.procs.get(name)
-            if proc is not None:  # it may be exiting: then its exit code and log say more
-                try:
-                    proc.wait(2.0)
-                except subprocess.TimeoutExpired:
-                    pass
-                else:
-                    raise NodeError(f"node process {name!r} exited with code {proc.returncode}{self._log_tail(name)}")
-            nodes = ", ".join(self.plan.system.processes().get(name, [name]))
-            raise NodeError(f"lost node process {name!r} (nodes {nodes}): its session left the bus (the process "
-                            f"died or froze, or the link to it or the router went down)")
+            self._lost(name)
+
+    def _lost(self, name: str, how: str = "its session left the bus (the process died or froze, or the link to it "
+                                          "or the router went down)") -> None:
+        """Raise for node process ``name``, lost: its exit code and log if it is exiting, else ``how``."""
+        proc = self.procs.get(name)
+        if proc is not None:  # it may be exiting: then its exit code and log say more
+            try:
+                proc.wait(2.0)
+            except subprocess.TimeoutExpired:
+                pass
+            else:
+                raise NodeError(f"node process {name!r} exited with code {proc.returncode}{self._log_tail(name)}")
+        nodes = ", ".join(self.plan.system.processes().get(name, [name]))
+        raise NodeError(f"lost node process {name!r} (nodes {nodes}): {how}")
 
     def _log_tail(self, name: str) -> str:
         try:
@@ -193,8 +208,11 @@ class ProcsExecutor:
         plan, system = self.plan, self.plan.system
         timeline = NodeHost(system.member(TIMELINE), system.stall_timeout_s)
         timeline.setup()
+        frame_sockets = sockets.FrameSockets() if self._acceptor is not None else None
         self.transport = ZenohLeader(system, self.session, [TIMELINE], recorder=self.recorder, records=plan.records,
-                                     alive=self._check_alive, schemas=plan.schemas(), signer=self.secret.signer())
+                                     alive=self._check_alive, schemas=plan.schemas(), signer=self.secret.signer(),
+                                     sockets=frame_sockets, lost=partial(self._lost, how="its socket to the runner "
+                                                                         "closed before its end (the process died)"))
         self.transport.wire([timeline])
         self._token_sub = self.session.liveliness().declare_subscriber(
             keys.control_key(plan.run_id, "alive", "*"), self._on_alive, history=True)
@@ -203,12 +221,16 @@ class ProcsExecutor:
         groups = [g for g in system.processes() if g != RUNNER]
         ready_s = READY_TIMEOUT_S * (5 if plan.external else 1)
         deadline = time.monotonic() + ready_s
-        while not all(g in self.alive for g in groups):
+        acceptor = self._acceptor
+        while not all(g in self.alive for g in groups) or (acceptor is not None and acceptor.waiting):
             self._check_alive()
+            if acceptor is not None:
+                acceptor.accept(frame_sockets)
             if time.monotonic() > deadline:
-                missing = ", ".join(g for g in groups if g not in self.alive)
+                missing = ", ".join(g for g in groups if g not in self.alive or acceptor is not None and g in acceptor.waiting)
                 raise StallError(f"node processes did not come up within {ready_s:g} s: {missing}")
-            self._token_seen.wait(0.01)  # (woken by the next token: the last one is not waited for)
+            # (woken by the next token: the last one is not waited for; a socket's connection is polled)
+            self._token_seen.wait(0.001 if acceptor is not None and acceptor.waiting else 0.01)
             self._token_seen.clear()
 
     def _on_alive(self, sample) -> None:
@@ -266,6 +288,7 @@ class ProcsExecutor:
             json.dump({"document": plan.loaded.document, "file": plan.loaded.file, "base_dir": plan.loaded.base_dir,
                        "run_id": plan.run_id, "seed": plan.seed, "clock": plan.clock, "layout": plan.layout,
                        "out_dir": self.out_dir, "endpoint": self.endpoint, "links": self.links,
+                       "sockets": self.socket_paths,
                        "devices": {name: d.settings for name, d in plan.devices.items()},
                        # every node's ports and devices as validation declared them: a node process
                        # declares (sets up) only the nodes it hosts, once
@@ -336,10 +359,18 @@ class ProcsExecutor:
         if self.transport is not None:
             self.transport.close()
         self.session.close()
+        self._close_sockets()
         try:  # worthless after the run, but nobody needs to find it
             os.remove(self.secret_file)
         except OSError:
             pass
+
+
+    def _close_sockets(self) -> None:
+        if self._acceptor is not None:
+            self._acceptor.close()
+        if self._socket_dir:
+            shutil.rmtree(self._socket_dir, ignore_errors=True)
 
 
 def load_plan(path: str) -> tuple[Plan, str | None]:
@@ -378,11 +409,15 @@ def node_main(args) -> int:
     joined = _join(args, plan, label)
     if isinstance(joined, int):
         return joined
-    session, signer, linked = joined
+    session, signer, linked, where = joined
+    group = plan.system.member(names[0]).process
     with session:  # closed in every ending: a callback subscriber keeps the process alive otherwise
+        frame_sockets = _frame_sockets(plan, group, where, signer, label) if group in where else None
+        if isinstance(frame_sockets, int):
+            return frame_sockets
         # The runner records what the plan says when it writes a recording (its out_dir), else nothing.
         transport = ZenohFollower(plan.system, session, names, signer=signer,
-                                  records=plan.records if out_dir is not None else None)
+                                  records=plan.records if out_dir is not None else None, sockets=frame_sockets)
         try:
             hosts = _build_hosts(plan.system, names)
             transport.wire(hosts)
@@ -391,7 +426,6 @@ def node_main(args) -> int:
             return 3
         except KeyboardInterrupt:
             return 130
-        group = plan.system.member(names[0]).process
         if linked and (code := _reach(session, plan, group, label)):
             return code
         # Declared last: once the runner sees this token, every subscription above is known to the router
@@ -419,9 +453,22 @@ def _reach(session: zenoh.Session, plan: Plan, group: str, label: str) -> int:
     return 0
 
 
-def _join(args, plan: Plan, label: str) -> tuple[zenoh.Session, Any, bool] | int:
-    """This process's Zenoh session in the run, the run's frame signer and whether it links directly to the
-    other node processes (``hil.engine.direct``), or the exit code why not."""
+def _frame_sockets(plan: Plan, group: str, where: dict[str, str], signer: Any, label: str) -> Any:
+    """This process's frame sockets to the runner and its linked processes (``hil.engine.sockets``), or 3/130."""
+    try:
+        return sockets.join(plan.system, group, where, signer, READY_TIMEOUT_S)
+    except (TimeoutError, OSError) as exc:
+        print(f"{label}: no socket link to the run's processes within {READY_TIMEOUT_S:g} s ({exc}; without "
+              f"HIL_NODE_LINKS=unix the frames go through the runner's router)", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        return 130
+
+
+def _join(args, plan: Plan, label: str) -> tuple[zenoh.Session, Any, bool, dict[str, str]] | int:
+    """This process's Zenoh session in the run, the run's frame signer, whether it links directly to the
+    other node processes (``hil.engine.direct``) and the socket paths of the run's processes
+    (``hil.engine.sockets``; empty: none), or the exit code why not."""
     with open(args.plan) as f:
         written = json.load(f)
     runner_endpoint = written.get("endpoint")
@@ -448,7 +495,7 @@ def _join(args, plan: Plan, label: str) -> tuple[zenoh.Session, Any, bool] | int
     except zenoh.ZError as exc:  # refused (credentials, certificates, access control) or unreachable
         print(f"{label}: cannot join the run at {', '.join(args.connect)}: {exc}", file=sys.stderr)
         return 3
-    return session, secret.signer(), linked
+    return session, secret.signer(), linked, (written.get("sockets") or {}) if to_runner else {}
 
 
 def _build_hosts(system, names: list[str]) -> list[NodeHost]:
