@@ -255,3 +255,13 @@ class Finite(Node):
             if not math.isfinite(self.inp.value):
                 raise ValueError(f"non-finite input {self.inp.value!r}")
             self.out.publish(value=self.inp.value)
+
+
+class Loud(Node):
+    """Logs a line of ``chars`` characters every step: frames bigger than a socket's buffer or a datagram."""
+
+    class Params(Params):
+        chars: int = 100_000
+
+    def step(self, t_ns):
+        self.log(f"{t_ns:012d}" + "x" * self.params.chars)
