@@ -1,6 +1,6 @@
 """The floor under a lockstep step across processes: a raw Zenoh round trip between two node-like processes.
 
-    python bench/bench_hop.py [--rounds 20000] [--repeats 3] [--size 200] [--shm] [--direct]
+    python bench/bench_hop.py [--rounds 20000] [--repeats 3] [--size 200] [--shm] [--direct] [--unix]
                               [--receive callback|fifo] [--lowlatency]
 
 The CAN slice in two process groups is sequential: each group steps as far as the other's last frame
@@ -16,7 +16,10 @@ critical path). ``--receive fifo``: each client takes the other's payload from a
 its main thread blocking in Zenoh's ``recv()`` (Rust; the GIL released) instead of a ``SimpleQueue`` a
 Zenoh callback fills -- no Python on Zenoh's thread, one thread hop fewer. ``--lowlatency``: Zenoh's
 low-latency unicast transport (``transport/unicast/lowlatency``, which needs ``qos`` off) in every process,
-the router's too (both ends of a link must agree).
+the router's too (both ends of a link must agree). ``--unix``: no Zenoh on the path at all: the two exchange
+their payloads over a Unix-domain stream socket the way ``HIL_NODE_LINKS=unix`` does
+(``hil.engine.sockets.FrameSockets``: length-prefixed, the main thread blocked in ``poll``), the router
+idle beside them.
 
 Printed: wall µs a round trip (median of ``--repeats``, each the mean of ``--rounds``), and CPU µs a round
 trip of each process (the router, the pinger and the ponger, from ``/proc``), with the load average.
@@ -106,7 +109,41 @@ def client(role: str, endpoint: str, rounds: int, size: int, shm: bool, direct: 
         sub.undeclare()
 
 
-def one(rounds: int, size: int, shm: bool, direct: bool, receive: str = "callback", lowlatency: bool = False) -> dict:
+def unix_client(role: str, sock, rounds: int, size: int, ready, go, out) -> None:
+    """The two over a socket as ``HIL_NODE_LINKS=unix`` links node processes (no Zenoh)."""
+    from hil.engine.sockets import FrameSockets
+
+    fs = FrameSockets(wake=True)
+    fs.add(sock, "other", reads_mine=True)
+    payload = bytes(size)
+
+    def get() -> bytes:
+        while True:
+            for _key, got in fs.take():
+                return got
+            fs.wait(1.0)
+
+    ready.put(role)
+    go.wait()
+    if role == "ping":
+        for _ in range(200):
+            fs.send(payload)
+            get()
+        c0, t0 = time.thread_time(), time.perf_counter()
+        for _ in range(rounds):
+            fs.send(payload)
+            get()
+        out.put((time.perf_counter() - t0, time.thread_time() - c0))
+        fs.send(payload)
+    else:
+        for _ in range(200 + rounds + 1):
+            get()
+            fs.send(payload)
+    fs.close()
+
+
+def one(rounds: int, size: int, shm: bool, direct: bool, receive: str = "callback", lowlatency: bool = False,
+        unix: bool = False) -> dict:
     import zenoh
 
     from hil.bus.session import ONE_THREAD, free_tcp_endpoint, zenoh_runtime
@@ -118,9 +155,16 @@ def one(rounds: int, size: int, shm: bool, direct: bool, receive: str = "callbac
     with zenoh_runtime(ONE_THREAD):
         router = zenoh.open(_config("router", [endpoint], [], shm, lowlatency))
     try:
-        procs = {r: ctx.Process(target=client, args=(r, endpoint, rounds, size, shm, peer, ready, go, out,
-                                                              receive, lowlatency), daemon=True)
-                 for r in ("pong", "ping")}
+        if unix:  # (the socket pair handed to the spawned processes: multiprocessing passes sockets)
+            import socket
+
+            pair = dict(zip(("pong", "ping"), socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)))
+            procs = {r: ctx.Process(target=unix_client, args=(r, pair[r], rounds, size, ready, go, out), daemon=True)
+                     for r in ("pong", "ping")}
+        else:
+            procs = {r: ctx.Process(target=client, args=(r, endpoint, rounds, size, shm, peer, ready, go, out,
+                                                                  receive, lowlatency), daemon=True)
+                     for r in ("pong", "ping")}
         for p in procs.values():
             p.start()
         for _ in procs:
@@ -147,14 +191,16 @@ def main() -> int:
     ap.add_argument("--receive", choices=("callback", "fifo"), default="callback",
                     help="callback: a SimpleQueue filled on Zenoh's thread (as the node processes); fifo: Zenoh's FifoChannel")
     ap.add_argument("--lowlatency", action="store_true", help="Zenoh's low-latency unicast transport (qos off)")
+    ap.add_argument("--unix", action="store_true", help="a Unix-domain socket instead of Zenoh (HIL_NODE_LINKS=unix's path)")
     a = ap.parse_args()
     runs = []
     for _ in range(a.repeats):
-        runs.append(one(a.rounds, a.size, a.shm, a.direct, a.receive, a.lowlatency))
+        runs.append(one(a.rounds, a.size, a.shm, a.direct, a.receive, a.lowlatency, a.unix))
         print(f"  round trip {runs[-1]['rtt_us']:.1f} µs  " + "  ".join(f"{k} {v:.1f}" for k, v in runs[-1].items()
                                                              if k != "rtt_us") + f"  ({load_line()})", flush=True)
     keys = runs[0].keys()
-    print(f"{'shm' if a.shm else 'tcp'}{' direct' if a.direct else ''} {a.receive}{' lowlatency' if a.lowlatency else ''} "
+    mode = "unix socket" if a.unix else f"{'shm' if a.shm else 'tcp'}{' direct' if a.direct else ''} {a.receive}"
+    print(f"{mode}{' lowlatency' if a.lowlatency else ''} "
           f"{a.size} B, median of {a.repeats}: "
           + ", ".join(f"{k} {median([r[k] for r in runs]):.1f}" for k in keys) + f"  ({load_line()})")
     return 0

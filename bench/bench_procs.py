@@ -1,6 +1,6 @@
 """Across processes: the CAN slice and the 4-node ring in the procs layout, and where their steps go.
 
-    python bench/bench_procs.py [--repeats 3] [--quick] [--only slice|ring|can] [--groups-only] [--links router,direct]
+    python bench/bench_procs.py [--repeats 3] [--quick] [--only slice|ring|can] [--groups-only] [--links router,direct,unix]
                                 [--receive callback,fifo] [--lowlatency 0,1] [--every-tick 0,1] [--markdown]
 
 Rows: the procs runs of ``bench_slice.py`` (``scenarios/motor_speed_pid.yaml``, no recording: one node a
@@ -222,8 +222,8 @@ def main() -> int:
     ap.add_argument("--window", type=float, default=None, help="wall s sampled in each run (default 3; --quick: 1)")
     ap.add_argument("--only", choices=("slice", "ring", "can"), help="only the CAN slice's runs, the ring's, or the CAN exchange")
     ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
-    ap.add_argument("--links", default="", help="e.g. router,direct: each row with each HIL_NODE_LINKS, alternated "
-                                               "(hil.engine.direct; default: as the environment says)")
+    ap.add_argument("--links", default="", help="e.g. router,direct,unix: each row with each HIL_NODE_LINKS, alternated "
+                                               "(hil.engine.direct, hil.engine.sockets; default: as the environment says)")
     ap.add_argument("--receive", default="", help="e.g. callback,fifo: each row with each HIL_FRAME_RECEIVE, alternated "
                                                  "(hil.engine.inbox; default: as the environment says)")
     ap.add_argument("--lowlatency", default="", help="e.g. 0,1: each row with each HIL_ZENOH_LOWLATENCY, alternated "
