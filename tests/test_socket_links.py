@@ -42,13 +42,15 @@ def _exchange(sock: socket.socket, key: str) -> list[tuple[str, bytes]]:
     while len(got) < len(SIZES) and time.monotonic() < deadline:
         fs.wait(0.5)
         got.extend(fs.take())
+    while fs.holding and time.monotonic() < deadline:  # (ours may still wait for its socket to drain)
+        fs.wait(0.5)
     fs.close()
     return got
 
 
 def test_frames_of_any_size_pass_both_ways_at_once_between_processes():
-    """Frames up to 3 MB, both processes writing before either reads: no deadlock on full buffers (a write
-    that would block reads meanwhile), nothing lost, nothing cut, in order."""
+    """Frames up to 3 MB, both processes writing before either reads: no deadlock on full buffers (what a
+    full socket does not take waits and follows), nothing lost, nothing cut, in order."""
     a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
     pid = os.fork()
     if pid == 0:  # pragma: no cover (the child ends in os._exit)
@@ -184,3 +186,25 @@ def test_a_killed_node_process_is_named_within_the_stall_timeout(tmp_path, monke
     assert "node process 'a'" in error and ("code -9" in error or "lost node process 'a'" in error), error
     assert "stalled" not in error and took < 3 + 10, took  # (named as lost, not as a stall; a loaded machine's teardown)
     assert _gone(out, 5.0) == []
+
+
+def test_a_reader_that_does_not_read_never_blocks_the_writer():
+    """A frozen reader (here: one that never reads): the writer's sends return at once, what its socket does
+    not take waits, in order, and goes once the reader reads again."""
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+    writer, reader = sockets.FrameSockets(), sockets.FrameSockets()
+    writer.add(a, "reader", reads_mine=True)
+    reader.add(b, "writer", reads_mine=False)
+    t0 = time.monotonic()
+    for i in range(40):
+        writer.send(_frame(i, 500_000))  # 20 MB: far more than a socket's buffer
+    assert time.monotonic() - t0 < 5 and writer.holding
+    got: list[bytes] = []
+    deadline = time.monotonic() + 30
+    while len(got) < 40 and time.monotonic() < deadline:
+        writer.wait(0)
+        reader.wait(0.05)
+        got.extend(p for _k, p in reader.take())
+    assert got == [_frame(i, 500_000) for i in range(40)] and not writer.holding
+    writer.close()
+    reader.close()

@@ -14,8 +14,9 @@ process that reads them (``readers``). Everything else stays on Zenoh: the runne
 liveliness, status, the per-port keys for ``hil bus echo``, nodes on other hosts. A Zenoh sample for the
 main thread wakes its ``poll`` through a pipe (``wake_fd``).
 
-Frames are length-prefixed (4 bytes, little-endian): any size, never dropped. A write that would block
-reads what comes in meanwhile, so two processes writing to each other never deadlock on full buffers. A
+Frames are length-prefixed (4 bytes, little-endian): any size, never dropped. What a full socket does not
+take is kept, in order, and written as it drains (at every look at the sockets): no process ever blocks
+writing, so two processes writing to each other cannot deadlock, nor the runner hang on a frozen reader. A
 socket's end of file is a lost process: the runner names it (as it names a process that left the bus); a
 node process that loses the runner ends its run (``RunLost``).
 
@@ -135,11 +136,12 @@ def connect(path: str, deadline: float) -> socket.socket:
 
 
 class _Conn:
-    __slots__ = ("sock", "fd", "key", "buf")
+    __slots__ = ("sock", "fd", "key", "buf", "out")
 
     def __init__(self, sock: socket.socket, key: str):
         sock.setblocking(False)
         self.sock, self.fd, self.key, self.buf = sock, sock.fileno(), key, bytearray()
+        self.out = bytearray()  # written, not yet taken by the socket
 
 
 class FrameSockets:
@@ -151,6 +153,7 @@ class FrameSockets:
         self._to: list[_Conn] = []
         self._poll = select.poll()
         self._ready: collections.deque[tuple[str, bytes]] = collections.deque()
+        self._pending = 0  # connections with output kept back
         self._lock = threading.Lock()  # the main thread and the long-step flusher both send
         #: The processes (keys) whose socket closed.
         self.lost: set[str] = set()
@@ -171,12 +174,17 @@ class FrameSockets:
             self._to.append(conn)
 
     @property
+    def holding(self) -> bool:
+        """Whether output waits for a socket to drain (it goes at the next ``wait`` or ``take``)."""
+        return self._pending > 0
+
+    @property
     def keys(self) -> set[str]:
         return {c.key for c in self._conns.values()}
 
     # -- out ------------------------------------------------------------------------------------------
     def send(self, payload: bytes) -> None:
-        """``payload`` to every reader, whole (a write that would block reads meanwhile)."""
+        """``payload`` to every reader, whole (what a full socket does not take now follows as it drains)."""
         data = HEADER.pack(len(payload)) + payload
         with self._lock:
             for conn in self._to:
@@ -184,29 +192,43 @@ class FrameSockets:
                     self._write(conn, data)
 
     def _write(self, conn: _Conn, data: bytes) -> None:
-        view = memoryview(data)
-        while view:
-            try:
-                view = view[conn.sock.send(view):]
-            except BlockingIOError:  # its buffer is full: read ours meanwhile (it may be writing to us)
-                others = [c.sock for c in self._conns.values() if c.key not in self.lost]
-                readable, _, _ = select.select(others, [conn.sock], [], 1.0)
-                for sock in readable:
-                    self._read(self._conns[sock.fileno()])
-                if conn.key in self.lost:
-                    return
-            except OSError:  # (broken pipe, reset: it died; the runner names it)
-                self._gone(conn)
-                return
+        if conn.out:  # (behind what waits already)
+            conn.out += data
+            return
+        try:
+            sent = conn.sock.send(data)
+        except BlockingIOError:
+            sent = 0
+        except OSError:  # (broken pipe, reset: it died; the runner names it)
+            self._gone(conn)
+            return
+        if sent < len(data):  # the rest when the socket drains: ``poll`` says when
+            conn.out += memoryview(data)[sent:]
+            self._pending += 1
+            self._poll.modify(conn.fd, select.POLLIN | select.POLLOUT)
+
+    def _flush(self, conn: _Conn) -> None:
+        try:
+            sent = conn.sock.send(conn.out)
+        except BlockingIOError:
+            return
+        except OSError:
+            self._gone(conn)
+            return
+        del conn.out[:sent]
+        if not conn.out:
+            self._pending -= 1
+            self._poll.modify(conn.fd, select.POLLIN)
 
     # -- in -------------------------------------------------------------------------------------------
     def wait(self, timeout_s: float) -> None:
-        """Block until a socket has something (read it) or the wake pipe is written, at most ``timeout_s``."""
+        """Block until a socket has something (read it), the wake pipe is written or output kept back can be
+        written (write it), at most ``timeout_s``."""
         self._pump(self._poll.poll(timeout_s * 1e3))
 
     def take(self) -> Iterator[tuple[str, bytes]]:
         """The frames that came in (without blocking), in order per process."""
-        if not self._ready:
+        if not self._ready or self._pending:
             self._pump(self._poll.poll(0))
         ready = self._ready
         while ready:
@@ -216,10 +238,13 @@ class FrameSockets:
         if not events:
             return
         with self._lock:
-            for fd, _ev in events:
+            for fd, ev in events:
                 conn = self._conns.get(fd)
                 if conn is not None:
-                    self._read(conn)
+                    if ev & select.POLLOUT and conn.out:
+                        self._flush(conn)
+                    if ev & ~select.POLLOUT:
+                        self._read(conn)
                 elif fd == self._wake_r:
                     try:
                         os.read(fd, 4096)
@@ -253,6 +278,9 @@ class FrameSockets:
                 break
 
     def _gone(self, conn: _Conn) -> None:
+        if conn.out:
+            conn.out.clear()
+            self._pending -= 1
         self.lost.add(conn.key)
         try:
             self._poll.unregister(conn.fd)
