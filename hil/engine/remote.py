@@ -31,7 +31,9 @@ outputs and move its sequence numbers and steps forward. Anything else is droppe
 it. Every check runs on the main thread: the leader takes the frames from a Zenoh queue in batches (its
 Zenoh threads route the run: no Python runs on them); a follower's main thread blocks on its ``Inbox``
 (``hil.engine.inbox``): a C queue (``queue.SimpleQueue``) its subscriptions' callbacks fill, and with
-``HIL_FRAME_RECEIVE=fifo`` a Zenoh FIFO for the frames of the one process it waits on.
+``HIL_FRAME_RECEIVE=fifo`` a Zenoh FIFO for the frames of the one process it waits on. With
+``HIL_NODE_LINKS=unix`` the frames go and come over Unix-domain sockets instead (``hil.engine.sockets``;
+``sockets``): the same bytes, the connection showing the run's secret once instead of a tag a frame.
 """
 
 from __future__ import annotations
