@@ -171,6 +171,9 @@ class ProcessLink:
     its queue (None: as a follower, shorter while it holds acknowledgements). ``signer`` (the run's secret)
     tags every frame sent and checks every frame received."""
 
+    #: ``HIL_NODE_LINKS=unix``: the frames go and come over these (``hil.engine.sockets.FrameSockets``) instead.
+    sockets: Any = None
+
     def __init__(self, system: System, session: zenoh.Session, local: list[str], *,
                  record: Callable[[str, Header, bytes], None] | None = None, poll_s: float | None = None,
                  signer: FrameSigner | None = None):
@@ -190,8 +193,6 @@ class ProcessLink:
         #: frames come through ``acks``, a Zenoh FIFO it polls, instead.)
         self.inbox = Inbox()
         self.acks: Any = None
-        #: ``HIL_NODE_LINKS=unix``: the frames go and come over these (``hil.engine.sockets.FrameSockets``) instead.
-        self.sockets: Any = None
         run = system.run_id
         self.ack_prefix = keys.control_key(run, "ack") + "/"
         self.ctl_key = keys.control_key(run, "ctl")
