@@ -76,7 +76,8 @@ def readers(system: System, process: str) -> set[str]:
 
 def paths(runner: str, groups: list[str]) -> tuple[str, dict[str, str]]:
     """A private directory and the socket path of every process in it (the runner's as ``runner``)."""
-    where = tempfile.mkdtemp(prefix="hil-sock-")  # (mode 0700: only this user reaches the sockets)
+    # (mode 0700: only this user reaches the sockets; a socket's path has at most ~107 bytes)
+    where = tempfile.mkdtemp(prefix="hil-sock-", dir=None if len(tempfile.gettempdir()) < 80 else "/tmp")
     return where, {p: os.path.join(where, str(i)) for i, p in enumerate([runner, *groups])}
 
 
