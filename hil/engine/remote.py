@@ -31,7 +31,9 @@ outputs and move its sequence numbers and steps forward. Anything else is droppe
 it. Every check runs on the main thread: the leader takes the frames from a Zenoh queue in batches (its
 Zenoh threads route the run: no Python runs on them); a follower's main thread blocks on its ``Inbox``
 (``hil.engine.inbox``): a C queue (``queue.SimpleQueue``) its subscriptions' callbacks fill, and with
-``HIL_FRAME_RECEIVE=fifo`` a Zenoh FIFO for the frames of the one process it waits on.
+``HIL_FRAME_RECEIVE=fifo`` a Zenoh FIFO for the frames of the one process it waits on. With
+``HIL_NODE_LINKS=unix`` the frames go and come over Unix-domain sockets instead (``hil.engine.sockets``;
+``sockets``): the same bytes, the connection showing the run's secret once instead of a tag a frame.
 """
 
 from __future__ import annotations
@@ -168,6 +170,9 @@ class ProcessLink:
     the wait (a failed node, a dead process, an abort; ``patience()``: a stall). ``poll_s``: how long a wait sleeps between looks at
     its queue (None: as a follower, shorter while it holds acknowledgements). ``signer`` (the run's secret)
     tags every frame sent and checks every frame received."""
+
+    #: ``HIL_NODE_LINKS=unix``: the frames go and come over these (``hil.engine.sockets.FrameSockets``) instead.
+    sockets: Any = None
 
     def __init__(self, system: System, session: zenoh.Session, local: list[str], *,
                  record: Callable[[str, Header, bytes], None] | None = None, poll_s: float | None = None,
@@ -321,8 +326,20 @@ class ProcessLink:
                     return "inconsistent"
         return None
 
+    def take_frame(self, proc: str, payload: bytes) -> None:
+        """A frame of process ``proc`` from its socket (``hil.engine.sockets``: the connection showed the run's secret)."""
+        try:
+            frame = protocol.decode_frame(payload)
+        except msgspec.DecodeError:
+            self.drop("malformed")
+            return
+        self.apply(proc, frame.acks)
+
     def pump(self) -> None:
         """Take everything that has come in."""
+        if self.sockets is not None:
+            for proc, payload in self.sockets.take():
+                self.take_frame(proc, payload)
         if self.acks is not None:
             while (sample := self.acks.try_recv()) is not None:
                 self.take(sample)
@@ -398,8 +415,12 @@ class ProcessLink:
             if holding and (self.waited_on or now - since >= HOLD_WAIT_S):  # whoever waits on us gets what
                 self.send()                                                  # we have before we sleep
                 holding = False
+            timeout = self.poll_s if self.poll_s is not None else HOLD_WAIT_S if holding else 0.05
+            if self.sockets is not None and self.poll_s is None:  # frames, or a sample in the inbox, wake it
+                self.sockets.wait(timeout)
+                continue
             # (the leader polls its queue of frames: nothing comes in here)
-            sample = self.inbox.get(self.poll_s if self.poll_s is not None else HOLD_WAIT_S if holding else 0.05)
+            sample = self.inbox.get(timeout)
             if sample is not None:
                 self.take(sample)
 
@@ -475,7 +496,10 @@ class ProcessLink:
             if self.discard_unread and not self.waited_on:  # (the leader records its own samples)
                 return
             payload = protocol.encode(protocol.Frame(acks=acks))
-            self._frame_pub.put(payload, attachment=self.tag(self.own_key, payload))
+            if self.sockets is not None:
+                self.sockets.send(payload)
+            else:
+                self._frame_pub.put(payload, attachment=self.tag(self.own_key, payload))
 
     def tag(self, key: str, payload: bytes) -> bytes | None:
         return self.signer.tag(key, payload) if self.signer is not None else None
