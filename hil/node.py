@@ -163,6 +163,11 @@ class InputPort:
             self.samples = [(header, data)]
             self.msg, self.t_ns, self.fresh = data, header.t_ns, True
             return
+        self._advance_all(t_ns)
+
+    def _advance_all(self, t_ns: int) -> None:
+        """``_advance`` of any pending list: several samples due, or some not yet."""
+        pending = self._pending
         if all(p[0] <= t_ns for p in pending):
             due, self._pending = pending, []
         else:

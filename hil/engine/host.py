@@ -77,9 +77,8 @@ class NodeHost:
 
     def prepare(self, t_ns: int, others_sent: dict[str, int] | None) -> None:
         """Before the step at ``t_ns``: due parameter changes, visible inputs, out-of-bus traffic."""
-        while self._params and self._params[0][0] <= t_ns:
-            _, name, value = self._params.pop(0)
-            self._guard(f"set_param({name}={value!r})", t_ns, lambda: self.node.set_param(name, value))
+        if self._params and self._params[0][0] <= t_ns:
+            self._set_params(t_ns)
         try:
             for port in self._inputs:
                 if port._pending or port.fresh:  # nothing arrived and nothing to clear: skip
@@ -93,6 +92,12 @@ class NodeHost:
                     ex.sync(others_sent.get(ex.device, 0), self.stall_timeout_s, t_ns)
                 except StallError as exc:
                     raise StallError(f"node {self.name!r} stalled at t={format_ns(t_ns)}: {exc}") from None
+
+    def _set_params(self, t_ns: int) -> None:
+        """The parameter changes due at ``t_ns``."""
+        while self._params and self._params[0][0] <= t_ns:
+            _, name, value = self._params.pop(0)
+            self._guard(f"set_param({name}={value!r})", t_ns, lambda: self.node.set_param(name, value))
 
     def step(self, t_ns: int) -> None:
         """The node's step at ``t_ns`` (the engine runs this inline, every step of every node)."""
