@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from hil.engine import direct
+from hil.engine import direct, sockets
 from hil.scenario.loader import load
 from hil.scenario.plan import make_plan
 from tests.conftest import ROOT
@@ -41,7 +41,8 @@ def test_linked_processes_are_the_pairs_that_exchange_frames():
 
 def test_direct_links_only_when_asked_for_and_everything_is_local(monkeypatch):
     monkeypatch.delenv(direct.LINKS_ENV, raising=False)
-    assert not direct.usable("tcp/127.0.0.1:7447", [], {}, set())  # the default: through the router
+    assert not direct.usable("tcp/127.0.0.1:7447", [], {}, set())  # the default: sockets (or the router)
+    assert sockets.usable("tcp/127.0.0.1:7447", [], {}, set()) == (direct.DEFAULT_LINKS == "unix")
     monkeypatch.setenv(direct.LINKS_ENV, "direct")
     assert direct.usable("tcp/127.0.0.1:7447", [], {}, set())
     assert not direct.usable("tcp/10.0.0.2:7447", [], {}, set())  # a node on another host must reach it
@@ -51,18 +52,22 @@ def test_direct_links_only_when_asked_for_and_everything_is_local(monkeypatch):
     assert not direct.usable("tcp/127.0.0.1:7447", [], {}, {"pid"})  # a node run by hand
 
 
+@pytest.mark.parametrize("links", ["direct", "router"])
 @pytest.mark.parametrize("groups", [False, True], ids=["one node a process", "two process groups"])
-def test_a_run_over_direct_links_records_the_bytes_of_one_process(tmp_path, groups):
+def test_a_run_over_direct_links_records_the_bytes_of_one_process(tmp_path, groups, links):
+    """Over direct links, and through the runner's router (``router``, which sockets replaced as the default,
+    and what a rig across hosts always uses)."""
     def run(out, *extra, env=None):
         args = [a for o in (GROUPS if groups and "procs" in extra else []) for a in ("--set", o)]
         return subprocess.run([sys.executable, "-m", "hil.cli", "run", str(SLICE), "--set", "duration=300ms",
                                "--set", "checks=[]", "--out", str(out), "-q", *extra, *args], cwd=ROOT,
                               env=dict(os.environ, **(env or {})), capture_output=True, text=True, timeout=240)
 
-    linked = run(tmp_path / "direct", "--layout", "procs", env={direct.LINKS_ENV: "direct"})
+    linked = run(tmp_path / "direct", "--layout", "procs", env={direct.LINKS_ENV: links})
     assert linked.returncode == 0, linked.stderr
     one = run(tmp_path / "inproc")
     assert one.returncode == 0, one.stderr
     plan = json.loads((tmp_path / "direct" / "plan.json").read_text())
-    assert set(plan["links"]) == ({"plant", "control"} if groups else {"motor", "bridge", "speed", "pid"})
+    linked_processes = {"plant", "control"} if groups else {"motor", "bridge", "speed", "pid"}
+    assert set(plan.get("links") or ()) == (linked_processes if links == "direct" else set())
     assert (tmp_path / "direct" / "recording.mcap").read_bytes() == (tmp_path / "inproc" / "recording.mcap").read_bytes()

@@ -96,7 +96,7 @@ def test_a_groups_run_receiving_through_the_fifo_records_the_bytes_of_one_proces
                               cwd=ROOT, env=dict(os.environ, **(env or {})), capture_output=True, text=True, timeout=240)
 
     fifo = run(tmp_path / "fifo", "--layout", "procs", *[a for g in groups for a in ("--set", g)],
-               env={"HIL_FRAME_RECEIVE": "fifo"})
+               env={"HIL_FRAME_RECEIVE": "fifo", "HIL_NODE_LINKS": "router"})  # (the FIFO is on Zenoh's path)
     assert fifo.returncode == 0, fifo.stderr
     one = run(tmp_path / "inproc")
     assert one.returncode == 0, one.stderr

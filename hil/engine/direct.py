@@ -26,7 +26,8 @@ Only where every node process is one the runner started on this host, on its own
 the scenario's Zenoh settings left at their defaults (``usable``): a node on another host, a rig's own
 router, TLS or access control keep every node process a client of the router, as before.
 
-**Opt-in** (``HIL_NODE_LINKS=direct``; default ``router``): measured on the CAN slice in two process groups
+**Opt-in** (``HIL_NODE_LINKS=direct``; the default is ``unix`` where the platform has Unix-domain sockets,
+``hil.engine.sockets``, else ``router``): measured on the CAN slice in two process groups
 under load 4-6 it moved Zenoh's work from the runner (its Zenoh threads -40 %) to the node processes (each
 producer writes its frame on two links; their Zenoh threads +10-30 µs a step) without a wall-time gain
 that shows above the load's noise (docs/PERFORMANCE.md, issue 25's section); the hop it saves is worth
@@ -36,6 +37,7 @@ measuring again on a quiet machine.
 from __future__ import annotations
 
 import os
+import socket
 import time
 from typing import Any
 
@@ -47,8 +49,11 @@ from hil.engine.remote import _proc_key
 from hil.engine.system import System
 
 #: ``direct``: the node processes linked directly; ``unix``: their frames over Unix-domain sockets
-#: (``hil.engine.sockets``); ``router`` (the default): every one a client of the router.
+#: (``hil.engine.sockets``); ``router``: every one a client of the router, its frames through it.
 LINKS_ENV = "HIL_NODE_LINKS"
+#: Sockets where the platform has them: the CAN slice in two groups 0.29-0.52x the router's time a step, half
+#: the CPU (docs/PERFORMANCE.md, "Same-host socket links for frames"); where ``usable`` says no, the router.
+DEFAULT_LINKS = "unix" if hasattr(socket, "AF_UNIX") else "router"
 #: A node process's Zenoh settings besides its endpoints: no gossip (its links are the ones it is given), no
 #: wait at open for scouting (Zenoh's 0.5 s for a peer), and a link to a process that does not listen yet
 #: retried soon (they start together).
@@ -60,8 +65,8 @@ def usable(endpoint: str, connect: list[str], extra: dict[str, Any], external: s
     """Whether the runner's node processes link directly: its router on loopback TCP, no router of the
     rig's own, no Zenoh settings of the scenario's (TLS, access control, authentication), no node run by
     hand elsewhere, and asked for (``HIL_NODE_LINKS=direct``; ``mode="unix"``: over sockets,
-    ``hil.engine.sockets``)."""
-    return (os.environ.get(LINKS_ENV, "router") == mode and endpoint.startswith("tcp/")
+    ``hil.engine.sockets``, the default)."""
+    return (os.environ.get(LINKS_ENV, DEFAULT_LINKS) == mode and endpoint.startswith("tcp/")
             and is_local_endpoint(endpoint) and not connect and not extra and not external)
 
 

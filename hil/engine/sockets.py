@@ -1,5 +1,5 @@
 """Same-host socket links for frames: the runner's own node processes exchange their frames over Unix-domain
-stream sockets, not Zenoh (``HIL_NODE_LINKS=unix``, opt-in).
+stream sockets, not Zenoh (``HIL_NODE_LINKS=unix``, the default where usable; ``router`` opts out).
 
 In lockstep across two processes a step waits on one frame each way; through Zenoh each frame costs a put
 that hands it to Zenoh's sending thread and a receiving thread that hands it on to the main thread (the

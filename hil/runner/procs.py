@@ -458,8 +458,8 @@ def _frame_sockets(plan: Plan, group: str, where: dict[str, str], signer: Any, l
     try:
         return sockets.join(plan.system, group, where, signer, READY_TIMEOUT_S)
     except (TimeoutError, OSError) as exc:
-        print(f"{label}: no socket link to the run's processes within {READY_TIMEOUT_S:g} s ({exc}; without "
-              f"HIL_NODE_LINKS=unix the frames go through the runner's router)", file=sys.stderr)
+        print(f"{label}: no socket link to the run's processes within {READY_TIMEOUT_S:g} s ({exc}; with "
+              f"HIL_NODE_LINKS=router the frames go through the runner's router)", file=sys.stderr)
         return 3
     except KeyboardInterrupt:
         return 130
