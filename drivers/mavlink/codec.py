@@ -154,6 +154,14 @@ _PLANS: dict[type, Plan] = {}
 _BY_ID: dict[int, Plan | None] = {}
 
 
+def _dialect_plan(cls: type) -> Plan | None:
+    """The plan of a message class of this dialect (made at first use); None for any other class, or when the
+    planned path is off (:data:`ENABLED`)."""
+    if not ENABLED or M.mavlink_map.get(getattr(cls, "id", None)) is not cls:
+        return None
+    return plan_of(cls)
+
+
 def plan_of(cls: type) -> Plan:
     plan = _PLANS.get(cls)
     if plan is None:
@@ -174,11 +182,9 @@ def pack(msg: Any, mav: Any) -> bytes:
     """``msg.pack(mav)`` (MAVLink 2): the same frame, and the message's ``_payload``, ``_header``,
     ``_msgbuf`` and ``_crc`` set as pymavlink sets them; the signing timestamp advanced when signed."""
     cls = type(msg)
-    plan = _PLANS.get(cls)
+    plan = _PLANS.get(cls) or _dialect_plan(cls)
     if plan is None:
-        if not ENABLED or M.mavlink_map.get(getattr(cls, "id", None)) is not cls:
-            return msg.pack(mav)  # (not a message of this dialect: pymavlink's)
-        plan = plan_of(cls)
+        return msg.pack(mav)  # (not a message of this dialect: pymavlink's)
     try:
         payload = plan.struct.pack(*plan.values(msg))
     except Exception:
@@ -206,12 +212,8 @@ def pack_fields(cls: type, fields: tuple, mav: Any) -> bytes | None:
     """``codec.pack(cls(*fields), mav)`` without the message object (a sender that only wants the frame): the
     same bytes, for a plain message of the dialect on a connection that does not sign. None for anything else,
     and for a value that does not fit (the caller then makes the message and packs it: pymavlink's error)."""
-    plan = _PLANS.get(cls)
-    if plan is None:
-        if not ENABLED or M.mavlink_map.get(getattr(cls, "id", None)) is not cls:
-            return None
-        plan = plan_of(cls)
-    if not plan.plain or mav.signing.sign_outgoing:
+    plan = _PLANS.get(cls) or _dialect_plan(cls)
+    if plan is None or not plan.plain or mav.signing.sign_outgoing:
         return None
     try:
         payload = plan.payload(*fields)

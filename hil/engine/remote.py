@@ -245,9 +245,11 @@ class ProcessLink:
                           or any(self.by_device.get(dev) for name in nodes for dev in self.system.member(name).exchanges))
         if hosts:
             self.own_key = keys.control_key(self.system.run_id, "ack", _proc_key(hosts[0].member.process))
-            # (to other sessions only: none of this one's subscriptions wants its own frames back)
-            self._frame_pub = self.session.declare_publisher(self.own_key, congestion_control=zenoh.CongestionControl.BLOCK,
-                                                             allowed_destination=zenoh.Locality.REMOTE)
+            # (to other sessions only: none of this one's subscriptions wants its own frames back; none over sockets)
+            if self.sockets is None:
+                self._frame_pub = self.session.declare_publisher(
+                    self.own_key, congestion_control=zenoh.CongestionControl.BLOCK,
+                    allowed_destination=zenoh.Locality.REMOTE)
 
     def _wire_inputs(self, nodes: dict[str, Any]) -> None:
         for w in self.system.wires:
@@ -277,6 +279,9 @@ class ProcessLink:
             if not self.signer.verify(str(sample.key_expr), payload, att.to_bytes() if att is not None else None):
                 self.drop("unauthenticated")
                 return None
+        return self._decoded(payload, decode)
+
+    def _decoded(self, payload: bytes, decode: Callable[[bytes], Any]) -> Any:
         try:
             return decode(payload)
         except msgspec.DecodeError:  # also a ValidationError: JSON that does not fit the struct
@@ -328,12 +333,9 @@ class ProcessLink:
 
     def take_frame(self, proc: str, payload: bytes) -> None:
         """A frame of process ``proc`` from its socket (``hil.engine.sockets``: the connection showed the run's secret)."""
-        try:
-            frame = protocol.decode_frame(payload)
-        except msgspec.DecodeError:
-            self.drop("malformed")
-            return
-        self.apply(proc, frame.acks)
+        frame = self._decoded(payload, protocol.decode_frame)
+        if frame is not None:
+            self.apply(proc, frame.acks)
 
     def pump(self) -> None:
         """Take everything that has come in."""

@@ -365,7 +365,6 @@ class ProcsExecutor:
         except OSError:
             pass
 
-
     def _close_sockets(self) -> None:
         if self._acceptor is not None:
             self._acceptor.close()
