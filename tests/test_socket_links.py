@@ -208,3 +208,24 @@ def test_a_reader_that_does_not_read_never_blocks_the_writer():
     assert got == [_frame(i, 500_000) for i in range(40)] and not writer.holding
     writer.close()
     reader.close()
+
+
+def test_a_killed_runner_leaves_no_socket_directory(tmp_path, monkeypatch):
+    """The socket paths are removed once every process is connected (a connected socket outlives its path):
+    a runner SIGKILLed mid-run leaves no ``hil-sock-*`` directory in the temporary directory, and its node
+    processes end with it."""
+    monkeypatch.setenv(direct.LINKS_ENV, "unix")
+    tmp = tmp_path / "t"
+    tmp.mkdir()
+    monkeypatch.setenv("TMPDIR", str(tmp))
+    path = tmp_path / "frozen.yaml"
+    path.write_text(FROZEN)
+    out = tmp_path / "o"
+    proc = _start(path, out, "--layout", "procs")
+    where = os.path.dirname(next(iter(json.loads((out / "plan.json").read_text())["sockets"].values())))
+    assert os.path.dirname(where) == str(tmp)  # (the run made its directory here)
+    assert not os.path.exists(where)  # running, and its paths gone already
+    proc.kill()
+    proc.communicate(timeout=30)
+    assert _gone(out, 10.0) == []
+    assert [p.name for p in tmp.iterdir() if p.name.startswith("hil-sock-")] == []

@@ -24,7 +24,8 @@ Set-up: the runner makes a private directory (mode 0700) with one socket path pe
 the plan); every process listens on its own path, connects to the runner and to the linked processes
 whose names sort before its own (retrying until they listen), and accepts the rest. A connection starts
 with a hello, the connecting process's name tagged with the run's secret for the listener's path: a
-stranger (or a process of another run) is refused.
+stranger (or a process of another run) is refused. Once every process is connected the runner removes the
+directory (a connected socket outlives its path): a runner killed mid-run leaves nothing in ``/tmp``.
 """
 
 from __future__ import annotations

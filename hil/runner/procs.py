@@ -232,6 +232,9 @@ class ProcsExecutor:
             # (woken by the next token: the last one is not waited for; a socket's connection is polled)
             self._token_seen.wait(0.001 if acceptor is not None and acceptor.waiting else 0.01)
             self._token_seen.clear()
+        # Every process is connected (a token comes after its sockets): the paths are no longer needed, and
+        # a connected socket outlives its path, so a runner killed from here on leaves no directory behind.
+        self._close_sockets()
 
     def _on_alive(self, sample) -> None:
         name = str(sample.key_expr).rsplit("/", 1)[-1]
@@ -370,6 +373,7 @@ class ProcsExecutor:
             self._acceptor.close()
         if self._socket_dir:
             shutil.rmtree(self._socket_dir, ignore_errors=True)
+            self._socket_dir = None
 
 
 def load_plan(path: str) -> tuple[Plan, str | None]:
