@@ -26,7 +26,7 @@ def _value(rng: random.Random, ftype: str, n: int, zero: bool):
         text = bytes(rng.choice(b"abcXYZ_09") for _ in range(rng.randint(0, n))) if not zero else b""
         return text
     one = (lambda: 0) if zero else (
-        (lambda: rng.choice([0.0, rng.uniform(-1e6, 1e6), -0.0, math.inf, 1e-30]))
+        (lambda: rng.choice([0.0, rng.uniform(-1e6, 1e6), -0.0, math.inf, 1e-30, math.nan]))
         if ftype in ("float", "double") else (lambda: rng.randint(*_INT[ftype]) if rng.random() < 0.8 else 0))
     return [one() for _ in range(n)] if n else one()
 
@@ -49,8 +49,9 @@ def _same(a, b) -> bool:
 def _assert_same_object(ours, theirs) -> None:
     assert type(ours) is type(theirs)
     mine, ref = dict(vars(ours)), dict(vars(theirs))
-    assert vars(mine.pop("_header")) == vars(ref.pop("_header"))
-    assert mine.keys() == ref.keys()
+    h_mine, h_ref = mine.pop("_header"), ref.pop("_header")
+    assert type(h_mine) is type(h_ref) and list(vars(h_mine).items()) == list(vars(h_ref).items())
+    assert list(mine) == list(ref)  # (the same attributes in the same order: vars, to_dict and repr list them so)
     for k in ref:
         assert _same(mine[k], ref[k]), (theirs.get_type(), k, mine[k], ref[k])
 
@@ -77,9 +78,13 @@ def test_every_message_packs_and_decodes_as_pymavlink(cls):
         _assert_same_object(ours, theirs)
         # decoding the frame: the same object pymavlink's decode makes, through the planned path
         ref = _mav(0).decode(bytearray(frame))
-        got = codec.decode(_mav(0), frame)
+        rx = _mav(0)
+        state = dict(vars(rx))
+        got = codec.decode(rx, frame)
         assert got is not None
         _assert_same_object(got, ref)
+        assert vars(rx) == state  # (pymavlink's decode of an unsigned frame moves no counter of the parser either)
+        assert _same(list(got.to_dict().items()), list(ref.to_dict().items())) and got.get_type() == ref.get_type()
 
 
 @pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.msgname)
@@ -140,6 +145,11 @@ def test_what_the_codec_leaves_to_pymavlink():
     assert codec.decode(_mav(0), bytes(unknown)) is None
     assert isinstance(_mav(0).decode(unknown), M.MAVLink_unknown)
     assert codec.decode(_mav(0), bytes(frame[:-3])) is None  # wrong length
+    longer = bytearray(frame[:-2]) + b"\x07\x09"  # a payload longer than the dialect's (a newer sender's)
+    longer[1] += 2
+    longer += bytes(2)
+    longer[-2:] = (M.mcrf4xx(bytes(longer[1:-2]) + bytes((M.MAVLink_attitude_message.crc_extra,)), 0xFFFF)).to_bytes(2, "little")
+    _assert_same_object(codec.decode(_mav(0), bytes(longer)), _mav(0).decode(bytearray(longer)))
     v1 = M.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(_mav(0), force_mavlink1=True)
     assert codec.decode(_mav(0), v1) is None  # MAVLink 1: pymavlink's
 

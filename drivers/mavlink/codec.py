@@ -46,7 +46,7 @@ _Header = M.MAVLink_header
 class Plan:
     """One message class's codec: ``values(msg)`` (the payload's values in wire order, for ``struct.pack``)
     and ``fields(t)`` (the unpacked tuple as the fields in ``fieldnames`` order, as pymavlink's ``decode``
-    shapes them); ``plain``: no string field, so a decoded object can be filled in without its ``__init__``
+    shapes them); ``plain``: no string field, so a decoded object is made without its ``__init__``
 (``make``)."""
 
     __slots__ = ("cls", "mid", "extra", "struct", "size", "values", "fields", "make", "plain", "_payload")
@@ -107,15 +107,21 @@ def _fields(cls: type) -> list[str]:
     return parts
 
 
-def _make_function(cls: type) -> Callable[[tuple], Any]:
-    """``t -> message``: a new object of ``cls`` (no ``__init__``) whose attributes are what
-    ``MAVLink_message.__init__`` and the class's ``__init__`` set, in their order, then the fields."""
-    base = {"_header": None, "_payload": None, "_msgbuf": None, "_crc": None, "_fieldnames": cls.fieldnames,
-            "_type": cls.msgname, "_signed": False, "_link_id": None, "_instances": None,
-            "_instance_field": cls.instance_field, "_instance_offset": cls.instance_offset}
-    stores = "".join(f"    d[{name!r}] = {value}\n" for name, value in zip(cls.fieldnames, _fields(cls)))
-    source = f"def make(t):\n    m = new(cls)\n    d = m.__dict__\n    d.update(base)\n{stores}    return m\n"
-    scope = {"new": object.__new__, "cls": cls, "base": base}
+def _make_function(cls: type) -> Callable[..., Any]:
+    """``(t, data, crc) -> message`` for a good unsigned MAVLink 2 frame ``data`` whose payload unpacked to ``t``:
+    a new object of ``cls`` and its header, made without their ``__init__``, whose attributes are what
+    ``MAVLink_message.__init__``, the class's ``__init__`` and pymavlink's ``decode`` leave on them, stored in
+    their order (so ``vars`` lists them as pymavlink's: the instance's shared keys, no dict of its own)."""
+    head = {"mlen": "data[1]", "seq": "data[4]", "srcSystem": "data[5]", "srcComponent": "data[6]",
+            "msgId": repr(cls.id), "incompat_flags": "0", "compat_flags": "data[3]"}  # (MAVLink_header's order)
+    base = {"_header": "h", "_payload": "buf[6:-2]", "_msgbuf": "buf", "_crc": "crc", "_fieldnames": "names",
+            "_type": repr(cls.msgname), "_signed": "False", "_link_id": "None", "_instances": "None",
+            "_instance_field": repr(cls.instance_field), "_instance_offset": repr(cls.instance_offset)}
+    lines = ["h = new(Header)", *(f"h.{k} = {v}" for k, v in head.items()), "buf = bytearray(data)", "m = new(cls)",
+             *(f"m.{k} = {v}" for k, v in base.items()),  # ("_payload": pymavlink's slice, from byte 6)
+             *(f"m.{name} = {value}" for name, value in zip(cls.fieldnames, _fields(cls))), "return m"]
+    source = "def make(t, data, crc):\n" + "".join(f"    {line}\n" for line in lines)
+    scope = {"new": object.__new__, "cls": cls, "Header": _Header, "names": cls.fieldnames}
     exec(compile(source, f"<mavlink codec {cls.msgname}>", "exec"), scope)  # (from pymavlink's metadata only)
     return scope["make"]
 
@@ -243,12 +249,14 @@ def decode(mav: Any, data: bytes) -> Any:
         return None
     body, size = data[10:-2], plan.size
     if mlen < size:
-        body += bytes(size - mlen)
+        body += bytes(size - mlen)  # MAVLink 2's truncated trailing zeros put back
     elif mlen > size:
         body = body[:size]
     t = plan.struct.unpack(body)
     make = plan.make
-    m = make(t) if make is not None else plan.cls(*plan.fields(t))  # (a string: its __init__ decodes it)
+    if make is not None:
+        return make(t, data, crc)
+    m = plan.cls(*plan.fields(t))  # (a string: its __init__ decodes it)
     msgbuf = bytearray(data)
     m._msgbuf = msgbuf
     m._payload = msgbuf[6:-2]  # (pymavlink's slice: from byte 6 of a MAVLink 2 frame)
