@@ -117,9 +117,9 @@ def _feed_all(one_frame: bool, key: bytes | None) -> MavEndpoint:
             ep.decoded += got is not None
             return got
 
-        def counted_good(m, n):  # (the codec's short way: one good frame)
+        def counted_good(m, data):  # (the codec's short way: one good frame)
             ep.decoded += 1
-            return good(m, n)
+            return good(m, data)
 
         ep._one_frame, ep._one_good = counted, counted_good
     with mock.patch.object(codec, "ENABLED", one_frame):

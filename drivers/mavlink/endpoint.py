@@ -145,7 +145,7 @@ class MavEndpoint:
         if datagram and self.key is None and not self.mav.buf:
             m = codec.decode(self.mav, data)  # one good unsigned frame of a known message: the short way
             if m is not None:
-                return self._one_good(m, len(data))
+                return self._one_good(m, data)
         c = self.counts
         c["bytes_rx"] += len(data)
         mav = self.mav
@@ -217,7 +217,7 @@ class MavEndpoint:
             if mid == _UNKNOWN or isinstance(m, mavlink.MAVLink_unknown):
                 c["unknown_id"] += 1
                 continue
-            self._count_seq(h)
+            self._count_seq((h.srcSystem, h.srcComponent), h.seq)
             good.append(m)
             if self._tlog is not None:
                 self._tlog_pending.append(bytes(m.get_msgbuf()))
@@ -227,27 +227,32 @@ class MavEndpoint:
             c["unsigned_rejected"] += max(0, sig.reject_count - rej0 - badsig)
         return good
 
-    def _count_seq(self, h: Any) -> None:
-        """A good message from header ``h``: counted, and the sequence numbers it skipped since its sender's last."""
+    def _count_seq(self, key: tuple[int, int], seq: int) -> None:
+        """A good message from ``key`` (system, component) numbered ``seq``: counted, and the sequence numbers it
+        skipped since its sender's last."""
         c = self.counts
-        key = (h.srcSystem, h.srcComponent)
-        seq = h.seq
         last = self._seq.get(key)
         if last is not None and seq != (last + 1) & 255:
             c["seq_lost"] += (seq - last - 1) % 256
         self._seq[key] = seq
         c["packets_rx"] += 1
 
-    def _one_good(self, m: Any, n: int) -> list[Any]:
-        """A datagram of ``n`` bytes that :func:`codec.decode` made ``m`` of: counted as pymavlink's
-        ``decode`` and :meth:`_account` count a good message (no signing on this link, no counter of it moves)."""
-        mav, c = self.mav, self.counts
+    def _one_good(self, m: Any, data: bytes) -> list[Any]:
+        """A datagram (one MAVLink 2 frame) that :func:`codec.decode` made ``m`` of: counted as pymavlink's
+        ``decode`` and :meth:`_account` count a good message (no signing on this link, no counter of it moves);
+        the sender and sequence number read from the frame's header bytes, as ``m``'s header has them."""
+        mav, c, n = self.mav, self.counts, len(data)
         c["bytes_rx"] += n
         mav.total_bytes_received += n
         mav.total_packets_received += 1
-        self._count_seq(m._header)
+        key, seq, last_seq = (data[5], data[6]), data[4], self._seq  # (_count_seq's, inline: every frame)
+        last = last_seq.get(key)
+        if last is not None and seq != (last + 1) & 255:
+            c["seq_lost"] += (seq - last - 1) % 256
+        last_seq[key] = seq
+        c["packets_rx"] += 1
         if self._tlog is not None:
-            self._tlog_pending.append(bytes(m._msgbuf))
+            self._tlog_pending.append(bytes(data))  # (what bytes(m._msgbuf) is)
         return [m]
 
     def _one_frame(self, data: bytes) -> Any:
@@ -301,7 +306,7 @@ class MavEndpoint:
                 timeout_s = 0.0
                 continue
             data, addr = got
-            if self.virtual and not self._from_peer(addr):
+            if addr is not None and self.virtual and not self._from_peer(addr):  # (None: an in-process link)
                 self.counts["foreign"] += 1  # not part of the deterministic exchange
                 continue
             if not stream:
