@@ -23,6 +23,8 @@ cdef class OutputPort:
     cdef public Node _node
     cdef public bint _scalar
 
+    cpdef publish_value(self, value)
+
 
 cdef class Exchange:
     cdef public object device, sent

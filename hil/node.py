@@ -47,6 +47,18 @@ class Params(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     """Base of a node type's parameters: a typed schema that validation and the JSON Schema export use."""
 
 
+def nested_params(qualname: str) -> Callable[[type[Params]], type[Params]]:
+    """Name a node type's ``Params`` declared beside its class as if it nested there (``"MotorEncoder.Params"``):
+    what the schema export, ``hil list`` and pickling read. A node type compiled as an extension type cannot
+    hold a class in its body (Cython), so it declares ``Params = ...`` there instead."""
+
+    def name(cls: type[Params]) -> type[Params]:
+        cls.__qualname__, cls.__name__ = qualname, qualname.rpartition(".")[2]
+        return cls
+
+    return name
+
+
 class NodeError(Exception):
     """A node failed at run time (hardware missing, a model error, a protocol fault). Exit code 3.
 
@@ -194,7 +206,8 @@ class InputPort:
 
 
 class OutputPort:
-    """An output: ``publish(msg)`` or ``publish(**fields)``; the framework stamps time, sequence and source."""
+    """An output: ``publish(msg)``, ``publish(**fields)`` or, on a ``Scalar`` port, ``publish_value(x)``; the
+    framework stamps time, sequence and source."""
 
     __slots__ = ("name", "schema", "unit", "seq", "_node", "_sink", "_scalar")
 
@@ -208,19 +221,26 @@ class OutputPort:
         #: for who needs bytes. None while nobody takes this port's samples (they are only counted).
         self._sink: Callable[[OutputPort, tuple[int, int, str], Message], None] | None = None
 
+    def publish_value(self, value: float) -> None:
+        """``publish(value=value)`` on a ``Scalar`` port without its keyword dict (the commonest sample of all:
+        the nodes of a hot loop call this)."""
+        if not self._scalar:
+            self.publish(value=value)  # (the general path, and its error for a schema without ``value``)
+            return
+        if type(value) is not float:
+            value = float(value)
+        self.seq += 1
+        sink = self._sink
+        if sink is not None:  # (nobody takes it: no message to build)
+            node = self._node
+            sink(self, (node.now_ns, self.seq, node.name), Scalar(value=value))
+
     def publish(self, msg: Message | None = None, /, **fields: Any) -> None:
         """Publish a message (``Scalar`` values are made floats, as a JSON round trip across processes
         would make them, so that every layout hands consumers the same thing)."""
         if msg is None:
             if self._scalar and len(fields) == 1 and "value" in fields:  # the commonest sample of all
-                value = fields["value"]
-                if type(value) is not float:
-                    value = float(value)
-                self.seq += 1
-                sink = self._sink
-                if sink is not None:  # (nobody takes it: no message to build)
-                    node = self._node
-                    sink(self, (node.now_ns, self.seq, node.name), Scalar(value=value))
+                self.publish_value(fields["value"])
                 return
             if self._scalar and type(fields.get("value")) is not float:
                 fields["value"] = float(fields["value"])

@@ -39,7 +39,7 @@ from hil.bus.schemas import Record
 from hil.drivers.can import dbc as dbcs
 from hil.drivers.can.codec import codec
 from hil.drivers.can.port import CanPort
-from hil.node import Node, Params
+from hil.node import Node, Params, nested_params
 from hil.time import Duration
 from hil.time.duration import to_ns
 
@@ -82,23 +82,27 @@ class _Rx:
         self.stamp = stamp
 
 
+@nested_params("CanBridge.Params")
+class CanBridgeParams(Params):
+    #: Device name in the scenario's ``devices:``.
+    device: str
+    #: DBC file (relative to the scenario folder), or a DBC shipped with hil by name (``motor``).
+    dbc: str
+    #: Messages received and published; default: every DBC message not in ``tx``.
+    rx: list[str] = []
+    #: Messages sent from the inputs.
+    tx: list[str] = []
+    #: The DBC node (BU_) this bridge plays: when ``tx`` is empty, tx = the messages it sends.
+    node: str | None = None
+    #: How often ``stats`` is published (at the first step at or after each period); 0 = never.
+    #: Not at stop: a sample published in ``stop`` is not recorded in every layout.
+    stats_period: Duration = "100ms"
+
+
 class CanBridge(Node):
     """DBC signals of one CAN device <-> hil ports (see the module docstring)."""
 
-    class Params(Params):
-        #: Device name in the scenario's ``devices:``.
-        device: str
-        #: DBC file (relative to the scenario folder), or a DBC shipped with hil by name (``motor``).
-        dbc: str
-        #: Messages received and published; default: every DBC message not in ``tx``.
-        rx: list[str] = []
-        #: Messages sent from the inputs.
-        tx: list[str] = []
-        #: The DBC node (BU_) this bridge plays: when ``tx`` is empty, tx = the messages it sends.
-        node: str | None = None
-        #: How often ``stats`` is published (at the first step at or after each period); 0 = never.
-        #: Not at stop: a sample published in ``stop`` is not recorded in every layout.
-        stats_period: Duration = "100ms"
+    Params = CanBridgeParams
 
     period = "1ms"
     device_kind = "can"
@@ -185,8 +189,10 @@ class CanBridge(Node):
                 continue
             ports = entry.ports
             for name, value in values.items():
-                ports[name].publish(value=float(value))
-            entry.stamp.publish(value=frame.timestamp)
+                out = ports[name]  # (an OutputPort: compiled, publish_value is a C call)
+                out.publish_value(value)
+            out = entry.stamp
+            out.publish_value(frame.timestamp)
         port = self.port
         if port.state_changes:
             for at, state, tec, rec in port.state_changes:

@@ -30,7 +30,7 @@ from hil.bus.schemas import Record
 from hil.drivers.can import dbc as dbcs
 from hil.drivers.can.codec import codec
 from hil.drivers.can.port import CanPort
-from hil.node import Node, NodeError, Params
+from hil.node import Node, NodeError, Params, nested_params
 from hil.time import Duration
 from hil.time.duration import to_ns
 
@@ -41,33 +41,37 @@ TWO_PI = 2.0 * math.pi
 NOISE_BLOCK = 256
 
 
+@nested_params("MotorEncoder.Params")
+class MotorEncoderParams(Params):
+    device: str
+    #: DBC with MotorCommand and EncoderFeedback; default: hil's own motor.dbc.
+    dbc: str | None = None
+    R: float = 2.0  # armature resistance [ohm]
+    L: float = 1.0e-3  # armature inductance [H]
+    Kt: float = 0.4  # torque constant [N m / A]
+    Ke: float = 0.4  # back-EMF constant [V s / rad]
+    J: float = 2.0e-3  # rotor + load inertia [kg m^2]
+    b: float = 2.0e-3  # viscous friction [N m s / rad]
+    load_torque: float = 0.0  # constant load [N m]
+    supply_voltage: float = 12.0  # the driver saturates the command to +- this [V]
+    counts_per_rev: int = 16384
+    noise_counts: float = 0.0  # std of the count noise [counts]
+    slip: float = 0.0  # fraction of the shaft motion the encoder misses (0..1)
+    command_timeout: Duration = "100ms"  # watchdog; 0 disables it
+    stats_period: Duration = "100ms"  # how often the ``stats`` Record is published; 0 = never
+    #: Take the motor's physics from an FMU instead (a path, or a built-in plant such as ``dc_motor``,
+    #: with inputs V and tau_load and outputs omega, theta, i); R..b above are then unused.
+    fmu: str | None = None
+    #: Start values of the FMU's parameters (e.g. {J: 2.0e-3, b: 2.0e-3}).
+    fmu_parameters: dict[str, float] = {}
+    #: Also write this ECU's own candump log (the driver's log already holds every frame of the bus).
+    can_log: bool = False
+
+
 class MotorEncoder(Node):
     """Emulated motor ECU: MotorCommand in, EncoderFeedback out, DC-motor ground truth on the hil bus."""
 
-    class Params(Params):
-        device: str
-        #: DBC with MotorCommand and EncoderFeedback; default: hil's own motor.dbc.
-        dbc: str | None = None
-        R: float = 2.0  # armature resistance [ohm]
-        L: float = 1.0e-3  # armature inductance [H]
-        Kt: float = 0.4  # torque constant [N m / A]
-        Ke: float = 0.4  # back-EMF constant [V s / rad]
-        J: float = 2.0e-3  # rotor + load inertia [kg m^2]
-        b: float = 2.0e-3  # viscous friction [N m s / rad]
-        load_torque: float = 0.0  # constant load [N m]
-        supply_voltage: float = 12.0  # the driver saturates the command to +- this [V]
-        counts_per_rev: int = 16384
-        noise_counts: float = 0.0  # std of the count noise [counts]
-        slip: float = 0.0  # fraction of the shaft motion the encoder misses (0..1)
-        command_timeout: Duration = "100ms"  # watchdog; 0 disables it
-        stats_period: Duration = "100ms"  # how often the ``stats`` Record is published; 0 = never
-        #: Take the motor's physics from an FMU instead (a path, or a built-in plant such as ``dc_motor``,
-        #: with inputs V and tau_load and outputs omega, theta, i); R..b above are then unused.
-        fmu: str | None = None
-        #: Start values of the FMU's parameters (e.g. {J: 2.0e-3, b: 2.0e-3}).
-        fmu_parameters: dict[str, float] = {}
-        #: Also write this ECU's own candump log (the driver's log already holds every frame of the bus).
-        can_log: bool = False
+    Params = MotorEncoderParams
 
     period = "1ms"
     device_kind = "can"
@@ -219,10 +223,10 @@ class MotorEncoder(Node):
         frame = can.Message(arbitration_id=self._fb_id, is_extended_id=self._fb_ext, data=data, check=False)
         if self.port.send(frame, t_ns):
             self.stats["sent"] += 1
-        self.omega_out.publish(value=self.omega)
-        self.theta_out.publish(value=self.theta)
-        self.current_out.publish(value=self.i)
-        self.voltage_out.publish(value=self.voltage)
+        self.omega_out.publish_value(self.omega)
+        self.theta_out.publish_value(self.theta)
+        self.current_out.publish_value(self.i)
+        self.voltage_out.publish_value(self.voltage)
         if self._next_stats is not None and t_ns >= self._next_stats:
             self.stats_out.publish(fields={**self.stats, **self.port.bus_stats()})
             while self._next_stats <= t_ns:

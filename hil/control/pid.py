@@ -46,10 +46,11 @@ class PID(Node):
         self._tau_s = to_ns(self.params.derivative_tau) / 1e9
 
     def step(self, t_ns: int) -> None:
-        if self.setpoint.msg is None or self.measurement.msg is None:
+        setpoint, measurement = self.setpoint.msg, self.measurement.msg
+        if setpoint is None or measurement is None:
             return
         p = self.params
-        r, y = self.setpoint.value, self.measurement.value
+        r, y = setpoint.value, measurement.value
         e = r - y
         dt = (t_ns - self.last_t) / 1e9 if self.last_t is not None else 0.0
         self.last_t = t_ns
@@ -66,5 +67,5 @@ class PID(Node):
         kaw = p.kaw if p.kaw is not None else (p.ki / p.kp if p.kp else 0.0)
         # Integrate after computing u (forward Euler), bleeding off what the limits cut.
         self.integral += dt * (p.ki * e + kaw * (u - raw))
-        self.u.publish(value=u)
-        self.error.publish(value=e)
+        self.u.publish_value(u)
+        self.error.publish_value(e)

@@ -13,20 +13,24 @@ from __future__ import annotations
 
 import math
 
-from hil.node import Node, Params
+from hil.node import Node, Params, nested_params
 from hil.time import Duration
 from hil.time.duration import to_ns
+
+
+@nested_params("EncoderSpeed.Params")
+class EncoderSpeedParams(Params):
+    counts_per_rev: int = 16384
+    filter_tau: Duration = 0
+    #: Pair every count with the ``stamp`` published with it (same publication time) and differentiate
+    #: over the stamps. Counts wait for their stamp: across processes in real time the two arrive apart.
+    stamped: bool = False
 
 
 class EncoderSpeed(Node):
     """count [counts, wrapping] (+ stamp [s]) -> angle [rad, unwrapped], speed [rad/s]."""
 
-    class Params(Params):
-        counts_per_rev: int = 16384
-        filter_tau: Duration = 0
-        #: Pair every count with the ``stamp`` published with it (same publication time) and differentiate
-        #: over the stamps. Counts wait for their stamp: across processes in real time the two arrive apart.
-        stamped: bool = False
+    Params = EncoderSpeedParams
 
     def setup(self) -> None:
         if self.params.counts_per_rev < 2:
@@ -87,5 +91,5 @@ class EncoderSpeed(Node):
             self._angle_prev = self.angle
             self._t_prev = t_meas
         if self._raw is not None:
-            self.angle_out.publish(value=self.angle)
-            self.speed_out.publish(value=self.speed)
+            self.angle_out.publish_value(self.angle)
+            self.speed_out.publish_value(self.speed)
