@@ -15,7 +15,7 @@ from typing import Any, Callable
 from hil.bus import keys
 from hil.bus.header import Header, header_of
 from hil.bus.codec import encode, lean
-from hil.bus.schemas import Message, schema_name
+from hil.bus.schemas import Message, Scalar, schema_name
 from hil.engine.host import NodeHost
 from hil.engine.links import LinkModel
 from hil.engine.system import System
@@ -23,6 +23,14 @@ from hil.engine.transport import NO_HOOKS, StepHooks
 from hil.node import ORDER_SLOTS, OutputPort
 
 _schema_name = lru_cache(maxsize=None)(schema_name)
+
+
+def _lean_scalar(msg: Scalar) -> Scalar | None:
+    """``codec.lean(Scalar)``, its condition written here so that it compiles with this module: the commonest
+    sample's hand-over is then a C call, not the generated function's Python frame (a value that is not a
+    finite float goes as bytes)."""
+    value = msg.value
+    return msg if type(value) is float and value - value == 0.0 else None
 
 
 class LocalTransport:
@@ -68,7 +76,7 @@ class LocalTransport:
                 if self.session is not None:
                     self._declare_publisher(topic)
                 self._outputs[topic] = port
-                self._lean[topic] = lean(port.schema)
+                self._lean[topic] = _lean_scalar if port.schema is Scalar else lean(port.schema)
                 port._sink = partial(self._first, topic)
 
     def _first(self, topic: str, port: OutputPort, stamp: tuple[int, int, str], msg: Message) -> None:
