@@ -207,3 +207,15 @@ def test_emulated_devices_are_isolated_per_run():
     assert emulated_devices(CAN0, "r1")["can0"]["channel"] == emulated_devices(CAN0, "r1")["can0"]["channel"]
     ctx = NodeContext("x", devices=emulated_devices(CAN0))
     assert ctx.devices["can0"].get("fd") is False
+
+
+@pytest.mark.parametrize("cls", [MotorEncoder, CanBridge, EncoderSpeed])
+def test_a_node_types_params_declared_beside_it_keep_the_nested_name(cls):
+    """The slice's nodes declare their Params beside the class (compiled, a class body cannot hold one):
+    ``cls.Params`` is named as if nested -- what the schema export, ``hil list`` and pickling read."""
+    import pickle
+
+    p = cls.Params
+    assert (p.__name__, p.__qualname__, p.__module__) == ("Params", f"{cls.__name__}.Params", cls.__module__)
+    params = p(**{f: "x" for f in ("device", "dbc") if f in p.__struct_fields__})
+    assert pickle.loads(pickle.dumps(params)) == params

@@ -95,6 +95,12 @@ def test_plain_messages_are_handed_over_the_others_go_as_bytes(msg, handed):
     assert (codec.lean(type(msg))(msg) is not None) is handed
 
 
+@pytest.mark.parametrize("value", [1.5, -0.0, 1e308, math.nan, math.inf, -math.inf])
+def test_a_scalar_is_handed_over_by_the_local_transport_as_codec_lean_would(value):
+    msg = Scalar(value=value)
+    assert local._lean_scalar(msg) is codec.lean(Scalar)(msg)
+
+
 class Frozen(Message):
     at: "tuple[float, float]"
 
@@ -278,3 +284,27 @@ def test_the_file_does_not_depend_on_when_it_is_flushed_or_the_order_samples_cam
     rec.close()
     assert path.read_bytes() == ref.read_bytes()
     assert [s[0] for s in read_samples(str(path))["a/x"]] == [k * MS for k in range(250)]
+
+
+def test_publish_value_publishes_what_publish_value_keyword_does():
+    """``publish_value(x)`` is ``publish(value=x)`` without the keyword dict: the same samples, sequence and
+    conversion to float; on a port of another schema it takes the general path (and its errors)."""
+
+    class Both(Node):
+        def setup(self):
+            self.a, self.b = self.output("a"), self.output("b")
+            self.log_out = self.output("logs", Log)
+
+        def step(self, t_ns):
+            k = int(t_ns // MS)
+            self.a.publish(value=k)
+            self.b.publish_value(k)
+
+    node = Both("both")
+    with Harness([node]) as h:
+        h.run(until="3ms")
+        assert h.published("a") == h.published("b") == [(k * MS, Scalar(value=float(k))) for k in range(3)]
+        assert all(type(m.value) is float for _, m in h.published("b"))
+        assert node.a.seq == node.b.seq == 3
+        with pytest.raises(TypeError, match="value"):
+            node.log_out.publish_value(1.0)  # a Log has no ``value``: the schema says so
