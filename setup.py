@@ -45,7 +45,7 @@ HOT = [
     "hil.drivers.mavlink.plant", "hil.drivers.mavlink.server", "hil.drivers.mavlink.setpoints",
     "hil.drivers.mavlink.x3d", "hil.drivers.mavlink.params", "hil.drivers.mavlink.link",
     # the FMU's blocks
-    "hil.drivers.plant.block", "hil.drivers.plant.model",
+    "hil.drivers.plant.block", "hil.drivers.plant.model", "hil.drivers.plant.calls",
     # CAN: the ports and the emulated medium, the frames' bits and logs, the slice's nodes and estimators
     "hil.drivers.can.port", "hil.drivers.can.medium", "hil.drivers.can.wire", "hil.drivers.can.logs",
     "hil.drivers.can.virtual", "hil.drivers.can.bridge", "hil.drivers.can.motor_encoder",

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from ctypes import POINTER, c_size_t, c_uint, c_uint8, cast, string_at
-from functools import partial
 from typing import TYPE_CHECKING, Any, Sequence
 
 from .errors import FmuError
@@ -51,17 +50,15 @@ class Block:
         self._single = g if g is not None and g[0] in ("Real", "Float64") and g[5] == g[4] else None
         #: Scalars of one numeric type (a block of Booleans, say): ``get`` is one call and the buffer's values.
         self._plain = g if g is not None and g[5] == g[4] and g[10] in ("int", "bool", "real", "f32") else None
-        # Their FMI calls with every argument bound, as the C functions take them (the instance pointer, the
-        # value references, the count as size_t, the buffer): without the per-call conversions of fmpy's
-        # argtypes (0.4 instead of 1.3 µs a call, measured), the hot path's only cost that is not the model's.
+        # Their FMI calls with every argument bound (calls.py: compiled, straight through the C function pointer;
+        # as Python, ctypes without fmpy's argtypes), the hot path's only cost that is not the model's.
         self._set_call = self._get_call = self._view = None
         if self._plain is not None:
             # the buffer read as Python values in one C call (a ctypes array makes them one by one)
             self._view = memoryview(g[3]).cast("B").cast(type(g[3])._type_._type_)
-            args = model._bound_args(g[2], g[4], g[3])
-            self._get_call = partial(model._raw(g[8]), *args)
+            self._get_call = model._values_call(g[8], g[2], g[4], g[3])
             if g is self._single:
-                self._set_call = partial(model._raw(g[7]), *args)
+                self._set_call = model._values_call(g[7], g[2], g[4], g[3])
 
     def _fail(self, call: str, status: int, pos: Sequence[int]) -> None:
         self._model._fail(f"{call}({', '.join(self.names[i] for i in pos)})", status)
@@ -77,7 +74,7 @@ class Block:
                 raise self._value_error(values) from None
             if m._c is None:
                 raise m._closed_error()
-            st = self._set_call()
+            st = self._set_call.call()
             if st > 1:
                 self._fail(g[7], st, g[1])
             return
@@ -129,7 +126,7 @@ class Block:
         if g is not None:
             if m._c is None:
                 raise m._closed_error()
-            st = self._get_call()
+            st = self._get_call.call()
             if st > 1:
                 self._fail(g[8], st, g[1])
             values = self._view.tolist()

@@ -22,8 +22,9 @@ raises :class:`FmuError` naming the variable. In model exchange :meth:`FmuModel.
 variables at an event, and the solver keeps its state across communication steps (see ``exchange.py``).
 
 The hot path (:meth:`Block.set`, :meth:`Block.get`, :meth:`FmuModel.do_step`) calls the FMU's C functions
-directly with preallocated ctypes arrays, so a step costs one foreign call per operation and no
-per-call array construction (fmpy's ``setReal``/``getReal`` build two ctypes arrays per call).
+with preallocated ctypes arrays and every argument bound (``calls.py``; compiled, straight through the
+function pointers), so a step costs one foreign call per operation and no per-call array construction
+(fmpy's ``setReal``/``getReal`` build two ctypes arrays per call).
 """
 
 from __future__ import annotations
@@ -31,11 +32,11 @@ from __future__ import annotations
 import os
 import shutil
 from collections import deque
-from functools import partial
-from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_void_p
+from ctypes import byref, c_bool, c_double, c_int
 from typing import Any, Iterable, Sequence
 
 from .block import Block
+from .calls import StepCall, ValuesCall
 from .description import INTERFACE_NAMES, binary_platforms, interfaces, load_model_description, this_platform
 from .errors import STATUS as _STATUS
 from .errors import ZIP_ERRORS, FmuError, FmuTerminated
@@ -143,19 +144,12 @@ class FmuModel:
             self._cleanup()
             raise
         self._instantiate()
-        if self.kind == "cs":
+        if self.kind == "cs":  # (the step as a bound call: calls.py; FMI 3, its out-arguments read after it)
             if self._fmi3:
                 self._ev, self._term, self._early, self._last = c_bool(), c_bool(), c_bool(), c_double()
-                self._ev_p, self._term_p = byref(self._ev), byref(self._term)
-                self._early_p, self._last_p = byref(self._early), byref(self._last)
-                # fmi3DoStep with its arguments bound as C types, the step's times written into them: without
-                # fmpy's argtypes, which convert eight arguments each call (19 k instructions a step; 7 k so)
-                self._t_c, self._h_c = c_double(), c_double()
-                self._do_step3 = partial(self._raw("fmi3DoStep"), c_void_p(self._c), self._t_c, self._h_c, c_bool(True),
-                                         self._ev_p, self._term_p, self._early_p, self._last_p)
-            else:  # fmi2DoStep likewise (four arguments converted by fmpy's argtypes each call otherwise)
-                self._t_c, self._h_c = c_double(), c_double()
-                self._do_step2 = partial(self._raw("fmi2DoStep"), c_void_p(self._c), self._t_c, self._h_c, c_int(1))
+                self._step = StepCall(self._raw("fmi3DoStep"), self._c, (self._ev, self._term, self._early, self._last))
+            else:
+                self._step = StepCall(self._raw("fmi2DoStep"), self._c)
 
     def _instantiate(self) -> None:
         fmu = self._fmu
@@ -183,10 +177,9 @@ class FmuModel:
         fn.restype = c_int
         return fn
 
-    def _bound_args(self, vrs: Any, n: int, buf: Any) -> tuple:
-        """``(instance, vr[], nvr, values[])`` (FMI 3: ``..., nValues``) as C types, for a call through ``_raw``."""
-        count = c_size_t(n)
-        return (c_void_p(self._c), vrs, count, buf, count) if self._fmi3 else (c_void_p(self._c), vrs, count, buf)
+    def _values_call(self, name: str, vrs: Any, n: int, buf: Any) -> ValuesCall:
+        """``name`` (an FMI get/set of scalars) of ``n`` value references ``vrs`` into or from ``buf``, bound."""
+        return ValuesCall(self._raw(name), self._c, vrs, n, buf, self._fmi3)
 
     def _closed_error(self) -> FmuError:
         return FmuError(self.path, "get/set", "the FMU instance is closed", time=self.time)
@@ -313,8 +306,7 @@ class FmuModel:
         if self._fmi3:
             if self._c is None:
                 raise self._closed_error()
-            self._t_c.value, self._h_c.value = t, h
-            st = self._do_step3()
+            st = self._step.call(t, h)
             if st > 1:
                 self._fail("fmi3DoStep", st)
             if self._term.value:
@@ -327,8 +319,7 @@ class FmuModel:
         else:
             if self._c is None:
                 raise self._closed_error()
-            self._t_c.value, self._h_c.value = t, h
-            st = self._do_step2()
+            st = self._step.call(t, h)
             if st == 2 and self._fmi2_terminated():
                 self._terminated(self._fmi2_last_time(t))
             if st > 1:
