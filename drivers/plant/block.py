@@ -74,7 +74,7 @@ class Block:
                 raise self._value_error(values) from None
             if m._c is None:
                 raise m._closed_error()
-            st = self._set_call.call()
+            st = self._set_call()
             if st > 1:
                 self._fail(g[7], st, g[1])
             return
@@ -126,7 +126,7 @@ class Block:
         if g is not None:
             if m._c is None:
                 raise m._closed_error()
-            st = self._get_call.call()
+            st = self._get_call()
             if st > 1:
                 self._fail(g[8], st, g[1])
             values = self._view.tolist()

@@ -1,7 +1,7 @@
 """The hot FMI calls of one FMU instance with their arguments bound: a block's get/set and the step.
 
 ``ValuesCall`` is ``fmi2Get<Type>``/``fmi2Set<Type>`` (``fmi3...``: with ``nValues``) of fixed value references
-and a fixed value buffer; ``StepCall`` is ``fmi2DoStep``/``fmi3DoStep`` with noSetFMUStatePriorToCurrentPoint
+and a fixed value buffer (``values_call``: as a plain callable); ``StepCall`` is ``fmi2DoStep``/``fmi3DoStep`` with noSetFMUStatePriorToCurrentPoint
 true (FMI 3: its four out-arguments bound). ``call()`` returns the FMI status; the caller checks it.
 
 Compiled (setup.py's HOT, with ``calls.pxd``), a call goes straight through the C function pointer of the
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from ctypes import addressof, byref, c_bool, c_double, c_int, c_size_t, c_void_p, cast
 from functools import partial
-from typing import Any
+from typing import Any, Callable
 
 try:
     import cython
@@ -53,6 +53,13 @@ class ValuesCall:
                 return _hil_fmi3_values(self._fn, self._instance, self._vrs, self._n, self._values)  # noqa: F821
             return _hil_fmi2_values(self._fn, self._instance, self._vrs, self._n, self._values)  # noqa: F821
         return self._ctypes()
+
+
+def values_call(fn: Any, instance: int, vrs: Any, n: int, values: Any, fmi3: bool) -> Callable[[], int]:
+    """A :class:`ValuesCall` as a no-argument callable returning the status: compiled, its ``call``; as Python,
+    the bound ctypes call itself (no Python frame between the caller and ctypes)."""
+    bound = ValuesCall(fn, instance, vrs, n, values, fmi3)
+    return bound.call if COMPILED else bound._ctypes
 
 
 class StepCall:

@@ -33,10 +33,10 @@ import os
 import shutil
 from collections import deque
 from ctypes import byref, c_bool, c_double, c_int
-from typing import Any, Iterable, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 from .block import Block
-from .calls import StepCall, ValuesCall
+from .calls import StepCall, values_call
 from .description import INTERFACE_NAMES, binary_platforms, interfaces, load_model_description, this_platform
 from .errors import STATUS as _STATUS
 from .errors import ZIP_ERRORS, FmuError, FmuTerminated
@@ -177,9 +177,9 @@ class FmuModel:
         fn.restype = c_int
         return fn
 
-    def _values_call(self, name: str, vrs: Any, n: int, buf: Any) -> ValuesCall:
+    def _values_call(self, name: str, vrs: Any, n: int, buf: Any) -> Callable[[], int]:
         """``name`` (an FMI get/set of scalars) of ``n`` value references ``vrs`` into or from ``buf``, bound."""
-        return ValuesCall(self._raw(name), self._c, vrs, n, buf, self._fmi3)
+        return values_call(self._raw(name), self._c, vrs, n, buf, self._fmi3)
 
     def _closed_error(self) -> FmuError:
         return FmuError(self.path, "get/set", "the FMU instance is closed", time=self.time)
