@@ -3,7 +3,9 @@
 ``log`` is candump's log format (``can.CanutilsLogWriter``: can-utils' ``canplayer``, ``log2asc``, cantools'
 ``logreader``), ``asc`` Vector's ASCII log (``can.ASCWriter``: CANalyzer, CANoe, asammdf) and ``blf`` Vector's
 binary log (``can.BLFWriter``). Each file is opened by suffix as ``python -m can.logger -f FILE`` would, so
-``can.LogReader`` reads every one back; FD frames (BRS, ESI) are kept in all three.
+``can.LogReader`` reads every one back; FD frames (BRS, ESI) are kept in all three. A port logs hil's Frames
+(:mod:`.frame`): the candump writer writes a classic data frame's line from its fields, and every other frame
+reaches python-can's writers as the ``can.Message`` they take (``as_message``).
 
 Error frames (SocketCAN's: the class bits in ``arbitration_id``, controller state and counters in ``data``):
 
@@ -20,9 +22,12 @@ Error frames (SocketCAN's: the class bits in ``arbitration_id``, controller stat
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import can
 from can.io.canutils import CAN_ERR_FLAG
+
+from .frame import Frame, as_message
 
 #: The formats a port can write, by file suffix.
 FORMATS = ("log", "asc", "blf")
@@ -31,7 +36,7 @@ FORMATS = ("log", "asc", "blf")
 class CandumpLogWriter(can.CanutilsLogWriter):
     """python-can's candump writer, with error frames as candump writes them (see the module docstring)."""
 
-    def on_message_received(self, msg: can.Message) -> None:
+    def on_message_received(self, msg: Frame | can.Message) -> None:
         channel, stamp = msg.channel, msg.timestamp
         if not (msg.is_error_frame or msg.is_remote_frame or msg.is_fd) and type(channel) is str \
                 and type(stamp) is float and not channel.isdigit():
@@ -44,7 +49,7 @@ class CandumpLogWriter(can.CanutilsLogWriter):
                             f"{' R' if msg.is_rx else ' T'}\n")
             return None
         if not msg.is_error_frame:
-            return super().on_message_received(msg)
+            return super().on_message_received(as_message(msg))
         if self.last_timestamp is None:  # (python-can's rule: a log's times never go back)
             self.last_timestamp = msg.timestamp or 0.0
         timestamp = self.last_timestamp if msg.timestamp is None or msg.timestamp < self.last_timestamp else msg.timestamp
@@ -55,7 +60,7 @@ class CandumpLogWriter(can.CanutilsLogWriter):
                         f"{bytes(msg.data).hex().upper()}\n")
 
 
-def open_logs(path: str, formats: tuple[str, ...], channel: str) -> list[can.io.generic.MessageWriter]:
+def open_logs(path: str, formats: tuple[str, ...], channel: str) -> list[Any]:
     """One writer per format, at ``path`` with the format's suffix (``can0.ctl.log`` -> ``can0.ctl.asc``)."""
     stem = os.path.splitext(path)[0]
     writers = []
@@ -65,5 +70,18 @@ def open_logs(path: str, formats: tuple[str, ...], channel: str) -> list[can.io.
         if fmt == "log":
             writers.append(CandumpLogWriter(f"{stem}.log", channel=channel))
         else:
-            writers.append(can.Logger(f"{stem}.{fmt}"))
+            writers.append(MessageWriter(can.Logger(f"{stem}.{fmt}")))
     return writers
+
+
+class MessageWriter:
+    """One of python-can's writers, handed ``can.Message``s of the port's Frames."""
+
+    def __init__(self, writer: can.io.generic.MessageWriter) -> None:
+        self.writer = writer
+
+    def on_message_received(self, msg: Frame | can.Message) -> None:
+        self.writer.on_message_received(as_message(msg))
+
+    def stop(self) -> None:
+        self.writer.stop()

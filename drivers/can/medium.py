@@ -40,6 +40,7 @@ from typing import Any
 
 import can
 
+from .frame import Frame, as_frame
 from .errors import BUS_OFF, ERROR_ACTIVE, ERROR_PASSIVE, FaultConfinement, bus_error_frame, state_frame
 from .wire import (BUS_OFF_RECOVERY_BITS, CLASSIC_BITS, ERROR_FRAME_BITS, SUSPEND_BITS, TRAILER_BITS, bits_ns,
                    classic_bits_of, message_bits, wire_ns)
@@ -48,9 +49,10 @@ from .wire import (BUS_OFF_RECOVERY_BITS, CLASSIC_BITS, ERROR_FRAME_BITS, SUSPEN
 BABBLER = "hil:babbler"
 BUS = "hil:"
 _NEVER = 1 << 62
+_push, _pop = heapq.heappush, heapq.heappop
 
 
-def priority(msg: can.Message) -> int:
+def priority(msg: Frame | can.Message) -> int:
     """Arbitration order as an integer (lower wins): base ID, then RTR/SRR, IDE, the extended ID, RTR."""
     rtr = 1 if (msg.is_remote_frame and not msg.is_fd) else 0
     aid = msg.arbitration_id
@@ -87,7 +89,7 @@ class Medium:
         self._bus_off: dict[str, tuple[int, int]] = {}  # sender -> (since, recovers at)
         self._discard_before: dict[str, int] = {}  # frames a sender had pending when it went bus-off
         self._discarding: set[int] = set()  # seq of the pending frames their senders drop on losing arbitration
-        self._deliver: list[tuple[int, int, can.Message]] = []  # a heap: (t_ns, n, frame) for me
+        self._deliver: list[tuple[int, int, Frame]] = []  # a heap: (t_ns, n, frame) for me
         self._delivered = 0
         self._busy = 0  # busy ns of every transmission decided so far
         self._wire: dict[Any, int] = {}  # frame bits -> ns on this bus (a few hundred distinct lengths)
@@ -95,17 +97,17 @@ class Medium:
         self.changes: list[tuple[int, str, int, int]] = []  # me: (t_ns, state, tec, rec)
         #: me: (t_ns the last bit left the wire, frame) of each frame of its own transmitted without error, when
         #: ``confirms`` (a sender that wants confirmations, as FMI-LS-BUS's Confirm operation).
-        self.done: list[tuple[int, can.Message]] = []
+        self.done: list[tuple[int, Frame]] = []
         self.confirms = False
         #: me: (t_ns it lost, frame) of each frame of its own sent with ``discard`` and dropped on losing arbitration.
-        self.lost: list[tuple[int, can.Message]] = []
+        self.lost: list[tuple[int, Frame]] = []
         self.stats = {"bus_errors": 0, "error_passive": 0, "bus_off": 0, "recovered": 0, "bus_off_dropped": 0,
                       "queued_max": 0}
         self._babblers = [f for f in self.faults if f["kind"] == "babbling"]
         self._bit_errors = [f for f in self.faults if f["kind"] == "bit_errors"]
-        self._babble_msgs = {id(f): can.Message(arbitration_id=int(f.get("id", 0)),
-                                                is_extended_id=bool(f.get("extended", False)),
-                                                data=bytes(f.get("data", bytes(8))), channel=BABBLER, check=False)
+        self._babble_msgs = {id(f): Frame(arbitration_id=int(f.get("id", 0)),
+                                          is_extended_id=bool(f.get("extended", False)),
+                                          data=bytes(f.get("data", bytes(8))), channel=BABBLER)
                              for f in self._babblers}
         #: Whether anything can fail on this bus (faults given); else nobody is ever bus-off.
         self.can_fail = bool(self.faults)
@@ -114,9 +116,10 @@ class Medium:
         self.advance = self._advance_plain if not self.faults else self._advance_faults
 
     # -- input ---------------------------------------------------------------------------------------
-    def add(self, msg: can.Message, sender: str, t_ns: int, discard: bool = False) -> None:
+    def add(self, msg: Frame | can.Message, sender: str, t_ns: int, discard: bool = False) -> None:
         """A frame ``sender`` sent at ``t_ns`` (the sender's own replica adds it at send, the others after sync);
-        ``discard``: its sender drops it if it loses arbitration (see the module docstring)."""
+        ``discard``: its sender drops it if it loses arbitration (see the module docstring). The medium keeps
+        (and delivers, stamped) a hil Frame: ``msg`` itself if it is one, else a Frame of its fields."""
         off = self._discard_before
         if off and t_ns < off.get(sender, -1):
             return  # it was pending when its sender went bus-off
@@ -125,13 +128,15 @@ class Medium:
         self._seq += 1
         if discard:
             self._discarding.add(self._seq)
-        if msg.is_extended_id or msg.is_remote_frame or msg.is_fd:
-            prio, bits = priority(msg), message_bits(msg)
+        frame = as_frame(msg)
+        if frame.is_extended_id or frame.is_remote_frame or frame.is_fd:
+            prio, bits = priority(frame), message_bits(frame)
         else:  # a classic standard data frame, the commonest (priority and message_bits inlined: every frame, twice)
-            prio = msg.arbitration_id << 21
-            key = (msg.arbitration_id, False, bytes(msg.data))
+            aid = frame.arbitration_id
+            prio = aid << 21
+            key = (aid, False, bytes(frame.data))
             bits = CLASSIC_BITS.get(key) or classic_bits_of(key)
-        heapq.heappush(self._incoming, (t_ns, self._seq, sender, prio, msg, bits))
+        _push(self._incoming, (t_ns, self._seq, sender, prio, frame, bits))
 
     def bus_off(self, t_ns: int) -> bool:
         """Whether ``me`` is off the bus at ``t_ns`` (after ``advance(t_ns)``)."""
@@ -155,13 +160,13 @@ class Medium:
         return self._busy - max(0, self._last_end - t_ns)
 
     # -- the wire --------------------------------------------------------------------------------------
-    def _advance_plain(self, t_ns: int) -> list[can.Message]:
+    def _advance_plain(self, t_ns: int) -> list[Frame]:
         """``advance`` of a bus without faults (the common case, every step of every port): nothing can fail,
         so nobody is suspended, bus-off or counting errors, and a transmission is the winner's wire time.
         The same decisions as ``_advance_faults``, without the checks that cannot apply."""
         incoming, ready, deliver, stats, wire = self._incoming, self._ready, self._deliver, self.stats, self._wire
         me = self.me
-        pop, push = heapq.heappop, heapq.heappush
+        pop, push = _pop, _push
         while True:
             a = self._free_at
             if not ready:
@@ -203,7 +208,7 @@ class Medium:
             out.append(pop(deliver)[2])
         return out
 
-    def _advance_faults(self, t_ns: int) -> list[can.Message]:
+    def _advance_faults(self, t_ns: int) -> list[Frame]:
         """``advance``: decide every transmission that starts before ``t_ns``; what ``me`` receives up to ``t_ns``."""
         incoming, ready = self._incoming, self._ready
         babblers, discard, stats = self._babblers, self._discard_before, self.stats
@@ -247,10 +252,10 @@ class Medium:
             out.append(heapq.heappop(deliver)[2])
         return out
 
-    def _put(self, t_ns: int, msg: can.Message) -> None:
-        """``msg`` reaches me at ``t_ns`` (a recovery may be decided after a frame that ends later)."""
+    def _put(self, t_ns: int, msg: Frame | can.Message) -> None:
+        """``msg`` reaches me at ``t_ns`` (a recovery may be decided after a frame that ends later), as a Frame."""
         self._delivered += 1
-        heapq.heappush(self._deliver, (t_ns, self._delivered, msg))
+        heapq.heappush(self._deliver, (t_ns, self._delivered, as_frame(msg)))
 
     def _next_babble(self, a: int) -> int:
         """When a babbler next wants the bus, from ``a`` on."""
@@ -264,7 +269,7 @@ class Medium:
                 best = min(best, start)
         return best
 
-    def _arbitrate(self, a: int) -> tuple[str, can.Message, Any, tuple | None] | None:
+    def _arbitrate(self, a: int) -> tuple[str, Frame, Any, tuple | None] | None:
         """The frame that wins the bus at ``a``: (sender, frame, its ready entry, taken off the heap; None
         for a babbler's)."""
         ready = self._ready
@@ -285,14 +290,14 @@ class Medium:
                     if found is None or priority(msg) < found[0]:
                         if found is not None:
                             heapq.heappush(ready, found)
-                        copy = can.Message(arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id,
-                                           data=msg.data, channel=BABBLER, check=False)
+                        copy = Frame(arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id,
+                                     data=msg.data, channel=BABBLER)
                         return BABBLER, copy, message_bits(copy), None
         if found is None:
             return None
         return found[1], found[4], found[5], found
 
-    def _transmit(self, a: int, sender: str, msg: can.Message, bits: Any, entry: tuple | None) -> None:
+    def _transmit(self, a: int, sender: str, msg: Frame, bits: Any, entry: tuple | None) -> None:
         """One transmission attempt starting at ``a``: a frame on the wire, or an error frame and a retry."""
         node = self.nodes.get(sender) or self.nodes.setdefault(sender, FaultConfinement())
         esi = msg.is_fd and node.state != ERROR_ACTIVE
@@ -374,7 +379,7 @@ class Medium:
             self.changes.append((t_ns, new, node.tec, node.rec))
             self._put(t_ns, state_frame(t_ns, new, node, channel=BUS))
 
-    def _lose(self, a: int, winner: str, msg: can.Message) -> None:
+    def _lose(self, a: int, winner: str, msg: Frame) -> None:
         """``winner``'s ``msg`` won the arbitration at ``a``: the frames that contended with it and lost, and whose
         senders discard them on a loss, are dropped (in every replica alike: the same frames, the same order)."""
         ready, discarding, not_before = self._ready, self._discarding, self._not_before

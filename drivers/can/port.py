@@ -67,9 +67,11 @@ import can
 
 from hil.devices import write_counters
 from hil.drivers.can.errors import reported_state
+from hil.drivers.can.frame import Frame, as_frame, frame_of
 from hil.drivers.can.logs import open_logs
 from hil.drivers.can.medium import BABBLER, BUS, Medium
 from hil.drivers.can.outside import OutsideTraffic, frame_key
+from hil.drivers.can.virtual import VirtualBus
 from hil.drivers.can.wire import message_bits, wire_ns
 from hil.exchange import ECHO, OUTSIDE, DeviceHandle
 from hil.node import NodeError
@@ -162,7 +164,9 @@ class CanPort(DeviceHandle):
         self._now = now
         self.warnings: list[str] = []
         self._warned = 0  # warnings handed to warn()
-        self._poll = self._bus_recv_nowait  # (open: the bus's recv_nowait when it has one)
+        self._poll = self._poll_frame  # (open: hil's virtual bus's recv_nowait, which gives Frames)
+        self._recv_nowait = self._bus_recv_nowait  # (open: the bus's recv_nowait when it has one)
+        self._framed = False  # (open) the bus is hil's in-process one, which carries hil's Frames
         self.stats: dict[str, int] = {"sent": 0, "received": 0, "send_errors": 0, "echoes": 0,
                                       **dict.fromkeys(BUS_COUNTERS, 0)}
         self._own_ids: set[int] = set()  # arbitration id | (extended << 29)
@@ -197,7 +201,9 @@ class CanPort(DeviceHandle):
         """Open the bus (and the candump log); :class:`NodeError` when the hardware is missing."""
         self.bus = open_bus(self.config)
         nowait = getattr(self.bus, "recv_nowait", None)
-        self._poll = nowait if nowait is not None else self._bus_recv_nowait
+        self._recv_nowait = nowait if nowait is not None else self._bus_recv_nowait
+        self._framed = isinstance(self.bus, VirtualBus)
+        self._poll = nowait if self._framed else self._poll_frame
         self._classic = self.bus.protocol is can.CanProtocol.CAN_20
         if self.carrying:
             self._mirror_only()
@@ -207,20 +213,29 @@ class CanPort(DeviceHandle):
             self._writers = open_logs(self._log_path, self._log_formats, self.device)
 
     # -- the exchange: raw send and receive, and what the wire says of a frame -----------------------
-    def _transmit(self, msg: can.Message, t_ns: int) -> bool:
+    def _transmit(self, msg: Frame | can.Message, t_ns: int) -> bool:
         """``send(msg, t_ns)``: ``msg`` stamped with simulated time ``t_ns`` (seconds in ``msg.timestamp``) and
         this port's mark. A failed send (adapter buffer full, bus off) is counted in ``stats["send_errors"]``,
-        not raised: the frame did not reach the bus, so it is not counted as sent either."""
+        not raised: the frame did not reach the bus, so it is not counted as sent either. hil's in-process bus
+        is handed a Frame of it (what its receivers get copies of); any other bus the node's frame, marked
+        while it sends (python-can's ``can.Message`` when the node made one)."""
         medium = self.medium
         if medium is not None and medium.can_fail and medium.bus_off(t_ns):  # a controller that is bus-off sends nothing
             self.stats["send_errors"] += 1
             return False
-        msg.timestamp = t_ns / 1e9
+        stamp = msg.timestamp = t_ns / 1e9
         msg.is_rx = False
         discard = self._discarding and medium is not None
-        msg.channel = self._discard_mark if discard else self.mark  # on the wire: who sent it (see the module)
+        mark = self._discard_mark if discard else self.mark  # on the wire: who sent it (see the module)
+        frame = None
         try:
-            self.bus.send(msg)
+            if self._framed:  # (a node's own Frame goes as it is, as a can.Message to other buses)
+                frame = msg if type(msg) is Frame else frame_of(msg, stamp, mark, False)
+                frame.channel = mark
+                self.bus.send(frame)
+            else:
+                msg.channel = mark
+                self.bus.send(msg)
         except can.CanError:
             self.stats["send_errors"] += 1
             return False
@@ -230,11 +245,14 @@ class CanPort(DeviceHandle):
         self._own_ids.add(msg.arbitration_id | (msg.is_extended_id << 29))  # (frame_key, inlined: every frame)
         if self._confirming is not None and medium is None:
             self._confirming.append((t_ns, msg))
-        if medium is not None:  # its bits are taken now; an FD frame is copied (its ESI may change its bits later)
-            medium.add(msg if not msg.is_fd else can.Message(
-                arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id, channel=self.mark,
-                dlc=msg.dlc, data=bytes(msg.data), is_fd=True, bitrate_switch=msg.bitrate_switch, check=False),
-                self.mark, t_ns, discard)
+        if medium is not None:  # its bits are taken now, of a Frame of its own (an FD frame's ESI is the medium's)
+            if frame is None or (frame.is_fd and frame is msg):  # (an FD frame's ESI is the medium's: a copy)
+                frame = frame_of(msg, stamp, self.device, False)
+            else:
+                frame.channel = self.device
+            if frame.is_fd:
+                frame.error_state_indicator = False
+            medium.add(frame, self.mark, t_ns, discard)
         elif self.bitrate is not None:
             self._seen_ns += wire_ns(message_bits(msg), self.bitrate, self.data_bitrate)
         if self._writers:
@@ -246,13 +264,19 @@ class CanPort(DeviceHandle):
     def _bad(self, exc: Exception) -> None:
         self.stats["bad_packets"] += 1
 
-    def _wait(self, timeout_s: float) -> can.Message | None:
-        return self.bus.recv(timeout_s)
+    def _wait(self, timeout_s: float) -> Frame | None:
+        msg = self.bus.recv(timeout_s)
+        return None if msg is None else as_frame(msg)
 
     def _bus_recv_nowait(self) -> can.Message | None:
         return self.bus.recv(0.0)
 
-    def _classify(self, msg: can.Message) -> int | None:
+    def _poll_frame(self) -> Frame | None:
+        """(A bus other than hil's in-process one) the next frame that has arrived, as a Frame."""
+        msg = self._recv_nowait()
+        return None if msg is None else as_frame(msg)
+
+    def _classify(self, msg: Frame) -> int | None:
         """A run's frame is marked with its sender (echo: this port's mark); an unmarked bus echoes by ID (on a
         CAN bus each ID has one sender). An outside frame is kept out in virtual time, delivered in real time."""
         if self.marked:
@@ -273,21 +297,20 @@ class CanPort(DeviceHandle):
             return ECHO
         return round(msg.timestamp * 1e9)
 
-    def _order(self, batch: list[can.Message], t_ns: int | None) -> list[can.Message]:
+    def _order(self, batch: list[Frame], t_ns: int | None) -> list[Frame]:
         """On a medium: what left the wire by ``t_ns``, in wire order; else stably sorted by ID (one sender per
         ID keeps each ID's own order), which makes the batch the same whatever the layout."""
         medium = self.medium
         if medium is None or t_ns is None:
             batch.sort(key=_arbitration_id)
             return batch
-        add = medium.add
         for msg in batch:
             sender = msg.channel
             if sender.endswith(DISCARD_TAG):  # (a frame of the run: its channel is its mark)
                 msg.channel = sender = sender[:-len(DISCARD_TAG)]
-                add(msg, sender, round(msg.timestamp * 1e9), True)
+                medium.add(msg, sender, round(msg.timestamp * 1e9), True)
             else:
-                add(msg, sender, round(msg.timestamp * 1e9))
+                medium.add(msg, sender, round(msg.timestamp * 1e9))
         out = medium.advance(t_ns)  # stamped when they left the wire
         if medium.changes:
             self._state_warnings(medium.changes)
@@ -319,21 +342,20 @@ class CanPort(DeviceHandle):
                 | msg.is_fd << 3 | msg.bitrate_switch << 4 | msg.error_state_indicator << 5 | discard << 6, msg.dlc,
                 bytes(msg.data).hex())
 
-    def _unpack(self, sender: str, t_ns: int, packed: tuple[int, int, int, str]) -> can.Message | None:
+    def _unpack(self, sender: str, t_ns: int, packed: tuple[int, int, int, str]) -> Frame | None:
         """A carried frame as the bus would have delivered it: marked with its sender, stamped with its simulated
         time; an FD frame on a classic bus dropped and counted."""
         arbitration_id, flags, dlc, hexdata = packed
         if self._classic and flags & _FD:
             self._carried_fd_dropped += 1
             return None
-        return can.Message(timestamp=t_ns / 1e9, arbitration_id=arbitration_id, is_extended_id=bool(flags & _EXT),
-                           is_remote_frame=bool(flags & _RTR), is_error_frame=bool(flags & _ERR),
-                           channel=self.run_mark + sender + (DISCARD_TAG if flags & _DISCARD else ""), dlc=dlc,
-                           data=bytes.fromhex(hexdata),
-                           is_fd=bool(flags & _FD), bitrate_switch=bool(flags & _BRS),
-                           error_state_indicator=bool(flags & _ESI))
+        return Frame(timestamp=t_ns / 1e9, arbitration_id=arbitration_id, is_extended_id=bool(flags & _EXT),
+                     is_remote_frame=bool(flags & _RTR), is_error_frame=bool(flags & _ERR),
+                     channel=self.run_mark + sender + (DISCARD_TAG if flags & _DISCARD else ""), dlc=dlc,
+                     data=bytes.fromhex(hexdata), is_fd=bool(flags & _FD), bitrate_switch=bool(flags & _BRS),
+                     error_state_indicator=bool(flags & _ESI))
 
-    def _stray(self, msg: can.Message) -> None:
+    def _stray(self, msg: Frame) -> None:
         channel = msg.channel  # (mirrored: the run's own never come back; a run's frame now was replayed)
         if self._mirrored or type(channel) is not str or not channel.startswith(self.run_mark):
             self.outside.frame(msg, kept_out=True)
@@ -395,8 +417,9 @@ class CanPort(DeviceHandle):
         return self._seen_ns if self.bitrate is not None else None
 
     # -- node side ---------------------------------------------------------------------------------
-    def receive(self) -> list[can.Message]:
-        """This step's frames (virtual time: the batch ``sync`` took; real time: whatever has arrived)."""
+    def receive(self) -> list[Frame]:
+        """This step's frames (virtual time: the batch ``sync`` took; real time: whatever has arrived), as hil's
+        :class:`~hil.drivers.can.frame.Frame` (python-can's field names; ``message()`` gives a ``can.Message``)."""
         batch = super().receive()
         self.stats["received"] += len(batch)
         logged = self._account(batch)
@@ -412,11 +435,11 @@ class CanPort(DeviceHandle):
             self._report()
         return batch
 
-    def _account(self, batch: list[can.Message]) -> list[tuple[float, can.Message]] | None:
+    def _account(self, batch: list[Frame]) -> list[tuple[float, Frame]] | None:
         """Count a batch's frames (FD, error frames, wire time; an adapter's state report) and stamp outside
         ones: ``(log time, frame)`` for the logs (None without logs)."""
         stats = self.stats
-        logged: list[tuple[float, can.Message]] | None = [] if self._writers else None
+        logged: list[tuple[float, Frame]] | None = [] if self._writers else None
         arrival = None
         count_wire = self.medium is None and self.bitrate is not None
         for msg in batch:

@@ -48,6 +48,7 @@ import can
 
 from hil.bus.schemas import Record
 from hil.devices import counters_path, write_counters
+from hil.drivers.can.frame import Frame
 from hil.drivers.can.port import CanPort
 from hil.node import Node, NodeError, Params
 from hil.time import Duration
@@ -338,7 +339,7 @@ class SlcanAdapter(Node):
         return ack
 
     # -- adapter -> host ---------------------------------------------------------------------------
-    def _to_host(self, frame: can.Message, t_ns: int) -> None:
+    def _to_host(self, frame: Frame, t_ns: int) -> None:
         if frame.is_error_frame or frame.is_fd:
             return  # (a classic LAWICEL adapter reports neither as a frame)
         if self.mode == "closed":

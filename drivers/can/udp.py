@@ -40,6 +40,8 @@ import can
 from can.interfaces.udp_multicast import bus as _udp
 from can.interfaces.udp_multicast.utils import is_msgpack_installed, pack_message, unpack_message
 
+from .frame import Frame, as_message
+
 IP_MULTICAST_ALL = getattr(socket, "IP_MULTICAST_ALL", 49)  # Linux; absent from older Python builds
 IP_BLOCK_SOURCE = getattr(socket, "IP_BLOCK_SOURCE", 38)  # Linux (struct ip_mreq_source: group, interface, source)
 #: The source address of a run's frames once its ports carry them themselves (``mirror_only``): another
@@ -160,7 +162,8 @@ class UdpMulticastBus(_udp.UdpMulticastBus):
         self._mirror = mirror
         return True
 
-    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+    def send(self, msg: can.Message | Frame, timeout: float | None = None) -> None:
+        msg = as_message(msg)  # (python-can's packing takes its own message: a node may send hil's Frame)
         mirror = self._mirror
         if mirror is None:
             return super().send(msg, timeout)
