@@ -74,6 +74,16 @@ def open_logs(path: str, formats: tuple[str, ...], channel: str) -> list[Any]:
     return writers
 
 
+def log_at(writers: list[Any], msg: Frame | can.Message, stamp: float) -> None:
+    """One entry in each log, at time ``stamp`` (the frame itself keeps its timestamp)."""
+    kept, msg.timestamp = msg.timestamp, stamp
+    try:
+        for writer in writers:
+            writer.on_message_received(msg)
+    finally:
+        msg.timestamp = kept
+
+
 class MessageWriter:
     """One of python-can's writers, handed ``can.Message``s of the port's Frames."""
 

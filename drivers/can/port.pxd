@@ -19,7 +19,7 @@ cdef class CanPort(DeviceHandle):
     cdef public dict stats
     cdef public set _own_ids
 
-    @cython.locals(frame=Frame, medium=Medium, discard=cython.bint)
+    @cython.locals(frame=Frame, medium=Medium, discard=cython.bint, own=cython.bint)
     cpdef _transmit(self, msg, t_ns)
     @cython.locals(msg=Frame)
     cpdef _classify(self, msg)

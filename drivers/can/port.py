@@ -68,7 +68,7 @@ import can
 from hil.devices import write_counters
 from hil.drivers.can.errors import reported_state
 from hil.drivers.can.frame import Frame, as_frame, frame_of
-from hil.drivers.can.logs import open_logs
+from hil.drivers.can.logs import log_at, open_logs
 from hil.drivers.can.medium import BABBLER, BUS, Medium
 from hil.drivers.can.outside import OutsideTraffic, frame_key
 from hil.drivers.can.virtual import VirtualBus
@@ -216,9 +216,7 @@ class CanPort(DeviceHandle):
     def _transmit(self, msg: Frame | can.Message, t_ns: int) -> bool:
         """``send(msg, t_ns)``: ``msg`` stamped with simulated time ``t_ns`` (seconds in ``msg.timestamp``) and
         this port's mark. A failed send (adapter buffer full, bus off) is counted in ``stats["send_errors"]``,
-        not raised: the frame did not reach the bus, so it is not counted as sent either. hil's in-process bus
-        is handed a Frame of it (what its receivers get copies of); any other bus the node's frame, marked
-        while it sends (python-can's ``can.Message`` when the node made one)."""
+        not raised: the frame did not reach the bus, so it is not counted as sent either."""
         medium = self.medium
         if medium is not None and medium.can_fail and medium.bus_off(t_ns):  # a controller that is bus-off sends nothing
             self.stats["send_errors"] += 1
@@ -227,36 +225,29 @@ class CanPort(DeviceHandle):
         msg.is_rx = False
         discard = self._discarding and medium is not None
         mark = self._discard_mark if discard else self.mark  # on the wire: who sent it (see the module)
-        frame = None
+        # hil's in-process bus is handed a Frame of it (a node's own as it is), any other bus the node's frame
+        out = msg if not self._framed or type(msg) is Frame else frame_of(msg, stamp, mark, False)
+        out.channel = mark
         try:
-            if self._framed:  # (a node's own Frame goes as it is, as a can.Message to other buses)
-                frame = msg if type(msg) is Frame else frame_of(msg, stamp, mark, False)
-                frame.channel = mark
-                self.bus.send(frame)
-            else:
-                msg.channel = mark
-                self.bus.send(msg)
+            self.bus.send(out)
         except can.CanError:
             self.stats["send_errors"] += 1
             return False
         finally:
-            msg.channel = self.device
+            msg.channel = out.channel = self.device
         self.stats["sent"] += 1
         self._own_ids.add(msg.arbitration_id | (msg.is_extended_id << 29))  # (frame_key, inlined: every frame)
         if self._confirming is not None and medium is None:
             self._confirming.append((t_ns, msg))
-        if medium is not None:  # its bits are taken now, of a Frame of its own (an FD frame's ESI is the medium's)
-            if frame is None or (frame.is_fd and frame is msg):  # (an FD frame's ESI is the medium's: a copy)
-                frame = frame_of(msg, stamp, self.device, False)
-            else:
-                frame.channel = self.device
-            if frame.is_fd:
-                frame.error_state_indicator = False
+        if medium is not None:  # its bits are taken now, of a Frame (an FD one a copy: its ESI is the medium's)
+            own = type(out) is Frame and not (out is msg and out.is_fd)
+            frame = out if own else frame_of(msg, stamp, self.device, False)
+            frame.error_state_indicator = frame.error_state_indicator and not frame.is_fd
             medium.add(frame, self.mark, t_ns, discard)
         elif self.bitrate is not None:
             self._seen_ns += wire_ns(message_bits(msg), self.bitrate, self.data_bitrate)
         if self._writers:
-            self._log(msg, msg.timestamp)
+            log_at(self._writers, msg, LOG_EPOCH + stamp)
         return True
 
     BadPacket = (can.CanOperationError,)  # a datagram that is not a CAN frame
@@ -271,8 +262,7 @@ class CanPort(DeviceHandle):
     def _bus_recv_nowait(self) -> can.Message | None:
         return self.bus.recv(0.0)
 
-    def _poll_frame(self) -> Frame | None:
-        """(A bus other than hil's in-process one) the next frame that has arrived, as a Frame."""
+    def _poll_frame(self) -> Frame | None:  # (a bus other than hil's in-process one)
         msg = self._recv_nowait()
         return None if msg is None else as_frame(msg)
 
@@ -429,7 +419,7 @@ class CanPort(DeviceHandle):
                 msg.is_rx = True
             logged.sort(key=_first)  # the log goes in time order (a batch without a medium is in ID order)
             for at, msg in logged:
-                self._log(msg, at)
+                log_at(self._writers, msg, LOG_EPOCH + at)
         self.outside.rx_times.clear()
         if self._warned < len(self.warnings) or self.outside.notes:
             self._report()
@@ -473,15 +463,6 @@ class CanPort(DeviceHandle):
                 self._warn(text, "debug")
         self._warned = len(self.warnings)
         notes.clear()
-
-    def _log(self, msg: can.Message, at_s: float) -> None:
-        """One entry in each log, at ``LOG_EPOCH + at_s`` (the frame itself keeps its timestamp)."""
-        stamp, msg.timestamp = msg.timestamp, LOG_EPOCH + at_s
-        try:
-            for writer in self._writers:
-                writer.on_message_received(msg)
-        finally:
-            msg.timestamp = stamp
 
     def send_discarding(self, msg: can.Message, t_ns: int) -> bool:
         """``send``, of a frame the node's controller drops if it loses arbitration to another node's frame (a
