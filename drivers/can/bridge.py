@@ -32,12 +32,12 @@ from __future__ import annotations
 
 from typing import Any
 
-import can
 import cantools
 
 from hil.bus.schemas import Record
 from hil.drivers.can import dbc as dbcs
 from hil.drivers.can.codec import codec
+from hil.drivers.can.frame import Frame
 from hil.drivers.can.port import CanPort
 from hil.node import Node, Params, nested_params
 from hil.time import Duration
@@ -243,7 +243,7 @@ class CanBridge(Node):
                 self.stats["encode_error"] += 1
                 return
             self.stats["encode_clamped"] += 1
-        frame = can.Message(
+        frame = Frame(
             arbitration_id=tx.arbitration_id, is_extended_id=tx.is_extended_id, is_fd=tx.is_fd,
             bitrate_switch=tx.brs, data=data, check=False
         )

@@ -24,11 +24,10 @@ from __future__ import annotations
 
 import math
 
-import can
-
 from hil.bus.schemas import Record
 from hil.drivers.can import dbc as dbcs
 from hil.drivers.can.codec import codec
+from hil.drivers.can.frame import Frame
 from hil.drivers.can.port import CanPort
 from hil.node import Node, NodeError, Params, nested_params
 from hil.time import Duration
@@ -220,7 +219,7 @@ class MotorEncoder(Node):
             self.voltage = self._command
         data = self._fb_encode({"Count": self.count(), "Fault": int(self.fault), "Counter": self.counter}, strict=True)
         self.counter = (self.counter + 1) & 0xF
-        frame = can.Message(arbitration_id=self._fb_id, is_extended_id=self._fb_ext, data=data, check=False)
+        frame = Frame(arbitration_id=self._fb_id, is_extended_id=self._fb_ext, data=data, check=False)
         if self.port.send(frame, t_ns):
             self.stats["sent"] += 1
         self.omega_out.publish_value(self.omega)
@@ -232,7 +231,7 @@ class MotorEncoder(Node):
             while self._next_stats <= t_ns:
                 self._next_stats += self._stats_period
 
-    def _on_frame(self, frame: can.Message, t_ns: int) -> None:
+    def _on_frame(self, frame: Frame, t_ns: int) -> None:
         self.stats["received"] += 1
         if frame.arbitration_id != self._cmd_key or frame.is_extended_id != self._cmd_ext:
             self.stats["ignored"] += 1

@@ -225,8 +225,11 @@ class CanPort(DeviceHandle):
         msg.is_rx = False
         discard = self._discarding and medium is not None
         mark = self._discard_mark if discard else self.mark  # on the wire: who sent it (see the module)
-        # hil's in-process bus is handed a Frame of it (a node's own as it is), any other bus the node's frame
-        out = msg if not self._framed or type(msg) is Frame else frame_of(msg, stamp, mark, False)
+        # hil's in-process bus is handed a Frame of it (a node's own as it is), any other bus python-can's message
+        if self._framed:
+            out = msg if type(msg) is Frame else frame_of(msg, stamp, mark, False)
+        else:
+            out = msg.message() if type(msg) is Frame else msg
         out.channel = mark
         try:
             self.bus.send(out)
