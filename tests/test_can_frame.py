@@ -86,3 +86,20 @@ def test_a_port_hands_nodes_frames_and_keeps_the_nodes_own(channel):
     finally:
         a.close()
         b.close()
+
+
+def test_a_nodes_frame_leaves_for_a_stock_python_can_bus_as_a_can_message(channel):
+    """A port on a bus that is not hil's in-process one (python-can's stock ``virtual`` here, a real adapter in
+    a rig) hands the bus python-can's own message of a node's Frame: what reaches the bus is a can.Message."""
+    config = dict(channel, interface="virtual")
+    port = CanPort("can0", config, owner="a").open()
+    theirs = can.Bus(interface="virtual", channel=config["channel"], receive_own_messages=False)
+    try:
+        assert not port._framed
+        assert port.send(Frame(arbitration_id=0x123, is_extended_id=False, data=b"\x01\x02"), 0)
+        got = theirs.recv(1.0)
+        assert type(got) is can.Message
+        assert (got.arbitration_id, bytes(got.data), got.is_extended_id) == (0x123, b"\x01\x02", False)
+    finally:
+        port.close()
+        theirs.shutdown()
