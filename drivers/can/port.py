@@ -226,10 +226,8 @@ class CanPort(DeviceHandle):
         discard = self._discarding and medium is not None
         mark = self._discard_mark if discard else self.mark  # on the wire: who sent it (see the module)
         # hil's in-process bus is handed a Frame of it (a node's own as it is), any other bus python-can's message
-        if self._framed:
-            out = msg if type(msg) is Frame else frame_of(msg, stamp, mark, False)
-        else:
-            out = msg.message() if type(msg) is Frame else msg
+        framed = type(msg) is Frame
+        out = (msg if framed else frame_of(msg, stamp, mark, False)) if self._framed else (msg.message() if framed else msg)
         out.channel = mark
         try:
             self.bus.send(out)
