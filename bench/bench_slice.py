@@ -425,6 +425,7 @@ def inner_calls() -> dict[str, list[tuple[type, str]]]:
     wrappers would slow the parts timed around them). The CanPort row holds the medium and log rows."""
     from cantools.database.can.message import Message
 
+    from hil.drivers.can.logs import CandumpLogWriter
     from hil.drivers.can.medium import Medium
     from hil.drivers.can.port import CanPort
     from hil.record.writer import Recorder
@@ -433,7 +434,7 @@ def inner_calls() -> dict[str, list[tuple[type, str]]]:
             [(CanPort, "send"), (CanPort, "sync"), (CanPort, "receive")],
             "of which the medium (frames added, the wire decided)":
             [(Medium, "add"), (Medium, "_advance_faults"), (Medium, "_advance_plain")],
-            "of which candump logs (CandumpLogWriter)": [(CanPort, "_log")],
+            "of which candump logs (CandumpLogWriter)": [(CandumpLogWriter, "on_message_received")],
             "of which cantools encode + decode": [(Message, "encode"), (Message, "decode")],
             CODEC_ROW: [],  # (the generated codecs' functions are per instance: see instrumented)
             "of which recorder flush (chunks written)": [(Recorder, "flush")]}
