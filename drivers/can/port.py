@@ -67,7 +67,7 @@ import can
 
 from hil.devices import write_counters
 from hil.drivers.can.errors import reported_state
-from hil.drivers.can.frame import Frame, as_frame, frame_of
+from hil.drivers.can.frame import Frame, as_frame, as_message, frame_of
 from hil.drivers.can.logs import log_at, open_logs
 from hil.drivers.can.medium import BABBLER, BUS, Medium
 from hil.drivers.can.outside import OutsideTraffic, frame_key
@@ -226,8 +226,7 @@ class CanPort(DeviceHandle):
         discard = self._discarding and medium is not None
         mark = self._discard_mark if discard else self.mark  # on the wire: who sent it (see the module)
         # hil's in-process bus is handed a Frame of it (a node's own as it is), any other bus python-can's message
-        framed = type(msg) is Frame
-        out = (msg if framed else frame_of(msg, stamp, mark, False)) if self._framed else (msg.message() if framed else msg)
+        out = (msg if type(msg) is Frame else frame_of(msg, stamp, mark, False)) if self._framed else as_message(msg)
         out.channel = mark
         try:
             self.bus.send(out)
