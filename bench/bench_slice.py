@@ -415,6 +415,16 @@ def marginal(path: str, layout: str, record: bool, d1: float, d2: float, repeats
             "cpu": cpu}
 
 
+def _extend(into: dict, name: str, part: dict) -> None:
+    """Add one repeat of :func:`marginal` (``part``) to the repeats kept under ``name``."""
+    have = into.setdefault(name, {k: [] if isinstance(v, list) else v for k, v in part.items()})
+    for k, v in part.items():
+        if isinstance(v, list):
+            have[k] += v
+        else:
+            have[k] = v
+
+
 #: The "of which" row of the DBC codecs generated per message (hil.drivers.can.codec; their encode and decode are
 #: the instance's own functions, so ``instrumented`` wraps them as each codec is made).
 CODEC_ROW = "of which generated DBC codecs' encode + decode"
@@ -610,16 +620,18 @@ def main() -> int:
         fns[wire_row] = lambda s: bare_can(s, bus=True, bitrate=bitrate)
     bare = {k: [] for k in fns}
     bare_cpu = {k: [] for k in fns}
-    for _ in range(max(5, repeats)):  # interleaved, so that a noisy moment does not hit one variant only
+    variants = {"hil inproc, no recording": ("inproc", False, ()), "hil inproc, recording": ("inproc", True, ())}
+    if bitrate:
+        variants["hil inproc, ideal bus (no bitrate), no recording"] = ("inproc", False, IDEAL)
+    hil: dict[str, dict] = {}
+    # Rounds, each the bare loops then (in the first ``repeats``) one hil run pair of each variant: a slow phase of
+    # the host (it moves ~2x) then hits both sides of a round's ratio, which 3b reports round by round.
+    for i in range(max(5, repeats)):
         for k, f in fns.items():
             bare[k] += time_bare(f, s, 1, bare_cpu[k])
-
-    # 3. hil, marginal per step.
-    hil = {"hil inproc, no recording": marginal(a.scenario, "inproc", False, d1, d2, repeats),
-           "hil inproc, recording": marginal(a.scenario, "inproc", True, d1, d2, repeats)}
-    if bitrate:
-        hil["hil inproc, ideal bus (no bitrate), no recording"] = marginal(a.scenario, "inproc", False, d1, d2,
-                                                                         repeats, IDEAL)
+        if i < repeats:
+            for name, (layout, record, overrides) in variants.items():
+                _extend(hil, name, marginal(a.scenario, layout, record, d1, d2, 1, overrides))
     if not a.inproc:
         console.print(f"[dim]inproc done ({load_line()}); procs ...[/]")
         hil["hil procs, no recording"] = marginal(a.scenario, "procs", False, p1, p2, max(1, min(repeats, 3)))
@@ -663,10 +675,14 @@ def main() -> int:
     for name, ref, target in pairs:
         wall = median(hil[name]["loop"]) / median(bare[ref])
         cpu = median(hil[name]["cpu"]) / median(bare_cpu[ref])
-        rows.append((f"{name} / {ref}", f"{wall:.2f}x", f"{cpu:.2f}x", f"≤ {target:g}",
+        rounds = [h / b for h, b in zip(hil[name]["loop"], bare[ref])]  # (the same round's runs)
+        held = sum(r <= target for r in rounds)
+        rows.append((f"{name} / {ref}", f"{wall:.2f}x", spread(rounds, "{:.2f}") + "x", f"{held} of {len(rounds)}",
+                     f"{cpu:.2f}x", f"≤ {target:g}",
                      f"{'met' if wall <= target else 'missed'} / {'met' if cpu <= target else 'missed'}"))
     t_targets = table("Against the targets (issue 8): the stepping loop per step over the protocol loop's, this run",
-                      ["ratio", "wall time", "CPU time (this thread)", "target", "status (wall / CPU)"], rows,
+                      ["ratio", "wall time", "wall, round by round", "rounds within the target",
+                       "CPU time (this thread)", "target", "status (wall / CPU)"], rows,
                       caption=f"The issue's targets are the first two rows. CPU µs per step: bare + cantools + python-can "
                               f"{median(bare_cpu['bare + cantools + python-can']):.2f}"
                               + (f", with wire timing {median(bare_cpu[wire_row]):.2f}" if bitrate else "")
