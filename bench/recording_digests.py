@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import platform
 import shutil
 import subprocess
@@ -62,13 +63,14 @@ def scenarios() -> list[str]:
     return names
 
 
-def digest(name: str, layout: str) -> tuple[str, str]:
+def digest(name: str, layout: str, library: str | None = None) -> tuple[str, str]:
+    env = {**os.environ, "HIL_RECORDING_LIBRARY": library} if library else None
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "hil.cli", "run", str(ROOT / "scenarios" / f"{name}.yaml"), "-q",
                "--layout", layout, "--out", tmp, "--clock", "virtual"]
         for s in SETS.get(name, []):
             cmd += ["--set", s]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
         rec = Path(tmp) / "recording.mcap"
         print(f"{name}: exit {proc.returncode}", file=sys.stderr)
         points = sorted(Path(tmp).glob("points/*/recording.mcap"))
@@ -89,10 +91,13 @@ def main() -> int:
     ap.add_argument("--check", type=Path, help="compare with an earlier output; exit 1 if a recording changed")
     ap.add_argument("--update", type=Path, help="write these scenarios' digests into an earlier output")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--library", help="the writer's name in each file's Header instead of hil's (the Foxglove SDK's "
+                    "'foxglove-sdk-python/0.30.3 mcap-rust/0.26.0' gives the files that SDK wrote: the writers' "
+                    "equivalence check against digests made with it)")
     a = ap.parse_args()
     names = a.only or scenarios()
     with ThreadPoolExecutor(a.jobs) as pool:
-        got = dict(pool.map(lambda n: digest(n, a.layout), names))
+        got = dict(pool.map(lambda n: digest(n, a.layout, a.library), names))
     if a.update:
         old = json.loads(a.update.read_text()) if a.update.exists() else {}
         old = {"environment": environment(), "digests": {**old.get("digests", {}), **got}}

@@ -18,8 +18,11 @@ it and the switches cost more than the ~40 µs a chunk it could overlap; see PER
 A killed run's file lacks its summary: hil's reader reads it anyway, ``hil recover`` rewrites it for strict
 readers. A write that fails (disk full) raises ``RecordingError`` with the path and the OS error.
 
-The writer is the Foxglove SDK's (Rust): about 1.3 µs a message against 6 µs for the pure-Python ``mcap``
-writer, which matters at a dozen samples per millisecond. Reading back uses ``mcap``.
+The file is written by hil's own MCAP writer (``hil.record.mcapwriter``: the records the Foxglove SDK's
+Rust writer made before it, byte for byte, with hil's own name in the Header; compiled, a fraction of the
+SDK's ~0.6 µs a message, which matters at a dozen samples a millisecond). Foxglove stays for the live view:
+``context`` makes a Foxglove context whose channels then get every sample as it is written (the live
+server is a sink on it). Reading back uses ``mcap``.
 """
 
 from __future__ import annotations
@@ -29,12 +32,10 @@ from bisect import bisect_left
 from functools import cache
 from importlib.metadata import version
 
-import foxglove
-from foxglove.mcap import MCAPCompression, MCAPWriteOptions
-
 from hil.bus import codec
 from hil.bus.header import Header
 from hil.bus.schemas import resolve_schema
+from hil.record.mcapwriter import McapWriter
 
 PROFILE = "hil"
 
@@ -43,9 +44,19 @@ PROFILE = "hil"
 CHUNK_NS = 100_000_000
 
 
+#: Names the writer in the file's Header instead of hil (``bench/recording_digests.py --library``: set to the
+#: Foxglove SDK's string, the files are those the SDK wrote, which proves the writers equivalent).
+LIBRARY_ENV = "HIL_RECORDING_LIBRARY"
+
+
 @cache
 def _hil_version() -> str:
     return version("hil")  # (reads the package metadata: a millisecond or two a call, so once a process)
+
+
+def library() -> str:
+    """Who wrote the file, for its Header: hil and its version."""
+    return os.environ.get(LIBRARY_ENV) or f"hil/{_hil_version()}"
 
 
 class RecordingError(OSError):
@@ -59,18 +70,17 @@ class Recorder:
         (:class:`hil.checks.store.ColumnStore`, which keeps only what the checks read, bounded)."""
         self.path = path
         self._tap = tap
-        self._ctx = foxglove.Context()
         self.failed = False  # a write failed: the file ends at the last chunk written
         # chunk_size only caps a chunk: chunks end on simulated time (``flush``), where errors surface.
-        self._writer = self._io(lambda: foxglove.open_mcap(
-            path, allow_overwrite=True, context=self._ctx,
-            writer_options=MCAPWriteOptions(chunk_size=chunk_size, profile=PROFILE, compression=MCAPCompression.Lz4)))
+        self._writer = self._io(lambda: McapWriter(path, library=library(), profile=PROFILE, chunk_size=chunk_size))
         #: Samples before this time make the chunk being filled; None: the next one ends after its first sample.
         self._chunk_end: int | None = 1  # the first chunk ends after the first instant: a short run keeps something
-        self._schemas: dict[str, foxglove.Schema] = {}
-        self._channels: dict[str, foxglove.Channel] = {}
-        self._writes: dict[str, object] = {}  # topic -> write(payload, t_ns): its channel's log, and the tap's add
+        self._schemas: dict[str, int] = {}  # schema name -> its id in the file
+        self._channels: dict[str, list] = {}  # topic -> its channel in the file (the writer's state of it)
+        self._tapped: set[str] = set()  # the topics the tap wants
         self._units: dict[str, str] = {}
+        self._ctx = None  # the live view's Foxglove context, once asked for
+        self._live: dict[str, object] = {}  # topic -> its Foxglove channel's log (a live view only)
         self._pending: list[tuple[int, str, int, str, bytes]] = []  # (kept in place: ``keep`` is its append)
         #: ``keep((t_ns, topic, seq, schema, payload))``: ``add`` without the call around it (a closure that
         #: records every sample of a port calls it; the list is only ever emptied in place).
@@ -85,16 +95,21 @@ class Recorder:
         self._units[topic] = unit
 
     @property
-    def context(self) -> foxglove.Context:
-        """The Foxglove context the channels log into (a live view's server is a second sink on it)."""
+    def context(self):
+        """A Foxglove context whose channels get every sample as it is written (a live view's server is a sink
+        on it); made when first asked for: a run without a live view never imports foxglove."""
+        if self._ctx is None:
+            import foxglove
+
+            self._ctx = foxglove.Context()
         return self._ctx
 
     def advertise(self, topics: dict[str, str]) -> None:
-        """Create the channels of ``topics`` (topic -> schema name) now, so that a live view advertises them
-        as the run starts; the file is the same (the MCAP sink writes a channel with its first message)."""
+        """Create the live view's channels of ``topics`` (topic -> schema name) now, so that it advertises them
+        as the run starts; the file is the same (a channel is written with its first message)."""
         for topic, schema in topics.items():
-            if topic not in self._writes:
-                self._channel(topic, schema)
+            if topic not in self._live:
+                self._live_channel(topic, schema)
 
     def add(self, topic: str, schema: str, header: Header, payload: bytes) -> None:
         self._pending.append((header.t_ns, topic, header.seq, schema, payload))
@@ -134,12 +149,22 @@ class Recorder:
         return batch
 
     def _write(self, batch: list) -> None:
-        """Samples in canonical order, each to its channel's log (and the tap, for the topics it wants)."""
-        writes = self._writes
-        for t_ns, topic, seq, schema, payload in batch:
-            # The channel numbers its messages 1, 2, ...: the port's own sequence, as every sample is kept.
-            (writes.get(topic) or self._channel(topic, schema))(payload, t_ns)
+        """Samples in canonical order to the file (their channels made with their first sample), the tap (the
+        topics it wants) and a live view."""
+        self._io(lambda: self._writer.log_batch(batch, self._channels, self._channel))
         self.count += len(batch)
+        if self._tapped:
+            tapped, add = self._tapped, self._tap.add
+            for t_ns, topic, _seq, _schema, payload in batch:
+                if topic in tapped:
+                    add(topic, t_ns, payload)
+        if self._ctx is not None:
+            self._log_live(batch)
+
+    def _log_live(self, batch: list) -> None:
+        live = self._live
+        for t_ns, topic, _seq, schema, payload in batch:
+            (live.get(topic) or self._live_channel(topic, schema))(payload, t_ns)
 
     def _io(self, fn):
         try:
@@ -147,49 +172,34 @@ class Recorder:
         except OSError as exc:
             self.failed = True
             raise RecordingError(f"cannot write the recording {self.path}: {exc}") from None
-        except RuntimeError as exc:  # the writer's own error says "I/O error" only: ask the OS what it is
-            self.failed = True
-            raise RecordingError(f"cannot write the recording {self.path}: {self._os_error() or exc}") from None
 
-    def _os_error(self) -> str | None:
-        """The OS error a write at the end of the file gets now (ENOSPC, EFBIG, ...), or None."""
-        try:
-            fd = os.open(self.path, os.O_WRONLY)
-        except OSError as exc:
-            return exc.strerror
-        try:
-            size = os.fstat(fd).st_size
-            os.pwrite(fd, b"\0", size)
-            os.ftruncate(fd, size)
-        except OSError as exc:
-            return f"[Errno {exc.errno}] {exc.strerror}"
-        finally:
-            os.close(fd)
-        return None
-
-    def _channel(self, topic: str, schema: str):
-        sch = self._schemas.get(schema)
-        if sch is None:
-            data = codec.json_schema(resolve_schema(schema))
-            sch = self._schemas[schema] = foxglove.Schema(name=schema, encoding="jsonschema", data=data)
+    def _metadata_of(self, topic: str) -> dict[str, str]:
         node, _, port = topic.partition("/")
-        meta = {"node": node, "port": port, "unit": self._units.get(topic, ""), "hil": _hil_version()}
-        ch = self._channels[topic] = foxglove.Channel(topic, schema=sch, message_encoding="json", metadata=meta,
-                                                      context=self._ctx)
-        log = ch.base.log  # (the channel's native log: skips the Python wrapper)
-        tap = self._tap.add if self._tap is not None and self._tap.wants(topic) else None
-        if tap is None:
-            write = log
-        else:
-            def write(payload: bytes, t_ns: int) -> None:
-                log(payload, t_ns)
-                tap(topic, t_ns, payload)
-        self._writes[topic] = write
-        return write
+        return {"node": node, "port": port, "unit": self._units.get(topic, ""), "hil": _hil_version()}
+
+    def _channel(self, topic: str, schema: str) -> list:
+        """``topic``'s channel in the file (and its schema, the first time), with its first sample."""
+        sid = self._schemas.get(schema)
+        if sid is None:
+            sid = self._schemas[schema] = self._writer.schema(schema, "jsonschema",
+                                                              codec.json_schema(resolve_schema(schema)))
+        ch = self._channels[topic] = self._writer.channel(topic, sid, "json", self._metadata_of(topic))
+        if self._tap is not None and self._tap.wants(topic):
+            self._tapped.add(topic)
+        return ch
+
+    def _live_channel(self, topic: str, schema: str):
+        import foxglove
+
+        sch = foxglove.Schema(name=schema, encoding="jsonschema", data=codec.json_schema(resolve_schema(schema)))
+        ch = foxglove.Channel(topic, schema=sch, message_encoding="json", metadata=self._metadata_of(topic),
+                              context=self.context)
+        log = self._live[topic] = ch.base.log  # (the channel's native log: skips the Python wrapper)
+        return log
 
     def metadata(self, name: str, values: dict[str, str]) -> None:
         """A metadata record (MCAP ``Metadata``): string pairs under ``name``, e.g. a real-time run's settings."""
-        self._io(lambda: self._writer.write_metadata(name, values))
+        self._io(lambda: self._writer.metadata(name, values))
 
     def close(self) -> None:
         if self._closed:
@@ -199,10 +209,7 @@ class Recorder:
             if not self.failed:
                 self.flush()
         finally:
-            if self.failed:  # already reported; the writer would only repeat it
-                try:
-                    self._writer.close()
-                except RuntimeError:
-                    pass
+            if self.failed:  # already reported; the file stays as far as it was written
+                self._writer.abandon()
             else:
                 self._io(self._writer.close)
