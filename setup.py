@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parent
 HOT = [
     # the framework's step: nodes, samples and wires, the engine's loop, the recorder, the checks' store
     "hil.node", "hil.exchange", "hil.engine.host", "hil.engine.local", "hil.engine.loop", "hil.engine.links",
-    "hil.engine.watchdog", "hil.time.schedule", "hil.record.writer", "hil.checks.store", "hil.control.position",
+    "hil.engine.watchdog", "hil.time.schedule", "hil.record.writer", "hil.record.mcapwriter", "hil.checks.store", "hil.control.position",
     "hil.scenario.timeline",
     # MAVLink: the emulated autopilot, the vehicle driver, the endpoint and the codec around pymavlink
     "hil.drivers.mavlink.autopilot", "hil.drivers.mavlink.vehicle", "hil.drivers.mavlink.endpoint",

@@ -31,6 +31,7 @@ import os
 from bisect import bisect_left
 from functools import cache
 from importlib.metadata import version
+from operator import itemgetter
 
 from hil.bus import codec
 from hil.bus.header import Header
@@ -38,6 +39,7 @@ from hil.bus.schemas import resolve_schema
 from hil.record.mcapwriter import McapWriter
 
 PROFILE = "hil"
+_TIME, _TOPIC, _SEQ = itemgetter(0), itemgetter(1), itemgetter(2)
 
 
 #: A chunk ends at every multiple of this much simulated time (deterministic: it follows simulated time).
@@ -76,7 +78,7 @@ class Recorder:
         #: Samples before this time make the chunk being filled; None: the next one ends after its first sample.
         self._chunk_end: int | None = 1  # the first chunk ends after the first instant: a short run keeps something
         self._schemas: dict[str, int] = {}  # schema name -> its id in the file
-        self._channels: dict[str, list] = {}  # topic -> its channel in the file (the writer's state of it)
+        self._channels: dict[str, int] = {}  # topic -> its channel id in the file
         self._tapped: set[str] = set()  # the topics the tap wants
         self._units: dict[str, str] = {}
         self._ctx = None  # the live view's Foxglove context, once asked for
@@ -142,7 +144,11 @@ class Recorder:
         """The pending samples published before ``end_ns``, taken out in canonical order: (time, topic,
         sequence) is unique, so sorting the tuples never compares payloads; what stays is sorted already."""
         pending = self._pending
-        pending.sort()
+        # (Three stable sorts by one field each, last field first: the canonical order of sorting the tuples,
+        # about half the work: each pass compares ints or strs only, where ties of a tuple's time compare tuples.)
+        pending.sort(key=_SEQ)
+        pending.sort(key=_TOPIC)
+        pending.sort(key=_TIME)
         cut = bisect_left(pending, (end_ns,))  # the first sample at or after end_ns
         batch = pending[:cut]
         del pending[:cut]  # (in place: ``keep`` is its append)
