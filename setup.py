@@ -36,8 +36,9 @@ ROOT = Path(__file__).resolve().parent
 HOT = [
     # the framework's step: nodes, samples and wires, the engine's loop, the recorder, the checks' store
     "hil.node", "hil.exchange", "hil.engine.host", "hil.engine.local", "hil.engine.loop", "hil.engine.links",
-    "hil.engine.watchdog", "hil.time.schedule", "hil.record.writer", "hil.record.mcapwriter", "hil.checks.store", "hil.control.position",
+    "hil.engine.watchdog", "hil.time.schedule", "hil.record.writer", "hil.checks.store", "hil.control.position",
     "hil.scenario.timeline",
+    "hil.record.mcapwriter",  # the recording's per-sample records and order (C in its .pxd)
     # MAVLink: the emulated autopilot, the vehicle driver, the endpoint and the codec around pymavlink
     "hil.drivers.mavlink.autopilot", "hil.drivers.mavlink.vehicle", "hil.drivers.mavlink.endpoint",
     "hil.drivers.mavlink.codec", "hil.drivers.mavlink.pilot", "hil.drivers.mavlink.telemetry",

@@ -129,3 +129,38 @@ def test_the_same_samples_make_the_same_file_as_foxglove(name, tmp_path):
     with open(ours, "rb") as f:  # and a strict reader takes it (summary, indexes, CRCs)
         reader = make_reader(f)
         assert sum(1 for _ in reader.iter_messages()) == sum(1 for op in ops if op[0] == "log")
+
+
+def _pending(rng, topics, n, t_step=1_000_000):
+    return [(rng.randrange(0, 5) * t_step + rng.randrange(0, 3), rng.choice(topics), rng.randrange(0, 50), "hil.Scalar",
+             bytes([rng.randrange(256)])) for _ in range(n)]
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_canonical_order_is_the_tuples_own_order(seed):
+    """CanonicalOrder (compiled: C on integer keys) sorts exactly as the tuples sort themselves, through topics
+    that appear later (between others in string order), repeated keys, a sequence past its key's bits, and
+    non-ASCII topics; the cut is the tuples' bisection."""
+    from bisect import bisect_left
+
+    from hil.record.mcapwriter import COMPILED, CanonicalOrder
+
+    rng = random.Random(seed)
+    order = CanonicalOrder()
+    topics = ["m/omega", "b/x", "z/é", "a/ü", "m/Omega"]
+    for round_ in range(6):
+        if round_ == 3:
+            topics += ["c/new", "m/omega2", ""]
+        pending = _pending(rng, topics[: 2 + round_ % 4 + (3 if round_ >= 3 else 0)], 300)
+        if round_ == 4:
+            pending.append(pending[0])  # a repeated (time, topic, sequence): the tuples decide
+        if round_ == 5:
+            pending.append((0, "b/x", 1 << 45, "hil.Scalar", b""))  # past the key's bits
+        want = sorted(pending)
+        end = rng.randrange(0, 5) * 1_000_000
+        cut = order.cut(pending, end)
+        assert pending == want
+        assert cut == bisect_left(want, (end,))
+    assert order.cut([], 5) == 0
+    if COMPILED:  # (the C path ran: it ranked every topic it saw)
+        assert set(order._ranks) == set(topics)

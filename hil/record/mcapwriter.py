@@ -11,32 +11,43 @@ SummaryOffset per group, and the Footer with the summary's CRC; DataEnd holds th
 ``tests/test_mcap_writer.py`` writes the same samples through both writers and compares the files byte for
 byte.
 
-A sample costs next to nothing until its chunk ends (``log_batch`` keeps its time, channel and payload in
-three lists, a batch at a time); the chunk's message records are then made all at once: the headers,
-sequences and message indexes as numpy arrays, the records joined in one ``bytes.join`` (compiled too:
-setup.py's HOT).
+Per sample, only compiled code (setup.py's HOT; the C in ``mcapwriter.pxd``): ``log_batch`` appends each
+message record (its 31-byte header and payload) to the chunk's one buffer, its (log time, offset) to its
+channel's message index and counts its sequence. When the chunk ends, Python does what is once a chunk: one
+LZ4 frame of the whole buffer (the streaming compressor, begin + compress + flush: the bytes of mcap-rust's
+LZ4 writer; one-shot ``lz4.frame.compress`` differs on small chunks), its CRC-32, the index records. As
+Python the same is done with ``struct`` (the same bytes, slower). ``CanonicalOrder`` sorts the recorder's
+pending samples the same way: compiled, in C on integer keys (time, a rank that follows the topics' string
+order, sequence); as Python, the tuples themselves.
 """
 
 from __future__ import annotations
 
 import struct
 import zlib
+from bisect import bisect_left
 
 import lz4.frame
-import numpy as np
+
+try:
+    import cython
+except ImportError:  # (pure Python without Cython installed)
+    COMPILED = False
+else:  # (compiled, Cython's compile-time constant; as Python, its shadow module's False)
+    COMPILED = cython.compiled
 
 MAGIC = b"\x89MCAP0\r\n"
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_MESSAGE_INDEX, OP_CHUNK_INDEX = 1, 2, 3, 4, 5, 6, 7, 8
 OP_STATISTICS, OP_METADATA, OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 11, 12, 13, 14, 15
 
-#: A message record's opcode, length, channel id, sequence, log time and publish time (31 bytes, packed).
-_MESSAGE = np.dtype([("op", "u1"), ("len", "<u8"), ("channel", "<u2"), ("seq", "<u4"), ("log", "<u8"),
-                     ("publish", "<u8")])
-_HEAD = _MESSAGE.itemsize
-_HEADER_BYTES = np.dtype(f"V{_HEAD}")
+#: A message record's opcode, length, channel id, sequence, log time and publish time (31 bytes).
+_MESSAGE = struct.Struct("<BQHIQQ")
+_INDEX_PAIR = struct.Struct("<QQ")  # a message index's (log time, offset in the chunk's records)
+_ENTRY = struct.Struct("=QQQ")  # a message's (channel id, log time, offset) while its chunk is filled
 _OP_LEN = struct.Struct("<BQ")
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
 _CHUNK_HEAD = struct.Struct("<QQQI")  # start time, end time, uncompressed size, uncompressed CRC
+_NO_SPAN = struct.pack("=QQ", (1 << 64) - 1, 0)  # a chunk's (first, last) log time before its first message
 
 
 def _str(text: str) -> bytes:
@@ -53,8 +64,74 @@ def _record(op: int, body: bytes) -> bytes:
     return _OP_LEN.pack(op, len(body)) + body
 
 
-def _u64s(values: np.ndarray) -> bytes:
-    return values.astype("<u8", copy=False).tobytes()
+def _pack(batch: list, i: int, buf: bytearray, channels: dict, seqs: bytearray, entries: bytearray, span: bytearray,
+          limit: int) -> int:
+    """Append the message records of ``batch[i:]`` to ``buf``, each one's (channel id, log time, offset) to
+    ``entries`` (3 x u64, native), its sequence counted in ``seqs`` (u32 by channel id) and its time in ``span``
+    (the chunk's first and last, u64); the index of the first sample not written: ``len(batch)``, or one whose
+    topic has no channel yet, or one that finds ``buf`` past ``limit`` (the chunk ends before it)."""
+    if COMPILED:
+        return _hil_mcap_pack(batch, i, buf, channels, seqs, entries, span, limit)  # noqa: F821
+    n = len(batch)
+    with memoryview(seqs).cast("I") as seq, memoryview(span).cast("Q") as first_last:
+        while i < n:
+            t, topic, _seq, _schema, payload = batch[i]
+            cid = channels.get(topic)
+            if cid is None or len(buf) > limit:
+                break
+            seq[cid] += 1
+            entries += _ENTRY.pack(cid, t, len(buf))
+            buf += _MESSAGE.pack(OP_MESSAGE, 22 + len(payload), cid, seq[cid], t, t)
+            buf += payload
+            first_last[0] = min(first_last[0], t)
+            first_last[1] = max(first_last[1], t)
+            i += 1
+    return i
+
+
+def _message_indexes(entries: bytearray, channels_n: int, at: int) -> tuple[bytes, bytes]:
+    """The chunk's MessageIndex records, by channel id (each channel with messages in the chunk), from its
+    ``entries`` (channel id, log time, offset), the first at file offset ``at``; and the ChunkIndex's map of
+    their offsets (channel id, offset)."""
+    if COMPILED:
+        return _hil_mcap_indexes(entries, channels_n, at)  # noqa: F821
+    by_channel: dict[int, list[bytes]] = {}
+    for cid, t, offset in _ENTRY.iter_unpack(entries):
+        by_channel.setdefault(cid, []).append(_INDEX_PAIR.pack(t, offset))
+    records, offsets = [], []
+    for cid in sorted(by_channel):
+        body = b"".join(by_channel[cid])
+        records.append(_OP_LEN.pack(OP_MESSAGE_INDEX, 6 + len(body)) + _U16.pack(cid) + _U32.pack(len(body)) + body)
+        offsets.append(_U16.pack(cid) + _U64.pack(at))
+        at += len(records[-1])
+    return b"".join(records), b"".join(offsets)
+
+
+class CanonicalOrder:
+    """Sorts pending samples ``(t_ns, topic, seq, schema, payload)`` in canonical order (time, topic, sequence)
+    in place, and cuts them at a time. Compiled: in C on integer keys, a topic's rank following the topics'
+    string order (re-ranked when a topic first appears), the tuples' own order exactly (two samples with the
+    same key, or keys outside the C integers, fall back to sorting the tuples); as Python, the tuples."""
+
+    def __init__(self):
+        self._ranks: dict[str, int] = {}
+
+    def cut(self, pending: list, end_ns: int) -> int:
+        """Sort ``pending``; how many of its samples are before ``end_ns``."""
+        if COMPILED:
+            cut = _hil_canonical_cut(pending, self._ranks, end_ns)  # noqa: F821
+            if cut == -2:  # a topic without a rank
+                self._rank(pending)
+                cut = _hil_canonical_cut(pending, self._ranks, end_ns)  # noqa: F821
+            if cut >= 0:
+                return cut
+        pending.sort()  # ((time, topic, sequence) is unique: the payloads are never compared)
+        return bisect_left(pending, (end_ns,))
+
+    def _rank(self, pending: list) -> None:
+        topics = sorted(set(self._ranks).union(p[1] for p in pending))
+        self._ranks.clear()
+        self._ranks.update(zip(topics, range(len(topics))))
 
 
 class McapWriter:
@@ -69,7 +146,7 @@ class McapWriter:
         self._crc = 0  # of the data section so far
         self._schemas: list[bytes] = []  # their records, by id - 1
         self._channels: list[bytes] = []
-        self._counts = np.zeros(1, np.int64)  # messages so far by channel id (the last sequence given)
+        self._seqs = bytearray(4)  # u32 by channel id: its messages so far (the last sequence given)
         self._chunk_indexes: list[bytes] = []
         self._metadata_indexes: list[bytes] = []
         self._start = self._end = None  # the file's first and last log times
@@ -83,7 +160,7 @@ class McapWriter:
         sid = len(self._schemas) + 1
         rec = _record(OP_SCHEMA, _U16.pack(sid) + _str(name) + _str(encoding) + _U32.pack(len(data)) + data)
         self._schemas.append(rec)
-        self._add(rec)
+        self._buf += rec
         return sid
 
     def channel(self, topic: str, schema_id: int, message_encoding: str, metadata: dict[str, str]) -> int:
@@ -92,38 +169,25 @@ class McapWriter:
         rec = _record(OP_CHANNEL, _U16.pack(cid) + _U16.pack(schema_id) + _str(topic) + _str(message_encoding)
                       + _map(metadata))
         self._channels.append(rec)
-        self._counts = np.append(self._counts, 0)
-        self._add(rec)
+        self._seqs += bytes(4)
+        self._buf += rec
         return cid
 
     def log_batch(self, batch: list, channels: dict, missing) -> int:
         """Write ``batch``'s samples ``(t_ns, topic, seq, schema, payload)``, in log time order, each to the
         channel ``channels[topic]`` (``missing(topic, schema)`` makes it, with its first sample); how many."""
-        if not batch:
-            return 0
-        ts, topics, _seqs, _schemas, payloads = zip(*batch)
-        cids = list(map(channels.get, topics))
-        size = self._size + _HEAD * len(cids) + sum(map(len, payloads))
-        if size > self._limit or None in cids:  # a chunk to end before a message, a channel's first sample
-            return self._log_one_by_one(batch, channels, missing)
-        self._ts += ts
-        self._cids += cids
-        self._payloads += payloads
-        self._size = size
-        return len(cids)
-
-    def _log_one_by_one(self, batch: list, channels: dict, missing) -> int:
-        for t_ns, topic, _seq, schema, payload in batch:
-            cid = channels.get(topic)
-            if cid is None:
-                cid = missing(topic, schema)  # (its records go in before this message)
-            if self._size > self._limit:  # (mcap-rust: a chunk past its target size ends before the next message)
+        i, n = 0, len(batch)
+        while True:
+            done = _pack(batch, i, self._buf, channels, self._seqs, self._entries, self._span, self._limit)
+            self._messages += done - i
+            if done == n:
+                return n
+            i = done
+            _t, topic, _seq, schema, _payload = batch[i]
+            if topic not in channels:
+                missing(topic, schema)  # (its records go in before this message)
+            if len(self._buf) > self._limit:  # (mcap-rust: a chunk past its target size ends before the next message)
                 self._end_chunk()
-            self._ts.append(t_ns)
-            self._cids.append(cid)
-            self._payloads.append(payload)
-            self._size += _HEAD + len(payload)
-        return len(batch)
 
     def metadata(self, name: str, values: dict[str, str]) -> None:
         """A Metadata record, outside chunks: it ends the chunk being filled."""
@@ -158,75 +222,34 @@ class McapWriter:
     # -- inside ------------------------------------------------------------------------------------------------
 
     def _new_chunk(self) -> None:
-        self._ts: list[int] = []  # the chunk's messages: log times, channel ids, payloads
-        self._cids: list[int] = []
-        self._payloads: list[bytes] = []
-        self._inserts: list[tuple[int, bytes]] = []  # (messages before it, a schema's or channel's record)
-        self._size = 0  # the chunk's records, bytes
-
-    def _add(self, rec: bytes) -> None:
-        self._inserts.append((len(self._ts), rec))
-        self._size += len(rec)
+        self._buf = bytearray()  # the chunk's records: schemas, channels and messages, in order
+        self._entries = bytearray()  # its messages' (channel id, log time, offset), for the message indexes
+        self._span = bytearray(_NO_SPAN)  # its first and last log times
+        self._messages = 0
 
     def _out(self, data: bytes) -> None:
         self._file.write(data)
         self._pos += len(data)
         self._crc = zlib.crc32(data, self._crc)
 
-    def _records(self):
-        """The chunk's records as bytes, and its messages' (channel ids, log times, offsets) by channel (a
-        stable sort: in log time order within each)."""
-        n = len(self._ts)
-        t = np.array(self._ts, np.uint64)
-        cids = np.array(self._cids, np.int64)
-        sizes = np.fromiter(map(len, self._payloads), np.int64, n) + _HEAD
-        before = np.zeros(n + 1, np.int64)  # the schema and channel records ahead of each message
-        for at, rec in self._inserts:
-            before[at] += len(rec)
-        offsets = np.cumsum(sizes) - sizes + np.cumsum(before[:n])
-        order = np.argsort(cids, kind="stable")
-        by_channel = cids[order]
-        starts = np.flatnonzero(np.diff(by_channel, prepend=-1))  # where each channel's run begins
-        runs = np.diff(np.append(starts, n))
-        ids = by_channel[starts]
-        seq = np.empty(n, np.int64)
-        seq[order] = np.repeat(self._counts[ids] - starts + 1, runs) + np.arange(n)
-        self._counts[ids] += runs
-        head = np.empty(n, _MESSAGE)
-        head["op"], head["len"], head["channel"], head["seq"] = OP_MESSAGE, sizes - 9, cids, seq
-        head["log"] = head["publish"] = t
-        parts = [None] * (2 * n)
-        parts[0::2] = head.view(_HEADER_BYTES).tolist()  # (each header as bytes: a void item is its bytes)
-        parts[1::2] = self._payloads
-        for at, rec in reversed(self._inserts):  # (reversed: records at one place keep their order)
-            parts.insert(2 * at, rec)
-        index = np.empty((n, 2), np.uint64)
-        index[:, 0], index[:, 1] = t[order], offsets[order]
-        return b"".join(parts), ids, starts, runs, index, int(t.min()), int(t.max())
-
     def _end_chunk(self) -> None:
         """Write the chunk being filled, with its message indexes, if it holds a message."""
-        if not self._ts:
+        if not self._messages:
             return
-        records, ids, starts, runs, index, start, end = self._records()
+        records = self._buf
+        start, end = struct.unpack("=QQ", self._span)
         comp = lz4.frame.LZ4FrameCompressor(content_checksum=True)
-        data = comp.begin() + comp.compress(records) + comp.flush()
-        chunk = (_CHUNK_HEAD.pack(start, end, len(records), zlib.crc32(records)) + _str("lz4")
-                 + _U64.pack(len(data)) + data)
+        data = b"".join((comp.begin(), comp.compress(records), comp.flush()))
         chunk_start = self._pos
-        head = _OP_LEN.pack(OP_CHUNK, len(chunk))
-        indexes, offsets, at = [], [], chunk_start + len(head) + len(chunk)
-        for cid, first, count in zip(ids.tolist(), starts.tolist(), runs.tolist()):
-            body = _u64s(index[first:first + count])
-            rec = _OP_LEN.pack(OP_MESSAGE_INDEX, 6 + len(body)) + _U16.pack(cid) + _U32.pack(len(body)) + body
-            offsets.append(_U16.pack(cid) + _U64.pack(at))
-            indexes.append(rec)
-            at += len(rec)
-        index_bytes = b"".join(indexes)
-        self._out(head + chunk + index_bytes)
-        offset_map = b"".join(offsets)
+        fields = _CHUNK_HEAD.pack(start, end, len(records), zlib.crc32(records)) + _str("lz4") + _U64.pack(len(data))
+        head = _OP_LEN.pack(OP_CHUNK, len(fields) + len(data)) + fields
+        chunk_length = len(head) + len(data)
+        index_bytes, offset_map = _message_indexes(self._entries, len(self._channels) + 1, chunk_start + chunk_length)
+        self._out(head)
+        self._out(data)
+        self._out(index_bytes)
         self._chunk_indexes.append(_record(OP_CHUNK_INDEX, _U64.pack(start) + _U64.pack(end) + _U64.pack(chunk_start)
-                                           + _U64.pack(len(head) + len(chunk)) + _U32.pack(len(offset_map)) + offset_map
+                                           + _U64.pack(chunk_length) + _U32.pack(len(offset_map)) + offset_map
                                            + _U64.pack(len(index_bytes)) + _str("lz4") + _U64.pack(len(data))
                                            + _U64.pack(len(records))))
         self._start = start if self._start is None else min(self._start, start)
@@ -234,11 +257,12 @@ class McapWriter:
         self._new_chunk()
 
     def _statistics(self) -> bytes:
-        counts = b"".join(_U16.pack(cid) + _U64.pack(n) for cid, n in enumerate(self._counts.tolist()) if n)
-        return _record(OP_STATISTICS, _U64.pack(int(self._counts.sum())) + _U16.pack(len(self._schemas))
+        counts = memoryview(self._seqs).cast("I").tolist()
+        per_channel = b"".join(_U16.pack(cid) + _U64.pack(n) for cid, n in enumerate(counts) if n)
+        return _record(OP_STATISTICS, _U64.pack(sum(counts)) + _U16.pack(len(self._schemas))
                        + _U32.pack(len(self._channels)) + _U32.pack(0) + _U32.pack(len(self._metadata_indexes))
                        + _U32.pack(len(self._chunk_indexes)) + _U64.pack(self._start or 0) + _U64.pack(self._end or 0)
-                       + _U32.pack(len(counts)) + counts)
+                       + _U32.pack(len(per_channel)) + per_channel)
 
     def _summary(self) -> None:
         start = self._pos

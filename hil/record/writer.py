@@ -28,18 +28,15 @@ server is a sink on it). Reading back uses ``mcap``.
 from __future__ import annotations
 
 import os
-from bisect import bisect_left
 from functools import cache
 from importlib.metadata import version
-from operator import itemgetter
 
 from hil.bus import codec
 from hil.bus.header import Header
 from hil.bus.schemas import resolve_schema
-from hil.record.mcapwriter import McapWriter
+from hil.record.mcapwriter import CanonicalOrder, McapWriter
 
 PROFILE = "hil"
-_TIME, _TOPIC, _SEQ = itemgetter(0), itemgetter(1), itemgetter(2)
 
 
 #: A chunk ends at every multiple of this much simulated time (deterministic: it follows simulated time).
@@ -83,6 +80,7 @@ class Recorder:
         self._units: dict[str, str] = {}
         self._ctx = None  # the live view's Foxglove context, once asked for
         self._live: dict[str, object] = {}  # topic -> its Foxglove channel's log (a live view only)
+        self._order = CanonicalOrder()
         self._pending: list[tuple[int, str, int, str, bytes]] = []  # (kept in place: ``keep`` is its append)
         #: ``keep((t_ns, topic, seq, schema, payload))``: ``add`` without the call around it (a closure that
         #: records every sample of a port calls it; the list is only ever emptied in place).
@@ -144,12 +142,7 @@ class Recorder:
         """The pending samples published before ``end_ns``, taken out in canonical order: (time, topic,
         sequence) is unique, so sorting the tuples never compares payloads; what stays is sorted already."""
         pending = self._pending
-        # (Three stable sorts by one field each, last field first: the canonical order of sorting the tuples,
-        # about half the work: each pass compares ints or strs only, where ties of a tuple's time compare tuples.)
-        pending.sort(key=_SEQ)
-        pending.sort(key=_TOPIC)
-        pending.sort(key=_TIME)
-        cut = bisect_left(pending, (end_ns,))  # the first sample at or after end_ns
+        cut = self._order.cut(pending, end_ns)  # (sorts it; the first sample at or after end_ns)
         batch = pending[:cut]
         del pending[:cut]  # (in place: ``keep`` is its append)
         return batch
