@@ -2,6 +2,7 @@
 run (full blocks spill to unlinked files in the run folder), and the same series as the recording read back."""
 
 import os
+from functools import partial
 
 import msgspec
 import numpy as np
@@ -87,3 +88,42 @@ def test_recorder_tap_gives_the_series_the_file_reads_back(tmp_path):
 
     [result] = evaluate([Bounds(signal="n/y", min=-1.0, max=1.0)], store)
     assert result.passed, result.message
+
+
+def _series_or_error(store, ref):
+    try:
+        t, v = store.series(ref)
+    except KeyError as exc:
+        return str(exc)
+    return t.tolist(), [repr(x) for x in v.tolist()]  # (repr: NaN equals NaN)
+
+
+def test_a_topics_bound_adder_keeps_the_same_columns_as_add():
+    """``adder(topic)`` (a decoder of just the columns' fields) fills the same columns, values and errors as
+    ``add`` for every kind of payload: ints, floats, null, bools and numeric strings (the general way decides
+    those), extra fields, several fields of one topic, a nested path, a field missing or not a number (an
+    error), a non-object, and a longer topic offered later that takes a column from a shorter one."""
+    streams = {
+        "a/x": [b'{"value": 1}', b'{"value": 2.5, "other": "x"}', b'{"value": null}', b'{"value": true}',
+                b'{"value": "3.25"}', b'{"value": 12345678901234567891}', b'{"value": -0.0}', b'{"value": 1e300}'],
+        "b/p": [b'{"u": 1, "w": -0.5}', b'{"u": "7", "w": 2}', b'{"w": null, "u": false}'],
+        "c/q": [b'{"deep": {"er": 4}}', b'{"deep": {"er": null}}'],
+        "d/r": [b'{"value": 1}', b'{"other": 2}', b'{"value": 3}'],  # (a missing field: an error)
+        "e/s": [b'{"value": 1}', b'[1, 2]'],
+        "f/t": [b'{"n": 1}', b'{"n": "x"}'],
+        "g/h": [b'{"i": 8, "value": 9}'], "g/h.i": [b'{"value": 10}'],
+    }
+    refs = ["a/x", "b/p.u", "b/p.w", "c/q.deep.er", "d/r", "e/s", "f/t.n", "g/h.i"]
+    stores = []
+    for bound in (False, True):
+        store = ColumnStore(refs)
+        adds = {topic: store.adder(topic) if bound else partial(store.add, topic)
+                for topic in streams if store.wants(topic)}
+        for topic, add in adds.items():
+            for k, payload in enumerate(streams[topic] * 2):
+                add(k, payload)
+        stores.append(store)
+    assert adds["a/x"].__name__ == "add_one" and adds["b/p"].__name__ == "add_fields"  # (the bound ones ran)
+    assert _series_or_error(stores[0], "a/x")[1][2] == "nan" and "no numeric field" in _series_or_error(stores[0], "d/r")
+    for ref in refs:
+        assert _series_or_error(stores[1], ref) == _series_or_error(stores[0], ref), ref

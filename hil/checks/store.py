@@ -7,6 +7,8 @@ import math
 import tempfile
 from array import array
 from collections.abc import Iterable, Mapping
+from functools import partial
+from operator import attrgetter
 from typing import Protocol, runtime_checkable
 
 import msgspec
@@ -147,6 +149,45 @@ class ColumnStore:
             self._by_topic.setdefault(topic, []).append(col)
         wanted = self._wanted[topic] = bool(self._by_topic.get(topic)) or topic in self._log_topics
         return wanted
+
+    def adder(self, topic: str):
+        """``add`` bound to a wanted ``topic``: ``adder(topic)(t_ns, payload)``. A topic whose columns are
+        plain fields of its JSON object (a Scalar's ``value``, not a node's log) gets a decoder of just those
+        fields as numbers (``float | None``: an int becomes its float as ``float()`` makes it, null NaN);
+        a sample it cannot decode so (a string, a missing field) goes the general way, which decides."""
+        general = partial(self.add, topic)
+        cols = list(self._by_topic.get(topic, ()))
+        names = [col.path[0] for col in cols]
+        if topic in self._log_topics or not cols or any(len(col.path) != 1 for col in cols) or len(set(names)) != len(cols):
+            return general
+        fields = [(f"f{i}", float | None) for i in range(len(cols))]  # (named by position: a JSON name may be no identifier)
+        rename = {f"f{i}": name for i, name in enumerate(names)}
+        decode = msgspec.json.Decoder(msgspec.defstruct("Fields", fields, rename=rename)).decode
+        invalid, nan, n = msgspec.ValidationError, math.nan, len(cols)
+        # (A longer topic offered later that takes a column makes a new one: what this adds to the old is unread.)
+        if n == 1:
+            col = cols[0]
+
+            def add_one(t_ns: int, payload: bytes) -> None:
+                if col.error is None:
+                    try:
+                        v = decode(payload).f0
+                    except invalid:
+                        return general(t_ns, payload)
+                    col.append(t_ns, v if v is not None else nan)
+            return add_one
+        getters = [attrgetter(f"f{i}") for i in range(n)]
+
+        def add_fields(t_ns: int, payload: bytes) -> None:
+            try:
+                doc = decode(payload)
+            except invalid:
+                return general(t_ns, payload)
+            for col, get in zip(cols, getters):
+                if col.error is None:
+                    v = get(doc)
+                    col.append(t_ns, v if v is not None else nan)
+        return add_fields
 
     def add(self, topic: str, t_ns: int, payload: bytes) -> None:
         doc = msgspec.json.decode(payload)

@@ -28,7 +28,7 @@ server is a sink on it). Reading back uses ``mcap``.
 from __future__ import annotations
 
 import os
-from functools import cache
+from functools import cache, partial
 from importlib.metadata import version
 
 from hil.bus import codec
@@ -76,7 +76,7 @@ class Recorder:
         self._chunk_end: int | None = 1  # the first chunk ends after the first instant: a short run keeps something
         self._schemas: dict[str, int] = {}  # schema name -> its id in the file
         self._channels: dict[str, int] = {}  # topic -> its channel id in the file
-        self._tapped: set[str] = set()  # the topics the tap wants
+        self._tapped: dict[str, object] = {}  # topic -> add(t_ns, payload): the tap's, for the topics it wants
         self._units: dict[str, str] = {}
         self._ctx = None  # the live view's Foxglove context, once asked for
         self._live: dict[str, object] = {}  # topic -> its Foxglove channel's log (a live view only)
@@ -153,10 +153,11 @@ class Recorder:
         self._io(lambda: self._writer.log_batch(batch, self._channels, self._channel))
         self.count += len(batch)
         if self._tapped:
-            tapped, add = self._tapped, self._tap.add
+            tapped = self._tapped.get
             for t_ns, topic, _seq, _schema, payload in batch:
-                if topic in tapped:
-                    add(topic, t_ns, payload)
+                add = tapped(topic)
+                if add is not None:
+                    add(t_ns, payload)
         if self._ctx is not None:
             self._log_live(batch)
 
@@ -184,7 +185,8 @@ class Recorder:
                                                               codec.json_schema(resolve_schema(schema)))
         ch = self._channels[topic] = self._writer.channel(topic, sid, "json", self._metadata_of(topic))
         if self._tap is not None and self._tap.wants(topic):
-            self._tapped.add(topic)
+            adder = getattr(self._tap, "adder", None)  # (a tap may bind its add to the topic: ColumnStore.adder)
+            self._tapped[topic] = adder(topic) if adder is not None else partial(self._tap.add, topic)
         return ch
 
     def _live_channel(self, topic: str, schema: str):
