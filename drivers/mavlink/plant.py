@@ -26,7 +26,7 @@ def built_x3d() -> str:
 
 
 class X3DPlant:
-    """The quadrotor FMU: :meth:`advance` to ``t`` with the last command, then read :attr:`state`."""
+    """The quadrotor FMU: :meth:`observe` advances it to ``t`` with the last :attr:`cmd` and reads its state."""
 
     def __init__(self, path: str, start_values: dict[str, float]):
         from hil.drivers.plant.model import load_model_description, read_variables
@@ -55,6 +55,10 @@ class X3DPlant:
         self._ground = fmu.block(("on_ground",))
         self.cmd = (0.0, 0.0, 0.0, 0.0)
         self.last_t: int | None = None
+        #: The state as last read (:data:`STATE_VARS`): one dict for the run, its values replaced at each
+        #: :meth:`observe`, which its readers (the autopilot, the telemetry) read within the step. Building a
+        #: 23-key dict a step cost twice the update (docs/PERFORMANCE.md).
+        self.state = dict.fromkeys(STATE_VARS, 0.0)
 
     def advance(self, t_ns: int) -> float:
         """Step from the previous call to ``t_ns`` with :attr:`cmd`; the seconds stepped (0 at the first)."""
@@ -65,11 +69,13 @@ class X3DPlant:
         self.last_t = t_ns
         return (t_ns - last) / 1e9 if last is not None else 0.0
 
-    def state(self) -> dict[str, float]:
-        return dict(zip(STATE_VARS, self._state.get()))
-
-    def on_ground(self) -> bool:
-        return bool(self._ground.get()[0])
+    def observe(self, t_ns: int) -> tuple[dict[str, float], bool, float]:
+        """:meth:`advance` to ``t_ns``, then (:attr:`state`, on the ground, the seconds stepped)."""
+        dt = self.advance(t_ns)
+        state = self.state
+        for name, value in zip(STATE_VARS, self._state.get()):
+            state[name] = value
+        return state, bool(self._ground.get()[0]), dt
 
     def close(self) -> None:
         if self.model is not None:

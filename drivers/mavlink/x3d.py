@@ -79,9 +79,7 @@ class EmulatedX3D(EmulatedVehicle):
         self.next_truth = 0
 
     def _observe(self, t_ns: int) -> tuple[dict[str, float], bool, float]:
-        plant = self.plant
-        dt = plant.advance(t_ns)
-        return plant.state(), plant.on_ground(), dt
+        return self.plant.observe(t_ns)
 
     def _actuate(self, cmd: tuple[float, float, float, float]) -> None:
         self.plant.cmd = cmd
