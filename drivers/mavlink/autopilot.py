@@ -9,6 +9,7 @@ protocol reads and writes them.
 from __future__ import annotations
 
 import math
+from math import cos, hypot, radians, sin, sqrt, tan  # (module names: compiled, a cheaper look-up than math's)
 
 from .frames import qmul, wrap_pi
 from .params import INT32, ParamError, ParamStore
@@ -85,13 +86,18 @@ def airframe_params(hover_thrust: float, thrust_max: float, overrides: dict[str,
     return ap
 
 
+# (The vectors unpacked into names: compiled, autopilot.pxd makes them C doubles; the same operations in the
+# same order either way.)
 def _norm(v):
-    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    return (v[0] / n, v[1] / n, v[2] / n) if n > 1e-9 else (0.0, 0.0, 1.0)
+    x, y, z = v
+    n = sqrt(x * x + y * y + z * z)
+    return (x / n, y / n, z / n) if n > 1e-9 else (0.0, 0.0, 1.0)
 
 
 def _cross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return (a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
 
 
 def rot_to_quat(b1, b2, b3) -> tuple[float, float, float, float]:
@@ -101,15 +107,15 @@ def rot_to_quat(b1, b2, b3) -> tuple[float, float, float, float]:
     m02, m12, m22 = b3
     tr = m00 + m11 + m22
     if tr > 0:
-        s = math.sqrt(tr + 1.0) * 2
+        s = sqrt(tr + 1.0) * 2
         return (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
     if m00 > m11 and m00 > m22:
-        s = math.sqrt(1.0 + m00 - m11 - m22) * 2
+        s = sqrt(1.0 + m00 - m11 - m22) * 2
         return ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
     if m11 > m22:
-        s = math.sqrt(1.0 + m11 - m00 - m22) * 2
+        s = sqrt(1.0 + m11 - m00 - m22) * 2
         return ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
-    s = math.sqrt(1.0 + m22 - m00 - m11) * 2
+    s = sqrt(1.0 + m22 - m00 - m11) * 2
     return ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
 
 
@@ -134,7 +140,7 @@ class FlightControl:
     def limit_velocity(self, v):
         p = self.p
         vmax = p["MPC_XY_VEL_MAX"]
-        h = math.hypot(v[0], v[1])
+        h = hypot(v[0], v[1])
         if h > vmax:
             v = [v[0] * vmax / h, v[1] * vmax / h, v[2]]
         vz = min(max(v[2], -p["MPC_Z_VEL_MAX_DN"]), p["MPC_Z_VEL_MAX_UP"])
@@ -151,13 +157,13 @@ class FlightControl:
         fx = acc_ff[0] + kxy * ex + vi[0]
         fy = acc_ff[1] + kxy * ey + vi[1]
         fz = max(acc_ff[2] + kz * ez + vi[2] + G, 0.1 * G)
-        tilt_max = math.radians(p["MPC_TILTMAX_AIR"])
-        h = math.hypot(fx, fy)
-        hmax = fz * math.tan(tilt_max)
+        tilt_max = radians(p["MPC_TILTMAX_AIR"])
+        h = hypot(fx, fy)
+        hmax = fz * tan(tilt_max)
         saturated = h > hmax
         if saturated:
             fx, fy = fx * hmax / h, fy * hmax / h
-        thrust_norm = p["MPC_THR_HOVER"] * math.sqrt(fx ** 2 + fy ** 2 + fz ** 2) / G
+        thrust_norm = p["MPC_THR_HOVER"] * sqrt(fx ** 2 + fy ** 2 + fz ** 2) / G
         thrust_norm = min(max(thrust_norm, 0.0), 1.0)
         # integrate (anti-windup: freeze on the ground and when the thrust or the tilt saturates)
         if integrate and dt > 0 and not saturated and 0.0 < thrust_norm < 1.0:
@@ -166,7 +172,7 @@ class FlightControl:
             vi[1] = min(max(vi[1] + kixy * ey * dt, -5.0), 5.0)
             vi[2] = min(max(vi[2] + kiz * ez * dt, -5.0), 5.0)
         b3 = _norm((fx, fy, fz))
-        b1c = (math.cos(yaw_sp), math.sin(yaw_sp), 0.0)
+        b1c = (cos(yaw_sp), sin(yaw_sp), 0.0)
         b2 = _norm(_cross(b3, b1c))
         b1 = _cross(b2, b3)
         return thrust_norm * self.thrust_max, rot_to_quat(b1, b2, b3)
