@@ -25,3 +25,7 @@ cdef class FlightControl:
                    hmax=cython.double, saturated=cython.bint, thrust_norm=cython.double, kixy=cython.double,
                    kiz=cython.double, b1=tuple, b2=tuple, b3=tuple)
     cpdef thrust_and_attitude(self, vel, vel_sp, yaw_sp, double dt, acc_ff=*, integrate=*)
+    cpdef velocity_setpoint(self, pos, pos_sp, vel_ff=*, mask=*)
+    cpdef limit_velocity(self, v)
+    @cython.locals(s=cython.double)
+    cpdef rates(self, q, q_sp, rate_ff=*)

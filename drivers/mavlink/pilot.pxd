@@ -20,4 +20,6 @@ cdef class Autopilot:
     cpdef _progress(self, t)
     cpdef _landed_state(self)
     cpdef control(self, t, dt)
+    cpdef _attitude_command(self, sp, q)
+    cpdef _offboard_velocity(self, sp, pos, vel)
     cpdef _auto_velocity(self, pos)

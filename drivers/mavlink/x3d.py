@@ -90,8 +90,8 @@ class EmulatedX3D(EmulatedVehicle):
             self.next_truth = t_ns + self.truth_ns
             s = self.pilot.s
             for n, port in self.truth.items():
-                port.publish(value=s[n])
-            self.armed_out.publish(value=1.0 if self.pilot.armed else 0.0)
+                port.publish_value(s[n])  # (publish(value=...) without its keyword dict)
+            self.armed_out.publish_value(1.0 if self.pilot.armed else 0.0)
 
     def stop(self) -> None:
         super().stop()
