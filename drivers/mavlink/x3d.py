@@ -79,9 +79,7 @@ class EmulatedX3D(EmulatedVehicle):
         self.next_truth = 0
 
     def _observe(self, t_ns: int) -> tuple[dict[str, float], bool, float]:
-        plant = self.plant
-        dt = plant.advance(t_ns)
-        return plant.state(), plant.on_ground(), dt
+        return self.plant.observe(t_ns)
 
     def _actuate(self, cmd: tuple[float, float, float, float]) -> None:
         self.plant.cmd = cmd
@@ -92,8 +90,8 @@ class EmulatedX3D(EmulatedVehicle):
             self.next_truth = t_ns + self.truth_ns
             s = self.pilot.s
             for n, port in self.truth.items():
-                port.publish(value=s[n])
-            self.armed_out.publish(value=1.0 if self.pilot.armed else 0.0)
+                port.publish_value(s[n])  # (publish(value=...) without its keyword dict)
+            self.armed_out.publish_value(1.0 if self.pilot.armed else 0.0)
 
     def stop(self) -> None:
         super().stop()
