@@ -3,17 +3,20 @@ pymavlink's generic path: the same bytes and the same message objects, for a fra
 
 pymavlink's ``pack`` builds a header object, concatenates byte arrays and checks the protocol version on
 every message; its ``decode`` slices, pads, re-orders the fields by loops over the message's metadata and
-calls the message's ``__init__``. Here each message class gets, at first use, two functions generated from
+calls the message's ``__init__``. Here each message class gets, at first use, a :class:`Plan` worked out from
 that same metadata (``ordered_fieldnames``, ``orders``, ``lengths``, ``array_lengths``, ``native_format``,
-``crc_extra``): the payload's values in wire order, read exactly as the class's own ``pack`` reads them, and
-the fields from the unpacked payload, in the order and shape its ``decode`` gives them. Around them the frame
-is what pymavlink makes: MAVLink 2 header, trailing zeros of the payload truncated (at least one byte kept),
-CRC-16/MCRF4XX with the CRC extra, and the signature (link id, 48-bit timestamp, the first 6 bytes of
-SHA-256 over key and frame) when the connection signs outgoing messages. A message object after :func:`pack`
-and one from :func:`decode` carry the attributes pymavlink's would (``tests/test_mavlink_codec.py`` checks
-every message of the dialect field for field and byte for byte against pymavlink). :func:`pack_fields` frames
-a message from its constructor's arguments without making the object (a sender that keeps only the bytes:
-the telemetry streams), the same frame as the object's.
+``crc_extra``) without generating code (compiling source at run time cost more than a whole run's packing of a
+rarely sent message): one ``struct`` for header and payload, getters of the payload's values in wire order,
+read exactly as the class's own ``pack`` reads them, and of the fields from the unpacked payload, in the order
+and shape its ``decode`` gives them. Around them the frame is what pymavlink makes: MAVLink 2 header, trailing
+zeros of the payload truncated (at least one byte kept), CRC-16/MCRF4XX with the CRC extra, and the signature
+(link id, 48-bit timestamp, the first 6 bytes of SHA-256 over key and frame) when the connection signs outgoing
+messages. A message object after :func:`pack` and one from :func:`decode` carry the attributes pymavlink's
+would, in its order (``tests/test_mavlink_codec.py`` checks every message of the dialect field for field and
+byte for byte against pymavlink). :func:`pack_fields` frames a message from its constructor's arguments without
+making the object (a sender that keeps only the bytes: the telemetry streams), the same frame as the object's.
+Compiled (setup.py's HOT, with ``codec.pxd``), the plan is an extension type and the frame's bytes and CRC
+C values.
 
 pymavlink stays the path for everything else: :func:`decode` answers None (the caller then uses pymavlink's
 ``decode``) for a signed frame or a connection with a signing key (pymavlink checks the signature, its replay
@@ -27,6 +30,7 @@ from __future__ import annotations
 
 import hashlib
 import inspect
+import operator
 import struct
 from typing import Any, Callable
 
@@ -35,125 +39,112 @@ from pymavlink.dialects.v20 import common as M
 _crc16 = M.mcrf4xx  # fastcrc's C function (None without it)
 #: Whether the planned path runs (else pymavlink's pack and decode do everything).
 ENABLED = _crc16 is not None and not M.MAVLINK_IGNORE_CRC
-_HEADER = struct.Struct("<BBBBBBBHB")  # what MAVLink_header.pack writes for MAVLink 2
+_HEAD = "<BBBBBBBHB"  # what MAVLink_header.pack writes for MAVLink 2, before the payload
 _CRC = struct.Struct("<H")
 _SIGN = struct.Struct("<BQ")
 _MAGIC = M.PROTOCOL_MARKER_V2
 _SIGNED = M.MAVLINK_IFLAG_SIGNED
 _Header = M.MAVLink_header
+_new = object.__new__
+_NO_DEFAULT = inspect.Parameter.empty
 
 
 class Plan:
-    """One message class's codec: ``values(msg)`` (the payload's values in wire order, for ``struct.pack``)
-    and ``fields(t)`` (the unpacked tuple as the fields in ``fieldnames`` order, as pymavlink's ``decode``
-    shapes them); ``plain``: no string field, so a decoded object is made without its ``__init__``
-(``make``)."""
+    """One message class's codec, worked out once from pymavlink's metadata (no code generated): ``frame``
+    packs the header and the whole payload in one call; ``wire``/``arrays`` take the payload's values from
+    an object as its ``pack`` reads them, ``order`` from its constructor's arguments; ``parts``/``picks``
+    shape the unpacked payload into the fields as its ``decode`` does. ``plain``: no string field (a decoded object is made
+    without its ``__init__``; a frame can be made from the constructor's arguments)."""
 
-    __slots__ = ("cls", "mid", "extra", "struct", "size", "values", "fields", "make", "plain", "_payload")
+    __slots__ = ("cls", "mid", "extra", "struct", "size", "frame", "plain", "wire", "arrays", "order", "direct",
+                 "nfields", "defaults", "parts", "picks", "names", "msgname", "instance_field", "instance_offset")
 
     def __init__(self, cls: type):
-        self.cls, self.mid, self.extra = cls, cls.id, bytes((cls.crc_extra,))  # (the byte the CRC ends on)
+        self.cls, self.mid, self.extra = cls, cls.id, cls.crc_extra  # (the byte the CRC ends on)
         self.struct, self.size = cls.unpacker, cls.unpacker.size
-        self.values, self.fields = _values_function(cls), _fields_function(cls)
-        self.plain = "c" not in cls.native_format.decode()[1:]
-        #: ``t -> message`` for a plain message: the object filled in as its ``__init__`` would fill it
-        self.make = _make_function(cls) if self.plain else None
-        self._payload: Callable[..., bytes] | None = None
-
-    @property
-    def payload(self) -> Callable[..., bytes]:
-        """``(*fields) -> bytes`` for a plain message: the payload (not yet truncated) of ``cls(*fields)``,
-        the constructor's arguments and defaults taken as its ``__init__`` takes them (made at first use)."""
-        if self._payload is None:
-            self._payload = _payload_function(self.cls)
-        return self._payload
-
-
-def _values_function(cls: type) -> Callable[[Any], tuple]:
-    """``msg -> tuple``: the payload's values as the class's ``pack`` reads them (a char array its raw bytes
-    ``_<name>_raw``, a numeric array element by element, a scalar its attribute)."""
-    chars = cls.native_format.decode()[1:]
-    parts = []
-    for name, ch, n in zip(cls.ordered_fieldnames, chars, cls.array_lengths):
-        if ch == "c":
-            parts.append(f"m._{name}_raw")
-        elif n:
-            parts.extend(f"m.{name}[{i}]" for i in range(n))
-        else:
-            parts.append(f"m.{name}")
-    return _compile(f"lambda m: ({', '.join(parts)},)")
+        self.frame = struct.Struct(_HEAD + cls.unpacker.format[1:])
+        chars = cls.native_format.decode()[1:]
+        self.plain = "c" not in chars
+        lengths = [0 if ch == "c" else n for ch, n in zip(chars, cls.array_lengths)]  # (a char array: its raw bytes)
+        self.wire = operator.attrgetter(*[f"_{f}_raw" if ch == "c" else f
+                                          for f, ch in zip(cls.ordered_fieldnames, chars)], "_type")
+        self.arrays = tuple(lengths) if any(lengths) else None
+        index = [cls.fieldnames.index(f) for f in cls.ordered_fieldnames]
+        self.order = operator.itemgetter(*index, 0)  # (one more: a tuple even of one field)
+        self.direct = self.arrays is None and index == list(range(len(index)))
+        self.nfields = len(cls.fieldnames)
+        self.defaults = _defaults(cls)
+        self.parts, self.picks = _parts(cls)
+        self.names, self.msgname = cls.fieldnames, cls.msgname
+        self.instance_field, self.instance_offset = cls.instance_field, cls.instance_offset
 
 
-def _fields_function(cls: type) -> Callable[[tuple], tuple]:
-    """``t -> tuple``: the unpacked payload as the fields in ``fieldnames`` order: an array as a list of its
-    elements, a string with its trailing NULs stripped (pymavlink's ``decode``, worked out once)."""
-    return _compile(f"lambda t: ({', '.join(_fields(cls))},)")
+def _defaults(cls: type) -> tuple:
+    """The constructor's defaults by field (``_NO_DEFAULT`` where it has none); its arguments must be its fields
+    in order (pymavlink's always are)."""
+    params = list(inspect.signature(cls.__init__).parameters.values())[1:]
+    if [p.name for p in params] != list(cls.fieldnames):
+        raise TypeError(f"{cls.msgname}: __init__ does not take its fields in order")
+    return tuple(p.default for p in params)
 
 
-def _fields(cls: type) -> list[str]:
-    """The expressions of the fields (``fieldnames`` order) over the unpacked payload ``t``: an array as a list
-    of its elements, a string with its trailing NULs stripped (pymavlink's ``decode``, worked out once)."""
+def _parts(cls: type) -> tuple[tuple, Any]:
+    """How the unpacked payload ``t`` becomes the fields (``fieldnames`` order), as pymavlink's ``decode`` shapes
+    them: ``(kind, start, end)`` each, kind 0 ``t[start]``, 1 an array ``list(t[start:end])``, 2 a string
+    ``t[start]`` with its trailing NULs stripped; and an itemgetter doing it all when every field is a scalar."""
     lengths = cls.lengths
     zero = cls.unpacker.unpack(bytes(cls.unpacker.size))  # (which elements are bytes: the char arrays)
     parts = []
     for order in cls.orders:
         n, tip = lengths[order], sum(lengths[:order])
-        if n != 1:
-            parts.append(f"list(t[{tip}:{tip + n}])")
-        elif isinstance(zero[tip], bytes):
-            parts.append(f"t[{tip}].rstrip(b'\\x00')")
-        else:
-            parts.append(f"t[{tip}]")
-    return parts
+        parts.append((1, tip, tip + n) if n != 1 else (2, tip, tip) if isinstance(zero[tip], bytes) else (0, tip, tip))
+    picks = operator.itemgetter(*[p[1] for p in parts], 0) if all(p[0] == 0 for p in parts) else None
+    return tuple(parts), picks
 
 
-def _make_function(cls: type) -> Callable[..., Any]:
-    """``(t, data, crc) -> message`` for a good unsigned MAVLink 2 frame ``data`` whose payload unpacked to ``t``:
-    a new object of ``cls`` and its header, made without their ``__init__``, whose attributes are what
-    ``MAVLink_message.__init__``, the class's ``__init__`` and pymavlink's ``decode`` leave on them, stored in
-    their order (so ``vars`` lists them as pymavlink's: the instance's shared keys, no dict of its own)."""
-    head = {"mlen": "data[1]", "seq": "data[4]", "srcSystem": "data[5]", "srcComponent": "data[6]",
-            "msgId": repr(cls.id), "incompat_flags": "0", "compat_flags": "data[3]"}  # (MAVLink_header's order)
-    base = {"_header": "h", "_payload": "buf[6:-2]", "_msgbuf": "buf", "_crc": "crc", "_fieldnames": "names",
-            "_type": repr(cls.msgname), "_signed": "False", "_link_id": "None", "_instances": "None",
-            "_instance_field": repr(cls.instance_field), "_instance_offset": repr(cls.instance_offset)}
-    lines = ["h = new(Header)", *(f"h.{k} = {v}" for k, v in head.items()), "buf = bytearray(data)", "m = new(cls)",
-             *(f"m.{k} = {v}" for k, v in base.items()),  # ("_payload": pymavlink's slice, from byte 6)
-             *(f"m.{name} = {value}" for name, value in zip(cls.fieldnames, _fields(cls))), "return m"]
-    source = "def make(t, data, crc):\n" + "".join(f"    {line}\n" for line in lines)
-    scope = {"new": object.__new__, "cls": cls, "Header": _Header, "names": cls.fieldnames}
-    exec(compile(source, f"<mavlink codec {cls.msgname}>", "exec"), scope)  # (from pymavlink's metadata only)
-    return scope["make"]
+def _fields(plan: Plan, t: tuple) -> Any:
+    """The decoded fields (``fieldnames`` order) of the unpacked payload ``t``."""
+    if plan.picks is not None:
+        return plan.picks(t)[:-1]
+    out = []
+    for kind, a, b in plan.parts:
+        out.append(t[a] if kind == 0 else list(t[a:b]) if kind == 1 else t[a].rstrip(b"\x00"))
+    return out
 
 
-def _payload_function(cls: type) -> Callable[..., bytes]:
-    """``(*fields) -> bytes``: the arguments of the class's ``__init__`` (its names, order and defaults) packed
-    in wire order, as its ``pack`` packs what ``__init__`` stored (a plain message's ``__init__`` stores its
-    arguments as they are: a numeric array element by element)."""
-    params = list(inspect.signature(cls.__init__).parameters.values())[1:]
-    if [p.name for p in params] != list(cls.fieldnames):
-        raise TypeError(f"{cls.msgname}: __init__ does not take its fields in order")  # (never in pymavlink's)
-    scope: dict[str, Any] = {"pack": cls.unpacker.pack}
-    names = []
-    for p in params:
-        if p.default is inspect.Parameter.empty:
-            names.append(p.name)
-        else:
-            scope[f"_default_{p.name}"] = p.default
-            names.append(f"{p.name}=_default_{p.name}")
-    wire = []
-    for name, n in zip(cls.ordered_fieldnames, cls.array_lengths):
+def _flat(arrays: tuple, values: tuple) -> list:
+    """The payload's values with each numeric array element by element, as pymavlink's ``pack`` reads them."""
+    out: list = []
+    for v, n in zip(values, arrays):
         if n:
-            wire.extend(f"{name}[{i}]" for i in range(n))
+            out.extend([v[i] for i in range(n)])
         else:
-            wire.append(name)
-    source = f"def payload({', '.join(names)}):\n    return pack({', '.join(wire)})\n"
-    exec(compile(source, f"<mavlink codec {cls.msgname} payload>", "exec"), scope)  # (pymavlink's metadata only)
-    return scope["payload"]
+            out.append(v)
+    return out
 
 
-def _compile(source: str) -> Callable:
-    return eval(compile(source, "<mavlink codec>", "eval"), {})  # (generated from pymavlink's metadata only)
+def _with_extra(crc: int, byte: int) -> int:
+    """CRC-16/MCRF4XX of one more byte (pymavlink's ``x25crc`` step): the CRC extra after the frame's bytes."""
+    tmp = (byte ^ crc) & 0xFF
+    tmp = (tmp ^ (tmp << 4)) & 0xFF
+    return ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+
+
+def _framed(plan: Plan, values: Any, flags: int, mav: Any) -> bytearray:
+    """Header, payload (MAVLink 2's trailing zeros dropped, one byte kept) and CRC of a message whose payload's
+    values (wire order) are ``values``, numbered ``mav.seq``: one pack, the length byte put in afterwards."""
+    mid = plan.mid
+    full = plan.frame.pack(_MAGIC, 0, flags, 0, mav.seq, mav.srcSystem, mav.srcComponent, mid & 0xFFFF, mid >> 16,
+                           *values)
+    end = len(full.rstrip(b"\x00"))
+    if end < 11:
+        end = 11
+    buf = bytearray(full[:end])
+    buf[1] = end - 10
+    crc = _with_extra(_crc16(buf[1:], 0xFFFF), plan.extra)
+    buf.append(crc & 0xFF)
+    buf.append(crc >> 8)
+    return buf
 
 
 _PLANS: dict[type, Plan] = {}
@@ -184,6 +175,42 @@ def _plan_by_id(mid: int) -> Plan | None:
         return plan
 
 
+def _header(mid: int, flags: int, compat: int, mlen: int, seq: int, src: int, comp: int) -> Any:
+    """``MAVLink_header(mid, flags, compat, mlen, seq, src, comp)`` without its ``__init__``: its attributes set
+    in its order (so the object shares its class's keys, as one its ``__init__`` made)."""
+    h = _new(_Header)
+    h.mlen = mlen
+    h.seq = seq
+    h.srcSystem = src
+    h.srcComponent = comp
+    h.msgId = mid
+    h.incompat_flags = flags
+    h.compat_flags = compat
+    return h
+
+
+def _message(plan: Plan, fields: Any, h: Any, msgbuf: bytearray, crc: int) -> Any:
+    """A plain message of ``plan`` decoded from ``msgbuf`` (an unsigned MAVLink 2 frame): a new object made without
+    its ``__init__``, whose attributes are what ``MAVLink_message.__init__``, the class's ``__init__`` and
+    pymavlink's ``decode`` leave on it, set in their order (so ``vars`` lists them as pymavlink's, and the object
+    shares its class's keys)."""
+    m = _new(plan.cls)
+    m._header = h
+    m._payload = msgbuf[6:-2]  # (pymavlink's slice: from byte 6 of a MAVLink 2 frame)
+    m._msgbuf = msgbuf
+    m._crc = crc
+    m._fieldnames = plan.names
+    m._type = plan.msgname
+    m._signed = False
+    m._link_id = None
+    m._instances = None
+    m._instance_field = plan.instance_field
+    m._instance_offset = plan.instance_offset
+    for name, value in zip(plan.names, fields):
+        setattr(m, name, value)
+    return m
+
+
 def pack(msg: Any, mav: Any) -> bytes:
     """``msg.pack(mav)`` (MAVLink 2): the same frame, and the message's ``_payload``, ``_header``,
     ``_msgbuf`` and ``_crc`` set as pymavlink sets them; the signing timestamp advanced when signed."""
@@ -191,27 +218,23 @@ def pack(msg: Any, mav: Any) -> bytes:
     plan = _PLANS.get(cls) or _dialect_plan(cls)
     if plan is None:
         return msg.pack(mav)  # (not a message of this dialect: pymavlink's)
-    try:
-        payload = plan.struct.pack(*plan.values(msg))
-    except Exception:
-        return msg.pack(mav)  # (a value that does not fit: pymavlink's own error)
-    stripped = payload.rstrip(b"\x00") or payload[:1]  # MAVLink 2 drops trailing zeros, keeps one byte
     signing = mav.signing
     flags = _SIGNED if signing.sign_outgoing else 0
-    mid, n = plan.mid, len(stripped)
-    head = _HEADER.pack(_MAGIC, n, flags, 0, mav.seq, mav.srcSystem, mav.srcComponent, mid & 0xFFFF, mid >> 16)
-    frame = head + stripped
-    crc = _crc16(frame[1:] + plan.extra, 0xFFFF)
-    frame += _CRC.pack(crc)
+    try:
+        values = plan.wire(msg)[:-1]
+        buf = _framed(plan, values if plan.arrays is None else _flat(plan.arrays, values), flags, mav)
+    except Exception:
+        return msg.pack(mav)  # (a value that does not fit: pymavlink's own error)
+    n = buf[1]
+    msg._payload = bytes(buf[10:10 + n])
+    msg._crc = buf[-2] | (buf[-1] << 8)
     if flags:
-        frame += _SIGN.pack(signing.link_id, signing.timestamp)[:7]
-        frame += hashlib.sha256(signing.secret_key + frame).digest()[:6]
+        buf += _SIGN.pack(signing.link_id, signing.timestamp)[:7]
+        buf += hashlib.sha256(signing.secret_key + buf).digest()[:6]
         signing.timestamp += 1
-    msg._payload = stripped
-    msg._header = _Header(mid, flags, 0, n, mav.seq, mav.srcSystem, mav.srcComponent)
-    msg._msgbuf = bytearray(frame)
-    msg._crc = crc
-    return frame
+    msg._header = _header(plan.mid, flags, 0, n, mav.seq, mav.srcSystem, mav.srcComponent)
+    msg._msgbuf = buf
+    return bytes(buf)
 
 
 def pack_fields(cls: type, fields: tuple, mav: Any) -> bytes | None:
@@ -221,15 +244,21 @@ def pack_fields(cls: type, fields: tuple, mav: Any) -> bytes | None:
     plan = _PLANS.get(cls) or _dialect_plan(cls)
     if plan is None or not plan.plain or mav.signing.sign_outgoing:
         return None
+    n = len(fields)
+    if n != plan.nfields:
+        if n > plan.nfields or _NO_DEFAULT in plan.defaults[n:]:
+            return None  # (what the constructor would refuse)
+        fields = tuple(fields) + plan.defaults[n:]
     try:
-        payload = plan.payload(*fields)
+        if plan.direct:
+            values = fields
+        else:
+            values = plan.order(fields)[:-1]
+            if plan.arrays is not None:
+                values = _flat(plan.arrays, values)
+        return bytes(_framed(plan, values, 0, mav))
     except Exception:
         return None
-    stripped = payload.rstrip(b"\x00") or payload[:1]
-    mid = plan.mid
-    frame = _HEADER.pack(_MAGIC, len(stripped), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, mid & 0xFFFF,
-                         mid >> 16) + stripped
-    return frame + _CRC.pack(_crc16(frame[1:] + plan.extra, 0xFFFF))
 
 
 def decode(mav: Any, data: bytes) -> Any:
@@ -245,21 +274,21 @@ def decode(mav: Any, data: bytes) -> Any:
     if plan is None:
         return None
     crc = data[-2] | (data[-1] << 8)
-    if _crc16(data[1:-2] + plan.extra, 0xFFFF) != crc:
+    if _with_extra(_crc16(data[1:-2], 0xFFFF), plan.extra) != crc:
         return None
     body, size = data[10:-2], plan.size
     if mlen < size:
         body += bytes(size - mlen)  # MAVLink 2's truncated trailing zeros put back
     elif mlen > size:
         body = body[:size]
-    t = plan.struct.unpack(body)
-    make = plan.make
-    if make is not None:
-        return make(t, data, crc)
-    m = plan.cls(*plan.fields(t))  # (a string: its __init__ decodes it)
+    fields = _fields(plan, plan.struct.unpack(body))
+    h = _header(mid, 0, data[3], mlen, data[4], data[5], data[6])
     msgbuf = bytearray(data)
+    if plan.plain:
+        return _message(plan, fields, h, msgbuf, crc)
+    m = plan.cls(*fields)  # (a string: its __init__ decodes it)
     m._msgbuf = msgbuf
     m._payload = msgbuf[6:-2]  # (pymavlink's slice: from byte 6 of a MAVLink 2 frame)
     m._crc = crc
-    m._header = _Header(mid, 0, data[3], mlen, data[4], data[5], data[6])
+    m._header = h
     return m
