@@ -21,7 +21,6 @@ cpdef bytearray _framed(Plan plan, values, int flags, mav)
 cpdef pack(msg, mav)
 @cython.locals(plan=Plan, n=cython.Py_ssize_t)
 cpdef pack_fields(cls, fields, mav)
-cpdef _header(mid, flags, compat, mlen, seq, src, comp)
 cpdef _message(Plan plan, fields, h, bytearray msgbuf, crc)
 @cython.locals(plan=Plan, mlen=cython.Py_ssize_t, mid=cython.int, crc=cython.uint, size=cython.Py_ssize_t,
                msgbuf=bytearray)

@@ -175,20 +175,6 @@ def _plan_by_id(mid: int) -> Plan | None:
         return plan
 
 
-def _header(mid: int, flags: int, compat: int, mlen: int, seq: int, src: int, comp: int) -> Any:
-    """``MAVLink_header(mid, flags, compat, mlen, seq, src, comp)`` without its ``__init__``: its attributes set
-    in its order (so the object shares its class's keys, as one its ``__init__`` made)."""
-    h = _new(_Header)
-    h.mlen = mlen
-    h.seq = seq
-    h.srcSystem = src
-    h.srcComponent = comp
-    h.msgId = mid
-    h.incompat_flags = flags
-    h.compat_flags = compat
-    return h
-
-
 def _message(plan: Plan, fields: Any, h: Any, msgbuf: bytearray, crc: int) -> Any:
     """A plain message of ``plan`` decoded from ``msgbuf`` (an unsigned MAVLink 2 frame): a new object made without
     its ``__init__``, whose attributes are what ``MAVLink_message.__init__``, the class's ``__init__`` and
@@ -232,7 +218,7 @@ def pack(msg: Any, mav: Any) -> bytes:
         buf += _SIGN.pack(signing.link_id, signing.timestamp)[:7]
         buf += hashlib.sha256(signing.secret_key + buf).digest()[:6]
         signing.timestamp += 1
-    msg._header = _header(plan.mid, flags, 0, n, mav.seq, mav.srcSystem, mav.srcComponent)
+    msg._header = _Header(plan.mid, flags, 0, n, mav.seq, mav.srcSystem, mav.srcComponent)
     msg._msgbuf = buf
     return bytes(buf)
 
@@ -282,7 +268,7 @@ def decode(mav: Any, data: bytes) -> Any:
     elif mlen > size:
         body = body[:size]
     fields = _fields(plan, plan.struct.unpack(body))
-    h = _header(mid, 0, data[3], mlen, data[4], data[5], data[6])
+    h = _Header(mid, 0, data[3], mlen, data[4], data[5], data[6])  # (its __init__: cheaper than its attributes set here)
     msgbuf = bytearray(data)
     if plan.plain:
         return _message(plan, fields, h, msgbuf, crc)
