@@ -65,8 +65,12 @@ def _mav(seq: int, key: bytes | None = None, link_id: int = 0, ts: int = 0) -> M
     return mav
 
 
+@pytest.mark.parametrize("generated", [False, True], ids=["plan", "generated"])
 @pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.msgname)
-def test_every_message_packs_and_decodes_as_pymavlink(cls):
+def test_every_message_packs_and_decodes_as_pymavlink(cls, generated, monkeypatch):
+    # generated: a frequent message's decode by the function generated for it (codec.GENERATE_AFTER)
+    monkeypatch.setattr(codec, "GENERATE_AFTER", 1 if generated else 10**9)
+    codec.plan_of(cls).make, codec.plan_of(cls).decoded = None, 0
     rng = random.Random(cls.id)
     n = len(cls.ordered_fieldnames)
     for trial, zeros in enumerate([0, 0, 0, 1, n // 2, n]):

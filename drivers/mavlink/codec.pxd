@@ -4,8 +4,8 @@
 import cython
 
 cdef class Plan:
-    cdef public object cls, struct, frame, wire, arrays, order, picks, names, msgname, instance_field, instance_offset
-    cdef public int mid, extra, size, nfields
+    cdef public object cls, struct, frame, wire, arrays, order, picks, names, msgname, instance_field, instance_offset, make
+    cdef public int mid, extra, size, nfields, decoded
     cdef public bint plain, direct
     cdef public tuple defaults, parts
 

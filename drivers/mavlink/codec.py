@@ -47,6 +47,9 @@ _SIGNED = M.MAVLINK_IFLAG_SIGNED
 _Header = M.MAVLink_header
 _new = object.__new__
 _NO_DEFAULT = inspect.Parameter.empty
+#: Decodes of a plain message after which its ``make`` is generated and compiled: a function of its own makes the
+#: object a third faster than the plan's loops (~1.5 M instructions to compile it: frequent messages only).
+GENERATE_AFTER = 200
 
 
 class Plan:
@@ -57,7 +60,8 @@ class Plan:
     without its ``__init__``; a frame can be made from the constructor's arguments)."""
 
     __slots__ = ("cls", "mid", "extra", "struct", "size", "frame", "plain", "wire", "arrays", "order", "direct",
-                 "nfields", "defaults", "parts", "picks", "names", "msgname", "instance_field", "instance_offset")
+                 "nfields", "defaults", "parts", "picks", "names", "msgname", "instance_field", "instance_offset",
+                 "make", "decoded")
 
     def __init__(self, cls: type):
         self.cls, self.mid, self.extra = cls, cls.id, cls.crc_extra  # (the byte the CRC ends on)
@@ -77,6 +81,8 @@ class Plan:
         self.parts, self.picks = _parts(cls)
         self.names, self.msgname = cls.fieldnames, cls.msgname
         self.instance_field, self.instance_offset = cls.instance_field, cls.instance_offset
+        self.make: Callable[..., Any] | None = None  # (t, data, crc) -> message, once frequent (GENERATE_AFTER)
+        self.decoded = 0
 
 
 def _defaults(cls: type) -> tuple:
@@ -175,6 +181,44 @@ def _plan_by_id(mid: int) -> Plan | None:
         return plan
 
 
+def _field_expressions(cls: type) -> list[str]:
+    """The expressions of the fields (``fieldnames`` order) over the unpacked payload ``t``: an array as a list
+    of its elements, a string with its trailing NULs stripped (pymavlink's ``decode``, worked out once)."""
+    lengths = cls.lengths
+    zero = cls.unpacker.unpack(bytes(cls.unpacker.size))  # (which elements are bytes: the char arrays)
+    parts = []
+    for order in cls.orders:
+        n, tip = lengths[order], sum(lengths[:order])
+        if n != 1:
+            parts.append(f"list(t[{tip}:{tip + n}])")
+        elif isinstance(zero[tip], bytes):
+            parts.append(f"t[{tip}].rstrip(b'\\x00')")
+        else:
+            parts.append(f"t[{tip}]")
+    return parts
+
+
+
+def _make_function(cls: type) -> Callable[..., Any]:
+    """``(t, data, crc) -> message`` for a good unsigned MAVLink 2 frame ``data`` whose payload unpacked to ``t``:
+    a new object of ``cls`` and its header, made without their ``__init__``, whose attributes are what
+    ``MAVLink_message.__init__``, the class's ``__init__`` and pymavlink's ``decode`` leave on them, stored in
+    their order (so ``vars`` lists them as pymavlink's: the instance's shared keys, no dict of its own)."""
+    head = {"mlen": "data[1]", "seq": "data[4]", "srcSystem": "data[5]", "srcComponent": "data[6]",
+            "msgId": repr(cls.id), "incompat_flags": "0", "compat_flags": "data[3]"}  # (MAVLink_header's order)
+    base = {"_header": "h", "_payload": "buf[6:-2]", "_msgbuf": "buf", "_crc": "crc", "_fieldnames": "names",
+            "_type": repr(cls.msgname), "_signed": "False", "_link_id": "None", "_instances": "None",
+            "_instance_field": repr(cls.instance_field), "_instance_offset": repr(cls.instance_offset)}
+    lines = ["h = new(Header)", *(f"h.{k} = {v}" for k, v in head.items()), "buf = bytearray(data)", "m = new(cls)",
+             *(f"m.{k} = {v}" for k, v in base.items()),  # ("_payload": pymavlink's slice, from byte 6)
+             *(f"m.{name} = {value}" for name, value in zip(cls.fieldnames, _field_expressions(cls))), "return m"]
+    source = "def make(t, data, crc):\n" + "".join(f"    {line}\n" for line in lines)
+    scope = {"new": object.__new__, "cls": cls, "Header": _Header, "names": cls.fieldnames}
+    exec(compile(source, f"<mavlink codec {cls.msgname}>", "exec"), scope)  # (from pymavlink's metadata only)
+    return scope["make"]
+
+
+
 def _message(plan: Plan, fields: Any, h: Any, msgbuf: bytearray, crc: int) -> Any:
     """A plain message of ``plan`` decoded from ``msgbuf`` (an unsigned MAVLink 2 frame): a new object made without
     its ``__init__``, whose attributes are what ``MAVLink_message.__init__``, the class's ``__init__`` and
@@ -267,6 +311,12 @@ def decode(mav: Any, data: bytes) -> Any:
         body += bytes(size - mlen)  # MAVLink 2's truncated trailing zeros put back
     elif mlen > size:
         body = body[:size]
+    if plan.make is not None:
+        return plan.make(plan.struct.unpack(body), data, crc)
+    if plan.plain:
+        plan.decoded += 1
+        if plan.decoded >= GENERATE_AFTER:
+            plan.make = _make_function(plan.cls)  # (a frequent message: its code compiled now pays for itself)
     fields = _fields(plan, plan.struct.unpack(body))
     h = _Header(mid, 0, data[3], mlen, data[4], data[5], data[6])  # (its __init__: cheaper than its attributes set here)
     msgbuf = bytearray(data)
