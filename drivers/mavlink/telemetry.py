@@ -66,6 +66,7 @@ class Telemetry:
         self.t0 = t0
         self.due: dict[str, int] = {n: t0 for n in rates}
         self.next_stream = t0  # the earliest due time of a stream: telemetry looks at them only then
+        self._order: list[tuple[str, int]] | None = None  # (name, period ns) of the streams on, in rates' order
         self.pending_once: list[str] = []
         self.builders: dict[str, Callable[[dict[str, float], int], None]] = {
             "HEARTBEAT": self._heartbeat, "ATTITUDE": self._attitude, "ATTITUDE_QUATERNION": self._quaternion,
@@ -87,22 +88,24 @@ class Telemetry:
                 self.stream(name, t)
         if t < self.next_stream:
             return
-        due, soonest = self.due, None
-        for name, hz in self.rates.items():
-            if hz <= 0:
-                continue
-            if t >= due[name]:
-                step = int(round(1e9 / hz))
-                due[name] = due[name] + step if due[name] + step > t else t + step
+        order = self._order
+        if order is None:  # (the streams that are on, in the rates' order, and their periods: made once a change)
+            order = self._order = [(name, int(round(1e9 / hz))) for name, hz in self.rates.items() if hz > 0]
+        due, soonest = self.due, 1 << 62
+        for name, step in order:
+            d = due[name]
+            if t >= d:
+                d = due[name] = d + step if d + step > t else t + step
                 self.stream(name, t)
-            if soonest is None or due[name] < soonest:
-                soonest = due[name]
-        self.next_stream = soonest if soonest is not None else 1 << 62
+            if d < soonest:
+                soonest = d
+        self.next_stream = soonest
 
     def set_interval(self, name: str, us: float, t: int) -> None:
         """SET_MESSAGE_INTERVAL: -1 off, 0 the default rate, else the interval in µs; the next one goes now."""
         self.rates[name] = DEFAULT_RATES[name] if us == 0 else (0.0 if us < 0 else 1e6 / max(us, 1.0))
         self.due[name] = self.next_stream = t
+        self._order = None
 
     def request(self, mid: int) -> bool:
         """REQUEST_MESSAGE: send it once at the next tick, if it is a message this vehicle sends."""
