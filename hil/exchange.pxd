@@ -11,6 +11,10 @@ cdef class DeviceHandle(Exchange):
     cdef public bint carrying, _synced
     cdef public list _batch, _early, _out, _delivered
 
+    # (a kind's raw send, classification and order: C calls from send and sync, a Python kind's override still wins)
+    cpdef _transmit(self, msg, t_ns)
+    cpdef _classify(self, msg)
+    cpdef _order(self, batch, t_ns)
     cpdef send(self, msg, t_ns)
     @cython.locals(batch=list, early=list)
     cpdef sync(self, others_sent, timeout_s, t_ns=*)

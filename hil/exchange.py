@@ -188,7 +188,7 @@ class DeviceHandle(Exchange):
                 self._take_early(needed, t_ns, batch)
             taken = self.taken
             if taken < needed:  # (every message of every step comes through here: one loop, on locals)
-                poll, classify, early, bad = self._poll, self._classify, self._early, self.BadPacket
+                poll, early, bad = self._poll, self._early, self.BadPacket  # (_classify: a C call compiled)
                 deadline: float | None = None
                 while taken < needed:
                     try:
@@ -206,7 +206,7 @@ class DeviceHandle(Exchange):
                     except bad as exc:
                         self._bad(exc)
                         continue
-                    stamp = classify(msg)
+                    stamp = self._classify(msg)
                     if stamp is not None:
                         if stamp < 0:  # ECHO (counted, dropped) or OUTSIDE (neither)
                             taken += stamp == ECHO

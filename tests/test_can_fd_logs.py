@@ -197,6 +197,7 @@ def test_the_candump_writer_writes_python_cans_lines(tmp_path):
 
     from can.io.canutils import CanutilsLogWriter
 
+    from hil.drivers.can.frame import as_frame
     from hil.drivers.can.logs import CandumpLogWriter
 
     rng = random.Random(7)
@@ -207,15 +208,34 @@ def test_the_candump_writer_writes_python_cans_lines(tmp_path):
         remote = not fd and rng.random() < 0.05
         n = rng.choice([0, 1, 4, 8] + ([12, 64] if fd else []))
         channel = rng.choice(["can0", "can0", "can0", "3", 2, None])
-        stamp = rng.choice([k * 1e-3, k * 1e-3, 0.5 - k * 1e-3, 946684800 + k * 1e-3, None]) if k else 0.25
+        stamp = rng.choice([k * 1e-3, k * 1e-3, 0.5 - k * 1e-3, 946684800 + k * 1e-3, 946684800 + rng.random() * 1e4,
+                            None]) if k else 0.25
         frames.append(can.Message(timestamp=stamp, arbitration_id=rng.getrandbits(29 if ext else 11),
                                   is_extended_id=ext, is_remote_frame=remote, is_fd=fd, channel=channel,
                                   is_rx=rng.random() < 0.5, dlc=n, data=None if remote else rng.randbytes(n),
                                   bitrate_switch=fd and rng.random() < 0.5, check=False))
-    for name, cls in (("ours.log", CandumpLogWriter), ("theirs.log", CanutilsLogWriter)):
+    for name, cls, convert in (("ours.log", CandumpLogWriter, None), ("frames.log", CandumpLogWriter, as_frame),
+                               ("theirs.log", CanutilsLogWriter, None)):
         w = cls(str(tmp_path / name), channel="vcan0")
-        for f in frames:
-            w.on_message_received(f)
+        for f in frames:  # (a port logs hil's Frames, a node's own can.Message when it sends one)
+            w.on_message_received(f if convert is None else convert(f))
         w.stop()
-    ours, theirs = (tmp_path / "ours.log").read_text(), (tmp_path / "theirs.log").read_text()
-    assert ours.count("\n") == len(frames) and ours == theirs
+    ours, frames_log, theirs = ((tmp_path / n).read_text() for n in ("ours.log", "frames.log", "theirs.log"))
+    assert ours.count("\n") == len(frames) and ours == theirs and frames_log == theirs
+
+
+def test_the_candump_time_is_pythons_float_formatting():
+    """``candump_time`` makes a log line's time from integers: the same text as ``f"{t:f}"`` for times at hil's log
+    epoch and far from it, including the halfway cases (a double's exact value ending in 5 at the 7th decimal,
+    which both round to even), and outside the range where it does arithmetic."""
+    import random
+
+    from hil.drivers.can.logs import candump_time
+    from hil.drivers.can.port import LOG_EPOCH
+
+    rng = random.Random(3)
+    times = [LOG_EPOCH + rng.randrange(10**13) / 1e9 for _ in range(20000)]  # ns steps, as a port logs them
+    times += [LOG_EPOCH + rng.random() * 1e8 for _ in range(5000)]
+    times += [LOG_EPOCH + k / 128 for k in range(512)]  # exact ties at 6 decimals (k odd), both ways to even
+    times += [2.0**29, 2.0**30 - 2.0**-23, 2.0**30, 0.0, 1.5, 0.0000005, 1e-7, -3.25, 1e300, float("nan")]
+    assert [candump_time(t) for t in times] == [f"{t:f}" for t in times]

@@ -167,6 +167,7 @@ class Medium:
         incoming, ready, deliver, stats, wire = self._incoming, self._ready, self._deliver, self.stats, self._wire
         me = self.me
         pop, push = _pop, _push
+        out = []
         while True:
             a = self._free_at
             if not ready:
@@ -198,12 +199,14 @@ class Medium:
                 msg.error_state_indicator = False
                 msg.is_rx = True
                 self._delivered += 1
-                push(deliver, (end, self._delivered, msg))
+                if end <= t_ns and not deliver:  # (ends only grow here: what is due now goes out in wire order)
+                    out.append(msg)
+                else:
+                    push(deliver, (end, self._delivered, msg))
             elif self.confirms:
                 self.done.append((end, msg))
             self._busy += ns
             self._last_end = self._free_at = end
-        out = []
         while deliver and deliver[0][0] <= t_ns:
             out.append(pop(deliver)[2])
         return out

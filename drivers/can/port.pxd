@@ -21,7 +21,7 @@ cdef class CanPort(DeviceHandle):
 
     @cython.locals(frame=Frame, medium=Medium, discard=cython.bint, own=cython.bint)
     cpdef _transmit(self, msg, t_ns)
-    @cython.locals(msg=Frame)
+    @cython.locals(frame=Frame)
     cpdef _classify(self, msg)
     @cython.locals(msg=Frame, medium=Medium, sender=str)
     cpdef _order(self, batch, t_ns)

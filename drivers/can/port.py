@@ -269,23 +269,24 @@ class CanPort(DeviceHandle):
     def _classify(self, msg: Frame) -> int | None:
         """A run's frame is marked with its sender (echo: this port's mark); an unmarked bus echoes by ID (on a
         CAN bus each ID has one sender). An outside frame is kept out in virtual time, delivered in real time."""
+        frame = msg  # (always a Frame: a typed local compiled)
         if self.marked:
-            channel = msg.channel
+            channel = frame.channel
             if channel == self.mark or channel == self._discard_mark:
                 self.stats["echoes"] += 1
                 return ECHO
             if type(channel) is not str or not channel.startswith(self.run_mark):
-                self.outside.frame(msg, kept_out=not self.realtime)
+                self.outside.frame(frame, kept_out=not self.realtime)
                 if not self.realtime:
                     return OUTSIDE  # it has no place in simulated time
                 rx = getattr(self.bus, "rx_time", None)
                 if rx is not None:
-                    self.outside.rx_times[id(msg)] = rx
+                    self.outside.rx_times[id(frame)] = rx
                 return None
-        elif self.echoes and frame_key(msg) in self._own_ids:
+        elif self.echoes and frame_key(frame) in self._own_ids:
             self.stats["echoes"] += 1
             return ECHO
-        return round(msg.timestamp * 1e9)
+        return round(frame.timestamp * 1e9)
 
     def _order(self, batch: list[Frame], t_ns: int | None) -> list[Frame]:
         """On a medium: what left the wire by ``t_ns``, in wire order; else stably sorted by ID (one sender per
@@ -301,7 +302,8 @@ class CanPort(DeviceHandle):
                 medium.add(msg, sender, round(msg.timestamp * 1e9), True)
             else:
                 medium.add(msg, sender, round(msg.timestamp * 1e9))
-        out = medium.advance(t_ns)  # stamped when they left the wire
+        # stamped when they left the wire (a bus without faults: its short path, a C call compiled)
+        out = medium.advance(t_ns) if medium.can_fail else medium._advance_plain(t_ns)
         if medium.changes:
             self._state_warnings(medium.changes)
             self.state_changes.extend(medium.changes)
