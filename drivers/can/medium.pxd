@@ -10,7 +10,7 @@ cdef class Medium:
     cdef public object me, bitrate, data_bitrate, rng, confirms, can_fail, advance
     cdef public object _seq, _free_at, _delivered, _busy, _last_end
     cdef public list faults, _incoming, _ready, _deliver, changes, done, lost, _babblers, _bit_errors
-    cdef public dict nodes, _not_before, _bus_off, _discard_before, _wire, stats, _babble_msgs
+    cdef public dict nodes, _not_before, _bus_off, _discard_before, _wire, stats, _babble_msgs, _classic_bits
     cdef public set _discarding
 
     @cython.locals(frame=Frame)

@@ -114,6 +114,7 @@ class Medium:
         #: ``advance(T)``: on a bus without faults no errors can happen (every node stays error-active with both
         #: counters at 0), so the short path decides it; else the general one.
         self.advance = self._advance_plain if not self.faults else self._advance_faults
+        self._classic_bits = CLASSIC_BITS  # (the wire's own cache, the same dict: typed compiled, a C lookup)
 
     # -- input ---------------------------------------------------------------------------------------
     def add(self, msg: Frame | can.Message, sender: str, t_ns: int, discard: bool = False) -> None:
@@ -135,7 +136,7 @@ class Medium:
             aid = frame.arbitration_id
             prio = aid << 21
             key = (aid, False, bytes(frame.data))
-            bits = CLASSIC_BITS.get(key) or classic_bits_of(key)
+            bits = self._classic_bits.get(key) or classic_bits_of(key)
         _push(self._incoming, (t_ns, self._seq, sender, prio, frame, bits))
 
     def bus_off(self, t_ns: int) -> bool:

@@ -422,7 +422,9 @@ class CanPort(DeviceHandle):
             logged.sort(key=_first)  # the log goes in time order (a batch without a medium is in ID order)
             for at, msg in logged:
                 log_at(self._writers, msg, LOG_EPOCH + at)
-        self.outside.rx_times.clear()
+        rx_times = self.outside.rx_times
+        if rx_times:
+            rx_times.clear()
         if self._warned < len(self.warnings) or self.outside.notes:
             self._report()
         return batch

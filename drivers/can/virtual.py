@@ -54,7 +54,8 @@ class VirtualBus(_VirtualBus):
         return as_message(msg), filtered
 
     def recv_nowait(self) -> Frame | None:
-        self._check_if_open()
+        if not self._open:  # (python-can's _check_if_open, inlined: every frame)
+            raise can.CanOperationError("Cannot operate on a closed bus")
         try:
             msg = self.queue.get_nowait()
         except queue.Empty:
