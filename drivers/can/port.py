@@ -302,8 +302,7 @@ class CanPort(DeviceHandle):
                 medium.add(msg, sender, round(msg.timestamp * 1e9), True)
             else:
                 medium.add(msg, sender, round(msg.timestamp * 1e9))
-        # stamped when they left the wire (a bus without faults: its short path, a C call compiled)
-        out = medium.advance(t_ns) if medium.can_fail else medium._advance_plain(t_ns)
+        out = medium.advance(t_ns) if medium.can_fail else medium._advance_plain(t_ns)  # (stamped as they left the wire)
         if medium.changes:
             self._state_warnings(medium.changes)
             self.state_changes.extend(medium.changes)
@@ -422,9 +421,7 @@ class CanPort(DeviceHandle):
             logged.sort(key=_first)  # the log goes in time order (a batch without a medium is in ID order)
             for at, msg in logged:
                 log_at(self._writers, msg, LOG_EPOCH + at)
-        rx_times = self.outside.rx_times
-        if rx_times:
-            rx_times.clear()
+        self.outside.rx_times.clear()
         if self._warned < len(self.warnings) or self.outside.notes:
             self._report()
         return batch
