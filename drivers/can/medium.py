@@ -114,6 +114,7 @@ class Medium:
         #: ``advance(T)``: on a bus without faults no errors can happen (every node stays error-active with both
         #: counters at 0), so the short path decides it; else the general one.
         self.advance = self._advance_plain if not self.faults else self._advance_faults
+        self._classic_bits = CLASSIC_BITS  # (the wire's own cache, the same dict: typed compiled, a C lookup)
 
     # -- input ---------------------------------------------------------------------------------------
     def add(self, msg: Frame | can.Message, sender: str, t_ns: int, discard: bool = False) -> None:
@@ -135,7 +136,7 @@ class Medium:
             aid = frame.arbitration_id
             prio = aid << 21
             key = (aid, False, bytes(frame.data))
-            bits = CLASSIC_BITS.get(key) or classic_bits_of(key)
+            bits = self._classic_bits.get(key) or classic_bits_of(key)
         _push(self._incoming, (t_ns, self._seq, sender, prio, frame, bits))
 
     def bus_off(self, t_ns: int) -> bool:
@@ -167,6 +168,7 @@ class Medium:
         incoming, ready, deliver, stats, wire = self._incoming, self._ready, self._deliver, self.stats, self._wire
         me = self.me
         pop, push = _pop, _push
+        out = []
         while True:
             a = self._free_at
             if not ready:
@@ -198,12 +200,14 @@ class Medium:
                 msg.error_state_indicator = False
                 msg.is_rx = True
                 self._delivered += 1
-                push(deliver, (end, self._delivered, msg))
+                if end <= t_ns and not deliver:  # (ends only grow here: what is due now goes out in wire order)
+                    out.append(msg)
+                else:
+                    push(deliver, (end, self._delivered, msg))
             elif self.confirms:
                 self.done.append((end, msg))
             self._busy += ns
             self._last_end = self._free_at = end
-        out = []
         while deliver and deliver[0][0] <= t_ns:
             out.append(pop(deliver)[2])
         return out
