@@ -130,60 +130,66 @@ class Engine:
     # -- the loop -----------------------------------------------------------------------------------
     def _calls(self) -> list[tuple]:
         """What every step needs of its host, in the schedule's order, looked up once rather than per step:
-        the host, its label, ``prepare``, the node (not its ``step``: a node may rebind it as it runs), its
-        device plan (virtual time only) and the transport's hooks around its step."""
+        the host, its label, the node (not its ``step``: a node may rebind it as it runs), its device plan
+        (virtual time only) and the transport's hooks around its step."""
         synced = bool(self._synced) and self.clock.virtual
         out = []
         for i in self._order:
             h = self.hosts[i]
-            out.append((h, h.label, h.prepare, h.node, self._others[i] if synced else None, *self.transport.hooks(h)))
+            out.append((h, h.label, h.node, self._others[i] if synced else None, *self.transport.hooks(h)))
         return out
 
     def run_until(self, end_ns: int) -> None:
-        """Run every tick before ``end_ns``: per due host the transport's wait, its inputs and devices synced
-        (``prepare``), the step (``NodeHost.step``, inlined: this is every step's path), the transport's
-        acknowledgement; per tick the transport's ``after_tick`` and progress."""
-        clock, transport, dog, progress = self.clock, self.transport, self._dog, self.progress
-        exchanges = self._exchanges if self._synced and clock.virtual else None
-        paced, others_sent = clock.paces, _others_sent
-        calls = self._calls()
-        while self._next is not None and self._next[0] < end_ns:
-            t, due = self._next
-            late = clock.wait_until(t) if paced else 0
-            counts = [ex.sent for ex in exchanges] if exchanges is not None else None  # before this tick
-            for i in due:
-                host, label, prepare, node, plan, before, elsewhere, after = calls[i]
-                if paced:
-                    if not clock.admit(host.name, late):
-                        continue
-                    started = clock.begin(host.name)
-                if before is not None:
-                    before(t)
-                others = others_sent(plan, elsewhere, counts, t) if plan is not None else None  # (may wait: unwatched)
-                if dog is not None:
-                    dog.arm(label, t)
-                prepare(t, others)
-                node.now_ns = t
-                try:
-                    node.step(t)
-                except (NodeError, KeyboardInterrupt):
-                    raise
-                except (Exception, SystemExit) as exc:
-                    raise host.step_error(t, exc) from exc
-                if after is not None:
-                    after(t)
-                if paced:
-                    clock.end(host.name, t, started)
+        """Run every tick before ``end_ns`` (:func:`_run_ticks`)."""
+        _run_ticks(self, end_ns)
+
+
+def _run_ticks(engine: Engine, end_ns: int) -> None:
+    """``engine``'s ticks before ``end_ns``: per due host the transport's wait, its inputs and devices synced
+    (``prepare``), the step (``NodeHost.step``, inlined: this is every step's path), the transport's
+    acknowledgement; per tick the transport's ``after_tick`` and progress. (A function of its own: compiled,
+    its host, node and watchdog are typed (``loop.pxd``), their calls and the node's ``now_ns`` C-level.)"""
+    clock, transport, dog, progress = engine.clock, engine.transport, engine._dog, engine.progress
+    exchanges = engine._exchanges if engine._synced and clock.virtual else None
+    paced, others_sent = clock.paces, _others_sent
+    calls = engine._calls()
+    while engine._next is not None and engine._next[0] < end_ns:
+        t, due = engine._next
+        late = clock.wait_until(t) if paced else 0
+        counts = [ex.sent for ex in exchanges] if exchanges is not None else None  # before this tick
+        for i in due:
+            host, label, node, plan, before, elsewhere, after = calls[i]
+            if paced:
+                if not clock.admit(host.name, late):
+                    continue
+                started = clock.begin(host.name)
+            if before is not None:
+                before(t)
+            others = others_sent(plan, elsewhere, counts, t) if plan is not None else None  # (may wait: unwatched)
             if dog is not None:
-                dog.disarm()
-            transport.after_tick(t)
-            self.steps += 1
-            self.t_ns = t + 1
-            if progress is not None and t - self._last_report >= PROGRESS_NS:
-                self._last_report = t
-                progress(t)
-            self._next = next(self._ticks, None)
-        self.t_ns = max(self.t_ns, end_ns)
+                dog.arm(label, t)
+            host.prepare(t, others)
+            node.now_ns = t
+            try:
+                node.step(t)
+            except (NodeError, KeyboardInterrupt):
+                raise
+            except (Exception, SystemExit) as exc:
+                raise host.step_error(t, exc) from exc
+            if after is not None:
+                after(t)
+            if paced:
+                clock.end(host.name, t, started)
+        if dog is not None:
+            dog.disarm()
+        transport.after_tick(t)
+        engine.steps += 1
+        engine.t_ns = t + 1
+        if progress is not None and t - engine._last_report >= PROGRESS_NS:
+            engine._last_report = t
+            progress(t)
+        engine._next = next(engine._ticks, None)
+    engine.t_ns = max(engine.t_ns, end_ns)
 
 
 def _device_plans(hosts: list[NodeHost]) -> tuple[list, list[tuple[tuple[str, tuple[int, ...]], ...] | None]]:

@@ -26,18 +26,43 @@ SIGNAL = signal.SIGUSR2
 #: recording and writes its reports there, as the main thread is wedged in a node.
 LAST_WORDS: list[Callable[[str], None]] = []
 
+_monotonic = time.monotonic  # (a module global: no attribute lookup on ``time`` at every step)
 
-class Watchdog:
-    def __init__(self, timeout_s: float):
-        self.timeout_s = timeout_s
-        #: How long an interrupted node has to come back before the last resort.
-        self.grace_s = max(1.0, min(10.0, timeout_s))
-        self.fired: str | None = None
-        self._previous = None  # the handler of SIGNAL before this watchdog (set on entry)
+
+class Armed:
+    """What the watched call is, the one state every step changes: ``arm`` and ``disarm`` (before and after
+    every step of every node). A base of its own so that, compiled, these are C slots and C methods
+    (``watchdog.pxd``) while :class:`Watchdog` stays a Python class (the benches stretch its patience)."""
+
+    def __init__(self) -> None:
         self._what: str | None = None
         self._t: int | None = None
         self._since = 0.0
         self._calls = 0  # counts arm/disarm: the main thread came back when it changes
+        self.fired: str | None = None
+        self._previous = None  # the handler of SIGNAL before this watchdog (set on entry)
+
+    def arm(self, what: str, t_ns: int | None = None) -> None:
+        """Watch a call; ``what`` names it (a node), ``t_ns`` the step (formatted only if the dog fires)."""
+        self._since, self._what, self._t = _monotonic(), what, t_ns
+        self._calls += 1
+
+    def disarm(self) -> None:
+        self._what = None
+        self._calls += 1
+        if self.fired and self._previous is None:  # off the main thread: an interrupt sent too late goes
+            self._withdraw()
+
+    def _withdraw(self) -> None:  # pragma: no cover (Watchdog's)
+        raise NotImplementedError
+
+
+class Watchdog(Armed):
+    def __init__(self, timeout_s: float):
+        super().__init__()
+        self.timeout_s = timeout_s
+        #: How long an interrupted node has to come back before the last resort.
+        self.grace_s = max(1.0, min(10.0, timeout_s))
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._watch, name="hil-watchdog", daemon=True)
         self._watched = threading.main_thread().ident  # the thread that runs the nodes (set on entry)
@@ -70,22 +95,14 @@ class Watchdog:
         if self.fired:
             raise KeyboardInterrupt(self.fired)
 
-    def arm(self, what: str, t_ns: int | None = None) -> None:
-        """Watch a call; ``what`` names it (a node), ``t_ns`` the step (formatted only if the dog fires)."""
-        self._since, self._what, self._t = time.monotonic(), what, t_ns
-        self._calls += 1
-
     def budget_steps(self, budget_s: float) -> None:
         """Real time: a step (a call armed with its ``t_ns``) that runs longer than ``budget_s`` ends the run
         as real time lost (``RealTimeLost``), naming the node; the other calls keep the stall timeout."""
         self.step_budget_s = budget_s
 
-    def disarm(self) -> None:
-        self._what = None
-        self._calls += 1
-        if self.fired and self._previous is None:  # off the main thread: an interrupt sent too late goes
-            with self._interrupting:
-                _async_raise(self._watched, None)
+    def _withdraw(self) -> None:
+        with self._interrupting:
+            _async_raise(self._watched, None)
 
     def take(self) -> str | None:
         """Why the dog fired (None if it did not), clearing it: a KeyboardInterrupt without it is the user's."""
