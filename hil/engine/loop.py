@@ -152,43 +152,46 @@ def _run_ticks(engine: Engine, end_ns: int) -> None:
     clock, transport, dog, progress = engine.clock, engine.transport, engine._dog, engine.progress
     exchanges = engine._exchanges if engine._synced and clock.virtual else None
     paced, others_sent = clock.paces, _others_sent
-    calls = engine._calls()
-    while engine._next is not None and engine._next[0] < end_ns:
-        t, due = engine._next
-        late = clock.wait_until(t) if paced else 0
-        counts = [ex.sent for ex in exchanges] if exchanges is not None else None  # before this tick
-        for i in due:
-            host, label, node, plan, before, elsewhere, after = calls[i]
-            if paced:
-                if not clock.admit(host.name, late):
-                    continue
-                started = clock.begin(host.name)
-            if before is not None:
-                before(t)
-            others = others_sent(plan, elsewhere, counts, t) if plan is not None else None  # (may wait: unwatched)
+    calls, ticks, tick = engine._calls(), engine._ticks, engine._next
+    try:
+        while tick is not None and tick[0] < end_ns:
+            t, due = tick
+            late = clock.wait_until(t) if paced else 0
+            counts = [ex.sent for ex in exchanges] if exchanges is not None else None  # before this tick
+            for i in due:
+                host, label, node, plan, before, elsewhere, after = calls[i]
+                if paced:
+                    if not clock.admit(host.name, late):
+                        continue
+                    started = clock.begin(host.name)
+                if before is not None:
+                    before(t)
+                others = others_sent(plan, elsewhere, counts, t) if plan is not None else None  # (may wait)
+                if dog is not None:
+                    dog.arm(label, t)
+                host.prepare(t, others)
+                node.now_ns = t
+                try:
+                    node.step(t)
+                except (NodeError, KeyboardInterrupt):
+                    raise
+                except (Exception, SystemExit) as exc:
+                    raise host.step_error(t, exc) from exc
+                if after is not None:
+                    after(t)
+                if paced:
+                    clock.end(host.name, t, started)
             if dog is not None:
-                dog.arm(label, t)
-            host.prepare(t, others)
-            node.now_ns = t
-            try:
-                node.step(t)
-            except (NodeError, KeyboardInterrupt):
-                raise
-            except (Exception, SystemExit) as exc:
-                raise host.step_error(t, exc) from exc
-            if after is not None:
-                after(t)
-            if paced:
-                clock.end(host.name, t, started)
-        if dog is not None:
-            dog.disarm()
-        transport.after_tick(t)
-        engine.steps += 1
-        engine.t_ns = t + 1
-        if progress is not None and t - engine._last_report >= PROGRESS_NS:
-            engine._last_report = t
-            progress(t)
-        engine._next = next(engine._ticks, None)
+                dog.disarm()
+            transport.after_tick(t)
+            engine.steps += 1  # (the runner reads these two as the run goes)
+            engine.t_ns = t + 1
+            if progress is not None and t - engine._last_report >= PROGRESS_NS:
+                engine._last_report = t
+                progress(t)
+            tick = next(ticks, None)
+    finally:
+        engine._next = tick  # (the tick that failed, if one did: as the runner found it)
     engine.t_ns = max(engine.t_ns, end_ns)
 
 
