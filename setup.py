@@ -125,8 +125,11 @@ class OptionalBuildExt(build_ext):
         root = Path(self.build_temp, "pxd")
         for name in HOT:
             pxd = (ROOT / source(name)).with_suffix(".pxd")
+            target = root.joinpath(*name.split(".")).with_suffix(".pxd")
+            if not pxd.exists() and target.exists():  # deleted since the last build: its copy, and the C made
+                target.unlink()                       # with it (cythonize sees no newer source), go too
+                Path(self.build_temp, "cython", source(name)).with_suffix(".c").unlink(missing_ok=True)
             if pxd.exists():
-                target = root.joinpath(*name.split(".")).with_suffix(".pxd")
                 target.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copy2(pxd, target)  # (its time too: cythonize rebuilds a module whose .pxd is newer)
                 for package in list(target.relative_to(root).parents)[:-1]:  # (Cython takes a folder for a package by it)

@@ -178,9 +178,13 @@ def setup_close_table(path: str, runs: list[dict], repeats: int):
             return timed(timers, row.format(self.name), f)(self, *args)
         return call
 
+    fixed = set()  # (an extension type's methods, compiled, cannot be rebound: those parts are not timed)
     for cls, name, row in SETUP_PARTS:
         f = getattr(cls, name)
-        setattr(cls, name, per_host(f, row) if cls is NodeHost else timed(timers, row, f))
+        try:
+            setattr(cls, name, per_host(f, row) if cls is NodeHost else timed(timers, row, f))
+        except TypeError:
+            fixed.add(cls.__name__)
     ms: dict[str, list[float]] = {}
     try:
         for _ in range(repeats):
@@ -191,7 +195,8 @@ def setup_close_table(path: str, runs: list[dict], repeats: int):
                 ms.setdefault(k, []).append(v[0] / 1e6)
     finally:
         for cls, name, f in saved:
-            setattr(cls, name, f)
+            if cls.__name__ not in fixed:
+                setattr(cls, name, f)
     rows = [("set-up: run() called to the first tick", spread([r["setup_ms"] for r in runs]), "-"),
             ("close: the last tick to run() returning", spread([r["close_ms"] for r in runs]), "-"),
             ("counted in the whole-run figure outside the stepping loop", spread([r["outside_ms"] for r in runs]),
@@ -199,7 +204,9 @@ def setup_close_table(path: str, runs: list[dict], repeats: int):
              if all("loop_ms" in r for r in runs) else "-")]
     rows += [(k, f"{median(v):.2f}", "-") for k, v in sorted(ms.items(), key=lambda kv: -median(kv[1])) if median(v) >= 0.05]
     return table(f"x3d_hover with recording: set-up and close, ms wall (median [min-max] of {len(runs)}; the parts: median "
-                 f"of {repeats} runs of their own)", ["part", "ms", "share of the whole run"], rows, caption=load_line())
+                 f"of {repeats} runs of their own)", ["part", "ms", "share of the whole run"], rows,
+                 caption=(f"{', '.join(sorted(fixed))}: compiled, its parts not timed (HIL_PURE_PYTHON=1 times them). "
+                          if fixed else "") + load_line())
 
 
 def counted(path: str, part: str = "loop") -> None:
