@@ -65,8 +65,9 @@ class RecordingError(OSError):
 class Recorder:
     def __init__(self, path: str, *, chunk_size: int = 8 << 20, tap=None):
         """``tap``: what else gets the samples as they are written, so that checks need not read the file
-        back -- an object with ``wants(topic) -> bool`` (asked once a topic) and ``add(topic, t_ns, payload)``
-        (:class:`hil.checks.store.ColumnStore`, which keeps only what the checks read, bounded)."""
+        back -- an object with ``wants(topic) -> bool`` (asked once a topic) and ``add(topic, t_ns, payload)``, or
+        ``adder(topic)`` giving that topic's ``add(t_ns, payload)`` (:class:`hil.checks.store.ColumnStore`, which
+        keeps only what the checks read, bounded)."""
         self.path = path
         self._tap = tap
         self.failed = False  # a write failed: the file ends at the last chunk written
@@ -177,7 +178,7 @@ class Recorder:
         node, _, port = topic.partition("/")
         return {"node": node, "port": port, "unit": self._units.get(topic, ""), "hil": _hil_version()}
 
-    def _channel(self, topic: str, schema: str) -> list:
+    def _channel(self, topic: str, schema: str) -> int:
         """``topic``'s channel in the file (and its schema, the first time), with its first sample."""
         sid = self._schemas.get(schema)
         if sid is None:
