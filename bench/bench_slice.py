@@ -37,6 +37,11 @@ python-can loop's (the issue's targets), and by the loop that does the same work
 ideal bus), in wall time and in CPU time (``time.thread_time`` of the stepping thread, for the bare
 loops too): on this shared machine the CPU ratio is the one other processes disturb less.
 
+``--instructions`` counts instructions instead, under callgrind, the marginal of 2,000 steps: hil's stepping
+loop without and with recording, and the protocol loop (without and with the bus's wire timing), so the ratios
+of the targets come out the same on a busy host as on a quiet one. They are instruction ratios, not times: hil's
+larger code and data take more cycles an instruction (the wall ratios ran ~1.2x above them on 2026-12-25).
+
 The breakdown times every node's ``step`` and every host's ``prepare`` (inputs made visible, CAN frames
 synchronised) in one inproc run by wrapping them with ``perf_counter_ns`` (no profiler); the rest of the
 marginal step is the runner's loop (schedule, watchdog, CAN frame counting). The "of which" rows time calls
@@ -548,15 +553,27 @@ def counted(path: str, seconds: float, record: bool) -> None:
     print(f"steps {r.steps}")
 
 
-def instructions(path: str, record: bool, d1: float = 0.2, d2: float = 2.2) -> float:
+def counted_bare(path: str, steps: int, wire: bool) -> None:
+    """(Under callgrind.) The protocol loop (bare + cantools + python-can, with the bus's wire timing if ``wire``)
+    for ``steps`` steps inside ``functools.reduce`` (the collected part)."""
+    loaded = load(path)
+    s = Setup(loaded, steps)
+    bitrate = (loaded.scenario.rig.devices.get("can0") or {}).get("bitrate") if wire else None
+    functools.reduce(lambda _a, _b: bare_can(s, bus=True, bitrate=bitrate), [0, 1])
+    print(f"steps {steps}")
+
+
+def instructions(path: str, record: bool, d1: float = 0.2, d2: float = 2.2, bare: str | None = None) -> float:
     """The stepping loop's instructions a step under callgrind: runs of ``d1`` and ``d2`` simulated seconds,
-    the marginal of the extra steps (the set-up inside the loop cancels)."""
+    the marginal of the extra steps (the set-up inside the loop cancels). ``bare`` ("plain" or "wire"): the
+    protocol loop's instead, the same marginal over as many steps."""
     counts = []
     for seconds in (d1, d2):
         with tempfile.TemporaryDirectory(prefix="bench_slice_cg_") as d:
+            what = (["--counted-bare", str(round(seconds * 1000))] + (["--wire"] if bare == "wire" else [])
+                    if bare else ["--counted", f"{seconds:g}"] + (["--record"] if record else []))
             cmd = ["valgrind", "--tool=callgrind", "--collect-atstart=no", "--toggle-collect=functools_reduce",
-                   f"--callgrind-out-file={d}/callgrind.out", sys.executable, __file__, "--counted", f"{seconds:g}",
-                   "--scenario", path] + (["--record"] if record else [])
+                   f"--callgrind-out-file={d}/callgrind.out", sys.executable, __file__, *what, "--scenario", path]
             env = {**os.environ, "PYTHONHASHSEED": "0"}  # (the same dict layouts every run)
             p = subprocess.run(cmd, capture_output=True, text=True, env=env)
         collected = re.search(r"Collected : (\d+)", p.stderr)
@@ -579,15 +596,25 @@ def main() -> int:
                     help="count the inproc stepping loop's instructions a step under callgrind instead (needs valgrind)")
     ap.add_argument("--counted", type=float, help=argparse.SUPPRESS)  # (one run of so many seconds, under callgrind)
     ap.add_argument("--record", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--counted-bare", type=int, help=argparse.SUPPRESS)  # (the protocol loop, so many steps)
+    ap.add_argument("--wire", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.counted is not None:
         counted(a.scenario, a.counted, a.record)
         return 0
+    if a.counted_bare is not None:
+        counted_bare(a.scenario, a.counted_bare, a.wire)
+        return 0
     if a.instructions:
+        proto = instructions(a.scenario, False, bare="plain")
+        wire = instructions(a.scenario, False, bare="wire")
+        console.print(f"bare + cantools + python-can: {proto / 1e3:.1f} k instructions a step; with the bus's wire "
+                      f"timing {wire / 1e3:.1f} k (callgrind, marginal of 2,000 steps)")
         for record in (False, True):
             n = instructions(a.scenario, record)
             console.print(f"hil inproc, {'recording' if record else 'no recording'}: [bold]{n / 1e3:.1f} k "
-                          f"instructions a step[/] (callgrind, marginal of 2,000 steps; {load_line()})")
+                          f"instructions a step[/], {n / proto:.2f}x the protocol loop's, {n / wire:.2f}x with wire "
+                          f"timing (callgrind, marginal of 2,000 steps; {load_line()})")
         return 0
     q = a.quick
     repeats = a.repeats or (1 if q else 5)
