@@ -93,3 +93,24 @@ def test_a_messages_bits_are_its_frames_bits():
                           bitrate_switch=brs, error_state_indicator=esi, data=data, check=False)
         assert wire.message_bits(msg) == wire.frame_bits(aid, data, extended=ext, remote=remote, fd=fd, brs=brs,
                                                          esi=esi, dlc=msg.dlc)
+
+
+def test_the_classic_stuff_count_is_the_literal_stuffers_for_remote_frames_and_long_ids_too():
+    """``classic_stuff`` (a classic frame's header a bit at a time, in C compiled) and the header of an ID too long
+    for its format (the literal header's path) count what the literal stuffer counts; a remote frame has no data."""
+    rng = random.Random(3)
+    for _ in range(2000):
+        ext, remote = rng.random() < 0.5, rng.random() < 0.3
+        aid = rng.randrange(1 << 29) if ext else rng.randrange(1 << 11)
+        if rng.random() < 0.1:  # an ID its format cannot hold (python-can's check=False allows it)
+            aid = rng.randrange(1 << 29, 1 << 31) if ext else rng.randrange(1 << 11, 1 << 14)
+        n = rng.randrange(9)
+        data = b"" if remote else bytes(rng.choice((0, 0xFF, rng.randrange(256))) for _ in range(n))
+        head, _ = wire._header(aid, ext, remote, False, False, False, n)
+        raw = head + _bits(data) + f"{wire.crc(head + _bits(data), wire.CRC15):015b}"
+        got = wire.frame_bits(aid, data, extended=ext, remote=remote, dlc=n)
+        assert got.stuff == _literal_stuff_count(raw)
+        assert got.total == len(raw) + 8 * (n if remote else 0) + got.stuff + wire.TRAILER_BITS
+        if not aid >> (29 if ext else 11):
+            assert wire.classic_stuff(aid, ext, remote, n, data) == got.stuff
+            assert wire.classic_stuff(aid, ext, remote, n, bytearray(data)) == got.stuff

@@ -42,8 +42,8 @@ import can
 
 from .frame import Frame, as_frame
 from .errors import BUS_OFF, ERROR_ACTIVE, ERROR_PASSIVE, FaultConfinement, bus_error_frame, state_frame
-from .wire import (BUS_OFF_RECOVERY_BITS, CLASSIC_BITS, ERROR_FRAME_BITS, SUSPEND_BITS, TRAILER_BITS, bits_ns,
-                   classic_bits_of, message_bits, wire_ns)
+from .wire import (BUS_OFF_RECOVERY_BITS, ERROR_FRAME_BITS, SUSPEND_BITS, TRAILER_BITS, bits_ns, classic_stuff,
+                   message_bits, wire_ns)
 
 #: The sender name of a babbler's frames and the channel of the frames the bus itself makes (error frames).
 BABBLER = "hil:babbler"
@@ -59,6 +59,48 @@ def priority(msg: Frame | can.Message) -> int:
     if msg.is_extended_id:
         return ((aid >> 18) << 21) | (1 << 20) | (1 << 19) | ((aid & 0x3FFFF) << 1) | rtr
     return (aid << 21) | (rtr << 20)
+
+
+class Pending:
+    """A frame on the bus not yet on the wire: sent at ``t_send`` by ``sender``, the ``seq``-th frame this replica
+    took (each sender's own order), its arbitration ``prio``, its wire time ``ns`` and ``bits`` (its FrameBits;
+    None for a classic frame on a bus without faults, which needs only ``ns``)."""
+
+    __slots__ = ("t_send", "seq", "prio", "ns", "sender", "msg", "bits")
+
+
+def _pending(t_send: int, seq: int, sender: str, prio: int, msg: Frame, bits: Any, ns: int) -> Pending:
+    e = Pending.__new__(Pending)
+    e.t_send, e.seq, e.sender, e.prio, e.msg, e.bits, e.ns = t_send, seq, sender, prio, msg, bits, ns
+    return e
+
+
+def _wins(x: Pending, y: Pending) -> bool:
+    """Whether ``x`` wins the bus over ``y``: the lower priority, then sender name, then the replica's order."""
+    if x.prio != y.prio:
+        return x.prio < y.prio
+    if x.sender != y.sender:
+        return x.sender < y.sender
+    return x.seq < y.seq
+
+
+def _contend(ready: list[Pending], e: Pending) -> None:
+    """``e`` into ``ready``, which is kept in arbitration order from the end (the next winner last: ``pop()``)."""
+    i = len(ready)
+    while i and _wins(ready[i - 1], e):
+        i -= 1
+    ready.insert(i, e)
+
+
+def _arrive(incoming: list[Pending], e: Pending) -> None:
+    """``e`` into ``incoming``, which is kept in (send time, order) from the start (a frame comes last, mostly)."""
+    i = len(incoming)
+    while i:
+        last = incoming[i - 1]  # (a typed local compiled: its time a C struct slot)
+        if last.t_send <= e.t_send:
+            break
+        i -= 1
+    incoming.insert(i, e)
 
 
 class Medium:
@@ -79,10 +121,10 @@ class Medium:
         self.faults = [dict(f) for f in faults]
         self.rng = random.Random(f"{seed}/{device}")  # str seeds are hashed the same in every process
         self.nodes: dict[str, FaultConfinement] = {me: FaultConfinement()}
-        # frames not yet on the wire: (t_send, seq, sender, prio, msg, bits) until sent, then
-        # (prio, sender, seq, t_send, msg, bits) while they contend; seq keeps each sender's own order
-        self._incoming: list[tuple] = []
-        self._ready: list[tuple] = []
+        # frames not yet on the wire (Pending): in send order until sent (``_arrive``), then in arbitration
+        # order while they contend (``_contend``)
+        self._incoming: list[Pending] = []
+        self._ready: list[Pending] = []
         self._seq = 0
         self._free_at = 0  # the wire is idle from then on
         self._not_before: dict[str, int] = {}  # error-passive senders wait 8 bits after their frame or error
@@ -94,6 +136,7 @@ class Medium:
         self._busy = 0  # busy ns of every transmission decided so far
         self._wire: dict[Any, int] = {}  # frame bits -> ns on this bus (a few hundred distinct lengths)
         self._last_end = 0
+        self._queued_max = 0  # (stats["queued_max"], read without the dict)
         self.changes: list[tuple[int, str, int, int]] = []  # me: (t_ns, state, tec, rec)
         #: me: (t_ns the last bit left the wire, frame) of each frame of its own transmitted without error, when
         #: ``confirms`` (a sender that wants confirmations, as FMI-LS-BUS's Confirm operation).
@@ -114,7 +157,6 @@ class Medium:
         #: ``advance(T)``: on a bus without faults no errors can happen (every node stays error-active with both
         #: counters at 0), so the short path decides it; else the general one.
         self.advance = self._advance_plain if not self.faults else self._advance_faults
-        self._classic_bits = CLASSIC_BITS  # (the wire's own cache, the same dict: typed compiled, a C lookup)
 
     # -- input ---------------------------------------------------------------------------------------
     def add(self, msg: Frame | can.Message, sender: str, t_ns: int, discard: bool = False) -> None:
@@ -130,14 +172,17 @@ class Medium:
         if discard:
             self._discarding.add(self._seq)
         frame = as_frame(msg)
-        if frame.is_extended_id or frame.is_remote_frame or frame.is_fd:
+        aid, data = frame.arbitration_id, frame.data
+        if (self.can_fail or frame.is_extended_id or frame.is_remote_frame or frame.is_fd or aid >> 11
+                or len(data) > 8):
             prio, bits = priority(frame), message_bits(frame)
-        else:  # a classic standard data frame, the commonest (priority and message_bits inlined: every frame, twice)
-            aid = frame.arbitration_id
-            prio = aid << 21
-            key = (aid, False, bytes(frame.data))
-            bits = self._classic_bits.get(key) or classic_bits_of(key)
-        _push(self._incoming, (t_ns, self._seq, sender, prio, frame, bits))
+            ns = self._ns(bits)
+        else:  # a classic standard data frame on a bus without faults, the commonest: every frame, twice. Its
+            # priority and the wire time of its bits (message_bits, wire_ns) inlined: the same integers, in C
+            prio, bits = aid << 21, None
+            total = 19 + 8 * len(data) + 15 + classic_stuff(aid, False, False, len(data), data) + TRAILER_BITS
+            ns = -(-total * 1_000_000_000 // self.bitrate)
+        _arrive(self._incoming, _pending(t_ns, self._seq, sender, prio, frame, bits, ns))
 
     def bus_off(self, t_ns: int) -> bool:
         """Whether ``me`` is off the bus at ``t_ns`` (after ``advance(t_ns)``)."""
@@ -165,35 +210,37 @@ class Medium:
         """``advance`` of a bus without faults (the common case, every step of every port): nothing can fail,
         so nobody is suspended, bus-off or counting errors, and a transmission is the winner's wire time.
         The same decisions as ``_advance_faults``, without the checks that cannot apply."""
-        incoming, ready, deliver, stats, wire = self._incoming, self._ready, self._deliver, self.stats, self._wire
+        incoming, ready, deliver, stats = self._incoming, self._ready, self._deliver, self.stats
         me = self.me
-        pop, push = _pop, _push
         out = []
         while True:
             a = self._free_at
             if not ready:
                 if not incoming:
                     break
-                nxt = incoming[0][0]
-                if nxt > a:
-                    a = nxt
+                e = incoming[0]
+                if e.t_send > a:
+                    a = e.t_send
             if a >= t_ns:
                 break
-            while incoming and incoming[0][0] <= a:
-                t_send, seq, sender, prio, msg, bits = pop(incoming)
-                push(ready, (prio, sender, seq, t_send, msg, bits))
-            if len(ready) > stats["queued_max"]:
-                stats["queued_max"] = len(ready)
-            _, sender, seq, _, msg, bits = pop(ready)
+            n = 0
+            while n < len(incoming):
+                e = incoming[n]
+                if e.t_send > a:
+                    break
+                _contend(ready, e)
+                n += 1
+            del incoming[:n]
+            if len(ready) > self._queued_max:
+                self._queued_max = stats["queued_max"] = len(ready)
+            e = ready.pop()
+            sender, msg, ns = e.sender, e.msg, e.ns
             if self._discarding:  # (nothing fails here: the winner is on the wire for good)
-                self._discarding.discard(seq)
+                self._discarding.discard(e.seq)
                 if ready:
                     self._lose(a, sender, msg)
             if msg.error_state_indicator:  # (an error-active node sends ESI clear; the bit is stuffed too)
-                bits = message_bits(_with_esi(msg, False))
-            ns = wire.get(bits)
-            if ns is None:
-                ns = wire[bits] = wire_ns(bits, self.bitrate, self.data_bitrate)
+                ns = self._ns(message_bits(_with_esi(msg, False)))
             end = a + ns
             if sender != me:
                 msg.timestamp = end / 1e9  # (the transport's copy is this replica's own)
@@ -203,14 +250,21 @@ class Medium:
                 if end <= t_ns and not deliver:  # (ends only grow here: what is due now goes out in wire order)
                     out.append(msg)
                 else:
-                    push(deliver, (end, self._delivered, msg))
+                    _push(deliver, (end, self._delivered, msg))
             elif self.confirms:
                 self.done.append((end, msg))
             self._busy += ns
             self._last_end = self._free_at = end
         while deliver and deliver[0][0] <= t_ns:
-            out.append(pop(deliver)[2])
+            out.append(_pop(deliver)[2])
         return out
+
+    def _ns(self, bits: Any) -> int:
+        """The wire time of ``bits`` on this bus (a few hundred distinct lengths: cached)."""
+        ns = self._wire.get(bits)
+        if ns is None:
+            ns = self._wire[bits] = wire_ns(bits, self.bitrate, self.data_bitrate)
+        return ns
 
     def _advance_faults(self, t_ns: int) -> list[Frame]:
         """``advance``: decide every transmission that starts before ``t_ns``; what ``me`` receives up to ``t_ns``."""
@@ -219,7 +273,7 @@ class Medium:
         while True:
             a = self._free_at
             if not ready:
-                nxt = incoming[0][0] if incoming else _NEVER
+                nxt = incoming[0].t_send if incoming else _NEVER
                 if babblers:
                     nxt = min(nxt, self._next_babble(a))
                 if nxt > a:
@@ -228,19 +282,22 @@ class Medium:
                 break
             if self._bus_off:
                 self._recoveries(a)
-            while incoming and incoming[0][0] <= a:
-                t_send, seq, sender, prio, msg, bits = heapq.heappop(incoming)
-                if discard and t_send < discard.get(sender, -1):
-                    self._discarding.discard(seq)
-                    continue
-                heapq.heappush(ready, (prio, sender, seq, t_send, msg, bits))
-            if len(ready) > stats["queued_max"]:
-                stats["queued_max"] = len(ready)
+            n = 0
+            while n < len(incoming) and incoming[n].t_send <= a:
+                e = incoming[n]
+                n += 1
+                if discard and e.t_send < discard.get(e.sender, -1):
+                    self._discarding.discard(e.seq)
+                else:
+                    _contend(ready, e)
+            del incoming[:n]
+            if len(ready) > self._queued_max:
+                self._queued_max = stats["queued_max"] = len(ready)
             winner = self._arbitrate(a)
             if winner is None:  # only suspended (error-passive) senders are ready: the bus idles until...
                 wait = min([t for t in self._not_before.values() if t > a] + [self._next_babble(a + 1)])
                 if incoming:
-                    wait = min(wait, incoming[0][0])
+                    wait = min(wait, incoming[0].t_send)
                 if wait >= t_ns:  # ... a time a later step decides, when every frame sent before it is known
                     break
                 self._free_at = wait
@@ -273,37 +330,34 @@ class Medium:
                 best = min(best, start)
         return best
 
-    def _arbitrate(self, a: int) -> tuple[str, Frame, Any, tuple | None] | None:
-        """The frame that wins the bus at ``a``: (sender, frame, its ready entry, taken off the heap; None
+    def _arbitrate(self, a: int) -> tuple[str, Frame, Any, Pending | None] | None:
+        """The frame that wins the bus at ``a``: (sender, frame, its bits, its entry taken off ``ready``; None
         for a babbler's)."""
         ready = self._ready
-        skipped, found = [], None
-        while ready:
-            entry = heapq.heappop(ready)
-            if self._not_before.get(entry[1], 0) > a:  # an error-passive sender still suspended
-                skipped.append(entry)
-                continue
-            found = entry
-            break
-        for e in skipped:
-            heapq.heappush(ready, e)
+        found = None
+        for i in range(len(ready) - 1, -1, -1):  # (in arbitration order)
+            if self._not_before.get(ready[i].sender, 0) <= a:  # (not an error-passive sender still suspended)
+                found = ready.pop(i)
+                break
         if self._babblers and self._next_babble(a) == a:
             for f in self._babblers:
                 if f["at"] <= a < f["until"]:
                     msg = self._babble_msgs[id(f)]
-                    if found is None or priority(msg) < found[0]:
+                    if found is None or priority(msg) < found.prio:
                         if found is not None:
-                            heapq.heappush(ready, found)
+                            _contend(ready, found)
                         copy = Frame(arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id,
                                      data=msg.data, channel=BABBLER)
                         return BABBLER, copy, message_bits(copy), None
         if found is None:
             return None
-        return found[1], found[4], found[5], found
+        return found.sender, found.msg, found.bits, found
 
-    def _transmit(self, a: int, sender: str, msg: Frame, bits: Any, entry: tuple | None) -> None:
+    def _transmit(self, a: int, sender: str, msg: Frame, bits: Any, entry: Pending | None) -> None:
         """One transmission attempt starting at ``a``: a frame on the wire, or an error frame and a retry."""
         node = self.nodes.get(sender) or self.nodes.setdefault(sender, FaultConfinement())
+        if bits is None:  # (a classic frame taken on a bus without faults: only its wire time was needed)
+            bits = message_bits(msg)
         esi = msg.is_fd and node.state != ERROR_ACTIVE
         if esi != msg.error_state_indicator:  # the ESI bit is stuffed too
             bits = message_bits(_with_esi(msg, esi))
@@ -320,16 +374,13 @@ class Medium:
         me = self.nodes[self.me]
         listening = sender != self.me and (not self._bus_off or not self.bus_off(a))
         if error_at is None:
-            ns = self._wire.get(bits)
-            if ns is None:
-                ns = self._wire[bits] = wire_ns(bits, self.bitrate, self.data_bitrate)
-            end = a + ns
+            end = a + self._ns(bits)
             if node.tec:
                 self._change(sender, node.transmitted(), end)
             if sender == self.me and self.confirms:
                 self.done.append((end, msg))
             if entry is not None and self._discarding:
-                self._discarding.discard(entry[2])  # on the wire: nothing can discard it any more
+                self._discarding.discard(entry.seq)  # on the wire: nothing can discard it any more
             if listening:
                 msg.timestamp = end / 1e9  # (the transport's copy is this replica's own)
                 msg.error_state_indicator = esi
@@ -346,7 +397,7 @@ class Medium:
                 sent_ns = bits_ns(error_at + 1, self.bitrate)
             end = a + sent_ns + bits_ns(ERROR_FRAME_BITS, self.bitrate)
             if entry is not None:
-                heapq.heappush(self._ready, entry)  # retransmitted (unless its sender goes bus-off now)
+                _contend(self._ready, entry)  # retransmitted (unless its sender goes bus-off now)
             new = node.transmit_error()
             if sender == self.me:
                 self._put(end, bus_error_frame(end, me, transmitting=True, channel=BUS))
@@ -371,12 +422,11 @@ class Medium:
         if new == BUS_OFF:
             self._bus_off[who] = (t_ns, t_ns + bits_ns(BUS_OFF_RECOVERY_BITS, self.bitrate))
             self._discard_before[who] = t_ns
-            kept = [e for e in self._ready if e[1] != who]
-            self._discarding.difference_update(e[2] for e in self._ready if e[1] == who)
+            kept = [e for e in self._ready if e.sender != who]
+            self._discarding.difference_update(e.seq for e in self._ready if e.sender == who)
             if who == self.me:
                 self.stats["bus_off_dropped"] += len(self._ready) - len(kept)
-            self._ready[:] = kept  # in place: advance() holds the list
-            heapq.heapify(self._ready)
+            self._ready[:] = kept  # in place: advance() holds the list (in arbitration order still)
         if who == self.me:
             if new in (BUS_OFF, ERROR_PASSIVE):
                 self.stats[new] += 1
@@ -387,21 +437,20 @@ class Medium:
         """``winner``'s ``msg`` won the arbitration at ``a``: the frames that contended with it and lost, and whose
         senders discard them on a loss, are dropped (in every replica alike: the same frames, the same order)."""
         ready, discarding, not_before = self._ready, self._discarding, self._not_before
-        first: dict[str, tuple] = {}  # each other sender's frame on the bus: its first pending one
-        for e in ready:
-            who = e[1]
-            if who != winner and (who not in first or e < first[who]) and not_before.get(who, 0) <= a:
+        first: dict[str, Pending] = {}  # each other sender's frame on the bus: its first pending one
+        for e in reversed(ready):  # (in arbitration order)
+            who = e.sender
+            if who != winner and who not in first and not_before.get(who, 0) <= a:
                 first[who] = e
-        gone = {e[2] for e in first.values() if e[2] in discarding}
+        gone = {e.seq for e in first.values() if e.seq in discarding}
         if not gone:
             return
         discarding -= gone
-        own = [e for e in ready if e[2] in gone and e[1] == self.me]
-        ready[:] = [e for e in ready if e[2] not in gone]  # in place: advance() holds the list
-        heapq.heapify(ready)
+        own = [e for e in reversed(ready) if e.seq in gone and e.sender == self.me]
+        ready[:] = [e for e in ready if e.seq not in gone]  # in place: advance() holds the list
         top = priority(msg)
-        for e in sorted(own):
-            self.lost.append((a + bits_ns(1 + _lost_at(top, e[0], msg.is_extended_id), self.bitrate), e[4]))
+        for e in own:
+            self.lost.append((a + bits_ns(1 + _lost_at(top, e.prio, msg.is_extended_id), self.bitrate), e.msg))
 
     def _recoveries(self, t_ns: int) -> None:
         """Bus-off senders whose 128 x 11 recessive bits are over by ``t_ns`` are error-active again."""

@@ -27,3 +27,6 @@ cdef class CanPort(DeviceHandle):
     cpdef _order(self, batch, t_ns)
     @cython.locals(msg=Frame, stats=dict, count_wire=cython.bint)
     cpdef _account(self, batch)
+
+@cython.locals(text=str)
+cdef bint _of_run(channel, str run_mark) except -1

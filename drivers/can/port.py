@@ -275,7 +275,7 @@ class CanPort(DeviceHandle):
             if channel == self.mark or channel == self._discard_mark:
                 self.stats["echoes"] += 1
                 return ECHO
-            if type(channel) is not str or not channel.startswith(self.run_mark):
+            if not _of_run(channel, self.run_mark):
                 self.outside.frame(frame, kept_out=not self.realtime)
                 if not self.realtime:
                     return OUTSIDE  # it has no place in simulated time
@@ -348,7 +348,7 @@ class CanPort(DeviceHandle):
 
     def _stray(self, msg: Frame) -> None:
         channel = msg.channel  # (mirrored: the run's own never come back; a run's frame now was replayed)
-        if self._mirrored or type(channel) is not str or not channel.startswith(self.run_mark):
+        if self._mirrored or not _of_run(channel, self.run_mark):
             self.outside.frame(msg, kept_out=True)
         # (else a frame of the run read back -- mirror_only unavailable -- came in its acknowledgement too)
 
@@ -443,7 +443,7 @@ class CanPort(DeviceHandle):
             elif count_wire:
                 self._seen_ns += wire_ns(message_bits(msg), self.bitrate, self.data_bitrate)
             channel = msg.channel
-            if self.marked and type(channel) is str and (channel.startswith(self.run_mark) or channel in BUS_CHANNELS):
+            if self.marked and type(channel) is str and (_of_run(channel, self.run_mark) or channel in BUS_CHANNELS):
                 at = msg.timestamp  # a frame of the run (or of its medium): stamped with the simulated time it was sent at
             else:  # from outside the run or a real adapter: logged at its arrival, as candump does
                 self.outside.stamp(msg)
@@ -526,6 +526,14 @@ class CanPort(DeviceHandle):
         if counters is not None:
             path, self._counters_path = self._counters_path, None
             write_counters(path, counters, self.warnings + self.outside.summaries())
+
+
+def _of_run(channel: Any, run_mark: str) -> bool:
+    """Whether a frame's ``channel`` is a mark of this run's (a str that starts with ``run_mark``)."""
+    if type(channel) is not str:
+        return False
+    text = channel  # (a str-typed local compiled: its startswith a C call)
+    return text.startswith(run_mark)
 
 
 def _arbitration_id(msg: can.Message) -> int:

@@ -139,7 +139,6 @@ def _byte_table(nbits: int = 8) -> list[list[tuple[int, int, bool]]]:
 
 
 _STUFF = _byte_table()
-_STUFF7 = _byte_table(7)  # the first 7 bits of a CRC-15
 
 
 def _stuff_bits(state: int, bits: str) -> tuple[int, int, bool]:
@@ -173,16 +172,78 @@ def _head(arbitration_id: int, extended: bool, remote: bool, fd: bool, brs: bool
 
 def _classic_bits(arbitration_id: int, extended: bool, remote: bool, length: int, payload: bytes) -> FrameBits:
     """A classic frame's bits (``payload``: its data, empty for a remote frame; ``length`` its DLC)."""
-    n_head, _, s_nominal, s_rest, state, _, reg = _head(arbitration_id, extended, remote, False, False, False, length)
-    table, stuffing = _CRC15_TABLE, _STUFF
-    stuff = s_nominal + s_rest
-    for byte in payload:  # the CRC and the stuffing of the data in one pass
-        reg = ((reg << 8) & 0x7FFF) ^ table[((reg >> 7) ^ byte) & 0xFF]
-        state, n, _ = stuffing[state][byte]
-        stuff += n
-    state, n, _ = _STUFF7[state][reg >> 8]
-    stuff += n + stuffing[state][reg & 0xFF][1]
+    if arbitration_id >> (29 if extended else 11) or arbitration_id < 0:  # (an ID its format cannot hold)
+        n_head, _, s_nominal, s_rest, state, _, reg = _head(arbitration_id, extended, remote, False, False, False,
+                                                            length)
+        stuff = _tail_stuff(state, reg, payload) + s_nominal + s_rest
+    else:
+        n_head = 39 if extended else 19
+        stuff = classic_stuff(arbitration_id, extended, remote, length, payload)
     return _frame_bits((n_head + 8 * length + 15 + stuff + TRAILER_BITS, 0, stuff))
+
+
+#: The stuffing tables flat (``_STUFF``'s, and the first 7 bits' of a CRC-15: state | stuff bits << 4), and a standard
+#: data frame's header by ID and DLC (``_header_stuff``, 0 until computed): C arrays compiled (wire.pxd).
+_STUFF_FLAT = [st | n << 4 for row in _STUFF for st, n, _ in row]
+_STUFF7_FLAT = [st | n << 4 for row in _byte_table(7) for st, n, _ in row]
+_HEADS = [0] * (2048 * 9)
+
+
+def _stuff_bit(state: int, b: int) -> int:
+    """``_bit`` as one integer: the state after bit ``b``, plus 16 if a stuff bit follows it."""
+    if state == 0 or b != (state - 1) >> 2:
+        return 1 + 4 * b
+    if (state - 1) & 3 == 3:  # the fifth equal bit
+        return 17 + 4 * (1 - b)
+    return state + 1
+
+
+def classic_stuff(arbitration_id: int, extended: bool, remote: bool, length: int, payload) -> int:
+    """The stuff bits of a classic frame whose ID fits its format (11 or 29 bits), ``payload`` its data bytes
+    (empty for a remote frame), ``length`` its DLC (the medium's every frame, in C compiled)."""
+    if extended or remote:
+        head = _header_stuff(arbitration_id, extended, remote, length)
+    else:
+        if not (0 <= arbitration_id < 2048 and 0 <= length <= 8):  # (the table's bounds: unchecked in C)
+            raise ValueError(f"not a classic standard frame's ID and DLC: {arbitration_id}, {length}")
+        head = _HEADS[arbitration_id * 9 + length]
+        if head == 0:
+            head = _HEADS[arbitration_id * 9 + length] = _header_stuff(arbitration_id, False, False, length)
+    return (head >> 5 & 15) + _tail_stuff(head >> 1 & 15, head >> 9, payload)
+
+
+def _header_stuff(arbitration_id: int, extended: bool, remote: bool, length: int) -> int:
+    """SOF to DLC of a classic frame a bit at a time: 1 | the stuffing state after it << 1 | its stuff bits << 5 |
+    the CRC-15 register after it << 9."""
+    rtr = 1 if remote else 0
+    if extended:  # SOF, base ID, SRR, IDE, extended ID, RTR, r1, r0, DLC
+        head = (arbitration_id >> 18) << 27 | 3 << 25 | (arbitration_id & 0x3FFFF) << 7 | rtr << 6 | length
+        n = 39
+    else:  # SOF, ID, RTR, IDE, r0, DLC
+        head = arbitration_id << 7 | rtr << 6 | length
+        n = 19
+    state = stuff = reg = 0
+    for i in range(n - 1, -1, -1):
+        b = head >> i & 1
+        reg = ((reg << 1) & 0x7FFF) ^ (0x4599 if b ^ (reg >> 14) else 0)
+        state = _stuff_bit(state, b)
+        stuff += state >> 4
+        state &= 15
+    return 1 | state << 1 | stuff << 5 | reg << 9
+
+
+def _tail_stuff(state: int, reg: int, payload) -> int:
+    """The stuff bits of a classic frame's data and CRC, from the stuffing ``state`` and CRC register ``reg``
+    after its header: the CRC and the stuffing of a byte one table lookup each, the CRC's 15 bits two."""
+    stuff = 0
+    data = payload if type(payload) is bytearray else bytearray(payload)  # (a C loop over its bytes compiled)
+    for byte in data:
+        reg = ((reg << 8) & 0x7FFF) ^ _CRC15_TABLE[((reg >> 7) ^ byte) & 0xFF]
+        state = _STUFF_FLAT[state * 256 + byte]
+        stuff += state >> 4
+        state &= 15
+    state = _STUFF7_FLAT[state * 128 + (reg >> 8)]
+    return stuff + (state >> 4) + (_STUFF_FLAT[(state & 15) * 256 + (reg & 0xFF)] >> 4)
 
 
 def frame_bits(arbitration_id: int, data: bytes = b"", *, extended: bool = False, remote: bool = False,
