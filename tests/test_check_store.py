@@ -12,6 +12,7 @@ from hil.checks import ColumnStore, evaluate
 from hil.checks.store import SPILL_BLOCK
 from hil.record import Recorder, RecordingSignals
 from hil.bus.header import Header
+from hil.bus.schemas import Scalar
 
 
 def scalar(v):
@@ -127,3 +128,29 @@ def test_a_topics_bound_adder_keeps_the_same_columns_as_add():
     assert _series_or_error(stores[0], "a/x")[1][2] == "nan" and "no numeric field" in _series_or_error(stores[0], "d/r")
     for ref in refs:
         assert _series_or_error(stores[1], ref) == _series_or_error(stores[0], ref), ref
+
+
+def test_a_scalars_value_adder_keeps_what_its_payloads_decode_to(tmp_path):
+    """``value_adder(topic)`` (fed a Scalar's value where it is published, with its payload) fills the same
+    column as decoding the payloads: finite floats, -0.0, NaN and the infinities (JSON null: NaN), and values
+    that are no float (an int, a bool: the payload's way decides), across a spill; None where the topic's
+    column is not its one field ``value``."""
+    values = [1.5, -0.0, float("nan"), float("inf"), -float("inf"), 1e300, 5e-324, 3, True, 2.0 ** 0.5]
+    samples = [(k * 1000, v, msgspec.json.encode(Scalar(value=v))) for k, v in enumerate(values * 40)]
+    import hil.checks.store as store_module
+
+    stores = []
+    for by_value in (False, True):
+        store_module.SPILL_BLOCK, was = 64, store_module.SPILL_BLOCK  # (several spills and tails)
+        try:
+            store = ColumnStore(["a/x", "b/p.u"], spill_dir=str(tmp_path))
+            assert store.wants("a/x") and store.wants("b/p")
+            assert store.value_adder("b/p") is None and store.value_adder("a/x", "other") is None
+            add_value, add = store.value_adder("a/x"), store.adder("a/x")
+            for t_ns, value, payload in samples:
+                add_value(t_ns, value, payload) if by_value else add(t_ns, payload)
+            stores.append(_series_or_error(store, "a/x"))
+        finally:
+            store_module.SPILL_BLOCK = was
+    assert stores[1] == stores[0]
+    assert stores[0][1][:5] == ["1.5", "-0.0", "nan", "nan", "nan"] and len(stores[0][0]) == len(samples)

@@ -164,3 +164,21 @@ def test_the_canonical_order_is_the_tuples_own_order(seed):
     assert order.cut([], 5) == 0
     if COMPILED:  # (the C path ran: it ranked every topic it saw)
         assert set(order._ranks) == set(topics)
+
+
+@pytest.mark.parametrize("size", [0, 30, 4_000, 65_536, 65_537, 200_003, 1_000_000])
+def test_a_chunks_frame_with_auto_flush_is_the_default_frame(size):
+    """``_end_chunk`` compresses with ``auto_flush`` (its last block from the records, not copied to a buffer
+    first): the frame is byte for byte the default one's, for one block, many, a partial last one, and the
+    fresh table's match of the first bytes ("ABCD" again with another fifth byte)."""
+    import lz4.frame
+
+    rng = random.Random(size)
+    words = [b'{"value":%r}' % rng.uniform(-30, 30) for _ in range(50)] + [b"ABCD0", b"ABCDx", bytes(range(256))]
+    data = b"ABCD0" + b"".join(rng.choice(words) for _ in range(size // 8))[:size]
+
+    def frame(**options):
+        comp = lz4.frame.LZ4FrameCompressor(content_checksum=True, **options)
+        return b"".join((comp.begin(), comp.compress(data), comp.flush()))
+
+    assert frame(auto_flush=True) == frame()

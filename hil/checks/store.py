@@ -60,15 +60,23 @@ class ArrayStore:
 #: Samples a column holds in memory before it spills to its file (16 bytes each).
 SPILL_BLOCK = 1 << 16
 
+#: Samples a column gathers in two lists before it packs them into its arrays: a list's append is a C call
+#: where an array's is a method call, and ``array.extend`` packs a list in one C loop.
+TAIL = 1024
+
 
 class _Column:
-    """One signal's (t_ns, value) as two growing arrays; with a spill folder, full blocks go to unlinked files."""
+    """One signal's (t_ns, value) as two growing arrays (the last samples still in the lists ``tail_t`` and
+    ``tail_v``, emptied in place: an adder holds them); with a spill folder, full blocks go to unlinked files."""
 
-    __slots__ = ("topic", "path", "t", "v", "error", "_files", "_spilled")
+    __slots__ = ("topic", "path", "t", "v", "tail_t", "tail_v", "tail_max", "error", "_files", "_spilled")
 
     def __init__(self, topic: str, path: list[str], spill_dir: str | None):
         self.topic, self.path = topic, path
         self.t, self.v = array("q"), array("d")
+        self.tail_t: list[int] = []
+        self.tail_v: list[float] = []
+        self.tail_max = min(TAIL, SPILL_BLOCK)  # (a block is whole tails: memory stays one block)
         self.error: str | None = None
         self._files = None
         if spill_dir is not None:
@@ -77,8 +85,16 @@ class _Column:
         self._spilled = 0
 
     def append(self, t_ns: int, value: float) -> None:
-        self.t.append(t_ns)
-        self.v.append(value)
+        self.tail_t.append(t_ns)
+        self.tail_v.append(value)
+        if len(self.tail_t) >= self.tail_max:
+            self.settle()
+
+    def settle(self) -> None:
+        """Pack the tail into the arrays (and spill a full block)."""
+        self.t.extend(self.tail_t)
+        self.v.extend(self.tail_v)
+        del self.tail_t[:], self.tail_v[:]
         if self._files is not None and len(self.t) >= SPILL_BLOCK:
             self._spill()
 
@@ -90,6 +106,7 @@ class _Column:
         self.t, self.v = array("q"), array("d")
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        self.settle()
         if self._files is None or not self._spilled:
             return np.array(self.t, dtype=np.int64), np.array(self.v, dtype=np.float64)
         self._spill()
@@ -167,6 +184,7 @@ class ColumnStore:
         # (A longer topic offered later that takes a column makes a new one: what this adds to the old is unread.)
         if n == 1:
             col = cols[0]
+            tail_t, tail_v, tail_max = col.tail_t, col.tail_v, col.tail_max
 
             def add_one(t_ns: int, payload: bytes) -> None:
                 if col.error is None:
@@ -174,7 +192,10 @@ class ColumnStore:
                         v = decode(payload).f0
                     except invalid:
                         return general(t_ns, payload)
-                    col.append(t_ns, v if v is not None else nan)
+                    tail_t.append(t_ns)  # (``col.append``, inlined)
+                    tail_v.append(v if v is not None else nan)
+                    if len(tail_t) >= tail_max:
+                        col.settle()
             return add_one
         getters = [attrgetter(f"f{i}") for i in range(n)]
 
@@ -188,6 +209,27 @@ class ColumnStore:
                     v = get(doc)
                     col.append(t_ns, v if v is not None else nan)
         return add_fields
+
+    def value_adder(self, topic: str, field: str = "value"):
+        """For samples whose JSON is ``{field: value}`` and which are at hand with their ``value`` (a Scalar,
+        where it is published): ``add(t_ns, value, payload)``, that value as decoding the payload would give it
+        without decoding it (a float; not finite, JSON null: NaN); any other value goes the payload's way
+        (``adder``). None unless ``topic``'s one column is ``field``."""
+        cols = self._by_topic.get(topic, ())
+        if topic in self._log_topics or len(cols) != 1 or cols[0].path != [field]:
+            return None
+        col, by_payload, nan = cols[0], self.adder(topic), math.nan
+        tail_t, tail_v, tail_max = col.tail_t, col.tail_v, col.tail_max
+
+        def add_value(t_ns: int, value, payload: bytes) -> None:
+            if type(value) is not float:
+                return by_payload(t_ns, payload)
+            if col.error is None:
+                tail_t.append(t_ns)
+                tail_v.append(value if value - value == 0.0 else nan)
+                if len(tail_t) >= tail_max:
+                    col.settle()
+        return add_value
 
     def add(self, topic: str, t_ns: int, payload: bytes) -> None:
         doc = msgspec.json.decode(payload)

@@ -104,6 +104,7 @@ class LocalTransport:
             port._sink = None
             return
         handover, schema = self._lean[topic], _schema_name(port.schema)
+        tap = self._value_tap(topic, port) if keep is not None else None
         # A wire without faults is ``LinkModel.push``'s common case, inlined: the consumer's pending list gets the
         # sample at its time plus the latency (at least 1 ns); a wire with faults keeps its push. (The input's
         # list is looked up per sample: it replaces it as it takes samples.)
@@ -122,6 +123,8 @@ class LocalTransport:
                 if keep is not None:  # (the recorder's add, inlined)
                     payload = encode(msg)
                     keep((stamp[0], topic, stamp[1], schema, payload))
+                    if tap is not None:  # (the checks' store, from the value: no decoding of the payload again)
+                        tap(stamp[0], msg.value, payload)
                 if wires:
                     data = handover(msg)
                     if data is None:
@@ -172,6 +175,9 @@ class LocalTransport:
         if recorder is not None and self.keeps(topic):
             payload = encode(msg)
             recorder.add(topic, _schema_name(port.schema), header, payload)
+            tap = self._value_tap(topic, port)
+            if tap is not None:
+                tap(header.t_ns, msg.value, payload)
         links = self._links.get(topic)
         if links:
             data = self._lean[topic](msg)
@@ -187,6 +193,11 @@ class LocalTransport:
             tap(topic, port, header, msg)
         if self._forward is not None and self._forwards(topic):
             self._forward(port, header, payload if payload is not None else encode(msg))
+
+    def _value_tap(self, topic: str, port: OutputPort):
+        """The recorder's tap for a Scalar port's values, fed where they are published (``Recorder.value_tap``)."""
+        value_tap = getattr(self.recorder, "value_tap", None)  # (a recorder need not have one)
+        return value_tap(topic) if value_tap is not None and port.schema is Scalar else None
 
     def keeps(self, topic: str) -> bool:
         """Whether the recorder keeps ``topic`` (the filter, asked once per topic)."""

@@ -238,7 +238,11 @@ class McapWriter:
             return
         records = self._buf
         start, end = struct.unpack("=QQ", self._span)
-        comp = lz4.frame.LZ4FrameCompressor(content_checksum=True)
+        # (auto_flush: the same frame, its last block compressed from ``records`` rather than copied to a buffer
+        # first, so the compressor needs 64 kB of buffer, not 192: its calloc is most of a chunk's fixed cost.
+        # Not one context for every chunk: a fresh one's zeroed table can match the chunk's first bytes where a
+        # reused one cannot, so the bytes would differ.)
+        comp = lz4.frame.LZ4FrameCompressor(content_checksum=True, auto_flush=True)
         data = b"".join((comp.begin(), comp.compress(records), comp.flush()))
         chunk_start = self._pos
         fields = _CHUNK_HEAD.pack(start, end, len(records), zlib.crc32(records)) + _str("lz4") + _U64.pack(len(data))

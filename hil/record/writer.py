@@ -67,7 +67,7 @@ class Recorder:
         """``tap``: what else gets the samples as they are written, so that checks need not read the file
         back -- an object with ``wants(topic) -> bool`` (asked once a topic) and ``add(topic, t_ns, payload)``, or
         ``adder(topic)`` giving that topic's ``add(t_ns, payload)`` (:class:`hil.checks.store.ColumnStore`, which
-        keeps only what the checks read, bounded)."""
+        keeps only what the checks read, bounded), and ``value_adder`` (see ``value_tap``)."""
         self.path = path
         self._tap = tap
         self.failed = False  # a write failed: the file ends at the last chunk written
@@ -78,6 +78,7 @@ class Recorder:
         self._schemas: dict[str, int] = {}  # schema name -> its id in the file
         self._channels: dict[str, int] = {}  # topic -> its channel id in the file
         self._tapped: dict[str, object] = {}  # topic -> add(t_ns, payload): the tap's, for the topics it wants
+        self._fed: dict[str, object] = {}  # topic -> its samples' add(t_ns, value, payload) where they are made, or None
         self._units: dict[str, str] = {}
         self._ctx = None  # the live view's Foxglove context, once asked for
         self._live: dict[str, object] = {}  # topic -> its Foxglove channel's log (a live view only)
@@ -111,6 +112,17 @@ class Recorder:
         for topic, schema in topics.items():
             if topic not in self._live:
                 self._live_channel(topic, schema)
+
+    def value_tap(self, topic: str, field: str = "value"):
+        """The tap's ``add(t_ns, value, payload)`` for ``topic`` (its samples' JSON ``{field: value}``; the tap's
+        ``value_adder``), for the caller to feed every sample it keeps where it is made, in time order, instead
+        of the tap decoding each payload again as its chunk is written; None when the tap does not want the
+        topic or cannot take values (the samples then reach it as written)."""
+        if topic not in self._fed:
+            value_adder = getattr(self._tap, "value_adder", None)
+            wanted = value_adder is not None and self._tap.wants(topic)
+            self._fed[topic] = value_adder(topic, field) if wanted else None
+        return self._fed[topic]
 
     def add(self, topic: str, schema: str, header: Header, payload: bytes) -> None:
         self._pending.append((header.t_ns, topic, header.seq, schema, payload))
@@ -185,7 +197,7 @@ class Recorder:
             sid = self._schemas[schema] = self._writer.schema(schema, "jsonschema",
                                                               codec.json_schema(resolve_schema(schema)))
         ch = self._channels[topic] = self._writer.channel(topic, sid, "json", self._metadata_of(topic))
-        if self._tap is not None and self._tap.wants(topic):
+        if self._tap is not None and self._fed.get(topic) is None and self._tap.wants(topic):
             adder = getattr(self._tap, "adder", None)  # (a tap may bind its add to the topic: ColumnStore.adder)
             self._tapped[topic] = adder(topic) if adder is not None else partial(self._tap.add, topic)
         return ch
