@@ -5,27 +5,38 @@
 # attributes on it.
 import cython
 
-@cython.locals(x=cython.double, y=cython.double, z=cython.double, n=cython.double)
-cpdef tuple _norm(tuple v)
+@cython.locals(n=cython.double)
+cdef (double, double, double) _norm(double x, double y, double z)
 
-@cython.locals(a0=cython.double, a1=cython.double, a2=cython.double, b0=cython.double, b1=cython.double,
-               b2=cython.double)
-cpdef tuple _cross(tuple a, tuple b)
+cdef (double, double, double) _cross(double a0, double a1, double a2, double b0, double b1, double b2)
 
-@cython.locals(m00=cython.double, m10=cython.double, m20=cython.double, m01=cython.double, m11=cython.double,
-               m21=cython.double, m02=cython.double, m12=cython.double, m22=cython.double, tr=cython.double,
-               s=cython.double)
-cpdef tuple rot_to_quat(tuple b1, tuple b2, tuple b3)
+cdef object _square(object x)
+
+@cython.locals(aw=cython.double, ax=cython.double, ay=cython.double, az=cython.double)
+cdef (double, double, double, double) _error(double qw, double qx, double qy, double qz, double bw, double bx,
+                                             double by, double bz)
+
+@cython.locals(tr=cython.double, s=cython.double)
+cpdef (double, double, double, double) rot_to_quat(double m00, double m10, double m20, double m01, double m11,
+                                                   double m21, double m02, double m12, double m22)
 
 cdef class FlightControl:
     cdef public object p, thrust_max, vel_int
 
-    @cython.locals(kxy=cython.double, kz=cython.double, ex=cython.double, ey=cython.double, ez=cython.double,
-                   tilt_max=cython.double, h=cython.double,
-                   hmax=cython.double, saturated=cython.bint, thrust_norm=cython.double, kixy=cython.double,
-                   kiz=cython.double, b1=tuple, b2=tuple, b3=tuple)
+    @cython.locals(vx=cython.double, vy=cython.double, vz=cython.double, sx=cython.double, sy=cython.double,
+                   sz=cython.double, afx=cython.double, afy=cython.double, afz=cython.double, i0=cython.double,
+                   i1=cython.double, i2=cython.double, kxy=cython.double, kz=cython.double, ex=cython.double,
+                   ey=cython.double, ez=cython.double, fx=cython.double, fy=cython.double, fz=cython.double,
+                   tilt_max=cython.double, h=cython.double, hmax=cython.double, saturated=cython.bint,
+                   thrust_norm=cython.double, kixy=cython.double, kiz=cython.double, b3x=cython.double,
+                   b3y=cython.double, b3z=cython.double, cx=cython.double, cy=cython.double, cz=cython.double,
+                   b2x=cython.double, b2y=cython.double, b2z=cython.double, b1x=cython.double, b1y=cython.double,
+                   b1z=cython.double)
     cpdef thrust_and_attitude(self, vel, vel_sp, yaw_sp, double dt, acc_ff=*, integrate=*)
     cpdef velocity_setpoint(self, pos, pos_sp, vel_ff=*, mask=*)
     cpdef limit_velocity(self, v)
-    @cython.locals(s=cython.double)
+    @cython.locals(qw=cython.double, qx=cython.double, qy=cython.double, qz=cython.double, bw=cython.double,
+                   bx=cython.double, by=cython.double, bz=cython.double, rx=cython.double, ry=cython.double,
+                   rz=cython.double, ew=cython.double, ex=cython.double, ey=cython.double, ez=cython.double,
+                   s=cython.double)
     cpdef rates(self, q, q_sp, rate_ff=*)

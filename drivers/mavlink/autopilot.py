@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from math import cos, hypot, radians, sin, sqrt, tan  # (module names: compiled, a cheaper look-up than math's)
 
-from .frames import qmul, wrap_pi
+from .frames import wrap_pi
 from .params import INT32, ParamError, ParamStore
 
 #: The autopilot's parameter set: name -> default (REAL32 on the wire unless in :data:`PARAM_TYPES`).
@@ -86,25 +86,31 @@ def airframe_params(hover_thrust: float, thrust_max: float, overrides: dict[str,
     return ap
 
 
-# (The vectors unpacked into names: compiled, autopilot.pxd makes them C doubles; the same operations in the
-# same order either way.)
-def _norm(v):
-    x, y, z = v
+# (The vectors as components: compiled, autopilot.pxd makes them C doubles and the helpers' results C tuples; the
+# same operations in the same order either way.)
+def _norm(x, y, z):
     n = sqrt(x * x + y * y + z * z)
     return (x / n, y / n, z / n) if n > 1e-9 else (0.0, 0.0, 1.0)
 
 
-def _cross(a, b):
-    a0, a1, a2 = a
-    b0, b1, b2 = b
+def _cross(a0, a1, a2, b0, b1, b2):
     return (a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
 
 
-def rot_to_quat(b1, b2, b3) -> tuple[float, float, float, float]:
-    """Quaternion of the rotation matrix with columns b1, b2, b3."""
-    m00, m10, m20 = b1
-    m01, m11, m21 = b2
-    m02, m12, m22 = b3
+def _square(x):
+    """x ** 2 as a Python float (glibc's pow: gcc would fold a C double's into x * x, which rounds otherwise)."""
+    return x ** 2
+
+
+def _error(qw, qx, qy, qz, bw, bx, by, bz):
+    """The attitude error q⁻¹ ⊗ q_sp: frames.qmul of q's conjugate, its operations in C doubles."""
+    aw, ax, ay, az = qw, -qx, -qy, -qz
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def rot_to_quat(m00, m10, m20, m01, m11, m21, m02, m12, m22) -> tuple[float, float, float, float]:
+    """Quaternion of the rotation matrix with columns (m00, m10, m20), (m01, m11, m21), (m02, m12, m22)."""
     tr = m00 + m11 + m22
     if tr > 0:
         s = sqrt(tr + 1.0) * 2
@@ -133,9 +139,10 @@ class FlightControl:
     def velocity_setpoint(self, pos, pos_sp, vel_ff=(0.0, 0.0, 0.0), mask=(True, True, True)):
         """P on the position error (axes in ``mask``) plus feed-forward, limited like PX4."""
         p = self.p
-        k = (p["MPC_XY_P"], p["MPC_XY_P"], p["MPC_Z_P"])
-        v = [vel_ff[i] + (k[i] * (pos_sp[i] - pos[i]) if mask[i] else 0.0) for i in range(3)]
-        return self.limit_velocity(v)
+        kxy, kz = p["MPC_XY_P"], p["MPC_Z_P"]
+        return self.limit_velocity([vel_ff[0] + (kxy * (pos_sp[0] - pos[0]) if mask[0] else 0.0),
+                                    vel_ff[1] + (kxy * (pos_sp[1] - pos[1]) if mask[1] else 0.0),
+                                    vel_ff[2] + (kz * (pos_sp[2] - pos[2]) if mask[2] else 0.0)])
 
     def limit_velocity(self, v):
         p = self.p
@@ -150,41 +157,47 @@ class FlightControl:
                             integrate: bool = True):
         """Velocity PI -> (thrust in N, desired attitude quaternion FLU->ENU)."""
         p, vi = self.p, self.vel_int
+        vx, vy, vz = vel
+        sx, sy, sz = vel_sp
+        afx, afy, afz = acc_ff
+        i0, i1, i2 = vi
         kxy, kz = p["MPC_XY_VEL_P_ACC"], p["MPC_Z_VEL_P_ACC"]
-        ex, ey, ez = vel_sp[0] - vel[0], vel_sp[1] - vel[1], vel_sp[2] - vel[2]
+        ex, ey, ez = sx - vx, sy - vy, sz - vz
         # specific thrust direction: acceleration (PI on the velocity error) plus gravity compensation, tilt
         # limited (written out per axis: this runs every step)
-        fx = acc_ff[0] + kxy * ex + vi[0]
-        fy = acc_ff[1] + kxy * ey + vi[1]
-        fz = max(acc_ff[2] + kz * ez + vi[2] + G, 0.1 * G)
+        fx = afx + kxy * ex + i0
+        fy = afy + kxy * ey + i1
+        fz = max(afz + kz * ez + i2 + G, 0.1 * G)
         tilt_max = radians(p["MPC_TILTMAX_AIR"])
         h = hypot(fx, fy)
         hmax = fz * tan(tilt_max)
         saturated = h > hmax
         if saturated:
             fx, fy = fx * hmax / h, fy * hmax / h
-        thrust_norm = p["MPC_THR_HOVER"] * sqrt(fx ** 2 + fy ** 2 + fz ** 2) / G
+        thrust_norm = p["MPC_THR_HOVER"] * sqrt(_square(fx) + _square(fy) + _square(fz)) / G
         thrust_norm = min(max(thrust_norm, 0.0), 1.0)
         # integrate (anti-windup: freeze on the ground and when the thrust or the tilt saturates)
         if integrate and dt > 0 and not saturated and 0.0 < thrust_norm < 1.0:
             kixy, kiz = p["MPC_XY_VEL_I_ACC"], p["MPC_Z_VEL_I_ACC"]
-            vi[0] = min(max(vi[0] + kixy * ex * dt, -5.0), 5.0)
-            vi[1] = min(max(vi[1] + kixy * ey * dt, -5.0), 5.0)
-            vi[2] = min(max(vi[2] + kiz * ez * dt, -5.0), 5.0)
-        b3 = _norm((fx, fy, fz))
-        b1c = (cos(yaw_sp), sin(yaw_sp), 0.0)
-        b2 = _norm(_cross(b3, b1c))
-        b1 = _cross(b2, b3)
-        return thrust_norm * self.thrust_max, rot_to_quat(b1, b2, b3)
+            vi[0] = min(max(i0 + kixy * ex * dt, -5.0), 5.0)
+            vi[1] = min(max(i1 + kixy * ey * dt, -5.0), 5.0)
+            vi[2] = min(max(i2 + kiz * ez * dt, -5.0), 5.0)
+        # the attitude's columns: b3 along the thrust, b2 = b3 x (the yaw's heading), b1 = b2 x b3
+        b3x, b3y, b3z = _norm(fx, fy, fz)
+        cx, cy, cz = _cross(b3x, b3y, b3z, cos(yaw_sp), sin(yaw_sp), 0.0)
+        b2x, b2y, b2z = _norm(cx, cy, cz)
+        b1x, b1y, b1z = _cross(b2x, b2y, b2z, b3x, b3y, b3z)
+        return thrust_norm * self.thrust_max, rot_to_quat(b1x, b1y, b1z, b2x, b2y, b2z, b3x, b3y, b3z)
 
     def rates(self, q, q_sp, rate_ff=(0.0, 0.0, 0.0)):
         """Body-rate commands (FLU) from the attitude error q⁻¹ ⊗ q_sp."""
         p = self.p
-        qe = qmul((q[0], -q[1], -q[2], -q[3]), q_sp)
-        s = 2.0 if qe[0] >= 0 else -2.0
-        return (rate_ff[0] + p["MC_ROLL_P"] * s * qe[1],
-                rate_ff[1] + p["MC_PITCH_P"] * s * qe[2],
-                rate_ff[2] + p["MC_YAW_P"] * s * qe[3])
+        qw, qx, qy, qz = q
+        bw, bx, by, bz = q_sp
+        rx, ry, rz = rate_ff
+        ew, ex, ey, ez = _error(qw, qx, qy, qz, bw, bx, by, bz)
+        s = 2.0 if ew >= 0 else -2.0
+        return (rx + p["MC_ROLL_P"] * s * ex, ry + p["MC_PITCH_P"] * s * ey, rz + p["MC_YAW_P"] * s * ez)
 
 
 def yaw_of(q) -> float:

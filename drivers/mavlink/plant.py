@@ -53,6 +53,11 @@ class X3DPlant:
         self._state = fmu.block(STATE_VARS)
         self._inputs = fmu.block(COMMAND_VARS)
         self._ground = fmu.block(("on_ground",))
+        # The blocks' value buffers, read and written in place (compiled, C doubles: plant.pxd)
+        for block in (self._state, self._inputs):
+            if block.view is None or block.view.format != "d":
+                raise ValueError(f"{self.path}: the plant's {', '.join(block.names)} must all be real (64-bit)")
+        self._values, self._commands, self._on_ground = self._state.view, self._inputs.view, self._ground.view
         self.cmd = (0.0, 0.0, 0.0, 0.0)
         self.last_t: int | None = None
         #: The state as last read (:data:`STATE_VARS`): one dict for the run, its values replaced at each
@@ -64,7 +69,9 @@ class X3DPlant:
         """Step from the previous call to ``t_ns`` with :attr:`cmd`; the seconds stepped (0 at the first)."""
         last = self.last_t
         if last is not None and t_ns > last:
-            self._inputs.set(self.cmd)
+            cmd, c = self.cmd, self._commands
+            c[0], c[1], c[2], c[3] = cmd[0], cmd[1], cmd[2], cmd[3]
+            self._inputs.store()
             self.model.do_step(last / 1e9, (t_ns - last) / 1e9)
         self.last_t = t_ns
         return (t_ns - last) / 1e9 if last is not None else 0.0
@@ -72,10 +79,12 @@ class X3DPlant:
     def observe(self, t_ns: int) -> tuple[dict[str, float], bool, float]:
         """:meth:`advance` to ``t_ns``, then (:attr:`state`, on the ground, the seconds stepped)."""
         dt = self.advance(t_ns)
-        state = self.state
-        for name, value in zip(STATE_VARS, self._state.get()):
-            state[name] = value
-        return state, bool(self._ground.get()[0]), dt
+        self._state.fetch()
+        state, values, names = self.state, self._values, STATE_VARS
+        for i in range(len(names)):
+            state[names[i]] = values[i]
+        self._ground.fetch()
+        return state, bool(self._on_ground[0]), dt
 
     def close(self) -> None:
         if self.model is not None:

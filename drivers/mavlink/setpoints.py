@@ -9,6 +9,7 @@ what the type_mask ignores), an attitude one ``{"kind": "attitude", "q", "rates"
 from __future__ import annotations
 
 import math
+from math import isfinite
 from typing import Any
 
 from pymavlink.dialects.v20 import common as M
@@ -31,13 +32,19 @@ def frame_name(frame: int) -> str:
 
 def _axes(what: str, type_mask: int, bit: int, values: tuple[float, float, float], limit: float):
     """The used axes of a setpoint vector (None where the type_mask ignores them; None if all are)."""
-    used = [not type_mask & (1 << (bit + i)) for i in range(3)]
-    if not any(used):
+    used = (not type_mask & (1 << bit), not type_mask & (2 << bit), not type_mask & (4 << bit))
+    if not (used[0] or used[1] or used[2]):
         return None
-    for i, v in enumerate(values):
-        if used[i] and not (math.isfinite(v) and -limit <= v <= limit):
+    for i in range(3):
+        v = values[i]
+        if used[i] and not (isfinite(v) and -limit <= v <= limit):
             within(f"{what}[{i}]", v, -limit, limit)  # (raises, naming the axis: formatted only then)
-    return tuple(v if u else None for v, u in zip(values, used))
+    return (values[0] if used[0] else None, values[1] if used[1] else None, values[2] if used[2] else None)
+
+
+def _turned(v: tuple[float, float, float], s: dict[str, float], body: bool) -> tuple[float, float, float]:
+    """``v`` of a local frame in NED: a body frame's turned by the vehicle's heading (``s``, its state)."""
+    return _heading_rotation(s["yaw"], v) if body else v
 
 
 def _heading_rotation(yaw_enu: float, v: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -60,23 +67,24 @@ class SetpointReader:
             raise Rejected(f"frame {frame_name(frame)} is not supported here (LOCAL_NED, LOCAL_OFFSET_NED, "
                            "BODY_NED, BODY_OFFSET_NED, BODY_FRD; global ones: SET_POSITION_TARGET_GLOBAL_INT)")
         offset, body = LOCAL_FRAMES[frame]
-        pos = _axes("position", m.type_mask, 0, (m.x, m.y, m.z), MAX_DISTANCE)
-        vel = _axes("velocity", m.type_mask, 3, (m.vx, m.vy, m.vz), MAX_SPEED)
-        acc = _axes("acceleration", m.type_mask, 6, (m.afx, m.afy, m.afz), MAX_ACCEL)
-        rot = (lambda v: _heading_rotation(s["yaw"], v)) if body else (lambda v: v)
+        tm = m.type_mask
+        pos = _axes("position", tm, 0, (m.x, m.y, m.z), MAX_DISTANCE)
+        vel = _axes("velocity", tm, 3, (m.vx, m.vy, m.vz), MAX_SPEED)
+        acc = _axes("acceleration", tm, 6, (m.afx, m.afy, m.afz), MAX_ACCEL)
         mask = None
         if pos is not None:
-            mask = tuple(not m.type_mask & (1 << i) for i in (1, 0, 2))  # ENU x is NED y
-            p = rot(tuple(v if v is not None else 0.0 for v in pos))
+            mask = (not tm & 2, not tm & 1, not tm & 4)  # ENU x is NED y
+            p = _turned(tuple([v if v is not None else 0.0 for v in pos]), s, body)
             if offset:
                 here = enu_to_ned(s["x"], s["y"], s["z"])
-                p = tuple(here[i] + p[i] for i in range(3))
+                p = (here[0] + p[0], here[1] + p[1], here[2] + p[2])
             pos = enu_to_ned(*p)  # NED -> ENU is the same swap
+        # (the ignored axes 0.0, and so is -0.0: ``or``)
         if vel is not None:
-            vel = enu_to_ned(*rot(tuple(v or 0.0 for v in vel)))
+            vel = enu_to_ned(*_turned((vel[0] or 0.0, vel[1] or 0.0, vel[2] or 0.0), s, body))
         if acc is not None:
-            acc = enu_to_ned(*rot(tuple(v or 0.0 for v in acc)))
-        return self._position(pos, vel, acc, mask, m.type_mask, m.yaw, m.yaw_rate)
+            acc = enu_to_ned(*_turned((acc[0] or 0.0, acc[1] or 0.0, acc[2] or 0.0), s, body))
+        return self._position(pos, vel, acc, mask, tm, m.yaw, m.yaw_rate)
 
     def global_int(self, m: Any, s: dict[str, float]) -> dict[str, Any]:
         frame = m.coordinate_frame

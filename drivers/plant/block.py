@@ -21,7 +21,7 @@ class Block:
     Values that do not fit the variable's type raise :class:`FmuError` naming the variable.
     """
 
-    __slots__ = ("names", "discrete", "_model", "_groups", "_single", "_plain", "_n", "_keep", "_set_call", "_get_call", "_view")
+    __slots__ = ("names", "discrete", "_model", "_groups", "_single", "_plain", "_n", "_keep", "_set_call", "_get_call", "view")
 
     def __init__(self, model: "FmuModel", names: Sequence[str]):
         self.names = tuple(names)
@@ -52,10 +52,13 @@ class Block:
         self._plain = g if g is not None and g[5] == g[4] and g[10] in ("int", "bool", "real", "f32") else None
         # Their FMI calls with every argument bound (calls.py: compiled, straight through the C function pointer;
         # as Python, ctypes without fmpy's argtypes), the hot path's only cost that is not the model's.
-        self._set_call = self._get_call = self._view = None
+        #: Scalars of one type: the value buffer as a memoryview of its values (else None), which :meth:`fetch`
+        #: fills and :meth:`store` sends (a caller that reads or writes the values in place: no list made).
+        self.view = None
+        self._set_call = self._get_call = None
         if self._plain is not None:
             # the buffer read as Python values in one C call (a ctypes array makes them one by one)
-            self._view = memoryview(g[3]).cast("B").cast(type(g[3])._type_._type_)
+            self.view = memoryview(g[3]).cast("B").cast(type(g[3])._type_._type_)
             self._get_call = model._values_call(g[8], g[2], g[4], g[3])
             if g is self._single:
                 self._set_call = model._values_call(g[7], g[2], g[4], g[3])
@@ -93,6 +96,24 @@ class Block:
             if st > 1:
                 self._fail(set_name, st, pos)
 
+    def store(self) -> None:
+        """``set`` of the values in :attr:`view` (a block of real scalars; one FMI call)."""
+        m = self._model
+        if m._c is None:
+            raise m._closed_error()
+        st = self._set_call()
+        if st > 1:
+            self._fail(self._single[7], st, self._single[1])
+
+    def fetch(self) -> None:
+        """``get`` into :attr:`view` (a block of scalars of one type; one FMI call)."""
+        m = self._model
+        if m._c is None:
+            raise m._closed_error()
+        st = self._get_call()
+        if st > 1:
+            self._fail(self._plain[8], st, self._plain[1])
+
     def _items(self, i: int, x: Any, size: int, kind: str, bounds: tuple[int, int] | None) -> list[Any]:
         """The C values of variable ``i`` of the block (its ``size`` elements) from ``x``; FmuError naming it."""
         try:
@@ -129,7 +150,7 @@ class Block:
             st = self._get_call()
             if st > 1:
                 self._fail(g[8], st, g[1])
-            values = self._view.tolist()
+            values = self.view.tolist()
             return list(map(bool, values)) if g[10] == "bool" else values
         out: list[Any] = [None] * self._n
         for api, pos, vrs, buf, n, nv, sizes, _, get_name, _, kind, lens in self._groups:
