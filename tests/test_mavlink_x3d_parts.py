@@ -240,6 +240,44 @@ def test_setpoints_in_body_and_global_frames_and_refusals():
     assert att["thrust"] == THRUST_MAX  # normalised, clipped to 1
 
 
+def test_the_plant_reads_and_writes_its_fmu_blocks_in_place_as_get_and_set_would():
+    from hil.drivers.mavlink.plant import COMMAND_VARS, STATE_VARS, X3DPlant, built_x3d
+
+    plant = X3DPlant(built_x3d(), {})
+    plant.open("plant", seed=1)
+    try:
+        plant.initialize(0)
+        plant.observe(0)
+        fmu = plant.model
+        for k in range(1, 60):
+            plant.cmd = (6.0 + 0.1 * k, 0.01 * k, -0.02, 0.03)
+            state, on_ground, dt = plant.observe(k * 5_000_000)
+            assert dt == 0.005 and list(state) == list(STATE_VARS)
+            assert list(state.values()) == fmu.block(STATE_VARS).get()  # (the general path: a list a call)
+            assert fmu.block(COMMAND_VARS).get() == list(plant.cmd)
+            assert on_ground is bool(fmu.block(("on_ground",)).get()[0])
+        assert not on_ground and state["z"] > 0.0  # (it took off: the commands reached the FMU)
+    finally:
+        plant.close()
+
+
+def test_the_flight_controls_attitude_error_is_frames_qmul_of_the_conjugate():
+    import random
+
+    from hil.drivers.mavlink.autopilot import FlightControl
+    from hil.drivers.mavlink.frames import qmul
+
+    p = dict(DEFAULT_PARAMS)
+    fc, rng = FlightControl(p, THRUST_MAX), random.Random(1)
+    for _ in range(500):
+        q, q_sp = tuple(rng.uniform(-1, 1) for _ in range(4)), tuple(rng.uniform(-1, 1) for _ in range(4))
+        ff = tuple(rng.uniform(-1, 1) for _ in range(3))
+        qe = qmul((q[0], -q[1], -q[2], -q[3]), q_sp)
+        s = 2.0 if qe[0] >= 0 else -2.0
+        assert fc.rates(q, q_sp, ff) == (ff[0] + p["MC_ROLL_P"] * s * qe[1], ff[1] + p["MC_PITCH_P"] * s * qe[2],
+                                         ff[2] + p["MC_YAW_P"] * s * qe[3])  # (bit for bit)
+
+
 # -- telemetry and sensors -----------------------------------------------------------------------------
 def test_streams_go_out_at_their_rates_and_on_request():
     parts = Parts()

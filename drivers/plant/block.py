@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ctypes import POINTER, c_size_t, c_uint, c_uint8, cast, string_at
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 from .errors import FmuError
 from .variables import FMI2_CTYPES, FMI3_CTYPES, to_bytes, to_int
@@ -98,21 +98,19 @@ class Block:
 
     def store(self) -> None:
         """``set`` of the values in :attr:`view` (a block of real scalars; one FMI call)."""
-        m = self._model
-        if m._c is None:
-            raise m._closed_error()
-        st = self._set_call()
-        if st > 1:
-            self._fail(self._single[7], st, self._single[1])
+        self._called(self._set_call, self._single[7])
 
     def fetch(self) -> None:
         """``get`` into :attr:`view` (a block of scalars of one type; one FMI call)."""
+        self._called(self._get_call, self._plain[8])
+
+    def _called(self, call: Callable[[], int], name: str) -> None:
         m = self._model
         if m._c is None:
             raise m._closed_error()
-        st = self._get_call()
+        st = call()
         if st > 1:
-            self._fail(self._plain[8], st, self._plain[1])
+            self._fail(name, st, range(self._n))
 
     def _items(self, i: int, x: Any, size: int, kind: str, bounds: tuple[int, int] | None) -> list[Any]:
         """The C values of variable ``i`` of the block (its ``size`` elements) from ``x``; FmuError naming it."""
