@@ -24,4 +24,4 @@ cpdef pack_fields(cls, fields, mav)
 cpdef _message(Plan plan, fields, h, bytearray msgbuf, crc)
 @cython.locals(plan=Plan, mlen=cython.Py_ssize_t, mid=cython.int, crc=cython.uint, size=cython.Py_ssize_t,
                msgbuf=bytearray)
-cpdef decode(mav, data)
+cpdef decode(mav, data, unpack=*)

@@ -291,10 +291,29 @@ def pack_fields(cls: type, fields: tuple, mav: Any) -> bytes | None:
         return None
 
 
-def decode(mav: Any, data: bytes) -> Any:
+def field_index(cls: type) -> dict[str, int]:
+    """Where each field of message ``cls`` is in its :func:`values` (an array: its first element)."""
+    index, at = {}, 0
+    for name, ch, n in zip(cls.ordered_fieldnames, cls.native_format.decode()[1:], cls.array_lengths):
+        index[name] = at
+        at += 1 if ch == "c" or not n else n
+    return index
+
+
+def values(msg: Any) -> tuple:
+    """A message object's payload values in wire order, each array element by element (a string as its raw
+    bytes): what :func:`decode` gives for the ids it is asked to ``unpack``."""
+    plan = plan_of(type(msg))
+    got = plan.wire(msg)[:-1]
+    return got if plan.arrays is None else tuple(_flat(plan.arrays, got))
+
+
+def decode(mav: Any, data: bytes, unpack: Any = None) -> Any:
     """``mav.decode(bytearray(data))`` for one unsigned MAVLink 2 frame of a known message whose length and
-    CRC are right, on a connection without a signing key: the message object pymavlink would make. None for
-    anything else (the caller then asks pymavlink, which decodes it or words the error)."""
+    CRC are right, on a connection without a signing key: the message object pymavlink would make, or for a
+    plain message whose id is in ``unpack`` (a set) ``(id, sender's system id, values)`` without the object
+    (:func:`values`: the reader wants its fields only). None for anything else (the caller then asks pymavlink,
+    which decodes it or words the error)."""
     if not ENABLED or len(data) < 12 or data[0] != _MAGIC or data[2] or mav.signing.secret_key is not None:
         return None
     mlen, mid = data[1], data[7] | (data[8] << 8) | (data[9] << 16)
@@ -311,6 +330,8 @@ def decode(mav: Any, data: bytes) -> Any:
         body += bytes(size - mlen)  # MAVLink 2's truncated trailing zeros put back
     elif mlen > size:
         body = body[:size]
+    if unpack is not None and mid in unpack and plan.plain:
+        return mid, data[5], plan.struct.unpack(body)
     if plan.make is not None:
         return plan.make(plan.struct.unpack(body), data, crc)
     if plan.plain:

@@ -96,6 +96,9 @@ class MavEndpoint:
         self.ex.endpoint = self
         self.counts: dict[str, int] = dict.fromkeys(_STAT_FIELDS, 0)
         self.inbox: list[Any] = []
+        #: Message ids whose good frames (on the codec's path) the node takes as ``(id, system id, values)``
+        #: instead of pymavlink's objects (:func:`codec.decode`'s ``unpack``); None: objects only.
+        self.unpacked: frozenset[int] | None = None
         self._seq: dict[tuple[int, int], int] = {}
         self._tlog = open(tlog_path, "wb") if tlog_path else None
         self._tlog_pending: list[bytes] = []
@@ -143,7 +146,7 @@ class MavEndpoint:
     def _parse(self, data: bytes, datagram: bool) -> list[Any]:
         """The good messages of a datagram (or a chunk of a stream), the bad ones counted."""
         if datagram and self.key is None and not self.mav.buf:
-            m = codec.decode(self.mav, data)  # one good unsigned frame of a known message: the short way
+            m = codec.decode(self.mav, data, self.unpacked)  # one good unsigned frame of a known message: the short way
             if m is not None:
                 return self._one_good(m, data)
         c = self.counts
@@ -330,7 +333,8 @@ class MavEndpoint:
 
     def take(self, t_ns: int) -> list[Any]:
         """The messages received since the last call (and log them in the tlog at ``t_ns``): in virtual time the
-        ones of the datagrams the exchange synced."""
+        ones of the datagrams the exchange synced. A message of an id in :attr:`unpacked` may come as
+        ``(id, system id, values)`` (:func:`codec.values`), the others are pymavlink's objects."""
         msgs, self.inbox = self.inbox, []
         if self.virtual:
             for unit in self.ex.receive():

@@ -23,7 +23,7 @@ from hil.bus.schemas import Log
 from hil.node import Node, NodeError, Params
 from hil.time.duration import Duration, to_ns
 
-from . import modes
+from . import codec, modes
 from .endpoint import MavEndpoint, signing_key
 from .frames import euler_to_quat
 from .link import LinkError
@@ -35,15 +35,41 @@ _RESULTS = {v.name: k for k, v in M.enums["MAV_RESULT"].items()}
 _RESULT_NAMES = {k: v.name.replace("MAV_RESULT_", "") for k, v in M.enums["MAV_RESULT"].items()}
 #: A queued "command" that is PARAM_SET MIS_TAKEOFF_ALT (answered by PARAM_VALUE), not a MAV_CMD.
 _SET_TAKEOFF_ALT = -1
+
+
+def _getter(cls: type, *names: str) -> Any:
+    """The fields ``names`` of a message of ``cls`` from its values in wire order (:func:`codec.values`)."""
+    at = codec.field_index(cls)
+    return operator.itemgetter(*[at[n] for n in names])
+
+
+#: The fields each handler reads, from the message's values (the endpoint unpacks these ids: no objects).
+_HB = _getter(M.MAVLink_heartbeat_message, "type", "autopilot", "base_mode", "custom_mode", "system_status")
+_LPOS = _getter(M.MAVLink_local_position_ned_message, "time_boot_ms", "x", "y", "z", "vx", "vy", "vz")
+_ATT = _getter(M.MAVLink_attitude_message, "time_boot_ms", "roll", "pitch", "yaw", "rollspeed", "pitchspeed",
+               "yawspeed")
+_ATTQ = _getter(M.MAVLink_attitude_quaternion_message, "time_boot_ms", "q1", "q2", "q3", "q4", "rollspeed",
+                "pitchspeed", "yawspeed")
+_GPOS = _getter(M.MAVLink_global_position_int_message, "time_boot_ms", "lat", "lon", "alt", "relative_alt", "vx",
+                "vy", "vz", "hdg")
+_IMU = _getter(M.MAVLink_highres_imu_message, "time_usec", "xacc", "yacc", "zacc", "xgyro", "ygyro", "zgyro",
+               "abs_pressure", "temperature")
+_SYS = _getter(M.MAVLink_sys_status_message, "voltage_battery", "current_battery", "battery_remaining", "load",
+               "drop_rate_comm", "errors_comm", "onboard_control_sensors_health")
+_EXT = _getter(M.MAVLink_extended_sys_state_message, "landed_state", "vtol_state")
+_ACK = _getter(M.MAVLink_command_ack_message, "command", "result", "target_system")
 #: Telemetry whose float fields the driver publishes: a message with a non-finite one is skipped and counted.
-_FLOAT_FIELDS = {
-    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: ("x", "y", "z", "vx", "vy", "vz"),
-    M.MAVLINK_MSG_ID_ATTITUDE: ("roll", "pitch", "yaw", "rollspeed", "pitchspeed", "yawspeed"),
-    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: ("q1", "q2", "q3", "q4", "rollspeed", "pitchspeed", "yawspeed"),
-    M.MAVLINK_MSG_ID_HIGHRES_IMU: ("xacc", "yacc", "zacc", "xgyro", "ygyro", "zgyro", "abs_pressure", "temperature"),
+_FLOAT_TELEMETRY = {
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: _getter(M.MAVLink_local_position_ned_message, "x", "y", "z", "vx", "vy",
+                                                 "vz"),
+    M.MAVLINK_MSG_ID_ATTITUDE: _getter(M.MAVLink_attitude_message, "roll", "pitch", "yaw", "rollspeed",
+                                       "pitchspeed", "yawspeed"),
+    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: _getter(M.MAVLink_attitude_quaternion_message, "q1", "q2", "q3", "q4",
+                                                  "rollspeed", "pitchspeed", "yawspeed"),
+    M.MAVLINK_MSG_ID_HIGHRES_IMU: _getter(M.MAVLink_highres_imu_message, "xacc", "yacc", "zacc", "xgyro", "ygyro",
+                                          "zgyro", "abs_pressure", "temperature"),
 }
-#: The same as getters of those fields' values.
-_FLOAT_TELEMETRY = {mid: operator.attrgetter(*fields) for mid, fields in _FLOAT_FIELDS.items()}
+_HEARTBEAT = M.MAVLINK_MSG_ID_HEARTBEAT
 _POS_IN = ("x_sp", "y_sp", "z_sp")
 _VEL_IN = ("vx_sp", "vy_sp", "vz_sp")
 _ATT_IN = ("roll_sp", "pitch_sp", "p_sp", "q_sp", "r_sp", "thrust_sp")
@@ -107,6 +133,8 @@ class MavlinkVehicle(Node):
         for n in ("p_sp", "q_sp", "r_sp"):
             self.sp[n] = self.input(n, unit="rad/s")
         self.sp["thrust_sp"] = self.input("thrust_sp", unit="1")
+        self._att_ports = [self.sp[n] for n in _ATT_IN]
+        self._pos_ports = [self.sp[n] for n in _POS_IN + _VEL_IN]
         # telemetry out
         self.o_hb = self.output("heartbeat", Heartbeat)
         self.o_att = self.output("attitude", Attitude)
@@ -149,6 +177,7 @@ class MavlinkVehicle(Node):
         self.vehicle_autopilot: int | None = None
         self.home_amsl: float | None = None
         self._handlers = self._handler_table()
+        self._objects = {M.MAVLINK_MSG_ID_PARAM_VALUE: self._param_value, M.MAVLINK_MSG_ID_STATUSTEXT: self._statustext}
         p = self.params
         if p.arm is not None:
             self._cmd_arm(p.arm)
@@ -223,7 +252,7 @@ class MavlinkVehicle(Node):
             self.next_link = t_ns
         if t_ns >= self.next_link:
             self.next_link = t_ns + 100_000_000
-            self.o_link.publish(value=1.0 if self.link_ok else 0.0)
+            self.o_link.publish_value(1.0 if self.link_ok else 0.0)
         if t_ns >= self.next_hb:
             self.next_hb = t_ns + self.hb_ns
             self._send_fields(M.MAVLink_heartbeat_message, (M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0,
@@ -251,24 +280,34 @@ class MavlinkVehicle(Node):
 
     # -- telemetry in --------------------------------------------------------------------------------
     def _handle(self, m: Any, t: int) -> None:
-        mid = m.get_msgId()
-        if mid == M.MAVLINK_MSG_ID_HEARTBEAT:
-            self._heartbeat(m, t)
+        """One message the endpoint took: ``(id, system id, values)`` for the ids of :meth:`_handler_table`
+        (:attr:`MavEndpoint.unpacked`), else pymavlink's object (then a handled id's values are read from it)."""
+        if type(m) is tuple:
+            mid, src, v = m
+        else:
+            mid, src = m.get_msgId(), m.get_srcSystem()
+            if mid not in self._handlers:
+                handler = self._objects.get(mid)
+                if handler is not None and (not self.target_sys or src == self.target_sys):
+                    handler(m, t)
+                return
+            v = codec.values(m)
+        if mid == _HEARTBEAT:
+            self._heartbeat(src, v, t)
             return
-        if self.target_sys and m.get_srcSystem() != self.target_sys:
+        if self.target_sys and src != self.target_sys:
             return
-        values = _FLOAT_TELEMETRY.get(mid)
-        if values is not None and not all(map(math.isfinite, values(m))):
+        finite = _FLOAT_TELEMETRY.get(mid)
+        if finite is not None and not all(map(math.isfinite, finite(v))):
             # PX4 sends NaN for a value it does not have; a NaN sample would fault the nodes it feeds
             self.ep.counts["rejected"] += 1
             return
-        handler = self._handlers.get(mid)
-        if handler is not None:
-            handler(m, t)
+        self._handlers[mid](v, t)
 
     def _handler_table(self) -> dict[int, Any]:
-        """Message id -> what publishes it (or answers a command in flight)."""
+        """Message id -> what publishes it (or answers a command in flight), from the message's values."""
         return {
+            M.MAVLINK_MSG_ID_HEARTBEAT: None,  # (_handle's own first case)
             M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self._local_position,
             M.MAVLINK_MSG_ID_ATTITUDE: self._attitude,
             M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: self._attitude_quaternion,
@@ -277,13 +316,11 @@ class MavlinkVehicle(Node):
             M.MAVLINK_MSG_ID_SYS_STATUS: self._sys_status,
             M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self._extended_sys_state,
             M.MAVLINK_MSG_ID_COMMAND_ACK: self._command_ack,
-            M.MAVLINK_MSG_ID_PARAM_VALUE: self._param_value,
-            M.MAVLINK_MSG_ID_STATUSTEXT: self._statustext,
         }
 
-    def _heartbeat(self, m: Any, t: int) -> None:
-        src = m.get_srcSystem()
-        if m.type == M.MAV_TYPE_GCS or m.autopilot == M.MAV_AUTOPILOT_INVALID:
+    def _heartbeat(self, src: int, v: tuple, t: int) -> None:
+        kind, autopilot, base_mode, custom_mode, system_status = _HB(v)
+        if kind == M.MAV_TYPE_GCS or autopilot == M.MAV_AUTOPILOT_INVALID:
             return
         if not self.target_sys:
             self.target_sys = src
@@ -291,74 +328,78 @@ class MavlinkVehicle(Node):
         if src != self.target_sys:
             return
         self.last_hb_rx = t
-        armed = bool(m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+        armed = bool(base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
         self.vehicle_armed = armed
-        self.vehicle_autopilot = m.autopilot
-        self.o_hb.publish(Heartbeat(system_id=src, type=m.type, autopilot=m.autopilot, base_mode=m.base_mode,
-                                    custom_mode=m.custom_mode, system_status=m.system_status, armed=armed,
-                                    mode=modes.name_of(m.custom_mode)))
-        self.o_armed.publish(value=1.0 if armed else 0.0)
+        self.vehicle_autopilot = autopilot
+        self.o_hb.publish(Heartbeat(system_id=src, type=kind, autopilot=autopilot, base_mode=base_mode,
+                                    custom_mode=custom_mode, system_status=system_status, armed=armed,
+                                    mode=modes.name_of(custom_mode)))
+        self.o_armed.publish_value(1.0 if armed else 0.0)
 
-    def _local_position(self, m: Any, t: int) -> None:
-        tb = m.time_boot_ms / 1e3
-        self.o_lpos.publish(LocalPositionNed(time_boot_s=tb, x_ned=m.x, y_ned=m.y, z_ned=m.z,
-                                             vx_ned=m.vx, vy_ned=m.vy, vz_ned=m.vz))
+    def _local_position(self, v: tuple, t: int) -> None:
+        time_boot_ms, x, y, z, vx, vy, vz = _LPOS(v)
+        self.o_lpos.publish(LocalPositionNed(time_boot_s=time_boot_ms / 1e3, x_ned=x, y_ned=y, z_ned=z,
+                                             vx_ned=vx, vy_ned=vy, vz_ned=vz))
         sc = self.scalars
-        sc["x"].publish(value=m.x)
-        sc["y"].publish(value=m.y)
-        sc["z"].publish(value=m.z)
-        sc["vx"].publish(value=m.vx)
-        sc["vy"].publish(value=m.vy)
-        sc["vz"].publish(value=m.vz)
-        sc["altitude"].publish(value=-m.z)
+        sc["x"].publish_value(x)
+        sc["y"].publish_value(y)
+        sc["z"].publish_value(z)
+        sc["vx"].publish_value(vx)
+        sc["vy"].publish_value(vy)
+        sc["vz"].publish_value(vz)
+        sc["altitude"].publish_value(-z)
 
-    def _attitude(self, m: Any, t: int) -> None:
-        self.o_att.publish(Attitude(time_boot_s=m.time_boot_ms / 1e3, roll_ned=m.roll, pitch_ned=m.pitch,
-                                    yaw_ned=m.yaw, rollspeed_frd=m.rollspeed, pitchspeed_frd=m.pitchspeed,
-                                    yawspeed_frd=m.yawspeed))
+    def _attitude(self, v: tuple, t: int) -> None:
+        time_boot_ms, roll, pitch, yaw, rollspeed, pitchspeed, yawspeed = _ATT(v)
+        self.o_att.publish(Attitude(time_boot_s=time_boot_ms / 1e3, roll_ned=roll, pitch_ned=pitch, yaw_ned=yaw,
+                                    rollspeed_frd=rollspeed, pitchspeed_frd=pitchspeed, yawspeed_frd=yawspeed))
         sc = self.scalars
-        sc["roll"].publish(value=m.roll)
-        sc["pitch"].publish(value=m.pitch)
-        sc["yaw"].publish(value=m.yaw)
+        sc["roll"].publish_value(roll)
+        sc["pitch"].publish_value(pitch)
+        sc["yaw"].publish_value(yaw)
 
-    def _attitude_quaternion(self, m: Any, t: int) -> None:
-        self.o_attq.publish(AttitudeQuaternion(time_boot_s=m.time_boot_ms / 1e3, qw_ned=m.q1, qx_ned=m.q2,
-                                               qy_ned=m.q3, qz_ned=m.q4, rollspeed_frd=m.rollspeed,
-                                               pitchspeed_frd=m.pitchspeed, yawspeed_frd=m.yawspeed))
+    def _attitude_quaternion(self, v: tuple, t: int) -> None:
+        time_boot_ms, q1, q2, q3, q4, rollspeed, pitchspeed, yawspeed = _ATTQ(v)
+        self.o_attq.publish(AttitudeQuaternion(time_boot_s=time_boot_ms / 1e3, qw_ned=q1, qx_ned=q2, qy_ned=q3,
+                                               qz_ned=q4, rollspeed_frd=rollspeed, pitchspeed_frd=pitchspeed,
+                                               yawspeed_frd=yawspeed))
 
-    def _global_position(self, m: Any, t: int) -> None:
-        self.home_amsl = (m.alt - m.relative_alt) / 1e3
-        hdg = math.radians(m.hdg / 100) if m.hdg != 65535 else math.nan
-        self.o_gpos.publish(GlobalPositionInt(time_boot_s=m.time_boot_ms / 1e3, lat_deg=m.lat / 1e7,
-                                              lon_deg=m.lon / 1e7, alt_amsl_m=m.alt / 1e3,
-                                              relative_alt_m=m.relative_alt / 1e3, vx_ned=m.vx / 100,
-                                              vy_ned=m.vy / 100, vz_ned=m.vz / 100, heading_ned=hdg))
+    def _global_position(self, v: tuple, t: int) -> None:
+        time_boot_ms, lat, lon, alt, relative_alt, vx, vy, vz, hdg = _GPOS(v)
+        self.home_amsl = (alt - relative_alt) / 1e3
+        heading = math.radians(hdg / 100) if hdg != 65535 else math.nan
+        self.o_gpos.publish(GlobalPositionInt(time_boot_s=time_boot_ms / 1e3, lat_deg=lat / 1e7, lon_deg=lon / 1e7,
+                                              alt_amsl_m=alt / 1e3, relative_alt_m=relative_alt / 1e3,
+                                              vx_ned=vx / 100, vy_ned=vy / 100, vz_ned=vz / 100, heading_ned=heading))
 
-    def _imu(self, m: Any, t: int) -> None:
-        self.o_imu.publish(HighresImu(time_s=m.time_usec / 1e6, xacc_frd=m.xacc, yacc_frd=m.yacc,
-                                      zacc_frd=m.zacc, xgyro_frd=m.xgyro, ygyro_frd=m.ygyro, zgyro_frd=m.zgyro,
-                                      abs_pressure_hpa=m.abs_pressure, temperature_c=m.temperature))
+    def _imu(self, v: tuple, t: int) -> None:
+        time_usec, xacc, yacc, zacc, xgyro, ygyro, zgyro, abs_pressure, temperature = _IMU(v)
+        self.o_imu.publish(HighresImu(time_s=time_usec / 1e6, xacc_frd=xacc, yacc_frd=yacc, zacc_frd=zacc,
+                                      xgyro_frd=xgyro, ygyro_frd=ygyro, zgyro_frd=zgyro,
+                                      abs_pressure_hpa=abs_pressure, temperature_c=temperature))
         sc = self.scalars  # the accelerometer (body FRD) as Scalars, for estimators
-        sc["ax"].publish(value=m.xacc)
-        sc["ay"].publish(value=m.yacc)
-        sc["az"].publish(value=m.zacc)
+        sc["ax"].publish_value(xacc)
+        sc["ay"].publish_value(yacc)
+        sc["az"].publish_value(zacc)
 
-    def _sys_status(self, m: Any, t: int) -> None:
-        self.o_sys.publish(SysStatus(voltage_v=m.voltage_battery / 1e3, current_a=m.current_battery / 100,
-                                     battery_remaining=m.battery_remaining / 100, load=m.load / 1000,
-                                     drop_rate_comm=m.drop_rate_comm / 10000, errors_comm=m.errors_comm,
-                                     sensors_health=m.onboard_control_sensors_health))
+    def _sys_status(self, v: tuple, t: int) -> None:
+        voltage, current, remaining, load, drop_rate, errors, health = _SYS(v)
+        self.o_sys.publish(SysStatus(voltage_v=voltage / 1e3, current_a=current / 100,
+                                     battery_remaining=remaining / 100, load=load / 1000,
+                                     drop_rate_comm=drop_rate / 10000, errors_comm=errors, sensors_health=health))
 
-    def _extended_sys_state(self, m: Any, t: int) -> None:
-        self.o_ext.publish(ExtendedSysState(landed_state=m.landed_state, vtol_state=m.vtol_state))
+    def _extended_sys_state(self, v: tuple, t: int) -> None:
+        landed_state, vtol_state = _EXT(v)
+        self.o_ext.publish(ExtendedSysState(landed_state=landed_state, vtol_state=vtol_state))
 
-    def _command_ack(self, m: Any, t: int) -> None:
+    def _command_ack(self, v: tuple, t: int) -> None:
+        command, result, target_system = _ACK(v)
         f = self.inflight
-        if f is not None and m.command == f["command"] and m.target_system in (0, self.params.system_id):
-            if m.result == M.MAV_RESULT_IN_PROGRESS:
+        if f is not None and command == f["command"] and target_system in (0, self.params.system_id):
+            if result == M.MAV_RESULT_IN_PROGRESS:
                 f["sent_t"] = t  # keep waiting
                 return
-            self._finish(m.result, t)
+            self._finish(result, t)
 
     def _param_value(self, m: Any, t: int) -> None:
         f = self.inflight
@@ -424,10 +465,10 @@ class MavlinkVehicle(Node):
     def _setpoints(self, t: int) -> bool:
         """SET_ATTITUDE_TARGET and/or SET_POSITION_TARGET_LOCAL_NED from the setpoint inputs with data."""
         sent = False
-        if any(self.sp[n].msg is not None for n in _ATT_IN):
+        if _given(self._att_ports):
             self._send_fields(M.MAVLink_set_attitude_target_message, self._attitude_target(t), t)
             sent = True
-        if any(self.sp[n].msg is not None for n in _POS_IN + _VEL_IN):
+        if _given(self._pos_ports):
             self._send_fields(M.MAVLink_set_position_target_local_ned_message, self._position_target(t), t)
             sent = True
         return sent
@@ -453,10 +494,10 @@ class MavlinkVehicle(Node):
     def _position_target(self, t: int) -> tuple:
         """SET_POSITION_TARGET_LOCAL_NED's fields."""
         sp = self.sp
-        given = [sp[n].msg for n in _POS_IN + _VEL_IN]
+        given = [port.msg for port in self._pos_ports]
         mask = 0b111 << 6  # no acceleration
-        for i, v in enumerate(given):
-            if v is None:
+        for i in range(6):
+            if given[i] is None:
                 mask |= 1 << i
         yaw = yaw_rate = 0.0
         if sp["yaw_sp"].msg is not None:
@@ -480,6 +521,15 @@ class MavlinkVehicle(Node):
         self.ep = MavEndpoint(self.link.transport, device=p.device, system_id=p.system_id,
                               component_id=p.component_id, key=key, accept_unsigned=p.accept_unsigned or key is None,
                               virtual=self.virtual, tlog_path=tlog, exchange=self.link)
+        self.ep.unpacked = frozenset(self._handler_table())  # (telemetry read by its values: no objects made)
+
+
+def _given(ports: list) -> bool:
+    """Whether any of the input ports has data."""
+    for port in ports:
+        if port.msg is not None:
+            return True
+    return False
 
 
 class _ZeroT:
