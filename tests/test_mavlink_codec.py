@@ -92,6 +92,28 @@ def test_every_message_packs_and_decodes_as_pymavlink(cls, generated, monkeypatc
 
 
 @pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.msgname)
+def test_a_frame_unpacked_gives_the_values_of_pymavlinks_object(cls):
+    rng = random.Random(cls.id + 2)
+    plain = "c" not in cls.native_format.decode()[1:]
+    at = codec.field_index(cls)
+    n = len(cls.ordered_fieldnames)
+    for zeros in (0, 1, n // 2, n):
+        frame = cls(*_args(cls, rng, zeros)).pack(_mav(rng.randint(0, 255)))
+        ref = _mav(0).decode(bytearray(frame))
+        got = codec.decode(_mav(0), frame, frozenset({cls.id}))
+        if not plain:  # (a string: its object, as without unpack)
+            _assert_same_object(got, ref)
+            continue
+        mid, system, values = got
+        assert (mid, system) == (cls.id, 42) and type(values) is tuple
+        assert _same(values, codec.values(ref))
+        for name in cls.fieldnames:  # (each field where field_index says, an array element by element)
+            v = getattr(ref, name)
+            assert _same(list(values[at[name]:at[name] + len(v)]) if isinstance(v, list) else values[at[name]], v)
+    assert not isinstance(codec.decode(_mav(0), frame, frozenset({cls.id + 1})), tuple)  # (another id: the object)
+
+
+@pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.msgname)
 def test_a_message_framed_from_its_fields_is_the_objects_frame(cls):
     rng = random.Random(cls.id + 1)
     plain = "c" not in cls.native_format.decode()[1:]

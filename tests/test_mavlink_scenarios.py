@@ -51,3 +51,24 @@ def test_signed_link_in_virtual_time(tmp_path):
     assert res.exit_code == PASSED, res.error or [r for r in res.results if not r.passed]
     raw = (tmp_path / "out" / "mavlink" / "fc.tlog").read_bytes()
     assert raw.count(b"\xfd") > 100  # MAVLink 2 frames
+
+
+def test_the_drivers_telemetry_from_values_records_what_its_objects_do(tmp_path, monkeypatch):
+    # the driver takes its telemetry as unpacked values (MavEndpoint.unpacked); from pymavlink's objects (the
+    # path of a signed link, or of a frame the codec leaves to pymavlink) it publishes the same samples
+    from hil.drivers.mavlink.vehicle import MavlinkVehicle
+
+    text = HOVER.read_text().replace("duration: 10s", "duration: 6s")
+    path = tmp_path / "hover.yaml"
+    path.write_text(text.replace("by: 9s", "by: 5.9s").replace("10s]", "6s]"))
+    a = _run(path, tmp_path / "a")
+    opened = MavlinkVehicle.open
+
+    def objects_only(self):
+        opened(self)
+        self.ep.unpacked = None
+
+    monkeypatch.setattr(MavlinkVehicle, "open", objects_only)
+    b = _run(path, tmp_path / "b")
+    assert a.exit_code == b.exit_code == PASSED, (a.error, b.error)
+    assert (tmp_path / "a" / "recording.mcap").read_bytes() == (tmp_path / "b" / "recording.mcap").read_bytes()

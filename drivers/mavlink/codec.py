@@ -36,6 +36,13 @@ from typing import Any, Callable
 
 from pymavlink.dialects.v20 import common as M
 
+try:
+    import cython
+except ImportError:  # (pure Python without Cython installed)
+    COMPILED = False
+else:  # (compiled, Cython's compile-time constant; as Python, its shadow module's False)
+    COMPILED = cython.compiled
+
 _crc16 = M.mcrf4xx  # fastcrc's C function (None without it)
 #: Whether the planned path runs (else pymavlink's pack and decode do everything).
 ENABLED = _crc16 is not None and not M.MAVLINK_IGNORE_CRC
@@ -136,10 +143,20 @@ def _with_extra(crc: int, byte: int) -> int:
     return ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
 
 
-def _framed(plan: Plan, values: Any, flags: int, mav: Any) -> bytearray:
+def _crc(data: bytes, start: int, end: int, extra: int) -> int:
+    """CRC-16/MCRF4XX of ``data[start:end]`` then the CRC extra (compiled: in C over the bytes, no slice)."""
+    if COMPILED:
+        return _hil_crc(data, start, end, extra)  # noqa: F821  (codec.pxd's C)
+    return _with_extra(_crc16(data[start:end], 0xFFFF), extra)
+
+
+def _framed(plan: Plan, values: Any, flags: int, mav: Any) -> bytes:
     """Header, payload (MAVLink 2's trailing zeros dropped, one byte kept) and CRC of a message whose payload's
     values (wire order) are ``values``, numbered ``mav.seq``: one pack, the length byte put in afterwards."""
     mid = plan.mid
+    if COMPILED:  # (the same frame in C around the payload's pack: codec.pxd)
+        return _hil_frame(plan.struct.pack(*values), mav.seq, mav.srcSystem, mav.srcComponent, mid, flags,  # noqa: F821
+                          plan.extra)
     full = plan.frame.pack(_MAGIC, 0, flags, 0, mav.seq, mav.srcSystem, mav.srcComponent, mid & 0xFFFF, mid >> 16,
                            *values)
     end = len(full.rstrip(b"\x00"))
@@ -147,10 +164,10 @@ def _framed(plan: Plan, values: Any, flags: int, mav: Any) -> bytearray:
         end = 11
     buf = bytearray(full[:end])
     buf[1] = end - 10
-    crc = _with_extra(_crc16(buf[1:], 0xFFFF), plan.extra)
+    crc = _crc(bytes(buf), 1, end, plan.extra)
     buf.append(crc & 0xFF)
     buf.append(crc >> 8)
-    return buf
+    return bytes(buf)
 
 
 _PLANS: dict[type, Plan] = {}
@@ -252,7 +269,7 @@ def pack(msg: Any, mav: Any) -> bytes:
     flags = _SIGNED if signing.sign_outgoing else 0
     try:
         values = plan.wire(msg)[:-1]
-        buf = _framed(plan, values if plan.arrays is None else _flat(plan.arrays, values), flags, mav)
+        buf = bytearray(_framed(plan, values if plan.arrays is None else _flat(plan.arrays, values), flags, mav))
     except Exception:
         return msg.pack(mav)  # (a value that does not fit: pymavlink's own error)
     n = buf[1]
@@ -286,7 +303,7 @@ def pack_fields(cls: type, fields: tuple, mav: Any) -> bytes | None:
             values = plan.order(fields)[:-1]
             if plan.arrays is not None:
                 values = _flat(plan.arrays, values)
-        return bytes(_framed(plan, values, 0, mav))
+        return _framed(plan, values, 0, mav)
     except Exception:
         return None
 
@@ -314,16 +331,24 @@ def decode(mav: Any, data: bytes, unpack: Any = None) -> Any:
     plain message whose id is in ``unpack`` (a set) ``(id, sender's system id, values)`` without the object
     (:func:`values`: the reader wants its fields only). None for anything else (the caller then asks pymavlink,
     which decodes it or words the error)."""
-    if not ENABLED or len(data) < 12 or data[0] != _MAGIC or data[2] or mav.signing.secret_key is not None:
+    if not ENABLED or mav.signing.secret_key is not None:
+        return None
+    return _decode(mav, data if type(data) is bytes else bytes(data), unpack)
+
+
+def _decode(mav: Any, data: bytes, unpack: Any) -> Any:
+    """:func:`decode` of a frame's bytes."""
+    n = len(data)
+    if n < 12 or data[0] != _MAGIC or data[2]:
         return None
     mlen, mid = data[1], data[7] | (data[8] << 8) | (data[9] << 16)
-    if len(data) != mlen + 12:
+    if n != mlen + 12:
         return None
     plan = _BY_ID[mid] if mid in _BY_ID else _plan_by_id(mid)
     if plan is None:
         return None
     crc = data[-2] | (data[-1] << 8)
-    if _with_extra(_crc16(data[1:-2], 0xFFFF), plan.extra) != crc:
+    if _crc(data, 1, n - 2, plan.extra) != crc:
         return None
     body, size = data[10:-2], plan.size
     if mlen < size:

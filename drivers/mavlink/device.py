@@ -155,13 +155,13 @@ class MavlinkLink(MavExchange):
             self._bare()
         if not self._joined:
             self._join()
-        super().sync(others_sent, timeout_s, t_ns)
+        MavExchange.sync(self, others_sent, timeout_s, t_ns)  # (the base's, without a super object a step)
 
-    def send(self, buf: bytes, t_ns: int) -> bool:
-        """One packed MAVLink frame (a node normally sends through its endpoint, which calls this)."""
+    def _transmit(self, buf: bytes, t_ns: int) -> bool:
+        """One packed MAVLink frame out (``send``: a node normally sends through its endpoint, which calls it)."""
         if self.endpoint is None:
             self._bare()
-        return super().send(buf, t_ns)
+        return self.endpoint.transport.send(buf)
 
     def _bare(self) -> None:
         """A node that puts no endpoint on its end (``hil.testing.check_device_kind``'s sender and receiver) gets

@@ -123,18 +123,20 @@ class MavEndpoint:
 
     def _send_frame(self, buf: bytes, t_ns: int) -> bool:
         """A packed frame out: the sequence number advanced, to the peer and the mirrors, counted, logged."""
-        self.mav.seq = (self.mav.seq + 1) % 256
+        mav, c = self.mav, self.counts
+        mav.seq = (mav.seq + 1) % 256
         ok = self.ex.send(buf, t_ns)  # (counted there; a LinkError is the node's)
-        for link in self.extra:
-            try:
-                link.send(buf)
-            except LinkError:
-                pass  # a mirror (a GCS that went away) never stops the run
+        if self.extra:
+            for link in self.extra:
+                try:
+                    link.send(buf)
+                except LinkError:
+                    pass  # a mirror (a GCS that went away) never stops the run
         if not ok:
-            self.counts["tx_no_peer"] += 1
+            c["tx_no_peer"] += 1
             return False
-        self.counts["packets_tx"] += 1
-        self.counts["bytes_tx"] += len(buf)
+        c["packets_tx"] += 1
+        c["bytes_tx"] += len(buf)
         if self._tlog is not None:
             self._tlog.write(self._tlog_stamp(t_ns) + buf)
         return True
@@ -255,7 +257,7 @@ class MavEndpoint:
         last_seq[key] = seq
         c["packets_rx"] += 1
         if self._tlog is not None:
-            self._tlog_pending.append(bytes(data))  # (what bytes(m._msgbuf) is)
+            self._tlog_pending.append(data if type(data) is bytes else bytes(data))  # (what bytes(m._msgbuf) is)
         return [m]
 
     def _one_frame(self, data: bytes) -> Any:
