@@ -107,22 +107,24 @@ def _datagrams() -> list[bytes]:
 def _feed_all(one_frame: bool, key: bytes | None) -> MavEndpoint:
     ep = MavEndpoint(MemoryTransport("test"), device="x3d", system_id=255, component_id=190, key=key,
                      accept_unsigned=False)
+    decode_frame = real_decode = codec.decode
     if not one_frame:
         ep._one_frame = lambda data: None  # every datagram through pymavlink's framing (and not the codec's)
     else:
-        decode, good, ep.decoded = ep._one_frame, ep._one_good, 0
+        decode, ep.decoded = ep._one_frame, 0
 
         def counted(data):
             got = decode(data)
             ep.decoded += got is not None
             return got
 
-        def counted_good(m, data):  # (the codec's short way: one good frame)
-            ep.decoded += 1
-            return good(m, data)
+        def decode_frame(mav, data, unpack=None):  # (the codec's short way: one good frame)
+            got = real_decode(mav, data, unpack)
+            ep.decoded += got is not None
+            return got
 
-        ep._one_frame, ep._one_good = counted, counted_good
-    with mock.patch.object(codec, "ENABLED", one_frame):
+        ep._one_frame = counted
+    with mock.patch.object(codec, "ENABLED", one_frame), mock.patch.object(codec, "decode", decode_frame):
         for d in _datagrams():
             ep._feed(d, True)
     return ep

@@ -62,6 +62,8 @@ cdef extern from *:
     object _hil_frame(object payload, unsigned long seq, unsigned long sysid, unsigned long compid, unsigned long mid,
                       unsigned long flags, unsigned int extra)
 
+cdef dict _PLANS, _BY_ID  # (typed: a dict's own look-up, no method call, every frame)
+
 cdef class Plan:
     cdef public object cls, struct, frame, wire, arrays, order, picks, names, msgname, instance_field, instance_offset, make
     cdef public int mid, extra, size, nfields, decoded

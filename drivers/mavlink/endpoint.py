@@ -34,6 +34,7 @@ from .schemas import MavlinkStats
 VIRTUAL_SIGNING_EPOCH = 28_399_680_000_000  # 2024-01-01 (48-bit field)
 
 _STAT_FIELDS = MavlinkStats.__struct_fields__
+_STAMP = struct.Struct(">Q").pack  # a tlog record's time
 _MAGIC_V2, _SIGNED = mavlink.PROTOCOL_MARKER_V2, mavlink.MAVLINK_IFLAG_SIGNED
 _BAD_DATA, _UNKNOWN = mavlink.MAVLINK_MSG_ID_BAD_DATA, mavlink.MAVLINK_MSG_ID_UNKNOWN
 
@@ -147,13 +148,24 @@ class MavEndpoint:
 
     def _parse(self, data: bytes, datagram: bool) -> list[Any]:
         """The good messages of a datagram (or a chunk of a stream), the bad ones counted."""
-        if datagram and self.key is None and not self.mav.buf:
-            m = codec.decode(self.mav, data, self.unpacked)  # one good unsigned frame of a known message: the short way
-            if m is not None:
-                return self._one_good(m, data)
-        c = self.counts
+        mav, c = self.mav, self.counts
+        if datagram and self.key is None and not mav.buf:
+            m = codec.decode(mav, data, self.unpacked)  # one good unsigned frame of a known message: the short way
+            if m is not None:  # counted as pymavlink's decode and _account count a good message (no signing here)
+                n = len(data)
+                c["bytes_rx"] += n
+                mav.total_bytes_received += n
+                mav.total_packets_received += 1
+                key, seq, last_seq = (data[5], data[6]), data[4], self._seq  # (_count_seq's, inline: every frame)
+                last = last_seq.get(key)
+                if last is not None and seq != (last + 1) & 255:
+                    c["seq_lost"] += (seq - last - 1) % 256
+                last_seq[key] = seq
+                c["packets_rx"] += 1
+                if self._tlog is not None:
+                    self._tlog_pending.append(data if type(data) is bytes else bytes(data))  # (bytes(m._msgbuf))
+                return [m]
         c["bytes_rx"] += len(data)
-        mav = self.mav
         sig = mav.signing
         bad0, rej0 = sig.badsig_count, sig.reject_count
         m = self._one_frame(data) if datagram else None
@@ -242,24 +254,6 @@ class MavEndpoint:
         self._seq[key] = seq
         c["packets_rx"] += 1
 
-    def _one_good(self, m: Any, data: bytes) -> list[Any]:
-        """A datagram (one MAVLink 2 frame) that :func:`codec.decode` made ``m`` of: counted as pymavlink's
-        ``decode`` and :meth:`_account` count a good message (no signing on this link, no counter of it moves);
-        the sender and sequence number read from the frame's header bytes, as ``m``'s header has them."""
-        mav, c, n = self.mav, self.counts, len(data)
-        c["bytes_rx"] += n
-        mav.total_bytes_received += n
-        mav.total_packets_received += 1
-        key, seq, last_seq = (data[5], data[6]), data[4], self._seq  # (_count_seq's, inline: every frame)
-        last = last_seq.get(key)
-        if last is not None and seq != (last + 1) & 255:
-            c["seq_lost"] += (seq - last - 1) % 256
-        last_seq[key] = seq
-        c["packets_rx"] += 1
-        if self._tlog is not None:
-            self._tlog_pending.append(data if type(data) is bytes else bytes(data))  # (what bytes(m._msgbuf) is)
-        return [m]
-
     def _one_frame(self, data: bytes) -> Any:
         """A datagram that is exactly one MAVLink 2 frame by its header (what pymavlink sends: one frame a
         datagram) goes to pymavlink's ``decode`` at once, which checks the length, the CRC and the signature as
@@ -331,7 +325,7 @@ class MavEndpoint:
     def _tlog_stamp(self, t_ns: int) -> bytes:
         """A tlog record's time (µs since 1970, big-endian): the simulated time in virtual time (the same log
         every run), the wall clock in real time (what MAVProxy writes, so a log shows when it was flown)."""
-        return struct.pack(">Q", max(0, t_ns) // 1000 if self.virtual else time.time_ns() // 1000)
+        return _STAMP(max(0, t_ns) // 1000 if self.virtual else time.time_ns() // 1000)
 
     def take(self, t_ns: int) -> list[Any]:
         """The messages received since the last call (and log them in the tlog at ``t_ns``): in virtual time the
