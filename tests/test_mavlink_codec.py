@@ -91,6 +91,12 @@ def test_every_message_packs_and_decodes_as_pymavlink(cls, generated, monkeypatc
         assert _same(list(got.to_dict().items()), list(ref.to_dict().items())) and got.get_type() == ref.get_type()
 
 
+def test_the_constructors_defaults_are_its_signatures():
+    for cls in CLASSES:
+        params = list(inspect.signature(cls.__init__).parameters.values())[1:]
+        assert codec._defaults(cls) == tuple(p.default for p in params), cls.msgname
+
+
 @pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.msgname)
 def test_a_frame_unpacked_gives_the_values_of_pymavlinks_object(cls):
     rng = random.Random(cls.id + 2)

@@ -95,10 +95,12 @@ class Plan:
 def _defaults(cls: type) -> tuple:
     """The constructor's defaults by field (``_NO_DEFAULT`` where it has none); its arguments must be its fields
     in order (pymavlink's always are)."""
-    params = list(inspect.signature(cls.__init__).parameters.values())[1:]
-    if [p.name for p in params] != list(cls.fieldnames):
+    init = cls.__init__  # (its code object, not inspect.signature: a plan is made inside a run's first steps)
+    code, given = init.__code__, init.__defaults__ or ()
+    names = code.co_varnames[1:code.co_argcount]
+    if list(names) != list(cls.fieldnames) or code.co_kwonlyargcount or init.__kwdefaults__:
         raise TypeError(f"{cls.msgname}: __init__ does not take its fields in order")
-    return tuple(p.default for p in params)
+    return (_NO_DEFAULT,) * (len(names) - len(given)) + tuple(given)
 
 
 def _parts(cls: type) -> tuple[tuple, Any]:
