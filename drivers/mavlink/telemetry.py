@@ -89,14 +89,17 @@ class Telemetry:
         if t < self.next_stream:
             return
         order = self._order
-        if order is None:  # (the streams that are on, in the rates' order, and their periods: made once a change)
-            order = self._order = [(name, int(round(1e9 / hz))) for name, hz in self.rates.items() if hz > 0]
-        due, soonest = self.due, 1 << 62
-        for name, step in order:
+        if order is None:  # (the streams that are on, in the rates' order, their periods and builders: once a change)
+            builders = self.builders
+            order = self._order = [(name, int(round(1e9 / hz)), builders.get(name))
+                                   for name, hz in self.rates.items() if hz > 0]
+        due, soonest, s = self.due, 1 << 62, self.pilot.s
+        for name, step, build in order:
             d = due[name]
             if t >= d:
                 d = due[name] = d + step if d + step > t else t + step
-                self.stream(name, t)
+                if build is not None:  # (stream's, without its call)
+                    build(s, t)
             if d < soonest:
                 soonest = d
         self.next_stream = soonest
