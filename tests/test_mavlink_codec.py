@@ -91,6 +91,34 @@ def test_every_message_packs_and_decodes_as_pymavlink(cls, generated, monkeypatc
         assert _same(list(got.to_dict().items()), list(ref.to_dict().items())) and got.get_type() == ref.get_type()
 
 
+def test_the_constructors_defaults_are_its_signatures():
+    for cls in CLASSES:
+        params = list(inspect.signature(cls.__init__).parameters.values())[1:]
+        assert codec._defaults(cls) == tuple(p.default for p in params), cls.msgname
+
+
+@pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.msgname)
+def test_a_frame_unpacked_gives_the_values_of_pymavlinks_object(cls):
+    rng = random.Random(cls.id + 2)
+    plain = "c" not in cls.native_format.decode()[1:]
+    at = codec.field_index(cls)
+    n = len(cls.ordered_fieldnames)
+    for zeros in (0, 1, n // 2, n):
+        frame = cls(*_args(cls, rng, zeros)).pack(_mav(rng.randint(0, 255)))
+        ref = _mav(0).decode(bytearray(frame))
+        got = codec.decode(_mav(0), frame, frozenset({cls.id}))
+        if not plain:  # (a string: its object, as without unpack)
+            _assert_same_object(got, ref)
+            continue
+        mid, system, values = got
+        assert (mid, system) == (cls.id, 42) and type(values) is tuple
+        assert _same(values, codec.values(ref))
+        for name in cls.fieldnames:  # (each field where field_index says, an array element by element)
+            v = getattr(ref, name)
+            assert _same(list(values[at[name]:at[name] + len(v)]) if isinstance(v, list) else values[at[name]], v)
+    assert not isinstance(codec.decode(_mav(0), frame, frozenset({cls.id + 1})), tuple)  # (another id: the object)
+
+
 @pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.msgname)
 def test_a_message_framed_from_its_fields_is_the_objects_frame(cls):
     rng = random.Random(cls.id + 1)
