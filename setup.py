@@ -50,7 +50,7 @@ HOT = [
     # CAN: the ports and the emulated medium, the frames' bits and logs, the slice's nodes and estimators
     "hil.drivers.can.port", "hil.drivers.can.medium", "hil.drivers.can.wire", "hil.drivers.can.logs",
     "hil.drivers.can.virtual", "hil.drivers.can.frame", "hil.drivers.can.bridge", "hil.drivers.can.motor_encoder",
-    "hil.estimation.encoder", "hil.control.pid",
+    "hil.drivers.can.codec", "hil.estimation.encoder", "hil.control.pid",
 ]
 #: The package-dir mapping of pyproject.toml, for the sources of the drivers' modules.
 PACKAGE_DIRS = {"hil.drivers.can": "drivers/can", "hil.drivers.fmu": "drivers/fmu",
