@@ -36,7 +36,7 @@ import cantools
 
 from hil.bus.schemas import Record
 from hil.drivers.can import dbc as dbcs
-from hil.drivers.can.codec import codec
+from hil.drivers.can.codec import Codec
 from hil.drivers.can.frame import Frame
 from hil.drivers.can.port import CanPort
 from hil.node import Node, Params, nested_params
@@ -48,12 +48,12 @@ _KEY_EXT = 1 << 29
 
 
 class _Tx:
-    __slots__ = ("message", "signals", "msg", "arbitration_id", "is_extended_id", "is_fd", "brs", "encode")
+    __slots__ = ("message", "signals", "arbitration_id", "is_extended_id", "is_fd", "brs", "codec")
 
     def __init__(self, message: Any, signals: list[tuple[str, Any, float | None, float | None, float | None]],
                  brs: bool = False):
         self.message = message
-        self.encode = codec(message).encode  # (cantools' bytes, generated per message: hil.drivers.can.codec)
+        self.codec = Codec(message)  # (cantools' bytes: hil.drivers.can.codec)
         self.signals = signals  # (name, input port, initial, minimum, maximum)
         self.arbitration_id = message.frame_id
         self.is_extended_id = bool(message.is_extended_frame)
@@ -72,13 +72,13 @@ def bit_rate_switch(message: Any, db: Any) -> bool:
 
 
 class _Rx:
-    __slots__ = ("message", "length", "ports", "decode", "stamp")
+    __slots__ = ("message", "length", "ports", "codec", "stamp")
 
     def __init__(self, message: Any, ports: dict[str, Any], stamp: Any):
         self.message = message
         self.length = message.length
         self.ports = ports
-        self.decode = codec(message).decode  # (cantools' values, choices not decoded)
+        self.codec = Codec(message)  # (cantools' values, choices not decoded)
         self.stamp = stamp
 
 
@@ -183,7 +183,7 @@ class CanBridge(Node):
                 stats["wrong_length"] += 1
                 continue
             try:
-                values = entry.decode(data)
+                values = entry.codec.decode(data)
             except Exception:
                 stats["decode_error"] += 1
                 continue
@@ -220,11 +220,11 @@ class CanBridge(Node):
             if not ((lo is None or v >= lo) and (hi is None or v <= hi)):
                 in_range = False
             values[name] = v
-        encode = tx.encode
+        codec = tx.codec
         try:
             if not in_range:
                 raise cantools.database.EncodeError("out of range")
-            data = encode(values, strict=False)
+            data = codec.encode(values, False)
         except _EncodeErrors:
             clamped = {}
             for name, _, _, lo, hi in tx.signals:
@@ -238,7 +238,7 @@ class CanBridge(Node):
                     v = hi
                 clamped[name] = v
             try:
-                data = encode(clamped, strict=True)
+                data = codec.encode(clamped, True)
             except _EncodeErrors:
                 self.stats["encode_error"] += 1
                 return

@@ -23,10 +23,11 @@ carries its own counters and the device's bus counters (:data:`hil.drivers.can.p
 from __future__ import annotations
 
 import math
+from math import floor
 
 from hil.bus.schemas import Record
 from hil.drivers.can import dbc as dbcs
-from hil.drivers.can.codec import codec
+from hil.drivers.can.codec import Codec
 from hil.drivers.can.frame import Frame
 from hil.drivers.can.port import CanPort
 from hil.node import Node, NodeError, Params, nested_params
@@ -93,8 +94,8 @@ class MotorEncoder(Node):
         self._cmd_key = self._cmd.frame_id
         self._cmd_len = self._cmd.length
         self._cmd_ext = bool(self._cmd.is_extended_frame)
-        self._fb_id, self._fb_ext, self._fb_encode = self._fb.frame_id, bool(self._fb.is_extended_frame), codec(self._fb).encode
-        self._cmd_decode = codec(self._cmd).decode  # (cantools' bytes and values, generated per message)
+        self._fb_id, self._fb_ext = self._fb.frame_id, bool(self._fb.is_extended_frame)
+        self._fb_codec, self._cmd_codec = Codec(self._fb), Codec(self._cmd)  # (cantools' bytes and values)
         self._timeout_ns = to_ns(p.command_timeout)
         self.omega_out = self.output("omega", unit="rad/s")
         self.theta_out = self.output("theta", unit="rad")
@@ -190,7 +191,7 @@ class MotorEncoder(Node):
     def count(self) -> int:
         """The encoder's count now, modulo counts_per_rev (noise drawn per reading)."""
         p = self.params
-        c = math.floor(self.theta_enc * p.counts_per_rev / TWO_PI)
+        c = floor(self.theta_enc * p.counts_per_rev / TWO_PI)
         if p.noise_counts > 0.0:
             # rng.normal(0.0, std), bit for bit (numpy: loc + scale * a standard normal), from draws taken a
             # block at a time: one call into numpy costs more than the whole count (the block's draws are
@@ -217,7 +218,7 @@ class MotorEncoder(Node):
         else:
             self.fault = False
             self.voltage = self._command
-        data = self._fb_encode({"Count": self.count(), "Fault": int(self.fault), "Counter": self.counter}, strict=True)
+        data = self._fb_codec.encode({"Count": self.count(), "Fault": int(self.fault), "Counter": self.counter}, True)
         self.counter = (self.counter + 1) & 0xF
         frame = Frame(arbitration_id=self._fb_id, is_extended_id=self._fb_ext, data=data, check=False)
         if self.port.send(frame, t_ns):
@@ -240,7 +241,7 @@ class MotorEncoder(Node):
             self.stats["wrong_length"] += 1
             return
         try:
-            values = self._cmd_decode(frame.data)
+            values = self._cmd_codec.decode(frame.data)
             v = float(values["Voltage"]) if int(values.get("Enable", 1)) else 0.0
         except Exception:
             self.stats["decode_error"] += 1

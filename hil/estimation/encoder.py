@@ -11,7 +11,7 @@ through a first-order low-pass with time constant ``filter_tau`` (exact discreti
 
 from __future__ import annotations
 
-import math
+from math import exp, pi
 
 from hil.node import Node, Params, nested_params
 from hil.time import Duration
@@ -53,11 +53,15 @@ class EncoderSpeed(Node):
 
     def _measurements(self) -> list[tuple[int, float]]:
         """(measurement time ns, count) of the counts that can be used now."""
+        counts, stamps = self.count.samples, self.stamp.samples
         if not self.params.stamped:
-            return [(h.t_ns, msg.value) for h, msg in self.count.samples]
-        for h, msg in self.stamp.samples:
+            return [(h.t_ns, msg.value) for h, msg in counts]
+        if (not self._counts and not self._stamps and len(counts) == 1 and len(stamps) == 1
+                and counts[0][0].t_ns == stamps[0][0].t_ns):  # the usual: one count and its stamp, none waiting
+            return [(round(stamps[0][1].value * 1e9), counts[0][1].value)]
+        for h, msg in stamps:
             self._stamps.setdefault(h.t_ns, []).append(msg.value)
-        self._counts += [(h.t_ns, msg.value) for h, msg in self.count.samples]
+        self._counts += [(h.t_ns, msg.value) for h, msg in counts]
         ready = []
         while self._counts and self._stamps.get(self._counts[0][0]):
             t_pub, value = self._counts.pop(0)
@@ -79,13 +83,13 @@ class EncoderSpeed(Node):
                 else:
                     self._unwrapped += (raw - self._raw + half) % n - half
                 self._raw = raw
-            self.angle = self._unwrapped * (2.0 * math.pi / n)
+            self.angle = self._unwrapped * (2.0 * pi / n)
             t_meas = measured[-1][0]
             if self._t_prev is not None and t_meas > self._t_prev:
                 dt = (t_meas - self._t_prev) / 1e9
                 raw_speed = (self.angle - self._angle_prev) / dt
                 if self._tau_s > 0.0:
-                    self.speed += (1.0 - math.exp(-dt / self._tau_s)) * (raw_speed - self.speed)
+                    self.speed += (1.0 - exp(-dt / self._tau_s)) * (raw_speed - self.speed)
                 else:
                     self.speed = raw_speed
             self._angle_prev = self.angle
