@@ -173,7 +173,7 @@ class InputPort:
                 except msgspec.ValidationError:  # a null number (NaN or inf on the wire): read as NaN
                     data = codec.decode(self.schema, data)
             self.samples = [(header, data)]
-            self.msg, self.t_ns, self.fresh = data, header.t_ns, True
+            self.msg, self.t_ns, self.fresh = data, header[0], True  # (its t_ns: a tuple's item, no lookup)
             return
         self._advance_all(t_ns)
 

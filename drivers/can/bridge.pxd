@@ -8,9 +8,10 @@ from hil.drivers.can.frame cimport Frame
 from hil.node cimport InputPort, Node, OutputPort
 
 cdef class _Tx:
-    cdef public object message, arbitration_id, is_extended_id, is_fd, brs
+    cdef public object message
     cdef public list signals
     cdef public Codec codec
+    cdef public Frame frame
 
 
 cdef class _Rx:
@@ -29,5 +30,5 @@ cdef class CanBridge(Node):
 
     @cython.locals(out=OutputPort, frame=Frame, entry=_Rx, tx=_Tx)
     cpdef step(self, t_ns)
-    @cython.locals(port=InputPort, codec=Codec)
+    @cython.locals(port=InputPort, codec=Codec, frame=Frame)
     cpdef _send(self, _Tx tx, t_ns)

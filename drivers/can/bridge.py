@@ -37,7 +37,7 @@ import cantools
 from hil.bus.schemas import Record
 from hil.drivers.can import dbc as dbcs
 from hil.drivers.can.codec import Codec
-from hil.drivers.can.frame import Frame
+from hil.drivers.can.frame import Frame, copy_frame
 from hil.drivers.can.port import CanPort
 from hil.node import Node, Params, nested_params
 from hil.time import Duration
@@ -48,17 +48,17 @@ _KEY_EXT = 1 << 29
 
 
 class _Tx:
-    __slots__ = ("message", "signals", "arbitration_id", "is_extended_id", "is_fd", "brs", "codec")
+    __slots__ = ("message", "signals", "codec", "frame")
 
     def __init__(self, message: Any, signals: list[tuple[str, Any, float | None, float | None, float | None]],
                  brs: bool = False):
         self.message = message
         self.codec = Codec(message)  # (cantools' bytes: hil.drivers.can.codec)
         self.signals = signals  # (name, input port, initial, minimum, maximum)
-        self.arbitration_id = message.frame_id
-        self.is_extended_id = bool(message.is_extended_frame)
-        self.is_fd = bool(message.is_fd)
-        self.brs = self.is_fd and brs
+        #: What every frame of this message is but its payload (a step copies it: cheaper than a new frame).
+        self.frame = Frame(arbitration_id=message.frame_id, is_extended_id=bool(message.is_extended_frame),
+                           is_fd=bool(message.is_fd), bitrate_switch=bool(message.is_fd) and brs,
+                           data=bytes(message.length), check=False)
 
 
 def bit_rate_switch(message: Any, db: Any) -> bool:
@@ -243,10 +243,9 @@ class CanBridge(Node):
                 self.stats["encode_error"] += 1
                 return
             self.stats["encode_clamped"] += 1
-        frame = Frame(
-            arbitration_id=tx.arbitration_id, is_extended_id=tx.is_extended_id, is_fd=tx.is_fd,
-            bitrate_switch=tx.brs, data=data, check=False
-        )
+        frame = copy_frame(tx.frame, 0.0, None, True)
+        frame.data = bytearray(data)
+        frame.dlc = len(frame.data)
         if self.port.send(frame, t_ns):
             self.stats["sent"] += 1
         else:

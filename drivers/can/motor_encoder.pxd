@@ -12,7 +12,8 @@ cdef class MotorEncoder(Node):
     cdef public object port, plant, _plant_in, _plant_out, _rng, _phi_dt, _phi_params, _phi
     cdef public double i, omega, theta, theta_enc, voltage, _command
     cdef public object fault, counter, _t, _last_cmd_ns
-    cdef public object _cmd_key, _cmd_len, _cmd_ext, _fb_id, _fb_ext
+    cdef public object _cmd_key, _cmd_len, _cmd_ext
+    cdef public Frame _fb_frame
     cdef public Codec _fb_codec, _cmd_codec
     cdef public object _timeout_ns, _stats_period, _next_stats
     cdef public dict stats, _phi_cache
@@ -26,5 +27,7 @@ cdef class MotorEncoder(Node):
                    th_new=cython.double)
     cpdef integrate(self, dt_ns)
     cpdef count(self)
+    @cython.locals(frame=Frame)
+    cpdef step(self, t_ns)
     @cython.locals(frame=Frame)
     cpdef _on_frame(self, frame, t_ns)

@@ -28,7 +28,7 @@ from math import floor
 from hil.bus.schemas import Record
 from hil.drivers.can import dbc as dbcs
 from hil.drivers.can.codec import Codec
-from hil.drivers.can.frame import Frame
+from hil.drivers.can.frame import Frame, copy_frame
 from hil.drivers.can.port import CanPort
 from hil.node import Node, NodeError, Params, nested_params
 from hil.time import Duration
@@ -94,7 +94,9 @@ class MotorEncoder(Node):
         self._cmd_key = self._cmd.frame_id
         self._cmd_len = self._cmd.length
         self._cmd_ext = bool(self._cmd.is_extended_frame)
-        self._fb_id, self._fb_ext = self._fb.frame_id, bool(self._fb.is_extended_frame)
+        #: What every feedback frame is but its payload (a step copies it: cheaper than a new frame).
+        self._fb_frame = Frame(arbitration_id=self._fb.frame_id, is_extended_id=bool(self._fb.is_extended_frame),
+                               data=bytes(self._fb.length), check=False)
         self._fb_codec, self._cmd_codec = Codec(self._fb), Codec(self._cmd)  # (cantools' bytes and values)
         self._timeout_ns = to_ns(p.command_timeout)
         self.omega_out = self.output("omega", unit="rad/s")
@@ -220,7 +222,9 @@ class MotorEncoder(Node):
             self.voltage = self._command
         data = self._fb_codec.encode({"Count": self.count(), "Fault": int(self.fault), "Counter": self.counter}, True)
         self.counter = (self.counter + 1) & 0xF
-        frame = Frame(arbitration_id=self._fb_id, is_extended_id=self._fb_ext, data=data, check=False)
+        frame = copy_frame(self._fb_frame, 0.0, None, True)
+        frame.data = bytearray(data)
+        frame.dlc = len(frame.data)
         if self.port.send(frame, t_ns):
             self.stats["sent"] += 1
         self.omega_out.publish_value(self.omega)

@@ -50,6 +50,7 @@ class PID(Node):
         if setpoint is None or measurement is None:
             return
         p = self.params
+        kp, ki, kd, lo, hi = p.kp, p.ki, p.kd, p.u_min, p.u_max
         r, y = setpoint.value, measurement.value
         e = r - y
         dt = (t_ns - self.last_t) / 1e9 if self.last_t is not None else 0.0
@@ -62,10 +63,10 @@ class PID(Node):
             self.y_filtered = y_f
         elif self.y_filtered is None:
             self.y_filtered = y
-        raw = p.kp * e + self.integral - p.kd * self.d_filtered + p.bias
-        u = min(max(raw, p.u_min), p.u_max)
-        kaw = p.kaw if p.kaw is not None else (p.ki / p.kp if p.kp else 0.0)
+        raw = kp * e + self.integral - kd * self.d_filtered + p.bias
+        u = min(max(raw, lo), hi)
+        kaw = p.kaw if p.kaw is not None else (ki / kp if kp else 0.0)
         # Integrate after computing u (forward Euler), bleeding off what the limits cut.
-        self.integral += dt * (p.ki * e + kaw * (u - raw))
+        self.integral += dt * (ki * e + kaw * (u - raw))
         self.u.publish_value(u)
         self.error.publish_value(e)

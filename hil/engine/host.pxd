@@ -13,4 +13,4 @@ cdef class NodeHost:
     cdef public tuple _inputs
 
     @cython.locals(port=InputPort, ex=Exchange)
-    cpdef prepare(self, t_ns, others_sent)
+    cpdef prepare(self, t_ns, dict others_sent)

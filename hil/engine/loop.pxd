@@ -9,3 +9,4 @@ from hil.node cimport Node
 
 @cython.locals(host=NodeHost, node=Node, dog=Armed, calls=list, paced=bint)
 cpdef _run_ticks(engine, end_ns)
+cpdef dict _others_sent(plan, elsewhere, list counts, t)

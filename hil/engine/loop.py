@@ -151,7 +151,7 @@ def _run_ticks(engine: Engine, end_ns: int) -> None:
     its host, node and watchdog are typed (``loop.pxd``), their calls and the node's ``now_ns`` C-level.)"""
     clock, transport, dog, progress = engine.clock, engine.transport, engine._dog, engine.progress
     exchanges = engine._exchanges if engine._synced and clock.virtual else None
-    paced, others_sent = clock.paces, _others_sent
+    paced = clock.paces
     calls, ticks, tick = engine._calls(), engine._ticks, engine._next
     try:
         while tick is not None and tick[0] < end_ns:
@@ -166,7 +166,7 @@ def _run_ticks(engine: Engine, end_ns: int) -> None:
                     started = clock.begin(host.name)
                 if before is not None:
                     before(t)
-                others = others_sent(plan, elsewhere, counts, t) if plan is not None else None  # (may wait)
+                others = _others_sent(plan, elsewhere, counts, t) if plan is not None else None  # (may wait)
                 if dog is not None:
                     dog.arm(label, t)
                 host.prepare(t, others)

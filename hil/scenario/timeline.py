@@ -5,6 +5,7 @@ Profiles are computed once from the scenario, so any process evaluates the same 
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from dataclasses import dataclass
 
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory as RuckigTrajectory
@@ -43,15 +44,11 @@ class _Segment:
 class SignalProfile:
     def __init__(self, initial: float):
         self.segments = [_Segment(0, "hold", initial)]
+        self._starts = [0]  # the segments' t0, for a binary search
 
     def at(self, t: int) -> tuple[float, float, float]:
-        seg = self.segments[0]
-        for s in self.segments:
-            if s.t0 <= t:
-                seg = s
-            else:
-                break
-        return seg.at(t)
+        """The last segment that started at or before ``t`` (the first before any), at ``t``."""
+        return self.segments[max(bisect_right(self._starts, t) - 1, 0)].at(t)
 
     def add(self, t0: int, kind: str, target: float, *, span: int = 0, limits=None) -> None:
         p, v, a = self.at(t0)
@@ -76,6 +73,7 @@ class SignalProfile:
                 raise ValueError(f"ruckig cannot plan this trajectory ({result})")
             self.segments.append(_Segment(t0, "traj", p, target, traj=traj))
         self.segments.sort(key=lambda s: s.t0)
+        self._starts = [s.t0 for s in self.segments]
 
 
 class EventError(ValueError):
@@ -116,7 +114,7 @@ class Timeline(Node):
 
     def step(self, t_ns: int) -> None:
         for port, prof in self.ports:
-            port.publish(value=float(prof.at(t_ns)[0]))
+            port.publish_value(float(prof.at(t_ns)[0]))
 
     def stop(self) -> None:
         # Drop the ruckig objects now: nanobind reports (harmless) leaks for any still alive at exit.
