@@ -17,6 +17,8 @@ cdef Pending _pending(long long t_send, long long seq, sender, long long prio, m
 cdef bint _wins(Pending x, Pending y) except -1
 @cython.locals(i=cython.Py_ssize_t)
 cdef _contend(list ready, Pending e)
+@cython.locals(n=cython.Py_ssize_t, e=Pending)
+cdef _contend_arrived(list incoming, list ready, long long a)
 @cython.locals(i=cython.Py_ssize_t, last=Pending)
 cdef _arrive(list incoming, Pending e)
 
@@ -30,7 +32,6 @@ cdef class Medium:
     @cython.locals(frame=Frame, prio=cython.longlong, ns=cython.longlong, total=cython.longlong)
     cpdef add(self, msg, sender, long long t_ns, bint discard=*)
     @cython.locals(msg=Frame, e=Pending, incoming=list, ready=list, deliver=list, stats=dict, out=list,
-                   a=cython.longlong, ns=cython.longlong, end=cython.longlong,
-                   n=cython.Py_ssize_t)
+                   a=cython.longlong, ns=cython.longlong, end=cython.longlong)
     cpdef _advance_plain(self, long long t_ns)
     cpdef _ns(self, bits)

@@ -92,6 +92,18 @@ def _contend(ready: list[Pending], e: Pending) -> None:
     ready.insert(i, e)
 
 
+def _contend_arrived(incoming: list[Pending], ready: list[Pending], a: int) -> None:
+    """The frames sent by ``a`` leave ``incoming`` (in send order) and contend in ``ready`` (a bus without faults)."""
+    n = 0
+    while n < len(incoming):
+        e = incoming[n]
+        if e.t_send > a:
+            break
+        _contend(ready, e)
+        n += 1
+    del incoming[:n]
+
+
 def _arrive(incoming: list[Pending], e: Pending) -> None:
     """``e`` into ``incoming``, which is kept in (send time, order) from the start (a frame comes last, mostly)."""
     i = len(incoming)
@@ -223,14 +235,7 @@ class Medium:
                     a = e.t_send
             if a >= t_ns:
                 break
-            n = 0
-            while n < len(incoming):
-                e = incoming[n]
-                if e.t_send > a:
-                    break
-                _contend(ready, e)
-                n += 1
-            del incoming[:n]
+            _contend_arrived(incoming, ready, a)
             if len(ready) > self._queued_max:
                 self._queued_max = stats["queued_max"] = len(ready)
             e = ready.pop()

@@ -112,6 +112,19 @@ class MavlinkVehicleParams(Params):
     tlog: bool = True
 
 
+def _arm(on: bool) -> tuple[str, int, list[float]]:
+    """The queued command that arms (or disarms) the vehicle."""
+    return ("arm" if on else "disarm", M.MAV_CMD_COMPONENT_ARM_DISARM, [1.0 if on else 0.0] + [0.0] * 6)
+
+
+def _takeoff() -> list[tuple[str, int, list[float]]]:
+    """The queued commands of a take-off. PX4 climbs at least to MIS_TAKEOFF_ALT whatever param7 says: set it
+    first, as MAVSDK's set_takeoff_altitude does (only when the vehicle is a PX4 one, see ``_commands``); param7 is
+    AMSL (PX4), the NaN filled in at send time once the home altitude is known."""
+    return [("takeoff altitude", _SET_TAKEOFF_ALT, [0.0] * 7),
+            ("takeoff", M.MAV_CMD_NAV_TAKEOFF, [0.0, 0, 0, math.nan, math.nan, math.nan, math.nan])]
+
+
 class MavlinkVehicle(Node):
     """The driver between the hil bus and a MAVLink autopilot (PX4, ArduPilot, the emulated X3D)."""
 
@@ -180,11 +193,11 @@ class MavlinkVehicle(Node):
         self._objects = {M.MAVLINK_MSG_ID_PARAM_VALUE: self._param_value, M.MAVLINK_MSG_ID_STATUSTEXT: self._statustext}
         p = self.params
         if p.arm is not None:
-            self._cmd_arm(p.arm)
+            self.queue.append(_arm(p.arm))
         if p.mode is not None:
             self._cmd_mode(p.mode)
         if p.takeoff:
-            self._cmd_takeoff()
+            self.queue += _takeoff()
         if p.land:
             self.queue.append(("land", M.MAV_CMD_NAV_LAND, [0.0] * 7))
         for name, hz in p.stream_rates.items():
@@ -201,16 +214,13 @@ class MavlinkVehicle(Node):
         new = getattr(self.params, name)
         self._durations()
         if name == "arm" and new is not None and new != old:
-            self._cmd_arm(new)
+            self.queue.append(_arm(new))
         elif name == "mode" and new is not None and new != old:
             self._cmd_mode(new)
         elif name == "takeoff" and new and not old:
-            self._cmd_takeoff()
+            self.queue += _takeoff()
         elif name == "land" and new and not old:
             self.queue.append(("land", M.MAV_CMD_NAV_LAND, [0.0, 0, 0, math.nan, math.nan, math.nan, math.nan]))
-
-    def _cmd_arm(self, on: bool) -> None:
-        self.queue.append(("arm" if on else "disarm", M.MAV_CMD_COMPONENT_ARM_DISARM, [1.0 if on else 0.0] + [0.0] * 6))
 
     def _cmd_mode(self, name: str) -> None:
         try:
@@ -219,13 +229,6 @@ class MavlinkVehicle(Node):
             raise NodeError(f"{self.name}: {exc}") from None
         self.queue.append((f"mode {name}", M.MAV_CMD_DO_SET_MODE,
                            [float(M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(main), float(sub), 0, 0, 0, 0]))
-
-    def _cmd_takeoff(self) -> None:
-        # PX4 climbs at least to MIS_TAKEOFF_ALT whatever param7 says: set it first, as MAVSDK's
-        # set_takeoff_altitude does (only when the vehicle is a PX4 one, see _commands)
-        self.queue.append(("takeoff altitude", _SET_TAKEOFF_ALT, [0.0] * 7))
-        # param7 is AMSL (PX4); NaN until the home altitude is known is filled in at send time
-        self.queue.append(("takeoff", M.MAV_CMD_NAV_TAKEOFF, [0.0, 0, 0, math.nan, math.nan, math.nan, math.nan]))
 
     # -- the step ------------------------------------------------------------------------------------
     def step(self, t_ns: int) -> None:
