@@ -218,8 +218,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=None, help="default 3 (--quick: 1)")
     ap.add_argument("--quick", action="store_true", help="shorter runs, one repeat")
-    ap.add_argument("--seconds", type=float, default=None, help="simulated s of each run (default 20; --quick: 8)")
-    ap.add_argument("--window", type=float, default=None, help="wall s sampled in each run (default 3; --quick: 1)")
+    ap.add_argument("--seconds", type=float, default=None, help="simulated s of each run (default 40; --quick: 20)")
+    ap.add_argument("--window", type=float, default=None, help="wall s sampled in each run (default 2; --quick: 1)")
     ap.add_argument("--only", choices=("slice", "ring", "can"), help="only the CAN slice's runs, the ring's, or the CAN exchange")
     ap.add_argument("--markdown", action="store_true", help="also print the tables as Markdown")
     ap.add_argument("--links", default="", help="e.g. router,direct,unix: each row with each HIL_NODE_LINKS, alternated "
@@ -240,8 +240,8 @@ def main() -> int:
             rows = {f"{k}, {mode} {what}": (kind, groups, {**envs, env: mode}) for k, (kind, groups, envs) in rows.items()
                     for mode in flag.split(",")}
     repeats = a.repeats or (1 if a.quick else 3)
-    seconds = a.seconds or (8.0 if a.quick else 20.0)
-    window = a.window or (1.0 if a.quick else 3.0)
+    seconds = a.seconds or (20.0 if a.quick else 40.0)  # (a run must outlast the window: the groups run ~7x real time)
+    window = a.window or (1.0 if a.quick else 2.0)
     console.print(f"[bold]bench_procs[/] {machine()}")
 
     res: dict[str, list[dict]] = {k: [] for k in rows}
