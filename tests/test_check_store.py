@@ -60,7 +60,7 @@ def test_memory_is_bounded_by_spilling_to_the_run_folder(tmp_path):
     held = 0
     for k in range(n):
         store.add("a/x", k * 1000, scalar(k * 0.25))
-        held = max(held, len(column.t))
+        held = max(held, len(column.tail) // 2 + sum(len(t) for t, _ in column._kept[1]))
     assert held <= SPILL_BLOCK  # never more than one block in memory
     assert os.listdir(tmp_path) == []  # the spill files are unlinked: nothing is left behind
     t, v = store.series("a/x")
@@ -154,3 +154,68 @@ def test_a_scalars_value_adder_keeps_what_its_payloads_decode_to(tmp_path):
             store_module.SPILL_BLOCK = was
     assert stores[1] == stores[0]
     assert stores[0][1][:5] == ["1.5", "-0.0", "nan", "nan", "nan"] and len(stores[0][0]) == len(samples)
+
+
+def _pure_store_module():
+    """hil/checks/store.py as Python (a compiled checkout imports the extension, which runs no bytecode)."""
+    import importlib.util
+    import hil.checks.store as imported
+
+    path = os.path.splitext(imported.__file__)[0].split(".cpython-")[0] + ".py"
+    spec = importlib.util.spec_from_file_location("hil.checks._store_as_python", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("way", ["add", "adder", "value_adder"])
+def test_ctrl_c_at_any_bytecode_leaves_every_time_with_its_own_value(tmp_path, way, monkeypatch):
+    """KeyboardInterrupt raised at each bytecode in turn of the store's code (as Ctrl-C lands in the pure path),
+    the samples after it still added (a run's nodes publish as they stop), across tails and spills: the series
+    keeps times and values paired, increasing, none repeated, and loses at most one tail."""
+    import sys
+
+    store_module = _pure_store_module()
+    monkeypatch.setattr(store_module, "TAIL", 4)
+    monkeypatch.setattr(store_module, "SPILL_BLOCK", 8)
+    n = 21
+    samples = [(k * 1000, k * 0.25, msgspec.json.encode(Scalar(value=k * 0.25))) for k in range(n)]
+    code = store_module.__file__
+
+    def feed(stop_at):
+        store = store_module.ColumnStore(["a/x"], spill_dir=str(tmp_path))
+        assert store.wants("a/x")
+        add = {"add": partial(store.add, "a/x"), "adder": store.adder("a/x")}.get(way)
+        add_value = store.value_adder("a/x")
+        count, fired = [0], [False]
+
+        def trace(frame, event, arg):
+            if frame.f_code.co_filename != code:
+                return None
+            frame.f_trace_opcodes = True
+            if event == "opcode":
+                count[0] += 1
+                if count[0] == stop_at:
+                    fired[0] = True
+                    raise KeyboardInterrupt
+            return trace
+
+        sys.settrace(trace)
+        try:
+            for t_ns, value, payload in samples:
+                try:
+                    add_value(t_ns, value, payload) if add is None else add(t_ns, payload)
+                except KeyboardInterrupt:
+                    pass
+        finally:
+            sys.settrace(None)
+        return store.series("a/x"), fired[0], count[0]
+
+    (t, v), _, opcodes = feed(0)
+    assert t.tolist() == [s[0] for s in samples] and v.tolist() == [s[1] for s in samples]
+    for stop_at in range(1, opcodes + 1):
+        (t, v), fired, _ = feed(stop_at)
+        assert fired and len(t) == len(v), stop_at
+        assert np.all(np.diff(t) > 0), stop_at
+        assert np.array_equal(v, t / 1000 * 0.25), stop_at
+        assert len(t) >= n - store_module.TAIL, stop_at

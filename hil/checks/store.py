@@ -60,60 +60,73 @@ class ArrayStore:
 #: Samples a column holds in memory before it spills to its file (16 bytes each).
 SPILL_BLOCK = 1 << 16
 
-#: Samples a column gathers in two lists before it packs them into its arrays: a list's append is a C call
-#: where an array's is a method call, and ``array.extend`` packs a list in one C loop.
+#: Samples a column gathers in a flat list ``[t_ns, value, t_ns, value, ...]`` before it packs them into two
+#: arrays, each made from a slice in one C loop (cheaper a sample than two arrays' appends).
 TAIL = 1024
 
 
 class _Column:
-    """One signal's (t_ns, value) as two growing arrays (the last samples still in the lists ``tail_t`` and
-    ``tail_v``, emptied in place: an adder holds them); with a spill folder, full blocks go to unlinked files."""
+    """One signal's (t_ns, value): the last samples in the flat list ``tail`` (emptied in place: an adder holds
+    it), packed into blocks of two arrays; with a spill folder, the blocks go to two unlinked files past
+    SPILL_BLOCK samples.
 
-    __slots__ = ("topic", "path", "t", "v", "tail_t", "tail_v", "tail_max", "error", "_files", "_spilled")
+    Ctrl-C raises KeyboardInterrupt between any two bytecodes of the pure-Python path, and the run still
+    judges and plots what was kept. So no step leaves times and values out of step: a sample is one extend,
+    a block one append, a spill's commit one store (``_kept``). An interrupt while a tail is packed loses that
+    tail (at most TAIL samples), never pairs a time with another sample's value nor repeats one."""
+
+    __slots__ = ("topic", "path", "tail", "tail_max", "error", "_kept", "_files")
 
     def __init__(self, topic: str, path: list[str], spill_dir: str | None):
         self.topic, self.path = topic, path
-        self.t, self.v = array("q"), array("d")
-        self.tail_t: list[int] = []
-        self.tail_v: list[float] = []
-        self.tail_max = min(TAIL, SPILL_BLOCK)  # (a block is whole tails: memory stays one block)
+        self.tail: list = []
+        self.tail_max = 2 * min(TAIL, SPILL_BLOCK)  # (of the list: two items a sample; memory stays about one block)
         self.error: str | None = None
+        self._kept: tuple[int, list] = (0, [])  # (samples spilled, blocks in memory [(t, v)])
         self._files = None
         if spill_dir is not None:
             self._files = (tempfile.TemporaryFile(dir=spill_dir, prefix=".signal-"),
                            tempfile.TemporaryFile(dir=spill_dir, prefix=".signal-"))
-        self._spilled = 0
 
     def append(self, t_ns: int, value: float) -> None:
-        self.tail_t.append(t_ns)
-        self.tail_v.append(value)
-        if len(self.tail_t) >= self.tail_max:
+        tail = self.tail
+        tail.extend((t_ns, value))
+        if len(tail) >= self.tail_max:
             self.settle()
 
     def settle(self) -> None:
-        """Pack the tail into the arrays (and spill a full block)."""
-        self.t.extend(self.tail_t)
-        self.v.extend(self.tail_v)
-        del self.tail_t[:], self.tail_v[:]
-        if self._files is not None and len(self.t) >= SPILL_BLOCK:
-            self._spill()
+        """Pack the tail into a block (and spill past SPILL_BLOCK samples in memory)."""
+        tail = self.tail
+        if tail:
+            block = (array("q", tail[0::2]), array("d", tail[1::2]))
+            del tail[:]  # (before the block is kept: an interrupt here loses the tail rather than repeat it)
+            blocks = self._kept[1]
+            blocks.append(block)
+            if self._files is not None and len(blocks) * self.tail_max >= 2 * SPILL_BLOCK:
+                self._spill()
 
     def _spill(self) -> None:
-        ft, fv = self._files
-        ft.write(self.t.tobytes())
-        fv.write(self.v.tobytes())
-        self._spilled += len(self.t)
-        self.t, self.v = array("q"), array("d")
+        spilled, blocks = self._kept
+        if not blocks:
+            return
+        for f, i in zip(self._files, (0, 1)):
+            f.seek(spilled * 8)  # (at the committed length: a spill cut short is written again, not twice)
+            f.truncate()
+            for block in blocks:
+                f.write(block[i].tobytes())
+        self._kept = (spilled + sum(len(b[0]) for b in blocks), [])
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         self.settle()
-        if self._files is None or not self._spilled:
-            return np.array(self.t, dtype=np.int64), np.array(self.v, dtype=np.float64)
+        if self._files is None or not self._kept[0]:
+            blocks = self._kept[1]
+            return (np.concatenate([np.frombuffer(t, dtype=np.int64) for t, _ in blocks] or [np.empty(0, np.int64)]),
+                    np.concatenate([np.frombuffer(v, dtype=np.float64) for _, v in blocks] or [np.empty(0)]))
         self._spill()
         ft, fv = self._files
         ft.flush()
         fv.flush()
-        n = self._spilled
+        n = self._kept[0]
         return (np.memmap(ft, dtype=np.int64, mode="r", shape=(n,)),
                 np.memmap(fv, dtype=np.float64, mode="r", shape=(n,)))
 
@@ -184,7 +197,7 @@ class ColumnStore:
         # (A longer topic offered later that takes a column makes a new one: what this adds to the old is unread.)
         if n == 1:
             col = cols[0]
-            tail_t, tail_v, tail_max = col.tail_t, col.tail_v, col.tail_max
+            tail, tail_max = col.tail, col.tail_max
 
             def add_one(t_ns: int, payload: bytes) -> None:
                 if col.error is None:
@@ -192,9 +205,8 @@ class ColumnStore:
                         v = decode(payload).f0
                     except invalid:
                         return general(t_ns, payload)
-                    tail_t.append(t_ns)  # (``col.append``, inlined)
-                    tail_v.append(v if v is not None else nan)
-                    if len(tail_t) >= tail_max:
+                    tail.extend((t_ns, v if v is not None else nan))  # (``col.append``, inlined)
+                    if len(tail) >= tail_max:
                         col.settle()
             return add_one
         getters = [attrgetter(f"f{i}") for i in range(n)]
@@ -219,15 +231,14 @@ class ColumnStore:
         if topic in self._log_topics or len(cols) != 1 or cols[0].path != [field]:
             return None
         col, by_payload, nan = cols[0], self.adder(topic), math.nan
-        tail_t, tail_v, tail_max = col.tail_t, col.tail_v, col.tail_max
+        tail, tail_max = col.tail, col.tail_max
 
         def add_value(t_ns: int, value, payload: bytes) -> None:
             if type(value) is not float:
                 return by_payload(t_ns, payload)
             if col.error is None:
-                tail_t.append(t_ns)
-                tail_v.append(value if value - value == 0.0 else nan)
-                if len(tail_t) >= tail_max:
+                tail.extend((t_ns, value if value - value == 0.0 else nan))
+                if len(tail) >= tail_max:
                     col.settle()
         return add_value
 
