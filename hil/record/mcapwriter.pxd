@@ -28,7 +28,7 @@ cdef extern from *:
     /* mcapwriter._pack: batch[i:]'s message records appended to buf (31-byte header + payload), each one's
        (channel id, log time, offset) to entries (3 x u64, native), its sequence counted in seqs (u32 by channel
        id) and its time in span (u64 first, last). Returns the index of the first sample not written
-       (len(batch), a topic without a channel, or buf past limit), -1 with an exception set. */
+       (len(batch), a topic without a channel, or buf past limit with a message), -1 with an exception set. */
     static Py_ssize_t _hil_mcap_pack(PyObject *batch, Py_ssize_t i, PyObject *buf, PyObject *channels,
                                      PyObject *seqs, PyObject *entries, PyObject *span, Py_ssize_t limit) {
         if (!PyList_Check(batch) || !PyByteArray_Check(buf) || !PyDict_Check(channels) || !PyByteArray_Check(seqs)
@@ -49,7 +49,7 @@ cdef extern from *:
         }
         if (PyByteArray_Resize(buf, size + need) < 0 || PyByteArray_Resize(entries, used + 24 * (n - i)) < 0) return -1;
         unsigned char *out = (unsigned char *)PyByteArray_AS_STRING(buf);
-        unsigned char *index = (unsigned char *)PyByteArray_AS_STRING(entries) + used;
+        unsigned char *index0 = (unsigned char *)PyByteArray_AS_STRING(entries), *index = index0 + used;
         unsigned char *counts = (unsigned char *)PyByteArray_AS_STRING(seqs);
         uint64_t first_last[2];
         memcpy(first_last, PyByteArray_AS_STRING(span), 16);
@@ -61,7 +61,7 @@ cdef extern from *:
                 if (PyErr_Occurred()) goto done;
                 break;
             }
-            if (size > limit) break;
+            if (size > limit && index > index0) break;  /* (a chunk holds a message before it ends) */
             int64_t cid = hil_nonneg(cid_obj), t = hil_nonneg(PyTuple_GET_ITEM(item, 0));
             if (cid <= 0 || cid >= channels_n) {
                 PyErr_Format(PyExc_ValueError, "mcapwriter._pack: no channel %lld", (long long)cid);

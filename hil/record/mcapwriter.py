@@ -23,6 +23,7 @@ order, sequence); as Python, the tuples themselves.
 
 from __future__ import annotations
 
+import contextlib
 import struct
 import zlib
 from bisect import bisect_left
@@ -69,7 +70,7 @@ def _pack(batch: list, i: int, buf: bytearray, channels: dict, seqs: bytearray, 
     """Append the message records of ``batch[i:]`` to ``buf``, each one's (channel id, log time, offset) to
     ``entries`` (3 x u64, native), its sequence counted in ``seqs`` (u32 by channel id) and its time in ``span``
     (the chunk's first and last, u64); the index of the first sample not written: ``len(batch)``, or one whose
-    topic has no channel yet, or one that finds ``buf`` past ``limit`` (the chunk ends before it)."""
+    topic has no channel yet, or one that finds ``buf`` past ``limit`` holding a message (the chunk ends before it)."""
     if COMPILED:
         return _hil_mcap_pack(batch, i, buf, channels, seqs, entries, span, limit)  # noqa: F821
     n = len(batch)
@@ -77,14 +78,20 @@ def _pack(batch: list, i: int, buf: bytearray, channels: dict, seqs: bytearray, 
         while i < n:
             t, topic, _seq, _schema, payload = batch[i]
             cid = channels.get(topic)
-            if cid is None or len(buf) > limit:
+            if cid is None or (len(buf) > limit and entries):  # (a chunk holds a message before it ends)
                 break
-            seq[cid] += 1
-            entries += _ENTRY.pack(cid, t, len(buf))
-            buf += _MESSAGE.pack(OP_MESSAGE, 22 + len(payload), cid, seq[cid], t, t)
-            buf += payload
-            first_last[0] = min(first_last[0], t)
-            first_last[1] = max(first_last[1], t)
+            at, indexed, count, first, last = len(buf), len(entries), seq[cid], first_last[0], first_last[1]
+            try:
+                seq[cid] += 1
+                entries += _ENTRY.pack(cid, t, at)
+                buf += _MESSAGE.pack(OP_MESSAGE, 22 + len(payload), cid, seq[cid], t, t)
+                buf += payload
+                first_last[0] = min(first, t)
+                first_last[1] = max(last, t)
+            except BaseException:  # (Ctrl-C inside a message: none of it stays; the compiled path is one C call)
+                del buf[at:], entries[indexed:]
+                seq[cid], first_last[0], first_last[1] = count, first, last
+                raise
             i += 1
     return i
 
@@ -159,8 +166,8 @@ class McapWriter:
         """A schema's id (1, 2, ...); its record goes into the chunk being filled, before the next message."""
         sid = len(self._schemas) + 1
         rec = _record(OP_SCHEMA, _U16.pack(sid) + _str(name) + _str(encoding) + _U32.pack(len(data)) + data)
+        self._buf += rec  # (then the list: cut between the two, the same record comes again, with the same id)
         self._schemas.append(rec)
-        self._buf += rec
         return sid
 
     def channel(self, topic: str, schema_id: int, message_encoding: str, metadata: dict[str, str]) -> int:
@@ -168,9 +175,9 @@ class McapWriter:
         cid = len(self._channels) + 1
         rec = _record(OP_CHANNEL, _U16.pack(cid) + _U16.pack(schema_id) + _str(topic) + _str(message_encoding)
                       + _map(metadata))
-        self._channels.append(rec)
-        self._seqs += bytes(4)
+        self._seqs += bytes(4)  # (the list last: cut before it, the same record comes again, with the same id)
         self._buf += rec
+        self._channels.append(rec)
         return cid
 
     def log_batch(self, batch: list, channels: dict, missing) -> int:
@@ -179,7 +186,6 @@ class McapWriter:
         i, n = 0, len(batch)
         while True:
             done = _pack(batch, i, self._buf, channels, self._seqs, self._entries, self._span, self._limit)
-            self._messages += done - i
             if done == n:
                 return n
             i = done
@@ -193,9 +199,14 @@ class McapWriter:
         """A Metadata record, outside chunks: it ends the chunk being filled."""
         self._end_chunk()
         rec = _record(OP_METADATA, _str(name) + _map(values))
-        self._metadata_indexes.append(_record(OP_METADATA_INDEX, _U64.pack(self._pos) + _U64.pack(len(rec))
-                                              + _str(name)))
-        self._out(rec)
+        index = _record(OP_METADATA_INDEX, _U64.pack(self._pos) + _U64.pack(len(rec)) + _str(name))
+        pos, crc = self._pos, self._crc
+        try:
+            self._out(rec)
+            self._metadata_indexes.append(index)
+        except BaseException:
+            self._undo(pos, crc)
+            raise
         self._file.flush()
 
     def flush(self) -> None:
@@ -225,7 +236,6 @@ class McapWriter:
         self._buf = bytearray()  # the chunk's records: schemas, channels and messages, in order
         self._entries = bytearray()  # its messages' (channel id, log time, offset), for the message indexes
         self._span = bytearray(_NO_SPAN)  # its first and last log times
-        self._messages = 0
 
     def _out(self, data: bytes) -> None:
         self._file.write(data)
@@ -233,8 +243,9 @@ class McapWriter:
         self._crc = zlib.crc32(data, self._crc)
 
     def _end_chunk(self) -> None:
-        """Write the chunk being filled, with its message indexes, if it holds a message."""
-        if not self._messages:
+        """Write the chunk being filled, with its message indexes, if it holds a message: whole or not at all
+        (:meth:`_undo`)."""
+        if not self._entries:
             return
         records = self._buf
         start, end = struct.unpack("=QQ", self._span)
@@ -249,16 +260,36 @@ class McapWriter:
         head = _OP_LEN.pack(OP_CHUNK, len(fields) + len(data)) + fields
         chunk_length = len(head) + len(data)
         index_bytes, offset_map = _message_indexes(self._entries, len(self._channels) + 1, chunk_start + chunk_length)
-        self._out(head)
-        self._out(data)
-        self._out(index_bytes)
-        self._chunk_indexes.append(_record(OP_CHUNK_INDEX, _U64.pack(start) + _U64.pack(end) + _U64.pack(chunk_start)
-                                           + _U64.pack(chunk_length) + _U32.pack(len(offset_map)) + offset_map
-                                           + _U64.pack(len(index_bytes)) + _str("lz4") + _U64.pack(len(data))
-                                           + _U64.pack(len(records))))
-        self._start = start if self._start is None else min(self._start, start)
-        self._end = end if self._end is None else max(self._end, end)
-        self._new_chunk()
+        chunk_index = _record(OP_CHUNK_INDEX, _U64.pack(start) + _U64.pack(end) + _U64.pack(chunk_start)
+                              + _U64.pack(chunk_length) + _U32.pack(len(offset_map)) + offset_map
+                              + _U64.pack(len(index_bytes)) + _str("lz4") + _U64.pack(len(data))
+                              + _U64.pack(len(records)))
+        crc, kept = self._crc, (self._buf, self._entries, self._span, self._start, self._end)
+        try:
+            self._out(head)
+            self._out(data)
+            self._out(index_bytes)
+            self._chunk_indexes.append(chunk_index)
+            self._start = start if self._start is None else min(self._start, start)
+            self._end = end if self._end is None else max(self._end, end)
+            self._new_chunk()
+        except BaseException:
+            self._undo(chunk_start, crc)
+            self._buf, self._entries, self._span, self._start, self._end = kept  # (to be written again)
+            raise
+
+    def _undo(self, pos: int, crc: int) -> None:
+        """After an exception between writing records and indexing them (Ctrl-C lands between any two calls of
+        the pure-Python path; a write failed), the file back to ``pos`` and its indexes to what it holds: a
+        file never holds a record twice, nor an index a record it does not hold."""
+        with contextlib.suppress(OSError):  # (a failed write: the recording is abandoned as far as it was written)
+            self._file.seek(pos)
+            self._file.truncate()
+        self._pos, self._crc = pos, crc
+        while self._chunk_indexes and _U64.unpack_from(self._chunk_indexes[-1], 25)[0] >= pos:
+            self._chunk_indexes.pop()
+        while self._metadata_indexes and _U64.unpack_from(self._metadata_indexes[-1], 9)[0] >= pos:
+            self._metadata_indexes.pop()
 
     def _statistics(self) -> bytes:
         counts = memoryview(self._seqs).cast("I").tolist()
